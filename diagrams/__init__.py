@@ -1,0 +1,1 @@
+"""Diagram builders (station, simulation) and report writers."""

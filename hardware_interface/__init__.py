@@ -1,0 +1,1 @@
+"""Link to the real 2SR robot: LU serial protocol and motion capture."""

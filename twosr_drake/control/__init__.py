@@ -1,0 +1,1 @@
+"""Motion & Morphology control: the mode-switched MPC and the supervisor logic."""

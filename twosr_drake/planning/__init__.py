@@ -1,0 +1,1 @@
+"""VMMP: Voronoi-assisted Motion and Morphology Planning (paper section 4)."""

@@ -1,0 +1,143 @@
+"""Strict typed YAML loading for the project's dataclasses (and Drake config structs).
+
+Drake's ``yaml_load_typed`` rejects unknown keys but its messages do not say which field of
+which file failed, and it cannot build ``Optional[dataclass]`` fields. This loader walks the
+type hints of the schema itself and raises ``ConfigError("<file>: <field.path>: <reason>")``.
+
+Merging: a mapping in the YAML updates the defaults field by field (recursively for nested
+dataclasses); a list or scalar replaces the default whole.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses as dc
+import math
+import types
+import typing
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from twosr_drake.errors import ConfigError
+
+
+def _fields_of(schema) -> dict[str, Any] | None:
+    """Field name -> type for a dataclass or a pybind Drake config struct, else None."""
+    if dc.is_dataclass(schema):
+        hints = typing.get_type_hints(schema)
+        return {f.name: hints[f.name] for f in dc.fields(schema)}
+    drake_fields = getattr(schema, "__fields__", None)
+    if isinstance(drake_fields, tuple) and all(hasattr(f, "name") for f in drake_fields):
+        return {f.name: f.type for f in drake_fields}
+    return None
+
+
+def _describe(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def convert(value, typ, path: str, default=None):
+    """Convert a plain YAML value to ``typ``; ``default`` is merged under mappings."""
+    origin = typing.get_origin(typ)
+    args = typing.get_args(typ)
+    if origin in (typing.Union, types.UnionType):
+        non_none = [a for a in args if a is not type(None)]
+        if value is None:
+            if type(None) in args:
+                return None
+            raise ConfigError(path, "must not be empty")
+        return convert(value, non_none[0], path, default)
+    if typ is typing.Any:
+        return value
+    fields = _fields_of(typ)
+    if fields is not None:
+        if not isinstance(value, dict):
+            raise ConfigError(path, f"must be a mapping of {sorted(fields)}, got {_describe(value)}")
+        unknown = sorted(set(value) - set(fields))
+        if unknown:
+            raise ConfigError(path or "<top>", f"unknown keys {unknown}; known keys are {sorted(fields)}")
+        result = copy.deepcopy(default) if default is not None else typ()
+        for name, sub in value.items():
+            sub_path = f"{path}.{name}" if path else name
+            setattr(result, name, convert(sub, fields[name], sub_path, getattr(result, name, None)))
+        return result
+    if origin in (list, typing.List):
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(path, f"must be a list, got {_describe(value)}")
+        (item_type,) = args or (typing.Any,)
+        return [convert(v, item_type, f"{path}[{i}]") for i, v in enumerate(value)]
+    if typ is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(path, f"must be true or false, got {_describe(value)}")
+        return value
+    if typ is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(path, f"must be a number, got {_describe(value)}")
+        if not math.isfinite(value):
+            raise ConfigError(path, f"must be finite, got {value}")
+        return float(value)
+    if typ is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(path, f"must be an integer, got {_describe(value)}")
+        return value
+    if typ is str:
+        if not isinstance(value, str):
+            raise ConfigError(path, f"must be a string, got {_describe(value)}")
+        return value
+    raise TypeError(f"{path}: the loader does not know the type {typ!r}")
+
+
+def read_yaml(filename: str | Path | None = None, data: str | None = None) -> Any:
+    """Parse YAML text from a file or a string, turning syntax errors into ConfigError."""
+    source = str(filename) if filename is not None else "<inline>"
+    try:
+        text = Path(filename).read_text() if filename is not None else data
+    except OSError as e:
+        raise ConfigError("<file>", f"cannot read: {e.strerror}", source) from None
+    try:
+        return yaml.safe_load(text) if text else {}
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "<yaml>"
+        raise ConfigError(where, f"invalid YAML: {getattr(e, 'problem', e)}", source) from None
+
+
+def load_typed(schema, *, filename: str | Path | None = None, data: str | None = None,
+               defaults=None, child_name: str | None = None):
+    """Load ``schema`` from YAML on top of ``defaults`` (or the schema's own defaults).
+
+    ``child_name`` selects one top-level entry of a file that holds several (Drake's
+    ``hardware_sim`` scenario-file convention).
+    """
+    source = str(filename) if filename is not None else "<inline>"
+    raw = read_yaml(filename, data)
+    if raw is None:
+        raw = {}
+    if child_name is not None:
+        if not isinstance(raw, dict) or child_name not in raw:
+            known = sorted(raw) if isinstance(raw, dict) else []
+            raise ConfigError(child_name, f"no such scenario name; the file has {known}", source)
+        raw = raw[child_name]
+    try:
+        return convert(raw, schema, "", defaults)
+    except ConfigError as e:
+        raise e.with_source(source) from None
+
+
+def to_plain(value) -> Any:
+    """The inverse of ``convert``: dataclasses and Drake structs to plain YAML-able values."""
+    fields = _fields_of(type(value))
+    if fields is not None:
+        return {name: to_plain(getattr(value, name)) for name in fields}
+    if isinstance(value, (list, tuple)):
+        return [to_plain(v) for v in value]
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    return value
+
+
+def dump_typed(value) -> str:
+    return yaml.safe_dump(to_plain(value), sort_keys=False)
