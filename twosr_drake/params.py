@@ -150,17 +150,85 @@ class RobotParams:
 
 
 @dc.dataclass
+class PlanningParams:
+    """VMMP planner settings (paper section 4, reference_facts section 6).
+
+    Args:
+        obstacle_inflation_m: obstacles are grown by this much before the Voronoi analysis
+            (0.02 m in the experiments).
+        safety_margin_m: delta in the clearance threshold tau = a + delta (Lemma 1).
+        edge_samples: k, clearance samples per Voronoi edge (Lemma 1).
+        merge_angle_deg: beta_max, adjacent sections closer than this in direction merge
+            (eq. 18).
+        zigzag_angle_deg: Delta beta_max of the zigzag test (eq. 19).
+        section_split_deg: direction change that starts a new straight section.
+        rear_sample_spacing_m: spacing of the rear control point's samples along its path.
+        fit_weights: (w_m, w_f, w_r) of eq. 20 for the middle, front and rear points.
+        fit_lambda_theta: lambda_theta of eq. 20.
+        fit_lambda_kappa: lambda_kappa of eq. 20.
+        fit_smoothness_diag: diagonal of W in eq. 20 (per unit squared of x, y, theta, k1, k2).
+        fit_position_bound_m: |x, y - S_m(n)| bound of the fit.
+        fit_heading_bound_rad: |theta - gamma_n| bound of the fit.
+        key_curvature_eta_per_m: eta, curvature extrema count only where |kappa| > eta (eq. 21).
+        key_flat_epsilon_per_m: epsilon, mean |dkappa/dn| below which a region is flat (eq. 22).
+        key_flat_min_samples: minimum length of a flat region, in samples.
+        key_min_distance_m: d_min of the proximity filter (eq. 23).
+    """
+
+    obstacle_inflation_m: float = 0.02
+    safety_margin_m: float = 0.005
+    edge_samples: int = 10
+    merge_angle_deg: float = 15.0
+    zigzag_angle_deg: float = 15.0
+    section_split_deg: float = 2.0
+    rear_sample_spacing_m: float = 0.02
+    fit_weights: List[float] = dc.field(default_factory=lambda: [5.0, 1.0, 1.0])
+    fit_lambda_theta: float = 0.001
+    fit_lambda_kappa: float = 0.005
+    fit_smoothness_diag: List[float] = dc.field(default_factory=lambda: [
+        0.01 / 0.06**2, 0.01 / 0.06**2, 0.01 / math.pi**2, 0.01 / 40.8**2, 0.01 / 40.8**2])
+    fit_position_bound_m: float = 0.03
+    fit_heading_bound_rad: float = math.pi / 2
+    key_curvature_eta_per_m: float = 5.0
+    key_flat_epsilon_per_m: float = 0.5
+    key_flat_min_samples: int = 5
+    key_min_distance_m: float = 0.08
+
+    def validate(self, where: str = "planning") -> None:
+        for name in ("obstacle_inflation_m", "safety_margin_m", "fit_lambda_theta",
+                     "fit_lambda_kappa", "key_curvature_eta_per_m", "key_flat_epsilon_per_m",
+                     "key_min_distance_m"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"{where}.{name}", "must be >= 0")
+        for name in ("rear_sample_spacing_m", "fit_position_bound_m", "fit_heading_bound_rad",
+                     "merge_angle_deg", "zigzag_angle_deg", "section_split_deg"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"{where}.{name}", "must be > 0")
+        if self.edge_samples < 2:
+            raise ConfigError(f"{where}.edge_samples", "needs at least 2 samples per edge")
+        if len(self.fit_weights) != 3 or min(self.fit_weights) < 0:
+            raise ConfigError(f"{where}.fit_weights", "needs 3 non-negative weights (w_m, w_f, w_r)")
+        if len(self.fit_smoothness_diag) != 5 or min(self.fit_smoothness_diag) <= 0:
+            raise ConfigError(f"{where}.fit_smoothness_diag", "needs 5 positive entries")
+        if self.key_flat_min_samples < 2:
+            raise ConfigError(f"{where}.key_flat_min_samples", "must be >= 2")
+
+
+@dc.dataclass
 class Params:
     """All parameters of the project, one section per room.
 
     Args:
         robot: geometry, wheels and limits.
+        planning: VMMP planner settings.
     """
 
     robot: RobotParams = dc.field(default_factory=RobotParams)
+    planning: PlanningParams = dc.field(default_factory=PlanningParams)
 
     def validate(self) -> None:
         self.robot.validate("robot")
+        self.planning.validate("planning")
 
 
 def load_params(filename: str | Path | None = None, *, data: str | None = None,

@@ -1,0 +1,249 @@
+"""Forward geometry of the 2SR robot from its configuration q = [x, y, theta, kappa1, kappa2].
+
+Conventions (reference_facts section 2): the body frame {B} sits at the bridge midpoint with
+x_B along the bridge, pointing head -> tail. Segment 1 (head, LU1) lies on -x_B, segment 2
+(tail, LU2) on +x_B; sigma = (-1, +1). A positive curvature turns counter-clockwise walking
+head -> tail. Each segment is a constant-curvature arc of length L (paper section 3 assumptions).
+
+Arc points are written with S(phi) = sin(phi)/phi and C(phi) = (1 - cos(phi))/phi, evaluated by
+their Taylor series near phi = 0, so the geometry is exact and smooth through kappa = 0.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+from shapely.geometry import LineString, Polygon
+from shapely.ops import unary_union
+
+from twosr_drake.params import RobotParams
+
+SIGMA = (-1.0, 1.0)
+"""Side of each segment along x_B: segment 1 (head) on -x_B, segment 2 (tail) on +x_B."""
+
+_SERIES_BELOW = 1e-3
+"""|phi| under which S and C use their series; at 1e-3 the series error is below 1e-19."""
+
+
+def arc_s(phi):
+    """S(phi) = sin(phi) / phi, exact through phi = 0."""
+    phi = np.asarray(phi, dtype=float)
+    small = np.abs(phi) < _SERIES_BELOW
+    safe = np.where(small, 1.0, phi)
+    p2 = phi * phi
+    return np.where(small, 1.0 - p2 / 6.0 + p2 * p2 / 120.0, np.sin(safe) / safe)
+
+
+def arc_c(phi):
+    """C(phi) = (1 - cos(phi)) / phi, exact through phi = 0."""
+    phi = np.asarray(phi, dtype=float)
+    small = np.abs(phi) < _SERIES_BELOW
+    safe = np.where(small, 1.0, phi)
+    p2 = phi * phi
+    return np.where(small, phi / 2.0 - phi * p2 / 24.0 + phi * p2 * p2 / 720.0,
+                    (1.0 - np.cos(safe)) / safe)
+
+
+def arc_s_prime(phi):
+    """dS/dphi = (phi cos(phi) - sin(phi)) / phi^2."""
+    phi = np.asarray(phi, dtype=float)
+    small = np.abs(phi) < _SERIES_BELOW
+    safe = np.where(small, 1.0, phi)
+    p2 = phi * phi
+    return np.where(small, -phi / 3.0 + phi * p2 / 30.0,
+                    (safe * np.cos(safe) - np.sin(safe)) / (safe * safe))
+
+
+def arc_c_prime(phi):
+    """dC/dphi = (phi sin(phi) - (1 - cos(phi))) / phi^2."""
+    phi = np.asarray(phi, dtype=float)
+    small = np.abs(phi) < _SERIES_BELOW
+    safe = np.where(small, 1.0, phi)
+    p2 = phi * phi
+    return np.where(small, 0.5 - p2 / 8.0 + p2 * p2 / 144.0,
+                    (safe * np.sin(safe) - (1.0 - np.cos(safe))) / (safe * safe))
+
+
+def rot(angle: float) -> np.ndarray:
+    """2x2 rotation matrix R(angle)."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s], [s, c]])
+
+
+def tangent(angle: float) -> np.ndarray:
+    """t(angle) = [cos, sin]."""
+    return np.array([np.cos(angle), np.sin(angle)])
+
+
+def normal(angle: float) -> np.ndarray:
+    """n(angle) = [-sin, cos], t rotated by +pi/2."""
+    return np.array([-np.sin(angle), np.cos(angle)])
+
+
+def wrap_angle(angle):
+    """Wrap to [-pi, pi)."""
+    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def segment_point(q, segment: int, arc_length_m, params: RobotParams) -> np.ndarray:
+    """Point of segment 1 or 2 at arc length(s) from {B} (0..L); shape (2,) or (n, 2)."""
+    x, y, theta = q[0], q[1], q[2]
+    sigma = SIGMA[segment - 1]
+    kappa = q[2 + segment]
+    ell = np.asarray(arc_length_m, dtype=float)
+    phi = sigma * kappa * ell
+    local = sigma * ell[..., None] * np.stack([arc_s(phi), arc_c(phi)], axis=-1)
+    return np.array([x, y]) + local @ rot(theta).T
+
+
+def segment_end(q, segment: int, params: RobotParams) -> tuple[np.ndarray, float]:
+    """End point E_j and end heading theta_jE = theta + sigma_j kappa_j L of a segment."""
+    length = params.segment_length_m
+    end = segment_point(q, segment, length, params)
+    return end, q[2] + SIGMA[segment - 1] * q[2 + segment] * length
+
+
+@dc.dataclass(frozen=True)
+class LUPose:
+    """Pose of one locomotion unit: centre (m) and orientation (rad) in the world."""
+
+    center: np.ndarray
+    theta: float
+
+
+@dc.dataclass(frozen=True)
+class RobotGeometry:
+    """Everything the planner, controller and checks need to know of one configuration.
+
+    Fields:
+        q: the configuration [x, y, theta, kappa1, kappa2].
+        segment_ends: E_1, E_2 (2x2, world, m).
+        segment_end_headings: theta_1E, theta_2E (rad); they are also the LU orientations.
+        connector_ends: C_1, C_2, where the bridge meets each LU's corner (2x2).
+        lu_poses: head (LU1) and tail (LU2) poses.
+        lu_corners: 2x4x2 corner points of the two LU squares, counter-clockwise.
+        wheel_positions: 4x2, [head w1, head w2, tail w1, tail w2] (world).
+        wheel_drive_angles: 4 drive directions (world, rad).
+        control_points: VMMP points [head end, middle, tail end] (3x2): the far LU edges on
+            the bridge axis and the body-frame origin.
+        centerline: polyline (n x 2) from C_1 through both arcs to C_2.
+    """
+
+    q: np.ndarray
+    segment_ends: np.ndarray
+    segment_end_headings: np.ndarray
+    connector_ends: np.ndarray
+    lu_poses: tuple[LUPose, LUPose]
+    lu_corners: np.ndarray
+    wheel_positions: np.ndarray
+    wheel_drive_angles: np.ndarray
+    control_points: np.ndarray
+    centerline: np.ndarray
+    bridge_width_m: float
+
+    @property
+    def head_point(self) -> np.ndarray:
+        return self.control_points[0]
+
+    @property
+    def middle_point(self) -> np.ndarray:
+        return self.control_points[1]
+
+    @property
+    def tail_point(self) -> np.ndarray:
+        return self.control_points[2]
+
+    def lu_polygons(self) -> list[Polygon]:
+        return [Polygon(c) for c in self.lu_corners]
+
+    def bridge_polygon(self) -> Polygon:
+        return LineString(self.centerline).buffer(self.bridge_width_m / 2.0, cap_style="flat")
+
+    def footprint(self) -> Polygon:
+        """The robot's outline on the floor: both LU squares and the buffered bridge."""
+        return unary_union([*self.lu_polygons(), self.bridge_polygon()])
+
+
+def lu_poses_and_ends(q, params: RobotParams):
+    """Segment ends, end headings, connector ends and LU centres (the core of the geometry)."""
+    c_len, half_a = params.connector_length_m, params.lu_side_m / 2.0
+    ends, headings, connectors, centers = [], [], [], []
+    for j in (1, 2):
+        sigma = SIGMA[j - 1]
+        end, heading = segment_end(q, j, params)
+        t, n = tangent(heading), normal(heading)
+        connector = end + sigma * c_len * t
+        # The bridge meets each LU at a corner and the LU sits to the right of the axis.
+        center = connector + half_a * (sigma * t - n)
+        ends.append(end)
+        headings.append(heading)
+        connectors.append(connector)
+        centers.append(center)
+    return np.array(ends), np.array(headings), np.array(connectors), np.array(centers)
+
+
+def robot_geometry(q, params: RobotParams | None = None, *, arc_samples: int = 9) -> RobotGeometry:
+    """Geometry of the robot at q; see RobotGeometry for the fields."""
+    params = params if params is not None else RobotParams()
+    q = np.asarray(q, dtype=float)
+    if q.shape != (5,):
+        raise ValueError(f"q must have 5 entries [x, y, theta, kappa1, kappa2], got shape {q.shape}")
+    ends, headings, connectors, centers = lu_poses_and_ends(q, params)
+    half_a = params.lu_side_m / 2.0
+    square = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=float) * half_a
+    wheels_local = [params.head_wheels_m, params.tail_wheels_m]
+    offsets = params.drive_angle_offsets_rad
+    corners, wheel_pos, drive = [], [], []
+    for j in range(2):
+        r = rot(headings[j])
+        corners.append(centers[j] + square @ r.T)
+        for k in range(2):
+            wheel_pos.append(centers[j] + r @ np.asarray(wheels_local[j][k]))
+            drive.append(headings[j] + offsets[2 * j + k])
+    reach = params.connector_length_m + params.lu_side_m
+    control = np.array([ends[0] - reach * tangent(headings[0]), q[:2],
+                        ends[1] + reach * tangent(headings[1])])
+    ell = np.linspace(0.0, params.segment_length_m, arc_samples)
+    head_arc = segment_point(q, 1, ell[::-1], params)
+    tail_arc = segment_point(q, 2, ell[1:], params)
+    centerline = np.vstack([connectors[0], head_arc, tail_arc, connectors[1]])
+    return RobotGeometry(
+        q=q, segment_ends=ends, segment_end_headings=headings, connector_ends=connectors,
+        lu_poses=(LUPose(centers[0], float(headings[0])), LUPose(centers[1], float(headings[1]))),
+        lu_corners=np.array(corners), wheel_positions=np.array(wheel_pos),
+        wheel_drive_angles=np.array(drive), control_points=control, centerline=centerline,
+        bridge_width_m=params.bridge_width_m)
+
+
+def control_points(q, params: RobotParams | None = None) -> np.ndarray:
+    """The three VMMP control points [head end, middle, tail end] (3x2), without shapely."""
+    params = params if params is not None else RobotParams()
+    q = np.asarray(q, dtype=float)
+    reach = params.connector_length_m + params.lu_side_m
+    e1, h1 = segment_end(q, 1, params)
+    e2, h2 = segment_end(q, 2, params)
+    return np.array([e1 - reach * tangent(h1), q[:2], e2 + reach * tangent(h2)])
+
+
+def control_points_jacobian(q, params: RobotParams | None = None) -> np.ndarray:
+    """d(control points)/dq, shape (3, 2, 5), analytic (for the VMMP configuration fit)."""
+    params = params if params is not None else RobotParams()
+    q = np.asarray(q, dtype=float)
+    length = params.segment_length_m
+    reach = params.connector_length_m + params.lu_side_m
+    jac = np.zeros((3, 2, 5))
+    jac[1, :, :2] = np.eye(2)
+    for row, j in ((0, 1), (2, 2)):
+        sigma = SIGMA[j - 1]
+        kappa = q[2 + j]
+        phi = sigma * kappa * length
+        r, dr = rot(q[2]), rot(q[2] + np.pi / 2)
+        local = sigma * length * np.array([arc_s(phi), arc_c(phi)])
+        heading = q[2] + phi
+        # point = [x, y] + R(theta) local + sigma * reach * t(heading)
+        jac[row, :, :2] = np.eye(2)
+        jac[row, :, 2] = dr @ local + sigma * reach * normal(heading)
+        dlocal = sigma * length * np.array([arc_s_prime(phi), arc_c_prime(phi)]) * sigma * length
+        jac[row, :, 2 + j] = r @ dlocal + sigma * reach * normal(heading) * sigma * length
+    return jac
