@@ -1,0 +1,215 @@
+"""Hybrid kinematics of the 2SR robot (paper section 3.1, eq. 1-9): q_dot = J(q, s) u.
+
+q = [x, y, theta, kappa1, kappa2], u = [v_x, v_y, omega, v1, v2]: rigid body-frame velocities
+and the soft velocities of the head (v1) and tail (v2) LU along their cardioids. s = (s1, s2),
+1 where a segment is flexible.
+
+Curvature rates follow the cardioid rate law of eq. 3-4 (K_n) with the mask of eq. 9. The pose
+rows of the soft modes are NOT the public code's (its x, y rows miss the 1/rho factor of eq. 7
+and its tail column turns the wrong way): they are derived from the exact arc geometry by
+holding the stationary LU's segment end (position and heading) fixed while the curvature
+changes at the rate law, which is what paper section 3.1.2 describes for each cardioid:
+
+- head end E1 fixed (heading alpha = theta - kappa1 L): {B} = E1 + L R(alpha) [S, C](kappa1 L),
+  so d{B}/dkappa1 = L^2 R(alpha) [S', C'](kappa1 L) and theta_dot = +L kappa1_dot;
+- tail end E2 fixed (beta = theta + kappa2 L): {B} = E2 - L R(beta) [S, -C](kappa2 L),
+  so d{B}/dkappa2 = -L^2 R(beta) [S', -C'](kappa2 L) and theta_dot = -L kappa2_dot.
+
+(The paper's text "Delta theta_b = (-1)^i Delta kappa_i l" has the sign wrong for i = 1; the LU
+orientations theta -+ kappa_i L are right and are what is used.)
+
+Wheel speeds come from the velocity of each wheel's contact point under q_dot (exact geometry),
+projected on its drive direction: no fixed 20 % ratio for the second wheel.
+"""
+
+from __future__ import annotations
+
+import enum
+from typing import Sequence
+
+import numpy as np
+
+from twosr_drake.geometry import (SIGMA, arc_c, arc_c_prime, arc_s, arc_s_prime, normal,
+                                  rot, segment_end, tangent)
+from twosr_drake.params import RobotParams
+
+
+class StiffnessMode(enum.IntEnum):
+    """The four stiffness modes s = (s1, s2); the value is s1 + 2 s2."""
+
+    RIGID = 0       # "00"
+    HEAD_SOFT = 1   # "10": segment 1 flexible
+    TAIL_SOFT = 2   # "01": segment 2 flexible
+    BOTH_SOFT = 3   # "11"
+
+    @property
+    def label(self) -> str:
+        return f"{int(self) & 1}{int(self) >> 1}"
+
+    @property
+    def stiffness(self) -> tuple[int, int]:
+        return int(self) & 1, int(self) >> 1
+
+    @classmethod
+    def from_stiffness(cls, s) -> "StiffnessMode":
+        """Mode of a stiffness vector [s1, s2]; an entry > 0.5 counts as flexible."""
+        if isinstance(s, StiffnessMode):
+            return s
+        if isinstance(s, str):
+            if s not in ("00", "10", "01", "11"):
+                raise ValueError(f"stiffness mode must be one of 00, 10, 01, 11, got {s!r}")
+            return cls(int(s[0]) + 2 * int(s[1]))
+        if isinstance(s, (int, np.integer)):
+            return cls(int(s))
+        s1, s2 = (float(v) > 0.5 for v in s)
+        return cls(int(s1) + 2 * int(s2))
+
+
+def cardioid_phi(kappa, n: int, params: RobotParams):
+    """Rolling angle phi_n(kappa) on cardioid n (1, 2 or 3), paper eq. 3."""
+    c = params.cardioids[n - 1]
+    return c.phi_min_rad + c.delta_phi_rad * (0.5 - kappa * params.segment_length_m / np.pi)
+
+
+def cardioid_rho(kappa, n: int, params: RobotParams):
+    """Cardioid radius rho_n = 2 r_n (1 - cos phi_n(kappa)), paper eq. 2."""
+    return 2.0 * params.cardioids[n - 1].r_m * (1.0 - np.cos(cardioid_phi(kappa, n, params)))
+
+
+def curvature_rate_gain(kappa, n: int, params: RobotParams):
+    """K_n(kappa) = pi / (L Delta phi_n rho_n(kappa)) (1/m^2): curvature rate per LU speed, eq. 4."""
+    c = params.cardioids[n - 1]
+    return np.pi / (params.segment_length_m * c.delta_phi_rad * cardioid_rho(kappa, n, params))
+
+
+def _head_fixed_column(q, kappa1_rate: float, params: RobotParams) -> np.ndarray:
+    """q_dot per unit speed when the head LU stands still and kappa1 changes at kappa1_rate."""
+    length = params.segment_length_m
+    phi = q[3] * length
+    alpha = q[2] - phi
+    col = np.zeros(5)
+    col[:2] = length**2 * rot(alpha) @ np.array([arc_s_prime(phi), arc_c_prime(phi)]) * kappa1_rate
+    col[2] = length * kappa1_rate
+    col[3] = kappa1_rate
+    return col
+
+
+def _tail_fixed_column(q, kappa2_rate: float, params: RobotParams) -> np.ndarray:
+    """q_dot per unit speed when the tail LU stands still and kappa2 changes at kappa2_rate."""
+    length = params.segment_length_m
+    phi = q[4] * length
+    beta = q[2] + phi
+    col = np.zeros(5)
+    col[:2] = -length**2 * rot(beta) @ np.array([arc_s_prime(phi), -arc_c_prime(phi)]) * kappa2_rate
+    col[2] = -length * kappa2_rate
+    col[4] = kappa2_rate
+    return col
+
+
+def jacobian(q: Sequence[float], s, params: RobotParams | None = None) -> np.ndarray:
+    """The 5x5 hybrid Jacobian J(q, s) of paper eq. 9, q_dot = J u.
+
+    Args:
+        q: configuration [x, y, theta, kappa1, kappa2].
+        s: stiffness [s1, s2], a StiffnessMode, or a label "00"/"10"/"01"/"11".
+        params: robot parameters.
+    """
+    params = params if params is not None else RobotParams()
+    q = np.asarray(q, dtype=float)
+    mode = StiffnessMode.from_stiffness(s)
+    k1, k2 = q[3], q[4]
+    jac = np.zeros((5, 5))
+    if mode == StiffnessMode.RIGID:
+        # eq. 1: body-frame twist rotated into the world; curvatures frozen.
+        jac[:2, :2] = rot(q[2])
+        jac[2, 2] = 1.0
+    elif mode == StiffnessMode.HEAD_SOFT:
+        # v1: cardioid 1, the head LU bends segment 1 around a still body frame.
+        jac[3, 3] = -curvature_rate_gain(k1, 1, params)
+        # v2: cardioid 2, the tail LU drags the body around the still head LU.
+        jac[:, 4] = _head_fixed_column(q, curvature_rate_gain(k1, 2, params), params)
+    elif mode == StiffnessMode.TAIL_SOFT:
+        jac[4, 4] = curvature_rate_gain(k2, 1, params)
+        jac[:, 3] = _tail_fixed_column(q, -curvature_rate_gain(k2, 2, params), params)
+    else:
+        # cardioid 3: v1 moves the head LU around the still tail, v2 the tail around the head;
+        # both curvatures change, each at K_3 of its own curvature.
+        jac[:, 3] = _tail_fixed_column(q, -curvature_rate_gain(k2, 3, params), params)
+        jac[3, 3] = -curvature_rate_gain(k1, 3, params)
+        jac[:, 4] = _head_fixed_column(q, curvature_rate_gain(k1, 3, params), params)
+        jac[4, 4] = curvature_rate_gain(k2, 3, params)
+    return jac
+
+
+def wheel_point_jacobian(q: Sequence[float], params: RobotParams | None = None) -> np.ndarray:
+    """d(wheel contact points)/dq, shape (4, 2, 5), for [head w1, head w2, tail w1, tail w2]."""
+    params = params if params is not None else RobotParams()
+    q = np.asarray(q, dtype=float)
+    length, c_len, half_a = params.segment_length_m, params.connector_length_m, params.lu_side_m / 2
+    wheels_local = [params.head_wheels_m, params.tail_wheels_m]
+    jac = np.zeros((4, 2, 5))
+    for j in (1, 2):
+        sigma = SIGMA[j - 1]
+        phi = sigma * q[2 + j] * length
+        _, heading = segment_end(q, j, params)
+        # d(segment end)/dq
+        d_end = np.zeros((2, 5))
+        d_end[:, :2] = np.eye(2)
+        d_end[:, 2] = rot(q[2] + np.pi / 2) @ (sigma * length * np.array([arc_s(phi), arc_c(phi)]))
+        d_end[:, 2 + j] = rot(q[2]) @ (length**2 * np.array([arc_s_prime(phi), arc_c_prime(phi)]))
+        d_heading = np.zeros(5)
+        d_heading[2] = 1.0
+        d_heading[2 + j] = sigma * length
+        t, n = tangent(heading), normal(heading)
+        # d/dheading of the connector and corner offsets to the LU centre (see geometry).
+        d_offset = sigma * c_len * n + half_a * (sigma * n + t)
+        for k in range(2):
+            d_wheel = rot(heading + np.pi / 2) @ np.asarray(wheels_local[j - 1][k])
+            jac[2 * (j - 1) + k] = d_end + np.outer(d_offset + d_wheel, d_heading)
+    return jac
+
+
+def wheel_drive_directions(q: Sequence[float], params: RobotParams | None = None) -> np.ndarray:
+    """Unit drive directions of the four wheels in the world (4x2)."""
+    params = params if params is not None else RobotParams()
+    q = np.asarray(q, dtype=float)
+    headings = [segment_end(q, j, params)[1] for j in (1, 2)]
+    angles = [headings[i // 2] + params.drive_angle_offsets_rad[i] for i in range(4)]
+    return np.array([tangent(a) for a in angles])
+
+
+def wheel_map(q: Sequence[float], s, params: RobotParams | None = None) -> np.ndarray:
+    """The 4x5 map W(q, s) from u to wheel angular velocities (rad/s): w = W u."""
+    params = params if params is not None else RobotParams()
+    directions = wheel_drive_directions(q, params)
+    points = wheel_point_jacobian(q, params)
+    along = np.einsum("ik,ikj->ij", directions, points)
+    return along @ jacobian(q, s, params) / params.wheel_radius_m
+
+
+def wheel_velocities(q: Sequence[float], s, u: Sequence[float],
+                     params: RobotParams | None = None) -> np.ndarray:
+    """Wheel angular velocities [head w1, head w2, tail w1, tail w2] (rad/s) for command u."""
+    return wheel_map(q, s, params) @ np.asarray(u, dtype=float)
+
+
+def applied_command(q: Sequence[float], s, u: Sequence[float],
+                    params: RobotParams | None = None) -> np.ndarray:
+    """The velocity the robot actually realizes for command u in mode s.
+
+    Scales u by the actuator efficiencies and drops a soft input whose motion would push a
+    curvature past the cable-chain limit +-pi/(2L): the chain is at its stop, so the LU cannot
+    travel further along its cardioid (and the pose coupled to it does not move either).
+    """
+    params = params if params is not None else RobotParams()
+    q = np.asarray(q, dtype=float)
+    eff = params.efficiency
+    applied = np.asarray(u, dtype=float) * np.r_[eff.rigid, eff.soft]
+    jac = jacobian(q, s, params)
+    limit = params.curvature_limit_per_m
+    for k in (3, 4):
+        rates = jac[3:5, k] * applied[k]
+        blocked = ((q[3:5] >= limit) & (rates > 0)) | ((q[3:5] <= -limit) & (rates < 0))
+        if np.any(blocked):
+            applied[k] = 0.0
+    return applied
