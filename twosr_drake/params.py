@@ -215,20 +215,174 @@ class PlanningParams:
 
 
 @dc.dataclass
+class SegmentThermalParams:
+    """Lumped thermal model of one bridge segment: 4 modules and the NTC of its terminal module.
+
+    The heated node lumps the Field's metal with the silicone, shell and coil around it. Values
+    are calibrated against the in-robot transition durations (reference_facts section 4,
+    docs/thermal_calibration.md); they are effective values, not measured material data.
+
+    Args:
+        heat_capacity_J_per_K: sensible heat capacity C of the heated node (solid and liquid).
+        latent_heat_J: heat that melts all the alloy of the segment at the melting point.
+        loss_conductance_W_per_K: conductance G from the heated node to ambient air.
+        sensor_time_constant_s: lag tau_s of the thermistor reading behind the alloy.
+    """
+
+    heat_capacity_J_per_K: float = 5.55
+    latent_heat_J: float = 27.0
+    loss_conductance_W_per_K: float = 0.0447
+    sensor_time_constant_s: float = 4.0
+
+    @property
+    def time_constant_s(self) -> float:
+        """C / G: how fast the heated node relaxes to its steady temperature."""
+        return self.heat_capacity_J_per_K / self.loss_conductance_W_per_K
+
+
+def _default_thermal_segments() -> List[SegmentThermalParams]:
+    # Segment 2 sits in better-insulated chain nodes: it loses heat more slowly (69-79 s to
+    # solidify against 45-58 s for segment 1).
+    return [
+        SegmentThermalParams(heat_capacity_J_per_K=5.55, latent_heat_J=27.0,
+                             loss_conductance_W_per_K=0.0447, sensor_time_constant_s=4.0),
+        SegmentThermalParams(heat_capacity_J_per_K=5.79, latent_heat_J=33.0,
+                             loss_conductance_W_per_K=0.0332, sensor_time_constant_s=4.0),
+    ]
+
+
+@dc.dataclass
+class ThermalParams:
+    """Heaters, alloy and thermistors of the variable-stiffness bridge (paper section 2).
+
+    Args:
+        segments: per-segment thermal parameters (index 0 is segment 1, at the head LU).
+        ambient_degC: air temperature the segments cool towards.
+        melting_point_degC: melting point of Field's metal (32.5 Bi, 51 In, 16.5 Sn wt%).
+        supply_voltage_V: heater supply at full duty (4 x 1.7 ohm at about 1 A: <= 6.8 V).
+        heater_module_resistance_ohm: resistance of one module's coiled copper heater.
+        heater_modules: modules per segment, wired in series.
+        flexible_liquid_fraction: liquid fraction at which a melting segment can bend.
+        rigid_liquid_fraction: liquid fraction at which a solidifying segment is rigid again.
+            Lower than flexible_liquid_fraction, so a segment held at the melting point does
+            not chatter between the two phases.
+    """
+
+    segments: List[SegmentThermalParams] = dc.field(default_factory=_default_thermal_segments)
+    ambient_degC: float = 20.0
+    melting_point_degC: float = 62.0
+    supply_voltage_V: float = 6.8
+    heater_module_resistance_ohm: float = 1.7
+    heater_modules: int = 4
+    flexible_liquid_fraction: float = 0.9
+    rigid_liquid_fraction: float = 0.1
+
+    @property
+    def heater_resistance_ohm(self) -> float:
+        return self.heater_modules * self.heater_module_resistance_ohm
+
+    @property
+    def heater_current_A(self) -> float:
+        return self.supply_voltage_V / self.heater_resistance_ohm
+
+    @property
+    def heater_power_W(self) -> float:
+        """Electrical power of one segment's heater at full duty, V^2 / R."""
+        return self.supply_voltage_V ** 2 / self.heater_resistance_ohm
+
+    def validate(self, where: str = "thermal") -> None:
+        """Raise ConfigError naming the field when a value is not physical."""
+        for name in ("supply_voltage_V", "heater_module_resistance_ohm", "heater_modules"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"{where}.{name}", f"must be > 0, got {getattr(self, name)!r}")
+        if not self.ambient_degC < self.melting_point_degC:
+            raise ConfigError(f"{where}.ambient_degC", "must be below melting_point_degC")
+        if not 0.0 <= self.rigid_liquid_fraction < self.flexible_liquid_fraction <= 1.0:
+            raise ConfigError(f"{where}.rigid_liquid_fraction",
+                              "needs 0 <= rigid_liquid_fraction < flexible_liquid_fraction <= 1")
+        if len(self.segments) != 2:
+            raise ConfigError(f"{where}.segments", f"needs 2 segments, got {len(self.segments)}")
+        for i, seg in enumerate(self.segments):
+            for name in ("heat_capacity_J_per_K", "latent_heat_J", "loss_conductance_W_per_K",
+                         "sensor_time_constant_s"):
+                value = getattr(seg, name)
+                if not (math.isfinite(value) and value > 0):
+                    raise ConfigError(f"{where}.segments[{i}].{name}", f"must be > 0, got {value!r}")
+            # The closed-form transition times assume the thermistor is faster than the node.
+            if not seg.sensor_time_constant_s < seg.time_constant_s:
+                raise ConfigError(f"{where}.segments[{i}].sensor_time_constant_s",
+                                  "must be shorter than heat_capacity / loss_conductance")
+
+
+@dc.dataclass
+class StiffnessFSMParams:
+    """The stiffness finite-state machine of the LU firmware (reference_facts section 4).
+
+    Args:
+        control_period_s: period of the FSM update and of the heater duty it holds.
+        melt_threshold_degC: a melting segment is believed flexible once its sensor reads this.
+        solidify_threshold_degC: a solidifying segment is believed rigid once its sensor reads
+            this (the gap to melt_threshold_degC covers the alloy's thermal hysteresis).
+        hold_setpoint_degC: the thermostat holds a flexible segment's sensor near this.
+        thermostat_gain_per_K: duty per kelvin below hold_setpoint_degC (proportional band).
+        melt_duty: heater duty while melting.
+        max_temperature_degC: above this sensor reading the segment faults, heater off.
+        sensor_min_degC: lowest reading the NTC calibration covers; below it the sensor faults.
+        sensor_max_degC: highest reading the NTC calibration covers; above it the sensor faults.
+        melt_timeout_s: a segment still melting after this long faults.
+        solidify_timeout_s: a segment still solidifying after this long faults (longer than
+            the 65-146 s seen after overheating to 68-80 degC).
+    """
+
+    control_period_s: float = 0.1
+    melt_threshold_degC: float = 62.0
+    solidify_threshold_degC: float = 53.0
+    hold_setpoint_degC: float = 63.0
+    thermostat_gain_per_K: float = 1.0
+    melt_duty: float = 1.0
+    max_temperature_degC: float = 85.0
+    sensor_min_degC: float = -20.0
+    sensor_max_degC: float = 125.0
+    melt_timeout_s: float = 120.0
+    solidify_timeout_s: float = 240.0
+
+    def validate(self, where: str = "fsm") -> None:
+        """Raise ConfigError naming the field when a value is not usable."""
+        for name in ("control_period_s", "thermostat_gain_per_K", "melt_timeout_s",
+                     "solidify_timeout_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError(f"{where}.{name}", f"must be a positive finite number, got {value!r}")
+        if not 0.0 < self.melt_duty <= 1.0:
+            raise ConfigError(f"{where}.melt_duty", "must be in (0, 1]")
+        order = ["sensor_min_degC", "solidify_threshold_degC", "melt_threshold_degC",
+                 "hold_setpoint_degC", "max_temperature_degC", "sensor_max_degC"]
+        for low, high in zip(order, order[1:]):
+            if not getattr(self, low) < getattr(self, high):
+                raise ConfigError(f"{where}.{high}", f"must be above {low}")
+
+
+@dc.dataclass
 class Params:
     """All parameters of the project, one section per room.
 
     Args:
         robot: geometry, wheels and limits.
         planning: VMMP planner settings.
+        thermal: heaters, alloy and thermistors of the bridge.
+        fsm: the stiffness finite-state machine.
     """
 
     robot: RobotParams = dc.field(default_factory=RobotParams)
     planning: PlanningParams = dc.field(default_factory=PlanningParams)
+    thermal: ThermalParams = dc.field(default_factory=ThermalParams)
+    fsm: StiffnessFSMParams = dc.field(default_factory=StiffnessFSMParams)
 
     def validate(self) -> None:
         self.robot.validate("robot")
         self.planning.validate("planning")
+        self.thermal.validate("thermal")
+        self.fsm.validate("fsm")
 
 
 def load_params(filename: str | Path | None = None, *, data: str | None = None,
