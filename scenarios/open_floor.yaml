@@ -11,6 +11,6 @@ duration_s: 300.0
 # drive rigid, bend segment 1 with the head LU, bend segment 2 with the tail LU, drive on.
 schedule:
   - {duration_s: 4.0, velocity_command: [0.04, 0.02, 0.1, 0.0, 0.0], stiffness: [0, 0]}
-  - {duration_s: 3.0, velocity_command: [0.0, 0.0, 0.0, -0.02, 0.0], stiffness: [1, 0]}
-  - {duration_s: 3.0, velocity_command: [0.0, 0.0, 0.0, 0.0, 0.02], stiffness: [0, 1]}
+  - {duration_s: 3.5, velocity_command: [0.0, 0.0, 0.0, -0.01, 0.0], stiffness: [1, 0]}
+  - {duration_s: 3.0, velocity_command: [0.0, 0.0, 0.0, 0.0, -0.01], stiffness: [0, 1]}
   - {duration_s: 4.0, velocity_command: [0.03, 0.0, -0.15, 0.0, 0.0], stiffness: [0, 0]}

@@ -127,7 +127,8 @@ class RobotGeometry:
         wheel_drive_angles: 4 drive directions (world, rad).
         control_points: VMMP points [head end, middle, tail end] (3x2): the far LU edges on
             the bridge axis and the body-frame origin.
-        centerline: polyline (n x 2) from C_1 through both arcs to C_2.
+        centerline: polyline (n x 2) from C_1 through both arcs to C_2, each end run half a
+            bridge width into its LU.
     """
 
     q: np.ndarray
@@ -207,7 +208,11 @@ def robot_geometry(q, params: RobotParams | None = None, *, arc_samples: int = 9
     ell = np.linspace(0.0, params.segment_length_m, arc_samples)
     head_arc = segment_point(q, 1, ell[::-1], params)
     tail_arc = segment_point(q, 2, ell[1:], params)
-    centerline = np.vstack([connectors[0], head_arc, tail_arc, connectors[1]])
+    # The chain meets each LU only at a corner; running the centreline half a bridge width into
+    # the LU makes the footprint one polygon instead of pieces touching along an edge.
+    overlap = params.bridge_width_m / 2.0
+    centerline = np.vstack([connectors[0] - overlap * tangent(headings[0]), head_arc, tail_arc,
+                            connectors[1] + overlap * tangent(headings[1])])
     return RobotGeometry(
         q=q, segment_ends=ends, segment_end_headings=headings, connector_ends=connectors,
         lu_poses=(LUPose(centers[0], float(headings[0])), LUPose(centers[1], float(headings[1]))),

@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Installs twosr-drake into ./.venv (Graphviz from Debian's packages when we may install it),
+# then simulates the default scenario and writes its report to out/open_floor/.
+# Usage: ./setup.sh            install and run the default scenario
+#        ./setup.sh --no-run   install only (what .ci/run does)
+set -euo pipefail
+cd "$(dirname "$0")"
+
+if ! command -v dot >/dev/null 2>&1; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+    echo "setup: installing graphviz (diagram SVGs)"
+    apt-get update -qq >/dev/null && apt-get install -y -qq graphviz >/dev/null
+  else
+    echo "setup: graphviz 'dot' not found and cannot apt-get it; reports will hold diagram.dot instead of SVG"
+  fi
+fi
+
+PYTHON=${PYTHON:-python3.11}
+command -v "$PYTHON" >/dev/null 2>&1 || PYTHON=python3
+[ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
+.venv/bin/python -m pip install --quiet --upgrade pip >/dev/null
+.venv/bin/python -m pip install --quiet -e ".[test]"
+
+if [ "${1:-}" != "--no-run" ]; then
+  .venv/bin/twosr simulate scenarios/open_floor.yaml --out out/open_floor
+fi
