@@ -131,7 +131,7 @@ paper section 3.1.2: cardioid 1 keeps {B} (and so the far LU) still, cardioid 2 
 LU that is not driven still."""
 
 
-def reference_jacobian(q, mode, h=1e-6):
+def reference_jacobian(q, mode, h=1e-4):
     """J built independently: rigid rows from eq. 1; soft columns from the rate law and the body
     pose of body_with_end_fixed, differentiated by central differences."""
     q = np.asarray(q, dtype=float)
