@@ -1,0 +1,98 @@
+"""StiffnessFSM: the LU firmware's stiffness state machine for both segments."""
+
+from __future__ import annotations
+
+from typing import List, Sequence
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+
+from twosr_drake import stiffness
+from twosr_drake.params import StiffnessFSMParams
+from twosr_drake.stiffness import FaultReason, FsmState, SegmentFsm
+
+
+class StiffnessFSM(LeafSystem):
+    """One stiffness FSM per segment (twosr_drake.stiffness), updated every control period.
+
+    Input ports:
+        stiffness_request (2): per segment -1 solidify, 0 keep, +1 melt, 2 reset a FAULT.
+        sensor_temperature (2): the thermistor readings (degC).
+    Output ports:
+        heater_duty (2): duty held until the next update (zero-order hold), 0..1.
+        believed_stiffness (2): 1 where the FSM believes the segment can bend, else 0.
+        transition_in_progress (1): 1 while any segment is melting, solidifying or faulted
+            (the wheels must be held still).
+        fsm_state (2): FsmState codes (RIGID 0, MELTING 1, FLEXIBLE 2, SOLIDIFYING 3, FAULT 4).
+        fault (2): FaultReason codes (NONE 0, OVER_TEMPERATURE 1, SENSOR_NOT_A_NUMBER 2,
+            SENSOR_OUT_OF_RANGE 3, TIMEOUT 4).
+
+    Discrete state: state codes, fault reasons, entry times and heater duties, all per
+    segment. Every output depends on state only, so the FSM closes a loop with the thermal
+    bridge without an algebraic loop.
+    """
+
+    def __init__(self, params: StiffnessFSMParams | None = None):
+        super().__init__()
+        self._params = params if params is not None else StiffnessFSMParams()
+        self._request_port = self.DeclareVectorInputPort("stiffness_request", 2)
+        self._sensor_port = self.DeclareVectorInputPort("sensor_temperature", 2)
+        self._state_index = self.DeclareDiscreteState(BasicVector([float(FsmState.RIGID)] * 2))
+        self._reason_index = self.DeclareDiscreteState(BasicVector([float(FaultReason.NONE)] * 2))
+        self._entered_index = self.DeclareDiscreteState(2)
+        self._duty_index = self.DeclareDiscreteState(2)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._params.control_period_s, 0.0, self._update)
+        self.DeclareStateOutputPort("heater_duty", self._duty_index)
+        states_only = {self.discrete_state_ticket(self._state_index)}
+        self.DeclareVectorOutputPort("believed_stiffness", 2, self._calc_belief,
+                                     prerequisites_of_calc=states_only)
+        self.DeclareVectorOutputPort("transition_in_progress", 1, self._calc_in_transition,
+                                     prerequisites_of_calc=states_only)
+        self.DeclareStateOutputPort("fsm_state", self._state_index)
+        self.DeclareStateOutputPort("fault", self._reason_index)
+
+    def segment_states(self, context) -> List[SegmentFsm]:
+        """The FSM's memory of each segment in a context of this system."""
+        states = context.get_discrete_state(self._state_index).get_value()
+        reasons = context.get_discrete_state(self._reason_index).get_value()
+        entered = context.get_discrete_state(self._entered_index).get_value()
+        return [SegmentFsm(FsmState(int(states[i])), FaultReason(int(reasons[i])), float(entered[i]))
+                for i in (0, 1)]
+
+    def set_segment_states(self, context, segments: Sequence[SegmentFsm]) -> None:
+        """Start the FSM in given states (e.g. FLEXIBLE for a robot that starts soft).
+
+        The heater duty is left as it is; the first update sets it.
+
+        Args:
+            context: this system's context.
+            segments: the memory of segment 1 and segment 2.
+        """
+        context.SetDiscreteState(self._state_index, [float(s.state) for s in segments])
+        context.SetDiscreteState(self._reason_index, [float(s.reason) for s in segments])
+        context.SetDiscreteState(self._entered_index, [s.entered_s for s in segments])
+
+    def fault_reason(self, context) -> List[FaultReason]:
+        """Why each segment is in FAULT (FaultReason.NONE where it is not)."""
+        return [s.reason for s in self.segment_states(context)]
+
+    def _update(self, context, discrete_state):
+        requests = self._request_port.Eval(context)
+        sensor = self._sensor_port.Eval(context)
+        now = context.get_time()
+        new = [stiffness.step(old, stiffness.decode_request(requests[i]), sensor[i], now, self._params)
+               for i, old in enumerate(self.segment_states(context))]
+        # The duty follows the state after the step: a fault turns the heater off at once.
+        duty = [stiffness.heater_duty(s.state, sensor[i], self._params) for i, s in enumerate(new)]
+        discrete_state.get_mutable_vector(self._state_index).SetFromVector([float(s.state) for s in new])
+        discrete_state.get_mutable_vector(self._reason_index).SetFromVector([float(s.reason) for s in new])
+        discrete_state.get_mutable_vector(self._entered_index).SetFromVector([s.entered_s for s in new])
+        discrete_state.get_mutable_vector(self._duty_index).SetFromVector(duty)
+        return EventStatus.Succeeded()
+
+    def _calc_belief(self, context, output):
+        output.SetFromVector([stiffness.believed_stiffness(s.state) for s in self.segment_states(context)])
+
+    def _calc_in_transition(self, context, output):
+        busy = any(stiffness.in_transition(s.state) for s in self.segment_states(context))
+        output.SetFromVector(np.array([1.0 if busy else 0.0]))
