@@ -363,6 +363,66 @@ class StiffnessFSMParams:
 
 
 @dc.dataclass
+class HardwareParams:
+    """The link to the real robot: the LU serial line, motion capture and the safety watchdogs.
+
+    Args:
+        serial_port: pyserial port name or URL of the radio bridge that reaches both LUs
+            ("/dev/ttyUSB0", "COM7"; "loop://" in tests).
+        baudrate: serial speed; the public firmware runs at 115200.
+        framing: "legacy" (the public firmware's ASCII lines, no checksum) or "checked"
+            (versioned binary frames with sequence number and CRC-32; needs firmware that
+            speaks it).
+        agent_id: robot id sent with every command; set it to the id flashed into the LUs.
+        control_period_s: one command frame per period (the public code ran at 4-5 Hz).
+        link_timeout_s: a segment temperature that has not arrived for this long means the
+            link is lost; several telemetry periods, so one dropped line does not stop the robot.
+        mocap_timeout_s: a motion-capture estimate older than this is stale (Motive streams
+            at 120 Hz, so this is many dropped frames but only a few control periods).
+        write_timeout_s: a serial write still blocked after this long counts as a lost link.
+        mocap_spline_samples: samples along the bridge spline per estimate, for the arc length
+            and the curvature integrals.
+        mocap_min_bridge_markers: fewer bridge markers than this give no estimate (a cubic
+            spline needs four points).
+    """
+
+    serial_port: str = "/dev/ttyUSB0"
+    baudrate: int = 115200
+    framing: str = "legacy"
+    agent_id: int = 1
+    control_period_s: float = 0.2
+    link_timeout_s: float = 1.0
+    mocap_timeout_s: float = 0.5
+    write_timeout_s: float = 0.05
+    mocap_spline_samples: int = 401
+    mocap_min_bridge_markers: int = 4
+
+    def validate(self, where: str = "hardware") -> None:
+        """Raise ConfigError naming the field when a value is not usable."""
+        if not self.serial_port:
+            raise ConfigError(f"{where}.serial_port", "must name a port")
+        if self.framing not in ("legacy", "checked"):
+            raise ConfigError(f"{where}.framing", f"must be 'legacy' or 'checked', got {self.framing!r}")
+        if not 0 <= self.agent_id <= 255:
+            raise ConfigError(f"{where}.agent_id", "must fit one byte (0..255)")
+        for name in ("baudrate", "control_period_s", "link_timeout_s", "mocap_timeout_s",
+                     "write_timeout_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ConfigError(f"{where}.{name}", f"must be a positive finite number, got {value!r}")
+        # A watchdog shorter than the period it is checked at would fire between two reads.
+        for name in ("link_timeout_s", "mocap_timeout_s"):
+            if not getattr(self, name) > self.control_period_s:
+                raise ConfigError(f"{where}.{name}", "must be longer than control_period_s")
+        if not self.write_timeout_s < self.control_period_s:
+            raise ConfigError(f"{where}.write_timeout_s", "must be shorter than control_period_s")
+        if self.mocap_min_bridge_markers < 4:
+            raise ConfigError(f"{where}.mocap_min_bridge_markers", "a cubic spline needs >= 4 markers")
+        if self.mocap_spline_samples < 3:
+            raise ConfigError(f"{where}.mocap_spline_samples", "must be >= 3")
+
+
+@dc.dataclass
 class Params:
     """All parameters of the project, one section per room.
 
@@ -371,18 +431,21 @@ class Params:
         planning: VMMP planner settings.
         thermal: heaters, alloy and thermistors of the bridge.
         fsm: the stiffness finite-state machine.
+        hardware: the link to the real robot and its safety watchdogs.
     """
 
     robot: RobotParams = dc.field(default_factory=RobotParams)
     planning: PlanningParams = dc.field(default_factory=PlanningParams)
     thermal: ThermalParams = dc.field(default_factory=ThermalParams)
     fsm: StiffnessFSMParams = dc.field(default_factory=StiffnessFSMParams)
+    hardware: HardwareParams = dc.field(default_factory=HardwareParams)
 
     def validate(self) -> None:
         self.robot.validate("robot")
         self.planning.validate("planning")
         self.thermal.validate("thermal")
         self.fsm.validate("fsm")
+        self.hardware.validate("hardware")
 
 
 def load_params(filename: str | Path | None = None, *, data: str | None = None,
