@@ -423,6 +423,109 @@ class HardwareParams:
 
 
 @dc.dataclass
+class ControlParams:
+    """Mode-switched MPC and Motion & Morphology supervisor (paper section 3.2, eq. 10).
+
+    Velocity limits and weights start from the public code's values (reference_facts
+    section 5); the horizon is long enough to see the target (the public code's 0.1 s was not).
+
+    Args:
+        horizon_steps: N, prediction steps of every MPC.
+        horizon_dt_s: Delta t of one prediction step (N * dt is the horizon in seconds).
+        control_period_s: period of the MPC solve and of the supervisor update.
+        solver: "osqp" (the linearized QP) or "snopt" (the nonlinear program with J(q_k) at
+            every stage).
+        linearization: where the QP evaluates J: "trajectory" (along the previous plan rolled
+            out through the kinematics) or "initial" (J(q_0) at every stage).
+        rigid_state_weights: diagonal of Q in mode 00 on [x, y, theta, kappa1, kappa2].
+        rigid_input_weights: diagonal of R on [v_x, v_y, omega].
+        soft_state_weights: diagonal of Q in the soft modes.
+        soft_input_weights: diagonal of R on [v1, v2].
+        rigid_velocity_limits: |v_x|, |v_y| (m/s) and |omega| (rad/s) bounds.
+        soft_velocity_limit_m_s: |v_j| bound of the LU speeds in the soft modes.
+        rigid_rate_limits: bounds on the change of [v_x, v_y, omega] per second.
+        soft_rate_limit_m_s2: bound on the change of v_j per second.
+        wheel_speed_margin: fraction of w_max the MPC leaves free, because the plant's wheel
+            map changes with the curvature during a control period while the QP uses W(q_0).
+        snopt_major_iterations: SNOPT major-iteration limit of the nonlinear variant.
+        dkappa_min_per_m: a segment is softened when |kappa_i* - kappa_i| exceeds this.
+        shape_tolerance_per_m: a flexible segment is solidified once its curvature error is
+            below this (tighter than dkappa_min_per_m, so a solid segment stays settled).
+        shape_stall_s: a shaping phase that has not improved the curvature error by
+            shape_progress_per_m for this long is over (mode 11 cannot reach every shape).
+        shape_progress_per_m: curvature-error decrease that counts as progress.
+        position_tolerance_m: the target is reached with the position within this.
+        angle_tolerance_rad: the target is reached with the heading within this.
+        shape_strategy: which segments to soften when both need shaping: "sequential" (one
+            after the other), "pipelined" (one after the other, melting the next while the
+            previous solidifies), "simultaneous" (both at once, mode 11), or "auto" (mode 11
+            when the target shape lies on the mode-11 reachable curve, else "pipelined").
+            See benchmarks/soften_strategy.py for the measured times.
+    """
+
+    horizon_steps: int = 10
+    horizon_dt_s: float = 0.1
+    control_period_s: float = 0.1
+    solver: str = "osqp"
+    linearization: str = "trajectory"
+    rigid_state_weights: List[float] = dc.field(default_factory=lambda: [10.0, 10.0, 2.0, 0.0, 0.0])
+    rigid_input_weights: List[float] = dc.field(default_factory=lambda: [0.6, 1.4, 0.7])
+    soft_state_weights: List[float] = dc.field(default_factory=lambda: [3.0, 3.0, 1.0, 0.05, 0.05])
+    soft_input_weights: List[float] = dc.field(default_factory=lambda: [1.0, 1.0])
+    rigid_velocity_limits: List[float] = dc.field(default_factory=lambda: [0.09, 0.07, 0.7])
+    soft_velocity_limit_m_s: float = 0.05
+    rigid_rate_limits: List[float] = dc.field(default_factory=lambda: [0.5, 0.5, 5.0])
+    soft_rate_limit_m_s2: float = 0.25
+    wheel_speed_margin: float = 0.02
+    snopt_major_iterations: int = 100
+    dkappa_min_per_m: float = 4.0
+    shape_tolerance_per_m: float = 1.0
+    shape_stall_s: float = 5.0
+    shape_progress_per_m: float = 0.2
+    position_tolerance_m: float = 0.018
+    angle_tolerance_rad: float = 0.05
+    shape_strategy: str = "auto"
+
+    def validate(self, where: str = "control") -> None:
+        """Raise ConfigError naming the field when a value is not usable."""
+        if self.horizon_steps < 1:
+            raise ConfigError(f"{where}.horizon_steps", "must be >= 1")
+        for name in ("horizon_dt_s", "control_period_s", "soft_velocity_limit_m_s",
+                     "soft_rate_limit_m_s2", "dkappa_min_per_m", "shape_tolerance_per_m",
+                     "shape_stall_s", "shape_progress_per_m", "position_tolerance_m",
+                     "angle_tolerance_rad"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ConfigError(f"{where}.{name}", f"must be a positive finite number, got {value!r}")
+        if self.solver not in ("osqp", "snopt"):
+            raise ConfigError(f"{where}.solver", f"must be 'osqp' or 'snopt', got {self.solver!r}")
+        if self.linearization not in ("trajectory", "initial"):
+            raise ConfigError(f"{where}.linearization",
+                              f"must be 'trajectory' or 'initial', got {self.linearization!r}")
+        if self.shape_strategy not in ("sequential", "pipelined", "simultaneous", "auto"):
+            raise ConfigError(f"{where}.shape_strategy", "must be one of sequential, pipelined, "
+                              f"simultaneous, auto; got {self.shape_strategy!r}")
+        for name, n in (("rigid_state_weights", 5), ("soft_state_weights", 5),
+                        ("rigid_input_weights", 3), ("soft_input_weights", 2)):
+            values = getattr(self, name)
+            if len(values) != n or min(values) < 0:
+                raise ConfigError(f"{where}.{name}", f"needs {n} non-negative weights")
+        for name in ("rigid_input_weights", "soft_input_weights"):
+            if min(getattr(self, name)) <= 0:
+                raise ConfigError(f"{where}.{name}", "input weights must be > 0 (R positive definite)")
+        for name in ("rigid_velocity_limits", "rigid_rate_limits"):
+            values = getattr(self, name)
+            if len(values) != 3 or min(values) <= 0:
+                raise ConfigError(f"{where}.{name}", "needs 3 positive limits")
+        if not 0 <= self.wheel_speed_margin < 1:
+            raise ConfigError(f"{where}.wheel_speed_margin", "must be in [0, 1)")
+        if self.snopt_major_iterations < 1:
+            raise ConfigError(f"{where}.snopt_major_iterations", "must be >= 1")
+        if not self.shape_tolerance_per_m < self.dkappa_min_per_m:
+            raise ConfigError(f"{where}.shape_tolerance_per_m", "must be below dkappa_min_per_m")
+
+
+@dc.dataclass
 class Params:
     """All parameters of the project, one section per room.
 
@@ -432,6 +535,7 @@ class Params:
         thermal: heaters, alloy and thermistors of the bridge.
         fsm: the stiffness finite-state machine.
         hardware: the link to the real robot and its safety watchdogs.
+        control: the mode-switched MPC and the Motion & Morphology supervisor.
     """
 
     robot: RobotParams = dc.field(default_factory=RobotParams)
@@ -439,6 +543,7 @@ class Params:
     thermal: ThermalParams = dc.field(default_factory=ThermalParams)
     fsm: StiffnessFSMParams = dc.field(default_factory=StiffnessFSMParams)
     hardware: HardwareParams = dc.field(default_factory=HardwareParams)
+    control: ControlParams = dc.field(default_factory=ControlParams)
 
     def validate(self) -> None:
         self.robot.validate("robot")
@@ -446,6 +551,7 @@ class Params:
         self.thermal.validate("thermal")
         self.fsm.validate("fsm")
         self.hardware.validate("hardware")
+        self.control.validate("control")
 
 
 def load_params(filename: str | Path | None = None, *, data: str | None = None,
