@@ -1,0 +1,168 @@
+"""Parameters: reference_facts section 1 defaults, YAML loading and overrides, validation, and the
+typed YAML round trip."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from twosr_drake.errors import ConfigError
+from twosr_drake.params import (CardioidParams, Params, PlanningParams, RobotParams, load_params)
+from twosr_drake.yaml_io import dump_typed, load_typed, to_plain
+
+
+def test_defaults_are_reference_facts_section_1():
+    r = RobotParams()
+    assert r.segment_length_m == 0.077
+    assert r.connector_length_m == 0.032
+    assert r.lu_side_m == 0.042
+    assert r.wheel_radius_m == 0.010
+    assert r.wheel_speed_limit_rad_s == 10.0 and r.wheel_speed_clip_rad_s == 15.0
+    assert r.robot_width_m == 0.07
+    table = [(0.021, 2.42, 3.87, 0.006), (0.049, 2.19, 4.09, 0.042), (0.043, 1.73, 4.56, 0.015)]
+    assert [(c.r_m, c.phi_min_rad, c.phi_max_rad, c.x_offset_m) for c in r.cardioids] == table
+    assert r.head_wheels_m == [[-0.0275, 0.0], [0.0105, -0.0275]]
+    assert r.tail_wheels_m == [[0.0275, 0.0], [-0.0105, -0.027]]
+    assert r.drive_angle_offsets_rad == [math.pi / 2, math.pi, -math.pi / 2, math.pi]
+    assert r.efficiency.rigid == [1.0, 1.0, 1.0] and r.efficiency.soft == [1.0, 1.0]
+    assert r.curvature_limit_per_m == pytest.approx(20.40, abs=0.005)
+    assert r.tip_to_tip_m == pytest.approx(0.302, abs=1e-12)
+    assert CardioidParams(r_m=1, phi_min_rad=2.0, phi_max_rad=3.5).delta_phi_rad == 1.5
+    p = PlanningParams()
+    assert p.obstacle_inflation_m == 0.02
+    assert p.merge_angle_deg == 15.0 and p.zigzag_angle_deg == 15.0
+    assert p.fit_weights == [5.0, 1.0, 1.0]
+    assert p.key_curvature_eta_per_m == 5.0 and p.key_min_distance_m == 0.08
+    Params().validate()
+
+
+def test_instances_do_not_share_mutable_defaults():
+    a, b = RobotParams(), RobotParams()
+    a.cardioids[0].r_m = 1.0
+    a.head_wheels_m[0][0] = 5.0
+    assert b.cardioids[0].r_m == 0.021 and b.head_wheels_m[0][0] == -0.0275
+
+
+def test_inline_override_keeps_other_defaults():
+    p = load_params(data="robot: {lu_side_m: 0.047, efficiency: {rigid: [0.42, 0.54, 0.59]}}")
+    assert p.robot.lu_side_m == 0.047
+    assert p.robot.efficiency.rigid == [0.42, 0.54, 0.59] and p.robot.efficiency.soft == [1.0, 1.0]
+    assert p.robot.segment_length_m == 0.077
+    assert p.planning == PlanningParams()
+    assert p.robot.tip_to_tip_m == pytest.approx(2 * (0.077 + 0.032 + 0.047))
+
+
+def test_file_then_inline_override(tmp_path):
+    path = tmp_path / "robot.yaml"
+    path.write_text("robot:\n  segment_length_m: 0.080\n  lu_side_m: 0.047\nplanning: {edge_samples: 7}\n")
+    p = load_params(path)
+    assert p.robot.segment_length_m == 0.080 and p.robot.lu_side_m == 0.047
+    assert p.planning.edge_samples == 7
+    assert p.robot.curvature_limit_per_m == pytest.approx(math.pi / 0.16)
+    p = load_params(path, data="robot: {lu_side_m: 0.050}")
+    assert p.robot.lu_side_m == 0.050 and p.robot.segment_length_m == 0.080
+    # a list replaces the default whole
+    p = load_params(data="robot: {cardioids: [{r_m: 0.02, phi_min_rad: 2.4, phi_max_rad: 3.9}, "
+                    "{r_m: 0.05, phi_min_rad: 2.2, phi_max_rad: 4.1}, "
+                    "{r_m: 0.04, phi_min_rad: 1.7, phi_max_rad: 4.5}]}")
+    assert [c.r_m for c in p.robot.cardioids] == [0.02, 0.05, 0.04]
+    assert p.robot.cardioids[0].x_offset_m == 0.0
+
+
+def test_defaults_argument_is_not_mutated():
+    base = Params()
+    load_params(data="robot: {lu_side_m: 0.047}", defaults=base)
+    assert base.robot.lu_side_m == 0.042
+
+
+@pytest.mark.parametrize("data,fragments", [
+    ("robot: {lu_sid_m: 0.047}", ["robot", "lu_sid_m", "unknown keys"]),
+    ("robt: {}", ["<top>", "robt", "unknown keys"]),
+    ("robot: {efficiency: {hard: [1]}}", ["robot.efficiency", "hard", "unknown keys"]),
+    ("robot: {cardioids: [{radius: 1}]}", ["robot.cardioids[0]", "radius", "unknown keys"]),
+    ("robot: {lu_side_m: big}", ["robot.lu_side_m", "must be a number"]),
+    ("robot: {lu_side_m: true}", ["robot.lu_side_m", "must be a number"]),
+    ("robot: {lu_side_m: .nan}", ["robot.lu_side_m", "finite"]),
+    ("planning: {edge_samples: 2.5}", ["planning.edge_samples", "integer"]),
+    ("robot: {head_wheels_m: 3}", ["robot.head_wheels_m", "list"]),
+    ("robot: 3", ["robot", "mapping"]),
+])
+def test_load_errors_name_source_field_and_reason(data, fragments):
+    with pytest.raises(ConfigError) as info:
+        load_params(data=data)
+    message = str(info.value)
+    assert "<inline>" in message
+    for f in fragments:
+        assert f in message, (f, message)
+
+
+@pytest.mark.parametrize("data,field,reason", [
+    ("robot: {segment_length_m: 0.0}", "robot.segment_length_m", "positive"),
+    ("robot: {lu_side_m: -0.04}", "robot.lu_side_m", "positive"),
+    ("robot: {wheel_radius_m: -1}", "robot.wheel_radius_m", "positive"),
+    ("robot: {cardioids: [{r_m: 0.02, phi_min_rad: 2.4, phi_max_rad: 3.9}]}", "robot.cardioids",
+     "needs 3"),
+    ("robot: {cardioids: [{r_m: 0.02, phi_min_rad: 3.9, phi_max_rad: 2.4}, "
+     "{r_m: 0.05, phi_min_rad: 2.2, phi_max_rad: 4.1}, {r_m: 0.04, phi_min_rad: 1.7, phi_max_rad: 4.5}]}",
+     "robot.cardioids[0]", "phi_max_rad > phi_min_rad"),
+    ("robot: {cardioids: [{r_m: 0.02, phi_min_rad: 0.01, phi_max_rad: 3.9}, "
+     "{r_m: 0.05, phi_min_rad: 2.2, phi_max_rad: 4.1}, {r_m: 0.04, phi_min_rad: 1.7, phi_max_rad: 4.5}]}",
+     "robot.cardioids[0]", "cusp"),
+    ("robot: {head_wheels_m: [[0, 0]]}", "robot.head_wheels_m", "two [x, y]"),
+    ("robot: {tail_wheels_m: [[0, 0], [1, 2, 3]]}", "robot.tail_wheels_m", "two [x, y]"),
+    ("robot: {drive_angle_offsets_rad: [0, 1]}", "robot.drive_angle_offsets_rad", "4 angles"),
+    ("robot: {efficiency: {soft: [1.0]}}", "robot.efficiency", "2 soft"),
+    ("robot: {wheel_speed_clip_rad_s: 5.0}", "robot.wheel_speed_clip_rad_s", ">= wheel_speed_limit"),
+    ("planning: {obstacle_inflation_m: -0.01}", "planning.obstacle_inflation_m", ">= 0"),
+    ("planning: {merge_angle_deg: 0}", "planning.merge_angle_deg", "> 0"),
+    ("planning: {edge_samples: 1}", "planning.edge_samples", "at least 2"),
+    ("planning: {fit_weights: [1, 1]}", "planning.fit_weights", "3 non-negative"),
+    ("planning: {fit_smoothness_diag: [1, 1, 1, 1, 0]}", "planning.fit_smoothness_diag", "5 positive"),
+    ("planning: {key_flat_min_samples: 1}", "planning.key_flat_min_samples", ">= 2"),
+])
+def test_validation_errors(data, field, reason):
+    with pytest.raises(ConfigError) as info:
+        load_params(data=data)
+    assert info.value.field == field
+    assert reason in info.value.reason
+    assert info.value.source == "<inline>"
+    assert field in str(info.value) and reason in str(info.value)
+
+
+def test_validation_error_names_the_file(tmp_path):
+    path = tmp_path / "bad_robot.yaml"
+    path.write_text("robot: {segment_length_m: -0.077}\n")
+    with pytest.raises(ConfigError) as info:
+        load_params(path)
+    assert str(path) in str(info.value) and "robot.segment_length_m" in str(info.value)
+
+
+def test_missing_file_and_bad_syntax(tmp_path):
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_params(tmp_path / "none.yaml")
+    path = tmp_path / "broken.yaml"
+    path.write_text("robot: {lu_side_m: [0.04\n")
+    with pytest.raises(ConfigError) as info:
+        load_params(path)
+    assert str(path) in str(info.value) and "invalid YAML" in str(info.value)
+    assert "line" in info.value.field
+
+
+def test_yaml_round_trip_of_params():
+    original = load_params(data="robot: {lu_side_m: 0.047, efficiency: {soft: [0.2, 0.3]}}\n"
+                                "planning: {edge_samples: 12}")
+    text = dump_typed(original)
+    again = load_typed(Params, data=text)
+    assert again == original
+    assert dump_typed(again) == text
+    assert to_plain(again)["robot"]["cardioids"][2]["r_m"] == 0.043
+
+
+def test_scientific_notation_numbers_load():
+    """YAML 1.2 (and Drake's own YAML reader) read 1e-3 as a number; PyYAML's safe_load (YAML
+    1.1) reads it as a string, so a robot or scenario file written in scientific notation is
+    rejected unless the loader handles it."""
+    p = load_params(data="planning: {fit_lambda_theta: 2e-5}\nrobot: {lu_side_m: 4.7e-2}")
+    assert p.planning.fit_lambda_theta == 2e-5
+    assert p.robot.lu_side_m == 0.047

@@ -1,0 +1,269 @@
+"""Scenario loading: the shipped default, selection by name, overrides, and every error path,
+each of which must name the file (or "overrides"), the field and the reason."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from shapely.geometry import Polygon
+
+from twosr_drake.errors import ConfigError
+from twosr_drake.scenario import Scenario, load_scenario
+from twosr_drake.yaml_io import dump_typed, load_typed, to_plain
+
+REPO = Path(__file__).resolve().parents[2]
+LIMIT = math.pi / (2 * 0.077)
+
+GOOD = """\
+random_seed: 3
+workspace: {x_min: -0.7, x_max: 0.4, y_min: -1.0, y_max: 0.55}
+obstacles:
+  - vertices: [[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]
+initial_configuration: [-0.3, -0.4, 0.0, 0.0, 0.0]
+goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}
+"""
+
+
+def write(tmp_path, text, name="scenario.yaml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def expect_error(path, *fragments, **kwargs):
+    """Load and expect a ConfigError whose message contains the source and every fragment."""
+    with pytest.raises(ConfigError) as info:
+        load_scenario(path, **kwargs)
+    message = str(info.value)
+    source = "overrides" if kwargs.get("overrides") else str(path)
+    assert source in message, message
+    for fragment in fragments:
+        assert fragment in message, f"{fragment!r} not in {message!r}"
+    return info.value
+
+
+def replace(text, old, new):
+    assert old in text
+    return text.replace(old, new)
+
+
+# --- good input ------------------------------------------------------------------------------
+
+def test_open_floor_default_scenario():
+    s = load_scenario(REPO / "scenarios" / "open_floor.yaml")
+    assert s.name == "open_floor"
+    assert s.obstacles == []
+    assert s.random_seed == 0
+    q0 = np.array(s.initial_configuration)
+    goal = np.array(s.goal.configuration)
+    assert len(goal) == 5 and np.all(np.abs(goal[3:]) <= LIMIT)
+    # the target needs a shape change
+    assert np.max(np.abs(goal[3:] - q0[3:])) > 4.0
+    assert s.workspace.polygon().area > 0
+
+
+def test_good_file_loads_typed(tmp_path):
+    s = load_scenario(write(tmp_path, GOOD))
+    assert s.name == "scenario"  # the file's stem
+    assert s.random_seed == 3
+    assert s.workspace.x_max == 0.4 and isinstance(s.workspace.x_min, float)
+    assert s.obstacles[0].vertices[1] == [0.16, 0.1]
+    poly = s.obstacle_polygons()[0]
+    assert isinstance(poly, Polygon) and poly.area == pytest.approx(0.016)
+    assert s.goal.configuration == [0.2, 0.3, 0.5, 10.0, -8.0] and s.goal.grasp is False
+    assert s.manipulandum is None and s.transport_path is None
+    assert s.simulator_config.integration_scheme  # Drake's SimulatorConfig is there
+
+
+def test_manipulandum_pose_places_outline(tmp_path):
+    text = GOOD + "manipulandum: {outline: [[-0.02, -0.02], [0.02, -0.02], [0.02, 0.02], [-0.02, 0.02]], pose: [0.2, -0.5, 0.785398]}\n"
+    s = load_scenario(write(tmp_path, text))
+    poly = s.manipulandum_polygon()
+    assert poly.area == pytest.approx(0.0016)
+    assert poly.centroid.x == pytest.approx(0.2) and poly.centroid.y == pytest.approx(-0.5)
+    # rotated by 45 deg: a corner lies on the x axis of the object at 0.02 sqrt(2)
+    assert poly.bounds[2] == pytest.approx(0.2 + 0.02 * math.sqrt(2), abs=1e-6)
+
+
+def test_grasp_goal_with_manipulandum(tmp_path):
+    text = replace(GOOD, "goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}", "goal: {grasp: true}")
+    text += "manipulandum: {outline: [[0, 0], [0.1, 0], [0.05, 0.08]], pose: [0.2, -0.5, 0.0]}\n"
+    s = load_scenario(write(tmp_path, text))
+    assert s.goal.grasp and s.goal.configuration is None
+
+
+def test_named_scenarios_and_selection(tmp_path):
+    indented = "".join("  " + line + "\n" for line in GOOD.splitlines())
+    text = "fast:\n" + indented + "  duration_s: 30\nslow:\n" + indented + "  duration_s: 600\n"
+    path = write(tmp_path, text, "runs.yaml")
+    fast = load_scenario(path, scenario_name="fast")
+    slow = load_scenario(path, scenario_name="slow")
+    assert fast.duration_s == 30.0 and slow.duration_s == 600.0
+    assert fast.name == "fast"
+    err = expect_error(path, "medium", "no such scenario name", "fast", "slow",
+                       scenario_name="medium")
+    assert err.field == "medium"
+    # without a name the two entries are unknown top-level keys
+    expect_error(path, "unknown keys", "fast")
+
+
+def test_inline_overrides(tmp_path):
+    path = write(tmp_path, GOOD)
+    s = load_scenario(path, overrides="duration_s: 30\nworkspace: {x_max: 0.5}\nrandom_seed: 9")
+    assert s.duration_s == 30.0 and s.random_seed == 9
+    assert s.workspace.x_max == 0.5 and s.workspace.x_min == -0.7  # merged field by field
+    assert s.goal.configuration == [0.2, 0.3, 0.5, 10.0, -8.0]
+    s = load_scenario(path, overrides="simulator_config: {accuracy: 0.001}")
+    assert s.simulator_config.accuracy == 0.001
+    s = load_scenario(path, overrides="params: {robot: {lu_side_m: 0.047}}")
+    assert s.params.robot.lu_side_m == 0.047 and s.params.robot.segment_length_m == 0.077
+
+
+def test_override_errors_name_overrides(tmp_path):
+    path = write(tmp_path, GOOD)
+    expect_error(path, "bogus", "unknown keys", overrides="bogus: 1")
+    expect_error(path, "duration_s", "must be a number", overrides="duration_s: fast")
+    # an override that makes the scenario invalid
+    expect_error(path, "goal.configuration[3]", "past the cable-chain limit",
+                 overrides="goal: {configuration: [0, 0, 0, 30.0, 0]}")
+    with pytest.raises(ConfigError, match="overrides"):
+        load_scenario(overrides="obstacles: [{vertices: [[0, 0], [1, 0]]}]")
+
+
+def test_yaml_round_trip(tmp_path):
+    s = load_scenario(write(tmp_path, "name: good_run\n" + GOOD))
+    again = load_typed(Scenario, data=dump_typed(s))
+    assert to_plain(again) == to_plain(s)
+    path = write(tmp_path, dump_typed(s), "dumped.yaml")
+    assert to_plain(load_scenario(path)) == to_plain(s)
+
+
+# --- every error path ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("old,new,fragments", [
+    # unknown keys, top level and nested
+    ("random_seed: 3", "random_seed: 3\nspeed: 2", ["speed", "unknown keys"]),
+    ("x_min: -0.7,", "x_mn: -0.7,", ["workspace", "x_mn", "unknown keys"]),
+    ("  - vertices:", "  - vertex:", ["obstacles[0]", "vertex", "unknown keys"]),
+    ("goal: {configuration:", "goal: {target:", ["goal", "target", "unknown keys"]),
+    # wrong types
+    ("random_seed: 3", "random_seed: three", ["random_seed", "integer"]),
+    ("random_seed: 3", "random_seed: 3.5", ["random_seed", "integer"]),
+    ("x_max: 0.4", "x_max: wide", ["workspace.x_max", "number"]),
+    ("workspace: {x_min: -0.7, x_max: 0.4, y_min: -1.0, y_max: 0.55}", "workspace: 5",
+     ["workspace", "mapping"]),
+    ("initial_configuration: [-0.3, -0.4, 0.0, 0.0, 0.0]", "initial_configuration: 0.3",
+     ["initial_configuration", "list"]),
+    ("[-0.3, -0.4, 0.0, 0.0, 0.0]", "[-0.3, -0.4, zero, 0.0, 0.0]",
+     ["initial_configuration[2]", "number"]),
+    ("obstacles:\n  - vertices: [[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]",
+     "obstacles: {vertices: 1}", ["obstacles", "list"]),
+    # wrong lengths
+    ("[-0.3, -0.4, 0.0, 0.0, 0.0]", "[-0.3, -0.4, 0.0, 0.0]",
+     ["initial_configuration", "needs 5 values", "4"]),
+    ("[0.2, 0.3, 0.5, 10.0, -8.0]", "[0.2, 0.3, 0.5, 10.0, -8.0, 1.0]",
+     ["goal.configuration", "needs 5 values", "6"]),
+    # polygons: open (too few / degenerate), self-intersecting, repeated closing vertex
+    ("[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]", "[[0.0, 0.1], [0.16, 0.1]]",
+     ["obstacles[0].vertices", "at least 3"]),
+    ("[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]", "[[0.0, 0.1], [0.08, 0.1], [0.16, 0.1]]",
+     ["obstacles[0].vertices", "not simple"]),
+    ("[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]", "[[0.0, 0.1], [0.16, 0.2], [0.16, 0.1], [0.0, 0.2]]",
+     ["obstacles[0].vertices", "not simple", "Self-intersection"]),
+    ("[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]",
+     "[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2], [0.0, 0.1]]",
+     ["obstacles[0].vertices", "do not repeat the first vertex"]),
+    ("[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]", "[[0.0, 0.1, 0.0], [0.16, 0.1], [0.16, 0.2]]",
+     ["obstacles[0].vertices", "[x, y]"]),
+    # start in collision / outside the workspace
+    ("[-0.3, -0.4, 0.0, 0.0, 0.0]", "[0.08, 0.15, 0.0, 0.0, 0.0]",
+     ["initial_configuration", "collision", "obstacles[0]"]),
+    ("[-0.3, -0.4, 0.0, 0.0, 0.0]", "[0.0, 0.23, 0.0, 0.0, 0.0]",  # only the tail LU clips the box
+     ["initial_configuration", "collision", "obstacles[0]"]),
+    ("[-0.3, -0.4, 0.0, 0.0, 0.0]", "[2.0, 0.0, 0.0, 0.0, 0.0]",
+     ["initial_configuration", "outside the workspace"]),
+    ("[-0.3, -0.4, 0.0, 0.0, 0.0]", "[0.3, -0.4, 0.0, 0.0, 0.0]",  # the tail LU pokes out
+     ["initial_configuration", "outside the workspace"]),
+    # curvature past the limit, initial and goal
+    ("[-0.3, -0.4, 0.0, 0.0, 0.0]", "[-0.3, -0.4, 0.0, 20.5, 0.0]",
+     ["initial_configuration[3]", "past the cable-chain limit"]),
+    ("[-0.3, -0.4, 0.0, 0.0, 0.0]", "[-0.3, -0.4, 0.0, 0.0, -20.5]",
+     ["initial_configuration[4]", "past the cable-chain limit"]),
+    ("[0.2, 0.3, 0.5, 10.0, -8.0]", "[0.2, 0.3, 0.5, 10.0, -25.0]",
+     ["goal.configuration[4]", "past the cable-chain limit"]),
+    # goal missing / grasp without manipulandum
+    ("goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}", "", ["goal", "needs a configuration"]),
+    ("goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}", "goal: {}", ["goal", "needs a configuration"]),
+    ("goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}", "goal: {grasp: true}",
+     ["goal.grasp", "manipulandum"]),
+    ("goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}", "goal: {grasp: yes please}",
+     ["goal.grasp", "true or false"]),
+    # other validations
+    ("x_max: 0.4", "x_max: -0.8", ["workspace", "x_max > x_min"]),
+    ("random_seed: 3", "random_seed: -1", ["random_seed", ">= 0"]),
+    ("random_seed: 3", "random_seed: 3\nduration_s: 0", ["duration_s", "> 0"]),
+    ("random_seed: 3", "random_seed: 3\ntransport_path: [[0, 0]]", ["transport_path", "at least 2"]),
+    ("random_seed: 3", "random_seed: 3\nschedule: [{duration_s: 1, stiffness: [1]}]",
+     ["schedule[0].stiffness", "needs 2 values"]),
+    ("random_seed: 3", "random_seed: 3\nschedule: [{duration_s: 1, stiffness: [0.5, 0]}]",
+     ["schedule[0].stiffness", "0 (rigid) or 1"]),
+    ("random_seed: 3", "random_seed: 3\nschedule: [{duration_s: -1}]",
+     ["schedule[0].duration_s", "> 0"]),
+    ("random_seed: 3", "random_seed: 3\nschedule: [{velocity_command: [0, 0, 0]}]",
+     ["schedule[0].velocity_command", "needs 5 values"]),
+    ("random_seed: 3", "random_seed: 3\nparams: {robot: {lu_side_m: -0.04}}",
+     ["robot.lu_side_m", "positive"]),
+    ("random_seed: 3", "random_seed: 3\nparams: {robot: {lu_sid_m: 0.04}}",
+     ["params.robot", "lu_sid_m", "unknown keys"]),
+    ("random_seed: 3", "random_seed: 3\nsimulator_config: {acuracy: 0.1}",
+     ["simulator_config", "acuracy", "unknown keys"]),
+], ids=lambda v: v if isinstance(v, str) and len(v) < 25 else None)
+def test_error_names_file_field_and_reason(tmp_path, old, new, fragments):
+    path = write(tmp_path, replace(GOOD, old, new))
+    expect_error(path, *fragments)
+
+
+def test_manipulandum_errors(tmp_path):
+    base = GOOD + "manipulandum: {outline: OUTLINE, pose: POSE}\n"
+    square = "[[-0.02, -0.02], [0.02, -0.02], [0.02, 0.02], [-0.02, 0.02]]"
+    path = write(tmp_path, base.replace("OUTLINE", "[[0, 0], [0.1, 0.1], [0.1, 0], [0, 0.1]]")
+                 .replace("POSE", "[0.2, -0.5, 0.0]"))
+    expect_error(path, "manipulandum.outline", "not simple")
+    path = write(tmp_path, base.replace("OUTLINE", square).replace("POSE", "[0.2, -0.5]"))
+    expect_error(path, "manipulandum.pose", "needs 3 values")
+    # the robot starting on top of the object
+    path = write(tmp_path, base.replace("OUTLINE", square).replace("POSE", "[-0.3, -0.4, 0.0]"))
+    expect_error(path, "initial_configuration", "collision", "manipulandum")
+    path = write(tmp_path, replace(GOOD, "goal:", "manipulandum: {outline: " + square + ", colour: red}\ngoal:"))
+    expect_error(path, "manipulandum", "colour", "unknown keys")
+
+
+def test_bent_start_collision_uses_the_real_footprint(tmp_path, ref):
+    """A small box where the head LU is when segment 1 is bent to 20 1/m (independent geometry):
+    the straight robot clears it, the bent one starts in collision."""
+    centre = ref.geometry([0.0, 0.0, 0.0, 20.0, 0.0])["centers"][0]
+    x, y = centre
+    box = f"[[{x - 0.005}, {y - 0.005}], [{x + 0.005}, {y - 0.005}], [{x + 0.005}, {y + 0.005}], [{x - 0.005}, {y + 0.005}]]"
+    text = replace(GOOD, "[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]", box)
+    text = replace(text, "[-0.3, -0.4, 0.0, 0.0, 0.0]", "[0.0, 0.0, 0.0, 0.0, 0.0]")
+    load_scenario(write(tmp_path, text))
+    bent = replace(text, "[0.0, 0.0, 0.0, 0.0, 0.0]", "[0.0, 0.0, 0.0, 20.0, 0.0]")
+    expect_error(write(tmp_path, bent, "bent.yaml"), "collision", "obstacles[0]")
+
+
+def test_invalid_yaml_syntax(tmp_path):
+    path = write(tmp_path, "random_seed: 3\nworkspace: {x_min: -0.7, x_max: [\n")
+    err = expect_error(path, "invalid YAML", "line")
+    assert "line" in err.field
+
+
+def test_missing_file(tmp_path):
+    path = tmp_path / "nope.yaml"
+    expect_error(path, "cannot read", "No such file")
+
+
+def test_empty_file_needs_a_goal(tmp_path):
+    expect_error(write(tmp_path, ""), "goal", "needs a configuration")
