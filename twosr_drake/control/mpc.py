@@ -1,0 +1,410 @@
+"""Mode-switched MPC of paper eq. 10: one MathematicalProgram per stiffness mode, built once.
+
+For mode s and horizon N (step dt), with q_0 the measured configuration:
+
+    minimize    sum_{k=1..N} q~_k^T Q_s q~_k + sum_{k=0..N-1} u_k^T R_s u_k,  q~_k = q_k - q_ref
+    subject to  q_{k+1} = q_k + J(q_k, s) u_k dt
+                |W(q_0, s) u_k| <= (1 - margin) w_max       (all four wheels, every stage)
+                |u_k| <= u_max(s),  |u_k - u_{k-1}| <= du_max(s) dt
+
+The heading error is wrapped: q_ref's theta is moved by a multiple of 2 pi to within pi of
+theta_0, so the program turns the short way. A mode's decision variables are only the inputs
+it can use ([v_x, v_y, omega] rigid, [v1, v2] soft): the other columns of J are zero there, and
+leaving them out fixes them to 0 exactly.
+
+Two variants share this set-up (``ControlParams.solver``):
+- "osqp" (default): the QP with J evaluated along the previous plan rolled out through the
+  kinematics ("trajectory") or at q_0 ("initial"); every call only rewrites the dense coefficient
+  arrays of the kept bindings (UpdateCoefficients, set_bounds).
+- "snopt": J(q_k) at every stage as symbolic constraints, solved by SNOPT from the previous
+  plan. benchmarks/mpc.py has the figures behind the default.
+
+The wheel map is taken at q_0 for every stage. It does not depend on the pose, and in the rigid
+mode the curvatures are constant, so there it is exact; in the soft modes the applied command
+u_0 is checked at the current shape, and the margin covers the curvature change within one
+control period. Because the box, wheel and rate sets are the same convex sets at every stage and
+the anchor u_{-1} is scaled into them, every program is feasible by construction: a failed solve
+is a numerical failure, reported as a zero command and counted, never raised.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import logging
+import math
+import time
+from typing import Protocol
+
+import numpy as np
+import pydrake.math as pm
+from pydrake.solvers import (MathematicalProgram, MathematicalProgramResult, OsqpSolver,
+                             SnoptSolver, SolverOptions)
+
+from twosr_drake.geometry import wrap_angle
+from twosr_drake.kinematics import StiffnessMode, jacobian, wheel_map
+from twosr_drake.params import ControlParams, RobotParams
+
+_log = logging.getLogger(__name__)
+
+RIGID_INPUTS = (0, 1, 2)
+SOFT_INPUTS = (3, 4)
+
+
+def mode_inputs(mode: StiffnessMode) -> tuple[int, ...]:
+    """Indices into u = [v_x, v_y, omega, v1, v2] a mode can use."""
+    return RIGID_INPUTS if mode == StiffnessMode.RIGID else SOFT_INPUTS
+
+
+def wrapped_reference(q0, q_ref) -> np.ndarray:
+    """q_ref with its heading moved by k 2 pi to within pi of q0's, so errors are wrapped."""
+    ref = np.array(q_ref, dtype=float)
+    ref[2] = q0[2] + wrap_angle(ref[2] - q0[2])
+    return ref
+
+
+@dc.dataclass
+class SolveStats:
+    """One MPC call.
+
+    Args:
+        mode: the stiffness mode solved.
+        solve_time_s: wall time of the whole call (coefficient update and solve).
+        status: the solver's SolutionResult name, or the exception text.
+        success: False when the command was replaced by zero.
+        iterations: solver iterations (OSQP), -1 when the solver does not report them.
+    """
+
+    mode: StiffnessMode
+    solve_time_s: float
+    status: str
+    success: bool
+    iterations: int
+
+
+@dc.dataclass
+class MpcSolution:
+    """The command to apply and what the program predicted.
+
+    Args:
+        command: u_0 as a full 5-vector (zero on failure).
+        inputs: planned u_0..u_{N-1} (N x 5), zero on failure.
+        predicted: predicted q_1..q_N (N x 5), q_0 repeated on failure.
+        stats: solver statistics of the call.
+    """
+
+    command: np.ndarray
+    inputs: np.ndarray
+    predicted: np.ndarray
+    stats: SolveStats
+
+
+class Solver(Protocol):
+    """What the MPC needs of a solver: pydrake's ``Solve(prog, initial_guess, options)``."""
+
+    def Solve(self, prog, initial_guess, solver_options) -> MathematicalProgramResult: ...
+
+
+def _mode_weights(mode: StiffnessMode, control: ControlParams):
+    if mode == StiffnessMode.RIGID:
+        return np.asarray(control.rigid_state_weights, float), np.asarray(control.rigid_input_weights, float)
+    return np.asarray(control.soft_state_weights, float), np.asarray(control.soft_input_weights, float)
+
+
+def _mode_limits(mode: StiffnessMode, control: ControlParams):
+    """Velocity and per-second rate bounds on the mode's inputs."""
+    if mode == StiffnessMode.RIGID:
+        return np.asarray(control.rigid_velocity_limits, float), np.asarray(control.rigid_rate_limits, float)
+    return (np.full(2, control.soft_velocity_limit_m_s), np.full(2, control.soft_rate_limit_m_s2))
+
+
+class _ModeProgram:
+    """The set-up common to both variants: variables, cost, wheel, box and rate constraints."""
+
+    def __init__(self, mode: StiffnessMode, robot: RobotParams, control: ControlParams):
+        self.mode = mode
+        self.robot = robot
+        self.n_steps = control.horizon_steps
+        self.dt = control.horizon_dt_s
+        self.inputs = mode_inputs(mode)
+        self.n_u = len(self.inputs)
+        n, m = self.n_steps, self.n_u
+        self.select = np.zeros((5, m))
+        self.select[list(self.inputs), range(m)] = 1.0
+        self.u_max, rate = _mode_limits(mode, control)
+        self.du_max = rate * self.dt
+        self.wheel_limit = (1.0 - control.wheel_speed_margin) * robot.wheel_speed_limit_rad_s
+        self.prog = MathematicalProgram()
+        self.q_vars = self.prog.NewContinuousVariables(n, 5, "q")
+        self.u_vars = self.prog.NewContinuousVariables(n, m, "u")
+        q_w, r_w = _mode_weights(mode, control)
+        self.q_weights = q_w
+        self.cost_hessian = 2.0 * np.diag(np.r_[np.tile(q_w, n), np.tile(r_w, n)])
+        self.cost_gradient = np.zeros(n * (5 + m))
+        self.cost = self.prog.AddQuadraticCost(self.cost_hessian, self.cost_gradient,
+                                               self._all_vars(), is_convex=True)
+        self.wheel_matrix = np.zeros((4 * n, m * n))
+        self.wheels = self.prog.AddLinearConstraint(
+            self.wheel_matrix, np.full(4 * n, -self.wheel_limit), np.full(4 * n, self.wheel_limit),
+            self.u_vars.reshape(-1))
+        self.prog.AddBoundingBoxConstraint(np.tile(-self.u_max, n), np.tile(self.u_max, n),
+                                           self.u_vars.reshape(-1))
+        # u_0 - u_{-1}, u_1 - u_0, ...: a fixed difference matrix; only u_{-1} moves the bounds.
+        diff = np.eye(m * n) - np.eye(m * n, k=-m)
+        self.rate_lower = np.tile(-self.du_max, n)
+        self.rate_upper = np.tile(self.du_max, n)
+        self.rates = self.prog.AddLinearConstraint(diff, self.rate_lower, self.rate_upper,
+                                                   self.u_vars.reshape(-1))
+        self.guess = np.zeros(self.prog.num_vars())
+
+    def _all_vars(self):
+        return np.r_[self.q_vars.reshape(-1), self.u_vars.reshape(-1)]
+
+    def anchor(self, u_prev: np.ndarray, wheel: np.ndarray) -> np.ndarray:
+        """The previous command in this mode's inputs, scaled into the box and wheel limits.
+
+        Scaling (not clipping) keeps it inside both symmetric convex sets, so u_k = anchor for
+        all k satisfies every constraint and the program stays feasible after a mode change.
+        """
+        u = np.asarray(u_prev, float)[list(self.inputs)]
+        scale = 1.0
+        for value, bound in ((np.abs(u), self.u_max), (np.abs(wheel @ u), self.wheel_limit)):
+            worst = np.max(value / bound)
+            if worst > 1.0:
+                scale = min(scale, 1.0 / worst)
+        return scale * u
+
+    def update_common(self, q0, q_ref, u_prev) -> np.ndarray:
+        """Rewrite cost, wheel and rate coefficients for this call; return W(q_0) E."""
+        n, m = self.n_steps, self.n_u
+        ref = wrapped_reference(q0, q_ref)
+        self.cost_gradient[:5 * n] = np.tile(-2.0 * self.q_weights * ref, n)
+        self.cost.evaluator().UpdateCoefficients(self.cost_hessian, self.cost_gradient, 0.0,
+                                                 is_convex=True)
+        wheel = wheel_map(q0, self.mode, self.robot) @ self.select
+        for k in range(n):
+            self.wheel_matrix[4 * k:4 * k + 4, m * k:m * k + m] = wheel
+        self.wheels.evaluator().UpdateCoefficients(
+            self.wheel_matrix, np.full(4 * n, -self.wheel_limit), np.full(4 * n, self.wheel_limit))
+        anchor = self.anchor(u_prev, wheel)
+        self.rate_lower[:m] = anchor - self.du_max
+        self.rate_upper[:m] = anchor + self.du_max
+        self.rates.evaluator().set_bounds(self.rate_lower, self.rate_upper)
+        return wheel
+
+    def store_guess(self, result: MathematicalProgramResult) -> None:
+        """Shift the plan by one step as the next call's initial guess."""
+        q = result.GetSolution(self.q_vars)
+        u = result.GetSolution(self.u_vars)
+        q_next = np.vstack([q[1:], q[-1:]])
+        u_next = np.vstack([u[1:], u[-1:]])
+        self.guess = np.r_[q_next.reshape(-1), u_next.reshape(-1)]
+
+    def nominal_inputs(self) -> np.ndarray:
+        """The shifted previous plan (N x m), zeros before the first success."""
+        return self.guess[5 * self.n_steps:].reshape(self.n_steps, self.n_u)
+
+    def reset_guess(self) -> None:
+        self.guess[:] = 0.0
+
+
+class LinearizedModeProgram(_ModeProgram):
+    """The QP: dynamics q_{k+1} = q_k + J_k E u_k dt with J_k fixed for the call."""
+
+    def __init__(self, mode, robot, control):
+        super().__init__(mode, robot, control)
+        n, m = self.n_steps, self.n_u
+        self.along_trajectory = control.linearization == "trajectory"
+        # [I 0 ...; -I I ...; ...] on q_1..q_N, then -dt J_k E on u_k: only the J blocks change.
+        self.dyn_matrix = np.zeros((5 * n, n * (5 + m)))
+        self.dyn_matrix[:, :5 * n] = np.eye(5 * n) - np.eye(5 * n, k=-5)
+        self.dyn_rhs = np.zeros(5 * n)
+        self.dynamics = self.prog.AddLinearEqualityConstraint(self.dyn_matrix, self.dyn_rhs,
+                                                              self._all_vars())
+
+    def linearization_points(self, q0) -> np.ndarray:
+        """q-bar_0..q-bar_{N-1}: the previous plan rolled out from q0, or q0 repeated."""
+        points = np.tile(np.asarray(q0, float), (self.n_steps, 1))
+        if not self.along_trajectory:
+            return points
+        nominal = self.nominal_inputs() @ self.select.T
+        for k in range(1, self.n_steps):
+            q = points[k - 1]
+            points[k] = q + jacobian(q, self.mode, self.robot) @ nominal[k - 1] * self.dt
+        return points
+
+    def update(self, q0, q_ref, u_prev) -> None:
+        n, m = self.n_steps, self.n_u
+        self.update_common(q0, q_ref, u_prev)
+        for k, q_bar in enumerate(self.linearization_points(q0)):
+            block = -self.dt * jacobian(q_bar, self.mode, self.robot) @ self.select
+            self.dyn_matrix[5 * k:5 * k + 5, 5 * n + m * k:5 * n + m * k + m] = block
+        self.dyn_rhs[:5] = q0
+        self.dynamics.evaluator().UpdateCoefficients(self.dyn_matrix, self.dyn_rhs)
+
+
+def _arc_s_prime_series(phi):
+    """dS/dphi for S = sin(phi)/phi as a polynomial (no division, so it is symbolic-safe).
+
+    Eight terms leave an error below 1e-12 for |phi| <= pi/2, the chain's bending limit.
+    """
+    return sum((-1) ** n * 2 * n * phi ** (2 * n - 1) / math.factorial(2 * n + 1) for n in range(1, 9))
+
+
+def _arc_c_prime_series(phi):
+    """dC/dphi for C = (1 - cos(phi))/phi as a polynomial."""
+    return sum((-1) ** n * (2 * n + 1) * phi ** (2 * n) / math.factorial(2 * n + 2) for n in range(9))
+
+
+def _rate_gain_expr(kappa, n: int, robot: RobotParams):
+    """K_n(kappa) of paper eq. 4 for any scalar type."""
+    c = robot.cardioids[n - 1]
+    length = robot.segment_length_m
+    phi = c.phi_min_rad + c.delta_phi_rad * (0.5 - kappa * length / np.pi)
+    return np.pi / (length * c.delta_phi_rad * 2.0 * c.r_m * (1.0 - pm.cos(phi)))
+
+
+def _rotate(angle, vec):
+    c, s = pm.cos(angle), pm.sin(angle)
+    return np.array([c * vec[0] - s * vec[1], s * vec[0] + c * vec[1]])
+
+
+def jacobian_expression(q, mode: StiffnessMode, robot: RobotParams) -> np.ndarray:
+    """J(q, s) of ``twosr_drake.kinematics.jacobian`` for symbolic (or float) q.
+
+    The same exact-arc columns, with S' and C' as polynomials instead of the series switch, so
+    the expression is smooth and defined at kappa = 0. Tested against the float version.
+    """
+    length = robot.segment_length_m
+    jac = np.full((5, 5), 0.0, dtype=object)
+
+    def head_fixed(rate):
+        phi = q[3] * length
+        col = np.full(5, 0.0, dtype=object)
+        col[:2] = length**2 * _rotate(q[2] - phi, [_arc_s_prime_series(phi), _arc_c_prime_series(phi)]) * rate
+        col[2], col[3] = length * rate, rate
+        return col
+
+    def tail_fixed(rate):
+        phi = q[4] * length
+        col = np.full(5, 0.0, dtype=object)
+        col[:2] = -length**2 * _rotate(q[2] + phi, [_arc_s_prime_series(phi), -_arc_c_prime_series(phi)]) * rate
+        col[2], col[4] = -length * rate, rate
+        return col
+
+    if mode == StiffnessMode.RIGID:
+        c, s = pm.cos(q[2]), pm.sin(q[2])
+        jac[0, 0], jac[0, 1], jac[1, 0], jac[1, 1], jac[2, 2] = c, -s, s, c, 1.0
+    elif mode == StiffnessMode.HEAD_SOFT:
+        jac[3, 3] = -_rate_gain_expr(q[3], 1, robot)
+        jac[:, 4] = head_fixed(_rate_gain_expr(q[3], 2, robot))
+    elif mode == StiffnessMode.TAIL_SOFT:
+        jac[4, 4] = _rate_gain_expr(q[4], 1, robot)
+        jac[:, 3] = tail_fixed(-_rate_gain_expr(q[4], 2, robot))
+    else:
+        jac[:, 3] = tail_fixed(-_rate_gain_expr(q[4], 3, robot))
+        jac[3, 3] = -_rate_gain_expr(q[3], 3, robot)
+        jac[:, 4] = head_fixed(_rate_gain_expr(q[3], 3, robot))
+        jac[4, 4] = _rate_gain_expr(q[4], 3, robot)
+    return jac
+
+
+class NonlinearModeProgram(_ModeProgram):
+    """The nonlinear program: q_{k+1} = q_k + J(q_k, s) E u_k dt as symbolic constraints."""
+
+    def __init__(self, mode, robot, control):
+        super().__init__(mode, robot, control)
+        self.q_start = self.prog.NewContinuousVariables(5, "q0")
+        self.start = self.prog.AddBoundingBoxConstraint(np.zeros(5), np.zeros(5), self.q_start)
+        states = np.vstack([self.q_start, self.q_vars])
+        for k in range(self.n_steps):
+            step = states[k] + self.dt * jacobian_expression(states[k], mode, robot) @ (
+                self.select @ self.u_vars[k])
+            self.prog.AddConstraint(pm.eq(states[k + 1] - step, 0.0))
+        self.guess = np.zeros(self.prog.num_vars())
+
+    def store_guess(self, result):
+        super().store_guess(result)
+        self.guess = np.r_[self.guess, result.GetSolution(self.q_start)]
+
+    def nominal_inputs(self):
+        return self.guess[5 * self.n_steps:5 * self.n_steps + self.n_u * self.n_steps].reshape(
+            self.n_steps, self.n_u)
+
+    def update(self, q0, q_ref, u_prev) -> None:
+        self.update_common(q0, q_ref, u_prev)
+        self.start.evaluator().set_bounds(np.asarray(q0, float), np.asarray(q0, float))
+        if not self.guess.any():
+            # Cold start: the states at q0 are consistent with zero inputs.
+            self.guess = np.r_[np.tile(q0, self.n_steps), np.zeros(self.n_steps * self.n_u), q0]
+        else:
+            self.guess[-5:] = q0
+
+
+class ModeSwitchedMpc:
+    """The four mode programs, the solver, and the failure handling.
+
+    Args:
+        robot: robot parameters (J, wheel map, w_max).
+        control: MPC settings.
+        solver: anything with pydrake's ``Solve(prog, initial_guess, options)``; by default
+            OSQP or SNOPT as ``control.solver`` says. Tests inject a failing one.
+
+    The warm start (the previous plan per mode) lives on this object, not in a Drake context:
+    fine for one simulator, not for several contexts sharing one controller.
+    """
+
+    def __init__(self, robot: RobotParams, control: ControlParams, *, solver: Solver | None = None):
+        self.robot = robot
+        self.control = control
+        nonlinear = control.solver == "snopt"
+        program = NonlinearModeProgram if nonlinear else LinearizedModeProgram
+        self.programs = {mode: program(mode, robot, control) for mode in StiffnessMode}
+        self.solver = solver if solver is not None else (SnoptSolver() if nonlinear else OsqpSolver())
+        self.options = SolverOptions()
+        if nonlinear:
+            self.options.SetOption(SnoptSolver().solver_id(), "Major iterations limit",
+                                   control.snopt_major_iterations)
+        self.history: list[SolveStats] = []
+        self.failures = 0
+
+    def solve(self, q0, q_ref, mode, u_prev=None) -> MpcSolution:
+        """Solve mode s's program from q0 toward q_ref; never raises on a solver failure."""
+        mode = StiffnessMode.from_stiffness(mode)
+        q0 = np.asarray(q0, float)
+        u_prev = np.zeros(5) if u_prev is None else np.asarray(u_prev, float)
+        program = self.programs[mode]
+        start = time.perf_counter()
+        iterations = -1
+        try:
+            program.update(q0, q_ref, u_prev)
+            result = self.solver.Solve(program.prog, program.guess, self.options)
+            success = bool(result.is_success())
+            status = result.get_solution_result().name
+            iterations = _iterations(result)
+        except Exception as error:  # noqa: BLE001 - a solver must never stop the simulation.
+            result, success, status = None, False, f"exception: {error}"
+        elapsed = time.perf_counter() - start
+        n = program.n_steps
+        if success:
+            u_mode = result.GetSolution(program.u_vars)
+            inputs = u_mode @ program.select.T
+            predicted = result.GetSolution(program.q_vars)
+            program.store_guess(result)
+        else:
+            self.failures += 1
+            _log.warning("MPC solve failed in mode %s (%s): zero command (failure %d)",
+                         mode.label, status, self.failures)
+            inputs = np.zeros((n, 5))
+            predicted = np.tile(q0, (n, 1))
+            program.reset_guess()
+        stats = SolveStats(mode, elapsed, status, success, iterations)
+        self.history.append(stats)
+        return MpcSolution(inputs[0].copy(), inputs, predicted, stats)
+
+
+def _iterations(result: MathematicalProgramResult) -> int:
+    """OSQP reports its iteration count; SNOPT and injected solvers do not."""
+    try:
+        return int(result.get_solver_details().iter)
+    except (AttributeError, RuntimeError, TypeError):
+        return -1
