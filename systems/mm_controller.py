@@ -1,0 +1,78 @@
+"""MotionMorphologyController: the M&M supervisor of paper section 3.2 as a Drake system."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+
+from twosr_drake.control.supervisor import Phase, Supervisor, SupervisorState
+from twosr_drake.params import Params
+
+
+class MotionMorphologyController(LeafSystem):
+    """Decides the stiffness requests, the MPC's reference and mode, and the wheel hold.
+
+    Input ports:
+        configuration (5): measured q.
+        goal_configuration (5): the target q* (scenario goal or a planner's reference).
+        believed_stiffness (2): from the StiffnessFSM, 1 flexible.
+        transition_in_progress (1): from the StiffnessFSM, 1 while any segment changes.
+    Output ports:
+        stiffness_request (2): to the FSM, per segment -1 solidify, 0 keep, +1 melt.
+        reference_configuration (5): to the MPC.
+        mode (2): to the MPC, the believed stiffness the MPC must plan for.
+        hold (1): to the MPC's ``hold`` input, 1 while a transition is pending or about to
+            start: the wheels stay at zero. It is also 1 before the first update, so the MPC
+            never moves on the initial (empty) reference.
+        target_reached (1): 1 when the robot is rigid with pose and shape within tolerance
+            (ControlParams position_tolerance_m, angle_tolerance_rad, dkappa_min_per_m).
+        phase (1): twosr_drake.control.supervisor.Phase (MOVE 0, TRANSITION 1, SHAPE 2,
+            REACHED 3).
+
+    Every output is discrete state written by a periodic update at the control period, so
+    nothing feeds through: the loops with the FSM and with the MPC build without algebraic
+    loops, and each sees the other's value of the previous period.
+
+    Args:
+        params: all parameters (``robot`` and ``control`` are used).
+    """
+
+    def __init__(self, params: Params | None = None):
+        super().__init__()
+        params = params if params is not None else Params()
+        self._supervisor = Supervisor(params.robot, params.control)
+        self._q_port = self.DeclareVectorInputPort("configuration", 5)
+        self._goal_port = self.DeclareVectorInputPort("goal_configuration", 5)
+        self._believed_port = self.DeclareVectorInputPort("believed_stiffness", 2)
+        self._transition_port = self.DeclareVectorInputPort("transition_in_progress", 1)
+        self._request_index = self.DeclareDiscreteState(2)
+        self._reference_index = self.DeclareDiscreteState(5)
+        self._mode_index = self.DeclareDiscreteState(2)
+        self._hold_index = self.DeclareDiscreteState(BasicVector([1.0]))
+        self._reached_index = self.DeclareDiscreteState(1)
+        self._phase_index = self.DeclareDiscreteState(BasicVector([float(Phase.TRANSITION)]))
+        self._memory_index = self.DeclareDiscreteState(
+            BasicVector(self._supervisor.initial_state().to_vector()))
+        self.DeclareStateOutputPort("stiffness_request", self._request_index)
+        self.DeclareStateOutputPort("reference_configuration", self._reference_index)
+        self.DeclareStateOutputPort("mode", self._mode_index)
+        self.DeclareStateOutputPort("hold", self._hold_index)
+        self.DeclareStateOutputPort("target_reached", self._reached_index)
+        self.DeclareStateOutputPort("phase", self._phase_index)
+        self.DeclarePeriodicDiscreteUpdateEvent(params.control.control_period_s, 0.0, self._update)
+
+    def _update(self, context, discrete_state):
+        memory = SupervisorState.from_vector(context.get_discrete_state(self._memory_index).get_value())
+        memory, command = self._supervisor.step(
+            memory, context.get_time(), self._q_port.Eval(context), self._goal_port.Eval(context),
+            self._believed_port.Eval(context), self._transition_port.Eval(context)[0] > 0.5)
+        values = {self._request_index: command.stiffness_request,
+                  self._reference_index: command.reference,
+                  self._mode_index: command.mode,
+                  self._hold_index: [float(command.hold)],
+                  self._reached_index: [float(command.target_reached)],
+                  self._phase_index: [float(command.phase)],
+                  self._memory_index: memory.to_vector()}
+        for index, value in values.items():
+            discrete_state.get_mutable_vector(index).SetFromVector(np.asarray(value, float))
+        return EventStatus.Succeeded()

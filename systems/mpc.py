@@ -1,0 +1,83 @@
+"""ModeSwitchedMPC: the four mode MPCs of paper eq. 10 as a zero-order-hold Drake system."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+
+from twosr_drake.control.mpc import ModeSwitchedMpc, Solver
+from twosr_drake.kinematics import StiffnessMode
+from twosr_drake.params import Params
+
+STATS_FIELDS = ("solve_time_s", "status", "iterations", "failures")
+"""Entries of the ``solver_stats`` port. status: 1 solved, 0 failed (zero command), -1 held."""
+
+
+class ModeSwitchedMPC(LeafSystem):
+    """Solves the MPC of the current stiffness mode every control period, holds u in between.
+
+    Input ports:
+        configuration (5): measured q = [x, y, theta, kappa1, kappa2].
+        reference_configuration (5): q_ref (the heading error is wrapped).
+        mode (2): stiffness [s1, s2] to plan for (the FSM's believed stiffness), > 0.5 soft.
+        hold (1, optional): > 0.5 holds the wheels at zero without solving (a stiffness
+            transition is pending). Left unconnected, the MPC never holds.
+    Output ports:
+        velocity_command (5): u = [v_x, v_y, omega, v1, v2], constant between solves.
+        solver_stats (4): [solve_time_s, status, iterations, failures] of the last update,
+            status 1 solved, 0 failed (zero command), -1 held; failures counts all failures.
+
+    The solve runs in a periodic discrete update (never in an output calc), so the outputs are
+    state and feed through from nothing. A failed solve gives a zero command and a logged,
+    counted failure; it never raises. Warm starts live in the controller object (see
+    ``twosr_drake.control.mpc.ModeSwitchedMpc``), so one instance serves one simulation.
+
+    Args:
+        params: all parameters (``robot`` and ``control`` are used).
+        solver: optional solver replacing the one ``params.control.solver`` names.
+    """
+
+    def __init__(self, params: Params | None = None, *, solver: Solver | None = None):
+        super().__init__()
+        params = params if params is not None else Params()
+        self._mpc = ModeSwitchedMpc(params.robot, params.control, solver=solver)
+        self._q_port = self.DeclareVectorInputPort("configuration", 5)
+        self._ref_port = self.DeclareVectorInputPort("reference_configuration", 5)
+        self._mode_port = self.DeclareVectorInputPort("mode", 2)
+        self._hold_port = self.DeclareVectorInputPort("hold", 1)
+        self._u_index = self.DeclareDiscreteState(5)
+        self._stats_index = self.DeclareDiscreteState(BasicVector([0.0, -1.0, 0.0, 0.0]))
+        self.DeclareStateOutputPort("velocity_command", self._u_index)
+        self.DeclareStateOutputPort("solver_stats", self._stats_index)
+        self.DeclarePeriodicDiscreteUpdateEvent(params.control.control_period_s, 0.0, self._update)
+
+    @property
+    def controller(self) -> ModeSwitchedMpc:
+        """The mode programs and the per-call statistics (``history``, ``failures``)."""
+        return self._mpc
+
+    def solve_times(self) -> list[float]:
+        """Wall time of every solve so far (s), held periods excluded."""
+        return [s.solve_time_s for s in self._mpc.history]
+
+    def failure_count(self) -> int:
+        """Failed solves so far, over all contexts this system has updated."""
+        return self._mpc.failures
+
+    def _update(self, context, discrete_state):
+        stats = context.get_discrete_state(self._stats_index).get_value()
+        failures = stats[3]
+        if self._hold_port.HasValue(context) and self._hold_port.Eval(context)[0] > 0.5:
+            command, new_stats = np.zeros(5), [0.0, -1.0, 0.0, failures]
+        else:
+            u_prev = context.get_discrete_state(self._u_index).get_value()
+            solution = self._mpc.solve(self._q_port.Eval(context), self._ref_port.Eval(context),
+                                       StiffnessMode.from_stiffness(self._mode_port.Eval(context)),
+                                       u_prev)
+            ok = solution.stats.success
+            command = solution.command
+            new_stats = [solution.stats.solve_time_s, 1.0 if ok else 0.0,
+                         float(solution.stats.iterations), failures + (0.0 if ok else 1.0)]
+        discrete_state.get_mutable_vector(self._u_index).SetFromVector(command)
+        discrete_state.get_mutable_vector(self._stats_index).SetFromVector(new_stats)
+        return EventStatus.Succeeded()
