@@ -165,14 +165,32 @@ class PlanningParams:
         rear_sample_spacing_m: spacing of the rear control point's samples along its path.
         fit_weights: (w_m, w_f, w_r) of eq. 20 for the middle, front and rear points.
         fit_lambda_theta: lambda_theta of eq. 20.
-        fit_lambda_kappa: lambda_kappa of eq. 20.
+        fit_lambda_kappa: lambda_kappa of eq. 20. The public code's 0.005 outweighs what a
+            bend buys: a tip moves about L (L/2 + c + a) = 8.7 mm per 1/m, less once theta
+            re-orients, so fits stayed straight where the paths bend (median |kappa|
+            error 0.49 1/m, p95 11.5 1/m, residuals to 17 mm on synthetic paths). 5e-5
+            still breaks ties towards straight (benchmarks/fitting.py).
         fit_smoothness_diag: diagonal of W in eq. 20 (per unit squared of x, y, theta, k1, k2).
         fit_position_bound_m: |x, y - S_m(n)| bound of the fit.
         fit_heading_bound_rad: |theta - gamma_n| bound of the fit.
+        fit_smoothing_position_m: eps of the smooth norm sqrt(r^2 + eps^2) - eps that replaces
+            ||xi_i - S_i|| in the fit (the residual bias is about eps times the regularisers'
+            pull over w_i, under 0.1 mm; a smaller eps costs SLSQP iterations).
+        fit_smoothing_heading_rad: eps of the smooth |theta - gamma_n|.
+        fit_smoothing_curvature_per_m: eps of the smooth |kappa_j|.
+        fit_max_iterations: SLSQP iteration limit per configuration.
+        fit_tolerance: SLSQP ftol, the precision goal on the fit cost.
         key_curvature_eta_per_m: eta, curvature extrema count only where |kappa| > eta (eq. 21).
         key_flat_epsilon_per_m: epsilon, mean |dkappa/dn| below which a region is flat (eq. 22).
         key_flat_min_samples: minimum length of a flat region, in samples.
         key_min_distance_m: d_min of the proximity filter (eq. 23).
+        waypoint_step_m, waypoint_step_rad, waypoint_step_per_m: largest change of position,
+            heading and curvature between consecutive waypoints interpolated between key
+            configurations (paper 5.1). The source advances on a rising target_reached, so a
+            step must exceed the controller's arrival tolerances: the dominant component of
+            each step lies in (step/2, step], above 0.018 m, 0.05 rad and 1 1/m.
+        source_update_period_s: period at which the trajectory source samples
+            target_reached (the controller's period).
     """
 
     obstacle_inflation_m: float = 0.02
@@ -184,15 +202,24 @@ class PlanningParams:
     rear_sample_spacing_m: float = 0.02
     fit_weights: List[float] = dc.field(default_factory=lambda: [5.0, 1.0, 1.0])
     fit_lambda_theta: float = 0.001
-    fit_lambda_kappa: float = 0.005
+    fit_lambda_kappa: float = 5e-5
     fit_smoothness_diag: List[float] = dc.field(default_factory=lambda: [
         0.01 / 0.06**2, 0.01 / 0.06**2, 0.01 / math.pi**2, 0.01 / 40.8**2, 0.01 / 40.8**2])
     fit_position_bound_m: float = 0.03
     fit_heading_bound_rad: float = math.pi / 2
+    fit_smoothing_position_m: float = 1e-3
+    fit_smoothing_heading_rad: float = 1e-3
+    fit_smoothing_curvature_per_m: float = 0.01
+    fit_max_iterations: int = 100
+    fit_tolerance: float = 1e-9
     key_curvature_eta_per_m: float = 5.0
     key_flat_epsilon_per_m: float = 0.5
     key_flat_min_samples: int = 5
     key_min_distance_m: float = 0.08
+    waypoint_step_m: float = 0.05
+    waypoint_step_rad: float = 0.25
+    waypoint_step_per_m: float = 4.0
+    source_update_period_s: float = 0.1
 
     def validate(self, where: str = "planning") -> None:
         for name in ("obstacle_inflation_m", "safety_margin_m", "fit_lambda_theta",
@@ -200,6 +227,13 @@ class PlanningParams:
                      "key_min_distance_m"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"{where}.{name}", "must be >= 0")
+        for name in ("fit_smoothing_position_m", "fit_smoothing_heading_rad",
+                     "fit_smoothing_curvature_per_m", "fit_tolerance", "waypoint_step_m",
+                     "waypoint_step_rad", "waypoint_step_per_m", "source_update_period_s"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"{where}.{name}", "must be > 0")
+        if self.fit_max_iterations < 1:
+            raise ConfigError(f"{where}.fit_max_iterations", "must be >= 1")
         for name in ("rear_sample_spacing_m", "fit_position_bound_m", "fit_heading_bound_rad",
                      "merge_angle_deg", "zigzag_angle_deg", "section_split_deg"):
             if not getattr(self, name) > 0:

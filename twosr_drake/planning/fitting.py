@@ -1,0 +1,253 @@
+"""VMMP stage 6: configurations fitted to the control-point paths (paper section 4.0.5, eq. 20).
+
+For each sample n of the smoothed, resampled paths the configuration q_n = [x, y, theta, k1, k2]
+minimises
+
+    sum_i w_i ||xi_i(q_n) - S_i(n)||  +  dq^T W dq  +  lambda_theta |theta - gamma_n|
+        + lambda_kappa (|k1| + |k2|),                      dq = q_n - q_{n-1},
+
+subject to |k_j| <= pi / (2 L), |x - S_m,x(n)|, |y - S_m,y(n)| <= fit_position_bound_m and
+|theta - gamma_n| <= fit_heading_bound_rad. The problems are solved one after the other, each
+warm-started from the previous solutions (q_{-1} = q_start): the initial guess is the linear
+extrapolation 2 q_{n-1} - q_{n-2}, clipped to the bounds, which cut the SLSQP iterations from
+18 to 12 on the benchmark's paths without changing the solutions.
+
+Smooth reformulation. The norms and absolute values have kinks exactly where good fits land
+(zero residual, zero curvature). Every |v| is replaced by the pseudo-Huber form
+sqrt(v^2 + eps^2) - eps, one eps per unit (params.planning.fit_smoothing_*). It keeps the
+problem at five variables with box bounds only (all bounds of eq. 20 are boxes), so each SLSQP
+subproblem stays tiny. The alternative, a slack s_i >= ||r_i|| per norm, puts the solution on
+the apex of a cone whose constraint gradient vanishes there (no constraint qualification, and
+SLSQP stalls). The price of eps is a residual bias of about eps * F / w_i, with F the pull of
+the regularisers, below 0.1 mm at the defaults; a smaller eps raises the curvature 1/eps that
+BFGS must learn and costs iterations.
+
+Angles. gamma_n is unwrapped onto the branch of the previous solution's heading before each
+solve, so theta - gamma_n and theta - theta_{n-1} are the wrapped differences and stay smooth
+inside one solve; the reported headings are wrapped to [-pi, pi).
+
+Solver. scipy SLSQP with analytic gradients was chosen over Drake's MathematicalProgram:
+a five-variable problem is dominated by per-call overhead, and a Python cost in a
+MathematicalProgram adds an AutoDiff round trip per evaluation (figures in benchmarks/README.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import math
+import time
+
+import numpy as np
+from scipy.optimize import minimize
+
+from twosr_drake.geometry import wrap_angle
+from twosr_drake.params import Params, RobotParams
+
+FRONTS = ("head", "tail")
+"""Which locomotion unit leads along the paths."""
+
+
+@dc.dataclass(frozen=True)
+class FitResult:
+    """Configurations fitted along the control-point paths.
+
+    Fields:
+        configurations: (n, 5) fitted q_n = [x, y, theta, k1, k2] (m, rad, 1/m), theta
+            wrapped to [-pi, pi).
+        residuals_m: (n, 3) distances of the [front, middle, rear] control points to their
+            targets S_f(n), S_m(n), S_r(n) (m).
+        solve_time_s: (n,) wall time of each solve (s).
+        gamma_rad: (n,) the heading target gamma_n: tangent of the middle path pointing
+            towards the tail LU (rad, wrapped).
+        iterations: (n,) SLSQP iterations per solve.
+        status: (n,) SLSQP exit mode (0 = converged).
+        success: (n,) whether each solve converged.
+        front: the leading LU, "head" or "tail".
+    """
+
+    configurations: np.ndarray
+    residuals_m: np.ndarray
+    solve_time_s: np.ndarray
+    gamma_rad: np.ndarray
+    iterations: np.ndarray
+    status: np.ndarray
+    success: np.ndarray
+    front: str
+
+
+def heading_targets(middle_path, front: str) -> np.ndarray:
+    """gamma_n: tangent of the middle path at each sample, pointing towards the tail LU (rad).
+
+    The paths run in the direction of travel, so the tangent points at the front LU; with the
+    head in front the tail lies behind and gamma is the tangent turned by pi. Samples where the
+    path does not move take the tangent of the nearest moving sample.
+    """
+    middle_path = np.asarray(middle_path, dtype=float)
+    if len(middle_path) < 2:
+        raise ValueError("the middle path needs at least 2 samples to have a tangent")
+    tangents = np.gradient(middle_path, axis=0)
+    moving = np.hypot(tangents[:, 0], tangents[:, 1]) > 0.0
+    if not moving.any():
+        raise ValueError("the middle path does not move: its tangent is undefined")
+    nearest = np.flatnonzero(moving)
+    pick = nearest[np.abs(np.arange(len(tangents))[:, None] - nearest[None, :]).argmin(axis=1)]
+    tangents = tangents[pick]
+    travel = np.arctan2(tangents[:, 1], tangents[:, 0])
+    return wrap_angle(travel + (np.pi if front == "head" else 0.0))
+
+
+def _arc_terms(phi: float) -> tuple[float, float, float, float]:
+    """S, C, dS/dphi, dC/dphi of geometry.arc_s and friends, for one scalar phi.
+
+    The same functions and the same series below geometry's threshold (|phi| < 1e-3, series
+    error under 1e-19), on Python floats: numpy's per-call overhead on 2-element arrays was
+    two thirds of the fit's evaluation time.
+    """
+    if abs(phi) < 1e-3:
+        p2 = phi * phi
+        return (1.0 - p2 / 6.0 + p2 * p2 / 120.0, phi / 2.0 - phi * p2 / 24.0 + phi * p2 * p2 / 720.0,
+                -phi / 3.0 + phi * p2 / 30.0, 0.5 - p2 / 8.0 + p2 * p2 / 144.0)
+    sp, cp = math.sin(phi), math.cos(phi)
+    return sp / phi, (1.0 - cp) / phi, (phi * cp - sp) / (phi * phi), (phi * sp - (1.0 - cp)) / (phi * phi)
+
+
+def control_points_with_jacobian(q, robot: RobotParams) -> tuple[np.ndarray, np.ndarray]:
+    """Control points [head end, middle, tail end] (3x2, m) and their Jacobian (3, 2, 5).
+
+    The same formulas as geometry.control_points and geometry.control_points_jacobian, fused
+    into one pass over scalars: the fit evaluates them about forty times per configuration,
+    and the array versions spend most of their 0.12 ms per pair on small-array overhead
+    (tests/twosr_drake/planning/test_fitting.py checks that both agree).
+    """
+    x, y, theta = float(q[0]), float(q[1]), float(q[2])
+    length = robot.segment_length_m
+    reach = robot.connector_length_m + robot.lu_side_m
+    ct, st = math.cos(theta), math.sin(theta)
+    points = [[0.0, 0.0], [x, y], [0.0, 0.0]]
+    jac = np.zeros((3, 2, 5))
+    jac[:, 0, 0] = jac[:, 1, 1] = 1.0
+    for row, j, sigma in ((0, 0, -1.0), (2, 1, 1.0)):
+        phi = sigma * float(q[3 + j]) * length
+        s, c, ds, dc_ = _arc_terms(phi)
+        # point = [x, y] + R(theta) sigma L [S, C] + sigma reach t(theta + phi)
+        lx, ly = sigma * length * s, sigma * length * c
+        heading = theta + phi
+        ch, sh = math.cos(heading), math.sin(heading)
+        points[row] = [x + ct * lx - st * ly + sigma * reach * ch,
+                       y + st * lx + ct * ly + sigma * reach * sh]
+        jac[row, 0, 2] = -st * lx - ct * ly - sigma * reach * sh
+        jac[row, 1, 2] = ct * lx - st * ly + sigma * reach * ch
+        # d/dkappa_j: dphi/dkappa = sigma L, and the local arc scales by sigma L.
+        dlx, dly = length * length * ds, length * length * dc_
+        jac[row, 0, 3 + j] = ct * dlx - st * dly - reach * length * sh
+        jac[row, 1, 3 + j] = st * dlx + ct * dly + reach * length * ch
+    return np.array(points), jac
+
+
+def _pseudo_abs(v, eps):
+    """sqrt(v^2 + eps^2) - eps and its derivative: a smooth |v| (exact to eps)."""
+    root = np.sqrt(v * v + eps * eps)
+    return root - eps, v / root
+
+
+def fit_configurations(front_path, middle_path, rear_path, q_start, *, front: str,
+                       params: Params) -> FitResult:
+    """Fit q_n to the n-th samples of the three control-point paths (eq. 20).
+
+    Args:
+        front_path, middle_path, rear_path: (n, 2) smoothed, equally resampled paths (m) of
+            the front, middle and rear control points, in the direction of travel.
+        q_start: the configuration before the first sample; the first solve is warm-started
+            from it and its smoothness term measures the change from it.
+        front: "head" or "tail", the LU that leads (it decides which end is front, and the
+            direction of gamma_n).
+        params: fit weights, bounds and solver settings from params.planning, the robot
+            geometry and curvature limit from params.robot.
+
+    Returns:
+        FitResult; a solve that did not converge keeps its last iterate (inside the bounds)
+        and is flagged in ``success``.
+    """
+    if front not in FRONTS:
+        raise ValueError(f"front must be one of {FRONTS}, got {front!r}")
+    paths = [np.asarray(p, dtype=float) for p in (front_path, middle_path, rear_path)]
+    n = len(paths[1])
+    if any(p.shape != (n, 2) for p in paths):
+        raise ValueError("front, middle and rear paths must be (n, 2) arrays of equal length, got "
+                         f"{[p.shape for p in paths]}")
+    targets = np.stack(paths, axis=1)  # (n, 3, 2): [front, middle, rear]
+    robot, plan = params.robot, params.planning
+    # geometry returns [head, middle, tail]; reorder to [front, middle, rear].
+    order = [0, 1, 2] if front == "head" else [2, 1, 0]
+    w_m, w_f, w_r = plan.fit_weights
+    weights = np.array([w_f, w_m, w_r])
+    smooth_w = np.asarray(plan.fit_smoothness_diag, dtype=float)
+    k_max = robot.curvature_limit_per_m
+    eps_r = plan.fit_smoothing_position_m
+    eps_t = plan.fit_smoothing_heading_rad
+    eps_k = plan.fit_smoothing_curvature_per_m
+    # Variables scaled to metres of control-point motion (theta by the tip lever arm, kappa by
+    # the tip's displacement per unit curvature), so that BFGS starts from a sensible Hessian.
+    length = robot.segment_length_m
+    reach = robot.connector_length_m + robot.lu_side_m
+    scale = np.array([1.0, 1.0, length + reach, length * (length / 2 + reach),
+                      length * (length / 2 + reach)])
+    gammas = heading_targets(paths[1], front)
+
+    out = np.empty((n, 5))
+    residuals = np.empty((n, 3))
+    times, iterations, status = np.empty(n), np.empty(n, dtype=int), np.empty(n, dtype=int)
+    previous = np.array(q_start, dtype=float)
+    if previous.shape != (5,):
+        raise ValueError(f"q_start must have 5 entries, got shape {previous.shape}")
+    before = previous  # q_{n-2}, for the extrapolated initial guess
+    for i in range(n):
+        target = targets[i]
+        gamma = previous[2] + wrap_angle(gammas[i] - previous[2])
+        lower = np.array([target[1, 0] - plan.fit_position_bound_m,
+                          target[1, 1] - plan.fit_position_bound_m,
+                          gamma - plan.fit_heading_bound_rad, -k_max, -k_max])
+        upper = np.array([target[1, 0] + plan.fit_position_bound_m,
+                          target[1, 1] + plan.fit_position_bound_m,
+                          gamma + plan.fit_heading_bound_rad, k_max, k_max])
+        anchor = previous.copy()
+        cache: dict = {}
+
+        def evaluate(z, target=target, gamma=gamma, anchor=anchor, cache=cache):
+            # SLSQP asks for the cost and the gradient at the same point in two calls.
+            key = z.tobytes()
+            if key not in cache:
+                q = z / scale
+                points, jac = control_points_with_jacobian(q, robot)
+                r = points[order] - target
+                norms = np.sqrt((r * r).sum(axis=1) + eps_r * eps_r)
+                dq = q - anchor
+                a_t, d_t = _pseudo_abs(q[2] - gamma, eps_t)
+                a_k, d_k = _pseudo_abs(q[3:5], eps_k)
+                cost = (weights @ (norms - eps_r) + dq @ (smooth_w * dq)
+                        + plan.fit_lambda_theta * a_t + plan.fit_lambda_kappa * a_k.sum())
+                grad = np.einsum("i,ij,ijk->k", weights / norms, r, jac[order]) + 2 * smooth_w * dq
+                grad[2] += plan.fit_lambda_theta * d_t
+                grad[3:5] += plan.fit_lambda_kappa * d_k
+                cache.clear()
+                cache[key] = (cost, grad / scale)
+            return cache[key]
+
+        guess = np.clip(2.0 * previous - before, lower, upper) * scale
+        start = time.perf_counter()
+        solution = minimize(lambda z: evaluate(z)[0], guess, jac=lambda z: evaluate(z)[1],
+                            method="SLSQP",
+                            bounds=list(zip(lower * scale, upper * scale)),
+                            options={"maxiter": plan.fit_max_iterations,
+                                     "ftol": plan.fit_tolerance})
+        times[i] = time.perf_counter() - start
+        before = previous
+        previous = np.clip(solution.x / scale, lower, upper)
+        iterations[i], status[i] = solution.nit, solution.status
+        points, _ = control_points_with_jacobian(previous, robot)
+        residuals[i] = np.linalg.norm(points[order] - target, axis=1)
+        out[i] = previous
+    out[:, 2] = wrap_angle(out[:, 2])
+    return FitResult(configurations=out, residuals_m=residuals, solve_time_s=times,
+                     gamma_rad=gammas, iterations=iterations, status=status,
+                     success=status == 0, front=front)
