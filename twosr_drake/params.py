@@ -184,6 +184,17 @@ class PlanningParams:
         key_flat_epsilon_per_m: epsilon, mean |dkappa/dn| below which a region is flat (eq. 22).
         key_flat_min_samples: minimum length of a flat region, in samples.
         key_min_distance_m: d_min of the proximity filter (eq. 23).
+        voronoi_resolution_m: grid step of pyvoronoi's integer input coordinates; boundaries
+            are snapped to it before the diagram is built.
+        voronoi_curve_step_m: largest spacing of the points that discretize a Voronoi edge
+            (parabolic arcs and long straight edges alike).
+        front_tie_ratio: relative difference of the two ends' accessibility under which
+            either LU may lead (paper 4.0.2); the tie goes to the end the route reaches last.
+        fit_residual_limit_m: largest control-point fit residual a plan may keep; past it
+            the planner reports that no feasible fit exists.
+        entry_max_turn_deg: largest turn between the straight leg from the start to the entry
+            vertex and the route leaving it; a sharper entry is taken only when no other
+            vertex is reachable (the body cannot follow a hairpin).
         waypoint_step_m, waypoint_step_rad, waypoint_step_per_m: largest change of position,
             heading and curvature between consecutive waypoints interpolated between key
             configurations (paper 5.1). The source advances on a rising target_reached, so a
@@ -216,6 +227,11 @@ class PlanningParams:
     key_flat_epsilon_per_m: float = 0.5
     key_flat_min_samples: int = 5
     key_min_distance_m: float = 0.08
+    voronoi_resolution_m: float = 1e-5
+    voronoi_curve_step_m: float = 0.005
+    front_tie_ratio: float = 0.1
+    fit_residual_limit_m: float = 0.02
+    entry_max_turn_deg: float = 45.0
     waypoint_step_m: float = 0.05
     waypoint_step_rad: float = 0.25
     waypoint_step_per_m: float = 4.0
@@ -235,9 +251,13 @@ class PlanningParams:
         if self.fit_max_iterations < 1:
             raise ConfigError(f"{where}.fit_max_iterations", "must be >= 1")
         for name in ("rear_sample_spacing_m", "fit_position_bound_m", "fit_heading_bound_rad",
-                     "merge_angle_deg", "zigzag_angle_deg", "section_split_deg"):
+                     "merge_angle_deg", "zigzag_angle_deg", "section_split_deg",
+                     "voronoi_resolution_m", "voronoi_curve_step_m", "fit_residual_limit_m",
+                     "entry_max_turn_deg"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{where}.{name}", "must be > 0")
+        if not 0 <= self.front_tie_ratio < 1:
+            raise ConfigError(f"{where}.front_tie_ratio", "must be in [0, 1)")
         if self.edge_samples < 2:
             raise ConfigError(f"{where}.edge_samples", "needs at least 2 samples per edge")
         if len(self.fit_weights) != 3 or min(self.fit_weights) < 0:
