@@ -119,11 +119,11 @@ def sensor_fault(temperature_degC: float, p: StiffnessFSMParams) -> FaultReason:
     return FaultReason.NONE
 
 
-def _enter(current: SegmentFsm, state: FsmState, now_s: float,
-           reason: FaultReason = FaultReason.NONE) -> SegmentFsm:
+def _enter(current: SegmentFsm, state: FsmState, now_s: float) -> SegmentFsm:
+    """Move to a state, stamping the entry time only when the state changes."""
     if state == current.state:
         return current
-    return SegmentFsm(state, reason, now_s)
+    return SegmentFsm(state, FaultReason.NONE, now_s)
 
 
 def step(current: SegmentFsm, request: Request, temperature_degC: float, now_s: float,
