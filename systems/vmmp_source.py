@@ -1,0 +1,76 @@
+"""VmmpTrajectorySource: feeds the VMMP key configurations to the controller, one waypoint at a time."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+
+from twosr_drake.params import Params
+from twosr_drake.planning.keyconfigs import interpolate_key_configurations
+
+
+class VmmpTrajectorySource(LeafSystem):
+    """The current waypoint of a VMMP plan, advanced each time the controller reports arrival.
+
+    The waypoints are the key configurations Q* with interpolated configurations between them
+    (paper 5.1; twosr_drake.planning.keyconfigs.interpolate_key_configurations, steps from
+    params.planning.waypoint_step_*).
+
+    Input ports:
+        target_reached (1): from the controller, 1 when the current waypoint is reached.
+    Output ports:
+        reference_configuration (5): the current waypoint q = [x, y, theta, k1, k2].
+        plan_complete (1): 1 once target_reached has risen on the last waypoint.
+        waypoint_index (1): index of the current waypoint (the number of waypoints once
+            the plan is complete).
+
+    Discrete state: the waypoint index and the last sampled target_reached, updated every
+    params.planning.source_update_period_s. The index moves on a rising edge only, so one
+    arrival advances by one waypoint however long the controller holds target_reached high.
+    Every output reads state only: the loop with the controller builds without an
+    algebraic loop.
+
+    Args:
+        key_configurations: (k, 5) key configurations, e.g. KeyConfigResult.configurations.
+        params: all parameters (``planning`` is used).
+    """
+
+    def __init__(self, key_configurations, params: Params | None = None):
+        super().__init__()
+        params = params if params is not None else Params()
+        self._waypoints = interpolate_key_configurations(key_configurations, params=params)
+        self._reached_port = self.DeclareVectorInputPort("target_reached", 1)
+        self._index_index = self.DeclareDiscreteState(1)
+        self._last_input_index = self.DeclareDiscreteState(1)
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            params.planning.source_update_period_s, 0.0, self._update)
+        index_only = {self.discrete_state_ticket(self._index_index)}
+        self.DeclareVectorOutputPort("reference_configuration", 5, self._calc_reference,
+                                     prerequisites_of_calc=index_only)
+        self.DeclareVectorOutputPort("plan_complete", 1, self._calc_complete,
+                                     prerequisites_of_calc=index_only)
+        self.DeclareStateOutputPort("waypoint_index", self._index_index)
+
+    @property
+    def waypoints(self) -> np.ndarray:
+        """(w, 5) the waypoints in order (a copy)."""
+        return self._waypoints.copy()
+
+    def _index(self, context) -> int:
+        return int(context.get_discrete_state(self._index_index).get_value()[0])
+
+    def _update(self, context, discrete_state):
+        reached = self._reached_port.Eval(context)[0] > 0.5
+        was_reached = context.get_discrete_state(self._last_input_index).get_value()[0] > 0.5
+        index = self._index(context)
+        if reached and not was_reached:
+            index = min(index + 1, len(self._waypoints))
+        discrete_state.get_mutable_vector(self._index_index).SetFromVector([float(index)])
+        discrete_state.get_mutable_vector(self._last_input_index).SetFromVector([float(reached)])
+        return EventStatus.Succeeded()
+
+    def _calc_reference(self, context, output: BasicVector):
+        output.SetFromVector(self._waypoints[min(self._index(context), len(self._waypoints) - 1)])
+
+    def _calc_complete(self, context, output: BasicVector):
+        output.SetFromVector([float(self._index(context) >= len(self._waypoints))])

@@ -1,0 +1,83 @@
+"""VmmpTrajectorySource alone: fixed inputs, periodic updates, outputs read back."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from twosr_drake.params import Params
+from twosr_drake.systems.vmmp_source import VmmpTrajectorySource
+
+KEYS = np.array([[0.0, 0.0, 0.0, 0.0, 0.0],
+                 [0.1, 0.0, 0.0, 0.0, 0.0],  # 0.1 m = 2 steps of 0.05 m
+                 [0.1, 0.0, 0.0, 8.0, -8.0]])  # 8 1/m = 2 steps of 4 1/m
+
+
+def outputs(source, context):
+    reference = source.GetOutputPort("reference_configuration").Eval(context)
+    complete = source.GetOutputPort("plan_complete").Eval(context)[0]
+    index = source.GetOutputPort("waypoint_index").Eval(context)[0]
+    return reference, complete, int(index)
+
+
+def step(source, context, reached):
+    source.get_input_port().FixValue(context, [float(reached)])
+    context.SetDiscreteState(source.EvalUniquePeriodicDiscreteUpdate(context))
+
+
+def test_interpolated_waypoints():
+    source = VmmpTrajectorySource(KEYS, Params())
+    expected = np.array([[0.0, 0, 0, 0, 0], [0.05, 0, 0, 0, 0], [0.1, 0, 0, 0, 0],
+                         [0.1, 0, 0, 4.0, -4.0], [0.1, 0, 0, 8.0, -8.0]])
+    np.testing.assert_allclose(source.waypoints, expected, atol=1e-12)
+
+
+def test_advances_on_rising_target_reached_only():
+    source = VmmpTrajectorySource(KEYS, Params())
+    context = source.CreateDefaultContext()
+    reference, complete, index = outputs(source, context)
+    np.testing.assert_allclose(reference, KEYS[0])
+    assert (complete, index) == (0.0, 0)
+
+    step(source, context, 0)
+    assert outputs(source, context)[2] == 0
+    step(source, context, 1)  # rising edge
+    reference, complete, index = outputs(source, context)
+    assert index == 1 and complete == 0.0
+    np.testing.assert_allclose(reference, [0.05, 0, 0, 0, 0], atol=1e-12)
+    step(source, context, 1)  # held high: no advance
+    step(source, context, 1)
+    assert outputs(source, context)[2] == 1
+    for _ in range(4):  # four more arrivals reach past the last of five waypoints
+        step(source, context, 0)
+        step(source, context, 1)
+    reference, complete, index = outputs(source, context)
+    assert complete == 1.0 and index == 5
+    np.testing.assert_allclose(reference, KEYS[-1], atol=1e-12)  # holds the last waypoint
+    step(source, context, 0)
+    step(source, context, 1)
+    assert outputs(source, context)[1:] == (1.0, 5)
+
+
+def test_outputs_do_not_feed_through():
+    source = VmmpTrajectorySource(KEYS, Params())
+    for name in ("reference_configuration", "plan_complete", "waypoint_index"):
+        assert not source.HasDirectFeedthrough(0, source.GetOutputPort(name).get_index())
+
+
+def test_simulator_samples_at_the_update_period():
+    params = Params()
+    period = params.planning.source_update_period_s
+    source = VmmpTrajectorySource(KEYS, params)
+    simulator = Simulator(source)
+    context = simulator.get_mutable_context()
+    source.get_input_port().FixValue(context, [1.0])
+    simulator.AdvanceTo(2.5 * period)  # updates at 0, 1, 2 periods: one rising edge at 0
+    assert outputs(source, context)[2] == 1
+    source.get_input_port().FixValue(context, [0.0])
+    simulator.AdvanceTo(3.5 * period)
+    source.get_input_port().FixValue(context, [1.0])
+    simulator.AdvanceTo(4.5 * period)
+    reference, _, index = outputs(source, context)
+    assert index == 2
+    np.testing.assert_allclose(reference, [0.1, 0, 0, 0, 0], atol=1e-12)
