@@ -13,6 +13,7 @@ from __future__ import annotations
 import copy
 import dataclasses as dc
 import math
+import re
 import types
 import typing
 from pathlib import Path
@@ -21,6 +22,20 @@ from typing import Any
 import yaml
 
 from twosr_drake.errors import ConfigError
+
+
+class _Yaml12FloatLoader(yaml.SafeLoader):
+    """SafeLoader that reads YAML 1.2 floats: PyYAML (YAML 1.1) takes ``1e-4`` for a string."""
+
+
+_Yaml12FloatLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                   |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                   |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                   |[-+]?\.(?:inf|Inf|INF)
+                   |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
 
 
 def _fields_of(schema) -> dict[str, Any] | None:
@@ -98,7 +113,7 @@ def read_yaml(filename: str | Path | None = None, data: str | None = None) -> An
     except OSError as e:
         raise ConfigError("<file>", f"cannot read: {e.strerror}", source) from None
     try:
-        return yaml.safe_load(text) if text else {}
+        return yaml.load(text, Loader=_Yaml12FloatLoader) if text else {}
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "<yaml>"
