@@ -127,7 +127,7 @@ def test_rigid_motion_matches_closed_form(u):
     for t in (0.5, 1.7, 4.0):
         sim.AdvanceTo(t)
         q = sim.get_context().get_continuous_state_vector().CopyToVector()
-        np.testing.assert_allclose(q, _rigid_closed_form(q0, u, t), atol=1e-8)
+        np.testing.assert_allclose(q, _rigid_closed_form(q0, u, t), rtol=0, atol=1e-8)
         assert q[3] == q0[3] and q[4] == q0[4]
     if u[0] == u[1] == 0.0:
         assert np.max([np.abs(x[:2] - q0[:2]).max() for _, x in log]) < 1e-12
@@ -138,7 +138,7 @@ def test_efficiency_scales_the_realized_motion():
     q0 = np.zeros(5)
     u = [0.04, 0.02, 0.3, 0, 0]
     q, *_ = run(q0, u, [0, 0], 2.0, params=params)
-    np.testing.assert_allclose(q, _rigid_closed_form(q0, [0.02, 0.005, 0.03], 2.0), atol=1e-8)
+    np.testing.assert_allclose(q, _rigid_closed_form(q0, [0.02, 0.005, 0.03], 2.0), rtol=0, atol=1e-8)
 
 
 def test_rigid_wheel_velocities_output():
@@ -155,7 +155,7 @@ def test_rigid_wheel_velocities_output():
     plant.GetInputPort("velocity_command").FixValue(ctx, u)
     plant.GetInputPort("stiffness").FixValue(ctx, [0.0, 0.0])
     np.testing.assert_allclose(plant.GetOutputPort("wheel_velocities").Eval(ctx), rows @ u[:3],
-                               atol=1e-10)
+                               rtol=0, atol=1e-10)
     # at the chain stop a blocked soft input turns no wheel
     ctx.SetContinuousState([0.0, 0.0, 0.0, LIMIT, 0.0])
     plant.GetInputPort("velocity_command").FixValue(ctx, [0, 0, 0, -0.02, 0])
@@ -194,11 +194,11 @@ def test_cardioid2_stationary_lu_and_body_pose(mode, col):
     assert q[2 + j] == pytest.approx(kappa, abs=1e-8)
     assert abs(q[2 + j] - q0[2 + j]) > 0.5
     assert q[5 - j] == q0[5 - j]  # the rigid segment
-    np.testing.assert_allclose(q[:3], body_with_end_fixed(q0, j, q[2 + j]), atol=1e-9)
+    np.testing.assert_allclose(q[:3], body_with_end_fixed(q0, j, q[2 + j]), rtol=0, atol=1e-9)
     e0, h0 = end_pose(q0, j)
     for _, x in log:
         e, h = end_pose(x, j)
-        np.testing.assert_allclose(np.r_[e, h], np.r_[e0, h0], atol=1e-9)
+        np.testing.assert_allclose(np.r_[e, h], np.r_[e0, h0], rtol=0, atol=1e-9)
 
 
 def test_both_soft_against_rk4_of_the_jacobian():
@@ -209,7 +209,7 @@ def test_both_soft_against_rk4_of_the_jacobian():
     t_end = 0.6
     q, *_ = run(q0, u, [1, 1], t_end)
     expected = rk4(lambda y: jacobian(y, "11") @ u, q0, t_end, 5e-4)
-    np.testing.assert_allclose(q, expected, atol=1e-8)
+    np.testing.assert_allclose(q, expected, rtol=0, atol=1e-8)
     dv = u[4] - u[3]
     for j in (1, 2):
         kappa = rk4(lambda k: np.array([K(k[0], 3) * dv]), [q0[2 + j]], t_end, 1e-4)[0]
@@ -273,7 +273,7 @@ def test_chain_stop_freezes_the_coupled_body_motion():
     t_hit = _time_to_reach(15.0, LIMIT, lambda k: K(k, 2) * 0.02)
     q, log, *_ = run(q0, [0, 0, 0, 0, 0.02], [1, 0], 1.5 * t_hit)
     assert q[3] == pytest.approx(LIMIT, abs=1e-12)
-    np.testing.assert_allclose(q[:3], body_with_end_fixed(q0, 1, LIMIT), atol=1e-9)
+    np.testing.assert_allclose(q[:3], body_with_end_fixed(q0, 1, LIMIT), rtol=0, atol=1e-9)
     assert max(x[3] for _, x in log) <= LIMIT + 1e-12
 
 

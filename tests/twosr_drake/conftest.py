@@ -156,10 +156,11 @@ def reference_jacobian(q, mode, h=1e-4):
 
 
 def random_configurations(rng, n):
-    """n configurations: random poses, curvatures uniform within the limits, with 0, 1e-9 and
-    values just inside +-limit mixed in."""
+    """n configurations: random poses, curvatures uniform within the limits, with 0, 1e-9, small
+    values and values just inside +-limit mixed in."""
     qs = []
-    specials = [0.0, LIMIT * (1 - 1e-6), -LIMIT * (1 - 1e-6), LIMIT * 0.999, -LIMIT * 0.999, 1e-9]
+    specials = [0.0, LIMIT * (1 - 1e-6), -LIMIT * (1 - 1e-6), LIMIT * 0.999, -LIMIT * 0.999, 1e-9,
+                0.012, -0.006]  # the last two inside the package's series region |kappa L| < 1e-3
     for i in range(n):
         x, y = rng.uniform(-1, 1, 2)
         th = rng.uniform(-math.pi, math.pi)

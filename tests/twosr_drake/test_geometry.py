@@ -22,14 +22,14 @@ def _body_frame(points, q):
 
 def test_straight_robot_lu_centres_and_length():
     g = robot_geometry(np.zeros(5))
-    np.testing.assert_allclose(g.lu_poses[0].center, [-0.130, -0.021], atol=1e-12)
-    np.testing.assert_allclose(g.lu_poses[1].center, [0.130, -0.021], atol=1e-12)
+    np.testing.assert_allclose(g.lu_poses[0].center, [-0.130, -0.021], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(g.lu_poses[1].center, [0.130, -0.021], rtol=0, atol=1e-12)
     assert g.lu_poses[0].theta == 0.0 and g.lu_poses[1].theta == 0.0
-    np.testing.assert_allclose(g.segment_ends, [[-0.077, 0.0], [0.077, 0.0]], atol=1e-15)
-    np.testing.assert_allclose(g.connector_ends, [[-0.109, 0.0], [0.109, 0.0]], atol=1e-15)
+    np.testing.assert_allclose(g.segment_ends, [[-0.077, 0.0], [0.077, 0.0]], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(g.connector_ends, [[-0.109, 0.0], [0.109, 0.0]], rtol=0, atol=1e-15)
     # tip to tip 2 (L + 0.032 + a) = 0.302 m, as control points and as the footprint's extent
     np.testing.assert_allclose(np.linalg.norm(g.control_points[2] - g.control_points[0]), 0.302,
-                               atol=1e-12)
+                               rtol=0, atol=1e-12)
     minx, _, maxx, _ = g.footprint().bounds
     assert maxx - minx == pytest.approx(0.302, abs=1e-9)
     assert RobotParams().tip_to_tip_m == pytest.approx(0.302, abs=1e-12)
@@ -39,14 +39,14 @@ def test_straight_robot_in_body_frame_at_any_pose():
     q = np.array([0.3, -0.2, 1.1, 0.0, 0.0])
     g = robot_geometry(q)
     local = _body_frame([p.center for p in g.lu_poses], q)
-    np.testing.assert_allclose(local, [[-0.130, -0.021], [0.130, -0.021]], atol=1e-12)
+    np.testing.assert_allclose(local, [[-0.130, -0.021], [0.130, -0.021]], rtol=0, atol=1e-12)
     np.testing.assert_allclose(_body_frame(g.control_points, q),
-                               [[-0.151, 0.0], [0.0, 0.0], [0.151, 0.0]], atol=1e-12)
+                               [[-0.151, 0.0], [0.0, 0.0], [0.151, 0.0]], rtol=0, atol=1e-12)
 
 
 def test_control_points_151_mm_from_middle_when_straight():
     cp = control_points(np.array([0.1, 0.2, -0.4, 0.0, 0.0]))
-    np.testing.assert_allclose(np.linalg.norm(cp - cp[1], axis=1), [0.151, 0.0, 0.151], atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(cp - cp[1], axis=1), [0.151, 0.0, 0.151], rtol=0, atol=1e-12)
 
 
 def test_limits_and_parameters_defaults():
@@ -60,18 +60,18 @@ def test_against_independent_geometry(ref):
     for q in ref.random_configurations(rng, 300):
         g = robot_geometry(q)
         r = ref.geometry(q)
-        np.testing.assert_allclose(g.segment_ends, r["ends"], atol=1e-13)
-        np.testing.assert_allclose(g.segment_end_headings, r["headings"], atol=1e-13)
-        np.testing.assert_allclose(g.connector_ends, r["connectors"], atol=1e-13)
-        np.testing.assert_allclose([p.center for p in g.lu_poses], r["centers"], atol=1e-13)
-        np.testing.assert_allclose([p.theta for p in g.lu_poses], r["headings"], atol=1e-13)
+        np.testing.assert_allclose(g.segment_ends, r["ends"], rtol=0, atol=1e-13)
+        np.testing.assert_allclose(g.segment_end_headings, r["headings"], rtol=0, atol=1e-13)
+        np.testing.assert_allclose(g.connector_ends, r["connectors"], rtol=0, atol=1e-13)
+        np.testing.assert_allclose([p.center for p in g.lu_poses], r["centers"], rtol=0, atol=1e-13)
+        np.testing.assert_allclose([p.theta for p in g.lu_poses], r["headings"], rtol=0, atol=1e-13)
         # LU orientations: head theta - kappa1 L, tail theta + kappa2 L
         assert g.lu_poses[0].theta == pytest.approx(q[2] - q[3] * ref.L, abs=1e-13)
         assert g.lu_poses[1].theta == pytest.approx(q[2] + q[4] * ref.L, abs=1e-13)
-        np.testing.assert_allclose(g.wheel_positions, r["wheels"], atol=1e-13)
-        np.testing.assert_allclose(g.wheel_drive_angles, r["drive"], atol=1e-13)
-        np.testing.assert_allclose(g.control_points, r["control"], atol=1e-13)
-        np.testing.assert_allclose(control_points(q), r["control"], atol=1e-13)
+        np.testing.assert_allclose(g.wheel_positions, r["wheels"], rtol=0, atol=1e-13)
+        np.testing.assert_allclose(g.wheel_drive_angles, r["drive"], rtol=0, atol=1e-13)
+        np.testing.assert_allclose(g.control_points, r["control"], rtol=0, atol=1e-13)
+        np.testing.assert_allclose(control_points(q), r["control"], rtol=0, atol=1e-13)
 
 
 def test_positive_curvature_turns_counter_clockwise_head_to_tail():
@@ -92,7 +92,7 @@ def test_arc_points_lie_on_a_circle(ref):
     head, tail = pts[:17], pts[16:]
     for kappa, arc in ((q[3], head), (q[4], tail)):
         centre = q[:2] + ref.n(q[2]) / kappa
-        np.testing.assert_allclose(np.linalg.norm(arc - centre, axis=1), 1 / abs(kappa), atol=1e-12)
+        np.testing.assert_allclose(np.linalg.norm(arc - centre, axis=1), 1 / abs(kappa), rtol=0, atol=1e-12)
     # arc length of each polyline approaches L
     for arc in (head, tail):
         assert np.sum(np.linalg.norm(np.diff(arc, axis=0), axis=1)) == pytest.approx(ref.L, rel=1e-3)
@@ -111,13 +111,13 @@ def test_exact_and_continuous_at_zero_curvature(ref, segment):
     th = base[2]
     expected = (base[:2] + sigma * ref.L * ref.t(th) + tiny * ref.L**2 / 2 * ref.n(th)
                 - sigma * tiny**2 * ref.L**3 / 6 * ref.t(th))
-    np.testing.assert_allclose(g.segment_ends[segment - 1], expected, atol=1e-17)
+    np.testing.assert_allclose(g.segment_ends[segment - 1], expected, rtol=0, atol=1e-17)
     # continuous: moves by O(kappa) from kappa = 0, no blow-up
     diff = g.segment_ends[segment - 1] - g0.segment_ends[segment - 1]
-    np.testing.assert_allclose(diff, tiny * ref.L**2 / 2 * ref.n(th), atol=1e-17)
+    np.testing.assert_allclose(diff, tiny * ref.L**2 / 2 * ref.n(th), rtol=0, atol=1e-17)
     assert np.all(np.isfinite(g.wheel_positions))
-    np.testing.assert_allclose(g.wheel_positions, g0.wheel_positions, atol=1e-9)
-    np.testing.assert_allclose(g.centerline, g0.centerline, atol=1e-9)
+    np.testing.assert_allclose(g.wheel_positions, g0.wheel_positions, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(g.centerline, g0.centerline, rtol=0, atol=1e-9)
 
 
 def test_smooth_across_the_series_switch(ref):
@@ -127,8 +127,8 @@ def test_smooth_across_the_series_switch(ref):
         q = np.array([0.0, 0.0, 0.3, kappa, -kappa])
         g = robot_geometry(q)
         r = ref.geometry(q)
-        np.testing.assert_allclose(g.segment_ends, r["ends"], atol=2e-15)
-        np.testing.assert_allclose(g.control_points, r["control"], atol=2e-15)
+        np.testing.assert_allclose(g.segment_ends, r["ends"], rtol=0, atol=1e-14)
+        np.testing.assert_allclose(g.control_points, r["control"], rtol=0, atol=1e-14)
 
 
 def _fd_control_points(q, h=1e-6):
@@ -143,18 +143,18 @@ def _fd_control_points(q, h=1e-6):
 def test_control_points_jacobian_against_finite_differences(ref):
     rng = np.random.default_rng(5)
     for q in ref.random_configurations(rng, 200):
-        np.testing.assert_allclose(control_points_jacobian(q), _fd_control_points(q), atol=1e-8)
+        np.testing.assert_allclose(control_points_jacobian(q), _fd_control_points(q), rtol=0, atol=1e-8)
 
 
 def test_control_points_jacobian_straight_closed_form():
     """Straight robot at theta = 0: d(tail point)/dtheta = (0, 0.151), d/dkappa2 = (0, L^2/2 + L*0.074)."""
     jac = control_points_jacobian(np.zeros(5))
-    np.testing.assert_allclose(jac[2, :, 2], [0.0, 0.151], atol=1e-15)
-    np.testing.assert_allclose(jac[0, :, 2], [0.0, -0.151], atol=1e-15)
-    np.testing.assert_allclose(jac[2, :, 4], [0.0, 0.077**2 / 2 + 0.077 * 0.074], atol=1e-15)
+    np.testing.assert_allclose(jac[2, :, 2], [0.0, 0.151], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(jac[0, :, 2], [0.0, -0.151], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(jac[2, :, 4], [0.0, 0.077**2 / 2 + 0.077 * 0.074], rtol=0, atol=1e-15)
     # head point: E1 = p - L t + kappa1 L^2/2 n, end heading theta - kappa1 L, point E1 - 0.074 t
-    np.testing.assert_allclose(jac[0, :, 3], [0.0, 0.077**2 / 2 + 0.077 * 0.074], atol=1e-15)
-    np.testing.assert_allclose(jac[:, :, :2], np.broadcast_to(np.eye(2), (3, 2, 2)), atol=0)
+    np.testing.assert_allclose(jac[0, :, 3], [0.0, 0.077**2 / 2 + 0.077 * 0.074], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(jac[:, :, :2], np.broadcast_to(np.eye(2), (3, 2, 2)), rtol=0, atol=0)
 
 
 def test_footprint_valid_and_plausible(ref):
@@ -183,7 +183,7 @@ def test_footprint_valid_and_plausible(ref):
         # the LU squares are centred at the LU centres, turned by the LU orientation
         for j in range(2):
             corners = g.lu_corners[j]
-            np.testing.assert_allclose(corners.mean(axis=0), r["centers"][j], atol=1e-13)
+            np.testing.assert_allclose(corners.mean(axis=0), r["centers"][j], rtol=0, atol=1e-13)
             edge = corners[1] - corners[0]
             angle_error = math.atan2(edge[1], edge[0]) - r["headings"][j]
             assert abs((angle_error + math.pi) % (2 * math.pi) - math.pi) < 1e-12

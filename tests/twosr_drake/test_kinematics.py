@@ -89,7 +89,7 @@ def test_rigid_columns_move_the_robot_as_one_body(configs, col):
         for name, rate in rates.items():
             r = parts[name][:2] - q[:2]
             expected = np.r_[v_world + omega * np.array([-r[1], r[0]]), omega]
-            np.testing.assert_allclose(rate, expected, atol=1e-8, err_msg=name)
+            np.testing.assert_allclose(rate, expected, rtol=0, atol=1e-8, err_msg=name)
 
 
 @pytest.mark.parametrize("mode", MODES)
@@ -141,7 +141,7 @@ def test_soft_pose_rows_are_the_exact_geometry(configs, ref):
 def test_whole_jacobian_against_independent_reference(configs, ref, mode):
     for q in configs:
         np.testing.assert_allclose(jacobian(q, mode), ref.reference_jacobian(q, mode),
-                                   rtol=1e-7, atol=1e-9, err_msg=str(q))
+                                   rtol=1e-9, atol=1e-9, err_msg=str(q))
 
 
 def test_paper_statements_per_mode(ref):
@@ -236,19 +236,19 @@ def test_rigid_wheel_rows_from_wheel_positions_in_body_frame(configs, ref):
         rows[:, 1] = np.sin(beta)
         rows[:, 2] = pos[:, 0] * np.sin(beta) - pos[:, 1] * np.cos(beta)
         rows /= ref.WHEEL_RADIUS
-        np.testing.assert_allclose(wheel_map(q, "00"), rows, atol=1e-12)
+        np.testing.assert_allclose(wheel_map(q, "00"), rows, rtol=0, atol=1e-12)
 
 
 def test_straight_rigid_wheel_numbers():
     """Straight robot: head w1 sits at (-0.1575, -0.021) and drives along +y_B; v_y = 0.01 m/s
     gives 1 rad/s on the two wheels with drive +-pi/2, 0 on the others."""
     w = wheel_velocities(np.zeros(5), "00", [0, 0.01, 0, 0, 0])
-    np.testing.assert_allclose(w, [1.0, 0.0, -1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(w, [1.0, 0.0, -1.0, 0.0], rtol=0, atol=1e-12)
     w = wheel_velocities(np.zeros(5), "00", [0.01, 0, 0, 0, 0])
-    np.testing.assert_allclose(w, [0.0, -1.0, 0.0, -1.0], atol=1e-12)
+    np.testing.assert_allclose(w, [0.0, -1.0, 0.0, -1.0], rtol=0, atol=1e-12)
     # omega = 1: head w1 at x = -0.1575 moves along -y_B = against its drive direction +y_B
     w = wheel_velocities(np.zeros(5), "00", [0, 0, 1.0, 0, 0])
-    np.testing.assert_allclose(w[[0, 2]], [-15.75, -15.75], atol=1e-9)
+    np.testing.assert_allclose(w[[0, 2]], [-15.75, -15.75], rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize("mode", MODES)
@@ -278,7 +278,7 @@ def test_stationary_lu_wheels_do_not_turn(configs, ref, mode, col):
         u = np.zeros(5)
         u[col] = 0.03
         w = wheel_velocities(q, mode, u)
-        np.testing.assert_allclose(w[still], 0.0, atol=1e-9)
+        np.testing.assert_allclose(w[still], 0.0, rtol=0, atol=1e-9)
         assert np.max(np.abs(w[moving])) > 1e-2
 
 
