@@ -1,0 +1,186 @@
+"""The VMMP pipeline: scenario in, key configurations out, every stage's output kept.
+
+    plan = plan_vmmp(load_scenario("scenarios/heart_1.yaml"))
+    plan.key_configurations      # Q*, (k, 5), the straight start shape first
+    plan.timings_s               # wall time per stage
+
+Stages (paper section 4): 1 Voronoi analysis, 2 traversable subgraph (Lemma 1), 3 control-point
+paths, 4 coordination, 5 smoothing and resampling, 6 configuration fitting, 7 key
+configurations. The manipulandum counts as an obstacle. A stage that cannot produce its output
+raises PlanningError naming it.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import time
+
+import networkx as nx
+import numpy as np
+import shapely
+
+from twosr_drake.geometry import robot_geometry
+from twosr_drake.params import Params
+from twosr_drake.planning.coordination import CoordinatedPaths, coordinate_paths
+from twosr_drake.planning.errors import PlanningError
+from twosr_drake.planning.fitting import FitResult, fit_configurations
+from twosr_drake.planning.keyconfigs import key_configurations
+from twosr_drake.planning.paths import ControlPointPaths, plan_control_point_paths
+from twosr_drake.planning.smoothing import SmoothedPaths, smooth_paths
+from twosr_drake.planning.traversable import clearance_threshold, traversable_subgraph
+from twosr_drake.planning.voronoi import FreeSpace, build_voronoi_graph, free_space
+
+STAGES = ("voronoi", "traversable", "paths", "coordination", "smoothing", "fitting", "keyconfigs")
+
+
+@dc.dataclass
+class VmmpPlan:
+    """Everything the planner produced for one scenario.
+
+    Fields:
+        params: the parameters used.
+        space: free space with the clearance queries (obstacles un-inflated, m).
+        graph: G, the generalized Voronoi graph (stage 1).
+        traversable: G^, its Lemma-1 subgraph (stage 2).
+        control_paths: targets, projections, entry vertex, Dijkstra guidance (stage 3).
+        coordinated: raw rear-driven control-point samples (stage 4).
+        smoothed: smoothed, equally resampled paths (stage 5).
+        front: the leading LU, "head" or "tail".
+        fit: the configuration fit of stage 6 (configurations, residuals, solve times).
+        key_indices: indices of Q* in ``configurations`` (stage 7).
+        key_configurations: Q*, (k, 5), the start configuration first.
+        timings_s: stage name -> wall time (s).
+    """
+
+    params: Params
+    space: FreeSpace
+    graph: nx.Graph
+    traversable: nx.Graph
+    control_paths: ControlPointPaths
+    coordinated: CoordinatedPaths
+    smoothed: SmoothedPaths
+    front: str
+    fit: FitResult
+    key_indices: list
+    key_configurations: np.ndarray
+    timings_s: dict
+
+    @property
+    def configurations(self) -> np.ndarray:
+        """Fitted configurations (n, 5), one per resampled path point."""
+        return self.fit.configurations
+
+    @property
+    def fit_residuals_m(self) -> np.ndarray:
+        """(n, 3) distances of the [front, middle, rear] control points to their targets (m)."""
+        return self.fit.residuals_m
+
+    @property
+    def raw_paths(self) -> dict:
+        """name -> (n, 2) control-point samples before smoothing (front, middle, rear)."""
+        c = self.coordinated
+        return {"front": c.front, "middle": c.middle, "rear": c.rear}
+
+    @property
+    def smoothed_paths(self) -> dict:
+        """name -> (n, 2) smoothed and resampled control-point paths (equal n)."""
+        s = self.smoothed
+        return {"front": s.front, "middle": s.middle, "rear": s.rear}
+
+    @property
+    def total_time_s(self) -> float:
+        return float(sum(self.timings_s.values()))
+
+
+def scenario_obstacles(scenario) -> list:
+    """The scenario's obstacles for planning: the static polygons and the manipulandum."""
+    obstacles = list(scenario.obstacle_polygons())
+    manipulandum = scenario.manipulandum_polygon()
+    if manipulandum is not None:
+        obstacles.append(manipulandum)
+    return obstacles
+
+
+def colliding_configurations(configurations, obstacles, params: Params, workspace) -> np.ndarray:
+    """Indices of configurations whose footprint touches an (un-inflated) obstacle or a wall."""
+    footprints = [robot_geometry(q, params.robot).footprint() for q in configurations]
+    bad = np.zeros(len(footprints), dtype=bool)
+    if obstacles:
+        hits = shapely.STRtree(obstacles).query(footprints, predicate="intersects")
+        bad[hits[0]] = True
+    bad |= ~shapely.within(footprints, shapely.box(*workspace))
+    return np.flatnonzero(bad)
+
+
+def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
+    """Plan the motion and morphology from the scenario's start to its goal configuration.
+
+    Args:
+        scenario: a loaded Scenario (workspace, obstacles, manipulandum, initial and goal
+            configurations).
+        params: overrides scenario.params when given.
+
+    Raises:
+        PlanningError: naming the stage, when no traversable passage exists, the goal is not
+            connected to the start, or no fit stays within ``fit_residual_limit_m`` or free of
+            collisions.
+    """
+    params = params if params is not None else scenario.params
+    if scenario.goal.configuration is None:
+        raise PlanningError("paths", "the scenario has no goal configuration to plan to")
+    q_start = np.asarray(scenario.initial_configuration, dtype=float)
+    q_goal = np.asarray(scenario.goal.configuration, dtype=float)
+    ws = scenario.workspace
+    bounds = (ws.x_min, ws.y_min, ws.x_max, ws.y_max)
+    obstacles = scenario_obstacles(scenario)
+    timings = {}
+
+    clock = time.perf_counter()
+    space = free_space(bounds, obstacles, params.planning)
+    graph = build_voronoi_graph(space, params.planning)
+    timings["voronoi"] = time.perf_counter() - clock
+    if graph.number_of_edges() == 0:
+        raise PlanningError("voronoi", "the free space has no Voronoi edges (no room to move)")
+
+    clock = time.perf_counter()
+    traversable = traversable_subgraph(graph, space, params)
+    timings["traversable"] = time.perf_counter() - clock
+    if traversable.number_of_edges() == 0:
+        raise PlanningError("traversable", "no passage keeps clearance >= tau = "
+                            f"{clearance_threshold(params):.3f} m from the inflated obstacles")
+
+    clock = time.perf_counter()
+    control = plan_control_point_paths(traversable, space, q_start, q_goal, params)
+    timings["paths"] = time.perf_counter() - clock
+
+    clock = time.perf_counter()
+    coordinated = coordinate_paths(control, params)
+    timings["coordination"] = time.perf_counter() - clock
+
+    clock = time.perf_counter()
+    smoothed = smooth_paths(coordinated.front, coordinated.middle, coordinated.rear, space, params,
+                            split_index=coordinated.docking_start)
+    timings["smoothing"] = time.perf_counter() - clock
+
+    clock = time.perf_counter()
+    fit = fit_configurations(smoothed.front, smoothed.middle, smoothed.rear, q_start,
+                             front=control.front, params=params)
+    timings["fitting"] = time.perf_counter() - clock
+    worst = float(fit.residuals_m.max())
+    if not worst <= params.planning.fit_residual_limit_m:
+        n = int(np.argmax(fit.residuals_m.max(axis=1)))
+        raise PlanningError("fitting", f"no feasible fit: control-point residual {worst * 1e3:.1f} mm "
+                            f"at sample {n} exceeds {params.planning.fit_residual_limit_m * 1e3:.1f} mm")
+    collide = colliding_configurations(fit.configurations, obstacles, params, bounds)
+    if len(collide):
+        raise PlanningError("fitting", f"fitted configurations {collide.tolist()} collide with "
+                            "an obstacle or leave the workspace")
+
+    clock = time.perf_counter()
+    keys = key_configurations(fit.configurations, params=params, start_configuration=q_start)
+    timings["keyconfigs"] = time.perf_counter() - clock
+
+    return VmmpPlan(params=params, space=space, graph=graph, traversable=traversable,
+                    control_paths=control, coordinated=coordinated, smoothed=smoothed,
+                    front=control.front, fit=fit, key_indices=list(keys.indices),
+                    key_configurations=np.asarray(keys.configurations), timings_s=timings)
