@@ -1,0 +1,455 @@
+"""Wire formats between the host and the two LUs, as pure functions and byte-fed decoders.
+
+No I/O happens here: encoders return bytes, decoders are fed whatever bytes arrived and
+return the messages completed so far, so every framing is testable without a serial port.
+
+Legacy framing (the public firmware, reference_facts section 8)
+---------------------------------------------------------------
+Host -> robot, one message per control step: the byte ``s`` immediately followed by seven
+newline-terminated ASCII values: the four wheel speeds (rad/s; head w1, head w2, tail w1,
+tail w2), the target stiffness s1 and s2 (0 or 1) and the agent id::
+
+    s1.500\\n-2.000\\n0.000\\n0.250\\n1\\n0\\n1\\n
+
+Wheel speeds are written with ``LEGACY_DECIMALS`` decimals (1 mrad/s, far below what the
+motors resolve), stiffness and id as integers. Robot -> host: lines ``A<T1>`` and ``B<T2>``,
+the segment temperatures in degC (``\\r\\n`` is accepted too). There is no checksum and no
+acknowledgement: a corrupted digit is indistinguishable from a real command, which is why the
+checked framing below exists.
+
+Checked framing (version 1, this project's design)
+--------------------------------------------------
+Little-endian binary frames::
+
+    sync  0xAA 0x55          2 bytes, start of a frame
+    version                  u8, CHECKED_VERSION
+    kind                     u8, KIND_COMMAND or KIND_TEMPERATURES
+    sequence                 u16, incremented per frame by the sender, wraps at 2**16
+    length                   u16, payload bytes (at most MAX_PAYLOAD_BYTES)
+    payload                  `length` bytes
+    crc                      u32, zlib.crc32 of version .. payload
+
+Command payload (27 bytes): 4 x f32 wheel speeds (rad/s), 2 x u8 target stiffness,
+2 x f32 heater duty (0..1), u8 agent id: the legacy payload plus the heater duty.
+Temperature payload (8 bytes): 2 x f32 segment temperatures (degC).
+
+The decoder resynchronizes after garbage: it scans for the sync bytes, and when a candidate
+frame fails (impossible length, bad CRC) it drops one byte and scans again, so a real frame
+that starts inside a corrupted one is still found. Every rejection is counted in
+``DecoderStats``; sequence gaps count frames lost on the way.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import math
+import struct
+import zlib
+from typing import Optional, Sequence
+
+import numpy as np
+
+LEGACY_DECIMALS = 3
+"""Decimals of the wheel speeds in a legacy command."""
+
+MAX_LINE_BYTES = 64
+"""A legacy line longer than this without a newline is garbage and is dropped."""
+
+SYNC = b"\xaa\x55"
+CHECKED_VERSION = 1
+KIND_COMMAND = 1
+KIND_TEMPERATURES = 2
+MAX_PAYLOAD_BYTES = 64
+"""Longest payload any version-1 frame carries; a longer length field marks a false sync."""
+
+_HEADER = struct.Struct("<2sBBHH")
+_CRC = struct.Struct("<I")
+_COMMAND_PAYLOAD = struct.Struct("<4f2B2fB")
+_TEMPERATURE_PAYLOAD = struct.Struct("<2f")
+
+
+class ProtocolError(ValueError):
+    """A message that cannot be put on the wire (a value that is not a finite number)."""
+
+
+@dc.dataclass(frozen=True)
+class LUCommand:
+    """One command to both LUs.
+
+    Fields:
+        wheel_speeds_rad_s: [head w1, head w2, tail w1, tail w2].
+        stiffness: target stiffness (s1, s2), 1 asks the firmware to melt and hold a segment
+            flexible, 0 to let it solidify (heater off).
+        agent_id: robot id the firmware answers to.
+        heater_duty: PWM duty per segment, 0..1. Only the checked framing carries it; a
+            decoded legacy command has None.
+    """
+
+    wheel_speeds_rad_s: tuple[float, float, float, float]
+    stiffness: tuple[int, int]
+    agent_id: int
+    heater_duty: Optional[tuple[float, float]] = None
+
+
+@dc.dataclass(frozen=True)
+class TemperatureReading:
+    """One segment temperature from the robot: segment 1 (head) or 2 (tail), degC."""
+
+    segment: int
+    degC: float
+
+
+@dc.dataclass
+class DecoderStats:
+    """What a decoder has accepted and rejected so far.
+
+    Fields:
+        messages: complete messages returned.
+        bytes_discarded: bytes skipped while looking for the start of a message.
+        malformed: legacy lines or checked payloads that did not parse.
+        crc_errors: checked frames whose CRC did not match.
+        version_errors: checked frames of an unknown version (CRC valid).
+        sequence_gaps: checked frames missing between two received sequence numbers.
+    """
+
+    messages: int = 0
+    bytes_discarded: int = 0
+    malformed: int = 0
+    crc_errors: int = 0
+    version_errors: int = 0
+    sequence_gaps: int = 0
+
+
+def clip_wheel_speeds(wheel_speeds_rad_s: Sequence[float], clip_rad_s: float) -> np.ndarray:
+    """The four wheel speeds clipped to +-clip_rad_s, rejecting anything not finite.
+
+    Each wheel is clipped on its own, as the firmware does; the MPC keeps |w| within the
+    lower w_max, so the clip only acts on a faulty command.
+    """
+    w = np.asarray(wheel_speeds_rad_s, dtype=float)
+    if w.shape != (4,):
+        raise ProtocolError(f"needs 4 wheel speeds, got shape {w.shape}")
+    if not np.all(np.isfinite(w)):
+        raise ProtocolError(f"wheel speeds must be finite, got {w.tolist()}")
+    return np.clip(w, -clip_rad_s, clip_rad_s)
+
+
+def _check_command(command: LUCommand) -> None:
+    if any(s not in (0, 1) for s in command.stiffness) or len(command.stiffness) != 2:
+        raise ProtocolError(f"stiffness must be two values in {{0, 1}}, got {command.stiffness}")
+    if not 0 <= command.agent_id <= 255:
+        raise ProtocolError(f"agent id must fit one byte, got {command.agent_id}")
+
+
+def _legacy_number(value: float) -> str:
+    # round() then + 0.0 turns a tiny negative into "0.000" instead of "-0.000".
+    return f"{round(float(value), LEGACY_DECIMALS) + 0.0:.{LEGACY_DECIMALS}f}"
+
+
+def encode_legacy_command(command: LUCommand, wheel_speed_clip_rad_s: float) -> bytes:
+    """The legacy ASCII message for a command; the heater duty is not part of it."""
+    _check_command(command)
+    wheels = clip_wheel_speeds(command.wheel_speeds_rad_s, wheel_speed_clip_rad_s)
+    values = [_legacy_number(w) for w in wheels]
+    values += [str(int(s)) for s in command.stiffness] + [str(int(command.agent_id))]
+    return b"s" + "".join(v + "\n" for v in values).encode("ascii")
+
+
+def encode_legacy_temperatures(temperatures_degC: Sequence[float]) -> bytes:
+    """The robot's two legacy lines ``A<T1>`` and ``B<T2>``."""
+    t1, t2 = (float(t) for t in temperatures_degC)
+    return f"A{t1:.2f}\nB{t2:.2f}\n".encode("ascii")
+
+
+class _LineSplitter:
+    """Splits a byte stream into lines, dropping over-long garbage."""
+
+    def __init__(self, stats: DecoderStats):
+        self._buffer = bytearray()
+        self._stats = stats
+
+    def feed(self, data: bytes) -> list[bytes]:
+        self._buffer += data
+        lines = []
+        while True:
+            end = self._buffer.find(b"\n")
+            if end < 0:
+                break
+            lines.append(bytes(self._buffer[:end]).strip())
+            del self._buffer[:end + 1]
+        if len(self._buffer) > MAX_LINE_BYTES:
+            self._stats.bytes_discarded += len(self._buffer)
+            self._buffer.clear()
+        return lines
+
+
+def _parse_float(text: bytes) -> float | None:
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
+class LegacyTelemetryDecoder:
+    """Host side of the legacy framing: bytes in, TemperatureReadings out.
+
+    A reading that parses but is not finite ("nan" from a broken thermistor) is passed on:
+    judging the value is the safety layer's job, not the framing's.
+    """
+
+    def __init__(self):
+        self.stats = DecoderStats()
+        self._lines = _LineSplitter(self.stats)
+
+    def feed(self, data: bytes) -> list[TemperatureReading]:
+        readings = []
+        for line in self._lines.feed(data):
+            if not line:
+                continue
+            value = _parse_float(line[1:]) if line[:1] in (b"A", b"B") else None
+            if value is None:
+                self.stats.malformed += 1
+                continue
+            readings.append(TemperatureReading(1 if line[:1] == b"A" else 2, value))
+        self.stats.messages += len(readings)
+        return readings
+
+
+class LegacyCommandDecoder:
+    """Robot side of the legacy framing (for test endpoints): bytes in, LUCommands out.
+
+    Waits for ``s``, then for seven lines. Without a checksum only a value that does not
+    parse can be detected; the decoder then drops the message and waits for the next ``s``.
+    """
+
+    def __init__(self):
+        self.stats = DecoderStats()
+        self._buffer = bytearray()
+
+    def feed(self, data: bytes) -> list[LUCommand]:
+        self._buffer += data
+        commands = []
+        while True:
+            start = self._buffer.find(b"s")
+            if start < 0:
+                self.stats.bytes_discarded += len(self._buffer)
+                self._buffer.clear()
+                break
+            if start:
+                self.stats.bytes_discarded += start
+                del self._buffer[:start]
+            fields = bytes(self._buffer[1:]).split(b"\n")
+            if len(fields) < 8:
+                if len(self._buffer) > 7 * MAX_LINE_BYTES:
+                    self.stats.malformed += 1
+                    del self._buffer[:1]
+                    continue
+                break
+            command = self._parse(fields[:7])
+            if command is None:
+                self.stats.malformed += 1
+                del self._buffer[:1]
+                continue
+            del self._buffer[:1 + sum(len(f) + 1 for f in fields[:7])]
+            commands.append(command)
+        self.stats.messages += len(commands)
+        return commands
+
+    @staticmethod
+    def _parse(fields: list[bytes]) -> LUCommand | None:
+        values = [_parse_float(f) for f in fields]
+        if any(v is None or not math.isfinite(v) for v in values):
+            return None
+        if any(v != int(v) for v in values[4:]):
+            return None
+        s1, s2, agent = (int(v) for v in values[4:])
+        if s1 not in (0, 1) or s2 not in (0, 1):
+            return None
+        return LUCommand(tuple(values[:4]), (s1, s2), agent)
+
+
+def encode_frame(kind: int, sequence: int, payload: bytes,
+                 version: int = CHECKED_VERSION) -> bytes:
+    """One checked frame around a payload."""
+    if len(payload) > MAX_PAYLOAD_BYTES:
+        raise ProtocolError(f"payload of {len(payload)} bytes exceeds {MAX_PAYLOAD_BYTES}")
+    body = _HEADER.pack(SYNC, version, kind, sequence % 65536, len(payload))[len(SYNC):] + payload
+    return SYNC + body + _CRC.pack(zlib.crc32(body))
+
+
+def encode_checked_command(command: LUCommand, sequence: int,
+                           wheel_speed_clip_rad_s: float) -> bytes:
+    """The checked frame of a command, heater duty included (clipped to 0..1)."""
+    _check_command(command)
+    if command.heater_duty is None:
+        raise ProtocolError("the checked framing needs the heater duty")
+    duty = np.asarray(command.heater_duty, dtype=float)
+    if duty.shape != (2,) or not np.all(np.isfinite(duty)):
+        raise ProtocolError(f"heater duty must be 2 finite values, got {command.heater_duty}")
+    wheels = clip_wheel_speeds(command.wheel_speeds_rad_s, wheel_speed_clip_rad_s)
+    payload = _COMMAND_PAYLOAD.pack(*wheels, *(int(s) for s in command.stiffness),
+                                    *np.clip(duty, 0.0, 1.0), int(command.agent_id))
+    return encode_frame(KIND_COMMAND, sequence, payload)
+
+
+def encode_checked_temperatures(temperatures_degC: Sequence[float], sequence: int) -> bytes:
+    """The robot's checked frame of its two segment temperatures."""
+    return encode_frame(KIND_TEMPERATURES, sequence,
+                        _TEMPERATURE_PAYLOAD.pack(*(float(t) for t in temperatures_degC)))
+
+
+@dc.dataclass(frozen=True)
+class Frame:
+    """A checked frame that passed its CRC."""
+
+    version: int
+    kind: int
+    sequence: int
+    payload: bytes
+
+
+class FrameDecoder:
+    """Incremental decoder of checked frames: bytes in, CRC-valid frames out."""
+
+    def __init__(self):
+        self.stats = DecoderStats()
+        self._buffer = bytearray()
+        self._last_sequence: int | None = None
+
+    def feed(self, data: bytes) -> list[Frame]:
+        self._buffer += data
+        frames = []
+        while True:
+            start = self._buffer.find(SYNC)
+            if start < 0:
+                # Keep a last byte that may be the first half of a sync split across reads.
+                keep = 1 if self._buffer[-1:] == SYNC[:1] else 0
+                self.stats.bytes_discarded += len(self._buffer) - keep
+                del self._buffer[:len(self._buffer) - keep]
+                break
+            if start:
+                self.stats.bytes_discarded += start
+                del self._buffer[:start]
+            if len(self._buffer) < _HEADER.size:
+                break
+            _, version, kind, sequence, length = _HEADER.unpack_from(self._buffer)
+            if length > MAX_PAYLOAD_BYTES:
+                self._skip_false_start()
+                continue
+            total = _HEADER.size + length + _CRC.size
+            if len(self._buffer) < total:
+                break
+            body = bytes(self._buffer[len(SYNC):_HEADER.size + length])
+            (crc,) = _CRC.unpack_from(self._buffer, _HEADER.size + length)
+            if crc != zlib.crc32(body):
+                self.stats.crc_errors += 1
+                self._skip_false_start()
+                continue
+            del self._buffer[:total]
+            if version != CHECKED_VERSION:
+                self.stats.version_errors += 1
+                continue
+            self._count_gap(sequence)
+            frames.append(Frame(version, kind, sequence, body[_HEADER.size - len(SYNC):]))
+        return frames
+
+    def _skip_false_start(self) -> None:
+        self.stats.bytes_discarded += 1
+        del self._buffer[:1]
+
+    def _count_gap(self, sequence: int) -> None:
+        if self._last_sequence is not None:
+            self.stats.sequence_gaps += (sequence - self._last_sequence - 1) % 65536
+        self._last_sequence = sequence
+
+
+class CheckedTelemetryDecoder:
+    """Host side of the checked framing: bytes in, TemperatureReadings out."""
+
+    def __init__(self):
+        self._frames = FrameDecoder()
+        self.stats = self._frames.stats
+
+    def feed(self, data: bytes) -> list[TemperatureReading]:
+        readings = []
+        for frame in self._frames.feed(data):
+            if frame.kind != KIND_TEMPERATURES or len(frame.payload) != _TEMPERATURE_PAYLOAD.size:
+                self.stats.malformed += 1
+                continue
+            t1, t2 = _TEMPERATURE_PAYLOAD.unpack(frame.payload)
+            readings += [TemperatureReading(1, t1), TemperatureReading(2, t2)]
+            self.stats.messages += 1
+        return readings
+
+
+class CheckedCommandDecoder:
+    """Robot side of the checked framing (for test endpoints): bytes in, LUCommands out."""
+
+    def __init__(self):
+        self._frames = FrameDecoder()
+        self.stats = self._frames.stats
+
+    def feed(self, data: bytes) -> list[LUCommand]:
+        commands = []
+        for frame in self._frames.feed(data):
+            if frame.kind != KIND_COMMAND or len(frame.payload) != _COMMAND_PAYLOAD.size:
+                self.stats.malformed += 1
+                continue
+            values = _COMMAND_PAYLOAD.unpack(frame.payload)
+            commands.append(LUCommand(tuple(values[0:4]), tuple(values[4:6]), values[8],
+                                      tuple(values[6:8])))
+            self.stats.messages += 1
+        return commands
+
+
+class LegacyFraming:
+    """The public firmware's framing, both directions."""
+
+    name = "legacy"
+
+    def encode_command(self, command: LUCommand, wheel_speed_clip_rad_s: float) -> bytes:
+        return encode_legacy_command(command, wheel_speed_clip_rad_s)
+
+    def encode_temperatures(self, temperatures_degC: Sequence[float]) -> bytes:
+        return encode_legacy_temperatures(temperatures_degC)
+
+    def telemetry_decoder(self) -> LegacyTelemetryDecoder:
+        return LegacyTelemetryDecoder()
+
+    def command_decoder(self) -> LegacyCommandDecoder:
+        return LegacyCommandDecoder()
+
+
+class CheckedFraming:
+    """The checked framing, both directions; numbers the frames it encodes."""
+
+    name = "checked"
+
+    def __init__(self):
+        self._sequence = 0
+
+    def _next_sequence(self) -> int:
+        sequence = self._sequence
+        self._sequence = (self._sequence + 1) % 65536
+        return sequence
+
+    def encode_command(self, command: LUCommand, wheel_speed_clip_rad_s: float) -> bytes:
+        return encode_checked_command(command, self._next_sequence(), wheel_speed_clip_rad_s)
+
+    def encode_temperatures(self, temperatures_degC: Sequence[float]) -> bytes:
+        return encode_checked_temperatures(temperatures_degC, self._next_sequence())
+
+    def telemetry_decoder(self) -> CheckedTelemetryDecoder:
+        return CheckedTelemetryDecoder()
+
+    def command_decoder(self) -> CheckedCommandDecoder:
+        return CheckedCommandDecoder()
+
+
+def make_framing(name: str) -> LegacyFraming | CheckedFraming:
+    """The framing named by ``HardwareParams.framing``: "legacy" or "checked"."""
+    if name == "legacy":
+        return LegacyFraming()
+    if name == "checked":
+        return CheckedFraming()
+    raise ValueError(f"unknown framing {name!r}; expected 'legacy' or 'checked'")

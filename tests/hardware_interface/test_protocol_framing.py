@@ -1,0 +1,162 @@
+"""Both framings: exact legacy bytes, checked layout, round trips, CRC rejection, resync."""
+
+import random
+import struct
+import zlib
+
+import numpy as np
+import pytest
+
+from twosr_drake.hardware_interface.protocol import (
+    CheckedCommandDecoder, CheckedFraming, CheckedTelemetryDecoder, FrameDecoder,
+    LegacyCommandDecoder, LegacyFraming, LegacyTelemetryDecoder, LUCommand, ProtocolError,
+    TemperatureReading, encode_checked_command, encode_checked_temperatures,
+    encode_frame, encode_legacy_command, encode_legacy_temperatures, make_framing)
+
+CLIP = 15.0
+
+
+def _feed_bytewise(decoder, data: bytes) -> list:
+    out = []
+    for i in range(len(data)):
+        out += decoder.feed(data[i:i + 1])
+    return out
+
+
+# Legacy framing (reference_facts 8: "s" then seven newline-terminated values).
+
+def test_legacy_command_bytes_follow_the_firmware_format():
+    command = LUCommand((1.5, -2.0, 0.25, 0.0), (1, 0), 3)
+    assert encode_legacy_command(command, CLIP) == b"s1.500\n-2.000\n0.250\n0.000\n1\n0\n3\n"
+
+
+def test_legacy_command_clips_wheel_speeds_and_never_writes_negative_zero():
+    command = LUCommand((20.0, -30.0, -0.0001, 14.9999), (0, 1), 1)
+    assert encode_legacy_command(command, CLIP) == b"s15.000\n-15.000\n0.000\n15.000\n0\n1\n1\n"
+
+
+@pytest.mark.parametrize("bad", [
+    LUCommand((float("nan"), 0.0, 0.0, 0.0), (0, 0), 1),
+    LUCommand((0.0, float("inf"), 0.0, 0.0), (0, 0), 1),
+    LUCommand((0.0, 0.0, 0.0, 0.0), (2, 0), 1),
+    LUCommand((0.0, 0.0, 0.0, 0.0), (0, 0), 256),
+])
+def test_legacy_encoder_refuses_what_the_firmware_cannot_take(bad):
+    with pytest.raises(ProtocolError):
+        encode_legacy_command(bad, CLIP)
+
+
+def test_legacy_temperature_lines_bytes_and_decoding():
+    assert encode_legacy_temperatures([45.25, 61.0]) == b"A45.25\nB61.00\n"
+    decoder = LegacyTelemetryDecoder()
+    readings = _feed_bytewise(decoder, b"A45.25\r\nB61\nhello\n\nA-3.5\n")
+    assert readings == [TemperatureReading(1, 45.25), TemperatureReading(2, 61.0),
+                        TemperatureReading(1, -3.5)]
+    assert decoder.stats.malformed == 1
+    assert decoder.stats.messages == 3
+
+
+def test_legacy_telemetry_drops_an_overlong_line_and_recovers():
+    decoder = LegacyTelemetryDecoder()
+    assert decoder.feed(b"x" * 200) == []
+    assert decoder.stats.bytes_discarded == 200
+    assert decoder.feed(b"B50.5\n") == [TemperatureReading(2, 50.5)]
+
+
+def test_legacy_command_round_trip_through_garbage_and_a_truncated_message():
+    first = LUCommand((1.0, -1.0, 2.5, -2.5), (1, 1), 7)
+    second = LUCommand((0.0, 0.125, -9.0, 3.0), (0, 1), 7)
+    truncated = encode_legacy_command(first, CLIP)[:9]   # "s1.000\n-1" then cut off
+    stream = (b"junk" + encode_legacy_command(first, CLIP) + truncated
+              + encode_legacy_command(second, CLIP))
+    decoder = LegacyCommandDecoder()
+    assert _feed_bytewise(decoder, stream) == [first, second]
+    assert decoder.stats.malformed >= 1
+
+
+# Checked framing (layout written out from the protocol module's docstring).
+
+def _expected_frame(kind, sequence, payload):
+    body = struct.pack("<BBHH", 1, kind, sequence, len(payload)) + payload
+    return b"\xaa\x55" + body + struct.pack("<I", zlib.crc32(body))
+
+
+def test_checked_command_frame_layout():
+    command = LUCommand((1.5, -2.0, 0.25, 20.0), (1, 0), 9, (0.5, 1.5))
+    payload = struct.pack("<4f", 1.5, -2.0, 0.25, 15.0) + bytes([1, 0]) \
+        + struct.pack("<2f", 0.5, 1.0) + bytes([9])
+    assert encode_checked_command(command, 513, CLIP) == _expected_frame(1, 513, payload)
+
+
+def test_checked_temperature_frame_layout():
+    assert encode_checked_temperatures([45.5, 20.25], 7) == _expected_frame(
+        2, 7, struct.pack("<2f", 45.5, 20.25))
+
+
+def test_checked_command_needs_a_finite_heater_duty():
+    with pytest.raises(ProtocolError):
+        encode_checked_command(LUCommand((0.0,) * 4, (0, 0), 1), 0, CLIP)
+    with pytest.raises(ProtocolError):
+        encode_checked_command(LUCommand((0.0,) * 4, (0, 0), 1, (float("nan"), 0.0)), 0, CLIP)
+
+
+def test_checked_round_trip_both_directions_with_sequence_numbers():
+    host, robot = CheckedFraming(), CheckedFraming()
+    commands = [LUCommand((0.5 * i, -1.0, 2.0, 0.0), (i % 2, 1), 4, (0.25, 0.0)) for i in range(3)]
+    stream = b"".join(host.encode_command(c, CLIP) for c in commands)
+    decoded = CheckedCommandDecoder().feed(stream)
+    assert [d.stiffness for d in decoded] == [c.stiffness for c in commands]
+    for d, c in zip(decoded, commands):
+        np.testing.assert_allclose(d.wheel_speeds_rad_s, c.wheel_speeds_rad_s, rtol=1e-6)
+        np.testing.assert_allclose(d.heater_duty, c.heater_duty, rtol=1e-6)
+        assert d.agent_id == 4
+    frames = FrameDecoder().feed(stream)
+    assert [f.sequence for f in frames] == [0, 1, 2]
+    telemetry = CheckedTelemetryDecoder()
+    readings = telemetry.feed(robot.encode_temperatures([61.5, 52.0]))
+    assert readings == [TemperatureReading(1, 61.5), TemperatureReading(2, 52.0)]
+
+
+def test_checked_decoder_rejects_a_bad_crc_and_keeps_the_next_frame():
+    framing = CheckedFraming()
+    good = framing.encode_temperatures([30.0, 31.0])
+    corrupted = bytearray(framing.encode_temperatures([99.0, 99.0]))
+    corrupted[10] ^= 0x40                                    # a payload bit flips on the radio
+    after = framing.encode_temperatures([32.0, 33.0])
+    decoder = CheckedTelemetryDecoder()
+    readings = decoder.feed(good + bytes(corrupted) + after)
+    assert [r.degC for r in readings] == [30.0, 31.0, 32.0, 33.0]
+    assert decoder.stats.crc_errors == 1
+    assert decoder.stats.sequence_gaps == 1                 # the rejected frame is missing
+
+
+def test_checked_decoder_resynchronizes_after_garbage_at_any_split():
+    rng = random.Random(4)
+    framing = CheckedFraming()
+    garbage = bytes(rng.randrange(256) for _ in range(300)) + b"\xaa\x55\x01\x02\x00\x00\x08\x00"
+    frames = [framing.encode_temperatures([20.0 + i, 40.0 - i]) for i in range(5)]
+    stream = garbage + frames[0] + frames[1] + garbage[:50] + b"".join(frames[2:])
+    expected = [t for i in range(5) for t in (20.0 + i, 40.0 - i)]
+    for split in (1, 7, 64):
+        decoder = CheckedTelemetryDecoder()
+        readings = []
+        for start in range(0, len(stream), split):
+            readings += decoder.feed(stream[start:start + split])
+        assert [r.degC for r in readings] == expected
+        assert decoder.stats.bytes_discarded > 0
+
+
+def test_checked_decoder_counts_an_unknown_version_and_a_wrong_kind():
+    decoder = CheckedTelemetryDecoder()
+    future = encode_frame(2, 0, struct.pack("<2f", 1.0, 2.0), version=2)
+    command = encode_frame(1, 1, bytes(27))
+    assert decoder.feed(future + command) == []
+    assert decoder.stats.version_errors == 1
+    assert decoder.stats.malformed == 1
+
+
+def test_make_framing_names():
+    assert isinstance(make_framing("legacy"), LegacyFraming)
+    assert isinstance(make_framing("checked"), CheckedFraming)
+    with pytest.raises(ValueError):
+        make_framing("json")
