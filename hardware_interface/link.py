@@ -1,0 +1,146 @@
+"""Serial transport to the LUs over pyserial, and a fake robot endpoint for tests.
+
+One radio serial port reaches both LUs (reference_facts section 8). ``LULink`` is the host
+end: it encodes commands in the configured framing and collects temperature readings without
+ever blocking the control loop (the port is opened with ``timeout=0`` and read only as far as
+``in_waiting``). ``FakeLU`` is the robot end for tests: it decodes what the host sends and
+answers temperatures the way the firmware does.
+
+pyserial's ``loop://`` URL echoes a port's writes back to its own reads, so one loop port
+cannot separate two talkers; ``loopback_pair()`` crosses two loop ports into a full-duplex
+line between a host end and a robot end, all in process.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import serial
+
+from twosr_drake.hardware_interface.protocol import (CheckedFraming, LegacyFraming, LUCommand,
+                                                     TemperatureReading, make_framing)
+from twosr_drake.params import Params
+
+
+class LinkError(RuntimeError):
+    """The serial line failed (port gone, write blocked past its timeout)."""
+
+
+class LULink:
+    """Host end of the serial line to both LUs.
+
+    Args:
+        port: an open pyserial port (or any object with ``write``, ``read``, ``in_waiting``
+            and ``close``), opened non-blocking.
+        framing: the framing both ends speak.
+        wheel_speed_clip_rad_s: every command's wheel speeds are clipped to this.
+    """
+
+    def __init__(self, port, framing: LegacyFraming | CheckedFraming, *,
+                 wheel_speed_clip_rad_s: float):
+        self._port = port
+        self._framing = framing
+        self._clip = wheel_speed_clip_rad_s
+        self._decoder = framing.telemetry_decoder()
+
+    @classmethod
+    def open(cls, params: Params) -> "LULink":
+        """Open ``params.hardware.serial_port`` (a device name or any pyserial URL)."""
+        hw = params.hardware
+        try:
+            port = serial.serial_for_url(hw.serial_port, baudrate=hw.baudrate, timeout=0,
+                                         write_timeout=hw.write_timeout_s)
+        except serial.SerialException as e:
+            raise LinkError(f"cannot open {hw.serial_port!r}: {e}") from e
+        return cls(port, make_framing(hw.framing),
+                   wheel_speed_clip_rad_s=params.robot.wheel_speed_clip_rad_s)
+
+    @property
+    def stats(self):
+        """The telemetry decoder's DecoderStats (malformed lines, CRC errors, ...)."""
+        return self._decoder.stats
+
+    def send(self, command: LUCommand) -> None:
+        """Encode and write one command; raises LinkError when the port fails."""
+        data = self._framing.encode_command(command, self._clip)
+        try:
+            self._port.write(data)
+        except (serial.SerialException, OSError) as e:
+            raise LinkError(f"write failed: {e}") from e
+
+    def poll(self) -> list[TemperatureReading]:
+        """Temperature readings completed since the last poll; never blocks."""
+        try:
+            waiting = self._port.in_waiting
+            data = self._port.read(waiting) if waiting else b""
+        except (serial.SerialException, OSError) as e:
+            raise LinkError(f"read failed: {e}") from e
+        return self._decoder.feed(data)
+
+    def close(self) -> None:
+        self._port.close()
+
+
+class _CrossedLoopback:
+    """One end of a full-duplex line made of two pyserial loop:// ports."""
+
+    def __init__(self, tx, rx):
+        self._tx, self._rx = tx, rx
+
+    def write(self, data: bytes) -> int:
+        return self._tx.write(data)
+
+    def read(self, size: int = 1) -> bytes:
+        return self._rx.read(size)
+
+    @property
+    def in_waiting(self) -> int:
+        return self._rx.in_waiting
+
+    def close(self) -> None:
+        self._tx.close()
+        self._rx.close()
+
+
+def loopback_pair() -> tuple[_CrossedLoopback, _CrossedLoopback]:
+    """(host end, robot end) of an in-process serial line: what one writes, the other reads."""
+    up = serial.serial_for_url("loop://", timeout=0)
+    down = serial.serial_for_url("loop://", timeout=0)
+    return _CrossedLoopback(down, up), _CrossedLoopback(up, down)
+
+
+class FakeLU:
+    """Robot end of the line for tests: records commands, answers temperatures.
+
+    Each ``step()`` plays one firmware loop: read what arrived, decode the commands, and
+    (unless ``answering`` is False, which simulates a dead radio) write one temperature
+    message with ``temperatures_degC``.
+
+    Args:
+        port: the robot end of a line (see loopback_pair).
+        framing: the framing to speak; use a separate instance from the host's, as the real
+            firmware numbers its own frames.
+        temperatures_degC: the two segment temperatures it reports.
+    """
+
+    def __init__(self, port, framing: LegacyFraming | CheckedFraming,
+                 temperatures_degC: Sequence[float] = (20.0, 20.0)):
+        self._port = port
+        self._framing = framing
+        self._decoder = framing.command_decoder()
+        self.temperatures_degC = list(temperatures_degC)
+        self.answering = True
+        self.commands: list[LUCommand] = []
+
+    @property
+    def stats(self):
+        return self._decoder.stats
+
+    def step(self) -> list[LUCommand]:
+        """One firmware loop; returns the commands decoded in it."""
+        waiting = self._port.in_waiting
+        new = self._decoder.feed(self._port.read(waiting) if waiting else b"")
+        self.commands += new
+        if self.answering:
+            self._port.write(self._framing.encode_temperatures(self.temperatures_degC))
+        return new
