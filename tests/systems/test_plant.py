@@ -256,8 +256,9 @@ def test_chain_stop_saturates_and_never_exceeds():
     assert sim.get_context().get_continuous_state_vector()[3] == pytest.approx(LIMIT, abs=1e-12)
     sim.AdvanceTo(2 * t_hit)
     q = sim.get_context().get_continuous_state_vector().CopyToVector()
-    assert q[3] == pytest.approx(LIMIT, abs=1e-12)
+    assert q[3] == LIMIT  # clamped exactly onto the stop, not merely near it
     kappas = np.array([x[3] for _, x in log])
+    # a step that ends on the witness may overshoot by round-off before the clamp event runs
     assert np.all(kappas <= LIMIT + 1e-12) and len(kappas) > 5
     np.testing.assert_array_equal(q[[0, 1, 2, 4]], 0.0)
     # leave the stop
@@ -272,7 +273,7 @@ def test_chain_stop_freezes_the_coupled_body_motion():
     q0 = np.array([0.1, 0.2, 0.3, 15.0, -2.0])
     t_hit = _time_to_reach(15.0, LIMIT, lambda k: K(k, 2) * 0.02)
     q, log, *_ = run(q0, [0, 0, 0, 0, 0.02], [1, 0], 1.5 * t_hit)
-    assert q[3] == pytest.approx(LIMIT, abs=1e-12)
+    assert q[3] == LIMIT
     np.testing.assert_allclose(q[:3], body_with_end_fixed(q0, 1, LIMIT), rtol=0, atol=1e-9)
     assert max(x[3] for _, x in log) <= LIMIT + 1e-12
 
@@ -289,7 +290,7 @@ def test_chain_stop_other_segments_and_sides(s, u, index, bound):
     slowest = max(_time_to_reach(k0, bound if k0 * bound < 0 else bound, lambda k: np.sign(bound) * K(k, n) * speed)
                   for k0 in (-5.0, 5.0))
     q, log, *_ = run(q0, u, s, 1.3 * slowest)
-    assert q[index] == pytest.approx(bound, abs=1e-12)
+    assert q[index] == bound
     assert all(abs(x[3]) <= LIMIT + 1e-12 and abs(x[4]) <= LIMIT + 1e-12 for _, x in log)
     if s == [1, 1]:
         # each soft input bends both segments, so once one is at its stop the inputs pushing
