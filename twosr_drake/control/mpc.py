@@ -221,22 +221,25 @@ class LinearizedModeProgram(_ModeProgram):
         self.dynamics = self.prog.AddLinearEqualityConstraint(self.dyn_matrix, self.dyn_rhs,
                                                               self._all_vars())
 
-    def linearization_points(self, q0) -> np.ndarray:
-        """q-bar_0..q-bar_{N-1}: the previous plan rolled out from q0, or q0 repeated."""
-        points = np.tile(np.asarray(q0, float), (self.n_steps, 1))
+    def linearization(self, q0) -> list[np.ndarray]:
+        """J_0..J_{N-1}: J at the previous plan rolled out from q0 (q-bar_{k+1} = q-bar_k +
+        J(q-bar_k) u-bar_k dt), or J(q0) at every stage."""
+        q = np.asarray(q0, float)
+        jac = jacobian(q, self.mode, self.robot)
         if not self.along_trajectory:
-            return points
+            return [jac] * self.n_steps
         nominal = self.nominal_inputs() @ self.select.T
+        jacobians = [jac]
         for k in range(1, self.n_steps):
-            q = points[k - 1]
-            points[k] = q + jacobian(q, self.mode, self.robot) @ nominal[k - 1] * self.dt
-        return points
+            q = q + jacobians[-1] @ nominal[k - 1] * self.dt
+            jacobians.append(jacobian(q, self.mode, self.robot))
+        return jacobians
 
     def update(self, q0, q_ref, u_prev) -> None:
         n, m = self.n_steps, self.n_u
         self.update_common(q0, q_ref, u_prev)
-        for k, q_bar in enumerate(self.linearization_points(q0)):
-            block = -self.dt * jacobian(q_bar, self.mode, self.robot) @ self.select
+        for k, jac in enumerate(self.linearization(q0)):
+            block = -self.dt * jac @ self.select
             self.dyn_matrix[5 * k:5 * k + 5, 5 * n + m * k:5 * n + m * k + m] = block
         self.dyn_rhs[:5] = q0
         self.dynamics.evaluator().UpdateCoefficients(self.dyn_matrix, self.dyn_rhs)
@@ -316,10 +319,14 @@ class NonlinearModeProgram(_ModeProgram):
         self.q_start = self.prog.NewContinuousVariables(5, "q0")
         self.start = self.prog.AddBoundingBoxConstraint(np.zeros(5), np.zeros(5), self.q_start)
         states = np.vstack([self.q_start, self.q_vars])
-        for k in range(self.n_steps):
-            step = states[k] + self.dt * jacobian_expression(states[k], mode, robot) @ (
-                self.select @ self.u_vars[k])
-            self.prog.AddConstraint(pm.eq(states[k + 1] - step, 0.0))
+        # numpy's object-array loops report a floating-point "invalid" flag left behind by
+        # pydrake's symbolic arithmetic; the expressions themselves are tested against the
+        # float Jacobian.
+        with np.errstate(invalid="ignore"):
+            for k in range(self.n_steps):
+                step = states[k] + self.dt * jacobian_expression(states[k], mode, robot) @ (
+                    self.select @ self.u_vars[k])
+                self.prog.AddConstraint(pm.eq(states[k + 1] - step, 0.0))
         self.guess = np.zeros(self.prog.num_vars())
 
     def store_guess(self, result):
@@ -386,7 +393,9 @@ class ModeSwitchedMpc:
         elapsed = time.perf_counter() - start
         n = program.n_steps
         if success:
-            u_mode = result.GetSolution(program.u_vars)
+            # OSQP meets constraints to its tolerance (1e-3); the velocity box is an actuator
+            # limit, so the plan is clipped onto it exactly.
+            u_mode = np.clip(result.GetSolution(program.u_vars), -program.u_max, program.u_max)
             inputs = u_mode @ program.select.T
             predicted = result.GetSolution(program.q_vars)
             program.store_guess(result)
