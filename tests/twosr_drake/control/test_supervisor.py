@@ -1,0 +1,156 @@
+"""The Motion & Morphology supervisor's decisions (twosr_drake.control.supervisor)."""
+
+import dataclasses as dc
+import math
+
+import numpy as np
+import pytest
+
+from twosr_drake.control.supervisor import Phase, Supervisor
+from twosr_drake.params import Params
+
+RIGID, HEAD, TAIL, BOTH = [0, 0], [1, 0], [0, 1], [1, 1]
+
+
+def make(strategy="auto", **overrides):
+    params = Params()
+    params.control = dc.replace(params.control, shape_strategy=strategy, **overrides)
+    return Supervisor(params.robot, params.control), params.control
+
+
+def step(sup, memory, q, goal, believed, in_transition=False, t=0.0):
+    return sup.step(memory, t, np.asarray(q, float), np.asarray(goal, float), believed, in_transition)
+
+
+def test_pose_only_target_moves_rigid_without_requests():
+    sup, _ = make()
+    goal = [0.3, -0.1, 1.0, 2.0, -3.0]  # curvature errors 2 and 3: below dkappa_min = 4
+    memory, cmd = step(sup, sup.initial_state(), [0, 0, 0, 0, 0], goal, RIGID)
+    np.testing.assert_array_equal(cmd.stiffness_request, [0, 0])
+    np.testing.assert_array_equal(cmd.mode, RIGID)
+    np.testing.assert_allclose(cmd.reference[:3], goal[:3])
+    assert not cmd.hold and not cmd.target_reached and cmd.phase == Phase.MOVE
+
+
+def test_target_reached_uses_the_stated_tolerances():
+    sup, c = make()
+    goal = np.array([0.3, -0.1, 1.0, 8.0, -3.0])
+    near = goal + [0.9 * c.position_tolerance_m, 0, 0.9 * c.angle_tolerance_rad,
+                   -0.9 * c.dkappa_min_per_m, 0.9 * c.dkappa_min_per_m]
+    _, cmd = step(sup, sup.initial_state(), near, goal, RIGID)
+    assert cmd.target_reached and cmd.phase == Phase.REACHED
+    for offset in ([1.1 * c.position_tolerance_m, 0, 0, 0, 0], [0, 0, 1.1 * c.angle_tolerance_rad, 0, 0]):
+        _, cmd = step(sup, sup.initial_state(), goal + offset, goal, RIGID)
+        assert not cmd.target_reached
+
+
+def test_target_reached_across_the_angle_wrap():
+    sup, _ = make()
+    _, cmd = step(sup, sup.initial_state(), [0, 0, -math.pi + 0.01, 0, 0], [0, 0, math.pi - 0.01, 0, 0],
+                  RIGID)
+    assert cmd.target_reached
+
+
+def test_softens_only_past_dkappa_min():
+    sup, c = make()
+    _, cmd = step(sup, sup.initial_state(), np.zeros(5), [0, 0, 0, c.dkappa_min_per_m - 0.1, 0], RIGID)
+    np.testing.assert_array_equal(cmd.stiffness_request, [0, 0])
+    memory, cmd = step(sup, sup.initial_state(), np.zeros(5), [0, 0, 0, c.dkappa_min_per_m + 0.1, 0],
+                       RIGID)
+    np.testing.assert_array_equal(cmd.stiffness_request, [1, 0])
+    assert cmd.hold and cmd.phase == Phase.TRANSITION
+
+
+def test_full_cycle_melt_shape_solidify_move():
+    sup, c = make()
+    goal = [0.2, 0.0, 0.0, 10.0, 0.0]
+    q = np.zeros(5)
+    memory, cmd = step(sup, sup.initial_state(), q, goal, RIGID)
+    # the FSM is melting: still rigid, transition in progress -> keep requesting, hold
+    memory, cmd = step(sup, memory, q, goal, RIGID, in_transition=True, t=1.0)
+    np.testing.assert_array_equal(cmd.stiffness_request, [1, 0])
+    assert cmd.hold
+    # flexible: shape with the soft MPC, pose held where shaping began
+    memory, cmd = step(sup, memory, q, goal, HEAD, t=40.0)
+    np.testing.assert_array_equal(cmd.stiffness_request, [0, 0])
+    np.testing.assert_array_equal(cmd.mode, HEAD)
+    np.testing.assert_allclose(cmd.reference, [0, 0, 0, 10.0, 0.0])
+    assert not cmd.hold and cmd.phase == Phase.SHAPE
+    # a shape error between shape_tolerance and dkappa_min keeps shaping
+    shaped = np.array([0, 0, 0, 10.0 - 2.0, 0])
+    memory, cmd = step(sup, memory, shaped, goal, HEAD, t=41.0)
+    assert cmd.phase == Phase.SHAPE
+    # within shape_tolerance: solidify, hold
+    shaped[3] = 10.0 - 0.5 * c.shape_tolerance_per_m
+    memory, cmd = step(sup, memory, shaped, goal, HEAD, t=42.0)
+    np.testing.assert_array_equal(cmd.stiffness_request, [-1, 0])
+    assert cmd.hold
+    memory, cmd = step(sup, memory, shaped, goal, HEAD, in_transition=True, t=50.0)
+    np.testing.assert_array_equal(cmd.stiffness_request, [-1, 0])
+    # rigid again: the rigid MPC drives to the goal pose
+    memory, cmd = step(sup, memory, shaped, goal, RIGID, t=100.0)
+    np.testing.assert_array_equal(cmd.stiffness_request, [0, 0])
+    assert cmd.phase == Phase.MOVE and not cmd.hold
+    np.testing.assert_allclose(cmd.reference[:3], goal[:3])
+
+
+def test_transition_in_progress_always_holds():
+    sup, _ = make()
+    _, cmd = step(sup, sup.initial_state(), np.zeros(5), [0.3, 0, 0, 0, 0], RIGID, in_transition=True)
+    assert cmd.hold and not cmd.target_reached
+
+
+@pytest.mark.parametrize("strategy,goal,expected", [
+    ("sequential", [0, 0, 0, 8.0, 12.0], [0, 1]),      # the larger error first
+    ("sequential", [0, 0, 0, -12.0, 8.0], [1, 0]),
+    ("pipelined", [0, 0, 0, 8.0, 12.0], [0, 1]),
+    ("simultaneous", [0, 0, 0, 8.0, -12.0], [1, 1]),
+    ("auto", [0, 0, 0, 8.0, 8.0], [1, 1]),             # from a straight robot mode 11 keeps k1 = k2
+    ("auto", [0, 0, 0, 8.0, -8.0], [1, 0]),            # off mode 11's curve: one at a time
+])
+def test_which_segments_to_soften(strategy, goal, expected):
+    sup, _ = make(strategy)
+    _, cmd = step(sup, sup.initial_state(), np.zeros(5), goal, RIGID)
+    np.testing.assert_array_equal(cmd.stiffness_request, expected)
+
+
+@pytest.mark.parametrize("strategy,expected", [("sequential", [-1, 0]), ("pipelined", [-1, 1])])
+def test_pipelined_melts_the_next_segment_while_the_first_solidifies(strategy, expected):
+    sup, _ = make(strategy)
+    goal = [0, 0, 0, 12.0, 8.0]
+    memory, _ = step(sup, sup.initial_state(), np.zeros(5), goal, RIGID)
+    memory, _ = step(sup, memory, np.zeros(5), goal, HEAD, t=40.0)
+    memory, cmd = step(sup, memory, [0, 0, 0, 12.0, 0.0], goal, HEAD, t=45.0)
+    np.testing.assert_array_equal(cmd.stiffness_request, expected)
+
+
+def test_stalled_mode11_keeps_acceptable_segments_and_continues_with_the_rest():
+    sup, c = make("simultaneous")
+    goal = [0, 0, 0, 10.0, -10.0]
+    memory, _ = step(sup, sup.initial_state(), np.zeros(5), goal, RIGID)
+    stuck = [0, 0, 0, 7.0, 2.0]  # k1 within dkappa_min, k2 not; no progress from here on
+    memory, cmd = step(sup, memory, stuck, goal, BOTH, t=50.0)
+    assert cmd.phase == Phase.SHAPE
+    memory, cmd = step(sup, memory, stuck, goal, BOTH, t=50.0 + 0.5 * c.shape_stall_s)
+    assert cmd.phase == Phase.SHAPE
+    memory, cmd = step(sup, memory, stuck, goal, BOTH, t=50.0 + 1.5 * c.shape_stall_s)
+    np.testing.assert_array_equal(cmd.stiffness_request, [-1, 0])
+    assert cmd.hold
+
+
+def test_stall_clock_restarts_after_a_transition():
+    sup, c = make("pipelined")
+    goal = [0, 0, 0, 12.0, 8.0]
+    memory, _ = step(sup, sup.initial_state(), np.zeros(5), goal, RIGID)
+    memory, _ = step(sup, memory, np.zeros(5), goal, RIGID, in_transition=True, t=10.0)
+    # the first shaping update comes long after the request: it must not count as a stall
+    memory, cmd = step(sup, memory, np.zeros(5), goal, HEAD, t=10.0 + 10 * c.shape_stall_s)
+    assert cmd.phase == Phase.SHAPE and not cmd.hold
+
+
+def test_goal_curvature_beyond_the_chain_limit_is_clipped():
+    sup, _ = make()
+    limit = Params().robot.curvature_limit_per_m
+    memory, _ = step(sup, sup.initial_state(), np.zeros(5), [0, 0, 0, 50.0, 0], RIGID)
+    _, cmd = step(sup, memory, np.zeros(5), [0, 0, 0, 50.0, 0], HEAD, t=40.0)
+    assert cmd.reference[3] == pytest.approx(limit)
