@@ -1,0 +1,88 @@
+"""Host-side safety logic of the hardware interface, as plain functions (no Drake, no I/O).
+
+The legacy firmware has no watchdog and no acknowledgement: it keeps driving the last wheel
+speeds it received and keeps heating while told a segment should be flexible. The host must
+therefore notice on its own when it is flying blind and send the safe command (wheels zero,
+heaters off) itself. ``check_faults`` decides that once per control period.
+"""
+
+from __future__ import annotations
+
+import enum
+from typing import Sequence
+
+import numpy as np
+
+from twosr_drake.params import HardwareParams, StiffnessFSMParams
+
+
+class HardwareFault(enum.IntEnum):
+    """Why the interface stopped the robot; the value is the ``fault`` output port's code."""
+
+    NONE = 0
+    LINK_LOST = 1            # no temperature from a segment for longer than link_timeout_s
+    MOCAP_STALE = 2          # no configuration estimate for longer than mocap_timeout_s
+    OVER_TEMPERATURE = 3     # a segment above the FSM's max_temperature_degC
+    COMMAND_NOT_FINITE = 4   # a NaN or infinite velocity command or heater duty
+    SENSOR_INVALID = 5       # a temperature that is not a number or outside the NTC range
+
+
+def estimate_stiffness(previous: Sequence[float], temperatures_degC: Sequence[float],
+                       fsm: StiffnessFSMParams) -> np.ndarray:
+    """Host-side belief of each segment's physical stiffness (1 flexible, 0 rigid).
+
+    The same hysteresis as the stiffness FSM: flexible once the sensor reads at least the
+    melt threshold, rigid again once it reads at most the solidify threshold, unchanged in
+    between. The wheel map needs the stiffness the alloy has, not the one requested: a
+    segment still melting drives like a rigid one.
+    """
+    s = np.asarray(previous, dtype=float).copy()
+    t = np.asarray(temperatures_degC, dtype=float)
+    s[t >= fsm.melt_threshold_degC] = 1.0
+    s[t <= fsm.solidify_threshold_degC] = 0.0
+    return s
+
+
+def heat_requests(heater_duty: Sequence[float]) -> tuple[tuple[int, int], tuple[float, float]]:
+    """Target stiffness and duty to send for the FSM's heater duty.
+
+    The legacy firmware does not take a duty: while told s_j = 1 it heats segment j and
+    regulates it near 63 degC itself, at s_j = 0 it switches the heater off. "Heat wanted"
+    (duty > 0) is therefore sent as s_j = 1. The checked framing carries the duty as well,
+    clipped to 0..1, for firmware that applies it directly.
+    """
+    duty = np.clip(np.asarray(heater_duty, dtype=float), 0.0, 1.0)
+    stiffness = tuple(int(d > 0.0) for d in duty)
+    return stiffness, (float(duty[0]), float(duty[1]))
+
+
+def check_faults(*, now_s: float, last_temperature_s: Sequence[float], last_mocap_s: float,
+                 temperatures_degC: Sequence[float], velocity_command: Sequence[float],
+                 heater_duty: Sequence[float], hardware: HardwareParams,
+                 fsm: StiffnessFSMParams) -> tuple[HardwareFault, str]:
+    """The first fault that holds now, with a reason for the log (NONE and "" if none).
+
+    Times are on one clock (seconds); a ``last_*`` time is when that input last arrived.
+    """
+    u, duty = np.asarray(velocity_command, float), np.asarray(heater_duty, float)
+    if not (np.all(np.isfinite(u)) and np.all(np.isfinite(duty))):
+        return (HardwareFault.COMMAND_NOT_FINITE,
+                f"command not finite: velocity_command {u.tolist()}, heater_duty {duty.tolist()}")
+    for j, t in enumerate(temperatures_degC, start=1):
+        if np.isfinite(t) and t > fsm.max_temperature_degC:
+            return (HardwareFault.OVER_TEMPERATURE,
+                    f"segment {j} at {t:.1f} degC, above the maximum {fsm.max_temperature_degC:.1f} degC")
+        if not (np.isfinite(t) and fsm.sensor_min_degC <= t <= fsm.sensor_max_degC):
+            return (HardwareFault.SENSOR_INVALID,
+                    f"segment {j} reads {t} degC, outside the sensor range "
+                    f"[{fsm.sensor_min_degC}, {fsm.sensor_max_degC}] degC")
+    for j, seen in enumerate(last_temperature_s, start=1):
+        if now_s - seen > hardware.link_timeout_s:
+            return (HardwareFault.LINK_LOST,
+                    f"no temperature from segment {j} for {now_s - seen:.2f} s "
+                    f"(timeout {hardware.link_timeout_s} s)")
+    if now_s - last_mocap_s > hardware.mocap_timeout_s:
+        return (HardwareFault.MOCAP_STALE,
+                f"no motion-capture estimate for {now_s - last_mocap_s:.2f} s "
+                f"(timeout {hardware.mocap_timeout_s} s)")
+    return HardwareFault.NONE, ""

@@ -1,0 +1,184 @@
+"""LUHardwareInterface: the real 2SR robot behind the simulated station's ports."""
+
+from __future__ import annotations
+
+import logging
+import time
+from typing import Callable
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+
+from twosr_drake.hardware_interface.link import LinkError, LULink
+from twosr_drake.hardware_interface.mocap import MarkerSource, MocapError, estimate_configuration
+from twosr_drake.hardware_interface.protocol import LUCommand, clip_wheel_speeds
+from twosr_drake.hardware_interface.safety import (HardwareFault, check_faults,
+                                                   estimate_stiffness, heat_requests)
+from twosr_drake.kinematics import StiffnessMode, wheel_map
+from twosr_drake.params import Params
+
+_log = logging.getLogger(__name__)
+
+
+class LUHardwareInterface(LeafSystem):
+    """Drives the two LUs over the serial link and reads back motion capture and temperatures.
+
+    Input ports:
+        velocity_command (5): u = [v_x, v_y, omega, v1, v2] (m/s, rad/s).
+        heater_duty (2): heater duty per segment from the stiffness FSM, 0..1.
+    Output ports (all state: no direct feedthrough):
+        configuration (5): q estimated from the latest motion-capture frame.
+        wheel_velocities (4): the wheel speeds last sent (rad/s), zero while stopped.
+        sensor_temperature (2): the latest segment temperatures (degC).
+        fault (1): the latched HardwareFault code, 0 while healthy.
+
+    One periodic unrestricted update per ``params.hardware.control_period_s`` reads the
+    link and the marker source, updates the stiffness belief (FSM hysteresis on the sensor
+    temperatures), computes w = wheel_map(q, s_est) u and sends one frame. Reading, deciding
+    and sending happen in that one event on purpose: the Simulator runs a publish event
+    *before* the update of the same instant, so a separate publish would send the command of
+    the previous period and a fault would reach the robot one period late.
+
+    Until every input (both temperatures and a mocap estimate) has arrived once, the frame
+    sent is the safe one (wheels zero, heaters off). A lost link, stale mocap data, an
+    over-temperature, an invalid temperature or a non-finite command latch a fault: from
+    that period on every frame is the safe one, the reason is logged and available from
+    GetFaultReason(). The fault clears only with a new context (a restart).
+
+    Args:
+        params: all parameters (robot, fsm, thermal and hardware sections are used).
+        link: the open serial link to the LUs.
+        marker_source: where motion-capture frames come from.
+        initial_configuration: configuration output before the first mocap estimate.
+        clock: monotonic wall clock (s) the watchdogs measure ages on; the data age in
+            wall time whatever pace the simulator keeps.
+    """
+
+    def __init__(self, params: Params, link: LULink, marker_source: MarkerSource, *,
+                 initial_configuration=None, clock: Callable[[], float] = time.monotonic):
+        super().__init__()
+        self._params = params
+        self._link = link
+        self._markers = marker_source
+        self._clock = clock
+        q0 = np.zeros(5) if initial_configuration is None else np.asarray(initial_configuration, float)
+        ambient = params.thermal.ambient_degC
+        self._velocity_port = self.DeclareVectorInputPort("velocity_command", 5)
+        self._duty_port = self.DeclareVectorInputPort("heater_duty", 2)
+        self._q_index = self.DeclareDiscreteState(BasicVector(q0))
+        self._wheels_index = self.DeclareDiscreteState(4)
+        # Ambient stands in until the first reading; it is a valid reading for the FSM.
+        self._temperature_index = self.DeclareDiscreteState(BasicVector([ambient, ambient]))
+        self._fault_index = self.DeclareDiscreteState(1)
+        self._stiffness_index = self.DeclareDiscreteState(2)
+        # Clock times of the last arrival of [T1, T2, mocap], and whether each arrived yet.
+        self._seen_index = self.DeclareDiscreteState(3)
+        self._received_index = self.DeclareDiscreteState(3)
+        self._reason_index = self.DeclareAbstractState(AbstractValue.Make(""))
+        self.DeclareStateOutputPort("configuration", self._q_index)
+        self.DeclareStateOutputPort("wheel_velocities", self._wheels_index)
+        self.DeclareStateOutputPort("sensor_temperature", self._temperature_index)
+        self.DeclareStateOutputPort("fault", self._fault_index)
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._start_watchdogs)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(
+            params.hardware.control_period_s, 0.0, self._step)
+
+    def GetFault(self, context) -> HardwareFault:
+        return HardwareFault(int(context.get_discrete_state(self._fault_index).GetAtIndex(0)))
+
+    def GetFaultReason(self, context) -> str:
+        """Why the interface stopped the robot ("" while healthy)."""
+        return context.get_abstract_state(self._reason_index).get_value()
+
+    def SendStop(self) -> None:
+        """Send the safe frame now; call it when the run ends, since the firmware keeps
+        executing the last command it received."""
+        try:
+            self._link.send(self._safe_command())
+        except LinkError as e:
+            _log.error("could not send the stop frame: %s", e)
+
+    def _safe_command(self) -> LUCommand:
+        # s = 0 makes the legacy firmware switch its heaters off; duty 0 does the same in
+        # the checked framing.
+        return LUCommand((0.0, 0.0, 0.0, 0.0), (0, 0), self._params.hardware.agent_id, (0.0, 0.0))
+
+    def _start_watchdogs(self, context, state):
+        # Every input gets a full timeout from the start of the run to arrive the first time.
+        state.get_mutable_discrete_state(self._seen_index).SetFromVector(np.full(3, self._clock()))
+        return EventStatus.Succeeded()
+
+    def _step(self, context, state):
+        params, hw = self._params, self._params.hardware
+        now = self._clock()
+        q = context.get_discrete_state(self._q_index).CopyToVector()
+        temperatures = context.get_discrete_state(self._temperature_index).CopyToVector()
+        seen = context.get_discrete_state(self._seen_index).CopyToVector()
+        received = context.get_discrete_state(self._received_index).CopyToVector()
+        stiffness = context.get_discrete_state(self._stiffness_index).CopyToVector()
+        fault, reason = self.GetFault(context), self.GetFaultReason(context)
+        u = self._velocity_port.Eval(context)
+        duty = self._duty_port.Eval(context)
+
+        # (a) Measurements: everything that arrived since the last period.
+        new_fault, new_reason = HardwareFault.NONE, ""
+        try:
+            for reading in self._link.poll():
+                temperatures[reading.segment - 1] = reading.degC
+                seen[reading.segment - 1], received[reading.segment - 1] = now, 1.0
+        except LinkError as e:
+            new_fault, new_reason = HardwareFault.LINK_LOST, str(e)
+        frame = self._markers.poll()
+        if frame is not None:
+            try:
+                q = estimate_configuration(frame, hw)
+                seen[2], received[2] = now, 1.0
+            except MocapError as e:
+                _log.warning("motion-capture frame rejected: %s", e)
+        # The cable chain cannot bend past its stop; an estimate beyond it is measurement
+        # error and would put the cardioid rate law outside its range.
+        limit = params.robot.curvature_limit_per_m
+        q[3:5] = np.clip(q[3:5], -limit, limit)
+        stiffness = estimate_stiffness(stiffness, temperatures, params.fsm)
+        if new_fault == HardwareFault.NONE:
+            new_fault, new_reason = check_faults(
+                now_s=now, last_temperature_s=seen[:2], last_mocap_s=seen[2],
+                temperatures_degC=temperatures, velocity_command=u, heater_duty=duty,
+                hardware=hw, fsm=params.fsm)
+        if fault == HardwareFault.NONE and new_fault != HardwareFault.NONE:
+            fault, reason = self._latch(new_fault, new_reason)
+
+        # (b) The command: the safe one while faulted or still waiting for data.
+        command = self._safe_command()
+        if fault == HardwareFault.NONE and np.all(received):
+            wheels = wheel_map(q, StiffnessMode.from_stiffness(stiffness), params.robot) @ u
+            heat, duty_sent = heat_requests(duty)
+            command = LUCommand(
+                tuple(clip_wheel_speeds(wheels, params.robot.wheel_speed_clip_rad_s)),
+                heat, hw.agent_id, duty_sent)
+
+        # (c) Send. While faulted the safe frame is repeated every period: the firmware keeps
+        # its last command, so a repeated stop covers a stop frame lost on the radio.
+        try:
+            self._link.send(command)
+        except LinkError as e:
+            if fault == HardwareFault.NONE:
+                fault, reason = self._latch(HardwareFault.LINK_LOST, str(e))
+            command = self._safe_command()
+
+        discrete = state.get_mutable_discrete_state()
+        discrete.get_mutable_vector(self._q_index).SetFromVector(q)
+        discrete.get_mutable_vector(self._wheels_index).SetFromVector(command.wheel_speeds_rad_s)
+        discrete.get_mutable_vector(self._temperature_index).SetFromVector(temperatures)
+        discrete.get_mutable_vector(self._fault_index).SetFromVector([float(fault)])
+        discrete.get_mutable_vector(self._stiffness_index).SetFromVector(stiffness)
+        discrete.get_mutable_vector(self._seen_index).SetFromVector(seen)
+        discrete.get_mutable_vector(self._received_index).SetFromVector(received)
+        state.get_mutable_abstract_state(self._reason_index).set_value(reason)
+        return EventStatus.Succeeded()
+
+    @staticmethod
+    def _latch(fault: HardwareFault, reason: str) -> tuple[HardwareFault, str]:
+        _log.error("hardware fault %s, robot stopped and heaters off: %s", fault.name, reason)
+        return fault, reason

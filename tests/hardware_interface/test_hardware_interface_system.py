@@ -1,0 +1,267 @@
+"""LUHardwareInterface alone: fixed inputs, a FakeLU on a loopback line, replayed markers.
+
+The wall clock is a fake advanced by the test, one control period per step, so the watchdog
+ages are exact. Each step: the fake LU reads what arrived and answers temperatures, the
+interface runs its periodic update once, the fake LU decodes the frame it was sent.
+"""
+
+import logging
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from twosr_drake.geometry import segment_point
+from twosr_drake.hardware_interface.link import FakeLU, LULink, loopback_pair
+from twosr_drake.hardware_interface.mocap import ReplayMarkerSource, estimate_configuration
+from twosr_drake.hardware_interface.protocol import make_framing
+from twosr_drake.hardware_interface.safety import HardwareFault
+from twosr_drake.kinematics import StiffnessMode, wheel_map
+from twosr_drake.params import Params
+from twosr_drake.systems.hardware_station_interface import LUHardwareInterface
+
+Q_TRUE = np.array([0.12, -0.05, 0.4, 6.0, -4.0])
+U = np.array([0.02, 0.01, 0.1, 0.01, -0.015])
+
+
+def _markers(q, params):
+    length = params.robot.segment_length_m
+    ell = np.array([length, 2 * length / 3, length / 3])
+    world = np.vstack([segment_point(q, 1, ell, params.robot),
+                       segment_point(q, 2, ell[::-1], params.robot)])
+    return np.column_stack([-world[:, 0], np.zeros(len(world)), world[:, 1]])
+
+
+class Rig:
+    def __init__(self, *, framing="legacy", temperatures=(30.0, 30.0), mocap_frames=1000,
+                 u=U, duty=(0.0, 0.0)):
+        self.params = Params()
+        self.params.hardware.framing = framing
+        self.period = self.params.hardware.control_period_s
+        self.now = 0.0
+        host, robot = loopback_pair()
+        self.link = LULink(host, make_framing(framing),
+                           wheel_speed_clip_rad_s=self.params.robot.wheel_speed_clip_rad_s)
+        self.lu = FakeLU(robot, make_framing(framing), temperatures_degC=temperatures)
+        self.frame = _markers(Q_TRUE, self.params)
+        self.system = LUHardwareInterface(
+            self.params, self.link, ReplayMarkerSource([self.frame] * mocap_frames),
+            clock=lambda: self.now)
+        self.simulator = Simulator(self.system)
+        self.context = self.simulator.get_mutable_context()
+        self.set_inputs(u, duty)
+        self.simulator.Initialize()
+        self.steps = 0
+
+    def set_inputs(self, u, duty):
+        self.system.GetInputPort("velocity_command").FixValue(self.context, np.asarray(u, float))
+        self.system.GetInputPort("heater_duty").FixValue(self.context, np.asarray(duty, float))
+
+    def step(self):
+        """One control period; returns the command the fake LU received in it."""
+        self.lu.step()
+        self.now = self.steps * self.period
+        # The update at t = k * period runs inside the AdvanceTo that passes it.
+        self.simulator.AdvanceTo((self.steps + 0.5) * self.period)
+        self.steps += 1
+        sent = self.lu.answering
+        self.lu.answering = False
+        new = self.lu.step()
+        self.lu.answering = sent
+        assert len(new) == 1
+        return new[0]
+
+    def output(self, name):
+        return self.system.GetOutputPort(name).Eval(self.context)
+
+    def fault(self):
+        return HardwareFault(int(self.output("fault")[0]))
+
+
+def _assert_safe(rig, command):
+    np.testing.assert_array_equal(command.wheel_speeds_rad_s, [0.0, 0.0, 0.0, 0.0])
+    assert command.stiffness == (0, 0)
+    if command.heater_duty is not None:
+        np.testing.assert_array_equal(command.heater_duty, [0.0, 0.0])
+    np.testing.assert_array_equal(rig.output("wheel_velocities"), np.zeros(4))
+
+
+def test_ports_and_no_direct_feedthrough():
+    rig = Rig()
+    system = rig.system
+    inputs = {system.get_input_port(i).get_name() for i in range(system.num_input_ports())}
+    outputs = {system.get_output_port(i).get_name() for i in range(system.num_output_ports())}
+    assert inputs == {"velocity_command", "heater_duty"}
+    assert outputs == {"configuration", "wheel_velocities", "sensor_temperature", "fault"}
+    assert not system.HasAnyDirectFeedthrough()
+
+
+def test_wheel_speeds_are_the_wheel_map_of_the_estimated_configuration():
+    rig = Rig(temperatures=(30.0, 30.0))
+    command = rig.step()
+    q_est = estimate_configuration(rig.frame, rig.params.hardware)
+    np.testing.assert_allclose(rig.output("configuration"), q_est, atol=1e-12)
+    # And close to the truth, within the mocap module's stated tolerances for a 10 1/m jump.
+    assert np.all(np.abs(rig.output("configuration") - Q_TRUE) < [1e-3, 1e-3, 0.04, 0.7, 0.7])
+    expected = wheel_map(q_est, StiffnessMode.RIGID, rig.params.robot) @ U
+    assert np.max(np.abs(expected)) > 0.5
+    np.testing.assert_allclose(rig.output("wheel_velocities"), expected, atol=1e-12)
+    # The legacy wire carries 3 decimals.
+    np.testing.assert_allclose(command.wheel_speeds_rad_s, expected, atol=5e-4)
+    np.testing.assert_allclose(rig.output("sensor_temperature"), [30.0, 30.0])
+    assert rig.fault() == HardwareFault.NONE
+
+
+def test_stiffness_estimate_follows_the_fsm_hysteresis():
+    rig = Rig()
+    q_est = estimate_configuration(rig.frame, rig.params.hardware)
+    # Segment 1 heats past 62 degC and cools to 53 degC; segment 2 stays hot (flexible).
+    # Expected modes written from the thresholds: flexible once >= 62, rigid once <= 53.
+    sequence = [((30.0, 70.0), StiffnessMode.TAIL_SOFT),
+                ((61.9, 70.0), StiffnessMode.TAIL_SOFT),
+                ((62.0, 70.0), StiffnessMode.BOTH_SOFT),
+                ((55.0, 60.0), StiffnessMode.BOTH_SOFT),
+                ((53.0, 60.0), StiffnessMode.TAIL_SOFT),
+                ((58.0, 53.0), StiffnessMode.RIGID)]
+    for temperatures, mode in sequence:
+        rig.lu.temperatures_degC = list(temperatures)
+        command = rig.step()
+        expected = wheel_map(q_est, mode, rig.params.robot) @ U
+        np.testing.assert_allclose(rig.output("wheel_velocities"), expected, atol=1e-12,
+                                   err_msg=f"{temperatures} should drive as {mode.name}")
+        np.testing.assert_allclose(command.wheel_speeds_rad_s, expected, atol=5e-4)
+
+
+@pytest.mark.parametrize("framing", ["legacy", "checked"])
+def test_heat_wanted_is_sent_as_target_stiffness_and_duty(framing):
+    rig = Rig(framing=framing, duty=(0.4, 0.0))
+    command = rig.step()
+    assert command.stiffness == (1, 0)
+    if framing == "checked":
+        np.testing.assert_allclose(command.heater_duty, [0.4, 0.0], rtol=1e-6)
+    rig.set_inputs(U, (0.0, 1.7))
+    command = rig.step()
+    assert command.stiffness == (0, 1)
+    if framing == "checked":
+        np.testing.assert_allclose(command.heater_duty, [0.0, 1.0])
+
+
+def test_nothing_moves_before_every_input_has_arrived():
+    rig = Rig(mocap_frames=0, duty=(1.0, 1.0))
+    command = rig.step()
+    _assert_safe(rig, command)
+    assert rig.fault() == HardwareFault.NONE
+    np.testing.assert_allclose(rig.output("sensor_temperature"), [30.0, 30.0])
+
+
+def _run_until_fault(rig, age_of, timeout, code, caplog):
+    """Step until the watchdog trips; it must trip in the first period its input is too old."""
+    healthy = rig.step()
+    assert np.max(np.abs(healthy.wheel_speeds_rad_s)) > 0.5
+    while True:
+        command = rig.step()
+        age = age_of(rig)
+        if age < timeout - 1e-9:
+            assert rig.fault() == HardwareFault.NONE, f"tripped early at age {age}"
+            assert np.max(np.abs(command.wheel_speeds_rad_s)) > 0.5
+            continue
+        if age > timeout + 1e-9:
+            assert rig.fault() == code
+            _assert_safe(rig, command)
+            break
+        if rig.fault() == code:        # exactly at the timeout: either is acceptable
+            _assert_safe(rig, command)
+            break
+    assert any(code.name in record.getMessage() and record.levelno == logging.ERROR
+               for record in caplog.records)
+    return command
+
+
+def _assert_latched(rig, code):
+    for _ in range(3):
+        _assert_safe(rig, rig.step())
+        assert rig.fault() == code
+    assert rig.system.GetFault(rig.context) == code
+    assert rig.system.GetFaultReason(rig.context)
+
+
+@pytest.mark.parametrize("framing", ["legacy", "checked"])
+def test_lost_link_stops_the_robot_and_latches(framing, caplog):
+    rig = Rig(framing=framing, duty=(0.5, 0.5))
+    rig.step()
+    rig.lu.answering = False
+    silent_since = rig.now
+    _run_until_fault(rig, lambda r: r.now - silent_since, rig.params.hardware.link_timeout_s,
+                     HardwareFault.LINK_LOST, caplog)
+    assert "temperature" in rig.system.GetFaultReason(rig.context)
+    rig.lu.answering = True
+    _assert_latched(rig, HardwareFault.LINK_LOST)
+
+
+def test_stale_mocap_stops_the_robot_and_latches(caplog):
+    rig = Rig(mocap_frames=3, duty=(0.5, 0.0))
+    for _ in range(2):
+        rig.step()
+    last_frame_at = rig.now + rig.period      # the third and last frame arrives next step
+    _run_until_fault(rig, lambda r: r.now - last_frame_at, rig.params.hardware.mocap_timeout_s,
+                     HardwareFault.MOCAP_STALE, caplog)
+    assert "motion-capture" in rig.system.GetFaultReason(rig.context)
+    _assert_latched(rig, HardwareFault.MOCAP_STALE)
+
+
+@pytest.mark.parametrize("framing", ["legacy", "checked"])
+def test_over_temperature_stops_the_robot_in_the_same_period(framing, caplog):
+    rig = Rig(framing=framing, duty=(1.0, 0.0))
+    assert rig.step().stiffness == (1, 0)
+    rig.lu.temperatures_degC = [rig.params.fsm.max_temperature_degC + 0.5, 40.0]
+    _assert_safe(rig, rig.step())
+    assert rig.fault() == HardwareFault.OVER_TEMPERATURE
+    assert "segment 1" in rig.system.GetFaultReason(rig.context)
+    assert any("OVER_TEMPERATURE" in r.getMessage() for r in caplog.records)
+    rig.lu.temperatures_degC = [40.0, 40.0]
+    _assert_latched(rig, HardwareFault.OVER_TEMPERATURE)
+
+
+@pytest.mark.parametrize("u, duty", [
+    ([np.nan, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0]),
+    ([0.0, 0.0, 0.0, 0.0, np.inf], [0.0, 0.0]),
+    (U, [np.nan, 0.0]),
+])
+def test_non_finite_command_stops_the_robot_in_the_same_period(u, duty, caplog):
+    rig = Rig(duty=(0.5, 0.5))
+    rig.step()
+    rig.set_inputs(u, duty)
+    _assert_safe(rig, rig.step())
+    assert rig.fault() == HardwareFault.COMMAND_NOT_FINITE
+    assert any("COMMAND_NOT_FINITE" in r.getMessage() for r in caplog.records)
+    rig.set_inputs(U, (0.5, 0.5))
+    _assert_latched(rig, HardwareFault.COMMAND_NOT_FINITE)
+
+
+def test_unreadable_temperature_stops_the_robot(caplog):
+    rig = Rig(duty=(0.5, 0.5))
+    rig.step()
+    rig.lu.temperatures_degC = [40.0, float("nan")]
+    _assert_safe(rig, rig.step())
+    assert rig.fault() == HardwareFault.SENSOR_INVALID
+    assert "segment 2" in rig.system.GetFaultReason(rig.context)
+
+
+def test_a_failing_port_latches_a_lost_link(caplog):
+    rig = Rig()
+    rig.step()
+    rig.link.close()
+    rig.now = rig.steps * rig.period
+    rig.simulator.AdvanceTo((rig.steps + 0.5) * rig.period)
+    assert rig.fault() == HardwareFault.LINK_LOST
+    np.testing.assert_array_equal(rig.output("wheel_velocities"), np.zeros(4))
+    assert "failed" in rig.system.GetFaultReason(rig.context)
+
+
+def test_send_stop_sends_the_safe_frame():
+    rig = Rig(duty=(1.0, 1.0))
+    rig.step()
+    rig.system.SendStop()
+    (command,) = rig.lu.step()
+    np.testing.assert_array_equal(command.wheel_speeds_rad_s, np.zeros(4))
+    assert command.stiffness == (0, 0)
