@@ -26,9 +26,10 @@ Angles. gamma_n is unwrapped onto the branch of the previous solution's heading 
 solve, so theta - gamma_n and theta - theta_{n-1} are the wrapped differences and stay smooth
 inside one solve; the reported headings are wrapped to [-pi, pi).
 
-Solver. scipy SLSQP with analytic gradients was chosen over Drake's MathematicalProgram:
-a five-variable problem is dominated by per-call overhead, and a Python cost in a
-MathematicalProgram adds an AutoDiff round trip per evaluation (figures in benchmarks/README.md).
+Solver. scipy SLSQP with analytic gradients: 1.25 ms median, 1.5 ms p95 per configuration and
+12 iterations on the synthetic paths of benchmarks/fitting.py, inside the 2 ms target. Drake's
+MathematicalProgram (SNOPT/IPOPT) was not measured against it: with a Python cost it would
+evaluate through AutoDiff on every call, and the per-call overhead already dominates here.
 """
 
 from __future__ import annotations
