@@ -70,15 +70,65 @@ def plot_commands(log, path: Path, wheel_limit_rad_s: float) -> Path:
     return path
 
 
-def plot_stiffness(log, path: Path) -> Path:
-    fig, ax = plt.subplots(figsize=(8, 3))
+def plot_thermal(log, path: Path, fsm) -> Path:
+    """Sensor and alloy temperatures against the FSM thresholds, and the stiffness signals."""
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    ax = axes[0]
     for j in (0, 1):
-        ax.step(log.time, log.stiffness[:, j] + 0.02 * j, where="post", label=f"segment {j + 1}")
-    ax.set_yticks([0, 1], ["rigid", "flexible"])
-    ax.set_xlabel("time (s)")
-    ax.set_title(f"{log.scenario_name}: physical stiffness")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
+        ax.plot(log.time, log.sensor_temperature[:, j], label=f"sensor {j + 1}")
+        ax.plot(log.time, log.alloy_temperature[:, j], ls=":", label=f"alloy {j + 1}")
+    for value, name in ((fsm.melt_threshold_degC, "melt"), (fsm.solidify_threshold_degC, "solidify"),
+                        (fsm.max_temperature_degC, "fault")):
+        ax.axhline(value, color="k", ls="--", lw=0.7)
+        ax.annotate(name, (log.time[0], value), fontsize=7, va="bottom")
+    ax.set_ylabel("temperature (degC)", fontsize=8)
+    ax.legend(fontsize=7, ncol=4)
+    ax.set_title(f"{log.scenario_name}: variable-stiffness bridge")
+    for j, ax in zip((0, 1), axes[1:]):
+        ax.step(log.time, log.stiffness[:, j], where="post", label="physical")
+        ax.step(log.time, log.believed_stiffness[:, j] + 0.03, where="post", label="FSM belief")
+        ax.step(log.time, log.stiffness_request[:, j] * 0.5, where="post", alpha=0.6,
+                label="request (x0.5)")
+        ax.set_ylabel(f"segment {j + 1}", fontsize=8)
+        ax.set_yticks([-0.5, 0, 1], ["solidify", "rigid", "flexible"], fontsize=7)
+        ax.legend(fontsize=7, ncol=3)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time (s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_overview(log, path: Path, fsm) -> Path:
+    """One page like the paper's Fig. 7: configuration, temperatures, velocity and stiffness inputs."""
+    fig, axes = plt.subplots(5, 1, figsize=(9, 11), sharex=True)
+    q = log.configuration
+    for i, label in enumerate(("x", "y", "theta")):
+        axes[0].plot(log.time, q[:, i], label=label)
+    axes[0].set_ylabel("pose (m, rad)", fontsize=8)
+    for j in (0, 1):
+        axes[1].plot(log.time, q[:, 3 + j], label=f"kappa{j + 1}")
+    axes[1].set_ylabel("curvature (1/m)", fontsize=8)
+    for j in (0, 1):
+        axes[2].plot(log.time, log.sensor_temperature[:, j], label=f"VSS{j + 1}")
+    axes[2].axhline(fsm.melt_threshold_degC, color="k", ls="--", lw=0.7)
+    axes[2].axhline(fsm.solidify_threshold_degC, color="k", ls=":", lw=0.7)
+    axes[2].set_ylabel("temperature (degC)", fontsize=8)
+    u = log.velocity_command
+    for i, label in enumerate(("v_x", "v_y", "omega", "v1", "v2")):
+        axes[3].plot(log.time, u[:, i], label=label)
+    axes[3].set_ylabel("velocity inputs", fontsize=8)
+    for j in (0, 1):
+        axes[4].step(log.time, log.stiffness[:, j] + 0.03 * j, where="post", label=f"s{j + 1}")
+    axes[4].set_yticks([0, 1], ["rigid", "flexible"], fontsize=7)
+    axes[4].set_ylabel("stiffness", fontsize=8)
+    axes[4].set_xlabel("time (s)")
+    axes[0].set_title(f"{log.scenario_name}: {log.termination} at t = {log.time[-1]:.1f} s")
+    for ax in axes:
+        ax.legend(fontsize=7, ncol=5, loc="upper right")
+        ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -117,20 +167,35 @@ def plot_trajectory(log, scenario: Scenario, path: Path, *, outlines: int = 6) -
 
 
 def write_report(log, diagram, scenario: Scenario, out_dir: str | Path) -> list[Path]:
-    """Write the diagram graph, log.npz, the plots and summary.md into out_dir."""
+    """Write the diagram graph, log.npz, the plots and summary.md into out_dir.
+
+    Args:
+        log: the SimulationLog of the run.
+        diagram: the simulated root Diagram (drawn to depth 2).
+        scenario: the scenario that was run.
+        out_dir: created if needed.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     files = [write_diagram_graph(diagram, out_dir), log.save(out_dir / "log.npz"),
              plot_configuration(log, out_dir / "configuration.png"),
              plot_commands(log, out_dir / "commands.png", scenario.params.robot.wheel_speed_limit_rad_s),
-             plot_stiffness(log, out_dir / "stiffness.png"),
+             plot_thermal(log, out_dir / "thermal.png", scenario.params.fsm),
+             plot_overview(log, out_dir / "overview.png", scenario.params.fsm),
              plot_trajectory(log, scenario, out_dir / "trajectory.png")]
     q_end = log.configuration[-1]
     lines = [f"# Simulation report: {scenario.name}", "",
              f"- ended: {log.termination} at t = {log.time[-1]:.2f} s",
              f"- wall time: {log.wall_time_s:.2f} s (real-time factor {log.realtime_factor:.1f})",
              f"- final configuration: [{', '.join(f'{v:.4f}' for v in q_end)}]",
-             f"- max |wheel speed|: {np.abs(log.wheel_velocities).max():.2f} rad/s", "",
+             f"- goal configuration: {scenario.goal.configuration}",
+             f"- max |wheel speed|: {np.abs(log.wheel_velocities).max():.2f} rad/s "
+             f"(limit {scenario.params.robot.wheel_speed_limit_rad_s:.1f})",
+             f"- physical stiffness transitions (segment 1, 2): {log.stiffness_transitions().tolist()}",
+             ] + ([f"- MPC solves: {len(log.solve_times_s)}, median "
+                   f"{1e3 * np.median(log.solve_times_s):.2f} ms, p95 "
+                   f"{1e3 * np.percentile(log.solve_times_s, 95):.2f} ms"]
+                  if len(log.solve_times_s) else []) + ["",
              "## Files", ""] + [f"- [{f.name}]({f.name})" for f in files]
     summary = out_dir / "summary.md"
     summary.write_text("\n".join(lines) + "\n")

@@ -1,4 +1,17 @@
-"""The full simulation diagram of a scenario, and a headless run that returns its log."""
+"""The full simulation diagram of a scenario, and a headless run that returns its log.
+
+Closed loop (the default)::
+
+    goal (or VMMP source) --> MotionMorphologyController --stiffness_request--> StiffnessFSM
+                                 |  reference, mode, hold                          | heater_duty
+                                 v                                                 v
+                           ModeSwitchedMPC --velocity_command--> station (plant + thermal bridge)
+                                 ^                                   | configuration, sensor_temperature
+                                 +-----------------------------------+
+
+The open-loop ``schedule`` controller replays a scenario's velocity/stiffness schedule instead
+(stiffness 1 becomes a melt request, 0 a solidify request to the same FSM).
+"""
 
 from __future__ import annotations
 
@@ -8,16 +21,46 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
-from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorStatus
+from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from twosr_drake.diagrams.station import MakeRobotStation
 from twosr_drake.scenario import Scenario
+from twosr_drake.systems.mm_controller import MotionMorphologyController
+from twosr_drake.systems.mpc import ModeSwitchedMPC
+from twosr_drake.systems.stiffness_fsm import StiffnessFSM
 
 LOG_PERIOD_S = 0.05
 """Sampling period of the simulation log (s): 20 Hz resolves the 10 Hz control commands."""
+
+CONTROLLERS = ("closed_loop", "schedule")
+
+
+@dc.dataclass
+class SimulationDiagram:
+    """A built simulation: the diagram, its loggers, and the systems a run reads back.
+
+    Fields:
+        diagram: the root Diagram, named ``twosr_<scenario name>``.
+        loggers: log field name -> VectorLogSink.
+        finished_port: output port that reads 1 when the run's goal is reached (None for an
+            open-loop replay).
+        plan: the VMMP plan when the reference comes from the planner, else None.
+    """
+
+    diagram: Diagram
+    loggers: dict
+    finished_port: object | None
+    plan: object | None = None
+
+    @property
+    def mpc(self) -> ModeSwitchedMPC | None:
+        try:
+            return self.diagram.GetSubsystemByName("mpc")
+        except RuntimeError:
+            return None
 
 
 def _schedule_sources(builder: DiagramBuilder, scenario: Scenario):
@@ -29,37 +72,84 @@ def _schedule_sources(builder: DiagramBuilder, scenario: Scenario):
     stiffness = np.array([s.stiffness for s in steps] + [steps[-1].stiffness]).T
     velocity_source = builder.AddNamedSystem(
         "velocity_schedule", TrajectorySource(PiecewisePolynomial.ZeroOrderHold(breaks, velocity)))
-    stiffness_source = builder.AddNamedSystem(
-        "stiffness_schedule", TrajectorySource(PiecewisePolynomial.ZeroOrderHold(breaks, stiffness)))
-    return velocity_source.get_output_port(), stiffness_source.get_output_port()
+    # stiffness 1 -> +1 (melt), 0 -> -1 (solidify): the FSM's request encoding.
+    request_source = builder.AddNamedSystem(
+        "stiffness_request_schedule",
+        TrajectorySource(PiecewisePolynomial.ZeroOrderHold(breaks, 2.0 * stiffness - 1.0)))
+    return velocity_source.get_output_port(), request_source.get_output_port()
 
 
-def make_simulation_diagram(scenario: Scenario, *, controller: str = "schedule"):
+def _goal_reference(builder: DiagramBuilder, scenario: Scenario, plan):
+    """The controller's goal: the VMMP waypoints when planned, else the scenario's goal."""
+    if plan is None:
+        goal = builder.AddNamedSystem("goal", ConstantVectorSource(
+            np.asarray(scenario.goal.configuration, dtype=float)))
+        return goal.get_output_port(), None
+    from twosr_drake.systems.vmmp_source import VmmpTrajectorySource
+
+    source = builder.AddNamedSystem(
+        "vmmp_source", VmmpTrajectorySource(plan.key_configurations, scenario.params))
+    return source.GetOutputPort("reference_configuration"), source
+
+
+def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loop",
+                            plan=None) -> SimulationDiagram:
     """Build the named simulation diagram of a scenario.
 
     Args:
         scenario: the run to simulate.
-        controller: "schedule" replays ``scenario.schedule`` open loop.
-
-    Returns:
-        (diagram, loggers): the Diagram named after the scenario, and a dict from log field
-        name to the VectorLogSink that records it.
+        controller: "closed_loop" (M&M controller + mode-switched MPC + stiffness FSM) or
+            "schedule" (replay ``scenario.schedule`` open loop through the FSM).
+        plan: a VmmpPlan whose key configurations the controller follows; when None and the
+            scenario has obstacles, the closed loop plans one with ``plan_vmmp``.
     """
-    if controller != "schedule":
-        raise ValueError(f"unknown controller {controller!r}; choose 'schedule'")
-    if not scenario.schedule:
+    if controller not in CONTROLLERS:
+        raise ValueError(f"unknown controller {controller!r}; choose one of {CONTROLLERS}")
+    if controller == "schedule" and not scenario.schedule:
         raise ValueError(f"scenario {scenario.name!r} has no schedule to replay")
+    params = scenario.params
     builder = DiagramBuilder()
     station = builder.AddNamedSystem("station", MakeRobotStation(scenario))
-    velocity, stiffness = _schedule_sources(builder, scenario)
-    builder.Connect(velocity, station.GetInputPort("velocity_command"))
-    builder.Connect(stiffness, station.GetInputPort("stiffness"))
-    logged = {
-        "configuration": station.GetOutputPort("configuration"),
-        "wheel_velocities": station.GetOutputPort("wheel_velocities"),
-        "velocity_command": velocity,
-        "stiffness": stiffness,
-    }
+    fsm = builder.AddNamedSystem("stiffness_fsm", StiffnessFSM(params.fsm))
+    builder.Connect(station.GetOutputPort("sensor_temperature"), fsm.GetInputPort("sensor_temperature"))
+    builder.Connect(fsm.GetOutputPort("heater_duty"), station.GetInputPort("heater_duty"))
+    logged = {name: station.GetOutputPort(name) for name in (
+        "configuration", "wheel_velocities", "sensor_temperature", "stiffness", "alloy_temperature")}
+    logged.update({name: fsm.GetOutputPort(name) for name in (
+        "heater_duty", "believed_stiffness", "transition_in_progress", "fsm_state")})
+    finished_port = None
+    if controller == "schedule":
+        velocity, request = _schedule_sources(builder, scenario)
+        builder.Connect(velocity, station.GetInputPort("velocity_command"))
+        builder.Connect(request, fsm.GetInputPort("stiffness_request"))
+        logged.update(velocity_command=velocity, stiffness_request=request)
+    else:
+        if plan is None and (scenario.obstacles or scenario.manipulandum is not None):
+            from twosr_drake.planning import plan_vmmp
+
+            plan = plan_vmmp(scenario, params=params)
+        goal, vmmp_source = _goal_reference(builder, scenario, plan)
+        mm = builder.AddNamedSystem("mm_controller", MotionMorphologyController(params))
+        mpc = builder.AddNamedSystem("mpc", ModeSwitchedMPC(params))
+        builder.Connect(goal, mm.GetInputPort("goal_configuration"))
+        for name in ("believed_stiffness", "transition_in_progress"):
+            builder.Connect(fsm.GetOutputPort(name), mm.GetInputPort(name))
+        builder.Connect(mm.GetOutputPort("stiffness_request"), fsm.GetInputPort("stiffness_request"))
+        for target in (mm, mpc):
+            builder.Connect(station.GetOutputPort("configuration"), target.GetInputPort("configuration"))
+        for name in ("reference_configuration", "mode", "hold"):
+            builder.Connect(mm.GetOutputPort(name), mpc.GetInputPort(name))
+        builder.Connect(mpc.GetOutputPort("velocity_command"), station.GetInputPort("velocity_command"))
+        logged.update({name: mm.GetOutputPort(name) for name in (
+            "stiffness_request", "reference_configuration", "mode", "hold", "target_reached", "phase")})
+        logged.update(velocity_command=mpc.GetOutputPort("velocity_command"),
+                      solver_stats=mpc.GetOutputPort("solver_stats"))
+        if vmmp_source is None:
+            finished_port = mm.GetOutputPort("target_reached")
+        else:
+            builder.Connect(mm.GetOutputPort("target_reached"), vmmp_source.GetInputPort("target_reached"))
+            logged.update(waypoint_index=vmmp_source.GetOutputPort("waypoint_index"))
+            finished_port = vmmp_source.GetOutputPort("plan_complete")
     loggers = {}
     for name, port in logged.items():
         logger = LogVectorOutput(port, builder, LOG_PERIOD_S)
@@ -67,17 +157,25 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "schedule")
         loggers[name] = logger
     diagram = builder.Build()
     diagram.set_name(f"twosr_{scenario.name}")
-    return diagram, loggers
+    return SimulationDiagram(diagram, loggers, finished_port, plan)
 
 
 @dc.dataclass
 class SimulationLog:
-    """Time-aligned arrays of one run; every array's first axis matches ``time``.
+    """Time-aligned arrays of one run; every signal's first axis matches ``time``.
 
     Fields:
-        time: sample times (s).
-        signals: name -> array (n_samples, width), e.g. ``configuration`` (n, 5).
-        termination: why the run ended ("schedule_complete", "goal_reached", "time_budget").
+        time: sample times (s), every LOG_PERIOD_S.
+        signals: name -> array (n_samples, width): ``configuration`` (5), ``stiffness``
+            (physical, 2), ``believed_stiffness`` (2), ``sensor_temperature`` (2, degC),
+            ``alloy_temperature`` (2), ``heater_duty`` (2), ``velocity_command`` (5),
+            ``wheel_velocities`` (4, rad/s), ``stiffness_request`` (2), ``fsm_state`` (2),
+            ``transition_in_progress`` (1) and, in closed loop, ``target_reached`` (1),
+            ``reference_configuration`` (5), ``mode`` (2), ``hold`` (1), ``phase`` (1),
+            ``solver_stats`` (4: solve time s, status, iterations, failures).
+            Each is also an attribute: ``log.configuration``.
+        solve_times_s: wall time of every MPC solve of the run (not time-aligned).
+        termination: why the run ended: "goal_reached", "time_budget" or "schedule_complete".
         wall_time_s: wall-clock time of the simulation.
         scenario_name: the scenario's name.
     """
@@ -87,6 +185,7 @@ class SimulationLog:
     termination: str
     wall_time_s: float
     scenario_name: str
+    solve_times_s: np.ndarray = dc.field(default_factory=lambda: np.zeros(0))
 
     def __getattr__(self, name):
         signals = self.__dict__.get("signals", {})
@@ -95,63 +194,99 @@ class SimulationLog:
         raise AttributeError(name)
 
     @property
+    def simulated_s(self) -> float:
+        return float(self.time[-1] - self.time[0]) if len(self.time) else 0.0
+
+    @property
     def realtime_factor(self) -> float:
-        simulated = float(self.time[-1] - self.time[0]) if len(self.time) else 0.0
-        return simulated / self.wall_time_s if self.wall_time_s > 0 else float("inf")
+        return self.simulated_s / self.wall_time_s if self.wall_time_s > 0 else float("inf")
+
+    def stiffness_transitions(self) -> np.ndarray:
+        """Number of physical phase changes of each segment during the run."""
+        return np.abs(np.diff(self.signals["stiffness"], axis=0)).sum(axis=0).astype(int)
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)
         np.savez_compressed(path, time=self.time, termination=self.termination,
                             wall_time_s=self.wall_time_s, scenario_name=self.scenario_name,
-                            **self.signals)
+                            solve_times_s=self.solve_times_s, **self.signals)
         return path
 
     @classmethod
     def load(cls, path: str | Path) -> "SimulationLog":
         data = np.load(path, allow_pickle=False)
-        meta = {"time", "termination", "wall_time_s", "scenario_name"}
+        meta = {"time", "termination", "wall_time_s", "scenario_name", "solve_times_s"}
         return cls(time=data["time"], signals={k: data[k] for k in data.files if k not in meta},
                    termination=str(data["termination"]), wall_time_s=float(data["wall_time_s"]),
-                   scenario_name=str(data["scenario_name"]))
+                   scenario_name=str(data["scenario_name"]), solve_times_s=data["solve_times_s"])
 
 
 def _collect(loggers, root_context) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     logs = {name: logger.FindLog(root_context) for name, logger in loggers.items()}
     times = next(iter(logs.values())).sample_times()
-    signals = {}
-    for name, log in logs.items():
-        data = log.data().T
-        # Every sink shares the same periodic publish, so the samples line up.
-        signals[name] = data[: len(times)]
-    return times, signals
+    # Every sink shares one periodic publish, so the samples line up.
+    return times, {name: log.data().T[: len(times)] for name, log in logs.items()}
 
 
-def simulate(scenario: Scenario, duration_s: float | None = None, *, controller: str = "schedule",
-             progress: Callable[[float, float], None] | None = None) -> SimulationLog:
+def simulate(scenario: Scenario, duration_s: float | None = None, *, controller: str = "closed_loop",
+             plan=None, progress: Callable[[float, float], None] | None = None) -> SimulationLog:
     """Simulate a scenario headlessly and return its log.
+
+    A closed-loop run ends by itself when the goal is reached (the controller's
+    ``target_reached``, or the VMMP source's ``plan_complete``) or when its time budget runs
+    out; ``SimulationLog.termination`` says which.
 
     Args:
         scenario: the run.
-        duration_s: simulated time budget; default the schedule's length for a replay.
+        duration_s: simulated time budget; default ``scenario.duration_s`` (closed loop) or
+            the schedule's length (replay).
         controller: see make_simulation_diagram.
+        plan: an existing VmmpPlan to follow (planned from the scenario when needed and None).
         progress: called as progress(t_s, end_s) about once per simulated second.
     """
-    diagram, loggers = make_simulation_diagram(scenario, controller=controller)
-    end_s = duration_s if duration_s is not None else scenario.schedule_duration_s()
-    simulator = Simulator(diagram)
+    built = make_simulation_diagram(scenario, controller=controller, plan=plan)
+    return run_simulation(built, scenario, duration_s, progress=progress)
+
+
+def run_simulation(built: SimulationDiagram, scenario: Scenario, duration_s: float | None = None,
+                   *, progress: Callable[[float, float], None] | None = None) -> SimulationLog:
+    """Simulate an already built diagram of ``scenario``; see ``simulate``."""
+    controller = "closed_loop" if built.mpc is not None else "schedule"
+    if duration_s is None:
+        duration_s = scenario.schedule_duration_s() if controller == "schedule" else scenario.duration_s
+    simulator = Simulator(built.diagram)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
     context = simulator.get_mutable_context()
-    # Witness functions (the chain stop) need an accuracy in the context to be isolated in time.
+    # Witness functions (phase flips, the chain stop) need an accuracy to be isolated in time.
     context.SetAccuracy(scenario.simulator_config.accuracy)
+    if scenario.initial_temperatures_degC is not None:
+        bridge = built.diagram.GetSubsystemByName("station").GetSubsystemByName("thermal_bridge")
+        bridge.set_temperatures(bridge.GetMyMutableContextFromRoot(context),
+                                scenario.initial_temperatures_degC)
+    if built.finished_port is not None:
+        port = built.finished_port
+
+        def monitor(root_context):
+            if port.Eval(port.get_system().GetMyContextFromRoot(root_context))[0] > 0.5:
+                return EventStatus.ReachedTermination(built.diagram, "goal reached")
+            return EventStatus.DidNothing()
+
+        simulator.set_monitor(monitor)
     simulator.Initialize()
+    termination = "schedule_complete" if controller == "schedule" else "time_budget"
     wall_start = time.perf_counter()
     t = context.get_time()
-    while t < end_s:
-        t = min(end_s, t + 1.0)
-        simulator.AdvanceTo(t)
+    while t < duration_s:
+        status = simulator.AdvanceTo(min(duration_s, t + 1.0))
+        t = context.get_time()
         if progress is not None:
-            progress(t, end_s)
+            progress(t, duration_s)
+        if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
+            termination = "goal_reached"
+            break
     wall = time.perf_counter() - wall_start
-    times, signals = _collect(loggers, context)
-    return SimulationLog(time=times, signals=signals, termination="schedule_complete",
-                         wall_time_s=wall, scenario_name=scenario.name)
+    times, signals = _collect(built.loggers, context)
+    mpc = built.mpc
+    solve_times = np.asarray(mpc.solve_times() if mpc is not None else [], dtype=float)
+    return SimulationLog(time=times, signals=signals, termination=termination, wall_time_s=wall,
+                         scenario_name=scenario.name, solve_times_s=solve_times)

@@ -11,27 +11,40 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from twosr_drake.scenario import Scenario
 from twosr_drake.systems.plant import HybridKinematicPlant
+from twosr_drake.systems.thermal_bridge import ThermalBridge
 
-STATION_INPUTS = ("velocity_command", "stiffness")
-"""Input ports every station exports."""
+STATION_INPUTS = ("velocity_command", "heater_duty")
+"""Input ports every station exports (simulated or hardware)."""
 
-STATION_OUTPUTS = ("configuration", "wheel_velocities")
-"""Output ports every station exports."""
+STATION_OUTPUTS = ("configuration", "wheel_velocities", "sensor_temperature")
+"""Output ports every station exports (simulated or hardware)."""
+
+SIMULATION_ONLY_OUTPUTS = ("stiffness", "alloy_temperature", "liquid_fraction")
+"""Ground truth only a simulation knows: the physical phase and the alloy's state."""
 
 
 def MakeRobotStation(scenario: Scenario) -> Diagram:
-    """The simulated 2SR robot: a HybridKinematicPlant starting at the scenario's q0.
+    """The simulated 2SR robot: HybridKinematicPlant + ThermalBridge.
 
-    Exported inputs: ``velocity_command`` (5), ``stiffness`` (2).
-    Exported outputs: ``configuration`` (5), ``wheel_velocities`` (4).
+    The plant's stiffness comes from the bridge's physical phase, never from a controller's
+    belief. Exported inputs: ``velocity_command`` (5), ``heater_duty`` (2). Exported outputs:
+    ``configuration`` (5), ``wheel_velocities`` (4), ``sensor_temperature`` (2), and the
+    simulation-only ``stiffness``, ``alloy_temperature``, ``liquid_fraction`` (2 each).
+    The bridge starts at the thermal ambient temperature; ``simulate`` applies a scenario's
+    ``initial_temperatures_degC`` through ``ThermalBridge.set_temperatures``.
     """
     builder = DiagramBuilder()
+    params = scenario.params
     plant = builder.AddNamedSystem("plant", HybridKinematicPlant(
-        scenario.params.robot, initial_configuration=scenario.initial_configuration))
-    for name in STATION_INPUTS:
-        builder.ExportInput(plant.GetInputPort(name), name)
-    for name in STATION_OUTPUTS:
-        builder.ExportOutput(plant.GetOutputPort(name), name)
+        params.robot, initial_configuration=scenario.initial_configuration))
+    bridge = builder.AddNamedSystem("thermal_bridge", ThermalBridge(params.thermal))
+    builder.Connect(bridge.GetOutputPort("stiffness"), plant.GetInputPort("stiffness"))
+    builder.ExportInput(plant.GetInputPort("velocity_command"), "velocity_command")
+    builder.ExportInput(bridge.GetInputPort("heater_duty"), "heater_duty")
+    builder.ExportOutput(plant.GetOutputPort("configuration"), "configuration")
+    builder.ExportOutput(plant.GetOutputPort("wheel_velocities"), "wheel_velocities")
+    for name in ("sensor_temperature",) + SIMULATION_ONLY_OUTPUTS:
+        builder.ExportOutput(bridge.GetOutputPort(name), name)
     diagram = builder.Build()
     diagram.set_name("station")
     return diagram

@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 from twosr_drake.errors import ConfigError
+from twosr_drake.planning.errors import PlanningError
 
 DEFAULT_SCENARIO = "scenarios/open_floor.yaml"
 PROGRESS_BAR_ABOVE_S = 20.0
@@ -38,10 +39,13 @@ def _simulate(args) -> int:
     from tqdm import tqdm
 
     from twosr_drake.diagrams.report import write_report
-    from twosr_drake.diagrams.simulation import make_simulation_diagram, simulate
+    from twosr_drake.diagrams.simulation import make_simulation_diagram, run_simulation
 
     scenario = _load(args)
-    end_s = args.duration if args.duration is not None else scenario.schedule_duration_s()
+    if args.duration is not None:
+        end_s = args.duration
+    else:
+        end_s = scenario.schedule_duration_s() if args.controller == "schedule" else scenario.duration_s
     bar = None
     if end_s > PROGRESS_BAR_ABOVE_S and sys.stderr.isatty():
         bar = tqdm(total=end_s, unit="sim s", desc=scenario.name)
@@ -50,13 +54,50 @@ def _simulate(args) -> int:
         if bar is not None:
             bar.update(t_s - bar.n)
 
-    log = simulate(scenario, args.duration, controller=args.controller, progress=progress)
+    plan = None
+    if args.controller == "closed_loop" and (scenario.obstacles or scenario.manipulandum):
+        from twosr_drake.planning import plan_vmmp
+        from twosr_drake.planning.plotting import write_plan_figures
+
+        plan = plan_vmmp(scenario, params=scenario.params)
+        write_plan_figures(plan, scenario, args.out)
+    built = make_simulation_diagram(scenario, controller=args.controller, plan=plan)
+    log = run_simulation(built, scenario, args.duration, progress=progress)
     if bar is not None:
         bar.close()
-    diagram, _ = make_simulation_diagram(scenario, controller=args.controller)
-    files = write_report(log, diagram, scenario, args.out)
+    files = write_report(log, built.diagram, scenario, args.out)
     print(f"{scenario.name}: {log.termination} at t = {log.time[-1]:.1f} s "
           f"({log.wall_time_s:.2f} s wall); report in {args.out}")
+    for f in files:
+        print(f"  {f}")
+    return 0
+
+
+def _thermal(args) -> int:
+    from twosr_drake.diagrams.thermal_report import run_thermal_cycle
+    from twosr_drake.params import load_params
+
+    params = load_params(args.params) if args.params else None
+    result = run_thermal_cycle(params, args.out, start_degC=args.start_temperature, hold_s=args.hold)
+    for j in (0, 1):
+        print(f"segment {j + 1}: rigid->flexible {result.melt_duration_s[j]:.1f} s, "
+              f"flexible->rigid {result.solidify_duration_s[j]:.1f} s, "
+              f"max sensor {result.max_sensor_degC[j]:.1f} degC")
+    print(f"plot: {result.plot_path}")
+    return 0
+
+
+def _plan(args) -> int:
+    from twosr_drake.planning import plan_vmmp
+    from twosr_drake.planning.plotting import write_plan_figures
+
+    scenario = _load(args)
+    plan = plan_vmmp(scenario, params=scenario.params)
+    files = write_plan_figures(plan, scenario, args.out)
+    print(f"{scenario.name}: {len(plan.key_configurations)} key configurations, front LU "
+          f"{plan.front}, planned in {1e3 * plan.total_time_s:.0f} ms; figures in {args.out}")
+    for stage, seconds in plan.timings_s.items():
+        print(f"  {stage:<24} {1e3 * seconds:8.1f} ms")
     for f in files:
         print(f"  {f}")
     return 0
@@ -73,9 +114,31 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scenario_arguments(sim)
     sim.add_argument("--duration", type=float, default=None,
                      help="simulated seconds (default: the scenario's own budget)")
-    sim.add_argument("--controller", default="schedule", choices=["schedule"],
-                     help="schedule: replay the scenario's open-loop schedule")
+    sim.add_argument("--controller", default="closed_loop", choices=["closed_loop", "schedule"],
+                     help="closed_loop (default): M&M controller, mode-switched MPC and stiffness "
+                          "FSM, following a VMMP plan when the scenario has obstacles; schedule: "
+                          "replay the scenario's open-loop schedule")
     sim.set_defaults(run=_simulate)
+
+    thermal = commands.add_parser(
+        "thermal", help="run a melt -> hold -> solidify cycle of both segments and plot it",
+        description="Simulate the stiffness FSM and the thermal bridge through one cycle and plot "
+                    "temperatures, thresholds, phase and FSM state (like the paper's transition "
+                    "analysis figure).")
+    thermal.add_argument("--params", type=Path, default=None, help="parameter YAML overrides")
+    thermal.add_argument("--start-temperature", type=float, default=None,
+                         help="start temperature of both segments (degC; default ambient)")
+    thermal.add_argument("--hold", type=float, default=60.0, help="seconds held flexible")
+    thermal.add_argument("--out", type=Path, default=Path("out"), help="output directory")
+    thermal.set_defaults(run=_thermal)
+
+    plan = commands.add_parser(
+        "plan", help="plan a scenario with VMMP and draw the planner's figures",
+        description="Run VMMP (Voronoi analysis, traversable passages, control-point paths, "
+                    "smoothing, configuration fit, key configurations) and write plots like the "
+                    "paper's Fig. 3-6 into --out.")
+    _add_scenario_arguments(plan)
+    plan.set_defaults(run=_plan)
     return parser
 
 
@@ -86,6 +149,9 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as e:
         print(f"twosr: error: {e}", file=sys.stderr)
         return 2
+    except PlanningError as e:
+        print(f"twosr: planning failed: {e}", file=sys.stderr)
+        return 3
 
 
 if __name__ == "__main__":

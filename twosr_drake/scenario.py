@@ -102,6 +102,8 @@ class Scenario:
         obstacles: static obstacles.
         manipulandum: optional object to grasp.
         initial_configuration: q at t = 0.
+        initial_temperatures_degC: optional [T1, T2] of both bridge segments at t = 0 (alloy
+            and sensor); default the thermal model's ambient temperature.
         goal: the target.
         transport_path: optional [[x, y], ...] path to push the grasped object along.
         schedule: optional open-loop command schedule (replayed instead of a controller).
@@ -116,6 +118,7 @@ class Scenario:
     obstacles: List[Obstacle] = dc.field(default_factory=list)
     manipulandum: Optional[Manipulandum] = None
     initial_configuration: List[float] = dc.field(default_factory=lambda: [0.0] * 5)
+    initial_temperatures_degC: Optional[List[float]] = None
     goal: Goal = dc.field(default_factory=Goal)
     transport_path: Optional[List[List[float]]] = None
     schedule: List[ScheduleStep] = dc.field(default_factory=list)
@@ -193,6 +196,12 @@ def validate_scenario(scenario: Scenario) -> None:
             raise ConfigError("initial_configuration", f"the robot starts in collision with {what}")
     if not ws.polygon().contains(footprint):
         raise ConfigError("initial_configuration", "the robot starts outside the workspace")
+    if scenario.initial_temperatures_degC is not None:
+        temperatures = _check_vector(scenario.initial_temperatures_degC, 2, "initial_temperatures_degC")
+        fsm = params.fsm
+        if np.any(temperatures < fsm.sensor_min_degC) or np.any(temperatures > fsm.max_temperature_degC):
+            raise ConfigError("initial_temperatures_degC",
+                              f"must lie in [{fsm.sensor_min_degC}, {fsm.max_temperature_degC}] degC")
     goal = scenario.goal
     if goal.configuration is None and not goal.grasp:
         raise ConfigError("goal", "needs a configuration or grasp: true")
