@@ -158,13 +158,6 @@ def insert_projections(graph: nx.Graph, projections: dict, space: FreeSpace) -> 
     return work
 
 
-def segment_clear(space: FreeSpace, a: np.ndarray, b: np.ndarray, tau: float, step: float) -> bool:
-    """True when the straight leg a -> b keeps clearance >= tau at every step (m)."""
-    n = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
-    pts = a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)
-    return bool(np.all(space.clearance(pts) >= tau))
-
-
 def accessibility(space: FreeSpace, point: np.ndarray, radius_m: float) -> float:
     """Free area (m^2) within radius_m of a point: outside the inflated obstacles, in the walls."""
     disk = Point(point).buffer(radius_m)
@@ -207,7 +200,7 @@ def choose_entry(graph: nx.Graph, space: FreeSpace, start_point: np.ndarray, goa
     fallback = None
     for i in np.argsort(leg + np.array([dist[n] for n in nodes])):
         node = nodes[i]
-        if not segment_clear(space, start_point, pos[i], tau, step):
+        if not space.segment_clear(start_point, pos[i], tau):
             continue
         fallback = node if fallback is None else fallback
         if leg[i] <= step:

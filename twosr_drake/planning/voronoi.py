@@ -25,7 +25,7 @@ import networkx as nx
 import numpy as np
 import pyvoronoi
 import shapely
-from shapely.geometry import MultiPolygon, Polygon, box
+from shapely.geometry import LineString, MultiPolygon, Polygon, box
 from shapely.ops import unary_union
 
 from twosr_drake.params import PlanningParams
@@ -68,6 +68,24 @@ class FreeSpace:
         # A point inside an obstacle is at distance 0 from it: report it as penetrating.
         dist = np.where(inside, -self.inflation_m, dist)
         return np.minimum(walls, dist) - self.inflation_m
+
+
+    def segment_clear(self, a, b, clearance_m: float) -> bool:
+        """True when the whole straight segment a -> b keeps clearance >= clearance_m (m).
+
+        Exact: the STR tree is asked for obstacles within clearance + inflation of the
+        segment; the walls bound a convex room, so checking both ends suffices for them.
+        """
+        ends = np.array([a, b], dtype=float)
+        x_min, y_min, x_max, y_max = self.workspace
+        reach = clearance_m + self.inflation_m
+        if (np.any(ends[:, 0] - x_min < reach) or np.any(x_max - ends[:, 0] < reach)
+                or np.any(ends[:, 1] - y_min < reach) or np.any(y_max - ends[:, 1] < reach)):
+            return False
+        if not self.obstacles:
+            return True
+        line = LineString(ends) if np.any(ends[0] != ends[1]) else shapely.points(ends[0])
+        return len(self._tree.query(line, predicate="dwithin", distance=reach)) == 0
 
 
 def free_space(workspace_bounds, obstacles, params: PlanningParams) -> FreeSpace:
