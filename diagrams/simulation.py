@@ -93,7 +93,7 @@ def _goal_reference(builder: DiagramBuilder, scenario: Scenario, plan):
 
 
 def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loop",
-                            plan=None) -> SimulationDiagram:
+                            plan=None, station: Diagram | None = None) -> SimulationDiagram:
     """Build the named simulation diagram of a scenario.
 
     Args:
@@ -102,6 +102,9 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
             "schedule" (replay ``scenario.schedule`` open loop through the FSM).
         plan: a VmmpPlan whose key configurations the controller follows; when None and the
             scenario has obstacles, the closed loop plans one with ``plan_vmmp``.
+        station: the robot station to control; default the simulated
+            ``MakeRobotStation(scenario)``. Pass ``MakeRobotStation(scenario, hardware=True,
+            ...)`` to run the same controllers on the real robot (real-time rate 1).
     """
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; choose one of {CONTROLLERS}")
@@ -109,12 +112,13 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
         raise ValueError(f"scenario {scenario.name!r} has no schedule to replay")
     params = scenario.params
     builder = DiagramBuilder()
-    station = builder.AddNamedSystem("station", MakeRobotStation(scenario))
+    station = builder.AddSystem(station if station is not None else MakeRobotStation(scenario))
     fsm = builder.AddNamedSystem("stiffness_fsm", StiffnessFSM(params.fsm))
     builder.Connect(station.GetOutputPort("sensor_temperature"), fsm.GetInputPort("sensor_temperature"))
     builder.Connect(fsm.GetOutputPort("heater_duty"), station.GetInputPort("heater_duty"))
     logged = {name: station.GetOutputPort(name) for name in (
-        "configuration", "wheel_velocities", "sensor_temperature", "stiffness", "alloy_temperature")}
+        "configuration", "wheel_velocities", "sensor_temperature", "stiffness", "alloy_temperature")
+        if station.HasOutputPort(name)}
     logged.update({name: fsm.GetOutputPort(name) for name in (
         "heater_duty", "believed_stiffness", "transition_in_progress", "fsm_state")})
     finished_port = None

@@ -23,8 +23,13 @@ SIMULATION_ONLY_OUTPUTS = ("stiffness", "alloy_temperature", "liquid_fraction")
 """Ground truth only a simulation knows: the physical phase and the alloy's state."""
 
 
-def MakeRobotStation(scenario: Scenario) -> Diagram:
-    """The simulated 2SR robot: HybridKinematicPlant + ThermalBridge.
+def MakeRobotStation(scenario: Scenario, *, hardware: bool = False, link=None,
+                     marker_source=None) -> Diagram:
+    """The 2SR robot station: simulated (HybridKinematicPlant + ThermalBridge) or the real robot.
+
+    With ``hardware=True`` the station is ``MakeHardwareStationInterface(scenario, link=link,
+    marker_source=marker_source)`` from ``twosr_drake.hardware_interface``: the same name and
+    the same STATION_INPUTS / STATION_OUTPUTS, without the simulation-only outputs.
 
     The plant's stiffness comes from the bridge's physical phase, never from a controller's
     belief. Exported inputs: ``velocity_command`` (5), ``heater_duty`` (2). Exported outputs:
@@ -33,6 +38,12 @@ def MakeRobotStation(scenario: Scenario) -> Diagram:
     The bridge starts at the thermal ambient temperature; ``simulate`` applies a scenario's
     ``initial_temperatures_degC`` through ``ThermalBridge.set_temperatures``.
     """
+    if hardware:
+        from twosr_drake.hardware_interface.station import MakeHardwareStationInterface
+
+        if link is None or marker_source is None:
+            raise ValueError("a hardware station needs an open LULink and a MarkerSource")
+        return MakeHardwareStationInterface(scenario, link=link, marker_source=marker_source)
     builder = DiagramBuilder()
     params = scenario.params
     plant = builder.AddNamedSystem("plant", HybridKinematicPlant(

@@ -25,16 +25,11 @@ from typing import Callable
 
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
+from twosr_drake.diagrams.station import STATION_INPUTS, STATION_OUTPUTS
 from twosr_drake.hardware_interface.link import LULink
 from twosr_drake.hardware_interface.mocap import MarkerSource
 from twosr_drake.scenario import Scenario
 from twosr_drake.systems.hardware_station_interface import LUHardwareInterface
-
-HARDWARE_STATION_INPUTS = ("velocity_command", "heater_duty")
-"""Input ports of the station, simulated or real."""
-
-HARDWARE_STATION_OUTPUTS = ("configuration", "wheel_velocities", "sensor_temperature")
-"""Output ports of the station, simulated or real."""
 
 
 def MakeHardwareStationInterface(scenario: Scenario, *, link: LULink, marker_source: MarkerSource,
@@ -51,9 +46,9 @@ def MakeHardwareStationInterface(scenario: Scenario, *, link: LULink, marker_sou
     interface = builder.AddNamedSystem("hardware_interface", LUHardwareInterface(
         scenario.params, link, marker_source,
         initial_configuration=scenario.initial_configuration, clock=clock))
-    for name in HARDWARE_STATION_INPUTS:
+    for name in STATION_INPUTS:
         builder.ExportInput(interface.GetInputPort(name), name)
-    for name in HARDWARE_STATION_OUTPUTS:
+    for name in STATION_OUTPUTS:
         builder.ExportOutput(interface.GetOutputPort(name), name)
     diagram = builder.Build()
     diagram.set_name("station")

@@ -184,6 +184,13 @@ class PlanningParams:
         key_flat_epsilon_per_m: epsilon, mean |dkappa/dn| below which a region is flat (eq. 22).
         key_flat_min_samples: minimum length of a flat region, in samples.
         key_min_distance_m: d_min of the proximity filter (eq. 23).
+        waypoint_step_m, waypoint_step_rad, waypoint_step_per_m: largest change of position,
+            heading and curvature between consecutive waypoints interpolated between key
+            configurations (paper 5.1). The source advances on a rising target_reached, so a
+            step must exceed the controller's arrival tolerances: the dominant component of
+            each step lies in (step/2, step], above 0.018 m, 0.05 rad and 1 1/m.
+        source_update_period_s: period at which the trajectory source samples
+            target_reached (the controller's period).
         voronoi_resolution_m: grid step of pyvoronoi's integer input coordinates; boundaries
             are snapped to it before the diagram is built.
         voronoi_curve_step_m: largest spacing of the points that discretize a Voronoi edge
@@ -195,13 +202,6 @@ class PlanningParams:
         entry_max_turn_deg: largest turn between the straight leg from the start to the entry
             vertex and the route leaving it; a sharper entry is taken only when no other
             vertex is reachable (the body cannot follow a hairpin).
-        waypoint_step_m, waypoint_step_rad, waypoint_step_per_m: largest change of position,
-            heading and curvature between consecutive waypoints interpolated between key
-            configurations (paper 5.1). The source advances on a rising target_reached, so a
-            step must exceed the controller's arrival tolerances: the dominant component of
-            each step lies in (step/2, step], above 0.018 m, 0.05 rad and 1 1/m.
-        source_update_period_s: period at which the trajectory source samples
-            target_reached (the controller's period).
     """
 
     obstacle_inflation_m: float = 0.02
@@ -227,15 +227,15 @@ class PlanningParams:
     key_flat_epsilon_per_m: float = 0.5
     key_flat_min_samples: int = 5
     key_min_distance_m: float = 0.08
+    waypoint_step_m: float = 0.05
+    waypoint_step_rad: float = 0.25
+    waypoint_step_per_m: float = 4.0
+    source_update_period_s: float = 0.1
     voronoi_resolution_m: float = 1e-5
     voronoi_curve_step_m: float = 0.005
     front_tie_ratio: float = 0.1
     fit_residual_limit_m: float = 0.02
     entry_max_turn_deg: float = 45.0
-    waypoint_step_m: float = 0.05
-    waypoint_step_rad: float = 0.25
-    waypoint_step_per_m: float = 4.0
-    source_update_period_s: float = 0.1
 
     def validate(self, where: str = "planning") -> None:
         for name in ("obstacle_inflation_m", "safety_margin_m", "fit_lambda_theta",
@@ -417,66 +417,6 @@ class StiffnessFSMParams:
 
 
 @dc.dataclass
-class HardwareParams:
-    """The link to the real robot: the LU serial line, motion capture and the safety watchdogs.
-
-    Args:
-        serial_port: pyserial port name or URL of the radio bridge that reaches both LUs
-            ("/dev/ttyUSB0", "COM7"; "loop://" in tests).
-        baudrate: serial speed; the public firmware runs at 115200.
-        framing: "legacy" (the public firmware's ASCII lines, no checksum) or "checked"
-            (versioned binary frames with sequence number and CRC-32; needs firmware that
-            speaks it).
-        agent_id: robot id sent with every command; set it to the id flashed into the LUs.
-        control_period_s: one command frame per period (the public code ran at 4-5 Hz).
-        link_timeout_s: a segment temperature that has not arrived for this long means the
-            link is lost; several telemetry periods, so one dropped line does not stop the robot.
-        mocap_timeout_s: a motion-capture estimate older than this is stale (Motive streams
-            at 120 Hz, so this is many dropped frames but only a few control periods).
-        write_timeout_s: a serial write still blocked after this long counts as a lost link.
-        mocap_spline_samples: samples along the bridge spline per estimate, for the arc length
-            and the curvature integrals.
-        mocap_min_bridge_markers: fewer bridge markers than this give no estimate (a cubic
-            spline needs four points).
-    """
-
-    serial_port: str = "/dev/ttyUSB0"
-    baudrate: int = 115200
-    framing: str = "legacy"
-    agent_id: int = 1
-    control_period_s: float = 0.2
-    link_timeout_s: float = 1.0
-    mocap_timeout_s: float = 0.5
-    write_timeout_s: float = 0.05
-    mocap_spline_samples: int = 401
-    mocap_min_bridge_markers: int = 4
-
-    def validate(self, where: str = "hardware") -> None:
-        """Raise ConfigError naming the field when a value is not usable."""
-        if not self.serial_port:
-            raise ConfigError(f"{where}.serial_port", "must name a port")
-        if self.framing not in ("legacy", "checked"):
-            raise ConfigError(f"{where}.framing", f"must be 'legacy' or 'checked', got {self.framing!r}")
-        if not 0 <= self.agent_id <= 255:
-            raise ConfigError(f"{where}.agent_id", "must fit one byte (0..255)")
-        for name in ("baudrate", "control_period_s", "link_timeout_s", "mocap_timeout_s",
-                     "write_timeout_s"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ConfigError(f"{where}.{name}", f"must be a positive finite number, got {value!r}")
-        # A watchdog shorter than the period it is checked at would fire between two reads.
-        for name in ("link_timeout_s", "mocap_timeout_s"):
-            if not getattr(self, name) > self.control_period_s:
-                raise ConfigError(f"{where}.{name}", "must be longer than control_period_s")
-        if not self.write_timeout_s < self.control_period_s:
-            raise ConfigError(f"{where}.write_timeout_s", "must be shorter than control_period_s")
-        if self.mocap_min_bridge_markers < 4:
-            raise ConfigError(f"{where}.mocap_min_bridge_markers", "a cubic spline needs >= 4 markers")
-        if self.mocap_spline_samples < 3:
-            raise ConfigError(f"{where}.mocap_spline_samples", "must be >= 3")
-
-
-@dc.dataclass
 class ControlParams:
     """Mode-switched MPC and Motion & Morphology supervisor (paper section 3.2, eq. 10).
 
@@ -577,6 +517,66 @@ class ControlParams:
             raise ConfigError(f"{where}.snopt_major_iterations", "must be >= 1")
         if not self.shape_tolerance_per_m < self.dkappa_min_per_m:
             raise ConfigError(f"{where}.shape_tolerance_per_m", "must be below dkappa_min_per_m")
+
+
+@dc.dataclass
+class HardwareParams:
+    """The link to the real robot: the LU serial line, motion capture and the safety watchdogs.
+
+    Args:
+        serial_port: pyserial port name or URL of the radio bridge that reaches both LUs
+            ("/dev/ttyUSB0", "COM7"; "loop://" in tests).
+        baudrate: serial speed; the public firmware runs at 115200.
+        framing: "legacy" (the public firmware's ASCII lines, no checksum) or "checked"
+            (versioned binary frames with sequence number and CRC-32; needs firmware that
+            speaks it).
+        agent_id: robot id sent with every command; set it to the id flashed into the LUs.
+        control_period_s: one command frame per period (the public code ran at 4-5 Hz).
+        link_timeout_s: a segment temperature that has not arrived for this long means the
+            link is lost; several telemetry periods, so one dropped line does not stop the robot.
+        mocap_timeout_s: a motion-capture estimate older than this is stale (Motive streams
+            at 120 Hz, so this is many dropped frames but only a few control periods).
+        write_timeout_s: a serial write still blocked after this long counts as a lost link.
+        mocap_spline_samples: samples along the bridge spline per estimate, for the arc length
+            and the curvature integrals.
+        mocap_min_bridge_markers: fewer bridge markers than this give no estimate (a cubic
+            spline needs four points).
+    """
+
+    serial_port: str = "/dev/ttyUSB0"
+    baudrate: int = 115200
+    framing: str = "legacy"
+    agent_id: int = 1
+    control_period_s: float = 0.2
+    link_timeout_s: float = 1.0
+    mocap_timeout_s: float = 0.5
+    write_timeout_s: float = 0.05
+    mocap_spline_samples: int = 401
+    mocap_min_bridge_markers: int = 4
+
+    def validate(self, where: str = "hardware") -> None:
+        """Raise ConfigError naming the field when a value is not usable."""
+        if not self.serial_port:
+            raise ConfigError(f"{where}.serial_port", "must name a port")
+        if self.framing not in ("legacy", "checked"):
+            raise ConfigError(f"{where}.framing", f"must be 'legacy' or 'checked', got {self.framing!r}")
+        if not 0 <= self.agent_id <= 255:
+            raise ConfigError(f"{where}.agent_id", "must fit one byte (0..255)")
+        for name in ("baudrate", "control_period_s", "link_timeout_s", "mocap_timeout_s",
+                     "write_timeout_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ConfigError(f"{where}.{name}", f"must be a positive finite number, got {value!r}")
+        # A watchdog shorter than the period it is checked at would fire between two reads.
+        for name in ("link_timeout_s", "mocap_timeout_s"):
+            if not getattr(self, name) > self.control_period_s:
+                raise ConfigError(f"{where}.{name}", "must be longer than control_period_s")
+        if not self.write_timeout_s < self.control_period_s:
+            raise ConfigError(f"{where}.write_timeout_s", "must be shorter than control_period_s")
+        if self.mocap_min_bridge_markers < 4:
+            raise ConfigError(f"{where}.mocap_min_bridge_markers", "a cubic spline needs >= 4 markers")
+        if self.mocap_spline_samples < 3:
+            raise ConfigError(f"{where}.mocap_spline_samples", "must be >= 3")
 
 
 @dc.dataclass
