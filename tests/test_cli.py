@@ -30,3 +30,22 @@ def test_bad_override_is_a_clear_error_not_a_traceback(tmp_path, repo_root):
         capture_output=True, text=True)
     assert result.returncode == 2
     assert "goal.configuration[3]" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_thermal_command_plots_a_cycle(tmp_path, capsys):
+    assert main(["thermal", "--out", str(tmp_path), "--hold", "10"]) == 0
+    out = capsys.readouterr().out
+    assert "segment 1: rigid->flexible" in out and "segment 2" in out
+    assert (tmp_path / "thermal_cycle.png").stat().st_size > 0
+
+
+def test_plan_command_writes_the_planner_figures(tmp_path, repo_root, capsys):
+    assert main(["plan", str(repo_root / "scenarios" / "heart_1.yaml"), "--out", str(tmp_path)]) == 0
+    assert "key configurations" in capsys.readouterr().out
+    assert len(list(tmp_path.glob("*.png"))) >= 3
+
+
+def test_plan_without_passage_names_the_stage(tmp_path, repo_root, capsys):
+    assert main(["plan", str(repo_root / "scenarios" / "no_passage.yaml"), "--out", str(tmp_path)]) == 3
+    err = capsys.readouterr().err
+    assert "planning failed" in err and "paths" in err
