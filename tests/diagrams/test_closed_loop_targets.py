@@ -82,6 +82,7 @@ def test_target_needing_no_shape_change_has_no_transition():
     assert log.stiffness_transitions().tolist() == [0, 0]
     assert np.all(log.stiffness_request == 0)
     assert np.all(log.heater_duty == 0)
+    assert np.all(log.fsm_state == 0), "both segments stay RIGID throughout"
 
 
 def test_angle_error_is_wrapped_in_closed_loop():
