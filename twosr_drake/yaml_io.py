@@ -70,7 +70,7 @@ def convert(value, typ, path: str, default=None):
     fields = _fields_of(typ)
     if fields is not None:
         if not isinstance(value, dict):
-            raise ConfigError(path, f"must be a mapping of {sorted(fields)}, got {_describe(value)}")
+            raise ConfigError(path or "<top>", f"must be a mapping of {sorted(fields)}, got {_describe(value)}")
         unknown = sorted(set(value) - set(fields))
         if unknown:
             raise ConfigError(path or "<top>", f"unknown keys {unknown}; known keys are {sorted(fields)}")
@@ -112,6 +112,8 @@ def read_yaml(filename: str | Path | None = None, data: str | None = None) -> An
         text = Path(filename).read_text() if filename is not None else data
     except OSError as e:
         raise ConfigError("<file>", f"cannot read: {e.strerror}", source) from None
+    except UnicodeDecodeError as e:
+        raise ConfigError("<file>", f"not a UTF-8 text file (byte {e.start})", source) from None
     try:
         return yaml.load(text, Loader=_Yaml12FloatLoader) if text else {}
     except yaml.YAMLError as e:

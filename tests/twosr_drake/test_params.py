@@ -87,6 +87,7 @@ def test_defaults_argument_is_not_mutated():
     ("planning: {edge_samples: 2.5}", ["planning.edge_samples", "integer"]),
     ("robot: {head_wheels_m: 3}", ["robot.head_wheels_m", "list"]),
     ("robot: 3", ["robot", "mapping"]),
+    ("3", ["<top>", "mapping"]),
 ])
 def test_load_errors_name_source_field_and_reason(data, fragments):
     with pytest.raises(ConfigError) as info:
@@ -147,6 +148,14 @@ def test_missing_file_and_bad_syntax(tmp_path):
         load_params(path)
     assert str(path) in str(info.value) and "invalid YAML" in str(info.value)
     assert "line" in info.value.field
+
+
+def test_binary_file_is_a_config_error(tmp_path):
+    path = tmp_path / "robot.yaml"
+    path.write_bytes(b"robot: {lu_side_m: \x8e\xff}\n")
+    with pytest.raises(ConfigError) as info:
+        load_params(path)
+    assert str(path) in str(info.value) and "UTF-8" in info.value.reason
 
 
 def test_yaml_round_trip_of_params():
