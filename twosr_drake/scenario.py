@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import List, Optional
 
 import numpy as np
-from pydrake.systems.analysis import SimulatorConfig
+from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 from shapely.affinity import affine_transform
 from shapely.geometry import Polygon, box
 from shapely.validation import explain_validity
@@ -173,12 +173,30 @@ def _check_configuration(values, field: str, params: Params) -> np.ndarray:
     return q
 
 
+def _check_simulator_config(config: SimulatorConfig) -> None:
+    """Reject what ApplySimulatorConfig would only reject (or misuse) once the run starts."""
+    schemes = GetIntegrationSchemes()
+    if config.integration_scheme not in schemes:
+        raise ConfigError("simulator_config.integration_scheme",
+                          f"unknown scheme {config.integration_scheme!r}; Drake knows {schemes}")
+    for name in ("max_step_size", "accuracy"):
+        if not getattr(config, name) > 0:
+            raise ConfigError(f"simulator_config.{name}", f"must be > 0, got {getattr(config, name)!r}")
+    if config.target_realtime_rate < 0:
+        raise ConfigError("simulator_config.target_realtime_rate", "must be >= 0 (0 runs unpaced)")
+
+
 def validate_scenario(scenario: Scenario) -> None:
     """Raise ConfigError naming the field when the scenario cannot be run."""
     from twosr_drake.geometry import robot_geometry
 
     params = scenario.params
-    params.validate()
+    try:
+        params.validate()
+    except ConfigError as e:
+        # In a scenario file the parameter sections sit under ``params``.
+        raise ConfigError(f"params.{e.field}", e.reason) from None
+    _check_simulator_config(scenario.simulator_config)
     ws = scenario.workspace
     if not (ws.x_max > ws.x_min and ws.y_max > ws.y_min):
         raise ConfigError("workspace", "needs x_max > x_min and y_max > y_min")

@@ -220,6 +220,16 @@ def test_yaml_round_trip(tmp_path):
      ["params.robot", "lu_sid_m", "unknown keys"]),
     ("random_seed: 3", "random_seed: 3\nsimulator_config: {acuracy: 0.1}",
      ["simulator_config", "acuracy", "unknown keys"]),
+    ("random_seed: 3", "random_seed: 3\nparams: {control: {horizon_steps: 0}}",
+     ["params.control.horizon_steps", ">= 1"]),
+    ("random_seed: 3", "random_seed: 3\nsimulator_config: {integration_scheme: rk4}",
+     ["simulator_config.integration_scheme", "unknown scheme", "runge_kutta3"]),
+    ("random_seed: 3", "random_seed: 3\nsimulator_config: {accuracy: -1.0}",
+     ["simulator_config.accuracy", "> 0"]),
+    ("random_seed: 3", "random_seed: 3\nsimulator_config: {max_step_size: 0.0}",
+     ["simulator_config.max_step_size", "> 0"]),
+    ("random_seed: 3", "random_seed: 3\nsimulator_config: {target_realtime_rate: -1.0}",
+     ["simulator_config.target_realtime_rate", ">= 0"]),
 ], ids=lambda v: v if isinstance(v, str) and len(v) < 25 else None)
 def test_error_names_file_field_and_reason(tmp_path, old, new, fragments):
     path = write(tmp_path, replace(GOOD, old, new))
