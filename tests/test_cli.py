@@ -3,6 +3,8 @@
 import subprocess
 import sys
 
+import pytest
+
 from twosr_drake.cli import main
 
 
@@ -37,6 +39,18 @@ def test_thermal_command_plots_a_cycle(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "segment 1: rigid->flexible" in out and "segment 2" in out
     assert (tmp_path / "thermal_cycle.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize("argv, fragments", [
+    (["--start-temperature", "200"], ["--start-temperature", "must lie in", "200"]),
+    (["--start-temperature", "nan"], ["--start-temperature", "must lie in"]),
+    (["--hold", "-5"], ["--hold", ">= 0"]),
+])
+def test_thermal_command_rejects_a_start_or_hold_it_cannot_run(tmp_path, capsys, argv, fragments):
+    assert main(["thermal", "--out", str(tmp_path)] + argv) == 2
+    err = capsys.readouterr().err
+    assert all(f in err for f in fragments), err
+    assert not (tmp_path / "thermal_cycle.png").exists()
 
 
 def test_plan_command_writes_the_planner_figures(tmp_path, repo_root, capsys):

@@ -75,9 +75,18 @@ def _simulate(args) -> int:
 
 def _thermal(args) -> int:
     from twosr_drake.diagrams.thermal_report import run_thermal_cycle
-    from twosr_drake.params import load_params
+    from twosr_drake.params import Params, load_params
 
-    params = load_params(args.params) if args.params else None
+    params = load_params(args.params) if args.params else Params()
+    fsm = params.fsm
+    # The same range a scenario's initial_temperatures_degC must lie in: outside it the FSM
+    # faults at once and the cycle measures nothing.
+    if args.start_temperature is not None and not (
+            fsm.sensor_min_degC <= args.start_temperature <= fsm.max_temperature_degC):
+        raise ConfigError("--start-temperature", f"must lie in [{fsm.sensor_min_degC}, "
+                          f"{fsm.max_temperature_degC}] degC, got {args.start_temperature}")
+    if not args.hold >= 0:
+        raise ConfigError("--hold", f"must be >= 0 s, got {args.hold}")
     result = run_thermal_cycle(params, args.out, start_degC=args.start_temperature, hold_s=args.hold)
     for j in (0, 1):
         print(f"segment {j + 1}: rigid->flexible {result.melt_duration_s[j]:.1f} s, "
