@@ -50,7 +50,8 @@ class LULink:
         try:
             port = serial.serial_for_url(hw.serial_port, baudrate=hw.baudrate, timeout=0,
                                          write_timeout=hw.write_timeout_s)
-        except serial.SerialException as e:
+        except (serial.SerialException, ValueError) as e:
+            # pyserial raises ValueError for a URL whose protocol it does not know.
             raise LinkError(f"cannot open {hw.serial_port!r}: {e}") from e
         return cls(port, make_framing(hw.framing),
                    wheel_speed_clip_rad_s=params.robot.wheel_speed_clip_rad_s)

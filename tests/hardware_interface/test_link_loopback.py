@@ -70,6 +70,9 @@ def test_a_failed_port_raises_link_error():
     params.hardware.serial_port = "/dev/this-port-does-not-exist"
     with pytest.raises(LinkError):
         LULink.open(params)
+    params.hardware.serial_port = "radio://bridge"
+    with pytest.raises(LinkError, match="radio://bridge"):
+        LULink.open(params)
     port = serial.serial_for_url("loop://", timeout=0)
     link = LULink(port, make_framing("legacy"), wheel_speed_clip_rad_s=CLIP)
     port.close()
