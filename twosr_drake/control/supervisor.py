@@ -26,8 +26,10 @@ import enum
 import math
 
 import numpy as np
+from scipy.optimize import brentq
 
 from twosr_drake.geometry import wrap_angle
+from twosr_drake.kinematics import cardioid_phi
 from twosr_drake.params import ControlParams, RobotParams
 
 
@@ -56,8 +58,6 @@ class SupervisorState:
     anchor_pose: np.ndarray = dc.field(default_factory=lambda: np.zeros(3))
     best_error: float = math.inf
     best_time_s: float = 0.0
-
-    SIZE = 7
 
     def to_vector(self) -> np.ndarray:
         return np.r_[self.desired, self.anchor_pose, self.best_error, self.best_time_s]
@@ -99,20 +99,23 @@ def _mode11_potential(kappa, robot: RobotParams):
     """
     c = robot.cardioids[2]
     length = robot.segment_length_m
-    phi = c.phi_min_rad + c.delta_phi_rad * (0.5 - np.asarray(kappa) * length / np.pi)
+    phi = cardioid_phi(np.asarray(kappa, float), 3, robot)
     scale = 2.0 * c.r_m * length * c.delta_phi_rad / np.pi
-    return scale * (np.asarray(kappa) + np.pi * np.sin(phi) / (c.delta_phi_rad * length))
+    return scale * (np.asarray(kappa, float) + np.pi * np.sin(phi) / (c.delta_phi_rad * length))
 
 
 def mode11_curvature_pair(kappa_now, kappa1_goal: float, robot: RobotParams) -> float:
     """kappa2 that mode 11 produces when it brings kappa1 from kappa_now[0] to kappa1_goal."""
     limit = robot.curvature_limit_per_m
-    grid = np.linspace(-limit, limit, 2001)
-    potential = _mode11_potential(grid, robot)
-    invariant = _mode11_potential(kappa_now[0], robot) - _mode11_potential(kappa_now[1], robot)
-    target = float(_mode11_potential(kappa1_goal, robot)) - float(invariant)
-    # G is increasing (dG/dkappa = 1/K_3 > 0); outside the grid the chain stop clamps kappa2.
-    return float(np.interp(target, potential, grid))
+    invariant = float(_mode11_potential(kappa_now[0], robot) - _mode11_potential(kappa_now[1], robot))
+    target = float(_mode11_potential(kappa1_goal, robot)) - invariant
+    # G is increasing (dG/dkappa = 1/K_3 > 0), so the root is unique; past either end of the
+    # range the chain stop clamps kappa2.
+    if target <= _mode11_potential(-limit, robot):
+        return -limit
+    if target >= _mode11_potential(limit, robot):
+        return limit
+    return float(brentq(lambda kappa: float(_mode11_potential(kappa, robot)) - target, -limit, limit))
 
 
 class Supervisor:

@@ -179,3 +179,13 @@ def test_mode11_curve_matches_integrated_rate_law(params):
         kappa = kappa + step * np.array([curvature_rate_gain(k, 3, params.robot) for k in kappa])
     predicted = mode11_curvature_pair([2.0, -5.0], kappa[0], params.robot)
     assert predicted == pytest.approx(kappa[1], abs=0.05)
+
+
+def test_mode11_curve_keeps_equal_curvatures_equal_and_stops_at_the_chain_limit(params):
+    # From equal curvatures both segments change at the same K_3, so they stay equal.
+    for kappa1 in (-15.0, 0.0, 7.5, 20.0):
+        assert mode11_curvature_pair([3.0, 3.0], kappa1, params.robot) == pytest.approx(kappa1, abs=1e-9)
+    # kappa2 leads kappa1 upwards, so it reaches the stop first and stays clamped there.
+    limit = params.robot.curvature_limit_per_m
+    assert mode11_curvature_pair([0.0, 15.0], limit, params.robot) == limit
+    assert mode11_curvature_pair([0.0, -15.0], -limit, params.robot) == -limit
