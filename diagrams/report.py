@@ -33,6 +33,13 @@ def write_diagram_graph(diagram, out_dir: Path, *, max_depth: int = 2) -> Path:
     return path
 
 
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _plot_rows(ax_rows, time, data, labels, colors=None):
     for i, (ax, label) in enumerate(zip(ax_rows, labels)):
         ax.plot(time, data[:, i], color=None if colors is None else colors[i])
@@ -45,10 +52,7 @@ def plot_configuration(log, path: Path) -> Path:
     _plot_rows(axes, log.time, log.configuration, _CONFIGURATION_LABELS)
     axes[0].set_title(f"{log.scenario_name}: configuration q(t)")
     axes[-1].set_xlabel("time (s)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_commands(log, path: Path, wheel_limit_rad_s: float) -> Path:
@@ -64,10 +68,7 @@ def plot_commands(log, path: Path, wheel_limit_rad_s: float) -> Path:
     ax.legend(fontsize=7, ncol=4)
     ax.grid(alpha=0.3)
     ax.set_xlabel("time (s)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_thermal(log, path: Path, fsm) -> Path:
@@ -95,10 +96,7 @@ def plot_thermal(log, path: Path, fsm) -> Path:
     for ax in axes:
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time (s)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_overview(log, path: Path, fsm) -> Path:
@@ -129,10 +127,7 @@ def plot_overview(log, path: Path, fsm) -> Path:
     for ax in axes:
         ax.legend(fontsize=7, ncol=5, loc="upper right")
         ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_trajectory(log, scenario: Scenario, path: Path, *, outlines: int = 6) -> Path:
@@ -160,10 +155,7 @@ def plot_trajectory(log, scenario: Scenario, path: Path, *, outlines: int = 6) -
     ax.set_ylabel("y (m)")
     ax.legend(fontsize=8)
     ax.set_title(f"{log.scenario_name}: top view")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def write_report(log, diagram, scenario: Scenario, out_dir: str | Path) -> list[Path]:
