@@ -55,6 +55,9 @@ LEGACY_DECIMALS = 3
 MAX_LINE_BYTES = 64
 """A legacy line longer than this without a newline is garbage and is dropped."""
 
+LEGACY_COMMAND_FIELDS = 7
+"""Lines of a legacy command after its ``s``: four wheel speeds, s1, s2 and the agent id."""
+
 SYNC = b"\xaa\x55"
 CHECKED_VERSION = 1
 KIND_COMMAND = 1
@@ -218,8 +221,9 @@ class LegacyTelemetryDecoder:
 class LegacyCommandDecoder:
     """Robot side of the legacy framing (for test endpoints): bytes in, LUCommands out.
 
-    Waits for ``s``, then for seven lines. Without a checksum only a value that does not
-    parse can be detected; the decoder then drops the message and waits for the next ``s``.
+    Waits for ``s``, then for LEGACY_COMMAND_FIELDS lines. Without a checksum only a value that
+    does not parse can be detected; the decoder then drops the message and waits for the next
+    ``s``.
     """
 
     def __init__(self):
@@ -239,18 +243,20 @@ class LegacyCommandDecoder:
                 self.stats.bytes_discarded += start
                 del self._buffer[:start]
             fields = bytes(self._buffer[1:]).split(b"\n")
-            if len(fields) < 8:
-                if len(self._buffer) > 7 * MAX_LINE_BYTES:
+            # Split leaves the unterminated rest as a last element: all fields are complete
+            # only once there is one more element than fields.
+            if len(fields) <= LEGACY_COMMAND_FIELDS:
+                if len(self._buffer) > LEGACY_COMMAND_FIELDS * MAX_LINE_BYTES:
                     self.stats.malformed += 1
                     del self._buffer[:1]
                     continue
                 break
-            command = self._parse(fields[:7])
+            command = self._parse(fields[:LEGACY_COMMAND_FIELDS])
             if command is None:
                 self.stats.malformed += 1
                 del self._buffer[:1]
                 continue
-            del self._buffer[:1 + sum(len(f) + 1 for f in fields[:7])]
+            del self._buffer[:1 + sum(len(f) + 1 for f in fields[:LEGACY_COMMAND_FIELDS])]
             commands.append(command)
         self.stats.messages += len(commands)
         return commands

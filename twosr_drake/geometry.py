@@ -129,6 +129,7 @@ class RobotGeometry:
             the bridge axis and the body-frame origin.
         centerline: polyline (n x 2) from C_1 through both arcs to C_2, each end run half a
             bridge width into its LU.
+        bridge_width_m: width of the cable chain, buffered around the centreline.
     """
 
     q: np.ndarray
