@@ -92,8 +92,10 @@ def test_lemma1_drops_narrow_passage_and_isolated_fragment():
     # y = 1 - 2 narrow: half width 'narrow'.
     obstacles = [box(-0.6, wide, 0.6, 0.5), box(-0.6, -0.5, 0.6, -wide),
                  box(-0.6, 0.55, 0.6, 1.0 - 2 * narrow)]
-    # An isolated pocket: a closed ring with a hole wide enough for one passage only.
-    ring = box(-0.95, -0.95, -0.65, -0.55).difference(box(-0.93, -0.90, -0.67, -0.60))
+    # An isolated pocket: a closed ring around a hole 0.12 m wide, so no point inside keeps
+    # clearance tau (at most 0.06 - inflation < tau): even trimmed edges must go.
+    ring = box(-0.95, -0.95, -0.65, -0.55).difference(box(-0.93, -0.90, -0.81, -0.60))
+    assert 0.06 - inflation < tau
     obstacles.append(ring)
     space = free_space(WORKSPACE, obstacles, params.planning)
     graph = build_voronoi_graph(space, params.planning)
