@@ -202,6 +202,21 @@ class PlanningParams:
         entry_max_turn_deg: largest turn between the straight leg from the start to the entry
             vertex and the route leaving it; a sharper entry is taken only when no other
             vertex is reachable (the body cannot follow a hairpin).
+        trim_tolerance_m: an edge that fails Lemma 1 is cut where its clearance crosses tau
+            (traversable.py); the cut point is located to within this distance.
+        corner_radius_m: radius of the arcs that round the corners of the smoothed route
+            (smoothing.py). Measured on straight-arc-straight routes: 0.1 m keeps the fit
+            residual under 4 mm for turns up to 150 deg; the cable chain's own limit
+            1/kappa_max = 0.049 m gives 10 mm at 90 deg and 30 mm at 150 deg, because the
+            connector and LU beyond each segment are rigid. A corner without room for this
+            radius gets the largest one that fits, down to 1/kappa_max.
+        corner_simplify_tolerance_m: the route is simplified (Douglas-Peucker) to this
+            tolerance to find its corners before they are rounded.
+        leave_search_robot_lengths: the route may leave the guidance path for the goal's
+            approach anywhere on its last this-many robot lengths (tip to tip), measured along
+            the path (coordination.leave_graph). Less left heart_1 with a turn onto the goal
+            it could not round (21-24 mm residuals at 0.01 and 0.5); more let a straight leg
+            skip heart_3's bent passage (and on 20-box arenas cut past box corners).
     """
 
     obstacle_inflation_m: float = 0.02
@@ -236,6 +251,10 @@ class PlanningParams:
     front_tie_ratio: float = 0.1
     fit_residual_limit_m: float = 0.02
     entry_max_turn_deg: float = 45.0
+    trim_tolerance_m: float = 1e-4
+    corner_radius_m: float = 0.1
+    corner_simplify_tolerance_m: float = 0.003
+    leave_search_robot_lengths: float = 1.0
 
     def validate(self, where: str = "planning") -> None:
         for name in ("obstacle_inflation_m", "safety_margin_m", "fit_lambda_theta",
@@ -253,7 +272,8 @@ class PlanningParams:
         for name in ("rear_sample_spacing_m", "fit_position_bound_m", "fit_heading_bound_rad",
                      "merge_angle_deg", "zigzag_angle_deg", "section_split_deg",
                      "voronoi_resolution_m", "voronoi_curve_step_m", "fit_residual_limit_m",
-                     "entry_max_turn_deg"):
+                     "entry_max_turn_deg", "trim_tolerance_m", "corner_radius_m",
+                     "corner_simplify_tolerance_m", "leave_search_robot_lengths"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{where}.{name}", "must be > 0")
         if not 0 <= self.front_tie_ratio < 1:

@@ -1,18 +1,31 @@
 """Stage 4 of VMMP: path coordination under the robot's fixed lengths (paper section 4.0.3, eq. 17).
 
-The rear control point drives: it is sampled every ``rear_sample_spacing_m`` along its route
-(start -> entry -> Dijkstra path -> its projection). The middle and front points ride ahead of
-it on the same route, at the geodesic distances the body spans: the arc length from the middle
-point to either end point along the robot's centerline, L + connector + a (0.151 m), measured
-on the geometry of the straight robot. A robot whose centerline lies on the route has its
-control points exactly there; the public code's 0.34 m exceeds the 0.302 m the robot spans.
+The rear control point drives: it is sampled every ``rear_sample_spacing_m`` along its route,
+and the middle and front points ride ahead of it on the same route at the geodesic distances
+the body spans (eq. 17): the arc length from the middle point to either end point along the
+robot's centerline, L + connector + a (0.151 m), measured on the geometry of the straight
+robot. A robot whose centerline lies on the route has its control points exactly there; the
+public code's 0.34 m exceeds the 0.302 m the robot spans. Riding on one route also keeps the
+chord between two points at most their geodesic distance, so no sample asks for more than the
+straight robot reaches.
 
-Past the rear projection the route is extended by the branch rules of section 4.0.3: at each
-vertex the next edge is one of the guidance paths P_m*, P_f* when one leaves it, otherwise the
-edge to the neighbour of highest degree in G^; an edge is never walked twice. When the rear
-reaches its projection, or earlier when the middle or front point would ride past its own
-projection on the route, the three points dock onto the targets Xi' along straight steps of at
-most the rear spacing, so the last sample is the target configuration's own control points.
+Route: the start (middle point of the start pose), a straight leg to the entry vertex, the rear
+point's Dijkstra guidance path P_r* to its projection (eq. 15-16), then the additions below.
+
+Addition, goal-body ending: the route ends along the goal configuration's own centreline, from
+its rear control point through both segment arcs to its front control point, parameterized by
+true arc length. The ride stops when the rear point reaches the goal's rear control point, and
+there the geodesic placement puts all three points exactly on the goal's control points. This
+replaces the straight docking of the three points from wherever the ride ended (which pulled
+the front point back to within centimetres of the middle one when the ride had run down
+another branch) and, with it, the extension of the route past the rear projection by the
+branch rules of section 4.0.3: the points never ride past their guidance paths onto the graph.
+
+Addition, approach leg: the goal's rear LU and connector are rigid, so the robot can only enter
+the goal pose moving along their axis. When the straight line back from the goal's rear control
+point along that axis keeps the clearance (at least min(tau, what the direct leg had)), the
+route runs along it for ``corner_radius_m`` (or half, a quarter of that) before turning onto
+the body; the turn onto the approach then lies inside the part of the route smoothing may round.
 """
 
 from __future__ import annotations
@@ -21,11 +34,12 @@ import dataclasses as dc
 
 import numpy as np
 
-from twosr_drake.geometry import control_points
+from twosr_drake.geometry import SIGMA, control_points, segment_end, segment_point, tangent
 from twosr_drake.params import Params
 from twosr_drake.planning.errors import PlanningError
-from twosr_drake.planning.paths import CONTROL_POINT_NAMES, ControlPointPaths
-from twosr_drake.planning.voronoi import edge_points
+from twosr_drake.planning.paths import ControlPointPaths
+from twosr_drake.planning.traversable import clearance_threshold
+from twosr_drake.planning.voronoi import FreeSpace
 
 
 @dc.dataclass
@@ -34,19 +48,29 @@ class CoordinatedPaths:
 
     Fields:
         front, middle, rear: (n, 2) control-point positions (m).
-        route: the polyline (m, 2) the points ride on (start, rear guidance path, extension).
-        rear_end_m: arc length on the route where the rear point stops riding (m).
+        route: the polyline (m, 2) the points ride on: start, entry leg, rear guidance path,
+            approach leg, goal body.
+        route_s: (m,) arc length of each route point (m); along the goal body it is the true
+            arc length of the centreline, not the chord sum of its discretization.
+        body_start: index in ``route`` of the goal's rear control point, where the goal body
+            begins (the route before it is what smoothing may change).
+        approach_start: index in ``route`` where the approach leg begins (body_start when
+            there is none); the two smoothing phases stop there, so they cannot straighten
+            the approach away, and only corner rounding treats the rest up to body_start.
+        rear_end_m: arc length on the route where the rear point stops riding (m), the
+            goal's rear control point.
         spacing_m: (middle, front) geodesic distance ahead of the rear point (m).
-        docking_start: index of the first docking sample (the rest ride on the route).
     """
 
     front: np.ndarray
     middle: np.ndarray
     rear: np.ndarray
     route: np.ndarray
+    route_s: np.ndarray
+    body_start: int
+    approach_start: int
     rear_end_m: float
     spacing_m: tuple[float, float]
-    docking_start: int
 
 
 def body_spacing(params: Params) -> tuple[float, float]:
@@ -60,77 +84,138 @@ def body_spacing(params: Params) -> tuple[float, float]:
     return half, half + float(np.linalg.norm(pts[2] - pts[1]))
 
 
-def _cumulative(points: np.ndarray) -> np.ndarray:
+def cumulative(points: np.ndarray) -> np.ndarray:
+    """Chord-sum arc length (m) of each point of a polyline, starting at 0."""
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
 
 
-def _at(points: np.ndarray, s: np.ndarray, where) -> np.ndarray:
+def point_at(points: np.ndarray, s: np.ndarray, where) -> np.ndarray:
+    """Points (n, 2) at arc lengths ``where`` of a polyline with arc lengths s (clipped)."""
     where = np.clip(where, 0.0, s[-1])
     return np.column_stack([np.interp(where, s, points[:, 0]), np.interp(where, s, points[:, 1])])
 
 
-def extend_by_branch_rules(paths: ControlPointPaths, nodes: list, length_m: float) -> list:
-    """Nodes continuing a route past its last node for at least length_m (section 4.0.3).
+def goal_body(q_goal, front: str, params: Params) -> tuple[np.ndarray, np.ndarray]:
+    """The goal's centreline from its rear to its front control point, and its arc lengths.
 
-    Guidance edges of the middle and front paths come first, then the edge to the neighbour of
-    highest degree in G^. Stops early at a dead end.
+    Returns (points (m, 2), s (m,)): rear control point, rear segment end, the rear segment
+    arc to the middle point, the front segment arc, front segment end, front control point;
+    s is the true arc length along the centreline from the rear control point (m), so the
+    middle point sits at s = L + connector + a and the front one at twice that.
     """
-    graph = paths.graph
-    used = {frozenset(e) for e in zip(nodes[:-1], nodes[1:])}
-    guide = set()
-    for name in ("middle", paths.front):
-        g = paths.guidance[name]
-        guide |= {frozenset(e) for e in zip(g[:-1], g[1:])}
-    extension, current, walked = [], nodes[-1], 0.0
-    while walked < length_m:
-        options = [n for n in graph.neighbors(current) if frozenset((current, n)) not in used]
-        if not options:
-            break
-        preferred = [n for n in options if frozenset((current, n)) in guide]
-        pick = max(preferred or options,
-                   key=lambda n: (graph.degree(n), graph.edges[current, n]["length"]))
-        used.add(frozenset((current, pick)))
-        walked += graph.edges[current, pick]["length"]
-        extension.append(pick)
-        current = pick
-    return extension
+    q = np.asarray(q_goal, dtype=float)
+    robot = params.robot
+    length, reach = robot.segment_length_m, robot.connector_length_m + robot.lu_side_m
+    rear_seg, front_seg = (2, 1) if front == "head" else (1, 2)
+    count = max(2, int(np.ceil(length / params.planning.voronoi_curve_step_m)) + 1)
+    ell = np.linspace(0.0, length, count)
+    tips = []
+    for seg in (rear_seg, front_seg):
+        end, heading = segment_end(q, seg, robot)
+        tips.append(end + SIGMA[seg - 1] * reach * tangent(heading))
+    points = np.vstack([tips[0], segment_point(q, rear_seg, ell[::-1], robot),
+                        segment_point(q, front_seg, ell[1:], robot), tips[1]])
+    # Rear tip at 0, rear segment end at reach, middle at reach + L, then the front half.
+    s = np.concatenate([[0.0], reach + ell, reach + length + ell[1:], [2 * (length + reach)]])
+    return points, s
 
 
-def coordinate_paths(paths: ControlPointPaths, params: Params) -> CoordinatedPaths:
-    """Stage 4: rear-driven samples of the three control points (eq. 17) plus docking."""
+def place_on_route(route: np.ndarray, route_s: np.ndarray, rear_end_m: float,
+                   params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rear samples every ``rear_sample_spacing_m`` up to rear_end_m, middle and front ahead.
+
+    Returns (front, middle, rear), each (n, 2): eq. 17 on the route, the middle and front
+    points at the geodesic distances of body_spacing ahead of the rear point.
+    """
     d_mid, d_front = body_spacing(params)
-    spacing = params.planning.rear_sample_spacing_m
-    rear_nodes = paths.guidance[paths.rear]
-    nodes = rear_nodes + extend_by_branch_rules(paths, rear_nodes, d_front)
-    on_graph = paths.polyline(nodes)
-    route = np.vstack([paths.start_point, on_graph])
-    keep = np.concatenate([[True], np.linalg.norm(np.diff(route, axis=0), axis=1) > 0])
-    route = route[keep]
-    s = _cumulative(route)
-    leg = float(np.linalg.norm(on_graph[0] - paths.start_point))
-    if s[-1] <= 0:
+    n = max(1, int(np.ceil(rear_end_m / params.planning.rear_sample_spacing_m)))
+    s_rear = np.linspace(0.0, rear_end_m, n + 1)
+    return (point_at(route, route_s, s_rear + d_front), point_at(route, route_s, s_rear + d_mid),
+            point_at(route, route_s, s_rear))
+
+
+def _dedupe(points: np.ndarray) -> np.ndarray:
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(points, axis=0), axis=1) > 0])
+    return points[keep]
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / max(float(np.linalg.norm(v)), np.finfo(float).tiny)
+
+
+def _turn(a: np.ndarray, b: np.ndarray) -> float:
+    """Unsigned angle (rad) between directions a and b."""
+    return float(np.arccos(np.clip(_unit(a) @ _unit(b), -1.0, 1.0)))
+
+
+def leave_graph(on_graph: np.ndarray, body: np.ndarray, space: FreeSpace,
+                params: Params) -> tuple[int, np.ndarray]:
+    """Where the route leaves the guidance path for the goal body (module notes).
+
+    Candidates: every guidance point P on the last ``leave_search_robot_lengths`` robot
+    lengths (tip to tip) of the guidance path
+    (about one per ``rear_sample_spacing_m``, the last point always), each with an approach
+    point A on the goal's rear axis at 0, 1/2, 1 or 2 ``corner_radius_m`` behind the rear
+    control point. A candidate is valid when both legs P -> A -> tip keep the clearance
+    min(tau, clearance of the tip). Smoothing can round the turns at P and at A when an arc
+    of radius 1/kappa_max fits their sides, never the turn onto the body at the tip, so the
+    winner has the smallest turn that cannot be rounded, then the smallest turn, then the
+    shortest route.
+
+    Returns (index of P in on_graph, the points (0..1, 2) to insert before the goal body).
+    """
+    tip, axis = body[0], _unit(body[0] - body[1])
+    plan, robot = params.planning, params.robot
+    need = min(clearance_threshold(params), float(space.clearance(tip[None])[0]))
+    s = cumulative(on_graph)
+    radius, r_min = plan.corner_radius_m, 1.0 / robot.curvature_limit_per_m
+    near = np.flatnonzero(s >= s[-1] - plan.leave_search_robot_lengths * robot.tip_to_tip_m)
+    picks = {len(on_graph) - 1}
+    last_s = -np.inf
+    for i in near:
+        if s[i] - last_s >= plan.rear_sample_spacing_m:
+            picks.add(int(i))
+            last_s = s[i]
+    best, best_key = (len(on_graph) - 1, np.zeros((0, 2))), None
+    for i in sorted(picks):
+        back = point_at(on_graph, s, [s[i] - radius])[0]
+        for reach in (0.0, radius / 2, radius, 2 * radius):
+            legs = _dedupe(np.array([back, on_graph[i], tip + reach * axis, tip]))
+            if not all(space.segment_clear(p, q, need) for p, q in zip(legs[1:-1], legs[2:])):
+                continue
+            sides = np.linalg.norm(np.diff(legs, axis=0), axis=1)
+            dirs = list(np.diff(legs, axis=0)) + [-axis]
+            turns = [_turn(a, b) for a, b in zip(dirs[:-1], dirs[1:])]
+            # Turn k sits between sides k and k + 1; the last one (onto the body) has no arc.
+            # An arc may use half of a side it shares with another corner and all of the
+            # last side, which ends at the tip (the room rule of smoothing.round_corners).
+            room = [0.5 * side for side in sides[:-1]] + [sides[-1]]
+            stuck = [t for k, t in enumerate(turns) if k == len(turns) - 1
+                     or r_min * np.tan(t / 2.0) > min(room[k], room[k + 1])]
+            key = (round(max(stuck, default=0.0), 2), round(max(turns, default=0.0), 2),
+                   s[i] + float(np.sum(sides[1:])))
+            if best_key is None or key < best_key:
+                best_key = key
+                best = (int(i), legs[2:-1] if len(legs) > 3 else np.zeros((0, 2)))
+    return best
+
+
+def coordinate_paths(paths: ControlPointPaths, space: FreeSpace, q_goal,
+                     params: Params) -> CoordinatedPaths:
+    """Stage 4: the route (module notes) and the rear-driven samples on it (eq. 17)."""
+    d_mid, d_front = body_spacing(params)
+    on_graph = paths.polyline(paths.guidance[paths.rear])
+    body, body_s = goal_body(q_goal, paths.front, params)
+    cut, approach = leave_graph(on_graph, body, space, params)
+    lead = _dedupe(np.vstack([paths.start_point, on_graph[:cut + 1], approach, body[:1]]))
+    route = np.vstack([lead, body[1:]])
+    lead_s = cumulative(lead)
+    route_s = np.concatenate([lead_s, lead_s[-1] + body_s[1:]])
+    rear_end = float(lead_s[-1])
+    if rear_end <= 0:
         raise PlanningError("coordination", "the route from the start to the target is empty")
-    # Arc length of every route node; the rear stops at its projection, or earlier when the
-    # middle or front point would otherwise ride past its own projection on the route.
-    along = leg + np.concatenate([[0.0], np.cumsum(
-        [paths.graph.edges[a, b]["length"] for a, b in zip(nodes[:-1], nodes[1:])])])
-    rear_end = leg + paths.distances_m[paths.rear]
-    for name, ahead in (("middle", d_mid), (paths.front, d_front)):
-        node = ("target", name)
-        if node in nodes[len(rear_nodes) - 1:]:
-            rear_end = min(rear_end, max(0.0, along[nodes.index(node)] - ahead))
-    n = max(1, int(np.ceil(rear_end / spacing)))
-    s_rear = np.linspace(0.0, rear_end, n + 1)
-    rear = _at(route, s, s_rear)
-    middle = _at(route, s, s_rear + d_mid)
-    front = _at(route, s, s_rear + d_front)
-    index = {name: i for i, name in enumerate(CONTROL_POINT_NAMES)}
-    goal = paths.targets[[index[paths.front], index["middle"], index[paths.rear]]]
-    last = np.array([front[-1], middle[-1], rear[-1]])
-    steps = int(np.ceil(np.max(np.linalg.norm(goal - last, axis=1)) / spacing))
-    t = np.linspace(0.0, 1.0, steps + 1)[1:, None, None]
-    dock = last[None] + t * (goal - last)[None]
-    return CoordinatedPaths(
-        front=np.vstack([front, dock[:, 0]]), middle=np.vstack([middle, dock[:, 1]]),
-        rear=np.vstack([rear, dock[:, 2]]), route=route, rear_end_m=rear_end,
-        spacing_m=(d_mid, d_front), docking_start=len(rear))
+    front, middle, rear = place_on_route(route, route_s, rear_end, params)
+    return CoordinatedPaths(front=front, middle=middle, rear=rear, route=route, route_s=route_s,
+                            body_start=len(lead) - 1, approach_start=len(lead) - 1 - len(approach),
+                            rear_end_m=rear_end,
+                            spacing_m=(d_mid, d_front))

@@ -26,7 +26,7 @@ from twosr_drake.planning.errors import PlanningError
 from twosr_drake.planning.fitting import FitResult, fit_configurations
 from twosr_drake.planning.keyconfigs import key_configurations
 from twosr_drake.planning.paths import ControlPointPaths, plan_control_point_paths
-from twosr_drake.planning.smoothing import SmoothedPaths, smooth_paths
+from twosr_drake.planning.smoothing import SmoothedPaths, smooth_route
 from twosr_drake.planning.traversable import clearance_threshold, traversable_subgraph
 from twosr_drake.planning.voronoi import FreeSpace, build_voronoi_graph, free_space
 
@@ -47,7 +47,9 @@ class VmmpPlan:
         smoothed: smoothed, equally resampled paths (stage 5).
         front: the leading LU, "head" or "tail".
         fit: the configuration fit of stage 6 (configurations, residuals, solve times).
-        key_indices: indices of Q* in ``configurations`` (stage 7).
+        key_indices: indices into ``configurations`` of key_configurations[1:] (stage 7):
+            key_configurations[0] is the start pose in the straight shape, and
+            key_configurations[i + 1] is configurations[key_indices[i]].
         key_configurations: Q*, (k, 5), the start configuration first.
         timings_s: stage name -> wall time (s).
     """
@@ -154,12 +156,11 @@ def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
     timings["paths"] = time.perf_counter() - clock
 
     clock = time.perf_counter()
-    coordinated = coordinate_paths(control, params)
+    coordinated = coordinate_paths(control, space, q_goal, params)
     timings["coordination"] = time.perf_counter() - clock
 
     clock = time.perf_counter()
-    smoothed = smooth_paths(coordinated.front, coordinated.middle, coordinated.rear, space, params,
-                            split_index=coordinated.docking_start)
+    smoothed = smooth_route(coordinated, space, params)
     timings["smoothing"] = time.perf_counter() - clock
 
     clock = time.perf_counter()

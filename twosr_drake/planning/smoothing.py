@@ -15,7 +15,24 @@ are a bend, not a zigzag) become one straight section between the outer end poin
 Every change is re-checked against the inflated obstacles on a fine discretization and
 reverted when it brings the path closer than min(tau, the clearance the replaced part had):
 smoothing never pushes a path under tau, nor deeper under it where it already was (the
-docking steps next to the object).
+approach to the object).
+
+Addition, one shared route: the paper smooths S_r, S_m and S_f separately and resamples them
+to equal counts (``smooth_paths``). Each smoothed path is then shorter than its raw version by
+a different amount, and sample k of the three drifts apart: measured on random arenas, the
+rear-to-middle spacing reached 0.153-0.168 m, more than the 0.151 m the robot spans. The
+pipeline therefore smooths the one route the three points ride on (``smooth_route``) and
+places them on the smoothed route again by eq. 17 (coordination.place_on_route), so every
+sample keeps the body's geodesic spacings. The goal body at the route's end is left as it is.
+
+Addition, corner rounding: both phases leave the junction turns of the Voronoi route sharp
+(a merge needs beta < beta_max, a zigzag two opposite turns), and a body whose connectors and
+LUs are rigid cannot follow a sharp corner (measured fit residuals 23-45 mm on random arenas).
+After the two phases the route is simplified (Douglas-Peucker, ``corner_simplify_tolerance_m``)
+to find its corners, and each corner is replaced by a circular arc of ``corner_radius_m``
+tangent to both sides, the tangent points at most halfway along a side shared with another
+corner (so arcs never overlap). A corner where the arc breaks the clearance rule above gets the largest
+smaller radius that keeps it, down to the cable chain's 1/kappa_max; failing that it stays.
 """
 
 from __future__ import annotations
@@ -24,8 +41,10 @@ import dataclasses as dc
 
 import numpy as np
 from scipy.interpolate import CubicSpline
+from shapely.geometry import LineString
 
 from twosr_drake.params import Params
+from twosr_drake.planning.coordination import CoordinatedPaths, place_on_route, point_at
 from twosr_drake.planning.traversable import clearance_threshold
 from twosr_drake.planning.voronoi import FreeSpace
 
@@ -36,8 +55,11 @@ class SmoothedPaths:
 
     Fields:
         front, middle, rear: (n, 2) resampled paths, equal counts, uniform spacing each (m).
-        smoothed: (front, middle, rear) smoothed paths before resampling.
-        changes: name -> (merges accepted, zigzags accepted, changes reverted).
+        smoothed: (front, middle, rear) smoothed paths before resampling (with
+            ``smooth_route``: the stretch of the smoothed route each point rides over).
+        changes: name -> (merges accepted, zigzags accepted, changes reverted); with
+            ``smooth_route`` the one entry "route" -> (merges, zigzags, corners rounded,
+            changes reverted).
     """
 
     front: np.ndarray
@@ -223,3 +245,93 @@ def smooth_paths(front, middle, rear, space: FreeSpace, params: Params,
             out[i].append(piece if j == 0 else piece[1:])
     f, m, r = (np.vstack(o) for o in out)
     return SmoothedPaths(front=f, middle=m, rear=r, smoothed=tuple(smoothed), changes=changes)
+
+
+def _turn_arc(before: np.ndarray, corner: np.ndarray, after: np.ndarray, radius: float,
+              step: float, room: tuple[float, float]) -> np.ndarray | None:
+    """Arc (n, 2) of the given radius tangent to both sides of a corner, or None.
+
+    room: the fraction of each side (before, after) the tangent point may use; None when the
+    arc needs more.
+    """
+    d_in, d_out = corner - before, after - corner
+    l_in, l_out = float(np.linalg.norm(d_in)), float(np.linalg.norm(d_out))
+    u_in, u_out = d_in / l_in, d_out / l_out
+    turn = _angle(u_in, u_out)
+    reach = radius * np.tan(abs(turn) / 2.0)
+    if reach > min(room[0] * l_in, room[1] * l_out):
+        return None
+    side = np.sign(turn) * np.array([-u_in[1], u_in[0]])  # towards the arc's centre
+    centre = corner - reach * u_in + radius * side
+    start = np.arctan2(*(corner - reach * u_in - centre)[::-1])
+    count = max(2, int(np.ceil(radius * abs(turn) / step)) + 1)
+    angles = start + np.linspace(0.0, turn, count)
+    return centre + radius * np.column_stack([np.cos(angles), np.sin(angles)])
+
+
+def round_corners(points: np.ndarray, space: FreeSpace, params: Params) -> tuple[np.ndarray, int, int]:
+    """Corner rounding (module notes); returns the path, corners rounded and corners kept."""
+    checker = _Checker(space, clearance_threshold(params), params.planning.voronoi_curve_step_m)
+    path = _dedupe(np.asarray(points, dtype=float))
+    if len(path) < 3:
+        return path, 0, 0
+    simple = np.asarray(LineString(path).simplify(params.planning.corner_simplify_tolerance_m,
+                                                  preserve_topology=False).coords)
+    if len(simple) < 3 or not checker.ok(path, simple):
+        return path, 0, 0
+    step = params.planning.voronoi_curve_step_m
+    r_max, r_min = params.planning.corner_radius_m, 1.0 / params.robot.curvature_limit_per_m
+    # Geometric steps from corner_radius_m down to 1/kappa_max, both included.
+    count = max(2, int(np.ceil(np.log(r_max / r_min) / np.log(1.25))) + 1)
+    radii = np.geomspace(r_max, r_min, count) if r_max > r_min else np.array([r_max])
+    out, rounded, kept = [simple[:1]], 0, 0
+    for i in range(1, len(simple) - 1):
+        before, corner, after = simple[i - 1], simple[i], simple[i + 1]
+        # A side shared with another corner gives each half of it; the first and the last
+        # side end at the route's fixed ends, so their corner may use all of it.
+        room = (1.0 if i == 1 else 0.5, 1.0 if i == len(simple) - 2 else 0.5)
+        old = np.array([corner + room[0] * (before - corner), corner,
+                        corner + room[1] * (after - corner)])
+        arc = None
+        for radius in radii:
+            arc = _turn_arc(before, corner, after, radius, step, room)
+            if arc is not None and checker.ok(old, np.vstack([old[:1], arc, old[-1:]])):
+                break
+            arc = None
+        if arc is None:
+            out.append(corner[None])
+            kept += 1
+        else:
+            out.append(arc)
+            rounded += 1
+    out.append(simple[-1:])
+    return _dedupe(np.vstack(out)), rounded, kept
+
+
+def smooth_route(coordinated: CoordinatedPaths, space: FreeSpace, params: Params) -> SmoothedPaths:
+    """Stage 5 on the shared route (module notes): both phases, corner rounding, eq. 17 again.
+
+    The phases treat the route up to its approach leg (``coordinated.approach_start``), corner
+    rounding the route up to the goal body (``coordinated.body_start``); the goal body stays
+    exact, so the last sample is still the goal's control points.
+    """
+    route = coordinated.route
+    path, (merged, zigzags, reverted) = smooth_path(route[:coordinated.approach_start + 1],
+                                                    space, params)
+    path = np.vstack([path, route[coordinated.approach_start + 1:coordinated.body_start + 1]])
+    path, rounded, kept = round_corners(path, space, params)
+    body = coordinated.route[coordinated.body_start:]
+    body_s = coordinated.route_s[coordinated.body_start:] - coordinated.route_s[coordinated.body_start]
+    lead_s = _cumulative(path)
+    route = np.vstack([path, body[1:]])
+    route_s = np.concatenate([lead_s, lead_s[-1] + body_s[1:]])
+    rear_end = float(lead_s[-1])
+    front, middle, rear = place_on_route(route, route_s, rear_end, params)
+    d_mid, d_front = coordinated.spacing_m
+    stretches = []
+    for ahead in (d_front, d_mid, 0.0):
+        inner = (route_s > ahead) & (route_s < rear_end + ahead)
+        ends = point_at(route, route_s, np.array([ahead, rear_end + ahead]))
+        stretches.append(np.vstack([ends[:1], route[inner], ends[1:]]))
+    return SmoothedPaths(front=front, middle=middle, rear=rear, smoothed=tuple(stretches),
+                         changes={"route": (merged, zigzags, rounded, reverted + kept)})

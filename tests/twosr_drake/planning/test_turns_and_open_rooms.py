@@ -1,0 +1,143 @@
+"""Sharp turns and open rooms: a 90-degree corridor, an empty room, trimmed Voronoi edges.
+
+Expected values come from the scenes' geometry and from shapely (robot footprints against the
+obstacles, distances to the inflated boundary); residuals are recomputed from the fitted
+configurations with geometry.control_points, never taken from the planner.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+from shapely.geometry import LineString, Point, box
+
+from twosr_drake.geometry import control_points, robot_geometry
+from twosr_drake.params import Params
+from twosr_drake.planning import plan_vmmp
+from twosr_drake.planning.traversable import clearance_threshold, traversable_subgraph
+from twosr_drake.planning.voronoi import build_voronoi_graph, free_space
+from twosr_drake.scenario import Goal, Obstacle, Scenario, Workspace
+
+RESIDUAL_BOUND_M = 0.020  # params.planning.fit_residual_limit_m, as in test_vmmp_plan.py
+
+
+def scenario_of(workspace, obstacles, start, goal) -> Scenario:
+    x_min, y_min, x_max, y_max = workspace
+    return Scenario(name="test", workspace=Workspace(x_min, x_max, y_min, y_max),
+                    obstacles=[Obstacle(vertices=np.asarray(o.exterior.coords)[:-1].tolist())
+                               for o in obstacles],
+                    initial_configuration=list(start), goal=Goal(configuration=list(goal)))
+
+
+def assert_plan_is_sound(plan, scenario, obstacles):
+    """Footprints free and inside the room, curvatures in limits, residuals within the bound."""
+    robot = scenario.params.robot
+    ws = scenario.workspace
+    room = box(ws.x_min, ws.y_min, ws.x_max, ws.y_max)
+    union = shapely.union_all(obstacles) if obstacles else None
+    for i, q in enumerate(plan.configurations):
+        footprint = robot_geometry(q, robot).footprint()
+        assert room.contains(footprint), f"configuration {i} leaves the room"
+        assert union is None or not footprint.intersects(union), f"configuration {i} collides"
+    assert np.all(np.abs(plan.configurations[:, 3:]) <= math.pi / (2 * robot.segment_length_m) + 1e-9)
+    order = [0, 1, 2] if plan.front == "head" else [2, 1, 0]
+    targets = np.stack([plan.smoothed.front, plan.smoothed.middle, plan.smoothed.rear], axis=1)
+    residuals = np.array([np.linalg.norm(control_points(q, robot)[order] - t, axis=1)
+                          for q, t in zip(plan.configurations, targets)])
+    assert residuals.max() <= RESIDUAL_BOUND_M, residuals.max()
+    goal = control_points(np.asarray(scenario.goal.configuration), robot)[order]
+    assert np.linalg.norm(control_points(plan.configurations[-1], robot)[order] - goal,
+                          axis=1).max() <= 0.002
+
+
+def test_a_90_degree_corridor_turn_plans_collision_free():
+    # A corridor 0.30 m wide runs east along y = 0, then turns north at x = 0.6 (its centre
+    # line has a sharp 90-degree corner); the start lies in the east-going leg, the goal in
+    # the north-going one.
+    half = 0.15
+    workspace = (-0.8, -0.4, 1.0, 1.2)
+    corridor = LineString([(-0.8, 0.0), (0.6, 0.0), (0.6, 1.2)]).buffer(half, cap_style="flat",
+                                                                          join_style="mitre")
+    walls = box(*workspace).difference(corridor)
+    obstacles = [g for g in getattr(walls, "geoms", [walls]) if g.area > 1e-6]
+    start, goal = [-0.3, 0.0, 0.0, 0.0, 0.0], [0.6, 0.8, math.pi / 2, 0.0, 0.0]
+    scenario = scenario_of(workspace, obstacles, start, goal)
+    plan = plan_vmmp(scenario)
+    assert_plan_is_sound(plan, scenario, obstacles)
+    # it really goes round the corner: the middle point reaches both legs
+    middle = plan.configurations[:, :2]
+    assert middle[:, 0].min() < 0.3 and middle[:, 1].max() > 0.5
+
+
+def box_arena(count: int, seed: int, coverage: float = 0.10):
+    """count boxes of 0.16 x 0.10 m at seeded random poses (benchmarks/ompl_compare.py's arena).
+
+    Returns (workspace, obstacles, start, goal): start at the bottom, goal at the top, both
+    straight and pointing up.
+    """
+    rng = np.random.default_rng(seed)
+    half = math.sqrt(count * 0.16 * 0.10 / coverage) / 2
+    start = [0.0, -half + 0.25, math.pi / 2, 0.0, 0.0]
+    goal = [0.0, half - 0.25, math.pi / 2, 0.0, 0.0]
+    keep_out = shapely.union_all([robot_geometry(np.array(q)).footprint().buffer(0.15)
+                                  for q in (start, goal)])
+    boxes = []
+    while len(boxes) < count:
+        c, a = rng.uniform(-half + 0.1, half - 0.1, 2), rng.uniform(0, math.pi)
+        corners = np.array([[-0.08, -0.05], [0.08, -0.05], [0.08, 0.05], [-0.08, 0.05]])
+        rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+        poly = shapely.Polygon(corners @ rot.T + c)
+        if poly.intersects(keep_out) or any(poly.distance(b) < 0.01 for b in boxes):
+            continue
+        boxes.append(poly)
+    return (-half, -half, half, half), boxes, start, goal
+
+
+def test_a_random_arena_with_sharp_junction_turns_plans():
+    # 20 boxes, seed 0 of the OMPL comparison: the Voronoi route turns by up to about 90
+    # degrees at open junctions, and the goal lies off the graph; before corner rounding and
+    # the goal-body ending the fit missed by 193 mm there.
+    workspace, obstacles, start, goal = box_arena(20, 0)
+    scenario = scenario_of(workspace, obstacles, start, goal)
+    plan = plan_vmmp(scenario)
+    assert_plan_is_sound(plan, scenario, obstacles)
+
+
+def test_an_empty_room_plans():
+    # No obstacles: the medial axis of the rectangle is a centre segment plus four diagonals
+    # that run into the corners. Judged whole, every diagonal fails Lemma 1 and the centre
+    # segment is left isolated; trimmed, the room keeps a connected passage graph.
+    workspace = (-0.7, -0.5, 0.7, 0.5)
+    scenario = scenario_of(workspace, [], [-0.35, 0.0, 0.0, 0.0, 0.0], [0.3, 0.0, 0.0, 0.0, 0.0])
+    plan = plan_vmmp(scenario)
+    assert_plan_is_sound(plan, scenario, [])
+
+
+def test_trimmed_edges_keep_exactly_the_part_with_clearance_tau():
+    # The rectangle's diagonals: a point at distance t from a junction (+-0.2, 0) towards a
+    # corner has clearance 0.5 - t / sqrt(2) - inflation, so exactly the first
+    # sqrt(2) (0.5 - inflation - tau) of each diagonal qualifies.
+    params = Params()
+    tau = clearance_threshold(params)
+    inflation = params.planning.obstacle_inflation_m
+    workspace = (-0.7, -0.5, 0.7, 0.5)
+    space = free_space(workspace, [], params.planning)
+    graph = build_voronoi_graph(space, params.planning)
+    sub = traversable_subgraph(graph, space, params)
+    walls = box(*workspace).exterior
+    lengths = []
+    for _, _, data in sub.edges(data=True):
+        pts = data["points"]
+        clear = np.array([walls.distance(Point(p)) for p in pts]) - inflation
+        assert clear.min() >= tau - 1e-6, clear.min()
+        lengths.append(LineString(pts).length)
+    expected = 0.4 + 4 * math.sqrt(2) * (0.5 - inflation - tau)
+    assert sum(lengths) == pytest.approx(expected, abs=1e-3)
+    # every trimmed end sits where the clearance crosses tau (within 1e-3 m)
+    ends = [d["pos"] for n, d in sub.nodes(data=True) if sub.degree(n) == 1]
+    assert len(ends) == 4
+    for p in ends:
+        assert walls.distance(Point(p)) - inflation == pytest.approx(tau, abs=1e-3)
