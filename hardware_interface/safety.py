@@ -25,6 +25,7 @@ class HardwareFault(enum.IntEnum):
     OVER_TEMPERATURE = 3     # a segment above the FSM's max_temperature_degC
     COMMAND_NOT_FINITE = 4   # a NaN or infinite velocity command or heater duty
     SENSOR_INVALID = 5       # a temperature that is not a number or outside the NTC range
+    MOCAP_FAILED = 6         # the motion-capture source raised while being polled
 
 
 def estimate_stiffness(previous: Sequence[float], temperatures_degC: Sequence[float],

@@ -129,7 +129,12 @@ class LUHardwareInterface(LeafSystem):
                 seen[reading.segment - 1], received[reading.segment - 1] = now, 1.0
         except LinkError as e:
             new_fault, new_reason = HardwareFault.LINK_LOST, str(e)
-        frame = self._markers.poll()
+        try:
+            frame = self._markers.poll()
+        except Exception as e:  # noqa: BLE001 - any failure of a live source must stop the robot
+            frame = None
+            if new_fault == HardwareFault.NONE:
+                new_fault, new_reason = HardwareFault.MOCAP_FAILED, f"motion capture failed: {e!r}"
         if frame is not None:
             try:
                 q = estimate_configuration(frame, hw)

@@ -34,7 +34,7 @@ def _markers(q, params):
 
 class Rig:
     def __init__(self, *, framing="legacy", temperatures=(30.0, 30.0), mocap_frames=1000,
-                 u=U, duty=(0.0, 0.0)):
+                 u=U, duty=(0.0, 0.0), make_marker_source=None):
         self.params = Params()
         self.params.hardware.framing = framing
         self.period = self.params.hardware.control_period_s
@@ -44,9 +44,9 @@ class Rig:
                            wheel_speed_clip_rad_s=self.params.robot.wheel_speed_clip_rad_s)
         self.lu = FakeLU(robot, make_framing(framing), temperatures_degC=temperatures)
         self.frame = _markers(Q_TRUE, self.params)
-        self.system = LUHardwareInterface(
-            self.params, self.link, ReplayMarkerSource([self.frame] * mocap_frames),
-            clock=lambda: self.now)
+        markers = (ReplayMarkerSource([self.frame] * mocap_frames) if make_marker_source is None
+                   else make_marker_source(self.frame))
+        self.system = LUHardwareInterface(self.params, self.link, markers, clock=lambda: self.now)
         self.simulator = Simulator(self.system)
         self.context = self.simulator.get_mutable_context()
         self.set_inputs(u, duty)
@@ -265,3 +265,28 @@ def test_send_stop_sends_the_safe_frame():
     (command,) = rig.lu.step()
     np.testing.assert_array_equal(command.wheel_speeds_rad_s, np.zeros(4))
     assert command.stiffness == (0, 0)
+
+
+class _BrokenMarkerSource(ReplayMarkerSource):
+    """A live source whose driver dies after a few good frames."""
+
+    def __init__(self, frame, good_frames):
+        super().__init__([frame] * good_frames)
+        self._left = good_frames
+
+    def poll(self):
+        if self._left == 0:
+            raise OSError("NatNet socket closed")
+        self._left -= 1
+        return super().poll()
+
+
+def test_a_crashing_marker_source_stops_the_robot_in_the_same_period(caplog):
+    rig = Rig(duty=(0.5, 0.0), make_marker_source=lambda frame: _BrokenMarkerSource(frame, 2))
+    for _ in range(2):
+        assert rig.fault() == HardwareFault.NONE
+        rig.step()
+    _assert_safe(rig, rig.step())
+    assert rig.fault() == HardwareFault.MOCAP_FAILED
+    assert "NatNet socket closed" in rig.system.GetFaultReason(rig.context)
+    _assert_latched(rig, HardwareFault.MOCAP_FAILED)
