@@ -25,7 +25,8 @@ class StiffnessFSM(LeafSystem):
             (the wheels must be held still).
         fsm_state (2): FsmState codes (RIGID 0, MELTING 1, FLEXIBLE 2, SOLIDIFYING 3, FAULT 4).
         fault (2): FaultReason codes (NONE 0, OVER_TEMPERATURE 1, SENSOR_NOT_A_NUMBER 2,
-            SENSOR_OUT_OF_RANGE 3, TIMEOUT 4).
+            SENSOR_OUT_OF_RANGE 3, TIMEOUT 4, INVALID_REQUEST 5: a request value that is not
+            -1, 0, +1 or 2).
 
     Discrete state: state codes, fault reasons, entry times and heater duties, all per
     segment. Every output depends on state only, so the FSM closes a loop with the thermal
@@ -80,7 +81,7 @@ class StiffnessFSM(LeafSystem):
         requests = self._request_port.Eval(context)
         sensor = self._sensor_port.Eval(context)
         now = context.get_time()
-        new = [stiffness.step(old, stiffness.decode_request(requests[i]), sensor[i], now, self._params)
+        new = [stiffness.step_from_port(old, requests[i], sensor[i], now, self._params)
                for i, old in enumerate(self.segment_states(context))]
         # The duty follows the state after the step: a fault turns the heater off at once.
         duty = [stiffness.heater_duty(s.state, sensor[i], self._params) for i, s in enumerate(new)]

@@ -75,6 +75,7 @@ class FaultReason(enum.IntEnum):
     SENSOR_NOT_A_NUMBER = 2
     SENSOR_OUT_OF_RANGE = 3
     TIMEOUT = 4
+    INVALID_REQUEST = 5
 
 
 # Request-driven rows of the table; every pair not listed keeps its state.
@@ -155,6 +156,22 @@ def step(current: SegmentFsm, request: Request, temperature_degC: float, now_s: 
     if current.state == FsmState.SOLIDIFYING and temperature_degC <= p.solidify_threshold_degC:
         return _enter(current, FsmState.RIGID, now_s)
     return current
+
+
+def step_from_port(current: SegmentFsm, request_value: float, temperature_degC: float,
+                   now_s: float, p: StiffnessFSMParams) -> SegmentFsm:
+    """``step`` for a raw ``stiffness_request`` port value.
+
+    A value that encodes no Request (NaN, 7) is a host fault: the segment latches FAULT with
+    INVALID_REQUEST, heater off, rather than raising inside a running simulation or robot.
+    """
+    try:
+        request = decode_request(request_value)
+    except ValueError:
+        if current.state == FsmState.FAULT:
+            return current
+        return SegmentFsm(FsmState.FAULT, FaultReason.INVALID_REQUEST, now_s)
+    return step(current, request, temperature_degC, now_s, p)
 
 
 def heater_duty(state: FsmState, temperature_degC: float, p: StiffnessFSMParams) -> float:

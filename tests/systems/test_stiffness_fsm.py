@@ -193,3 +193,24 @@ def test_set_segment_states_starts_the_fsm_in_given_states():
     assert fsm.fault_reason(context) == [FaultReason.NONE, FaultReason.TIMEOUT]
     assert fsm.GetOutputPort("believed_stiffness").Eval(context).tolist() == [1.0, 1.0]
     assert fsm.GetOutputPort("fsm_state").Eval(context).tolist() == [FsmState.FLEXIBLE, FsmState.FAULT]
+
+
+@pytest.mark.parametrize("bad", [math.nan, 7.0, -3.0])
+def test_invalid_request_faults_the_segment_with_heater_off(bad):
+    fsm = StiffnessFSM(StiffnessFSMParams())
+    context = _fsm_context(fsm, [1.0, 1.0], [40.0, 40.0])
+    _tick(fsm, context)
+    assert _outputs(fsm, context)["heater_duty"] == [1.0, 1.0]
+    fsm.GetInputPort("stiffness_request").FixValue(context, [bad, 1.0])
+    _tick(fsm, context)
+    out = _outputs(fsm, context)
+    assert out["fsm_state"] == [FsmState.FAULT, FsmState.MELTING]
+    assert out["fault"] == [FaultReason.INVALID_REQUEST, FaultReason.NONE]
+    assert out["heater_duty"][0] == 0.0 and out["heater_duty"][1] > 0.0
+    # Latched: a valid request other than reset does not clear it; reset does.
+    fsm.GetInputPort("stiffness_request").FixValue(context, [1.0, 1.0])
+    _tick(fsm, context)
+    assert _outputs(fsm, context)["fsm_state"][0] == FsmState.FAULT
+    fsm.GetInputPort("stiffness_request").FixValue(context, [2.0, 1.0])
+    _tick(fsm, context)
+    assert _outputs(fsm, context)["fsm_state"][0] == FsmState.RIGID
