@@ -82,7 +82,8 @@ class RobotParams:
         wheel_radius_m: omni-wheel radius r_w.
         wheel_speed_limit_rad_s: w_max used by the MPC constraint |w_i| <= w_max.
         wheel_speed_clip_rad_s: hard clip applied to commands sent to the LUs.
-        robot_width_m: width used by the planner.
+        robot_width_m: planning width of the public code. Kept for reference and for tools that
+            want a width; VMMP here checks the exact footprint (`robot_geometry().footprint()`).
         cardioids: the three cardioids of Table 1 (index 0 is cardioid 1).
         head_wheels_m: wheel positions [w1, w2] in the head LU's own frame.
         tail_wheels_m: wheel positions [w1, w2] in the tail LU's own frame.
