@@ -35,6 +35,9 @@ from twosr_drake.systems.stiffness_fsm import StiffnessFSM
 LOG_PERIOD_S = 0.05
 """Sampling period of the simulation log (s): 20 Hz resolves the 10 Hz control commands."""
 
+PROGRESS_CHUNK_S = 1.0
+"""Simulated time between progress reports (s)."""
+
 CONTROLLERS = ("closed_loop", "schedule")
 
 
@@ -263,8 +266,13 @@ def run_simulation(built: SimulationDiagram, scenario: Scenario, duration_s: flo
     context = simulator.get_mutable_context()
     # Witness functions (phase flips, the chain stop) need an accuracy to be isolated in time.
     context.SetAccuracy(scenario.simulator_config.accuracy)
-    if scenario.initial_temperatures_degC is not None:
-        bridge = built.diagram.GetSubsystemByName("station").GetSubsystemByName("thermal_bridge")
+    station = built.diagram.GetSubsystemByName("station")
+    hardware = station.HasSubsystemNamed("hardware_interface")
+    if hardware:
+        # The real robot runs in real time whatever the scenario's simulator settings say.
+        simulator.set_target_realtime_rate(1.0)
+    elif scenario.initial_temperatures_degC is not None:
+        bridge = station.GetSubsystemByName("thermal_bridge")
         bridge.set_temperatures(bridge.GetMyMutableContextFromRoot(context),
                                 scenario.initial_temperatures_degC)
     if built.finished_port is not None:
@@ -280,14 +288,19 @@ def run_simulation(built: SimulationDiagram, scenario: Scenario, duration_s: flo
     termination = "schedule_complete" if controller == "schedule" else "time_budget"
     wall_start = time.perf_counter()
     t = context.get_time()
-    while t < duration_s:
-        status = simulator.AdvanceTo(min(duration_s, t + 1.0))
-        t = context.get_time()
-        if progress is not None:
-            progress(t, duration_s)
-        if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
-            termination = "goal_reached"
-            break
+    try:
+        while t < duration_s:
+            status = simulator.AdvanceTo(min(duration_s, t + PROGRESS_CHUNK_S))
+            t = context.get_time()
+            if progress is not None:
+                progress(t, duration_s)
+            if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
+                termination = "goal_reached"
+                break
+    finally:
+        if hardware:
+            # The firmware keeps executing its last frame: always leave the robot stopped.
+            station.GetSubsystemByName("hardware_interface").SendStop()
     wall = time.perf_counter() - wall_start
     times, signals = _collect(built.loggers, context)
     mpc = built.mpc

@@ -103,7 +103,8 @@ class Scenario:
         manipulandum: optional object to grasp.
         initial_configuration: q at t = 0.
         initial_temperatures_degC: optional [T1, T2] of both bridge segments at t = 0 (alloy
-            and sensor); default the thermal model's ambient temperature.
+            and sensor); default the thermal model's ambient temperature. Simulation only: the
+            real robot reports its own.
         goal: the target.
         transport_path: optional [[x, y], ...] path to push the grasped object along.
         schedule: optional open-loop command schedule (replayed instead of a controller).
