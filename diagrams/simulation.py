@@ -82,6 +82,16 @@ def _schedule_sources(builder: DiagramBuilder, scenario: Scenario):
     return velocity_source.get_output_port(), request_source.get_output_port()
 
 
+def needs_plan(scenario: Scenario, controller: str = "closed_loop") -> bool:
+    """Whether the closed loop follows a VMMP plan: the scenario has obstacles or an object."""
+    return controller == "closed_loop" and bool(scenario.obstacles or scenario.manipulandum is not None)
+
+
+def default_duration_s(scenario: Scenario, controller: str = "closed_loop") -> float:
+    """Simulated time budget of a run: the schedule's length for a replay, else duration_s."""
+    return scenario.schedule_duration_s() if controller == "schedule" else scenario.duration_s
+
+
 def _goal_reference(builder: DiagramBuilder, scenario: Scenario, plan):
     """The controller's goal: the VMMP waypoints when planned, else the scenario's goal."""
     if plan is None:
@@ -131,7 +141,7 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
         builder.Connect(request, fsm.GetInputPort("stiffness_request"))
         logged.update(velocity_command=velocity, stiffness_request=request)
     else:
-        if plan is None and (scenario.obstacles or scenario.manipulandum is not None):
+        if plan is None and needs_plan(scenario, controller):
             from twosr_drake.planning import plan_vmmp
 
             plan = plan_vmmp(scenario, params=params)
@@ -260,7 +270,7 @@ def run_simulation(built: SimulationDiagram, scenario: Scenario, duration_s: flo
     """Simulate an already built diagram of ``scenario``; see ``simulate``."""
     controller = "closed_loop" if built.mpc is not None else "schedule"
     if duration_s is None:
-        duration_s = scenario.schedule_duration_s() if controller == "schedule" else scenario.duration_s
+        duration_s = default_duration_s(scenario, controller)
     simulator = Simulator(built.diagram)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
     context = simulator.get_mutable_context()

@@ -39,13 +39,11 @@ def _simulate(args) -> int:
     from tqdm import tqdm
 
     from twosr_drake.diagrams.report import write_report
-    from twosr_drake.diagrams.simulation import make_simulation_diagram, run_simulation
+    from twosr_drake.diagrams.simulation import (default_duration_s, make_simulation_diagram,
+                                                 needs_plan, run_simulation)
 
     scenario = _load(args)
-    if args.duration is not None:
-        end_s = args.duration
-    else:
-        end_s = scenario.schedule_duration_s() if args.controller == "schedule" else scenario.duration_s
+    end_s = args.duration if args.duration is not None else default_duration_s(scenario, args.controller)
     bar = None
     if end_s > PROGRESS_BAR_ABOVE_S and sys.stderr.isatty():
         bar = tqdm(total=end_s, unit="sim s", desc=scenario.name)
@@ -55,14 +53,14 @@ def _simulate(args) -> int:
             bar.update(t_s - bar.n)
 
     plan = None
-    if args.controller == "closed_loop" and (scenario.obstacles or scenario.manipulandum):
+    if needs_plan(scenario, args.controller):
         from twosr_drake.planning import plan_vmmp
         from twosr_drake.planning.plotting import write_plan_figures
 
         plan = plan_vmmp(scenario, params=scenario.params)
         write_plan_figures(plan, scenario, args.out)
     built = make_simulation_diagram(scenario, controller=args.controller, plan=plan)
-    log = run_simulation(built, scenario, args.duration, progress=progress)
+    log = run_simulation(built, scenario, end_s, progress=progress)
     if bar is not None:
         bar.close()
     files = write_report(log, built.diagram, scenario, args.out)
