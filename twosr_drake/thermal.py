@@ -171,9 +171,19 @@ def _piece(seg: SegmentThermalParams, thermal: ThermalParams, region: str, e0: f
         extremum, nxt)
 
 
+CROSSING_SEARCH_HORIZON_S = 3600.0
+"""A threshold not reached within an hour of constant duty counts as never reached."""
+
+CROSSING_TIME_TOLERANCE_S = 1e-9
+"""Root-finding tolerance of a crossing time: far below the FSM period and witness accuracy."""
+
+START_TEMPERATURE_TOLERANCE_DEGC = 1e-6
+"""Root-finding tolerance (and margin below the melt threshold) of a start temperature."""
+
+
 def sensor_crossing_s(seg: SegmentThermalParams, thermal: ThermalParams, enthalpy0: float,
                       sensor0_degC: float, duty: float, threshold_degC: float, *, rising: bool,
-                      horizon_s: float = 3600.0) -> float:
+                      horizon_s: float = CROSSING_SEARCH_HORIZON_S) -> float:
     """First time the thermistor reaches a threshold at constant duty (math.inf if never).
 
     Exact: chains the closed-form pieces of the solid, melting and liquid regions and finds
@@ -204,7 +214,8 @@ def sensor_crossing_s(seg: SegmentThermalParams, thermal: ThermalParams, enthalp
                          and piece.sensor_extremum_s < end else []) + [end]
         for a, b in zip(knots, knots[1:]):
             if reached(piece.sensor(b)):
-                return t0 + brentq(lambda t: piece.sensor(t) - threshold_degC, a, b, xtol=1e-9)
+                return t0 + brentq(lambda t: piece.sensor(t) - threshold_degC, a, b,
+                                   xtol=CROSSING_TIME_TOLERANCE_S)
         if piece.next_region is None:
             return math.inf
         s0, t0 = piece.sensor(end), t0 + end
@@ -329,6 +340,7 @@ def start_temperature_for_duration_degC(segment: int, duration_s: float,
     params = params if params is not None else Params()
     low, high = params.thermal.ambient_degC, params.fsm.melt_threshold_degC
     f = lambda t0: transition_duration_s(segment, t0, True, params) - duration_s  # noqa: E731
-    if f(low) < 0.0 or f(high - 1e-6) > 0.0:
+    high -= START_TEMPERATURE_TOLERANCE_DEGC
+    if f(low) < 0.0 or f(high) > 0.0:
         return math.nan
-    return brentq(f, low, high - 1e-6, xtol=1e-6)
+    return brentq(f, low, high, xtol=START_TEMPERATURE_TOLERANCE_DEGC)
