@@ -218,6 +218,20 @@ class PlanningParams:
             the path (coordination.leave_graph). Less left heart_1 with a turn onto the goal
             it could not round (21-24 mm residuals at 0.01 and 0.5); more let a straight leg
             skip heart_3's bent passage (and on 20-box arenas cut past box corners).
+        execution_clearance_m: a shape block of the execution stage
+            (twosr_drake.planning.execution) counts as clear when every footprint on it, its
+            reshape included, keeps at least this distance from the un-inflated obstacles and walls, for the controller's
+            tracking error between waypoints. On the heart scenarios 0.01 m forces 5-7
+            reshapes on heart_4 where 0.005 m needs 5-6 (heart_1 finds no sequence with
+            either); the closed-loop tests measure the clearance actually kept.
+        execution_reshape_swing: fraction of a bend that the execution stage assumes the soft
+            MPC makes by swinging {B} about the bending segment's LU end rather than with {B}
+            still; the closed-loop heart runs measured at most 0.34 (heading drift over
+            L |dkappa|), so 0.4.
+        execution_beam_width: states the execution stage's fewest-reshape search keeps per
+            number of reshapes.
+        execution_shape_window: a reshape at fitted sample n may take the shape of any sample
+            within this many of n (or the straight start's).
     """
 
     obstacle_inflation_m: float = 0.02
@@ -256,6 +270,10 @@ class PlanningParams:
     corner_radius_m: float = 0.1
     corner_simplify_tolerance_m: float = 0.003
     leave_search_robot_lengths: float = 1.0
+    execution_clearance_m: float = 0.005
+    execution_reshape_swing: float = 0.4
+    execution_beam_width: int = 8
+    execution_shape_window: int = 10
 
     def validate(self, where: str = "planning") -> None:
         for name in ("obstacle_inflation_m", "safety_margin_m", "fit_lambda_theta",
@@ -277,6 +295,13 @@ class PlanningParams:
                      "corner_simplify_tolerance_m", "leave_search_robot_lengths"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{where}.{name}", "must be > 0")
+        if not self.execution_clearance_m >= 0:
+            raise ConfigError(f"{where}.execution_clearance_m", "must be >= 0")
+        if not 0 <= self.execution_reshape_swing <= 1:
+            raise ConfigError(f"{where}.execution_reshape_swing", "must be in [0, 1]")
+        for name in ("execution_beam_width", "execution_shape_window"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{where}.{name}", "must be >= 1")
         if not 0 <= self.front_tie_ratio < 1:
             raise ConfigError(f"{where}.front_tie_ratio", "must be in [0, 1)")
         if self.edge_samples < 2:

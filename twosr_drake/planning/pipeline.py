@@ -6,8 +6,13 @@
 
 Stages (paper section 4): 1 Voronoi analysis, 2 traversable subgraph (Lemma 1), 3 control-point
 paths, 4 coordination, 5 smoothing and resampling, 6 configuration fitting, 7 key
-configurations. The manipulandum counts as an obstacle. A stage that cannot produce its output
-raises PlanningError naming it.
+configurations; then the execution stage, not in the paper (twosr_drake.planning.execution),
+which plans the controller's waypoints on the fitted configurations with the fewest reshapes:
+
+    plan.waypoints               # (w, 5), what VmmpTrajectorySource feeds the controller
+
+The manipulandum counts as an obstacle. A stage that cannot produce its output raises
+PlanningError naming it.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ from twosr_drake.geometry import robot_geometry
 from twosr_drake.params import Params
 from twosr_drake.planning.coordination import CoordinatedPaths, coordinate_paths
 from twosr_drake.planning.errors import PlanningError
+from twosr_drake.planning.execution import ExecutionPlan, plan_execution
 from twosr_drake.planning.fitting import FitResult, fit_configurations
 from twosr_drake.planning.keyconfigs import key_configurations
 from twosr_drake.planning.paths import ControlPointPaths, plan_control_point_paths
@@ -30,7 +36,8 @@ from twosr_drake.planning.smoothing import SmoothedPaths, smooth_route
 from twosr_drake.planning.traversable import clearance_threshold, traversable_subgraph
 from twosr_drake.planning.voronoi import FreeSpace, build_voronoi_graph, free_space
 
-STAGES = ("voronoi", "traversable", "paths", "coordination", "smoothing", "fitting", "keyconfigs")
+STAGES = ("voronoi", "traversable", "paths", "coordination", "smoothing", "fitting", "keyconfigs",
+          "execution")
 
 
 @dc.dataclass
@@ -51,6 +58,7 @@ class VmmpPlan:
             key_configurations[0] is the start pose in the straight shape, and
             key_configurations[i + 1] is configurations[key_indices[i]].
         key_configurations: Q*, (k, 5), the start configuration first.
+        execution: the shape blocks and waypoints of the execution stage.
         timings_s: stage name -> wall time (s).
     """
 
@@ -65,7 +73,13 @@ class VmmpPlan:
     fit: FitResult
     key_indices: list
     key_configurations: np.ndarray
+    execution: ExecutionPlan
     timings_s: dict
+
+    @property
+    def waypoints(self) -> np.ndarray:
+        """(w, 5) the controller's waypoints, the start first and the scenario's goal last."""
+        return self.execution.waypoints
 
     @property
     def configurations(self) -> np.ndarray:
@@ -181,7 +195,13 @@ def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
     keys = key_configurations(fit.configurations, params=params, start_configuration=q_start)
     timings["keyconfigs"] = time.perf_counter() - clock
 
+    clock = time.perf_counter()
+    execution = plan_execution(fit.configurations, keys.indices, q_start, q_goal, obstacles,
+                               bounds, params)
+    timings["execution"] = time.perf_counter() - clock
+
     return VmmpPlan(params=params, space=space, graph=graph, traversable=traversable,
                     control_paths=control, coordinated=coordinated, smoothed=smoothed,
                     front=control.front, fit=fit, key_indices=list(keys.indices),
-                    key_configurations=np.asarray(keys.configurations), timings_s=timings)
+                    key_configurations=np.asarray(keys.configurations), execution=execution,
+                    timings_s=timings)

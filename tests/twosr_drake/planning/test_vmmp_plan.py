@@ -101,7 +101,7 @@ def test_plan_starts_straight_and_keeps_stage_outputs(plans, tmp_path):
     assert np.allclose(plan.key_configurations[0][3:], 0.0)
     assert np.allclose(plan.key_configurations[0][:3], scenario.initial_configuration[:3])
     assert set(plan.timings_s) == {"voronoi", "traversable", "paths", "coordination",
-                                   "smoothing", "fitting", "keyconfigs"}
+                                   "smoothing", "fitting", "keyconfigs", "execution"}
     assert plan.graph.number_of_edges() > plan.traversable.number_of_edges() > 0
     files = write_plan_figures(plan, scenario, tmp_path)
     assert len(files) == 3 and all(f.stat().st_size > 0 for f in files)
