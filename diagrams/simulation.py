@@ -93,7 +93,7 @@ def default_duration_s(scenario: Scenario, controller: str = "closed_loop") -> f
 
 
 def _goal_reference(builder: DiagramBuilder, scenario: Scenario, plan):
-    """The controller's goal: the VMMP waypoints when planned, else the scenario's goal."""
+    """The controller's goal: the VMMP plan's waypoints when planned, else the scenario's goal."""
     if plan is None:
         goal = builder.AddNamedSystem("goal", ConstantVectorSource(
             np.asarray(scenario.goal.configuration, dtype=float)))
@@ -101,7 +101,7 @@ def _goal_reference(builder: DiagramBuilder, scenario: Scenario, plan):
     from twosr_drake.systems.vmmp_source import VmmpTrajectorySource
 
     source = builder.AddNamedSystem(
-        "vmmp_source", VmmpTrajectorySource(plan.key_configurations, scenario.params))
+        "vmmp_source", VmmpTrajectorySource(plan.waypoints, scenario.params))
     return source.GetOutputPort("reference_configuration"), source
 
 
@@ -113,7 +113,7 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
         scenario: the run to simulate.
         controller: "closed_loop" (M&M controller + mode-switched MPC + stiffness FSM) or
             "schedule" (replay ``scenario.schedule`` open loop through the FSM).
-        plan: a VmmpPlan whose key configurations the controller follows; when None and the
+        plan: a VmmpPlan whose waypoints the controller follows; when None and the
             scenario has obstacles, the closed loop plans one with ``plan_vmmp``.
         station: the robot station to control; default the simulated
             ``MakeRobotStation(scenario)``. Pass ``MakeRobotStation(scenario, hardware=True,

@@ -1,4 +1,4 @@
-"""VmmpTrajectorySource: feeds the VMMP key configurations to the controller, one waypoint at a time."""
+"""VmmpTrajectorySource: feeds the VMMP waypoints to the controller, one at a time."""
 
 from __future__ import annotations
 
@@ -6,15 +6,15 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from twosr_drake.params import Params
-from twosr_drake.planning.keyconfigs import interpolate_key_configurations
 
 
 class VmmpTrajectorySource(LeafSystem):
     """The current waypoint of a VMMP plan, advanced each time the controller reports arrival.
 
-    The waypoints are the key configurations Q* with interpolated configurations between them
-    (paper 5.1; twosr_drake.planning.keyconfigs.interpolate_key_configurations, steps from
-    params.planning.waypoint_step_*).
+    The waypoints come from the planner: ``VmmpPlan.waypoints`` (the execution stage, shape
+    changes only at key configurations), or the key configurations Q* with interpolated
+    configurations between them (paper 5.1,
+    twosr_drake.planning.keyconfigs.interpolate_key_configurations).
 
     Input ports:
         target_reached (1): from the controller, 1 when the current waypoint is reached.
@@ -31,14 +31,16 @@ class VmmpTrajectorySource(LeafSystem):
     algebraic loop.
 
     Args:
-        key_configurations: (k, 5) key configurations, e.g. KeyConfigResult.configurations.
+        waypoints: (w, 5) waypoints in order, e.g. VmmpPlan.waypoints.
         params: all parameters (``planning`` is used).
     """
 
-    def __init__(self, key_configurations, params: Params | None = None):
+    def __init__(self, waypoints, params: Params | None = None):
         super().__init__()
         params = params if params is not None else Params()
-        self._waypoints = interpolate_key_configurations(key_configurations, params=params)
+        self._waypoints = np.array(waypoints, dtype=float)
+        if self._waypoints.ndim != 2 or self._waypoints.shape[1] != 5 or len(self._waypoints) == 0:
+            raise ValueError(f"waypoints must be a (w, 5) array with w >= 1, got {self._waypoints.shape}")
         self._reached_port = self.DeclareVectorInputPort("target_reached", 1)
         self._index_index = self.DeclareDiscreteState(1)
         self._last_input_index = self.DeclareDiscreteState(1)

@@ -6,11 +6,13 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from twosr_drake.params import Params
+from twosr_drake.planning.keyconfigs import interpolate_key_configurations
 from twosr_drake.systems.vmmp_source import VmmpTrajectorySource
 
 KEYS = np.array([[0.0, 0.0, 0.0, 0.0, 0.0],
                  [0.1, 0.0, 0.0, 0.0, 0.0],  # 0.1 m = 2 steps of 0.05 m
                  [0.1, 0.0, 0.0, 8.0, -8.0]])  # 8 1/m = 2 steps of 4 1/m
+WAYPOINTS = interpolate_key_configurations(KEYS, params=Params())
 
 
 def outputs(source, context):
@@ -25,15 +27,15 @@ def step(source, context, reached):
     context.SetDiscreteState(source.EvalUniquePeriodicDiscreteUpdate(context))
 
 
-def test_interpolated_waypoints():
-    source = VmmpTrajectorySource(KEYS, Params())
+def test_waypoints_are_emitted_as_given():
+    source = VmmpTrajectorySource(WAYPOINTS, Params())
     expected = np.array([[0.0, 0, 0, 0, 0], [0.05, 0, 0, 0, 0], [0.1, 0, 0, 0, 0],
                          [0.1, 0, 0, 4.0, -4.0], [0.1, 0, 0, 8.0, -8.0]])
     np.testing.assert_allclose(source.waypoints, expected, atol=1e-12)
 
 
 def test_advances_on_rising_target_reached_only():
-    source = VmmpTrajectorySource(KEYS, Params())
+    source = VmmpTrajectorySource(WAYPOINTS, Params())
     context = source.CreateDefaultContext()
     reference, complete, index = outputs(source, context)
     np.testing.assert_allclose(reference, KEYS[0])
@@ -60,7 +62,7 @@ def test_advances_on_rising_target_reached_only():
 
 
 def test_outputs_do_not_feed_through():
-    source = VmmpTrajectorySource(KEYS, Params())
+    source = VmmpTrajectorySource(WAYPOINTS, Params())
     for name in ("reference_configuration", "plan_complete", "waypoint_index"):
         assert not source.HasDirectFeedthrough(0, source.GetOutputPort(name).get_index())
 
@@ -68,7 +70,7 @@ def test_outputs_do_not_feed_through():
 def test_simulator_samples_at_the_update_period():
     params = Params()
     period = params.planning.source_update_period_s
-    source = VmmpTrajectorySource(KEYS, params)
+    source = VmmpTrajectorySource(WAYPOINTS, params)
     simulator = Simulator(source)
     context = simulator.get_mutable_context()
     source.get_input_port().FixValue(context, [1.0])
