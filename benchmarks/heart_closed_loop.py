@@ -1,0 +1,60 @@
+"""Closed loop on the heart scenarios: plan, then drive the plan to the goal.
+
+Per scenario: VMMP planning time (the execution stage included), key configurations Q*,
+waypoints, reshapes planned, whether the execution stage fell back to interpolating Q*,
+simulated time to the goal (or the budget), wall time, real-time factor, physical stiffness
+transitions per segment, and the smallest clearance of the robot's footprint to the
+un-inflated obstacles while its wheels turn.
+
+    .venv/bin/python benchmarks/heart_closed_loop.py [--budget-s 900]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+import shapely
+
+from twosr_drake.diagrams.simulation import simulate
+from twosr_drake.geometry import robot_geometry
+from twosr_drake.planning import plan_vmmp
+from twosr_drake.scenario import load_scenario
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+
+
+def moving_clearance_m(scenario, log) -> float:
+    """Smallest distance of the footprint to an obstacle while any wheel turns (m)."""
+    union = shapely.union_all(scenario.obstacle_polygons() + [scenario.manipulandum_polygon()])
+    moving = np.abs(log.wheel_velocities).max(axis=1) > 1e-9
+    return min(robot_geometry(q, scenario.params.robot).footprint().distance(union)
+               for q in log.configuration[moving])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--budget-s", type=float, default=None,
+                        help="simulated time budget (default: the scenario's duration_s)")
+    args = parser.parse_args()
+    print(f"{'scenario':9s} {'plan s':>6s} {'Q*':>3s} {'wp':>3s} {'resh':>4s} {'fallb':>5s} "
+          f"{'end':>12s} {'sim s':>6s} {'wall s':>6s} {'RTF':>5s} {'trans s1/s2':>11s} "
+          f"{'min clr mm':>10s}")
+    for i in range(1, 5):
+        scenario = load_scenario(SCENARIOS / f"heart_{i}.yaml")
+        clock = time.perf_counter()
+        plan = plan_vmmp(scenario)
+        planning_s = time.perf_counter() - clock
+        log = simulate(scenario, duration_s=args.budget_s, plan=plan)
+        s1, s2 = log.stiffness_transitions()
+        print(f"{scenario.name:9s} {planning_s:6.2f} {len(plan.key_configurations):3d} "
+              f"{len(plan.waypoints):3d} {plan.execution.reshape_count:4d} "
+              f"{str(plan.execution.fallback):>5s} {log.termination:>12s} {log.simulated_s:6.1f} "
+              f"{log.wall_time_s:6.1f} {log.realtime_factor:5.1f} {f'{s1}/{s2}':>11s} "
+              f"{moving_clearance_m(scenario, log) * 1e3:10.1f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
