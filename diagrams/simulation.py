@@ -41,29 +41,11 @@ PROGRESS_CHUNK_S = 1.0
 CONTROLLERS = ("closed_loop", "schedule")
 
 
-@dc.dataclass
-class SimulationDiagram:
-    """A built simulation: the diagram, its loggers, and the systems a run reads back.
+LOGGER_PREFIX = "log_"
+"""Name prefix of the diagram's VectorLogSinks; the rest of the name is the log field."""
 
-    Fields:
-        diagram: the root Diagram, named ``twosr_<scenario name>``.
-        loggers: log field name -> VectorLogSink.
-        finished_port: output port that reads 1 when the run's goal is reached (None for an
-            open-loop replay).
-        plan: the VMMP plan when the reference comes from the planner, else None.
-    """
-
-    diagram: Diagram
-    loggers: dict
-    finished_port: object | None
-    plan: object | None = None
-
-    @property
-    def mpc(self) -> ModeSwitchedMPC | None:
-        try:
-            return self.diagram.GetSubsystemByName("mpc")
-        except RuntimeError:
-            return None
+GOAL_REACHED_PORT = "goal_reached"
+"""Output port of a closed-loop diagram that reads 1 once the run's goal is reached."""
 
 
 def _schedule_sources(builder: DiagramBuilder, scenario: Scenario):
@@ -106,8 +88,12 @@ def _goal_reference(builder: DiagramBuilder, scenario: Scenario, plan):
 
 
 def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loop",
-                            plan=None, station: Diagram | None = None) -> SimulationDiagram:
-    """Build the named simulation diagram of a scenario.
+                            plan=None, station: Diagram | None = None) -> Diagram:
+    """Build the simulation diagram of a scenario, named ``twosr_<scenario name>``.
+
+    Its subsystems are named (``station``, ``stiffness_fsm``, ``mm_controller``, ``mpc``,
+    ``goal`` or ``vmmp_source``, the schedule sources, and one ``log_<field>`` VectorLogSink
+    per SimulationLog field). A closed-loop diagram exports the output port ``goal_reached``.
 
     Args:
         scenario: the run to simulate.
@@ -134,7 +120,6 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
         if station.HasOutputPort(name)}
     logged.update({name: fsm.GetOutputPort(name) for name in (
         "heater_duty", "believed_stiffness", "transition_in_progress", "fsm_state")})
-    finished_port = None
     if controller == "schedule":
         velocity, request = _schedule_sources(builder, scenario)
         builder.Connect(velocity, station.GetInputPort("velocity_command"))
@@ -162,19 +147,22 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
         logged.update(velocity_command=mpc.GetOutputPort("velocity_command"),
                       solver_stats=mpc.GetOutputPort("solver_stats"))
         if vmmp_source is None:
-            finished_port = mm.GetOutputPort("target_reached")
+            builder.ExportOutput(mm.GetOutputPort("target_reached"), GOAL_REACHED_PORT)
         else:
             builder.Connect(mm.GetOutputPort("target_reached"), vmmp_source.GetInputPort("target_reached"))
             logged.update(waypoint_index=vmmp_source.GetOutputPort("waypoint_index"))
-            finished_port = vmmp_source.GetOutputPort("plan_complete")
-    loggers = {}
+            builder.ExportOutput(vmmp_source.GetOutputPort("plan_complete"), GOAL_REACHED_PORT)
     for name, port in logged.items():
-        logger = LogVectorOutput(port, builder, LOG_PERIOD_S)
-        logger.set_name(f"log_{name}")
-        loggers[name] = logger
+        LogVectorOutput(port, builder, LOG_PERIOD_S).set_name(LOGGER_PREFIX + name)
     diagram = builder.Build()
     diagram.set_name(f"twosr_{scenario.name}")
-    return SimulationDiagram(diagram, loggers, finished_port, plan)
+    return diagram
+
+
+def diagram_loggers(diagram: Diagram) -> dict:
+    """Log field name -> VectorLogSink of a diagram built by make_simulation_diagram."""
+    return {system.get_name()[len(LOGGER_PREFIX):]: system for system in diagram.GetSystems()
+            if system.get_name().startswith(LOGGER_PREFIX)}
 
 
 @dc.dataclass
@@ -261,22 +249,23 @@ def simulate(scenario: Scenario, duration_s: float | None = None, *, controller:
         plan: an existing VmmpPlan to follow (planned from the scenario when needed and None).
         progress: called as progress(t_s, end_s) about once per simulated second.
     """
-    built = make_simulation_diagram(scenario, controller=controller, plan=plan)
-    return run_simulation(built, scenario, duration_s, progress=progress)
+    diagram = make_simulation_diagram(scenario, controller=controller, plan=plan)
+    return run_simulation(diagram, scenario, duration_s, progress=progress)
 
 
-def run_simulation(built: SimulationDiagram, scenario: Scenario, duration_s: float | None = None,
+def run_simulation(diagram: Diagram, scenario: Scenario, duration_s: float | None = None,
                    *, progress: Callable[[float, float], None] | None = None) -> SimulationLog:
-    """Simulate an already built diagram of ``scenario``; see ``simulate``."""
-    controller = "closed_loop" if built.mpc is not None else "schedule"
+    """Simulate a diagram built by make_simulation_diagram for ``scenario``; see ``simulate``."""
+    closed_loop = diagram.HasOutputPort(GOAL_REACHED_PORT)
+    controller = "closed_loop" if closed_loop else "schedule"
     if duration_s is None:
         duration_s = default_duration_s(scenario, controller)
-    simulator = Simulator(built.diagram)
+    simulator = Simulator(diagram)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
     context = simulator.get_mutable_context()
     # Witness functions (phase flips, the chain stop) need an accuracy to be isolated in time.
     context.SetAccuracy(scenario.simulator_config.accuracy)
-    station = built.diagram.GetSubsystemByName("station")
+    station = diagram.GetSubsystemByName("station")
     hardware = station.HasSubsystemNamed("hardware_interface")
     if hardware:
         # The real robot runs in real time whatever the scenario's simulator settings say.
@@ -285,12 +274,12 @@ def run_simulation(built: SimulationDiagram, scenario: Scenario, duration_s: flo
         bridge = station.GetSubsystemByName("thermal_bridge")
         bridge.set_temperatures(bridge.GetMyMutableContextFromRoot(context),
                                 scenario.initial_temperatures_degC)
-    if built.finished_port is not None:
-        port = built.finished_port
+    if closed_loop:
+        port = diagram.GetOutputPort(GOAL_REACHED_PORT)
 
         def monitor(root_context):
-            if port.Eval(port.get_system().GetMyContextFromRoot(root_context))[0] > 0.5:
-                return EventStatus.ReachedTermination(built.diagram, "goal reached")
+            if port.Eval(root_context)[0] > 0.5:
+                return EventStatus.ReachedTermination(diagram, "goal reached")
             return EventStatus.DidNothing()
 
         simulator.set_monitor(monitor)
@@ -312,8 +301,8 @@ def run_simulation(built: SimulationDiagram, scenario: Scenario, duration_s: flo
             # The firmware keeps executing its last frame: always leave the robot stopped.
             station.GetSubsystemByName("hardware_interface").SendStop()
     wall = time.perf_counter() - wall_start
-    times, signals = _collect(built.loggers, context)
-    mpc = built.mpc
-    solve_times = np.asarray(mpc.solve_times() if mpc is not None else [], dtype=float)
+    times, signals = _collect(diagram_loggers(diagram), context)
+    solve_times = np.asarray(diagram.GetSubsystemByName("mpc").solve_times() if closed_loop else [],
+                             dtype=float)
     return SimulationLog(time=times, signals=signals, termination=termination, wall_time_s=wall,
                          scenario_name=scenario.name, solve_times_s=solve_times)

@@ -59,11 +59,11 @@ def _simulate(args) -> int:
 
         plan = plan_vmmp(scenario, params=scenario.params)
         write_plan_figures(plan, scenario, args.out)
-    built = make_simulation_diagram(scenario, controller=args.controller, plan=plan)
-    log = run_simulation(built, scenario, end_s, progress=progress)
+    diagram = make_simulation_diagram(scenario, controller=args.controller, plan=plan)
+    log = run_simulation(diagram, scenario, end_s, progress=progress)
     if bar is not None:
         bar.close()
-    files = write_report(log, built.diagram, scenario, args.out)
+    files = write_report(log, diagram, scenario, args.out)
     print(f"{scenario.name}: {log.termination} at t = {log.time[-1]:.1f} s "
           f"({log.wall_time_s:.2f} s wall); report in {args.out}")
     for f in files:

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from twosr_drake.diagrams.simulation import make_simulation_diagram, run_simulation
+from twosr_drake.diagrams.simulation import diagram_loggers, make_simulation_diagram, run_simulation
 from twosr_drake.diagrams.station import MakeRobotStation
 from twosr_drake.geometry import segment_point
 from twosr_drake.hardware_interface.link import FakeLU, LULink, loopback_pair
@@ -43,9 +43,9 @@ def test_closed_loop_on_the_hardware_station_commands_the_lus_and_stops_them():
                   wheel_speed_clip_rad_s=scenario.params.robot.wheel_speed_clip_rad_s)
     station = MakeRobotStation(scenario, hardware=True, link=link,
                                marker_source=_LabMarkers(_bridge_markers(Q0, scenario.params.robot), lu))
-    built = make_simulation_diagram(scenario, station=station)
-    assert "stiffness" not in built.loggers        # simulation-only ports are not there
-    log = run_simulation(built, scenario, duration_s=1.2)
+    diagram = make_simulation_diagram(scenario, station=station)
+    assert "stiffness" not in diagram_loggers(diagram)   # simulation-only ports are not there
+    log = run_simulation(diagram, scenario, duration_s=1.2)
     assert log.wall_time_s >= 1.0                  # the real robot runs in real time
     lu.step()
     driving = [c for c in lu.commands if np.any(np.asarray(c.wheel_speeds_rad_s) != 0.0)]

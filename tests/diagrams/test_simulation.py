@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from twosr_drake.diagrams.report import write_report
-from twosr_drake.diagrams.simulation import SimulationLog, make_simulation_diagram, simulate
+from twosr_drake.diagrams.simulation import (SimulationLog, diagram_loggers, make_simulation_diagram,
+                                             simulate)
 from twosr_drake.geometry import wrap_angle
 from twosr_drake.scenario import Scenario, ScheduleStep, load_scenario
 
@@ -70,12 +71,14 @@ def test_open_floor_schedule_replay_follows_the_schedule(open_floor):
 
 
 def test_diagram_is_named_and_holds_the_named_systems(open_floor):
-    built = make_simulation_diagram(open_floor)
-    assert built.diagram.get_name() == "twosr_open_floor"
+    diagram = make_simulation_diagram(open_floor)
+    assert diagram.get_name() == "twosr_open_floor"
     for name in ("station", "stiffness_fsm", "mm_controller", "mpc", "goal"):
-        assert built.diagram.GetSubsystemByName(name).get_name() == name
+        assert diagram.GetSubsystemByName(name).get_name() == name
+    assert diagram.HasOutputPort("goal_reached")
     assert {"configuration", "stiffness", "believed_stiffness", "sensor_temperature",
-            "velocity_command", "wheel_velocities", "target_reached", "solver_stats"} <= set(built.loggers)
+            "velocity_command", "wheel_velocities", "target_reached", "solver_stats"} <= set(
+                diagram_loggers(diagram))
 
 
 def test_unknown_controller_and_missing_schedule_are_clear_errors():
@@ -110,8 +113,8 @@ def test_log_round_trips_through_npz(tmp_path, closed_loop_log):
 
 
 def test_report_writes_diagram_and_plots(tmp_path, open_floor, closed_loop_log):
-    built = make_simulation_diagram(open_floor)
-    files = write_report(closed_loop_log, built.diagram, open_floor, tmp_path)
+    diagram = make_simulation_diagram(open_floor)
+    files = write_report(closed_loop_log, diagram, open_floor, tmp_path)
     names = {f.name for f in files}
     assert {"log.npz", "configuration.png", "commands.png", "thermal.png", "overview.png",
             "trajectory.png", "summary.md"} <= names
