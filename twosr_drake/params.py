@@ -232,6 +232,19 @@ class PlanningParams:
             number of reshapes.
         execution_shape_window: a reshape at fitted sample n may take the shape of any sample
             within this many of n (or the straight start's).
+        execution_skip_samples: a rigid move of the execution stage may go from fitted sample
+            n straight to any sample up to this many ahead (the pose interpolated, the shape
+            held) instead of through every sample between (execution.py, rigid shortcuts):
+            heart_1's sharp corner is crossed by the straight robot from sample 12 to 26.
+            Shortcuts are a second pass, taken only when following every sample finds no
+            sequence.
+        execution_shortcut_shape_window: execution_shape_window of that second pass: heart_1
+            reshapes at sample 26 into sample 46's shape (20 ahead), the one that crosses its
+            second turn and keeps clear of the walls while the soft MPC swings the body.
+        execution_check_step_m: a rigid move is checked at poses so close that no point of
+            the body moves more than this between two of them; every point of the swept area
+            then lies within half of it of a checked footprint, so the sweep keeps at least
+            execution_clearance_m minus half this.
     """
 
     obstacle_inflation_m: float = 0.02
@@ -274,6 +287,9 @@ class PlanningParams:
     execution_reshape_swing: float = 0.4
     execution_beam_width: int = 8
     execution_shape_window: int = 10
+    execution_skip_samples: int = 16
+    execution_shortcut_shape_window: int = 25
+    execution_check_step_m: float = 0.008
 
     def validate(self, where: str = "planning") -> None:
         for name in ("obstacle_inflation_m", "safety_margin_m", "fit_lambda_theta",
@@ -299,7 +315,10 @@ class PlanningParams:
             raise ConfigError(f"{where}.execution_clearance_m", "must be >= 0")
         if not 0 <= self.execution_reshape_swing <= 1:
             raise ConfigError(f"{where}.execution_reshape_swing", "must be in [0, 1]")
-        for name in ("execution_beam_width", "execution_shape_window"):
+        if not self.execution_check_step_m > 0:
+            raise ConfigError(f"{where}.execution_check_step_m", "must be > 0")
+        for name in ("execution_beam_width", "execution_shape_window", "execution_skip_samples",
+                     "execution_shortcut_shape_window"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{where}.{name}", "must be >= 1")
         if not 0 <= self.front_tie_ratio < 1:
@@ -626,6 +645,68 @@ class HardwareParams:
 
 
 @dc.dataclass
+class AnimationParams:
+    """The browser animation of a run (``twosr simulate --animate``, diagrams/animation.py).
+
+    Args:
+        frames_per_second: the log is resampled to this rate (Hz); the robot drives a few cm/s,
+            so 10 Hz is smooth and keeps a 3-minute run a few MB.
+        links_per_segment: rigid links drawn along each bridge segment. A Meshcat recording
+            can only move objects, never reshape them, so a bent segment is a chain of links.
+        body_height_m: height of the LU and link boxes.
+        obstacle_height_m: extrusion height of the obstacles and the manipulandum.
+        line_lift_m: height of the outlines (workspace, goal); above every box, which would
+            hide a line drawn lower.
+        camera_height_m: height of the top-down orthographic camera; above everything drawn.
+        view_margin_m: free floor shown around the workspace.
+        still_tolerance: largest change of any entry of q (m, rad, 1/m) that still counts as
+            standing still; the frames inside a still stretch are not recorded, since
+            interpolating between its two ends replays it.
+        lu_rgba, rigid_rgba, soft_rgba, obstacle_rgba, manipulandum_rgba, goal_rgba,
+            workspace_rgba: colors [r, g, b, a] in [0, 1]; the links are rigid_rgba while
+            their segment is physically rigid, soft_rgba while it is flexible.
+    """
+
+    frames_per_second: float = 10.0
+    links_per_segment: int = 10
+    body_height_m: float = 0.01
+    obstacle_height_m: float = 0.02
+    line_lift_m: float = 0.03
+    camera_height_m: float = 1.0
+    view_margin_m: float = 0.05
+    still_tolerance: float = 1e-6
+    lu_rgba: List[float] = dc.field(default_factory=lambda: [0.20, 0.35, 0.80, 1.0])
+    rigid_rgba: List[float] = dc.field(default_factory=lambda: [0.25, 0.25, 0.25, 1.0])
+    soft_rgba: List[float] = dc.field(default_factory=lambda: [0.95, 0.45, 0.10, 1.0])
+    obstacle_rgba: List[float] = dc.field(default_factory=lambda: [0.55, 0.55, 0.55, 1.0])
+    manipulandum_rgba: List[float] = dc.field(default_factory=lambda: [0.90, 0.70, 0.20, 1.0])
+    goal_rgba: List[float] = dc.field(default_factory=lambda: [0.85, 0.10, 0.10, 1.0])
+    workspace_rgba: List[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0, 1.0])
+
+    def validate(self, where: str = "animation") -> None:
+        """Raise ConfigError naming the field when a value is not usable."""
+        for name in ("frames_per_second", "body_height_m", "obstacle_height_m", "line_lift_m",
+                     "camera_height_m"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ConfigError(f"{where}.{name}", f"must be a positive finite number, got {value!r}")
+        if self.links_per_segment < 1:
+            raise ConfigError(f"{where}.links_per_segment", "must be >= 1")
+        if not self.line_lift_m > max(self.body_height_m, self.obstacle_height_m):
+            raise ConfigError(f"{where}.line_lift_m", "must be above body_height_m and obstacle_height_m")
+        if not self.camera_height_m > self.line_lift_m:
+            raise ConfigError(f"{where}.camera_height_m", "must be above line_lift_m")
+        for name in ("view_margin_m", "still_tolerance"):
+            if not getattr(self, name) >= 0:
+                raise ConfigError(f"{where}.{name}", "must be >= 0")
+        for name in ("lu_rgba", "rigid_rgba", "soft_rgba", "obstacle_rgba", "manipulandum_rgba",
+                     "goal_rgba", "workspace_rgba"):
+            rgba = getattr(self, name)
+            if len(rgba) != 4 or not all(0 <= c <= 1 for c in rgba):
+                raise ConfigError(f"{where}.{name}", "needs 4 values [r, g, b, a] in [0, 1]")
+
+
+@dc.dataclass
 class Params:
     """All parameters of the project, one section per room.
 
@@ -636,6 +717,7 @@ class Params:
         fsm: the stiffness finite-state machine.
         hardware: the link to the real robot and its safety watchdogs.
         control: the mode-switched MPC and the Motion & Morphology supervisor.
+        animation: the browser animation of a run.
     """
 
     robot: RobotParams = dc.field(default_factory=RobotParams)
@@ -644,6 +726,7 @@ class Params:
     fsm: StiffnessFSMParams = dc.field(default_factory=StiffnessFSMParams)
     hardware: HardwareParams = dc.field(default_factory=HardwareParams)
     control: ControlParams = dc.field(default_factory=ControlParams)
+    animation: AnimationParams = dc.field(default_factory=AnimationParams)
 
     def validate(self) -> None:
         self.robot.validate("robot")
@@ -652,6 +735,7 @@ class Params:
         self.fsm.validate("fsm")
         self.hardware.validate("hardware")
         self.control.validate("control")
+        self.animation.validate("animation")
 
 
 def load_params(filename: str | Path | None = None, *, data: str | None = None,

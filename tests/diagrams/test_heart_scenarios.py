@@ -6,8 +6,9 @@ checks read only the log and the scenario: the goal from the scenario file, w_ma
 parameters, collisions from ``robot_geometry`` footprints against the un-inflated obstacles
 with shapely.
 
-heart_1 is not here: the execution stage finds no reshape sequence for its sharp corner and
-falls back to the linear interpolation of Q*, which does not finish in the budget.
+heart_1 crosses its sharp corner with the execution stage's rigid shortcuts (the straight robot
+carried from one fitted pose to one 14 samples ahead), found only when following every fitted
+sample finds no sequence.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from twosr_drake.geometry import robot_geometry, wrap_angle
 from twosr_drake.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
-HEARTS = ["heart_2", "heart_3", "heart_4"]
+HEARTS = ["heart_1", "heart_2", "heart_3", "heart_4"]
 
 
 @pytest.fixture(scope="module")

@@ -29,6 +29,23 @@ must keep execution_clearance_m. A shape within dkappa_min of the carried one is
 reaches the goal, the stage falls back to the linear interpolation between Q*'s keys and says
 so in ExecutionPlan.fallback.
 
+Addition, rigid shortcuts (a second pass): a rigid robot moves holonomically (v_x, v_y,
+omega), so carrying one shape it may also go from fitted sample n straight to a sample up to
+execution_skip_samples ahead, the pose interpolated (translation and rotation together, as the
+rigid MPC drives it), where the move from n to n + 1 is blocked. heart_1's sharp right turn is
+crossed so: its fitted sequence bends a little at every sample through the turn, no single
+shape follows more than one or two samples, but the straight robot carried from sample 12 to
+26 clears it. Shortcuts are searched only when the first pass, which follows every sample (the
+paper's fitted sequence), finds no sequence; the second pass lets a reshape take shapes from
+execution_shortcut_shape_window samples around it. Rigid moves are checked at poses spaced by
+execution_check_step_m of body motion, end pose first, then coarse, then every pose.
+
+Speed: footprints are built for many configurations at once (footprint_parts) and checked with
+shapely 2 array functions against the obstacles unioned and prepared once; every pose/shape
+footprint and every move is memoised, and candidate reshapes are pruned by batched
+necessary conditions (the shape must fit at the reshape pose and beyond the current reach)
+before any move is checked.
+
 The waypoints end on the scenario's goal itself, whose shape is within dkappa_min of the last
 carried one, so the controller's arrival there is arrival at the goal.
 """
@@ -59,6 +76,8 @@ class ShapeBlock:
             of the previous block's, which the supervisor leaves as it is.
         clearance_m: smallest distance of the block's footprints (its reshape included) to an
             obstacle or a wall.
+        rows: the candidate rows whose poses the block visits, start_row first and end_row
+            last; consecutive ones more than one apart are a rigid shortcut.
     """
 
     start_row: int
@@ -66,6 +85,7 @@ class ShapeBlock:
     shape_row: int
     shape: np.ndarray
     clearance_m: float
+    rows: tuple = ()
 
 
 @dc.dataclass(frozen=True)
@@ -94,24 +114,87 @@ class ExecutionPlan:
         return len(self.reshape_waypoints)
 
 
+def _arc_terms(phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """sin(phi)/phi and (1 - cos(phi))/phi elementwise, with geometry's series near 0."""
+    small = np.abs(phi) < 1e-3
+    safe = np.where(small, 1.0, phi)
+    p2 = phi * phi
+    s = np.where(small, 1.0 - p2 / 6.0 + p2 * p2 / 120.0, np.sin(safe) / safe)
+    c = np.where(small, phi / 2.0 - phi * p2 / 24.0 + phi * p2 * p2 / 720.0,
+                 (1.0 - np.cos(safe)) / safe)
+    return s, c
+
+
+def footprint_parts(configurations, robot, arc_samples: int = 9) -> tuple[np.ndarray, np.ndarray]:
+    """LU corners (n, 2, 4, 2) and bridge centrelines (n, m, 2) of many configurations at once.
+
+    The formulas of geometry.robot_geometry (reference_facts section 2), in numpy over all
+    configurations: the footprint is the two LU squares and the centreline buffered by half
+    the bridge width (tests/twosr_drake/planning/test_execution.py compares the two).
+    """
+    q = np.atleast_2d(np.asarray(configurations, dtype=float))
+    x, y, th = q[:, 0:1], q[:, 1:2], q[:, 2:3]
+    length, side = robot.segment_length_m, robot.lu_side_m
+    ell = np.linspace(0.0, length, arc_samples)[None, :]
+    ct, st = np.cos(th), np.sin(th)
+    square = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=float) * side / 2.0
+    corners, arcs, caps = [], [], []
+    for j, sigma in ((0, -1.0), (1, 1.0)):
+        s, c = _arc_terms(sigma * q[:, 3 + j:4 + j] * ell)
+        lx, ly = sigma * ell * s, sigma * ell * c
+        px, py = x + ct * lx - st * ly, y + st * lx + ct * ly
+        arcs.append(np.stack([px, py], axis=-1))
+        heading = th[:, 0] + sigma * q[:, 3 + j] * length
+        t = np.column_stack([np.cos(heading), np.sin(heading)])
+        n = np.column_stack([-t[:, 1], t[:, 0]])
+        connector = np.column_stack([px[:, -1], py[:, -1]]) + sigma * robot.connector_length_m * t
+        centre = connector + side / 2.0 * (sigma * t - n)
+        corners.append(centre[:, None, :] + square[None, :, :1] * t[:, None, :]
+                       + square[None, :, 1:] * n[:, None, :])
+        caps.append(connector + sigma * robot.bridge_width_m / 2.0 * t)
+    centreline = np.concatenate([caps[0][:, None], arcs[0][:, ::-1], arcs[1][:, 1:],
+                                 caps[1][:, None]], axis=1)
+    return np.stack(corners, axis=1), centreline
+
+
 def footprint_clearances(configurations, obstacles, workspace, params: Params) -> np.ndarray:
     """Distance (m) of each configuration's footprint to the nearest obstacle or wall.
 
+    Vectorized over the configurations (shapely 2 array functions on footprint_parts, 20x
+    faster than one robot_geometry footprint each). The bridge counts as its centreline
+    buffered with round ends, which contains the footprint's flat-ended bridge, so the value
+    is a lower bound of the footprint's distance, below it by under 1 mm (0.9 mm at most on
+    500 random configurations near boxes and walls); the LU squares are exact. The walls are the box ``workspace``:
+    a convex room, so the smallest distance of a part to a wall is at one of its vertices.
+
     Args:
         configurations: (n, 5) configurations.
-        obstacles: shapely polygons, un-inflated.
+        obstacles: shapely polygons, un-inflated, or one (prepared) geometry, or None.
         workspace: (x_min, y_min, x_max, y_max) of the walls.
 
     Returns:
         (n,) distances, 0 for a footprint that touches or crosses an obstacle or a wall.
     """
-    footprints = np.array([robot_geometry(q, params.robot).footprint() for q in configurations])
-    room = shapely.box(*workspace)
-    clearance = np.where(shapely.within(footprints, room),
-                         shapely.distance(footprints, room.exterior), 0.0)
-    if obstacles:
-        clearance = np.minimum(clearance, shapely.distance(footprints, shapely.union_all(obstacles)))
-    return clearance
+    robot = params.robot
+    corners, centreline = footprint_parts(configurations, robot)
+    half_w = robot.bridge_width_m / 2.0
+    x0, y0, x1, y1 = workspace
+
+    def wall(points):
+        return np.minimum.reduce([points[..., 0] - x0, x1 - points[..., 0],
+                                  points[..., 1] - y0, y1 - points[..., 1]])
+
+    clearance = np.minimum(wall(corners).min(axis=(1, 2)), wall(centreline).min(axis=1) - half_w)
+    union = obstacles
+    if isinstance(obstacles, (list, tuple)):
+        union = shapely.union_all(obstacles) if obstacles else None
+    if union is not None and not union.is_empty:
+        lus = shapely.polygons(corners.reshape(-1, 4, 2))
+        lines = shapely.linestrings(centreline)
+        clearance = np.minimum.reduce([clearance,
+                                       shapely.distance(lus, union).reshape(-1, 2).min(axis=1),
+                                       shapely.distance(lines, union) - half_w])
+    return np.maximum(clearance, 0.0)
 
 
 def rigid_poses(pose_from, pose_to, params: Params) -> np.ndarray:
@@ -199,54 +282,197 @@ def supervised_shape(shape_from, shape_to, params: Params) -> np.ndarray:
                     shape_to, shape_from)
 
 
+_COARSE = 4
+"""The execution stage checks every _COARSE**2-th, then every _COARSE-th pose of a rigid move
+first (a pruning order, not a tolerance: a move that clears there is checked at every pose)."""
+
+
+def check_poses(pose_from, pose_to, params: Params, body_radius_m: float) -> np.ndarray:
+    """(m, 3) poses from pose_from (excluded) to pose_to (included) at which to check a move.
+
+    The same straight interpolation in (x, y, wrapped theta) as rigid_poses, stepped so that no
+    point within body_radius_m of {B} moves more than execution_check_step_m between two of
+    them (translation plus the rotation's lever arm).
+    """
+    a = np.asarray(pose_from, dtype=float)[:3]
+    delta = np.asarray(pose_to, dtype=float)[:3] - a
+    delta[2] = wrap_angle(delta[2])
+    travel = np.hypot(delta[0], delta[1]) + abs(delta[2]) * body_radius_m
+    steps = max(1, int(np.ceil(travel / params.planning.execution_check_step_m)))
+    poses = a + np.outer(np.arange(1, steps + 1) / steps, delta)
+    poses[:, 2] = wrap_angle(poses[:, 2])
+    return poses
+
+
 @dc.dataclass(frozen=True)
 class _State:
-    """A search state: reshaped at ``row`` into ``shape`` (taken from ``shape_row``)."""
+    """A search state: reshaped at ``row`` into ``shape`` (taken from ``shape_row``).
+
+    ``rows`` are the candidate rows the shape carries the robot to from ``row`` (sorted), the
+    farthest of them ``reach``.
+    """
 
     row: int
     shape_row: int
     shape: tuple
     reach: int
+    rows: tuple
     clearance_m: float
     parent: object
 
 
+@dc.dataclass(frozen=True)
+class _Reach:
+    """Rows reachable rigidly from one row in one shape: row -> (previous row, clearance)."""
+
+    start: int
+    came_from: dict
+
+    @property
+    def farthest(self) -> int:
+        return max(self.came_from)
+
+    def path(self, row: int) -> list:
+        """Rows visited from ``start`` to ``row``, both included."""
+        out = [row]
+        while out[-1] != self.start:
+            out.append(self.came_from[out[-1]][0])
+        return out[::-1]
+
+    def clearance(self, row: int) -> float:
+        """Smallest clearance of the moves from ``start`` to ``row``."""
+        return min((self.came_from[r][1] for r in self.path(row)[1:]), default=np.inf)
+
+
 class _Checker:
-    """Memoised clearance queries of one search; shapes are (kappa1, kappa2) tuples."""
+    """Memoised clearance queries of one search; shapes are (kappa1, kappa2) tuples.
+
+    Every query is answered by one vectorized footprint_clearances call over all its
+    footprints; the obstacles are unioned and prepared once, and every rigid move (i, j, shape)
+    and every reshape is checked once per search.
+    """
 
     def __init__(self, candidates, obstacles, workspace, params: Params):
         self.candidates = candidates
-        self.obstacles = obstacles
+        self.union = shapely.union_all(obstacles) if obstacles else None
+        if self.union is not None:
+            shapely.prepare(self.union)
         self.workspace = workspace
         self.params = params
         self.margin = params.planning.execution_clearance_m
-        self._steps: dict = {}
+        corners, centreline = footprint_parts(np.zeros((1, 5)), params.robot)
+        self.body_radius = float(max(np.linalg.norm(corners, axis=-1).max(),
+                                     np.linalg.norm(centreline, axis=-1).max()))
+        self._moves: dict = {}
+        self._screens: dict = {}
+        self._static: dict = {}
         self._reaches: dict = {}
+        self.skip = 1
         self._reshapes: dict = {}
+        self.footprints = 0
 
     def clearance(self, configurations) -> float:
-        return float(footprint_clearances(configurations, self.obstacles, self.workspace,
-                                          self.params).min())
+        return float(self.clearances(configurations).min())
 
-    def step(self, shape: tuple, row: int) -> float:
-        """Clearance of the rigid move from row - 1 to row carrying ``shape``."""
-        key = (shape, row)
-        if key not in self._steps:
-            poses = rigid_poses(self.candidates[row - 1], self.candidates[row], self.params)
-            self._steps[key] = self.clearance(np.column_stack([poses, np.tile(shape, (len(poses), 1))]))
-        return self._steps[key]
+    def clearances(self, configurations) -> np.ndarray:
+        self.footprints += len(configurations)
+        return footprint_clearances(configurations, self.union, self.workspace, self.params)
 
-    def reach(self, row: int, shape: tuple) -> tuple[int, float]:
-        """Farthest row reachable rigidly from ``row`` carrying ``shape``, and the clearance."""
-        key = (row, shape)
-        if key not in self._reaches:
-            end, worst = row, np.inf
-            while end + 1 < len(self.candidates):
-                value = self.step(shape, end + 1)
-                if value < self.margin:
+    def moves(self, shape: tuple, pairs) -> np.ndarray:
+        """Clearances of the rigid moves row i -> row j carrying ``shape``, for (i, j) in pairs."""
+        return self.many_moves([(shape, i, j) for i, j in pairs])
+
+    def many_moves(self, moves, screen: bool = False) -> np.ndarray:
+        """Clearances of rigid moves (shape, i, j), all unknown ones in one vectorized call.
+
+        With ``screen``, only the end pose and the coarse poses are checked: an upper bound
+        of the clearance, which prunes moves before the full check (not memoised as a move).
+        """
+        memo = self._screens if screen else self._moves
+        todo = list(dict.fromkeys(m for m in moves if m not in memo and m not in self._moves))
+        if todo:
+            # The end pose first (memoised, shared by every move ending there), then every
+            # _COARSE**2-th and every _COARSE-th pose before it, then every pose, each for the
+            # moves still clear (poses checked twice cost a little, and change nothing).
+            values = list(self.static([(j, shape) for shape, _, j in todo]))
+            poses = [check_poses(self.candidates[i], self.candidates[j], self.params,
+                                 self.body_radius)[:-1] for _, i, j in todo]
+            picks = [lambda p: p[::-1][_COARSE**2 - 1::_COARSE**2],
+                     lambda p: p[::-1][_COARSE - 1::_COARSE], lambda p: p]
+            for pick in picks[:2] if screen else picks:
+                live = [k for k, v in enumerate(values) if v >= self.margin and len(pick(poses[k]))]
+                if live:
+                    for k, v in zip(live, self._batch([todo[k][0] for k in live],
+                                                      [pick(poses[k]) for k in live])):
+                        values[k] = min(values[k], v)
+            memo.update(zip(todo, values))
+        return np.array([self._moves[m] if m in self._moves else memo[m] for m in moves])
+
+    def _batch(self, shapes, poses) -> list:
+        """Smallest clearance per move: shapes[k] carried through the poses[k], one call."""
+        counts = [len(p) for p in poses]
+        carried = np.repeat(np.array(shapes, dtype=float), counts, axis=0)
+        values = self.clearances(np.column_stack([np.vstack(poses), carried]))
+        return [float(chunk.min()) for chunk in np.split(values, np.cumsum(counts)[:-1])]
+
+    def static(self, placements) -> np.ndarray:
+        """Clearances of the footprints (row, shape): row's pose carrying shape, batched."""
+        todo = list(dict.fromkeys(p for p in placements if p not in self._static))
+        if todo:
+            rows = np.array([r for r, _ in todo])
+            values = self.clearances(np.column_stack([self.candidates[rows, :3],
+                                                      np.array([s for _, s in todo])]))
+            self._static.update(zip(todo, values.tolist()))
+        return np.array([self._static[p] for p in placements])
+
+    def reach(self, row: int, shape: tuple) -> _Reach:
+        """Rows reachable rigidly from ``row`` carrying ``shape`` (module notes).
+
+        Sample to sample in chunks while the moves clear; where the next sample is blocked,
+        a rigid shortcut (execution_skip_samples) from a reached row to the farthest row
+        ahead that clears, the rows whose own pose collides in this shape skipped unchecked.
+        """
+        skip = self.skip
+        key = (row, shape, skip)
+        if key in self._reaches:
+            return self._reaches[key]
+        last = len(self.candidates) - 1
+        came_from = {row: (row, np.inf)}
+        far = row
+        chunk = 8
+        while far < last:
+            pairs = [(i, i + 1) for i in range(far, min(far + chunk, last))]
+            values = self.moves(shape, pairs)
+            clear = values >= self.margin
+            if clear[0] or skip < 2:
+                for (i, j), value, ok in zip(pairs, values, clear):
+                    if not ok:
+                        break
+                    came_from[j] = (i, value)
+                    far = j
+                if clear[0]:
+                    continue
+                break
+            # Blocked at far -> far + 1: the farthest shortcut from a reached row.
+            ahead = np.arange(far + 1, min(far + skip, last) + 1)
+            ends = self.static([(int(j), shape) for j in ahead])
+            pairs = [(i, int(j)) for j in ahead[ends >= self.margin] for i in came_from
+                     if j - skip <= i < j]
+            screened = self.many_moves([(shape, *p) for p in pairs], screen=True)
+            pairs = [p for p, v in zip(pairs, screened) if v >= self.margin]
+            found = False
+            # The farthest row a shortcut clears, from the reached row that clears it best.
+            for j in sorted({jj for _, jj in pairs}, reverse=True):
+                sources = [p for p in pairs if p[1] == j]
+                values = self.moves(shape, sources)
+                if values.max() >= self.margin:
+                    best = int(np.argmax(values))
+                    came_from[j] = (sources[best][0], float(values[best]))
+                    far, found = j, True
                     break
-                end, worst = end + 1, min(worst, value)
-            self._reaches[key] = (end, worst)
+            if not found:
+                break
+        self._reaches[key] = _Reach(row, came_from)
         return self._reaches[key]
 
     def reshape(self, row: int, shape_from: tuple, shape_to: tuple) -> float:
@@ -264,24 +490,59 @@ def _search(checker: _Checker, key_rows: set, params: Params):
     goal_row = len(c) - 1
     plan = params.planning
     start_shape = tuple(c[0, 3:5])
-    reach, worst = checker.reach(0, start_shape)
-    level = [_State(0, 0, start_shape, reach, worst, None)]
+    first = checker.reach(0, start_shape)
+    level = [_State(0, 0, start_shape, first.farthest, tuple(sorted(first.came_from)),
+                    first.clearance(first.farthest), None)]
     for _ in range(goal_row + 1):
         for state in level:
             if state.reach == goal_row and not needs_reshape(state.shape, c[goal_row, 3:5], params):
                 return state
-        options = {}
+        # Group the candidate reshapes by (state, shape): the rows it may happen at.
+        window = (plan.execution_shape_window if checker.skip < 2
+                  else plan.execution_shortcut_shape_window)
+        groups = {}
         for state in level:
-            for row in range(state.row, state.reach + 1):
-                low = max(0, row - plan.execution_shape_window)
-                high = min(goal_row, row + plan.execution_shape_window)
+            for row in state.rows:
+                low = max(0, row - window)
+                high = min(goal_row, row + window)
                 for shape_row in {0, *range(low, high + 1)}:
                     if not needs_reshape(state.shape, c[shape_row, 3:5], params):
                         continue
                     shape = tuple(supervised_shape(state.shape, c[shape_row, 3:5], params))
-                    end, value = checker.reach(row, shape)
-                    if end > state.reach or (end == goal_row and shape_row == goal_row):
-                        options.setdefault((row, shape), []).append((state, shape_row, end, value))
+                    groups.setdefault((id(state), shape), (state, {}))[1].setdefault(
+                        row, []).append(shape_row)
+        # Pruning before any move is checked, by batched footprint queries of necessary
+        # conditions: the shape must fit beyond the state's reach (at the first row it did not
+        # reach, or with shortcuts at one of the next execution_skip_samples), and at the
+        # reshape row; without shortcuts also at every row from there to beyond the reach.
+        skip = checker.skip
+        beyond = [[(min(state.reach + k, goal_row), shape) for k in range(1, skip + 1)]
+                  for (_, shape), (state, _) in groups.items()]
+        fit = checker.static([p for b in beyond for p in b]) >= checker.margin
+        alive = [g for g, ok in zip(groups.items(), fit.reshape(len(groups), skip).any(axis=1)) if ok]
+        spans = []
+        for (_, shape), (state, rows) in alive:
+            first = min(rows) if skip < 2 else None
+            span = range(first, state.reach + 1) if skip < 2 else sorted(rows)
+            spans.append([(r, shape) for r in span])
+        fit = iter(checker.static([p for span in spans for p in span]) >= checker.margin)
+        wanted = {}
+        for ((_, shape), (state, rows)), span in zip(alive, spans):
+            ok = {r: bool(next(fit)) for r, _ in span}
+            for row, shape_rows in rows.items():
+                if ok[row] and (skip >= 2 or all(ok[r] for r in range(row, state.reach + 1))):
+                    for shape_row in shape_rows:
+                        wanted.setdefault((row, shape), []).append((state, shape_row))
+        keys = list(wanted)
+        checker.many_moves([(shape, row, row + 1) for row, shape in keys if row < goal_row])
+        options = {}
+        for row, shape in keys:
+            reach = checker.reach(row, shape)
+            end = reach.farthest
+            for state, shape_row in wanted[(row, shape)]:
+                if end > state.reach or (end == goal_row and shape_row == goal_row):
+                    options.setdefault((row, shape), []).append(
+                        (state, shape_row, end, reach.clearance(end), reach))
         ranked = sorted(options.items(), key=lambda item: (
             -item[1][0][2], item[1][0][1] not in key_rows, item[0][0], -item[1][0][3]))
         level, seen = [], set()
@@ -290,10 +551,11 @@ def _search(checker: _Checker, key_rows: set, params: Params):
             # most samples to happen at: later ones add nothing.
             if (shape, parents[0][2]) in seen:
                 continue
-            for parent, shape_row, end, value in parents:
+            for parent, shape_row, end, value, reach in parents:
                 reshape = checker.reshape(row, parent.shape, shape)
                 if reshape >= checker.margin:
-                    level.append(_State(row, shape_row, shape, end, min(value, reshape), parent))
+                    level.append(_State(row, shape_row, shape, end, tuple(sorted(reach.came_from)),
+                                        min(value, reshape), parent))
                     seen.add((shape, end))
                     break
             if len(level) >= plan.execution_beam_width:
@@ -327,6 +589,11 @@ def plan_execution(configurations, key_indices, start_configuration, goal_config
     key_rows = {0, len(candidates) - 1, *(int(n) + 1 for n in key_indices)}
     checker = _Checker(candidates, obstacles, workspace, params)
     state = _search(checker, key_rows, params)
+    if state is None and params.planning.execution_skip_samples > 1:
+        # Second pass with rigid shortcuts (module notes), where following every fitted
+        # sample finds no sequence.
+        checker.skip = params.planning.execution_skip_samples
+        state = _search(checker, key_rows, params)
     if state is None:
         keys = np.vstack([start, fitted[list(key_indices)], goal])
         waypoints = _distinct_waypoints(interpolate_key_configurations(keys, params=params), params)
@@ -338,14 +605,18 @@ def plan_execution(configurations, key_indices, start_configuration, goal_config
         state = state.parent
     chain.reverse()
     ends = [s.row for s in chain[1:]] + [len(candidates) - 1]
-    blocks = [ShapeBlock(s.row, end, s.shape_row, np.array(s.shape), s.clearance_m)
-              for s, end in zip(chain, ends)]
+    blocks = []
+    for s, end in zip(chain, ends):
+        reach = checker.reach(s.row, s.shape)
+        blocks.append(ShapeBlock(s.row, end, s.shape_row, np.array(s.shape),
+                                 min(s.clearance_m, reach.clearance(end)),
+                                 tuple(reach.path(end))))
     rows = [start]
     for block in blocks:
         shape = block.shape
         rows.append(np.r_[candidates[block.start_row, :3], shape])
-        for row in range(block.start_row + 1, block.end_row + 1):
-            for pose in rigid_poses(candidates[row - 1], candidates[row], params):
+        for a, b in zip(block.rows[:-1], block.rows[1:]):
+            for pose in rigid_poses(candidates[a], candidates[b], params):
                 rows.append(np.r_[pose, shape])
     rows.append(goal)
     waypoints = _distinct_waypoints(np.array(rows), params)

@@ -17,8 +17,9 @@ from shapely.geometry import box
 from twosr_drake.geometry import robot_geometry, segment_end, wrap_angle
 from twosr_drake.params import Params
 from twosr_drake.planning import plan_vmmp
-from twosr_drake.planning.execution import (end_fixed_configuration, plan_execution,
-                                            reshape_configurations, supervised_shape)
+from twosr_drake.planning.execution import (end_fixed_configuration, footprint_clearances,
+                                            plan_execution, reshape_configurations,
+                                            supervised_shape)
 from twosr_drake.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[3] / "scenarios"
@@ -59,7 +60,7 @@ def test_waypoints_are_collision_free_and_end_on_the_goal(plans, name):
     np.testing.assert_allclose(waypoints[-1], scenario.goal.configuration)
 
 
-@pytest.mark.parametrize("name", ["heart_2", "heart_3", "heart_4"])
+@pytest.mark.parametrize("name", HEARTS)
 def test_shape_changes_only_in_place_and_rarely(plans, name):
     scenario, plan = plans[name]
     params = scenario.params
@@ -136,3 +137,49 @@ def test_open_corridor_needs_no_reshape():
     assert not plan.fallback and plan.reshape_count == 0
     assert np.all(plan.waypoints[:, 3:5] == 0.0)
 
+
+
+@pytest.mark.parametrize("name", HEARTS)
+def test_rigid_moves_between_waypoints_sweep_clear(plans, name):
+    # Between two waypoints of one shape the robot moves rigidly along the interpolated pose
+    # (rigid shortcuts included): every pose of a dense interpolation is collision-free.
+    scenario, plan = plans[name]
+    params = scenario.params
+    ws = scenario.workspace
+    room = box(ws.x_min, ws.y_min, ws.x_max, ws.y_max)
+    union = shapely.union_all(scenario.obstacle_polygons() + [scenario.manipulandum_polygon()])
+    w = plan.waypoints
+    for a, b in zip(w[:-1], w[1:]):
+        if np.abs(b[3:5] - a[3:5]).max() > 0:
+            continue  # a reshape in place, checked by the stage's own reshape model
+        delta = b - a
+        delta[2] = wrap_angle(delta[2])
+        for t in np.linspace(0.0, 1.0, 11)[1:-1]:
+            footprint = robot_geometry(a + t * delta, params.robot).footprint()
+            assert room.contains(footprint) and not footprint.intersects(union), name
+
+
+def test_vectorized_clearances_bound_the_footprint_distance_from_below():
+    # footprint_clearances against robot_geometry's own footprint with shapely: never above
+    # it, at most 1 mm below it, and zero wherever the footprint touches something.
+    params = Params()
+    rng = np.random.default_rng(7)
+    n = 400
+    q = np.column_stack([rng.uniform(-0.3, 0.3, n), rng.uniform(-0.3, 0.3, n),
+                         rng.uniform(-np.pi, np.pi, n),
+                         rng.uniform(-1, 1, (n, 2)) * params.robot.curvature_limit_per_m])
+    obstacles = [box(-0.1, -0.1, 0.05, 0.0), box(0.1, 0.1, 0.2, 0.3)]
+    workspace = (-0.5, -0.45, 0.5, 0.5)
+    room, union = box(*workspace), shapely.union_all(obstacles)
+    reference = []
+    for config in q:
+        footprint = robot_geometry(config, params.robot).footprint()
+        inside = room.contains(footprint) and not footprint.intersects(union)
+        reference.append(min(footprint.distance(union), footprint.distance(room.exterior))
+                         if inside else 0.0)
+    reference = np.array(reference)
+    mine = footprint_clearances(q, obstacles, workspace, params)
+    assert 0 < np.count_nonzero(reference) < n  # both cases occur
+    assert np.all(mine <= reference + 1e-12)
+    assert np.all(reference - mine <= 1e-3)
+    assert np.all(mine[reference == 0] == 0)
