@@ -1,0 +1,253 @@
+"""A run as a Meshcat animation in one self-contained HTML file, played offline in a browser.
+
+The scene is drawn top-down (Set2dRenderMode): the workspace outline, the obstacles and the
+manipulandum as extruded polygon meshes, the goal footprint as an outline, and the robot: two
+LU boxes and each bridge segment as a chain of short rigid links. A Meshcat recording holds
+only transforms and properties (never new geometry), so a segment's changing curvature is
+shown by moving its links onto the exact arc in every frame, and its physical stiffness by
+toggling the visibility of a rigid-colored and a soft-colored box on each link.
+
+Polygons are triangle meshes (TriangleSurfaceMesh) rather than boxes: scenario obstacles are
+any simple polygons (rotated quadrilaterals in the heart scenarios), and one mesh draws all of
+them, rectangles included, without a special case.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+from pathlib import Path
+
+import numpy as np
+import shapely
+from pydrake.geometry import Box, Meshcat, Rgba, SurfaceTriangle, TriangleSurfaceMesh
+from pydrake.math import RigidTransform, RotationMatrix
+from shapely.geometry import Polygon
+
+from twosr_drake.geometry import SIGMA, robot_geometry, segment_point
+from twosr_drake.params import AnimationParams, RobotParams
+from twosr_drake.scenario import Scenario
+
+ROOT = "/twosr"
+"""Meshcat path under which everything of the animation is drawn."""
+
+LU_PATHS = (f"{ROOT}/robot/head_lu", f"{ROOT}/robot/tail_lu")
+"""Animated paths of the head (LU1) and tail (LU2) boxes."""
+
+COLORINGS = ("rigid", "soft")
+"""Child boxes of every link; exactly one is visible, per the segment's physical stiffness."""
+
+
+def link_path(segment: int, link: int) -> str:
+    """Meshcat path of link ``link`` (0 nearest {B}) of bridge segment 1 or 2."""
+    return f"{ROOT}/robot/segment{segment}/link{link:02d}"
+
+
+@dc.dataclass(frozen=True)
+class Frames:
+    """The log resampled to the animation's frame rate.
+
+    Fields:
+        time: frame times from the log's start (s), k / frames_per_second.
+        configuration: q at each frame (n, 5), linearly interpolated.
+        stiffness: physical stiffness at each frame (n, 2), held from the last log sample
+            (it is a step signal: 0 rigid, 1 flexible).
+    """
+
+    time: np.ndarray
+    configuration: np.ndarray
+    stiffness: np.ndarray
+
+
+def resample(log, frames_per_second: float) -> Frames:
+    """Resample a SimulationLog's configuration and stiffness to frames_per_second (Hz)."""
+    t = np.asarray(log.time, dtype=float) - log.time[0]
+    # The epsilon keeps a frame that lands on the last sample despite rounding of t * fps.
+    count = int(np.floor(t[-1] * frames_per_second + 1e-9)) + 1
+    times = np.arange(count) / frames_per_second
+    q = np.column_stack([np.interp(times, t, column) for column in log.configuration.T])
+    held = np.searchsorted(t, times, side="right") - 1
+    return Frames(time=times, configuration=q, stiffness=np.asarray(log.stiffness)[held])
+
+
+def keyframe_mask(configuration: np.ndarray, tolerance: float) -> np.ndarray:
+    """Frames worth recording: the first, the last, and both ends of every move.
+
+    A frame is dropped while q stays within ``tolerance`` (m, rad, 1/m per entry) of the last
+    recorded pose; the frame just before q leaves that band is kept, so Meshcat's linear
+    interpolation between kept frames holds the robot still instead of sliding it.
+    """
+    keep = np.zeros(len(configuration), dtype=bool)
+    keep[[0, -1]] = True
+    anchor = configuration[0]
+    for k in range(1, len(configuration)):
+        if np.max(np.abs(configuration[k] - anchor)) > tolerance:
+            keep[k - 1] = keep[k] = True
+            anchor = configuration[k]
+    return keep
+
+
+def link_poses(q, segment: int, robot: RobotParams, links: int) -> np.ndarray:
+    """Planar poses [x (m), y (m), yaw (rad)] of the links of one segment, shape (links, 3).
+
+    Link i covers arc lengths [i, i + 1] L / links from {B}; its centre is the arc point at
+    the middle of that span and its x axis the arc tangent there, theta + sigma kappa s.
+    """
+    s = (np.arange(links) + 0.5) * robot.segment_length_m / links
+    centres = segment_point(q, segment, s, robot)
+    yaw = q[2] + SIGMA[segment - 1] * q[2 + segment] * s
+    return np.column_stack([centres, yaw])
+
+
+def _planar_transform(x: float, y: float, yaw: float, z: float) -> RigidTransform:
+    return RigidTransform(RotationMatrix.MakeZRotation(yaw), [x, y, z])
+
+
+def _rgba(values) -> Rgba:
+    return Rgba(*values)
+
+
+def extruded_polygon_mesh(polygon: Polygon, height_m: float) -> TriangleSurfaceMesh:
+    """A prism over a simple polygon from z = 0 to height_m: both caps and the side walls.
+
+    The caps come from shapely's constrained Delaunay triangulation, which stays inside
+    non-convex outlines.
+    """
+    ring = np.asarray(polygon.exterior.coords)[:-1]
+    n = len(ring)
+    index = {tuple(p): i for i, p in enumerate(ring)}
+    vertices = [np.array([x, y, z]) for z in (0.0, height_m) for x, y in ring]
+    triangles = []
+    for tri in shapely.constrained_delaunay_triangles(polygon).geoms:
+        a, b, c = (index[tuple(p)] for p in np.asarray(tri.exterior.coords)[:3])
+        # Wind each cap triangle counter-clockwise seen from above, so its normal points up.
+        (ux, uy), (vx, vy) = ring[b] - ring[a], ring[c] - ring[a]
+        if ux * vy - uy * vx < 0:
+            b, c = c, b
+        triangles += [SurfaceTriangle(a + n, b + n, c + n), SurfaceTriangle(a, c, b)]
+    for i in range(n):
+        j = (i + 1) % n
+        triangles += [SurfaceTriangle(i, j, j + n), SurfaceTriangle(i, j + n, i + n)]
+    return TriangleSurfaceMesh(triangles, vertices)
+
+
+def _outline(meshcat: Meshcat, path: str, xy: np.ndarray, z: float, rgba) -> None:
+    points = np.vstack([np.asarray(xy, dtype=float).T, np.full(len(xy), z)])
+    meshcat.SetLine(path, points, rgba=_rgba(rgba))
+
+
+def _draw_static(meshcat: Meshcat, scenario: Scenario, view: AnimationParams) -> None:
+    """Workspace outline, obstacles, manipulandum and the goal footprint (not animated)."""
+    ws = scenario.workspace
+    corners = [(ws.x_min, ws.y_min), (ws.x_max, ws.y_min), (ws.x_max, ws.y_max),
+               (ws.x_min, ws.y_max), (ws.x_min, ws.y_min)]
+    _outline(meshcat, f"{ROOT}/workspace", np.array(corners), view.line_lift_m, view.workspace_rgba)
+    for i, polygon in enumerate(scenario.obstacle_polygons()):
+        meshcat.SetObject(f"{ROOT}/obstacles/{i}",
+                          extruded_polygon_mesh(polygon, view.obstacle_height_m),
+                          _rgba(view.obstacle_rgba))
+    manipulandum = scenario.manipulandum_polygon()
+    if manipulandum is not None:
+        meshcat.SetObject(f"{ROOT}/manipulandum",
+                          extruded_polygon_mesh(manipulandum, view.obstacle_height_m),
+                          _rgba(view.manipulandum_rgba))
+    if scenario.goal.configuration is not None:
+        footprint = robot_geometry(scenario.goal.configuration, scenario.params.robot).footprint()
+        _outline(meshcat, f"{ROOT}/goal", np.asarray(footprint.exterior.coords),
+                 view.line_lift_m, view.goal_rgba)
+
+
+def _draw_robot(meshcat: Meshcat, robot: RobotParams, view: AnimationParams) -> None:
+    """The LU boxes with their connectors and, per link, one box in each stiffness color.
+
+    The connector is rigid and fixed to its LU, so it is drawn once in the LU's frame: it
+    runs from the LU corner where the bridge meets it (x_LU = -sigma a/2, y_LU = a/2) a
+    connector length away from the LU (geometry.lu_poses_and_ends).
+    """
+    h, half_a, c_len = view.body_height_m, robot.lu_side_m / 2.0, robot.connector_length_m
+    for path, sigma in zip(LU_PATHS, SIGMA):
+        meshcat.SetObject(f"{path}/box", Box(robot.lu_side_m, robot.lu_side_m, h),
+                          _rgba(view.lu_rgba))
+        meshcat.SetObject(f"{path}/connector", Box(c_len, robot.bridge_width_m, h),
+                          _rgba(view.rigid_rgba))
+        meshcat.SetTransform(f"{path}/connector",
+                             _planar_transform(-sigma * (half_a + c_len / 2.0), half_a, 0.0, 0.0))
+    link = Box(robot.segment_length_m / view.links_per_segment, robot.bridge_width_m, h)
+    for segment in (1, 2):
+        for i in range(view.links_per_segment):
+            for coloring, rgba in zip(COLORINGS, (view.rigid_rgba, view.soft_rgba)):
+                meshcat.SetObject(f"{link_path(segment, i)}/{coloring}", link, _rgba(rgba))
+
+
+def _pose_robot(meshcat: Meshcat, q, robot: RobotParams, view: AnimationParams,
+                time_s: float | None) -> None:
+    """Place the LUs and links at configuration q, recorded at time_s when given."""
+    z = view.body_height_m / 2.0
+    for path, pose in zip(LU_PATHS, robot_geometry(q, robot).lu_poses):
+        meshcat.SetTransform(path, _planar_transform(*pose.center, pose.theta, z), time_s)
+    for segment in (1, 2):
+        for i, (x, y, yaw) in enumerate(link_poses(q, segment, robot, view.links_per_segment)):
+            meshcat.SetTransform(link_path(segment, i), _planar_transform(x, y, yaw, z), time_s)
+
+
+def _show_stiffness(meshcat: Meshcat, segment: int, flexible: bool, links: int,
+                    time_s: float | None) -> None:
+    for i in range(links):
+        for coloring in COLORINGS:
+            meshcat.SetProperty(f"{link_path(segment, i)}/{coloring}", "visible",
+                                (coloring == "soft") == flexible, time_s)
+
+
+def _record(meshcat: Meshcat, frames: Frames, robot: RobotParams, view: AnimationParams,
+            fps: float) -> None:
+    """Record the kept frames' poses and every change of stiffness into the animation."""
+    keep = keyframe_mask(frames.configuration, view.still_tolerance)
+    flexible = frames.stiffness > 0.5
+    changed = np.vstack([np.ones((1, 2), dtype=bool), flexible[1:] != flexible[:-1]])
+    meshcat.StartRecording(frames_per_second=fps, set_visualizations_while_recording=False)
+    for k in range(len(frames.time)):
+        # MeshcatAnimation floors time * fps to a frame; half a frame later makes frame k exact.
+        time_s = (k + 0.5) / fps
+        if keep[k]:
+            _pose_robot(meshcat, frames.configuration[k], robot, view, time_s)
+        for j in np.flatnonzero(changed[k]):
+            _show_stiffness(meshcat, j + 1, bool(flexible[k, j]), view.links_per_segment, time_s)
+    meshcat.StopRecording()
+    meshcat.PublishRecording()
+
+
+def write_animation(log, scenario: Scenario, path: str | Path, *, meshcat: Meshcat | None = None,
+                    frames_per_second: float | None = None) -> Path:
+    """Write a run as a self-contained HTML animation (Meshcat's StaticHtml) to path.
+
+    Args:
+        log: the run's SimulationLog (``time``, ``configuration``, ``stiffness``).
+        scenario: the scenario that was run (workspace, obstacles, goal, params).
+        path: the .html file to write.
+        meshcat: the Meshcat to draw into; default a new one, closed when it is released.
+            Everything is drawn under ROOT, which is cleared first, with its recording.
+        frames_per_second: animation frame rate (Hz); default
+            ``scenario.params.animation.frames_per_second``.
+    """
+    view = scenario.params.animation
+    fps = float(frames_per_second if frames_per_second is not None else view.frames_per_second)
+    robot = scenario.params.robot
+    meshcat = meshcat if meshcat is not None else Meshcat()
+    meshcat.Delete(ROOT)
+    meshcat.DeleteRecording()
+    ws, margin = scenario.workspace, view.view_margin_m
+    meshcat.Set2dRenderMode(
+        X_WC=RigidTransform(RotationMatrix.MakeXRotation(-np.pi / 2), [0, 0, view.camera_height_m]),
+        xmin=ws.x_min - margin, xmax=ws.x_max + margin,
+        ymin=ws.y_min - margin, ymax=ws.y_max + margin)
+    _draw_static(meshcat, scenario, view)
+    _draw_robot(meshcat, robot, view)
+    frames = resample(log, fps)
+    # The live scene shows the first frame, for a viewer that pauses before playing.
+    _pose_robot(meshcat, frames.configuration[0], robot, view, None)
+    for j in (0, 1):
+        _show_stiffness(meshcat, j + 1, bool(frames.stiffness[0, j] > 0.5), view.links_per_segment, None)
+    _record(meshcat, frames, robot, view, fps)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(meshcat.StaticHtml())
+    return path
