@@ -64,6 +64,10 @@ def _simulate(args) -> int:
     if bar is not None:
         bar.close()
     files = write_report(log, diagram, scenario, args.out)
+    if args.animate:
+        from twosr_drake.diagrams.animation import write_animation
+
+        files.append(write_animation(log, scenario, args.out / "animation.html"))
     print(f"{scenario.name}: {log.termination} at t = {log.time[-1]:.1f} s "
           f"({log.wall_time_s:.2f} s wall); report in {args.out}")
     for f in files:
@@ -125,6 +129,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="closed_loop (default): M&M controller, mode-switched MPC and stiffness "
                           "FSM, following a VMMP plan when the scenario has obstacles; schedule: "
                           "replay the scenario's open-loop schedule")
+    sim.add_argument("--animate", action="store_true",
+                     help="also write animation.html: the run as a Meshcat animation that plays "
+                          "offline in a browser")
     sim.set_defaults(run=_simulate)
 
     thermal = commands.add_parser(
