@@ -189,11 +189,12 @@ def footprint_clearances(configurations, obstacles, workspace, params: Params) -
     if isinstance(obstacles, (list, tuple)):
         union = shapely.union_all(obstacles) if obstacles else None
     if union is not None and not union.is_empty:
-        lus = shapely.polygons(corners.reshape(-1, 4, 2))
-        lines = shapely.linestrings(centreline)
-        clearance = np.minimum.reduce([clearance,
-                                       shapely.distance(lus, union).reshape(-1, 2).min(axis=1),
-                                       shapely.distance(lines, union) - half_w])
+        n = len(centreline)
+        parts = np.concatenate([shapely.polygons(corners.reshape(-1, 4, 2)),
+                                shapely.linestrings(centreline)])
+        d = shapely.distance(parts, union)
+        clearance = np.minimum.reduce([clearance, d[:2 * n].reshape(-1, 2).min(axis=1),
+                                       d[2 * n:] - half_w])
     return np.maximum(clearance, 0.0)
 
 
@@ -428,9 +429,10 @@ class _Checker:
     def reach(self, row: int, shape: tuple) -> _Reach:
         """Rows reachable rigidly from ``row`` carrying ``shape`` (module notes).
 
-        Sample to sample in chunks while the moves clear; where the next sample is blocked,
-        a rigid shortcut (execution_skip_samples) from a reached row to the farthest row
-        ahead that clears, the rows whose own pose collides in this shape skipped unchecked.
+        Sample to sample in chunks while the moves clear; where the next sample is blocked
+        (with self.skip > 1), a rigid shortcut from the blocked row to the farthest row up to
+        skip ahead that clears, the rows whose own pose collides in this shape skipped
+        unchecked.
         """
         skip = self.skip
         key = (row, shape, skip)
@@ -456,18 +458,15 @@ class _Checker:
             # Blocked at far -> far + 1: the farthest shortcut from a reached row.
             ahead = np.arange(far + 1, min(far + skip, last) + 1)
             ends = self.static([(int(j), shape) for j in ahead])
-            pairs = [(i, int(j)) for j in ahead[ends >= self.margin] for i in came_from
-                     if j - skip <= i < j]
-            screened = self.many_moves([(shape, *p) for p in pairs], screen=True)
-            pairs = [p for p, v in zip(pairs, screened) if v >= self.margin]
+            targets = [int(j) for j in ahead[ends >= self.margin]]
+            # From the blocked row, the farthest row a shortcut clears (screened first).
+            screened = self.many_moves([(shape, far, j) for j in targets], screen=True)
             found = False
-            # The farthest row a shortcut clears, from the reached row that clears it best.
-            for j in sorted({jj for _, jj in pairs}, reverse=True):
-                sources = [p for p in pairs if p[1] == j]
-                values = self.moves(shape, sources)
-                if values.max() >= self.margin:
-                    best = int(np.argmax(values))
-                    came_from[j] = (sources[best][0], float(values[best]))
+            for j in sorted((j for j, v in zip(targets, screened) if v >= self.margin),
+                            reverse=True):
+                value = float(self.moves(shape, [(far, j)])[0])
+                if value >= self.margin:
+                    came_from[j] = (far, value)
                     far, found = j, True
                     break
             if not found:
@@ -534,7 +533,12 @@ def _search(checker: _Checker, key_rows: set, params: Params):
                     for shape_row in shape_rows:
                         wanted.setdefault((row, shape), []).append((state, shape_row))
         keys = list(wanted)
-        checker.many_moves([(shape, row, row + 1) for row, shape in keys if row < goal_row])
+        # The moves every key's reach starts with, in one batch: up to the first row beyond
+        # its state's reach (or 8 samples with shortcuts).
+        ahead = {(row, shape): (min(wanted[(row, shape)][0][0].reach + 1, goal_row)
+                                if skip < 2 else min(row + 8, goal_row)) for row, shape in keys}
+        checker.many_moves([(shape, i, i + 1) for (row, shape), end in ahead.items()
+                            for i in range(row, end)])
         options = {}
         for row, shape in keys:
             reach = checker.reach(row, shape)
