@@ -149,7 +149,7 @@ def _turn(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def leave_graph(on_graph: np.ndarray, body: np.ndarray, space: FreeSpace,
-                params: Params) -> tuple[int, np.ndarray]:
+                params: Params, start_point: np.ndarray | None = None) -> tuple[int, np.ndarray]:
     """Where the route leaves the guidance path for the goal body (module notes).
 
     Candidates: every guidance point P on the last ``leave_search_robot_lengths`` robot
@@ -157,12 +157,19 @@ def leave_graph(on_graph: np.ndarray, body: np.ndarray, space: FreeSpace,
     (about one per ``rear_sample_spacing_m``, the last point always), each with an approach
     point A on the goal's rear axis at 0, 1/2, 1 or 2 ``corner_radius_m`` behind the rear
     control point. A candidate is valid when both legs P -> A -> tip keep the clearance
-    min(tau, clearance of the tip). Smoothing can round the turns at P and at A when an arc
+    min(tau, clearance of the tip). Addition, direct leg: with ``start_point``, the start itself
+    is a candidate too (index -1, no turn before it), so in open space the route runs straight
+    from the start to the approach instead of riding the Voronoi graph past the goal and back
+    (random 10-box arenas: the graph's last edges passed the goal, and the turn back onto it
+    was a hairpin). It wins only when it leaves a smaller turn that cannot be rounded than
+    every graph candidate: where the graph route is roundable the paper's route stays
+    (heart_3 keeps its bent passage, which a straight leg with clearance tau would skip).
+    Smoothing can round the turns at P and at A when an arc
     of radius 1/kappa_max fits their sides, never the turn onto the body at the tip, so the
     winner has the smallest turn that cannot be rounded, then the smallest turn, then the
     shortest route.
 
-    Returns (index of P in on_graph, the points (0..1, 2) to insert before the goal body).
+    Returns (index of P in on_graph (-1: the start), the points (0..1, 2) to insert before the goal body).
     """
     tip, axis = body[0], _unit(body[0] - body[1])
     plan, robot = params.planning, params.robot
@@ -177,12 +184,18 @@ def leave_graph(on_graph: np.ndarray, body: np.ndarray, space: FreeSpace,
             picks.add(int(i))
             last_s = s[i]
     best, best_key = (len(on_graph) - 1, np.zeros((0, 2))), None
-    for i in sorted(picks):
-        back = point_at(on_graph, s, [s[i] - radius])[0]
+    candidates = [(i, point_at(on_graph, s, [s[i] - radius])[0], on_graph[i], s[i])
+                  for i in sorted(picks)]
+    if start_point is not None:
+        start_point = np.asarray(start_point, dtype=float)
+        candidates.insert(0, (-1, start_point, start_point, 0.0))
+    for i, back, here, s_here in candidates:
         for reach in (0.0, radius / 2, radius, 2 * radius):
-            legs = _dedupe(np.array([back, on_graph[i], tip + reach * axis, tip]))
-            if not all(space.segment_clear(p, q, need) for p, q in zip(legs[1:-1], legs[2:])):
+            approach = [tip + reach * axis] if reach > 0 else []
+            ahead = _dedupe(np.array([here, *approach, tip]))
+            if not all(space.segment_clear(p, q, need) for p, q in zip(ahead[:-1], ahead[1:])):
                 continue
+            legs = _dedupe(np.vstack([back[None], ahead]))
             sides = np.linalg.norm(np.diff(legs, axis=0), axis=1)
             dirs = list(np.diff(legs, axis=0)) + [-axis]
             turns = [_turn(a, b) for a, b in zip(dirs[:-1], dirs[1:])]
@@ -192,11 +205,12 @@ def leave_graph(on_graph: np.ndarray, body: np.ndarray, space: FreeSpace,
             room = [0.5 * side for side in sides[:-1]] + [sides[-1]]
             stuck = [t for k, t in enumerate(turns) if k == len(turns) - 1
                      or r_min * np.tan(t / 2.0) > min(room[k], room[k + 1])]
-            key = (round(max(stuck, default=0.0), 2), round(max(turns, default=0.0), 2),
-                   s[i] + float(np.sum(sides[1:])))
+            length = s_here + float(np.linalg.norm(np.diff(ahead, axis=0), axis=1).sum())
+            key = (round(max(stuck, default=0.0), 2), i < 0, round(max(turns, default=0.0), 2),
+                   length)
             if best_key is None or key < best_key:
                 best_key = key
-                best = (int(i), legs[2:-1] if len(legs) > 3 else np.zeros((0, 2)))
+                best = (int(i), np.array(approach).reshape(-1, 2))
     return best
 
 
@@ -206,7 +220,7 @@ def coordinate_paths(paths: ControlPointPaths, space: FreeSpace, q_goal,
     d_mid, d_front = body_spacing(params)
     on_graph = paths.polyline(paths.guidance[paths.rear])
     body, body_s = goal_body(q_goal, paths.front, params)
-    cut, approach = leave_graph(on_graph, body, space, params)
+    cut, approach = leave_graph(on_graph, body, space, params, start_point=paths.start_point)
     lead = _dedupe(np.vstack([paths.start_point, on_graph[:cut + 1], approach, body[:1]]))
     route = np.vstack([lead, body[1:]])
     lead_s = cumulative(lead)

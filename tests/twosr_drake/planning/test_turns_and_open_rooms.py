@@ -141,3 +141,38 @@ def test_trimmed_edges_keep_exactly_the_part_with_clearance_tau():
     assert len(ends) == 4
     for p in ends:
         assert walls.distance(Point(p)) - inflation == pytest.approx(tau, abs=1e-3)
+
+
+def open_box_arena(count: int, seed: int):
+    """The planning benchmark's random arena: 0.16 x 0.10 m boxes at 8 % floor coverage, the
+    straight start robot 0.3 m from the lower-left corner and the goal 0.3 m from the
+    upper-right one, both heading along the diagonal, no box within 0.1 m of either."""
+    from shapely.affinity import rotate, translate
+
+    rng = np.random.default_rng(seed)
+    side = math.sqrt(count * 0.16 * 0.10 / 0.08) + 0.6
+    start = [0.3, 0.3, math.pi / 4, 0.0, 0.0]
+    goal = [side - 0.3, side - 0.3, math.pi / 4, 0.0, 0.0]
+    keep_out = [robot_geometry(np.array(q)).footprint().buffer(0.1) for q in (start, goal)]
+    boxes = []
+    while len(boxes) < count:
+        x, y = rng.uniform(0.0, side, 2)
+        poly = translate(rotate(box(-0.08, -0.05, 0.08, 0.05), rng.uniform(0.0, 180.0)), x, y)
+        if not any(poly.intersects(k) for k in keep_out):
+            boxes.append(poly)
+    return (0.0, 0.0, side, side), boxes, start, goal
+
+
+@pytest.mark.parametrize("seed", [0, 1, 3, 5])
+def test_an_open_arena_is_entered_straight_not_past_the_goal_and_back(seed):
+    # Wide-open 10-box arenas: the Voronoi graph's last edges run past the goal, and the route
+    # came back onto it through a hairpin no fit could follow (residuals 20-160 mm). With the
+    # direct leg the middle point never runs past the goal along the diagonal.
+    workspace, obstacles, start, goal = open_box_arena(10, seed)
+    scenario = scenario_of(workspace, obstacles, start, goal)
+    plan = plan_vmmp(scenario)
+    assert_plan_is_sound(plan, scenario, obstacles)
+    diagonal = np.array([1.0, 1.0]) / math.sqrt(2.0)
+    along = (plan.configurations[:, :2] - np.array(start[:2])) @ diagonal
+    goal_along = (np.array(goal[:2]) - np.array(start[:2])) @ diagonal
+    assert along.max() <= goal_along + 0.005
