@@ -238,6 +238,12 @@ class PlanningParams:
             heart_1's sharp corner is crossed by the straight robot from sample 12 to 26.
             Shortcuts are a second pass, taken only when following every sample finds no
             sequence.
+        execution_clearance_cap_m: the execution stage measures footprint clearances exactly
+            up to this and counts larger ones as this: only the obstacles this near a footprint
+            are measured (an STRtree query), so a check costs the same among 10 or 1000
+            boxes. It only has to exceed execution_clearance_m; larger clearances only break
+            ties between equally good blocks, and ExecutionPlan.min_clearance_m reports at most
+            this.
         execution_shortcut_shape_window: execution_shape_window of that second pass: heart_1
             reshapes at sample 26 into sample 46's shape (20 ahead), the one that crosses its
             second turn and keeps clear of the walls while the soft MPC swings the body.
@@ -289,6 +295,7 @@ class PlanningParams:
     execution_shape_window: int = 10
     execution_skip_samples: int = 16
     execution_shortcut_shape_window: int = 25
+    execution_clearance_cap_m: float = 0.05
     execution_check_step_m: float = 0.008
 
     def validate(self, where: str = "planning") -> None:
@@ -315,6 +322,9 @@ class PlanningParams:
             raise ConfigError(f"{where}.execution_clearance_m", "must be >= 0")
         if not 0 <= self.execution_reshape_swing <= 1:
             raise ConfigError(f"{where}.execution_reshape_swing", "must be in [0, 1]")
+        if not self.execution_clearance_cap_m > self.execution_clearance_m:
+            raise ConfigError(f"{where}.execution_clearance_cap_m",
+                              "must exceed execution_clearance_m")
         if not self.execution_check_step_m > 0:
             raise ConfigError(f"{where}.execution_check_step_m", "must be > 0")
         for name in ("execution_beam_width", "execution_shape_window", "execution_skip_samples",

@@ -41,7 +41,7 @@ execution_shortcut_shape_window samples around it. Rigid moves are checked at po
 execution_check_step_m of body motion, end pose first, then coarse, then every pose.
 
 Speed: footprints are built for many configurations at once (footprint_parts) and checked with
-shapely 2 array functions against the obstacles unioned and prepared once; every pose/shape
+shapely 2 array functions against an STRtree of the obstacles built once; every pose/shape
 footprint and every move is memoised, and candidate reshapes are pruned by batched
 necessary conditions (the shape must fit at the reshape pose and beyond the current reach)
 before any move is checked.
@@ -157,7 +157,8 @@ def footprint_parts(configurations, robot, arc_samples: int = 9) -> tuple[np.nda
     return np.stack(corners, axis=1), centreline
 
 
-def footprint_clearances(configurations, obstacles, workspace, params: Params) -> np.ndarray:
+def footprint_clearances(configurations, obstacles, workspace, params: Params,
+                         cap_m: float | None = None) -> np.ndarray:
     """Distance (m) of each configuration's footprint to the nearest obstacle or wall.
 
     Vectorized over the configurations (shapely 2 array functions on footprint_parts, 20x
@@ -169,8 +170,12 @@ def footprint_clearances(configurations, obstacles, workspace, params: Params) -
 
     Args:
         configurations: (n, 5) configurations.
-        obstacles: shapely polygons, un-inflated, or one (prepared) geometry, or None.
+        obstacles: shapely polygons, un-inflated, or one (prepared) geometry, or None; with
+            cap_m a shapely STRtree of the polygons.
         workspace: (x_min, y_min, x_max, y_max) of the walls.
+        cap_m: when given, distances are exact up to cap_m and cap_m beyond it: only the
+            obstacles within cap_m of a part (an STRtree query) are measured, which keeps the
+            cost per footprint flat in the number of obstacles.
 
     Returns:
         (n,) distances, 0 for a footprint that touches or crosses an obstacle or a wall.
@@ -185,6 +190,21 @@ def footprint_clearances(configurations, obstacles, workspace, params: Params) -
                                   points[..., 1] - y0, y1 - points[..., 1]])
 
     clearance = np.minimum(wall(corners).min(axis=(1, 2)), wall(centreline).min(axis=1) - half_w)
+    if cap_m is not None:
+        clearance = np.minimum(clearance, cap_m)
+        if obstacles is None:
+            return np.maximum(clearance, 0.0)
+        n = len(centreline)
+        parts = np.concatenate([shapely.polygons(corners.reshape(-1, 4, 2)),
+                                shapely.linestrings(centreline)])
+        near_part, near_obstacle = obstacles.query(parts, predicate="dwithin",
+                                                   distance=cap_m + half_w)
+        d = np.full(len(parts), cap_m + half_w)
+        np.minimum.at(d, near_part, shapely.distance(parts[near_part],
+                                                     obstacles.geometries[near_obstacle]))
+        d[:2 * n] = np.minimum(d[:2 * n], cap_m)
+        return np.maximum(np.minimum.reduce([clearance, d[:2 * n].reshape(-1, 2).min(axis=1),
+                                             d[2 * n:] - half_w]), 0.0)
     union = obstacles
     if isinstance(obstacles, (list, tuple)):
         union = shapely.union_all(obstacles) if obstacles else None
@@ -349,15 +369,15 @@ class _Checker:
     """Memoised clearance queries of one search; shapes are (kappa1, kappa2) tuples.
 
     Every query is answered by one vectorized footprint_clearances call over all its
-    footprints; the obstacles are unioned and prepared once, and every rigid move (i, j, shape)
-    and every reshape is checked once per search.
+    footprints, against an STRtree of the obstacles built once (clearances capped at
+    execution_clearance_cap_m); every rigid move (i, j, shape) and every reshape is checked
+    once per search.
     """
 
     def __init__(self, candidates, obstacles, workspace, params: Params):
         self.candidates = candidates
-        self.union = shapely.union_all(obstacles) if obstacles else None
-        if self.union is not None:
-            shapely.prepare(self.union)
+        self.tree = shapely.STRtree(list(obstacles)) if obstacles else None
+        self.cap = params.planning.execution_clearance_cap_m
         self.workspace = workspace
         self.params = params
         self.margin = params.planning.execution_clearance_m
@@ -377,7 +397,8 @@ class _Checker:
 
     def clearances(self, configurations) -> np.ndarray:
         self.footprints += len(configurations)
-        return footprint_clearances(configurations, self.union, self.workspace, self.params)
+        return footprint_clearances(configurations, self.tree, self.workspace, self.params,
+                                    cap_m=self.cap)
 
     def moves(self, shape: tuple, pairs) -> np.ndarray:
         """Clearances of the rigid moves row i -> row j carrying ``shape``, for (i, j) in pairs."""

@@ -183,3 +183,8 @@ def test_vectorized_clearances_bound_the_footprint_distance_from_below():
     assert np.all(mine <= reference + 1e-12)
     assert np.all(reference - mine <= 1e-3)
     assert np.all(mine[reference == 0] == 0)
+    # Capped, through an STRtree: the same values up to the cap, the cap beyond it.
+    cap = 0.03
+    capped = footprint_clearances(q, shapely.STRtree(obstacles), workspace, params, cap_m=cap)
+    np.testing.assert_allclose(capped, np.minimum(mine, cap), atol=1e-12)
+    assert np.any(mine > cap) and np.any((mine > 0) & (mine < cap))
