@@ -234,17 +234,21 @@ class PlanningParams:
             within this many of n (or the straight start's).
         execution_skip_samples: a rigid move of the execution stage may go from fitted sample
             n straight to any sample up to this many ahead (the pose interpolated, the shape
-            held) instead of through every sample between (execution.py, rigid shortcuts):
-            heart_1's sharp corner is crossed by the straight robot from sample 12 to 26.
-            Shortcuts are a second pass, taken only when following every sample finds no
-            sequence.
+            held) where the move to n + 1 is blocked (execution.py, rigid shortcuts): 6
+            samples, 0.12 m of travel, cut the small bends the fit makes at every sample
+            (heart_4: 2 reshapes instead of 6), and keep the plans on the fitted sequence:
+            with 16 the straight robot crosses heart_2-4 with no reshape at all, turning
+            rigidly through their passages.
+        execution_fallback_skip_samples: the same for a second pass, taken only when the
+            first finds no sequence: heart_1's sharp corner is crossed by the straight robot
+            from sample 12 to 26.
         execution_clearance_cap_m: the execution stage measures footprint clearances exactly
             up to this and counts larger ones as this: only the obstacles this near a footprint
             are measured (an STRtree query), so a check costs the same among 10 or 1000
             boxes. It only has to exceed execution_clearance_m; larger clearances only break
             ties between equally good blocks, and ExecutionPlan.min_clearance_m reports at most
             this.
-        execution_shortcut_shape_window: execution_shape_window of that second pass: heart_1
+        execution_fallback_shape_window: execution_shape_window of that second pass: heart_1
             reshapes at sample 26 into sample 46's shape (20 ahead), the one that crosses its
             second turn and keeps clear of the walls while the soft MPC swings the body.
         execution_check_step_m: a rigid move is checked at poses so close that no point of
@@ -293,8 +297,9 @@ class PlanningParams:
     execution_reshape_swing: float = 0.4
     execution_beam_width: int = 8
     execution_shape_window: int = 10
-    execution_skip_samples: int = 16
-    execution_shortcut_shape_window: int = 25
+    execution_skip_samples: int = 6
+    execution_fallback_skip_samples: int = 16
+    execution_fallback_shape_window: int = 25
     execution_clearance_cap_m: float = 0.05
     execution_check_step_m: float = 0.008
 
@@ -328,7 +333,7 @@ class PlanningParams:
         if not self.execution_check_step_m > 0:
             raise ConfigError(f"{where}.execution_check_step_m", "must be > 0")
         for name in ("execution_beam_width", "execution_shape_window", "execution_skip_samples",
-                     "execution_shortcut_shape_window"):
+                     "execution_fallback_skip_samples", "execution_fallback_shape_window"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{where}.{name}", "must be >= 1")
         if not 0 <= self.front_tie_ratio < 1:

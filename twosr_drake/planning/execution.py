@@ -29,15 +29,17 @@ must keep execution_clearance_m. A shape within dkappa_min of the carried one is
 reaches the goal, the stage falls back to the linear interpolation between Q*'s keys and says
 so in ExecutionPlan.fallback.
 
-Addition, rigid shortcuts (a second pass): a rigid robot moves holonomically (v_x, v_y,
-omega), so carrying one shape it may also go from fitted sample n straight to a sample up to
+Addition, rigid shortcuts: a rigid robot moves holonomically (v_x, v_y, omega), so carrying
+one shape it may also go from fitted sample n straight to a sample up to
 execution_skip_samples ahead, the pose interpolated (translation and rotation together, as the
-rigid MPC drives it), where the move from n to n + 1 is blocked. heart_1's sharp right turn is
-crossed so: its fitted sequence bends a little at every sample through the turn, no single
-shape follows more than one or two samples, but the straight robot carried from sample 12 to
-26 clears it. Shortcuts are searched only when the first pass, which follows every sample (the
-paper's fitted sequence), finds no sequence; the second pass lets a reshape take shapes from
-execution_shortcut_shape_window samples around it. Rigid moves are checked at poses spaced by
+rigid MPC drives it), where the move from n to n + 1 is blocked. Short ones cut the small
+bends the fit makes at every sample (heart_4: 2 reshapes where following every sample takes
+6). Where that finds no sequence, a second pass allows execution_fallback_skip_samples and
+takes reshape shapes from execution_fallback_shape_window samples around: heart_1's sharp
+right turn is crossed so. Its fitted sequence bends a little at every sample through the turn,
+no single shape follows more than one or two samples, but the straight robot carried from
+sample 12 to 26 clears it. The long shortcuts stay a fallback because they leave the fitted
+sequence far behind: with them the straight robot crosses heart_2-4 with no reshape at all. Rigid moves are checked at poses spaced by
 execution_check_step_m of body motion, end pose first, then coarse, then every pose.
 
 Speed: footprints are built for many configurations at once (footprint_parts) and checked with
@@ -388,7 +390,8 @@ class _Checker:
         self._screens: dict = {}
         self._static: dict = {}
         self._reaches: dict = {}
-        self.skip = 1
+        self.skip = params.planning.execution_skip_samples
+        self.fallback = False
         self._reshapes: dict = {}
         self.footprints = 0
 
@@ -518,8 +521,8 @@ def _search(checker: _Checker, key_rows: set, params: Params):
             if state.reach == goal_row and not needs_reshape(state.shape, c[goal_row, 3:5], params):
                 return state
         # Group the candidate reshapes by (state, shape): the rows it may happen at.
-        window = (plan.execution_shape_window if checker.skip < 2
-                  else plan.execution_shortcut_shape_window)
+        window = (plan.execution_fallback_shape_window if checker.fallback
+                  else plan.execution_shape_window)
         groups = {}
         for state in level:
             for row in state.rows:
@@ -614,10 +617,10 @@ def plan_execution(configurations, key_indices, start_configuration, goal_config
     key_rows = {0, len(candidates) - 1, *(int(n) + 1 for n in key_indices)}
     checker = _Checker(candidates, obstacles, workspace, params)
     state = _search(checker, key_rows, params)
-    if state is None and params.planning.execution_skip_samples > 1:
-        # Second pass with rigid shortcuts (module notes), where following every fitted
-        # sample finds no sequence.
-        checker.skip = params.planning.execution_skip_samples
+    if state is None:
+        # Second pass with long rigid shortcuts and a wider shape window (module notes).
+        checker.skip = params.planning.execution_fallback_skip_samples
+        checker.fallback = True
         state = _search(checker, key_rows, params)
     if state is None:
         keys = np.vstack([start, fitted[list(key_indices)], goal])

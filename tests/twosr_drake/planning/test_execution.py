@@ -188,3 +188,12 @@ def test_vectorized_clearances_bound_the_footprint_distance_from_below():
     capped = footprint_clearances(q, shapely.STRtree(obstacles), workspace, params, cap_m=cap)
     np.testing.assert_allclose(capped, np.minimum(mine, cap), atol=1e-12)
     assert np.any(mine > cap) and np.any((mine > 0) & (mine < cap))
+
+
+def test_heart_4_reshapes_about_as_rarely_as_the_paper_trial(plans):
+    # The paper's Heart 4 needed one deformation per segment. Following every fitted sample
+    # took 6 reshapes here (12 transitions of segment 1); short rigid shortcuts over the
+    # fit's small bends leave at most 3, recounted from the waypoints.
+    scenario, plan = plans["heart_4"]
+    reshapes = reshapes_of(plan.waypoints, scenario.params)
+    assert 1 <= len(reshapes) <= 3
