@@ -218,6 +218,10 @@ class PlanningParams:
             the path (coordination.leave_graph). Less left heart_1 with a turn onto the goal
             it could not round (21-24 mm residuals at 0.01 and 0.5); more let a straight leg
             skip heart_3's bent passage (and on 20-box arenas cut past box corners).
+        pivot_min_turn_deg: a corner of the smoothed route that still turns by more than this
+            at one vertex becomes a pivot, where the rigid robot stops, turns in place about
+            its middle point and goes on, when the disc its straight body sweeps there is free
+            (smoothing.find_pivots); arcs turn by a few degrees per vertex.
         execution_clearance_m: a shape block of the execution stage
             (twosr_drake.planning.execution) counts as clear when every footprint on it, its
             reshape included, keeps at least this distance from the un-inflated obstacles and walls, for the controller's
@@ -293,6 +297,7 @@ class PlanningParams:
     corner_radius_m: float = 0.1
     corner_simplify_tolerance_m: float = 0.003
     leave_search_robot_lengths: float = 1.0
+    pivot_min_turn_deg: float = 20.0
     execution_clearance_m: float = 0.005
     execution_reshape_swing: float = 0.4
     execution_beam_width: int = 8
@@ -320,7 +325,8 @@ class PlanningParams:
                      "merge_angle_deg", "zigzag_angle_deg", "section_split_deg",
                      "voronoi_resolution_m", "voronoi_curve_step_m", "fit_residual_limit_m",
                      "entry_max_turn_deg", "trim_tolerance_m", "corner_radius_m",
-                     "corner_simplify_tolerance_m", "leave_search_robot_lengths"):
+                     "corner_simplify_tolerance_m", "leave_search_robot_lengths",
+                     "pivot_min_turn_deg"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{where}.{name}", "must be > 0")
         if not self.execution_clearance_m >= 0:

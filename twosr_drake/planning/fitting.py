@@ -76,12 +76,15 @@ class FitResult:
     front: str
 
 
-def heading_targets(middle_path, front: str) -> np.ndarray:
+def heading_targets(middle_path, front: str, front_path=None, rear_path=None) -> np.ndarray:
     """gamma_n: tangent of the middle path at each sample, pointing towards the tail LU (rad).
 
     The paths run in the direction of travel, so the tangent points at the front LU; with the
     head in front the tail lies behind and gamma is the tangent turned by pi. Samples where the
-    path does not move take the tangent of the nearest moving sample.
+    path does not move take the tangent of the nearest moving sample; with front_path and
+    rear_path given, a sample whose middle point stands still between its neighbours (a turn
+    in place, coordination.place_on_route's pivots) takes the direction from its rear to its
+    front point instead.
     """
     middle_path = np.asarray(middle_path, dtype=float)
     if len(middle_path) < 2:
@@ -93,6 +96,13 @@ def heading_targets(middle_path, front: str) -> np.ndarray:
     nearest = np.flatnonzero(moving)
     pick = nearest[np.abs(np.arange(len(tangents))[:, None] - nearest[None, :]).argmin(axis=1)]
     tangents = tangents[pick]
+    if front_path is not None and rear_path is not None:
+        steps = np.linalg.norm(np.diff(middle_path, axis=0), axis=1) == 0.0
+        still = np.zeros(len(middle_path), dtype=bool)
+        still[:-1] |= steps
+        still[1:] |= steps
+        chord = np.asarray(front_path, dtype=float) - np.asarray(rear_path, dtype=float)
+        tangents = np.where(still[:, None], chord, tangents)
     travel = np.arctan2(tangents[:, 1], tangents[:, 0])
     return wrap_angle(travel + (np.pi if front == "head" else 0.0))
 
@@ -193,7 +203,7 @@ def fit_configurations(front_path, middle_path, rear_path, q_start, *, front: st
     reach = robot.connector_length_m + robot.lu_side_m
     scale = np.array([1.0, 1.0, length + reach, length * (length / 2 + reach),
                       length * (length / 2 + reach)])
-    gammas = heading_targets(paths[1], front)
+    gammas = heading_targets(paths[1], front, paths[0], paths[2])
 
     out = np.empty((n, 5))
     residuals = np.empty((n, 3))

@@ -11,6 +11,10 @@ which plans the controller's waypoints on the fitted configurations with the few
 
     plan.waypoints               # (w, 5), what VmmpTrajectorySource feeds the controller
 
+When the fit of stage 6 misses its targets, stages 5 and 6 run once more with turns in
+place at the sharp open corners (smoothing.smooth_route with pivots; their time is added to
+those stages), and the better fit is kept.
+
 The manipulandum counts as an obstacle. A stage that cannot produce its output raises
 PlanningError naming it.
 """
@@ -182,6 +186,18 @@ def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
                              front=control.front, params=params)
     timings["fitting"] = time.perf_counter() - clock
     worst = float(fit.residuals_m.max())
+    if not worst <= params.planning.fit_residual_limit_m:
+        # Addition: where the bent body cannot follow, turn the straight robot in place at the
+        # sharp open corners (smoothing.smooth_route with pivots), and fit again.
+        clock = time.perf_counter()
+        turned = smooth_route(coordinated, space, params, pivots=True)
+        timings["smoothing"] += time.perf_counter() - clock
+        clock = time.perf_counter()
+        refit = fit_configurations(turned.front, turned.middle, turned.rear, q_start,
+                                   front=control.front, params=params)
+        timings["fitting"] += time.perf_counter() - clock
+        if float(refit.residuals_m.max()) < worst:
+            smoothed, fit, worst = turned, refit, float(refit.residuals_m.max())
     if not worst <= params.planning.fit_residual_limit_m:
         n = int(np.argmax(fit.residuals_m.max(axis=1)))
         raise PlanningError("fitting", f"no feasible fit: control-point residual {worst * 1e3:.1f} mm "

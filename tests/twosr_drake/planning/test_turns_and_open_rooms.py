@@ -176,3 +176,25 @@ def test_an_open_arena_is_entered_straight_not_past_the_goal_and_back(seed):
     along = (plan.configurations[:, :2] - np.array(start[:2])) @ diagonal
     goal_along = (np.array(goal[:2]) - np.array(start[:2])) @ diagonal
     assert along.max() <= goal_along + 0.005
+
+
+def test_a_sharp_open_corner_is_turned_in_place():
+    # 100-box arena, seed 2: the route keeps a 68-degree corner in open space that rounding
+    # left sharp (two corners too close for arcs); the bent body missed it by 29 mm. The
+    # straight robot now stops there, turns in place about its middle point and goes on.
+    workspace, obstacles, start, goal = open_box_arena(100, 2)
+    scenario = scenario_of(workspace, obstacles, start, goal)
+    plan = plan_vmmp(scenario)
+    assert_plan_is_sound(plan, scenario, obstacles)
+    q = plan.configurations
+    still = np.linalg.norm(np.diff(q[:, :2], axis=0), axis=1) < 1e-3
+    turn = np.abs(np.angle(np.exp(1j * np.diff(q[:, 2]))))
+    in_place = np.flatnonzero(still & (turn > 0.1))
+    assert len(in_place) >= 2
+    # Swept while turning: every intermediate heading keeps the footprint off the boxes.
+    union = shapely.union_all(obstacles)
+    for k in in_place:
+        for t in np.linspace(0.0, 1.0, 6):
+            between = q[k] + t * np.r_[0.0, 0.0, np.angle(np.exp(1j * (q[k + 1, 2] - q[k, 2]))),
+                                       q[k + 1, 3:] - q[k, 3:]]
+            assert not robot_geometry(between, scenario.params.robot).footprint().intersects(union)
