@@ -146,8 +146,13 @@ def place_on_route(route: np.ndarray, route_s: np.ndarray, rear_end_m: float,
         u_in = _unit(route[k] - route[k - 1])
         u_out = _unit(route[k + 1] - route[k])
         info.append((float(route_s[k]), route[k], u_in, u_out))
-    pivot_s = [p[0] - d_mid for p in info if 0.0 < p[0] - d_mid < rear_end_m]
-    s_rear = np.unique(np.concatenate([s_rear, pivot_s]))
+    # The rear sample that puts the middle point on a pivot replaces the regular samples
+    # within half a spacing of it, so no two samples are closer than that.
+    pivot_s = np.array([p[0] - d_mid for p in info if 0.0 < p[0] - d_mid < rear_end_m])
+    if len(pivot_s):
+        near = np.abs(s_rear[:, None] - pivot_s[None, :]).min(axis=1)
+        keep = (near >= params.planning.rear_sample_spacing_m / 2) | (s_rear == 0.0) | (s_rear == rear_end_m)
+        s_rear = np.unique(np.concatenate([s_rear[keep], pivot_s]))
     out = {"front": [], "middle": [], "rear": []}
     for s_r in s_rear:
         s_m = s_r + d_mid
