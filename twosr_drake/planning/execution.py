@@ -310,6 +310,11 @@ _COARSE = 4
 first (a pruning order, not a tolerance: a move that clears there is checked at every pose)."""
 
 
+_CHUNK = 32
+"""Sample-to-sample moves a reach checks per batch (a batching size, not a tolerance: the
+reach is the same for any value; larger batches cut the per-call overhead on long routes)."""
+
+
 def check_poses(pose_from, pose_to, params: Params, body_radius_m: float) -> np.ndarray:
     """(m, 3) poses from pose_from (excluded) to pose_to (included) at which to check a move.
 
@@ -465,9 +470,8 @@ class _Checker:
         last = len(self.candidates) - 1
         came_from = {row: (row, np.inf)}
         far = row
-        chunk = 8
         while far < last:
-            pairs = [(i, i + 1) for i in range(far, min(far + chunk, last))]
+            pairs = [(i, i + 1) for i in range(far, min(far + _CHUNK, last))]
             values = self.moves(shape, pairs)
             clear = values >= self.margin
             if clear[0] or skip < 2:
@@ -558,9 +562,9 @@ def _search(checker: _Checker, key_rows: set, params: Params):
                         wanted.setdefault((row, shape), []).append((state, shape_row))
         keys = list(wanted)
         # The moves every key's reach starts with, in one batch: up to the first row beyond
-        # its state's reach (or 8 samples with shortcuts).
+        # its state's reach (or _CHUNK samples with shortcuts).
         ahead = {(row, shape): (min(wanted[(row, shape)][0][0].reach + 1, goal_row)
-                                if skip < 2 else min(row + 8, goal_row)) for row, shape in keys}
+                                if skip < 2 else min(row + _CHUNK, goal_row)) for row, shape in keys}
         checker.many_moves([(shape, i, i + 1) for (row, shape), end in ahead.items()
                             for i in range(row, end)])
         options = {}
