@@ -24,11 +24,13 @@ class VmmpTrajectorySource(LeafSystem):
         waypoint_index (1): index of the current waypoint (the number of waypoints once
             the plan is complete).
 
-    Discrete state: the waypoint index and the last sampled target_reached, updated every
-    params.planning.source_update_period_s. The index moves on a rising edge only, so one
-    arrival advances by one waypoint however long the controller holds target_reached high.
-    Every output reads state only: the loop with the controller builds without an
-    algebraic loop.
+    Discrete state: the waypoint index, the last sampled target_reached and the time of the
+    last advance, updated every params.planning.source_update_period_s. The index moves on a
+    rising edge, so one arrival advances by one waypoint; and when target_reached stays high
+    for params.planning.source_settle_s after an advance (the controller has judged the new
+    waypoint and finds it reached too), it moves again rather than waiting for an edge that
+    never comes. Every output reads state only: the loop with the controller builds without
+    an algebraic loop.
 
     Args:
         waypoints: (w, 5) waypoints in order, e.g. VmmpPlan.waypoints.
@@ -44,6 +46,8 @@ class VmmpTrajectorySource(LeafSystem):
         self._reached_port = self.DeclareVectorInputPort("target_reached", 1)
         self._index_index = self.DeclareDiscreteState(1)
         self._last_input_index = self.DeclareDiscreteState(1)
+        self._advanced_at_index = self.DeclareDiscreteState(1)
+        self._settle_s = params.planning.source_settle_s
         self.DeclarePeriodicDiscreteUpdateEvent(
             params.planning.source_update_period_s, 0.0, self._update)
         index_only = {self.discrete_state_ticket(self._index_index)}
@@ -65,10 +69,14 @@ class VmmpTrajectorySource(LeafSystem):
         reached = self._reached_port.Eval(context)[0] > 0.5
         was_reached = context.get_discrete_state(self._last_input_index).get_value()[0] > 0.5
         index = self._index(context)
-        if reached and not was_reached:
-            index = min(index + 1, len(self._waypoints))
+        now = context.get_time()
+        advanced_at = context.get_discrete_state(self._advanced_at_index).get_value()[0]
+        settled = was_reached and now - advanced_at >= self._settle_s
+        if reached and (not was_reached or settled) and index < len(self._waypoints):
+            index, advanced_at = index + 1, now
         discrete_state.get_mutable_vector(self._index_index).SetFromVector([float(index)])
         discrete_state.get_mutable_vector(self._last_input_index).SetFromVector([float(reached)])
+        discrete_state.get_mutable_vector(self._advanced_at_index).SetFromVector([advanced_at])
         return EventStatus.Succeeded()
 
     def _calc_reference(self, context, output: BasicVector):

@@ -192,6 +192,11 @@ class PlanningParams:
             each step lies in (step/2, step], above 0.018 m, 0.05 rad and 1 1/m.
         source_update_period_s: period at which the trajectory source samples
             target_reached (the controller's period).
+        source_settle_s: a target_reached held high this long after the source advanced
+            also advances it: the next waypoint was already reached, so no rising edge will
+            come. It must exceed two controller periods: the controller first reads the new
+            waypoint one period after the advance, and its answer reaches the source one
+            period later.
         voronoi_resolution_m: grid step of pyvoronoi's integer input coordinates; boundaries
             are snapped to it before the diagram is built.
         voronoi_curve_step_m: largest spacing of the points that discretize a Voronoi edge
@@ -288,6 +293,7 @@ class PlanningParams:
     waypoint_step_rad: float = 0.25
     waypoint_step_per_m: float = 4.0
     source_update_period_s: float = 0.1
+    source_settle_s: float = 0.3
     voronoi_resolution_m: float = 1e-5
     voronoi_curve_step_m: float = 0.005
     front_tie_ratio: float = 0.1
@@ -316,7 +322,8 @@ class PlanningParams:
                 raise ConfigError(f"{where}.{name}", "must be >= 0")
         for name in ("fit_smoothing_position_m", "fit_smoothing_heading_rad",
                      "fit_smoothing_curvature_per_m", "fit_tolerance", "waypoint_step_m",
-                     "waypoint_step_rad", "waypoint_step_per_m", "source_update_period_s"):
+                     "waypoint_step_rad", "waypoint_step_per_m", "source_update_period_s",
+                     "source_settle_s"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{where}.{name}", "must be > 0")
         if self.fit_max_iterations < 1:
@@ -757,6 +764,9 @@ class Params:
         self.hardware.validate("hardware")
         self.control.validate("control")
         self.animation.validate("animation")
+        if not self.planning.source_settle_s > 2 * self.control.control_period_s:
+            raise ConfigError("planning.source_settle_s",
+                              "must exceed two control periods (control.control_period_s)")
 
 
 def load_params(filename: str | Path | None = None, *, data: str | None = None,

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from pydrake.systems.analysis import Simulator
 
-from twosr_drake.params import Params
+from twosr_drake.errors import ConfigError
+from twosr_drake.params import Params, load_params
 from twosr_drake.planning.keyconfigs import interpolate_key_configurations
 from twosr_drake.systems.vmmp_source import VmmpTrajectorySource
 
@@ -83,3 +85,29 @@ def test_simulator_samples_at_the_update_period():
     reference, _, index = outputs(source, context)
     assert index == 2
     np.testing.assert_allclose(reference, [0.1, 0, 0, 0, 0], atol=1e-12)
+
+
+def test_a_waypoint_already_reached_does_not_stall_the_plan():
+    """Two waypoints within the arrival tolerance: target_reached never falls between them."""
+    params = Params()
+    close = np.array([[0.0, 0.0, 0.0, 0.0, 0.0], [0.01, 0.0, 0.0, 3.0, 0.0], [0.02, 0, 0, 3.0, 0]])
+    source = VmmpTrajectorySource(close, params)
+    simulator = Simulator(source)
+    context = simulator.get_mutable_context()
+    source.get_input_port().FixValue(context, [1.0])
+    period, settle = params.planning.source_update_period_s, params.planning.source_settle_s
+    simulator.AdvanceTo(0.5 * period)          # the edge at t = 0 advances once
+    assert outputs(source, context)[2] == 1
+    simulator.AdvanceTo(settle - 0.5 * period)  # still high, but the controller's answer may be stale
+    assert outputs(source, context)[2] == 1
+    simulator.AdvanceTo(settle + 0.5 * period)  # high for the settle time: the next one was reached
+    assert outputs(source, context)[2] == 2
+    simulator.AdvanceTo(3 * settle)
+    reference, complete, index = outputs(source, context)
+    assert (complete, index) == (1.0, 3)
+    np.testing.assert_allclose(reference, close[-1])
+
+
+def test_settle_time_must_exceed_two_control_periods():
+    with pytest.raises(ConfigError, match="planning.source_settle_s"):
+        load_params(data="planning: {source_settle_s: 0.15}")
