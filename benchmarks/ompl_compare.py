@@ -9,8 +9,8 @@ random arenas of 20 and 60 boxes of 0.16 x 0.10 m (10 % of the floor covered).
 
 Reported per scene: success rate, planning time (median over the successful runs), and the
 minimum clearance of the result (m; the footprint's distance to obstacles and walls along the
-path: RRTConnect's path densely interpolated, VMMP's fitted configurations and the waypoints
-the trajectory source interpolates between its key configurations).
+path: RRTConnect's path densely interpolated, VMMP's fitted configurations and the executed
+waypoints the trajectory source feeds the controller, VmmpPlan.waypoints).
 
     python benchmarks/ompl_compare.py [--runs 3] [--time-limit-s 10] [--arenas 2]
 
@@ -33,7 +33,6 @@ from twosr_drake.geometry import robot_geometry
 from twosr_drake.params import Params
 from twosr_drake.planning import pipeline
 from twosr_drake.planning.errors import PlanningError
-from twosr_drake.planning.keyconfigs import interpolate_key_configurations
 from twosr_drake.scenario import Goal, Obstacle, Scenario, Workspace, load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
@@ -142,8 +141,7 @@ def plan_with_vmmp(scenario: Scenario, params: Params):
     except PlanningError as error:
         return False, time.perf_counter() - clock, None, None, str(error)
     elapsed = time.perf_counter() - clock
-    waypoints = interpolate_key_configurations(plan.key_configurations, params=params)
-    return True, elapsed, plan.configurations, waypoints, ""
+    return True, elapsed, plan.configurations, plan.waypoints, ""
 
 
 def min_clearance(check: Footprint, configurations) -> float:

@@ -215,6 +215,11 @@ def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
     execution = plan_execution(fit.configurations, keys.indices, q_start, q_goal, obstacles,
                                bounds, params)
     timings["execution"] = time.perf_counter() - clock
+    if execution.fallback and execution.min_clearance_m <= 0.0:
+        # Interpolating Q* is the last resort; waypoints that touch an obstacle are no plan.
+        raise PlanningError("execution", "no collision-free waypoint sequence: neither shape "
+                            "blocks nor the interpolated key configurations clear the obstacles "
+                            f"(min clearance {1e3 * execution.min_clearance_m:.1f} mm)")
 
     return VmmpPlan(params=params, space=space, graph=graph, traversable=traversable,
                     control_paths=control, coordinated=coordinated, smoothed=smoothed,

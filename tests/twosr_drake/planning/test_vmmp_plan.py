@@ -19,7 +19,8 @@ import shapely
 from shapely.geometry import box
 
 from twosr_drake.geometry import control_points, robot_geometry
-from twosr_drake.planning import PlanningError, plan_vmmp
+from twosr_drake.planning import PlanningError, pipeline, plan_vmmp
+from twosr_drake.planning.execution import ExecutionPlan
 from twosr_drake.planning.keyconfigs import interpolate_key_configurations
 from twosr_drake.planning.plotting import write_plan_figures
 from twosr_drake.scenario import load_scenario
@@ -113,3 +114,15 @@ def test_no_passage_raises_planning_error_naming_the_stage():
         plan_vmmp(scenario)
     assert info.value.stage == "paths"
     assert str(info.value).startswith("paths: ") and "reachable" in str(info.value)
+
+
+def test_colliding_fallback_waypoints_raise_planning_error_naming_execution(monkeypatch):
+    """The last-resort interpolation of Q* is refused when its waypoints touch an obstacle."""
+    def colliding(configurations, *args, **kwargs):
+        return ExecutionPlan(waypoints=np.asarray(configurations), blocks=[], reshape_waypoints=[],
+                             min_clearance_m=0.0, fallback=True)
+
+    monkeypatch.setattr(pipeline, "plan_execution", colliding)
+    with pytest.raises(PlanningError) as raised:
+        plan_vmmp(load_scenario(SCENARIOS / "heart_4.yaml"))
+    assert raised.value.stage == "execution"
