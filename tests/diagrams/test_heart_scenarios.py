@@ -13,7 +13,6 @@ sample finds no sequence.
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,19 +21,14 @@ from shapely.geometry import box
 
 from twosr_drake.diagrams.simulation import simulate
 from twosr_drake.geometry import robot_geometry, wrap_angle
-from twosr_drake.scenario import load_scenario
 
-SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 HEARTS = ["heart_1", "heart_2", "heart_3", "heart_4"]
 
 
 @pytest.fixture(scope="module")
-def runs():
-    out = {}
-    for name in HEARTS:
-        scenario = load_scenario(SCENARIOS / f"{name}.yaml")
-        out[name] = (scenario, simulate(scenario))
-    return out
+def runs(heart_plans):
+    return {name: (scenario, simulate(scenario, plan=plan))
+            for name, (scenario, plan) in heart_plans.items()}
 
 
 @pytest.mark.parametrize("name", HEARTS)

@@ -59,7 +59,7 @@ import dataclasses as dc
 import numpy as np
 import shapely
 
-from twosr_drake.geometry import SIGMA, robot_geometry, segment_end, wrap_angle
+from twosr_drake.geometry import SIGMA, segment_end, wrap_angle
 from twosr_drake.control.supervisor import Supervisor
 from twosr_drake.params import Params
 from twosr_drake.planning.keyconfigs import interpolate_key_configurations

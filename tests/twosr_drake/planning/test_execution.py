@@ -7,7 +7,6 @@ the supervisor's own rule (|dkappa| > dkappa_min on some segment).
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,13 +15,10 @@ from shapely.geometry import box
 
 from twosr_drake.geometry import robot_geometry, segment_end, wrap_angle
 from twosr_drake.params import Params
-from twosr_drake.planning import plan_vmmp
 from twosr_drake.planning.execution import (end_fixed_configuration, footprint_clearances,
                                             plan_execution, reshape_configurations,
                                             supervised_shape)
-from twosr_drake.scenario import load_scenario
 
-SCENARIOS = Path(__file__).resolve().parents[3] / "scenarios"
 HEARTS = [f"heart_{i}" for i in range(1, 5)]
 # The paper's heart trials needed 1-5 deformations per segment; a plan with more reshapes than
 # this cannot finish in the trials' 2.5-11 minutes (each reshape takes 50-180 s).
@@ -30,12 +26,8 @@ MAX_RESHAPES = 6
 
 
 @pytest.fixture(scope="module")
-def plans():
-    out = {}
-    for name in HEARTS:
-        scenario = load_scenario(SCENARIOS / f"{name}.yaml")
-        out[name] = (scenario, plan_vmmp(scenario))
-    return out
+def plans(heart_plans):
+    return heart_plans
 
 
 def reshapes_of(waypoints, params):

@@ -32,12 +32,8 @@ FINAL_RESIDUAL_BOUND_M = 0.002
 
 
 @pytest.fixture(scope="module")
-def plans():
-    out = {}
-    for name in HEARTS:
-        scenario = load_scenario(SCENARIOS / f"{name}.yaml")
-        out[name] = (scenario, plan_vmmp(scenario))
-    return out
+def plans(heart_plans):
+    return heart_plans
 
 
 def obstacles_of(scenario):
