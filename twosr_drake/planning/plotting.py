@@ -48,6 +48,12 @@ def _robot(ax, q, plan: VmmpPlan, **style) -> None:
         ax.plot(*_polygon_xy(g), **style)
 
 
+def _save(fig, path: Path) -> Path:
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
 def write_plan_figures(plan: VmmpPlan, scenario, out_dir) -> list[Path]:
     """Write the plan's figures into out_dir (created if missing); returns the files written."""
     out = Path(out_dir)
@@ -70,9 +76,7 @@ def write_plan_figures(plan: VmmpPlan, scenario, out_dir) -> list[Path]:
     ax.plot([], [], color="tab:blue", label="traversable passages")
     ax.legend(loc="lower left", fontsize=7)
     ax.set_title(f"{scenario.name}: Voronoi analysis")
-    written.append(out / "voronoi.png")
-    fig.savefig(written[-1], dpi=120, bbox_inches="tight")
-    plt.close(fig)
+    written.append(_save(fig, out / "voronoi.png"))
 
     fig, ax = plt.subplots(figsize=(6, 8))
     _base(ax, plan, scenario)
@@ -84,9 +88,7 @@ def write_plan_figures(plan: VmmpPlan, scenario, out_dir) -> list[Path]:
         ax.plot(*path.T, "-", color=_PATH_COLORS[name], lw=1.4, label=f"{name} CP, smoothed")
     ax.legend(loc="lower left", fontsize=7)
     ax.set_title(f"{scenario.name}: control-point paths (front = {plan.front} LU)")
-    written.append(out / "paths.png")
-    fig.savefig(written[-1], dpi=120, bbox_inches="tight")
-    plt.close(fig)
+    written.append(_save(fig, out / "paths.png"))
 
     fig, ax = plt.subplots(figsize=(6, 8))
     _base(ax, plan, scenario)
@@ -98,7 +100,5 @@ def write_plan_figures(plan: VmmpPlan, scenario, out_dir) -> list[Path]:
         ax.annotate(str(i + 1), q[:2], fontsize=7, color=c)
     ax.legend(loc="lower left", fontsize=7)
     ax.set_title(f"{scenario.name}: key configurations Q* ({len(plan.key_configurations)})")
-    written.append(out / "key_configurations.png")
-    fig.savefig(written[-1], dpi=120, bbox_inches="tight")
-    plt.close(fig)
+    written.append(_save(fig, out / "key_configurations.png"))
     return written
