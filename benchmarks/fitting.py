@@ -7,6 +7,7 @@ measures the fit time per configuration, the control-point residuals and the cur
 against the known truth.
 
     python benchmarks/fitting.py [--sequences 16] [--samples 120] [--lambda-kappa 0.005]
+                                 [--solver slsqp snopt]
 """
 
 from __future__ import annotations
@@ -84,19 +85,26 @@ def main(argv=None) -> None:
     parser.add_argument("--samples", type=int, default=120)
     parser.add_argument("--lambda-kappa", type=float, nargs="*", default=None,
                         help="fit_lambda_kappa values to compare (default: the params value)")
+    parser.add_argument("--solver", nargs="*", default=None, choices=["slsqp", "snopt"],
+                        help="fit solvers to compare (default: the params value)")
     args = parser.parse_args(argv)
     base = Params()
-    for lam in args.lambda_kappa or [base.planning.fit_lambda_kappa]:
-        params = dc.replace(base, planning=dc.replace(base.planning, fit_lambda_kappa=lam))
-        r = run(params, args.sequences, args.samples)
-        print(f"lambda_kappa {lam:g}: {r['configurations']} configurations, "
-              f"time {r['time_ms_median']:.2f} ms median / {r['time_ms_p95']:.2f} ms p95, "
-              f"residual {r['residual_mm_median']:.3f} / {r['residual_mm_p95']:.3f} / "
-              f"{r['residual_mm_max']:.3f} mm (median / p95 / max), "
-              f"|kappa error| {r['kappa_err_median']:.3f} / {r['kappa_err_p95']:.3f} / "
-              f"{r['kappa_err_max']:.3f} 1/m, on |kappa| > eta {r['kappa_err_bent_median']:.3f} 1/m "
-              f"median, |theta error| {r['heading_err_p95']:.3f} p95 / {r['heading_err_max']:.3f} max rad, "
-              f"unconverged {r['unconverged']}")
+    for solver in args.solver or [base.planning.fit_solver]:
+        for lam in args.lambda_kappa or [base.planning.fit_lambda_kappa]:
+            params = dc.replace(base, planning=dc.replace(base.planning, fit_lambda_kappa=lam,
+                                                          fit_solver=solver))
+            report(solver, lam, run(params, args.sequences, args.samples))
+
+
+def report(solver: str, lam: float, r: dict) -> None:
+    print(f"{solver}, lambda_kappa {lam:g}: {r['configurations']} configurations, "
+          f"time {r['time_ms_median']:.2f} ms median / {r['time_ms_p95']:.2f} ms p95, "
+          f"residual {r['residual_mm_median']:.3f} / {r['residual_mm_p95']:.3f} / "
+          f"{r['residual_mm_max']:.3f} mm (median / p95 / max), "
+          f"|kappa error| {r['kappa_err_median']:.3f} / {r['kappa_err_p95']:.3f} / "
+          f"{r['kappa_err_max']:.3f} 1/m, on |kappa| > eta {r['kappa_err_bent_median']:.3f} 1/m "
+          f"median, |theta error| {r['heading_err_p95']:.3f} p95 / {r['heading_err_max']:.3f} max rad, "
+          f"unconverged {r['unconverged']}")
 
 
 if __name__ == "__main__":

@@ -181,6 +181,8 @@ class PlanningParams:
         fit_smoothing_curvature_per_m: eps of the smooth |kappa_j|.
         fit_max_iterations: SLSQP iteration limit per configuration.
         fit_tolerance: SLSQP ftol, the precision goal on the fit cost.
+        fit_solver: "slsqp" (scipy, the default) or "snopt" (Drake MathematicalProgram with
+            the same cost and analytic gradient); benchmarks/fitting.py --solver compares them.
         key_curvature_eta_per_m: eta, curvature extrema count only where |kappa| > eta (eq. 21).
         key_flat_epsilon_per_m: epsilon, mean |dkappa/dn| below which a region is flat (eq. 22).
         key_flat_min_samples: minimum length of a flat region, in samples.
@@ -285,6 +287,7 @@ class PlanningParams:
     fit_smoothing_curvature_per_m: float = 0.01
     fit_max_iterations: int = 100
     fit_tolerance: float = 1e-9
+    fit_solver: str = "slsqp"
     key_curvature_eta_per_m: float = 5.0
     key_flat_epsilon_per_m: float = 0.5
     key_flat_min_samples: int = 5
@@ -326,6 +329,8 @@ class PlanningParams:
                      "source_settle_s"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{where}.{name}", "must be > 0")
+        if self.fit_solver not in ("slsqp", "snopt"):
+            raise ConfigError(f"{where}.fit_solver", f"must be 'slsqp' or 'snopt', got {self.fit_solver!r}")
         if self.fit_max_iterations < 1:
             raise ConfigError(f"{where}.fit_max_iterations", "must be >= 1")
         for name in ("rear_sample_spacing_m", "fit_position_bound_m", "fit_heading_bound_rad",

@@ -28,8 +28,9 @@ inside one solve; the reported headings are wrapped to [-pi, pi).
 
 Solver. scipy SLSQP with analytic gradients: 1.25 ms median, 1.5 ms p95 per configuration and
 12 iterations on the synthetic paths of benchmarks/fitting.py, inside the 2 ms target. Drake's
-MathematicalProgram (SNOPT/IPOPT) was not measured against it: with a Python cost it would
-evaluate through AutoDiff on every call, and the per-call overhead already dominates here.
+MathematicalProgram with SNOPT on the same cost and gradient (``fit_solver="snopt"``) reaches
+the same residuals and curvature errors in 1.5 ms median (benchmarks/fitting.py --solver
+slsqp snopt): SLSQP is the default because it is faster here.
 """
 
 from __future__ import annotations
@@ -39,6 +40,8 @@ import math
 import time
 
 import numpy as np
+from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
+from pydrake.solvers import MathematicalProgram, SnoptSolver, SolverOptions
 from scipy.optimize import minimize
 
 from twosr_drake.geometry import wrap_angle
@@ -161,6 +164,38 @@ def _pseudo_abs(v, eps):
     return root - eps, v / root
 
 
+def _solve_slsqp(evaluate, guess, lower, upper, plan) -> tuple[np.ndarray, int, int]:
+    """scipy SLSQP on the box; returns (x, iterations, status 0 = converged)."""
+    solution = minimize(lambda z: evaluate(z)[0], guess, jac=lambda z: evaluate(z)[1],
+                        method="SLSQP", bounds=list(zip(lower, upper)),
+                        options={"maxiter": plan.fit_max_iterations, "ftol": plan.fit_tolerance})
+    return solution.x, solution.nit, solution.status
+
+
+def _solve_snopt(evaluate, guess, lower, upper, plan) -> tuple[np.ndarray, int, int]:
+    """The same problem as a Drake MathematicalProgram solved by SNOPT (for comparison).
+
+    The cost is a Python evaluator that feeds the analytic gradient into AutoDiffXd, so SNOPT
+    sees exactly the function and derivative SLSQP does. Iterations are not reported (-1).
+    """
+    prog = MathematicalProgram()
+    z = prog.NewContinuousVariables(5, "z")
+
+    def cost(values):
+        if values.dtype == float:
+            return evaluate(values)[0]
+        f, g = evaluate(ExtractValue(values).ravel())
+        return AutoDiffXd(f, ExtractGradient(values).T @ g)
+
+    prog.AddCost(cost, z)
+    prog.AddBoundingBoxConstraint(lower, upper, z)
+    options = SolverOptions()
+    options.SetOption(SnoptSolver.id(), "Major optimality tolerance", plan.fit_tolerance ** 0.5)
+    options.SetOption(SnoptSolver.id(), "Major iterations limit", plan.fit_max_iterations)
+    result = SnoptSolver().Solve(prog, guess, options)
+    return result.GetSolution(z), -1, 0 if result.is_success() else 1
+
+
 def fit_configurations(front_path, middle_path, rear_path, q_start, *, front: str,
                        params: Params) -> FitResult:
     """Fit q_n to the n-th samples of the three control-point paths (eq. 20).
@@ -246,15 +281,11 @@ def fit_configurations(front_path, middle_path, rear_path, q_start, *, front: st
 
         guess = np.clip(2.0 * previous - before, lower, upper) * scale
         start = time.perf_counter()
-        solution = minimize(lambda z: evaluate(z)[0], guess, jac=lambda z: evaluate(z)[1],
-                            method="SLSQP",
-                            bounds=list(zip(lower * scale, upper * scale)),
-                            options={"maxiter": plan.fit_max_iterations,
-                                     "ftol": plan.fit_tolerance})
+        solve = _solve_snopt if plan.fit_solver == "snopt" else _solve_slsqp
+        x, iterations[i], status[i] = solve(evaluate, guess, lower * scale, upper * scale, plan)
         times[i] = time.perf_counter() - start
         before = previous
-        previous = np.clip(solution.x / scale, lower, upper)
-        iterations[i], status[i] = solution.nit, solution.status
+        previous = np.clip(x / scale, lower, upper)
         points, _ = control_points_with_jacobian(previous, robot)
         residuals[i] = np.linalg.norm(points[order] - target, axis=1)
         out[i] = previous

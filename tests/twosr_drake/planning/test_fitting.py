@@ -103,6 +103,20 @@ def test_recovers_known_bending_sequence(front, ref):
     check_recovery(fit, truth)
 
 
+def test_snopt_variant_recovers_the_same_sequence(ref):
+    """fit_solver = "snopt" (Drake MathematicalProgram) solves the same problem."""
+    n = 30
+    s = np.linspace(0, 1, n)
+    ramp = np.clip(5 * s, 0, 1)
+    truth = known_sequence(n, "tail", travel=0.3 + 0.8 * np.sin(2 * math.pi * s),
+                           kappa1=ramp * 0.6 * ref.LIMIT * np.sin(2 * math.pi * s),
+                           kappa2=ramp * 0.5 * ref.LIMIT * np.cos(2 * math.pi * s))
+    params = Params()
+    params.planning.fit_solver = "snopt"
+    fit = fit_configurations(*paths(truth, "tail", ref), truth[0], front="tail", params=params)
+    check_recovery(fit, truth)
+
+
 def test_wraps_heading_across_pi(ref):
     """A path heading west, its tangent swinging across +-pi: no 2 pi jumps in the fit."""
     n = 50
