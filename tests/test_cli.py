@@ -63,3 +63,12 @@ def test_plan_without_passage_names_the_stage(tmp_path, repo_root, capsys):
     assert main(["plan", str(repo_root / "scenarios" / "no_passage.yaml"), "--out", str(tmp_path)]) == 3
     err = capsys.readouterr().err
     assert "planning failed" in err and "paths" in err
+
+
+def test_simulate_a_cluttered_scenario_plans_and_lists_the_planner_figures(tmp_path, repo_root, capsys):
+    out = tmp_path / "heart"
+    assert main(["simulate", str(repo_root / "scenarios" / "heart_4.yaml"), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "goal_reached" in printed
+    for name in ("voronoi.png", "paths.png", "key_configurations.png", "overview.png"):
+        assert (out / name).stat().st_size > 0 and name in printed

@@ -52,18 +52,18 @@ def _simulate(args) -> int:
         if bar is not None:
             bar.update(t_s - bar.n)
 
-    plan = None
+    plan, plan_files = None, []
     if needs_plan(scenario, args.controller):
         from twosr_drake.planning import plan_vmmp
         from twosr_drake.planning.plotting import write_plan_figures
 
         plan = plan_vmmp(scenario, params=scenario.params)
-        write_plan_figures(plan, scenario, args.out)
+        plan_files = write_plan_figures(plan, scenario, args.out)
     diagram = make_simulation_diagram(scenario, controller=args.controller, plan=plan)
     log = run_simulation(diagram, scenario, end_s, progress=progress)
     if bar is not None:
         bar.close()
-    files = write_report(log, diagram, scenario, args.out)
+    files = write_report(log, diagram, scenario, args.out) + plan_files
     if args.animate:
         from twosr_drake.diagrams.animation import write_animation
 
