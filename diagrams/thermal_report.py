@@ -39,6 +39,9 @@ phase flips, and at 1e-6 the flips land within microseconds of the closed form."
 TAIL_S = 20.0
 """Simulated time kept after the last solidification of a cycle, to show the sensor settle."""
 
+HOLD_S = 60.0
+"""Default time both segments are held flexible in the cycle (s)."""
+
 
 def _add_loop(builder: DiagramBuilder, params: Params, request_port):
     fsm = builder.AddNamedSystem("stiffness_fsm", StiffnessFSM(params.fsm))
@@ -116,7 +119,7 @@ def _round_up(t: float, period: float) -> float:
 
 
 def run_thermal_cycle(params: Params | None = None, out_dir: str | Path = ".", *,
-                      start_degC: float | None = None, hold_s: float = 60.0,
+                      start_degC: float | None = None, hold_s: float = HOLD_S,
                       accuracy: float = ACCURACY, filename: str = "thermal_cycle.png"
                       ) -> ThermalCycleResult:
     """Melt both segments, hold them flexible, solidify them; plot and measure the run.

@@ -76,7 +76,7 @@ def _simulate(args) -> int:
 
 
 def _thermal(args) -> int:
-    from twosr_drake.diagrams.thermal_report import run_thermal_cycle
+    from twosr_drake.diagrams.thermal_report import HOLD_S, run_thermal_cycle
     from twosr_drake.params import Params, load_params
 
     params = load_params(args.params) if args.params else Params()
@@ -87,9 +87,10 @@ def _thermal(args) -> int:
             fsm.sensor_min_degC <= args.start_temperature <= fsm.max_temperature_degC):
         raise ConfigError("--start-temperature", f"must lie in [{fsm.sensor_min_degC}, "
                           f"{fsm.max_temperature_degC}] degC, got {args.start_temperature}")
-    if not args.hold >= 0:
-        raise ConfigError("--hold", f"must be >= 0 s, got {args.hold}")
-    result = run_thermal_cycle(params, args.out, start_degC=args.start_temperature, hold_s=args.hold)
+    hold_s = HOLD_S if args.hold is None else args.hold
+    if not hold_s >= 0:
+        raise ConfigError("--hold", f"must be >= 0 s, got {hold_s}")
+    result = run_thermal_cycle(params, args.out, start_degC=args.start_temperature, hold_s=hold_s)
     for j in (0, 1):
         print(f"segment {j + 1}: rigid->flexible {result.melt_duration_s[j]:.1f} s, "
               f"flexible->rigid {result.solidify_duration_s[j]:.1f} s, "
@@ -142,7 +143,8 @@ def build_parser() -> argparse.ArgumentParser:
     thermal.add_argument("--params", type=Path, default=None, help="parameter YAML overrides")
     thermal.add_argument("--start-temperature", type=float, default=None,
                          help="start temperature of both segments (degC; default ambient)")
-    thermal.add_argument("--hold", type=float, default=60.0, help="seconds held flexible")
+    thermal.add_argument("--hold", type=float, default=None,
+                         help="seconds held flexible (default: thermal_report.HOLD_S)")
     thermal.add_argument("--out", type=Path, default=Path("out"), help="output directory")
     thermal.set_defaults(run=_thermal)
 
