@@ -30,6 +30,13 @@ def plans(heart_plans):
     return heart_plans
 
 
+def room_and_obstacles(scenario):
+    """The workspace box and the union of the un-inflated obstacles and the manipulandum."""
+    ws = scenario.workspace
+    room = box(ws.x_min, ws.y_min, ws.x_max, ws.y_max)
+    return room, shapely.union_all(scenario.obstacle_polygons() + [scenario.manipulandum_polygon()])
+
+
 def reshapes_of(waypoints, params):
     dk = np.abs(np.diff(waypoints[:, 3:5], axis=0)).max(axis=1)
     return np.flatnonzero(dk > params.control.dkappa_min_per_m) + 1
@@ -39,9 +46,7 @@ def reshapes_of(waypoints, params):
 def test_waypoints_are_collision_free_and_end_on_the_goal(plans, name):
     scenario, plan = plans[name]
     params = scenario.params
-    ws = scenario.workspace
-    room = box(ws.x_min, ws.y_min, ws.x_max, ws.y_max)
-    union = shapely.union_all(scenario.obstacle_polygons() + [scenario.manipulandum_polygon()])
+    room, union = room_and_obstacles(scenario)
     waypoints = plan.waypoints
     for i, q in enumerate(waypoints):
         footprint = robot_geometry(q, params.robot).footprint()
@@ -137,9 +142,7 @@ def test_rigid_moves_between_waypoints_sweep_clear(plans, name):
     # (rigid shortcuts included): every pose of a dense interpolation is collision-free.
     scenario, plan = plans[name]
     params = scenario.params
-    ws = scenario.workspace
-    room = box(ws.x_min, ws.y_min, ws.x_max, ws.y_max)
-    union = shapely.union_all(scenario.obstacle_polygons() + [scenario.manipulandum_polygon()])
+    room, union = room_and_obstacles(scenario)
     w = plan.waypoints
     for a, b in zip(w[:-1], w[1:]):
         if np.abs(b[3:5] - a[3:5]).max() > 0:
