@@ -43,18 +43,20 @@ class HybridKinematicPlant(LeafSystem):
             for j in (0, 1) for side, sign in (("upper", 1.0), ("lower", -1.0))]
 
     def _inputs(self, context):
+        """q, mode, J(q, mode) and the applied command, J evaluated once."""
         q = context.get_continuous_state_vector().CopyToVector()
         u = self._velocity_port.Eval(context)
         mode = StiffnessMode.from_stiffness(self._stiffness_port.Eval(context))
-        return q, mode, applied_command(q, mode, u, self._params)
+        jac = jacobian(q, mode, self._params)
+        return q, mode, jac, applied_command(q, mode, u, self._params, jac=jac)
 
     def DoCalcTimeDerivatives(self, context, derivatives):
-        q, mode, u = self._inputs(context)
-        derivatives.get_mutable_vector().SetFromVector(jacobian(q, mode, self._params) @ u)
+        _, _, jac, u = self._inputs(context)
+        derivatives.get_mutable_vector().SetFromVector(jac @ u)
 
     def _calc_wheel_velocities(self, context, output):
-        q, mode, u = self._inputs(context)
-        output.SetFromVector(wheel_map(q, mode, self._params) @ u)
+        q, mode, jac, u = self._inputs(context)
+        output.SetFromVector(wheel_map(q, mode, self._params, jac=jac) @ u)
 
     def DoGetWitnessFunctions(self, context):
         return self._witnesses

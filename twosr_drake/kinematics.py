@@ -178,13 +178,18 @@ def wheel_drive_directions(q: Sequence[float], params: RobotParams | None = None
     return np.array([tangent(a) for a in angles])
 
 
-def wheel_map(q: Sequence[float], s, params: RobotParams | None = None) -> np.ndarray:
-    """The 4x5 map W(q, s) from u to wheel angular velocities (rad/s): w = W u."""
+def wheel_map(q: Sequence[float], s, params: RobotParams | None = None, *,
+              jac: np.ndarray | None = None) -> np.ndarray:
+    """The 4x5 map W(q, s) from u to wheel angular velocities (rad/s): w = W u.
+
+    ``jac``, when given, is J(q, s) already evaluated (it saves recomputing it).
+    """
     params = params if params is not None else RobotParams()
     directions = wheel_drive_directions(q, params)
     points = wheel_point_jacobian(q, params)
     along = np.einsum("ik,ikj->ij", directions, points)
-    return along @ jacobian(q, s, params) / params.wheel_radius_m
+    jac = jacobian(q, s, params) if jac is None else jac
+    return along @ jac / params.wheel_radius_m
 
 
 def wheel_velocities(q: Sequence[float], s, u: Sequence[float],
@@ -194,7 +199,8 @@ def wheel_velocities(q: Sequence[float], s, u: Sequence[float],
 
 
 def applied_command(q: Sequence[float], s, u: Sequence[float],
-                    params: RobotParams | None = None) -> np.ndarray:
+                    params: RobotParams | None = None, *,
+                    jac: np.ndarray | None = None) -> np.ndarray:
     """The velocity the robot actually realizes for command u in mode s.
 
     Scales u by the actuator efficiencies and drops a soft input whose motion would push a
@@ -205,7 +211,7 @@ def applied_command(q: Sequence[float], s, u: Sequence[float],
     q = np.asarray(q, dtype=float)
     eff = params.efficiency
     applied = np.asarray(u, dtype=float) * np.r_[eff.rigid, eff.soft]
-    jac = jacobian(q, s, params)
+    jac = jacobian(q, s, params) if jac is None else jac
     limit = params.curvature_limit_per_m
     for k in (3, 4):
         rates = jac[3:5, k] * applied[k]
