@@ -1,7 +1,7 @@
 """VMMP against the generic alternative: OMPL's RRTConnect directly in q = [x, y, theta, k1, k2].
 
 Both planners use the same collision check: the robot footprint of twosr_drake.geometry
-(both LU squares and the buffered bridge) against the un-inflated obstacles and the workspace
+(both LU squares, the four wheels and the buffered bridge) against the un-inflated obstacles and the workspace
 walls. RRTConnect samples the box x, y in the workspace, theta in [-pi, pi], |kappa_j| within
 the cable chain's limit, and checks motions at a resolution of ``--resolution-m`` along the
 largest extent of that box (the curvature axes dominate it). Scenes: the heart scenarios and
@@ -54,7 +54,7 @@ class Footprint:
 
     def parts(self, q) -> list:
         g = robot_geometry(np.asarray(q, dtype=float), self._params.robot)
-        return [*g.lu_polygons(), g.bridge_polygon()]
+        return g.footprint_parts()
 
     def is_free(self, q) -> bool:
         """No footprint part touches an obstacle and all stay on the floor (the union's test)."""

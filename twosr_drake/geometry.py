@@ -5,6 +5,10 @@ x_B along the bridge, pointing head -> tail. Segment 1 (head, LU1) lies on -x_B,
 (tail, LU2) on +x_B; sigma = (-1, +1). A positive curvature turns counter-clockwise walking
 head -> tail. Each segment is a constant-curvature arc of length L (paper section 3 assumptions).
 
+The footprint on the floor is the two LU squares, the bridge (its centreline buffered by half
+the bridge width) and the four omni-wheels, each a 2 r_w x wheel_thickness rectangle centred at
+the wheel centre with its long side along the drive direction (`footprint_polygon`).
+
 Arc points are written with S(phi) = sin(phi)/phi and C(phi) = (1 - cos(phi))/phi, evaluated by
 their Taylor series near phi = 0, so the geometry is exact and smooth through kappa = 0.
 """
@@ -21,6 +25,11 @@ from twosr_drake.params import RobotParams
 
 SIGMA = (-1.0, 1.0)
 """Side of each segment along x_B: segment 1 (head) on -x_B, segment 2 (tail) on +x_B."""
+
+_WHEEL_MOUNT_GAP_M = 1e-3
+"""Gaps narrower than twice this between a wheel's rectangle and its LU square (0.5 mm with
+the reference wheel positions: that is where the hub is, no obstacle fits there) are closed
+so that the footprint is one polygon; a geometric tolerance, not a dimension of the robot."""
 
 _SERIES_BELOW = 1e-3
 """|phi| under which S and C use their series; at 1e-3 the series error is below 1e-19."""
@@ -123,6 +132,8 @@ class RobotGeometry:
         connector_ends: C_1, C_2, where the bridge meets each LU's corner (2x2).
         lu_poses: head (LU1) and tail (LU2) poses.
         lu_corners: 2x4x2 corner points of the two LU squares, counter-clockwise.
+        wheel_corners: 4x4x2 corner points of the wheels' rectangles, counter-clockwise, in
+            the order of wheel_positions.
         wheel_positions: 4x2, [head w1, head w2, tail w1, tail w2] (world).
         wheel_drive_angles: 4 drive directions (world, rad).
         control_points: VMMP points [head end, middle, tail end] (3x2): the far LU edges on
@@ -138,6 +149,7 @@ class RobotGeometry:
     connector_ends: np.ndarray
     lu_poses: tuple[LUPose, LUPose]
     lu_corners: np.ndarray
+    wheel_corners: np.ndarray
     wheel_positions: np.ndarray
     wheel_drive_angles: np.ndarray
     control_points: np.ndarray
@@ -159,12 +171,42 @@ class RobotGeometry:
     def lu_polygons(self) -> list[Polygon]:
         return [Polygon(c) for c in self.lu_corners]
 
+    def wheel_polygons(self) -> list[Polygon]:
+        return [Polygon(c) for c in self.wheel_corners]
+
     def bridge_polygon(self) -> Polygon:
         return LineString(self.centerline).buffer(self.bridge_width_m / 2.0, cap_style="flat")
 
+    def footprint_parts(self) -> list[Polygon]:
+        """The footprint's convex parts: LU squares, wheel rectangles, the bridge."""
+        return [*self.lu_polygons(), *self.wheel_polygons(), self.bridge_polygon()]
+
     def footprint(self) -> Polygon:
-        """The robot's outline on the floor: both LU squares and the buffered bridge."""
-        return unary_union([*self.lu_polygons(), self.bridge_polygon()])
+        """The robot's outline on the floor: LU squares, wheels and the buffered bridge.
+
+        The wheels' hub gaps (under 2 _WHEEL_MOUNT_GAP_M) are closed with a mitred
+        dilation-erosion, which leaves every other corner where it is, so the outline is one
+        Polygon.
+        """
+        outline = unary_union(self.footprint_parts())
+        if outline.geom_type != "Polygon":
+            outline = outline.buffer(_WHEEL_MOUNT_GAP_M, join_style="mitre").buffer(
+                -_WHEEL_MOUNT_GAP_M, join_style="mitre")
+        return outline
+
+
+def wheel_rectangles_local(params: RobotParams) -> np.ndarray:
+    """Corners (4, 4, 2) of the wheels' rectangles in their own LU's frame, counter-clockwise.
+
+    Order [head w1, head w2, tail w1, tail w2]; each is 2 r_w along its drive direction (the
+    LU orientation plus drive_angle_offsets_rad) and wheel_thickness_m across, centred at the
+    wheel centre (reference_facts section 2).
+    """
+    half = np.array([params.wheel_diameter_m, params.wheel_thickness_m]) / 2.0
+    box = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=float) * half
+    centres = [*params.head_wheels_m, *params.tail_wheels_m]
+    return np.array([np.asarray(c, dtype=float) + box @ rot(offset).T
+                     for c, offset in zip(centres, params.drive_angle_offsets_rad)])
 
 
 def lu_poses_and_ends(q, params: RobotParams):
@@ -196,13 +238,15 @@ def robot_geometry(q, params: RobotParams | None = None, *, arc_samples: int = 9
     square = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=float) * half_a
     wheels_local = [params.head_wheels_m, params.tail_wheels_m]
     offsets = params.drive_angle_offsets_rad
-    corners, wheel_pos, drive = [], [], []
+    wheel_boxes = wheel_rectangles_local(params)
+    corners, wheel_pos, drive, wheel_corners = [], [], [], []
     for j in range(2):
         r = rot(headings[j])
         corners.append(centers[j] + square @ r.T)
         for k in range(2):
             wheel_pos.append(centers[j] + r @ np.asarray(wheels_local[j][k]))
             drive.append(headings[j] + offsets[2 * j + k])
+            wheel_corners.append(centers[j] + wheel_boxes[2 * j + k] @ r.T)
     reach = params.connector_length_m + params.lu_side_m
     control = np.array([ends[0] - reach * tangent(headings[0]), q[:2],
                         ends[1] + reach * tangent(headings[1])])
@@ -217,9 +261,22 @@ def robot_geometry(q, params: RobotParams | None = None, *, arc_samples: int = 9
     return RobotGeometry(
         q=q, segment_ends=ends, segment_end_headings=headings, connector_ends=connectors,
         lu_poses=(LUPose(centers[0], float(headings[0])), LUPose(centers[1], float(headings[1]))),
-        lu_corners=np.array(corners), wheel_positions=np.array(wheel_pos),
+        lu_corners=np.array(corners), wheel_corners=np.array(wheel_corners),
+        wheel_positions=np.array(wheel_pos),
         wheel_drive_angles=np.array(drive), control_points=control, centerline=centerline,
         bridge_width_m=params.bridge_width_m)
+
+
+def footprint_polygon(q, params: RobotParams | None = None) -> Polygon:
+    """The robot's footprint at q as one shapely Polygon, wheels included (world, m).
+
+    The reference outline for independent clearance checks of a plan or a logged trajectory:
+    ``footprint_polygon(q, params).distance(obstacle)`` at each sample. It is
+    ``robot_geometry(q, params).footprint()``: both LU squares, the four wheel rectangles and
+    the bridge; the planner's vectorised check (planning.execution.footprint_clearances) is
+    a separate implementation of the same outline.
+    """
+    return robot_geometry(q, params).footprint()
 
 
 def control_points(q, params: RobotParams | None = None) -> np.ndarray:

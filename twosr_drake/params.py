@@ -79,7 +79,11 @@ class RobotParams:
         connector_length_m: straight connector from a segment end to its LU.
         lu_side_m: LU side a (0.042 in the code the data were taken with; 47 mm in the paper).
         bridge_width_m: width of the cable chain, for the footprint (modules are 7 mm across).
-        wheel_radius_m: omni-wheel radius r_w.
+        wheel_radius_m: omni-wheel radius r_w; a wheel is 2 r_w long on the floor plan.
+        wheel_thickness_m: width of an omni-wheel across its drive direction (12 mm). With the
+            diameter it makes each wheel's rectangle in the footprint (reference_facts section
+            2: centred at the wheel centre, long side along the drive direction); the wheels
+            stick out up to 12.5 mm beyond the LU squares.
         wheel_speed_limit_rad_s: w_max used by the MPC constraint |w_i| <= w_max.
         wheel_speed_clip_rad_s: hard clip applied to commands sent to the LUs.
         robot_width_m: planning width of the public code. Kept for reference and for tools that
@@ -97,6 +101,7 @@ class RobotParams:
     lu_side_m: float = 0.042
     bridge_width_m: float = 0.010
     wheel_radius_m: float = 0.010
+    wheel_thickness_m: float = 0.012
     wheel_speed_limit_rad_s: float = 10.0
     wheel_speed_clip_rad_s: float = 15.0
     robot_width_m: float = 0.07
@@ -115,6 +120,11 @@ class RobotParams:
         return math.pi / (2.0 * self.segment_length_m)
 
     @property
+    def wheel_diameter_m(self) -> float:
+        """Length 2 r_w of a wheel's rectangle on the floor plan, along its drive direction."""
+        return 2.0 * self.wheel_radius_m
+
+    @property
     def tip_to_tip_m(self) -> float:
         """Length of the straight robot from the far edge of one LU to the other's."""
         return 2.0 * (self.segment_length_m + self.connector_length_m + self.lu_side_m)
@@ -122,7 +132,8 @@ class RobotParams:
     def validate(self, where: str = "robot") -> None:
         """Raise ConfigError naming the field when a value is not physical."""
         positive = ["segment_length_m", "connector_length_m", "lu_side_m", "bridge_width_m",
-                    "wheel_radius_m", "wheel_speed_limit_rad_s", "wheel_speed_clip_rad_s",
+                    "wheel_radius_m", "wheel_thickness_m", "wheel_speed_limit_rad_s",
+                    "wheel_speed_clip_rad_s",
                     "robot_width_m"]
         for name in positive:
             value = getattr(self, name)
@@ -231,10 +242,9 @@ class PlanningParams:
             (smoothing.find_pivots); arcs turn by a few degrees per vertex.
         execution_clearance_m: a shape block of the execution stage
             (twosr_drake.planning.execution) counts as clear when every footprint on it, its
-            reshape included, keeps at least this distance from the un-inflated obstacles and walls, for the controller's
-            tracking error between waypoints. On the heart scenarios 0.01 m forces 5-7
-            reshapes on heart_4 where 0.005 m needs 5-6 (heart_1 finds no sequence with
-            either); the closed-loop tests measure the clearance actually kept.
+            reshape included, keeps at least this distance from the un-inflated obstacles and
+            walls (footprints with the wheels), for the controller's tracking error between
+            waypoints; the closed-loop tests measure the clearance actually kept.
         execution_reshape_swing: fraction of a bend that the execution stage assumes the soft
             MPC makes by swinging {B} about the bending segment's LU end rather than with {B}
             still; the closed-loop heart runs measured at most 0.34 (heading drift over

@@ -28,6 +28,7 @@ CARDIOIDS = {1: (0.021, 2.42, 3.87), 2: (0.049, 2.19, 4.09), 3: (0.043, 1.73, 4.
 HEAD_WHEELS = [(-0.0275, 0.0), (0.0105, -0.0275)]
 TAIL_WHEELS = [(0.0275, 0.0), (-0.0105, -0.027)]
 DRIVE_OFFSETS = [math.pi / 2, math.pi, -math.pi / 2, math.pi]
+WHEEL_THICKNESS = 0.012  # issue 8: each wheel is 2 r_w = 20 mm along its drive direction x 12 mm
 SIGMA = {1: -1.0, 2: 1.0}
 
 
@@ -63,10 +64,10 @@ def end_pose(q, j):
 
 def geometry(q):
     """Independent forward geometry: ends, headings, connectors, LU centres, wheels, drive
-    angles and control points (arrays)."""
+    angles, wheel rectangles (4 x 4 corners) and control points (arrays)."""
     q = np.asarray(q, dtype=float)
     out = {"ends": [], "headings": [], "connectors": [], "centers": [], "wheels": [],
-           "drive": [], "control": []}
+           "drive": [], "control": [], "wheel_boxes": []}
     for j in (1, 2):
         sigma = SIGMA[j]
         e, h = end_pose(q, j)
@@ -81,6 +82,10 @@ def geometry(q):
         for k in range(2):
             out["wheels"].append(center + rot @ np.array(local[k]))
             out["drive"].append(h + DRIVE_OFFSETS[2 * (j - 1) + k])
+            along, across = t_(out["drive"][-1]), n_(out["drive"][-1])
+            out["wheel_boxes"].append([out["wheels"][-1] + sa * WHEEL_RADIUS * along
+                                       + sb * WHEEL_THICKNESS / 2 * across
+                                       for sa, sb in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
         out["control"].append(e + sigma * (CONNECTOR + LU_SIDE) * t_(h))
     out["control"].insert(1, q[:2].copy())
     return {k: np.array(v) for k, v in out.items()}
@@ -178,8 +183,8 @@ def random_configurations(rng, n):
 def ref():
     """The independent reference model (a module-like namespace)."""
     return types.SimpleNamespace(
-        L=L, CONNECTOR=CONNECTOR, LU_SIDE=LU_SIDE, WHEEL_RADIUS=WHEEL_RADIUS, LIMIT=LIMIT,
-        CARDIOIDS=CARDIOIDS, SIGMA=SIGMA, STATIONARY=STATIONARY, t=t_, n=n_,
+        L=L, CONNECTOR=CONNECTOR, LU_SIDE=LU_SIDE, WHEEL_RADIUS=WHEEL_RADIUS,
+        WHEEL_THICKNESS=WHEEL_THICKNESS, LIMIT=LIMIT, CARDIOIDS=CARDIOIDS, SIGMA=SIGMA, STATIONARY=STATIONARY, t=t_, n=n_,
         arc_offset=arc_offset, end_pose=end_pose, geometry=geometry, phi_n=phi_n, rho_n=rho_n,
         K=K, body_with_end_fixed=body_with_end_fixed, curvature_rates=curvature_rates,
         reference_jacobian=reference_jacobian, random_configurations=random_configurations)

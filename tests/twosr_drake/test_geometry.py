@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from shapely.geometry import Point, Polygon
 
-from twosr_drake.geometry import control_points, control_points_jacobian, robot_geometry
+from twosr_drake.geometry import (control_points, control_points_jacobian, footprint_polygon,
+                                  robot_geometry)
 from twosr_drake.params import RobotParams
 
 
@@ -30,8 +31,11 @@ def test_straight_robot_lu_centres_and_length():
     # tip to tip 2 (L + 0.032 + a) = 0.302 m, as control points and as the footprint's extent
     np.testing.assert_allclose(np.linalg.norm(g.control_points[2] - g.control_points[0]), 0.302,
                                rtol=0, atol=1e-12)
-    minx, _, maxx, _ = g.footprint().bounds
-    assert maxx - minx == pytest.approx(0.302, abs=1e-9)
+    # With the wheels: head w1 at x = -0.130 - 0.0275, 6 mm thick across x, so the footprint
+    # reaches 0.1635 m each way; head w2 at y = -0.021 - 0.0275 reaches down to -0.0545; the
+    # bridge (10 mm wide) is the top at +0.005.
+    np.testing.assert_allclose(g.footprint().bounds, [-0.1635, -0.0545, 0.1635, 0.005],
+                               rtol=0, atol=1e-9)
     assert RobotParams().tip_to_tip_m == pytest.approx(0.302, abs=1e-12)
 
 
@@ -160,7 +164,8 @@ def test_control_points_jacobian_straight_closed_form():
 def test_footprint_valid_and_plausible(ref):
     p = RobotParams()
     a, w = ref.LU_SIDE, p.bridge_width_m
-    squares = 2 * a * a
+    # the wheels (20 x 12 mm each) lie outside the LU squares, 0.5 mm off them at most
+    squares = 2 * a * a + 4 * 2 * ref.WHEEL_RADIUS * ref.WHEEL_THICKNESS
     bridge = (2 * ref.L + 2 * ref.CONNECTOR) * w
     straight = robot_geometry(np.zeros(5)).footprint()
     assert isinstance(straight, Polygon) and straight.is_valid
@@ -174,6 +179,9 @@ def test_footprint_valid_and_plausible(ref):
         for lu in g.lu_polygons():
             assert lu.is_valid and lu.area == pytest.approx(a * a, rel=1e-12)
         r = ref.geometry(q)
+        for wheel, corners in zip(g.wheel_polygons(), r["wheel_boxes"]):
+            assert fp.buffer(1e-12).contains(wheel)
+            assert wheel.symmetric_difference(Polygon(corners)).area < 1e-15
         for c in r["centers"]:
             assert fp.contains(Point(c))
         assert fp.contains(Point(q[:2]))
@@ -193,3 +201,18 @@ def test_footprint_valid_and_plausible(ref):
 def test_robot_geometry_rejects_wrong_shape():
     with pytest.raises(ValueError, match="5 entries"):
         robot_geometry(np.zeros(4))
+
+
+def test_wheels_stick_out_of_the_lu_squares_by_up_to_12_5_mm(ref):
+    # Issue 8: the omni-wheels reach 6.5 + 6 = 12.5 mm beyond their LU square (head w1 centre
+    # 27.5 mm from the LU centre, 12 mm thick, the square's half side 21 mm), at any q, and the
+    # footprint covers them.
+    rng = np.random.default_rng(11)
+    for q in ref.random_configurations(rng, 20):
+        g, r = robot_geometry(q), ref.geometry(q)
+        fp = footprint_polygon(q)
+        beyond = max(Point(c).distance(Polygon(g.lu_corners[k // 2]))
+                     for k, box in enumerate(r["wheel_boxes"]) for c in box)
+        assert beyond == pytest.approx(0.0125, abs=1e-12)
+        for box in r["wheel_boxes"]:
+            assert fp.buffer(1e-12).contains(Polygon(box))

@@ -59,7 +59,7 @@ import dataclasses as dc
 import numpy as np
 import shapely
 
-from twosr_drake.geometry import SIGMA, segment_end, wrap_angle
+from twosr_drake.geometry import SIGMA, segment_end, wheel_rectangles_local, wrap_angle
 from twosr_drake.control.supervisor import Supervisor
 from twosr_drake.params import Params
 from twosr_drake.planning.keyconfigs import interpolate_key_configurations
@@ -127,12 +127,18 @@ def _arc_terms(phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return s, c
 
 
+FOOTPRINT_QUADS = 6
+"""Quadrilaterals of one footprint in footprint_parts: [head LU, tail LU, head w1, head w2,
+tail w1, tail w2]."""
+
+
 def footprint_parts(configurations, robot, arc_samples: int = 9) -> tuple[np.ndarray, np.ndarray]:
-    """LU corners (n, 2, 4, 2) and bridge centrelines (n, m, 2) of many configurations at once.
+    """Quadrilateral corners (n, 6, 4, 2) and bridge centrelines (n, m, 2) of many configurations.
 
     The formulas of geometry.robot_geometry (reference_facts section 2), in numpy over all
-    configurations: the footprint is the two LU squares and the centreline buffered by half
-    the bridge width (tests/twosr_drake/planning/test_execution.py compares the two).
+    configurations: the footprint is the two LU squares, the four wheel rectangles (order
+    FOOTPRINT_QUADS) and the centreline buffered by half the bridge width
+    (tests/twosr_drake/planning/test_execution.py compares the two).
     """
     q = np.atleast_2d(np.asarray(configurations, dtype=float))
     x, y, th = q[:, 0:1], q[:, 1:2], q[:, 2:3]
@@ -140,7 +146,8 @@ def footprint_parts(configurations, robot, arc_samples: int = 9) -> tuple[np.nda
     ell = np.linspace(0.0, length, arc_samples)[None, :]
     ct, st = np.cos(th), np.sin(th)
     square = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=float) * side / 2.0
-    corners, arcs, caps = [], [], []
+    wheels = wheel_rectangles_local(robot)
+    corners, wheel_corners, arcs, caps = [], [], [], []
     for j, sigma in ((0, -1.0), (1, 1.0)):
         s, c = _arc_terms(sigma * q[:, 3 + j:4 + j] * ell)
         lx, ly = sigma * ell * s, sigma * ell * c
@@ -151,12 +158,13 @@ def footprint_parts(configurations, robot, arc_samples: int = 9) -> tuple[np.nda
         n = np.column_stack([-t[:, 1], t[:, 0]])
         connector = np.column_stack([px[:, -1], py[:, -1]]) + sigma * robot.connector_length_m * t
         centre = connector + side / 2.0 * (sigma * t - n)
-        corners.append(centre[:, None, :] + square[None, :, :1] * t[:, None, :]
-                       + square[None, :, 1:] * n[:, None, :])
+        for local, out in ((square[None], corners), (wheels[2 * j:2 * j + 2], wheel_corners)):
+            out.append(centre[:, None, None, :] + local[None, ..., :1] * t[:, None, None, :]
+                       + local[None, ..., 1:] * n[:, None, None, :])
         caps.append(connector + sigma * robot.bridge_width_m / 2.0 * t)
     centreline = np.concatenate([caps[0][:, None], arcs[0][:, ::-1], arcs[1][:, 1:],
                                  caps[1][:, None]], axis=1)
-    return np.stack(corners, axis=1), centreline
+    return np.concatenate([*corners, *wheel_corners], axis=1), centreline
 
 
 def footprint_clearances(configurations, obstacles, workspace, params: Params,
@@ -167,8 +175,9 @@ def footprint_clearances(configurations, obstacles, workspace, params: Params,
     faster than one robot_geometry footprint each). The bridge counts as its centreline
     buffered with round ends, which contains the footprint's flat-ended bridge, so the value
     is a lower bound of the footprint's distance, below it by under 1 mm (0.9 mm at most on
-    500 random configurations near boxes and walls); the LU squares are exact. The walls are the box ``workspace``:
-    a convex room, so the smallest distance of a part to a wall is at one of its vertices.
+    500 random configurations near boxes and walls); the LU squares and wheel rectangles are
+    exact. The walls are the box ``workspace``: a convex room, so the smallest distance of a
+    part to a wall is at one of its vertices.
 
     Args:
         configurations: (n, 5) configurations.
@@ -196,7 +205,7 @@ def footprint_clearances(configurations, obstacles, workspace, params: Params,
         clearance = np.minimum(clearance, cap_m)
         if obstacles is None:
             return np.maximum(clearance, 0.0)
-        n = len(centreline)
+        quads = corners.shape[0] * corners.shape[1]
         parts = np.concatenate([shapely.polygons(corners.reshape(-1, 4, 2)),
                                 shapely.linestrings(centreline)])
         near_part, near_obstacle = obstacles.query(parts, predicate="dwithin",
@@ -204,19 +213,19 @@ def footprint_clearances(configurations, obstacles, workspace, params: Params,
         d = np.full(len(parts), cap_m + half_w)
         np.minimum.at(d, near_part, shapely.distance(parts[near_part],
                                                      obstacles.geometries[near_obstacle]))
-        d[:2 * n] = np.minimum(d[:2 * n], cap_m)
-        return np.maximum(np.minimum.reduce([clearance, d[:2 * n].reshape(-1, 2).min(axis=1),
-                                             d[2 * n:] - half_w]), 0.0)
+        d[:quads] = np.minimum(d[:quads], cap_m)
+        return np.maximum(np.minimum.reduce([
+            clearance, d[:quads].reshape(corners.shape[:2]).min(axis=1), d[quads:] - half_w]), 0.0)
     union = obstacles
     if isinstance(obstacles, (list, tuple)):
         union = shapely.union_all(obstacles) if obstacles else None
     if union is not None and not union.is_empty:
-        n = len(centreline)
+        quads = corners.shape[0] * corners.shape[1]
         parts = np.concatenate([shapely.polygons(corners.reshape(-1, 4, 2)),
                                 shapely.linestrings(centreline)])
         d = shapely.distance(parts, union)
-        clearance = np.minimum.reduce([clearance, d[:2 * n].reshape(-1, 2).min(axis=1),
-                                       d[2 * n:] - half_w])
+        clearance = np.minimum.reduce([clearance, d[:quads].reshape(corners.shape[:2]).min(axis=1),
+                                       d[quads:] - half_w])
     return np.maximum(clearance, 0.0)
 
 
