@@ -749,6 +749,172 @@ class AnimationParams:
                 raise ConfigError(f"{where}.{name}", "needs 4 values [r, g, b, a] in [0, 1]")
 
 
+def _require_positive(obj, names, where: str) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ConfigError(f"{where}.{name}", f"must be a positive finite number, got {value!r}")
+
+
+@dc.dataclass
+class ObjectParams:
+    """The manipulandum as a rigid body on three low-friction casters, and its contact model.
+
+    The object is a free planar body (x, y, yaw) in a discrete Drake MultibodyPlant; its
+    outline (the scenario's ``manipulandum.outline``) is extruded to ``height_m``. Mass is not
+    recorded in the experiments (a few hundred grams is plausible for a 3D-printed part on
+    casters); inertia follows from the mass spread uniformly over the outline.
+
+    Args:
+        mass_kg: object mass.
+        height_m: extrusion height of the outline (and of the contact slab).
+        caster_drag_n_s_per_m: viscous drag of the casters against translation. Default: a
+            rolling resistance of 5 % of the weight (0.15 N for 0.3 kg) at the transport
+            speed 0.06 m/s. The Monte-Carlo spread varies this.
+        caster_radius_m: distance of the casters from the object's origin; the rotational
+            drag is caster_drag_n_s_per_m * caster_radius_m^2.
+        robot_friction: Coulomb friction coefficient between the bridge/LUs and the object.
+        obstacle_friction: Coulomb friction coefficient between the object and obstacles.
+        contact_stiffness_n_per_m: point-contact stiffness of every collision geometry.
+        contact_relaxation_time_s: SAP's dissipation time scale of the point contacts.
+        time_step_s: time step of the discrete MultibodyPlant (Drake's SAP contact solver).
+        update_period_s: period at which the contact system reads the robot's configuration
+            and advances the plant (several plant steps); the robot's bodies move with the
+            velocity of the last period in between.
+        robot_body_mass_kg: mass of each robot collision body. The robot is kinematic (its
+            motion comes from the hybrid-kinematic plant, contact does not change it); bodies
+            thousands of times heavier than the object move as commanded to within the mass
+            ratio over one update period, and they are put back on the robot's configuration
+            at every update.
+        robot_height_m: height of the robot's collision boxes (LUs, wheels, bridge links);
+            they span the object's slab so contact normals lie in the floor plane.
+        bridge_links_per_segment: short boxes along each segment's arc in the collision
+            model (and one along each connector).
+        wake_margin_m: the plant is only stepped while the object moves or some robot point
+            is within the object's bounding radius plus this plus the robot's travel over one
+            period; at rest and out of reach the step would return the same state.
+    """
+
+    mass_kg: float = 0.3
+    height_m: float = 0.03
+    caster_drag_n_s_per_m: float = 2.5
+    caster_radius_m: float = 0.07
+    robot_friction: float = 0.3
+    obstacle_friction: float = 0.3
+    contact_stiffness_n_per_m: float = 2.0e4
+    contact_relaxation_time_s: float = 0.005
+    time_step_s: float = 0.002
+    update_period_s: float = 0.01
+    robot_body_mass_kg: float = 1000.0
+    robot_height_m: float = 0.04
+    bridge_links_per_segment: int = 6
+    wake_margin_m: float = 0.01
+
+    def validate(self, where: str = "object") -> None:
+        _require_positive(self, ("mass_kg", "height_m", "caster_radius_m", "contact_stiffness_n_per_m",
+                                 "contact_relaxation_time_s", "time_step_s", "update_period_s",
+                                 "robot_body_mass_kg", "robot_height_m"), where)
+        for name in ("caster_drag_n_s_per_m", "robot_friction", "obstacle_friction", "wake_margin_m"):
+            if not getattr(self, name) >= 0:
+                raise ConfigError(f"{where}.{name}", "must be >= 0")
+        if self.bridge_links_per_segment < 1:
+            raise ConfigError(f"{where}.bridge_links_per_segment", "must be >= 1")
+        steps = self.update_period_s / self.time_step_s
+        if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+            raise ConfigError(f"{where}.update_period_s", "must be a whole number of time_step_s")
+        if not self.robot_height_m > self.height_m:
+            raise ConfigError(f"{where}.robot_height_m", "must exceed height_m (the robot's boxes "
+                              "span the object's slab)")
+
+
+@dc.dataclass
+class GraspParams:
+    """Full-body grasp planning (paper 5.2, grasp_transport spec).
+
+    Args:
+        fourier_order: order of the elliptic Fourier descriptors that smooth the outline.
+        grasp_point_samples: samples of the contour parameter searched for the grasp point.
+        arc_curvature_samples: samples of the mean curvature over one segment length.
+        curvature_relaxation_per_m: each segment's target curvature is moved this much toward
+            zero from the contour's mean curvature (the bridge wraps loosely).
+        final_contact_offset_m, pregrasp_offset_m, approach_offset_m: distance of the
+            final-contact, pre-grasp and approach poses out from the grasp point along the
+            push direction.
+        tangent_offset_m: shift of the three poses along the contour tangent.
+        final_contact_tolerance_m: the final-contact phase ends when the robot is within
+            this of the final-contact position (or the bridge touches the object first); the
+            general position tolerance (0.018 m) is nearly the whole 0.02 m of this move.
+        contact_force_threshold_n: a robot-on-object force above this counts as touching.
+    """
+
+    fourier_order: int = 10
+    grasp_point_samples: int = 200
+    arc_curvature_samples: int = 21
+    curvature_relaxation_per_m: float = 3.0
+    final_contact_offset_m: float = 0.012
+    pregrasp_offset_m: float = 0.032
+    approach_offset_m: float = 0.052
+    tangent_offset_m: float = -0.005
+    final_contact_tolerance_m: float = 0.003
+    contact_force_threshold_n: float = 0.05
+
+    def validate(self, where: str = "grasp") -> None:
+        _require_positive(self, ("final_contact_offset_m", "pregrasp_offset_m", "approach_offset_m",
+                                 "final_contact_tolerance_m", "contact_force_threshold_n"), where)
+        for name, low in (("fourier_order", 1), ("grasp_point_samples", 8), ("arc_curvature_samples", 2)):
+            if getattr(self, name) < low:
+                raise ConfigError(f"{where}.{name}", f"must be >= {low}")
+        if self.curvature_relaxation_per_m < 0:
+            raise ConfigError(f"{where}.curvature_relaxation_per_m", "must be >= 0")
+        if not self.final_contact_offset_m < self.pregrasp_offset_m < self.approach_offset_m:
+            raise ConfigError(f"{where}.pregrasp_offset_m",
+                              "needs final_contact_offset_m < pregrasp_offset_m < approach_offset_m")
+
+
+@dc.dataclass
+class TransportParams:
+    """Object transport along a cubic Bezier path with the object-frame MPC (paper 5.3).
+
+    Args:
+        path_samples: points of the sampled reference path.
+        horizon_steps: MPC horizon N.
+        horizon_dt_s: MPC step dt.
+        control_period_s: period of the MPC solve (the command is held in between).
+        lookahead_m: the reference point sits this far along the path past the object's
+            projection onto it.
+        state_weights: Q on the error [x, y, yaw].
+        terminal_weights: Q_f on the last error.
+        input_weights: R on u = [heading-speed correction, lateral speed, yaw rate].
+        rate_weights: R_d on the change of u between steps (and from the last command).
+        goal_tolerance_m: transport ends when the object is within this of the path end.
+    """
+
+    path_samples: int = 100
+    horizon_steps: int = 20
+    horizon_dt_s: float = 0.01
+    control_period_s: float = 0.05
+    lookahead_m: float = 0.04
+    state_weights: List[float] = dc.field(default_factory=lambda: [10.0, 10.0, 0.0])
+    terminal_weights: List[float] = dc.field(default_factory=lambda: [10.0, 10.0, 0.0])
+    input_weights: List[float] = dc.field(default_factory=lambda: [10000.0, 1.05, 0.001])
+    rate_weights: List[float] = dc.field(default_factory=lambda: [5.0, 0.01, 0.001])
+    goal_tolerance_m: float = 0.018
+
+    def validate(self, where: str = "transport") -> None:
+        _require_positive(self, ("horizon_dt_s", "control_period_s", "goal_tolerance_m"), where)
+        if self.lookahead_m < 0:
+            raise ConfigError(f"{where}.lookahead_m", "must be >= 0")
+        for name, low in (("path_samples", 3), ("horizon_steps", 1)):
+            if getattr(self, name) < low:
+                raise ConfigError(f"{where}.{name}", f"must be >= {low}")
+        for name in ("state_weights", "terminal_weights", "input_weights", "rate_weights"):
+            values = getattr(self, name)
+            if len(values) != 3 or min(values) < 0:
+                raise ConfigError(f"{where}.{name}", "needs 3 non-negative weights")
+        if min(self.input_weights) <= 0:
+            raise ConfigError(f"{where}.input_weights", "must be > 0 (R positive definite)")
+
+
 @dc.dataclass
 class Params:
     """All parameters of the project, one section per room.
@@ -761,6 +927,9 @@ class Params:
         hardware: the link to the real robot and its safety watchdogs.
         control: the mode-switched MPC and the Motion & Morphology supervisor.
         animation: the browser animation of a run.
+        object: the manipulandum's body and contact model.
+        grasp: full-body grasp planning.
+        transport: object transport control.
     """
 
     robot: RobotParams = dc.field(default_factory=RobotParams)
@@ -770,6 +939,9 @@ class Params:
     hardware: HardwareParams = dc.field(default_factory=HardwareParams)
     control: ControlParams = dc.field(default_factory=ControlParams)
     animation: AnimationParams = dc.field(default_factory=AnimationParams)
+    object: ObjectParams = dc.field(default_factory=ObjectParams)
+    grasp: GraspParams = dc.field(default_factory=GraspParams)
+    transport: TransportParams = dc.field(default_factory=TransportParams)
 
     def validate(self) -> None:
         self.robot.validate("robot")
@@ -779,6 +951,9 @@ class Params:
         self.hardware.validate("hardware")
         self.control.validate("control")
         self.animation.validate("animation")
+        self.object.validate("object")
+        self.grasp.validate("grasp")
+        self.transport.validate("transport")
         if not self.planning.source_settle_s > 2 * self.control.control_period_s:
             raise ConfigError("planning.source_settle_s",
                               "must exceed two control periods (control.control_period_s)")

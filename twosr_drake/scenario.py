@@ -14,7 +14,8 @@ The YAML names are portable between tools::
       - vertices: [[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]
     manipulandum: {outline: [[x, y], ...], pose: [x, y, theta]}   # outline in the object frame
     initial_configuration: [x, y, theta, kappa1, kappa2]
-    goal: {configuration: [x, y, theta, kappa1, kappa2]}
+    goal: {configuration: [x, y, theta, kappa1, kappa2]}    # or {grasp: true} with transport:
+    transport: {control_points: [[x, y], [x, y], [x, y], [x, y]], speed_m_s: 0.06}
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from typing import List, Optional
 
 import numpy as np
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
+import shapely
 from shapely.affinity import affine_transform
 from shapely.geometry import Polygon, box
 from shapely.validation import explain_validity
@@ -77,6 +79,21 @@ class Goal:
 
 
 @dc.dataclass
+class Transport:
+    """Where to push the grasped object: a cubic Bezier path and a speed (paper 5.3).
+
+    Args:
+        control_points: the curve's four control points [[x, y] x 4] (world, m); the first
+            is the object's position, the last the path's end. The grasp pushes along the
+            path's start heading (from the first control point toward the second).
+        speed_m_s: the object's commanded speed along the path (6 cm/s in the paper).
+    """
+
+    control_points: List[List[float]] = dc.field(default_factory=list)
+    speed_m_s: float = 0.06
+
+
+@dc.dataclass
 class ScheduleStep:
     """One step of an open-loop command schedule, held for ``duration_s``.
 
@@ -106,7 +123,7 @@ class Scenario:
             and sensor); default the thermal model's ambient temperature. Simulation only: the
             real robot reports its own.
         goal: the target.
-        transport_path: optional [[x, y], ...] path to push the grasped object along.
+        transport: with ``goal: {grasp: true}``, the path to push the grasped object along.
         schedule: optional open-loop command schedule (replayed instead of a controller).
         duration_s: simulated time budget.
         simulator_config: Drake's integrator settings.
@@ -121,7 +138,7 @@ class Scenario:
     initial_configuration: List[float] = dc.field(default_factory=lambda: [0.0] * 5)
     initial_temperatures_degC: Optional[List[float]] = None
     goal: Goal = dc.field(default_factory=Goal)
-    transport_path: Optional[List[List[float]]] = None
+    transport: Optional[Transport] = None
     schedule: List[ScheduleStep] = dc.field(default_factory=list)
     duration_s: float = 60.0
     simulator_config: SimulatorConfig = dc.field(default_factory=lambda: SimulatorConfig(
@@ -187,6 +204,38 @@ def _check_simulator_config(config: SimulatorConfig) -> None:
         raise ConfigError("simulator_config.target_realtime_rate", "must be >= 0 (0 runs unpaced)")
 
 
+def _check_transport(scenario: Scenario) -> None:
+    transport = scenario.transport
+    if not scenario.goal.grasp:
+        raise ConfigError("transport", "transport needs goal: {grasp: true}")
+    points = transport.control_points
+    if len(points) != 4 or any(len(p) != 2 for p in points):
+        raise ConfigError("transport.control_points", "needs 4 [x, y] control points (a cubic Bezier)")
+    pts = np.asarray(points, dtype=float)
+    start = np.asarray(scenario.manipulandum.pose[:2], dtype=float)
+    tolerance = scenario.params.transport.goal_tolerance_m
+    if np.hypot(*(pts[0] - start)) > tolerance:
+        raise ConfigError("transport.control_points[0]",
+                          f"must be the object's position {start.tolist()} (within {tolerance} m)")
+    if np.hypot(*(pts[1] - pts[0])) <= 0:
+        raise ConfigError("transport.control_points[1]",
+                          "must differ from the first point: together they set the push direction")
+    if np.hypot(*(pts[3] - pts[0])) <= tolerance:
+        raise ConfigError("transport.control_points[3]",
+                          f"the path must end more than {tolerance} m from the object")
+    if not (math.isfinite(transport.speed_m_s) and transport.speed_m_s > 0):
+        raise ConfigError("transport.speed_m_s", f"must be > 0, got {transport.speed_m_s!r}")
+    if not scenario.workspace.polygon().contains(shapely.Point(pts[3])):
+        raise ConfigError("transport.control_points[3]", "the path ends outside the workspace")
+    from twosr_drake.grasping import GraspError
+    from twosr_drake.task import grasp_plan
+
+    try:
+        grasp_plan(scenario)
+    except GraspError as e:
+        raise ConfigError("goal.grasp", str(e)) from None
+
+
 def validate_scenario(scenario: Scenario) -> None:
     """Raise ConfigError naming the field when the scenario cannot be run."""
     from twosr_drake.geometry import robot_geometry
@@ -228,9 +277,13 @@ def validate_scenario(scenario: Scenario) -> None:
         _check_configuration(goal.configuration, "goal.configuration", params)
     if goal.grasp and scenario.manipulandum is None:
         raise ConfigError("goal.grasp", "a grasp goal needs a manipulandum")
-    if scenario.transport_path is not None:
-        if len(scenario.transport_path) < 2 or any(len(p) != 2 for p in scenario.transport_path):
-            raise ConfigError("transport_path", "needs at least 2 [x, y] points")
+    if goal.grasp and goal.configuration is not None:
+        raise ConfigError("goal", "give either a configuration or grasp: true, not both")
+    if scenario.transport is not None:
+        _check_transport(scenario)
+    elif goal.grasp:
+        raise ConfigError("transport", "a grasp goal needs a transport block (its start heading "
+                          "sets the push direction)")
     for i, step in enumerate(scenario.schedule):
         if not step.duration_s > 0:
             raise ConfigError(f"schedule[{i}].duration_s", "must be > 0")

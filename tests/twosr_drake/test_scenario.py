@@ -74,7 +74,7 @@ def test_good_file_loads_typed(tmp_path):
     poly = s.obstacle_polygons()[0]
     assert isinstance(poly, Polygon) and poly.area == pytest.approx(0.016)
     assert s.goal.configuration == [0.2, 0.3, 0.5, 10.0, -8.0] and s.goal.grasp is False
-    assert s.manipulandum is None and s.transport_path is None
+    assert s.manipulandum is None and s.transport is None
     assert s.simulator_config.integration_scheme  # Drake's SimulatorConfig is there
 
 
@@ -88,11 +88,52 @@ def test_manipulandum_pose_places_outline(tmp_path):
     assert poly.bounds[2] == pytest.approx(0.2 + 0.02 * math.sqrt(2), abs=1e-6)
 
 
-def test_grasp_goal_with_manipulandum(tmp_path):
-    text = replace(GOOD, "goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}", "goal: {grasp: true}")
-    text += "manipulandum: {outline: [[0, 0], [0.1, 0], [0.05, 0.08]], pose: [0.2, -0.5, 0.0]}\n"
-    s = load_scenario(write(tmp_path, text))
+DISC = [[round(0.08 * math.cos(a), 5), round(0.08 * math.sin(a), 5)]
+        for a in np.linspace(0, 2 * math.pi, 48, endpoint=False)]
+GRASP = replace(GOOD, "goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}", "goal: {grasp: true}") + (
+    f"manipulandum: {{outline: {DISC}, pose: [0.2, -0.5, 0.0]}}\n"
+    "transport: {control_points: [[0.2, -0.5], [0.2, -0.3], [0.25, -0.2], [0.25, -0.1]], speed_m_s: 0.05}\n")
+
+
+def test_grasp_goal_with_manipulandum_and_transport(tmp_path):
+    s = load_scenario(write(tmp_path, GRASP))
     assert s.goal.grasp and s.goal.configuration is None
+    assert s.transport.control_points[3] == [0.25, -0.1] and s.transport.speed_m_s == 0.05
+
+
+@pytest.mark.parametrize("old, new, fragments", [
+    ("speed_m_s: 0.05", "speed_m_s: 0.0", ["transport.speed_m_s", "> 0"]),
+    ("[[0.2, -0.5], [0.2, -0.3],", "[[0.3, -0.5], [0.2, -0.3],",
+     ["transport.control_points[0]", "object's position"]),
+    ("[[0.2, -0.5], [0.2, -0.3],", "[[0.2, -0.5], [0.2, -0.5],", ["transport.control_points[1]"]),
+    ("[0.25, -0.1]]", "[0.25, -0.1], [0.3, 0.0]]", ["transport.control_points", "4 [x, y]"]),
+    ("[0.25, -0.1]]", "[0.25, 0.9]]", ["transport.control_points[3]", "outside the workspace"]),
+    ("goal: {grasp: true}", "goal: {grasp: true, configuration: [0, 0, 0, 0, 0]}", ["goal", "not both"]),
+    # pushing toward -y puts the robot above the object, where the obstacle box is
+    ("[[0.2, -0.5], [0.2, -0.3], [0.25, -0.2], [0.25, -0.1]]",
+     "[[0.2, -0.5], [0.2, -0.7], [0.25, -0.8], [0.25, -0.9]]", ["goal.grasp", "collides with an obstacle"]),
+], ids=lambda v: v if isinstance(v, str) and len(v) < 25 else None)
+def test_transport_errors(tmp_path, old, new, fragments):
+    text = replace(GRASP, old, new)
+    if "0.7], [0.25, -0.8]" in new:
+        # an obstacle right behind the object's top, where the grasp would put the robot
+        text = replace(text, "[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]",
+                       "[[0.15, -0.37], [0.25, -0.37], [0.25, -0.33], [0.15, -0.33]]")
+    expect_error(write(tmp_path, text), *fragments)
+
+
+def test_transport_needs_grasp_and_grasp_needs_transport(tmp_path):
+    no_transport = GRASP.split("transport:")[0]
+    expect_error(write(tmp_path, no_transport), "transport", "grasp goal needs a transport")
+    text = GOOD + "transport: {control_points: [[0, 0], [0, 1], [1, 1], [1, 0]]}\n"
+    expect_error(write(tmp_path, text, "t.yaml"), "transport", "needs goal: {grasp: true}")
+
+
+def test_outline_the_bridge_cannot_wrap(tmp_path):
+    small = [[round(0.03 * math.cos(a), 5), round(0.03 * math.sin(a), 5)]
+             for a in np.linspace(0, 2 * math.pi, 48, endpoint=False)]
+    text = replace(GRASP, str(DISC), str(small))
+    expect_error(write(tmp_path, text), "goal.grasp", "cannot wrap")
 
 
 def test_named_scenarios_and_selection(tmp_path):
@@ -205,7 +246,7 @@ def test_yaml_round_trip(tmp_path):
     ("x_max: 0.4", "x_max: -0.8", ["workspace", "x_max > x_min"]),
     ("random_seed: 3", "random_seed: -1", ["random_seed", ">= 0"]),
     ("random_seed: 3", "random_seed: 3\nduration_s: 0", ["duration_s", "> 0"]),
-    ("random_seed: 3", "random_seed: 3\ntransport_path: [[0, 0]]", ["transport_path", "at least 2"]),
+    ("random_seed: 3", "random_seed: 3\ntransport_path: [[0, 0]]", ["transport_path", "unknown keys"]),
     ("random_seed: 3", "random_seed: 3\nschedule: [{duration_s: 1, stiffness: [1]}]",
      ["schedule[0].stiffness", "needs 2 values"]),
     ("random_seed: 3", "random_seed: 3\nschedule: [{duration_s: 1, stiffness: [0.5, 0]}]",
