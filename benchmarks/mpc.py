@@ -66,13 +66,15 @@ def benchmark(variant: dict, calls: int, seed: int) -> dict:
     rng = np.random.default_rng(seed)
     out = {}
     for mode in StiffnessMode:
-        start = len(mpc.history)
+        stats = []
         prediction_error, tracking_error = [], []
         for episode in range(calls // EPISODE_CALLS):
             q, ref = random_problem(rng, mode, params)
-            u = np.zeros(5)
+            u, warm_start = np.zeros(5), None
             for i in range(EPISODE_CALLS):
-                sol = mpc.solve(q, ref, mode, u)
+                sol = mpc.solve(q, ref, mode, u, warm_start)
+                stats.append(sol.stats)
+                warm_start = sol.warm_start
                 err = rollout(q, mode, sol.inputs, dt, params) - sol.predicted[-1]
                 err[2] = wrap_angle(err[2])
                 prediction_error.append(np.abs(err))
@@ -81,10 +83,10 @@ def benchmark(variant: dict, calls: int, seed: int) -> dict:
             err = q - ref
             err[2] = wrap_angle(err[2])
             tracking_error.append(np.abs(err))
-        times = np.array([s.solve_time_s for s in mpc.history[start:]]) * 1e3
-        iters = [s.iterations for s in mpc.history[start:] if s.iterations >= 0]
+        times = np.array([s.solve_time_s for s in stats]) * 1e3
+        iters = [s.iterations for s in stats if s.iterations >= 0]
         out[mode] = dict(median=np.median(times), p95=np.percentile(times, 95), max=times.max(),
-                         failures=sum(not s.success for s in mpc.history[start:]),
+                         failures=sum(not s.success for s in stats),
                          iterations=np.median(iters) if iters else float("nan"),
                          prediction=np.median(prediction_error, axis=0),
                          tracking=np.median(tracking_error, axis=0))

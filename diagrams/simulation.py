@@ -44,6 +44,9 @@ CONTROLLERS = ("closed_loop", "schedule")
 LOGGER_PREFIX = "log_"
 """Name prefix of the diagram's VectorLogSinks; the rest of the name is the log field."""
 
+MPC_SOLVE_LOGGER = "mpc_solve_log"
+"""Name of the sink that samples the MPC's ``solver_stats`` once per control period."""
+
 GOAL_REACHED_PORT = "goal_reached"
 """Output port of a closed-loop diagram that reads 1 once the run's goal is reached."""
 
@@ -146,6 +149,9 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
             "stiffness_request", "reference_configuration", "mode", "hold", "target_reached", "phase")})
         logged.update(velocity_command=mpc.GetOutputPort("velocity_command"),
                       solver_stats=mpc.GetOutputPort("solver_stats"))
+        # One sample per MPC update gives each solve's time once (the 20 Hz log repeats them).
+        LogVectorOutput(mpc.GetOutputPort("solver_stats"), builder,
+                        params.control.control_period_s).set_name(MPC_SOLVE_LOGGER)
         if vmmp_source is None:
             builder.ExportOutput(mm.GetOutputPort("target_reached"), GOAL_REACHED_PORT)
         else:
@@ -179,7 +185,8 @@ class SimulationLog:
             ``reference_configuration`` (5), ``mode`` (2), ``hold`` (1), ``phase`` (1),
             ``solver_stats`` (4: solve time s, status, iterations, failures).
             Each is also an attribute: ``log.configuration``.
-        solve_times_s: wall time of every MPC solve of the run (not time-aligned).
+        solve_times_s: wall time of every MPC solve of the run (not time-aligned), sampled once
+            per control period from the MPC's context.
         termination: why the run ended: "goal_reached", "time_budget" or "schedule_complete".
         wall_time_s: wall-clock time of the simulation.
         scenario_name: the scenario's name.
@@ -231,6 +238,12 @@ def _collect(loggers, root_context) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     times = next(iter(logs.values())).sample_times()
     # Every sink shares one periodic publish, so the samples line up.
     return times, {name: log.data().T[: len(times)] for name, log in logs.items()}
+
+
+def _solve_times(diagram: Diagram, root_context) -> np.ndarray:
+    """Wall time of each MPC solve of the run (held periods, status -1, left out)."""
+    stats = diagram.GetSubsystemByName(MPC_SOLVE_LOGGER).FindLog(root_context).data()
+    return stats[0, stats[1] >= 0.0].copy()
 
 
 def simulate(scenario: Scenario, duration_s: float | None = None, *, controller: str = "closed_loop",
@@ -302,7 +315,6 @@ def run_simulation(diagram: Diagram, scenario: Scenario, duration_s: float | Non
             station.GetSubsystemByName("hardware_interface").SendStop()
     wall = time.perf_counter() - wall_start
     times, signals = _collect(diagram_loggers(diagram), context)
-    solve_times = np.asarray(diagram.GetSubsystemByName("mpc").solve_times() if closed_loop else [],
-                             dtype=float)
+    solve_times = _solve_times(diagram, context) if closed_loop else np.zeros(0)
     return SimulationLog(time=times, signals=signals, termination=termination, wall_time_s=wall,
                          scenario_name=scenario.name, solve_times_s=solve_times)

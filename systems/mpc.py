@@ -29,8 +29,13 @@ class ModeSwitchedMPC(LeafSystem):
 
     The solve runs in a periodic discrete update (never in an output calc), so the outputs are
     state and feed through from nothing. A failed solve gives a zero command and a logged,
-    counted failure; it never raises. Warm starts live in the controller object (see
-    ``twosr_drake.control.mpc.ModeSwitchedMpc``), so one instance serves one simulation.
+    counted failure; it never raises.
+
+    Discrete state: the held command, the statistics, and one warm start per stiffness mode
+    (that mode's previous plan shifted by one step, zeros until its first success; in the
+    default ``linearization="trajectory"`` it also decides where J is evaluated along the
+    horizon). Everything a run remembers is in its context, so two contexts of one system
+    (two Monte-Carlo runs, or a context and its clone) never see each other's plans.
 
     Args:
         params: all parameters (``robot`` and ``control`` are used).
@@ -47,22 +52,25 @@ class ModeSwitchedMPC(LeafSystem):
         self._hold_port = self.DeclareVectorInputPort("hold", 1)
         self._u_index = self.DeclareDiscreteState(5)
         self._stats_index = self.DeclareDiscreteState(BasicVector([0.0, -1.0, 0.0, 0.0]))
+        self._warm_start_index = {mode: self.DeclareDiscreteState(self._mpc.warm_start_size(mode))
+                                  for mode in StiffnessMode}
         self.DeclareStateOutputPort("velocity_command", self._u_index)
         self.DeclareStateOutputPort("solver_stats", self._stats_index)
         self.DeclarePeriodicDiscreteUpdateEvent(params.control.control_period_s, 0.0, self._update)
 
     @property
     def controller(self) -> ModeSwitchedMpc:
-        """The mode programs and the per-call statistics (``history``, ``failures``)."""
+        """The mode programs (stateless: the run's plans are in the context)."""
         return self._mpc
 
-    def solve_times(self) -> list[float]:
-        """Wall time of every solve so far (s), held periods excluded."""
-        return [s.solve_time_s for s in self._mpc.history]
+    def failure_count(self, context) -> int:
+        """Failed solves so far in this context (a run's count, not all runs')."""
+        return int(context.get_discrete_state(self._stats_index).get_value()[3])
 
-    def failure_count(self) -> int:
-        """Failed solves so far, over all contexts this system has updated."""
-        return self._mpc.failures
+    def warm_start(self, context, mode) -> np.ndarray:
+        """The warm start (shifted previous plan) of a stiffness mode in this context."""
+        index = self._warm_start_index[StiffnessMode.from_stiffness(mode)]
+        return context.get_discrete_state(index).get_value().copy()
 
     def _update(self, context, discrete_state):
         stats = context.get_discrete_state(self._stats_index).get_value()
@@ -71,9 +79,12 @@ class ModeSwitchedMPC(LeafSystem):
             command, new_stats = np.zeros(5), [0.0, -1.0, 0.0, failures]
         else:
             u_prev = context.get_discrete_state(self._u_index).get_value()
+            mode = StiffnessMode.from_stiffness(self._mode_port.Eval(context))
+            warm_index = self._warm_start_index[mode]
             solution = self._mpc.solve(self._q_port.Eval(context), self._ref_port.Eval(context),
-                                       StiffnessMode.from_stiffness(self._mode_port.Eval(context)),
-                                       u_prev)
+                                       mode, u_prev,
+                                       context.get_discrete_state(warm_index).get_value())
+            discrete_state.get_mutable_vector(warm_index).SetFromVector(solution.warm_start)
             ok = solution.stats.success
             command = solution.command
             new_stats = [solution.stats.solve_time_s, 1.0 if ok else 0.0,

@@ -20,11 +20,16 @@ Two variants share this set-up (``ControlParams.solver``):
   plan. benchmarks/mpc.py has the figures behind the default.
 
 The wheel map is taken at q_0 for every stage. It does not depend on the pose, and in the rigid
-mode the curvatures are constant, so there it is exact; in the soft modes the applied command
-u_0 is checked at the current shape, and the margin covers the curvature change within one
-control period. Because the box, wheel and rate sets are the same convex sets at every stage and
-the anchor u_{-1} is scaled into them, every program is feasible by construction: a failed solve
-is a numerical failure, reported as a zero command and counted, never raised.
+mode the curvatures are constant, so there it is exact. In the soft modes the curvature moves
+during the control period while u_0 is held, and W moves with it: near the chain limit the held
+command can push a wheel past w_max although |W(q_0) u_0| is within it (measured 10.04 rad/s
+against 10 for the target [0.02, 0, 0, 19.5, 19.5] from the straight start). So the applied
+command is checked along its own roll-out over the control period (``limit_held_command``) and
+scaled down until every wheel stays within (1 - margin) w_max at every instant.
+
+Because the box, wheel and rate sets are the same convex sets at every stage and the anchor
+u_{-1} is scaled into them, every program is feasible by construction: a failed solve is a
+numerical failure, reported as a zero command and counted, never raised.
 """
 
 from __future__ import annotations
@@ -86,16 +91,20 @@ class MpcSolution:
     """The command to apply and what the program predicted.
 
     Args:
-        command: u_0 as a full 5-vector (zero on failure).
+        command: u_0 as a full 5-vector (zero on failure), scaled so that holding it for
+            one control period keeps every wheel within the bound.
         inputs: planned u_0..u_{N-1} (N x 5), zero on failure.
         predicted: predicted q_1..q_N (N x 5), q_0 repeated on failure.
         stats: solver statistics of the call.
+        warm_start: the plan shifted by one step, to pass as ``warm_start`` to the next call
+            in the same mode (zeros after a failure: the next call starts cold).
     """
 
     command: np.ndarray
     inputs: np.ndarray
     predicted: np.ndarray
     stats: SolveStats
+    warm_start: np.ndarray
 
 
 class Solver(Protocol):
@@ -154,7 +163,7 @@ class _ModeProgram:
         self.rate_upper = np.tile(self.du_max, n)
         self.rates = self.prog.AddLinearConstraint(diff, self.rate_lower, self.rate_upper,
                                                    self.u_vars.reshape(-1))
-        self.guess = np.zeros(self.prog.num_vars())
+        self.period = control.control_period_s
 
     def _all_vars(self):
         return np.r_[self.q_vars.reshape(-1), self.u_vars.reshape(-1)]
@@ -191,20 +200,50 @@ class _ModeProgram:
         self.rates.evaluator().set_bounds(self.rate_lower, self.rate_upper)
         return wheel
 
-    def store_guess(self, result: MathematicalProgramResult) -> None:
-        """Shift the plan by one step as the next call's initial guess."""
+    @property
+    def warm_start_size(self) -> int:
+        """Length of this program's warm-start vector (its decision variables)."""
+        return self.prog.num_vars()
+
+    def next_warm_start(self, result: MathematicalProgramResult) -> np.ndarray:
+        """The plan shifted by one step: the next call's initial guess."""
         q = result.GetSolution(self.q_vars)
         u = result.GetSolution(self.u_vars)
         q_next = np.vstack([q[1:], q[-1:]])
         u_next = np.vstack([u[1:], u[-1:]])
-        self.guess = np.r_[q_next.reshape(-1), u_next.reshape(-1)]
+        return np.r_[q_next.reshape(-1), u_next.reshape(-1)]
 
-    def nominal_inputs(self) -> np.ndarray:
+    def nominal_inputs(self, warm_start: np.ndarray) -> np.ndarray:
         """The shifted previous plan (N x m), zeros before the first success."""
-        return self.guess[5 * self.n_steps:].reshape(self.n_steps, self.n_u)
+        n, m = self.n_steps, self.n_u
+        return warm_start[5 * n:5 * n + m * n].reshape(n, m)
 
-    def reset_guess(self) -> None:
-        self.guess[:] = 0.0
+    def limit_held_command(self, q0, command: np.ndarray, substeps: int = 2) -> np.ndarray:
+        """Scale ``command`` (5) so that holding it for one control period from q0 keeps every
+        wheel within the MPC's wheel limit at ``substeps + 1`` instants of its roll-out.
+
+        In the rigid mode the curvatures (and so W) cannot change: the command is returned as
+        it is. In a soft mode W changes smoothly and almost linearly over one period, so the
+        start, middle and end bound it closely (tested at 20 instants per period). Scaling a
+        command down slows the curvature change, so W moves less: the loop ends after a pass
+        within the limit, at most four.
+        """
+        u = np.asarray(command, float).copy()
+        if self.mode == StiffnessMode.RIGID:
+            return u
+        dt = self.period / substeps
+        for _ in range(4):
+            q = np.asarray(q0, float)
+            worst = 0.0
+            for _ in range(substeps + 1):
+                jac = jacobian(q, self.mode, self.robot)
+                worst = max(worst, float(np.max(np.abs(
+                    wheel_map(q, self.mode, self.robot, jac=jac) @ u))))
+                q = q + jac @ u * dt
+            if worst <= self.wheel_limit:
+                return u
+            u *= self.wheel_limit / worst
+        return u
 
 
 class LinearizedModeProgram(_ModeProgram):
@@ -221,28 +260,30 @@ class LinearizedModeProgram(_ModeProgram):
         self.dynamics = self.prog.AddLinearEqualityConstraint(self.dyn_matrix, self.dyn_rhs,
                                                               self._all_vars())
 
-    def linearization(self, q0) -> list[np.ndarray]:
-        """J_0..J_{N-1}: J at the previous plan rolled out from q0 (q-bar_{k+1} = q-bar_k +
-        J(q-bar_k) u-bar_k dt), or J(q0) at every stage."""
+    def linearization(self, q0, warm_start: np.ndarray) -> list[np.ndarray]:
+        """J_0..J_{N-1}: J at the previous plan (``warm_start``) rolled out from q0
+        (q-bar_{k+1} = q-bar_k + J(q-bar_k) u-bar_k dt), or J(q0) at every stage."""
         q = np.asarray(q0, float)
         jac = jacobian(q, self.mode, self.robot)
         if not self.along_trajectory:
             return [jac] * self.n_steps
-        nominal = self.nominal_inputs() @ self.select.T
+        nominal = self.nominal_inputs(warm_start) @ self.select.T
         jacobians = [jac]
         for k in range(1, self.n_steps):
             q = q + jacobians[-1] @ nominal[k - 1] * self.dt
             jacobians.append(jacobian(q, self.mode, self.robot))
         return jacobians
 
-    def update(self, q0, q_ref, u_prev) -> None:
+    def update(self, q0, q_ref, u_prev, warm_start: np.ndarray) -> np.ndarray:
+        """Rewrite every coefficient for this call; return the initial guess to solve from."""
         n, m = self.n_steps, self.n_u
         self.update_common(q0, q_ref, u_prev)
-        for k, jac in enumerate(self.linearization(q0)):
+        for k, jac in enumerate(self.linearization(q0, warm_start)):
             block = -self.dt * jac @ self.select
             self.dyn_matrix[5 * k:5 * k + 5, 5 * n + m * k:5 * n + m * k + m] = block
         self.dyn_rhs[:5] = q0
         self.dynamics.evaluator().UpdateCoefficients(self.dyn_matrix, self.dyn_rhs)
+        return warm_start
 
 
 def _arc_s_prime_series(phi):
@@ -327,24 +368,18 @@ class NonlinearModeProgram(_ModeProgram):
                 step = states[k] + self.dt * jacobian_expression(states[k], mode, robot) @ (
                     self.select @ self.u_vars[k])
                 self.prog.AddConstraint(pm.eq(states[k + 1] - step, 0.0))
-        self.guess = np.zeros(self.prog.num_vars())
 
-    def store_guess(self, result):
-        super().store_guess(result)
-        self.guess = np.r_[self.guess, result.GetSolution(self.q_start)]
+    def next_warm_start(self, result):
+        return np.r_[super().next_warm_start(result), result.GetSolution(self.q_start)]
 
-    def nominal_inputs(self):
-        return self.guess[5 * self.n_steps:5 * self.n_steps + self.n_u * self.n_steps].reshape(
-            self.n_steps, self.n_u)
-
-    def update(self, q0, q_ref, u_prev) -> None:
+    def update(self, q0, q_ref, u_prev, warm_start: np.ndarray) -> np.ndarray:
         self.update_common(q0, q_ref, u_prev)
-        self.start.evaluator().set_bounds(np.asarray(q0, float), np.asarray(q0, float))
-        if not self.guess.any():
+        q0 = np.asarray(q0, float)
+        self.start.evaluator().set_bounds(q0, q0)
+        if not warm_start.any():
             # Cold start: the states at q0 are consistent with zero inputs.
-            self.guess = np.r_[np.tile(q0, self.n_steps), np.zeros(self.n_steps * self.n_u), q0]
-        else:
-            self.guess[-5:] = q0
+            return np.r_[np.tile(q0, self.n_steps), np.zeros(self.n_steps * self.n_u), q0]
+        return np.r_[warm_start[:-5], q0]
 
 
 class ModeSwitchedMpc:
@@ -356,8 +391,10 @@ class ModeSwitchedMpc:
         solver: anything with pydrake's ``Solve(prog, initial_guess, options)``; by default
             OSQP or SNOPT as ``control.solver`` says. Tests inject a failing one.
 
-    The warm start (the previous plan per mode) lives on this object, not in a Drake context:
-    fine for one simulator, not for several contexts sharing one controller.
+    The object holds no run state: the previous plan of a mode comes in as ``warm_start``
+    and the next one goes out in ``MpcSolution.warm_start``, so the caller (the Drake system,
+    which keeps it in its context's discrete state) decides whose plan it is. The programs'
+    coefficient arrays are scratch, rewritten in full by every call.
     """
 
     def __init__(self, robot: RobotParams, control: ControlParams, *, solver: Solver | None = None):
@@ -371,26 +408,39 @@ class ModeSwitchedMpc:
         if nonlinear:
             self.options.SetOption(SnoptSolver().solver_id(), "Major iterations limit",
                                    control.snopt_major_iterations)
-        self.history: list[SolveStats] = []
-        self.failures = 0
 
-    def solve(self, q0, q_ref, mode, u_prev=None) -> MpcSolution:
-        """Solve mode s's program from q0 toward q_ref; never raises on a solver failure."""
+    def warm_start_size(self, mode) -> int:
+        """Length of mode s's warm-start vector."""
+        return self.programs[StiffnessMode.from_stiffness(mode)].warm_start_size
+
+    def solve(self, q0, q_ref, mode, u_prev=None, warm_start=None) -> MpcSolution:
+        """Solve mode s's program from q0 toward q_ref; never raises on a solver failure.
+
+        Args:
+            q0: measured configuration.
+            q_ref: reference configuration (its heading is wrapped to within pi of q0's).
+            mode: the stiffness mode to plan for.
+            u_prev: the command applied during the last period (rate-limit anchor); zero
+                when None.
+            warm_start: the previous call's ``MpcSolution.warm_start`` in this mode; None or
+                zeros start cold.
+        """
         mode = StiffnessMode.from_stiffness(mode)
         q0 = np.asarray(q0, float)
         u_prev = np.zeros(5) if u_prev is None else np.asarray(u_prev, float)
         program = self.programs[mode]
+        warm_start = (np.zeros(program.warm_start_size) if warm_start is None
+                      else np.asarray(warm_start, float))
         start = time.perf_counter()
         iterations = -1
         try:
-            program.update(q0, q_ref, u_prev)
-            result = self.solver.Solve(program.prog, program.guess, self.options)
+            guess = program.update(q0, q_ref, u_prev, warm_start)
+            result = self.solver.Solve(program.prog, guess, self.options)
             success = bool(result.is_success())
             status = result.get_solution_result().name
             iterations = _iterations(result)
         except Exception as error:  # noqa: BLE001 - a solver must never stop the simulation.
             result, success, status = None, False, f"exception: {error}"
-        elapsed = time.perf_counter() - start
         n = program.n_steps
         if success:
             # OSQP meets constraints to its tolerance (1e-3); the velocity box is an actuator
@@ -398,17 +448,16 @@ class ModeSwitchedMpc:
             u_mode = np.clip(result.GetSolution(program.u_vars), -program.u_max, program.u_max)
             inputs = u_mode @ program.select.T
             predicted = result.GetSolution(program.q_vars)
-            program.store_guess(result)
+            next_warm_start = program.next_warm_start(result)
+            command = program.limit_held_command(q0, inputs[0])
         else:
-            self.failures += 1
-            _log.warning("MPC solve failed in mode %s (%s): zero command (failure %d)",
-                         mode.label, status, self.failures)
+            _log.warning("MPC solve failed in mode %s (%s): zero command", mode.label, status)
             inputs = np.zeros((n, 5))
             predicted = np.tile(q0, (n, 1))
-            program.reset_guess()
-        stats = SolveStats(mode, elapsed, status, success, iterations)
-        self.history.append(stats)
-        return MpcSolution(inputs[0].copy(), inputs, predicted, stats)
+            next_warm_start = np.zeros(program.warm_start_size)
+            command = np.zeros(5)
+        stats = SolveStats(mode, time.perf_counter() - start, status, success, iterations)
+        return MpcSolution(command, inputs, predicted, stats, next_warm_start)
 
 
 def _iterations(result: MathematicalProgramResult) -> int:

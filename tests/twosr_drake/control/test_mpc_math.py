@@ -12,7 +12,8 @@ from pydrake.solvers import MathematicalProgramResult
 
 from twosr_drake.control.mpc import ModeSwitchedMpc, jacobian_expression, wrapped_reference
 from twosr_drake.control.supervisor import mode11_curvature_pair
-from twosr_drake.kinematics import StiffnessMode, curvature_rate_gain, jacobian, wheel_velocities
+from twosr_drake.kinematics import (StiffnessMode, applied_command, curvature_rate_gain, jacobian,
+                                   wheel_velocities)
 from twosr_drake.params import Params
 
 SOFT_MODES = [StiffnessMode.HEAD_SOFT, StiffnessMode.TAIL_SOFT, StiffnessMode.BOTH_SOFT]
@@ -25,16 +26,20 @@ def params():
 
 @pytest.fixture(scope="module")
 def mpc(params):
+    # Shared by the module's tests: the controller keeps no run state (warm starts go in and
+    # out of ``solve``), so the tests cannot depend on their order.
     return ModeSwitchedMpc(params.robot, params.control)
 
 
 def run_episode(mpc, params, q, ref, mode, steps):
     """Euler-integrate the kinematics under the MPC's commands; returns q and the commands."""
     u = np.zeros(5)
+    warm_start = None
     commands = []
     period = params.control.control_period_s
     for _ in range(steps):
-        u = mpc.solve(q, ref, mode, u).command
+        solution = mpc.solve(q, ref, mode, u, warm_start)
+        u, warm_start = solution.command, solution.warm_start
         commands.append(u)
         q = q + jacobian(q, mode, params.robot) @ u * period
     return q, np.array(commands)
@@ -131,20 +136,18 @@ class _FailingSolver:
 
 
 @pytest.mark.parametrize("raise_error", [False, True])
-def test_failed_solve_gives_zero_command_and_counts(params, raise_error):
+def test_failed_solve_gives_zero_command_and_a_cold_start(params, raise_error):
     mpc = ModeSwitchedMpc(params.robot, params.control, solver=_FailingSolver(raise_error))
-    for expected in (1, 2):
+    for _ in range(2):
         sol = mpc.solve([0, 0, 0, 0, 0], [0.3, 0, 0, 0, 0], StiffnessMode.RIGID, np.zeros(5))
         np.testing.assert_array_equal(sol.command, 0.0)
         assert not sol.stats.success
-        assert mpc.failures == expected
-    assert len(mpc.history) == 2
+        assert not sol.warm_start.any()
 
 
 def test_solver_stats_are_recorded(params):
     mpc = ModeSwitchedMpc(params.robot, params.control)
-    mpc.solve([0, 0, 0, 0, 0], [0.3, 0, 0, 0, 0], StiffnessMode.RIGID, np.zeros(5))
-    stats = mpc.history[-1]
+    stats = mpc.solve([0, 0, 0, 0, 0], [0.3, 0, 0, 0, 0], StiffnessMode.RIGID, np.zeros(5)).stats
     assert stats.success and stats.status == "kSolutionFound"
     assert 0 < stats.solve_time_s < 1.0
     assert stats.iterations > 0  # OSQP reports them
@@ -189,3 +192,36 @@ def test_mode11_curve_keeps_equal_curvatures_equal_and_stops_at_the_chain_limit(
     limit = params.robot.curvature_limit_per_m
     assert mode11_curvature_pair([0.0, 15.0], limit, params.robot) == limit
     assert mode11_curvature_pair([0.0, -15.0], -limit, params.robot) == -limit
+
+
+def test_solve_is_a_function_of_its_arguments(params, mpc):
+    """No state on the controller: the same call gives the same plan whatever ran before."""
+    args = ([0.01, 0.0, 0.1, 5.0, -3.0], [0.0, 0.0, 0.0, 12.0, -3.0], StiffnessMode.HEAD_SOFT,
+            np.zeros(5))
+    first = mpc.solve(*args)
+    for q, ref in (([0, 0, 0, 0, 0], [0.1, 0, 0, 14.0, 0]), ([0, 0, 1, -5, 2], [0, 0, 0, 9, 2])):
+        mpc.solve(q, ref, StiffnessMode.HEAD_SOFT, np.zeros(5), first.warm_start)
+    again = mpc.solve(*args)
+    np.testing.assert_array_equal(first.inputs, again.inputs)
+    np.testing.assert_array_equal(first.warm_start, again.warm_start)
+
+
+@pytest.mark.parametrize("mode", SOFT_MODES)
+def test_held_command_keeps_every_wheel_within_the_limit_over_the_period(params, mpc, mode):
+    """Episodes from the straight shape to targets at the chain limit: every applied command,
+    held for its control period through the kinematics in fine steps, keeps every wheel
+    within the MPC's wheel limit (1 - margin) w_max, although W changes with the curvature.
+    The check is at 20 instants a period, the controller's at 3: 0.1 % of slack between them,
+    far below the margin that separates the MPC's limit from w_max itself."""
+    robot, c = params.robot, params.control
+    limit = (1 - c.wheel_speed_margin) * robot.wheel_speed_limit_rad_s
+    fine = 20
+    for ref in ([0.02, 0, 0, 19.5, 19.5], [0, 0, 0, -19.5, 19.5], [0, 0, 0, 19.5, -19.5]):
+        q, u, warm_start = np.zeros(5), np.zeros(5), None
+        for _ in range(80):
+            solution = mpc.solve(q, ref, mode, u, warm_start)
+            u, warm_start = solution.command, solution.warm_start
+            for _ in range(fine):
+                assert np.max(np.abs(wheel_velocities(q, mode, u, robot))) <= limit * (1 + 1e-3)
+                q = q + jacobian(q, mode, robot) @ applied_command(q, mode, u, robot) * (
+                    c.control_period_s / fine)
