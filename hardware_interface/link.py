@@ -53,7 +53,7 @@ class LULink:
         except (serial.SerialException, ValueError) as e:
             # pyserial raises ValueError for a URL whose protocol it does not know.
             raise LinkError(f"cannot open {hw.serial_port!r}: {e}") from e
-        return cls(port, make_framing(hw.framing),
+        return cls(port, make_framing(hw.framing, hw.watchdog_timeout_ms),
                    wheel_speed_clip_rad_s=params.robot.wheel_speed_clip_rad_s)
 
     @property
@@ -63,7 +63,19 @@ class LULink:
 
     def send(self, command: LUCommand) -> None:
         """Encode and write one command; raises LinkError when the port fails."""
-        data = self._framing.encode_command(command, self._clip)
+        self._write(self._framing.encode_command(command, self._clip))
+
+    @property
+    def framing(self) -> str:
+        return self._framing.name
+
+    def arm(self, agent_id: int) -> None:
+        """Send the arm frame (checked framing; the legacy firmware has none and obeys at once)."""
+        data = self._framing.encode_arm(agent_id)
+        if data:
+            self._write(data)
+
+    def _write(self, data: bytes) -> None:
         try:
             self._port.write(data)
         except (serial.SerialException, OSError) as e:
@@ -72,8 +84,10 @@ class LULink:
     def poll(self) -> list[TemperatureReading]:
         """Temperature readings completed since the last poll; never blocks."""
         try:
-            waiting = self._port.in_waiting
-            data = self._port.read(waiting) if waiting else b""
+            # Read at least one byte's worth even when nothing is waiting: on a device whose
+            # other end hung up (a pseudo-terminal closed, a USB adapter pulled) only a read
+            # reports it; in_waiting keeps answering 0.
+            data = self._port.read(max(self._port.in_waiting, 1))
         except (serial.SerialException, OSError) as e:
             raise LinkError(f"read failed: {e}") from e
         return self._decoder.feed(data)

@@ -43,7 +43,10 @@ class MocapError(ValueError):
 
 def motive_to_world(points_motive: np.ndarray) -> np.ndarray:
     """Motive positions (n, 3), y-up, to world floor positions (n, 2): x = -X, y = Z."""
-    points = np.asarray(points_motive, dtype=float)
+    try:
+        points = np.asarray(points_motive, dtype=float)
+    except (TypeError, ValueError) as e:   # a ragged list, a string
+        raise MocapError(f"marker positions are not an (n, 3) array of numbers: {e}") from None
     if points.ndim != 2 or points.shape[1] != 3:
         raise MocapError(f"marker positions must be (n, 3), got shape {points.shape}")
     return np.column_stack([-points[:, 0], points[:, 2]])

@@ -17,21 +17,28 @@ the segment temperatures in degC (``\\r\\n`` is accepted too). There is no check
 acknowledgement: a corrupted digit is indistinguishable from a real command, which is why the
 checked framing below exists.
 
-Checked framing (version 1, this project's design)
+Checked framing (version 2, this project's design)
 --------------------------------------------------
 Little-endian binary frames::
 
     sync  0xAA 0x55          2 bytes, start of a frame
     version                  u8, CHECKED_VERSION
-    kind                     u8, KIND_COMMAND or KIND_TEMPERATURES
+    kind                     u8, KIND_COMMAND, KIND_TEMPERATURES or KIND_ARM
     sequence                 u16, incremented per frame by the sender, wraps at 2**16
     length                   u16, payload bytes (at most MAX_PAYLOAD_BYTES)
     payload                  `length` bytes
     crc                      u32, zlib.crc32 of version .. payload
 
-Command payload (27 bytes): 4 x f32 wheel speeds (rad/s), 2 x u8 target stiffness,
-2 x f32 heater duty (0..1), u8 agent id: the legacy payload plus the heater duty.
-Temperature payload (8 bytes): 2 x f32 segment temperatures (degC).
+Command payload (29 bytes): 4 x f32 wheel speeds (rad/s), 2 x u8 target stiffness,
+2 x f32 heater duty (0..1), u8 agent id, u16 watchdog timeout (ms): the legacy payload plus
+the heater duty and the firmware watchdog's timeout. Arm payload (3 bytes): u8 agent id,
+u16 watchdog timeout (ms). Temperature payload (8 bytes): 2 x f32 segment temperatures (degC).
+
+The firmware watchdog (docs/firmware_watchdog.md): an LU starts disarmed and obeys command
+frames only after an arm frame; once armed, when no valid command frame has arrived for the
+last frame's timeout it stops the wheels, switches the heaters off and disarms, and stays so
+until a fresh arm frame. Version 1 (the same frames without the timeout and the arm frame)
+could not do this and is rejected as an unknown version.
 
 The decoder resynchronizes after garbage: it scans for the sync bytes, and when a candidate
 frame fails (impossible length, bad CRC) it drops one byte and scans again, so a real frame
@@ -59,16 +66,20 @@ LEGACY_COMMAND_FIELDS = 7
 """Lines of a legacy command after its ``s``: four wheel speeds, s1, s2 and the agent id."""
 
 SYNC = b"\xaa\x55"
-CHECKED_VERSION = 1
+CHECKED_VERSION = 2
 KIND_COMMAND = 1
 KIND_TEMPERATURES = 2
+KIND_ARM = 3
 MAX_PAYLOAD_BYTES = 64
 """Longest payload any version-1 frame carries; a longer length field marks a false sync."""
 
 _HEADER = struct.Struct("<2sBBHH")
 _CRC = struct.Struct("<I")
-_COMMAND_PAYLOAD = struct.Struct("<4f2B2fB")
+_COMMAND_PAYLOAD = struct.Struct("<4f2B2fBH")
+_ARM_PAYLOAD = struct.Struct("<BH")
 _TEMPERATURE_PAYLOAD = struct.Struct("<2f")
+MAX_WATCHDOG_TIMEOUT_MS = 65535
+"""The longest watchdog timeout a u16 carries."""
 
 
 class ProtocolError(ValueError):
@@ -86,12 +97,23 @@ class LUCommand:
         agent_id: robot id the firmware answers to.
         heater_duty: PWM duty per segment, 0..1. Only the checked framing carries it; a
             decoded legacy command has None.
+        watchdog_timeout_ms: the firmware watchdog's timeout for this frame (checked framing;
+            None in a legacy command, and filled in by ``CheckedFraming`` when None).
     """
 
     wheel_speeds_rad_s: tuple[float, float, float, float]
     stiffness: tuple[int, int]
     agent_id: int
     heater_duty: Optional[tuple[float, float]] = None
+    watchdog_timeout_ms: Optional[int] = None
+
+
+@dc.dataclass(frozen=True)
+class ArmRequest:
+    """An arm frame (checked framing): the LU obeys commands from now on, with this timeout."""
+
+    agent_id: int
+    watchdog_timeout_ms: int
 
 
 @dc.dataclass(frozen=True)
@@ -172,14 +194,17 @@ class _LineSplitter:
         self._stats = stats
 
     def feed(self, data: bytes) -> list[bytes]:
+        # One pass with a read position and a single deletion at the end: deleting each line
+        # from the front of the buffer would make a large read quadratic.
         self._buffer += data
-        lines = []
+        lines, pos = [], 0
         while True:
-            end = self._buffer.find(b"\n")
+            end = self._buffer.find(b"\n", pos)
             if end < 0:
                 break
-            lines.append(bytes(self._buffer[:end]).strip())
-            del self._buffer[:end + 1]
+            lines.append(bytes(self._buffer[pos:end]).strip())
+            pos = end + 1
+        del self._buffer[:pos]
         if len(self._buffer) > MAX_LINE_BYTES:
             self._stats.bytes_discarded += len(self._buffer)
             self._buffer.clear()
@@ -231,33 +256,38 @@ class LegacyCommandDecoder:
         self._buffer = bytearray()
 
     def feed(self, data: bytes) -> list[LUCommand]:
-        self._buffer += data
-        commands = []
+        # Linear in the input: a read position moves through the buffer, each candidate
+        # message looks at most LEGACY_COMMAND_FIELDS lines of MAX_LINE_BYTES ahead, and the
+        # consumed prefix is deleted once at the end.
+        buffer = self._buffer
+        buffer += data
+        commands, pos = [], 0
         while True:
-            start = self._buffer.find(b"s")
+            start = buffer.find(b"s", pos)
             if start < 0:
-                self.stats.bytes_discarded += len(self._buffer)
-                self._buffer.clear()
+                self.stats.bytes_discarded += len(buffer) - pos
+                pos = len(buffer)
                 break
-            if start:
-                self.stats.bytes_discarded += start
-                del self._buffer[:start]
-            fields = bytes(self._buffer[1:]).split(b"\n")
-            # Split leaves the unterminated rest as a last element: all fields are complete
-            # only once there is one more element than fields.
-            if len(fields) <= LEGACY_COMMAND_FIELDS:
-                if len(self._buffer) > LEGACY_COMMAND_FIELDS * MAX_LINE_BYTES:
-                    self.stats.malformed += 1
-                    del self._buffer[:1]
-                    continue
+            self.stats.bytes_discarded += start - pos
+            pos = start
+            fields, end, state = [], pos + 1, "complete"
+            for _ in range(LEGACY_COMMAND_FIELDS):
+                newline = buffer.find(b"\n", end, end + MAX_LINE_BYTES + 1)
+                if newline < 0:
+                    state = "overlong" if len(buffer) - end > MAX_LINE_BYTES else "partial"
+                    break
+                fields.append(bytes(buffer[end:newline]))
+                end = newline + 1
+            if state == "partial":
                 break
-            command = self._parse(fields[:LEGACY_COMMAND_FIELDS])
+            command = self._parse(fields) if state == "complete" else None
             if command is None:
                 self.stats.malformed += 1
-                del self._buffer[:1]
+                pos += 1
                 continue
-            del self._buffer[:1 + sum(len(f) + 1 for f in fields[:LEGACY_COMMAND_FIELDS])]
             commands.append(command)
+            pos = end
+        del buffer[:pos]
         self.stats.messages += len(commands)
         return commands
 
@@ -283,19 +313,35 @@ def encode_frame(kind: int, sequence: int, payload: bytes,
     return SYNC + body + _CRC.pack(zlib.crc32(body))
 
 
+def _check_watchdog_timeout(timeout_ms) -> int:
+    if timeout_ms is None or int(timeout_ms) != timeout_ms or not 0 < timeout_ms <= MAX_WATCHDOG_TIMEOUT_MS:
+        raise ProtocolError(f"watchdog timeout must be an integer in 1..{MAX_WATCHDOG_TIMEOUT_MS} ms, "
+                            f"got {timeout_ms!r}")
+    return int(timeout_ms)
+
+
 def encode_checked_command(command: LUCommand, sequence: int,
                            wheel_speed_clip_rad_s: float) -> bytes:
-    """The checked frame of a command, heater duty included (clipped to 0..1)."""
+    """The checked frame of a command, heater duty (clipped to 0..1) and watchdog timeout included."""
     _check_command(command)
     if command.heater_duty is None:
         raise ProtocolError("the checked framing needs the heater duty")
+    timeout_ms = _check_watchdog_timeout(command.watchdog_timeout_ms)
     duty = np.asarray(command.heater_duty, dtype=float)
     if duty.shape != (2,) or not np.all(np.isfinite(duty)):
         raise ProtocolError(f"heater duty must be 2 finite values, got {command.heater_duty}")
     wheels = clip_wheel_speeds(command.wheel_speeds_rad_s, wheel_speed_clip_rad_s)
     payload = _COMMAND_PAYLOAD.pack(*wheels, *(int(s) for s in command.stiffness),
-                                    *np.clip(duty, 0.0, 1.0), int(command.agent_id))
+                                    *np.clip(duty, 0.0, 1.0), int(command.agent_id), timeout_ms)
     return encode_frame(KIND_COMMAND, sequence, payload)
+
+
+def encode_checked_arm(arm: ArmRequest, sequence: int) -> bytes:
+    """The checked arm frame: the LU obeys command frames from its arrival on."""
+    if not 0 <= arm.agent_id <= 255:
+        raise ProtocolError(f"agent id must fit one byte, got {arm.agent_id}")
+    return encode_frame(KIND_ARM, sequence,
+                        _ARM_PAYLOAD.pack(arm.agent_id, _check_watchdog_timeout(arm.watchdog_timeout_ms)))
 
 
 def encode_checked_temperatures(temperatures_degC: Sequence[float], sequence: int) -> bytes:
@@ -323,45 +369,46 @@ class FrameDecoder:
         self._last_sequence: int | None = None
 
     def feed(self, data: bytes) -> list[Frame]:
-        self._buffer += data
-        frames = []
+        # Linear in the input: a read position moves through the buffer (a false start
+        # advances it by one byte) and the consumed prefix is deleted once at the end.
+        buffer = self._buffer
+        buffer += data
+        frames, pos = [], 0
         while True:
-            start = self._buffer.find(SYNC)
+            start = buffer.find(SYNC, pos)
             if start < 0:
                 # Keep a last byte that may be the first half of a sync split across reads.
-                keep = 1 if self._buffer[-1:] == SYNC[:1] else 0
-                self.stats.bytes_discarded += len(self._buffer) - keep
-                del self._buffer[:len(self._buffer) - keep]
+                keep = 1 if buffer[-1:] == SYNC[:1] and len(buffer) > pos else 0
+                self.stats.bytes_discarded += len(buffer) - keep - pos
+                pos = len(buffer) - keep
                 break
-            if start:
-                self.stats.bytes_discarded += start
-                del self._buffer[:start]
-            if len(self._buffer) < _HEADER.size:
+            self.stats.bytes_discarded += start - pos
+            pos = start
+            if len(buffer) - pos < _HEADER.size:
                 break
-            _, version, kind, sequence, length = _HEADER.unpack_from(self._buffer)
+            _, version, kind, sequence, length = _HEADER.unpack_from(buffer, pos)
             if length > MAX_PAYLOAD_BYTES:
-                self._skip_false_start()
+                self.stats.bytes_discarded += 1
+                pos += 1
                 continue
             total = _HEADER.size + length + _CRC.size
-            if len(self._buffer) < total:
+            if len(buffer) - pos < total:
                 break
-            body = bytes(self._buffer[len(SYNC):_HEADER.size + length])
-            (crc,) = _CRC.unpack_from(self._buffer, _HEADER.size + length)
+            body = bytes(buffer[pos + len(SYNC):pos + _HEADER.size + length])
+            (crc,) = _CRC.unpack_from(buffer, pos + _HEADER.size + length)
             if crc != zlib.crc32(body):
                 self.stats.crc_errors += 1
-                self._skip_false_start()
+                self.stats.bytes_discarded += 1
+                pos += 1
                 continue
-            del self._buffer[:total]
+            pos += total
             if version != CHECKED_VERSION:
                 self.stats.version_errors += 1
                 continue
             self._count_gap(sequence)
             frames.append(Frame(version, kind, sequence, body[_HEADER.size - len(SYNC):]))
+        del buffer[:pos]
         return frames
-
-    def _skip_false_start(self) -> None:
-        self.stats.bytes_discarded += 1
-        del self._buffer[:1]
 
     def _count_gap(self, sequence: int) -> None:
         if self._last_sequence is not None:
@@ -389,23 +436,46 @@ class CheckedTelemetryDecoder:
 
 
 class CheckedCommandDecoder:
-    """Robot side of the checked framing (for test endpoints): bytes in, LUCommands out."""
+    """Robot side of the checked framing: bytes in, LUCommands and ArmRequests out.
+
+    A CRC only proves the frame arrived as sent; the values are checked as the legacy decoder
+    checks its digits, so a host bug cannot command what the firmware cannot do: wheel speeds
+    and duties must be finite, stiffness 0 or 1, duty within 0..1, the timeout positive.
+    A frame that fails counts as malformed and is dropped.
+    """
 
     def __init__(self):
         self._frames = FrameDecoder()
         self.stats = self._frames.stats
 
-    def feed(self, data: bytes) -> list[LUCommand]:
-        commands = []
+    def feed(self, data: bytes) -> list[LUCommand | ArmRequest]:
+        messages = []
         for frame in self._frames.feed(data):
-            if frame.kind != KIND_COMMAND or len(frame.payload) != _COMMAND_PAYLOAD.size:
+            message = self._parse(frame)
+            if message is None:
                 self.stats.malformed += 1
                 continue
-            values = _COMMAND_PAYLOAD.unpack(frame.payload)
-            commands.append(LUCommand(tuple(values[0:4]), tuple(values[4:6]), values[8],
-                                      tuple(values[6:8])))
+            messages.append(message)
             self.stats.messages += 1
-        return commands
+        return messages
+
+    @staticmethod
+    def _parse(frame: Frame) -> LUCommand | ArmRequest | None:
+        if frame.kind == KIND_ARM and len(frame.payload) == _ARM_PAYLOAD.size:
+            agent, timeout_ms = _ARM_PAYLOAD.unpack(frame.payload)
+            return ArmRequest(agent, timeout_ms) if timeout_ms > 0 else None
+        if frame.kind != KIND_COMMAND or len(frame.payload) != _COMMAND_PAYLOAD.size:
+            return None
+        values = _COMMAND_PAYLOAD.unpack(frame.payload)
+        wheels, stiffness, duty = values[0:4], values[4:6], values[6:8]
+        agent, timeout_ms = values[8], values[9]
+        if not all(math.isfinite(v) for v in wheels + duty):
+            return None
+        if any(s not in (0, 1) for s in stiffness) or not all(0.0 <= d <= 1.0 for d in duty):
+            return None
+        if timeout_ms == 0:
+            return None
+        return LUCommand(tuple(wheels), tuple(stiffness), agent, tuple(duty), timeout_ms)
 
 
 class LegacyFraming:
@@ -425,13 +495,27 @@ class LegacyFraming:
     def command_decoder(self) -> LegacyCommandDecoder:
         return LegacyCommandDecoder()
 
+    def encode_arm(self, agent_id: int) -> bytes:
+        """Nothing: the legacy firmware has no arm frame and no watchdog."""
+        return b""
+
+
+DEFAULT_WATCHDOG_TIMEOUT_MS = 200
+"""HardwareParams.watchdog_timeout_s in ms, for framings built without parameters."""
+
 
 class CheckedFraming:
-    """The checked framing, both directions; numbers the frames it encodes."""
+    """The checked framing, both directions; numbers the frames it encodes.
+
+    Args:
+        watchdog_timeout_ms: the timeout put in every command and arm frame that does not
+            carry its own.
+    """
 
     name = "checked"
 
-    def __init__(self):
+    def __init__(self, watchdog_timeout_ms: int = DEFAULT_WATCHDOG_TIMEOUT_MS):
+        self.watchdog_timeout_ms = _check_watchdog_timeout(watchdog_timeout_ms)
         self._sequence = 0
 
     def _next_sequence(self) -> int:
@@ -440,7 +524,12 @@ class CheckedFraming:
         return sequence
 
     def encode_command(self, command: LUCommand, wheel_speed_clip_rad_s: float) -> bytes:
+        if command.watchdog_timeout_ms is None:
+            command = dc.replace(command, watchdog_timeout_ms=self.watchdog_timeout_ms)
         return encode_checked_command(command, self._next_sequence(), wheel_speed_clip_rad_s)
+
+    def encode_arm(self, agent_id: int) -> bytes:
+        return encode_checked_arm(ArmRequest(agent_id, self.watchdog_timeout_ms), self._next_sequence())
 
     def encode_temperatures(self, temperatures_degC: Sequence[float]) -> bytes:
         return encode_checked_temperatures(temperatures_degC, self._next_sequence())
@@ -452,10 +541,11 @@ class CheckedFraming:
         return CheckedCommandDecoder()
 
 
-def make_framing(name: str) -> LegacyFraming | CheckedFraming:
+def make_framing(name: str, watchdog_timeout_ms: int = DEFAULT_WATCHDOG_TIMEOUT_MS
+                 ) -> LegacyFraming | CheckedFraming:
     """The framing named by ``HardwareParams.framing``: "legacy" or "checked"."""
     if name == "legacy":
         return LegacyFraming()
     if name == "checked":
-        return CheckedFraming()
+        return CheckedFraming(watchdog_timeout_ms)
     raise ValueError(f"unknown framing {name!r}; expected 'legacy' or 'checked'")

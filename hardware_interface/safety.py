@@ -13,7 +13,8 @@ from typing import Sequence
 
 import numpy as np
 
-from twosr_drake.params import HardwareParams, StiffnessFSMParams
+from twosr_drake.geometry import wrap_angle
+from twosr_drake.params import HardwareParams, RobotParams, StiffnessFSMParams
 
 
 class HardwareFault(enum.IntEnum):
@@ -26,6 +27,8 @@ class HardwareFault(enum.IntEnum):
     COMMAND_NOT_FINITE = 4   # a NaN or infinite velocity command or heater duty
     SENSOR_INVALID = 5       # a temperature that is not a number or outside the NTC range
     MOCAP_FAILED = 6         # the motion-capture source raised while being polled
+    MOCAP_IMPLAUSIBLE = 7    # the estimate moved faster than the robot can between two frames
+    UPDATE_FAILED = 8        # the interface's own update raised (a bug, a corrupt input)
 
 
 def estimate_stiffness(previous: Sequence[float], temperatures_degC: Sequence[float],
@@ -55,6 +58,36 @@ def heat_requests(heater_duty: Sequence[float]) -> tuple[tuple[int, int], tuple[
     duty = np.clip(np.asarray(heater_duty, dtype=float), 0.0, 1.0)
     stiffness = tuple(int(d > 0.0) for d in duty)
     return stiffness, (float(duty[0]), float(duty[1]))
+
+
+def mocap_jump_bounds(dt_s: float, hardware: HardwareParams,
+                      robot: RobotParams) -> tuple[float, float]:
+    """(position m, heading rad) a configuration estimate can plausibly change in dt_s.
+
+    No point of the robot between its LUs moves faster than the fastest wheel rim, and the
+    body turns at most that speed over half a segment length (the tightest lever the LUs
+    have on {B}); ``mocap_speed_margin`` covers slip and the spline's smoothing, the
+    tolerances the marker noise of a single frame.
+    """
+    speed = hardware.mocap_speed_margin * robot.wheel_radius_m * robot.wheel_speed_clip_rad_s
+    rate = speed / (0.5 * robot.segment_length_m)
+    return (speed * dt_s + hardware.mocap_jump_tolerance_m,
+            rate * dt_s + hardware.mocap_jump_tolerance_rad)
+
+
+def check_mocap_jump(previous_q: Sequence[float], q: Sequence[float], dt_s: float,
+                     hardware: HardwareParams, robot: RobotParams) -> str:
+    """Why the step from previous_q to q in dt_s is physically impossible ("" if it is not)."""
+    max_move, max_turn = mocap_jump_bounds(dt_s, hardware, robot)
+    move = float(np.hypot(q[0] - previous_q[0], q[1] - previous_q[1]))
+    turn = abs(float(wrap_angle(q[2] - previous_q[2])))
+    if move > max_move:
+        return (f"motion-capture estimate jumped {move:.3f} m in {dt_s:.3f} s "
+                f"(at most {max_move:.3f} m is physically possible)")
+    if turn > max_turn:
+        return (f"motion-capture heading jumped {turn:.3f} rad in {dt_s:.3f} s "
+                f"(at most {max_turn:.3f} rad is physically possible)")
+    return ""
 
 
 def check_faults(*, now_s: float, last_temperature_s: Sequence[float], last_mocap_s: float,

@@ -13,7 +13,7 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from twosr_drake.hardware_interface.link import LinkError, LULink
 from twosr_drake.hardware_interface.mocap import MarkerSource, MocapError, estimate_configuration
 from twosr_drake.hardware_interface.protocol import LUCommand, clip_wheel_speeds
-from twosr_drake.hardware_interface.safety import (HardwareFault, check_faults,
+from twosr_drake.hardware_interface.safety import (HardwareFault, check_faults, check_mocap_jump,
                                                    estimate_stiffness, heat_requests)
 from twosr_drake.kinematics import StiffnessMode, wheel_map
 from twosr_drake.params import Params
@@ -42,7 +42,8 @@ class LUHardwareInterface(LeafSystem):
 
     Until every input (both temperatures and a mocap estimate) has arrived once, the frame
     sent is the safe one (wheels zero, heaters off). A lost link, stale mocap data, an
-    over-temperature, an invalid temperature or a non-finite command latch a fault: from
+    impossible jump of the mocap estimate, an over-temperature, an invalid temperature, a
+    non-finite command or an exception inside the update itself latch a fault: from
     that period on every frame is the safe one, the reason is logged and available from
     GetFaultReason(). The fault clears only with a new context (a restart).
 
@@ -76,6 +77,11 @@ class LUHardwareInterface(LeafSystem):
         self._seen_index = self.DeclareDiscreteState(3)
         self._received_index = self.DeclareDiscreteState(3)
         self._reason_index = self.DeclareAbstractState(AbstractValue.Make(""))
+        self._vector_states = {
+            "q": self._q_index, "wheels": self._wheels_index,
+            "temperature": self._temperature_index, "fault": self._fault_index,
+            "stiffness": self._stiffness_index, "seen": self._seen_index,
+            "received": self._received_index}
         self.DeclareStateOutputPort("configuration", self._q_index)
         self.DeclareStateOutputPort("wheel_velocities", self._wheels_index)
         self.DeclareStateOutputPort("sensor_temperature", self._temperature_index)
@@ -110,14 +116,41 @@ class LUHardwareInterface(LeafSystem):
         return EventStatus.Succeeded()
 
     def _step(self, context, state):
-        params, hw = self._params, self._params.hardware
         now = self._clock()
-        q = context.get_discrete_state(self._q_index).CopyToVector()
-        temperatures = context.get_discrete_state(self._temperature_index).CopyToVector()
-        seen = context.get_discrete_state(self._seen_index).CopyToVector()
-        received = context.get_discrete_state(self._received_index).CopyToVector()
-        stiffness = context.get_discrete_state(self._stiffness_index).CopyToVector()
         fault, reason = self.GetFault(context), self.GetFaultReason(context)
+        values = {name: context.get_discrete_state(index).CopyToVector()
+                  for name, index in self._vector_states.items()}
+        command = self._safe_command()
+        try:
+            values, fault, reason, command = self._decide(context, now, values, fault, reason)
+        except Exception as e:  # noqa: BLE001 - a raising update must stop the robot, not the run
+            if fault == HardwareFault.NONE:
+                fault, reason = self._latch(HardwareFault.UPDATE_FAILED,
+                                            f"hardware update failed: {e!r}")
+            command = self._safe_command()
+
+        # Send. While faulted the safe frame is repeated every period: the legacy firmware
+        # keeps its last command, so a repeated stop covers a stop frame lost on the radio.
+        try:
+            self._link.send(command)
+        except LinkError as e:
+            if fault == HardwareFault.NONE:
+                fault, reason = self._latch(HardwareFault.LINK_LOST, str(e))
+            command = self._safe_command()
+
+        values["wheels"] = np.asarray(command.wheel_speeds_rad_s, float)
+        values["fault"] = np.array([float(fault)])
+        discrete = state.get_mutable_discrete_state()
+        for name, index in self._vector_states.items():
+            discrete.get_mutable_vector(index).SetFromVector(values[name])
+        state.get_mutable_abstract_state(self._reason_index).set_value(reason)
+        return EventStatus.Succeeded()
+
+    def _decide(self, context, now, values, fault, reason):
+        """Measurements, fault checks and the command of one period (may raise: see _step)."""
+        params, hw = self._params, self._params.hardware
+        q, temperatures = values["q"], values["temperature"]
+        seen, received = values["seen"], values["received"]
         u = self._velocity_port.Eval(context)
         duty = self._duty_port.Eval(context)
 
@@ -137,15 +170,21 @@ class LUHardwareInterface(LeafSystem):
                 new_fault, new_reason = HardwareFault.MOCAP_FAILED, f"motion capture failed: {e!r}"
         if frame is not None:
             try:
-                q = estimate_configuration(frame, hw)
-                seen[2], received[2] = now, 1.0
+                estimate = estimate_configuration(frame, hw)
             except MocapError as e:
                 _log.warning("motion-capture frame rejected: %s", e)
+            else:
+                jump = (check_mocap_jump(q, estimate, now - seen[2], hw, params.robot)
+                        if received[2] else "")
+                if jump and new_fault == HardwareFault.NONE:
+                    new_fault, new_reason = HardwareFault.MOCAP_IMPLAUSIBLE, jump
+                if not jump:
+                    q, seen[2], received[2] = estimate, now, 1.0
         # The cable chain cannot bend past its stop; an estimate beyond it is measurement
         # error and would put the cardioid rate law outside its range.
         limit = params.robot.curvature_limit_per_m
         q[3:5] = np.clip(q[3:5], -limit, limit)
-        stiffness = estimate_stiffness(stiffness, temperatures, params.fsm)
+        stiffness = estimate_stiffness(values["stiffness"], temperatures, params.fsm)
         if new_fault == HardwareFault.NONE:
             new_fault, new_reason = check_faults(
                 now_s=now, last_temperature_s=seen[:2], last_mocap_s=seen[2],
@@ -157,31 +196,21 @@ class LUHardwareInterface(LeafSystem):
         # (b) The command: the safe one while faulted or still waiting for data.
         command = self._safe_command()
         if fault == HardwareFault.NONE and np.all(received):
-            wheels = wheel_map(q, StiffnessMode.from_stiffness(stiffness), params.robot) @ u
-            heat, duty_sent = heat_requests(duty)
-            command = LUCommand(
-                tuple(clip_wheel_speeds(wheels, params.robot.wheel_speed_clip_rad_s)),
-                heat, hw.agent_id, duty_sent)
-
-        # (c) Send. While faulted the safe frame is repeated every period: the firmware keeps
-        # its last command, so a repeated stop covers a stop frame lost on the radio.
-        try:
-            self._link.send(command)
-        except LinkError as e:
-            if fault == HardwareFault.NONE:
-                fault, reason = self._latch(HardwareFault.LINK_LOST, str(e))
-            command = self._safe_command()
-
-        discrete = state.get_mutable_discrete_state()
-        discrete.get_mutable_vector(self._q_index).SetFromVector(q)
-        discrete.get_mutable_vector(self._wheels_index).SetFromVector(command.wheel_speeds_rad_s)
-        discrete.get_mutable_vector(self._temperature_index).SetFromVector(temperatures)
-        discrete.get_mutable_vector(self._fault_index).SetFromVector([float(fault)])
-        discrete.get_mutable_vector(self._stiffness_index).SetFromVector(stiffness)
-        discrete.get_mutable_vector(self._seen_index).SetFromVector(seen)
-        discrete.get_mutable_vector(self._received_index).SetFromVector(received)
-        state.get_mutable_abstract_state(self._reason_index).set_value(reason)
-        return EventStatus.Succeeded()
+            with np.errstate(over="ignore", invalid="ignore"):
+                wheels = wheel_map(q, StiffnessMode.from_stiffness(stiffness), params.robot) @ u
+            if not np.all(np.isfinite(wheels)):
+                # A finite but absurd command (1e307) overflows the wheel map.
+                fault, reason = self._latch(
+                    HardwareFault.COMMAND_NOT_FINITE,
+                    f"wheel speeds {wheels.tolist()} not finite for velocity_command {u.tolist()}")
+            else:
+                heat, duty_sent = heat_requests(duty)
+                command = LUCommand(
+                    tuple(clip_wheel_speeds(wheels, params.robot.wheel_speed_clip_rad_s)),
+                    heat, hw.agent_id, duty_sent)
+        values.update(q=q, temperature=temperatures, stiffness=stiffness, seen=seen,
+                      received=received)
+        return values, fault, reason, command
 
     @staticmethod
     def _latch(fault: HardwareFault, reason: str) -> tuple[HardwareFault, str]:

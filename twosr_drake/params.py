@@ -639,7 +639,13 @@ class HardwareParams:
             (versioned binary frames with sequence number and CRC-32; needs firmware that
             speaks it).
         agent_id: robot id sent with every command; set it to the id flashed into the LUs.
-        control_period_s: one command frame per period (the public code ran at 4-5 Hz).
+        control_period_s: one command frame per period (the public code ran at 4-5 Hz; 10 Hz
+            matches the simulated control loop and lets the firmware watchdog trip within
+            watchdog_timeout_s + one period <= 0.3 s; a legacy frame is ~40 bytes, far below
+            what 115200 baud carries).
+        watchdog_timeout_s: checked framing only: the firmware stops the wheels and switches
+            the heaters off when no valid command frame arrived for this long (two periods,
+            so one lost frame is tolerated); sent in every frame, in ms.
         link_timeout_s: a segment temperature that has not arrived for this long means the
             link is lost; several telemetry periods, so one dropped line does not stop the robot.
         mocap_timeout_s: a motion-capture estimate older than this is stale (Motive streams
@@ -649,18 +655,40 @@ class HardwareParams:
             and the curvature integrals.
         mocap_min_bridge_markers: fewer bridge markers than this give no estimate (a cubic
             spline needs four points).
+        mocap_speed_margin: an estimate whose {B} moved faster than this many times the
+            fastest wheel rim (robot.wheel_radius_m * robot.wheel_speed_clip_rad_s) since the
+            previous estimate, or whose heading turned faster than that speed over half a
+            segment length, is physically impossible: MOCAP_IMPLAUSIBLE.
+        mocap_jump_tolerance_m: allowance for marker noise and spline error added to the
+            position bound (a few mm per frame in the tests' noise model).
+        mocap_jump_tolerance_rad: the same allowance on the heading.
+        natnet_head_body_id: Motive rigid-body id of the head LU's 3-marker body.
+        natnet_object_body_id: Motive rigid-body id of the object's 3-marker body.
+        natnet_bridge_markers: single markers on the bridge and tail, ordered head -> tail
+            by the client (reference_facts section 8: 6).
     """
 
     serial_port: str = "/dev/ttyUSB0"
     baudrate: int = 115200
     framing: str = "legacy"
     agent_id: int = 1
-    control_period_s: float = 0.2
+    control_period_s: float = 0.1
+    watchdog_timeout_s: float = 0.2
     link_timeout_s: float = 1.0
     mocap_timeout_s: float = 0.5
     write_timeout_s: float = 0.05
     mocap_spline_samples: int = 401
     mocap_min_bridge_markers: int = 4
+    mocap_speed_margin: float = 2.0
+    mocap_jump_tolerance_m: float = 0.01
+    mocap_jump_tolerance_rad: float = 0.1
+    natnet_head_body_id: int = 1
+    natnet_object_body_id: int = 2
+    natnet_bridge_markers: int = 6
+
+    @property
+    def watchdog_timeout_ms(self) -> int:
+        return int(round(self.watchdog_timeout_s * 1000.0))
 
     def validate(self, where: str = "hardware") -> None:
         """Raise ConfigError naming the field when a value is not usable."""
@@ -670,13 +698,13 @@ class HardwareParams:
             raise ConfigError(f"{where}.framing", f"must be 'legacy' or 'checked', got {self.framing!r}")
         if not 0 <= self.agent_id <= 255:
             raise ConfigError(f"{where}.agent_id", "must fit one byte (0..255)")
-        for name in ("baudrate", "control_period_s", "link_timeout_s", "mocap_timeout_s",
-                     "write_timeout_s"):
+        for name in ("baudrate", "control_period_s", "watchdog_timeout_s", "link_timeout_s",
+                     "mocap_timeout_s", "write_timeout_s", "mocap_speed_margin"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ConfigError(f"{where}.{name}", f"must be a positive finite number, got {value!r}")
         # A watchdog shorter than the period it is checked at would fire between two reads.
-        for name in ("link_timeout_s", "mocap_timeout_s"):
+        for name in ("link_timeout_s", "mocap_timeout_s", "watchdog_timeout_s"):
             if not getattr(self, name) > self.control_period_s:
                 raise ConfigError(f"{where}.{name}", "must be longer than control_period_s")
         if not self.write_timeout_s < self.control_period_s:
@@ -685,6 +713,16 @@ class HardwareParams:
             raise ConfigError(f"{where}.mocap_min_bridge_markers", "a cubic spline needs >= 4 markers")
         if self.mocap_spline_samples < 3:
             raise ConfigError(f"{where}.mocap_spline_samples", "must be >= 3")
+        if not 0 < self.watchdog_timeout_ms <= 65535:
+            raise ConfigError(f"{where}.watchdog_timeout_s", "must fit a u16 in ms (<= 65.535 s)")
+        for name in ("mocap_jump_tolerance_m", "mocap_jump_tolerance_rad"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ConfigError(f"{where}.{name}", f"must be >= 0, got {value!r}")
+        if self.mocap_min_bridge_markers > self.natnet_bridge_markers:
+            raise ConfigError(f"{where}.natnet_bridge_markers", "fewer than mocap_min_bridge_markers")
+        if self.natnet_head_body_id == self.natnet_object_body_id:
+            raise ConfigError(f"{where}.natnet_object_body_id", "must differ from natnet_head_body_id")
 
 
 @dc.dataclass

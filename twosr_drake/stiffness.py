@@ -4,7 +4,9 @@ The LU firmware runs one machine per segment (paper section 2, reference_facts s
 sees only the thermistor reading and the host's request, so its state is a *belief*: the
 physical phase lives in the thermal model, never here.
 
-Request encoding (one float per segment, rounded to the nearest integer):
+Request encoding (one float per segment, exactly one of these integers; anything else, 1.5
+or 0.9999 included, is INVALID_REQUEST, so that no value between two requests can act as a
+reset):
 
     -1  solidify    0  keep (continue whatever is under way)    +1  melt    2  reset a FAULT
 
@@ -104,9 +106,9 @@ class SegmentFsm:
 
 def decode_request(value: float) -> Request:
     """The Request a port value encodes; raises ValueError for anything else."""
-    if not math.isfinite(value) or round(value) not in {r.value for r in Request}:
-        raise ValueError(f"stiffness_request must be -1, 0, +1 or 2 (reset), got {value!r}")
-    return Request(round(value))
+    if not math.isfinite(value) or value not in {r.value for r in Request}:
+        raise ValueError(f"stiffness_request must be exactly -1, 0, +1 or 2 (reset), got {value!r}")
+    return Request(int(value))
 
 
 def sensor_fault(temperature_degC: float, p: StiffnessFSMParams) -> FaultReason:

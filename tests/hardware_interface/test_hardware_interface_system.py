@@ -290,3 +290,96 @@ def test_a_crashing_marker_source_stops_the_robot_in_the_same_period(caplog):
     assert rig.fault() == HardwareFault.MOCAP_FAILED
     assert "NatNet socket closed" in rig.system.GetFaultReason(rig.context)
     _assert_latched(rig, HardwareFault.MOCAP_FAILED)
+
+
+class _ScriptedMarkerSource(ReplayMarkerSource):
+    """Frames from a list; each entry is a frame (any object) or None for no new frame."""
+
+    def __init__(self, frames):
+        super().__init__([])
+        self._script = list(frames)
+
+    def poll(self):
+        return self._script.pop(0) if self._script else None
+
+
+def _shifted(frame, dx_world_m):
+    moved = np.array(frame, dtype=float)
+    moved[:, 0] -= dx_world_m            # world x = -X_motive
+    return moved
+
+
+@pytest.mark.parametrize("jump_m", [1.0, 0.08])
+def test_an_impossible_mocap_jump_latches_mocap_implausible(jump_m, caplog):
+    # 0.08 m in one period is over twice what the wheels can drive (0.15 m/s * 0.1 s = 15 mm).
+    rig = Rig(make_marker_source=lambda f: _ScriptedMarkerSource([f, f, _shifted(f, jump_m), f]))
+    q_before = None
+    for _ in range(2):
+        rig.step()
+        q_before = rig.output("configuration").copy()
+    assert rig.fault() == HardwareFault.NONE
+    _assert_safe(rig, rig.step())
+    assert rig.fault() == HardwareFault.MOCAP_IMPLAUSIBLE
+    assert "jumped" in rig.system.GetFaultReason(rig.context)
+    # The impossible estimate is not used.
+    np.testing.assert_allclose(rig.output("configuration"), q_before)
+    assert any("MOCAP_IMPLAUSIBLE" in r.getMessage() for r in caplog.records)
+
+
+def test_a_move_the_wheels_can_drive_is_accepted():
+    # 10 mm per period (0.1 m/s, below the 0.15 m/s rim speed), and a 30 mm move after two
+    # frames were missed (three periods): both plausible.
+    rig = Rig(make_marker_source=lambda f: _ScriptedMarkerSource(
+        [f, _shifted(f, 0.01), None, None, _shifted(f, 0.04)]))
+    for _ in range(5):
+        rig.step()
+        assert rig.fault() == HardwareFault.NONE
+    assert rig.output("configuration")[0] == pytest.approx(
+        estimate_configuration(rig.frame, rig.params.hardware)[0] + 0.04, abs=1e-9)
+
+
+def test_a_ragged_marker_array_is_rejected_without_aborting_the_run(caplog):
+    ragged = [[0.0, 0.0, 0.0], [0.1, 0.0], [0.2, 0.0, 0.1, 5.0]]
+    rig = Rig(make_marker_source=lambda f: _ScriptedMarkerSource([f, ragged, f, f]))
+    for _ in range(4):
+        rig.step()
+    assert rig.fault() == HardwareFault.NONE
+    assert any("rejected" in r.getMessage() for r in caplog.records)
+
+
+def test_a_huge_finite_command_latches_instead_of_raising(caplog):
+    rig = Rig()
+    rig.step()
+    rig.set_inputs([1e307, 0.0, 0.0, 0.0, 1e307], (0.0, 0.0))
+    _assert_safe(rig, rig.step())
+    assert rig.fault() == HardwareFault.COMMAND_NOT_FINITE
+    _assert_latched(rig, HardwareFault.COMMAND_NOT_FINITE)
+
+
+class _CorruptLink:
+    """A link whose driver returns a reading of a segment that does not exist."""
+
+    def __init__(self, link):
+        self._link = link
+        self.sent = []
+
+    def poll(self):
+        readings = self._link.poll()
+        return readings + [type(readings[0])(7, 40.0)] if readings else readings
+
+    def send(self, command):
+        self.sent.append(command)
+        self._link.send(command)
+
+
+def test_an_exception_inside_the_update_latches_update_failed_and_stops(caplog):
+    rig = Rig()
+    corrupt = _CorruptLink(rig.link)
+    rig.system._link = corrupt     # the driver misbehaves after the system was built
+    rig.lu.step()
+    rig.now = 0.0
+    rig.simulator.AdvanceTo(0.5 * rig.period)          # must not raise
+    assert rig.fault() == HardwareFault.UPDATE_FAILED
+    assert "IndexError" in rig.system.GetFaultReason(rig.context)
+    _assert_safe(rig, corrupt.sent[-1])
+    assert any("UPDATE_FAILED" in r.getMessage() for r in caplog.records)

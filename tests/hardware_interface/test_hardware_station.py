@@ -68,7 +68,9 @@ def test_feedback_through_the_station_builds_and_runs():
 @pytest.mark.parametrize("override", [
     "hardware: {framing: json}",
     "hardware: {link_timeout_s: 0.1}",
-    "hardware: {mocap_timeout_s: 0.2}",
+    "hardware: {mocap_timeout_s: 0.1}",
+    "hardware: {watchdog_timeout_s: 0.05}",
+    "hardware: {watchdog_timeout_s: 70.0}",
     "hardware: {write_timeout_s: 0.5}",
     "hardware: {agent_id: 300}",
     "hardware: {mocap_min_bridge_markers: 3}",

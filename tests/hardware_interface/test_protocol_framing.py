@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from twosr_drake.hardware_interface.protocol import (
-    CheckedCommandDecoder, CheckedFraming, CheckedTelemetryDecoder, FrameDecoder,
+    ArmRequest, CheckedCommandDecoder, CheckedFraming, CheckedTelemetryDecoder, FrameDecoder,
     LegacyCommandDecoder, LegacyFraming, LegacyTelemetryDecoder, LUCommand, ProtocolError,
     TemperatureReading, encode_checked_command, encode_checked_temperatures,
     encode_frame, encode_legacy_command, encode_legacy_temperatures, make_framing)
@@ -77,14 +77,14 @@ def test_legacy_command_round_trip_through_garbage_and_a_truncated_message():
 # Checked framing (layout written out from the protocol module's docstring).
 
 def _expected_frame(kind, sequence, payload):
-    body = struct.pack("<BBHH", 1, kind, sequence, len(payload)) + payload
+    body = struct.pack("<BBHH", 2, kind, sequence, len(payload)) + payload
     return b"\xaa\x55" + body + struct.pack("<I", zlib.crc32(body))
 
 
 def test_checked_command_frame_layout():
-    command = LUCommand((1.5, -2.0, 0.25, 20.0), (1, 0), 9, (0.5, 1.5))
+    command = LUCommand((1.5, -2.0, 0.25, 20.0), (1, 0), 9, (0.5, 1.5), 250)
     payload = struct.pack("<4f", 1.5, -2.0, 0.25, 15.0) + bytes([1, 0]) \
-        + struct.pack("<2f", 0.5, 1.0) + bytes([9])
+        + struct.pack("<2f", 0.5, 1.0) + bytes([9]) + struct.pack("<H", 250)
     assert encode_checked_command(command, 513, CLIP) == _expected_frame(1, 513, payload)
 
 
@@ -97,7 +97,9 @@ def test_checked_command_needs_a_finite_heater_duty():
     with pytest.raises(ProtocolError):
         encode_checked_command(LUCommand((0.0,) * 4, (0, 0), 1), 0, CLIP)
     with pytest.raises(ProtocolError):
-        encode_checked_command(LUCommand((0.0,) * 4, (0, 0), 1, (float("nan"), 0.0)), 0, CLIP)
+        encode_checked_command(LUCommand((0.0,) * 4, (0, 0), 1, (float("nan"), 0.0), 200), 0, CLIP)
+    with pytest.raises(ProtocolError):      # the watchdog timeout is part of every frame
+        encode_checked_command(LUCommand((0.0,) * 4, (0, 0), 1, (0.0, 0.0)), 0, CLIP)
 
 
 def test_checked_round_trip_both_directions_with_sequence_numbers():
@@ -148,10 +150,11 @@ def test_checked_decoder_resynchronizes_after_garbage_at_any_split():
 
 def test_checked_decoder_counts_an_unknown_version_and_a_wrong_kind():
     decoder = CheckedTelemetryDecoder()
-    future = encode_frame(2, 0, struct.pack("<2f", 1.0, 2.0), version=2)
-    command = encode_frame(1, 1, bytes(27))
-    assert decoder.feed(future + command) == []
-    assert decoder.stats.version_errors == 1
+    old = encode_frame(2, 0, struct.pack("<2f", 1.0, 2.0), version=1)
+    future = encode_frame(2, 0, struct.pack("<2f", 1.0, 2.0), version=3)
+    command = encode_frame(1, 1, bytes(29))
+    assert decoder.feed(old + future + command) == []
+    assert decoder.stats.version_errors == 2
     assert decoder.stats.malformed == 1
 
 
@@ -160,3 +163,67 @@ def test_make_framing_names():
     assert isinstance(make_framing("checked"), CheckedFraming)
     with pytest.raises(ValueError):
         make_framing("json")
+
+
+def _command_frame(wheels, stiffness, duty, agent=1, timeout_ms=200, sequence=0):
+    payload = struct.pack("<4f2B2fBH", *wheels, *stiffness, *duty, agent, timeout_ms)
+    return _expected_frame(1, sequence, payload)
+
+
+@pytest.mark.parametrize("wheels, stiffness, duty, timeout_ms", [
+    ((float("nan"), 0.0, 0.0, 0.0), (0, 0), (0.0, 0.0), 200),
+    ((0.0, float("inf"), 0.0, 0.0), (0, 0), (0.0, 0.0), 200),
+    ((0.0, 0.0, 0.0, 0.0), (7, 0), (0.0, 0.0), 200),
+    ((0.0, 0.0, 0.0, 0.0), (0, 0), (5.0, 0.0), 200),
+    ((0.0, 0.0, 0.0, 0.0), (0, 0), (0.0, -0.1), 200),
+    ((0.0, 0.0, 0.0, 0.0), (0, 0), (0.0, float("nan")), 200),
+    ((0.0, 0.0, 0.0, 0.0), (0, 0), (0.0, 0.0), 0),
+])
+def test_robot_side_checked_decoder_rejects_out_of_range_values_under_a_valid_crc(
+        wheels, stiffness, duty, timeout_ms):
+    good = _command_frame((1.0, 2.0, 3.0, 4.0), (1, 0), (0.5, 0.0), sequence=1)
+    decoder = CheckedCommandDecoder()
+    decoded = decoder.feed(_command_frame(wheels, stiffness, duty, timeout_ms=timeout_ms) + good)
+    assert [d.wheel_speeds_rad_s for d in decoded] == [(1.0, 2.0, 3.0, 4.0)]
+    assert decoder.stats.malformed == 1
+    assert decoder.stats.crc_errors == 0
+
+
+def test_arm_frame_round_trip_and_timeout_in_every_command():
+    host = CheckedFraming(watchdog_timeout_ms=250)
+    stream = host.encode_arm(3) + host.encode_command(LUCommand((1.0, 0.0, 0.0, 0.0), (0, 0), 3, (0.0, 0.0)), CLIP)
+    arm, command = CheckedCommandDecoder().feed(stream)
+    assert arm == ArmRequest(3, 250)
+    assert command.watchdog_timeout_ms == 250
+    frames = FrameDecoder().feed(stream)
+    assert [(f.kind, f.sequence) for f in frames] == [(3, 0), (1, 1)]
+    assert LegacyFraming().encode_arm(3) == b""       # the legacy firmware cannot be armed
+
+
+@pytest.mark.parametrize("make_decoder, encode", [
+    (LegacyCommandDecoder, lambda i: encode_legacy_command(
+        LUCommand((0.001 * i, -1.0, 2.0, 0.0), (i % 2, 0), 1), CLIP)),
+    (CheckedCommandDecoder, lambda i: encode_checked_command(
+        LUCommand((0.001 * i, -1.0, 2.0, 0.0), (i % 2, 0), 1, (0.0, 0.0), 200), i, CLIP)),
+    (LegacyTelemetryDecoder, lambda i: encode_legacy_temperatures([20.0 + 0.01 * i, 30.0])),
+])
+def test_decoders_take_a_200_kB_read_with_garbage_in_one_feed(make_decoder, encode):
+    # One read of ~200 kB (the case that took 177 s when every message re-split the buffer):
+    # every message is found, in order, and the garbage between them is counted.
+    rng = random.Random(11)
+    messages, stream = [], bytearray()
+    while len(stream) < 200_000:
+        i = len(messages)
+        messages.append(encode(i))
+        garbage = bytes(rng.choice(b"xyz\x00\x7f") for _ in range(rng.randrange(8)))
+        # Telemetry lines have no start byte: garbage there is a line of its own.
+        stream += messages[-1] + garbage + (b"\n" if make_decoder is LegacyTelemetryDecoder else b"")
+    decoder = make_decoder()
+    decoded = decoder.feed(bytes(stream))
+    if make_decoder is LegacyTelemetryDecoder:
+        assert [r.degC for r in decoded[::2]] == pytest.approx([20.0 + 0.01 * i for i in range(len(messages))])
+        assert decoder.stats.malformed > 0
+    else:
+        assert [d.wheel_speeds_rad_s[0] for d in decoded] == pytest.approx(
+            [0.001 * i for i in range(len(messages))], abs=1e-6)
+        assert decoder.stats.bytes_discarded > 0

@@ -115,9 +115,10 @@ def test_fault_is_latched_until_a_reset_with_a_valid_reading():
     assert step(fault, Request.RESET, COLD, 3.0, P).state == R
 
 
-def test_request_decoding():
-    assert [decode_request(v) for v in (-1.0, 0.0, 1.0, 2.0, 0.9999)] == [
+def test_request_decoding_takes_exact_integers_only():
+    assert [decode_request(v) for v in (-1.0, 0.0, 1.0, 2.0, 1)] == [
         Request.SOLIDIFY, Request.KEEP, Request.MELT, Request.RESET, Request.MELT]
-    for bad in (3.0, -2.0, math.nan):
+    # Rounding would make 1.5 a reset and 0.9999 a melt: neither is a request.
+    for bad in (3.0, -2.0, math.nan, 1.5, 0.9999, -0.5, 1.0 + 1e-12, math.inf):
         with pytest.raises(ValueError, match="stiffness_request"):
             decode_request(bad)
