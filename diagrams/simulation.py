@@ -115,7 +115,7 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
     params = scenario.params
     builder = DiagramBuilder()
     station = builder.AddSystem(station if station is not None else MakeRobotStation(scenario))
-    fsm = builder.AddNamedSystem("stiffness_fsm", StiffnessFSM(params.fsm))
+    fsm = builder.AddNamedSystem("stiffness_fsm", StiffnessFSM(params.fsm, params.thermal))
     builder.Connect(station.GetOutputPort("sensor_temperature"), fsm.GetInputPort("sensor_temperature"))
     builder.Connect(fsm.GetOutputPort("heater_duty"), station.GetInputPort("heater_duty"))
     logged = {name: station.GetOutputPort(name) for name in (

@@ -44,7 +44,7 @@ HOLD_S = 60.0
 
 
 def _add_loop(builder: DiagramBuilder, params: Params, request_port):
-    fsm = builder.AddNamedSystem("stiffness_fsm", StiffnessFSM(params.fsm))
+    fsm = builder.AddNamedSystem("stiffness_fsm", StiffnessFSM(params.fsm, params.thermal))
     bridge = builder.AddNamedSystem("thermal_bridge", ThermalBridge(params.thermal))
     builder.Connect(request_port, fsm.GetInputPort("stiffness_request"))
     builder.Connect(fsm.GetOutputPort("heater_duty"), bridge.GetInputPort("heater_duty"))

@@ -2,14 +2,22 @@
 
 from __future__ import annotations
 
+import logging
+import math
 from typing import List, Sequence
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from twosr_drake import stiffness
-from twosr_drake.params import StiffnessFSMParams
+from twosr_drake import stiffness, thermal_monitor
+from twosr_drake.params import StiffnessFSMParams, ThermalParams
 from twosr_drake.stiffness import FaultReason, FsmState, SegmentFsm
+from twosr_drake.thermal_monitor import MonitorState
+
+_log = logging.getLogger(__name__)
+
+_MONITOR_FIELDS = ("enthalpy_J", "sensor_degC", "full_heating_s", "off_min_degC", "unheated_s",
+                   "last_degC")
 
 
 class StiffnessFSM(LeafSystem):
@@ -26,22 +34,32 @@ class StiffnessFSM(LeafSystem):
         fsm_state (2): FsmState codes (RIGID 0, MELTING 1, FLEXIBLE 2, SOLIDIFYING 3, FAULT 4).
         fault (2): FaultReason codes (NONE 0, OVER_TEMPERATURE 1, SENSOR_NOT_A_NUMBER 2,
             SENSOR_OUT_OF_RANGE 3, TIMEOUT 4, INVALID_REQUEST 5: a request value that is not
-            -1, 0, +1 or 2).
+            exactly -1, 0, +1 or 2, SENSOR_IMPLAUSIBLE 6, HEATER_STUCK 7, HEATING_TOO_LONG 8:
+            the thermal monitor's verdicts, twosr_drake.thermal_monitor).
 
     Discrete state: state codes, fault reasons, entry times and heater duties, all per
-    segment. Every output depends on state only, so the FSM closes a loop with the thermal
-    bridge without an algebraic loop.
+    segment, and the thermal monitor's memory (observer enthalpy and predicted reading,
+    full-duty heating time, lowest reading since the heater went off). Every output depends
+    on state only, so the FSM closes a loop with the thermal bridge without an algebraic loop.
+
+    Args:
+        params: the FSM parameters.
+        thermal: the bridge model the thermal monitor predicts the sensor with (defaults).
     """
 
-    def __init__(self, params: StiffnessFSMParams | None = None):
+    def __init__(self, params: StiffnessFSMParams | None = None,
+                 thermal: ThermalParams | None = None):
         super().__init__()
         self._params = params if params is not None else StiffnessFSMParams()
+        self._thermal = thermal if thermal is not None else ThermalParams()
         self._request_port = self.DeclareVectorInputPort("stiffness_request", 2)
         self._sensor_port = self.DeclareVectorInputPort("sensor_temperature", 2)
         self._state_index = self.DeclareDiscreteState(BasicVector([float(FsmState.RIGID)] * 2))
         self._reason_index = self.DeclareDiscreteState(BasicVector([float(FaultReason.NONE)] * 2))
         self._entered_index = self.DeclareDiscreteState(2)
         self._duty_index = self.DeclareDiscreteState(2)
+        self._monitor_index = self.DeclareDiscreteState(BasicVector(
+            [getattr(MonitorState(), name) for name in _MONITOR_FIELDS for _ in (0, 1)]))
         self.DeclarePeriodicDiscreteUpdateEvent(self._params.control_period_s, 0.0, self._update)
         self.DeclareStateOutputPort("heater_duty", self._duty_index)
         states_only = {self.discrete_state_ticket(self._state_index)}
@@ -77,18 +95,52 @@ class StiffnessFSM(LeafSystem):
         """Why each segment is in FAULT (FaultReason.NONE where it is not)."""
         return [s.reason for s in self.segment_states(context)]
 
+    def monitor_states(self, context) -> List[MonitorState]:
+        """The thermal monitor's memory of each segment in a context of this system."""
+        values = context.get_discrete_state(self._monitor_index).get_value()
+        return [MonitorState(*(float(values[2 * k + i]) for k in range(len(_MONITOR_FIELDS))))
+                for i in (0, 1)]
+
+    def _heating_limit_s(self, state: FsmState) -> float:
+        p = self._params
+        return {FsmState.MELTING: p.melt_max_heating_s,
+                FsmState.FLEXIBLE: p.flexible_max_full_heating_s}.get(state, 0.0)
+
+    def _unheated_limit_s(self, state: FsmState) -> float:
+        return self._params.flexible_max_unheated_s if state == FsmState.FLEXIBLE else math.inf
+
     def _update(self, context, discrete_state):
         requests = self._request_port.Eval(context)
         sensor = self._sensor_port.Eval(context)
         now = context.get_time()
-        new = [stiffness.step_from_port(old, requests[i], sensor[i], now, self._params)
-               for i, old in enumerate(self.segment_states(context))]
+        applied = context.get_discrete_state(self._duty_index).get_value()
+        monitors = self.monitor_states(context)
+        new = []
+        for i, old in enumerate(self.segment_states(context)):
+            segment = stiffness.step_from_port(old, requests[i], sensor[i], now, self._params)
+            if stiffness.sensor_fault(sensor[i], self._params) != FaultReason.NONE:
+                new.append(segment)   # no valid reading: the FSM's own SENSOR_* fault decides
+                continue
+            if old.state == FsmState.FAULT and segment.state != FsmState.FAULT:
+                monitors[i] = MonitorState()      # a reset: the monitor starts again
+            monitors[i], verdict, reason = thermal_monitor.monitor_step(
+                monitors[i], state_heating_limit_s=self._heating_limit_s(old.state),
+                state_unheated_limit_s=self._unheated_limit_s(old.state),
+                duty_applied=float(applied[i]), reading_degC=float(sensor[i]),
+                dt_s=self._params.control_period_s, seg=self._thermal.segments[i],
+                th=self._thermal, p=self._params)
+            if verdict and old.state != FsmState.FAULT and segment.state != FsmState.FAULT:
+                _log.error("stiffness FSM segment %d: %s: %s", i + 1, verdict, reason)
+                segment = SegmentFsm(FsmState.FAULT, FaultReason[verdict], now)
+            new.append(segment)
         # The duty follows the state after the step: a fault turns the heater off at once.
         duty = [stiffness.heater_duty(s.state, sensor[i], self._params) for i, s in enumerate(new)]
         discrete_state.get_mutable_vector(self._state_index).SetFromVector([float(s.state) for s in new])
         discrete_state.get_mutable_vector(self._reason_index).SetFromVector([float(s.reason) for s in new])
         discrete_state.get_mutable_vector(self._entered_index).SetFromVector([s.entered_s for s in new])
         discrete_state.get_mutable_vector(self._duty_index).SetFromVector(duty)
+        discrete_state.get_mutable_vector(self._monitor_index).SetFromVector(
+            [getattr(monitors[i], name) for name in _MONITOR_FIELDS for i in (0, 1)])
         return EventStatus.Succeeded()
 
     def _calc_belief(self, context, output):

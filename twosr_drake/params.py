@@ -494,6 +494,26 @@ class StiffnessFSMParams:
         melt_timeout_s: a segment still melting after this long faults.
         solidify_timeout_s: a segment still solidifying after this long faults (longer than
             the 65-146 s seen after overheating to 68-80 degC).
+        observer_gain_per_s: correction rate of the thermal observer toward the sensor
+            (twosr_drake.thermal_monitor): slow beside the heating rates a lying sensor
+            leaves behind, fast enough to absorb the model's calibration error.
+        observer_residual_bound_K: |sensor - observer prediction| above this latches
+            SENSOR_IMPLAUSIBLE (or HEATER_STUCK).
+        observer_gate_K: the observer corrects toward the sensor only while they agree
+            within this (below the bound; above the 1-2 K an honest robot 15 % off the model
+            shows).
+        observer_substep_s: Euler substep of the observer's model within one period.
+        stuck_rise_K: a reading that rose this much since the heater went off, while the
+            observer disagrees, is a heater stuck on.
+        melt_max_heating_s: longest continuous full-duty heating while MELTING (the longest
+            in-robot melt, 63 s from 20 degC, plus a fifth).
+        flexible_max_full_heating_s: longest continuous full-duty heating while FLEXIBLE;
+            the thermostat needs full duty only for a few seconds after a dip below the
+            setpoint, and 10 s at full power heats molten alloy by about 9 K.
+        flexible_max_unheated_s: longest stretch a FLEXIBLE segment's thermostat may stay
+            off; it is off only while the reading is above the setpoint, and unheated alloy
+            cools from there by about 0.35 K/s, so a reading that keeps it off longer is
+            lying (the sensor overshoot after a melt lasts a few seconds).
     """
 
     control_period_s: float = 0.1
@@ -507,16 +527,32 @@ class StiffnessFSMParams:
     sensor_max_degC: float = 125.0
     melt_timeout_s: float = 120.0
     solidify_timeout_s: float = 240.0
+    observer_gain_per_s: float = 0.1
+    observer_residual_bound_K: float = 4.0
+    observer_gate_K: float = 3.0
+    observer_substep_s: float = 0.05
+    stuck_rise_K: float = 1.0
+    melt_max_heating_s: float = 75.0
+    flexible_max_full_heating_s: float = 10.0
+    flexible_max_unheated_s: float = 30.0
 
     def validate(self, where: str = "fsm") -> None:
         """Raise ConfigError naming the field when a value is not usable."""
         for name in ("control_period_s", "thermostat_gain_per_K", "melt_timeout_s",
-                     "solidify_timeout_s"):
+                     "solidify_timeout_s", "observer_residual_bound_K", "observer_gate_K", "observer_substep_s",
+                     "stuck_rise_K", "melt_max_heating_s", "flexible_max_full_heating_s",
+                     "flexible_max_unheated_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"{where}.{name}", f"must be a positive finite number, got {value!r}")
         if not 0.0 < self.melt_duty <= 1.0:
             raise ConfigError(f"{where}.melt_duty", "must be in (0, 1]")
+        if not self.observer_gate_K <= self.observer_residual_bound_K:
+            raise ConfigError(f"{where}.observer_gate_K", "must not exceed observer_residual_bound_K")
+        if not (math.isfinite(self.observer_gain_per_s) and self.observer_gain_per_s >= 0
+                and self.observer_gain_per_s * self.control_period_s < 1.0):
+            raise ConfigError(f"{where}.observer_gain_per_s",
+                              "must be >= 0 and below 1 / control_period_s")
         order = ["sensor_min_degC", "solidify_threshold_degC", "melt_threshold_degC",
                  "hold_setpoint_degC", "max_temperature_degC", "sensor_max_degC"]
         for low, high in zip(order, order[1:]):

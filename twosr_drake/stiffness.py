@@ -78,6 +78,9 @@ class FaultReason(enum.IntEnum):
     SENSOR_OUT_OF_RANGE = 3
     TIMEOUT = 4
     INVALID_REQUEST = 5
+    SENSOR_IMPLAUSIBLE = 6   # the reading disagrees with the thermal model (twosr_drake.thermal_monitor)
+    HEATER_STUCK = 7         # the reading rises with the heater off
+    HEATING_TOO_LONG = 8     # full duty for longer than the state allows
 
 
 # Request-driven rows of the table; every pair not listed keeps its state.
