@@ -23,8 +23,14 @@ def write_diagram_graph(diagram, out_dir: Path, *, max_depth: int = 2) -> Path:
     dot_text = diagram.GetGraphvizString(max_depth=max_depth)
     if shutil.which("dot") is not None:
         import pydot
+        import pyparsing
 
-        (graph,) = pydot.graph_from_dot_data(dot_text)
+        try:
+            (graph,) = pydot.graph_from_dot_data(dot_text)
+        finally:
+            # pyparsing's packrat cache (matplotlib turns it on) keeps the parse's exceptions,
+            # whose tracebacks hold every calling frame, and so the diagram and the log, alive.
+            pyparsing.ParserElement.reset_cache()
         path = out_dir / "diagram.svg"
         graph.write_svg(str(path))
         return path

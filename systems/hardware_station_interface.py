@@ -17,6 +17,7 @@ from twosr_drake.hardware_interface.safety import (HardwareFault, check_faults, 
                                                    estimate_stiffness, heat_requests)
 from twosr_drake.kinematics import StiffnessMode, wheel_map
 from twosr_drake.params import Params
+from twosr_drake.systems.lifetime import weak_callback
 
 _log = logging.getLogger(__name__)
 
@@ -56,6 +57,9 @@ class LUHardwareInterface(LeafSystem):
             wall time whatever pace the simulator keeps.
     """
 
+    # No instance __dict__ of its own (the base's is used): see systems/lifetime.py.
+    __slots__ = ()
+
     def __init__(self, params: Params, link: LULink, marker_source: MarkerSource, *,
                  initial_configuration=None, clock: Callable[[], float] = time.monotonic):
         super().__init__()
@@ -86,9 +90,9 @@ class LUHardwareInterface(LeafSystem):
         self.DeclareStateOutputPort("wheel_velocities", self._wheels_index)
         self.DeclareStateOutputPort("sensor_temperature", self._temperature_index)
         self.DeclareStateOutputPort("fault", self._fault_index)
-        self.DeclareInitializationUnrestrictedUpdateEvent(self._start_watchdogs)
+        self.DeclareInitializationUnrestrictedUpdateEvent(weak_callback(self._start_watchdogs))
         self.DeclarePeriodicUnrestrictedUpdateEvent(
-            params.hardware.control_period_s, 0.0, self._step)
+            params.hardware.control_period_s, 0.0, weak_callback(self._step))
 
     def GetFault(self, context) -> HardwareFault:
         return HardwareFault(int(context.get_discrete_state(self._fault_index).GetAtIndex(0)))

@@ -7,6 +7,7 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from twosr_drake.control.supervisor import Phase, Supervisor, SupervisorState
 from twosr_drake.params import Params
+from twosr_drake.systems.lifetime import weak_callback
 
 
 class MotionMorphologyController(LeafSystem):
@@ -37,6 +38,9 @@ class MotionMorphologyController(LeafSystem):
         params: all parameters (``robot`` and ``control`` are used).
     """
 
+    # No instance __dict__ of its own (the base's is used): see systems/lifetime.py.
+    __slots__ = ()
+
     def __init__(self, params: Params | None = None):
         super().__init__()
         params = params if params is not None else Params()
@@ -59,7 +63,8 @@ class MotionMorphologyController(LeafSystem):
         self.DeclareStateOutputPort("hold", self._hold_index)
         self.DeclareStateOutputPort("target_reached", self._reached_index)
         self.DeclareStateOutputPort("phase", self._phase_index)
-        self.DeclarePeriodicDiscreteUpdateEvent(params.control.control_period_s, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(params.control.control_period_s, 0.0,
+                                                weak_callback(self._update))
 
     def _update(self, context, discrete_state):
         memory = SupervisorState.from_vector(context.get_discrete_state(self._memory_index).get_value())

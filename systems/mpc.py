@@ -8,6 +8,7 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from twosr_drake.control.mpc import ModeSwitchedMpc, Solver
 from twosr_drake.kinematics import StiffnessMode
 from twosr_drake.params import Params
+from twosr_drake.systems.lifetime import weak_callback
 
 STATS_FIELDS = ("solve_time_s", "status", "iterations", "failures")
 """Entries of the ``solver_stats`` port. status: 1 solved, 0 failed (zero command), -1 held."""
@@ -42,6 +43,9 @@ class ModeSwitchedMPC(LeafSystem):
         solver: optional solver replacing the one ``params.control.solver`` names.
     """
 
+    # No instance __dict__ of its own (the base's is used): see systems/lifetime.py.
+    __slots__ = ()
+
     def __init__(self, params: Params | None = None, *, solver: Solver | None = None):
         super().__init__()
         params = params if params is not None else Params()
@@ -56,7 +60,8 @@ class ModeSwitchedMPC(LeafSystem):
                                   for mode in StiffnessMode}
         self.DeclareStateOutputPort("velocity_command", self._u_index)
         self.DeclareStateOutputPort("solver_stats", self._stats_index)
-        self.DeclarePeriodicDiscreteUpdateEvent(params.control.control_period_s, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(params.control.control_period_s, 0.0,
+                                                weak_callback(self._update))
 
     @property
     def controller(self) -> ModeSwitchedMpc:

@@ -8,6 +8,7 @@ from pydrake.systems.framework import (BasicVector, EventStatus, LeafSystem,
 
 from twosr_drake.kinematics import StiffnessMode, applied_command, jacobian, wheel_map
 from twosr_drake.params import RobotParams
+from twosr_drake.systems.lifetime import weak_callback
 
 
 class HybridKinematicPlant(LeafSystem):
@@ -26,6 +27,9 @@ class HybridKinematicPlant(LeafSystem):
     never leaves the valid set; past the stop the blocked soft input is dropped.
     """
 
+    # No instance __dict__ of its own (the base's is used): see systems/lifetime.py.
+    __slots__ = ()
+
     def __init__(self, params: RobotParams | None = None, *, initial_configuration=None):
         super().__init__()
         self._params = params if params is not None else RobotParams()
@@ -34,12 +38,12 @@ class HybridKinematicPlant(LeafSystem):
         self._stiffness_port = self.DeclareVectorInputPort("stiffness", 2)
         state_index = self.DeclareContinuousState(BasicVector(q0))
         self.DeclareStateOutputPort("configuration", state_index)
-        self.DeclareVectorOutputPort("wheel_velocities", 4, self._calc_wheel_velocities)
+        self.DeclareVectorOutputPort("wheel_velocities", 4, weak_callback(self._calc_wheel_velocities))
         self._witnesses = [
             self.MakeWitnessFunction(
                 f"kappa{j + 1}_at_{side}_stop", WitnessFunctionDirection.kPositiveThenNonPositive,
-                lambda context, j=j, sign=sign: self._distance_to_stop(context, j, sign),
-                UnrestrictedUpdateEvent(self._clamp_to_stop))
+                weak_callback(self._distance_to_stop, j, sign),
+                UnrestrictedUpdateEvent(weak_callback(self._clamp_to_stop)))
             for j in (0, 1) for side, sign in (("upper", 1.0), ("lower", -1.0))]
 
     def _inputs(self, context):

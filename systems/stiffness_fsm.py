@@ -12,6 +12,7 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from twosr_drake import stiffness, thermal_monitor
 from twosr_drake.params import StiffnessFSMParams, ThermalParams
 from twosr_drake.stiffness import FaultReason, FsmState, SegmentFsm
+from twosr_drake.systems.lifetime import weak_callback
 from twosr_drake.thermal_monitor import MonitorState
 
 _log = logging.getLogger(__name__)
@@ -47,6 +48,9 @@ class StiffnessFSM(LeafSystem):
         thermal: the bridge model the thermal monitor predicts the sensor with (defaults).
     """
 
+    # No instance __dict__ of its own (the base's is used): see systems/lifetime.py.
+    __slots__ = ()
+
     def __init__(self, params: StiffnessFSMParams | None = None,
                  thermal: ThermalParams | None = None):
         super().__init__()
@@ -60,12 +64,13 @@ class StiffnessFSM(LeafSystem):
         self._duty_index = self.DeclareDiscreteState(2)
         self._monitor_index = self.DeclareDiscreteState(BasicVector(
             [getattr(MonitorState(), name) for name in _MONITOR_FIELDS for _ in (0, 1)]))
-        self.DeclarePeriodicDiscreteUpdateEvent(self._params.control_period_s, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._params.control_period_s, 0.0,
+                                                weak_callback(self._update))
         self.DeclareStateOutputPort("heater_duty", self._duty_index)
         states_only = {self.discrete_state_ticket(self._state_index)}
-        self.DeclareVectorOutputPort("believed_stiffness", 2, self._calc_belief,
+        self.DeclareVectorOutputPort("believed_stiffness", 2, weak_callback(self._calc_belief),
                                      prerequisites_of_calc=states_only)
-        self.DeclareVectorOutputPort("transition_in_progress", 1, self._calc_in_transition,
+        self.DeclareVectorOutputPort("transition_in_progress", 1, weak_callback(self._calc_in_transition),
                                      prerequisites_of_calc=states_only)
         self.DeclareStateOutputPort("fsm_state", self._state_index)
         self.DeclareStateOutputPort("fault", self._reason_index)

@@ -8,6 +8,7 @@ from pydrake.systems.framework import (BasicVector, EventStatus, LeafSystem,
 
 from twosr_drake import thermal
 from twosr_drake.params import ThermalParams
+from twosr_drake.systems.lifetime import weak_callback
 
 
 class ThermalBridge(LeafSystem):
@@ -28,6 +29,9 @@ class ThermalBridge(LeafSystem):
     phase flips at that instant and not at the next step. Every output depends on state only.
     """
 
+    # No instance __dict__ of its own (the base's is used): see systems/lifetime.py.
+    __slots__ = ()
+
     def __init__(self, params: ThermalParams | None = None):
         super().__init__()
         self._params = params if params is not None else ThermalParams()
@@ -37,23 +41,24 @@ class ThermalBridge(LeafSystem):
         self._phase_index = self.DeclareDiscreteState(2)
         self._duty_port = self.DeclareVectorInputPort("heater_duty", 2)
         state_only = {self.xc_ticket()}
-        self.DeclareVectorOutputPort("sensor_temperature", 2, self._calc_sensor,
+        self.DeclareVectorOutputPort("sensor_temperature", 2, weak_callback(self._calc_sensor),
                                      prerequisites_of_calc=state_only)
-        self.DeclareVectorOutputPort("alloy_temperature", 2, self._calc_alloy,
+        self.DeclareVectorOutputPort("alloy_temperature", 2, weak_callback(self._calc_alloy),
                                      prerequisites_of_calc=state_only)
-        self.DeclareVectorOutputPort("liquid_fraction", 2, self._calc_liquid_fraction,
+        self.DeclareVectorOutputPort("liquid_fraction", 2,
+                                     weak_callback(self._calc_liquid_fraction),
                                      prerequisites_of_calc=state_only)
         self.DeclareStateOutputPort("stiffness", self._phase_index)
         direction = WitnessFunctionDirection.kPositiveThenNonPositive
         self._melt_witnesses = [
             self.MakeWitnessFunction(f"segment{i + 1}_turns_flexible", direction,
-                                     lambda context, i=i: self._enthalpy_below_flexible(context, i),
-                                     UnrestrictedUpdateEvent(lambda c, e, s, i=i: self._flip(s, i, 1.0)))
+                                     weak_callback(self._enthalpy_below_flexible, i),
+                                     UnrestrictedUpdateEvent(weak_callback(self._flip, i, 1.0)))
             for i in (0, 1)]
         self._freeze_witnesses = [
             self.MakeWitnessFunction(f"segment{i + 1}_turns_rigid", direction,
-                                     lambda context, i=i: self._enthalpy_above_rigid(context, i),
-                                     UnrestrictedUpdateEvent(lambda c, e, s, i=i: self._flip(s, i, 0.0)))
+                                     weak_callback(self._enthalpy_above_rigid, i),
+                                     UnrestrictedUpdateEvent(weak_callback(self._flip, i, 0.0)))
             for i in (0, 1)]
 
     def set_temperatures(self, context, degC) -> None:
@@ -98,7 +103,7 @@ class ThermalBridge(LeafSystem):
         seg = self._params.segments[i]
         return self._enthalpy(context, i) - thermal.rigid_enthalpy_J(seg, self._params)
 
-    def _flip(self, state, i: int, phase: float):
+    def _flip(self, context, event, state, i: int, phase: float):
         state.get_mutable_discrete_state(self._phase_index).SetAtIndex(i, phase)
         return EventStatus.Succeeded()
 

@@ -6,6 +6,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from twosr_drake.params import Params
+from twosr_drake.systems.lifetime import weak_callback
 
 
 class VmmpTrajectorySource(LeafSystem):
@@ -37,6 +38,9 @@ class VmmpTrajectorySource(LeafSystem):
         params: all parameters (``planning`` is used).
     """
 
+    # No instance __dict__ of its own (the base's is used): see systems/lifetime.py.
+    __slots__ = ()
+
     def __init__(self, waypoints, params: Params | None = None):
         super().__init__()
         params = params if params is not None else Params()
@@ -49,11 +53,11 @@ class VmmpTrajectorySource(LeafSystem):
         self._advanced_at_index = self.DeclareDiscreteState(1)
         self._settle_s = params.planning.source_settle_s
         self.DeclarePeriodicDiscreteUpdateEvent(
-            params.planning.source_update_period_s, 0.0, self._update)
+            params.planning.source_update_period_s, 0.0, weak_callback(self._update))
         index_only = {self.discrete_state_ticket(self._index_index)}
-        self.DeclareVectorOutputPort("reference_configuration", 5, self._calc_reference,
+        self.DeclareVectorOutputPort("reference_configuration", 5, weak_callback(self._calc_reference),
                                      prerequisites_of_calc=index_only)
-        self.DeclareVectorOutputPort("plan_complete", 1, self._calc_complete,
+        self.DeclareVectorOutputPort("plan_complete", 1, weak_callback(self._calc_complete),
                                      prerequisites_of_calc=index_only)
         self.DeclareStateOutputPort("waypoint_index", self._index_index)
 
