@@ -115,6 +115,23 @@ def _plan(args) -> int:
     return 0
 
 
+def _sweep(args) -> int:
+    from twosr_drake.diagrams.sweep import load_sweep, run_sweep
+    from twosr_drake.diagrams.sweep_report import write_sweep_report
+
+    if args.workers < 0:
+        raise ConfigError("--workers", f"must be >= 0, got {args.workers}")
+    load_sweep(args.sweep)  # a bad sweep file fails here, before any cluster starts
+    result = run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler,
+                       resume=args.resume, progress=sys.stderr.isatty())
+    files = write_sweep_report(args.sweep, args.out)
+    print(f"{args.sweep}: {result.ran} runs now, {result.total} in all, {result.failed} failed "
+          f"with an error, {result.wall_time_s:.1f} s wall; table {result.table}")
+    for f in files:
+        print(f"  {f}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="twosr", description="Simulate, plan for and report on the 2SR robot.")
@@ -155,6 +172,23 @@ def build_parser() -> argparse.ArgumentParser:
                     "paper's Fig. 3-6 into --out.")
     _add_scenario_arguments(plan)
     plan.set_defaults(run=_plan)
+
+    sweep = commands.add_parser(
+        "sweep", help="run a Monte-Carlo sweep of a scenario on Dask and summarize it",
+        description="Run every variation of a sweep file (see twosr_drake.diagrams.sweep) as one "
+                    "Dask task each, stream one row per run into DIR/results.parquet and write "
+                    "DIR/summary.md with success rates, histograms and the worst runs.")
+    sweep.add_argument("sweep", type=Path, help="sweep YAML file")
+    sweep.add_argument("--out", type=Path, required=True, help="output directory")
+    sweep.add_argument("--workers", type=int, default=2,
+                       help="worker processes of the local Dask cluster on 127.0.0.1 (default 2); "
+                            "0 runs serially in this process")
+    sweep.add_argument("--scheduler", default=None,
+                       help="address of an existing Dask scheduler (e.g. tcp://host:8786) instead "
+                            "of a local cluster")
+    sweep.add_argument("--resume", action="store_true",
+                       help="keep the rows already in DIR/results.parquet and run only the rest")
+    sweep.set_defaults(run=_sweep)
     return parser
 
 

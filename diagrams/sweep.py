@@ -1,0 +1,483 @@
+"""Monte-Carlo sweeps: many variations of one scenario, each run one Dask task.
+
+A sweep file names a base scenario and what to vary::
+
+    base: ../scenarios/open_floor.yaml      # relative to the sweep file
+    scenario_name: null                     # optional: one entry of a multi-scenario file
+    overrides: "duration_s: 40"             # optional inline YAML applied to the base
+    vary:                                   # a grid: the runs are the product of the lists
+      random_seed: [0, 1, 2]
+      goal.configuration: [[0.1, 0.0, 0.0, 0.0, 0.0], [0.0, 0.1, 0.5, 0.0, 0.0]]
+    random:                                 # optional random draws, `samples` per grid point
+      seed: 7
+      samples: 4
+      draws:
+        initial_configuration[2]: {uniform: [-0.5, 0.5]}
+        params.control.horizon_steps: {choice: [8, 10, 12]}
+        noise.mocap_position_std_m: {normal: [0.002, 0.0005]}
+    field:                                  # optional generated fields (see below)
+      seeds: [0, 1, 2]
+      options: {...}                        # passed to the field generator
+
+A dotted name addresses any scenario field (``params.control.horizon_steps``), ``[i]`` one
+entry of a list (``initial_configuration[2]``). Each run's scenario is the base with its inputs
+set, then loaded and validated by the project's own loader, so a bad value fails that run with
+the loader's message and never the sweep.
+
+``field``: each seed becomes one more grid axis, ``field.seed``; the run's obstacles, start and
+goal come from ``twosr_drake.planning.fields`` (the seeded field generator), called as
+``generate_field_scenario(base_scenario, seed=seed, **options)``. A sweep that asks for fields
+before that module exists fails with a clear error.
+
+Execution (``run_sweep``): every run is one call of the public ``simulate(scenario)`` in a
+worker process that imports this package (``run_one``); only the sweep file's text and the
+run's inputs travel to a worker, never a diagram. Rows stream into ``DIR/results.parquet``
+(rewritten atomically after each finished run, so an interrupted sweep leaves a readable table
+of what finished), and ``resume=True`` runs only what is missing.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses as dc
+import itertools
+import math
+import os
+import re
+import time
+import traceback
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import numpy as np
+
+from twosr_drake.errors import ConfigError
+
+RESULTS_FILE = "results.parquet"
+"""Name of the results table inside the sweep's output directory."""
+
+RUN_ID = "run_id"
+"""Column with the run's index in the sweep's expansion (the grid, then the random samples)."""
+
+WALL_TIME_COLUMNS = ("wall_time_s", "simulate_wall_time_s", "simulation_wall_time_s",
+                     "median_solve_time_ms")
+"""Columns that measure the machine, not the run: they differ between repeats of a sweep."""
+
+_PATH_TOKEN = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)|\[(\d+)\]")
+_DISTRIBUTIONS = ("uniform", "normal", "choice", "integers")
+
+
+@dc.dataclass
+class SweepSpec:
+    """A loaded sweep file.
+
+    Args:
+        source: the file it came from (for messages and relative paths).
+        base: the base scenario file (absolute).
+        scenario_name: optional entry of the base file.
+        overrides: optional inline YAML applied to the base before the run's inputs.
+        vary: dotted name -> values; the grid is their product, in file order.
+        random_seed: seed of the random draws.
+        random_samples: draws per grid point (0: no random draws).
+        draws: dotted name -> {distribution: arguments}.
+        field_seeds: generated-field seeds (an extra grid axis ``field.seed``), or empty.
+        field_options: keyword arguments of the field generator.
+    """
+
+    source: str
+    base: Path
+    scenario_name: str | None = None
+    overrides: str | None = None
+    vary: dict[str, list] = dc.field(default_factory=dict)
+    random_seed: int = 0
+    random_samples: int = 0
+    draws: dict[str, dict] = dc.field(default_factory=dict)
+    field_seeds: list[int] = dc.field(default_factory=list)
+    field_options: dict = dc.field(default_factory=dict)
+
+
+def _parse_path(name: str, where: str) -> list:
+    """``params.control.horizon_steps`` -> ["params", "control", "horizon_steps"];
+    ``initial_configuration[2]`` -> ["initial_configuration", 2]."""
+    tokens = []
+    for part in name.split("."):
+        matches = list(_PATH_TOKEN.finditer(part))
+        if not matches or "".join(m.group(0) for m in matches) != part or matches[0].group(1) is None:
+            raise ConfigError(where, f"{name!r} is not a dotted field name (a.b, a[2].c)")
+        tokens += [m.group(1) if m.group(1) is not None else int(m.group(2)) for m in matches]
+    return tokens
+
+
+def load_sweep(filename: str | Path) -> SweepSpec:
+    """Load and check a sweep file; errors are ConfigError "<file>: <field>: <reason>"."""
+    from twosr_drake.yaml_io import read_yaml
+
+    source = str(filename)
+    raw = read_yaml(filename)
+    try:
+        return _spec_from_plain(raw, Path(filename).resolve().parent, source)
+    except ConfigError as e:
+        raise e.with_source(source) from None
+
+
+def _spec_from_plain(raw, directory: Path, source: str) -> SweepSpec:
+    if not isinstance(raw, dict):
+        raise ConfigError("<file>", "a sweep file is a mapping with at least `base`")
+    known = {"base", "scenario_name", "overrides", "vary", "random", "field"}
+    unknown = sorted(set(raw) - known)
+    if unknown:
+        raise ConfigError(unknown[0], f"unknown key; a sweep file knows {sorted(known)}")
+    if not isinstance(raw.get("base"), str):
+        raise ConfigError("base", "needs the path of the base scenario file")
+    base = (directory / raw["base"]).resolve()
+    if not base.is_file():
+        raise ConfigError("base", f"no such file: {base}")
+    spec = SweepSpec(source=source, base=base, scenario_name=raw.get("scenario_name"),
+                     overrides=raw.get("overrides"))
+    if spec.overrides is not None and not isinstance(spec.overrides, str):
+        raise ConfigError("overrides", "must be a YAML string")
+    vary = raw.get("vary") or {}
+    if not isinstance(vary, dict):
+        raise ConfigError("vary", "must map dotted field names to lists of values")
+    for name, values in vary.items():
+        _parse_path(str(name), f"vary.{name}")
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"vary.{name}", "needs a non-empty list of values")
+        spec.vary[str(name)] = values
+    rand = raw.get("random")
+    if rand is not None:
+        if not isinstance(rand, dict) or set(rand) - {"seed", "samples", "draws"}:
+            raise ConfigError("random", "knows seed, samples and draws")
+        spec.random_seed = rand.get("seed", 0)
+        spec.random_samples = rand.get("samples", 1)
+        if not isinstance(spec.random_seed, int) or spec.random_seed < 0:
+            raise ConfigError("random.seed", "must be an integer >= 0")
+        if not isinstance(spec.random_samples, int) or spec.random_samples < 1:
+            raise ConfigError("random.samples", "must be an integer >= 1")
+        draws = rand.get("draws") or {}
+        if not isinstance(draws, dict) or not draws:
+            raise ConfigError("random.draws", "needs at least one dotted name: {distribution: args}")
+        for name, dist in draws.items():
+            where = f"random.draws.{name}"
+            _parse_path(str(name), where)
+            if name in spec.vary:
+                raise ConfigError(where, "is also in vary; a field is varied one way")
+            _check_distribution(dist, where)
+            spec.draws[str(name)] = dist
+    field = raw.get("field")
+    if field is not None:
+        if not isinstance(field, dict) or set(field) - {"seeds", "options"}:
+            raise ConfigError("field", "knows seeds and options")
+        seeds = field.get("seeds")
+        if not isinstance(seeds, list) or not seeds or not all(
+                isinstance(s, int) and s >= 0 for s in seeds):
+            raise ConfigError("field.seeds", "needs a non-empty list of integer seeds >= 0")
+        options = field.get("options") or {}
+        if not isinstance(options, dict):
+            raise ConfigError("field.options", "must be a mapping of generator arguments")
+        spec.field_seeds, spec.field_options = list(seeds), dict(options)
+    return spec
+
+
+def _check_distribution(dist, where: str) -> None:
+    if not isinstance(dist, dict) or len(dist) != 1 or next(iter(dist)) not in _DISTRIBUTIONS:
+        raise ConfigError(where, f"needs one distribution of {_DISTRIBUTIONS}, e.g. {{uniform: [0, 1]}}")
+    kind, args = next(iter(dist.items()))
+    if kind == "choice":
+        if not isinstance(args, list) or not args:
+            raise ConfigError(f"{where}.choice", "needs a non-empty list")
+        return
+    if not (isinstance(args, list) and len(args) == 2
+            and all(isinstance(a, (int, float)) and math.isfinite(a) for a in args)):
+        raise ConfigError(f"{where}.{kind}", "needs two finite numbers")
+    if kind in ("uniform", "integers") and not args[0] < args[1]:
+        raise ConfigError(f"{where}.{kind}", "needs low < high")
+    if kind == "normal" and not args[1] >= 0:
+        raise ConfigError(f"{where}.normal", "needs a standard deviation >= 0")
+
+
+def _draw(dist: dict, rng: np.random.Generator):
+    kind, args = next(iter(dist.items()))
+    if kind == "uniform":
+        return float(rng.uniform(args[0], args[1]))
+    if kind == "normal":
+        return float(rng.normal(args[0], args[1]))
+    if kind == "integers":
+        return int(rng.integers(args[0], args[1]))
+    return copy.deepcopy(args[int(rng.integers(len(args)))])
+
+
+def expand(spec: SweepSpec) -> list[dict[str, Any]]:
+    """The runs of a sweep, in order: run i's inputs (dotted name -> value).
+
+    The grid (``vary`` and ``field.seed``) in file order, the last axis fastest; with random
+    draws, ``random.samples`` runs per grid point. Run i's draws come from a generator seeded
+    with (random.seed, i), so they do not depend on how many runs there are or which ran.
+    """
+    axes = dict(spec.vary)
+    if spec.field_seeds:
+        axes["field.seed"] = spec.field_seeds
+    grid = [dict(zip(axes, values)) for values in itertools.product(*axes.values())] or [{}]
+    runs = []
+    for point in grid:
+        for _ in range(max(spec.random_samples, 1)):
+            inputs = copy.deepcopy(point)
+            if spec.random_samples:
+                rng = np.random.default_rng([spec.random_seed, len(runs)])
+                inputs.update({name: _draw(dist, rng) for name, dist in spec.draws.items()})
+            runs.append(inputs)
+    return runs
+
+
+def _set_path(plain, tokens: list, value, name: str) -> None:
+    node = plain
+    for i, token in enumerate(tokens):
+        last = i == len(tokens) - 1
+        if isinstance(token, int):
+            if not isinstance(node, list) or not 0 <= token < len(node):
+                raise ConfigError(name, f"index [{token}] is outside the list")
+        elif not isinstance(node, dict) or token not in node:
+            raise ConfigError(name, f"the scenario has no field {token!r} there")
+        if last:
+            node[token] = value
+        else:
+            if node[token] is None:
+                raise ConfigError(name, f"{token!r} is not set in the base scenario")
+            node = node[token]
+
+
+def run_scenario(spec: SweepSpec, inputs: dict[str, Any]):
+    """The validated Scenario of one run: the base, its overrides, then the run's inputs."""
+    import yaml
+
+    from twosr_drake.scenario import Scenario, load_scenario, validate_scenario
+    from twosr_drake.yaml_io import load_typed, to_plain
+
+    scenario = load_scenario(spec.base, scenario_name=spec.scenario_name, overrides=spec.overrides)
+    if "field.seed" in inputs:
+        scenario = _generated_field(scenario, inputs["field.seed"], spec.field_options)
+    plain = to_plain(scenario)
+    for name, value in inputs.items():
+        if name != "field.seed":
+            _set_path(plain, _parse_path(name, name), copy.deepcopy(value), name)
+    scenario = load_typed(Scenario, data=yaml.safe_dump(plain, sort_keys=False))
+    validate_scenario(scenario)
+    return scenario
+
+
+def _generated_field(scenario, seed: int, options: dict):
+    try:
+        from twosr_drake.planning import fields
+    except ImportError:
+        raise ConfigError("field", "generated fields need twosr_drake.planning.fields, which this "
+                          "installation does not have") from None
+    return fields.generate_field_scenario(scenario, seed=seed, **options)
+
+
+def _metrics(log, scenario) -> dict[str, Any]:
+    """What a row records of a finished run."""
+    from twosr_drake.geometry import wrap_angle
+    from twosr_drake.planning.execution import footprint_clearances
+
+    q = log.signals["configuration"]
+    reached = log.termination == "goal_reached"
+    row = dict(termination=log.termination, success=reached,
+               simulated_s=float(log.time[-1]) if len(log.time) else 0.0,
+               time_to_goal_s=float(log.time[-1]) if reached else math.nan,
+               transitions=int(log.stiffness_transitions().sum()),
+               simulation_wall_time_s=float(log.wall_time_s),
+               mpc_failures=int(log.signals["solver_stats"][-1, 3]) if "solver_stats" in log.signals else 0,
+               median_solve_time_ms=float(1e3 * np.median(log.solve_times_s))
+               if len(log.solve_times_s) else math.nan)
+    ws = scenario.workspace
+    obstacles = scenario.obstacle_polygons()
+    if scenario.manipulandum is not None:
+        obstacles.append(scenario.manipulandum_polygon())
+    clearances = footprint_clearances(q, obstacles or None, (ws.x_min, ws.y_min, ws.x_max, ws.y_max),
+                                      scenario.params)
+    row["min_clearance_m"] = float(np.min(clearances))
+    goal = scenario.goal.configuration
+    if goal is not None:
+        final = q[-1]
+        row["position_error_m"] = float(np.hypot(*(final[:2] - np.asarray(goal[:2]))))
+        row["heading_error_rad"] = float(abs(wrap_angle(final[2] - goal[2])))
+        row["curvature_error_per_m"] = float(np.max(np.abs(final[3:] - np.asarray(goal[3:]))))
+    return row
+
+
+RESULT_COLUMNS = ("termination", "success", "simulated_s", "time_to_goal_s", "transitions",
+                  "min_clearance_m", "position_error_m", "heading_error_rad",
+                  "curvature_error_per_m", "mpc_failures", "wall_time_s", "simulate_wall_time_s",
+                  "simulation_wall_time_s", "median_solve_time_ms", "exception")
+"""Every row's result columns, after ``run_id`` and the run's inputs.
+
+termination is ``simulate``'s ("goal_reached", "time_budget") or "error" (the exception
+column has the text); time_to_goal_s is NaN unless the goal was reached; transitions counts
+the physical stiffness changes of both segments; min_clearance_m is the smallest distance of
+the footprint to an obstacle, the object or a wall over the logged samples; the *_error
+columns compare the last configuration with the goal. wall_time_s is the whole task in the
+worker, simulate_wall_time_s the ``simulate`` call in it (diagram build, plan, run),
+simulation_wall_time_s the simulator alone."""
+
+
+def run_one(sweep_text: str, sweep_dir: str, sweep_source: str, run_id: int,
+            inputs: dict[str, Any]) -> dict[str, Any]:
+    """One run as a row: build its scenario, ``simulate`` it, measure it. Never raises.
+
+    Plain arguments only (the sweep file's text, not a diagram), so a Dask worker that imports
+    this package rebuilds everything itself.
+    """
+    from twosr_drake.diagrams.simulation import simulate
+    from twosr_drake.yaml_io import read_yaml
+
+    start = time.perf_counter()
+    row: dict[str, Any] = {RUN_ID: run_id, **inputs}
+    result = {name: math.nan for name in RESULT_COLUMNS}
+    result.update(termination="error", success=False, transitions=-1, mpc_failures=-1, exception="")
+    try:
+        spec = _spec_from_plain(read_yaml(data=sweep_text), Path(sweep_dir), sweep_source)
+        scenario = run_scenario(spec, inputs)
+        simulate_start = time.perf_counter()
+        log = simulate(scenario)
+        result["simulate_wall_time_s"] = time.perf_counter() - simulate_start
+        result.update(_metrics(log, scenario))
+    except Exception as error:  # noqa: BLE001 - a failed run is a row, never the sweep's end.
+        result["exception"] = "".join(traceback.format_exception_only(type(error), error)).strip()
+    result["wall_time_s"] = time.perf_counter() - start
+    row.update(result)
+    return row
+
+
+def read_results(out_dir: str | Path):
+    """The results table of a sweep directory as a pyarrow Table (empty when there is none)."""
+    import pyarrow.parquet as pq
+
+    path = Path(out_dir) / RESULTS_FILE
+    return pq.read_table(path) if path.exists() else None
+
+
+def _write_rows(rows: list[dict], path: Path, columns: list[str]) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    ordered = sorted(rows, key=lambda r: r[RUN_ID])
+    table = pa.Table.from_pylist([{c: _plain_cell(r.get(c)) for c in columns} for r in ordered])
+    tmp = path.with_suffix(".parquet.tmp")
+    pq.write_table(table, tmp)
+    os.replace(tmp, path)
+
+
+def _plain_cell(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+@dc.dataclass
+class SweepResult:
+    """What ``run_sweep`` did.
+
+    Args:
+        table: path of the results table.
+        total: runs in the sweep.
+        ran: runs executed now (the rest were already in the table, with resume).
+        failed: rows whose termination is "error".
+        wall_time_s: wall time of this invocation.
+    """
+
+    table: Path
+    total: int
+    ran: int
+    failed: int
+    wall_time_s: float
+
+
+def run_sweep(sweep_file: str | Path, out_dir: str | Path, *, workers: int = 2,
+              scheduler: str | None = None, resume: bool = False,
+              progress: bool = True, on_row: Callable[[dict], None] | None = None) -> SweepResult:
+    """Run every run of a sweep file and stream the rows into ``out_dir/results.parquet``.
+
+    Args:
+        sweep_file: the sweep YAML.
+        out_dir: output directory (created).
+        workers: Dask worker processes of the LocalCluster on 127.0.0.1; 0 runs the runs
+            one after the other in this process (same rows, no Dask).
+        scheduler: address of an existing Dask scheduler instead of a LocalCluster; its
+            workers must have this package installed.
+        resume: keep the rows already in the table and run only the missing run ids.
+        progress: show a progress bar (tqdm) on stderr.
+        on_row: called with each finished row (tests use it to interrupt a sweep).
+    """
+    start = time.perf_counter()
+    spec = load_sweep(sweep_file)
+    runs = expand(spec)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / RESULTS_FILE
+    columns = [RUN_ID] + list(dict.fromkeys(k for run in runs for k in run)) + list(RESULT_COLUMNS)
+    rows: list[dict] = []
+    if resume and path.exists():
+        import pyarrow.parquet as pq
+
+        rows = pq.read_table(path).to_pylist()
+    elif path.exists():
+        path.unlink()
+    done = {r[RUN_ID] for r in rows}
+    todo = [(i, run) for i, run in enumerate(runs) if i not in done]
+    text = Path(sweep_file).read_text()
+    args = (text, str(Path(sweep_file).resolve().parent), str(sweep_file))
+    bar = _progress_bar(len(runs), len(done), progress)
+
+    def finished(row):
+        rows.append(row)
+        _write_rows(rows, path, columns)
+        bar.update(1)
+        if row["termination"] == "error":
+            bar.set_postfix_str(f"run {row[RUN_ID]} failed")
+        if on_row is not None:
+            on_row(row)
+
+    try:
+        for row in _execute(todo, args, workers, scheduler):
+            finished(row)
+    finally:
+        bar.close()
+    if not path.exists():
+        _write_rows(rows, path, columns)
+    failed = sum(r["termination"] == "error" for r in rows)
+    return SweepResult(path, len(runs), len(todo), failed, time.perf_counter() - start)
+
+
+def _progress_bar(total: int, initial: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, unit="run", desc="sweep", disable=not enabled)
+
+
+def _execute(todo, args, workers: int, scheduler: str | None) -> Iterable[dict]:
+    """Yield the rows of ``todo`` as they finish: in this process, or as Dask tasks."""
+    if not todo:
+        return
+    if workers == 0 and scheduler is None:
+        for run_id, inputs in todo:
+            yield run_one(*args, run_id, inputs)
+        return
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler is None:
+        # One single-threaded process per worker: Drake and the solvers hold the GIL, and each
+        # worker process imports the package once and runs one simulation at a time.
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               host="127.0.0.1", scheduler_port=0, dashboard_address=None,
+                               silence_logs=40)
+    client = Client(cluster if cluster is not None else scheduler)
+    try:
+        futures = [client.submit(run_one, *args, run_id, inputs, key=f"twosr-run-{run_id}-{os.getpid()}",
+                                 pure=False) for run_id, inputs in todo]
+        for future in as_completed(futures):
+            yield future.result()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

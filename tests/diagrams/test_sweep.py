@@ -1,0 +1,152 @@
+"""Monte-Carlo sweeps (twosr_drake.diagrams.sweep): expansion, rows, determinism, Dask, resume."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from twosr_drake.cli import main
+from twosr_drake.diagrams.simulation import simulate
+from twosr_drake.diagrams.sweep import (RUN_ID, WALL_TIME_COLUMNS, expand, load_sweep, read_results,
+                                        run_scenario, run_sweep)
+from twosr_drake.diagrams.sweep_report import wilson_interval, write_sweep_report
+from twosr_drake.errors import ConfigError
+from twosr_drake.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[2]
+OPEN_FLOOR = ROOT / "scenarios" / "open_floor.yaml"
+
+# Short rigid moves on the open floor: each run reaches its goal in 1-3 simulated seconds.
+SWEEP = f"""
+base: {OPEN_FLOOR}
+overrides: "duration_s: 15"
+vary:
+  goal.configuration: [[0.1, 0.0, 0.0, 0.0, 0.0], [0.0, 0.08, 0.5, 0.0, 0.0]]
+  params.control.horizon_steps: [10, 0]
+random:
+  seed: 3
+  samples: 2
+  draws:
+    initial_configuration[2]: {{uniform: [-0.3, 0.3]}}
+"""
+
+
+def write(tmp_path, text=SWEEP, name="sweep.yaml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def comparable(table):
+    """The rows without the columns that measure the machine."""
+    return [{k: v for k, v in row.items() if k not in WALL_TIME_COLUMNS} for row in table.to_pylist()]
+
+
+def test_expansion_is_the_grid_product_with_reproducible_draws(tmp_path):
+    spec = load_sweep(write(tmp_path))
+    runs = expand(spec)
+    assert len(runs) == 2 * 2 * 2
+    # the last axis varies fastest, then the samples of each grid point
+    assert [r["params.control.horizon_steps"] for r in runs] == [10, 10, 0, 0, 10, 10, 0, 0]
+    assert all(-0.3 <= r["initial_configuration[2]"] <= 0.3 for r in runs)
+    assert len({r["initial_configuration[2]"] for r in runs}) == len(runs)
+    # run i's draw depends on (seed, i) only, not on the sweep's size
+    fewer = write(tmp_path, SWEEP.replace("[10, 0]", "[10]"), "fewer.yaml")
+    assert expand(load_sweep(fewer))[0] == runs[0]
+    # the run's scenario has the inputs set, through the project's loader
+    scenario = run_scenario(spec, runs[1])
+    assert scenario.initial_configuration[2] == pytest.approx(runs[1]["initial_configuration[2]"])
+    assert scenario.goal.configuration == [0.1, 0.0, 0.0, 0.0, 0.0]
+    assert scenario.duration_s == 15
+
+
+@pytest.mark.parametrize("text,field", [
+    ("base: {base}\nvray: {{random_seed: [0]}}\n", "vray"),
+    ("base: {base}\nvary: {{'goal..configuration': [1]}}\n", "vary.goal..configuration"),
+    ("base: {base}\nvary: {{random_seed: []}}\n", "vary.random_seed"),
+    ("base: {base}\nrandom: {{draws: {{random_seed: {{gauss: [0, 1]}}}}}}\n", "random.draws.random_seed"),
+    ("base: {base}\nrandom: {{draws: {{duration_s: {{uniform: [2, 1]}}}}}}\n", "random.draws.duration_s.uniform"),
+    ("base: nowhere.yaml\n", "base"),
+])
+def test_bad_sweep_file_names_file_and_field(tmp_path, text, field):
+    path = write(tmp_path, text.format(base=OPEN_FLOOR))
+    with pytest.raises(ConfigError) as error:
+        load_sweep(path)
+    assert str(error.value).startswith(f"{path}: {field}: ")
+
+
+def test_a_failing_run_is_a_row_and_the_sweep_goes_on(tmp_path):
+    result = run_sweep(write(tmp_path), tmp_path / "out", workers=0, progress=False)
+    rows = read_results(tmp_path / "out").to_pylist()
+    assert result.total == result.ran == len(rows) == 8
+    assert [r[RUN_ID] for r in rows] == list(range(8))
+    for row in rows:
+        if row["params.control.horizon_steps"] == 0:
+            # the loader's own message, naming the field
+            assert row["termination"] == "error" and not row["success"]
+            assert "params.control.horizon_steps: must be >= 1" in row["exception"]
+        else:
+            assert row["termination"] == "goal_reached" and row["exception"] == ""
+            assert 0 < row["time_to_goal_s"] < 15 and row["transitions"] == 0
+            assert row["min_clearance_m"] > 0.3  # the open floor's walls are far away
+    assert result.failed == 4
+
+
+def test_same_sweep_twice_and_serial_vs_dask_give_the_same_rows(tmp_path):
+    text = SWEEP.replace("[10, 0]", "[10]")
+    path = write(tmp_path, text)
+    run_sweep(path, tmp_path / "a", workers=0, progress=False)
+    run_sweep(path, tmp_path / "b", workers=0, progress=False)
+    run_sweep(path, tmp_path / "dask", workers=2, progress=False)
+    a, b, dask = (comparable(read_results(tmp_path / d)) for d in ("a", "b", "dask"))
+    assert len(a) == 4
+    assert a == b
+    assert a == dask
+
+
+def test_resume_after_an_interrupted_sweep_runs_only_the_missing_runs(tmp_path):
+    path = write(tmp_path, SWEEP.replace("[10, 0]", "[10]"))
+    out = tmp_path / "out"
+
+    def interrupt_after_two(row):
+        if len(read_results(out)) == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(path, out, workers=0, progress=False, on_row=interrupt_after_two)
+    # what finished is in a readable table
+    assert len(read_results(out)) == 2
+    result = run_sweep(path, out, workers=0, progress=False, resume=True)
+    assert (result.total, result.ran) == (4, 2)
+    run_sweep(path, tmp_path / "full", workers=0, progress=False)
+    assert comparable(read_results(out)) == comparable(read_results(tmp_path / "full"))
+
+
+def test_wilson_interval_matches_the_textbook_values():
+    # Newcombe (1998), Statistics in Medicine 17:857, table I: 81/263 -> 0.2553-0.3662;
+    # and the 0-of-n case stays inside [0, 1].
+    low, high = wilson_interval(81, 263)
+    assert (low, high) == (pytest.approx(0.2553, abs=5e-4), pytest.approx(0.3662, abs=5e-4))
+    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == 1.0
+    assert all(math.isnan(v) for v in wilson_interval(0, 0))
+
+
+def test_cli_sweep_writes_table_and_summary_and_a_replay_reproduces_a_run(tmp_path, capsys):
+    path = write(tmp_path, SWEEP.replace("samples: 2", "samples: 1"))
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "0"]) == 0
+    summary = (out / "summary.md").read_text()
+    assert "success (goal reached) 2/4 = 50.0 %" in summary
+    assert "### `params.control.horizon_steps`" in summary and "| `0` | 2 | 0 | 0 % |" in summary
+    assert (out / "time_to_goal.png").stat().st_size > 0
+    rows = {r[RUN_ID]: r for r in read_results(out).to_pylist()}
+    replays = sorted((out / "replay").glob("run_*.yaml"))
+    assert replays  # the runs that can be built have a replay file
+    replay = replays[0]
+    row = rows[int(replay.stem.split("_")[1])]
+    log = simulate(load_scenario(replay))
+    assert log.termination == row["termination"]
+    assert float(log.time[-1]) == pytest.approx(row["simulated_s"])
+    assert main(["sweep", str(tmp_path / "missing.yaml"), "--out", str(out)]) == 2
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "-1"]) == 2
