@@ -23,12 +23,16 @@ from typing import Callable
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorStatus
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
-from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, TrajectorySource
+from pydrake.common import RandomDistribution
+from pydrake.systems.primitives import (ConstantVectorSource, LogVectorOutput, RandomSource,
+                                        TrajectorySource)
 from pydrake.trajectories import PiecewisePolynomial
 
 from twosr_drake.diagrams.station import MakeRobotStation
+from twosr_drake.noise import context_generator, controller_params, true_params
 from twosr_drake.scenario import Scenario
 from twosr_drake.systems.mm_controller import MotionMorphologyController
+from twosr_drake.systems.mocap_sensor import MocapSensor
 from twosr_drake.systems.mpc import ModeSwitchedMPC
 from twosr_drake.systems.stiffness_fsm import StiffnessFSM
 
@@ -77,7 +81,7 @@ def default_duration_s(scenario: Scenario, controller: str = "closed_loop") -> f
     return scenario.schedule_duration_s() if controller == "schedule" else scenario.duration_s
 
 
-def _goal_reference(builder: DiagramBuilder, scenario: Scenario, plan):
+def _goal_reference(builder: DiagramBuilder, scenario: Scenario, plan, params):
     """The controller's goal: the VMMP plan's waypoints when planned, else the scenario's goal."""
     if plan is None:
         goal = builder.AddNamedSystem("goal", ConstantVectorSource(
@@ -86,8 +90,19 @@ def _goal_reference(builder: DiagramBuilder, scenario: Scenario, plan):
     from twosr_drake.systems.vmmp_source import VmmpTrajectorySource
 
     source = builder.AddNamedSystem(
-        "vmmp_source", VmmpTrajectorySource(plan.waypoints, scenario.params))
+        "vmmp_source", VmmpTrajectorySource(plan.waypoints, params))
     return source.GetOutputPort("reference_configuration"), source
+
+
+def _add_mocap(builder: DiagramBuilder, configuration, noise, period_s: float):
+    """MocapSensor fed by Drake RandomSources (seeded by SetRandomContext); its output port."""
+    sensor = builder.AddNamedSystem("mocap", MocapSensor(noise, period_s))
+    normal = builder.AddNamedSystem("mocap_noise", RandomSource(RandomDistribution.kGaussian, 5, period_s))
+    uniform = builder.AddNamedSystem("mocap_dropout", RandomSource(RandomDistribution.kUniform, 1, period_s))
+    builder.Connect(configuration, sensor.GetInputPort("configuration"))
+    builder.Connect(normal.get_output_port(), sensor.GetInputPort("standard_normal"))
+    builder.Connect(uniform.get_output_port(), sensor.GetInputPort("uniform"))
+    return sensor.GetOutputPort("measured_configuration")
 
 
 def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loop",
@@ -112,9 +127,17 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
         raise ValueError(f"unknown controller {controller!r}; choose one of {CONTROLLERS}")
     if controller == "schedule" and not scenario.schedule:
         raise ValueError(f"scenario {scenario.name!r} has no schedule to replay")
-    params = scenario.params
+    # The noisy twin (scenario.noise, off by default): the simulated robot gets this run's
+    # drawn parameters, the controllers the nominal ones at the noisy loop's period.
+    noise = scenario.noise
+    params = controller_params(scenario.params, noise)
+    simulated = station is None
+    if simulated:
+        truth = (true_params(scenario.params, noise, scenario.random_seed) if noise.enabled
+                 else scenario.params)
+        station = MakeRobotStation(dc.replace(scenario, params=truth))
     builder = DiagramBuilder()
-    station = builder.AddSystem(station if station is not None else MakeRobotStation(scenario))
+    station = builder.AddSystem(station)
     fsm = builder.AddNamedSystem("stiffness_fsm", StiffnessFSM(params.fsm, params.thermal))
     builder.Connect(station.GetOutputPort("sensor_temperature"), fsm.GetInputPort("sensor_temperature"))
     builder.Connect(fsm.GetOutputPort("heater_duty"), station.GetInputPort("heater_duty"))
@@ -133,15 +156,19 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
             from twosr_drake.planning import plan_vmmp
 
             plan = plan_vmmp(scenario, params=params)
-        goal, vmmp_source = _goal_reference(builder, scenario, plan)
+        goal, vmmp_source = _goal_reference(builder, scenario, plan, params)
         mm = builder.AddNamedSystem("mm_controller", MotionMorphologyController(params))
         mpc = builder.AddNamedSystem("mpc", ModeSwitchedMPC(params))
         builder.Connect(goal, mm.GetInputPort("goal_configuration"))
         for name in ("believed_stiffness", "transition_in_progress"):
             builder.Connect(fsm.GetOutputPort(name), mm.GetInputPort(name))
         builder.Connect(mm.GetOutputPort("stiffness_request"), fsm.GetInputPort("stiffness_request"))
+        measured = station.GetOutputPort("configuration")
+        if simulated and noise.mocap_enabled:
+            measured = _add_mocap(builder, measured, noise, params.control.control_period_s)
+            logged.update(measured_configuration=measured)
         for target in (mm, mpc):
-            builder.Connect(station.GetOutputPort("configuration"), target.GetInputPort("configuration"))
+            builder.Connect(measured, target.GetInputPort("configuration"))
         for name in ("reference_configuration", "mode", "hold"):
             builder.Connect(mm.GetOutputPort(name), mpc.GetInputPort(name))
         builder.Connect(mpc.GetOutputPort("velocity_command"), station.GetInputPort("velocity_command"))
@@ -276,6 +303,9 @@ def run_simulation(diagram: Diagram, scenario: Scenario, duration_s: float | Non
     simulator = Simulator(diagram)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
     context = simulator.get_mutable_context()
+    # The run's random draws (the noisy twin's RandomSources) from its seed, before any other
+    # initial state is set: SetRandomContext also resets the state to its defaults.
+    diagram.SetRandomContext(context, context_generator(scenario.random_seed))
     # Witness functions (phase flips, the chain stop) need an accuracy to be isolated in time.
     context.SetAccuracy(scenario.simulator_config.accuracy)
     station = diagram.GetSubsystemByName("station")

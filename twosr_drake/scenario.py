@@ -33,6 +33,7 @@ from shapely.geometry import Polygon, box
 from shapely.validation import explain_validity
 
 from twosr_drake.errors import ConfigError
+from twosr_drake.noise import NoiseParams
 from twosr_drake.params import Params
 from twosr_drake.yaml_io import load_typed
 
@@ -128,6 +129,8 @@ class Scenario:
         duration_s: simulated time budget.
         simulator_config: Drake's integrator settings.
         params: parameter overrides for this run.
+        noise: the noisy twin (twosr_drake.noise): off by default; ``{preset: measured}``
+            gives the real robot's measured slip, loop period and assumed sensor noise.
     """
 
     name: str = "scenario"
@@ -145,6 +148,7 @@ class Scenario:
         integration_scheme="runge_kutta3", accuracy=1e-4, max_step_size=0.1,
         use_error_control=True))
     params: Params = dc.field(default_factory=Params)
+    noise: NoiseParams = dc.field(default_factory=NoiseParams)
 
     def obstacle_polygons(self) -> list[Polygon]:
         """Static obstacles as shapely polygons (the manipulandum excluded)."""
@@ -247,6 +251,7 @@ def validate_scenario(scenario: Scenario) -> None:
         # In a scenario file the parameter sections sit under ``params``.
         raise ConfigError(f"params.{e.field}", e.reason) from None
     _check_simulator_config(scenario.simulator_config)
+    scenario.noise.validate("noise", params.control.control_period_s)
     ws = scenario.workspace
     if not (ws.x_max > ws.x_min and ws.y_max > ws.y_min):
         raise ConfigError("workspace", "needs x_max > x_min and y_max > y_min")

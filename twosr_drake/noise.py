@@ -1,0 +1,209 @@
+"""The noisy twin: how the real 2SR robot differs from the ideal model, per run and seeded.
+
+A scenario's ``noise:`` section (``NoiseParams``) is off by default: every field at its "ideal"
+value and the simulation is the deterministic kinematic model. ``noise: {preset: measured}``
+fills every field the section leaves out with the figures below; any field set explicitly
+wins over the preset.
+
+| field | measured preset | source |
+|---|---|---|
+| rigid_gains | 0.42, 0.54, 0.59 on v_x, v_y, omega | authors' logs: measured / commanded rigid velocities (reference_facts 3) |
+| rigid_gain_std | 0.05 | assumed: the spread between the logged runs is not published |
+| soft_gain_range | uniform in [0.13, 0.38] per soft input | authors' logs: measured / predicted curvature rates 0.13-0.38 (reference_facts 3) |
+| control_period_s | 0.21 s | authors' logs: median control step 0.21 s, a 4.5-5 Hz loop (reference_facts 8) |
+| latency_s | 0.1 s | assumed: measuring, solving and sending happen within one 0.21 s step |
+| mocap_position_std_m | 0.0005 m | assumed: OptiTrack marker accuracy is sub-millimetre; q comes from a spline fit |
+| mocap_heading_std_rad | 0.005 rad | assumed, same reason |
+| mocap_curvature_std_per_m | 0.5 1/m | assumed: mean curvature of a spline half through 3-4 markers |
+| mocap_dropout_probability | 0.02 per sample | assumed: occluded frames hold the last estimate (hardware_interface's MOCAP timeout covers longer gaps) |
+| thermal_spread | 0.1 relative std | assumed: the per-segment fit in docs/thermal_calibration.md is one robot's |
+| caster_drag_spread | 0.3 relative std | assumed: ObjectParams' caster drag is itself an estimate (5 % rolling resistance) |
+
+What is drawn once per run (gains, thermal and caster parameters) comes from
+``true_params``: a Drake ``RandomGenerator`` seeded with the scenario's ``random_seed`` draws
+Drake random variables (``symbolic.Variable.Type.RANDOM_UNIFORM/GAUSSIAN``). What changes
+during the run (motion-capture noise and dropouts) comes from Drake ``RandomSource`` systems,
+seeded by ``Diagram.SetRandomContext`` with a second generator from the same seed
+(``context_generator``). The same seed therefore gives the same run, bit for bit.
+
+Only the simulated robot (the station) gets the drawn parameters; the controllers keep the
+nominal model, as on the real robot, which is what makes the twin a test of robustness.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses as dc
+import math
+from typing import List, Optional
+
+from twosr_drake.errors import ConfigError
+from twosr_drake.params import Params
+
+PRESETS = ("none", "measured")
+
+_MEASURED = dict(
+    rigid_gains=[0.42, 0.54, 0.59], rigid_gain_std=0.05, soft_gain_range=[0.13, 0.38],
+    control_period_s=0.21, latency_s=0.1, mocap_position_std_m=0.0005,
+    mocap_heading_std_rad=0.005, mocap_curvature_std_per_m=0.5, mocap_dropout_probability=0.02,
+    thermal_spread=0.1, caster_drag_spread=0.3)
+
+_IDEAL = dict(
+    rigid_gains=[1.0, 1.0, 1.0], rigid_gain_std=0.0, soft_gain_range=[1.0, 1.0],
+    control_period_s=None, latency_s=0.0, mocap_position_std_m=0.0, mocap_heading_std_rad=0.0,
+    mocap_curvature_std_per_m=0.0, mocap_dropout_probability=0.0, thermal_spread=0.0,
+    caster_drag_spread=0.0)
+
+
+@dc.dataclass
+class NoiseParams:
+    """The scenario's ``noise:`` section; a field left None takes the preset's value.
+
+    Args:
+        preset: "none" (ideal, the default) or "measured" (the table in this module's doc).
+        rigid_gains: mean achieved/commanded gain on [v_x, v_y, omega] (wheel slip).
+        rigid_gain_std: standard deviation of each rigid gain around its mean, drawn per run.
+        soft_gain_range: [low, high] of the per-run uniform gain on each soft input [v1, v2].
+        control_period_s: the control loop's period (MPC and supervisor); None keeps
+            ``params.control.control_period_s``.
+        latency_s: age of the measurement the controllers act on (s), below the period.
+        mocap_position_std_m: motion-capture noise on x and y.
+        mocap_heading_std_rad: motion-capture noise on theta.
+        mocap_curvature_std_per_m: motion-capture noise on kappa1 and kappa2.
+        mocap_dropout_probability: chance that a sample is lost (the last estimate is held).
+        thermal_spread: relative standard deviation of each segment's heat capacity, latent
+            heat and loss conductance, drawn per run.
+        caster_drag_spread: relative standard deviation of the object's caster drag
+            (``params.object.caster_drag_n_s_per_m``), drawn per run.
+    """
+
+    preset: str = "none"
+    rigid_gains: Optional[List[float]] = None
+    rigid_gain_std: Optional[float] = None
+    soft_gain_range: Optional[List[float]] = None
+    control_period_s: Optional[float] = None
+    latency_s: Optional[float] = None
+    mocap_position_std_m: Optional[float] = None
+    mocap_heading_std_rad: Optional[float] = None
+    mocap_curvature_std_per_m: Optional[float] = None
+    mocap_dropout_probability: Optional[float] = None
+    thermal_spread: Optional[float] = None
+    caster_drag_spread: Optional[float] = None
+
+    def resolved(self) -> "NoiseParams":
+        """Every field set: the explicit ones, the preset's for the rest."""
+        if self.preset not in PRESETS:
+            raise ConfigError("noise.preset", f"must be one of {PRESETS}, got {self.preset!r}")
+        base = _MEASURED if self.preset == "measured" else _IDEAL
+        values = {name: copy.deepcopy(getattr(self, name)) if getattr(self, name) is not None
+                  else copy.deepcopy(default) for name, default in base.items()}
+        return NoiseParams(preset=self.preset, **values)
+
+    @property
+    def enabled(self) -> bool:
+        """Whether anything differs from the ideal model."""
+        r = self.resolved()
+        return any(getattr(r, name) != default for name, default in _IDEAL.items())
+
+    @property
+    def mocap_enabled(self) -> bool:
+        r = self.resolved()
+        return (r.latency_s > 0 or r.mocap_dropout_probability > 0 or r.mocap_position_std_m > 0
+                or r.mocap_heading_std_rad > 0 or r.mocap_curvature_std_per_m > 0)
+
+    def validate(self, where: str = "noise", nominal_period_s: float = 0.1) -> None:
+        """Raise ConfigError naming the field when a value is not usable."""
+        r = self.resolved()
+        if len(r.rigid_gains) != 3 or not all(0 < g <= 2 for g in r.rigid_gains):
+            raise ConfigError(f"{where}.rigid_gains", "needs 3 gains in (0, 2]")
+        if len(r.soft_gain_range) != 2 or not 0 < r.soft_gain_range[0] <= r.soft_gain_range[1] <= 2:
+            raise ConfigError(f"{where}.soft_gain_range", "needs [low, high] with 0 < low <= high <= 2")
+        for name in ("rigid_gain_std", "latency_s", "mocap_position_std_m", "mocap_heading_std_rad",
+                     "mocap_curvature_std_per_m", "thermal_spread", "caster_drag_spread"):
+            value = getattr(r, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ConfigError(f"{where}.{name}", f"must be a finite number >= 0, got {value!r}")
+        for name in ("thermal_spread", "caster_drag_spread", "rigid_gain_std"):
+            if getattr(r, name) > 0.5:
+                # Beyond half the mean, a normal draw is negative often enough to matter.
+                raise ConfigError(f"{where}.{name}", "must be <= 0.5 (a relative spread)")
+        if not 0 <= r.mocap_dropout_probability < 1:
+            raise ConfigError(f"{where}.mocap_dropout_probability", "must be in [0, 1)")
+        period = r.control_period_s if r.control_period_s is not None else nominal_period_s
+        if r.control_period_s is not None and not (math.isfinite(period) and period > 0):
+            raise ConfigError(f"{where}.control_period_s", f"must be > 0, got {period!r}")
+        if not r.latency_s < period:
+            raise ConfigError(f"{where}.latency_s", f"must be shorter than the control period ({period} s)")
+
+
+def _generator(seed: int, stream: int):
+    from pydrake.common import RandomGenerator
+
+    # Two independent streams from one scenario seed: per-run parameters and the context.
+    return RandomGenerator(2 * int(seed) + stream)
+
+
+def context_generator(seed: int):
+    """The generator for ``Diagram.SetRandomContext`` of a run with this seed."""
+    return _generator(seed, 1)
+
+
+class _Draws:
+    """Drake random variables evaluated with one generator, in a fixed order."""
+
+    def __init__(self, seed: int):
+        from pydrake.symbolic import Expression, Variable
+
+        self._generator = _generator(seed, 0)
+        self._uniform = Expression(Variable("uniform", Variable.Type.RANDOM_UNIFORM))
+        self._gaussian = Expression(Variable("gaussian", Variable.Type.RANDOM_GAUSSIAN))
+
+    def uniform(self, low: float, high: float) -> float:
+        return low + (high - low) * self._uniform.Evaluate(generator=self._generator)
+
+    def normal(self, mean: float, std: float) -> float:
+        return mean + std * self._gaussian.Evaluate(generator=self._generator)
+
+    def relative(self, value: float, spread: float) -> float:
+        """value times a normal factor 1 +- spread, kept positive (a 4-sigma floor)."""
+        return value * max(self.normal(1.0, spread), 1.0 - 4.0 * spread, 0.05)
+
+
+def true_params(params: Params, noise: NoiseParams, seed: int) -> Params:
+    """The robot's physical parameters for one run: ``params`` with this run's draws.
+
+    The draws always happen in the same order, whatever is enabled, so a seed gives the same
+    gains whether or not the thermal spread is on.
+    """
+    r = noise.resolved()
+    draws = _Draws(seed)
+    truth = copy.deepcopy(params)
+    rigid = [draws.normal(g, r.rigid_gain_std * g) for g in r.rigid_gains]
+    soft = [draws.uniform(*r.soft_gain_range) for _ in range(2)]
+    truth.robot.efficiency.rigid = [max(g, 0.05) for g in rigid]
+    truth.robot.efficiency.soft = soft
+    for segment in truth.thermal.segments:
+        for name in ("heat_capacity_J_per_K", "latent_heat_J", "loss_conductance_W_per_K"):
+            value = draws.relative(getattr(segment, name), r.thermal_spread)
+            setattr(segment, name, value)
+    caster = draws.relative(1.0, r.caster_drag_spread)
+    obj = getattr(truth, "object", None)
+    if obj is not None and hasattr(obj, "caster_drag_n_s_per_m"):
+        obj.caster_drag_n_s_per_m *= caster
+    return truth
+
+
+def controller_params(params: Params, noise: NoiseParams) -> Params:
+    """The controllers' parameters: nominal, at the noisy loop's control period.
+
+    A slower loop also lengthens the trajectory source's settle time, which must cover two
+    control periods (``Params.validate``).
+    """
+    r = noise.resolved()
+    if r.control_period_s is None or r.control_period_s == params.control.control_period_s:
+        return params
+    out = copy.deepcopy(params)
+    out.control.control_period_s = r.control_period_s
+    out.planning.source_settle_s = max(out.planning.source_settle_s,
+                                       2.0 * r.control_period_s + out.planning.source_update_period_s)
+    return out
