@@ -276,6 +276,25 @@ class PlanningParams:
             the body moves more than this between two of them; every point of the swept area
             then lies within half of it of a checked footprint, so the sweep keeps at least
             execution_clearance_m minus half this.
+        rigid_corridor_time_s: OMPL time limit of a rigid move's first query, bounded to the
+            corridor around the Voronoi route (twosr_drake.planning.rigid).
+        rigid_free_time_s: OMPL time limit of the second query, in the whole workspace.
+        rigid_simplify_time_s: time OMPL's PathSimplifier may shortcut a found path.
+        rigid_ompl_seed: OMPL's random seed, set once per process before its first query.
+        rigid_corridor_half_width_m: the corridor holds the body frame origin within this
+            distance of the smoothed middle-point route.
+        rigid_push_rounds: rounds of rigid.push_from_obstacles on every rigid path.
+        rigid_push_step_m: step of one push round (and twice the finite-difference step).
+        rigid_push_target_m: poses already this clear are not pushed.
+        search_max_anchors: at most this many fitted poses (spread evenly along the route) are
+            nodes of the mode graph besides the start and the goal (modegraph.py).
+        search_max_shapes: at most this many target shapes are proposed for reshapes.
+        search_suboptimality: the lazy search stops once a fully checked path costs at most
+            (1 + this) times the best lower bound.
+        search_time_budget_s: the mode-graph search gives up (PlanningError at "execution")
+            after this much wall time without a checked path.
+        duration_margin: a scenario without duration_s gets this many times the plan's
+            expected duration as its simulated time budget.
     """
 
     obstacle_inflation_m: float = 0.02
@@ -326,6 +345,19 @@ class PlanningParams:
     execution_fallback_shape_window: int = 25
     execution_clearance_cap_m: float = 0.05
     execution_check_step_m: float = 0.008
+    rigid_corridor_time_s: float = 0.2
+    rigid_free_time_s: float = 0.8
+    rigid_simplify_time_s: float = 0.05
+    rigid_ompl_seed: int = 1
+    rigid_corridor_half_width_m: float = 0.15
+    rigid_push_rounds: int = 10
+    rigid_push_step_m: float = 0.003
+    rigid_push_target_m: float = 0.02
+    search_max_anchors: int = 24
+    search_max_shapes: int = 8
+    search_suboptimality: float = 0.3
+    search_time_budget_s: float = 10.0
+    duration_margin: float = 2.0
 
     def validate(self, where: str = "planning") -> None:
         for name in ("obstacle_inflation_m", "safety_margin_m", "fit_lambda_theta",
@@ -360,6 +392,19 @@ class PlanningParams:
                               "must exceed execution_clearance_m")
         if not self.execution_check_step_m > 0:
             raise ConfigError(f"{where}.execution_check_step_m", "must be > 0")
+        for name in ("rigid_free_time_s", "rigid_simplify_time_s", "rigid_corridor_half_width_m",
+                     "rigid_push_step_m", "search_time_budget_s"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"{where}.{name}", "must be > 0")
+        for name in ("rigid_corridor_time_s", "rigid_push_target_m", "search_suboptimality"):
+            if not getattr(self, name) >= 0:
+                raise ConfigError(f"{where}.{name}", "must be >= 0")
+        for name in ("rigid_push_rounds", "search_max_anchors", "search_max_shapes"):
+            if getattr(self, name) < 0 or (name != "rigid_push_rounds" and getattr(self, name) < 1):
+                raise ConfigError(f"{where}.{name}", "must be >= 1" if name != "rigid_push_rounds"
+                                  else "must be >= 0")
+        if not self.duration_margin >= 1:
+            raise ConfigError(f"{where}.duration_margin", "must be >= 1")
         for name in ("execution_beam_width", "execution_shape_window", "execution_skip_samples",
                      "execution_fallback_skip_samples", "execution_fallback_shape_window"):
             if getattr(self, name) < 1:

@@ -32,7 +32,7 @@ from twosr_drake.geometry import robot_geometry
 from twosr_drake.params import Params
 from twosr_drake.planning.coordination import CoordinatedPaths, coordinate_paths
 from twosr_drake.planning.errors import PlanningError
-from twosr_drake.planning.execution import ExecutionPlan, plan_execution
+from twosr_drake.planning.modegraph import ExecutionPlan, plan_mode_graph
 from twosr_drake.planning.fitting import FitResult, fit_configurations
 from twosr_drake.planning.keyconfigs import key_configurations
 from twosr_drake.planning.paths import ControlPointPaths, plan_control_point_paths
@@ -64,6 +64,8 @@ class VmmpPlan:
         key_configurations: Q*, (k, 5), the start configuration first.
         execution: the shape blocks and waypoints of the execution stage.
         timings_s: stage name -> wall time (s).
+        guide_errors: PlanningErrors of guide stages (3-7) that failed or missed their limits
+            without ending the plan (a fit beyond fit_residual_limit_m, say).
     """
 
     params: Params
@@ -79,11 +81,17 @@ class VmmpPlan:
     key_configurations: np.ndarray
     execution: ExecutionPlan
     timings_s: dict
+    guide_errors: list = dc.field(default_factory=list)
 
     @property
     def waypoints(self) -> np.ndarray:
         """(w, 5) the controller's waypoints, the start first and the scenario's goal last."""
         return self.execution.waypoints
+
+    @property
+    def expected_duration_s(self) -> float:
+        """The search's estimate of the execution time (s): motion plus reshapes."""
+        return self.execution.expected_duration_s
 
     @property
     def configurations(self) -> np.ndarray:
@@ -135,15 +143,21 @@ def colliding_configurations(configurations, obstacles, params: Params, workspac
 def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
     """Plan the motion and morphology from the scenario's start to its goal configuration.
 
+    Stages 1-2 must find a traversable passage; stages 3-7 are VMMP's guide (a route, fitted
+    configurations, key configurations), and a stage among them that fails, or a fit that
+    misses fit_residual_limit_m, no longer ends the plan: the execution stage's mode-graph
+    search (twosr_drake.planning.modegraph) proposes fewer poses and shapes then and plans
+    its rigid moves in the whole workspace.
+
     Args:
         scenario: a loaded Scenario (workspace, obstacles, manipulandum, initial and goal
-            configurations).
+            configurations, optional initial temperatures).
         params: overrides scenario.params when given.
 
     Raises:
-        PlanningError: naming the stage, when no traversable passage exists, the goal is not
-            connected to the start, or no fit stays within ``fit_residual_limit_m`` or free of
-            collisions.
+        PlanningError: naming the stage and where, with ``partial`` holding every stage's
+            output that was computed: no traversable passage, or no rigid-move/reshape
+            sequence reaches the goal.
     """
     params = params if params is not None else scenario.params
     if scenario.goal.configuration is None:
@@ -154,75 +168,91 @@ def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
     bounds = (ws.x_min, ws.y_min, ws.x_max, ws.y_max)
     obstacles = scenario_obstacles(scenario)
     timings = {}
+    partial = {"params": params, "timings_s": timings}
+
+    def fail(error: PlanningError):
+        error.partial.update(partial)
+        return error
 
     clock = time.perf_counter()
     space = free_space(bounds, obstacles, params.planning)
     graph = build_voronoi_graph(space, params.planning)
     timings["voronoi"] = time.perf_counter() - clock
+    partial.update(space=space, graph=graph)
     if graph.number_of_edges() == 0:
-        raise PlanningError("voronoi", "the free space has no Voronoi edges (no room to move)")
+        raise fail(PlanningError("voronoi", "the free space has no Voronoi edges (no room to move)"))
 
     clock = time.perf_counter()
     traversable = traversable_subgraph(graph, space, params)
     timings["traversable"] = time.perf_counter() - clock
+    partial.update(traversable=traversable)
     if traversable.number_of_edges() == 0:
-        raise PlanningError("traversable", "no passage keeps clearance >= tau = "
-                            f"{clearance_threshold(params):.3f} m from the inflated obstacles")
+        raise fail(PlanningError("traversable", "no passage keeps clearance >= tau = "
+                                 f"{clearance_threshold(params):.3f} m from the inflated obstacles"))
 
-    clock = time.perf_counter()
-    control = plan_control_point_paths(traversable, space, q_start, q_goal, params)
-    timings["paths"] = time.perf_counter() - clock
-
-    clock = time.perf_counter()
-    coordinated = coordinate_paths(control, space, q_goal, params)
-    timings["coordination"] = time.perf_counter() - clock
-
-    clock = time.perf_counter()
-    smoothed = smooth_route(coordinated, space, params)
-    timings["smoothing"] = time.perf_counter() - clock
-
-    clock = time.perf_counter()
-    fit = fit_configurations(smoothed.front, smoothed.middle, smoothed.rear, q_start,
-                             front=control.front, params=params)
-    timings["fitting"] = time.perf_counter() - clock
-    worst = float(fit.residuals_m.max())
-    if not worst <= params.planning.fit_residual_limit_m:
-        # Addition: where the bent body cannot follow, turn the straight robot in place at the
-        # sharp open corners (smoothing.smooth_route with pivots), and fit again.
+    guide_errors = []
+    control = coordinated = smoothed = fit = keys = None
+    try:
         clock = time.perf_counter()
-        turned = smooth_route(coordinated, space, params, pivots=True)
-        timings["smoothing"] += time.perf_counter() - clock
+        control = plan_control_point_paths(traversable, space, q_start, q_goal, params)
+        timings["paths"] = time.perf_counter() - clock
+        partial.update(control_paths=control)
+
         clock = time.perf_counter()
-        refit = fit_configurations(turned.front, turned.middle, turned.rear, q_start,
-                                   front=control.front, params=params)
-        timings["fitting"] += time.perf_counter() - clock
-        if float(refit.residuals_m.max()) < worst:
-            smoothed, fit, worst = turned, refit, float(refit.residuals_m.max())
-    if not worst <= params.planning.fit_residual_limit_m:
-        n = int(np.argmax(fit.residuals_m.max(axis=1)))
-        raise PlanningError("fitting", f"no feasible fit: control-point residual {worst * 1e3:.1f} mm "
-                            f"at sample {n} exceeds {params.planning.fit_residual_limit_m * 1e3:.1f} mm")
-    collide = colliding_configurations(fit.configurations, obstacles, params, bounds)
-    if len(collide):
-        raise PlanningError("fitting", f"fitted configurations {collide.tolist()} collide with "
-                            "an obstacle or leave the workspace")
+        coordinated = coordinate_paths(control, space, q_goal, params)
+        timings["coordination"] = time.perf_counter() - clock
+        partial.update(coordinated=coordinated)
 
-    clock = time.perf_counter()
-    keys = key_configurations(fit.configurations, params=params, start_configuration=q_start)
-    timings["keyconfigs"] = time.perf_counter() - clock
+        clock = time.perf_counter()
+        smoothed = smooth_route(coordinated, space, params)
+        timings["smoothing"] = time.perf_counter() - clock
+        partial.update(smoothed=smoothed)
 
+        clock = time.perf_counter()
+        fit = fit_configurations(smoothed.front, smoothed.middle, smoothed.rear, q_start,
+                                 front=control.front, params=params)
+        timings["fitting"] = time.perf_counter() - clock
+        partial.update(fit=fit)
+        worst = float(fit.residuals_m.max())
+        if not worst <= params.planning.fit_residual_limit_m:
+            n = int(np.argmax(fit.residuals_m.max(axis=1)))
+            guide_errors.append(PlanningError(
+                "fitting", f"control-point residual {worst * 1e3:.1f} mm at sample {n} exceeds "
+                f"{params.planning.fit_residual_limit_m * 1e3:.1f} mm (the guide proposes the "
+                "fit's other poses and shapes)", pose=fit.configurations[n, :3]))
+
+        clock = time.perf_counter()
+        keys = key_configurations(fit.configurations, params=params, start_configuration=q_start)
+        timings["keyconfigs"] = time.perf_counter() - clock
+        partial.update(key_indices=list(keys.indices),
+                       key_configurations=np.asarray(keys.configurations))
+    except PlanningError as error:
+        guide_errors.append(error)
+
+    corridor = None
+    if smoothed is not None and len(smoothed.middle) > 1:
+        corridor = shapely.LineString(smoothed.middle).buffer(
+            params.planning.rigid_corridor_half_width_m)
     clock = time.perf_counter()
-    execution = plan_execution(fit.configurations, keys.indices, q_start, q_goal, obstacles,
-                               bounds, params)
+    try:
+        execution = plan_mode_graph(
+            q_start, q_goal, obstacles, bounds, params,
+            guide_configurations=None if fit is None else fit.configurations,
+            key_indices=() if keys is None else keys.indices, corridor=corridor,
+            start_temperatures_degC=scenario.initial_temperatures_degC)
+    except PlanningError as error:
+        timings["execution"] = time.perf_counter() - clock
+        guide = "; ".join(str(e) for e in guide_errors)
+        if guide:
+            error.reason += f" (guide: {guide})"
+            error.args = (f"{error.stage}: {error.reason}",)
+        raise fail(error)
     timings["execution"] = time.perf_counter() - clock
-    if execution.fallback and execution.min_clearance_m <= 0.0:
-        # Interpolating Q* is the last resort; waypoints that touch an obstacle are no plan.
-        raise PlanningError("execution", "no collision-free waypoint sequence: neither shape "
-                            "blocks nor the interpolated key configurations clear the obstacles "
-                            f"(min clearance {1e3 * execution.min_clearance_m:.1f} mm)")
 
     return VmmpPlan(params=params, space=space, graph=graph, traversable=traversable,
                     control_paths=control, coordinated=coordinated, smoothed=smoothed,
-                    front=control.front, fit=fit, key_indices=list(keys.indices),
-                    key_configurations=np.asarray(keys.configurations), execution=execution,
-                    timings_s=timings)
+                    front=None if control is None else control.front, fit=fit,
+                    key_indices=[] if keys is None else list(keys.indices),
+                    key_configurations=(np.asarray(keys.configurations) if keys is not None
+                                        else np.atleast_2d(np.r_[q_start[:3], 0.0, 0.0])),
+                    execution=execution, timings_s=timings, guide_errors=guide_errors)

@@ -1,0 +1,479 @@
+"""The execution stage: a (pose, shape) mode graph searched for the shortest expected time.
+
+The robot has two kinds of motion, and this search is over exactly those:
+
+- a **rigid move**: one shape held, holonomic SE(2) motion (v_x, v_y, omega in {B}); it may
+  slide sideways into a pocket, rotate in place, go head- or tail-first
+  (twosr_drake.planning.rigid: the straight move, else OMPL RRTConnect in SE2StateSpace, in a
+  corridor around the Voronoi route first and the whole workspace second);
+- a **reshape** at one pose: the supervisor softens the segments whose curvature error exceeds
+  dkappa_min, bends them (the body frame swinging about a standing LU as the soft kinematics
+  say: execution.reshape_configurations) and solidifies them again.
+
+Nodes are (anchor pose, shape). The anchors are the start, the goal and poses of VMMP's fitted
+configurations (stage 6) along the route, at most search_max_anchors of them spaced evenly; the
+shapes are the start's, the goal's and those of the key configurations Q* (stage 7) and of
+the fitted configurations, as the supervisor would leave them (a segment within dkappa_min
+of its curvature is not reshaped). A fit that failed still proposes its poses and shapes; the
+ones whose footprint collides are no nodes.
+
+Costs are expected execution times: a rigid move takes its motion time at the MPC's velocity
+limits (ControlParams.rigid_velocity_limits, in {B}); a reshape takes the stiffness FSM's melt
+time from the segment's current temperature (thermal.transition_duration_s; the scenario's
+start temperatures first, then cooling from the solidify threshold with the segment's time
+constant), the bending time at the soft speed limit along the cardioid rate law (eq. 4) and the
+solidify time, segment after segment or pipelined as ControlParams.shape_strategy says. So a
+detour is taken where it is faster than a reshape.
+
+The search is lazy (LazySP): Dijkstra over the graph with every unchecked rigid move costed
+at its straight-line motion time (a lower bound), then the moves on the best path are checked
+in order (the straight move, else OMPL); a blocked move leaves the graph, a found one gets its
+planned path's time, and the search repeats until the best path is checked throughout, or a
+checked path is within search_suboptimality of the best bound. Every rigid path found is
+densified to the waypoint steps and pushed away from the obstacles (rigid.push_from_obstacles)
+before its time is counted, so the waypoints the controller gets keep the margin along the
+straight MPC moves between them.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import heapq
+import math
+import time
+
+import numpy as np
+import shapely
+
+from twosr_drake import thermal
+from twosr_drake.geometry import wrap_angle
+from twosr_drake.kinematics import curvature_rate_gain
+from twosr_drake.params import Params
+from twosr_drake.planning.errors import PlanningError
+from twosr_drake.planning.execution import (footprint_clearances, needs_reshape,
+                                            reshape_configurations, supervised_shape)
+from twosr_drake.planning.rigid import ShapeCheck, densify, plan_rigid_move, push_from_obstacles
+
+
+@dc.dataclass(frozen=True)
+class Leg:
+    """One edge of the chosen path: a rigid move (poses, shape) or a reshape at poses[0]."""
+
+    kind: str
+    shape: tuple
+    poses: np.ndarray
+    duration_s: float
+
+
+@dc.dataclass(frozen=True)
+class ExecutionPlan:
+    """The waypoints the controller follows, and how the search made them.
+
+    Fields:
+        waypoints: (w, 5) the start first and the scenario's goal last.
+        legs: the rigid moves and reshapes in order.
+        reshape_waypoints: indices w where waypoint w's shape differs from w - 1's by more
+            than dkappa_min (the pose is unchanged there).
+        min_clearance_m: smallest clearance of the waypoints' footprints (capped at
+            execution_clearance_cap_m).
+        expected_duration_s: the search's estimate of the execution time: motion at the
+            velocity limits plus every reshape's thermal and bending time.
+        rigid_queries: rigid moves checked (straight or OMPL) during the search.
+    """
+
+    waypoints: np.ndarray
+    legs: list
+    reshape_waypoints: list
+    min_clearance_m: float
+    expected_duration_s: float
+    rigid_queries: int = 0
+
+    @property
+    def reshape_count(self) -> int:
+        return len(self.reshape_waypoints)
+
+
+def rigid_move_duration_s(pose_from, pose_to, params: Params) -> float:
+    """Time of a straight rigid move from rest to rest at the MPC's limits.
+
+    The displacement is resolved in {B} at the middle heading of the move; each axis (v_x,
+    v_y, omega) follows a trapezoidal (or triangular) profile at its velocity limit
+    (ControlParams.rigid_velocity_limits) and rate limit (rigid_rate_limits), and the slowest
+    axis sets the time. The trajectory source adds its latency: the controller sees the next
+    waypoint one source period after the arrival, and reports it one period later
+    (PlanningParams.source_update_period_s).
+    """
+    c = params.control
+    a = np.asarray(pose_from, dtype=float)
+    b = np.asarray(pose_to, dtype=float)
+    dth = float(wrap_angle(b[2] - a[2]))
+    mid = a[2] + dth / 2.0
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    distances = (abs(math.cos(mid) * dx + math.sin(mid) * dy),
+                 abs(-math.sin(mid) * dx + math.cos(mid) * dy), abs(dth))
+    slowest = 0.0
+    for d, v, acc in zip(distances, c.rigid_velocity_limits, c.rigid_rate_limits):
+        if d <= v * v / acc:
+            seconds = 2.0 * math.sqrt(d / acc)
+        else:
+            seconds = d / v + v / acc
+        slowest = max(slowest, seconds)
+    return slowest + 2.0 * params.planning.source_update_period_s
+
+
+def straight_line_bound_s(pose_from, pose_to, params: Params) -> float:
+    """The time of the straight move between two poses as waypoints at the waypoint steps.
+
+    No rigid path between the two poses is shorter, so this is the search's optimistic cost
+    of a move it has not checked yet.
+    """
+    plan = params.planning
+    poses = densify(np.vstack([np.asarray(pose_from, dtype=float)[:3],
+                               np.asarray(pose_to, dtype=float)[:3]]),
+                    plan.waypoint_step_m, plan.waypoint_step_rad)
+    return path_duration_s(poses, params)
+
+
+def path_duration_s(poses, params: Params) -> float:
+    poses = np.asarray(poses, dtype=float)
+    return float(sum(rigid_move_duration_s(a, b, params) for a, b in zip(poses[:-1], poses[1:])))
+
+
+def bending_duration_s(kappa_from: float, kappa_to: float, params: Params) -> float:
+    """Time to bend one segment from kappa_from to kappa_to at the soft LU speed limit.
+
+    Paper eq. 4: kappa_dot = K_1(kappa) v with K_1 = pi / (L Delta phi_1 rho_1(kappa)), so
+    t = integral of dkappa / (K_1(kappa) v_max), by the trapezoidal rule.
+    """
+    if kappa_from == kappa_to:
+        return 0.0
+    kappa = np.linspace(kappa_from, kappa_to, 33)
+    gain = curvature_rate_gain(kappa, 1, params.robot)
+    return float(abs(np.trapezoid(1.0 / gain, kappa)) / params.control.soft_velocity_limit_m_s)
+
+
+class ThermalClock:
+    """Segment temperatures along a plan, for the reshape times (memoised FSM durations)."""
+
+    def __init__(self, params: Params, start_degC):
+        self.params = params
+        self.start = tuple(float(t) for t in start_degC)
+        self._melt: dict = {}
+        self._solidify = tuple(thermal.transition_duration_s(j, params.fsm.hold_setpoint_degC, False,
+                                                             params) for j in (1, 2))
+        self._tau = tuple(s.time_constant_s for s in params.thermal.segments)
+
+    def melt_s(self, segment: int, degC: float) -> float:
+        key = (segment, round(degC * 2.0) / 2.0)
+        if key not in self._melt:
+            self._melt[key] = thermal.transition_duration_s(segment, key[1], True, self.params)
+        return self._melt[key]
+
+    def cooled(self, temps, seconds: float) -> tuple:
+        ambient = self.params.thermal.ambient_degC
+        return tuple(ambient + (t - ambient) * math.exp(-seconds / tau)
+                     for t, tau in zip(temps, self._tau))
+
+    def reshape(self, shape_from, shape_to, temps) -> tuple[float, tuple]:
+        """(duration s, temperatures after) of the supervisor's reshape shape_from -> shape_to."""
+        params = self.params
+        dk = params.control.dkappa_min_per_m
+        moving = [j for j in (0, 1) if abs(shape_to[j] - shape_from[j]) > dk]
+        if not moving:
+            return 0.0, temps
+        parts = [(self.melt_s(j + 1, temps[j]), bending_duration_s(shape_from[j], shape_to[j], params),
+                  self._solidify[j]) for j in moving]
+        strategy = params.control.shape_strategy
+        if strategy == "simultaneous":
+            total = sum(max(p[i] for p in parts) for i in range(3))
+        elif strategy == "sequential" or len(parts) == 1:
+            total = sum(sum(p) for p in parts)
+        else:  # pipelined (and auto, which pipelines unless mode 11 reaches the shape)
+            (m1, b1, s1), (m2, b2, s2) = parts
+            total = m1 + b1 + max(s1, m2) + b2 + s2
+        after = list(self.cooled(temps, total))
+        for j in moving:
+            after[j] = params.fsm.solidify_threshold_degC
+        return total, tuple(after)
+
+
+class _Space:
+    """Memoised footprint queries of one search."""
+
+    def __init__(self, obstacles, workspace, params: Params):
+        self.params = params
+        self.tree = shapely.STRtree(list(obstacles)) if obstacles else None
+        self.workspace = workspace
+        self.margin = params.planning.execution_clearance_m
+        self.cap = params.planning.execution_clearance_cap_m
+        self._checks: dict = {}
+
+    def clearances(self, configurations) -> np.ndarray:
+        return footprint_clearances(np.atleast_2d(configurations), self.tree, self.workspace,
+                                    self.params, cap_m=self.cap)
+
+    def check(self, shape: tuple) -> ShapeCheck:
+        if shape not in self._checks:
+            self._checks[shape] = ShapeCheck(shape, self.tree, self.workspace, self.params,
+                                             self.margin)
+        return self._checks[shape]
+
+
+def _shape_key(shape) -> tuple:
+    return tuple(round(float(k), 6) for k in shape)
+
+
+def _spread(n: int, count: int) -> list:
+    if n <= count:
+        return list(range(n))
+    return sorted({int(round(i)) for i in np.linspace(0, n - 1, count)})
+
+
+def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspace, params: Params,
+                    guide_configurations=None, key_indices=(), corridor=None,
+                    start_temperatures_degC=None) -> ExecutionPlan:
+    """Search the (pose, shape) graph (module docstring) and return the controller's waypoints.
+
+    Args:
+        start_configuration, goal_configuration: [x, y, theta, k1, k2].
+        obstacles: shapely polygons, un-inflated (the manipulandum included).
+        workspace: (x_min, y_min, x_max, y_max).
+        params: search_*, rigid_*, execution_* of ``planning``; velocity limits, dkappa_min of
+            ``control``; the thermal model.
+        guide_configurations: (n, 5) VMMP's fitted configurations along the route, or None.
+        key_indices: rows of guide_configurations that are Q* (their shapes are proposed first).
+        corridor: shapely polygon around the Voronoi route that bounds the first OMPL query.
+        start_temperatures_degC: [T1, T2] at the start; default ambient.
+
+    Raises:
+        PlanningError("execution", ...): no path within search_time_budget_s, naming the
+            farthest node reached (its pose and shape) and the move that was blocked there.
+    """
+    clock = time.perf_counter()
+    plan = params.planning
+    space = _Space(obstacles, workspace, params)
+    start = np.asarray(start_configuration, dtype=float)[:5]
+    goal = np.asarray(goal_configuration, dtype=float)[:5]
+    temps0 = tuple(start_temperatures_degC) if start_temperatures_degC is not None else (
+        params.thermal.ambient_degC,) * 2
+    clock_thermal = ThermalClock(params, temps0)
+
+    guide = (np.zeros((0, 5)) if guide_configurations is None
+             else np.asarray(guide_configurations, dtype=float).reshape(-1, 5))
+    poses = [start[:3]] + [guide[i, :3] for i in _spread(len(guide), plan.search_max_anchors)] + [goal[:3]]
+    anchors = np.array(poses)
+    goal_anchor = len(anchors) - 1
+    start_shape, goal_shape = _shape_key(start[3:5]), _shape_key(goal[3:5])
+    # Target shapes proposed for reshapes: the goal's, Q*'s, then the fitted ones (spread).
+    proposals = [goal_shape, start_shape] + [_shape_key(guide[i, 3:5]) for i in key_indices]
+    proposals += [_shape_key(guide[i, 3:5]) for i in _spread(len(guide), plan.search_max_anchors)]
+    targets = []
+    for s in proposals:
+        if all(needs_reshape(s, t, params) for t in targets):
+            targets.append(s)
+        if len(targets) >= plan.search_max_shapes:
+            break
+
+    valid: dict = {}
+
+    def node_ok(a: int, shape: tuple) -> bool:
+        key = (a, shape)
+        if key not in valid:
+            valid[key] = bool(space.check(shape).free(anchors[a][None])[0])
+        return valid[key]
+
+    reshapes: dict = {}
+
+    def reshape_ok(a: int, s_from: tuple, s_to: tuple) -> bool:
+        key = (a, s_from, s_to)
+        if key not in reshapes:
+            configs = reshape_configurations(anchors[a], s_from, s_to, params)
+            reshapes[key] = bool(space.clearances(configs).min() >= space.margin)
+        return reshapes[key]
+
+    rigid: dict = {}  # (shape, a, b) -> Leg or None
+    queries = 0
+
+    def goal_reached(a: int, shape: tuple) -> bool:
+        return a == goal_anchor and not needs_reshape(shape, goal_shape, params)
+
+    def dijkstra():
+        """Best path under known costs and straight-line bounds; list of (node, edge) or None."""
+        source = (0, start_shape)
+        best = {source: 0.0}
+        labels = {source: (temps0, None, None)}
+        heap = [(straight_line_bound_s(anchors[0], anchors[goal_anchor], params), 0.0, 0, source)]
+        tick = 1
+        done = set()
+        while heap:
+            _, g, _, node = heapq.heappop(heap)
+            if node in done:
+                continue
+            done.add(node)
+            a, shape = node
+            if goal_reached(a, shape):
+                path = [node]
+                while labels[path[-1]][1] is not None:
+                    path.append(labels[path[-1]][1])
+                return path[::-1], labels, g
+            temps = labels[node][0]
+            edges = []
+            for b in range(len(anchors)):
+                if b == a or not node_ok(b, shape):
+                    continue
+                known = rigid.get((shape, a, b), False)
+                if known is None:
+                    continue
+                cost = known.duration_s if known else straight_line_bound_s(anchors[a], anchors[b], params)
+                edges.append(((b, shape), cost, ("rigid", shape, a, b)))
+            for t in targets:
+                if not needs_reshape(shape, t, params):
+                    continue
+                to = _shape_key(supervised_shape(shape, t, params))
+                if not node_ok(a, to):
+                    continue
+                edges.append(((a, to), None, ("reshape", shape, to, a)))
+            for nxt, cost, edge in edges:
+                if nxt in done:
+                    continue
+                new_temps = temps
+                if edge[0] == "reshape":
+                    if not reshape_ok(a, shape, nxt[1]):
+                        continue
+                    cost, new_temps = clock_thermal.reshape(shape, nxt[1], temps)
+                else:
+                    new_temps = clock_thermal.cooled(temps, cost)
+                ng = g + cost
+                if ng < best.get(nxt, math.inf):
+                    best[nxt] = ng
+                    labels[nxt] = (new_temps, node, edge)
+                    h = straight_line_bound_s(anchors[nxt[0]], anchors[goal_anchor], params)
+                    heapq.heappush(heap, (ng + h, ng, tick, nxt))
+                    tick += 1
+        return None
+
+    def evaluate(shape: tuple, a: int, b: int):
+        nonlocal queries
+        queries += 1
+        check = space.check(shape)
+        poses = plan_rigid_move(check, anchors[a], anchors[b], params, region=corridor)
+        if poses is None:
+            return None
+        poses = densify(poses, plan.waypoint_step_m, plan.waypoint_step_rad)
+
+        def clearance(p):
+            return space.clearances(np.column_stack([p, np.tile(shape, (len(p), 1))]))
+
+        poses = push_from_obstacles(check, poses, clearance, params)
+        return Leg("rigid", shape, poses, path_duration_s(poses, params))
+
+    def checked_cost(edges) -> float:
+        """Expected time of a path whose rigid moves are all checked."""
+        temps, total = temps0, 0.0
+        for edge in edges:
+            if edge[0] == "rigid":
+                seconds = rigid[(edge[1], edge[2], edge[3])].duration_s
+                temps = clock_thermal.cooled(temps, seconds)
+            else:
+                seconds, temps = clock_thermal.reshape(edge[1], edge[2], temps)
+            total += seconds
+        return total
+
+    best_checked = None
+    farthest = (math.inf, (0, start_shape), None)
+    while True:
+        found = dijkstra()
+        if found is None:
+            break
+        path, labels, bound = found
+        edges = [labels[n][2] for n in path[1:]]
+        if all(e[0] != "rigid" or (e[1], e[2], e[3]) in rigid for e in edges):
+            best_checked = (path, labels, bound)
+            break
+        if best_checked is not None and best_checked[2] <= (1.0 + plan.search_suboptimality) * bound:
+            break
+        if time.perf_counter() - clock > plan.search_time_budget_s:
+            break
+        for edge in edges:
+            if edge[0] != "rigid":
+                continue
+            key = (edge[1], edge[2], edge[3])
+            if key not in rigid:
+                rigid[key] = evaluate(*key)
+                if rigid[key] is None:
+                    rest = straight_line_bound_s(anchors[edge[2]], anchors[goal_anchor], params)
+                    if rest < farthest[0]:
+                        farthest = (rest, (edge[2], edge[1]), edge[3])
+                    break
+        else:
+            cost = checked_cost(edges)
+            if best_checked is None or cost < best_checked[2]:
+                best_checked = (path, dict(labels), cost)
+    if best_checked is None:
+        _, (a, shape), blocked = farthest
+        pose = anchors[a]
+        towards = "" if blocked is None else (
+            f"; the rigid move to anchor {blocked} at ({anchors[blocked][0]:.3f}, "
+            f"{anchors[blocked][1]:.3f}) is blocked")
+        raise PlanningError("execution", f"no rigid-move/reshape sequence reaches the goal within "
+                            f"{plan.search_time_budget_s:.0f} s ({queries} moves checked); stuck at "
+                            f"anchor {a} of {len(anchors) - 1}, pose ({pose[0]:.3f}, {pose[1]:.3f}, "
+                            f"{pose[2]:.2f} rad) in shape ({shape[0]:.1f}, {shape[1]:.1f}) 1/m{towards}",
+                            pose=pose)
+    path, labels, _ = best_checked
+    return _assemble(path, labels, rigid, anchors, start, goal, clock_thermal, space, params, queries)
+
+
+def _assemble(path, labels, rigid, anchors, start, goal, clock_thermal, space, params, queries):
+    """Waypoints, legs and the expected duration of a checked path."""
+    legs, rows = [], [start]
+    for node in path[1:]:
+        edge = labels[node][2]
+        if edge[0] == "rigid":
+            leg = rigid[(edge[1], edge[2], edge[3])]
+            legs.append(leg)
+            rows.extend(np.c_[leg.poses[1:], np.tile(leg.shape, (len(leg.poses) - 1, 1))])
+        else:
+            _, s_from, s_to, a = edge
+            legs.append(Leg("reshape", s_to, anchors[a][None], 0.0))
+            rows.append(np.r_[anchors[a], s_to])
+    rows[-1] = goal
+    waypoints = distinct_waypoints(np.array(rows), params)
+    # The expected duration along the waypoints as the controller gets them.
+    temps, total, reshape_rows = clock_thermal.start, 0.0, []
+    for w in range(1, len(waypoints)):
+        a, b = waypoints[w - 1], waypoints[w]
+        if needs_reshape(a[3:5], b[3:5], params):
+            seconds, temps = clock_thermal.reshape(tuple(a[3:5]), tuple(b[3:5]), temps)
+            reshape_rows.append(w)
+        else:
+            seconds = rigid_move_duration_s(a, b, params)
+            temps = clock_thermal.cooled(temps, seconds)
+        total += seconds
+    clearance = float(space.clearances(waypoints).min())
+    return ExecutionPlan(waypoints=waypoints, legs=legs, reshape_waypoints=reshape_rows,
+                         min_clearance_m=clearance, expected_duration_s=total,
+                         rigid_queries=queries)
+
+
+def distinct_waypoints(waypoints, params: Params) -> np.ndarray:
+    """Drop waypoints the controller would count as reached at the previous one.
+
+    The trajectory source advances on a rising target_reached, so a waypoint within the
+    arrival tolerances (position, angle, dkappa_min) of the previous one would never be
+    reached anew. The last waypoint, the goal, replaces such a predecessor instead.
+    """
+    c = params.control
+
+    def apart(a, b) -> bool:
+        return bool(np.hypot(*(b[:2] - a[:2])) > c.position_tolerance_m
+                    or abs(wrap_angle(b[2] - a[2])) > c.angle_tolerance_rad
+                    or needs_reshape(a[3:5], b[3:5], params))
+
+    kept = [waypoints[0]]
+    for w, q in enumerate(waypoints[1:], start=1):
+        if apart(kept[-1], q):
+            kept.append(q)
+        elif w == len(waypoints) - 1 and len(kept) > 1:
+            kept[-1] = q
+    return np.array(kept)
