@@ -39,7 +39,7 @@ def main() -> None:
     parser.add_argument("--budget-s", type=float, default=None,
                         help="simulated time budget (default: the scenario's duration_s)")
     args = parser.parse_args()
-    print(f"{'scenario':9s} {'plan s':>6s} {'Q*':>3s} {'wp':>3s} {'resh':>4s} {'fallb':>5s} "
+    print(f"{'scenario':9s} {'plan s':>6s} {'Q*':>3s} {'wp':>3s} {'resh':>4s} {'exp s':>6s} "
           f"{'end':>12s} {'sim s':>6s} {'wall s':>6s} {'RTF':>5s} {'trans s1/s2':>11s} "
           f"{'min clr mm':>10s}")
     for i in range(1, 5):
@@ -51,7 +51,7 @@ def main() -> None:
         s1, s2 = log.stiffness_transitions()
         print(f"{scenario.name:9s} {planning_s:6.2f} {len(plan.key_configurations):3d} "
               f"{len(plan.waypoints):3d} {plan.execution.reshape_count:4d} "
-              f"{str(plan.execution.fallback):>5s} {log.termination:>12s} {log.simulated_s:6.1f} "
+              f"{plan.expected_duration_s:6.1f} {log.termination:>12s} {log.simulated_s:6.1f} "
               f"{log.wall_time_s:6.1f} {log.realtime_factor:5.1f} {f'{s1}/{s2}':>11s} "
               f"{moving_clearance_m(scenario, log) * 1e3:10.1f}", flush=True)
 

@@ -76,9 +76,24 @@ def needs_plan(scenario: Scenario, controller: str = "closed_loop") -> bool:
     return controller == "closed_loop" and bool(scenario.obstacles or scenario.manipulandum is not None)
 
 
-def default_duration_s(scenario: Scenario, controller: str = "closed_loop") -> float:
-    """Simulated time budget of a run: the schedule's length for a replay, else duration_s."""
-    return scenario.schedule_duration_s() if controller == "schedule" else scenario.duration_s
+DEFAULT_DURATION_S = 60.0
+"""Simulated time budget of a run without duration_s and without a plan to estimate it."""
+
+
+def default_duration_s(scenario: Scenario, controller: str = "closed_loop", plan=None) -> float:
+    """Simulated time budget of a run.
+
+    The schedule's length for a replay; else the scenario's duration_s; else, for a closed
+    loop following a VMMP plan, the plan's expected duration times planning.duration_margin
+    (one reshape alone takes longer than DEFAULT_DURATION_S); else DEFAULT_DURATION_S.
+    """
+    if controller == "schedule":
+        return scenario.schedule_duration_s()
+    if scenario.duration_s is not None:
+        return scenario.duration_s
+    if plan is not None:
+        return plan.expected_duration_s * scenario.params.planning.duration_margin
+    return DEFAULT_DURATION_S
 
 
 def _goal_reference(builder: DiagramBuilder, scenario: Scenario, plan, params):
@@ -283,12 +298,19 @@ def simulate(scenario: Scenario, duration_s: float | None = None, *, controller:
 
     Args:
         scenario: the run.
-        duration_s: simulated time budget; default ``scenario.duration_s`` (closed loop) or
-            the schedule's length (replay).
+        duration_s: simulated time budget; default ``default_duration_s`` (the scenario's
+            duration_s, else the plan's expected duration times a margin; the schedule's
+            length for a replay).
         controller: see make_simulation_diagram.
         plan: an existing VmmpPlan to follow (planned from the scenario when needed and None).
         progress: called as progress(t_s, end_s) about once per simulated second.
     """
+    if plan is None and needs_plan(scenario, controller):
+        from twosr_drake.planning import plan_vmmp
+
+        plan = plan_vmmp(scenario)
+    if duration_s is None:
+        duration_s = default_duration_s(scenario, controller, plan)
     diagram = make_simulation_diagram(scenario, controller=controller, plan=plan)
     return run_simulation(diagram, scenario, duration_s, progress=progress)
 

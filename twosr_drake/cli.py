@@ -16,6 +16,9 @@ from twosr_drake.planning.errors import PlanningError
 DEFAULT_SCENARIO = "scenarios/open_floor.yaml"
 PROGRESS_BAR_ABOVE_S = 20.0
 """Runs longer than this (simulated seconds) show a progress bar."""
+GOAL_NOT_REACHED_EXIT = 4
+"""Exit status of ``twosr simulate`` when a closed loop ends its budget short of the goal
+(2: bad input, 3: planning failed)."""
 
 
 def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,7 +46,14 @@ def _simulate(args) -> int:
                                                  needs_plan, run_simulation)
 
     scenario = _load(args)
-    end_s = args.duration if args.duration is not None else default_duration_s(scenario, args.controller)
+    plan, plan_files = None, []
+    if needs_plan(scenario, args.controller):
+        from twosr_drake.planning.plotting import write_plan_figures
+
+        plan = _plan_or_draw_failure(scenario, args.out)
+        plan_files = write_plan_figures(plan, scenario, args.out)
+    end_s = args.duration if args.duration is not None else default_duration_s(
+        scenario, args.controller, plan)
     bar = None
     if end_s > PROGRESS_BAR_ABOVE_S and sys.stderr.isatty():
         bar = tqdm(total=end_s, unit="sim s", desc=scenario.name)
@@ -52,13 +62,6 @@ def _simulate(args) -> int:
         if bar is not None:
             bar.update(t_s - bar.n)
 
-    plan, plan_files = None, []
-    if needs_plan(scenario, args.controller):
-        from twosr_drake.planning import plan_vmmp
-        from twosr_drake.planning.plotting import write_plan_figures
-
-        plan = plan_vmmp(scenario, params=scenario.params)
-        plan_files = write_plan_figures(plan, scenario, args.out)
     diagram = make_simulation_diagram(scenario, controller=args.controller, plan=plan)
     log = run_simulation(diagram, scenario, end_s, progress=progress)
     if bar is not None:
@@ -72,6 +75,10 @@ def _simulate(args) -> int:
           f"({log.wall_time_s:.2f} s wall); report in {args.out}")
     for f in files:
         print(f"  {f}")
+    if args.controller == "closed_loop" and log.termination != "goal_reached":
+        print(f"simulation: the goal was not reached within the budget of {end_s:.1f} s",
+              file=sys.stderr)
+        return GOAL_NOT_REACHED_EXIT
     return 0
 
 
@@ -99,15 +106,30 @@ def _thermal(args) -> int:
     return 0
 
 
-def _plan(args) -> int:
+def _plan_or_draw_failure(scenario, out_dir):
+    """plan_vmmp; on a PlanningError, the figures of the stages that ran first, then re-raise."""
     from twosr_drake.planning import plan_vmmp
+    from twosr_drake.planning.plotting import write_failure_figures
+
+    try:
+        return plan_vmmp(scenario, params=scenario.params)
+    except PlanningError as error:
+        files = write_failure_figures(error, scenario, out_dir)
+        error.reason += "; figures of the stages that ran: " + ", ".join(str(f) for f in files)
+        error.args = (f"{error.stage}: {error.reason}",)
+        raise
+
+
+def _plan(args) -> int:
     from twosr_drake.planning.plotting import write_plan_figures
 
     scenario = _load(args)
-    plan = plan_vmmp(scenario, params=scenario.params)
+    plan = _plan_or_draw_failure(scenario, args.out)
     files = write_plan_figures(plan, scenario, args.out)
-    print(f"{scenario.name}: {len(plan.key_configurations)} key configurations, front LU "
-          f"{plan.front}, planned in {1e3 * plan.total_time_s:.0f} ms; figures in {args.out}")
+    print(f"{scenario.name}: {len(plan.key_configurations)} key configurations, "
+          f"{len(plan.waypoints)} waypoints, {plan.execution.reshape_count} reshapes, expected "
+          f"{plan.expected_duration_s:.1f} s to execute; front LU {plan.front}, planned in "
+          f"{1e3 * plan.total_time_s:.0f} ms; figures in {args.out}")
     for stage, seconds in plan.timings_s.items():
         print(f"  {stage:<24} {1e3 * seconds:8.1f} ms")
     for f in files:

@@ -240,38 +240,20 @@ class PlanningParams:
             at one vertex becomes a pivot, where the rigid robot stops, turns in place about
             its middle point and goes on, when the disc its straight body sweeps there is free
             (smoothing.find_pivots); arcs turn by a few degrees per vertex.
-        execution_clearance_m: a shape block of the execution stage
-            (twosr_drake.planning.execution) counts as clear when every footprint on it, its
-            reshape included, keeps at least this distance from the un-inflated obstacles and
-            walls (footprints with the wheels), for the controller's tracking error between
-            waypoints; the closed-loop tests measure the clearance actually kept.
+        execution_clearance_m: every footprint of the execution stage's moves and reshapes
+            (twosr_drake.planning.modegraph) keeps at least this distance from the un-inflated
+            obstacles and walls (footprints with the wheels), for the controller's tracking error between waypoints; the
+            closed-loop tests measure the clearance actually kept.
         execution_reshape_swing: fraction of a bend that the execution stage assumes the soft
             MPC makes by swinging {B} about the bending segment's LU end rather than with {B}
             still; the closed-loop heart runs measured at most 0.34 (heading drift over
             L |dkappa|), so 0.4.
-        execution_beam_width: states the execution stage's fewest-reshape search keeps per
-            number of reshapes.
-        execution_shape_window: a reshape at fitted sample n may take the shape of any sample
-            within this many of n (or the straight start's).
-        execution_skip_samples: a rigid move of the execution stage may go from fitted sample
-            n straight to any sample up to this many ahead (the pose interpolated, the shape
-            held) where the move to n + 1 is blocked (execution.py, rigid shortcuts): 6
-            samples, 0.12 m of travel, cut the small bends the fit makes at every sample
-            (heart_4: 2 reshapes instead of 6), and keep the plans on the fitted sequence:
-            with 16 the straight robot crosses heart_2-4 with no reshape at all, turning
-            rigidly through their passages.
-        execution_fallback_skip_samples: the same for a second pass, taken only when the
-            first finds no sequence: heart_1's sharp corner is crossed by the straight robot
-            from sample 12 to 26.
         execution_clearance_cap_m: the execution stage measures footprint clearances exactly
             up to this and counts larger ones as this: only the obstacles this near a footprint
             are measured (an STRtree query), so a check costs the same among 10 or 1000
             boxes. It only has to exceed execution_clearance_m; larger clearances only break
             ties between equally good blocks, and ExecutionPlan.min_clearance_m reports at most
             this.
-        execution_fallback_shape_window: execution_shape_window of that second pass: heart_1
-            reshapes at sample 26 into sample 46's shape (20 ahead), the one that crosses its
-            second turn and keeps clear of the walls while the soft MPC swings the body.
         execution_check_step_m: a rigid move is checked at poses so close that no point of
             the body moves more than this between two of them; every point of the swept area
             then lies within half of it of a checked footprint, so the sweep keeps at least
@@ -338,11 +320,6 @@ class PlanningParams:
     pivot_min_turn_deg: float = 20.0
     execution_clearance_m: float = 0.005
     execution_reshape_swing: float = 0.4
-    execution_beam_width: int = 8
-    execution_shape_window: int = 10
-    execution_skip_samples: int = 6
-    execution_fallback_skip_samples: int = 16
-    execution_fallback_shape_window: int = 25
     execution_clearance_cap_m: float = 0.05
     execution_check_step_m: float = 0.008
     rigid_corridor_time_s: float = 0.2
@@ -399,16 +376,13 @@ class PlanningParams:
         for name in ("rigid_corridor_time_s", "rigid_push_target_m", "search_suboptimality"):
             if not getattr(self, name) >= 0:
                 raise ConfigError(f"{where}.{name}", "must be >= 0")
-        for name in ("rigid_push_rounds", "search_max_anchors", "search_max_shapes"):
-            if getattr(self, name) < 0 or (name != "rigid_push_rounds" and getattr(self, name) < 1):
-                raise ConfigError(f"{where}.{name}", "must be >= 1" if name != "rigid_push_rounds"
-                                  else "must be >= 0")
-        if not self.duration_margin >= 1:
-            raise ConfigError(f"{where}.duration_margin", "must be >= 1")
-        for name in ("execution_beam_width", "execution_shape_window", "execution_skip_samples",
-                     "execution_fallback_skip_samples", "execution_fallback_shape_window"):
+        if self.rigid_push_rounds < 0:
+            raise ConfigError(f"{where}.rigid_push_rounds", "must be >= 0")
+        for name in ("search_max_anchors", "search_max_shapes"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{where}.{name}", "must be >= 1")
+        if not self.duration_margin >= 1:
+            raise ConfigError(f"{where}.duration_margin", "must be >= 1")
         if not 0 <= self.front_tie_ratio < 1:
             raise ConfigError(f"{where}.front_tie_ratio", "must be in [0, 1)")
         if self.edge_samples < 2:

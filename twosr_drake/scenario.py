@@ -126,7 +126,9 @@ class Scenario:
         goal: the target.
         transport: with ``goal: {grasp: true}``, the path to push the grasped object along.
         schedule: optional open-loop command schedule (replayed instead of a controller).
-        duration_s: simulated time budget.
+        duration_s: simulated time budget; when absent, a closed loop that follows a VMMP plan
+            gets the plan's expected duration times planning.duration_margin, any other run
+            DEFAULT_DURATION_S (diagrams/simulation.py: default_duration_s).
         simulator_config: Drake's integrator settings.
         params: parameter overrides for this run.
         noise: the noisy twin (twosr_drake.noise): off by default; ``{preset: measured}``
@@ -143,7 +145,7 @@ class Scenario:
     goal: Goal = dc.field(default_factory=Goal)
     transport: Optional[Transport] = None
     schedule: List[ScheduleStep] = dc.field(default_factory=list)
-    duration_s: float = 60.0
+    duration_s: Optional[float] = None
     simulator_config: SimulatorConfig = dc.field(default_factory=lambda: SimulatorConfig(
         integration_scheme="runge_kutta3", accuracy=1e-4, max_step_size=0.1,
         use_error_control=True))
@@ -296,7 +298,7 @@ def validate_scenario(scenario: Scenario) -> None:
         s = _check_vector(step.stiffness, 2, f"schedule[{i}].stiffness")
         if not np.all((s == 0) | (s == 1)):
             raise ConfigError(f"schedule[{i}].stiffness", "each entry is 0 (rigid) or 1 (flexible)")
-    if not scenario.duration_s > 0:
+    if scenario.duration_s is not None and not scenario.duration_s > 0:
         raise ConfigError("duration_s", "must be > 0")
     if scenario.random_seed < 0:
         raise ConfigError("random_seed", "must be >= 0")

@@ -4,8 +4,11 @@
 
 writes ``voronoi.png`` (G in grey, the traversable passages of G^ in blue, obstacles with their
 inflation, entry vertex and target control points), ``paths.png`` (the control-point paths
-before and after smoothing) and ``key_configurations.png`` (the key configurations Q* drawn as
-robot outlines from the geometry, over the fitted sequence's middle-point trace).
+before and after smoothing), ``key_configurations.png`` (the key configurations Q* drawn as
+robot outlines from the geometry, over the fitted sequence's middle-point trace) and
+``waypoints.png`` (the execution stage's waypoints, reshapes in red). When planning fails,
+``write_failure_figures`` draws the figures of the stages that ran, the place the planner got
+stuck marked in red.
 """
 
 from __future__ import annotations
@@ -28,12 +31,12 @@ def _polygon_xy(poly):
     return np.asarray(poly.exterior.coords).T
 
 
-def _base(ax, plan: VmmpPlan, scenario) -> None:
+def _base(ax, params, scenario) -> None:
     ws = scenario.workspace
     ax.plot([ws.x_min, ws.x_max, ws.x_max, ws.x_min, ws.x_min],
             [ws.y_min, ws.y_min, ws.y_max, ws.y_max, ws.y_min], color="0.3", lw=0.8)
     for poly in scenario_obstacles(scenario):
-        grown = poly.buffer(plan.params.planning.obstacle_inflation_m)
+        grown = poly.buffer(params.planning.obstacle_inflation_m)
         ax.fill(*_polygon_xy(grown), color="0.88", lw=0)
         ax.fill(*_polygon_xy(poly), color="0.55", lw=0)
     ax.set_aspect("equal")
@@ -41,8 +44,8 @@ def _base(ax, plan: VmmpPlan, scenario) -> None:
     ax.set_ylabel("y (m)")
 
 
-def _robot(ax, q, plan: VmmpPlan, **style) -> None:
-    outline = robot_geometry(q, plan.params.robot).footprint()
+def _robot(ax, q, params, **style) -> None:
+    outline = robot_geometry(q, params.robot).footprint()
     geoms = getattr(outline, "geoms", [outline])
     for g in geoms:
         ax.plot(*_polygon_xy(g), **style)
@@ -54,51 +57,110 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
+def _mark(ax, failure) -> None:
+    """The place a failed plan got stuck: a red ring and cross at its pose."""
+    if failure is None or failure.pose is None:
+        return
+    x, y = float(failure.pose[0]), float(failure.pose[1])
+    ax.plot(x, y, "x", color="red", ms=12, mew=2)
+    ax.add_patch(plt.Circle((x, y), 0.05, fill=False, color="red", lw=1.5))
+    ax.plot([], [], "x", color="red", label=f"failed: {failure.stage}")
+
+
+def _figures(parts: dict, scenario, out: Path, failure=None) -> list[Path]:
+    """One figure per stage output present in ``parts`` (stage name -> output)."""
+    params = parts["params"]
+    written = []
+    suffix = "" if failure is None else f" (failed at {failure.stage})"
+    graph, traversable = parts.get("graph"), parts.get("traversable")
+    control = parts.get("control_paths")
+    if graph is not None:
+        fig, ax = plt.subplots(figsize=(6, 8))
+        _base(ax, params, scenario)
+        for _, _, data in graph.edges(data=True):
+            ax.plot(*data["points"].T, color="0.7", lw=0.6)
+        for _, _, data in (traversable.edges(data=True) if traversable is not None else []):
+            ax.plot(*data["points"].T, color="tab:blue", lw=1.4)
+        if control is not None:
+            entry = control.graph.nodes[control.entry]["pos"]
+            ax.plot(*entry, "o", color="tab:green", label="entry vertex")
+            ax.plot(*control.targets.T, "x", color="tab:red", ms=8, label="target control points")
+        _robot(ax, scenario.initial_configuration, params, color="tab:green", lw=0.8)
+        ax.plot([], [], color="0.7", label="Voronoi diagram G")
+        ax.plot([], [], color="tab:blue", label="traversable passages")
+        _mark(ax, failure)
+        ax.legend(loc="lower left", fontsize=7)
+        ax.set_title(f"{scenario.name}: Voronoi analysis{suffix}")
+        written.append(_save(fig, out / "voronoi.png"))
+
+    coordinated, smoothed = parts.get("coordinated"), parts.get("smoothed")
+    if coordinated is not None:
+        fig, ax = plt.subplots(figsize=(6, 8))
+        _base(ax, params, scenario)
+        for _, _, data in (traversable.edges(data=True) if traversable is not None else []):
+            ax.plot(*data["points"].T, color="tab:blue", lw=0.6, alpha=0.5)
+        for name in ("front", "middle", "rear"):
+            ax.plot(*getattr(coordinated, name).T, ":", color=_PATH_COLORS[name], lw=1.0,
+                    label=f"{name} CP, raw")
+            if smoothed is not None:
+                ax.plot(*getattr(smoothed, name).T, "-", color=_PATH_COLORS[name], lw=1.4,
+                        label=f"{name} CP, smoothed")
+        _mark(ax, failure)
+        ax.legend(loc="lower left", fontsize=7)
+        front = control.front if control is not None else "?"
+        ax.set_title(f"{scenario.name}: control-point paths (front = {front} LU){suffix}")
+        written.append(_save(fig, out / "paths.png"))
+
+    fit, keys = parts.get("fit"), parts.get("key_configurations")
+    if fit is not None and keys is not None:
+        fig, ax = plt.subplots(figsize=(6, 8))
+        _base(ax, params, scenario)
+        ax.plot(*fit.configurations[:, :2].T, color="tab:purple", lw=0.8, alpha=0.6,
+                label="fitted middle point")
+        colors = plt.cm.viridis(np.linspace(0.0, 1.0, len(keys)))
+        for i, (q, c) in enumerate(zip(keys, colors)):
+            _robot(ax, q, params, color=c, lw=1.2)
+            ax.annotate(str(i + 1), q[:2], fontsize=7, color=c)
+        _mark(ax, failure)
+        ax.legend(loc="lower left", fontsize=7)
+        ax.set_title(f"{scenario.name}: key configurations Q* ({len(keys)}){suffix}")
+        written.append(_save(fig, out / "key_configurations.png"))
+
+    execution = parts.get("execution")
+    if execution is not None:
+        fig, ax = plt.subplots(figsize=(6, 8))
+        _base(ax, params, scenario)
+        w = execution.waypoints
+        ax.plot(*w[:, :2].T, ".-", color="tab:orange", lw=0.8, ms=3, label="waypoints ({B})")
+        reshapes = set(execution.reshape_waypoints)
+        for i, q in enumerate(w):
+            if i in reshapes:
+                _robot(ax, q, params, color="tab:red", lw=1.2)
+            elif i % 3 == 0 or i == len(w) - 1:
+                _robot(ax, q, params, color="tab:orange", lw=0.5, alpha=0.6)
+        ax.plot([], [], color="tab:red", label=f"reshapes ({len(reshapes)})")
+        ax.legend(loc="lower left", fontsize=7)
+        ax.set_title(f"{scenario.name}: execution, expected {execution.expected_duration_s:.0f} s")
+        written.append(_save(fig, out / "waypoints.png"))
+    return written
+
+
 def write_plan_figures(plan: VmmpPlan, scenario, out_dir) -> list[Path]:
     """Write the plan's figures into out_dir (created if missing); returns the files written."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    written = []
+    parts = {name: getattr(plan, name) for name in (
+        "params", "graph", "traversable", "control_paths", "coordinated", "smoothed", "fit",
+        "execution")}
+    parts["key_configurations"] = plan.key_configurations if plan.fit is not None else None
+    return _figures(parts, scenario, out)
 
-    fig, ax = plt.subplots(figsize=(6, 8))
-    _base(ax, plan, scenario)
-    for _, _, data in plan.graph.edges(data=True):
-        ax.plot(*data["points"].T, color="0.7", lw=0.6)
-    for _, _, data in plan.traversable.edges(data=True):
-        ax.plot(*data["points"].T, color="tab:blue", lw=1.4)
-    control = plan.control_paths
-    entry = control.graph.nodes[control.entry]["pos"]
-    ax.plot(*entry, "o", color="tab:green", label="entry vertex")
-    ax.plot(*control.targets.T, "x", color="tab:red", ms=8, label="target control points")
-    _robot(ax, plan.configurations[0] if len(plan.configurations) else
-           scenario.initial_configuration, plan, color="tab:green", lw=0.8)
-    ax.plot([], [], color="0.7", label="Voronoi diagram G")
-    ax.plot([], [], color="tab:blue", label="traversable passages")
-    ax.legend(loc="lower left", fontsize=7)
-    ax.set_title(f"{scenario.name}: Voronoi analysis")
-    written.append(_save(fig, out / "voronoi.png"))
 
-    fig, ax = plt.subplots(figsize=(6, 8))
-    _base(ax, plan, scenario)
-    for _, _, data in plan.traversable.edges(data=True):
-        ax.plot(*data["points"].T, color="tab:blue", lw=0.6, alpha=0.5)
-    for name, path in plan.raw_paths.items():
-        ax.plot(*path.T, ":", color=_PATH_COLORS[name], lw=1.0, label=f"{name} CP, raw")
-    for name, path in plan.smoothed_paths.items():
-        ax.plot(*path.T, "-", color=_PATH_COLORS[name], lw=1.4, label=f"{name} CP, smoothed")
-    ax.legend(loc="lower left", fontsize=7)
-    ax.set_title(f"{scenario.name}: control-point paths (front = {plan.front} LU)")
-    written.append(_save(fig, out / "paths.png"))
-
-    fig, ax = plt.subplots(figsize=(6, 8))
-    _base(ax, plan, scenario)
-    ax.plot(*plan.configurations[:, :2].T, color="tab:purple", lw=0.8, alpha=0.6,
-            label="fitted middle point")
-    colors = plt.cm.viridis(np.linspace(0.0, 1.0, len(plan.key_configurations)))
-    for i, (q, c) in enumerate(zip(plan.key_configurations, colors)):
-        _robot(ax, q, plan, color=c, lw=1.2)
-        ax.annotate(str(i + 1), q[:2], fontsize=7, color=c)
-    ax.legend(loc="lower left", fontsize=7)
-    ax.set_title(f"{scenario.name}: key configurations Q* ({len(plan.key_configurations)})")
-    written.append(_save(fig, out / "key_configurations.png"))
-    return written
+def write_failure_figures(error, scenario, out_dir) -> list[Path]:
+    """The figures of every stage that ran before ``error`` (a PlanningError from plan_vmmp),
+    the place it got stuck marked in red; returns the files written."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if "params" not in error.partial:
+        return []
+    return _figures(error.partial, scenario, out, failure=error)

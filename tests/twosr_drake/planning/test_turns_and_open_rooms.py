@@ -1,8 +1,8 @@
 """Sharp turns and open rooms: a 90-degree corridor, an empty room, trimmed Voronoi edges.
 
-Expected values come from the scenes' geometry and from shapely (robot footprints against the
-obstacles, distances to the inflated boundary); residuals are recomputed from the fitted
-configurations with geometry.control_points, never taken from the planner.
+Expected values come from the scenes' geometry and from shapely: the waypoints the controller
+follows are checked along every move by conftest.check_waypoints (robot footprints against the
+obstacles); the guide fit's residuals at the goal are recomputed with geometry.control_points.
 """
 
 from __future__ import annotations
@@ -16,14 +16,10 @@ from shapely.geometry import LineString, Point, box
 
 from twosr_drake.geometry import control_points, robot_geometry
 from twosr_drake.params import Params
-from twosr_drake.planning import PlanningError, pipeline, plan_vmmp
-from twosr_drake.planning.execution import ExecutionPlan
+from twosr_drake.planning import plan_vmmp
 from twosr_drake.planning.traversable import clearance_threshold, traversable_subgraph
 from twosr_drake.planning.voronoi import build_voronoi_graph, free_space
 from twosr_drake.scenario import Goal, Obstacle, Scenario, Workspace
-
-RESIDUAL_BOUND_M = 0.020  # params.planning.fit_residual_limit_m, as in test_vmmp_plan.py
-
 
 def scenario_of(workspace, obstacles, start, goal) -> Scenario:
     x_min, y_min, x_max, y_max = workspace
@@ -33,28 +29,18 @@ def scenario_of(workspace, obstacles, start, goal) -> Scenario:
                     initial_configuration=list(start), goal=Goal(configuration=list(goal)))
 
 
-def assert_plan_is_sound(plan, scenario, obstacles):
-    """Footprints free and inside the room, curvatures in limits, residuals within the bound."""
+def assert_plan_is_sound(plan, scenario, check_waypoints):
+    """Waypoints clear along every move, curvatures in limits, the guide ending on the goal."""
     robot = scenario.params.robot
-    ws = scenario.workspace
-    room = box(ws.x_min, ws.y_min, ws.x_max, ws.y_max)
-    union = shapely.union_all(obstacles) if obstacles else None
-    for i, q in enumerate(plan.configurations):
-        footprint = robot_geometry(q, robot).footprint()
-        assert room.contains(footprint), f"configuration {i} leaves the room"
-        assert union is None or not footprint.intersects(union), f"configuration {i} collides"
-    assert np.all(np.abs(plan.configurations[:, 3:]) <= math.pi / (2 * robot.segment_length_m) + 1e-9)
+    check_waypoints(plan.waypoints, scenario)
+    assert np.all(np.abs(plan.waypoints[:, 3:]) <= math.pi / (2 * robot.segment_length_m) + 1e-9)
     order = [0, 1, 2] if plan.front == "head" else [2, 1, 0]
-    targets = np.stack([plan.smoothed.front, plan.smoothed.middle, plan.smoothed.rear], axis=1)
-    residuals = np.array([np.linalg.norm(control_points(q, robot)[order] - t, axis=1)
-                          for q, t in zip(plan.configurations, targets)])
-    assert residuals.max() <= RESIDUAL_BOUND_M, residuals.max()
     goal = control_points(np.asarray(scenario.goal.configuration), robot)[order]
     assert np.linalg.norm(control_points(plan.configurations[-1], robot)[order] - goal,
                           axis=1).max() <= 0.002
 
 
-def test_a_90_degree_corridor_turn_plans_collision_free():
+def test_a_90_degree_corridor_turn_plans_collision_free(check_waypoints):
     # A corridor 0.30 m wide runs east along y = 0, then turns north at x = 0.6 (its centre
     # line has a sharp 90-degree corner); the start lies in the east-going leg, the goal in
     # the north-going one.
@@ -67,9 +53,9 @@ def test_a_90_degree_corridor_turn_plans_collision_free():
     start, goal = [-0.3, 0.0, 0.0, 0.0, 0.0], [0.6, 0.8, math.pi / 2, 0.0, 0.0]
     scenario = scenario_of(workspace, obstacles, start, goal)
     plan = plan_vmmp(scenario)
-    assert_plan_is_sound(plan, scenario, obstacles)
-    # it really goes round the corner: the middle point reaches both legs
-    middle = plan.configurations[:, :2]
+    assert_plan_is_sound(plan, scenario, check_waypoints)
+    # it really goes round the corner: the body frame reaches both legs
+    middle = plan.waypoints[:, :2]
     assert middle[:, 0].min() < 0.3 and middle[:, 1].max() > 0.5
 
 
@@ -97,35 +83,24 @@ def box_arena(count: int, seed: int, coverage: float = 0.10):
     return (-half, -half, half, half), boxes, start, goal
 
 
-def test_a_random_arena_with_sharp_junction_turns_plans(monkeypatch):
+def test_a_random_arena_with_sharp_junction_turns_plans(check_waypoints):
     # 20 boxes, seed 0 of the OMPL comparison: the Voronoi route turns by up to about 90
-    # degrees at open junctions, and the goal lies off the graph; before corner rounding and
-    # the goal-body ending the fit missed by 193 mm there. Stages 1-7 are what this checks.
-    # The execution stage finds no collision-free waypoint sequence on this arena (a known
-    # gap, asserted below), so here it is replaced by one that passes the fit through.
+    # degrees at open junctions and the goal lies off the graph; the former execution stage
+    # found no collision-free waypoint sequence on it.
     workspace, obstacles, start, goal = box_arena(20, 0)
     scenario = scenario_of(workspace, obstacles, start, goal)
-    with pytest.raises(PlanningError) as raised:
-        plan_vmmp(scenario)
-    assert raised.value.stage == "execution"
-
-    def fitted_as_waypoints(configurations, *args, **kwargs):
-        return ExecutionPlan(waypoints=np.asarray(configurations), blocks=[], reshape_waypoints=[],
-                             min_clearance_m=math.inf, fallback=False)
-
-    monkeypatch.setattr(pipeline, "plan_execution", fitted_as_waypoints)
     plan = plan_vmmp(scenario)
-    assert_plan_is_sound(plan, scenario, obstacles)
+    assert_plan_is_sound(plan, scenario, check_waypoints)
 
 
-def test_an_empty_room_plans():
+def test_an_empty_room_plans(check_waypoints):
     # No obstacles: the medial axis of the rectangle is a centre segment plus four diagonals
     # that run into the corners. Judged whole, every diagonal fails Lemma 1 and the centre
     # segment is left isolated; trimmed, the room keeps a connected passage graph.
     workspace = (-0.7, -0.5, 0.7, 0.5)
     scenario = scenario_of(workspace, [], [-0.35, 0.0, 0.0, 0.0, 0.0], [0.3, 0.0, 0.0, 0.0, 0.0])
     plan = plan_vmmp(scenario)
-    assert_plan_is_sound(plan, scenario, [])
+    assert_plan_is_sound(plan, scenario, check_waypoints)
 
 
 def test_trimmed_edges_keep_exactly_the_part_with_clearance_tau():
@@ -176,37 +151,25 @@ def open_box_arena(count: int, seed: int):
 
 
 @pytest.mark.parametrize("seed", [0, 1, 3, 5])
-def test_an_open_arena_is_entered_straight_not_past_the_goal_and_back(seed):
+def test_an_open_arena_is_entered_straight_not_past_the_goal_and_back(seed, check_waypoints):
     # Wide-open 10-box arenas: the Voronoi graph's last edges run past the goal, and the route
     # came back onto it through a hairpin no fit could follow (residuals 20-160 mm). With the
     # direct leg the middle point never runs past the goal along the diagonal.
     workspace, obstacles, start, goal = open_box_arena(10, seed)
     scenario = scenario_of(workspace, obstacles, start, goal)
     plan = plan_vmmp(scenario)
-    assert_plan_is_sound(plan, scenario, obstacles)
+    assert_plan_is_sound(plan, scenario, check_waypoints)
     diagonal = np.array([1.0, 1.0]) / math.sqrt(2.0)
     along = (plan.configurations[:, :2] - np.array(start[:2])) @ diagonal
     goal_along = (np.array(goal[:2]) - np.array(start[:2])) @ diagonal
     assert along.max() <= goal_along + 0.005
 
 
-def test_a_sharp_open_corner_is_turned_in_place():
+def test_a_sharp_open_corner_is_crossed(check_waypoints):
     # 100-box arena, seed 2: the route keeps a 68-degree corner in open space that rounding
-    # left sharp (two corners too close for arcs); the bent body missed it by 29 mm. The
-    # straight robot now stops there, turns in place about its middle point and goes on.
+    # left sharp (two corners too close for arcs); the bent body's fit misses it by 29 mm.
+    # The guide's failed fit no longer ends the plan: the rigid moves turn the body there.
     workspace, obstacles, start, goal = open_box_arena(100, 2)
     scenario = scenario_of(workspace, obstacles, start, goal)
     plan = plan_vmmp(scenario)
-    assert_plan_is_sound(plan, scenario, obstacles)
-    q = plan.configurations
-    still = np.linalg.norm(np.diff(q[:, :2], axis=0), axis=1) < 1e-3
-    turn = np.abs(np.angle(np.exp(1j * np.diff(q[:, 2]))))
-    in_place = np.flatnonzero(still & (turn > 0.1))
-    assert len(in_place) >= 2
-    # Swept while turning: every intermediate heading keeps the footprint off the boxes.
-    union = shapely.union_all(obstacles)
-    for k in in_place:
-        for t in np.linspace(0.0, 1.0, 6):
-            between = q[k] + t * np.r_[0.0, 0.0, np.angle(np.exp(1j * (q[k + 1, 2] - q[k, 2]))),
-                                       q[k + 1, 3:] - q[k, 3:]]
-            assert not robot_geometry(between, scenario.params.robot).footprint().intersects(union)
+    assert_plan_is_sound(plan, scenario, check_waypoints)

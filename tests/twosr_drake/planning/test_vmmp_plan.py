@@ -4,9 +4,9 @@ Checks are independent of the planner: footprints from the geometry against the 
 obstacles with shapely, curvature limits from the robot parameters, control-point residuals
 recomputed from the configurations.
 
-Residual bound: every control point of every fitted configuration lies within 20 mm of its
-path sample (params.planning.fit_residual_limit_m, the bound the planner itself enforces), and
-within 2 mm at the final sample, so the plan ends on the scenario's goal.
+The fit (stage 6) is VMMP's guide, no longer a gate: its residuals are recomputed from the
+configurations and must be the ones it reports, and within 2 mm at the final sample, so the
+guide ends on the scenario's goal. The plan itself is its waypoints (test_modegraph.py).
 """
 
 from __future__ import annotations
@@ -16,18 +16,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import shapely
-from shapely.geometry import box
 
 from twosr_drake.geometry import control_points, robot_geometry
-from twosr_drake.planning import PlanningError, pipeline, plan_vmmp
-from twosr_drake.planning.execution import ExecutionPlan
-from twosr_drake.planning.keyconfigs import interpolate_key_configurations
+from twosr_drake.planning import PlanningError, plan_vmmp
 from twosr_drake.planning.plotting import write_plan_figures
 from twosr_drake.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[3] / "scenarios"
 HEARTS = [f"heart_{i}" for i in range(1, 5)]
-RESIDUAL_BOUND_M = 0.020
 FINAL_RESIDUAL_BOUND_M = 0.002
 
 
@@ -40,27 +36,8 @@ def obstacles_of(scenario):
     return scenario.obstacle_polygons() + [scenario.manipulandum_polygon()]
 
 
-def assert_collision_free(configurations, scenario, what):
-    params = scenario.params
-    ws = scenario.workspace
-    room = box(ws.x_min, ws.y_min, ws.x_max, ws.y_max)
-    union = shapely.union_all(obstacles_of(scenario))
-    for i, q in enumerate(configurations):
-        footprint = robot_geometry(q, params.robot).footprint()
-        assert not footprint.intersects(union), f"{scenario.name}: {what} {i} collides"
-        assert room.contains(footprint), f"{scenario.name}: {what} {i} leaves the workspace"
-
-
 @pytest.mark.parametrize("name", HEARTS)
-def test_fitted_and_interpolated_configurations_are_collision_free(plans, name):
-    scenario, plan = plans[name]
-    assert_collision_free(plan.configurations, scenario, "fitted configuration")
-    waypoints = interpolate_key_configurations(plan.key_configurations, params=scenario.params)
-    assert_collision_free(waypoints, scenario, "interpolated configuration")
-
-
-@pytest.mark.parametrize("name", HEARTS)
-def test_curvatures_within_limits_and_residuals_bounded(plans, name):
+def test_curvatures_within_limits_and_residuals_recomputed(plans, name):
     scenario, plan = plans[name]
     limit = np.pi / (2 * scenario.params.robot.segment_length_m)
     assert np.all(np.abs(plan.configurations[:, 3:]) <= limit + 1e-9)
@@ -70,7 +47,6 @@ def test_curvatures_within_limits_and_residuals_bounded(plans, name):
     residuals = np.array([np.linalg.norm(control_points(q, scenario.params.robot)[order] - t, axis=1)
                           for q, t in zip(plan.configurations, targets)])
     assert np.allclose(residuals, plan.fit_residuals_m, atol=1e-9)
-    assert residuals.max() <= RESIDUAL_BOUND_M, residuals.max()
     assert residuals[-1].max() <= FINAL_RESIDUAL_BOUND_M
     # the last sample is the goal's own control points
     goal_points = control_points(np.asarray(scenario.goal.configuration), scenario.params.robot)
@@ -78,9 +54,10 @@ def test_curvatures_within_limits_and_residuals_bounded(plans, name):
 
 
 @pytest.mark.parametrize("name", HEARTS)
-def test_scenarios_need_a_shape_change(plans, name):
+def test_the_straight_robot_tangent_to_the_route_collides_and_the_guide_bends(plans, name):
     # A straight robot laid along the planned middle path, tangent to it, collides somewhere:
-    # the passage is narrower than the straight body's swept width, so the plan must bend.
+    # the passage is narrower than the straight body's swept width, so the guide fit bends
+    # (the mode-graph search may still cross rigidly, turning the straight body off the route).
     scenario, plan = plans[name]
     union = shapely.union_all(obstacles_of(scenario))
     middle = plan.smoothed.middle
@@ -104,21 +81,14 @@ def test_plan_starts_straight_and_keeps_stage_outputs(plans, tmp_path):
     assert len(files) == 3 and all(f.stat().st_size > 0 for f in files)
 
 
-def test_no_passage_raises_planning_error_naming_the_stage():
+def test_no_passage_raises_planning_error_naming_the_stage_and_where():
     scenario = load_scenario(SCENARIOS / "no_passage.yaml")
     with pytest.raises(PlanningError) as info:
         plan_vmmp(scenario)
-    assert info.value.stage == "paths"
-    assert str(info.value).startswith("paths: ") and "reachable" in str(info.value)
-
-
-def test_colliding_fallback_waypoints_raise_planning_error_naming_execution(monkeypatch):
-    """The last-resort interpolation of Q* is refused when its waypoints touch an obstacle."""
-    def colliding(configurations, *args, **kwargs):
-        return ExecutionPlan(waypoints=np.asarray(configurations), blocks=[], reshape_waypoints=[],
-                             min_clearance_m=0.0, fallback=True)
-
-    monkeypatch.setattr(pipeline, "plan_execution", colliding)
-    with pytest.raises(PlanningError) as raised:
-        plan_vmmp(load_scenario(SCENARIOS / "heart_4.yaml"))
-    assert raised.value.stage == "execution"
+    error = info.value
+    assert error.stage == "execution" and str(error).startswith("execution: ")
+    # where: the pose it is stuck at, and the guide stage that found no route
+    assert "stuck at" in str(error) and "paths:" in str(error) and "reachable" in str(error)
+    np.testing.assert_allclose(error.pose, scenario.initial_configuration[:3])
+    # the stages that ran are kept for the figures
+    assert {"graph", "traversable", "params"} <= set(error.partial)
