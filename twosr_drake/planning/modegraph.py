@@ -44,6 +44,7 @@ import time
 
 import numpy as np
 import shapely
+from scipy.integrate import trapezoid
 
 from twosr_drake import thermal
 from twosr_drake.geometry import wrap_angle
@@ -149,7 +150,7 @@ def bending_duration_s(kappa_from: float, kappa_to: float, params: Params) -> fl
         return 0.0
     kappa = np.linspace(kappa_from, kappa_to, 33)
     gain = curvature_rate_gain(kappa, 1, params.robot)
-    return float(abs(np.trapezoid(1.0 / gain, kappa)) / params.control.soft_velocity_limit_m_s)
+    return float(abs(trapezoid(1.0 / gain, kappa)) / params.control.soft_velocity_limit_m_s)
 
 
 class ThermalClock:
