@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from twosr_drake.cli import main
+from twosr_drake.cli import GOAL_NOT_REACHED_EXIT, main
 
 
 def test_help_documents_every_command(capsys):
@@ -72,3 +72,16 @@ def test_simulate_a_cluttered_scenario_plans_and_lists_the_planner_figures(tmp_p
     assert "goal_reached" in printed
     for name in ("voronoi.png", "paths.png", "key_configurations.png", "overview.png"):
         assert (out / name).stat().st_size > 0 and name in printed
+
+
+def test_simulate_exits_non_zero_when_the_goal_is_not_reached(tmp_path, repo_root, capsys):
+    assert main(["simulate", str(repo_root / "scenarios" / "open_floor.yaml"), "--duration", "2",
+                 "--out", str(tmp_path)]) == GOAL_NOT_REACHED_EXIT
+    assert "not reached" in capsys.readouterr().err
+
+
+def test_plan_failure_writes_the_figures_of_the_stages_that_ran(tmp_path, repo_root, capsys):
+    assert main(["plan", str(repo_root / "scenarios" / "no_passage.yaml"), "--out", str(tmp_path)]) == 3
+    err = capsys.readouterr().err
+    assert "stuck at" in err and str(tmp_path / "voronoi.png") in err
+    assert (tmp_path / "voronoi.png").stat().st_size > 0

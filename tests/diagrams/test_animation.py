@@ -10,7 +10,7 @@ import pytest
 from pydrake.geometry import Meshcat
 from shapely.geometry import Polygon
 
-from twosr_drake.cli import main
+from twosr_drake.cli import GOAL_NOT_REACHED_EXIT, main
 from twosr_drake.diagrams.animation import (LU_PATHS, extruded_polygon_mesh, keyframe_mask,
                                             link_path, link_poses, resample, write_animation)
 from twosr_drake.diagrams.simulation import SimulationLog
@@ -179,7 +179,9 @@ def test_lines_below_the_box_tops_are_rejected():
 
 def test_simulate_animate_writes_and_lists_the_animation(tmp_path, repo_root, capsys):
     out = tmp_path / "report"
+    # One simulated second does not reach the goal: the report and the animation are still
+    # written, and the exit status says the goal was missed.
     assert main(["simulate", str(repo_root / "scenarios" / "open_floor.yaml"), "--duration", "1",
-                 "--animate", "--out", str(out)]) == 0
+                 "--animate", "--out", str(out)]) == GOAL_NOT_REACHED_EXIT
     assert str(out / "animation.html") in capsys.readouterr().out
     assert _animation_blob((out / "animation.html").read_text())

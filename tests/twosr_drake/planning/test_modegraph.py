@@ -117,9 +117,11 @@ def test_shape_check_agrees_with_shapely_distances():
 
 
 def test_a_rigid_move_turns_the_body_to_pass_a_gap_shorter_than_it():
-    # A wall across the room with a 0.12 m gap: the 0.30 m straight robot, lying across the
-    # gap at the start, must turn to pass it lengthwise.
+    # A wall across the room with a 0.12 m gap: the 0.33 m straight robot, lying across the
+    # gap at the start, must turn to pass it lengthwise. (A narrow passage for a sampling
+    # planner: the time limit is generous, the query returns once it has a path.)
     params = Params()
+    params.planning.rigid_free_time_s = 10.0
     workspace = (-0.5, -0.5, 0.5, 0.5)
     wall = [box(-0.5, -0.02, -0.06, 0.02), box(0.06, -0.02, 0.5, 0.02)]
     check = ShapeCheck((0.0, 0.0), shapely.STRtree(wall), workspace, params, 0.005)
@@ -141,7 +143,8 @@ def test_a_rigid_move_turns_the_body_to_pass_a_gap_shorter_than_it():
 def test_pushing_raises_the_clearance_of_a_path_and_keeps_it_free():
     params = Params()
     workspace = (-0.5, -0.5, 0.5, 0.5)
-    obstacle = [box(0.052, -0.1, 0.3, 0.1)]  # 10 mm from the straight robot along y
+    right = robot_geometry(np.array([0.0, 0.0, np.pi / 2, 0.0, 0.0]), params.robot).footprint().bounds[2]
+    obstacle = [box(right + 0.010, -0.1, 0.3, 0.1)]  # 10 mm from the straight robot along y
     tree = shapely.STRtree(obstacle)
     check = ShapeCheck((0.0, 0.0), tree, workspace, params, 0.005)
     poses = np.column_stack([np.zeros(9), np.linspace(-0.3, 0.3, 9), np.full(9, np.pi / 2)])

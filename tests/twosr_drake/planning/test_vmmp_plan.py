@@ -78,7 +78,9 @@ def test_plan_starts_straight_and_keeps_stage_outputs(plans, tmp_path):
                                    "smoothing", "fitting", "keyconfigs", "execution"}
     assert plan.graph.number_of_edges() > plan.traversable.number_of_edges() > 0
     files = write_plan_figures(plan, scenario, tmp_path)
-    assert len(files) == 3 and all(f.stat().st_size > 0 for f in files)
+    assert [f.name for f in files] == ["voronoi.png", "paths.png", "key_configurations.png",
+                                       "waypoints.png"]
+    assert all(f.stat().st_size > 0 for f in files)
 
 
 def test_no_passage_raises_planning_error_naming_the_stage_and_where():
