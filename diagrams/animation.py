@@ -31,6 +31,8 @@ ROOT = "/twosr"
 """Meshcat path under which everything of the animation is drawn."""
 
 LU_PATHS = (f"{ROOT}/robot/head_lu", f"{ROOT}/robot/tail_lu")
+OBJECT_PATH = f"{ROOT}/object"
+"""Meshcat path of a moving manipulandum, drawn in its own frame and posed per frame."""
 """Animated paths of the head (LU1) and tail (LU2) boxes."""
 
 COLORINGS = ("rigid", "soft")
@@ -51,11 +53,14 @@ class Frames:
         configuration: q at each frame (n, 5), linearly interpolated.
         stiffness: physical stiffness at each frame (n, 2), held from the last log sample
             (it is a step signal: 0 rigid, 1 flexible).
+        object_pose: the object's [x, y, yaw] at each frame (n, 3), linearly interpolated
+            (yaw unwrapped), when the log has one.
     """
 
     time: np.ndarray
     configuration: np.ndarray
     stiffness: np.ndarray
+    object_pose: np.ndarray | None = None
 
 
 def resample(log, frames_per_second: float) -> Frames:
@@ -66,7 +71,13 @@ def resample(log, frames_per_second: float) -> Frames:
     times = np.arange(count) / frames_per_second
     q = np.column_stack([np.interp(times, t, column) for column in log.configuration.T])
     held = np.searchsorted(t, times, side="right") - 1
-    return Frames(time=times, configuration=q, stiffness=np.asarray(log.stiffness)[held])
+    obj = None
+    if "object_pose" in log.signals:
+        pose = np.array(log.object_pose, dtype=float)
+        pose[:, 2] = np.unwrap(pose[:, 2])
+        obj = np.column_stack([np.interp(times, t, column) for column in pose.T])
+    return Frames(time=times, configuration=q, stiffness=np.asarray(log.stiffness)[held],
+                  object_pose=obj)
 
 
 def keyframe_mask(configuration: np.ndarray, tolerance: float) -> np.ndarray:
@@ -135,8 +146,10 @@ def _outline(meshcat: Meshcat, path: str, xy: np.ndarray, z: float, rgba) -> Non
     meshcat.SetLine(path, points, rgba=_rgba(rgba))
 
 
-def _draw_static(meshcat: Meshcat, scenario: Scenario, view: AnimationParams) -> None:
-    """Workspace outline, obstacles, manipulandum and the goal footprint (not animated)."""
+def _draw_static(meshcat: Meshcat, scenario: Scenario, view: AnimationParams,
+                 moving_object: bool = False) -> None:
+    """Workspace outline, obstacles, manipulandum and the goal footprint (not animated; a
+    moving object is drawn in its own frame at OBJECT_PATH, posed per frame)."""
     ws = scenario.workspace
     corners = [(ws.x_min, ws.y_min), (ws.x_max, ws.y_min), (ws.x_max, ws.y_max),
                (ws.x_min, ws.y_max), (ws.x_min, ws.y_min)]
@@ -146,7 +159,11 @@ def _draw_static(meshcat: Meshcat, scenario: Scenario, view: AnimationParams) ->
                           extruded_polygon_mesh(polygon, view.obstacle_height_m),
                           _rgba(view.obstacle_rgba))
     manipulandum = scenario.manipulandum_polygon()
-    if manipulandum is not None:
+    if manipulandum is not None and moving_object:
+        meshcat.SetObject(OBJECT_PATH, extruded_polygon_mesh(Polygon(scenario.manipulandum.outline),
+                                                             view.obstacle_height_m),
+                          _rgba(view.manipulandum_rgba))
+    elif manipulandum is not None:
         meshcat.SetObject(f"{ROOT}/manipulandum",
                           extruded_polygon_mesh(manipulandum, view.obstacle_height_m),
                           _rgba(view.manipulandum_rgba))
@@ -200,7 +217,9 @@ def _show_stiffness(meshcat: Meshcat, segment: int, flexible: bool, links: int,
 def _record(meshcat: Meshcat, frames: Frames, robot: RobotParams, view: AnimationParams,
             fps: float) -> None:
     """Record the kept frames' poses and every change of stiffness into the animation."""
-    keep = keyframe_mask(frames.configuration, view.still_tolerance)
+    moving = frames.configuration if frames.object_pose is None else np.hstack(
+        [frames.configuration, frames.object_pose])
+    keep = keyframe_mask(moving, view.still_tolerance)
     flexible = frames.stiffness > 0.5
     changed = np.vstack([np.ones((1, 2), dtype=bool), flexible[1:] != flexible[:-1]])
     meshcat.StartRecording(frames_per_second=fps, set_visualizations_while_recording=False)
@@ -209,6 +228,8 @@ def _record(meshcat: Meshcat, frames: Frames, robot: RobotParams, view: Animatio
         time_s = (k + 0.5) / fps
         if keep[k]:
             _pose_robot(meshcat, frames.configuration[k], robot, view, time_s)
+            if frames.object_pose is not None:
+                meshcat.SetTransform(OBJECT_PATH, _planar_transform(*frames.object_pose[k], 0.0), time_s)
         for j in np.flatnonzero(changed[k]):
             _show_stiffness(meshcat, j + 1, bool(flexible[k, j]), view.links_per_segment, time_s)
     meshcat.StopRecording()
@@ -239,11 +260,13 @@ def write_animation(log, scenario: Scenario, path: str | Path, *, meshcat: Meshc
         X_WC=RigidTransform(RotationMatrix.MakeXRotation(-np.pi / 2), [0, 0, view.camera_height_m]),
         xmin=ws.x_min - margin, xmax=ws.x_max + margin,
         ymin=ws.y_min - margin, ymax=ws.y_max + margin)
-    _draw_static(meshcat, scenario, view)
-    _draw_robot(meshcat, robot, view)
     frames = resample(log, fps)
+    _draw_static(meshcat, scenario, view, moving_object=frames.object_pose is not None)
+    _draw_robot(meshcat, robot, view)
     # The live scene shows the first frame, for a viewer that pauses before playing.
     _pose_robot(meshcat, frames.configuration[0], robot, view, None)
+    if frames.object_pose is not None:
+        meshcat.SetTransform(OBJECT_PATH, _planar_transform(*frames.object_pose[0], 0.0), None)
     for j in (0, 1):
         _show_stiffness(meshcat, j + 1, bool(frames.stiffness[0, j] > 0.5), view.links_per_segment, None)
     _record(meshcat, frames, robot, view, fps)

@@ -137,19 +137,34 @@ def plot_overview(log, path: Path, fsm) -> Path:
 
 
 def plot_trajectory(log, scenario: Scenario, path: Path, *, outlines: int = 6) -> Path:
-    """Top view: obstacles, the path of {B}, and robot outlines at evenly spaced times."""
+    """Top view: obstacles, the path of {B}, and robot outlines at evenly spaced times; with a
+    logged object_pose the object's outline at the same times and its path (and the transport
+    reference path of a grasp task)."""
     fig, ax = plt.subplots(figsize=(7, 7))
     for poly in scenario.obstacle_polygons():
         ax.fill(*poly.exterior.xy, color="0.6")
     manipulandum = scenario.manipulandum_polygon()
-    if manipulandum is not None:
+    moving_object = manipulandum is not None and "object_pose" in log.signals
+    if manipulandum is not None and not moving_object:
         ax.fill(*manipulandum.exterior.xy, color="tab:orange", alpha=0.6)
+    if scenario.transport is not None:
+        from twosr_drake.task import reference_path
+
+        ax.plot(*reference_path(scenario).points[:, :2].T, "k--", lw=1, label="transport reference")
     q = log.configuration
     ax.plot(q[:, 0], q[:, 1], "k-", lw=1, label="body frame {B}")
     robot = scenario.params.robot
     for k, i in enumerate(np.linspace(0, len(q) - 1, outlines).astype(int)):
         footprint = robot_geometry(q[i], robot).footprint()
-        ax.fill(*footprint.exterior.xy, color=plt.cm.viridis(k / max(outlines - 1, 1)), alpha=0.5)
+        color = plt.cm.viridis(k / max(outlines - 1, 1))
+        ax.fill(*footprint.exterior.xy, color=color, alpha=0.5)
+        if moving_object:
+            from twosr_drake.grasping import object_polygon
+
+            outline = object_polygon(scenario.manipulandum.outline, log.object_pose[i])
+            ax.fill(*outline.exterior.xy, facecolor="tab:orange", edgecolor=color, alpha=0.45)
+    if moving_object:
+        ax.plot(*log.object_pose[:, :2].T, color="tab:orange", lw=1, label="object")
     if scenario.goal.configuration is not None:
         goal = robot_geometry(scenario.goal.configuration, robot).footprint()
         ax.plot(*goal.exterior.xy, "r--", lw=1, label="goal")
@@ -195,6 +210,17 @@ def write_report(log, diagram, scenario: Scenario, out_dir: str | Path) -> list[
                    f"{1e3 * np.percentile(log.solve_times_s, 95):.2f} ms"]
                   if len(log.solve_times_s) else []) + ["",
              "## Files", ""] + [f"- [{f.name}]({f.name})" for f in files]
+    if "task_phase" in log.signals:
+        from twosr_drake.diagrams.task_report import (metrics_lines, plot_grasp, plot_transport,
+                                                      task_metrics)
+
+        task_files = [plot_grasp(log, scenario, out_dir / "grasp.png"),
+                      plot_transport(log, scenario, out_dir / "transport.png")]
+        at = lines.index("## Files")
+        lines[at:at] = ["## Task (traverse, grasp, transport)", ""] + metrics_lines(
+            task_metrics(log, scenario)) + [""]
+        lines += [f"- [{f.name}]({f.name})" for f in task_files]
+        files += task_files
     summary = out_dir / "summary.md"
     summary.write_text("\n".join(lines) + "\n")
     return files + [summary]

@@ -52,7 +52,11 @@ MPC_SOLVE_LOGGER = "mpc_solve_log"
 """Name of the sink that samples the MPC's ``solver_stats`` once per control period."""
 
 GOAL_REACHED_PORT = "goal_reached"
-"""Output port of a closed-loop diagram that reads 1 once the run's goal is reached."""
+"""Output port of a closed-loop diagram that reads 1 once the run's goal is reached (for a
+grasp task: once the task is complete)."""
+
+TASK_SUPERVISOR = "task_supervisor"
+"""Name of the TaskSupervisor subsystem of a grasp-task diagram."""
 
 
 def _schedule_sources(builder: DiagramBuilder, scenario: Scenario):
@@ -74,6 +78,15 @@ def _schedule_sources(builder: DiagramBuilder, scenario: Scenario):
 def needs_plan(scenario: Scenario, controller: str = "closed_loop") -> bool:
     """Whether the closed loop follows a VMMP plan: the scenario has obstacles or an object."""
     return controller == "closed_loop" and bool(scenario.obstacles or scenario.manipulandum is not None)
+
+
+def plan_scenario(scenario: Scenario, params=None):
+    """The VMMP plan a closed-loop run follows: to the goal configuration, or for a grasp
+    task to the grasp's approach configuration (``twosr_drake.task.traverse_scenario``)."""
+    from twosr_drake.planning import plan_vmmp
+    from twosr_drake.task import traverse_scenario
+
+    return plan_vmmp(traverse_scenario(scenario), params=params)
 
 
 DEFAULT_DURATION_S = 60.0
@@ -120,6 +133,41 @@ def _add_mocap(builder: DiagramBuilder, configuration, noise, period_s: float):
     return sensor.GetOutputPort("measured_configuration")
 
 
+def _add_task(builder: DiagramBuilder, scenario: Scenario, params, plan, station, measured, mm,
+              mpc, vmmp_source, logged: dict) -> None:
+    """The grasp task's supervisor and transport controller between the controllers and the
+    station (paper 5: traverse, pre-grasp, final contact, transport)."""
+    from twosr_drake.control.transport import bezier_path
+    from twosr_drake.systems.task_supervisor import TaskSupervisor
+    from twosr_drake.systems.transport_controller import TransportController
+    from twosr_drake.task import grasp_plan
+
+    path = bezier_path(scenario.transport.control_points, params.transport.path_samples)
+    supervisor = builder.AddNamedSystem(TASK_SUPERVISOR, TaskSupervisor(
+        grasp_plan(scenario), path[-1, :2], params, initial_goal=plan.waypoints[0]))
+    transport = builder.AddNamedSystem("transport_controller", TransportController(
+        path, scenario.transport.speed_m_s, params))
+    for target in (supervisor, transport):
+        builder.Connect(measured, target.GetInputPort("configuration"))
+        builder.Connect(station.GetOutputPort("object_pose"), target.GetInputPort("object_pose"))
+    if station.HasOutputPort("contact_force"):
+        builder.Connect(station.GetOutputPort("contact_force"), supervisor.GetInputPort("contact_force"))
+    builder.Connect(vmmp_source.GetOutputPort("reference_configuration"),
+                    supervisor.GetInputPort("traverse_reference"))
+    builder.Connect(vmmp_source.GetOutputPort("plan_complete"), supervisor.GetInputPort("traverse_complete"))
+    builder.Connect(mm.GetOutputPort("target_reached"), supervisor.GetInputPort("target_reached"))
+    builder.Connect(mm.GetOutputPort("target_reached"), vmmp_source.GetInputPort("target_reached"))
+    builder.Connect(supervisor.GetOutputPort("goal_configuration"), mm.GetInputPort("goal_configuration"))
+    builder.Connect(supervisor.GetOutputPort("task_phase"), transport.GetInputPort("task_phase"))
+    builder.Connect(mpc.GetOutputPort("velocity_command"), transport.GetInputPort("motion_command"))
+    builder.Connect(transport.GetOutputPort("velocity_command"), station.GetInputPort("velocity_command"))
+    builder.ExportOutput(supervisor.GetOutputPort("task_complete"), GOAL_REACHED_PORT)
+    logged.update(velocity_command=transport.GetOutputPort("velocity_command"),
+                  task_phase=supervisor.GetOutputPort("task_phase"),
+                  transport_reference=transport.GetOutputPort("transport_reference"),
+                  waypoint_index=vmmp_source.GetOutputPort("waypoint_index"))
+
+
 def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loop",
                             plan=None, station: Diagram | None = None) -> Diagram:
     """Build the simulation diagram of a scenario, named ``twosr_<scenario name>``.
@@ -127,6 +175,12 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
     Its subsystems are named (``station``, ``stiffness_fsm``, ``mm_controller``, ``mpc``,
     ``goal`` or ``vmmp_source``, the schedule sources, and one ``log_<field>`` VectorLogSink
     per SimulationLog field). A closed-loop diagram exports the output port ``goal_reached``.
+
+    A grasp scenario (``goal: {grasp: true}``) runs the whole task: VMMP to the grasp's
+    approach configuration (``plan_scenario``), then the ``task_supervisor`` (TaskSupervisor)
+    sets the motion controller's goal through pre-grasp and final contact, and the
+    ``transport_controller`` (TransportController) drives the robot during transport;
+    ``goal_reached`` is the supervisor's ``task_complete``.
 
     Args:
         scenario: the run to simulate.
@@ -157,8 +211,8 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
     builder.Connect(station.GetOutputPort("sensor_temperature"), fsm.GetInputPort("sensor_temperature"))
     builder.Connect(fsm.GetOutputPort("heater_duty"), station.GetInputPort("heater_duty"))
     logged = {name: station.GetOutputPort(name) for name in (
-        "configuration", "wheel_velocities", "sensor_temperature", "stiffness", "alloy_temperature")
-        if station.HasOutputPort(name)}
+        "configuration", "wheel_velocities", "sensor_temperature", "stiffness", "alloy_temperature",
+        "object_pose", "contact_force") if station.HasOutputPort(name)}
     logged.update({name: fsm.GetOutputPort(name) for name in (
         "heater_duty", "believed_stiffness", "transition_in_progress", "fsm_state")})
     if controller == "schedule":
@@ -167,14 +221,14 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
         builder.Connect(request, fsm.GetInputPort("stiffness_request"))
         logged.update(velocity_command=velocity, stiffness_request=request)
     else:
+        task = scenario.goal.grasp
         if plan is None and needs_plan(scenario, controller):
-            from twosr_drake.planning import plan_vmmp
-
-            plan = plan_vmmp(scenario, params=params)
+            plan = plan_scenario(scenario, params=params)
         goal, vmmp_source = _goal_reference(builder, scenario, plan, params)
         mm = builder.AddNamedSystem("mm_controller", MotionMorphologyController(params))
         mpc = builder.AddNamedSystem("mpc", ModeSwitchedMPC(params))
-        builder.Connect(goal, mm.GetInputPort("goal_configuration"))
+        if not task:
+            builder.Connect(goal, mm.GetInputPort("goal_configuration"))
         for name in ("believed_stiffness", "transition_in_progress"):
             builder.Connect(fsm.GetOutputPort(name), mm.GetInputPort(name))
         builder.Connect(mm.GetOutputPort("stiffness_request"), fsm.GetInputPort("stiffness_request"))
@@ -186,7 +240,6 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
             builder.Connect(measured, target.GetInputPort("configuration"))
         for name in ("reference_configuration", "mode", "hold"):
             builder.Connect(mm.GetOutputPort(name), mpc.GetInputPort(name))
-        builder.Connect(mpc.GetOutputPort("velocity_command"), station.GetInputPort("velocity_command"))
         logged.update({name: mm.GetOutputPort(name) for name in (
             "stiffness_request", "reference_configuration", "mode", "hold", "target_reached", "phase")})
         logged.update(velocity_command=mpc.GetOutputPort("velocity_command"),
@@ -194,9 +247,13 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
         # One sample per MPC update gives each solve's time once (the 20 Hz log repeats them).
         LogVectorOutput(mpc.GetOutputPort("solver_stats"), builder,
                         params.control.control_period_s).set_name(MPC_SOLVE_LOGGER)
-        if vmmp_source is None:
+        if task:
+            _add_task(builder, scenario, params, plan, station, measured, mm, mpc, vmmp_source, logged)
+        elif vmmp_source is None:
+            builder.Connect(mpc.GetOutputPort("velocity_command"), station.GetInputPort("velocity_command"))
             builder.ExportOutput(mm.GetOutputPort("target_reached"), GOAL_REACHED_PORT)
         else:
+            builder.Connect(mpc.GetOutputPort("velocity_command"), station.GetInputPort("velocity_command"))
             builder.Connect(mm.GetOutputPort("target_reached"), vmmp_source.GetInputPort("target_reached"))
             logged.update(waypoint_index=vmmp_source.GetOutputPort("waypoint_index"))
             builder.ExportOutput(vmmp_source.GetOutputPort("plan_complete"), GOAL_REACHED_PORT)
@@ -225,11 +282,18 @@ class SimulationLog:
             ``wheel_velocities`` (4, rad/s), ``stiffness_request`` (2), ``fsm_state`` (2),
             ``transition_in_progress`` (1) and, in closed loop, ``target_reached`` (1),
             ``reference_configuration`` (5), ``mode`` (2), ``hold`` (1), ``phase`` (1),
-            ``solver_stats`` (4: solve time s, status, iterations, failures).
+            ``solver_stats`` (4: solve time s, status, iterations, failures). With a
+            manipulandum: ``object_pose`` (3: x, y, yaw) and, simulated, ``contact_force``
+            (3: the robot's force on the object fx, fy in N and moment tau_z in N m, world).
+            A grasp task adds ``task_phase`` (1: 0 traverse, 1 pre-grasp, 2 final contact,
+            3 transport, 4 done) and ``transport_reference`` (3: the transport MPC's reference
+            point x, y, path heading; NaN before transport); its ``velocity_command`` is the
+            command applied (the transport controller's during transport).
             Each is also an attribute: ``log.configuration``.
         solve_times_s: wall time of every MPC solve of the run (not time-aligned), sampled once
             per control period from the MPC's context.
-        termination: why the run ended: "goal_reached", "time_budget" or "schedule_complete".
+        termination: why the run ended: "goal_reached", "task_complete" (a grasp task),
+            "time_budget" or "schedule_complete".
         wall_time_s: wall-clock time of the simulation.
         scenario_name: the scenario's name.
     """
@@ -306,9 +370,7 @@ def simulate(scenario: Scenario, duration_s: float | None = None, *, controller:
         progress: called as progress(t_s, end_s) about once per simulated second.
     """
     if plan is None and needs_plan(scenario, controller):
-        from twosr_drake.planning import plan_vmmp
-
-        plan = plan_vmmp(scenario)
+        plan = plan_scenario(scenario)
     if duration_s is None:
         duration_s = default_duration_s(scenario, controller, plan)
     diagram = make_simulation_diagram(scenario, controller=controller, plan=plan)
@@ -359,7 +421,8 @@ def run_simulation(diagram: Diagram, scenario: Scenario, duration_s: float | Non
             if progress is not None:
                 progress(t, duration_s)
             if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
-                termination = "goal_reached"
+                termination = ("task_complete" if diagram.HasSubsystemNamed(TASK_SUPERVISOR)
+                               else "goal_reached")
                 break
     finally:
         if hardware:

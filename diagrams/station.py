@@ -22,6 +22,12 @@ STATION_OUTPUTS = ("configuration", "wheel_velocities", "sensor_temperature")
 SIMULATION_ONLY_OUTPUTS = ("stiffness", "alloy_temperature", "liquid_fraction")
 """Ground truth only a simulation knows: the physical phase and the alloy's state."""
 
+OBJECT_OUTPUTS = ("object_pose",)
+"""Outputs of a station whose scenario has a manipulandum (simulated or motion capture)."""
+
+SIMULATION_ONLY_OBJECT_OUTPUTS = ("contact_force",)
+"""The robot's force on the object, which only the simulation knows."""
+
 
 def MakeRobotStation(scenario: Scenario, *, hardware: bool = False, link=None,
                      marker_source=None) -> Diagram:
@@ -37,6 +43,11 @@ def MakeRobotStation(scenario: Scenario, *, hardware: bool = False, link=None,
     simulation-only ``stiffness``, ``alloy_temperature``, ``liquid_fraction`` (2 each).
     The bridge starts at the thermal ambient temperature; ``simulate`` applies a scenario's
     ``initial_temperatures_degC`` through ``ThermalBridge.set_temperatures``.
+
+    With a manipulandum the simulated station also holds ``object_contact`` (ObjectContact:
+    the object in a MultibodyPlant, pushed by the robot's collision bodies, stopped by the
+    obstacles) and exports ``object_pose`` (3) and ``contact_force`` (3); the hardware station
+    exports ``object_pose`` from the object's motion-capture rigid body.
     """
     if hardware:
         from twosr_drake.hardware_interface.station import MakeHardwareStationInterface
@@ -56,6 +67,15 @@ def MakeRobotStation(scenario: Scenario, *, hardware: bool = False, link=None,
     builder.ExportOutput(plant.GetOutputPort("wheel_velocities"), "wheel_velocities")
     for name in ("sensor_temperature",) + SIMULATION_ONLY_OUTPUTS:
         builder.ExportOutput(bridge.GetOutputPort(name), name)
+    if scenario.manipulandum is not None:
+        from twosr_drake.systems.object_contact import ObjectContact
+
+        contact = builder.AddNamedSystem("object_contact", ObjectContact(
+            scenario.manipulandum.outline, scenario.manipulandum.pose,
+            scenario.obstacle_polygons(), params.robot, params.object))
+        builder.Connect(plant.GetOutputPort("configuration"), contact.GetInputPort("configuration"))
+        for name in OBJECT_OUTPUTS + SIMULATION_ONLY_OBJECT_OUTPUTS:
+            builder.ExportOutput(contact.GetOutputPort(name), name)
     diagram = builder.Build()
     diagram.set_name("station")
     return diagram

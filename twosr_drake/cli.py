@@ -44,6 +44,7 @@ def _simulate(args) -> int:
     from twosr_drake.diagrams.report import write_report
     from twosr_drake.diagrams.simulation import (default_duration_s, make_simulation_diagram,
                                                  needs_plan, run_simulation)
+    from twosr_drake.task import traverse_scenario
 
     scenario = _load(args)
     plan, plan_files = None, []
@@ -51,7 +52,7 @@ def _simulate(args) -> int:
         from twosr_drake.planning.plotting import write_plan_figures
 
         plan = _plan_or_draw_failure(scenario, args.out)
-        plan_files = write_plan_figures(plan, scenario, args.out)
+        plan_files = write_plan_figures(plan, traverse_scenario(scenario), args.out)
     end_s = args.duration if args.duration is not None else default_duration_s(
         scenario, args.controller, plan)
     bar = None
@@ -75,7 +76,7 @@ def _simulate(args) -> int:
           f"({log.wall_time_s:.2f} s wall); report in {args.out}")
     for f in files:
         print(f"  {f}")
-    if args.controller == "closed_loop" and log.termination != "goal_reached":
+    if args.controller == "closed_loop" and log.termination not in ("goal_reached", "task_complete"):
         print(f"simulation: the goal was not reached within the budget of {end_s:.1f} s",
               file=sys.stderr)
         return GOAL_NOT_REACHED_EXIT
@@ -107,10 +108,13 @@ def _thermal(args) -> int:
 
 
 def _plan_or_draw_failure(scenario, out_dir):
-    """plan_vmmp; on a PlanningError, the figures of the stages that ran first, then re-raise."""
+    """plan_vmmp (for a grasp task: to the approach configuration); on a PlanningError, the
+    figures of the stages that ran first, then re-raise."""
     from twosr_drake.planning import plan_vmmp
     from twosr_drake.planning.plotting import write_failure_figures
+    from twosr_drake.task import traverse_scenario
 
+    scenario = traverse_scenario(scenario)
     try:
         return plan_vmmp(scenario, params=scenario.params)
     except PlanningError as error:
@@ -122,10 +126,11 @@ def _plan_or_draw_failure(scenario, out_dir):
 
 def _plan(args) -> int:
     from twosr_drake.planning.plotting import write_plan_figures
+    from twosr_drake.task import traverse_scenario
 
     scenario = _load(args)
     plan = _plan_or_draw_failure(scenario, args.out)
-    files = write_plan_figures(plan, scenario, args.out)
+    files = write_plan_figures(plan, traverse_scenario(scenario), args.out)
     print(f"{scenario.name}: {len(plan.key_configurations)} key configurations, "
           f"{len(plan.waypoints)} waypoints, {plan.execution.reshape_count} reshapes, expected "
           f"{plan.expected_duration_s:.1f} s to execute; front LU {plan.front}, planned in "

@@ -872,8 +872,9 @@ class ObjectParams:
         contact_relaxation_time_s: SAP's dissipation time scale of the point contacts.
         time_step_s: time step of the discrete MultibodyPlant (Drake's SAP contact solver).
         update_period_s: period at which the contact system reads the robot's configuration
-            and advances the plant (several plant steps); the robot's bodies move with the
-            velocity of the last period in between.
+            and advances the plant over the period just ended (several plant steps), the
+            robot's bodies moving uniformly from the last configuration to the new one. The
+            controllers' period: the wheel command is constant over it.
         robot_body_mass_kg: mass of each robot collision body. The robot is kinematic (its
             motion comes from the hybrid-kinematic plant, contact does not change it); bodies
             thousands of times heavier than the object move as commanded to within the mass
@@ -883,9 +884,13 @@ class ObjectParams:
             they span the object's slab so contact normals lie in the floor plane.
         bridge_links_per_segment: short boxes along each segment's arc in the collision
             model (and one along each connector).
-        wake_margin_m: the plant is only stepped while the object moves or some robot point
-            is within the object's bounding radius plus this plus the robot's travel over one
-            period; at rest and out of reach the step would return the same state.
+        wake_margin_m: the plant is only stepped while the object moves, or while the robot
+            moves with its middle within the object's bounding radius plus the robot's reach
+            plus this; otherwise the step would return the same state.
+        rest_speed_m_s: the object counts as at rest below this speed (m/s, and rad/s for the
+            yaw rate); at rest, with no robot body near it moving faster, its velocity is set
+            to zero and the plant is not stepped (with the default drag a released object's speed
+            falls by e every m / c = 0.12 s, so it comes to rest within about a second).
     """
 
     mass_kg: float = 0.3
@@ -896,18 +901,20 @@ class ObjectParams:
     obstacle_friction: float = 0.3
     contact_stiffness_n_per_m: float = 2.0e4
     contact_relaxation_time_s: float = 0.005
-    time_step_s: float = 0.002
-    update_period_s: float = 0.01
+    time_step_s: float = 0.005
+    update_period_s: float = 0.1
     robot_body_mass_kg: float = 1000.0
     robot_height_m: float = 0.04
     bridge_links_per_segment: int = 6
     wake_margin_m: float = 0.01
+    rest_speed_m_s: float = 1e-4
 
     def validate(self, where: str = "object") -> None:
         _require_positive(self, ("mass_kg", "height_m", "caster_radius_m", "contact_stiffness_n_per_m",
                                  "contact_relaxation_time_s", "time_step_s", "update_period_s",
                                  "robot_body_mass_kg", "robot_height_m"), where)
-        for name in ("caster_drag_n_s_per_m", "robot_friction", "obstacle_friction", "wake_margin_m"):
+        for name in ("caster_drag_n_s_per_m", "robot_friction", "obstacle_friction", "wake_margin_m",
+                     "rest_speed_m_s"):
             if not getattr(self, name) >= 0:
                 raise ConfigError(f"{where}.{name}", "must be >= 0")
         if self.bridge_links_per_segment < 1:
@@ -972,7 +979,8 @@ class TransportParams:
         path_samples: points of the sampled reference path.
         horizon_steps: MPC horizon N.
         horizon_dt_s: MPC step dt.
-        control_period_s: period of the MPC solve (the command is held in between).
+        control_period_s: period of the MPC solve (the command is held in between); the
+            controllers' period, so the simulation has no extra event times.
         lookahead_m: the reference point sits this far along the path past the object's
             projection onto it.
         state_weights: Q on the error [x, y, yaw].
@@ -985,7 +993,7 @@ class TransportParams:
     path_samples: int = 100
     horizon_steps: int = 20
     horizon_dt_s: float = 0.01
-    control_period_s: float = 0.05
+    control_period_s: float = 0.1
     lookahead_m: float = 0.04
     state_weights: List[float] = dc.field(default_factory=lambda: [10.0, 10.0, 0.0])
     terminal_weights: List[float] = dc.field(default_factory=lambda: [10.0, 10.0, 0.0])

@@ -12,12 +12,14 @@ object-frame MPC pushes the object along the path), 4 done.
 from __future__ import annotations
 
 import copy
+import dataclasses as dc
 import enum
 import math
 
 import numpy as np
 
 from twosr_drake.control.transport import ReferencePath, bezier_path
+from twosr_drake.geometry import wrap_angle
 from twosr_drake.grasping import GraspPlan, plan_grasp
 
 
@@ -64,3 +66,79 @@ def traverse_scenario(scenario, plan: GraspPlan | None = None):
     out.goal.configuration = plan.approach.tolist()
     out.transport = None
     return out
+
+
+@dc.dataclass
+class TaskState:
+    """What the task supervisor remembers: its phase and when the phase began (s)."""
+
+    phase: TaskPhase = TaskPhase.TRAVERSE
+    started_s: float = 0.0
+
+    def to_vector(self) -> np.ndarray:
+        return np.array([float(self.phase), self.started_s])
+
+    @classmethod
+    def from_vector(cls, v) -> "TaskState":
+        return cls(TaskPhase(int(round(v[0]))), float(v[1]))
+
+
+class TaskSupervisorLogic:
+    """The A -> B -> C sequence as a pure step function.
+
+    Args:
+        plan: the grasp (pre-grasp and final-contact configurations, grasp shape).
+        path_end: [x, y] end of the transport path.
+        params: all parameters (grasp, transport, control and the settle time of
+            planning.source_settle_s are used).
+    """
+
+    def __init__(self, plan: GraspPlan, path_end, params):
+        self.plan = plan
+        self.path_end = np.asarray(path_end, dtype=float)
+        self.params = params
+
+    def step(self, state: TaskState, time_s: float, q, object_pose, contact_force,
+             traverse_reference, traverse_complete: bool, target_reached: bool
+             ) -> tuple[TaskState, np.ndarray]:
+        """(the new state, the goal configuration for the motion controller)."""
+        q = np.asarray(q, dtype=float)
+        p = self.params
+        # The controller's target_reached answers the previous goal for up to two periods
+        # after a switch (each system sees the other's value of the last period).
+        settled = time_s - state.started_s >= p.planning.source_settle_s
+        phase = state.phase
+        if phase == TaskPhase.TRAVERSE and traverse_complete:
+            phase = TaskPhase.PREGRASP
+        elif phase == TaskPhase.PREGRASP and settled and target_reached:
+            phase = TaskPhase.FINAL_CONTACT
+        elif phase == TaskPhase.FINAL_CONTACT and settled and self._in_contact(q, contact_force):
+            phase = TaskPhase.TRANSPORT
+        elif phase == TaskPhase.TRANSPORT and (
+                np.hypot(*(np.asarray(object_pose[:2], float) - self.path_end))
+                <= p.transport.goal_tolerance_m):
+            phase = TaskPhase.DONE
+        if phase != state.phase:
+            state = TaskState(phase, time_s)
+        return state, self.goal(phase, q, traverse_reference)
+
+    def _in_contact(self, q, contact_force) -> bool:
+        """At the final-contact pose, or the bridge pushes on the object already."""
+        g, c = self.params.grasp, self.params.control
+        target = self.plan.final_contact
+        at_pose = (np.hypot(*(q[:2] - target[:2])) <= g.final_contact_tolerance_m
+                   and abs(float(wrap_angle(q[2] - target[2]))) <= c.angle_tolerance_rad)
+        touching = (contact_force is not None
+                    and np.hypot(*np.asarray(contact_force, float)[:2]) > g.contact_force_threshold_n)
+        return bool(at_pose or touching)
+
+    def goal(self, phase: TaskPhase, q, traverse_reference) -> np.ndarray:
+        if phase == TaskPhase.TRAVERSE:
+            return np.asarray(traverse_reference, dtype=float)
+        if phase == TaskPhase.PREGRASP:
+            return self.plan.pregrasp.copy()
+        if phase == TaskPhase.FINAL_CONTACT:
+            return self.plan.final_contact.copy()
+        # Transport and done: the motion controller holds the grasp shape where the robot is
+        # (the transport controller drives the wheels).
+        return np.r_[q[:3], self.plan.curvatures]

@@ -17,24 +17,32 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from twosr_drake.params import Params
 from twosr_drake.systems.hardware_station_interface import LUHardwareInterface
 from twosr_drake.systems.lifetime import weak_callback
-from twosr_drake.noise import NoiseParams
 from twosr_drake.systems.mm_controller import MotionMorphologyController
-from twosr_drake.systems.mocap_sensor import MocapSensor
 from twosr_drake.systems.mpc import ModeSwitchedMPC
 from twosr_drake.systems.plant import HybridKinematicPlant
 from twosr_drake.systems.stiffness_fsm import StiffnessFSM
 from twosr_drake.systems.thermal_bridge import ThermalBridge
 from twosr_drake.systems.vmmp_source import VmmpTrajectorySource
+from twosr_drake.systems.object_contact import ObjectContact
+from twosr_drake.systems.task_supervisor import TaskSupervisor
+from twosr_drake.systems.transport_controller import TransportController
+from twosr_drake.grasping import plan_grasp
 
 PARAMS = Params()
+_DISC = 0.08 * np.column_stack([np.cos(np.linspace(0, 6.28, 40, endpoint=False)),
+                                np.sin(np.linspace(0, 6.28, 40, endpoint=False))])
+_PATH = np.column_stack([np.linspace(0, 0.5, 10), np.zeros(10), np.zeros(10)])
 MAKERS = {
+    "object_contact": lambda: ObjectContact(_DISC, [0, 0, 0], robot=PARAMS.robot, params=PARAMS.object),
+    "task_supervisor": lambda: TaskSupervisor(plan_grasp(_DISC, [0, 0, 0], 0.0), [0.5, 0.0], PARAMS,
+                                              initial_goal=np.zeros(5)),
+    "transport_controller": lambda: TransportController(_PATH, 0.06, PARAMS),
     "plant": lambda: HybridKinematicPlant(PARAMS.robot),
     "thermal_bridge": lambda: ThermalBridge(PARAMS.thermal),
     "stiffness_fsm": lambda: StiffnessFSM(PARAMS.fsm),
     "mm_controller": lambda: MotionMorphologyController(PARAMS),
     "mpc": lambda: ModeSwitchedMPC(PARAMS),
     "vmmp_source": lambda: VmmpTrajectorySource(np.zeros((2, 5)), PARAMS),
-    "mocap_sensor": lambda: MocapSensor(NoiseParams(preset="measured"), 0.21),
     # Never stepped here, so it needs no open link or marker source.
     "hardware_interface": lambda: LUHardwareInterface(PARAMS, link=None, marker_source=None),
 }

@@ -30,10 +30,11 @@ import dataclasses as dc
 import time
 
 import numpy as np
-from pydrake.solvers import MathematicalProgram, OsqpSolver
+from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
 
 from twosr_drake.geometry import rot, wrap_angle
-from twosr_drake.params import TransportParams
+from twosr_drake.kinematics import StiffnessMode, wheel_map
+from twosr_drake.params import ControlParams, RobotParams, TransportParams
 
 
 def bezier_path(control_points, samples: int = 100) -> np.ndarray:
@@ -134,12 +135,18 @@ class TransportSolution:
 class TransportMpc:
     """The object-frame MPC, one MathematicalProgram built once and updated in place.
 
+    The inputs are bounded by the rigid velocity box (``ControlParams.rigid_velocity_limits``)
+    taken for the object: 0 <= v_ref + u_0 <= v_x max (the robot only pushes), |u_1| <= v_y max,
+    |u_2| <= omega max; the robot twist is scaled into the exact limits afterwards
+    (``limit_rigid_twist``).
+
     Args:
         params: horizon, weights, look-ahead.
         speed_m_s: v_ref, the commanded object speed along the path.
+        velocity_limits: [v_x, v_y, omega] bounds (default ControlParams' rigid ones).
     """
 
-    def __init__(self, params: TransportParams, speed_m_s: float):
+    def __init__(self, params: TransportParams, speed_m_s: float, velocity_limits=None):
         self.params = params
         self.speed_m_s = float(speed_m_s)
         n = params.horizon_steps
@@ -154,7 +161,15 @@ class TransportMpc:
         self._rd = np.kron(np.eye(n), np.diag(params.rate_weights))
         self._cost = self.prog.AddQuadraticCost(np.eye(3 * n), np.zeros(3 * n), self.u_vars,
                                                 is_convex=True)
+        limits = np.asarray(velocity_limits if velocity_limits is not None
+                            else ControlParams().rigid_velocity_limits, dtype=float)
+        low = np.array([-self.speed_m_s, -limits[1], -limits[2]])
+        high = np.array([limits[0] - self.speed_m_s, limits[1], limits[2]])
+        self.prog.AddBoundingBoxConstraint(np.tile(low, n), np.tile(high, n), self.u_vars)
         self._solver = OsqpSolver()
+        self._options = SolverOptions()
+        # The unconstrained optimum is common; OSQP's polish step would only report that.
+        self._options.SetOption(self._solver.solver_id(), "polishing", 0)
 
     def error(self, object_pose, reference) -> np.ndarray:
         """e = object pose - reference point, the yaw difference wrapped."""
@@ -210,9 +225,28 @@ class TransportMpc:
         self._cost.evaluator().UpdateCoefficients(hessian, gradient, is_convex=True)
         # Warm start from the last command held over the horizon (kept in the caller's
         # context, not on this object).
-        result = self._solver.Solve(self.prog, np.tile(u_prev, n), None)
+        result = self._solver.Solve(self.prog, np.tile(u_prev, n), self._options)
         ok = result.is_success()
         u = result.GetSolution(self.u_vars) if ok else np.zeros(3 * n)
         inputs = u.reshape(n, 3)
         twist = np.array([self.speed_m_s + inputs[0, 0], inputs[0, 1], inputs[0, 2]])
         return TransportSolution(twist, inputs, refs[0], ok, time.perf_counter() - clock)
+
+
+def limit_rigid_twist(u, q, robot: RobotParams, control: ControlParams) -> np.ndarray:
+    """The rigid twist [v_x, v_y, omega] scaled down (direction kept) into the velocity box
+    and the wheel limits (1 - wheel_speed_margin) w_max of the rigid wheel map at q."""
+    u = np.asarray(u, dtype=float)
+    limits = np.asarray(control.rigid_velocity_limits, float)
+    wheels = wheel_map(q, StiffnessMode.RIGID, robot)[:, :3] @ u
+    wheel_limit = (1.0 - control.wheel_speed_margin) * robot.wheel_speed_limit_rad_s
+    ratios = np.r_[np.abs(u) / limits, np.abs(wheels) / wheel_limit]
+    worst = float(ratios.max())
+    return u / worst if worst > 1.0 else u
+
+
+def object_heading_offset(path: ReferencePath, object_pose) -> float:
+    """Heading of the path where the object is minus the object's yaw: the object's heading
+    frame is its own frame turned by this, so its heading starts along the path."""
+    s, _ = path.project(np.asarray(object_pose[:2], float))
+    return float(wrap_angle(path.at(s)[2] - object_pose[2]))

@@ -1,0 +1,89 @@
+"""End to end: the whole A -> B -> C task on the shipped open-floor scenarios.
+
+Each run is the full diagram (station with the object's MultibodyPlant, FSM, M&M controller,
+MPC, VMMP source, task supervisor, transport controller). The checks read only the log and the
+scenario file: the path end from the transport block, w_max from the parameters, overlaps from
+shapely outlines of the robot footprint and of the object at its logged poses.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from shapely.affinity import affine_transform
+from shapely.geometry import Polygon
+
+from twosr_drake.diagrams.simulation import simulate
+from twosr_drake.geometry import robot_geometry
+from twosr_drake.scenario import load_scenario
+from twosr_drake.task import TaskPhase
+
+OPEN_FLOOR = ["grasp_heart", "grasp_bean", "grasp_ellipse"]
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+
+
+@pytest.fixture(scope="module")
+def runs():
+    out = {}
+    for name in OPEN_FLOOR:
+        scenario = load_scenario(SCENARIOS / f"{name}.yaml")
+        out[name] = (scenario, simulate(scenario))
+    return out
+
+
+def object_outline(scenario, pose):
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    return affine_transform(Polygon(scenario.manipulandum.outline), [c, -s, s, c, pose[0], pose[1]])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", OPEN_FLOOR)
+def test_task_completes_with_the_object_at_the_path_end(runs, name):
+    scenario, log = runs[name]
+    assert log.termination == "task_complete"
+    end = np.asarray(scenario.transport.control_points[-1])
+    assert np.hypot(*(log.object_pose[-1, :2] - end)) <= 0.018
+    phases = np.round(log.task_phase[:, 0]).astype(int)
+    assert np.all(np.diff(phases) >= 0)                      # the phases come in order
+    assert set(phases) == {int(p) for p in TaskPhase}
+    # the object moved only once the robot was in contact: not before the final contact
+    before = phases < TaskPhase.FINAL_CONTACT
+    assert np.hypot(*(log.object_pose[before, :2] - log.object_pose[0, :2]).T).max() <= 0.005
+    # and the robot carried it most of the way along the path
+    assert np.hypot(*(log.object_pose[-1, :2] - log.object_pose[0, :2])) > 0.5
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", OPEN_FLOOR)
+def test_pre_grasp_shape_and_limits(runs, name):
+    scenario, log = runs[name]
+    phases = np.round(log.task_phase[:, 0]).astype(int)
+    w_max = scenario.params.robot.wheel_speed_limit_rad_s
+    assert np.abs(log.wheel_velocities).max() <= w_max * (1 + 1e-6)
+    # both segments rigid again from the final contact on, bent toward the object
+    grasped = phases >= TaskPhase.FINAL_CONTACT
+    assert np.all(log.stiffness[grasped] == 0)
+    assert np.all(log.configuration[grasped][:, 3:] > 0)
+    # the bridge never passes through the object: at every controller instant (the object
+    # updates one plant step before it) the robot's footprint overlaps the object's outline by
+    # less than a contact's penetration
+    period = scenario.params.object.update_period_s
+    at_update = np.abs(log.time / period - np.round(log.time / period)) < 1e-6
+    for q, pose in zip(log.configuration[at_update], log.object_pose[at_update]):
+        overlap = robot_geometry(q, scenario.params.robot).footprint().intersection(
+            object_outline(scenario, pose)).area
+        assert overlap < 5e-5, f"{name}: overlap {overlap:.2e} m^2"
+
+
+def test_heart_field_task_scenarios_keep_the_planner_fields(repo_root):
+    """grasp_heart_N is heart_N's field (workspace, obstacles, heart, start) with the task."""
+    for i in range(1, 5):
+        field = yaml.safe_load((repo_root / "scenarios" / f"heart_{i}.yaml").read_text())
+        task = yaml.safe_load((repo_root / "scenarios" / f"grasp_heart_{i}.yaml").read_text())
+        for key in ("workspace", "obstacles", "manipulandum", "initial_configuration"):
+            assert task[key] == field[key], f"grasp_heart_{i}: {key} differs from heart_{i}"
+        assert task["goal"] == {"grasp": True} and len(task["transport"]["control_points"]) == 4
+        load_scenario(repo_root / "scenarios" / f"grasp_heart_{i}.yaml")
