@@ -65,6 +65,11 @@ class LULink:
         """Encode and write one command; raises LinkError when the port fails."""
         self._write(self._framing.encode_command(command, self._clip))
 
+    @staticmethod
+    def stop_command(agent_id: int) -> LUCommand:
+        """Wheels zero, s = 0 (the legacy firmware's heaters off), duty 0."""
+        return LUCommand((0.0, 0.0, 0.0, 0.0), (0, 0), agent_id, (0.0, 0.0))
+
     @property
     def framing(self) -> str:
         return self._framing.name

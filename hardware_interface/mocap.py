@@ -17,24 +17,25 @@ better than 1 mm; theta and kappa degrade with the curvature jump |kappa1 - kapp
 midpoint, which a C2 spline has to smooth over: about 0.02 rad and 0.4 1/m for a jump of
 5 1/m, up to 0.15 rad and 2 1/m for the S shape at both chain limits. See the tests.
 
-The NatNet client is NOT built here. A live source implements ``MarkerSource.poll()``: it
-would run a NatNet client (for instance the NatNetClient.py of OptiTrack's NatNet SDK)
-on its own thread, take each frame's labeled bridge markers (a Motive marker set, or the
-unlabeled markers ordered by distance along the chain from the head LU's rigid body), and
-hand the newest frame's (n, 3) positions, ordered head -> tail, to ``poll()``. Nothing else
-in the package changes. ``ReplayMarkerSource`` replays recorded or synthetic frames.
+Marker layout (reference_facts section 8, ``bridge_marker_points``): the head LU carries a
+3-marker rigid body, the bridge and tail ``HardwareParams.natnet_bridge_markers`` (6) single
+markers spaced evenly along the bridge's arc length from the head end of segment 1 to the
+tail end of segment 2 (so the first and last sit at the segment ends), the object a 3-marker
+rigid body. The live source is ``natnet_source.NatNetMarkerSource`` (the PyPI ``natnet``
+client); ``ReplayMarkerSource`` replays recorded or synthetic frames.
 """
 
 from __future__ import annotations
 
 import abc
-from typing import Iterable
+from typing import Iterable, Sequence
 
 import numpy as np
 from scipy.integrate import cumulative_trapezoid
 from scipy.interpolate import CubicSpline
 
-from twosr_drake.params import HardwareParams
+from twosr_drake.geometry import segment_point
+from twosr_drake.params import HardwareParams, RobotParams
 
 
 class MocapError(ValueError):
@@ -91,6 +92,45 @@ def estimate_configuration(bridge_markers_motive: np.ndarray,
     return configuration_from_bridge_points(motive_to_world(bridge_markers_motive), params)
 
 
+def bridge_marker_arc_positions(count: int, robot: RobotParams) -> list[tuple[int, float]]:
+    """(segment, arc length from {B}) of each bridge marker, head -> tail, evenly spaced."""
+    length = robot.segment_length_m
+    positions = []
+    for s in np.linspace(0.0, 2.0 * length, count):
+        positions.append((1, length - s) if s <= length else (2, s - length))
+    return positions
+
+
+def bridge_marker_points(q, count: int, robot: RobotParams) -> np.ndarray:
+    """World floor positions (count, 2) of the bridge markers at configuration q."""
+    return np.array([segment_point(q, j, ell, robot) for j, ell in bridge_marker_arc_positions(count, robot)])
+
+
+def world_to_motive(points_xy: np.ndarray, height_m: float = 0.0) -> np.ndarray:
+    """World floor positions (n, 2) to Motive positions (n, 3) at a height: X = -x, Z = y."""
+    points = np.asarray(points_xy, dtype=float).reshape(-1, 2)
+    return np.column_stack([-points[:, 0], np.full(len(points), height_m), points[:, 1]])
+
+
+def yaw_to_motive_quaternion(theta_rad: float) -> tuple[float, float, float, float]:
+    """Motive quaternion (x, y, z, w) of a body turned by world yaw theta (about Motive +Y).
+
+    A rigid body created aligned with the world (its x axis on world x = Motive -X) and turned
+    by theta about the vertical: R_y(theta) maps Motive -X to (-cos theta, 0, sin theta),
+    which is world (cos theta, sin theta).
+    """
+    return (0.0, float(np.sin(theta_rad / 2.0)), 0.0, float(np.cos(theta_rad / 2.0)))
+
+
+def motive_pose_to_world(position: Sequence[float], quaternion_xyzw: Sequence[float]) -> np.ndarray:
+    """World [x, y, theta] of a Motive rigid body (the inverse of the two functions above)."""
+    from scipy.spatial.transform import Rotation
+
+    world_x_axis = Rotation.from_quat(np.asarray(quaternion_xyzw, dtype=float)).apply([-1.0, 0.0, 0.0])
+    x, y = motive_to_world(np.asarray(position, dtype=float).reshape(1, 3))[0]
+    return np.array([x, y, np.arctan2(world_x_axis[2], -world_x_axis[0])])
+
+
 class MarkerSource(abc.ABC):
     """Where bridge-marker frames come from (a live NatNet client, a recording, a test)."""
 
@@ -98,6 +138,10 @@ class MarkerSource(abc.ABC):
     def poll(self) -> np.ndarray | None:
         """The newest frame not returned before, (n, 3) Motive positions ordered head ->
         tail, or None when no new frame has arrived. Must not block."""
+
+    def object_pose(self) -> np.ndarray | None:
+        """The object's newest world pose [x, y, theta] (m, rad), None if not tracked."""
+        return None
 
 
 class ReplayMarkerSource(MarkerSource):

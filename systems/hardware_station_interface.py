@@ -112,7 +112,7 @@ class LUHardwareInterface(LeafSystem):
     def _safe_command(self) -> LUCommand:
         # s = 0 makes the legacy firmware switch its heaters off; duty 0 does the same in
         # the checked framing.
-        return LUCommand((0.0, 0.0, 0.0, 0.0), (0, 0), self._params.hardware.agent_id, (0.0, 0.0))
+        return LULink.stop_command(self._params.hardware.agent_id)
 
     def _start_watchdogs(self, context, state):
         # Every input gets a full timeout from the start of the run to arrive the first time.

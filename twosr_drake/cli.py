@@ -157,6 +157,107 @@ def _sweep(args) -> int:
     for f in files:
         print(f"  {f}")
     return 0
+def _emulate(args) -> int:
+    from twosr_drake.hardware_interface import emulator
+
+    return emulator.run(args)
+
+
+def _add_emulate_command(commands) -> None:
+    from twosr_drake.hardware_interface import emulator
+
+    emulate = commands.add_parser(
+        "emulate", help="run the virtual robot: a pty speaking the LU protocol and a NatNet stream",
+        description="The bench twin of the 2SR robot: prints 'pty=<path> natnet=127.0.0.1:<port>' "
+                    "and serves until SIGINT/SIGTERM (SIGUSR1 closes the pty, like a pulled cable).")
+    emulator.add_arguments(emulate)
+    emulate.set_defaults(run=_emulate)
+
+
+def _run_hardware(args) -> int:
+    import signal
+
+    from twosr_drake.diagrams.hardware_run import run_on_hardware, write_hardware_report
+    from twosr_drake.diagrams.simulation import make_simulation_diagram, needs_plan
+    from twosr_drake.diagrams.station import MakeRobotStation
+    from twosr_drake.hardware_interface.link import LinkError, LULink
+    from twosr_drake.hardware_interface.natnet_source import NatNetMarkerSource
+
+    scenario = _load(args)
+    hw = scenario.params.hardware
+    hw.serial_port = args.port
+    if args.framing is not None:
+        hw.framing = args.framing
+    try:
+        source = NatNetMarkerSource.from_url(args.mocap, hw)
+    except ValueError as e:
+        raise ConfigError("--mocap", str(e)) from None
+    try:
+        link = LULink.open(scenario.params)
+    except LinkError as e:
+        raise ConfigError("--port", str(e)) from None
+    try:
+        try:
+            source.start()
+        except TimeoutError:
+            raise ConfigError("--mocap", f"no NatNet server answers at {args.mocap}") from None
+        if not args.arm:
+            # Stop frames only: the robot is left exactly as it is, stopped.
+            link.send(LULink.stop_command(hw.agent_id))
+            print("twosr run: not armed: the robot will not move; check the setup, then pass --arm",
+                  file=sys.stderr)
+            return 2
+        plan = None
+        if needs_plan(scenario):
+            from twosr_drake.planning import plan_vmmp
+
+            plan = plan_vmmp(scenario, params=scenario.params)
+        link.arm(hw.agent_id)
+        station = MakeRobotStation(scenario, hardware=True, link=link, marker_source=source)
+        diagram = make_simulation_diagram(scenario, station=station, plan=plan)
+        stop = {"requested": False}
+
+        def request_stop(_signum, _frame):
+            stop["requested"] = True
+
+        previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            end_s = args.duration if args.duration is not None else scenario.duration_s
+            log, fault = run_on_hardware(diagram, scenario, end_s, args.out,
+                                  stop_requested=lambda: stop["requested"])
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+        files = write_hardware_report(log, diagram, scenario, args.out, fault=fault)
+        print(f"{scenario.name}: {log.termination} after {log.wall_time_s:.1f} s"
+              + (f" ({fault})" if fault else "") + f"; report in {args.out}")
+        for f in files:
+            print(f"  {f}")
+        return 0 if log.termination == "goal_reached" else 4
+    finally:
+        source.close()
+        link.close()
+
+
+def _add_run_command(commands) -> None:
+    run = commands.add_parser(
+        "run", help="run the closed loop on the robot (or `twosr emulate`) in real time",
+        description="The closed loop of `twosr simulate` on the hardware station: LU serial link "
+                    "and NatNet motion capture. Without --arm it checks the link and the stream, "
+                    "sends a stop frame and exits 2. Ctrl-C or SIGTERM stops the robot and writes "
+                    "the report; log.csv is appended every second. Exit 0 when the goal is reached.")
+    _add_scenario_arguments(run)
+    run.add_argument("--port", required=True, help="serial port of the LU radio (or the emulator's pty)")
+    run.add_argument("--mocap", required=True, metavar="natnet://SERVER[:PORT]",
+                     help="NatNet server; add ?multicast=GROUP for a multicast stream")
+    run.add_argument("--framing", choices=["legacy", "checked"], default=None,
+                     help="wire format (default: the scenario's hardware.framing). Only 'checked' "
+                          "carries the firmware watchdog: with 'legacy' a dead host leaves the "
+                          "robot driving its last command (docs/firmware_watchdog.md)")
+    run.add_argument("--arm", action="store_true", help="allow the robot to move")
+    run.add_argument("--duration", type=float, default=None,
+                     help="wall-clock budget in s (default: the scenario's duration_s)")
+    run.set_defaults(run=_run_hardware)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -216,6 +317,8 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--resume", action="store_true",
                        help="keep the rows already in DIR/results.parquet and run only the rest")
     sweep.set_defaults(run=_sweep)
+    _add_emulate_command(commands)
+    _add_run_command(commands)
     return parser
 
 

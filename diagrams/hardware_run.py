@@ -1,0 +1,165 @@
+"""``twosr run``: the closed loop on the real robot (or its bench twin), in real time.
+
+The same diagram as ``twosr simulate`` with the hardware station swapped in. The run:
+
+- refuses to move the robot unless armed (``arm=True``, the CLI's ``--arm``); the checked
+  framing's arm frame goes out only then;
+- stops on the goal, the time budget, a latched hardware fault (the robot is already
+  stopped by then; the run ends one second later so the log shows it), or a stop request
+  (SIGINT/SIGTERM in the CLI); in every case the stop frame is sent last;
+- writes its log incrementally: every LOG_FLUSH_S of wall time the new samples are appended
+  to ``log.csv`` (and flushed to disk), so a crash loses at most that much; the report is then
+  produced from that file.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+from pydrake.systems.analysis import Simulator, SimulatorStatus
+from pydrake.systems.framework import EventStatus
+
+from twosr_drake.diagrams.simulation import GOAL_REACHED_PORT, SimulationLog, diagram_loggers
+
+CHUNK_S = 0.1
+"""Simulated (= wall) time between checks of the stop request."""
+
+LOG_FLUSH_S = 1.0
+"""The incremental log is appended this often: a crash loses at most this much."""
+
+FAULT_LINGER_S = 1.0
+"""After a hardware fault the run goes on this long (robot stopped) so the log shows it."""
+
+
+class IncrementalLog:
+    """``log.csv``: one row per logged sample, columns ``time`` and ``<signal>[<k>]``."""
+
+    def __init__(self, path: Path, loggers: dict):
+        self.path = Path(path)
+        self._loggers = loggers
+        self._written = 0
+        self._columns = None
+
+    def append(self, root_context) -> None:
+        logs = {name: sink.FindLog(root_context) for name, sink in self._loggers.items()}
+        times = next(iter(logs.values())).sample_times()
+        n = min(len(log.sample_times()) for log in logs.values())
+        if n <= self._written:
+            return
+        data = {name: log.data()[:, :n] for name, log in logs.items()}
+        new_file = self._columns is None
+        if new_file:
+            self._columns = [(name, k) for name in sorted(data) for k in range(data[name].shape[0])]
+        with open(self.path, "a", newline="") as f:
+            writer = csv.writer(f)
+            if new_file:
+                writer.writerow(["time"] + [f"{name}[{k}]" for name, k in self._columns])
+            for i in range(self._written, n):
+                writer.writerow([repr(float(times[i]))]
+                                + [repr(float(data[name][k, i])) for name, k in self._columns])
+            f.flush()
+            os.fsync(f.fileno())
+        self._written = n
+
+
+def read_incremental_log(path: Path, *, termination: str, wall_time_s: float,
+                         scenario_name: str) -> SimulationLog:
+    """The SimulationLog of a ``log.csv`` written by IncrementalLog."""
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    header, values = rows[0], np.array(rows[1:], dtype=float).reshape(-1, len(rows[0]))
+    signals: dict[str, list[int]] = {}
+    for column, name in enumerate(header[1:], start=1):
+        signals.setdefault(name.split("[")[0], []).append(column)
+    return SimulationLog(time=values[:, 0], signals={name: values[:, cols] for name, cols in signals.items()},
+                         termination=termination, wall_time_s=wall_time_s, scenario_name=scenario_name)
+
+
+def run_on_hardware(diagram, scenario, end_s: float, out_dir: Path, *,
+                    stop_requested: Callable[[], bool] = lambda: False) -> tuple[SimulationLog, str]:
+    """Run a closed-loop diagram whose station is the hardware station, in real time.
+
+    Returns the log read back from ``out_dir/log.csv`` (its termination is "goal_reached",
+    "time_budget", "hardware_fault" or "stopped") and the latched fault ("NAME: reason", or
+    "" if none).
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    log_path = out_dir / "log.csv"
+    if log_path.exists():
+        log_path.unlink()
+    simulator = Simulator(diagram)
+    simulator.set_target_realtime_rate(1.0)
+    context = simulator.get_mutable_context()
+    interface = diagram.GetSubsystemByName("station").GetSubsystemByName("hardware_interface")
+    goal = diagram.GetOutputPort(GOAL_REACHED_PORT)
+    simulator.set_monitor(lambda root: EventStatus.ReachedTermination(diagram, "goal reached")
+                          if goal.Eval(root)[0] > 0.5 else EventStatus.DidNothing())
+    log = IncrementalLog(log_path, diagram_loggers(diagram))
+    termination, fault_at = "time_budget", None
+    wall_start = time.perf_counter()
+    next_flush = wall_start + LOG_FLUSH_S
+    try:
+        simulator.Initialize()
+        t = context.get_time()
+        while t < end_s:
+            status = simulator.AdvanceTo(min(end_s, t + CHUNK_S))
+            t = context.get_time()
+            if time.perf_counter() >= next_flush:
+                log.append(context)
+                next_flush += LOG_FLUSH_S
+            if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
+                termination = "goal_reached"
+                break
+            if stop_requested():
+                termination = "stopped"
+                break
+            if fault_at is None and interface.GetFault(interface.GetMyContextFromRoot(context)):
+                fault_at = t
+            if fault_at is not None and t >= fault_at + FAULT_LINGER_S:
+                termination = "hardware_fault"
+                break
+    finally:
+        # The legacy firmware keeps executing its last frame: always leave the robot stopped.
+        interface.SendStop()
+        log.append(context)
+    result = read_incremental_log(log_path, termination=termination,
+                                  wall_time_s=time.perf_counter() - wall_start,
+                                  scenario_name=scenario.name)
+    interface_context = interface.GetMyContextFromRoot(context)
+    fault = interface.GetFault(interface_context)
+    return result, (f"{fault.name}: {interface.GetFaultReason(interface_context)}" if fault else "")
+
+
+def write_hardware_report(log: SimulationLog, diagram, scenario, out_dir: Path, *,
+                          fault: str = "") -> list[Path]:
+    """Report of a hardware run: diagram, log.npz, configuration/command/trajectory plots and
+    summary.md. The alloy's temperature and phase are not measured on a robot, so the
+    simulation's thermal and overview plots have nothing to show."""
+    from twosr_drake.diagrams.report import (plot_commands, plot_configuration, plot_trajectory,
+                                             write_diagram_graph)
+
+    out_dir = Path(out_dir)
+    files = [out_dir / "log.csv", write_diagram_graph(diagram, out_dir), log.save(out_dir / "log.npz")]
+    if len(log.time):
+        files += [plot_configuration(log, out_dir / "configuration.png"),
+                  plot_commands(log, out_dir / "commands.png", scenario.params.robot.wheel_speed_limit_rad_s),
+                  plot_trajectory(log, scenario, out_dir / "trajectory.png")]
+    lines = [f"# Hardware run: {scenario.name}", "",
+             f"- ended: {log.termination}" + (f" at t = {log.time[-1]:.2f} s" if len(log.time) else ""),
+             f"- wall time: {log.wall_time_s:.2f} s",
+             f"- goal configuration: {scenario.goal.configuration}"]
+    if len(log.time):
+        lines.append(f"- final configuration (motion capture): "
+                     f"[{', '.join(f'{v:.4f}' for v in log.configuration[-1])}]")
+    if fault:
+        lines.append(f"- hardware fault: {fault}")
+    lines += ["", "## Files", ""] + [f"- [{f.name}]({f.name})" for f in files]
+    summary = out_dir / "summary.md"
+    summary.write_text("\n".join(lines) + "\n")
+    return files + [summary]

@@ -1,0 +1,217 @@
+"""The virtual robot on real transports: `twosr emulate` (a pty, NatNet over UDP on 127.0.0.1)
+against the real pyserial port, the real NatNet client and `twosr run`.
+
+The emulator's status file is the ground truth the tests judge by: the configuration it
+integrates, the wheel speeds and heaters it runs, its watchdog. Every subprocess is stopped
+by the fixture, killed if it does not stop.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from twosr_drake.geometry import wrap_angle
+from twosr_drake.hardware_interface.mocap import estimate_configuration
+from twosr_drake.hardware_interface.natnet_source import NatNetMarkerSource
+from twosr_drake.params import Params
+
+TWOSR = [sys.executable, "-m", "twosr_drake.cli"]
+START_TIMEOUT_S = 20.0
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+class Emulator:
+    def __init__(self, tmp_path: Path, *args):
+        self.status_path = tmp_path / "status.json"
+        self.process = subprocess.Popen(TWOSR + ["emulate", "--status-file", str(self.status_path), *args],
+                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        line = self.process.stdout.readline().strip()
+        if not line.startswith("pty="):
+            self.process.wait(5.0)
+            raise AssertionError(f"emulator did not start: {self.process.stderr.read()}")
+        pty, natnet = line.split(" ")
+        self.pty = pty[len("pty="):]
+        self.natnet = natnet[len("natnet="):]
+        assert self.natnet.startswith("127.0.0.1:")
+        _wait_for(lambda: self.status_path.exists(), 5.0)
+
+    def status(self) -> dict:
+        return json.loads(self.status_path.read_text())
+
+    def stop(self):
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGTERM)
+            try:
+                self.process.wait(5.0)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+
+
+def _wait_for(condition, timeout_s, period_s=0.01):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(period_s)
+    raise AssertionError(f"condition not met within {timeout_s} s")
+
+
+@pytest.fixture
+def processes():
+    started = []
+    yield started
+    for p in started:
+        if isinstance(p, Emulator):
+            p.stop()
+        elif p.poll() is None:
+            p.kill()
+            p.wait()
+
+
+def _emulator(processes, tmp_path, *args) -> Emulator:
+    emulator = Emulator(tmp_path, *args)
+    processes.append(emulator)
+    return emulator
+
+
+def _run(processes, emulator, scenario, out, *extra):
+    process = subprocess.Popen(TWOSR + ["run", str(scenario), "--port", emulator.pty, "--mocap",
+                                        f"natnet://{emulator.natnet}", "--out", str(out), *extra],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    processes.append(process)
+    return process
+
+
+BENT = [0.05, -0.02, 0.3, 8.0, -5.0]
+
+
+def test_the_natnet_client_sees_the_emulated_robot_and_object(processes, tmp_path):
+    scenario = _write(tmp_path / "s.yaml", f"""
+name: bench
+initial_configuration: {BENT}
+goal: {{configuration: {BENT}}}
+manipulandum: {{outline: [[-0.02, -0.02], [0.02, -0.02], [0.02, 0.02], [-0.02, 0.02]], pose: [0.3, 0.1, 0.7]}}
+""")
+    emulator = _emulator(processes, tmp_path, "--scenario", str(scenario))
+    params = Params()
+    with NatNetMarkerSource.from_url(f"natnet://{emulator.natnet}", params.hardware) as source:
+        _wait_for(lambda: source.frames_received > 60, 5.0)
+        markers = source.poll()
+        assert markers.shape == (params.hardware.natnet_bridge_markers, 3)
+        q = estimate_configuration(markers, params.hardware)
+        truth = np.array(emulator.status()["configuration"])
+        # Tolerances of the 6-marker spline estimate (mocap module docstring, 13 1/m jump).
+        assert np.abs(q[:2] - truth[:2]).max() < 1e-3
+        assert abs(wrap_angle(q[2] - truth[2])) < 0.05
+        assert np.abs(q[3:] - truth[3:]).max() < 1.0
+        np.testing.assert_allclose(source.object_pose(), [0.3, 0.1, 0.7], atol=1e-5)
+        assert source.frame_rate_hz > 30.0          # Motive's default is 120 Hz
+        assert source.age_s() < 0.5
+        assert source.frames_incomplete == 0
+        assert source.poll() is None or source.poll() is None   # only new frames are returned
+
+
+def _pose_scenario(tmp_path, goal, duration_s=30.0):
+    return _write(tmp_path / "pose.yaml", f"""
+name: bench_pose
+initial_configuration: [0.0, 0.0, 0.0, 0.0, 0.0]
+goal: {{configuration: {goal}}}
+duration_s: {duration_s}
+""")
+
+
+@pytest.mark.parametrize("framing", [pytest.param("legacy", marks=pytest.mark.slow), "checked"])
+def test_twosr_run_drives_a_pose_target_to_the_goal_through_the_pty_and_natnet(processes, tmp_path, framing):
+    goal = [0.15, 0.05, 0.4, 0.0, 0.0]
+    emulator = _emulator(processes, tmp_path, "--noise", "mocap=0.0005,slip=0.05,seed=3")
+    run = _run(processes, emulator, _pose_scenario(tmp_path, goal), tmp_path / "out",
+               "--framing", framing, "--arm")
+    stdout, stderr = run.communicate(timeout=60)
+    assert run.returncode == 0, stderr
+    truth = np.array(emulator.status()["configuration"])
+    control = Params().control
+    # The emulator's own integration, not the host's estimate, is at the goal.
+    assert np.hypot(*(truth[:2] - goal[:2])) < 2 * control.position_tolerance_m
+    assert abs(wrap_angle(truth[2] - goal[2])) < 2 * control.angle_tolerance_rad
+    assert emulator.status()["wheel_speeds_rad_s"] == [0.0] * 4      # stop frame last
+    assert emulator.status()["framing"] == framing
+    log = (tmp_path / "out" / "log.csv").read_text().splitlines()
+    assert len(log) > 10 and log[0].startswith("time,")
+    assert "goal_reached" in (tmp_path / "out" / "summary.md").read_text()
+
+
+def test_twosr_run_without_arm_does_not_move_the_robot(processes, tmp_path):
+    emulator = _emulator(processes, tmp_path)
+    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.15, 0.0, 0.0, 0.0, 0.0]),
+               tmp_path / "out", "--framing", "checked")
+    _, stderr = run.communicate(timeout=30)
+    assert run.returncode == 2 and "--arm" in stderr
+    status = emulator.status()
+    assert status["wheel_speeds_rad_s"] == [0.0] * 4 and not status["armed"]
+    assert status["configuration"] == [0.0] * 5
+
+
+def _wait_driving(emulator):
+    _wait_for(lambda: max(abs(w) for w in emulator.status()["wheel_speeds_rad_s"]) > 0.5, 30.0)
+
+
+def test_sigkill_of_the_host_stops_wheels_and_heaters_within_the_watchdog(processes, tmp_path):
+    params = Params()
+    emulator = _emulator(processes, tmp_path)
+    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.5, 0.3, 0.0, 0.0, 0.0]),
+               tmp_path / "out", "--framing", "checked", "--arm")
+    _wait_driving(emulator)
+    run.send_signal(signal.SIGKILL)
+    killed_at = time.monotonic()
+    run.wait()
+    _wait_for(lambda: emulator.status()["watchdog_tripped_s"] is not None, 2.0)
+    status = emulator.status()
+    assert status["wheel_speeds_rad_s"] == [0.0] * 4 and status["heaters_on"] == [False, False]
+    assert not status["armed"]
+    hw = params.hardware
+    assert status["watchdog_tripped_s"] - killed_at <= hw.watchdog_timeout_s + hw.control_period_s
+    # It stays stopped: no arm frame comes.
+    time.sleep(0.3)
+    assert emulator.status()["wheel_speeds_rad_s"] == [0.0] * 4
+
+
+@pytest.mark.slow
+def test_with_the_legacy_framing_a_killed_host_leaves_the_robot_driving(processes, tmp_path):
+    # What the README warns about: the public firmware has no watchdog.
+    emulator = _emulator(processes, tmp_path)
+    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.5, 0.3, 0.0, 0.0, 0.0]),
+               tmp_path / "out", "--framing", "legacy", "--arm")
+    _wait_driving(emulator)
+    run.send_signal(signal.SIGKILL)
+    run.wait()
+    time.sleep(0.5)
+    assert max(abs(w) for w in emulator.status()["wheel_speeds_rad_s"]) > 0.5
+
+
+def test_unplugging_the_serial_link_latches_a_fault_and_keeps_the_log(processes, tmp_path):
+    emulator = _emulator(processes, tmp_path)
+    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.5, 0.3, 0.0, 0.0, 0.0]),
+               tmp_path / "out", "--framing", "checked", "--arm")
+    _wait_driving(emulator)
+    time.sleep(1.2)                                   # one incremental flush at least
+    emulator.process.send_signal(signal.SIGUSR1)      # the pty closes
+    stdout, stderr = run.communicate(timeout=30)
+    assert run.returncode == 4
+    assert "LINK_LOST" in stdout
+    assert "stop frame" in stderr                     # attempted, and failed: the cable is gone
+    summary = (tmp_path / "out" / "summary.md").read_text()
+    assert "LINK_LOST" in summary and "hardware_fault" in summary
+    rows = (tmp_path / "out" / "log.csv").read_text().splitlines()
+    assert len(rows) > 20
