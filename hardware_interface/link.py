@@ -13,13 +13,18 @@ line between a host end and a robot end, all in process.
 
 from __future__ import annotations
 
-from typing import Sequence
+import time
+from typing import Callable, Sequence
 
 import serial
 
 from twosr_drake.hardware_interface.protocol import (CheckedFraming, LegacyFraming, LUCommand,
                                                      TemperatureReading, make_framing)
 from twosr_drake.params import Params
+
+
+TELEMETRY_WAIT_STEP_S = 0.01
+"""Polling step of LULink.wait_for_telemetry (the LUs report every 0.1 s)."""
 
 
 class LinkError(RuntimeError):
@@ -42,6 +47,7 @@ class LULink:
         self._framing = framing
         self._clip = wheel_speed_clip_rad_s
         self._decoder = framing.telemetry_decoder()
+        self._pending: list[TemperatureReading] = []
 
     @classmethod
     def open(cls, params: Params) -> "LULink":
@@ -95,7 +101,21 @@ class LULink:
             data = self._port.read(max(self._port.in_waiting, 1))
         except (serial.SerialException, OSError) as e:
             raise LinkError(f"read failed: {e}") from e
-        return self._decoder.feed(data)
+        readings, self._pending = self._pending + self._decoder.feed(data), []
+        return readings
+
+    def wait_for_telemetry(self, timeout_s: float, clock: Callable[[], float] = time.monotonic) -> bool:
+        """Wait (at most timeout_s) until both segments have reported a temperature; the
+        readings stay for the next poll(). Call it before a run starts, so the controller's
+        first reading is the robot's and not a stand-in. True once both arrived."""
+        deadline = clock() + timeout_s
+        while True:
+            self._pending = self.poll()      # everything so far, kept for the next poll
+            if {r.segment for r in self._pending} == {1, 2}:
+                return True
+            if clock() > deadline:
+                return False
+            time.sleep(TELEMETRY_WAIT_STEP_S)
 
     def close(self) -> None:
         self._port.close()

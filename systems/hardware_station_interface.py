@@ -116,7 +116,23 @@ class LUHardwareInterface(LeafSystem):
 
     def _start_watchdogs(self, context, state):
         # Every input gets a full timeout from the start of the run to arrive the first time.
-        state.get_mutable_discrete_state(self._seen_index).SetFromVector(np.full(3, self._clock()))
+        now = self._clock()
+        seen = np.full(3, now)
+        received = np.zeros(3)
+        temperatures = context.get_discrete_state(self._temperature_index).CopyToVector()
+        # Readings already there (LULink.wait_for_telemetry) are the outputs from t = 0, so
+        # the stiffness FSM's thermal monitor starts on the robot's temperature, not on the
+        # ambient stand-in. A failing port is left to the first update to latch.
+        try:
+            for reading in self._link.poll():
+                temperatures[reading.segment - 1] = reading.degC
+                received[reading.segment - 1] = 1.0
+        except LinkError:
+            pass
+        discrete = state.get_mutable_discrete_state()
+        discrete.get_mutable_vector(self._seen_index).SetFromVector(seen)
+        discrete.get_mutable_vector(self._received_index).SetFromVector(received)
+        discrete.get_mutable_vector(self._temperature_index).SetFromVector(temperatures)
         return EventStatus.Succeeded()
 
     def _step(self, context, state):

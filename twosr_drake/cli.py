@@ -204,6 +204,10 @@ def _run_hardware(args) -> int:
         if not args.arm:
             # Stop frames only: the robot is left exactly as it is, stopped.
             link.send(LULink.stop_command(hw.agent_id))
+            link_ok = link.wait_for_telemetry(hw.link_timeout_s)
+            print(f"link {args.port}: {'temperatures arriving' if link_ok else 'NO temperatures'}; "
+                  f"mocap {args.mocap}: {source.frame_rate_hz:.0f} Hz, "
+                  f"{source.frames_received} frames, {source.frames_incomplete} incomplete")
             print("twosr run: not armed: the robot will not move; check the setup, then pass --arm",
                   file=sys.stderr)
             return 2
@@ -212,9 +216,16 @@ def _run_hardware(args) -> int:
             from twosr_drake.planning import plan_vmmp
 
             plan = plan_vmmp(scenario, params=scenario.params)
-        link.arm(hw.agent_id)
         station = MakeRobotStation(scenario, hardware=True, link=link, marker_source=source)
         diagram = make_simulation_diagram(scenario, station=station, plan=plan)
+        # A stop frame first (it also tells a checked LU which framing to report in), the
+        # robot's first temperatures, then the arm frame right before the first command: the
+        # firmware watchdog counts from the arm frame.
+        link.send(LULink.stop_command(hw.agent_id))
+        if not link.wait_for_telemetry(hw.link_timeout_s):
+            raise ConfigError("--port", f"no temperatures from both LUs on {args.port} within "
+                              f"{hw.link_timeout_s} s (robot off, wrong port or framing?)")
+        link.arm(hw.agent_id)
         stop = {"requested": False}
 
         def request_stop(_signum, _frame):

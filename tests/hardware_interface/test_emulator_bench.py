@@ -215,3 +215,30 @@ def test_unplugging_the_serial_link_latches_a_fault_and_keeps_the_log(processes,
     assert "LINK_LOST" in summary and "hardware_fault" in summary
     rows = (tmp_path / "out" / "log.csv").read_text().splitlines()
     assert len(rows) > 20
+
+
+@pytest.mark.slow
+def test_twosr_run_drives_a_reshape_target_to_the_goal_in_real_time(processes, tmp_path):
+    # Melting from 56 degC takes ~10 s, solidifying back to 53 degC ~50 s: about a minute of
+    # wall clock. The emulator starts warm from the scenario's initial temperatures.
+    goal = [0.0, 0.0, 0.0, 8.0, 0.0]
+    scenario = _write(tmp_path / "reshape.yaml", f"""
+name: bench_reshape
+initial_configuration: [0.0, 0.0, 0.0, 0.0, 0.0]
+initial_temperatures_degC: [56.0, 56.0]
+goal: {{configuration: {goal}}}
+duration_s: 150.0
+""")
+    emulator = _emulator(processes, tmp_path, "--scenario", str(scenario))
+    run = _run(processes, emulator, scenario, tmp_path / "out", "--framing", "checked", "--arm")
+    stdout, stderr = run.communicate(timeout=200)
+    assert run.returncode == 0, stderr
+    status = emulator.status()
+    truth = np.array(status["configuration"])
+    control = Params().control
+    # Judged on the emulator's integration: segment 1 bent to the target and rigid again.
+    assert abs(truth[3] - goal[3]) < 2 * control.shape_tolerance_per_m
+    assert abs(truth[4]) < control.shape_tolerance_per_m
+    assert status["stiffness"] == [0.0, 0.0]
+    assert np.hypot(*truth[:2]) < 2 * control.position_tolerance_m
+    assert "goal_reached" in (tmp_path / "out" / "summary.md").read_text()

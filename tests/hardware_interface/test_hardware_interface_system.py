@@ -383,3 +383,22 @@ def test_an_exception_inside_the_update_latches_update_failed_and_stops(caplog):
     assert "IndexError" in rig.system.GetFaultReason(rig.context)
     _assert_safe(rig, corrupt.sent[-1])
     assert any("UPDATE_FAILED" in r.getMessage() for r in caplog.records)
+
+
+def test_readings_waiting_before_the_start_are_the_outputs_from_t0():
+    # twosr run waits for telemetry before Initialize, so the FSM's thermal monitor starts on
+    # the robot's temperature and not on the ambient stand-in.
+    params = Params()
+    host, robot = loopback_pair()
+    link = LULink(host, make_framing("legacy"), wheel_speed_clip_rad_s=params.robot.wheel_speed_clip_rad_s)
+    lu = FakeLU(robot, make_framing("legacy"), temperatures_degC=(56.5, 54.0))
+    assert not link.wait_for_telemetry(0.05)          # nothing sent yet
+    lu.step()
+    assert link.wait_for_telemetry(0.5)
+    system = LUHardwareInterface(params, link, ReplayMarkerSource([]), clock=lambda: 0.0)
+    context = system.CreateDefaultContext()
+    system.GetInputPort("velocity_command").FixValue(context, U)
+    system.GetInputPort("heater_duty").FixValue(context, [0.0, 0.0])
+    simulator = Simulator(system, context)
+    simulator.Initialize()
+    np.testing.assert_allclose(system.GetOutputPort("sensor_temperature").Eval(context), [56.5, 54.0])
