@@ -6,6 +6,7 @@ import numpy as np
 from pydrake.systems.framework import EventStatus, LeafSystem
 
 from twosr_drake.noise import NoiseParams
+from twosr_drake.systems.lifetime import weak_callback
 
 
 class MocapSensor(LeafSystem):
@@ -30,6 +31,9 @@ class MocapSensor(LeafSystem):
         period_s: the control period.
     """
 
+    # No instance __dict__ of its own (the base's is used): see systems/lifetime.py.
+    __slots__ = ()
+
     def __init__(self, noise: NoiseParams, period_s: float):
         super().__init__()
         r = noise.resolved()
@@ -43,8 +47,8 @@ class MocapSensor(LeafSystem):
         self._measured_index = self.DeclareDiscreteState(5)
         self.DeclareStateOutputPort("measured_configuration", self._measured_index)
         offset = (period_s - r.latency_s) % period_s
-        self.DeclarePeriodicDiscreteUpdateEvent(period_s, offset, self._sample)
-        self.DeclareInitializationDiscreteUpdateEvent(self._first_sample)
+        self.DeclarePeriodicDiscreteUpdateEvent(period_s, offset, weak_callback(self._sample))
+        self.DeclareInitializationDiscreteUpdateEvent(weak_callback(self._first_sample))
 
     def _estimate(self, context) -> np.ndarray:
         return self._q_port.Eval(context) + self._std * self._normal_port.Eval(context)

@@ -3,119 +3,137 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import (BasicVector, EventStatus, LeafSystem,
-                                       UnrestrictedUpdateEvent, WitnessFunctionDirection)
+from pydrake.systems.framework import (BasicVector_, EventStatus, LeafSystem_,
+                                       UnrestrictedUpdateEvent_, WitnessFunctionDirection)
+from pydrake.systems.scalar_conversion import TemplateSystem
 
 from twosr_drake import thermal
 from twosr_drake.params import ThermalParams
+from twosr_drake.scalars import float_value
 from twosr_drake.systems.lifetime import weak_callback
 
 
-class ThermalBridge(LeafSystem):
-    """The physical thermal state of the variable-stiffness bridge (model: twosr_drake.thermal).
+@TemplateSystem.define("ThermalBridge_")
+def ThermalBridge_(T):
 
-    Input ports:
-        heater_duty (2): PWM duty of each segment's heater, 0..1 (clipped).
-    Output ports:
-        sensor_temperature (2): what each NTC thermistor reads (degC), lagging the alloy.
-        alloy_temperature (2): temperature of each heated node (degC).
-        liquid_fraction (2): fraction of each segment's alloy that is liquid, 0..1.
-        stiffness (2): physical phase, 1 where the alloy is molten enough to bend, else 0.
-            This is the truth the plant's ``stiffness`` input takes.
+    class Impl(LeafSystem_[T]):
+        """The physical thermal state of the variable-stiffness bridge (model: twosr_drake.thermal).
 
-    Continuous state: [e1, e2, T_s1, T_s2], the enthalpies of the heated nodes (J, from solid
-    alloy at the melting point) and the thermistor temperatures. Discrete state: the phase.
-    Witness functions locate the instant the liquid fraction crosses its threshold, so the
-    phase flips at that instant and not at the next step. Every output depends on state only.
-    """
+        Input ports:
+            heater_duty (2): PWM duty of each segment's heater, 0..1 (clipped).
+        Output ports:
+            sensor_temperature (2): what each NTC thermistor reads (degC), lagging the alloy.
+            alloy_temperature (2): temperature of each heated node (degC).
+            liquid_fraction (2): fraction of each segment's alloy that is liquid, 0..1.
+            stiffness (2): physical phase, 1 where the alloy is molten enough to bend, else 0.
+                This is the truth the plant's ``stiffness`` input takes.
 
-    # No instance __dict__ of its own (the base's is used): see systems/lifetime.py.
-    __slots__ = ()
+        Continuous state: [e1, e2, T_s1, T_s2], the enthalpies of the heated nodes (J, from solid
+        alloy at the melting point) and the thermistor temperatures. Discrete state: the phase.
+        Witness functions locate the instant the liquid fraction crosses its threshold, so the
+        phase flips at that instant and not at the next step. Every output depends on state only.
 
-    def __init__(self, params: ThermalParams | None = None):
-        super().__init__()
-        self._params = params if params is not None else ThermalParams()
-        ambient = self._params.ambient_degC
-        x0 = [thermal.enthalpy_J(seg, self._params, ambient) for seg in self._params.segments]
-        self.DeclareContinuousState(BasicVector(x0 + [ambient, ambient]))
-        self._phase_index = self.DeclareDiscreteState(2)
-        self._duty_port = self.DeclareVectorInputPort("heater_duty", 2)
-        state_only = {self.xc_ticket()}
-        self.DeclareVectorOutputPort("sensor_temperature", 2, weak_callback(self._calc_sensor),
-                                     prerequisites_of_calc=state_only)
-        self.DeclareVectorOutputPort("alloy_temperature", 2, weak_callback(self._calc_alloy),
-                                     prerequisites_of_calc=state_only)
-        self.DeclareVectorOutputPort("liquid_fraction", 2,
-                                     weak_callback(self._calc_liquid_fraction),
-                                     prerequisites_of_calc=state_only)
-        self.DeclareStateOutputPort("stiffness", self._phase_index)
-        direction = WitnessFunctionDirection.kPositiveThenNonPositive
-        self._melt_witnesses = [
-            self.MakeWitnessFunction(f"segment{i + 1}_turns_flexible", direction,
-                                     weak_callback(self._enthalpy_below_flexible, i),
-                                     UnrestrictedUpdateEvent(weak_callback(self._flip, i, 1.0)))
-            for i in (0, 1)]
-        self._freeze_witnesses = [
-            self.MakeWitnessFunction(f"segment{i + 1}_turns_rigid", direction,
-                                     weak_callback(self._enthalpy_above_rigid, i),
-                                     UnrestrictedUpdateEvent(weak_callback(self._flip, i, 0.0)))
-            for i in (0, 1)]
-
-    def set_temperatures(self, context, degC) -> None:
-        """Start both nodes of each segment at a temperature, in equilibrium.
-
-        The phase is made consistent: solid at or below the melting point, liquid above.
-
-        Args:
-            context: this system's context.
-            degC: one temperature for both segments, or one per segment.
+        Scalar types: float, AutoDiffXd (``ToAutoDiffXd()``: ``Linearize`` and
+        ``FirstOrderTaylorApproximation`` of the heat balance) and Expression (``ToSymbolic()``).
         """
-        temperatures = np.broadcast_to(np.asarray(degC, dtype=float), (2,))
-        enthalpies = [thermal.enthalpy_J(seg, self._params, t)
-                      for seg, t in zip(self._params.segments, temperatures)]
-        context.SetContinuousState(np.concatenate([enthalpies, temperatures]))
-        phase = [1.0 if thermal.liquid_fraction(seg, e) >= self._params.flexible_liquid_fraction
-                 else 0.0 for seg, e in zip(self._params.segments, enthalpies)]
-        context.SetDiscreteState(self._phase_index, phase)
 
-    def DoCalcTimeDerivatives(self, context, derivatives):
-        x = context.get_continuous_state_vector().CopyToVector()
-        duty = self._duty_port.Eval(context)
-        rates = [thermal.time_derivatives(seg, self._params, x[i], x[2 + i], duty[i])
-                 for i, seg in enumerate(self._params.segments)]
-        derivatives.get_mutable_vector().SetFromVector(
-            [rates[0][0], rates[1][0], rates[0][1], rates[1][1]])
+        # No instance __dict__ of its own (the base's is used): see systems/lifetime.py.
+        __slots__ = ()
 
-    def DoGetWitnessFunctions(self, context):
-        # Only the crossing that would change the current phase is watched.
-        phase = context.get_discrete_state(self._phase_index).get_value()
-        return [self._freeze_witnesses[i] if phase[i] > 0.5 else self._melt_witnesses[i]
+        def _construct(self, params: ThermalParams | None = None, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self._params = params if params is not None else ThermalParams()
+            ambient = self._params.ambient_degC
+            x0 = [thermal.enthalpy_J(seg, self._params, ambient) for seg in self._params.segments]
+            self.DeclareContinuousState(
+                BasicVector_[T](np.array([T(v) for v in x0 + [ambient, ambient]])))
+            self._phase_index = self.DeclareDiscreteState(2)
+            self._duty_port = self.DeclareVectorInputPort("heater_duty", 2)
+            state_only = {self.xc_ticket()}
+            self.DeclareVectorOutputPort("sensor_temperature", 2, weak_callback(self._calc_sensor),
+                                         prerequisites_of_calc=state_only)
+            self.DeclareVectorOutputPort("alloy_temperature", 2, weak_callback(self._calc_alloy),
+                                         prerequisites_of_calc=state_only)
+            self.DeclareVectorOutputPort("liquid_fraction", 2,
+                                         weak_callback(self._calc_liquid_fraction),
+                                         prerequisites_of_calc=state_only)
+            self.DeclareStateOutputPort("stiffness", self._phase_index)
+            direction = WitnessFunctionDirection.kPositiveThenNonPositive
+            self._melt_witnesses = [
+                self.MakeWitnessFunction(f"segment{i + 1}_turns_flexible", direction,
+                                         weak_callback(self._enthalpy_below_flexible, i),
+                                         UnrestrictedUpdateEvent_[T](weak_callback(self._flip, i, 1.0)))
+                for i in (0, 1)]
+            self._freeze_witnesses = [
+                self.MakeWitnessFunction(f"segment{i + 1}_turns_rigid", direction,
+                                         weak_callback(self._enthalpy_above_rigid, i),
+                                         UnrestrictedUpdateEvent_[T](weak_callback(self._flip, i, 0.0)))
                 for i in (0, 1)]
 
-    def _enthalpy(self, context, i: int) -> float:
-        return context.get_continuous_state_vector().GetAtIndex(i)
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other._params, converter=converter)
 
-    def _enthalpy_below_flexible(self, context, i: int) -> float:
-        seg = self._params.segments[i]
-        return thermal.flexible_enthalpy_J(seg, self._params) - self._enthalpy(context, i)
+        def set_temperatures(self, context, degC) -> None:
+            """Start both nodes of each segment at a temperature, in equilibrium.
 
-    def _enthalpy_above_rigid(self, context, i: int) -> float:
-        seg = self._params.segments[i]
-        return self._enthalpy(context, i) - thermal.rigid_enthalpy_J(seg, self._params)
+            The phase is made consistent: solid at or below the melting point, liquid above.
 
-    def _flip(self, context, event, state, i: int, phase: float):
-        state.get_mutable_discrete_state(self._phase_index).SetAtIndex(i, phase)
-        return EventStatus.Succeeded()
+            Args:
+                context: this system's context.
+                degC: one temperature for both segments, or one per segment.
+            """
+            temperatures = np.broadcast_to(np.asarray(degC, dtype=float), (2,))
+            enthalpies = [thermal.enthalpy_J(seg, self._params, t)
+                          for seg, t in zip(self._params.segments, temperatures)]
+            context.SetContinuousState(np.concatenate([enthalpies, temperatures]))
+            phase = [1.0 if thermal.liquid_fraction(seg, e) >= self._params.flexible_liquid_fraction
+                     else 0.0 for seg, e in zip(self._params.segments, enthalpies)]
+            context.SetDiscreteState(self._phase_index, phase)
 
-    def _calc_sensor(self, context, output):
-        output.SetFromVector(context.get_continuous_state_vector().CopyToVector()[2:])
+        def DoCalcTimeDerivatives(self, context, derivatives):
+            x = context.get_continuous_state_vector().CopyToVector()
+            duty = self._duty_port.Eval(context)
+            rates = [thermal.time_derivatives(seg, self._params, x[i], x[2 + i], duty[i])
+                     for i, seg in enumerate(self._params.segments)]
+            derivatives.get_mutable_vector().SetFromVector(
+                np.array([rates[0][0], rates[1][0], rates[0][1], rates[1][1]]))
 
-    def _calc_alloy(self, context, output):
-        x = context.get_continuous_state_vector().CopyToVector()
-        output.SetFromVector([thermal.alloy_temperature_degC(seg, self._params, x[i])
-                              for i, seg in enumerate(self._params.segments)])
+        def DoGetWitnessFunctions(self, context):
+            # Only the crossing that would change the current phase is watched.
+            phase = context.get_discrete_state(self._phase_index).get_value()
+            return [self._freeze_witnesses[i] if float_value(phase[i]) > 0.5 else self._melt_witnesses[i]
+                    for i in (0, 1)]
 
-    def _calc_liquid_fraction(self, context, output):
-        x = context.get_continuous_state_vector().CopyToVector()
-        output.SetFromVector([thermal.liquid_fraction(seg, x[i])
-                              for i, seg in enumerate(self._params.segments)])
+        def _enthalpy(self, context, i: int) -> float:
+            return context.get_continuous_state_vector().GetAtIndex(i)
+
+        def _enthalpy_below_flexible(self, context, i: int) -> float:
+            seg = self._params.segments[i]
+            return thermal.flexible_enthalpy_J(seg, self._params) - self._enthalpy(context, i)
+
+        def _enthalpy_above_rigid(self, context, i: int) -> float:
+            seg = self._params.segments[i]
+            return self._enthalpy(context, i) - thermal.rigid_enthalpy_J(seg, self._params)
+
+        def _flip(self, context, event, state, i: int, phase: float):
+            state.get_mutable_discrete_state(self._phase_index).SetAtIndex(i, T(phase))
+            return EventStatus.Succeeded()
+
+        def _calc_sensor(self, context, output):
+            output.SetFromVector(context.get_continuous_state_vector().CopyToVector()[2:])
+
+        def _calc_alloy(self, context, output):
+            x = context.get_continuous_state_vector().CopyToVector()
+            output.SetFromVector(np.array([thermal.alloy_temperature_degC(seg, self._params, x[i])
+                                           for i, seg in enumerate(self._params.segments)]))
+
+        def _calc_liquid_fraction(self, context, output):
+            x = context.get_continuous_state_vector().CopyToVector()
+            output.SetFromVector(np.array([thermal.liquid_fraction(seg, x[i])
+                                           for i, seg in enumerate(self._params.segments)]))
+
+    return Impl
+
+
+ThermalBridge = ThermalBridge_[None]
+"""The float bridge (``ThermalBridge_[float]``); ``ToAutoDiffXd()`` and ``ToSymbolic()`` convert it."""

@@ -20,18 +20,80 @@ orientations theta -+ kappa_i L are right and are what is used.)
 
 Wheel speeds come from the velocity of each wheel's contact point under q_dot (exact geometry),
 projected on its drive direction: no fixed 20 % ratio for the second wheel.
+
+Scalar types: ``jacobian``, ``wheel_map``, ``wheel_velocities`` and ``applied_command`` work on
+float arrays and on dtype=object arrays of Drake's ``AutoDiffXd`` or ``symbolic.Expression``
+(so the plant converts with ``ToAutoDiffXd()`` / ``ToSymbolic()``, and ``Linearize`` and the
+nonlinear MPC use the same J). Float input takes the exact arc functions of
+``twosr_drake.geometry``; the other types take their Taylor polynomials (``_ARC_TERMS`` terms,
+error below 1e-12 for |phi| <= pi/2, the chain's bending limit), which are smooth and need no
+branch at phi = 0; the chain-stop test of ``applied_command`` becomes ``if_then_else``.
 """
 
 from __future__ import annotations
 
 import enum
+import math
 from typing import Sequence
 
 import numpy as np
 
 from twosr_drake.geometry import (SIGMA, arc_c, arc_c_prime, arc_s, arc_s_prime, normal,
-                                  rot, segment_end, tangent)
+                                  rot, tangent)
 from twosr_drake.params import RobotParams
+
+_ARC_TERMS = 9
+"""Terms of the arc-function polynomials for non-float scalars (error < 1e-12 at |phi| <= pi/2)."""
+
+
+def _as_array(q) -> np.ndarray:
+    """q as a float array, or as the object array of AutoDiffXd / Expression it is."""
+    q = np.asarray(q)
+    if q.dtype != object:
+        return q.astype(float)
+    from pydrake.symbolic import Expression, Variable
+
+    # Variables (e.g. MathematicalProgram decision variables) become Expressions.
+    return np.array([Expression(v) if isinstance(v, Variable) else v for v in q.flat],
+                    dtype=object).reshape(q.shape)
+
+
+def _is_symbolic(values: np.ndarray) -> bool:
+    if values.dtype != object:
+        return False
+    from pydrake.symbolic import Expression
+
+    return any(isinstance(v, Expression) for v in values.flat)
+
+
+def _zeros(shape, like: np.ndarray) -> np.ndarray:
+    return np.zeros(shape) if like.dtype != object else np.full(shape, 0.0, dtype=object)
+
+
+def _horner(coefficients, x):
+    """sum_n coefficients[n] x^n by Horner's rule (few operations on an Expression)."""
+    total = coefficients[-1]
+    for c in reversed(coefficients[:-1]):
+        total = total * x + c
+    return total
+
+
+_F = math.factorial
+_S_COEFFS = [(-1) ** n / _F(2 * n + 1) for n in range(_ARC_TERMS)]
+_C_COEFFS = [(-1) ** n / _F(2 * n + 2) for n in range(_ARC_TERMS)]
+_S_PRIME_COEFFS = [(-1) ** n * 2 * n / _F(2 * n + 1) for n in range(1, _ARC_TERMS)]
+_C_PRIME_COEFFS = [(-1) ** n * (2 * n + 1) / _F(2 * n + 2) for n in range(_ARC_TERMS)]
+
+
+def _arc_functions(phi, exact: bool):
+    """S, C, S', C' of ``twosr_drake.geometry`` at phi; their Taylor polynomials in phi^2
+    (S = sum (-1)^n phi^2n / (2n+1)!, C = phi sum (-1)^n phi^2n / (2n+2)!, and their
+    derivatives) when not ``exact``."""
+    if exact:
+        return arc_s(phi), arc_c(phi), arc_s_prime(phi), arc_c_prime(phi)
+    p2 = phi * phi
+    return (_horner(_S_COEFFS, p2), phi * _horner(_C_COEFFS, p2),
+            phi * _horner(_S_PRIME_COEFFS, p2), _horner(_C_PRIME_COEFFS, p2))
 
 
 class StiffnessMode(enum.IntEnum):
@@ -87,8 +149,9 @@ def _head_fixed_column(q, kappa1_rate: float, params: RobotParams) -> np.ndarray
     length = params.segment_length_m
     phi = q[3] * length
     alpha = q[2] - phi
-    col = np.zeros(5)
-    col[:2] = length**2 * rot(alpha) @ np.array([arc_s_prime(phi), arc_c_prime(phi)]) * kappa1_rate
+    _, _, s_prime, c_prime = _arc_functions(phi, q.dtype != object)
+    col = _zeros(5, q)
+    col[:2] = length**2 * rot(alpha) @ np.array([s_prime, c_prime]) * kappa1_rate
     col[2] = length * kappa1_rate
     col[3] = kappa1_rate
     return col
@@ -99,8 +162,9 @@ def _tail_fixed_column(q, kappa2_rate: float, params: RobotParams) -> np.ndarray
     length = params.segment_length_m
     phi = q[4] * length
     beta = q[2] + phi
-    col = np.zeros(5)
-    col[:2] = -length**2 * rot(beta) @ np.array([arc_s_prime(phi), -arc_c_prime(phi)]) * kappa2_rate
+    _, _, s_prime, c_prime = _arc_functions(phi, q.dtype != object)
+    col = _zeros(5, q)
+    col[:2] = -length**2 * rot(beta) @ np.array([s_prime, -c_prime]) * kappa2_rate
     col[2] = -length * kappa2_rate
     col[4] = kappa2_rate
     return col
@@ -115,10 +179,10 @@ def jacobian(q: Sequence[float], s, params: RobotParams | None = None) -> np.nda
         params: robot parameters.
     """
     params = params if params is not None else RobotParams()
-    q = np.asarray(q, dtype=float)
+    q = _as_array(q)
     mode = StiffnessMode.from_stiffness(s)
     k1, k2 = q[3], q[4]
-    jac = np.zeros((5, 5))
+    jac = _zeros((5, 5), q)
     if mode == StiffnessMode.RIGID:
         # eq. 1: body-frame twist rotated into the world; curvatures frozen.
         jac[:2, :2] = rot(q[2])
@@ -144,19 +208,20 @@ def jacobian(q: Sequence[float], s, params: RobotParams | None = None) -> np.nda
 def wheel_point_jacobian(q: Sequence[float], params: RobotParams | None = None) -> np.ndarray:
     """d(wheel contact points)/dq, shape (4, 2, 5), for [head w1, head w2, tail w1, tail w2]."""
     params = params if params is not None else RobotParams()
-    q = np.asarray(q, dtype=float)
+    q = _as_array(q)
     length, c_len, half_a = params.segment_length_m, params.connector_length_m, params.lu_side_m / 2
     wheels_local = [params.head_wheels_m, params.tail_wheels_m]
-    jac = np.zeros((4, 2, 5))
+    jac = _zeros((4, 2, 5), q)
     for j in (1, 2):
         sigma = SIGMA[j - 1]
         phi = sigma * q[2 + j] * length
-        _, heading = segment_end(q, j, params)
+        s_arc, c_arc, s_prime, c_prime = _arc_functions(phi, q.dtype != object)
+        heading = _end_heading(q, j, params)
         # d(segment end)/dq
-        d_end = np.zeros((2, 5))
+        d_end = _zeros((2, 5), q)
         d_end[:, :2] = np.eye(2)
-        d_end[:, 2] = rot(q[2] + np.pi / 2) @ (sigma * length * np.array([arc_s(phi), arc_c(phi)]))
-        d_end[:, 2 + j] = rot(q[2]) @ (length**2 * np.array([arc_s_prime(phi), arc_c_prime(phi)]))
+        d_end[:, 2] = rot(q[2] + np.pi / 2) @ (sigma * length * np.array([s_arc, c_arc]))
+        d_end[:, 2 + j] = rot(q[2]) @ (length**2 * np.array([s_prime, c_prime]))
         d_heading = np.zeros(5)
         d_heading[2] = 1.0
         d_heading[2 + j] = sigma * length
@@ -169,11 +234,16 @@ def wheel_point_jacobian(q: Sequence[float], params: RobotParams | None = None) 
     return jac
 
 
+def _end_heading(q, segment: int, params: RobotParams):
+    """theta_jE = theta + sigma_j kappa_j L, the heading of segment j's end (and its LU)."""
+    return q[2] + SIGMA[segment - 1] * q[2 + segment] * params.segment_length_m
+
+
 def wheel_drive_directions(q: Sequence[float], params: RobotParams | None = None) -> np.ndarray:
     """Unit drive directions of the four wheels in the world (4x2)."""
     params = params if params is not None else RobotParams()
-    q = np.asarray(q, dtype=float)
-    headings = [segment_end(q, j, params)[1] for j in (1, 2)]
+    q = _as_array(q)
+    headings = [_end_heading(q, j, params) for j in (1, 2)]
     angles = [headings[i // 2] + params.drive_angle_offsets_rad[i] for i in range(4)]
     return np.array([tangent(a) for a in angles])
 
@@ -195,27 +265,42 @@ def wheel_map(q: Sequence[float], s, params: RobotParams | None = None, *,
 def wheel_velocities(q: Sequence[float], s, u: Sequence[float],
                      params: RobotParams | None = None) -> np.ndarray:
     """Wheel angular velocities [head w1, head w2, tail w1, tail w2] (rad/s) for command u."""
-    return wheel_map(q, s, params) @ np.asarray(u, dtype=float)
+    u = _as_array(u)
+    return wheel_map(q, s, params) @ u
 
 
 def applied_command(q: Sequence[float], s, u: Sequence[float],
                     params: RobotParams | None = None, *,
-                    jac: np.ndarray | None = None) -> np.ndarray:
+                    jac: np.ndarray | None = None, gains=None) -> np.ndarray:
     """The velocity the robot actually realizes for command u in mode s.
 
-    Scales u by the actuator efficiencies and drops a soft input whose motion would push a
-    curvature past the cable-chain limit +-pi/(2L): the chain is at its stop, so the LU cannot
-    travel further along its cardioid (and the pose coupled to it does not move either).
+    Scales u by the actuator gains (``gains``, 5 values; default ``params.efficiency``) and
+    drops a soft input whose motion would push a curvature past the cable-chain limit
+    +-pi/(2L): the chain is at its stop, so the LU cannot travel further along its cardioid
+    (and the pose coupled to it does not move either).
     """
     params = params if params is not None else RobotParams()
-    q = np.asarray(q, dtype=float)
+    q = _as_array(q)
     eff = params.efficiency
-    applied = np.asarray(u, dtype=float) * np.r_[eff.rigid, eff.soft]
+    gains = np.r_[eff.rigid, eff.soft] if gains is None else np.asarray(gains)
+    u = _as_array(u)
+    applied = u * gains
     jac = jacobian(q, s, params) if jac is None else jac
     limit = params.curvature_limit_per_m
+    symbolic = _is_symbolic(q) or _is_symbolic(applied)
+    if symbolic:
+        applied = applied.astype(object)
     for k in (3, 4):
         rates = jac[3:5, k] * applied[k]
-        blocked = ((q[3:5] >= limit) & (rates > 0)) | ((q[3:5] <= -limit) & (rates < 0))
-        if np.any(blocked):
-            applied[k] = 0.0
+        if symbolic:
+            from pydrake.symbolic import if_then_else, logical_and, logical_or
+
+            stops = [logical_or(logical_and(q[3 + i] >= limit, rates[i] > 0),
+                                logical_and(q[3 + i] <= -limit, rates[i] < 0)) for i in (0, 1)]
+            applied[k] = if_then_else(logical_or(*stops), 0.0, applied[k])
+            continue
+        blocked = [(q[3 + i] >= limit and rates[i] > 0) or (q[3 + i] <= -limit and rates[i] < 0)
+                   for i in (0, 1)]
+        if any(blocked):
+            applied[k] = 0.0 * applied[k]  # keeps an AutoDiffXd an AutoDiffXd
     return applied

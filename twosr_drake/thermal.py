@@ -50,25 +50,50 @@ from twosr_drake.params import Params, SegmentThermalParams, ThermalParams
 SOLID, MUSHY, LIQUID = "solid", "melting", "liquid"
 
 
+def _is_expression(x) -> bool:
+    """Whether x is a Drake symbolic Expression (floats and AutoDiffXd compare by value)."""
+    return type(x).__name__ == "Expression"
+
+
+def _clip(x, low: float, high: float):
+    """min(max(x, low), high) for a float, an AutoDiffXd or an Expression."""
+    if _is_expression(x):
+        from pydrake.symbolic import max as sym_max, min as sym_min
+
+        return sym_min(sym_max(x, low), high)
+    return min(max(x, low), high)
+
+
 def heater_power_W(thermal: ThermalParams, duty: float) -> float:
     """Heat the segment's coil delivers at a PWM duty (clipped to 0..1)."""
-    return min(max(float(duty), 0.0), 1.0) * thermal.heater_power_W
+    duty = duty if hasattr(duty, "derivatives") or _is_expression(duty) else float(duty)
+    return _clip(duty, 0.0, 1.0) * thermal.heater_power_W
 
 
 def alloy_temperature_degC(seg: SegmentThermalParams, thermal: ThermalParams,
                            enthalpy_J: float) -> float:
-    """Temperature of the heated node for an enthalpy (flat at the melting point while melting)."""
+    """Temperature of the heated node for an enthalpy (flat at the melting point while melting).
+
+    Also for AutoDiffXd and Expression enthalpies (the bridge's scalar conversion).
+    """
     t_m = thermal.melting_point_degC
+    solid = t_m + enthalpy_J / seg.heat_capacity_J_per_K
+    liquid = t_m + (enthalpy_J - seg.latent_heat_J) / seg.heat_capacity_J_per_K
+    if _is_expression(enthalpy_J):
+        from pydrake.symbolic import if_then_else
+
+        return if_then_else(enthalpy_J < 0.0, solid,
+                            if_then_else(enthalpy_J > seg.latent_heat_J, liquid, t_m + 0.0 * enthalpy_J))
     if enthalpy_J < 0.0:
-        return t_m + enthalpy_J / seg.heat_capacity_J_per_K
+        return solid
     if enthalpy_J > seg.latent_heat_J:
-        return t_m + (enthalpy_J - seg.latent_heat_J) / seg.heat_capacity_J_per_K
-    return t_m
+        return liquid
+    return t_m + 0.0 * enthalpy_J  # keeps an AutoDiffXd an AutoDiffXd (with zero gradient)
 
 
 def liquid_fraction(seg: SegmentThermalParams, enthalpy_J: float) -> float:
     """Fraction of the segment's alloy that is liquid, 0..1."""
-    return min(max(enthalpy_J / seg.latent_heat_J, 0.0), 1.0)
+    return _clip(enthalpy_J / seg.latent_heat_J, 0.0, 1.0)
 
 
 def enthalpy_J(seg: SegmentThermalParams, thermal: ThermalParams, temperature_degC: float,

@@ -17,7 +17,9 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from twosr_drake.params import Params
 from twosr_drake.systems.hardware_station_interface import LUHardwareInterface
 from twosr_drake.systems.lifetime import weak_callback
+from twosr_drake.noise import NoiseParams
 from twosr_drake.systems.mm_controller import MotionMorphologyController
+from twosr_drake.systems.mocap_sensor import MocapSensor
 from twosr_drake.systems.mpc import ModeSwitchedMPC
 from twosr_drake.systems.plant import HybridKinematicPlant
 from twosr_drake.systems.stiffness_fsm import StiffnessFSM
@@ -43,6 +45,7 @@ MAKERS = {
     "mm_controller": lambda: MotionMorphologyController(PARAMS),
     "mpc": lambda: ModeSwitchedMPC(PARAMS),
     "vmmp_source": lambda: VmmpTrajectorySource(np.zeros((2, 5)), PARAMS),
+    "mocap_sensor": lambda: MocapSensor(NoiseParams(preset="measured"), 0.21),
     # Never stepped here, so it needs no open link or marker source.
     "hardware_interface": lambda: LUHardwareInterface(PARAMS, link=None, marker_source=None),
 }

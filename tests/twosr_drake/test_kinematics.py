@@ -309,3 +309,33 @@ def test_applied_command_blocks_only_the_input_pushing_into_the_stop(ref):
                                   [0, 0, 0, -0.02, 0.02])
     # rigid commands pass at the stop
     np.testing.assert_array_equal(applied_command(q, "00", [0.1, 0, 0.2, 0, 0]), [0.1, 0, 0.2, 0, 0])
+
+
+@pytest.mark.parametrize("mode", list(StiffnessMode))
+def test_autodiff_and_symbolic_kinematics_match_the_float_ones(mode):
+    """The polynomial arc functions of the non-float path against geometry's exact ones, and
+    the AutoDiffXd gradient of J u against central differences."""
+    from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+    from pydrake.symbolic import Variable
+
+    params = RobotParams()
+    rng = np.random.default_rng(40 + int(mode))
+    limit = params.curvature_limit_per_m
+    q_vars = np.array([Variable(f"q{i}") for i in range(5)])
+    with np.errstate(invalid="ignore"):  # numpy's object loops flag pydrake's symbolic ops
+        j_sym, w_sym = jacobian(q_vars, mode, params), wheel_map(q_vars, mode, params)
+    for _ in range(5):
+        q = np.r_[rng.uniform(-1, 1, 2), rng.uniform(-3, 3), rng.uniform(-limit, limit, 2)]
+        env = dict(zip(q_vars, q))
+        evaluate = np.vectorize(lambda e: e.Evaluate(env) if hasattr(e, "Evaluate") else float(e),
+                                otypes=[float])
+        np.testing.assert_allclose(evaluate(j_sym), jacobian(q, mode, params), atol=1e-10)
+        np.testing.assert_allclose(evaluate(w_sym), wheel_map(q, mode, params), atol=1e-8)
+        u = rng.uniform(-0.05, 0.05, 5)
+        q_ad = InitializeAutoDiff(q).flatten()
+        qdot = jacobian(q_ad, mode, params) @ u
+        np.testing.assert_allclose(ExtractValue(qdot).ravel(), jacobian(q, mode, params) @ u, atol=1e-14)
+        h = 1e-6
+        fd = np.column_stack([(jacobian(q + h * e, mode, params) @ u - jacobian(q - h * e, mode, params) @ u)
+                              / (2 * h) for e in np.eye(5)])
+        np.testing.assert_allclose(ExtractGradient(qdot), fd, atol=1e-7)

@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import dataclasses as dc
 import logging
-import math
 import time
 from typing import Protocol
 
@@ -286,72 +285,6 @@ class LinearizedModeProgram(_ModeProgram):
         return warm_start
 
 
-def _arc_s_prime_series(phi):
-    """dS/dphi for S = sin(phi)/phi as a polynomial (no division, so it is symbolic-safe).
-
-    Eight terms leave an error below 1e-12 for |phi| <= pi/2, the chain's bending limit.
-    """
-    return sum((-1) ** n * 2 * n * phi ** (2 * n - 1) / math.factorial(2 * n + 1) for n in range(1, 9))
-
-
-def _arc_c_prime_series(phi):
-    """dC/dphi for C = (1 - cos(phi))/phi as a polynomial."""
-    return sum((-1) ** n * (2 * n + 1) * phi ** (2 * n) / math.factorial(2 * n + 2) for n in range(9))
-
-
-def _rate_gain_expr(kappa, n: int, robot: RobotParams):
-    """K_n(kappa) of paper eq. 4 for any scalar type."""
-    c = robot.cardioids[n - 1]
-    length = robot.segment_length_m
-    phi = c.phi_min_rad + c.delta_phi_rad * (0.5 - kappa * length / np.pi)
-    return np.pi / (length * c.delta_phi_rad * 2.0 * c.r_m * (1.0 - pm.cos(phi)))
-
-
-def _rotate(angle, vec):
-    c, s = pm.cos(angle), pm.sin(angle)
-    return np.array([c * vec[0] - s * vec[1], s * vec[0] + c * vec[1]])
-
-
-def jacobian_expression(q, mode: StiffnessMode, robot: RobotParams) -> np.ndarray:
-    """J(q, s) of ``twosr_drake.kinematics.jacobian`` for symbolic (or float) q.
-
-    The same exact-arc columns, with S' and C' as polynomials instead of the series switch, so
-    the expression is smooth and defined at kappa = 0. Tested against the float version.
-    """
-    length = robot.segment_length_m
-    jac = np.full((5, 5), 0.0, dtype=object)
-
-    def head_fixed(rate):
-        phi = q[3] * length
-        col = np.full(5, 0.0, dtype=object)
-        col[:2] = length**2 * _rotate(q[2] - phi, [_arc_s_prime_series(phi), _arc_c_prime_series(phi)]) * rate
-        col[2], col[3] = length * rate, rate
-        return col
-
-    def tail_fixed(rate):
-        phi = q[4] * length
-        col = np.full(5, 0.0, dtype=object)
-        col[:2] = -length**2 * _rotate(q[2] + phi, [_arc_s_prime_series(phi), -_arc_c_prime_series(phi)]) * rate
-        col[2], col[4] = -length * rate, rate
-        return col
-
-    if mode == StiffnessMode.RIGID:
-        c, s = pm.cos(q[2]), pm.sin(q[2])
-        jac[0, 0], jac[0, 1], jac[1, 0], jac[1, 1], jac[2, 2] = c, -s, s, c, 1.0
-    elif mode == StiffnessMode.HEAD_SOFT:
-        jac[3, 3] = -_rate_gain_expr(q[3], 1, robot)
-        jac[:, 4] = head_fixed(_rate_gain_expr(q[3], 2, robot))
-    elif mode == StiffnessMode.TAIL_SOFT:
-        jac[4, 4] = _rate_gain_expr(q[4], 1, robot)
-        jac[:, 3] = tail_fixed(-_rate_gain_expr(q[4], 2, robot))
-    else:
-        jac[:, 3] = tail_fixed(-_rate_gain_expr(q[4], 3, robot))
-        jac[3, 3] = -_rate_gain_expr(q[3], 3, robot)
-        jac[:, 4] = head_fixed(_rate_gain_expr(q[3], 3, robot))
-        jac[4, 4] = _rate_gain_expr(q[4], 3, robot)
-    return jac
-
-
 class NonlinearModeProgram(_ModeProgram):
     """The nonlinear program: q_{k+1} = q_k + J(q_k, s) E u_k dt as symbolic constraints."""
 
@@ -360,12 +293,12 @@ class NonlinearModeProgram(_ModeProgram):
         self.q_start = self.prog.NewContinuousVariables(5, "q0")
         self.start = self.prog.AddBoundingBoxConstraint(np.zeros(5), np.zeros(5), self.q_start)
         states = np.vstack([self.q_start, self.q_vars])
+        # J(q_k) is the kinematics' own (the plant's), evaluated on the symbolic states.
         # numpy's object-array loops report a floating-point "invalid" flag left behind by
-        # pydrake's symbolic arithmetic; the expressions themselves are tested against the
-        # float Jacobian.
+        # pydrake's symbolic arithmetic; the expressions are tested against the float J.
         with np.errstate(invalid="ignore"):
             for k in range(self.n_steps):
-                step = states[k] + self.dt * jacobian_expression(states[k], mode, robot) @ (
+                step = states[k] + self.dt * jacobian(states[k], mode, robot) @ (
                     self.select @ self.u_vars[k])
                 self.prog.AddConstraint(pm.eq(states[k + 1] - step, 0.0))
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from pydrake.solvers import MathematicalProgramResult
 
-from twosr_drake.control.mpc import ModeSwitchedMpc, jacobian_expression, wrapped_reference
+from twosr_drake.control.mpc import ModeSwitchedMpc, wrapped_reference
 from twosr_drake.control.supervisor import mode11_curvature_pair
 from twosr_drake.kinematics import (StiffnessMode, applied_command, curvature_rate_gain, jacobian,
                                    wheel_velocities)
@@ -151,16 +151,6 @@ def test_solver_stats_are_recorded(params):
     assert stats.success and stats.status == "kSolutionFound"
     assert 0 < stats.solve_time_s < 1.0
     assert stats.iterations > 0  # OSQP reports them
-
-
-@pytest.mark.parametrize("mode", list(StiffnessMode))
-def test_symbolic_jacobian_matches_kinematics(params, mode):
-    rng = np.random.default_rng(3)
-    limit = params.robot.curvature_limit_per_m
-    for q in [np.zeros(5)] + [np.r_[rng.uniform(-1, 1, 2), rng.uniform(-3, 3),
-                                    rng.uniform(-limit, limit, 2)] for _ in range(10)]:
-        expr = jacobian_expression(q, mode, params.robot).astype(float)
-        np.testing.assert_allclose(expr, jacobian(q, mode, params.robot), rtol=1e-9, atol=1e-9)
 
 
 def test_snopt_variant_solves_and_moves_toward_the_target():
