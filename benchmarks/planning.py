@@ -3,51 +3,26 @@
     .venv/bin/python benchmarks/planning.py [--repeats 5] [--seed 0]
 
 Heart scenarios: whole-plan wall time (all seven stages) and the per-stage medians.
-Random arenas: boxes of the experiments' size (0.16 x 0.10 m, random position and heading) at
-a fixed floor coverage, in a square arena that grows with their number; the start sits in the
-lower-left corner and the goal in the upper-right one. Reported per arena: total time, stage
+Random arenas (twosr_drake.planning.fields.open_box_arena, seed --seed): boxes of the
+experiments' size (0.16 x 0.10 m, random position and heading) at 8 % floor coverage, in a
+square arena that grows with their number; the start sits in the lower-left corner and the
+goal in the upper-right one. Success rates over many seeds and the OMPL comparison:
+benchmarks/planning_fields.py. Reported per arena: total time, stage
 times, or the stage that raised PlanningError (a random arena may have no passage).
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import statistics
 import time
 from pathlib import Path
 
-import numpy as np
-from shapely.affinity import rotate, translate
-from shapely.geometry import box
-
-from twosr_drake.geometry import robot_geometry
-from twosr_drake.planning import PlanningError, plan_vmmp
+from twosr_drake.planning import PlanningError, fields, plan_vmmp
 from twosr_drake.planning.pipeline import STAGES
-from twosr_drake.scenario import Goal, Obstacle, Scenario, Workspace, load_scenario
+from twosr_drake.scenario import Scenario, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
-BOX_SIZE_M = (0.16, 0.10)
-COVERAGE = 0.08  # fraction of the floor the boxes cover (the heart scenarios: about 0.07)
-CORNER_MARGIN_M = 0.3  # start and goal middle points sit this far from their corners
-
-
-def random_arena(count: int, rng: np.random.Generator) -> Scenario:
-    """A square arena with count random boxes that keep clear of the start and goal robots."""
-    side = math.sqrt(count * BOX_SIZE_M[0] * BOX_SIZE_M[1] / COVERAGE) + 2 * CORNER_MARGIN_M
-    start = np.array([CORNER_MARGIN_M, CORNER_MARGIN_M, math.pi / 4, 0.0, 0.0])
-    goal = np.array([side - CORNER_MARGIN_M, side - CORNER_MARGIN_M, math.pi / 4, 0.0, 0.0])
-    keep_out = [robot_geometry(q).footprint().buffer(0.1) for q in (start, goal)]
-    template = box(-BOX_SIZE_M[0] / 2, -BOX_SIZE_M[1] / 2, BOX_SIZE_M[0] / 2, BOX_SIZE_M[1] / 2)
-    obstacles = []
-    while len(obstacles) < count:
-        x, y = rng.uniform(0.0, side, 2)
-        poly = translate(rotate(template, rng.uniform(0.0, 180.0)), x, y)
-        if not any(poly.intersects(k) for k in keep_out):
-            obstacles.append(Obstacle(vertices=[list(p) for p in np.asarray(poly.exterior.coords)[:-1]]))
-    return Scenario(name=f"random_{count}", workspace=Workspace(0.0, side, 0.0, side),
-                    obstacles=obstacles, initial_configuration=start.tolist(),
-                    goal=Goal(configuration=goal.tolist()))
 
 
 def time_plan(scenario: Scenario):
@@ -83,9 +58,8 @@ def main() -> None:
               f"  {plan.fit_residuals_m.max() * 1e3:.1f}")
 
     print("\nrandom arenas (one plan each, ms)")
-    rng = np.random.default_rng(args.seed)
     for count in (10, 100, 1000):
-        scenario = random_arena(count, rng)
+        scenario = fields.open_box_arena(count, args.seed)
         elapsed, plan, error = time_plan(scenario)
         side = scenario.workspace.x_max
         if plan is None:

@@ -279,6 +279,36 @@ def footprint_polygon(q, params: RobotParams | None = None) -> Polygon:
     return robot_geometry(q, params).footprint()
 
 
+def body_travel_scales(params: RobotParams) -> np.ndarray:
+    """Metres of body-point travel per unit of each q component (an upper bound).
+
+    1 for x and y; the body's reach (half the tip-to-tip length plus a wheel's thickness) for
+    theta; L (L/2 + connector + a) for each curvature, how far a segment's rigid end moves
+    per 1/m.
+    """
+    reach = params.tip_to_tip_m / 2 + params.wheel_thickness_m
+    lever = params.segment_length_m * (params.segment_length_m / 2 + params.connector_length_m
+                                       + params.lu_side_m)
+    return np.array([1.0, 1.0, reach, lever, lever])
+
+
+def interpolate_configurations(waypoints, params: RobotParams, step_m: float) -> np.ndarray:
+    """Consecutive configurations joined by straight lines in q (heading along the wrapped
+    difference), sampled so that no body point moves more than about step_m between two
+    samples (body_travel_scales); the waypoints themselves are among the samples."""
+    w = np.asarray(waypoints, dtype=float)
+    scales = body_travel_scales(params)
+    out = [w[:1]]
+    for a, b in zip(w[:-1], w[1:]):
+        delta = b - a
+        delta[2] = wrap_angle(delta[2])
+        n = max(1, int(np.ceil(np.abs(delta * scales).sum() / step_m)))
+        steps = a + np.outer(np.arange(1, n + 1) / n, delta)
+        steps[:, 2] = wrap_angle(steps[:, 2])
+        out.append(steps)
+    return np.vstack(out)
+
+
 def control_points(q, params: RobotParams | None = None) -> np.ndarray:
     """The three VMMP control points [head end, middle, tail end] (3x2), without shapely."""
     params = params if params is not None else RobotParams()

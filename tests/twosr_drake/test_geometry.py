@@ -216,3 +216,27 @@ def test_wheels_stick_out_of_the_lu_squares_by_up_to_12_5_mm(ref):
         assert beyond == pytest.approx(0.0125, abs=1e-12)
         for box in r["wheel_boxes"]:
             assert fp.buffer(1e-12).contains(Polygon(box))
+
+
+def test_interpolated_configurations_move_no_body_point_more_than_the_step(ref):
+    # Between two consecutive samples no footprint vertex (LU and wheel corners, control
+    # points) moves more than the step, measured on the geometry; the waypoints are kept.
+    from twosr_drake.geometry import interpolate_configurations
+
+    rng = np.random.default_rng(5)
+    waypoints = np.vstack([ref.random_configurations(rng, 6)])
+    waypoints[:, :2] = rng.uniform(-0.2, 0.2, (6, 2))
+    step = 0.005
+    dense = interpolate_configurations(waypoints, RobotParams(), step)
+    for w in waypoints:
+        assert np.min(np.abs(dense - w).max(axis=1)) < 1e-12
+
+    def points(q):
+        r = ref.geometry(q)
+        g = robot_geometry(q)
+        return np.vstack([g.lu_corners.reshape(-1, 2), np.asarray(r["wheel_boxes"]).reshape(-1, 2),
+                          r["control"]])
+
+    moves = [np.linalg.norm(points(b) - points(a), axis=1).max() for a, b in zip(dense[:-1], dense[1:])]
+    assert max(moves) <= step * (1 + 1e-9)
+    assert max(moves) > 0.5 * step  # not needlessly dense

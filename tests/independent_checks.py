@@ -1,0 +1,108 @@
+"""Independent checks of plans and runs: shapely on the wheel-inclusive footprint.
+
+Nothing here calls the planner's own clearance code (planning.execution): the footprint is
+geometry.footprint_polygon (LU squares, wheels, bridge; itself tested against the
+independent reference model in tests/twosr_drake/conftest.py), measured with shapely against
+the scenario's un-inflated obstacles, its manipulandum and its walls.
+
+    from independent_checks import assert_log_clear, assert_waypoints_clear
+
+(tests/ is on sys.path: pytest puts the rootdir conftest's directory there.)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import shapely
+from shapely.geometry import box
+
+from twosr_drake.geometry import footprint_polygon, interpolate_configurations, wrap_angle
+
+WAYPOINT_STEP_M = 0.004
+"""Largest body-point travel between two poses checked along a rigid move."""
+
+WHEELS_TURNING_RAD_S = 1e-9
+"""A logged sample counts as moving when some wheel turns faster than this."""
+
+
+def obstacles_of(scenario) -> list:
+    """The scenario's static obstacles and its manipulandum (shapely polygons)."""
+    out = list(scenario.obstacle_polygons())
+    if scenario.manipulandum_polygon() is not None:
+        out.append(scenario.manipulandum_polygon())
+    return out
+
+
+def clearances(configurations, scenario) -> np.ndarray:
+    """Per configuration: the footprint's distance to the nearest obstacle or wall (m); 0
+    when it touches or crosses one or leaves the floor."""
+    ws = scenario.workspace
+    floor = box(ws.x_min, ws.y_min, ws.x_max, ws.y_max)
+    obstacles = obstacles_of(scenario)
+    union = shapely.union_all(obstacles) if obstacles else None
+    out = []
+    for q in np.atleast_2d(configurations):
+        fp = footprint_polygon(np.asarray(q, dtype=float), scenario.params.robot)
+        if not floor.contains(fp) or (union is not None and fp.intersects(union)):
+            out.append(0.0)
+            continue
+        d = fp.distance(floor.exterior)
+        out.append(min(d, fp.distance(union)) if union is not None else d)
+    return np.array(out)
+
+
+def moving_samples(log) -> np.ndarray:
+    """Mask of the logged samples at which some wheel turns."""
+    return np.abs(log.wheel_velocities).max(axis=1) > WHEELS_TURNING_RAD_S
+
+
+def assert_log_clear(log, scenario) -> float:
+    """Every logged sample while the wheels turn keeps clearance > 0; returns the minimum (m)."""
+    moving = moving_samples(log)
+    assert moving.any(), f"{scenario.name}: the wheels never turn"
+    clear = clearances(log.configuration[moving], scenario)
+    worst = int(np.argmin(clear))
+    assert clear[worst] > 0.0, (
+        f"{scenario.name}: the footprint touches an obstacle or a wall at t = "
+        f"{log.time[moving][worst]:.1f} s (q = {np.round(log.configuration[moving][worst], 4)}), "
+        f"{np.count_nonzero(clear <= 0)} of {len(clear)} moving samples")
+    return float(clear.min())
+
+
+def waypoint_clearance(waypoints, scenario, step_m: float = WAYPOINT_STEP_M) -> float:
+    """Smallest clearance (m) of the footprint along the waypoints; 0 when one touches.
+
+    A move between two waypoints of one shape is the rigid MPC's straight interpolation of
+    the pose, checked so densely that no body point moves more than step_m between two checked
+    poses (geometry.interpolate_configurations); a shape change is checked at both ends only
+    (the bend itself follows the soft kinematics, which the closed-loop log check covers).
+    """
+    w = np.asarray(waypoints, dtype=float)
+    robot = scenario.params.robot
+    poses = [w[:1]]
+    for a, b in zip(w[:-1], w[1:]):
+        poses.append(interpolate_configurations([a, b], robot, step_m)[1:]
+                     if np.allclose(a[3:5], b[3:5]) else b[None])
+    return float(clearances(np.vstack(poses), scenario).min())
+
+
+def assert_waypoints_clear(waypoints, scenario, step_m: float = WAYPOINT_STEP_M) -> float:
+    """The waypoints start at the scenario's start pose, end on its goal and keep clearance
+    > 0 along every move (waypoint_clearance); returns that clearance (m)."""
+    np.testing.assert_allclose(waypoints[0][:3], scenario.initial_configuration[:3])
+    np.testing.assert_allclose(waypoints[-1], scenario.goal.configuration)
+    clearance = waypoint_clearance(waypoints, scenario, step_m)
+    assert clearance > 0.0, f"{scenario.name}: the waypoints touch an obstacle or a wall"
+    return clearance
+
+
+def assert_goal_reached(log, scenario) -> None:
+    """The run ended on the scenario's goal within the controller's tolerances, rigid, in budget."""
+    assert log.termination == "goal_reached", f"{scenario.name}: {log.termination}"
+    assert log.time[-1] < scenario.duration_s
+    q, goal = log.configuration[-1], np.asarray(scenario.goal.configuration)
+    c = scenario.params.control
+    assert np.hypot(*(q[:2] - goal[:2])) <= c.position_tolerance_m
+    assert abs(wrap_angle(q[2] - goal[2])) <= c.angle_tolerance_rad
+    assert np.all(np.abs(q[3:] - goal[3:]) <= c.dkappa_min_per_m)
+    assert np.all(log.stiffness[-1] == 0)

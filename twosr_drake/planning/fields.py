@@ -1,0 +1,406 @@
+"""Seeded obstacle fields for planning tests and benchmarks (pure numpy/shapely).
+
+Three families, each a function of a seed that returns a typed ``Scenario``:
+
+- ``real_field(seed, start_heading_rad)``: fields of the kind the robot really ran in
+  (reference_facts sections 1 and 7, issue 8): an irregular object in the middle (a heart,
+  bean or lumpy-ellipse outline of 0.02-0.06 m^2, the scenario's manipulandum), 5-6 irregular
+  convex quadrilaterals of about 0.16 x 0.10 m around it, the straight goal pose tucked beside
+  the object with its footprint (wheels included) 30-60 mm from the nearest obstacle, and the
+  straight start 0.6-0.9 m below the object, all inside the experiments' workspace. The
+  numbers are the fields of ``RealFieldSpec``.
+- ``box_arena(count, seed)``: ``count`` boxes of 0.16 x 0.10 m at random poses in a square
+  arena at 10 % floor coverage, the start at the bottom and the goal at the top, both straight
+  and pointing up; named ``random_{count}_{seed}`` (random_20_0, random_60_1 of the OMPL
+  comparison).
+- ``open_box_arena(count, seed)``: boxes at 8 % coverage, the start 0.3 m from the lower-left
+  corner and the goal 0.3 m from the upper-right one, both along the diagonal; named
+  ``open_{count}_{seed}``.
+
+Seeds: **tune on ``TUNING_SEEDS``, test on ``TEST_SEEDS``**, never the other way round. The
+tests, the shipped ``scenarios/pocket_1..4.yaml`` and the figures of benchmarks/README.md use
+TEST_SEEDS only; parameter tuning (benchmarks/planning_fields.py --seeds tuning) uses
+TUNING_SEEDS only.
+
+    from twosr_drake.planning import fields
+    scenario = fields.real_field(fields.TEST_SEEDS[0], start_heading_rad=math.pi / 2)
+    fields.write_scenario_yaml(scenario, "my_field.yaml", comment="...")
+
+A generated scenario passes ``validate_scenario``; whether a path exists at all is not
+decided here (benchmarks/planning_fields.py counts a case as feasible when OMPL's RRTConnect
+in q solves it within 60 s).
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import math
+from pathlib import Path
+from typing import List
+
+import numpy as np
+import shapely
+import yaml
+from shapely.affinity import rotate, translate
+from shapely.geometry import Polygon, box
+
+from twosr_drake.geometry import footprint_polygon
+from twosr_drake.params import Params
+from twosr_drake.scenario import Goal, Manipulandum, Obstacle, Scenario, Workspace, validate_scenario
+
+TEST_SEEDS = range(0, 1000)
+"""Seeds of every field a test, a shipped scenario or a recorded benchmark figure uses."""
+
+TUNING_SEEDS = range(1000, 2000)
+"""Seeds to tune planner parameters on; no test uses them."""
+
+START_HEADINGS_RAD = (math.pi / 2, 0.0)
+"""The two start headings of the benchmark: facing the field, and across it."""
+
+POCKET_CASES = {"pocket_1": (0, math.pi / 2), "pocket_2": (1, 0.0),
+                "pocket_3": (2, math.pi / 2), "pocket_4": (3, 0.0)}
+"""scenarios/pocket_k.yaml = real_field(seed, start heading) for the (seed, heading) here:
+the first four TEST_SEEDS, start headings alternating between START_HEADINGS_RAD. Each one's
+goal is in a pocket (both straight legs along the goal's axis, one robot length tip to tip,
+run into an obstacle) and OMPL RRTConnect in q solves it within 60 s (0.2-14 s)."""
+
+BOX_SIZE_M = (0.16, 0.10)
+"""The experiments' boxes (reference_facts section 1)."""
+
+_DECIMALS = 5
+"""Generated coordinates are rounded to 10 um so that a field written to YAML and read back
+is the same field; every check runs on the rounded values."""
+
+
+@dc.dataclass(frozen=True)
+class RealFieldSpec:
+    """What a field of the real kind is made of (issue 8, reference_facts sections 1 and 7).
+
+    Args:
+        workspace: the walls (the experiments' obstacle region, reference_facts section 1).
+        object_area_m2: range of the object's area (the heart is about 0.035 m^2).
+        object_margin_m: the object's centroid keeps this far from the side walls and from
+            the top wall, plus its own radius.
+        object_y_m: range of the object centroid's y; the boxes lie around it and the start
+            below it.
+        box_count: range (inclusive) of the number of quadrilaterals.
+        box_size_m: nominal length and width of a quadrilateral.
+        box_corner_jitter_m: each corner of a quadrilateral moves by up to this much in x and
+            y (it stays convex), so no two are alike.
+        box_radius_m: range of the distance of a quadrilateral's centre from the object's
+            centroid ("around it").
+        pocket_offset_m: range of the distance of the first quadrilateral's centre from the
+            goal's {B}, across the goal's axis on the side away from the object: the goal sits
+            in a pocket between the object and that box.
+        obstacle_gap_m: smallest distance between two obstacles.
+        wall_gap_m: smallest distance of an obstacle or the goal footprint to a wall.
+        goal_clearance_m: range of the goal footprint's distance (wheels included) to the
+            nearest obstacle.
+        goal_heading_spread_rad: the goal's heading is the object's tangent at the goal side
+            turned by up to this much.
+        start_below_m: range of the start's distance below the object's centroid.
+        start_x_spread_m: the start's x lies within this much of the object centroid's x.
+        start_clearance_m: smallest distance of the start footprint to an obstacle or wall.
+        duration_s: the scenario's time budget; None (the default) leaves it to the plan's
+            expected duration times planning.duration_margin
+            (diagrams.simulation.default_duration_s).
+        attempts: draws per element before the field is started again (with the same
+            generator, so a seed always gives the same field).
+    """
+
+    workspace: Workspace = dc.field(default_factory=Workspace)
+    object_area_m2: tuple = (0.02, 0.06)
+    object_margin_m: float = 0.08
+    object_y_m: tuple = (0.0, 0.25)
+    box_count: tuple = (5, 6)
+    box_size_m: tuple = BOX_SIZE_M
+    box_corner_jitter_m: float = 0.015
+    box_radius_m: tuple = (0.2, 0.6)
+    pocket_offset_m: tuple = (0.12, 0.2)
+    obstacle_gap_m: float = 0.03
+    wall_gap_m: float = 0.03
+    goal_clearance_m: tuple = (0.03, 0.06)
+    goal_heading_spread_rad: float = 0.3
+    start_below_m: tuple = (0.6, 0.9)
+    start_x_spread_m: float = 0.25
+    start_clearance_m: float = 0.08
+    duration_s: float | None = None
+    attempts: int = 200
+
+
+def _round(points) -> np.ndarray:
+    return np.round(np.asarray(points, dtype=float), _DECIMALS)
+
+
+def _rotation(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s], [s, c]])
+
+
+def object_outline(rng: np.random.Generator, area_m2: float, samples: int = 48) -> np.ndarray:
+    """An irregular closed outline (samples x 2, counter-clockwise, centroid at 0) of area_m2.
+
+    One of three shapes, drawn with the rng: the heart curve x = 16 sin^3 t,
+    y = 13 cos t - 5 cos 2t - 2 cos 3t - cos 4t (the heart scenarios' object) stretched by up
+    to 20 % either way; a bean (an ellipse bent along a parabola); an ellipse with random
+    3rd-5th harmonic bumps. Each is scaled to the area and turned by a random angle.
+    """
+    kind = rng.integers(3)
+    t = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
+    if kind == 0:
+        pts = np.column_stack([16 * np.sin(t) ** 3,
+                               13 * np.cos(t) - 5 * np.cos(2 * t) - 2 * np.cos(3 * t) - np.cos(4 * t)])
+        pts[:, 0] *= rng.uniform(0.8, 1.2)
+    elif kind == 1:
+        a, b, bend = 1.0, rng.uniform(0.45, 0.65), rng.uniform(0.25, 0.45)
+        pts = np.column_stack([a * np.cos(t), b * np.sin(t)])
+        pts[:, 1] += bend * pts[:, 0] ** 2
+    else:
+        aspect = rng.uniform(0.55, 0.9)
+        bumps = sum(rng.uniform(-0.06, 0.06) * np.cos(k * t + rng.uniform(0, 2 * math.pi))
+                    for k in (3, 4, 5))
+        pts = np.column_stack([np.cos(t), aspect * np.sin(t)]) * (1.0 + bumps)[:, None]
+    poly = Polygon(pts)
+    if poly.exterior.is_ccw is False:
+        pts = pts[::-1]
+        poly = Polygon(pts)
+    pts = (pts - np.asarray(poly.centroid.coords[0])) * math.sqrt(area_m2 / poly.area)
+    return pts @ _rotation(rng.uniform(0.0, 2.0 * math.pi)).T
+
+
+def convex_quadrilateral(rng: np.random.Generator, centre, spec: RealFieldSpec) -> Polygon:
+    """A box of about spec.box_size_m with jittered corners, convex, at centre, random heading."""
+    w, h = spec.box_size_m
+    base = np.array([[-w, -h], [w, -h], [w, h], [-w, h]]) / 2.0
+    while True:
+        corners = base + rng.uniform(-1.0, 1.0, (4, 2)) * spec.box_corner_jitter_m
+        if Polygon(corners).convex_hull.area - Polygon(corners).area < 1e-12:
+            break
+    corners = corners @ _rotation(rng.uniform(0.0, math.pi)).T + np.asarray(centre)
+    return Polygon(_round(corners))
+
+
+def _straight(x: float, y: float, heading: float) -> list:
+    return [float(v) for v in np.round([x, y, heading, 0.0, 0.0], _DECIMALS + 1)]
+
+
+def _goal_beside(rng, obstacle: Polygon, centre, spec: RealFieldSpec, params: Params):
+    """A straight goal on a random side of the object, its footprint at a random distance in
+    spec.goal_clearance_m from it (bisection along the side's ray); None when off the floor."""
+    side = rng.uniform(0.0, 2.0 * math.pi)
+    ray = np.array([math.cos(side), math.sin(side)])
+    heading = side + math.pi / 2 * rng.choice([-1.0, 1.0]) + rng.uniform(
+        -spec.goal_heading_spread_rad, spec.goal_heading_spread_rad)
+    target = rng.uniform(*spec.goal_clearance_m)
+    near, far = 0.0, 1.0
+    for _ in range(40):
+        mid = 0.5 * (near + far)
+        p = np.asarray(centre) + mid * ray
+        if footprint_polygon(np.r_[p, heading, 0.0, 0.0], params.robot).distance(obstacle) < target:
+            near = mid
+        else:
+            far = mid
+    p = np.asarray(centre) + far * ray
+    q = _straight(p[0], p[1], math.atan2(math.sin(heading), math.cos(heading)))
+    fp = footprint_polygon(np.asarray(q), params.robot)
+    room = spec.workspace.polygon()
+    if not room.buffer(-spec.wall_gap_m).contains(fp):
+        return None
+    if not spec.goal_clearance_m[0] <= fp.distance(obstacle) <= spec.goal_clearance_m[1]:
+        return None
+    return q, side
+
+
+def real_field(seed: int, start_heading_rad: float = math.pi / 2, *,
+               spec: RealFieldSpec | None = None, params: Params | None = None,
+               name: str | None = None) -> Scenario:
+    """A field of the real kind (module notes) drawn from ``seed``; see RealFieldSpec.
+
+    Args:
+        seed: the generator's seed (TEST_SEEDS for tests and figures, TUNING_SEEDS to tune).
+        start_heading_rad: the straight start robot's heading (pi/2: facing the field).
+        spec: the field's make-up; default RealFieldSpec().
+        params: the robot whose footprint places the goal and keeps the start clear.
+        name: the scenario's name; default ``field_{seed}_{heading in degrees}``.
+    """
+    spec = spec if spec is not None else RealFieldSpec()
+    params = params if params is not None else Params()
+    rng = np.random.default_rng(seed)
+    ws = spec.workspace
+    room = ws.polygon()
+    inner = room.buffer(-spec.wall_gap_m)
+    while True:
+        area = rng.uniform(*spec.object_area_m2)
+        outline = _round(object_outline(rng, area))
+        radius = float(np.linalg.norm(outline, axis=1).max())
+        x_lo, x_hi = ws.x_min + radius + spec.object_margin_m, ws.x_max - radius - spec.object_margin_m
+        y_hi = min(spec.object_y_m[1], ws.y_max - radius - spec.object_margin_m)
+        centre = _round([rng.uniform(x_lo, x_hi), rng.uniform(spec.object_y_m[0], y_hi)])
+        placed = Polygon(outline + centre)
+        goal = _goal_beside(rng, placed, centre, spec, params)
+        if goal is None:
+            continue
+        goal_q, side = goal
+        goal_fp = footprint_polygon(np.asarray(goal_q), params.robot)
+        start_q = _straight(centre[0] + rng.uniform(-spec.start_x_spread_m, spec.start_x_spread_m),
+                            centre[1] - rng.uniform(*spec.start_below_m), start_heading_rad)
+        start_fp = footprint_polygon(np.asarray(start_q), params.robot)
+        if not room.buffer(-spec.start_clearance_m).contains(start_fp) or \
+                start_fp.distance(placed) < spec.start_clearance_m:
+            continue
+        boxes = _boxes_around(rng, placed, centre, goal_q, side, goal_fp, start_fp, inner, spec)
+        if boxes is None:
+            continue
+        break
+    heading_deg = int(round(math.degrees(start_heading_rad)))
+    scenario = Scenario(
+        name=name or f"field_{seed}_{heading_deg}", random_seed=int(seed), workspace=ws,
+        obstacles=[Obstacle(vertices=np.asarray(b.exterior.coords)[:-1].tolist()) for b in boxes],
+        manipulandum=Manipulandum(outline=outline.tolist(), pose=[float(centre[0]), float(centre[1]), 0.0]),
+        initial_configuration=start_q, goal=Goal(configuration=goal_q),
+        duration_s=spec.duration_s, params=params)
+    validate_scenario(scenario)
+    return scenario
+
+
+def _boxes_around(rng, placed, centre, goal_q, side, goal_fp, start_fp, inner, spec):
+    """The quadrilaterals of a real field, the first one forming the goal's pocket; None when
+    one of them finds no place in spec.attempts draws."""
+    count = int(rng.integers(spec.box_count[0], spec.box_count[1] + 1))
+    boxes: List[Polygon] = []
+    away = np.array([math.cos(side), math.sin(side)])
+    axis = np.array([math.cos(goal_q[2]), math.sin(goal_q[2])])
+    for k in range(count):
+        for _ in range(spec.attempts):
+            if k == 0:
+                c = (np.asarray(goal_q[:2]) + rng.uniform(*spec.pocket_offset_m) * away
+                     + rng.uniform(-0.5, 0.5) * spec.box_size_m[0] * axis)
+            else:
+                angle, r = rng.uniform(0.0, 2.0 * math.pi), rng.uniform(*spec.box_radius_m)
+                c = np.asarray(centre) + r * np.array([math.cos(angle), math.sin(angle)])
+            quad = convex_quadrilateral(rng, c, spec)
+            if (inner.contains(quad)
+                    and quad.distance(placed) >= spec.obstacle_gap_m
+                    and all(quad.distance(b) >= spec.obstacle_gap_m for b in boxes)
+                    and quad.distance(goal_fp) >= spec.goal_clearance_m[0]
+                    and quad.distance(start_fp) >= spec.start_clearance_m):
+                boxes.append(quad)
+                break
+        else:
+            return None
+    return boxes
+
+
+def _box_scenario(name, seed, workspace, boxes, start, goal, params) -> Scenario:
+    x0, y0, x1, y1 = workspace
+    return Scenario(name=name, random_seed=int(seed), workspace=Workspace(x0, x1, y0, y1),
+                    obstacles=[Obstacle(vertices=np.asarray(b.exterior.coords)[:-1].tolist())
+                               for b in boxes],
+                    initial_configuration=list(start), goal=Goal(configuration=list(goal)),
+                    params=params if params is not None else Params())
+
+
+def box_arena(count: int, seed: int, params: Params | None = None, coverage: float = 0.10) -> Scenario:
+    """count boxes of 0.16 x 0.10 m at seeded random poses in a square arena (module notes).
+
+    Boxes keep 0.15 m from the start and goal footprints and 0.01 m from each other.
+    """
+    rng = np.random.default_rng(seed)
+    half = math.sqrt(count * BOX_SIZE_M[0] * BOX_SIZE_M[1] / coverage) / 2
+    start = [0.0, -half + 0.25, math.pi / 2, 0.0, 0.0]
+    goal = [0.0, half - 0.25, math.pi / 2, 0.0, 0.0]
+    robot = (params or Params()).robot
+    keep_out = shapely.union_all([footprint_polygon(np.array(q), robot).buffer(0.15)
+                                  for q in (start, goal)])
+    w, h = BOX_SIZE_M
+    corners = np.array([[-w, -h], [w, -h], [w, h], [-w, h]]) / 2
+    boxes: List[Polygon] = []
+    while len(boxes) < count:
+        c, a = rng.uniform(-half + 0.1, half - 0.1, 2), rng.uniform(0, math.pi)
+        poly = Polygon(corners @ _rotation(a).T + c)
+        if poly.intersects(keep_out) or any(poly.distance(b) < 0.01 for b in boxes):
+            continue
+        boxes.append(poly)
+    return _box_scenario(f"random_{count}_{seed}", seed, (-half, -half, half, half), boxes,
+                         start, goal, params)
+
+
+def open_box_arena(count: int, seed: int, params: Params | None = None,
+                   coverage: float = 0.08) -> Scenario:
+    """count boxes at coverage of the floor, corner to corner (module notes).
+
+    The straight start robot sits 0.3 m from the lower-left corner and the goal 0.3 m from the
+    upper-right one, both heading along the diagonal; no box within 0.1 m of either footprint;
+    boxes may overlap each other.
+    """
+    rng = np.random.default_rng(seed)
+    margin = 0.3
+    side = math.sqrt(count * BOX_SIZE_M[0] * BOX_SIZE_M[1] / coverage) + 2 * margin
+    start = [margin, margin, math.pi / 4, 0.0, 0.0]
+    goal = [side - margin, side - margin, math.pi / 4, 0.0, 0.0]
+    robot = (params or Params()).robot
+    keep_out = [footprint_polygon(np.array(q), robot).buffer(0.1) for q in (start, goal)]
+    template = box(-BOX_SIZE_M[0] / 2, -BOX_SIZE_M[1] / 2, BOX_SIZE_M[0] / 2, BOX_SIZE_M[1] / 2)
+    boxes: List[Polygon] = []
+    while len(boxes) < count:
+        x, y = rng.uniform(0.0, side, 2)
+        poly = translate(rotate(template, rng.uniform(0.0, 180.0)), x, y)
+        if not any(poly.intersects(k) for k in keep_out):
+            boxes.append(poly)
+    return _box_scenario(f"open_{count}_{seed}", seed, (0.0, 0.0, side, side), boxes, start,
+                         goal, params)
+
+
+def _flow(value) -> str:
+    return yaml.safe_dump(value, default_flow_style=True, width=10**6, sort_keys=False).strip()
+
+
+def scenario_yaml(scenario: Scenario, comment: str = "") -> str:
+    """The scenario as YAML in the style of scenarios/*.yaml (parameters left at defaults
+    are not written; a ``comment`` becomes the leading # lines)."""
+    lines = [f"# {line}" if line else "#" for line in comment.splitlines()]
+    ws = scenario.workspace
+    lines += [f"name: {scenario.name}", f"random_seed: {scenario.random_seed}",
+              "workspace: " + _flow({"x_min": ws.x_min, "x_max": ws.x_max,
+                                     "y_min": ws.y_min, "y_max": ws.y_max}),
+              "obstacles:" if scenario.obstacles else "obstacles: []"]
+    lines += [f"  - vertices: {_flow(o.vertices)}" for o in scenario.obstacles]
+    if scenario.manipulandum is not None:
+        lines += ["manipulandum:", f"  outline: {_flow(scenario.manipulandum.outline)}",
+                  f"  pose: {_flow(scenario.manipulandum.pose)}"]
+    lines += [f"initial_configuration: {_flow(list(scenario.initial_configuration))}",
+              "goal: " + _flow({"configuration": list(scenario.goal.configuration)})]
+    if scenario.duration_s is not None:
+        lines.append(f"duration_s: {scenario.duration_s}")
+    return "\n".join(lines) + "\n"
+
+
+def write_scenario_yaml(scenario: Scenario, path: str | Path, comment: str = "") -> Path:
+    """Write scenario_yaml(scenario, comment) to path; returns the path."""
+    path = Path(path)
+    path.write_text(scenario_yaml(scenario, comment))
+    return path
+
+
+def write_pocket_scenarios(directory: str | Path) -> list[Path]:
+    """Write scenarios/pocket_1..4.yaml from POCKET_CASES (the shipped files are its output)."""
+    out = []
+    for name, (seed, heading) in POCKET_CASES.items():
+        scenario = real_field(seed, heading, name=name)
+        comment = (f"{name}: a field of the real kind, generated by\n"
+                   f"twosr_drake.planning.fields.real_field(seed {seed}, start_heading_rad="
+                   f"{heading!r}) (fields.POCKET_CASES).\n"
+                   "An irregular object, 5-6 quadrilaterals around it, the straight goal tucked "
+                   "beside the object\n"
+                   "30-60 mm (wheels included) from the nearest obstacle, both straight legs along "
+                   "its axis blocked.\n"
+                   "Regenerate: python -m twosr_drake.planning.fields scenarios/")
+        out.append(write_scenario_yaml(scenario, Path(directory) / f"{name}.yaml", comment))
+    return out
+
+
+if __name__ == "__main__":
+    import sys
+
+    for written in write_pocket_scenarios(sys.argv[1] if len(sys.argv) > 1 else "scenarios"):
+        print(written)
