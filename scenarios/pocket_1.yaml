@@ -17,4 +17,3 @@ manipulandum:
   pose: [0.08792, 0.15166, 0.0]
 initial_configuration: [0.245847, -0.449162, 1.570796, 0.0, 0.0]
 goal: {configuration: [0.054808, -0.103947, 3.038941, 0.0, 0.0]}
-duration_s: 900.0

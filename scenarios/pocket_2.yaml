@@ -17,4 +17,3 @@ manipulandum:
   pose: [0.01258, 0.13454, 0.0]
 initial_configuration: [-0.010671, -0.505673, 0.0, 0.0, 0.0]
 goal: {configuration: [-0.057999, 0.263438, -2.467566, 0.0, 0.0]}
-duration_s: 900.0

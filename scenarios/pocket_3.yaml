@@ -17,4 +17,3 @@ manipulandum:
   pose: [-0.08151, 0.18214, 0.0]
 initial_configuration: [-0.002793, -0.58654, 1.570796, 0.0, 0.0]
 goal: {configuration: [-0.000958, 0.378005, -0.657091, 0.0, 0.0]}
-duration_s: 900.0

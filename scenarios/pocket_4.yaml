@@ -18,4 +18,3 @@ manipulandum:
   pose: [-0.04799, 0.24607, 0.0]
 initial_configuration: [-0.16882, -0.634909, 0.0, 0.0, 0.0]
 goal: {configuration: [0.126659, 0.100115, -2.359597, 0.0, 0.0]}
-duration_s: 900.0
