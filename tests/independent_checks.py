@@ -99,7 +99,8 @@ def assert_waypoints_clear(waypoints, scenario, step_m: float = WAYPOINT_STEP_M)
 def assert_goal_reached(log, scenario) -> None:
     """The run ended on the scenario's goal within the controller's tolerances, rigid, in budget."""
     assert log.termination == "goal_reached", f"{scenario.name}: {log.termination}"
-    assert log.time[-1] < scenario.duration_s
+    if scenario.duration_s is not None:  # else the plan's expected duration set the budget
+        assert log.time[-1] < scenario.duration_s
     q, goal = log.configuration[-1], np.asarray(scenario.goal.configuration)
     c = scenario.params.control
     assert np.hypot(*(q[:2] - goal[:2])) <= c.position_tolerance_m

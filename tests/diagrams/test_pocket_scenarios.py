@@ -17,15 +17,8 @@ from twosr_drake.planning import fields, plan_vmmp
 from twosr_drake.scenario import load_scenario
 
 
-PLANNER_PENDING = pytest.mark.xfail(
-    strict=False, reason="issue 8: the VMMP planner does not plan this pocket field (fit residual "
-    "past the limit at the goal pocket); the (pose, shape) mode-graph planner is to plan it")
-CASES = [pytest.param(name, marks=PLANNER_PENDING) if name in ("pocket_3", "pocket_4") else name
-         for name in sorted(fields.POCKET_CASES)]
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("name", CASES)
+@pytest.mark.parametrize("name", sorted(fields.POCKET_CASES))
 def test_pocket_closed_loop_reaches_the_goal_clear_of_every_obstacle(repo_root, name):
     scenario = load_scenario(repo_root / "scenarios" / f"{name}.yaml")
     plan = plan_vmmp(scenario)
