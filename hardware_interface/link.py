@@ -13,6 +13,8 @@ line between a host end and a robot end, all in process.
 
 from __future__ import annotations
 
+import os
+import select
 import time
 from typing import Callable, Sequence
 
@@ -20,7 +22,7 @@ import serial
 
 from twosr_drake.hardware_interface.protocol import (CheckedFraming, LegacyFraming, LUCommand,
                                                      TemperatureReading, make_framing)
-from twosr_drake.params import Params
+from twosr_drake.params import HardwareParams, Params
 
 
 TELEMETRY_WAIT_STEP_S = 0.01
@@ -39,11 +41,17 @@ class LULink:
             and ``close``), opened non-blocking.
         framing: the framing both ends speak.
         wheel_speed_clip_rad_s: every command's wheel speeds are clipped to this.
+        write_timeout_s: a write that stays blocked (the device takes no more bytes) this long
+            fails. Only time spent blocked counts: pyserial's own write timeout also fires
+            when the host process was merely descheduled during a write that went through,
+            which on a loaded machine latched spurious LINK_LOST faults.
     """
 
     def __init__(self, port, framing: LegacyFraming | CheckedFraming, *,
-                 wheel_speed_clip_rad_s: float):
+                 wheel_speed_clip_rad_s: float,
+                 write_timeout_s: float = HardwareParams.write_timeout_s):
         self._port = port
+        self._write_timeout_s = write_timeout_s
         self._framing = framing
         self._clip = wheel_speed_clip_rad_s
         self._decoder = framing.telemetry_decoder()
@@ -54,13 +62,13 @@ class LULink:
         """Open ``params.hardware.serial_port`` (a device name or any pyserial URL)."""
         hw = params.hardware
         try:
-            port = serial.serial_for_url(hw.serial_port, baudrate=hw.baudrate, timeout=0,
-                                         write_timeout=hw.write_timeout_s)
+            port = serial.serial_for_url(hw.serial_port, baudrate=hw.baudrate, timeout=0)
         except (serial.SerialException, ValueError) as e:
             # pyserial raises ValueError for a URL whose protocol it does not know.
             raise LinkError(f"cannot open {hw.serial_port!r}: {e}") from e
         return cls(port, make_framing(hw.framing, hw.watchdog_timeout_ms),
-                   wheel_speed_clip_rad_s=params.robot.wheel_speed_clip_rad_s)
+                   wheel_speed_clip_rad_s=params.robot.wheel_speed_clip_rad_s,
+                   write_timeout_s=hw.write_timeout_s)
 
     @property
     def stats(self):
@@ -88,9 +96,31 @@ class LULink:
 
     def _write(self, data: bytes) -> None:
         try:
-            self._port.write(data)
+            fd = self._port.fileno()
+        except (AttributeError, OSError, ValueError, serial.SerialException):
+            fd = None          # an in-process port (loop://, a test double)
+        try:
+            if fd is None:
+                self._port.write(data)
+            else:
+                self._write_fd(fd, data)
         except (serial.SerialException, OSError) as e:
             raise LinkError(f"write failed: {e}") from e
+
+    def _write_fd(self, fd: int, data: bytes) -> None:
+        os.set_blocking(fd, False)
+        view, deadline = memoryview(data), None
+        while view:
+            try:
+                view = view[os.write(fd, view):]
+                continue
+            except BlockingIOError:
+                pass
+            now = time.monotonic()
+            deadline = now + self._write_timeout_s if deadline is None else deadline
+            if now >= deadline or not select.select([], [fd], [], deadline - now)[1]:
+                raise LinkError(f"write blocked for more than {self._write_timeout_s} s "
+                                f"({len(view)} of {len(data)} bytes unsent)")
 
     def poll(self) -> list[TemperatureReading]:
         """Temperature readings completed since the last poll; never blocks."""

@@ -173,6 +173,7 @@ def test_sigkill_of_the_host_stops_wheels_and_heaters_within_the_watchdog(proces
     run = _run(processes, emulator, _pose_scenario(tmp_path, [0.5, 0.3, 0.0, 0.0, 0.0]),
                tmp_path / "out", "--framing", "checked", "--arm")
     _wait_driving(emulator)
+    time.sleep(2.0)
     run.send_signal(signal.SIGKILL)
     killed_at = time.monotonic()
     run.wait()
@@ -185,6 +186,28 @@ def test_sigkill_of_the_host_stops_wheels_and_heaters_within_the_watchdog(proces
     # It stays stopped: no arm frame comes.
     time.sleep(0.3)
     assert emulator.status()["wheel_speeds_rad_s"] == [0.0] * 4
+    # The incremental log survived the crash: the run drove for 2 s at least (real time),
+    # so at most the last flush period is missing.
+    from twosr_drake.diagrams.hardware_run import LOG_FLUSH_S
+    rows = (tmp_path / "out" / "log.csv").read_text().splitlines()
+    assert float(rows[-1].split(",")[0]) >= 2.0 - LOG_FLUSH_S - hw.control_period_s
+
+
+def test_sigterm_stops_the_robot_with_a_stop_frame_and_writes_the_report(processes, tmp_path):
+    emulator = _emulator(processes, tmp_path)
+    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.5, 0.3, 0.0, 0.0, 0.0]),
+               tmp_path / "out", "--framing", "checked", "--arm")
+    _wait_driving(emulator)
+    run.send_signal(signal.SIGTERM)
+    seen = []
+    _wait_for(lambda: seen.append(emulator.status()) or seen[-1]["wheel_speeds_rad_s"] == [0.0] * 4, 1.0)
+    # Stopped by the host's stop frame, not by the watchdog: in the first snapshot with the
+    # wheels at zero the watchdog has not tripped.
+    assert seen[-1]["watchdog_tripped_s"] is None
+    stdout, stderr = run.communicate(timeout=30)
+    assert run.returncode == 4, stderr
+    assert "stopped" in (tmp_path / "out" / "summary.md").read_text()
+    assert (tmp_path / "out" / "log.npz").exists()
 
 
 @pytest.mark.slow
@@ -242,3 +265,22 @@ duration_s: 150.0
     assert status["stiffness"] == [0.0, 0.0]
     assert np.hypot(*truth[:2]) < 2 * control.position_tolerance_m
     assert "goal_reached" in (tmp_path / "out" / "summary.md").read_text()
+
+
+@pytest.mark.parametrize("args, field", [
+    (["--port", "/dev/null-no-such-port", "--mocap", "natnet://127.0.0.1:1"], "--port"),
+    (["--port", "loop://", "--mocap", "http://127.0.0.1"], "--mocap"),
+    (["--port", "loop://", "--mocap", "natnet://127.0.0.1:1?unicast=1"], "--mocap"),
+])
+def test_twosr_run_bad_port_or_mocap_is_a_clear_error(tmp_path, capsys, args, field):
+    from twosr_drake.cli import main
+
+    scenario = _pose_scenario(tmp_path, [0.1, 0.0, 0.0, 0.0, 0.0])
+    assert main(["run", str(scenario), *args, "--out", str(tmp_path / "out")]) == 2
+    assert field in capsys.readouterr().err
+
+
+def test_twosr_emulate_bad_noise_is_a_clear_error(tmp_path):
+    result = subprocess.run(TWOSR + ["emulate", "--noise", "slip=2"], capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 2 and "--noise" in result.stderr and "Traceback" not in result.stderr

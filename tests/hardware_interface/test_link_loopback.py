@@ -80,3 +80,27 @@ def test_a_failed_port_raises_link_error():
         link.send(LUCommand((0.0,) * 4, (0, 0), 1))
     with pytest.raises(LinkError):
         link.poll()
+
+
+def test_a_device_that_takes_no_more_bytes_fails_the_write_after_the_timeout():
+    # A pseudo-terminal whose robot end never reads: the kernel buffer fills, then a write
+    # blocks, and only that blocked time counts toward write_timeout_s.
+    import os
+    import tty
+
+    from twosr_drake.hardware_interface.protocol import LUCommand
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    params = Params()
+    params.hardware.serial_port = os.ttyname(slave)
+    link = LULink.open(params)
+    command = LUCommand((1.0, 2.0, 3.0, 4.0), (0, 0), 1)
+    try:
+        with pytest.raises(LinkError, match="blocked"):
+            for _ in range(100_000):
+                link.send(command)
+    finally:
+        link.close()
+        os.close(master)
+        os.close(slave)
