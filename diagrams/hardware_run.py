@@ -137,10 +137,11 @@ def run_on_hardware(diagram, scenario, end_s: float, out_dir: Path, *,
 
 
 def write_hardware_report(log: SimulationLog, diagram, scenario, out_dir: Path, *,
-                          fault: str = "") -> list[Path]:
+                          fault: str = "", transport_lines: tuple[str, ...] = ()) -> list[Path]:
     """Report of a hardware run: diagram, log.npz, configuration/command/trajectory plots and
     summary.md. The alloy's temperature and phase are not measured on a robot, so the
-    simulation's thermal and overview plots have nothing to show."""
+    simulation's thermal and overview plots have nothing to show. ``transport_lines`` are
+    listed as they are (motion-capture rate, serial decoder counts)."""
     from twosr_drake.diagrams.report import (plot_commands, plot_configuration, plot_trajectory,
                                              write_diagram_graph)
 
@@ -159,6 +160,7 @@ def write_hardware_report(log: SimulationLog, diagram, scenario, out_dir: Path, 
                      f"[{', '.join(f'{v:.4f}' for v in log.configuration[-1])}]")
     if fault:
         lines.append(f"- hardware fault: {fault}")
+    lines += [f"- {line}" for line in transport_lines]
     lines += ["", "## Files", ""] + [f"- [{f.name}]({f.name})" for f in files]
     summary = out_dir / "summary.md"
     summary.write_text("\n".join(lines) + "\n")

@@ -239,7 +239,15 @@ def _run_hardware(args) -> int:
         finally:
             for s, handler in previous.items():
                 signal.signal(s, handler)
-        files = write_hardware_report(log, diagram, scenario, args.out, fault=fault)
+        stats = link.stats
+        transport = (f"motion capture {args.mocap}: {source.frame_rate_hz:.0f} Hz at the end, "
+                     f"{source.frames_received} frames, {source.frames_dropped} dropped, "
+                     f"{source.frames_incomplete} without the full marker layout",
+                     f"serial link {args.port} ({hw.framing}): {stats.messages} messages, "
+                     f"{stats.malformed} malformed, {stats.crc_errors} CRC errors, "
+                     f"{stats.sequence_gaps} sequence gaps, {stats.bytes_discarded} bytes discarded")
+        files = write_hardware_report(log, diagram, scenario, args.out, fault=fault,
+                                      transport_lines=transport)
         print(f"{scenario.name}: {log.termination} after {log.wall_time_s:.1f} s"
               + (f" ({fault})" if fault else "") + f"; report in {args.out}")
         for f in files:

@@ -149,7 +149,9 @@ def test_twosr_run_drives_a_pose_target_to_the_goal_through_the_pty_and_natnet(p
     assert emulator.status()["framing"] == framing
     log = (tmp_path / "out" / "log.csv").read_text().splitlines()
     assert len(log) > 10 and log[0].startswith("time,")
-    assert "goal_reached" in (tmp_path / "out" / "summary.md").read_text()
+    summary = (tmp_path / "out" / "summary.md").read_text()
+    assert "goal_reached" in summary
+    assert "0 CRC errors" in summary and "0 without the full marker layout" in summary
 
 
 def test_twosr_run_without_arm_does_not_move_the_robot(processes, tmp_path):
