@@ -16,18 +16,22 @@ A sweep file names a base scenario and what to vary::
         params.control.horizon_steps: {choice: [8, 10, 12]}
         noise.mocap_position_std_m: {normal: [0.002, 0.0005]}
     field:                                  # optional generated fields (see below)
+      generator: real_field                 # or box_arena, open_box_arena
       seeds: [0, 1, 2]
-      options: {...}                        # passed to the field generator
+      options: {start_heading_rad: 0.0}     # keyword arguments of the generator
 
 A dotted name addresses any scenario field (``params.control.horizon_steps``), ``[i]`` one
 entry of a list (``initial_configuration[2]``). Each run's scenario is the base with its inputs
 set, then loaded and validated by the project's own loader, so a bad value fails that run with
 the loader's message and never the sweep.
 
-``field``: each seed becomes one more grid axis, ``field.seed``; the run's obstacles, start and
-goal come from ``twosr_drake.planning.fields`` (the seeded field generator), called as
-``generate_field_scenario(base_scenario, seed=seed, **options)``. A sweep that asks for fields
-before that module exists fails with a clear error.
+``field``: each seed becomes one more grid axis, ``field.seed``; the run's workspace, obstacles,
+object, start and goal come from ``twosr_drake.planning.fields.<generator>(seed=seed,
+params=<the base's params>, **options)`` (the seeded field generator; ``box_arena`` and
+``open_box_arena`` need ``count`` in the options), the rest (time budget, noise, parameters,
+simulator settings) from the base; the field's seed becomes the run's ``random_seed`` unless
+the run sets one. ``vary`` or ``random`` may vary a generator option as
+``field.options.<name>``.
 
 Execution (``run_sweep``): every run is one call of the public ``simulate(scenario)`` in a
 worker process that imports this package (``run_one``); only the sweep file's text and the
@@ -40,6 +44,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses as dc
+import functools
 import itertools
 import math
 import os
@@ -63,6 +68,9 @@ WALL_TIME_COLUMNS = ("wall_time_s", "simulate_wall_time_s", "simulation_wall_tim
                      "median_solve_time_ms")
 """Columns that measure the machine, not the run: they differ between repeats of a sweep."""
 
+FIELD_GENERATORS = ("real_field", "box_arena", "open_box_arena")
+"""The seeded field families of twosr_drake.planning.fields a sweep can draw from."""
+
 _PATH_TOKEN = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)|\[(\d+)\]")
 _DISTRIBUTIONS = ("uniform", "normal", "choice", "integers")
 
@@ -80,6 +88,7 @@ class SweepSpec:
         random_seed: seed of the random draws.
         random_samples: draws per grid point (0: no random draws).
         draws: dotted name -> {distribution: arguments}.
+        field_generator: name of the generator in twosr_drake.planning.fields.
         field_seeds: generated-field seeds (an extra grid axis ``field.seed``), or empty.
         field_options: keyword arguments of the field generator.
     """
@@ -92,6 +101,7 @@ class SweepSpec:
     random_seed: int = 0
     random_samples: int = 0
     draws: dict[str, dict] = dc.field(default_factory=dict)
+    field_generator: str = "real_field"
     field_seeds: list[int] = dc.field(default_factory=list)
     field_options: dict = dc.field(default_factory=dict)
 
@@ -144,6 +154,9 @@ def _spec_from_plain(raw, directory: Path, source: str) -> SweepSpec:
         if not isinstance(values, list) or not values:
             raise ConfigError(f"vary.{name}", "needs a non-empty list of values")
         spec.vary[str(name)] = values
+    field_inputs = [n for n in vary if str(n).startswith("field.")]
+    if field_inputs and raw.get("field") is None:
+        raise ConfigError(f"vary.{field_inputs[0]}", "varies a field generator option, but there is no `field` section")
     rand = raw.get("random")
     if rand is not None:
         if not isinstance(rand, dict) or set(rand) - {"seed", "samples", "draws"}:
@@ -166,8 +179,11 @@ def _spec_from_plain(raw, directory: Path, source: str) -> SweepSpec:
             spec.draws[str(name)] = dist
     field = raw.get("field")
     if field is not None:
-        if not isinstance(field, dict) or set(field) - {"seeds", "options"}:
-            raise ConfigError("field", "knows seeds and options")
+        if not isinstance(field, dict) or set(field) - {"generator", "seeds", "options"}:
+            raise ConfigError("field", "knows generator, seeds and options")
+        generator = field.get("generator", "real_field")
+        if generator not in FIELD_GENERATORS:
+            raise ConfigError("field.generator", f"must be one of {FIELD_GENERATORS}, got {generator!r}")
         seeds = field.get("seeds")
         if not isinstance(seeds, list) or not seeds or not all(
                 isinstance(s, int) and s >= 0 for s in seeds):
@@ -175,6 +191,7 @@ def _spec_from_plain(raw, directory: Path, source: str) -> SweepSpec:
         options = field.get("options") or {}
         if not isinstance(options, dict):
             raise ConfigError("field.options", "must be a mapping of generator arguments")
+        spec.field_generator = generator
         spec.field_seeds, spec.field_options = list(seeds), dict(options)
     return spec
 
@@ -246,32 +263,51 @@ def _set_path(plain, tokens: list, value, name: str) -> None:
             node = node[token]
 
 
+@functools.lru_cache(maxsize=8)
+def _base_scenario(base: Path, mtime_ns: int, scenario_name: str | None, overrides: str | None):
+    """The loaded base scenario, parsed once per process (a worker runs many runs of it)."""
+    from twosr_drake.scenario import load_scenario
+
+    return load_scenario(base, scenario_name=scenario_name, overrides=overrides)
+
+
 def run_scenario(spec: SweepSpec, inputs: dict[str, Any]):
     """The validated Scenario of one run: the base, its overrides, then the run's inputs."""
-    import yaml
+    from twosr_drake.scenario import Scenario, validate_scenario
+    from twosr_drake.yaml_io import convert, to_plain
 
-    from twosr_drake.scenario import Scenario, load_scenario, validate_scenario
-    from twosr_drake.yaml_io import load_typed, to_plain
-
-    scenario = load_scenario(spec.base, scenario_name=spec.scenario_name, overrides=spec.overrides)
+    scenario = copy.deepcopy(_base_scenario(spec.base, spec.base.stat().st_mtime_ns,
+                                            spec.scenario_name, spec.overrides))
+    field_prefix = "field.options."
     if "field.seed" in inputs:
-        scenario = _generated_field(scenario, inputs["field.seed"], spec.field_options)
+        options = dict(spec.field_options)
+        options.update({k[len(field_prefix):]: v for k, v in inputs.items() if k.startswith(field_prefix)})
+        scenario = _generated_field(scenario, spec.field_generator, inputs["field.seed"], options)
     plain = to_plain(scenario)
     for name, value in inputs.items():
-        if name != "field.seed":
+        if not name.startswith("field."):
             _set_path(plain, _parse_path(name, name), copy.deepcopy(value), name)
-    scenario = load_typed(Scenario, data=yaml.safe_dump(plain, sort_keys=False))
+    # The project's typed loader on the plain values (no YAML text in between).
+    scenario = convert(plain, Scenario, "")
     validate_scenario(scenario)
     return scenario
 
 
-def _generated_field(scenario, seed: int, options: dict):
+def _generated_field(scenario, generator: str, seed: int, options: dict):
+    """The base scenario with a generated field's geometry, start and goal."""
     try:
         from twosr_drake.planning import fields
     except ImportError:
         raise ConfigError("field", "generated fields need twosr_drake.planning.fields, which this "
                           "installation does not have") from None
-    return fields.generate_field_scenario(scenario, seed=seed, **options)
+    try:
+        field = getattr(fields, generator)(seed=seed, params=scenario.params, **options)
+    except TypeError as error:
+        raise ConfigError("field.options", f"{generator}: {error}") from None
+    return dc.replace(scenario, name=field.name, random_seed=field.random_seed,
+                      workspace=field.workspace, obstacles=field.obstacles,
+                      manipulandum=field.manipulandum,
+                      initial_configuration=field.initial_configuration, goal=field.goal)
 
 
 def _metrics(log, scenario) -> dict[str, Any]:
@@ -469,8 +505,8 @@ def _execute(todo, args, workers: int, scheduler: str | None) -> Iterable[dict]:
         # One single-threaded process per worker: Drake and the solvers hold the GIL, and each
         # worker process imports the package once and runs one simulation at a time.
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", scheduler_port=0, dashboard_address=None,
-                               silence_logs=40)
+                               host="127.0.0.1", scheduler_port=0,
+                               dashboard_address="127.0.0.1:0", silence_logs=40)
     client = Client(cluster if cluster is not None else scheduler)
     try:
         futures = [client.submit(run_one, *args, run_id, inputs, key=f"twosr-run-{run_id}-{os.getpid()}",

@@ -150,3 +150,29 @@ def test_cli_sweep_writes_table_and_summary_and_a_replay_reproduces_a_run(tmp_pa
     assert float(log.time[-1]) == pytest.approx(row["simulated_s"])
     assert main(["sweep", str(tmp_path / "missing.yaml"), "--out", str(out)]) == 2
     assert main(["sweep", str(path), "--out", str(out), "--workers", "-1"]) == 2
+
+
+def test_generated_fields_are_a_variation(tmp_path):
+    fields = pytest.importorskip("twosr_drake.planning.fields")
+    text = f"""
+base: {OPEN_FLOOR}
+overrides: "duration_s: 30\\nnoise: {{preset: measured}}"
+vary:
+  field.options.start_heading_rad: [1.5707963267948966, 0.0]
+field:
+  generator: real_field
+  seeds: [3, 4]
+"""
+    spec = load_sweep(write(tmp_path, text))
+    runs = expand(spec)
+    assert [(r["field.options.start_heading_rad"], r["field.seed"]) for r in runs] == [
+        (1.5707963267948966, 3), (1.5707963267948966, 4), (0.0, 3), (0.0, 4)]
+    scenario = run_scenario(spec, runs[3])
+    field = fields.real_field(4, start_heading_rad=0.0)
+    # the field's geometry, start, goal and seed; the base's budget and noise
+    assert scenario.obstacles == field.obstacles and scenario.manipulandum == field.manipulandum
+    assert scenario.initial_configuration == field.initial_configuration
+    assert scenario.goal == field.goal and scenario.random_seed == 4
+    assert scenario.duration_s == 30 and scenario.noise.preset == "measured"
+    with pytest.raises(ConfigError, match="vary.field.options.count: varies a field generator option"):
+        load_sweep(write(tmp_path, f"base: {OPEN_FLOOR}\nvary: {{field.options.count: [3]}}\n", "bad.yaml"))
