@@ -35,8 +35,11 @@ from __future__ import annotations
 import copy
 import dataclasses as dc
 import math
-from typing import List, Optional
+from typing import ClassVar, List, Optional
 
+from twosr_drake.bounds import (FRACTION, MAX_CURVATURE_INPUT_PER_M, MAX_PERIOD_S,
+                                MAX_ROBOT_DIMENSION_M, PERIOD, Bound, Bounds, check_bounds,
+                                non_negative, one_of, positive, vectors)
 from twosr_drake.errors import ConfigError
 from twosr_drake.params import Params
 
@@ -90,6 +93,22 @@ class NoiseParams:
     thermal_spread: Optional[float] = None
     caster_drag_spread: Optional[float] = None
 
+    # Relative spreads beyond half the mean draw negative values often enough to matter.
+    BOUNDS: ClassVar[Bounds] = {
+        "preset": one_of(*PRESETS),
+        "rigid_gains": vectors(positive(2.0), 3),
+        "rigid_gain_std": Bound(0.0, 0.5),
+        "soft_gain_range": vectors(positive(2.0), 2),
+        "control_period_s": PERIOD,
+        "latency_s": non_negative(MAX_PERIOD_S),
+        "mocap_position_std_m": non_negative(MAX_ROBOT_DIMENSION_M),
+        "mocap_heading_std_rad": non_negative(math.pi),
+        "mocap_curvature_std_per_m": non_negative(MAX_CURVATURE_INPUT_PER_M),
+        "mocap_dropout_probability": FRACTION,
+        "thermal_spread": Bound(0.0, 0.5),
+        "caster_drag_spread": Bound(0.0, 0.5),
+    }
+
     def resolved(self) -> "NoiseParams":
         """Every field set: the explicit ones, the preset's for the rest."""
         if self.preset not in PRESETS:
@@ -113,6 +132,7 @@ class NoiseParams:
 
     def validate(self, where: str = "noise", nominal_period_s: float = 0.1) -> None:
         """Raise ConfigError naming the field when a value is not usable."""
+        check_bounds(self, where)
         r = self.resolved()
         if len(r.rigid_gains) != 3 or not all(0 < g <= 2 for g in r.rigid_gains):
             raise ConfigError(f"{where}.rigid_gains", "needs 3 gains in (0, 2]")

@@ -16,9 +16,29 @@ from __future__ import annotations
 import dataclasses as dc
 import math
 from pathlib import Path
-from typing import List
+from typing import ClassVar, List
 
+from twosr_drake.bounds import (ANGLE_DEG, DISTANCE, DURATION, FRACTION, MAX_ACCELERATION,
+                                MAX_ANGULAR_SPEED_RAD_S, MAX_CONDUCTANCE_W_PER_K,
+                                MAX_CONTACT_STIFFNESS_N_PER_M, MAX_CURVATURE_INPUT_PER_M,
+                                MAX_DRAG_N_S_PER_M, MAX_EDGE_SAMPLES, MAX_FORCE_N,
+                                MAX_FOURIER_ORDER, MAX_FRICTION, MAX_HEATER_MODULES,
+                                MAX_OBJECT_MASS_KG, MAX_PERIOD_S, MIN_PLANT_TIME_STEP_S,
+                                MAX_HORIZON_STEPS, MAX_LATENT_HEAT_J, MAX_LINEAR_SPEED_M_S,
+                                MAX_PATH_CHARS, MAX_RESISTANCE_OHM, MAX_ROBOT_DIMENSION_M,
+                                MAX_PLANNER_BUDGET_S, MAX_SAMPLE_COUNT, MAX_SEARCH_WIDTH, MAX_SEED, MAX_SOLVER_ITERATIONS,
+                                MAX_SUPPLY_VOLTAGE_V, MAX_THERMAL_CAPACITY_J_PER_K,
+                                MAX_TIME_CONSTANT_S, MAX_WEIGHT, MAX_WHEEL_SPEED_RAD_S,
+                                MIN_CONTROL_PERIOD_S, MIN_SAMPLE_SPACING_M, MIN_TOLERANCE_M, MIN_VORONOI_CURVE_STEP_M,
+                                MIN_VORONOI_RESOLUTION_M, MIN_WAYPOINT_STEP_PER_M,
+                                MIN_WAYPOINT_STEP_RAD, PERIOD, TEMPERATURE, TEMPERATURE_RANGE_DEGC, WEIGHT, Bound, Bounds,
+                                FLOOR_HALF_SIZE_M, ListBound, check_bounds, non_negative, one_of,
+                                positive, symmetric, text, vector, vectors)
 from twosr_drake.errors import ConfigError
+
+LENGTH = positive(MAX_ROBOT_DIMENSION_M)
+TEMPERATURE_DIFFERENCE = positive(TEMPERATURE_RANGE_DEGC[1] - TEMPERATURE_RANGE_DEGC[0])
+SPACING = Bound(MIN_SAMPLE_SPACING_M, MAX_ROBOT_DIMENSION_M)
 
 
 @dc.dataclass
@@ -38,6 +58,13 @@ class CardioidParams:
     phi_min_rad: float = 0.0
     phi_max_rad: float = 0.0
     x_offset_m: float = 0.0
+
+    BOUNDS: ClassVar[Bounds] = {
+        "r_m": LENGTH,
+        "phi_min_rad": Bound(0.0, 2 * math.pi),
+        "phi_max_rad": Bound(0.0, 2 * math.pi),
+        "x_offset_m": symmetric(MAX_ROBOT_DIMENSION_M),
+    }
 
     @property
     def delta_phi_rad(self) -> float:
@@ -67,6 +94,9 @@ class ActuatorEfficiency:
 
     rigid: List[float] = dc.field(default_factory=lambda: [1.0, 1.0, 1.0])
     soft: List[float] = dc.field(default_factory=lambda: [1.0, 1.0])
+
+    # Achieved never exceeds commanded; 0 is a dead actuator.
+    BOUNDS: ClassVar[Bounds] = {"rigid": vectors(FRACTION, 3), "soft": vectors(FRACTION, 2)}
 
 
 @dc.dataclass
@@ -114,6 +144,22 @@ class RobotParams:
         default_factory=lambda: [math.pi / 2, math.pi, -math.pi / 2, math.pi])
     efficiency: ActuatorEfficiency = dc.field(default_factory=ActuatorEfficiency)
 
+    BOUNDS: ClassVar[Bounds] = {
+        "segment_length_m": LENGTH,
+        "connector_length_m": LENGTH,
+        "lu_side_m": LENGTH,
+        "bridge_width_m": LENGTH,
+        "wheel_radius_m": LENGTH,
+        "wheel_thickness_m": LENGTH,
+        "wheel_speed_limit_rad_s": positive(MAX_WHEEL_SPEED_RAD_S),
+        "wheel_speed_clip_rad_s": positive(MAX_WHEEL_SPEED_RAD_S),
+        "robot_width_m": LENGTH,
+        "cardioids": ListBound(size=3),
+        "head_wheels_m": ListBound(vectors(symmetric(MAX_ROBOT_DIMENSION_M), 2), size=2),
+        "tail_wheels_m": ListBound(vectors(symmetric(MAX_ROBOT_DIMENSION_M), 2), size=2),
+        "drive_angle_offsets_rad": vectors(symmetric(2 * math.pi), 4),
+    }
+
     @property
     def curvature_limit_per_m(self) -> float:
         """The cable chain allows at most pi/2 of bending per segment: |kappa| <= pi/(2L)."""
@@ -131,32 +177,15 @@ class RobotParams:
 
     def validate(self, where: str = "robot") -> None:
         """Raise ConfigError naming the field when a value is not physical."""
-        positive = ["segment_length_m", "connector_length_m", "lu_side_m", "bridge_width_m",
-                    "wheel_radius_m", "wheel_thickness_m", "wheel_speed_limit_rad_s",
-                    "wheel_speed_clip_rad_s",
-                    "robot_width_m"]
-        for name in positive:
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ConfigError(f"{where}.{name}", f"must be a positive finite number, got {value!r}")
-        if len(self.cardioids) != 3:
-            raise ConfigError(f"{where}.cardioids", f"needs 3 cardioids, got {len(self.cardioids)}")
+        check_bounds(self, where)
         for i, c in enumerate(self.cardioids):
-            if not (c.r_m > 0 and c.delta_phi_rad > 0):
-                raise ConfigError(f"{where}.cardioids[{i}]", "needs r_m > 0 and phi_max_rad > phi_min_rad")
+            if not c.delta_phi_rad > 0:
+                raise ConfigError(f"{where}.cardioids[{i}]", "needs phi_max_rad > phi_min_rad")
             # rho = 2r(1 - cos(phi)) must stay away from 0 over the range, else K_n blows up.
             if min(1 - math.cos(c.phi_min_rad), 1 - math.cos(c.phi_max_rad)) <= 0.05 or (
                     c.phi_min_rad <= 0 or c.phi_max_rad >= 2 * math.pi):
                 raise ConfigError(f"{where}.cardioids[{i}]",
                                   "the phi range must stay inside (0, 2 pi) away from the cusp")
-        for name, n in (("head_wheels_m", 2), ("tail_wheels_m", 2)):
-            rows = getattr(self, name)
-            if len(rows) != n or any(len(r) != 2 for r in rows):
-                raise ConfigError(f"{where}.{name}", "needs two [x, y] wheel positions")
-        if len(self.drive_angle_offsets_rad) != 4:
-            raise ConfigError(f"{where}.drive_angle_offsets_rad", "needs 4 angles")
-        if len(self.efficiency.rigid) != 3 or len(self.efficiency.soft) != 2:
-            raise ConfigError(f"{where}.efficiency", "needs 3 rigid and 2 soft factors")
         if self.wheel_speed_clip_rad_s < self.wheel_speed_limit_rad_s:
             raise ConfigError(f"{where}.wheel_speed_clip_rad_s", "must be >= wheel_speed_limit_rad_s")
 
@@ -336,63 +365,72 @@ class PlanningParams:
     search_time_budget_s: float = 10.0
     duration_margin: float = 2.0
 
+    BOUNDS: ClassVar[Bounds] = {
+        "obstacle_inflation_m": non_negative(MAX_ROBOT_DIMENSION_M),
+        "safety_margin_m": non_negative(MAX_ROBOT_DIMENSION_M),
+        "edge_samples": Bound(2, MAX_EDGE_SAMPLES),
+        "merge_angle_deg": ANGLE_DEG,
+        "zigzag_angle_deg": ANGLE_DEG,
+        "section_split_deg": ANGLE_DEG,
+        "rear_sample_spacing_m": SPACING,
+        "fit_weights": vectors(WEIGHT, 3),
+        "fit_lambda_theta": WEIGHT,
+        "fit_lambda_kappa": WEIGHT,
+        "fit_smoothness_diag": vectors(positive(MAX_WEIGHT), 5),
+        "fit_position_bound_m": LENGTH,
+        "fit_heading_bound_rad": positive(math.pi),
+        "fit_smoothing_position_m": LENGTH,
+        "fit_smoothing_heading_rad": positive(math.pi),
+        "fit_smoothing_curvature_per_m": positive(MAX_CURVATURE_INPUT_PER_M),
+        "fit_max_iterations": Bound(1, MAX_SOLVER_ITERATIONS),
+        "fit_tolerance": positive(1.0),
+        "fit_solver": one_of("slsqp", "snopt"),
+        "key_curvature_eta_per_m": non_negative(MAX_CURVATURE_INPUT_PER_M),
+        "key_flat_epsilon_per_m": non_negative(MAX_CURVATURE_INPUT_PER_M),
+        "key_flat_min_samples": Bound(2, MAX_SAMPLE_COUNT),
+        "key_min_distance_m": DISTANCE,
+        "waypoint_step_m": SPACING,
+        "waypoint_step_rad": Bound(MIN_WAYPOINT_STEP_RAD, math.pi),
+        "waypoint_step_per_m": Bound(MIN_WAYPOINT_STEP_PER_M, MAX_CURVATURE_INPUT_PER_M),
+        "source_update_period_s": PERIOD,
+        "source_settle_s": DURATION,
+        # Coarser than 1 cm would move the obstacle boundaries by more than the clearances.
+        "voronoi_resolution_m": Bound(MIN_VORONOI_RESOLUTION_M, 0.01),
+        "voronoi_curve_step_m": Bound(MIN_VORONOI_CURVE_STEP_M, MAX_ROBOT_DIMENSION_M),
+        "front_tie_ratio": FRACTION,
+        "fit_residual_limit_m": LENGTH,
+        "entry_max_turn_deg": ANGLE_DEG,
+        "trim_tolerance_m": Bound(MIN_TOLERANCE_M, MAX_ROBOT_DIMENSION_M),
+        "corner_radius_m": LENGTH,
+        "corner_simplify_tolerance_m": Bound(MIN_TOLERANCE_M, MAX_ROBOT_DIMENSION_M),
+        "leave_search_robot_lengths": positive(MAX_SEARCH_WIDTH),
+        "pivot_min_turn_deg": ANGLE_DEG,
+        "execution_clearance_m": non_negative(MAX_ROBOT_DIMENSION_M),
+        "execution_reshape_swing": FRACTION,
+        "execution_clearance_cap_m": LENGTH,
+        "execution_check_step_m": SPACING,
+        "rigid_corridor_time_s": non_negative(MAX_PLANNER_BUDGET_S),
+        "rigid_free_time_s": positive(MAX_PLANNER_BUDGET_S),
+        "rigid_simplify_time_s": positive(MAX_PLANNER_BUDGET_S),
+        "rigid_ompl_seed": Bound(0, MAX_SEED),
+        "rigid_corridor_half_width_m": LENGTH,
+        "rigid_push_rounds": Bound(0, MAX_SEARCH_WIDTH),
+        "rigid_push_step_m": SPACING,
+        "rigid_push_target_m": non_negative(MAX_ROBOT_DIMENSION_M),
+        "search_max_anchors": Bound(1, MAX_SEARCH_WIDTH),
+        "search_max_shapes": Bound(1, MAX_SEARCH_WIDTH),
+        # Weighted search: 0 is optimal; beyond 100 the weight ignores the cost so far.
+        "search_suboptimality": non_negative(100.0),
+        "search_time_budget_s": positive(MAX_PLANNER_BUDGET_S),
+        # The time budget is the plan's expected duration times this (at least the plan).
+        "duration_margin": Bound(1.0, 100.0),
+    }
+
     def validate(self, where: str = "planning") -> None:
-        for name in ("obstacle_inflation_m", "safety_margin_m", "fit_lambda_theta",
-                     "fit_lambda_kappa", "key_curvature_eta_per_m", "key_flat_epsilon_per_m",
-                     "key_min_distance_m"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"{where}.{name}", "must be >= 0")
-        for name in ("fit_smoothing_position_m", "fit_smoothing_heading_rad",
-                     "fit_smoothing_curvature_per_m", "fit_tolerance", "waypoint_step_m",
-                     "waypoint_step_rad", "waypoint_step_per_m", "source_update_period_s",
-                     "source_settle_s"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"{where}.{name}", "must be > 0")
-        if self.fit_solver not in ("slsqp", "snopt"):
-            raise ConfigError(f"{where}.fit_solver", f"must be 'slsqp' or 'snopt', got {self.fit_solver!r}")
-        if self.fit_max_iterations < 1:
-            raise ConfigError(f"{where}.fit_max_iterations", "must be >= 1")
-        for name in ("rear_sample_spacing_m", "fit_position_bound_m", "fit_heading_bound_rad",
-                     "merge_angle_deg", "zigzag_angle_deg", "section_split_deg",
-                     "voronoi_resolution_m", "voronoi_curve_step_m", "fit_residual_limit_m",
-                     "entry_max_turn_deg", "trim_tolerance_m", "corner_radius_m",
-                     "corner_simplify_tolerance_m", "leave_search_robot_lengths",
-                     "pivot_min_turn_deg"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"{where}.{name}", "must be > 0")
-        if not self.execution_clearance_m >= 0:
-            raise ConfigError(f"{where}.execution_clearance_m", "must be >= 0")
-        if not 0 <= self.execution_reshape_swing <= 1:
-            raise ConfigError(f"{where}.execution_reshape_swing", "must be in [0, 1]")
+        check_bounds(self, where)
         if not self.execution_clearance_cap_m > self.execution_clearance_m:
             raise ConfigError(f"{where}.execution_clearance_cap_m",
                               "must exceed execution_clearance_m")
-        if not self.execution_check_step_m > 0:
-            raise ConfigError(f"{where}.execution_check_step_m", "must be > 0")
-        for name in ("rigid_free_time_s", "rigid_simplify_time_s", "rigid_corridor_half_width_m",
-                     "rigid_push_step_m", "search_time_budget_s"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"{where}.{name}", "must be > 0")
-        for name in ("rigid_corridor_time_s", "rigid_push_target_m", "search_suboptimality"):
-            if not getattr(self, name) >= 0:
-                raise ConfigError(f"{where}.{name}", "must be >= 0")
-        if self.rigid_push_rounds < 0:
-            raise ConfigError(f"{where}.rigid_push_rounds", "must be >= 0")
-        for name in ("search_max_anchors", "search_max_shapes"):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"{where}.{name}", "must be >= 1")
-        if not self.duration_margin >= 1:
-            raise ConfigError(f"{where}.duration_margin", "must be >= 1")
-        if not 0 <= self.front_tie_ratio < 1:
-            raise ConfigError(f"{where}.front_tie_ratio", "must be in [0, 1)")
-        if self.edge_samples < 2:
-            raise ConfigError(f"{where}.edge_samples", "needs at least 2 samples per edge")
-        if len(self.fit_weights) != 3 or min(self.fit_weights) < 0:
-            raise ConfigError(f"{where}.fit_weights", "needs 3 non-negative weights (w_m, w_f, w_r)")
-        if len(self.fit_smoothness_diag) != 5 or min(self.fit_smoothness_diag) <= 0:
-            raise ConfigError(f"{where}.fit_smoothness_diag", "needs 5 positive entries")
-        if self.key_flat_min_samples < 2:
-            raise ConfigError(f"{where}.key_flat_min_samples", "must be >= 2")
 
 
 @dc.dataclass
@@ -414,6 +452,13 @@ class SegmentThermalParams:
     latent_heat_J: float = 27.0
     loss_conductance_W_per_K: float = 0.0447
     sensor_time_constant_s: float = 4.0
+
+    BOUNDS: ClassVar[Bounds] = {
+        "heat_capacity_J_per_K": positive(MAX_THERMAL_CAPACITY_J_PER_K),
+        "latent_heat_J": positive(MAX_LATENT_HEAT_J),
+        "loss_conductance_W_per_K": positive(MAX_CONDUCTANCE_W_PER_K),
+        "sensor_time_constant_s": DURATION,
+    }
 
     @property
     def time_constant_s(self) -> float:
@@ -458,6 +503,17 @@ class ThermalParams:
     flexible_liquid_fraction: float = 0.9
     rigid_liquid_fraction: float = 0.1
 
+    BOUNDS: ClassVar[Bounds] = {
+        "segments": ListBound(size=2),
+        "ambient_degC": TEMPERATURE,
+        "melting_point_degC": TEMPERATURE,
+        "supply_voltage_V": positive(MAX_SUPPLY_VOLTAGE_V),
+        "heater_module_resistance_ohm": positive(MAX_RESISTANCE_OHM),
+        "heater_modules": Bound(1, MAX_HEATER_MODULES),
+        "flexible_liquid_fraction": FRACTION,
+        "rigid_liquid_fraction": FRACTION,
+    }
+
     @property
     def heater_resistance_ohm(self) -> float:
         return self.heater_modules * self.heater_module_resistance_ohm
@@ -473,22 +529,13 @@ class ThermalParams:
 
     def validate(self, where: str = "thermal") -> None:
         """Raise ConfigError naming the field when a value is not physical."""
-        for name in ("supply_voltage_V", "heater_module_resistance_ohm", "heater_modules"):
-            if not getattr(self, name) > 0:
-                raise ConfigError(f"{where}.{name}", f"must be > 0, got {getattr(self, name)!r}")
+        check_bounds(self, where)
         if not self.ambient_degC < self.melting_point_degC:
             raise ConfigError(f"{where}.ambient_degC", "must be below melting_point_degC")
         if not 0.0 <= self.rigid_liquid_fraction < self.flexible_liquid_fraction <= 1.0:
             raise ConfigError(f"{where}.rigid_liquid_fraction",
                               "needs 0 <= rigid_liquid_fraction < flexible_liquid_fraction <= 1")
-        if len(self.segments) != 2:
-            raise ConfigError(f"{where}.segments", f"needs 2 segments, got {len(self.segments)}")
         for i, seg in enumerate(self.segments):
-            for name in ("heat_capacity_J_per_K", "latent_heat_J", "loss_conductance_W_per_K",
-                         "sensor_time_constant_s"):
-                value = getattr(seg, name)
-                if not (math.isfinite(value) and value > 0):
-                    raise ConfigError(f"{where}.segments[{i}].{name}", f"must be > 0, got {value!r}")
             # The closed-form transition times assume the thermistor is faster than the node.
             if not seg.sensor_time_constant_s < seg.time_constant_s:
                 raise ConfigError(f"{where}.segments[{i}].sensor_time_constant_s",
@@ -555,23 +602,36 @@ class StiffnessFSMParams:
     flexible_max_full_heating_s: float = 10.0
     flexible_max_unheated_s: float = 30.0
 
+    BOUNDS: ClassVar[Bounds] = {
+        "control_period_s": PERIOD,
+        "melt_threshold_degC": TEMPERATURE,
+        "solidify_threshold_degC": TEMPERATURE,
+        "hold_setpoint_degC": TEMPERATURE,
+        # Full duty from 1 K below the setpoint upwards; beyond 1000 per K a bang-bang switch.
+        "thermostat_gain_per_K": positive(1e3),
+        "melt_duty": positive(1.0),
+        "max_temperature_degC": TEMPERATURE,
+        "sensor_min_degC": TEMPERATURE,
+        "sensor_max_degC": TEMPERATURE,
+        "melt_timeout_s": DURATION,
+        "solidify_timeout_s": DURATION,
+        "observer_gain_per_s": non_negative(1.0 / MIN_CONTROL_PERIOD_S),
+        "observer_residual_bound_K": TEMPERATURE_DIFFERENCE,
+        "observer_gate_K": TEMPERATURE_DIFFERENCE,
+        "observer_substep_s": PERIOD,
+        "stuck_rise_K": TEMPERATURE_DIFFERENCE,
+        "melt_max_heating_s": DURATION,
+        "flexible_max_full_heating_s": DURATION,
+        "flexible_max_unheated_s": DURATION,
+    }
+
     def validate(self, where: str = "fsm") -> None:
         """Raise ConfigError naming the field when a value is not usable."""
-        for name in ("control_period_s", "thermostat_gain_per_K", "melt_timeout_s",
-                     "solidify_timeout_s", "observer_residual_bound_K", "observer_gate_K", "observer_substep_s",
-                     "stuck_rise_K", "melt_max_heating_s", "flexible_max_full_heating_s",
-                     "flexible_max_unheated_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ConfigError(f"{where}.{name}", f"must be a positive finite number, got {value!r}")
-        if not 0.0 < self.melt_duty <= 1.0:
-            raise ConfigError(f"{where}.melt_duty", "must be in (0, 1]")
+        check_bounds(self, where)
         if not self.observer_gate_K <= self.observer_residual_bound_K:
             raise ConfigError(f"{where}.observer_gate_K", "must not exceed observer_residual_bound_K")
-        if not (math.isfinite(self.observer_gain_per_s) and self.observer_gain_per_s >= 0
-                and self.observer_gain_per_s * self.control_period_s < 1.0):
-            raise ConfigError(f"{where}.observer_gain_per_s",
-                              "must be >= 0 and below 1 / control_period_s")
+        if not self.observer_gain_per_s * self.control_period_s < 1.0:
+            raise ConfigError(f"{where}.observer_gain_per_s", "must be below 1 / control_period_s")
         order = ["sensor_min_degC", "solidify_threshold_degC", "melt_threshold_degC",
                  "hold_setpoint_degC", "max_temperature_degC", "sensor_max_degC"]
         for low, high in zip(order, order[1:]):
@@ -643,41 +703,38 @@ class ControlParams:
     angle_tolerance_rad: float = 0.05
     shape_strategy: str = "auto"
 
+    BOUNDS: ClassVar[Bounds] = {
+        "horizon_steps": Bound(1, MAX_HORIZON_STEPS),
+        "horizon_dt_s": PERIOD,
+        "control_period_s": PERIOD,
+        "solver": one_of("osqp", "snopt"),
+        "linearization": one_of("trajectory", "initial"),
+        "rigid_state_weights": vectors(WEIGHT, 5),
+        # R must be positive definite.
+        "rigid_input_weights": vectors(positive(MAX_WEIGHT), 3),
+        "soft_state_weights": vectors(WEIGHT, 5),
+        "soft_input_weights": vectors(positive(MAX_WEIGHT), 2),
+        "rigid_velocity_limits": vector(positive(MAX_LINEAR_SPEED_M_S),
+                                        positive(MAX_LINEAR_SPEED_M_S),
+                                        positive(MAX_ANGULAR_SPEED_RAD_S)),
+        "soft_velocity_limit_m_s": positive(MAX_LINEAR_SPEED_M_S),
+        "rigid_rate_limits": vectors(positive(MAX_ACCELERATION), 3),
+        "soft_rate_limit_m_s2": positive(MAX_ACCELERATION),
+        # 1 would leave the wheels no speed at all.
+        "wheel_speed_margin": Bound(0.0, 0.99),
+        "snopt_major_iterations": Bound(1, MAX_SOLVER_ITERATIONS),
+        "dkappa_min_per_m": positive(MAX_CURVATURE_INPUT_PER_M),
+        "shape_tolerance_per_m": positive(MAX_CURVATURE_INPUT_PER_M),
+        "shape_stall_s": DURATION,
+        "shape_progress_per_m": positive(MAX_CURVATURE_INPUT_PER_M),
+        "position_tolerance_m": LENGTH,
+        "angle_tolerance_rad": positive(math.pi),
+        "shape_strategy": one_of("sequential", "pipelined", "simultaneous", "auto"),
+    }
+
     def validate(self, where: str = "control") -> None:
         """Raise ConfigError naming the field when a value is not usable."""
-        if self.horizon_steps < 1:
-            raise ConfigError(f"{where}.horizon_steps", "must be >= 1")
-        for name in ("horizon_dt_s", "control_period_s", "soft_velocity_limit_m_s",
-                     "soft_rate_limit_m_s2", "dkappa_min_per_m", "shape_tolerance_per_m",
-                     "shape_stall_s", "shape_progress_per_m", "position_tolerance_m",
-                     "angle_tolerance_rad"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ConfigError(f"{where}.{name}", f"must be a positive finite number, got {value!r}")
-        if self.solver not in ("osqp", "snopt"):
-            raise ConfigError(f"{where}.solver", f"must be 'osqp' or 'snopt', got {self.solver!r}")
-        if self.linearization not in ("trajectory", "initial"):
-            raise ConfigError(f"{where}.linearization",
-                              f"must be 'trajectory' or 'initial', got {self.linearization!r}")
-        if self.shape_strategy not in ("sequential", "pipelined", "simultaneous", "auto"):
-            raise ConfigError(f"{where}.shape_strategy", "must be one of sequential, pipelined, "
-                              f"simultaneous, auto; got {self.shape_strategy!r}")
-        for name, n in (("rigid_state_weights", 5), ("soft_state_weights", 5),
-                        ("rigid_input_weights", 3), ("soft_input_weights", 2)):
-            values = getattr(self, name)
-            if len(values) != n or min(values) < 0:
-                raise ConfigError(f"{where}.{name}", f"needs {n} non-negative weights")
-        for name in ("rigid_input_weights", "soft_input_weights"):
-            if min(getattr(self, name)) <= 0:
-                raise ConfigError(f"{where}.{name}", "input weights must be > 0 (R positive definite)")
-        for name in ("rigid_velocity_limits", "rigid_rate_limits"):
-            values = getattr(self, name)
-            if len(values) != 3 or min(values) <= 0:
-                raise ConfigError(f"{where}.{name}", "needs 3 positive limits")
-        if not 0 <= self.wheel_speed_margin < 1:
-            raise ConfigError(f"{where}.wheel_speed_margin", "must be in [0, 1)")
-        if self.snopt_major_iterations < 1:
-            raise ConfigError(f"{where}.snopt_major_iterations", "must be >= 1")
+        check_bounds(self, where)
         if not self.shape_tolerance_per_m < self.dkappa_min_per_m:
             raise ConfigError(f"{where}.shape_tolerance_per_m", "must be below dkappa_min_per_m")
 
@@ -745,35 +802,44 @@ class HardwareParams:
     def watchdog_timeout_ms(self) -> int:
         return int(round(self.watchdog_timeout_s * 1000.0))
 
+    BOUNDS: ClassVar[Bounds] = {
+        "serial_port": text(MAX_PATH_CHARS),
+        # The standard serial rates up to what USB-serial bridges reach (4 Mbaud).
+        "baudrate": Bound(300, 4_000_000),
+        "framing": one_of("legacy", "checked"),
+        # The id is one byte of every frame.
+        "agent_id": Bound(0, 255),
+        "control_period_s": PERIOD,
+        "link_timeout_s": DURATION,
+        "mocap_timeout_s": DURATION,
+        "write_timeout_s": DURATION,
+        "mocap_spline_samples": Bound(3, MAX_SAMPLE_COUNT),
+        # A cubic spline needs 4 points.
+        "mocap_min_bridge_markers": Bound(4, MAX_SAMPLE_COUNT),
+        "watchdog_timeout_s": DURATION,
+        # A multiple of the robot's top speed; beyond 100x any jump passes.
+        "mocap_speed_margin": positive(100.0),
+        "mocap_jump_tolerance_m": non_negative(MAX_ROBOT_DIMENSION_M),
+        "mocap_jump_tolerance_rad": non_negative(2 * math.pi),
+        # NatNet rigid-body ids are 32-bit ints.
+        "natnet_head_body_id": Bound(0, 2**31 - 1),
+        "natnet_object_body_id": Bound(0, 2**31 - 1),
+        "natnet_bridge_markers": Bound(4, MAX_SAMPLE_COUNT),
+    }
+
     def validate(self, where: str = "hardware") -> None:
         """Raise ConfigError naming the field when a value is not usable."""
+        check_bounds(self, where)
         if not self.serial_port:
             raise ConfigError(f"{where}.serial_port", "must name a port")
-        if self.framing not in ("legacy", "checked"):
-            raise ConfigError(f"{where}.framing", f"must be 'legacy' or 'checked', got {self.framing!r}")
-        if not 0 <= self.agent_id <= 255:
-            raise ConfigError(f"{where}.agent_id", "must fit one byte (0..255)")
-        for name in ("baudrate", "control_period_s", "watchdog_timeout_s", "link_timeout_s",
-                     "mocap_timeout_s", "write_timeout_s", "mocap_speed_margin"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ConfigError(f"{where}.{name}", f"must be a positive finite number, got {value!r}")
         # A watchdog shorter than the period it is checked at would fire between two reads.
         for name in ("link_timeout_s", "mocap_timeout_s", "watchdog_timeout_s"):
             if not getattr(self, name) > self.control_period_s:
                 raise ConfigError(f"{where}.{name}", "must be longer than control_period_s")
         if not self.write_timeout_s < self.control_period_s:
             raise ConfigError(f"{where}.write_timeout_s", "must be shorter than control_period_s")
-        if self.mocap_min_bridge_markers < 4:
-            raise ConfigError(f"{where}.mocap_min_bridge_markers", "a cubic spline needs >= 4 markers")
-        if self.mocap_spline_samples < 3:
-            raise ConfigError(f"{where}.mocap_spline_samples", "must be >= 3")
         if not 0 < self.watchdog_timeout_ms <= 65535:
             raise ConfigError(f"{where}.watchdog_timeout_s", "must fit a u16 in ms (<= 65.535 s)")
-        for name in ("mocap_jump_tolerance_m", "mocap_jump_tolerance_rad"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ConfigError(f"{where}.{name}", f"must be >= 0, got {value!r}")
         if self.mocap_min_bridge_markers > self.natnet_bridge_markers:
             raise ConfigError(f"{where}.natnet_bridge_markers", "fewer than mocap_min_bridge_markers")
         if self.natnet_head_body_id == self.natnet_object_body_id:
@@ -819,34 +885,28 @@ class AnimationParams:
     goal_rgba: List[float] = dc.field(default_factory=lambda: [0.85, 0.10, 0.10, 1.0])
     workspace_rgba: List[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0, 1.0])
 
+    BOUNDS: ClassVar[Bounds] = {
+        # Browsers draw at most ~60-120 Hz; the recording's size grows with the rate.
+        "frames_per_second": positive(120.0),
+        "links_per_segment": Bound(1, 100),
+        "body_height_m": LENGTH,
+        "obstacle_height_m": LENGTH,
+        "line_lift_m": LENGTH,
+        "camera_height_m": positive(2 * FLOOR_HALF_SIZE_M),
+        "view_margin_m": DISTANCE,
+        "still_tolerance": non_negative(1.0),
+        **{name: vectors(FRACTION, 4) for name in (
+            "lu_rgba", "rigid_rgba", "soft_rgba", "obstacle_rgba", "manipulandum_rgba",
+            "goal_rgba", "workspace_rgba")},
+    }
+
     def validate(self, where: str = "animation") -> None:
         """Raise ConfigError naming the field when a value is not usable."""
-        for name in ("frames_per_second", "body_height_m", "obstacle_height_m", "line_lift_m",
-                     "camera_height_m"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ConfigError(f"{where}.{name}", f"must be a positive finite number, got {value!r}")
-        if self.links_per_segment < 1:
-            raise ConfigError(f"{where}.links_per_segment", "must be >= 1")
+        check_bounds(self, where)
         if not self.line_lift_m > max(self.body_height_m, self.obstacle_height_m):
             raise ConfigError(f"{where}.line_lift_m", "must be above body_height_m and obstacle_height_m")
         if not self.camera_height_m > self.line_lift_m:
             raise ConfigError(f"{where}.camera_height_m", "must be above line_lift_m")
-        for name in ("view_margin_m", "still_tolerance"):
-            if not getattr(self, name) >= 0:
-                raise ConfigError(f"{where}.{name}", "must be >= 0")
-        for name in ("lu_rgba", "rigid_rgba", "soft_rgba", "obstacle_rgba", "manipulandum_rgba",
-                     "goal_rgba", "workspace_rgba"):
-            rgba = getattr(self, name)
-            if len(rgba) != 4 or not all(0 <= c <= 1 for c in rgba):
-                raise ConfigError(f"{where}.{name}", "needs 4 values [r, g, b, a] in [0, 1]")
-
-
-def _require_positive(obj, names, where: str) -> None:
-    for name in names:
-        value = getattr(obj, name)
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise ConfigError(f"{where}.{name}", f"must be a positive finite number, got {value!r}")
 
 
 @dc.dataclass
@@ -909,16 +969,27 @@ class ObjectParams:
     wake_margin_m: float = 0.01
     rest_speed_m_s: float = 1e-4
 
+    BOUNDS: ClassVar[Bounds] = {
+        "mass_kg": positive(MAX_OBJECT_MASS_KG),
+        "height_m": LENGTH,
+        "caster_drag_n_s_per_m": non_negative(MAX_DRAG_N_S_PER_M),
+        "caster_radius_m": LENGTH,
+        "robot_friction": non_negative(MAX_FRICTION),
+        "obstacle_friction": non_negative(MAX_FRICTION),
+        "contact_stiffness_n_per_m": positive(MAX_CONTACT_STIFFNESS_N_PER_M),
+        "contact_relaxation_time_s": positive(1.0),
+        "time_step_s": Bound(MIN_PLANT_TIME_STEP_S, MAX_PERIOD_S),
+        "update_period_s": PERIOD,
+        # The robot's bodies only have to outweigh the object by far (the robot is kinematic).
+        "robot_body_mass_kg": positive(1e6),
+        "robot_height_m": LENGTH,
+        "bridge_links_per_segment": Bound(1, 100),
+        "wake_margin_m": non_negative(MAX_ROBOT_DIMENSION_M),
+        "rest_speed_m_s": non_negative(MAX_LINEAR_SPEED_M_S),
+    }
+
     def validate(self, where: str = "object") -> None:
-        _require_positive(self, ("mass_kg", "height_m", "caster_radius_m", "contact_stiffness_n_per_m",
-                                 "contact_relaxation_time_s", "time_step_s", "update_period_s",
-                                 "robot_body_mass_kg", "robot_height_m"), where)
-        for name in ("caster_drag_n_s_per_m", "robot_friction", "obstacle_friction", "wake_margin_m",
-                     "rest_speed_m_s"):
-            if not getattr(self, name) >= 0:
-                raise ConfigError(f"{where}.{name}", "must be >= 0")
-        if self.bridge_links_per_segment < 1:
-            raise ConfigError(f"{where}.bridge_links_per_segment", "must be >= 1")
+        check_bounds(self, where)
         steps = self.update_period_s / self.time_step_s
         if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
             raise ConfigError(f"{where}.update_period_s", "must be a whole number of time_step_s")
@@ -958,14 +1029,21 @@ class GraspParams:
     final_contact_tolerance_m: float = 0.003
     contact_force_threshold_n: float = 0.05
 
+    BOUNDS: ClassVar[Bounds] = {
+        "fourier_order": Bound(1, MAX_FOURIER_ORDER),
+        "grasp_point_samples": Bound(8, MAX_SAMPLE_COUNT),
+        "arc_curvature_samples": Bound(2, MAX_SAMPLE_COUNT),
+        "curvature_relaxation_per_m": non_negative(MAX_CURVATURE_INPUT_PER_M),
+        "final_contact_offset_m": LENGTH,
+        "pregrasp_offset_m": LENGTH,
+        "approach_offset_m": LENGTH,
+        "tangent_offset_m": symmetric(MAX_ROBOT_DIMENSION_M),
+        "final_contact_tolerance_m": LENGTH,
+        "contact_force_threshold_n": positive(MAX_FORCE_N),
+    }
+
     def validate(self, where: str = "grasp") -> None:
-        _require_positive(self, ("final_contact_offset_m", "pregrasp_offset_m", "approach_offset_m",
-                                 "final_contact_tolerance_m", "contact_force_threshold_n"), where)
-        for name, low in (("fourier_order", 1), ("grasp_point_samples", 8), ("arc_curvature_samples", 2)):
-            if getattr(self, name) < low:
-                raise ConfigError(f"{where}.{name}", f"must be >= {low}")
-        if self.curvature_relaxation_per_m < 0:
-            raise ConfigError(f"{where}.curvature_relaxation_per_m", "must be >= 0")
+        check_bounds(self, where)
         if not self.final_contact_offset_m < self.pregrasp_offset_m < self.approach_offset_m:
             raise ConfigError(f"{where}.pregrasp_offset_m",
                               "needs final_contact_offset_m < pregrasp_offset_m < approach_offset_m")
@@ -1001,19 +1079,22 @@ class TransportParams:
     rate_weights: List[float] = dc.field(default_factory=lambda: [5.0, 0.01, 0.001])
     goal_tolerance_m: float = 0.018
 
+    BOUNDS: ClassVar[Bounds] = {
+        "path_samples": Bound(3, MAX_SAMPLE_COUNT),
+        "horizon_steps": Bound(1, MAX_HORIZON_STEPS),
+        "horizon_dt_s": PERIOD,
+        "control_period_s": PERIOD,
+        "lookahead_m": non_negative(MAX_ROBOT_DIMENSION_M),
+        "state_weights": vectors(WEIGHT, 3),
+        "terminal_weights": vectors(WEIGHT, 3),
+        # R must be positive definite.
+        "input_weights": vectors(positive(MAX_WEIGHT), 3),
+        "rate_weights": vectors(WEIGHT, 3),
+        "goal_tolerance_m": LENGTH,
+    }
+
     def validate(self, where: str = "transport") -> None:
-        _require_positive(self, ("horizon_dt_s", "control_period_s", "goal_tolerance_m"), where)
-        if self.lookahead_m < 0:
-            raise ConfigError(f"{where}.lookahead_m", "must be >= 0")
-        for name, low in (("path_samples", 3), ("horizon_steps", 1)):
-            if getattr(self, name) < low:
-                raise ConfigError(f"{where}.{name}", f"must be >= {low}")
-        for name in ("state_weights", "terminal_weights", "input_weights", "rate_weights"):
-            values = getattr(self, name)
-            if len(values) != 3 or min(values) < 0:
-                raise ConfigError(f"{where}.{name}", "needs 3 non-negative weights")
-        if min(self.input_weights) <= 0:
-            raise ConfigError(f"{where}.input_weights", "must be > 0 (R positive definite)")
+        check_bounds(self, where)
 
 
 @dc.dataclass

@@ -23,19 +23,45 @@ from __future__ import annotations
 import dataclasses as dc
 import math
 from pathlib import Path
-from typing import List, Optional
+from typing import ClassVar, List, Optional
 
 import numpy as np
-from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 import shapely
+from pydrake.systems.analysis import SimulatorConfig
 from shapely.affinity import affine_transform
 from shapely.geometry import Polygon, box
 from shapely.validation import explain_validity
 
+from twosr_drake.bounds import (CONFIGURATION, COORDINATE, HEADING, MAX_ANGULAR_SPEED_RAD_S,
+                                MAX_BOUNDARY_STEPS, MAX_CONTACT_STEPS, MAX_CONTROL_UPDATES, MAX_DURATION_S,
+                                MAX_FIT_SAMPLES, MAX_INTEGRATOR_STEPS, MAX_LINEAR_SPEED_M_S,
+                                MAX_MPC_STAGE_SOLVES, MAX_NAME_CHARS, MAX_OBJECT_SIZE_M,
+                                MAX_OBSTACLES, MAX_POLYGON_VERTICES, MAX_SCHEDULE_STEPS, MAX_SEED,
+                                MAX_TOTAL_VERTICES, MIN_ACCURACY,
+                                MIN_MAX_STEP_SIZE_S, MIN_REALTIME_RATE, POINT, TEMPERATURE, Bound,
+                                Bounds, ListBound, check_bounds, non_negative, one_of, positive,
+                                symmetric, text, vector, vectors)
 from twosr_drake.errors import ConfigError
 from twosr_drake.noise import NoiseParams
 from twosr_drake.params import Params
 from twosr_drake.yaml_io import load_typed
+
+
+EXPLICIT_INTEGRATION_SCHEMES = ("bogacki_shampine3", "explicit_euler", "runge_kutta2",
+                                "runge_kutta3", "runge_kutta5")
+"""Drake's integrators that step this diagram: the implicit ones need AutoDiff or symbolic
+derivatives, which the Python LeafSystems do not provide."""
+
+SIMULATOR_CONFIG_BOUNDS: Bounds = {
+    "integration_scheme": one_of(*EXPLICIT_INTEGRATION_SCHEMES),
+    "max_step_size": Bound(MIN_MAX_STEP_SIZE_S, MAX_DURATION_S),
+    "accuracy": Bound(MIN_ACCURACY, 1.0),
+    # Runs start at t = 0: the time budget and the schedule count from it.
+    "start_time": Bound(0.0, 0.0),
+    # 0 runs unpaced; other rates are checked against MIN_REALTIME_RATE.
+    "target_realtime_rate": non_negative(1e3),
+}
+"""Bounds of Drake's SimulatorConfig fields (a Drake struct, so the table lives here)."""
 
 
 @dc.dataclass
@@ -47,6 +73,8 @@ class Workspace:
     y_min: float = -1.0
     y_max: float = 0.55
 
+    BOUNDS: ClassVar[Bounds] = {name: COORDINATE for name in ("x_min", "x_max", "y_min", "y_max")}
+
     def polygon(self) -> Polygon:
         return box(self.x_min, self.y_min, self.x_max, self.y_max)
 
@@ -57,6 +85,8 @@ class Obstacle:
 
     vertices: List[List[float]] = dc.field(default_factory=list)
 
+    BOUNDS: ClassVar[Bounds] = {"vertices": ListBound(POINT, max_items=MAX_POLYGON_VERTICES)}
+
 
 @dc.dataclass
 class Manipulandum:
@@ -64,6 +94,11 @@ class Manipulandum:
 
     outline: List[List[float]] = dc.field(default_factory=list)
     pose: List[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+    BOUNDS: ClassVar[Bounds] = {
+        "outline": ListBound(vectors(symmetric(MAX_OBJECT_SIZE_M), 2), max_items=MAX_POLYGON_VERTICES),
+        "pose": vector(COORDINATE, COORDINATE, HEADING),
+    }
 
 
 @dc.dataclass
@@ -77,6 +112,8 @@ class Goal:
 
     configuration: Optional[List[float]] = None
     grasp: bool = False
+
+    BOUNDS: ClassVar[Bounds] = {"configuration": CONFIGURATION}
 
 
 @dc.dataclass
@@ -93,6 +130,11 @@ class Transport:
     control_points: List[List[float]] = dc.field(default_factory=list)
     speed_m_s: float = 0.06
 
+    BOUNDS: ClassVar[Bounds] = {
+        "control_points": ListBound(POINT, size=4),
+        "speed_m_s": positive(MAX_LINEAR_SPEED_M_S),
+    }
+
 
 @dc.dataclass
 class ScheduleStep:
@@ -107,6 +149,15 @@ class ScheduleStep:
     duration_s: float = 1.0
     velocity_command: List[float] = dc.field(default_factory=lambda: [0.0] * 5)
     stiffness: List[float] = dc.field(default_factory=lambda: [0.0, 0.0])
+
+    BOUNDS: ClassVar[Bounds] = {
+        "duration_s": positive(MAX_DURATION_S),
+        "velocity_command": vector(*[symmetric(MAX_LINEAR_SPEED_M_S)] * 2,
+                                   symmetric(MAX_ANGULAR_SPEED_RAD_S),
+                                   *[symmetric(MAX_LINEAR_SPEED_M_S)] * 2),
+        # 0 rigid, 1 flexible: the schedule requests a phase, not a duty.
+        "stiffness": vectors(one_of(0, 1), 2),
+    }
 
 
 @dc.dataclass
@@ -152,6 +203,17 @@ class Scenario:
     params: Params = dc.field(default_factory=Params)
     noise: NoiseParams = dc.field(default_factory=NoiseParams)
 
+    BOUNDS: ClassVar[Bounds] = {
+        "name": text(MAX_NAME_CHARS),
+        "random_seed": Bound(0, MAX_SEED),
+        "obstacles": ListBound(max_items=MAX_OBSTACLES),
+        "initial_configuration": CONFIGURATION,
+        "initial_temperatures_degC": vectors(TEMPERATURE, 2),
+        "schedule": ListBound(max_items=MAX_SCHEDULE_STEPS),
+        "duration_s": positive(MAX_DURATION_S),
+        "simulator_config": SIMULATOR_CONFIG_BOUNDS,
+    }
+
     def obstacle_polygons(self) -> list[Polygon]:
         """Static obstacles as shapely polygons (the manipulandum excluded)."""
         return [Polygon(o.vertices) for o in self.obstacles]
@@ -168,15 +230,8 @@ class Scenario:
         return float(sum(step.duration_s for step in self.schedule))
 
 
-def _check_vector(values, n: int, field: str) -> np.ndarray:
-    if values is None or len(values) != n:
-        got = "nothing" if values is None else f"{len(values)} values"
-        raise ConfigError(field, f"needs {n} values, got {got}")
-    return np.asarray(values, dtype=float)
-
-
 def _check_polygon(vertices, field: str) -> Polygon:
-    if len(vertices) < 3 or any(len(v) != 2 for v in vertices):
+    if len(vertices) < 3:
         raise ConfigError(field, "a polygon needs at least 3 [x, y] vertices")
     pts = np.asarray(vertices, dtype=float)
     if np.allclose(pts[0], pts[-1]):
@@ -188,7 +243,7 @@ def _check_polygon(vertices, field: str) -> Polygon:
 
 
 def _check_configuration(values, field: str, params: Params) -> np.ndarray:
-    q = _check_vector(values, 5, field)
+    q = np.asarray(values, dtype=float)
     limit = params.robot.curvature_limit_per_m
     for j in (0, 1):
         if abs(q[3 + j]) > limit:
@@ -198,26 +253,87 @@ def _check_configuration(values, field: str, params: Params) -> np.ndarray:
 
 
 def _check_simulator_config(config: SimulatorConfig) -> None:
-    """Reject what ApplySimulatorConfig would only reject (or misuse) once the run starts."""
-    schemes = GetIntegrationSchemes()
-    if config.integration_scheme not in schemes:
-        raise ConfigError("simulator_config.integration_scheme",
-                          f"unknown scheme {config.integration_scheme!r}; Drake knows {schemes}")
-    for name in ("max_step_size", "accuracy"):
-        if not getattr(config, name) > 0:
-            raise ConfigError(f"simulator_config.{name}", f"must be > 0, got {getattr(config, name)!r}")
-    if config.target_realtime_rate < 0:
-        raise ConfigError("simulator_config.target_realtime_rate", "must be >= 0 (0 runs unpaced)")
+    """What the bounds table cannot say about Drake's integrator settings."""
+    rate = config.target_realtime_rate
+    if 0 < rate < MIN_REALTIME_RATE:
+        raise ConfigError("simulator_config.target_realtime_rate",
+                          f"must be 0 (unpaced) or at least {MIN_REALTIME_RATE:g}, got {rate:g}")
+
+
+def check_run_work(scenario: Scenario, end_s: float, field: str = "duration_s") -> None:
+    """Raise ConfigError on ``field`` when a run to ``end_s`` simulated seconds is more work than
+    one run may be (control updates, MPC stages, integrator steps; twosr_drake.bounds)."""
+    if not 0 < end_s <= MAX_DURATION_S:
+        raise ConfigError(field, f"must be in (0, {MAX_DURATION_S:g}] s, got {end_s:g}")
+    params = scenario.params
+    periods = {"params.control.control_period_s": params.control.control_period_s,
+               "params.fsm.control_period_s": params.fsm.control_period_s,
+               "params.planning.source_update_period_s": params.planning.source_update_period_s}
+    noise_period_s = scenario.noise.resolved().control_period_s
+    if noise_period_s is not None:
+        periods["noise.control_period_s"] = noise_period_s
+    if scenario.goal.grasp:
+        periods["params.object.update_period_s"] = params.object.update_period_s
+        periods["params.transport.control_period_s"] = params.transport.control_period_s
+    name, period = min(periods.items(), key=lambda item: item[1])
+    updates = end_s / period
+    if updates > MAX_CONTROL_UPDATES:
+        raise ConfigError(field, f"{end_s:g} s at {name} = {period:g} s is {updates:.3g} updates; "
+                          f"at most {MAX_CONTROL_UPDATES} per run")
+    stages = end_s / params.control.control_period_s * params.control.horizon_steps
+    if stages > MAX_MPC_STAGE_SOLVES:
+        raise ConfigError(field, f"{end_s:g} s of MPC solves over params.control.horizon_steps = "
+                          f"{params.control.horizon_steps} is {stages:.3g} stages; at most "
+                          f"{MAX_MPC_STAGE_SOLVES} per run")
+    steps = [("simulator_config.max_step_size", scenario.simulator_config.max_step_size,
+              MAX_INTEGRATOR_STEPS)]
+    if scenario.goal.grasp:
+        steps.append(("params.object.time_step_s", params.object.time_step_s, MAX_CONTACT_STEPS))
+    for name, step, limit in steps:
+        if end_s / step > limit:
+            raise ConfigError(field, f"{end_s:g} s at {name} = {step:g} s is {end_s / step:.3g} "
+                              f"steps; at most {limit} per run")
+
+
+def _check_planning_work(scenario: Scenario) -> None:
+    """Sample counts that grow as the floor over a planner spacing."""
+    ws, planning = scenario.workspace, scenario.params.planning
+    perimeter = 2 * ((ws.x_max - ws.x_min) + (ws.y_max - ws.y_min))
+    for name, limit in (("voronoi_curve_step_m", MAX_BOUNDARY_STEPS),
+                        ("rear_sample_spacing_m", MAX_FIT_SAMPLES)):
+        step = getattr(planning, name)
+        if perimeter / step > limit:
+            raise ConfigError(f"params.planning.{name}",
+                              f"a {perimeter:g} m workspace perimeter at {step:g} m is "
+                              f"{perimeter / step:.3g} samples; at most {limit}: use a coarser step")
+    vertices = sum(len(o.vertices) for o in scenario.obstacles)
+    if scenario.manipulandum is not None:
+        vertices += len(scenario.manipulandum.outline)
+    if vertices > MAX_TOTAL_VERTICES:
+        raise ConfigError("obstacles", f"{vertices} vertices in all (the manipulandum's "
+                          f"included); at most {MAX_TOTAL_VERTICES}")
+
+
+def _check_placement(q: np.ndarray, field: str, scenario: Scenario, polygons: list[Polygon],
+                     robot_is: str) -> None:
+    """The robot at q lies inside the workspace and clear of every obstacle and the object;
+    ``robot_is`` starts the message ("the robot starts")."""
+    from twosr_drake.geometry import robot_geometry
+
+    footprint = robot_geometry(q, scenario.params.robot).footprint()
+    for i, poly in enumerate(polygons):
+        if footprint.intersects(poly):
+            what = f"obstacles[{i}]" if i < len(scenario.obstacles) else "the manipulandum"
+            raise ConfigError(field, f"{robot_is} in collision with {what}")
+    if not scenario.workspace.polygon().contains(footprint):
+        raise ConfigError(field, f"{robot_is} outside the workspace")
 
 
 def _check_transport(scenario: Scenario) -> None:
     transport = scenario.transport
     if not scenario.goal.grasp:
         raise ConfigError("transport", "transport needs goal: {grasp: true}")
-    points = transport.control_points
-    if len(points) != 4 or any(len(p) != 2 for p in points):
-        raise ConfigError("transport.control_points", "needs 4 [x, y] control points (a cubic Bezier)")
-    pts = np.asarray(points, dtype=float)
+    pts = np.asarray(transport.control_points, dtype=float)
     start = np.asarray(scenario.manipulandum.pose[:2], dtype=float)
     tolerance = scenario.params.transport.goal_tolerance_m
     if np.hypot(*(pts[0] - start)) > tolerance:
@@ -229,8 +345,6 @@ def _check_transport(scenario: Scenario) -> None:
     if np.hypot(*(pts[3] - pts[0])) <= tolerance:
         raise ConfigError("transport.control_points[3]",
                           f"the path must end more than {tolerance} m from the object")
-    if not (math.isfinite(transport.speed_m_s) and transport.speed_m_s > 0):
-        raise ConfigError("transport.speed_m_s", f"must be > 0, got {transport.speed_m_s!r}")
     if not scenario.workspace.polygon().contains(shapely.Point(pts[3])):
         raise ConfigError("transport.control_points[3]", "the path ends outside the workspace")
     from twosr_drake.grasping import GraspError
@@ -244,8 +358,7 @@ def _check_transport(scenario: Scenario) -> None:
 
 def validate_scenario(scenario: Scenario) -> None:
     """Raise ConfigError naming the field when the scenario cannot be run."""
-    from twosr_drake.geometry import robot_geometry
-
+    check_bounds(scenario)
     params = scenario.params
     try:
         params.validate()
@@ -257,22 +370,16 @@ def validate_scenario(scenario: Scenario) -> None:
     ws = scenario.workspace
     if not (ws.x_max > ws.x_min and ws.y_max > ws.y_min):
         raise ConfigError("workspace", "needs x_max > x_min and y_max > y_min")
+    _check_planning_work(scenario)
     polygons = [_check_polygon(o.vertices, f"obstacles[{i}].vertices")
                 for i, o in enumerate(scenario.obstacles)]
     if scenario.manipulandum is not None:
         _check_polygon(scenario.manipulandum.outline, "manipulandum.outline")
-        _check_vector(scenario.manipulandum.pose, 3, "manipulandum.pose")
         polygons.append(scenario.manipulandum_polygon())
     q0 = _check_configuration(scenario.initial_configuration, "initial_configuration", params)
-    footprint = robot_geometry(q0, params.robot).footprint()
-    for i, poly in enumerate(polygons):
-        if footprint.intersects(poly):
-            what = f"obstacles[{i}]" if i < len(scenario.obstacles) else "the manipulandum"
-            raise ConfigError("initial_configuration", f"the robot starts in collision with {what}")
-    if not ws.polygon().contains(footprint):
-        raise ConfigError("initial_configuration", "the robot starts outside the workspace")
+    _check_placement(q0, "initial_configuration", scenario, polygons, "the robot starts")
     if scenario.initial_temperatures_degC is not None:
-        temperatures = _check_vector(scenario.initial_temperatures_degC, 2, "initial_temperatures_degC")
+        temperatures = np.asarray(scenario.initial_temperatures_degC)
         fsm = params.fsm
         if np.any(temperatures < fsm.sensor_min_degC) or np.any(temperatures > fsm.max_temperature_degC):
             raise ConfigError("initial_temperatures_degC",
@@ -281,7 +388,8 @@ def validate_scenario(scenario: Scenario) -> None:
     if goal.configuration is None and not goal.grasp:
         raise ConfigError("goal", "needs a configuration or grasp: true")
     if goal.configuration is not None:
-        _check_configuration(goal.configuration, "goal.configuration", params)
+        q_goal = _check_configuration(goal.configuration, "goal.configuration", params)
+        _check_placement(q_goal, "goal.configuration", scenario, polygons, "at the goal the robot is")
     if goal.grasp and scenario.manipulandum is None:
         raise ConfigError("goal.grasp", "a grasp goal needs a manipulandum")
     if goal.grasp and goal.configuration is not None:
@@ -291,17 +399,13 @@ def validate_scenario(scenario: Scenario) -> None:
     elif goal.grasp:
         raise ConfigError("transport", "a grasp goal needs a transport block (its start heading "
                           "sets the push direction)")
-    for i, step in enumerate(scenario.schedule):
-        if not step.duration_s > 0:
-            raise ConfigError(f"schedule[{i}].duration_s", "must be > 0")
-        _check_vector(step.velocity_command, 5, f"schedule[{i}].velocity_command")
-        s = _check_vector(step.stiffness, 2, f"schedule[{i}].stiffness")
-        if not np.all((s == 0) | (s == 1)):
-            raise ConfigError(f"schedule[{i}].stiffness", "each entry is 0 (rigid) or 1 (flexible)")
-    if scenario.duration_s is not None and not scenario.duration_s > 0:
-        raise ConfigError("duration_s", "must be > 0")
-    if scenario.random_seed < 0:
-        raise ConfigError("random_seed", "must be >= 0")
+    if scenario.schedule and scenario.schedule_duration_s() > MAX_DURATION_S:
+        raise ConfigError("schedule", f"lasts {scenario.schedule_duration_s():g} s; at most "
+                          f"{MAX_DURATION_S:g} s")
+    if scenario.duration_s is not None:
+        check_run_work(scenario, scenario.duration_s)
+    if scenario.schedule:
+        check_run_work(scenario, scenario.schedule_duration_s(), "schedule")
 
 
 def load_scenario(filename: str | Path | None = None, *, scenario_name: str | None = None,

@@ -6,6 +6,11 @@ type hints of the schema itself and raises ``ConfigError("<file>: <field.path>: 
 
 Merging: a mapping in the YAML updates the defaults field by field (recursively for nested
 dataclasses); a list or scalar replaces the default whole.
+
+The parser refuses what would take it down before any field is looked at: texts over
+MAX_YAML_BYTES, collections nested deeper than MAX_YAML_DEPTH, documents that expand (through
+aliases) to more than MAX_YAML_NODES values or refer to themselves, and number literals longer
+than MAX_NUMBER_CHARS (see twosr_drake.bounds).
 """
 
 from __future__ import annotations
@@ -21,11 +26,80 @@ from typing import Any
 
 import yaml
 
+from twosr_drake.bounds import MAX_NUMBER_CHARS, MAX_YAML_BYTES, MAX_YAML_DEPTH, MAX_YAML_NODES
 from twosr_drake.errors import ConfigError
 
 
+def _where(node) -> str:
+    mark = node.start_mark
+    return f"line {mark.line + 1}, column {mark.column + 1}"
+
+
 class _Yaml12FloatLoader(yaml.SafeLoader):
-    """SafeLoader that reads YAML 1.2 floats: PyYAML (YAML 1.1) takes ``1e-4`` for a string."""
+    """SafeLoader that reads YAML 1.2 floats (PyYAML, YAML 1.1, takes ``1e-4`` for a string) and
+    refuses deep nesting, alias bombs, recursive aliases and overlong numbers."""
+
+    _depth = 0
+
+    def compose_node(self, parent, index):
+        self._depth += 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                mark = self.peek_event().start_mark
+                raise ConfigError(f"line {mark.line + 1}, column {mark.column + 1}",
+                                  f"collections nested more than {MAX_YAML_DEPTH} deep")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_document(self, node):
+        _check_expanded_size(node)
+        return super().construct_document(node)
+
+
+def _check_expanded_size(root) -> None:
+    """Count the values of the document with every alias expanded, without expanding it."""
+    sizes: dict[int, int] = {}
+    open_nodes: set[int] = set()
+
+    def size(node) -> int:
+        key = id(node)
+        if key in sizes:
+            return sizes[key]
+        if key in open_nodes:
+            raise ConfigError(_where(node), "an alias refers to the collection that contains it")
+        open_nodes.add(key)
+        if isinstance(node, yaml.MappingNode):
+            children = [n for pair in node.value for n in pair]
+        elif isinstance(node, yaml.SequenceNode):
+            children = node.value
+        else:
+            children = []
+        total = 1
+        for child in children:
+            total += size(child)
+            if total > MAX_YAML_NODES:
+                raise ConfigError(_where(root), f"the document expands to more than {MAX_YAML_NODES} "
+                                  "values (through aliases?)")
+        open_nodes.discard(key)
+        sizes[key] = total
+        return total
+
+    size(root)
+
+
+def _bounded_number(constructor):
+    def construct(loader, node):
+        if len(node.value) > MAX_NUMBER_CHARS:
+            raise ConfigError(_where(node), f"a number of {len(node.value)} characters; at most "
+                              f"{MAX_NUMBER_CHARS}")
+        return constructor(loader, node)
+    return construct
+
+
+for _tag, _constructor in (("tag:yaml.org,2002:int", yaml.SafeLoader.construct_yaml_int),
+                           ("tag:yaml.org,2002:float", yaml.SafeLoader.construct_yaml_float)):
+    _Yaml12FloatLoader.add_constructor(_tag, _bounded_number(_constructor))
 
 
 _Yaml12FloatLoader.add_implicit_resolver(
@@ -71,7 +145,7 @@ def convert(value, typ, path: str, default=None):
     if fields is not None:
         if not isinstance(value, dict):
             raise ConfigError(path or "<top>", f"must be a mapping of {sorted(fields)}, got {_describe(value)}")
-        unknown = sorted(set(value) - set(fields))
+        unknown = sorted(set(value) - set(fields), key=str)
         if unknown:
             raise ConfigError(path or "<top>", f"unknown keys {unknown}; known keys are {sorted(fields)}")
         result = copy.deepcopy(default) if default is not None else typ()
@@ -109,13 +183,22 @@ def read_yaml(filename: str | Path | None = None, data: str | None = None) -> An
     """Parse YAML text from a file or a string, turning syntax errors into ConfigError."""
     source = str(filename) if filename is not None else "<inline>"
     try:
+        if filename is not None and Path(filename).stat().st_size > MAX_YAML_BYTES:
+            raise ConfigError("<file>", f"larger than {MAX_YAML_BYTES} bytes", source)
         text = Path(filename).read_text() if filename is not None else data
     except OSError as e:
         raise ConfigError("<file>", f"cannot read: {e.strerror}", source) from None
     except UnicodeDecodeError as e:
         raise ConfigError("<file>", f"not a UTF-8 text file (byte {e.start})", source) from None
+    if text and len(text) > MAX_YAML_BYTES:
+        raise ConfigError("<text>", f"longer than {MAX_YAML_BYTES} characters", source)
     try:
         return yaml.load(text, Loader=_Yaml12FloatLoader) if text else {}
+    except ConfigError as e:
+        raise e.with_source(source) from None
+    except RecursionError:
+        # The depth bound stops the composer; this catches what still recurses deeper.
+        raise ConfigError("<yaml>", "nested too deeply", source) from None
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "<yaml>"
@@ -135,7 +218,7 @@ def load_typed(schema, *, filename: str | Path | None = None, data: str | None =
         raw = {}
     if child_name is not None:
         if not isinstance(raw, dict) or child_name not in raw:
-            known = sorted(raw) if isinstance(raw, dict) else []
+            known = sorted(raw, key=str) if isinstance(raw, dict) else []
             raise ConfigError(child_name, f"no such scenario name; the file has {known}", source)
         raw = raw[child_name]
     try:

@@ -99,28 +99,39 @@ def test_load_errors_name_source_field_and_reason(data, fragments):
 
 
 @pytest.mark.parametrize("data,field,reason", [
-    ("robot: {segment_length_m: 0.0}", "robot.segment_length_m", "positive"),
-    ("robot: {lu_side_m: -0.04}", "robot.lu_side_m", "positive"),
-    ("robot: {wheel_radius_m: -1}", "robot.wheel_radius_m", "positive"),
+    ("robot: {segment_length_m: 0.0}", "robot.segment_length_m", "must be in (0, 1], got 0.0"),
+    ("robot: {lu_side_m: -0.04}", "robot.lu_side_m", "must be in (0, 1]"),
+    ("robot: {wheel_radius_m: -1}", "robot.wheel_radius_m", "must be in (0, 1]"),
+    ("robot: {lu_side_m: 2.0}", "robot.lu_side_m", "must be in (0, 1], got 2.0"),
     ("robot: {cardioids: [{r_m: 0.02, phi_min_rad: 2.4, phi_max_rad: 3.9}]}", "robot.cardioids",
-     "needs 3"),
+     "needs 3 values"),
     ("robot: {cardioids: [{r_m: 0.02, phi_min_rad: 3.9, phi_max_rad: 2.4}, "
      "{r_m: 0.05, phi_min_rad: 2.2, phi_max_rad: 4.1}, {r_m: 0.04, phi_min_rad: 1.7, phi_max_rad: 4.5}]}",
      "robot.cardioids[0]", "phi_max_rad > phi_min_rad"),
     ("robot: {cardioids: [{r_m: 0.02, phi_min_rad: 0.01, phi_max_rad: 3.9}, "
      "{r_m: 0.05, phi_min_rad: 2.2, phi_max_rad: 4.1}, {r_m: 0.04, phi_min_rad: 1.7, phi_max_rad: 4.5}]}",
      "robot.cardioids[0]", "cusp"),
-    ("robot: {head_wheels_m: [[0, 0]]}", "robot.head_wheels_m", "two [x, y]"),
-    ("robot: {tail_wheels_m: [[0, 0], [1, 2, 3]]}", "robot.tail_wheels_m", "two [x, y]"),
-    ("robot: {drive_angle_offsets_rad: [0, 1]}", "robot.drive_angle_offsets_rad", "4 angles"),
-    ("robot: {efficiency: {soft: [1.0]}}", "robot.efficiency", "2 soft"),
+    ("robot: {cardioids: [{r_m: 0.0, phi_min_rad: 2.4, phi_max_rad: 3.9}, "
+     "{r_m: 0.05, phi_min_rad: 2.2, phi_max_rad: 4.1}, {r_m: 0.04, phi_min_rad: 1.7, phi_max_rad: 4.5}]}",
+     "robot.cardioids[0].r_m", "must be in (0, 1]"),
+    ("robot: {head_wheels_m: [[0, 0]]}", "robot.head_wheels_m", "needs 2 values, got 1"),
+    ("robot: {tail_wheels_m: [[0, 0], [1, 2, 3]]}", "robot.tail_wheels_m[1]", "needs 2 values, got 3"),
+    ("robot: {drive_angle_offsets_rad: [0, 1]}", "robot.drive_angle_offsets_rad", "needs 4 values"),
+    ("robot: {efficiency: {soft: [1.0]}}", "robot.efficiency.soft", "needs 2 values"),
     ("robot: {wheel_speed_clip_rad_s: 5.0}", "robot.wheel_speed_clip_rad_s", ">= wheel_speed_limit"),
-    ("planning: {obstacle_inflation_m: -0.01}", "planning.obstacle_inflation_m", ">= 0"),
-    ("planning: {merge_angle_deg: 0}", "planning.merge_angle_deg", "> 0"),
-    ("planning: {edge_samples: 1}", "planning.edge_samples", "at least 2"),
-    ("planning: {fit_weights: [1, 1]}", "planning.fit_weights", "3 non-negative"),
-    ("planning: {fit_smoothness_diag: [1, 1, 1, 1, 0]}", "planning.fit_smoothness_diag", "5 positive"),
-    ("planning: {key_flat_min_samples: 1}", "planning.key_flat_min_samples", ">= 2"),
+    ("planning: {obstacle_inflation_m: -0.01}", "planning.obstacle_inflation_m", "must be in [0, 1]"),
+    ("planning: {merge_angle_deg: 0}", "planning.merge_angle_deg", "must be in (0, 180]"),
+    ("planning: {edge_samples: 1}", "planning.edge_samples", "must be in [2, 1000]"),
+    ("planning: {edge_samples: 10000000}", "planning.edge_samples", "must be in [2, 1000]"),
+    ("planning: {voronoi_curve_step_m: 1.0e-9}", "planning.voronoi_curve_step_m", "must be in [0.0001, 1]"),
+    ("planning: {fit_weights: [1, 1]}", "planning.fit_weights", "needs 3 values"),
+    ("planning: {fit_weights: [1, -1, 1]}", "planning.fit_weights[1]", "must be in [0, 1000000]"),
+    ("planning: {fit_smoothness_diag: [1, 1, 1, 1, 0]}", "planning.fit_smoothness_diag[4]",
+     "must be in (0, 1000000]"),
+    ("planning: {key_flat_min_samples: 1}", "planning.key_flat_min_samples", "must be in [2, 10000]"),
+    ("planning: {fit_solver: ipopt}", "planning.fit_solver", "must be one of ['slsqp', 'snopt']"),
+    ("control: {horizon_steps: 1000000}", "control.horizon_steps", "must be in [1, 100]"),
+    ("control: {control_period_s: 1.0e-9}", "control.control_period_s", "must be in [0.001, 10]"),
 ])
 def test_validation_errors(data, field, reason):
     with pytest.raises(ConfigError) as info:
