@@ -85,7 +85,7 @@ def test_a_failing_run_is_a_row_and_the_sweep_goes_on(tmp_path):
         if row["params.control.horizon_steps"] == 0:
             # the loader's own message, naming the field
             assert row["termination"] == "error" and not row["success"]
-            assert "params.control.horizon_steps: must be >= 1" in row["exception"]
+            assert "params.control.horizon_steps: must be in [1, 100]" in row["exception"]
         else:
             assert row["termination"] == "goal_reached" and row["exception"] == ""
             assert 0 < row["time_to_goal_s"] < 15 and row["transitions"] == 0
