@@ -361,7 +361,7 @@ class PlanningParams:
     rigid_push_target_m: float = 0.02
     search_max_anchors: int = 24
     search_max_shapes: int = 8
-    search_suboptimality: float = 0.3
+    search_suboptimality: float = 1.0
     search_time_budget_s: float = 10.0
     duration_margin: float = 2.0
 

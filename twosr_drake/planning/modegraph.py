@@ -261,7 +261,18 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
 
     guide = (np.zeros((0, 5)) if guide_configurations is None
              else np.asarray(guide_configurations, dtype=float).reshape(-1, 5))
-    poses = [start[:3]] + [guide[i, :3] for i in _spread(len(guide), plan.search_max_anchors)] + [goal[:3]]
+    # Anchors apart by more than the arrival tolerances (a nearer one is the same node).
+    c = params.control
+
+    def near(p, q) -> bool:
+        return bool(np.hypot(*(q[:2] - p[:2])) <= c.position_tolerance_m
+                    and abs(wrap_angle(q[2] - p[2])) <= c.angle_tolerance_rad)
+
+    middle = []
+    for q in (guide[i, :3] for i in _spread(len(guide), plan.search_max_anchors)):
+        if not any(near(q, p) for p in [start[:3], goal[:3], *middle]):
+            middle.append(q)
+    poses = [start[:3], *middle, goal[:3]]
     anchors = np.array(poses)
     goal_anchor = len(anchors) - 1
     start_shape, goal_shape = _shape_key(start[3:5]), _shape_key(goal[3:5])

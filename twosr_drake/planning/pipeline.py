@@ -231,8 +231,9 @@ def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
 
     corridor = None
     if smoothed is not None and len(smoothed.middle) > 1:
-        corridor = shapely.LineString(smoothed.middle).buffer(
-            params.planning.rigid_corridor_half_width_m)
+        # The route from the start's body frame through the smoothed middle path to the goal's.
+        route = np.vstack([q_start[:2], smoothed.middle, q_goal[:2]])
+        corridor = shapely.LineString(route).buffer(params.planning.rigid_corridor_half_width_m)
     clock = time.perf_counter()
     try:
         execution = plan_mode_graph(

@@ -155,6 +155,21 @@ def _ompl_path(check: ShapeCheck, pose_from, pose_to, bounds, region, time_s: fl
     info = setup.getSpaceInformation()
     info.setStateValidityCheckingResolution(
         params.planning.execution_check_step_m / space.getMaximumExtent())
+    step = params.planning.execution_check_step_m
+
+    class Motions(ob.MotionValidator):
+        """A motion's poses checked in one vectorized call (OMPL's default checks one by one)."""
+
+        def checkMotion(self, a, b, *_):
+            poses = interpolate_poses((a.getX(), a.getY(), a.getYaw()),
+                                      (b.getX(), b.getY(), b.getYaw()), step, check.radius_m)
+            if prepared is not None and not shapely.contains_xy(prepared, poses[-1, 0],
+                                                                poses[-1, 1]):
+                return False
+            return bool(check.free(poses).all())
+
+    motions = Motions(info)
+    info.setMotionValidator(motions)
     start, goal = space.allocState(), space.allocState()
     for state, pose in ((start, pose_from), (goal, pose_to)):
         state.setX(float(pose[0]))
