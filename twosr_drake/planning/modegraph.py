@@ -53,7 +53,8 @@ from twosr_drake.params import Params
 from twosr_drake.planning.errors import PlanningError
 from twosr_drake.planning.execution import (footprint_clearances, needs_reshape,
                                             reshape_configurations, supervised_shape)
-from twosr_drake.planning.rigid import ShapeCheck, densify, plan_rigid_move, push_from_obstacles
+from twosr_drake.planning.rigid import (ShapeCheck, densify, moves_free, plan_rigid_move,
+                                        push_from_obstacles)
 
 
 @dc.dataclass(frozen=True)
@@ -94,10 +95,10 @@ class ExecutionPlan:
         return len(self.reshape_waypoints)
 
 
-def rigid_move_duration_s(pose_from, pose_to, params: Params) -> float:
-    """Time of a straight rigid move from rest to rest at the MPC's limits.
+def rigid_move_durations_s(poses_from, poses_to, params: Params) -> np.ndarray:
+    """Times of straight rigid moves from rest to rest at the MPC's limits, vectorized.
 
-    The displacement is resolved in {B} at the middle heading of the move; each axis (v_x,
+    Each displacement is resolved in {B} at the middle heading of its move; each axis (v_x,
     v_y, omega) follows a trapezoidal (or triangular) profile at its velocity limit
     (ControlParams.rigid_velocity_limits) and rate limit (rigid_rate_limits), and the slowest
     axis sets the time. The trajectory source adds its latency: the controller sees the next
@@ -105,39 +106,56 @@ def rigid_move_duration_s(pose_from, pose_to, params: Params) -> float:
     (PlanningParams.source_update_period_s).
     """
     c = params.control
-    a = np.asarray(pose_from, dtype=float)
-    b = np.asarray(pose_to, dtype=float)
-    dth = float(wrap_angle(b[2] - a[2]))
-    mid = a[2] + dth / 2.0
-    dx, dy = b[0] - a[0], b[1] - a[1]
-    distances = (abs(math.cos(mid) * dx + math.sin(mid) * dy),
-                 abs(-math.sin(mid) * dx + math.cos(mid) * dy), abs(dth))
-    slowest = 0.0
-    for d, v, acc in zip(distances, c.rigid_velocity_limits, c.rigid_rate_limits):
-        if d <= v * v / acc:
-            seconds = 2.0 * math.sqrt(d / acc)
-        else:
-            seconds = d / v + v / acc
-        slowest = max(slowest, seconds)
-    return slowest + 2.0 * params.planning.source_update_period_s
+    a = np.atleast_2d(np.asarray(poses_from, dtype=float))
+    b = np.atleast_2d(np.asarray(poses_to, dtype=float))
+    dth = wrap_angle(b[:, 2] - a[:, 2])
+    mid = a[:, 2] + dth / 2.0
+    dx, dy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+    distances = np.abs(np.stack([np.cos(mid) * dx + np.sin(mid) * dy,
+                                 -np.sin(mid) * dx + np.cos(mid) * dy, dth]))
+    v = np.asarray(c.rigid_velocity_limits, dtype=float)[:, None]
+    acc = np.asarray(c.rigid_rate_limits, dtype=float)[:, None]
+    seconds = np.where(distances <= v * v / acc, 2.0 * np.sqrt(distances / acc),
+                       distances / v + v / acc)
+    return seconds.max(axis=0) + 2.0 * params.planning.source_update_period_s
 
 
-def straight_line_bound_s(pose_from, pose_to, params: Params) -> float:
-    """The time of the straight move between two poses as waypoints at the waypoint steps.
-
-    No rigid path between the two poses is shorter, so this is the search's optimistic cost
-    of a move it has not checked yet.
-    """
-    plan = params.planning
-    poses = densify(np.vstack([np.asarray(pose_from, dtype=float)[:3],
-                               np.asarray(pose_to, dtype=float)[:3]]),
-                    plan.waypoint_step_m, plan.waypoint_step_rad)
-    return path_duration_s(poses, params)
+def rigid_move_duration_s(pose_from, pose_to, params: Params) -> float:
+    """rigid_move_durations_s of one move."""
+    return float(rigid_move_durations_s(pose_from, pose_to, params)[0])
 
 
 def path_duration_s(poses, params: Params) -> float:
+    """Time of the straight moves between consecutive poses (rigid_move_durations_s)."""
     poses = np.asarray(poses, dtype=float)
-    return float(sum(rigid_move_duration_s(a, b, params) for a, b in zip(poses[:-1], poses[1:])))
+    if len(poses) < 2:
+        return 0.0
+    return float(rigid_move_durations_s(poses[:-1], poses[1:], params).sum())
+
+
+def straight_line_bounds_s(poses, params: Params) -> np.ndarray:
+    """(n, n) times of the straight moves between all pairs of poses, as waypoints at the
+    waypoint steps (densify).
+
+    No rigid path between two poses is shorter, so this is the search's optimistic cost of a
+    move it has not checked yet.
+    """
+    plan = params.planning
+    poses = np.asarray(poses, dtype=float)
+    n = len(poses)
+    i, j = np.triu_indices(n, 1)
+    delta = poses[j] - poses[i]
+    delta[:, 2] = wrap_angle(delta[:, 2])
+    steps = np.maximum(1, np.ceil(np.maximum(np.hypot(delta[:, 0], delta[:, 1]) / plan.waypoint_step_m,
+                                             np.abs(delta[:, 2]) / plan.waypoint_step_rad))).astype(int)
+    pair = np.repeat(np.arange(len(i)), steps)
+    k = np.arange(len(pair)) - np.repeat(np.cumsum(steps) - steps, steps)
+    start = poses[i][pair] + delta[pair] * (k / steps[pair])[:, None]
+    end = poses[i][pair] + delta[pair] * ((k + 1) / steps[pair])[:, None]
+    per_pair = np.bincount(pair, rigid_move_durations_s(start, end, params), minlength=len(i))
+    out = np.zeros((n, n))
+    out[i, j] = out[j, i] = per_pair
+    return out
 
 
 def bending_duration_s(kappa_from: float, kappa_to: float, params: Params) -> float:
@@ -160,6 +178,7 @@ class ThermalClock:
         self.params = params
         self.start = tuple(float(t) for t in start_degC)
         self._melt: dict = {}
+        self._reshapes: dict = {}
         self._solidify = tuple(thermal.transition_duration_s(j, params.fsm.hold_setpoint_degC, False,
                                                              params) for j in (1, 2))
         self._tau = tuple(s.time_constant_s for s in params.thermal.segments)
@@ -176,7 +195,15 @@ class ThermalClock:
                      for t, tau in zip(temps, self._tau))
 
     def reshape(self, shape_from, shape_to, temps) -> tuple[float, tuple]:
-        """(duration s, temperatures after) of the supervisor's reshape shape_from -> shape_to."""
+        """(duration s, temperatures after) of the supervisor's reshape shape_from -> shape_to.
+
+        Memoised on the shapes and the temperatures to 0.5 degC."""
+        key = (tuple(shape_from), tuple(shape_to), tuple(round(t * 2.0) / 2.0 for t in temps))
+        if key not in self._reshapes:
+            self._reshapes[key] = self._reshape(shape_from, shape_to, temps)
+        return self._reshapes[key]
+
+    def _reshape(self, shape_from, shape_to, temps) -> tuple[float, tuple]:
         params = self.params
         dk = params.control.dkappa_min_per_m
         moving = [j for j in (0, 1) if abs(shape_to[j] - shape_from[j]) > dk]
@@ -303,81 +330,94 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
             reshapes[key] = bool(space.clearances(configs).min() >= space.margin)
         return reshapes[key]
 
-    rigid: dict = {}  # (shape, a, b) -> Leg or None
+    rigid: dict = {}  # (shape, a, b) -> Leg or None, once planned
+    straight: dict = {}  # shape -> (n, n) True where the straight move between anchors is free
+
+    def straight_moves(shape: tuple) -> np.ndarray:
+        """Every pair of anchors' straight move in this shape, checked in one batch."""
+        if shape not in straight:
+            i, j = np.triu_indices(len(anchors), 1)
+            ok = moves_free(space.check(shape), anchors[i], anchors[j], plan.execution_check_step_m)
+            free = np.zeros((len(anchors), len(anchors)), dtype=bool)
+            free[i, j] = free[j, i] = ok
+            straight[shape] = free
+        return straight[shape]
     queries = 0
+    # Time along the guide route between anchors, for the estimate of a blocked straight move.
+    bounds = straight_line_bounds_s(anchors, params)
+    along = np.concatenate([[0.0], np.cumsum(bounds[np.arange(len(anchors) - 1),
+                                                    np.arange(1, len(anchors))])])
 
     def goal_reached(a: int, shape: tuple) -> bool:
         return a == goal_anchor and not needs_reshape(shape, goal_shape, params)
 
     def dijkstra():
-        """Best path under known costs and straight-line bounds; list of (node, edge) or None."""
+        """A* over known costs and optimistic estimates: (path, labels, cost) or None.
+
+        A reshape's footprints are checked only when its node comes off the heap (most
+        reshapes are never needed: each costs a minute or more).
+        """
         source = (0, start_shape)
         best = {source: 0.0}
-        labels = {source: (temps0, None, None)}
-        heap = [(straight_line_bound_s(anchors[0], anchors[goal_anchor], params), 0.0, 0, source)]
+        labels = {}
+        heap = [(bounds[0, goal_anchor], 0.0, 0, source, None, None, temps0)]
         tick = 1
-        done = set()
         while heap:
-            _, g, _, node = heapq.heappop(heap)
-            if node in done:
+            _, g, _, node, parent, edge, temps = heapq.heappop(heap)
+            if node in labels:
                 continue
-            done.add(node)
             a, shape = node
+            if edge is not None and edge[0] == "reshape" and not reshape_ok(a, edge[1], shape):
+                continue
+            labels[node] = (temps, parent, edge)
             if goal_reached(a, shape):
                 path = [node]
                 while labels[path[-1]][1] is not None:
                     path.append(labels[path[-1]][1])
                 return path[::-1], labels, g
-            temps = labels[node][0]
             edges = []
+            free = straight_moves(shape)
             for b in range(len(anchors)):
                 if b == a or not node_ok(b, shape):
                     continue
                 known = rigid.get((shape, a, b), False)
                 if known is None:
                     continue
-                cost = known.duration_s if known else straight_line_bound_s(anchors[a], anchors[b], params)
-                edges.append(((b, shape), cost, ("rigid", shape, a, b)))
+                if known:
+                    cost = known.duration_s
+                elif free[a, b]:
+                    cost = bounds[a, b]
+                else:
+                    # No straight move: expect a detour as long as the route between.
+                    cost = max(bounds[a, b], abs(along[b] - along[a]))
+                edges.append(((b, shape), cost, ("rigid", shape, a, b), clock_thermal.cooled(temps, cost)))
             for t in targets:
                 if not needs_reshape(shape, t, params):
                     continue
                 to = _shape_key(supervised_shape(shape, t, params))
-                if not node_ok(a, to):
-                    continue
-                edges.append(((a, to), None, ("reshape", shape, to, a)))
-            for nxt, cost, edge in edges:
-                if nxt in done:
-                    continue
-                new_temps = temps
-                if edge[0] == "reshape":
-                    if not reshape_ok(a, shape, nxt[1]):
-                        continue
-                    cost, new_temps = clock_thermal.reshape(shape, nxt[1], temps)
-                else:
-                    new_temps = clock_thermal.cooled(temps, cost)
+                if node_ok(a, to):
+                    cost, after = clock_thermal.reshape(shape, to, temps)
+                    edges.append(((a, to), cost, ("reshape", shape, to, a), after))
+            for nxt, cost, step, after in edges:
                 ng = g + cost
-                if ng < best.get(nxt, math.inf):
+                if nxt not in labels and ng < best.get(nxt, math.inf):
                     best[nxt] = ng
-                    labels[nxt] = (new_temps, node, edge)
-                    h = straight_line_bound_s(anchors[nxt[0]], anchors[goal_anchor], params)
-                    heapq.heappush(heap, (ng + h, ng, tick, nxt))
+                    heapq.heappush(heap, (ng + bounds[nxt[0], goal_anchor], ng, tick, nxt, node,
+                                          step, after))
                     tick += 1
         return None
 
+    def leg(shape: tuple, poses):
+        poses = densify(poses, plan.waypoint_step_m, plan.waypoint_step_rad)
+        return Leg("rigid", shape, poses, path_duration_s(poses, params))
+
     def evaluate(shape: tuple, a: int, b: int):
+        """The rigid move a -> b (OMPL where the straight move is blocked); a Leg or None."""
         nonlocal queries
         queries += 1
-        check = space.check(shape)
-        poses = plan_rigid_move(check, anchors[a], anchors[b], params, region=corridor)
-        if poses is None:
-            return None
-        poses = densify(poses, plan.waypoint_step_m, plan.waypoint_step_rad)
-
-        def clearance(p):
-            return space.clearances(np.column_stack([p, np.tile(shape, (len(p), 1))]))
-
-        poses = push_from_obstacles(check, poses, clearance, params)
-        return Leg("rigid", shape, poses, path_duration_s(poses, params))
+        poses = plan_rigid_move(space.check(shape), anchors[a], anchors[b], params,
+                                region=corridor)
+        return None if poses is None else leg(shape, poses)
 
     def checked_cost(edges) -> float:
         """Expected time of a path whose rigid moves are all checked."""
@@ -399,24 +439,26 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
             break
         path, labels, bound = found
         edges = [labels[n][2] for n in path[1:]]
-        if all(e[0] != "rigid" or (e[1], e[2], e[3]) in rigid for e in edges):
+        for e in edges:  # a free straight move is a leg as it is
+            key = (e[1], e[2], e[3])
+            if e[0] == "rigid" and key not in rigid and straight[e[1]][e[2], e[3]]:
+                rigid[key] = leg(e[1], np.vstack([anchors[e[2]], anchors[e[3]]]))
+        unchecked = [(e[1], e[2], e[3]) for e in edges if e[0] == "rigid"
+                     and (e[1], e[2], e[3]) not in rigid]
+        if not unchecked:
             best_checked = (path, labels, bound)
             break
         if best_checked is not None and best_checked[2] <= (1.0 + plan.search_suboptimality) * bound:
             break
         if time.perf_counter() - clock > plan.search_time_budget_s:
             break
-        for edge in edges:
-            if edge[0] != "rigid":
-                continue
-            key = (edge[1], edge[2], edge[3])
-            if key not in rigid:
-                rigid[key] = evaluate(*key)
-                if rigid[key] is None:
-                    rest = straight_line_bound_s(anchors[edge[2]], anchors[goal_anchor], params)
-                    if rest < farthest[0]:
-                        farthest = (rest, (edge[2], edge[1]), edge[3])
-                    break
+        for key in unchecked:
+            rigid[key] = evaluate(*key)
+            if rigid[key] is None:
+                rest = bounds[key[1], goal_anchor]
+                if rest < farthest[0]:
+                    farthest = (rest, (key[1], key[0]), key[2])
+                break
         else:
             cost = checked_cost(edges)
             if best_checked is None or cost < best_checked[2]:
@@ -443,6 +485,13 @@ def _assemble(path, labels, rigid, anchors, start, goal, clock_thermal, space, p
         edge = labels[node][2]
         if edge[0] == "rigid":
             leg = rigid[(edge[1], edge[2], edge[3])]
+            check = space.check(leg.shape)
+
+            def clearance(p, shape=leg.shape):
+                return space.clearances(np.column_stack([p, np.tile(shape, (len(p), 1))]))
+
+            poses = push_from_obstacles(check, leg.poses, clearance, params)
+            leg = Leg("rigid", leg.shape, poses, path_duration_s(poses, params))
             legs.append(leg)
             rows.extend(np.c_[leg.poses[1:], np.tile(leg.shape, (len(leg.poses) - 1, 1))])
         else:

@@ -113,6 +113,26 @@ def path_is_free(check: ShapeCheck, poses, step_m: float) -> bool:
     return bool(check.free(np.vstack(dense)).all())
 
 
+def moves_free(check: ShapeCheck, starts, ends, step_m: float) -> np.ndarray:
+    """(m,) True where the straight move starts[k] -> ends[k] keeps the check's margin.
+
+    Vectorized over all moves, coarse to fine: every move is checked at 8 step_m first and
+    only the ones still free at step_m (a pruning order; the answer is the fine check's).
+    """
+    starts = np.atleast_2d(np.asarray(starts, dtype=float))
+    ends = np.atleast_2d(np.asarray(ends, dtype=float))
+    ok = check.free(starts) & check.free(ends)
+    for step in (8.0 * step_m, step_m):
+        live = np.flatnonzero(ok)
+        if not len(live):
+            break
+        poses = [interpolate_poses(starts[k], ends[k], step, check.radius_m) for k in live]
+        counts = np.array([len(p) for p in poses])
+        free = check.free(np.vstack(poses))
+        ok[live] = np.minimum.reduceat(free, np.cumsum(counts) - counts)
+    return ok
+
+
 _SEEDED = False
 
 
