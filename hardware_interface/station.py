@@ -25,7 +25,7 @@ from typing import Callable
 
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
-from twosr_drake.diagrams.station import STATION_INPUTS, STATION_OUTPUTS
+from twosr_drake.diagrams.station import OBJECT_OUTPUTS, STATION_INPUTS, STATION_OUTPUTS
 from twosr_drake.hardware_interface.link import LULink
 from twosr_drake.hardware_interface.mocap import MarkerSource
 from twosr_drake.scenario import Scenario
@@ -37,7 +37,9 @@ def MakeHardwareStationInterface(scenario: Scenario, *, link: LULink, marker_sou
     """A Diagram named "station" that talks to the real robot.
 
     Args:
-        scenario: its params and initial_configuration are used.
+        scenario: its params and initial_configuration are used; with a manipulandum the
+            station also exports ``object_pose`` (MocapObjectPose: the object's rigid body
+            from ``marker_source.object_pose()``).
         link: the open serial link to the LUs (LULink.open(scenario.params)).
         marker_source: the motion-capture frames.
         clock: the watchdogs' monotonic clock (a fake one in tests).
@@ -50,6 +52,13 @@ def MakeHardwareStationInterface(scenario: Scenario, *, link: LULink, marker_sou
         builder.ExportInput(interface.GetInputPort(name), name)
     for name in STATION_OUTPUTS:
         builder.ExportOutput(interface.GetOutputPort(name), name)
+    if scenario.manipulandum is not None:
+        from twosr_drake.systems.mocap_object_pose import MocapObjectPose
+
+        tracker = builder.AddNamedSystem("object_mocap", MocapObjectPose(
+            marker_source, scenario.manipulandum.pose, scenario.params.hardware.control_period_s))
+        for name in OBJECT_OUTPUTS:
+            builder.ExportOutput(tracker.GetOutputPort(name), name)
     diagram = builder.Build()
     diagram.set_name("station")
     return diagram

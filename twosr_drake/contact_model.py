@@ -181,6 +181,22 @@ class ContactPlant:
     links_per_segment: int
 
 
+OBJECT_MATERIAL_FRICTION = 1.0
+"""Friction coefficient given to the object's own material. Drake combines a pair's two
+coefficients as 2 mu_a mu_b / (mu_a + mu_b); with the object at 1, the robot's and the
+obstacles' materials get pair_material_friction(mu), so each pair has exactly the coefficient
+ObjectParams names (robot_friction, obstacle_friction)."""
+
+
+def pair_material_friction(pair_friction: float) -> float:
+    """The material coefficient that, against the object's OBJECT_MATERIAL_FRICTION, combines
+    to pair_friction (below 2 mu_object)."""
+    mu = OBJECT_MATERIAL_FRICTION
+    if not 0.0 <= pair_friction < 2.0 * mu:
+        raise ValueError(f"a pair friction must lie in [0, {2.0 * mu}), got {pair_friction}")
+    return pair_friction * mu / (2.0 * mu - pair_friction)
+
+
 def _contact_properties(params: ObjectParams, friction: float) -> ProximityProperties:
     props = ProximityProperties()
     AddContactMaterial(dissipation=None, point_stiffness=params.contact_stiffness_n_per_m,
@@ -220,14 +236,14 @@ def build_contact_plant(outline, obstacles, robot: RobotParams, params: ObjectPa
     body = plant.AddRigidBody("object", inertia)
     c = params.caster_drag_n_s_per_m
     joint = _planar_joint(plant, "object_joint", body, (c, c, c * params.caster_radius_m ** 2))
-    object_props = _contact_properties(params, params.robot_friction)
+    object_props = _contact_properties(params, OBJECT_MATERIAL_FRICTION)
     for i, piece in enumerate(convex_pieces(outline_poly)):
         plant.RegisterCollisionGeometry(
             body, RigidTransform(), convex_prism(np.asarray(piece.exterior.coords)[:-1], h, f"object_{i}"),
             f"object_piece_{i}", object_props)
     # Robot boxes span the object's slab with a margin above and below.
     z_mid = h / 2.0
-    robot_props = _contact_properties(params, params.robot_friction)
+    robot_props = _contact_properties(params, pair_material_friction(params.robot_friction))
     robot_geometries = GeometrySet()
     robot_joints, robot_bodies, extents = [], [], []
     n_links = params.bridge_links_per_segment
@@ -244,7 +260,7 @@ def build_contact_plant(outline, obstacles, robot: RobotParams, params: ObjectPa
         robot_joints.append(_planar_joint(plant, f"robot_joint_{k}", rb))
         extents.append(max(np.hypot(*b.center) + 0.5 * np.hypot(b.length, b.width) for b in boxes))
         robot_bodies.append(rb.index())
-    obstacle_props = _contact_properties(params, params.obstacle_friction)
+    obstacle_props = _contact_properties(params, pair_material_friction(params.obstacle_friction))
     obstacle_geometries = GeometrySet()
     for i, obstacle in enumerate(obstacles):
         for j, piece in enumerate(convex_pieces(orient(obstacle, 1.0))):

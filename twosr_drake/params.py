@@ -990,6 +990,11 @@ class ObjectParams:
 
     def validate(self, where: str = "object") -> None:
         check_bounds(self, where)
+        for name in ("robot_friction", "obstacle_friction"):
+            # Drake's combination rule reaches at most twice the object's own coefficient
+            # (contact_model.OBJECT_MATERIAL_FRICTION = 1), and only approaches it.
+            if not getattr(self, name) < 2.0:
+                raise ConfigError(f"{where}.{name}", "must be < 2")
         steps = self.update_period_s / self.time_step_s
         if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
             raise ConfigError(f"{where}.update_period_s", "must be a whole number of time_step_s")

@@ -78,3 +78,40 @@ def test_feedback_through_the_station_builds_and_runs():
 def test_hardware_params_reject_unusable_values(override):
     with pytest.raises(ConfigError, match="hardware"):
         load_params(data=override)
+
+
+class _ObjectOnlySource(ReplayMarkerSource):
+    """No bridge frames; the object's rigid body at a fixed pose once it is 'tracked'."""
+
+    def __init__(self, pose):
+        super().__init__([])
+        self.pose = pose
+
+    def object_pose(self):
+        return None if self.pose is None else np.asarray(self.pose, dtype=float)
+
+
+def test_with_a_manipulandum_both_stations_export_object_pose_and_hardware_reads_mocap():
+    from twosr_drake.diagrams.station import MakeRobotStation
+    from twosr_drake.scenario import Manipulandum
+
+    square = [[-0.05, -0.05], [0.05, -0.05], [0.05, 0.05], [-0.05, 0.05]]
+    scenario = Scenario(initial_configuration=[0.1, 0.2, 0.3, 0.0, 0.0],
+                        manipulandum=Manipulandum(outline=square, pose=[0.5, 0.5, 0.1]))
+    simulated = MakeRobotStation(scenario)
+    assert {"object_pose", "contact_force"} <= _port_names(simulated, "output")
+    host, _ = loopback_pair()
+    link = LULink(host, make_framing("legacy"),
+                  wheel_speed_clip_rad_s=scenario.params.robot.wheel_speed_clip_rad_s)
+    source = _ObjectOnlySource(None)
+    hardware = MakeHardwareStationInterface(scenario, link=link, marker_source=source,
+                                            clock=lambda: 0.0)
+    assert _port_names(hardware, "output") == set(STATION_OUTPUTS) | {"object_pose"}
+    tracker = hardware.GetSubsystemByName("object_mocap")
+    context = tracker.CreateDefaultContext()
+    port = tracker.GetOutputPort("object_pose")
+    context.SetDiscreteState(tracker.EvalUniquePeriodicDiscreteUpdate(context))
+    assert port.Eval(context) == pytest.approx([0.5, 0.5, 0.1])          # not tracked yet
+    source.pose = [0.6, 0.4, 0.1 + 2 * np.pi - 0.05]                     # yaw kept continuous
+    context.SetDiscreteState(tracker.EvalUniquePeriodicDiscreteUpdate(context))
+    assert port.Eval(context) == pytest.approx([0.6, 0.4, 0.05])

@@ -25,6 +25,7 @@ from twosr_drake.systems.plant import HybridKinematicPlant
 from twosr_drake.systems.stiffness_fsm import StiffnessFSM
 from twosr_drake.systems.thermal_bridge import ThermalBridge
 from twosr_drake.systems.vmmp_source import VmmpTrajectorySource
+from twosr_drake.systems.mocap_object_pose import MocapObjectPose
 from twosr_drake.systems.object_contact import ObjectContact
 from twosr_drake.systems.task_supervisor import TaskSupervisor
 from twosr_drake.systems.transport_controller import TransportController
@@ -39,6 +40,7 @@ MAKERS = {
     "task_supervisor": lambda: TaskSupervisor(plan_grasp(_DISC, [0, 0, 0], 0.0), [0.5, 0.0], PARAMS,
                                               initial_goal=np.zeros(5)),
     "transport_controller": lambda: TransportController(_PATH, 0.06, PARAMS),
+    "object_mocap": lambda: MocapObjectPose(None, [0, 0, 0], 0.2),
     "plant": lambda: HybridKinematicPlant(PARAMS.robot),
     "thermal_bridge": lambda: ThermalBridge(PARAMS.thermal),
     "stiffness_fsm": lambda: StiffnessFSM(PARAMS.fsm),

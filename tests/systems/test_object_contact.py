@@ -133,3 +133,13 @@ def test_collision_boxes_make_up_the_footprint(q):
     # the chord boxes poke out of the arc by at most their sagitta
     assert model.difference(footprint.buffer(1e-3)).area < 1e-7
     assert footprint.difference(model).area < 0.03 * footprint.area
+
+
+def test_pair_friction_combines_to_the_named_coefficients():
+    """Drake's rule 2 a b / (a + b) applied to the object's and the other material's values."""
+    from twosr_drake.contact_model import OBJECT_MATERIAL_FRICTION, pair_material_friction
+
+    for mu in (0.0, 0.1, 0.3, 0.8, 1.5):
+        a, b = OBJECT_MATERIAL_FRICTION, pair_material_friction(mu)
+        combined = 0.0 if a + b == 0 else 2 * a * b / (a + b)
+        assert combined == pytest.approx(mu)
