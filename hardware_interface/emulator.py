@@ -48,7 +48,8 @@ from twosr_drake.hardware_interface.mocap import (bridge_marker_points, world_to
                                                   yaw_to_motive_quaternion)
 from twosr_drake.hardware_interface.natnet_stream import NatNetServer, RigidBodySample, encode_frame
 from twosr_drake.hardware_interface.protocol import (ArmRequest, CheckedCommandDecoder,
-                                                     LegacyCommandDecoder, LUCommand, SYNC,
+                                                     FirmwareStatus, LegacyCommandDecoder, SYNC,
+                                                     encode_checked_status,
                                                      encode_checked_temperatures,
                                                      encode_legacy_temperatures)
 from twosr_drake.kinematics import StiffnessMode, applied_command, jacobian, wheel_map
@@ -129,6 +130,7 @@ class VirtualRobot:
         self.framing = framing
         if isinstance(message, ArmRequest):
             self.armed = True
+            self.watchdog_tripped_s = None
             self.watchdog_timeout_s = message.watchdog_timeout_ms / 1000.0
             self.last_valid_frame_s = now_s
             return
@@ -326,8 +328,12 @@ def serve(params: Params, q0, temperatures_degC, *, noise: Noise, object_pose=No
     start = time.monotonic()
     robot = VirtualRobot(params, q0, temperatures_degC, noise, start)
     decoder = _AutoDecoder()
-    framing_out = {"legacy": lambda t, k: encode_legacy_temperatures(t),
-                   "checked": lambda t, k: encode_checked_temperatures(t, k)}
+    def checked_telemetry(temperatures, sequence):
+        status = FirmwareStatus(robot.armed, robot.watchdog_tripped_s is not None)
+        return (encode_checked_temperatures(temperatures, sequence)
+                + encode_checked_status(status, sequence + 1))
+
+    framing_out = {"legacy": lambda t, k: encode_legacy_temperatures(t), "checked": checked_telemetry}
     telemetry_sequence = 0
     next_telemetry = next_mocap = next_status = start
     frame_number = 0
@@ -347,7 +353,7 @@ def serve(params: Params, q0, temperatures_degC, *, noise: Noise, object_pose=No
             if now >= next_telemetry:
                 reading = robot.sensor.tolist()
                 pty.write(framing_out[robot.framing or "legacy"](reading, telemetry_sequence))
-                telemetry_sequence += 1
+                telemetry_sequence += 2
                 next_telemetry += TELEMETRY_PERIOD_S
             if now >= next_mocap:
                 bodies, singles = robot.mocap_bodies(object_pose)

@@ -85,6 +85,11 @@ class LULink:
         return LUCommand((0.0, 0.0, 0.0, 0.0), (0, 0), agent_id, (0.0, 0.0))
 
     @property
+    def firmware_status(self):
+        """The newest FirmwareStatus the LUs reported (checked framing), else None."""
+        return getattr(self._decoder, "firmware_status", None)
+
+    @property
     def framing(self) -> str:
         return self._framing.name
 

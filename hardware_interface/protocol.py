@@ -23,7 +23,7 @@ Little-endian binary frames::
 
     sync  0xAA 0x55          2 bytes, start of a frame
     version                  u8, CHECKED_VERSION
-    kind                     u8, KIND_COMMAND, KIND_TEMPERATURES or KIND_ARM
+    kind                     u8, KIND_COMMAND, KIND_TEMPERATURES, KIND_ARM or KIND_STATUS
     sequence                 u16, incremented per frame by the sender, wraps at 2**16
     length                   u16, payload bytes (at most MAX_PAYLOAD_BYTES)
     payload                  `length` bytes
@@ -33,6 +33,8 @@ Command payload (29 bytes): 4 x f32 wheel speeds (rad/s), 2 x u8 target stiffnes
 2 x f32 heater duty (0..1), u8 agent id, u16 watchdog timeout (ms): the legacy payload plus
 the heater duty and the firmware watchdog's timeout. Arm payload (3 bytes): u8 agent id,
 u16 watchdog timeout (ms). Temperature payload (8 bytes): 2 x f32 segment temperatures (degC).
+Status payload (2 bytes, robot -> host with every temperature frame): u8 armed, u8 watchdog
+tripped (set when the watchdog stopped the robot, cleared by the next arm frame).
 
 The firmware watchdog (docs/firmware_watchdog.md): an LU starts disarmed and obeys command
 frames only after an arm frame; once armed, when no valid command frame has arrived for the
@@ -70,6 +72,7 @@ CHECKED_VERSION = 2
 KIND_COMMAND = 1
 KIND_TEMPERATURES = 2
 KIND_ARM = 3
+KIND_STATUS = 4
 MAX_PAYLOAD_BYTES = 64
 """Longest payload any version-1 frame carries; a longer length field marks a false sync."""
 
@@ -77,6 +80,7 @@ _HEADER = struct.Struct("<2sBBHH")
 _CRC = struct.Struct("<I")
 _COMMAND_PAYLOAD = struct.Struct("<4f2B2fBH")
 _ARM_PAYLOAD = struct.Struct("<BH")
+_STATUS_PAYLOAD = struct.Struct("<BB")
 _TEMPERATURE_PAYLOAD = struct.Struct("<2f")
 MAX_WATCHDOG_TIMEOUT_MS = 65535
 """The longest watchdog timeout a u16 carries."""
@@ -106,6 +110,14 @@ class LUCommand:
     agent_id: int
     heater_duty: Optional[tuple[float, float]] = None
     watchdog_timeout_ms: Optional[int] = None
+
+
+@dc.dataclass(frozen=True)
+class FirmwareStatus:
+    """What the LU firmware reports of its watchdog (checked framing)."""
+
+    armed: bool
+    watchdog_tripped: bool
 
 
 @dc.dataclass(frozen=True)
@@ -344,6 +356,12 @@ def encode_checked_arm(arm: ArmRequest, sequence: int) -> bytes:
                         _ARM_PAYLOAD.pack(arm.agent_id, _check_watchdog_timeout(arm.watchdog_timeout_ms)))
 
 
+def encode_checked_status(status: FirmwareStatus, sequence: int) -> bytes:
+    """The robot's checked status frame (armed, watchdog tripped)."""
+    return encode_frame(KIND_STATUS, sequence,
+                        _STATUS_PAYLOAD.pack(int(status.armed), int(status.watchdog_tripped)))
+
+
 def encode_checked_temperatures(temperatures_degC: Sequence[float], sequence: int) -> bytes:
     """The robot's checked frame of its two segment temperatures."""
     return encode_frame(KIND_TEMPERATURES, sequence,
@@ -417,15 +435,22 @@ class FrameDecoder:
 
 
 class CheckedTelemetryDecoder:
-    """Host side of the checked framing: bytes in, TemperatureReadings out."""
+    """Host side of the checked framing: bytes in, TemperatureReadings out; the newest
+    FirmwareStatus is kept in ``firmware_status`` (None before the first)."""
 
     def __init__(self):
         self._frames = FrameDecoder()
         self.stats = self._frames.stats
+        self.firmware_status: FirmwareStatus | None = None
 
     def feed(self, data: bytes) -> list[TemperatureReading]:
         readings = []
         for frame in self._frames.feed(data):
+            if frame.kind == KIND_STATUS and len(frame.payload) == _STATUS_PAYLOAD.size:
+                armed, tripped = _STATUS_PAYLOAD.unpack(frame.payload)
+                self.firmware_status = FirmwareStatus(bool(armed), bool(tripped))
+                self.stats.messages += 1
+                continue
             if frame.kind != KIND_TEMPERATURES or len(frame.payload) != _TEMPERATURE_PAYLOAD.size:
                 self.stats.malformed += 1
                 continue
@@ -533,6 +558,9 @@ class CheckedFraming:
 
     def encode_temperatures(self, temperatures_degC: Sequence[float]) -> bytes:
         return encode_checked_temperatures(temperatures_degC, self._next_sequence())
+
+    def encode_status(self, status: FirmwareStatus) -> bytes:
+        return encode_checked_status(status, self._next_sequence())
 
     def telemetry_decoder(self) -> CheckedTelemetryDecoder:
         return CheckedTelemetryDecoder()

@@ -29,6 +29,7 @@ class HardwareFault(enum.IntEnum):
     MOCAP_FAILED = 6         # the motion-capture source raised while being polled
     MOCAP_IMPLAUSIBLE = 7    # the estimate moved faster than the robot can between two frames
     UPDATE_FAILED = 8        # the interface's own update raised (a bug, a corrupt input)
+    FIRMWARE_WATCHDOG = 9    # the LUs report their watchdog stopped the robot (host too slow)
 
 
 def estimate_stiffness(previous: Sequence[float], temperatures_degC: Sequence[float],

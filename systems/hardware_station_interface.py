@@ -182,6 +182,13 @@ class LUHardwareInterface(LeafSystem):
                 seen[reading.segment - 1], received[reading.segment - 1] = now, 1.0
         except LinkError as e:
             new_fault, new_reason = HardwareFault.LINK_LOST, str(e)
+        status = getattr(self._link, "firmware_status", None)
+        if status is not None and status.watchdog_tripped and new_fault == HardwareFault.NONE:
+            # The LUs stopped themselves and ignore commands until re-armed: the host was
+            # silent for longer than the watchdog timeout (stalled, or frames lost).
+            new_fault, new_reason = (HardwareFault.FIRMWARE_WATCHDOG,
+                                     "the LU firmware watchdog stopped the robot: no valid command "
+                                     f"frame for {self._params.hardware.watchdog_timeout_s} s")
         try:
             frame = self._markers.poll()
         except Exception as e:  # noqa: BLE001 - any failure of a live source must stop the robot

@@ -286,3 +286,20 @@ def test_twosr_emulate_bad_noise_is_a_clear_error(tmp_path):
     result = subprocess.run(TWOSR + ["emulate", "--noise", "slip=2"], capture_output=True, text=True,
                             timeout=60)
     assert result.returncode == 2 and "--noise" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_a_stalled_host_finds_the_robot_stopped_by_its_watchdog_and_latches_a_fault(processes, tmp_path):
+    # SIGSTOP for longer than the watchdog timeout: the LUs stop and disarm; when the host
+    # resumes, their status frame makes it latch FIRMWARE_WATCHDOG instead of commanding a
+    # robot that no longer listens.
+    emulator = _emulator(processes, tmp_path)
+    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.5, 0.3, 0.0, 0.0, 0.0]),
+               tmp_path / "out", "--framing", "checked", "--arm")
+    _wait_driving(emulator)
+    run.send_signal(signal.SIGSTOP)
+    _wait_for(lambda: emulator.status()["watchdog_tripped_s"] is not None, 2.0)
+    run.send_signal(signal.SIGCONT)
+    stdout, stderr = run.communicate(timeout=60)
+    assert run.returncode == 4
+    assert "FIRMWARE_WATCHDOG" in stdout
+    assert emulator.status()["wheel_speeds_rad_s"] == [0.0] * 4

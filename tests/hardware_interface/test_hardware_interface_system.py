@@ -402,3 +402,17 @@ def test_readings_waiting_before_the_start_are_the_outputs_from_t0():
     simulator = Simulator(system, context)
     simulator.Initialize()
     np.testing.assert_allclose(system.GetOutputPort("sensor_temperature").Eval(context), [56.5, 54.0])
+
+
+def test_a_tripped_firmware_watchdog_latches_firmware_watchdog(caplog):
+    from twosr_drake.hardware_interface.protocol import FirmwareStatus, encode_checked_status
+
+    rig = Rig(framing="checked", duty=(0.5, 0.0))
+    rig.lu._port.write(encode_checked_status(FirmwareStatus(True, False), 1000))
+    assert np.max(np.abs(rig.step().wheel_speeds_rad_s)) > 0.5
+    assert rig.fault() == HardwareFault.NONE
+    rig.lu._port.write(encode_checked_status(FirmwareStatus(False, True), 1001))
+    _assert_safe(rig, rig.step())
+    assert rig.fault() == HardwareFault.FIRMWARE_WATCHDOG
+    assert "watchdog" in rig.system.GetFaultReason(rig.context)
+    _assert_latched(rig, HardwareFault.FIRMWARE_WATCHDOG)

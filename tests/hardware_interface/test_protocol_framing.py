@@ -227,3 +227,17 @@ def test_decoders_take_a_200_kB_read_with_garbage_in_one_feed(make_decoder, enco
         assert [d.wheel_speeds_rad_s[0] for d in decoded] == pytest.approx(
             [0.001 * i for i in range(len(messages))], abs=1e-6)
         assert decoder.stats.bytes_discarded > 0
+
+
+def test_firmware_status_frames_reach_the_host_decoder_beside_the_temperatures():
+    from twosr_drake.hardware_interface.protocol import FirmwareStatus
+
+    robot = CheckedFraming()
+    decoder = CheckedTelemetryDecoder()
+    assert decoder.firmware_status is None
+    stream = robot.encode_temperatures([40.0, 41.0]) + robot.encode_status(FirmwareStatus(True, False))
+    assert decoder.feed(stream) == [TemperatureReading(1, 40.0), TemperatureReading(2, 41.0)]
+    assert decoder.firmware_status == FirmwareStatus(True, False)
+    decoder.feed(robot.encode_status(FirmwareStatus(False, True)))
+    assert decoder.firmware_status == FirmwareStatus(False, True)
+    assert decoder.stats.malformed == 0 and decoder.stats.sequence_gaps == 0
