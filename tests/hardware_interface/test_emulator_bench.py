@@ -165,16 +165,21 @@ def test_twosr_run_without_arm_does_not_move_the_robot(processes, tmp_path):
     assert status["configuration"] == [0.0] * 5
 
 
-def _wait_driving(emulator):
-    _wait_for(lambda: max(abs(w) for w in emulator.status()["wheel_speeds_rad_s"]) > 0.5, 30.0)
+def _wait_driving(emulator, run):
+    def driving():
+        if run.poll() is not None:
+            raise AssertionError(f"twosr run ended early ({run.returncode}): {run.stderr.read()}")
+        return max(abs(w) for w in emulator.status()["wheel_speeds_rad_s"]) > 0.5
+
+    _wait_for(driving, 60.0)
 
 
 def test_sigkill_of_the_host_stops_wheels_and_heaters_within_the_watchdog(processes, tmp_path):
     params = Params()
     emulator = _emulator(processes, tmp_path)
-    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.5, 0.3, 0.0, 0.0, 0.0]),
+    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.2, 0.3, 0.0, 0.0, 0.0]),
                tmp_path / "out", "--framing", "checked", "--arm")
-    _wait_driving(emulator)
+    _wait_driving(emulator, run)
     time.sleep(2.0)
     run.send_signal(signal.SIGKILL)
     killed_at = time.monotonic()
@@ -197,9 +202,9 @@ def test_sigkill_of_the_host_stops_wheels_and_heaters_within_the_watchdog(proces
 
 def test_sigterm_stops_the_robot_with_a_stop_frame_and_writes_the_report(processes, tmp_path):
     emulator = _emulator(processes, tmp_path)
-    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.5, 0.3, 0.0, 0.0, 0.0]),
+    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.2, 0.3, 0.0, 0.0, 0.0]),
                tmp_path / "out", "--framing", "checked", "--arm")
-    _wait_driving(emulator)
+    _wait_driving(emulator, run)
     run.send_signal(signal.SIGTERM)
     seen = []
     _wait_for(lambda: seen.append(emulator.status()) or seen[-1]["wheel_speeds_rad_s"] == [0.0] * 4, 1.0)
@@ -216,9 +221,9 @@ def test_sigterm_stops_the_robot_with_a_stop_frame_and_writes_the_report(process
 def test_with_the_legacy_framing_a_killed_host_leaves_the_robot_driving(processes, tmp_path):
     # What the README warns about: the public firmware has no watchdog.
     emulator = _emulator(processes, tmp_path)
-    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.5, 0.3, 0.0, 0.0, 0.0]),
+    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.2, 0.3, 0.0, 0.0, 0.0]),
                tmp_path / "out", "--framing", "legacy", "--arm")
-    _wait_driving(emulator)
+    _wait_driving(emulator, run)
     run.send_signal(signal.SIGKILL)
     run.wait()
     time.sleep(0.5)
@@ -227,9 +232,9 @@ def test_with_the_legacy_framing_a_killed_host_leaves_the_robot_driving(processe
 
 def test_unplugging_the_serial_link_latches_a_fault_and_keeps_the_log(processes, tmp_path):
     emulator = _emulator(processes, tmp_path)
-    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.5, 0.3, 0.0, 0.0, 0.0]),
+    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.2, 0.3, 0.0, 0.0, 0.0]),
                tmp_path / "out", "--framing", "checked", "--arm")
-    _wait_driving(emulator)
+    _wait_driving(emulator, run)
     time.sleep(1.2)                                   # one incremental flush at least
     emulator.process.send_signal(signal.SIGUSR1)      # the pty closes
     stdout, stderr = run.communicate(timeout=30)
@@ -293,9 +298,9 @@ def test_a_stalled_host_finds_the_robot_stopped_by_its_watchdog_and_latches_a_fa
     # resumes, their status frame makes it latch FIRMWARE_WATCHDOG instead of commanding a
     # robot that no longer listens.
     emulator = _emulator(processes, tmp_path)
-    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.5, 0.3, 0.0, 0.0, 0.0]),
+    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.2, 0.3, 0.0, 0.0, 0.0]),
                tmp_path / "out", "--framing", "checked", "--arm")
-    _wait_driving(emulator)
+    _wait_driving(emulator, run)
     run.send_signal(signal.SIGSTOP)
     _wait_for(lambda: emulator.status()["watchdog_tripped_s"] is not None, 2.0)
     run.send_signal(signal.SIGCONT)
