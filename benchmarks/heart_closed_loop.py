@@ -1,12 +1,13 @@
-"""Closed loop on the heart scenarios: plan, then drive the plan to the goal.
+"""Closed loop on the heart and pocket scenarios: plan, then drive the plan to the goal.
 
 Per scenario: VMMP planning time (the execution stage included), key configurations Q*,
 waypoints, reshapes planned, whether the execution stage fell back to interpolating Q*,
 simulated time to the goal (or the budget), wall time, real-time factor, physical stiffness
 transitions per segment, and the smallest clearance of the robot's footprint to the
-un-inflated obstacles while its wheels turn.
+un-inflated obstacles (wheels included, geometry.footprint_polygon) while its wheels turn, beside
+the plan's expected_duration_s.
 
-    .venv/bin/python benchmarks/heart_closed_loop.py [--budget-s 900]
+    .venv/bin/python benchmarks/heart_closed_loop.py [--budget-s 900] [--scenarios heart_1 pocket_3]
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import numpy as np
 import shapely
 
 from twosr_drake.diagrams.simulation import simulate
-from twosr_drake.geometry import robot_geometry
+from twosr_drake.geometry import footprint_polygon
 from twosr_drake.planning import plan_vmmp
 from twosr_drake.scenario import load_scenario
 
@@ -30,7 +31,7 @@ def moving_clearance_m(scenario, log) -> float:
     """Smallest distance of the footprint to an obstacle while any wheel turns (m)."""
     union = shapely.union_all(scenario.obstacle_polygons() + [scenario.manipulandum_polygon()])
     moving = np.abs(log.wheel_velocities).max(axis=1) > 1e-9
-    return min(robot_geometry(q, scenario.params.robot).footprint().distance(union)
+    return min(footprint_polygon(q, scenario.params.robot).distance(union)
                for q in log.configuration[moving])
 
 
@@ -38,12 +39,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--budget-s", type=float, default=None,
                         help="simulated time budget (default: the scenario's duration_s)")
+    parser.add_argument("--scenarios", nargs="+", default=[*(f"heart_{i}" for i in range(1, 5)),
+                                                           *(f"pocket_{i}" for i in range(1, 5))])
     args = parser.parse_args()
     print(f"{'scenario':9s} {'plan s':>6s} {'Q*':>3s} {'wp':>3s} {'resh':>4s} {'exp s':>6s} "
           f"{'end':>12s} {'sim s':>6s} {'wall s':>6s} {'RTF':>5s} {'trans s1/s2':>11s} "
           f"{'min clr mm':>10s}")
-    for i in range(1, 5):
-        scenario = load_scenario(SCENARIOS / f"heart_{i}.yaml")
+    for name in args.scenarios:
+        scenario = load_scenario(SCENARIOS / f"{name}.yaml")
         clock = time.perf_counter()
         plan = plan_vmmp(scenario)
         planning_s = time.perf_counter() - clock

@@ -39,6 +39,7 @@ import argparse
 import hashlib
 import json
 import math
+import os
 import time
 from pathlib import Path
 
@@ -187,8 +188,13 @@ def load_cache(path: Path) -> dict:
     return json.loads(path.read_text()) if path.exists() else {}
 
 
-def save_cache(path: Path, cache: dict) -> None:
-    path.write_text(json.dumps(cache, indent=0, sort_keys=True) + "\n")
+def save_cache(path: Path, entries: dict) -> None:
+    """Merge entries into the cache file (re-read first, so concurrent runs keep each other's
+    verdicts) and replace it atomically."""
+    merged = {**load_cache(path), **entries}
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(merged, indent=0, sort_keys=True) + "\n")
+    os.replace(tmp, path)
 
 
 def cases(suites, seeds, count_real: int, count_arenas: int, boxes, count_big: int):
@@ -262,6 +268,7 @@ def main(argv=None) -> None:
     cache = load_cache(args.cache)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     rows = []
+    print(f"load average {os.getloadavg()[0]:.1f} at the start")
     print(f"seeds {args.seeds}; RRTConnect {args.ompl_time_s:g} s limit, step {args.resolution_m:g} m")
     with args.out.open("w") as out:
         for suite, scenario in cases(args.suite, seeds, n_real, n_arenas, args.boxes, n_big):
@@ -271,7 +278,7 @@ def main(argv=None) -> None:
                 if args.rerun_ompl or key not in cache:
                     cache[key] = {"case": scenario.name, **run_rrt_connect(
                         scenario, args.ompl_time_s, args.resolution_m, args.ompl_seed)}
-                    save_cache(args.cache, cache)
+                    save_cache(args.cache, {key: cache[key]})
                 row.update({k: v for k, v in cache[key].items() if k != "case"})
             rows.append(row)
             out.write(json.dumps(row) + "\n")
@@ -284,6 +291,7 @@ def main(argv=None) -> None:
                   f" | RRTC {'ok' if row['ompl_solved'] else 'no'} {row['ompl_time_s']:.1f} s")
             print(f"{suite:<11} {scenario.name:<18} VMMP {vm}{om}", flush=True)
     print(summarize(rows))
+    print(f"load average {os.getloadavg()[0]:.1f} at the end")
 
 
 if __name__ == "__main__":
