@@ -21,7 +21,7 @@ import shapely
 
 from twosr_drake.diagrams.simulation import simulate
 from twosr_drake.geometry import footprint_polygon
-from twosr_drake.planning import plan_vmmp
+from twosr_drake.planning import PlanningError, plan_vmmp
 from twosr_drake.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
@@ -48,7 +48,12 @@ def main() -> None:
     for name in args.scenarios:
         scenario = load_scenario(SCENARIOS / f"{name}.yaml")
         clock = time.perf_counter()
-        plan = plan_vmmp(scenario)
+        try:
+            plan = plan_vmmp(scenario)
+        except PlanningError as error:
+            print(f"{scenario.name:9s} {time.perf_counter() - clock:6.2f} planning failed: {error}",
+                  flush=True)
+            continue
         planning_s = time.perf_counter() - clock
         log = simulate(scenario, duration_s=args.budget_s, plan=plan)
         s1, s2 = log.stiffness_transitions()
