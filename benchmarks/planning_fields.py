@@ -258,7 +258,13 @@ def main(argv=None) -> None:
     parser.add_argument("--check-step-m", type=float, default=0.005)
     parser.add_argument("--cache", type=Path, default=CACHE)
     parser.add_argument("--out", type=Path, default=REPO / "out" / "planning_fields.jsonl")
+    parser.add_argument("--summarize", type=Path, nargs="+", metavar="JSONL",
+                        help="only print the summary of earlier runs' --out files")
     args = parser.parse_args(argv)
+    if args.summarize:
+        print(summarize([json.loads(line) for path in args.summarize
+                         for line in path.read_text().splitlines() if line.strip()]))
+        return
     seeds = fields.TEST_SEEDS if args.seeds == "test" else fields.TUNING_SEEDS
     n_real, n_arenas, n_big = (args.count,) * 3 if args.count else (40, 20, 5)
     if not args.no_ompl:
