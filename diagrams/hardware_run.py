@@ -146,11 +146,11 @@ def write_hardware_report(log: SimulationLog, diagram, scenario, out_dir: Path, 
                                              write_diagram_graph)
 
     out_dir = Path(out_dir)
-    files = [out_dir / "log.csv", write_diagram_graph(diagram, out_dir), log.save(out_dir / "log.npz")]
+    files = [out_dir / "log.csv", *write_diagram_graph(diagram, out_dir), log.save(out_dir / "log.npz")]
     if len(log.time):
-        files += [plot_configuration(log, out_dir / "configuration.png"),
-                  plot_commands(log, out_dir / "commands.png", scenario.params.robot.wheel_speed_limit_rad_s),
-                  plot_trajectory(log, scenario, out_dir / "trajectory.png")]
+        files += [*plot_configuration(log, out_dir / "configuration.png", scenario),
+                  *plot_commands(log, out_dir / "commands.png", scenario.params.robot.wheel_speed_limit_rad_s),
+                  *plot_trajectory(log, scenario, out_dir / "trajectory.png")]
     lines = [f"# Hardware run: {scenario.name}", "",
              f"- ended: {log.termination}" + (f" at t = {log.time[-1]:.2f} s" if len(log.time) else ""),
              f"- wall time: {log.wall_time_s:.2f} s",

@@ -1,49 +1,164 @@
-"""Reports of a run: the diagram as SVG (or .dot text), plots of the log, and a summary."""
+"""Reports of a run: the diagram graphs, plots of the log, and a summary a reader takes in at once.
+
+``write_report`` writes into one folder:
+
+- ``summary.md``: the outcome, the final error against the goal (with the controller's
+  tolerances), the minimum clearance of the footprint with its wheels, and every file of the
+  report with what it shows;
+- ``diagram.svg``, the control loop (the diagram without its log sinks), and
+  ``diagram_full.svg`` with them (Graphviz; ``.dot`` text when ``dot`` is absent);
+- ``log.npz``, the SimulationLog arrays;
+- the figures of ``REPORT_FIGURES``, each a PNG with an SVG beside it (``figures.save_figure``);
+- ``animation.html`` when asked (diagrams/animation.py).
+
+Each figure writer takes a ``ReportInputs`` and returns the files it wrote; a new figure is one
+more entry in ``REPORT_FIGURES`` (``FILE_DESCRIPTIONS`` says in the summary what it shows).
+"""
 
 from __future__ import annotations
 
+import dataclasses as dc
+import math
 import shutil
 from pathlib import Path
+from typing import Callable, Sequence
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import shapely  # noqa: E402
 
-from twosr_drake.geometry import robot_geometry  # noqa: E402
+from twosr_drake.clearance import ClearanceProfile, clearance_profile  # noqa: E402
+from twosr_drake.figures import save_figure  # noqa: E402
+from twosr_drake.geometry import footprint_polygon, wrap_angle  # noqa: E402
 from twosr_drake.scenario import Scenario  # noqa: E402
 
-_CONFIGURATION_LABELS = ("x (m)", "y (m)", "theta (rad)", "kappa1 (1/m)", "kappa2 (1/m)")
-_COMMAND_LABELS = ("v_x (m/s)", "v_y (m/s)", "omega (rad/s)", "v1 (m/s)", "v2 (m/s)")
+_CONFIGURATION_LABELS = ("x (m)", "y (m)", "θ (rad)", "κ1 (1/m)", "κ2 (1/m)")
+_COMMAND_LABELS = ("v_x (m/s)", "v_y (m/s)", "ω (rad/s)", "v1 (m/s)", "v2 (m/s)")
+_CLEARANCE_COLORS = {"obstacles": "tab:red", "manipulandum": "tab:orange", "workspace": "tab:blue"}
+_CLEARANCE_NAMES = {"obstacles": "obstacles", "manipulandum": "manipulandum",
+                    "workspace": "workspace boundary"}
+MM_PER_M = 1000.0
+
+TERMINATIONS = {
+    "goal_reached": "goal reached",
+    "time_budget": "time budget ran out before the goal was reached",
+    "schedule_complete": "schedule replayed to its end",
+}
+"""How summary.md words each SimulationLog.termination (others are shown as they are)."""
+
+FILE_DESCRIPTIONS = {
+    "summary.md": "this summary",
+    "diagram": "the control loop: Drake diagram without its log sinks",
+    "diagram_full": "the full Drake diagram, log sinks included",
+    "log": "every logged signal (SimulationLog.load)",
+    "overview": "the run at a glance, like the paper's Fig. 7: pose, shape, temperatures, "
+                "velocity and stiffness inputs, clearance",
+    "clearance": "footprint clearance (wheels included) over time, like Fig. 7's clearance plot",
+    "trajectory": "top view: obstacles, path of {B}, robot outlines colored by time, "
+                  "the closest approach",
+    "configuration": "configuration q(t) against the goal",
+    "commands": "velocity commands and wheel speeds against the wheel limit",
+    "thermal": "temperatures against the FSM thresholds; physical and believed stiffness, requests",
+    "voronoi": "VMMP: Voronoi diagram and traversable passages (Fig. 3-4)",
+    "paths": "VMMP: control-point paths before and after smoothing (Fig. 5)",
+    "key_configurations": "VMMP: key configurations Q* (Fig. 6)",
+    "waypoints": "VMMP: the waypoints the controller follows, reshapes in red",
+    "waypoints": "VMMP: the waypoints the controller follows, reshapes in red",
+    "grasp": "full-body grasp like the paper's Fig. 8: pose, shape, temperatures, inputs",
+    "transport": "object transport like Fig. 9: velocities, orientation, tracking error",
+    "animation": "top-down animation with a time readout; open in a browser",
+}
+"""What each report file shows, by file stem (the PNG and its SVG share one line)."""
 
 
-def write_diagram_graph(diagram, out_dir: Path, *, max_depth: int = 2) -> Path:
-    """Save the diagram as diagram.svg through Graphviz, or diagram.dot when `dot` is absent."""
-    dot_text = diagram.GetGraphvizString(max_depth=max_depth)
-    if shutil.which("dot") is not None:
-        import pydot
-        import pyparsing
+@dc.dataclass(frozen=True)
+class ReportInputs:
+    """What a figure writer may draw on.
 
-        try:
-            (graph,) = pydot.graph_from_dot_data(dot_text)
-        finally:
-            # pyparsing's packrat cache (matplotlib turns it on) keeps the parse's exceptions,
-            # whose tracebacks hold every calling frame, and so the diagram and the log, alive.
-            pyparsing.ParserElement.reset_cache()
-        path = out_dir / "diagram.svg"
-        graph.write_svg(str(path))
-        return path
-    path = out_dir / "diagram.dot"
-    path.write_text(dot_text)
+    Fields:
+        log: the run's SimulationLog.
+        scenario: the scenario that was run.
+        clearance: the footprint clearances of every logged configuration.
+        out_dir: the report folder.
+    """
+
+    log: object
+    scenario: Scenario
+    clearance: ClearanceProfile
+    out_dir: Path
+
+
+FigureWriter = Callable[[ReportInputs], list]
+
+
+def _svg(dot_text: str, path: Path) -> Path:
+    import pydot
+    import pyparsing
+
+    try:
+        (graph,) = pydot.graph_from_dot_data(dot_text)
+    finally:
+        # pyparsing's packrat cache (matplotlib turns it on) keeps the parse's exceptions,
+        # whose tracebacks hold every calling frame, and so the diagram and the log, alive.
+        pyparsing.ParserElement.reset_cache()
+    graph.write_svg(str(path))
     return path
 
 
-def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+def log_sink_node_ids(diagram) -> set[str]:
+    """Graphviz node ids of the diagram's VectorLogSinks (at any depth)."""
+    ids = set()
+    for system in diagram.GetSystems():
+        if type(system).__name__ == "VectorLogSink":
+            ids.update(port.split(":")[0] for port in system.GetGraphvizFragment().input_ports)
+        elif hasattr(system, "GetSystems"):
+            ids |= log_sink_node_ids(system)
+    return ids
+
+
+def _without_nodes(dot_text: str, node_ids: set[str]) -> str:
+    """The DOT text with the named nodes and every edge into or out of them removed."""
+    import pydot
+    import pyparsing
+
+    try:
+        (graph,) = pydot.graph_from_dot_data(dot_text)
+    finally:
+        pyparsing.ParserElement.reset_cache()
+
+    def strip(g) -> None:
+        for edge in g.get_edges():
+            ends = {str(edge.get_source()).split(":")[0], str(edge.get_destination()).split(":")[0]}
+            if ends & node_ids:
+                g.del_edge(edge.get_source(), edge.get_destination())
+        for node in node_ids:
+            g.del_node(node)
+        for sub in g.get_subgraphs():
+            strip(sub)
+
+    strip(graph)
+    return graph.to_string()
+
+
+def write_diagram_graph(diagram, out_dir: Path, *, max_depth: int = 2) -> list[Path]:
+    """Save the diagram as diagram.svg (its log sinks left out: the control loop) and
+    diagram_full.svg (everything) through Graphviz, or as .dot text when `dot` is absent."""
+    full = diagram.GetGraphvizString(max_depth=max_depth)
+    loop = _without_nodes(full, log_sink_node_ids(diagram))
+    if shutil.which("dot") is None:
+        paths = [out_dir / "diagram.dot", out_dir / "diagram_full.dot"]
+        for path, text in zip(paths, (loop, full)):
+            path.write_text(text)
+        return paths
+    return [_svg(loop, out_dir / "diagram.svg"), _svg(full, out_dir / "diagram_full.svg")]
+
+
+def _legend(ax, **kwargs):
+    """A legend beside the axes, so it never hides a curve (the saved box is fitted to it)."""
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0, **kwargs)
 
 
 def _plot_rows(ax_rows, time, data, labels, colors=None):
@@ -53,15 +168,25 @@ def _plot_rows(ax_rows, time, data, labels, colors=None):
         ax.grid(alpha=0.3)
 
 
-def plot_configuration(log, path: Path) -> Path:
+def _goal(scenario: Scenario | None):
+    return None if scenario is None else scenario.goal.configuration
+
+
+def plot_configuration(log, path: Path, scenario: Scenario | None = None) -> list[Path]:
+    """q(t), one row per entry, with the goal value dashed when the scenario has one."""
     fig, axes = plt.subplots(5, 1, figsize=(8, 9), sharex=True)
     _plot_rows(axes, log.time, log.configuration, _CONFIGURATION_LABELS)
+    goal = _goal(scenario)
+    if goal is not None:
+        for ax, value in zip(axes, goal):
+            ax.axhline(value, color="tab:red", ls="--", lw=0.8, label="goal")
+        _legend(axes[0])
     axes[0].set_title(f"{log.scenario_name}: configuration q(t)")
     axes[-1].set_xlabel("time (s)")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
-def plot_commands(log, path: Path, wheel_limit_rad_s: float) -> Path:
+def plot_commands(log, path: Path, wheel_limit_rad_s: float) -> list[Path]:
     fig, axes = plt.subplots(6, 1, figsize=(8, 10), sharex=True)
     _plot_rows(axes[:5], log.time, log.velocity_command, _COMMAND_LABELS)
     axes[0].set_title(f"{log.scenario_name}: velocity commands and wheel speeds")
@@ -69,84 +194,169 @@ def plot_commands(log, path: Path, wheel_limit_rad_s: float) -> Path:
     for i, name in enumerate(("head w1", "head w2", "tail w1", "tail w2")):
         ax.plot(log.time, log.wheel_velocities[:, i], label=name)
     for sign in (1, -1):
-        ax.axhline(sign * wheel_limit_rad_s, color="k", ls="--", lw=0.8)
-    ax.set_ylabel("wheels (rad/s)", fontsize=8)
-    ax.legend(fontsize=7, ncol=4)
+        ax.axhline(sign * wheel_limit_rad_s, color="k", ls="--", lw=0.8,
+                   label=f"limit ±{wheel_limit_rad_s:g} rad/s" if sign > 0 else None)
+    ax.set_ylabel("wheel speed (rad/s)", fontsize=8)
+    _legend(ax)
     ax.grid(alpha=0.3)
     ax.set_xlabel("time (s)")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
-def plot_thermal(log, path: Path, fsm) -> Path:
+def _thresholds(ax, fsm, time_s: float) -> None:
+    """The FSM's temperature thresholds as dashed lines, labelled inside the axes."""
+    for value, name in ((fsm.melt_threshold_degC, "melt"), (fsm.solidify_threshold_degC, "solidify"),
+                        (fsm.max_temperature_degC, "fault")):
+        ax.axhline(value, color="k", ls="--", lw=0.7)
+        ax.annotate(f"{name} {value:g} °C", (time_s, value), xytext=(2, -2),
+                    textcoords="offset points", fontsize=7, va="top")
+
+
+def plot_thermal(log, path: Path, fsm) -> list[Path]:
     """Sensor and alloy temperatures against the FSM thresholds, and the stiffness signals."""
-    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     ax = axes[0]
     for j in (0, 1):
         ax.plot(log.time, log.sensor_temperature[:, j], label=f"sensor {j + 1}")
         ax.plot(log.time, log.alloy_temperature[:, j], ls=":", label=f"alloy {j + 1}")
-    for value, name in ((fsm.melt_threshold_degC, "melt"), (fsm.solidify_threshold_degC, "solidify"),
-                        (fsm.max_temperature_degC, "fault")):
-        ax.axhline(value, color="k", ls="--", lw=0.7)
-        ax.annotate(name, (log.time[0], value), fontsize=7, va="bottom")
-    ax.set_ylabel("temperature (degC)", fontsize=8)
-    ax.legend(fontsize=7, ncol=4)
+    _thresholds(ax, fsm, log.time[0])
+    top = max(fsm.max_temperature_degC, float(np.nanmax(log.alloy_temperature)))
+    ax.set_ylim(top=top + 5.0)
+    ax.set_ylabel("temperature (°C)", fontsize=8)
+    _legend(ax)
     ax.set_title(f"{log.scenario_name}: variable-stiffness bridge")
     for j, ax in zip((0, 1), axes[1:]):
         ax.step(log.time, log.stiffness[:, j], where="post", label="physical")
         ax.step(log.time, log.believed_stiffness[:, j] + 0.03, where="post", label="FSM belief")
         ax.step(log.time, log.stiffness_request[:, j] * 0.5, where="post", alpha=0.6,
-                label="request (x0.5)")
-        ax.set_ylabel(f"segment {j + 1}", fontsize=8)
+                label="request (×0.5)")
+        ax.set_ylabel(f"segment {j + 1} stiffness", fontsize=8)
         ax.set_yticks([-0.5, 0, 1], ["solidify", "rigid", "flexible"], fontsize=7)
-        ax.legend(fontsize=7, ncol=3)
+        _legend(ax)
     for ax in axes:
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time (s)")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
-def plot_overview(log, path: Path, fsm) -> Path:
-    """One page like the paper's Fig. 7: configuration, temperatures, velocity and stiffness inputs."""
-    fig, axes = plt.subplots(5, 1, figsize=(9, 11), sharex=True)
+def _clearance_curves(ax, log, clearance: ClearanceProfile, names: Sequence[str],
+                      required_m: float | None = None) -> None:
+    """Clearance curves (mm) of the named ClearanceProfile fields, with the planner's clearance."""
+    for name in names:
+        values = getattr(clearance, name)
+        if not np.all(np.isnan(values)):
+            ax.plot(log.time, MM_PER_M * values, color=_CLEARANCE_COLORS[name], lw=1.0,
+                    label=f"to {_CLEARANCE_NAMES[name]}")
+    if required_m is not None:
+        ax.axhline(MM_PER_M * required_m, color="k", ls="--", lw=0.8,
+                   label=f"planner's clearance {MM_PER_M * required_m:g} mm")
+    ax.set_ylim(bottom=0.0)
+    ax.set_ylabel("clearance (mm)", fontsize=8)
+
+
+def plot_overview(log, path: Path, fsm, clearance: ClearanceProfile | None = None,
+                  required_clearance_m: float | None = None) -> list[Path]:
+    """One page like the paper's Fig. 7: pose, shape, temperatures, velocity and stiffness
+    inputs and, when given, the footprint clearance."""
+    rows = 8 if clearance is not None else 7
+    fig, axes = plt.subplots(rows, 1, figsize=(9, 1.5 * rows + 1.0), sharex=True)
     q = log.configuration
-    for i, label in enumerate(("x", "y", "theta")):
+    for i, label in enumerate(("x", "y")):
         axes[0].plot(log.time, q[:, i], label=label)
-    axes[0].set_ylabel("pose (m, rad)", fontsize=8)
+    axes[0].set_ylabel("position (m)", fontsize=8)
+    axes[1].plot(log.time, q[:, 2], label="θ")
+    axes[1].set_ylabel("heading (rad)", fontsize=8)
     for j in (0, 1):
-        axes[1].plot(log.time, q[:, 3 + j], label=f"kappa{j + 1}")
-    axes[1].set_ylabel("curvature (1/m)", fontsize=8)
+        axes[2].plot(log.time, q[:, 3 + j], label=f"κ{j + 1}")
+    axes[2].set_ylabel("curvature (1/m)", fontsize=8)
     for j in (0, 1):
-        axes[2].plot(log.time, log.sensor_temperature[:, j], label=f"VSS{j + 1}")
-    axes[2].axhline(fsm.melt_threshold_degC, color="k", ls="--", lw=0.7)
-    axes[2].axhline(fsm.solidify_threshold_degC, color="k", ls=":", lw=0.7)
-    axes[2].set_ylabel("temperature (degC)", fontsize=8)
+        axes[3].plot(log.time, log.sensor_temperature[:, j], label=f"VSS{j + 1}")
+    axes[3].axhline(fsm.melt_threshold_degC, color="k", ls="--", lw=0.7,
+                    label=f"melt {fsm.melt_threshold_degC:g} °C")
+    axes[3].axhline(fsm.solidify_threshold_degC, color="k", ls=":", lw=0.7,
+                    label=f"solidify {fsm.solidify_threshold_degC:g} °C")
+    axes[3].set_ylabel("temperature (°C)", fontsize=8)
     u = log.velocity_command
-    for i, label in enumerate(("v_x", "v_y", "omega", "v1", "v2")):
-        axes[3].plot(log.time, u[:, i], label=label)
-    axes[3].set_ylabel("velocity inputs", fontsize=8)
+    for i, label in ((0, "v_x"), (1, "v_y"), (3, "v1"), (4, "v2")):
+        axes[4].plot(log.time, u[:, i], label=label)
+    axes[4].set_ylabel("velocity (m/s)", fontsize=8)
+    axes[5].plot(log.time, u[:, 2], color="tab:green", label="ω")
+    axes[5].set_ylabel("angular velocity (rad/s)", fontsize=8)
     for j in (0, 1):
-        axes[4].step(log.time, log.stiffness[:, j] + 0.03 * j, where="post", label=f"s{j + 1}")
-    axes[4].set_yticks([0, 1], ["rigid", "flexible"], fontsize=7)
-    axes[4].set_ylabel("stiffness", fontsize=8)
-    axes[4].set_xlabel("time (s)")
-    axes[0].set_title(f"{log.scenario_name}: {log.termination} at t = {log.time[-1]:.1f} s")
+        axes[6].step(log.time, log.stiffness[:, j] + 0.03 * j, where="post", label=f"s{j + 1}")
+    axes[6].set_yticks([0, 1], ["rigid", "flexible"], fontsize=7)
+    axes[6].set_ylabel("stiffness", fontsize=8)
+    if clearance is not None:
+        _clearance_curves(axes[7], log, clearance, ["obstacles"], required_clearance_m)
+    axes[-1].set_xlabel("time (s)")
+    termination = TERMINATIONS.get(log.termination, log.termination)
+    axes[0].set_title(f"{log.scenario_name}: {termination} at t = {log.time[-1]:.1f} s")
     for ax in axes:
-        ax.legend(fontsize=7, ncol=5, loc="upper right")
+        # The shading's legend entries once, on the stiffness row they mirror.
+        _shade_flexible(ax, log, labelled=ax is axes[6])
+        _legend(ax)
         ax.grid(alpha=0.3)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
-def plot_trajectory(log, scenario: Scenario, path: Path, *, outlines: int = 6) -> Path:
-    """Top view: obstacles, the path of {B}, and robot outlines at evenly spaced times; with a
-    logged object_pose the object's outline at the same times and its path (and the transport
-    reference path of a grasp task)."""
-    fig, ax = plt.subplots(figsize=(7, 7))
-    for poly in scenario.obstacle_polygons():
-        ax.fill(*poly.exterior.xy, color="0.6")
+def _flexible_spans(log):
+    """(start s, end s, segment 1 or 2) of every stretch a segment was physically flexible."""
+    spans = []
+    for j in (0, 1):
+        flexible = np.asarray(log.stiffness[:, j]) > 0.5
+        edges = np.flatnonzero(np.diff(np.r_[False, flexible, False].astype(int)))
+        for start, stop in zip(edges[::2], edges[1::2]):
+            spans.append((log.time[start], log.time[min(stop, len(log.time) - 1)], j + 1))
+    return spans
+
+
+_FLEXIBLE_COLORS = {1: "tab:purple", 2: "tab:olive"}
+
+
+def _shade_flexible(ax, log, labelled: bool = True) -> None:
+    """Shade the stretches each segment is flexible (the stiffness input of Fig. 7)."""
+    named = set() if labelled else {1, 2}
+    for start, stop, segment in _flexible_spans(log):
+        ax.axvspan(start, stop, color=_FLEXIBLE_COLORS[segment], alpha=0.12, lw=0,
+                   label=None if segment in named else f"segment {segment} flexible")
+        named.add(segment)
+
+
+def plot_clearance(log, path: Path, clearance: ClearanceProfile,
+                   required_clearance_m: float | None = None) -> list[Path]:
+    """Clearance of the footprint (wheels included) over time, like the paper's Fig. 7: to the
+    obstacles (the closest approach marked) above, to the manipulandum and the workspace
+    boundary below, the stretches each segment is flexible shaded."""
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    _clearance_curves(axes[0], log, clearance, ["obstacles"], required_clearance_m)
+    closest = ClearanceProfile.minimum(clearance.obstacles)
+    if closest is not None:
+        value, k = closest
+        axes[0].plot(log.time[k], MM_PER_M * value, "v", color="tab:red",
+                     label=f"closest: {MM_PER_M * value:.1f} mm at t = {log.time[k]:.1f} s")
+    else:
+        axes[0].text(0.5, 0.5, "no obstacles", transform=axes[0].transAxes, ha="center")
+    _clearance_curves(axes[1], log, clearance, ["manipulandum", "workspace"])
+    for ax in axes:
+        _shade_flexible(ax, log)
+        ax.grid(alpha=0.3)
+        _legend(ax)
+    axes[-1].set_xlabel("time (s)")
+    axes[0].set_title(f"{log.scenario_name}: clearance of the footprint (wheels included)")
+    return save_figure(fig, path)
+
+
+def plot_trajectory(log, scenario: Scenario, path: Path, *, outlines: int = 6,
+                    clearance: ClearanceProfile | None = None) -> list[Path]:
+    """Top view: obstacles, the path of {B}, robot outlines at evenly spaced times (colored by
+    time) and, given the clearance, the footprint at the closest approach to an obstacle."""
+    fig, ax = plt.subplots(figsize=(7.5, 7))
+    for k, poly in enumerate(scenario.obstacle_polygons()):
+        ax.fill(*poly.exterior.xy, color="0.6", label="obstacles" if k == 0 else None)
     manipulandum = scenario.manipulandum_polygon()
     moving_object = manipulandum is not None and "object_pose" in log.signals
     if manipulandum is not None and not moving_object:
-        ax.fill(*manipulandum.exterior.xy, color="tab:orange", alpha=0.6)
+        ax.fill(*manipulandum.exterior.xy, color="tab:orange", alpha=0.6, label="manipulandum")
     if scenario.transport is not None:
         from twosr_drake.task import reference_path
 
@@ -154,73 +364,193 @@ def plot_trajectory(log, scenario: Scenario, path: Path, *, outlines: int = 6) -
     q = log.configuration
     ax.plot(q[:, 0], q[:, 1], "k-", lw=1, label="body frame {B}")
     robot = scenario.params.robot
-    for k, i in enumerate(np.linspace(0, len(q) - 1, outlines).astype(int)):
-        footprint = robot_geometry(q[i], robot).footprint()
-        color = plt.cm.viridis(k / max(outlines - 1, 1))
-        ax.fill(*footprint.exterior.xy, color=color, alpha=0.5)
+    colormap = plt.cm.viridis
+    norm = plt.Normalize(log.time[0], log.time[-1])
+    for i in np.linspace(0, len(q) - 1, outlines).astype(int):
+        color = colormap(norm(log.time[i]))
+        outline = footprint_polygon(q[i], robot)
+        ax.fill(*outline.exterior.xy, color=color, alpha=0.55)
         if moving_object:
             from twosr_drake.grasping import object_polygon
 
-            outline = object_polygon(scenario.manipulandum.outline, log.object_pose[i])
-            ax.fill(*outline.exterior.xy, facecolor="tab:orange", edgecolor=color, alpha=0.45)
+            shape = object_polygon(scenario.manipulandum.outline, log.object_pose[i])
+            ax.fill(*shape.exterior.xy, facecolor="tab:orange", edgecolor=color, alpha=0.45)
     if moving_object:
         ax.plot(*log.object_pose[:, :2].T, color="tab:orange", lw=1, label="object")
-    if scenario.goal.configuration is not None:
-        goal = robot_geometry(scenario.goal.configuration, robot).footprint()
-        ax.plot(*goal.exterior.xy, "r--", lw=1, label="goal")
+    colorbar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=colormap), ax=ax, shrink=0.7)
+    colorbar.set_label("time of the robot outline (s)")
+    goal = _goal(scenario)
+    if goal is not None:
+        ax.plot(*footprint_polygon(goal, robot).exterior.xy, "r--", lw=1, label="goal")
+    closest = None if clearance is None else ClearanceProfile.minimum(clearance.obstacles)
+    if closest is not None:
+        value, k = closest
+        outline = footprint_polygon(q[k], robot)
+        ax.plot(*outline.exterior.xy, color="tab:red", lw=1.2,
+                label=f"closest approach, t = {log.time[k]:.1f} s")
+        gap = np.asarray(shapely.shortest_line(
+            outline, shapely.union_all(scenario.obstacle_polygons())).coords)
+        ax.plot(*gap.mean(axis=0), "o", ms=14, mfc="none", mec="tab:red", mew=1.5,
+                label=f"clearance there {MM_PER_M * value:.1f} mm")
     ws = scenario.workspace
     ax.set_xlim(ws.x_min, ws.x_max)
     ax.set_ylim(ws.y_min, ws.y_max)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=2)
     ax.set_title(f"{log.scenario_name}: top view")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
-def write_report(log, diagram, scenario: Scenario, out_dir: str | Path) -> list[Path]:
-    """Write the diagram graph, log.npz, the plots and summary.md into out_dir.
+def _required_clearance_m(scenario: Scenario) -> float | None:
+    """The clearance the planner keeps, drawn for reference when the run followed a plan."""
+    return scenario.params.planning.execution_clearance_m if scenario.obstacles else None
+
+
+def _task_figures(r: ReportInputs) -> list[Path]:
+    """Fig. 8- and 9-like figures of a grasp task (diagrams/task_report.py), when the log has one."""
+    if "task_phase" not in r.log.signals:
+        return []
+    from twosr_drake.diagrams.task_report import plot_grasp, plot_transport
+
+    return [*plot_grasp(r.log, r.scenario, r.out_dir / "grasp.png"),
+            *plot_transport(r.log, r.scenario, r.out_dir / "transport.png")]
+
+
+REPORT_FIGURES: list[FigureWriter] = [
+    lambda r: plot_overview(r.log, r.out_dir / "overview.png", r.scenario.params.fsm, r.clearance,
+                            _required_clearance_m(r.scenario)),
+    lambda r: plot_clearance(r.log, r.out_dir / "clearance.png", r.clearance,
+                             _required_clearance_m(r.scenario)),
+    lambda r: plot_trajectory(r.log, r.scenario, r.out_dir / "trajectory.png", clearance=r.clearance),
+    lambda r: plot_configuration(r.log, r.out_dir / "configuration.png", r.scenario),
+    lambda r: plot_commands(r.log, r.out_dir / "commands.png",
+                            r.scenario.params.robot.wheel_speed_limit_rad_s),
+    lambda r: plot_thermal(r.log, r.out_dir / "thermal.png", r.scenario.params.fsm),
+    _task_figures,
+]
+"""The figures of a report, in the order summary.md lists them; append a writer to add one."""
+
+
+def _fmt(values, digits: int = 4) -> str:
+    return " | ".join(f"{v:.{digits}f}" for v in values)
+
+
+def _clearance_line(name: str, values: np.ndarray, time: np.ndarray) -> str | None:
+    closest = ClearanceProfile.minimum(values)
+    if closest is None:
+        return None
+    value, k = closest
+    return f"{MM_PER_M * value:.1f} mm to the {_CLEARANCE_NAMES[name]} (at t = {time[k]:.1f} s)"
+
+
+def summary_lines(log, scenario: Scenario, clearance: ClearanceProfile) -> list[str]:
+    """The outcome and figures of summary.md (without the file list), with units."""
+    params = scenario.params
+    control = params.control
+    termination = TERMINATIONS.get(log.termination, log.termination)
+    lines = [f"# {scenario.name}: {termination} at t = {log.time[-1]:.2f} s", "",
+             "## Outcome", "",
+             f"- ended: {termination} (`{log.termination}`) at t = {log.time[-1]:.2f} s simulated",
+             f"- wall time: {log.wall_time_s:.2f} s (real-time factor {log.realtime_factor:.1f})"]
+    q_start, q_end = log.configuration[0], log.configuration[-1]
+    goal = _goal(scenario)
+    error = None
+    if goal is not None:
+        goal = np.asarray(goal, dtype=float)
+        error = q_end - goal
+        error[2] = float(wrap_angle(error[2]))
+        position_mm = MM_PER_M * math.hypot(error[0], error[1])
+        lines.append(
+            f"- final error: position {position_mm:.1f} mm (tolerance "
+            f"{MM_PER_M * control.position_tolerance_m:.0f} mm), heading {abs(error[2]):.3f} rad = "
+            f"{math.degrees(abs(error[2])):.1f}° (tolerance {control.angle_tolerance_rad:g} rad), "
+            f"curvature |Δκ1| {abs(error[3]):.2f} 1/m, |Δκ2| {abs(error[4]):.2f} 1/m (tolerance "
+            f"{control.shape_tolerance_per_m:g} 1/m)")
+    parts = [line for line in (_clearance_line(name, getattr(clearance, name), log.time)
+                               for name in _CLEARANCE_NAMES) if line is not None]
+    required = _required_clearance_m(scenario)
+    lines.append("- minimum clearance of the footprint, wheels included: " + "; ".join(parts)
+                 + (f" (the planner keeps {MM_PER_M * required:g} mm)" if required is not None else ""))
+    limit = params.robot.wheel_speed_limit_rad_s
+    lines += [f"- largest wheel speed: {np.abs(log.wheel_velocities).max():.2f} rad/s "
+              f"(limit {limit:g} rad/s)",
+              f"- physical stiffness transitions (segment 1, segment 2): "
+              f"{', '.join(str(n) for n in log.stiffness_transitions())}"]
+    if len(log.solve_times_s):
+        lines.append(f"- MPC solves: {len(log.solve_times_s)}, median "
+                     f"{1e3 * np.median(log.solve_times_s):.2f} ms, p95 "
+                     f"{1e3 * np.percentile(log.solve_times_s, 95):.2f} ms")
+    if "task_phase" in log.signals:
+        from twosr_drake.diagrams.task_report import metrics_lines, task_metrics
+
+        lines += ["", "## Task (traverse, grasp, transport)", ""] + metrics_lines(
+            task_metrics(log, scenario))
+    lines += ["", "## Configuration", "",
+              "| | x (m) | y (m) | θ (rad) | κ1 (1/m) | κ2 (1/m) |", "|---|---|---|---|---|---|",
+              f"| start | {_fmt(q_start)} |", f"| final | {_fmt(q_end)} |"]
+    if error is not None:
+        lines += [f"| goal | {_fmt(goal)} |", f"| final − goal (θ wrapped) | {_fmt(error)} |"]
+    return lines
+
+
+def _file_lines(files: Sequence[Path], out_dir: Path) -> list[str]:
+    """One line per file stem: its files (PNG and SVG together) as links, and what it shows."""
+    by_stem: dict[str, list[Path]] = {}
+    for f in files:
+        by_stem.setdefault(Path(f).stem if Path(f).name != "summary.md" else "summary.md", []).append(Path(f))
+    lines = []
+    for stem, paths in by_stem.items():
+        links = ", ".join(f"[{_relative(p, out_dir)}]({_relative(p, out_dir)})" for p in paths)
+        description = FILE_DESCRIPTIONS.get(stem)
+        lines.append(f"- {links}" + (f": {description}" if description else ""))
+    return lines
+
+
+def _relative(path: Path, out_dir: Path) -> str:
+    try:
+        return Path(path).resolve().relative_to(Path(out_dir).resolve()).as_posix()
+    except ValueError:
+        return str(path)
+
+
+def write_report(log, diagram, scenario: Scenario, out_dir: str | Path, *,
+                 plan_files: Sequence[Path] = (), animation: bool = False,
+                 animation_speed: float | None = None,
+                 figures: Sequence[FigureWriter] | None = None) -> list[Path]:
+    """Write the diagram graphs, log.npz, the figures, optionally the animation, and
+    summary.md (which lists all of them, plan_files included) into out_dir.
 
     Args:
         log: the SimulationLog of the run.
         diagram: the simulated root Diagram (drawn to depth 2).
         scenario: the scenario that was run.
         out_dir: created if needed.
+        plan_files: files already written into out_dir for this run (the VMMP figures),
+            listed in the summary.
+        animation: also write animation.html (diagrams/animation.write_animation).
+        animation_speed: its playback speed; None fast-forwards through thermal waits.
+        figures: the figure writers; default REPORT_FIGURES.
+
+    Returns:
+        Every file written, summary.md last.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    files = [write_diagram_graph(diagram, out_dir), log.save(out_dir / "log.npz"),
-             plot_configuration(log, out_dir / "configuration.png"),
-             plot_commands(log, out_dir / "commands.png", scenario.params.robot.wheel_speed_limit_rad_s),
-             plot_thermal(log, out_dir / "thermal.png", scenario.params.fsm),
-             plot_overview(log, out_dir / "overview.png", scenario.params.fsm),
-             plot_trajectory(log, scenario, out_dir / "trajectory.png")]
-    q_end = log.configuration[-1]
-    lines = [f"# Simulation report: {scenario.name}", "",
-             f"- ended: {log.termination} at t = {log.time[-1]:.2f} s",
-             f"- wall time: {log.wall_time_s:.2f} s (real-time factor {log.realtime_factor:.1f})",
-             f"- final configuration: [{', '.join(f'{v:.4f}' for v in q_end)}]",
-             f"- goal configuration: {scenario.goal.configuration}",
-             f"- max |wheel speed|: {np.abs(log.wheel_velocities).max():.2f} rad/s "
-             f"(limit {scenario.params.robot.wheel_speed_limit_rad_s:.1f})",
-             f"- physical stiffness transitions (segment 1, 2): {log.stiffness_transitions().tolist()}",
-             ] + ([f"- MPC solves: {len(log.solve_times_s)}, median "
-                   f"{1e3 * np.median(log.solve_times_s):.2f} ms, p95 "
-                   f"{1e3 * np.percentile(log.solve_times_s, 95):.2f} ms"]
-                  if len(log.solve_times_s) else []) + ["",
-             "## Files", ""] + [f"- [{f.name}]({f.name})" for f in files]
-    if "task_phase" in log.signals:
-        from twosr_drake.diagrams.task_report import (metrics_lines, plot_grasp, plot_transport,
-                                                      task_metrics)
+    inputs = ReportInputs(log=log, scenario=scenario, out_dir=out_dir,
+                          clearance=clearance_profile(log.configuration, scenario,
+                                                      object_poses=log.signals.get("object_pose")))
+    files = [*write_diagram_graph(diagram, out_dir), log.save(out_dir / "log.npz")]
+    for writer in (REPORT_FIGURES if figures is None else figures):
+        files += writer(inputs)
+    files += list(plan_files)
+    if animation:
+        from twosr_drake.diagrams.animation import write_animation
 
-        task_files = [plot_grasp(log, scenario, out_dir / "grasp.png"),
-                      plot_transport(log, scenario, out_dir / "transport.png")]
-        at = lines.index("## Files")
-        lines[at:at] = ["## Task (traverse, grasp, transport)", ""] + metrics_lines(
-            task_metrics(log, scenario)) + [""]
-        lines += [f"- [{f.name}]({f.name})" for f in task_files]
-        files += task_files
+        files.append(write_animation(log, scenario, out_dir / "animation.html", speed=animation_speed))
     summary = out_dir / "summary.md"
+    lines = summary_lines(log, scenario, inputs.clearance)
+    lines += ["", "## Files", ""] + _file_lines([summary, *files], out_dir)
     summary.write_text("\n".join(lines) + "\n")
     return files + [summary]

@@ -20,6 +20,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from twosr_drake.control.transport import ReferencePath  # noqa: E402
+from twosr_drake.figures import save_figure  # noqa: E402
 from twosr_drake.task import TaskPhase, reference_path  # noqa: E402
 
 _PHASE_NAMES = {TaskPhase.TRAVERSE: "traverse", TaskPhase.PREGRASP: "pre-grasp",
@@ -93,14 +94,11 @@ def _shade_phases(ax, log, phases=(TaskPhase.PREGRASP, TaskPhase.FINAL_CONTACT, 
             ax.axvspan(t[0], t[-1], color=_PHASE_COLORS[phase], alpha=0.12, lw=0)
 
 
-def _save(fig, path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+def _save(fig, path) -> list[Path]:
+    return save_figure(fig, path)
 
 
-def plot_grasp(log, scenario, path) -> Path:
+def plot_grasp(log, scenario, path) -> list[Path]:
     """Fig. 8-like: pose, curvatures, temperatures and inputs through pre-grasp and final contact
     (with a margin of the traverse before and the transport after)."""
     phases = np.round(log.task_phase[:, 0]).astype(int)
@@ -112,26 +110,27 @@ def plot_grasp(log, scenario, path) -> Path:
     t = log.time[sel]
     q = log.configuration[sel]
     fig, axes = plt.subplots(6, 1, figsize=(8, 11), sharex=True)
-    for i, label in enumerate(("x (m)", "y (m)", "theta (rad)")):
+    for i, label in enumerate(("x", "y", "θ")):
         axes[0 if i < 2 else 1].plot(t, q[:, i], label=label)
     axes[0].set_ylabel("position (m)", fontsize=8)
-    axes[1].set_ylabel("theta (rad)", fontsize=8)
+    axes[1].set_ylabel("θ (rad)", fontsize=8)
     for j in (0, 1):
-        axes[2].plot(t, q[:, 3 + j], label=f"kappa{j + 1}")
+        axes[2].plot(t, q[:, 3 + j], label=f"κ{j + 1}")
     axes[2].set_ylabel("curvature (1/m)", fontsize=8)
     for j in (0, 1):
         axes[3].plot(t, log.sensor_temperature[sel, j], label=f"T{j + 1} sensor")
     fsm = scenario.params.fsm
     for level in (fsm.melt_threshold_degC, fsm.solidify_threshold_degC):
         axes[3].axhline(level, color="0.5", lw=0.8, ls="--")
-    axes[3].set_ylabel("temperature (degC)", fontsize=8)
+    axes[3].set_ylabel("temperature (°C)", fontsize=8)
     u = log.velocity_command[sel]
-    for i, label in enumerate(("v_x", "v_y", "omega", "v1", "v2")):
+    for i, label in enumerate(("v_x (m/s)", "v_y (m/s)", "ω (rad/s)", "v1 (m/s)", "v2 (m/s)")):
         axes[4].plot(t, u[:, i], label=label)
-    axes[4].set_ylabel("velocity input", fontsize=8)
+    axes[4].set_ylabel("velocity input (m/s, rad/s)", fontsize=8)
     for j in (0, 1):
         axes[5].step(t, log.stiffness_request[sel, j] + 0.05 * j, where="post", label=f"request s{j + 1}")
     axes[5].set_yticks([-1, 0, 1], ["solidify", "keep", "melt"], fontsize=7)
+    axes[5].set_ylabel("stiffness request", fontsize=8)
     axes[5].set_xlabel("time (s)")
     for ax in axes:
         _shade_phases(ax, log)
@@ -150,7 +149,7 @@ def _path_frame_velocities(xy, time, path: ReferencePath) -> tuple[np.ndarray, n
     return (v * tangent).sum(axis=1), (v * normal).sum(axis=1)
 
 
-def plot_transport(log, scenario, path) -> Path:
+def plot_transport(log, scenario, path) -> list[Path]:
     """Fig. 9-like: trajectories against the reference path, heading and lateral velocities of
     robot and object, their orientations, and the object's tracking error over time."""
     reference = reference_path(scenario)

@@ -26,6 +26,7 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus  # noqa: E402
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, TrajectorySource  # noqa: E402
 from pydrake.trajectories import PiecewisePolynomial  # noqa: E402
 
+from twosr_drake.figures import save_figure  # noqa: E402
 from twosr_drake.params import Params  # noqa: E402
 from twosr_drake.stiffness import FsmState, Request, SegmentFsm  # noqa: E402
 from twosr_drake.systems.stiffness_fsm import StiffnessFSM  # noqa: E402
@@ -105,6 +106,7 @@ class ThermalCycleResult:
         max_sensor_degC: per segment, the highest thermistor reading of the run.
         min_hold_liquid_fraction: per segment, the lowest liquid fraction while held FLEXIBLE.
         plot_path: the PNG written.
+        vector_path: the SVG copy written beside it.
     """
 
     melt_duration_s: List[float]
@@ -112,6 +114,12 @@ class ThermalCycleResult:
     max_sensor_degC: List[float]
     min_hold_liquid_fraction: List[float]
     plot_path: Path
+    vector_path: Path | None = None
+
+    @property
+    def files(self) -> List[Path]:
+        """Every file the cycle wrote."""
+        return [p for p in (self.plot_path, self.vector_path) if p is not None]
 
 
 def _round_up(t: float, period: float) -> float:
@@ -182,12 +190,12 @@ def run_thermal_cycle(params: Params | None = None, out_dir: str | Path = ".", *
     min_hold = [float(data["liquid"][i][held[i]].min()) if held[i].any() else math.nan for i in (0, 1)]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    path = _plot_cycle(times, data, params, t_solidify, out / filename)
+    png, vector = _plot_cycle(times, data, params, t_solidify, out / filename)
     return ThermalCycleResult(melted, solid, [float(v) for v in data["sensor"].max(axis=1)],
-                              min_hold, path)
+                              min_hold, png, vector)
 
 
-def _plot_cycle(times, data, params: Params, t_solidify: float, path: Path) -> Path:
+def _plot_cycle(times, data, params: Params, t_solidify: float, path: Path) -> list[Path]:
     fsm, thermal = params.fsm, params.thermal
     colors = ("tab:blue", "tab:orange")
     fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True,
@@ -219,15 +227,12 @@ def _plot_cycle(times, data, params: Params, t_solidify: float, path: Path) -> P
         axes[2].step(times, data["state"][i] + 0.08 * i, where="post", color=colors[i],
                      label=f"segment {i + 1}")
         axes[3].step(times, data["duty"][i], where="post", color=colors[i], label=f"segment {i + 1}")
-    axes[1].set_ylabel("phase")
+    axes[1].set_ylabel("phase (0-1)")
     axes[1].legend(loc="center right", fontsize=7)
     axes[2].set_yticks([s.value for s in FsmState], [s.name for s in FsmState], fontsize=7)
     axes[2].set_ylabel("FSM state")
-    axes[3].set_ylabel("heater duty")
+    axes[3].set_ylabel("heater duty (0-1)")
     axes[3].set_xlabel("time (s)")
     for ax in axes[1:]:
         ax.axvline(t_solidify, color="k", linewidth=0.6)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

@@ -39,14 +39,15 @@ def _load(args):
 
 
 def _simulate(args) -> int:
-    from tqdm import tqdm
-
-    from twosr_drake.diagrams.report import write_report
+    from twosr_drake.diagrams.report import TERMINATIONS, write_report
     from twosr_drake.diagrams.simulation import (default_duration_s, make_simulation_diagram,
                                                  needs_plan, run_simulation)
+    from twosr_drake.progress import SimulationProgress
     from twosr_drake.task import traverse_scenario
 
     scenario = _load(args)
+    if args.animate_speed is not None and not args.animate_speed > 0:
+        raise ConfigError("--animate-speed", f"must be > 0, got {args.animate_speed}")
     plan, plan_files = None, []
     if needs_plan(scenario, args.controller):
         from twosr_drake.planning.plotting import write_plan_figures
@@ -57,21 +58,14 @@ def _simulate(args) -> int:
         scenario, args.controller, plan)
     bar = None
     if end_s > PROGRESS_BAR_ABOVE_S and sys.stderr.isatty():
-        bar = tqdm(total=end_s, unit="sim s", desc=scenario.name)
-
-    def progress(t_s, _end_s):
-        if bar is not None:
-            bar.update(t_s - bar.n)
+        bar = SimulationProgress(end_s, scenario.name)
 
     diagram = make_simulation_diagram(scenario, controller=args.controller, plan=plan)
-    log = run_simulation(diagram, scenario, end_s, progress=progress)
+    log = run_simulation(diagram, scenario, end_s, progress=bar)
     if bar is not None:
-        bar.close()
-    files = write_report(log, diagram, scenario, args.out) + plan_files
-    if args.animate:
-        from twosr_drake.diagrams.animation import write_animation
-
-        files.append(write_animation(log, scenario, args.out / "animation.html"))
+        bar.finish(log.time[-1], TERMINATIONS.get(log.termination, log.termination))
+    files = write_report(log, diagram, scenario, args.out, plan_files=plan_files,
+                         animation=args.animate, animation_speed=args.animate_speed)
     print(f"{scenario.name}: {log.termination} at t = {log.time[-1]:.1f} s "
           f"({log.wall_time_s:.2f} s wall); report in {args.out}")
     for f in files:
@@ -103,7 +97,8 @@ def _thermal(args) -> int:
         print(f"segment {j + 1}: rigid->flexible {result.melt_duration_s[j]:.1f} s, "
               f"flexible->rigid {result.solidify_duration_s[j]:.1f} s, "
               f"max sensor {result.max_sensor_degC[j]:.1f} degC")
-    print(f"plot: {result.plot_path}")
+    for f in result.files:
+        print(f"plot: {f}")
     return 0
 
 
@@ -296,7 +291,11 @@ def build_parser() -> argparse.ArgumentParser:
                           "replay the scenario's open-loop schedule")
     sim.add_argument("--animate", action="store_true",
                      help="also write animation.html: the run as a Meshcat animation that plays "
-                          "offline in a browser")
+                          "offline in a browser, with the simulated time shown")
+    sim.add_argument("--animate-speed", type=float, default=None, metavar="SPEED",
+                     help="play the animation at SPEED simulated seconds per second throughout "
+                          "(default: motion in real time, thermal waits fast-forwarded; "
+                          "animation.motion_speed and animation.wait_speed)")
     sim.set_defaults(run=_simulate)
 
     thermal = commands.add_parser(

@@ -864,6 +864,13 @@ class AnimationParams:
         still_tolerance: largest change of any entry of q (m, rad, 1/m) that still counts as
             standing still; the frames inside a still stretch are not recorded, since
             interpolating between its two ends replays it.
+        motion_speed: simulated seconds per animation second while the robot is not in a
+            thermal wait (1: real time).
+        wait_speed: simulated seconds per animation second through a thermal wait (the robot
+            standing still while a segment melts or solidifies, about a minute each): 20
+            shows a minute's wait in 3 s.
+        wait_min_s: shorter waits are played at motion_speed (a readout that jumps for a
+            fraction of a second is harder to follow than the wait).
         lu_rgba, rigid_rgba, soft_rgba, obstacle_rgba, manipulandum_rgba, goal_rgba,
             workspace_rgba: colors [r, g, b, a] in [0, 1]; the links are rigid_rgba while
             their segment is physically rigid, soft_rgba while it is flexible.
@@ -877,6 +884,9 @@ class AnimationParams:
     camera_height_m: float = 1.0
     view_margin_m: float = 0.05
     still_tolerance: float = 1e-6
+    motion_speed: float = 1.0
+    wait_speed: float = 20.0
+    wait_min_s: float = 2.0
     lu_rgba: List[float] = dc.field(default_factory=lambda: [0.20, 0.35, 0.80, 1.0])
     rigid_rgba: List[float] = dc.field(default_factory=lambda: [0.25, 0.25, 0.25, 1.0])
     soft_rgba: List[float] = dc.field(default_factory=lambda: [0.95, 0.45, 0.10, 1.0])
@@ -895,6 +905,10 @@ class AnimationParams:
         "camera_height_m": positive(2 * FLOOR_HALF_SIZE_M),
         "view_margin_m": DISTANCE,
         "still_tolerance": non_negative(1.0),
+        # Faster than 1000x a ten-minute run flashes by in under a second.
+        "motion_speed": positive(1000.0),
+        "wait_speed": positive(1000.0),
+        "wait_min_s": DURATION,
         **{name: vectors(FRACTION, 4) for name in (
             "lu_rgba", "rigid_rgba", "soft_rgba", "obstacle_rgba", "manipulandum_rgba",
             "goal_rgba", "workspace_rgba")},

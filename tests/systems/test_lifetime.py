@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
+from twosr_drake.noise import NoiseParams
 from twosr_drake.params import Params
 from twosr_drake.systems.hardware_station_interface import LUHardwareInterface
 from twosr_drake.systems.lifetime import weak_callback
-from twosr_drake.noise import NoiseParams
 from twosr_drake.systems.mm_controller import MotionMorphologyController
 from twosr_drake.systems.mocap_sensor import MocapSensor
 from twosr_drake.systems.mpc import ModeSwitchedMPC
@@ -114,3 +114,20 @@ def test_a_subclass_with_its_own_dict_is_the_leak_this_avoids():
     # Documents the pydrake behaviour the fix works around; if a pydrake release fixes it,
     # this assertion fails and the comment in systems/lifetime.py can say so.
     assert not _is_freed(leaky_ref)
+
+
+def test_every_leaf_system_of_the_package_declares_empty_slots():
+    """A new system without ``__slots__ = ()`` would be immortal again (see systems/lifetime.py)."""
+    import importlib
+    import inspect
+    import pkgutil
+
+    import twosr_drake.systems as package
+
+    systems = []
+    for module_info in pkgutil.iter_modules(package.__path__):
+        module = importlib.import_module(f"{package.__name__}.{module_info.name}")
+        systems += [cls for _, cls in inspect.getmembers(module, inspect.isclass)
+                    if issubclass(cls, LeafSystem) and cls.__module__ == module.__name__]
+    assert len(systems) >= len(MAKERS)
+    assert [cls.__name__ for cls in systems if cls.__dict__.get("__slots__") != ()] == []

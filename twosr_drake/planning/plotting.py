@@ -2,7 +2,7 @@
 
     paths = write_plan_figures(plan, scenario, "out/heart_1")
 
-writes ``voronoi.png`` (G in grey, the traversable passages of G^ in blue, obstacles with their
+writes, each as PNG with an SVG beside it, ``voronoi.png`` (G in grey, the traversable passages of G^ in blue, obstacles with their
 inflation, entry vertex and target control points), ``paths.png`` (the control-point paths
 before and after smoothing), ``key_configurations.png`` (the key configurations Q* drawn as
 robot outlines from the geometry, over the fitted sequence's middle-point trace) and
@@ -21,6 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
 import numpy as np  # noqa: E402
 
+from twosr_drake.figures import save_figure  # noqa: E402
 from twosr_drake.geometry import robot_geometry  # noqa: E402
 from twosr_drake.planning.pipeline import VmmpPlan, scenario_obstacles  # noqa: E402
 
@@ -49,12 +50,6 @@ def _robot(ax, q, params, **style) -> None:
     geoms = getattr(outline, "geoms", [outline])
     for g in geoms:
         ax.plot(*_polygon_xy(g), **style)
-
-
-def _save(fig, path: Path) -> Path:
-    fig.savefig(path, dpi=120, bbox_inches="tight")
-    plt.close(fig)
-    return path
 
 
 def _mark(ax, failure) -> None:
@@ -91,7 +86,7 @@ def _figures(parts: dict, scenario, out: Path, failure=None) -> list[Path]:
         _mark(ax, failure)
         ax.legend(loc="lower left", fontsize=7)
         ax.set_title(f"{scenario.name}: Voronoi analysis{suffix}")
-        written.append(_save(fig, out / "voronoi.png"))
+        written += save_figure(fig, out / "voronoi.png")
 
     coordinated, smoothed = parts.get("coordinated"), parts.get("smoothed")
     if coordinated is not None:
@@ -109,7 +104,7 @@ def _figures(parts: dict, scenario, out: Path, failure=None) -> list[Path]:
         ax.legend(loc="lower left", fontsize=7)
         front = control.front if control is not None else "?"
         ax.set_title(f"{scenario.name}: control-point paths (front = {front} LU){suffix}")
-        written.append(_save(fig, out / "paths.png"))
+        written += save_figure(fig, out / "paths.png")
 
     fit, keys = parts.get("fit"), parts.get("key_configurations")
     if fit is not None and keys is not None:
@@ -124,7 +119,7 @@ def _figures(parts: dict, scenario, out: Path, failure=None) -> list[Path]:
         _mark(ax, failure)
         ax.legend(loc="lower left", fontsize=7)
         ax.set_title(f"{scenario.name}: key configurations Q* ({len(keys)}){suffix}")
-        written.append(_save(fig, out / "key_configurations.png"))
+        written += save_figure(fig, out / "key_configurations.png")
 
     execution = parts.get("execution")
     if execution is not None:
@@ -141,7 +136,7 @@ def _figures(parts: dict, scenario, out: Path, failure=None) -> list[Path]:
         ax.plot([], [], color="tab:red", label=f"reshapes ({len(reshapes)})")
         ax.legend(loc="lower left", fontsize=7)
         ax.set_title(f"{scenario.name}: execution, expected {execution.expected_duration_s:.0f} s")
-        written.append(_save(fig, out / "waypoints.png"))
+        written += save_figure(fig, out / "waypoints.png")
     return written
 
 

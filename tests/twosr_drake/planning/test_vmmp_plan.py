@@ -78,8 +78,8 @@ def test_plan_starts_straight_and_keeps_stage_outputs(plans, tmp_path):
                                    "smoothing", "fitting", "keyconfigs", "execution"}
     assert plan.graph.number_of_edges() > plan.traversable.number_of_edges() > 0
     files = write_plan_figures(plan, scenario, tmp_path)
-    assert [f.name for f in files] == ["voronoi.png", "paths.png", "key_configurations.png",
-                                       "waypoints.png"]
+    assert [f.name for f in files] == [f"{stem}.{ext}" for stem in (
+        "voronoi", "paths", "key_configurations", "waypoints") for ext in ("png", "svg")]
     assert all(f.stat().st_size > 0 for f in files)
 
 
