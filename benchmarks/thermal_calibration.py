@@ -48,7 +48,7 @@ def calibration_markdown(params: Params) -> str:
         f"| flexible->rigid from {hot:g} °C | {thermal.PAPER_BENCH_FLEXIBLE_TO_RIGID_S} "
         f"| {cool[0]:.1f} | {cool[1]:.1f} |",
     ]
-    # reference_facts section 4: 65-146 s to rigid after overheating to 68-80 degC (not fitted).
+    # in-robot, as the authors measured: 65-146 s to rigid after overheating to 68-80 degC (not fitted).
     for overheated in (68.0, 80.0):
         cool = [thermal.transition_duration_s(s, overheated, False, params) for s in (1, 2)]
         lines.append(f"| in robot: flexible->rigid from {overheated:g} °C (overheated) | 65-146 "

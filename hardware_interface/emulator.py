@@ -1,7 +1,7 @@
 """``twosr emulate``: the virtual 2SR robot on real transports, the bench twin of the lab.
 
 A pseudo-terminal speaks the LU firmware protocol (legacy or checked framing, whatever the
-host sends), a NatNet server on 127.0.0.1 streams the markers of reference_facts section 8,
+host sends), a NatNet server on 127.0.0.1 streams the markers of the authors' lab set-up (paper §5),
 and between them runs the robot:
 
 - motion from the wheel speeds it received: the body twist the four wheels imply,

@@ -1,6 +1,6 @@
 """Serial transport to the LUs over pyserial, and a fake robot endpoint for tests.
 
-One radio serial port reaches both LUs (reference_facts section 8). ``LULink`` is the host
+One radio serial port reaches both LUs (the authors' lab set-up, paper §5). ``LULink`` is the host
 end: it encodes commands in the configured framing and collects temperature readings without
 ever blocking the control loop (the port is opened with ``timeout=0`` and read only as far as
 ``in_waiting``). ``FakeLU`` is the robot end for tests: it decodes what the host sends and

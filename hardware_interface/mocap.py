@@ -1,6 +1,6 @@
 """Configuration q = [x, y, theta, kappa1, kappa2] from motion-capture markers, as pure math.
 
-The lab runs OptiTrack Motive, streaming over NatNet (reference_facts section 8). Motive is
+The lab runs OptiTrack Motive, streaming over NatNet (the authors' lab set-up, paper §5). Motive is
 y-up; the floor plane is its X-Z plane, and the project's world frame is
 
     x = -X_motive,    y = Z_motive.
@@ -17,7 +17,7 @@ better than 1 mm; theta and kappa degrade with the curvature jump |kappa1 - kapp
 midpoint, which a C2 spline has to smooth over: about 0.02 rad and 0.4 1/m for a jump of
 5 1/m, up to 0.15 rad and 2 1/m for the S shape at both chain limits. See the tests.
 
-Marker layout (reference_facts section 8, ``bridge_marker_points``): the head LU carries a
+Marker layout (the authors' lab set-up, ``bridge_marker_points``): the head LU carries a
 3-marker rigid body, the bridge and tail ``HardwareParams.natnet_bridge_markers`` (6) single
 markers spaced evenly along the bridge's arc length from the head end of segment 1 to the
 tail end of segment 2 (so the first and last sit at the segment ends), the object a 3-marker

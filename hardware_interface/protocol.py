@@ -3,7 +3,7 @@
 No I/O happens here: encoders return bytes, decoders are fed whatever bytes arrived and
 return the messages completed so far, so every framing is testable without a serial port.
 
-Legacy framing (the public firmware, reference_facts section 8)
+Legacy framing (the authors' public firmware)
 ---------------------------------------------------------------
 Host -> robot, one message per control step: the byte ``s`` immediately followed by seven
 newline-terminated ASCII values: the four wheel speeds (rad/s; head w1, head w2, tail w1,

@@ -14,7 +14,7 @@ from twosr_drake.scenario import Goal, Obstacle, Scenario, Workspace
 
 def scene(box_x_min: float) -> Scenario:
     # A straight robot at the origin heading +x: its head w1 wheel (y from -0.031 to -0.011)
-    # reaches x = -0.1635, the LU square only -0.151 (reference_facts section 2, 12 mm thick
+    # reaches x = -0.1635, the LU square only -0.151 (paper §3.1, 12 mm thick
     # wheels); the box ends at box_x_min in front of that wheel.
     return Scenario(name="probe", workspace=Workspace(-1.0, 1.0, -1.0, 1.0),
                     obstacles=[Obstacle(vertices=[[box_x_min - 0.2, -0.03], [box_x_min, -0.03],

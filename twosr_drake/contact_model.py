@@ -5,7 +5,7 @@ A discrete MultibodyPlant (SAP contact solver, point contact) holds:
   convex pieces and extruded to ``ObjectParams.height_m`` (``Convex`` meshes built in memory),
   mass spread uniformly over the outline, the casters as viscous joint damping;
 - the robot as kinematically driven bodies, each on its own PlanarJoint: the two LU boxes with
-  their four wheel boxes (reference_facts 2, the footprint of ``geometry.robot_geometry``), the
+  their four wheel boxes (paper §3.1, the footprint of ``geometry.robot_geometry``), the
   two connectors and the bridge as a chain of short boxes along the two arcs. Their poses come
   from the configuration q (``robot_body_poses``); they are heavy, so contact does not change
   their motion (the hybrid-kinematic plant owns it), and the contact force on the object is

@@ -1,6 +1,6 @@
 """Forward geometry of the 2SR robot from its configuration q = [x, y, theta, kappa1, kappa2].
 
-Conventions (reference_facts section 2): the body frame {B} sits at the bridge midpoint with
+Conventions (paper §3.1): the body frame {B} sits at the bridge midpoint with
 x_B along the bridge, pointing head -> tail. Segment 1 (head, LU1) lies on -x_B, segment 2
 (tail, LU2) on +x_B; sigma = (-1, +1). A positive curvature turns counter-clockwise walking
 head -> tail. Each segment is a constant-curvature arc of length L (paper section 3 assumptions).
@@ -200,7 +200,7 @@ def wheel_rectangles_local(params: RobotParams) -> np.ndarray:
 
     Order [head w1, head w2, tail w1, tail w2]; each is 2 r_w along its drive direction (the
     LU orientation plus drive_angle_offsets_rad) and wheel_thickness_m across, centred at the
-    wheel centre (reference_facts section 2).
+    wheel centre (paper §3.1).
     """
     half = np.array([params.wheel_diameter_m, params.wheel_thickness_m]) / 2.0
     box = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=float) * half

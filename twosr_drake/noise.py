@@ -7,10 +7,10 @@ wins over the preset.
 
 | field | measured preset | source |
 |---|---|---|
-| rigid_gains | 0.42, 0.54, 0.59 on v_x, v_y, omega | authors' logs: measured / commanded rigid velocities (reference_facts 3) |
+| rigid_gains | 0.42, 0.54, 0.59 on v_x, v_y, omega | authors' logs: measured / commanded rigid velocities |
 | rigid_gain_std | 0.05 | assumed: the spread between the logged runs is not published |
-| soft_gain_range | uniform in [0.13, 0.38] per soft input | authors' logs: measured / predicted curvature rates 0.13-0.38 (reference_facts 3) |
-| control_period_s | 0.21 s | authors' logs: median control step 0.21 s, a 4.5-5 Hz loop (reference_facts 8) |
+| soft_gain_range | uniform in [0.13, 0.38] per soft input | authors' logs: measured / predicted curvature rates 0.13-0.38 |
+| control_period_s | 0.21 s | authors' logs: median control step 0.21 s, a 4.5-5 Hz loop |
 | latency_s | 0.1 s | assumed: measuring, solving and sending happen within one 0.21 s step |
 | mocap_position_std_m | 0.0005 m | assumed: OptiTrack marker accuracy is sub-millimetre; q comes from a spline fit |
 | mocap_heading_std_rad | 0.005 rad | assumed, same reason |

@@ -1,4 +1,4 @@
-"""Typed parameters of the 2SR robot, with the defaults of reference_facts.
+"""Typed parameters of the 2SR robot, with the defaults of the paper and of the authors' public code.
 
 Every number a system or function uses lives here. The dataclasses load from YAML through
 Drake's ``yaml_load_typed`` (unknown keys are rejected), so a lab can keep its own robot file
@@ -7,8 +7,8 @@ and override any field:
     params = load_params("my_robot.yaml")                 # a file
     params = load_params(data="robot: {lu_side_m: 0.047}")  # an inline override
 
-Sources: paper sections 2-3 and the authors' public implementation (reference_facts sections
-1-3). Angles in rad, lengths in m, curvatures in 1/m.
+Sources: paper sections 2-3 and the authors' public implementation and experiment logs.
+Angles in rad, lengths in m, curvatures in 1/m.
 """
 
 from __future__ import annotations
@@ -111,8 +111,8 @@ class RobotParams:
         bridge_width_m: width of the cable chain, for the footprint (modules are 7 mm across).
         wheel_radius_m: omni-wheel radius r_w; a wheel is 2 r_w long on the floor plan.
         wheel_thickness_m: width of an omni-wheel across its drive direction (12 mm). With the
-            diameter it makes each wheel's rectangle in the footprint (reference_facts section
-            2: centred at the wheel centre, long side along the drive direction); the wheels
+            diameter it makes each wheel's rectangle in the footprint (paper §3.1
+            geometry: centred at the wheel centre, long side along the drive direction); the wheels
             stick out up to 12.5 mm beyond the LU squares.
         wheel_speed_limit_rad_s: w_max used by the MPC constraint |w_i| <= w_max.
         wheel_speed_clip_rad_s: hard clip applied to commands sent to the LUs.
@@ -192,7 +192,7 @@ class RobotParams:
 
 @dc.dataclass
 class PlanningParams:
-    """VMMP planner settings (paper section 4, reference_facts section 6).
+    """VMMP planner settings (paper section 4).
 
     Args:
         obstacle_inflation_m: obstacles are grown by this much before the Voronoi analysis
@@ -438,7 +438,7 @@ class SegmentThermalParams:
     """Lumped thermal model of one bridge segment: 4 modules and the NTC of its terminal module.
 
     The heated node lumps the Field's metal with the silicone, shell and coil around it. Values
-    are calibrated against the in-robot transition durations (reference_facts section 4,
+    are calibrated against the in-robot transition durations (measured by the authors in the robot,
     docs/thermal_calibration.md); they are effective values, not measured material data.
 
     Args:
@@ -544,7 +544,7 @@ class ThermalParams:
 
 @dc.dataclass
 class StiffnessFSMParams:
-    """The stiffness finite-state machine of the LU firmware (reference_facts section 4).
+    """The stiffness finite-state machine of the LU firmware (paper section 2).
 
     Args:
         control_period_s: period of the FSM update and of the heater duty it holds.
@@ -643,8 +643,7 @@ class StiffnessFSMParams:
 class ControlParams:
     """Mode-switched MPC and Motion & Morphology supervisor (paper section 3.2, eq. 10).
 
-    Velocity limits and weights start from the public code's values (reference_facts
-    section 5); the horizon is long enough to see the target (the public code's 0.1 s was not).
+    Velocity limits and weights start from the public code's values (paper §3.2); the horizon is long enough to see the target (the public code's 0.1 s was not).
 
     Args:
         horizon_steps: N, prediction steps of every MPC.
@@ -777,7 +776,7 @@ class HardwareParams:
         natnet_head_body_id: Motive rigid-body id of the head LU's 3-marker body.
         natnet_object_body_id: Motive rigid-body id of the object's 3-marker body.
         natnet_bridge_markers: single markers on the bridge and tail, ordered head -> tail
-            by the client (reference_facts section 8: 6).
+            by the client (the authors' lab set-up: 6).
     """
 
     serial_port: str = "/dev/ttyUSB0"

@@ -1,6 +1,6 @@
 """The stiffness finite-state machine of one bridge segment, as plain functions.
 
-The LU firmware runs one machine per segment (paper section 2, reference_facts section 4). It
+The LU firmware runs one machine per segment (paper section 2). It
 sees only the thermistor reading and the host's request, so its state is a *belief*: the
 physical phase lives in the thermal model, never here.
 

@@ -17,7 +17,7 @@ Model choice: a latent-heat (enthalpy) model, calibrated. Each segment is two no
 Why latent heat and not a calibrated first-order model: the plant needs the phase as a
 physical quantity (how much alloy is liquid), not as a label on a temperature, and the melt
 plateau is what the alloy does: the heater must pay the latent heat at T_m before the alloy
-warms further. The first-order fit of reference_facts section 4 (toward 75 degC with tau 31 s
+warms further. The authors' first-order fit of their in-robot measurements (toward 75 degC with tau 31 s
 after a 6.5 s dead time) also misses a target: it gives about 23 s from 53 degC where the robot
 takes 13-18 s, because that curve is slowest just below the threshold. The targets want a
 heater whose full-power equilibrium is far above the thresholds (about 170 and 225 degC here,
@@ -290,7 +290,7 @@ def transition_duration_s(segment: int, start_degC: float, to_flexible: bool,
 
 @dc.dataclass(frozen=True)
 class CalibrationTarget:
-    """An observed transition duration of reference_facts section 4.
+    """A transition duration the authors measured in the robot.
 
     Args:
         label: what was observed.
@@ -310,7 +310,7 @@ class CalibrationTarget:
 
 
 def _calibration_targets() -> List[CalibrationTarget]:
-    # In-robot durations (firmware temperature, 62/53 thresholds), reference_facts section 4.
+    # In-robot durations (firmware temperature, 62/53 thresholds), as the authors measured them.
     # "From 30-37 degC" is checked at both ends and the middle.
     rows = []
     for segment in (1, 2):

@@ -13,7 +13,7 @@ def test_cycle_writes_the_plot_and_measures_both_transitions(tmp_path):
     assert result.plot_path.stat().st_size > 20_000
     with open(result.plot_path, "rb") as f:
         assert f.read(8) == b"\x89PNG\r\n\x1a\n"
-    # From room temperature: 45-63 s to flexible (reference_facts section 4). The solidify
+    # From room temperature: 45-63 s to flexible (in-robot, as the authors measured). The solidify
     # request comes while the thermostat holds the sensor just under 63 degC, so both
     # segments take about the in-robot flexible->rigid times.
     assert all(45.0 <= d <= 63.0 for d in result.melt_duration_s), result.melt_duration_s

@@ -2,7 +2,7 @@
 
 Markers are generated with twosr_drake.geometry at the segment ends and at L/3 and 2L/3 of
 each segment (6 markers, head -> tail) and converted to Motive coordinates with the inverse of
-reference_facts 8 (X_motive = -x, Y_motive = height, Z_motive = y), written out here.
+the authors' lab set-up (X_motive = -x, Y_motive = height, Z_motive = y), written out here.
 
 Tolerances are those stated in the mocap module: position 1 mm everywhere; theta and kappa
 depend on the curvature jump at the midpoint, which the C2 spline smooths over.

@@ -23,7 +23,7 @@ def _feed_bytewise(decoder, data: bytes) -> list:
     return out
 
 
-# Legacy framing (reference_facts 8: "s" then seven newline-terminated values).
+# Legacy framing (the authors' public firmware: "s" then seven newline-terminated values).
 
 def test_legacy_command_bytes_follow_the_firmware_format():
     command = LUCommand((1.5, -2.0, 0.25, 0.0), (1, 0), 3)

@@ -1,5 +1,5 @@
 """HybridKinematicPlant alone, fixed inputs, run through Drake's Simulator, against closed forms
-and integrations written here (reference_facts sections 1-3; the numbers typed in)."""
+and integrations written here (paper §2-3.1; the numbers typed in)."""
 
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ def K(kappa, n):
 
 
 def end_pose(q, j):
-    """Segment end E_j (closed form of reference_facts 2, kappa != 0 here) and its heading."""
+    """Segment end E_j (closed form of paper §3.1, kappa != 0 here) and its heading."""
     theta, kappa, sigma = q[2], q[2 + j], SIGMA[j]
     th_j = theta + sigma * kappa * L
     if abs(kappa) < 1e-6:
@@ -143,7 +143,7 @@ def test_efficiency_scales_the_realized_motion():
 
 def test_rigid_wheel_velocities_output():
     """Straight robot, wheel rows [cos b, sin b, x sin b - y cos b] / r_w from the wheel
-    positions in {B} of reference_facts 2 (head w1 at (-0.1575, -0.021), drive pi/2, ...)."""
+    positions in {B} of paper §3.1 (head w1 at (-0.1575, -0.021), drive pi/2, ...)."""
     pos = np.array([[-0.1575, -0.021], [-0.1195, -0.0485], [0.1575, -0.021], [0.1195, -0.048]])
     beta = np.array([math.pi / 2, math.pi, -math.pi / 2, math.pi])
     rows = np.stack([np.cos(beta), np.sin(beta), pos[:, 0] * np.sin(beta) - pos[:, 1] * np.cos(beta)],

@@ -141,7 +141,7 @@ def test_reset_request_clears_a_latched_fault():
     assert fsm.segment_states(context)[0] == SegmentFsm(FsmState.RIGID, FaultReason.NONE, 0.0)
 
 
-# Closed loop on the thermal bridge: the durations of reference_facts section 4, per segment.
+# Closed loop on the thermal bridge: the in-robot durations the authors measured, per segment.
 @pytest.mark.parametrize("start_degC, to_flexible, ranges", [
     (20.0, True, [(45.0, 63.0), (45.0, 63.0)]),
     (33.5, True, [(33.0, 40.0), (33.0, 40.0)]),

@@ -1,8 +1,8 @@
 """An independent reference model of the 2SR robot for the geometry and kinematics tests.
 
-Written from reference_facts sections 1-3 and paper section 3.1 only, with the numbers typed in
+Written from paper §2 and §3.1 only, with the numbers typed in
 as literals: nothing here imports or calls the code under test. The arc points use the closed
-form of reference_facts section 2, (1/kappa)[sin th_j - sin th, cos th - cos th_j], and a complex
+form of paper §3.1, (1/kappa)[sin th_j - sin th, cos th - cos th_j], and a complex
 power series of the tangent integral for small |kappa l| (a different algorithm from the
 package's S/C series), so an error in either shows up as a mismatch.
 
@@ -17,14 +17,14 @@ import types
 import numpy as np
 import pytest
 
-# reference_facts section 1
+# paper §2 and the authors' public code
 L = 0.077
 CONNECTOR = 0.032
 LU_SIDE = 0.042
 WHEEL_RADIUS = 0.010
 LIMIT = math.pi / (2 * L)  # 20.40 1/m
 CARDIOIDS = {1: (0.021, 2.42, 3.87), 2: (0.049, 2.19, 4.09), 3: (0.043, 1.73, 4.56)}
-# reference_facts section 2
+# paper §3.1
 HEAD_WHEELS = [(-0.0275, 0.0), (0.0105, -0.0275)]
 TAIL_WHEELS = [(0.0275, 0.0), (-0.0105, -0.027)]
 DRIVE_OFFSETS = [math.pi / 2, math.pi, -math.pi / 2, math.pi]
@@ -117,7 +117,7 @@ def body_with_end_fixed(q, j, new_kappa):
 
 def curvature_rates(q, mode):
     """Independent curvature rates per unit soft speed, 2x2 [[dk1/dv1, dk1/dv2], [dk2/dv1,
-    dk2/dv2]] (reference_facts section 3, paper eq. 4 and 9)."""
+    dk2/dv2]] (paper §3.1, eq. 4 and 9)."""
     k1, k2 = q[3], q[4]
     if mode == "10":
         return np.array([[-K(k1, 1), K(k1, 2)], [0.0, 0.0]])

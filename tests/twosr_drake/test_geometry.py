@@ -1,4 +1,4 @@
-"""Forward geometry (twosr_drake.geometry) against reference_facts section 2 and an independent
+"""Forward geometry (twosr_drake.geometry) against paper §3.1 and an independent
 implementation (tests/conftest.py)."""
 
 from __future__ import annotations

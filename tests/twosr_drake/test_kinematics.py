@@ -133,7 +133,7 @@ def test_soft_pose_rows_are_the_exact_geometry(configs, ref):
                             - ref.body_with_end_fixed(q, j, kappa - dkappa)) / 2
             np.testing.assert_allclose(jcol[:3] * dt, displacement, rtol=1e-6, atol=1e-13,
                                        err_msg=f"{mode} col {col} q={q}")
-            # the orientation rule of reference_facts 3: +L dk1 (head still), -L dk2 (tail still)
+            # the orientation rule of paper §3.1: +L dk1 (head still), -L dk2 (tail still)
             assert jcol[2] == pytest.approx(ref.SIGMA[3 - j] * ref.L * jcol[2 + j], rel=1e-12)
 
 
@@ -191,7 +191,7 @@ def test_masks_of_eq9(configs):
 
 
 def test_cardioid_magnitudes_at_zero_curvature(ref):
-    """Plausibility against reference_facts: in cardioid 1 the moving segment end travels at
+    """Plausibility against the published rates: in cardioid 1 the moving segment end travels at
     about the LU speed; in cardioid 2 the body moves at |p_b_dot| ~ 0.33 |v|."""
     q = np.zeros(5)
     r = _part_rates(q, jacobian(q, "10") @ np.array([0, 0, 0, 1.0, 0]))

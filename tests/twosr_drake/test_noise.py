@@ -19,7 +19,7 @@ def scenario(extra=""):
 def test_off_by_default_and_the_measured_preset_has_the_logged_figures():
     assert not NoiseParams().enabled
     r = NoiseParams(preset="measured").resolved()
-    # reference_facts 3 and 8: the authors' logs
+    # the authors' logs
     assert r.rigid_gains == [0.42, 0.54, 0.59]
     assert r.soft_gain_range == [0.13, 0.38]
     assert r.control_period_s == 0.21

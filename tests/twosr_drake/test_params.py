@@ -1,4 +1,4 @@
-"""Parameters: reference_facts section 1 defaults, YAML loading and overrides, validation, and the
+"""Parameters: the defaults of paper §2 and the authors' public code, YAML loading and overrides, validation, and the
 typed YAML round trip."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from twosr_drake.params import (CardioidParams, Params, PlanningParams, RobotPar
 from twosr_drake.yaml_io import dump_typed, load_typed, to_plain
 
 
-def test_defaults_are_reference_facts_section_1():
+def test_defaults_are_the_published_values():
     r = RobotParams()
     assert r.segment_length_m == 0.077
     assert r.connector_length_m == 0.032

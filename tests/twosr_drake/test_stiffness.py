@@ -18,7 +18,7 @@ def _next(state, request, temperature, now=1.0, entered=0.0):
     return step(SegmentFsm(state, FaultReason.NONE, entered), request, temperature, now, P)
 
 
-# (state, request, reading) -> next state: the table of reference_facts section 4, with the
+# (state, request, reading) -> next state: the FSM table of paper §2, with the
 # in-between states, written out by hand.
 TABLE = [
     (R, Request.KEEP, COLD, R), (R, Request.SOLIDIFY, COLD, R), (R, Request.KEEP, HOT, R),

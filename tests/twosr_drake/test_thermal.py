@@ -11,7 +11,7 @@ from twosr_drake import thermal
 from twosr_drake.errors import ConfigError
 from twosr_drake.params import Params, SegmentThermalParams, ThermalParams, load_params
 
-# In-robot durations of reference_facts section 4, written out here, independent of the module.
+# In-robot durations the authors measured, written out here, independent of the module.
 HEATING_TARGETS = [(20.0, 45.0, 63.0), (30.0, 33.0, 40.0), (33.5, 33.0, 40.0), (37.0, 33.0, 40.0),
                    (53.0, 13.0, 18.0)]
 COOLING_TARGETS = {1: (45.0, 58.0), 2: (69.0, 79.0)}
@@ -109,7 +109,7 @@ def test_durations_at_or_past_the_threshold_and_unreachable_ones():
 
 
 def test_overheated_segment_takes_longer_to_solidify():
-    # reference_facts: 65-146 s after overheating to 68-80 degC, against 45-79 s from 63 degC.
+    # the authors' in-robot measurements: 65-146 s after overheating to 68-80 degC, against 45-79 s from 63 degC.
     for segment in (1, 2):
         assert thermal.transition_duration_s(segment, 75.0, False) > \
             thermal.transition_duration_s(segment, 63.0, False) + 10.0

@@ -1,4 +1,4 @@
-"""The Motion & Morphology supervisor of paper section 3.2 (reference_facts section 5).
+"""The Motion & Morphology supervisor of paper section 3.2.
 
 Rigid by default. A segment is softened only when its curvature error exceeds dkappa_min; the
 wheels are held while any stiffness transition is pending; the soft MPC shapes; a segment is

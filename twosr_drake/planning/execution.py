@@ -36,7 +36,7 @@ tail w1, tail w2]."""
 def footprint_parts(configurations, robot, arc_samples: int = 9) -> tuple[np.ndarray, np.ndarray]:
     """Quadrilateral corners (n, 6, 4, 2) and bridge centrelines (n, m, 2) of many configurations.
 
-    The formulas of geometry.robot_geometry (reference_facts section 2), in numpy over all
+    The formulas of geometry.robot_geometry (paper §3.1), in numpy over all
     configurations: the footprint is the two LU squares, the four wheel rectangles (order
     FOOTPRINT_QUADS) and the centreline buffered by half the bridge width
     (tests/twosr_drake/planning/test_execution.py compares the two).

@@ -3,7 +3,7 @@
 Three families, each a function of a seed that returns a typed ``Scenario``:
 
 - ``real_field(seed, start_heading_rad)``: fields of the kind the robot really ran in
-  (reference_facts sections 1 and 7, issue 8): an irregular object in the middle (a heart,
+  (the experiments of paper §5, issue 8): an irregular object in the middle (a heart,
   bean or lumpy-ellipse outline of 0.02-0.06 m^2, the scenario's manipulandum), 5-6 irregular
   convex quadrilaterals of about 0.16 x 0.10 m around it, the straight goal pose tucked beside
   the object with its footprint (wheels included) 30-60 mm from the nearest obstacle, and the
@@ -65,7 +65,7 @@ goal is in a pocket (both straight legs along the goal's axis, one robot length 
 run into an obstacle) and OMPL RRTConnect in q solves it within 60 s (0.2-14 s)."""
 
 BOX_SIZE_M = (0.16, 0.10)
-"""The experiments' boxes (reference_facts section 1)."""
+"""The experiments' boxes (paper §2 and the authors' public code)."""
 
 _DECIMALS = 5
 """Generated coordinates are rounded to 10 um so that a field written to YAML and read back
@@ -74,10 +74,10 @@ is the same field; every check runs on the rounded values."""
 
 @dc.dataclass(frozen=True)
 class RealFieldSpec:
-    """What a field of the real kind is made of (issue 8, reference_facts sections 1 and 7).
+    """What a field of the real kind is made of (issue 8, the experiments of paper §5).
 
     Args:
-        workspace: the walls (the experiments' obstacle region, reference_facts section 1).
+        workspace: the walls (the experiments' obstacle region, paper §2 and the authors' public code).
         object_area_m2: range of the object's area (the heart is about 0.035 m^2).
         object_margin_m: the object's centroid keeps this far from the side walls and from
             the top wall, plus its own radius.

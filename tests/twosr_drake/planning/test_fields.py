@@ -4,7 +4,7 @@ the fields the robot really ran in, measured with shapely on the generated scena
 Fields of the real kind: an irregular object of 0.02-0.06 m^2 in the middle, 5-6 convex
 quadrilaterals of about 0.16 x 0.10 m around it, the straight goal 30-60 mm (wheel-inclusive
 footprint) from the nearest obstacle, the straight start 0.6-0.9 m below the object, all in
-the experiments' workspace (reference_facts section 1).
+the experiments' workspace (paper §2 and the authors' public code).
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ def edge_lengths(polygon: Polygon) -> np.ndarray:
 @pytest.mark.parametrize("seed", SEEDS)
 def test_real_fields_look_like_the_experiments(seed):
     scenario = fields.real_field(seed)
-    room = box(-0.7, -1.0, 0.4, 0.55)  # reference_facts section 1
+    room = box(-0.7, -1.0, 0.4, 0.55)  # paper §2 and the authors' public code
     ws = scenario.workspace
     assert box(ws.x_min, ws.y_min, ws.x_max, ws.y_max).equals(room)
     thing = scenario.manipulandum_polygon()
