@@ -99,12 +99,16 @@ def main() -> None:
     rows = read_results(args.out / "serial").to_pylist()
     dask_rows = {r[RUN_ID]: r for r in read_results(args.out / "dask2").to_pylist()}
     same = all(r["termination"] == dask_rows[r[RUN_ID]]["termination"] for r in rows)
-    simulate_s = sum(r["simulate_wall_time_s"] for r in rows if r["simulate_wall_time_s"] == r["simulate_wall_time_s"])
+    def total(name):
+        return sum(r[name] for r in rows if r[name] == r[name])  # NaN for a run that failed early
+
+    simulate_s, setup_s = total("simulate_wall_time_s"), total("setup_wall_time_s")
     print(f"speed-up on {serial.total} runs: serial {serial_s:.1f} s (load {load_serial}), "
           f"2 Dask workers {dask_s:.1f} s (load {_load()}): {serial_s / dask_s:.2f}x; "
           f"same terminations: {same}")
     print(f"overhead: serial wall {serial_s:.1f} s against {simulate_s:.1f} s inside simulate(): "
-          f"{100 * (serial_s - simulate_s) / simulate_s:.1f} % per run")
+          f"{100 * (serial_s - simulate_s) / simulate_s:.1f} % per run, of which building the "
+          f"runs' scenarios (field generation included) {100 * setup_s / simulate_s:.1f} %")
 
 
 if __name__ == "__main__":

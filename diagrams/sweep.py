@@ -64,8 +64,8 @@ RESULTS_FILE = "results.parquet"
 RUN_ID = "run_id"
 """Column with the run's index in the sweep's expansion (the grid, then the random samples)."""
 
-WALL_TIME_COLUMNS = ("wall_time_s", "simulate_wall_time_s", "simulation_wall_time_s",
-                     "median_solve_time_ms")
+WALL_TIME_COLUMNS = ("wall_time_s", "setup_wall_time_s", "simulate_wall_time_s",
+                     "simulation_wall_time_s", "median_solve_time_ms")
 """Columns that measure the machine, not the run: they differ between repeats of a sweep."""
 
 FIELD_GENERATORS = ("real_field", "box_arena", "open_box_arena")
@@ -343,8 +343,9 @@ def _metrics(log, scenario) -> dict[str, Any]:
 
 RESULT_COLUMNS = ("termination", "success", "simulated_s", "time_to_goal_s", "transitions",
                   "min_clearance_m", "position_error_m", "heading_error_rad",
-                  "curvature_error_per_m", "mpc_failures", "wall_time_s", "simulate_wall_time_s",
-                  "simulation_wall_time_s", "median_solve_time_ms", "exception")
+                  "curvature_error_per_m", "mpc_failures", "wall_time_s", "setup_wall_time_s",
+                  "simulate_wall_time_s", "simulation_wall_time_s", "median_solve_time_ms",
+                  "exception")
 """Every row's result columns, after ``run_id`` and the run's inputs.
 
 termination is ``simulate``'s ("goal_reached", "time_budget") or "error" (the exception
@@ -352,7 +353,8 @@ column has the text); time_to_goal_s is NaN unless the goal was reached; transit
 the physical stiffness changes of both segments; min_clearance_m is the smallest distance of
 the footprint to an obstacle, the object or a wall over the logged samples; the *_error
 columns compare the last configuration with the goal. wall_time_s is the whole task in the
-worker, simulate_wall_time_s the ``simulate`` call in it (diagram build, plan, run),
+worker, setup_wall_time_s the building of its scenario (base, generated field, inputs,
+validation), simulate_wall_time_s the ``simulate`` call (diagram build, plan, run),
 simulation_wall_time_s the simulator alone."""
 
 
@@ -373,6 +375,7 @@ def run_one(sweep_text: str, sweep_dir: str, sweep_source: str, run_id: int,
     try:
         spec = _spec_from_plain(read_yaml(data=sweep_text), Path(sweep_dir), sweep_source)
         scenario = run_scenario(spec, inputs)
+        result["setup_wall_time_s"] = time.perf_counter() - start
         simulate_start = time.perf_counter()
         log = simulate(scenario)
         result["simulate_wall_time_s"] = time.perf_counter() - simulate_start
