@@ -6,8 +6,10 @@ Default: the open-floor grasp scenarios and the four heart fields with the task.
 scenario: whether the task completed, the object's path-tracking error during transport (mean
 and max), the object's largest displacement before the final-contact phase, its final distance
 to the path end, the time of each phase, the plant steps of the contact model, and the wall
-time and real-time factor of the whole run (planning excluded). Figures are computed from the
-log by twosr_drake.diagrams.task_report.task_metrics.
+time and real-time factor of the whole run (planning excluded), and the same factor on the
+process's CPU time (simulated s per CPU s: on a machine shared with other jobs the wall clock
+also counts the time others hold the cores). Figures are computed from the log by
+twosr_drake.diagrams.task_report.task_metrics.
 """
 
 from __future__ import annotations
@@ -33,15 +35,17 @@ def main() -> None:
     print(f"load average before: {os.getloadavg()[0]:.2f}")
     print("| scenario | completed | track mean mm | track max mm | moved before contact mm | "
           "final to end mm | pre-grasp / contact / transport start s | end s | plan s | "
-          "plant steps | wall s | RTF |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "plant steps | wall s | RTF | CPU s | RTF (CPU) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for path in args.scenarios:
         scenario = load_scenario(path)
         clock = time.perf_counter()
         plan = plan_scenario(scenario)
         plan_s = time.perf_counter() - clock
         diagram = make_simulation_diagram(scenario, plan=plan)
+        cpu = time.process_time()
         log = run_simulation(diagram, scenario)
+        cpu = time.process_time() - cpu
         m = task_metrics(log, scenario)
         steps = diagram.GetSubsystemByName("station").GetSubsystemByName("object_contact").plant_steps
         p = m.phase_start_s
@@ -50,7 +54,7 @@ def main() -> None:
               f"{1e3 * m.displacement_before_contact_m:.1f} | {1e3 * m.final_error_m:.1f} | "
               f"{p['pregrasp']:.0f} / {p['final_contact']:.0f} / {p['transport']:.0f} | "
               f"{m.simulated_s:.0f} | {plan_s:.1f} | {steps} | {m.wall_s:.1f} | "
-              f"{m.realtime_factor:.0f} |", flush=True)
+              f"{m.realtime_factor:.0f} | {cpu:.1f} | {m.simulated_s / cpu:.0f} |", flush=True)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 

@@ -185,3 +185,18 @@ def test_simulate_animate_writes_and_lists_the_animation(tmp_path, repo_root, ca
                  "--animate", "--out", str(out)]) == GOAL_NOT_REACHED_EXIT
     assert str(out / "animation.html") in capsys.readouterr().out
     assert _animation_blob((out / "animation.html").read_text())
+
+
+def test_a_logged_object_pose_moves_the_object_in_the_animation(tmp_path):
+    from twosr_drake.diagrams.animation import OBJECT_PATH
+
+    log, scenario, fps = _synthetic_log(), _scenario(links=2), 10.0
+    t = log.time
+    log.signals["object_pose"] = np.column_stack([-0.3 + 0.05 * t, 0.3 + 0.0 * t, 0.2 + 0.4 * t])
+    path = write_animation(log, scenario, tmp_path / "animation.html", meshcat=Meshcat(),
+                           frames_per_second=fps)
+    blob = _animation_blob(path.read_text())
+    for k in (0, 12):
+        x, y, yaw = _recorded_pose(blob, OBJECT_PATH, k)
+        assert (x, y) == pytest.approx((-0.3 + 0.05 * k / fps, 0.3), abs=1e-12)
+        assert yaw == pytest.approx(0.2 + 0.4 * k / fps, abs=1e-9)

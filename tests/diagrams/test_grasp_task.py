@@ -87,3 +87,31 @@ def test_heart_field_task_scenarios_keep_the_planner_fields(repo_root):
             assert task[key] == field[key], f"grasp_heart_{i}: {key} differs from heart_{i}"
         assert task["goal"] == {"grasp": True} and len(task["transport"]["control_points"]) == 4
         load_scenario(repo_root / "scenarios" / f"grasp_heart_{i}.yaml")
+
+
+@pytest.mark.slow
+def test_report_has_the_task_figures_and_metrics_match_an_independent_path(runs, tmp_path):
+    """task_metrics' tracking error against shapely distances to the Bezier curve written out
+    from its Bernstein form here; the report writes grasp.png, transport.png and the lines."""
+    from shapely.geometry import LineString, Point
+
+    from twosr_drake.diagrams.report import write_report
+    from twosr_drake.diagrams.simulation import make_simulation_diagram
+    from twosr_drake.diagrams.task_report import task_metrics
+
+    scenario, log = runs["grasp_heart"]
+    p = np.asarray(scenario.transport.control_points, dtype=float)
+    s = np.linspace(0, 1, 2001)[:, None]
+    curve = LineString((1 - s) ** 3 * p[0] + 3 * (1 - s) ** 2 * s * p[1] + 3 * (1 - s) * s ** 2 * p[2]
+                       + s ** 3 * p[3])
+    transport = np.round(log.task_phase[:, 0]) == TaskPhase.TRANSPORT
+    errors = [curve.distance(Point(xy)) for xy in log.object_pose[transport, :2]]
+    metrics = task_metrics(log, scenario)
+    # the metric uses the 100-point polyline: within its chord error of the curve
+    assert metrics.tracking_error_mean_m == pytest.approx(np.mean(errors), abs=5e-4)
+    assert metrics.tracking_error_max_m == pytest.approx(np.max(errors), abs=5e-4)
+    files = write_report(log, make_simulation_diagram(scenario), scenario, tmp_path)
+    names = {f.name for f in files}
+    assert {"grasp.png", "transport.png", "trajectory.png"} <= names
+    summary = (tmp_path / "summary.md").read_text()
+    assert "task completed: yes" in summary and "tracking error" in summary
