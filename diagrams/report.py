@@ -46,6 +46,7 @@ TERMINATIONS = {
     "goal_reached": "goal reached",
     "time_budget": "time budget ran out before the goal was reached",
     "schedule_complete": "schedule replayed to its end",
+    "task_complete": "task completed (traverse, grasp, transport)",
 }
 """How summary.md words each SimulationLog.termination (others are shown as they are)."""
 
@@ -70,6 +71,8 @@ FILE_DESCRIPTIONS = {
     "grasp": "full-body grasp like the paper's Fig. 8: pose, shape, temperatures, inputs",
     "transport": "object transport like Fig. 9: velocities, orientation, tracking error",
     "animation": "top-down animation with a time readout; open in a browser",
+    "scenario": "the scenario as it was run, overrides applied",
+    "run": "package versions, command, times, outcome and exit status of the run",
 }
 """What each report file shows, by file stem (the PNG and its SVG share one line)."""
 
@@ -325,24 +328,25 @@ def _shade_flexible(ax, log, labelled: bool = True) -> None:
 def plot_clearance(log, path: Path, clearance: ClearanceProfile,
                    required_clearance_m: float | None = None) -> list[Path]:
     """Clearance of the footprint (wheels included) over time, like the paper's Fig. 7: to the
-    obstacles (the closest approach marked) above, to the manipulandum and the workspace
-    boundary below, the stretches each segment is flexible shaded."""
-    fig, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
-    _clearance_curves(axes[0], log, clearance, ["obstacles"], required_clearance_m)
+    obstacles (the closest approach marked) above, when there are any, to the manipulandum and
+    the workspace boundary below, the stretches each segment is flexible shaded."""
     closest = ClearanceProfile.minimum(clearance.obstacles)
+    rows = 2 if closest is not None else 1
+    fig, axes = plt.subplots(rows, 1, figsize=(9, 2.75 * rows), sharex=True, squeeze=False)
+    axes = axes[:, 0]
     if closest is not None:
+        _clearance_curves(axes[0], log, clearance, ["obstacles"], required_clearance_m)
         value, k = closest
         axes[0].plot(log.time[k], MM_PER_M * value, "v", color="tab:red",
                      label=f"closest: {MM_PER_M * value:.1f} mm at t = {log.time[k]:.1f} s")
-    else:
-        axes[0].text(0.5, 0.5, "no obstacles", transform=axes[0].transAxes, ha="center")
-    _clearance_curves(axes[1], log, clearance, ["manipulandum", "workspace"])
+    _clearance_curves(axes[-1], log, clearance, ["manipulandum", "workspace"])
     for ax in axes:
         _shade_flexible(ax, log)
         ax.grid(alpha=0.3)
         _legend(ax)
     axes[-1].set_xlabel("time (s)")
-    axes[0].set_title(f"{log.scenario_name}: clearance of the footprint (wheels included)")
+    axes[0].set_title(f"{log.scenario_name}: clearance of the footprint (wheels included)"
+                      + ("" if closest is not None else ", no obstacles"))
     return save_figure(fig, path)
 
 
@@ -398,7 +402,7 @@ def plot_trajectory(log, scenario: Scenario, path: Path, *, outlines: int = 6,
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=2)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2)
     ax.set_title(f"{log.scenario_name}: top view")
     return save_figure(fig, path)
 
