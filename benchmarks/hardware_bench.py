@@ -45,6 +45,30 @@ def decoder_times() -> None:
         print(f"{name} decoder, one read: " + ", ".join(cells))
 
 
+def estimate_times(repeats: int = 200) -> None:
+    """Configuration estimate per frame: the paper's spline, and refined on the two arcs."""
+    from twosr_drake.hardware_interface.mocap import (bridge_marker_points, estimate_configuration,
+                                                      even_arc_fractions, world_to_motive)
+
+    params = Params()
+    rng = np.random.default_rng(0)
+    limit = params.robot.curvature_limit_per_m
+    count = params.hardware.natnet_bridge_markers
+    frames = [world_to_motive(bridge_marker_points(
+        np.r_[rng.uniform(-0.5, 0.5, 2), rng.uniform(-np.pi, np.pi), rng.uniform(-limit, limit, 2)],
+        count, params.robot)) for _ in range(repeats)]
+    for name, kwargs in (("spline", {}), ("spline + two-arc fit",
+                                          {"arc_fractions": even_arc_fractions(count), "robot": params.robot})):
+        times = []
+        for frame in frames:
+            start = time.perf_counter()
+            estimate_configuration(frame, params.hardware, **kwargs)
+            times.append(time.perf_counter() - start)
+        ms = 1e3 * np.array(times)
+        print(f"estimate ({name}, {repeats} random frames): median {np.median(ms):.2f} ms, "
+              f"p95 {np.percentile(ms, 95):.2f} ms")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--commands", type=int, default=100)
@@ -52,6 +76,7 @@ def main() -> None:
     parser.add_argument("--mocap-seconds", type=float, default=5.0)
     args = parser.parse_args()
     decoder_times()
+    estimate_times()
     status = Path(tempfile.mkdtemp()) / "status.json"
     emulator = subprocess.Popen([sys.executable, "-m", "twosr_drake.cli", "emulate", "--status-file",
                                  str(status)], stdout=subprocess.PIPE, text=True)

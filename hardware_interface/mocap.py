@@ -17,6 +17,12 @@ better than 1 mm; theta and kappa degrade with the curvature jump |kappa1 - kapp
 midpoint, which a C2 spline has to smooth over: about 0.02 rad and 0.4 1/m for a jump of
 5 1/m, up to 0.15 rad and 2 1/m for the S shape at both chain limits. See the tests.
 
+Correction where the marker layout is known (``MarkerSource.marker_arc_fractions``, as for
+the NatNet layout): the spline estimate is refined by least squares of the two-arc model to
+the markers (``refine_on_arcs``), exact for noise-free markers (the bridge is two arcs, the
+kinematic model's own assumption). Without it a real-time reshape through the emulator
+stopped 2 1/m short of its target while the estimate said it was there.
+
 Marker layout (the authors' lab set-up, ``bridge_marker_points``): the head LU carries a
 3-marker rigid body, the bridge and tail ``HardwareParams.natnet_bridge_markers`` (6) single
 markers spaced evenly along the bridge's arc length from the head end of segment 1 to the
@@ -34,7 +40,8 @@ import numpy as np
 from scipy.integrate import cumulative_trapezoid
 from scipy.interpolate import CubicSpline
 
-from twosr_drake.geometry import segment_point
+from twosr_drake.geometry import (SIGMA, arc_c, arc_c_prime, arc_s, arc_s_prime, rot,
+                                  segment_point)
 from twosr_drake.params import HardwareParams, RobotParams
 
 
@@ -86,24 +93,111 @@ def configuration_from_bridge_points(points_xy: np.ndarray,
     return np.array([middle[0], middle[1], theta, kappa1, kappa2])
 
 
-def estimate_configuration(bridge_markers_motive: np.ndarray,
-                           params: HardwareParams | None = None) -> np.ndarray:
-    """q from one frame's bridge markers in Motive coordinates (n, 3), ordered head -> tail."""
-    return configuration_from_bridge_points(motive_to_world(bridge_markers_motive), params)
-
-
-def bridge_marker_arc_positions(count: int, robot: RobotParams) -> list[tuple[int, float]]:
-    """(segment, arc length from {B}) of each bridge marker, head -> tail, evenly spaced."""
+def bridge_arc_positions(arc_fractions, robot: RobotParams) -> list[tuple[int, float]]:
+    """(segment, arc length from {B}) of points at fractions 0..1 of the bridge, head -> tail."""
     length = robot.segment_length_m
     positions = []
-    for s in np.linspace(0.0, 2.0 * length, count):
+    for s in 2.0 * length * np.asarray(arc_fractions, dtype=float):
         positions.append((1, length - s) if s <= length else (2, s - length))
     return positions
 
 
+STEP_SCALE = np.array([1.0, 1.0, 0.1, 0.01, 0.01])
+"""Weights making a step in q comparable to marker displacement (m): 1 rad of theta moves a
+marker ~0.1 m, 1 1/m of curvature ~0.01 m at the segment's end."""
+
+
+def refine_on_arcs(points_xy: np.ndarray, q_start: np.ndarray, arc_fractions,
+                   robot: RobotParams, *, iterations: int = 10, tolerance: float = 1e-9) -> np.ndarray:
+    """q whose two constant-curvature arcs pass closest to the markers (least squares).
+
+    The spline of the paper's estimate is C2: it has to smooth the jump of curvature where
+    the segments meet, which biases theta and both kappas (2 1/m at the S shape, and in a real
+    time reshape the robot stopped 2 1/m from its target while the estimate said it was
+    there). The bridge *is* two arcs (the kinematic model's assumption), so when the markers'
+    places along it are known, fitting that model to them removes the bias; the spline
+    estimate is the starting point.
+
+    Args:
+        points_xy: marker world positions (n, 2), head -> tail.
+        q_start: the starting estimate.
+        arc_fractions: each marker's place along the bridge, 0 (head end) .. 1 (tail end).
+        robot: segment length and curvature limit.
+        iterations: Gauss-Newton iterations at most (HardwareParams.mocap_fit_iterations).
+        tolerance: stop once no step moves a marker more than this (m).
+    """
+    positions = bridge_arc_positions(arc_fractions, robot)
+    if len(positions) != len(points_xy):
+        raise MocapError(f"{len(points_xy)} markers for a layout of {len(positions)}")
+    segment = np.array([j - 1 for j, _ in positions])
+    ell = np.array([e for _, e in positions])
+    sigma = np.asarray(SIGMA)[segment]
+    target = np.asarray(points_xy, dtype=float)
+
+    def local(q):
+        phi = sigma * q[3 + segment] * ell
+        return phi, (sigma * ell)[:, None] * np.column_stack([arc_s(phi), arc_c(phi)])
+
+    def residuals(q):
+        return (q[:2] + local(q)[1] @ rot(q[2]).T - target).ravel()
+
+    def jacobian(q):
+        # d/dx, d/dy: identity; d/dtheta: the local offset turned a quarter; d/dkappa_j:
+        # ell^2 [S'(phi), C'(phi)] turned by theta, for the markers on segment j.
+        phi, offset = local(q)
+        jac = np.zeros((len(ell), 2, 5))
+        jac[:, 0, 0] = jac[:, 1, 1] = 1.0
+        jac[:, :, 2] = offset @ rot(q[2] + np.pi / 2.0).T
+        d_kappa = (ell**2)[:, None] * np.column_stack([arc_s_prime(phi), arc_c_prime(phi)]) @ rot(q[2]).T
+        for j in (0, 1):
+            jac[segment == j, :, 3 + j] = d_kappa[segment == j]
+        return jac.reshape(-1, 5)
+
+    # Gauss-Newton from the spline estimate, which is close: a few iterations, no solver
+    # overhead (this runs every control period, inside the real-time loop).
+    limit = robot.curvature_limit_per_m
+    q = np.asarray(q_start, dtype=float).copy()
+    q[3:5] = np.clip(q[3:5], -limit, limit)
+    for _ in range(iterations):
+        step = np.linalg.lstsq(jacobian(q), -residuals(q), rcond=None)[0]
+        q += step
+        q[3:5] = np.clip(q[3:5], -limit, limit)   # the chain stop
+        if np.max(np.abs(step) * STEP_SCALE) < tolerance:
+            break
+    return q
+
+
+def estimate_configuration(bridge_markers_motive: np.ndarray,
+                           params: HardwareParams | None = None, *,
+                           arc_fractions=None, robot: RobotParams | None = None) -> np.ndarray:
+    """q from one frame's bridge markers in Motive coordinates (n, 3), ordered head -> tail.
+
+    Args:
+        bridge_markers_motive: the markers.
+        params: spline settings.
+        arc_fractions: where each marker sits along the bridge (0 head end .. 1 tail end),
+            when the layout is known (``MarkerSource.marker_arc_fractions``): the spline
+            estimate is then refined on the two-arc model (``refine_on_arcs``).
+        robot: segment length and curvature limit for the refinement.
+    """
+    points = motive_to_world(bridge_markers_motive)
+    q = configuration_from_bridge_points(points, params)
+    if arc_fractions is None:
+        return q
+    hw = params if params is not None else HardwareParams()
+    return refine_on_arcs(points, q, arc_fractions, robot if robot is not None else RobotParams(),
+                          iterations=hw.mocap_fit_iterations, tolerance=hw.mocap_fit_tolerance_m)
+
+
+def even_arc_fractions(count: int) -> np.ndarray:
+    """The NatNet layout: markers evenly spaced from the head end to the tail end."""
+    return np.linspace(0.0, 1.0, count)
+
+
 def bridge_marker_points(q, count: int, robot: RobotParams) -> np.ndarray:
-    """World floor positions (count, 2) of the bridge markers at configuration q."""
-    return np.array([segment_point(q, j, ell, robot) for j, ell in bridge_marker_arc_positions(count, robot)])
+    """World floor positions (count, 2) of the bridge markers of the NatNet layout at q."""
+    return np.array([segment_point(q, j, ell, robot)
+                     for j, ell in bridge_arc_positions(even_arc_fractions(count), robot)])
 
 
 def world_to_motive(points_xy: np.ndarray, height_m: float = 0.0) -> np.ndarray:
@@ -141,6 +235,11 @@ class MarkerSource(abc.ABC):
 
     def object_pose(self) -> np.ndarray | None:
         """The object's newest world pose [x, y, theta] (m, rad), None if not tracked."""
+        return None
+
+    def marker_arc_fractions(self) -> np.ndarray | None:
+        """Where each bridge marker sits along the bridge (0 head end .. 1 tail end) when the
+        layout is known, which lets the estimate fit the two arcs; None: spline only."""
         return None
 
 

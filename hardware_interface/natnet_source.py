@@ -30,7 +30,8 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from twosr_drake.hardware_interface.mocap import MarkerSource, motive_pose_to_world
+from twosr_drake.hardware_interface.mocap import (MarkerSource, even_arc_fractions,
+                                                  motive_pose_to_world)
 from twosr_drake.params import HardwareParams
 
 NATNET_COMMAND_PORT = 1510
@@ -168,6 +169,9 @@ class NatNetMarkerSource(MarkerSource):
         with self._lock:
             markers, self._markers = self._markers, None
         return markers
+
+    def marker_arc_fractions(self) -> np.ndarray:
+        return even_arc_fractions(self._hw.natnet_bridge_markers)
 
     def object_pose(self) -> np.ndarray | None:
         with self._lock:

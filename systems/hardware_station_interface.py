@@ -197,7 +197,8 @@ class LUHardwareInterface(LeafSystem):
                 new_fault, new_reason = HardwareFault.MOCAP_FAILED, f"motion capture failed: {e!r}"
         if frame is not None:
             try:
-                estimate = estimate_configuration(frame, hw)
+                estimate = estimate_configuration(
+                    frame, hw, arc_fractions=self._markers.marker_arc_fractions(), robot=params.robot)
             except MocapError as e:
                 _log.warning("motion-capture frame rejected: %s", e)
             else:

@@ -773,6 +773,9 @@ class HardwareParams:
         mocap_jump_tolerance_m: allowance for marker noise and spline error added to the
             position bound (a few mm per frame in the tests' noise model).
         mocap_jump_tolerance_rad: the same allowance on the heading.
+        mocap_fit_iterations: Gauss-Newton iterations of the two-arc refinement at most (it
+            starts from the spline estimate and converges in two or three).
+        mocap_fit_tolerance_m: the refinement stops once no step moves a marker by more.
         natnet_head_body_id: Motive rigid-body id of the head LU's 3-marker body.
         natnet_object_body_id: Motive rigid-body id of the object's 3-marker body.
         natnet_bridge_markers: single markers on the bridge and tail, ordered head -> tail
@@ -793,6 +796,8 @@ class HardwareParams:
     mocap_speed_margin: float = 2.0
     mocap_jump_tolerance_m: float = 0.01
     mocap_jump_tolerance_rad: float = 0.1
+    mocap_fit_iterations: int = 10
+    mocap_fit_tolerance_m: float = 1e-9
     natnet_head_body_id: int = 1
     natnet_object_body_id: int = 2
     natnet_bridge_markers: int = 6
@@ -824,6 +829,9 @@ class HardwareParams:
         "natnet_head_body_id": Bound(0, 2**31 - 1),
         "natnet_object_body_id": Bound(0, 2**31 - 1),
         "natnet_bridge_markers": Bound(4, MAX_SAMPLE_COUNT),
+        "mocap_fit_iterations": Bound(1, 1000),
+        # Below a marker's size; NatNet positions are float32 (~0.1 um here).
+        "mocap_fit_tolerance_m": positive(0.01),
     }
 
     def validate(self, where: str = "hardware") -> None:
@@ -839,6 +847,10 @@ class HardwareParams:
             raise ConfigError(f"{where}.write_timeout_s", "must be shorter than control_period_s")
         if not 0 < self.watchdog_timeout_ms <= 65535:
             raise ConfigError(f"{where}.watchdog_timeout_s", "must fit a u16 in ms (<= 65.535 s)")
+        if self.mocap_fit_iterations < 1:
+            raise ConfigError(f"{where}.mocap_fit_iterations", "must be >= 1")
+        if not (math.isfinite(self.mocap_fit_tolerance_m) and self.mocap_fit_tolerance_m > 0):
+            raise ConfigError(f"{where}.mocap_fit_tolerance_m", "must be > 0")
         if self.mocap_min_bridge_markers > self.natnet_bridge_markers:
             raise ConfigError(f"{where}.natnet_bridge_markers", "fewer than mocap_min_bridge_markers")
         if self.natnet_head_body_id == self.natnet_object_body_id:

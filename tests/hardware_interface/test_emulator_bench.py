@@ -7,7 +7,6 @@ by the fixture, killed if it does not stop.
 """
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -110,17 +109,22 @@ manipulandum: {{outline: [[-0.02, -0.02], [0.02, -0.02], [0.02, 0.02], [-0.02, 0
         _wait_for(lambda: source.frames_received > 60, 5.0)
         markers = source.poll()
         assert markers.shape == (params.hardware.natnet_bridge_markers, 3)
-        q = estimate_configuration(markers, params.hardware)
         truth = np.array(emulator.status()["configuration"])
-        # Tolerances of the 6-marker spline estimate (mocap module docstring, 13 1/m jump).
+        # Spline alone: the mocap module's tolerances for a 13 1/m jump.
+        q = estimate_configuration(markers, params.hardware)
         assert np.abs(q[:2] - truth[:2]).max() < 1e-3
         assert abs(wrap_angle(q[2] - truth[2])) < 0.05
         assert np.abs(q[3:] - truth[3:]).max() < 1.0
+        # With the layout the source knows: exact up to NatNet's float32 positions.
+        q = estimate_configuration(markers, params.hardware, robot=params.robot,
+                                   arc_fractions=source.marker_arc_fractions())
+        assert np.abs(q[:2] - truth[:2]).max() < 1e-5
+        assert abs(wrap_angle(q[2] - truth[2])) < 1e-3
+        assert np.abs(q[3:] - truth[3:]).max() < 0.02
         np.testing.assert_allclose(source.object_pose(), [0.3, 0.1, 0.7], atol=1e-5)
         assert source.frame_rate_hz > 30.0          # Motive's default is 120 Hz
         assert source.age_s() < 0.5
         assert source.frames_incomplete == 0
-        assert source.poll() is None or source.poll() is None   # only new frames are returned
 
 
 def _pose_scenario(tmp_path, goal, duration_s=30.0):
@@ -142,9 +146,10 @@ def test_twosr_run_drives_a_pose_target_to_the_goal_through_the_pty_and_natnet(p
     assert run.returncode == 0, stderr
     truth = np.array(emulator.status()["configuration"])
     control = Params().control
-    # The emulator's own integration, not the host's estimate, is at the goal.
-    assert np.hypot(*(truth[:2] - goal[:2])) < 2 * control.position_tolerance_m
-    assert abs(wrap_angle(truth[2] - goal[2])) < 2 * control.angle_tolerance_rad
+    # The emulator's own integration, not the host's estimate, is at the goal: within the
+    # controller's tolerances plus what 0.5 mm of marker noise moves the estimate.
+    assert np.hypot(*(truth[:2] - goal[:2])) < control.position_tolerance_m + 0.002
+    assert abs(wrap_angle(truth[2] - goal[2])) < control.angle_tolerance_rad + 0.02
     assert emulator.status()["wheel_speeds_rad_s"] == [0.0] * 4      # stop frame last
     assert emulator.status()["framing"] == framing
     log = (tmp_path / "out" / "log.csv").read_text().splitlines()
@@ -174,12 +179,22 @@ def _wait_driving(emulator, run):
     _wait_for(driving, 60.0)
 
 
+FAR_GOAL = [0.2, 0.3, 0.0, 0.0, 0.0]
+"""Several seconds of driving at the MPC's speeds, inside the default workspace."""
+
+
+def _driving_run(processes, tmp_path, framing):
+    """The emulator and a `twosr run` toward FAR_GOAL, returned once the wheels turn."""
+    emulator = _emulator(processes, tmp_path)
+    run = _run(processes, emulator, _pose_scenario(tmp_path, FAR_GOAL), tmp_path / "out",
+               "--framing", framing, "--arm")
+    _wait_driving(emulator, run)
+    return emulator, run
+
+
 def test_sigkill_of_the_host_stops_wheels_and_heaters_within_the_watchdog(processes, tmp_path):
     params = Params()
-    emulator = _emulator(processes, tmp_path)
-    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.2, 0.3, 0.0, 0.0, 0.0]),
-               tmp_path / "out", "--framing", "checked", "--arm")
-    _wait_driving(emulator, run)
+    emulator, run = _driving_run(processes, tmp_path, "checked")
     time.sleep(2.0)
     run.send_signal(signal.SIGKILL)
     killed_at = time.monotonic()
@@ -201,10 +216,7 @@ def test_sigkill_of_the_host_stops_wheels_and_heaters_within_the_watchdog(proces
 
 
 def test_sigterm_stops_the_robot_with_a_stop_frame_and_writes_the_report(processes, tmp_path):
-    emulator = _emulator(processes, tmp_path)
-    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.2, 0.3, 0.0, 0.0, 0.0]),
-               tmp_path / "out", "--framing", "checked", "--arm")
-    _wait_driving(emulator, run)
+    emulator, run = _driving_run(processes, tmp_path, "checked")
     run.send_signal(signal.SIGTERM)
     seen = []
     _wait_for(lambda: seen.append(emulator.status()) or seen[-1]["wheel_speeds_rad_s"] == [0.0] * 4, 1.0)
@@ -220,10 +232,7 @@ def test_sigterm_stops_the_robot_with_a_stop_frame_and_writes_the_report(process
 @pytest.mark.slow
 def test_with_the_legacy_framing_a_killed_host_leaves_the_robot_driving(processes, tmp_path):
     # What the README warns about: the public firmware has no watchdog.
-    emulator = _emulator(processes, tmp_path)
-    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.2, 0.3, 0.0, 0.0, 0.0]),
-               tmp_path / "out", "--framing", "legacy", "--arm")
-    _wait_driving(emulator, run)
+    emulator, run = _driving_run(processes, tmp_path, "legacy")
     run.send_signal(signal.SIGKILL)
     run.wait()
     time.sleep(0.5)
@@ -231,10 +240,7 @@ def test_with_the_legacy_framing_a_killed_host_leaves_the_robot_driving(processe
 
 
 def test_unplugging_the_serial_link_latches_a_fault_and_keeps_the_log(processes, tmp_path):
-    emulator = _emulator(processes, tmp_path)
-    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.2, 0.3, 0.0, 0.0, 0.0]),
-               tmp_path / "out", "--framing", "checked", "--arm")
-    _wait_driving(emulator, run)
+    emulator, run = _driving_run(processes, tmp_path, "checked")
     time.sleep(1.2)                                   # one incremental flush at least
     emulator.process.send_signal(signal.SIGUSR1)      # the pty closes
     stdout, stderr = run.communicate(timeout=30)
@@ -266,11 +272,13 @@ duration_s: 150.0
     status = emulator.status()
     truth = np.array(status["configuration"])
     control = Params().control
-    # Judged on the emulator's integration: segment 1 bent to the target and rigid again.
-    assert abs(truth[3] - goal[3]) < 2 * control.shape_tolerance_per_m
+    # Judged on the emulator's integration: segment 1 bent to the target within the
+    # controller's shape tolerance, rigid again, the pose kept.
+    assert abs(truth[3] - goal[3]) < control.shape_tolerance_per_m
     assert abs(truth[4]) < control.shape_tolerance_per_m
     assert status["stiffness"] == [0.0, 0.0]
-    assert np.hypot(*truth[:2]) < 2 * control.position_tolerance_m
+    assert np.hypot(*truth[:2]) < control.position_tolerance_m
+    assert abs(wrap_angle(truth[2])) < control.angle_tolerance_rad
     assert "goal_reached" in (tmp_path / "out" / "summary.md").read_text()
 
 
@@ -297,10 +305,7 @@ def test_a_stalled_host_finds_the_robot_stopped_by_its_watchdog_and_latches_a_fa
     # SIGSTOP for longer than the watchdog timeout: the LUs stop and disarm; when the host
     # resumes, their status frame makes it latch FIRMWARE_WATCHDOG instead of commanding a
     # robot that no longer listens.
-    emulator = _emulator(processes, tmp_path)
-    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.2, 0.3, 0.0, 0.0, 0.0]),
-               tmp_path / "out", "--framing", "checked", "--arm")
-    _wait_driving(emulator, run)
+    emulator, run = _driving_run(processes, tmp_path, "checked")
     run.send_signal(signal.SIGSTOP)
     _wait_for(lambda: emulator.status()["watchdog_tripped_s"] is not None, 2.0)
     run.send_signal(signal.SIGCONT)

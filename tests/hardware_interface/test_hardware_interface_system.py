@@ -416,3 +416,16 @@ def test_a_tripped_firmware_watchdog_latches_firmware_watchdog(caplog):
     assert rig.fault() == HardwareFault.FIRMWARE_WATCHDOG
     assert "watchdog" in rig.system.GetFaultReason(rig.context)
     _assert_latched(rig, HardwareFault.FIRMWARE_WATCHDOG)
+
+
+class _KnownLayout(ReplayMarkerSource):
+    """Replayed frames of markers whose places along the bridge are known (see _markers)."""
+
+    def marker_arc_fractions(self):
+        return np.array([0.0, 1 / 6, 1 / 3, 2 / 3, 5 / 6, 1.0])
+
+
+def test_a_source_that_knows_its_layout_gets_the_two_arc_estimate():
+    rig = Rig(make_marker_source=lambda f: _KnownLayout([f] * 10))
+    rig.step()
+    np.testing.assert_allclose(rig.output("configuration"), Q_TRUE, atol=1e-6)

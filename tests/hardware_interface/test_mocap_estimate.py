@@ -102,3 +102,33 @@ def test_replay_source_returns_frames_in_order_then_nothing():
     for frame in frames:
         np.testing.assert_array_equal(source.poll(), frame)
     assert source.poll() is None
+
+
+# These markers sit at known places along the bridge (fractions of its length, head -> tail).
+_FRACTIONS = np.array([0.0, 1 / 6, 1 / 3, 2 / 3, 5 / 6, 1.0])
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_two_arc_refinement_removes_the_spline_bias_when_the_layout_is_known(seed):
+    # Curvature jumps up to the chain limits, where the spline alone is off by up to 2 1/m.
+    for q in _random_configurations(20, 2 * ROBOT.curvature_limit_per_m, 700 + seed):
+        markers = _motive_markers(q)
+        refined = estimate_configuration(markers, arc_fractions=_FRACTIONS, robot=ROBOT)
+        assert np.all(_error(refined, q) < [1e-7, 1e-7, 1e-5, 1e-3, 1e-3]), (q, refined)
+
+
+def test_the_refinement_with_marker_noise_beats_the_spline_at_a_curvature_jump():
+    q = np.array([0.1, -0.2, 0.7, 12.0, -8.0])
+    rng = np.random.default_rng(5)
+    spline, refined = [], []
+    for _ in range(40):
+        noisy = _motive_markers(q) + rng.normal(0.0, 2e-4, (6, 3))     # 0.2 mm per coordinate
+        spline.append(_error(estimate_configuration(noisy), q))
+        refined.append(_error(estimate_configuration(noisy, arc_fractions=_FRACTIONS, robot=ROBOT), q))
+    spline, refined = np.mean(spline, axis=0), np.mean(refined, axis=0)
+    assert refined[2] < 0.5 * spline[2] and np.all(refined[3:] < 0.5 * spline[3:])
+
+
+def test_a_layout_that_does_not_match_the_markers_is_a_mocap_error():
+    with pytest.raises(MocapError, match="layout"):
+        estimate_configuration(_motive_markers(np.zeros(5)), arc_fractions=[0.0, 0.5, 1.0], robot=ROBOT)
