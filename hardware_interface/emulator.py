@@ -56,8 +56,9 @@ from twosr_drake.kinematics import StiffnessMode, applied_command, jacobian, whe
 from twosr_drake.params import Params
 from twosr_drake.stiffness import FsmState
 
-LOOP_PERIOD_S = 0.005
-"""Firmware loop: commands are read, the watchdog checked and the robot integrated this often."""
+LOOP_PERIOD_S = 0.02
+"""Longest sleep of the firmware loop; it wakes earlier for bytes on the pty, a frame due or
+the watchdog's deadline, so commands are applied and the watchdog trips without this delay."""
 
 TELEMETRY_PERIOD_S = 0.1
 """The LUs report both temperatures this often."""
@@ -344,7 +345,14 @@ def serve(params: Params, q0, temperatures_degC, *, noise: Noise, object_pose=No
                 pty.close()
                 robot.stop()          # the radio gone: the LUs see no more commands
             waits = [server.fileno()] + ([pty.master] if pty.open else [])
-            select.select(waits, [], [], LOOP_PERIOD_S)
+            # Sleep until the next thing due (a frame, telemetry, the status file, the
+            # watchdog's deadline) or until bytes arrive, at most one firmware loop.
+            due = ([next_telemetry] + ([next_mocap] if server.has_clients() else [])
+                   + ([next_status] if status_file is not None else []))
+            if robot.armed and robot.last_valid_frame_s is not None:
+                due.append(robot.last_valid_frame_s + robot.watchdog_timeout_s)
+            wait = min(LOOP_PERIOD_S, max(0.0, min(due) - time.monotonic()))
+            select.select(waits, [], [], wait)
             now = time.monotonic()
             for framing, message in decoder.feed(pty.read()):
                 robot.receive(message, framing, now)
@@ -356,9 +364,10 @@ def serve(params: Params, q0, temperatures_degC, *, noise: Noise, object_pose=No
                 telemetry_sequence += 2
                 next_telemetry += TELEMETRY_PERIOD_S
             if now >= next_mocap:
-                bodies, singles = robot.mocap_bodies(object_pose)
-                frame_number += 1
-                server.broadcast(encode_frame(frame_number, bodies, singles, now - start), now)
+                frame_number += 1      # Motive numbers its frames whether anyone listens or not
+                if server.has_clients(now):
+                    bodies, singles = robot.mocap_bodies(object_pose)
+                    server.broadcast(encode_frame(frame_number, bodies, singles, now - start), now)
                 next_mocap = max(next_mocap + MOCAP_PERIOD_S, now - MOCAP_PERIOD_S)
             if status_file is not None and now >= next_status:
                 _write_status(status_file, robot.status())

@@ -120,6 +120,11 @@ class NatNetServer:
             if message_id in (NAT_CONNECT, NAT_KEEPALIVE, NAT_REQUEST_MODELDEF):
                 self._clients[sender] = now_s
 
+    def has_clients(self, now_s: float | None = None) -> bool:
+        """Whether any client was heard from within CLIENT_TIMEOUT_S."""
+        now_s = time.monotonic() if now_s is None else now_s
+        return any(now_s - heard <= CLIENT_TIMEOUT_S for heard in self._clients.values())
+
     def broadcast(self, packet: bytes, now_s: float | None = None) -> None:
         """Send a frame to every client heard from recently."""
         now_s = time.monotonic() if now_s is None else now_s

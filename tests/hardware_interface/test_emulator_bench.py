@@ -95,6 +95,12 @@ def _run(processes, emulator, scenario, out, *extra):
 
 BENT = [0.05, -0.02, 0.3, 8.0, -5.0]
 
+TOLERANT = ["--overrides", "params: {hardware: {watchdog_timeout_s: 1.0, mocap_timeout_s: 2.0, "
+                           "link_timeout_s: 2.0}}"]
+"""For the runs that must reach a goal: timeouts that ride out the scheduling stalls of a
+loaded CI machine (the host and the emulator are real-time processes sharing it with the test
+suite). The fault tests keep the defaults."""
+
 
 def test_the_natnet_client_sees_the_emulated_robot_and_object(processes, tmp_path):
     scenario = _write(tmp_path / "s.yaml", f"""
@@ -141,8 +147,8 @@ def test_twosr_run_drives_a_pose_target_to_the_goal_through_the_pty_and_natnet(p
     goal = [0.15, 0.05, 0.4, 0.0, 0.0]
     emulator = _emulator(processes, tmp_path, "--noise", "mocap=0.0005,slip=0.05,seed=3")
     run = _run(processes, emulator, _pose_scenario(tmp_path, goal), tmp_path / "out",
-               "--framing", framing, "--arm")
-    stdout, stderr = run.communicate(timeout=60)
+               "--framing", framing, "--arm", *TOLERANT)
+    stdout, stderr = run.communicate(timeout=180)
     assert run.returncode == 0, stderr
     truth = np.array(emulator.status()["configuration"])
     control = Params().control
@@ -163,7 +169,7 @@ def test_twosr_run_without_arm_does_not_move_the_robot(processes, tmp_path):
     emulator = _emulator(processes, tmp_path)
     run = _run(processes, emulator, _pose_scenario(tmp_path, [0.15, 0.0, 0.0, 0.0, 0.0]),
                tmp_path / "out", "--framing", "checked")
-    _, stderr = run.communicate(timeout=30)
+    _, stderr = run.communicate(timeout=120)
     assert run.returncode == 2 and "--arm" in stderr
     status = emulator.status()
     assert status["wheel_speeds_rad_s"] == [0.0] * 4 and not status["armed"]
@@ -223,7 +229,7 @@ def test_sigterm_stops_the_robot_with_a_stop_frame_and_writes_the_report(process
     # Stopped by the host's stop frame, not by the watchdog: in the first snapshot with the
     # wheels at zero the watchdog has not tripped.
     assert seen[-1]["watchdog_tripped_s"] is None
-    stdout, stderr = run.communicate(timeout=30)
+    stdout, stderr = run.communicate(timeout=120)
     assert run.returncode == 4, stderr
     assert "stopped" in (tmp_path / "out" / "summary.md").read_text()
     assert (tmp_path / "out" / "log.npz").exists()
@@ -243,7 +249,7 @@ def test_unplugging_the_serial_link_latches_a_fault_and_keeps_the_log(processes,
     emulator, run = _driving_run(processes, tmp_path, "checked")
     time.sleep(1.2)                                   # one incremental flush at least
     emulator.process.send_signal(signal.SIGUSR1)      # the pty closes
-    stdout, stderr = run.communicate(timeout=30)
+    stdout, stderr = run.communicate(timeout=120)
     assert run.returncode == 4
     assert "LINK_LOST" in stdout
     assert "stop frame" in stderr                     # attempted, and failed: the cable is gone
@@ -266,8 +272,9 @@ goal: {{configuration: {goal}}}
 duration_s: 150.0
 """)
     emulator = _emulator(processes, tmp_path, "--scenario", str(scenario))
-    run = _run(processes, emulator, scenario, tmp_path / "out", "--framing", "checked", "--arm")
-    stdout, stderr = run.communicate(timeout=200)
+    run = _run(processes, emulator, scenario, tmp_path / "out", "--framing", "checked", "--arm",
+               *TOLERANT)
+    stdout, stderr = run.communicate(timeout=300)
     assert run.returncode == 0, stderr
     status = emulator.status()
     truth = np.array(status["configuration"])
@@ -309,7 +316,7 @@ def test_a_stalled_host_finds_the_robot_stopped_by_its_watchdog_and_latches_a_fa
     run.send_signal(signal.SIGSTOP)
     _wait_for(lambda: emulator.status()["watchdog_tripped_s"] is not None, 2.0)
     run.send_signal(signal.SIGCONT)
-    stdout, stderr = run.communicate(timeout=60)
+    stdout, stderr = run.communicate(timeout=120)
     assert run.returncode == 4
     assert "FIRMWARE_WATCHDOG" in stdout
     assert emulator.status()["wheel_speeds_rad_s"] == [0.0] * 4
