@@ -21,7 +21,7 @@ Correction where the marker layout is known (``MarkerSource.marker_arc_fractions
 the NatNet layout): the spline estimate is refined by least squares of the two-arc model to
 the markers (``refine_on_arcs``), exact for noise-free markers (the bridge is two arcs, the
 kinematic model's own assumption). Without it a real-time reshape through the emulator
-stopped 2 1/m short of its target while the estimate said it was there.
+ended 2 1/m from its target while the estimate said it was there.
 
 Marker layout (the authors' lab set-up, ``bridge_marker_points``): the head LU carries a
 3-marker rigid body, the bridge and tail ``HardwareParams.natnet_bridge_markers`` (6) single
