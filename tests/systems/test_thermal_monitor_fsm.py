@@ -25,12 +25,13 @@ ALLOY_LIMIT_DEGC = 75.0
 """Field's metal housings and the silicone chain: the figure of issue 10."""
 
 
-class _FrozenSensor(LeafSystem):
-    """Passes the bridge's readings until at_s, then segment `segment` reads value_degC."""
+class _OverrideAfter(LeafSystem):
+    """Passes a 2-vector through until at_s, then entry `segment` reads `value` for good:
+    a thermistor frozen at a reading, or a heater stuck at full power (value 1)."""
 
-    def __init__(self, segment, value_degC, at_s):
+    def __init__(self, segment, value, at_s):
         super().__init__()
-        self._i, self._value, self._at = segment, value_degC, at_s
+        self._i, self._value, self._at = segment, value, at_s
         self._in = self.DeclareVectorInputPort("u", 2)
         self.DeclareVectorOutputPort("y", 2, self._calc)
 
@@ -41,20 +42,12 @@ class _FrozenSensor(LeafSystem):
         output.SetFromVector(y)
 
 
-class _StuckHeater(LeafSystem):
-    """The FSM's duty until at_s, then full power on segment `segment` whatever is commanded."""
+def _frozen_sensor(segment, value_degC, at_s):
+    return _OverrideAfter(segment, value_degC, at_s)
 
-    def __init__(self, segment, at_s):
-        super().__init__()
-        self._i, self._at = segment, at_s
-        self._in = self.DeclareVectorInputPort("u", 2)
-        self.DeclareVectorOutputPort("y", 2, self._calc)
 
-    def _calc(self, context, output):
-        y = self._in.Eval(context).copy()
-        if context.get_time() >= self._at:
-            y[self._i] = 1.0
-        output.SetFromVector(y)
+def _stuck_heater(segment, at_s):
+    return _OverrideAfter(segment, 1.0, at_s)
 
 
 def _run(params, request, end_s, *, sensor=None, heater=None, truth=None, start_degC=20.0):
@@ -121,7 +114,7 @@ def test_a_sensor_freezing_while_melting_is_caught_before_75_degC(seed):
     at_s = thermal.sensor_crossing_s(seg, params.thermal, thermal.enthalpy_J(seg, params.thermal, start),
                                      start, params.fsm.melt_duty, frozen, rising=True)
     times, data = _run(params, _melt_request(), at_s + 90.0, start_degC=start,
-                       sensor=_FrozenSensor(segment, frozen, at_s))
+                       sensor=_frozen_sensor(segment, frozen, at_s))
     _assert_caught_before_limit(times, data, segment, FaultReason.SENSOR_IMPLAUSIBLE)
 
 
@@ -134,7 +127,7 @@ def test_a_sensor_frozen_at_40_to_70_degC_while_flexible_is_caught_before_75_deg
     flexible_s = thermal.transition_duration_s(segment + 1, 20.0, True, params)
     at_s = flexible_s + float(rng.uniform(1.0, 30.0))
     times, data = _run(params, _melt_request(), at_s + 120.0,
-                       sensor=_FrozenSensor(segment, frozen, at_s))
+                       sensor=_frozen_sensor(segment, frozen, at_s))
     assert data["state"][segment][np.searchsorted(times, at_s) - 2] == FsmState.FLEXIBLE
     _assert_caught_before_limit(times, data, segment, FaultReason.SENSOR_IMPLAUSIBLE)
 
@@ -146,7 +139,7 @@ def test_a_heater_stuck_on_while_rigid_is_caught_before_75_degC(seed):
     segment = seed % 2
     at_s = float(rng.uniform(1.0, 30.0))
     times, data = _run(params, ConstantVectorSource([0.0, 0.0]), at_s + 120.0,
-                       heater=_StuckHeater(segment, at_s))
+                       heater=_stuck_heater(segment, at_s))
     _assert_caught_before_limit(times, data, segment, FaultReason.HEATER_STUCK, heater_obeys=False)
 
 
@@ -165,7 +158,7 @@ def test_a_heater_that_stays_on_after_the_solidify_request_is_caught_before_75_d
     segment = seed % 2
     solidify_s = thermal.transition_duration_s(2, 20.0, True, params) + float(rng.uniform(2.0, 20.0))
     times, data = _run(params, _MeltThenSolidify(solidify_s), solidify_s + 120.0,
-                       heater=_StuckHeater(segment, solidify_s))
+                       heater=_stuck_heater(segment, solidify_s))
     _assert_caught_before_limit(times, data, segment, FaultReason.HEATER_STUCK, heater_obeys=False)
 
 
@@ -200,6 +193,6 @@ def test_full_duty_for_too_long_while_flexible_latches_heating_too_long():
     params.fsm.observer_residual_bound_K = 1e3
     flexible_s = thermal.transition_duration_s(1, 20.0, True, params)
     at_s = flexible_s + 5.0
-    times, data = _run(params, _melt_request(), at_s + 60.0, sensor=_FrozenSensor(0, 61.0, at_s))
+    times, data = _run(params, _melt_request(), at_s + 60.0, sensor=_frozen_sensor(0, 61.0, at_s))
     fault_at = _first(times, data["fault"][0] == float(FaultReason.HEATING_TOO_LONG))
     assert fault_at == pytest.approx(at_s + params.fsm.flexible_max_full_heating_s, abs=0.35)
