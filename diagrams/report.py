@@ -161,7 +161,9 @@ def write_diagram_graph(diagram, out_dir: Path, *, max_depth: int = 2) -> list[P
 
 def _legend(ax, **kwargs):
     """A legend beside the axes, so it never hides a curve (the saved box is fitted to it)."""
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0, **kwargs)
+    if ax.get_legend_handles_labels()[1]:
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0,
+                  **kwargs)
 
 
 def _plot_rows(ax_rows, time, data, labels, colors=None):
@@ -291,6 +293,8 @@ def plot_overview(log, path: Path, fsm, clearance: ClearanceProfile | None = Non
     axes[6].set_ylabel("stiffness", fontsize=8)
     if clearance is not None:
         _clearance_curves(axes[7], log, clearance, ["obstacles"], required_clearance_m)
+        if ClearanceProfile.minimum(clearance.obstacles) is None:
+            axes[7].text(0.5, 0.5, "no obstacles", transform=axes[7].transAxes, ha="center")
     axes[-1].set_xlabel("time (s)")
     termination = TERMINATIONS.get(log.termination, log.termination)
     axes[0].set_title(f"{log.scenario_name}: {termination} at t = {log.time[-1]:.1f} s")
