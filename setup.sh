@@ -19,7 +19,7 @@ PYTHON=${PYTHON:-python3.11}
 command -v "$PYTHON" >/dev/null 2>&1 || PYTHON=python3
 [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
 .venv/bin/python -m pip install --quiet --upgrade pip >/dev/null
-.venv/bin/python -m pip install --quiet -e ".[test]"
+.venv/bin/python -m pip install --quiet -e ".[test,hardware]"
 
 if [ "${1:-}" != "--no-run" ]; then
   .venv/bin/twosr simulate scenarios/open_floor.yaml --out out/open_floor

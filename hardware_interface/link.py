@@ -18,7 +18,10 @@ import select
 import time
 from typing import Callable, Sequence
 
-import serial
+try:
+    import serial
+except ImportError as e:  # the [hardware] extra; simulating and planning never import this
+    raise ImportError("the LU serial link needs pyserial: pip install 'twosr-drake[hardware]'") from e
 
 from twosr_drake.hardware_interface.protocol import (CheckedFraming, LegacyFraming, LUCommand,
                                                      TemperatureReading, make_framing)

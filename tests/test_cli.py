@@ -1,11 +1,19 @@
-"""The twosr command line: help, a full run, and clear errors for bad input."""
+"""The twosr command line: help, a full run, clear errors for bad input, exit statuses,
+packaging (shipped scenarios, --version, python -m), logging and the output folder."""
 
 import subprocess
 import sys
 
 import pytest
+import yaml
 
-from twosr_drake.cli import GOAL_NOT_REACHED_EXIT, main
+from twosr_drake import __version__
+from twosr_drake.cli import EXIT_BAD_INPUT, EXIT_OK, GOAL_NOT_REACHED_EXIT, main
+from twosr_drake.run_folder import RunFolder
+from twosr_drake.scenario import load_scenario, scenario_path
+from twosr_drake.yaml_io import to_plain
+
+EXIT_TIME_BUDGET = GOAL_NOT_REACHED_EXIT
 
 
 def test_help_documents_every_command(capsys):
@@ -44,7 +52,7 @@ def test_thermal_command_plots_a_cycle(tmp_path, capsys):
 @pytest.mark.parametrize("argv, fragments", [
     (["--start-temperature", "200"], ["--start-temperature", "must lie in", "200"]),
     (["--start-temperature", "nan"], ["--start-temperature", "must lie in"]),
-    (["--hold", "-5"], ["--hold", ">= 0"]),
+    (["--hold", "-5"], ["--hold", "must be in [0, 3600] s"]),
 ])
 def test_thermal_command_rejects_a_start_or_hold_it_cannot_run(tmp_path, capsys, argv, fragments):
     assert main(["thermal", "--out", str(tmp_path)] + argv) == 2
@@ -85,3 +93,122 @@ def test_plan_failure_writes_the_figures_of_the_stages_that_ran(tmp_path, repo_r
     err = capsys.readouterr().err
     assert "stuck at" in err and str(tmp_path / "voronoi.png") in err
     assert (tmp_path / "voronoi.png").stat().st_size > 0
+
+
+# --- exit statuses, packaging, logging and the output folder --------------------------------
+
+def _run(args, cwd=None, **kwargs):
+    return subprocess.run([sys.executable, "-m", "twosr_drake", *args], capture_output=True,
+                          text=True, cwd=cwd, **kwargs)
+
+
+@pytest.mark.parametrize("argv, field", [
+    (["simulate", "open_floor", "--duration", "-5"], "--duration"),
+    (["simulate", "open_floor", "--duration", "nan"], "--duration"),
+    (["simulate", "heart_1", "--controller", "schedule"], "--controller"),
+    (["simulate", "open_floor", "--overrides", "goal: {configuration: [3.0, 0.0, 0.0, 0.0, 0.0]}"],
+     "goal.configuration"),
+    (["plan", "no_such_scenario"], "<file>"),
+])
+def test_bad_input_exits_2_with_one_file_field_reason_line(tmp_path, capsys, argv, field):
+    assert main(argv + ["--out", str(tmp_path / "out")]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("twosr: error: ")
+    source, got_field, reason = err[0][len("twosr: error: "):].split(": ", 2)
+    assert got_field == field and source and reason, err
+
+
+def test_a_run_that_ends_on_its_time_budget_exits_4(tmp_path, capsys):
+    # open_floor needs ~180 s to reach its goal (benchmarks/README.md); 2 s cannot.
+    assert main(["simulate", "open_floor", "--duration", "2", "--out", str(tmp_path)]) == EXIT_TIME_BUDGET
+    assert "time_budget" in capsys.readouterr().out
+    assert yaml.safe_load((tmp_path / "run.yaml").read_text())["exit_status"] == EXIT_TIME_BUDGET
+
+
+def test_help_documents_the_exit_statuses(capsys):
+    for argv in (["--help"], ["simulate", "--help"], ["plan", "--help"]):
+        with pytest.raises(SystemExit):
+            main(argv)
+        out = " ".join(capsys.readouterr().out.split())
+        for status, meaning in ((0, "goal or task reached"), (2, "bad input"),
+                                (3, "planning failed"), (4, "time budget ran out")):
+            assert f"{status} {meaning}" in out, (argv, out)
+
+
+def test_version_and_module_entry_point(tmp_path):
+    result = _run(["--version"], cwd=tmp_path)
+    assert result.returncode == 0 and result.stdout.split()[:2] == ["twosr", __version__]
+    assert "simulate" in _run(["--help"], cwd=tmp_path).stdout
+
+
+def test_a_shipped_scenario_by_name_from_another_folder(tmp_path):
+    result = _run(["plan", "heart_2", "--out", "figures"], cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "figures" / "voronoi.png").stat().st_size > 0
+    saved = load_scenario(tmp_path / "figures" / "scenario.yaml")
+    assert saved.name == "heart_2" and len(saved.obstacles) == 6
+
+
+def test_quiet_prints_nothing_and_verbose_shows_drake_info(tmp_path, repo_root):
+    quiet = _run(["-q", "plan", "heart_1", "--out", str(tmp_path / "q")])
+    assert quiet.returncode == 0 and quiet.stdout == "" and quiet.stderr == ""
+    normal = _run(["simulate", "open_floor", "--duration", "1", "--animate", "--out", str(tmp_path / "n")])
+    assert normal.returncode == EXIT_TIME_BUDGET and "Meshcat listening" not in normal.stderr + normal.stdout
+    verbose = _run(["-v", "simulate", "open_floor", "--duration", "1", "--animate", "--out", str(tmp_path / "v")])
+    assert "Meshcat listening" in verbose.stderr + verbose.stdout
+
+
+def test_simulation_needs_no_pyserial(tmp_path):
+    # pyserial is the [hardware] extra: block it and simulate.
+    code = ("import sys; sys.modules['serial'] = None; from twosr_drake.cli import main; "
+            f"sys.exit(main(['simulate', 'open_floor', '--duration', '1', '--out', {str(tmp_path)!r}]))")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == EXIT_TIME_BUDGET, result.stderr
+
+
+def test_out_naming_a_file_or_an_uncreatable_folder_fails_before_the_run(tmp_path, capsys):
+    a_file = tmp_path / "report.txt"
+    a_file.write_text("mine")
+    assert main(["plan", "heart_1", "--out", str(a_file)]) == EXIT_BAD_INPUT
+    assert "is a file" in capsys.readouterr().err
+    assert main(["plan", "heart_1", "--out", str(a_file / "sub")]) == EXIT_BAD_INPUT
+    assert "cannot create" in capsys.readouterr().err
+    assert a_file.read_text() == "mine"
+
+
+def test_a_second_run_into_a_locked_folder_is_refused(tmp_path, capsys):
+    out = tmp_path / "out"
+    with RunFolder(out, command="another twosr run"):
+        assert main(["plan", "heart_1", "--out", str(out)]) == EXIT_BAD_INPUT
+        assert "another twosr run is writing into this folder" in capsys.readouterr().err
+    assert main(["plan", "heart_1", "--out", str(out)]) == EXIT_OK
+
+
+def test_each_run_writes_into_a_clean_folder(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["plan", "heart_1", "--out", str(out)]) == EXIT_OK
+    first = yaml.safe_load((out / "run.yaml").read_text())
+    assert {"voronoi.png", "scenario.yaml"} <= set(first["files"])
+    assert first["versions"]["twosr_drake"] == __version__ and first["exit_status"] == 0
+    # A rerun of another command replaces the earlier report: no plan figure stays behind.
+    assert main(["simulate", "open_floor", "--duration", "1", "--out", str(out)]) == EXIT_TIME_BUDGET
+    second = yaml.safe_load((out / "run.yaml").read_text())
+    assert "voronoi.png" not in second["files"] and not (out / "voronoi.png").exists()
+    present = {p.name for p in out.iterdir()} - {".twosr.lock"}
+    assert present == set(second["files"]) | {"run.yaml"}
+    # A folder with someone else's files gets a fresh timestamped subfolder; theirs stay.
+    (out / "notes.txt").write_text("mine")
+    capsys.readouterr()
+    assert main(["plan", "heart_1", "--out", str(out)]) == EXIT_OK
+    (fresh,) = [p for p in out.iterdir() if p.is_dir()]
+    assert fresh.name.startswith("run-") and (fresh / "voronoi.png").exists()
+    assert str(fresh) in capsys.readouterr().out and (out / "notes.txt").read_text() == "mine"
+
+
+def test_the_saved_scenario_is_the_resolved_one(tmp_path):
+    overrides = "duration_s: 42\nparams: {control: {dkappa_min_per_m: 5.0}}"
+    assert main(["plan", "heart_3", "--overrides", overrides, "--out", str(tmp_path)]) == EXIT_OK
+    saved = load_scenario(tmp_path / "scenario.yaml")
+    expected = load_scenario(scenario_path("heart_3"), overrides=overrides)
+    assert to_plain(saved) == to_plain(expected)
+    assert saved.duration_s == 42 and saved.params.control.dkappa_min_per_m == 5.0

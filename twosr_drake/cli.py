@@ -1,29 +1,53 @@
 """The ``twosr`` command line: simulate scenarios and write their reports.
 
-Like Drake's ``hardware_sim`` example, a run names a scenario file, optionally a scenario
-within it, and inline YAML overrides applied on top.
+Like Drake's ``hardware_sim`` example, a run names a scenario file (or a scenario shipped with
+the package, by name), optionally a scenario within it, and inline YAML overrides applied on
+top.
+
+Every subcommand with ``--out`` gets its folder checked, locked and cleaned before it runs
+(``twosr_drake.run_folder.RunFolder``; ``args.out`` then points at the folder to write, which
+may be a fresh timestamped subfolder) and ends by writing ``run.yaml`` there. A subcommand
+lists the files it wrote in ``args.folder.files``, sets ``args.folder.outcome`` and returns
+one of the exit statuses below. Messages go through the ``twosr`` logger (``-q``/``-v``).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import logging
 import sys
 from pathlib import Path
 
+from twosr_drake import __version__
 from twosr_drake.errors import ConfigError
 from twosr_drake.planning.errors import PlanningError
 
-DEFAULT_SCENARIO = "scenarios/open_floor.yaml"
+EXIT_OK = 0
+"""The goal (or the task, or the schedule) was reached; a plan or a report was made."""
+EXIT_BAD_INPUT = 2
+"""Bad input (scenario, parameters, options, output folder): one FILE: FIELD: REASON line."""
+EXIT_PLANNING_FAILED = 3
+"""The planner found no plan; the line names the failing stage."""
+GOAL_NOT_REACHED_EXIT = 4
+"""Exit status of ``twosr simulate`` when a closed loop ends its time budget short of the
+goal."""
+
+EXIT_STATUS_HELP = (f"exit status: {EXIT_OK} goal or task reached (or plan/report written), "
+                    f"{EXIT_BAD_INPUT} bad input, {EXIT_PLANNING_FAILED} planning failed, "
+                    f"{GOAL_NOT_REACHED_EXIT} time budget ran out")
+
+DEFAULT_SCENARIO = "open_floor"
 PROGRESS_BAR_ABOVE_S = 20.0
 """Runs longer than this (simulated seconds) show a progress bar."""
-GOAL_NOT_REACHED_EXIT = 4
-"""Exit status of ``twosr simulate`` when a closed loop ends its budget short of the goal
-(2: bad input, 3: planning failed)."""
+
+logger = logging.getLogger("twosr")
 
 
 def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO,
-                        help=f"scenario YAML file (default: {DEFAULT_SCENARIO})")
+                        help="scenario YAML file, or the name of a shipped scenario ("
+                             + ", ".join(_shipped()) + f"; default: {DEFAULT_SCENARIO})")
     parser.add_argument("--scenario-name", default=None,
                         help="name of the scenario inside a file that holds several")
     parser.add_argument("--overrides", default=None,
@@ -32,10 +56,28 @@ def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
                         help="directory for the report (default: ./out)")
 
 
-def _load(args):
-    from twosr_drake.scenario import load_scenario
+def _shipped() -> list[str]:
+    from twosr_drake.scenario import shipped_scenarios
 
-    return load_scenario(args.scenario, scenario_name=args.scenario_name, overrides=args.overrides)
+    return shipped_scenarios()
+
+
+def _load(args):
+    from twosr_drake.scenario import load_scenario, scenario_path
+
+    scenario = load_scenario(scenario_path(args.scenario), scenario_name=args.scenario_name,
+                             overrides=args.overrides)
+    args.folder.save_scenario(scenario)
+    return scenario
+
+
+def _check_work(scenario, end_s: float, field: str, source: str) -> None:
+    from twosr_drake.scenario import check_run_work
+
+    try:
+        check_run_work(scenario, end_s, field)
+    except ConfigError as e:
+        raise e.with_source(source) from None
 
 
 def _simulate(args) -> int:
@@ -48,14 +90,23 @@ def _simulate(args) -> int:
     scenario = _load(args)
     if args.animate_speed is not None and not args.animate_speed > 0:
         raise ConfigError("--animate-speed", f"must be > 0, got {args.animate_speed}")
+    if args.controller == "schedule" and not scenario.schedule:
+        raise ConfigError("--controller", "schedule replays the scenario's schedule, and "
+                          f"{scenario.name} has none", args.scenario)
+    if args.duration is not None:
+        _check_work(scenario, args.duration, "--duration", args.scenario)
     plan, plan_files = None, []
     if needs_plan(scenario, args.controller):
         from twosr_drake.planning.plotting import write_plan_figures
 
-        plan = _plan_or_draw_failure(scenario, args.out)
+        plan = _plan_or_draw_failure(scenario, args.out, args.folder)
         plan_files = write_plan_figures(plan, traverse_scenario(scenario), args.out)
+        args.folder.files.extend(plan_files)
     end_s = args.duration if args.duration is not None else default_duration_s(
         scenario, args.controller, plan)
+    # A budget derived from the plan is bounded like one the scenario states.
+    _check_work(scenario, end_s, "--duration" if args.duration is not None else "duration_s",
+                args.scenario)
     bar = None
     if end_s > PROGRESS_BAR_ABOVE_S and sys.stderr.isatty():
         bar = SimulationProgress(end_s, scenario.name)
@@ -66,18 +117,20 @@ def _simulate(args) -> int:
         bar.finish(log.time[-1], TERMINATIONS.get(log.termination, log.termination))
     files = write_report(log, diagram, scenario, args.out, plan_files=plan_files,
                          animation=args.animate, animation_speed=args.animate_speed)
-    print(f"{scenario.name}: {log.termination} at t = {log.time[-1]:.1f} s "
-          f"({log.wall_time_s:.2f} s wall); report in {args.out}")
+    args.folder.files.extend(files)
+    args.folder.outcome = log.termination
+    log_line(f"{scenario.name}: {log.termination} at t = {log.time[-1]:.1f} s "
+             f"({log.wall_time_s:.2f} s wall); report in {args.out}")
     for f in files:
-        print(f"  {f}")
+        log_line(f"  {f}")
     if args.controller == "closed_loop" and log.termination not in ("goal_reached", "task_complete"):
-        print(f"simulation: the goal was not reached within the budget of {end_s:.1f} s",
-              file=sys.stderr)
+        logger.warning(f"simulation: the goal was not reached within the budget of {end_s:.1f} s")
         return GOAL_NOT_REACHED_EXIT
-    return 0
+    return EXIT_OK
 
 
 def _thermal(args) -> int:
+    from twosr_drake.bounds import MAX_DURATION_S
     from twosr_drake.diagrams.thermal_report import HOLD_S, run_thermal_cycle
     from twosr_drake.params import Params, load_params
 
@@ -90,19 +143,21 @@ def _thermal(args) -> int:
         raise ConfigError("--start-temperature", f"must lie in [{fsm.sensor_min_degC}, "
                           f"{fsm.max_temperature_degC}] degC, got {args.start_temperature}")
     hold_s = HOLD_S if args.hold is None else args.hold
-    if not hold_s >= 0:
-        raise ConfigError("--hold", f"must be >= 0 s, got {hold_s}")
+    if not 0 <= hold_s <= MAX_DURATION_S:
+        raise ConfigError("--hold", f"must be in [0, {MAX_DURATION_S:g}] s, got {hold_s}")
     result = run_thermal_cycle(params, args.out, start_degC=args.start_temperature, hold_s=hold_s)
+    args.folder.files.extend(result.files)
+    args.folder.outcome = "cycle complete"
     for j in (0, 1):
-        print(f"segment {j + 1}: rigid->flexible {result.melt_duration_s[j]:.1f} s, "
-              f"flexible->rigid {result.solidify_duration_s[j]:.1f} s, "
-              f"max sensor {result.max_sensor_degC[j]:.1f} degC")
+        log_line(f"segment {j + 1}: rigid->flexible {result.melt_duration_s[j]:.1f} s, "
+                 f"flexible->rigid {result.solidify_duration_s[j]:.1f} s, "
+                 f"max sensor {result.max_sensor_degC[j]:.1f} degC")
     for f in result.files:
-        print(f"plot: {f}")
-    return 0
+        log_line(f"plot: {f}")
+    return EXIT_OK
 
 
-def _plan_or_draw_failure(scenario, out_dir):
+def _plan_or_draw_failure(scenario, out_dir, folder):
     """plan_vmmp (for a grasp task: to the approach configuration); on a PlanningError, the
     figures of the stages that ran first, then re-raise."""
     from twosr_drake.planning import plan_vmmp
@@ -114,6 +169,7 @@ def _plan_or_draw_failure(scenario, out_dir):
         return plan_vmmp(scenario, params=scenario.params)
     except PlanningError as error:
         files = write_failure_figures(error, scenario, out_dir)
+        folder.files.extend(files)
         error.reason += "; figures of the stages that ran: " + ", ".join(str(f) for f in files)
         error.args = (f"{error.stage}: {error.reason}",)
         raise
@@ -124,17 +180,19 @@ def _plan(args) -> int:
     from twosr_drake.task import traverse_scenario
 
     scenario = _load(args)
-    plan = _plan_or_draw_failure(scenario, args.out)
+    plan = _plan_or_draw_failure(scenario, args.out, args.folder)
     files = write_plan_figures(plan, traverse_scenario(scenario), args.out)
-    print(f"{scenario.name}: {len(plan.key_configurations)} key configurations, "
-          f"{len(plan.waypoints)} waypoints, {plan.execution.reshape_count} reshapes, expected "
-          f"{plan.expected_duration_s:.1f} s to execute; front LU {plan.front}, planned in "
-          f"{1e3 * plan.total_time_s:.0f} ms; figures in {args.out}")
+    args.folder.files.extend(files)
+    args.folder.outcome = "planned"
+    log_line(f"{scenario.name}: {len(plan.key_configurations)} key configurations, "
+             f"{len(plan.waypoints)} waypoints, {plan.execution.reshape_count} reshapes, expected "
+             f"{plan.expected_duration_s:.1f} s to execute; front LU {plan.front}, planned in "
+             f"{1e3 * plan.total_time_s:.0f} ms; figures in {args.out}")
     for stage, seconds in plan.timings_s.items():
-        print(f"  {stage:<24} {1e3 * seconds:8.1f} ms")
+        log_line(f"  {stage:<24} {1e3 * seconds:8.1f} ms")
     for f in files:
-        print(f"  {f}")
-    return 0
+        log_line(f"  {f}")
+    return EXIT_OK
 
 
 def _sweep(args) -> int:
@@ -147,11 +205,15 @@ def _sweep(args) -> int:
     result = run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler,
                        resume=args.resume, progress=sys.stderr.isatty())
     files = write_sweep_report(args.sweep, args.out)
-    print(f"{args.sweep}: {result.ran} runs now, {result.total} in all, {result.failed} failed "
-          f"with an error, {result.wall_time_s:.1f} s wall; table {result.table}")
+    args.folder.files.extend([result.table, *files])
+    args.folder.outcome = f"{result.total} runs, {result.failed} failed with an error"
+    log_line(f"{args.sweep}: {result.ran} runs now, {result.total} in all, {result.failed} failed "
+             f"with an error, {result.wall_time_s:.1f} s wall; table {result.table}")
     for f in files:
-        print(f"  {f}")
-    return 0
+        log_line(f"  {f}")
+    return EXIT_OK
+
+
 def _emulate(args) -> int:
     from twosr_drake.hardware_interface import emulator
 
@@ -243,6 +305,8 @@ def _run_hardware(args) -> int:
                      f"{stats.sequence_gaps} sequence gaps, {stats.bytes_discarded} bytes discarded")
         files = write_hardware_report(log, diagram, scenario, args.out, fault=fault,
                                       transport_lines=transport)
+        args.folder.files.extend(files)
+        args.folder.outcome = log.termination + (f" ({fault})" if fault else "")
         print(f"{scenario.name}: {log.termination} after {log.wall_time_s:.1f} s"
               + (f" ({fault})" if fault else "") + f"; report in {args.out}")
         for f in files:
@@ -276,10 +340,19 @@ def _add_run_command(commands) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="twosr", description="Simulate, plan for and report on the 2SR robot.")
+        prog="twosr", description="Simulate, plan for and report on the 2SR robot.",
+        epilog=EXIT_STATUS_HELP)
+    parser.add_argument("--version", action="version",
+                        version=f"twosr {__version__} (Python {sys.version.split()[0]})")
+    verbosity = parser.add_mutually_exclusive_group()
+    verbosity.add_argument("-q", "--quiet", action="store_const", dest="verbosity", const=-1,
+                           default=0, help="print only warnings and errors")
+    verbosity.add_argument("-v", "--verbose", action="store_const", dest="verbosity", const=1,
+                           help="also print debug messages and Drake's (e.g. Meshcat's) INFO lines")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     sim = commands.add_parser(
         "simulate", help="simulate a scenario headlessly and write its report",
+        epilog=EXIT_STATUS_HELP,
         description="Simulate a scenario and write diagram.svg (or .dot), log.npz, plots and "
                     "summary.md into --out.")
     _add_scenario_arguments(sim)
@@ -300,6 +373,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     thermal = commands.add_parser(
         "thermal", help="run a melt -> hold -> solidify cycle of both segments and plot it",
+        epilog=EXIT_STATUS_HELP,
         description="Simulate the stiffness FSM and the thermal bridge through one cycle and plot "
                     "temperatures, thresholds, phase and FSM state (like the paper's transition "
                     "analysis figure).")
@@ -313,6 +387,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     plan = commands.add_parser(
         "plan", help="plan a scenario with VMMP and draw the planner's figures",
+        epilog=EXIT_STATUS_HELP,
         description="Run VMMP (Voronoi analysis, traversable passages, control-point paths, "
                     "smoothing, configuration fit, key configurations) and write plots like the "
                     "paper's Fig. 3-6 into --out.")
@@ -321,6 +396,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     sweep = commands.add_parser(
         "sweep", help="run a Monte-Carlo sweep of a scenario on Dask and summarize it",
+        epilog=EXIT_STATUS_HELP,
         description="Run every variation of a sweep file (see twosr_drake.diagrams.sweep) as one "
                     "Dask task each, stream one row per run into DIR/results.parquet and write "
                     "DIR/summary.md with success rates, histograms and the worst runs.")
@@ -335,21 +411,68 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--resume", action="store_true",
                        help="keep the rows already in DIR/results.parquet and run only the rest")
     sweep.set_defaults(run=_sweep)
+
     _add_emulate_command(commands)
     _add_run_command(commands)
     return parser
 
 
+class _ConsoleHandler(logging.Handler):
+    """Messages below WARNING to stdout (the results), the rest to stderr; the streams are
+    looked up at each message, so a redirected or captured sys.stdout is honoured."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        stream = sys.stdout if record.levelno < logging.WARNING else sys.stderr
+        print(self.format(record), file=stream)
+
+
+def log_line(message: str) -> None:
+    """One line of a command's result (shown unless -q)."""
+    logger.info(message)
+
+
+def _configure_logging(verbosity: int) -> None:
+    level = {-1: logging.WARNING, 0: logging.INFO, 1: logging.DEBUG}[verbosity]
+    for handler in list(logger.handlers):
+        logger.removeHandler(handler)
+    handler = _ConsoleHandler()
+    handler.setFormatter(logging.Formatter("%(message)s"))
+    logger.addHandler(handler)
+    logger.setLevel(level)
+    logger.propagate = False
+    # Drake's spdlog lines (e.g. "Meshcat listening for connections at ...") arrive on the
+    # "drake" Python logger: shown only with -v.
+    logging.getLogger("drake").setLevel(logging.INFO if verbosity > 0 else logging.WARNING)
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; returns its exit status."""
+    from twosr_drake.run_folder import RunFolder, command_line
+
     args = build_parser().parse_args(argv)
-    try:
-        return args.run(args)
-    except ConfigError as e:
-        print(f"twosr: error: {e}", file=sys.stderr)
-        return 2
-    except PlanningError as e:
-        print(f"twosr: planning failed: {e}", file=sys.stderr)
-        return 3
+    _configure_logging(args.verbosity)
+    command = command_line() if argv is None else " ".join(["twosr", *argv])
+    with contextlib.ExitStack() as stack:
+        args.folder = None
+        outcome = None
+        try:
+            if getattr(args, "out", None) is not None:
+                # A resumed sweep keeps the rows already in its folder.
+                args.folder = stack.enter_context(RunFolder(
+                    args.out, command=command, clean=not getattr(args, "resume", False)))
+                args.out = args.folder.path
+            status = args.run(args)
+        except ConfigError as e:
+            logger.error(f"twosr: error: {e}")
+            status, outcome = EXIT_BAD_INPUT, f"bad input: {e}"
+        except PlanningError as e:
+            logger.error(f"twosr: planning failed: {e}")
+            status, outcome = EXIT_PLANNING_FAILED, f"planning failed: {e}"
+        if args.folder is not None:
+            if outcome is not None:
+                args.folder.outcome = outcome
+            args.folder.write_manifest(status)
+    return status
 
 
 if __name__ == "__main__":

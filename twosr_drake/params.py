@@ -28,7 +28,7 @@ from twosr_drake.bounds import (ANGLE_DEG, DISTANCE, DURATION, FRACTION, MAX_ACC
                                 MAX_PATH_CHARS, MAX_RESISTANCE_OHM, MAX_ROBOT_DIMENSION_M,
                                 MAX_PLANNER_BUDGET_S, MAX_SAMPLE_COUNT, MAX_SEARCH_WIDTH, MAX_SEED, MAX_SOLVER_ITERATIONS,
                                 MAX_SUPPLY_VOLTAGE_V, MAX_THERMAL_CAPACITY_J_PER_K,
-                                MAX_TIME_CONSTANT_S, MAX_WEIGHT, MAX_WHEEL_SPEED_RAD_S,
+                                MAX_WEIGHT, MAX_WHEEL_SPEED_RAD_S,
                                 MIN_CONTROL_PERIOD_S, MIN_SAMPLE_SPACING_M, MIN_TOLERANCE_M, MIN_VORONOI_CURVE_STEP_M,
                                 MIN_VORONOI_RESOLUTION_M, MIN_WAYPOINT_STEP_PER_M,
                                 MIN_WAYPOINT_STEP_RAD, PERIOD, TEMPERATURE, TEMPERATURE_RANGE_DEGC, WEIGHT, Bound, Bounds,

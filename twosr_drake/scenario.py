@@ -21,6 +21,7 @@ The YAML names are portable between tools::
 from __future__ import annotations
 
 import dataclasses as dc
+import importlib.resources
 import math
 from pathlib import Path
 from typing import ClassVar, List, Optional
@@ -406,6 +407,29 @@ def validate_scenario(scenario: Scenario) -> None:
         check_run_work(scenario, scenario.duration_s)
     if scenario.schedule:
         check_run_work(scenario, scenario.schedule_duration_s(), "schedule")
+
+
+SHIPPED_PACKAGE = "twosr_drake.scenarios"
+"""The package that ships the scenarios (the repository's ``scenarios/`` folder)."""
+
+
+def shipped_scenarios() -> list[str]:
+    """Names of the scenarios shipped with the package (``heart_1``, ``open_floor``, ...)."""
+    folder = importlib.resources.files(SHIPPED_PACKAGE)
+    return sorted(f.name[:-len(".yaml")] for f in folder.iterdir() if f.name.endswith(".yaml"))
+
+
+def scenario_path(name_or_path: str | Path) -> Path:
+    """A scenario file: the path itself when it exists, else the shipped scenario of that name
+    (``heart_1`` or ``heart_1.yaml``). Raises ConfigError naming what was asked for."""
+    path = Path(name_or_path)
+    if path.exists() or path.parent != Path("."):
+        return path
+    shipped = importlib.resources.files(SHIPPED_PACKAGE) / (path.stem + ".yaml")
+    if path.suffix in ("", ".yaml") and shipped.is_file():
+        return Path(str(shipped))
+    raise ConfigError("<file>", "no such file, and no shipped scenario of that name (shipped: "
+                      f"{', '.join(shipped_scenarios())})", str(name_or_path))
 
 
 def load_scenario(filename: str | Path | None = None, *, scenario_name: str | None = None,

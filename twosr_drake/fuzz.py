@@ -1,0 +1,263 @@
+"""Mutated scenarios run through the ``twosr`` CLI in a bounded subprocess, and their verdicts.
+
+Shared by the fuzz test (``tests/test_fuzz.py``, hypothesis) and the fuzz campaign
+(``benchmarks/fuzz_campaign.py``, a seeded ``random.Random``): both draw mutations through a
+``Chooser``, so the same operators run in both.
+
+A mutation starts from a shipped scenario's YAML and applies one to three operators: a value
+replaced by a hostile one (huge, tiny, negative, NaN, 10^400, wrong type), a parameter set to
+a hostile value, a key removed or invented, obstacles multiplied (up to 5000) or the geometry
+scaled by up to 1e6, or the text itself attacked (deep nesting, an alias bomb, a 100,000-digit
+number, a truncated or binary file). A run's verdict is one of:
+
+- ``completed``: exit 0, 3 or 4 (goal reached, planning failed, time budget ran out);
+- ``bad input``: exit 2 with a last stderr line ``twosr: error: FILE: FIELD: REASON``;
+- ``traceback``, ``unclear error`` (another exit status or message), ``hang`` (over the
+  time limit), ``memory`` (killed or a MemoryError under the address-space limit).
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import re
+import resource
+import signal
+import subprocess
+import sys
+import time
+import typing
+from pathlib import Path
+from typing import Any, Protocol, Sequence
+
+import yaml
+
+EXIT_STATUSES_COMPLETED = (0, 3, 4)
+ERROR_LINE = re.compile(r"^twosr: error: \S.*: \S.*: \S.*$")
+"""The last stderr line of a bad-input exit: ``twosr: error: FILE: FIELD: REASON``."""
+
+HOSTILE_VALUES: tuple = (
+    0, -1, 1, 0.5, 2, 1e-9, -1e-9, 1e-300, 1e9, -1e9, 1e308, -1e308, 10**400, -(10**400),
+    int("9" * 60), 2**64, -(2**63), 10**6, float("nan"), float("inf"), float("-inf"),
+    "abc", "", True, None, [], {}, [1, 2, 3], [[1e6, 1e6], [-1e6, 1e6], [0, -1e6]],
+    [0.0] * 5, [1e6, -1e6, 0.0, 0.0, 0.0],
+)
+"""Values a mutation puts in place of a field's."""
+
+TEXT_ATTACKS = ("deep_nesting", "alias_bomb", "huge_number", "truncate", "binary", "huge_name",
+                "recursive_alias", "tabs")
+
+
+class Chooser(Protocol):
+    """Where a mutation's choices come from (hypothesis ``draw`` or a seeded Random)."""
+
+    def choice(self, options: Sequence) -> Any: ...
+
+    def integer(self, low: int, high: int) -> int: ...
+
+
+class RandomChooser:
+    def __init__(self, rng):
+        self._rng = rng
+
+    def choice(self, options):
+        return options[self._rng.randrange(len(options))]
+
+    def integer(self, low, high):
+        return self._rng.randint(low, high)
+
+
+def _param_paths() -> list[list[str]]:
+    """Every leaf field of Params, as a path under ``params``."""
+    from twosr_drake.params import Params
+
+    paths = []
+
+    def walk(cls, prefix):
+        hints = typing.get_type_hints(cls)
+        for f in dc.fields(cls):
+            if dc.is_dataclass(hints[f.name]):
+                walk(hints[f.name], prefix + [f.name])
+            else:
+                paths.append(prefix + [f.name])
+
+    walk(Params, ["params"])
+    return paths
+
+
+SCENARIO_PATHS = [["duration_s"], ["random_seed"], ["name"], ["initial_temperatures_degC"],
+                  ["goal", "configuration"], ["goal", "grasp"], ["initial_configuration"],
+                  ["workspace", "x_max"], ["workspace", "y_min"], ["schedule"],
+                  ["simulator_config", "max_step_size"], ["simulator_config", "accuracy"],
+                  ["simulator_config", "target_realtime_rate"],
+                  ["simulator_config", "integration_scheme"], ["simulator_config", "start_time"],
+                  ["manipulandum", "pose"], ["obstacles"], ["transport"]]
+
+
+def _leaf_paths(node, prefix=()) -> list[tuple]:
+    if isinstance(node, dict):
+        return [p for k, v in node.items() for p in _leaf_paths(v, prefix + (k,))] or [prefix]
+    if isinstance(node, list):
+        return [p for i, v in enumerate(node) for p in _leaf_paths(v, prefix + (i,))] or [prefix]
+    return [prefix]
+
+
+def _set(raw, path, value) -> None:
+    node = raw
+    for key in path[:-1]:
+        if isinstance(node, dict):
+            node = node.setdefault(key, {})
+            if not isinstance(node, (dict, list)):
+                return
+        elif isinstance(node, list) and isinstance(key, int) and key < len(node):
+            node = node[key]
+        else:
+            return
+    if isinstance(node, dict) or (isinstance(node, list) and path[-1] < len(node)):
+        node[path[-1]] = value
+
+
+def _delete(raw, path) -> None:
+    node = raw
+    for key in path[:-1]:
+        node = node[key]
+    del node[path[-1]]
+
+
+def _scale(node, factor):
+    if isinstance(node, list):
+        return [_scale(v, factor) for v in node]
+    if isinstance(node, dict):
+        return {k: _scale(v, factor) for k, v in node.items()}
+    if isinstance(node, float) or (isinstance(node, int) and not isinstance(node, bool)):
+        return node * factor
+    return node
+
+
+def _attack_text(text: str, attack: str, c: Chooser) -> str | bytes:
+    if attack == "deep_nesting":
+        depth = c.choice([30, 1000, 100_000])
+        return text + "\nextra: " + "[" * depth + "]" * depth + "\n"
+    if attack == "alias_bomb":
+        lines = ["a0: &a0 [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]"]
+        for i in range(1, c.integer(3, 9)):
+            lines.append(f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]")
+        return "\n".join(lines) + f"\nobstacles: [*a{len(lines) - 1}]\n" + text
+    if attack == "huge_number":
+        return text + "\nduration_s: " + "7" * c.choice([400, 5000, 100_000]) + "\n"
+    if attack == "truncate":
+        return text[: c.integer(0, len(text))]
+    if attack == "binary":
+        return text.encode() + bytes(range(256))
+    if attack == "huge_name":
+        return text + "\nname: " + "n" * c.choice([10_000, 5_000_000]) + "\n"
+    if attack == "recursive_alias":
+        return text + "\nschedule: &s [*s]\n"
+    return text.replace("  ", "\t")
+
+
+def mutate(text: str, c: Chooser) -> tuple[str | bytes, list[str]]:
+    """One mutation of a scenario's YAML text; returns the new text and what was done."""
+    raw = yaml.safe_load(text)
+    done: list[str] = []
+    for _ in range(c.integer(1, 3)):
+        op = c.choice(["leaf", "leaf", "param", "param", "field", "delete", "unknown",
+                       "obstacles", "scale", "text"])
+        if op == "text":
+            attack = c.choice(TEXT_ATTACKS)
+            done.append(f"text:{attack}")
+            return _attack_text(yaml.safe_dump(raw, sort_keys=False), attack, c), done
+        if op == "leaf":
+            path = c.choice(_leaf_paths(raw))
+            if path:
+                value = c.choice(HOSTILE_VALUES)
+                _set(raw, path, value)
+                done.append(f"{'.'.join(map(str, path))}={_short(value)}")
+        elif op in ("param", "field"):
+            path = c.choice(_param_paths() if op == "param" else SCENARIO_PATHS)
+            value = c.choice(HOSTILE_VALUES)
+            _set(raw, path, value)
+            done.append(f"{'.'.join(path)}={_short(value)}")
+        elif op == "delete":
+            path = c.choice(_leaf_paths(raw))
+            if path:
+                _delete(raw, path)
+                done.append(f"del {'.'.join(map(str, path))}")
+        elif op == "unknown":
+            raw[c.choice(["speed", "obstacle", "Goal", "params_"])] = 1
+            done.append("unknown key")
+        elif op == "obstacles":
+            copies = c.choice([2, 20, 500, 5000])
+            raw["obstacles"] = list(raw.get("obstacles") or [{"vertices": [[0.3, 0.3], [0.4, 0.3], [0.4, 0.4]]}]) * copies
+            done.append(f"obstacles x{copies}")
+        elif op == "scale":
+            factor = c.choice([1e6, -1.0, 1e-6, 1e3, 2.0])
+            for key in ("workspace", "obstacles", "initial_configuration", "goal"):
+                if key in raw:
+                    raw[key] = _scale(raw[key], factor)
+            done.append(f"geometry x{factor:g}")
+    return yaml.safe_dump(raw, sort_keys=False, width=1 << 20), done
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) < 30 else text[:27] + "..."
+
+
+@dc.dataclass
+class Verdict:
+    kind: str           # completed, bad input, traceback, unclear error, hang, memory
+    status: int | None  # exit status (None when killed)
+    wall_s: float
+    last_line: str
+
+
+def run_cli(argv: list[str], *, timeout_s: float, memory_bytes: int, cwd: Path) -> Verdict:
+    """Run ``python -m twosr_drake ARGV`` under an address-space limit and a wall-time limit."""
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (memory_bytes, memory_bytes))
+
+    clock = time.perf_counter()
+    try:
+        done = subprocess.run([sys.executable, "-m", "twosr_drake", *argv], cwd=cwd,
+                              capture_output=True, text=True, errors="replace",
+                              timeout=timeout_s, preexec_fn=limit)
+    except subprocess.TimeoutExpired:
+        return Verdict("hang", None, time.perf_counter() - clock, f"over {timeout_s:.0f} s")
+    wall = time.perf_counter() - clock
+    lines = [line for line in done.stderr.strip().splitlines() if line.strip()]
+    last = lines[-1] if lines else ""
+    if done.returncode < 0 and done.returncode in (-signal.SIGKILL, -signal.SIGSEGV, -signal.SIGABRT):
+        kind = "memory" if "MemoryError" in done.stderr or "bad_alloc" in done.stderr else "traceback"
+        return Verdict(kind, done.returncode, wall, last)
+    if "MemoryError" in done.stderr or "std::bad_alloc" in done.stderr:
+        return Verdict("memory", done.returncode, wall, last)
+    if "Traceback (most recent call last)" in done.stderr:
+        return Verdict("traceback", done.returncode, wall, last)
+    if done.returncode in EXIT_STATUSES_COMPLETED:
+        return Verdict("completed", done.returncode, wall, last)
+    if done.returncode == 2 and ERROR_LINE.match(last):
+        return Verdict("bad input", 2, wall, last)
+    return Verdict("unclear error", done.returncode, wall, last)
+
+
+COMMANDS: tuple = (("plan",), ("simulate", "--duration", "2"), ("simulate", "--duration", "-1"),
+                   ("simulate", "--controller", "schedule", "--duration", "2"))
+"""Command lines a mutated scenario runs through. The simulated time is kept short: the
+scenario's own budget (up to MAX_DURATION_S, about a minute of wall time) is validated but
+not simulated, so a slow run means a hang, not a long budget."""
+
+
+def write_case(folder: Path, text: str | bytes) -> Path:
+    path = folder / "mutated.yaml"
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    else:
+        path.write_text(text)
+    return path
+
+
+def shipped_texts() -> dict[str, str]:
+    from twosr_drake.scenario import scenario_path, shipped_scenarios
+
+    return {name: scenario_path(name).read_text() for name in shipped_scenarios()}
+
