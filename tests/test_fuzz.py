@@ -22,10 +22,10 @@ from hypothesis import strategies as st
 from twosr_drake.fuzz import COMMANDS, mutate, run_cli, shipped_texts, write_case
 
 FUZZ_EXAMPLES = int(os.environ.get("TWOSR_FUZZ_EXAMPLES", "12"))
-TIMEOUT_S = 60.0
-"""Wall-time limit of one case. A case takes 2-6 s on an idle machine; the limit leaves room
-for a loaded CI machine and still catches a hang (the issue's hangs ran past 40 s and never
-ended)."""
+TIMEOUT_S = 40.0
+"""CPU-time limit of one case (twosr_drake.fuzz.run_cli; wall-time backstop 10x). A case takes
+2-6 s on an idle machine; the issue's hangs ran past 40 s and never ended. CPU time, not wall
+time, so a loaded CI machine does not make a slow case a hang."""
 MEMORY_BYTES = 3 << 30
 """Address-space limit of one case: a heart scenario's plan and short run peak at ~250 MB
 resident under a 2 GB address space; the issue's runaway cases grew to 24 GB."""

@@ -13,7 +13,11 @@ number, a truncated or binary file). A run's verdict is one of:
 - ``completed``: exit 0, 3 or 4 (goal reached, planning failed, time budget ran out);
 - ``bad input``: exit 2 with a last stderr line ``twosr: error: FILE: FIELD: REASON``;
 - ``traceback``, ``unclear error`` (another exit status or message), ``hang`` (over the
-  time limit), ``memory`` (killed or a MemoryError under the address-space limit).
+  CPU-time limit, or the wall-time backstop), ``memory`` (a MemoryError or an allocation
+  failure under the address-space limit).
+
+A hang is judged on CPU time (``RLIMIT_CPU``), not wall time, so a loaded machine does not
+turn a slow run into a hang; the wall-time limit is a backstop for a run that sleeps.
 """
 
 from __future__ import annotations
@@ -209,35 +213,103 @@ class Verdict:
     status: int | None  # exit status (None when killed)
     wall_s: float
     last_line: str
+    cpu_s: float = float("nan")
+
+
+WALL_BACKSTOP_FACTOR = 10.0
+"""The wall-time backstop is this many times the CPU-time limit."""
+
+
+def _limit(memory_bytes: int, cpu_s: float) -> None:
+    resource.setrlimit(resource.RLIMIT_AS, (memory_bytes, memory_bytes))
+    seconds = max(1, int(cpu_s))
+    resource.setrlimit(resource.RLIMIT_CPU, (seconds, seconds + 5))
 
 
 def run_cli(argv: list[str], *, timeout_s: float, memory_bytes: int, cwd: Path) -> Verdict:
-    """Run ``python -m twosr_drake ARGV`` under an address-space limit and a wall-time limit."""
+    """Run ``python -m twosr_drake ARGV`` under an address-space limit and ``timeout_s`` of
+    CPU time (wall-time backstop WALL_BACKSTOP_FACTOR times that)."""
     def limit():
-        resource.setrlimit(resource.RLIMIT_AS, (memory_bytes, memory_bytes))
+        _limit(memory_bytes, timeout_s)
 
     clock = time.perf_counter()
     try:
         done = subprocess.run([sys.executable, "-m", "twosr_drake", *argv], cwd=cwd,
                               capture_output=True, text=True, errors="replace",
-                              timeout=timeout_s, preexec_fn=limit)
+                              timeout=WALL_BACKSTOP_FACTOR * timeout_s, preexec_fn=limit)
     except subprocess.TimeoutExpired:
-        return Verdict("hang", None, time.perf_counter() - clock, f"over {timeout_s:.0f} s")
-    wall = time.perf_counter() - clock
-    lines = [line for line in done.stderr.strip().splitlines() if line.strip()]
+        return Verdict("hang", None, time.perf_counter() - clock,
+                       f"over {WALL_BACKSTOP_FACTOR * timeout_s:.0f} s of wall time")
+    return _verdict(done.returncode, done.stderr, time.perf_counter() - clock)
+
+
+def run_forked(argv: list[str], *, timeout_s: float, memory_bytes: int, cwd: Path) -> Verdict:
+    """``twosr_drake.cli.main(ARGV)`` in a forked child of this process, under the same limits.
+
+    The same run as ``run_cli`` without paying for Python's and Drake's start-up each time (a
+    campaign's parent imports them once): the child starts from the parent's imported modules,
+    its uncaught exceptions print their traceback to its stderr as the CLI's would.
+    """
+    import os
+    import tempfile
+    import traceback
+
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+        clock = time.perf_counter()
+        pid = os.fork()
+        if pid == 0:  # the child: never returns
+            status = 1
+            try:
+                os.chdir(cwd)
+                os.dup2(out.fileno(), 1)
+                os.dup2(err.fileno(), 2)
+                _limit(memory_bytes, timeout_s)
+                from twosr_drake.cli import main
+
+                status = main(argv)
+            except SystemExit as e:  # argparse's usage errors
+                status = e.code if isinstance(e.code, int) else 2
+            except BaseException:
+                traceback.print_exc()
+            finally:
+                sys.stdout.flush()
+                sys.stderr.flush()
+                os._exit(status)
+        while True:
+            done, wait_status, usage = os.wait4(pid, os.WNOHANG)
+            if done:
+                break
+            if time.perf_counter() - clock > WALL_BACKSTOP_FACTOR * timeout_s:
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+                return Verdict("hang", None, time.perf_counter() - clock,
+                               f"over {WALL_BACKSTOP_FACTOR * timeout_s:.0f} s of wall time")
+            time.sleep(0.02)
+        wall = time.perf_counter() - clock
+        err.seek(0)
+        stderr = err.read().decode(errors="replace")
+    verdict = _verdict(os.waitstatus_to_exitcode(wait_status), stderr, wall)
+    verdict.cpu_s = usage.ru_utime + usage.ru_stime
+    return verdict
+
+
+def _verdict(returncode: int, stderr: str, wall: float) -> Verdict:
+    lines = [line for line in stderr.strip().splitlines() if line.strip()]
     last = lines[-1] if lines else ""
-    if done.returncode < 0 and done.returncode in (-signal.SIGKILL, -signal.SIGSEGV, -signal.SIGABRT):
-        kind = "memory" if "MemoryError" in done.stderr or "bad_alloc" in done.stderr else "traceback"
-        return Verdict(kind, done.returncode, wall, last)
-    if "MemoryError" in done.stderr or "std::bad_alloc" in done.stderr:
-        return Verdict("memory", done.returncode, wall, last)
-    if "Traceback (most recent call last)" in done.stderr:
-        return Verdict("traceback", done.returncode, wall, last)
-    if done.returncode in EXIT_STATUSES_COMPLETED:
-        return Verdict("completed", done.returncode, wall, last)
-    if done.returncode == 2 and ERROR_LINE.match(last):
+    if returncode == -signal.SIGXCPU:
+        return Verdict("hang", returncode, wall, "CPU-time limit reached")
+    if returncode < 0 and returncode in (-signal.SIGKILL, -signal.SIGSEGV, -signal.SIGABRT):
+        kind = "memory" if "MemoryError" in stderr or "bad_alloc" in stderr else "traceback"
+        return Verdict(kind, returncode, wall, last)
+    if "MemoryError" in stderr or "std::bad_alloc" in stderr:
+        return Verdict("memory", returncode, wall, last)
+    if "Traceback (most recent call last)" in stderr:
+        return Verdict("traceback", returncode, wall, last)
+    if returncode in EXIT_STATUSES_COMPLETED:
+        return Verdict("completed", returncode, wall, last)
+    if returncode == 2 and ERROR_LINE.match(last):
         return Verdict("bad input", 2, wall, last)
-    return Verdict("unclear error", done.returncode, wall, last)
+    return Verdict("unclear error", returncode, wall, last)
 
 
 COMMANDS: tuple = (("plan",), ("simulate", "--duration", "2"), ("simulate", "--duration", "-1"),
