@@ -413,9 +413,17 @@ SHIPPED_PACKAGE = "twosr_drake.scenarios"
 """The package that ships the scenarios (the repository's ``scenarios/`` folder)."""
 
 
+def _shipped_folder():
+    try:
+        return importlib.resources.files(SHIPPED_PACKAGE)
+    except ModuleNotFoundError:
+        # An editable install made before the scenarios became package data: the checkout's.
+        return Path(__file__).resolve().parents[1] / "scenarios"
+
+
 def shipped_scenarios() -> list[str]:
     """Names of the scenarios shipped with the package (``heart_1``, ``open_floor``, ...)."""
-    folder = importlib.resources.files(SHIPPED_PACKAGE)
+    folder = _shipped_folder()
     return sorted(f.name[:-len(".yaml")] for f in folder.iterdir() if f.name.endswith(".yaml"))
 
 
@@ -425,7 +433,7 @@ def scenario_path(name_or_path: str | Path) -> Path:
     path = Path(name_or_path)
     if path.exists() or path.parent != Path("."):
         return path
-    shipped = importlib.resources.files(SHIPPED_PACKAGE) / (path.stem + ".yaml")
+    shipped = _shipped_folder() / (path.stem + ".yaml")
     if path.suffix in ("", ".yaml") and shipped.is_file():
         return Path(str(shipped))
     raise ConfigError("<file>", "no such file, and no shipped scenario of that name (shipped: "
