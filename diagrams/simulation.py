@@ -97,15 +97,21 @@ def default_duration_s(scenario: Scenario, controller: str = "closed_loop", plan
     """Simulated time budget of a run.
 
     The schedule's length for a replay; else the scenario's duration_s; else, for a closed
-    loop following a VMMP plan, the plan's expected duration times planning.duration_margin
-    (one reshape alone takes longer than DEFAULT_DURATION_S); else DEFAULT_DURATION_S.
+    loop following a VMMP plan, the plan's expected duration (for a grasp task plus
+    ``task.grasp_and_transport_duration_s``) times planning.duration_margin (one reshape
+    alone takes longer than DEFAULT_DURATION_S); else DEFAULT_DURATION_S.
     """
     if controller == "schedule":
         return scenario.schedule_duration_s()
     if scenario.duration_s is not None:
         return scenario.duration_s
     if plan is not None:
-        return plan.expected_duration_s * scenario.params.planning.duration_margin
+        expected = plan.expected_duration_s
+        if scenario.goal.grasp:
+            from twosr_drake.task import grasp_and_transport_duration_s
+
+            expected += grasp_and_transport_duration_s(scenario)
+        return expected * scenario.params.planning.duration_margin
     return DEFAULT_DURATION_S
 
 

@@ -142,3 +142,18 @@ class TaskSupervisorLogic:
         # Transport and done: the motion controller holds the grasp shape where the robot is
         # (the transport controller drives the wheels).
         return np.r_[q[:3], self.plan.curvatures]
+
+
+def grasp_and_transport_duration_s(scenario, plan: GraspPlan | None = None) -> float:
+    """Expected time of the task after the traverse (s): the reshape to the grasp shape from
+    cold segments (the planner's ThermalClock: melt, bend, solidify per the shape strategy),
+    the rigid moves approach -> pre-grasp -> final contact at the MPC's limits, and the
+    transport path at its speed."""
+    from twosr_drake.planning.modegraph import ThermalClock, path_duration_s
+
+    params = scenario.params
+    plan = plan if plan is not None else grasp_plan(scenario)
+    clock = ThermalClock(params, [params.thermal.ambient_degC] * 2)
+    reshape_s, _ = clock.reshape((0.0, 0.0), tuple(plan.curvatures), clock.start)
+    moves_s = path_duration_s([plan.approach[:3], plan.pregrasp[:3], plan.final_contact[:3]], params)
+    return reshape_s + moves_s + reference_path(scenario).length_m / scenario.transport.speed_m_s

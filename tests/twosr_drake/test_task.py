@@ -64,3 +64,24 @@ def test_final_contact_ends_at_the_final_contact_pose_without_a_force_signal():
     assert state.phase == TaskPhase.FINAL_CONTACT
     state, _ = step(logic, state, 1.1, PLAN.final_contact + [0.5 * tol, 0, 0, 0, 0], force=None)
     assert state.phase == TaskPhase.TRANSPORT
+
+
+def test_grasp_and_transport_duration_covers_reshape_moves_and_path():
+    """Against its parts computed independently: transport at least path length / speed, the
+    reshape at least both segments' melt from ambient (they must both bend by > dkappa_min)."""
+    from pathlib import Path
+
+    from twosr_drake import thermal
+    from twosr_drake.scenario import load_scenario
+    from twosr_drake.task import grasp_and_transport_duration_s, grasp_plan
+
+    scenario = load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / "grasp_heart.yaml")
+    plan = grasp_plan(scenario)
+    p = np.asarray(scenario.transport.control_points)
+    chord = np.hypot(*(p[3] - p[0]))
+    melt = min(thermal.transition_duration_s(j, scenario.params.thermal.ambient_degC, True,
+                                             scenario.params) for j in (1, 2))
+    assert np.all(np.abs(plan.curvatures) > scenario.params.control.dkappa_min_per_m)
+    total = grasp_and_transport_duration_s(scenario, plan)
+    assert total > chord / scenario.transport.speed_m_s + melt
+    assert total < 1200.0
