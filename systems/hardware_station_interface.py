@@ -91,8 +91,12 @@ class LUHardwareInterface(LeafSystem):
         self.DeclareStateOutputPort("sensor_temperature", self._temperature_index)
         self.DeclareStateOutputPort("fault", self._fault_index)
         self.DeclareInitializationUnrestrictedUpdateEvent(weak_callback(self._start_watchdogs))
+        # Just after the controllers' updates of the same period (they run at offset 0), so the
+        # command sent is the one computed from this period's data, not the previous one's:
+        # at offset 0 the robot received commands two periods old.
         self.DeclarePeriodicUnrestrictedUpdateEvent(
-            params.hardware.control_period_s, 0.0, weak_callback(self._step))
+            params.hardware.control_period_s, params.hardware.update_offset_s,
+            weak_callback(self._step))
 
     def GetFault(self, context) -> HardwareFault:
         return HardwareFault(int(context.get_discrete_state(self._fault_index).GetAtIndex(0)))

@@ -754,6 +754,10 @@ class HardwareParams:
             matches the simulated control loop and lets the firmware watchdog trip within
             watchdog_timeout_s + one period <= 0.3 s; a legacy frame is ~40 bytes, far below
             what 115200 baud carries).
+        update_offset_s: the interface's periodic update runs this long after the
+            controllers' (offset 0 of the same period), so it sends the command they computed
+            from the measurement of the period before: one period of latency instead of two
+            (a real-time reshape overshot its target by 1-1.6 1/m with two).
         watchdog_timeout_s: checked framing only: the firmware stops the wheels and switches
             the heaters off when no valid command frame arrived for this long (two periods,
             so one lost frame is tolerated); sent in every frame, in ms.
@@ -787,6 +791,7 @@ class HardwareParams:
     framing: str = "legacy"
     agent_id: int = 1
     control_period_s: float = 0.1
+    update_offset_s: float = 0.001
     watchdog_timeout_s: float = 0.2
     link_timeout_s: float = 1.0
     mocap_timeout_s: float = 0.5
@@ -821,6 +826,8 @@ class HardwareParams:
         # A cubic spline needs 4 points.
         "mocap_min_bridge_markers": Bound(4, MAX_SAMPLE_COUNT),
         "watchdog_timeout_s": DURATION,
+        # Within the control period (validate checks the upper end against it).
+        "update_offset_s": positive(1.0),
         # A multiple of the robot's top speed; beyond 100x any jump passes.
         "mocap_speed_margin": positive(100.0),
         "mocap_jump_tolerance_m": non_negative(MAX_ROBOT_DIMENSION_M),
@@ -843,6 +850,8 @@ class HardwareParams:
         for name in ("link_timeout_s", "mocap_timeout_s", "watchdog_timeout_s"):
             if not getattr(self, name) > self.control_period_s:
                 raise ConfigError(f"{where}.{name}", "must be longer than control_period_s")
+        if not self.update_offset_s < self.control_period_s:
+            raise ConfigError(f"{where}.update_offset_s", "must be shorter than control_period_s")
         if not self.write_timeout_s < self.control_period_s:
             raise ConfigError(f"{where}.write_timeout_s", "must be shorter than control_period_s")
         if not 0 < self.watchdog_timeout_ms <= 65535:
