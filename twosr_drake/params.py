@@ -757,7 +757,8 @@ class HardwareParams:
         update_offset_s: the interface's periodic update runs this long after the
             controllers' (offset 0 of the same period), so it sends the command they computed
             from the measurement of the period before: one period of latency instead of two
-            (a real-time reshape overshot its target by 1-1.6 1/m with two).
+            (a real-time reshape overshot its target by 1-1.6 1/m with two, still ~1.3 1/m
+            with one).
         watchdog_timeout_s: checked framing only: the firmware stops the wheels and switches
             the heaters off when no valid command frame arrived for this long (two periods,
             so one lost frame is tolerated); sent in every frame, in ms.

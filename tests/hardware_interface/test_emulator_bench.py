@@ -261,11 +261,11 @@ def test_unplugging_the_serial_link_latches_a_fault_and_keeps_the_log(processes,
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=False, reason=(
-    "known defect: the hardware loop has two control periods of latency (the MPC's update at t "
-    "reads the interface's q measured at t - 0.1 s and the interface sends that command at "
-    "t + 0.1 s), which the continuous simulated plant does not have; at the ~7-15 1/m/s "
-    "curvature rates of the last shaping commands the emulated robot ends 0.3-1.6 1/m past "
-    "the target. The run itself reaches goal_reached and rigid again."))
+    "known defect: the hardware loop acts on a measurement one control period old (the MPC's "
+    "update at t reads the interface's q of t - 0.1 s + update_offset_s; the simulated plant "
+    "gives it q(t)); the last shaping commands move the curvature ~1.5 1/m per period, so the "
+    "emulated robot ends ~1.3 1/m past the target. The run reaches goal_reached and rigid "
+    "again. Fix: measure just before the controllers' update and send just after it."))
 def test_twosr_run_drives_a_reshape_target_to_the_goal_in_real_time(processes, tmp_path):
     # Melting from 56 degC takes ~10 s, solidifying back to 53 degC ~50 s: about a minute of
     # wall clock. The emulator starts warm from the scenario's initial temperatures.
