@@ -53,7 +53,7 @@ def main() -> None:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=200)
-    parser.add_argument("--speedup-runs", type=int, default=16)
+    parser.add_argument("--speedup-runs", type=int, default=16, help="0 skips the speed-up")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--generator", default="real_field")
     parser.add_argument("--duration", type=float, default=300.0, help="simulated time budget per run (s)")
@@ -87,6 +87,8 @@ def main() -> None:
         print(f"  wall {result.wall_time_s:.0f} s ({result.wall_time_s / len(rows):.1f} s per run), "
               f"load {_load()}", flush=True)
 
+    if args.speedup_runs == 0:
+        return
     path = args.out / "speedup.yaml"
     path.write_text(sweep_yaml(args.speedup_runs, args.generator, args.duration, args.first_seed))
     start = time.perf_counter()
