@@ -3,7 +3,10 @@
 A robot cannot follow a continuous shape change precisely, so the fitted sequence is reduced to
 a few key configurations that the Motion & Morphology controller reaches one after the other:
 
-1. curvature extrema (eq. 21): strict local peaks and valleys of kappa_j(n) with |kappa_j| > eta;
+1. curvature extrema (eq. 21): local peaks and valleys of kappa_j(n) with |kappa_j| > eta whose
+   topographic prominence exceeds the supervisor's dkappa_min (a minor extremum, one the
+   curvature leaves by less than that on its lower side, is a shape change the supervisor
+   would not make);
 2. flat regions (eq. 22): runs of at least key_flat_min_samples samples over which
    |dkappa_j/dn| < epsilon at every sample (so their mean is below epsilon too); both ends of a
    run are kept, where the constant shape must be reached and where it is left;
@@ -11,7 +14,8 @@ a few key configurations that the Motion & Morphology controller reaches one aft
 4. the final configuration;
 
 then a proximity filter (eq. 23) walks the candidates in path order and drops one closer than
-d_min to the last kept configuration. Eq. 23 compares positions; the distance here is the
+d_min to the last kept configuration, and one that is no shape change (every curvature within
+dkappa_min of the last kept one's) unless it is a spatial extremum or the final configuration. Eq. 23 compares positions; the distance here is the
 largest displacement of the three control points, which equals the position distance for a pure
 translation but also counts rotations and shape changes, so a bend in place is not filtered out.
 The final configuration is always kept (it replaces the last kept one when they are too close).
@@ -23,6 +27,7 @@ from __future__ import annotations
 import dataclasses as dc
 
 import numpy as np
+from scipy.signal import find_peaks
 
 from twosr_drake.geometry import control_points, wrap_angle
 from twosr_drake.params import Params, RobotParams
@@ -45,22 +50,20 @@ class KeyConfigResult:
     reasons: list[str]
 
 
-def curvature_extrema(kappa, eta: float) -> list[int]:
-    """Strict local peaks and valleys of a sampled curvature profile with |kappa| > eta (eq. 21).
+def curvature_extrema(kappa, eta: float, prominence: float = 0.0) -> list[int]:
+    """Local peaks and valleys of a sampled curvature profile with |kappa| > eta (eq. 21).
 
     A run of equal values counts as one sample at its middle, so a flat-topped peak is found
     once; the profile's two ends are not extrema (no sign change of dkappa/dn is seen there).
+    With ``prominence`` > 0 only extrema at least that prominent count
+    (scipy.signal.find_peaks on kappa and on -kappa).
     """
     kappa = np.asarray(kappa, dtype=float)
     if len(kappa) < 3:
         return []
-    change = np.flatnonzero(np.diff(kappa) != 0.0) + 1
-    starts = np.concatenate([[0], change])
-    ends = np.concatenate([change, [len(kappa)]])  # runs of equal values: [start, end)
-    values = kappa[starts]
-    slope = np.sign(np.diff(values))
-    turn = np.flatnonzero(slope[:-1] != slope[1:]) + 1  # runs where dkappa/dn changes sign
-    return [int((starts[r] + ends[r] - 1) // 2) for r in turn if abs(values[r]) > eta]
+    found = [n for sign in (1.0, -1.0)
+             for n in find_peaks(sign * kappa, prominence=prominence if prominence > 0 else None)[0]]
+    return sorted(int(n) for n in found if abs(kappa[n]) > eta)
 
 
 def flat_regions(kappa, epsilon: float, min_samples: int) -> list[tuple[int, int]]:
@@ -90,7 +93,8 @@ def key_configurations(configurations, *, params: Params, start_configuration) -
 
     Args:
         configurations: (n, 5) fitted configurations [x, y, theta, k1, k2] in path order.
-        params: eta, epsilon, flat-region length and d_min from params.planning.
+        params: eta, epsilon, flat-region length and d_min from params.planning; the
+            supervisor's dkappa_min from params.control.
         start_configuration: the robot's start pose [x, y, theta, ...]; its curvatures are
             replaced by the default straight shape.
 
@@ -110,7 +114,8 @@ def key_configurations(configurations, *, params: Params, start_configuration) -
         why.setdefault(int(index), set()).add(reason)
 
     for j in (3, 4):
-        for n in curvature_extrema(q[:, j], plan.key_curvature_eta_per_m):
+        for n in curvature_extrema(q[:, j], plan.key_curvature_eta_per_m,
+                                   params.control.dkappa_min_per_m):
             add(n, "curvature extremum")
         for first, last in flat_regions(q[:, j], plan.key_flat_epsilon_per_m,
                                         plan.key_flat_min_samples):
@@ -130,7 +135,9 @@ def key_configurations(configurations, *, params: Params, start_configuration) -
             if kept and configuration_distance(last, q[n], robot) <= plan.key_min_distance_m:
                 why[n] |= why[kept.pop()]
             kept.append(n)
-        elif configuration_distance(last, q[n], robot) > plan.key_min_distance_m:
+        elif configuration_distance(last, q[n], robot) > plan.key_min_distance_m and (
+                "spatial extremum" in why[n]
+                or np.abs(q[n, 3:5] - last[3:5]).max() > params.control.dkappa_min_per_m):
             kept.append(n)
             last = q[n]
     reasons = ["start"] + ["+".join(sorted(why[n])) for n in kept]

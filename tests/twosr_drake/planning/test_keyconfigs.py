@@ -33,6 +33,14 @@ def test_curvature_extrema_beyond_eta():
     assert curvature_extrema(np.linspace(0, 10, 20), eta=1.0) == []  # monotone: none
 
 
+def test_minor_extrema_below_the_prominence_are_dropped():
+    # A peak of 15 at 10 with a ripple on its flank: down to 11 at 14, up to 13 at 17 (a
+    # peak of prominence 2), then a valley of -10 at 30 (prominence 25 as a valley).
+    kappa = piecewise([(0, 0), (10, 15), (14, 11), (17, 13), (30, -10), (40, 0)])
+    assert curvature_extrema(kappa, eta=5.0) == [10, 14, 17, 30]
+    assert curvature_extrema(kappa, eta=5.0, prominence=4.0) == [10, 30]
+
+
 def test_flat_regions_need_min_samples_and_small_slope():
     # plateau at 8 over 20..30 with wiggles below epsilon; a 3-sample plateau at 15 (too short);
     # a slow rise of 0.5 over 45..60 and a ramp of 0.3 per sample over 60..70 (both below
