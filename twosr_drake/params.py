@@ -265,10 +265,6 @@ class PlanningParams:
             the path (coordination.leave_graph). Less left heart_1 with a turn onto the goal
             it could not round (21-24 mm residuals at 0.01 and 0.5); more let a straight leg
             skip heart_3's bent passage (and on 20-box arenas cut past box corners).
-        pivot_min_turn_deg: a corner of the smoothed route that still turns by more than this
-            at one vertex becomes a pivot, where the rigid robot stops, turns in place about
-            its middle point and goes on, when the disc its straight body sweeps there is free
-            (smoothing.find_pivots); arcs turn by a few degrees per vertex.
         execution_clearance_m: every footprint of the execution stage's moves and reshapes
             (twosr_drake.planning.modegraph) keeps at least this distance from the un-inflated
             obstacles and walls (footprints with the wheels), for the controller's tracking error between waypoints; the
@@ -346,7 +342,6 @@ class PlanningParams:
     corner_radius_m: float = 0.1
     corner_simplify_tolerance_m: float = 0.003
     leave_search_robot_lengths: float = 1.0
-    pivot_min_turn_deg: float = 20.0
     execution_clearance_m: float = 0.005
     execution_reshape_swing: float = 0.4
     execution_clearance_cap_m: float = 0.05
@@ -404,7 +399,6 @@ class PlanningParams:
         "corner_radius_m": LENGTH,
         "corner_simplify_tolerance_m": Bound(MIN_TOLERANCE_M, MAX_ROBOT_DIMENSION_M),
         "leave_search_robot_lengths": positive(MAX_SEARCH_WIDTH),
-        "pivot_min_turn_deg": ANGLE_DEG,
         "execution_clearance_m": non_negative(MAX_ROBOT_DIMENSION_M),
         "execution_reshape_swing": FRACTION,
         "execution_clearance_cap_m": LENGTH,

@@ -121,67 +121,17 @@ def goal_body(q_goal, front: str, params: Params) -> tuple[np.ndarray, np.ndarra
 
 
 def place_on_route(route: np.ndarray, route_s: np.ndarray, rear_end_m: float,
-                   params: Params, pivots=()) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                   params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Rear samples every ``rear_sample_spacing_m`` up to rear_end_m, middle and front ahead.
 
     Returns (front, middle, rear), each (n, 2): eq. 17 on the route, the middle and front
     points at the geodesic distances of body_spacing ahead of the rear point.
-
-    Addition, pivots: ``pivots`` are route vertices (index into route) where the rigid robot
-    stops, rotates in place about its middle point and goes on (smoothing.find_pivots). While
-    the body spans a pivot it stays straight through it: with the middle point before the
-    pivot, the points beyond it lie on the straight extension of the side coming in; with the
-    middle past it, the points behind it lie on the extension of the side going out. With the
-    middle on the pivot, samples turn the body from one side's direction to the other's in
-    steps of at most waypoint_step_rad.
     """
     d_mid, d_front = body_spacing(params)
     n = max(1, int(np.ceil(rear_end_m / params.planning.rear_sample_spacing_m)))
     s_rear = np.linspace(0.0, rear_end_m, n + 1)
-    if not len(pivots):
-        return (point_at(route, route_s, s_rear + d_front),
-                point_at(route, route_s, s_rear + d_mid), point_at(route, route_s, s_rear))
-    info = []
-    for k in pivots:
-        u_in = _unit(route[k] - route[k - 1])
-        u_out = _unit(route[k + 1] - route[k])
-        info.append((float(route_s[k]), route[k], u_in, u_out))
-    # The rear sample that puts the middle point on a pivot replaces the regular samples
-    # within half a spacing of it, so no two samples are closer than that.
-    pivot_s = np.array([p[0] - d_mid for p in info if 0.0 < p[0] - d_mid < rear_end_m])
-    if len(pivot_s):
-        near = np.abs(s_rear[:, None] - pivot_s[None, :]).min(axis=1)
-        keep = (near >= params.planning.rear_sample_spacing_m / 2) | (s_rear == 0.0) | (s_rear == rear_end_m)
-        s_rear = np.unique(np.concatenate([s_rear[keep], pivot_s]))
-    out = {"front": [], "middle": [], "rear": []}
-    for s_r in s_rear:
-        s_m = s_r + d_mid
-        placed = {}
-        for name, ahead in (("front", d_front), ("middle", d_mid), ("rear", 0.0)):
-            s_point = s_r + ahead
-            point = point_at(route, route_s, [s_point])[0]
-            for s_p, corner, u_in, u_out in info:
-                if s_m <= s_p < s_point:
-                    point = corner + (s_point - s_p) * u_in
-                elif s_point < s_p < s_m:
-                    point = corner - (s_p - s_point) * u_out
-            placed[name] = point
-        for s_p, corner, u_in, u_out in info:
-            if abs(s_m - s_p) < 1e-12:
-                # Turn in place: from u_in to u_out about the middle point.
-                turn = float(np.arctan2(u_in[0] * u_out[1] - u_in[1] * u_out[0], u_in @ u_out))
-                steps = max(1, int(np.ceil(abs(turn) / params.planning.waypoint_step_rad)))
-                for t in np.arange(0, steps + 1) / steps:
-                    c, s_ = np.cos(t * turn), np.sin(t * turn)
-                    u = np.array([c * u_in[0] - s_ * u_in[1], s_ * u_in[0] + c * u_in[1]])
-                    for name, ahead in (("front", d_front), ("middle", d_mid), ("rear", 0.0)):
-                        out[name].append(corner + (ahead - d_mid) * u)
-                placed = None
-                break
-        if placed is not None:
-            for name in out:
-                out[name].append(placed[name])
-    return tuple(np.array(out[name]) for name in ("front", "middle", "rear"))
+    return (point_at(route, route_s, s_rear + d_front),
+            point_at(route, route_s, s_rear + d_mid), point_at(route, route_s, s_rear))
 
 
 def _dedupe(points: np.ndarray) -> np.ndarray:

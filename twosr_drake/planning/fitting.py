@@ -86,7 +86,7 @@ def heading_targets(middle_path, front: str, front_path=None, rear_path=None) ->
     head in front the tail lies behind and gamma is the tangent turned by pi. Samples where the
     path does not move take the tangent of the nearest moving sample; with front_path and
     rear_path given, a sample whose middle point stands still between its neighbours (a turn
-    in place, coordination.place_on_route's pivots) takes the direction from its rear to its
+    in place) takes the direction from its rear to its
     front point instead.
     """
     middle_path = np.asarray(middle_path, dtype=float)

@@ -1,22 +1,20 @@
-"""The VMMP pipeline: scenario in, key configurations out, every stage's output kept.
+"""The VMMP pipeline: scenario in, the controller's waypoints out, every stage's output kept.
 
     plan = plan_vmmp(load_scenario("scenarios/heart_1.yaml"))
+    plan.waypoints               # (w, 5), what VmmpTrajectorySource feeds the controller
+    plan.expected_duration_s     # the search's estimate of the execution time
     plan.key_configurations      # Q*, (k, 5), the straight start shape first
     plan.timings_s               # wall time per stage
 
 Stages (paper section 4): 1 Voronoi analysis, 2 traversable subgraph (Lemma 1), 3 control-point
 paths, 4 coordination, 5 smoothing and resampling, 6 configuration fitting, 7 key
-configurations; then the execution stage, not in the paper (twosr_drake.planning.execution),
-which plans the controller's waypoints on the fitted configurations with the fewest reshapes:
-
-    plan.waypoints               # (w, 5), what VmmpTrajectorySource feeds the controller
-
-When the fit of stage 6 misses its targets, stages 5 and 6 run once more with turns in
-place at the sharp open corners (smoothing.smooth_route with pivots; their time is added to
-those stages), and the better fit is kept.
+configurations; stages 3-7 are the guide of the execution stage, not in the paper
+(twosr_drake.planning.modegraph): a search over (pose, shape) nodes whose rigid moves and
+reshapes minimize the expected execution time. A guide stage that fails, or a fit beyond
+fit_residual_limit_m, is recorded in ``guide_errors`` and no longer ends the plan.
 
 The manipulandum counts as an obstacle. A stage that cannot produce its output raises
-PlanningError naming it.
+PlanningError naming it and where, with the outputs of the stages that ran.
 """
 
 from __future__ import annotations

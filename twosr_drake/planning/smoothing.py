@@ -43,7 +43,6 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from shapely.geometry import LineString
 
-from twosr_drake.geometry import robot_geometry
 from twosr_drake.params import Params
 from twosr_drake.planning.coordination import (CoordinatedPaths, body_spacing, place_on_route,
                                                point_at)
@@ -310,51 +309,12 @@ def round_corners(points: np.ndarray, space: FreeSpace, params: Params) -> tuple
     return _dedupe(np.vstack(out)), rounded, kept
 
 
-def find_pivots(route: np.ndarray, route_s: np.ndarray, lead_end: int, rear_end_m: float,
-                space: FreeSpace, params: Params) -> list[int]:
-    """Route vertices where the rigid robot turns in place (addition, see smooth_route).
-
-    A vertex of the route before the goal body (index < lead_end) is a pivot when the route
-    turns there by more than pivot_min_turn_deg (a corner that rounding left sharp: an arc's
-    own vertices turn by a few degrees), the middle point passes it while the rear point
-    rides (d_mid < s < rear_end_m), and the straight robot turning about its middle point
-    there keeps execution_clearance_m from the un-inflated obstacles and walls: the disc of
-    the body's radius about it is free. Pivots are at least a robot length apart, so the body
-    spans one at a time.
-    """
-    plan = params.planning
-    d_mid, d_front = body_spacing(params)
-    corners = robot_geometry(np.zeros(5), params.robot).footprint().exterior.coords
-    radius = float(np.max(np.linalg.norm(np.asarray(corners), axis=1)))
-    need = radius + plan.execution_clearance_m - plan.obstacle_inflation_m
-    limit = np.radians(plan.pivot_min_turn_deg)
-    pivots: list[int] = []
-    for k in range(1, min(lead_end, len(route) - 1)):
-        if not d_mid < route_s[k] < rear_end_m:
-            continue
-        a, b = route[k] - route[k - 1], route[k + 1] - route[k]
-        if abs(_angle(a, b)) <= limit:
-            continue
-        if pivots and route_s[k] - route_s[pivots[-1]] < d_front:
-            continue
-        if float(space.clearance(route[k][None])[0]) >= need:
-            pivots.append(k)
-    return pivots
-
-
-def smooth_route(coordinated: CoordinatedPaths, space: FreeSpace, params: Params,
-                 pivots: bool = False) -> SmoothedPaths:
+def smooth_route(coordinated: CoordinatedPaths, space: FreeSpace, params: Params) -> SmoothedPaths:
     """Stage 5 on the shared route (module notes): both phases, corner rounding, eq. 17 again.
 
     The phases treat the route up to its approach leg (``coordinated.approach_start``), corner
     rounding the route up to the goal body (``coordinated.body_start``); the goal body stays
     exact, so the last sample is still the goal's control points.
-
-    Addition, turns in place: with ``pivots`` the samples turn the straight robot in place at
-    the corners find_pivots accepts (coordination.place_on_route) instead of bending it
-    round them. The pipeline asks for them only when the fit of the bent body misses its
-    targets (plan_vmmp): a sharp corner left unrounded in open space, where the rigid
-    connectors and LUs cannot follow (random 100-box arenas: 24-38 mm residuals).
     """
     route = coordinated.route
     path, (merged, zigzags, reverted) = smooth_path(route[:coordinated.approach_start + 1],
@@ -367,8 +327,7 @@ def smooth_route(coordinated: CoordinatedPaths, space: FreeSpace, params: Params
     route = np.vstack([path, body[1:]])
     route_s = np.concatenate([lead_s, lead_s[-1] + body_s[1:]])
     rear_end = float(lead_s[-1])
-    turns = find_pivots(route, route_s, len(path) - 1, rear_end, space, params) if pivots else []
-    front, middle, rear = place_on_route(route, route_s, rear_end, params, turns)
+    front, middle, rear = place_on_route(route, route_s, rear_end, params)
     d_mid, d_front = coordinated.spacing_m
     stretches = []
     for ahead in (d_front, d_mid, 0.0):
