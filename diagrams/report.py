@@ -67,7 +67,6 @@ FILE_DESCRIPTIONS = {
     "paths": "VMMP: control-point paths before and after smoothing (Fig. 5)",
     "key_configurations": "VMMP: key configurations Q* (Fig. 6)",
     "waypoints": "VMMP: the waypoints the controller follows, reshapes in red",
-    "waypoints": "VMMP: the waypoints the controller follows, reshapes in red",
     "grasp": "full-body grasp like the paper's Fig. 8: pose, shape, temperatures, inputs",
     "transport": "object transport like Fig. 9: velocities, orientation, tracking error",
     "animation": "top-down animation with a time readout; open in a browser",

@@ -196,6 +196,8 @@ def test_each_run_writes_into_a_clean_folder(tmp_path, capsys):
     assert "voronoi.png" not in second["files"] and not (out / "voronoi.png").exists()
     present = {p.name for p in out.iterdir()} - {".twosr.lock"}
     assert present == set(second["files"]) | {"run.yaml"}
+    summary = (out / "summary.md").read_text()
+    assert all(f"]({name})" in summary for name in present), "summary.md lists every file"
     # A folder with someone else's files gets a fresh timestamped subfolder; theirs stay.
     (out / "notes.txt").write_text("mine")
     capsys.readouterr()

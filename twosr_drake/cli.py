@@ -115,7 +115,12 @@ def _simulate(args) -> int:
     log = run_simulation(diagram, scenario, end_s, progress=bar)
     if bar is not None:
         bar.finish(log.time[-1], TERMINATIONS.get(log.termination, log.termination))
-    files = write_report(log, diagram, scenario, args.out, plan_files=plan_files,
+    # scenario.yaml and the plan figures are written already, run.yaml is written last: the
+    # summary lists them all.
+    from twosr_drake.run_folder import MANIFEST_NAME
+
+    listed = [*args.folder.files, args.folder.path / MANIFEST_NAME]
+    files = write_report(log, diagram, scenario, args.out, plan_files=listed,
                          animation=args.animate, animation_speed=args.animate_speed)
     args.folder.files.extend(files)
     args.folder.outcome = log.termination
