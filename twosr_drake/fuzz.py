@@ -191,7 +191,11 @@ def mutate(text: str, c: Chooser) -> tuple[str | bytes, list[str]]:
             done.append("unknown key")
         elif op == "obstacles":
             copies = c.choice([2, 20, 500, 5000])
-            raw["obstacles"] = list(raw.get("obstacles") or [{"vertices": [[0.3, 0.3], [0.4, 0.3], [0.4, 0.4]]}]) * copies
+            obstacles = raw.get("obstacles")
+            # An earlier mutation may have made the list a scalar: multiply the default then.
+            if not isinstance(obstacles, list) or not obstacles:
+                obstacles = [{"vertices": [[0.3, 0.3], [0.4, 0.3], [0.4, 0.4]]}]
+            raw["obstacles"] = obstacles * copies
             done.append(f"obstacles x{copies}")
         elif op == "scale":
             factor = c.choice([1e6, -1.0, 1e-6, 1e3, 2.0])
