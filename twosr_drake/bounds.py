@@ -240,9 +240,10 @@ MAX_SEARCH_WIDTH = 1000
 """Counts that widen the planner's searches (anchors, shapes, push rounds): the cost grows
 with their product (defaults 24, 8, 10)."""
 
-MAX_PLANNER_BUDGET_S = 30.0
-"""Each of the planner's own time budgets (OMPL rigid moves, the mode-graph search; defaults
-0.05-10 s): a plan stays within about a minute whatever the scenario asks for."""
+MAX_PLANNER_ITERATIONS = 1_000_000
+"""Each of the planner's own work budgets, in RRTConnect iterations (a rigid move's queries,
+the mode-graph search; an iteration costs about a millisecond): a plan stays within about a
+quarter of an hour of CPU whatever the scenario asks for."""
 
 MAX_WEIGHT = 1e6
 """Cost weights and regularisers (MPC Q and R, fit weights): beyond ~1e6 the ratio to the

@@ -26,7 +26,7 @@ from twosr_drake.bounds import (ANGLE_DEG, DISTANCE, DURATION, FRACTION, MAX_ACC
                                 MAX_OBJECT_MASS_KG, MAX_PERIOD_S, MIN_PLANT_TIME_STEP_S,
                                 MAX_HORIZON_STEPS, MAX_LATENT_HEAT_J, MAX_LINEAR_SPEED_M_S,
                                 MAX_PATH_CHARS, MAX_RESISTANCE_OHM, MAX_ROBOT_DIMENSION_M,
-                                MAX_PLANNER_BUDGET_S, MAX_SAMPLE_COUNT, MAX_SEARCH_WIDTH, MAX_SEED, MAX_SOLVER_ITERATIONS,
+                                MAX_PLANNER_ITERATIONS, MAX_SAMPLE_COUNT, MAX_SEARCH_WIDTH, MAX_SEED, MAX_SOLVER_ITERATIONS,
                                 MAX_SUPPLY_VOLTAGE_V, MAX_THERMAL_CAPACITY_J_PER_K,
                                 MAX_WEIGHT, MAX_WHEEL_SPEED_RAD_S,
                                 MIN_CONTROL_PERIOD_S, MIN_SAMPLE_SPACING_M, MIN_TOLERANCE_M, MIN_VORONOI_CURVE_STEP_M,
@@ -283,11 +283,13 @@ class PlanningParams:
             the body moves more than this between two of them; every point of the swept area
             then lies within half of it of a checked footprint, so the sweep keeps at least
             execution_clearance_m minus half this.
-        rigid_corridor_time_s: OMPL time limit of a rigid move's first query, bounded to the
-            corridor around the Voronoi route (twosr_drake.planning.rigid).
-        rigid_free_time_s: OMPL time limit of the second query, in the whole workspace.
-        rigid_simplify_time_s: time OMPL's PathSimplifier may shortcut a found path.
-        rigid_ompl_seed: OMPL's random seed, set once per process before its first query.
+        rigid_corridor_iterations: RRTConnect iterations of a rigid move's first query,
+            bounded to the corridor around the Voronoi route (twosr_drake.planning.rigid);
+            0 skips it. A count, not seconds, so a plan does not depend on the machine's load.
+        rigid_free_iterations: RRTConnect iterations of the second query, in the whole
+            workspace.
+        rigid_ompl_seed: base of OMPL's seeds: each query is seeded with a hash of this and
+            the query (rigid.query_seed), so every plan is reproducible in any process.
         rigid_corridor_half_width_m: the corridor holds the body frame origin within this
             distance of the smoothed middle-point route.
         rigid_push_rounds: rounds of rigid.push_from_obstacles on every rigid path.
@@ -298,8 +300,10 @@ class PlanningParams:
         search_max_shapes: at most this many target shapes are proposed for reshapes.
         search_suboptimality: the lazy search stops once a fully checked path costs at most
             (1 + this) times the best lower bound.
-        search_time_budget_s: the mode-graph search gives up (PlanningError at "execution")
-            after this much wall time without a checked path.
+        search_max_ompl_iterations: the mode-graph search gives up (PlanningError at
+            "execution") once its rigid-move queries have spent this many RRTConnect
+            iterations without a checked path: a budget of work, so the verdict does not
+            depend on the machine's load.
         duration_margin: a scenario without duration_s gets this many times the plan's
             expected duration as its simulated time budget.
     """
@@ -346,9 +350,8 @@ class PlanningParams:
     execution_reshape_swing: float = 0.4
     execution_clearance_cap_m: float = 0.05
     execution_check_step_m: float = 0.008
-    rigid_corridor_time_s: float = 0.2
-    rigid_free_time_s: float = 0.8
-    rigid_simplify_time_s: float = 0.05
+    rigid_corridor_iterations: int = 300
+    rigid_free_iterations: int = 1500
     rigid_ompl_seed: int = 1
     rigid_corridor_half_width_m: float = 0.15
     rigid_push_rounds: int = 10
@@ -357,7 +360,7 @@ class PlanningParams:
     search_max_anchors: int = 24
     search_max_shapes: int = 8
     search_suboptimality: float = 1.0
-    search_time_budget_s: float = 10.0
+    search_max_ompl_iterations: int = 20000
     duration_margin: float = 2.0
 
     BOUNDS: ClassVar[Bounds] = {
@@ -403,9 +406,8 @@ class PlanningParams:
         "execution_reshape_swing": FRACTION,
         "execution_clearance_cap_m": LENGTH,
         "execution_check_step_m": SPACING,
-        "rigid_corridor_time_s": non_negative(MAX_PLANNER_BUDGET_S),
-        "rigid_free_time_s": positive(MAX_PLANNER_BUDGET_S),
-        "rigid_simplify_time_s": positive(MAX_PLANNER_BUDGET_S),
+        "rigid_corridor_iterations": Bound(0, MAX_PLANNER_ITERATIONS),
+        "rigid_free_iterations": Bound(1, MAX_PLANNER_ITERATIONS),
         "rigid_ompl_seed": Bound(0, MAX_SEED),
         "rigid_corridor_half_width_m": LENGTH,
         "rigid_push_rounds": Bound(0, MAX_SEARCH_WIDTH),
@@ -415,7 +417,7 @@ class PlanningParams:
         "search_max_shapes": Bound(1, MAX_SEARCH_WIDTH),
         # Weighted search: 0 is optimal; beyond 100 the weight ignores the cost so far.
         "search_suboptimality": non_negative(100.0),
-        "search_time_budget_s": positive(MAX_PLANNER_BUDGET_S),
+        "search_max_ompl_iterations": Bound(1, MAX_PLANNER_ITERATIONS),
         # The time budget is the plan's expected duration times this (at least the plan).
         "duration_margin": Bound(1.0, 100.0),
     }

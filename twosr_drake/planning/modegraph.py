@@ -29,7 +29,9 @@ The search is lazy (LazySP): Dijkstra over the graph with every unchecked rigid 
 at its straight-line motion time (a lower bound), then the moves on the best path are checked
 in order (the straight move, else OMPL); a blocked move leaves the graph, a found one gets its
 planned path's time, and the search repeats until the best path is checked throughout, or a
-checked path is within search_suboptimality of the best bound. Every rigid path found is
+checked path is within search_suboptimality of the best bound, or the OMPL queries have spent
+search_max_ompl_iterations (a budget of work: the plan is the same at any machine load, and
+every OMPL query is seeded from itself, rigid.query_seed). Every rigid path found is
 densified to the waypoint steps and pushed away from the obstacles (rigid.push_from_obstacles)
 before its time is counted, so the waypoints the controller gets keep the margin along the
 straight MPC moves between them.
@@ -40,7 +42,6 @@ from __future__ import annotations
 import dataclasses as dc
 import heapq
 import math
-import time
 
 import numpy as np
 import shapely
@@ -53,8 +54,8 @@ from twosr_drake.params import Params
 from twosr_drake.planning.errors import PlanningError
 from twosr_drake.planning.execution import (footprint_clearances, needs_reshape,
                                             reshape_configurations, supervised_shape)
-from twosr_drake.planning.rigid import (ShapeCheck, densify, moves_free, plan_rigid_move,
-                                        push_from_obstacles)
+from twosr_drake.planning.rigid import (RigidQueryStats, ShapeCheck, densify, moves_free,
+                                        plan_rigid_move, push_from_obstacles)
 
 
 @dc.dataclass(frozen=True)
@@ -81,6 +82,8 @@ class ExecutionPlan:
         expected_duration_s: the search's estimate of the execution time: motion at the
             velocity limits plus every reshape's thermal and bending time.
         rigid_queries: rigid moves checked (straight or OMPL) during the search.
+        ompl_iterations: RRTConnect iterations the search spent on them (its work budget is
+            search_max_ompl_iterations).
     """
 
     waypoints: np.ndarray
@@ -89,6 +92,7 @@ class ExecutionPlan:
     min_clearance_m: float
     expected_duration_s: float
     rigid_queries: int = 0
+    ompl_iterations: int = 0
 
     @property
     def reshape_count(self) -> int:
@@ -274,10 +278,9 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
         start_temperatures_degC: [T1, T2] at the start; default ambient.
 
     Raises:
-        PlanningError("execution", ...): no path within search_time_budget_s, naming the
-            farthest node reached (its pose and shape) and the move that was blocked there.
+        PlanningError("execution", ...): no path within search_max_ompl_iterations, naming
+            the farthest node reached (its pose and shape) and the move that was blocked there.
     """
-    clock = time.perf_counter()
     plan = params.planning
     space = _Space(obstacles, workspace, params)
     start = np.asarray(start_configuration, dtype=float)[:5]
@@ -343,6 +346,7 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
             straight[shape] = free
         return straight[shape]
     queries = 0
+    work = RigidQueryStats()
     # Time along the guide route between anchors, for the estimate of a blocked straight move.
     bounds = straight_line_bounds_s(anchors, params)
     along = np.concatenate([[0.0], np.cumsum(bounds[np.arange(len(anchors) - 1),
@@ -416,7 +420,7 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
         nonlocal queries
         queries += 1
         poses = plan_rigid_move(space.check(shape), anchors[a], anchors[b], params,
-                                region=corridor)
+                                region=corridor, stats=work)
         return None if poses is None else leg(shape, poses)
 
     def checked_cost(edges) -> float:
@@ -450,7 +454,7 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
             break
         if best_checked is not None and best_checked[2] <= (1.0 + plan.search_suboptimality) * bound:
             break
-        if time.perf_counter() - clock > plan.search_time_budget_s:
+        if work.iterations >= plan.search_max_ompl_iterations:
             break
         for key in unchecked:
             rigid[key] = evaluate(*key)
@@ -470,15 +474,18 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
             f"; the rigid move to anchor {blocked} at ({anchors[blocked][0]:.3f}, "
             f"{anchors[blocked][1]:.3f}) is blocked")
         raise PlanningError("execution", f"no rigid-move/reshape sequence reaches the goal within "
-                            f"{plan.search_time_budget_s:.0f} s ({queries} moves checked); stuck at "
+                            f"{work.iterations} RRTConnect iterations ({queries} moves checked, "
+                            f"{work.queries} OMPL queries); stuck at "
                             f"anchor {a} of {len(anchors) - 1}, pose ({pose[0]:.3f}, {pose[1]:.3f}, "
                             f"{pose[2]:.2f} rad) in shape ({shape[0]:.1f}, {shape[1]:.1f}) 1/m{towards}",
                             pose=pose)
     path, labels, _ = best_checked
-    return _assemble(path, labels, rigid, anchors, start, goal, clock_thermal, space, params, queries)
+    return _assemble(path, labels, rigid, anchors, start, goal, clock_thermal, space, params,
+                     queries, work.iterations)
 
 
-def _assemble(path, labels, rigid, anchors, start, goal, clock_thermal, space, params, queries):
+def _assemble(path, labels, rigid, anchors, start, goal, clock_thermal, space, params, queries,
+              iterations):
     """Waypoints, legs and the expected duration of a checked path."""
     legs, rows = [], [start]
     for node in path[1:]:
@@ -514,7 +521,7 @@ def _assemble(path, labels, rigid, anchors, start, goal, clock_thermal, space, p
     clearance = float(space.clearances(waypoints).min())
     return ExecutionPlan(waypoints=waypoints, legs=legs, reshape_waypoints=reshape_rows,
                          min_clearance_m=clearance, expected_duration_s=total,
-                         rigid_queries=queries)
+                         rigid_queries=queries, ompl_iterations=iterations)
 
 
 def distinct_waypoints(waypoints, params: Params) -> np.ndarray:

@@ -10,7 +10,9 @@ rigid move is a path in SE(2) for that outline:
 ``plan_rigid_move`` tries the straight interpolation first (the move the MPC makes between two
 waypoints); where it is blocked, OMPL's RRTConnect plans in ``SE2StateSpace``, first bounded to
 ``region`` (a corridor around the Voronoi route, when given), then in the whole workspace, each
-query bounded in time. The path is shortcut by OMPL's PathSimplifier. ``push_from_obstacles``
+query bounded by a count of RRTConnect iterations and seeded from the query itself, so the
+same query gives the same path in any process at any machine load. The path is shortcut by
+OMPL's PathSimplifier. ``push_from_obstacles``
 then moves the interior poses of a densified path away from the obstacles (a few steps up the
 clearance's finite-difference gradient, each kept only while the moves on both sides still
 clear), for the controller's tracking error between waypoints.
@@ -22,7 +24,9 @@ obstacle (an STRtree query) and stays inside the workspace walls.
 
 from __future__ import annotations
 
+import dataclasses as dc
 import math
+import zlib
 
 import numpy as np
 import shapely
@@ -133,23 +137,50 @@ def moves_free(check: ShapeCheck, starts, ends, step_m: float) -> np.ndarray:
     return ok
 
 
-_SEEDED = False
+def query_seed(base_seed: int, shape, pose_from, pose_to, bounds) -> int:
+    """OMPL seed of one rigid-move query: a hash of base_seed and the query (1 .. 2**31 - 1).
+
+    A function of the query alone, so a move planned for one scenario gets the same path in
+    any process, after any other queries, whatever order the search asks in (OMPL reads 0 as
+    "draw a seed from the clock").
+    """
+    values = np.round(np.r_[np.asarray(shape, float), np.asarray(pose_from, float)[:3],
+                            np.asarray(pose_to, float)[:3], np.asarray(bounds, float)], 9)
+    digest = zlib.crc32(values.tobytes(), int(base_seed) & 0xFFFFFFFF)
+    return digest % (2**31 - 2) + 1
 
 
-def _ompl_path(check: ShapeCheck, pose_from, pose_to, bounds, region, time_s: float,
-               params: Params):
-    """RRTConnect in SE2StateSpace within bounds (and region); simplified (m, 3) or None."""
+@dc.dataclass
+class RigidQueryStats:
+    """Work done by the rigid-move queries of one search (a mutable tally).
+
+    Fields:
+        queries: OMPL queries run (a blocked straight move costs one or two).
+        iterations: RRTConnect iterations over all of them.
+    """
+
+    queries: int = 0
+    iterations: int = 0
+
+
+def _ompl_path(check: ShapeCheck, pose_from, pose_to, bounds, region, iterations: int,
+               params: Params, stats: RigidQueryStats | None = None):
+    """RRTConnect in SE2StateSpace within bounds (and region), at most ``iterations`` of it;
+    simplified (m, 3) or None.
+
+    Reproducible: OMPL's seed generator is reset (query_seed) before this query makes its
+    planner, samplers and simplifier, and the query ends after a count of iterations, never
+    on the clock; the PathSimplifier then runs to its fixed point (simplifyMax).
+    """
     from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
 
+    # OMPL logs an error when the seed is set again after its first draw; setting it anew
+    # is what makes each query independent of the ones before, so the log stays quiet.
     ou.setLogLevel(ou.LOG_NONE)
-    global _SEEDED
-    if not _SEEDED:
-        # OMPL takes one seed per process, before its first random draw: plans in a process
-        # are then reproducible run to run.
-        ou.RNG.setSeed(params.planning.rigid_ompl_seed)
-        _SEEDED = True
+    ou.RNG.setSeed(query_seed(params.planning.rigid_ompl_seed, check.shape, pose_from, pose_to,
+                              bounds))
     space = ob.SE2StateSpace()
     box = ob.RealVectorBounds(2)
     box.setLow(0, bounds[0])
@@ -197,23 +228,34 @@ def _ompl_path(check: ShapeCheck, pose_from, pose_to, bounds, region, time_s: fl
         state.setYaw(float(wrap_angle(pose[2])))
     setup.setStartAndGoalStates(start, goal)
     setup.setPlanner(og.RRTConnect(info))
-    solved = setup.solve(time_s)
+    done = [0]
+
+    def spent() -> bool:  # RRTConnect asks once per iteration
+        done[0] += 1
+        return done[0] > iterations
+
+    solved = setup.solve(ob.PlannerTerminationCondition(spent))
+    if stats is not None:
+        stats.queries += 1
+        stats.iterations += min(done[0], iterations)
     if not (solved and setup.haveExactSolutionPath()):
         return None
-    setup.simplifySolution(min(time_s, params.planning.rigid_simplify_time_s))
     path = setup.getSolutionPath()
+    og.PathSimplifier(info).simplifyMax(path)
     poses = np.array([[s.getX(), s.getY(), s.getYaw()] for s in
                       (path.getState(i) for i in range(path.getStateCount()))])
     poses[0], poses[-1] = np.asarray(pose_from)[:3], np.asarray(pose_to)[:3]
     return poses
 
 
-def plan_rigid_move(check: ShapeCheck, pose_from, pose_to, params: Params, region=None):
+def plan_rigid_move(check: ShapeCheck, pose_from, pose_to, params: Params, region=None,
+                    stats: RigidQueryStats | None = None):
     """(m, 3) poses from pose_from to pose_to (both included) carrying check's shape, or None.
 
     The straight move first; then OMPL RRTConnect within ``region`` (a shapely polygon the body
-    frame origin stays in, e.g. a corridor around the Voronoi route) for rigid_corridor_time_s,
-    then in the whole workspace for rigid_free_time_s.
+    frame origin stays in, e.g. a corridor around the Voronoi route) for at most
+    rigid_corridor_iterations, then in the whole workspace for rigid_free_iterations. The
+    work is tallied in ``stats``.
     """
     plan = params.planning
     a = np.asarray(pose_from, dtype=float)[:3]
@@ -225,13 +267,13 @@ def plan_rigid_move(check: ShapeCheck, pose_from, pose_to, params: Params, regio
         return np.vstack([a, b])
     x0, y0, x1, y1 = check.workspace
     tries = []
-    if region is not None and plan.rigid_corridor_time_s > 0:
+    if region is not None and plan.rigid_corridor_iterations > 0:
         rx0, ry0, rx1, ry1 = region.bounds
         tries.append(((max(x0, rx0), max(y0, ry0), min(x1, rx1), min(y1, ry1)), region,
-                      plan.rigid_corridor_time_s))
-    tries.append(((x0, y0, x1, y1), None, plan.rigid_free_time_s))
-    for bounds, within, time_s in tries:
-        poses = _ompl_path(check, a, b, bounds, within, time_s, params)
+                      plan.rigid_corridor_iterations))
+    tries.append(((x0, y0, x1, y1), None, plan.rigid_free_iterations))
+    for bounds, within, iterations in tries:
+        poses = _ompl_path(check, a, b, bounds, within, iterations, params, stats)
         if poses is not None and path_is_free(check, poses, step):
             return poses
     return None

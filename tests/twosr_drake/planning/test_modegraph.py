@@ -8,7 +8,11 @@ and time figures against bounds computed here from the velocity limits and the t
 
 from __future__ import annotations
 
+import json
 import math
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -119,9 +123,10 @@ def test_shape_check_agrees_with_shapely_distances():
 def test_a_rigid_move_turns_the_body_to_pass_a_gap_shorter_than_it():
     # A wall across the room with a 0.12 m gap: the 0.33 m straight robot, lying across the
     # gap at the start, must turn to pass it lengthwise. (A narrow passage for a sampling
-    # planner: the time limit is generous, the query returns once it has a path.)
+    # planner: the iteration limit is generous, the query returns once it has a path; the
+    # query is seeded, so the verdict is the same on any machine at any load.)
     params = Params()
-    params.planning.rigid_free_time_s = 10.0
+    params.planning.rigid_free_iterations = 20000
     workspace = (-0.5, -0.5, 0.5, 0.5)
     wall = [box(-0.5, -0.02, -0.06, 0.02), box(0.06, -0.02, 0.5, 0.02)]
     check = ShapeCheck((0.0, 0.0), shapely.STRtree(wall), workspace, params, 0.005)
@@ -164,3 +169,32 @@ def test_plan_of_a_scenario_records_its_expected_duration():
     scenario = load_scenario(SCENARIOS / "open_floor.yaml")
     plan = plan_vmmp(scenario)
     assert plan.expected_duration_s == plan.execution.expected_duration_s > 0
+
+
+_PLAN_IN_A_FRESH_PROCESS = """
+import json, sys, threading, time
+from twosr_drake.planning import fields, pipeline
+if sys.argv[1] == "loaded":
+    # A busy thread takes the interpreter half of the time, and another field planned
+    # first draws from OMPL's generators: neither may change the plan.
+    stop = time.monotonic() + 600.0
+    threading.Thread(target=lambda: [None for _ in iter(lambda: time.monotonic() > stop, True)],
+                     daemon=True).start()
+    pipeline.plan_vmmp(fields.real_field(3, 0.0))
+plan = pipeline.plan_vmmp(fields.real_field(2, 0.0))
+print(json.dumps({"waypoints": [[float.hex(float(v)) for v in row] for row in plan.waypoints],
+                  "ompl_iterations": plan.execution.ompl_iterations}))
+"""
+
+
+def test_a_cluttered_field_gets_the_same_plan_in_any_process_at_any_load():
+    # field_2_0 needs an OMPL rigid move (its straight moves are blocked); plans from two
+    # fresh interpreters, one of them busy and with another plan made before, must be equal
+    # to the last bit.
+    env = {**os.environ, "PYTHONHASHSEED": "random"}
+    runs = [subprocess.run([sys.executable, "-c", _PLAN_IN_A_FRESH_PROCESS, mode], env=env,
+                           capture_output=True, text=True, timeout=300, check=True)
+            for mode in ("quiet", "loaded")]
+    quiet, loaded = (json.loads(r.stdout.strip().splitlines()[-1]) for r in runs)
+    assert quiet["ompl_iterations"] > 0
+    assert loaded == quiet
