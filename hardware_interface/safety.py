@@ -3,7 +3,8 @@
 The legacy firmware has no watchdog and no acknowledgement: it keeps driving the last wheel
 speeds it received and keeps heating while told a segment should be flexible. The host must
 therefore notice on its own when it is flying blind and send the safe command (wheels zero,
-heaters off) itself. ``check_faults`` decides that once per control period.
+heaters off) itself. ``check_faults`` (the measurements) and ``check_command`` (what the
+controllers ask for) decide that once per control period.
 """
 
 from __future__ import annotations
@@ -91,18 +92,24 @@ def check_mocap_jump(previous_q: Sequence[float], q: Sequence[float], dt_s: floa
     return ""
 
 
-def check_faults(*, now_s: float, last_temperature_s: Sequence[float], last_mocap_s: float,
-                 temperatures_degC: Sequence[float], velocity_command: Sequence[float],
-                 heater_duty: Sequence[float], hardware: HardwareParams,
-                 fsm: StiffnessFSMParams) -> tuple[HardwareFault, str]:
-    """The first fault that holds now, with a reason for the log (NONE and "" if none).
-
-    Times are on one clock (seconds); a ``last_*`` time is when that input last arrived.
-    """
+def check_command(velocity_command: Sequence[float],
+                  heater_duty: Sequence[float]) -> tuple[HardwareFault, str]:
+    """COMMAND_NOT_FINITE with its reason if the controllers' command is not finite."""
     u, duty = np.asarray(velocity_command, float), np.asarray(heater_duty, float)
     if not (np.all(np.isfinite(u)) and np.all(np.isfinite(duty))):
         return (HardwareFault.COMMAND_NOT_FINITE,
                 f"command not finite: velocity_command {u.tolist()}, heater_duty {duty.tolist()}")
+    return HardwareFault.NONE, ""
+
+
+def check_faults(*, now_s: float, last_temperature_s: Sequence[float], last_mocap_s: float,
+                 temperatures_degC: Sequence[float], hardware: HardwareParams,
+                 fsm: StiffnessFSMParams) -> tuple[HardwareFault, str]:
+    """The first fault of the measurements that holds now, with a reason for the log (NONE
+    and "" if none); the command is ``check_command``'s.
+
+    Times are on one clock (seconds); a ``last_*`` time is when that input last arrived.
+    """
     for j, t in enumerate(temperatures_degC, start=1):
         if np.isfinite(t) and t > fsm.max_temperature_degC:
             return (HardwareFault.OVER_TEMPERATURE,

@@ -13,8 +13,9 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from twosr_drake.hardware_interface.link import LinkError, LULink
 from twosr_drake.hardware_interface.mocap import MarkerSource, MocapError, estimate_configuration
 from twosr_drake.hardware_interface.protocol import LUCommand, clip_wheel_speeds
-from twosr_drake.hardware_interface.safety import (HardwareFault, check_faults, check_mocap_jump,
-                                                   estimate_stiffness, heat_requests)
+from twosr_drake.hardware_interface.safety import (HardwareFault, check_command, check_faults,
+                                                   check_mocap_jump, estimate_stiffness,
+                                                   heat_requests)
 from twosr_drake.kinematics import StiffnessMode, wheel_map
 from twosr_drake.params import Params
 from twosr_drake.systems.lifetime import weak_callback
@@ -34,12 +35,23 @@ class LUHardwareInterface(LeafSystem):
         sensor_temperature (2): the latest segment temperatures (degC).
         fault (1): the latched HardwareFault code, 0 while healthy.
 
-    One periodic unrestricted update per ``params.hardware.control_period_s`` reads the
-    link and the marker source, updates the stiffness belief (FSM hysteresis on the sensor
-    temperatures), computes w = wheel_map(q, s_est) u and sends one frame. Reading, deciding
-    and sending happen in that one event on purpose: the Simulator runs a publish event
-    *before* the update of the same instant, so a separate publish would send the command of
-    the previous period and a fault would reach the robot one period late.
+    Two periodic unrestricted updates per ``params.hardware.control_period_s``:
+
+    - *measure*, at offset 0 (the controllers' instant): reads the link and the marker
+      source, updates the configuration, the temperatures and the stiffness belief (FSM
+      hysteresis on the sensor temperatures) and checks the measurement faults. Drake
+      handles the unrestricted updates of an instant before its discrete updates, so the
+      controllers' updates of the same instant act on this measurement, not on one a
+      period old (a real-time reshape overshot its target by ~1.5 1/m with that latency);
+    - *send*, ``params.hardware.update_offset_s`` later (the Simulator, paced in real time,
+      reaches it as soon as the controllers are done): checks the command, computes
+      w = wheel_map(q, s_est) u and sends one frame. An update and not a publish on purpose:
+      the Simulator runs a publish event *before* the updates of the same instant, so a
+      publish would send the command of the previous period.
+
+    The robot therefore acts on a command computed from a measurement taken the controllers'
+    computing time earlier (milliseconds), and a fault found while measuring stops it with
+    the frame of the same period.
 
     Until every input (both temperatures and a mocap estimate) has arrived once, the frame
     sent is the safe one (wheels zero, heaters off). A lost link, stale mocap data, an
@@ -91,12 +103,10 @@ class LUHardwareInterface(LeafSystem):
         self.DeclareStateOutputPort("sensor_temperature", self._temperature_index)
         self.DeclareStateOutputPort("fault", self._fault_index)
         self.DeclareInitializationUnrestrictedUpdateEvent(weak_callback(self._start_watchdogs))
-        # Just after the controllers' updates of the same period (they run at offset 0), so the
-        # command sent is the one computed from this period's data, not the previous one's:
-        # at offset 0 the robot received commands two periods old.
-        self.DeclarePeriodicUnrestrictedUpdateEvent(
-            params.hardware.control_period_s, params.hardware.update_offset_s,
-            weak_callback(self._step))
+        period = params.hardware.control_period_s
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, weak_callback(self._measure))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, params.hardware.update_offset_s,
+                                                    weak_callback(self._send))
 
     def GetFault(self, context) -> HardwareFault:
         return HardwareFault(int(context.get_discrete_state(self._fault_index).GetAtIndex(0)))
@@ -139,46 +149,56 @@ class LUHardwareInterface(LeafSystem):
         discrete.get_mutable_vector(self._temperature_index).SetFromVector(temperatures)
         return EventStatus.Succeeded()
 
-    def _step(self, context, state):
+    def _values(self, context) -> tuple[dict, HardwareFault, str]:
+        return ({name: context.get_discrete_state(index).CopyToVector()
+                 for name, index in self._vector_states.items()},
+                self.GetFault(context), self.GetFaultReason(context))
+
+    def _store(self, state, values, fault, reason) -> None:
+        values["fault"] = np.array([float(fault)])
+        discrete = state.get_mutable_discrete_state()
+        for name, index in self._vector_states.items():
+            discrete.get_mutable_vector(index).SetFromVector(values[name])
+        state.get_mutable_abstract_state(self._reason_index).set_value(reason)
+
+    def _measure(self, context, state):
         now = self._clock()
-        fault, reason = self.GetFault(context), self.GetFaultReason(context)
-        values = {name: context.get_discrete_state(index).CopyToVector()
-                  for name, index in self._vector_states.items()}
-        command = self._safe_command()
+        values, fault, reason = self._values(context)
         try:
-            values, fault, reason, command = self._decide(context, now, values, fault, reason)
+            values, fault, reason = self._read_inputs(now, values, fault, reason)
+        except Exception as e:  # noqa: BLE001 - a raising update must stop the robot, not the run
+            if fault == HardwareFault.NONE:
+                fault, reason = self._latch(HardwareFault.UPDATE_FAILED,
+                                            f"hardware update failed: {e!r}")
+        self._store(state, values, fault, reason)
+        return EventStatus.Succeeded()
+
+    def _send(self, context, state):
+        values, fault, reason = self._values(context)
+        try:
+            fault, reason, command = self._command(context, values, fault, reason)
         except Exception as e:  # noqa: BLE001 - a raising update must stop the robot, not the run
             if fault == HardwareFault.NONE:
                 fault, reason = self._latch(HardwareFault.UPDATE_FAILED,
                                             f"hardware update failed: {e!r}")
             command = self._safe_command()
-
-        # Send. While faulted the safe frame is repeated every period: the legacy firmware
-        # keeps its last command, so a repeated stop covers a stop frame lost on the radio.
+        # While faulted the safe frame is repeated every period: the legacy firmware keeps
+        # its last command, so a repeated stop covers a stop frame lost on the radio.
         try:
             self._link.send(command)
         except LinkError as e:
             if fault == HardwareFault.NONE:
                 fault, reason = self._latch(HardwareFault.LINK_LOST, str(e))
             command = self._safe_command()
-
         values["wheels"] = np.asarray(command.wheel_speeds_rad_s, float)
-        values["fault"] = np.array([float(fault)])
-        discrete = state.get_mutable_discrete_state()
-        for name, index in self._vector_states.items():
-            discrete.get_mutable_vector(index).SetFromVector(values[name])
-        state.get_mutable_abstract_state(self._reason_index).set_value(reason)
+        self._store(state, values, fault, reason)
         return EventStatus.Succeeded()
 
-    def _decide(self, context, now, values, fault, reason):
-        """Measurements, fault checks and the command of one period (may raise: see _step)."""
+    def _read_inputs(self, now, values, fault, reason):
+        """Measurements and their fault checks (may raise: see _measure)."""
         params, hw = self._params, self._params.hardware
         q, temperatures = values["q"], values["temperature"]
         seen, received = values["seen"], values["received"]
-        u = self._velocity_port.Eval(context)
-        duty = self._duty_port.Eval(context)
-
-        # (a) Measurements: everything that arrived since the last period.
         new_fault, new_reason = HardwareFault.NONE, ""
         try:
             for reading in self._link.poll():
@@ -220,29 +240,38 @@ class LUHardwareInterface(LeafSystem):
         if new_fault == HardwareFault.NONE:
             new_fault, new_reason = check_faults(
                 now_s=now, last_temperature_s=seen[:2], last_mocap_s=seen[2],
-                temperatures_degC=temperatures, velocity_command=u, heater_duty=duty,
-                hardware=hw, fsm=params.fsm)
+                temperatures_degC=temperatures, hardware=hw, fsm=params.fsm)
         if fault == HardwareFault.NONE and new_fault != HardwareFault.NONE:
             fault, reason = self._latch(new_fault, new_reason)
-
-        # (b) The command: the safe one while faulted or still waiting for data.
-        command = self._safe_command()
-        if fault == HardwareFault.NONE and np.all(received):
-            with np.errstate(over="ignore", invalid="ignore"):
-                wheels = wheel_map(q, StiffnessMode.from_stiffness(stiffness), params.robot) @ u
-            if not np.all(np.isfinite(wheels)):
-                # A finite but absurd command (1e307) overflows the wheel map.
-                fault, reason = self._latch(
-                    HardwareFault.COMMAND_NOT_FINITE,
-                    f"wheel speeds {wheels.tolist()} not finite for velocity_command {u.tolist()}")
-            else:
-                heat, duty_sent = heat_requests(duty)
-                command = LUCommand(
-                    tuple(clip_wheel_speeds(wheels, params.robot.wheel_speed_clip_rad_s)),
-                    heat, hw.agent_id, duty_sent)
         values.update(q=q, temperature=temperatures, stiffness=stiffness, seen=seen,
                       received=received)
-        return values, fault, reason, command
+        return values, fault, reason
+
+    def _command(self, context, values, fault, reason):
+        """The frame of this period: the safe one while faulted or still waiting for data
+        (may raise: see _send)."""
+        params = self._params
+        u = self._velocity_port.Eval(context)
+        duty = self._duty_port.Eval(context)
+        if fault == HardwareFault.NONE:
+            new_fault, new_reason = check_command(u, duty)
+            if new_fault != HardwareFault.NONE:
+                fault, reason = self._latch(new_fault, new_reason)
+        if fault != HardwareFault.NONE or not np.all(values["received"]):
+            return fault, reason, self._safe_command()
+        with np.errstate(over="ignore", invalid="ignore"):
+            wheels = wheel_map(values["q"], StiffnessMode.from_stiffness(values["stiffness"]),
+                               params.robot) @ u
+        if not np.all(np.isfinite(wheels)):
+            # A finite but absurd command (1e307) overflows the wheel map.
+            fault, reason = self._latch(
+                HardwareFault.COMMAND_NOT_FINITE,
+                f"wheel speeds {wheels.tolist()} not finite for velocity_command {u.tolist()}")
+            return fault, reason, self._safe_command()
+        heat, duty_sent = heat_requests(duty)
+        return fault, reason, LUCommand(
+            tuple(clip_wheel_speeds(wheels, params.robot.wheel_speed_clip_rad_s)),
+            heat, params.hardware.agent_id, duty_sent)
 
     @staticmethod
     def _latch(fault: HardwareFault, reason: str) -> tuple[HardwareFault, str]:

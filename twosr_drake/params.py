@@ -750,11 +750,11 @@ class HardwareParams:
             matches the simulated control loop and lets the firmware watchdog trip within
             watchdog_timeout_s + one period <= 0.3 s; a legacy frame is ~40 bytes, far below
             what 115200 baud carries).
-        update_offset_s: the interface's periodic update runs this long after the
-            controllers' (offset 0 of the same period), so it sends the command they computed
-            from the measurement of the period before: one period of latency instead of two
-            (a real-time reshape overshot its target by 1-1.6 1/m with two, still ~1.3 1/m
-            with one).
+        update_offset_s: the interface measures at offset 0 of each period, before the
+            controllers' updates of that instant, and sends their command this long after
+            (in real time: as soon as they are done), so the robot acts on a measurement
+            milliseconds old, not a period (a real-time reshape overshot its target by
+            ~1.5 1/m with one period of latency).
         watchdog_timeout_s: checked framing only: the firmware stops the wheels and switches
             the heaters off when no valid command frame arrived for this long (two periods,
             so one lost frame is tolerated); sent in every frame, in ms.

@@ -260,20 +260,18 @@ def test_unplugging_the_serial_link_latches_a_fault_and_keeps_the_log(processes,
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason=(
-    "known defect: the hardware loop acts on a measurement one control period old (the MPC's "
-    "update at t reads the interface's q of t - 0.1 s + update_offset_s; the simulated plant "
-    "gives it q(t)); the last shaping commands move the curvature ~1.5 1/m per period, so the "
-    "emulated robot ends ~1.3 1/m past the target. The run reaches goal_reached and rigid "
-    "again. Fix: measure just before the controllers' update and send just after it."))
 def test_twosr_run_drives_a_reshape_target_to_the_goal_in_real_time(processes, tmp_path):
-    # Melting from 56 degC takes ~10 s, solidifying back to 53 degC ~50 s: about a minute of
-    # wall clock. The emulator starts warm from the scenario's initial temperatures.
+    # Melting from 60 degC takes ~10 s, solidifying back to 53 degC ~50 s: about a minute of
+    # wall clock. The emulator starts warm from the scenario's initial temperatures. The last
+    # shaping commands bend segment 1 by ~1.5 1/m per period, so a loop acting on a
+    # measurement one period old ends ~1.5 1/m past the target (as it did before the
+    # interface measured at the controllers' instant); what is left is the controllers'
+    # computing time between measuring and sending (0.2-0.4 1/m measured, on 1-2 loaded cores).
     goal = [0.0, 0.0, 0.0, 8.0, 0.0]
     scenario = _write(tmp_path / "reshape.yaml", f"""
 name: bench_reshape
 initial_configuration: [0.0, 0.0, 0.0, 0.0, 0.0]
-initial_temperatures_degC: [56.0, 56.0]
+initial_temperatures_degC: [60.0, 60.0]
 goal: {{configuration: {goal}}}
 duration_s: 150.0
 """)

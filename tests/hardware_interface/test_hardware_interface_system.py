@@ -429,3 +429,49 @@ def test_a_source_that_knows_its_layout_gets_the_two_arc_estimate():
     rig = Rig(make_marker_source=lambda f: _KnownLayout([f] * 10))
     rig.step()
     np.testing.assert_allclose(rig.output("configuration"), Q_TRUE, atol=1e-6)
+
+
+def test_the_controllers_act_on_the_measurement_of_their_own_instant():
+    # A sample-and-hold controller at the control period (a discrete update at offset 0, as
+    # the MPC's) with u = [x / 5 s, 0, 0, 0, 0]; the robot moves 10 mm per period. The frame sent in
+    # period k must be computed from the estimate measured in period k, not in period k - 1.
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import MatrixGain, ZeroOrderHold
+
+    params = Params()
+    period = params.hardware.control_period_s
+    host, robot = loopback_pair()
+    link = LULink(host, make_framing("legacy"), wheel_speed_clip_rad_s=params.robot.wheel_speed_clip_rad_s)
+    lu = FakeLU(robot, make_framing("legacy"), temperatures_degC=(30.0, 30.0))
+    frame = _markers(Q_TRUE, params)
+    now = [0.0]
+    interface = LUHardwareInterface(
+        params, link, ReplayMarkerSource([_shifted(frame, 0.01 * k) for k in range(20)]),
+        clock=lambda: now[0])
+    builder = DiagramBuilder()
+    builder.AddSystem(interface)
+    hold = builder.AddSystem(ZeroOrderHold(period, 5))
+    gain = np.zeros((5, 5))
+    gain[0, 0] = 0.2
+    select_x = builder.AddSystem(MatrixGain(gain))
+    builder.Connect(interface.GetOutputPort("configuration"), hold.get_input_port())
+    builder.Connect(hold.get_output_port(), select_x.get_input_port())
+    builder.Connect(select_x.get_output_port(), interface.GetInputPort("velocity_command"))
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    interface.GetInputPort("heater_duty").FixValue(interface.GetMyMutableContextFromRoot(context), [0.0, 0.0])
+    simulator.Initialize()
+    for k in range(6):
+        lu.step()
+        now[0] = k * period
+        simulator.AdvanceTo((k + 0.5) * period)
+        (command,) = lu.step()
+        if k == 0:
+            continue
+        q_k = estimate_configuration(_shifted(frame, 0.01 * k), params.hardware)
+        q_before = estimate_configuration(_shifted(frame, 0.01 * (k - 1)), params.hardware)
+        expected = wheel_map(q_k, StiffnessMode.RIGID, params.robot) @ np.r_[0.2 * q_k[0], 0, 0, 0, 0]
+        stale = wheel_map(q_before, StiffnessMode.RIGID, params.robot) @ np.r_[0.2 * q_before[0], 0, 0, 0, 0]
+        assert np.abs(expected - stale).max() > 0.05          # the two are told apart
+        np.testing.assert_allclose(command.wheel_speeds_rad_s, expected, atol=5e-4)
