@@ -24,7 +24,7 @@ from twosr_drake.diagrams.task_report import task_metrics
 from twosr_drake.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT = ["grasp_heart", "grasp_bean", "grasp_ellipse"] + [f"grasp_heart_{i}" for i in range(1, 5)]
+DEFAULT = ["grasp_heart", "grasp_bean", "grasp_ellipse"] + [f"heart_{i}" for i in range(1, 5)]
 
 
 def main() -> None:

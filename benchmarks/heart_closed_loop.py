@@ -1,11 +1,15 @@
 """Closed loop on the heart and pocket scenarios: plan, then drive the plan to the goal.
 
+The heart scenarios are the whole grasp task (traverse to the approach configuration, grasp,
+transport; "end" is then task_complete); the pockets have a goal configuration.
+
 Per scenario: VMMP planning time (the execution stage included), key configurations Q*,
 waypoints, reshapes planned, whether the execution stage fell back to interpolating Q*,
 simulated time to the goal (or the budget), wall time, real-time factor, physical stiffness
 transitions per segment, and the smallest clearance of the robot's footprint to the
 un-inflated obstacles (wheels included, geometry.footprint_polygon) while its wheels turn, beside
-the plan's expected_duration_s.
+the plan's expected_duration_s. For a grasp task the clearance counts the object (at its logged
+pose) only before the final-contact phase, where the bridge starts pressing on it by design.
 
     .venv/bin/python benchmarks/heart_closed_loop.py [--budget-s 900] [--scenarios heart_1 pocket_3]
 """
@@ -19,20 +23,34 @@ from pathlib import Path
 import numpy as np
 import shapely
 
-from twosr_drake.diagrams.simulation import simulate
+from twosr_drake.diagrams.simulation import plan_scenario, simulate
 from twosr_drake.geometry import footprint_polygon
-from twosr_drake.planning import PlanningError, plan_vmmp
+from twosr_drake.planning import PlanningError
 from twosr_drake.scenario import load_scenario
+from twosr_drake.task import TaskPhase
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
 
 def moving_clearance_m(scenario, log) -> float:
-    """Smallest distance of the footprint to an obstacle while any wheel turns (m)."""
-    union = shapely.union_all(scenario.obstacle_polygons() + [scenario.manipulandum_polygon()])
+    """Smallest distance of the footprint to an obstacle (and to the object before the final
+    contact) while any wheel turns (m)."""
+    union = shapely.union_all(scenario.obstacle_polygons())
     moving = np.abs(log.wheel_velocities).max(axis=1) > 1e-9
-    return min(footprint_polygon(q, scenario.params.robot).distance(union)
-               for q in log.configuration[moving])
+    clearance = min(footprint_polygon(q, scenario.params.robot).distance(union)
+                    for q in log.configuration[moving])
+    if scenario.manipulandum is None:
+        return clearance
+    if not scenario.goal.grasp:
+        return min(clearance, min(footprint_polygon(q, scenario.params.robot).distance(
+            scenario.manipulandum_polygon()) for q in log.configuration[moving]))
+    outline = np.asarray(scenario.manipulandum.outline, dtype=float)
+    before = moving & (np.round(log.task_phase[:, 0]) < int(TaskPhase.FINAL_CONTACT))
+    for q, (x, y, theta) in zip(log.configuration[before], log.object_pose[before]):
+        c, s = np.cos(theta), np.sin(theta)
+        placed = shapely.Polygon(outline @ np.array([[c, s], [-s, c]]) + [x, y])
+        clearance = min(clearance, footprint_polygon(q, scenario.params.robot).distance(placed))
+    return clearance
 
 
 def main() -> None:
@@ -49,7 +67,7 @@ def main() -> None:
         scenario = load_scenario(SCENARIOS / f"{name}.yaml")
         clock = time.perf_counter()
         try:
-            plan = plan_vmmp(scenario)
+            plan = plan_scenario(scenario)
         except PlanningError as error:
             print(f"{scenario.name:9s} {time.perf_counter() - clock:6.2f} planning failed: {error}",
                   flush=True)

@@ -1,6 +1,8 @@
 # Heart 1 (paper Fig. 6, the most congested): a row of three boxes, two staggered boxes above it
 # and one beside the heart; the way in bends through the row, between the staggered pair and past
-# the heart's tip, so the body must curve. Goal: the straight approach pose right of the heart.
+# the heart's tip, so the body must curve.
+# The whole task (paper 5): traverse to the approach configuration right of the heart,
+# grasp it and push it to the left, out of the field along its top edge.
 name: heart_1
 random_seed: 0
 workspace: {x_min: -0.6, x_max: 0.5, y_min: -1.0, y_max: 0.5}
@@ -16,5 +18,6 @@ manipulandum:
   outline: [[-0.0005, 0.0373], [-0.0037, 0.0479], [-0.0118, 0.0622], [-0.0257, 0.0761], [-0.0447, 0.0856], [-0.0669, 0.0879], [-0.0894, 0.0818], [-0.1087, 0.0680], [-0.1218, 0.0483], [-0.1264, 0.0255], [-0.1218, 0.0019], [-0.1087, -0.0211], [-0.0894, -0.0426], [-0.0669, -0.0629], [-0.0447, -0.0820], [-0.0257, -0.0999], [-0.0118, -0.1159], [-0.0037, -0.1289], [-0.0005, -0.1374], [-0.0000, -0.1404], [0.0005, -0.1374], [0.0037, -0.1289], [0.0118, -0.1159], [0.0257, -0.0999], [0.0447, -0.0820], [0.0669, -0.0629], [0.0894, -0.0426], [0.1087, -0.0211], [0.1218, 0.0019], [0.1264, 0.0255], [0.1218, 0.0483], [0.1087, 0.0680], [0.0894, 0.0818], [0.0669, 0.0879], [0.0447, 0.0856], [0.0257, 0.0761], [0.0118, 0.0622], [0.0037, 0.0479], [0.0005, 0.0373], [-0.0000, 0.0334]]
   pose: [-0.05, 0.28, 0.0]
 initial_configuration: [-0.26, -0.78, 1.5707963267948966, 0.0, 0.0]
-goal: {configuration: [0.13, 0.25, 1.5707963267948966, 0.0, 0.0]}
-duration_s: 900.0
+goal: {grasp: true}
+transport: {control_points: [[-0.05, 0.28], [-0.17, 0.28], [-0.34, 0.3], [-0.42, 0.3]], speed_m_s: 0.06}
+duration_s: 1200.0

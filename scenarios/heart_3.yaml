@@ -1,5 +1,7 @@
 # Heart 3: five boxes funnel the way in towards the heart's right side through a passage that
-# turns left by about 60 degrees; the approach pose leans along the heart's right lobe.
+# turns left by about 60 degrees.
+# The whole task (paper 5): traverse to the heart's approach configuration, grasp the
+# heart and push it to the left, out of the field along its top edge.
 name: heart_3
 random_seed: 0
 workspace: {x_min: -0.6, x_max: 0.5, y_min: -1.0, y_max: 0.5}
@@ -14,5 +16,6 @@ manipulandum:
   outline: [[-0.0005, 0.0373], [-0.0037, 0.0479], [-0.0118, 0.0622], [-0.0257, 0.0761], [-0.0447, 0.0856], [-0.0669, 0.0879], [-0.0894, 0.0818], [-0.1087, 0.0680], [-0.1218, 0.0483], [-0.1264, 0.0255], [-0.1218, 0.0019], [-0.1087, -0.0211], [-0.0894, -0.0426], [-0.0669, -0.0629], [-0.0447, -0.0820], [-0.0257, -0.0999], [-0.0118, -0.1159], [-0.0037, -0.1289], [-0.0005, -0.1374], [-0.0000, -0.1404], [0.0005, -0.1374], [0.0037, -0.1289], [0.0118, -0.1159], [0.0257, -0.0999], [0.0447, -0.0820], [0.0669, -0.0629], [0.0894, -0.0426], [0.1087, -0.0211], [0.1218, 0.0019], [0.1264, 0.0255], [0.1218, 0.0483], [0.1087, 0.0680], [0.0894, 0.0818], [0.0669, 0.0879], [0.0447, 0.0856], [0.0257, 0.0761], [0.0118, 0.0622], [0.0037, 0.0479], [0.0005, 0.0373], [-0.0000, 0.0334]]
   pose: [-0.12, 0.28, -0.2]
 initial_configuration: [0.3, -0.75, 1.9, 0.0, 0.0]
-goal: {configuration: [0.08, 0.22, 1.9, 0.0, 0.0]}
-duration_s: 900.0
+goal: {grasp: true}
+transport: {control_points: [[-0.12, 0.28], [-0.24, 0.28], [-0.34, 0.3], [-0.42, 0.3]], speed_m_s: 0.06}
+duration_s: 1200.0

@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 import shapely
-from shapely.geometry import box
+from shapely.affinity import affine_transform
+from shapely.geometry import Polygon, box
 
 from twosr_drake.geometry import footprint_polygon, interpolate_configurations, wrap_angle
 
@@ -33,22 +34,33 @@ def obstacles_of(scenario) -> list:
     return out
 
 
-def clearances(configurations, scenario) -> np.ndarray:
-    """Per configuration: the footprint's distance to the nearest obstacle or wall (m); 0
-    when it touches or crosses one or leaves the floor."""
+def object_outline(scenario, pose) -> Polygon:
+    """The manipulandum's outline at a (logged) pose [x, y, theta], in the world frame."""
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    return affine_transform(Polygon(scenario.manipulandum.outline), [c, -s, s, c, pose[0], pose[1]])
+
+
+def polygon_clearances(polygons, scenario, obstacles=None) -> np.ndarray:
+    """Per polygon: its distance to the nearest of the obstacles (default obstacles_of) or a
+    wall (m); 0 when it touches or crosses one or leaves the floor."""
     ws = scenario.workspace
     floor = box(ws.x_min, ws.y_min, ws.x_max, ws.y_max)
-    obstacles = obstacles_of(scenario)
+    obstacles = obstacles_of(scenario) if obstacles is None else obstacles
     union = shapely.union_all(obstacles) if obstacles else None
     out = []
-    for q in np.atleast_2d(configurations):
-        fp = footprint_polygon(np.asarray(q, dtype=float), scenario.params.robot)
+    for fp in polygons:
         if not floor.contains(fp) or (union is not None and fp.intersects(union)):
             out.append(0.0)
             continue
         d = fp.distance(floor.exterior)
         out.append(min(d, fp.distance(union)) if union is not None else d)
     return np.array(out)
+
+
+def clearances(configurations, scenario, obstacles=None) -> np.ndarray:
+    """Per configuration: the wheel-inclusive footprint's clearance (polygon_clearances)."""
+    return polygon_clearances((footprint_polygon(np.asarray(q, dtype=float), scenario.params.robot)
+                               for q in np.atleast_2d(configurations)), scenario, obstacles)
 
 
 def moving_samples(log) -> np.ndarray:
@@ -67,6 +79,41 @@ def assert_log_clear(log, scenario) -> float:
         f"{log.time[moving][worst]:.1f} s (q = {np.round(log.configuration[moving][worst], 4)}), "
         f"{np.count_nonzero(clear <= 0)} of {len(clear)} moving samples")
     return float(clear.min())
+
+
+def assert_task_log_clear(log, scenario) -> dict[str, float]:
+    """The clearances of a grasp task's run (goal: {grasp: true}), from the log alone.
+
+    At every logged sample while the wheels turn, the wheel-inclusive footprint keeps
+    clearance > 0 to every static obstacle and wall, in every phase; and to the object at its
+    logged pose in every moving sample before the final-contact phase (the traverse and the
+    pre-grasp must not touch it: from the final contact on the bridge presses on it by
+    design). The object itself, at every logged pose, keeps clearance > 0 to the static
+    obstacles and walls (the push must not shove it into a box). Returns the minima (m):
+    "obstacles" (robot), "object" (robot before contact) and "object_to_obstacles".
+    """
+    from twosr_drake.task import TaskPhase
+
+    moving = moving_samples(log)
+    assert moving.any(), f"{scenario.name}: the wheels never turn"
+    static = list(scenario.obstacle_polygons())
+    robot = clearances(log.configuration[moving], scenario, static)
+    before = moving & (np.round(log.task_phase[:, 0]) < int(TaskPhase.FINAL_CONTACT))
+    to_object = np.array([
+        footprint_polygon(q, scenario.params.robot).distance(object_outline(scenario, pose))
+        for q, pose in zip(log.configuration[before], log.object_pose[before])])
+    carried = polygon_clearances((object_outline(scenario, pose) for pose in log.object_pose),
+                                 scenario, static)
+    for label, clear, times in (("the robot to an obstacle or a wall", robot, log.time[moving]),
+                                ("the robot to the object before contact", to_object,
+                                 log.time[before]),
+                                ("the object to an obstacle or a wall", carried, log.time)):
+        assert len(clear), f"{scenario.name}: no samples for {label}"
+        worst = int(np.argmin(clear))
+        assert clear[worst] > 0.0, (f"{scenario.name}: no clearance from {label} at "
+                                    f"t = {times[worst]:.1f} s")
+    return {"obstacles": float(robot.min()), "object": float(to_object.min()),
+            "object_to_obstacles": float(carried.min())}
 
 
 def waypoint_clearance(waypoints, scenario, step_m: float = WAYPOINT_STEP_M) -> float:

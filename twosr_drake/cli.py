@@ -240,7 +240,7 @@ def _run_hardware(args) -> int:
     import signal
 
     from twosr_drake.diagrams.hardware_run import run_on_hardware, write_hardware_report
-    from twosr_drake.diagrams.simulation import make_simulation_diagram, needs_plan
+    from twosr_drake.diagrams.simulation import make_simulation_diagram, needs_plan, plan_scenario
     from twosr_drake.diagrams.station import MakeRobotStation
     from twosr_drake.hardware_interface.link import LinkError, LULink
     from twosr_drake.hardware_interface.natnet_source import NatNetMarkerSource
@@ -275,9 +275,7 @@ def _run_hardware(args) -> int:
             return 2
         plan = None
         if needs_plan(scenario):
-            from twosr_drake.planning import plan_vmmp
-
-            plan = plan_vmmp(scenario, params=scenario.params)
+            plan = plan_scenario(scenario, params=scenario.params)  # a grasp task: to its approach
         station = MakeRobotStation(scenario, hardware=True, link=link, marker_source=source)
         diagram = make_simulation_diagram(scenario, station=station, plan=plan)
         # A stop frame first (it also tells a checked LU which framing to report in), the

@@ -12,9 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
-from shapely.affinity import affine_transform
-from shapely.geometry import Polygon
+from independent_checks import object_outline
 
 from twosr_drake.diagrams.simulation import simulate
 from twosr_drake.geometry import robot_geometry
@@ -32,11 +30,6 @@ def runs():
         scenario = load_scenario(SCENARIOS / f"{name}.yaml")
         out[name] = (scenario, simulate(scenario))
     return out
-
-
-def object_outline(scenario, pose):
-    c, s = np.cos(pose[2]), np.sin(pose[2])
-    return affine_transform(Polygon(scenario.manipulandum.outline), [c, -s, s, c, pose[0], pose[1]])
 
 
 @pytest.mark.slow
@@ -76,17 +69,6 @@ def test_pre_grasp_shape_and_limits(runs, name):
         overlap = robot_geometry(q, scenario.params.robot).footprint().intersection(
             object_outline(scenario, pose)).area
         assert overlap < 5e-5, f"{name}: overlap {overlap:.2e} m^2"
-
-
-def test_heart_field_task_scenarios_keep_the_planner_fields(repo_root):
-    """grasp_heart_N is heart_N's field (workspace, obstacles, heart, start) with the task."""
-    for i in range(1, 5):
-        field = yaml.safe_load((repo_root / "scenarios" / f"heart_{i}.yaml").read_text())
-        task = yaml.safe_load((repo_root / "scenarios" / f"grasp_heart_{i}.yaml").read_text())
-        for key in ("workspace", "obstacles", "manipulandum", "initial_configuration"):
-            assert task[key] == field[key], f"grasp_heart_{i}: {key} differs from heart_{i}"
-        assert task["goal"] == {"grasp": True} and len(task["transport"]["control_points"]) == 4
-        load_scenario(repo_root / "scenarios" / f"grasp_heart_{i}.yaml")
 
 
 @pytest.mark.slow

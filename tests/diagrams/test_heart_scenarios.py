@@ -1,38 +1,59 @@
-"""End to end: the closed loop drives the VMMP plan of the heart scenarios to the goal.
+"""End to end: the whole task (traverse, grasp, transport) in the four heart fields.
 
-Each run is the whole diagram (station, FSM, M&M controller, mode-switched MPC, VMMP source)
-for up to the scenario's own time budget (900 s, the paper's trials took 2.5-11 min). The
-checks read only the log and the scenario: the goal from the scenario file, w_max from the
-parameters, collisions of the wheel-inclusive footprint against the un-inflated obstacles and
-the walls with shapely (tests/independent_checks.py, not the planner's clearance code).
+heart_1..4 are the paper's Fig. 6 kind of clutter with the heart as the manipulandum and a
+transport path out of the field (issue 9). Each run is the whole diagram (station with the
+object's MultibodyPlant, FSM, M&M controller, MPC, VMMP source of the traverse's plan, task
+supervisor, transport controller) for up to the scenario's own time budget. The checks read
+only the log and the scenario file: the path end from the transport block, w_max from the
+parameters, the wheel-inclusive footprint and the object's outline at its logged poses with
+shapely against the un-inflated obstacles and the walls (tests/independent_checks.py, not the
+planner's clearance code).
 
-heart_1 crosses its sharp corner with the execution stage's rigid shortcuts (the straight robot
-carried from one fitted pose to one 14 samples ahead), found only when following every fitted
-sample finds no sequence.
+What "never touches" means for a grasp (issue 8's clearance check carried over to the task):
+while the wheels turn the robot keeps clearance > 0 to every obstacle and wall all the way,
+and to the object until the final-contact phase begins (the traverse and the pre-grasp must
+not disturb it; from then on the bridge presses on it by design, which the contact model's
+own tests and test_grasp_task.py's overlap bound cover). The pushed object keeps clearance > 0
+to the obstacles too. The traverse alone (to the approach configuration) is the planner's case:
+tests/twosr_drake/planning plans it through the heart_plans fixture.
 """
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
-from independent_checks import assert_goal_reached, assert_log_clear
+from independent_checks import assert_task_log_clear
 
 from twosr_drake.diagrams.simulation import simulate
+from twosr_drake.task import TaskPhase
 
 HEARTS = ["heart_1", "heart_2", "heart_3", "heart_4"]
+PATH_END_TOLERANCE_M = 0.018
+"""Issue 9 / the spec: the task stops when the object is within 0.018 m of the path end."""
+DISPLACEMENT_BEFORE_CONTACT_M = 0.005
+"""Issue 9: the approach must not move the object by more than 5 mm."""
+
+pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
-def runs(heart_plans):
+def runs(heart_tasks):
     return {name: (scenario, simulate(scenario, plan=plan))
-            for name, (scenario, plan) in heart_plans.items()}
+            for name, (scenario, plan) in heart_tasks.items()}
 
 
 @pytest.mark.parametrize("name", HEARTS)
-def test_reaches_the_goal_within_the_budget(runs, name):
+def test_task_completes_with_the_object_at_the_path_end(runs, name):
     scenario, log = runs[name]
-    assert_goal_reached(log, scenario)
+    assert log.termination == "task_complete", f"{name}: {log.termination}"
+    assert log.time[-1] < scenario.duration_s
+    end = np.asarray(scenario.transport.control_points[-1], dtype=float)
+    assert np.hypot(*(log.object_pose[-1, :2] - end)) <= PATH_END_TOLERANCE_M
+    phases = np.round(log.task_phase[:, 0]).astype(int)
+    assert np.all(np.diff(phases) >= 0) and set(phases) == {int(p) for p in TaskPhase}
+    before = phases < TaskPhase.FINAL_CONTACT
+    start = np.asarray(scenario.manipulandum.pose[:2], dtype=float)
+    assert np.hypot(*(log.object_pose[before, :2] - start).T).max() <= DISPLACEMENT_BEFORE_CONTACT_M
 
 
 @pytest.mark.parametrize("name", HEARTS)
@@ -48,8 +69,7 @@ def test_wheels_within_limits_and_still_during_transitions(runs, name):
 
 
 @pytest.mark.parametrize("name", HEARTS)
-def test_moving_robot_never_touches_an_obstacle(runs, name):
-    # At every logged sample while the wheels turn, the footprint with its wheels keeps a
-    # clearance > 0 to every obstacle, the heart and the walls.
+def test_moving_robot_touches_nothing_but_the_grasped_object(runs, name):
     scenario, log = runs[name]
-    assert assert_log_clear(log, scenario) > 0.0
+    clear = assert_task_log_clear(log, scenario)
+    assert min(clear.values()) > 0.0

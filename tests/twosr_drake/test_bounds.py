@@ -170,12 +170,12 @@ def test_goal_outside_the_workspace_is_refused(goal, reason):
 
 
 def test_goal_in_collision_is_refused():
-    heart = load_scenario(REPO / "scenarios" / "heart_1.yaml")
-    x0, y0 = heart.obstacles[0].vertices[0]
-    x1, y1 = heart.obstacles[0].vertices[2]
+    field = load_scenario(REPO / "scenarios" / "pocket_1.yaml")
+    x0, y0 = field.obstacles[0].vertices[0]
+    x1, y1 = field.obstacles[0].vertices[2]
     centre = [(x0 + x1) / 2, (y0 + y1) / 2]
     with pytest.raises(ConfigError) as info:
-        load_scenario(REPO / "scenarios" / "heart_1.yaml",
+        load_scenario(REPO / "scenarios" / "pocket_1.yaml",
                       overrides=f"goal: {{configuration: [{centre[0]}, {centre[1]}, 0, 0, 0]}}")
     assert info.value.field == "goal.configuration"
     assert "in collision with obstacles[0]" in info.value.reason

@@ -53,6 +53,13 @@ def test_curvatures_within_limits_and_residuals_recomputed(plans, name):
     assert np.allclose(targets[-1], goal_points[order], atol=1e-9)
 
 
+NARROW_ROUTES = ["heart_1", "heart_3", "heart_4"]
+"""Heart fields whose traverse route is narrower than the straight body tangent to it. Not
+heart_2: its grasp pushes the heart to the right, so the traverse ends left of the heart
+heading down (the grasp's approach configuration), and its route through the chicane clears
+the straight body tangent to it (its guide still bends: the second assertion)."""
+
+
 @pytest.mark.parametrize("name", HEARTS)
 def test_the_straight_robot_tangent_to_the_route_collides_and_the_guide_bends(plans, name):
     # A straight robot laid along the planned middle path, tangent to it, collides somewhere:
@@ -65,8 +72,9 @@ def test_the_straight_robot_tangent_to_the_route_collides_and_the_guide_bends(pl
     if plan.front == "head":
         heading = heading + np.pi
     straight = [np.array([p[0], p[1], h, 0.0, 0.0]) for p, h in zip(middle, heading)]
-    assert any(robot_geometry(q, scenario.params.robot).footprint().intersects(union)
-               for q in straight)
+    collides = any(robot_geometry(q, scenario.params.robot).footprint().intersects(union)
+                   for q in straight)
+    assert collides == (name in NARROW_ROUTES)
     assert np.max(np.abs(plan.configurations[:, 3:])) > scenario.params.planning.key_curvature_eta_per_m
 
 
