@@ -57,7 +57,14 @@ class TransportController(LeafSystem):
         # [heading offset (rad), 1 once transport has started]
         self._offset_index = self.DeclareDiscreteState(2)
         self._stats_index = self.DeclareDiscreteState(BasicVector([0.0, -1.0]))
-        self.DeclareVectorOutputPort("velocity_command", 5, weak_callback(self._calc_command))
+        # It depends on this system's discrete state and two inputs only: declaring so lets
+        # Drake cache it across the integrator's derivative evaluations (the plant reads it
+        # in every one).
+        self.DeclareVectorOutputPort(
+            "velocity_command", 5, weak_callback(self._calc_command),
+            prerequisites_of_calc={self.xd_ticket(),
+                                   self.input_port_ticket(self._phase_port.get_index()),
+                                   self.input_port_ticket(self._motion_port.get_index())})
         self.DeclareStateOutputPort("transport_reference", self._reference_index)
         self.DeclareStateOutputPort("transport_solver_stats", self._stats_index)
         self.DeclarePeriodicDiscreteUpdateEvent(params.transport.control_period_s, 0.0,

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import dataclasses as dc
 
+import math
+
 import numpy as np
 from shapely.geometry import LineString, Polygon
 from shapely.ops import unary_union
@@ -72,6 +74,20 @@ def arc_c_prime(phi):
     p2 = phi * phi
     return np.where(small, 0.5 - p2 / 8.0 + p2 * p2 / 144.0,
                     (safe * np.sin(safe) - (1.0 - np.cos(safe))) / (safe * safe))
+
+
+def arc_terms(phi: float) -> tuple[float, float, float, float]:
+    """S, C, S', C' (arc_s, arc_c, arc_s_prime, arc_c_prime) of one float phi, on Python floats.
+
+    The same formulas and series as the array versions; numpy's per-call overhead on a scalar
+    (~30 us each) was most of the plant's Jacobian and wheel-map time in a simulation.
+    """
+    if abs(phi) < _SERIES_BELOW:
+        p2 = phi * phi
+        return (1.0 - p2 / 6.0 + p2 * p2 / 120.0, phi / 2.0 - phi * p2 / 24.0 + phi * p2 * p2 / 720.0,
+                -phi / 3.0 + phi * p2 / 30.0, 0.5 - p2 / 8.0 + p2 * p2 / 144.0)
+    sp, cp = math.sin(phi), math.cos(phi)
+    return sp / phi, (1.0 - cp) / phi, (phi * cp - sp) / (phi * phi), (phi * sp - (1.0 - cp)) / (phi * phi)
 
 
 def rot(angle: float) -> np.ndarray:

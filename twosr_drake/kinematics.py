@@ -38,8 +38,8 @@ from typing import Sequence
 
 import numpy as np
 
-from twosr_drake.geometry import (SIGMA, arc_c, arc_c_prime, arc_s, arc_s_prime, normal,
-                                  rot, tangent)
+from twosr_drake.geometry import (SIGMA, arc_c, arc_c_prime, arc_s, arc_s_prime, arc_terms,
+                                  normal, rot, tangent)
 from twosr_drake.params import RobotParams
 
 _ARC_TERMS = 9
@@ -90,6 +90,8 @@ def _arc_functions(phi, exact: bool):
     (S = sum (-1)^n phi^2n / (2n+1)!, C = phi sum (-1)^n phi^2n / (2n+2)!, and their
     derivatives) when not ``exact``."""
     if exact:
+        if isinstance(phi, float):  # np.float64 too: a scalar, no array overhead
+            return arc_terms(phi)
         return arc_s(phi), arc_c(phi), arc_s_prime(phi), arc_c_prime(phi)
     p2 = phi * phi
     return (_horner(_S_COEFFS, p2), phi * _horner(_C_COEFFS, p2),
@@ -205,47 +207,53 @@ def jacobian(q: Sequence[float], s, params: RobotParams | None = None) -> np.nda
     return jac
 
 
-def wheel_point_jacobian(q: Sequence[float], params: RobotParams | None = None) -> np.ndarray:
-    """d(wheel contact points)/dq, shape (4, 2, 5), for [head w1, head w2, tail w1, tail w2]."""
+def wheel_drive_jacobian(q: Sequence[float], params: RobotParams | None = None) -> np.ndarray:
+    """d(wheel contact points)/dq projected on each wheel's drive direction, shape (4, 5), for
+    [head w1, head w2, tail w1, tail w2]: row i times q_dot is wheel i's rolling speed (m/s).
+
+    Wheel i sits on the LU at the end of segment j: its point is the segment end plus the
+    connector, corner and wheel offsets turned by the end heading theta + sigma_j kappa_j L, so
+    d(point)/dq = d(end)/dq + (d offset/d heading) (d heading/dq) with d heading/dq = e_theta +
+    sigma_j L e_kappa_j; its drive direction is t(end heading + drive_angle_offsets_rad[i]).
+    Written on scalars (float, AutoDiffXd or Expression): the array form spent ~0.3 ms per
+    call on numpy overhead, and the plant's wheel_velocities output is logged at 20 Hz.
+    """
     params = params if params is not None else RobotParams()
     q = _as_array(q)
+    exact = q.dtype != object
+    cos, sin = (math.cos, math.sin) if exact else (np.cos, np.sin)
     length, c_len, half_a = params.segment_length_m, params.connector_length_m, params.lu_side_m / 2
     wheels_local = [params.head_wheels_m, params.tail_wheels_m]
-    jac = _zeros((4, 2, 5), q)
+    ct, st = cos(q[2]), sin(q[2])
+    along = _zeros((4, 5), q)
     for j in (1, 2):
         sigma = SIGMA[j - 1]
-        phi = sigma * q[2 + j] * length
-        s_arc, c_arc, s_prime, c_prime = _arc_functions(phi, q.dtype != object)
+        s_arc, c_arc, s_prime, c_prime = _arc_functions(sigma * q[2 + j] * length, exact)
+        # d(segment end)/dtheta = R(theta + pi/2) sigma L [S, C]; /dkappa_j = R(theta) L^2 [S', C']
+        end_theta = (sigma * length * (-st * s_arc - ct * c_arc), sigma * length * (ct * s_arc - st * c_arc))
+        end_kappa = (length**2 * (ct * s_prime - st * c_prime), length**2 * (st * s_prime + ct * c_prime))
         heading = _end_heading(q, j, params)
-        # d(segment end)/dq
-        d_end = _zeros((2, 5), q)
-        d_end[:, :2] = np.eye(2)
-        d_end[:, 2] = rot(q[2] + np.pi / 2) @ (sigma * length * np.array([s_arc, c_arc]))
-        d_end[:, 2 + j] = rot(q[2]) @ (length**2 * np.array([s_prime, c_prime]))
-        d_heading = np.zeros(5)
-        d_heading[2] = 1.0
-        d_heading[2 + j] = sigma * length
-        t, n = tangent(heading), normal(heading)
-        # d/dheading of the connector and corner offsets to the LU centre (see geometry).
-        d_offset = sigma * c_len * n + half_a * (sigma * n + t)
+        ch, sh = cos(heading), sin(heading)
+        # d/dheading of the connector and corner offsets, sigma c n + a/2 (sigma n + t) (geometry)
+        offset = (sigma * c_len * -sh + half_a * (sigma * -sh + ch),
+                  sigma * c_len * ch + half_a * (sigma * ch + sh))
         for k in range(2):
-            d_wheel = rot(heading + np.pi / 2) @ np.asarray(wheels_local[j - 1][k])
-            jac[2 * (j - 1) + k] = d_end + np.outer(d_offset + d_wheel, d_heading)
-    return jac
+            i = 2 * (j - 1) + k
+            wx, wy = wheels_local[j - 1][k]
+            # d/dheading of the wheel's offset in the LU frame: R(heading + pi/2) w
+            vx, vy = offset[0] - sh * wx - ch * wy, offset[1] + ch * wx - sh * wy
+            drive = heading + params.drive_angle_offsets_rad[i]
+            dx, dy = cos(drive), sin(drive)
+            turning = dx * vx + dy * vy
+            along[i, 0], along[i, 1] = dx, dy
+            along[i, 2] = dx * end_theta[0] + dy * end_theta[1] + turning
+            along[i, 2 + j] = dx * end_kappa[0] + dy * end_kappa[1] + sigma * length * turning
+    return along
 
 
 def _end_heading(q, segment: int, params: RobotParams):
     """theta_jE = theta + sigma_j kappa_j L, the heading of segment j's end (and its LU)."""
     return q[2] + SIGMA[segment - 1] * q[2 + segment] * params.segment_length_m
-
-
-def wheel_drive_directions(q: Sequence[float], params: RobotParams | None = None) -> np.ndarray:
-    """Unit drive directions of the four wheels in the world (4x2)."""
-    params = params if params is not None else RobotParams()
-    q = _as_array(q)
-    headings = [_end_heading(q, j, params) for j in (1, 2)]
-    angles = [headings[i // 2] + params.drive_angle_offsets_rad[i] for i in range(4)]
-    return np.array([tangent(a) for a in angles])
 
 
 def wheel_map(q: Sequence[float], s, params: RobotParams | None = None, *,
@@ -255,11 +263,8 @@ def wheel_map(q: Sequence[float], s, params: RobotParams | None = None, *,
     ``jac``, when given, is J(q, s) already evaluated (it saves recomputing it).
     """
     params = params if params is not None else RobotParams()
-    directions = wheel_drive_directions(q, params)
-    points = wheel_point_jacobian(q, params)
-    along = np.einsum("ik,ikj->ij", directions, points)
     jac = jacobian(q, s, params) if jac is None else jac
-    return along @ jac / params.wheel_radius_m
+    return wheel_drive_jacobian(q, params) @ jac / params.wheel_radius_m
 
 
 def wheel_velocities(q: Sequence[float], s, u: Sequence[float],

@@ -240,3 +240,14 @@ def test_interpolated_configurations_move_no_body_point_more_than_the_step(ref):
     moves = [np.linalg.norm(points(b) - points(a), axis=1).max() for a, b in zip(dense[:-1], dense[1:])]
     assert max(moves) <= step * (1 + 1e-9)
     assert max(moves) > 0.5 * step  # not needlessly dense
+
+
+def test_scalar_arc_terms_are_the_array_functions():
+    from twosr_drake.geometry import arc_c, arc_c_prime, arc_s, arc_s_prime, arc_terms
+
+    for phi in (0.0, 1e-7, -5e-4, 9.99e-4, 1e-3, -0.3, 1.2, -np.pi / 2):
+        arrays = [f(np.array([phi]))[0] for f in (arc_s, arc_c, arc_s_prime, arc_c_prime)]
+        np.testing.assert_allclose(arc_terms(phi), arrays, rtol=1e-13, atol=1e-15)
+    # and the closed forms themselves at a large angle
+    phi = 1.2
+    np.testing.assert_allclose(arc_terms(phi)[:2], [np.sin(phi) / phi, (1 - np.cos(phi)) / phi])
