@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses as dc
 import logging
-import math
 from typing import List, Sequence
 
 import numpy as np
@@ -106,40 +106,21 @@ class StiffnessFSM(LeafSystem):
         return [MonitorState(*(float(values[2 * k + i]) for k in range(len(_MONITOR_FIELDS))))
                 for i in (0, 1)]
 
-    def _heating_limit_s(self, state: FsmState) -> float:
-        p = self._params
-        return {FsmState.MELTING: p.melt_max_heating_s,
-                FsmState.FLEXIBLE: p.flexible_max_full_heating_s}.get(state, 0.0)
-
-    def _unheated_limit_s(self, state: FsmState) -> float:
-        return self._params.flexible_max_unheated_s if state == FsmState.FLEXIBLE else math.inf
-
     def _update(self, context, discrete_state):
         requests = self._request_port.Eval(context)
         sensor = self._sensor_port.Eval(context)
         now = context.get_time()
         applied = context.get_discrete_state(self._duty_index).get_value()
         monitors = self.monitor_states(context)
-        new = []
+        new, duty = [], []
         for i, old in enumerate(self.segment_states(context)):
-            segment = stiffness.step_from_port(old, requests[i], sensor[i], now, self._params)
-            if stiffness.sensor_fault(sensor[i], self._params) != FaultReason.NONE:
-                new.append(segment)   # no valid reading: the FSM's own SENSOR_* fault decides
-                continue
-            if old.state == FsmState.FAULT and segment.state != FsmState.FAULT:
-                monitors[i] = MonitorState()      # a reset: the monitor starts again
-            monitors[i], verdict, reason = thermal_monitor.monitor_step(
-                monitors[i], state_heating_limit_s=self._heating_limit_s(old.state),
-                state_unheated_limit_s=self._unheated_limit_s(old.state),
-                duty_applied=float(applied[i]), reading_degC=float(sensor[i]),
-                dt_s=self._params.control_period_s, seg=self._thermal.segments[i],
-                th=self._thermal, p=self._params)
-            if verdict and old.state != FsmState.FAULT and segment.state != FsmState.FAULT:
+            segment, monitors[i], d, verdict, reason = thermal_monitor.supervised_step(
+                old, monitors[i], requests[i], float(sensor[i]), now, float(applied[i]),
+                self._thermal.segments[i], self._thermal, self._params)
+            if verdict:
                 _log.error("stiffness FSM segment %d: %s: %s", i + 1, verdict, reason)
-                segment = SegmentFsm(FsmState.FAULT, FaultReason[verdict], now)
             new.append(segment)
-        # The duty follows the state after the step: a fault turns the heater off at once.
-        duty = [stiffness.heater_duty(s.state, sensor[i], self._params) for i, s in enumerate(new)]
+            duty.append(d)
         discrete_state.get_mutable_vector(self._state_index).SetFromVector([float(s.state) for s in new])
         discrete_state.get_mutable_vector(self._reason_index).SetFromVector([float(s.reason) for s in new])
         discrete_state.get_mutable_vector(self._entered_index).SetFromVector([s.entered_s for s in new])

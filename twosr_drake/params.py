@@ -576,6 +576,17 @@ class StiffnessFSMParams:
             off; it is off only while the reading is above the setpoint, and unheated alloy
             cools from there by about 0.35 K/s, so a reading that keeps it off longer is
             lying (the sensor overshoot after a melt lasts a few seconds).
+        still_band_K: a reading whose lowest and highest value since a stretch began differ
+            by at most this stands still (twosr_drake.thermal_monitor); above the 0.01 K the
+            legacy telemetry carries.
+        still_window_s: a reading still for this long has the alloy under it at that
+            reading; twice the longest an honest turning point of the reading stays within
+            the band (the thermistor lags the alloy by seconds).
+        hold_duty_factor: a still reading away from the melting point is plausible while the
+            mean duty is within this factor of the model's holding duty there (the
+            calibration error: 15 % on the supply voltage and the losses is a factor 1.6).
+        plateau_margin_K: within this of the melting point a still reading is the melting
+            plateau, where the latent heat takes up any imbalance.
     """
 
     control_period_s: float = 0.1
@@ -589,7 +600,7 @@ class StiffnessFSMParams:
     sensor_max_degC: float = 125.0
     melt_timeout_s: float = 120.0
     solidify_timeout_s: float = 240.0
-    observer_gain_per_s: float = 0.1
+    observer_gain_per_s: float = 0.2
     observer_residual_bound_K: float = 4.0
     observer_gate_K: float = 3.0
     observer_substep_s: float = 0.05
@@ -597,6 +608,10 @@ class StiffnessFSMParams:
     melt_max_heating_s: float = 75.0
     flexible_max_full_heating_s: float = 10.0
     flexible_max_unheated_s: float = 30.0
+    still_band_K: float = 0.03
+    still_window_s: float = 3.0
+    hold_duty_factor: float = 2.0
+    plateau_margin_K: float = 0.5
 
     BOUNDS: ClassVar[Bounds] = {
         "control_period_s": PERIOD,
@@ -619,6 +634,10 @@ class StiffnessFSMParams:
         "melt_max_heating_s": DURATION,
         "flexible_max_full_heating_s": DURATION,
         "flexible_max_unheated_s": DURATION,
+        "still_band_K": TEMPERATURE_DIFFERENCE,
+        "still_window_s": DURATION,
+        "hold_duty_factor": Bound(1.0, 100.0),
+        "plateau_margin_K": TEMPERATURE_DIFFERENCE,
     }
 
     def validate(self, where: str = "fsm") -> None:
