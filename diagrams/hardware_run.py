@@ -127,6 +127,10 @@ def run_on_hardware(diagram, scenario, end_s: float, out_dir: Path, *,
     finally:
         # The legacy firmware keeps executing its last frame: always leave the robot stopped.
         interface.SendStop()
+        # The periodic log sample of the last instant was taken before that instant's
+        # measurement (a publish precedes the updates of its time): one more, forced, so the
+        # log ends on the measurement the run ended on.
+        diagram.ForcedPublish(context)
         log.append(context)
     result = read_incremental_log(log_path, termination=termination,
                                   wall_time_s=time.perf_counter() - wall_start,
@@ -137,31 +141,24 @@ def run_on_hardware(diagram, scenario, end_s: float, out_dir: Path, *,
 
 
 def write_hardware_report(log: SimulationLog, diagram, scenario, out_dir: Path, *,
-                          fault: str = "", transport_lines: tuple[str, ...] = ()) -> list[Path]:
-    """Report of a hardware run: diagram, log.npz, configuration/command/trajectory plots and
-    summary.md. The alloy's temperature and phase are not measured on a robot, so the
-    simulation's thermal and overview plots have nothing to show. ``transport_lines`` are
-    listed as they are (motion-capture rate, serial decoder counts)."""
-    from twosr_drake.diagrams.report import (plot_commands, plot_configuration, plot_trajectory,
-                                             write_diagram_graph)
+                          fault: str = "", transport_lines: tuple[str, ...] = (),
+                          listed: tuple[Path, ...] = ()) -> list[Path]:
+    """Report of a hardware run, as ``twosr simulate``'s (diagrams/report.write_report: the
+    same summary.md with units, final error, clearance and every file listed) with the
+    figures of what the robot measures (report.MEASURED_FIGURES). ``fault`` and
+    ``transport_lines`` (motion-capture rate, serial decoder counts) are outcome lines;
+    ``listed`` are files of the run already in out_dir (scenario.yaml, run.yaml), log.csv is
+    listed too."""
+    from twosr_drake.diagrams.report import MEASURED_FIGURES, write_report
 
     out_dir = Path(out_dir)
-    files = [out_dir / "log.csv", *write_diagram_graph(diagram, out_dir), log.save(out_dir / "log.npz")]
-    if len(log.time):
-        files += [*plot_configuration(log, out_dir / "configuration.png", scenario),
-                  *plot_commands(log, out_dir / "commands.png", scenario.params.robot.wheel_speed_limit_rad_s),
-                  *plot_trajectory(log, scenario, out_dir / "trajectory.png")]
-    lines = [f"# Hardware run: {scenario.name}", "",
-             f"- ended: {log.termination}" + (f" at t = {log.time[-1]:.2f} s" if len(log.time) else ""),
-             f"- wall time: {log.wall_time_s:.2f} s",
-             f"- goal configuration: {scenario.goal.configuration}"]
-    if len(log.time):
-        lines.append(f"- final configuration (motion capture): "
-                     f"[{', '.join(f'{v:.4f}' for v in log.configuration[-1])}]")
-    if fault:
-        lines.append(f"- hardware fault: {fault}")
-    lines += [f"- {line}" for line in transport_lines]
-    lines += ["", "## Files", ""] + [f"- [{f.name}]({f.name})" for f in files]
-    summary = out_dir / "summary.md"
-    summary.write_text("\n".join(lines) + "\n")
-    return files + [summary]
+    notes = ["hardware run (twosr run): configuration from motion capture, temperatures from the LUs"]
+    notes += [f"hardware fault: {fault}"] if fault else []
+    notes += list(transport_lines)
+    if not len(log.time):
+        summary = out_dir / "summary.md"
+        summary.write_text("\n".join([f"# {scenario.name}: {log.termination} before the first "
+                                       "logged sample", ""] + [f"- {n}" for n in notes]) + "\n")
+        return [summary]
+    return write_report(log, diagram, scenario, out_dir, plan_files=[out_dir / "log.csv", *listed],
+                        figures=MEASURED_FIGURES, notes=notes)

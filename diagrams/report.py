@@ -47,6 +47,8 @@ TERMINATIONS = {
     "time_budget": "time budget ran out before the goal was reached",
     "schedule_complete": "schedule replayed to its end",
     "task_complete": "task completed (traverse, grasp, transport)",
+    "hardware_fault": "stopped by a hardware fault",
+    "stopped": "stopped on request (SIGINT/SIGTERM)",
 }
 """How summary.md words each SimulationLog.termination (others are shown as they are)."""
 
@@ -305,11 +307,20 @@ def plot_overview(log, path: Path, fsm, clearance: ClearanceProfile | None = Non
     return save_figure(fig, path)
 
 
+def _stiffness_shown(log) -> tuple[np.ndarray, str]:
+    """The physical stiffness of a simulation, else (a robot) the FSM's belief, and its name."""
+    if "stiffness" in log.signals:
+        return np.asarray(log.stiffness), "flexible"
+    return np.asarray(log.believed_stiffness), "believed flexible"
+
+
 def _flexible_spans(log):
-    """(start s, end s, segment 1 or 2) of every stretch a segment was physically flexible."""
+    """(start s, end s, segment 1 or 2) of every stretch a segment was physically flexible
+    (believed flexible, on a robot)."""
     spans = []
+    stiffness, _ = _stiffness_shown(log)
     for j in (0, 1):
-        flexible = np.asarray(log.stiffness[:, j]) > 0.5
+        flexible = stiffness[:, j] > 0.5
         edges = np.flatnonzero(np.diff(np.r_[False, flexible, False].astype(int)))
         for start, stop in zip(edges[::2], edges[1::2]):
             spans.append((log.time[start], log.time[min(stop, len(log.time) - 1)], j + 1))
@@ -322,9 +333,10 @@ _FLEXIBLE_COLORS = {1: "tab:purple", 2: "tab:olive"}
 def _shade_flexible(ax, log, labelled: bool = True) -> None:
     """Shade the stretches each segment is flexible (the stiffness input of Fig. 7)."""
     named = set() if labelled else {1, 2}
+    _, what = _stiffness_shown(log)
     for start, stop, segment in _flexible_spans(log):
         ax.axvspan(start, stop, color=_FLEXIBLE_COLORS[segment], alpha=0.12, lw=0,
-                   label=None if segment in named else f"segment {segment} flexible")
+                   label=None if segment in named else f"segment {segment} {what}")
         named.add(segment)
 
 
@@ -425,19 +437,42 @@ def _task_figures(r: ReportInputs) -> list[Path]:
             *plot_transport(r.log, r.scenario, r.out_dir / "transport.png")]
 
 
-REPORT_FIGURES: list[FigureWriter] = [
-    lambda r: plot_overview(r.log, r.out_dir / "overview.png", r.scenario.params.fsm, r.clearance,
-                            _required_clearance_m(r.scenario)),
-    lambda r: plot_clearance(r.log, r.out_dir / "clearance.png", r.clearance,
-                             _required_clearance_m(r.scenario)),
-    lambda r: plot_trajectory(r.log, r.scenario, r.out_dir / "trajectory.png", clearance=r.clearance),
-    lambda r: plot_configuration(r.log, r.out_dir / "configuration.png", r.scenario),
-    lambda r: plot_commands(r.log, r.out_dir / "commands.png",
-                            r.scenario.params.robot.wheel_speed_limit_rad_s),
-    lambda r: plot_thermal(r.log, r.out_dir / "thermal.png", r.scenario.params.fsm),
-    _task_figures,
-]
+def _overview_figure(r: ReportInputs) -> list[Path]:
+    return plot_overview(r.log, r.out_dir / "overview.png", r.scenario.params.fsm, r.clearance,
+                         _required_clearance_m(r.scenario))
+
+
+def _clearance_figure(r: ReportInputs) -> list[Path]:
+    return plot_clearance(r.log, r.out_dir / "clearance.png", r.clearance,
+                          _required_clearance_m(r.scenario))
+
+
+def _trajectory_figure(r: ReportInputs) -> list[Path]:
+    return plot_trajectory(r.log, r.scenario, r.out_dir / "trajectory.png", clearance=r.clearance)
+
+
+def _configuration_figure(r: ReportInputs) -> list[Path]:
+    return plot_configuration(r.log, r.out_dir / "configuration.png", r.scenario)
+
+
+def _commands_figure(r: ReportInputs) -> list[Path]:
+    return plot_commands(r.log, r.out_dir / "commands.png",
+                         r.scenario.params.robot.wheel_speed_limit_rad_s)
+
+
+def _thermal_figure(r: ReportInputs) -> list[Path]:
+    return plot_thermal(r.log, r.out_dir / "thermal.png", r.scenario.params.fsm)
+
+
+REPORT_FIGURES: list[FigureWriter] = [_overview_figure, _clearance_figure, _trajectory_figure,
+                                      _configuration_figure, _commands_figure, _thermal_figure,
+                                      _task_figures]
 """The figures of a report, in the order summary.md lists them; append a writer to add one."""
+
+MEASURED_FIGURES: list[FigureWriter] = [_clearance_figure, _trajectory_figure,
+                                        _configuration_figure, _commands_figure]
+"""The figures of a run on the robot: what motion capture and the LUs measure (the alloy's
+temperature and physical phase are known only to a simulation)."""
 
 
 def _fmt(values, digits: int = 4) -> str:
@@ -452,15 +487,18 @@ def _clearance_line(name: str, values: np.ndarray, time: np.ndarray) -> str | No
     return f"{MM_PER_M * value:.1f} mm to the {_CLEARANCE_NAMES[name]} (at t = {time[k]:.1f} s)"
 
 
-def summary_lines(log, scenario: Scenario, clearance: ClearanceProfile) -> list[str]:
-    """The outcome and figures of summary.md (without the file list), with units."""
+def summary_lines(log, scenario: Scenario, clearance: ClearanceProfile,
+                  notes: Sequence[str] = ()) -> list[str]:
+    """The outcome and figures of summary.md (without the file list), with units; ``notes``
+    are more outcome lines, as they are."""
     params = scenario.params
     control = params.control
     termination = TERMINATIONS.get(log.termination, log.termination)
     lines = [f"# {scenario.name}: {termination} at t = {log.time[-1]:.2f} s", "",
              "## Outcome", "",
              f"- ended: {termination} (`{log.termination}`) at t = {log.time[-1]:.2f} s simulated",
-             f"- wall time: {log.wall_time_s:.2f} s (real-time factor {log.realtime_factor:.1f})"]
+             f"- wall time: {log.wall_time_s:.2f} s (real-time factor {log.realtime_factor:.1f})",
+             *(f"- {note}" for note in notes)]
     q_start, q_end = log.configuration[0], log.configuration[-1]
     goal = _goal(scenario)
     error = None
@@ -481,10 +519,15 @@ def summary_lines(log, scenario: Scenario, clearance: ClearanceProfile) -> list[
     lines.append("- minimum clearance of the footprint, wheels included: " + "; ".join(parts)
                  + (f" (the planner keeps {MM_PER_M * required:g} mm)" if required is not None else ""))
     limit = params.robot.wheel_speed_limit_rad_s
-    lines += [f"- largest wheel speed: {np.abs(log.wheel_velocities).max():.2f} rad/s "
-              f"(limit {limit:g} rad/s)",
-              f"- physical stiffness transitions (segment 1, segment 2): "
-              f"{', '.join(str(n) for n in log.stiffness_transitions())}"]
+    lines.append(f"- largest wheel speed: {np.abs(log.wheel_velocities).max():.2f} rad/s "
+                 f"(limit {limit:g} rad/s)")
+    if "stiffness" in log.signals:
+        lines.append(f"- physical stiffness transitions (segment 1, segment 2): "
+                     f"{', '.join(str(n) for n in log.stiffness_transitions())}")
+    else:       # a robot: only the FSM's belief is known
+        believed = np.abs(np.diff(log.believed_stiffness, axis=0)).sum(axis=0).astype(int)
+        lines.append(f"- stiffness transitions believed by the FSM (segment 1, segment 2): "
+                     f"{', '.join(str(n) for n in believed)}")
     if len(log.solve_times_s):
         lines.append(f"- MPC solves: {len(log.solve_times_s)}, median "
                      f"{1e3 * np.median(log.solve_times_s):.2f} ms, p95 "
@@ -525,7 +568,8 @@ def _relative(path: Path, out_dir: Path) -> str:
 def write_report(log, diagram, scenario: Scenario, out_dir: str | Path, *,
                  plan_files: Sequence[Path] = (), animation: bool = False,
                  animation_speed: float | None = None,
-                 figures: Sequence[FigureWriter] | None = None) -> list[Path]:
+                 figures: Sequence[FigureWriter] | None = None,
+                 notes: Sequence[str] = ()) -> list[Path]:
     """Write the diagram graphs, log.npz, the figures, optionally the animation, and
     summary.md (which lists all of them, plan_files included) into out_dir.
 
@@ -539,6 +583,7 @@ def write_report(log, diagram, scenario: Scenario, out_dir: str | Path, *,
         animation: also write animation.html (diagrams/animation.write_animation).
         animation_speed: its playback speed; None fast-forwards through thermal waits.
         figures: the figure writers; default REPORT_FIGURES.
+        notes: more outcome lines for summary.md (a hardware run's fault and transports).
 
     Returns:
         Every file written, summary.md last.
@@ -557,7 +602,7 @@ def write_report(log, diagram, scenario: Scenario, out_dir: str | Path, *,
 
         files.append(write_animation(log, scenario, out_dir / "animation.html", speed=animation_speed))
     summary = out_dir / "summary.md"
-    lines = summary_lines(log, scenario, inputs.clearance)
+    lines = summary_lines(log, scenario, inputs.clearance, notes)
     lines += ["", "## Files", ""] + _file_lines([summary, *files], out_dir)
     summary.write_text("\n".join(lines) + "\n")
     return files + [summary]

@@ -267,12 +267,13 @@ def _run_hardware(args) -> int:
             # Stop frames only: the robot is left exactly as it is, stopped.
             link.send(LULink.stop_command(hw.agent_id))
             link_ok = link.wait_for_telemetry(hw.link_timeout_s)
-            print(f"link {args.port}: {'temperatures arriving' if link_ok else 'NO temperatures'}; "
-                  f"mocap {args.mocap}: {source.frame_rate_hz:.0f} Hz, "
-                  f"{source.frames_received} frames, {source.frames_incomplete} incomplete")
-            print("twosr run: not armed: the robot will not move; check the setup, then pass --arm",
-                  file=sys.stderr)
-            return 2
+            log_line(f"link {args.port}: {'temperatures arriving' if link_ok else 'NO temperatures'}; "
+                     f"mocap {args.mocap}: {source.frame_rate_hz:.0f} Hz, "
+                     f"{source.frames_received} frames, {source.frames_incomplete} incomplete")
+            logger.error("twosr run: not armed: the robot will not move; check the setup, then "
+                         "pass --arm")
+            args.folder.outcome = "not armed: stop frames only"
+            return EXIT_BAD_INPUT
         plan = None
         if needs_plan(scenario):
             plan = plan_scenario(scenario, params=scenario.params)  # a grasp task: to its approach
@@ -306,15 +307,22 @@ def _run_hardware(args) -> int:
                      f"serial link {args.port} ({hw.framing}): {stats.messages} messages, "
                      f"{stats.malformed} malformed, {stats.crc_errors} CRC errors, "
                      f"{stats.sequence_gaps} sequence gaps, {stats.bytes_discarded} bytes discarded")
+        # scenario.yaml is written already, run.yaml last: the summary lists them all.
+        from twosr_drake.run_folder import MANIFEST_NAME
+
         files = write_hardware_report(log, diagram, scenario, args.out, fault=fault,
-                                      transport_lines=transport)
+                                      transport_lines=transport,
+                                      listed=(*args.folder.files, args.folder.path / MANIFEST_NAME))
         args.folder.files.extend(files)
         args.folder.outcome = log.termination + (f" ({fault})" if fault else "")
-        print(f"{scenario.name}: {log.termination} after {log.wall_time_s:.1f} s"
-              + (f" ({fault})" if fault else "") + f"; report in {args.out}")
+        log_line(f"{scenario.name}: {log.termination} after {log.wall_time_s:.1f} s"
+                 + (f" ({fault})" if fault else "") + f"; report in {args.out}")
         for f in files:
-            print(f"  {f}")
-        return 0 if log.termination == "goal_reached" else 4
+            log_line(f"  {f}")
+        if log.termination != "goal_reached":
+            logger.warning(f"twosr run: the goal was not reached ({log.termination})")
+            return GOAL_NOT_REACHED_EXIT
+        return EXIT_OK
     finally:
         source.close()
         link.close()

@@ -85,8 +85,8 @@ def _emulator(processes, tmp_path, *args) -> Emulator:
     return emulator
 
 
-def _run(processes, emulator, scenario, out, *extra):
-    process = subprocess.Popen(TWOSR + ["run", str(scenario), "--port", emulator.pty, "--mocap",
+def _run(processes, emulator, scenario, out, *extra, verbosity=()):
+    process = subprocess.Popen(TWOSR + [*verbosity, "run", str(scenario), "--port", emulator.pty, "--mocap",
                                         f"natnet://{emulator.natnet}", "--out", str(out), *extra],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     processes.append(process)
@@ -163,14 +163,31 @@ def test_twosr_run_drives_a_pose_target_to_the_goal_through_the_pty_and_natnet(p
     summary = (tmp_path / "out" / "summary.md").read_text()
     assert "goal_reached" in summary
     assert "0 CRC errors" in summary and "0 without the full marker layout" in summary
+    # The summary of `twosr simulate`: final error with units against the tolerances, the
+    # clearance, and every file of the run folder linked.
+    assert "final error: position" in summary and "mm (tolerance" in summary
+    assert "minimum clearance of the footprint, wheels included" in summary
+    present = {p.name for p in (tmp_path / "out").iterdir()} - {".twosr.lock"}
+    assert {"log.csv", "log.npz", "scenario.yaml", "run.yaml", "trajectory.png"} <= present
+    assert all(f"]({name})" in summary for name in present), "summary.md lists every file"
+    assert f"{goal[0]:.4f}" in summary                 # the goal row of the configuration table
+    assert "goal_reached after" in stdout              # the result line, through logging
+    # The log ends on the measurement the run stopped on (the goal check's), not a period before.
+    from twosr_drake.diagrams.simulation import SimulationLog
+
+    final = SimulationLog.load(tmp_path / "out" / "log.npz").configuration[-1]
+    assert np.hypot(*(final[:2] - goal[:2])) < control.position_tolerance_m
 
 
-def test_twosr_run_without_arm_does_not_move_the_robot(processes, tmp_path):
+@pytest.mark.parametrize("verbosity", [(), ("-q",)])
+def test_twosr_run_without_arm_does_not_move_the_robot(processes, tmp_path, verbosity):
     emulator = _emulator(processes, tmp_path)
     run = _run(processes, emulator, _pose_scenario(tmp_path, [0.15, 0.0, 0.0, 0.0, 0.0]),
-               tmp_path / "out", "--framing", "checked")
-    _, stderr = run.communicate(timeout=120)
+               tmp_path / "out", "--framing", "checked", verbosity=verbosity)
+    stdout, stderr = run.communicate(timeout=120)
     assert run.returncode == 2 and "--arm" in stderr
+    # The check's result line is a log line: -q leaves only the error.
+    assert ("temperatures arriving" in stdout) == (verbosity == ())
     status = emulator.status()
     assert status["wheel_speeds_rad_s"] == [0.0] * 4 and not status["armed"]
     assert status["configuration"] == [0.0] * 5
