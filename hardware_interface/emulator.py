@@ -16,8 +16,10 @@ and between them runs the robot:
   timeout_ms stops the wheels, switches the heaters off and disarms until a fresh arm frame
   (docs/firmware_watchdog.md).
 
-``--noise`` adds Gaussian marker noise and wheel slip (seeded). On start it prints exactly one
-line ``pty=<path> natnet=127.0.0.1:<port>`` and serves until SIGINT or SIGTERM; SIGUSR1
+``--noise`` adds Gaussian marker noise and wheel slip (seeded); ``--natnet-multicast
+GROUP:PORT`` streams by multicast on 127.0.0.1 instead of unicast. On start it prints exactly
+one line ``pty=<path> natnet=127.0.0.1:<port>`` (`` multicast=GROUP:PORT`` appended when
+multicast) and serves until SIGINT or SIGTERM; SIGUSR1
 "unplugs the cable" (closes the pseudo-terminal). ``--status-file`` is rewritten atomically
 every STATUS_PERIOD_S with JSON {"time_s", "wheel_speeds_rad_s", "heaters_on",
 "configuration", "last_valid_frame_s", ...}; times are on the system's monotonic clock
@@ -46,7 +48,8 @@ from twosr_drake import thermal
 from twosr_drake.geometry import lu_poses_and_ends
 from twosr_drake.hardware_interface.mocap import (bridge_marker_points, world_to_motive,
                                                   yaw_to_motive_quaternion)
-from twosr_drake.hardware_interface.natnet_stream import NatNetServer, RigidBodySample, encode_frame
+from twosr_drake.hardware_interface.natnet_stream import (NatNetServer, RigidBodySample, encode_frame,
+                                                         parse_multicast)
 from twosr_drake.hardware_interface.protocol import (ArmRequest, CheckedCommandDecoder,
                                                      FirmwareStatus, LegacyCommandDecoder, SYNC,
                                                      encode_checked_status,
@@ -312,7 +315,8 @@ def _write_status(path: Path, status: dict) -> None:
 
 
 def serve(params: Params, q0, temperatures_degC, *, noise: Noise, object_pose=None,
-          status_file: Path | None = None, natnet_port: int = 0, out=sys.stdout) -> int:
+          status_file: Path | None = None, natnet_port: int = 0,
+          natnet_multicast: tuple[str, int] | None = None, out=sys.stdout) -> int:
     """Run the virtual robot until SIGINT/SIGTERM; returns the exit status (0)."""
     stop = {"now": False, "unplug": False}
 
@@ -325,7 +329,7 @@ def serve(params: Params, q0, temperatures_degC, *, noise: Noise, object_pose=No
     signal.signal(signal.SIGINT, on_stop)
     signal.signal(signal.SIGTERM, on_stop)
     signal.signal(signal.SIGUSR1, on_unplug)
-    pty, server = _Pty(), NatNetServer("127.0.0.1", natnet_port)
+    pty, server = _Pty(), NatNetServer("127.0.0.1", natnet_port, multicast=natnet_multicast)
     start = time.monotonic()
     robot = VirtualRobot(params, q0, temperatures_degC, noise, start)
     decoder = _AutoDecoder()
@@ -338,7 +342,8 @@ def serve(params: Params, q0, temperatures_degC, *, noise: Noise, object_pose=No
     telemetry_sequence = 0
     next_telemetry = next_mocap = next_status = start
     frame_number = 0
-    print(f"pty={pty.path} natnet=127.0.0.1:{server.port}", file=out, flush=True)
+    multicast = f" multicast={natnet_multicast[0]}:{natnet_multicast[1]}" if natnet_multicast else ""
+    print(f"pty={pty.path} natnet=127.0.0.1:{server.port}{multicast}", file=out, flush=True)
     try:
         while not stop["now"]:
             if stop["unplug"] and pty.open:
@@ -387,6 +392,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"rewrite this JSON file every {STATUS_PERIOD_S * 1e3:.0f} ms")
     parser.add_argument("--natnet-port", type=int, default=0,
                         help="NatNet command port on 127.0.0.1 (default: a free one)")
+    parser.add_argument("--natnet-multicast", default=None, metavar="GROUP:PORT",
+                        help="stream NatNet by multicast to GROUP:PORT on 127.0.0.1 (Motive's "
+                             "default is 239.255.42.99:1511) instead of unicast; the start line "
+                             "then ends with ' multicast=GROUP:PORT'")
     parser.add_argument("--temperature", type=float, default=None,
                         help="start both segments at this temperature (degC; overrides the "
                              "scenario's initial_temperatures_degC; default ambient)")
@@ -435,8 +444,14 @@ def run(args) -> int:
             raise ConfigError("--temperature", f"must lie in [{fsm.sensor_min_degC}, "
                               f"{fsm.max_temperature_degC}] degC, got {args.temperature}")
         temperatures = [args.temperature] * 2
+    multicast = None
+    if args.natnet_multicast is not None:
+        try:
+            multicast = parse_multicast(args.natnet_multicast)
+        except ValueError as e:
+            raise ConfigError("--natnet-multicast", str(e)) from None
     object_pose = (np.asarray(scenario.manipulandum.pose, dtype=float)
                    if scenario.manipulandum is not None else None)
     return serve(params, scenario.initial_configuration, temperatures, noise=noise,
                  object_pose=object_pose, status_file=args.status_file,
-                 natnet_port=args.natnet_port)
+                 natnet_port=args.natnet_port, natnet_multicast=multicast)

@@ -45,7 +45,8 @@ FRAME_RATE_WINDOW = 240
 
 
 def parse_natnet_url(url: str) -> tuple[str, int, Optional[str]]:
-    """(server, command port, multicast group or None) of ``natnet://SERVER[:PORT][?multicast=GROUP]``."""
+    """(server, command port, multicast group or None) of ``natnet://SERVER[:PORT][?multicast=GROUP]``
+    (``natnet_url_options`` reads the other options)."""
     parsed = urllib.parse.urlparse(url)
     if parsed.scheme != "natnet" or not parsed.hostname:
         raise ValueError(f"motion capture must be natnet://SERVER[:PORT], got {url!r}")
@@ -54,11 +55,30 @@ def parse_natnet_url(url: str) -> tuple[str, int, Optional[str]]:
     except ValueError as e:
         raise ValueError(f"bad port in {url!r}: {e}") from None
     query = urllib.parse.parse_qs(parsed.query)
-    unknown = set(query) - {"multicast"}
+    unknown = set(query) - set(URL_OPTIONS)
     if unknown:
-        raise ValueError(f"unknown option(s) {sorted(unknown)} in {url!r}; only 'multicast'")
+        raise ValueError(f"unknown option(s) {sorted(unknown)} in {url!r}; known: {', '.join(URL_OPTIONS)}")
     multicast = query.get("multicast", [None])[0]
     return parsed.hostname, port, multicast
+
+
+URL_OPTIONS = ("multicast", "data_port", "local")
+"""Query options of a natnet:// URL: the multicast group, its data port (default
+NATNET_DATA_PORT) and this machine's address on the capture network (default 127.0.0.1)."""
+
+
+def natnet_url_options(url: str) -> dict:
+    """``data_port`` (int) and ``local_address`` of a natnet:// URL, where given."""
+    query = urllib.parse.parse_qs(urllib.parse.urlparse(url).query)
+    options = {}
+    if "data_port" in query:
+        text = query["data_port"][0]
+        if not text.isdigit() or not 1 <= int(text) <= 65535:
+            raise ValueError(f"data_port {text!r} in {url!r} must be an integer in 1..65535")
+        options["data_port"] = int(text)
+    if "local" in query:
+        options["local_address"] = query["local"][0]
+    return options
 
 
 def order_chain(points: np.ndarray, start: np.ndarray) -> np.ndarray:
@@ -110,9 +130,10 @@ class NatNetMarkerSource(MarkerSource):
 
     @classmethod
     def from_url(cls, url: str, hardware: HardwareParams | None = None, **kwargs) -> "NatNetMarkerSource":
-        """A source for ``natnet://SERVER[:PORT][?multicast=GROUP]``."""
+        """A source for ``natnet://SERVER[:PORT][?multicast=GROUP[&data_port=N]][&local=ADDR]``."""
         server, port, group = parse_natnet_url(url)
-        return cls(server, port, hardware=hardware, multicast_group=group, **kwargs)
+        return cls(server, port, hardware=hardware, multicast_group=group,
+                   **{**natnet_url_options(url), **kwargs})
 
     def start(self, timeout_s: float = 5.0) -> "NatNetMarkerSource":
         """Connect (TimeoutError if the server does not answer) and start receiving."""

@@ -1,13 +1,16 @@
-"""The server end of NatNet for the virtual robot: Motive's unicast stream, protocol 3.1.
+"""The server end of NatNet for the virtual robot: Motive's stream, protocol 3.1, unicast or
+multicast.
 
 Speaks what ``natnet.NatNetClient`` (and Motive's own clients) expect on the command port:
-a client's NAT_CONNECT is answered with NAT_SERVERINFO, and every client heard from (connect
-or keep-alive) within ``CLIENT_TIMEOUT_S`` receives each NAT_FRAMEOFDATA on the address it
-spoke from. Frames follow the NatNet 3.1 layout: frame number, marker sets (none), other
+a client's NAT_CONNECT is answered with NAT_SERVERINFO. Unicast: every client heard from
+(connect or keep-alive) within ``CLIENT_TIMEOUT_S`` receives each NAT_FRAMEOFDATA on the
+address it spoke from. Multicast (Motive's default): every frame goes to the group and data
+port, whoever listens, and to no client directly. Frames follow the NatNet 3.1 layout: frame number, marker sets (none), other
 markers, rigid bodies (id, position, quaternion, mean error, tracking flag), skeletons
 (none), labeled markers (id = model id << 16 | marker id, position, size, flags, residual),
 force plates and devices (none), and the suffix (timecode, timestamp, high-resolution stamps,
-flags). The socket is bound to 127.0.0.1 by default: nothing leaves the machine.
+flags). The socket is bound to 127.0.0.1 by default, and multicast goes out on that
+interface: nothing leaves the machine.
 """
 
 from __future__ import annotations
@@ -80,18 +83,43 @@ def encode_frame(frame_number: int, bodies: Sequence[RigidBodySample],
     return _packet(NAT_FRAMEOFDATA, bytes(out))
 
 
+MULTICAST_TTL = 1
+"""Hops a multicast frame may take (one subnet, as Motive's stream)."""
+
+
+def parse_multicast(text: str) -> tuple[str, int]:
+    """(group, data port) of ``GROUP:PORT``; ValueError saying what is wrong."""
+    group, _, port = text.rpartition(":")
+    try:
+        first = int(socket.inet_aton(group)[0]) if group.count(".") == 3 else -1
+    except OSError:
+        first = -1
+    if not 224 <= first <= 239:
+        raise ValueError(f"{group or text!r} is not an IPv4 multicast group (224.0.0.0-239.255.255.255)")
+    if not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise ValueError(f"data port {port!r} must be an integer in 1..65535")
+    return group, int(port)
+
+
 class NatNetServer:
-    """A unicast NatNet server on a UDP socket (non-blocking; the owner's loop drives it).
+    """A NatNet server on a UDP socket (non-blocking; the owner's loop drives it).
 
     Args:
-        address: the address to bind (127.0.0.1: local only).
+        address: the address to bind (127.0.0.1: local only); multicast leaves on it too.
         port: the command port; 0 picks a free one (see ``port``).
+        multicast: (group, data port) to stream to by multicast instead of unicast.
     """
 
-    def __init__(self, address: str = "127.0.0.1", port: int = 0):
+    def __init__(self, address: str = "127.0.0.1", port: int = 0,
+                 multicast: tuple[str, int] | None = None):
         self._socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
         self._socket.bind((address, port))
         self._socket.setblocking(False)
+        self.multicast = multicast
+        if multicast is not None:
+            self._socket.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, socket.inet_aton(address))
+            self._socket.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, MULTICAST_TTL)
+            self._socket.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
         self._clients: dict[tuple[str, int], float] = {}
         self.frames_sent = 0
 
@@ -121,12 +149,19 @@ class NatNetServer:
                 self._clients[sender] = now_s
 
     def has_clients(self, now_s: float | None = None) -> bool:
-        """Whether any client was heard from within CLIENT_TIMEOUT_S."""
+        """Whether frames have anyone to go to: multicast always (whoever joined the group),
+        unicast while a client was heard from within CLIENT_TIMEOUT_S."""
+        if self.multicast is not None:
+            return True
         now_s = time.monotonic() if now_s is None else now_s
         return any(now_s - heard <= CLIENT_TIMEOUT_S for heard in self._clients.values())
 
     def broadcast(self, packet: bytes, now_s: float | None = None) -> None:
-        """Send a frame to every client heard from recently."""
+        """Send a frame to the multicast group, or to every client heard from recently."""
+        if self.multicast is not None:
+            self._send(packet, self.multicast)
+            self.frames_sent += 1
+            return
         now_s = time.monotonic() if now_s is None else now_s
         for client, heard in list(self._clients.items()):
             if now_s - heard > CLIENT_TIMEOUT_S:

@@ -8,6 +8,7 @@ by the fixture, killed if it does not stop.
 
 import json
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -39,9 +40,10 @@ class Emulator:
         if not line.startswith("pty="):
             self.process.wait(5.0)
             raise AssertionError(f"emulator did not start: {self.process.stderr.read()}")
-        pty, natnet = line.split(" ")
+        pty, natnet, *multicast = line.split(" ")
         self.pty = pty[len("pty="):]
         self.natnet = natnet[len("natnet="):]
+        self.multicast = multicast[0][len("multicast="):] if multicast else None
         assert self.natnet.startswith("127.0.0.1:")
         _wait_for(lambda: self.status_path.exists(), 5.0)
 
@@ -131,6 +133,54 @@ manipulandum: {{outline: [[-0.02, -0.02], [0.02, -0.02], [0.02, 0.02], [-0.02, 0
         assert source.frame_rate_hz > 30.0          # Motive's default is 120 Hz
         assert source.age_s() < 0.5
         assert source.frames_incomplete == 0
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def test_the_natnet_client_receives_the_emulators_multicast_stream(processes, tmp_path):
+    # A group and data port of this test's own, so parallel runs on the machine do not mix.
+    rng = np.random.default_rng()
+    group = f"239.255.{rng.integers(100, 200)}.{rng.integers(1, 250)}"
+    port = _free_udp_port()
+    emulator = _emulator(processes, tmp_path, "--scenario", str(_write(tmp_path / "s.yaml", f"""
+name: bench
+initial_configuration: {BENT}
+goal: {{configuration: {BENT}}}
+""")), "--natnet-multicast", f"{group}:{port}")
+    assert emulator.multicast == f"{group}:{port}"
+    # Independent of the client: the frames are on the group (a plain socket that joined it).
+    listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
+    listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    listener.bind((group, port))
+    listener.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP,
+                        socket.inet_aton(group) + socket.inet_aton("127.0.0.1"))
+    listener.settimeout(START_TIMEOUT_S)
+    with listener:
+        packet, _ = listener.recvfrom(65536)
+    assert int.from_bytes(packet[:2], "little") == 7                   # NAT_FRAMEOFDATA
+    params = Params()
+    url = f"natnet://{emulator.natnet}?multicast={group}&data_port={port}"
+    with NatNetMarkerSource.from_url(url, params.hardware) as source:
+        assert source._client.use_multicast and source._client.data_port == port
+        _wait_for(lambda: source.frames_received > 60, START_TIMEOUT_S)
+        q = estimate_configuration(source.poll(), params.hardware, robot=params.robot,
+                                   arc_fractions=source.marker_arc_fractions())
+        truth = np.array(emulator.status()["configuration"])
+        assert np.abs(q[:2] - truth[:2]).max() < 1e-5
+        assert np.abs(q[3:] - truth[3:]).max() < 0.02
+        assert source.frame_rate_hz > 30.0 and source.frames_incomplete == 0
+
+
+@pytest.mark.parametrize("value", ["10.0.0.1:1511", "239.255.42.99", "239.255.42.99:0", "x:1511"])
+def test_twosr_emulate_bad_multicast_is_a_clear_error(value):
+    result = subprocess.run(TWOSR + ["emulate", "--natnet-multicast", value], capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode == 2 and "--natnet-multicast" in result.stderr
+    assert "Traceback" not in result.stderr
 
 
 def _pose_scenario(tmp_path, goal, duration_s=30.0):

@@ -8,7 +8,8 @@ from natnet.packet_buffer import PacketBuffer
 
 from twosr_drake.hardware_interface.mocap import (bridge_marker_points, estimate_configuration,
                                                   world_to_motive, yaw_to_motive_quaternion)
-from twosr_drake.hardware_interface.natnet_source import NatNetMarkerSource, parse_natnet_url
+from twosr_drake.hardware_interface.natnet_source import (NatNetMarkerSource, natnet_url_options,
+                                                         parse_natnet_url)
 from twosr_drake.hardware_interface.natnet_stream import (PROTOCOL_VERSION, RigidBodySample,
                                                           encode_frame)
 from twosr_drake.params import Params
@@ -73,6 +74,14 @@ def test_an_incomplete_frame_gives_no_markers_and_gaps_count_as_drops():
 ])
 def test_natnet_urls(url, expected):
     assert parse_natnet_url(url) == expected
+
+
+def test_natnet_url_data_port_and_local_address():
+    url = "natnet://10.0.0.5?multicast=239.255.42.99&data_port=1600&local=10.0.0.9"
+    assert natnet_url_options(url) == {"data_port": 1600, "local_address": "10.0.0.9"}
+    assert natnet_url_options("natnet://10.0.0.5") == {}
+    with pytest.raises(ValueError, match="data_port"):
+        natnet_url_options("natnet://10.0.0.5?multicast=239.255.42.99&data_port=x")
 
 
 @pytest.mark.parametrize("url", ["http://10.0.0.5", "natnet://", "natnet://h:notaport", "natnet://h?x=1"])
