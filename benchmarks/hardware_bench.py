@@ -4,15 +4,18 @@ from `twosr emulate`.
 
 Latency: the host writes a command frame with new wheel speeds at t_send (monotonic clock)
 and the emulator stamps the instant it decoded and applied it (status file
-``last_valid_frame_s``, the same system-wide monotonic clock). Frame rate and inter-arrival
-times from NatNetMarkerSource over a few seconds.
+``last_valid_frame_s``, the same system-wide monotonic clock), in both framings. Frame rate
+and inter-arrival times from NatNetMarkerSource over a few seconds, unicast and multicast.
+One command, bounded (--timeout-s, default 300 s; about a minute on a quiet machine):
 
-    .venv/bin/python benchmarks/hardware_bench.py [--commands 100] [--framing checked]
+    .venv/bin/python benchmarks/hardware_bench.py [--commands 100] [--framing checked legacy]
 """
 
 import argparse
 import json
 import os
+import select
+import signal
 import subprocess
 import sys
 import tempfile
@@ -69,59 +72,109 @@ def estimate_times(repeats: int = 200) -> None:
               f"p95 {np.percentile(ms, 95):.2f} ms")
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--commands", type=int, default=100)
-    parser.add_argument("--framing", default="checked", choices=["legacy", "checked"])
-    parser.add_argument("--mocap-seconds", type=float, default=5.0)
-    args = parser.parse_args()
-    decoder_times()
-    estimate_times()
-    status = Path(tempfile.mkdtemp()) / "status.json"
-    emulator = subprocess.Popen([sys.executable, "-m", "twosr_drake.cli", "emulate", "--status-file",
-                                 str(status)], stdout=subprocess.PIPE, text=True)
+class _Emulator:
+    """`twosr emulate` in a subprocess, its start line read within a deadline."""
+
+    def __init__(self, *args, start_timeout_s: float = 30.0):
+        self.status = Path(tempfile.mkdtemp()) / "status.json"
+        self.process = subprocess.Popen([sys.executable, "-m", "twosr_drake.cli", "emulate",
+                                         "--status-file", str(self.status), *args],
+                                        stdout=subprocess.PIPE, text=True)
+        ready, _, _ = select.select([self.process.stdout], [], [], start_timeout_s)
+        if not ready:
+            self.close()
+            raise TimeoutError(f"twosr emulate printed nothing within {start_timeout_s} s")
+        self.fields = dict(f.split("=", 1) for f in self.process.stdout.readline().split())
+
+    def close(self):
+        self.process.terminate()
+        try:
+            self.process.wait(5)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
+
+
+def command_latency(framing: str, commands: int) -> None:
+    """Host write (monotonic stamp) to the emulator's stamp of the applied command, at 10 Hz."""
+    emulator = _Emulator()
     try:
-        pty, natnet = (f.split("=", 1)[1] for f in emulator.stdout.readline().split())
         params = Params()
-        params.hardware.serial_port, params.hardware.framing = pty, args.framing
+        params.hardware.serial_port, params.hardware.framing = emulator.fields["pty"], framing
         link = LULink.open(params)
         link.arm(params.hardware.agent_id)
         latencies = []
-        for k in range(args.commands):
+        for k in range(commands):
             sent = time.monotonic()
             link.send(LUCommand((0.01 * (k + 1), 0.0, 0.0, 0.0), (0, 0), 1, (0.0, 0.0)))
             deadline = sent + 1.0
             while time.monotonic() < deadline:
                 try:
-                    seen = json.loads(status.read_text())
+                    seen = json.loads(emulator.status.read_text())
                 except (json.JSONDecodeError, FileNotFoundError):
                     continue
                 if seen["last_valid_frame_s"] and seen["last_valid_frame_s"] >= sent:
                     latencies.append(seen["last_valid_frame_s"] - sent)
                     break
                 time.sleep(0.002)
-            time.sleep(0.1 - (time.monotonic() - sent) % 0.1)   # the host's 10 Hz
+            time.sleep(max(0.0, 0.1 - (time.monotonic() - sent)))   # the host's 10 Hz
             link.poll()
         link.send(LULink.stop_command(1))
-        lat = 1e3 * np.array(latencies)
-        print(f"command-to-wheel latency ({args.framing}, {len(lat)}/{args.commands} commands): "
-              f"median {np.median(lat):.2f} ms, p95 {np.percentile(lat, 95):.2f} ms, max {lat.max():.2f} ms")
-        arrivals = []
-        source = NatNetMarkerSource.from_url(f"natnet://{natnet}", params.hardware)
-        source._client.on_data_frame_received_event.handlers.append(lambda f: arrivals.append(time.monotonic()))
-        with source:
-            time.sleep(args.mocap_seconds)
-            rate, dropped, incomplete = source.frame_rate_hz, source.frames_dropped, source.frames_incomplete
-        gaps = 1e3 * np.diff(arrivals)
-        print(f"NatNet through the emulator: {rate:.1f} Hz (client window), {len(arrivals)} frames in "
-              f"{args.mocap_seconds:.0f} s, inter-arrival median {np.median(gaps):.2f} ms, p95 "
-              f"{np.percentile(gaps, 95):.2f} ms, max {gaps.max():.2f} ms; dropped {dropped}, "
-              f"incomplete {incomplete}")
         link.close()
     finally:
-        emulator.terminate()
-        emulator.wait(5)
-    print(f"load: {os.getloadavg()}")
+        emulator.close()
+    lat = 1e3 * np.array(latencies)
+    print(f"command-to-wheel latency ({framing}, {len(lat)}/{commands} commands applied within 1 s): "
+          f"median {np.median(lat):.2f} ms, p95 {np.percentile(lat, 95):.2f} ms, max {lat.max():.2f} ms")
+
+
+def natnet_rate(seconds: float, multicast: bool) -> None:
+    """Frames the real client receives from the emulator: rate and inter-arrival times."""
+    group, port = "239.255.142.7", 0
+    if multicast:
+        import socket
+
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            probe.bind(("127.0.0.1", 0))
+            port = probe.getsockname()[1]
+    emulator = _Emulator(*(["--natnet-multicast", f"{group}:{port}"] if multicast else []))
+    try:
+        url = f"natnet://{emulator.fields['natnet']}" + (
+            f"?multicast={group}&data_port={port}" if multicast else "")
+        arrivals = []
+        source = NatNetMarkerSource.from_url(url, Params().hardware)
+        source._client.on_data_frame_received_event.handlers.append(lambda f: arrivals.append(time.monotonic()))
+        with source:
+            time.sleep(seconds)
+            rate, dropped, incomplete = source.frame_rate_hz, source.frames_dropped, source.frames_incomplete
+    finally:
+        emulator.close()
+    gaps = 1e3 * np.diff(arrivals)
+    print(f"NatNet {'multicast' if multicast else 'unicast'} through the emulator: {rate:.1f} Hz "
+          f"(client window), {len(arrivals)} frames in {seconds:.0f} s, inter-arrival median "
+          f"{np.median(gaps):.2f} ms, p95 {np.percentile(gaps, 95):.2f} ms, max {gaps.max():.2f} ms; "
+          f"dropped {dropped}, incomplete {incomplete}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--commands", type=int, default=100, help="commands per framing")
+    parser.add_argument("--framing", nargs="+", default=["checked", "legacy"],
+                        choices=["legacy", "checked"])
+    parser.add_argument("--mocap-seconds", type=float, default=5.0)
+    parser.add_argument("--timeout-s", type=float, default=300.0,
+                        help="give up (exit 1) after this long in all")
+    args = parser.parse_args()
+    signal.signal(signal.SIGALRM, lambda *_: sys.exit(f"hardware_bench: over {args.timeout_s} s, stopped"))
+    signal.setitimer(signal.ITIMER_REAL, args.timeout_s)
+    print(f"load before: {os.getloadavg()}")
+    decoder_times()
+    estimate_times()
+    for framing in args.framing:
+        command_latency(framing, args.commands)
+    for multicast in (False, True):
+        natnet_rate(args.mocap_seconds, multicast)
+    print(f"load after: {os.getloadavg()}")
 
 
 if __name__ == "__main__":
