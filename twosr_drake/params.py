@@ -579,9 +579,9 @@ class StiffnessFSMParams:
         still_band_K: a reading whose lowest and highest value since a stretch began differ
             by at most this stands still (twosr_drake.thermal_monitor); above the 0.01 K the
             legacy telemetry carries.
-        still_window_s: a reading still for this long has the alloy under it at that
-            reading; twice the longest an honest turning point of the reading stays within
-            the band (the thermistor lags the alloy by seconds).
+        still_window_s: the shortest still stretch the still-reading check judges (the
+            allowance for the alloy moving under a still reading shrinks as the stretch
+            grows; a sensor frozen with the heater off is caught after this long).
         hold_duty_factor: a still reading away from the melting point is plausible while the
             mean duty is within this factor of the model's holding duty there (the
             calibration error: 15 % on the supply voltage and the losses is a factor 1.6).

@@ -44,8 +44,8 @@ or just above the thermostat's setpoint while FLEXIBLE: its duty is zero, the al
 the melting plateau, the prediction follows it to T_m and the residual stays below the bound
 (1-5 K), while the alloy solidifies under a segment the FSM believes flexible. The
 honest readings that stand still are the thermostat's hold (balanced by construction), the
-melting plateau and near-ambient drift (within the band); a moving reading's turning
-point stays within the band for under half the window.
+melting plateau, near-ambient drift (within the band) and the turning points of the lagging
+reading, where the alloy still moves: the duty band's slack allows for that motion.
 
 The observer starts at the first valid reading, in equilibrium (alloy = sensor), since a
 robot switched on has been sitting still.
