@@ -42,6 +42,26 @@ def passage_samples(points: np.ndarray, k: int) -> np.ndarray:
     return np.column_stack([np.interp(target, s, points[:, 0]), np.interp(target, s, points[:, 1])])
 
 
+def passage_samples_batch(polylines, k: int) -> np.ndarray:
+    """passage_samples of every polyline, stacked ((len(polylines) * k, 2)), in one pass.
+
+    The polylines are laid end to end on one arc-length axis with a gap of 1 between
+    consecutive ones, so one interpolation finds every sample on its own polyline.
+    """
+    points = np.vstack(polylines)
+    counts = np.array([len(p) for p in polylines])
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    starts = np.cumsum(counts)[:-1]
+    seg[starts - 1] = 0.0  # the step from one polyline's last point to the next's first
+    s_local = np.concatenate([[0.0], np.cumsum(seg)])
+    base = s_local[np.r_[0, starts]]
+    total = s_local[np.r_[starts - 1, len(points) - 1]] - base
+    offset = np.arange(len(polylines), dtype=float)  # the gaps keep the polylines apart
+    s = s_local + np.repeat(offset, counts)
+    target = ((base + offset)[:, None] + total[:, None] * np.linspace(0.0, 1.0, k)).ravel()
+    return np.column_stack([np.interp(target, s, points[:, 0]), np.interp(target, s, points[:, 1])])
+
+
 def _crossings(space: FreeSpace, inside: np.ndarray, outside: np.ndarray, tau: float,
                tolerance: float) -> np.ndarray:
     """Points (n, 2) on the segments inside[i] -> outside[i] where clearance crosses tau.
@@ -61,44 +81,57 @@ def _crossings(space: FreeSpace, inside: np.ndarray, outside: np.ndarray, tau: f
     return lo
 
 
-def trim_edge(u, v, data: dict, space: FreeSpace, params: Params) -> list[tuple]:
-    """The parts of a Voronoi edge whose clearance stays >= tau (see the module notes).
+def _clear_runs(good: np.ndarray) -> list[tuple[int, int]]:
+    """Inclusive index ranges [first, last] of the True runs of a boolean array."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], good.astype(int), [0]])))
+    return list(zip(edges[0::2], edges[1::2] - 1))
 
-    Returns a list of (a, b, points, clearances) with a, b the end nodes (u, v where a part
-    reaches an original end, ("trim", u, v, i) at a cut), points (m, 2) ordered from a to b.
+
+def trim_edges(items: list, space: FreeSpace, params: Params) -> list[list[tuple]]:
+    """The parts of Voronoi edges whose clearance stays >= tau (see the module notes).
+
+    items: (u, v, data) edges of G. Returns, per edge, a list of (a, b, points, clearances)
+    with a, b the end nodes (u, v where a part reaches an original end, ("trim", u, v, i) at
+    a cut), points (m, 2) ordered from a to b, clearances the STR-tree clearances there. All
+    edges' points and all cuts go through the clearance query in one batch each.
     """
     tau = clearance_threshold(params)
-    points = data["points"]
-    if data["start"] != u:
-        u, v = v, u
-    # The edge's own clearances are exact at its points (voronoi.py) and the STR-tree query is
-    # independent of them; a point counts as clear only when both agree.
-    clear = np.minimum(data["clearances"], space.clearance(points))
-    good = clear >= tau
-    if not good.any():
+    if not items:
         return []
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], good.astype(int), [0]])))
-    runs = list(zip(edges[0::2], edges[1::2] - 1))  # inclusive index ranges of clear points
-    cuts_in, cuts_out = [], []
-    for first, last in runs:
-        if first > 0:
-            cuts_in.append(points[first]), cuts_out.append(points[first - 1])
-        if last < len(points) - 1:
-            cuts_in.append(points[last]), cuts_out.append(points[last + 1])
-    cut_points = iter(_crossings(space, np.array(cuts_in), np.array(cuts_out), tau,
-                                 params.planning.trim_tolerance_m) if cuts_in else [])
-    parts = []
-    for i, (first, last) in enumerate(runs):
-        pts = points[first:last + 1]
-        a, b = u, v
-        if first > 0:
-            a = ("trim", u, v, 2 * i)
-            pts = np.vstack([next(cut_points), pts])
-        if last < len(points) - 1:
-            b = ("trim", u, v, 2 * i + 1)
-            pts = np.vstack([pts, next(cut_points)])
-        parts.append((a, b, pts, space.clearance(pts)))
-    return parts
+    oriented = [(u, v, data) if data["start"] == u else (v, u, data) for u, v, data in items]
+    points = [data["points"] for _, _, data in oriented]
+    tree_clear = np.split(space.clearance(np.vstack(points)),
+                          np.cumsum([len(p) for p in points])[:-1])
+    plans, cuts_in, cuts_out = [], [], []
+    for (u, v, data), pts, tree in zip(oriented, points, tree_clear):
+        # The edge's own clearances are exact at its points (voronoi.py) and the STR-tree
+        # query is independent of them; a point counts as clear only when both agree.
+        runs = _clear_runs(np.minimum(data["clearances"], tree) >= tau)
+        for first, last in runs:
+            if first > 0:
+                cuts_in.append(pts[first]), cuts_out.append(pts[first - 1])
+            if last < len(pts) - 1:
+                cuts_in.append(pts[last]), cuts_out.append(pts[last + 1])
+        plans.append(runs)
+    cut_points = (_crossings(space, np.array(cuts_in), np.array(cuts_out), tau,
+                             params.planning.trim_tolerance_m)
+                  if cuts_in else np.zeros((0, 2)))
+    cut_clear = iter(space.clearance(cut_points) if len(cut_points) else [])
+    cut_points = iter(cut_points)
+    out = []
+    for (u, v, _), pts, tree, runs in zip(oriented, points, tree_clear, plans):
+        parts = []
+        for i, (first, last) in enumerate(runs):
+            part, clear, a, b = pts[first:last + 1], tree[first:last + 1], u, v
+            if first > 0:
+                a = ("trim", u, v, 2 * i)
+                part, clear = np.vstack([next(cut_points), part]), np.r_[next(cut_clear), clear]
+            if last < len(pts) - 1:
+                b = ("trim", u, v, 2 * i + 1)
+                part, clear = np.vstack([part, next(cut_points)]), np.r_[clear, next(cut_clear)]
+            parts.append((a, b, part, clear))
+        out.append(parts)
+    return out
 
 
 def traversable_subgraph(graph: nx.Graph, space: FreeSpace, params: Params) -> nx.Graph:
@@ -107,37 +140,51 @@ def traversable_subgraph(graph: nx.Graph, space: FreeSpace, params: Params) -> n
     Edges that fail are trimmed to their parts with clearance >= tau (module notes), and those
     parts are tested again. Components made of a single passage are dropped: such a passage
     has no continuous connection to another traversable passage.
+
+    An edge whose Voronoi clearance stays below tau at all its points has no part to keep and
+    is dropped before any query (among 1000 boxes, most edges).
     """
     tau = clearance_threshold(params)
     k = params.planning.edge_samples
-    edges = list(graph.edges(data=True))
+    edges = [(u, v, d) for u, v, d in graph.edges(data=True) if d["clearances"].max() >= tau]
     keep = nx.Graph()
     if not edges:
         return keep
-    samples = np.vstack([passage_samples(d["points"], k) for _, _, d in edges])
-    # clearance() is signed (negative inside an obstacle), so ">= tau > 0" is also the
-    # collision-free test of Lemma 1.
-    ok = (space.clearance(samples) >= tau).reshape(len(edges), k).all(axis=1)
+
+    def lemma1(polylines) -> np.ndarray:
+        """Per polyline: its k samples keep clearance >= tau (one batched query)."""
+        samples = passage_samples_batch(polylines, k)
+        # A point inside an obstacle is within any distance of it, so "clear by tau > 0" is
+        # also the collision-free test of Lemma 1.
+        return space.is_clear(samples, tau).reshape(len(polylines), k).all(axis=1)
+
+    ok = lemma1([d["points"] for _, _, d in edges])
+    failed = []
     for passed, (u, v, data) in zip(ok, edges):
         if passed and data["clearance"] >= tau:
             keep.add_node(u, **graph.nodes[u])
             keep.add_node(v, **graph.nodes[v])
             keep.add_edge(u, v, **data)
+        else:
+            failed.append((u, v, data))
+    # A trimmed part shorter than one LU side cannot hold an LU: no passage, and no
+    # connection for Lemma 1 (the stubs a junction leaves on each branch).
+    parts = [(a, b, pts, clear, length)
+             for edge_parts in trim_edges(failed, space, params)
+             for a, b, pts, clear in edge_parts
+             for length in [float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))]
+             if length >= params.robot.lu_side_m]
+    passed = lemma1([p[2] for p in parts]) if parts else []
+    for good, (a, b, pts, clear, length) in zip(passed, parts):
+        if not good:
             continue
-        for a, b, pts, clear in trim_edge(u, v, data, space, params):
-            length = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
-            # A trimmed part shorter than one LU side cannot hold an LU: no passage, and no
-            # connection for Lemma 1 (the stubs a junction leaves on each branch).
-            if (length < params.robot.lu_side_m
-                    or not np.all(space.clearance(passage_samples(pts, k)) >= tau)):
-                continue
-            for node, end in ((a, pts[0]), (b, pts[-1])):
-                if node not in keep:
-                    attrs = graph.nodes[node] if node in graph else {
-                        "pos": end.copy(), "clearance": float(space.clearance(end)[0])}
-                    keep.add_node(node, **attrs)
-            keep.add_edge(a, b, start=a, points=pts, clearances=clear, length=length,
-                          clearance=float(clear.min()))
+        for node, end, c in ((a, pts[0], clear[0]), (b, pts[-1], clear[-1])):
+            if node not in keep:
+                attrs = graph.nodes[node] if node in graph else {"pos": end.copy(),
+                                                                 "clearance": float(c)}
+                keep.add_node(node, **attrs)
+        keep.add_edge(a, b, start=a, points=pts, clearances=clear, length=length,
+                      clearance=float(clear.min()))
     for component in list(nx.connected_components(keep)):
         if keep.subgraph(component).number_of_edges() < 2:
             keep.remove_nodes_from(component)

@@ -70,6 +70,23 @@ class FreeSpace:
         return np.minimum(walls, dist) - self.inflation_m
 
 
+    def is_clear(self, points, clearance_m: float) -> np.ndarray:
+        """Per point (n, 2): its clearance to the inflated obstacles and walls is >= clearance_m.
+
+        The same test as ``clearance(points) >= clearance_m`` (up to points at exactly that
+        distance, which count as not clear) by a bounded STR-tree query ("dwithin"), several
+        times cheaper than the nearest-obstacle distances among many obstacles.
+        """
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        x_min, y_min, x_max, y_max = self.workspace
+        reach = clearance_m + self.inflation_m
+        clear = np.minimum.reduce([pts[:, 0] - x_min, x_max - pts[:, 0],
+                                   pts[:, 1] - y_min, y_max - pts[:, 1]]) >= reach
+        if self.obstacles and len(pts):
+            hits = self._tree.query(shapely.points(pts), predicate="dwithin", distance=reach)
+            clear[hits[0]] = False
+        return clear
+
     def segment_clear(self, a, b, clearance_m: float) -> bool:
         """True when the whole straight segment a -> b keeps clearance >= clearance_m (m).
 
@@ -110,48 +127,79 @@ def _rings(geometry) -> list[np.ndarray]:
     return rings
 
 
-def _point_distance(points: np.ndarray, site: np.ndarray) -> np.ndarray:
-    return np.linalg.norm(points - site, axis=1)
+def _ragged(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For pieces of the given sizes laid end to end: (piece index, index within the piece)."""
+    piece = np.repeat(np.arange(len(counts)), counts)
+    within = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    return piece, within
 
 
-def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def _segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance of each point (n, 2) to its own segment a[i]-b[i] (n, 2 each)."""
     ab = b - a
-    t = np.clip(((points - a) @ ab) / max(float(ab @ ab), np.finfo(float).tiny), 0.0, 1.0)
+    t = np.clip(np.einsum("ij,ij->i", points - a, ab)
+                / np.maximum(np.einsum("ij,ij->i", ab, ab), np.finfo(float).tiny), 0.0, 1.0)
     return np.linalg.norm(points - (a + t[:, None] * ab), axis=1)
 
 
-def _densify(p0: np.ndarray, p1: np.ndarray, step: float, extra_t: list[float]) -> np.ndarray:
-    """Straight edge p0 -> p1 as points no further apart than step, plus interior params."""
-    n = max(1, int(np.ceil(np.linalg.norm(p1 - p0) / step)))
-    t = np.union1d(np.linspace(0.0, 1.0, n + 1), [u for u in extra_t if 0.0 < u < 1.0])
-    return p0 + t[:, None] * (p1 - p0)
+def _linear_edges(p0, p1, focus, has_focus, step) -> tuple[np.ndarray, np.ndarray]:
+    """Straight edges p0 -> p1 as points no further apart than step (all edges at once).
+
+    The foot of the perpendicular from the edge's point site (``focus`` where ``has_focus``),
+    where the clearance is smallest, is added when it lies inside the edge. Returns the
+    points and the edge index of each point, edges in order, points in order along each.
+    """
+    if not len(p0):
+        return np.zeros((0, 2)), np.zeros(0, dtype=int)
+    d = p1 - p0
+    dd = np.einsum("ij,ij->i", d, d)
+    n = np.maximum(1, np.ceil(np.sqrt(dd) / step).astype(int))
+    edge, i = _ragged(n + 1)
+    t = i / n[edge]
+    foot = np.einsum("ij,ij->i", focus - p0, d) / np.maximum(dd, np.finfo(float).tiny)
+    extra = np.flatnonzero(has_focus & (dd > 0) & (foot > 0.0) & (foot < 1.0))
+    edge, t = np.r_[edge, extra], np.r_[t, foot[extra]]
+    order = np.lexsort((t, edge))
+    edge, t = edge[order], t[order]
+    # A foot that coincides with a grid point is kept once.
+    keep = np.r_[True, (np.diff(edge) != 0) | (np.diff(t) != 0)]
+    edge, t = edge[keep], t[keep]
+    return p0[edge] + t[:, None] * d[edge], edge
 
 
-def _parabola(p0: np.ndarray, p1: np.ndarray, focus: np.ndarray, a: np.ndarray, b: np.ndarray,
-              step: float) -> np.ndarray:
-    """Points of the parabolic edge p0 -> p1 equidistant from a point and the line a-b.
+def _parabolic_edges(p0, p1, focus, a, b, step) -> tuple[np.ndarray, np.ndarray]:
+    """Points of parabolic edges p0 -> p1 equidistant from a point and the line a-b.
 
     In a frame with u along a-b and v towards the focus (u_f, v_f), a point at abscissa u has
     distance h(u) = ((u - u_f)^2 + v_f^2) / (2 v_f) to both sites. The apex u = u_f, where the
-    clearance is smallest, is added when it lies inside the edge.
+    clearance is smallest, is added when it lies inside the edge. Returns the points and the
+    edge index of each point (as _linear_edges).
     """
-    axis = (b - a) / np.linalg.norm(b - a)
-    normal = np.array([-axis[1], axis[0]])
-    if (focus - a) @ normal < 0:
-        normal = -normal
-    u_f, v_f = (focus - a) @ axis, (focus - a) @ normal
-    u0, u1 = (p0 - a) @ axis, (p1 - a) @ axis
+    if not len(p0):
+        return np.zeros((0, 2)), np.zeros(0, dtype=int)
+    axis = (b - a) / np.linalg.norm(b - a, axis=1)[:, None]
+    normal = np.column_stack([-axis[:, 1], axis[:, 0]])
+    normal *= np.where(np.einsum("ij,ij->i", focus - a, normal) < 0, -1.0, 1.0)[:, None]
+    u_f = np.einsum("ij,ij->i", focus - a, axis)
+    v_f = np.einsum("ij,ij->i", focus - a, normal)
+    u0 = np.einsum("ij,ij->i", p0 - a, axis)
+    u1 = np.einsum("ij,ij->i", p1 - a, axis)
     # The edge spans |u1 - u0| along the axis; its arc is longer, so refine by the end slopes.
-    slope = max(abs(u0 - u_f), abs(u1 - u_f)) / v_f
-    n = max(2, int(np.ceil(abs(u1 - u0) * np.sqrt(1.0 + slope**2) / step)))
-    u = np.linspace(u0, u1, n + 1)
-    if min(u0, u1) < u_f < max(u0, u1):
-        u = np.sort(np.append(u, u_f))
-        u = u if u1 > u0 else u[::-1]
-    h = ((u - u_f) ** 2 + v_f**2) / (2.0 * v_f)
-    pts = a + u[:, None] * axis + h[:, None] * normal
-    pts[0], pts[-1] = p0, p1
-    return pts
+    slope = np.maximum(np.abs(u0 - u_f), np.abs(u1 - u_f)) / v_f
+    n = np.maximum(2, np.ceil(np.abs(u1 - u0) * np.sqrt(1.0 + slope**2) / step).astype(int))
+    edge, i = _ragged(n + 1)
+    frac = i / n[edge]
+    apex = np.flatnonzero((np.minimum(u0, u1) < u_f) & (u_f < np.maximum(u0, u1)))
+    edge, frac = np.r_[edge, apex], np.r_[frac, ((u_f - u0) / (u1 - u0))[apex]]
+    order = np.lexsort((frac, edge))
+    edge, frac = edge[order], frac[order]
+    u = u0[edge] + frac * (u1 - u0)[edge]
+    h = ((u - u_f[edge]) ** 2 + v_f[edge] ** 2) / (2.0 * v_f[edge])
+    pts = a[edge] + u[:, None] * axis[edge] + h[:, None] * normal[edge]
+    first = np.r_[True, np.diff(edge) != 0]
+    last = np.r_[np.diff(edge) != 0, True]
+    pts[first], pts[last] = p0, p1
+    return pts, edge
 
 
 def build_voronoi_graph(space: FreeSpace, params: PlanningParams) -> nx.Graph:
@@ -163,7 +211,8 @@ def build_voronoi_graph(space: FreeSpace, params: PlanningParams) -> nx.Graph:
     polyline length (m) and ``clearance`` c(e) the minimum along the edge (m).
 
     Only primary edges (those not touching the segment they bound) whose interior lies in the
-    free space are kept; edges inside obstacles and the spokes to boundary vertices go.
+    free space are kept; edges inside obstacles and the spokes to boundary vertices go. All
+    edges are discretized and measured at once (numpy over the edges of each kind).
     """
     scale = 1.0 / params.voronoi_resolution_m
     step = params.voronoi_curve_step_m
@@ -180,44 +229,50 @@ def build_voronoi_graph(space: FreeSpace, params: PlanningParams) -> nx.Graph:
                 pv.AddSegment([p.tolist(), q.tolist()])
     pv.Construct()
     vertices = np.array([[v.X, v.Y] for v in pv.GetVertices()])
+    # Each cell's site: a point, or a segment (a, b); sites[c] = (a, b), a == b for a point.
     cells = pv.GetCells()
-    candidates = []
-    for index, edge in enumerate(pv.GetEdges()):
-        if not edge.is_primary or edge.start < 0 or edge.end < 0 or edge.twin < index:
-            continue
-        cell, other = cells[edge.cell], cells[pv.GetEdge(edge.twin).cell]
-        p0, p1 = vertices[edge.start], vertices[edge.end]
-        point_cell = cell if cell.contains_point else (other if other.contains_point else None)
-        if edge.is_linear:
-            extra = []
-            if point_cell is not None:
-                focus = np.asarray(pv.RetrievePoint(point_cell), dtype=float) / scale
-                d = p1 - p0
-                if d @ d > 0:
-                    extra.append(float((focus - p0) @ d / (d @ d)))
-            pts = _densify(p0, p1, step, extra)
-        else:
-            seg_cell = other if point_cell is cell else cell
-            focus = np.asarray(pv.RetrievePoint(point_cell), dtype=float) / scale
-            a, b = (np.asarray(s, dtype=float) / scale for s in pv.RetrieveSegment(seg_cell))
-            pts = _parabola(p0, p1, focus, a, b, step)
-        if cell.contains_point:
-            dist = _point_distance(pts, np.asarray(pv.RetrievePoint(cell), dtype=float) / scale)
-        else:
-            a, b = (np.asarray(s, dtype=float) / scale for s in pv.RetrieveSegment(cell))
-            dist = _segment_distance(pts, a, b)
-        candidates.append((edge.start, edge.end, pts, dist))
-    if not candidates:
+    is_point = np.array([c.contains_point for c in cells])
+    sites = np.array([[pv.RetrievePoint(c)] * 2 if c.contains_point else pv.RetrieveSegment(c)
+                      for c in cells], dtype=float) / scale
+    chosen = [(edge.start, edge.end, edge.cell, pv.GetEdge(edge.twin).cell, edge.is_linear)
+              for index, edge in enumerate(pv.GetEdges())
+              if edge.is_primary and edge.start >= 0 and edge.end >= 0 and edge.twin >= index]
+    if not chosen:
         return graph
-    mids = np.array([c[2][len(c[2]) // 2] if len(c[2]) > 2 else c[2].mean(axis=0)
-                     for c in candidates])
+    start, end, cell, other, linear = (np.array(column) for column in zip(*chosen))
+    linear = linear.astype(bool)
+    # The point site among the two (a parabola's focus; a straight edge's may be none).
+    point_cell = np.where(is_point[cell], cell, other)
+    has_focus = is_point[point_cell]
+    focus = sites[point_cell, 0]
+    seg_cell = np.where(point_cell == cell, other, cell)
+    p0, p1 = vertices[start], vertices[end]
+    straight, curved = np.flatnonzero(linear), np.flatnonzero(~linear)
+    pts_l, edge_l = _linear_edges(p0[straight], p1[straight], focus[straight],
+                                  has_focus[straight], step)
+    pts_c, edge_c = _parabolic_edges(p0[curved], p1[curved], focus[curved],
+                                     sites[seg_cell[curved], 0], sites[seg_cell[curved], 1], step)
+    # All points in edge order: edge e's points are points[offsets[e]:offsets[e + 1]].
+    owner = np.r_[straight[edge_l], curved[edge_c]]
+    order = np.argsort(owner, kind="stable")
+    points, owner = np.vstack([pts_l, pts_c])[order], owner[order]
+    counts = np.bincount(owner, minlength=len(chosen))
+    offsets = np.r_[0, np.cumsum(counts)]
+    # Distance to the edge's own site, exact by definition of the diagram.
+    site = sites[cell[owner]]
+    dist = _segment_distances(points, site[:, 0], site[:, 1])
+    middle = np.where(counts > 2, offsets[:-1] + counts // 2, -1)
+    mids = np.where((counts > 2)[:, None], points[np.maximum(middle, 0)],
+                    0.5 * (points[offsets[:-1]] + points[offsets[1:] - 1]))
     inside = shapely.contains_xy(free, mids[:, 0], mids[:, 1])
-    inflation = space.inflation_m
-    for keep, (u, v, pts, dist) in zip(inside, candidates):
-        if not keep or u == v:
-            continue
-        clear = dist - inflation
-        length = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+    clear_all = dist - space.inflation_m
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    seg_sum = np.r_[0.0, np.cumsum(seg)]
+    lengths = seg_sum[offsets[1:] - 1] - seg_sum[offsets[:-1]]
+    for e in np.flatnonzero(inside & (start != end)):
+        u, v = int(start[e]), int(end[e])
+        pts, clear = points[offsets[e]:offsets[e + 1]], clear_all[offsets[e]:offsets[e + 1]]
+        length = float(lengths[e])
         for node, k in ((u, 0), (v, -1)):
             graph.add_node(node, pos=vertices[node].copy(), clearance=float(clear[k]))
         if graph.has_edge(u, v) and graph.edges[u, v]["length"] <= length:

@@ -131,3 +131,34 @@ def test_lemma1_drops_a_single_isolated_passage():
     assert len(passing) == 1, "the room holds exactly one passage with clearance >= tau"
     assert len(points_in(graph, -0.2, 0.2, -0.01, 0.01)), "its centre line is in G"
     assert traversable_subgraph(graph, space, params).number_of_edges() == 0
+
+
+def test_is_clear_agrees_with_shapely_distances():
+    params = Params()
+    obstacles = [box(-0.3, 0.1, 0.2, 0.35), box(0.1, -0.4, 0.5, -0.15),
+                 Point(-0.4, -0.3).buffer(0.12, quad_segs=4)]
+    space = free_space(WORKSPACE, obstacles, params.planning)
+    inflation = params.planning.obstacle_inflation_m
+    union = unary_union(obstacles)
+    walls = box(*WORKSPACE).exterior
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(-1.0, 1.0, (2000, 2))
+    wanted = 0.07
+    truth = np.array([not union.contains(Point(p))
+                      and min(union.distance(Point(p)), walls.distance(Point(p))) - inflation
+                      >= wanted for p in pts])
+    assert truth.any() and not truth.all()
+    np.testing.assert_array_equal(space.is_clear(pts, wanted), truth)
+
+
+def test_batched_passage_samples_lie_evenly_on_each_polyline():
+    from shapely.geometry import LineString
+    from twosr_drake.planning.traversable import passage_samples_batch
+    rng = np.random.default_rng(1)
+    polylines = [np.cumsum(rng.normal(size=(n, 2)), axis=0) for n in (2, 3, 7, 12)]
+    k = 6
+    samples = passage_samples_batch(polylines, k).reshape(len(polylines), k, 2)
+    for line, got in zip(polylines, samples):
+        ls = LineString(line)
+        truth = [ls.interpolate(f, normalized=True).coords[0] for f in np.linspace(0, 1, k)]
+        np.testing.assert_allclose(got, truth, atol=1e-12)
