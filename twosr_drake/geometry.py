@@ -225,6 +225,14 @@ def wheel_rectangles_local(params: RobotParams) -> np.ndarray:
                      for c, offset in zip(centres, params.drive_angle_offsets_rad)])
 
 
+def wheel_overhang_m(params: RobotParams) -> float:
+    """How far the wheels reach past their LU's square (m): the largest distance of a wheel
+    rectangle's corner outside the square of side a, along the LU's own axes (12.5 mm with the
+    default wheels: a 20 mm wheel centred 27.5 mm from the centre of a 42 mm LU)."""
+    corners = wheel_rectangles_local(params)
+    return max(0.0, float(np.abs(corners).max()) - params.lu_side_m / 2.0)
+
+
 def lu_poses_and_ends(q, params: RobotParams):
     """Segment ends, end headings, connector ends and LU centres (the core of the geometry)."""
     c_len, half_a = params.connector_length_m, params.lu_side_m / 2.0

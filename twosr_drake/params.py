@@ -223,10 +223,14 @@ class PlanningParams:
         fit_tolerance: SLSQP ftol, the precision goal on the fit cost.
         fit_solver: "slsqp" (scipy, the default) or "snopt" (Drake MathematicalProgram with
             the same cost and analytic gradient); benchmarks/fitting.py --solver compares them.
-        key_curvature_eta_per_m: eta, curvature extrema count only where |kappa| > eta (eq. 21).
+        key_curvature_eta_per_m: eta, curvature extrema count only where |kappa| > eta (eq. 21):
+            a smaller extremum is a minor one. Tuned with key_min_distance_m on real-kind
+            fields of TUNING_SEEDS for the paper's 4-5 key configurations (keyconfigs.py).
         key_flat_epsilon_per_m: epsilon, mean |dkappa/dn| below which a region is flat (eq. 22).
         key_flat_min_samples: minimum length of a flat region, in samples.
-        key_min_distance_m: d_min of the proximity filter (eq. 23).
+        key_min_distance_m: d_min of the proximity filter (eq. 23), between body frame
+            positions; tuned with key_curvature_eta_per_m (keyconfigs.py), about half the
+            robot's tip-to-tip length.
         waypoint_step_m, waypoint_step_rad, waypoint_step_per_m: largest change of position,
             heading and curvature between consecutive waypoints interpolated between key
             configurations (paper 5.1). The source advances on a rising target_reached, so a
@@ -328,10 +332,10 @@ class PlanningParams:
     fit_max_iterations: int = 100
     fit_tolerance: float = 1e-9
     fit_solver: str = "slsqp"
-    key_curvature_eta_per_m: float = 5.0
+    key_curvature_eta_per_m: float = 15.0
     key_flat_epsilon_per_m: float = 0.5
     key_flat_min_samples: int = 5
-    key_min_distance_m: float = 0.08
+    key_min_distance_m: float = 0.15
     waypoint_step_m: float = 0.05
     waypoint_step_rad: float = 0.25
     waypoint_step_per_m: float = 4.0

@@ -33,7 +33,7 @@ def test_defaults_are_the_published_values():
     assert p.obstacle_inflation_m == 0.02
     assert p.merge_angle_deg == 15.0 and p.zigzag_angle_deg == 15.0
     assert p.fit_weights == [5.0, 1.0, 1.0]
-    assert p.key_curvature_eta_per_m == 5.0 and p.key_min_distance_m == 0.08
+    assert p.key_curvature_eta_per_m == 15.0 and p.key_min_distance_m == 0.15
     Params().validate()
 
 

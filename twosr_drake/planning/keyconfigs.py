@@ -13,12 +13,21 @@ a few key configurations that the Motion & Morphology controller reaches one aft
 3. spatial extrema: argmin and argmax of x and of y;
 4. the final configuration;
 
-then a proximity filter (eq. 23) walks the candidates in path order and drops one closer than
-d_min to the last kept configuration, and one that is no shape change (every curvature within
-dkappa_min of the last kept one's) unless it is a spatial extremum or the final configuration. Eq. 23 compares positions; the distance here is the
-largest displacement of the three control points, which equals the position distance for a pure
-translation but also counts rotations and shape changes, so a bend in place is not filtered out.
-The final configuration is always kept (it replaces the last kept one when they are too close).
+then a proximity filter (eq. 23) walks the candidates in path order and drops one whose body
+frame position p = [x_b, y_b] lies within d_min of the last kept configuration's, and one that is
+no shape change (every curvature within dkappa_min of the last kept one's) unless it is a spatial
+extremum or the final configuration. The fitted sequence moves along its route at every sample
+(one per rear_sample_spacing_m), so a shape change never happens in place there and the
+position distance of eq. 23 loses none. The final configuration is always kept (it replaces the
+last kept one when they are too close).
+
+Minor extrema: eta (key_curvature_eta_per_m) and d_min (key_min_distance_m) are the paper's
+filter parameters and were tuned together on generated fields of the real kind
+(fields.real_field, TUNING_SEEDS 1000-1039 x both start headings; checked on 1040-1079), for
+the paper's 4-5 key configurations (Fig. 6): the fraction of fields whose Q* has 4-6
+configurations rose from 27-46 % (eta = 5 1/m, d_min = 0.08 m in the control-point metric) to
+about 80 % (benchmarks/README.md, "Key configurations Q*").
+
 The key sequence starts with the start pose in the default straight shape (paper 5.1).
 """
 
@@ -29,8 +38,8 @@ import dataclasses as dc
 import numpy as np
 from scipy.signal import find_peaks
 
-from twosr_drake.geometry import control_points, wrap_angle
-from twosr_drake.params import Params, RobotParams
+from twosr_drake.geometry import wrap_angle
+from twosr_drake.params import Params
 
 
 @dc.dataclass(frozen=True)
@@ -83,9 +92,9 @@ def flat_regions(kappa, epsilon: float, min_samples: int) -> list[tuple[int, int
     return regions
 
 
-def configuration_distance(qa, qb, robot: RobotParams) -> float:
-    """Largest displacement of the three control points between two configurations (m)."""
-    return float(np.linalg.norm(control_points(qa, robot) - control_points(qb, robot), axis=1).max())
+def position_distance(qa, qb) -> float:
+    """||p_a - p_b||, the distance of the body frame origins (m): eq. 23's metric."""
+    return float(np.hypot(qa[0] - qb[0], qa[1] - qb[1]))
 
 
 def key_configurations(configurations, *, params: Params, start_configuration) -> KeyConfigResult:
@@ -104,7 +113,7 @@ def key_configurations(configurations, *, params: Params, start_configuration) -
     q = np.asarray(configurations, dtype=float)
     if q.ndim != 2 or q.shape[1] != 5 or len(q) == 0:
         raise ValueError(f"configurations must be an (n, 5) array with n >= 1, got {q.shape}")
-    plan, robot = params.planning, params.robot
+    plan = params.planning
     start = np.array(start_configuration, dtype=float)[:5].copy()
     start[3:5] = 0.0
 
@@ -132,10 +141,10 @@ def key_configurations(configurations, *, params: Params, start_configuration) -
     for n in sorted(why):
         if n == final:
             # The goal must be reached: it replaces a kept configuration it is too close to.
-            if kept and configuration_distance(last, q[n], robot) <= plan.key_min_distance_m:
+            if kept and position_distance(last, q[n]) <= plan.key_min_distance_m:
                 why[n] |= why[kept.pop()]
             kept.append(n)
-        elif configuration_distance(last, q[n], robot) > plan.key_min_distance_m and (
+        elif position_distance(last, q[n]) > plan.key_min_distance_m and (
                 "spatial extremum" in why[n]
                 or np.abs(q[n, 3:5] - last[3:5]).max() > params.control.dkappa_min_per_m):
             kept.append(n)

@@ -212,6 +212,28 @@ def choose_entry(graph: nx.Graph, space: FreeSpace, start_point: np.ndarray, goa
     return fallback
 
 
+def _projection_candidates(graph: nx.Graph, targets: np.ndarray):
+    """Projections of the three targets (eq. 13, 16) to try, each all on one component of G^.
+
+    First eq. 13 as it stands, when the three nearest edges share a connected component;
+    then, per component, the nearest edges within it, in increasing sum of the distances.
+    A goal beside an object often has its end points nearest to passages on different sides
+    of it, which no route joins (generated real-kind fields: 12 of 80 tuning cases).
+    """
+    components = list(nx.connected_components(graph))
+    component = {node: i for i, nodes in enumerate(components) for node in nodes}
+    first = nearest_edges(graph, targets)
+    if len({component[p.edge[0]] for p in first}) == 1:
+        yield first
+    others = []
+    for index, nodes in enumerate(components):
+        found = nearest_edges(graph.subgraph(nodes), targets)
+        if [p.edge for p in found] != [p.edge for p in first]:
+            others.append((sum(p.distance_m for p in found), index, found))
+    for _, _, found in sorted(others, key=lambda item: item[:2]):
+        yield found
+
+
 def plan_control_point_paths(traversable: nx.Graph, space: FreeSpace, q_start, q_target,
                              params: Params) -> ControlPointPaths:
     """Stage 3: targets, projections, entry, Dijkstra guidance paths and the front LU.
@@ -223,10 +245,13 @@ def plan_control_point_paths(traversable: nx.Graph, space: FreeSpace, q_start, q
         raise PlanningError("paths", "the traversable graph is empty")
     tau = clearance_threshold(params)
     targets = control_points(np.asarray(q_target, dtype=float), params.robot)
-    projections = dict(zip(CONTROL_POINT_NAMES, nearest_edges(traversable, targets)))
-    work = insert_projections(traversable, projections, space)
     start_point = np.asarray(q_start, dtype=float)[:2]
-    entry = choose_entry(work, space, start_point, ("target", "middle"), params)
+    for found in _projection_candidates(traversable, targets):
+        projections = dict(zip(CONTROL_POINT_NAMES, found))
+        work = insert_projections(traversable, projections, space)
+        entry = choose_entry(work, space, start_point, ("target", "middle"), params)
+        if entry is not None:
+            break
     if entry is None:
         raise PlanningError(
             "paths", "no traversable vertex connected to the target is reachable from the start "

@@ -1,7 +1,8 @@
 """Stage 2 of VMMP: the traversable subgraph G^ of Lemma 1 (paper section 4.0.1).
 
 A passage S_e is traversable when its k samples are collision-free, every sample keeps a
-clearance >= tau = a + delta from the inflated obstacles, and it connects to at least one other
+clearance >= tau = a + delta from the inflated obstacles (a counts the wheels' overhang past
+the LU square: clearance_threshold), and it connects to at least one other
 traversable passage. The samples are checked against the obstacles themselves (an STR-tree
 distance query), independently of the Voronoi construction. The edge's clearance measured along
 its whole discretization must also reach tau, so a dip between two samples cannot slip through.
@@ -21,13 +22,20 @@ from __future__ import annotations
 import networkx as nx
 import numpy as np
 
+from twosr_drake.geometry import wheel_overhang_m
 from twosr_drake.params import Params
 from twosr_drake.planning.voronoi import FreeSpace
 
 
 def clearance_threshold(params: Params) -> float:
-    """tau = a + delta (m): the LU side plus the safety margin."""
-    return params.robot.lu_side_m + params.planning.safety_margin_m
+    """tau = a + delta (m): the LU side with its wheels, plus the safety margin.
+
+    The LU sits beside the centreline and reaches a across it; its wheels reach
+    geometry.wheel_overhang_m past its square (the wheel-inclusive footprint every check
+    uses), so the side the body needs beside a passage's medial axis is a + that overhang.
+    """
+    return (params.robot.lu_side_m + wheel_overhang_m(params.robot)
+            + params.planning.safety_margin_m)
 
 
 def passage_samples(points: np.ndarray, k: int) -> np.ndarray:

@@ -1,8 +1,8 @@
 """VMMP stage 7 (eq. 21-23): key configurations from synthetic curvature profiles.
 
 The profiles are piecewise linear with their peaks, valleys and plateaus placed by hand, so the
-expected indices are known before the code runs. Distances of the proximity filter are checked
-with the independent reference geometry (``ref.geometry(q)["control"]``).
+expected indices are known before the code runs. Distances of the proximity filter (eq. 23) are
+body frame positions, computed here from the configurations.
 """
 
 from __future__ import annotations
@@ -68,12 +68,13 @@ def sequence(kappa1, kappa2, xy):
 
 def test_key_configurations_start_straight_end_final_and_keep_extrema(ref):
     params = Params()
+    eta = params.planning.key_curvature_eta_per_m
     n = 101
     # Middle point travels 1 m in x and up and back down in y (max y at 50).
     x = np.linspace(0.0, 1.0, n)
     y = 0.3 * np.sin(math.pi * x)
-    kappa1 = piecewise([(0, 0), (25, 15), (50, 0), (100, 0)])  # peak at 25
-    kappa2 = piecewise([(0, 0), (60, 0), (75, -12), (100, -6)])  # valley at 75
+    kappa1 = piecewise([(0, 0), (25, eta + 3), (50, 0), (100, 0)])  # peak at 25
+    kappa2 = piecewise([(0, 0), (60, 0), (75, -eta - 1), (100, -6)])  # valley at 75
     q = sequence(kappa1, kappa2, np.c_[x, y])
     start = np.array([0.0, -0.2, 0.5, 7.0, -3.0])
     result = key_configurations(q, params=params, start_configuration=start)
@@ -87,20 +88,20 @@ def test_key_configurations_start_straight_end_final_and_keep_extrema(ref):
     assert result.indices == sorted(result.indices)
     for expected in (25, 75, 50):  # curvature peak, valley, max y (spatial extremum)
         assert expected in result.indices
-    # Proximity filter: consecutive keys (before the forced final) further apart than d_min
-    # in the control-point metric.
-    d = [np.linalg.norm(ref.geometry(a)["control"] - ref.geometry(b)["control"], axis=1).max()
-         for a, b in zip(keys[:-1], keys[1:])]
+    # Proximity filter (eq. 23): consecutive keys' body frame positions further apart than
+    # d_min.
+    d = np.hypot(*np.diff(keys[:, :2], axis=0).T)
     assert min(d) > params.planning.key_min_distance_m
 
 
 def test_proximity_filter_drops_a_near_duplicate():
     params = Params()
+    eta = params.planning.key_curvature_eta_per_m
     n = 61
     x = np.linspace(0.0, 0.6, n)  # 1 cm per sample
-    # Two peaks of 12 and the valley of 11 between them, within 2 cm and nearly the same
-    # shape: only one of them survives.
-    kappa1 = piecewise([(0, 0), (28, 12), (29, 11), (30, 12), (45, 0), (60, 0)])
+    # Two peaks of eta + 3 and the valley of eta + 2 between them, within 2 cm and nearly the
+    # same shape: only one of them survives.
+    kappa1 = piecewise([(0, 0), (28, eta + 3), (29, eta + 2), (30, eta + 3), (45, 0), (60, 0)])
     q = sequence(kappa1, np.zeros(n), np.c_[x, np.zeros(n)])
     result = key_configurations(q, params=params, start_configuration=q[0])
     assert curvature_extrema(kappa1, params.planning.key_curvature_eta_per_m) == [28, 29, 30]
@@ -130,3 +131,21 @@ def test_rejects_bad_shapes():
         key_configurations(np.zeros((4, 3)), params=Params(), start_configuration=np.zeros(5))
     with pytest.raises(ValueError):
         interpolate_key_configurations(np.zeros((0, 5)), params=Params())
+
+
+def test_minor_extrema_and_near_keys_are_filtered_as_eq_21_and_23_say():
+    # Along x at 1 cm per sample: a peak of eta - 1 at 20 (minor: not beyond eta), a peak of
+    # eta + 4 at 50 and a valley of -(eta + 4) at 60, only 0.10 m further (< d_min = 0.15 m:
+    # the valley goes), a valley of -(eta + 4) at 90, 0.40 m after the peak (kept).
+    params = Params()
+    eta, d_min = params.planning.key_curvature_eta_per_m, params.planning.key_min_distance_m
+    assert 0.10 < d_min < 0.40
+    n = 121
+    x = np.linspace(0.0, 1.2, n)
+    kappa1 = piecewise([(0, 0), (20, eta - 1), (35, 0), (50, eta + 4), (60, -eta - 4),
+                        (75, 0), (90, -eta - 4), (105, 0), (120, 0)])
+    q = sequence(kappa1, np.zeros(n), np.c_[x, np.zeros(n)])
+    result = key_configurations(q, params=params, start_configuration=q[0])
+    extrema = [i for i, why in zip([None] + result.indices, result.reasons)
+               if "curvature extremum" in why]
+    assert extrema == [50, 90]

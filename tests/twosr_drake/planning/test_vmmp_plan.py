@@ -75,7 +75,8 @@ def test_the_straight_robot_tangent_to_the_route_collides_and_the_guide_bends(pl
     collides = any(robot_geometry(q, scenario.params.robot).footprint().intersects(union)
                    for q in straight)
     assert collides == (name in NARROW_ROUTES)
-    assert np.max(np.abs(plan.configurations[:, 3:])) > scenario.params.planning.key_curvature_eta_per_m
+    # a bend the supervisor would make, not a ripple
+    assert np.max(np.abs(plan.configurations[:, 3:])) > 2 * scenario.params.control.dkappa_min_per_m
 
 
 def test_plan_starts_straight_and_keeps_stage_outputs(plans, tmp_path):
