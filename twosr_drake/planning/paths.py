@@ -198,9 +198,16 @@ def choose_entry(graph: nx.Graph, space: FreeSpace, start_point: np.ndarray, goa
     pos = np.array([graph.nodes[n]["pos"] for n in nodes])
     leg = np.linalg.norm(pos - start_point, axis=1)
     fallback = None
-    for i in np.argsort(leg + np.array([dist[n] for n in nodes])):
+    order = np.argsort(leg + np.array([dist[n] for n in nodes]))
+    clear = np.zeros(len(nodes), dtype=bool)
+    checked = 0
+    for rank, i in enumerate(order):
+        if rank == checked:  # the legs are checked in batches, in the order they are tried
+            batch = order[checked:checked + max(64, checked)]
+            clear[batch] = space.segments_clear(start_point, pos[batch], tau)
+            checked += len(batch)
         node = nodes[i]
-        if not space.segment_clear(start_point, pos[i], tau):
+        if not clear[i]:
             continue
         fallback = node if fallback is None else fallback
         if leg[i] <= step:
@@ -212,13 +219,15 @@ def choose_entry(graph: nx.Graph, space: FreeSpace, start_point: np.ndarray, goa
     return fallback
 
 
-def _projection_candidates(graph: nx.Graph, targets: np.ndarray):
+def _projection_candidates(graph: nx.Graph, targets: np.ndarray, space: FreeSpace):
     """Projections of the three targets (eq. 13, 16) to try, each all on one component of G^.
 
     First eq. 13 as it stands, when the three nearest edges share a connected component;
-    then, per component, the nearest edges within it, in increasing sum of the distances.
-    A goal beside an object often has its end points nearest to passages on different sides
-    of it, which no route joins (generated real-kind fields: 12 of 80 tuning cases).
+    then, per component, the nearest edges within it, in increasing sum of the distances,
+    where every target sees its projection (the straight segment between them stays out of
+    the inflated obstacles, so no wall lies between a target and its passage). A goal beside an object often has its end points nearest to passages on
+    different sides of it, which no route joins (generated real-kind fields: 12 of 80 tuning
+    cases).
     """
     components = list(nx.connected_components(graph))
     component = {node: i for i, nodes in enumerate(components) for node in nodes}
@@ -228,7 +237,8 @@ def _projection_candidates(graph: nx.Graph, targets: np.ndarray):
     others = []
     for index, nodes in enumerate(components):
         found = nearest_edges(graph.subgraph(nodes), targets)
-        if [p.edge for p in found] != [p.edge for p in first]:
+        if [p.edge for p in found] != [p.edge for p in first] and all(
+                space.segment_clear(t, p.point, 0.0) for t, p in zip(targets, found)):
             others.append((sum(p.distance_m for p in found), index, found))
     for _, _, found in sorted(others, key=lambda item: item[:2]):
         yield found
@@ -246,7 +256,8 @@ def plan_control_point_paths(traversable: nx.Graph, space: FreeSpace, q_start, q
     tau = clearance_threshold(params)
     targets = control_points(np.asarray(q_target, dtype=float), params.robot)
     start_point = np.asarray(q_start, dtype=float)[:2]
-    for found in _projection_candidates(traversable, targets):
+    entry = None
+    for found in _projection_candidates(traversable, targets, space):
         projections = dict(zip(CONTROL_POINT_NAMES, found))
         work = insert_projections(traversable, projections, space)
         entry = choose_entry(work, space, start_point, ("target", "middle"), params)

@@ -138,24 +138,14 @@ def colliding_configurations(configurations, obstacles, params: Params, workspac
     return np.flatnonzero(bad)
 
 
-def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
-    """Plan the motion and morphology from the scenario's start to its goal configuration.
+def plan_guide(scenario, params: Params | None = None) -> dict:
+    """VMMP's stages 1-7 alone (the guide of plan_vmmp, without the execution search).
 
-    Stages 1-2 must find a traversable passage; stages 3-7 are VMMP's guide (a route, fitted
-    configurations, key configurations), and a stage among them that fails, or a fit that
-    misses fit_residual_limit_m, no longer ends the plan: the execution stage's mode-graph
-    search (twosr_drake.planning.modegraph) proposes fewer poses and shapes then and plans
-    its rigid moves in the whole workspace.
-
-    Args:
-        scenario: a loaded Scenario (workspace, obstacles, manipulandum, initial and goal
-            configurations, optional initial temperatures).
-        params: overrides scenario.params when given.
-
-    Raises:
-        PlanningError: naming the stage and where, with ``partial`` holding every stage's
-            output that was computed: no traversable passage, or no rigid-move/reshape
-            sequence reaches the goal.
+    Returns a dict with ``params``, ``timings_s`` (stage -> wall time, s), ``guide_errors``
+    (as VmmpPlan.guide_errors) and each stage's output that was computed: ``space``,
+    ``graph``, ``traversable``, ``control_paths``, ``coordinated``, ``smoothed``, ``fit``,
+    ``key_indices``, ``key_configurations``. Raises PlanningError when stage 1 or 2 finds no
+    passage (with those outputs in ``partial``); a later stage that fails is a guide error.
     """
     params = params if params is not None else scenario.params
     if scenario.goal.configuration is None:
@@ -189,7 +179,7 @@ def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
                                  f"{clearance_threshold(params):.3f} m from the inflated obstacles"))
 
     guide_errors = []
-    control = coordinated = smoothed = fit = keys = None
+    partial["guide_errors"] = guide_errors
     try:
         clock = time.perf_counter()
         control = plan_control_point_paths(traversable, space, q_start, q_goal, params)
@@ -226,6 +216,41 @@ def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
                        key_configurations=np.asarray(keys.configurations))
     except PlanningError as error:
         guide_errors.append(error)
+    return partial
+
+
+def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
+    """Plan the motion and morphology from the scenario's start to its goal configuration.
+
+    Stages 1-2 must find a traversable passage; stages 3-7 are VMMP's guide (a route, fitted
+    configurations, key configurations), and a stage among them that fails, or a fit that
+    misses fit_residual_limit_m, no longer ends the plan: the execution stage's mode-graph
+    search (twosr_drake.planning.modegraph) proposes fewer poses and shapes then and plans
+    its rigid moves in the whole workspace.
+
+    Args:
+        scenario: a loaded Scenario (workspace, obstacles, manipulandum, initial and goal
+            configurations, optional initial temperatures).
+        params: overrides scenario.params when given.
+
+    Raises:
+        PlanningError: naming the stage and where, with ``partial`` holding every stage's
+            output that was computed: no traversable passage, or no rigid-move/reshape
+            sequence reaches the goal.
+    """
+    partial = plan_guide(scenario, params)
+    params, timings, guide_errors = partial["params"], partial["timings_s"], partial["guide_errors"]
+    q_start = np.asarray(scenario.initial_configuration, dtype=float)
+    q_goal = np.asarray(scenario.goal.configuration, dtype=float)
+    ws = scenario.workspace
+    bounds = (ws.x_min, ws.y_min, ws.x_max, ws.y_max)
+    obstacles = scenario_obstacles(scenario)
+    control, smoothed, fit = (partial.get(k) for k in ("control_paths", "smoothed", "fit"))
+    key_indices = partial.get("key_indices")
+
+    def fail(error: PlanningError):
+        error.partial.update(partial)
+        return error
 
     corridor = None
     if smoothed is not None and len(smoothed.middle) > 1:
@@ -237,7 +262,7 @@ def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
         execution = plan_mode_graph(
             q_start, q_goal, obstacles, bounds, params,
             guide_configurations=None if fit is None else fit.configurations,
-            key_indices=() if keys is None else keys.indices, corridor=corridor,
+            key_indices=() if key_indices is None else key_indices, corridor=corridor,
             start_temperatures_degC=scenario.initial_temperatures_degC)
     except PlanningError as error:
         timings["execution"] = time.perf_counter() - clock
@@ -248,10 +273,12 @@ def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
         raise fail(error)
     timings["execution"] = time.perf_counter() - clock
 
-    return VmmpPlan(params=params, space=space, graph=graph, traversable=traversable,
-                    control_paths=control, coordinated=coordinated, smoothed=smoothed,
+    keys = partial.get("key_configurations")
+    return VmmpPlan(params=params, space=partial["space"], graph=partial["graph"],
+                    traversable=partial["traversable"], control_paths=control,
+                    coordinated=partial.get("coordinated"), smoothed=smoothed,
                     front=None if control is None else control.front, fit=fit,
-                    key_indices=[] if keys is None else list(keys.indices),
-                    key_configurations=(np.asarray(keys.configurations) if keys is not None
+                    key_indices=[] if key_indices is None else list(key_indices),
+                    key_configurations=(keys if keys is not None
                                         else np.atleast_2d(np.r_[q_start[:3], 0.0, 0.0])),
                     execution=execution, timings_s=timings, guide_errors=guide_errors)

@@ -87,6 +87,21 @@ class FreeSpace:
             clear[hits[0]] = False
         return clear
 
+    def segments_clear(self, a, b, clearance_m: float) -> np.ndarray:
+        """segment_clear for the straight segments a -> b[i] (b (n, 2)), in one query."""
+        ends = np.atleast_2d(np.asarray(b, dtype=float))
+        a = np.asarray(a, dtype=float)
+        if not len(ends):
+            return np.zeros(0, dtype=bool)
+        clear = self.is_clear(np.vstack([a[None], ends]), clearance_m)
+        ok = clear[1:] & clear[0]
+        if self.obstacles and ok.any():
+            lines = shapely.linestrings(np.stack([np.broadcast_to(a, ends.shape), ends], axis=1))
+            hits = self._tree.query(lines, predicate="dwithin",
+                                    distance=clearance_m + self.inflation_m)
+            ok[hits[0]] = False
+        return ok
+
     def segment_clear(self, a, b, clearance_m: float) -> bool:
         """True when the whole straight segment a -> b keeps clearance >= clearance_m (m).
 

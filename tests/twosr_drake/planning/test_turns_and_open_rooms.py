@@ -134,7 +134,8 @@ def test_the_three_targets_are_projected_on_one_component():
     # at y = 0.3 over x in [0.9, 1.1] (two edges). The target points (0.2, 0.05), (0.5, 0.05)
     # and (1.0, 0.2) are nearest to A, A and B (eq. 13 as it stands: no route joins them), so
     # the first candidate puts all three on A (distances 0.05 + 0.05 + 0.2 = 0.3) and the
-    # next all three on B (much farther).
+    # next all three on B (much farther). A wall between the targets and B hides B: then A
+    # alone is left.
     import networkx as nx
 
     from twosr_drake.planning.paths import _projection_candidates
@@ -144,10 +145,15 @@ def test_the_three_targets_are_projected_on_one_component():
                        ("b0", "b1", (0.9, 0.3), (1.0, 0.3)), ("b1", "b2", (1.0, 0.3), (1.1, 0.3))):
         graph.add_edge(u, v, start=u, points=np.array([a, b]))
     targets = np.array([[0.2, 0.05], [0.5, 0.05], [1.0, 0.2]])
-    candidates = list(_projection_candidates(graph, targets))
+    params = Params()
+    open_room = free_space((-2.0, -2.0, 3.0, 2.0), [], params.planning)
+    candidates = list(_projection_candidates(graph, targets, open_room))
     assert len(candidates) == 2
     on_a, on_b = candidates
     assert all(set(p.edge) <= {"a0", "a1", "a2"} for p in on_a)
     assert all(set(p.edge) <= {"b0", "b1", "b2"} for p in on_b)
     assert sum(p.distance_m for p in on_a) == pytest.approx(0.05 + 0.05 + 0.2)
     np.testing.assert_allclose(on_a[2].point, [1.0, 0.0])
+    walled = free_space((-2.0, -2.0, 3.0, 2.0), [box(-1.0, 0.24, 2.0, 0.26)], params.planning)
+    assert [[p.edge for p in c] for c in _projection_candidates(graph, targets, walled)] \
+        == [[p.edge for p in on_a]]

@@ -162,3 +162,22 @@ def test_batched_passage_samples_lie_evenly_on_each_polyline():
         ls = LineString(line)
         truth = [ls.interpolate(f, normalized=True).coords[0] for f in np.linspace(0, 1, k)]
         np.testing.assert_allclose(got, truth, atol=1e-12)
+
+
+def test_segments_clear_agrees_with_shapely_distances():
+    from shapely.geometry import LineString
+    params = Params()
+    obstacles = [box(-0.3, 0.1, 0.2, 0.35), box(0.1, -0.4, 0.5, -0.15)]
+    space = free_space(WORKSPACE, obstacles, params.planning)
+    inflation = params.planning.obstacle_inflation_m
+    union = unary_union(obstacles)
+    walls = box(*WORKSPACE).exterior
+    rng = np.random.default_rng(2)
+    a = np.array([-0.6, -0.6])
+    ends = rng.uniform(-0.95, 0.95, (300, 2))
+    wanted = 0.05
+    truth = [min(union.distance(LineString([a, b])), walls.distance(Point(a)),
+                 walls.distance(Point(b))) - inflation >= wanted for b in ends]
+    assert any(truth) and not all(truth)
+    np.testing.assert_array_equal(space.segments_clear(a, ends, wanted), truth)
+    assert [space.segment_clear(a, b, wanted) for b in ends] == truth
