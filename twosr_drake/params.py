@@ -257,18 +257,23 @@ class PlanningParams:
         trim_tolerance_m: an edge that fails Lemma 1 is cut where its clearance crosses tau
             (traversable.py); the cut point is located to within this distance.
         corner_radius_m: radius of the arcs that round the corners of the smoothed route
-            (smoothing.py). Measured on straight-arc-straight routes: 0.1 m keeps the fit
-            residual under 4 mm for turns up to 150 deg; the cable chain's own limit
-            1/kappa_max = 0.049 m gives 10 mm at 90 deg and 30 mm at 150 deg, because the
-            connector and LU beyond each segment are rigid. A corner without room for this
-            radius gets the largest one that fits, down to 1/kappa_max.
+            (smoothing.py). From the geometry, measured on straight-arc-straight routes:
+            0.1 m keeps the fit residual under 4 mm for turns up to 150 deg; the cable
+            chain's own limit 1/kappa_max = 0.049 m gives 10 mm at 90 deg and 30 mm at
+            150 deg, because the connector and LU beyond each segment are rigid. A corner
+            without room for this radius gets the largest one that fits, down to
+            1/kappa_max. Checked on real-kind fields of TUNING_SEEDS 1000-1029 x 2 headings:
+            0.05 / 0.075 / 0.1 / 0.15 m give 67 / 73 / 68 / 73 % of fits within
+            fit_residual_limit_m (the passages, not the radius, limit the rest).
         corner_simplify_tolerance_m: the route is simplified (Douglas-Peucker) to this
             tolerance to find its corners before they are rounded.
         leave_search_robot_lengths: the route may leave the guidance path for the goal's
             approach anywhere on its last this-many robot lengths (tip to tip), measured along
-            the path (coordination.leave_graph). Less left heart_1 with a turn onto the goal
-            it could not round (21-24 mm residuals at 0.01 and 0.5); more let a straight leg
-            skip heart_3's bent passage (and on 20-box arenas cut past box corners).
+            the path (coordination.leave_graph). Re-derived on generated fields of
+            TUNING_SEEDS (guide stages alone, share of fits within fit_residual_limit_m):
+            real kind 1000-1029 x 2 headings 63 / 68 / 72 / 68 % at 0.5 / 1 / 1.5 / 2,
+            20- and 60-box arenas 1000-1014 40 / 60 / 63 / 63 %: half a length leaves turns
+            onto the goal that cannot be rounded; 1 to 2 are alike within the spread.
         execution_clearance_m: every footprint of the execution stage's moves and reshapes
             (twosr_drake.planning.modegraph) keeps at least this distance from the un-inflated
             obstacles and walls (footprints with the wheels), for the controller's tracking error between waypoints; the

@@ -22,11 +22,13 @@ position distance of eq. 23 loses none. The final configuration is always kept (
 last kept one when they are too close).
 
 Minor extrema: eta (key_curvature_eta_per_m) and d_min (key_min_distance_m) are the paper's
-filter parameters and were tuned together on generated fields of the real kind
-(fields.real_field, TUNING_SEEDS 1000-1039 x both start headings; checked on 1040-1079), for
-the paper's 4-5 key configurations (Fig. 6): the fraction of fields whose Q* has 4-6
-configurations rose from 27-46 % (eta = 5 1/m, d_min = 0.08 m in the control-point metric) to
-about 80 % (benchmarks/README.md, "Key configurations Q*").
+filter parameters, tuned together on generated fields of the real kind (fields.real_field,
+TUNING_SEEDS 1000-1039 x both start headings, checked on 1040-1079) for the paper's 4-5 key
+configurations (Fig. 6): with eta = 15 1/m and d_min = 0.15 m, 79 % (73 % on the check seeds)
+of the fields get 4-6 keys, against 43 % (33 %) with the former eta = 5 1/m and d_min = 0.08 m
+in a control-point metric (benchmarks/README.md, "Key configurations Q*"). A curvature extremum
+below 15 1/m (three quarters of kappa_max) is a bend the body takes on the way, not a shape to
+stop for.
 
 The key sequence starts with the start pose in the default straight shape (paper 5.1).
 """
