@@ -1,5 +1,5 @@
 # No passage: six boxes side by side span the workspace with 30 mm gaps, far narrower than the
-# 2 (tau + inflation) = 134 mm a locomotion unit needs; the heart lies behind them. Planning
+# 2 (tau + inflation) = 159 mm a locomotion unit with its wheels needs; the heart lies behind them. Planning
 # must fail with a PlanningError naming the stage.
 name: no_passage
 random_seed: 0

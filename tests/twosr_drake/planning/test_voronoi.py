@@ -181,3 +181,21 @@ def test_segments_clear_agrees_with_shapely_distances():
     assert any(truth) and not all(truth)
     np.testing.assert_array_equal(space.segments_clear(a, ends, wanted), truth)
     assert [space.segment_clear(a, b, wanted) for b in ends] == truth
+
+
+@pytest.mark.parametrize("wheel_thickness_m", [0.012, 0.020])
+def test_tau_is_the_wheeled_footprints_reach_beside_the_centreline_plus_delta(wheel_thickness_m):
+    # The straight robot at the origin, heading 0, has its LUs below its centreline (the x
+    # axis): the lowest point of the wheel-inclusive footprint (shapely, the reference
+    # geometry) is how far the body reaches beside a passage's medial axis.
+    import dataclasses
+
+    from twosr_drake.geometry import footprint_polygon
+
+    params = Params()
+    params = dataclasses.replace(params, robot=dataclasses.replace(
+        params.robot, wheel_thickness_m=wheel_thickness_m))
+    reach = -footprint_polygon(np.zeros(5), params.robot).bounds[1]
+    assert reach > params.robot.lu_side_m + 0.01  # the wheels stick out past the LU square
+    assert clearance_threshold(params) == pytest.approx(
+        reach + params.planning.safety_margin_m, abs=1e-9)
