@@ -75,7 +75,9 @@ def test_plan_without_passage_names_the_stage(tmp_path, repo_root, capsys):
 
 def test_simulate_a_cluttered_scenario_plans_and_lists_the_planner_figures(tmp_path, repo_root, capsys):
     out = tmp_path / "heart"
-    assert main(["simulate", str(repo_root / "scenarios" / "pocket_4.yaml"), "--out", str(out)]) == 0
+    # pocket_1: its guide runs through every stage (pocket_4's goal pocket is entered only
+    # through gaps narrower than tau, so its guide stops at stage 3 and draws no paths)
+    assert main(["simulate", str(repo_root / "scenarios" / "pocket_1.yaml"), "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "goal_reached" in printed
     for name in ("voronoi.png", "paths.png", "key_configurations.png", "overview.png"):
