@@ -54,11 +54,16 @@ def big(seeds, limit_s: float) -> None:
     for seed in seeds:
         queue = mp.get_context("spawn").Queue()
         worker = mp.get_context("spawn").Process(target=_plan_big, args=(seed, queue))
+        used = resource.getrusage(resource.RUSAGE_CHILDREN)
         worker.start()
         worker.join(limit_s)
         if worker.is_alive():
             worker.kill()
-            print(f"random_1000_{seed:<6} more than {limit_s:.0f} s (stopped)")
+            worker.join()
+            now = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu = now.ru_utime + now.ru_stime - used.ru_utime - used.ru_stime
+            print(f"random_1000_{seed:<6} more than {limit_s:.0f} s wall (stopped after "
+                  f"{cpu:.1f} s CPU, start-up included)", flush=True)
             continue
         row = queue.get() if not queue.empty() else None
         if row is None:
