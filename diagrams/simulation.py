@@ -29,7 +29,8 @@ from pydrake.systems.primitives import (ConstantVectorSource, LogVectorOutput, R
 from pydrake.trajectories import PiecewisePolynomial
 
 from twosr_drake.diagrams.station import MakeRobotStation
-from twosr_drake.noise import context_generator, controller_params, true_params
+from twosr_drake.noise import NoiseParams, context_generator, controller_params, true_params
+from twosr_drake.params import Params
 from twosr_drake.scenario import Scenario
 from twosr_drake.systems.mm_controller import MotionMorphologyController
 from twosr_drake.systems.mocap_sensor import MocapSensor
@@ -202,15 +203,19 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
         raise ValueError(f"unknown controller {controller!r}; choose one of {CONTROLLERS}")
     if controller == "schedule" and not scenario.schedule:
         raise ValueError(f"scenario {scenario.name!r} has no schedule to replay")
-    # The noisy twin (scenario.noise, off by default): the simulated robot gets this run's
-    # drawn parameters, the controllers the nominal ones at the noisy loop's period.
+    # The noisy twin (scenario.noise, off by default): the controllers get the nominal
+    # parameters at the noisy loop's period; the simulated robot's drawn gains and thermal
+    # numbers go into each context (randomize_context), only the object's caster drag (a
+    # MultibodyPlant number) is drawn into the station here.
     noise = scenario.noise
     params = controller_params(scenario.params, noise)
     simulated = station is None
     if simulated:
-        truth = (true_params(scenario.params, noise, scenario.random_seed) if noise.enabled
-                 else scenario.params)
-        station = MakeRobotStation(dc.replace(scenario, params=truth))
+        station_params = scenario.params
+        if noise.enabled:
+            truth = true_params(scenario.params, noise, scenario.random_seed)
+            station_params = dc.replace(scenario.params, object=truth.object)
+        station = MakeRobotStation(dc.replace(scenario, params=station_params))
     builder = DiagramBuilder()
     station = builder.AddSystem(station)
     fsm = builder.AddNamedSystem("stiffness_fsm", StiffnessFSM(params.fsm, params.thermal))
@@ -268,6 +273,62 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
     diagram = builder.Build()
     diagram.set_name(f"twosr_{scenario.name}")
     return diagram
+
+
+def set_run_parameters(diagram: Diagram, context, *, physics: Params | None = None,
+                       controller: Params | None = None, noise: NoiseParams | None = None) -> None:
+    """Give one context of a simulation diagram its own numbers (Drake numeric parameters).
+
+    Every number written here is read from the context in every calculation, so two
+    contexts of one diagram run different physics and control numbers side by side.
+
+    Args:
+        diagram: built by make_simulation_diagram.
+        context: the diagram's root context.
+        physics: the simulated robot: the plant's actuation gains (``robot.efficiency``) and
+            the thermal bridge (``thermal``; its state restarts at that ambient temperature).
+        controller: the controllers: the FSM's thresholds (``fsm``), the MPC's weights and
+            limits and the supervisor's tolerances (``control``). Periods, horizons, solver
+            and strategy are the diagram's own.
+        noise: the motion-capture sensor's standard deviations and dropout probability.
+    """
+    def sub(system):
+        return system.GetMyMutableContextFromRoot(context)
+
+    if physics is not None:
+        station = diagram.GetSubsystemByName("station")
+        plant = station.GetSubsystemByName("plant")
+        bridge = station.GetSubsystemByName("thermal_bridge")
+        eff = physics.robot.efficiency
+        plant.set_actuation_gains(sub(plant), list(eff.rigid) + list(eff.soft))
+        bridge.set_thermal_params(sub(bridge), physics.thermal)
+    if controller is not None:
+        fsm = diagram.GetSubsystemByName("stiffness_fsm")
+        fsm.set_fsm_params(sub(fsm), controller.fsm)
+        if diagram.HasSubsystemNamed("mpc"):
+            mpc = diagram.GetSubsystemByName("mpc")
+            mpc.set_mpc_params(sub(mpc), controller.control)
+            mm = diagram.GetSubsystemByName("mm_controller")
+            mm.set_supervisor_params(sub(mm), controller.control)
+    if noise is not None and diagram.HasSubsystemNamed("mocap"):
+        mocap = diagram.GetSubsystemByName("mocap")
+        mocap.set_mocap_noise(sub(mocap), noise)
+
+
+def randomize_context(diagram: Diagram, context, scenario: Scenario) -> None:
+    """Draw a run's randomness into a context of its diagram, from ``scenario.random_seed``.
+
+    ``Diagram.SetRandomContext`` (the motion-capture RandomSources; it also resets state and
+    parameters to their defaults), then, with the noisy twin on and a simulated station, the
+    run's drawn actuation gains and thermal numbers (``noise.true_params``) as the context's
+    numeric parameters. pydrake does not let a Python system override SetRandomParameters
+    (checked with Drake 1.51), so the per-run draws are written right after it.
+    """
+    diagram.SetRandomContext(context, context_generator(scenario.random_seed))
+    station = diagram.GetSubsystemByName("station")
+    if scenario.noise.enabled and station.HasSubsystemNamed("plant"):
+        set_run_parameters(diagram, context, physics=true_params(
+            scenario.params, scenario.noise, scenario.random_seed))
 
 
 def diagram_loggers(diagram: Diagram) -> dict:
@@ -393,9 +454,9 @@ def run_simulation(diagram: Diagram, scenario: Scenario, duration_s: float | Non
     simulator = Simulator(diagram)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
     context = simulator.get_mutable_context()
-    # The run's random draws (the noisy twin's RandomSources) from its seed, before any other
-    # initial state is set: SetRandomContext also resets the state to its defaults.
-    diagram.SetRandomContext(context, context_generator(scenario.random_seed))
+    # The run's random draws (the noisy twin's RandomSources and drawn physics) from its
+    # seed, before any other initial state is set: SetRandomContext also resets the state.
+    randomize_context(diagram, context, scenario)
     # Witness functions (phase flips, the chain stop) need an accuracy to be isolated in time.
     context.SetAccuracy(scenario.simulator_config.accuracy)
     station = diagram.GetSubsystemByName("station")

@@ -6,8 +6,16 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from twosr_drake.control.supervisor import Phase, Supervisor, SupervisorState
-from twosr_drake.params import Params
+from twosr_drake.parameter_vector import ParameterLayout
+from twosr_drake.params import ControlParams, Params
 from twosr_drake.systems.lifetime import weak_callback
+
+
+SUPERVISOR_PARAMETER_FIELDS = ("dkappa_min_per_m", "shape_tolerance_per_m", "shape_stall_s",
+                               "shape_progress_per_m", "position_tolerance_m",
+                               "angle_tolerance_rad")
+"""ControlParams fields in the controller's ``supervisor_parameters`` numeric parameter
+(tolerances and shaping thresholds); the shape strategy and the period stay structural."""
 
 
 class MotionMorphologyController(LeafSystem):
@@ -34,6 +42,10 @@ class MotionMorphologyController(LeafSystem):
     nothing feeds through: the loops with the FSM and with the MPC build without algebraic
     loops, and each sees the other's value of the previous period.
 
+    Numeric parameter ``supervisor_parameters``: the numbers of
+    ``SUPERVISOR_PARAMETER_FIELDS`` (default from ``params.control``), read from the context
+    at every update (``set_supervisor_params``).
+
     Args:
         params: all parameters (``robot`` and ``control`` are used).
     """
@@ -45,6 +57,9 @@ class MotionMorphologyController(LeafSystem):
         super().__init__()
         params = params if params is not None else Params()
         self._supervisor = Supervisor(params.robot, params.control)
+        self._layout = ParameterLayout.of(params.control, SUPERVISOR_PARAMETER_FIELDS)
+        self._parameter_index = self.DeclareNumericParameter(
+            BasicVector(self._layout.vector(params.control)))
         self._q_port = self.DeclareVectorInputPort("configuration", 5)
         self._goal_port = self.DeclareVectorInputPort("goal_configuration", 5)
         self._believed_port = self.DeclareVectorInputPort("believed_stiffness", 2)
@@ -66,9 +81,20 @@ class MotionMorphologyController(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(params.control.control_period_s, 0.0,
                                                 weak_callback(self._update))
 
+    def supervisor_params(self, context) -> ControlParams:
+        """This context's tolerances and thresholds over the controller's control params."""
+        return self._layout.apply(self._supervisor.control,
+                                  context.get_numeric_parameter(self._parameter_index).CopyToVector())
+
+    def set_supervisor_params(self, context, control: ControlParams) -> None:
+        """Decide this context's updates with ``control``'s tolerances and thresholds."""
+        context.get_mutable_numeric_parameter(self._parameter_index).SetFromVector(
+            self._layout.vector(control))
+
     def _update(self, context, discrete_state):
         memory = SupervisorState.from_vector(context.get_discrete_state(self._memory_index).get_value())
-        memory, command = self._supervisor.step(
+        supervisor = Supervisor(self._supervisor.robot, self.supervisor_params(context))
+        memory, command = supervisor.step(
             memory, context.get_time(), self._q_port.Eval(context), self._goal_port.Eval(context),
             self._believed_port.Eval(context), self._transition_port.Eval(context)[0] > 0.5)
         values = {self._request_index: command.stiffness_request,

@@ -3,10 +3,17 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import EventStatus, LeafSystem
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from twosr_drake.noise import NoiseParams
+from twosr_drake.parameter_vector import ParameterLayout
 from twosr_drake.systems.lifetime import weak_callback
+
+
+MOCAP_PARAMETER_FIELDS = ("mocap_position_std_m", "mocap_heading_std_rad",
+                          "mocap_curvature_std_per_m", "mocap_dropout_probability")
+"""NoiseParams fields in the sensor's ``mocap_parameters`` numeric parameter; the latency and
+the period are the sampling event's and stay structural."""
 
 
 class MocapSensor(LeafSystem):
@@ -26,6 +33,9 @@ class MocapSensor(LeafSystem):
     holds the last mocap frame. An initialization event takes the first (noisy) estimate, so
     the controllers never see an empty measurement.
 
+    Numeric parameter ``mocap_parameters``: the numbers of ``MOCAP_PARAMETER_FIELDS``
+    (default from ``noise``), read at every sample (``set_mocap_noise``).
+
     Args:
         noise: the scenario's noise section (stds, dropout probability, latency).
         period_s: the control period.
@@ -37,10 +47,8 @@ class MocapSensor(LeafSystem):
     def __init__(self, noise: NoiseParams, period_s: float):
         super().__init__()
         r = noise.resolved()
-        self._std = np.array([r.mocap_position_std_m, r.mocap_position_std_m,
-                              r.mocap_heading_std_rad, r.mocap_curvature_std_per_m,
-                              r.mocap_curvature_std_per_m])
-        self._dropout = r.mocap_dropout_probability
+        self._layout = ParameterLayout.of(r, MOCAP_PARAMETER_FIELDS)
+        self._parameter_index = self.DeclareNumericParameter(BasicVector(self._layout.vector(r)))
         self._q_port = self.DeclareVectorInputPort("configuration", 5)
         self._normal_port = self.DeclareVectorInputPort("standard_normal", 5)
         self._uniform_port = self.DeclareVectorInputPort("uniform", 1)
@@ -50,14 +58,24 @@ class MocapSensor(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(period_s, offset, weak_callback(self._sample))
         self.DeclareInitializationDiscreteUpdateEvent(weak_callback(self._first_sample))
 
+    def set_mocap_noise(self, context, noise: NoiseParams) -> None:
+        """Sample this context with ``noise``'s standard deviations and dropout probability."""
+        context.get_mutable_numeric_parameter(self._parameter_index).SetFromVector(
+            self._layout.vector(noise.resolved()))
+
+    def _parameters(self, context) -> np.ndarray:
+        return context.get_numeric_parameter(self._parameter_index).CopyToVector()
+
     def _estimate(self, context) -> np.ndarray:
-        return self._q_port.Eval(context) + self._std * self._normal_port.Eval(context)
+        position, heading, curvature, _ = self._parameters(context)
+        std = np.array([position, position, heading, curvature, curvature])
+        return self._q_port.Eval(context) + std * self._normal_port.Eval(context)
 
     def _first_sample(self, context, discrete_state):
         discrete_state.get_mutable_vector(self._measured_index).SetFromVector(self._estimate(context))
         return EventStatus.Succeeded()
 
     def _sample(self, context, discrete_state):
-        if self._uniform_port.Eval(context)[0] >= self._dropout:
+        if self._uniform_port.Eval(context)[0] >= self._parameters(context)[3]:
             discrete_state.get_mutable_vector(self._measured_index).SetFromVector(self._estimate(context))
         return EventStatus.Succeeded()

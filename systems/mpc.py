@@ -7,8 +7,15 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from twosr_drake.control.mpc import ModeSwitchedMpc, Solver
 from twosr_drake.kinematics import StiffnessMode
-from twosr_drake.params import Params
+from twosr_drake.parameter_vector import ParameterLayout
+from twosr_drake.params import ControlParams, Params
 from twosr_drake.systems.lifetime import weak_callback
+
+MPC_PARAMETER_FIELDS = ("rigid_state_weights", "rigid_input_weights", "soft_state_weights",
+                        "soft_input_weights", "rigid_velocity_limits", "soft_velocity_limit_m_s",
+                        "rigid_rate_limits", "soft_rate_limit_m_s2", "wheel_speed_margin")
+"""ControlParams fields in the MPC's ``mpc_parameters`` numeric parameter (weights and limits);
+the horizon, control period, solver and linearization shape the programs and stay structural."""
 
 STATS_FIELDS = ("solve_time_s", "status", "iterations", "failures")
 """Entries of the ``solver_stats`` port. status: 1 solved, 0 failed (zero command), -1 held."""
@@ -38,6 +45,10 @@ class ModeSwitchedMPC(LeafSystem):
     horizon). Everything a run remembers is in its context, so two contexts of one system
     (two Monte-Carlo runs, or a context and its clone) never see each other's plans.
 
+    Numeric parameter ``mpc_parameters``: the numbers of ``MPC_PARAMETER_FIELDS`` (default
+    from ``params.control``), read from the context at every solve and written into the mode
+    programs, which are built once (``set_mpc_params`` gives a context other numbers).
+
     Args:
         params: all parameters (``robot`` and ``control`` are used).
         solver: optional solver replacing the one ``params.control.solver`` names.
@@ -50,6 +61,9 @@ class ModeSwitchedMPC(LeafSystem):
         super().__init__()
         params = params if params is not None else Params()
         self._mpc = ModeSwitchedMpc(params.robot, params.control, solver=solver)
+        self._layout = ParameterLayout.of(params.control, MPC_PARAMETER_FIELDS)
+        self._parameter_index = self.DeclareNumericParameter(
+            BasicVector(self._layout.vector(params.control)))
         self._q_port = self.DeclareVectorInputPort("configuration", 5)
         self._ref_port = self.DeclareVectorInputPort("reference_configuration", 5)
         self._mode_port = self.DeclareVectorInputPort("mode", 2)
@@ -67,6 +81,17 @@ class ModeSwitchedMPC(LeafSystem):
     def controller(self) -> ModeSwitchedMpc:
         """The mode programs (stateless: the run's plans are in the context)."""
         return self._mpc
+
+    def mpc_params(self, context) -> ControlParams:
+        """This context's control numbers (its numeric parameter over the controller's)."""
+        return self._layout.apply(
+            self._mpc.control, context.get_numeric_parameter(self._parameter_index).CopyToVector())
+
+    def set_mpc_params(self, context, control: ControlParams) -> None:
+        """Solve this context's programs with ``control``'s weights and limits (its horizon,
+        period, solver and linearization are the system's own)."""
+        context.get_mutable_numeric_parameter(self._parameter_index).SetFromVector(
+            self._layout.vector(control))
 
     def failure_count(self, context) -> int:
         """Failed solves so far in this context (a run's count, not all runs')."""
@@ -88,7 +113,8 @@ class ModeSwitchedMPC(LeafSystem):
             warm_index = self._warm_start_index[mode]
             solution = self._mpc.solve(self._q_port.Eval(context), self._ref_port.Eval(context),
                                        mode, u_prev,
-                                       context.get_discrete_state(warm_index).get_value())
+                                       context.get_discrete_state(warm_index).get_value(),
+                                       control=self.mpc_params(context))
             discrete_state.get_mutable_vector(warm_index).SetFromVector(solution.warm_start)
             ok = solution.stats.success
             command = solution.command

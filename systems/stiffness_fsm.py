@@ -10,12 +10,19 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from twosr_drake import stiffness, thermal_monitor
+from twosr_drake.parameter_vector import ParameterLayout
 from twosr_drake.params import StiffnessFSMParams, ThermalParams
 from twosr_drake.stiffness import FaultReason, FsmState, SegmentFsm
 from twosr_drake.systems.lifetime import weak_callback
 from twosr_drake.thermal_monitor import MonitorState
 
 _log = logging.getLogger(__name__)
+
+FSM_PARAMETER_FIELDS = tuple(f.name for f in dc.fields(StiffnessFSMParams)
+                             if f.name != "control_period_s")
+"""StiffnessFSMParams fields in the FSM's ``fsm_parameters`` numeric parameter: every
+threshold, duty, timeout and monitor bound; the update period stays structural (it is the
+period of the FSM's event and the monitor's time step)."""
 
 _MONITOR_FIELDS = ("enthalpy_J", "sensor_degC", "full_heating_s", "off_min_degC", "unheated_s",
                    "last_degC")
@@ -43,6 +50,10 @@ class StiffnessFSM(LeafSystem):
     full-duty heating time, lowest reading since the heater went off). Every output depends
     on state only, so the FSM closes a loop with the thermal bridge without an algebraic loop.
 
+    Numeric parameter ``fsm_parameters``: the numbers of ``FSM_PARAMETER_FIELDS`` (default
+    from ``params``), read from the context at every update, so contexts of one FSM can run
+    different thresholds (``set_fsm_params``).
+
     Args:
         params: the FSM parameters.
         thermal: the bridge model the thermal monitor predicts the sensor with (defaults).
@@ -56,6 +67,9 @@ class StiffnessFSM(LeafSystem):
         super().__init__()
         self._params = params if params is not None else StiffnessFSMParams()
         self._thermal = thermal if thermal is not None else ThermalParams()
+        self._layout = ParameterLayout.of(self._params, FSM_PARAMETER_FIELDS)
+        self._parameter_index = self.DeclareNumericParameter(
+            BasicVector(self._layout.vector(self._params)))
         self._request_port = self.DeclareVectorInputPort("stiffness_request", 2)
         self._sensor_port = self.DeclareVectorInputPort("sensor_temperature", 2)
         self._state_index = self.DeclareDiscreteState(BasicVector([float(FsmState.RIGID)] * 2))
@@ -74,6 +88,20 @@ class StiffnessFSM(LeafSystem):
                                      prerequisites_of_calc=states_only)
         self.DeclareStateOutputPort("fsm_state", self._state_index)
         self.DeclareStateOutputPort("fault", self._reason_index)
+
+    def fsm_params(self, context) -> StiffnessFSMParams:
+        """This context's FSM parameters (its numeric parameter over the defaults)."""
+        return self._layout.apply(
+            self._params, context.get_numeric_parameter(self._parameter_index).CopyToVector())
+
+    def set_fsm_params(self, context, params: StiffnessFSMParams) -> None:
+        """Run this context with other thresholds (``params.control_period_s`` must be the
+        FSM's own: the period is structural)."""
+        if params.control_period_s != self._params.control_period_s:
+            raise ValueError(f"control_period_s {params.control_period_s} differs from the "
+                             f"FSM's {self._params.control_period_s}; build another FSM")
+        context.get_mutable_numeric_parameter(self._parameter_index).SetFromVector(
+            self._layout.vector(params))
 
     def segment_states(self, context) -> List[SegmentFsm]:
         """The FSM's memory of each segment in a context of this system."""
@@ -107,6 +135,7 @@ class StiffnessFSM(LeafSystem):
                 for i in (0, 1)]
 
     def _update(self, context, discrete_state):
+        params = self.fsm_params(context)
         requests = self._request_port.Eval(context)
         sensor = self._sensor_port.Eval(context)
         now = context.get_time()
@@ -116,7 +145,7 @@ class StiffnessFSM(LeafSystem):
         for i, old in enumerate(self.segment_states(context)):
             segment, monitors[i], d, verdict, reason = thermal_monitor.supervised_step(
                 old, monitors[i], requests[i], float(sensor[i]), now, float(applied[i]),
-                self._thermal.segments[i], self._thermal, self._params)
+                self._thermal.segments[i], self._thermal, params)
             if verdict:
                 _log.error("stiffness FSM segment %d: %s: %s", i + 1, verdict, reason)
             new.append(segment)

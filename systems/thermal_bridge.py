@@ -3,14 +3,26 @@
 from __future__ import annotations
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import (BasicVector_, EventStatus, LeafSystem_,
-                                       UnrestrictedUpdateEvent_, WitnessFunctionDirection)
+                                       UnrestrictedUpdateEvent_, ValueProducer,
+                                       WitnessFunctionDirection)
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from twosr_drake import thermal
+from twosr_drake.parameter_vector import ParameterLayout
 from twosr_drake.params import ThermalParams
 from twosr_drake.scalars import float_value
 from twosr_drake.systems.lifetime import weak_callback
+
+
+THERMAL_PARAMETER_FIELDS = tuple(
+    f"segments[{i}].{name}" for i in (0, 1) for name in (
+        "heat_capacity_J_per_K", "latent_heat_J", "loss_conductance_W_per_K",
+        "sensor_time_constant_s")) + (
+    "ambient_degC", "melting_point_degC", "supply_voltage_V", "heater_module_resistance_ohm",
+    "flexible_liquid_fraction", "rigid_liquid_fraction")
+"""ThermalParams fields in the bridge's ``thermal_parameters`` numeric parameter, in order."""
 
 
 @TemplateSystem.define("ThermalBridge_")
@@ -33,6 +45,12 @@ def ThermalBridge_(T):
         Witness functions locate the instant the liquid fraction crosses its threshold, so the
         phase flips at that instant and not at the next step. Every output depends on state only.
 
+        Numeric parameter ``thermal_parameters``: the numbers of ``THERMAL_PARAMETER_FIELDS``
+        (each segment's C, L, G and sensor lag; ambient, melting point, supply, heater
+        resistance and the phase fractions), default from ``params``. Every calculation reads
+        them from the context, so contexts of one bridge can have different physics
+        (``set_thermal_params``); the heater module count stays structural.
+
         Scalar types: float, AutoDiffXd (``ToAutoDiffXd()``: ``Linearize`` and
         ``FirstOrderTaylorApproximation`` of the heat balance) and Expression (``ToSymbolic()``).
         """
@@ -43,6 +61,16 @@ def ThermalBridge_(T):
         def _construct(self, params: ThermalParams | None = None, converter=None):
             LeafSystem_[T].__init__(self, converter)
             self._params = params if params is not None else ThermalParams()
+            self._layout = ParameterLayout.of(self._params, THERMAL_PARAMETER_FIELDS)
+            self._parameter_index = self.DeclareNumericParameter(BasicVector_[T](
+                np.array([T(v) for v in self._layout.vector(self._params)])))
+            # The ThermalParams rebuilt from the parameter, once per parameter change (every
+            # derivative needs it, and rebuilding costs more than the heat balance itself).
+            # Only the index is kept: a CacheEntry held here would keep the system alive.
+            self._params_cache_index = self.DeclareCacheEntry(
+                "thermal_params", ValueProducer(allocate=lambda: AbstractValue.Make(object()),
+                                                calc=weak_callback(self._calc_thermal_params)),
+                {self.all_parameters_ticket()}).cache_index()
             ambient = self._params.ambient_degC
             x0 = [thermal.enthalpy_J(seg, self._params, ambient) for seg in self._params.segments]
             self.DeclareContinuousState(
@@ -73,6 +101,24 @@ def ThermalBridge_(T):
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._params, converter=converter)
 
+        def thermal_params(self, context) -> ThermalParams:
+            """This context's bridge parameters (its numeric parameter over the defaults)."""
+            return self.get_cache_entry(self._params_cache_index).Eval(context)
+
+        def _calc_thermal_params(self, context, value):
+            value.set_value(self._layout.apply(
+                self._params, context.get_numeric_parameter(self._parameter_index).CopyToVector()))
+
+        def set_thermal_params(self, context, params: ThermalParams) -> None:
+            """Give this context other bridge physics, starting in equilibrium at its ambient.
+
+            The state is reset as a new bridge's would be (enthalpy and sensor at
+            ``params.ambient_degC``); ``set_temperatures`` may follow.
+            """
+            context.get_mutable_numeric_parameter(self._parameter_index).SetFromVector(
+                self._layout.vector(params))
+            self.set_temperatures(context, params.ambient_degC)
+
         def set_temperatures(self, context, degC) -> None:
             """Start both nodes of each segment at a temperature, in equilibrium.
 
@@ -82,19 +128,21 @@ def ThermalBridge_(T):
                 context: this system's context.
                 degC: one temperature for both segments, or one per segment.
             """
+            params = self.thermal_params(context)
             temperatures = np.broadcast_to(np.asarray(degC, dtype=float), (2,))
-            enthalpies = [thermal.enthalpy_J(seg, self._params, t)
-                          for seg, t in zip(self._params.segments, temperatures)]
+            enthalpies = [thermal.enthalpy_J(seg, params, t)
+                          for seg, t in zip(params.segments, temperatures)]
             context.SetContinuousState(np.concatenate([enthalpies, temperatures]))
-            phase = [1.0 if thermal.liquid_fraction(seg, e) >= self._params.flexible_liquid_fraction
-                     else 0.0 for seg, e in zip(self._params.segments, enthalpies)]
+            phase = [1.0 if thermal.liquid_fraction(seg, e) >= params.flexible_liquid_fraction
+                     else 0.0 for seg, e in zip(params.segments, enthalpies)]
             context.SetDiscreteState(self._phase_index, phase)
 
         def DoCalcTimeDerivatives(self, context, derivatives):
             x = context.get_continuous_state_vector().CopyToVector()
             duty = self._duty_port.Eval(context)
-            rates = [thermal.time_derivatives(seg, self._params, x[i], x[2 + i], duty[i])
-                     for i, seg in enumerate(self._params.segments)]
+            params = self.thermal_params(context)
+            rates = [thermal.time_derivatives(seg, params, x[i], x[2 + i], duty[i])
+                     for i, seg in enumerate(params.segments)]
             derivatives.get_mutable_vector().SetFromVector(
                 np.array([rates[0][0], rates[1][0], rates[0][1], rates[1][1]]))
 
@@ -108,12 +156,12 @@ def ThermalBridge_(T):
             return context.get_continuous_state_vector().GetAtIndex(i)
 
         def _enthalpy_below_flexible(self, context, i: int) -> float:
-            seg = self._params.segments[i]
-            return thermal.flexible_enthalpy_J(seg, self._params) - self._enthalpy(context, i)
+            params = self.thermal_params(context)
+            return thermal.flexible_enthalpy_J(params.segments[i], params) - self._enthalpy(context, i)
 
         def _enthalpy_above_rigid(self, context, i: int) -> float:
-            seg = self._params.segments[i]
-            return self._enthalpy(context, i) - thermal.rigid_enthalpy_J(seg, self._params)
+            params = self.thermal_params(context)
+            return self._enthalpy(context, i) - thermal.rigid_enthalpy_J(params.segments[i], params)
 
         def _flip(self, context, event, state, i: int, phase: float):
             state.get_mutable_discrete_state(self._phase_index).SetAtIndex(i, T(phase))
@@ -124,13 +172,14 @@ def ThermalBridge_(T):
 
         def _calc_alloy(self, context, output):
             x = context.get_continuous_state_vector().CopyToVector()
-            output.SetFromVector(np.array([thermal.alloy_temperature_degC(seg, self._params, x[i])
-                                           for i, seg in enumerate(self._params.segments)]))
+            params = self.thermal_params(context)
+            output.SetFromVector(np.array([thermal.alloy_temperature_degC(seg, params, x[i])
+                                           for i, seg in enumerate(params.segments)]))
 
         def _calc_liquid_fraction(self, context, output):
             x = context.get_continuous_state_vector().CopyToVector()
             output.SetFromVector(np.array([thermal.liquid_fraction(seg, x[i])
-                                           for i, seg in enumerate(self._params.segments)]))
+                                           for i, seg in enumerate(self.thermal_params(context).segments)]))
 
     return Impl
 

@@ -26,8 +26,11 @@ during the run (motion-capture noise and dropouts) comes from Drake ``RandomSour
 seeded by ``Diagram.SetRandomContext`` with a second generator from the same seed
 (``context_generator``). The same seed therefore gives the same run, bit for bit.
 
-Only the simulated robot (the station) gets the drawn parameters; the controllers keep the
-nominal model, as on the real robot, which is what makes the twin a test of robustness.
+Only the simulated robot gets the drawn parameters; the controllers keep the nominal model, as
+on the real robot, which is what makes the twin a test of robustness. The gains and thermal
+numbers go into the run's context (the plant's and the bridge's Drake numeric parameters,
+``diagrams.simulation.randomize_context``), so one diagram can run many draws; the caster drag
+is built into the station's contact model.
 """
 
 from __future__ import annotations

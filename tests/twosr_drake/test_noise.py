@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from twosr_drake.diagrams.simulation import make_simulation_diagram, simulate
+from twosr_drake.diagrams.simulation import make_simulation_diagram, randomize_context, simulate
 from twosr_drake.errors import ConfigError
 from twosr_drake.noise import NoiseParams, controller_params, true_params
 from twosr_drake.params import Params
@@ -59,10 +59,20 @@ def test_draws_are_seeded_within_their_ranges_and_reach_only_the_robot():
     assert len(set(caster)) == 5
     # the inputs are untouched
     assert params == Params()
-    # the diagram: the plant and bridge get the draws, the FSM and the controllers do not
-    diagram = make_simulation_diagram(scenario("noise: {preset: measured}\nrandom_seed: 4"))
+    # the diagram is nominal; a run's context gets the draws in the plant's and the bridge's
+    # numeric parameters, the FSM and the controllers keep the nominal numbers
+    run = scenario("noise: {preset: measured}\nrandom_seed: 4")
+    diagram = make_simulation_diagram(run)
     station = diagram.GetSubsystemByName("station")
-    assert station.GetSubsystemByName("plant")._params == a.robot
+    plant, bridge = station.GetSubsystemByName("plant"), station.GetSubsystemByName("thermal_bridge")
+    assert plant._params == params.robot
+    context = diagram.CreateDefaultContext()
+    randomize_context(diagram, context, run)
+    np.testing.assert_array_equal(plant.actuation_gains(plant.GetMyContextFromRoot(context)),
+                                  a.robot.efficiency.rigid + a.robot.efficiency.soft)
+    assert bridge.thermal_params(bridge.GetMyContextFromRoot(context)) == a.thermal
+    fsm = diagram.GetSubsystemByName("stiffness_fsm")
+    assert fsm.fsm_params(fsm.GetMyContextFromRoot(context)) == params.fsm
     assert diagram.GetSubsystemByName("mpc").controller.robot == params.robot
     period = controller_params(params, noise).control.control_period_s
     assert period == 0.21

@@ -126,7 +126,12 @@ def _mode_limits(mode: StiffnessMode, control: ControlParams):
 
 
 class _ModeProgram:
-    """The set-up common to both variants: variables, cost, wheel, box and rate constraints."""
+    """The set-up common to both variants: variables, cost, wheel, box and rate constraints.
+
+    The program's shape (horizon, variables, constraint bindings) is built once; its numbers
+    (weights, limits, wheel margin) are set by ``set_numbers`` before every call, so one
+    program serves contexts with different control numbers.
+    """
 
     def __init__(self, mode: StiffnessMode, robot: RobotParams, control: ControlParams):
         self.mode = mode
@@ -138,31 +143,39 @@ class _ModeProgram:
         n, m = self.n_steps, self.n_u
         self.select = np.zeros((5, m))
         self.select[list(self.inputs), range(m)] = 1.0
-        self.u_max, rate = _mode_limits(mode, control)
-        self.du_max = rate * self.dt
-        self.wheel_limit = (1.0 - control.wheel_speed_margin) * robot.wheel_speed_limit_rad_s
         self.prog = MathematicalProgram()
         self.q_vars = self.prog.NewContinuousVariables(n, 5, "q")
         self.u_vars = self.prog.NewContinuousVariables(n, m, "u")
-        q_w, r_w = _mode_weights(mode, control)
-        self.q_weights = q_w
-        self.cost_hessian = 2.0 * np.diag(np.r_[np.tile(q_w, n), np.tile(r_w, n)])
         self.cost_gradient = np.zeros(n * (5 + m))
-        self.cost = self.prog.AddQuadraticCost(self.cost_hessian, self.cost_gradient,
+        self.cost = self.prog.AddQuadraticCost(np.eye(n * (5 + m)), self.cost_gradient,
                                                self._all_vars(), is_convex=True)
         self.wheel_matrix = np.zeros((4 * n, m * n))
         self.wheels = self.prog.AddLinearConstraint(
-            self.wheel_matrix, np.full(4 * n, -self.wheel_limit), np.full(4 * n, self.wheel_limit),
+            self.wheel_matrix, np.full(4 * n, -np.inf), np.full(4 * n, np.inf),
             self.u_vars.reshape(-1))
-        self.prog.AddBoundingBoxConstraint(np.tile(-self.u_max, n), np.tile(self.u_max, n),
-                                           self.u_vars.reshape(-1))
+        self.box = self.prog.AddBoundingBoxConstraint(np.full(m * n, -np.inf),
+                                                      np.full(m * n, np.inf),
+                                                      self.u_vars.reshape(-1))
         # u_0 - u_{-1}, u_1 - u_0, ...: a fixed difference matrix; only u_{-1} moves the bounds.
         diff = np.eye(m * n) - np.eye(m * n, k=-m)
+        self.rates = self.prog.AddLinearConstraint(diff, np.full(m * n, -np.inf),
+                                                   np.full(m * n, np.inf), self.u_vars.reshape(-1))
+        self.period = control.control_period_s
+        self.set_numbers(control)
+
+    def set_numbers(self, control: ControlParams) -> None:
+        """Take this call's weights, velocity and rate limits and wheel margin from
+        ``control`` (the horizon and period stay the program's own)."""
+        n = self.n_steps
+        self.u_max, rate = _mode_limits(self.mode, control)
+        self.du_max = rate * self.dt
+        self.wheel_limit = (1.0 - control.wheel_speed_margin) * self.robot.wheel_speed_limit_rad_s
+        q_w, r_w = _mode_weights(self.mode, control)
+        self.q_weights = q_w
+        self.cost_hessian = 2.0 * np.diag(np.r_[np.tile(q_w, n), np.tile(r_w, n)])
+        self.box.evaluator().set_bounds(np.tile(-self.u_max, n), np.tile(self.u_max, n))
         self.rate_lower = np.tile(-self.du_max, n)
         self.rate_upper = np.tile(self.du_max, n)
-        self.rates = self.prog.AddLinearConstraint(diff, self.rate_lower, self.rate_upper,
-                                                   self.u_vars.reshape(-1))
-        self.period = control.control_period_s
 
     def _all_vars(self):
         return np.r_[self.q_vars.reshape(-1), self.u_vars.reshape(-1)]
@@ -346,7 +359,8 @@ class ModeSwitchedMpc:
         """Length of mode s's warm-start vector."""
         return self.programs[StiffnessMode.from_stiffness(mode)].warm_start_size
 
-    def solve(self, q0, q_ref, mode, u_prev=None, warm_start=None) -> MpcSolution:
+    def solve(self, q0, q_ref, mode, u_prev=None, warm_start=None,
+              control: ControlParams | None = None) -> MpcSolution:
         """Solve mode s's program from q0 toward q_ref; never raises on a solver failure.
 
         Args:
@@ -357,6 +371,9 @@ class ModeSwitchedMpc:
                 when None.
             warm_start: the previous call's ``MpcSolution.warm_start`` in this mode; None or
                 zeros start cold.
+            control: this call's weights, limits and wheel margin (a Drake context's numeric
+                parameters); None uses the controller's own. Its horizon, period and solver
+                must be the controller's (the programs are built for them).
         """
         mode = StiffnessMode.from_stiffness(mode)
         q0 = np.asarray(q0, float)
@@ -367,6 +384,7 @@ class ModeSwitchedMpc:
         start = time.perf_counter()
         iterations = -1
         try:
+            program.set_numbers(self.control if control is None else control)
             guess = program.update(q0, q_ref, u_prev, warm_start)
             result = self.solver.Solve(program.prog, guess, self.options)
             success = bool(result.is_success())
