@@ -1,19 +1,24 @@
 """Monte-Carlo sweep benchmark: success rate over generated fields on the noisy twin, Dask
 speed-up, and the sweep machinery's overhead per run.
 
-    .venv/bin/python benchmarks/sweep.py --runs 200 --out /tmp/sweep_bench
-    .venv/bin/python benchmarks/sweep.py --runs 40 --speedup-runs 12 --out /tmp/sweep_small
+    .venv/bin/python benchmarks/sweep.py --quick --out /tmp/sweep_quick     # speed-up + overhead, ~4-6 min
+    .venv/bin/python benchmarks/sweep.py --runs 200 --speedup-runs 0 --out /tmp/sweep_200
 
-Three measurements:
-1. The sweep: ``--runs`` generated fields (``twosr_drake.planning.fields.<generator>``, seeds
-   from TEST_SEEDS, both start headings) on ``noise: {preset: measured}``, each run with its
-   own noise seed, on ``--workers`` Dask workers. Prints the success rate with its 95 % Wilson
-   interval and the terminations.
-2. Speed-up: the first ``--speedup-runs`` runs of the same sweep once serially in this process
-   (``workers=0``) and once on 2 Dask workers (a fresh LocalCluster, its start-up included).
-3. Overhead: (serial sweep wall time - sum of the rows' ``simulate`` call times) / that sum:
-   what loading the scenario, measuring the log, writing the Parquet table and the progress
-   bar cost per run.
+Two measurements:
+1. The sweep (``--runs``, skipped by ``--quick``): ``--runs`` generated fields
+   (``twosr_drake.planning.fields.<generator>``, seeds from TEST_SEEDS, both start headings)
+   on ``noise: {preset: measured}``, each run with its own noise seed, on ``--workers`` Dask
+   workers. Prints the success rate with its 95 % Wilson interval and the terminations.
+2. Speed-up and overhead (``--speedup-runs``, 32 with ``--quick``): the first runs of the same
+   sweep once serially and once on 2 Dask workers, each in a fresh process started with
+   ``SINGLE_THREAD_ENV`` (one thread for OpenMP, OpenBLAS, MKL and Drake), imports and the
+   cluster's start and warm-up outside the timed part, which is ``run_sweep`` alone:
+   - speed-up = serial sweep wall / Dask sweep wall;
+   - overhead per run = (sweep wall x workers - sum of the runs' ``simulate()`` times) /
+     that sum: what the sweep adds to running ``simulate(scenario)`` on each run's scenario
+     (expanding the sweep, building each run's scenario with its generated field, the
+     metrics, the Parquet table, the progress bar; on Dask also dispatch and the workers
+     idle at the end). Serial (workers = 1) it is the machinery alone.
 
 Timings on a shared machine are pessimistic; the load average is printed with them.
 """
@@ -21,12 +26,16 @@ Timings on a shared machine are pessimistic; the load average is printed with th
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+RESULT_PREFIX = "RESULT "
 
 
 def sweep_yaml(runs: int, generator: str, duration_s: float, first_seed: int) -> str:
@@ -47,70 +56,130 @@ def _load() -> str:
     return " ".join(f"{v:.2f}" for v in os.getloadavg())
 
 
-def main() -> None:
-    from twosr_drake.diagrams.sweep import RUN_ID, read_results, run_sweep
+def _child(mode: str, sweep_file: Path, out: Path) -> None:
+    """One timed sweep in this (fresh, single-threaded) process; prints its wall time."""
+    from twosr_drake.diagrams.sweep import run_sweep, start_cluster, warm_up
+
+    warm_up()
+    cluster = client = None
+    if mode == "dask":
+        cluster, client = start_cluster(2)
+    load = _load()
+    start = time.perf_counter()
+    run_sweep(sweep_file, out, workers=0, progress=False, client=client)
+    wall = time.perf_counter() - start
+    if client is not None:
+        client.close()
+        cluster.close()
+    print(RESULT_PREFIX + json.dumps({"wall_s": wall, "load_before": load, "load_after": _load()}),
+          flush=True)
+
+
+def _timed_sweep(mode: str, sweep_file: Path, out: Path) -> dict:
+    from twosr_drake.diagrams.sweep import SINGLE_THREAD_ENV
+
+    env = {**os.environ, **SINGLE_THREAD_ENV}
+    done = subprocess.run([sys.executable, __file__, "--child", mode, "--sweep-file", str(sweep_file),
+                           "--out", str(out)], env=env, capture_output=True, text=True, check=False)
+    lines = [line for line in done.stdout.splitlines() if line.startswith(RESULT_PREFIX)]
+    if done.returncode != 0 or not lines:
+        raise SystemExit(f"{mode} sweep failed ({done.returncode}):\n{done.stderr[-3000:]}")
+    return json.loads(lines[-1][len(RESULT_PREFIX):])
+
+
+def speedup_and_overhead(runs: int, generator: str, duration_s: float, first_seed: int,
+                         out: Path) -> None:
+    from twosr_drake.diagrams.sweep import RUN_ID, WALL_TIME_COLUMNS, read_results
+
+    path = out / "speedup.yaml"
+    path.write_text(sweep_yaml(runs, generator, duration_s, first_seed))
+    timed = {mode: _timed_sweep(mode, path, out / mode) for mode in ("serial", "dask")}
+    tables = {mode: read_results(out / mode).to_pylist() for mode in timed}
+
+    def total(rows, name):
+        return sum(r[name] for r in rows if r[name] == r[name])  # NaN for a run that failed early
+
+    def comparable(rows):
+        return {r[RUN_ID]: {k: v for k, v in r.items() if k not in WALL_TIME_COLUMNS} for r in rows}
+
+    serial_s, dask_s = timed["serial"]["wall_s"], timed["dask"]["wall_s"]
+    simulate = {mode: total(rows, "simulate_wall_time_s") for mode, rows in tables.items()}
+    setup = total(tables["serial"], "setup_wall_time_s")
+    n = len(tables["serial"])
+    print(f"speed-up on {n} runs: serial {serial_s:.1f} s (load {timed['serial']['load_before']} -> "
+          f"{timed['serial']['load_after']}), 2 Dask workers {dask_s:.1f} s (load "
+          f"{timed['dask']['load_before']} -> {timed['dask']['load_after']}): "
+          f"{serial_s / dask_s:.2f}x; rows identical: {comparable(tables['serial']) == comparable(tables['dask'])}")
+    print(f"overhead per run, serial: ({serial_s:.1f} s - {simulate['serial']:.1f} s in simulate()) / "
+          f"{simulate['serial']:.1f} s = {100 * (serial_s - simulate['serial']) / simulate['serial']:.1f} %, "
+          f"of which building the runs' scenarios (field generation included) "
+          f"{100 * setup / simulate['serial']:.1f} %")
+    print(f"overhead per run, 2 Dask workers: (2 x {dask_s:.1f} s - {simulate['dask']:.1f} s) / "
+          f"{simulate['dask']:.1f} s = {100 * (2 * dask_s - simulate['dask']) / simulate['dask']:.1f} % "
+          f"(dispatch and idle workers at the end included); simulate() took "
+          f"{simulate['dask'] / simulate['serial']:.2f}x its serial time on the workers")
+
+
+def success_sweep(args) -> None:
+    from twosr_drake.diagrams.sweep import read_results, run_sweep
     from twosr_drake.diagrams.sweep_report import wilson_interval, write_sweep_report
 
+    path = args.out / "sweep.yaml"
+    path.write_text(sweep_yaml(args.runs, args.generator, args.duration, args.first_seed))
+    print(f"sweep: {args.runs} runs on {args.workers} workers, load {_load()}", flush=True)
+    result = run_sweep(path, args.out / "sweep", workers=args.workers, progress=False,
+                       resume=args.resume)
+    rows = read_results(args.out / "sweep").to_pylist()[:args.runs]
+    write_sweep_report(path, args.out / "sweep")
+    ok = sum(bool(r["success"]) for r in rows)
+    low, high = wilson_interval(ok, len(rows))
+    terminations = {}
+    for r in rows:
+        terminations[r["termination"]] = terminations.get(r["termination"], 0) + 1
+    planned_out = sum("PlanningError" in (r["exception"] or "") for r in rows)
+    print(f"  success {ok}/{len(rows)} = {100 * ok / len(rows):.1f} % "
+          f"(95 % Wilson {100 * low:.1f}-{100 * high:.1f} %); terminations {terminations}; "
+          f"PlanningError {planned_out}")
+    for heading in sorted({r["field.options.start_heading_rad"] for r in rows}):
+        part = [r for r in rows if r["field.options.start_heading_rad"] == heading]
+        k = sum(bool(r["success"]) for r in part)
+        lo, hi = wilson_interval(k, len(part))
+        print(f"  start heading {heading:.4f}: {k}/{len(part)} ({100 * lo:.0f}-{100 * hi:.0f} %)")
+    reached = [r for r in rows if r["success"]]
+    if reached:
+        times = sorted(r["time_to_goal_s"] for r in reached)
+        print(f"  time to goal median {times[len(times) // 2]:.0f} s; min clearance of reached runs "
+              f"{min(r['min_clearance_m'] for r in reached) * 1e3:.1f} mm")
+    print(f"  wall {result.wall_time_s:.0f} s ({result.wall_time_s / max(result.ran, 1):.1f} s per run "
+          f"run now), load {_load()}", flush=True)
+
+
+def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=200)
+    parser.add_argument("--runs", type=int, default=200, help="runs of the success-rate sweep (0 skips it)")
     parser.add_argument("--speedup-runs", type=int, default=16, help="0 skips the speed-up")
+    parser.add_argument("--quick", action="store_true",
+                        help="only the speed-up and overhead, on 32 runs (--runs 0 --speedup-runs 32)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--generator", default="real_field")
     parser.add_argument("--duration", type=float, default=300.0, help="simulated time budget per run (s)")
     parser.add_argument("--first-seed", type=int, default=0)
+    parser.add_argument("--resume", action="store_true", help="keep the success sweep's finished rows")
     parser.add_argument("--out", type=Path, default=Path("/tmp/twosr_sweep_benchmark"))
-    parser.add_argument("--skip-sweep", action="store_true", help="only the speed-up and overhead")
+    parser.add_argument("--child", choices=("serial", "dask"), help=argparse.SUPPRESS)
+    parser.add_argument("--sweep-file", type=Path, help=argparse.SUPPRESS)
     args = parser.parse_args()
-    args.out.mkdir(parents=True, exist_ok=True)
-
-    if not args.skip_sweep:
-        path = args.out / "sweep.yaml"
-        path.write_text(sweep_yaml(args.runs, args.generator, args.duration, args.first_seed))
-        print(f"sweep: {args.runs} runs on {args.workers} workers, load {_load()}", flush=True)
-        result = run_sweep(path, args.out / "sweep", workers=args.workers, progress=False)
-        rows = read_results(args.out / "sweep").to_pylist()[:args.runs]
-        write_sweep_report(path, args.out / "sweep")
-        ok = sum(bool(r["success"]) for r in rows)
-        low, high = wilson_interval(ok, len(rows))
-        terminations = {}
-        for r in rows:
-            terminations[r["termination"]] = terminations.get(r["termination"], 0) + 1
-        planned_out = sum("PlanningError" in (r["exception"] or "") for r in rows)
-        print(f"  success {ok}/{len(rows)} = {100 * ok / len(rows):.1f} % "
-              f"(95 % Wilson {100 * low:.1f}-{100 * high:.1f} %); terminations {terminations}; "
-              f"PlanningError {planned_out}")
-        reached = [r for r in rows if r["success"]]
-        if reached:
-            times = sorted(r["time_to_goal_s"] for r in reached)
-            print(f"  time to goal median {times[len(times) // 2]:.0f} s; min clearance of reached runs "
-                  f"{min(r['min_clearance_m'] for r in reached) * 1e3:.1f} mm")
-        print(f"  wall {result.wall_time_s:.0f} s ({result.wall_time_s / len(rows):.1f} s per run), "
-              f"load {_load()}", flush=True)
-
-    if args.speedup_runs == 0:
+    if args.child:
+        _child(args.child, args.sweep_file, args.out)
         return
-    path = args.out / "speedup.yaml"
-    path.write_text(sweep_yaml(args.speedup_runs, args.generator, args.duration, args.first_seed))
-    start = time.perf_counter()
-    serial = run_sweep(path, args.out / "serial", workers=0, progress=False)
-    serial_s = time.perf_counter() - start
-    load_serial = _load()
-    start = time.perf_counter()
-    run_sweep(path, args.out / "dask2", workers=2, progress=False)
-    dask_s = time.perf_counter() - start
-    rows = read_results(args.out / "serial").to_pylist()
-    dask_rows = {r[RUN_ID]: r for r in read_results(args.out / "dask2").to_pylist()}
-    same = all(r["termination"] == dask_rows[r[RUN_ID]]["termination"] for r in rows)
-    def total(name):
-        return sum(r[name] for r in rows if r[name] == r[name])  # NaN for a run that failed early
-
-    simulate_s, setup_s = total("simulate_wall_time_s"), total("setup_wall_time_s")
-    print(f"speed-up on {serial.total} runs: serial {serial_s:.1f} s (load {load_serial}), "
-          f"2 Dask workers {dask_s:.1f} s (load {_load()}): {serial_s / dask_s:.2f}x; "
-          f"same terminations: {same}")
-    print(f"overhead: serial wall {serial_s:.1f} s against {simulate_s:.1f} s inside simulate(): "
-          f"{100 * (serial_s - simulate_s) / simulate_s:.1f} % per run, of which building the "
-          f"runs' scenarios (field generation included) {100 * setup_s / simulate_s:.1f} %")
+    if args.quick:
+        args.runs, args.speedup_runs = 0, 32
+    args.out.mkdir(parents=True, exist_ok=True)
+    if args.runs:
+        success_sweep(args)
+    if args.speedup_runs:
+        speedup_and_overhead(args.speedup_runs, args.generator, args.duration, args.first_seed,
+                             args.out)
 
 
 if __name__ == "__main__":

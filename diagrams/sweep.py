@@ -42,6 +42,7 @@ of what finished), and ``resume=True`` runs only what is missing.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses as dc
 import functools
@@ -67,6 +68,12 @@ RUN_ID = "run_id"
 WALL_TIME_COLUMNS = ("wall_time_s", "setup_wall_time_s", "simulate_wall_time_s",
                      "simulation_wall_time_s", "median_solve_time_ms")
 """Columns that measure the machine, not the run: they differ between repeats of a sweep."""
+
+SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+                     "DRAKE_NUM_THREADS": "1"}
+"""Environment of a sweep worker process: one thread each for OpenMP, OpenBLAS, MKL and Drake's
+own parallelism, so N workers on N cores do not oversubscribe them (they take effect when a
+process starts, before numpy and pydrake load)."""
 
 FIELD_GENERATORS = ("real_field", "box_arena", "open_box_arena")
 """The seeded field families of twosr_drake.planning.fields a sweep can draw from."""
@@ -433,19 +440,23 @@ class SweepResult:
 
 def run_sweep(sweep_file: str | Path, out_dir: str | Path, *, workers: int = 2,
               scheduler: str | None = None, resume: bool = False,
-              progress: bool = True, on_row: Callable[[dict], None] | None = None) -> SweepResult:
+              progress: bool = True, on_row: Callable[[dict], None] | None = None,
+              client=None) -> SweepResult:
     """Run every run of a sweep file and stream the rows into ``out_dir/results.parquet``.
 
     Args:
         sweep_file: the sweep YAML.
         out_dir: output directory (created).
         workers: Dask worker processes of the LocalCluster on 127.0.0.1; 0 runs the runs
-            one after the other in this process (same rows, no Dask).
+            one after the other in this process, with one BLAS/OpenMP thread as a worker has
+            (same rows bit for bit, no Dask).
         scheduler: address of an existing Dask scheduler instead of a LocalCluster; its
             workers must have this package installed.
         resume: keep the rows already in the table and run only the missing run ids.
         progress: show a progress bar (tqdm) on stderr.
         on_row: called with each finished row (tests use it to interrupt a sweep).
+        client: an open ``distributed.Client`` to run on (its workers warmed up with
+            ``warm_up_workers``), instead of starting a cluster; left open.
     """
     start = time.perf_counter()
     spec = load_sweep(sweep_file)
@@ -477,7 +488,7 @@ def run_sweep(sweep_file: str | Path, out_dir: str | Path, *, workers: int = 2,
             on_row(row)
 
     try:
-        for row in _execute(todo, args, workers, scheduler):
+        for row in _execute(todo, args, workers, scheduler, client):
             finished(row)
     finally:
         bar.close()
@@ -493,30 +504,73 @@ def _progress_bar(total: int, initial: int, enabled: bool):
     return tqdm(total=total, initial=initial, unit="run", desc="sweep", disable=not enabled)
 
 
-def _execute(todo, args, workers: int, scheduler: str | None) -> Iterable[dict]:
+def warm_up() -> str:
+    """Import what every run needs, once per process, outside any run's timing: the
+    simulation, the planner and its fields, OMPL, and the metrics' geometry."""
+    import importlib
+
+    for module in ("twosr_drake.diagrams.simulation", "twosr_drake.planning",
+                   "twosr_drake.planning.fields", "twosr_drake.planning.execution",
+                   "twosr_drake.planning.rigid", "twosr_drake.geometry"):
+        # An installation without the planner still runs obstacle-free sweeps.
+        with contextlib.suppress(ImportError):
+            importlib.import_module(module)
+    return f"pid {os.getpid()}"
+
+
+def start_cluster(workers: int):
+    """A LocalCluster on 127.0.0.1 for a sweep and a Client on it, its workers warmed up.
+
+    One single-threaded process per worker (``SINGLE_THREAD_ENV``; Drake and the solvers hold
+    the GIL, so threads would not run runs in parallel): each imports the package once.
+    """
+    from distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           host="127.0.0.1", scheduler_port=0, dashboard_address="127.0.0.1:0",
+                           silence_logs=40, env=dict(SINGLE_THREAD_ENV))
+    client = Client(cluster)
+    warm_up_workers(client)
+    return cluster, client
+
+
+def warm_up_workers(client) -> None:
+    """Run ``warm_up`` on every worker of a client (before the first run is timed)."""
+    client.run(warm_up)
+
+
+def _execute(todo, args, workers: int, scheduler: str | None, client=None) -> Iterable[dict]:
     """Yield the rows of ``todo`` as they finish: in this process, or as Dask tasks."""
     if not todo:
         return
-    if workers == 0 and scheduler is None:
-        for run_id, inputs in todo:
-            yield run_one(*args, run_id, inputs)
-        return
-    from distributed import Client, LocalCluster, as_completed
+    if workers == 0 and scheduler is None and client is None:
+        from threadpoolctl import threadpool_limits
 
-    cluster = None
-    if scheduler is None:
-        # One single-threaded process per worker: Drake and the solvers hold the GIL, and each
-        # worker process imports the package once and runs one simulation at a time.
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", scheduler_port=0,
-                               dashboard_address="127.0.0.1:0", silence_logs=40)
-    client = Client(cluster if cluster is not None else scheduler)
+        # As in a worker process: one BLAS/OpenMP thread. It also makes the rows the same
+        # bit for bit: OpenBLAS's threaded kernels sum in another order.
+        with threadpool_limits(limits=1):
+            for run_id, inputs in todo:
+                yield run_one(*args, run_id, inputs)
+        return
+    from distributed import Client, as_completed
+
+    cluster = own_client = None
+    if client is None:
+        if scheduler is None:
+            cluster, own_client = start_cluster(workers)
+        else:
+            own_client = Client(scheduler)
+            warm_up_workers(own_client)
+    active = client if client is not None else own_client
+    # Keys unique per sweep: a reused client may have run the same run ids before.
+    stamp = f"{os.getpid()}-{time.monotonic_ns()}"
     try:
-        futures = [client.submit(run_one, *args, run_id, inputs, key=f"twosr-run-{run_id}-{os.getpid()}",
+        futures = [active.submit(run_one, *args, run_id, inputs, key=f"twosr-run-{run_id}-{stamp}",
                                  pure=False) for run_id, inputs in todo]
         for future in as_completed(futures):
             yield future.result()
     finally:
-        client.close()
+        if own_client is not None:
+            own_client.close()
         if cluster is not None:
             cluster.close()

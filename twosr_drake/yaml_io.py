@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses as dc
+import functools
 import math
 import re
 import types
@@ -112,8 +113,13 @@ _Yaml12FloatLoader.add_implicit_resolver(
     list("-+0123456789."))
 
 
+@functools.lru_cache(maxsize=None)
 def _fields_of(schema) -> dict[str, Any] | None:
-    """Field name -> type for a dataclass or a pybind Drake config struct, else None."""
+    """Field name -> type for a dataclass or a pybind Drake config struct, else None.
+
+    Cached per type (callers only read the dict): resolving the type hints took most of a
+    scenario's conversion, which a sweep does once per run.
+    """
     if dc.is_dataclass(schema):
         hints = typing.get_type_hints(schema)
         return {f.name: hints[f.name] for f in dc.fields(schema)}

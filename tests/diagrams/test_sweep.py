@@ -1,6 +1,7 @@
 """Monte-Carlo sweeps (twosr_drake.diagrams.sweep): expansion, rows, determinism, Dask, resume."""
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -8,8 +9,9 @@ import pytest
 
 from twosr_drake.cli import main
 from twosr_drake.diagrams.simulation import simulate
-from twosr_drake.diagrams.sweep import (RUN_ID, WALL_TIME_COLUMNS, expand, load_sweep, read_results,
-                                        run_scenario, run_sweep)
+from twosr_drake.diagrams.sweep import (RUN_ID, SINGLE_THREAD_ENV, WALL_TIME_COLUMNS, expand,
+                                        load_sweep, read_results, run_scenario, run_sweep,
+                                        start_cluster)
 from twosr_drake.diagrams.sweep_report import wilson_interval, write_sweep_report
 from twosr_drake.errors import ConfigError
 from twosr_drake.scenario import load_scenario
@@ -93,14 +95,39 @@ def test_a_failing_run_is_a_row_and_the_sweep_goes_on(tmp_path):
     assert result.failed == 4
 
 
+# Planned runs on generated fields with the noisy twin: the plan (OMPL included), the noise
+# and the closed loop must all be reproducible, in this process and in fresh workers.
+PLANNED_SWEEP = f"""
+base: {OPEN_FLOOR}
+overrides: "duration_s: 120\\nnoise: {{preset: measured}}"
+vary:
+  field.options.start_heading_rad: [1.5707963267948966, 0.0]
+field:
+  generator: real_field
+  seeds: [0]
+"""
+
+
 def test_same_sweep_twice_and_serial_vs_dask_give_the_same_rows(tmp_path):
-    text = SWEEP.replace("[10, 0]", "[10]")
-    path = write(tmp_path, text)
+    pytest.importorskip("twosr_drake.planning.fields")
+    path = write(tmp_path, PLANNED_SWEEP)
     run_sweep(path, tmp_path / "a", workers=0, progress=False)
     run_sweep(path, tmp_path / "b", workers=0, progress=False)
-    run_sweep(path, tmp_path / "dask", workers=2, progress=False)
+    cluster, client = start_cluster(2)
+    try:
+        # one thread per worker process: OpenMP, OpenBLAS, MKL and Drake
+        environments = client.run(lambda: {k: os.environ.get(k) for k in SINGLE_THREAD_ENV})
+        assert len(environments) == 2
+        assert all(env == SINGLE_THREAD_ENV for env in environments.values())
+        run_sweep(path, tmp_path / "dask", progress=False, client=client)
+    finally:
+        client.close()
+        cluster.close()
     a, b, dask = (comparable(read_results(tmp_path / d)) for d in ("a", "b", "dask"))
-    assert len(a) == 4
+    assert len(a) == 2
+    # planned and driven: the runs reached their goals past the field's obstacles
+    assert all(row["termination"] == "goal_reached" and row["exception"] == "" for row in a)
+    assert all(0 < row["min_clearance_m"] < 0.2 for row in a)
     assert a == b
     assert a == dask
 
