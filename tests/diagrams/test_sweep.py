@@ -97,15 +97,20 @@ def test_a_failing_run_is_a_row_and_the_sweep_goes_on(tmp_path):
 
 # Planned runs on generated fields with the noisy twin: the plan (OMPL included), the noise
 # and the closed loop must all be reproducible, in this process and in fresh workers.
-PLANNED_SWEEP = f"""
+def field_sweep(seeds, duration_s):
+    """A sweep over generated real_field seeds x both start headings, on the noisy twin."""
+    return f"""
 base: {OPEN_FLOOR}
-overrides: "duration_s: 120\\nnoise: {{preset: measured}}"
+overrides: "duration_s: {duration_s}\\nnoise: {{preset: measured}}"
 vary:
   field.options.start_heading_rad: [1.5707963267948966, 0.0]
 field:
   generator: real_field
-  seeds: [0]
+  seeds: {list(seeds)}
 """
+
+
+PLANNED_SWEEP = field_sweep([0], 120)
 
 
 def test_same_sweep_twice_and_serial_vs_dask_give_the_same_rows(tmp_path):
@@ -181,16 +186,7 @@ def test_cli_sweep_writes_table_and_summary_and_a_replay_reproduces_a_run(tmp_pa
 
 def test_generated_fields_are_a_variation(tmp_path):
     fields = pytest.importorskip("twosr_drake.planning.fields")
-    text = f"""
-base: {OPEN_FLOOR}
-overrides: "duration_s: 30\\nnoise: {{preset: measured}}"
-vary:
-  field.options.start_heading_rad: [1.5707963267948966, 0.0]
-field:
-  generator: real_field
-  seeds: [3, 4]
-"""
-    spec = load_sweep(write(tmp_path, text))
+    spec = load_sweep(write(tmp_path, field_sweep([3, 4], 30)))
     runs = expand(spec)
     assert [(r["field.options.start_heading_rad"], r["field.seed"]) for r in runs] == [
         (1.5707963267948966, 3), (1.5707963267948966, 4), (0.0, 3), (0.0, 4)]
