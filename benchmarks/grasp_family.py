@@ -44,7 +44,7 @@ def run_case(job):
             "simulated": m.simulated_s, "cpu": cpu}
 
 
-def main() -> None:
+def main(argv=None) -> None:
     from twosr_drake.task_cases import TEST_SEEDS, TUNING_SEEDS
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -52,7 +52,7 @@ def main() -> None:
     parser.add_argument("--count", type=int, default=12)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--params", default=None, help="YAML mapping of parameter overrides")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     seeds = list((TEST_SEEDS if args.seeds == "test" else TUNING_SEEDS)[:args.count])
     overrides = yaml.safe_load(args.params) if args.params else None
     print(f"load average before: {os.getloadavg()[0]:.2f}; seeds {args.seeds} "

@@ -1,8 +1,10 @@
 """The whole A -> B -> C task (traverse, full-body grasp, transport): the issue's figures.
 
-    .venv/bin/python benchmarks/grasp_task.py [SCENARIO.yaml ...]
+    nice -n 10 .venv/bin/python benchmarks/grasp_task.py [SCENARIO.yaml ...] [--family 12]
 
-Default: the open-floor grasp scenarios and the four heart fields with the task. Prints, per
+Default: the open-floor grasp scenarios and the four heart scenarios (the task in their
+fields), then the first ``--family`` cases of the seeded test family
+(twosr_drake.task_cases.TEST_SEEDS, benchmarks/grasp_family.py; 0 skips it). Prints, per
 scenario: whether the task completed, the object's path-tracking error during transport (mean
 and max), the object's largest displacement before the final-contact phase, its final distance
 to the path end, the time of each phase, the plant steps of the contact model, and the wall
@@ -31,6 +33,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("scenarios", nargs="*",
                         default=[str(ROOT / "scenarios" / f"{n}.yaml") for n in DEFAULT])
+    parser.add_argument("--family", type=int, default=12,
+                        help="test-family cases to run after the scenarios (0: none)")
     args = parser.parse_args()
     print(f"load average before: {os.getloadavg()[0]:.2f}")
     print("| scenario | completed | track mean mm | track max mm | moved before contact mm | "
@@ -56,6 +60,10 @@ def main() -> None:
               f"{m.simulated_s:.0f} | {plan_s:.1f} | {steps} | {m.wall_s:.1f} | "
               f"{m.realtime_factor:.0f} | {cpu:.1f} | {m.simulated_s / cpu:.0f} |", flush=True)
     print(f"load average after: {os.getloadavg()[0]:.2f}")
+    if args.family > 0:
+        import grasp_family
+
+        grasp_family.main(["--seeds", "test", "--count", str(args.family)])
 
 
 if __name__ == "__main__":

@@ -17,7 +17,10 @@ object's heading frame, over N steps:
 
 The program is built once (one QuadraticCost over the stacked inputs after eliminating the
 error states, e = S e_0 + T u) and updated in place each call; OSQP solves it. The output is
-the object twist [v_ref + u_0, u_1, u_2] in the object's heading frame.
+the object twist [v_ref + u_0, u_1, omega_ref + u_2] in the object's heading frame: v_ref and
+the reference's yaw rate omega_ref along the path are the feed-forward, u the correction (the
+spec writes u_2 alone, but its error model's yaw row e_yaw' = u_2 holds for the error only
+when the reference's own turning is fed forward; on a straight path they agree).
 
 Robot twist from the object twist through the grasp's rigid offset (the adjoint of the
 planar transform): v_r = Ad v_o, Ad = [[R(theta_o - theta_r), [p_y, -p_x]'], [0, 1]], p the
@@ -118,7 +121,8 @@ class TransportSolution:
     """One MPC call: the object twist to apply and the call's statistics.
 
     Fields:
-        object_twist: [v_ref + u_0, u_1, u_2] in the object's heading frame.
+        object_twist: [v_ref + u_0, u_1, omega_ref + u_2] in the object's heading frame,
+            omega_ref the reference's yaw rate along the path at v_ref.
         inputs: (N, 3) planned u.
         reference: [x, y, yaw] of the reference point e was taken against.
         success: False when the solver failed (the twist is then v_ref straight ahead).
@@ -229,7 +233,11 @@ class TransportMpc:
         ok = result.is_success()
         u = result.GetSolution(self.u_vars) if ok else np.zeros(3 * n)
         inputs = u.reshape(n, 3)
-        twist = np.array([self.speed_m_s + inputs[0, 0], inputs[0, 1], inputs[0, 2]])
+        # The reference turns along the path: its yaw rate is the feed-forward of the object's
+        # yaw rate, as v_ref is of its speed (the error model's yaw row, e_yaw' = omega -
+        # omega_ref, holds only with u_2 = omega - omega_ref).
+        yaw_rate_ref = (refs[1, 2] - refs[0, 2]) / p.horizon_dt_s
+        twist = np.array([self.speed_m_s + inputs[0, 0], inputs[0, 1], yaw_rate_ref + inputs[0, 2]])
         return TransportSolution(twist, inputs, refs[0], ok, time.perf_counter() - clock)
 
 
