@@ -1,7 +1,7 @@
 """Monte-Carlo sweep benchmark: success rate over generated fields on the noisy twin, Dask
 speed-up, and the sweep machinery's overhead per run.
 
-    .venv/bin/python benchmarks/sweep.py --quick --out /tmp/sweep_quick     # speed-up + overhead, ~4-6 min
+    .venv/bin/python benchmarks/sweep.py --quick --out /tmp/sweep_quick     # speed-up + overhead, ~3-5 min
     .venv/bin/python benchmarks/sweep.py --runs 200 --speedup-runs 0 --out /tmp/sweep_200
 
 Two measurements:
