@@ -297,6 +297,11 @@ class PlanningParams:
             0 skips it. A count, not seconds, so a plan does not depend on the machine's load.
         rigid_free_iterations: RRTConnect iterations of the second query, in the whole
             workspace.
+        rigid_ompl_range_m: RRTConnect's range, the longest motion one extension of a tree
+            tries (in the metric |dp| + r |dtheta|, r the body radius): an extension that
+            collides anywhere is dropped whole, so among obstacles a step of about a third
+            of the robot's length grows the trees where OMPL's default (a fifth of the
+            workspace's extent) only fails.
         rigid_ompl_seed: base of OMPL's seeds: each query is seeded with a hash of this and
             the query (rigid.query_seed), so every plan is reproducible in any process.
         rigid_corridor_half_width_m: the corridor holds the body frame origin within this
@@ -361,6 +366,7 @@ class PlanningParams:
     execution_check_step_m: float = 0.008
     rigid_corridor_iterations: int = 300
     rigid_free_iterations: int = 1500
+    rigid_ompl_range_m: float = 0.1
     rigid_ompl_seed: int = 1
     rigid_corridor_half_width_m: float = 0.15
     rigid_push_rounds: int = 10
@@ -417,6 +423,7 @@ class PlanningParams:
         "execution_check_step_m": SPACING,
         "rigid_corridor_iterations": Bound(0, MAX_PLANNER_ITERATIONS),
         "rigid_free_iterations": Bound(1, MAX_PLANNER_ITERATIONS),
+        "rigid_ompl_range_m": LENGTH,
         "rigid_ompl_seed": Bound(0, MAX_SEED),
         "rigid_corridor_half_width_m": LENGTH,
         "rigid_push_rounds": Bound(0, MAX_SEARCH_WIDTH),

@@ -27,11 +27,15 @@ detour is taken where it is faster than a reshape.
 
 The search is lazy (LazySP): Dijkstra over the graph with every unchecked rigid move costed
 at its straight-line motion time (a lower bound), then the moves on the best path are checked
-in order (the straight move, else OMPL); a blocked move leaves the graph, a found one gets its
-planned path's time, and the search repeats until the best path is checked throughout, or a
+in order (rigid.RigidMove: the straight move, a turn and a slide, else OMPL); a move not
+found leaves the graph, a found one gets its planned path's time (one move serves both
+directions), and the search repeats until the best path is checked throughout, or a
 checked path is within search_suboptimality of the best bound, or the OMPL queries have spent
 search_max_ompl_iterations (a budget of work: the plan is the same at any machine load, and
-every OMPL query is seeded from itself, rigid.query_seed). Every rigid path found is
+every OMPL query is seeded from itself, rigid.query_seed). When no path is left, the moves not
+found so far come back (at their estimates) and the ones on the best path are asked again:
+each resumes its OMPL query for rigid_free_iterations more, so a narrow passage gets the
+work it needs while the easy alternatives are tried first. Every rigid path found is
 densified to the waypoint steps and pushed away from the obstacles (rigid.push_from_obstacles)
 before its time is counted, so the waypoints the controller gets keep the margin along the
 straight MPC moves between them.
@@ -54,8 +58,8 @@ from twosr_drake.params import Params
 from twosr_drake.planning.errors import PlanningError
 from twosr_drake.planning.execution import (footprint_clearances, needs_reshape,
                                             reshape_configurations, supervised_shape)
-from twosr_drake.planning.rigid import (RigidQueryStats, ShapeCheck, densify, moves_free,
-                                        plan_rigid_move, push_from_obstacles)
+from twosr_drake.planning.rigid import (RigidMove, RigidQueryStats, ShapeCheck, densify,
+                                        moves_free, push_from_obstacles)
 
 
 @dc.dataclass(frozen=True)
@@ -333,7 +337,16 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
             reshapes[key] = bool(space.clearances(configs).min() >= space.margin)
         return reshapes[key]
 
-    rigid: dict = {}  # (shape, a, b) -> Leg or None, once planned
+    # (shape, i, j) with i < j -> the move's Leg i -> j once found, None when an end collides,
+    # else its RigidMove (planned without success so far; asking again resumes it).
+    rigid: dict = {}
+
+    def rigid_state(shape: tuple, a: int, b: int):
+        """The move a -> b: its Leg (oriented a -> b), None, a RigidMove, or False (unasked)."""
+        known = rigid.get((shape, min(a, b), max(a, b)), False)
+        if isinstance(known, Leg) and a > b:
+            return dc.replace(known, poses=known.poses[::-1])
+        return known
     straight: dict = {}  # shape -> (n, n) True where the straight move between anchors is free
 
     def straight_moves(shape: tuple) -> np.ndarray:
@@ -355,11 +368,13 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
     def goal_reached(a: int, shape: tuple) -> bool:
         return a == goal_anchor and not needs_reshape(shape, goal_shape, params)
 
-    def dijkstra():
+    def dijkstra(relaxed: bool):
         """A* over known costs and optimistic estimates: (path, labels, cost) or None.
 
-        A reshape's footprints are checked only when its node comes off the heap (most
-        reshapes are never needed: each costs a minute or more).
+        A rigid move planned without success so far counts only when ``relaxed`` (the
+        search asks again only where nothing else is left). A reshape's footprints are
+        checked only when its node comes off the heap (most reshapes are never needed: each
+        costs a minute or more).
         """
         source = (0, start_shape)
         best = {source: 0.0}
@@ -384,10 +399,10 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
             for b in range(len(anchors)):
                 if b == a or not node_ok(b, shape):
                     continue
-                known = rigid.get((shape, a, b), False)
-                if known is None:
+                known = rigid_state(shape, a, b)
+                if known is None or (isinstance(known, RigidMove) and not relaxed):
                     continue
-                if known:
+                if isinstance(known, Leg):
                     cost = known.duration_s
                 elif free[a, b]:
                     cost = bounds[a, b]
@@ -415,20 +430,29 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
         poses = densify(poses, plan.waypoint_step_m, plan.waypoint_step_rad)
         return Leg("rigid", shape, poses, path_duration_s(poses, params))
 
-    def evaluate(shape: tuple, a: int, b: int):
-        """The rigid move a -> b (OMPL where the straight move is blocked); a Leg or None."""
+    def evaluate(shape: tuple, a: int, b: int) -> bool:
+        """Plan the rigid move a -> b (again, resuming it, when asked before); True if found."""
         nonlocal queries
         queries += 1
-        poses = plan_rigid_move(space.check(shape), anchors[a], anchors[b], params,
-                                region=corridor, stats=work)
-        return None if poses is None else leg(shape, poses)
+        key = (shape, min(a, b), max(a, b))
+        move = rigid.get(key)
+        if not isinstance(move, RigidMove):
+            move = rigid[key] = RigidMove(space.check(shape), anchors[key[1]], anchors[key[2]],
+                                          params, region=corridor)
+        left = plan.search_max_ompl_iterations - work.iterations
+        poses = move.plan(max(1, min(plan.rigid_free_iterations, left)), work)
+        if poses is not None:
+            rigid[key] = leg(shape, poses)
+        elif move.impossible:
+            rigid[key] = None
+        return poses is not None
 
     def checked_cost(edges) -> float:
         """Expected time of a path whose rigid moves are all checked."""
         temps, total = temps0, 0.0
         for edge in edges:
             if edge[0] == "rigid":
-                seconds = rigid[(edge[1], edge[2], edge[3])].duration_s
+                seconds = rigid_state(edge[1], edge[2], edge[3]).duration_s
                 temps = clock_thermal.cooled(temps, seconds)
             else:
                 seconds, temps = clock_thermal.reshape(edge[1], edge[2], temps)
@@ -438,17 +462,20 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
     best_checked = None
     farthest = (math.inf, (0, start_shape), None)
     while True:
-        found = dijkstra()
+        found = dijkstra(relaxed=False)
+        if found is None and any(isinstance(m, RigidMove) for m in rigid.values()):
+            found = dijkstra(relaxed=True)
         if found is None:
             break
         path, labels, bound = found
         edges = [labels[n][2] for n in path[1:]]
         for e in edges:  # a free straight move is a leg as it is
-            key = (e[1], e[2], e[3])
-            if e[0] == "rigid" and key not in rigid and straight[e[1]][e[2], e[3]]:
-                rigid[key] = leg(e[1], np.vstack([anchors[e[2]], anchors[e[3]]]))
+            shape, a, b = e[1], e[2], e[3]
+            if e[0] == "rigid" and rigid_state(shape, a, b) is False and straight[shape][a, b]:
+                rigid[(shape, min(a, b), max(a, b))] = leg(
+                    shape, np.vstack([anchors[min(a, b)], anchors[max(a, b)]]))
         unchecked = [(e[1], e[2], e[3]) for e in edges if e[0] == "rigid"
-                     and (e[1], e[2], e[3]) not in rigid]
+                     and not isinstance(rigid_state(e[1], e[2], e[3]), Leg)]
         if not unchecked:
             best_checked = (path, labels, bound)
             break
@@ -457,8 +484,7 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
         if work.iterations >= plan.search_max_ompl_iterations:
             break
         for key in unchecked:
-            rigid[key] = evaluate(*key)
-            if rigid[key] is None:
+            if not evaluate(*key):
                 rest = bounds[key[1], goal_anchor]
                 if rest < farthest[0]:
                     farthest = (rest, (key[1], key[0]), key[2])
@@ -480,18 +506,18 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
                             f"{pose[2]:.2f} rad) in shape ({shape[0]:.1f}, {shape[1]:.1f}) 1/m{towards}",
                             pose=pose)
     path, labels, _ = best_checked
-    return _assemble(path, labels, rigid, anchors, start, goal, clock_thermal, space, params,
-                     queries, work.iterations)
+    return _assemble(path, labels, rigid_state, anchors, start, goal, clock_thermal, space,
+                     params, queries, work.iterations)
 
 
-def _assemble(path, labels, rigid, anchors, start, goal, clock_thermal, space, params, queries,
-              iterations):
+def _assemble(path, labels, rigid_state, anchors, start, goal, clock_thermal, space, params,
+              queries, iterations):
     """Waypoints, legs and the expected duration of a checked path."""
     legs, rows = [], [start]
     for node in path[1:]:
         edge = labels[node][2]
         if edge[0] == "rigid":
-            leg = rigid[(edge[1], edge[2], edge[3])]
+            leg = rigid_state(edge[1], edge[2], edge[3])
             check = space.check(leg.shape)
 
             def clearance(p, shape=leg.shape):

@@ -7,12 +7,13 @@ rigid move is a path in SE(2) for that outline:
     check = ShapeCheck(shape, tree, workspace, params, margin_m=0.005)
     poses = plan_rigid_move(check, pose_from, pose_to, params, region=corridor)
 
-``plan_rigid_move`` tries the straight interpolation first (the move the MPC makes between two
-waypoints); where it is blocked, OMPL's RRTConnect plans in ``SE2StateSpace``, first bounded to
-``region`` (a corridor around the Voronoi route, when given), then in the whole workspace, each
-query bounded by a count of RRTConnect iterations and seeded from the query itself, so the
-same query gives the same path in any process at any machine load. The path is shortcut by
-OMPL's PathSimplifier. ``push_from_obstacles``
+``plan_rigid_move`` (one attempt of a ``RigidMove``) tries the straight interpolation first
+(the move the MPC makes between two waypoints), then a turn in place and a slide; where those
+are blocked, OMPL's RRTConnect plans in ``SE2StateSpace``, first bounded to ``region`` (a
+corridor around the Voronoi route, when given), then in the whole workspace, each query
+bounded by a count of RRTConnect iterations and seeded from the query itself, so the same
+query gives the same path in any process at any machine load (a RigidMove asked again resumes
+its whole-workspace query). The path is shortcut by OMPL's PathSimplifier. ``push_from_obstacles``
 then moves the interior poses of a densified path away from the obstacles (a few steps up the
 clearance's finite-difference gradient, each kept only while the moves on both sides still
 clear), for the controller's tracking error between waypoints.
@@ -163,120 +164,189 @@ class RigidQueryStats:
     iterations: int = 0
 
 
-def _ompl_path(check: ShapeCheck, pose_from, pose_to, bounds, region, iterations: int,
-               params: Params, stats: RigidQueryStats | None = None):
-    """RRTConnect in SE2StateSpace within bounds (and region), at most ``iterations`` of it;
-    simplified (m, 3) or None.
+class _OmplQuery:
+    """RRTConnect in SE2StateSpace for one move within bounds (and region), resumable.
 
     Reproducible: OMPL's seed generator is reset (query_seed) before this query makes its
-    planner, samplers and simplifier, and the query ends after a count of iterations, never
-    on the clock; the PathSimplifier then runs to its fixed point (simplifyMax).
+    planner and samplers, and again before its simplifier; each run ends after a count of
+    iterations, never on the clock, and a later run continues the same two trees (OMPL keeps
+    them between solves) with the same random stream.
     """
-    from ompl import base as ob
-    from ompl import geometric as og
-    from ompl import util as ou
 
-    # OMPL logs an error when the seed is set again after its first draw; setting it anew
-    # is what makes each query independent of the ones before, so the log stays quiet.
-    ou.setLogLevel(ou.LOG_NONE)
-    ou.RNG.setSeed(query_seed(params.planning.rigid_ompl_seed, check.shape, pose_from, pose_to,
-                              bounds))
-    space = ob.SE2StateSpace()
-    box = ob.RealVectorBounds(2)
-    box.setLow(0, bounds[0])
-    box.setLow(1, bounds[1])
-    box.setHigh(0, bounds[2])
-    box.setHigh(1, bounds[3])
-    space.setBounds(box)
-    # Distance |dp| + r |dtheta|: how far a point of the body moves, the motion-check metric.
-    space.setSubspaceWeight(1, check.radius_m)
-    setup = og.SimpleSetup(space)
-    prepared = region
-    if prepared is not None:
-        shapely.prepare(prepared)
+    def __init__(self, check: ShapeCheck, pose_from, pose_to, bounds, region, params: Params):
+        from ompl import base as ob
+        from ompl import geometric as og
+        from ompl import util as ou
 
-        def valid(state) -> bool:
-            x, y = state.getX(), state.getY()
-            return bool(shapely.contains_xy(prepared, x, y)) and check.free_one(x, y, state.getYaw())
-    else:
-        def valid(state) -> bool:
-            return check.free_one(state.getX(), state.getY(), state.getYaw())
+        self._ob, self._og, self._ou = ob, og, ou
+        self.check = check
+        self.pose_from = np.asarray(pose_from, dtype=float)[:3]
+        self.pose_to = np.asarray(pose_to, dtype=float)[:3]
+        self.seed = query_seed(params.planning.rigid_ompl_seed, check.shape, pose_from, pose_to,
+                               bounds)
+        # OMPL logs an error when the seed is set again after its first draw; setting it
+        # anew is what makes each query independent of the ones before, so the log stays quiet.
+        ou.setLogLevel(ou.LOG_NONE)
+        ou.RNG.setSeed(self.seed)
+        space = ob.SE2StateSpace()
+        box = ob.RealVectorBounds(2)
+        box.setLow(0, bounds[0])
+        box.setLow(1, bounds[1])
+        box.setHigh(0, bounds[2])
+        box.setHigh(1, bounds[3])
+        space.setBounds(box)
+        # Distance |dp| + r |dtheta|: how far a point of the body moves, the motion-check metric.
+        space.setSubspaceWeight(1, check.radius_m)
+        setup = og.SimpleSetup(space)
+        prepared = region
+        if prepared is not None:
+            shapely.prepare(prepared)
 
-    setup.setStateValidityChecker(valid)
-    info = setup.getSpaceInformation()
-    info.setStateValidityCheckingResolution(
-        params.planning.execution_check_step_m / space.getMaximumExtent())
-    step = params.planning.execution_check_step_m
+            def valid(state) -> bool:
+                x, y = state.getX(), state.getY()
+                return bool(shapely.contains_xy(prepared, x, y)) and check.free_one(x, y, state.getYaw())
+        else:
+            def valid(state) -> bool:
+                return check.free_one(state.getX(), state.getY(), state.getYaw())
 
-    class Motions(ob.MotionValidator):
-        """A motion's poses checked in one vectorized call (OMPL's default checks one by one)."""
+        setup.setStateValidityChecker(valid)
+        info = setup.getSpaceInformation()
+        step = params.planning.execution_check_step_m
+        info.setStateValidityCheckingResolution(step / space.getMaximumExtent())
 
-        def checkMotion(self, a, b, *_):
-            poses = interpolate_poses((a.getX(), a.getY(), a.getYaw()),
-                                      (b.getX(), b.getY(), b.getYaw()), step, check.radius_m)
-            if prepared is not None and not shapely.contains_xy(prepared, poses[-1, 0],
-                                                                poses[-1, 1]):
-                return False
-            return bool(check.free(poses).all())
+        class Motions(ob.MotionValidator):
+            """A motion's poses checked in vectorized calls, every fourth pose first (most
+            motions that collide are caught at a quarter of the cost)."""
 
-    motions = Motions(info)
-    info.setMotionValidator(motions)
-    start, goal = space.allocState(), space.allocState()
-    for state, pose in ((start, pose_from), (goal, pose_to)):
-        state.setX(float(pose[0]))
-        state.setY(float(pose[1]))
-        state.setYaw(float(wrap_angle(pose[2])))
-    setup.setStartAndGoalStates(start, goal)
-    setup.setPlanner(og.RRTConnect(info))
-    done = [0]
+            def checkMotion(self, a, b, *_):
+                poses = interpolate_poses((a.getX(), a.getY(), a.getYaw()),
+                                          (b.getX(), b.getY(), b.getYaw()), step, check.radius_m)
+                if prepared is not None and not shapely.contains_xy(prepared, poses[-1, 0],
+                                                                    poses[-1, 1]):
+                    return False
+                coarse = np.zeros(len(poses), dtype=bool)
+                coarse[3::4] = True
+                coarse[-1] = True
+                return bool(check.free(poses[coarse]).all() and check.free(poses[~coarse]).all())
 
-    def spent() -> bool:  # RRTConnect asks once per iteration
-        done[0] += 1
-        return done[0] > iterations
+        self._motions = Motions(info)  # kept: OMPL holds it by reference
+        info.setMotionValidator(self._motions)
+        start, goal = space.allocState(), space.allocState()
+        for state, pose in ((start, self.pose_from), (goal, self.pose_to)):
+            state.setX(float(pose[0]))
+            state.setY(float(pose[1]))
+            state.setYaw(float(wrap_angle(pose[2])))
+        setup.setStartAndGoalStates(start, goal)
+        planner = og.RRTConnect(info)
+        planner.setRange(params.planning.rigid_ompl_range_m)
+        setup.setPlanner(planner)
+        setup.setup()
+        self._space, self._setup, self._info = space, setup, info
+        self.spent = 0
 
-    solved = setup.solve(ob.PlannerTerminationCondition(spent))
-    if stats is not None:
-        stats.queries += 1
-        stats.iterations += min(done[0], iterations)
-    if not (solved and setup.haveExactSolutionPath()):
+    def run(self, iterations: int, stats: RigidQueryStats | None = None):
+        """Up to ``iterations`` more RRTConnect iterations; the simplified (m, 3) path or None."""
+        done = [0]
+
+        def spent() -> bool:  # RRTConnect asks once per iteration
+            done[0] += 1
+            return done[0] > iterations
+
+        solved = self._setup.solve(self._ob.PlannerTerminationCondition(spent))
+        used = min(done[0], iterations)
+        self.spent += used
+        if stats is not None:
+            stats.iterations += used
+        if not (solved and self._setup.haveExactSolutionPath()):
+            return None
+        path = self._setup.getSolutionPath()
+        self._ou.RNG.setSeed(self.seed)
+        self._og.PathSimplifier(self._info).simplifyMax(path)
+        poses = np.array([[s.getX(), s.getY(), s.getYaw()] for s in
+                          (path.getState(i) for i in range(path.getStateCount()))])
+        poses[0], poses[-1] = self.pose_from, self.pose_to
+        return poses
+
+
+class RigidMove:
+    """A rigid move of one shape from pose_from to pose_to, planned as far as asked.
+
+    ``plan(iterations)`` tries, cheapest first: the straight move; a turn in place at one end
+    and a slide (the two orders); OMPL RRTConnect within ``region`` (a shapely polygon the
+    body frame origin stays in, e.g. a corridor around the Voronoi route) for
+    rigid_corridor_iterations; then RRTConnect in the whole workspace for ``iterations``.
+    A move not found can be asked again: the whole-workspace query resumes where it
+    stopped. ``poses`` is the (m, 3) path once found (both ends included); ``impossible`` is
+    True when an end pose itself collides.
+    """
+
+    def __init__(self, check: ShapeCheck, pose_from, pose_to, params: Params, region=None):
+        self.check = check
+        self.params = params
+        self.region = region
+        self.pose_from = np.asarray(pose_from, dtype=float)[:3]
+        self.pose_to = np.asarray(pose_to, dtype=float)[:3]
+        self.poses = None
+        self.impossible = not check.free(np.vstack([self.pose_from, self.pose_to])).all()
+        self.attempts = 0
+        self._free_query = None
+
+    def _cheap(self):
+        a, b = self.pose_from, self.pose_to
+        candidates = [np.vstack([a, b]),
+                      np.vstack([a, [a[0], a[1], b[2]], b]),  # turn, then slide
+                      np.vstack([a, [b[0], b[1], a[2]], b])]  # slide, then turn
+        starts = np.vstack([c[:-1] for c in candidates])
+        ends = np.vstack([c[1:] for c in candidates])
+        free = moves_free(self.check, starts, ends, self.params.planning.execution_check_step_m)
+        k = 0
+        for c in candidates:
+            if free[k:k + len(c) - 1].all():
+                return c
+            k += len(c) - 1
         return None
-    path = setup.getSolutionPath()
-    og.PathSimplifier(info).simplifyMax(path)
-    poses = np.array([[s.getX(), s.getY(), s.getYaw()] for s in
-                      (path.getState(i) for i in range(path.getStateCount()))])
-    poses[0], poses[-1] = np.asarray(pose_from)[:3], np.asarray(pose_to)[:3]
-    return poses
+
+    def plan(self, iterations: int, stats: RigidQueryStats | None = None):
+        """The path, planning with up to ``iterations`` more whole-workspace iterations."""
+        if self.poses is not None or self.impossible:
+            return self.poses
+        plan = self.params.planning
+        step = plan.execution_check_step_m
+        self.attempts += 1
+        if self.attempts == 1:
+            self.poses = self._cheap()
+            if self.poses is not None:
+                return self.poses
+            if self.region is not None and plan.rigid_corridor_iterations > 0:
+                x0, y0, x1, y1 = self.check.workspace
+                rx0, ry0, rx1, ry1 = self.region.bounds
+                bounds = (max(x0, rx0), max(y0, ry0), min(x1, rx1), min(y1, ry1))
+                if bounds[0] < bounds[2] and bounds[1] < bounds[3]:
+                    if stats is not None:
+                        stats.queries += 1
+                    poses = _OmplQuery(self.check, self.pose_from, self.pose_to, bounds,
+                                       self.region, self.params).run(
+                                           plan.rigid_corridor_iterations, stats)
+                    if poses is not None and path_is_free(self.check, poses, step):
+                        self.poses = poses
+                        return poses
+        if self._free_query is None:
+            if stats is not None:
+                stats.queries += 1
+            self._free_query = _OmplQuery(self.check, self.pose_from, self.pose_to,
+                                          self.check.workspace, None, self.params)
+        poses = self._free_query.run(iterations, stats)
+        if poses is not None and path_is_free(self.check, poses, step):
+            self.poses = poses
+        return self.poses
 
 
 def plan_rigid_move(check: ShapeCheck, pose_from, pose_to, params: Params, region=None,
                     stats: RigidQueryStats | None = None):
-    """(m, 3) poses from pose_from to pose_to (both included) carrying check's shape, or None.
-
-    The straight move first; then OMPL RRTConnect within ``region`` (a shapely polygon the body
-    frame origin stays in, e.g. a corridor around the Voronoi route) for at most
-    rigid_corridor_iterations, then in the whole workspace for rigid_free_iterations. The
-    work is tallied in ``stats``.
-    """
-    plan = params.planning
-    a = np.asarray(pose_from, dtype=float)[:3]
-    b = np.asarray(pose_to, dtype=float)[:3]
-    if not check.free(np.vstack([a, b])).all():
-        return None
-    step = plan.execution_check_step_m
-    if path_is_free(check, [a, b], step):
-        return np.vstack([a, b])
-    x0, y0, x1, y1 = check.workspace
-    tries = []
-    if region is not None and plan.rigid_corridor_iterations > 0:
-        rx0, ry0, rx1, ry1 = region.bounds
-        tries.append(((max(x0, rx0), max(y0, ry0), min(x1, rx1), min(y1, ry1)), region,
-                      plan.rigid_corridor_iterations))
-    tries.append(((x0, y0, x1, y1), None, plan.rigid_free_iterations))
-    for bounds, within, iterations in tries:
-        poses = _ompl_path(check, a, b, bounds, within, iterations, params, stats)
-        if poses is not None and path_is_free(check, poses, step):
-            return poses
-    return None
+    """(m, 3) poses from pose_from to pose_to (both included) carrying check's shape, or None:
+    RigidMove(...).plan(rigid_free_iterations), one attempt."""
+    return RigidMove(check, pose_from, pose_to, params, region).plan(
+        params.planning.rigid_free_iterations, stats)
 
 
 def densify(poses, step_m: float, step_rad: float) -> np.ndarray:
