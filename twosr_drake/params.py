@@ -312,6 +312,10 @@ class PlanningParams:
         search_max_anchors: at most this many fitted poses (spread evenly along the route) are
             nodes of the mode graph besides the start and the goal (modegraph.py).
         search_max_shapes: at most this many target shapes are proposed for reshapes.
+        search_ompl_neighbours: a rigid move whose straight line is blocked is planned (with
+            OMPL) only between anchors at most this many apart along the route (counting the
+            anchors where the shape fits); straight moves join any two. Without the limit every blocked pair looks as short as the
+            route between, and the search asks OMPL for the longest, hardest moves first.
         search_suboptimality: the lazy search stops once a fully checked path costs at most
             (1 + this) times the best lower bound.
         search_max_ompl_iterations: the mode-graph search gives up (PlanningError at
@@ -374,6 +378,7 @@ class PlanningParams:
     rigid_push_target_m: float = 0.02
     search_max_anchors: int = 24
     search_max_shapes: int = 8
+    search_ompl_neighbours: int = 2
     search_suboptimality: float = 1.0
     search_max_ompl_iterations: int = 20000
     duration_margin: float = 2.0
@@ -431,6 +436,7 @@ class PlanningParams:
         "rigid_push_target_m": non_negative(MAX_ROBOT_DIMENSION_M),
         "search_max_anchors": Bound(1, MAX_SEARCH_WIDTH),
         "search_max_shapes": Bound(1, MAX_SEARCH_WIDTH),
+        "search_ompl_neighbours": Bound(1, MAX_SEARCH_WIDTH),
         # Weighted search: 0 is optimal; beyond 100 the weight ignores the cost so far.
         "search_suboptimality": non_negative(100.0),
         "search_max_ompl_iterations": Bound(1, MAX_PLANNER_ITERATIONS),

@@ -27,7 +27,9 @@ detour is taken where it is faster than a reshape.
 
 The search is lazy (LazySP): Dijkstra over the graph with every unchecked rigid move costed
 at its straight-line motion time (a lower bound), then the moves on the best path are checked
-in order (rigid.RigidMove: the straight move, a turn and a slide, else OMPL); a move not
+in order (rigid.RigidMove: the straight move, a turn and a slide, else OMPL; a move whose
+straight line is blocked is an edge only between anchors at most search_ompl_neighbours
+apart along the route, so the sampling planner gets short queries); a move not
 found leaves the graph, a found one gets its planned path's time (one move serves both
 directions), and the search repeats until the best path is checked throughout, or a
 checked path is within search_suboptimality of the best bound, or the OMPL queries have spent
@@ -322,11 +324,18 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
 
     valid: dict = {}
 
+    def valid_anchors(shape: tuple) -> np.ndarray:
+        """(n,) True where the anchor's footprint in this shape keeps the margin (one batch)."""
+        if shape not in valid:
+            valid[shape] = space.check(shape).free(anchors)
+        return valid[shape]
+
     def node_ok(a: int, shape: tuple) -> bool:
-        key = (a, shape)
-        if key not in valid:
-            valid[key] = bool(space.check(shape).free(anchors[a][None])[0])
-        return valid[key]
+        return bool(valid_anchors(shape)[a])
+
+    def route_rank(shape: tuple) -> np.ndarray:
+        """(n,) each anchor's place along the route among the anchors valid in this shape."""
+        return np.cumsum(valid_anchors(shape))
 
     reshapes: dict = {}
 
@@ -347,17 +356,22 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
         if isinstance(known, Leg) and a > b:
             return dc.replace(known, poses=known.poses[::-1])
         return known
-    straight: dict = {}  # shape -> (n, n) True where the straight move between anchors is free
+    # shape -> (n, n) int8: 1 where the straight move between two anchors is free, 0 blocked,
+    # -1 not checked yet.
+    straight: dict = {}
 
-    def straight_moves(shape: tuple) -> np.ndarray:
-        """Every pair of anchors' straight move in this shape, checked in one batch."""
-        if shape not in straight:
-            i, j = np.triu_indices(len(anchors), 1)
-            ok = moves_free(space.check(shape), anchors[i], anchors[j], plan.execution_check_step_m)
-            free = np.zeros((len(anchors), len(anchors)), dtype=bool)
-            free[i, j] = free[j, i] = ok
-            straight[shape] = free
-        return straight[shape]
+    def straight_moves(shape: tuple, a: int) -> np.ndarray:
+        """Row a: the straight moves from anchor a in this shape, the unchecked ones in one batch
+        (only the nodes the search expands are checked: among many shapes and anchors most
+        never are)."""
+        known = straight.setdefault(shape, np.full((len(anchors), len(anchors)), -1, dtype=np.int8))
+        todo = np.flatnonzero(known[a] < 0)
+        todo = todo[todo != a]
+        if len(todo):
+            ok = moves_free(space.check(shape), np.tile(anchors[a], (len(todo), 1)), anchors[todo],
+                            plan.execution_check_step_m)
+            known[a, todo] = known[todo, a] = ok
+        return known[a] > 0
     queries = 0
     work = RigidQueryStats()
     # Time along the guide route between anchors, for the estimate of a blocked straight move.
@@ -395,7 +409,8 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
                     path.append(labels[path[-1]][1])
                 return path[::-1], labels, g
             edges = []
-            free = straight_moves(shape)
+            free = straight_moves(shape, a)
+            rank = route_rank(shape)
             for b in range(len(anchors)):
                 if b == a or not node_ok(b, shape):
                     continue
@@ -404,8 +419,11 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
                     continue
                 if isinstance(known, Leg):
                     cost = known.duration_s
-                elif free[a, b]:
+                elif free[b]:
                     cost = bounds[a, b]
+                elif (not isinstance(known, RigidMove)
+                      and abs(rank[b] - rank[a]) > plan.search_ompl_neighbours):
+                    continue  # planned only between anchors near along the route
                 else:
                     # No straight move: expect a detour as long as the route between.
                     cost = max(bounds[a, b], abs(along[b] - along[a]))
@@ -471,7 +489,7 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
         edges = [labels[n][2] for n in path[1:]]
         for e in edges:  # a free straight move is a leg as it is
             shape, a, b = e[1], e[2], e[3]
-            if e[0] == "rigid" and rigid_state(shape, a, b) is False and straight[shape][a, b]:
+            if e[0] == "rigid" and rigid_state(shape, a, b) is False and straight[shape][a, b] > 0:
                 rigid[(shape, min(a, b), max(a, b))] = leg(
                     shape, np.vstack([anchors[min(a, b)], anchors[max(a, b)]]))
         unchecked = [(e[1], e[2], e[3]) for e in edges if e[0] == "rigid"

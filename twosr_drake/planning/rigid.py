@@ -121,13 +121,14 @@ def path_is_free(check: ShapeCheck, poses, step_m: float) -> bool:
 def moves_free(check: ShapeCheck, starts, ends, step_m: float) -> np.ndarray:
     """(m,) True where the straight move starts[k] -> ends[k] keeps the check's margin.
 
-    Vectorized over all moves, coarse to fine: every move is checked at 8 step_m first and
-    only the ones still free at step_m (a pruning order; the answer is the fine check's).
+    Vectorized over all moves, coarse to fine: every move is checked at 32 and 8 step_m first
+    and only the ones still free at step_m (a pruning order; the answer is the fine check's:
+    among clutter most long moves are blocked, and a coarse pose finds that).
     """
     starts = np.atleast_2d(np.asarray(starts, dtype=float))
     ends = np.atleast_2d(np.asarray(ends, dtype=float))
     ok = check.free(starts) & check.free(ends)
-    for step in (8.0 * step_m, step_m):
+    for step in (32.0 * step_m, 8.0 * step_m, step_m):
         live = np.flatnonzero(ok)
         if not len(live):
             break
