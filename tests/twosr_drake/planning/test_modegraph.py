@@ -25,7 +25,8 @@ from twosr_drake.geometry import robot_geometry, wrap_angle
 from twosr_drake.params import Params
 from twosr_drake.planning import plan_vmmp
 from twosr_drake.planning.modegraph import plan_mode_graph
-from twosr_drake.planning.rigid import ShapeCheck, plan_rigid_move, push_from_obstacles
+from twosr_drake.planning.rigid import (RigidMove, RigidQueryStats, ShapeCheck, plan_rigid_move,
+                                        push_from_obstacles)
 from twosr_drake.scenario import load_scenario
 
 HEARTS = [f"heart_{i}" for i in range(1, 5)]
@@ -143,6 +144,40 @@ def test_a_rigid_move_turns_the_body_to_pass_a_gap_shorter_than_it():
             assert not robot_geometry(q, params.robot).footprint().intersects(union)
     crossing = poses[np.argmin(np.abs(poses[:, 1]))]
     assert abs(math.cos(crossing[2])) < 0.5  # lengthwise through the gap
+
+
+def test_a_move_not_found_in_few_iterations_is_found_when_asked_again():
+    # The same 0.12 m gap; a handful of iterations cannot find the lengthwise turn, and the
+    # move asked again resumes its query (the work adds up) until it has a path, which an
+    # independent shapely check finds clear.
+    params = Params()
+    workspace = (-0.5, -0.5, 0.5, 0.5)
+    wall = [box(-0.5, -0.02, -0.06, 0.02), box(0.06, -0.02, 0.5, 0.02)]
+    check = ShapeCheck((0.0, 0.0), shapely.STRtree(wall), workspace, params, 0.005)
+    move = RigidMove(check, [0.0, -0.3, 0.0], [0.0, 0.3, 0.0], params)
+    stats = RigidQueryStats()
+    assert move.plan(5, stats) is None and not move.impossible
+    asked = 1
+    while move.poses is None and asked < 400:
+        move.plan(100, stats)
+        asked += 1
+    assert move.poses is not None and asked > 1
+    assert stats.queries == 1 and 5 < stats.iterations <= 5 + 100 * (asked - 1)
+    union = shapely.union_all(wall)
+    for a, b in zip(move.poses[:-1], move.poses[1:]):
+        delta = b - a
+        delta[2] = wrap_angle(delta[2])
+        for t in np.linspace(0.0, 1.0, 41):
+            q = np.r_[a + t * delta, 0.0, 0.0]
+            assert not robot_geometry(q, params.robot).footprint().intersects(union)
+
+
+def test_a_move_whose_end_collides_is_impossible():
+    params = Params()
+    check = ShapeCheck((0.0, 0.0), shapely.STRtree([box(-0.05, 0.25, 0.05, 0.35)]),
+                       (-0.5, -0.5, 0.5, 0.5), params, 0.005)
+    move = RigidMove(check, [0.0, -0.3, 0.0], [0.0, 0.3, 0.0], params)
+    assert move.impossible and move.plan(1000) is None
 
 
 def test_pushing_raises_the_clearance_of_a_path_and_keeps_it_free():
