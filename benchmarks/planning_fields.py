@@ -25,7 +25,8 @@ Per case, in one worker process (``--jobs`` of them run cases side by side):
     cached in ``benchmarks/feasibility_cache.json`` keyed by a hash of the scenario, the
     robot and the OMPL settings (``--rerun-ompl`` recomputes them);
   - the **race**, always in this run, right after VMMP in the same worker: RRTConnect in q
-    again with a limit of ``--race-time-s`` (10 s): solved, wall and CPU time, clearance of
+    again with a limit of ``--race-time-s`` (10 s) of CPU time (VMMP is bounded by work, so
+    a CPU limit keeps the race fair at any load): solved, wall and CPU time, clearance of
     its densely interpolated path. Success and times side by side come from this run only.
   RRTConnect is not run on the 1000-box arenas (VMMP's time there is the figure).
 
@@ -141,13 +142,15 @@ def run_vmmp(scenario: Scenario, step_m: float) -> dict:
             "vmmp_expected_duration_s": float(plan.expected_duration_s)}
 
 
-def run_rrt_connect(scenario: Scenario, time_limit_s: float, resolution_m: float, seed: int) -> dict:
+def run_rrt_connect(scenario: Scenario, time_limit_s: float, resolution_m: float, seed: int,
+                    cpu_limit: bool = False) -> dict:
     """OMPL RRTConnect in q with FootprintCheck.is_free; solved, wall and CPU time, clearance.
 
     The state space is q with each axis scaled by geometry.body_travel_scales (so distances are metres of body
     travel: theta and the curvatures would otherwise dominate the metric); motions are
     checked every resolution_m of that distance. OMPL's seed generator is reset to ``seed``
-    first, so a case gets the same search whatever ran before it in the process.
+    first, so a case gets the same search whatever ran before it in the process. The limit is
+    wall time, or with ``cpu_limit`` the process's CPU time.
     """
     from ompl import base as ob
     from ompl import geometric as og
@@ -180,7 +183,13 @@ def run_rrt_connect(scenario: Scenario, time_limit_s: float, resolution_m: float
     setup.setStartAndGoalStates(start, goal)
     setup.setPlanner(og.RRTConnect(info))
     clock, cpu = time.perf_counter(), time.process_time()
-    solved = setup.solve(time_limit_s)
+    if cpu_limit:
+        # A limit on this process's CPU time, asked once per iteration: on a loaded machine a
+        # wall-clock limit would give RRTConnect less work than the same limit on a quiet one.
+        solved = setup.solve(ob.PlannerTerminationCondition(
+            lambda: time.process_time() - cpu > time_limit_s))
+    else:
+        solved = setup.solve(time_limit_s)
     elapsed, elapsed_cpu = time.perf_counter() - clock, time.process_time() - cpu
     if not (solved and setup.haveExactSolutionPath()):
         return {"ompl_solved": False, "ompl_time_s": elapsed, "ompl_cpu_s": elapsed_cpu}
@@ -235,7 +244,8 @@ def run_case(suite: str, generator: str, generator_args, args, cached) -> tuple[
                 scenario, args.ompl_time_s, args.resolution_m, args.ompl_seed)}
         row["feasible"] = bool(cached["ompl_solved"])
         row["feasibility_time_s"] = cached["ompl_time_s"]
-        race = run_rrt_connect(scenario, args.race_time_s, args.resolution_m, args.ompl_seed)
+        race = run_rrt_connect(scenario, args.race_time_s, args.resolution_m, args.ompl_seed,
+                               cpu_limit=True)
         row.update({k.replace("ompl_", "race_"): v for k, v in race.items()})
     return row, verdict
 
@@ -283,7 +293,7 @@ def summarize(rows, race_time_s=None) -> str:
             line += "-"
         lines.append(line)
     lines.append("VMMP ok: plan found, waypoints clear by the independent shapely check, ends on the goal."
-                 + (f" RRTC: RRTConnect in q, same run, {race_time_s:g} s limit (a failure counts"
+                 + (f" RRTC: RRTConnect in q, same run, {race_time_s:g} s CPU limit (a failure counts"
                     " at the limit)." if race_time_s else ""))
     return "\n".join(lines)
 
@@ -299,7 +309,7 @@ def main(argv=None) -> None:
     parser.add_argument("--ompl-time-s", type=float, default=60.0,
                         help="RRTConnect limit of the (cached) feasibility verdict")
     parser.add_argument("--race-time-s", type=float, default=10.0,
-                        help="RRTConnect limit of the side-by-side run (always run, never cached)")
+                        help="RRTConnect CPU-time limit of the side-by-side run (always run, never cached)")
     parser.add_argument("--resolution-m", type=float, default=0.005,
                         help="RRTConnect motion-check step (m of body travel)")
     parser.add_argument("--ompl-seed", type=int, default=1)
