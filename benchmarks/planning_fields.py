@@ -267,7 +267,7 @@ def summarize(rows, race_time_s=None) -> str:
     med, p95, mx = np.median, (lambda v: percentile(v, 95)), max
     head = (f"{'suite':<11} {'cases':>5} {'feas.':>5} | {'VMMP ok':>9} {'%':>6} {'wall med':>8} "
             f"{'p95':>6} {'max':>6} {'CPU med':>7} {'p95':>6} {'clr mm':>6} | "
-            f"{'RRTC ok':>9} {'%':>6} {'wall med':>8} {'p95':>6} {'CPU med':>7} {'clr mm':>6}")
+            f"{'RRTC ok':>9} {'%':>6} {'wall med':>8} {'p95':>6} {'CPU med':>7} {'p95':>6} {'clr mm':>6}")
     lines = ["", head, "-" * len(head)]
     for suite in dict.fromkeys(r["suite"] for r in rows):
         group = [r for r in rows if r["suite"] == suite]
@@ -288,6 +288,7 @@ def summarize(rows, race_time_s=None) -> str:
                      f"{_stat([r['race_time_s'] for r in raced], med):>8} "
                      f"{_stat([r['race_time_s'] for r in raced], p95):>6} "
                      f"{_stat([r['race_cpu_s'] for r in raced], med):>7} "
+                     f"{_stat([r['race_cpu_s'] for r in raced], p95):>6} "
                      f"{_stat([r['race_clearance_m'] for r in won], med, 1e3, '{:.1f}'):>6}")
         else:
             line += "-"

@@ -280,8 +280,8 @@ class PlanningParams:
             closed-loop tests measure the clearance actually kept.
         execution_reshape_swing: fraction of a bend that the execution stage assumes the soft
             MPC makes by swinging {B} about the bending segment's LU end rather than with {B}
-            still; the closed-loop heart runs measured at most 0.34 (heading drift over
-            L |dkappa|), so 0.4.
+            still; closed-loop reshapes of the soft MPC measured at most 0.34 (heading drift
+            over L |dkappa|), so 0.4.
         execution_clearance_cap_m: the execution stage measures footprint clearances exactly
             up to this and counts larger ones as this: only the obstacles this near a footprint
             are measured (an STRtree query), so a check costs the same among 10 or 1000
