@@ -209,23 +209,35 @@ def test_plan_of_a_scenario_records_its_expected_duration():
 _PLAN_IN_A_FRESH_PROCESS = """
 import json, sys, threading, time
 from twosr_drake.planning import fields, pipeline
+from twosr_drake.planning.modegraph import plan_mode_graph
+
+
+def plan(seed, heading):
+    # The search alone, from the start straight to the goal (no guide poses): the field's
+    # obstacles block that move, so it is planned with OMPL whatever the guide stages do.
+    scenario = fields.real_field(seed, heading)
+    ws = scenario.workspace
+    return plan_mode_graph(scenario.initial_configuration, scenario.goal.configuration,
+                           pipeline.scenario_obstacles(scenario),
+                           (ws.x_min, ws.y_min, ws.x_max, ws.y_max), scenario.params)
+
+
 if sys.argv[1] == "loaded":
     # A busy thread takes the interpreter half of the time, and another field planned
     # first draws from OMPL's generators: neither may change the plan.
     stop = time.monotonic() + 600.0
     threading.Thread(target=lambda: [None for _ in iter(lambda: time.monotonic() > stop, True)],
                      daemon=True).start()
-    pipeline.plan_vmmp(fields.real_field(3, 0.0))
-plan = pipeline.plan_vmmp(fields.real_field(2, 0.0))
-print(json.dumps({"waypoints": [[float.hex(float(v)) for v in row] for row in plan.waypoints],
-                  "ompl_iterations": plan.execution.ompl_iterations}))
+    plan(3, 0.0)
+result = plan(2, 0.0)
+print(json.dumps({"waypoints": [[float.hex(float(v)) for v in row] for row in result.waypoints],
+                  "ompl_iterations": result.ompl_iterations}))
 """
 
 
 def test_a_cluttered_field_gets_the_same_plan_in_any_process_at_any_load():
-    # field_2_0 needs an OMPL rigid move (its straight moves are blocked); plans from two
-    # fresh interpreters, one of them busy and with another plan made before, must be equal
-    # to the last bit.
+    # field_2_0's start-to-goal move needs OMPL; plans from two fresh interpreters, one of
+    # them busy and with another plan made before, must be equal to the last bit.
     env = {**os.environ, "PYTHONHASHSEED": "random"}
     runs = [subprocess.run([sys.executable, "-c", _PLAN_IN_A_FRESH_PROCESS, mode], env=env,
                            capture_output=True, text=True, timeout=300, check=True)
