@@ -192,11 +192,14 @@ def _goal_beside(rng, obstacle: Polygon, centre, spec: RealFieldSpec, params: Pa
     heading = side + math.pi / 2 * rng.choice([-1.0, 1.0]) + rng.uniform(
         -spec.goal_heading_spread_rad, spec.goal_heading_spread_rad)
     target = rng.uniform(*spec.goal_clearance_m)
+    # A straight footprint only translates along the ray: built once, not at every bisection step
+    # (the bisection was 80 % of a field's generation, a sweep's per-run overhead).
+    at_origin = footprint_polygon(np.array([0.0, 0.0, heading, 0.0, 0.0]), params.robot)
     near, far = 0.0, 1.0
     for _ in range(40):
         mid = 0.5 * (near + far)
         p = np.asarray(centre) + mid * ray
-        if footprint_polygon(np.r_[p, heading, 0.0, 0.0], params.robot).distance(obstacle) < target:
+        if translate(at_origin, p[0], p[1]).distance(obstacle) < target:
             near = mid
         else:
             far = mid
