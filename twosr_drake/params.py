@@ -1093,6 +1093,13 @@ class GraspParams:
             this of the final-contact position (or the bridge touches the object first); the
             general position tolerance (0.018 m) is nearly the whole 0.02 m of this move.
         contact_force_threshold_n: a robot-on-object force above this counts as touching.
+        reshape_clearance_m: the swept footprint of the bend from the straight approach shape
+            to the grasp shape keeps this far from the object (the traverse ends within the
+            controller's position tolerance of the approach pose, measured 5 mm).
+        approach_backoff_step_m: where the bend at the approach pose would come closer than
+            reshape_clearance_m, the approach pose backs off along the push direction in
+            steps of this...
+        approach_max_offset_m: ...up to this offset from the grasp point; beyond, GraspError.
     """
 
     fourier_order: int = 10
@@ -1105,6 +1112,9 @@ class GraspParams:
     tangent_offset_m: float = -0.005
     final_contact_tolerance_m: float = 0.003
     contact_force_threshold_n: float = 0.05
+    reshape_clearance_m: float = 0.01
+    approach_backoff_step_m: float = 0.01
+    approach_max_offset_m: float = 0.3
 
     BOUNDS: ClassVar[Bounds] = {
         "fourier_order": Bound(1, MAX_FOURIER_ORDER),
@@ -1117,6 +1127,9 @@ class GraspParams:
         "tangent_offset_m": symmetric(MAX_ROBOT_DIMENSION_M),
         "final_contact_tolerance_m": LENGTH,
         "contact_force_threshold_n": positive(MAX_FORCE_N),
+        "reshape_clearance_m": non_negative(MAX_ROBOT_DIMENSION_M),
+        "approach_backoff_step_m": LENGTH,
+        "approach_max_offset_m": LENGTH,
     }
 
     def validate(self, where: str = "grasp") -> None:
@@ -1124,6 +1137,8 @@ class GraspParams:
         if not self.final_contact_offset_m < self.pregrasp_offset_m < self.approach_offset_m:
             raise ConfigError(f"{where}.pregrasp_offset_m",
                               "needs final_contact_offset_m < pregrasp_offset_m < approach_offset_m")
+        if self.approach_max_offset_m < self.approach_offset_m:
+            raise ConfigError(f"{where}.approach_max_offset_m", "needs approach_offset_m <= approach_max_offset_m")
 
 
 @dc.dataclass

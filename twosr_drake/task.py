@@ -50,7 +50,7 @@ def grasp_plan(scenario) -> GraspPlan:
     m = scenario.manipulandum
     return plan_grasp(m.outline, m.pose, transport_heading_rad(scenario),
                       robot=scenario.params.robot, grasp=scenario.params.grasp,
-                      obstacles=scenario.obstacle_polygons())
+                      control=scenario.params.control, obstacles=scenario.obstacle_polygons())
 
 
 def traverse_scenario(scenario, plan: GraspPlan | None = None):

@@ -97,3 +97,20 @@ def test_report_has_the_task_figures_and_metrics_match_an_independent_path(runs,
     assert {"grasp.png", "transport.png", "trajectory.png"} <= names
     summary = (tmp_path / "summary.md").read_text()
     assert "task completed: yes" in summary and "tracking error" in summary
+
+
+@pytest.mark.slow
+def test_the_bend_into_the_grasp_shape_leaves_a_held_out_heart_alone():
+    """Tuning case 1005 (the head segment used to swing into the heart while bending: 7.6 mm
+    moved before contact): from the log alone, the wheel-inclusive footprint never touches the
+    object before the final contact and the object stays put until then."""
+    from independent_checks import assert_task_log_clear
+
+    from twosr_drake.task_cases import grasp_task_case
+
+    scenario = grasp_task_case(1005)
+    log = simulate(scenario)
+    assert log.termination == "task_complete"
+    assert assert_task_log_clear(log, scenario)["object"] > 0.0
+    before = np.round(log.task_phase[:, 0]) < TaskPhase.FINAL_CONTACT
+    assert np.hypot(*(log.object_pose[before, :2] - log.object_pose[0, :2]).T).max() <= 0.005

@@ -102,3 +102,54 @@ def test_grasp_pose_in_collision_with_an_obstacle():
     with pytest.raises(GraspError, match="approach configuration .* collides with an obstacle"):
         plan_grasp(circle(0.1), [0, 0, 0], 0.0, obstacles=[box])
     plan_grasp(circle(0.1), [0, 0, 0], math.pi, obstacles=[box])  # the other side is free
+
+
+@pytest.fixture(scope="module")
+def held_out_heart():
+    """Tuning case 1005: a heart whose grasp bends segment 1 to 17.6 1/m, the case whose head
+    segment swung into the object while bending at the spec's approach offset."""
+    from twosr_drake.task import transport_heading_rad
+    from twosr_drake.task_cases import grasp_task_case
+
+    scenario = grasp_task_case(1005)
+    m = scenario.manipulandum
+    return scenario, (m.outline, m.pose, transport_heading_rad(scenario))
+
+
+def test_the_bend_at_the_spec_approach_offset_would_touch_the_object(held_out_heart):
+    from independent_checks import object_outline
+
+    from twosr_drake.geometry import footprint_polygon
+    from twosr_drake.grasping import reshape_motion
+
+    scenario, (outline, pose, heading) = held_out_heart
+    p = scenario.params
+    plan = plan_grasp(outline, pose, heading, robot=p.robot, grasp=p.grasp, control=p.control)
+    obj = object_outline(scenario, pose)
+    # Where the bend would start without the back-off: 0.052 m out, straight.
+    spec_approach = plan.approach.copy()
+    spec_approach[:2] = (plan.grasp_point + p.grasp.approach_offset_m * plan.push_direction
+                         + p.grasp.tangent_offset_m * np.array([math.cos(plan.grasp_heading_rad),
+                                                                 math.sin(plan.grasp_heading_rad)]))
+    bend = reshape_motion(spec_approach, plan.curvatures, p.robot, p.control)
+    # The bend is not a bend in place: the body frame turns with it (an LU stands)...
+    assert abs(bend[-1, 2] - bend[0, 2]) > 0.1
+    np.testing.assert_allclose(bend[-1, 3:], plan.curvatures, atol=p.control.shape_tolerance_per_m)
+    closest = min(footprint_polygon(q, p.robot).distance(obj) for q in bend)
+    assert closest < p.grasp.reshape_clearance_m
+    # ...so the plan backs off along the push direction, and from its approach the same bend
+    # (the footprint with wheels, measured by shapely) keeps the clearance.
+    offset = float(np.dot(plan.approach[:2] - spec_approach[:2], plan.push_direction))
+    assert offset >= p.grasp.approach_backoff_step_m - 1e-9
+    bend_there = reshape_motion(plan.approach, plan.curvatures, p.robot, p.control)
+    assert min(footprint_polygon(q, p.robot).distance(obj) for q in bend_there) >= p.grasp.reshape_clearance_m
+
+
+def test_no_approach_offset_clears_the_bend(held_out_heart):
+    import dataclasses as dc
+
+    scenario, (outline, pose, heading) = held_out_heart
+    p = scenario.params
+    grasp = dc.replace(p.grasp, approach_max_offset_m=p.grasp.approach_offset_m)
+    with pytest.raises(GraspError, match="bending into the grasp shape"):
+        plan_grasp(outline, pose, heading, robot=p.robot, grasp=grasp, control=p.control)
