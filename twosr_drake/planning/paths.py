@@ -12,6 +12,8 @@ vertices of G^: the one the start reaches by a straight leg with clearance >= ta
 minimizes (leg length + graph distance to the middle target), among those where the route
 leaves the vertex within ``entry_max_turn_deg`` of the leg's direction (the body cannot follow
 a hairpin). It is found from the start pose alone; there is no hard-coded entry direction.
+When no tau-clear leg reaches the target's passages (a start in a pocket whose gaps are
+narrower than tau), legs that only stay out of the inflated obstacles are tried the same way.
 
 Front LU (section 4.0.2): the head leads when the region at the head end (-x_B) of the target
 pose is the more accessible one, the tail when the region at +x_B is. Accessibility is the
@@ -185,7 +187,8 @@ def choose_entry(graph: nx.Graph, space: FreeSpace, start_point: np.ndarray, goa
     Candidates are the vertices connected to goal_node, in increasing (straight leg + graph
     distance to goal_node). The first whose leg keeps clearance >= tau and whose route leaves
     it within ``entry_max_turn_deg`` of the leg's direction is taken; failing that, the first
-    with a clear leg.
+    with a clear leg; failing that, the same with legs that only stay out of the inflated
+    obstacles (clearance >= 0).
     """
     tau = clearance_threshold(params)
     step = params.planning.voronoi_curve_step_m
@@ -197,26 +200,31 @@ def choose_entry(graph: nx.Graph, space: FreeSpace, start_point: np.ndarray, goa
         return None
     pos = np.array([graph.nodes[n]["pos"] for n in nodes])
     leg = np.linalg.norm(pos - start_point, axis=1)
-    fallback = None
     order = np.argsort(leg + np.array([dist[n] for n in nodes]))
-    clear = np.zeros(len(nodes), dtype=bool)
-    checked = 0
-    for rank, i in enumerate(order):
-        if rank == checked:  # the legs are checked in batches, in the order they are tried
-            batch = order[checked:checked + max(64, checked)]
-            clear[batch] = space.segments_clear(start_point, pos[batch], tau)
-            checked += len(batch)
-        node = nodes[i]
-        if not clear[i]:
-            continue
-        fallback = node if fallback is None else fallback
-        if leg[i] <= step:
-            return node
-        leaving = _leaving_direction(graph, node, pred[node][0], reach)
-        arriving = (pos[i] - start_point) / leg[i]
-        if np.arccos(np.clip(arriving @ leaving, -1.0, 1.0)) <= max_turn:
-            return node
-    return fallback
+    # Addition: a start in a pocket whose gaps are narrower than tau (dense arenas: boxes
+    # 10 mm apart) reaches no vertex by a tau-clear leg; then a leg that only stays out of
+    # the inflated obstacles is taken, and the execution search plans that first move.
+    for need in (tau, 0.0):
+        clear = np.zeros(len(nodes), dtype=bool)
+        checked, fallback = 0, None
+        for rank, i in enumerate(order):
+            if rank == checked:  # the legs are checked in batches, in the order they are tried
+                batch = order[checked:checked + max(64, checked)]
+                clear[batch] = space.segments_clear(start_point, pos[batch], need)
+                checked += len(batch)
+            node = nodes[i]
+            if not clear[i]:
+                continue
+            fallback = node if fallback is None else fallback
+            if leg[i] <= step:
+                return node
+            leaving = _leaving_direction(graph, node, pred[node][0], reach)
+            arriving = (pos[i] - start_point) / leg[i]
+            if np.arccos(np.clip(arriving @ leaving, -1.0, 1.0)) <= max_turn:
+                return node
+        if fallback is not None:
+            return fallback
+    return None
 
 
 def _projection_candidates(graph: nx.Graph, targets: np.ndarray, space: FreeSpace):
@@ -266,7 +274,8 @@ def plan_control_point_paths(traversable: nx.Graph, space: FreeSpace, q_start, q
     if entry is None:
         raise PlanningError(
             "paths", "no traversable vertex connected to the target is reachable from the start "
-            f"by a straight leg with clearance >= tau = {tau:.3f} m (the target is not reachable)")
+            f"by a straight leg out of the inflated obstacles (tau = {tau:.3f} m; the target is "
+            "not reachable)")
     lengths, routes = nx.single_source_dijkstra(work, entry, weight="length")
     guidance, distances = {}, {}
     for name in CONTROL_POINT_NAMES:

@@ -157,3 +157,26 @@ def test_the_three_targets_are_projected_on_one_component():
     walled = free_space((-2.0, -2.0, 3.0, 2.0), [box(-1.0, 0.24, 2.0, 0.26)], params.planning)
     assert [[p.edge for p in c] for c in _projection_candidates(graph, targets, walled)] \
         == [[p.edge for p in on_a]]
+
+
+def test_a_start_behind_a_gap_narrower_than_tau_enters_by_a_leg_out_of_the_inflation():
+    # A wall across the room at y in [-0.45, -0.35] with a 0.10 m gap at x = 0: wider than
+    # the inflated obstacles close (2 x 0.02 m), narrower than a passage needs
+    # (2 (tau + inflation) = 0.159 m), so the start below and the goal above lie in different
+    # passage networks. The entry leg crosses the gap, out of the inflated walls.
+    from twosr_drake.planning.paths import plan_control_point_paths
+
+    params = Params()
+    tau = clearance_threshold(params)
+    inflation = params.planning.obstacle_inflation_m
+    walls = [box(-1.0, -0.45, -0.05, -0.35), box(0.05, -0.45, 1.0, -0.35)]
+    assert 2 * inflation < 0.10 < 2 * (tau + inflation)
+    space = free_space((-1.0, -1.0, 1.0, 1.0), walls, params.planning)
+    sub = traversable_subgraph(build_voronoi_graph(space, params.planning), space, params)
+    q_start = np.array([0.0, -0.75, math.pi / 2, 0.0, 0.0])
+    q_goal = np.array([0.0, 0.45, math.pi / 2, 0.0, 0.0])
+    paths = plan_control_point_paths(sub, space, q_start, q_goal, params)
+    leg = LineString([q_start[:2], paths.graph.nodes[paths.entry]["pos"]])
+    union = shapely.union_all(walls)
+    assert leg.intersects(LineString([(-0.05, -0.4), (0.05, -0.4)]))  # through the gap
+    assert inflation <= union.distance(leg) < tau + inflation
