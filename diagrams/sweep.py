@@ -524,11 +524,15 @@ def start_cluster(workers: int):
     One single-threaded process per worker (``SINGLE_THREAD_ENV``; Drake and the solvers hold
     the GIL, so threads would not run runs in parallel): each imports the package once.
     """
+    import dask
     from distributed import Client, LocalCluster
 
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", scheduler_port=0, dashboard_address="127.0.0.1:0",
-                           silence_logs=40, env=dict(SINGLE_THREAD_ENV))
+    # Dask's statistical profiler samples every worker's stack every 10 ms and takes the GIL
+    # from the run to do it: measured, a run took 1.19x its serial time on a worker with it.
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               host="127.0.0.1", scheduler_port=0, dashboard_address=None,
+                               silence_logs=40, env=dict(SINGLE_THREAD_ENV))
     client = Client(cluster)
     warm_up_workers(client)
     return cluster, client
