@@ -100,7 +100,11 @@ def speedup_and_overhead(runs: int, generator: str, duration_s: float, first_see
         return sum(r[name] for r in rows if r[name] == r[name])  # NaN for a run that failed early
 
     def comparable(rows):
-        return {r[RUN_ID]: {k: v for k, v in r.items() if k not in WALL_TIME_COLUMNS} for r in rows}
+        # NaN (a run that missed its goal has no time to goal) never equals itself: compare its repr.
+        def cell(v):
+            return repr(v) if isinstance(v, float) and v != v else v
+        return {r[RUN_ID]: {k: cell(v) for k, v in r.items() if k not in WALL_TIME_COLUMNS}
+                for r in rows}
 
     serial_s, dask_s = timed["serial"]["wall_s"], timed["dask"]["wall_s"]
     simulate = {mode: total(rows, "simulate_wall_time_s") for mode, rows in tables.items()}
