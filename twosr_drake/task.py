@@ -15,6 +15,7 @@ import copy
 import dataclasses as dc
 import enum
 import math
+import pickle
 
 import numpy as np
 
@@ -45,12 +46,29 @@ def reference_path(scenario) -> ReferencePath:
                                                  scenario.params.transport.path_samples))
 
 
+_GRASP_PLANS: dict[bytes, GraspPlan] = {}
+_GRASP_PLANS_KEPT = 32
+
+
 def grasp_plan(scenario) -> GraspPlan:
-    """The grasp of the scenario's manipulandum for its transport path (raises GraspError)."""
-    m = scenario.manipulandum
-    return plan_grasp(m.outline, m.pose, transport_heading_rad(scenario),
-                      robot=scenario.params.robot, grasp=scenario.params.grasp,
-                      control=scenario.params.control, obstacles=scenario.obstacle_polygons())
+    """The grasp of the scenario's manipulandum for its transport path (raises GraspError).
+
+    Memoised on the values it depends on (the last few kept): validation, the traverse's goal,
+    the time budget and the task supervisor each ask for it, and each answer rolls the bend
+    into the grasp shape out with the soft MPC.
+    """
+    m, p = scenario.manipulandum, scenario.params
+    heading = transport_heading_rad(scenario)
+    key = pickle.dumps((m.outline, m.pose, heading, dc.asdict(p.robot), dc.asdict(p.grasp),
+                        dc.asdict(p.control), [o.vertices for o in scenario.obstacles]))
+    plan = _GRASP_PLANS.get(key)
+    if plan is None:
+        plan = plan_grasp(m.outline, m.pose, heading, robot=p.robot, grasp=p.grasp,
+                          control=p.control, obstacles=scenario.obstacle_polygons())
+        if len(_GRASP_PLANS) >= _GRASP_PLANS_KEPT:
+            del _GRASP_PLANS[next(iter(_GRASP_PLANS))]
+        _GRASP_PLANS[key] = plan
+    return plan
 
 
 def traverse_scenario(scenario, plan: GraspPlan | None = None):
