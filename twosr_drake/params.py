@@ -1196,6 +1196,49 @@ class TransportParams:
 
 
 @dc.dataclass
+class TrackingEnvelopeParams:
+    """The closed loop's measured tracking envelope: how far the driven robot strays from its
+    VMMP plan (the planning margin is built on it, ``twosr_drake.planning.margin``).
+
+    Measured by ``benchmarks/tracking_envelope.py`` (the statistic: the MAX over every run,
+    nominal and on the measured noisy twin ``noise: {preset: measured}``, of generated
+    real-kind fields on TUNING_SEEDS and of bent goals on an open floor; the figures and the
+    command are in benchmarks/README.md). Errors of the true configuration:
+
+    Args:
+        position_moving_m: distance of {B} from the planned leg (the segment between two
+            waypoints) while the rigid robot drives it.
+        heading_moving_rad: heading error against the leg's heading interpolated at {B}'s
+            projection onto it, while driving.
+        curvature_moving_per_m: largest curvature error against the leg's shape while driving.
+        position_rest_m: distance of {B} from the waypoint at arrival (and at the run's end).
+        heading_rest_rad: heading error at arrival.
+        curvature_rest_per_m: largest curvature error at arrival.
+    """
+
+    # First measurement (main 7a9cd56, waypoint-by-waypoint tracking, TUNING seeds 1000-1001:
+    # 4 real-kind fields and 2 bent goals, each nominal and noisy), rounded up.
+    position_moving_m: float = 0.0087
+    heading_moving_rad: float = 0.093
+    curvature_moving_per_m: float = 1.43
+    position_rest_m: float = 0.0157
+    heading_rest_rad: float = 0.054
+    curvature_rest_per_m: float = 1.43
+
+    BOUNDS: ClassVar[Bounds] = {
+        "position_moving_m": non_negative(MAX_ROBOT_DIMENSION_M),
+        "heading_moving_rad": non_negative(math.pi),
+        "curvature_moving_per_m": non_negative(MAX_CURVATURE_INPUT_PER_M),
+        "position_rest_m": non_negative(MAX_ROBOT_DIMENSION_M),
+        "heading_rest_rad": non_negative(math.pi),
+        "curvature_rest_per_m": non_negative(MAX_CURVATURE_INPUT_PER_M),
+    }
+
+    def validate(self, where: str = "tracking") -> None:
+        check_bounds(self, where)
+
+
+@dc.dataclass
 class Params:
     """All parameters of the project, one section per room.
 
@@ -1210,6 +1253,7 @@ class Params:
         object: the manipulandum's body and contact model.
         grasp: full-body grasp planning.
         transport: object transport control.
+        tracking: the closed loop's measured tracking envelope.
     """
 
     robot: RobotParams = dc.field(default_factory=RobotParams)
@@ -1222,6 +1266,7 @@ class Params:
     object: ObjectParams = dc.field(default_factory=ObjectParams)
     grasp: GraspParams = dc.field(default_factory=GraspParams)
     transport: TransportParams = dc.field(default_factory=TransportParams)
+    tracking: TrackingEnvelopeParams = dc.field(default_factory=TrackingEnvelopeParams)
 
     def validate(self) -> None:
         self.robot.validate("robot")
@@ -1234,6 +1279,7 @@ class Params:
         self.object.validate("object")
         self.grasp.validate("grasp")
         self.transport.validate("transport")
+        self.tracking.validate("tracking")
         if not self.planning.source_settle_s > 2 * self.control.control_period_s:
             raise ConfigError("planning.source_settle_s",
                               "must exceed two control periods (control.control_period_s)")

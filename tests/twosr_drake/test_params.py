@@ -3,6 +3,7 @@ typed YAML round trip."""
 
 from __future__ import annotations
 
+import dataclasses as dc
 import math
 
 import pytest
@@ -132,6 +133,8 @@ def test_load_errors_name_source_field_and_reason(data, fragments):
     ("planning: {fit_solver: ipopt}", "planning.fit_solver", "must be one of ['slsqp', 'snopt']"),
     ("control: {horizon_steps: 1000000}", "control.horizon_steps", "must be in [1, 100]"),
     ("control: {control_period_s: 1.0e-9}", "control.control_period_s", "must be in [0.001, 10]"),
+    ("tracking: {position_moving_m: -0.001}", "tracking.position_moving_m", "must be in [0, 1]"),
+    ("tracking: {heading_rest_rad: 4.0}", "tracking.heading_rest_rad", "must be in [0, 3.14"),
 ])
 def test_validation_errors(data, field, reason):
     with pytest.raises(ConfigError) as info:
@@ -186,3 +189,16 @@ def test_scientific_notation_numbers_load():
     p = load_params(data="planning: {fit_lambda_theta: 2e-5}\nrobot: {lu_side_m: 4.7e-2}")
     assert p.planning.fit_lambda_theta == 2e-5
     assert p.robot.lu_side_m == 0.047
+
+
+def test_tracking_envelope_loads_from_a_scenario():
+    from twosr_drake.scenario import load_scenario
+
+    scenario = load_scenario(overrides="goal: {configuration: [0.2, 0, 0, 0, 0]}\n"
+                                       "params: {tracking: {position_rest_m: 0.012, "
+                                       "curvature_moving_per_m: 0.5}}")
+    tracking = scenario.params.tracking
+    assert tracking.position_rest_m == 0.012 and tracking.curvature_moving_per_m == 0.5
+    # The rest keep the measured defaults, every one of them >= 0.
+    assert tracking.heading_rest_rad == Params().tracking.heading_rest_rad
+    assert all(getattr(Params().tracking, f.name) >= 0.0 for f in dc.fields(Params().tracking))
