@@ -19,7 +19,13 @@ PYTHON=${PYTHON:-python3.11}
 command -v "$PYTHON" >/dev/null 2>&1 || PYTHON=python3
 [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
 .venv/bin/python -m pip install --quiet --upgrade pip >/dev/null
-.venv/bin/python -m pip install --quiet -e ".[test,hardware]"
+# setuptools' editable install of a project whose packages are not all under one source
+# folder (pyproject's package-dir maps systems/, diagrams/, ... into twosr_drake) goes through
+# an import hook and says so in an informational "Editable installation." UserWarning, which
+# pip prints as a BuildBackendWarning though nothing is wrong. Only that notice is silenced;
+# every other warning of the build still shows.
+PYTHONWARNINGS="ignore:Editable installation:UserWarning" \
+  .venv/bin/python -m pip install --quiet -e ".[test,hardware]"
 
 if [ "${1:-}" != "--no-run" ]; then
   .venv/bin/twosr simulate scenarios/open_floor.yaml --out out/open_floor
