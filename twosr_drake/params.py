@@ -286,8 +286,8 @@ class PlanningParams:
             up to this and counts larger ones as this: only the obstacles this near a footprint
             are measured (an STRtree query), so a check costs the same among 10 or 1000
             boxes. It only has to exceed execution_clearance_m; larger clearances only break
-            ties between equally good blocks, and ExecutionPlan.min_clearance_m reports at most
-            this.
+            ties between equally good blocks (ExecutionPlan.min_clearance_m is measured
+            uncapped).
         execution_check_step_m: a rigid move is checked at poses so close that no point of
             the body moves more than this between two of them; every point of the swept area
             then lies within half of it of a checked footprint, so the sweep keeps at least

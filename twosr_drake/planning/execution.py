@@ -3,7 +3,8 @@
 The footprint of many configurations at once (footprint_parts, footprint_clearances: shapely 2
 array functions against an STRtree of the obstacles), the configurations a reshape in place
 passes through as the supervisor and the soft MPC make it (reshape_configurations,
-end_fixed_configuration), and which curvature changes the supervisor makes at all
+end_fixed_configuration; from one waypoint to the next, waypoint_move_configurations), and
+which curvature changes the supervisor makes at all
 (needs_reshape, supervised_shape: a segment within dkappa_min of its target is left alone).
 """
 
@@ -12,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
-from twosr_drake.geometry import SIGMA, segment_end, wheel_rectangles_local
+from twosr_drake.geometry import (SIGMA, interpolate_configurations, segment_end,
+                                  wheel_rectangles_local)
 from twosr_drake.control.supervisor import Supervisor
 from twosr_drake.params import Params
 
@@ -178,6 +180,23 @@ def reshape_configurations(pose, shape_from, shape_to, params: Params) -> np.nda
     if not out:
         out.append(np.r_[pose, b])
     return np.array(out)
+
+
+def waypoint_move_configurations(q_from, q_to, params: Params) -> np.ndarray:
+    """Configurations the robot passes through from waypoint q_from to waypoint q_to.
+
+    A reshape (needs_reshape) at q_to's pose: reshape_configurations, its swings included. A
+    rigid move: the straight interpolation the rigid MPC makes between the two waypoints,
+    sampled so that no body point moves more than execution_check_step_m between two samples
+    (geometry.interpolate_configurations). q_from is the first row, q_to the last.
+    """
+    q_from = np.asarray(q_from, dtype=float)
+    q_to = np.asarray(q_to, dtype=float)
+    if needs_reshape(q_from[3:5], q_to[3:5], params):
+        return np.vstack([q_from, reshape_configurations(q_to[:3], q_from[3:5], q_to[3:5], params),
+                          q_to])
+    return interpolate_configurations(np.vstack([q_from, q_to]), params.robot,
+                                      params.planning.execution_check_step_m)
 
 
 def needs_reshape(shape_from, shape_to, params: Params) -> bool:

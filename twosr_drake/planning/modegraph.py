@@ -60,6 +60,7 @@ from twosr_drake.params import Params
 from twosr_drake.planning.errors import PlanningError
 from twosr_drake.planning.execution import (footprint_clearances, needs_reshape,
                                             reshape_configurations, supervised_shape)
+from twosr_drake.planning.margin import waypoint_clearances_m
 from twosr_drake.planning.rigid import (RigidMove, RigidQueryStats, ShapeCheck, densify,
                                         moves_free, push_from_obstacles)
 
@@ -83,13 +84,18 @@ class ExecutionPlan:
         legs: the rigid moves and reshapes in order.
         reshape_waypoints: indices w where waypoint w's shape differs from w - 1's by more
             than dkappa_min (the pose is unchanged there).
-        min_clearance_m: smallest clearance of the waypoints' footprints (capped at
-            execution_clearance_cap_m).
+        min_clearance_m: what the plan keeps: the smallest wheel-inclusive clearance (m) of
+            every footprint the controller's moves pass through, reshape swings included
+            (min of waypoint_clearances_m, uncapped).
         expected_duration_s: the search's estimate of the execution time: motion at the
             velocity limits plus every reshape's thermal and bending time.
         rigid_queries: rigid moves checked (straight or OMPL) during the search.
         ompl_iterations: RRTConnect iterations the search spent on them (its work budget is
             search_max_ompl_iterations).
+        margin_m: the clearance every rigid move and reshape of the search was made to keep
+            (what the plan assumed of the closed loop's tracking).
+        waypoint_clearances_m: (w,) wheel-inclusive clearance (m) of each waypoint and of the
+            move into it, both its ends included (margin.waypoint_clearances_m).
     """
 
     waypoints: np.ndarray
@@ -99,6 +105,8 @@ class ExecutionPlan:
     expected_duration_s: float
     rigid_queries: int = 0
     ompl_iterations: int = 0
+    margin_m: float = 0.0
+    waypoint_clearances_m: np.ndarray = dc.field(default_factory=lambda: np.zeros(0))
 
     @property
     def reshape_count(self) -> int:
@@ -240,7 +248,8 @@ class _Space:
 
     def __init__(self, obstacles, workspace, params: Params):
         self.params = params
-        self.tree = shapely.STRtree(list(obstacles)) if obstacles else None
+        self.obstacles = list(obstacles)
+        self.tree = shapely.STRtree(self.obstacles) if self.obstacles else None
         self.workspace = workspace
         self.margin = params.planning.execution_clearance_m
         self.cap = params.planning.execution_clearance_cap_m
@@ -562,10 +571,11 @@ def _assemble(path, labels, rigid_state, anchors, start, goal, clock_thermal, sp
             seconds = rigid_move_duration_s(a, b, params)
             temps = clock_thermal.cooled(temps, seconds)
         total += seconds
-    clearance = float(space.clearances(waypoints).min())
+    clearances = waypoint_clearances_m(waypoints, space.obstacles, space.workspace, params)
     return ExecutionPlan(waypoints=waypoints, legs=legs, reshape_waypoints=reshape_rows,
-                         min_clearance_m=clearance, expected_duration_s=total,
-                         rigid_queries=queries, ompl_iterations=iterations)
+                         min_clearance_m=float(clearances.min()), expected_duration_s=total,
+                         rigid_queries=queries, ompl_iterations=iterations,
+                         margin_m=space.margin, waypoint_clearances_m=clearances)
 
 
 def distinct_waypoints(waypoints, params: Params) -> np.ndarray:

@@ -92,6 +92,25 @@ class VmmpPlan:
         return self.execution.expected_duration_s
 
     @property
+    def margin_m(self) -> float:
+        """The clearance (m) every rigid move and reshape of the execution stage was made to
+        keep: what the plan assumed of the closed loop's tracking."""
+        return self.execution.margin_m
+
+    @property
+    def min_clearance_m(self) -> float:
+        """What the plan keeps (m): the smallest wheel-inclusive clearance of every footprint
+        the controller's moves pass through, reshape swings included."""
+        return self.execution.min_clearance_m
+
+    @property
+    def waypoint_clearances_m(self) -> np.ndarray:
+        """(w,) wheel-inclusive clearance (m) of each waypoint and of the move into it, from
+        the waypoint before (entry 0: the start alone); the obstacles, the manipulandum and
+        the walls count."""
+        return self.execution.waypoint_clearances_m
+
+    @property
     def configurations(self) -> np.ndarray:
         """Fitted configurations (n, 5), one per resampled path point."""
         return self.fit.configurations
