@@ -1,15 +1,12 @@
 """A run as a Meshcat animation in one self-contained HTML file, played offline in a browser.
 
-The scene is drawn top-down (Set2dRenderMode): the workspace outline, the obstacles and the
-manipulandum as extruded polygon meshes, the goal footprint as an outline, and the robot: two
-LU boxes and each bridge segment as a chain of short rigid links. A Meshcat recording holds
-only transforms and properties (never new geometry), so a segment's changing curvature is
-shown by moving its links onto the exact arc in every frame, and its physical stiffness by
-toggling the visibility of a rigid-colored and a soft-colored box on each link.
-
-Polygons are triangle meshes (TriangleSurfaceMesh) rather than boxes: scenario obstacles are
-any simple polygons (rotated quadrilaterals in the heart scenarios), and one mesh draws all of
-them, rectangles included, without a special case.
+The scene is drawn top-down (Set2dRenderMode) by ``twosr_drake.meshcat_scene``, the same
+drawing as the live view's (``--meshcat``): the workspace, obstacles, manipulandum and goal,
+and the robot with its wheels. A Meshcat recording holds only transforms and properties
+(never new geometry), so a segment's changing curvature is shown by moving its links onto the
+exact arc in every frame, and its physical stiffness by toggling the visibility of a
+rigid-colored and a soft-colored box on each link. The page fits the workspace into the
+window, centred, whatever the window's shape (``FIT_SCRIPT``).
 
 Playback: a run spends most of its time standing still while a segment melts or solidifies
 (about a minute per transition), so by default the animation plays the motion at
@@ -25,31 +22,14 @@ import math
 from pathlib import Path
 
 import numpy as np
-import shapely
-from pydrake.geometry import Box, Meshcat, Rgba, SurfaceTriangle, TriangleSurfaceMesh
+from pydrake.geometry import Meshcat
 from pydrake.math import RigidTransform, RotationMatrix
-from shapely.geometry import Polygon
 
-from twosr_drake.geometry import SIGMA, robot_geometry, segment_point
+from twosr_drake.meshcat_scene import (LU_PATHS, OBJECT_PATH, ROOT, draw_robot,  # noqa: F401
+                                       draw_static, extruded_polygon_mesh, link_path, link_poses,
+                                       pose_object, pose_robot, show_stiffness)
 from twosr_drake.params import AnimationParams, RobotParams
 from twosr_drake.scenario import Scenario
-
-ROOT = "/twosr"
-"""Meshcat path under which everything of the animation is drawn."""
-
-LU_PATHS = (f"{ROOT}/robot/head_lu", f"{ROOT}/robot/tail_lu")
-OBJECT_PATH = f"{ROOT}/object"
-"""Meshcat path of a moving manipulandum, drawn in its own frame and posed per frame."""
-"""Animated paths of the head (LU1) and tail (LU2) boxes."""
-
-COLORINGS = ("rigid", "soft")
-"""Child boxes of every link; exactly one is visible, per the segment's physical stiffness."""
-
-
-def link_path(segment: int, link: int) -> str:
-    """Meshcat path of link ``link`` (0 nearest {B}) of bridge segment 1 or 2."""
-    return f"{ROOT}/robot/segment{segment}/link{link:02d}"
-
 
 @dc.dataclass(frozen=True)
 class TimeMap:
@@ -176,123 +156,6 @@ def keyframe_mask(configuration: np.ndarray, tolerance: float) -> np.ndarray:
     return keep
 
 
-def link_poses(q, segment: int, robot: RobotParams, links: int) -> np.ndarray:
-    """Planar poses [x (m), y (m), yaw (rad)] of the links of one segment, shape (links, 3).
-
-    Link i covers arc lengths [i, i + 1] L / links from {B}; its centre is the arc point at
-    the middle of that span and its x axis the arc tangent there, theta + sigma kappa s.
-    """
-    s = (np.arange(links) + 0.5) * robot.segment_length_m / links
-    centres = segment_point(q, segment, s, robot)
-    yaw = q[2] + SIGMA[segment - 1] * q[2 + segment] * s
-    return np.column_stack([centres, yaw])
-
-
-def _planar_transform(x: float, y: float, yaw: float, z: float) -> RigidTransform:
-    return RigidTransform(RotationMatrix.MakeZRotation(yaw), [x, y, z])
-
-
-def _rgba(values) -> Rgba:
-    return Rgba(*values)
-
-
-def extruded_polygon_mesh(polygon: Polygon, height_m: float) -> TriangleSurfaceMesh:
-    """A prism over a simple polygon from z = 0 to height_m: both caps and the side walls.
-
-    The caps come from shapely's constrained Delaunay triangulation, which stays inside
-    non-convex outlines.
-    """
-    ring = np.asarray(polygon.exterior.coords)[:-1]
-    n = len(ring)
-    index = {tuple(p): i for i, p in enumerate(ring)}
-    vertices = [np.array([x, y, z]) for z in (0.0, height_m) for x, y in ring]
-    triangles = []
-    for tri in shapely.constrained_delaunay_triangles(polygon).geoms:
-        a, b, c = (index[tuple(p)] for p in np.asarray(tri.exterior.coords)[:3])
-        # Wind each cap triangle counter-clockwise seen from above, so its normal points up.
-        (ux, uy), (vx, vy) = ring[b] - ring[a], ring[c] - ring[a]
-        if ux * vy - uy * vx < 0:
-            b, c = c, b
-        triangles += [SurfaceTriangle(a + n, b + n, c + n), SurfaceTriangle(a, c, b)]
-    for i in range(n):
-        j = (i + 1) % n
-        triangles += [SurfaceTriangle(i, j, j + n), SurfaceTriangle(i, j + n, i + n)]
-    return TriangleSurfaceMesh(triangles, vertices)
-
-
-def _outline(meshcat: Meshcat, path: str, xy: np.ndarray, z: float, rgba) -> None:
-    points = np.vstack([np.asarray(xy, dtype=float).T, np.full(len(xy), z)])
-    meshcat.SetLine(path, points, rgba=_rgba(rgba))
-
-
-def _draw_static(meshcat: Meshcat, scenario: Scenario, view: AnimationParams,
-                 moving_object: bool = False) -> None:
-    """Workspace outline, obstacles, manipulandum and the goal footprint (not animated; a
-    moving object is drawn in its own frame at OBJECT_PATH, posed per frame)."""
-    ws = scenario.workspace
-    corners = [(ws.x_min, ws.y_min), (ws.x_max, ws.y_min), (ws.x_max, ws.y_max),
-               (ws.x_min, ws.y_max), (ws.x_min, ws.y_min)]
-    _outline(meshcat, f"{ROOT}/workspace", np.array(corners), view.line_lift_m, view.workspace_rgba)
-    for i, polygon in enumerate(scenario.obstacle_polygons()):
-        meshcat.SetObject(f"{ROOT}/obstacles/{i}",
-                          extruded_polygon_mesh(polygon, view.obstacle_height_m),
-                          _rgba(view.obstacle_rgba))
-    manipulandum = scenario.manipulandum_polygon()
-    if manipulandum is not None and moving_object:
-        meshcat.SetObject(OBJECT_PATH, extruded_polygon_mesh(Polygon(scenario.manipulandum.outline),
-                                                             view.obstacle_height_m),
-                          _rgba(view.manipulandum_rgba))
-    elif manipulandum is not None:
-        meshcat.SetObject(f"{ROOT}/manipulandum",
-                          extruded_polygon_mesh(manipulandum, view.obstacle_height_m),
-                          _rgba(view.manipulandum_rgba))
-    if scenario.goal.configuration is not None:
-        footprint = robot_geometry(scenario.goal.configuration, scenario.params.robot).footprint()
-        _outline(meshcat, f"{ROOT}/goal", np.asarray(footprint.exterior.coords),
-                 view.line_lift_m, view.goal_rgba)
-
-
-def _draw_robot(meshcat: Meshcat, robot: RobotParams, view: AnimationParams) -> None:
-    """The LU boxes with their connectors and, per link, one box in each stiffness color.
-
-    The connector is rigid and fixed to its LU, so it is drawn once in the LU's frame: it
-    runs from the LU corner where the bridge meets it (x_LU = -sigma a/2, y_LU = a/2) a
-    connector length away from the LU (geometry.lu_poses_and_ends).
-    """
-    h, half_a, c_len = view.body_height_m, robot.lu_side_m / 2.0, robot.connector_length_m
-    for path, sigma in zip(LU_PATHS, SIGMA):
-        meshcat.SetObject(f"{path}/box", Box(robot.lu_side_m, robot.lu_side_m, h),
-                          _rgba(view.lu_rgba))
-        meshcat.SetObject(f"{path}/connector", Box(c_len, robot.bridge_width_m, h),
-                          _rgba(view.rigid_rgba))
-        meshcat.SetTransform(f"{path}/connector",
-                             _planar_transform(-sigma * (half_a + c_len / 2.0), half_a, 0.0, 0.0))
-    link = Box(robot.segment_length_m / view.links_per_segment, robot.bridge_width_m, h)
-    for segment in (1, 2):
-        for i in range(view.links_per_segment):
-            for coloring, rgba in zip(COLORINGS, (view.rigid_rgba, view.soft_rgba)):
-                meshcat.SetObject(f"{link_path(segment, i)}/{coloring}", link, _rgba(rgba))
-
-
-def _pose_robot(meshcat: Meshcat, q, robot: RobotParams, view: AnimationParams,
-                time_s: float | None) -> None:
-    """Place the LUs and links at configuration q, recorded at time_s when given."""
-    z = view.body_height_m / 2.0
-    for path, pose in zip(LU_PATHS, robot_geometry(q, robot).lu_poses):
-        meshcat.SetTransform(path, _planar_transform(*pose.center, pose.theta, z), time_s)
-    for segment in (1, 2):
-        for i, (x, y, yaw) in enumerate(link_poses(q, segment, robot, view.links_per_segment)):
-            meshcat.SetTransform(link_path(segment, i), _planar_transform(x, y, yaw, z), time_s)
-
-
-def _show_stiffness(meshcat: Meshcat, segment: int, flexible: bool, links: int,
-                    time_s: float | None) -> None:
-    for i in range(links):
-        for coloring in COLORINGS:
-            meshcat.SetProperty(f"{link_path(segment, i)}/{coloring}", "visible",
-                                (coloring == "soft") == flexible, time_s)
-
-
 def _record(meshcat: Meshcat, frames: Frames, robot: RobotParams, view: AnimationParams,
             fps: float) -> None:
     """Record the kept frames' poses and every change of stiffness into the animation."""
@@ -306,11 +169,11 @@ def _record(meshcat: Meshcat, frames: Frames, robot: RobotParams, view: Animatio
         # MeshcatAnimation floors time * fps to a frame; half a frame later makes frame k exact.
         time_s = (k + 0.5) / fps
         if keep[k]:
-            _pose_robot(meshcat, frames.configuration[k], robot, view, time_s)
+            pose_robot(meshcat, frames.configuration[k], robot, view, time_s)
             if frames.object_pose is not None:
-                meshcat.SetTransform(OBJECT_PATH, _planar_transform(*frames.object_pose[k], 0.0), time_s)
+                pose_object(meshcat, frames.object_pose[k], time_s)
         for j in np.flatnonzero(changed[k]):
-            _show_stiffness(meshcat, j + 1, bool(flexible[k, j]), view.links_per_segment, time_s)
+            show_stiffness(meshcat, j + 1, bool(flexible[k, j]), view.links_per_segment, time_s)
     meshcat.StopRecording()
     meshcat.PublishRecording()
 
@@ -349,6 +212,43 @@ _READOUT = """
 """
 
 
+_FIT = """
+<script>
+  // Meshcat keeps an orthographic camera's left edge and height when the pane resizes and
+  // widens or narrows it to the right, so a view fitted to one window shape fills only part
+  // of another (or cuts it off). This fits the workspace and its margin into the pane,
+  // centred, once the page is built and on every resize.
+  (function () {{
+    const box = {box};
+    function fit() {{
+      const camera = viewer.camera, pane = viewer.dom_element;
+      const w = pane.offsetWidth, h = pane.offsetHeight;
+      if (!camera.isOrthographicCamera || !(w > 0 && h > 0)) return;
+      const scale = Math.max((box.xmax - box.xmin) / w, (box.ymax - box.ymin) / h);
+      const cx = (box.xmin + box.xmax) / 2, cy = (box.ymin + box.ymax) / 2;
+      camera.left = cx - scale * w / 2;
+      camera.right = cx + scale * w / 2;
+      camera.bottom = cy - scale * h / 2;
+      camera.top = cy + scale * h / 2;
+      camera.updateProjectionMatrix();
+      viewer.set_dirty();
+    }}
+    const resize = viewer.set_3d_pane_size.bind(viewer);
+    viewer.set_3d_pane_size = function (w, h) {{ resize(w, h); fit(); }};
+    fit();
+  }})();
+</script>
+"""
+
+
+def fit_view_html(xmin: float, xmax: float, ymin: float, ymax: float) -> str:
+    """The script that fits the box [xmin, xmax] x [ymin, ymax] (world, m) into the page's
+    pane, centred, now and whenever the window is resized."""
+    import json
+
+    return _FIT.format(box=json.dumps({"xmin": xmin, "xmax": xmax, "ymin": ymin, "ymax": ymax}))
+
+
 def time_readout_html(playback: TimeMap, motion_speed: float, fast_forward: bool) -> str:
     """The overlay (a div and its script) that shows the simulated time while the page plays."""
     import json
@@ -383,20 +283,21 @@ def write_animation(log, scenario: Scenario, path: str | Path, *, meshcat: Meshc
     meshcat.Delete(ROOT)
     meshcat.DeleteRecording()
     ws, margin = scenario.workspace, view.view_margin_m
+    box = dict(xmin=ws.x_min - margin, xmax=ws.x_max + margin,
+               ymin=ws.y_min - margin, ymax=ws.y_max + margin)
     meshcat.Set2dRenderMode(
         X_WC=RigidTransform(RotationMatrix.MakeXRotation(-np.pi / 2), [0, 0, view.camera_height_m]),
-        xmin=ws.x_min - margin, xmax=ws.x_max + margin,
-        ymin=ws.y_min - margin, ymax=ws.y_max + margin)
+        **box)
     playback = time_map(log, view, speed)
     frames = resample(log, fps, playback)
-    _draw_static(meshcat, scenario, view, moving_object=frames.object_pose is not None)
-    _draw_robot(meshcat, robot, view)
+    draw_static(meshcat, scenario, view, moving_object=frames.object_pose is not None)
+    draw_robot(meshcat, robot, view)
     # The live scene shows the first frame, for a viewer that pauses before playing.
-    _pose_robot(meshcat, frames.configuration[0], robot, view, None)
+    pose_robot(meshcat, frames.configuration[0], robot, view)
     if frames.object_pose is not None:
-        meshcat.SetTransform(OBJECT_PATH, _planar_transform(*frames.object_pose[0], 0.0), None)
+        pose_object(meshcat, frames.object_pose[0])
     for j in (0, 1):
-        _show_stiffness(meshcat, j + 1, bool(frames.stiffness[0, j] > 0.5), view.links_per_segment, None)
+        show_stiffness(meshcat, j + 1, bool(frames.stiffness[0, j] > 0.5), view.links_per_segment, None)
     _record(meshcat, frames, robot, view, fps)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -405,5 +306,5 @@ def write_animation(log, scenario: Scenario, path: str | Path, *, meshcat: Meshc
     html = meshcat.StaticHtml()
     # The overlay goes last in the body, after the script that creates ``viewer``.
     cut = html.rindex("</body>")
-    path.write_text(html[:cut] + readout + html[cut:])
+    path.write_text(html[:cut] + readout + fit_view_html(**box) + html[cut:])
     return path

@@ -59,6 +59,9 @@ grasp task: once the task is complete)."""
 TASK_SUPERVISOR = "task_supervisor"
 """Name of the TaskSupervisor subsystem of a grasp-task diagram."""
 
+LIVE_VIEW = "live_view"
+"""Name of the MeshcatLiveView subsystem of a diagram built with a Meshcat (``--meshcat``)."""
+
 
 def _schedule_sources(builder: DiagramBuilder, scenario: Scenario):
     """ZOH trajectory sources replaying the scenario's velocity and stiffness schedule."""
@@ -175,8 +178,28 @@ def _add_task(builder: DiagramBuilder, scenario: Scenario, params, plan, station
                   waypoint_index=vmmp_source.GetOutputPort("waypoint_index"))
 
 
+def _add_live_view(builder: DiagramBuilder, meshcat, scenario: Scenario, plan, logged: dict) -> None:
+    """A MeshcatLiveView fed by the logged ports: the physical stiffness when simulated, the
+    FSM's belief on the robot (which measures no phase)."""
+    from twosr_drake.systems.meshcat_live_view import MeshcatLiveView
+
+    transport_xy = None
+    if scenario.transport is not None:
+        from twosr_drake.task import reference_path
+
+        transport_xy = reference_path(scenario).points[:, :2]
+    moving = "object_pose" in logged
+    view = builder.AddNamedSystem(LIVE_VIEW, MeshcatLiveView(
+        meshcat, scenario, waypoints=None if plan is None else plan.waypoints,
+        transport_xy=transport_xy, moving_object=moving))
+    builder.Connect(logged["configuration"], view.GetInputPort("configuration"))
+    builder.Connect(logged.get("stiffness", logged["believed_stiffness"]), view.GetInputPort("stiffness"))
+    if moving:
+        builder.Connect(logged["object_pose"], view.GetInputPort("object_pose"))
+
+
 def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loop",
-                            plan=None, station: Diagram | None = None) -> Diagram:
+                            plan=None, station: Diagram | None = None, meshcat=None) -> Diagram:
     """Build the simulation diagram of a scenario, named ``twosr_<scenario name>``.
 
     Its subsystems are named (``station``, ``stiffness_fsm``, ``mm_controller``, ``mpc``,
@@ -198,6 +221,8 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
         station: the robot station to control; default the simulated
             ``MakeRobotStation(scenario)``. Pass ``MakeRobotStation(scenario, hardware=True,
             ...)`` to run the same controllers on the real robot (real-time rate 1).
+        meshcat: a pydrake Meshcat to show the run in live (the ``live_view`` subsystem,
+            systems/meshcat_live_view.py); None: no live view.
     """
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; choose one of {CONTROLLERS}")
@@ -268,6 +293,8 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
             builder.Connect(mm.GetOutputPort("target_reached"), vmmp_source.GetInputPort("target_reached"))
             logged.update(waypoint_index=vmmp_source.GetOutputPort("waypoint_index"))
             builder.ExportOutput(vmmp_source.GetOutputPort("plan_complete"), GOAL_REACHED_PORT)
+    if meshcat is not None:
+        _add_live_view(builder, meshcat, scenario, plan, logged)
     for name, port in logged.items():
         LogVectorOutput(port, builder, LOG_PERIOD_S).set_name(LOGGER_PREFIX + name)
     diagram = builder.Build()
@@ -445,8 +472,13 @@ def simulate(scenario: Scenario, duration_s: float | None = None, *, controller:
 
 
 def run_simulation(diagram: Diagram, scenario: Scenario, duration_s: float | None = None,
-                   *, progress: Callable[[float, float], None] | None = None) -> SimulationLog:
-    """Simulate a diagram built by make_simulation_diagram for ``scenario``; see ``simulate``."""
+                   *, progress: Callable[[float, float], None] | None = None,
+                   realtime_rate: float | None = None) -> SimulationLog:
+    """Simulate a diagram built by make_simulation_diagram for ``scenario``; see ``simulate``.
+
+    ``realtime_rate`` paces a simulation at that many simulated seconds per wall second (a
+    live view, ``--realtime``); None or 0 runs as fast as it can. A hardware station always
+    runs at 1."""
     closed_loop = diagram.HasOutputPort(GOAL_REACHED_PORT)
     controller = "closed_loop" if closed_loop else "schedule"
     if duration_s is None:
@@ -461,6 +493,8 @@ def run_simulation(diagram: Diagram, scenario: Scenario, duration_s: float | Non
     context.SetAccuracy(scenario.simulator_config.accuracy)
     station = diagram.GetSubsystemByName("station")
     hardware = station.HasSubsystemNamed("hardware_interface")
+    if realtime_rate is not None:
+        simulator.set_target_realtime_rate(realtime_rate)
     if hardware:
         # The real robot runs in real time whatever the scenario's simulator settings say.
         simulator.set_target_realtime_rate(1.0)

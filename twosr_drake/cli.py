@@ -80,6 +80,38 @@ def _check_work(scenario, end_s: float, field: str, source: str) -> None:
         raise e.with_source(source) from None
 
 
+def _live_meshcat(args):
+    """The Meshcat of ``--meshcat`` (serving on 127.0.0.1 only, its URL printed), else None."""
+    if not args.meshcat:
+        return None
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    params = MeshcatParams()
+    params.host = "127.0.0.1"
+    meshcat = Meshcat(params)
+    log_line(f"live view: open {meshcat.web_url()} in a browser")
+    return meshcat
+
+
+def _hold_live_view(meshcat) -> None:
+    """Keep the live view's server up after the run until Enter, when someone is at the
+    terminal to press it (a script's run ends at once)."""
+    if meshcat is not None and sys.stdin.isatty():
+        input(f"live view at {meshcat.web_url()}: press Enter to close it ")
+
+
+def _realtime_rate(args) -> float | None:
+    """The pace of ``--realtime``; with ``--meshcat`` real time (1) unless it says otherwise."""
+    import math
+
+    if args.realtime is None:
+        return 1.0 if args.meshcat else None
+    if not (math.isfinite(args.realtime) and args.realtime >= 0):
+        raise ConfigError("--realtime", f"must be a finite number >= 0 (0: as fast as it runs), "
+                          f"got {args.realtime}")
+    return args.realtime
+
+
 def _simulate(args) -> int:
     from twosr_drake.diagrams.report import TERMINATIONS, write_report
     from twosr_drake.diagrams.simulation import (default_duration_s, make_simulation_diagram,
@@ -90,6 +122,7 @@ def _simulate(args) -> int:
     scenario = _load(args)
     if args.animate_speed is not None and not args.animate_speed > 0:
         raise ConfigError("--animate-speed", f"must be > 0, got {args.animate_speed}")
+    realtime = _realtime_rate(args)
     if args.controller == "schedule" and not scenario.schedule:
         raise ConfigError("--controller", "schedule replays the scenario's schedule, and "
                           f"{scenario.name} has none", args.scenario)
@@ -111,8 +144,10 @@ def _simulate(args) -> int:
     if end_s > PROGRESS_BAR_ABOVE_S and sys.stderr.isatty():
         bar = SimulationProgress(end_s, scenario.name)
 
-    diagram = make_simulation_diagram(scenario, controller=args.controller, plan=plan)
-    log = run_simulation(diagram, scenario, end_s, progress=bar)
+    meshcat = _live_meshcat(args)
+    diagram = make_simulation_diagram(scenario, controller=args.controller, plan=plan,
+                                      meshcat=meshcat)
+    log = run_simulation(diagram, scenario, end_s, progress=bar, realtime_rate=realtime)
     if bar is not None:
         bar.finish(log.time[-1], TERMINATIONS.get(log.termination, log.termination))
     # scenario.yaml and the plan figures are written already, run.yaml is written last: the
@@ -128,6 +163,7 @@ def _simulate(args) -> int:
              f"({log.wall_time_s:.2f} s wall); report in {args.out}")
     for f in files:
         log_line(f"  {f}")
+    _hold_live_view(meshcat)
     if args.controller == "closed_loop" and log.termination not in ("goal_reached", "task_complete"):
         logger.warning(f"simulation: the goal was not reached within the budget of {end_s:.1f} s")
         return GOAL_NOT_REACHED_EXIT
@@ -278,7 +314,8 @@ def _run_hardware(args) -> int:
         if needs_plan(scenario):
             plan = plan_scenario(scenario, params=scenario.params)  # a grasp task: to its approach
         station = MakeRobotStation(scenario, hardware=True, link=link, marker_source=source)
-        diagram = make_simulation_diagram(scenario, station=station, plan=plan)
+        meshcat = _live_meshcat(args)
+        diagram = make_simulation_diagram(scenario, station=station, plan=plan, meshcat=meshcat)
         # A stop frame first (it also tells a checked LU which framing to report in), the
         # robot's first temperatures, then the arm frame right before the first command: the
         # firmware watchdog counts from the arm frame.
@@ -319,6 +356,7 @@ def _run_hardware(args) -> int:
                  + (f" ({fault})" if fault else "") + f"; report in {args.out}")
         for f in files:
             log_line(f"  {f}")
+        _hold_live_view(meshcat)
         if log.termination != "goal_reached":
             logger.warning(f"twosr run: the goal was not reached ({log.termination})")
             return GOAL_NOT_REACHED_EXIT
@@ -344,6 +382,8 @@ def _add_run_command(commands) -> None:
                           "carries the firmware watchdog: with 'legacy' a dead host leaves the "
                           "robot driving its last command (docs/firmware_watchdog.md)")
     run.add_argument("--arm", action="store_true", help="allow the robot to move")
+    run.add_argument("--meshcat", action="store_true",
+                     help="show the run live in Drake's Meshcat (the URL is printed; 127.0.0.1 only)")
     run.add_argument("--duration", type=float, default=None,
                      help="wall-clock budget in s (default: the scenario's duration_s)")
     run.set_defaults(run=_run_hardware)
@@ -380,6 +420,14 @@ def build_parser() -> argparse.ArgumentParser:
                      help="play the animation at SPEED simulated seconds per second throughout "
                           "(default: motion in real time, thermal waits fast-forwarded; "
                           "animation.motion_speed and animation.wait_speed)")
+    sim.add_argument("--meshcat", action="store_true",
+                     help="show the run live in Drake's Meshcat while it simulates: robot (bridge "
+                          "coloured by physical stiffness, wheels), obstacles, goal, planned path, "
+                          "object (the URL is printed; 127.0.0.1 only); paced to real time unless "
+                          "--realtime says otherwise")
+    sim.add_argument("--realtime", type=float, default=None, metavar="RATE",
+                     help="pace the simulation at RATE simulated seconds per wall second (default: "
+                          "1 with --meshcat, else as fast as it runs; 0: as fast as it runs)")
     sim.set_defaults(run=_simulate)
 
     thermal = commands.add_parser(

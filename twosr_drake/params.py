@@ -910,13 +910,14 @@ class AnimationParams:
 
     Args:
         frames_per_second: the log is resampled to this rate (Hz); the robot drives a few cm/s,
-            so 10 Hz is smooth and keeps a 3-minute run a few MB.
+            so 10 Hz is smooth and keeps a 3-minute run a few MB. The live view
+            (``--meshcat``) updates the scene at this rate too.
         links_per_segment: rigid links drawn along each bridge segment. A Meshcat recording
             can only move objects, never reshape them, so a bent segment is a chain of links.
         body_height_m: height of the LU and link boxes.
         obstacle_height_m: extrusion height of the obstacles and the manipulandum.
-        line_lift_m: height of the outlines (workspace, goal); above every box, which would
-            hide a line drawn lower.
+        line_lift_m: height of the outlines (workspace, goal, planned path); above every box
+            and wheel, which would hide a line drawn lower.
         camera_height_m: height of the top-down orthographic camera; above everything drawn.
         view_margin_m: free floor shown around the workspace.
         still_tolerance: largest change of any entry of q (m, rad, 1/m) that still counts as
@@ -929,9 +930,9 @@ class AnimationParams:
             shows a minute's wait in 3 s.
         wait_min_s: shorter waits are played at motion_speed (a readout that jumps for a
             fraction of a second is harder to follow than the wait).
-        lu_rgba, rigid_rgba, soft_rgba, obstacle_rgba, manipulandum_rgba, goal_rgba,
-            workspace_rgba: colors [r, g, b, a] in [0, 1]; the links are rigid_rgba while
-            their segment is physically rigid, soft_rgba while it is flexible.
+        lu_rgba, wheel_rgba, rigid_rgba, soft_rgba, obstacle_rgba, manipulandum_rgba,
+            goal_rgba, workspace_rgba, plan_rgba: colors [r, g, b, a] in [0, 1]; the links are
+            rigid_rgba while their segment is physically rigid, soft_rgba while it is flexible.
     """
 
     frames_per_second: float = 10.0
@@ -946,12 +947,14 @@ class AnimationParams:
     wait_speed: float = 20.0
     wait_min_s: float = 2.0
     lu_rgba: List[float] = dc.field(default_factory=lambda: [0.20, 0.35, 0.80, 1.0])
+    wheel_rgba: List[float] = dc.field(default_factory=lambda: [0.10, 0.10, 0.10, 1.0])
     rigid_rgba: List[float] = dc.field(default_factory=lambda: [0.25, 0.25, 0.25, 1.0])
     soft_rgba: List[float] = dc.field(default_factory=lambda: [0.95, 0.45, 0.10, 1.0])
     obstacle_rgba: List[float] = dc.field(default_factory=lambda: [0.55, 0.55, 0.55, 1.0])
     manipulandum_rgba: List[float] = dc.field(default_factory=lambda: [0.90, 0.70, 0.20, 1.0])
     goal_rgba: List[float] = dc.field(default_factory=lambda: [0.85, 0.10, 0.10, 1.0])
     workspace_rgba: List[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0, 1.0])
+    plan_rgba: List[float] = dc.field(default_factory=lambda: [0.10, 0.60, 0.20, 1.0])
 
     BOUNDS: ClassVar[Bounds] = {
         # Browsers draw at most ~60-120 Hz; the recording's size grows with the rate.
@@ -968,8 +971,8 @@ class AnimationParams:
         "wait_speed": positive(1000.0),
         "wait_min_s": DURATION,
         **{name: vectors(FRACTION, 4) for name in (
-            "lu_rgba", "rigid_rgba", "soft_rgba", "obstacle_rgba", "manipulandum_rgba",
-            "goal_rgba", "workspace_rgba")},
+            "lu_rgba", "wheel_rgba", "rigid_rgba", "soft_rgba", "obstacle_rgba",
+            "manipulandum_rgba", "goal_rgba", "workspace_rgba", "plan_rgba")},
     }
 
     def validate(self, where: str = "animation") -> None:
@@ -1280,6 +1283,10 @@ class Params:
         self.grasp.validate("grasp")
         self.transport.validate("transport")
         self.tracking.validate("tracking")
+        if not self.animation.line_lift_m > self.robot.wheel_diameter_m:
+            # The wheels stand on the floor, 2 r_w tall: an outline below would be hidden.
+            raise ConfigError("animation.line_lift_m",
+                              "must be above the wheels (robot.wheel_radius_m x 2)")
         if not self.planning.source_settle_s > 2 * self.control.control_period_s:
             raise ConfigError("planning.source_settle_s",
                               "must exceed two control periods (control.control_period_s)")

@@ -200,3 +200,28 @@ def test_a_logged_object_pose_moves_the_object_in_the_animation(tmp_path):
         x, y, yaw = _recorded_pose(blob, OBJECT_PATH, k)
         assert (x, y) == pytest.approx((-0.3 + 0.05 * k / fps, 0.3), abs=1e-12)
         assert yaw == pytest.approx(0.2 + 0.4 * k / fps, abs=1e-9)
+
+
+def test_the_page_fits_the_workspace_into_its_window_and_draws_the_wheels(tmp_path):
+    import json
+
+    import msgpack
+
+    from twosr_drake.meshcat_scene import wheel_paths
+
+    scenario = _scenario(links=2)
+    html = write_animation(_synthetic_log(), scenario, tmp_path / "animation.html",
+                           meshcat=Meshcat()).read_text()
+    ws, margin = scenario.workspace, scenario.params.animation.view_margin_m
+    box = json.loads(re.search(r"const box = (\{[^}]*\});", html).group(1))
+    assert box == pytest.approx({"xmin": ws.x_min - margin, "xmax": ws.x_max + margin,
+                                 "ymin": ws.y_min - margin, "ymax": ws.y_max + margin})
+    # The fit runs after the page's viewer exists, and again on every resize of the pane.
+    assert html.index("var viewer") < html.index("const box =")
+    assert "viewer.set_3d_pane_size = function" in html
+    drawn = set()
+    for data in re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", html):
+        message = msgpack.unpackb(base64.b64decode(data))
+        if message.get("type") == "set_object":
+            drawn.add(message["path"])
+    assert set(wheel_paths()) <= drawn
