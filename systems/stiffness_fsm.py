@@ -24,8 +24,9 @@ FSM_PARAMETER_FIELDS = tuple(f.name for f in dc.fields(StiffnessFSMParams)
 threshold, duty, timeout and monitor bound; the update period stays structural (it is the
 period of the FSM's event and the monitor's time step)."""
 
-_MONITOR_FIELDS = ("enthalpy_J", "sensor_degC", "full_heating_s", "off_min_degC", "unheated_s",
-                   "last_degC")
+MONITOR_FIELDS = tuple(f.name for f in dc.fields(MonitorState))
+"""The MonitorState fields in the FSM's monitor discrete state, all of them: a field left out
+would restart every period (its check would never see more than one period)."""
 
 
 class StiffnessFSM(LeafSystem):
@@ -46,8 +47,8 @@ class StiffnessFSM(LeafSystem):
             the thermal monitor's verdicts, twosr_drake.thermal_monitor).
 
     Discrete state: state codes, fault reasons, entry times and heater duties, all per
-    segment, and the thermal monitor's memory (observer enthalpy and predicted reading,
-    full-duty heating time, lowest reading since the heater went off). Every output depends
+    segment, and the thermal monitor's memory (every ``MonitorState`` field, per segment:
+    ``MONITOR_FIELDS``). Every output depends
     on state only, so the FSM closes a loop with the thermal bridge without an algebraic loop.
 
     Numeric parameter ``fsm_parameters``: the numbers of ``FSM_PARAMETER_FIELDS`` (default
@@ -77,7 +78,7 @@ class StiffnessFSM(LeafSystem):
         self._entered_index = self.DeclareDiscreteState(2)
         self._duty_index = self.DeclareDiscreteState(2)
         self._monitor_index = self.DeclareDiscreteState(BasicVector(
-            [getattr(MonitorState(), name) for name in _MONITOR_FIELDS for _ in (0, 1)]))
+            [getattr(MonitorState(), name) for name in MONITOR_FIELDS for _ in (0, 1)]))
         self.DeclarePeriodicDiscreteUpdateEvent(self._params.control_period_s, 0.0,
                                                 weak_callback(self._update))
         self.DeclareStateOutputPort("heater_duty", self._duty_index)
@@ -131,8 +132,14 @@ class StiffnessFSM(LeafSystem):
     def monitor_states(self, context) -> List[MonitorState]:
         """The thermal monitor's memory of each segment in a context of this system."""
         values = context.get_discrete_state(self._monitor_index).get_value()
-        return [MonitorState(*(float(values[2 * k + i]) for k in range(len(_MONITOR_FIELDS))))
+        return [MonitorState(**{name: float(values[2 * k + i]) for k, name in enumerate(MONITOR_FIELDS)})
                 for i in (0, 1)]
+
+    def set_monitor_states(self, context, monitors: Sequence[MonitorState]) -> None:
+        """Put the thermal monitor's memory of each segment into a context (a test's set-up,
+        or resuming a run)."""
+        context.SetDiscreteState(self._monitor_index, [getattr(monitors[i], name)
+                                                       for name in MONITOR_FIELDS for i in (0, 1)])
 
     def _update(self, context, discrete_state):
         params = self.fsm_params(context)
@@ -155,7 +162,7 @@ class StiffnessFSM(LeafSystem):
         discrete_state.get_mutable_vector(self._entered_index).SetFromVector([s.entered_s for s in new])
         discrete_state.get_mutable_vector(self._duty_index).SetFromVector(duty)
         discrete_state.get_mutable_vector(self._monitor_index).SetFromVector(
-            [getattr(monitors[i], name) for name in _MONITOR_FIELDS for i in (0, 1)])
+            [getattr(monitors[i], name) for name in MONITOR_FIELDS for i in (0, 1)])
         return EventStatus.Succeeded()
 
     def _calc_belief(self, context, output):

@@ -604,9 +604,17 @@ class StiffnessFSMParams:
         still_window_s: the shortest still stretch the still-reading check judges (the
             allowance for the alloy moving under a still reading shrinks as the stretch
             grows; a sensor frozen with the heater off is caught after this long).
-        hold_duty_factor: a still reading away from the melting point is plausible while the
-            mean duty is within this factor of the model's holding duty there (the
-            calibration error: 15 % on the supply voltage and the losses is a factor 1.6).
+        model_error_fraction: how far a real robot's thermal parameters may lie from the
+            model's (each segment's heat capacity, latent heat, losses and sensor lag, and
+            the supply voltage), as a fraction either way: the thermal monitor's passive and
+            active checks allow for every such robot (twosr_drake.thermal_monitor). 0.15: the
+            spread issue 17 asks the monitor to cover without per-robot calibration.
+        ambient_error_K: how far the air around a real robot may lie from the model's
+            ambient_degC, either way (the lab at 15-30 degC, issue 17, around the model's
+            20 degC): a still reading this close to ambient needs no heat to hold.
+        sensor_resolution_K: the smallest step of the thermistor reading the FSM sees (the
+            legacy telemetry carries 0.01 K); the monitor's response and jump bounds allow
+            one such step.
         plateau_margin_K: within this of the melting point a still reading is the melting
             plateau, where the latent heat takes up any imbalance.
     """
@@ -632,8 +640,10 @@ class StiffnessFSMParams:
     flexible_max_unheated_s: float = 30.0
     still_band_K: float = 0.03
     still_window_s: float = 3.0
-    hold_duty_factor: float = 2.0
     plateau_margin_K: float = 0.5
+    model_error_fraction: float = 0.15
+    ambient_error_K: float = 10.0
+    sensor_resolution_K: float = 0.01
 
     BOUNDS: ClassVar[Bounds] = {
         "control_period_s": PERIOD,
@@ -658,8 +668,11 @@ class StiffnessFSMParams:
         "flexible_max_unheated_s": DURATION,
         "still_band_K": TEMPERATURE_DIFFERENCE,
         "still_window_s": DURATION,
-        "hold_duty_factor": Bound(1.0, 100.0),
         "plateau_margin_K": TEMPERATURE_DIFFERENCE,
+        # Below 1: a factor 1 - fraction must leave every parameter positive.
+        "model_error_fraction": Bound(0.0, 0.5),
+        "ambient_error_K": non_negative(TEMPERATURE_RANGE_DEGC[1] - TEMPERATURE_RANGE_DEGC[0]),
+        "sensor_resolution_K": TEMPERATURE_DIFFERENCE,
     }
 
     def validate(self, where: str = "fsm") -> None:

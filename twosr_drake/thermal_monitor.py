@@ -59,6 +59,8 @@ from __future__ import annotations
 import dataclasses as dc
 import math
 
+from scipy.optimize import brentq
+
 from twosr_drake import stiffness, thermal
 from twosr_drake.params import SegmentThermalParams, StiffnessFSMParams, ThermalParams
 from twosr_drake.stiffness import FaultReason, FsmState, SegmentFsm
@@ -80,6 +82,10 @@ class MonitorState:
             stretch (the readings since the last one that left the band).
         still_s: how long the stretch has lasted.
         still_duty_s: the applied duty integrated over the stretch.
+        unchanged_s: how long the reading has equalled last_degC (a held telemetry sample).
+        probe_s: how long the running probe has lasted (NaN while none runs).
+        probe_start_degC: the reading when the probe started.
+        probe_limit_s: how long the probe may take to show its response.
     """
 
     enthalpy_J: float = math.nan
@@ -92,16 +98,26 @@ class MonitorState:
     still_max_degC: float = math.nan
     still_s: float = 0.0
     still_duty_s: float = 0.0
+    unchanged_s: float = 0.0
+    probe_s: float = math.nan
+    probe_start_degC: float = math.nan
+    probe_limit_s: float = 0.0
 
     @property
     def started(self) -> bool:
         return not math.isnan(self.enthalpy_J)
 
+    @property
+    def probing(self) -> bool:
+        return not math.isnan(self.probe_s)
+
 
 def start(seg: SegmentThermalParams, th: ThermalParams, reading_degC: float) -> MonitorState:
     """The monitor at rest at a reading (alloy and sensor in equilibrium)."""
-    return MonitorState(thermal.enthalpy_J(seg, th, reading_degC), reading_degC, 0.0, reading_degC,
-                        0.0, reading_degC, reading_degC, reading_degC, 0.0, 0.0)
+    return MonitorState(enthalpy_J=thermal.enthalpy_J(seg, th, reading_degC),
+                        sensor_degC=reading_degC, off_min_degC=reading_degC,
+                        last_degC=reading_degC, still_min_degC=reading_degC,
+                        still_max_degC=reading_degC)
 
 
 def predict(seg: SegmentThermalParams, th: ThermalParams, enthalpy_J: float, sensor_degC: float,
@@ -113,6 +129,109 @@ def predict(seg: SegmentThermalParams, th: ThermalParams, enthalpy_J: float, sen
         de, ds = thermal.time_derivatives(seg, th, enthalpy_J, sensor_degC, duty)
         enthalpy_J, sensor_degC = enthalpy_J + h * de, sensor_degC + h * ds
     return enthalpy_J, sensor_degC
+
+
+@dc.dataclass(frozen=True)
+class RobotBounds:
+    """The range of the robots the monitor must accept: the model with every thermal parameter
+    off by up to ``model_error_fraction`` either way and the air off by ``ambient_error_K``.
+
+    Fields:
+        power_low_W, power_high_W: heater power at full duty (V^2 / R: the supply's error
+            enters squared).
+        capacity_low_J_per_K, capacity_high_J_per_K: heat capacity C of the heated node.
+        conductance_low_W_per_K, conductance_high_W_per_K: losses G to the air.
+        sensor_lag_high_s: the slowest thermistor lag tau_s.
+        ambient_low_degC, ambient_high_degC: the air.
+    """
+
+    power_low_W: float
+    power_high_W: float
+    capacity_low_J_per_K: float
+    capacity_high_J_per_K: float
+    conductance_low_W_per_K: float
+    conductance_high_W_per_K: float
+    sensor_lag_high_s: float
+    ambient_low_degC: float
+    ambient_high_degC: float
+
+    @classmethod
+    def of(cls, seg: SegmentThermalParams, th: ThermalParams, p: StiffnessFSMParams) -> "RobotBounds":
+        low, high = 1.0 - p.model_error_fraction, 1.0 + p.model_error_fraction
+        return cls(th.heater_power_W * low ** 2, th.heater_power_W * high ** 2,
+                   seg.heat_capacity_J_per_K * low, seg.heat_capacity_J_per_K * high,
+                   seg.loss_conductance_W_per_K * low, seg.loss_conductance_W_per_K * high,
+                   seg.sensor_time_constant_s * high,
+                   th.ambient_degC - p.ambient_error_K, th.ambient_degC + p.ambient_error_K)
+
+    def holding_duty_range(self, alloy_low_degC: float, alloy_high_degC: float) -> tuple[float, float]:
+        """Lowest and highest duty that holds an alloy somewhere in [low, high] still on
+        any of these robots (negative: it needs cooling, i.e. it warms unheated)."""
+        def duty(excess_K: float, *, largest: bool) -> float:
+            # G excess / P over the corners: the extreme is at the largest |G / P| on the
+            # side of the excess's sign.
+            big = excess_K >= 0.0 if largest else excess_K < 0.0
+            g = self.conductance_high_W_per_K if big else self.conductance_low_W_per_K
+            return g * excess_K / (self.power_low_W if big else self.power_high_W)
+
+        return (duty(alloy_low_degC - self.ambient_high_degC, largest=False),
+                duty(alloy_high_degC - self.ambient_low_degC, largest=True))
+
+    def max_sensor_rate_K_per_s(self, max_temperature_degC: float) -> float:
+        """The fastest a thermistor reading can move: it lags the alloy
+        (dT_s/dt = (T_a - T_s)/tau_s), so it never moves faster than the alloy ever did,
+        and the alloy moves at most at full power into the smallest capacity, or cooling
+        from the FSM's maximum temperature into the coldest air."""
+        heat_W = max(self.power_high_W, self.conductance_high_W_per_K
+                     * (max_temperature_degC - self.ambient_low_degC))
+        return heat_W / self.capacity_low_J_per_K
+
+
+def still_alloy_rate_K_per_s(bounds: RobotBounds, p: StiffnessFSMParams, still_s: float) -> float:
+    """How fast the alloy may move under a reading that stood within ``still_band_K`` for
+    still_s: by the band over the stretch, or, at a turning point of the lagging reading
+    (T_s'' = T_a' / tau_s), by T_a' = 8 tau_s band / still_s^2."""
+    return max(p.still_band_K / still_s,
+               8.0 * bounds.sensor_lag_high_s * p.still_band_K / still_s ** 2)
+
+
+def probe_duration_s(bounds: RobotBounds, p: StiffnessFSMParams, duty_step: float,
+                     alloy_rate_K_per_s: float) -> float:
+    """How long a probe (the heater off, from the still stretch's mean duty duty_step) takes
+    until the reading of every accepted robot has moved out of the band
+    ``still_band_K`` around its value at the start, by one resolution step (math.inf if
+    switching off cannot beat the alloy's allowed drift).
+
+    The slowest robot has the weakest heater and the largest capacity: its alloy cools at
+    a = P_low duty_step / C_high - (the drift the still stretch allowed), and its slowest
+    thermistor follows as T_s(t) - T_s(0) = g u(t) - a (t - tau_s u(t)), u = 1 - exp(-t/tau_s),
+    where g >= 0 is the alloy's lead over the reading at the start (a reading at a
+    turning point, about to rise). That curve peaks at a tau_s (x - ln(1 + x)), x = g /
+    (a tau_s): a lead that would lift the reading out of the band upwards is a response
+    too, so the worst lead is the one peaking exactly at the band, and the probe lasts
+    until that reading has fallen a band and a resolution step below its start. The added
+    losses over the probe (G times a fraction of a kelvin) are left out: they only help.
+    """
+    rate = bounds.power_low_W * duty_step / bounds.capacity_high_J_per_K - alloy_rate_K_per_s
+    if rate <= 0.0:
+        return math.inf
+    lag, band = bounds.sensor_lag_high_s, p.still_band_K
+    scale = rate * lag
+    x = brentq(lambda y: y - math.log1p(y) - band / scale, 0.0, band / scale + 2.0 * math.sqrt(band / scale),
+               xtol=PROBE_TIME_TOLERANCE_S)
+    lead = x * scale
+
+    def reading_change(t: float) -> float:
+        u = -math.expm1(-t / lag)
+        return lead * u - rate * (t - lag * u)
+
+    needed = band + p.sensor_resolution_K
+    return brentq(lambda t: reading_change(t) + needed, 0.0, (lead + needed) / rate + lag,
+                  xtol=PROBE_TIME_TOLERANCE_S)
+
+
+PROBE_TIME_TOLERANCE_S = 1e-6
+"""Root-finding tolerance of a probe's duration: far below the FSM period."""
 
 
 def monitor_step(m: MonitorState, *, state_heating_limit_s: float, state_unheated_limit_s: float,
@@ -129,7 +248,7 @@ def monitor_step(m: MonitorState, *, state_heating_limit_s: float, state_unheate
             unheated alloy cannot keep up for long).
         held_liquid: the FSM holds the segment melted (FLEXIBLE): its thermostat keeps the
             alloy above the melting point with power to spare, so a still reading there is no
-            melting plateau.
+            melting plateau, and a short probe (a duty step) must move the reading.
         duty_applied: the heater duty held over the period that just ended.
         reading_degC: the sensor now (a valid, finite reading: invalid ones are the FSM's
             own SENSOR_* faults and skip the monitor).
@@ -139,10 +258,12 @@ def monitor_step(m: MonitorState, *, state_heating_limit_s: float, state_unheate
 
     Returns:
         (new memory, verdict, reason): verdict "" while plausible, else the FaultReason name
-        "SENSOR_IMPLAUSIBLE", "HEATER_STUCK" or "HEATING_TOO_LONG"; reason says why.
+        "SENSOR_IMPLAUSIBLE", "HEATER_STUCK" or "HEATING_TOO_LONG"; reason says why. While
+        ``new.probing`` the FSM holds the heater off instead of its thermostat (a probe).
     """
     if not m.started:
         return start(seg, th, reading_degC), "", ""
+    bounds = RobotBounds.of(seg, th, p)
     enthalpy, sensor = predict(seg, th, m.enthalpy_J, m.sensor_degC, duty_applied, dt_s,
                                p.observer_substep_s)
     residual = reading_degC - sensor
@@ -166,8 +287,17 @@ def monitor_step(m: MonitorState, *, state_heating_limit_s: float, state_unheate
     else:
         low = high = reading_degC
         still_s = still_duty_s = 0.0
+    unchanged = m.unchanged_s + dt_s if reading_degC == m.last_degC else 0.0
+    probe = dict(probe_s=math.nan, probe_start_degC=math.nan, probe_limit_s=0.0)
+    probe_failed = False
+    if m.probing and held_liquid:
+        moved = abs(reading_degC - m.probe_start_degC) > p.still_band_K
+        if not moved:
+            probe = dict(probe_s=m.probe_s + dt_s, probe_start_degC=m.probe_start_degC,
+                         probe_limit_s=m.probe_limit_s)
+            probe_failed = probe["probe_s"] >= m.probe_limit_s
     new = MonitorState(enthalpy, sensor, full, off_min, unheated, reading_degC, low, high,
-                       still_s, still_duty_s)
+                       still_s, still_duty_s, unchanged, **probe)
     if abs(residual) > p.observer_residual_bound_K:
         predicted = reading_degC - residual
         # A stuck heater keeps raising the thermistor, gradually through its lag; a reading
@@ -181,15 +311,31 @@ def monitor_step(m: MonitorState, *, state_heating_limit_s: float, state_unheate
         return new, "SENSOR_IMPLAUSIBLE", (
             f"reading {reading_degC:.1f} degC, the thermal model predicts {predicted:.1f} degC "
             f"from the heat applied (bound {p.observer_residual_bound_K} K)")
+    # A held sample (telemetry late) lets the next one carry the motion of several periods.
+    max_step_K = (bounds.max_sensor_rate_K_per_s(p.max_temperature_degC) * (m.unchanged_s + dt_s)
+                  + p.sensor_resolution_K)
+    if abs(reading_degC - m.last_degC) > max_step_K:
+        return new, "SENSOR_IMPLAUSIBLE", (
+            f"reading jumped from {m.last_degC:.2f} to {reading_degC:.2f} degC in "
+            f"{m.unchanged_s + dt_s:.2f} s; a thermistor lagging the alloy moves at most "
+            f"{max_step_K:.2f} K in that time")
     if full > state_heating_limit_s:
         return new, "HEATING_TOO_LONG", (
             f"heated at full duty for {full:.1f} s, the limit in this state is "
             f"{state_heating_limit_s:.1f} s")
-    if still_s >= p.still_window_s:
-        reason = still_reading_implausible(seg, th, p, 0.5 * (low + high), still_duty_s / still_s,
-                                           still_s, plateau_possible=not held_liquid)
+    if probe_failed:
+        return new, "SENSOR_IMPLAUSIBLE", (
+            f"reading stayed at {reading_degC:.2f} degC through a {new.probe_s:.1f} s probe with the "
+            f"heater off; every robot within the model's error moves its thermistor by more than "
+            f"{p.still_band_K} K in {m.probe_limit_s:.1f} s: the sensor is frozen")
+    if still_s >= p.still_window_s and not new.probing:
+        mean_duty = still_duty_s / still_s
+        reason = still_reading_implausible(seg, th, p, low, high, mean_duty, still_s,
+                                           plateau_possible=not held_liquid)
         if reason:
             return new, "SENSOR_IMPLAUSIBLE", reason
+        if held_liquid:
+            new = _start_probe(new, bounds, p, reading_degC, mean_duty, still_s)
     if unheated > state_unheated_limit_s:
         return new, "SENSOR_IMPLAUSIBLE", (
             f"reading {reading_degC:.1f} degC held above the thermostat setpoint with the heater "
@@ -197,31 +343,54 @@ def monitor_step(m: MonitorState, *, state_heating_limit_s: float, state_unheate
     return new, "", ""
 
 
+def _start_probe(m: MonitorState, bounds: RobotBounds, p: StiffnessFSMParams, reading_degC: float,
+                 mean_duty: float, still_s: float) -> MonitorState:
+    """Start a probe on a still reading of a segment held liquid (unchanged if none can
+    show a response yet).
+
+    A still reading with a plausible duty is an honest hold or a sensor frozen near it, and
+    the two differ only in what a change of heat does: the probe switches the heater off and
+    the reading must leave the still band around its start within ``probe_duration_s``.
+    Off, not up: a frozen sensor gets no extra heat towards the alloy limit, the alloy of an
+    honest hold cools by under a kelvin (onto the melting plateau at worst, far from rigid),
+    and the legacy firmware, which runs its own thermostat whenever it is told to heat,
+    obeys "off".
+    """
+    limit = probe_duration_s(bounds, p, mean_duty, still_alloy_rate_K_per_s(bounds, p, still_s))
+    # The drift a still stretch allows shrinks as it grows, and the probe with it: probing
+    # once the probe is no longer than the stretch it tests keeps an honest hold's dip
+    # short (a stretch of 3 s would need up to 9 s off; one of 5 s, 4-5 s).
+    if limit > still_s:
+        return m
+    return dc.replace(m, probe_s=0.0, probe_start_degC=reading_degC, probe_limit_s=limit)
+
+
 def still_reading_implausible(seg: SegmentThermalParams, th: ThermalParams, p: StiffnessFSMParams,
-                              reading_degC: float, mean_duty: float, still_s: float, *,
-                              plateau_possible: bool = True) -> str:
-    """Why a reading that stood still for still_s at a mean applied duty is impossible ("" if
-    it is not): see the module docstring.
+                              low_degC: float, high_degC: float, mean_duty: float, still_s: float,
+                              *, plateau_possible: bool = True) -> str:
+    """Why a reading that stood within [low, high] for still_s at a mean applied duty is
+    impossible ("" if it is not): see the module docstring.
 
     The alloy under a still reading holds its temperature only at the holding duty
-    d_hold = G (T - T_amb) / P, known within ``hold_duty_factor`` either way (the model's
-    calibration error). Widened by the duty that moves the alloy as far as a still reading
-    allows: by the band over the stretch, or, at a turning point of the lagging reading
-    (T_s'' = T_a' / tau_s), by T_a' = 8 tau_s band / still_s^2.
+    d_hold = G (T - T_amb) / P; over every robot ``RobotBounds`` accepts (G, P and the air
+    off the model, T anywhere in the band widened by a resolution step) that is an interval,
+    which contains zero near ambient. Widened by the duty that moves the alloy as far as a
+    still reading allows (``still_alloy_rate_K_per_s``) into the largest capacity with the
+    weakest heater.
     """
-    if plateau_possible and abs(reading_degC - th.melting_point_degC) <= p.plateau_margin_K:
+    middle = 0.5 * (low_degC + high_degC)
+    if plateau_possible and abs(middle - th.melting_point_degC) <= p.plateau_margin_K:
         return ""
-    power_W = th.heater_power_W
-    holding = seg.loss_conductance_W_per_K * (reading_degC - th.ambient_degC) / power_W
-    alloy_rate_K_per_s = max(p.still_band_K / still_s,
-                             8.0 * seg.sensor_time_constant_s * p.still_band_K / still_s ** 2)
-    slack = seg.heat_capacity_J_per_K * alloy_rate_K_per_s / power_W
-    low, high = sorted((holding / p.hold_duty_factor, holding * p.hold_duty_factor))
-    if low - slack <= mean_duty <= high + slack:
+    bounds = RobotBounds.of(seg, th, p)
+    lowest, highest = bounds.holding_duty_range(low_degC - p.sensor_resolution_K,
+                                                high_degC + p.sensor_resolution_K)
+    slack = (bounds.capacity_high_J_per_K * still_alloy_rate_K_per_s(bounds, p, still_s)
+             / bounds.power_low_W)
+    if lowest - slack <= mean_duty <= highest + slack:
         return ""
-    return (f"reading stood still at {reading_degC:.2f} degC for {still_s:.1f} s with mean duty "
-            f"{mean_duty:.2f}; the alloy holds there only with duty {low - slack:.2f}-"
-            f"{high + slack:.2f}: the sensor is frozen")
+    return (f"reading stood still at {middle:.2f} degC for {still_s:.1f} s with mean duty "
+            f"{mean_duty:.2f}; the alloy holds there only with duty {lowest - slack:.2f} to "
+            f"{highest + slack:.2f}: the sensor is frozen")
 
 
 def supervised_step(segment: SegmentFsm, monitor: MonitorState, request_value: float,
@@ -262,8 +431,12 @@ def supervised_step(segment: SegmentFsm, monitor: MonitorState, request_value: f
         if new.state != segment.state:
             # The heating limits are per state: MELTING's full duty does not count in FLEXIBLE.
             monitor = dc.replace(monitor, full_heating_s=0.0)
+    if monitor.probing and new.state != FsmState.FLEXIBLE:
+        # A probe belongs to the hold: a solidify request or a fault ends it at once.
+        monitor = dc.replace(monitor, probe_s=math.nan, probe_start_degC=math.nan, probe_limit_s=0.0)
     # The duty follows the state after the step: a fault turns the heater off at once.
-    return new, monitor, stiffness.heater_duty(new.state, reading_degC, p), verdict, reason
+    duty = 0.0 if monitor.probing else stiffness.heater_duty(new.state, reading_degC, p)
+    return new, monitor, duty, verdict, reason
 
 
 def _heating_limit_s(state: FsmState, p: StiffnessFSMParams) -> float:

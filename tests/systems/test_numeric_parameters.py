@@ -68,9 +68,11 @@ def test_thermal_bridge_context_with_other_physics_follows_the_energy_balance_of
 
 
 def test_fsm_context_thresholds_decide_its_belief():
-    fsm = StiffnessFSM(StiffnessFSMParams(observer_residual_bound_K=1e3))
+    # The readings teleport: the monitor's residual and jump bounds are opened wide.
+    blind = dict(observer_residual_bound_K=1e3, sensor_resolution_K=100.0)
+    fsm = StiffnessFSM(StiffnessFSMParams(**blind))
     low, high = fsm.CreateDefaultContext(), fsm.CreateDefaultContext()
-    fsm.set_fsm_params(high, StiffnessFSMParams(observer_residual_bound_K=1e3, melt_threshold_degC=64.0))
+    fsm.set_fsm_params(high, StiffnessFSMParams(**blind, melt_threshold_degC=64.0))
     for context in (low, high):
         fsm.GetInputPort("stiffness_request").FixValue(context, [1.0, 0.0])
         fsm.GetInputPort("sensor_temperature").FixValue(context, [40.0, 40.0])

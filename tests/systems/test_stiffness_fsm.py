@@ -45,9 +45,10 @@ def test_ports_and_no_feedthrough():
 
 def test_fixed_inputs_walk_through_melt_hold_and_solidify():
     # The sensor teleports between readings here, which the thermal monitor would rightly
-    # call implausible; its bound is opened wide so this test sees the transition table only
-    # (the monitor has its own tests below).
-    fsm = StiffnessFSM(StiffnessFSMParams(observer_residual_bound_K=1e3))
+    # call implausible; its bounds (the residual, and the jump bound through the reading's
+    # resolution step) are opened wide so this test sees the transition table only (the
+    # monitor has its own tests below).
+    fsm = StiffnessFSM(StiffnessFSMParams(observer_residual_bound_K=1e3, sensor_resolution_K=100.0))
     context = _fsm_context(fsm, [1.0, 0.0], [40.0, 40.0])
     assert _outputs(fsm, context)["fsm_state"] == [FsmState.RIGID] * 2
     _tick(fsm, context)

@@ -187,10 +187,13 @@ def test_an_honest_robot_10_percent_off_the_model_is_never_flagged(seed):
 
 
 def test_full_duty_for_too_long_while_flexible_latches_heating_too_long():
-    # A sensor stuck at 61 degC would also be caught as SENSOR_IMPLAUSIBLE; with the observer
-    # made blind (huge bound) the heating-time limit alone still stops it.
+    # A sensor stuck at 61 degC would also be caught as SENSOR_IMPLAUSIBLE; with the observer,
+    # the jump bound and the still-reading check made blind (huge bound, resolution step and
+    # window) the heating-time limit alone still stops it.
     params = Params()
     params.fsm.observer_residual_bound_K = 1e3
+    params.fsm.sensor_resolution_K = 100.0
+    params.fsm.still_window_s = 1e3
     flexible_s = thermal.transition_duration_s(1, 20.0, True, params)
     at_s = flexible_s + 5.0
     times, data = _run(params, _melt_request(), at_s + 60.0, sensor=_frozen_sensor(0, 61.0, at_s))
