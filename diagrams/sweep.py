@@ -2,7 +2,7 @@
 
 A sweep file names a base scenario and what to vary::
 
-    base: ../scenarios/open_floor.yaml      # relative to the sweep file
+    base: open_floor                        # a shipped scenario, or a path relative to the sweep file
     scenario_name: null                     # optional: one entry of a multi-scenario file
     overrides: "duration_s: 40"             # optional inline YAML applied to the base
     vary:                                   # a grid: the runs are the product of the lists
@@ -19,6 +19,9 @@ A sweep file names a base scenario and what to vary::
       generator: real_field                 # or box_arena, open_box_arena
       seeds: [0, 1, 2]
       options: {start_heading_rad: 0.0}     # keyword arguments of the generator
+
+Example sweep files ship with the package (``shipped_sweeps()``: ``noise_seeds``, the noisy
+twin over noise seeds, and ``generated_fields``); ``twosr sweep NAME`` takes their names.
 
 A dotted name addresses any scenario field (``params.control.horizon_steps``), ``[i]`` one
 entry of a list (``initial_configuration[2]``). Each run's scenario is the base with its inputs
@@ -125,6 +128,32 @@ def _parse_path(name: str, where: str) -> list:
     return tokens
 
 
+SHIPPED_SWEEPS_FOLDER = "sweeps"
+"""Where the example sweep files ship, inside the package's scenarios (``scenarios/sweeps/``)."""
+
+
+def shipped_sweeps() -> list[str]:
+    """Names of the sweep files shipped with the package (``noise_seeds``, ...)."""
+    from twosr_drake.scenario import shipped_names
+
+    return shipped_names(SHIPPED_SWEEPS_FOLDER)
+
+
+def sweep_path(name_or_path: str | Path) -> Path:
+    """A sweep file: the path itself when it exists, else the shipped sweep of that name
+    (``noise_seeds`` or ``noise_seeds.yaml``). Raises ConfigError naming what was asked for."""
+    from twosr_drake.scenario import shipped_file
+
+    path = Path(name_or_path)
+    if path.exists() or path.parent != Path("."):
+        return path
+    shipped = shipped_file(path, SHIPPED_SWEEPS_FOLDER)
+    if shipped is not None:
+        return shipped
+    raise ConfigError("<file>", "no such file, and no shipped sweep of that name (shipped: "
+                      f"{', '.join(shipped_sweeps())})", str(name_or_path))
+
+
 def load_sweep(filename: str | Path) -> SweepSpec:
     """Load and check a sweep file; errors are ConfigError "<file>: <field>: <reason>"."""
     from twosr_drake.yaml_io import read_yaml
@@ -144,11 +173,17 @@ def _spec_from_plain(raw, directory: Path, source: str) -> SweepSpec:
     unknown = sorted(set(raw) - known)
     if unknown:
         raise ConfigError(unknown[0], f"unknown key; a sweep file knows {sorted(known)}")
+    from twosr_drake.scenario import shipped_file, shipped_scenarios
+
     if not isinstance(raw.get("base"), str):
-        raise ConfigError("base", "needs the path of the base scenario file")
+        raise ConfigError("base", "needs the path of the base scenario file or a shipped scenario's name")
     base = (directory / raw["base"]).resolve()
     if not base.is_file():
-        raise ConfigError("base", f"no such file: {base}")
+        shipped = shipped_file(raw["base"])
+        if shipped is None:
+            raise ConfigError("base", f"no such file: {base}, and no shipped scenario of that name "
+                              f"(shipped: {', '.join(shipped_scenarios())})")
+        base = shipped.resolve()
     spec = SweepSpec(source=source, base=base, scenario_name=raw.get("scenario_name"),
                      overrides=raw.get("overrides"))
     if spec.overrides is not None and not isinstance(spec.overrides, str):

@@ -62,10 +62,16 @@ def _shipped() -> list[str]:
     return shipped_scenarios()
 
 
-def _load(args):
-    from twosr_drake.scenario import load_scenario, scenario_path
+def _shipped_sweeps() -> list[str]:
+    from twosr_drake.diagrams.sweep import shipped_sweeps
 
-    scenario = load_scenario(scenario_path(args.scenario), scenario_name=args.scenario_name,
+    return shipped_sweeps()
+
+
+def _load(args):
+    from twosr_drake.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario, scenario_name=args.scenario_name,
                              overrides=args.overrides)
     args.folder.save_scenario(scenario)
     return scenario
@@ -237,11 +243,12 @@ def _plan(args) -> int:
 
 
 def _sweep(args) -> int:
-    from twosr_drake.diagrams.sweep import load_sweep, run_sweep
+    from twosr_drake.diagrams.sweep import load_sweep, run_sweep, sweep_path
     from twosr_drake.diagrams.sweep_report import write_sweep_report
 
     if args.workers < 0:
         raise ConfigError("--workers", f"must be >= 0, got {args.workers}")
+    args.sweep = sweep_path(args.sweep)  # a shipped sweep's name resolves to its file
     load_sweep(args.sweep)  # a bad sweep file fails here, before any cluster starts
     result = run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler,
                        resume=args.resume, progress=sys.stderr.isatty())
@@ -272,9 +279,26 @@ def _add_emulate_command(commands) -> None:
     emulate.set_defaults(run=_emulate)
 
 
+HARDWARE_EXTRA_MODULES = (("serial", "pyserial"), ("natnet", "natnet"))
+"""The [hardware] extra's modules (import name, distribution) that `twosr run` needs."""
+
+
+def _require_hardware_extra() -> None:
+    """One clear line, before the scenario is read, when the [hardware] extra is missing."""
+    import importlib
+
+    for module, distribution in HARDWARE_EXTRA_MODULES:
+        try:
+            importlib.import_module(module)
+        except ImportError:
+            raise ConfigError(distribution, "not installed: twosr run needs the [hardware] extra "
+                              "(pip install 'twosr-drake[hardware]')", "twosr run") from None
+
+
 def _run_hardware(args) -> int:
     import signal
 
+    _require_hardware_extra()
     from twosr_drake.diagrams.hardware_run import run_on_hardware, write_hardware_report
     from twosr_drake.diagrams.simulation import make_simulation_diagram, needs_plan, plan_scenario
     from twosr_drake.diagrams.station import MakeRobotStation
@@ -459,7 +483,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run every variation of a sweep file (see twosr_drake.diagrams.sweep) as one "
                     "Dask task each, stream one row per run into DIR/results.parquet and write "
                     "DIR/summary.md with success rates, histograms and the worst runs.")
-    sweep.add_argument("sweep", type=Path, help="sweep YAML file")
+    sweep.add_argument("sweep", type=Path,
+                       help="sweep YAML file, or the name of a shipped sweep ("
+                            + ", ".join(_shipped_sweeps()) + ")")
     sweep.add_argument("--out", type=Path, required=True, help="output directory")
     sweep.add_argument("--workers", type=int, default=2,
                        help="worker processes of the local Dask cluster on 127.0.0.1 (default 2); "

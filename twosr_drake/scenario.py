@@ -3,7 +3,7 @@
 A scenario file holds either one scenario at its top level or several under names, as in
 Drake's ``hardware_sim`` example. Inline YAML overrides are applied on top:
 
-    scenario = load_scenario("scenarios/open_floor.yaml")
+    scenario = load_scenario("open_floor")          # a shipped scenario, by name
     scenario = load_scenario("my_runs.yaml", scenario_name="fast", overrides="duration_s: 30")
 
 The YAML names are portable between tools::
@@ -421,10 +421,26 @@ def _shipped_folder():
         return Path(__file__).resolve().parents[1] / "scenarios"
 
 
+def shipped_names(folder: str = "") -> list[str]:
+    """Names of the YAML files shipped in ``folder`` of the package's scenarios (``""``: the
+    scenarios themselves, ``"sweeps"``: the example sweep files), without ``.yaml``."""
+    shipped = _shipped_folder() / folder if folder else _shipped_folder()
+    return sorted(f.name[:-len(".yaml")] for f in shipped.iterdir() if f.name.endswith(".yaml"))
+
+
+def shipped_file(name: str | Path, folder: str = "") -> Path | None:
+    """The shipped file of that name (``heart_1`` or ``heart_1.yaml``) in ``folder``, or None
+    when ``name`` has a folder part or no such file ships."""
+    path = Path(name)
+    if path.parent != Path(".") or path.suffix not in ("", ".yaml"):
+        return None
+    shipped = (_shipped_folder() / folder if folder else _shipped_folder()) / (path.stem + ".yaml")
+    return Path(str(shipped)) if shipped.is_file() else None
+
+
 def shipped_scenarios() -> list[str]:
     """Names of the scenarios shipped with the package (``heart_1``, ``open_floor``, ...)."""
-    folder = _shipped_folder()
-    return sorted(f.name[:-len(".yaml")] for f in folder.iterdir() if f.name.endswith(".yaml"))
+    return shipped_names()
 
 
 def scenario_path(name_or_path: str | Path) -> Path:
@@ -433,9 +449,9 @@ def scenario_path(name_or_path: str | Path) -> Path:
     path = Path(name_or_path)
     if path.exists() or path.parent != Path("."):
         return path
-    shipped = _shipped_folder() / (path.stem + ".yaml")
-    if path.suffix in ("", ".yaml") and shipped.is_file():
-        return Path(str(shipped))
+    shipped = shipped_file(path)
+    if shipped is not None:
+        return shipped
     raise ConfigError("<file>", "no such file, and no shipped scenario of that name (shipped: "
                       f"{', '.join(shipped_scenarios())})", str(name_or_path))
 
@@ -444,12 +460,16 @@ def load_scenario(filename: str | Path | None = None, *, scenario_name: str | No
                   overrides: str | None = None, defaults: Scenario | None = None) -> Scenario:
     """Load and validate a scenario: the file (or one named entry of it), then inline YAML.
 
+    ``filename`` is a path, or the name of a shipped scenario (``"heart_1"``; see
+    ``scenario_path``), so an installed package loads its scenarios from any folder.
+
     Raises ConfigError "<file>: <field>: <reason>" for unknown keys, wrong types or lengths,
     open or self-intersecting polygons, a start in collision, curvature past the limit.
     """
     result = defaults if defaults is not None else Scenario()
     source = "<defaults>"
     if filename is not None:
+        filename = scenario_path(filename)
         source = str(filename)
         result = load_typed(Scenario, filename=filename, defaults=result, child_name=scenario_name)
         if result.name == Scenario.name:
