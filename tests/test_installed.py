@@ -173,3 +173,13 @@ def test_the_readme_sweep_example_loads_with_its_shipped_base(tmp_path):
     path.write_text(textwrap.dedent(example))
     spec = load_sweep(path)
     assert spec.base == scenario_path(spec.base.stem).resolve() and expand(spec)
+
+
+def test_twosr_sweep_takes_a_shipped_sweeps_name(tmp_path, monkeypatch, capsys):
+    from twosr_drake.cli import EXIT_BAD_INPUT, main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["sweep", "noise_seed", "--out", "out"]) == EXIT_BAD_INPUT
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith("twosr: error: noise_seed: <file>: no such file, and no shipped sweep")
+    assert "generated_fields, noise_seeds" in line
