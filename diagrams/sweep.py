@@ -16,7 +16,7 @@ A sweep file names a base scenario and what to vary::
         params.control.horizon_steps: {choice: [8, 10, 12]}
         noise.mocap_position_std_m: {normal: [0.002, 0.0005]}
     field:                                  # optional generated fields (see below)
-      generator: real_field                 # or box_arena, open_box_arena
+      generator: real_field                 # or box_arena, open_box_arena, tight_field
       seeds: [0, 1, 2]
       options: {start_heading_rad: 0.0}     # keyword arguments of the generator
 
@@ -31,10 +31,10 @@ the loader's message and never the sweep.
 ``field``: each seed becomes one more grid axis, ``field.seed``; the run's workspace, obstacles,
 object, start and goal come from ``twosr_drake.planning.fields.<generator>(seed=seed,
 params=<the base's params>, **options)`` (the seeded field generator; ``box_arena`` and
-``open_box_arena`` need ``count`` in the options), the rest (time budget, noise, parameters,
-simulator settings) from the base; the field's seed becomes the run's ``random_seed`` unless
-the run sets one. ``vary`` or ``random`` may vary a generator option as
-``field.options.<name>``.
+``open_box_arena`` need ``count`` in the options, ``tight_field`` takes an optional ``kind``),
+the rest (time budget, noise, parameters, simulator settings) from the base; the field's seed
+becomes the run's ``random_seed`` unless the run sets one. ``vary`` or ``random`` may vary a
+generator option as ``field.options.<name>``.
 
 Execution (``run_sweep``): every run is one call of the public ``simulate(scenario)`` in a
 worker process that imports this package (``run_one``); only the sweep file's text and the
@@ -78,7 +78,7 @@ SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_N
 own parallelism, so N workers on N cores do not oversubscribe them (they take effect when a
 process starts, before numpy and pydrake load)."""
 
-FIELD_GENERATORS = ("real_field", "box_arena", "open_box_arena")
+FIELD_GENERATORS = ("real_field", "box_arena", "open_box_arena", "tight_field")
 """The seeded field families of twosr_drake.planning.fields a sweep can draw from."""
 
 _PATH_TOKEN = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)|\[(\d+)\]")
@@ -344,7 +344,7 @@ def _generated_field(scenario, generator: str, seed: int, options: dict):
                           "installation does not have") from None
     try:
         field = getattr(fields, generator)(seed=seed, params=scenario.params, **options)
-    except TypeError as error:
+    except (TypeError, ValueError) as error:
         raise ConfigError("field.options", f"{generator}: {error}") from None
     return dc.replace(scenario, name=field.name, random_seed=field.random_seed,
                       workspace=field.workspace, obstacles=field.obstacles,

@@ -199,3 +199,25 @@ def test_generated_fields_are_a_variation(tmp_path):
     assert scenario.duration_s == 30 and scenario.noise.preset == "measured"
     with pytest.raises(ConfigError, match="vary.field.options.count: varies a field generator option"):
         load_sweep(write(tmp_path, f"base: {OPEN_FLOOR}\nvary: {{field.options.count: [3]}}\n", "bad.yaml"))
+
+
+def test_tight_fields_are_a_sweep_generator(tmp_path):
+    fields = pytest.importorskip("twosr_drake.planning.fields")
+    text = f"""
+base: {OPEN_FLOOR}
+vary:
+  field.options.kind: [channel, bay]
+field:
+  generator: tight_field
+  seeds: [5]
+"""
+    spec = load_sweep(write(tmp_path, text))
+    runs = expand(spec)
+    assert [(r["field.options.kind"], r["field.seed"]) for r in runs] == [("channel", 5), ("bay", 5)]
+    scenario = run_scenario(spec, runs[0])
+    field = fields.tight_field(5, "channel")
+    assert scenario.name == "tight_channel_5" and scenario.obstacles == field.obstacles
+    assert scenario.workspace == field.workspace and scenario.goal == field.goal
+    assert scenario.initial_configuration == field.initial_configuration
+    with pytest.raises(ConfigError, match="field.options: tight_field: kind must be one of"):
+        run_scenario(spec, {**runs[0], "field.options.kind": "maze"})

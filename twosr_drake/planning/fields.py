@@ -1,6 +1,6 @@
 """Seeded obstacle fields for planning tests and benchmarks (pure numpy/shapely).
 
-Three families, each a function of a seed that returns a typed ``Scenario``:
+Four families, each a function of a seed that returns a typed ``Scenario``:
 
 - ``real_field(seed, start_heading_rad)``: fields of the kind the robot really ran in
   (the experiments of paper §5, issue 8): an irregular object in the middle (a heart,
@@ -16,6 +16,12 @@ Three families, each a function of a seed that returns a typed ``Scenario``:
 - ``open_box_arena(count, seed)``: boxes at 8 % coverage, the start 0.3 m from the lower-left
   corner and the goal 0.3 m from the upper-right one, both along the diagonal; named
   ``open_{count}_{seed}``.
+- ``tight_field(seed, kind)``: passages only the bent robot fits (issue 16): curved dead-end
+  bays off a room, narrow curved channels between two rooms, hairpin pockets; every width is
+  the robot's wheel-inclusive footprint, bent to the shape that fits (``arc_fit``), plus the
+  clearance per side of ``TightFieldSpec``; named ``tight_{kind}_{seed}``. ``tight_layout``
+  also returns how the field was made (the passage's centre, radii, arc and the bent robot in
+  it), for tests.
 
 Seeds: **tune on ``TUNING_SEEDS``, test on ``TEST_SEEDS``**, never the other way round. The
 tests, the shipped ``scenarios/pocket_1..4.yaml`` and the figures of benchmarks/README.md use
@@ -44,7 +50,7 @@ import yaml
 from shapely.affinity import rotate, translate
 from shapely.geometry import Polygon, box
 
-from twosr_drake.geometry import footprint_polygon
+from twosr_drake.geometry import footprint_polygon, robot_geometry, wrap_angle
 from twosr_drake.params import Params
 from twosr_drake.scenario import Goal, Manipulandum, Obstacle, Scenario, Workspace, validate_scenario
 
@@ -352,6 +358,368 @@ def open_box_arena(count: int, seed: int, params: Params | None = None,
             boxes.append(poly)
     return _box_scenario(f"open_{count}_{seed}", seed, (0.0, 0.0, side, side), boxes, start,
                          goal, params)
+
+
+TIGHT_KINDS = ("bay", "channel", "hairpin")
+"""The kinds of tight field (tight_field); ``tight_field(seed)`` takes TIGHT_KINDS[seed % 3]."""
+
+
+@dc.dataclass(frozen=True)
+class TightFieldSpec:
+    """What a tight field is made of (issue 16): passages only a bent robot fits.
+
+    Every width comes from the robot's wheel-inclusive footprint (geometry.footprint_polygon)
+    bent to the shape that fits the passage (arc_fit), plus the drawn clearance per side.
+
+    Args:
+        bay_radius_m: range of a bay's centre-line radius.
+        bay_arc_deg: range of a bay's arc, from its mouth on the room's wall to its end.
+        bay_side_m: range of the clearance per side of the bent robot in a bay.
+        channel_radius_m: range of a channel's centre-line radius.
+        channel_arc_deg: range of a channel's arc between the mouths of its two rooms.
+        channel_side_m: range of the clearance per side of the bent robot in a channel.
+        hairpin_bend_deg: range of the whole body's bend in a hairpin pocket (2 kappa L, both
+            segments alike; 180 deg is the cable chain's limit).
+        hairpin_side_m: range of the clearance per side around the hairpin robot's footprint.
+        hairpin_depth_m: range of how far past the room's wall the hairpin robot's bend sits.
+        room_size_m: a room's width along the wall that holds the mouth, and its depth.
+        room_gap_m: least material between the two rooms of a channel.
+        wall_m: material kept around the free space, to the workspace's edge.
+        start_clearance_m: least distance of a straight start or goal footprint to a wall.
+        fit_curvatures: curvatures tried by arc_fit on each side of zero.
+        arc_step_deg: angular step of the walls' arcs.
+        duration_s: the scenario's time budget; None leaves it to the plan (as RealFieldSpec).
+        attempts: draws of a start or goal pose before the field is drawn again.
+    """
+
+    bay_radius_m: tuple = (0.11, 0.13)
+    bay_arc_deg: tuple = (150.0, 165.0)
+    bay_side_m: tuple = (0.008, 0.012)
+    channel_radius_m: tuple = (0.2, 0.3)
+    channel_arc_deg: tuple = (90.0, 130.0)
+    channel_side_m: tuple = (0.010, 0.010)
+    hairpin_bend_deg: tuple = (150.0, 170.0)
+    hairpin_side_m: tuple = (0.008, 0.012)
+    hairpin_depth_m: tuple = (0.02, 0.05)
+    room_size_m: tuple = (0.7, 0.5)
+    room_gap_m: float = 0.1
+    wall_m: float = 0.05
+    start_clearance_m: float = 0.06
+    fit_curvatures: int = 24
+    arc_step_deg: float = 1.0
+    duration_s: float | None = None
+    attempts: int = 200
+
+
+@dc.dataclass(frozen=True)
+class ArcFit:
+    """The bent robot that fits a circular passage best (arc_fit).
+
+    Fields:
+        kappa_per_m: both segments' curvature; positive: the circle's centre lies on the
+            +y_B side of the body frame.
+        body_radius_m: distance of {B} from the circle's centre.
+        inner_radius_m, outer_radius_m: nearest and farthest footprint point from the centre.
+    """
+
+    kappa_per_m: float
+    body_radius_m: float
+    inner_radius_m: float
+    outer_radius_m: float
+
+    @property
+    def span_m(self) -> float:
+        """Radial width the footprint needs while it turns about the centre."""
+        return self.outer_radius_m - self.inner_radius_m
+
+    def configuration(self, centre, angle_rad: float) -> np.ndarray:
+        """The fitted robot with {B} at polar angle angle_rad about centre, the circle's
+        tangent as its heading (counter-clockwise travel for kappa > 0)."""
+        theta = angle_rad + (math.pi / 2 if self.kappa_per_m > 0 else -math.pi / 2)
+        x, y = np.asarray(centre, float) + self.body_radius_m * np.array(
+            [math.cos(angle_rad), math.sin(angle_rad)])
+        return np.array([x, y, wrap_angle(theta), self.kappa_per_m, self.kappa_per_m])
+
+
+_FIT_ITERATIONS = 20
+"""Fixed-point steps of arc_fit's placement (it converges in 3-6)."""
+
+_FIT_TOLERANCE_M = 1e-6
+"""arc_fit centres the footprint's radial extent on the radius to this."""
+
+
+def _radial_extent(outline: Polygon, centre) -> tuple[float, float]:
+    points = np.asarray(outline.exterior.coords)
+    return (float(outline.distance(shapely.Point(centre))),
+            float(np.linalg.norm(points - np.asarray(centre), axis=1).max()))
+
+
+def arc_fit(radius_m: float, params: Params, samples: int = 24) -> ArcFit:
+    """The shape (kappa1 = kappa2) and placement of the robot that turns about a circle's centre
+    in the narrowest annulus centred on radius_m.
+
+    For each curvature on a grid (samples per sign, up to the chain's limit) {B} is put on
+    the circle's normal at the distance that centres the footprint's radial extent on
+    radius_m; the curvature with the smallest extent wins. The extent's middle moves with {B}
+    almost one to one, so a fixed-point iteration finds that distance to 1 um in a few steps.
+    """
+    limit = params.robot.curvature_limit_per_m
+    best = None
+    for kappa in np.r_[np.linspace(limit / samples, limit, samples),
+                       -np.linspace(limit / samples, limit, samples)]:
+        outline = footprint_polygon(np.array([0.0, 0.0, 0.0, kappa, kappa]), params.robot)
+        side = 1.0 if kappa > 0 else -1.0  # the centre of curvature is on +y_B for kappa > 0
+        body = radius_m
+        for _ in range(_FIT_ITERATIONS):
+            lo, hi = _radial_extent(outline, (0.0, side * body))
+            error = radius_m - 0.5 * (lo + hi)
+            if abs(error) < _FIT_TOLERANCE_M:
+                break
+            body += error
+        if lo <= 0.0 or abs(error) >= _FIT_TOLERANCE_M:
+            continue  # the body would wrap round the centre
+        if best is None or hi - lo < best.span_m:
+            best = ArcFit(float(kappa), float(body), lo, hi)
+    if best is None:
+        raise ValueError(f"radius_m: no bent robot turns about a circle of {radius_m} m")
+    return best
+
+
+@dc.dataclass(frozen=True)
+class TightLayout:
+    """A tight field and how it was made (tight_layout).
+
+    Fields:
+        scenario: the field (validated).
+        kind: one of TIGHT_KINDS.
+        side_m: the drawn clearance per side of the bent robot.
+        bent_configuration: the bent robot in the passage with side_m on each side: in a
+            bay or hairpin pocket the goal, in a channel at the middle of its arc.
+        mouth: (2, 2) the segment where the passage leaves its (first) room; for a hairpin
+            pocket the segment across the pocket at its finger's base.
+        centre, inner_radius_m, outer_radius_m, arc_rad: the circular passage (bay, channel:
+            its walls' centre and radii, and its angles [from, to] counter-clockwise); None
+            for a hairpin pocket.
+    """
+
+    scenario: Scenario
+    kind: str
+    side_m: float
+    bent_configuration: np.ndarray
+    mouth: np.ndarray
+    centre: np.ndarray | None = None
+    inner_radius_m: float | None = None
+    outer_radius_m: float | None = None
+    arc_rad: tuple | None = None
+
+
+def _sector(centre, r_in: float, r_out: float, a0: float, a1: float, step_rad: float) -> Polygon:
+    """The annular sector between radii r_in, r_out and angles a0 < a1 (counter-clockwise)."""
+    n = max(2, int(math.ceil((a1 - a0) / step_rad)) + 1)
+    angles = np.linspace(a0, a1, n)
+    ring = np.column_stack([np.cos(angles), np.sin(angles)])
+    return Polygon(np.vstack([np.asarray(centre) + r_out * ring,
+                              np.asarray(centre) + r_in * ring[::-1]]))
+
+
+def _walls(free, bounds) -> list[Polygon]:
+    """The workspace minus the free space as hole-free polygons (cut through each hole)."""
+    from shapely.ops import split
+
+    rest = shapely.set_precision(box(*bounds).difference(free), 10.0 ** -_DECIMALS)
+    pieces = list(getattr(rest, "geoms", [rest]))
+    out = []
+    while pieces:
+        piece = pieces.pop()
+        if not piece.interiors:
+            out.append(piece)
+            continue
+        x = float(Polygon(piece.interiors[0]).centroid.x)
+        cut = shapely.LineString([(x, bounds[1] - 1.0), (x, bounds[3] + 1.0)])
+        parts = shapely.set_precision(split(piece, cut), 10.0 ** -_DECIMALS)
+        pieces.extend(g for g in getattr(parts, "geoms", [parts]) if g.area > 0)
+    return out
+
+
+def _free_pose(rng, region: Polygon, clearance: float, params: Params, attempts: int,
+               heading=None):
+    """A straight pose drawn in region whose footprint keeps clearance from its edge."""
+    inner = region.buffer(-clearance)
+    x0, y0, x1, y1 = region.bounds
+    for _ in range(attempts):
+        h = rng.uniform(-math.pi, math.pi) if heading is None else heading
+        q = _straight(rng.uniform(x0, x1), rng.uniform(y0, y1), math.atan2(math.sin(h), math.cos(h)))
+        if inner.contains(footprint_polygon(np.asarray(q), params.robot)):
+            return q
+    return None
+
+
+def _rotated_room(origin, along, across, depth_m: float, across_m: tuple) -> Polygon:
+    """The rectangle origin + s along + t across, s in [0, depth_m], t in across_m."""
+    o, a, c = (np.asarray(v, float) for v in (origin, along, across))
+    t0, t1 = across_m
+    return Polygon([o + t0 * c, o + depth_m * a + t0 * c, o + depth_m * a + t1 * c, o + t1 * c])
+
+
+def _bay(rng, spec: TightFieldSpec, params: Params):
+    radius = rng.uniform(*spec.bay_radius_m)
+    arc = math.radians(rng.uniform(*spec.bay_arc_deg))
+    side = rng.uniform(*spec.bay_side_m)
+    fit = arc_fit(radius, params, spec.fit_curvatures)
+    r_in, r_out = fit.inner_radius_m - side, fit.outer_radius_m + side
+    width, depth = spec.room_size_m
+    room = box(0.0, -depth, width, 0.0)
+    # The mouth on the room's top wall, its middle in the room's right half.
+    centre = np.array([rng.uniform(0.5, 0.8) * width - radius, 0.0])
+    step = math.radians(spec.arc_step_deg)
+    bay = _sector(centre, r_in, r_out, -step, arc, step)  # a step into the room: one region
+    end_cap = _sector(centre, r_in, r_out, arc, arc + math.pi / 2, step)
+    # The bent goal as deep as its clearance to the bay's end allows (bisection on its angle).
+    near, far = 0.0, arc
+    for _ in range(40):
+        mid = 0.5 * (near + far)
+        fp = footprint_polygon(fit.configuration(centre, mid), params.robot)
+        near, far = (mid, far) if fp.distance(end_cap) >= side and not fp.intersects(end_cap) else (near, mid)
+    goal = fit.configuration(centre, near)
+    start = _free_pose(rng, room, spec.start_clearance_m, params, spec.attempts)
+    if start is None:
+        return None
+    mouth = np.array([centre + [r_in, 0.0], centre + [r_out, 0.0]])
+    return dict(free=shapely.union_all([room, bay]), start=start, goal=goal, side=side,
+                bent=goal, mouth=mouth, centre=centre, r_in=r_in, r_out=r_out,
+                arc=(0.0, arc))
+
+
+def _channel(rng, spec: TightFieldSpec, params: Params):
+    radius = rng.uniform(*spec.channel_radius_m)
+    arc = math.radians(rng.uniform(*spec.channel_arc_deg))
+    side = rng.uniform(*spec.channel_side_m)
+    fit = arc_fit(radius, params, spec.fit_curvatures)
+    r_in, r_out = fit.inner_radius_m - side, fit.outer_radius_m + side
+    centre = np.zeros(2)
+    a0, a1 = math.pi / 2 - arc / 2, math.pi / 2 + arc / 2
+    step = math.radians(spec.arc_step_deg)
+    channel = _sector(centre, r_in, r_out, a0 - step, a1 + step, step)
+    width, depth = spec.room_size_m
+    # Each room leaves its mouth along the circle's tangent, away from the channel; its inner
+    # edge stays far enough from the centre that room_gap_m of material parts the two rooms.
+    inner = spec.room_gap_m / (2.0 * math.sin(arc / 2))
+    rooms = []
+    for angle, turn in ((a1, 1.0), (a0, -1.0)):
+        radial = np.array([math.cos(angle), math.sin(angle)])
+        along = turn * np.array([-radial[1], radial[0]])
+        rooms.append(_rotated_room(centre, along, radial, depth, (inner, inner + width)))
+    start = _free_pose(rng, rooms[0], spec.start_clearance_m, params, spec.attempts)
+    goal = _free_pose(rng, rooms[1], spec.start_clearance_m, params, spec.attempts)
+    if start is None or goal is None:
+        return None
+    mouth = np.array([centre + r_in * np.array([math.cos(a1), math.sin(a1)]),
+                      centre + r_out * np.array([math.cos(a1), math.sin(a1)])])
+    return dict(free=shapely.union_all([*rooms, channel]), start=start, goal=goal, side=side,
+                bent=fit.configuration(centre, math.pi / 2), mouth=mouth, centre=centre,
+                r_in=r_in, r_out=r_out, arc=(a0, a1))
+
+
+def _swept_up(q, params: Params, side: float, rise_m: float) -> Polygon:
+    """The footprint at q grown by side, swept down by rise_m (exactly: each convex part's
+    hull with its moved copy; the bridge as its segments and round joints)."""
+    geometry = robot_geometry(np.asarray(q, float), params.robot)
+    parts = geometry.lu_polygons() + geometry.wheel_polygons()
+    line = geometry.centerline
+    half = geometry.bridge_width_m / 2.0
+    parts += [shapely.LineString(line[i:i + 2]).buffer(half, cap_style="flat")
+              for i in range(len(line) - 1)]
+    parts += [shapely.Point(p).buffer(half) for p in line[1:-1]]
+    grown = [p.buffer(side) for p in parts]
+    return shapely.union_all([shapely.MultiPolygon([g, translate(g, 0.0, -rise_m)]).convex_hull
+                              for g in grown])
+
+
+def _hairpin(rng, spec: TightFieldSpec, params: Params):
+    bend = math.radians(rng.uniform(*spec.hairpin_bend_deg))
+    side = rng.uniform(*spec.hairpin_side_m)
+    depth_in = rng.uniform(*spec.hairpin_depth_m)
+    kappa = bend / (2.0 * params.robot.segment_length_m)
+    width, depth = spec.room_size_m
+    room = box(0.0, -depth, width, 0.0)
+    # Heading 0: both LUs point along +y_B = +y, the open side of the U leads into the pocket.
+    at_origin = footprint_polygon(np.array([0.0, 0.0, 0.0, kappa, kappa]), params.robot)
+    x_lo, y_lo, x_hi, y_hi = at_origin.bounds
+    x = rng.uniform(0.3, 0.7) * width - 0.5 * (x_lo + x_hi)
+    goal = np.array([x, depth_in - y_lo, 0.0, kappa, kappa])
+    # Swept from the goal down until the grown footprint is wholly in the room.
+    pocket = _swept_up(goal, params, side, depth_in + (y_hi - y_lo) + 2.0 * side)
+    start = _free_pose(rng, room, spec.start_clearance_m, params, spec.attempts)
+    if start is None:
+        return None
+    # The finger's base: the lowest point of the material between the arms.
+    finger = shapely.union_all([room, pocket])
+    hull_gap = shapely.Polygon(footprint_polygon(goal, params.robot).convex_hull).difference(
+        finger)
+    base = max(getattr(hull_gap, "geoms", [hull_gap]), key=lambda g: g.area).bounds[1]
+    g_lo, _, g_hi, _ = pocket.bounds
+    mouth = np.array([[g_lo, base], [g_hi, base]])
+    return dict(free=finger, start=start, goal=goal, side=side, bent=goal, mouth=mouth)
+
+
+def tight_layout(seed: int, kind: str | None = None, *, spec: TightFieldSpec | None = None,
+                 params: Params | None = None, name: str | None = None) -> TightLayout:
+    """A tight field and its make-up (TightLayout); tight_field returns its scenario.
+
+    Kinds (TightFieldSpec holds the ranges drawn from ``seed``):
+
+    - ``bay``: a curved dead-end bay off a room's top wall, an annular sector about a centre on
+      the wall; its width is the bent robot's radial extent (arc_fit at the centre-line
+      radius) plus the clearance per side; the goal is the bent robot as deep in the bay as
+      its clearance to the bay's end allows; the straight start anywhere in the room.
+    - ``channel``: two rooms joined by a narrow channel, an annular sector as wide as the
+      bent robot's extent plus the clearance per side; each room leaves its mouth along the
+      circle's tangent; straight start in one room, straight goal in the other.
+    - ``hairpin``: a pocket off a room's top wall that the robot bent into a U (both LUs
+      pointing into the pocket) enters by a straight slide: the grown U footprint swept from
+      the room, a finger of wall between the arms; the goal is the U at the pocket's end.
+
+    Args:
+        seed: the generator's seed (TEST_SEEDS for tests and figures, TUNING_SEEDS to tune).
+        kind: one of TIGHT_KINDS; default TIGHT_KINDS[seed % 3].
+        spec: the ranges; default TightFieldSpec().
+        params: the robot whose footprint sets every width.
+        name: the scenario's name; default ``tight_{kind}_{seed}``.
+    """
+    spec = spec if spec is not None else TightFieldSpec()
+    params = params if params is not None else Params()
+    kind = TIGHT_KINDS[int(seed) % len(TIGHT_KINDS)] if kind is None else kind
+    makers = {"bay": _bay, "channel": _channel, "hairpin": _hairpin}
+    if kind not in makers:
+        raise ValueError(f"kind must be one of {TIGHT_KINDS}, got {kind!r}")
+    rng = np.random.default_rng(seed)
+    while True:
+        made = makers[kind](rng, spec, params)
+        if made is not None:
+            break
+    free = shapely.set_precision(made["free"], 10.0 ** -_DECIMALS)
+    x0, y0, x1, y1 = free.bounds
+    bounds = (x0 - spec.wall_m, y0 - spec.wall_m, x1 + spec.wall_m, y1 + spec.wall_m)
+    walls = _walls(free, bounds)
+    goal = [float(v) for v in np.round(made["goal"], _DECIMALS + 1)]
+    scenario = Scenario(
+        name=name or f"tight_{kind}_{seed}", random_seed=int(seed),
+        workspace=Workspace(bounds[0], bounds[2], bounds[1], bounds[3]),
+        obstacles=[Obstacle(vertices=np.asarray(w.exterior.coords)[:-1].tolist()) for w in walls],
+        initial_configuration=list(made["start"]), goal=Goal(configuration=goal),
+        duration_s=spec.duration_s, params=params)
+    validate_scenario(scenario)
+    arc = made.get("arc")
+    return TightLayout(scenario=scenario, kind=kind, side_m=float(made["side"]),
+                       bent_configuration=np.asarray(made["bent"], float), mouth=made["mouth"],
+                       centre=made.get("centre"), inner_radius_m=made.get("r_in"),
+                       outer_radius_m=made.get("r_out"), arc_rad=arc)
+
+
+def tight_field(seed: int, kind: str | None = None, *, spec: TightFieldSpec | None = None,
+                params: Params | None = None, name: str | None = None) -> Scenario:
+    """A tight field (tight_layout's kinds) drawn from ``seed``: its scenario."""
+    return tight_layout(seed, kind, spec=spec, params=params, name=name).scenario
 
 
 def _flow(value) -> str:
