@@ -142,7 +142,7 @@ def run_on_hardware(diagram, scenario, end_s: float, out_dir: Path, *,
 
 def write_hardware_report(log: SimulationLog, diagram, scenario, out_dir: Path, *,
                           fault: str = "", transport_lines: tuple[str, ...] = (),
-                          listed: tuple[Path, ...] = ()) -> list[Path]:
+                          listed: tuple[Path, ...] = (), waypoints=None) -> list[Path]:
     """Report of a hardware run, as ``twosr simulate``'s (diagrams/report.write_report: the
     same summary.md with units, final error, clearance and every file listed) with the
     figures of what the robot measures (report.MEASURED_FIGURES). ``fault`` and
@@ -159,6 +159,10 @@ def write_hardware_report(log: SimulationLog, diagram, scenario, out_dir: Path, 
         summary = out_dir / "summary.md"
         summary.write_text("\n".join([f"# {scenario.name}: {log.termination} before the first "
                                        "logged sample", ""] + [f"- {n}" for n in notes]) + "\n")
-        return [summary]
+        from twosr_drake.diagrams.mcap_log import MCAP_NAME, write_mcap
+
+        # The MCAP of a run without samples still holds its fault, if any.
+        return [write_mcap(log, scenario, out_dir / MCAP_NAME, waypoints=waypoints, fault=fault),
+                summary]
     return write_report(log, diagram, scenario, out_dir, plan_files=[out_dir / "log.csv", *listed],
-                        figures=MEASURED_FIGURES, notes=notes)
+                        figures=MEASURED_FIGURES, notes=notes, waypoints=waypoints, fault=fault)

@@ -7,7 +7,8 @@
   report with what it shows;
 - ``diagram.svg``, the control loop (the diagram without its log sinks), and
   ``diagram_full.svg`` with them (Graphviz; ``.dot`` text when ``dot`` is absent);
-- ``log.npz``, the SimulationLog arrays;
+- ``log.npz``, the SimulationLog arrays, and ``run.mcap``, the same log for Foxglove
+  (diagrams/mcap_log.py);
 - the figures of ``REPORT_FIGURES``, each a PNG with an SVG beside it (``figures.save_figure``);
 - ``animation.html`` when asked (diagrams/animation.py).
 
@@ -74,8 +75,11 @@ FILE_DESCRIPTIONS = {
     "animation": "top-down animation with a time readout; open in a browser",
     "scenario": "the scenario as it was run, overrides applied",
     "run": "package versions, command, times, outcome and exit status of the run",
+    "run.mcap": "the log as MCAP with Foxglove schemas (diagrams/mcap_log.py): open it in "
+                "Foxglove with the layout the package ships",
 }
-"""What each report file shows, by file stem (the PNG and its SVG share one line)."""
+"""What each report file shows, by file stem (the PNG and its SVG share one line), or by
+file name where one stem names two files (run.yaml and run.mcap)."""
 
 
 @dc.dataclass(frozen=True)
@@ -549,7 +553,8 @@ def _file_lines(files: Sequence[Path], out_dir: Path) -> list[str]:
     """One line per file stem: its files (PNG and SVG together) as links, and what it shows."""
     by_stem: dict[str, list[Path]] = {}
     for f in files:
-        by_stem.setdefault(Path(f).stem if Path(f).name != "summary.md" else "summary.md", []).append(Path(f))
+        name = Path(f).name
+        by_stem.setdefault(name if name in FILE_DESCRIPTIONS else Path(f).stem, []).append(Path(f))
     lines = []
     for stem, paths in by_stem.items():
         links = ", ".join(f"[{_relative(p, out_dir)}]({_relative(p, out_dir)})" for p in paths)
@@ -569,7 +574,7 @@ def write_report(log, diagram, scenario: Scenario, out_dir: str | Path, *,
                  plan_files: Sequence[Path] = (), animation: bool = False,
                  animation_speed: float | None = None,
                  figures: Sequence[FigureWriter] | None = None,
-                 notes: Sequence[str] = ()) -> list[Path]:
+                 notes: Sequence[str] = (), waypoints=None, fault: str = "") -> list[Path]:
     """Write the diagram graphs, log.npz, the figures, optionally the animation, and
     summary.md (which lists all of them, plan_files included) into out_dir.
 
@@ -584,6 +589,8 @@ def write_report(log, diagram, scenario: Scenario, out_dir: str | Path, *,
         animation_speed: its playback speed; None fast-forwards through thermal waits.
         figures: the figure writers; default REPORT_FIGURES.
         notes: more outcome lines for summary.md (a hardware run's fault and transports).
+        waypoints: the VMMP waypoints the run followed, for run.mcap's /plan/waypoints.
+        fault: a hardware run's latched fault "NAME: reason", for run.mcap's /faults.
 
     Returns:
         Every file written, summary.md last.
@@ -593,7 +600,10 @@ def write_report(log, diagram, scenario: Scenario, out_dir: str | Path, *,
     inputs = ReportInputs(log=log, scenario=scenario, out_dir=out_dir,
                           clearance=clearance_profile(log.configuration, scenario,
                                                       object_poses=log.signals.get("object_pose")))
-    files = [*write_diagram_graph(diagram, out_dir), log.save(out_dir / "log.npz")]
+    from twosr_drake.diagrams.mcap_log import MCAP_NAME, write_mcap
+
+    files = [*write_diagram_graph(diagram, out_dir), log.save(out_dir / "log.npz"),
+             write_mcap(log, scenario, out_dir / MCAP_NAME, waypoints=waypoints, fault=fault)]
     for writer in (REPORT_FIGURES if figures is None else figures):
         files += writer(inputs)
     files += list(plan_files)

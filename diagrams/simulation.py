@@ -248,7 +248,7 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
     builder.Connect(fsm.GetOutputPort("heater_duty"), station.GetInputPort("heater_duty"))
     logged = {name: station.GetOutputPort(name) for name in (
         "configuration", "wheel_velocities", "sensor_temperature", "stiffness", "alloy_temperature",
-        "object_pose", "contact_force") if station.HasOutputPort(name)}
+        "object_pose", "contact_force", "hardware_fault") if station.HasOutputPort(name)}
     logged.update({name: fsm.GetOutputPort(name) for name in (
         "heater_duty", "believed_stiffness", "transition_in_progress", "fsm_state")})
     if controller == "schedule":
@@ -379,7 +379,8 @@ class SimulationLog:
             ``solver_stats`` (4: solve time s, status, iterations, failures). With a
             manipulandum: ``object_pose`` (3: x, y, yaw) and, simulated, ``contact_force``
             (3: the robot's force on the object fx, fy in N and moment tau_z in N m, world).
-            A grasp task adds ``task_phase`` (1: 0 traverse, 1 pre-grasp, 2 final contact,
+            A hardware run adds ``hardware_fault`` (1: the interface's latched HardwareFault
+            code, 0 while healthy). A grasp task adds ``task_phase`` (1: 0 traverse, 1 pre-grasp, 2 final contact,
             3 transport, 4 done) and ``transport_reference`` (3: the transport MPC's reference
             point x, y, path heading; NaN before transport); its ``velocity_command`` is the
             command applied (the transport controller's during transport).

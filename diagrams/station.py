@@ -22,6 +22,10 @@ STATION_OUTPUTS = ("configuration", "wheel_velocities", "sensor_temperature")
 SIMULATION_ONLY_OUTPUTS = ("stiffness", "alloy_temperature", "liquid_fraction")
 """Ground truth only a simulation knows: the physical phase and the alloy's state."""
 
+HARDWARE_ONLY_OUTPUTS = ("hardware_fault",)
+"""What only the hardware station has: the interface's latched HardwareFault code (0 while
+healthy), logged so a run's log (and its run.mcap's /faults) says when the robot was stopped."""
+
 OBJECT_OUTPUTS = ("object_pose",)
 """Outputs of a station whose scenario has a manipulandum (simulated or motion capture)."""
 

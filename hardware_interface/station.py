@@ -25,7 +25,8 @@ from typing import Callable
 
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
-from twosr_drake.diagrams.station import OBJECT_OUTPUTS, STATION_INPUTS, STATION_OUTPUTS
+from twosr_drake.diagrams.station import (HARDWARE_ONLY_OUTPUTS, OBJECT_OUTPUTS, STATION_INPUTS,
+                                         STATION_OUTPUTS)
 from twosr_drake.hardware_interface.link import LULink
 from twosr_drake.hardware_interface.mocap import MarkerSource
 from twosr_drake.scenario import Scenario
@@ -52,6 +53,8 @@ def MakeHardwareStationInterface(scenario: Scenario, *, link: LULink, marker_sou
         builder.ExportInput(interface.GetInputPort(name), name)
     for name in STATION_OUTPUTS:
         builder.ExportOutput(interface.GetOutputPort(name), name)
+    (fault,) = HARDWARE_ONLY_OUTPUTS
+    builder.ExportOutput(interface.GetOutputPort("fault"), fault)
     if scenario.manipulandum is not None:
         from twosr_drake.systems.mocap_object_pose import MocapObjectPose
 

@@ -162,7 +162,8 @@ def _simulate(args) -> int:
 
     listed = [*args.folder.files, args.folder.path / MANIFEST_NAME]
     files = write_report(log, diagram, scenario, args.out, plan_files=listed,
-                         animation=args.animate, animation_speed=args.animate_speed)
+                         animation=args.animate, animation_speed=args.animate_speed,
+                         waypoints=None if plan is None else plan.waypoints)
     args.folder.files.extend(files)
     args.folder.outcome = log.termination
     log_line(f"{scenario.name}: {log.termination} at t = {log.time[-1]:.1f} s "
@@ -260,6 +261,30 @@ def _sweep(args) -> int:
     for f in files:
         log_line(f"  {f}")
     return EXIT_OK
+
+
+def _export(args) -> int:
+    from twosr_drake.diagrams.mcap_log import LAYOUT_PATH, export_run_folder
+
+    if not args.mcap:
+        raise ConfigError("--mcap", "name the format to write: --mcap (run.mcap for Foxglove)")
+    path = export_run_folder(args.run_dir)
+    log_line(f"{path}")
+    log_line(f"Foxglove layout: {LAYOUT_PATH}")
+    return EXIT_OK
+
+
+def _add_export_command(commands) -> None:
+    export = commands.add_parser(
+        "export", help="convert an existing run folder's log into another format (run.mcap)",
+        epilog=EXIT_STATUS_HELP,
+        description="Write RUN_DIR/run.mcap (Foxglove schemas) from the run folder of `twosr "
+                    "simulate` (log.npz) or `twosr run` (log.csv) and its scenario.yaml, and print "
+                    "the path of the Foxglove layout the package ships.")
+    export.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="the folder of a run")
+    export.add_argument("--mcap", action="store_true",
+                        help="write run.mcap (MCAP with Foxglove schemas)")
+    export.set_defaults(run=_export)
 
 
 def _emulate(args) -> int:
@@ -372,6 +397,7 @@ def _run_hardware(args) -> int:
         from twosr_drake.run_folder import MANIFEST_NAME
 
         files = write_hardware_report(log, diagram, scenario, args.out, fault=fault,
+                                      waypoints=None if plan is None else plan.waypoints,
                                       transport_lines=transport,
                                       listed=(*args.folder.files, args.folder.path / MANIFEST_NAME))
         args.folder.files.extend(files)
@@ -499,6 +525,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     _add_emulate_command(commands)
     _add_run_command(commands)
+    _add_export_command(commands)
     return parser
 
 

@@ -237,7 +237,7 @@ def test_simulate_heart_1_writes_a_report_a_reader_can_follow(tmp_path, capsys):
     printed = capsys.readouterr().out
     text = (out / "summary.md").read_text()
     listed = set(re.findall(r"\]\(([^)]+)\)", text))
-    report_files = {p.name for p in out.iterdir() if p.suffix in (".png", ".svg", ".md", ".npz", ".html", ".yaml")}
+    report_files = {p.name for p in out.iterdir() if p.suffix in (".png", ".svg", ".md", ".npz", ".html", ".yaml", ".mcap")}
     assert report_files == listed and all(name in printed for name in listed - {"summary.md"})
     for png in out.glob("*.png"):
         assert png.with_suffix(".svg").exists(), png.name

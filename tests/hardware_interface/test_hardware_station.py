@@ -6,7 +6,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import MatrixGain
 
-from twosr_drake.diagrams.station import STATION_INPUTS, STATION_OUTPUTS
+from twosr_drake.diagrams.station import HARDWARE_ONLY_OUTPUTS, STATION_INPUTS, STATION_OUTPUTS
 from twosr_drake.errors import ConfigError
 from twosr_drake.hardware_interface.link import FakeLU, LULink, loopback_pair
 from twosr_drake.hardware_interface.mocap import ReplayMarkerSource
@@ -36,10 +36,10 @@ def test_exports_exactly_the_station_ports():
     assert station.get_name() == "station"
     assert _port_names(station, "input") == {"velocity_command", "heater_duty"}
     assert _port_names(station, "output") == {"configuration", "wheel_velocities",
-                                              "sensor_temperature"}
-    # The same contract the simulated station declares.
+                                              "sensor_temperature", "hardware_fault"}
+    # The same contract the simulated station declares, and the latched fault.
     assert _port_names(station, "input") == set(STATION_INPUTS)
-    assert _port_names(station, "output") == set(STATION_OUTPUTS)
+    assert _port_names(station, "output") == set(STATION_OUTPUTS) | set(HARDWARE_ONLY_OUTPUTS)
     assert station.GetSubsystemByName("hardware_interface") is not None
 
 
@@ -106,7 +106,8 @@ def test_with_a_manipulandum_both_stations_export_object_pose_and_hardware_reads
     source = _ObjectOnlySource(None)
     hardware = MakeHardwareStationInterface(scenario, link=link, marker_source=source,
                                             clock=lambda: 0.0)
-    assert _port_names(hardware, "output") == set(STATION_OUTPUTS) | {"object_pose"}
+    assert _port_names(hardware, "output") == (set(STATION_OUTPUTS) | set(HARDWARE_ONLY_OUTPUTS)
+                                               | {"object_pose"})
     tracker = hardware.GetSubsystemByName("object_mocap")
     context = tracker.CreateDefaultContext()
     port = tracker.GetOutputPort("object_pose")

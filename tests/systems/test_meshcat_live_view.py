@@ -136,6 +136,14 @@ def test_simulate_meshcat_prints_the_url_and_paces_the_run(tmp_path, repo_root, 
     # (Drake's pacing clock starts at Initialize, which draws the scene, a little before
     # wall_time_s does; unpaced, this second takes a fifth of that).
     assert log.wall_time_s >= 0.8 * log.simulated_s
+    # Every run writes run.mcap beside log.npz, over the same time, listed in the summary.
+    from mcap.reader import make_reader
+
+    with open(out / "run.mcap", "rb") as f:
+        stats = make_reader(f).get_summary().statistics
+    assert (stats.message_start_time, stats.message_end_time) == (
+        round(log.time[0] * 1e9), round(log.time[-1] * 1e9))
+    assert "(run.mcap)" in (out / "summary.md").read_text()
 
 
 @pytest.mark.parametrize("rate", ["-1", "nan", "inf"])
