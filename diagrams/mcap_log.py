@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from twosr_drake.geometry import footprint_polygon, robot_geometry, segment_point
+from twosr_drake.geometry import footprint_polygon, robot_geometry, wheel_rectangles_local
 
 MCAP_NAME = "run.mcap"
 """The file every run writes into its folder."""
@@ -38,7 +38,7 @@ TOPICS = {
     "/robot/configuration": "twosr.Configuration (JSON): q = x, y, theta, kappa1, kappa2",
     "/robot/footprint": "foxglove.SceneUpdate: LU squares, wheels and both bridge segments, "
                         "each segment coloured by its stiffness (physical; on the robot the "
-                        "FSM's belief)",
+                        "FSM's belief), at animation.frames_per_second (footprint_samples)",
     "/obstacles": "foxglove.SceneUpdate (once): obstacles and the workspace boundary",
     "/goal": "foxglove.SceneUpdate (once): the goal footprint, when the goal is a configuration",
     "/plan/waypoints": "foxglove.SceneUpdate (once): the VMMP waypoints' path of {B} and "
@@ -157,9 +157,8 @@ def _line(entity, points_xy, rgba, *, loop: bool, z: float, thickness_m: float |
         line.thickness, line.scale_invariant = 1.0, True
     else:
         line.thickness = thickness_m
-    for x, y in np.asarray(points_xy, dtype=float):
-        p = line.points.add()
-        p.x, p.y, p.z = float(x), float(y), z
+    for x, y in np.asarray(points_xy, dtype=float).tolist():
+        line.points.add(x=x, y=y, z=z)
     line.color.r, line.color.g, line.color.b, line.color.a = (float(v) for v in rgba)
 
 
@@ -184,24 +183,47 @@ def _fill(entity, polygon, rgba, z: float) -> None:
         float(v) for v in rgba)
 
 
-def _robot_entity(update, q, flexible, robot, view, t_s: float) -> None:
-    """The robot at q: LU squares and wheels as outlines, each bridge segment a band of the
-    bridge's width in its stiffness colour (the animation's colours)."""
-    geometry = robot_geometry(q, robot)
-    entity = _entity(update, "robot", t_s)
-    z = view.body_height_m
-    for corners in geometry.lu_corners:
-        _line(entity, corners, view.lu_rgba, loop=True, z=z)
-    for corners in geometry.wheel_corners:
-        _line(entity, corners, view.wheel_rgba, loop=True, z=z)
-    arc = np.linspace(0.0, robot.segment_length_m, view.links_per_segment + 1)
-    for j in (0, 1):
-        colour = view.soft_rgba if flexible[j] else view.rigid_rgba
-        _line(entity, segment_point(q, j + 1, arc, robot), colour, loop=False, z=z,
-              thickness_m=robot.bridge_width_m)
-        # The connector from the segment's end to its LU is rigid whatever the segment is.
-        _line(entity, [geometry.segment_ends[j], geometry.connector_ends[j]], view.rigid_rgba,
-              loop=False, z=z, thickness_m=robot.bridge_width_m)
+class _RobotDrawing:
+    """The robot as SceneEntity lines: each LU's square and wheels drawn once in the LU's own
+    frame and placed by the line's pose, each bridge segment a band of the bridge's width in
+    its stiffness colour (the animation's colours) through the arc points robot_geometry
+    computes, the rigid connectors from the segment ends to their LUs."""
+
+    def __init__(self, robot, view):
+        from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
+
+        self._robot, self._view = robot, view
+        # robot_geometry's centreline: C1 (run into the LU), segment 1's arc from E1 to {B}
+        # in ``arc_samples`` points, segment 2's from just after {B} to E2, C2.
+        self._samples = view.links_per_segment + 1
+        half = robot.lu_side_m / 2.0
+        square = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=float) * half
+        wheels = wheel_rectangles_local(robot)
+        self._lu_lines = []
+        for j in (0, 1):
+            template = SceneEntity()
+            _line(template, square, view.lu_rgba, loop=True, z=0.0)
+            for corners in wheels[2 * j:2 * j + 2]:
+                _line(template, corners, view.wheel_rgba, loop=True, z=0.0)
+            self._lu_lines.append(list(template.lines))
+
+    def add(self, update, q, flexible, t_s: float) -> None:
+        robot, view, m = self._robot, self._view, self._samples
+        geometry = robot_geometry(q, robot, arc_samples=m)
+        entity = _entity(update, "robot", t_s)
+        z = view.body_height_m
+        for lines, lu in zip(self._lu_lines, geometry.lu_poses):
+            for template in lines:
+                line = entity.lines.add()
+                line.CopyFrom(template)
+                _set_pose(line.pose, *lu.center, lu.theta, z)
+        arcs = (geometry.centerline[1:1 + m], geometry.centerline[m:2 * m])
+        for j in (0, 1):
+            colour = view.soft_rgba if flexible[j] else view.rigid_rgba
+            _line(entity, arcs[j], colour, loop=False, z=z, thickness_m=robot.bridge_width_m)
+            # The connector from the segment's end to its LU is rigid whatever the segment is.
+            _line(entity, [geometry.segment_ends[j], geometry.connector_ends[j]], view.rigid_rgba,
+                  loop=False, z=z, thickness_m=robot.bridge_width_m)
 
 
 def _static_scene(writer: _Writer, scenario, t_s: float, waypoints, transport_xy) -> None:
@@ -240,17 +262,27 @@ def _static_scene(writer: _Writer, scenario, t_s: float, waypoints, transport_xy
         writer.proto("/plan/waypoints", update, t_s)
 
 
-def _object_scene(writer: _Writer, scenario, pose, t_s: float) -> None:
-    from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+class _ObjectDrawing:
+    """The manipulandum: its pose, and its outline drawn once in its own frame and placed by
+    the line's pose."""
 
-    writer.proto("/object/pose", _pose_in_frame(*pose, t_s), t_s)
-    update = SceneUpdate()
-    entity = _entity(update, "object", t_s)
-    outline = np.asarray(scenario.manipulandum.outline, dtype=float)
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    world = outline @ np.array([[c, s], [-s, c]]) + np.asarray(pose[:2], dtype=float)
-    _line(entity, world, scenario.params.animation.manipulandum_rgba, loop=True, z=0.0)
-    writer.proto("/object/outline", update, t_s)
+    def __init__(self, scenario):
+        from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
+
+        template = SceneEntity()
+        _line(template, scenario.manipulandum.outline, scenario.params.animation.manipulandum_rgba,
+              loop=True, z=0.0)
+        (self._outline,) = template.lines
+
+    def add(self, writer: _Writer, pose, t_s: float) -> None:
+        from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+
+        writer.proto("/object/pose", _pose_in_frame(*pose, t_s), t_s)
+        update = SceneUpdate()
+        line = _entity(update, "object", t_s).lines.add()
+        line.CopyFrom(self._outline)
+        _set_pose(line.pose, *pose)
+        writer.proto("/object/outline", update, t_s)
 
 
 def _stiffness_shown(log) -> np.ndarray:
@@ -296,6 +328,25 @@ def fault_events(log, fault: str = "") -> list[tuple[float, str, str]]:
     return sorted(events)
 
 
+def footprint_samples(time_s, frames_per_second: float) -> np.ndarray:
+    """Which samples get a /robot/footprint: the first, then each one at least a frame
+    (1 / frames_per_second, the animation's and the live view's rate) after the last drawn,
+    and the last. Drawing the robot costs most of the file's time (its geometry per sample),
+    and the 3D view needs no more frames than the animation does."""
+    time_s = np.asarray(time_s, dtype=float)
+    keep = np.zeros(len(time_s), dtype=bool)
+    if not len(time_s):
+        return keep
+    # The slack keeps a sample that lands on the frame despite rounding of the log's times.
+    frame_s, slack_s = 1.0 / frames_per_second, 1e-9
+    last = time_s[0]
+    keep[0] = keep[-1] = True
+    for k in range(1, len(time_s)):
+        if time_s[k] >= last + frame_s - slack_s:
+            keep[k], last = True, time_s[k]
+    return keep
+
+
 def write_mcap(log, scenario, path: str | Path, *, waypoints=None, fault: str = "") -> Path:
     """Write the run's log as MCAP (``TOPICS``) to path.
 
@@ -329,6 +380,9 @@ def write_mcap(log, scenario, path: str | Path, *, waypoints=None, fault: str = 
     objects = None
     if "object_pose" in log.signals and scenario.manipulandum is not None:
         objects = np.asarray(log.object_pose, dtype=float)
+    drawing = _RobotDrawing(robot, view)
+    drawn = footprint_samples(time, view.frames_per_second)
+    object_drawing = None if objects is None else _ObjectDrawing(scenario)
     with open(path, "wb") as stream:
         writer = _Writer(stream)
         writer.metadata("twosr", {"scenario": log.scenario_name, "termination": log.termination,
@@ -341,9 +395,10 @@ def write_mcap(log, scenario, path: str | Path, *, waypoints=None, fault: str = 
             writer.proto("/robot/pose", _pose_in_frame(q[k, 0], q[k, 1], q[k, 2], t), t)
             writer.json("/robot/configuration", "twosr.Configuration", dict(zip(
                 ("x_m", "y_m", "theta_rad", "kappa1_per_m", "kappa2_per_m"), q[k].tolist())), t)
-            update = SceneUpdate()
-            _robot_entity(update, q[k], flexible[k], robot, view, t)
-            writer.proto("/robot/footprint", update, t)
+            if drawn[k]:
+                update = SceneUpdate()
+                drawing.add(update, q[k], flexible[k], t)
+                writer.proto("/robot/footprint", update, t)
             writer.json("/thermal/temperatures", "twosr.Temperatures", {
                 key: value for key, value in (("sensor_degC", sensor[k]), ("alloy_degC", alloy[k]),
                                               ("heater_duty", duty[k])) if value is not None}, t)
@@ -357,7 +412,7 @@ def write_mcap(log, scenario, path: str | Path, *, waypoints=None, fault: str = 
                 joints.joints.add(name=name, velocity=float(speed))
             writer.proto("/wheels", joints, t)
             if objects is not None:
-                _object_scene(writer, scenario, objects[k], t)
+                object_drawing.add(writer, objects[k], t)
         for t, source, text in fault_events(log, fault):
             message = Log(level=Log.ERROR, message=text, name=source)
             _timestamp(message.timestamp, t)

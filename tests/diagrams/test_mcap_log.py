@@ -81,7 +81,13 @@ def test_every_topic_with_its_schema_count_time_and_values(tmp_path):
     assert set(topics) == set(TOPICS)
     n = len(log.time)
     for topic in PER_SAMPLE + ("/object/pose", "/object/outline"):
-        assert len(topics[topic][2]) == n, topic
+        if topic != "/robot/footprint":
+            assert len(topics[topic][2]) == n, topic
+    # The footprint at the animation's 10 Hz: every other 20 Hz sample, from the first to the
+    # last (41 samples, 2 s).
+    footprints = [t for t, _, _ in topics["/robot/footprint"][2]]
+    assert scenario.params.animation.frames_per_second == 10.0
+    assert footprints == [round(t * 1e9) for t in log.time[::2]]
     for topic in ("/obstacles", "/goal", "/plan/waypoints"):
         assert len(topics[topic][2]) == 1, topic
     assert topics["/robot/pose"][0] == "foxglove.PoseInFrame"
@@ -93,7 +99,7 @@ def test_every_topic_with_its_schema_count_time_and_values(tmp_path):
     stats = summary.statistics
     assert stats.message_start_time == round(log.time[0] * 1e9)
     assert stats.message_end_time == round(log.time[-1] * 1e9)
-    k = 17
+    k = 18
     log_time, publish_time, pose = topics["/robot/pose"][2][k]
     assert log_time == publish_time == round(log.time[k] * 1e9)
     assert pose.frame_id == "world"
@@ -111,9 +117,14 @@ def test_every_topic_with_its_schema_count_time_and_values(tmp_path):
     assert temperatures["alloy_degC"] == pytest.approx(list(log.alloy_temperature[k]))
     # The footprint: both LU squares at their corners; segment 1 is flexible after 0.5 s and
     # drawn in the soft colour, segment 2 in the rigid one.
-    robot_entity = topics["/robot/footprint"][2][k][2].entities[0]
+    robot_entity = topics["/robot/footprint"][2][k // 2][2].entities[0]  # sample k, drawn
     corners = robot_geometry(q, scenario.params.robot).lu_corners
-    drawn = [np.array([[p.x, p.y] for p in line.points]) for line in robot_entity.lines]
+    drawn = []
+    for line in robot_entity.lines:  # each line's points placed by its pose into the world
+        yaw, position = _yaw(line.pose.orientation), line.pose.position
+        c, s = math.cos(yaw), math.sin(yaw)
+        drawn.append(np.array([[position.x + c * p.x - s * p.y, position.y + s * p.x + c * p.y]
+                               for p in line.points]))
     for square in corners:
         assert any(d.shape == square.shape and np.allclose(d, square, atol=1e-12) for d in drawn)
     view = scenario.params.animation
@@ -121,6 +132,18 @@ def test_every_topic_with_its_schema_count_time_and_values(tmp_path):
              if line.thickness == pytest.approx(scenario.params.robot.bridge_width_m)]
     colours = [[line.color.r, line.color.g, line.color.b, line.color.a] for line in bands]
     assert pytest.approx(view.soft_rgba) in colours and pytest.approx(view.rigid_rgba) in colours
+    # Each segment's band runs along its arc, from {B} (s = 0) to its end (s = L).
+    from twosr_drake.geometry import segment_point
+
+    for segment, colour in ((1, view.soft_rgba), (2, view.rigid_rgba)):
+        # (the two-point bands are the rigid connectors)
+        (band,) = [line for line in bands if len(line.points) > 2 and [
+            line.color.r, line.color.g, line.color.b, line.color.a] == pytest.approx(colour)]
+        points = np.array([[p.x, p.y] for p in band.points])
+        ends = segment_point(q, segment, np.array([0.0, scenario.params.robot.segment_length_m]),
+                             scenario.params.robot)
+        assert {tuple(np.round(points[0], 12)), tuple(np.round(points[-1], 12))} == {
+            tuple(np.round(e, 12)) for e in ends}
     # The FSM fault of segment 2 at 1.0 s, once.
     ((fault_time, _, fault),) = topics["/faults"][2]
     assert fault_time == round((3.0 + 1.0) * 1e9) and "segment 2" in fault.message
