@@ -159,10 +159,9 @@ def write_hardware_report(log: SimulationLog, diagram, scenario, out_dir: Path, 
         summary = out_dir / "summary.md"
         summary.write_text("\n".join([f"# {scenario.name}: {log.termination} before the first "
                                        "logged sample", ""] + [f"- {n}" for n in notes]) + "\n")
-        from twosr_drake.diagrams.mcap_log import MCAP_NAME, write_mcap
+        from twosr_drake.diagrams.mcap_log import write_run_mcap
 
         # The MCAP of a run without samples still holds its fault, if any.
-        return [write_mcap(log, scenario, out_dir / MCAP_NAME, waypoints=waypoints, fault=fault),
-                summary]
+        return [*write_run_mcap(log, scenario, out_dir, waypoints=waypoints, fault=fault), summary]
     return write_report(log, diagram, scenario, out_dir, plan_files=[out_dir / "log.csv", *listed],
                         figures=MEASURED_FIGURES, notes=notes, waypoints=waypoints, fault=fault)

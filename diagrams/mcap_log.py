@@ -421,6 +421,26 @@ def write_mcap(log, scenario, path: str | Path, *, waypoints=None, fault: str = 
     return path
 
 
+MCAP_PACKAGES = ("mcap", "mcap_protobuf", "foxglove_schemas_protobuf")
+"""The modules run.mcap needs (pyproject's mcap, mcap-protobuf-support, foxglove-schemas-protobuf)."""
+
+
+def write_run_mcap(log, scenario, out_dir: str | Path, *, waypoints=None, fault: str = "") -> list[Path]:
+    """``[out_dir/run.mcap]`` written by ``write_mcap``; ``[]`` with one warning naming the
+    missing package when an environment lacks the MCAP packages (installed before they were
+    dependencies, or with --no-deps), so the run's other outputs are still written."""
+    import importlib.util
+    import logging
+
+    missing = [name for name in MCAP_PACKAGES if importlib.util.find_spec(name) is None]
+    if missing:
+        logging.getLogger("twosr").warning(
+            f"run.mcap not written: the Python package(s) {', '.join(missing)} are not installed "
+            "(pip install the package again to get its dependencies)")
+        return []
+    return [write_mcap(log, scenario, Path(out_dir) / MCAP_NAME, waypoints=waypoints, fault=fault)]
+
+
 def _manifest(run_dir: Path) -> dict:
     import yaml
 

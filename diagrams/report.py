@@ -600,10 +600,10 @@ def write_report(log, diagram, scenario: Scenario, out_dir: str | Path, *,
     inputs = ReportInputs(log=log, scenario=scenario, out_dir=out_dir,
                           clearance=clearance_profile(log.configuration, scenario,
                                                       object_poses=log.signals.get("object_pose")))
-    from twosr_drake.diagrams.mcap_log import MCAP_NAME, write_mcap
+    from twosr_drake.diagrams.mcap_log import write_run_mcap
 
     files = [*write_diagram_graph(diagram, out_dir), log.save(out_dir / "log.npz"),
-             write_mcap(log, scenario, out_dir / MCAP_NAME, waypoints=waypoints, fault=fault)]
+             *write_run_mcap(log, scenario, out_dir, waypoints=waypoints, fault=fault)]
     for writer in (REPORT_FIGURES if figures is None else figures):
         files += writer(inputs)
     files += list(plan_files)

@@ -203,3 +203,18 @@ def test_the_layout_ships_and_names_only_topics_that_are_written():
         if "topicToRender" in config:
             named.add(config["topicToRender"])
     assert named and named <= set(TOPICS)
+
+
+def test_without_the_mcap_packages_the_run_warns_and_writes_the_rest(tmp_path, monkeypatch, caplog):
+    import importlib.util
+
+    from twosr_drake.diagrams import mcap_log
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "mcap_protobuf" else real(name, *a))
+    with caplog.at_level("WARNING", logger="twosr"):
+        assert mcap_log.write_run_mcap(_log(), _scenario(), tmp_path) == []
+    assert "mcap_protobuf" in caplog.text and not (tmp_path / "run.mcap").exists()
+    monkeypatch.undo()
+    assert mcap_log.write_run_mcap(_log(), _scenario(), tmp_path) == [tmp_path / "run.mcap"]
