@@ -8,7 +8,8 @@ Two measurements:
 1. The sweep (``--runs``, skipped by ``--quick``): ``--runs`` generated fields
    (``twosr_drake.planning.fields.<generator>``, seeds from TEST_SEEDS, both start headings)
    on ``noise: {preset: measured}``, each run with its own noise seed, on ``--workers`` Dask
-   workers. Prints the success rate with its 95 % Wilson interval and the terminations.
+   workers. Prints the success rate (goal reached without touching) with its 95 % Wilson interval,
+   the terminations, the failure classes and the smallest clearance per run (mm).
 2. Speed-up and overhead (``--speedup-runs``, 32 with ``--quick``): the first runs of the same
    sweep once serially and once on 2 Dask workers, each in a fresh process started with
    ``SINGLE_THREAD_ENV`` (one thread for OpenMP, OpenBLAS, MKL and Drake), imports and the
@@ -125,7 +126,9 @@ def speedup_and_overhead(runs: int, generator: str, duration_s: float, first_see
 
 
 def success_sweep(args) -> None:
-    from twosr_drake.diagrams.sweep import read_results, run_sweep
+    import numpy as np
+
+    from twosr_drake.diagrams.sweep import FAILURE_CLASSES, failure_class, read_results, run_sweep
     from twosr_drake.diagrams.sweep_report import wilson_interval, write_sweep_report
 
     path = args.out / "sweep.yaml"
@@ -149,11 +152,15 @@ def success_sweep(args) -> None:
         k = sum(bool(r["success"]) for r in part)
         lo, hi = wilson_interval(k, len(part))
         print(f"  start heading {heading:.4f}: {k}/{len(part)} ({100 * lo:.0f}-{100 * hi:.0f} %)")
+    failures = {name: sum(failure_class(r) == name for r in rows) for name in FAILURE_CLASSES}
+    clearances = np.array([r["min_clearance_m"] for r in rows], dtype=float) * 1e3
+    clearances = clearances[np.isfinite(clearances)]
+    print(f"  failures {failures}; smallest clearance per run (mm): min {clearances.min():.1f}, "
+          f"1st percentile {np.percentile(clearances, 1):.1f}, median {np.median(clearances):.1f}")
     reached = [r for r in rows if r["success"]]
     if reached:
         times = sorted(r["time_to_goal_s"] for r in reached)
-        print(f"  time to goal median {times[len(times) // 2]:.0f} s; min clearance of reached runs "
-              f"{min(r['min_clearance_m'] for r in reached) * 1e3:.1f} mm")
+        print(f"  time to goal median {times[len(times) // 2]:.0f} s")
     print(f"  wall {result.wall_time_s:.0f} s ({result.wall_time_s / max(result.ran, 1):.1f} s per run "
           f"run now), load {_load()}", flush=True)
 

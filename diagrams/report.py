@@ -48,6 +48,8 @@ TERMINATIONS = {
     "time_budget": "time budget ran out before the goal was reached",
     "schedule_complete": "schedule replayed to its end",
     "task_complete": "task completed (traverse, grasp, transport)",
+    "collision": "collision: the footprint (wheels included) met an obstacle or a wall, the run "
+                 "ended there (exit status 5)",
     "hardware_fault": "stopped by a hardware fault",
     "stopped": "stopped on request (SIGINT/SIGTERM)",
 }

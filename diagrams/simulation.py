@@ -16,6 +16,7 @@ The open-loop ``schedule`` controller replays a scenario's velocity/stiffness sc
 from __future__ import annotations
 
 import dataclasses as dc
+import math
 import time
 from pathlib import Path
 from typing import Callable
@@ -32,6 +33,7 @@ from twosr_drake.diagrams.station import MakeRobotStation
 from twosr_drake.noise import NoiseParams, context_generator, controller_params, true_params
 from twosr_drake.params import Params
 from twosr_drake.scenario import Scenario
+from twosr_drake.systems.footprint_clearance import COLLISION, FootprintClearance
 from twosr_drake.systems.mm_controller import MotionMorphologyController
 from twosr_drake.systems.mocap_sensor import MocapSensor
 from twosr_drake.systems.mpc import ModeSwitchedMPC
@@ -61,6 +63,20 @@ TASK_SUPERVISOR = "task_supervisor"
 
 LIVE_VIEW = "live_view"
 """Name of the MeshcatLiveView subsystem of a diagram built with a Meshcat (``--meshcat``)."""
+
+
+FOOTPRINT_CLEARANCE = "footprint_clearance"
+"""Name of the FootprintClearance subsystem (the collision witness) of every diagram."""
+
+
+def footprint_clearance_system(scenario: Scenario, params: Params):
+    """The run's FootprintClearance: the scenario's obstacles, the manipulandum too unless the
+    run grasps it (a grasp ends pressing on it by design), and the workspace walls."""
+    obstacles = scenario.obstacle_polygons()
+    if scenario.manipulandum is not None and not scenario.goal.grasp:
+        obstacles.append(scenario.manipulandum_polygon())
+    ws = scenario.workspace
+    return FootprintClearance(obstacles, (ws.x_min, ws.y_min, ws.x_max, ws.y_max), params)
 
 
 def _schedule_sources(builder: DiagramBuilder, scenario: Scenario):
@@ -251,6 +267,9 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
         "object_pose", "contact_force", "hardware_fault") if station.HasOutputPort(name)}
     logged.update({name: fsm.GetOutputPort(name) for name in (
         "heater_duty", "believed_stiffness", "transition_in_progress", "fsm_state")})
+    clearance = builder.AddNamedSystem(FOOTPRINT_CLEARANCE, footprint_clearance_system(scenario, params))
+    builder.Connect(station.GetOutputPort("configuration"), clearance.GetInputPort("configuration"))
+    logged.update(footprint_clearance=clearance.GetOutputPort("footprint_clearance"))
     if controller == "schedule":
         velocity, request = _schedule_sources(builder, scenario)
         builder.Connect(velocity, station.GetInputPort("velocity_command"))
@@ -383,12 +402,15 @@ class SimulationLog:
             code, 0 while healthy). A grasp task adds ``task_phase`` (1: 0 traverse, 1 pre-grasp, 2 final contact,
             3 transport, 4 done) and ``transport_reference`` (3: the transport MPC's reference
             point x, y, path heading; NaN before transport); its ``velocity_command`` is the
-            command applied (the transport controller's during transport).
-            Each is also an attribute: ``log.configuration``.
+            command applied (the transport controller's during transport). Every run logs
+            ``footprint_clearance`` (1: the wheel-inclusive footprint's distance to the
+            obstacles, the manipulandum unless the run grasps it, and the walls, m;
+            systems/footprint_clearance.py). Each is also an attribute: ``log.configuration``.
         solve_times_s: wall time of every MPC solve of the run (not time-aligned), sampled once
             per control period from the MPC's context.
         termination: why the run ended: "goal_reached", "task_complete" (a grasp task),
-            "time_budget" or "schedule_complete".
+            "collision" (the footprint met an obstacle or a wall: the run ends at that
+            instant, its last sample), "time_budget" or "schedule_complete".
         wall_time_s: wall-clock time of the simulation.
         scenario_name: the scenario's name.
     """
@@ -405,6 +427,13 @@ class SimulationLog:
         if name in signals:
             return signals[name]
         raise AttributeError(name)
+
+    @property
+    def min_clearance_m(self) -> float:
+        """The smallest ``footprint_clearance`` over the logged samples (m), 0 after a
+        collision; NaN for a log saved without it."""
+        values = self.signals.get("footprint_clearance")
+        return float(np.min(values)) if values is not None and len(values) else math.nan
 
     @property
     def simulated_s(self) -> float:
@@ -523,8 +552,14 @@ def run_simulation(diagram: Diagram, scenario: Scenario, duration_s: float | Non
             if progress is not None:
                 progress(t, duration_s)
             if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
-                termination = ("task_complete" if diagram.HasSubsystemNamed(TASK_SUPERVISOR)
-                               else "goal_reached")
+                if status.message() == COLLISION:
+                    termination = COLLISION
+                    # The touching configuration ends the log (the periodic samples miss it).
+                    for logger in diagram_loggers(diagram).values():
+                        logger.ForcedPublish(logger.GetMyContextFromRoot(context))
+                else:
+                    termination = ("task_complete" if diagram.HasSubsystemNamed(TASK_SUPERVISOR)
+                                   else "goal_reached")
                 break
     finally:
         if hardware:

@@ -355,11 +355,13 @@ def _generated_field(scenario, generator: str, seed: int, options: dict):
 def _metrics(log, scenario) -> dict[str, Any]:
     """What a row records of a finished run."""
     from twosr_drake.geometry import wrap_angle
-    from twosr_drake.planning.execution import footprint_clearances
 
     q = log.signals["configuration"]
     reached = log.termination == "goal_reached"
-    row = dict(termination=log.termination, success=reached,
+    # A touch is a failure even when the goal was reached (the run's collision witness ends a
+    # run at a touch, so this only adds a touch the witness could not see: a start in contact).
+    touched = not log.min_clearance_m > 0.0
+    row = dict(termination=log.termination, success=reached and not touched,
                simulated_s=float(log.time[-1]) if len(log.time) else 0.0,
                time_to_goal_s=float(log.time[-1]) if reached else math.nan,
                transitions=int(log.stiffness_transitions().sum()),
@@ -367,13 +369,7 @@ def _metrics(log, scenario) -> dict[str, Any]:
                mpc_failures=int(log.signals["solver_stats"][-1, 3]) if "solver_stats" in log.signals else 0,
                median_solve_time_ms=float(1e3 * np.median(log.solve_times_s))
                if len(log.solve_times_s) else math.nan)
-    ws = scenario.workspace
-    obstacles = scenario.obstacle_polygons()
-    if scenario.manipulandum is not None:
-        obstacles.append(scenario.manipulandum_polygon())
-    clearances = footprint_clearances(q, obstacles or None, (ws.x_min, ws.y_min, ws.x_max, ws.y_max),
-                                      scenario.params)
-    row["min_clearance_m"] = float(np.min(clearances))
+    row["min_clearance_m"] = log.min_clearance_m
     goal = scenario.goal.configuration
     if goal is not None:
         final = q[-1]
@@ -383,6 +379,17 @@ def _metrics(log, scenario) -> dict[str, Any]:
     return row
 
 
+FAILURE_CLASSES = ("error", "collision", "time_budget")
+"""Terminations of failed runs, worst first (a reached run that touched counts as collision)."""
+
+
+def failure_class(row: dict[str, Any]) -> str | None:
+    """The failure class of a results row (FAILURE_CLASSES), None for a success."""
+    if row["success"]:
+        return None
+    return "collision" if row["termination"] == "goal_reached" else row["termination"]
+
+
 RESULT_COLUMNS = ("termination", "success", "simulated_s", "time_to_goal_s", "transitions",
                   "min_clearance_m", "position_error_m", "heading_error_rad",
                   "curvature_error_per_m", "mpc_failures", "wall_time_s", "setup_wall_time_s",
@@ -390,10 +397,13 @@ RESULT_COLUMNS = ("termination", "success", "simulated_s", "time_to_goal_s", "tr
                   "exception")
 """Every row's result columns, after ``run_id`` and the run's inputs.
 
-termination is ``simulate``'s ("goal_reached", "time_budget") or "error" (the exception
-column has the text); time_to_goal_s is NaN unless the goal was reached; transitions counts
-the physical stiffness changes of both segments; min_clearance_m is the smallest distance of
-the footprint to an obstacle, the object or a wall over the logged samples; the *_error
+termination is ``simulate``'s ("goal_reached", "collision", "time_budget") or "error" (the
+exception column has the text); success is the goal reached without a touch (min_clearance_m
+> 0; every other run is a failure of the class its termination names, FAILURE_CLASSES);
+time_to_goal_s is NaN unless the goal was reached; transitions counts the physical stiffness
+changes of both segments; min_clearance_m is ``SimulationLog.min_clearance_m``, the smallest
+distance of the wheel-inclusive footprint to an obstacle, the object or a wall over the run's
+samples (0 after a collision); the *_error
 columns compare the last configuration with the goal. wall_time_s is the whole task in the
 worker, setup_wall_time_s the building of its scenario (base, generated field, inputs,
 validation), simulate_wall_time_s the ``simulate`` call (diagram build, plan, run),

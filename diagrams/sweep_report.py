@@ -9,11 +9,13 @@ from pathlib import Path
 
 import numpy as np
 
-from twosr_drake.diagrams.sweep import (RESULT_COLUMNS, RUN_ID, expand, load_sweep, read_results,
-                                        run_scenario)
+from twosr_drake.diagrams.sweep import (FAILURE_CLASSES, RESULT_COLUMNS, RUN_ID, expand,
+                                        failure_class, load_sweep, read_results, run_scenario)
 
 WORST_RUNS = 5
 """Runs listed (and written as replayable scenarios) in the summary."""
+
+MM_PER_M = 1e3
 
 CONFIDENCE_Z = 1.96
 """Normal quantile of the success-rate intervals (95 %)."""
@@ -65,14 +67,14 @@ def success_by_variation(rows: list[dict], inputs: list[str]) -> dict[str, list[
 
 
 def worst_runs(rows: list[dict], count: int = WORST_RUNS) -> list[dict]:
-    """Failed runs first (errors, then time budget), then the slowest to the goal, then the
-    closest to an obstacle."""
-    rank = {"error": 0, "time_budget": 1}
+    """Failed runs first (errors, then collisions, then time budget: FAILURE_CLASSES), then
+    the slowest to the goal, then the closest to an obstacle."""
 
     def key(row):
         time_to_goal = row.get("time_to_goal_s")
         clearance = row.get("min_clearance_m")
-        return (rank.get(row["termination"], 2),
+        rank = {name: i for i, name in enumerate(FAILURE_CLASSES)}
+        return (rank.get(failure_class(row), len(FAILURE_CLASSES)),
                 -(time_to_goal if time_to_goal is not None and math.isfinite(time_to_goal) else 0.0),
                 clearance if clearance is not None and math.isfinite(clearance) else math.inf)
 
@@ -114,17 +116,25 @@ def write_sweep_report(sweep_file: str | Path, out_dir: str | Path) -> list[Path
     low, high = wilson_interval(successes, n)
     files = [_histogram([r["time_to_goal_s"] for r in rows], out_dir / "time_to_goal.png",
                         "time to goal (s)", "Runs that reached the goal"),
-             _histogram([r["min_clearance_m"] for r in rows], out_dir / "min_clearance.png",
-                        "smallest clearance to an obstacle or wall (m)", "All finished runs")]
+             _histogram([MM_PER_M * r["min_clearance_m"] for r in rows], out_dir / "min_clearance.png",
+                        "smallest clearance to an obstacle or wall (mm)", "All finished runs")]
     terminations: dict[str, int] = {}
     for r in rows:
         terminations[r["termination"]] = terminations.get(r["termination"], 0) + 1
+    failures = {name: sum(failure_class(r) == name for r in rows) for name in FAILURE_CLASSES}
+    clearances = np.array([r["min_clearance_m"] for r in rows], dtype=float)
+    clearances = MM_PER_M * clearances[np.isfinite(clearances)]
     lines = [f"# Sweep {Path(sweep_file).name}", "",
              f"- base scenario: `{spec.base}`",
              f"- runs: {n} of {len(runs)}; success (goal reached) {successes}/{n} = "
              f"{100 * successes / max(n, 1):.1f} % (95 % Wilson interval "
              f"{100 * low:.1f}-{100 * high:.1f} %)",
              "- terminations: " + ", ".join(f"{k} {v}" for k, v in sorted(terminations.items())),
+             "- failures (success = goal reached without touching): "
+             + ", ".join(f"{k} {v}" for k, v in failures.items()),
+             "- smallest clearance per run (wheel-inclusive footprint, mm): "
+             + (f"min {clearances.min():.1f}, 1st percentile {np.percentile(clearances, 1):.1f}, "
+                f"median {np.median(clearances):.1f}" if len(clearances) else "none measured"),
              "", "## Success rate per variation", ""]
     for name, groups in success_by_variation(rows, inputs).items():
         lines += [f"### `{name}`", "", "| value | runs | success | rate | 95 % interval |",
@@ -134,7 +144,7 @@ def write_sweep_report(sweep_file: str | Path, out_dir: str | Path) -> list[Path
         lines.append("")
     lines += ["## Histograms", "", "![time to goal](time_to_goal.png)", "",
               "![clearance](min_clearance.png)", "", "## Worst runs", "",
-              "| run | termination | time to goal (s) | min clearance (m) | replay |", "|---|---|---|---|---|"]
+              "| run | termination | time to goal (s) | min clearance (mm) | replay |", "|---|---|---|---|---|"]
     replay_dir = out_dir / "replay"
     for row in worst_runs(rows):
         run_id = row[RUN_ID]
@@ -148,7 +158,7 @@ def write_sweep_report(sweep_file: str | Path, out_dir: str | Path) -> list[Path
         except Exception as error:  # noqa: BLE001 - a run that cannot be built has no replay.
             replay = f"cannot be built: {error}"
         lines.append(f"| {run_id} | {row['termination']} | {row['time_to_goal_s']:.1f} | "
-                     f"{row['min_clearance_m']:.4f} | {replay} |")
+                     f"{MM_PER_M * row['min_clearance_m']:.1f} | {replay} |")
         if row.get("exception"):
             lines.append(f"|  | `{row['exception'].splitlines()[-1][:160]}` | | | |")
     summary = out_dir / "summary.md"

@@ -32,10 +32,14 @@ EXIT_PLANNING_FAILED = 3
 GOAL_NOT_REACHED_EXIT = 4
 """Exit status of ``twosr simulate`` when a closed loop ends its time budget short of the
 goal."""
+COLLISION_EXIT = 5
+"""Exit status of ``twosr simulate`` when the robot's footprint (wheels included) met an
+obstacle or a wall: the run ended at that instant (termination "collision")."""
 
 EXIT_STATUS_HELP = (f"exit status: {EXIT_OK} goal or task reached (or plan/report written), "
                     f"{EXIT_BAD_INPUT} bad input, {EXIT_PLANNING_FAILED} planning failed, "
-                    f"{GOAL_NOT_REACHED_EXIT} time budget ran out")
+                    f"{GOAL_NOT_REACHED_EXIT} time budget ran out, {COLLISION_EXIT} the robot's "
+                    f"footprint met an obstacle or a wall (the run ended there)")
 
 DEFAULT_SCENARIO = "open_floor"
 PROGRESS_BAR_ABOVE_S = 20.0
@@ -122,6 +126,7 @@ def _simulate(args) -> int:
     from twosr_drake.diagrams.report import TERMINATIONS, write_report
     from twosr_drake.diagrams.simulation import (default_duration_s, make_simulation_diagram,
                                                  needs_plan, run_simulation)
+    from twosr_drake.systems.footprint_clearance import COLLISION
     from twosr_drake.progress import SimulationProgress
     from twosr_drake.task import traverse_scenario
 
@@ -171,6 +176,10 @@ def _simulate(args) -> int:
     for f in files:
         log_line(f"  {f}")
     _hold_live_view(meshcat)
+    if log.termination == COLLISION:
+        logger.warning(f"simulation: the robot's footprint met an obstacle or a wall at "
+                       f"t = {log.time[-1]:.2f} s; the run ended there")
+        return COLLISION_EXIT
     if args.controller == "closed_loop" and log.termination not in ("goal_reached", "task_complete"):
         logger.warning(f"simulation: the goal was not reached within the budget of {end_s:.1f} s")
         return GOAL_NOT_REACHED_EXIT
