@@ -12,9 +12,10 @@ it drives count, its pose errors while it drives do not (its one leg start -> go
 planned path: the planner's legs are waypoint_step_m / waypoint_step_rad short).
 
 - moving: every logged sample while the supervisor drives rigid (phase MOVE) toward waypoint
-  i: the distance of {B} from the planned leg waypoints[i-1] -> waypoints[i] (a segment in
-  the plane), and the heading and curvature errors against the leg interpolated at {B}'s
-  projection onto it;
+  i: the distance of {B} from the planned path there, the nearer of the legs
+  waypoints[i-1] -> waypoints[i] and the one before it (segments in the plane: the source
+  moves on within the arrival tolerance, so leg i may start short of its start), and the
+  heading and curvature errors against that leg interpolated at {B}'s projection onto it;
 - at rest: each arrival (the sample where the controller's target_reached rises) and the
   run's last sample: the errors against the waypoint reached (the goal for the last).
 
@@ -100,7 +101,11 @@ def run_errors(log, waypoints) -> tuple[np.ndarray, np.ndarray]:
     for i in range(1, len(waypoints)):
         rows = (index == i) & (phase == int(Phase.MOVE))
         if rows.any():
-            moving.append(leg_errors(q[rows], waypoints[i - 1], waypoints[i]))
+            # The source moves on within the arrival tolerance, so a robot starting leg i may
+            # still be short of its start, on leg i - 1: the nearer of the two legs counts.
+            legs = [leg_errors(q[rows], waypoints[j - 1], waypoints[j]) for j in range(max(i - 1, 1), i + 1)]
+            nearest = np.argmin([e[:, 0] for e in legs], axis=0)
+            moving.append(np.choose(nearest[:, None], legs))
     if "waypoint_index" not in log.signals:
         for errors in moving:
             errors[:, :2] = np.nan

@@ -295,6 +295,14 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
             builder.Connect(measured, target.GetInputPort("configuration"))
         for name in ("reference_configuration", "mode", "hold"):
             builder.Connect(mm.GetOutputPort(name), mpc.GetInputPort(name))
+        if vmmp_source is not None and not task:
+            # Follow the plan between waypoints: the leg for the MPC's horizon, each
+            # waypoint's tolerances and speed (control.tracking). A grasp task's supervisor
+            # sets goals of its own after the traverse, so its MPC aims at them directly.
+            builder.Connect(vmmp_source.GetOutputPort("leg_start"), mpc.GetInputPort("leg_start"))
+            builder.Connect(vmmp_source.GetOutputPort("speed_fraction"),
+                            mpc.GetInputPort("speed_fraction"))
+            builder.Connect(vmmp_source.GetOutputPort("tolerances"), mm.GetInputPort("tolerances"))
         logged.update({name: mm.GetOutputPort(name) for name in (
             "stiffness_request", "reference_configuration", "mode", "hold", "target_reached", "phase")})
         logged.update(velocity_command=mpc.GetOutputPort("velocity_command"),

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses as dc
+
 import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
@@ -26,6 +28,11 @@ class MotionMorphologyController(LeafSystem):
         goal_configuration (5): the target q* (scenario goal or a planner's reference).
         believed_stiffness (2): from the StiffnessFSM, 1 flexible.
         transition_in_progress (1): from the StiffnessFSM, 1 while any segment changes.
+        tolerances (3, optional): [position m, heading rad, shape 1/m] arrival tolerances of
+            the current goal (a VMMP plan's local tolerances,
+            twosr_drake.control.tracking.local_tolerances); they replace the supervisor
+            parameters' position_tolerance_m, angle_tolerance_rad and shape_tolerance_per_m.
+            Left unconnected, those hold.
     Output ports:
         stiffness_request (2): to the FSM, per segment -1 solidify, 0 keep, +1 melt.
         reference_configuration (5): to the MPC.
@@ -64,6 +71,7 @@ class MotionMorphologyController(LeafSystem):
         self._goal_port = self.DeclareVectorInputPort("goal_configuration", 5)
         self._believed_port = self.DeclareVectorInputPort("believed_stiffness", 2)
         self._transition_port = self.DeclareVectorInputPort("transition_in_progress", 1)
+        self._tolerance_port = self.DeclareVectorInputPort("tolerances", 3)
         self._request_index = self.DeclareDiscreteState(2)
         self._reference_index = self.DeclareDiscreteState(5)
         self._mode_index = self.DeclareDiscreteState(2)
@@ -93,7 +101,13 @@ class MotionMorphologyController(LeafSystem):
 
     def _update(self, context, discrete_state):
         memory = SupervisorState.from_vector(context.get_discrete_state(self._memory_index).get_value())
-        supervisor = Supervisor(self._supervisor.robot, self.supervisor_params(context))
+        control = self.supervisor_params(context)
+        if self._tolerance_port.HasValue(context):
+            position, heading, shape = self._tolerance_port.Eval(context)
+            control = dc.replace(control, position_tolerance_m=float(position),
+                                 angle_tolerance_rad=float(heading),
+                                 shape_tolerance_per_m=float(shape))
+        supervisor = Supervisor(self._supervisor.robot, control)
         memory, command = supervisor.step(
             memory, context.get_time(), self._q_port.Eval(context), self._goal_port.Eval(context),
             self._believed_port.Eval(context), self._transition_port.Eval(context)[0] > 0.5)

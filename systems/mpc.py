@@ -30,6 +30,12 @@ class ModeSwitchedMPC(LeafSystem):
         mode (2): stiffness [s1, s2] to plan for (the FSM's believed stiffness), > 0.5 soft.
         hold (1, optional): > 0.5 holds the wheels at zero without solving (a stiffness
             transition is pending). Left unconnected, the MPC never holds.
+        leg_start (5, optional): the start of the planned leg that ends at the reference
+            (a VMMP plan's previous waypoint): in the rigid mode the horizon then tracks the
+            leg's line (twosr_drake.control.tracking). Left unconnected, every stage aims at
+            the reference.
+        speed_fraction (1, optional): scales the rigid velocity limits and the leg's pace
+            (the plan's local speed). Left unconnected, 1.
     Output ports:
         velocity_command (5): u = [v_x, v_y, omega, v1, v2], constant between solves.
         solver_stats (4): [solve_time_s, status, iterations, failures] of the last update,
@@ -68,6 +74,8 @@ class ModeSwitchedMPC(LeafSystem):
         self._ref_port = self.DeclareVectorInputPort("reference_configuration", 5)
         self._mode_port = self.DeclareVectorInputPort("mode", 2)
         self._hold_port = self.DeclareVectorInputPort("hold", 1)
+        self._leg_port = self.DeclareVectorInputPort("leg_start", 5)
+        self._speed_port = self.DeclareVectorInputPort("speed_fraction", 1)
         self._u_index = self.DeclareDiscreteState(5)
         self._stats_index = self.DeclareDiscreteState(BasicVector([0.0, -1.0, 0.0, 0.0]))
         self._warm_start_index = {mode: self.DeclareDiscreteState(self._mpc.warm_start_size(mode))
@@ -111,10 +119,14 @@ class ModeSwitchedMPC(LeafSystem):
             u_prev = context.get_discrete_state(self._u_index).get_value()
             mode = StiffnessMode.from_stiffness(self._mode_port.Eval(context))
             warm_index = self._warm_start_index[mode]
+            leg_start = self._leg_port.Eval(context) if self._leg_port.HasValue(context) else None
+            speed = (self._speed_port.Eval(context)[0] if self._speed_port.HasValue(context)
+                     else 1.0)
             solution = self._mpc.solve(self._q_port.Eval(context), self._ref_port.Eval(context),
                                        mode, u_prev,
                                        context.get_discrete_state(warm_index).get_value(),
-                                       control=self.mpc_params(context))
+                                       control=self.mpc_params(context), leg_start=leg_start,
+                                       speed_fraction=speed)
             discrete_state.get_mutable_vector(warm_index).SetFromVector(solution.warm_start)
             ok = solution.stats.success
             command = solution.command

@@ -44,6 +44,7 @@ import pydrake.math as pm
 from pydrake.solvers import (MathematicalProgram, MathematicalProgramResult, OsqpSolver,
                              SnoptSolver, SolverOptions)
 
+from twosr_drake.control.tracking import leg_references
 from twosr_drake.geometry import wrap_angle
 from twosr_drake.kinematics import StiffnessMode, jacobian, wheel_map
 from twosr_drake.params import ControlParams, RobotParams
@@ -163,11 +164,13 @@ class _ModeProgram:
         self.period = control.control_period_s
         self.set_numbers(control)
 
-    def set_numbers(self, control: ControlParams) -> None:
+    def set_numbers(self, control: ControlParams, speed_fraction: float = 1.0) -> None:
         """Take this call's weights, velocity and rate limits and wheel margin from
-        ``control`` (the horizon and period stay the program's own)."""
+        ``control`` (the horizon and period stay the program's own); the velocity limits
+        scaled by speed_fraction (a VMMP plan's local speed, control.tracking)."""
         n = self.n_steps
         self.u_max, rate = _mode_limits(self.mode, control)
+        self.u_max = speed_fraction * self.u_max
         self.du_max = rate * self.dt
         self.wheel_limit = (1.0 - control.wheel_speed_margin) * self.robot.wheel_speed_limit_rad_s
         q_w, r_w = _mode_weights(self.mode, control)
@@ -195,10 +198,13 @@ class _ModeProgram:
         return scale * u
 
     def update_common(self, q0, q_ref, u_prev) -> np.ndarray:
-        """Rewrite cost, wheel and rate coefficients for this call; return W(q_0) E."""
+        """Rewrite cost, wheel and rate coefficients for this call; return W(q_0) E.
+
+        q_ref is one reference (5) for every stage, or one per stage (N, 5)."""
         n, m = self.n_steps, self.n_u
-        ref = wrapped_reference(q0, q_ref)
-        self.cost_gradient[:5 * n] = np.tile(-2.0 * self.q_weights * ref, n)
+        refs = np.broadcast_to(np.asarray(q_ref, float), (n, 5))
+        refs = np.array([wrapped_reference(q0, ref) for ref in refs])
+        self.cost_gradient[:5 * n] = (-2.0 * self.q_weights * refs).reshape(-1)
         self.cost.evaluator().UpdateCoefficients(self.cost_hessian, self.cost_gradient, 0.0,
                                                  is_convex=True)
         wheel = wheel_map(q0, self.mode, self.robot) @ self.select
@@ -360,7 +366,8 @@ class ModeSwitchedMpc:
         return self.programs[StiffnessMode.from_stiffness(mode)].warm_start_size
 
     def solve(self, q0, q_ref, mode, u_prev=None, warm_start=None,
-              control: ControlParams | None = None) -> MpcSolution:
+              control: ControlParams | None = None, leg_start=None,
+              speed_fraction: float = 1.0) -> MpcSolution:
         """Solve mode s's program from q0 toward q_ref; never raises on a solver failure.
 
         Args:
@@ -374,6 +381,11 @@ class ModeSwitchedMpc:
             control: this call's weights, limits and wheel margin (a Drake context's numeric
                 parameters); None uses the controller's own. Its horizon, period and solver
                 must be the controller's (the programs are built for them).
+            leg_start: in the rigid mode, the start of the planned leg that ends at q_ref:
+                the horizon's stages then aim along the leg (control.tracking.leg_references)
+                instead of all at q_ref. None (or a soft mode): every stage aims at q_ref.
+            speed_fraction: the rigid velocity limits (and the leg's pace) are scaled by it
+                (a VMMP plan's local speed, control.tracking.local_tolerances).
         """
         mode = StiffnessMode.from_stiffness(mode)
         q0 = np.asarray(q0, float)
@@ -384,7 +396,12 @@ class ModeSwitchedMpc:
         start = time.perf_counter()
         iterations = -1
         try:
-            program.set_numbers(self.control if control is None else control)
+            numbers = self.control if control is None else control
+            rigid = mode == StiffnessMode.RIGID
+            program.set_numbers(numbers, speed_fraction if rigid else 1.0)
+            if rigid and leg_start is not None:
+                q_ref = leg_references(q0, leg_start, q_ref, program.n_steps, program.dt, numbers,
+                                       speed_fraction)
             guess = program.update(q0, q_ref, u_prev, warm_start)
             result = self.solver.Solve(program.prog, guess, self.options)
             success = bool(result.is_success())
