@@ -65,3 +65,15 @@ def test_flexible_segment_is_shaped_with_its_mode():
     np.testing.assert_array_equal(out["mode"], [1, 0])
     np.testing.assert_array_equal(out["stiffness_request"], [0, 0])
     assert out["hold"][0] == 0.0 and out["phase"][0] == Phase.SHAPE
+
+
+def test_tolerances_input_replaces_the_arrival_tolerances():
+    controller = MotionMorphologyController(Params())
+    # Rigid, 10 mm short of the goal: within the default 18 mm, not within a bay's 5 mm.
+    context = fixed(controller, np.zeros(5), [0.01, 0, 0, 0, 0], [0, 0], 0)
+    assert outputs_after_update(controller, context)["target_reached"][0] == 1.0
+    context = fixed(controller, np.zeros(5), [0.01, 0, 0, 0, 0], [0, 0], 0)
+    controller.GetInputPort("tolerances").FixValue(context, [0.005, 0.05, 1.0])
+    assert outputs_after_update(controller, context)["target_reached"][0] == 0.0
+    controller.GetInputPort("tolerances").FixValue(context, [0.012, 0.05, 1.0])
+    assert outputs_after_update(controller, context)["target_reached"][0] == 1.0

@@ -38,7 +38,7 @@ def update(system, context):
 def test_ports_and_no_feedthrough():
     mpc = ModeSwitchedMPC(Params())
     assert [mpc.get_input_port(i).get_name() for i in range(mpc.num_input_ports())] == [
-        "configuration", "reference_configuration", "mode", "hold"]
+        "configuration", "reference_configuration", "mode", "hold", "leg_start", "speed_fraction"]
     assert mpc.GetOutputPort("velocity_command").size() == 5
     assert mpc.GetOutputPort("solver_stats").size() == len(STATS_FIELDS)
     assert not mpc.HasAnyDirectFeedthrough()

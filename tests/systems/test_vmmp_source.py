@@ -111,3 +111,27 @@ def test_a_waypoint_already_reached_does_not_stall_the_plan():
 def test_settle_time_must_exceed_two_control_periods():
     with pytest.raises(ConfigError, match="planning.source_settle_s"):
         load_params(data="planning: {source_settle_s: 0.15}")
+
+
+def test_leg_start_tolerances_and_speed_follow_the_current_waypoint():
+    tolerances = np.column_stack([np.linspace(0.01, 0.005, len(WAYPOINTS)),
+                                  np.full(len(WAYPOINTS), 0.03), np.full(len(WAYPOINTS), 0.5),
+                                  np.linspace(1.0, 0.4, len(WAYPOINTS))])
+    source = VmmpTrajectorySource(WAYPOINTS, Params(), tolerances=tolerances)
+    context = source.CreateDefaultContext()
+    for index in range(len(WAYPOINTS)):
+        context.get_mutable_discrete_state(0).SetFromVector([float(index)])
+        np.testing.assert_array_equal(source.GetOutputPort("leg_start").Eval(context),
+                                      WAYPOINTS[max(index - 1, 0)])
+        np.testing.assert_array_equal(source.GetOutputPort("tolerances").Eval(context),
+                                      tolerances[index, :3])
+        assert source.GetOutputPort("speed_fraction").Eval(context)[0] == tolerances[index, 3]
+    # Without a plan's tolerances every waypoint gets the loose ones at full speed: the
+    # controller's, never above the measured rest envelope.
+    default = VmmpTrajectorySource(WAYPOINTS, Params()).tolerances
+    params = Params()
+    assert np.allclose(default[:, 0], min(params.control.position_tolerance_m,
+                                          params.tracking.position_rest_m))
+    assert np.allclose(default[:, 3], 1.0)
+    with pytest.raises(ValueError, match="tolerances must be"):
+        VmmpTrajectorySource(WAYPOINTS, Params(), tolerances=tolerances[:, :3])
