@@ -5,8 +5,9 @@
 Per run (a generated field of ``twosr_drake.planning.fields``, TUNING_SEEDS only, both start
 headings of START_HEADINGS_RAD, planned once, then driven nominal and on the measured noisy twin
 ``noise: {preset: measured}`` with the field's seed as noise seed), the errors of the simulated
-(true) configuration against the plan. The real-kind fields plan rigid moves only, so the
-shape errors come from ``bent_goal_case``: the same TUNING seeds on an open floor, a bent goal
+(true) configuration against the plan; also ``--tight-seeds`` fields of ``tight_field`` (bays,
+channels, hairpins; one the planner cannot plan is left out and named). The real-kind fields
+plan rigid moves only, so the shape errors come from the tight fields and ``bent_goal_case``: the same TUNING seeds on an open floor, a bent goal
 the robot reshapes into before it drives there: its at-rest errors and its shape error while
 it drives count, its pose errors while it drives do not (its one leg start -> goal is no
 planned path: the planner's legs are waypoint_step_m / waypoint_step_rad short).
@@ -45,6 +46,8 @@ from twosr_drake.scenario import Goal, Scenario, Workspace, validate_scenario
 ERRORS = ("position_m", "heading_rad", "curvature_per_m")
 BUDGET_S = 300.0
 """Simulated time budget per run (s), the 200-run sweep's (the noisy twin's slip halves the speed)."""
+TIGHT_BUDGET_S = 900.0
+"""A tight field's budget (s): one or two reshapes of up to 200 s each on the noisy twin."""
 
 
 BENT_GOAL_DISTANCE_M = (0.2, 0.4)
@@ -128,6 +131,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10, help="TUNING_SEEDS used (x 2 headings x 2 conditions)")
     parser.add_argument("--generator", default="real_field")
+    parser.add_argument("--tight-seeds", type=int, default=3,
+                        help="TUNING_SEEDS of fields.tight_field also driven (their reshapes in a bay)")
     args = parser.parse_args()
     print(f"load {' '.join(f'{v:.2f}' for v in os.getloadavg())}", flush=True)
     errors = {"nominal": ([], []), "noisy": ([], [])}
@@ -138,6 +143,8 @@ def main() -> None:
         cases += [dc.replace(getattr(fields, args.generator)(seed, start_heading_rad=heading),
                              duration_s=BUDGET_S) for heading in fields.START_HEADINGS_RAD]
         cases.append(bent_goal_case(seed))
+    cases += [dc.replace(fields.tight_field(seed), duration_s=TIGHT_BUDGET_S)
+              for seed in fields.TUNING_SEEDS[:args.tight_seeds]]
     for scenario in cases:
         plan = None
         waypoints = np.array([scenario.initial_configuration, scenario.goal.configuration])
