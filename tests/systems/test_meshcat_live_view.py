@@ -151,3 +151,33 @@ def test_a_bad_realtime_rate_is_bad_input(tmp_path, repo_root, rate, capsys):
     assert main(["simulate", "open_floor", "--duration", "0.5", "--realtime", rate,
                  "--out", str(tmp_path / "r")]) == EXIT_BAD_INPUT
     assert "--realtime" in capsys.readouterr().err
+
+
+def test_on_the_robot_the_live_view_shows_the_fsms_belief_and_the_log_the_latched_fault():
+    from twosr_drake.diagrams.simulation import LIVE_VIEW, make_simulation_diagram, run_simulation
+    from twosr_drake.diagrams.station import MakeRobotStation
+    from twosr_drake.hardware_interface.link import FakeLU, LULink, loopback_pair
+    from twosr_drake.hardware_interface.mocap import ReplayMarkerSource
+    from twosr_drake.hardware_interface.protocol import make_framing
+
+    scenario = Scenario(name="bench", goal=Goal(configuration=[0.2, 0.0, 0.0, 0.0, 0.0]))
+    host, robot_port = loopback_pair()
+    framing = make_framing(scenario.params.hardware.framing)
+    FakeLU(robot_port, framing, temperatures_degC=(25.0, 25.0))
+    link = LULink(host, make_framing(scenario.params.hardware.framing),
+                  wheel_speed_clip_rad_s=scenario.params.robot.wheel_speed_clip_rad_s)
+    # No motion-capture frame ever arrives: the interface latches MOCAP_STALE.
+    station = MakeRobotStation(scenario, hardware=True, link=link,
+                               marker_source=ReplayMarkerSource([]))
+    meshcat = _meshcat()
+    diagram = make_simulation_diagram(scenario, station=station, meshcat=meshcat)
+    view, fsm = diagram.GetSubsystemByName(LIVE_VIEW), diagram.GetSubsystemByName("stiffness_fsm")
+    source = diagram.connection_map()[(view, view.GetInputPort("stiffness").get_index())]
+    assert source == (fsm, fsm.GetOutputPort("believed_stiffness").get_index())
+    timeout_s = scenario.params.hardware.mocap_timeout_s
+    log = run_simulation(diagram, scenario, duration_s=timeout_s + 0.3)
+    assert all(meshcat.HasPath(path) for path in (*LU_PATHS, *wheel_paths()))
+    from twosr_drake.hardware_interface.safety import HardwareFault
+
+    codes = log.hardware_fault[:, 0]
+    assert codes[0] == HardwareFault.NONE and codes[-1] == HardwareFault.MOCAP_STALE
