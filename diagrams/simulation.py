@@ -30,7 +30,8 @@ from pydrake.systems.primitives import (ConstantVectorSource, LogVectorOutput, R
 from pydrake.trajectories import PiecewisePolynomial
 
 from twosr_drake.diagrams.station import MakeRobotStation
-from twosr_drake.noise import NoiseParams, context_generator, controller_params, true_params
+from twosr_drake.noise import (NoiseParams, calibrated_noise, context_generator, controller_params,
+                               true_params)
 from twosr_drake.params import Params
 from twosr_drake.scenario import Scenario
 from twosr_drake.systems.footprint_clearance import COLLISION, FootprintClearance
@@ -248,7 +249,7 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
     # parameters at the noisy loop's period; the simulated robot's drawn gains and thermal
     # numbers go into each context (randomize_context), only the object's caster drag (a
     # MultibodyPlant number) is drawn into the station here.
-    noise = scenario.noise
+    noise = calibrated_noise(scenario.noise, scenario.params)
     params = controller_params(scenario.params, noise)
     simulated = station is None
     if simulated:

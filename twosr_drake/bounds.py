@@ -256,6 +256,10 @@ Graphviz fail)."""
 MAX_PATH_CHARS = 4096
 """Port names and paths: PATH_MAX on Linux."""
 
+MAX_CALIBRATION_RUNS = 1000
+"""Run folders one calibration names (``params.calibration.runs``): a robot's logs over years
+of lab use are hundreds of runs; the list is provenance, printed in a report."""
+
 MAX_SEED = 2**32 - 1
 """numpy's and Drake's random generators take 32-bit seeds."""
 

@@ -296,6 +296,38 @@ def _add_export_command(commands) -> None:
     export.set_defaults(run=_export)
 
 
+def _calibrate(args) -> int:
+    from twosr_drake.calibration import calibrate, plot_residuals, write_overlay
+
+    overlay = Path(args.overlay)
+    if overlay.is_dir() or not overlay.parent.is_dir():
+        raise ConfigError("--out", f"{overlay}: needs a file in an existing folder")
+    calibration = calibrate(args.runs)
+    for line in calibration.summary_lines() + calibration.residual_lines():
+        log_line(line)
+    written = [write_overlay(calibration, overlay),
+               plot_residuals(calibration, overlay.with_name(overlay.stem + "_residuals.png"))]
+    for f in written:
+        log_line(f"wrote {f}")
+    return EXIT_OK
+
+
+def _add_calibrate_command(commands) -> None:
+    calibrate = commands.add_parser(
+        "calibrate", help="fit one robot's parameters to its `twosr run` folders",
+        epilog=EXIT_STATUS_HELP,
+        description="Fit the thermal model of each segment, the actuation gains and the "
+                    "motion-capture noise to the logs of `twosr run` folders of one robot; write "
+                    "a scenario overlay (params: ...) for --overrides or a scenario's params:, "
+                    "and plot the fit residual of every run next to it (<out>_residuals.png).")
+    calibrate.add_argument("runs", nargs="+", metavar="RUN_DIR", type=Path,
+                           help="`twosr run` output folders (log.csv, scenario.yaml, run.yaml)")
+    # Not ``--out``: that names a run folder for every other subcommand (twosr_drake.run_folder).
+    calibrate.add_argument("--out", dest="overlay", type=Path, required=True, metavar="ROBOT_YAML",
+                           help="the overlay file to write, e.g. robot.yaml")
+    calibrate.set_defaults(run=_calibrate)
+
+
 def _emulate(args) -> int:
     from twosr_drake.hardware_interface import emulator
 
@@ -535,6 +567,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_emulate_command(commands)
     _add_run_command(commands)
     _add_export_command(commands)
+    _add_calibrate_command(commands)
     return parser
 
 

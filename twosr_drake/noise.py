@@ -26,6 +26,9 @@ during the run (motion-capture noise and dropouts) comes from Drake ``RandomSour
 seeded by ``Diagram.SetRandomContext`` with a second generator from the same seed
 (``context_generator``). The same seed therefore gives the same run, bit for bit.
 
+A robot calibrated with ``twosr calibrate`` (``params.calibration``) has its own measured
+gains and motion-capture scatter in place of the preset's (``calibrated_noise``).
+
 Only the simulated robot gets the drawn parameters; the controllers keep the nominal model, as
 on the real robot, which is what makes the twin a test of robustness. The gains and thermal
 numbers go into the run's context (the plant's and the bridge's Drake numeric parameters,
@@ -192,13 +195,47 @@ class _Draws:
         return value * max(self.normal(1.0, spread), 1.0 - 4.0 * spread, 0.05)
 
 
+CALIBRATED_MOCAP_FIELDS = ("mocap_position_std_m", "mocap_heading_std_rad",
+                           "mocap_curvature_std_per_m")
+"""Motion-capture figures ``twosr calibrate`` measures (``params.calibration``)."""
+
+
+def calibrated_noise(noise: NoiseParams, params: Params) -> NoiseParams:
+    """The noisy twin of a calibrated robot: ``noise`` with the robot's own measured figures
+    (``params.calibration``, written by ``twosr calibrate``) wherever it leaves a field to
+    its preset.
+
+    The twin stays as the scenario sets it: off when ``noise`` is off (a calibrated robot
+    without ``noise:`` is the deterministic model with its fitted gains and thermal numbers);
+    a field the scenario sets explicitly wins over the calibration. The measured rigid gains
+    are the means the per-run gains are drawn around; the soft gains are drawn in the range
+    of the measured ones. The thermal numbers need nothing here: the calibration fitted them
+    into ``params.thermal``, which the twin's thermal spread is drawn around already.
+    """
+    cal = params.calibration
+    if not cal.runs or not noise.enabled:
+        return noise
+    out = copy.deepcopy(noise)
+    if out.rigid_gains is None and any(g is not None for g in cal.rigid_gains):
+        preset = noise.resolved().rigid_gains
+        out.rigid_gains = [g if g is not None else p for g, p in zip(cal.rigid_gains, preset)]
+    measured_soft = [g for g in cal.soft_gains if g is not None]
+    if out.soft_gain_range is None and measured_soft:
+        out.soft_gain_range = [min(measured_soft), max(measured_soft)]
+    for name in CALIBRATED_MOCAP_FIELDS:
+        if getattr(out, name) is None and getattr(cal, name) is not None:
+            setattr(out, name, getattr(cal, name))
+    return out
+
+
 def true_params(params: Params, noise: NoiseParams, seed: int) -> Params:
     """The robot's physical parameters for one run: ``params`` with this run's draws.
 
     The draws always happen in the same order, whatever is enabled, so a seed gives the same
-    gains whether or not the thermal spread is on.
+    gains whether or not the thermal spread is on. A calibrated robot's draws are centred on
+    its measured figures (``calibrated_noise``).
     """
-    r = noise.resolved()
+    r = calibrated_noise(noise, params).resolved()
     draws = _Draws(seed)
     truth = copy.deepcopy(params)
     rigid = [draws.normal(g, r.rigid_gain_std * g) for g in r.rigid_gains]

@@ -16,11 +16,11 @@ from __future__ import annotations
 import dataclasses as dc
 import math
 from pathlib import Path
-from typing import ClassVar, List
+from typing import ClassVar, List, Optional
 
 from twosr_drake.bounds import (ANGLE_DEG, DISTANCE, DURATION, FRACTION, MAX_ACCELERATION,
                                 MAX_ANGULAR_SPEED_RAD_S, MAX_CONDUCTANCE_W_PER_K,
-                                MAX_CONTACT_STIFFNESS_N_PER_M, MAX_CURVATURE_INPUT_PER_M,
+                                MAX_CALIBRATION_RUNS, MAX_CONTACT_STIFFNESS_N_PER_M, MAX_CURVATURE_INPUT_PER_M,
                                 MAX_DRAG_N_S_PER_M, MAX_EDGE_SAMPLES, MAX_FORCE_N,
                                 MAX_FOURIER_ORDER, MAX_FRICTION, MAX_HEATER_MODULES,
                                 MAX_OBJECT_MASS_KG, MAX_PERIOD_S, MIN_PLANT_TIME_STEP_S,
@@ -1255,6 +1255,45 @@ class TrackingEnvelopeParams:
 
 
 @dc.dataclass
+class CalibrationParams:
+    """What ``twosr calibrate`` measured on one robot, beside the values it fitted in place
+    (``thermal.segments``, ``robot.efficiency``): None where it was not measured.
+
+    The noisy twin (``twosr_drake.noise``) of a calibrated robot (``runs`` not empty) takes
+    these figures where the scenario's ``noise:`` leaves a field to its preset.
+
+    Args:
+        runs: the ``twosr run`` folders the calibration was fitted to (empty: not calibrated).
+        rigid_gains: measured gains on [v_x, v_y, omega] (None: the input was not exercised).
+        soft_gains: measured gains on [v1, v2].
+        mocap_position_std_m: measured scatter of the motion-capture x and y.
+        mocap_heading_std_rad: measured scatter of theta.
+        mocap_curvature_std_per_m: measured scatter of kappa1 and kappa2.
+    """
+
+    runs: List[str] = dc.field(default_factory=list)
+    rigid_gains: List[Optional[float]] = dc.field(default_factory=lambda: [None] * 3)
+    soft_gains: List[Optional[float]] = dc.field(default_factory=lambda: [None] * 2)
+    mocap_position_std_m: Optional[float] = None
+    mocap_heading_std_rad: Optional[float] = None
+    mocap_curvature_std_per_m: Optional[float] = None
+
+    # Gains as ActuatorEfficiency's (achieved never exceeds commanded by much: the noisy
+    # twin's bound of 2); the scatter as the noisy twin's (NoiseParams).
+    BOUNDS: ClassVar[Bounds] = {
+        "runs": ListBound(item=text(MAX_PATH_CHARS), max_items=MAX_CALIBRATION_RUNS),
+        "rigid_gains": vectors(positive(2.0), 3),
+        "soft_gains": vectors(positive(2.0), 2),
+        "mocap_position_std_m": non_negative(MAX_ROBOT_DIMENSION_M),
+        "mocap_heading_std_rad": non_negative(math.pi),
+        "mocap_curvature_std_per_m": non_negative(MAX_CURVATURE_INPUT_PER_M),
+    }
+
+    def validate(self, where: str = "calibration") -> None:
+        check_bounds(self, where)
+
+
+@dc.dataclass
 class Params:
     """All parameters of the project, one section per room.
 
@@ -1270,6 +1309,7 @@ class Params:
         grasp: full-body grasp planning.
         transport: object transport control.
         tracking: the closed loop's measured tracking envelope.
+        calibration: what ``twosr calibrate`` measured on this robot (empty by default).
     """
 
     robot: RobotParams = dc.field(default_factory=RobotParams)
@@ -1283,6 +1323,7 @@ class Params:
     grasp: GraspParams = dc.field(default_factory=GraspParams)
     transport: TransportParams = dc.field(default_factory=TransportParams)
     tracking: TrackingEnvelopeParams = dc.field(default_factory=TrackingEnvelopeParams)
+    calibration: CalibrationParams = dc.field(default_factory=CalibrationParams)
 
     def validate(self) -> None:
         self.robot.validate("robot")
@@ -1300,6 +1341,7 @@ class Params:
             # The wheels stand on the floor, 2 r_w tall: an outline below would be hidden.
             raise ConfigError("animation.line_lift_m",
                               "must be above the wheels (robot.wheel_radius_m x 2)")
+        self.calibration.validate("calibration")
         if not self.planning.source_settle_s > 2 * self.control.control_period_s:
             raise ConfigError("planning.source_settle_s",
                               "must exceed two control periods (control.control_period_s)")

@@ -1,0 +1,60 @@
+"""Record a ``twosr run`` folder against the virtual robot (``twosr emulate``) of a known robot.
+
+The robot's truth is a scenario file for the emulator (its ``params:`` are the robot's
+physics, its initial configuration and temperatures where the robot starts); the host runs a
+second scenario with the parameters it believes. What ``twosr calibrate`` should recover is
+then known exactly. Used by the calibration tests and ``benchmarks/calibration.py``.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+from pathlib import Path
+from typing import Sequence
+
+TWOSR = (sys.executable, "-m", "twosr_drake.cli")
+
+STOP_TIMEOUT_S = 10.0
+"""The emulator gets this long to stop on SIGTERM before it is killed."""
+
+
+def record_emulated_run(robot_scenario: Path, host_scenario: Path, out: Path, *,
+                        emulator_args: Sequence[str] = (), run_args: Sequence[str] = (),
+                        timeout_s: float = 600.0) -> subprocess.CompletedProcess:
+    """Start ``twosr emulate`` for the robot, drive it with an armed ``twosr run`` (checked
+    framing) into ``out``, stop the emulator; returns the finished ``twosr run``.
+
+    Args:
+        robot_scenario: the emulator's scenario (the robot's true parameters and start).
+        host_scenario: the scenario ``twosr run`` runs (the parameters the host believes).
+        out: the run folder.
+        emulator_args: more ``twosr emulate`` options (e.g. ``--noise mocap=0.0005``).
+        run_args: more ``twosr run`` options.
+        timeout_s: longest wall time of the run.
+
+    Raises:
+        RuntimeError: the emulator did not start (its error output in the message).
+    """
+    emulator = subprocess.Popen([*TWOSR, "emulate", "--scenario", str(robot_scenario), *emulator_args],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        fields = dict(item.split("=", 1) for item in emulator.stdout.readline().split())
+        if "pty" not in fields or "natnet" not in fields:
+            emulator.wait(STOP_TIMEOUT_S)
+            raise RuntimeError(f"twosr emulate did not start: {emulator.stderr.read()}")
+        return subprocess.run(
+            [*TWOSR, "run", str(host_scenario), "--port", fields["pty"], "--mocap",
+             f"natnet://{fields['natnet']}", "--out", str(out), "--framing", "checked", "--arm",
+             *run_args], capture_output=True, text=True, timeout=timeout_s)
+    finally:
+        if emulator.poll() is None:
+            emulator.send_signal(signal.SIGTERM)
+            try:
+                emulator.wait(STOP_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                emulator.kill()
+                emulator.wait()
+        emulator.stdout.close()
+        emulator.stderr.close()
