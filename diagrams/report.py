@@ -42,6 +42,9 @@ _CLEARANCE_COLORS = {"obstacles": "tab:red", "manipulandum": "tab:orange", "work
 _CLEARANCE_NAMES = {"obstacles": "obstacles", "manipulandum": "manipulandum",
                     "workspace": "workspace boundary"}
 MM_PER_M = 1000.0
+SEGMENT_COLORS = {1: "tab:purple", 2: "tab:olive"}
+"""One colour per VSS segment in every figure (its curvature, temperatures, stiffness and
+flexible shading), away from the default cycle the other curves use."""
 
 TERMINATIONS = {
     "goal_reached": "goal reached",
@@ -166,7 +169,7 @@ def write_diagram_graph(diagram, out_dir: Path, *, max_depth: int = 2) -> list[P
     return [_svg(loop, out_dir / "diagram.svg"), _svg(full, out_dir / "diagram_full.svg")]
 
 
-def _legend(ax, **kwargs):
+def side_legend(ax, **kwargs):
     """A legend beside the axes, so it never hides a curve (the saved box is fitted to it)."""
     if ax.get_legend_handles_labels()[1]:
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0,
@@ -186,20 +189,20 @@ def _goal(scenario: Scenario | None):
 
 def plot_configuration(log, path: Path, scenario: Scenario | None = None) -> list[Path]:
     """q(t), one row per entry, with the goal value dashed when the scenario has one."""
-    fig, axes = plt.subplots(5, 1, figsize=(8, 9), sharex=True)
+    fig, axes = plt.subplots(5, 1, figsize=(8, 9), sharex=True, layout="constrained")
     _plot_rows(axes, log.time, log.configuration, _CONFIGURATION_LABELS)
     goal = _goal(scenario)
     if goal is not None:
         for ax, value in zip(axes, goal):
             ax.axhline(value, color="tab:red", ls="--", lw=0.8, label="goal")
-        _legend(axes[0])
+        side_legend(axes[0])
     axes[0].set_title(f"{log.scenario_name}: configuration q(t)")
     axes[-1].set_xlabel("time (s)")
     return save_figure(fig, path)
 
 
 def plot_commands(log, path: Path, wheel_limit_rad_s: float) -> list[Path]:
-    fig, axes = plt.subplots(6, 1, figsize=(8, 10), sharex=True)
+    fig, axes = plt.subplots(6, 1, figsize=(8, 10), sharex=True, layout="constrained")
     _plot_rows(axes[:5], log.time, log.velocity_command, _COMMAND_LABELS)
     axes[0].set_title(f"{log.scenario_name}: velocity commands and wheel speeds")
     ax = axes[5]
@@ -209,44 +212,75 @@ def plot_commands(log, path: Path, wheel_limit_rad_s: float) -> list[Path]:
         ax.axhline(sign * wheel_limit_rad_s, color="k", ls="--", lw=0.8,
                    label=f"limit ±{wheel_limit_rad_s:g} rad/s" if sign > 0 else None)
     ax.set_ylabel("wheel speed (rad/s)", fontsize=8)
-    _legend(ax)
+    side_legend(ax)
     ax.grid(alpha=0.3)
     ax.set_xlabel("time (s)")
     return save_figure(fig, path)
 
 
-def _thresholds(ax, fsm, time_s: float) -> None:
-    """The FSM's temperature thresholds as dashed lines, labelled inside the axes."""
-    for value, name in ((fsm.melt_threshold_degC, "melt"), (fsm.solidify_threshold_degC, "solidify"),
-                        (fsm.max_temperature_degC, "fault")):
-        ax.axhline(value, color="k", ls="--", lw=0.7)
-        ax.annotate(f"{name} {value:g} °C", (time_s, value), xytext=(2, -2),
-                    textcoords="offset points", fontsize=7, va="top")
+_THRESHOLD_STYLES = {"melt": "--", "solidify": ":", "fault": "-."}
+"""Line style of each FSM temperature threshold (black; named in the legend)."""
+
+
+def _thresholds(ax, fsm, names: Sequence[str] = ("melt", "solidify", "fault")) -> None:
+    """The FSM's temperature thresholds as black lines named in the legend (a label written
+    on the axes would sit under the curves that cross it)."""
+    values = {"melt": fsm.melt_threshold_degC, "solidify": fsm.solidify_threshold_degC,
+              "fault": fsm.max_temperature_degC}
+    for name in names:
+        ax.axhline(values[name], color="k", ls=_THRESHOLD_STYLES[name], lw=0.8,
+                   label=f"{name} threshold {values[name]:g} °C")
+
+
+def segment_temperatures(ax, log, fsm, names: Sequence[str] = ("melt", "solidify", "fault")) -> None:
+    """Each segment's thermistor (solid) and, simulated, alloy (dotted) temperature in the
+    segment's colour, and the FSM thresholds."""
+    for j in (0, 1):
+        color = SEGMENT_COLORS[j + 1]
+        ax.plot(log.time, log.sensor_temperature[:, j], color=color, label=f"segment {j + 1} sensor")
+        if "alloy_temperature" in log.signals:
+            ax.plot(log.time, log.alloy_temperature[:, j], color=color, ls=":",
+                    label=f"segment {j + 1} alloy")
+    _thresholds(ax, fsm, names)
+    ax.set_ylabel("temperature (°C)", fontsize=8)
+
+
+REQUEST_TICKS = ([-1, 0, 1], ["solidify", "keep", "melt"])
+"""Stiffness request values (Request: -1 solidify, 0 keep, 1 melt) and their tick labels."""
+
+
+def stiffness_requests(ax, log) -> None:
+    """Each segment's stiffness request on its own axis, in the segment's colour (offset a
+    little so equal requests stay apart)."""
+    for j in (0, 1):
+        ax.step(log.time, log.stiffness_request[:, j] + 0.04 * j, where="post",
+                color=SEGMENT_COLORS[j + 1], label=f"segment {j + 1} request")
+    ax.set_yticks(*REQUEST_TICKS, fontsize=7)
+    ax.set_ylabel("stiffness request", fontsize=8)
 
 
 def plot_thermal(log, path: Path, fsm) -> list[Path]:
-    """Sensor and alloy temperatures against the FSM thresholds, and the stiffness signals."""
-    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
-    ax = axes[0]
-    for j in (0, 1):
-        ax.plot(log.time, log.sensor_temperature[:, j], label=f"sensor {j + 1}")
-        ax.plot(log.time, log.alloy_temperature[:, j], ls=":", label=f"alloy {j + 1}")
-    _thresholds(ax, fsm, log.time[0])
-    top = max(fsm.max_temperature_degC, float(np.nanmax(log.alloy_temperature)))
-    ax.set_ylim(top=top + 5.0)
-    ax.set_ylabel("temperature (°C)", fontsize=8)
-    _legend(ax)
-    ax.set_title(f"{log.scenario_name}: variable-stiffness bridge")
-    for j, ax in zip((0, 1), axes[1:]):
-        ax.step(log.time, log.stiffness[:, j], where="post", label="physical")
-        ax.step(log.time, log.believed_stiffness[:, j] + 0.03, where="post", label="FSM belief")
-        ax.step(log.time, log.stiffness_request[:, j] * 0.5, where="post", alpha=0.6,
-                label="request (×0.5)")
+    """Sensor (and, simulated, alloy) temperatures against the FSM thresholds; per segment the
+    physical stiffness (simulated) and the FSM's belief; the stiffness requests. Each segment
+    has one colour throughout."""
+    fig, axes = plt.subplots(4, 1, figsize=(9, 8.5), sharex=True, layout="constrained",
+                             gridspec_kw={"height_ratios": [1.6, 1, 1, 1]})
+    segment_temperatures(axes[0], log, fsm)
+    top = max(fsm.max_temperature_degC, float(np.nanmax(log.sensor_temperature)))
+    axes[0].set_ylim(top=top + 5.0)
+    axes[0].set_title(f"{log.scenario_name}: variable-stiffness bridge")
+    for j, ax in zip((0, 1), axes[1:3]):
+        color = SEGMENT_COLORS[j + 1]
+        if "stiffness" in log.signals:
+            ax.step(log.time, log.stiffness[:, j], where="post", color=color, label="physical")
+        ax.step(log.time, log.believed_stiffness[:, j] + 0.04, where="post", color=color, ls="--",
+                label="FSM belief")
         ax.set_ylabel(f"segment {j + 1} stiffness", fontsize=8)
-        ax.set_yticks([-0.5, 0, 1], ["solidify", "rigid", "flexible"], fontsize=7)
-        _legend(ax)
+        ax.set_yticks([0, 1], ["rigid", "flexible"], fontsize=7)
+    stiffness_requests(axes[3], log)
     for ax in axes:
         ax.grid(alpha=0.3)
+        side_legend(ax)
     axes[-1].set_xlabel("time (s)")
     return save_figure(fig, path)
 
@@ -268,10 +302,13 @@ def _clearance_curves(ax, log, clearance: ClearanceProfile, names: Sequence[str]
 
 def plot_overview(log, path: Path, fsm, clearance: ClearanceProfile | None = None,
                   required_clearance_m: float | None = None) -> list[Path]:
-    """One page like the paper's Fig. 7: pose, shape, temperatures, velocity and stiffness
-    inputs and, when given, the footprint clearance."""
-    rows = 8 if clearance is not None else 7
-    fig, axes = plt.subplots(rows, 1, figsize=(9, 1.5 * rows + 1.0), sharex=True)
+    """One page like the paper's Fig. 7: pose, shape, temperatures, the body's and the LUs'
+    velocity inputs (each on its own axis: they are different quantities), stiffness and, when
+    given and there are obstacles, the footprint clearance to them. Each segment (κ, its
+    temperature, its stiffness) has one colour throughout."""
+    obstacles = clearance is not None and ClearanceProfile.minimum(clearance.obstacles) is not None
+    rows = 9 if obstacles else 8
+    fig, axes = plt.subplots(rows, 1, figsize=(9, 1.45 * rows + 1.0), sharex=True, layout="constrained")
     q = log.configuration
     for i, label in enumerate(("x", "y")):
         axes[0].plot(log.time, q[:, i], label=label)
@@ -279,37 +316,36 @@ def plot_overview(log, path: Path, fsm, clearance: ClearanceProfile | None = Non
     axes[1].plot(log.time, q[:, 2], label="θ")
     axes[1].set_ylabel("heading (rad)", fontsize=8)
     for j in (0, 1):
-        axes[2].plot(log.time, q[:, 3 + j], label=f"κ{j + 1}")
+        axes[2].plot(log.time, q[:, 3 + j], color=SEGMENT_COLORS[j + 1], label=f"κ{j + 1}")
     axes[2].set_ylabel("curvature (1/m)", fontsize=8)
-    for j in (0, 1):
-        axes[3].plot(log.time, log.sensor_temperature[:, j], label=f"VSS{j + 1}")
-    axes[3].axhline(fsm.melt_threshold_degC, color="k", ls="--", lw=0.7,
-                    label=f"melt {fsm.melt_threshold_degC:g} °C")
-    axes[3].axhline(fsm.solidify_threshold_degC, color="k", ls=":", lw=0.7,
-                    label=f"solidify {fsm.solidify_threshold_degC:g} °C")
-    axes[3].set_ylabel("temperature (°C)", fontsize=8)
+    segment_temperatures(axes[3], log, fsm, names=("melt", "solidify"))
     u = log.velocity_command
-    for i, label in ((0, "v_x"), (1, "v_y"), (3, "v1"), (4, "v2")):
+    for i, label in ((0, "v_x"), (1, "v_y")):
         axes[4].plot(log.time, u[:, i], label=label)
-    axes[4].set_ylabel("velocity (m/s)", fontsize=8)
+    axes[4].set_ylabel("body velocity (m/s)", fontsize=8)
     axes[5].plot(log.time, u[:, 2], color="tab:green", label="ω")
-    axes[5].set_ylabel("angular velocity (rad/s)", fontsize=8)
+    axes[5].set_ylabel("ω (rad/s)", fontsize=8)
+    for i, label in ((3, "v1"), (4, "v2")):
+        axes[6].plot(log.time, u[:, i], label=label)
+    axes[6].set_ylabel("LU velocity (m/s)", fontsize=8)
+    stiffness, what = _stiffness_shown(log)
     for j in (0, 1):
-        axes[6].step(log.time, log.stiffness[:, j] + 0.03 * j, where="post", label=f"s{j + 1}")
-    axes[6].set_yticks([0, 1], ["rigid", "flexible"], fontsize=7)
-    axes[6].set_ylabel("stiffness", fontsize=8)
-    if clearance is not None:
-        _clearance_curves(axes[7], log, clearance, ["obstacles"], required_clearance_m)
-        if ClearanceProfile.minimum(clearance.obstacles) is None:
-            axes[7].text(0.5, 0.5, "no obstacles", transform=axes[7].transAxes, ha="center")
+        axes[7].step(log.time, stiffness[:, j] + 0.03 * j, where="post",
+                     color=SEGMENT_COLORS[j + 1], label=f"s{j + 1}")
+    axes[7].set_yticks([0, 1], ["rigid", "flexible"], fontsize=7)
+    axes[7].set_ylabel("stiffness" if what == "flexible" else "believed stiffness", fontsize=8)
+    if obstacles:
+        _clearance_curves(axes[8], log, clearance, ["obstacles"], required_clearance_m)
     axes[-1].set_xlabel("time (s)")
     termination = TERMINATIONS.get(log.termination, log.termination)
     axes[0].set_title(f"{log.scenario_name}: {termination} at t = {log.time[-1]:.1f} s")
     for ax in axes:
         # The shading's legend entries once, on the stiffness row they mirror.
-        _shade_flexible(ax, log, labelled=ax is axes[6])
-        _legend(ax)
+        _shade_flexible(ax, log, labelled=ax is axes[7])
+        side_legend(ax)
         ax.grid(alpha=0.3)
+    # One column of y labels, left of the widest tick labels, so none runs into a tick.
+    fig.align_ylabels(axes)
     return save_figure(fig, path)
 
 
@@ -333,15 +369,12 @@ def _flexible_spans(log):
     return spans
 
 
-_FLEXIBLE_COLORS = {1: "tab:purple", 2: "tab:olive"}
-
-
 def _shade_flexible(ax, log, labelled: bool = True) -> None:
     """Shade the stretches each segment is flexible (the stiffness input of Fig. 7)."""
     named = set() if labelled else {1, 2}
     _, what = _stiffness_shown(log)
     for start, stop, segment in _flexible_spans(log):
-        ax.axvspan(start, stop, color=_FLEXIBLE_COLORS[segment], alpha=0.12, lw=0,
+        ax.axvspan(start, stop, color=SEGMENT_COLORS[segment], alpha=0.12, lw=0,
                    label=None if segment in named else f"segment {segment} {what}")
         named.add(segment)
 
@@ -353,7 +386,8 @@ def plot_clearance(log, path: Path, clearance: ClearanceProfile,
     the workspace boundary below, the stretches each segment is flexible shaded."""
     closest = ClearanceProfile.minimum(clearance.obstacles)
     rows = 2 if closest is not None else 1
-    fig, axes = plt.subplots(rows, 1, figsize=(9, 2.75 * rows), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(rows, 1, figsize=(9, 2.75 * rows), sharex=True, squeeze=False,
+                             layout="constrained")
     axes = axes[:, 0]
     if closest is not None:
         _clearance_curves(axes[0], log, clearance, ["obstacles"], required_clearance_m)
@@ -364,7 +398,7 @@ def plot_clearance(log, path: Path, clearance: ClearanceProfile,
     for ax in axes:
         _shade_flexible(ax, log)
         ax.grid(alpha=0.3)
-        _legend(ax)
+        side_legend(ax)
     axes[-1].set_xlabel("time (s)")
     axes[0].set_title(f"{log.scenario_name}: clearance of the footprint (wheels included)"
                       + ("" if closest is not None else ", no obstacles"))
@@ -388,6 +422,8 @@ def plot_trajectory(log, scenario: Scenario, path: Path, *, outlines: int = 6,
         ax.plot(*reference_path(scenario).points[:, :2].T, "k--", lw=1, label="transport reference")
     q = log.configuration
     ax.plot(q[:, 0], q[:, 1], "k-", lw=1, label="body frame {B}")
+    ax.plot(*q[0, :2], "o", color="k", mfc="white", ms=7, mew=1.5, label="start of {B}", zorder=5)
+    ax.plot(*q[-1, :2], "s", color="k", ms=6, label="end of {B}", zorder=5)
     robot = scenario.params.robot
     colormap = plt.cm.viridis
     norm = plt.Normalize(log.time[0], log.time[-1])
@@ -395,13 +431,15 @@ def plot_trajectory(log, scenario: Scenario, path: Path, *, outlines: int = 6,
         color = colormap(norm(log.time[i]))
         outline = footprint_polygon(q[i], robot)
         ax.fill(*outline.exterior.xy, color=color, alpha=0.55)
-        if moving_object:
-            from twosr_drake.grasping import object_polygon
-
-            shape = object_polygon(scenario.manipulandum.outline, log.object_pose[i])
-            ax.fill(*shape.exterior.xy, facecolor="tab:orange", edgecolor=color, alpha=0.45)
     if moving_object:
-        ax.plot(*log.object_pose[:, :2].T, color="tab:orange", lw=1, label="object")
+        from twosr_drake.grasping import object_polygon
+
+        # Where the object started (outline) and where it ended (filled), told apart in the key.
+        start, end = (object_polygon(scenario.manipulandum.outline, log.object_pose[k])
+                      for k in (0, -1))
+        ax.plot(*start.exterior.xy, color="tab:orange", ls="--", lw=1.2, label="object at start")
+        ax.fill(*end.exterior.xy, color="tab:orange", alpha=0.6, label="object at end")
+        ax.plot(*log.object_pose[:, :2].T, color="tab:orange", lw=1, label="path of the object")
     colorbar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=colormap), ax=ax, shrink=0.7)
     colorbar.set_label("time of the robot outline (s)")
     goal = _goal(scenario)

@@ -82,10 +82,12 @@ def worst_runs(rows: list[dict], count: int = WORST_RUNS) -> list[dict]:
 
 
 def _histogram(values, path: Path, xlabel: str, title: str) -> Path:
+    """Histogram of the finite values; its count axis has whole runs only."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     finite = [v for v in values if v is not None and math.isfinite(v)]
     fig, ax = plt.subplots(figsize=(6, 3.5))
@@ -94,6 +96,7 @@ def _histogram(values, path: Path, xlabel: str, title: str) -> Path:
     else:
         ax.text(0.5, 0.5, "no finite values", ha="center", va="center", transform=ax.transAxes)
     ax.set_xlabel(xlabel)
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel("runs")
     ax.set_title(title)
     fig.tight_layout()
