@@ -18,16 +18,28 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import shapely  # noqa: E402
 
 from twosr_drake.control.transport import ReferencePath  # noqa: E402
+from twosr_drake.diagrams.report import (MM_PER_M, SEGMENT_COLORS, segment_temperatures,  # noqa: E402
+                                         side_legend, stiffness_requests)
 from twosr_drake.figures import save_figure  # noqa: E402
+from twosr_drake.geometry import footprint_polygon  # noqa: E402
+from twosr_drake.grasping import object_polygon  # noqa: E402
 from twosr_drake.task import TaskPhase, reference_path  # noqa: E402
 
 _PHASE_NAMES = {TaskPhase.TRAVERSE: "traverse", TaskPhase.PREGRASP: "pre-grasp",
                 TaskPhase.FINAL_CONTACT: "final contact", TaskPhase.TRANSPORT: "transport",
                 TaskPhase.DONE: "done"}
-_PHASE_COLORS = {TaskPhase.PREGRASP: "tab:blue", TaskPhase.FINAL_CONTACT: "tab:green",
-                 TaskPhase.TRANSPORT: "tab:orange"}
+_PHASE_COLORS = {TaskPhase.PREGRASP: "tab:cyan", TaskPhase.FINAL_CONTACT: "tab:red",
+                 TaskPhase.TRANSPORT: "tab:gray"}
+"""Shading of the grasp phases, away from the colours of the curves drawn over them."""
+
+TIME_LAPSE_FRAMES = 5
+"""Robot and object outlines drawn in the transport figure's time-lapse panel (a)."""
+
+VIEW_MARGIN_M = 0.05
+"""Room kept around the drawn paths and outlines in the transport figure's top views (m)."""
 
 
 @dc.dataclass
@@ -87,11 +99,17 @@ def task_metrics(log, scenario) -> TaskMetrics:
         simulated_s=log.simulated_s, wall_s=log.wall_time_s, realtime_factor=log.realtime_factor)
 
 
-def _shade_phases(ax, log, phases=(TaskPhase.PREGRASP, TaskPhase.FINAL_CONTACT, TaskPhase.TRANSPORT)):
+def _shade_phases(ax, log, labelled: bool = False,
+                  phases=(TaskPhase.PREGRASP, TaskPhase.FINAL_CONTACT, TaskPhase.TRANSPORT)):
+    """Shade each phase, with a line where it begins (a phase of a second or two is a sliver
+    of shading on a minutes-long axis; its line stays visible); named in the key if labelled."""
     for phase in phases:
         t = log.time[phase_mask(log, phase)]
         if len(t):
-            ax.axvspan(t[0], t[-1], color=_PHASE_COLORS[phase], alpha=0.12, lw=0)
+            color = _PHASE_COLORS[phase]
+            ax.axvspan(t[0], t[-1], color=color, alpha=0.1, lw=0,
+                       label=_PHASE_NAMES[phase] if labelled else None)
+            ax.axvline(t[0], color=color, lw=0.9)
 
 
 def _save(fig, path) -> list[Path]:
@@ -99,44 +117,45 @@ def _save(fig, path) -> list[Path]:
 
 
 def plot_grasp(log, scenario, path) -> list[Path]:
-    """Fig. 8-like: pose, curvatures, temperatures and inputs through pre-grasp and final contact
-    (with a margin of the traverse before and the transport after)."""
+    """Fig. 8-like: pose, curvatures, temperatures, the body's and the LUs' velocity inputs and
+    the stiffness requests through pre-grasp and final contact (with a margin of the traverse
+    before and the transport after); the phases shaded and named in the top row's key."""
     phases = np.round(log.task_phase[:, 0]).astype(int)
     grasp = np.flatnonzero((phases == TaskPhase.PREGRASP) | (phases == TaskPhase.FINAL_CONTACT))
     if len(grasp) == 0:
         grasp = np.arange(len(log.time))
     margin = max(1, len(grasp) // 20)
     sel = slice(max(grasp[0] - margin, 0), min(grasp[-1] + margin, len(log.time) - 1) + 1)
-    t = log.time[sel]
-    q = log.configuration[sel]
-    fig, axes = plt.subplots(6, 1, figsize=(8, 11), sharex=True)
-    for i, label in enumerate(("x", "y", "θ")):
-        axes[0 if i < 2 else 1].plot(t, q[:, i], label=label)
+    window = dc.replace(log, time=log.time[sel], signals={k: v[sel] for k, v in log.signals.items()})
+    t = window.time
+    q = window.configuration
+    fig, axes = plt.subplots(8, 1, figsize=(9, 13), sharex=True, layout="constrained")
+    for i, label in enumerate(("x", "y")):
+        axes[0].plot(t, q[:, i], label=label)
     axes[0].set_ylabel("position (m)", fontsize=8)
-    axes[1].set_ylabel("θ (rad)", fontsize=8)
+    axes[1].plot(t, q[:, 2], label="θ")
+    axes[1].set_ylabel("heading (rad)", fontsize=8)
     for j in (0, 1):
-        axes[2].plot(t, q[:, 3 + j], label=f"κ{j + 1}")
+        axes[2].plot(t, q[:, 3 + j], color=SEGMENT_COLORS[j + 1], label=f"κ{j + 1}")
     axes[2].set_ylabel("curvature (1/m)", fontsize=8)
-    for j in (0, 1):
-        axes[3].plot(t, log.sensor_temperature[sel, j], label=f"T{j + 1} sensor")
-    fsm = scenario.params.fsm
-    for level in (fsm.melt_threshold_degC, fsm.solidify_threshold_degC):
-        axes[3].axhline(level, color="0.5", lw=0.8, ls="--")
-    axes[3].set_ylabel("temperature (°C)", fontsize=8)
-    u = log.velocity_command[sel]
-    for i, label in enumerate(("v_x (m/s)", "v_y (m/s)", "ω (rad/s)", "v1 (m/s)", "v2 (m/s)")):
+    segment_temperatures(axes[3], window, scenario.params.fsm, names=("melt", "solidify"))
+    u = window.velocity_command
+    for i, label in ((0, "v_x"), (1, "v_y")):
         axes[4].plot(t, u[:, i], label=label)
-    axes[4].set_ylabel("velocity input (m/s, rad/s)", fontsize=8)
-    for j in (0, 1):
-        axes[5].step(t, log.stiffness_request[sel, j] + 0.05 * j, where="post", label=f"request s{j + 1}")
-    axes[5].set_yticks([-1, 0, 1], ["solidify", "keep", "melt"], fontsize=7)
-    axes[5].set_ylabel("stiffness request", fontsize=8)
-    axes[5].set_xlabel("time (s)")
+    axes[4].set_ylabel("body velocity (m/s)", fontsize=8)
+    axes[5].plot(t, u[:, 2], color="tab:green", label="ω")
+    axes[5].set_ylabel("ω (rad/s)", fontsize=8)
+    for i, label in ((3, "v1"), (4, "v2")):
+        axes[6].plot(t, u[:, i], label=label)
+    axes[6].set_ylabel("LU velocity (m/s)", fontsize=8)
+    stiffness_requests(axes[7], window)
+    axes[7].set_xlabel("time (s)")
     for ax in axes:
-        _shade_phases(ax, log)
-        ax.legend(fontsize=7, ncol=5, loc="upper right")
+        _shade_phases(ax, window, labelled=ax is axes[0])
+        side_legend(ax)
         ax.grid(alpha=0.3)
-    axes[0].set_title(f"{log.scenario_name}: full-body grasp (pre-grasp blue, final contact green)")
+    fig.align_ylabels(axes)
+    axes[0].set_title(f"{log.scenario_name}: full-body grasp (phases shaded, named in the key)")
     return _save(fig, path)
 
 
@@ -149,9 +168,29 @@ def _path_frame_velocities(xy, time, path: ReferencePath) -> tuple[np.ndarray, n
     return (v * tangent).sum(axis=1), (v * normal).sum(axis=1)
 
 
+def _top_view(ax, scenario, shapes) -> None:
+    """Equal-scale top view around ``shapes`` (shapely geometries) that fills its panel: the
+    data limits grow, not the panel shrinks (a transport is often a long thin strip), with the
+    obstacles in that box drawn grey."""
+    box = shapely.box(*shapely.union_all(shapes).buffer(VIEW_MARGIN_M).bounds)
+    named = False
+    for poly in scenario.obstacle_polygons():
+        for piece in getattr(poly.intersection(box), "geoms", [poly.intersection(box)]):
+            if isinstance(piece, shapely.Polygon) and not piece.is_empty:
+                ax.fill(*piece.exterior.xy, color="0.6", lw=0, label=None if named else "obstacles")
+                named = True
+    # Autoscaled (not fixed) limits, so the equal aspect may widen them to fill the panel.
+    ax.update_datalim(np.reshape(box.bounds, (2, 2)))
+    ax.autoscale_view()
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
 def plot_transport(log, scenario, path) -> list[Path]:
-    """Fig. 9-like: trajectories against the reference path, heading and lateral velocities of
-    robot and object, their orientations, and the object's tracking error over time."""
+    """Fig. 9-like: (a) time-lapse of robot and object, (b) heading and lateral velocities of
+    robot and object in the path frame, (c) their trajectories against the reference path,
+    (d) their orientations, (e) the object's tracking error over time."""
     reference = reference_path(scenario)
     mask = phase_mask(log, TaskPhase.TRANSPORT)
     if not mask.any():
@@ -159,19 +198,45 @@ def plot_transport(log, scenario, path) -> list[Path]:
     t = log.time[mask]
     obj = log.object_pose[mask]
     robot = log.configuration[mask]
-    fig = plt.figure(figsize=(12, 9))
-    grid = fig.add_gridspec(3, 2)
-    ax = fig.add_subplot(grid[:, 0])
-    ax.plot(*reference.points[:, :2].T, "k--", lw=1, label="reference path")
-    ax.plot(*obj[:, :2].T, color="tab:orange", label="object")
-    ax.plot(*robot[:, :2].T, color="tab:blue", label="robot {B}")
-    ax.plot(*scenario.transport.control_points[-1], "kx")
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.legend(fontsize=8)
-    ax.set_title("(c) trajectories")
-    ax_v = fig.add_subplot(grid[0, 1])
+    outline = scenario.manipulandum.outline
+    frames = np.linspace(0, len(t) - 1, TIME_LAPSE_FRAMES).astype(int)
+    footprints = [footprint_polygon(robot[k], scenario.params.robot) for k in frames]
+    objects = [object_polygon(outline, obj[k]) for k in frames]
+    reference_line = shapely.LineString(reference.points[:, :2])
+    fig = plt.figure(figsize=(13, 11), layout="constrained")
+    grid = fig.add_gridspec(3, 2, height_ratios=[1.3, 1, 1])
+
+    ax_a = fig.add_subplot(grid[0, 0])
+    _top_view(ax_a, scenario, [*footprints, *objects, reference_line])
+    ax_a.plot(*reference.points[:, :2].T, "k--", lw=1, label="reference path")
+    colormap = plt.cm.viridis
+    norm = plt.Normalize(t[0], t[-1])
+    for k, robot_shape, object_shape in zip(frames, footprints, objects):
+        color = colormap(norm(t[k]))
+        ax_a.fill(*robot_shape.exterior.xy, color=color, alpha=0.5, lw=0)
+        ax_a.fill(*object_shape.exterior.xy, facecolor="tab:orange", edgecolor=color, lw=1.5,
+                  alpha=0.5)
+    ax_a.fill([], [], color=colormap(0.5), alpha=0.5, label="robot (colour: time)")
+    ax_a.fill([], [], facecolor="tab:orange", alpha=0.5, label="object")
+    colorbar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=colormap), ax=ax_a, shrink=0.6,
+                            location="bottom")
+    colorbar.set_label("time of the outline (s)")
+    side_legend(ax_a)
+    ax_a.set_title(f"(a) time-lapse, {TIME_LAPSE_FRAMES} instants")
+
+    ax_c = fig.add_subplot(grid[0, 1])
+    _top_view(ax_c, scenario, [shapely.LineString(obj[:, :2]), shapely.LineString(robot[:, :2]),
+                               reference_line])
+    ax_c.plot(*reference.points[:, :2].T, "k--", lw=1, label="reference path")
+    ax_c.plot(*obj[:, :2].T, color="tab:orange", label="object")
+    ax_c.plot(*robot[:, :2].T, color="tab:blue", label="robot {B}")
+    ax_c.plot(*obj[0, :2], "o", color="tab:orange", mfc="white", ms=7, mew=1.5,
+              label="object at start")
+    ax_c.plot(*scenario.transport.control_points[-1], "kx", ms=9, mew=2, label="path end")
+    side_legend(ax_c)
+    ax_c.set_title("(c) trajectories")
+
+    ax_v = fig.add_subplot(grid[1, 0])
     if len(t) > 2:
         for xy, name, color in ((obj[:, :2], "object", "tab:orange"), (robot[:, :2], "robot", "tab:blue")):
             heading, lateral = _path_frame_velocities(xy, t, reference)
@@ -179,21 +244,25 @@ def plot_transport(log, scenario, path) -> list[Path]:
             ax_v.plot(t, lateral, color=color, ls=":", label=f"{name} lateral")
     ax_v.axhline(scenario.transport.speed_m_s, color="k", lw=0.8, ls="--", label="commanded")
     ax_v.set_ylabel("velocity (m/s)")
-    ax_v.legend(fontsize=7, ncol=3)
+    ax_v.set_xlabel("time (s)")
+    side_legend(ax_v)
     ax_v.set_title("(b) heading and lateral velocities (path frame)")
+
     ax_o = fig.add_subplot(grid[1, 1], sharex=ax_v)
-    ax_o.plot(t, np.unwrap(obj[:, 2]) - obj[0, 2], color="tab:orange", label="object yaw change")
-    ax_o.plot(t, np.unwrap(robot[:, 2]) - robot[0, 2], color="tab:blue", label="robot theta change")
-    ax_o.set_ylabel("orientation (rad)")
-    ax_o.legend(fontsize=7)
+    ax_o.plot(t, np.unwrap(obj[:, 2]) - obj[0, 2], color="tab:orange", label="object yaw")
+    ax_o.plot(t, np.unwrap(robot[:, 2]) - robot[0, 2], color="tab:blue", label="robot θ")
+    ax_o.set_ylabel("change since start (rad)")
+    ax_o.set_xlabel("time (s)")
+    side_legend(ax_o)
     ax_o.set_title("(d) orientations")
-    ax_e = fig.add_subplot(grid[2, 1], sharex=ax_v)
+
+    ax_e = fig.add_subplot(grid[2, :], sharex=ax_v)
     errors = np.array([reference.project(p)[1] for p in obj[:, :2]])
-    ax_e.plot(t, 1e3 * errors, color="tab:red")
+    ax_e.plot(t, MM_PER_M * errors, color="tab:red")
     ax_e.set_ylabel("tracking error (mm)")
     ax_e.set_xlabel("time (s)")
-    ax_e.set_title(f"(e) object tracking error: mean {1e3 * errors.mean():.1f} mm, "
-                   f"max {1e3 * errors.max():.1f} mm")
+    ax_e.set_title(f"(e) object's distance to the reference path: mean "
+                   f"{MM_PER_M * errors.mean():.1f} mm, max {MM_PER_M * errors.max():.1f} mm")
     for a in (ax_v, ax_o, ax_e):
         a.grid(alpha=0.3)
     fig.suptitle(f"{log.scenario_name}: object transport")
