@@ -26,6 +26,7 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus  # noqa: E402
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, TrajectorySource  # noqa: E402
 from pydrake.trajectories import PiecewisePolynomial  # noqa: E402
 
+from twosr_drake.diagrams.report import SEGMENT_COLORS, side_legend  # noqa: E402
 from twosr_drake.figures import save_figure  # noqa: E402
 from twosr_drake.params import Params  # noqa: E402
 from twosr_drake.stiffness import FsmState, Request, SegmentFsm  # noqa: E402
@@ -197,28 +198,28 @@ def run_thermal_cycle(params: Params | None = None, out_dir: str | Path = ".", *
 
 def _plot_cycle(times, data, params: Params, t_solidify: float, path: Path) -> list[Path]:
     fsm, thermal = params.fsm, params.thermal
-    colors = ("tab:blue", "tab:orange")
-    fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True,
+    colors = (SEGMENT_COLORS[1], SEGMENT_COLORS[2])
+    fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True, layout="constrained",
                              gridspec_kw={"height_ratios": [3, 1.2, 1.2, 1.2]})
     ax = axes[0]
     for i in (0, 1):
         ax.plot(times, data["sensor"][i], color=colors[i], label=f"segment {i + 1} sensor")
         ax.plot(times, data["alloy"][i], color=colors[i], linestyle="--", linewidth=1,
                 label=f"segment {i + 1} alloy")
-    # One line per temperature, with every role it plays (the melt threshold is the melting point).
+    # One line per temperature, with every role it plays (the melt threshold is the melting
+    # point), named in the key beside the axes: a label written on the axes lies under the
+    # curves that cross it.
     lines: dict[float, list[str]] = {}
     for value, label in ((fsm.melt_threshold_degC, "melt threshold"),
                          (thermal.melting_point_degC, "melting point"),
                          (fsm.solidify_threshold_degC, "solidify threshold"),
                          (fsm.max_temperature_degC, "fault limit")):
         lines.setdefault(value, []).append(label)
-    for value, labels in lines.items():
-        ax.axhline(value, color="gray", linestyle=":", linewidth=0.8)
-        ax.annotate(f"{' = '.join(labels)} {value:g} °C", (times[0], value), xytext=(2, 2),
-                    textcoords="offset points", fontsize=7, color="dimgray")
-    ax.axvline(t_solidify, color="k", linewidth=0.6)
+    for (value, labels), style in zip(lines.items(), ("--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)))):
+        ax.axhline(value, color="k", linestyle=style, linewidth=0.8,
+                   label=f"{' = '.join(labels)} {value:g} °C")
+    ax.axvline(t_solidify, color="k", linewidth=0.6, label="solidify request")
     ax.set_ylabel("temperature (°C)")
-    ax.legend(loc="lower right", fontsize=8)
     ax.set_title("Stiffness transitions: melt, hold flexible, solidify")
     for i in (0, 1):
         axes[1].plot(times, data["liquid"][i], color=colors[i], label=f"segment {i + 1} liquid fraction")
@@ -228,11 +229,13 @@ def _plot_cycle(times, data, params: Params, t_solidify: float, path: Path) -> l
                      label=f"segment {i + 1}")
         axes[3].step(times, data["duty"][i], where="post", color=colors[i], label=f"segment {i + 1}")
     axes[1].set_ylabel("phase (0-1)")
-    axes[1].legend(loc="center right", fontsize=7)
     axes[2].set_yticks([s.value for s in FsmState], [s.name for s in FsmState], fontsize=7)
     axes[2].set_ylabel("FSM state")
     axes[3].set_ylabel("heater duty (0-1)")
     axes[3].set_xlabel("time (s)")
     for ax in axes[1:]:
         ax.axvline(t_solidify, color="k", linewidth=0.6)
+    for ax in axes:
+        side_legend(ax)
+    fig.align_ylabels(axes)
     return save_figure(fig, path)
