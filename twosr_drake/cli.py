@@ -144,7 +144,8 @@ def _simulate(args) -> int:
         from twosr_drake.planning.plotting import write_plan_figures
 
         plan = _plan_or_draw_failure(scenario, args.out, args.folder)
-        plan_files = write_plan_figures(plan, traverse_scenario(scenario), args.out)
+        plan_files = write_plan_figures(plan, traverse_scenario(scenario), args.out,
+                                        goal_name=_planned_goal_name(scenario))
         args.folder.files.extend(plan_files)
     end_s = args.duration if args.duration is not None else default_duration_s(
         scenario, args.controller, plan)
@@ -214,6 +215,11 @@ def _thermal(args) -> int:
     return EXIT_OK
 
 
+def _planned_goal_name(scenario) -> str:
+    """What the plan's figures call the configuration planned to."""
+    return "grasp approach (grasp and transport follow)" if scenario.goal.grasp else "goal"
+
+
 def _plan_or_draw_failure(scenario, out_dir, folder):
     """plan_vmmp (for a grasp task: to the approach configuration); on a PlanningError, the
     figures of the stages that ran first, then re-raise."""
@@ -221,11 +227,12 @@ def _plan_or_draw_failure(scenario, out_dir, folder):
     from twosr_drake.planning.plotting import write_failure_figures
     from twosr_drake.task import traverse_scenario
 
+    goal_name = _planned_goal_name(scenario)
     scenario = traverse_scenario(scenario)
     try:
         return plan_vmmp(scenario, params=scenario.params)
     except PlanningError as error:
-        files = write_failure_figures(error, scenario, out_dir)
+        files = write_failure_figures(error, scenario, out_dir, goal_name=goal_name)
         folder.files.extend(files)
         error.reason += "; figures of the stages that ran: " + ", ".join(str(f) for f in files)
         error.args = (f"{error.stage}: {error.reason}",)
@@ -238,7 +245,8 @@ def _plan(args) -> int:
 
     scenario = _load(args)
     plan = _plan_or_draw_failure(scenario, args.out, args.folder)
-    files = write_plan_figures(plan, traverse_scenario(scenario), args.out)
+    files = write_plan_figures(plan, traverse_scenario(scenario), args.out,
+                               goal_name=_planned_goal_name(scenario))
     args.folder.files.extend(files)
     args.folder.outcome = "planned"
     log_line(f"{scenario.name}: {len(plan.key_configurations)} key configurations, "

@@ -45,11 +45,28 @@ def _base(ax, params, scenario) -> None:
     ax.set_ylabel("y (m)")
 
 
-def _robot(ax, q, params, **style) -> None:
+def _robot(ax, q, params, label=None, **style) -> None:
     outline = robot_geometry(q, params.robot).footprint()
     geoms = getattr(outline, "geoms", [outline])
-    for g in geoms:
-        ax.plot(*_polygon_xy(g), **style)
+    for k, g in enumerate(geoms):
+        ax.plot(*_polygon_xy(g), label=label if k == 0 else None, **style)
+
+
+def _start_goal(ax, scenario, params, goal_name: str) -> None:
+    """The start (green) and the configuration planned to (red, dashed) as robot outlines with
+    their pose marked, both named in the key."""
+    for q, name, color, style, marker in (
+            (scenario.initial_configuration, "start", "tab:green", "-", "o"),
+            (scenario.goal.configuration, goal_name, "tab:red", "--", "*")):
+        if q is None:
+            continue
+        _robot(ax, q, params, color=color, ls=style, lw=1.2, zorder=4)
+        ax.plot(q[0], q[1], marker, color=color, ms=8, mec="k", mew=0.6, zorder=5, label=name)
+
+
+def _legend(ax) -> None:
+    """The key beside the axes: inside, it would hide part of the workspace."""
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=7)
 
 
 def _mark(ax, failure) -> None:
@@ -57,13 +74,15 @@ def _mark(ax, failure) -> None:
     if failure is None or failure.pose is None:
         return
     x, y = float(failure.pose[0]), float(failure.pose[1])
-    ax.plot(x, y, "x", color="red", ms=12, mew=2)
-    ax.add_patch(plt.Circle((x, y), 0.05, fill=False, color="red", lw=1.5))
+    # Above the start and goal outlines: a plan often gets stuck right at its start.
+    ax.plot(x, y, "x", color="red", ms=12, mew=2, zorder=7)
+    ax.add_patch(plt.Circle((x, y), 0.05, fill=False, color="red", lw=1.5, zorder=7))
     ax.plot([], [], "x", color="red", label=f"failed: {failure.stage}")
 
 
-def _figures(parts: dict, scenario, out: Path, failure=None) -> list[Path]:
-    """One figure per stage output present in ``parts`` (stage name -> output)."""
+def _figures(parts: dict, scenario, out: Path, failure=None, goal_name: str = "goal") -> list[Path]:
+    """One figure per stage output present in ``parts`` (stage name -> output); every figure
+    shows the start and the goal (named ``goal_name``)."""
     params = parts["params"]
     written = []
     suffix = "" if failure is None else f" (failed at {failure.stage})"
@@ -80,11 +99,11 @@ def _figures(parts: dict, scenario, out: Path, failure=None) -> list[Path]:
             entry = control.graph.nodes[control.entry]["pos"]
             ax.plot(*entry, "o", color="tab:green", label="entry vertex")
             ax.plot(*control.targets.T, "x", color="tab:red", ms=8, label="target control points")
-        _robot(ax, scenario.initial_configuration, params, color="tab:green", lw=0.8)
         ax.plot([], [], color="0.7", label="Voronoi diagram G")
         ax.plot([], [], color="tab:blue", label="traversable passages")
+        _start_goal(ax, scenario, params, goal_name)
         _mark(ax, failure)
-        ax.legend(loc="lower left", fontsize=7)
+        _legend(ax)
         ax.set_title(f"{scenario.name}: Voronoi analysis{suffix}")
         written += save_figure(fig, out / "voronoi.png")
 
@@ -100,8 +119,9 @@ def _figures(parts: dict, scenario, out: Path, failure=None) -> list[Path]:
             if smoothed is not None:
                 ax.plot(*getattr(smoothed, name).T, "-", color=_PATH_COLORS[name], lw=1.4,
                         label=f"{name} CP, smoothed")
+        _start_goal(ax, scenario, params, goal_name)
         _mark(ax, failure)
-        ax.legend(loc="lower left", fontsize=7)
+        _legend(ax)
         front = control.front if control is not None else "?"
         ax.set_title(f"{scenario.name}: control-point paths (front = {front} LU){suffix}")
         written += save_figure(fig, out / "paths.png")
@@ -112,12 +132,22 @@ def _figures(parts: dict, scenario, out: Path, failure=None) -> list[Path]:
         _base(ax, params, scenario)
         ax.plot(*fit.configurations[:, :2].T, color="tab:purple", lw=0.8, alpha=0.6,
                 label="fitted middle point")
-        colors = plt.cm.viridis(np.linspace(0.0, 1.0, len(keys)))
-        for i, (q, c) in enumerate(zip(keys, colors)):
-            _robot(ax, q, params, color=c, lw=1.2)
-            ax.annotate(str(i + 1), q[:2], fontsize=7, color=c)
+        # One colour per key configuration, keyed by the colour bar's index (1 = the start).
+        colormap = plt.get_cmap("viridis", len(keys))
+        norm = matplotlib.colors.BoundaryNorm(np.arange(0.5, len(keys) + 1), len(keys))
+        for i, q in enumerate(keys):
+            color = colormap(i)
+            _robot(ax, q, params, color=color, lw=1.2)
+            ax.annotate(str(i + 1), q[:2], fontsize=8, fontweight="bold", ha="center", va="center",
+                        bbox={"boxstyle": "circle,pad=0.2", "fc": "white", "ec": color, "lw": 1.2},
+                        zorder=6)
+        colorbar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=colormap), ax=ax,
+                                shrink=0.5, ticks=range(1, len(keys) + 1), location="bottom",
+                                pad=0.08)
+        colorbar.set_label("key configuration (1 = start)")
+        _start_goal(ax, scenario, params, goal_name)
         _mark(ax, failure)
-        ax.legend(loc="lower left", fontsize=7)
+        _legend(ax)
         ax.set_title(f"{scenario.name}: key configurations Q* ({len(keys)}){suffix}")
         written += save_figure(fig, out / "key_configurations.png")
 
@@ -134,28 +164,33 @@ def _figures(parts: dict, scenario, out: Path, failure=None) -> list[Path]:
             elif i % 3 == 0 or i == len(w) - 1:
                 _robot(ax, q, params, color="tab:orange", lw=0.5, alpha=0.6)
         ax.plot([], [], color="tab:red", label=f"reshapes ({len(reshapes)})")
-        ax.legend(loc="lower left", fontsize=7)
-        ax.set_title(f"{scenario.name}: execution, expected {execution.expected_duration_s:.0f} s")
+        _start_goal(ax, scenario, params, goal_name)
+        _legend(ax)
+        ax.set_title(f"{scenario.name}: {len(w)} waypoints to the {goal_name}\n"
+                     f"expected {execution.expected_duration_s:.0f} s of motion and reshapes")
         written += save_figure(fig, out / "waypoints.png")
     return written
 
 
-def write_plan_figures(plan: VmmpPlan, scenario, out_dir) -> list[Path]:
-    """Write the plan's figures into out_dir (created if missing); returns the files written."""
+def write_plan_figures(plan: VmmpPlan, scenario, out_dir, *, goal_name: str = "goal") -> list[Path]:
+    """Write the plan's figures into out_dir (created if missing); returns the files written.
+
+    ``goal_name`` names the configuration planned to in the figures (a grasp task's plan ends
+    at its approach configuration: the traverse, the grasp and transport follow)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     parts = {name: getattr(plan, name) for name in (
         "params", "graph", "traversable", "control_paths", "coordinated", "smoothed", "fit",
         "execution")}
     parts["key_configurations"] = plan.key_configurations if plan.fit is not None else None
-    return _figures(parts, scenario, out)
+    return _figures(parts, scenario, out, goal_name=goal_name)
 
 
-def write_failure_figures(error, scenario, out_dir) -> list[Path]:
+def write_failure_figures(error, scenario, out_dir, *, goal_name: str = "goal") -> list[Path]:
     """The figures of every stage that ran before ``error`` (a PlanningError from plan_vmmp),
-    the place it got stuck marked in red; returns the files written."""
+    the place it got stuck marked in red, the goal drawn; returns the files written."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if "params" not in error.partial:
         return []
-    return _figures(error.partial, scenario, out, failure=error)
+    return _figures(error.partial, scenario, out, failure=error, goal_name=goal_name)
