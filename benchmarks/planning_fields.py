@@ -139,7 +139,10 @@ def run_vmmp(scenario: Scenario, step_m: float) -> dict:
             "vmmp_waypoints": len(plan.waypoints), "vmmp_reshapes": plan.execution.reshape_count,
             "vmmp_ompl_iterations": plan.execution.ompl_iterations,
             "vmmp_timings_s": {k: round(v, 4) for k, v in plan.timings_s.items()},
-            "vmmp_expected_duration_s": float(plan.expected_duration_s)}
+            "vmmp_expected_duration_s": float(plan.expected_duration_s),
+            "vmmp_margin_m": float(plan.margin_m),
+            "vmmp_plan_min_clearance_m": float(plan.min_clearance_m),
+            "vmmp_envelope_fraction": float(plan.execution.envelope_fraction)}
 
 
 def run_rrt_connect(scenario: Scenario, time_limit_s: float, resolution_m: float, seed: int,
@@ -299,6 +302,27 @@ def summarize(rows, race_time_s=None) -> str:
     return "\n".join(lines)
 
 
+def margin_summary(rows) -> str:
+    """Per suite: the margin the plans assumed (VmmpPlan.margin_m), the clearance they report
+    keeping (VmmpPlan.min_clearance_m, reshape swings included) and the share of the tracking
+    envelope their margin took (ExecutionPlan.envelope_fraction), over the planned cases."""
+    lines = ["", "margin assumed / clearance kept by the plans (mm): min / median; plans per "
+             "envelope fraction"]
+    for suite in dict.fromkeys(r["suite"] for r in rows):
+        planned = [r for r in rows if r["suite"] == suite and "vmmp_margin_m" in r]
+        if not planned:
+            continue
+        margin = [r["vmmp_margin_m"] for r in planned]
+        kept = [r["vmmp_plan_min_clearance_m"] for r in planned]
+        fractions = {}
+        for r in planned:
+            fractions[r["vmmp_envelope_fraction"]] = fractions.get(r["vmmp_envelope_fraction"], 0) + 1
+        lines.append(f"{suite:<11} margin {min(margin) * 1e3:.1f} / {np.median(margin) * 1e3:.1f}"
+                     f"  kept {min(kept) * 1e3:.1f} / {np.median(kept) * 1e3:.1f}  fractions "
+                     + ", ".join(f"{f:g}: {n}" for f, n in sorted(fractions.items(), reverse=True)))
+    return "\n".join(lines)
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--suite", nargs="+", default=["real", "arenas", "big"],
@@ -325,8 +349,10 @@ def main(argv=None) -> None:
                         help="only print the summary of earlier runs' --out files")
     args = parser.parse_args(argv)
     if args.summarize:
-        print(summarize([json.loads(line) for path in args.summarize
-                         for line in path.read_text().splitlines() if line.strip()]))
+        rows = [json.loads(line) for path in args.summarize
+                for line in path.read_text().splitlines() if line.strip()]
+        print(summarize(rows))
+        print(margin_summary(rows))
         return
     seeds = fields.TEST_SEEDS if args.seeds == "test" else fields.TUNING_SEEDS
     n_real, n_arenas, n_big = (args.count,) * 3 if args.count else (40, 20, 5)
@@ -369,6 +395,7 @@ def main(argv=None) -> None:
             print(f"{row['suite']:<11} {row['case']:<18} VMMP {vm}{om}", flush=True)
     print(summarize([rows[i] for i in range(len(todo))],
                     None if args.no_ompl else args.race_time_s))
+    print(margin_summary([rows[i] for i in range(len(todo))]))
     print(f"load average {os.getloadavg()[0]:.1f} at the end; {time.perf_counter() - clock:.0f} s in all")
 
 

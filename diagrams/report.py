@@ -467,8 +467,16 @@ def plot_trajectory(log, scenario: Scenario, path: Path, *, outlines: int = 6,
 
 
 def _required_clearance_m(scenario: Scenario) -> float | None:
-    """The clearance the planner keeps, drawn for reference when the run followed a plan."""
-    return scenario.params.planning.execution_clearance_m if scenario.obstacles else None
+    """The least clearance a plan keeps (its margin at the last share of the tracking envelope
+    the planner falls back on, in the start's shape), drawn for reference when the run
+    followed a plan."""
+    from twosr_drake.planning.margin import planning_margin_m
+
+    if not scenario.obstacles:
+        return None
+    params = scenario.params
+    return planning_margin_m(params, scenario.initial_configuration[3:5], moving=True,
+                             envelope_fraction=params.planning.margin_envelope_fractions[-1])
 
 
 def _task_figures(r: ReportInputs) -> list[Path]:
@@ -561,7 +569,7 @@ def summary_lines(log, scenario: Scenario, clearance: ClearanceProfile,
                                for name in _CLEARANCE_NAMES) if line is not None]
     required = _required_clearance_m(scenario)
     lines.append("- minimum clearance of the footprint, wheels included: " + "; ".join(parts)
-                 + (f" (the planner keeps {MM_PER_M * required:g} mm)" if required is not None else ""))
+                 + (f" (the planner keeps at least {MM_PER_M * required:g} mm)" if required is not None else ""))
     limit = params.robot.wheel_speed_limit_rad_s
     lines.append(f"- largest wheel speed: {np.abs(log.wheel_velocities).max():.2f} rad/s "
                  f"(limit {limit:g} rad/s)")

@@ -274,10 +274,25 @@ class PlanningParams:
             real kind 1000-1029 x 2 headings 63 / 68 / 72 / 68 % at 0.5 / 1 / 1.5 / 2,
             20- and 60-box arenas 1000-1014 40 / 60 / 63 / 63 %: half a length leaves turns
             onto the goal that cannot be rounded; 1 to 2 are alike within the spread.
-        execution_clearance_m: every footprint of the execution stage's moves and reshapes
-            (twosr_drake.planning.modegraph) keeps at least this distance from the un-inflated
-            obstacles and walls (footprints with the wheels), for the controller's tracking error between waypoints; the
-            closed-loop tests measure the clearance actually kept.
+        safety_allowance_m: the clearance the driven robot must still keep at its worst
+            tracking error: every footprint of the execution stage's moves and reshapes keeps
+            the tracking envelope's reach (Params.tracking) plus this from the un-inflated
+            obstacles and walls, wheels included (twosr_drake.planning.margin.planning_margin_m).
+            2 mm: issue 16's floor for every logged sample of the tight fields (the envelope is
+            the worst of a finite set of tuning runs; this is what a run beyond it still has).
+            It replaces the fixed execution_clearance_m (5 mm, the tracking error assumed).
+        margin_envelope_fractions: shares of the tracking envelope the plan's margin may take
+            (planning_margin_m), descending. The execution stage plans at the last one first
+            (the plan of last resort, within search_max_ompl_iterations), then at the others,
+            largest first, and keeps the first plan within margin_time_ratio of that one's
+            time (modegraph.plan_mode_graph). Below 1, the closed loop must track that much
+            tighter than its envelope; the plan's margin_m says what it assumed.
+        margin_ompl_iterations: RRTConnect budget of each search at a share but the last: a
+            field the larger margin does not fit gives it up after this much work.
+        margin_time_ratio: a plan that keeps a larger share of the envelope is taken when its
+            expected duration exceeds the last-resort plan's by at most this fraction: the
+            clearance bought with time. 0.15: issue 16 allows pocket_1..4 at most 1.15x of
+            their time to goal for it.
         execution_reshape_swing: fraction of a bend that the execution stage assumes the soft
             MPC makes by swinging {B} about the bending segment's LU end rather than with {B}
             still; closed-loop reshapes of the soft MPC measured at most 0.34 (heading drift
@@ -285,13 +300,13 @@ class PlanningParams:
         execution_clearance_cap_m: the execution stage measures footprint clearances exactly
             up to this and counts larger ones as this: only the obstacles this near a footprint
             are measured (an STRtree query), so a check costs the same among 10 or 1000
-            boxes. It only has to exceed execution_clearance_m; larger clearances only break
-            ties between equally good blocks (ExecutionPlan.min_clearance_m is measured
-            uncapped).
+            boxes. A reshape's check measures up to its margin at least; larger clearances
+            only break ties between equally good blocks (ExecutionPlan.min_clearance_m is
+            measured uncapped).
         execution_check_step_m: a rigid move is checked at poses so close that no point of
-            the body moves more than this between two of them; every point of the swept area
-            then lies within half of it of a checked footprint, so the sweep keeps at least
-            execution_clearance_m minus half this.
+            the body moves more than this between two of them (a reshape's swing too); every
+            point of the swept area then lies within half of it of a checked footprint, so
+            the checks ask for the planning margin plus half this.
         rigid_corridor_iterations: RRTConnect iterations of a rigid move's first query,
             bounded to the corridor around the Voronoi route (twosr_drake.planning.rigid);
             0 skips it. A count, not seconds, so a plan does not depend on the machine's load.
@@ -308,7 +323,9 @@ class PlanningParams:
             distance of the smoothed middle-point route.
         rigid_push_rounds: rounds of rigid.push_from_obstacles on every rigid path.
         rigid_push_step_m: step of one push round (and twice the finite-difference step).
-        rigid_push_target_m: poses already this clear are not pushed.
+        rigid_push_target_m: poses already this much clearer than the plan's margin are not
+            pushed (the clearance worth seeking beyond the margin: the push walks the rest
+            toward the middle of the free space).
         search_max_anchors: at most this many fitted poses (spread evenly along the route) are
             nodes of the mode graph besides the start and the goal (modegraph.py).
         search_max_shapes: at most this many target shapes are proposed for reshapes.
@@ -364,7 +381,10 @@ class PlanningParams:
     corner_radius_m: float = 0.1
     corner_simplify_tolerance_m: float = 0.003
     leave_search_robot_lengths: float = 1.0
-    execution_clearance_m: float = 0.005
+    safety_allowance_m: float = 0.002
+    margin_envelope_fractions: List[float] = dc.field(default_factory=lambda: [1.0, 0.5, 0.0])
+    margin_ompl_iterations: int = 3000
+    margin_time_ratio: float = 0.15
     execution_reshape_swing: float = 0.4
     execution_clearance_cap_m: float = 0.05
     execution_check_step_m: float = 0.008
@@ -422,7 +442,11 @@ class PlanningParams:
         "corner_radius_m": LENGTH,
         "corner_simplify_tolerance_m": Bound(MIN_TOLERANCE_M, MAX_ROBOT_DIMENSION_M),
         "leave_search_robot_lengths": positive(MAX_SEARCH_WIDTH),
-        "execution_clearance_m": non_negative(MAX_ROBOT_DIMENSION_M),
+        "safety_allowance_m": non_negative(MAX_ROBOT_DIMENSION_M),
+        "margin_envelope_fractions": ListBound(item=FRACTION, max_items=MAX_SEARCH_WIDTH),
+        "margin_ompl_iterations": Bound(1, MAX_PLANNER_ITERATIONS),
+        # Up to this fraction slower than the last-resort plan.
+        "margin_time_ratio": non_negative(100.0),
         "execution_reshape_swing": FRACTION,
         "execution_clearance_cap_m": LENGTH,
         "execution_check_step_m": SPACING,
@@ -444,11 +468,19 @@ class PlanningParams:
         "duration_margin": Bound(1.0, 100.0),
     }
 
+    REMOVED_KEYS: ClassVar[dict] = {
+        "execution_clearance_m": "removed: the margin is planned from the measured tracking "
+        "envelope (params: tracking:) plus planning.safety_allowance_m "
+        "(twosr_drake.planning.margin.planning_margin_m); set safety_allowance_m instead",
+    }
+    """YAML keys of earlier versions -> why they are gone and what replaces them."""
+
     def validate(self, where: str = "planning") -> None:
         check_bounds(self, where)
-        if not self.execution_clearance_cap_m > self.execution_clearance_m:
-            raise ConfigError(f"{where}.execution_clearance_cap_m",
-                              "must exceed execution_clearance_m")
+        fractions = self.margin_envelope_fractions
+        if not fractions or any(b >= a for a, b in zip(fractions[:-1], fractions[1:])):
+            raise ConfigError(f"{where}.margin_envelope_fractions",
+                              "must be a non-empty list in descending order")
 
 
 @dc.dataclass

@@ -151,6 +151,11 @@ def convert(value, typ, path: str, default=None):
     if fields is not None:
         if not isinstance(value, dict):
             raise ConfigError(path or "<top>", f"must be a mapping of {sorted(fields)}, got {_describe(value)}")
+        # A schema names the keys of earlier versions it no longer has (REMOVED_KEYS: key ->
+        # what replaces it), so an old file says what to write instead of "unknown key".
+        for name, reason in getattr(typ, "REMOVED_KEYS", {}).items():
+            if name in value:
+                raise ConfigError(f"{path}.{name}" if path else name, reason)
         unknown = sorted(set(value) - set(fields), key=str)
         if unknown:
             raise ConfigError(path or "<top>", f"unknown keys {unknown}; known keys are {sorted(fields)}")

@@ -135,6 +135,12 @@ def test_load_errors_name_source_field_and_reason(data, fragments):
     ("control: {control_period_s: 1.0e-9}", "control.control_period_s", "must be in [0.001, 10]"),
     ("tracking: {position_moving_m: -0.001}", "tracking.position_moving_m", "must be in [0, 1]"),
     ("tracking: {heading_rest_rad: 4.0}", "tracking.heading_rest_rad", "must be in [0, 3.14"),
+    ("planning: {margin_envelope_fractions: [0.5, 1.0]}", "planning.margin_envelope_fractions",
+     "descending"),
+    ("planning: {margin_envelope_fractions: []}", "planning.margin_envelope_fractions",
+     "non-empty"),
+    ("planning: {margin_envelope_fractions: [1.5]}", "planning.margin_envelope_fractions[0]",
+     "must be in [0, 1]"),
 ])
 def test_validation_errors(data, field, reason):
     with pytest.raises(ConfigError) as info:
@@ -143,6 +149,18 @@ def test_validation_errors(data, field, reason):
     assert reason in info.value.reason
     assert info.value.source == "<inline>"
     assert field in str(info.value) and reason in str(info.value)
+
+
+def test_the_removed_execution_clearance_key_names_what_replaces_it(tmp_path):
+    # issue 16: the fixed 5 mm is gone; an old file learns where the margin comes from now.
+    path = tmp_path / "old_planning.yaml"
+    path.write_text("planning: {execution_clearance_m: 0.005}\n")
+    with pytest.raises(ConfigError) as info:
+        load_params(path)
+    assert info.value.field == "planning.execution_clearance_m"
+    assert info.value.source == str(path)
+    for name in ("planning.safety_allowance_m", "tracking", "planning_margin_m"):
+        assert name in info.value.reason
 
 
 def test_validation_error_names_the_file(tmp_path):

@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
-from twosr_drake.geometry import (SIGMA, interpolate_configurations, segment_end,
-                                  wheel_rectangles_local)
+from twosr_drake.geometry import (SIGMA, body_travel_scales, interpolate_configurations,
+                                  segment_end, wheel_rectangles_local)
 from twosr_drake.control.supervisor import Supervisor
 from twosr_drake.params import Params
 
@@ -149,19 +149,44 @@ def end_fixed_configuration(q, segment: int, shape_new, params: Params) -> np.nd
     return moved
 
 
+def _segment_ends(q: np.ndarray, segment: int, length: float) -> tuple[np.ndarray, np.ndarray]:
+    """End points (n, 2) and end headings (n,) of one segment of many configurations (n, 5):
+    geometry.segment_end's formula in numpy (the arc terms of footprint_parts)."""
+    sigma = SIGMA[segment - 1]
+    s, c = _arc_terms(sigma * q[:, 2 + segment] * length)
+    lx, ly = sigma * length * s, sigma * length * c
+    ct, st = np.cos(q[:, 2]), np.sin(q[:, 2])
+    ends = np.column_stack([q[:, 0] + ct * lx - st * ly, q[:, 1] + st * lx + ct * ly])
+    return ends, q[:, 2] + sigma * q[:, 2 + segment] * length
+
+
+def end_fixed_configurations(q, segment: int, shapes_new, params: Params) -> np.ndarray:
+    """end_fixed_configuration of many configurations (n, 5) and new shapes (n, 2) at once."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    length = params.robot.segment_length_m
+    end, heading = _segment_ends(q, segment, length)
+    moved = q.copy()
+    moved[:, 3:5] = shapes_new
+    moved[:, 2] = heading - SIGMA[segment - 1] * moved[:, 2 + segment] * length
+    moved[:, :2] = 0.0
+    moved[:, :2] = end - _segment_ends(moved, segment, length)[0]
+    return moved
+
+
 def reshape_configurations(pose, shape_from, shape_to, params: Params) -> np.ndarray:
     """Configurations the robot may pass through when it reshapes at ``pose``.
 
     The order is the supervisor's (twosr_drake.control.supervisor): the segments it softens
     first (the one with the larger error, or both in mode 11, checked along the straight line
-    in curvature) reach their target, then the rest; each curvature stepped at
-    waypoint_step_per_m. A soft segment is bent by two inputs, one with {B} still and one
+    in curvature) reach their target, then the rest, in steps so small that no body point
+    moves more than execution_check_step_m between two (geometry.body_travel_scales: the
+    whole swing is checked, not only its end shapes). A soft segment is bent by two inputs, one with {B} still and one
     swinging {B} about that segment's LU end; the soft MPC holds {B} only as well as its pose
     weights let it, so each step is checked with {B} still and with the last
     execution_reshape_swing fraction of the bend done by a swing about either LU end (about
     the end of a segment that does not bend, the swing is no motion).
     """
-    step = params.planning.waypoint_step_per_m
+    step = params.planning.execution_check_step_m / body_travel_scales(params.robot)[3]
     swing = params.planning.execution_reshape_swing
     a = np.asarray(shape_from, dtype=float)
     b = np.asarray(shape_to, dtype=float)
@@ -171,15 +196,19 @@ def reshape_configurations(pose, shape_from, shape_to, params: Params) -> np.nda
     out = []
     for start, end in ((a, corner), (corner, b)):
         n = int(np.ceil(np.abs(end - start).max() / step))
-        for i in range(1, n + 1):
-            shape = start + (end - start) * (i / n)
-            out.append(np.r_[pose, shape])
-            still_part = np.r_[pose, start + (1.0 - swing) * (shape - start)]
-            for segment in (1, 2):
-                out.append(end_fixed_configuration(still_part, segment, shape, params))
+        if n == 0:
+            continue
+        shapes = start + np.outer(np.arange(1, n + 1) / n, end - start)
+        still = np.column_stack([np.tile(pose, (n, 1)), start + (1.0 - swing) * (shapes - start)])
+        # Per step: {B} still, then the swings about either end (the order of the loop this
+        # replaced, so the configurations are the same ones in the same order).
+        out.append(np.stack([np.column_stack([np.tile(pose, (n, 1)), shapes]),
+                             end_fixed_configurations(still, 1, shapes, params),
+                             end_fixed_configurations(still, 2, shapes, params)],
+                            axis=1).reshape(-1, 5))
     if not out:
-        out.append(np.r_[pose, b])
-    return np.array(out)
+        return np.r_[pose, b][None]
+    return np.vstack(out)
 
 
 def waypoint_move_configurations(q_from, q_to, params: Params) -> np.ndarray:

@@ -1,7 +1,21 @@
-"""The clearance a plan keeps: what its waypoints and the moves between them measure.
+"""The clearance a plan needs and the clearance it keeps.
 
+    margin = planning_margin_m(params, shape, moving=True)   # what a rigid move keeps (m)
+    rest = planning_margin_m(params, shape, moving=False)    # a pose the robot stops or bends at
     clearances = waypoint_clearances_m(waypoints, obstacles, workspace, params)
     clearances[w]   # wheel-inclusive clearance of waypoint w and of the move into it (m)
+
+The margin is planned, not assumed (issue 16): the closed loop's measured tracking envelope
+(``params.tracking``, benchmarks/tracking_envelope.py) says how far the driven robot strays
+from its plan, and every footprint point strays by at most
+
+    position error + heading error x the footprint's reach from {B}
+    + the footprint's displacement when each segment's curvature is off by the curvature error
+
+(the footprint's reach and that displacement measured on the shape's own footprint,
+execution.footprint_parts, so a bent shape gets its own numbers); the plan keeps that plus
+PlanningParams.safety_allowance_m. ``moving`` takes the envelope while the robot drives a leg,
+otherwise the one at rest (a waypoint it stops at, a reshape in place).
 
 The moves are the ones the controller makes (execution.waypoint_move_configurations): the
 straight rigid move between two waypoints of one shape, and a reshape's whole swing
@@ -16,7 +30,53 @@ import numpy as np
 import shapely
 
 from twosr_drake.params import Params
-from twosr_drake.planning.execution import footprint_clearances, waypoint_move_configurations
+from twosr_drake.planning.execution import (footprint_clearances, footprint_parts,
+                                            waypoint_move_configurations)
+
+
+def footprint_reach_m(shape, params: Params) -> float:
+    """Largest distance (m) of the shape's wheel-inclusive footprint from its body frame {B}."""
+    corners, centreline = footprint_parts(np.r_[0.0, 0.0, 0.0, np.asarray(shape, float)],
+                                          params.robot)
+    bridge = np.linalg.norm(centreline, axis=-1).max() + params.robot.bridge_width_m / 2.0
+    return float(max(np.linalg.norm(corners, axis=-1).max(), bridge))
+
+
+def curvature_displacement_m(shape, error_per_m: float, params: Params) -> float:
+    """Largest displacement (m) of the shape's footprint, {B} held, when each segment's
+    curvature is off by up to error_per_m (either sign, one or both segments)."""
+    shape = np.asarray(shape, dtype=float)
+    signs = np.array([[1, 0], [-1, 0], [0, 1], [0, -1], [1, 1], [1, -1], [-1, 1], [-1, -1]])
+    q = np.column_stack([np.zeros((len(signs) + 1, 3)),
+                         np.vstack([shape, shape + error_per_m * signs])])
+    corners, centreline = footprint_parts(q, params.robot)
+    return float(max(np.linalg.norm(corners[1:] - corners[0], axis=-1).max(),
+                     np.linalg.norm(centreline[1:] - centreline[0], axis=-1).max()))
+
+
+def planning_margin_m(params: Params, shape, moving: bool = True,
+                      envelope_fraction: float = 1.0) -> float:
+    """The clearance (m) a footprint of ``shape`` keeps in the plan (module docstring).
+
+    Args:
+        params: ``tracking`` (the measured envelope), ``robot`` (the footprint) and
+            planning.safety_allowance_m.
+        shape: (kappa1, kappa2) of the footprint (1/m).
+        moving: the envelope while driving a leg (True) or at rest (False).
+        envelope_fraction: the share of the tracking envelope the plan assumes (1: all of it;
+            less where the search must ask the closed loop to track tighter,
+            PlanningParams.margin_envelope_fractions); the allowance is always whole.
+    """
+    t = params.tracking
+    if moving:
+        position, heading, curvature = (t.position_moving_m, t.heading_moving_rad,
+                                        t.curvature_moving_per_m)
+    else:
+        position, heading, curvature = (t.position_rest_m, t.heading_rest_rad,
+                                        t.curvature_rest_per_m)
+    tracking = (position + heading * footprint_reach_m(shape, params)
+                + curvature_displacement_m(shape, curvature, params))
+    return envelope_fraction * tracking + params.planning.safety_allowance_m
 
 
 def waypoint_clearances_m(waypoints, obstacles, workspace, params: Params) -> np.ndarray:

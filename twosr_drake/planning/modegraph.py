@@ -60,7 +60,7 @@ from twosr_drake.params import Params
 from twosr_drake.planning.errors import PlanningError
 from twosr_drake.planning.execution import (footprint_clearances, needs_reshape,
                                             reshape_configurations, supervised_shape)
-from twosr_drake.planning.margin import waypoint_clearances_m
+from twosr_drake.planning.margin import planning_margin_m, waypoint_clearances_m
 from twosr_drake.planning.rigid import (RigidMove, RigidQueryStats, ShapeCheck, densify,
                                         moves_free, push_from_obstacles)
 
@@ -92,10 +92,13 @@ class ExecutionPlan:
         rigid_queries: rigid moves checked (straight or OMPL) during the search.
         ompl_iterations: RRTConnect iterations the search spent on them (its work budget is
             search_max_ompl_iterations).
-        margin_m: the clearance every rigid move and reshape of the search was made to keep
-            (what the plan assumed of the closed loop's tracking).
+        margin_m: the smallest clearance (m) a rigid move, stop or reshape of the plan was
+            made to keep (margin.planning_margin_m of its shapes, moving and at rest): what
+            the plan assumed of the closed loop's tracking.
         waypoint_clearances_m: (w,) wheel-inclusive clearance (m) of each waypoint and of the
             move into it, both its ends included (margin.waypoint_clearances_m).
+        envelope_fraction: the share of the tracking envelope the margin took (one of
+            PlanningParams.margin_envelope_fractions: plan_mode_graph says which).
     """
 
     waypoints: np.ndarray
@@ -107,6 +110,7 @@ class ExecutionPlan:
     ompl_iterations: int = 0
     margin_m: float = 0.0
     waypoint_clearances_m: np.ndarray = dc.field(default_factory=lambda: np.zeros(0))
+    envelope_fraction: float = 1.0
 
     @property
     def reshape_count(self) -> int:
@@ -244,26 +248,57 @@ class ThermalClock:
 
 
 class _Space:
-    """Memoised footprint queries of one search."""
+    """Memoised footprint queries of one search, at one share of the tracking envelope.
 
-    def __init__(self, obstacles, workspace, params: Params):
+    Each shape's margins are margin.planning_margin_m's: moving for its rigid moves, at rest
+    for the anchors it stops at and its reshapes. A check samples the moves at
+    execution_check_step_m of body travel, so it asks for the margin plus half of that; a
+    rigid move's grown outline keeps ShapeCheck.CORNER_FACTOR of what it is asked.
+    """
+
+    def __init__(self, obstacles, workspace, params: Params, envelope_fraction: float = 1.0):
         self.params = params
         self.obstacles = list(obstacles)
         self.tree = shapely.STRtree(self.obstacles) if self.obstacles else None
         self.workspace = workspace
-        self.margin = params.planning.execution_clearance_m
+        self.fraction = envelope_fraction
         self.cap = params.planning.execution_clearance_cap_m
         self._checks: dict = {}
+        self._margins: dict = {}
 
-    def clearances(self, configurations) -> np.ndarray:
+    def margin(self, shape: tuple, moving: bool) -> float:
+        """planning_margin_m of the shape (m), memoised."""
+        key = (shape, moving)
+        if key not in self._margins:
+            self._margins[key] = planning_margin_m(self.params, shape, moving, self.fraction)
+        return self._margins[key]
+
+    def clearances(self, configurations, at_least_m: float = 0.0) -> np.ndarray:
+        """Footprint clearances, exact up to the cap or at_least_m, whichever is larger."""
         return footprint_clearances(np.atleast_2d(configurations), self.tree, self.workspace,
-                                    self.params, cap_m=self.cap)
+                                    self.params, cap_m=max(self.cap, at_least_m))
+
+    def swing_clear(self, configurations, shape: tuple) -> bool:
+        """True when a reshape's configurations (sampled at execution_check_step_m of body
+        travel) keep the rest margin of ``shape`` plus half the step."""
+        need = self.margin(shape, False) + self.params.planning.execution_check_step_m / 2.0
+        return bool(self.clearances(configurations, need).min() >= need)
+
+    def _shape_check(self, shape: tuple, margin_m: float) -> ShapeCheck:
+        key = (shape, margin_m)
+        if key not in self._checks:
+            self._checks[key] = ShapeCheck(shape, self.tree, self.workspace, self.params,
+                                           margin_m / ShapeCheck.CORNER_FACTOR)
+        return self._checks[key]
 
     def check(self, shape: tuple) -> ShapeCheck:
-        if shape not in self._checks:
-            self._checks[shape] = ShapeCheck(shape, self.tree, self.workspace, self.params,
-                                             self.margin)
-        return self._checks[shape]
+        """The rigid moves' check: the moving margin plus half the check step."""
+        return self._shape_check(shape, self.margin(shape, True)
+                                 + self.params.planning.execution_check_step_m / 2.0)
+
+    def rest_check(self, shape: tuple) -> ShapeCheck:
+        """A pose the robot stops at in this shape: the rest margin."""
+        return self._shape_check(shape, self.margin(shape, False))
 
 
 def _shape_key(shape) -> tuple:
@@ -281,6 +316,44 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
                     start_temperatures_degC=None) -> ExecutionPlan:
     """Search the (pose, shape) graph (module docstring) and return the controller's waypoints.
 
+    Every move keeps margin.planning_margin_m (ExecutionPlan.margin_m and envelope_fraction
+    say what the plan assumed). The search first plans at the last, smallest share of
+    PlanningParams.margin_envelope_fractions (within search_max_ompl_iterations: the plan of
+    last resort); then at the larger shares, largest first, each within
+    margin_ompl_iterations and a time ceiling of (1 + margin_time_ratio) times that plan's
+    expected duration (a share whose rest margin the start or the goal does not keep is
+    skipped): the first plan found there is the one returned, so clearance is bought with
+    at most that much time. Arguments and errors as _search_at_margin's (the last share's).
+    """
+    plan = params.planning
+    fractions = plan.margin_envelope_fractions
+    args = (start_configuration, goal_configuration, obstacles, workspace, params,
+            guide_configurations, key_indices, corridor, start_temperatures_degC)
+    fallback = _search_at_margin(*args, fractions[-1], plan.search_max_ompl_iterations, None)
+    ceiling_s = (1.0 + plan.margin_time_ratio) * fallback.expected_duration_s
+    ends = [np.asarray(q, dtype=float)[:5] for q in (start_configuration, goal_configuration)]
+    for fraction in fractions[:-1]:
+        # The start and the goal are given: a share whose rest margin one of them does not
+        # keep has no plan.
+        space = _Space(obstacles, workspace, params, fraction)
+        if not all(space.rest_check(_shape_key(q[3:5])).free(q[None, :3])[0] for q in ends):
+            continue
+        try:
+            result = _search_at_margin(*args, fraction, plan.margin_ompl_iterations, ceiling_s)
+        except PlanningError:
+            continue
+        if result.expected_duration_s <= ceiling_s:
+            return result
+    return fallback
+
+
+def _search_at_margin(start_configuration, goal_configuration, obstacles, workspace,
+                      params: Params, guide_configurations, key_indices, corridor,
+                      start_temperatures_degC, envelope_fraction: float,
+                      max_ompl_iterations: int, max_cost_s: float | None) -> ExecutionPlan:
+    """The search at one share of the tracking envelope, within max_ompl_iterations (and
+    max_cost_s: paths whose lower bound exceeds it are not searched).
+
     Args:
         start_configuration, goal_configuration: [x, y, theta, k1, k2].
         obstacles: shapely polygons, un-inflated (the manipulandum included).
@@ -291,13 +364,17 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
         key_indices: rows of guide_configurations that are Q* (their shapes are proposed first).
         corridor: shapely polygon around the Voronoi route that bounds the first OMPL query.
         start_temperatures_degC: [T1, T2] at the start; default ambient.
+        envelope_fraction: the share of the tracking envelope the margins take
+            (margin.planning_margin_m).
+        max_ompl_iterations: the search's RRTConnect budget.
+        max_cost_s: expected time beyond which no path counts, or None.
 
     Raises:
-        PlanningError("execution", ...): no path within search_max_ompl_iterations, naming
+        PlanningError("execution", ...): no path within max_ompl_iterations, naming
             the farthest node reached (its pose and shape) and the move that was blocked there.
     """
     plan = params.planning
-    space = _Space(obstacles, workspace, params)
+    space = _Space(obstacles, workspace, params, envelope_fraction)
     start = np.asarray(start_configuration, dtype=float)[:5]
     goal = np.asarray(goal_configuration, dtype=float)[:5]
     temps0 = tuple(start_temperatures_degC) if start_temperatures_degC is not None else (
@@ -336,7 +413,7 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
     def valid_anchors(shape: tuple) -> np.ndarray:
         """(n,) True where the anchor's footprint in this shape keeps the margin (one batch)."""
         if shape not in valid:
-            valid[shape] = space.check(shape).free(anchors)
+            valid[shape] = space.rest_check(shape).free(anchors)
         return valid[shape]
 
     def node_ok(a: int, shape: tuple) -> bool:
@@ -352,7 +429,7 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
         key = (a, s_from, s_to)
         if key not in reshapes:
             configs = reshape_configurations(anchors[a], s_from, s_to, params)
-            reshapes[key] = bool(space.clearances(configs).min() >= space.margin)
+            reshapes[key] = space.swing_clear(configs, s_to)
         return reshapes[key]
 
     # (shape, i, j) with i < j -> the move's Leg i -> j once found, None when an end collides,
@@ -410,6 +487,10 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
                 continue
             a, shape = node
             if edge is not None and edge[0] == "reshape" and not reshape_ok(a, edge[1], shape):
+                # The node's best cost so far came through this reshape: forget it, so that a
+                # dearer way to the node (a move elsewhere, the reshape made there) still counts.
+                if best.get(node) == g:
+                    del best[node]
                 continue
             labels[node] = (temps, parent, edge)
             if goal_reached(a, shape):
@@ -446,6 +527,8 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
                     edges.append(((a, to), cost, ("reshape", shape, to, a), after))
             for nxt, cost, step, after in edges:
                 ng = g + cost
+                if max_cost_s is not None and ng + bounds[nxt[0], goal_anchor] > max_cost_s:
+                    continue
                 if nxt not in labels and ng < best.get(nxt, math.inf):
                     best[nxt] = ng
                     heapq.heappush(heap, (ng + bounds[nxt[0], goal_anchor], ng, tick, nxt, node,
@@ -466,7 +549,7 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
         if not isinstance(move, RigidMove):
             move = rigid[key] = RigidMove(space.check(shape), anchors[key[1]], anchors[key[2]],
                                           params, region=corridor)
-        left = plan.search_max_ompl_iterations - work.iterations
+        left = max_ompl_iterations - work.iterations
         poses = move.plan(max(1, min(plan.rigid_free_iterations, left)), work)
         if poses is not None:
             rigid[key] = leg(shape, poses)
@@ -508,7 +591,7 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
             break
         if best_checked is not None and best_checked[2] <= (1.0 + plan.search_suboptimality) * bound:
             break
-        if work.iterations >= plan.search_max_ompl_iterations:
+        if work.iterations >= max_ompl_iterations:
             break
         for key in unchecked:
             if not evaluate(*key):
@@ -546,11 +629,15 @@ def _assemble(path, labels, rigid_state, anchors, start, goal, clock_thermal, sp
         if edge[0] == "rigid":
             leg = rigid_state(edge[1], edge[2], edge[3])
             check = space.check(leg.shape)
+            # Towards the middle of the free space: poses clearer than the margin by less
+            # than rigid_push_target_m climb the clearance's gradient.
+            target = space.margin(leg.shape, True) + params.planning.rigid_push_target_m
 
-            def clearance(p, shape=leg.shape):
-                return space.clearances(np.column_stack([p, np.tile(shape, (len(p), 1))]))
+            def clearance(p, shape=leg.shape, target=target):
+                return space.clearances(np.column_stack([p, np.tile(shape, (len(p), 1))]),
+                                        target)
 
-            poses = push_from_obstacles(check, leg.poses, clearance, params)
+            poses = push_from_obstacles(check, leg.poses, clearance, params, target)
             leg = Leg("rigid", leg.shape, poses, path_duration_s(poses, params))
             legs.append(leg)
             rows.extend(np.c_[leg.poses[1:], np.tile(leg.shape, (len(leg.poses) - 1, 1))])
@@ -572,10 +659,14 @@ def _assemble(path, labels, rigid_state, anchors, start, goal, clock_thermal, sp
             temps = clock_thermal.cooled(temps, seconds)
         total += seconds
     clearances = waypoint_clearances_m(waypoints, space.obstacles, space.workspace, params)
+    # The smallest margin any move or stop of the plan was made to keep.
+    margin = min(space.margin(_shape_key(q[3:5]), moving) for q in waypoints
+                 for moving in (True, False))
     return ExecutionPlan(waypoints=waypoints, legs=legs, reshape_waypoints=reshape_rows,
                          min_clearance_m=float(clearances.min()), expected_duration_s=total,
                          rigid_queries=queries, ompl_iterations=iterations,
-                         margin_m=space.margin, waypoint_clearances_m=clearances)
+                         margin_m=margin, waypoint_clearances_m=clearances,
+                         envelope_fraction=space.fraction)
 
 
 def distinct_waypoints(waypoints, params: Params) -> np.ndarray:

@@ -54,14 +54,19 @@ class ShapeCheck:
         margin_m: distance every footprint must keep from obstacles and walls.
     """
 
+    CORNER_FACTOR = math.cos(math.pi / 8.0)
+    """A free pose's footprint keeps at least this times margin_m: the grown outline's round
+    corners are chords of 45 degrees (quad_segs=2), cos(22.5 deg) of the margin from it."""
+
     def __init__(self, shape, tree, workspace, params: Params, margin_m: float):
         self.shape = tuple(float(k) for k in shape)
         self.tree = tree
         self.workspace = workspace
         self.margin_m = margin_m
         outline = robot_geometry(np.r_[0.0, 0.0, 0.0, self.shape], params.robot).footprint()
-        # quad_segs=2: the rounded corners lie inside the true offset by under 0.08 margin;
-        # every final waypoint is measured exactly again (execution.footprint_clearances).
+        # quad_segs=2: the rounded corners lie inside the true offset by under 0.08 margin (a
+        # free pose keeps CORNER_FACTOR x margin_m); every final waypoint is measured exactly
+        # again (execution.footprint_clearances).
         grown = outline.buffer(margin_m, quad_segs=2) if margin_m > 0 else outline
         grown = max(getattr(grown, "geoms", [grown]), key=lambda g: g.area)
         self._outline = np.asarray(grown.exterior.coords)[:-1]
@@ -365,7 +370,8 @@ def densify(poses, step_m: float, step_rad: float) -> np.ndarray:
     return np.vstack(out)
 
 
-def push_from_obstacles(check: ShapeCheck, poses, clearance, params: Params) -> np.ndarray:
+def push_from_obstacles(check: ShapeCheck, poses, clearance, params: Params,
+                        target_m: float | None = None) -> np.ndarray:
     """Interior poses moved up the clearance gradient while the path stays free.
 
     Args:
@@ -376,13 +382,15 @@ def push_from_obstacles(check: ShapeCheck, poses, clearance, params: Params) -> 
 
     Each round evaluates every interior pose displaced by +-h along x, y and (scaled by the
     body radius) theta, steps each by rigid_push_step_m along the clearance's gradient where
-    its own clearance is below rigid_push_target_m, and keeps a step only where the moves to
+    its own clearance is below target_m (default rigid_push_target_m; the mode-graph search
+    asks for the plan's margin plus it, modegraph._assemble), and keeps a step only where the moves to
     both neighbours stay free.
     """
     plan = params.planning
     poses = np.array(poses, dtype=float)
     if len(poses) < 3 or plan.rigid_push_rounds < 1:
         return poses
+    target = plan.rigid_push_target_m if target_m is None else target_m
     h = plan.rigid_push_step_m / 2.0
     scale = np.array([1.0, 1.0, 1.0 / check.radius_m])
     offsets = np.vstack([np.eye(3), -np.eye(3)]) * h * scale
@@ -394,7 +402,7 @@ def push_from_obstacles(check: ShapeCheck, poses, clearance, params: Params) -> 
         here, around = values[:len(inner)], values[len(inner):].reshape(len(inner), 6)
         grad = (around[:, :3] - around[:, 3:]) / (2.0 * h)
         norm = np.linalg.norm(grad, axis=1)
-        wants = (here < plan.rigid_push_target_m) & (norm > 1e-9)
+        wants = (here < target) & (norm > 1e-9)
         if not wants.any():
             break
         moved = poses.copy()

@@ -1,5 +1,6 @@
-"""The clearance a plan reports (VmmpPlan.min_clearance_m, waypoint_clearances_m, margin_m),
-against independent shapely distances of geometry.footprint_polygon (wheels included)."""
+"""The margin a plan needs (planning_margin_m) and the clearance it reports and keeps
+(VmmpPlan.min_clearance_m, waypoint_clearances_m, margin_m), against a hand derivation and
+independent shapely distances of geometry.footprint_polygon (wheels included)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from independent_checks import clearances
 
 from twosr_drake.geometry import footprint_polygon, interpolate_configurations
 from twosr_drake.params import Params
+from twosr_drake.planning.margin import planning_margin_m
 from twosr_drake.planning.modegraph import plan_mode_graph
 
 HEARTS = [f"heart_{i}" for i in range(1, 5)]
@@ -65,7 +67,9 @@ def test_a_move_along_a_wall_keeps_the_gap_between_the_wheels_and_the_wall():
 def test_a_reshape_waypoint_counts_the_bending_body_not_only_its_end_shapes():
     # A wall just beyond the tips of the straight robot, and the goal the same pose bent: the
     # bend swings the LUs, so the reshape waypoint's clearance is below that of both ends
-    # (measured here with shapely).
+    # (measured here with shapely). Both segments bend alike (the supervisor's mode 11, along
+    # the straight line in curvature): every {B}-still shape between the ends keeps the margin
+    # the plan assumed, and the reported clearance is theirs within half a check step.
     params = Params()
     start = np.array([0.0, 0.0, 0.0, 0.0, 0.0])
     goal = np.r_[start[:3], 10.0, 10.0]
@@ -79,3 +83,103 @@ def test_a_reshape_waypoint_counts_the_bending_body_not_only_its_end_shapes():
                 for q in (plan.waypoints[k - 1], plan.waypoints[k])]
     assert plan.waypoint_clearances_m[k] < min(end_gaps) - FOOTPRINT_BOUND_M
     assert plan.min_clearance_m == plan.waypoint_clearances_m[k]
+    shapes = interpolate_configurations(plan.waypoints[k - 1:k + 1], params.robot, DENSE_STEP_M)
+    bending = min(footprint_polygon(q, params.robot).distance(room) for q in shapes)
+    assert bending >= plan.margin_m
+    step = params.planning.execution_check_step_m
+    assert plan.waypoint_clearances_m[k] <= bending + step / 2
+
+
+def test_the_margin_is_the_tracking_envelope_s_reach_on_the_footprint_plus_the_allowance():
+    # By hand, for the straight robot: a point of the footprint at v from {B} strays by the
+    # position error, plus |v| times the heading error, plus (first order) L x |v - M_j| times
+    # the curvature error, M_j the middle of the segment on v's side (the segment's end moves
+    # L^2/2 sideways per 1/m and the rigid rest beyond it turns by L per 1/m).
+    params = Params()
+    t = params.tracking
+    t.position_moving_m, t.heading_moving_rad, t.curvature_moving_per_m = 0.004, 0.03, 0.5
+    t.position_rest_m, t.heading_rest_rad, t.curvature_rest_per_m = 0.002, 0.01, 0.25
+    params.planning.safety_allowance_m = 0.0015
+    length = params.robot.segment_length_m
+    v = np.asarray(footprint_polygon(np.zeros(5), params.robot).exterior.coords)
+    reach = np.linalg.norm(v, axis=1).max()
+    lever = max(np.linalg.norm(v[v[:, 0] * side > 0] - [side * length / 2, 0.0], axis=1).max()
+                for side in (-1.0, 1.0))
+    for moving, (e_p, e_th, e_k) in ((True, (0.004, 0.03, 0.5)), (False, (0.002, 0.01, 0.25))):
+        by_hand = e_p + e_th * reach + length * lever * e_k + 0.0015
+        assert planning_margin_m(params, (0.0, 0.0), moving) == pytest.approx(by_hand, abs=5e-5)
+        # The allowance stays whole when the plan assumes a share of the envelope.
+        assert planning_margin_m(params, (0.0, 0.0), moving, envelope_fraction=0.5) == \
+            pytest.approx((by_hand - 0.0015) / 2 + 0.0015, abs=5e-5)
+    # A bent shape gets its own reach: the fully bent C is shorter than the straight robot.
+    bent = (params.robot.curvature_limit_per_m, -params.robot.curvature_limit_per_m)
+    assert planning_margin_m(params, bent, True) < planning_margin_m(params, (0.0, 0.0), True)
+
+
+@pytest.mark.parametrize("name", HEARTS)
+def test_every_move_of_a_plan_keeps_the_margin_it_assumed(heart_plans, name):
+    # Each rigid move densely, each reshape at the {B}-still shapes between its ends, by
+    # shapely on the wheel-inclusive footprint.
+    scenario, plan = heart_plans[name]
+    params = scenario.params
+    w = plan.waypoints
+    assert plan.margin_m >= params.planning.safety_allowance_m
+    dense = clearances(interpolate_configurations(w, params.robot, DENSE_STEP_M), scenario)
+    assert dense.min() >= plan.margin_m, (dense.min(), plan.margin_m)
+
+
+def test_a_reshape_whose_swing_would_break_the_margin_is_made_where_it_keeps_it():
+    # The wall so near the tips that both end shapes keep the margin at rest in place but the
+    # bending body between them would not: the robot moves off, bends there and comes back.
+    # The envelope: 6 mm at rest, none while moving (the rest margin is the reshape's).
+    params = Params()
+    for name in ("position_moving_m", "heading_moving_rad", "curvature_moving_per_m",
+                 "heading_rest_rad", "curvature_rest_per_m"):
+        setattr(params.tracking, name, 0.0)
+    params.tracking.position_rest_m = 0.006
+    params.planning.safety_allowance_m = 0.0
+    params.planning.margin_envelope_fractions = [1.0]
+    start = np.array([0.0, 0.0, 0.0, 0.0, 0.0])
+    goal = np.r_[start[:3], 10.0, 10.0]
+    ends = [footprint_polygon(q, params.robot) for q in (start, goal)]
+    x0 = min(f.bounds[0] for f in ends) - 0.008
+    workspace = (x0, -1.0, 1.0, 1.0)
+    room = shapely.box(*workspace).exterior
+    in_place = interpolate_configurations(np.vstack([start, goal]), params.robot, DENSE_STEP_M)
+    bending_in_place = min(footprint_polygon(q, params.robot).distance(room) for q in in_place)
+    plan = plan_mode_graph(start, goal, [], workspace, params,
+                           guide_configurations=np.array([[0.05, 0.0, 0.0, 0.0, 0.0]]))
+    rest = planning_margin_m(params, (10.0, 10.0), moving=False)
+    assert rest == pytest.approx(0.006, abs=1e-12)
+    assert min(f.distance(room) for f in ends) >= rest > bending_in_place
+    (k,) = plan.reshape_waypoints
+    w = plan.waypoints
+    assert w[k, 0] > start[0] + 1e-3  # not in place
+    shapes = interpolate_configurations(w[k - 1:k + 1], params.robot, DENSE_STEP_M)
+    assert min(footprint_polygon(q, params.robot).distance(room) for q in shapes) >= rest
+
+
+def test_a_move_along_a_corridor_runs_through_its_middle():
+    # The straight robot drives along a corridor 60 mm wider than it, from a pose 12 mm off
+    # the bottom wall to another one; the straight line between them (the baseline) keeps
+    # those 12 mm all along, the plan moves toward the middle in between.
+    params = Params()
+    q = np.zeros(5)
+    fp = footprint_polygon(q, params.robot)
+    low, high = fp.bounds[1], fp.bounds[3]
+    gap_m, spare_m = 0.012, 0.060
+    workspace = (-0.6, low - gap_m, 0.9, high - gap_m + spare_m)
+    goal = np.r_[0.6, 0.0, 0.0, 0.0, 0.0]
+    plan = plan_mode_graph(q, goal, [], workspace, params)
+    room = shapely.box(*workspace).exterior
+    baseline = interpolate_configurations(np.vstack([q, goal]), params.robot, DENSE_STEP_M)
+    baseline_clear = min(footprint_polygon(c, params.robot).distance(room) for c in baseline)
+    assert baseline_clear == pytest.approx(gap_m, abs=1e-9)
+    w = plan.waypoints
+    path = interpolate_configurations(w, params.robot, DENSE_STEP_M)
+    clear = np.array([footprint_polygon(c, params.robot).distance(room) for c in path])
+    assert clear.min() >= baseline_clear - 1e-9  # never nearer the wall than the ends
+    # Along the corridor's middle stretch the push climbs toward the margin plus
+    # rigid_push_target_m (22 mm and more here; the corridor's middle is 30 mm from a wall).
+    middle = np.abs(path[:, 0] - goal[0] / 2) < 0.1
+    assert clear[middle].min() >= baseline_clear + 0.010
