@@ -218,3 +218,20 @@ def test_without_the_mcap_packages_the_run_warns_and_writes_the_rest(tmp_path, m
     assert "mcap_protobuf" in caplog.text and not (tmp_path / "run.mcap").exists()
     monkeypatch.undo()
     assert mcap_log.write_run_mcap(_log(), _scenario(), tmp_path) == [tmp_path / "run.mcap"]
+
+
+def test_export_converts_a_simulated_run_folder(tmp_path):
+    log, scenario = _log(), Scenario(goal=Goal(configuration=[0.1, 0.1, 0.2, 5.0, -5.0]))
+    del log.signals["object_pose"]  # no object in this scenario
+    folder = tmp_path / "sim"
+    folder.mkdir()
+    (folder / "scenario.yaml").write_text(dump_typed(scenario))
+    log.save(folder / "log.npz")
+    assert main(["export", str(folder), "--mcap"]) == EXIT_OK
+    topics, summary = _read(folder / "run.mcap")
+    assert (summary.statistics.message_start_time, summary.statistics.message_end_time) == (
+        0, round(log.time[-1] * 1e9))
+    _, _, pose = topics["/robot/pose"][2][-1]
+    assert pose.pose.position.x == pytest.approx(log.configuration[-1, 0], abs=1e-12)
+    assert topics["/thermal/temperatures"][2][-1][2]["alloy_degC"] == pytest.approx(
+        list(log.alloy_temperature[-1]))
