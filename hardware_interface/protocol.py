@@ -51,12 +51,16 @@ that starts inside a corrupted one is still found. Every rejection is counted in
 from __future__ import annotations
 
 import dataclasses as dc
+import functools
 import math
+import numbers
 import struct
 import zlib
 from typing import Optional, Sequence
 
 import numpy as np
+
+from twosr_drake.bounds import MAX_AGENT_ID, MAX_WHEEL_SPEED_RAD_S
 
 LEGACY_DECIMALS = 3
 """Decimals of the wheel speeds in a legacy command."""
@@ -87,7 +91,29 @@ MAX_WATCHDOG_TIMEOUT_MS = 65535
 
 
 class ProtocolError(ValueError):
-    """A message that cannot be put on the wire (a value that is not a finite number)."""
+    """A message that cannot be put on the wire (a value that is not a finite number, an id
+    that is not an integer in range, a wrong count). Every encoder raises only this."""
+
+
+def _raises_protocol_error(encode):
+    """The encoder raises only ProtocolError: what a bad value makes float(), numpy or struct
+    raise (ValueError, TypeError, OverflowError, struct.error) becomes one, naming the encoder."""
+    @functools.wraps(encode)
+    def wrapper(*args, **kwargs):
+        try:
+            return encode(*args, **kwargs)
+        except ProtocolError:
+            raise
+        except (ValueError, TypeError, OverflowError, AttributeError, struct.error) as e:
+            raise ProtocolError(f"{encode.__name__}: {e}") from None
+    return wrapper
+
+
+def _agent_id(value) -> int:
+    """The agent id as sent: an integer (not a bool, not 1.7 truncated to 1) in 0..MAX_AGENT_ID."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not 0 <= value <= MAX_AGENT_ID:
+        raise ProtocolError(f"agent id must be an integer in 0..{MAX_AGENT_ID}, got {value!r}")
+    return int(value)
 
 
 @dc.dataclass(frozen=True)
@@ -157,6 +183,7 @@ class DecoderStats:
     sequence_gaps: int = 0
 
 
+@_raises_protocol_error
 def clip_wheel_speeds(wheel_speeds_rad_s: Sequence[float], clip_rad_s: float) -> np.ndarray:
     """The four wheel speeds clipped to +-clip_rad_s, rejecting anything not finite.
 
@@ -172,10 +199,9 @@ def clip_wheel_speeds(wheel_speeds_rad_s: Sequence[float], clip_rad_s: float) ->
 
 
 def _check_command(command: LUCommand) -> None:
-    if any(s not in (0, 1) for s in command.stiffness) or len(command.stiffness) != 2:
+    if len(command.stiffness) != 2 or any(s not in (0, 1) for s in command.stiffness):
         raise ProtocolError(f"stiffness must be two values in {{0, 1}}, got {command.stiffness}")
-    if not 0 <= command.agent_id <= 255:
-        raise ProtocolError(f"agent id must fit one byte, got {command.agent_id}")
+    _agent_id(command.agent_id)
 
 
 def _legacy_number(value: float) -> str:
@@ -183,15 +209,17 @@ def _legacy_number(value: float) -> str:
     return f"{round(float(value), LEGACY_DECIMALS) + 0.0:.{LEGACY_DECIMALS}f}"
 
 
+@_raises_protocol_error
 def encode_legacy_command(command: LUCommand, wheel_speed_clip_rad_s: float) -> bytes:
     """The legacy ASCII message for a command; the heater duty is not part of it."""
     _check_command(command)
     wheels = clip_wheel_speeds(command.wheel_speeds_rad_s, wheel_speed_clip_rad_s)
     values = [_legacy_number(w) for w in wheels]
-    values += [str(int(s)) for s in command.stiffness] + [str(int(command.agent_id))]
+    values += [str(int(s)) for s in command.stiffness] + [str(_agent_id(command.agent_id))]
     return b"s" + "".join(v + "\n" for v in values).encode("ascii")
 
 
+@_raises_protocol_error
 def encode_legacy_temperatures(temperatures_degC: Sequence[float]) -> bytes:
     """The robot's two legacy lines ``A<T1>`` and ``B<T2>``."""
     t1, t2 = (float(t) for t in temperatures_degC)
@@ -311,11 +339,19 @@ class LegacyCommandDecoder:
         if any(v != int(v) for v in values[4:]):
             return None
         s1, s2, agent = (int(v) for v in values[4:])
-        if s1 not in (0, 1) or s2 not in (0, 1):
+        if s1 not in (0, 1) or s2 not in (0, 1) or not _plausible(values[:4], agent):
             return None
         return LUCommand(tuple(values[:4]), (s1, s2), agent)
 
 
+def _plausible(wheel_speeds_rad_s, agent_id: int) -> bool:
+    """What no host of this project sends: a wheel speed past MAX_WHEEL_SPEED_RAD_S (every
+    configurable clip is within it) or an agent id outside 0..MAX_AGENT_ID."""
+    return (all(abs(w) <= MAX_WHEEL_SPEED_RAD_S for w in wheel_speeds_rad_s)
+            and 0 <= agent_id <= MAX_AGENT_ID)
+
+
+@_raises_protocol_error
 def encode_frame(kind: int, sequence: int, payload: bytes,
                  version: int = CHECKED_VERSION) -> bytes:
     """One checked frame around a payload."""
@@ -326,12 +362,15 @@ def encode_frame(kind: int, sequence: int, payload: bytes,
 
 
 def _check_watchdog_timeout(timeout_ms) -> int:
-    if timeout_ms is None or int(timeout_ms) != timeout_ms or not 0 < timeout_ms <= MAX_WATCHDOG_TIMEOUT_MS:
+    if (isinstance(timeout_ms, bool) or not isinstance(timeout_ms, numbers.Real)
+            or not math.isfinite(timeout_ms) or int(timeout_ms) != timeout_ms
+            or not 0 < timeout_ms <= MAX_WATCHDOG_TIMEOUT_MS):
         raise ProtocolError(f"watchdog timeout must be an integer in 1..{MAX_WATCHDOG_TIMEOUT_MS} ms, "
                             f"got {timeout_ms!r}")
     return int(timeout_ms)
 
 
+@_raises_protocol_error
 def encode_checked_command(command: LUCommand, sequence: int,
                            wheel_speed_clip_rad_s: float) -> bytes:
     """The checked frame of a command, heater duty (clipped to 0..1) and watchdog timeout included."""
@@ -344,24 +383,25 @@ def encode_checked_command(command: LUCommand, sequence: int,
         raise ProtocolError(f"heater duty must be 2 finite values, got {command.heater_duty}")
     wheels = clip_wheel_speeds(command.wheel_speeds_rad_s, wheel_speed_clip_rad_s)
     payload = _COMMAND_PAYLOAD.pack(*wheels, *(int(s) for s in command.stiffness),
-                                    *np.clip(duty, 0.0, 1.0), int(command.agent_id), timeout_ms)
+                                    *np.clip(duty, 0.0, 1.0), _agent_id(command.agent_id), timeout_ms)
     return encode_frame(KIND_COMMAND, sequence, payload)
 
 
+@_raises_protocol_error
 def encode_checked_arm(arm: ArmRequest, sequence: int) -> bytes:
     """The checked arm frame: the LU obeys command frames from its arrival on."""
-    if not 0 <= arm.agent_id <= 255:
-        raise ProtocolError(f"agent id must fit one byte, got {arm.agent_id}")
-    return encode_frame(KIND_ARM, sequence,
-                        _ARM_PAYLOAD.pack(arm.agent_id, _check_watchdog_timeout(arm.watchdog_timeout_ms)))
+    return encode_frame(KIND_ARM, sequence, _ARM_PAYLOAD.pack(
+        _agent_id(arm.agent_id), _check_watchdog_timeout(arm.watchdog_timeout_ms)))
 
 
+@_raises_protocol_error
 def encode_checked_status(status: FirmwareStatus, sequence: int) -> bytes:
     """The robot's checked status frame (armed, watchdog tripped)."""
     return encode_frame(KIND_STATUS, sequence,
                         _STATUS_PAYLOAD.pack(int(status.armed), int(status.watchdog_tripped)))
 
 
+@_raises_protocol_error
 def encode_checked_temperatures(temperatures_degC: Sequence[float], sequence: int) -> bytes:
     """The robot's checked frame of its two segment temperatures."""
     return encode_frame(KIND_TEMPERATURES, sequence,
@@ -498,7 +538,7 @@ class CheckedCommandDecoder:
             return None
         if any(s not in (0, 1) for s in stiffness) or not all(0.0 <= d <= 1.0 for d in duty):
             return None
-        if timeout_ms == 0:
+        if timeout_ms == 0 or not _plausible(wheels, agent):
             return None
         return LUCommand(tuple(wheels), tuple(stiffness), agent, tuple(duty), timeout_ms)
 

@@ -240,6 +240,12 @@ MAX_SEARCH_WIDTH = 1000
 """Counts that widen the planner's searches (anchors, shapes, push rounds): the cost grows
 with their product (defaults 24, 8, 10)."""
 
+MAX_APPROACH_BACKOFFS = 250
+"""Approach offsets a grasp tries ((approach_max_offset_m - approach_offset_m) /
+approach_backoff_step_m; 25 by default): each rolls the bend into the grasp shape out against
+the object, ~0.13 s of CPU (grasp_heart: 1000 offsets took 131 s at load 8), so a grasp that
+clears from no offset is refused within about half a minute."""
+
 MAX_PLANNER_ITERATIONS = 1_000_000
 """Each of the planner's own work budgets, in RRTConnect iterations (a rigid move's queries,
 the mode-graph search; an iteration costs about a millisecond): a plan stays within about a
@@ -262,6 +268,27 @@ of lab use are hundreds of runs; the list is provenance, printed in a report."""
 
 MAX_SEED = 2**32 - 1
 """numpy's and Drake's random generators take 32-bit seeds."""
+
+MAX_SWEEP_RUNS = 10_000
+"""Runs of one sweep (the product of its ``vary`` grids and generated-field seeds, times
+``random.samples``): a run takes 2-8 s of wall time on the 2-core machine (benchmarks/README.md:
+the 200-run sweep, 2.0 s per run on 2 workers), so 10,000 runs are a night to a day there; the
+expansion and its results table stay a few MB."""
+
+BOX_ARENA_COUNT = (20, MAX_OBSTACLES)
+"""Boxes of a generated ``box_arena`` (twosr_drake.planning.fields) in a sweep: its arena grows
+with the count at a given coverage, and below ~20 boxes the keep-out around the start and goal
+leaves no room, so placing boxes never ends (measured: 1-10 boxes at coverage 0.2 did not
+finish in 5 s, 20 at 0.2 took 0.03 s, 500 at 0.2 0.5 s); above MAX_OBSTACLES a run is refused
+anyway (a count of 100,000 placed boxes until killed)."""
+
+MAX_BOX_ARENA_COVERAGE = 0.2
+"""Floor coverage of a generated ``box_arena`` in a sweep: at 0.3, 20 boxes did not finish in 5
+s (the rejection sampling jams), at 0.2 every count from 20 up took under 0.5 s. The
+overlapping ``open_box_arena`` finishes at any coverage up to 1."""
+
+MAX_AGENT_ID = 255
+"""The LU firmware's agent id: one byte on the wire (both framings)."""
 
 MAX_SCHEDULE_STEPS = 10_000
 """Steps of an open-loop schedule: each is one break of a piecewise-constant trajectory."""

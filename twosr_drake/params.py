@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import ClassVar, List, Optional
 
 from twosr_drake.bounds import (ANGLE_DEG, DISTANCE, DURATION, FRACTION, MAX_ACCELERATION,
-                                MAX_ANGULAR_SPEED_RAD_S, MAX_CONDUCTANCE_W_PER_K,
+                                MAX_AGENT_ID, MAX_ANGULAR_SPEED_RAD_S, MAX_APPROACH_BACKOFFS, MAX_CONDUCTANCE_W_PER_K,
                                 MAX_CALIBRATION_RUNS, MAX_CONTACT_STIFFNESS_N_PER_M, MAX_CURVATURE_INPUT_PER_M,
                                 MAX_DRAG_N_S_PER_M, MAX_EDGE_SAMPLES, MAX_FORCE_N,
                                 MAX_FOURIER_ORDER, MAX_FRICTION, MAX_HEATER_MODULES,
@@ -900,7 +900,7 @@ class HardwareParams:
         "baudrate": Bound(300, 4_000_000),
         "framing": one_of("legacy", "checked"),
         # The id is one byte of every frame.
-        "agent_id": Bound(0, 255),
+        "agent_id": Bound(0, MAX_AGENT_ID),
         "control_period_s": PERIOD,
         "link_timeout_s": DURATION,
         "mocap_timeout_s": DURATION,
@@ -1176,7 +1176,9 @@ class GraspParams:
         "final_contact_tolerance_m": LENGTH,
         "contact_force_threshold_n": positive(MAX_FORCE_N),
         "reshape_clearance_m": non_negative(MAX_ROBOT_DIMENSION_M),
-        "approach_backoff_step_m": LENGTH,
+        # Both the backoff's offsets and the collision checks of the move to pre-grasp are
+        # spaced by it: a 1e-12 m step allocated 29 GiB of poses.
+        "approach_backoff_step_m": SPACING,
         "approach_max_offset_m": LENGTH,
     }
 
@@ -1187,6 +1189,12 @@ class GraspParams:
                               "needs final_contact_offset_m < pregrasp_offset_m < approach_offset_m")
         if self.approach_max_offset_m < self.approach_offset_m:
             raise ConfigError(f"{where}.approach_max_offset_m", "needs approach_offset_m <= approach_max_offset_m")
+        backoffs = (self.approach_max_offset_m - self.approach_offset_m) / self.approach_backoff_step_m
+        if backoffs > MAX_APPROACH_BACKOFFS:
+            raise ConfigError(f"{where}.approach_backoff_step_m",
+                              f"steps approach_offset_m..approach_max_offset_m ({self.approach_offset_m:g}.."
+                              f"{self.approach_max_offset_m:g} m) in {backoffs:.3g} offsets; at most "
+                              f"{MAX_APPROACH_BACKOFFS}: use a larger step")
 
 
 @dc.dataclass
