@@ -60,6 +60,8 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
+from twosr_drake.bounds import (BOX_ARENA_COUNT, HEADING, MAX_BOX_ARENA_COVERAGE, MAX_OBSTACLES,
+                                MAX_SEED, MAX_SWEEP_RUNS, Bound, check_value, one_of, positive)
 from twosr_drake.errors import ConfigError
 
 RESULTS_FILE = "results.parquet"
@@ -80,6 +82,24 @@ process starts, before numpy and pydrake load)."""
 
 FIELD_GENERATORS = ("real_field", "box_arena", "open_box_arena", "tight_field")
 """The seeded field families of twosr_drake.planning.fields a sweep can draw from."""
+
+def field_option_bounds() -> dict[str, dict[str, tuple]]:
+    """Each generator's options a sweep may set: generator -> option -> (bound, integer only),
+    within which the generator ends (twosr_drake.bounds: BOX_ARENA_COUNT,
+    MAX_BOX_ARENA_COVERAGE)."""
+    from twosr_drake.planning.fields import TIGHT_KINDS
+
+    return {
+        "real_field": {"start_heading_rad": (HEADING, False)},
+        "box_arena": {"count": (Bound(*BOX_ARENA_COUNT), True),
+                      "coverage": (positive(MAX_BOX_ARENA_COVERAGE), False)},
+        "open_box_arena": {"count": (Bound(1, MAX_OBSTACLES), True), "coverage": (positive(1.0), False)},
+        "tight_field": {"kind": (one_of(*TIGHT_KINDS), False)},
+    }
+
+
+FIELD_REQUIRED_OPTIONS = {"box_arena": ("count",), "open_box_arena": ("count",)}
+"""Options a generator has no default for."""
 
 _PATH_TOKEN = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)|\[(\d+)\]")
 _DISTRIBUTIONS = ("uniform", "normal", "choice", "integers")
@@ -142,10 +162,10 @@ def shipped_sweeps() -> list[str]:
 def sweep_path(name_or_path: str | Path) -> Path:
     """A sweep file: the path itself when it exists, else the shipped sweep of that name
     (``noise_seeds`` or ``noise_seeds.yaml``). Raises ConfigError naming what was asked for."""
-    from twosr_drake.scenario import shipped_file
+    from twosr_drake.scenario import path_exists, shipped_file
 
     path = Path(name_or_path)
-    if path.exists() or path.parent != Path("."):
+    if path_exists(path) or path.parent != Path("."):
         return path
     shipped = shipped_file(path, SHIPPED_SWEEPS_FOLDER)
     if shipped is not None:
@@ -175,10 +195,14 @@ def _spec_from_plain(raw, directory: Path, source: str) -> SweepSpec:
         raise ConfigError(unknown[0], f"unknown key; a sweep file knows {sorted(known)}")
     from twosr_drake.scenario import shipped_file, shipped_scenarios
 
-    if not isinstance(raw.get("base"), str):
+    if not isinstance(raw.get("base"), str) or not raw["base"] or "\0" in raw["base"]:
         raise ConfigError("base", "needs the path of the base scenario file or a shipped scenario's name")
-    base = (directory / raw["base"]).resolve()
-    if not base.is_file():
+    try:
+        base = (directory / raw["base"]).resolve()
+        found = base.is_file()
+    except OSError as e:
+        raise ConfigError("base", f"cannot read {raw['base'][:80]!r}: {e.strerror}") from None
+    if not found:
         shipped = shipped_file(raw["base"])
         if shipped is None:
             raise ConfigError("base", f"no such file: {base}, and no shipped scenario of that name "
@@ -186,6 +210,8 @@ def _spec_from_plain(raw, directory: Path, source: str) -> SweepSpec:
         base = shipped.resolve()
     spec = SweepSpec(source=source, base=base, scenario_name=raw.get("scenario_name"),
                      overrides=raw.get("overrides"))
+    if spec.scenario_name is not None and not isinstance(spec.scenario_name, str):
+        raise ConfigError("scenario_name", "must be the name of one scenario of the base file")
     if spec.overrides is not None and not isinstance(spec.overrides, str):
         raise ConfigError("overrides", "must be a YAML string")
     vary = raw.get("vary") or {}
@@ -203,12 +229,8 @@ def _spec_from_plain(raw, directory: Path, source: str) -> SweepSpec:
     if rand is not None:
         if not isinstance(rand, dict) or set(rand) - {"seed", "samples", "draws"}:
             raise ConfigError("random", "knows seed, samples and draws")
-        spec.random_seed = rand.get("seed", 0)
-        spec.random_samples = rand.get("samples", 1)
-        if not isinstance(spec.random_seed, int) or spec.random_seed < 0:
-            raise ConfigError("random.seed", "must be an integer >= 0")
-        if not isinstance(spec.random_samples, int) or spec.random_samples < 1:
-            raise ConfigError("random.samples", "must be an integer >= 1")
+        spec.random_seed = _integer(rand.get("seed", 0), 0, MAX_SEED, "random.seed")
+        spec.random_samples = _integer(rand.get("samples", 1), 1, MAX_SWEEP_RUNS, "random.samples")
         draws = rand.get("draws") or {}
         if not isinstance(draws, dict) or not draws:
             raise ConfigError("random.draws", "needs at least one dotted name: {distribution: args}")
@@ -227,15 +249,79 @@ def _spec_from_plain(raw, directory: Path, source: str) -> SweepSpec:
         if generator not in FIELD_GENERATORS:
             raise ConfigError("field.generator", f"must be one of {FIELD_GENERATORS}, got {generator!r}")
         seeds = field.get("seeds")
-        if not isinstance(seeds, list) or not seeds or not all(
-                isinstance(s, int) and s >= 0 for s in seeds):
+        if not isinstance(seeds, list) or not seeds:
             raise ConfigError("field.seeds", "needs a non-empty list of integer seeds >= 0")
+        for i, seed in enumerate(seeds):
+            _integer(seed, 0, MAX_SEED, f"field.seeds[{i}]")
         options = field.get("options") or {}
         if not isinstance(options, dict):
             raise ConfigError("field.options", "must be a mapping of generator arguments")
         spec.field_generator = generator
         spec.field_seeds, spec.field_options = list(seeds), dict(options)
+        _check_field_options(spec)
+    _check_size(spec)
     return spec
+
+
+def _integer(value, low: int, high: int, where: str) -> int:
+    """``value`` when it is an integer (not a bool) in low..high, else ConfigError."""
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise ConfigError(where, f"must be an integer in [{low}, {high}], got {value!r}"[:200])
+    return value
+
+
+def _check_size(spec: SweepSpec) -> None:
+    """The sweep's run count, from the sizes alone (a 1000 x 1000 x 1000 grid is never built)."""
+    grid = [len(values) for values in spec.vary.values()] + ([len(spec.field_seeds)] if spec.field_seeds else [])
+    points = math.prod(grid)
+    runs = points * max(spec.random_samples, 1)
+    if runs <= MAX_SWEEP_RUNS:
+        return
+    axes = " x ".join(str(n) for n in grid) or "1"
+    where = "random.samples" if points <= MAX_SWEEP_RUNS else ("vary" if spec.vary else "field.seeds")
+    count = f"{runs:.3g}" if runs < 10**18 else "over 1e18"
+    raise ConfigError(where, f"the sweep has {count} runs ({axes} grid points x "
+                      f"{max(spec.random_samples, 1)} samples); at most {MAX_SWEEP_RUNS}")
+
+
+def _check_field_options(spec: SweepSpec) -> None:
+    """Every generator option a run can get (the options, each value of a ``vary`` list, the
+    range of a draw) against field_option_bounds(), before any field is generated."""
+    bounds = field_option_bounds()[spec.field_generator]
+    prefix = "field.options."
+
+    def check(name, value, where):
+        if name not in bounds:
+            raise ConfigError(where, f"{spec.field_generator} takes the options {sorted(bounds)}")
+        bound, integral = bounds[name]
+        if value is None or integral and (isinstance(value, bool) or not isinstance(value, int)):
+            raise ConfigError(where, f"must be {'an integer' if integral else 'a number'}, "
+                              f"got {value!r}"[:200])
+        check_value(value, bound, where)
+
+    for name, value in spec.field_options.items():
+        check(str(name), value, f"field.options.{name}")
+    for name in FIELD_REQUIRED_OPTIONS.get(spec.field_generator, ()):
+        if name not in spec.field_options and prefix + name not in spec.vary and prefix + name not in spec.draws:
+            raise ConfigError("field.options", f"{spec.field_generator} needs the option {name}")
+    for name, values in spec.vary.items():
+        if name.startswith(prefix):
+            for i, value in enumerate(values):
+                check(name[len(prefix):], value, f"vary.{name}[{i}]")
+    for name, dist in spec.draws.items():
+        if not name.startswith(prefix):
+            continue
+        option, where = name[len(prefix):], f"random.draws.{name}"
+        kind, args = next(iter(dist.items()))
+        if option in bounds and kind == "normal":
+            raise ConfigError(where, "a generator option takes a bounded draw (uniform, integers "
+                              "or choice), not normal")
+        if option in bounds and kind == "uniform" and bounds[option][1]:
+            raise ConfigError(where, "an integer option takes integers or choice")
+        if kind == "integers" and all(isinstance(a, int) for a in args):
+            args = [args[0], args[1] - 1]  # numpy's high is exclusive
+        for i, value in enumerate(args):
+            check(option, value, f"{where}.{kind}[{i}]")
 
 
 def _check_distribution(dist, where: str) -> None:
@@ -311,6 +397,37 @@ def _base_scenario(base: Path, mtime_ns: int, scenario_name: str | None, overrid
     from twosr_drake.scenario import load_scenario
 
     return load_scenario(base, scenario_name=scenario_name, overrides=overrides)
+
+
+def check_first_run(spec: SweepSpec, runs: list[dict[str, Any]]) -> None:
+    """Build and validate the base (with its overrides) and run 0's scenario before any run
+    starts: a broken base, a bad ``overrides`` or a misspelled dotted name (every run has every
+    varied name) is one ConfigError naming the sweep file, not a failed row per run.
+
+    A value that only some runs get is still checked per run (its row's ``exception``).
+    """
+    try:
+        _base_scenario(spec.base, spec.base.stat().st_mtime_ns, spec.scenario_name, None)
+    except ConfigError as e:
+        raise ConfigError("base", str(e), spec.source) from None
+    if spec.overrides:
+        try:
+            _base_scenario(spec.base, spec.base.stat().st_mtime_ns, spec.scenario_name, spec.overrides)
+        except ConfigError as e:
+            raise ConfigError(f"overrides: {e.field}", e.reason, spec.source) from None
+    inputs = runs[0]
+    shown = ", ".join(f"{name}={value!r}" for name, value in inputs.items())
+    shown = shown if len(shown) <= 120 else shown[:117] + "..."
+    try:
+        run_scenario(spec, inputs)
+    except ConfigError as e:
+        field = e.field
+        if field in spec.vary:
+            field = f"vary.{field}"
+        elif field in spec.draws:
+            field = f"random.draws.{field}"
+        raise ConfigError(field, f"{e.reason} (run 0 of {len(runs)}: {shown or 'the base'}; "
+                          "checked before any run starts)", spec.source) from None
 
 
 def run_scenario(spec: SweepSpec, inputs: dict[str, Any]):
@@ -506,6 +623,7 @@ def run_sweep(sweep_file: str | Path, out_dir: str | Path, *, workers: int = 2,
     start = time.perf_counter()
     spec = load_sweep(sweep_file)
     runs = expand(spec)
+    check_first_run(spec, runs)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / RESULTS_FILE

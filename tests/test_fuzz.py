@@ -16,10 +16,12 @@ from __future__ import annotations
 import os
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
-from twosr_drake.fuzz import COMMANDS, mutate, run_cli, shipped_texts, write_case
+from twosr_drake.fuzz import (COMMANDS, SWEEP_COMMAND, mutate, mutate_grasp, mutate_sweep,
+                              run_cli, run_forked, shipped_texts, sweep_texts, write_case,
+                              write_sweep_case)
 
 FUZZ_EXAMPLES = int(os.environ.get("TWOSR_FUZZ_EXAMPLES", "12"))
 TIMEOUT_S = 40.0
@@ -31,6 +33,10 @@ MEMORY_BYTES = 3 << 30
 resident under a 2 GB address space; the issue's runaway cases grew to 24 GB."""
 
 TEXTS = shipped_texts()
+SWEEP_TEXTS = sweep_texts()
+GRASP_TEXTS = {name: text for name, text in TEXTS.items() if "grasp: true" in text}
+FUZZ_SWEEP_EXAMPLES = int(os.environ.get("TWOSR_FUZZ_SWEEP_EXAMPLES", "6"))
+FUZZ_GRASP_EXAMPLES = int(os.environ.get("TWOSR_FUZZ_GRASP_EXAMPLES", "3"))
 
 
 class _DrawChooser:
@@ -65,3 +71,53 @@ def test_mutated_scenarios_never_crash_the_cli(case, tmp_path_factory):
     verdict = run_cli(argv, timeout_s=TIMEOUT_S, memory_bytes=MEMORY_BYTES, cwd=folder)
     assert verdict.kind in ("completed", "bad input"), (
         f"{name} mutated by {done}, twosr {' '.join(command)}: {verdict}")
+
+
+@st.composite
+def sweep_cases(draw):
+    name = draw(st.sampled_from(sorted(SWEEP_TEXTS)))
+    text, done = mutate_sweep(SWEEP_TEXTS[name], _DrawChooser(draw))
+    return name, text, done
+
+
+@pytest.mark.slow
+# No shrinking: a case is one forked CLI run, and a failure's own case is what to read.
+@settings(max_examples=FUZZ_SWEEP_EXAMPLES, derandomize=True, deadline=None, database=None,
+          phases=(Phase.generate,),
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                 HealthCheck.function_scoped_fixture])
+@given(case=sweep_cases())
+def test_mutated_sweep_files_never_crash_the_cli(case, tmp_path_factory):
+    """A mutated shipped sweep (sizes, seeds, generator options, dotted names, base, overrides,
+    draws) through ``twosr sweep`` in a child forked from this process (it has imported the
+    package already), under the same limits."""
+    name, text, done = case
+    folder = tmp_path_factory.mktemp("fuzz_sweep")
+    path = write_sweep_case(folder, text)
+    argv = [SWEEP_COMMAND[0], str(path), *SWEEP_COMMAND[1:], "--out", str(folder / "out")]
+    verdict = run_forked(argv, timeout_s=TIMEOUT_S, memory_bytes=MEMORY_BYTES, cwd=folder)
+    assert verdict.kind in ("completed", "bad input"), f"sweep {name} mutated by {done}: {verdict}"
+
+
+@st.composite
+def grasp_cases(draw):
+    name = draw(st.sampled_from(sorted(GRASP_TEXTS)))
+    text, done = mutate_grasp(GRASP_TEXTS[name], _DrawChooser(draw))
+    return name, text, done
+
+
+@pytest.mark.slow
+@settings(max_examples=FUZZ_GRASP_EXAMPLES, derandomize=True, deadline=None, database=None,
+          phases=(Phase.generate,),
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                 HealthCheck.function_scoped_fixture])
+@given(case=grasp_cases())
+def test_mutated_grasp_parameters_never_crash_the_cli(case, tmp_path_factory):
+    """Hostile grasp parameters on a grasp task through ``twosr plan`` (the grasp is planned
+    when the scenario is validated), in a forked child."""
+    name, text, done = case
+    folder = tmp_path_factory.mktemp("fuzz_grasp")
+    path = write_case(folder, text)
+    verdict = run_forked(["plan", str(path), "--out", str(folder / "out")], timeout_s=TIMEOUT_S,
+                         memory_bytes=MEMORY_BYTES, cwd=folder)
+    assert verdict.kind in ("completed", "bad input"), f"{name} mutated by {done}: {verdict}"

@@ -18,7 +18,8 @@ from pathlib import Path
 
 import pytest
 
-from twosr_drake.diagrams.sweep import expand, load_sweep, run_scenario, shipped_sweeps, sweep_path
+from twosr_drake.diagrams.sweep import (check_first_run, expand, load_sweep, run_scenario,
+                                        shipped_sweeps, sweep_path)
 from twosr_drake.errors import ConfigError
 from twosr_drake.scenario import load_scenario, scenario_path, shipped_scenarios
 
@@ -166,13 +167,14 @@ def test_every_readme_command_names_what_an_installed_package_finds(tmp_path, mo
     assert checked >= 4, commands
 
 
-def test_the_readme_sweep_example_loads_with_its_shipped_base(tmp_path):
+def test_the_readme_sweep_example_loads_with_its_shipped_base_and_its_first_run_is_valid(tmp_path):
     text = (ROOT / "README.md").read_text()
     (example,) = [b for b in re.findall(r"```yaml\n(.*?)```", text, flags=re.S) if "vary:" in b]
     path = tmp_path / "example.yaml"
     path.write_text(textwrap.dedent(example))
     spec = load_sweep(path)
-    assert spec.base == scenario_path(spec.base.stem).resolve() and expand(spec)
+    assert spec.base == scenario_path(spec.base.stem).resolve()
+    check_first_run(spec, expand(spec))  # what twosr sweep checks before any run starts
 
 
 def test_twosr_sweep_takes_a_shipped_sweeps_name(tmp_path, monkeypatch, capsys):

@@ -56,7 +56,7 @@ def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
                         help="name of the scenario inside a file that holds several")
     parser.add_argument("--overrides", default=None,
                         help="inline YAML applied on top, e.g. \"duration_s: 30\"")
-    parser.add_argument("--out", type=Path, default=Path("out"),
+    parser.add_argument("--out", default="out",
                         help="directory for the report (default: ./out)")
 
 
@@ -540,7 +540,7 @@ def build_parser() -> argparse.ArgumentParser:
                          help="start temperature of both segments (degC; default ambient)")
     thermal.add_argument("--hold", type=float, default=None,
                          help="seconds held flexible (default: thermal_report.HOLD_S)")
-    thermal.add_argument("--out", type=Path, default=Path("out"), help="output directory")
+    thermal.add_argument("--out", default="out", help="output directory")
     thermal.set_defaults(run=_thermal)
 
     plan = commands.add_parser(
@@ -561,7 +561,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("sweep", type=Path,
                        help="sweep YAML file, or the name of a shipped sweep ("
                             + ", ".join(_shipped_sweeps()) + ")")
-    sweep.add_argument("--out", type=Path, required=True, help="output directory")
+    sweep.add_argument("--out", required=True, help="output directory")
     sweep.add_argument("--workers", type=int, default=2,
                        help="worker processes of the local Dask cluster on 127.0.0.1 (default 2); "
                             "0 runs serially in this process")

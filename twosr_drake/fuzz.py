@@ -16,6 +16,10 @@ number, a truncated or binary file). A run's verdict is one of:
   CPU-time limit, or the wall-time backstop), ``memory`` (a MemoryError or an allocation
   failure under the address-space limit).
 
+``mutate_sweep`` does the same to a shipped sweep file (sizes, seeds, generator options,
+dotted names, base, overrides, draws; ``twosr sweep``), ``mutate_grasp`` to the grasp
+parameters of a grasp scenario.
+
 A hang is judged on CPU time (``RLIMIT_CPU``), not wall time, so a loaded machine does not
 turn a slow run into a hang; the wall-time limit is a backstop for a run that sleeps.
 """
@@ -267,6 +271,10 @@ def run_forked(argv: list[str], *, timeout_s: float, memory_bytes: int, cwd: Pat
                 os.chdir(cwd)
                 os.dup2(out.fileno(), 1)
                 os.dup2(err.fileno(), 2)
+                # The CLI prints to sys.stdout / sys.stderr, which a test runner may have
+                # replaced by its own capture: point them at the files too.
+                sys.stdout = open(1, "w", closefd=False)
+                sys.stderr = open(2, "w", closefd=False)
                 _limit(memory_bytes, timeout_s)
                 from twosr_drake.cli import main
 
@@ -330,6 +338,135 @@ def write_case(folder: Path, text: str | bytes) -> Path:
     else:
         path.write_text(text)
     return path
+
+
+# --- sweep files and grasp parameters ---------------------------------------------------------
+
+SWEEP_BASE_NAME = "base.yaml"
+"""The base scenario a fuzzed sweep names, written beside it by ``write_sweep_case``."""
+
+SWEEP_RUN_DURATION_S = 2.0
+"""Simulated seconds of each run of a fuzzed sweep (its base's duration_s): a sweep that is
+accepted runs all its runs, so they are kept short (the issue's hangs were the sizes)."""
+
+SWEEP_AXIS_VALUES = 2
+"""Values kept of each grid axis of a shipped sweep when it seeds a fuzz case."""
+
+SWEEP_HOSTILE_VALUES: tuple = (10**8, 100_000, -5, True, 1e-12, 2.5, "field.seed", "a\0b",
+                               "x" * 300, "heart_9", "open_floor")
+"""Values of the issue's sweep cases, beside HOSTILE_VALUES."""
+
+SWEEP_PATHS = [["random", "samples"], ["random", "seed"], ["field", "seeds"], ["field", "generator"],
+               ["field", "options", "count"], ["field", "options", "coverage"],
+               ["field", "options", "kind"], ["field", "options", "start_heading_rad"],
+               ["overrides"], ["base"], ["scenario_name"], ["vary"]]
+
+SWEEP_NAMES = ("random_seed", "duration_s", "goal.configuraton", "params.control.horizon_step",
+               "initial_configuration[2]", "field.options.count", "params.grasp.approach_backoff_step_m",
+               "noise.preset")
+"""Dotted names a fuzzed sweep varies or draws: real ones and misspelled ones."""
+
+DRAWS = ({"uniform": [0.0, 1.0]}, {"normal": [40, 5]}, {"integers": [20, 100_000]},
+         {"choice": [1, 2.5, -5]}, {"uniform": [-1e9, 1e9]})
+
+
+def sweep_texts() -> dict[str, str]:
+    """The shipped sweeps as fuzz seeds: on ``SWEEP_BASE_NAME``, each axis cut to
+    SWEEP_AXIS_VALUES values."""
+    from twosr_drake.diagrams.sweep import shipped_sweeps, sweep_path
+
+    texts = {}
+    for name in shipped_sweeps():
+        raw = yaml.safe_load(sweep_path(name).read_text())
+        raw["base"] = SWEEP_BASE_NAME
+        raw["vary"] = {k: v[:SWEEP_AXIS_VALUES] for k, v in (raw.get("vary") or {}).items()}
+        if "field" in raw:
+            raw["field"]["seeds"] = raw["field"]["seeds"][:SWEEP_AXIS_VALUES]
+        texts[name] = yaml.safe_dump(raw, sort_keys=False)
+    return texts
+
+
+def mutate_sweep(text: str, c: Chooser) -> tuple[str | bytes, list[str]]:
+    """One mutation of a sweep file's YAML text; returns the new text and what was done."""
+    raw = yaml.safe_load(text)
+    done: list[str] = []
+    values = HOSTILE_VALUES + SWEEP_HOSTILE_VALUES
+    for _ in range(c.integer(1, 3)):
+        op = c.choice(["leaf", "leaf", "grid", "random", "field", "delete", "unknown", "text"])
+        if op == "text":
+            attack = c.choice(TEXT_ATTACKS)
+            done.append(f"text:{attack}")
+            return _attack_text(yaml.safe_dump(raw, sort_keys=False), attack, c), done
+        if op == "leaf":
+            path, value = c.choice(SWEEP_PATHS), c.choice(values)
+            _set(raw, path, value)
+            done.append(f"{'.'.join(path)}={_short(value)}")
+        elif op == "grid":
+            axes, size = c.integer(1, 3), c.choice([1, 2, 1000])
+            raw["vary"] = dict(raw.get("vary") or {}) if isinstance(raw.get("vary"), dict) else {}
+            for _ in range(axes):
+                name = c.choice(SWEEP_NAMES)
+                raw["vary"][name] = [c.choice(values)] * size
+            done.append(f"vary {axes} axes x {size}")
+        elif op == "random":
+            raw["random"] = {"seed": c.choice([0, True, -1, 2**64]),
+                             "samples": c.choice([1, 2, 10**8, -5, True, 0]),
+                             "draws": {c.choice(SWEEP_NAMES): c.choice(DRAWS)}}
+            done.append(f"random {_short(raw['random'])}")
+        elif op == "field":
+            from twosr_drake.diagrams.sweep import FIELD_GENERATORS
+
+            raw["field"] = {"generator": c.choice(FIELD_GENERATORS + ("abc",)), "seeds": [0],
+                            "options": {c.choice(["count", "coverage", "kind", "start_heading_rad",
+                                                  "speed"]): c.choice(values)}}
+            done.append(f"field {_short(raw['field'])}")
+        elif op == "delete" and raw:
+            key = c.choice(sorted(raw))
+            del raw[key]
+            done.append(f"del {key}")
+        elif op == "unknown":
+            raw[c.choice(["bases", "Vary", "samples"])] = 1
+            done.append("unknown key")
+    return yaml.safe_dump(raw, sort_keys=False, width=1 << 20), done
+
+
+def write_sweep_case(folder: Path, text: str | bytes) -> Path:
+    """The fuzzed sweep and its short base (open_floor, SWEEP_RUN_DURATION_S) in ``folder``."""
+    from twosr_drake.scenario import scenario_path
+
+    base = yaml.safe_load(scenario_path("open_floor").read_text())
+    base["duration_s"] = SWEEP_RUN_DURATION_S
+    (folder / SWEEP_BASE_NAME).write_text(yaml.safe_dump(base, sort_keys=False))
+    path = folder / "mutated_sweep.yaml"
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    else:
+        path.write_text(text)
+    return path
+
+
+SWEEP_COMMAND = ("sweep", "--workers", "0")
+"""A fuzzed sweep runs serially in the case's process (no Dask cluster per case)."""
+
+GRASP_HOSTILE_VALUES: tuple = (1e-12, 1e-3, 1e-4, 0.3, 1.0, 2.0, 1000, 10**6, 0, -0.01)
+"""Grasp parameter values beside HOSTILE_VALUES: the issue's 1e-12 m backoff step and steps,
+offsets and counts around the bounds."""
+
+
+def grasp_param_paths() -> list[list[str]]:
+    """Every leaf of Params.grasp, as a path under ``params``."""
+    return [p for p in _param_paths() if p[:2] == ["params", "grasp"]]
+
+
+def mutate_grasp(text: str, c: Chooser) -> tuple[str, list[str]]:
+    """One to three grasp parameters of a grasp scenario set to hostile values."""
+    raw = yaml.safe_load(text)
+    done: list[str] = []
+    for _ in range(c.integer(1, 3)):
+        path, value = c.choice(grasp_param_paths()), c.choice(HOSTILE_VALUES + GRASP_HOSTILE_VALUES)
+        _set(raw, path, value)
+        done.append(f"{'.'.join(path)}={_short(value)}")
+    return yaml.safe_dump(raw, sort_keys=False, width=1 << 20), done
 
 
 def shipped_texts() -> dict[str, str]:

@@ -58,7 +58,7 @@ class RunFolder:
     """Context manager for the output folder of one run (see the module docstring).
 
     Args:
-        requested: the folder named on the command line.
+        requested: the folder named on the command line (an empty string is refused).
         command: the command line, for run.yaml.
         clean: False keeps what the folder holds (a resumed sweep adds to its own rows).
         field: the option named in errors.
@@ -69,7 +69,10 @@ class RunFolder:
         outcome: how the run ended, for run.yaml.
     """
 
-    def __init__(self, requested: Path, *, command: str, clean: bool = True, field: str = "--out"):
+    def __init__(self, requested: str | Path, *, command: str, clean: bool = True,
+                 field: str = "--out"):
+        # An empty --out is refused (Path("") would be the current folder).
+        self._empty = isinstance(requested, str) and not requested
         self.requested = Path(requested)
         self._clean = clean
         self.path = self.requested
@@ -84,10 +87,13 @@ class RunFolder:
         return ConfigError(self._field, f"{self.requested}: {reason}")
 
     def __enter__(self) -> "RunFolder":
+        if self._empty:
+            raise ConfigError(self._field, "'': is empty: name the folder to write into (. for this one)")
         out = self.requested
-        if out.exists() and not out.is_dir():
-            raise self._fail("is a file, not a folder")
         try:
+            # Inside the try: a name too long for the file system fails already here.
+            if out.exists() and not out.is_dir():
+                raise self._fail("is a file, not a folder")
             out.mkdir(parents=True, exist_ok=True)
             self._lock = open(out / LOCK_NAME, "a")
         except OSError as e:

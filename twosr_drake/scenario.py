@@ -377,6 +377,9 @@ def validate_scenario(scenario: Scenario) -> None:
     if scenario.manipulandum is not None:
         _check_polygon(scenario.manipulandum.outline, "manipulandum.outline")
         polygons.append(scenario.manipulandum_polygon())
+        # Bad input, not a planning failure: no plan reaches an object off the floor.
+        if not ws.polygon().contains(polygons[-1]):
+            raise ConfigError("manipulandum.pose", "the object at this pose is not inside the workspace")
     q0 = _check_configuration(scenario.initial_configuration, "initial_configuration", params)
     _check_placement(q0, "initial_configuration", scenario, polygons, "the robot starts")
     if scenario.initial_temperatures_degC is not None:
@@ -435,7 +438,10 @@ def shipped_file(name: str | Path, folder: str = "") -> Path | None:
     if path.parent != Path(".") or path.suffix not in ("", ".yaml"):
         return None
     shipped = (_shipped_folder() / folder if folder else _shipped_folder()) / (path.stem + ".yaml")
-    return Path(str(shipped)) if shipped.is_file() else None
+    try:
+        return Path(str(shipped)) if shipped.is_file() else None
+    except OSError:  # a name too long to be any file
+        return None
 
 
 def shipped_scenarios() -> list[str]:
@@ -443,11 +449,20 @@ def shipped_scenarios() -> list[str]:
     return shipped_names()
 
 
+def path_exists(path: Path) -> bool:
+    """Whether ``path`` exists; ConfigError ``<file>`` for a name the file system refuses (too
+    long; a NUL byte is simply not there)."""
+    try:
+        return path.exists()
+    except OSError as e:
+        raise ConfigError("<file>", f"cannot read: {e.strerror}", str(path)) from None
+
+
 def scenario_path(name_or_path: str | Path) -> Path:
     """A scenario file: the path itself when it exists, else the shipped scenario of that name
     (``heart_1`` or ``heart_1.yaml``). Raises ConfigError naming what was asked for."""
     path = Path(name_or_path)
-    if path.exists() or path.parent != Path("."):
+    if path_exists(path) or path.parent != Path("."):
         return path
     shipped = shipped_file(path)
     if shipped is not None:

@@ -193,6 +193,8 @@ def convert(value, typ, path: str, default=None):
 def read_yaml(filename: str | Path | None = None, data: str | None = None) -> Any:
     """Parse YAML text from a file or a string, turning syntax errors into ConfigError."""
     source = str(filename) if filename is not None else "<inline>"
+    if "\0" in source:  # no file has one in its name (os.stat raises ValueError)
+        raise ConfigError("<file>", "cannot read: the name holds a NUL byte", repr(source))
     try:
         if filename is not None and Path(filename).stat().st_size > MAX_YAML_BYTES:
             raise ConfigError("<file>", f"larger than {MAX_YAML_BYTES} bytes", source)
