@@ -49,7 +49,8 @@ TOPICS = {
     "/stiffness": "twosr.Stiffness (JSON): physical (simulated), believed, requested and FSM state",
     "/wheels": "foxglove.JointStates: the four wheel speeds (rad/s)",
     "/object/pose": "foxglove.PoseInFrame: the manipulandum (runs with one that moves it)",
-    "/object/outline": "foxglove.SceneUpdate: the manipulandum's outline at its pose",
+    "/object/outline": "foxglove.SceneUpdate: the manipulandum's outline at its pose, at the "
+                       "footprint's rate",
     "/faults": "foxglove.Log: FSM faults of a segment and the hardware interface's latched fault",
 }
 """Every topic ``write_mcap`` may write, with its schema and what it holds."""
@@ -274,10 +275,13 @@ class _ObjectDrawing:
               loop=True, z=0.0)
         (self._outline,) = template.lines
 
-    def add(self, writer: _Writer, pose, t_s: float) -> None:
+    def add(self, writer: _Writer, pose, t_s: float, outline: bool) -> None:
+        """The pose and, when ``outline``, the outline placed at it."""
         from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
         writer.proto("/object/pose", _pose_in_frame(*pose, t_s), t_s)
+        if not outline:
+            return
         update = SceneUpdate()
         line = _entity(update, "object", t_s).lines.add()
         line.CopyFrom(self._outline)
@@ -329,7 +333,7 @@ def fault_events(log, fault: str = "") -> list[tuple[float, str, str]]:
 
 
 def footprint_samples(time_s, frames_per_second: float) -> np.ndarray:
-    """Which samples get a /robot/footprint: the first, then each one at least a frame
+    """Which samples get a /robot/footprint (and /object/outline): the first, then each one at least a frame
     (1 / frames_per_second, the animation's and the live view's rate) after the last drawn,
     and the last. Drawing the robot costs most of the file's time (its geometry per sample),
     and the 3D view needs no more frames than the animation does."""
@@ -412,7 +416,7 @@ def write_mcap(log, scenario, path: str | Path, *, waypoints=None, fault: str = 
                 joints.joints.add(name=name, velocity=float(speed))
             writer.proto("/wheels", joints, t)
             if objects is not None:
-                object_drawing.add(writer, objects[k], t)
+                object_drawing.add(writer, objects[k], t, outline=drawn[k])
         for t, source, text in fault_events(log, fault):
             message = Log(level=Log.ERROR, message=text, name=source)
             _timestamp(message.timestamp, t)

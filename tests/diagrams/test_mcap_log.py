@@ -80,14 +80,14 @@ def test_every_topic_with_its_schema_count_time_and_values(tmp_path):
     topics, summary = _read(path)
     assert set(topics) == set(TOPICS)
     n = len(log.time)
-    for topic in PER_SAMPLE + ("/object/pose", "/object/outline"):
+    for topic in PER_SAMPLE + ("/object/pose",):
         if topic != "/robot/footprint":
             assert len(topics[topic][2]) == n, topic
-    # The footprint at the animation's 10 Hz: every other 20 Hz sample, from the first to the
-    # last (41 samples, 2 s).
-    footprints = [t for t, _, _ in topics["/robot/footprint"][2]]
+    # The footprint and the object's outline at the animation's 10 Hz: every other 20 Hz
+    # sample, from the first to the last (41 samples, 2 s).
     assert scenario.params.animation.frames_per_second == 10.0
-    assert footprints == [round(t * 1e9) for t in log.time[::2]]
+    for topic in ("/robot/footprint", "/object/outline"):
+        assert [t for t, _, _ in topics[topic][2]] == [round(t * 1e9) for t in log.time[::2]]
     for topic in ("/obstacles", "/goal", "/plan/waypoints"):
         assert len(topics[topic][2]) == 1, topic
     assert topics["/robot/pose"][0] == "foxglove.PoseInFrame"
