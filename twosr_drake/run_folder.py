@@ -14,7 +14,8 @@ name, a folder that cannot be created or written is a ``ConfigError`` on ``--out
 file (``.twosr.lock``, held with ``flock`` for the whole run, so a crashed run leaves no stale
 lock) refuses a second run into the same folder while the first is going. Each run writes into
 a clean folder: an empty one as it is; one that holds only an earlier run's report (its
-``run.yaml`` lists its files) has those files removed first; one that holds anything else gets
+``run.yaml`` lists its files, those in subfolders such as a sweep's ``replay/`` by their path
+in the folder) has those files, and the subfolders they emptied, removed first; one that holds anything else gets
 a fresh subfolder named by the UTC start time, so nothing of the user's is ever deleted.
 """
 
@@ -52,6 +53,28 @@ def package_versions() -> dict[str, str]:
 
 def _utc_now() -> str:
     return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+
+
+def _is_ours(entry: Path, root: Path, previous: set[str]) -> bool:
+    """A file the earlier run listed (by its path under ``root``), or a folder (a sweep's
+    ``replay/``) holding such files and nothing else."""
+    if entry.is_symlink() or not (entry.is_file() or entry.is_dir()):
+        return False
+    if entry.is_file():
+        return entry.relative_to(root).as_posix() in previous
+    children = list(entry.iterdir())
+    # An empty folder was not written by a run (runs list files): it is the user's.
+    return bool(children) and all(_is_ours(c, root, previous) for c in children)
+
+
+def _remove(entry: Path) -> None:
+    """Remove a file, or a folder of the earlier run's files (``_is_ours``) with them."""
+    if entry.is_dir():
+        for child in entry.iterdir():
+            _remove(child)
+        entry.rmdir()
+    else:
+        entry.unlink()
 
 
 class RunFolder:
@@ -130,10 +153,9 @@ class RunFolder:
             except (yaml.YAMLError, AttributeError, UnicodeDecodeError):
                 previous = set()
         entries = [e for e in out.iterdir() if e.name != LOCK_NAME]
-        ours = [e for e in entries if e.name in previous and e.is_file()]
-        if len(ours) == len(entries):
-            for entry in ours:
-                entry.unlink()
+        if all(_is_ours(e, out, previous) for e in entries):
+            for entry in entries:
+                _remove(entry)
             return
         stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
         candidate, n = out / f"run-{stamp}", 1
