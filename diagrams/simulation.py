@@ -127,13 +127,20 @@ def default_duration_s(scenario: Scenario, controller: str = "closed_loop", plan
     if scenario.duration_s is not None:
         return scenario.duration_s
     if plan is not None:
-        expected = plan.expected_duration_s
-        if scenario.goal.grasp:
-            from twosr_drake.task import grasp_and_transport_duration_s
-
-            expected += grasp_and_transport_duration_s(scenario)
-        return expected * scenario.params.planning.duration_margin
+        return expected_duration_s(scenario, plan) * scenario.params.planning.duration_margin
     return DEFAULT_DURATION_S
+
+
+def expected_duration_s(scenario: Scenario, plan) -> float:
+    """Simulated time a closed loop following ``plan`` is expected to take: the plan's expected
+    duration, for a grasp task plus ``task.grasp_and_transport_duration_s`` (the progress bar's
+    estimate; the budget adds planning.duration_margin to it)."""
+    expected = plan.expected_duration_s
+    if scenario.goal.grasp:
+        from twosr_drake.task import grasp_and_transport_duration_s
+
+        expected += grasp_and_transport_duration_s(scenario)
+    return expected
 
 
 def _goal_reference(builder: DiagramBuilder, scenario: Scenario, plan, params):

@@ -124,8 +124,8 @@ def _realtime_rate(args) -> float | None:
 
 def _simulate(args) -> int:
     from twosr_drake.diagrams.report import TERMINATIONS, write_report
-    from twosr_drake.diagrams.simulation import (default_duration_s, make_simulation_diagram,
-                                                 needs_plan, run_simulation)
+    from twosr_drake.diagrams.simulation import (default_duration_s, expected_duration_s,
+                                                 make_simulation_diagram, needs_plan, run_simulation)
     from twosr_drake.systems.footprint_clearance import COLLISION
     from twosr_drake.progress import SimulationProgress
     from twosr_drake.task import traverse_scenario
@@ -154,7 +154,8 @@ def _simulate(args) -> int:
                 args.scenario)
     bar = None
     if end_s > PROGRESS_BAR_ABOVE_S and sys.stderr.isatty():
-        bar = SimulationProgress(end_s, scenario.name)
+        bar = SimulationProgress(end_s, scenario.name, expected_s=None if plan is None
+                                 else expected_duration_s(scenario, plan))
 
     meshcat = _live_meshcat(args)
     diagram = make_simulation_diagram(scenario, controller=args.controller, plan=plan,
