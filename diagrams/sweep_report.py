@@ -163,7 +163,8 @@ def write_sweep_report(sweep_file: str | Path, out_dir: str | Path) -> list[Path
         lines.append(f"| {run_id} | {row['termination']} | {row['time_to_goal_s']:.1f} | "
                      f"{MM_PER_M * row['min_clearance_m']:.1f} | {replay} |")
         if row.get("exception"):
-            lines.append(f"|  | `{row['exception'].splitlines()[-1][:160]}` | | | |")
+            # The first line: an exception's type and verdict (a PlanningError's details follow it).
+            lines.append(f"|  | `{row['exception'].splitlines()[0][:160]}` | | | |")
     summary = out_dir / "summary.md"
     summary.write_text("\n".join(lines) + "\n")
     return [summary] + files

@@ -235,8 +235,7 @@ def _plan_or_draw_failure(scenario, out_dir, folder):
     except PlanningError as error:
         files = write_failure_figures(error, scenario, out_dir, goal_name=goal_name)
         folder.files.extend(files)
-        error.reason += "; figures of the stages that ran: " + ", ".join(str(f) for f in files)
-        error.args = (f"{error.stage}: {error.reason}",)
+        error.add_detail("figures of the stages that ran: " + ", ".join(str(f) for f in files))
         raise
 
 
@@ -630,7 +629,7 @@ def main(argv: list[str] | None = None) -> int:
             status, outcome = EXIT_BAD_INPUT, f"bad input: {e}"
         except PlanningError as e:
             logger.error(f"twosr: planning failed: {e}")
-            status, outcome = EXIT_PLANNING_FAILED, f"planning failed: {e}"
+            status, outcome = EXIT_PLANNING_FAILED, f"planning failed: {e.summary}"
         if args.folder is not None:
             if outcome is not None:
                 args.folder.outcome = outcome

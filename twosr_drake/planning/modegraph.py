@@ -606,15 +606,15 @@ def _search_at_margin(start_configuration, goal_configuration, obstacles, worksp
     if best_checked is None:
         _, (a, shape), blocked = farthest
         pose = anchors[a]
-        towards = "" if blocked is None else (
-            f"; the rigid move to anchor {blocked} at ({anchors[blocked][0]:.3f}, "
-            f"{anchors[blocked][1]:.3f}) is blocked")
-        raise PlanningError("execution", f"no rigid-move/reshape sequence reaches the goal within "
-                            f"{work.iterations} RRTConnect iterations ({queries} moves checked, "
-                            f"{work.queries} OMPL queries); stuck at "
-                            f"anchor {a} of {len(anchors) - 1}, pose ({pose[0]:.3f}, {pose[1]:.3f}, "
-                            f"{pose[2]:.2f} rad) in shape ({shape[0]:.1f}, {shape[1]:.1f}) 1/m{towards}",
-                            pose=pose)
+        details = [f"searched: {work.iterations} RRTConnect iterations ({queries} moves checked, "
+                   f"{work.queries} OMPL queries)",
+                   f"stuck at anchor {a} of {len(anchors) - 1}, pose ({pose[0]:.3f}, {pose[1]:.3f}, "
+                   f"{pose[2]:.2f} rad) in shape ({shape[0]:.1f}, {shape[1]:.1f}) 1/m"]
+        if blocked is not None:
+            details.append(f"blocked: the rigid move to anchor {blocked} at "
+                           f"({anchors[blocked][0]:.3f}, {anchors[blocked][1]:.3f})")
+        raise PlanningError("execution", "no rigid-move/reshape sequence reaches the goal",
+                            pose=pose, details=details)
     path, labels, _ = best_checked
     return _assemble(path, labels, rigid_state, anchors, start, goal, clock_thermal, space,
                      params, queries, work.iterations)

@@ -273,9 +273,9 @@ def plan_control_point_paths(traversable: nx.Graph, space: FreeSpace, q_start, q
             break
     if entry is None:
         raise PlanningError(
-            "paths", "no traversable vertex connected to the target is reachable from the start "
-            f"by a straight leg out of the inflated obstacles (tau = {tau:.3f} m; the target is "
-            "not reachable)")
+            "paths", "the target is not reachable", details=[
+                "no traversable vertex connected to the target is reachable from the start by a "
+                f"straight leg out of the inflated obstacles (tau = {tau:.3f} m)"])
     lengths, routes = nx.single_source_dijkstra(work, entry, weight="length")
     guidance, distances = {}, {}
     for name in CONTROL_POINT_NAMES:

@@ -285,10 +285,10 @@ def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
             start_temperatures_degC=scenario.initial_temperatures_degC)
     except PlanningError as error:
         timings["execution"] = time.perf_counter() - clock
-        guide = "; ".join(str(e) for e in guide_errors)
-        if guide:
-            error.reason += f" (guide: {guide})"
-            error.args = (f"{error.stage}: {error.reason}",)
+        for guide_error in guide_errors:
+            error.add_detail(f"guide: {guide_error.summary}")
+            for line in guide_error.details:
+                error.add_detail(f"  {line}")
         raise fail(error)
     timings["execution"] = time.perf_counter() - clock
 
