@@ -521,9 +521,10 @@ REPORT_FIGURES: list[FigureWriter] = [_overview_figure, _clearance_figure, _traj
                                       _task_figures]
 """The figures of a report, in the order summary.md lists them; append a writer to add one."""
 
-MEASURED_FIGURES: list[FigureWriter] = [_clearance_figure, _trajectory_figure,
-                                        _configuration_figure, _commands_figure]
-"""The figures of a run on the robot: what motion capture and the LUs measure (the alloy's
+MEASURED_FIGURES: list[FigureWriter] = [_overview_figure, _clearance_figure, _trajectory_figure,
+                                        _configuration_figure, _commands_figure, _thermal_figure]
+"""The figures of a run on the robot: what motion capture and the LUs measure. The overview
+and the thermal figure draw the thermistors and the FSM's belief only (the alloy's
 temperature and physical phase are known only to a simulation)."""
 
 
@@ -539,6 +540,16 @@ def _clearance_line(name: str, values: np.ndarray, time: np.ndarray) -> str | No
     return f"{MM_PER_M * value:.1f} mm to the {_CLEARANCE_NAMES[name]} (at t = {time[k]:.1f} s)"
 
 
+def _time_lines(log, termination: str) -> list[str]:
+    """When the run ended: in simulated time and wall time for a simulation; in wall time for
+    a run on the robot (its log has no physical stiffness), where the two are one clock."""
+    if "stiffness" not in log.signals:
+        return [f"- ended: {termination} (`{log.termination}`) at t = {log.time[-1]:.2f} s "
+                f"(wall time of the run on the robot, real time)"]
+    return [f"- ended: {termination} (`{log.termination}`) at t = {log.time[-1]:.2f} s simulated",
+            f"- wall time: {log.wall_time_s:.2f} s (real-time factor {log.realtime_factor:.1f})"]
+
+
 def summary_lines(log, scenario: Scenario, clearance: ClearanceProfile,
                   notes: Sequence[str] = ()) -> list[str]:
     """The outcome and figures of summary.md (without the file list), with units; ``notes``
@@ -548,8 +559,7 @@ def summary_lines(log, scenario: Scenario, clearance: ClearanceProfile,
     termination = TERMINATIONS.get(log.termination, log.termination)
     lines = [f"# {scenario.name}: {termination} at t = {log.time[-1]:.2f} s", "",
              "## Outcome", "",
-             f"- ended: {termination} (`{log.termination}`) at t = {log.time[-1]:.2f} s simulated",
-             f"- wall time: {log.wall_time_s:.2f} s (real-time factor {log.realtime_factor:.1f})",
+             *_time_lines(log, termination),
              *(f"- {note}" for note in notes)]
     q_start, q_end = log.configuration[0], log.configuration[-1]
     goal = _goal(scenario)

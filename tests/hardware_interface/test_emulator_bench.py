@@ -218,7 +218,10 @@ def test_twosr_run_drives_a_pose_target_to_the_goal_through_the_pty_and_natnet(p
     assert "final error: position" in summary and "mm (tolerance" in summary
     assert "minimum clearance of the footprint, wheels included" in summary
     present = {p.name for p in (tmp_path / "out").iterdir()} - {".twosr.lock"}
-    assert {"log.csv", "log.npz", "run.mcap", "scenario.yaml", "run.yaml", "trajectory.png"} <= present
+    assert {"log.csv", "log.npz", "run.mcap", "scenario.yaml", "run.yaml", "trajectory.png",
+            "overview.png", "thermal.png"} <= present
+    # A run on the robot ran on one clock: its summary says wall time, not simulated time.
+    assert "wall time of the run on the robot" in summary and "simulated" not in summary
     assert all(f"]({name})" in summary for name in present), "summary.md lists every file"
     assert f"{goal[0]:.4f}" in summary                 # the goal row of the configuration table
     assert "goal_reached after" in stdout              # the result line, through logging
