@@ -95,6 +95,11 @@ def test_plan_failure_writes_the_figures_of_the_stages_that_ran(tmp_path, repo_r
     err = capsys.readouterr().err
     assert "stuck at" in err and str(tmp_path / "voronoi.png") in err
     assert (tmp_path / "voronoi.png").stat().st_size > 0
+    # The verdict first, on a line a terminal shows whole; the details on the lines after it.
+    first, *details = err.strip().splitlines()
+    assert first == "twosr: planning failed: execution: no rigid-move/reshape sequence reaches the goal"
+    assert len(details) >= 3 and all(line.startswith("  ") for line in details)
+    assert any(line.strip().startswith("stuck at") for line in details)
 
 
 # --- exit statuses, packaging, logging and the output folder --------------------------------
