@@ -1277,13 +1277,15 @@ class TrackingEnvelopeParams:
         curvature_rest_per_m: largest curvature error at arrival.
     """
 
-    # First measurement (main 7a9cd56, waypoint-by-waypoint tracking, TUNING seeds 1000-1001:
-    # 4 real-kind fields and 2 bent goals, each nominal and noisy), rounded up.
-    position_moving_m: float = 0.0087
-    heading_moving_rad: float = 0.093
+    # Measured with path following and the rigid heading weight 6 (TUNING seeds 1000-1002: 6
+    # real-kind fields and 3 bent goals, each nominal and noisy), rounded up; waypoint-by-
+    # waypoint tracking before (seeds 1000-1009) measured 9.7 mm / 0.133 rad moving, 15.6 mm /
+    # 0.054 rad at rest, the shape errors alike (benchmarks/README.md).
+    position_moving_m: float = 0.0045
+    heading_moving_rad: float = 0.049
     curvature_moving_per_m: float = 1.43
-    position_rest_m: float = 0.0157
-    heading_rest_rad: float = 0.054
+    position_rest_m: float = 0.0155
+    heading_rest_rad: float = 0.045
     curvature_rest_per_m: float = 1.43
 
     BOUNDS: ClassVar[Bounds] = {
