@@ -614,22 +614,29 @@ class StiffnessFSMParams:
             (twosr_drake.thermal_monitor): slow beside the heating rates a lying sensor
             leaves behind, fast enough to absorb the model's calibration error.
         observer_residual_bound_K: |sensor - observer prediction| above this latches
-            SENSOR_IMPLAUSIBLE (or HEATER_STUCK).
+            SENSOR_IMPLAUSIBLE (or HEATER_STUCK). Above what every corner robot of
+            model_error_fraction in air 15-30 degC shows on an honest melt, hold and solidify
+            (3-4 K at worst, while melting: twosr_drake.thermal_faults.corner_robots, checked
+            by benchmarks/thermal_monitor.py and a test).
         observer_gate_K: the observer corrects toward the sensor only while they agree
-            within this (below the bound; above the 1-2 K an honest robot 15 % off the model
-            shows).
+            within this (below the bound; above what those corner robots show).
         observer_substep_s: Euler substep of the observer's model within one period.
         stuck_rise_K: a reading that rose this much since the heater went off, while the
             observer disagrees, is a heater stuck on.
-        melt_max_heating_s: longest continuous full-duty heating while MELTING (the longest
-            in-robot melt, 63 s from 20 degC, plus a fifth).
+        melt_max_heating_s: longest continuous full-duty heating while MELTING: above the
+            slowest melt of any robot the monitor accepts (every thermal parameter
+            model_error_fraction off towards slow, from the coldest air, ambient_degC -
+            ambient_error_K: 113 s at the defaults; tests/twosr_drake/test_thermal_faults.py
+            checks it), below melt_timeout_s.
         flexible_max_full_heating_s: longest continuous full-duty heating while FLEXIBLE;
             the thermostat needs full duty only for a few seconds after a dip below the
             setpoint, and 10 s at full power heats molten alloy by about 9 K.
         flexible_max_unheated_s: longest stretch a FLEXIBLE segment's thermostat may stay
             off; it is off only while the reading is above the setpoint, and unheated alloy
-            cools from there by about 0.35 K/s, so a reading that keeps it off longer is
-            lying (the sensor overshoot after a melt lasts a few seconds).
+            cools from there, so a reading that keeps it off longer is lying. Longer than the
+            sensor overshoot after a melt of the corner robots (strong heater, small losses,
+            large capacity, warm air: up to about 45 s), the still-reading check catches a
+            sensor frozen there within seconds.
         still_band_K: a reading whose lowest and highest value since a stretch began differ
             by at most this stands still (twosr_drake.thermal_monitor); above the 0.01 K the
             legacy telemetry carries.
@@ -647,8 +654,10 @@ class StiffnessFSMParams:
         sensor_resolution_K: the smallest step of the thermistor reading the FSM sees (the
             legacy telemetry carries 0.01 K); the monitor's response and jump bounds allow
             one such step.
-        plateau_margin_K: within this of the melting point a still reading is the melting
-            plateau, where the latent heat takes up any imbalance.
+        telemetry_jitter_s: how much earlier or later than the FSM's period the reading it
+            sees may have been taken: on the robot a report of the LUs' telemetry (every 0.1 s)
+            can arrive just before or just after a measurement, so one period may carry two
+            reports' motion and the next none. The jump bound allows for it.
     """
 
     control_period_s: float = 0.1
@@ -663,19 +672,19 @@ class StiffnessFSMParams:
     melt_timeout_s: float = 120.0
     solidify_timeout_s: float = 240.0
     observer_gain_per_s: float = 0.2
-    observer_residual_bound_K: float = 4.0
-    observer_gate_K: float = 3.0
+    observer_residual_bound_K: float = 5.0
+    observer_gate_K: float = 4.0
     observer_substep_s: float = 0.05
     stuck_rise_K: float = 1.0
-    melt_max_heating_s: float = 75.0
+    melt_max_heating_s: float = 115.0
     flexible_max_full_heating_s: float = 10.0
-    flexible_max_unheated_s: float = 30.0
+    flexible_max_unheated_s: float = 50.0
     still_band_K: float = 0.03
     still_window_s: float = 3.0
-    plateau_margin_K: float = 0.5
     model_error_fraction: float = 0.15
     ambient_error_K: float = 10.0
     sensor_resolution_K: float = 0.01
+    telemetry_jitter_s: float = 0.1
 
     BOUNDS: ClassVar[Bounds] = {
         "control_period_s": PERIOD,
@@ -700,11 +709,11 @@ class StiffnessFSMParams:
         "flexible_max_unheated_s": DURATION,
         "still_band_K": TEMPERATURE_DIFFERENCE,
         "still_window_s": DURATION,
-        "plateau_margin_K": TEMPERATURE_DIFFERENCE,
         # Below 1: a factor 1 - fraction must leave every parameter positive.
         "model_error_fraction": Bound(0.0, 0.5),
         "ambient_error_K": non_negative(TEMPERATURE_RANGE_DEGC[1] - TEMPERATURE_RANGE_DEGC[0]),
         "sensor_resolution_K": TEMPERATURE_DIFFERENCE,
+        "telemetry_jitter_s": non_negative(MAX_PERIOD_S),
     }
 
     def validate(self, where: str = "fsm") -> None:

@@ -141,6 +141,7 @@ class RobotBounds:
             enters squared).
         capacity_low_J_per_K, capacity_high_J_per_K: heat capacity C of the heated node.
         conductance_low_W_per_K, conductance_high_W_per_K: losses G to the air.
+        latent_heat_high_J: the most latent heat.
         sensor_lag_high_s: the slowest thermistor lag tau_s.
         ambient_low_degC, ambient_high_degC: the air.
     """
@@ -151,6 +152,7 @@ class RobotBounds:
     capacity_high_J_per_K: float
     conductance_low_W_per_K: float
     conductance_high_W_per_K: float
+    latent_heat_high_J: float
     sensor_lag_high_s: float
     ambient_low_degC: float
     ambient_high_degC: float
@@ -161,7 +163,7 @@ class RobotBounds:
         return cls(th.heater_power_W * low ** 2, th.heater_power_W * high ** 2,
                    seg.heat_capacity_J_per_K * low, seg.heat_capacity_J_per_K * high,
                    seg.loss_conductance_W_per_K * low, seg.loss_conductance_W_per_K * high,
-                   seg.sensor_time_constant_s * high,
+                   seg.latent_heat_J * high, seg.sensor_time_constant_s * high,
                    th.ambient_degC - p.ambient_error_K, th.ambient_degC + p.ambient_error_K)
 
     def holding_duty_range(self, alloy_low_degC: float, alloy_high_degC: float) -> tuple[float, float]:
@@ -176,6 +178,16 @@ class RobotBounds:
 
         return (duty(alloy_low_degC - self.ambient_high_degC, largest=False),
                 duty(alloy_high_degC - self.ambient_low_degC, largest=True))
+
+    def longest_plateau_s(self, duty: float, melting_point_degC: float) -> float:
+        """The longest the alloy can stay on its melting plateau at a duty: all of its
+        latent heat at the smallest net heat flow any of these robots has there (math.inf
+        if some robot balances its losses at the melting point with this duty)."""
+        low = self.power_low_W * duty - self.conductance_high_W_per_K * (melting_point_degC - self.ambient_low_degC)
+        high = self.power_high_W * duty - self.conductance_low_W_per_K * (melting_point_degC - self.ambient_high_degC)
+        if low <= 0.0 <= high:
+            return math.inf
+        return self.latent_heat_high_J / min(abs(low), abs(high))
 
     def max_sensor_rate_K_per_s(self, max_temperature_degC: float) -> float:
         """The fastest a thermistor reading can move: it lags the alloy
@@ -226,7 +238,8 @@ def probe_duration_s(bounds: RobotBounds, p: StiffnessFSMParams, duty_step: floa
         return lead * u - rate * (t - lag * u)
 
     needed = band + p.sensor_resolution_K
-    return brentq(lambda t: reading_change(t) + needed, 0.0, (lead + needed) / rate + lag,
+    # change <= lead - rate (t - lag): past twice that root the reading is surely out.
+    return brentq(lambda t: reading_change(t) + needed, 0.0, 2.0 * ((lead + needed) / rate + lag),
                   xtol=PROBE_TIME_TOLERANCE_S)
 
 
@@ -298,6 +311,16 @@ def monitor_step(m: MonitorState, *, state_heating_limit_s: float, state_unheate
             probe_failed = probe["probe_s"] >= m.probe_limit_s
     new = MonitorState(enthalpy, sensor, full, off_min, unheated, reading_degC, low, high,
                        still_s, still_duty_s, unchanged, **probe)
+    # First: a reading that jumps is the sensor itself, whatever the heater does. A held
+    # sample (telemetry late) lets the next one carry the motion of several periods, and a
+    # report may have been taken up to telemetry_jitter_s off the period.
+    span_s = m.unchanged_s + dt_s + p.telemetry_jitter_s
+    max_step_K = bounds.max_sensor_rate_K_per_s(p.max_temperature_degC) * span_s + p.sensor_resolution_K
+    if abs(reading_degC - m.last_degC) > max_step_K:
+        return new, "SENSOR_IMPLAUSIBLE", (
+            f"reading jumped from {m.last_degC:.2f} to {reading_degC:.2f} degC in one step "
+            f"(held {m.unchanged_s:.1f} s before); a thermistor lagging the alloy moves at most "
+            f"{max_step_K:.2f} K in {span_s:.2f} s")
     if abs(residual) > p.observer_residual_bound_K:
         predicted = reading_degC - residual
         # A stuck heater keeps raising the thermistor, gradually through its lag; a reading
@@ -311,14 +334,6 @@ def monitor_step(m: MonitorState, *, state_heating_limit_s: float, state_unheate
         return new, "SENSOR_IMPLAUSIBLE", (
             f"reading {reading_degC:.1f} degC, the thermal model predicts {predicted:.1f} degC "
             f"from the heat applied (bound {p.observer_residual_bound_K} K)")
-    # A held sample (telemetry late) lets the next one carry the motion of several periods.
-    max_step_K = (bounds.max_sensor_rate_K_per_s(p.max_temperature_degC) * (m.unchanged_s + dt_s)
-                  + p.sensor_resolution_K)
-    if abs(reading_degC - m.last_degC) > max_step_K:
-        return new, "SENSOR_IMPLAUSIBLE", (
-            f"reading jumped from {m.last_degC:.2f} to {reading_degC:.2f} degC in "
-            f"{m.unchanged_s + dt_s:.2f} s; a thermistor lagging the alloy moves at most "
-            f"{max_step_K:.2f} K in that time")
     if full > state_heating_limit_s:
         return new, "HEATING_TOO_LONG", (
             f"heated at full duty for {full:.1f} s, the limit in this state is "
@@ -365,6 +380,20 @@ def _start_probe(m: MonitorState, bounds: RobotBounds, p: StiffnessFSMParams, re
     return dc.replace(m, probe_s=0.0, probe_start_degC=reading_degC, probe_limit_s=limit)
 
 
+def _on_plateau(bounds: RobotBounds, p: StiffnessFSMParams, melting_point_degC: float,
+                reading_degC: float, mean_duty: float, still_s: float) -> bool:
+    """Whether a reading that stood still for still_s can be the alloy's melting plateau.
+
+    On the plateau the alloy sits at T_m and the lagging reading closes in on it: from x
+    away it moves x (1 - exp(-s / tau_s)) in s, so a reading that moved at most the band
+    is within band / (1 - exp(-s / tau_s)) of T_m (and one resolution step). And the
+    plateau ends once the net heat flow has paid (or taken back) all the latent heat.
+    """
+    reach_K = p.still_band_K / -math.expm1(-still_s / bounds.sensor_lag_high_s) + p.sensor_resolution_K
+    return (abs(reading_degC - melting_point_degC) <= reach_K
+            and still_s <= bounds.longest_plateau_s(mean_duty, melting_point_degC))
+
+
 def still_reading_implausible(seg: SegmentThermalParams, th: ThermalParams, p: StiffnessFSMParams,
                               low_degC: float, high_degC: float, mean_duty: float, still_s: float,
                               *, plateau_possible: bool = True) -> str:
@@ -379,9 +408,9 @@ def still_reading_implausible(seg: SegmentThermalParams, th: ThermalParams, p: S
     weakest heater.
     """
     middle = 0.5 * (low_degC + high_degC)
-    if plateau_possible and abs(middle - th.melting_point_degC) <= p.plateau_margin_K:
-        return ""
     bounds = RobotBounds.of(seg, th, p)
+    if plateau_possible and _on_plateau(bounds, p, th.melting_point_degC, middle, mean_duty, still_s):
+        return ""
     lowest, highest = bounds.holding_duty_range(low_degC - p.sensor_resolution_K,
                                                 high_degC + p.sensor_resolution_K)
     slack = (bounds.capacity_high_J_per_K * still_alloy_rate_K_per_s(bounds, p, still_s)

@@ -7,15 +7,17 @@ The monitor's numbers were tuned with benchmarks/thermal_monitor.py on TUNING_SE
 its liquid fraction and physical phase, never the monitor's own quantities.
 """
 
+import dataclasses as dc
 import math
 
 import numpy as np
 import pytest
 
 from twosr_drake.params import Params
-from twosr_drake.thermal_faults import (ALLOY_LIMIT_DEGC, FLEXIBLE, HEATING, TEST_SEEDS,
-                                        frozen_sensor_cases, perturbed_thermal,
-                                        run_case, run_honest_cycle)
+from twosr_drake.thermal_faults import (ALLOY_LIMIT_DEGC, FLEXIBLE, HEATING, SOLIDIFYING, TEST_SEEDS,
+                                        frozen_sensor_cases, frozen_sensor_robots, perturbed_thermal,
+                                        corner_robots, run_case, run_cases, run_honest_cycle, slowest_melt_s,
+                                        slowest_robot)
 
 SPREAD = 0.10
 VALUES_DEGC = range(40, 71)
@@ -71,3 +73,68 @@ def test_an_honest_robot_off_the_model_is_never_flagged(seed):
                                            float(rng.uniform(15.0, 40.0)),
                                            float(rng.uniform(60.0, 150.0)), 260.0)
     assert verdict == "", f"{verdict} at {at:.1f} s: {reason}"
+
+
+# Issue 17: no blind band. Robots 15 % off the model in air at 15-30 degC, every frozen value
+# (here 0.1 degC steps), in MELTING, FLEXIBLE and SOLIDIFYING; benchmarks/thermal_monitor.py
+# sweeps 40-75 degC on TUNING robots.
+
+DENSE_DEGC = [round(40.0 + 0.1 * k, 1) for k in range(351)]
+BLIND_BAND_DEGC = [round(62.0 + 0.1 * k, 1) for k in range(11)]
+
+
+def _judge(cases_and_results):
+    missed = [(c, r) for c, r in cases_and_results if not r.caught_in_time]
+    assert not missed, missed[:5]
+
+
+def test_every_value_40_to_75_degC_in_steps_of_0_1_is_caught_in_time():
+    params = Params()
+    template_truths = frozen_sensor_robots(TEST_SEEDS[1], 1, spread=0.15, params=params)
+    assert [t.when for t, _ in template_truths] == [HEATING, FLEXIBLE, SOLIDIFYING]
+    for template, truth in template_truths:
+        cases = [dc.replace(template, value_degC=v) for v in DENSE_DEGC]
+        results = run_cases(cases, params, truth)
+        assert all(r.frozen_s < math.inf for r in results), template
+        _judge(zip(cases, results))
+
+
+def test_the_former_blind_band_and_a_stuck_reading_are_caught_on_robots_15_percent_off():
+    # 62.2-62.9 degC while FLEXIBLE was never latched (the alloy to 80-138 degC, or
+    # solidifying under a FLEXIBLE FSM); a reading stuck at its own value during the hold
+    # was often an honest-looking hold. The probe tells them apart.
+    params = Params()
+    for template, truth in frozen_sensor_robots(TEST_SEEDS[2], 3, spread=0.15, params=params):
+        cases = [dc.replace(template, value_degC=v) for v in BLIND_BAND_DEGC + [math.nan]]
+        results = run_cases(cases, params, truth)
+        _judge(zip(cases, results))
+        if template.when == FLEXIBLE:
+            stuck = results[-1]
+            assert stuck.jump_K == 0.0 and stuck.liquid_fraction_at_fault > params.thermal.rigid_liquid_fraction
+
+
+@pytest.mark.parametrize("corner", range(0, 64, 5))
+def test_an_honest_600_s_hold_on_a_corner_robot_raises_no_alarm(corner):
+    # The corners of the accepted robots (every parameter 15 % one way, air 15 or 30 degC),
+    # a melt, a 600 s hold (probed every time its reading stands still), a solidify; every
+    # fifth corner here, all 64 in benchmarks/thermal_monitor.py.
+    params = Params()
+    truth = corner_robots(params)[corner]
+    segment = corner % 2
+    melt_s = params.fsm.melt_max_heating_s
+    verdict, reason, at = run_honest_cycle(params, truth, segment, truth.ambient_degC,
+                                           melt_s + 600.0, melt_s + 700.0)
+    assert verdict == "", f"{verdict} at {at:.1f} s: {reason}"
+
+
+def test_the_melt_heating_limit_covers_the_slowest_accepted_robot():
+    # An honest melt of the slowest robot the monitor accepts, from the coldest air it
+    # allows, must not trip HEATING_TOO_LONG (it did at 75 s), nor the melt timeout.
+    params = Params()
+    slowest = slowest_melt_s(params)
+    assert slowest < params.fsm.melt_max_heating_s < params.fsm.melt_timeout_s
+    slow = slowest_robot(params).thermal
+    for segment in (0, 1):
+        verdict, reason, at = run_honest_cycle(params, slow, segment, slow.ambient_degC,
+                                               slowest + 5.0, slowest + 5.0)
+        assert verdict == "", f"{verdict} at {at:.1f} s: {reason}"
