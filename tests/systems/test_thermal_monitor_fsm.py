@@ -18,6 +18,7 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 from twosr_drake import thermal
 from twosr_drake.params import Params
 from twosr_drake.stiffness import FaultReason, FsmState
+from twosr_drake.systems.override_after import OverrideAfter
 from twosr_drake.systems.stiffness_fsm import StiffnessFSM
 from twosr_drake.systems.thermal_bridge import ThermalBridge
 
@@ -25,29 +26,12 @@ ALLOY_LIMIT_DEGC = 75.0
 """Field's metal housings and the silicone chain: the figure of issue 10."""
 
 
-class _OverrideAfter(LeafSystem):
-    """Passes a 2-vector through until at_s, then entry `segment` reads `value` for good:
-    a thermistor frozen at a reading, or a heater stuck at full power (value 1)."""
-
-    def __init__(self, segment, value, at_s):
-        super().__init__()
-        self._i, self._value, self._at = segment, value, at_s
-        self._in = self.DeclareVectorInputPort("u", 2)
-        self.DeclareVectorOutputPort("y", 2, self._calc)
-
-    def _calc(self, context, output):
-        y = self._in.Eval(context).copy()
-        if context.get_time() >= self._at:
-            y[self._i] = self._value
-        output.SetFromVector(y)
-
-
 def _frozen_sensor(segment, value_degC, at_s):
-    return _OverrideAfter(segment, value_degC, at_s)
+    return OverrideAfter(segment, value_degC, at_s)
 
 
 def _stuck_heater(segment, at_s):
-    return _OverrideAfter(segment, 1.0, at_s)
+    return OverrideAfter(segment, 1.0, at_s)
 
 
 def _run(params, request, end_s, *, sensor=None, heater=None, truth=None, start_degC=20.0):
