@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
@@ -38,8 +38,7 @@ from twosr_drake.thermal_faults import CaseResult, FrozenSensorCase
 def run_case_in_drake(case: FrozenSensorCase, params: Params, truth: ThermalParams,
                       numpy_result: CaseResult, *, after_freeze_s: float = 120.0) -> CaseResult:
     """The case through the FSM + bridge diagram, until ``after_freeze_s`` after the freeze
-    or the FSM's fault, whichever comes first (the run goes on one period past the fault to
-    see it in the logs).
+    or the FSM's fault, whichever comes first.
 
     Args:
         case: the case (the other segment rests, request keep).
@@ -57,7 +56,7 @@ def run_case_in_drake(case: FrozenSensorCase, params: Params, truth: ThermalPara
         raise ValueError("run_case_in_drake: numpy_result: the reading never froze in the numpy run")
     p = params.fsm
     period = p.control_period_s
-    end_s = min(numpy_result.frozen_s + after_freeze_s, numpy_result.fault_s + 2.0 * period)
+    end_s = numpy_result.frozen_s + after_freeze_s
     solidify_s = numpy_result.flexible_s + case.hold_s
     melt = [0.0, 0.0]
     melt[case.segment] = float(Request.MELT)
@@ -78,31 +77,38 @@ def run_case_in_drake(case: FrozenSensorCase, params: Params, truth: ThermalPara
     sinks = {name: LogVectorOutput(port, builder, 0.5 * period) for name, port in (
         ("alloy", bridge.GetOutputPort("alloy_temperature")),
         ("sensor", bridge.GetOutputPort("sensor_temperature")),
-        ("liquid", bridge.GetOutputPort("liquid_fraction")),
         ("phase", bridge.GetOutputPort("stiffness")),
-        ("state", fsm.GetOutputPort("fsm_state")),
-        ("fault", fsm.GetOutputPort("fault")))}
-    simulator = Simulator(builder.Build())
+        ("state", fsm.GetOutputPort("fsm_state")))}
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
     root = simulator.get_mutable_context()
     root.SetAccuracy(ACCURACY)
     bridge.set_temperatures(bridge.GetMyMutableContextFromRoot(root), [case.start_degC] * 2)
+    i = case.segment
+
+    def stop_at_the_fault(context):
+        state = fsm.segment_states(fsm.GetMyContextFromRoot(context))[i]
+        return (EventStatus.ReachedTermination(fsm, "faulted") if state.state == FsmState.FAULT
+                else EventStatus.Succeeded())
+
+    simulator.set_monitor(stop_at_the_fault)
     simulator.AdvanceTo(end_s)
+    segment = fsm.segment_states(fsm.GetMyContextFromRoot(root))[i]
+    faulted = segment.state == FsmState.FAULT
+    fault_s = segment.entered_s if faulted else math.inf
     logs = {name: sink.FindLog(root) for name, sink in sinks.items()}
     times = logs["alloy"].sample_times()
-    i = case.segment
     data = {name: log.data()[i] for name, log in logs.items()}
-    faulted = np.flatnonzero(data["fault"] != float(FaultReason.NONE))
-    fault_at = int(faulted[0]) if faulted.size else len(times)
-    fault_s = float(times[fault_at]) if faulted.size else math.inf
-    verdict = FaultReason(int(data["fault"][fault_at])).name if faulted.size else ""
-    before = slice(0, fault_at)
-    after_freeze = (times >= numpy_result.frozen_s) & (np.arange(len(times)) < fault_at)
+    before = times <= fault_s
+    after_freeze = before & (times >= numpy_result.frozen_s)
     rigid_flexible = float(np.sum(after_freeze & (data["state"] == float(FsmState.FLEXIBLE))
                                   & (data["phase"] == 0.0))) * 0.5 * period
     frozen_at = min(int(np.searchsorted(times, numpy_result.frozen_s)), len(times) - 1)
+    liquid = bridge.GetOutputPort("liquid_fraction").Eval(bridge.GetMyContextFromRoot(root))[i]
     return CaseResult(
-        verdict, fault_s, numpy_result.frozen_s, float(np.max(data["alloy"][before], initial=-math.inf)),
-        rigid_flexible, float(data["liquid"][fault_at]) if faulted.size else math.nan,
+        segment.reason.name if faulted else "", fault_s, numpy_result.frozen_s,
+        float(np.max(data["alloy"][before], initial=-math.inf)), rigid_flexible,
+        float(liquid) if faulted else math.nan,
         numpy_result.frozen_degC - float(data["sensor"][max(frozen_at - 1, 0)]), period,
         numpy_result.frozen_degC, numpy_result.flexible_s)
 

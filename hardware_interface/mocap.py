@@ -237,6 +237,14 @@ class MarkerSource(abc.ABC):
         """The object's newest world pose [x, y, theta] (m, rad), None if not tracked."""
         return None
 
+    def frame_received_s(self) -> float | None:
+        """When the frame the last ``poll`` returned arrived, on the source's own monotonic
+        clock; None where the source keeps no arrival times (a replay): the caller then
+        takes its poll time. What a frame's motion is divided by: a host that resumes from a
+        stall polls a stale buffered frame and the newest one in quick succession, yet they
+        arrived the stall apart."""
+        return None
+
     def marker_arc_fractions(self) -> np.ndarray | None:
         """Where each bridge marker sits along the bridge (0 head end .. 1 tail end) when the
         layout is known, which lets the estimate fit the two arcs; None: spline only."""

@@ -121,6 +121,8 @@ class NatNetMarkerSource(MarkerSource):
             data_port=data_port, use_multicast=multicast_group is not None)
         self._lock = threading.Lock()
         self._markers: np.ndarray | None = None
+        self._markers_received_s: float | None = None
+        self._polled_received_s: float | None = None
         self._object: np.ndarray | None = None
         self._arrivals: collections.deque[float] = collections.deque(maxlen=FRAME_RATE_WINDOW)
         self._last_frame_number: int | None = None
@@ -165,7 +167,7 @@ class NatNetMarkerSource(MarkerSource):
             if markers is None:
                 self.frames_incomplete += 1
             else:
-                self._markers = markers
+                self._markers, self._markers_received_s = markers, now
             if pose is not None:
                 self._object = pose
 
@@ -189,7 +191,12 @@ class NatNetMarkerSource(MarkerSource):
     def poll(self) -> np.ndarray | None:
         with self._lock:
             markers, self._markers = self._markers, None
+            self._polled_received_s = self._markers_received_s if markers is not None else None
         return markers
+
+    def frame_received_s(self) -> float | None:
+        with self._lock:
+            return self._polled_received_s
 
     def marker_arc_fractions(self) -> np.ndarray:
         return even_arc_fractions(self._hw.natnet_bridge_markers)

@@ -31,6 +31,7 @@ class HardwareFault(enum.IntEnum):
     MOCAP_IMPLAUSIBLE = 7    # the estimate moved faster than the robot can between two frames
     UPDATE_FAILED = 8        # the interface's own update raised (a bug, a corrupt input)
     FIRMWARE_WATCHDOG = 9    # the LUs report their watchdog stopped the robot (host too slow)
+    HOST_STALLED = 10        # the host's own loop did not run for longer than the watchdog timeout
 
 
 def estimate_stiffness(previous: Sequence[float], temperatures_degC: Sequence[float],
@@ -89,6 +90,21 @@ def check_mocap_jump(previous_q: Sequence[float], q: Sequence[float], dt_s: floa
     if turn > max_turn:
         return (f"motion-capture heading jumped {turn:.3f} rad in {dt_s:.3f} s "
                 f"(at most {max_turn:.3f} rad is physically possible)")
+    return ""
+
+
+def check_host_stall(now_s: float, last_measure_s: float, hardware: HardwareParams) -> str:
+    """Why the host's loop ran too late ("" if it did not): a measurement more than
+    ``watchdog_timeout_s`` after the previous one means the host was stopped or starved
+    that long, and the robot drove on its last command unsupervised (with the legacy
+    framing, which has no firmware watchdog, it is still driving). The same limit as the
+    checked framing's firmware watchdog: what that firmware would not tolerate, the host
+    does not either."""
+    gap = now_s - last_measure_s
+    if gap > hardware.watchdog_timeout_s:
+        return (f"host stalled: its control loop did not run for {gap:.2f} s (longer than the "
+                f"watchdog timeout {hardware.watchdog_timeout_s} s); the robot drove on its last "
+                f"command unsupervised meanwhile")
     return ""
 
 

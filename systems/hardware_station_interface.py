@@ -14,8 +14,8 @@ from twosr_drake.hardware_interface.link import LinkError, LULink
 from twosr_drake.hardware_interface.mocap import MarkerSource, MocapError, estimate_configuration
 from twosr_drake.hardware_interface.protocol import LUCommand, clip_wheel_speeds
 from twosr_drake.hardware_interface.safety import (HardwareFault, check_command, check_faults,
-                                                   check_mocap_jump, estimate_stiffness,
-                                                   heat_requests)
+                                                   check_host_stall, check_mocap_jump,
+                                                   estimate_stiffness, heat_requests)
 from twosr_drake.kinematics import StiffnessMode, wheel_map
 from twosr_drake.params import Params
 from twosr_drake.systems.lifetime import weak_callback
@@ -92,12 +92,15 @@ class LUHardwareInterface(LeafSystem):
         # Clock times of the last arrival of [T1, T2, mocap], and whether each arrived yet.
         self._seen_index = self.DeclareDiscreteState(3)
         self._received_index = self.DeclareDiscreteState(3)
+        # [clock time of the last measurement, the marker source's arrival time of the last
+        # accepted frame (NaN where the source keeps none)].
+        self._timing_index = self.DeclareDiscreteState(BasicVector([np.nan, np.nan]))
         self._reason_index = self.DeclareAbstractState(AbstractValue.Make(""))
         self._vector_states = {
             "q": self._q_index, "wheels": self._wheels_index,
             "temperature": self._temperature_index, "fault": self._fault_index,
             "stiffness": self._stiffness_index, "seen": self._seen_index,
-            "received": self._received_index}
+            "received": self._received_index, "timing": self._timing_index}
         self.DeclareStateOutputPort("configuration", self._q_index)
         self.DeclareStateOutputPort("wheel_velocities", self._wheels_index)
         self.DeclareStateOutputPort("sensor_temperature", self._temperature_index)
@@ -147,6 +150,8 @@ class LUHardwareInterface(LeafSystem):
         discrete.get_mutable_vector(self._seen_index).SetFromVector(seen)
         discrete.get_mutable_vector(self._received_index).SetFromVector(received)
         discrete.get_mutable_vector(self._temperature_index).SetFromVector(temperatures)
+        # No measurement yet: the first one may come any time after the set-up (arming).
+        discrete.get_mutable_vector(self._timing_index).SetFromVector([np.nan, np.nan])
         return EventStatus.Succeeded()
 
     def _values(self, context) -> tuple[dict, HardwareFault, str]:
@@ -198,8 +203,9 @@ class LUHardwareInterface(LeafSystem):
         """Measurements and their fault checks (may raise: see _measure)."""
         params, hw = self._params, self._params.hardware
         q, temperatures = values["q"], values["temperature"]
-        seen, received = values["seen"], values["received"]
+        seen, received, timing = values["seen"], values["received"], values["timing"]
         new_fault, new_reason = HardwareFault.NONE, ""
+        last_measure_s, timing[0] = timing[0], now
         try:
             for reading in self._link.poll():
                 temperatures[reading.segment - 1] = reading.degC
@@ -213,6 +219,11 @@ class LUHardwareInterface(LeafSystem):
             new_fault, new_reason = (HardwareFault.FIRMWARE_WATCHDOG,
                                      "the LU firmware watchdog stopped the robot: no valid command "
                                      f"frame for {self._params.hardware.watchdog_timeout_s} s")
+        stall = check_host_stall(now, last_measure_s, hw)
+        if stall and new_fault == HardwareFault.NONE:
+            # Before the mocap checks: the frames buffered during the stall make the estimate
+            # leap once the host polls again, which is the stall's effect, not the mocap's.
+            new_fault, new_reason = HardwareFault.HOST_STALLED, stall
         try:
             frame = self._markers.poll()
         except Exception as e:  # noqa: BLE001 - any failure of a live source must stop the robot
@@ -226,12 +237,18 @@ class LUHardwareInterface(LeafSystem):
             except MocapError as e:
                 _log.warning("motion-capture frame rejected: %s", e)
             else:
-                jump = (check_mocap_jump(q, estimate, now - seen[2], hw, params.robot)
+                # The motion is divided by the frames' arrival times where the source keeps
+                # them (a NatNet client), not by the host's poll times.
+                arrived = self._markers.frame_received_s()
+                frame_dt = (arrived - timing[1] if arrived is not None and np.isfinite(timing[1])
+                            else now - seen[2])
+                jump = (check_mocap_jump(q, estimate, frame_dt, hw, params.robot)
                         if received[2] else "")
                 if jump and new_fault == HardwareFault.NONE:
                     new_fault, new_reason = HardwareFault.MOCAP_IMPLAUSIBLE, jump
                 if not jump:
                     q, seen[2], received[2] = estimate, now, 1.0
+                    timing[1] = np.nan if arrived is None else arrived
         # The cable chain cannot bend past its stop; an estimate beyond it is measurement
         # error and would put the cardioid rate law outside its range.
         limit = params.robot.curvature_limit_per_m
@@ -244,7 +261,7 @@ class LUHardwareInterface(LeafSystem):
         if fault == HardwareFault.NONE and new_fault != HardwareFault.NONE:
             fault, reason = self._latch(new_fault, new_reason)
         values.update(q=q, temperature=temperatures, stiffness=stiffness, seen=seen,
-                      received=received)
+                      received=received, timing=timing)
         return values, fault, reason
 
     def _command(self, context, values, fault, reason):

@@ -394,3 +394,17 @@ def test_a_stalled_host_finds_the_robot_stopped_by_its_watchdog_and_latches_a_fa
     assert run.returncode == 4
     assert "FIRMWARE_WATCHDOG" in stdout
     assert emulator.status()["wheel_speeds_rad_s"] == [0.0] * 4
+
+
+def test_with_the_legacy_framing_a_stalled_host_reports_the_stall(processes, tmp_path):
+    # No firmware watchdog: during a 1 s SIGSTOP the robot drives on. Resuming, the host
+    # latches HOST_STALLED (it used to report the mocap estimate's leap, MOCAP_IMPLAUSIBLE
+    # "jumped 0.022 m in 0.030 s", measured on its poll times).
+    emulator, run = _driving_run(processes, tmp_path, "legacy")
+    run.send_signal(signal.SIGSTOP)
+    time.sleep(1.0)
+    run.send_signal(signal.SIGCONT)
+    stdout, stderr = run.communicate(timeout=120)
+    assert run.returncode == 4
+    assert "HOST_STALLED" in stdout and "MOCAP_IMPLAUSIBLE" not in stdout
+    assert emulator.status()["wheel_speeds_rad_s"] == [0.0] * 4

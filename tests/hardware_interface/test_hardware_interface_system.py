@@ -52,6 +52,7 @@ class Rig:
         self.set_inputs(u, duty)
         self.simulator.Initialize()
         self.steps = 0
+        self.clock_lag_s = 0.0        # a host stall: the wall clock ahead of simulated time
 
     def set_inputs(self, u, duty):
         self.system.GetInputPort("velocity_command").FixValue(self.context, np.asarray(u, float))
@@ -60,7 +61,7 @@ class Rig:
     def step(self):
         """One control period; returns the command the fake LU received in it."""
         self.lu.step()
-        self.now = self.steps * self.period
+        self.now = self.steps * self.period + self.clock_lag_s
         # The update at t = k * period runs inside the AdvanceTo that passes it.
         self.simulator.AdvanceTo((self.steps + 0.5) * self.period)
         self.steps += 1
@@ -475,3 +476,52 @@ def test_the_controllers_act_on_the_measurement_of_their_own_instant():
         stale = wheel_map(q_before, StiffnessMode.RIGID, params.robot) @ np.r_[0.2 * q_before[0], 0, 0, 0, 0]
         assert np.abs(expected - stale).max() > 0.05          # the two are told apart
         np.testing.assert_allclose(command.wheel_speeds_rad_s, expected, atol=5e-4)
+
+
+class _TimedMarkerSource(ReplayMarkerSource):
+    """Scripted frames with the arrival times a NatNet client would have stamped them with."""
+
+    def __init__(self, frames_and_times):
+        super().__init__([])
+        self._script = list(frames_and_times)
+        self._received = None
+
+    def poll(self):
+        if not self._script:
+            self._received = None
+            return None
+        frame, self._received = self._script.pop(0)
+        return frame
+
+    def frame_received_s(self):
+        return self._received
+
+
+def test_a_host_stalled_longer_than_the_watchdog_timeout_latches_host_stalled(caplog):
+    # The legacy framing has no firmware watchdog: a host that stops for 1 s and resumes
+    # finds the robot still driving; that is what the fault must say.
+    rig = Rig(framing="legacy")
+    for _ in range(3):
+        rig.step()
+    assert rig.fault() == HardwareFault.NONE
+    rig.clock_lag_s = 1.0
+    _assert_safe(rig, rig.step())
+    assert rig.fault() == HardwareFault.HOST_STALLED
+    reason = rig.system.GetFaultReason(rig.context)
+    assert "host stalled" in reason and "1.10 s" in reason      # the stall and one period
+    assert any("HOST_STALLED" in r.getMessage() for r in caplog.records)
+    _assert_latched(rig, HardwareFault.HOST_STALLED)
+
+
+def test_the_mocap_jump_check_divides_by_the_frames_arrival_times():
+    # A host resuming from a stall polls a stale buffered frame and then the newest one a few
+    # milliseconds apart; they arrived 1 s apart, and 22 mm in 1 s is a drive, not a jump.
+    # Timed the other way (arrived 30 ms apart), the same 22 mm is impossible.
+    period = Params().hardware.control_period_s
+    for arrival_gap_s, fault in ((1.0, HardwareFault.NONE), (0.03, HardwareFault.MOCAP_IMPLAUSIBLE)):
+        def source(f, gap=arrival_gap_s):
+            return _TimedMarkerSource([(f, 0.0), (f, period), (_shifted(f, 0.022), period + gap)])
+        rig = Rig(make_marker_source=source)
+        for _ in range(3):
+            rig.step()
+        assert rig.fault() == fault, rig.system.GetFaultReason(rig.context)
