@@ -25,8 +25,8 @@ import numpy as np
 from twosr_drake.diagrams.thermal_fault_case import run_case_in_drake, run_honest_hold_in_drake
 from twosr_drake.params import Params
 from twosr_drake.thermal_faults import (AIR_RANGE_DEGC, FLEXIBLE, HEATING, SOLIDIFYING, TUNING_SEEDS,
-                                        frozen_sensor_robots, perturbed_robot, run_cases,
-                                        run_honest_cycle)
+                                        corner_robots, frozen_sensor_robots, perturbed_robot,
+                                        run_cases, run_honest_cycle)
 
 VALUES_DEGC = [round(40.0 + 0.1 * k, 1) for k in range(351)] + [math.nan]
 """40-75 degC in 0.1 degC steps, and NaN: the reading sticks at what it shows."""
@@ -57,6 +57,18 @@ def main() -> None:
     assert all(s in TUNING_SEEDS for s in args.seeds), "tune on TUNING_SEEDS only"
     params = Params()
     melt_limit = params.fsm.melt_max_heating_s
+    start = time.process_time()
+    false = 0
+    corners = corner_robots(params)
+    for k, truth in enumerate(corners):
+        for segment in (0, 1):
+            verdict, reason, at = run_honest_cycle(params, truth, segment, truth.ambient_degC,
+                                                   melt_limit + 600.0, melt_limit + 800.0)
+            if verdict:
+                false += 1
+                print(f"  FALSE ALARM corner {k} segment {segment + 1}: {verdict} at {at:.1f} s: {reason}")
+    print(f"corner robots {len(corners)} x 2 segments, melt + 600 s hold + solidify: false alarms "
+          f"{false}, {time.process_time() - start:.1f} s CPU")
     for seed in args.seeds:
         start = time.process_time()
         by_state = {HEATING: [], FLEXIBLE: [], SOLIDIFYING: []}

@@ -28,24 +28,33 @@ Independently of the model, no state heats at full duty for longer than its limi
 (``melt_max_heating_s`` in MELTING, ``flexible_max_full_heating_s`` in FLEXIBLE, where the
 thermostat only needs full duty for a second or two after a dip): HEATING_TOO_LONG; and a
 FLEXIBLE segment whose thermostat has been off for ``flexible_max_unheated_s`` reads a
-temperature an unheated alloy cannot hold: SENSOR_IMPLAUSIBLE (a sensor frozen just above
-the setpoint drifts away from the model too slowly for the residual to show it).
+temperature an unheated alloy cannot hold: SENSOR_IMPLAUSIBLE.
 
-A reading that stands still says more than its level. A thermistor follows the alloy with
-a lag, dT_s/dt = (T_a - T_s)/tau_s, so a reading that stays within ``still_band_K`` for
-``still_window_s`` has the alloy under it at that reading, and away from the melting
-point (``plateau_margin_K``: there the latent heat absorbs any imbalance, except in a
-segment the FSM holds FLEXIBLE, whose thermostat keeps it above T_m) the alloy can only
-stay there if the heat applied balances its losses, P d = G (T - T_amb). When the mean duty
-of the still stretch is off that holding duty by more than ``hold_duty_factor`` (the
-model's calibration error) and more than what a still reading lets the alloy move, the
-sensor is frozen: SENSOR_IMPLAUSIBLE. This is what catches a sensor frozen at
-or just above the thermostat's setpoint while FLEXIBLE: its duty is zero, the alloy cools onto
-the melting plateau, the prediction follows it to T_m and the residual stays below the bound
-(1-5 K), while the alloy solidifies under a segment the FSM believes flexible. The
-honest readings that stand still are the thermostat's hold (balanced by construction), the
-melting plateau, near-ambient drift (within the band) and the turning points of the lagging
-reading, where the alloy still moves: the duty band's slack allows for that motion.
+The monitor accepts every robot within the model's error: each thermal parameter off by up
+to ``model_error_fraction`` either way and the air by ``ambient_error_K`` (``RobotBounds``);
+every bound below is taken over all of them, from the model's parameters, the sensor's
+resolution ``sensor_resolution_K`` and ``telemetry_jitter_s``, not from picked margins.
+
+A reading that jumps is the sensor: a thermistor lags the alloy, so it never moves faster
+than the alloy can (full power into the smallest capacity, or cooling from the maximum
+temperature), over the time since it last changed plus the telemetry's jitter.
+
+A reading that stands still says more than its level. A reading that stays within
+``still_band_K`` for ``still_window_s`` has the alloy under it at that reading, and away
+from the melting plateau the alloy can only stay there if the heat applied balances its
+losses, P d = G (T - T_amb): over the accepted robots an interval of duties, which holds
+zero near ambient (a rest needs no heat), widened by what a still reading lets the alloy
+move (``still_alloy_rate_K_per_s``). A mean duty outside it is a frozen sensor. The plateau
+(the alloy at T_m, the latent heat taking up any imbalance) is possible only within the
+lagging reading's reach of T_m and for no longer than any accepted robot's plateau lasts.
+
+Where the passive check cannot tell (a sensor frozen at or near the thermostat's hold, or
+sticking at its own reading during the hold: the duty looks like an honest hold's), an
+active one does: a still reading of a FLEXIBLE segment is probed. The heater goes off and
+the reading must leave the still band within ``probe_duration_s``, the time the slowest
+accepted robot's reading takes to fall a band and a resolution step (allowing for a
+reading at a turning point about to rise); a frozen one does not move: SENSOR_IMPLAUSIBLE.
+An honest hold dips by under a kelvin and the thermostat takes it back.
 
 The observer starts at the first valid reading, in equilibrium (alloy = sensor), since a
 robot switched on has been sitting still.
