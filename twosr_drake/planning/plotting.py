@@ -13,6 +13,7 @@ stuck marked in red.
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -64,6 +65,16 @@ def _start_goal(ax, scenario, params, goal_name: str) -> None:
         ax.plot(q[0], q[1], marker, color=color, ms=8, mec="k", mew=0.6, zorder=5, label=name)
 
 
+TITLE_CHARACTERS = 60
+"""Longest title line of a plan figure (its axes are about that many characters wide)."""
+
+
+def _title(scenario, what: str) -> str:
+    """``<scenario>: <what>``, broken into lines at spaces so a long name or goal stays over
+    the axes instead of running past the figure's edge."""
+    return textwrap.fill(f"{scenario.name}: {what}", TITLE_CHARACTERS, break_long_words=False)
+
+
 def _legend(ax) -> None:
     """The key beside the axes: inside, it would hide part of the workspace."""
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=7)
@@ -104,7 +115,7 @@ def _figures(parts: dict, scenario, out: Path, failure=None, goal_name: str = "g
         _start_goal(ax, scenario, params, goal_name)
         _mark(ax, failure)
         _legend(ax)
-        ax.set_title(f"{scenario.name}: Voronoi analysis{suffix}")
+        ax.set_title(_title(scenario, f"Voronoi analysis{suffix}"))
         written += save_figure(fig, out / "voronoi.png")
 
     coordinated, smoothed = parts.get("coordinated"), parts.get("smoothed")
@@ -123,7 +134,7 @@ def _figures(parts: dict, scenario, out: Path, failure=None, goal_name: str = "g
         _mark(ax, failure)
         _legend(ax)
         front = control.front if control is not None else "?"
-        ax.set_title(f"{scenario.name}: control-point paths (front = {front} LU){suffix}")
+        ax.set_title(_title(scenario, f"control-point paths (front = {front} LU){suffix}"))
         written += save_figure(fig, out / "paths.png")
 
     fit, keys = parts.get("fit"), parts.get("key_configurations")
@@ -148,7 +159,7 @@ def _figures(parts: dict, scenario, out: Path, failure=None, goal_name: str = "g
         _start_goal(ax, scenario, params, goal_name)
         _mark(ax, failure)
         _legend(ax)
-        ax.set_title(f"{scenario.name}: key configurations Q* ({len(keys)}){suffix}")
+        ax.set_title(_title(scenario, f"key configurations Q* ({len(keys)}){suffix}"))
         written += save_figure(fig, out / "key_configurations.png")
 
     execution = parts.get("execution")
@@ -166,8 +177,8 @@ def _figures(parts: dict, scenario, out: Path, failure=None, goal_name: str = "g
         ax.plot([], [], color="tab:red", label=f"reshapes ({len(reshapes)})")
         _start_goal(ax, scenario, params, goal_name)
         _legend(ax)
-        ax.set_title(f"{scenario.name}: {len(w)} waypoints to the {goal_name}\n"
-                     f"expected {execution.expected_duration_s:.0f} s of motion and reshapes")
+        ax.set_title(_title(scenario, f"{len(w)} waypoints to the {goal_name}, expected "
+                            f"{execution.expected_duration_s:.0f} s of motion and reshapes"))
         written += save_figure(fig, out / "waypoints.png")
     return written
 
