@@ -26,8 +26,9 @@ from twosr_drake.hardware_interface.recording import record_emulated_run
 from twosr_drake.params import load_params
 
 HOST_PARAMS = """
-  hardware: {watchdog_timeout_s: 1.0, mocap_timeout_s: 2.0, link_timeout_s: 2.0}
-  fsm: {solidify_threshold_degC: 60.0}
+  hardware: {watchdog_timeout_s: 2.0, mocap_timeout_s: 3.0, link_timeout_s: 3.0}
+  fsm: {solidify_threshold_degC: 60.0, model_error_fraction: 0.5, observer_residual_bound_K: 15.0,
+        observer_gate_K: 10.0}
   thermal:
     segments:
     - {heat_capacity_J_per_K: 1.2, latent_heat_J: 6.0, loss_conductance_W_per_K: 0.03, sensor_time_constant_s: 1.5}
@@ -92,7 +93,15 @@ def main(argv=None) -> None:
         robot = _robot(seed)
         root = args.out / f"robot_{seed}"
         root.mkdir(parents=True, exist_ok=True)
-        folders = _record(robot, seed, root)
+        try:
+            folders = _record(robot, seed, root)
+        except RuntimeError as e:
+            # A loaded machine starves the host: its monitor latches, or its log is distorted.
+            print(f"robot {seed}: not recorded: {e}", flush=True)
+            continue
+        gaps = {name: calibration.read_run(f).longest_reading_gap_s() for name, f in folders.items()}
+        print(f"robot {seed}: longest reading gap per run (s): "
+              + ", ".join(f"{n} {g:.2f}" for n, g in gaps.items()), flush=True)
         start = time.process_time()
         fit = calibration.calibrate(list(folders.values()))
         fit_cpu_s = time.process_time() - start

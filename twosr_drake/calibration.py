@@ -7,18 +7,25 @@ this module fits:
 
 - per segment, the thermal model of ``twosr_drake.thermal`` (heat capacity, latent heat, loss
   conductance, thermistor lag): the model is replayed under the logged duty and
-  ``scipy.optimize.least_squares`` matches its thermistor to the logged readings, with the
-  alloy's enthalpy at each run's first sample a free parameter of that run (the robot is
-  rarely in equilibrium when a run starts). The heater power stays at its nominal V^2 / R:
+  ``scipy.optimize.least_squares`` matches its thermistor to the logged readings (each new
+  reading once: the host holds the last one between telemetry frames), with the alloy's
+  enthalpy at each run's first sample a free parameter of that run (the robot is rarely in
+  equilibrium when a run starts). The heater power stays at its nominal V^2 / R:
   the model is unchanged when power, capacity, latent heat and conductance scale together,
   so one of them must be fixed and the supply is the one that is known;
 - the actuation gains of the kinematic model (``RobotParams.efficiency``: rigid on the body
   twist [v_x, v_y, omega], soft on each LU's input [v1, v2]): every logged interval predicts
   the motion q_dot = J(q, s) (g * u) of the body twist u = pinv(W(q, s)) w the sent wheel
-  speeds w imply (the emulator's and the plant's model); the motion is linear in g, fitted by
-  robust least squares on the measured displacements;
+  speeds w imply (the emulator's and the plant's model), cumulated over each driving
+  stretch from its start; the motion is linear in g for a given age of the logged
+  configuration, which a grid search finds;
 - the motion-capture noise: the scatter of the configuration estimate while the robot stands
   still (no wheel turning).
+
+Limits: the log's time axis is the host's simulated time, which a starved host lets fall
+behind the wall clock and then races to catch up, so a stall's motion and heating land in
+fewer logged seconds; on a loaded machine the gains come out up to ~15 % high and the thermal
+fields a few per cent off (benchmarks/README.md, "Calibration").
 
 ``calibrate`` returns a ``Calibration``: the fitted values, the residual of each run (model
 against measured temperatures and poses) and ``overlay()``, the ``params:`` mapping a scenario
@@ -69,6 +76,11 @@ MIN_EXCITATION_S = 0.3
 its peak, sum of |u_i| dt / max |u_i|): three control periods; shorter, the motion is
 mostly the log's latency."""
 
+STALL_WARNING_S = 0.3
+"""A run whose readings stalled longer than this (three telemetry periods) is flagged: its
+log's time axis is distorted and the fit of it unreliable (``RunData.longest_reading_gap_s``;
+a 0.4 s stall put a fitted thermistor lag 16 % off, benchmarks/README.md)."""
+
 MIN_STILL_SAMPLES = 5
 """Shortest stretch of samples standing still that measures the motion-capture scatter."""
 
@@ -103,6 +115,14 @@ class RunData:
     @property
     def name(self) -> str:
         return self.folder.name
+
+    def longest_reading_gap_s(self) -> float:
+        """The longest logged time without a new thermistor reading, on the segment whose
+        reading changes most often: telemetry arrives every 0.1 s, so a longer gap is a
+        stalled link or a starved host (its simulated time races to catch up with the
+        robot's, and a stall's heating and motion land in fewer logged seconds)."""
+        fresh = max((fresh_readings(self, j) for j in (0, 1)), key=len)
+        return float(np.max(np.diff(self.time_s[fresh]), initial=0.0))
 
 
 _COLUMNS = {"sensor_degC": ("sensor_temperature", 2), "heater_duty": ("heater_duty", 2),
@@ -486,7 +506,9 @@ def fit_actuation_gains(runs: Sequence[RunData], nominal: Params,
             if best is None or cost < best[0]:
                 best = (cost, lat, x, a[:, free], rhs)
         cost, latency, x, a_free, rhs = best
-        result = least_squares(lambda g: a_free @ g - rhs, x, method="lm")
+        # Achieved never exceeds commanded (ActuatorEfficiency's bounds).
+        result = least_squares(lambda g: a_free @ g - rhs, np.clip(x, 1e-6, 1.0),
+                               bounds=(np.zeros(len(free)), np.ones(len(free))))
         gains[free] = result.x
         relative_std[free] = _relative_std(result) / np.maximum(np.abs(result.x), 1e-9)
 
@@ -690,6 +712,10 @@ class Calibration:
         """One line per run and quantity: the fit residual, fitted against nominal."""
         lines = []
         for i, run in enumerate(self.runs):
+            gap = run.longest_reading_gap_s()
+            if gap > STALL_WARNING_S:
+                lines.append(f"{run.name}: WARNING: no new reading for {gap:.2f} s: the host fell "
+                             "behind real time (or the link stalled); this run's fit is unreliable")
             for fit in self.segments:
                 tag = "" if fit.fitted else " (not heated in any run: nominal kept)"
                 lines.append(f"{run.name}: segment {fit.segment} temperature RMS "

@@ -1334,12 +1334,12 @@ class CalibrationParams:
     mocap_heading_std_rad: Optional[float] = None
     mocap_curvature_std_per_m: Optional[float] = None
 
-    # Gains as ActuatorEfficiency's (achieved never exceeds commanded by much: the noisy
-    # twin's bound of 2); the scatter as the noisy twin's (NoiseParams).
+    # Gains as ActuatorEfficiency's (achieved never exceeds commanded); the scatter as the
+    # noisy twin's (NoiseParams).
     BOUNDS: ClassVar[Bounds] = {
         "runs": ListBound(item=text(MAX_PATH_CHARS), max_items=MAX_CALIBRATION_RUNS),
-        "rigid_gains": vectors(positive(2.0), 3),
-        "soft_gains": vectors(positive(2.0), 2),
+        "rigid_gains": vectors(positive(1.0), 3),
+        "soft_gains": vectors(positive(1.0), 2),
         "mocap_position_std_m": non_negative(MAX_ROBOT_DIMENSION_M),
         "mocap_heading_std_rad": non_negative(math.pi),
         "mocap_curvature_std_per_m": non_negative(MAX_CURVATURE_INPUT_PER_M),
