@@ -151,8 +151,14 @@ def _goal_reference(builder: DiagramBuilder, scenario: Scenario, plan, params):
         return goal.get_output_port(), None
     from twosr_drake.systems.vmmp_source import VmmpTrajectorySource
 
+    from twosr_drake.control.tracking import local_tolerances
+
+    # A grasp task's supervisor sets goals of its own after the traverse: its source keeps
+    # the loose tolerances (the MPC and the controller do not read them, _add_task).
+    tolerances = None if scenario.goal.grasp else local_tolerances(
+        plan.waypoints, plan.waypoint_clearances_m, plan.margin_m, params)
     source = builder.AddNamedSystem(
-        "vmmp_source", VmmpTrajectorySource(plan.waypoints, params))
+        "vmmp_source", VmmpTrajectorySource(plan.waypoints, params, tolerances=tolerances))
     return source.GetOutputPort("reference_configuration"), source
 
 

@@ -763,6 +763,10 @@ class ControlParams:
         shape_progress_per_m: curvature-error decrease that counts as progress.
         position_tolerance_m: the target is reached with the position within this.
         angle_tolerance_rad: the target is reached with the heading within this.
+        min_tolerance_fraction: a VMMP plan's local arrival tolerances
+            (control.tracking.local_tolerances) are never scaled below this share of the loose
+            ones: the loop cannot stop arbitrarily precisely (motion-capture noise, slip).
+        min_speed_fraction: nor its local speed below this share of the velocity limits.
         shape_strategy: which segments to soften when both need shaping: "sequential" (one
             after the other), "pipelined" (one after the other, melting the next while the
             previous solidifies), "simultaneous" (both at once, mode 11), or "auto" (mode 11
@@ -796,6 +800,8 @@ class ControlParams:
     shape_progress_per_m: float = 0.2
     position_tolerance_m: float = 0.018
     angle_tolerance_rad: float = 0.05
+    min_tolerance_fraction: float = 0.3
+    min_speed_fraction: float = 0.7
     shape_strategy: str = "auto"
 
     BOUNDS: ClassVar[Bounds] = {
@@ -824,6 +830,8 @@ class ControlParams:
         "shape_progress_per_m": positive(MAX_CURVATURE_INPUT_PER_M),
         "position_tolerance_m": LENGTH,
         "angle_tolerance_rad": positive(math.pi),
+        "min_tolerance_fraction": Bound(0.01, 1.0),
+        "min_speed_fraction": Bound(0.01, 1.0),
         "shape_strategy": one_of("sequential", "pipelined", "simultaneous", "auto"),
     }
 

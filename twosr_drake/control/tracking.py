@@ -1,5 +1,5 @@
-"""Following a VMMP plan: the rigid MPC's references along the planned leg, and the arrival
-tolerances and speed each waypoint gets.
+"""Following a VMMP plan: the rigid MPC's references along the planned leg, and the local
+arrival tolerances and speed each waypoint gets from the clearance the plan keeps there.
 
 Path following. Between waypoints the rigid MPC does not aim every stage of its horizon at
 the waypoint (which lets the robot cut from the leg's line toward it): stage k aims at the
@@ -8,10 +8,24 @@ reaches k + 1 steps after {B}'s projection onto it (``leg_references``); the ref
 at the waypoint. So the horizon tracks the leg's line, and a robot pushed off it is pulled
 back onto it, not toward the waypoint.
 
-Tolerances. In the open a waypoint's arrival tolerances are the controller's
-(ControlParams position_tolerance_m, angle_tolerance_rad, shape_tolerance_per_m), never above
-the measured rest envelope ``params.tracking`` the planning margin covers
-(``loose_tolerances``).
+Local tolerances. The plan keeps ``VmmpPlan.waypoint_clearances_m[i]`` at waypoint i and along
+the move into it, and assumed ``VmmpPlan.margin_m`` of the closed loop (a share of the
+measured tracking envelope ``params.tracking`` plus PlanningParams.safety_allowance_m,
+``twosr_drake.planning.margin.planning_margin_m``). ``local_tolerances`` turns that into, per
+waypoint,
+
+- the arrival tolerances (position, heading, shape): the loose ones (``loose_tolerances``:
+  ControlParams' position_tolerance_m, angle_tolerance_rad, shape_tolerance_per_m, never
+  above the measured rest envelope) scaled by the share of the rest envelope's reach that the
+  waypoint's clearance leaves room for beyond the allowance (at least the share the plan's
+  margin assumed): tight in a bay, loose in the open, never looser than the envelope;
+- the speed fraction: the same share of the moving envelope's reach for the move into the
+  waypoint: the robot slows down where the margin is small (the MPC's rigid velocity limits
+  and the references' pace are scaled by it);
+
+floored at ControlParams.min_tolerance_fraction / min_speed_fraction (the loop cannot stop
+arbitrarily precisely; below 0.7 of the speed the pocket scenarios' time to goal grew past
+1.15x while their clearance did not).
 """
 
 from __future__ import annotations
@@ -32,6 +46,49 @@ def loose_tolerances(params: Params) -> np.ndarray:
     return np.array([min(c.position_tolerance_m, t.position_rest_m),
                      min(c.angle_tolerance_rad, t.heading_rest_rad),
                      min(c.shape_tolerance_per_m, t.curvature_rest_per_m)])
+
+
+def local_tolerances(waypoints, clearances_m, margin_m: float, params: Params) -> np.ndarray:
+    """(w, 4) [position m, heading rad, shape 1/m, speed fraction] of each waypoint (module
+    docstring; columns TOLERANCE_COLUMNS).
+
+    Args:
+        waypoints: (w, 5) the plan's waypoints (VmmpPlan.waypoints).
+        clearances_m: (w,) clearance of each waypoint and of the move into it
+            (VmmpPlan.waypoint_clearances_m).
+        margin_m: the clearance the plan's moves were made to keep (VmmpPlan.margin_m).
+        params: ``tracking``, ``control`` and planning.safety_allowance_m.
+    """
+    from twosr_drake.planning.margin import planning_margin_m
+
+    waypoints = np.atleast_2d(np.asarray(waypoints, dtype=float))
+    clearances_m = np.asarray(clearances_m, dtype=float)
+    if clearances_m.shape != (len(waypoints),):
+        raise ValueError(f"clearances_m must have one value per waypoint ({len(waypoints)}), "
+                         f"got shape {clearances_m.shape}")
+    c = params.control
+    allowance = params.planning.safety_allowance_m
+    loose = loose_tolerances(params)
+    out = np.empty((len(waypoints), len(TOLERANCE_COLUMNS)))
+    for i, (q, clearance) in enumerate(zip(waypoints, clearances_m)):
+        moving = planning_margin_m(params, q[3:5], moving=True) - allowance
+        rest = planning_margin_m(params, q[3:5], moving=False) - allowance
+        # The room the waypoint's clearance leaves beyond the allowance, as a share of what
+        # the envelope at rest / while moving needs; at least what the plan's margin assumed
+        # (a plan that kept its margin there was made for the loose tolerances).
+        assumed = _share(margin_m - allowance, moving)
+        room_rest = max(assumed, _share(clearance - allowance, rest))
+        room_moving = max(assumed, _share(clearance - allowance, moving))
+        out[i, :3] = max(c.min_tolerance_fraction, room_rest) * loose
+        out[i, 3] = max(c.min_speed_fraction, room_moving)
+    return out
+
+
+def _share(room_m: float, need_m: float) -> float:
+    """room / need within [0, 1]; 1 when nothing is needed."""
+    if need_m <= 0.0:
+        return 1.0
+    return float(np.clip(room_m / need_m, 0.0, 1.0))
 
 
 def leg_duration_s(leg_start, leg_end, control: ControlParams, speed_fraction: float = 1.0) -> float:
