@@ -341,6 +341,17 @@ class PlanningParams:
             depend on the machine's load.
         duration_margin: a scenario without duration_s gets this many times the plan's
             expected duration as its simulated time budget.
+        passage_anchor_step_m: where the guide sees no passage (narrower than tau), the
+            search gets anchors proposed from the medial axis (planning/passages.py) this far
+            apart along it; above position_tolerance_m, so each is a waypoint of its own.
+        passage_max_radius_m: a narrow stretch of the medial axis whose fitted circle is
+            larger than this counts as straight (no bent shape is proposed for it).
+        passage_station_reach_m: the reshape stations of a narrow stretch are the widest
+            points of the medial axis within this far before and after it.
+        passage_station_headings: headings tried at each reshape station, spread over a
+            half turn from the medial axis's direction.
+        passage_retreat_directions: directions tried (evenly over a turn) for sliding a goal
+            out of a narrow pocket in its own shape.
     """
 
     obstacle_inflation_m: float = 0.02
@@ -402,6 +413,11 @@ class PlanningParams:
     search_suboptimality: float = 1.0
     search_max_ompl_iterations: int = 20000
     duration_margin: float = 2.0
+    passage_anchor_step_m: float = 0.03
+    passage_max_radius_m: float = 1.0
+    passage_station_reach_m: float = 0.3
+    passage_station_headings: int = 4
+    passage_retreat_directions: int = 24
 
     BOUNDS: ClassVar[Bounds] = {
         "obstacle_inflation_m": non_negative(MAX_ROBOT_DIMENSION_M),
@@ -466,6 +482,11 @@ class PlanningParams:
         "search_max_ompl_iterations": Bound(1, MAX_PLANNER_ITERATIONS),
         # The time budget is the plan's expected duration times this (at least the plan).
         "duration_margin": Bound(1.0, 100.0),
+        "passage_anchor_step_m": SPACING,
+        "passage_max_radius_m": DISTANCE,
+        "passage_station_reach_m": DISTANCE,
+        "passage_station_headings": Bound(1, MAX_SEARCH_WIDTH),
+        "passage_retreat_directions": Bound(1, MAX_SEARCH_WIDTH),
     }
 
     REMOVED_KEYS: ClassVar[dict] = {

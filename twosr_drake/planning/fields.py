@@ -50,8 +50,9 @@ import yaml
 from shapely.affinity import rotate, translate
 from shapely.geometry import Polygon, box
 
-from twosr_drake.geometry import footprint_polygon, robot_geometry, wrap_angle
+from twosr_drake.geometry import footprint_polygon, robot_geometry
 from twosr_drake.params import Params
+from twosr_drake.planning.passages import arc_fit
 from twosr_drake.scenario import Goal, Manipulandum, Obstacle, Scenario, Workspace, validate_scenario
 
 TEST_SEEDS = range(0, 1000)
@@ -409,80 +410,6 @@ class TightFieldSpec:
     arc_step_deg: float = 1.0
     duration_s: float | None = None
     attempts: int = 200
-
-
-@dc.dataclass(frozen=True)
-class ArcFit:
-    """The bent robot that fits a circular passage best (arc_fit).
-
-    Fields:
-        kappa_per_m: both segments' curvature; positive: the circle's centre lies on the
-            +y_B side of the body frame.
-        body_radius_m: distance of {B} from the circle's centre.
-        inner_radius_m, outer_radius_m: nearest and farthest footprint point from the centre.
-    """
-
-    kappa_per_m: float
-    body_radius_m: float
-    inner_radius_m: float
-    outer_radius_m: float
-
-    @property
-    def span_m(self) -> float:
-        """Radial width the footprint needs while it turns about the centre."""
-        return self.outer_radius_m - self.inner_radius_m
-
-    def configuration(self, centre, angle_rad: float) -> np.ndarray:
-        """The fitted robot with {B} at polar angle angle_rad about centre, the circle's
-        tangent as its heading (counter-clockwise travel for kappa > 0)."""
-        theta = angle_rad + (math.pi / 2 if self.kappa_per_m > 0 else -math.pi / 2)
-        x, y = np.asarray(centre, float) + self.body_radius_m * np.array(
-            [math.cos(angle_rad), math.sin(angle_rad)])
-        return np.array([x, y, wrap_angle(theta), self.kappa_per_m, self.kappa_per_m])
-
-
-_FIT_ITERATIONS = 20
-"""Fixed-point steps of arc_fit's placement (it converges in 3-6)."""
-
-_FIT_TOLERANCE_M = 1e-6
-"""arc_fit centres the footprint's radial extent on the radius to this."""
-
-
-def _radial_extent(outline: Polygon, centre) -> tuple[float, float]:
-    points = np.asarray(outline.exterior.coords)
-    return (float(outline.distance(shapely.Point(centre))),
-            float(np.linalg.norm(points - np.asarray(centre), axis=1).max()))
-
-
-def arc_fit(radius_m: float, params: Params, samples: int = 24) -> ArcFit:
-    """The shape (kappa1 = kappa2) and placement of the robot that turns about a circle's centre
-    in the narrowest annulus centred on radius_m.
-
-    For each curvature on a grid (samples per sign, up to the chain's limit) {B} is put on
-    the circle's normal at the distance that centres the footprint's radial extent on
-    radius_m; the curvature with the smallest extent wins. The extent's middle moves with {B}
-    almost one to one, so a fixed-point iteration finds that distance to 1 um in a few steps.
-    """
-    limit = params.robot.curvature_limit_per_m
-    best = None
-    for kappa in np.r_[np.linspace(limit / samples, limit, samples),
-                       -np.linspace(limit / samples, limit, samples)]:
-        outline = footprint_polygon(np.array([0.0, 0.0, 0.0, kappa, kappa]), params.robot)
-        side = 1.0 if kappa > 0 else -1.0  # the centre of curvature is on +y_B for kappa > 0
-        body = radius_m
-        for _ in range(_FIT_ITERATIONS):
-            lo, hi = _radial_extent(outline, (0.0, side * body))
-            error = radius_m - 0.5 * (lo + hi)
-            if abs(error) < _FIT_TOLERANCE_M:
-                break
-            body += error
-        if lo <= 0.0 or abs(error) >= _FIT_TOLERANCE_M:
-            continue  # the body would wrap round the centre
-        if best is None or hi - lo < best.span_m:
-            best = ArcFit(float(kappa), float(body), lo, hi)
-    if best is None:
-        raise ValueError(f"radius_m: no bent robot turns about a circle of {radius_m} m")
-    return best
 
 
 @dc.dataclass(frozen=True)

@@ -311,9 +311,33 @@ def _spread(n: int, count: int) -> list:
     return sorted({int(round(i)) for i in np.linspace(0, n - 1, count)})
 
 
+def with_passage_anchors(middle: list, passages, ends: list, near) -> list:
+    """The guide's anchor poses and the passage proposals' (passages.PassageProposals), in
+    order along its medial route; a pose near (the arrival tolerances) one of ``ends`` or an
+    earlier one is the same node and left out. ``middle`` as it is without proposals."""
+    if passages is None or not len(passages.configurations):
+        return middle
+    from twosr_drake.planning.passages import route_offsets
+
+    along = route_offsets(passages.route, [q[:2] for q in middle]) if middle else np.zeros(0)
+    items = sorted([(s, 0, i) for i, s in enumerate(along)]
+                   + [(s, 1, j) for j, s in enumerate(passages.route_offsets_m)])
+    out: list = []
+    for _, proposed, i in items:
+        q = passages.configurations[i, :3] if proposed else middle[i]
+        if not any(near(q, p) for p in [*ends, *out]):
+            out.append(np.asarray(q, dtype=float))
+    return out
+
+
+def passage_shapes(passages) -> list:
+    """The passage proposals' shapes (reshape targets); [] without proposals."""
+    return [] if passages is None else [_shape_key(s) for s in passages.shapes]
+
+
 def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspace, params: Params,
                     guide_configurations=None, key_indices=(), corridor=None,
-                    start_temperatures_degC=None) -> ExecutionPlan:
+                    start_temperatures_degC=None, passages=None) -> ExecutionPlan:
     """Search the (pose, shape) graph (module docstring) and return the controller's waypoints.
 
     Every move keeps margin.planning_margin_m (ExecutionPlan.margin_m and envelope_fraction
@@ -323,13 +347,15 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
     margin_ompl_iterations and a time ceiling of (1 + margin_time_ratio) times that plan's
     expected duration (a share whose rest margin the start or the goal does not keep is
     skipped): the first plan found there is the one returned, so clearance is bought with
-    at most that much time. Arguments and errors as _search_at_margin's (the last share's).
+    at most that much time. Arguments (passages among them) and errors as
+    _search_at_margin's (the last share's).
     """
     plan = params.planning
     fractions = plan.margin_envelope_fractions
     args = (start_configuration, goal_configuration, obstacles, workspace, params,
             guide_configurations, key_indices, corridor, start_temperatures_degC)
-    fallback = _search_at_margin(*args, fractions[-1], plan.search_max_ompl_iterations, None)
+    fallback = _search_at_margin(*args, fractions[-1], plan.search_max_ompl_iterations, None,
+                                 passages=passages)
     ceiling_s = (1.0 + plan.margin_time_ratio) * fallback.expected_duration_s
     ends = [np.asarray(q, dtype=float)[:5] for q in (start_configuration, goal_configuration)]
     for fraction in fractions[:-1]:
@@ -339,7 +365,8 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
         if not all(space.rest_check(_shape_key(q[3:5])).free(q[None, :3])[0] for q in ends):
             continue
         try:
-            result = _search_at_margin(*args, fraction, plan.margin_ompl_iterations, ceiling_s)
+            result = _search_at_margin(*args, fraction, plan.margin_ompl_iterations, ceiling_s,
+                                       passages=passages)
         except PlanningError:
             continue
         if result.expected_duration_s <= ceiling_s:
@@ -350,7 +377,8 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
 def _search_at_margin(start_configuration, goal_configuration, obstacles, workspace,
                       params: Params, guide_configurations, key_indices, corridor,
                       start_temperatures_degC, envelope_fraction: float,
-                      max_ompl_iterations: int, max_cost_s: float | None) -> ExecutionPlan:
+                      max_ompl_iterations: int, max_cost_s: float | None,
+                      passages=None) -> ExecutionPlan:
     """The search at one share of the tracking envelope, within max_ompl_iterations (and
     max_cost_s: paths whose lower bound exceeds it are not searched).
 
@@ -368,6 +396,9 @@ def _search_at_margin(start_configuration, goal_configuration, obstacles, worksp
             (margin.planning_margin_m).
         max_ompl_iterations: the search's RRTConnect budget.
         max_cost_s: expected time beyond which no path counts, or None.
+        passages: passages.PassageProposals where the guide sees no passage, or None: their
+            poses become anchors (with the guide's, in order along the medial route) and their
+            shapes reshape targets, after the goal's and the start's.
 
     Raises:
         PlanningError("execution", ...): no path within max_ompl_iterations, naming
@@ -394,12 +425,14 @@ def _search_at_margin(start_configuration, goal_configuration, obstacles, worksp
     for q in (guide[i, :3] for i in _spread(len(guide), plan.search_max_anchors)):
         if not any(near(q, p) for p in [start[:3], goal[:3], *middle]):
             middle.append(q)
+    middle = with_passage_anchors(middle, passages, [start[:3], goal[:3]], near)
     poses = [start[:3], *middle, goal[:3]]
     anchors = np.array(poses)
     goal_anchor = len(anchors) - 1
     start_shape, goal_shape = _shape_key(start[3:5]), _shape_key(goal[3:5])
     # Target shapes proposed for reshapes: the goal's, Q*'s, then the fitted ones (spread).
-    proposals = [goal_shape, start_shape] + [_shape_key(guide[i, 3:5]) for i in key_indices]
+    proposals = [goal_shape, start_shape] + passage_shapes(passages)
+    proposals += [_shape_key(guide[i, 3:5]) for i in key_indices]
     proposals += [_shape_key(guide[i, 3:5]) for i in _spread(len(guide), plan.search_max_anchors)]
     targets = []
     for s in proposals:
@@ -530,7 +563,10 @@ def _search_at_margin(start_configuration, goal_configuration, obstacles, worksp
                 if max_cost_s is not None and ng + bounds[nxt[0], goal_anchor] > max_cost_s:
                     continue
                 if nxt not in labels and ng < best.get(nxt, math.inf):
-                    best[nxt] = ng
+                    # A reshape is checked only when it comes off the heap: until then it must
+                    # not hide a dearer way to the same node (a failed one would block it).
+                    if step[0] != "reshape":
+                        best[nxt] = ng
                     heapq.heappush(heap, (ng + bounds[nxt[0], goal_anchor], ng, tick, nxt, node,
                                           step, after))
                     tick += 1

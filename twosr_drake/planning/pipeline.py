@@ -30,9 +30,11 @@ from twosr_drake.geometry import robot_geometry
 from twosr_drake.params import Params
 from twosr_drake.planning.coordination import CoordinatedPaths, coordinate_paths
 from twosr_drake.planning.errors import PlanningError
+from twosr_drake.planning.execution import needs_reshape
 from twosr_drake.planning.modegraph import ExecutionPlan, plan_mode_graph
 from twosr_drake.planning.fitting import FitResult, fit_configurations
 from twosr_drake.planning.keyconfigs import key_configurations
+from twosr_drake.planning.passages import PassageProposals, passage_proposals
 from twosr_drake.planning.paths import ControlPointPaths, plan_control_point_paths
 from twosr_drake.planning.smoothing import SmoothedPaths, smooth_route
 from twosr_drake.planning.traversable import clearance_threshold, traversable_subgraph
@@ -64,6 +66,9 @@ class VmmpPlan:
         timings_s: stage name -> wall time (s).
         guide_errors: PlanningErrors of guide stages (3-7) that failed or missed their limits
             without ending the plan (a fit beyond fit_residual_limit_m, say).
+        passages: the poses and shapes the free space proposed to the search
+            (passages.passage_proposals): when the goal's shape differs from the start's, or
+            the guide found no route (stage 3) and the search none without them; else None.
     """
 
     params: Params
@@ -80,6 +85,7 @@ class VmmpPlan:
     execution: ExecutionPlan
     timings_s: dict
     guide_errors: list = dc.field(default_factory=list)
+    passages: PassageProposals | None = None
 
     @property
     def waypoints(self) -> np.ndarray:
@@ -276,13 +282,34 @@ def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
         # The route from the start's body frame through the smoothed middle path to the goal's.
         route = np.vstack([q_start[:2], smoothed.middle, q_goal[:2]])
         corridor = shapely.LineString(route).buffer(params.planning.rigid_corridor_half_width_m)
-    clock = time.perf_counter()
-    try:
-        execution = plan_mode_graph(
+    def proposals():
+        clock = time.perf_counter()
+        found = passage_proposals(partial["graph"], partial["space"], q_start, q_goal, params)
+        timings["passages"] = time.perf_counter() - clock
+        partial.update(passages=found)
+        return found
+
+    def search(passages):
+        return plan_mode_graph(
             q_start, q_goal, obstacles, bounds, params,
             guide_configurations=None if fit is None else fit.configurations,
             key_indices=() if key_indices is None else key_indices, corridor=corridor,
-            start_temperatures_degC=scenario.initial_temperatures_degC)
+            start_temperatures_degC=scenario.initial_temperatures_degC, passages=passages)
+
+    # A plan that must reshape gets the free space's proposals at once: the guide's poses
+    # along a narrow route seldom leave room for the swing. Where the guide saw no route
+    # wider than tau, the search tries without them first (its direct moves are faster where
+    # they are found), then with them.
+    passages = proposals() if needs_reshape(q_start[3:5], q_goal[3:5], params) else None
+    clock = time.perf_counter()
+    try:
+        try:
+            execution = search(passages)
+        except PlanningError:
+            if passages is not None or control is not None:
+                raise
+            passages = proposals()
+            execution = search(passages)
     except PlanningError as error:
         timings["execution"] = time.perf_counter() - clock
         for guide_error in guide_errors:
@@ -300,4 +327,5 @@ def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
                     key_indices=[] if key_indices is None else list(key_indices),
                     key_configurations=(keys if keys is not None
                                         else np.atleast_2d(np.r_[q_start[:3], 0.0, 0.0])),
-                    execution=execution, timings_s=timings, guide_errors=guide_errors)
+                    execution=execution, timings_s=timings, guide_errors=guide_errors,
+                    passages=passages)
