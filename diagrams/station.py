@@ -2,14 +2,36 @@
 
 Following manipulation's ``MakeHardwareStation`` pattern, the rest of a diagram talks to the
 station only through these exported port names, so a hardware interface with the same ports
-can replace the simulated robot without touching the controller side.
+can replace the simulated robot without touching the controller side. Both stations are built
+here, the simulated one (``MakeRobotStation``) and the real robot's
+(``MakeHardwareStationInterface``, whose one LeafSystem is
+``systems/hardware_station_interface.py``'s ``LUHardwareInterface``)::
+
+    link = LULink.open(scenario.params)
+    station = MakeHardwareStationInterface(scenario, link=link, marker_source=my_natnet_source)
+    ...
+    simulator.set_target_realtime_rate(1.0)   # the robot runs in real time
+    try:
+        simulator.AdvanceTo(scenario.duration_s)
+    finally:
+        station.GetSubsystemByName("hardware_interface").SendStop()
+        link.close()
+
+The hardware interface's ``fault`` port is exported as ``hardware_fault``
+(HARDWARE_ONLY_OUTPUTS); its reason is read from the subsystem named "hardware_interface".
 """
 
 from __future__ import annotations
 
+import time
+from typing import Callable
+
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
+from twosr_drake.hardware_interface.link import LULink
+from twosr_drake.hardware_interface.mocap import MarkerSource
 from twosr_drake.scenario import Scenario
+from twosr_drake.systems.hardware_station_interface import LUHardwareInterface
 from twosr_drake.systems.plant import HybridKinematicPlant
 from twosr_drake.systems.thermal_bridge import ThermalBridge
 
@@ -38,7 +60,7 @@ def MakeRobotStation(scenario: Scenario, *, hardware: bool = False, link=None,
     """The 2SR robot station: simulated (HybridKinematicPlant + ThermalBridge) or the real robot.
 
     With ``hardware=True`` the station is ``MakeHardwareStationInterface(scenario, link=link,
-    marker_source=marker_source)`` from ``twosr_drake.hardware_interface``: the same name and
+    marker_source=marker_source)`` (below): the same name and
     the same STATION_INPUTS / STATION_OUTPUTS, without the simulation-only outputs.
 
     The plant's stiffness comes from the bridge's physical phase, never from a controller's
@@ -54,8 +76,6 @@ def MakeRobotStation(scenario: Scenario, *, hardware: bool = False, link=None,
     exports ``object_pose`` from the object's motion-capture rigid body.
     """
     if hardware:
-        from twosr_drake.hardware_interface.station import MakeHardwareStationInterface
-
         if link is None or marker_source is None:
             raise ValueError("a hardware station needs an open LULink and a MarkerSource")
         return MakeHardwareStationInterface(scenario, link=link, marker_source=marker_source)
@@ -80,6 +100,40 @@ def MakeRobotStation(scenario: Scenario, *, hardware: bool = False, link=None,
         builder.Connect(plant.GetOutputPort("configuration"), contact.GetInputPort("configuration"))
         for name in OBJECT_OUTPUTS + SIMULATION_ONLY_OBJECT_OUTPUTS:
             builder.ExportOutput(contact.GetOutputPort(name), name)
+    diagram = builder.Build()
+    diagram.set_name("station")
+    return diagram
+
+
+def MakeHardwareStationInterface(scenario: Scenario, *, link: LULink, marker_source: MarkerSource,
+                                 clock: Callable[[], float] = time.monotonic) -> Diagram:
+    """A Diagram named "station" that talks to the real robot.
+
+    Args:
+        scenario: its params and initial_configuration are used; with a manipulandum the
+            station also exports ``object_pose`` (MocapObjectPose: the object's rigid body
+            from ``marker_source.object_pose()``).
+        link: the open serial link to the LUs (LULink.open(scenario.params)).
+        marker_source: the motion-capture frames.
+        clock: the watchdogs' monotonic clock (a fake one in tests).
+    """
+    builder = DiagramBuilder()
+    interface = builder.AddNamedSystem("hardware_interface", LUHardwareInterface(
+        scenario.params, link, marker_source,
+        initial_configuration=scenario.initial_configuration, clock=clock))
+    for name in STATION_INPUTS:
+        builder.ExportInput(interface.GetInputPort(name), name)
+    for name in STATION_OUTPUTS:
+        builder.ExportOutput(interface.GetOutputPort(name), name)
+    (fault,) = HARDWARE_ONLY_OUTPUTS
+    builder.ExportOutput(interface.GetOutputPort("fault"), fault)
+    if scenario.manipulandum is not None:
+        from twosr_drake.systems.mocap_object_pose import MocapObjectPose
+
+        tracker = builder.AddNamedSystem("object_mocap", MocapObjectPose(
+            marker_source, scenario.manipulandum.pose, scenario.params.hardware.control_period_s))
+        for name in OBJECT_OUTPUTS:
+            builder.ExportOutput(tracker.GetOutputPort(name), name)
     diagram = builder.Build()
     diagram.set_name("station")
     return diagram
