@@ -499,7 +499,7 @@ def export_run_folder(run_dir: str | Path) -> Path:
         except (OSError, ValueError, KeyError) as e:
             raise ConfigError("log.npz", f"cannot be read: {e}", str(run_dir)) from None
     elif (run_dir / "log.csv").is_file():
-        from twosr_drake.diagrams.hardware_run import read_incremental_log
+        from twosr_drake.diagrams.incremental_log import read_incremental_log
 
         termination, fault = _hardware_outcome(manifest)
         try:

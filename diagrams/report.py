@@ -32,6 +32,8 @@ import numpy as np  # noqa: E402
 import shapely  # noqa: E402
 
 from twosr_drake.clearance import ClearanceProfile, clearance_profile  # noqa: E402
+from twosr_drake.diagrams.log_plots import (MM_PER_M, SEGMENT_COLORS, segment_temperatures,  # noqa: E402
+                                            side_legend, stiffness_requests)
 from twosr_drake.figures import save_figure  # noqa: E402
 from twosr_drake.geometry import footprint_polygon, wrap_angle  # noqa: E402
 from twosr_drake.scenario import Scenario  # noqa: E402
@@ -41,10 +43,6 @@ _COMMAND_LABELS = ("v_x (m/s)", "v_y (m/s)", "ω (rad/s)", "v1 (m/s)", "v2 (m/s)
 _CLEARANCE_COLORS = {"obstacles": "tab:red", "manipulandum": "tab:orange", "workspace": "tab:blue"}
 _CLEARANCE_NAMES = {"obstacles": "obstacles", "manipulandum": "manipulandum",
                     "workspace": "workspace boundary"}
-MM_PER_M = 1000.0
-SEGMENT_COLORS = {1: "tab:purple", 2: "tab:olive"}
-"""One colour per VSS segment in every figure (its curvature, temperatures, stiffness and
-flexible shading), away from the default cycle the other curves use."""
 
 TERMINATIONS = {
     "goal_reached": "goal reached",
@@ -169,13 +167,6 @@ def write_diagram_graph(diagram, out_dir: Path, *, max_depth: int = 2) -> list[P
     return [_svg(loop, out_dir / "diagram.svg"), _svg(full, out_dir / "diagram_full.svg")]
 
 
-def side_legend(ax, **kwargs):
-    """A legend beside the axes, so it never hides a curve (the saved box is fitted to it)."""
-    if ax.get_legend_handles_labels()[1]:
-        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0,
-                  **kwargs)
-
-
 def _plot_rows(ax_rows, time, data, labels, colors=None):
     for i, (ax, label) in enumerate(zip(ax_rows, labels)):
         ax.plot(time, data[:, i], color=None if colors is None else colors[i])
@@ -216,47 +207,6 @@ def plot_commands(log, path: Path, wheel_limit_rad_s: float) -> list[Path]:
     ax.grid(alpha=0.3)
     ax.set_xlabel("time (s)")
     return save_figure(fig, path)
-
-
-_THRESHOLD_STYLES = {"melt": "--", "solidify": ":", "fault": "-."}
-"""Line style of each FSM temperature threshold (black; named in the legend)."""
-
-
-def _thresholds(ax, fsm, names: Sequence[str] = ("melt", "solidify", "fault")) -> None:
-    """The FSM's temperature thresholds as black lines named in the legend (a label written
-    on the axes would sit under the curves that cross it)."""
-    values = {"melt": fsm.melt_threshold_degC, "solidify": fsm.solidify_threshold_degC,
-              "fault": fsm.max_temperature_degC}
-    for name in names:
-        ax.axhline(values[name], color="k", ls=_THRESHOLD_STYLES[name], lw=0.8,
-                   label=f"{name} threshold {values[name]:g} °C")
-
-
-def segment_temperatures(ax, log, fsm, names: Sequence[str] = ("melt", "solidify", "fault")) -> None:
-    """Each segment's thermistor (solid) and, simulated, alloy (dotted) temperature in the
-    segment's colour, and the FSM thresholds."""
-    for j in (0, 1):
-        color = SEGMENT_COLORS[j + 1]
-        ax.plot(log.time, log.sensor_temperature[:, j], color=color, label=f"segment {j + 1} sensor")
-        if "alloy_temperature" in log.signals:
-            ax.plot(log.time, log.alloy_temperature[:, j], color=color, ls=":",
-                    label=f"segment {j + 1} alloy")
-    _thresholds(ax, fsm, names)
-    ax.set_ylabel("temperature (°C)", fontsize=8)
-
-
-REQUEST_TICKS = ([-1, 0, 1], ["solidify", "keep", "melt"])
-"""Stiffness request values (Request: -1 solidify, 0 keep, 1 melt) and their tick labels."""
-
-
-def stiffness_requests(ax, log) -> None:
-    """Each segment's stiffness request on its own axis, in the segment's colour (offset a
-    little so equal requests stay apart)."""
-    for j in (0, 1):
-        ax.step(log.time, log.stiffness_request[:, j] + 0.04 * j, where="post",
-                color=SEGMENT_COLORS[j + 1], label=f"segment {j + 1} request")
-    ax.set_yticks(*REQUEST_TICKS, fontsize=7)
-    ax.set_ylabel("stiffness request", fontsize=8)
 
 
 def plot_thermal(log, path: Path, fsm) -> list[Path]:

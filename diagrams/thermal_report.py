@@ -26,7 +26,7 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus  # noqa: E402
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, TrajectorySource  # noqa: E402
 from pydrake.trajectories import PiecewisePolynomial  # noqa: E402
 
-from twosr_drake.diagrams.report import SEGMENT_COLORS, side_legend  # noqa: E402
+from twosr_drake.diagrams.log_plots import SEGMENT_COLORS, side_legend  # noqa: E402
 from twosr_drake.figures import save_figure  # noqa: E402
 from twosr_drake.params import Params  # noqa: E402
 from twosr_drake.stiffness import FsmState, Request, SegmentFsm  # noqa: E402
