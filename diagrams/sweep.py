@@ -25,8 +25,12 @@ twin over noise seeds, and ``generated_fields``); ``twosr sweep NAME`` takes the
 
 A dotted name addresses any scenario field (``params.control.horizon_steps``), ``[i]`` one
 entry of a list (``initial_configuration[2]``). Each run's scenario is the base with its inputs
-set, then loaded and validated by the project's own loader, so a bad value fails that run with
-the loader's message and never the sweep.
+set, then loaded and validated by the project's own loader. Before any run starts the sweep
+is checked as a scenario is: its size from the sizes alone (at most MAX_SWEEP_RUNS runs), every
+generator option a run can get (``field_option_bounds``), and the base, the base with its
+overrides and run 0 built and validated (``check_first_run``): a misspelled dotted name, a bad
+``overrides`` or a broken base is one ConfigError. A bad value that only some runs get fails
+those runs with the loader's message (their rows' ``exception``), never the sweep.
 
 ``field``: each seed becomes one more grid axis, ``field.seed``; the run's workspace, obstacles,
 object, start and goal come from ``twosr_drake.planning.fields.<generator>(seed=seed,
