@@ -26,7 +26,6 @@ import networkx as nx
 import numpy as np
 import shapely
 
-from twosr_drake.geometry import robot_geometry
 from twosr_drake.params import Params
 from twosr_drake.planning.coordination import CoordinatedPaths, coordinate_paths
 from twosr_drake.planning.errors import PlanningError
@@ -150,17 +149,6 @@ def scenario_obstacles(scenario) -> list:
     if manipulandum is not None:
         obstacles.append(manipulandum)
     return obstacles
-
-
-def colliding_configurations(configurations, obstacles, params: Params, workspace) -> np.ndarray:
-    """Indices of configurations whose footprint touches an (un-inflated) obstacle or a wall."""
-    footprints = [robot_geometry(q, params.robot).footprint() for q in configurations]
-    bad = np.zeros(len(footprints), dtype=bool)
-    if obstacles:
-        hits = shapely.STRtree(obstacles).query(footprints, predicate="intersects")
-        bad[hits[0]] = True
-    bad |= ~shapely.within(footprints, shapely.box(*workspace))
-    return np.flatnonzero(bad)
 
 
 def plan_guide(scenario, params: Params | None = None) -> dict:

@@ -5,9 +5,9 @@ body frame {B}, its shape held. For one shape the footprint is one fixed outline
 rigid move is a path in SE(2) for that outline:
 
     check = ShapeCheck(shape, tree, workspace, params, margin_m=0.005)
-    poses = plan_rigid_move(check, pose_from, pose_to, params, region=corridor)
+    poses = RigidMove(check, pose_from, pose_to, params, region=corridor).plan(iterations)
 
-``plan_rigid_move`` (one attempt of a ``RigidMove``) tries the straight interpolation first
+``RigidMove.plan`` tries the straight interpolation first
 (the move the MPC makes between two waypoints), then a turn in place and a slide; where those
 are blocked, OMPL's RRTConnect plans in ``SE2StateSpace``, first bounded to ``region`` (a
 corridor around the Voronoi route, when given), then in the whole workspace, each query
@@ -34,13 +34,6 @@ import shapely
 
 from twosr_drake.geometry import robot_geometry, wrap_angle
 from twosr_drake.params import Params
-
-
-def body_radius_m(shape, params: Params) -> float:
-    """Largest distance of the footprint of ``shape`` from its body frame origin {B} (m)."""
-    outline = robot_geometry(np.r_[0.0, 0.0, 0.0, shape], params.robot).footprint()
-    points = np.vstack([np.asarray(g.exterior.coords) for g in getattr(outline, "geoms", [outline])])
-    return float(np.linalg.norm(points, axis=1).max())
 
 
 class ShapeCheck:
@@ -345,14 +338,6 @@ class RigidMove:
         if poses is not None and path_is_free(self.check, poses, step):
             self.poses = poses
         return self.poses
-
-
-def plan_rigid_move(check: ShapeCheck, pose_from, pose_to, params: Params, region=None,
-                    stats: RigidQueryStats | None = None):
-    """(m, 3) poses from pose_from to pose_to (both included) carrying check's shape, or None:
-    RigidMove(...).plan(rigid_free_iterations), one attempt."""
-    return RigidMove(check, pose_from, pose_to, params, region).plan(
-        params.planning.rigid_free_iterations, stats)
 
 
 def densify(poses, step_m: float, step_rad: float) -> np.ndarray:

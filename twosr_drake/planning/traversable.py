@@ -38,21 +38,12 @@ def clearance_threshold(params: Params) -> float:
             + params.planning.safety_margin_m)
 
 
-def passage_samples(points: np.ndarray, k: int) -> np.ndarray:
-    """k points p_i evenly spaced in arc length along a polyline, both ends included (k, 2).
+def passage_samples_batch(polylines, k: int) -> np.ndarray:
+    """k points p_i evenly spaced in arc length along each polyline, both ends included,
+    stacked ((len(polylines) * k, 2)), in one pass.
 
     The paper samples the chord v1 + i/k (v2 - v1); sampling the discretized edge instead keeps
     the samples on a curved (parabolic) edge.
-    """
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    target = np.linspace(0.0, s[-1], k)
-    return np.column_stack([np.interp(target, s, points[:, 0]), np.interp(target, s, points[:, 1])])
-
-
-def passage_samples_batch(polylines, k: int) -> np.ndarray:
-    """passage_samples of every polyline, stacked ((len(polylines) * k, 2)), in one pass.
-
     The polylines are laid end to end on one arc-length axis with a gap of 1 between
     consecutive ones, so one interpolation finds every sample on its own polyline.
     """

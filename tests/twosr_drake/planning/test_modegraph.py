@@ -25,8 +25,7 @@ from twosr_drake.geometry import robot_geometry, wrap_angle
 from twosr_drake.params import Params
 from twosr_drake.planning import plan_vmmp
 from twosr_drake.planning.modegraph import plan_mode_graph
-from twosr_drake.planning.rigid import (RigidMove, RigidQueryStats, ShapeCheck, plan_rigid_move,
-                                        push_from_obstacles)
+from twosr_drake.planning.rigid import RigidMove, RigidQueryStats, ShapeCheck, push_from_obstacles
 from twosr_drake.scenario import load_scenario
 
 HEARTS = [f"heart_{i}" for i in range(1, 5)]
@@ -132,7 +131,7 @@ def test_a_rigid_move_turns_the_body_to_pass_a_gap_shorter_than_it():
     wall = [box(-0.5, -0.02, -0.06, 0.02), box(0.06, -0.02, 0.5, 0.02)]
     check = ShapeCheck((0.0, 0.0), shapely.STRtree(wall), workspace, params, 0.005)
     start, goal = np.array([0.0, -0.3, 0.0]), np.array([0.0, 0.3, 0.0])
-    poses = plan_rigid_move(check, start, goal, params)
+    poses = RigidMove(check, start, goal, params).plan(params.planning.rigid_free_iterations)
     assert poses is not None
     np.testing.assert_allclose(poses[[0, -1]], [start, goal])
     union = shapely.union_all(wall)
