@@ -1,8 +1,8 @@
 """Fuzz campaign: mutated shipped scenarios through ``twosr plan`` and ``twosr simulate``.
 
-Each case mutates one shipped scenario (twosr_drake.fuzz, the operators of tests/test_fuzz.py,
+Each case mutates one shipped scenario (tests/scenario_fuzz.py, the operators of tests/test_fuzz.py,
 drawn from a seeded random.Random) and runs it through every command of
-``twosr_drake.fuzz.COMMANDS`` under an address-space limit and a wall-time limit: by default
+``scenario_fuzz.COMMANDS`` under an address-space limit and a wall-time limit: by default
 in a child forked from a worker that imported the package once (``run_forked``: the CLI's
 ``main`` without the 2-4 s of Python and Drake start-up per run), with ``--subprocess`` as
 ``python -m twosr_drake`` like the fuzz test. Prints the counts per verdict (completed, bad input, traceback, unclear error, hang,
@@ -24,8 +24,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from twosr_drake.fuzz import (COMMANDS, RandomChooser, mutate, run_cli, run_forked, shipped_texts,
-                              write_case)
+# The mutation operators are the fuzz test's (test tooling, kept out of the package).
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from scenario_fuzz import (COMMANDS, RandomChooser, mutate, run_cli, run_forked,  # noqa: E402
+                           shipped_texts, write_case)
 
 
 def _preload() -> None:

@@ -8,12 +8,12 @@ import re
 from pathlib import Path
 
 import pytest
+from scenario_fuzz import ERROR_LINE
 
 from twosr_drake.bounds import MAX_APPROACH_BACKOFFS, MAX_SWEEP_RUNS
 from twosr_drake.cli import EXIT_BAD_INPUT, main
 from twosr_drake.diagrams.sweep import RESULTS_FILE, load_sweep, run_sweep
 from twosr_drake.errors import ConfigError
-from twosr_drake.fuzz import ERROR_LINE
 from twosr_drake.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]

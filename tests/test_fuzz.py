@@ -1,6 +1,6 @@
 """Fuzz test: mutated shipped scenarios through the ``twosr`` CLI, never a traceback.
 
-hypothesis draws the mutations (twosr_drake.fuzz: hostile values, removed and invented keys,
+hypothesis draws the mutations (tests/scenario_fuzz.py: hostile values, removed and invented keys,
 thousands of obstacles, geometry scaled by 1e6, deep nesting, alias bombs, huge numbers,
 broken files) and the command (plan, short simulations, a negative duration, the schedule
 replay); each case runs ``python -m twosr_drake`` in a subprocess under an address-space limit
@@ -19,13 +19,12 @@ import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
-from twosr_drake.fuzz import (COMMANDS, SWEEP_COMMAND, mutate, mutate_grasp, mutate_sweep,
-                              run_cli, run_forked, shipped_texts, sweep_texts, write_case,
-                              write_sweep_case)
+from scenario_fuzz import (COMMANDS, SWEEP_COMMAND, mutate, mutate_grasp, mutate_sweep, run_cli,
+                           run_forked, shipped_texts, sweep_texts, write_case, write_sweep_case)
 
 FUZZ_EXAMPLES = int(os.environ.get("TWOSR_FUZZ_EXAMPLES", "12"))
 TIMEOUT_S = 40.0
-"""CPU-time limit of one case (twosr_drake.fuzz.run_cli; wall-time backstop 10x). A case takes
+"""CPU-time limit of one case (scenario_fuzz.run_cli; wall-time backstop 10x). A case takes
 2-6 s on an idle machine; the issue's hangs ran past 40 s and never ended. CPU time, not wall
 time, so a loaded CI machine does not make a slow case a hang."""
 MEMORY_BYTES = 3 << 30

@@ -2,7 +2,9 @@
 
 Shared by the fuzz test (``tests/test_fuzz.py``, hypothesis) and the fuzz campaign
 (``benchmarks/fuzz_campaign.py``, a seeded ``random.Random``): both draw mutations through a
-``Chooser``, so the same operators run in both.
+``Chooser``, so the same operators run in both. Test tooling, so it lives in ``tests/`` (on
+sys.path under pytest, imported as ``scenario_fuzz``; the campaign puts ``tests/`` there
+itself), not in the installed package.
 
 A mutation starts from a shipped scenario's YAML and applies one to three operators: a value
 replaced by a hostile one (huge, tiny, negative, NaN, 10^400, wrong type), a parameter set to
