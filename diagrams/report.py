@@ -62,19 +62,21 @@ FILE_DESCRIPTIONS = {
     "diagram_full": "the full Drake diagram, log sinks included",
     "log": "every logged signal (SimulationLog.load)",
     "overview": "the run at a glance, like the paper's Fig. 7: pose, shape, temperatures, "
-                "velocity and stiffness inputs, clearance",
+                "body, angular and LU velocity inputs, stiffness, clearance to the obstacles",
     "clearance": "footprint clearance (wheels included) over time, like Fig. 7's clearance plot",
-    "trajectory": "top view: obstacles, path of {B}, robot outlines colored by time, "
-                  "the closest approach",
+    "trajectory": "top view: obstacles, path of {B} from its start to its end, robot outlines "
+                  "colored by time, the object at its start and end, the closest approach",
     "configuration": "configuration q(t) against the goal",
     "commands": "velocity commands and wheel speeds against the wheel limit",
-    "thermal": "temperatures against the FSM thresholds; physical and believed stiffness, requests",
+    "thermal": "temperatures against the FSM thresholds; per segment physical and believed "
+               "stiffness; the stiffness requests",
     "voronoi": "VMMP: Voronoi diagram and traversable passages (Fig. 3-4)",
     "paths": "VMMP: control-point paths before and after smoothing (Fig. 5)",
     "key_configurations": "VMMP: key configurations Q* (Fig. 6)",
     "waypoints": "VMMP: the waypoints the controller follows, reshapes in red",
     "grasp": "full-body grasp like the paper's Fig. 8: pose, shape, temperatures, inputs",
-    "transport": "object transport like Fig. 9: velocities, orientation, tracking error",
+    "transport": "object transport like Fig. 9: time-lapse, velocities, trajectories, "
+                 "orientations, tracking error",
     "animation": "top-down animation with a time readout; open in a browser",
     "scenario": "the scenario as it was run, overrides applied",
     "run": "package versions, command, times, outcome and exit status of the run",
