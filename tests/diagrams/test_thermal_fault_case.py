@@ -13,14 +13,14 @@ from twosr_drake.diagrams.thermal_fault_case import run_case_in_drake
 from twosr_drake.params import Params
 from twosr_drake.thermal_faults import FLEXIBLE, SOLIDIFYING, TEST_SEEDS, frozen_sensor_robots, run_case
 
-ROBOTS = frozen_sensor_robots(TEST_SEEDS[3], 2, spread=0.15)
+# The blind band was a FLEXIBLE one; MELTING is the numpy family's (test_thermal_faults.py).
+ROBOTS = [(t, truth) for t, truth in frozen_sensor_robots(TEST_SEEDS[3], 2, spread=0.15)
+          if t.when in (FLEXIBLE, SOLIDIFYING)]
 
 
 @pytest.mark.parametrize("robot", range(len(ROBOTS)))
 def test_a_sensor_frozen_in_the_former_blind_band_is_latched_in_the_drake_diagram(robot):
     template, truth = ROBOTS[robot]
-    if template.when not in (FLEXIBLE, SOLIDIFYING):
-        pytest.skip("MELTING: the numpy family covers it; the blind band was FLEXIBLE")
     params = Params()
     for value in (62.3, 62.6, 62.9, math.nan):
         case = dc.replace(template, value_degC=value)

@@ -113,11 +113,11 @@ def test_the_former_blind_band_and_a_stuck_reading_are_caught_on_robots_15_perce
             assert stuck.jump_K == 0.0 and stuck.liquid_fraction_at_fault > params.thermal.rigid_liquid_fraction
 
 
-@pytest.mark.parametrize("corner", range(0, 64, 5))
+@pytest.mark.parametrize("corner", range(0, 64, 9))
 def test_an_honest_600_s_hold_on_a_corner_robot_raises_no_alarm(corner):
     # The corners of the accepted robots (every parameter 15 % one way, air 15 or 30 degC),
     # a melt, a 600 s hold (probed every time its reading stands still), a solidify; every
-    # fifth corner here, all 64 in benchmarks/thermal_monitor.py.
+    # ninth corner here, all 64 in benchmarks/thermal_monitor.py.
     params = Params()
     truth = corner_robots(params)[corner]
     segment = corner % 2
