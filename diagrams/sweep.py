@@ -42,9 +42,13 @@ generator option as ``field.options.<name>``.
 
 Execution (``run_sweep``): every run is one call of the public ``simulate(scenario)`` in a
 worker process that imports this package (``run_one``); only the sweep file's text and the
-run's inputs travel to a worker, never a diagram. Rows stream into ``DIR/results.parquet``
-(rewritten atomically after each finished run, so an interrupted sweep leaves a readable table
-of what finished), and ``resume=True`` runs only what is missing.
+run's inputs travel to a worker, never a diagram. Each finished row is appended to the sweep's
+journal (``DIR/results.parquet.parts/``, one small Parquet file per row, each written
+atomically: a killed sweep loses no finished row, and a row costs the same however many came
+before it); when the sweep ends or is interrupted the journal is folded into
+``DIR/results.parquet`` (one table sorted by run id) once. ``read_results`` and
+``resume=True`` read the table and the journal, so what finished is always readable and a
+resumed sweep runs only what is missing.
 """
 
 from __future__ import annotations
@@ -70,6 +74,10 @@ from twosr_drake.errors import ConfigError
 
 RESULTS_FILE = "results.parquet"
 """Name of the results table inside the sweep's output directory."""
+
+RESULTS_JOURNAL = RESULTS_FILE + ".parts"
+"""Folder beside the table holding the rows finished since it was last written, one Parquet
+file per row (``row-<run id>.parquet``), until they are folded into the table."""
 
 RUN_ID = "run_id"
 """Column with the run's index in the sweep's expansion (the grid, then the random samples)."""
@@ -561,22 +569,59 @@ def run_one(sweep_text: str, sweep_dir: str, sweep_source: str, run_id: int,
 
 
 def read_results(out_dir: str | Path):
-    """The results table of a sweep directory as a pyarrow Table (empty when there is none)."""
+    """The results of a sweep directory as one pyarrow Table sorted by run id: the table and
+    the rows its journal holds (a sweep still running or killed); None when there are none."""
+    import pyarrow as pa
+
+    rows = _read_rows(Path(out_dir))
+    if rows is None:
+        return None
+    return pa.Table.from_pylist(sorted(rows, key=lambda r: r[RUN_ID]))
+
+
+def _read_rows(out_dir: Path) -> list[dict] | None:
+    """Rows of the table and of its journal, one per run id; None when there is neither."""
     import pyarrow.parquet as pq
 
-    path = Path(out_dir) / RESULTS_FILE
-    return pq.read_table(path) if path.exists() else None
+    paths = [out_dir / RESULTS_FILE] if (out_dir / RESULTS_FILE).exists() else []
+    paths += sorted((out_dir / RESULTS_JOURNAL).glob("row-*.parquet"))
+    if not paths:
+        return None
+    # A sweep killed between writing the table and dropping the journal has a row in both.
+    return list({row[RUN_ID]: row for path in paths
+                 for row in pq.read_table(path).to_pylist()}.values())
 
 
-def _write_rows(rows: list[dict], path: Path, columns: list[str]) -> None:
+def _atomic_write(rows: list[dict], path: Path, columns: list[str]) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    ordered = sorted(rows, key=lambda r: r[RUN_ID])
-    table = pa.Table.from_pylist([{c: _plain_cell(r.get(c)) for c in columns} for r in ordered])
-    tmp = path.with_suffix(".parquet.tmp")
+    table = pa.Table.from_pylist([{c: _plain_cell(r.get(c)) for c in columns} for r in rows])
+    tmp = path.with_name(path.name + ".tmp")
     pq.write_table(table, tmp)
     os.replace(tmp, path)
+
+
+def _append_row(row: dict, out_dir: Path, columns: list[str]) -> None:
+    """The row as one file of the journal: a cost per row independent of the rows before."""
+    journal = out_dir / RESULTS_JOURNAL
+    journal.mkdir(exist_ok=True)
+    _atomic_write([row], journal / f"row-{row[RUN_ID]:06d}.parquet", columns)
+
+
+def _fold_journal(rows: list[dict], out_dir: Path, columns: list[str]) -> None:
+    """Write ``rows`` (the table's and the journal's) as the table, sorted by run id, then
+    drop the journal: one rewrite per sweep invocation."""
+    _atomic_write(sorted(rows, key=lambda r: r[RUN_ID]), out_dir / RESULTS_FILE, columns)
+    _drop_journal(out_dir)
+
+
+def _drop_journal(out_dir: Path) -> None:
+    journal = out_dir / RESULTS_JOURNAL
+    if journal.exists():
+        for part in journal.iterdir():
+            part.unlink()
+        journal.rmdir()
 
 
 def _plain_cell(value):
@@ -633,12 +678,11 @@ def run_sweep(sweep_file: str | Path, out_dir: str | Path, *, workers: int = 2,
     path = out_dir / RESULTS_FILE
     columns = [RUN_ID] + list(dict.fromkeys(k for run in runs for k in run)) + list(RESULT_COLUMNS)
     rows: list[dict] = []
-    if resume and path.exists():
-        import pyarrow.parquet as pq
-
-        rows = pq.read_table(path).to_pylist()
-    elif path.exists():
-        path.unlink()
+    if resume:
+        rows = _read_rows(out_dir) or []
+    else:  # an earlier sweep's rows are not this one's
+        _drop_journal(out_dir)
+        path.unlink(missing_ok=True)
     done = {r[RUN_ID] for r in rows}
     todo = [(i, run) for i, run in enumerate(runs) if i not in done]
     text = Path(sweep_file).read_text()
@@ -647,7 +691,7 @@ def run_sweep(sweep_file: str | Path, out_dir: str | Path, *, workers: int = 2,
 
     def finished(row):
         rows.append(row)
-        _write_rows(rows, path, columns)
+        _append_row(row, out_dir, columns)
         bar.update(1)
         if row["termination"] == "error":
             bar.set_postfix_str(f"run {row[RUN_ID]} failed")
@@ -659,8 +703,10 @@ def run_sweep(sweep_file: str | Path, out_dir: str | Path, *, workers: int = 2,
             finished(row)
     finally:
         bar.close()
-    if not path.exists():
-        _write_rows(rows, path, columns)
+        if rows:  # interrupted or not, what finished is one table
+            _fold_journal(rows, out_dir, columns)
+    if not path.exists():  # nothing ran: the table is there, empty
+        _fold_journal(rows, out_dir, columns)
     failed = sum(r["termination"] == "error" for r in rows)
     return SweepResult(path, len(runs), len(todo), failed, time.perf_counter() - start)
 

@@ -2,16 +2,18 @@
 
 import math
 import os
+import shutil
 from pathlib import Path
 
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 
 from twosr_drake.cli import main
 from twosr_drake.diagrams.simulation import simulate
-from twosr_drake.diagrams.sweep import (RUN_ID, SINGLE_THREAD_ENV, WALL_TIME_COLUMNS, expand,
-                                        load_sweep, read_results, run_scenario, run_sweep,
-                                        start_cluster)
+from twosr_drake.diagrams.sweep import (RESULTS_FILE, RESULTS_JOURNAL, RUN_ID, SINGLE_THREAD_ENV,
+                                        WALL_TIME_COLUMNS, expand, load_sweep, read_results,
+                                        run_scenario, run_sweep, start_cluster)
 from twosr_drake.diagrams.sweep_report import wilson_interval, write_sweep_report
 from twosr_drake.errors import ConfigError
 from twosr_drake.scenario import load_scenario
@@ -153,6 +155,34 @@ def test_resume_after_an_interrupted_sweep_runs_only_the_missing_runs(tmp_path):
     assert (result.total, result.ran) == (4, 2)
     run_sweep(path, tmp_path / "full", workers=0, progress=False)
     assert comparable(read_results(out)) == comparable(read_results(tmp_path / "full"))
+
+
+def test_rows_are_appended_not_rewritten_and_a_killed_sweep_resumes_from_them(tmp_path):
+    path = write(tmp_path, SWEEP.replace("[10, 0]", "[10]"))
+    out, killed = tmp_path / "out", tmp_path / "killed"
+    seen = []
+
+    def look(row):
+        seen.append((sorted(p.name for p in (out / RESULTS_JOURNAL).iterdir()),
+                     (out / RESULTS_FILE).exists()))
+        if len(seen) == 2:
+            shutil.copytree(out, killed)  # what a sweep killed here leaves behind
+
+    run_sweep(path, out, workers=0, progress=False, on_row=look)
+    # each finished row adds one file and rewrites nothing; the table is written once, at the end
+    assert [len(names) for names, _ in seen] == [1, 2, 3, 4]
+    assert all(set(earlier) < set(later)
+               for (earlier, _), (later, _) in zip(seen, seen[1:]))
+    assert not any(table_written for _, table_written in seen)
+    assert not (out / RESULTS_JOURNAL).exists()
+    # the final table is one Parquet file, sorted by run id, as pyarrow and pandas read it
+    assert pq.read_table(out / RESULTS_FILE).column(RUN_ID).to_pylist() == [0, 1, 2, 3]
+    # the killed sweep's finished rows are readable and a resume runs only the others
+    assert not (killed / RESULTS_FILE).exists()
+    assert len(read_results(killed)) == 2
+    result = run_sweep(path, killed, workers=0, progress=False, resume=True)
+    assert (result.total, result.ran) == (4, 2)
+    assert comparable(read_results(killed)) == comparable(read_results(out))
 
 
 def test_wilson_interval_matches_the_textbook_values():
