@@ -737,6 +737,14 @@ class StiffnessFSMParams:
         "telemetry_jitter_s": non_negative(MAX_PERIOD_S),
     }
 
+    REMOVED_KEYS: ClassVar[dict] = {
+        "hold_duty_factor": "removed: the still-reading check now accepts every robot within "
+        "fsm.model_error_fraction of the model in air within fsm.ambient_error_K; set those",
+        "plateau_margin_K": "removed: the melting plateau is judged from the accepted robots' "
+        "lagging reading (fsm.model_error_fraction, fsm.sensor_resolution_K); set those",
+    }
+    """YAML keys of earlier versions -> why they are gone and what replaces them."""
+
     def validate(self, where: str = "fsm") -> None:
         """Raise ConfigError naming the field when a value is not usable."""
         check_bounds(self, where)

@@ -163,6 +163,18 @@ def test_the_removed_execution_clearance_key_names_what_replaces_it(tmp_path):
         assert name in info.value.reason
 
 
+@pytest.mark.parametrize("key", ["hold_duty_factor", "plateau_margin_K"])
+def test_the_removed_fsm_keys_name_what_replaces_them(tmp_path, key):
+    # issue 17 replaced the still-reading check's two constants by the accepted robot bounds:
+    # a report folder's scenario.yaml from before says what to set instead of "unknown keys".
+    path = tmp_path / "old_fsm.yaml"
+    path.write_text(f"fsm: {{{key}: 1.0}}\n")
+    with pytest.raises(ConfigError) as info:
+        load_params(path)
+    assert info.value.field == f"fsm.{key}"
+    assert "fsm.model_error_fraction" in info.value.reason
+
+
 def test_validation_error_names_the_file(tmp_path):
     path = tmp_path / "bad_robot.yaml"
     path.write_text("robot: {segment_length_m: -0.077}\n")
