@@ -24,16 +24,17 @@ The hardware interface's ``fault`` port is exported as ``hardware_fault``
 from __future__ import annotations
 
 import time
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
-from twosr_drake.hardware_interface.link import LULink
 from twosr_drake.hardware_interface.mocap import MarkerSource
 from twosr_drake.scenario import Scenario
-from twosr_drake.systems.hardware_station_interface import LUHardwareInterface
 from twosr_drake.systems.plant import HybridKinematicPlant
 from twosr_drake.systems.thermal_bridge import ThermalBridge
+
+if TYPE_CHECKING:
+    from twosr_drake.hardware_interface.link import LULink
 
 STATION_INPUTS = ("velocity_command", "heater_duty")
 """Input ports every station exports (simulated or hardware)."""
@@ -118,6 +119,10 @@ def MakeHardwareStationInterface(scenario: Scenario, *, link: LULink, marker_sou
         clock: the watchdogs' monotonic clock (a fake one in tests).
     """
     builder = DiagramBuilder()
+    # Imported here: the interface's serial link needs pyserial (the [hardware] extra), which
+    # simulating and planning must not (tests/test_cli.py test_simulation_needs_no_pyserial).
+    from twosr_drake.systems.hardware_station_interface import LUHardwareInterface
+
     interface = builder.AddNamedSystem("hardware_interface", LUHardwareInterface(
         scenario.params, link, marker_source,
         initial_configuration=scenario.initial_configuration, clock=clock))
