@@ -23,7 +23,8 @@ try:
 except ImportError as e:  # the [hardware] extra; simulating and planning never import this
     raise ImportError("the LU serial link needs pyserial: pip install 'twosr-drake[hardware]'") from e
 
-from twosr_drake.hardware_interface.protocol import (CheckedFraming, LegacyFraming, LUCommand,
+from twosr_drake.hardware_interface.protocol import (CheckedFraming, CheckedTelemetryDecoder,
+                                                     LegacyFraming, LUCommand,
                                                      TemperatureReading, make_framing)
 from twosr_drake.params import HardwareParams, Params
 
@@ -86,6 +87,11 @@ class LULink:
     def stop_command(agent_id: int) -> LUCommand:
         """Wheels zero, s = 0 (the legacy firmware's heaters off), duty 0."""
         return LUCommand((0.0, 0.0, 0.0, 0.0), (0, 0), agent_id, (0.0, 0.0))
+
+    @property
+    def has_firmware_watchdog(self) -> bool:
+        """True on the checked framing, whose firmware stops the robot by its own watchdog."""
+        return isinstance(self._decoder, CheckedTelemetryDecoder)
 
     @property
     def firmware_status(self):

@@ -223,7 +223,14 @@ class LUHardwareInterface(LeafSystem):
         if stall and new_fault == HardwareFault.NONE:
             # Before the mocap checks: the frames buffered during the stall make the estimate
             # leap once the host polls again, which is the stall's effect, not the mocap's.
-            new_fault, new_reason = HardwareFault.HOST_STALLED, stall
+            if getattr(self._link, "has_firmware_watchdog", False):
+                # A stall past the watchdog timeout sent no frame for that long, so LUs with a
+                # watchdog have stopped themselves, whether or not their status frame saying
+                # so has arrived yet: the same diagnosis either way.
+                new_fault, new_reason = (HardwareFault.FIRMWARE_WATCHDOG,
+                                         f"the LU firmware watchdog stopped the robot: {stall}")
+            else:
+                new_fault, new_reason = HardwareFault.HOST_STALLED, stall
         try:
             frame = self._markers.poll()
         except Exception as e:  # noqa: BLE001 - any failure of a live source must stop the robot

@@ -525,3 +525,19 @@ def test_the_mocap_jump_check_divides_by_the_frames_arrival_times():
         for _ in range(3):
             rig.step()
         assert rig.fault() == fault, rig.system.GetFaultReason(rig.context)
+
+
+def test_with_the_checked_framing_a_stalled_host_latches_the_firmware_watchdog():
+    # The checked firmware stops the robot once no frame came for the watchdog timeout: a host
+    # stall that long has stopped it, whether or not the status frame saying so has arrived
+    # by the first measurement after the stall (it had not, at random, on a loaded machine).
+    rig = Rig(framing="checked")
+    for _ in range(3):
+        rig.step()
+    assert rig.fault() == HardwareFault.NONE
+    rig.clock_lag_s = 1.0
+    _assert_safe(rig, rig.step())
+    assert rig.fault() == HardwareFault.FIRMWARE_WATCHDOG
+    reason = rig.system.GetFaultReason(rig.context)
+    assert "watchdog" in reason and "host stalled" in reason and "1.10 s" in reason
+    _assert_latched(rig, HardwareFault.FIRMWARE_WATCHDOG)
