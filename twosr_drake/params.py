@@ -291,8 +291,8 @@ class PlanningParams:
             field the larger margin does not fit gives it up after this much work.
         margin_time_ratio: a plan that keeps a larger share of the envelope is taken when its
             expected duration exceeds the last-resort plan's by at most this fraction: the
-            clearance bought with time. 0.15: issue 16 allows pocket_1..4 at most 1.15x of
-            their time to goal for it.
+            clearance bought with time. 0.15: the time a user is asked to give up for a
+            plan that keeps the larger margin (at most 15 % longer).
         execution_reshape_swing: fraction of a bend that the execution stage assumes the soft
             MPC makes by swinging {B} about the bending segment's LU end rather than with {B}
             still; closed-loop reshapes of the soft MPC measured at most 0.34 (heading drift
