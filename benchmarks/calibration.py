@@ -2,7 +2,7 @@
 
     python benchmarks/calibration.py [--robots 3] [--out /tmp/calibration_bench]
 
-Each robot is the small robot of tests/twosr_drake/test_calibration.py (the host's model)
+Each robot is the small robot of recording.HOST_PARAMS (the host's model)
 with every thermal field of both segments drawn +-15 % off it and actuation gains drawn in the
 0.42-0.7 the authors' logs span (seeded). Three runs are recorded through ``twosr emulate``
 (real time): segment 1 bent from room temperature, segment 2 bent from room temperature,
@@ -22,19 +22,8 @@ import numpy as np
 
 from twosr_drake import calibration
 from twosr_drake.calibration import THERMAL_FIELDS
-from twosr_drake.hardware_interface.recording import record_emulated_run
+from twosr_drake.hardware_interface.recording import HOST_PARAMS, record_emulated_run
 from twosr_drake.params import load_params
-
-HOST_PARAMS = """
-  hardware: {watchdog_timeout_s: 2.0, mocap_timeout_s: 3.0, link_timeout_s: 3.0}
-  fsm: {solidify_threshold_degC: 60.0, model_error_fraction: 0.5, observer_residual_bound_K: 15.0,
-        observer_gate_K: 10.0}
-  thermal:
-    segments:
-    - {heat_capacity_J_per_K: 1.2, latent_heat_J: 6.0, loss_conductance_W_per_K: 0.03, sensor_time_constant_s: 1.5}
-    - {heat_capacity_J_per_K: 1.3, latent_heat_J: 7.0, loss_conductance_W_per_K: 0.025, sensor_time_constant_s: 1.5}
-"""
-"""The host's model: tests/twosr_drake/test_calibration.py's HOST_PARAMS."""
 
 SPREAD = 0.15
 GAIN_RANGE = (0.42, 0.7)

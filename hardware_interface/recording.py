@@ -20,6 +20,23 @@ STOP_TIMEOUT_S = 10.0
 """The emulator gets this long to stop on SIGTERM before it is killed."""
 
 
+HOST_PARAMS = """
+  hardware: {watchdog_timeout_s: 2.0, mocap_timeout_s: 3.0, link_timeout_s: 3.0}
+  fsm: {solidify_threshold_degC: 60.0, model_error_fraction: 0.5, observer_residual_bound_K: 15.0,
+        observer_gate_K: 10.0}
+  thermal:
+    segments:
+    - {heat_capacity_J_per_K: 1.2, latent_heat_J: 6.0, loss_conductance_W_per_K: 0.03, sensor_time_constant_s: 1.5}
+    - {heat_capacity_J_per_K: 1.3, latent_heat_J: 7.0, loss_conductance_W_per_K: 0.025, sensor_time_constant_s: 1.5}
+"""
+"""What the host believes: the small robot's model. The generous timeouts, the thermal
+monitor's widest allowance for model error and a wide observer bound ride out the scheduling
+stalls of a loaded machine: a starved host's simulated time falls behind the robot's, so its
+readings run ahead of the observer and a stall's heating lands in one period (the monitor is
+not what a calibration recording tests; tests/systems and tests/twosr_drake test it).
+Shared by tests/hardware_interface/test_calibration_bench.py and benchmarks/calibration.py."""
+
+
 def record_emulated_run(robot_scenario: Path, host_scenario: Path, out: Path, *,
                         emulator_args: Sequence[str] = (), run_args: Sequence[str] = (),
                         timeout_s: float = 600.0) -> subprocess.CompletedProcess:

@@ -26,26 +26,11 @@ import yaml
 from twosr_drake import calibration
 from twosr_drake.calibration import THERMAL_FIELDS
 from twosr_drake.cli import main
-from twosr_drake.hardware_interface.recording import record_emulated_run
+from twosr_drake.hardware_interface.recording import HOST_PARAMS, record_emulated_run
 from twosr_drake.params import Params, load_params
 from twosr_drake.scenario import load_scenario
 
 pytestmark = pytest.mark.slow
-
-HOST_PARAMS = """
-  hardware: {watchdog_timeout_s: 2.0, mocap_timeout_s: 3.0, link_timeout_s: 3.0}
-  fsm: {solidify_threshold_degC: 60.0, model_error_fraction: 0.5, observer_residual_bound_K: 15.0,
-        observer_gate_K: 10.0}
-  thermal:
-    segments:
-    - {heat_capacity_J_per_K: 1.2, latent_heat_J: 6.0, loss_conductance_W_per_K: 0.03, sensor_time_constant_s: 1.5}
-    - {heat_capacity_J_per_K: 1.3, latent_heat_J: 7.0, loss_conductance_W_per_K: 0.025, sensor_time_constant_s: 1.5}
-"""
-"""What the host believes: the small robot's model. The generous timeouts, the thermal
-monitor's widest allowance for model error and a wide observer bound ride out the scheduling
-stalls of a loaded machine: a starved host's simulated time falls behind the robot's, so its
-readings run ahead of the observer and a stall's heating lands in one period (the monitor is
-not what this file tests; tests/systems and tests/twosr_drake test it)."""
 
 TRUE_SEGMENT_1 = {"heat_capacity_J_per_K": 1.344, "latent_heat_J": 5.4,
                   "loss_conductance_W_per_K": 0.033, "sensor_time_constant_s": 1.2}
