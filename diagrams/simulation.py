@@ -435,6 +435,11 @@ class SimulationLog:
             instant, its last sample), "time_budget" or "schedule_complete".
         wall_time_s: wall-clock time of the simulation.
         scenario_name: the scenario's name.
+        cpu_time_s: CPU time of this process during the simulation (NaN when not measured);
+            on a loaded machine the closed-loop speed figure to prefer over the wall time.
+        step_counts: what the simulator did (STEP_COUNTS keys: integrator steps, steps shortened
+            by error control, derivative evaluations, publishes, discrete and unrestricted
+            updates); empty for a loaded log (not saved).
     """
 
     time: np.ndarray
@@ -443,6 +448,8 @@ class SimulationLog:
     wall_time_s: float
     scenario_name: str
     solve_times_s: np.ndarray = dc.field(default_factory=lambda: np.zeros(0))
+    cpu_time_s: float = math.nan
+    step_counts: dict[str, int] = dc.field(default_factory=dict)
 
     def __getattr__(self, name):
         signals = self.__dict__.get("signals", {})
@@ -465,6 +472,11 @@ class SimulationLog:
     def realtime_factor(self) -> float:
         return self.simulated_s / self.wall_time_s if self.wall_time_s > 0 else float("inf")
 
+    @property
+    def cpu_realtime_factor(self) -> float:
+        """Simulated seconds per CPU second (NaN when the CPU time was not measured)."""
+        return self.simulated_s / self.cpu_time_s if self.cpu_time_s > 0 else math.nan
+
     def stiffness_transitions(self) -> np.ndarray:
         """Number of physical phase changes of each segment during the run."""
         return np.abs(np.diff(self.signals["stiffness"], axis=0)).sum(axis=0).astype(int)
@@ -473,16 +485,34 @@ class SimulationLog:
         path = Path(path)
         np.savez_compressed(path, time=self.time, termination=self.termination,
                             wall_time_s=self.wall_time_s, scenario_name=self.scenario_name,
-                            solve_times_s=self.solve_times_s, **self.signals)
+                            solve_times_s=self.solve_times_s, cpu_time_s=self.cpu_time_s,
+                            **self.signals)
         return path
 
     @classmethod
     def load(cls, path: str | Path) -> "SimulationLog":
         data = np.load(path, allow_pickle=False)
-        meta = {"time", "termination", "wall_time_s", "scenario_name", "solve_times_s"}
+        meta = {"time", "termination", "wall_time_s", "scenario_name", "solve_times_s", "cpu_time_s"}
+        # Logs saved before cpu_time_s was measured load with NaN.
+        cpu = float(data["cpu_time_s"]) if "cpu_time_s" in data.files else math.nan
         return cls(time=data["time"], signals={k: data[k] for k in data.files if k not in meta},
                    termination=str(data["termination"]), wall_time_s=float(data["wall_time_s"]),
-                   scenario_name=str(data["scenario_name"]), solve_times_s=data["solve_times_s"])
+                   scenario_name=str(data["scenario_name"]), solve_times_s=data["solve_times_s"],
+                   cpu_time_s=cpu)
+
+
+STEP_COUNTS = ("integrator_steps", "error_control_shrinkages", "derivative_evaluations",
+               "publishes", "discrete_updates", "unrestricted_updates")
+"""Keys of SimulationLog.step_counts."""
+
+
+def _step_counts(simulator: Simulator) -> dict[str, int]:
+    """The simulator's and its integrator's counters (STEP_COUNTS) after a run."""
+    integrator = simulator.get_integrator()
+    return dict(zip(STEP_COUNTS, (
+        integrator.get_num_steps_taken(), integrator.get_num_step_shrinkages_from_error_control(),
+        integrator.get_num_derivative_evaluations(), simulator.get_num_publishes(),
+        simulator.get_num_discrete_updates(), simulator.get_num_unrestricted_updates())))
 
 
 def _collect(loggers, root_context) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -565,7 +595,7 @@ def run_simulation(diagram: Diagram, scenario: Scenario, duration_s: float | Non
         simulator.set_monitor(monitor)
     simulator.Initialize()
     termination = "schedule_complete" if controller == "schedule" else "time_budget"
-    wall_start = time.perf_counter()
+    wall_start, cpu_start = time.perf_counter(), time.process_time()
     t = context.get_time()
     try:
         while t < duration_s:
@@ -587,8 +617,9 @@ def run_simulation(diagram: Diagram, scenario: Scenario, duration_s: float | Non
         if hardware:
             # The firmware keeps executing its last frame: always leave the robot stopped.
             station.GetSubsystemByName("hardware_interface").SendStop()
-    wall = time.perf_counter() - wall_start
+    wall, cpu = time.perf_counter() - wall_start, time.process_time() - cpu_start
     times, signals = _collect(diagram_loggers(diagram), context)
     solve_times = _solve_times(diagram, context) if closed_loop else np.zeros(0)
     return SimulationLog(time=times, signals=signals, termination=termination, wall_time_s=wall,
-                         scenario_name=scenario.name, solve_times_s=solve_times)
+                         scenario_name=scenario.name, solve_times_s=solve_times, cpu_time_s=cpu,
+                         step_counts=_step_counts(simulator))

@@ -11,6 +11,7 @@ from twosr_drake.control.supervisor import Phase, Supervisor, SupervisorState
 from twosr_drake.parameter_vector import ParameterLayout
 from twosr_drake.params import ControlParams, Params
 from twosr_drake.systems.lifetime import weak_callback
+from twosr_drake.systems.parameter_view import declare_parameter_view
 
 
 SUPERVISOR_PARAMETER_FIELDS = ("dkappa_min_per_m", "shape_tolerance_per_m", "shape_stall_s",
@@ -67,6 +68,8 @@ class MotionMorphologyController(LeafSystem):
         self._layout = ParameterLayout.of(params.control, SUPERVISOR_PARAMETER_FIELDS)
         self._parameter_index = self.DeclareNumericParameter(
             BasicVector(self._layout.vector(params.control)))
+        self._view_index = declare_parameter_view(
+            self, "supervisor_params", weak_callback(self._supervisor_params_of_parameter))
         self._q_port = self.DeclareVectorInputPort("configuration", 5)
         self._goal_port = self.DeclareVectorInputPort("goal_configuration", 5)
         self._believed_port = self.DeclareVectorInputPort("believed_stiffness", 2)
@@ -90,7 +93,11 @@ class MotionMorphologyController(LeafSystem):
                                                 weak_callback(self._update))
 
     def supervisor_params(self, context) -> ControlParams:
-        """This context's tolerances and thresholds over the controller's control params."""
+        """This context's tolerances and thresholds over the controller's control params,
+        rebuilt once per parameter change (systems/parameter_view.py); read-only."""
+        return self.get_cache_entry(self._view_index).Eval(context)
+
+    def _supervisor_params_of_parameter(self, context) -> ControlParams:
         return self._layout.apply(self._supervisor.control,
                                   context.get_numeric_parameter(self._parameter_index).CopyToVector())
 

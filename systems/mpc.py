@@ -10,6 +10,7 @@ from twosr_drake.kinematics import StiffnessMode
 from twosr_drake.parameter_vector import ParameterLayout
 from twosr_drake.params import ControlParams, Params
 from twosr_drake.systems.lifetime import weak_callback
+from twosr_drake.systems.parameter_view import declare_parameter_view
 
 MPC_PARAMETER_FIELDS = ("rigid_state_weights", "rigid_input_weights", "soft_state_weights",
                         "soft_input_weights", "rigid_velocity_limits", "soft_velocity_limit_m_s",
@@ -70,6 +71,8 @@ class ModeSwitchedMPC(LeafSystem):
         self._layout = ParameterLayout.of(params.control, MPC_PARAMETER_FIELDS)
         self._parameter_index = self.DeclareNumericParameter(
             BasicVector(self._layout.vector(params.control)))
+        self._view_index = declare_parameter_view(self, "mpc_params",
+                                                  weak_callback(self._mpc_params_of_parameter))
         self._q_port = self.DeclareVectorInputPort("configuration", 5)
         self._ref_port = self.DeclareVectorInputPort("reference_configuration", 5)
         self._mode_port = self.DeclareVectorInputPort("mode", 2)
@@ -91,7 +94,11 @@ class ModeSwitchedMPC(LeafSystem):
         return self._mpc
 
     def mpc_params(self, context) -> ControlParams:
-        """This context's control numbers (its numeric parameter over the controller's)."""
+        """This context's control numbers (its numeric parameter over the controller's), rebuilt
+        once per parameter change (systems/parameter_view.py); read-only."""
+        return self.get_cache_entry(self._view_index).Eval(context)
+
+    def _mpc_params_of_parameter(self, context) -> ControlParams:
         return self._layout.apply(
             self._mpc.control, context.get_numeric_parameter(self._parameter_index).CopyToVector())
 

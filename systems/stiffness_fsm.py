@@ -14,6 +14,7 @@ from twosr_drake.parameter_vector import ParameterLayout
 from twosr_drake.params import StiffnessFSMParams, ThermalParams
 from twosr_drake.stiffness import FaultReason, FsmState, SegmentFsm
 from twosr_drake.systems.lifetime import weak_callback
+from twosr_drake.systems.parameter_view import declare_parameter_view
 from twosr_drake.thermal_monitor import MonitorState
 
 _log = logging.getLogger(__name__)
@@ -71,6 +72,8 @@ class StiffnessFSM(LeafSystem):
         self._layout = ParameterLayout.of(self._params, FSM_PARAMETER_FIELDS)
         self._parameter_index = self.DeclareNumericParameter(
             BasicVector(self._layout.vector(self._params)))
+        self._view_index = declare_parameter_view(self, "fsm_params",
+                                                  weak_callback(self._fsm_params_of_parameter))
         self._request_port = self.DeclareVectorInputPort("stiffness_request", 2)
         self._sensor_port = self.DeclareVectorInputPort("sensor_temperature", 2)
         self._state_index = self.DeclareDiscreteState(BasicVector([float(FsmState.RIGID)] * 2))
@@ -91,7 +94,11 @@ class StiffnessFSM(LeafSystem):
         self.DeclareStateOutputPort("fault", self._reason_index)
 
     def fsm_params(self, context) -> StiffnessFSMParams:
-        """This context's FSM parameters (its numeric parameter over the defaults)."""
+        """This context's FSM parameters (its numeric parameter over the defaults), rebuilt
+        once per parameter change (systems/parameter_view.py); read-only."""
+        return self.get_cache_entry(self._view_index).Eval(context)
+
+    def _fsm_params_of_parameter(self, context) -> StiffnessFSMParams:
         return self._layout.apply(
             self._params, context.get_numeric_parameter(self._parameter_index).CopyToVector())
 

@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import (BasicVector_, EventStatus, LeafSystem_,
-                                       UnrestrictedUpdateEvent_, ValueProducer,
-                                       WitnessFunctionDirection)
+                                       UnrestrictedUpdateEvent_, WitnessFunctionDirection)
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from twosr_drake import thermal
@@ -14,6 +12,7 @@ from twosr_drake.parameter_vector import ParameterLayout
 from twosr_drake.params import ThermalParams
 from twosr_drake.scalars import float_value
 from twosr_drake.systems.lifetime import weak_callback
+from twosr_drake.systems.parameter_view import declare_parameter_view
 
 
 THERMAL_PARAMETER_FIELDS = tuple(
@@ -66,11 +65,8 @@ def ThermalBridge_(T):
                 np.array([T(v) for v in self._layout.vector(self._params)])))
             # The ThermalParams rebuilt from the parameter, once per parameter change (every
             # derivative needs it, and rebuilding costs more than the heat balance itself).
-            # Only the index is kept: a CacheEntry held here would keep the system alive.
-            self._params_cache_index = self.DeclareCacheEntry(
-                "thermal_params", ValueProducer(allocate=lambda: AbstractValue.Make(object()),
-                                                calc=weak_callback(self._calc_thermal_params)),
-                {self.all_parameters_ticket()}).cache_index()
+            self._params_cache_index = declare_parameter_view(
+                self, "thermal_params", weak_callback(self._thermal_params_of_parameter))
             ambient = self._params.ambient_degC
             x0 = [thermal.enthalpy_J(seg, self._params, ambient) for seg in self._params.segments]
             self.DeclareContinuousState(
@@ -105,9 +101,9 @@ def ThermalBridge_(T):
             """This context's bridge parameters (its numeric parameter over the defaults)."""
             return self.get_cache_entry(self._params_cache_index).Eval(context)
 
-        def _calc_thermal_params(self, context, value):
-            value.set_value(self._layout.apply(
-                self._params, context.get_numeric_parameter(self._parameter_index).CopyToVector()))
+        def _thermal_params_of_parameter(self, context) -> ThermalParams:
+            return self._layout.apply(
+                self._params, context.get_numeric_parameter(self._parameter_index).CopyToVector())
 
         def set_thermal_params(self, context, params: ThermalParams) -> None:
             """Give this context other bridge physics, starting in equilibrium at its ambient.

@@ -151,3 +151,27 @@ def test_mocap_context_noise_scales_the_draws():
     sensor.GetInputPort("uniform").FixValue(noisy, [0.7])
     noisy.SetDiscreteState(sensor.EvalUniquePeriodicDiscreteUpdate(noisy))
     np.testing.assert_allclose(sensor.GetOutputPort("measured_configuration").Eval(noisy)[:2], 0.01)
+
+
+@pytest.mark.parametrize("build, view, write, other", [
+    (lambda: ThermalBridge(ThermalParams()), "thermal_params", "set_thermal_params", _other_thermal),
+    (lambda: StiffnessFSM(StiffnessFSMParams()), "fsm_params", "set_fsm_params",
+     lambda: dc.replace(StiffnessFSMParams(), melt_threshold_degC=70.0)),
+    (lambda: ModeSwitchedMPC(Params()), "mpc_params", "set_mpc_params",
+     lambda: dc.replace(Params().control, soft_velocity_limit_m_s=0.005)),
+    (lambda: MotionMorphologyController(Params()), "supervisor_params", "set_supervisor_params",
+     lambda: dc.replace(Params().control, position_tolerance_m=0.05)),
+], ids=["thermal_bridge", "fsm", "mpc", "mm_controller"])
+def test_parameter_views_are_rebuilt_only_when_the_context_parameters_change(build, view, write,
+                                                                              other):
+    system = build()
+    a, b = system.CreateDefaultContext(), system.CreateDefaultContext()
+    first = getattr(system, view)(a)
+    # the same object until a parameter of that context changes: the dataclass is not rebuilt
+    assert getattr(system, view)(a) is first
+    getattr(system, write)(a, other())
+    changed = getattr(system, view)(a)
+    assert changed is not first and changed == other()
+    assert getattr(system, view)(a) is changed
+    # the other context keeps its view and its numbers
+    assert getattr(system, view)(b) == first
