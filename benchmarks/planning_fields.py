@@ -58,7 +58,7 @@ from shapely.geometry import box
 from twosr_drake.geometry import body_travel_scales, footprint_polygon, interpolate_configurations
 from twosr_drake.planning import fields, pipeline
 from twosr_drake.planning.errors import PlanningError
-from twosr_drake.planning.execution import footprint_parts
+from twosr_drake.geometry import footprint_corners
 from twosr_drake.scenario import Scenario
 
 REPO = Path(__file__).resolve().parents[1]
@@ -72,7 +72,7 @@ class FootprintCheck:
     wheel rectangles as polygons (``intersects``) and the bridge as its centreline within half
     the bridge width (``dwithin``, round ends: a hair more conservative than the flat-ended
     bridge), against an STRtree of the obstacles, and every part's vertices against the walls;
-    the parts come from planning.execution.footprint_parts (the vectorised robot_geometry).
+    the parts come from geometry.footprint_corners (the footprint's one definition).
     ``clearance`` measures the one-polygon geometry.footprint_polygon.
     """
 
@@ -92,7 +92,7 @@ class FootprintCheck:
                     and points[..., 1].min() - margin >= y0 and points[..., 1].max() + margin <= y1)
 
     def is_free(self, q) -> bool:
-        corners, centreline = footprint_parts(np.asarray(q, dtype=float), self.robot)
+        corners, centreline = footprint_corners(np.asarray(q, dtype=float), self.robot)
         corners, centreline = corners[0], centreline[0]
         if not (self._inside(corners, 0.0) and self._inside(centreline, self.half_width)):
             return False

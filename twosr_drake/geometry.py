@@ -111,22 +111,101 @@ def wrap_angle(angle):
     return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
 
 
+def arc_points(configurations, segment: int, arc_length_m) -> np.ndarray:
+    """Points of segment 1 or 2 of many configurations (n, 5) at arc lengths (m,) from {B}
+    (0..L): shape (n, m, 2). The one formula of the arcs: {B} + R(theta) sigma ell [S, C](phi),
+    phi = sigma kappa_j ell, written out per component (the footprint, the segment ends and
+    the control points of every module are built on it)."""
+    q = np.atleast_2d(np.asarray(configurations, dtype=float))
+    sigma = SIGMA[segment - 1]
+    ell = np.asarray(arc_length_m, dtype=float)[None, :]
+    s, c = arc_s(sigma * q[:, 2 + segment:3 + segment] * ell), arc_c(sigma * q[:, 2 + segment:3 + segment] * ell)
+    lx, ly = sigma * ell * s, sigma * ell * c
+    ct, st = np.cos(q[:, 2:3]), np.sin(q[:, 2:3])
+    return np.stack([q[:, 0:1] + ct * lx - st * ly, q[:, 1:2] + st * lx + ct * ly], axis=-1)
+
+
+def segment_ends(configurations, segment: int, length_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """End points E_j (n, 2) and end headings theta_jE = theta + sigma_j kappa_j L (n,) of one
+    segment of many configurations (n, 5)."""
+    q = np.atleast_2d(np.asarray(configurations, dtype=float))
+    ends = arc_points(q, segment, [length_m])[:, 0]
+    return ends, q[:, 2] + SIGMA[segment - 1] * q[:, 2 + segment] * length_m
+
+
 def segment_point(q, segment: int, arc_length_m, params: RobotParams) -> np.ndarray:
     """Point of segment 1 or 2 at arc length(s) from {B} (0..L); shape (2,) or (n, 2)."""
-    x, y, theta = q[0], q[1], q[2]
-    sigma = SIGMA[segment - 1]
-    kappa = q[2 + segment]
     ell = np.asarray(arc_length_m, dtype=float)
-    phi = sigma * kappa * ell
-    local = sigma * ell[..., None] * np.stack([arc_s(phi), arc_c(phi)], axis=-1)
-    return np.array([x, y]) + local @ rot(theta).T
+    points = arc_points(q, segment, np.atleast_1d(ell))[0]
+    return points[0] if ell.ndim == 0 else points
 
 
 def segment_end(q, segment: int, params: RobotParams) -> tuple[np.ndarray, float]:
     """End point E_j and end heading theta_jE = theta + sigma_j kappa_j L of a segment."""
-    length = params.segment_length_m
-    end = segment_point(q, segment, length, params)
-    return end, q[2] + SIGMA[segment - 1] * q[2 + segment] * length
+    ends, headings = segment_ends(q, segment, params.segment_length_m)
+    return ends[0], float(headings[0])
+
+
+def lu_frames(configurations, robot: RobotParams) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                            np.ndarray]:
+    """Segment ends (n, 2, 2), end headings (n, 2), connector ends (n, 2, 2) and LU centres
+    (n, 2, 2) of many configurations (n, 5), [head, tail] on the second axis.
+
+    The connector runs from E_j along the end tangent; the bridge meets each LU at a corner
+    and the LU sits to the right of the axis.
+    """
+    q = np.atleast_2d(np.asarray(configurations, dtype=float))
+    ends, headings, connectors, centres = [], [], [], []
+    for j in (1, 2):
+        sigma = SIGMA[j - 1]
+        end, heading = segment_ends(q, j, robot.segment_length_m)
+        t = np.column_stack([np.cos(heading), np.sin(heading)])
+        n = np.column_stack([-t[:, 1], t[:, 0]])
+        connector = end + sigma * robot.connector_length_m * t
+        ends.append(end)
+        headings.append(heading)
+        connectors.append(connector)
+        centres.append(connector + robot.lu_side_m / 2.0 * (sigma * t - n))
+    return (np.stack(ends, axis=1), np.stack(headings, axis=1), np.stack(connectors, axis=1),
+            np.stack(centres, axis=1))
+
+
+FOOTPRINT_QUADS = 6
+"""Quadrilaterals of one footprint in footprint_corners: [head LU, tail LU, head w1, head w2,
+tail w1, tail w2]."""
+
+
+def footprint_corners(configurations, robot: RobotParams,
+                      arc_samples: int = 9) -> tuple[np.ndarray, np.ndarray]:
+    """Quadrilateral corners (n, 6, 4, 2) and bridge centrelines (n, m, 2) of many
+    configurations (n, 5): the footprint's one definition (paper section 3.1).
+
+    The footprint is the two LU squares, the four wheel rectangles (order FOOTPRINT_QUADS,
+    each counter-clockwise) and the centreline buffered by half the bridge width; the
+    centreline runs from C_1 through both arcs to C_2, each end run half a bridge width into
+    its LU (the chain meets each LU only at a corner; the overlap makes the footprint one
+    polygon instead of pieces touching along an edge). RobotGeometry's corners and
+    centreline, the planner's vectorised clearances (planning.execution) and the margin's
+    reach (planning.margin) all read it.
+    """
+    q = np.atleast_2d(np.asarray(configurations, dtype=float))
+    ell = np.linspace(0.0, robot.segment_length_m, arc_samples)
+    _, headings, connectors, centres = lu_frames(q, robot)
+    square = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=float) * robot.lu_side_m / 2.0
+    wheels = wheel_rectangles_local(robot)
+    corners, wheel_corners, arcs, caps = [], [], [], []
+    for j, sigma in ((0, -1.0), (1, 1.0)):
+        arcs.append(arc_points(q, j + 1, ell))
+        t = np.column_stack([np.cos(headings[:, j]), np.sin(headings[:, j])])
+        n = np.column_stack([-t[:, 1], t[:, 0]])
+        centre = centres[:, j]
+        for local, out in ((square[None], corners), (wheels[2 * j:2 * j + 2], wheel_corners)):
+            out.append(centre[:, None, None, :] + local[None, ..., :1] * t[:, None, None, :]
+                       + local[None, ..., 1:] * n[:, None, None, :])
+        caps.append(connectors[:, j] + sigma * robot.bridge_width_m / 2.0 * t)
+    centreline = np.concatenate([caps[0][:, None], arcs[0][:, ::-1], arcs[1][:, 1:],
+                                 caps[1][:, None]], axis=1)
+    return np.concatenate([*corners, *wheel_corners], axis=1), centreline
 
 
 @dc.dataclass(frozen=True)
@@ -234,21 +313,10 @@ def wheel_overhang_m(params: RobotParams) -> float:
 
 
 def lu_poses_and_ends(q, params: RobotParams):
-    """Segment ends, end headings, connector ends and LU centres (the core of the geometry)."""
-    c_len, half_a = params.connector_length_m, params.lu_side_m / 2.0
-    ends, headings, connectors, centers = [], [], [], []
-    for j in (1, 2):
-        sigma = SIGMA[j - 1]
-        end, heading = segment_end(q, j, params)
-        t, n = tangent(heading), normal(heading)
-        connector = end + sigma * c_len * t
-        # The bridge meets each LU at a corner and the LU sits to the right of the axis.
-        center = connector + half_a * (sigma * t - n)
-        ends.append(end)
-        headings.append(heading)
-        connectors.append(connector)
-        centers.append(center)
-    return np.array(ends), np.array(headings), np.array(connectors), np.array(centers)
+    """Segment ends, end headings, connector ends and LU centres of one configuration
+    (lu_frames of q alone)."""
+    ends, headings, connectors, centers = lu_frames(q, params)
+    return ends[0], headings[0], connectors[0], centers[0]
 
 
 def robot_geometry(q, params: RobotParams | None = None, *, arc_samples: int = 9) -> RobotGeometry:
@@ -258,36 +326,21 @@ def robot_geometry(q, params: RobotParams | None = None, *, arc_samples: int = 9
     if q.shape != (5,):
         raise ValueError(f"q must have 5 entries [x, y, theta, kappa1, kappa2], got shape {q.shape}")
     ends, headings, connectors, centers = lu_poses_and_ends(q, params)
-    half_a = params.lu_side_m / 2.0
-    square = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=float) * half_a
+    quads, centreline = footprint_corners(q, params, arc_samples)
     wheels_local = [params.head_wheels_m, params.tail_wheels_m]
     offsets = params.drive_angle_offsets_rad
-    wheel_boxes = wheel_rectangles_local(params)
-    corners, wheel_pos, drive, wheel_corners = [], [], [], []
+    wheel_pos, drive = [], []
     for j in range(2):
         r = rot(headings[j])
-        corners.append(centers[j] + square @ r.T)
         for k in range(2):
             wheel_pos.append(centers[j] + r @ np.asarray(wheels_local[j][k]))
             drive.append(headings[j] + offsets[2 * j + k])
-            wheel_corners.append(centers[j] + wheel_boxes[2 * j + k] @ r.T)
-    reach = params.connector_length_m + params.lu_side_m
-    control = np.array([ends[0] - reach * tangent(headings[0]), q[:2],
-                        ends[1] + reach * tangent(headings[1])])
-    ell = np.linspace(0.0, params.segment_length_m, arc_samples)
-    head_arc = segment_point(q, 1, ell[::-1], params)
-    tail_arc = segment_point(q, 2, ell[1:], params)
-    # The chain meets each LU only at a corner; running the centreline half a bridge width into
-    # the LU makes the footprint one polygon instead of pieces touching along an edge.
-    overlap = params.bridge_width_m / 2.0
-    centerline = np.vstack([connectors[0] - overlap * tangent(headings[0]), head_arc, tail_arc,
-                            connectors[1] + overlap * tangent(headings[1])])
     return RobotGeometry(
         q=q, segment_ends=ends, segment_end_headings=headings, connector_ends=connectors,
         lu_poses=(LUPose(centers[0], float(headings[0])), LUPose(centers[1], float(headings[1]))),
-        lu_corners=np.array(corners), wheel_corners=np.array(wheel_corners),
-        wheel_positions=np.array(wheel_pos),
-        wheel_drive_angles=np.array(drive), control_points=control, centerline=centerline,
+        lu_corners=quads[0, :2], wheel_corners=quads[0, 2:],
+        wheel_positions=np.array(wheel_pos), wheel_drive_angles=np.array(drive),
+        control_points=control_points(q, params), centerline=centreline[0],
         bridge_width_m=params.bridge_width_m)
 
 
@@ -297,8 +350,8 @@ def footprint_polygon(q, params: RobotParams | None = None) -> Polygon:
     The reference outline for independent clearance checks of a plan or a logged trajectory:
     ``footprint_polygon(q, params).distance(obstacle)`` at each sample. It is
     ``robot_geometry(q, params).footprint()``: both LU squares, the four wheel rectangles and
-    the bridge; the planner's vectorised check (planning.execution.footprint_clearances) is
-    a separate implementation of the same outline.
+    the bridge (footprint_corners, which the planner's vectorised check
+    planning.execution.footprint_clearances reads too), joined by shapely.
     """
     return robot_geometry(q, params).footprint()
 
@@ -333,34 +386,45 @@ def interpolate_configurations(waypoints, params: RobotParams, step_m: float) ->
     return np.vstack(out)
 
 
+def control_points_with_jacobian(q, robot: RobotParams) -> tuple[np.ndarray, np.ndarray]:
+    """Control points [head end, middle, tail end] (3x2, m) and their Jacobian (3, 2, 5).
+
+    point_j = [x, y] + R(theta) sigma L [S, C](phi) + sigma (connector + a) t(theta + phi),
+    phi = sigma kappa_j L: the far LU edges on the bridge axis and {B}. One pass over
+    scalars: the configuration fit evaluates it about forty times per configuration, and
+    array versions spent most of their 0.12 ms per pair on small-array overhead
+    (tests/twosr_drake/planning/test_fitting.py checks it against an independent geometry
+    and finite differences).
+    """
+    x, y, theta = float(q[0]), float(q[1]), float(q[2])
+    length = robot.segment_length_m
+    reach = robot.connector_length_m + robot.lu_side_m
+    ct, st = math.cos(theta), math.sin(theta)
+    points = [[0.0, 0.0], [x, y], [0.0, 0.0]]
+    jac = np.zeros((3, 2, 5))
+    jac[:, 0, 0] = jac[:, 1, 1] = 1.0
+    for row, j, sigma in ((0, 0, -1.0), (2, 1, 1.0)):
+        phi = sigma * float(q[3 + j]) * length
+        s, c, ds, dc_ = arc_terms(phi)
+        lx, ly = sigma * length * s, sigma * length * c
+        heading = theta + phi
+        ch, sh = math.cos(heading), math.sin(heading)
+        points[row] = [x + ct * lx - st * ly + sigma * reach * ch,
+                       y + st * lx + ct * ly + sigma * reach * sh]
+        jac[row, 0, 2] = -st * lx - ct * ly - sigma * reach * sh
+        jac[row, 1, 2] = ct * lx - st * ly + sigma * reach * ch
+        # d/dkappa_j: dphi/dkappa = sigma L, and the local arc scales by sigma L.
+        dlx, dly = length * length * ds, length * length * dc_
+        jac[row, 0, 3 + j] = ct * dlx - st * dly - reach * length * sh
+        jac[row, 1, 3 + j] = st * dlx + ct * dly + reach * length * ch
+    return np.array(points), jac
+
+
 def control_points(q, params: RobotParams | None = None) -> np.ndarray:
     """The three VMMP control points [head end, middle, tail end] (3x2), without shapely."""
-    params = params if params is not None else RobotParams()
-    q = np.asarray(q, dtype=float)
-    reach = params.connector_length_m + params.lu_side_m
-    e1, h1 = segment_end(q, 1, params)
-    e2, h2 = segment_end(q, 2, params)
-    return np.array([e1 - reach * tangent(h1), q[:2], e2 + reach * tangent(h2)])
+    return control_points_with_jacobian(q, params if params is not None else RobotParams())[0]
 
 
 def control_points_jacobian(q, params: RobotParams | None = None) -> np.ndarray:
     """d(control points)/dq, shape (3, 2, 5), analytic (for the VMMP configuration fit)."""
-    params = params if params is not None else RobotParams()
-    q = np.asarray(q, dtype=float)
-    length = params.segment_length_m
-    reach = params.connector_length_m + params.lu_side_m
-    jac = np.zeros((3, 2, 5))
-    jac[1, :, :2] = np.eye(2)
-    for row, j in ((0, 1), (2, 2)):
-        sigma = SIGMA[j - 1]
-        kappa = q[2 + j]
-        phi = sigma * kappa * length
-        r, dr = rot(q[2]), rot(q[2] + np.pi / 2)
-        local = sigma * length * np.array([arc_s(phi), arc_c(phi)])
-        heading = q[2] + phi
-        # point = [x, y] + R(theta) local + sigma * reach * t(heading)
-        jac[row, :, :2] = np.eye(2)
-        jac[row, :, 2] = dr @ local + sigma * reach * normal(heading)
-        dlocal = sigma * length * np.array([arc_s_prime(phi), arc_c_prime(phi)]) * sigma * length
-        jac[row, :, 2 + j] = r @ dlocal + sigma * reach * normal(heading) * sigma * length
-    return jac
+    return control_points_with_jacobian(q, params if params is not None else RobotParams())[1]

@@ -1,8 +1,8 @@
 """Footprints and reshapes of the execution stage (twosr_drake.planning.modegraph).
 
-The footprint of many configurations at once (footprint_parts, footprint_clearances: shapely 2
-array functions against an STRtree of the obstacles), the configurations a reshape in place
-passes through as the supervisor and the soft MPC make it (reshape_configurations,
+The clearance of many footprints at once (footprint_clearances: geometry.footprint_corners
+through shapely 2 array functions against an STRtree of the obstacles), the configurations a
+reshape in place passes through as the supervisor and the soft MPC make it (reshape_configurations,
 end_fixed_configuration; from one waypoint to the next, waypoint_move_configurations), and
 which curvature changes the supervisor makes at all
 (needs_reshape, supervised_shape: a segment within dkappa_min of its target is left alone).
@@ -13,68 +13,17 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
-from twosr_drake.geometry import (SIGMA, body_travel_scales, interpolate_configurations,
-                                  segment_end, wheel_rectangles_local)
+from twosr_drake.geometry import (SIGMA, body_travel_scales, footprint_corners,
+                                  interpolate_configurations, segment_end, segment_ends)
 from twosr_drake.control.supervisor import Supervisor
 from twosr_drake.params import Params
-
-
-def _arc_terms(phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """sin(phi)/phi and (1 - cos(phi))/phi elementwise, with geometry's series near 0."""
-    small = np.abs(phi) < 1e-3
-    safe = np.where(small, 1.0, phi)
-    p2 = phi * phi
-    s = np.where(small, 1.0 - p2 / 6.0 + p2 * p2 / 120.0, np.sin(safe) / safe)
-    c = np.where(small, phi / 2.0 - phi * p2 / 24.0 + phi * p2 * p2 / 720.0,
-                 (1.0 - np.cos(safe)) / safe)
-    return s, c
-
-
-FOOTPRINT_QUADS = 6
-"""Quadrilaterals of one footprint in footprint_parts: [head LU, tail LU, head w1, head w2,
-tail w1, tail w2]."""
-
-
-def footprint_parts(configurations, robot, arc_samples: int = 9) -> tuple[np.ndarray, np.ndarray]:
-    """Quadrilateral corners (n, 6, 4, 2) and bridge centrelines (n, m, 2) of many configurations.
-
-    The formulas of geometry.robot_geometry (paper §3.1), in numpy over all
-    configurations: the footprint is the two LU squares, the four wheel rectangles (order
-    FOOTPRINT_QUADS) and the centreline buffered by half the bridge width
-    (tests/twosr_drake/planning/test_execution.py compares the two).
-    """
-    q = np.atleast_2d(np.asarray(configurations, dtype=float))
-    x, y, th = q[:, 0:1], q[:, 1:2], q[:, 2:3]
-    length, side = robot.segment_length_m, robot.lu_side_m
-    ell = np.linspace(0.0, length, arc_samples)[None, :]
-    ct, st = np.cos(th), np.sin(th)
-    square = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=float) * side / 2.0
-    wheels = wheel_rectangles_local(robot)
-    corners, wheel_corners, arcs, caps = [], [], [], []
-    for j, sigma in ((0, -1.0), (1, 1.0)):
-        s, c = _arc_terms(sigma * q[:, 3 + j:4 + j] * ell)
-        lx, ly = sigma * ell * s, sigma * ell * c
-        px, py = x + ct * lx - st * ly, y + st * lx + ct * ly
-        arcs.append(np.stack([px, py], axis=-1))
-        heading = th[:, 0] + sigma * q[:, 3 + j] * length
-        t = np.column_stack([np.cos(heading), np.sin(heading)])
-        n = np.column_stack([-t[:, 1], t[:, 0]])
-        connector = np.column_stack([px[:, -1], py[:, -1]]) + sigma * robot.connector_length_m * t
-        centre = connector + side / 2.0 * (sigma * t - n)
-        for local, out in ((square[None], corners), (wheels[2 * j:2 * j + 2], wheel_corners)):
-            out.append(centre[:, None, None, :] + local[None, ..., :1] * t[:, None, None, :]
-                       + local[None, ..., 1:] * n[:, None, None, :])
-        caps.append(connector + sigma * robot.bridge_width_m / 2.0 * t)
-    centreline = np.concatenate([caps[0][:, None], arcs[0][:, ::-1], arcs[1][:, 1:],
-                                 caps[1][:, None]], axis=1)
-    return np.concatenate([*corners, *wheel_corners], axis=1), centreline
 
 
 def footprint_clearances(configurations, obstacles, workspace, params: Params,
                          cap_m: float | None = None) -> np.ndarray:
     """Distance (m) of each configuration's footprint to the nearest obstacle or wall.
 
-    Vectorized over the configurations (shapely 2 array functions on footprint_parts, 20x
+    Vectorized over the configurations (shapely 2 array functions on geometry.footprint_corners, 20x
     faster than one robot_geometry footprint each). The bridge counts as its centreline
     buffered with round ends, which contains the footprint's flat-ended bridge, so the value
     is a lower bound of the footprint's distance, below it by under 1 mm (0.9 mm at most on
@@ -95,7 +44,7 @@ def footprint_clearances(configurations, obstacles, workspace, params: Params,
         (n,) distances, 0 for a footprint that touches or crosses an obstacle or a wall.
     """
     robot = params.robot
-    corners, centreline = footprint_parts(configurations, robot)
+    corners, centreline = footprint_corners(configurations, robot)
     half_w = robot.bridge_width_m / 2.0
     x0, y0, x1, y1 = workspace
 
@@ -149,27 +98,16 @@ def end_fixed_configuration(q, segment: int, shape_new, params: Params) -> np.nd
     return moved
 
 
-def _segment_ends(q: np.ndarray, segment: int, length: float) -> tuple[np.ndarray, np.ndarray]:
-    """End points (n, 2) and end headings (n,) of one segment of many configurations (n, 5):
-    geometry.segment_end's formula in numpy (the arc terms of footprint_parts)."""
-    sigma = SIGMA[segment - 1]
-    s, c = _arc_terms(sigma * q[:, 2 + segment] * length)
-    lx, ly = sigma * length * s, sigma * length * c
-    ct, st = np.cos(q[:, 2]), np.sin(q[:, 2])
-    ends = np.column_stack([q[:, 0] + ct * lx - st * ly, q[:, 1] + st * lx + ct * ly])
-    return ends, q[:, 2] + sigma * q[:, 2 + segment] * length
-
-
 def end_fixed_configurations(q, segment: int, shapes_new, params: Params) -> np.ndarray:
     """end_fixed_configuration of many configurations (n, 5) and new shapes (n, 2) at once."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
     length = params.robot.segment_length_m
-    end, heading = _segment_ends(q, segment, length)
+    end, heading = segment_ends(q, segment, length)
     moved = q.copy()
     moved[:, 3:5] = shapes_new
     moved[:, 2] = heading - SIGMA[segment - 1] * moved[:, 2 + segment] * length
     moved[:, :2] = 0.0
-    moved[:, :2] = end - _segment_ends(moved, segment, length)[0]
+    moved[:, :2] = end - segment_ends(moved, segment, length)[0]
     return moved
 
 

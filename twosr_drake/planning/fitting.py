@@ -36,7 +36,6 @@ slsqp snopt): SLSQP is the default because it is faster here.
 from __future__ import annotations
 
 import dataclasses as dc
-import math
 import time
 
 import numpy as np
@@ -44,8 +43,8 @@ from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
 from pydrake.solvers import MathematicalProgram, SnoptSolver, SolverOptions
 from scipy.optimize import minimize
 
-from twosr_drake.geometry import wrap_angle
-from twosr_drake.params import Params, RobotParams
+from twosr_drake.geometry import control_points_with_jacobian, wrap_angle
+from twosr_drake.params import Params
 
 FRONTS = ("head", "tail")
 """Which locomotion unit leads along the paths."""
@@ -108,54 +107,6 @@ def heading_targets(middle_path, front: str, front_path=None, rear_path=None) ->
         tangents = np.where(still[:, None], chord, tangents)
     travel = np.arctan2(tangents[:, 1], tangents[:, 0])
     return wrap_angle(travel + (np.pi if front == "head" else 0.0))
-
-
-def _arc_terms(phi: float) -> tuple[float, float, float, float]:
-    """S, C, dS/dphi, dC/dphi of geometry.arc_s and friends, for one scalar phi.
-
-    The same functions and the same series below geometry's threshold (|phi| < 1e-3, series
-    error under 1e-19), on Python floats: numpy's per-call overhead on 2-element arrays was
-    two thirds of the fit's evaluation time.
-    """
-    if abs(phi) < 1e-3:
-        p2 = phi * phi
-        return (1.0 - p2 / 6.0 + p2 * p2 / 120.0, phi / 2.0 - phi * p2 / 24.0 + phi * p2 * p2 / 720.0,
-                -phi / 3.0 + phi * p2 / 30.0, 0.5 - p2 / 8.0 + p2 * p2 / 144.0)
-    sp, cp = math.sin(phi), math.cos(phi)
-    return sp / phi, (1.0 - cp) / phi, (phi * cp - sp) / (phi * phi), (phi * sp - (1.0 - cp)) / (phi * phi)
-
-
-def control_points_with_jacobian(q, robot: RobotParams) -> tuple[np.ndarray, np.ndarray]:
-    """Control points [head end, middle, tail end] (3x2, m) and their Jacobian (3, 2, 5).
-
-    The same formulas as geometry.control_points and geometry.control_points_jacobian, fused
-    into one pass over scalars: the fit evaluates them about forty times per configuration,
-    and the array versions spend most of their 0.12 ms per pair on small-array overhead
-    (tests/twosr_drake/planning/test_fitting.py checks that both agree).
-    """
-    x, y, theta = float(q[0]), float(q[1]), float(q[2])
-    length = robot.segment_length_m
-    reach = robot.connector_length_m + robot.lu_side_m
-    ct, st = math.cos(theta), math.sin(theta)
-    points = [[0.0, 0.0], [x, y], [0.0, 0.0]]
-    jac = np.zeros((3, 2, 5))
-    jac[:, 0, 0] = jac[:, 1, 1] = 1.0
-    for row, j, sigma in ((0, 0, -1.0), (2, 1, 1.0)):
-        phi = sigma * float(q[3 + j]) * length
-        s, c, ds, dc_ = _arc_terms(phi)
-        # point = [x, y] + R(theta) sigma L [S, C] + sigma reach t(theta + phi)
-        lx, ly = sigma * length * s, sigma * length * c
-        heading = theta + phi
-        ch, sh = math.cos(heading), math.sin(heading)
-        points[row] = [x + ct * lx - st * ly + sigma * reach * ch,
-                       y + st * lx + ct * ly + sigma * reach * sh]
-        jac[row, 0, 2] = -st * lx - ct * ly - sigma * reach * sh
-        jac[row, 1, 2] = ct * lx - st * ly + sigma * reach * ch
-        # d/dkappa_j: dphi/dkappa = sigma L, and the local arc scales by sigma L.
-        dlx, dly = length * length * ds, length * length * dc_
-        jac[row, 0, 3 + j] = ct * dlx - st * dly - reach * length * sh
-        jac[row, 1, 3 + j] = st * dlx + ct * dly + reach * length * ch
-    return np.array(points), jac
 
 
 def _pseudo_abs(v, eps):

@@ -13,7 +13,7 @@ from its plan, and every footprint point strays by at most
     + the footprint's displacement when each segment's curvature is off by the curvature error
 
 (the footprint's reach and that displacement measured on the shape's own footprint,
-execution.footprint_parts, so a bent shape gets its own numbers); the plan keeps that plus
+geometry.footprint_corners, so a bent shape gets its own numbers); the plan keeps that plus
 PlanningParams.safety_allowance_m. ``moving`` takes the envelope while the robot drives a leg,
 otherwise the one at rest (a waypoint it stops at, a reshape in place).
 
@@ -29,14 +29,14 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
+from twosr_drake.geometry import footprint_corners
 from twosr_drake.params import Params
-from twosr_drake.planning.execution import (footprint_clearances, footprint_parts,
-                                            waypoint_move_configurations)
+from twosr_drake.planning.execution import footprint_clearances, waypoint_move_configurations
 
 
 def footprint_reach_m(shape, params: Params) -> float:
     """Largest distance (m) of the shape's wheel-inclusive footprint from its body frame {B}."""
-    corners, centreline = footprint_parts(np.r_[0.0, 0.0, 0.0, np.asarray(shape, float)],
+    corners, centreline = footprint_corners(np.r_[0.0, 0.0, 0.0, np.asarray(shape, float)],
                                           params.robot)
     bridge = np.linalg.norm(centreline, axis=-1).max() + params.robot.bridge_width_m / 2.0
     return float(max(np.linalg.norm(corners, axis=-1).max(), bridge))
@@ -49,7 +49,7 @@ def curvature_displacement_m(shape, error_per_m: float, params: Params) -> float
     signs = np.array([[1, 0], [-1, 0], [0, 1], [0, -1], [1, 1], [1, -1], [-1, 1], [-1, -1]])
     q = np.column_stack([np.zeros((len(signs) + 1, 3)),
                          np.vstack([shape, shape + error_per_m * signs])])
-    corners, centreline = footprint_parts(q, params.robot)
+    corners, centreline = footprint_corners(q, params.robot)
     return float(max(np.linalg.norm(corners[1:] - corners[0], axis=-1).max(),
                      np.linalg.norm(centreline[1:] - centreline[0], axis=-1).max()))
 

@@ -11,10 +11,9 @@ import math
 import numpy as np
 import pytest
 
-from twosr_drake.geometry import control_points, control_points_jacobian
+from twosr_drake.geometry import control_points, control_points_jacobian, control_points_with_jacobian
 from twosr_drake.params import Params
-from twosr_drake.planning.fitting import (control_points_with_jacobian, fit_configurations,
-                                          heading_targets)
+from twosr_drake.planning.fitting import fit_configurations, heading_targets
 
 # Bounds stated for exact control points. The smooth norm's eps of 1 mm leaves a residual bias
 # of a few hundredths of a millimetre. Three points pin a small S-bend down only weakly (it moves
