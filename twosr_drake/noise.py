@@ -16,7 +16,7 @@ wins over the preset.
 | mocap_heading_std_rad | 0.005 rad | assumed, same reason |
 | mocap_curvature_std_per_m | 0.5 1/m | assumed: mean curvature of a spline half through 3-4 markers |
 | mocap_dropout_probability | 0.02 per sample | assumed: occluded frames hold the last estimate (hardware_interface's MOCAP timeout covers longer gaps) |
-| thermal_spread | 0.1 relative std | assumed: the per-segment fit in docs/thermal_calibration.md is one robot's |
+| thermal_spread | 0.1 relative std, clipped to fsm.model_error_fraction (0.15) | assumed: the per-segment fit in docs/thermal_calibration.md is one robot's |
 | caster_drag_spread | 0.3 relative std | assumed: ObjectParams' caster drag is itself an estimate (5 % rolling resistance) |
 
 What is drawn once per run (gains, thermal and caster parameters) comes from
@@ -81,7 +81,8 @@ class NoiseParams:
         mocap_curvature_std_per_m: motion-capture noise on kappa1 and kappa2.
         mocap_dropout_probability: chance that a sample is lost (the last estimate is held).
         thermal_spread: relative standard deviation of each segment's heat capacity, latent
-            heat and loss conductance, drawn per run.
+            heat and loss conductance, drawn per run, each draw clipped to
+            ``fsm.model_error_fraction`` of the model (the robots the thermal monitor accepts).
         caster_drag_spread: relative standard deviation of the object's caster drag
             (``params.object.caster_drag_n_s_per_m``), drawn per run.
     """
@@ -242,10 +243,16 @@ def true_params(params: Params, noise: NoiseParams, seed: int) -> Params:
     soft = [draws.uniform(*r.soft_gain_range) for _ in range(2)]
     truth.robot.efficiency.rigid = [max(g, 0.05) for g in rigid]
     truth.robot.efficiency.soft = soft
+    # The thermal draws stay within the robots the FSM's thermal monitor accepts without a
+    # calibration (fsm.model_error_fraction of the model: issue 17's +-15 %): a robot further
+    # off is one to calibrate first (``twosr calibrate``), and a monitor widened to the
+    # spread's 4-sigma tails (+-40 %) could no longer tell a frozen sensor from a hold.
+    error = params.fsm.model_error_fraction
     for segment in truth.thermal.segments:
         for name in ("heat_capacity_J_per_K", "latent_heat_J", "loss_conductance_W_per_K"):
-            value = draws.relative(getattr(segment, name), r.thermal_spread)
-            setattr(segment, name, value)
+            nominal = getattr(segment, name)
+            value = draws.relative(nominal, r.thermal_spread)
+            setattr(segment, name, min(max(value, nominal * (1.0 - error)), nominal * (1.0 + error)))
     caster = draws.relative(1.0, r.caster_drag_spread)
     obj = getattr(truth, "object", None)
     if obj is not None and hasattr(obj, "caster_drag_n_s_per_m"):

@@ -55,6 +55,12 @@ def test_draws_are_seeded_within_their_ranges_and_reach_only_the_robot():
                   for s in range(40)]
     nominal = params.thermal.segments[0].heat_capacity_J_per_K
     assert 0.05 < np.std(capacities) / nominal < 0.15  # the 0.1 relative spread
+    # Clipped to the robots the thermal monitor accepts (issue 17): never further off.
+    error = params.fsm.model_error_fraction
+    for seed in range(40):
+        for seg, nom in zip(true_params(params, noise, seed).thermal.segments, params.thermal.segments):
+            for name in ("heat_capacity_J_per_K", "latent_heat_J", "loss_conductance_W_per_K"):
+                assert abs(getattr(seg, name) / getattr(nom, name) - 1.0) <= error + 1e-12, (seed, name)
     caster = [true_params(params, noise, s).object.caster_drag_n_s_per_m for s in range(5)]
     assert len(set(caster)) == 5
     # the inputs are untouched
