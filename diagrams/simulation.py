@@ -278,7 +278,11 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
     builder.Connect(fsm.GetOutputPort("heater_duty"), station.GetInputPort("heater_duty"))
     logged = {name: station.GetOutputPort(name) for name in (
         "configuration", "wheel_velocities", "sensor_temperature", "stiffness", "alloy_temperature",
-        "object_pose", "contact_force", "hardware_fault") if station.HasOutputPort(name)}
+        "object_pose", "contact_force", "hardware_fault", "measurement_wall_s")
+        if station.HasOutputPort(name)}
+    if station.HasOutputPort("measurement_wall_s"):
+        # The robot's heat is applied in wall time: the monitor times it so (StiffnessFSM).
+        builder.Connect(station.GetOutputPort("measurement_wall_s"), fsm.GetInputPort("measurement_wall_s"))
     logged.update({name: fsm.GetOutputPort(name) for name in (
         "heater_duty", "believed_stiffness", "transition_in_progress", "fsm_state")})
     clearance = builder.AddNamedSystem(FOOTPRINT_CLEARANCE, footprint_clearance_system(scenario, params))
@@ -421,7 +425,8 @@ class SimulationLog:
             manipulandum: ``object_pose`` (3: x, y, yaw) and, simulated, ``contact_force``
             (3: the robot's force on the object fx, fy in N and moment tau_z in N m, world).
             A hardware run adds ``hardware_fault`` (1: the interface's latched HardwareFault
-            code, 0 while healthy). A grasp task adds ``task_phase`` (1: 0 traverse, 1 pre-grasp, 2 final contact,
+            code, 0 while healthy) and ``measurement_wall_s`` (1: the wall-clock time of the
+            latest measurement, s since the run started; NaN before the first). A grasp task adds ``task_phase`` (1: 0 traverse, 1 pre-grasp, 2 final contact,
             3 transport, 4 done) and ``transport_reference`` (3: the transport MPC's reference
             point x, y, path heading; NaN before transport); its ``velocity_command`` is the
             command applied (the transport controller's during transport). Every run logs

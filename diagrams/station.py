@@ -17,8 +17,9 @@ here, the simulated one (``MakeRobotStation``) and the real robot's
         station.GetSubsystemByName("hardware_interface").SendStop()
         link.close()
 
-The hardware interface's ``fault`` port is exported as ``hardware_fault``
-(HARDWARE_ONLY_OUTPUTS); its reason is read from the subsystem named "hardware_interface".
+The hardware interface's ``fault`` port is exported as ``hardware_fault`` and its
+``measurement_wall_s`` as itself (HARDWARE_ONLY_OUTPUTS); the fault's reason is read from the
+subsystem named "hardware_interface".
 """
 
 from __future__ import annotations
@@ -45,9 +46,11 @@ STATION_OUTPUTS = ("configuration", "wheel_velocities", "sensor_temperature")
 SIMULATION_ONLY_OUTPUTS = ("stiffness", "alloy_temperature", "liquid_fraction")
 """Ground truth only a simulation knows: the physical phase and the alloy's state."""
 
-HARDWARE_ONLY_OUTPUTS = ("hardware_fault",)
+HARDWARE_ONLY_OUTPUTS = ("hardware_fault", "measurement_wall_s")
 """What only the hardware station has: the interface's latched HardwareFault code (0 while
-healthy), logged so a run's log (and its run.mcap's /faults) says when the robot was stopped."""
+healthy), logged so a run's log (and its run.mcap's /faults) says when the robot was stopped;
+and the wall-clock time of the latest measurement (s since the run started), logged so a
+run's history is on the robot's time even where the host fell behind real time."""
 
 OBJECT_OUTPUTS = ("object_pose",)
 """Outputs of a station whose scenario has a manipulandum (simulated or motion capture)."""
@@ -130,8 +133,9 @@ def MakeHardwareStationInterface(scenario: Scenario, *, link: LULink, marker_sou
         builder.ExportInput(interface.GetInputPort(name), name)
     for name in STATION_OUTPUTS:
         builder.ExportOutput(interface.GetOutputPort(name), name)
-    (fault,) = HARDWARE_ONLY_OUTPUTS
+    fault, measured_at = HARDWARE_ONLY_OUTPUTS
     builder.ExportOutput(interface.GetOutputPort("fault"), fault)
+    builder.ExportOutput(interface.GetOutputPort(measured_at), measured_at)
     if scenario.manipulandum is not None:
         from twosr_drake.systems.mocap_object_pose import MocapObjectPose
 

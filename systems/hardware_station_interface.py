@@ -34,6 +34,12 @@ class LUHardwareInterface(LeafSystem):
         wheel_velocities (4): the wheel speeds last sent (rad/s), zero while stopped.
         sensor_temperature (2): the latest segment temperatures (degC).
         fault (1): the latched HardwareFault code, 0 while healthy.
+        measurement_wall_s (1): when the latest measurement was taken, on the wall clock
+            (``clock``), in seconds since the run's initialization (NaN before the first).
+            A host that falls behind real time and races to catch up compresses its
+            simulated time, not this: the thermal monitor (StiffnessFSM's input of the same
+            name) times the heat it applied by it, and ``twosr run`` logs it
+            (``twosr calibrate`` fits against it).
 
     Two periodic unrestricted updates per ``params.hardware.control_period_s``:
 
@@ -95,16 +101,21 @@ class LUHardwareInterface(LeafSystem):
         # [clock time of the last measurement, the marker source's arrival time of the last
         # accepted frame (NaN where the source keeps none)].
         self._timing_index = self.DeclareDiscreteState(BasicVector([np.nan, np.nan]))
+        # The clock at the run's initialization: measurement_wall_s counts from there.
+        self._clock_start_index = self.DeclareDiscreteState(BasicVector([np.nan]))
         self._reason_index = self.DeclareAbstractState(AbstractValue.Make(""))
         self._vector_states = {
             "q": self._q_index, "wheels": self._wheels_index,
             "temperature": self._temperature_index, "fault": self._fault_index,
             "stiffness": self._stiffness_index, "seen": self._seen_index,
-            "received": self._received_index, "timing": self._timing_index}
+            "received": self._received_index, "timing": self._timing_index,
+            "clock_start": self._clock_start_index}
         self.DeclareStateOutputPort("configuration", self._q_index)
         self.DeclareStateOutputPort("wheel_velocities", self._wheels_index)
         self.DeclareStateOutputPort("sensor_temperature", self._temperature_index)
         self.DeclareStateOutputPort("fault", self._fault_index)
+        self.DeclareVectorOutputPort("measurement_wall_s", 1, weak_callback(self._calc_measurement_wall),
+                                     prerequisites_of_calc={self.all_state_ticket()})
         self.DeclareInitializationUnrestrictedUpdateEvent(weak_callback(self._start_watchdogs))
         period = params.hardware.control_period_s
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, weak_callback(self._measure))
@@ -152,7 +163,13 @@ class LUHardwareInterface(LeafSystem):
         discrete.get_mutable_vector(self._temperature_index).SetFromVector(temperatures)
         # No measurement yet: the first one may come any time after the set-up (arming).
         discrete.get_mutable_vector(self._timing_index).SetFromVector([np.nan, np.nan])
+        discrete.get_mutable_vector(self._clock_start_index).SetFromVector([now])
         return EventStatus.Succeeded()
+
+    def _calc_measurement_wall(self, context, output):
+        measured = context.get_discrete_state(self._timing_index).GetAtIndex(0)
+        start = context.get_discrete_state(self._clock_start_index).GetAtIndex(0)
+        output.SetAtIndex(0, measured - start)
 
     def _values(self, context) -> tuple[dict, HardwareFault, str]:
         return ({name: context.get_discrete_state(index).CopyToVector()

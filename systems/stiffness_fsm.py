@@ -36,6 +36,11 @@ class StiffnessFSM(LeafSystem):
     Input ports:
         stiffness_request (2): per segment -1 solidify, 0 keep, +1 melt, 2 reset a FAULT.
         sensor_temperature (2): the thermistor readings (degC).
+        measurement_wall_s (1, optional): when the readings were taken on the wall clock (s;
+            the hardware interface's port of that name). Connected, the thermal monitor
+            times the heat applied since the previous update by it instead of by the
+            control period: a host that fell behind real time runs several periods at once
+            after a stall, and the robot heated for the stall's length, not one period's.
     Output ports:
         heater_duty (2): duty held until the next update (zero-order hold), 0..1.
         believed_stiffness (2): 1 where the FSM believes the segment can bend, else 0.
@@ -49,7 +54,7 @@ class StiffnessFSM(LeafSystem):
 
     Discrete state: state codes, fault reasons, entry times and heater duties, all per
     segment, and the thermal monitor's memory (every ``MonitorState`` field, per segment:
-    ``MONITOR_FIELDS``). Every output depends
+    ``MONITOR_FIELDS``), and the previous update's ``measurement_wall_s``. Every output depends
     on state only, so the FSM closes a loop with the thermal bridge without an algebraic loop.
 
     Numeric parameter ``fsm_parameters``: the numbers of ``FSM_PARAMETER_FIELDS`` (default
@@ -82,6 +87,9 @@ class StiffnessFSM(LeafSystem):
         self._duty_index = self.DeclareDiscreteState(2)
         self._monitor_index = self.DeclareDiscreteState(BasicVector(
             [getattr(MonitorState(), name) for name in MONITOR_FIELDS for _ in (0, 1)]))
+        self._measured_port = self.DeclareVectorInputPort("measurement_wall_s", 1)
+        # The previous update's measurement_wall_s (NaN before the first, or unconnected).
+        self._measured_index = self.DeclareDiscreteState(BasicVector([np.nan]))
         self.DeclarePeriodicDiscreteUpdateEvent(self._params.control_period_s, 0.0,
                                                 weak_callback(self._update))
         self.DeclareStateOutputPort("heater_duty", self._duty_index)
@@ -155,11 +163,16 @@ class StiffnessFSM(LeafSystem):
         now = context.get_time()
         applied = context.get_discrete_state(self._duty_index).get_value()
         monitors = self.monitor_states(context)
+        measured = (float(self._measured_port.Eval(context)[0]) if self._measured_port.HasValue(context)
+                    else np.nan)
+        elapsed = measured - context.get_discrete_state(self._measured_index).GetAtIndex(0)
+        # The wall time between the readings where the station says it; the period otherwise.
+        dt_s = elapsed if np.isfinite(elapsed) and elapsed >= 0.0 else params.control_period_s
         new, duty = [], []
         for i, old in enumerate(self.segment_states(context)):
             segment, monitors[i], d, verdict, reason = thermal_monitor.supervised_step(
                 old, monitors[i], requests[i], float(sensor[i]), now, float(applied[i]),
-                self._thermal.segments[i], self._thermal, params)
+                self._thermal.segments[i], self._thermal, params, dt_s=dt_s)
             if verdict:
                 _log.error("stiffness FSM segment %d: %s: %s", i + 1, verdict, reason)
             new.append(segment)
@@ -170,6 +183,7 @@ class StiffnessFSM(LeafSystem):
         discrete_state.get_mutable_vector(self._duty_index).SetFromVector(duty)
         discrete_state.get_mutable_vector(self._monitor_index).SetFromVector(
             [getattr(monitors[i], name) for name in MONITOR_FIELDS for i in (0, 1)])
+        discrete_state.get_mutable_vector(self._measured_index).SetAtIndex(0, measured)
         return EventStatus.Succeeded()
 
     def _calc_belief(self, context, output):

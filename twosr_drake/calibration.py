@@ -22,10 +22,12 @@ this module fits:
 - the motion-capture noise: the scatter of the configuration estimate while the robot stands
   still (no wheel turning).
 
-Limits: the log's time axis is the host's simulated time, which a starved host lets fall
-behind the wall clock and then races to catch up, so a stall's motion and heating land in
-fewer logged seconds; on a loaded machine the gains come out up to ~15 % high and the thermal
-fields a few per cent off (benchmarks/README.md, "Calibration").
+Time axis: the robot's, not the host's. A log with the hardware interface's
+``measurement_wall_s`` (every ``twosr run`` since issue 17) is fitted on the wall-clock time
+of each measurement (``wall_clock_rows``): a starved host lets its simulated time fall behind
+the wall clock and then races to catch up, so on the simulated axis a stall's motion and
+heating land in fewer logged seconds (gains up to ~15 % high, the heat capacity 33 % low at
+load 13-16, benchmarks/README.md "Calibration"). An older log falls back to its ``time``.
 
 ``calibrate`` returns a ``Calibration``: the fitted values, the residual of each run (model
 against measured temperatures and poses) and ``overlay()``, the ``params:`` mapping a scenario
@@ -77,9 +79,10 @@ its peak, sum of |u_i| dt / max |u_i|): three control periods; shorter, the moti
 mostly the log's latency."""
 
 STALL_WARNING_S = 0.3
-"""A run whose readings stalled longer than this (three telemetry periods) is flagged: its
-log's time axis is distorted and the fit of it unreliable (``RunData.longest_reading_gap_s``;
-a 0.4 s stall put a fitted thermistor lag 16 % off, benchmarks/README.md)."""
+"""A run logged on the host's simulated time (no ``WALL_COLUMN``: an older ``twosr run``)
+whose readings stalled longer than this (three telemetry periods) is flagged: its log's time
+axis is distorted and the fit of it unreliable (``RunData.distorted``; a 0.4 s stall put a
+fitted thermistor lag 16 % off, benchmarks/README.md)."""
 
 MIN_STILL_SAMPLES = 5
 """Shortest stretch of samples standing still that measures the motion-capture scatter."""
@@ -100,6 +103,8 @@ class RunData:
         configuration: (n, 5) the motion-capture estimate of q.
         wheel_velocities: (n, 4) the wheel speeds last sent (rad/s).
         believed_stiffness: (n, 2) the FSM's belief (1 flexible).
+        wall_clock: whether time_s is the wall clock of the measurements (``WALL_COLUMN``),
+            not the host's simulated time.
     """
 
     folder: Path
@@ -111,6 +116,7 @@ class RunData:
     configuration: np.ndarray
     wheel_velocities: np.ndarray
     believed_stiffness: np.ndarray
+    wall_clock: bool = False
 
     @property
     def name(self) -> str:
@@ -123,6 +129,13 @@ class RunData:
         robot's, and a stall's heating and motion land in fewer logged seconds)."""
         fresh = max((fresh_readings(self, j) for j in (0, 1)), key=len)
         return float(np.max(np.diff(self.time_s[fresh]), initial=0.0))
+
+    @property
+    def distorted(self) -> bool:
+        """Whether the log's time axis is unreliable: the host's simulated time with a
+        reading gap past STALL_WARNING_S. On the wall clock a stall is a gap the replay
+        spans at the duty that was held, which is what the robot saw."""
+        return not self.wall_clock and self.longest_reading_gap_s() > STALL_WARNING_S
 
 
 _COLUMNS = {"sensor_degC": ("sensor_temperature", 2), "heater_duty": ("heater_duty", 2),
@@ -178,9 +191,46 @@ def read_run(folder: str | Path) -> RunData:
         raise ConfigError("sensor_temperature", "no thermal data (readings not finite)",
                           str(log_path))
     time_s = values[:, 0]
+    if WALL_COLUMN in index:
+        rows, held = wall_clock_rows(values[:, index[WALL_COLUMN]])
+        time_s = values[rows, index[WALL_COLUMN]]
+        arrays = {attr: a[held if attr in HELD_OVER_INTERVAL else rows] for attr, a in arrays.items()}
+        if len(time_s) < MIN_SAMPLES:
+            raise ConfigError(WALL_COLUMN, f"{len(time_s)} measurements; at least {MIN_SAMPLES} "
+                              "are needed", str(log_path))
     if not np.all(np.diff(time_s) > 0):
         raise ConfigError("time", "sample times must increase", str(log_path))
-    return RunData(folder=folder, params=params, time_s=time_s, **arrays)
+    return RunData(folder=folder, params=params, time_s=time_s, **arrays,
+                   wall_clock=WALL_COLUMN in index)
+
+
+WALL_COLUMN = "measurement_wall_s[0]"
+"""The log column with the wall-clock time of each row's measurement (the hardware
+interface's ``measurement_wall_s``)."""
+
+HELD_OVER_INTERVAL = ("heater_duty", "wheel_velocities")
+"""RunData arrays whose value at a sample is what was held over the interval ending there
+(``duty_in_effect``), the rest being what was measured or believed at the sample."""
+
+
+def wall_clock_rows(measured_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The log rows of a run on the wall clock: (rows, held) such that the run's samples are
+    the rows ``rows``, timed by their measurement, with the duty and wheel speeds of the
+    rows ``held``.
+
+    The log samples the host every 0.05 s of simulated time, the measurements come every
+    0.1 s, so each measurement shows in several rows; the first row showing it is its sample
+    (the measurement and what the FSM believed of it). The commands held until that
+    measurement show in the row before it: the last one still showing the previous
+    measurement (a row is logged before the updates of its instant), which keeps
+    ``duty_in_effect``'s meaning on the new axis. Rows before the first measurement (NaN)
+    are dropped.
+    """
+    finite = np.isfinite(measured_s)
+    new = finite & np.r_[True, measured_s[1:] != measured_s[:-1]]
+    new[0] = False           # no row before it shows what was held until it
+    rows = np.flatnonzero(new)
+    return rows, rows - 1
 
 
 # --- thermal ------------------------------------------------------------------------------
@@ -712,8 +762,8 @@ class Calibration:
         """One line per run and quantity: the fit residual, fitted against nominal."""
         lines = []
         for i, run in enumerate(self.runs):
-            gap = run.longest_reading_gap_s()
-            if gap > STALL_WARNING_S:
+            if run.distorted:
+                gap = run.longest_reading_gap_s()
                 lines.append(f"{run.name}: WARNING: no new reading for {gap:.2f} s: the host fell "
                              "behind real time (or the link stalled); this run's fit is unreliable")
             for fit in self.segments:

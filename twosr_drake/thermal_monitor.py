@@ -433,8 +433,8 @@ def still_reading_implausible(seg: SegmentThermalParams, th: ThermalParams, p: S
 
 def supervised_step(segment: SegmentFsm, monitor: MonitorState, request_value: float,
                     reading_degC: float, now_s: float, duty_applied: float,
-                    seg: SegmentThermalParams, th: ThermalParams,
-                    p: StiffnessFSMParams) -> tuple[SegmentFsm, MonitorState, float, str, str]:
+                    seg: SegmentThermalParams, th: ThermalParams, p: StiffnessFSMParams, *,
+                    dt_s: float | None = None) -> tuple[SegmentFsm, MonitorState, float, str, str]:
     """One FSM period of one segment: the FSM step, its monitor's verdict, the new duty.
 
     Args:
@@ -446,6 +446,8 @@ def supervised_step(segment: SegmentFsm, monitor: MonitorState, request_value: f
         duty_applied: the heater duty held over the period that just ended.
         seg, th: the model of this segment and of the bridge.
         p: the FSM parameters.
+        dt_s: how long duty_applied was held, if not the control period (the wall time
+            between the readings of a host that fell behind real time).
 
     Returns:
         (segment, monitor, duty, verdict, reason): the memories after the step, the duty to
@@ -461,7 +463,7 @@ def supervised_step(segment: SegmentFsm, monitor: MonitorState, request_value: f
             monitor, state_heating_limit_s=_heating_limit_s(segment.state, p),
             state_unheated_limit_s=_unheated_limit_s(segment.state, p),
             held_liquid=segment.state == FsmState.FLEXIBLE, duty_applied=duty_applied, reading_degC=reading_degC,
-            dt_s=p.control_period_s, seg=seg, th=th, p=p)
+            dt_s=p.control_period_s if dt_s is None else dt_s, seg=seg, th=th, p=p)
         if verdict and segment.state != FsmState.FAULT and new.state != FsmState.FAULT:
             new = SegmentFsm(FsmState.FAULT, FaultReason[verdict], now_s)
         else:

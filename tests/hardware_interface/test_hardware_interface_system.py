@@ -93,8 +93,22 @@ def test_ports_and_no_direct_feedthrough():
     inputs = {system.get_input_port(i).get_name() for i in range(system.num_input_ports())}
     outputs = {system.get_output_port(i).get_name() for i in range(system.num_output_ports())}
     assert inputs == {"velocity_command", "heater_duty"}
-    assert outputs == {"configuration", "wheel_velocities", "sensor_temperature", "fault"}
+    assert outputs == {"configuration", "wheel_velocities", "sensor_temperature", "fault",
+                       "measurement_wall_s"}
     assert not system.HasAnyDirectFeedthrough()
+
+
+def test_measurement_wall_s_is_the_clock_of_the_latest_measurement():
+    # What the thermal monitor and the calibration time the robot by: the wall clock (here
+    # the rig's), counted from the initialization, not the simulated time.
+    rig = Rig()
+    assert np.isnan(rig.output("measurement_wall_s")[0])
+    rig.step()
+    rig.step()
+    assert rig.output("measurement_wall_s")[0] == pytest.approx(rig.period)
+    rig.clock_lag_s = 0.7         # the host stalled 0.7 s
+    rig.step()
+    assert rig.output("measurement_wall_s")[0] == pytest.approx(2 * rig.period + 0.7)
 
 
 def test_wheel_speeds_are_the_wheel_map_of_the_estimated_configuration():

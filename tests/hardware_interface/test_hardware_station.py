@@ -36,7 +36,7 @@ def test_exports_exactly_the_station_ports():
     assert station.get_name() == "station"
     assert _port_names(station, "input") == {"velocity_command", "heater_duty"}
     assert _port_names(station, "output") == {"configuration", "wheel_velocities",
-                                              "sensor_temperature", "hardware_fault"}
+                                              "sensor_temperature", "hardware_fault", "measurement_wall_s"}
     # The same contract the simulated station declares, and the latched fault.
     assert _port_names(station, "input") == set(STATION_INPUTS)
     assert _port_names(station, "output") == set(STATION_OUTPUTS) | set(HARDWARE_ONLY_OUTPUTS)

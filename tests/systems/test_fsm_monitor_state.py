@@ -126,3 +126,22 @@ def test_a_segment_drifting_to_air_15_to_30_degC_raises_no_alarm(air_degC, start
     # towards it (the other one rests there).
     data = _rest_on_bridge(air_degC, start_degC, 200.0)
     assert np.all(data == float(FaultReason.NONE)), set(data.ravel())
+
+
+@pytest.mark.parametrize("wall_s, expected_unheated_s", [
+    (None, 2 * Params().fsm.control_period_s),     # unconnected: the control period
+    ([0.0, 0.25, 1.0], 1.0)])                      # the host's wall clock: a stall of 0.75 s
+def test_the_monitor_times_the_heat_by_the_measurements_wall_clock(wall_s, expected_unheated_s):
+    # A host that fell behind real time runs its periods in a burst after a stall; the robot's
+    # heater held its duty for the stall's length, which the hardware interface's
+    # measurement_wall_s says and the monitor counts.
+    fsm = StiffnessFSM()
+    context = fsm.CreateDefaultContext()
+    fsm.GetInputPort("stiffness_request").FixValue(context, [0.0, 0.0])
+    fsm.GetInputPort("sensor_temperature").FixValue(context, [25.0, 25.0])
+    for k in range(3):
+        if wall_s is not None:
+            fsm.GetInputPort("measurement_wall_s").FixValue(context, [wall_s[k]])
+        _tick(fsm, context)
+    # The first update starts the monitor; the heater was off over the other two.
+    assert [m.unheated_s for m in fsm.monitor_states(context)] == pytest.approx([expected_unheated_s] * 2)

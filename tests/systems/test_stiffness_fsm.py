@@ -37,7 +37,7 @@ def _outputs(fsm, context):
 def test_ports_and_no_feedthrough():
     fsm = StiffnessFSM(StiffnessFSMParams())
     assert [fsm.get_input_port(i).get_name() for i in range(fsm.num_input_ports())] == [
-        "stiffness_request", "sensor_temperature"]
+        "stiffness_request", "sensor_temperature", "measurement_wall_s"]
     assert [fsm.get_output_port(i).get_name() for i in range(fsm.num_output_ports())] == [
         "heater_duty", "believed_stiffness", "transition_in_progress", "fsm_state", "fault"]
     assert not fsm.HasAnyDirectFeedthrough()

@@ -165,3 +165,26 @@ def test_the_noisy_twin_draws_around_the_calibrated_robot():
     # The preset's dropout probability is not a calibrated figure: it stays.
     assert values["mocap_dropout_probability"] == pytest.approx(measured.resolved().mocap_dropout_probability)
     assert math.isfinite(sum(vector))
+
+
+def test_a_log_with_measurement_wall_times_is_read_on_the_robots_clock(tmp_path):
+    # A host that stalled 0.8 s and raced to catch up: on its simulated axis (0.05 s rows)
+    # the stall vanishes, on the measurements' wall clock it is there. Each measurement shows
+    # in two rows; its sample is the first, with the duty of the row before (what was held
+    # until it was taken).
+    folder = _run_folder(tmp_path / "stalled", header=FULL_HEADER + ",measurement_wall_s[0]", rows=0)
+    measured = [math.nan] + [0.1 * k + (0.8 if k >= 10 else 0.0) for k in range(30) for _ in (0, 1)]
+    columns = FULL_HEADER.split(",")
+    duty = columns.index("heater_duty[0]")
+    rows = []
+    for i, wall in enumerate(measured):
+        row = [f"{0.05 * i}"] + ["20.0"] * (len(columns) - 1) + [repr(wall)]
+        row[duty] = f"{i}"
+        rows.append(",".join(row))
+    (folder / "log.csv").write_text(FULL_HEADER + ",measurement_wall_s[0]\n" + "\n".join(rows) + "\n")
+    run = calibration.read_run(folder)
+    assert run.wall_clock
+    firsts = list(range(1, len(measured), 2))
+    np.testing.assert_allclose(run.time_s, [measured[i] for i in firsts])
+    assert np.max(np.diff(run.time_s)) == pytest.approx(0.9)
+    assert run.heater_duty[:, 0].tolist() == [i - 1 for i in firsts]
