@@ -1,6 +1,6 @@
 """The planner's results pinned bit for bit: a restructuring of the planner must not change a plan.
 
-same_plans.json (beside this file) holds what plan_vmmp returned, on main before the search
+search_plans.json (beside this file) holds what plan_vmmp returned, on main before the search
 was restructured (issue 18 item 6), for the shipped scenarios that plan and a few seeded
 fields: the waypoints (poses and shapes), the reshapes, the legs (kind, shape, poses, time),
 the expected time, the margin and clearances, the search's work and the guide's key
@@ -9,10 +9,12 @@ are stored as JSON numbers (Python's shortest repr, which reads back to the same
 compared here with exact equality.
 
 A grasp task's traverse is planned to the grasp's approach configuration, recorded in the
-file, so that this test pins the motion planner alone (the grasp planner is not run here).
+file, so that this test pins the motion planner alone (the grasp planner is not run here);
+the heart fields' plans are the session's (conftest.heart_plans, which the grasp planner's
+approach leads to: it must be the recorded one too).
 
 A change that is meant to change plans rewrites the file with
-``python tests/twosr_drake/planning/test_same_plans.py`` and says why in its commit.
+``python tests/twosr_drake/planning/test_search_plans.py`` and says why in its commit.
 """
 
 from __future__ import annotations
@@ -30,9 +32,10 @@ from twosr_drake.planning import PlanningError, fields, plan_vmmp
 from twosr_drake.scenario import Goal, load_scenario
 
 ROOT = Path(__file__).resolve().parents[3]
-FIXTURE = Path(__file__).with_name("same_plans.json")
-SHIPPED = ["open_floor", "pocket_1", "pocket_2", "pocket_3", "pocket_4", "heart_1", "heart_2",
-           "heart_3", "heart_4", "grasp_bean", "grasp_ellipse", "grasp_heart"]
+FIXTURE = Path(__file__).with_name("search_plans.json")
+HEARTS = ["heart_1", "heart_2", "heart_3", "heart_4"]  # planned once per session (heart_plans)
+SHIPPED = ["open_floor", "pocket_1", "pocket_2", "pocket_3", "pocket_4", "grasp_bean",
+           "grasp_ellipse", "grasp_heart"]
 SEEDED = {"random_20_0": lambda: fields.box_arena(20, 0),
           "tight_bay_0": lambda: fields.tight_field(0),
           "tight_hairpin_2": lambda: fields.tight_field(2)}
@@ -42,7 +45,7 @@ SLOW_SHIPPED = ["no_passage"]  # 15 s CPU to fail
 SLOW_SEEDED = {"tight_channel_1": lambda: fields.tight_field(1),
                "field_1_0": lambda: fields.real_field(1, 0.0),
                "open_10_0": lambda: fields.open_box_arena(10, 0)}
-REGENERATE = "python tests/twosr_drake/planning/test_same_plans.py"
+REGENERATE = "python tests/twosr_drake/planning/test_search_plans.py"
 
 
 def scenario_of(name: str, recorded: dict | None):
@@ -60,13 +63,15 @@ def scenario_of(name: str, recorded: dict | None):
     return dc.replace(scenario, goal=Goal(configuration=list(recorded["approach"])), transport=None)
 
 
-def record(scenario) -> dict:
-    """What plan_vmmp returns for ``scenario``, as JSON values (module notes)."""
+def record(scenario, plan=None) -> dict:
+    """What plan_vmmp returns for ``scenario`` (or ``plan``, its plan), as JSON values (module
+    notes)."""
     out: dict = {"approach": list(scenario.goal.configuration)}
-    try:
-        plan = plan_vmmp(scenario)
-    except PlanningError as error:
-        return {**out, "error": str(error)}
+    if plan is None:
+        try:
+            plan = plan_vmmp(scenario)
+        except PlanningError as error:
+            return {**out, "error": str(error)}
     e = plan.execution
     return {**out,
             "waypoints": e.waypoints.tolist(),
@@ -119,9 +124,10 @@ def _recorded() -> dict:
     return json.loads(FIXTURE.read_text())
 
 
-def _check(name: str) -> None:
+def _check(name: str, scenario=None, plan=None) -> None:
     want = _recorded()[name]
-    got = json.loads(json.dumps(record(scenario_of(name, want))))
+    scenario = scenario if scenario is not None else scenario_of(name, want)
+    got = json.loads(json.dumps(record(scenario, plan)))
     differences = _differences(name, want, got)
     assert not differences, ("plan changed (if the change is meant to change plans, rerun "
                              f"{REGENERATE} and say why in the commit):\n" + "\n".join(differences[:20]))
@@ -130,6 +136,11 @@ def _check(name: str) -> None:
 @pytest.mark.parametrize("name", SHIPPED + list(SEEDED))
 def test_plan_is_the_recorded_one(name):
     _check(name)
+
+
+@pytest.mark.parametrize("name", HEARTS)
+def test_heart_plan_is_the_recorded_one(heart_plans, name):
+    _check(name, *heart_plans[name])
 
 
 @pytest.mark.slow
@@ -142,8 +153,8 @@ def test_every_shipped_planning_scenario_is_recorded():
     """A scenario added to scenarios/ is pinned too (or named here as one that does not plan:
     a replayed schedule needs no plan)."""
     shipped = {p.stem for p in (ROOT / "scenarios").glob("*.yaml")}
-    assert shipped == set(SHIPPED + SLOW_SHIPPED), f"record the new scenarios: {REGENERATE} NAME"
-    assert set(_recorded()) == set(SHIPPED + SLOW_SHIPPED) | set(SEEDED) | set(SLOW_SEEDED)
+    assert shipped == set(HEARTS + SHIPPED + SLOW_SHIPPED), f"record the new scenarios: {REGENERATE} NAME"
+    assert set(_recorded()) == set(HEARTS + SHIPPED + SLOW_SHIPPED) | set(SEEDED) | set(SLOW_SEEDED)
 
 
 def test_differences_sees_one_ulp_and_a_sign():
@@ -155,7 +166,7 @@ def test_differences_sees_one_ulp_and_a_sign():
 
 
 if __name__ == "__main__":
-    names = sys.argv[1:] or SHIPPED + SLOW_SHIPPED + list(SEEDED) + list(SLOW_SEEDED)
+    names = sys.argv[1:] or HEARTS + SHIPPED + SLOW_SHIPPED + list(SEEDED) + list(SLOW_SEEDED)
     table = json.loads(FIXTURE.read_text()) if FIXTURE.exists() else {}
     for case in names:
         table[case] = record(scenario_of(case, None))
