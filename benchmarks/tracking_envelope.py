@@ -17,8 +17,13 @@ planned path: the planner's legs are waypoint_step_m / waypoint_step_rad short).
   waypoints[i-1] -> waypoints[i] and the one before it (segments in the plane: the source
   moves on within the arrival tolerance, so leg i may start short of its start), and the
   heading and curvature errors against that leg interpolated at {B}'s projection onto it;
-- at rest: each arrival (the sample where the controller's target_reached rises) and the
-  run's last sample: the errors against the waypoint reached (the goal for the last).
+- at rest: where the robot stands (control.tracking.stops: the goal, a reshape's station and
+  the reshape's own waypoint): the pose errors of the first sample of each reshape (phase
+  TRANSITION, the wheels held) against its station, each arrival (the sample where the
+  controller's target_reached rises) at a stop against that waypoint, and the run's last
+  sample against the goal. An arrival at a waypoint the robot passes is no rest: the robot
+  enters the tolerance circle moving and the source moves on (counted so, the "rest" error
+  was the tolerance circle itself, 15.4 mm); its path error is in the moving figures.
 
 It prints, per condition (nominal, noisy) and over both, the max and the 99th / 95th
 percentiles of each error, and the six numbers of ``TrackingEnvelopeParams`` as the
@@ -37,10 +42,13 @@ import time
 import numpy as np
 
 from twosr_drake.control.supervisor import Phase
+from twosr_drake.control.tracking import stops
 from twosr_drake.diagrams.simulation import plan_scenario, simulate
 from twosr_drake.geometry import wrap_angle
 from twosr_drake.noise import NoiseParams
+from twosr_drake.params import Params
 from twosr_drake.planning import PlanningError, fields
+from twosr_drake.planning.execution import needs_reshape
 from twosr_drake.scenario import Goal, Scenario, Workspace, validate_scenario
 
 ERRORS = ("position_m", "heading_rad", "curvature_per_m")
@@ -93,8 +101,9 @@ def point_errors(q, target) -> np.ndarray:
     return leg_errors(q, target, target)
 
 
-def run_errors(log, waypoints) -> tuple[np.ndarray, np.ndarray]:
-    """(moving (m, 3), at rest (r, 3)) errors of one closed-loop run against its waypoints."""
+def run_errors(log, waypoints, params: Params) -> tuple[np.ndarray, np.ndarray]:
+    """(moving (m, 3), at rest (r, 3)) errors of one closed-loop run against its waypoints
+    (the run's params: its control tolerances say which waypoints are stops)."""
     q = log.configuration
     # A run without a plan (a bent goal) drives its one leg from the start.
     index = (np.round(log.waypoint_index[:, 0]).astype(int) if "waypoint_index" in log.signals
@@ -112,9 +121,19 @@ def run_errors(log, waypoints) -> tuple[np.ndarray, np.ndarray]:
     if "waypoint_index" not in log.signals:
         for errors in moving:
             errors[:, :2] = np.nan
+    at_stop = stops(waypoints, params)
     reached = log.target_reached[:, 0] > 0.5
     rises = np.flatnonzero(reached[1:] & ~reached[:-1]) + 1
-    rest = [point_errors(q[k], waypoints[min(index[k], len(waypoints) - 1)]) for k in rises]
+    rest = [point_errors(q[k], waypoints[min(index[k], len(waypoints) - 1)]) for k in rises
+            if at_stop[min(index[k], len(waypoints) - 1)]]
+    held = phase == int(Phase.TRANSITION)
+    for k in np.flatnonzero(held[1:] & ~held[:-1]) + 1:
+        i = min(index[k], len(waypoints) - 1)
+        if i > 0 and needs_reshape(waypoints[i - 1][3:5], waypoints[i][3:5], params):
+            # Mid-reshape: the pose against the station it stands at, the shape not yet due.
+            errors = point_errors(q[k], waypoints[i - 1])
+            errors[:, 2] = np.nan
+            rest.append(errors)
     rest.append(point_errors(q[-1], waypoints[-1]))
     return (np.vstack(moving) if moving else np.zeros((0, 3))), np.vstack(rest)
 
@@ -157,13 +176,13 @@ def main() -> None:
             waypoints = plan.waypoints
         for condition, noise in (("nominal", NoiseParams()), ("noisy", NoiseParams(preset="measured"))):
             log = simulate(dc.replace(scenario, noise=noise), plan=plan)
-            moving, rest = run_errors(log, waypoints)
+            moving, rest = run_errors(log, waypoints, scenario.params)
             errors[condition][0].append(moving)
             errors[condition][1].append(rest)
             outcomes[condition][log.termination] = outcomes[condition].get(log.termination, 0) + 1
             print(f"{scenario.name} {condition}: {log.termination} at {log.simulated_s:.1f} s; "
                   f"moving max {np.round(np.nanmax(moving, axis=0), 4) if len(moving) else '-'}, "
-                  f"at rest max {np.round(rest.max(axis=0), 4)}", flush=True)
+                  f"at rest max {np.round(np.nanmax(rest, axis=0), 4)}", flush=True)
     print(f"\nCPU {time.process_time() - cpu:.0f} s, load {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     print("max / p99 / p95; position m, heading rad, curvature 1/m")
     envelope = {}

@@ -15,7 +15,11 @@ Which segments to soften when both need shaping is ``ControlParams.shape_strateg
 - "simultaneous": both at once in mode 11. Mode 11 has one shape input (v2 - v1), so from a
   shape (k1, k2) it reaches only the curve G(k1) - G(k2) = const (``mode11_curvature_pair``);
   when it stalls, the segments within dkappa_min solidify and the rest continue one by one.
-- "auto": mode 11 when that curve passes within dkappa_min of the target, else "pipelined".
+- "auto": mode 11 when that curve passes within shape_tolerance_per_m of the target, else
+  "pipelined" (a segment mode 11 leaves within dkappa_min but past the shape tolerance would
+  stay off by up to dkappa_min: no later step reshapes it, the measured rest shape error was
+  1.4 1/m against the 1.0 tolerance).
+A stalled mode 11 keeps the segments within shape_tolerance_per_m and continues with the rest.
 benchmarks/soften_strategy.py measures the time to target of each.
 """
 
@@ -147,7 +151,7 @@ class Supervisor:
             both = c.shape_strategy == "simultaneous" or (
                 c.shape_strategy == "auto" and abs(mode11_curvature_pair(
                     q[3:5], self.goal_curvatures(goal)[0], self.robot)
-                    - self.goal_curvatures(goal)[1]) <= c.dkappa_min_per_m)
+                    - self.goal_curvatures(goal)[1]) <= c.shape_tolerance_per_m)
             if not both:
                 needs = np.arange(2) == int(np.argmax(error))
         return needs.astype(float)
@@ -203,7 +207,7 @@ class Supervisor:
             desired[:] = 0.0
         else:
             # Mode 11 cannot reach every shape: keep what is acceptable, continue with the rest.
-            acceptable = soft & (error <= c.dkappa_min_per_m)
+            acceptable = soft & (error <= c.shape_tolerance_per_m)
             if not acceptable.any() and soft.sum() > 1:
                 acceptable = soft & (np.arange(2) != int(np.argmax(np.where(soft, error, -1.0))))
             elif not acceptable.any():

@@ -14,11 +14,19 @@ measured tracking envelope ``params.tracking`` plus PlanningParams.safety_allowa
 ``twosr_drake.planning.margin.planning_margin_m``). ``local_tolerances`` turns that into, per
 waypoint,
 
-- the arrival tolerances (position, heading, shape): the loose ones (``loose_tolerances``:
-  ControlParams' position_tolerance_m, angle_tolerance_rad, shape_tolerance_per_m, never
-  above the measured rest envelope) scaled by the share of the rest envelope's reach that the
-  waypoint's clearance leaves room for beyond the allowance (at least the share the plan's
-  margin assumed): tight in a bay, loose in the open, never looser than the envelope;
+- the arrival tolerances (position, heading, shape). A waypoint the robot stops at (``stops``:
+  the goal, a reshape's station and the reshape's own waypoint) gets the tight ones
+  (``stop_tolerances``: ControlParams.min_tolerance_fraction of the controller's
+  position_tolerance_m and angle_tolerance_rad): the robot stands there, bends there, ends
+  there, and the rest envelope the plan's rest margin is built on is measured with exactly
+  these (benchmarks/tracking_envelope.py; with the loose ones the "rest" error was only the
+  tolerance circle the moving robot entered). A waypoint the robot passes (the source moves
+  on within the tolerance, the robot does not stop) gets the loose ones (``loose_tolerances``,
+  the controller's) scaled by the share of the moving envelope's reach that its clearance
+  leaves room for beyond the allowance (at least the share the plan's margin assumed): what
+  it cuts off the corner there is in the moving envelope. The shape tolerance (a reshape's
+  solidification) is the controller's scaled by the rest envelope's share: tight in a bay,
+  loose in the open;
 - the speed fraction: the same share of the moving envelope's reach for the move into the
   waypoint: the robot slows down where the margin is small (the MPC's rigid velocity limits
   and the references' pace are scaled by it);
@@ -40,12 +48,30 @@ TOLERANCE_COLUMNS = ("position_m", "heading_rad", "shape_per_m", "speed_fraction
 
 
 def loose_tolerances(params: Params) -> np.ndarray:
-    """[position m, heading rad, shape 1/m] in the open: the controller's tolerances, never
-    above the measured rest envelope (the planning margin covers no more)."""
-    c, t = params.control, params.tracking
-    return np.array([min(c.position_tolerance_m, t.position_rest_m),
-                     min(c.angle_tolerance_rad, t.heading_rest_rad),
-                     min(c.shape_tolerance_per_m, t.curvature_rest_per_m)])
+    """[position m, heading rad, shape 1/m] in the open: the controller's tolerances."""
+    c = params.control
+    return np.array([c.position_tolerance_m, c.angle_tolerance_rad, c.shape_tolerance_per_m])
+
+
+def stop_tolerances(params: Params) -> np.ndarray:
+    """[position m, heading rad] where the robot stops (module docstring): the loose ones at
+    ControlParams.min_tolerance_fraction, the floor the loop stops at reliably."""
+    return params.control.min_tolerance_fraction * loose_tolerances(params)[:2]
+
+
+def stops(waypoints, params: Params) -> np.ndarray:
+    """(w,) True where the robot stops: the last waypoint, one a reshape follows (its station)
+    and a reshape's own waypoint (the robot drives back to its pose after the swing)."""
+    from twosr_drake.planning.execution import needs_reshape
+
+    waypoints = np.atleast_2d(np.asarray(waypoints, dtype=float))
+    reshape = np.array([needs_reshape(a[3:5], b[3:5], params)
+                        for a, b in zip(waypoints[:-1], waypoints[1:])], dtype=bool)
+    out = np.zeros(len(waypoints), dtype=bool)
+    out[-1] = True
+    out[:-1] |= reshape
+    out[1:] |= reshape
+    return out
 
 
 def local_tolerances(waypoints, clearances_m, margin_m: float, params: Params) -> np.ndarray:
@@ -69,6 +95,7 @@ def local_tolerances(waypoints, clearances_m, margin_m: float, params: Params) -
     c = params.control
     allowance = params.planning.safety_allowance_m
     loose = loose_tolerances(params)
+    at_stop = stops(waypoints, params)
     out = np.empty((len(waypoints), len(TOLERANCE_COLUMNS)))
     for i, (q, clearance) in enumerate(zip(waypoints, clearances_m)):
         moving = planning_margin_m(params, q[3:5], moving=True) - allowance
@@ -79,7 +106,9 @@ def local_tolerances(waypoints, clearances_m, margin_m: float, params: Params) -
         assumed = _share(margin_m - allowance, moving)
         room_rest = max(assumed, _share(clearance - allowance, rest))
         room_moving = max(assumed, _share(clearance - allowance, moving))
-        out[i, :3] = max(c.min_tolerance_fraction, room_rest) * loose
+        out[i, :2] = (stop_tolerances(params) if at_stop[i]
+                      else max(c.min_tolerance_fraction, room_moving) * loose[:2])
+        out[i, 2] = max(c.min_tolerance_fraction, room_rest) * loose[2]
         out[i, 3] = max(c.min_speed_fraction, room_moving)
     return out
 

@@ -11,11 +11,16 @@ from its plan, and every footprint point strays by at most
 
     position error + heading error x the footprint's reach from {B}
     + the footprint's displacement when each segment's curvature is off by the curvature error
+      (only for a shape the robot bent into: ``reshaped``)
 
 (the footprint's reach and that displacement measured on the shape's own footprint,
 geometry.footprint_corners, so a bent shape gets its own numbers); the plan keeps that plus
 PlanningParams.safety_allowance_m. ``moving`` takes the envelope while the robot drives a leg,
-otherwise the one at rest (a waypoint it stops at, a reshape in place).
+otherwise the one at rest (a waypoint it stops at, a reshape in place). The curvature error
+is what a reshape leaves (the soft MPC solidifies within the shape tolerance): a rigid robot
+holds its shape exactly, so the start's shape before any reshape (``reshaped=False``) has no
+curvature term (the envelope's curvature figures come from bent goals; applied to a robot
+that never bends, 14 mm of the straight robot's 40 mm margin was that term).
 
 The moves are the ones the controller makes (execution.waypoint_move_configurations): the
 straight rigid move between two waypoints of one shape, and a reshape's whole swing
@@ -55,7 +60,7 @@ def curvature_displacement_m(shape, error_per_m: float, params: Params) -> float
 
 
 def planning_margin_m(params: Params, shape, moving: bool = True,
-                      envelope_fraction: float = 1.0) -> float:
+                      envelope_fraction: float = 1.0, reshaped: bool = True) -> float:
     """The clearance (m) a footprint of ``shape`` keeps in the plan (module docstring).
 
     Args:
@@ -66,6 +71,8 @@ def planning_margin_m(params: Params, shape, moving: bool = True,
         envelope_fraction: the share of the tracking envelope the plan assumes (1: all of it;
             less where the search must ask the closed loop to track tighter,
             PlanningParams.margin_envelope_fractions); the allowance is always whole.
+        reshaped: the robot bent into ``shape`` (its curvature is off by up to the
+            envelope's); False for the start's shape before the first reshape (exact).
     """
     t = params.tracking
     if moving:
@@ -74,8 +81,9 @@ def planning_margin_m(params: Params, shape, moving: bool = True,
     else:
         position, heading, curvature = (t.position_rest_m, t.heading_rest_rad,
                                         t.curvature_rest_per_m)
-    tracking = (position + heading * footprint_reach_m(shape, params)
-                + curvature_displacement_m(shape, curvature, params))
+    tracking = position + heading * footprint_reach_m(shape, params)
+    if reshaped:
+        tracking += curvature_displacement_m(shape, curvature, params)
     return envelope_fraction * tracking + params.planning.safety_allowance_m
 
 

@@ -251,13 +251,17 @@ class _Space:
     """Memoised footprint queries of one search, at one share of the tracking envelope.
 
     Each shape's margins are margin.planning_margin_m's: moving for its rigid moves, at rest
-    for the anchors it stops at and its reshapes. A check samples the moves at
+    for the anchors it stops at and its reshapes; ``exact_shape`` (the start's) without the
+    curvature term (the robot has not bent: plan_mode_graph rejects a plan that bends back
+    into it and then keeps less than the bent margin). A check samples the moves at
     execution_check_step_m of body travel, so it asks for the margin plus half of that; a
     rigid move's grown outline keeps ShapeCheck.CORNER_FACTOR of what it is asked.
     """
 
-    def __init__(self, obstacles, workspace, params: Params, envelope_fraction: float = 1.0):
+    def __init__(self, obstacles, workspace, params: Params, envelope_fraction: float = 1.0,
+                 exact_shape: tuple | None = None):
         self.params = params
+        self.exact_shape = exact_shape
         self.obstacles = list(obstacles)
         self.tree = shapely.STRtree(self.obstacles) if self.obstacles else None
         self.workspace = workspace
@@ -270,8 +274,40 @@ class _Space:
         """planning_margin_m of the shape (m), memoised."""
         key = (shape, moving)
         if key not in self._margins:
-            self._margins[key] = planning_margin_m(self.params, shape, moving, self.fraction)
+            self._margins[key] = planning_margin_m(self.params, shape, moving, self.fraction,
+                                                   reshaped=shape != self.exact_shape)
         return self._margins[key]
+
+    def plan_margin_m(self, waypoints) -> float:
+        """The smallest margin any move or stop of these waypoints is made to keep (m)."""
+        return min(self.margin(_shape_key(q[3:5]), moving) for q in waypoints
+                   for moving in (True, False))
+
+    def keeps(self, result: "ExecutionPlan") -> bool:
+        """True when a plan made at another share keeps this share's margins at every
+        waypoint and along every move into it (ExecutionPlan.waypoint_clearances_m), its
+        shapes bent from the first reshape on."""
+        w = result.waypoints
+        first = result.reshape_waypoints[0] if result.reshape_waypoints else len(w)
+        return all(clearance >= max(planning_margin_m(
+            self.params, _shape_key(q[3:5]), moving, self.fraction,
+            reshaped=i >= first or _shape_key(q[3:5]) != self.exact_shape)
+            for moving in (True, False))
+            for i, (q, clearance) in enumerate(zip(w, result.waypoint_clearances_m)))
+
+    def keeps_bent_margin(self, result: "ExecutionPlan") -> bool:
+        """True when every waypoint from the first reshape on that is in exact_shape (the
+        robot bent back into it) keeps that shape's margin with the curvature term too."""
+        if not result.reshape_waypoints:
+            return True
+        w = result.waypoints
+        for i in range(result.reshape_waypoints[0], len(w)):
+            shape = _shape_key(w[i, 3:5])
+            if shape == self.exact_shape and result.waypoint_clearances_m[i] < max(
+                    planning_margin_m(self.params, shape, moving, self.fraction)
+                    for moving in (True, False)):
+                return False
+        return True
 
     def clearances(self, configurations, at_least_m: float = 0.0) -> np.ndarray:
         """Footprint clearances, exact up to the cap or at_least_m, whichever is larger."""
@@ -343,7 +379,10 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
     Every move keeps margin.planning_margin_m (ExecutionPlan.margin_m and envelope_fraction
     say what the plan assumed). The search first plans at the last, smallest share of
     PlanningParams.margin_envelope_fractions (within search_max_ompl_iterations: the plan of
-    last resort); then at the larger shares, largest first, each within
+    last resort). When that plan keeps a larger share's margins already (_Space.keeps: its
+    paths are pushed toward the middle), it is returned as the largest such share's plan
+    without another search (a second and third search made planning 5x dearer). Otherwise
+    the larger shares are searched, largest first, each within
     margin_ompl_iterations and a time ceiling of (1 + margin_time_ratio) times that plan's
     expected duration (a share whose rest margin the start or the goal does not keep is
     skipped): the first plan found there is the one returned, so clearance is bought with
@@ -358,10 +397,17 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
                                  passages=passages)
     ceiling_s = (1.0 + plan.margin_time_ratio) * fallback.expected_duration_s
     ends = [np.asarray(q, dtype=float)[:5] for q in (start_configuration, goal_configuration)]
-    for fraction in fractions[:-1]:
+    spaces = [_Space(obstacles, workspace, params, f, _shape_key(ends[0][3:5]))
+              for f in fractions[:-1]]
+    for space in spaces:
+        # The plan of last resort may keep a larger share already (its paths are pushed
+        # toward the middle): then it is that share's plan, and no search is needed.
+        if space.keeps(fallback):
+            return dc.replace(fallback, margin_m=space.plan_margin_m(fallback.waypoints),
+                              envelope_fraction=space.fraction)
+    for space, fraction in zip(spaces, fractions[:-1]):
         # The start and the goal are given: a share whose rest margin one of them does not
         # keep has no plan.
-        space = _Space(obstacles, workspace, params, fraction)
         if not all(space.rest_check(_shape_key(q[3:5])).free(q[None, :3])[0] for q in ends):
             continue
         try:
@@ -369,7 +415,7 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
                                        passages=passages)
         except PlanningError:
             continue
-        if result.expected_duration_s <= ceiling_s:
+        if result.expected_duration_s <= ceiling_s and space.keeps_bent_margin(result):
             return result
     return fallback
 
@@ -405,8 +451,8 @@ def _search_at_margin(start_configuration, goal_configuration, obstacles, worksp
             the farthest node reached (its pose and shape) and the move that was blocked there.
     """
     plan = params.planning
-    space = _Space(obstacles, workspace, params, envelope_fraction)
     start = np.asarray(start_configuration, dtype=float)[:5]
+    space = _Space(obstacles, workspace, params, envelope_fraction, _shape_key(start[3:5]))
     goal = np.asarray(goal_configuration, dtype=float)[:5]
     temps0 = tuple(start_temperatures_degC) if start_temperatures_degC is not None else (
         params.thermal.ambient_degC,) * 2
@@ -695,9 +741,7 @@ def _assemble(path, labels, rigid_state, anchors, start, goal, clock_thermal, sp
             temps = clock_thermal.cooled(temps, seconds)
         total += seconds
     clearances = waypoint_clearances_m(waypoints, space.obstacles, space.workspace, params)
-    # The smallest margin any move or stop of the plan was made to keep.
-    margin = min(space.margin(_shape_key(q[3:5]), moving) for q in waypoints
-                 for moving in (True, False))
+    margin = space.plan_margin_m(waypoints)
     return ExecutionPlan(waypoints=waypoints, legs=legs, reshape_waypoints=reshape_rows,
                          min_clearance_m=float(clearances.min()), expected_duration_s=total,
                          rigid_queries=queries, ompl_iterations=iterations,

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from twosr_drake.control.tracking import (leg_duration_s, leg_progress, leg_references,
-                                          local_tolerances, loose_tolerances)
+                                          local_tolerances, loose_tolerances, stop_tolerances,
+                                          stops)
 from twosr_drake.params import ControlParams, Params
 
 
@@ -45,32 +46,51 @@ def test_local_tolerances_are_tight_where_the_clearance_is_small_and_never_above
     from twosr_drake.planning.margin import planning_margin_m
 
     params = Params()
+    control = params.control
     allowance = params.planning.safety_allowance_m
-    waypoints = np.zeros((4, 5))
+    waypoints = np.zeros((5, 5))
     moving = planning_margin_m(params, [0.0, 0.0], moving=True)
     rest = planning_margin_m(params, [0.0, 0.0], moving=False)
-    # A plan that assumed only the allowance (margin share 0): in the open, with room for half
-    # the rest envelope, for a fifth of it, and nothing beyond the allowance (a bay).
-    clearances = np.array([0.3, allowance + 0.5 * (rest - allowance),
-                           allowance + 0.2 * (rest - allowance), allowance])
+    # A plan that assumed only the allowance (margin share 0): passed in the open, with room
+    # for half the moving envelope, for a fifth of it, nothing beyond the allowance (a bay);
+    # then the goal, in the open.
+    clearances = np.array([0.3, allowance + 0.5 * (moving - allowance),
+                           allowance + 0.2 * (moving - allowance), allowance, 0.3])
     tolerances = local_tolerances(waypoints, clearances, allowance, params)
     loose = loose_tolerances(params)
+    np.testing.assert_allclose(loose, [control.position_tolerance_m, control.angle_tolerance_rad,
+                                       control.shape_tolerance_per_m])
+    np.testing.assert_allclose(tolerances[0], np.r_[loose, 1.0])
+    # Passed: tighter where the clearance is smaller, down to the floor; slower where the
+    # move's clearance is below what the moving envelope needs, down to its floor.
+    np.testing.assert_allclose(tolerances[1, :2], 0.5 * loose[:2])
+    np.testing.assert_allclose(tolerances[2, :2], max(0.2, control.min_tolerance_fraction) * loose[:2])
+    np.testing.assert_allclose(tolerances[3, :2], control.min_tolerance_fraction * loose[:2])
+    assert tolerances[3, 3] == control.min_speed_fraction
+    assert np.all(np.diff(tolerances[:4, 0]) <= 0.0) and np.all(np.diff(tolerances[:4, 3]) <= 0.0)
+    np.testing.assert_allclose(tolerances[1, 3], max(control.min_speed_fraction, 0.5))
+    # The shape tolerance by the rest envelope's share.
+    share = np.clip((clearances - allowance) / (rest - allowance), 0.0, 1.0)
+    np.testing.assert_allclose(tolerances[:, 2],
+                               np.maximum(control.min_tolerance_fraction, share) * loose[2])
+    # The goal is a stop: the tight tolerances even in the open, and never above the measured
+    # rest envelope (the rest margin covers no more).
+    np.testing.assert_allclose(tolerances[4, :2], stop_tolerances(params))
+    np.testing.assert_allclose(stop_tolerances(params), control.min_tolerance_fraction * loose[:2])
     envelope = np.array([params.tracking.position_rest_m, params.tracking.heading_rest_rad,
                          params.tracking.curvature_rest_per_m])
-    assert np.all(tolerances[:, :3] <= envelope + 1e-12)
-    np.testing.assert_allclose(tolerances[0], np.r_[loose, 1.0])
-    np.testing.assert_allclose(tolerances[1, :3], 0.5 * loose)
-    # Tighter where the clearance is smaller, down to the floor; slower where the move's
-    # clearance is below what the moving envelope needs, down to its floor.
-    control = params.control
-    np.testing.assert_allclose(tolerances[2, :3], max(0.2, control.min_tolerance_fraction) * loose)
-    np.testing.assert_allclose(tolerances[3, :3], control.min_tolerance_fraction * loose)
-    assert tolerances[3, 3] == control.min_speed_fraction
-    assert np.all(np.diff(tolerances[:, 0]) <= 0.0) and np.all(np.diff(tolerances[:, 3]) <= 0.0)
-    np.testing.assert_allclose(tolerances[1, 3], max(control.min_speed_fraction, min(
-        1.0, 0.5 * (rest - allowance) / (moving - allowance))))
+    assert np.all(stop_tolerances(params) <= envelope[:2])
+    assert np.all(tolerances[:, 2] <= envelope[2])
     # A plan that kept the whole margin was made for the loose tolerances and the full speed.
-    kept = local_tolerances(waypoints[:1], [moving], moving, params)[0]
+    kept = local_tolerances(waypoints[:2], [moving, moving], moving, params)[0]
     np.testing.assert_allclose(kept, np.r_[loose, 1.0])
     with pytest.raises(ValueError, match="one value per waypoint"):
         local_tolerances(waypoints, clearances[:2], allowance, params)
+
+
+def test_the_robot_stops_at_the_goal_and_where_it_reshapes():
+    bent = 2.0 * Params().control.dkappa_min_per_m
+    waypoints = np.array([[0.0, 0, 0, 0, 0], [0.1, 0, 0, 0, 0], [0.1, 0, 0, bent, 0],
+                          [0.2, 0, 0, bent, 0], [0.3, 0, 0, bent, 0]])
+    np.testing.assert_array_equal(stops(waypoints, Params()), [False, True, True, False, True])
+    np.testing.assert_array_equal(stops(waypoints[:1], Params()), [True])
