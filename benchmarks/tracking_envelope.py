@@ -19,7 +19,8 @@ planned path: the planner's legs are waypoint_step_m / waypoint_step_rad short).
   heading and curvature errors against that leg interpolated at {B}'s projection onto it;
 - at rest: where the robot stands (control.tracking.stops: the goal, a reshape's station and
   the reshape's own waypoint): the pose errors of the first sample of each reshape (phase
-  TRANSITION, the wheels held) against its station, each arrival (the sample where the
+  TRANSITION, the wheels held; a later transition of the same reshape comes after a bend
+  swung {B} as planned) against its station, each arrival (the sample where the
   controller's target_reached rises) at a stop against that waypoint, and the run's last
   sample against the goal. An arrival at a waypoint the robot passes is no rest: the robot
   enters the tolerance circle moving and the source moves on (counted so, the "rest" error
@@ -127,11 +128,13 @@ def run_errors(log, waypoints, params: Params) -> tuple[np.ndarray, np.ndarray]:
     rest = [point_errors(q[k], waypoints[min(index[k], len(waypoints) - 1)]) for k in rises
             if at_stop[min(index[k], len(waypoints) - 1)]]
     held = phase == int(Phase.TRANSITION)
-    for k in np.flatnonzero(held[1:] & ~held[:-1]) + 1:
-        i = min(index[k], len(waypoints) - 1)
-        if i > 0 and needs_reshape(waypoints[i - 1][3:5], waypoints[i][3:5], params):
-            # Mid-reshape: the pose against the station it stands at, the shape not yet due.
-            errors = point_errors(q[k], waypoints[i - 1])
+    for i in range(1, len(waypoints)):
+        rows = np.flatnonzero(held & (index == i))
+        if len(rows) and needs_reshape(waypoints[i - 1][3:5], waypoints[i][3:5], params):
+            # The reshape's first sample, where the robot stopped for it (later transitions
+            # of the same reshape come after a bend has swung {B}): the pose against the
+            # station, the shape not yet due.
+            errors = point_errors(q[rows[0]], waypoints[i - 1])
             errors[:, 2] = np.nan
             rest.append(errors)
     rest.append(point_errors(q[-1], waypoints[-1]))

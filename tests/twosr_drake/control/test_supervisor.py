@@ -107,6 +107,9 @@ def test_transition_in_progress_always_holds():
     ("simultaneous", [0, 0, 0, 8.0, -12.0], [1, 1]),
     ("auto", [0, 0, 0, 8.0, 8.0], [1, 1]),             # from a straight robot mode 11 keeps k1 = k2
     ("auto", [0, 0, 0, 8.0, -8.0], [1, 0]),            # off mode 11's curve: one at a time
+    # Mode 11 would leave k2 2.5 1/m off: within dkappa_min (never reshaped again) but past
+    # the shape tolerance, so one at a time, the larger error first.
+    ("auto", [0, 0, 0, 8.0, 10.5], [0, 1]),
 ])
 def test_which_segments_to_soften(strategy, goal, expected):
     sup, _ = make(strategy)
@@ -136,6 +139,18 @@ def test_stalled_mode11_keeps_acceptable_segments_and_continues_with_the_rest():
     memory, cmd = step(sup, memory, stuck, goal, BOTH, t=50.0 + 1.5 * c.shape_stall_s)
     np.testing.assert_array_equal(cmd.stiffness_request, [-1, 0])
     assert cmd.hold
+
+
+def test_a_stalled_mode11_keeps_only_segments_within_the_shape_tolerance():
+    sup, c = make("simultaneous")
+    goal = [0, 0, 0, 10.0, 10.0]
+    memory, _ = step(sup, sup.initial_state(), np.zeros(5), goal, RIGID)
+    stuck = [0, 0, 0, 8.0, 9.5]  # k1 2 off: within dkappa_min but past the shape tolerance
+    assert c.shape_tolerance_per_m < 2.0 < c.dkappa_min_per_m and 0.5 < c.shape_tolerance_per_m
+    memory, _ = step(sup, memory, stuck, goal, BOTH, t=50.0)
+    memory, cmd = step(sup, memory, stuck, goal, BOTH, t=50.0 + 1.5 * c.shape_stall_s)
+    # k2 solidifies, k1 stays soft and goes on alone.
+    np.testing.assert_array_equal(cmd.stiffness_request, [0, -1])
 
 
 def test_stall_clock_restarts_after_a_transition():

@@ -111,6 +111,9 @@ def test_the_margin_is_the_tracking_envelope_s_reach_on_the_footprint_plus_the_a
         # The allowance stays whole when the plan assumes a share of the envelope.
         assert planning_margin_m(params, (0.0, 0.0), moving, envelope_fraction=0.5) == \
             pytest.approx((by_hand - 0.0015) / 2 + 0.0015, abs=5e-5)
+        # The start's shape before any reshape is exact: no curvature term.
+        assert planning_margin_m(params, (0.0, 0.0), moving, reshaped=False) == \
+            pytest.approx(e_p + e_th * reach + 0.0015, abs=5e-5)
     # A bent shape gets its own reach: the fully bent C is shorter than the straight robot.
     bent = (params.robot.curvature_limit_per_m, -params.robot.curvature_limit_per_m)
     assert planning_margin_m(params, bent, True) < planning_margin_m(params, (0.0, 0.0), True)
@@ -183,3 +186,51 @@ def test_a_move_along_a_corridor_runs_through_its_middle():
     # rigid_push_target_m (22 mm and more here; the corridor's middle is 30 mm from a wall).
     middle = np.abs(path[:, 0] - goal[0] / 2) < 0.1
     assert clear[middle].min() >= baseline_clear + 0.010
+
+
+def test_a_plan_of_last_resort_that_keeps_the_full_share_is_returned_as_its_plan_at_once(monkeypatch):
+    # An empty room: the smallest share's plan keeps far more than the whole envelope needs,
+    # so no second search is made and the plan says it keeps share 1.
+    from twosr_drake.planning import modegraph
+
+    params = Params()
+    calls = []
+    search = modegraph._search_at_margin
+
+    def counted(*args, **kwargs):
+        calls.append(args[9])
+        return search(*args, **kwargs)
+
+    monkeypatch.setattr(modegraph, "_search_at_margin", counted)
+    start, goal = np.zeros(5), np.array([0.3, 0.05, 0.4, 0.0, 0.0])
+    plan = plan_mode_graph(start, goal, [], (-1.0, -1.0, 1.0, 1.0), params)
+    fractions = params.planning.margin_envelope_fractions
+    assert calls == [fractions[-1]]
+    assert plan.envelope_fraction == fractions[0]
+    exact = min(planning_margin_m(params, (0.0, 0.0), moving, fractions[0], reshaped=False)
+                for moving in (True, False))
+    assert plan.margin_m == pytest.approx(exact)
+    assert plan.min_clearance_m >= plan.margin_m
+
+
+def test_a_plan_that_bends_back_into_the_start_shape_must_keep_the_bent_margin_there():
+    from twosr_drake.planning.modegraph import ExecutionPlan, _Space
+
+    params = Params()
+    bent = 2.5 * params.control.dkappa_min_per_m
+    waypoints = np.array([[0.0, 0, 0, 0, 0], [0.0, 0, 0, bent, bent], [0.0, 0, 0, 0, 0],
+                          [0.2, 0, 0, 0, 0]])
+    space = _Space([], (-1.0, -1.0, 1.0, 1.0), params, 1.0, (0.0, 0.0))
+    exact = max(space.margin((0.0, 0.0), moving) for moving in (True, False))
+    straightened = max(planning_margin_m(params, (0.0, 0.0), moving) for moving in (True, False))
+    assert exact < straightened
+
+    def plan(clearance_after_m):
+        clearances = np.array([1.0, 1.0, clearance_after_m, clearance_after_m])
+        return ExecutionPlan(waypoints=waypoints, legs=[], reshape_waypoints=[1, 2],
+                             min_clearance_m=float(clearances.min()), expected_duration_s=1.0,
+                             waypoint_clearances_m=clearances)
+
+    between = (exact + straightened) / 2
+    assert not space.keeps_bent_margin(plan(between)) and not space.keeps(plan(between))
+    assert space.keeps_bent_margin(plan(straightened)) and space.keeps(plan(straightened))
