@@ -8,9 +8,9 @@ headings of START_HEADINGS_RAD, planned once, then driven nominal and on the mea
 (true) configuration against the plan; also ``--tight-seeds`` fields of ``tight_field`` (bays,
 channels, hairpins; one the planner cannot plan is left out and named). The real-kind fields
 plan rigid moves only, so the shape errors come from the tight fields and ``bent_goal_case``: the same TUNING seeds on an open floor, a bent goal
-the robot reshapes into before it drives there: its at-rest errors and its shape error while
-it drives count, its pose errors while it drives do not (its one leg start -> goal is no
-planned path: the planner's legs are waypoint_step_m / waypoint_step_rad short).
+the robot reshapes into before it drives there: its shape errors count, its pose errors do
+not (its one leg start -> goal is no planned path: the planner's legs are waypoint_step_m /
+waypoint_step_rad short; and without a plan the source stops it at the loose tolerances).
 
 - moving: every logged sample while the supervisor drives rigid (phase MOVE) toward waypoint
   i: the distance of {B} from the planned path there, the nearer of the legs
@@ -119,9 +119,6 @@ def run_errors(log, waypoints, params: Params) -> tuple[np.ndarray, np.ndarray]:
             legs = [leg_errors(q[rows], waypoints[j - 1], waypoints[j]) for j in range(max(i - 1, 1), i + 1)]
             nearest = np.argmin([e[:, 0] for e in legs], axis=0)
             moving.append(np.choose(nearest[:, None], legs))
-    if "waypoint_index" not in log.signals:
-        for errors in moving:
-            errors[:, :2] = np.nan
     at_stop = stops(waypoints, params)
     reached = log.target_reached[:, 0] > 0.5
     rises = np.flatnonzero(reached[1:] & ~reached[:-1]) + 1
@@ -138,6 +135,10 @@ def run_errors(log, waypoints, params: Params) -> tuple[np.ndarray, np.ndarray]:
             errors[:, 2] = np.nan
             rest.append(errors)
     rest.append(point_errors(q[-1], waypoints[-1]))
+    if "waypoint_index" not in log.signals:
+        # No plan: the source's default (loose) tolerances, no stop a plan asks for.
+        for errors in moving + rest:
+            errors[:, :2] = np.nan
     return (np.vstack(moving) if moving else np.zeros((0, 3))), np.vstack(rest)
 
 

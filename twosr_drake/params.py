@@ -285,7 +285,8 @@ class PlanningParams:
             (planning_margin_m), descending. The execution stage plans at the last one first
             (the plan of last resort, within search_max_ompl_iterations), then at the others,
             largest first, and keeps the first plan within margin_time_ratio of that one's
-            time (modegraph.plan_mode_graph). Below 1, the closed loop must track that much
+            time (modegraph.plan_mode_graph); a last-resort plan that keeps a larger share's
+            margins already is that share's plan, unsearched. Below 1, the closed loop must track that much
             tighter than its envelope; the plan's margin_m says what it assumed.
         margin_ompl_iterations: RRTConnect budget of each search at a share but the last: a
             field the larger margin does not fit gives it up after this much work.
@@ -795,6 +796,9 @@ class ControlParams:
         min_tolerance_fraction: a VMMP plan's local arrival tolerances
             (control.tracking.local_tolerances) are never scaled below this share of the loose
             ones: the loop cannot stop arbitrarily precisely (motion-capture noise, slip).
+            A waypoint the robot stops at (the goal, a reshape's station) gets exactly this
+            share of the position and angle tolerances (control.tracking.stop_tolerances):
+            the rest envelope Params.tracking is measured with it.
         min_speed_fraction: nor its local speed below this share of the velocity limits.
         shape_strategy: which segments to soften when both need shaping: "sequential" (one
             after the other), "pipelined" (one after the other, melting the next while the

@@ -127,11 +127,11 @@ def test_leg_start_tolerances_and_speed_follow_the_current_waypoint():
                                       tolerances[index, :3])
         assert source.GetOutputPort("speed_fraction").Eval(context)[0] == tolerances[index, 3]
     # Without a plan's tolerances every waypoint gets the loose ones at full speed: the
-    # controller's, never above the measured rest envelope.
+    # controller's (a plan's stops get tighter ones, control.tracking.local_tolerances).
     default = VmmpTrajectorySource(WAYPOINTS, Params()).tolerances
-    params = Params()
-    assert np.allclose(default[:, 0], min(params.control.position_tolerance_m,
-                                          params.tracking.position_rest_m))
+    control = Params().control
+    assert np.allclose(default[:, :3], [control.position_tolerance_m, control.angle_tolerance_rad,
+                                        control.shape_tolerance_per_m])
     assert np.allclose(default[:, 3], 1.0)
     with pytest.raises(ValueError, match="tolerances must be"):
         VmmpTrajectorySource(WAYPOINTS, Params(), tolerances=tolerances[:, :3])
