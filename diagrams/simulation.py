@@ -40,9 +40,6 @@ from twosr_drake.systems.mocap_sensor import MocapSensor
 from twosr_drake.systems.mpc import ModeSwitchedMPC
 from twosr_drake.systems.stiffness_fsm import StiffnessFSM
 
-LOG_PERIOD_S = 0.05
-"""Sampling period of the simulation log (s): 20 Hz resolves the 10 Hz control commands."""
-
 PROGRESS_CHUNK_S = 1.0
 """Simulated time between progress reports (s)."""
 
@@ -325,7 +322,8 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
             "stiffness_request", "reference_configuration", "mode", "hold", "target_reached", "phase")})
         logged.update(velocity_command=mpc.GetOutputPort("velocity_command"),
                       solver_stats=mpc.GetOutputPort("solver_stats"))
-        # One sample per MPC update gives each solve's time once (the 20 Hz log repeats them).
+        # One sample per MPC update gives each solve's time once (after a collision the log
+        # ends on an extra sample at the touch, which would repeat the last one).
         LogVectorOutput(mpc.GetOutputPort("solver_stats"), builder,
                         params.control.control_period_s).set_name(MPC_SOLVE_LOGGER)
         if task:
@@ -340,8 +338,10 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
             builder.ExportOutput(vmmp_source.GetOutputPort("plan_complete"), GOAL_REACHED_PORT)
     if meshcat is not None:
         _add_live_view(builder, meshcat, scenario, plan, logged)
+    # Sampled on the controllers' instants, one sample per command: a sample between them
+    # would end an integrator step there (a publish is an event), for no new command.
     for name, port in logged.items():
-        LogVectorOutput(port, builder, LOG_PERIOD_S).set_name(LOGGER_PREFIX + name)
+        LogVectorOutput(port, builder, params.control.control_period_s).set_name(LOGGER_PREFIX + name)
     diagram = builder.Build()
     diagram.set_name(f"twosr_{scenario.name}")
     return diagram
@@ -414,7 +414,9 @@ class SimulationLog:
     """Time-aligned arrays of one run; every signal's first axis matches ``time``.
 
     Fields:
-        time: sample times (s), every LOG_PERIOD_S.
+        time: sample times (s), every ``control.control_period_s`` on the controllers' instants
+            (each sample is taken before that instant's updates: a command logged at t_k is the
+            one held over the period that ends there).
         signals: name -> array (n_samples, width): ``configuration`` (5), ``stiffness``
             (physical, 2), ``believed_stiffness`` (2), ``sensor_temperature`` (2, degC),
             ``alloy_temperature`` (2), ``heater_duty`` (2), ``velocity_command`` (5),

@@ -51,6 +51,7 @@ class FootprintClearance(LeafSystem):
         self._obstacles = shapely.union_all(obstacles) if obstacles else None
         self._workspace = tuple(float(v) for v in workspace)
         self._q_port = self.DeclareVectorInputPort("configuration", 5)
+        self._last_clearance = None  # (q bytes, clearance) of the last calculation
         self._clearance_port = self.DeclareVectorOutputPort(
             "footprint_clearance", 1, weak_callback(self._calc_clearance))
         self._witness = self.MakeWitnessFunction(
@@ -62,7 +63,18 @@ class FootprintClearance(LeafSystem):
         return footprint_clearances(configurations, self._obstacles, self._workspace, self._params)
 
     def _calc_clearance(self, context, output: BasicVector):
-        output.SetFromVector(self.clearance(self._q_port.Eval(context)))
+        q = np.asarray(self._q_port.Eval(context), dtype=float)
+        # The witness asks at the end of every integrator step, and a robot held still (a
+        # stiffness transition: most of a reshaping run) keeps exactly the same q over many
+        # steps, while Drake's cache of this port is invalidated by every step. The clearance
+        # is a function of q alone, so the last one is kept with its q (no run's memory: it
+        # holds for any context).
+        key = q.tobytes()
+        last = self._last_clearance
+        if last is None or last[0] != key:
+            last = (key, self.clearance(q))
+            self._last_clearance = last
+        output.SetFromVector(last[1])
 
     def _witness_value(self, context) -> float:
         return float(self._clearance_port.Eval(context)[0])

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, ValueProducer
 
 from twosr_drake.contact_model import body_velocities, build_contact_plant, robot_body_poses
 from twosr_drake.geometry import wrap_angle
@@ -16,14 +17,20 @@ class ObjectContact(LeafSystem):
     """The object as a free planar body, pushed by the kinematic robot, stopped by obstacles.
 
     Wraps the discrete MultibodyPlant of ``twosr_drake.contact_model.build_contact_plant``.
-    Every ``ObjectParams.update_period_s`` it advances the plant over the period just ended
-    (``update_period_s / time_step_s`` SAP steps): the robot's collision bodies start where the
-    configuration was at the last update and move at the constant velocity that brings them to
-    where it is now (the wheel command is held over a control period, so the motion between two
-    samples is nearly uniform). The plant's context is scratch space: the object's state, the
-    last configuration and the contact force live in this system's discrete state and are
-    written into the plant before every step. The step is skipped when it would return the same
-    state: the object at rest and the robot either out of reach or standing still.
+    The object's motion since the last update is computed when an output is asked for: the
+    plant is advanced over the time elapsed since then (``elapsed / time_step_s`` SAP steps),
+    the robot's collision bodies starting where the configuration was at the last update and
+    moving at the constant velocity that brings them to where it is now (the wheel command is
+    held over a control period, so the motion between two samples is nearly uniform). Every
+    ``ObjectParams.update_period_s``, on the controllers' instants (offset 0), a discrete update
+    stores that advanced object as the new start. At those instants the controllers' updates
+    and the log read the object advanced to that very instant (one plant pass, cached, serves
+    them all), so the contact needs no event of its own between the control instants; between
+    them (a live view's frame) the outputs are the object advanced to that time. The plant's
+    context is scratch space: the object's state, the last configuration and time and the
+    contact force live in this system's discrete state and are written into the plant before
+    every pass. The pass is skipped when it would return the same state: the object at rest and
+    the robot either out of reach or standing still.
 
     Input ports:
         configuration (5): the robot's q = [x, y, theta, kappa1, kappa2].
@@ -32,6 +39,7 @@ class ObjectContact(LeafSystem):
         object_velocity (3): [vx, vy, omega] (world).
         contact_force (3): [fx, fy, tau_z], the robot's force on the object (world, N) and
             its moment about the object's origin (N m), at the end of the last plant step.
+    All three depend on the configuration input (direct feedthrough), the time and the state.
 
     Args:
         outline: the object's outline in its own frame (n, 2).
@@ -58,21 +66,24 @@ class ObjectContact(LeafSystem):
         self._q_port = self.DeclareVectorInputPort("configuration", 5)
         self._object_index = self.DeclareDiscreteState(
             BasicVector(np.r_[np.asarray(pose, dtype=float), np.zeros(3)]))
-        # [q at the last update (5), 1 once there was a last update]
-        self._robot_index = self.DeclareDiscreteState(6)
+        # [q at the last update (5), 1 once there was a last update, the update's time (s)]
+        self._robot_index = self.DeclareDiscreteState(7)
         self._force_index = self.DeclareDiscreteState(3)
-        state = {self.discrete_state_ticket(self._object_index)}
-        self.DeclareVectorOutputPort("object_pose", 3, weak_callback(self._calc_pose),
-                                     prerequisites_of_calc=state)
-        self.DeclareVectorOutputPort("object_velocity", 3, weak_callback(self._calc_velocity),
-                                     prerequisites_of_calc=state)
-        self.DeclareStateOutputPort("contact_force", self._force_index)
-        # One plant step before the controllers' instants (multiples of the period): a discrete
-        # update is seen by other systems only after their own update at the same instant, so
-        # at t_k they read the object at t_k - time_step with the robot at t_k, not the object
-        # of one period before.
-        period = self._params.update_period_s
-        self.DeclarePeriodicDiscreteUpdateEvent(period, period - self._params.time_step_s,
+        # [object state (6), contact force (3)] advanced to the context's time and input.
+        self._advanced_index = self.DeclareCacheEntry(
+            "advanced_object", ValueProducer(allocate=lambda: AbstractValue.Make(object()),
+                                             calc=weak_callback(self._calc_advanced)),
+            {self.xd_ticket(), self.time_ticket(),
+             self.input_port_ticket(self._q_port.get_index())}).cache_index()
+        advanced = {self.cache_entry_ticket(self._advanced_index)}
+        for name, part in (("object_pose", slice(0, 3)), ("object_velocity", slice(3, 6)),
+                           ("contact_force", slice(6, 9))):
+            self.DeclareVectorOutputPort(name, 3, weak_callback(self._calc_output, part),
+                                         prerequisites_of_calc=advanced)
+        # On the controllers' instants: a discrete update is seen by other systems only after
+        # their own update at the same instant, which is why they read the advanced object (the
+        # cache) and not this state.
+        self.DeclarePeriodicDiscreteUpdateEvent(self._params.update_period_s, 0.0,
                                                 weak_callback(self._update))
         self._steps_taken = 0
 
@@ -83,22 +94,20 @@ class ObjectContact(LeafSystem):
 
     @property
     def plant_steps(self) -> int:
-        """Updates that advanced the plant so far (skipped ones excluded), all contexts."""
+        """Plant passes so far (skipped ones excluded), all contexts: one per update period in
+        a run, plus one per output read between the updates."""
         return self._steps_taken
 
-    def _calc_pose(self, context, output):
-        output.SetFromVector(context.get_discrete_state(self._object_index).get_value()[:3])
+    def _calc_output(self, context, output, part: slice):
+        output.SetFromVector(self.get_cache_entry(self._advanced_index).Eval(context)[part])
 
-    def _calc_velocity(self, context, output):
-        output.SetFromVector(context.get_discrete_state(self._object_index).get_value()[3:])
-
-    def _awake(self, obj: np.ndarray, q_before: np.ndarray, q: np.ndarray) -> bool:
+    def _awake(self, obj: np.ndarray, q_before: np.ndarray, q: np.ndarray, elapsed_s: float) -> bool:
         """Whether stepping can change anything: the object moves, or the robot moves within
         reach of it (its bounding circle plus the robot's reach plus wake_margin_m)."""
         rest = self._params.rest_speed_m_s
         if np.any(np.abs(obj[3:]) > rest):
             return True
-        if np.all(np.abs(q - q_before) <= rest * self._params.update_period_s):
+        if np.all(np.abs(q - q_before) <= rest * elapsed_s):
             return False
         reach = self._model.bounding_radius_m + self._robot_reach_m + self._params.wake_margin_m
         # The bridge middle moves on a straight segment between the two samples (to first order).
@@ -107,26 +116,34 @@ class ObjectContact(LeafSystem):
         t = np.clip(-(a @ ab) / max(ab @ ab, 1e-18), 0.0, 1.0)
         return bool(np.hypot(*(a + t * ab)) < reach)
 
-    def _update(self, context, discrete_state):
-        q = np.array(self._q_port.Eval(context))
-        robot_state = context.get_discrete_state(self._robot_index).get_value()
-        q_before = robot_state[:5] if robot_state[5] > 0.5 else q
+    def _calc_advanced(self, context, value):
         obj = context.get_discrete_state(self._object_index).get_value().copy()
-        force = np.zeros(3)
-        if self._awake(obj, q_before, q):
-            obj, force = self._step(obj, q_before, q)
-        else:
-            obj[3:] = 0.0
-        discrete_state.get_mutable_vector(self._object_index).SetFromVector(obj)
-        discrete_state.get_mutable_vector(self._robot_index).SetFromVector(np.r_[q, 1.0])
-        discrete_state.get_mutable_vector(self._force_index).SetFromVector(force)
+        force = context.get_discrete_state(self._force_index).get_value().copy()
+        robot_state = context.get_discrete_state(self._robot_index).get_value()
+        elapsed_s = context.get_time() - robot_state[6]
+        # Before the first update, and right after one, the stored object is the current one.
+        if robot_state[5] > 0.5 and elapsed_s > 0.0:
+            q_before, q = robot_state[:5], np.array(self._q_port.Eval(context))
+            if self._awake(obj, q_before, q, elapsed_s):
+                obj, force = self._step(obj, q_before, q, elapsed_s)
+            else:
+                obj[3:], force = 0.0, np.zeros(3)
+        value.set_value(np.r_[obj, force])
+
+    def _update(self, context, discrete_state):
+        advanced = self.get_cache_entry(self._advanced_index).Eval(context)
+        q = np.array(self._q_port.Eval(context))
+        discrete_state.get_mutable_vector(self._object_index).SetFromVector(advanced[:6])
+        discrete_state.get_mutable_vector(self._force_index).SetFromVector(advanced[6:])
+        discrete_state.get_mutable_vector(self._robot_index).SetFromVector(
+            np.r_[q, 1.0, context.get_time()])
         return EventStatus.Succeeded()
 
-    def _step(self, obj, q_before, q):
+    def _step(self, obj, q_before, q, elapsed_s: float):
         m = self._model
-        period = self._params.update_period_s
         start = robot_body_poses(q_before, self._robot, m.links_per_segment)
-        velocities = body_velocities(robot_body_poses(q, self._robot, m.links_per_segment), start, period)
+        velocities = body_velocities(robot_body_poses(q, self._robot, m.links_per_segment), start,
+                                     elapsed_s)
         plant, ctx = m.plant, self._plant_context
         x = plant.GetPositionsAndVelocities(ctx)
         nq = plant.num_positions()
@@ -135,7 +152,7 @@ class ObjectContact(LeafSystem):
         x[m.robot_positions.ravel()] = start.ravel()
         x[nq + m.robot_velocities.ravel()] = velocities.ravel()
         plant.SetPositionsAndVelocities(ctx, x)
-        self._simulator.AdvanceTo(self._plant_context_root.get_time() + period)
+        self._simulator.AdvanceTo(self._plant_context_root.get_time() + elapsed_s)
         self._steps_taken += 1
         x = plant.GetPositionsAndVelocities(ctx)
         new = np.r_[x[m.object_positions], x[nq + m.object_velocities]]

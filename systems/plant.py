@@ -33,8 +33,9 @@ def HybridKinematicPlant_(T):
         differ (``set_actuation_gains``).
 
         A rigid segment's curvature never changes (its rows of J are zero). Witness functions
-        locate the instant a curvature reaches the chain stop and clamp it there, so the state
-        never leaves the valid set; past the stop the blocked soft input is dropped.
+        locate the instant a flexible segment's curvature reaches the chain stop and clamp it
+        there, so the state never leaves the valid set; past the stop the blocked soft input
+        is dropped. A rigid segment's stops are not watched (they cannot be reached).
 
         Scalar types: float, AutoDiffXd (``ToAutoDiffXd()``, so ``Linearize`` and
         ``FirstOrderTaylorApproximation`` work) and Expression (``ToSymbolic()``); the mode
@@ -60,12 +61,13 @@ def HybridKinematicPlant_(T):
             self.DeclareStateOutputPort("configuration", state_index)
             self.DeclareVectorOutputPort("wheel_velocities", 4,
                                          weak_callback(self._calc_wheel_velocities))
-            self._witnesses = [
+            # Per segment: its upper and lower stop.
+            self._witnesses = [[
                 self.MakeWitnessFunction(
                     f"kappa{j + 1}_at_{side}_stop", WitnessFunctionDirection.kPositiveThenNonPositive,
                     weak_callback(self._distance_to_stop, j, sign),
                     UnrestrictedUpdateEvent_[T](weak_callback(self._clamp_to_stop)))
-                for j in (0, 1) for side, sign in (("upper", 1.0), ("lower", -1.0))]
+                for side, sign in (("upper", 1.0), ("lower", -1.0))] for j in (0, 1)]
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other._params, initial_configuration=other._q0,
@@ -119,7 +121,12 @@ def HybridKinematicPlant_(T):
             output.SetFromVector(self._rates(context, wheels=True))
 
         def DoGetWitnessFunctions(self, context):
-            return self._witnesses
+            # Only a flexible segment's curvature moves (a rigid one's rows of J are zero), so
+            # only its stops can be reached; a phase flip ends the integrator step (the
+            # bridge's witness), so the next step asks again with the new stiffness.
+            stiffness = self._stiffness_port.Eval(context)
+            return [witness for j in (0, 1) if float_value(stiffness[j]) > 0.5
+                    for witness in self._witnesses[j]]
 
         def _distance_to_stop(self, context, j: int, sign: float):
             kappa = context.get_continuous_state_vector().GetAtIndex(3 + j)

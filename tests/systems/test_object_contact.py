@@ -34,9 +34,8 @@ def run(system, q_of_t, duration_s):
     context = system.CreateDefaultContext()
     period = PARAMS.update_period_s
     times, poses, forces = [], [], []
-    offset = period - PARAMS.time_step_s
     for k in range(int(round(duration_s / period)) + 1):
-        t = offset + k * period
+        t = k * period
         context.SetTime(t)
         system.get_input_port(0).FixValue(context, q_of_t(t))
         update = system.EvalUniquePeriodicDiscreteUpdate(context)
@@ -66,6 +65,27 @@ def test_a_robot_pushing_straight_moves_the_object_along():
     assert late[:, 0] == pytest.approx(-PARAMS.caster_drag_n_s_per_m * speed, rel=0.05)
     assert np.abs(late[:, 1]).max() < 1e-3
     assert system.plant_steps > 0
+
+
+def test_the_controllers_read_on_an_update_instant_the_object_the_update_stores():
+    """On the control grid the outputs are the object advanced to that instant (what the
+    controllers' own updates of that instant read), before the contact's update stores it,
+    and the same after; between instants nothing is stored."""
+    system = ObjectContact(DISC, [0.0, 0.0, 0.0], robot=ROBOT, params=PARAMS)
+    context = system.CreateDefaultContext()
+    q_of_t, period = pushing_robot(0.12, 0.05), PARAMS.update_period_s
+    ports = [system.GetOutputPort(name) for name in ("object_pose", "object_velocity", "contact_force")]
+    moved = False
+    for k in range(40):
+        context.SetTime(k * period)
+        system.get_input_port(0).FixValue(context, q_of_t(k * period))
+        read = [port.Eval(context).copy() for port in ports]
+        context.SetDiscreteState(system.EvalUniquePeriodicDiscreteUpdate(context))
+        for port, before in zip(ports, read):
+            np.testing.assert_array_equal(port.Eval(context), before)
+        moved = moved or read[0][0] < -1e-3
+    assert moved  # the robot reached the disc and pushed it along -x
+    assert system.GetUniquePeriodicDiscreteUpdateAttribute().offset_sec() == 0.0
 
 
 def test_a_robot_standing_still_leaves_the_object_at_rest():

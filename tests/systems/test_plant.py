@@ -297,3 +297,20 @@ def test_chain_stop_other_segments_and_sides(s, u, index, bound):
         # it further are dropped and the other curvature freezes inside the limits too
         other = [x[7 - index] for t, x in log if t > 1.2 * slowest / 1.3]
         assert abs(other[-1]) < LIMIT - 1.0 and np.ptp(other) == 0.0
+
+
+@pytest.mark.parametrize("s, watched", [([0, 0], []), ([1, 0], [0, 1]), ([0, 1], [2, 3]),
+                                         ([1, 1], [0, 1, 2, 3])])
+def test_only_a_flexible_segments_stops_are_watched(s, watched):
+    """A rigid segment's curvature cannot reach its stop: its witnesses are not evaluated
+    (``watched`` indexes the witnesses of both segments soft: kappa1 upper, lower, kappa2
+    upper, lower)."""
+    plant = HybridKinematicPlant(RobotParams())
+    context = plant.CreateDefaultContext()
+    plant.GetInputPort("velocity_command").FixValue(context, np.zeros(5))
+    plant.GetInputPort("stiffness").FixValue(context, np.ones(2))
+    every = plant.GetWitnessFunctions(context)
+    assert len(every) == 4
+    plant.GetInputPort("stiffness").FixValue(context, np.array(s, dtype=float))
+    got = plant.GetWitnessFunctions(context)
+    assert len(got) == len(watched) and all(w is every[i] for w, i in zip(got, watched))

@@ -1,0 +1,100 @@
+"""The shipped scenarios' closed-loop runs as they were before the stepping changed, and the
+check that a run still matches its recorded one (issue 18 item 8).
+
+``same_runs.npz`` holds, per scenario simulated by the suite's end-to-end tests, the run
+recorded on main at 26a9558 (the log at 20 Hz between the control instants, the object's
+contact update 5 ms before each of them): termination, end time, smallest footprint clearance,
+and at every control instant (multiples of ``control.control_period_s``) the configuration and
+the object's pose. Since then the log samples the control instants only, the contact update
+sits on them and the integrator takes steps of up to a control period, so a run changes within
+the integrator's accuracy and by the contact update's 5 ms: the TOLERANCES below, set above
+what the shipped runs measured (benchmarks/README.md, "Stepping"), bound that change.
+
+Rewrite the file when a change is meant to change the runs (the new runs become the record):
+
+    nice -n 10 .venv/bin/python benchmarks/stepping.py --save DIR
+    .venv/bin/python tests/diagrams/same_runs.py DIR
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+RECORD = Path(__file__).with_name("same_runs.npz")
+
+TOLERANCES = {
+    "robot_xy_m": 0.004,
+    "robot_heading_rad": 0.02,
+    "curvature_per_m": 0.05,
+    "object_xy_m": 0.004,
+    "object_yaw_rad": 0.04,
+    "min_clearance_m": 0.002,
+}
+"""Largest change allowed against the record, at every common control instant (the shipped
+runs measured at most 2.1 mm robot, 1.9 mm and 0.020 rad object; benchmarks/README.md)."""
+
+
+def _grid_index(time_s: np.ndarray, period_s: float) -> np.ndarray:
+    """Control-instant number of each sample, -1 for a sample off the control grid."""
+    k = np.round(time_s / period_s)
+    return np.where(np.abs(time_s - k * period_s) < 1e-6, k, -1).astype(int)
+
+
+def record_runs(log_dir: Path, period_s: float) -> dict:
+    """The arrays of ``same_runs.npz`` from a folder of saved SimulationLogs (NAME.npz)."""
+    from twosr_drake.diagrams.simulation import SimulationLog
+
+    out = {}
+    for path in sorted(Path(log_dir).glob("*.npz")):
+        log = SimulationLog.load(path)
+        on_grid = _grid_index(log.time, period_s) >= 0
+        name = path.stem
+        out[f"{name}/time"] = log.time[on_grid]
+        out[f"{name}/configuration"] = log.configuration[on_grid]
+        if "object_pose" in log.signals:
+            out[f"{name}/object_pose"] = log.object_pose[on_grid]
+        out[f"{name}/termination"] = np.array(log.termination)
+        out[f"{name}/end_s"] = np.array(log.time[-1])
+        out[f"{name}/min_clearance_m"] = np.array(log.min_clearance_m)
+    return out
+
+
+def assert_same_run(log, name: str, period_s: float) -> dict:
+    """Assert that ``log`` (a SimulationLog of scenario ``name``) matches its recorded run
+    within TOLERANCES; returns the measured largest changes (TOLERANCES keys)."""
+    record = np.load(RECORD)
+    assert str(record[f"{name}/termination"]) == log.termination, name
+    assert abs(float(record[f"{name}/end_s"]) - log.time[-1]) <= period_s + 1e-9, name
+    k_record = _grid_index(record[f"{name}/time"], period_s)
+    k_log = _grid_index(log.time, period_s)
+    common, i_record, i_log = np.intersect1d(k_record, k_log[k_log >= 0], return_indices=True)
+    i_log = np.flatnonzero(k_log >= 0)[i_log]
+    # every recorded instant but the last (the run may end one control period apart)
+    assert len(common) >= len(k_record) - 1, name
+    q_record, q_log = record[f"{name}/configuration"][i_record], log.configuration[i_log]
+    change = {
+        "robot_xy_m": float(np.hypot(*(q_record[:, :2] - q_log[:, :2]).T).max()),
+        "robot_heading_rad": float(np.abs(q_record[:, 2] - q_log[:, 2]).max()),
+        "curvature_per_m": float(np.abs(q_record[:, 3:] - q_log[:, 3:]).max()),
+        "min_clearance_m": abs(float(record[f"{name}/min_clearance_m"]) - log.min_clearance_m),
+    }
+    if f"{name}/object_pose" in record.files:
+        o_record, o_log = record[f"{name}/object_pose"][i_record], log.object_pose[i_log]
+        change["object_xy_m"] = float(np.hypot(*(o_record[:, :2] - o_log[:, :2]).T).max())
+        change["object_yaw_rad"] = float(np.abs(o_record[:, 2] - o_log[:, 2]).max())
+    over = {key: value for key, value in change.items() if not value <= TOLERANCES[key]}
+    assert not over, f"{name}: changed beyond TOLERANCES: {over}"
+    # a touch stays a touch, a clear run stays clear
+    assert (float(record[f"{name}/min_clearance_m"]) > 0.0) == (log.min_clearance_m > 0.0), name
+    return change
+
+
+if __name__ == "__main__":
+    from twosr_drake.params import Params
+
+    arrays = record_runs(Path(sys.argv[1]), Params().control.control_period_s)
+    np.savez_compressed(RECORD, **arrays)
+    print(f"wrote {RECORD} ({len({k.split('/')[0] for k in arrays})} runs)")
