@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from independent_checks import object_outline
+from same_runs import assert_same_run
 
 from twosr_drake.diagrams.simulation import simulate
 from twosr_drake.geometry import robot_geometry
@@ -97,6 +98,14 @@ def test_report_has_the_task_figures_and_metrics_match_an_independent_path(runs,
     assert {"grasp.png", "transport.png", "trajectory.png"} <= names
     summary = (tmp_path / "summary.md").read_text()
     assert "task completed: yes" in summary and "tracking error" in summary
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", OPEN_FLOOR)
+def test_the_run_matches_its_record_within_the_stepping_tolerance(runs, name):
+    """Issue 18 item 8: the run of 26a9558 (tests/same_runs.py) within its stated tolerance."""
+    scenario, log = runs[name]
+    assert_same_run(log, name, scenario.params.control.control_period_s)
 
 
 @pytest.mark.slow

@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from independent_checks import assert_task_log_clear
+from same_runs import assert_same_run
 
 from twosr_drake.diagrams.simulation import simulate
 from twosr_drake.task import TaskPhase
@@ -73,3 +74,10 @@ def test_moving_robot_touches_nothing_but_the_grasped_object(runs, name):
     scenario, log = runs[name]
     clear = assert_task_log_clear(log, scenario)
     assert min(clear.values()) > 0.0
+
+
+@pytest.mark.parametrize("name", HEARTS)
+def test_the_run_matches_its_record_within_the_stepping_tolerance(runs, name):
+    """Issue 18 item 8: the run of 26a9558 (tests/same_runs.py) within its stated tolerance."""
+    scenario, log = runs[name]
+    assert_same_run(log, name, scenario.params.control.control_period_s)

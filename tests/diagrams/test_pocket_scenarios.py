@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import pytest
 from independent_checks import assert_goal_reached, assert_log_clear, assert_waypoints_clear
+from same_runs import assert_same_run
 
 from twosr_drake.diagrams.simulation import simulate
 from twosr_drake.planning import fields, plan_vmmp
@@ -26,3 +27,4 @@ def test_pocket_closed_loop_reaches_the_goal_clear_of_every_obstacle(repo_root, 
     log = simulate(scenario, plan=plan)
     assert_goal_reached(log, scenario)
     assert assert_log_clear(log, scenario) > 0.0
+    assert_same_run(log, name, scenario.params.control.control_period_s)

@@ -12,6 +12,8 @@ from twosr_drake.diagrams.simulation import (SimulationLog, diagram_loggers, mak
 from twosr_drake.geometry import wrap_angle
 from twosr_drake.scenario import Scenario, ScheduleStep, load_scenario
 
+from same_runs import assert_same_run
+
 
 @pytest.fixture(scope="module")
 def open_floor():
@@ -37,6 +39,17 @@ def test_open_floor_closed_loop_reaches_the_goal(open_floor, closed_loop_log):
     # Both segments had to change shape: each melted and solidified at least once.
     assert np.all(log.stiffness_transitions() >= 2)
     assert np.all(log.stiffness[-1] == 0)
+
+
+def test_open_floor_run_matches_its_record_within_the_stepping_tolerance(open_floor, closed_loop_log):
+    """Issue 18 item 8: the run of 26a9558 (tests/same_runs.py) within its stated tolerance,
+    on fewer integrator steps: a step per control period at most, plus the transitions' and
+    the witnesses' stops (26a9558 took 4041 steps, 22 per simulated second)."""
+    assert_same_run(closed_loop_log, "open_floor", open_floor.params.control.control_period_s)
+    steps = closed_loop_log.step_counts
+    per_period = steps["integrator_steps"] * open_floor.params.control.control_period_s
+    assert per_period / closed_loop_log.simulated_s < 1.6
+    assert steps["publishes"] <= closed_loop_log.simulated_s / open_floor.params.control.control_period_s + 2
 
 
 def test_closed_loop_respects_wheel_limits_and_holds_during_transitions(open_floor, closed_loop_log):

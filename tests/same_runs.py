@@ -13,7 +13,7 @@ what the shipped runs measured (benchmarks/README.md, "Stepping"), bound that ch
 Rewrite the file when a change is meant to change the runs (the new runs become the record):
 
     nice -n 10 .venv/bin/python benchmarks/stepping.py --save DIR
-    .venv/bin/python tests/diagrams/same_runs.py DIR
+    .venv/bin/python tests/same_runs.py DIR
 """
 
 from __future__ import annotations
@@ -26,15 +26,19 @@ import numpy as np
 RECORD = Path(__file__).with_name("same_runs.npz")
 
 TOLERANCES = {
-    "robot_xy_m": 0.004,
-    "robot_heading_rad": 0.02,
-    "curvature_per_m": 0.05,
-    "object_xy_m": 0.004,
-    "object_yaw_rad": 0.04,
-    "min_clearance_m": 0.002,
+    "robot_xy_m": 0.003,
+    "robot_heading_rad": 0.1,
+    "curvature_per_m": 0.001,
+    "object_xy_m": 0.003,
+    "object_yaw_rad": 0.03,
+    "min_clearance_m": 0.003,
 }
-"""Largest change allowed against the record, at every common control instant (the shipped
-runs measured at most 2.1 mm robot, 1.9 mm and 0.020 rad object; benchmarks/README.md)."""
+"""Largest change allowed against the record, at every common control instant, about 1.5x
+what the shipped runs measured (benchmarks/README.md, "Stepping"): robot 2.1 mm and 0.068 rad
+(grasp_ellipse, in transport: the pushed object steers the transport MPC), curvature 6e-6 1/m,
+object 1.9 mm and 0.020 rad, smallest clearance 2.3 mm (open_floor's run now ends on the next
+control instant, half a period later and closer to a wall; the others within 0.66 mm). Runs
+that push nothing (open_floor, the pockets) agree to 1e-6 (m, rad, 1/m)."""
 
 
 def _grid_index(time_s: np.ndarray, period_s: float) -> np.ndarray:
