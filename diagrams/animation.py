@@ -173,7 +173,7 @@ def _record(meshcat: Meshcat, frames: Frames, robot: RobotParams, view: Animatio
             if frames.object_pose is not None:
                 pose_object(meshcat, frames.object_pose[k], time_s)
         for j in np.flatnonzero(changed[k]):
-            show_stiffness(meshcat, j + 1, bool(flexible[k, j]), view.links_per_segment, time_s)
+            show_stiffness(meshcat, int(j) + 1, bool(flexible[k, j]), view.links_per_segment, time_s)
     meshcat.StopRecording()
     meshcat.PublishRecording()
 

@@ -23,7 +23,7 @@ try:
 except ImportError as e:  # the [hardware] extra; simulating and planning never import this
     raise ImportError("the LU serial link needs pyserial: pip install 'twosr-drake[hardware]'") from e
 
-from twosr_drake.hardware_interface.protocol import (CheckedFraming, CheckedTelemetryDecoder,
+from twosr_drake.hardware_interface.protocol import (ArmRequest, CheckedFraming, CheckedTelemetryDecoder,
                                                      LegacyFraming, LUCommand,
                                                      TemperatureReading, make_framing)
 from twosr_drake.params import HardwareParams, Params
@@ -214,14 +214,14 @@ class FakeLU:
         self._decoder = framing.command_decoder()
         self.temperatures_degC = list(temperatures_degC)
         self.answering = True
-        self.commands: list[LUCommand] = []
+        self.commands: list[LUCommand | ArmRequest] = []
 
     @property
     def stats(self):
         return self._decoder.stats
 
-    def step(self) -> list[LUCommand]:
-        """One firmware loop; returns the commands decoded in it."""
+    def step(self) -> list[LUCommand | ArmRequest]:
+        """One firmware loop; returns the commands (and arm requests) decoded in it."""
         waiting = self._port.in_waiting
         new = self._decoder.feed(self._port.read(waiting) if waiting else b"")
         self.commands += new

@@ -70,7 +70,7 @@ NATNET_DATA_PORT) and this machine's address on the capture network (default 127
 def natnet_url_options(url: str) -> dict:
     """``data_port`` (int) and ``local_address`` of a natnet:// URL, where given."""
     query = urllib.parse.parse_qs(urllib.parse.urlparse(url).query)
-    options = {}
+    options: dict[str, int | str] = {}
     if "data_port" in query:
         text = query["data_port"][0]
         if not text.isdigit() or not 1 <= int(text) <= 65535:

@@ -111,7 +111,7 @@ def _raises_protocol_error(encode):
 
 def _agent_id(value) -> int:
     """The agent id as sent: an integer (not a bool, not 1.7 truncated to 1) in 0..MAX_AGENT_ID."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not 0 <= value <= MAX_AGENT_ID:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not 0 <= int(value) <= MAX_AGENT_ID:
         raise ProtocolError(f"agent id must be an integer in 0..{MAX_AGENT_ID}, got {value!r}")
     return int(value)
 
@@ -333,15 +333,17 @@ class LegacyCommandDecoder:
 
     @staticmethod
     def _parse(fields: list[bytes]) -> LUCommand | None:
-        values = [_parse_float(f) for f in fields]
-        if any(v is None or not math.isfinite(v) for v in values):
+        parsed = [_parse_float(f) for f in fields]
+        values = [v for v in parsed if v is not None and math.isfinite(v)]
+        if len(values) < len(parsed):
             return None
         if any(v != int(v) for v in values[4:]):
             return None
         s1, s2, agent = (int(v) for v in values[4:])
         if s1 not in (0, 1) or s2 not in (0, 1) or not _plausible(values[:4], agent):
             return None
-        return LUCommand(tuple(values[:4]), (s1, s2), agent)
+        w1, w2, w3, w4 = values[:4]
+        return LUCommand((w1, w2, w3, w4), (s1, s2), agent)
 
 
 def _plausible(wheel_speeds_rad_s, agent_id: int) -> bool:
@@ -363,11 +365,11 @@ def encode_frame(kind: int, sequence: int, payload: bytes,
 
 def _check_watchdog_timeout(timeout_ms) -> int:
     if (isinstance(timeout_ms, bool) or not isinstance(timeout_ms, numbers.Real)
-            or not math.isfinite(timeout_ms) or int(timeout_ms) != timeout_ms
-            or not 0 < timeout_ms <= MAX_WATCHDOG_TIMEOUT_MS):
+            or not math.isfinite(float(timeout_ms)) or int(float(timeout_ms)) != timeout_ms
+            or not 0 < float(timeout_ms) <= MAX_WATCHDOG_TIMEOUT_MS):
         raise ProtocolError(f"watchdog timeout must be an integer in 1..{MAX_WATCHDOG_TIMEOUT_MS} ms, "
                             f"got {timeout_ms!r}")
-    return int(timeout_ms)
+    return int(float(timeout_ms))
 
 
 @_raises_protocol_error

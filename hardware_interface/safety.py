@@ -59,8 +59,7 @@ def heat_requests(heater_duty: Sequence[float]) -> tuple[tuple[int, int], tuple[
     clipped to 0..1, for firmware that applies it directly.
     """
     duty = np.clip(np.asarray(heater_duty, dtype=float), 0.0, 1.0)
-    stiffness = tuple(int(d > 0.0) for d in duty)
-    return stiffness, (float(duty[0]), float(duty[1]))
+    return (int(duty[0] > 0.0), int(duty[1] > 0.0)), (float(duty[0]), float(duty[1]))
 
 
 def mocap_jump_bounds(dt_s: float, hardware: HardwareParams,

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import enum
 import math
-from typing import Sequence
+from numpy.typing import ArrayLike
 
 import numpy as np
 
@@ -172,7 +172,7 @@ def _tail_fixed_column(q, kappa2_rate: float, params: RobotParams) -> np.ndarray
     return col
 
 
-def jacobian(q: Sequence[float], s, params: RobotParams | None = None) -> np.ndarray:
+def jacobian(q: ArrayLike, s, params: RobotParams | None = None) -> np.ndarray:
     """The 5x5 hybrid Jacobian J(q, s) of paper eq. 9, q_dot = J u.
 
     Args:
@@ -207,7 +207,7 @@ def jacobian(q: Sequence[float], s, params: RobotParams | None = None) -> np.nda
     return jac
 
 
-def wheel_drive_jacobian(q: Sequence[float], params: RobotParams | None = None) -> np.ndarray:
+def wheel_drive_jacobian(q: ArrayLike, params: RobotParams | None = None) -> np.ndarray:
     """d(wheel contact points)/dq projected on each wheel's drive direction, shape (4, 5), for
     [head w1, head w2, tail w1, tail w2]: row i times q_dot is wheel i's rolling speed (m/s).
 
@@ -256,7 +256,7 @@ def _end_heading(q, segment: int, params: RobotParams):
     return q[2] + SIGMA[segment - 1] * q[2 + segment] * params.segment_length_m
 
 
-def wheel_map(q: Sequence[float], s, params: RobotParams | None = None, *,
+def wheel_map(q: ArrayLike, s, params: RobotParams | None = None, *,
               jac: np.ndarray | None = None) -> np.ndarray:
     """The 4x5 map W(q, s) from u to wheel angular velocities (rad/s): w = W u.
 
@@ -267,14 +267,14 @@ def wheel_map(q: Sequence[float], s, params: RobotParams | None = None, *,
     return wheel_drive_jacobian(q, params) @ jac / params.wheel_radius_m
 
 
-def wheel_velocities(q: Sequence[float], s, u: Sequence[float],
+def wheel_velocities(q: ArrayLike, s, u: ArrayLike,
                      params: RobotParams | None = None) -> np.ndarray:
     """Wheel angular velocities [head w1, head w2, tail w1, tail w2] (rad/s) for command u."""
     u = _as_array(u)
     return wheel_map(q, s, params) @ u
 
 
-def applied_command(q: Sequence[float], s, u: Sequence[float],
+def applied_command(q: ArrayLike, s, u: ArrayLike,
                     params: RobotParams | None = None, *,
                     jac: np.ndarray | None = None, gains=None) -> np.ndarray:
     """The velocity the robot actually realizes for command u in mode s.

@@ -124,7 +124,7 @@ def draw_static(meshcat: Meshcat, scenario: Scenario, view: AnimationParams,
                           extruded_polygon_mesh(polygon, view.obstacle_height_m),
                           _rgba(view.obstacle_rgba))
     manipulandum = scenario.manipulandum_polygon()
-    if manipulandum is not None and moving_object:
+    if scenario.manipulandum is not None and moving_object:
         meshcat.SetObject(OBJECT_PATH, extruded_polygon_mesh(Polygon(scenario.manipulandum.outline),
                                                              view.obstacle_height_m),
                           _rgba(view.manipulandum_rgba))
@@ -200,7 +200,8 @@ def pose_robot(meshcat: Meshcat, q, robot: RobotParams, view: AnimationParams,
     """Place the LUs and links at configuration q, recorded at time_s when given."""
     z = view.body_height_m / 2.0
     for path, pose in zip(LU_PATHS, robot_geometry(q, robot).lu_poses):
-        meshcat.SetTransform(path, planar_transform(*pose.center, pose.theta, z), time_s)
+        (x, y), yaw = pose.center, pose.theta
+        meshcat.SetTransform(path, planar_transform(x, y, yaw, z), time_s)
     for segment in (1, 2):
         for i, (x, y, yaw) in enumerate(link_poses(q, segment, robot, view.links_per_segment)):
             meshcat.SetTransform(link_path(segment, i), planar_transform(x, y, yaw, z), time_s)
@@ -208,7 +209,8 @@ def pose_robot(meshcat: Meshcat, q, robot: RobotParams, view: AnimationParams,
 
 def pose_object(meshcat: Meshcat, pose, time_s: float | None = None) -> None:
     """Place the moving manipulandum at pose [x, y, yaw], recorded at time_s when given."""
-    meshcat.SetTransform(OBJECT_PATH, planar_transform(*pose, 0.0), time_s)
+    x, y, yaw = pose
+    meshcat.SetTransform(OBJECT_PATH, planar_transform(x, y, yaw, 0.0), time_s)
 
 
 def show_stiffness(meshcat: Meshcat, segment: int, flexible: bool, links: int,

@@ -26,6 +26,7 @@ import platform
 import sys
 import time
 from pathlib import Path
+from typing import TextIO
 
 import yaml
 
@@ -101,7 +102,7 @@ class RunFolder:
         self.path = self.requested
         self._command = command
         self._field = field
-        self._lock = None
+        self._lock: TextIO | None = None
         self._started = _utc_now()
         self.files: list[Path] = []
         self.outcome = "not finished"
@@ -118,16 +119,16 @@ class RunFolder:
             if out.exists() and not out.is_dir():
                 raise self._fail("is a file, not a folder")
             out.mkdir(parents=True, exist_ok=True)
-            self._lock = open(out / LOCK_NAME, "a")
+            lock = open(out / LOCK_NAME, "a")
         except OSError as e:
             raise self._fail(f"cannot create or write the folder ({e.strerror})") from None
         try:
-            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            self._lock.close()
-            self._lock = None
+            lock.close()
             raise self._fail("another twosr run is writing into this folder; wait for it or "
                              "choose another --out") from None
+        self._lock = lock
         try:
             if self._clean:
                 self._make_clean()

@@ -188,7 +188,7 @@ class TransportMpc:
         s_mat = np.zeros((3 * n, 3))
         t_mat = np.zeros((3 * n, 3 * n))
         prev = np.eye(3)
-        blocks = []
+        blocks: list[np.ndarray] = []
         for k in range(n):
             phi = phi_ref[k]
             a = np.eye(3)

@@ -184,7 +184,7 @@ def leave_graph(on_graph: np.ndarray, body: np.ndarray, space: FreeSpace,
             picks.add(int(i))
             last_s = s[i]
     best, best_key = (len(on_graph) - 1, np.zeros((0, 2))), None
-    candidates = [(i, point_at(on_graph, s, [s[i] - radius])[0], on_graph[i], s[i])
+    candidates: list[tuple[int, np.ndarray, np.ndarray, float]] = [(i, point_at(on_graph, s, [s[i] - radius])[0], on_graph[i], s[i])
                   for i in sorted(picks)]
     if start_point is not None:
         start_point = np.asarray(start_point, dtype=float)

@@ -133,24 +133,24 @@ def key_configurations(configurations, *, params: Params, start_configuration) -
             add(first, "flat region")
             add(last, "flat region")
     for axis in (0, 1):
-        add(np.argmin(q[:, axis]), "spatial extremum")
-        add(np.argmax(q[:, axis]), "spatial extremum")
+        add(int(np.argmin(q[:, axis])), "spatial extremum")
+        add(int(np.argmax(q[:, axis])), "spatial extremum")
     final = len(q) - 1
     add(final, "final")
 
     kept: list[int] = []
-    last = start
+    previous = start
     for n in sorted(why):
         if n == final:
             # The goal must be reached: it replaces a kept configuration it is too close to.
-            if kept and position_distance(last, q[n]) <= plan.key_min_distance_m:
+            if kept and position_distance(previous, q[n]) <= plan.key_min_distance_m:
                 why[n] |= why[kept.pop()]
             kept.append(n)
-        elif position_distance(last, q[n]) > plan.key_min_distance_m and (
+        elif position_distance(previous, q[n]) > plan.key_min_distance_m and (
                 "spatial extremum" in why[n]
-                or np.abs(q[n, 3:5] - last[3:5]).max() > params.control.dkappa_min_per_m):
+                or np.abs(q[n, 3:5] - previous[3:5]).max() > params.control.dkappa_min_per_m):
             kept.append(n)
-            last = q[n]
+            previous = q[n]
     reasons = ["start"] + ["+".join(sorted(why[n])) for n in kept]
     return KeyConfigResult(indices=kept, configurations=np.vstack([start, q[kept]]),
                            reasons=reasons)

@@ -304,7 +304,7 @@ def choose_front(access: dict, distances: dict, params: Params) -> tuple[str, st
     bigger = max(access.values())
     if not (bigger > 0 and abs(access["head"] - access["tail"]) > ratio * bigger):
         return last, "accessibility tie: the end the route reaches last leads"
-    accessible = max(access, key=access.get)
+    accessible = max(access, key=lambda end: access[end])
     other = "tail" if accessible == "head" else "head"
     if distances[accessible] + ratio * params.robot.tip_to_tip_m >= distances[other]:
         return accessible, "the more accessible end leads"

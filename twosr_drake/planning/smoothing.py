@@ -238,14 +238,16 @@ def smooth_paths(front, middle, rear, space: FreeSpace, params: Params,
     else:
         parts = [list(_cut(p, _arc_position(p, r[split_index]))) if len(p) > 1 else [p, p]
                  for p, r in zip(smoothed, raw)]
-    out = [[] for _ in smoothed]
+    out: list[list[np.ndarray]] = [[] for _ in smoothed]
     for j in range(len(parts[0])):
         count = max(2, max(int(np.ceil(_cumulative(part[j])[-1] / spacing)) + 1 for part in parts))
         for i, part in enumerate(parts):
             piece = resample(part[j], count) if len(part[j]) > 1 else np.repeat(part[j], count, 0)
             out[i].append(piece if j == 0 else piece[1:])
     f, m, r = (np.vstack(o) for o in out)
-    return SmoothedPaths(front=f, middle=m, rear=r, smoothed=tuple(smoothed), changes=changes)
+    smooth_front, smooth_middle, smooth_rear = smoothed
+    return SmoothedPaths(front=f, middle=m, rear=r,
+                         smoothed=(smooth_front, smooth_middle, smooth_rear), changes=changes)
 
 
 def _turn_arc(before: np.ndarray, corner: np.ndarray, after: np.ndarray, radius: float,
@@ -334,5 +336,7 @@ def smooth_route(coordinated: CoordinatedPaths, space: FreeSpace, params: Params
         inner = (route_s > ahead) & (route_s < rear_end + ahead)
         ends = point_at(route, route_s, np.array([ahead, rear_end + ahead]))
         stretches.append(np.vstack([ends[:1], route[inner], ends[1:]]))
-    return SmoothedPaths(front=front, middle=middle, rear=rear, smoothed=tuple(stretches),
+    ahead_front, ahead_middle, ahead_rear = stretches
+    return SmoothedPaths(front=front, middle=middle, rear=rear,
+                         smoothed=(ahead_front, ahead_middle, ahead_rear),
                          changes={"route": (merged, zigzags, rounded, reverted + kept)})

@@ -108,15 +108,17 @@ def trim_edges(items: list, space: FreeSpace, params: Params) -> list[list[tuple
         runs = _clear_runs(np.minimum(data["clearances"], tree) >= tau)
         for first, last in runs:
             if first > 0:
-                cuts_in.append(pts[first]), cuts_out.append(pts[first - 1])
+                cuts_in.append(pts[first])
+                cuts_out.append(pts[first - 1])
             if last < len(pts) - 1:
-                cuts_in.append(pts[last]), cuts_out.append(pts[last + 1])
+                cuts_in.append(pts[last])
+                cuts_out.append(pts[last + 1])
         plans.append(runs)
     cut_points = (_crossings(space, np.array(cuts_in), np.array(cuts_out), tau,
                              params.planning.trim_tolerance_m)
                   if cuts_in else np.zeros((0, 2)))
     cut_clear = iter(space.clearance(cut_points) if len(cut_points) else [])
-    cut_points = iter(cut_points)
+    cut_point = iter(cut_points)
     out = []
     for (u, v, _), pts, tree, runs in zip(oriented, points, tree_clear, plans):
         parts = []
@@ -124,10 +126,10 @@ def trim_edges(items: list, space: FreeSpace, params: Params) -> list[list[tuple
             part, clear, a, b = pts[first:last + 1], tree[first:last + 1], u, v
             if first > 0:
                 a = ("trim", u, v, 2 * i)
-                part, clear = np.vstack([next(cut_points), part]), np.r_[next(cut_clear), clear]
+                part, clear = np.vstack([next(cut_point), part]), np.r_[next(cut_clear), clear]
             if last < len(pts) - 1:
                 b = ("trim", u, v, 2 * i + 1)
-                part, clear = np.vstack([part, next(cut_points)]), np.r_[clear, next(cut_clear)]
+                part, clear = np.vstack([part, next(cut_point)]), np.r_[clear, next(cut_clear)]
             parts.append((a, b, part, clear))
         out.append(parts)
     return out
@@ -155,7 +157,7 @@ def traversable_subgraph(graph: nx.Graph, space: FreeSpace, params: Params) -> n
         samples = passage_samples_batch(polylines, k)
         # A point inside an obstacle is within any distance of it, so "clear by tau > 0" is
         # also the collision-free test of Lemma 1.
-        return space.is_clear(samples, tau).reshape(len(polylines), k).all(axis=1)
+        return np.asarray(space.is_clear(samples, tau).reshape(len(polylines), k).all(axis=1))
 
     ok = lemma1([d["points"] for _, _, d in edges])
     failed = []
