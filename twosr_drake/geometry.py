@@ -37,23 +37,26 @@ _SERIES_BELOW = 1e-3
 """|phi| under which S and C use their series; at 1e-3 the series error is below 1e-19."""
 
 
-def arc_s(phi):
-    """S(phi) = sin(phi) / phi, exact through phi = 0."""
+def arc_sc(phi) -> tuple[np.ndarray, np.ndarray]:
+    """S(phi) = sin(phi) / phi and C(phi) = (1 - cos(phi)) / phi elementwise, exact through
+    phi = 0 (one pass for both: the footprint evaluates them at every simulation step)."""
     phi = np.asarray(phi, dtype=float)
     small = np.abs(phi) < _SERIES_BELOW
     safe = np.where(small, 1.0, phi)
     p2 = phi * phi
-    return np.where(small, 1.0 - p2 / 6.0 + p2 * p2 / 120.0, np.sin(safe) / safe)
+    return (np.where(small, 1.0 - p2 / 6.0 + p2 * p2 / 120.0, np.sin(safe) / safe),
+            np.where(small, phi / 2.0 - phi * p2 / 24.0 + phi * p2 * p2 / 720.0,
+                     (1.0 - np.cos(safe)) / safe))
+
+
+def arc_s(phi):
+    """S(phi) = sin(phi) / phi, exact through phi = 0."""
+    return arc_sc(phi)[0]
 
 
 def arc_c(phi):
     """C(phi) = (1 - cos(phi)) / phi, exact through phi = 0."""
-    phi = np.asarray(phi, dtype=float)
-    small = np.abs(phi) < _SERIES_BELOW
-    safe = np.where(small, 1.0, phi)
-    p2 = phi * phi
-    return np.where(small, phi / 2.0 - phi * p2 / 24.0 + phi * p2 * p2 / 720.0,
-                    (1.0 - np.cos(safe)) / safe)
+    return arc_sc(phi)[1]
 
 
 def arc_s_prime(phi):
@@ -119,7 +122,7 @@ def arc_points(configurations, segment: int, arc_length_m) -> np.ndarray:
     q = np.atleast_2d(np.asarray(configurations, dtype=float))
     sigma = SIGMA[segment - 1]
     ell = np.asarray(arc_length_m, dtype=float)[None, :]
-    s, c = arc_s(sigma * q[:, 2 + segment:3 + segment] * ell), arc_c(sigma * q[:, 2 + segment:3 + segment] * ell)
+    s, c = arc_sc(sigma * q[:, 2 + segment:3 + segment] * ell)
     lx, ly = sigma * ell * s, sigma * ell * c
     ct, st = np.cos(q[:, 2:3]), np.sin(q[:, 2:3])
     return np.stack([q[:, 0:1] + ct * lx - st * ly, q[:, 1:2] + st * lx + ct * ly], axis=-1)
@@ -146,26 +149,29 @@ def segment_end(q, segment: int, params: RobotParams) -> tuple[np.ndarray, float
     return ends[0], float(headings[0])
 
 
+def _lu_frame(end, heading, sigma: float, robot: RobotParams):
+    """Tangent t (n, 2), normal n, connector end and LU centre of one segment's LU, from its
+    end points E_j (n, 2) and end headings (n,): the connector runs from E_j along t; the
+    bridge meets the LU at a corner and the LU sits to the right of the axis."""
+    t = np.column_stack([np.cos(heading), np.sin(heading)])
+    n = np.column_stack([-t[:, 1], t[:, 0]])
+    connector = end + sigma * robot.connector_length_m * t
+    return t, n, connector, connector + robot.lu_side_m / 2.0 * (sigma * t - n)
+
+
 def lu_frames(configurations, robot: RobotParams) -> tuple[np.ndarray, np.ndarray, np.ndarray,
                                                             np.ndarray]:
     """Segment ends (n, 2, 2), end headings (n, 2), connector ends (n, 2, 2) and LU centres
-    (n, 2, 2) of many configurations (n, 5), [head, tail] on the second axis.
-
-    The connector runs from E_j along the end tangent; the bridge meets each LU at a corner
-    and the LU sits to the right of the axis.
-    """
+    (n, 2, 2) of many configurations (n, 5), [head, tail] on the second axis."""
     q = np.atleast_2d(np.asarray(configurations, dtype=float))
     ends, headings, connectors, centres = [], [], [], []
     for j in (1, 2):
-        sigma = SIGMA[j - 1]
         end, heading = segment_ends(q, j, robot.segment_length_m)
-        t = np.column_stack([np.cos(heading), np.sin(heading)])
-        n = np.column_stack([-t[:, 1], t[:, 0]])
-        connector = end + sigma * robot.connector_length_m * t
+        _, _, connector, centre = _lu_frame(end, heading, SIGMA[j - 1], robot)
         ends.append(end)
         headings.append(heading)
         connectors.append(connector)
-        centres.append(connector + robot.lu_side_m / 2.0 * (sigma * t - n))
+        centres.append(centre)
     return (np.stack(ends, axis=1), np.stack(headings, axis=1), np.stack(connectors, axis=1),
             np.stack(centres, axis=1))
 
@@ -189,20 +195,21 @@ def footprint_corners(configurations, robot: RobotParams,
     reach (planning.margin) all read it.
     """
     q = np.atleast_2d(np.asarray(configurations, dtype=float))
-    ell = np.linspace(0.0, robot.segment_length_m, arc_samples)
-    _, headings, connectors, centres = lu_frames(q, robot)
+    length = robot.segment_length_m
+    ell = np.linspace(0.0, length, arc_samples)
     square = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=float) * robot.lu_side_m / 2.0
     wheels = wheel_rectangles_local(robot)
     corners, wheel_corners, arcs, caps = [], [], [], []
     for j, sigma in ((0, -1.0), (1, 1.0)):
         arcs.append(arc_points(q, j + 1, ell))
-        t = np.column_stack([np.cos(headings[:, j]), np.sin(headings[:, j])])
-        n = np.column_stack([-t[:, 1], t[:, 0]])
-        centre = centres[:, j]
+        # The arc's last sample is E_j (linspace ends exactly at L), the end heading is
+        # segment_ends' (one arc evaluation per segment: this runs at every simulation step).
+        heading = q[:, 2] + sigma * q[:, 3 + j] * length
+        t, n, connector, centre = _lu_frame(arcs[-1][:, -1], heading, sigma, robot)
         for local, out in ((square[None], corners), (wheels[2 * j:2 * j + 2], wheel_corners)):
             out.append(centre[:, None, None, :] + local[None, ..., :1] * t[:, None, None, :]
                        + local[None, ..., 1:] * n[:, None, None, :])
-        caps.append(connectors[:, j] + sigma * robot.bridge_width_m / 2.0 * t)
+        caps.append(connector + sigma * robot.bridge_width_m / 2.0 * t)
     centreline = np.concatenate([caps[0][:, None], arcs[0][:, ::-1], arcs[1][:, 1:],
                                  caps[1][:, None]], axis=1)
     return np.concatenate([*corners, *wheel_corners], axis=1), centreline
