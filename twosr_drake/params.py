@@ -1197,8 +1197,9 @@ class GraspParams:
             general position tolerance (0.018 m) is nearly the whole 0.02 m of this move.
         contact_force_threshold_n: a robot-on-object force above this counts as touching.
         reshape_clearance_m: the swept footprint of the bend from the straight approach shape
-            to the grasp shape keeps this far from the object (the traverse ends within the
-            controller's position tolerance of the approach pose, measured 5 mm).
+            to the grasp shape keeps this far from the object, the obstacles and the walls
+            (the traverse ends within the controller's position tolerance of the approach
+            pose, measured 5 mm; diagrams/grasp_rollout.py).
         approach_backoff_step_m: where the bend at the approach pose would come closer than
             reshape_clearance_m, the approach pose backs off along the push direction in
             steps of this...
