@@ -2,7 +2,11 @@
 
 tests/data/plans_before_one_model.npz was written from main at 26a9558, before issue 18
 item 4 (the arc terms, the footprint and the control points each defined once; the bend into
-the grasp shape rolled out with the closed loop's Drake systems). It holds, per shipped
+the grasp shape rolled out with the closed loop's Drake systems), and written again from main
+at 8838dda, whose ac68e48 changed plans by design (issue 16: the supervisor's 'auto' mode 11
+rule, the margin without a curvature term for the start's shape, the plan of last resort
+kept at a larger share); 4400a49 (the model's first step) was between the two and left
+every plan of 26a9558 as it was. It holds, per shipped
 scenario that plans (no_passage does not), the VMMP plan's ``waypoints``, fitted
 ``configurations`` and ``waypoint_clearances_m`` (pocket_4's plan has no fit: waypoints
 only) and, for a grasp task, its grasp plan's ``approach``, ``pregrasp``, ``final_contact``,
