@@ -6,7 +6,10 @@ robots of the same family held flexible up to 600 s; and a seeded subset of both
 Drake diagram (StiffnessFSM + ThermalBridge, twosr_drake.diagrams.thermal_fault_case).
 
     .venv/bin/python benchmarks/thermal_monitor.py [--seeds 1000 1001] [--robots 4]
-        [--spread 0.15] [--honest 40] [--drake 6]
+        [--spread 0.15] [--honest 40] [--drake 6] [--verify]
+
+``--verify`` takes TEST seeds instead (the check of numbers tuned on TUNING seeds: nothing may
+be tuned on what it prints).
 
 The numpy family shares each robot's honest run up to the freezes (``run_cases``: the same
 ``supervised_step`` the Drake FSM runs, branched at every freeze) instead of a vectorised
@@ -24,7 +27,7 @@ import numpy as np
 
 from twosr_drake.diagrams.thermal_fault_case import run_case_in_drake, run_honest_hold_in_drake
 from twosr_drake.params import Params
-from twosr_drake.thermal_faults import (AIR_RANGE_DEGC, FLEXIBLE, HEATING, SOLIDIFYING, TUNING_SEEDS,
+from twosr_drake.thermal_faults import (AIR_RANGE_DEGC, FLEXIBLE, HEATING, SOLIDIFYING, TEST_SEEDS, TUNING_SEEDS,
                                         corner_robots, frozen_sensor_robots, perturbed_robot,
                                         run_cases, run_honest_cycle)
 
@@ -53,8 +56,12 @@ def main() -> None:
     parser.add_argument("--honest", type=int, default=40, help="honest robots per seed")
     parser.add_argument("--drake", type=int, default=6,
                         help="robots per seed whose blind-band and stuck cases also run in Drake")
+    parser.add_argument("--verify", action="store_true",
+                        help="run TEST seeds (verification of the tuned numbers)")
     args = parser.parse_args()
-    assert all(s in TUNING_SEEDS for s in args.seeds), "tune on TUNING_SEEDS only"
+    allowed = TEST_SEEDS if args.verify else TUNING_SEEDS
+    assert all(s in allowed for s in args.seeds), (
+        "--verify takes TEST_SEEDS" if args.verify else "tune on TUNING_SEEDS only (--verify: TEST_SEEDS)")
     params = Params()
     melt_limit = params.fsm.melt_max_heating_s
     start = time.process_time()

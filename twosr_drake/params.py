@@ -636,29 +636,32 @@ class StiffnessFSMParams:
             (twosr_drake.thermal_monitor): slow beside the heating rates a lying sensor
             leaves behind, fast enough to absorb the model's calibration error.
         observer_residual_bound_K: |sensor - observer prediction| above this latches
-            SENSOR_IMPLAUSIBLE (or HEATER_STUCK). Above what every corner robot of
-            model_error_fraction in air 15-30 degC shows on an honest melt, hold and solidify
-            (3-4 K at worst, while melting: twosr_drake.thermal_faults.corner_robots, checked
-            by benchmarks/thermal_monitor.py and a test).
+            SENSOR_IMPLAUSIBLE (or HEATER_STUCK): the worst honest residual
+            (benchmarks/thermal_envelope.py: 3.64 K, the slowest accepted robot melting in
+            10 degC air, over the 64 corner robots of model_error_fraction, it and 60 random
+            TUNING robots with holds up to 600 s) plus twice its 5 % allowance, rounded up.
         observer_gate_K: the observer corrects toward the sensor only while they agree
-            within this (below the bound; above what those corner robots show).
+            within this: the same worst honest residual plus the 5 % allowance, rounded up
+            (every honest run is corrected all along; a lying sensor that passes the gate
+            goes uncorrected until it passes the bound).
         observer_substep_s: Euler substep of the observer's model within one period.
         stuck_rise_K: a reading that rose this much since the heater went off, while the
             observer disagrees, is a heater stuck on.
-        melt_max_heating_s: longest continuous full-duty heating while MELTING: above the
-            slowest melt of any robot the monitor accepts (every thermal parameter
-            model_error_fraction off towards slow, from the coldest air, ambient_degC -
-            ambient_error_K: 113 s at the defaults; tests/twosr_drake/test_thermal_faults.py
-            checks it), below melt_timeout_s.
+        melt_max_heating_s: longest continuous full-duty heating while MELTING: the
+            slowest honest melt (benchmarks/thermal_envelope.py: 112.8 s, the slowest
+            accepted robot, every thermal parameter model_error_fraction off towards slow,
+            from the coldest air it allows, ambient_degC - ambient_error_K) plus the
+            benchmark's 5 % allowance, rounded up; below melt_timeout_s.
         flexible_max_full_heating_s: longest continuous full-duty heating while FLEXIBLE;
             the thermostat needs full duty only for a few seconds after a dip below the
             setpoint, and 10 s at full power heats molten alloy by about 9 K.
         flexible_max_unheated_s: longest stretch a FLEXIBLE segment's thermostat may stay
             off; it is off only while the reading is above the setpoint, and unheated alloy
-            cools from there, so a reading that keeps it off longer is lying. Longer than the
-            sensor overshoot after a melt of the corner robots (strong heater, small losses,
-            large capacity, warm air: up to about 45 s), the still-reading check catches a
-            sensor frozen there within seconds.
+            cools from there, so a reading that keeps it off longer is lying. The longest
+            honest stretch (benchmarks/thermal_envelope.py: 30.6 s, the sensor overshoot
+            after the melt of a corner robot: strong heater, small losses, large capacity,
+            warm air) plus the benchmark's 5 % allowance, rounded up; the still-reading
+            check catches a sensor frozen there within seconds.
         still_band_K: a reading whose lowest and highest value since a stretch began differ
             by at most this stands still (twosr_drake.thermal_monitor); above the 0.01 K the
             legacy telemetry carries.
@@ -694,13 +697,13 @@ class StiffnessFSMParams:
     melt_timeout_s: float = 120.0
     solidify_timeout_s: float = 240.0
     observer_gain_per_s: float = 0.2
-    observer_residual_bound_K: float = 5.0
-    observer_gate_K: float = 4.0
+    observer_residual_bound_K: float = 4.1
+    observer_gate_K: float = 3.9
     observer_substep_s: float = 0.05
     stuck_rise_K: float = 1.0
-    melt_max_heating_s: float = 115.0
+    melt_max_heating_s: float = 118.5
     flexible_max_full_heating_s: float = 10.0
-    flexible_max_unheated_s: float = 50.0
+    flexible_max_unheated_s: float = 32.2
     still_band_K: float = 0.03
     still_window_s: float = 3.0
     model_error_fraction: float = 0.15

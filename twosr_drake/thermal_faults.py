@@ -378,3 +378,68 @@ def corner_robots(params: Params) -> list[ThermalParams]:
                 segments=[dc.replace(s, **{name: getattr(s, name) * f[name] for name in CORNER_FIELDS[1:]})
                           for s in th.segments]))
     return robots
+
+
+@dc.dataclass(frozen=True)
+class HonestEnvelope:
+    """The worst of what the thermal monitor sees on honest runs: the figures its hand-set
+    numbers must lie above (``StiffnessFSMParams``: observer_gate_K and
+    observer_residual_bound_K, flexible_max_unheated_s, melt_max_heating_s).
+
+    Fields:
+        residual_K: the largest |reading - observer prediction| (before the correction).
+        flexible_unheated_s: the longest stretch a FLEXIBLE segment's heater stayed off.
+        melt_full_heating_s: the longest full-duty heating while MELTING.
+        runs: how many runs it covers.
+    """
+
+    residual_K: float = 0.0
+    flexible_unheated_s: float = 0.0
+    melt_full_heating_s: float = 0.0
+    runs: int = 0
+
+    def worst(self, other: "HonestEnvelope") -> "HonestEnvelope":
+        return HonestEnvelope(max(self.residual_K, other.residual_K),
+                              max(self.flexible_unheated_s, other.flexible_unheated_s),
+                              max(self.melt_full_heating_s, other.melt_full_heating_s),
+                              self.runs + other.runs)
+
+
+def unbounded_monitor(params: Params) -> Params:
+    """``params`` with the monitor's hand-set numbers out of the way (infinite), so an honest
+    run shows what they must allow: the observer always corrects (an open gate), no residual,
+    unheated or heating limit latches. The passive and active checks stay as they are."""
+    out = copy.deepcopy(params)
+    for name in ("observer_residual_bound_K", "observer_gate_K", "flexible_max_unheated_s",
+                 "melt_max_heating_s", "melt_timeout_s"):
+        setattr(out.fsm, name, math.inf)
+    return out
+
+
+def honest_envelope(params: Params, truth: ThermalParams, segment: int, start_degC: float,
+                    solidify_s: float, end_s: float) -> tuple[HonestEnvelope, str]:
+    """``run_honest_cycle`` measuring its ``HonestEnvelope``, the FSM run with
+    ``unbounded_monitor(params)``. Returns the envelope and the verdict of any fault that
+    latched anyway ("": none; else a false alarm of a check the envelope does not cover)."""
+    free = unbounded_monitor(params)
+    p, seg = free.fsm, free.thermal.segments[segment]
+    run = _start(FrozenSensorCase(segment, math.nan, FLEXIBLE, start_degC, math.inf), truth)
+    residual = unheated = full = 0.0
+    while run.now_s < end_s:
+        reading = run.world.sensor
+        state = run.fsm.state
+        if run.monitor.started:
+            # The monitor's own prediction (thermal_monitor.monitor_step), before its correction.
+            _, predicted = thermal_monitor.predict(seg, free.thermal, run.monitor.enthalpy_J,
+                                                   run.monitor.sensor_degC, run.duty,
+                                                   p.control_period_s, p.observer_substep_s)
+            residual = max(residual, abs(reading - predicted))
+            # The stretches as the step's checks count them: the state's before the step.
+            if state == FsmState.FLEXIBLE and run.duty == 0.0:
+                unheated = max(unheated, run.monitor.unheated_s + p.control_period_s)
+            if state == FsmState.MELTING and run.duty >= p.melt_duty:
+                full = max(full, run.monitor.full_heating_s + p.control_period_s)
+        verdict, _ = run.step(Request.MELT if run.now_s < solidify_s else Request.SOLIDIFY, reading, free)
+        if verdict:
+            return HonestEnvelope(residual, unheated, full, 1), verdict
+    return HonestEnvelope(residual, unheated, full, 1), ""

@@ -16,7 +16,8 @@ import pytest
 from twosr_drake.params import Params
 from twosr_drake.thermal_faults import (ALLOY_LIMIT_DEGC, FLEXIBLE, HEATING, SOLIDIFYING, TEST_SEEDS,
                                         frozen_sensor_cases, frozen_sensor_robots, perturbed_thermal,
-                                        corner_robots, run_case, run_cases, run_honest_cycle, slowest_melt_s,
+                                        corner_robots, honest_envelope, perturbed_robot, run_case, run_cases,
+                                        run_honest_cycle, slowest_melt_s,
                                         slowest_robot)
 
 SPREAD = 0.10
@@ -138,3 +139,24 @@ def test_the_melt_heating_limit_covers_the_slowest_accepted_robot():
         verdict, reason, at = run_honest_cycle(params, slow, segment, slow.ambient_degC,
                                                slowest + 5.0, slowest + 5.0)
         assert verdict == "", f"{verdict} at {at:.1f} s: {reason}"
+
+
+@pytest.mark.parametrize("seed", TEST_SEEDS[30:33])
+def test_the_monitors_numbers_lie_above_the_honest_envelope(seed):
+    # observer_gate_K, observer_residual_bound_K, flexible_max_unheated_s and
+    # melt_max_heating_s are derived from the worst honest figures over TUNING robots
+    # (benchmarks/thermal_envelope.py); a TEST robot 15 % off, with the numbers out of the
+    # way, stays below them (and the gate below the bound).
+    params = Params()
+    rng = np.random.default_rng(seed)
+    truth = perturbed_robot(params.thermal, rng, params.fsm.model_error_fraction)
+    hold = float(rng.uniform(5.0, 600.0))
+    melt = params.fsm.melt_timeout_s
+    envelope, verdict = honest_envelope(params, truth, int(rng.integers(2)),
+                                        truth.ambient_degC + float(rng.uniform(0.0, 15.0)),
+                                        melt + hold, melt + hold + 100.0)
+    assert verdict == ""
+    p = params.fsm
+    assert envelope.residual_K < p.observer_gate_K < p.observer_residual_bound_K
+    assert envelope.flexible_unheated_s < p.flexible_max_unheated_s
+    assert 0.0 < envelope.melt_full_heating_s < p.melt_max_heating_s
