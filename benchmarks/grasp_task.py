@@ -21,8 +21,9 @@ import os
 import time
 from pathlib import Path
 
-from twosr_drake.diagrams.simulation import make_simulation_diagram, plan_scenario, run_simulation
+from twosr_drake.diagrams.simulation import make_simulation_diagram, run_simulation
 from twosr_drake.diagrams.task_report import task_metrics
+from twosr_drake.run_plan import prepare_run
 from twosr_drake.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,11 +45,11 @@ def main() -> None:
     for path in args.scenarios:
         scenario = load_scenario(path)
         clock = time.perf_counter()
-        plan = plan_scenario(scenario)
+        run = prepare_run(scenario)   # the grasp plan and the traverse's VMMP plan
         plan_s = time.perf_counter() - clock
-        diagram = make_simulation_diagram(scenario, plan=plan)
+        diagram = make_simulation_diagram(run)
         cpu = time.process_time()
-        log = run_simulation(diagram, scenario)
+        log = run_simulation(diagram, scenario, run.time_budget_s)
         cpu = time.process_time() - cpu
         m = task_metrics(log, scenario)
         steps = diagram.GetSubsystemByName("station").GetSubsystemByName("object_contact").plant_steps

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from twosr_drake.planning import PlanningError, fields, pipeline
+from twosr_drake.run_plan import checked_grasp_plan
 from twosr_drake.scenario import load_scenario
 from twosr_drake.task import traverse_scenario
 
@@ -84,7 +85,7 @@ def keys(seeds) -> None:
     for scenario in cases:
         try:
             # a grasp task is planned to its approach configuration (as twosr plan does)
-            part = pipeline.plan_guide(traverse_scenario(scenario))
+            part = pipeline.plan_guide(traverse_scenario(scenario, checked_grasp_plan(scenario)))
         except PlanningError as error:
             print(f"{scenario.name:<16} PlanningError {error}"[:120])
             continue

@@ -23,9 +23,10 @@ from pathlib import Path
 import numpy as np
 import shapely
 
-from twosr_drake.diagrams.simulation import plan_scenario, simulate
+from twosr_drake.diagrams.simulation import simulate
 from twosr_drake.geometry import footprint_polygon
 from twosr_drake.planning import PlanningError
+from twosr_drake.run_plan import prepare_run
 from twosr_drake.scenario import load_scenario
 from twosr_drake.task import TaskPhase
 
@@ -67,13 +68,14 @@ def main() -> None:
         scenario = load_scenario(SCENARIOS / f"{name}.yaml")
         clock = time.perf_counter()
         try:
-            plan = plan_scenario(scenario)
+            run = prepare_run(scenario, duration_s=args.budget_s)
+            plan = run.vmmp_plan
         except PlanningError as error:
             print(f"{scenario.name:9s} {time.perf_counter() - clock:6.2f} planning failed: {error}",
                   flush=True)
             continue
         planning_s = time.perf_counter() - clock
-        log = simulate(scenario, duration_s=args.budget_s, plan=plan)
+        log = simulate(run)
         s1, s2 = log.stiffness_transitions()
         print(f"{scenario.name:9s} {planning_s:6.2f} {len(plan.key_configurations):3d} "
               f"{len(plan.waypoints):3d} {plan.execution.reshape_count:4d} "

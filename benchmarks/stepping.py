@@ -22,8 +22,9 @@ import os
 import time
 from pathlib import Path
 
-from twosr_drake.diagrams.simulation import needs_plan, plan_scenario, simulate
+from twosr_drake.diagrams.simulation import simulate
 from twosr_drake.planning.errors import PlanningError
+from twosr_drake.run_plan import needs_plan, prepare_run
 from twosr_drake.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,15 +33,13 @@ ROOT = Path(__file__).resolve().parents[1]
 def run(path: Path, save: Path | None) -> dict:
     """One scenario's row (and its log under ``save``)."""
     scenario = load_scenario(path)
-    plan, plan_cpu_s = None, 0.0
-    if needs_plan(scenario):
-        start = time.process_time()
-        try:
-            plan = plan_scenario(scenario)
-        except PlanningError as error:
-            return {"scenario": scenario.name, "ended": "unplanned", "reason": str(error)}
-        plan_cpu_s = time.process_time() - start
-    log = simulate(scenario, plan=plan)
+    start = time.process_time()
+    try:
+        prepared = prepare_run(scenario)  # the grasp plan and the VMMP plan, when it has them
+    except PlanningError as error:
+        return {"scenario": scenario.name, "ended": "unplanned", "reason": str(error)}
+    plan_cpu_s = time.process_time() - start if needs_plan(scenario) else 0.0
+    log = simulate(prepared)
     if save is not None:
         log.save(save / f"{scenario.name}.npz")
     steps = log.step_counts

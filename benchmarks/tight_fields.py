@@ -74,10 +74,11 @@ def failure_class(row: dict, min_clearance_m: float) -> str:
 
 def run_case(kind: str, seed: int, twins, min_clearance_m: float) -> list[dict]:
     """Plan one tight field and drive it on each twin; one row per twin."""
-    from twosr_drake.diagrams.simulation import plan_scenario, simulate
+    from twosr_drake.diagrams.simulation import simulate
     from twosr_drake.noise import NoiseParams
     from twosr_drake.planning import fields
     from twosr_drake.planning.errors import PlanningError
+    from twosr_drake.run_plan import plan_scenario
 
     scenario = fields.tight_field(seed, kind)
     clock = time.process_time()

@@ -44,12 +44,13 @@ import numpy as np
 
 from twosr_drake.control.supervisor import Phase
 from twosr_drake.control.tracking import stops
-from twosr_drake.diagrams.simulation import plan_scenario, simulate
+from twosr_drake.diagrams.simulation import simulate
 from twosr_drake.geometry import wrap_angle
 from twosr_drake.noise import NoiseParams
 from twosr_drake.params import Params
 from twosr_drake.planning import PlanningError, fields
 from twosr_drake.planning.execution import needs_reshape
+from twosr_drake.run_plan import plan_scenario
 from twosr_drake.scenario import Goal, Scenario, Workspace, validate_scenario
 
 ERRORS = ("position_m", "heading_rad", "curvature_per_m")

@@ -513,7 +513,7 @@ def export_run_folder(run_dir: str | Path) -> Path:
     if "configuration" not in log.signals:
         raise ConfigError("RUN_DIR", "its log holds no configuration", str(run_dir))
     waypoints = None
-    from twosr_drake.diagrams.simulation import needs_plan, plan_scenario
+    from twosr_drake.run_plan import needs_plan, plan_scenario
 
     if needs_plan(scenario):
         waypoints = plan_scenario(scenario, params=scenario.params).waypoints

@@ -33,6 +33,7 @@ from twosr_drake.diagrams.station import MakeRobotStation
 from twosr_drake.noise import (NoiseParams, calibrated_noise, context_generator, controller_params,
                                true_params)
 from twosr_drake.params import Params
+from twosr_drake.run_plan import RunPlan, default_duration_s, prepare_run
 from twosr_drake.scenario import Scenario
 from twosr_drake.systems.footprint_clearance import COLLISION, FootprintClearance
 from twosr_drake.systems.mm_controller import MotionMorphologyController
@@ -42,8 +43,6 @@ from twosr_drake.systems.stiffness_fsm import StiffnessFSM
 
 PROGRESS_CHUNK_S = 1.0
 """Simulated time between progress reports (s)."""
-
-CONTROLLERS = ("closed_loop", "schedule")
 
 
 LOGGER_PREFIX = "log_"
@@ -93,53 +92,6 @@ def _schedule_sources(builder: DiagramBuilder, scenario: Scenario):
     return velocity_source.get_output_port(), request_source.get_output_port()
 
 
-def needs_plan(scenario: Scenario, controller: str = "closed_loop") -> bool:
-    """Whether the closed loop follows a VMMP plan: the scenario has obstacles or an object."""
-    return controller == "closed_loop" and bool(scenario.obstacles or scenario.manipulandum is not None)
-
-
-def plan_scenario(scenario: Scenario, params=None):
-    """The VMMP plan a closed-loop run follows: to the goal configuration, or for a grasp
-    task to the grasp's approach configuration (``twosr_drake.task.traverse_scenario``)."""
-    from twosr_drake.planning import plan_vmmp
-    from twosr_drake.task import traverse_scenario
-
-    return plan_vmmp(traverse_scenario(scenario), params=params)
-
-
-DEFAULT_DURATION_S = 60.0
-"""Simulated time budget of a run without duration_s and without a plan to estimate it."""
-
-
-def default_duration_s(scenario: Scenario, controller: str = "closed_loop", plan=None) -> float:
-    """Simulated time budget of a run.
-
-    The schedule's length for a replay; else the scenario's duration_s; else, for a closed
-    loop following a VMMP plan, the plan's expected duration (for a grasp task plus
-    ``task.grasp_and_transport_duration_s``) times planning.duration_margin (one reshape
-    alone takes longer than DEFAULT_DURATION_S); else DEFAULT_DURATION_S.
-    """
-    if controller == "schedule":
-        return scenario.schedule_duration_s()
-    if scenario.duration_s is not None:
-        return scenario.duration_s
-    if plan is not None:
-        return expected_duration_s(scenario, plan) * scenario.params.planning.duration_margin
-    return DEFAULT_DURATION_S
-
-
-def expected_duration_s(scenario: Scenario, plan) -> float:
-    """Simulated time a closed loop following ``plan`` is expected to take: the plan's expected
-    duration, for a grasp task plus ``task.grasp_and_transport_duration_s`` (the progress bar's
-    estimate; the budget adds planning.duration_margin to it)."""
-    expected = plan.expected_duration_s
-    if scenario.goal.grasp:
-        from twosr_drake.task import grasp_and_transport_duration_s
-
-        expected += grasp_and_transport_duration_s(scenario)
-    return expected
-
-
 def _goal_reference(builder: DiagramBuilder, scenario: Scenario, plan, params):
     """The controller's goal: the VMMP plan's waypoints when planned, else the scenario's goal."""
     if plan is None:
@@ -170,18 +122,18 @@ def _add_mocap(builder: DiagramBuilder, configuration, noise, period_s: float):
     return sensor.GetOutputPort("measured_configuration")
 
 
-def _add_task(builder: DiagramBuilder, scenario: Scenario, params, plan, station, measured, mm,
-              mpc, vmmp_source, logged: dict) -> None:
+def _add_task(builder: DiagramBuilder, run: RunPlan, params, station, measured, mm, mpc,
+              vmmp_source, logged: dict) -> None:
     """The grasp task's supervisor and transport controller between the controllers and the
     station (paper 5: traverse, pre-grasp, final contact, transport)."""
     from twosr_drake.control.transport import bezier_path
     from twosr_drake.systems.task_supervisor import TaskSupervisor
     from twosr_drake.systems.transport_controller import TransportController
-    from twosr_drake.task import grasp_plan
 
+    scenario = run.scenario
     path = bezier_path(scenario.transport.control_points, params.transport.path_samples)
     supervisor = builder.AddNamedSystem(TASK_SUPERVISOR, TaskSupervisor(
-        grasp_plan(scenario), path[-1, :2], params, initial_goal=plan.waypoints[0]))
+        run.grasp_plan, path[-1, :2], params, initial_goal=run.vmmp_plan.waypoints[0]))
     transport = builder.AddNamedSystem("transport_controller", TransportController(
         path, scenario.transport.speed_m_s, params))
     for target in (supervisor, transport):
@@ -225,36 +177,47 @@ def _add_live_view(builder: DiagramBuilder, meshcat, scenario: Scenario, plan, l
         builder.Connect(logged["object_pose"], view.GetInputPort("object_pose"))
 
 
-def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loop",
+def _run_plan(run: RunPlan | Scenario, controller: str | None, plan,
+              duration_s: float | None = None) -> RunPlan:
+    """``run`` itself, or a Scenario prepared (``prepare_run``) with these settings."""
+    if isinstance(run, RunPlan):
+        if controller not in (None, run.controller) or plan is not None or duration_s is not None:
+            raise ValueError("a RunPlan has its controller, plan and budget decided: pass them to "
+                             "prepare_run")
+        return run
+    return prepare_run(run, controller=controller or "closed_loop", duration_s=duration_s,
+                       vmmp_plan=plan)
+
+
+def make_simulation_diagram(run: RunPlan | Scenario, *, controller: str | None = None,
                             plan=None, station: Diagram | None = None, meshcat=None) -> Diagram:
-    """Build the simulation diagram of a scenario, named ``twosr_<scenario name>``.
+    """Build the simulation diagram of a run, named ``twosr_<scenario name>``.
 
     Its subsystems are named (``station``, ``stiffness_fsm``, ``mm_controller``, ``mpc``,
     ``goal`` or ``vmmp_source``, the schedule sources, and one ``log_<field>`` VectorLogSink
     per SimulationLog field). A closed-loop diagram exports the output port ``goal_reached``.
 
     A grasp scenario (``goal: {grasp: true}``) runs the whole task: VMMP to the grasp's
-    approach configuration (``plan_scenario``), then the ``task_supervisor`` (TaskSupervisor)
+    approach configuration (``RunPlan.vmmp_plan``), then the ``task_supervisor`` (TaskSupervisor)
     sets the motion controller's goal through pre-grasp and final contact, and the
     ``transport_controller`` (TransportController) drives the robot during transport;
     ``goal_reached`` is the supervisor's ``task_complete``.
 
     Args:
-        scenario: the run to simulate.
-        controller: "closed_loop" (M&M controller + mode-switched MPC + stiffness FSM) or
-            "schedule" (replay ``scenario.schedule`` open loop through the FSM).
-        plan: a VmmpPlan whose waypoints the controller follows; when None and the
-            scenario has obstacles, the closed loop plans one with ``plan_vmmp``.
+        run: the run (``run_plan.prepare_run``); a Scenario is prepared here with
+            ``controller`` and ``plan``.
+        controller: with a Scenario, "closed_loop" (the default: M&M controller +
+            mode-switched MPC + stiffness FSM) or "schedule" (replay ``scenario.schedule``
+            open loop through the FSM).
+        plan: with a Scenario, a VmmpPlan to follow instead of planning one.
         station: the robot station to control; default the simulated
             ``MakeRobotStation(scenario)``. Pass ``MakeRobotStation(scenario, hardware=True,
             ...)`` to run the same controllers on the real robot (real-time rate 1).
         meshcat: a pydrake Meshcat to show the run in live (the ``live_view`` subsystem,
             systems/meshcat_live_view.py); None: no live view.
     """
-    if controller not in CONTROLLERS:
-        raise ValueError(f"unknown controller {controller!r}; choose one of {CONTROLLERS}")
-    if controller == "schedule" and not scenario.schedule:
-        raise ValueError(f"scenario {scenario.name!r} has no schedule to replay")
+    run = _run_plan(run, controller, plan)
+    scenario, controller, plan = run.scenario, run.controller, run.vmmp_plan
     # The noisy twin (scenario.noise, off by default): the controllers get the nominal
     # parameters at the noisy loop's period; the simulated robot's drawn gains and thermal
     # numbers go into each context (randomize_context), only the object's caster drag (a
@@ -292,8 +255,6 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
         logged.update(velocity_command=velocity, stiffness_request=request)
     else:
         task = scenario.goal.grasp
-        if plan is None and needs_plan(scenario, controller):
-            plan = plan_scenario(scenario, params=params)
         goal, vmmp_source = _goal_reference(builder, scenario, plan, params)
         mm = builder.AddNamedSystem("mm_controller", MotionMorphologyController(params))
         mpc = builder.AddNamedSystem("mpc", ModeSwitchedMPC(params))
@@ -327,7 +288,7 @@ def make_simulation_diagram(scenario: Scenario, *, controller: str = "closed_loo
         LogVectorOutput(mpc.GetOutputPort("solver_stats"), builder,
                         params.control.control_period_s).set_name(MPC_SOLVE_LOGGER)
         if task:
-            _add_task(builder, scenario, params, plan, station, measured, mm, mpc, vmmp_source, logged)
+            _add_task(builder, run, params, station, measured, mm, mpc, vmmp_source, logged)
         elif vmmp_source is None:
             builder.Connect(mpc.GetOutputPort("velocity_command"), station.GetInputPort("velocity_command"))
             builder.ExportOutput(mm.GetOutputPort("target_reached"), GOAL_REACHED_PORT)
@@ -535,29 +496,28 @@ def _solve_times(diagram: Diagram, root_context) -> np.ndarray:
     return stats[0, stats[1] >= 0.0].copy()
 
 
-def simulate(scenario: Scenario, duration_s: float | None = None, *, controller: str = "closed_loop",
-             plan=None, progress: Callable[[float, float], None] | None = None) -> SimulationLog:
-    """Simulate a scenario headlessly and return its log.
+def simulate(run: RunPlan | Scenario, duration_s: float | None = None, *,
+             controller: str | None = None, plan=None,
+             progress: Callable[[float, float], None] | None = None) -> SimulationLog:
+    """Simulate a run headlessly and return its log.
 
     A closed-loop run ends by itself when the goal is reached (the controller's
     ``target_reached``, or the VMMP source's ``plan_complete``) or when its time budget runs
     out; ``SimulationLog.termination`` says which.
 
     Args:
-        scenario: the run.
-        duration_s: simulated time budget; default ``default_duration_s`` (the scenario's
-            duration_s, else the plan's expected duration times a margin; the schedule's
-            length for a replay).
-        controller: see make_simulation_diagram.
-        plan: an existing VmmpPlan to follow (planned from the scenario when needed and None).
+        run: the run (``run_plan.prepare_run``: its plans and time budget), or a Scenario
+            prepared here with ``duration_s``, ``controller`` and ``plan`` (see prepare_run).
+        duration_s: with a Scenario, the simulated time budget; default
+            ``run_plan.default_duration_s`` (the scenario's duration_s, else the plan's
+            expected duration times a margin; the schedule's length for a replay).
+        controller: with a Scenario, see make_simulation_diagram.
+        plan: with a Scenario, an existing VmmpPlan to follow instead of planning one.
         progress: called as progress(t_s, end_s) about once per simulated second.
     """
-    if plan is None and needs_plan(scenario, controller):
-        plan = plan_scenario(scenario)
-    if duration_s is None:
-        duration_s = default_duration_s(scenario, controller, plan)
-    diagram = make_simulation_diagram(scenario, controller=controller, plan=plan)
-    return run_simulation(diagram, scenario, duration_s, progress=progress)
+    run = _run_plan(run, controller, plan, duration_s)
+    diagram = make_simulation_diagram(run)
+    return run_simulation(diagram, run.scenario, run.time_budget_s, progress=progress)
 
 
 def run_simulation(diagram: Diagram, scenario: Scenario, duration_s: float | None = None,

@@ -40,9 +40,10 @@ the rest (time budget, noise, parameters, simulator settings) from the base; the
 becomes the run's ``random_seed`` unless the run sets one. ``vary`` or ``random`` may vary a
 generator option as ``field.options.<name>``.
 
-Execution (``run_sweep``): every run is one call of the public ``simulate(scenario)`` in a
-worker process that imports this package (``run_one``); only the sweep file's text and the
-run's inputs travel to a worker, never a diagram. Each finished row is appended to the sweep's
+Execution (``run_sweep``): every run is one call of the public
+``simulate(prepare_run(scenario))`` in a worker process that imports this package
+(``run_one``); only the sweep file's text and the run's inputs travel to a worker, never a
+diagram. Each finished row is appended to the sweep's
 journal (``DIR/results.parquet.parts/``, one small Parquet file per row, each written
 atomically: a killed sweep loses no finished row, and a row costs the same however many came
 before it); when the sweep ends or is interrupted the journal is folded into
@@ -535,7 +536,8 @@ distance of the wheel-inclusive footprint to an obstacle, the object or a wall o
 samples (0 after a collision); the *_error
 columns compare the last configuration with the goal. wall_time_s is the whole task in the
 worker, setup_wall_time_s the building of its scenario (base, generated field, inputs,
-validation), simulate_wall_time_s the ``simulate`` call (diagram build, plan, run),
+validation), simulate_wall_time_s the ``prepare_run`` and ``simulate`` calls (plans, diagram
+build, run),
 simulation_wall_time_s the simulator alone."""
 
 
@@ -547,6 +549,7 @@ def run_one(sweep_text: str, sweep_dir: str, sweep_source: str, run_id: int,
     this package rebuilds everything itself.
     """
     from twosr_drake.diagrams.simulation import simulate
+    from twosr_drake.run_plan import prepare_run
     from twosr_drake.yaml_io import read_yaml
 
     start = time.perf_counter()
@@ -558,7 +561,7 @@ def run_one(sweep_text: str, sweep_dir: str, sweep_source: str, run_id: int,
         scenario = run_scenario(spec, inputs)
         result["setup_wall_time_s"] = time.perf_counter() - start
         simulate_start = time.perf_counter()
-        log = simulate(scenario)
+        log = simulate(prepare_run(scenario))
         result["simulate_wall_time_s"] = time.perf_counter() - simulate_start
         result.update(_metrics(log, scenario))
     except Exception as error:  # noqa: BLE001 - a failed run is a row, never the sweep's end.

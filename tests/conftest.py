@@ -13,17 +13,13 @@ def repo_root() -> Path:
 
 @pytest.fixture(scope="session")
 def heart_tasks():
-    """name -> (scenario, VmmpPlan) of the shipped heart scenarios (the whole grasp task), with
-    the plan of their traverse (task A, to the grasp's approach configuration), planned once
-    per session."""
-    from twosr_drake.diagrams.simulation import plan_scenario
+    """name -> RunPlan of the shipped heart scenarios (the whole grasp task: the grasp plan and
+    the VMMP plan of the traverse, task A, to the grasp's approach configuration), prepared
+    once per session."""
+    from twosr_drake.run_plan import prepare_run
     from twosr_drake.scenario import load_scenario
 
-    out = {}
-    for name in HEARTS:
-        scenario = load_scenario(ROOT / "scenarios" / f"{name}.yaml")
-        out[name] = (scenario, plan_scenario(scenario))
-    return out
+    return {name: prepare_run(load_scenario(ROOT / "scenarios" / f"{name}.yaml")) for name in HEARTS}
 
 
 @pytest.fixture(scope="session")
@@ -31,6 +27,4 @@ def heart_plans(heart_tasks):
     """name -> (scenario, VmmpPlan) of the heart fields as planner cases: the scenario is the
     task's traverse (twosr_drake.task.traverse_scenario: its goal is the grasp's approach
     configuration, the heart a static obstacle), the plan the one of heart_tasks."""
-    from twosr_drake.task import traverse_scenario
-
-    return {name: (traverse_scenario(scenario), plan) for name, (scenario, plan) in heart_tasks.items()}
+    return {name: (run.traverse_scenario, run.vmmp_plan) for name, run in heart_tasks.items()}

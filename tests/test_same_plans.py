@@ -51,12 +51,12 @@ def _scenario(name: str):
     return load_scenario(name)
 
 
-def _compare(name: str, scenario, plan) -> None:
-    from twosr_drake.task import grasp_plan
-
+def _compare(name: str, run) -> None:
+    """The RunPlan's grasp plan (a grasp task) and VMMP plan against the saved ones."""
     saved = SAVED[name]
-    if scenario.goal.grasp:
-        grasp = grasp_plan(scenario)
+    plan = run.vmmp_plan
+    if run.scenario.goal.grasp:
+        grasp = run.grasp_plan
         for field in GRASP_FIELDS:
             np.testing.assert_array_equal(getattr(grasp, field), saved[f"grasp/{field}"],
                                           err_msg=f"{name}: grasp plan's {field}")
@@ -77,12 +77,11 @@ def test_the_reference_holds_the_shipped_plans():
 
 @pytest.mark.parametrize("name", sorted(n for n in SAVED if not n.startswith("heart_")))
 def test_plans_are_the_saved_ones(name):
-    from twosr_drake.diagrams.simulation import plan_scenario
+    from twosr_drake.run_plan import prepare_run
 
-    scenario = _scenario(name)
-    _compare(name, scenario, plan_scenario(scenario))
+    _compare(name, prepare_run(_scenario(name)))
 
 
 def test_heart_plans_are_the_saved_ones(heart_tasks):
-    for name, (scenario, plan) in heart_tasks.items():
-        _compare(name, scenario, plan)
+    for name, run in heart_tasks.items():
+        _compare(name, run)

@@ -124,11 +124,9 @@ def _realtime_rate(args) -> float | None:
 
 def _simulate(args) -> int:
     from twosr_drake.diagrams.report import TERMINATIONS, write_report
-    from twosr_drake.diagrams.simulation import (default_duration_s, expected_duration_s,
-                                                 make_simulation_diagram, needs_plan, run_simulation)
+    from twosr_drake.diagrams.simulation import make_simulation_diagram, run_simulation
     from twosr_drake.systems.footprint_clearance import COLLISION
     from twosr_drake.progress import SimulationProgress
-    from twosr_drake.task import traverse_scenario
 
     scenario = _load(args)
     if args.animate_speed is not None and not args.animate_speed > 0:
@@ -139,27 +137,21 @@ def _simulate(args) -> int:
                           f"{scenario.name} has none", args.scenario)
     if args.duration is not None:
         _check_work(scenario, args.duration, "--duration", args.scenario)
-    plan, plan_files = None, []
-    if needs_plan(scenario, args.controller):
+    run = _prepare(args, scenario, controller=args.controller, duration_s=args.duration)
+    plan, plan_files = run.vmmp_plan, []
+    if plan is not None:
         from twosr_drake.planning.plotting import write_plan_figures
 
-        plan = _plan_or_draw_failure(scenario, args.out, args.folder)
-        plan_files = write_plan_figures(plan, traverse_scenario(scenario), args.out,
+        plan_files = write_plan_figures(plan, run.traverse_scenario, args.out,
                                         goal_name=_planned_goal_name(scenario))
         args.folder.files.extend(plan_files)
-    end_s = args.duration if args.duration is not None else default_duration_s(
-        scenario, args.controller, plan)
-    # A budget derived from the plan is bounded like one the scenario states.
-    _check_work(scenario, end_s, "--duration" if args.duration is not None else "duration_s",
-                args.scenario)
+    end_s = run.time_budget_s
     bar = None
     if end_s > PROGRESS_BAR_ABOVE_S and sys.stderr.isatty():
-        bar = SimulationProgress(end_s, scenario.name, expected_s=None if plan is None
-                                 else expected_duration_s(scenario, plan))
+        bar = SimulationProgress(end_s, scenario.name, expected_s=run.expected_duration_s)
 
     meshcat = _live_meshcat(args)
-    diagram = make_simulation_diagram(scenario, controller=args.controller, plan=plan,
-                                      meshcat=meshcat)
+    diagram = make_simulation_diagram(run, meshcat=meshcat)
     log = run_simulation(diagram, scenario, end_s, progress=bar, realtime_rate=realtime)
     if bar is not None:
         bar.finish(log.time[-1], TERMINATIONS.get(log.termination, log.termination))
@@ -221,31 +213,44 @@ def _planned_goal_name(scenario) -> str:
     return "grasp approach (grasp and transport follow)" if scenario.goal.grasp else "goal"
 
 
-def _plan_or_draw_failure(scenario, out_dir, folder):
-    """plan_vmmp (for a grasp task: to the approach configuration); on a PlanningError, the
-    figures of the stages that ran first, then re-raise."""
-    from twosr_drake.planning import plan_vmmp
-    from twosr_drake.planning.plotting import write_failure_figures
-    from twosr_drake.task import traverse_scenario
+def _prepare(args, scenario, **settings):
+    """``run_plan.prepare_run(scenario, **settings)``, its ConfigError naming the scenario's
+    file; on a PlanningError the figures of the stages that ran first are drawn."""
+    from twosr_drake.run_plan import prepare_run
 
-    goal_name = _planned_goal_name(scenario)
-    scenario = traverse_scenario(scenario)
     try:
-        return plan_vmmp(scenario, params=scenario.params)
-    except PlanningError as error:
-        files = write_failure_figures(error, scenario, out_dir, goal_name=goal_name)
-        folder.files.extend(files)
+        return prepare_run(scenario, on_planning_error=_failure_figures(args, scenario), **settings)
+    except ConfigError as e:
+        raise e.with_source(args.scenario) from None
+
+
+def _failure_figures(args, scenario):
+    """What ``run_plan.plan_traverse`` calls on a PlanningError: the figures of the stages that
+    ran, listed in the run folder and in the error's details."""
+    from twosr_drake.planning.plotting import write_failure_figures
+
+    def draw(error: PlanningError, traverse) -> None:
+        files = write_failure_figures(error, traverse, args.out,
+                                      goal_name=_planned_goal_name(scenario))
+        args.folder.files.extend(files)
         error.add_detail("figures of the stages that ran: " + ", ".join(str(f) for f in files))
-        raise
+
+    return draw
 
 
 def _plan(args) -> int:
     from twosr_drake.planning.plotting import write_plan_figures
+    from twosr_drake.run_plan import checked_grasp_plan, plan_traverse
     from twosr_drake.task import traverse_scenario
 
     scenario = _load(args)
-    plan = _plan_or_draw_failure(scenario, args.out, args.folder)
-    files = write_plan_figures(plan, traverse_scenario(scenario), args.out,
+    # Planned whether or not a run would follow a plan (an open floor too), so not prepare_run.
+    try:
+        grasp = checked_grasp_plan(scenario)
+    except ConfigError as e:
+        raise e.with_source(args.scenario) from None
+    plan = plan_traverse(scenario, grasp, on_planning_error=_failure_figures(args, scenario))
+    files = write_plan_figures(plan, traverse_scenario(scenario, grasp), args.out,
                                goal_name=_planned_goal_name(scenario))
     args.folder.files.extend(files)
     args.folder.outcome = "planned"
@@ -374,7 +379,7 @@ def _run_hardware(args) -> int:
 
     _require_hardware_extra()
     from twosr_drake.diagrams.hardware_run import run_on_hardware, write_hardware_report
-    from twosr_drake.diagrams.simulation import make_simulation_diagram, needs_plan, plan_scenario
+    from twosr_drake.diagrams.simulation import make_simulation_diagram
     from twosr_drake.diagrams.station import MakeRobotStation
     from twosr_drake.hardware_interface.link import LinkError, LULink
     from twosr_drake.hardware_interface.natnet_source import NatNetMarkerSource
@@ -408,12 +413,11 @@ def _run_hardware(args) -> int:
                          "pass --arm")
             args.folder.outcome = "not armed: stop frames only"
             return EXIT_BAD_INPUT
-        plan = None
-        if needs_plan(scenario):
-            plan = plan_scenario(scenario, params=scenario.params)  # a grasp task: to its approach
+        run = _prepare(args, scenario, duration_s=args.duration)
+        plan = run.vmmp_plan
         station = MakeRobotStation(scenario, hardware=True, link=link, marker_source=source)
         meshcat = _live_meshcat(args)
-        diagram = make_simulation_diagram(scenario, station=station, plan=plan, meshcat=meshcat)
+        diagram = make_simulation_diagram(run, station=station, meshcat=meshcat)
         # A stop frame first (it also tells a checked LU which framing to report in), the
         # robot's first temperatures, then the arm frame right before the first command: the
         # firmware watchdog counts from the arm frame.
@@ -429,8 +433,7 @@ def _run_hardware(args) -> int:
 
         previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
         try:
-            end_s = args.duration if args.duration is not None else scenario.duration_s
-            log, fault = run_on_hardware(diagram, scenario, end_s, args.out,
+            log, fault = run_on_hardware(diagram, scenario, run.time_budget_s, args.out,
                                   stop_requested=lambda: stop["requested"])
         finally:
             for s, handler in previous.items():

@@ -25,7 +25,7 @@ class SimulationProgress:
         budget_s: the run's simulated time budget (s).
         description: shown before the bar (the scenario name).
         expected_s: the simulated time the run is expected to take (s), the total while the
-            run is within it (``simulation.expected_duration_s``); None: the budget.
+            run is within it (``RunPlan.expected_duration_s``); None: the budget.
         file: where the bar is drawn (default stderr).
     """
 

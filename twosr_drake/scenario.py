@@ -180,7 +180,7 @@ class Scenario:
         schedule: optional open-loop command schedule (replayed instead of a controller).
         duration_s: simulated time budget; when absent, a closed loop that follows a VMMP plan
             gets the plan's expected duration times planning.duration_margin, any other run
-            DEFAULT_DURATION_S (diagrams/simulation.py: default_duration_s).
+            DEFAULT_DURATION_S (twosr_drake/run_plan.py: default_duration_s).
         simulator_config: Drake's integrator settings.
         params: parameter overrides for this run.
         noise: the noisy twin (twosr_drake.noise): off by default; ``{preset: measured}``
@@ -348,13 +348,8 @@ def _check_transport(scenario: Scenario) -> None:
                           f"the path must end more than {tolerance} m from the object")
     if not scenario.workspace.polygon().contains(shapely.Point(pts[3])):
         raise ConfigError("transport.control_points[3]", "the path ends outside the workspace")
-    from twosr_drake.grasping import GraspError
-    from twosr_drake.task import grasp_plan
-
-    try:
-        grasp_plan(scenario)
-    except GraspError as e:
-        raise ConfigError("goal.grasp", str(e)) from None
+    # Whether the object can be grasped at all is known only from its grasp plan:
+    # run_plan.prepare_run checks it (ConfigError goal.grasp) when it makes the plan.
 
 
 def validate_scenario(scenario: Scenario) -> None:
@@ -480,6 +475,8 @@ def load_scenario(filename: str | Path | None = None, *, scenario_name: str | No
 
     Raises ConfigError "<file>: <field>: <reason>" for unknown keys, wrong types or lengths,
     open or self-intersecting polygons, a start in collision, curvature past the limit.
+    Nothing is planned: the checks that need a plan (an object the bridge cannot grasp) are
+    ``twosr_drake.run_plan.prepare_run``'s.
     """
     result = defaults if defaults is not None else Scenario()
     source = "<defaults>"

@@ -1,7 +1,7 @@
 """The A -> B -> C task of paper 5: traverse, full-body grasp, transport (pure logic, no system).
 
-    plan = grasp_plan(scenario)             # GraspPlan of the scenario's object and transport
-    traverse = traverse_scenario(scenario)  # the same scenario with the approach as its goal
+    plan = grasp_plan(scenario)                   # GraspPlan of the scenario's object and transport
+    traverse = traverse_scenario(scenario, plan)  # the same scenario with the approach as its goal
 
 Phases (the ``task_phase`` signal): 0 traverse (VMMP to the approach configuration),
 1 pre-grasp (soften, conform, solidify, rigid to the pre-grasp pose), 2 final contact (rigid,
@@ -15,7 +15,6 @@ import copy
 import dataclasses as dc
 import enum
 import math
-import pickle
 
 import numpy as np
 
@@ -46,39 +45,27 @@ def reference_path(scenario) -> ReferencePath:
                                                  scenario.params.transport.path_samples))
 
 
-_GRASP_PLANS: dict[bytes, GraspPlan] = {}
-_GRASP_PLANS_KEPT = 32
-
-
 def grasp_plan(scenario) -> GraspPlan:
     """The grasp of the scenario's manipulandum for its transport path (raises GraspError).
 
-    Memoised on the values it depends on (the last few kept): validation, the traverse's goal,
-    the time budget and the task supervisor each ask for it, and each answer rolls the bend
-    into the grasp shape out with the soft MPC.
+    Each call plans anew (the bend into the grasp shape is rolled out with the soft MPC):
+    ``run_plan.prepare_run`` calls it once per run and hands the plan on.
     """
     m, p = scenario.manipulandum, scenario.params
-    heading = transport_heading_rad(scenario)
-    key = pickle.dumps((m.outline, m.pose, heading, dc.asdict(p.robot), dc.asdict(p.grasp),
-                        dc.asdict(p.control), [o.vertices for o in scenario.obstacles]))
-    plan = _GRASP_PLANS.get(key)
-    if plan is None:
-        plan = plan_grasp(m.outline, m.pose, heading, robot=p.robot, grasp=p.grasp,
-                          control=p.control, obstacles=scenario.obstacle_polygons())
-        if len(_GRASP_PLANS) >= _GRASP_PLANS_KEPT:
-            del _GRASP_PLANS[next(iter(_GRASP_PLANS))]
-        _GRASP_PLANS[key] = plan
-    return plan
+    return plan_grasp(m.outline, m.pose, transport_heading_rad(scenario), robot=p.robot,
+                      grasp=p.grasp, control=p.control, obstacles=scenario.obstacle_polygons())
 
 
-def traverse_scenario(scenario, plan: GraspPlan | None = None):
-    """A copy of a grasp scenario whose goal is the approach configuration (task A's target).
+def traverse_scenario(scenario, plan: GraspPlan | None):
+    """A copy of a grasp scenario whose goal is the approach configuration of ``plan`` (its
+    grasp plan; task A's target).
 
-    A scenario without a grasp goal is returned unchanged.
+    A scenario without a grasp goal is returned unchanged (``plan`` None).
     """
     if not scenario.goal.grasp:
         return scenario
-    plan = plan if plan is not None else grasp_plan(scenario)
+    if plan is None:
+        raise ValueError(f"scenario {scenario.name!r} is a grasp task: its traverse needs its grasp plan")
     out = copy.deepcopy(scenario)
     out.goal.grasp = False
     out.goal.configuration = plan.approach.tolist()
@@ -162,7 +149,7 @@ class TaskSupervisorLogic:
         return np.r_[q[:3], self.plan.curvatures]
 
 
-def grasp_and_transport_duration_s(scenario, plan: GraspPlan | None = None) -> float:
+def grasp_and_transport_duration_s(scenario, plan: GraspPlan) -> float:
     """Expected time of the task after the traverse (s): the reshape to the grasp shape from
     cold segments (the planner's ThermalClock: melt, bend, solidify per the shape strategy),
     the rigid moves approach -> pre-grasp -> final contact at the MPC's limits, and the
@@ -170,7 +157,6 @@ def grasp_and_transport_duration_s(scenario, plan: GraspPlan | None = None) -> f
     from twosr_drake.planning.modegraph import ThermalClock, path_duration_s
 
     params = scenario.params
-    plan = plan if plan is not None else grasp_plan(scenario)
     clock = ThermalClock(params, [params.thermal.ambient_degC] * 2)
     reshape_s, _ = clock.reshape((0.0, 0.0), tuple(plan.curvatures), clock.start)
     moves_s = path_duration_s([plan.approach[:3], plan.pregrasp[:3], plan.final_contact[:3]], params)

@@ -22,12 +22,13 @@ from matplotlib.figure import Figure
 
 from twosr_drake.clearance import clearance_profile
 from twosr_drake.diagrams import report
-from twosr_drake.diagrams.simulation import SimulationLog, plan_scenario
+from twosr_drake.diagrams.simulation import SimulationLog
 from twosr_drake.planning import plan_vmmp
 from twosr_drake.planning.errors import PlanningError
 from twosr_drake.planning.plotting import write_failure_figures, write_plan_figures
+from twosr_drake.run_plan import prepare_run
 from twosr_drake.scenario import load_scenario
-from twosr_drake.task import TaskPhase, reference_path, traverse_scenario
+from twosr_drake.task import TaskPhase, reference_path
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 UNIT = re.compile(r"\((?:[^()]*)\)\s*$")
@@ -187,15 +188,14 @@ def _all_labels(fig) -> list[str]:
 
 @pytest.fixture(scope="module")
 def heart():
-    scenario = load_scenario(SCENARIOS / "heart_1.yaml")
-    return scenario, plan_scenario(scenario)
+    return prepare_run(load_scenario(SCENARIOS / "heart_1.yaml"))
 
 
 def test_every_figure_of_a_grasp_task_reads_at_a_glance(heart, saved, tmp_path):
-    scenario, plan = heart
+    scenario, plan = heart.scenario, heart.vmmp_plan
     log = _grasp_log(scenario, plan)
     _render(report.REPORT_FIGURES, log, scenario, tmp_path)
-    write_plan_figures(plan, traverse_scenario(scenario), tmp_path, goal_name="grasp approach")
+    write_plan_figures(plan, heart.traverse_scenario, tmp_path, goal_name="grasp approach")
     expected = {"overview", "clearance", "trajectory", "configuration", "commands", "thermal",
                 "grasp", "transport", "voronoi", "paths", "key_configurations", "waypoints"}
     assert expected <= set(saved)

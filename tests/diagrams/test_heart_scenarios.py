@@ -39,8 +39,7 @@ pytestmark = pytest.mark.slow
 
 @pytest.fixture(scope="module")
 def runs(heart_tasks):
-    return {name: (scenario, simulate(scenario, plan=plan))
-            for name, (scenario, plan) in heart_tasks.items()}
+    return {name: (run.scenario, simulate(run)) for name, run in heart_tasks.items()}
 
 
 @pytest.mark.parametrize("name", HEARTS)

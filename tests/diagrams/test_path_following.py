@@ -6,8 +6,9 @@ import numpy as np
 import shapely
 
 from twosr_drake.control.supervisor import Phase
-from twosr_drake.diagrams.simulation import plan_scenario, simulate
+from twosr_drake.diagrams.simulation import simulate
 from twosr_drake.noise import NoiseParams
+from twosr_drake.run_plan import plan_scenario
 from twosr_drake.scenario import Goal, Obstacle, Scenario, Workspace
 
 

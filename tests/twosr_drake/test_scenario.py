@@ -45,6 +45,20 @@ def expect_error(path, *fragments, **kwargs):
     return info.value
 
 
+def expect_grasp_error(path, tmp_path, capsys, *fragments):
+    """load_scenario accepts the file (it plans nothing); preparing its run (``twosr plan``:
+    the grasp plan first) is bad input, one line naming the file, the field and the reason."""
+    from twosr_drake.cli import EXIT_BAD_INPUT, main
+
+    load_scenario(path)
+    capsys.readouterr()
+    assert main(["plan", str(path), "--out", str(tmp_path / "out")]) == EXIT_BAD_INPUT
+    message = capsys.readouterr().err
+    assert str(path) in message, message
+    for fragment in fragments:
+        assert fragment in message, f"{fragment!r} not in {message!r}"
+
+
 def replace(text, old, new):
     assert old in text
     return text.replace(old, new)
@@ -109,17 +123,19 @@ def test_grasp_goal_with_manipulandum_and_transport(tmp_path):
     ("[0.25, -0.1]]", "[0.25, -0.1], [0.3, 0.0]]", ["transport.control_points", "needs 4 values, got 5"]),
     ("[0.25, -0.1]]", "[0.25, 0.9]]", ["transport.control_points[3]", "outside the workspace"]),
     ("goal: {grasp: true}", "goal: {grasp: true, configuration: [0, 0, 0, 0, 0]}", ["goal", "not both"]),
-    # pushing toward -y puts the robot above the object, where the obstacle box is
-    ("[[0.2, -0.5], [0.2, -0.3], [0.25, -0.2], [0.25, -0.1]]",
-     "[[0.2, -0.5], [0.2, -0.7], [0.25, -0.8], [0.25, -0.9]]", ["goal.grasp", "collides with an obstacle"]),
 ], ids=lambda v: v if isinstance(v, str) and len(v) < 25 else None)
 def test_transport_errors(tmp_path, old, new, fragments):
-    text = replace(GRASP, old, new)
-    if "0.7], [0.25, -0.8]" in new:
-        # an obstacle right behind the object's top, where the grasp would put the robot
-        text = replace(text, "[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]",
-                       "[[0.15, -0.37], [0.25, -0.37], [0.25, -0.33], [0.15, -0.33]]")
-    expect_error(write(tmp_path, text), *fragments)
+    expect_error(write(tmp_path, replace(GRASP, old, new)), *fragments)
+
+
+def test_a_grasp_into_an_obstacle_is_refused_when_the_run_is_prepared(tmp_path, capsys):
+    # pushing toward -y puts the robot above the object, where the obstacle box is
+    text = replace(GRASP, "[[0.2, -0.5], [0.2, -0.3], [0.25, -0.2], [0.25, -0.1]]",
+                   "[[0.2, -0.5], [0.2, -0.7], [0.25, -0.8], [0.25, -0.9]]")
+    # an obstacle right behind the object's top, where the grasp would put the robot
+    text = replace(text, "[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]",
+                   "[[0.15, -0.37], [0.25, -0.37], [0.25, -0.33], [0.15, -0.33]]")
+    expect_grasp_error(write(tmp_path, text), tmp_path, capsys, "goal.grasp", "collides with an obstacle")
 
 
 def test_transport_needs_grasp_and_grasp_needs_transport(tmp_path):
@@ -129,11 +145,11 @@ def test_transport_needs_grasp_and_grasp_needs_transport(tmp_path):
     expect_error(write(tmp_path, text, "t.yaml"), "transport", "needs goal: {grasp: true}")
 
 
-def test_outline_the_bridge_cannot_wrap(tmp_path):
+def test_outline_the_bridge_cannot_wrap(tmp_path, capsys):
     small = [[round(0.03 * math.cos(a), 5), round(0.03 * math.sin(a), 5)]
              for a in np.linspace(0, 2 * math.pi, 48, endpoint=False)]
     text = replace(GRASP, str(DISC), str(small))
-    expect_error(write(tmp_path, text), "goal.grasp", "cannot wrap")
+    expect_grasp_error(write(tmp_path, text), tmp_path, capsys, "goal.grasp", "cannot wrap")
 
 
 def test_named_scenarios_and_selection(tmp_path):

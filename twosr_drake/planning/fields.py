@@ -110,7 +110,7 @@ class RealFieldSpec:
         start_clearance_m: smallest distance of the start footprint to an obstacle or wall.
         duration_s: the scenario's time budget; None (the default) leaves it to the plan's
             expected duration times planning.duration_margin
-            (diagrams.simulation.default_duration_s).
+            (run_plan.default_duration_s).
         attempts: draws per element before the field is started again (with the same
             generator, so a seed always gives the same field).
     """

@@ -57,9 +57,9 @@ def scenario_of(name: str, recorded: dict | None):
     if not scenario.goal.grasp:
         return scenario
     if recorded is None:  # writing the file: the grasp planner gives the approach
-        from twosr_drake.task import traverse_scenario
+        from twosr_drake.task import grasp_plan, traverse_scenario
 
-        return traverse_scenario(scenario)
+        return traverse_scenario(scenario, grasp_plan(scenario))
     return dc.replace(scenario, goal=Goal(configuration=list(recorded["approach"])), transport=None)
 
 

@@ -1,0 +1,171 @@
+"""Everything a run needs decided before its diagram is built, computed once: ``prepare_run``.
+
+    scenario = load_scenario("heart_1")      # read and validated; nothing planned
+    run = prepare_run(scenario)              # the grasp plan, the VMMP plan, the time budget
+    log = simulate(run)                      # diagrams/simulation.py builds and runs it
+
+``load_scenario`` checks what the scenario says on its own; the checks that need a plan (can
+the bridge grasp the object at all, does the bend into the grasp shape clear it) are made
+here, where the plan is made, and raise the same ``ConfigError`` (field ``goal.grasp``). A
+VMMP failure raises ``PlanningError``. The ``twosr`` commands map the two to their exit
+statuses 2 and 3 (twosr_drake/cli.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+from typing import TYPE_CHECKING, Callable, Optional
+
+from twosr_drake.errors import ConfigError
+from twosr_drake.grasping import GraspError, GraspPlan
+from twosr_drake.scenario import Scenario, check_run_work
+from twosr_drake.task import grasp_and_transport_duration_s, grasp_plan, traverse_scenario
+
+if TYPE_CHECKING:
+    from twosr_drake.planning import PlanningError, VmmpPlan
+
+CONTROLLERS = ("closed_loop", "schedule")
+"""closed_loop: M&M controller, mode-switched MPC and stiffness FSM (following a VMMP plan when
+the scenario has obstacles or an object); schedule: replay the scenario's open-loop schedule."""
+
+DEFAULT_DURATION_S = 60.0
+"""Simulated time budget of a run without duration_s and without a plan to estimate it."""
+
+
+@dc.dataclass(frozen=True)
+class RunPlan:
+    """One run, decided: what ``make_simulation_diagram``, ``simulate`` and the run loop need.
+
+    Fields:
+        scenario: the scenario, as load_scenario validated it.
+        controller: one of CONTROLLERS.
+        grasp_plan: the grasp of the scenario's object for its transport path (a grasp task
+            only, whatever the controller: it is what says the grasp can be made), else None.
+        vmmp_plan: the VMMP plan the closed loop follows (to the goal, or for a grasp task to
+            the grasp's approach configuration); None when the run follows none (no obstacle
+            and no object, or a schedule replay).
+        time_budget_s: simulated (on the robot: wall-clock) seconds the run may last.
+        expected_duration_s: what the run is expected to take when a plan says so (the
+            progress bar's estimate), else None.
+    """
+
+    scenario: Scenario
+    controller: str
+    grasp_plan: Optional[GraspPlan]
+    vmmp_plan: Optional["VmmpPlan"]
+    time_budget_s: float
+    expected_duration_s: Optional[float]
+
+    @property
+    def traverse_scenario(self) -> Scenario:
+        """The scenario the VMMP plan was made for: a grasp task's goal is the grasp's approach
+        configuration (``task.traverse_scenario``), any other scenario is itself."""
+        return traverse_scenario(self.scenario, self.grasp_plan)
+
+
+def needs_plan(scenario: Scenario, controller: str = "closed_loop") -> bool:
+    """Whether the closed loop follows a VMMP plan: the scenario has obstacles or an object."""
+    return controller == "closed_loop" and bool(scenario.obstacles or scenario.manipulandum is not None)
+
+
+def checked_grasp_plan(scenario: Scenario) -> Optional[GraspPlan]:
+    """The grasp plan of a grasp task (None for any other scenario); ConfigError ``goal.grasp``
+    when there is no grasp of that object: bad input, as no planner setting can fix it."""
+    if not scenario.goal.grasp:
+        return None
+    try:
+        return grasp_plan(scenario)
+    except GraspError as e:
+        raise ConfigError("goal.grasp", str(e)) from None
+
+
+def plan_traverse(scenario: Scenario, grasp: Optional[GraspPlan], *,
+                  on_planning_error: Callable[["PlanningError", Scenario], None] | None = None
+                  ) -> "VmmpPlan":
+    """plan_vmmp to the scenario's goal, for a grasp task (``grasp`` its grasp plan) to the
+    grasp's approach configuration. On a PlanningError ``on_planning_error(error,
+    traverse_scenario)`` is called (``twosr`` draws the stages that ran) before it propagates."""
+    from twosr_drake.planning import PlanningError, plan_vmmp
+
+    traverse = traverse_scenario(scenario, grasp)
+    try:
+        return plan_vmmp(traverse, params=scenario.params)
+    except PlanningError as error:
+        if on_planning_error is not None:
+            on_planning_error(error, traverse)
+        raise
+
+
+def plan_scenario(scenario: Scenario, params=None) -> "VmmpPlan":
+    """The VMMP plan a closed-loop run of ``scenario`` follows (a grasp task: to the grasp's
+    approach configuration), planned from scratch; ``prepare_run`` keeps it with the rest."""
+    from twosr_drake.planning import plan_vmmp
+
+    return plan_vmmp(traverse_scenario(scenario, checked_grasp_plan(scenario)), params=params)
+
+
+def expected_duration_s(scenario: Scenario, plan: "VmmpPlan", grasp: Optional[GraspPlan]) -> float:
+    """Simulated time a closed loop following ``plan`` is expected to take: the plan's expected
+    duration, for a grasp task (``grasp`` its plan) plus ``task.grasp_and_transport_duration_s``
+    (the progress bar's estimate; the budget adds planning.duration_margin to it)."""
+    expected = plan.expected_duration_s
+    if grasp is not None:
+        expected += grasp_and_transport_duration_s(scenario, grasp)
+    return expected
+
+
+def default_duration_s(scenario: Scenario, controller: str = "closed_loop",
+                       expected_s: float | None = None) -> float:
+    """Simulated time budget of a run.
+
+    The schedule's length for a replay; else the scenario's duration_s; else, for a closed
+    loop following a VMMP plan expected to take ``expected_s`` (``expected_duration_s``), that
+    times planning.duration_margin (one reshape alone takes longer than DEFAULT_DURATION_S);
+    else DEFAULT_DURATION_S.
+    """
+    if controller == "schedule":
+        return scenario.schedule_duration_s()
+    if scenario.duration_s is not None:
+        return scenario.duration_s
+    if expected_s is not None:
+        return expected_s * scenario.params.planning.duration_margin
+    return DEFAULT_DURATION_S
+
+
+def prepare_run(scenario: Scenario, *, controller: str = "closed_loop",
+                duration_s: float | None = None, vmmp_plan: "VmmpPlan | None" = None,
+                on_planning_error: Callable[["PlanningError", Scenario], None] | None = None
+                ) -> RunPlan:
+    """Decide a run of a validated scenario: each plan made once, the time budget checked.
+
+    Args:
+        scenario: from load_scenario (validated; nothing planned yet).
+        controller: one of CONTROLLERS.
+        duration_s: the time budget; default ``default_duration_s``.
+        vmmp_plan: a VMMP plan made already for this scenario (``plan_scenario``) to follow
+            instead of planning one (a benchmark sharing one plan between noise draws).
+        on_planning_error: see ``plan_traverse``.
+
+    Raises:
+        ConfigError: ``goal.grasp`` when the object cannot be grasped; ``duration_s`` when the
+            budget is more work than a run may be (``scenario.check_run_work``); ``controller``
+            for an unknown controller or a schedule replay of a scenario without a schedule.
+        PlanningError: VMMP found no plan.
+    """
+    if controller not in CONTROLLERS:
+        raise ConfigError("controller", f"unknown controller {controller!r}; choose one of "
+                          f"{', '.join(CONTROLLERS)}")
+    if controller == "schedule" and not scenario.schedule:
+        raise ConfigError("controller", f"scenario {scenario.name!r} has no schedule to replay")
+    grasp = checked_grasp_plan(scenario)
+    if vmmp_plan is None and needs_plan(scenario, controller):
+        vmmp_plan = plan_traverse(scenario, grasp, on_planning_error=on_planning_error)
+    expected_s = (expected_duration_s(scenario, vmmp_plan, grasp)
+                  if vmmp_plan is not None and controller == "closed_loop" else None)
+    budget_s = duration_s if duration_s is not None else default_duration_s(
+        scenario, controller, expected_s)
+    # A budget derived from the plan is bounded like one the scenario states.
+    check_run_work(scenario, budget_s)
+    return RunPlan(scenario=scenario, controller=controller, grasp_plan=grasp,
+                   vmmp_plan=vmmp_plan if controller == "closed_loop" else None,
+                   time_budget_s=budget_s, expected_duration_s=expected_s)
