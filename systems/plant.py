@@ -101,6 +101,10 @@ def HybridKinematicPlant_(T):
             converted plant asks for one when it looks for direct feedthrough) gives the four
             modes' values under if_then_else.
             """
+            if T is float and not np.any(self._velocity_port.Eval(context)):
+                # Wheels held (a stiffness transition: most of a reshaping run): nothing moves,
+                # the same zeros J(q) @ (gains * 0) gives, without building J every derivative.
+                return np.zeros(4 if wheels else 5)
             stiffness = self._stiffness_port.Eval(context)
             if not any(hasattr(s, "GetVariables") and len(s.GetVariables()) for s in stiffness):
                 mode = StiffnessMode.from_stiffness([float_value(s) for s in stiffness])

@@ -314,3 +314,22 @@ def test_only_a_flexible_segments_stops_are_watched(s, watched):
     plant.GetInputPort("stiffness").FixValue(context, np.array(s, dtype=float))
     got = plant.GetWitnessFunctions(context)
     assert len(got) == len(watched) and all(w is every[i] for w, i in zip(got, watched))
+
+
+@pytest.mark.parametrize("s", [[0, 0], [1, 0], [0, 1], [1, 1]])
+def test_held_wheels_move_nothing_and_the_linearization_still_sees_the_inputs(s):
+    """u = 0 (a stiffness transition) gives zero rates and wheel speeds; the AutoDiffXd plant
+    keeps the inputs' effect at u = 0 (its B matrix is the Jacobian of the mode times the
+    gains, as in test_ports' mode checks)."""
+    from pydrake.systems.primitives import Linearize
+
+    plant = HybridKinematicPlant(RobotParams(), initial_configuration=[0.1, 0.2, 0.3, 4.0, -3.0])
+    context = plant.CreateDefaultContext()
+    plant.GetInputPort("velocity_command").FixValue(context, np.zeros(5))
+    plant.GetInputPort("stiffness").FixValue(context, np.array(s, dtype=float))
+    np.testing.assert_array_equal(plant.EvalTimeDerivatives(context).CopyToVector(), np.zeros(5))
+    np.testing.assert_array_equal(plant.GetOutputPort("wheel_velocities").Eval(context), np.zeros(4))
+    params = RobotParams()
+    gains = np.r_[params.efficiency.rigid, params.efficiency.soft]
+    mode_jacobian = jacobian(np.array([0.1, 0.2, 0.3, 4.0, -3.0]), s, params)
+    np.testing.assert_allclose(Linearize(plant, context).B(), mode_jacobian * gains, atol=1e-12)
