@@ -2,8 +2,8 @@
 check that a run still matches its recorded one (issue 18 item 8).
 
 ``same_runs.npz`` holds, per scenario simulated by the suite's end-to-end tests, the run
-recorded on main at 26a9558 (the log at 20 Hz between the control instants, the object's
-contact update 5 ms before each of them): termination, end time, smallest footprint clearance,
+recorded on main at 8838dda, the commit before the stepping changed (the log at 20 Hz between
+the control instants, the object's contact update 5 ms before each of them): termination, end time, smallest footprint clearance,
 and at every control instant (multiples of ``control.control_period_s``) the configuration and
 the object's pose. Since then the log samples the control instants only, the contact update
 sits on them and the integrator takes steps of up to a control period, so a run changes within
@@ -26,19 +26,20 @@ import numpy as np
 RECORD = Path(__file__).with_name("same_runs.npz")
 
 TOLERANCES = {
-    "robot_xy_m": 0.003,
-    "robot_heading_rad": 0.1,
-    "curvature_per_m": 0.001,
-    "object_xy_m": 0.003,
-    "object_yaw_rad": 0.03,
+    "robot_xy_m": 0.002,
+    "robot_heading_rad": 0.035,
+    "curvature_per_m": 1e-4,
+    "object_xy_m": 0.002,
+    "object_yaw_rad": 0.013,
     "min_clearance_m": 0.003,
 }
-"""Largest change allowed against the record, at every common control instant, about 1.5x
-what the shipped runs measured (benchmarks/README.md, "Stepping"): robot 2.1 mm and 0.068 rad
-(grasp_ellipse, in transport: the pushed object steers the transport MPC), curvature 6e-6 1/m,
-object 1.9 mm and 0.020 rad, smallest clearance 2.3 mm (open_floor's run now ends on the next
-control instant, half a period later and closer to a wall; the others within 0.66 mm). Runs
-that push nothing (open_floor, the pockets) agree to 1e-6 (m, rad, 1/m)."""
+"""Largest change allowed against the record, at every common control instant, about twice
+what the shipped runs measured (benchmarks/README.md, "No forced steps"): robot 0.84 mm and
+0.018 rad (grasp_ellipse, in transport: the pushed object steers the transport MPC),
+curvature 6e-6 1/m, object 0.91 mm and 0.0065 rad, smallest clearance 2.3 mm (open_floor's
+run now ends on the next control instant, half a period later and closer to a wall; the
+others within 0.14 mm). The runs that push nothing (open_floor, the pockets) agree to 1e-6
+(m, rad, 1/m)."""
 
 
 def _grid_index(time_s: np.ndarray, period_s: float) -> np.ndarray:
@@ -97,6 +98,10 @@ def assert_same_run(log, name: str, period_s: float) -> dict:
 
 
 if __name__ == "__main__":
+    # Run as a script, this folder comes first on sys.path, and its tests/twosr_drake folder
+    # would shadow the package.
+    here = Path(__file__).resolve().parent
+    sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != here]
     from twosr_drake.params import Params
 
     arrays = record_runs(Path(sys.argv[1]), Params().control.control_period_s)

@@ -103,7 +103,7 @@ def test_report_has_the_task_figures_and_metrics_match_an_independent_path(runs,
 @pytest.mark.slow
 @pytest.mark.parametrize("name", OPEN_FLOOR)
 def test_the_run_matches_its_record_within_the_stepping_tolerance(runs, name):
-    """Issue 18 item 8: the run of 26a9558 (tests/same_runs.py) within its stated tolerance."""
+    """Issue 18 item 8: the run of 8838dda (tests/same_runs.py) within its stated tolerance."""
     scenario, log = runs[name]
     assert_same_run(log, name, scenario.params.control.control_period_s)
 

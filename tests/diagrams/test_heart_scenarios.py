@@ -77,6 +77,6 @@ def test_moving_robot_touches_nothing_but_the_grasped_object(runs, name):
 
 @pytest.mark.parametrize("name", HEARTS)
 def test_the_run_matches_its_record_within_the_stepping_tolerance(runs, name):
-    """Issue 18 item 8: the run of 26a9558 (tests/same_runs.py) within its stated tolerance."""
+    """Issue 18 item 8: the run of 8838dda (tests/same_runs.py) within its stated tolerance."""
     scenario, log = runs[name]
     assert_same_run(log, name, scenario.params.control.control_period_s)

@@ -42,9 +42,9 @@ def test_open_floor_closed_loop_reaches_the_goal(open_floor, closed_loop_log):
 
 
 def test_open_floor_run_matches_its_record_within_the_stepping_tolerance(open_floor, closed_loop_log):
-    """Issue 18 item 8: the run of 26a9558 (tests/same_runs.py) within its stated tolerance,
+    """Issue 18 item 8: the run of 8838dda (tests/same_runs.py) within its stated tolerance,
     on fewer integrator steps: a step per control period at most, plus the transitions' and
-    the witnesses' stops (26a9558 took 4041 steps, 22 per simulated second)."""
+    the witnesses' stops (8838dda took 4041 steps, 22 per simulated second)."""
     assert_same_run(closed_loop_log, "open_floor", open_floor.params.control.control_period_s)
     steps = closed_loop_log.step_counts
     per_period = steps["integrator_steps"] * open_floor.params.control.control_period_s
