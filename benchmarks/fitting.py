@@ -28,7 +28,7 @@ def synthetic_sequence(rng, n: int, front: str, params: Params) -> np.ndarray:
     k_max = params.robot.curvature_limit_per_m
     travel = rng.uniform(-np.pi, np.pi) + rng.uniform(1.0, 2.5) * np.sin(
         2 * np.pi * rng.uniform(0.5, 1.5) * s)
-    step = params.planning.rear_sample_spacing_m
+    step = params.planning.route.rear_sample_spacing_m
     q = np.zeros((n, 5))
     q[1:, :2] = np.cumsum(step * np.stack([np.cos(travel), np.sin(travel)], axis=1), axis=0)[:-1]
     offset = rng.uniform(-0.3, 0.3) * np.sin(2 * np.pi * rng.uniform(0.5, 1.5) * s)
@@ -59,7 +59,7 @@ def run(params: Params, sequences: int, samples: int, seed: int = 0) -> dict:
         residuals.append(fit.residuals_m)
         err = np.abs(fit.configurations[:, 3:] - truth[:, 3:])
         kappa_err.append(err.ravel())
-        bent_err.append(err[np.abs(truth[:, 3:]) > params.planning.key_curvature_eta_per_m])
+        bent_err.append(err[np.abs(truth[:, 3:]) > params.planning.key.curvature_eta_per_m])
         heading_err.append(np.abs(wrap_angle(fit.configurations[:, 2] - truth[:, 2])))
         fails += int((~fit.success).sum())
     times, residuals = np.concatenate(times), np.concatenate(residuals)
@@ -84,15 +84,15 @@ def main(argv=None) -> None:
     parser.add_argument("--sequences", type=int, default=16)
     parser.add_argument("--samples", type=int, default=120)
     parser.add_argument("--lambda-kappa", type=float, nargs="*", default=None,
-                        help="fit_lambda_kappa values to compare (default: the params value)")
+                        help="planning.fit.lambda_kappa values to compare (default: the params value)")
     parser.add_argument("--solver", nargs="*", default=None, choices=["slsqp", "snopt"],
                         help="fit solvers to compare (default: the params value)")
     args = parser.parse_args(argv)
     base = Params()
-    for solver in args.solver or [base.planning.fit_solver]:
-        for lam in args.lambda_kappa or [base.planning.fit_lambda_kappa]:
-            params = dc.replace(base, planning=dc.replace(base.planning, fit_lambda_kappa=lam,
-                                                          fit_solver=solver))
+    for solver in args.solver or [base.planning.fit.solver]:
+        for lam in args.lambda_kappa or [base.planning.fit.lambda_kappa]:
+            fit = dc.replace(base.planning.fit, lambda_kappa=lam, solver=solver)
+            params = dc.replace(base, planning=dc.replace(base.planning, fit=fit))
             report(solver, lam, run(params, args.sequences, args.samples))
 
 

@@ -2,7 +2,8 @@
 
 Prints, on this machine, the wall time (and peak memory where it matters) of:
 - VMMP planning against the obstacle count (random box arenas of benchmarks/planning.py),
-- VMMP planning of heart_1 against edge_samples and voronoi_curve_step_m,
+- VMMP planning of heart_1 against planning.traversable.edge_samples and
+planning.voronoi.curve_step_m,
 - one MPC solve against horizon_steps,
 - the closed loop against the control period and the integrator's max_step_size.
 
@@ -52,7 +53,8 @@ def _heart_plan(field: str, value) -> dict:
     from twosr_drake.scenario import load_scenario
 
     scenario = load_scenario(ROOT / "scenarios" / "heart_1.yaml")
-    setattr(scenario.params.planning, field, value)
+    stage, name = field.split(".")
+    setattr(getattr(scenario.params.planning, stage), name, value)
     clock = time.perf_counter()
     try:
         plan_vmmp(scenario, params=scenario.params)
@@ -92,7 +94,7 @@ def _closed_loop(field: str, value, duration_s: float) -> dict:
     if name == "control_period_s":
         scenario.params.control.horizon_dt_s = value
         scenario.params.fsm.control_period_s = value
-        scenario.params.planning.source_update_period_s = value
+        scenario.params.planning.source.update_period_s = value
     log = simulate(scenario, duration_s)
     return {"wall_s": log.wall_time_s, "simulated_s": float(log.time[-1]),
             "wall_per_simulated_s": log.wall_time_s / max(float(log.time[-1]), 1e-9)}
@@ -100,13 +102,13 @@ def _closed_loop(field: str, value, duration_s: float) -> dict:
 
 CASES = {
     "planning_obstacles": [("_obstacles", (n,)) for n in (50, 100, 200, 400, 800)],
-    "planning_edge_samples": [("_heart_plan", ("edge_samples", n)) for n in (10, 100, 1000, 5000)],
-    "planning_curve_step": [("_heart_plan", ("voronoi_curve_step_m", s))
+    "planning_edge_samples": [("_heart_plan", ("traversable.edge_samples", n)) for n in (10, 100, 1000, 5000)],
+    "planning_curve_step": [("_heart_plan", ("voronoi.curve_step_m", s))
                             for s in (5e-3, 1e-3, 3e-4, 1e-4)],
     "planning_spacing": [("_heart_plan", (f, v)) for f, vs in (
-        ("rear_sample_spacing_m", (0.02, 0.005, 0.002, 0.001)),
-        ("execution_check_step_m", (0.008, 0.002, 0.001)),
-        ("waypoint_step_m", (0.05, 0.01, 0.002, 0.001))) for v in vs],
+        ("route.rear_sample_spacing_m", (0.02, 0.005, 0.002, 0.001)),
+        ("execution.check_step_m", (0.008, 0.002, 0.001)),
+        ("waypoint.step_m", (0.05, 0.01, 0.002, 0.001))) for v in vs],
     "mpc_horizon": [("_mpc", (n,)) for n in (10, 30, 100, 300)],
     "closed_loop_period": [("_closed_loop", ("control.control_period_s", p, 10.0))
                            for p in (0.1, 0.03, 0.01)],

@@ -9,8 +9,8 @@ headings of START_HEADINGS_RAD, planned once, then driven nominal and on the mea
 channels, hairpins; one the planner cannot plan is left out and named). The real-kind fields
 plan rigid moves only, so the shape errors come from the tight fields and ``bent_goal_case``: the same TUNING seeds on an open floor, a bent goal
 the robot reshapes into before it drives there: its shape errors count, its pose errors do
-not (its one leg start -> goal is no planned path: the planner's legs are waypoint_step_m /
-waypoint_step_rad short; and without a plan the source stops it at the loose tolerances).
+not (its one leg start -> goal is no planned path: the planner's legs are planning.waypoint.step_m /
+planning.waypoint.step_rad short; and without a plan the source stops it at the loose tolerances).
 
 - moving: every logged sample while the supervisor drives rigid (phase MOVE) toward waypoint
   i: the distance of {B} from the planned path there, the nearer of the legs

@@ -13,7 +13,7 @@ melting, bending and solidifying as a run does), from the approach pose and stra
 segments at ambient temperature, with the task's pre-grasp configuration as the goal (what
 the task supervisor asks for after the traverse). The bend is the configurations sampled
 every control period from the start until the supervisor is rigid again, and between the
-samples so that no body point moves more than ``planning.execution_check_step_m``
+samples so that no body point moves more than ``planning.execution.check_step_m``
 (geometry.interpolate_configurations).
 
 The closed loop is invariant under a translation of the plane, so the bend from an approach
@@ -86,14 +86,14 @@ def bend_scenario(scenario: Scenario, grasp_plan: GraspPlan) -> Scenario:
 def bend_budget_s(scenario: Scenario, grasp_plan: GraspPlan) -> float:
     """Simulated time the bend run gets (s): the planner's estimate of the reshape from cold
     segments (its ThermalClock: melt, bend, solidify per the shape strategy) and of the rigid
-    move to pre-grasp, times planning.duration_margin (the margin every run's budget has)."""
+    move to pre-grasp, times planning.execution.duration_margin (the margin every run's budget has)."""
     from twosr_drake.planning.modegraph import ThermalClock, path_duration_s
 
     params = scenario.params
     clock = ThermalClock(params, [params.thermal.ambient_degC] * 2)
     reshape_s, _ = clock.reshape((0.0, 0.0), tuple(grasp_plan.curvatures), clock.start)
     move_s = path_duration_s([grasp_plan.approach[:3], grasp_plan.pregrasp[:3]], params)
-    return (reshape_s + move_s) * params.planning.duration_margin
+    return (reshape_s + move_s) * params.planning.execution.duration_margin
 
 
 def bend_diagram(scenario: Scenario) -> Diagram:
@@ -164,7 +164,7 @@ def roll_out_bend(scenario: Scenario, grasp_plan: GraspPlan) -> np.ndarray:
     logger = diagram.GetSubsystemByName(BEND_LOGGER)
     logger.ForcedPublish(logger.GetMyContextFromRoot(context))
     bend = interpolate_configurations(logger.FindLog(context).data().T, run.params.robot,
-                                      run.params.planning.execution_check_step_m)
+                                      run.params.planning.execution.check_step_m)
     # The plant and the interpolation wrap the heading to [-pi, pi); the bend continues on
     # the approach's branch (the rigid move to pre-grasp is interpolated from its end).
     heading = np.unwrap(bend[:, 2])

@@ -428,7 +428,7 @@ def _required_clearance_m(scenario: Scenario) -> float | None:
         return None
     params = scenario.params
     return planning_margin_m(params, scenario.initial_configuration[3:5], moving=True,
-                             envelope_fraction=params.planning.margin_envelope_fractions[-1])
+                             envelope_fraction=params.planning.margin.envelope_fractions[-1])
 
 
 def _task_figures(r: ReportInputs) -> list[Path]:

@@ -33,9 +33,9 @@ class VmmpTrajectorySource(LeafSystem):
             waypoint may use, for the MPC.
 
     Discrete state: the waypoint index, the last sampled target_reached and the time of the
-    last advance, updated every params.planning.source_update_period_s. The index moves on a
+    last advance, updated every params.planning.source.update_period_s. The index moves on a
     rising edge, so one arrival advances by one waypoint; and when target_reached stays high
-    for params.planning.source_settle_s after an advance (the controller has judged the new
+    for params.planning.source.settle_s after an advance (the controller has judged the new
     waypoint and finds it reached too), it moves again rather than waiting for an edge that
     never comes. Every output reads state only: the loop with the controller builds without
     an algebraic loop.
@@ -67,9 +67,9 @@ class VmmpTrajectorySource(LeafSystem):
         self._index_index = self.DeclareDiscreteState(1)
         self._last_input_index = self.DeclareDiscreteState(1)
         self._advanced_at_index = self.DeclareDiscreteState(1)
-        self._settle_s = params.planning.source_settle_s
+        self._settle_s = params.planning.source.settle_s
         self.DeclarePeriodicDiscreteUpdateEvent(
-            params.planning.source_update_period_s, 0.0, weak_callback(self._update))
+            params.planning.source.update_period_s, 0.0, weak_callback(self._update))
         index_only = {self.discrete_state_ticket(self._index_index)}
         self.DeclareVectorOutputPort("reference_configuration", 5, weak_callback(self._calc_reference),
                                      prerequisites_of_calc=index_only)

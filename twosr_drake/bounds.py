@@ -201,8 +201,8 @@ execution stage's collision checks): heart_1 plans in 1.6 -> 3.0 s with rear sam
 input_bounds.py: planning_spacing); sample counts grow as route length / spacing."""
 
 MAX_FIT_SAMPLES = 20_000
-"""Largest workspace perimeter / rear_sample_spacing_m, a bound on the fitted samples of a
-route that stays on the floor: each costs ~1.3 ms of SLSQP (benchmarks/fitting.py)."""
+"""Largest workspace perimeter / planning.route.rear_sample_spacing_m, a bound on the fitted samples
+of a route that stays on the floor: each costs ~1.3 ms of SLSQP (benchmarks/fitting.py)."""
 
 MIN_WAYPOINT_STEP_RAD = 1e-3
 """Smallest heading step between waypoints: a full turn is then at most 6,300 waypoints."""
@@ -220,16 +220,16 @@ at 5e-3 / 1e-4 m (benchmarks/input_bounds.py: planning_curve_step); the point co
 1 / step, and at 1e-9 a plan grew past 24 GB."""
 
 MAX_BOUNDARY_STEPS = 100_000
-"""Largest workspace perimeter / voronoi_curve_step_m: heart_1's 5.2 m at 1e-4 m is 52,000
+"""Largest workspace perimeter / planning.voronoi.curve_step_m: heart_1's 5.2 m at 1e-4 m is 52,000
 (2.1 s); the Voronoi edges' total length grows with the floor, so a larger floor needs a
 coarser step."""
 
 PYVORONOI_MAX_COORDINATE = 2**31 - 1
-"""pyvoronoi takes C int coordinates: |coordinate| / voronoi_resolution_m must stay below
+"""pyvoronoi takes C int coordinates: |coordinate| / planning.voronoi.resolution_m must stay below
 this (beyond it pyvoronoi raises OverflowError; measured with pyvoronoi 1.2)."""
 
 MIN_VORONOI_RESOLUTION_M = 1e-6
-"""Smallest voronoi_resolution_m: FLOOR_HALF_SIZE_M / 1e-6 = 2.5e7 stays 80x below
+"""Smallest planning.voronoi.resolution_m: FLOOR_HALF_SIZE_M / 1e-6 = 2.5e7 stays 80x below
 PYVORONOI_MAX_COORDINATE, whatever workspace the floor bound admits."""
 
 MAX_SAMPLE_COUNT = 10_000

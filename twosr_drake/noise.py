@@ -271,6 +271,6 @@ def controller_params(params: Params, noise: NoiseParams) -> Params:
         return params
     out = copy.deepcopy(params)
     out.control.control_period_s = r.control_period_s
-    out.planning.source_settle_s = max(out.planning.source_settle_s,
-                                       2.0 * r.control_period_s + out.planning.source_update_period_s)
+    out.planning.source.settle_s = max(out.planning.source.settle_s,
+                                       2.0 * r.control_period_s + out.planning.source.update_period_s)
     return out

@@ -1,8 +1,8 @@
 """Typed parameters of the 2SR robot, with the defaults of the paper and of the authors' public code.
 
 Every number a system or function uses lives here. The dataclasses load from YAML through
-Drake's ``yaml_load_typed`` (unknown keys are rejected), so a lab can keep its own robot file
-and override any field:
+``twosr_drake.yaml_io.load_typed`` (unknown keys are rejected, keys of earlier versions are
+named with what replaced them), so a lab can keep its own robot file and override any field:
 
     params = load_params("my_robot.yaml")                 # a file
     params = load_params(data="robot: {lu_side_m: 0.047}")  # an inline override
@@ -191,71 +191,68 @@ class RobotParams:
 
 
 @dc.dataclass
-class PlanningParams:
-    """VMMP planner settings (paper section 4).
+class VoronoiParams:
+    """Stage 1: the free space and its generalized Voronoi graph (voronoi.py).
 
     Args:
         obstacle_inflation_m: obstacles are grown by this much before the Voronoi analysis
             (0.02 m in the experiments).
+        resolution_m: grid step of pyvoronoi's integer input coordinates; boundaries
+            are snapped to it before the diagram is built.
+        curve_step_m: largest spacing of the points that discretize a Voronoi edge
+            (parabolic arcs and long straight edges alike).
+    """
+
+    obstacle_inflation_m: float = 0.02
+    resolution_m: float = 1e-5
+    curve_step_m: float = 0.005
+
+    BOUNDS: ClassVar[Bounds] = {
+        "obstacle_inflation_m": non_negative(MAX_ROBOT_DIMENSION_M),
+        # Coarser than 1 cm would move the obstacle boundaries by more than the clearances.
+        "resolution_m": Bound(MIN_VORONOI_RESOLUTION_M, 0.01),
+        "curve_step_m": Bound(MIN_VORONOI_CURVE_STEP_M, MAX_ROBOT_DIMENSION_M),
+    }
+
+
+@dc.dataclass
+class TraversableParams:
+    """Stage 2: the Lemma-1 subgraph, the edges with clearance >= tau (traversable.py).
+
+    Args:
         safety_margin_m: delta in the clearance threshold tau = a + delta (Lemma 1).
         edge_samples: k, clearance samples per Voronoi edge (Lemma 1).
+        trim_tolerance_m: an edge that fails Lemma 1 is cut where its clearance crosses tau
+            (traversable.py); the cut point is located to within this distance.
+    """
+
+    safety_margin_m: float = 0.005
+    edge_samples: int = 10
+    trim_tolerance_m: float = 1e-4
+
+    BOUNDS: ClassVar[Bounds] = {
+        "safety_margin_m": non_negative(MAX_ROBOT_DIMENSION_M),
+        "edge_samples": Bound(2, MAX_EDGE_SAMPLES),
+        "trim_tolerance_m": Bound(MIN_TOLERANCE_M, MAX_ROBOT_DIMENSION_M),
+    }
+
+
+@dc.dataclass
+class RouteParams:
+    """Stages 3-5: the control points' route, its coordination and smoothing (paths.py,
+    coordination.py, smoothing.py).
+
+    Args:
         merge_angle_deg: beta_max, adjacent sections closer than this in direction merge
             (eq. 18).
         zigzag_angle_deg: Delta beta_max of the zigzag test (eq. 19).
         section_split_deg: direction change that starts a new straight section.
         rear_sample_spacing_m: spacing of the rear control point's samples along its path.
-        fit_weights: (w_m, w_f, w_r) of eq. 20 for the middle, front and rear points.
-        fit_lambda_theta: lambda_theta of eq. 20.
-        fit_lambda_kappa: lambda_kappa of eq. 20. The public code's 0.005 outweighs what a
-            bend buys: a tip moves about L (L/2 + c + a) = 8.7 mm per 1/m, less once theta
-            re-orients, so fits stayed straight where the paths bend (median |kappa|
-            error 0.49 1/m, p95 11.5 1/m, residuals to 17 mm on synthetic paths). 5e-5
-            still breaks ties towards straight (benchmarks/fitting.py).
-        fit_smoothness_diag: diagonal of W in eq. 20 (per unit squared of x, y, theta, k1, k2).
-        fit_position_bound_m: |x, y - S_m(n)| bound of the fit.
-        fit_heading_bound_rad: |theta - gamma_n| bound of the fit.
-        fit_smoothing_position_m: eps of the smooth norm sqrt(r^2 + eps^2) - eps that replaces
-            ||xi_i - S_i|| in the fit (the residual bias is about eps times the regularisers'
-            pull over w_i, under 0.1 mm; a smaller eps costs SLSQP iterations).
-        fit_smoothing_heading_rad: eps of the smooth |theta - gamma_n|.
-        fit_smoothing_curvature_per_m: eps of the smooth |kappa_j|.
-        fit_max_iterations: SLSQP iteration limit per configuration.
-        fit_tolerance: SLSQP ftol, the precision goal on the fit cost.
-        fit_solver: "slsqp" (scipy, the default) or "snopt" (Drake MathematicalProgram with
-            the same cost and analytic gradient); benchmarks/fitting.py --solver compares them.
-        key_curvature_eta_per_m: eta, curvature extrema count only where |kappa| > eta (eq. 21):
-            a smaller extremum is a minor one. Tuned with key_min_distance_m on real-kind
-            fields of TUNING_SEEDS for the paper's 4-5 key configurations (keyconfigs.py).
-        key_flat_epsilon_per_m: epsilon, mean |dkappa/dn| below which a region is flat (eq. 22).
-        key_flat_min_samples: minimum length of a flat region, in samples.
-        key_min_distance_m: d_min of the proximity filter (eq. 23), between body frame
-            positions; tuned with key_curvature_eta_per_m (keyconfigs.py), about half the
-            robot's tip-to-tip length.
-        waypoint_step_m, waypoint_step_rad, waypoint_step_per_m: largest change of position,
-            heading and curvature between consecutive waypoints interpolated between key
-            configurations (paper 5.1). The source advances on a rising target_reached, so a
-            step must exceed the controller's arrival tolerances: the dominant component of
-            each step lies in (step/2, step], above 0.018 m, 0.05 rad and 1 1/m.
-        source_update_period_s: period at which the trajectory source samples
-            target_reached (the controller's period).
-        source_settle_s: a target_reached held high this long after the source advanced
-            also advances it: the next waypoint was already reached, so no rising edge will
-            come. It must exceed two controller periods: the controller first reads the new
-            waypoint one period after the advance, and its answer reaches the source one
-            period later.
-        voronoi_resolution_m: grid step of pyvoronoi's integer input coordinates; boundaries
-            are snapped to it before the diagram is built.
-        voronoi_curve_step_m: largest spacing of the points that discretize a Voronoi edge
-            (parabolic arcs and long straight edges alike).
         front_tie_ratio: relative difference of the two ends' accessibility under which
             either LU may lead (paper 4.0.2); the tie goes to the end the route reaches last.
-        fit_residual_limit_m: largest control-point fit residual a plan may keep; past it
-            the planner reports that no feasible fit exists.
         entry_max_turn_deg: largest turn between the straight leg from the start to the entry
             vertex and the route leaving it; a sharper entry is taken only when no other
             vertex is reachable (the body cannot follow a hairpin).
-        trim_tolerance_m: an edge that fails Lemma 1 is cut where its clearance crosses tau
-            (traversable.py); the cut point is located to within this distance.
         corner_radius_m: radius of the arcs that round the corners of the smoothed route
             (smoothing.py). From the geometry, measured on straight-arc-straight routes:
             0.1 m keeps the fit residual under 4 mm for turns up to 150 deg; the cable
@@ -264,16 +261,158 @@ class PlanningParams:
             without room for this radius gets the largest one that fits, down to
             1/kappa_max. Checked on real-kind fields of TUNING_SEEDS 1000-1029 x 2 headings:
             0.05 / 0.075 / 0.1 / 0.15 m give 67 / 73 / 68 / 73 % of fits within
-            fit_residual_limit_m (the passages, not the radius, limit the rest).
+            fit.residual_limit_m (the passages, not the radius, limit the rest).
         corner_simplify_tolerance_m: the route is simplified (Douglas-Peucker) to this
             tolerance to find its corners before they are rounded.
         leave_search_robot_lengths: the route may leave the guidance path for the goal's
             approach anywhere on its last this-many robot lengths (tip to tip), measured along
             the path (coordination.leave_graph). Re-derived on generated fields of
-            TUNING_SEEDS (guide stages alone, share of fits within fit_residual_limit_m):
+            TUNING_SEEDS (guide stages alone, share of fits within fit.residual_limit_m):
             real kind 1000-1029 x 2 headings 63 / 68 / 72 / 68 % at 0.5 / 1 / 1.5 / 2,
             20- and 60-box arenas 1000-1014 40 / 60 / 63 / 63 %: half a length leaves turns
             onto the goal that cannot be rounded; 1 to 2 are alike within the spread.
+    """
+
+    merge_angle_deg: float = 15.0
+    zigzag_angle_deg: float = 15.0
+    section_split_deg: float = 2.0
+    rear_sample_spacing_m: float = 0.02
+    front_tie_ratio: float = 0.1
+    entry_max_turn_deg: float = 45.0
+    corner_radius_m: float = 0.1
+    corner_simplify_tolerance_m: float = 0.003
+    leave_search_robot_lengths: float = 1.0
+
+    BOUNDS: ClassVar[Bounds] = {
+        "merge_angle_deg": ANGLE_DEG,
+        "zigzag_angle_deg": ANGLE_DEG,
+        "section_split_deg": ANGLE_DEG,
+        "rear_sample_spacing_m": SPACING,
+        "front_tie_ratio": FRACTION,
+        "entry_max_turn_deg": ANGLE_DEG,
+        "corner_radius_m": LENGTH,
+        "corner_simplify_tolerance_m": Bound(MIN_TOLERANCE_M, MAX_ROBOT_DIMENSION_M),
+        "leave_search_robot_lengths": positive(MAX_SEARCH_WIDTH),
+    }
+
+
+@dc.dataclass
+class FitParams:
+    """Stage 6: the configuration fit of eq. 20 (fitting.py).
+
+    Args:
+        weights: (w_m, w_f, w_r) of eq. 20 for the middle, front and rear points.
+        lambda_theta: lambda_theta of eq. 20.
+        lambda_kappa: lambda_kappa of eq. 20. The public code's 0.005 outweighs what a
+            bend buys: a tip moves about L (L/2 + c + a) = 8.7 mm per 1/m, less once theta
+            re-orients, so fits stayed straight where the paths bend (median |kappa|
+            error 0.49 1/m, p95 11.5 1/m, residuals to 17 mm on synthetic paths). 5e-5
+            still breaks ties towards straight (benchmarks/fitting.py).
+        smoothness_diag: diagonal of W in eq. 20 (per unit squared of x, y, theta, k1, k2).
+        position_bound_m: |x, y - S_m(n)| bound of the fit.
+        heading_bound_rad: |theta - gamma_n| bound of the fit.
+        smoothing_position_m: eps of the smooth norm sqrt(r^2 + eps^2) - eps that replaces
+            ||xi_i - S_i|| in the fit (the residual bias is about eps times the regularisers'
+            pull over w_i, under 0.1 mm; a smaller eps costs SLSQP iterations).
+        smoothing_heading_rad: eps of the smooth |theta - gamma_n|.
+        smoothing_curvature_per_m: eps of the smooth |kappa_j|.
+        max_iterations: SLSQP iteration limit per configuration.
+        tolerance: SLSQP ftol, the precision goal on the fit cost.
+        solver: "slsqp" (scipy, the default) or "snopt" (Drake MathematicalProgram with
+            the same cost and analytic gradient); benchmarks/fitting.py --solver compares them.
+        residual_limit_m: largest control-point fit residual a plan may keep; past it
+            the planner reports that no feasible fit exists.
+    """
+
+    weights: List[float] = dc.field(default_factory=lambda: [5.0, 1.0, 1.0])
+    lambda_theta: float = 0.001
+    lambda_kappa: float = 5e-5
+    smoothness_diag: List[float] = dc.field(default_factory=lambda: [
+        0.01 / 0.06**2, 0.01 / 0.06**2, 0.01 / math.pi**2, 0.01 / 40.8**2, 0.01 / 40.8**2])
+    position_bound_m: float = 0.03
+    heading_bound_rad: float = math.pi / 2
+    smoothing_position_m: float = 1e-3
+    smoothing_heading_rad: float = 1e-3
+    smoothing_curvature_per_m: float = 0.01
+    max_iterations: int = 100
+    tolerance: float = 1e-9
+    solver: str = "slsqp"
+    residual_limit_m: float = 0.02
+
+    BOUNDS: ClassVar[Bounds] = {
+        "weights": vectors(WEIGHT, 3),
+        "lambda_theta": WEIGHT,
+        "lambda_kappa": WEIGHT,
+        "smoothness_diag": vectors(positive(MAX_WEIGHT), 5),
+        "position_bound_m": LENGTH,
+        "heading_bound_rad": positive(math.pi),
+        "smoothing_position_m": LENGTH,
+        "smoothing_heading_rad": positive(math.pi),
+        "smoothing_curvature_per_m": positive(MAX_CURVATURE_INPUT_PER_M),
+        "max_iterations": Bound(1, MAX_SOLVER_ITERATIONS),
+        "tolerance": positive(1.0),
+        "solver": one_of("slsqp", "snopt"),
+        "residual_limit_m": LENGTH,
+    }
+
+
+@dc.dataclass
+class KeyConfigParams:
+    """Stage 7: the key configurations of eqs. 21-23 (keyconfigs.py).
+
+    Args:
+        curvature_eta_per_m: eta, curvature extrema count only where |kappa| > eta (eq. 21):
+            a smaller extremum is a minor one. Tuned with min_distance_m on real-kind
+            fields of TUNING_SEEDS for the paper's 4-5 key configurations (keyconfigs.py).
+        flat_epsilon_per_m: epsilon, mean |dkappa/dn| below which a region is flat (eq. 22).
+        flat_min_samples: minimum length of a flat region, in samples.
+        min_distance_m: d_min of the proximity filter (eq. 23), between body frame
+            positions; tuned with curvature_eta_per_m (keyconfigs.py), about half the
+            robot's tip-to-tip length.
+    """
+
+    curvature_eta_per_m: float = 15.0
+    flat_epsilon_per_m: float = 0.5
+    flat_min_samples: int = 5
+    min_distance_m: float = 0.15
+
+    BOUNDS: ClassVar[Bounds] = {
+        "curvature_eta_per_m": non_negative(MAX_CURVATURE_INPUT_PER_M),
+        "flat_epsilon_per_m": non_negative(MAX_CURVATURE_INPUT_PER_M),
+        "flat_min_samples": Bound(2, MAX_SAMPLE_COUNT),
+        "min_distance_m": DISTANCE,
+    }
+
+
+@dc.dataclass
+class WaypointParams:
+    """The waypoints interpolated between configurations (keyconfigs.py, modegraph.py).
+
+    Args:
+        step_m, step_rad, step_per_m: largest change of position,
+            heading and curvature between consecutive waypoints interpolated between key
+            configurations (paper 5.1). The source advances on a rising target_reached, so a
+            step must exceed the controller's arrival tolerances: the dominant component of
+            each step lies in (step/2, step], above 0.018 m, 0.05 rad and 1 1/m.
+    """
+
+    step_m: float = 0.05
+    step_rad: float = 0.25
+    step_per_m: float = 4.0
+
+    BOUNDS: ClassVar[Bounds] = {
+        "step_m": SPACING,
+        "step_rad": Bound(MIN_WAYPOINT_STEP_RAD, math.pi),
+        "step_per_m": Bound(MIN_WAYPOINT_STEP_PER_M, MAX_CURVATURE_INPUT_PER_M),
+    }
+
+
+@dc.dataclass
+class MarginParams:
+    """The execution stage's planning margin: how much of the tracking envelope a plan keeps
+    (margin.py, modegraph.py).
+
+    Args:
         safety_allowance_m: the clearance the driven robot must still keep at its worst
             tracking error: every footprint of the execution stage's moves and reshapes keeps
             the tracking envelope's reach (Params.tracking) plus this from the un-inflated
@@ -281,227 +420,285 @@ class PlanningParams:
             2 mm: issue 16's floor for every logged sample of the tight fields (the envelope is
             the worst of a finite set of tuning runs; this is what a run beyond it still has).
             It replaces the fixed execution_clearance_m (5 mm, the tracking error assumed).
-        margin_envelope_fractions: shares of the tracking envelope the plan's margin may take
+        envelope_fractions: shares of the tracking envelope the plan's margin may take
             (planning_margin_m), descending. The execution stage plans at the last one first
-            (the plan of last resort, within search_max_ompl_iterations), then at the others,
-            largest first, and keeps the first plan within margin_time_ratio of that one's
+            (the plan of last resort, within search.max_ompl_iterations), then at the others,
+            largest first, and keeps the first plan within time_ratio of that one's
             time (modegraph.plan_mode_graph); a last-resort plan that keeps a larger share's
             margins already is that share's plan, unsearched. Below 1, the closed loop must track that much
             tighter than its envelope; the plan's margin_m says what it assumed.
-        margin_ompl_iterations: RRTConnect budget of each search at a share but the last: a
+        ompl_iterations: RRTConnect budget of each search at a share but the last: a
             field the larger margin does not fit gives it up after this much work.
-        margin_time_ratio: a plan that keeps a larger share of the envelope is taken when its
+        time_ratio: a plan that keeps a larger share of the envelope is taken when its
             expected duration exceeds the last-resort plan's by at most this fraction: the
             clearance bought with time. 0.15: the time a user is asked to give up for a
             plan that keeps the larger margin (at most 15 % longer).
-        execution_reshape_swing: fraction of a bend that the execution stage assumes the soft
+    """
+
+    safety_allowance_m: float = 0.002
+    envelope_fractions: List[float] = dc.field(default_factory=lambda: [1.0, 0.5, 0.0])
+    ompl_iterations: int = 3000
+    time_ratio: float = 0.15
+
+    BOUNDS: ClassVar[Bounds] = {
+        "safety_allowance_m": non_negative(MAX_ROBOT_DIMENSION_M),
+        "envelope_fractions": ListBound(item=FRACTION, max_items=MAX_SEARCH_WIDTH),
+        "ompl_iterations": Bound(1, MAX_PLANNER_ITERATIONS),
+        # Up to this fraction slower than the last-resort plan.
+        "time_ratio": non_negative(100.0),
+    }
+
+
+@dc.dataclass
+class ExecutionParams:
+    """The execution stage's footprint checks (execution.py) and the time budget it sets.
+
+    Args:
+        reshape_swing: fraction of a bend that the execution stage assumes the soft
             MPC makes by swinging {B} about the bending segment's LU end rather than with {B}
             still; closed-loop reshapes of the soft MPC measured at most 0.34 (heading drift
             over L |dkappa|), so 0.4.
-        execution_clearance_cap_m: the execution stage measures footprint clearances exactly
+        clearance_cap_m: the execution stage measures footprint clearances exactly
             up to this and counts larger ones as this: only the obstacles this near a footprint
             are measured (an STRtree query), so a check costs the same among 10 or 1000
             boxes. A reshape's check measures up to its margin at least; larger clearances
             only break ties between equally good blocks (ExecutionPlan.min_clearance_m is
             measured uncapped).
-        execution_check_step_m: a rigid move is checked at poses so close that no point of
+        check_step_m: a rigid move is checked at poses so close that no point of
             the body moves more than this between two of them (a reshape's swing too); every
             point of the swept area then lies within half of it of a checked footprint, so
             the checks ask for the planning margin plus half this.
-        rigid_corridor_iterations: RRTConnect iterations of a rigid move's first query,
+        duration_margin: a scenario without duration_s gets this many times the plan's
+            expected duration as its simulated time budget.
+    """
+
+    reshape_swing: float = 0.4
+    clearance_cap_m: float = 0.05
+    check_step_m: float = 0.008
+    duration_margin: float = 2.0
+
+    BOUNDS: ClassVar[Bounds] = {
+        "reshape_swing": FRACTION,
+        "clearance_cap_m": LENGTH,
+        "check_step_m": SPACING,
+        # The time budget is the plan's expected duration times this (at least the plan).
+        "duration_margin": Bound(1.0, 100.0),
+    }
+
+
+@dc.dataclass
+class RigidParams:
+    """The execution stage's rigid moves: OMPL queries and the push from obstacles (rigid.py).
+
+    Args:
+        corridor_iterations: RRTConnect iterations of a rigid move's first query,
             bounded to the corridor around the Voronoi route (twosr_drake.planning.rigid);
             0 skips it. A count, not seconds, so a plan does not depend on the machine's load.
-        rigid_free_iterations: RRTConnect iterations of the second query, in the whole
+        free_iterations: RRTConnect iterations of the second query, in the whole
             workspace.
-        rigid_ompl_range_m: RRTConnect's range, the longest motion one extension of a tree
+        ompl_range_m: RRTConnect's range, the longest motion one extension of a tree
             tries (in the metric |dp| + r |dtheta|, r the body radius): an extension that
             collides anywhere is dropped whole, so among obstacles a step of about a third
             of the robot's length grows the trees where OMPL's default (a fifth of the
             workspace's extent) only fails.
-        rigid_ompl_seed: base of OMPL's seeds: each query is seeded with a hash of this and
+        ompl_seed: base of OMPL's seeds: each query is seeded with a hash of this and
             the query (rigid.query_seed), so every plan is reproducible in any process.
-        rigid_corridor_half_width_m: the corridor holds the body frame origin within this
+        corridor_half_width_m: the corridor holds the body frame origin within this
             distance of the smoothed middle-point route.
-        rigid_push_rounds: rounds of rigid.push_from_obstacles on every rigid path.
-        rigid_push_step_m: step of one push round (and twice the finite-difference step).
-        rigid_push_target_m: poses already this much clearer than the plan's margin are not
+        push_rounds: rounds of rigid.push_from_obstacles on every rigid path.
+        push_step_m: step of one push round (and twice the finite-difference step).
+        push_target_m: poses already this much clearer than the plan's margin are not
             pushed (the clearance worth seeking beyond the margin: the push walks the rest
             toward the middle of the free space).
-        search_max_anchors: at most this many fitted poses (spread evenly along the route) are
+    """
+
+    corridor_iterations: int = 300
+    free_iterations: int = 1500
+    ompl_range_m: float = 0.1
+    ompl_seed: int = 1
+    corridor_half_width_m: float = 0.15
+    push_rounds: int = 10
+    push_step_m: float = 0.003
+    push_target_m: float = 0.02
+
+    BOUNDS: ClassVar[Bounds] = {
+        "corridor_iterations": Bound(0, MAX_PLANNER_ITERATIONS),
+        "free_iterations": Bound(1, MAX_PLANNER_ITERATIONS),
+        "ompl_range_m": LENGTH,
+        "ompl_seed": Bound(0, MAX_SEED),
+        "corridor_half_width_m": LENGTH,
+        "push_rounds": Bound(0, MAX_SEARCH_WIDTH),
+        "push_step_m": SPACING,
+        "push_target_m": non_negative(MAX_ROBOT_DIMENSION_M),
+    }
+
+
+@dc.dataclass
+class SearchParams:
+    """The execution stage's mode-graph search (modegraph.py).
+
+    Args:
+        max_anchors: at most this many fitted poses (spread evenly along the route) are
             nodes of the mode graph besides the start and the goal (modegraph.py).
-        search_max_shapes: at most this many target shapes are proposed for reshapes.
-        search_ompl_neighbours: a rigid move whose straight line is blocked is planned (with
+        max_shapes: at most this many target shapes are proposed for reshapes.
+        ompl_neighbours: a rigid move whose straight line is blocked is planned (with
             OMPL) only between anchors at most this many apart along the route (counting the
             anchors where the shape fits); straight moves join any two. Without the limit every blocked pair looks as short as the
             route between, and the search asks OMPL for the longest, hardest moves first.
-        search_suboptimality: the lazy search stops once a fully checked path costs at most
+        suboptimality: the lazy search stops once a fully checked path costs at most
             (1 + this) times the best lower bound.
-        search_max_ompl_iterations: the mode-graph search gives up (PlanningError at
+        max_ompl_iterations: the mode-graph search gives up (PlanningError at
             "execution") once its rigid-move queries have spent this many RRTConnect
             iterations without a checked path: a budget of work, so the verdict does not
             depend on the machine's load.
-        duration_margin: a scenario without duration_s gets this many times the plan's
-            expected duration as its simulated time budget.
-        passage_anchor_step_m: where the guide sees no passage (narrower than tau), the
+    """
+
+    max_anchors: int = 24
+    max_shapes: int = 8
+    ompl_neighbours: int = 2
+    suboptimality: float = 1.0
+    max_ompl_iterations: int = 20000
+
+    BOUNDS: ClassVar[Bounds] = {
+        "max_anchors": Bound(1, MAX_SEARCH_WIDTH),
+        "max_shapes": Bound(1, MAX_SEARCH_WIDTH),
+        "ompl_neighbours": Bound(1, MAX_SEARCH_WIDTH),
+        # Weighted search: 0 is optimal; beyond 100 the weight ignores the cost so far.
+        "suboptimality": non_negative(100.0),
+        "max_ompl_iterations": Bound(1, MAX_PLANNER_ITERATIONS),
+    }
+
+
+@dc.dataclass
+class PassageParams:
+    """The execution stage's proposals where the guide sees no passage (passages.py).
+
+    Args:
+        anchor_step_m: where the guide sees no passage (narrower than tau), the
             search gets anchors proposed from the medial axis (planning/passages.py) this far
             apart along it; above position_tolerance_m, so each is a waypoint of its own.
-        passage_max_radius_m: a narrow stretch of the medial axis whose fitted circle is
+        max_radius_m: a narrow stretch of the medial axis whose fitted circle is
             larger than this counts as straight (no bent shape is proposed for it).
-        passage_station_reach_m: the reshape stations of a narrow stretch are the widest
+        station_reach_m: the reshape stations of a narrow stretch are the widest
             points of the medial axis within this far before and after it.
-        passage_station_headings: headings tried at each reshape station, spread over a
+        station_headings: headings tried at each reshape station, spread over a
             half turn from the medial axis's direction.
-        passage_retreat_directions: directions tried (evenly over a turn) for sliding a goal
+        retreat_directions: directions tried (evenly over a turn) for sliding a goal
             out of a narrow pocket in its own shape.
     """
 
-    obstacle_inflation_m: float = 0.02
-    safety_margin_m: float = 0.005
-    edge_samples: int = 10
-    merge_angle_deg: float = 15.0
-    zigzag_angle_deg: float = 15.0
-    section_split_deg: float = 2.0
-    rear_sample_spacing_m: float = 0.02
-    fit_weights: List[float] = dc.field(default_factory=lambda: [5.0, 1.0, 1.0])
-    fit_lambda_theta: float = 0.001
-    fit_lambda_kappa: float = 5e-5
-    fit_smoothness_diag: List[float] = dc.field(default_factory=lambda: [
-        0.01 / 0.06**2, 0.01 / 0.06**2, 0.01 / math.pi**2, 0.01 / 40.8**2, 0.01 / 40.8**2])
-    fit_position_bound_m: float = 0.03
-    fit_heading_bound_rad: float = math.pi / 2
-    fit_smoothing_position_m: float = 1e-3
-    fit_smoothing_heading_rad: float = 1e-3
-    fit_smoothing_curvature_per_m: float = 0.01
-    fit_max_iterations: int = 100
-    fit_tolerance: float = 1e-9
-    fit_solver: str = "slsqp"
-    key_curvature_eta_per_m: float = 15.0
-    key_flat_epsilon_per_m: float = 0.5
-    key_flat_min_samples: int = 5
-    key_min_distance_m: float = 0.15
-    waypoint_step_m: float = 0.05
-    waypoint_step_rad: float = 0.25
-    waypoint_step_per_m: float = 4.0
-    source_update_period_s: float = 0.1
-    source_settle_s: float = 0.3
-    voronoi_resolution_m: float = 1e-5
-    voronoi_curve_step_m: float = 0.005
-    front_tie_ratio: float = 0.1
-    fit_residual_limit_m: float = 0.02
-    entry_max_turn_deg: float = 45.0
-    trim_tolerance_m: float = 1e-4
-    corner_radius_m: float = 0.1
-    corner_simplify_tolerance_m: float = 0.003
-    leave_search_robot_lengths: float = 1.0
-    safety_allowance_m: float = 0.002
-    margin_envelope_fractions: List[float] = dc.field(default_factory=lambda: [1.0, 0.5, 0.0])
-    margin_ompl_iterations: int = 3000
-    margin_time_ratio: float = 0.15
-    execution_reshape_swing: float = 0.4
-    execution_clearance_cap_m: float = 0.05
-    execution_check_step_m: float = 0.008
-    rigid_corridor_iterations: int = 300
-    rigid_free_iterations: int = 1500
-    rigid_ompl_range_m: float = 0.1
-    rigid_ompl_seed: int = 1
-    rigid_corridor_half_width_m: float = 0.15
-    rigid_push_rounds: int = 10
-    rigid_push_step_m: float = 0.003
-    rigid_push_target_m: float = 0.02
-    search_max_anchors: int = 24
-    search_max_shapes: int = 8
-    search_ompl_neighbours: int = 2
-    search_suboptimality: float = 1.0
-    search_max_ompl_iterations: int = 20000
-    duration_margin: float = 2.0
-    passage_anchor_step_m: float = 0.03
-    passage_max_radius_m: float = 1.0
-    passage_station_reach_m: float = 0.3
-    passage_station_headings: int = 4
-    passage_retreat_directions: int = 24
+    anchor_step_m: float = 0.03
+    max_radius_m: float = 1.0
+    station_reach_m: float = 0.3
+    station_headings: int = 4
+    retreat_directions: int = 24
 
     BOUNDS: ClassVar[Bounds] = {
-        "obstacle_inflation_m": non_negative(MAX_ROBOT_DIMENSION_M),
-        "safety_margin_m": non_negative(MAX_ROBOT_DIMENSION_M),
-        "edge_samples": Bound(2, MAX_EDGE_SAMPLES),
-        "merge_angle_deg": ANGLE_DEG,
-        "zigzag_angle_deg": ANGLE_DEG,
-        "section_split_deg": ANGLE_DEG,
-        "rear_sample_spacing_m": SPACING,
-        "fit_weights": vectors(WEIGHT, 3),
-        "fit_lambda_theta": WEIGHT,
-        "fit_lambda_kappa": WEIGHT,
-        "fit_smoothness_diag": vectors(positive(MAX_WEIGHT), 5),
-        "fit_position_bound_m": LENGTH,
-        "fit_heading_bound_rad": positive(math.pi),
-        "fit_smoothing_position_m": LENGTH,
-        "fit_smoothing_heading_rad": positive(math.pi),
-        "fit_smoothing_curvature_per_m": positive(MAX_CURVATURE_INPUT_PER_M),
-        "fit_max_iterations": Bound(1, MAX_SOLVER_ITERATIONS),
-        "fit_tolerance": positive(1.0),
-        "fit_solver": one_of("slsqp", "snopt"),
-        "key_curvature_eta_per_m": non_negative(MAX_CURVATURE_INPUT_PER_M),
-        "key_flat_epsilon_per_m": non_negative(MAX_CURVATURE_INPUT_PER_M),
-        "key_flat_min_samples": Bound(2, MAX_SAMPLE_COUNT),
-        "key_min_distance_m": DISTANCE,
-        "waypoint_step_m": SPACING,
-        "waypoint_step_rad": Bound(MIN_WAYPOINT_STEP_RAD, math.pi),
-        "waypoint_step_per_m": Bound(MIN_WAYPOINT_STEP_PER_M, MAX_CURVATURE_INPUT_PER_M),
-        "source_update_period_s": PERIOD,
-        "source_settle_s": DURATION,
-        # Coarser than 1 cm would move the obstacle boundaries by more than the clearances.
-        "voronoi_resolution_m": Bound(MIN_VORONOI_RESOLUTION_M, 0.01),
-        "voronoi_curve_step_m": Bound(MIN_VORONOI_CURVE_STEP_M, MAX_ROBOT_DIMENSION_M),
-        "front_tie_ratio": FRACTION,
-        "fit_residual_limit_m": LENGTH,
-        "entry_max_turn_deg": ANGLE_DEG,
-        "trim_tolerance_m": Bound(MIN_TOLERANCE_M, MAX_ROBOT_DIMENSION_M),
-        "corner_radius_m": LENGTH,
-        "corner_simplify_tolerance_m": Bound(MIN_TOLERANCE_M, MAX_ROBOT_DIMENSION_M),
-        "leave_search_robot_lengths": positive(MAX_SEARCH_WIDTH),
-        "safety_allowance_m": non_negative(MAX_ROBOT_DIMENSION_M),
-        "margin_envelope_fractions": ListBound(item=FRACTION, max_items=MAX_SEARCH_WIDTH),
-        "margin_ompl_iterations": Bound(1, MAX_PLANNER_ITERATIONS),
-        # Up to this fraction slower than the last-resort plan.
-        "margin_time_ratio": non_negative(100.0),
-        "execution_reshape_swing": FRACTION,
-        "execution_clearance_cap_m": LENGTH,
-        "execution_check_step_m": SPACING,
-        "rigid_corridor_iterations": Bound(0, MAX_PLANNER_ITERATIONS),
-        "rigid_free_iterations": Bound(1, MAX_PLANNER_ITERATIONS),
-        "rigid_ompl_range_m": LENGTH,
-        "rigid_ompl_seed": Bound(0, MAX_SEED),
-        "rigid_corridor_half_width_m": LENGTH,
-        "rigid_push_rounds": Bound(0, MAX_SEARCH_WIDTH),
-        "rigid_push_step_m": SPACING,
-        "rigid_push_target_m": non_negative(MAX_ROBOT_DIMENSION_M),
-        "search_max_anchors": Bound(1, MAX_SEARCH_WIDTH),
-        "search_max_shapes": Bound(1, MAX_SEARCH_WIDTH),
-        "search_ompl_neighbours": Bound(1, MAX_SEARCH_WIDTH),
-        # Weighted search: 0 is optimal; beyond 100 the weight ignores the cost so far.
-        "search_suboptimality": non_negative(100.0),
-        "search_max_ompl_iterations": Bound(1, MAX_PLANNER_ITERATIONS),
-        # The time budget is the plan's expected duration times this (at least the plan).
-        "duration_margin": Bound(1.0, 100.0),
-        "passage_anchor_step_m": SPACING,
-        "passage_max_radius_m": DISTANCE,
-        "passage_station_reach_m": DISTANCE,
-        "passage_station_headings": Bound(1, MAX_SEARCH_WIDTH),
-        "passage_retreat_directions": Bound(1, MAX_SEARCH_WIDTH),
+        "anchor_step_m": SPACING,
+        "max_radius_m": DISTANCE,
+        "station_reach_m": DISTANCE,
+        "station_headings": Bound(1, MAX_SEARCH_WIDTH),
+        "retreat_directions": Bound(1, MAX_SEARCH_WIDTH),
     }
+
+
+@dc.dataclass
+class TrajectorySourceParams:
+    """The trajectory source that feeds the waypoints to the controller (systems/vmmp_source.py).
+
+    Args:
+        update_period_s: period at which the trajectory source samples
+            target_reached (the controller's period).
+        settle_s: a target_reached held high this long after the source advanced
+            also advances it: the next waypoint was already reached, so no rising edge will
+            come. It must exceed two controller periods: the controller first reads the new
+            waypoint one period after the advance, and its answer reaches the source one
+            period later.
+    """
+
+    update_period_s: float = 0.1
+    settle_s: float = 0.3
+
+    BOUNDS: ClassVar[Bounds] = {
+        "update_period_s": PERIOD,
+        "settle_s": DURATION,
+    }
+
+
+_PLANNING_STAGES = {
+    "voronoi": VoronoiParams, "traversable": TraversableParams, "route": RouteParams,
+    "fit": FitParams, "key": KeyConfigParams, "waypoint": WaypointParams, "margin": MarginParams,
+    "execution": ExecutionParams, "rigid": RigidParams, "search": SearchParams,
+    "passage": PassageParams, "source": TrajectorySourceParams,
+}
+
+# The flat keys of PlanningParams before it was grouped by stage (issue 18): key -> (stage, field).
+_FLAT_PLANNING_KEYS = {
+    "obstacle_inflation_m": ("voronoi", "obstacle_inflation_m"),
+    "voronoi_resolution_m": ("voronoi", "resolution_m"),
+    "voronoi_curve_step_m": ("voronoi", "curve_step_m"),
+    **{name: ("traversable", name) for name in ("safety_margin_m", "edge_samples", "trim_tolerance_m")},
+    **{name: ("route", name) for name in (
+        "merge_angle_deg", "zigzag_angle_deg", "section_split_deg", "rear_sample_spacing_m",
+        "front_tie_ratio", "entry_max_turn_deg", "corner_radius_m", "corner_simplify_tolerance_m",
+        "leave_search_robot_lengths")},
+    "safety_allowance_m": ("margin", "safety_allowance_m"),
+    "duration_margin": ("execution", "duration_margin"),
+    # The prefix of the rest named the stage: fit_weights is fit.weights.
+    **{f"{stage}_{f.name}": (stage, f.name)
+       for stage in ("fit", "key", "waypoint", "margin", "execution", "rigid", "search", "passage", "source")
+       for f in dc.fields(_PLANNING_STAGES[stage])
+       if (stage, f.name) not in {("margin", "safety_allowance_m"), ("execution", "duration_margin")}},
+}
+
+
+@dc.dataclass
+class PlanningParams:
+    """VMMP planner settings (paper section 4), one section per stage of the pipeline
+    (twosr_drake.planning.pipeline), in the order a plan runs through them.
+
+    Args:
+        voronoi: stage 1, the free space and its Voronoi graph.
+        traversable: stage 2, Lemma 1's clearance test.
+        route: stages 3-5, the control points' route (paths, coordination, smoothing).
+        fit: stage 6, the configuration fit.
+        key: stage 7, the key configurations.
+        waypoint: the steps between the waypoints the controller is given.
+        margin: the execution stage's planning margin.
+        execution: the execution stage's footprint checks and the run's time budget.
+        rigid: the execution stage's rigid moves.
+        search: the execution stage's mode-graph search.
+        passage: the execution stage's proposals in narrow passages.
+        source: the trajectory source that plays the waypoints.
+    """
+
+    voronoi: VoronoiParams = dc.field(default_factory=VoronoiParams)
+    traversable: TraversableParams = dc.field(default_factory=TraversableParams)
+    route: RouteParams = dc.field(default_factory=RouteParams)
+    fit: FitParams = dc.field(default_factory=FitParams)
+    key: KeyConfigParams = dc.field(default_factory=KeyConfigParams)
+    waypoint: WaypointParams = dc.field(default_factory=WaypointParams)
+    margin: MarginParams = dc.field(default_factory=MarginParams)
+    execution: ExecutionParams = dc.field(default_factory=ExecutionParams)
+    rigid: RigidParams = dc.field(default_factory=RigidParams)
+    search: SearchParams = dc.field(default_factory=SearchParams)
+    passage: PassageParams = dc.field(default_factory=PassageParams)
+    source: TrajectorySourceParams = dc.field(default_factory=TrajectorySourceParams)
 
     REMOVED_KEYS: ClassVar[dict] = {
         "execution_clearance_m": "removed: the margin is planned from the measured tracking "
-        "envelope (params: tracking:) plus planning.safety_allowance_m "
-        "(twosr_drake.planning.margin.planning_margin_m); set safety_allowance_m instead",
+        "envelope (params: tracking:) plus planning.margin.safety_allowance_m "
+        "(twosr_drake.planning.margin.planning_margin_m); set margin.safety_allowance_m instead",
+        **{old: f"moved to planning.{stage}.{name} (the planner's settings are grouped by stage)"
+           for old, (stage, name) in _FLAT_PLANNING_KEYS.items()},
     }
     """YAML keys of earlier versions -> why they are gone and what replaces them."""
 
     def validate(self, where: str = "planning") -> None:
         check_bounds(self, where)
-        fractions = self.margin_envelope_fractions
+        fractions = self.margin.envelope_fractions
         if not fractions or any(b >= a for a, b in zip(fractions[:-1], fractions[1:])):
-            raise ConfigError(f"{where}.margin_envelope_fractions",
+            raise ConfigError(f"{where}.margin.envelope_fractions",
                               "must be a non-empty list in descending order")
 
 
@@ -1443,8 +1640,8 @@ class Params:
             raise ConfigError("animation.line_lift_m",
                               "must be above the wheels (robot.wheel_radius_m x 2)")
         self.calibration.validate("calibration")
-        if not self.planning.source_settle_s > 2 * self.control.control_period_s:
-            raise ConfigError("planning.source_settle_s",
+        if not self.planning.source.settle_s > 2 * self.control.control_period_s:
+            raise ConfigError("planning.source.settle_s",
                               "must exceed two control periods (control.control_period_s)")
 
 

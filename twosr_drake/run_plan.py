@@ -107,7 +107,7 @@ def plan_scenario(scenario: Scenario, params=None) -> "VmmpPlan":
 def expected_duration_s(scenario: Scenario, plan: "VmmpPlan", grasp: Optional[GraspPlan]) -> float:
     """Simulated time a closed loop following ``plan`` is expected to take: the plan's expected
     duration, for a grasp task (``grasp`` its plan) plus ``task.grasp_and_transport_duration_s``
-    (the progress bar's estimate; the budget adds planning.duration_margin to it)."""
+    (the progress bar's estimate; the budget adds planning.execution.duration_margin to it)."""
     expected = plan.expected_duration_s
     if grasp is not None:
         expected += grasp_and_transport_duration_s(scenario, grasp)
@@ -120,7 +120,7 @@ def default_duration_s(scenario: Scenario, controller: str = "closed_loop",
 
     The schedule's length for a replay; else the scenario's duration_s; else, for a closed
     loop following a VMMP plan expected to take ``expected_s`` (``expected_duration_s``), that
-    times planning.duration_margin (one reshape alone takes longer than DEFAULT_DURATION_S);
+    times planning.execution.duration_margin (one reshape alone takes longer than DEFAULT_DURATION_S);
     else DEFAULT_DURATION_S.
     """
     if controller == "schedule":
@@ -128,7 +128,7 @@ def default_duration_s(scenario: Scenario, controller: str = "closed_loop",
     if scenario.duration_s is not None:
         return scenario.duration_s
     if expected_s is not None:
-        return expected_s * scenario.params.planning.duration_margin
+        return expected_s * scenario.params.planning.execution.duration_margin
     return DEFAULT_DURATION_S
 
 

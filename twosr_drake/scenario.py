@@ -179,7 +179,7 @@ class Scenario:
         transport: with ``goal: {grasp: true}``, the path to push the grasped object along.
         schedule: optional open-loop command schedule (replayed instead of a controller).
         duration_s: simulated time budget; when absent, a closed loop that follows a VMMP plan
-            gets the plan's expected duration times planning.duration_margin, any other run
+            gets the plan's expected duration times planning.execution.duration_margin, any other run
             DEFAULT_DURATION_S (twosr_drake/run_plan.py: default_duration_s).
         simulator_config: Drake's integrator settings.
         params: parameter overrides for this run.
@@ -269,7 +269,7 @@ def check_run_work(scenario: Scenario, end_s: float, field: str = "duration_s") 
     params = scenario.params
     periods = {"params.control.control_period_s": params.control.control_period_s,
                "params.fsm.control_period_s": params.fsm.control_period_s,
-               "params.planning.source_update_period_s": params.planning.source_update_period_s}
+               "params.planning.source.update_period_s": params.planning.source.update_period_s}
     noise_period_s = scenario.noise.resolved().control_period_s
     if noise_period_s is not None:
         periods["noise.control_period_s"] = noise_period_s
@@ -300,9 +300,9 @@ def _check_planning_work(scenario: Scenario) -> None:
     """Sample counts that grow as the floor over a planner spacing."""
     ws, planning = scenario.workspace, scenario.params.planning
     perimeter = 2 * ((ws.x_max - ws.x_min) + (ws.y_max - ws.y_min))
-    for name, limit in (("voronoi_curve_step_m", MAX_BOUNDARY_STEPS),
-                        ("rear_sample_spacing_m", MAX_FIT_SAMPLES)):
-        step = getattr(planning, name)
+    for name, step, limit in (("voronoi.curve_step_m", planning.voronoi.curve_step_m, MAX_BOUNDARY_STEPS),
+                              ("route.rear_sample_spacing_m", planning.route.rear_sample_spacing_m,
+                               MAX_FIT_SAMPLES)):
         if perimeter / step > limit:
             raise ConfigError(f"params.planning.{name}",
                               f"a {perimeter:g} m workspace perimeter at {step:g} m is "

@@ -95,7 +95,7 @@ class TaskSupervisorLogic:
         plan: the grasp (pre-grasp and final-contact configurations, grasp shape).
         path_end: [x, y] end of the transport path.
         params: all parameters (grasp, transport, control and the settle time of
-            planning.source_settle_s are used).
+            planning.source.settle_s are used).
     """
 
     def __init__(self, plan: GraspPlan, path_end, params):
@@ -111,7 +111,7 @@ class TaskSupervisorLogic:
         p = self.params
         # The controller's target_reached answers the previous goal for up to two periods
         # after a switch (each system sees the other's value of the last period).
-        settled = time_s - state.started_s >= p.planning.source_settle_s
+        settled = time_s - state.started_s >= p.planning.source.settle_s
         phase = state.phase
         if phase == TaskPhase.TRAVERSE and traverse_complete:
             phase = TaskPhase.PREGRASP

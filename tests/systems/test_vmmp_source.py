@@ -71,7 +71,7 @@ def test_outputs_do_not_feed_through():
 
 def test_simulator_samples_at_the_update_period():
     params = Params()
-    period = params.planning.source_update_period_s
+    period = params.planning.source.update_period_s
     source = VmmpTrajectorySource(WAYPOINTS, params)
     simulator = Simulator(source)
     context = simulator.get_mutable_context()
@@ -95,7 +95,7 @@ def test_a_waypoint_already_reached_does_not_stall_the_plan():
     simulator = Simulator(source)
     context = simulator.get_mutable_context()
     source.get_input_port().FixValue(context, [1.0])
-    period, settle = params.planning.source_update_period_s, params.planning.source_settle_s
+    period, settle = params.planning.source.update_period_s, params.planning.source.settle_s
     simulator.AdvanceTo(0.5 * period)          # the edge at t = 0 advances once
     assert outputs(source, context)[2] == 1
     simulator.AdvanceTo(settle - 0.5 * period)  # still high, but the controller's answer may be stale
@@ -109,8 +109,8 @@ def test_a_waypoint_already_reached_does_not_stall_the_plan():
 
 
 def test_settle_time_must_exceed_two_control_periods():
-    with pytest.raises(ConfigError, match="planning.source_settle_s"):
-        load_params(data="planning: {source_settle_s: 0.15}")
+    with pytest.raises(ConfigError, match="planning.source.settle_s"):
+        load_params(data="planning: {source: {settle_s: 0.15}}")
 
 
 def test_leg_start_tolerances_and_speed_follow_the_current_waypoint():

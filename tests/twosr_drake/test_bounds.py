@@ -116,9 +116,9 @@ def test_every_bound_constant_is_documented():
     ("obstacles: [" + ", ".join(["{vertices: [[0, 0], [0.01, 0], [0, 0.01]]}"] * 501) + "]",
      "obstacles", "at most 500"),
     ("params: {control: {control_period_s: 1.0e-9}}", "params.control.control_period_s", "must be in [0.001, 10]"),
-    ("params: {planning: {edge_samples: 10000000}}", "params.planning.edge_samples", "must be in [2, 1000]"),
-    ("params: {planning: {voronoi_curve_step_m: 1.0e-9}}", "params.planning.voronoi_curve_step_m", "[0.0001, 1]"),
-    ("params: {planning: {voronoi_resolution_m: 1.0e-12}}", "params.planning.voronoi_resolution_m", "[1e-06, 0.01]"),
+    ("params: {planning: {traversable: {edge_samples: 10000000}}}", "params.planning.traversable.edge_samples", "must be in [2, 1000]"),
+    ("params: {planning: {voronoi: {curve_step_m: 1.0e-9}}}", "params.planning.voronoi.curve_step_m", "[0.0001, 1]"),
+    ("params: {planning: {voronoi: {resolution_m: 1.0e-12}}}", "params.planning.voronoi.resolution_m", "[1e-06, 0.01]"),
     ("simulator_config: {target_realtime_rate: 1.0e-6}", "simulator_config.target_realtime_rate", "0 (unpaced) or at least 0.1"),
     ("simulator_config: {integration_scheme: radau3}", "simulator_config.integration_scheme", "must be one of"),
     ("simulator_config: {max_step_size: 1.0e-9}", "simulator_config.max_step_size", "[0.0001, 3600]"),
@@ -137,10 +137,10 @@ def test_bound_violations_name_the_field(override, field, reason):
     ("duration_s: 3000\nparams: {control: {horizon_steps: 50}}", "duration_s", "at most 400000"),
     ("duration_s: 3000\nsimulator_config: {max_step_size: 0.001}", "duration_s", "at most 200000"),
     ("workspace: {x_min: -20, x_max: 20, y_min: -20, y_max: 20}\n"
-     "params: {planning: {voronoi_curve_step_m: 0.0001}}", "params.planning.voronoi_curve_step_m",
+     "params: {planning: {voronoi: {curve_step_m: 0.0001}}}", "params.planning.voronoi.curve_step_m",
      "coarser step"),
     ("workspace: {x_min: -20, x_max: 20, y_min: -20, y_max: 20}\n"
-     "params: {planning: {rear_sample_spacing_m: 0.001}}", "params.planning.rear_sample_spacing_m",
+     "params: {planning: {route: {rear_sample_spacing_m: 0.001}}}", "params.planning.route.rear_sample_spacing_m",
      "coarser step"),
 ])
 def test_relations_bound_the_work_of_a_run(override, field, reason):

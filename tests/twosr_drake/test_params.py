@@ -31,10 +31,10 @@ def test_defaults_are_the_published_values():
     assert r.tip_to_tip_m == pytest.approx(0.302, abs=1e-12)
     assert CardioidParams(r_m=1, phi_min_rad=2.0, phi_max_rad=3.5).delta_phi_rad == 1.5
     p = PlanningParams()
-    assert p.obstacle_inflation_m == 0.02
-    assert p.merge_angle_deg == 15.0 and p.zigzag_angle_deg == 15.0
-    assert p.fit_weights == [5.0, 1.0, 1.0]
-    assert p.key_curvature_eta_per_m == 15.0 and p.key_min_distance_m == 0.15
+    assert p.voronoi.obstacle_inflation_m == 0.02
+    assert p.route.merge_angle_deg == 15.0 and p.route.zigzag_angle_deg == 15.0
+    assert p.fit.weights == [5.0, 1.0, 1.0]
+    assert p.key.curvature_eta_per_m == 15.0 and p.key.min_distance_m == 0.15
     Params().validate()
 
 
@@ -56,10 +56,10 @@ def test_inline_override_keeps_other_defaults():
 
 def test_file_then_inline_override(tmp_path):
     path = tmp_path / "robot.yaml"
-    path.write_text("robot:\n  segment_length_m: 0.080\n  lu_side_m: 0.047\nplanning: {edge_samples: 7}\n")
+    path.write_text("robot:\n  segment_length_m: 0.080\n  lu_side_m: 0.047\nplanning: {traversable: {edge_samples: 7}}\n")
     p = load_params(path)
     assert p.robot.segment_length_m == 0.080 and p.robot.lu_side_m == 0.047
-    assert p.planning.edge_samples == 7
+    assert p.planning.traversable.edge_samples == 7
     assert p.robot.curvature_limit_per_m == pytest.approx(math.pi / 0.16)
     p = load_params(path, data="robot: {lu_side_m: 0.050}")
     assert p.robot.lu_side_m == 0.050 and p.robot.segment_length_m == 0.080
@@ -85,7 +85,7 @@ def test_defaults_argument_is_not_mutated():
     ("robot: {lu_side_m: big}", ["robot.lu_side_m", "must be a number"]),
     ("robot: {lu_side_m: true}", ["robot.lu_side_m", "must be a number"]),
     ("robot: {lu_side_m: .nan}", ["robot.lu_side_m", "finite"]),
-    ("planning: {edge_samples: 2.5}", ["planning.edge_samples", "integer"]),
+    ("planning: {traversable: {edge_samples: 2.5}}", ["planning.traversable.edge_samples", "integer"]),
     ("robot: {head_wheels_m: 3}", ["robot.head_wheels_m", "list"]),
     ("robot: 3", ["robot", "mapping"]),
     ("3", ["<top>", "mapping"]),
@@ -120,26 +120,26 @@ def test_load_errors_name_source_field_and_reason(data, fragments):
     ("robot: {drive_angle_offsets_rad: [0, 1]}", "robot.drive_angle_offsets_rad", "needs 4 values"),
     ("robot: {efficiency: {soft: [1.0]}}", "robot.efficiency.soft", "needs 2 values"),
     ("robot: {wheel_speed_clip_rad_s: 5.0}", "robot.wheel_speed_clip_rad_s", ">= wheel_speed_limit"),
-    ("planning: {obstacle_inflation_m: -0.01}", "planning.obstacle_inflation_m", "must be in [0, 1]"),
-    ("planning: {merge_angle_deg: 0}", "planning.merge_angle_deg", "must be in (0, 180]"),
-    ("planning: {edge_samples: 1}", "planning.edge_samples", "must be in [2, 1000]"),
-    ("planning: {edge_samples: 10000000}", "planning.edge_samples", "must be in [2, 1000]"),
-    ("planning: {voronoi_curve_step_m: 1.0e-9}", "planning.voronoi_curve_step_m", "must be in [0.0001, 1]"),
-    ("planning: {fit_weights: [1, 1]}", "planning.fit_weights", "needs 3 values"),
-    ("planning: {fit_weights: [1, -1, 1]}", "planning.fit_weights[1]", "must be in [0, 1000000]"),
-    ("planning: {fit_smoothness_diag: [1, 1, 1, 1, 0]}", "planning.fit_smoothness_diag[4]",
+    ("planning: {voronoi: {obstacle_inflation_m: -0.01}}", "planning.voronoi.obstacle_inflation_m", "must be in [0, 1]"),
+    ("planning: {route: {merge_angle_deg: 0}}", "planning.route.merge_angle_deg", "must be in (0, 180]"),
+    ("planning: {traversable: {edge_samples: 1}}", "planning.traversable.edge_samples", "must be in [2, 1000]"),
+    ("planning: {traversable: {edge_samples: 10000000}}", "planning.traversable.edge_samples", "must be in [2, 1000]"),
+    ("planning: {voronoi: {curve_step_m: 1.0e-9}}", "planning.voronoi.curve_step_m", "must be in [0.0001, 1]"),
+    ("planning: {fit: {weights: [1, 1]}}", "planning.fit.weights", "needs 3 values"),
+    ("planning: {fit: {weights: [1, -1, 1]}}", "planning.fit.weights[1]", "must be in [0, 1000000]"),
+    ("planning: {fit: {smoothness_diag: [1, 1, 1, 1, 0]}}", "planning.fit.smoothness_diag[4]",
      "must be in (0, 1000000]"),
-    ("planning: {key_flat_min_samples: 1}", "planning.key_flat_min_samples", "must be in [2, 10000]"),
-    ("planning: {fit_solver: ipopt}", "planning.fit_solver", "must be one of ['slsqp', 'snopt']"),
+    ("planning: {key: {flat_min_samples: 1}}", "planning.key.flat_min_samples", "must be in [2, 10000]"),
+    ("planning: {fit: {solver: ipopt}}", "planning.fit.solver", "must be one of ['slsqp', 'snopt']"),
     ("control: {horizon_steps: 1000000}", "control.horizon_steps", "must be in [1, 100]"),
     ("control: {control_period_s: 1.0e-9}", "control.control_period_s", "must be in [0.001, 10]"),
     ("tracking: {position_moving_m: -0.001}", "tracking.position_moving_m", "must be in [0, 1]"),
     ("tracking: {heading_rest_rad: 4.0}", "tracking.heading_rest_rad", "must be in [0, 3.14"),
-    ("planning: {margin_envelope_fractions: [0.5, 1.0]}", "planning.margin_envelope_fractions",
+    ("planning: {margin: {envelope_fractions: [0.5, 1.0]}}", "planning.margin.envelope_fractions",
      "descending"),
-    ("planning: {margin_envelope_fractions: []}", "planning.margin_envelope_fractions",
+    ("planning: {margin: {envelope_fractions: []}}", "planning.margin.envelope_fractions",
      "non-empty"),
-    ("planning: {margin_envelope_fractions: [1.5]}", "planning.margin_envelope_fractions[0]",
+    ("planning: {margin: {envelope_fractions: [1.5]}}", "planning.margin.envelope_fractions[0]",
      "must be in [0, 1]"),
 ])
 def test_validation_errors(data, field, reason):
@@ -159,8 +159,101 @@ def test_the_removed_execution_clearance_key_names_what_replaces_it(tmp_path):
         load_params(path)
     assert info.value.field == "planning.execution_clearance_m"
     assert info.value.source == str(path)
-    for name in ("planning.safety_allowance_m", "tracking", "planning_margin_m"):
+    for name in ("planning.margin.safety_allowance_m", "tracking", "planning_margin_m"):
         assert name in info.value.reason
+
+
+# The flat PlanningParams of before issue 18 grouped it by stage: key -> its default then.
+FLAT_PLANNING_DEFAULTS = {
+    "obstacle_inflation_m": 0.02,
+    "safety_margin_m": 0.005,
+    "edge_samples": 10,
+    "merge_angle_deg": 15.0,
+    "zigzag_angle_deg": 15.0,
+    "section_split_deg": 2.0,
+    "rear_sample_spacing_m": 0.02,
+    "fit_weights": [5.0, 1.0, 1.0],
+    "fit_lambda_theta": 0.001,
+    "fit_lambda_kappa": 5e-5,
+    "fit_smoothness_diag": [0.01 / 0.06**2, 0.01 / 0.06**2, 0.01 / math.pi**2,
+                            0.01 / 40.8**2, 0.01 / 40.8**2],
+    "fit_position_bound_m": 0.03,
+    "fit_heading_bound_rad": math.pi / 2,
+    "fit_smoothing_position_m": 1e-3,
+    "fit_smoothing_heading_rad": 1e-3,
+    "fit_smoothing_curvature_per_m": 0.01,
+    "fit_max_iterations": 100,
+    "fit_tolerance": 1e-9,
+    "fit_solver": "slsqp",
+    "key_curvature_eta_per_m": 15.0,
+    "key_flat_epsilon_per_m": 0.5,
+    "key_flat_min_samples": 5,
+    "key_min_distance_m": 0.15,
+    "waypoint_step_m": 0.05,
+    "waypoint_step_rad": 0.25,
+    "waypoint_step_per_m": 4.0,
+    "source_update_period_s": 0.1,
+    "source_settle_s": 0.3,
+    "voronoi_resolution_m": 1e-5,
+    "voronoi_curve_step_m": 0.005,
+    "front_tie_ratio": 0.1,
+    "fit_residual_limit_m": 0.02,
+    "entry_max_turn_deg": 45.0,
+    "trim_tolerance_m": 1e-4,
+    "corner_radius_m": 0.1,
+    "corner_simplify_tolerance_m": 0.003,
+    "leave_search_robot_lengths": 1.0,
+    "safety_allowance_m": 0.002,
+    "margin_envelope_fractions": [1.0, 0.5, 0.0],
+    "margin_ompl_iterations": 3000,
+    "margin_time_ratio": 0.15,
+    "execution_reshape_swing": 0.4,
+    "execution_clearance_cap_m": 0.05,
+    "execution_check_step_m": 0.008,
+    "rigid_corridor_iterations": 300,
+    "rigid_free_iterations": 1500,
+    "rigid_ompl_range_m": 0.1,
+    "rigid_ompl_seed": 1,
+    "rigid_corridor_half_width_m": 0.15,
+    "rigid_push_rounds": 10,
+    "rigid_push_step_m": 0.003,
+    "rigid_push_target_m": 0.02,
+    "search_max_anchors": 24,
+    "search_max_shapes": 8,
+    "search_ompl_neighbours": 2,
+    "search_suboptimality": 1.0,
+    "search_max_ompl_iterations": 20000,
+    "duration_margin": 2.0,
+    "passage_anchor_step_m": 0.03,
+    "passage_max_radius_m": 1.0,
+    "passage_station_reach_m": 0.3,
+    "passage_station_headings": 4,
+    "passage_retreat_directions": 24,
+}
+
+
+@pytest.mark.parametrize("key", sorted(FLAT_PLANNING_DEFAULTS))
+def test_a_flat_planning_key_names_its_new_dotted_key_with_the_same_default(tmp_path, key):
+    # issue 18: a file written for the flat schema learns where each key went; the key it is
+    # sent to exists and holds the default the flat key had, so no plan changed with the move.
+    path = tmp_path / "flat_planning.yaml"
+    path.write_text(f"planning: {{{key}: 1}}\n")
+    with pytest.raises(ConfigError) as info:
+        load_params(path)
+    assert info.value.field == f"planning.{key}"
+    assert info.value.source == str(path)
+    new_key = info.value.reason.split("moved to planning.")[1].split()[0]
+    stage, name = new_key.split(".")
+    assert getattr(getattr(Params().planning, stage), name) == FLAT_PLANNING_DEFAULTS[key]
+
+
+def test_a_flat_planning_key_in_a_scenario_names_the_dotted_key():
+    from twosr_drake.scenario import load_scenario
+
+    with pytest.raises(ConfigError) as info:
+        load_scenario("open_floor", overrides="params: {planning: {fit_weights: [1, 1, 1]}}")
+    assert info.value.field == "params.planning.fit_weights"
+    assert "planning.fit.weights" in info.value.reason
 
 
 @pytest.mark.parametrize("key", ["hold_duty_factor", "plateau_margin_K"])
@@ -204,7 +297,7 @@ def test_binary_file_is_a_config_error(tmp_path):
 
 def test_yaml_round_trip_of_params():
     original = load_params(data="robot: {lu_side_m: 0.047, efficiency: {soft: [0.2, 0.3]}}\n"
-                                "planning: {edge_samples: 12}")
+                                "planning: {traversable: {edge_samples: 12}}")
     text = dump_typed(original)
     again = load_typed(Params, data=text)
     assert again == original
@@ -216,8 +309,8 @@ def test_scientific_notation_numbers_load():
     """YAML 1.2 (and Drake's own YAML reader) read 1e-3 as a number; PyYAML's safe_load (YAML
     1.1) reads it as a string, so a robot or scenario file written in scientific notation is
     rejected unless the loader handles it."""
-    p = load_params(data="planning: {fit_lambda_theta: 2e-5}\nrobot: {lu_side_m: 4.7e-2}")
-    assert p.planning.fit_lambda_theta == 2e-5
+    p = load_params(data="planning: {fit: {lambda_theta: 2e-5}}\nrobot: {lu_side_m: 4.7e-2}")
+    assert p.planning.fit.lambda_theta == 2e-5
     assert p.robot.lu_side_m == 0.047
 
 

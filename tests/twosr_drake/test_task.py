@@ -16,7 +16,7 @@ DISC = np.column_stack([0.08 * np.cos(a := np.linspace(0, 2 * math.pi, 60, endpo
                         0.08 * np.sin(a)])
 PLAN = plan_grasp(DISC, [0.0, 0.0, 0.0], 0.0)
 END = np.array([0.7, 0.1])
-SETTLE = PARAMS.planning.source_settle_s
+SETTLE = PARAMS.planning.source.settle_s
 
 
 def step(logic, state, t, q, *, obj=(0.0, 0.0, 0.0), force=(0.0, 0.0, 0.0), complete=False,

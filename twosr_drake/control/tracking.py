@@ -10,7 +10,7 @@ back onto it, not toward the waypoint.
 
 Local tolerances. The plan keeps ``VmmpPlan.waypoint_clearances_m[i]`` at waypoint i and along
 the move into it, and assumed ``VmmpPlan.margin_m`` of the closed loop (a share of the
-measured tracking envelope ``params.tracking`` plus PlanningParams.safety_allowance_m,
+measured tracking envelope ``params.tracking`` plus PlanningParams.margin.safety_allowance_m,
 ``twosr_drake.planning.margin.planning_margin_m``). ``local_tolerances`` turns that into, per
 waypoint,
 
@@ -83,7 +83,7 @@ def local_tolerances(waypoints, clearances_m, margin_m: float, params: Params) -
         clearances_m: (w,) clearance of each waypoint and of the move into it
             (VmmpPlan.waypoint_clearances_m).
         margin_m: the clearance the plan's moves were made to keep (VmmpPlan.margin_m).
-        params: ``tracking``, ``control`` and planning.safety_allowance_m.
+        params: ``tracking``, ``control`` and planning.margin.safety_allowance_m.
     """
     from twosr_drake.planning.margin import planning_margin_m
 
@@ -93,7 +93,7 @@ def local_tolerances(waypoints, clearances_m, margin_m: float, params: Params) -
         raise ValueError(f"clearances_m must have one value per waypoint ({len(waypoints)}), "
                          f"got shape {clearances_m.shape}")
     c = params.control
-    allowance = params.planning.safety_allowance_m
+    allowance = params.planning.margin.safety_allowance_m
     loose = loose_tolerances(params)
     at_stop = stops(waypoints, params)
     out = np.empty((len(waypoints), len(TOLERANCE_COLUMNS)))

@@ -1,9 +1,9 @@
 """Stage 4 of VMMP: path coordination under the robot's fixed lengths (paper section 4.0.3, eq. 17).
 
-The rear control point drives: it is sampled every ``rear_sample_spacing_m`` along its route,
-and the middle and front points ride ahead of it on the same route at the geodesic distances
-the body spans (eq. 17): the arc length from the middle point to either end point along the
-robot's centerline, L + connector + a (0.151 m), measured on the geometry of the straight
+The rear control point drives: it is sampled every ``planning.route.rear_sample_spacing_m`` along
+its route, and the middle and front points ride ahead of it on the same route at the geodesic
+distances the body spans (eq. 17): the arc length from the middle point to either end point along
+the robot's centerline, L + connector + a (0.151 m), measured on the geometry of the straight
 robot. A robot whose centerline lies on the route has its control points exactly there; the
 public code's 0.34 m exceeds the 0.302 m the robot spans. Riding on one route also keeps the
 chord between two points at most their geodesic distance, so no sample asks for more than the
@@ -24,8 +24,9 @@ branch rules of section 4.0.3: the points never ride past their guidance paths o
 Addition, approach leg: the goal's rear LU and connector are rigid, so the robot can only enter
 the goal pose moving along their axis. When the straight line back from the goal's rear control
 point along that axis keeps the clearance (at least min(tau, what the direct leg had)), the
-route runs along it for ``corner_radius_m`` (or half, a quarter of that) before turning onto
-the body; the turn onto the approach then lies inside the part of the route smoothing may round.
+route runs along it for ``planning.route.corner_radius_m`` (or half, a quarter of that) before
+turning onto the body; the turn onto the approach then lies inside the part of the route smoothing
+may round.
 """
 
 from __future__ import annotations
@@ -107,7 +108,7 @@ def goal_body(q_goal, front: str, params: Params) -> tuple[np.ndarray, np.ndarra
     robot = params.robot
     length, reach = robot.segment_length_m, robot.connector_length_m + robot.lu_side_m
     rear_seg, front_seg = (2, 1) if front == "head" else (1, 2)
-    count = max(2, int(np.ceil(length / params.planning.voronoi_curve_step_m)) + 1)
+    count = max(2, int(np.ceil(length / params.planning.voronoi.curve_step_m)) + 1)
     ell = np.linspace(0.0, length, count)
     tips = []
     for seg in (rear_seg, front_seg):
@@ -122,13 +123,14 @@ def goal_body(q_goal, front: str, params: Params) -> tuple[np.ndarray, np.ndarra
 
 def place_on_route(route: np.ndarray, route_s: np.ndarray, rear_end_m: float,
                    params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Rear samples every ``rear_sample_spacing_m`` up to rear_end_m, middle and front ahead.
+    """Rear samples every ``planning.route.rear_sample_spacing_m`` up to rear_end_m, middle and
+    front ahead.
 
     Returns (front, middle, rear), each (n, 2): eq. 17 on the route, the middle and front
     points at the geodesic distances of body_spacing ahead of the rear point.
     """
     d_mid, d_front = body_spacing(params)
-    n = max(1, int(np.ceil(rear_end_m / params.planning.rear_sample_spacing_m)))
+    n = max(1, int(np.ceil(rear_end_m / params.planning.route.rear_sample_spacing_m)))
     s_rear = np.linspace(0.0, rear_end_m, n + 1)
     return (point_at(route, route_s, s_rear + d_front),
             point_at(route, route_s, s_rear + d_mid), point_at(route, route_s, s_rear))
@@ -152,15 +154,15 @@ def leave_graph(on_graph: np.ndarray, body: np.ndarray, space: FreeSpace,
                 params: Params, start_point: np.ndarray | None = None) -> tuple[int, np.ndarray]:
     """Where the route leaves the guidance path for the goal body (module notes).
 
-    Candidates: every guidance point P on the last ``leave_search_robot_lengths`` robot
-    lengths (tip to tip) of the guidance path
-    (about one per ``rear_sample_spacing_m``, the last point always), each with an approach
-    point A on the goal's rear axis at 0, 1/2, 1 or 2 ``corner_radius_m`` behind the rear
-    control point. A candidate is valid when both legs P -> A -> tip keep the clearance
-    min(tau, clearance of the tip). Addition, direct leg: with ``start_point``, the start itself
-    is a candidate too (index -1, no turn before it), so in open space the route runs straight
-    from the start to the approach instead of riding the Voronoi graph past the goal and back
-    (random 10-box arenas: the graph's last edges passed the goal, and the turn back onto it
+    Candidates: every guidance point P on the last ``planning.route.leave_search_robot_lengths``
+    robot lengths (tip to tip) of the guidance path
+    (about one per ``planning.route.rear_sample_spacing_m``, the last point always), each with an
+    approach point A on the goal's rear axis at 0, 1/2, 1 or 2 ``planning.route.corner_radius_m``
+    behind the rear control point. A candidate is valid when both legs P -> A -> tip keep the
+    clearance min(tau, clearance of the tip). Addition, direct leg: with ``start_point``, the start
+    itself is a candidate too (index -1, no turn before it), so in open space the route runs
+    straight from the start to the approach instead of riding the Voronoi graph past the goal and
+    back (random 10-box arenas: the graph's last edges passed the goal, and the turn back onto it
     was a hairpin). It wins only when it leaves a smaller turn that cannot be rounded than
     every graph candidate: where the graph route is roundable the paper's route stays
     (heart_3 keeps its bent passage, which a straight leg with clearance tau would skip).
@@ -175,12 +177,12 @@ def leave_graph(on_graph: np.ndarray, body: np.ndarray, space: FreeSpace,
     plan, robot = params.planning, params.robot
     need = min(clearance_threshold(params), float(space.clearance(tip[None])[0]))
     s = cumulative(on_graph)
-    radius, r_min = plan.corner_radius_m, 1.0 / robot.curvature_limit_per_m
-    near = np.flatnonzero(s >= s[-1] - plan.leave_search_robot_lengths * robot.tip_to_tip_m)
+    radius, r_min = plan.route.corner_radius_m, 1.0 / robot.curvature_limit_per_m
+    near = np.flatnonzero(s >= s[-1] - plan.route.leave_search_robot_lengths * robot.tip_to_tip_m)
     picks = {len(on_graph) - 1}
     last_s = -np.inf
     for i in near:
-        if s[i] - last_s >= plan.rear_sample_spacing_m:
+        if s[i] - last_s >= plan.route.rear_sample_spacing_m:
             picks.add(int(i))
             last_s = s[i]
     best, best_key = (len(on_graph) - 1, np.zeros((0, 2))), None

@@ -117,15 +117,15 @@ def reshape_configurations(pose, shape_from, shape_to, params: Params) -> np.nda
     The order is the supervisor's (twosr_drake.control.supervisor): the segments it softens
     first (the one with the larger error, or both in mode 11, checked along the straight line
     in curvature) reach their target, then the rest, in steps so small that no body point
-    moves more than execution_check_step_m between two (geometry.body_travel_scales: the
+    moves more than planning.execution.check_step_m between two (geometry.body_travel_scales: the
     whole swing is checked, not only its end shapes). A soft segment is bent by two inputs, one with {B} still and one
     swinging {B} about that segment's LU end; the soft MPC holds {B} only as well as its pose
     weights let it, so each step is checked with {B} still and with the last
-    execution_reshape_swing fraction of the bend done by a swing about either LU end (about
+    planning.execution.reshape_swing fraction of the bend done by a swing about either LU end (about
     the end of a segment that does not bend, the swing is no motion).
     """
-    step = params.planning.execution_check_step_m / body_travel_scales(params.robot)[3]
-    swing = params.planning.execution_reshape_swing
+    step = params.planning.execution.check_step_m / body_travel_scales(params.robot)[3]
+    swing = params.planning.execution.reshape_swing
     a = np.asarray(shape_from, dtype=float)
     b = np.asarray(shape_to, dtype=float)
     pose = np.asarray(pose, dtype=float)[:3]
@@ -154,8 +154,8 @@ def waypoint_move_configurations(q_from, q_to, params: Params) -> np.ndarray:
 
     A reshape (needs_reshape) at q_to's pose: reshape_configurations, its swings included. A
     rigid move: the straight interpolation the rigid MPC makes between the two waypoints,
-    sampled so that no body point moves more than execution_check_step_m between two samples
-    (geometry.interpolate_configurations). q_from is the first row, q_to the last.
+    sampled so that no body point moves more than planning.execution.check_step_m between two
+    samples (geometry.interpolate_configurations). q_from is the first row, q_to the last.
     """
     q_from = np.asarray(q_from, dtype=float)
     q_to = np.asarray(q_to, dtype=float)
@@ -163,7 +163,7 @@ def waypoint_move_configurations(q_from, q_to, params: Params) -> np.ndarray:
         return np.vstack([q_from, reshape_configurations(q_to[:3], q_from[3:5], q_to[3:5], params),
                           q_to])
     return interpolate_configurations(np.vstack([q_from, q_to]), params.robot,
-                                      params.planning.execution_check_step_m)
+                                      params.planning.execution.check_step_m)
 
 
 def needs_reshape(shape_from, shape_to, params: Params) -> bool:

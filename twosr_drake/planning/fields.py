@@ -109,7 +109,7 @@ class RealFieldSpec:
         start_x_spread_m: the start's x lies within this much of the object centroid's x.
         start_clearance_m: smallest distance of the start footprint to an obstacle or wall.
         duration_s: the scenario's time budget; None (the default) leaves it to the plan's
-            expected duration times planning.duration_margin
+            expected duration times planning.execution.duration_margin
             (run_plan.default_duration_s).
         attempts: draws per element before the field is started again (with the same
             generator, so a seed always gives the same field).

@@ -6,15 +6,15 @@ minimises
     sum_i w_i ||xi_i(q_n) - S_i(n)||  +  dq^T W dq  +  lambda_theta |theta - gamma_n|
         + lambda_kappa (|k1| + |k2|),                      dq = q_n - q_{n-1},
 
-subject to |k_j| <= pi / (2 L), |x - S_m,x(n)|, |y - S_m,y(n)| <= fit_position_bound_m and
-|theta - gamma_n| <= fit_heading_bound_rad. The problems are solved one after the other, each
-warm-started from the previous solutions (q_{-1} = q_start): the initial guess is the linear
+subject to |k_j| <= pi / (2 L), |x - S_m,x(n)|, |y - S_m,y(n)| <= planning.fit.position_bound_m and
+|theta - gamma_n| <= planning.fit.heading_bound_rad. The problems are solved one after the other,
+each warm-started from the previous solutions (q_{-1} = q_start): the initial guess is the linear
 extrapolation 2 q_{n-1} - q_{n-2}, clipped to the bounds, which cut the SLSQP iterations from
 18 to 12 on the benchmark's paths without changing the solutions.
 
 Smooth reformulation. The norms and absolute values have kinks exactly where good fits land
 (zero residual, zero curvature). Every |v| is replaced by the pseudo-Huber form
-sqrt(v^2 + eps^2) - eps, one eps per unit (params.planning.fit_smoothing_*). It keeps the
+sqrt(v^2 + eps^2) - eps, one eps per unit (params.planning.fit.smoothing_*). It keeps the
 problem at five variables with box bounds only (all bounds of eq. 20 are boxes), so each SLSQP
 subproblem stays tiny. The alternative, a slack s_i >= ||r_i|| per norm, puts the solution on
 the apex of a cone whose constraint gradient vanishes there (no constraint qualification, and
@@ -28,8 +28,8 @@ inside one solve; the reported headings are wrapped to [-pi, pi).
 
 Solver. scipy SLSQP with analytic gradients: 1.25 ms median, 1.5 ms p95 per configuration and
 12 iterations on the synthetic paths of benchmarks/fitting.py, inside the 2 ms target. Drake's
-MathematicalProgram with SNOPT on the same cost and gradient (``fit_solver="snopt"``) reaches
-the same residuals and curvature errors in 1.5 ms median (benchmarks/fitting.py --solver
+MathematicalProgram with SNOPT on the same cost and gradient (``planning.fit.solver="snopt"``)
+reaches the same residuals and curvature errors in 1.5 ms median (benchmarks/fitting.py --solver
 slsqp snopt): SLSQP is the default because it is faster here.
 """
 
@@ -119,7 +119,7 @@ def _solve_slsqp(evaluate, guess, lower, upper, plan) -> tuple[np.ndarray, int, 
     """scipy SLSQP on the box; returns (x, iterations, status 0 = converged)."""
     solution = minimize(lambda z: evaluate(z)[0], guess, jac=lambda z: evaluate(z)[1],
                         method="SLSQP", bounds=list(zip(lower, upper)),
-                        options={"maxiter": plan.fit_max_iterations, "ftol": plan.fit_tolerance})
+                        options={"maxiter": plan.fit.max_iterations, "ftol": plan.fit.tolerance})
     return solution.x, solution.nit, solution.status
 
 
@@ -141,8 +141,8 @@ def _solve_snopt(evaluate, guess, lower, upper, plan) -> tuple[np.ndarray, int, 
     prog.AddCost(cost, z)
     prog.AddBoundingBoxConstraint(lower, upper, z)
     options = SolverOptions()
-    options.SetOption(SnoptSolver.id(), "Major optimality tolerance", plan.fit_tolerance ** 0.5)
-    options.SetOption(SnoptSolver.id(), "Major iterations limit", plan.fit_max_iterations)
+    options.SetOption(SnoptSolver.id(), "Major optimality tolerance", plan.fit.tolerance ** 0.5)
+    options.SetOption(SnoptSolver.id(), "Major iterations limit", plan.fit.max_iterations)
     result = SnoptSolver().Solve(prog, guess, options)
     return result.GetSolution(z), -1, 0 if result.is_success() else 1
 
@@ -176,13 +176,13 @@ def fit_configurations(front_path, middle_path, rear_path, q_start, *, front: st
     robot, plan = params.robot, params.planning
     # geometry returns [head, middle, tail]; reorder to [front, middle, rear].
     order = [0, 1, 2] if front == "head" else [2, 1, 0]
-    w_m, w_f, w_r = plan.fit_weights
+    w_m, w_f, w_r = plan.fit.weights
     weights = np.array([w_f, w_m, w_r])
-    smooth_w = np.asarray(plan.fit_smoothness_diag, dtype=float)
+    smooth_w = np.asarray(plan.fit.smoothness_diag, dtype=float)
     k_max = robot.curvature_limit_per_m
-    eps_r = plan.fit_smoothing_position_m
-    eps_t = plan.fit_smoothing_heading_rad
-    eps_k = plan.fit_smoothing_curvature_per_m
+    eps_r = plan.fit.smoothing_position_m
+    eps_t = plan.fit.smoothing_heading_rad
+    eps_k = plan.fit.smoothing_curvature_per_m
     # Variables scaled to metres of control-point motion (theta by the tip lever arm, kappa by
     # the tip's displacement per unit curvature), so that BFGS starts from a sensible Hessian.
     length = robot.segment_length_m
@@ -201,12 +201,12 @@ def fit_configurations(front_path, middle_path, rear_path, q_start, *, front: st
     for i in range(n):
         target = targets[i]
         gamma = previous[2] + wrap_angle(gammas[i] - previous[2])
-        lower = np.array([target[1, 0] - plan.fit_position_bound_m,
-                          target[1, 1] - plan.fit_position_bound_m,
-                          gamma - plan.fit_heading_bound_rad, -k_max, -k_max])
-        upper = np.array([target[1, 0] + plan.fit_position_bound_m,
-                          target[1, 1] + plan.fit_position_bound_m,
-                          gamma + plan.fit_heading_bound_rad, k_max, k_max])
+        lower = np.array([target[1, 0] - plan.fit.position_bound_m,
+                          target[1, 1] - plan.fit.position_bound_m,
+                          gamma - plan.fit.heading_bound_rad, -k_max, -k_max])
+        upper = np.array([target[1, 0] + plan.fit.position_bound_m,
+                          target[1, 1] + plan.fit.position_bound_m,
+                          gamma + plan.fit.heading_bound_rad, k_max, k_max])
         anchor = previous.copy()
         cache: dict = {}
 
@@ -222,17 +222,17 @@ def fit_configurations(front_path, middle_path, rear_path, q_start, *, front: st
                 a_t, d_t = _pseudo_abs(q[2] - gamma, eps_t)
                 a_k, d_k = _pseudo_abs(q[3:5], eps_k)
                 cost = (weights @ (norms - eps_r) + dq @ (smooth_w * dq)
-                        + plan.fit_lambda_theta * a_t + plan.fit_lambda_kappa * a_k.sum())
+                        + plan.fit.lambda_theta * a_t + plan.fit.lambda_kappa * a_k.sum())
                 grad = np.einsum("i,ij,ijk->k", weights / norms, r, jac[order]) + 2 * smooth_w * dq
-                grad[2] += plan.fit_lambda_theta * d_t
-                grad[3:5] += plan.fit_lambda_kappa * d_k
+                grad[2] += plan.fit.lambda_theta * d_t
+                grad[3:5] += plan.fit.lambda_kappa * d_k
                 cache.clear()
                 cache[key] = (cost, grad / scale)
             return cache[key]
 
         guess = np.clip(2.0 * previous - before, lower, upper) * scale
         start = time.perf_counter()
-        solve = _solve_snopt if plan.fit_solver == "snopt" else _solve_slsqp
+        solve = _solve_snopt if plan.fit.solver == "snopt" else _solve_slsqp
         x, iterations[i], status[i] = solve(evaluate, guess, lower * scale, upper * scale, plan)
         times[i] = time.perf_counter() - start
         before = previous

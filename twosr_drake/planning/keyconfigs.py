@@ -7,7 +7,7 @@ a few key configurations that the Motion & Morphology controller reaches one aft
    topographic prominence exceeds the supervisor's dkappa_min (a minor extremum, one the
    curvature leaves by less than that on its lower side, is a shape change the supervisor
    would not make);
-2. flat regions (eq. 22): runs of at least key_flat_min_samples samples over which
+2. flat regions (eq. 22): runs of at least planning.key.flat_min_samples samples over which
    |dkappa_j/dn| < epsilon at every sample (so their mean is below epsilon too); both ends of a
    run are kept, where the constant shape must be reached and where it is left;
 3. spatial extrema: argmin and argmax of x and of y;
@@ -17,11 +17,11 @@ then a proximity filter (eq. 23) walks the candidates in path order and drops on
 frame position p = [x_b, y_b] lies within d_min of the last kept configuration's, and one that is
 no shape change (every curvature within dkappa_min of the last kept one's) unless it is a spatial
 extremum or the final configuration. The fitted sequence moves along its route at every sample
-(one per rear_sample_spacing_m), so a shape change never happens in place there and the
+(one per planning.route.rear_sample_spacing_m), so a shape change never happens in place there and the
 position distance of eq. 23 loses none. The final configuration is always kept (it replaces the
 last kept one when they are too close).
 
-Minor extrema: eta (key_curvature_eta_per_m) and d_min (key_min_distance_m) are the paper's
+Minor extrema: eta (planning.key.curvature_eta_per_m) and d_min (planning.key.min_distance_m) are the paper's
 filter parameters, tuned together on generated fields of the real kind (fields.real_field,
 TUNING_SEEDS 1000-1039 x both start headings, checked on 1040-1079) for the paper's 4-5 key
 configurations (Fig. 6): with eta = 15 1/m and d_min = 0.15 m, 79 % (73 % on the check seeds)
@@ -125,11 +125,11 @@ def key_configurations(configurations, *, params: Params, start_configuration) -
         why.setdefault(int(index), set()).add(reason)
 
     for j in (3, 4):
-        for n in curvature_extrema(q[:, j], plan.key_curvature_eta_per_m,
+        for n in curvature_extrema(q[:, j], plan.key.curvature_eta_per_m,
                                    params.control.dkappa_min_per_m):
             add(n, "curvature extremum")
-        for first, last in flat_regions(q[:, j], plan.key_flat_epsilon_per_m,
-                                        plan.key_flat_min_samples):
+        for first, last in flat_regions(q[:, j], plan.key.flat_epsilon_per_m,
+                                        plan.key.flat_min_samples):
             add(first, "flat region")
             add(last, "flat region")
     for axis in (0, 1):
@@ -143,10 +143,10 @@ def key_configurations(configurations, *, params: Params, start_configuration) -
     for n in sorted(why):
         if n == final:
             # The goal must be reached: it replaces a kept configuration it is too close to.
-            if kept and position_distance(previous, q[n]) <= plan.key_min_distance_m:
+            if kept and position_distance(previous, q[n]) <= plan.key.min_distance_m:
                 why[n] |= why[kept.pop()]
             kept.append(n)
-        elif position_distance(previous, q[n]) > plan.key_min_distance_m and (
+        elif position_distance(previous, q[n]) > plan.key.min_distance_m and (
                 "spatial extremum" in why[n]
                 or np.abs(q[n, 3:5] - previous[3:5]).max() > params.control.dkappa_min_per_m):
             kept.append(n)
@@ -160,8 +160,8 @@ def interpolate_key_configurations(key_configurations, *, params: Params) -> np.
     """Waypoints: the key configurations with interpolated ones between them (paper 5.1).
 
     Consecutive keys a, b get m - 1 configurations in between, linear in q with the heading
-    along the wrapped difference, where m = max(ceil(|dp| / waypoint_step_m),
-    ceil(|dtheta| / waypoint_step_rad), ceil(max_j |dkappa_j| / waypoint_step_per_m)). Keys
+    along the wrapped difference, where m = max(ceil(|dp| / planning.waypoint.step_m),
+    ceil(|dtheta| / planning.waypoint.step_rad), ceil(max_j |dkappa_j| / planning.waypoint.step_per_m)). Keys
     that coincide are kept once. Returns (w, 5), headings wrapped to [-pi, pi).
     """
     keys = np.asarray(key_configurations, dtype=float)
@@ -172,9 +172,9 @@ def interpolate_key_configurations(key_configurations, *, params: Params) -> np.
     for a, b in zip(keys[:-1], keys[1:]):
         delta = b - a
         delta[2] = wrap_angle(delta[2])
-        steps = int(max(np.ceil(np.hypot(delta[0], delta[1]) / plan.waypoint_step_m),
-                        np.ceil(abs(delta[2]) / plan.waypoint_step_rad),
-                        np.ceil(np.abs(delta[3:5]).max() / plan.waypoint_step_per_m)))
+        steps = int(max(np.ceil(np.hypot(delta[0], delta[1]) / plan.waypoint.step_m),
+                        np.ceil(abs(delta[2]) / plan.waypoint.step_rad),
+                        np.ceil(np.abs(delta[3:5]).max() / plan.waypoint.step_per_m)))
         for i in range(1, steps + 1):
             waypoints.append(a + delta * (i / steps))
     out = np.array(waypoints)

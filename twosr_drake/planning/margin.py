@@ -15,8 +15,8 @@ from its plan, and every footprint point strays by at most
 
 (the footprint's reach and that displacement measured on the shape's own footprint,
 geometry.footprint_corners, so a bent shape gets its own numbers); the plan keeps that plus
-PlanningParams.safety_allowance_m. ``moving`` takes the envelope while the robot drives a leg,
-otherwise the one at rest (a waypoint it stops at, a reshape in place). The curvature error
+PlanningParams.margin.safety_allowance_m. ``moving`` takes the envelope while the robot drives a
+leg, otherwise the one at rest (a waypoint it stops at, a reshape in place). The curvature error
 is what a reshape leaves (the soft MPC solidifies within the shape tolerance): a rigid robot
 holds its shape exactly, so the start's shape before any reshape (``reshaped=False``) has no
 curvature term (the envelope's curvature figures come from bent goals; applied to a robot
@@ -65,12 +65,12 @@ def planning_margin_m(params: Params, shape, moving: bool = True,
 
     Args:
         params: ``tracking`` (the measured envelope), ``robot`` (the footprint) and
-            planning.safety_allowance_m.
+            planning.margin.safety_allowance_m.
         shape: (kappa1, kappa2) of the footprint (1/m).
         moving: the envelope while driving a leg (True) or at rest (False).
         envelope_fraction: the share of the tracking envelope the plan assumes (1: all of it;
             less where the search must ask the closed loop to track tighter,
-            PlanningParams.margin_envelope_fractions); the allowance is always whole.
+            PlanningParams.margin.envelope_fractions); the allowance is always whole.
         reshaped: the robot bent into ``shape`` (its curvature is off by up to the
             envelope's); False for the start's shape before the first reshape (exact).
     """
@@ -84,7 +84,7 @@ def planning_margin_m(params: Params, shape, moving: bool = True,
     tracking = position + heading * footprint_reach_m(shape, params)
     if reshaped:
         tracking += curvature_displacement_m(shape, curvature, params)
-    return envelope_fraction * tracking + params.planning.safety_allowance_m
+    return envelope_fraction * tracking + params.planning.margin.safety_allowance_m
 
 
 def waypoint_clearances_m(waypoints, obstacles, workspace, params: Params) -> np.ndarray:
@@ -94,7 +94,8 @@ def waypoint_clearances_m(waypoints, obstacles, workspace, params: Params) -> np
         waypoints: (w, 5) the controller's waypoints, the start first.
         obstacles: shapely polygons, un-inflated (the manipulandum included), or empty.
         workspace: (x_min, y_min, x_max, y_max) of the walls.
-        params: robot geometry; execution_check_step_m and the reshape model of ``planning``.
+        params: robot geometry; planning.execution.check_step_m and the reshape model of
+        ``planning``.
 
     Returns:
         (w,) entry 0 is the start's own clearance; entry w > 0 is the smallest over the move

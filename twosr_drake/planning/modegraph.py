@@ -11,8 +11,8 @@ The robot has two kinds of motion, and this search is over exactly those:
   say: execution.reshape_configurations) and solidifies them again.
 
 Nodes are (anchor pose, shape). The anchors are the start, the goal and poses of VMMP's fitted
-configurations (stage 6) along the route, at most search_max_anchors of them spaced evenly; the
-shapes are the start's, the goal's and those of the key configurations Q* (stage 7) and of
+configurations (stage 6) along the route, at most planning.search.max_anchors of them spaced evenly;
+the shapes are the start's, the goal's and those of the key configurations Q* (stage 7) and of
 the fitted configurations, as the supervisor would leave them (a segment within dkappa_min
 of its curvature is not reshaped). A fit that failed still proposes its poses and shapes; the
 ones whose footprint collides are no nodes.
@@ -28,15 +28,15 @@ detour is taken where it is faster than a reshape.
 The search is lazy (LazySP): Dijkstra over the graph with every unchecked rigid move costed
 at its straight-line motion time (a lower bound), then the moves on the best path are checked
 in order (rigid.RigidMove: the straight move, a turn and a slide, else OMPL; a move whose
-straight line is blocked is an edge only between anchors at most search_ompl_neighbours
+straight line is blocked is an edge only between anchors at most planning.search.ompl_neighbours
 apart along the route, so the sampling planner gets short queries); a move not
 found leaves the graph, a found one gets its planned path's time (one move serves both
 directions), and the search repeats until the best path is checked throughout, or a
-checked path is within search_suboptimality of the best bound, or the OMPL queries have spent
-search_max_ompl_iterations (a budget of work: the plan is the same at any machine load, and
-every OMPL query is seeded from itself, rigid.query_seed). When no path is left, the moves not
-found so far come back (at their estimates) and the ones on the best path are asked again:
-each resumes its OMPL query for rigid_free_iterations more, so a narrow passage gets the
+checked path is within planning.search.suboptimality of the best bound, or the OMPL queries have
+spent planning.search.max_ompl_iterations (a budget of work: the plan is the same at any machine
+load, and every OMPL query is seeded from itself, rigid.query_seed). When no path is left, the moves
+not found so far come back (at their estimates) and the ones on the best path are asked again:
+each resumes its OMPL query for planning.rigid.free_iterations more, so a narrow passage gets the
 work it needs while the easy alternatives are tried first. Every rigid path found is
 densified to the waypoint steps and pushed away from the obstacles (rigid.push_from_obstacles)
 before its time is counted, so the waypoints the controller gets keep the margin along the
@@ -91,14 +91,14 @@ class ExecutionPlan:
             velocity limits plus every reshape's thermal and bending time.
         rigid_queries: rigid moves checked (straight or OMPL) during the search.
         ompl_iterations: RRTConnect iterations the search spent on them (its work budget is
-            search_max_ompl_iterations).
+            planning.search.max_ompl_iterations).
         margin_m: the smallest clearance (m) a rigid move, stop or reshape of the plan was
             made to keep (margin.planning_margin_m of its shapes, moving and at rest): what
             the plan assumed of the closed loop's tracking.
         waypoint_clearances_m: (w,) wheel-inclusive clearance (m) of each waypoint and of the
             move into it, both its ends included (margin.waypoint_clearances_m).
         envelope_fraction: the share of the tracking envelope the margin took (one of
-            PlanningParams.margin_envelope_fractions: plan_mode_graph says which).
+            PlanningParams.margin.envelope_fractions: plan_mode_graph says which).
     """
 
     waypoints: np.ndarray
@@ -125,7 +125,7 @@ def rigid_move_durations_s(poses_from, poses_to, params: Params) -> np.ndarray:
     (ControlParams.rigid_velocity_limits) and rate limit (rigid_rate_limits), and the slowest
     axis sets the time. The trajectory source adds its latency: the controller sees the next
     waypoint one source period after the arrival, and reports it one period later
-    (PlanningParams.source_update_period_s).
+    (PlanningParams.source.update_period_s).
     """
     c = params.control
     a = np.atleast_2d(np.asarray(poses_from, dtype=float))
@@ -139,7 +139,7 @@ def rigid_move_durations_s(poses_from, poses_to, params: Params) -> np.ndarray:
     acc = np.asarray(c.rigid_rate_limits, dtype=float)[:, None]
     seconds = np.where(distances <= v * v / acc, 2.0 * np.sqrt(distances / acc),
                        distances / v + v / acc)
-    return seconds.max(axis=0) + 2.0 * params.planning.source_update_period_s
+    return seconds.max(axis=0) + 2.0 * params.planning.source.update_period_s
 
 
 def rigid_move_duration_s(pose_from, pose_to, params: Params) -> float:
@@ -168,8 +168,8 @@ def straight_line_bounds_s(poses, params: Params) -> np.ndarray:
     i, j = np.triu_indices(n, 1)
     delta = poses[j] - poses[i]
     delta[:, 2] = wrap_angle(delta[:, 2])
-    steps = np.maximum(1, np.ceil(np.maximum(np.hypot(delta[:, 0], delta[:, 1]) / plan.waypoint_step_m,
-                                             np.abs(delta[:, 2]) / plan.waypoint_step_rad))).astype(int)
+    steps = np.maximum(1, np.ceil(np.maximum(np.hypot(delta[:, 0], delta[:, 1]) / plan.waypoint.step_m,
+                                             np.abs(delta[:, 2]) / plan.waypoint.step_rad))).astype(int)
     pair = np.repeat(np.arange(len(i)), steps)
     k = np.arange(len(pair)) - np.repeat(np.cumsum(steps) - steps, steps)
     start = poses[i][pair] + delta[pair] * (k / steps[pair])[:, None]
@@ -254,7 +254,7 @@ class _Space:
     for the anchors it stops at and its reshapes; ``exact_shape`` (the start's) without the
     curvature term (the robot has not bent: plan_mode_graph rejects a plan that bends back
     into it and then keeps less than the bent margin). A check samples the moves at
-    execution_check_step_m of body travel, so it asks for the margin plus half of that; a
+    planning.execution.check_step_m of body travel, so it asks for the margin plus half of that; a
     rigid move's grown outline keeps ShapeCheck.CORNER_FACTOR of what it is asked.
     """
 
@@ -266,7 +266,7 @@ class _Space:
         self.tree = shapely.STRtree(self.obstacles) if self.obstacles else None
         self.workspace = workspace
         self.fraction = envelope_fraction
-        self.cap = params.planning.execution_clearance_cap_m
+        self.cap = params.planning.execution.clearance_cap_m
         self._checks: dict = {}
         self._margins: dict = {}
 
@@ -315,9 +315,9 @@ class _Space:
                                     self.params, cap_m=max(self.cap, at_least_m))
 
     def swing_clear(self, configurations, shape: tuple) -> bool:
-        """True when a reshape's configurations (sampled at execution_check_step_m of body
+        """True when a reshape's configurations (sampled at planning.execution.check_step_m of body
         travel) keep the rest margin of ``shape`` plus half the step."""
-        need = self.margin(shape, False) + self.params.planning.execution_check_step_m / 2.0
+        need = self.margin(shape, False) + self.params.planning.execution.check_step_m / 2.0
         return bool(self.clearances(configurations, need).min() >= need)
 
     def _shape_check(self, shape: tuple, margin_m: float) -> ShapeCheck:
@@ -330,7 +330,7 @@ class _Space:
     def check(self, shape: tuple) -> ShapeCheck:
         """The rigid moves' check: the moving margin plus half the check step."""
         return self._shape_check(shape, self.margin(shape, True)
-                                 + self.params.planning.execution_check_step_m / 2.0)
+                                 + self.params.planning.execution.check_step_m / 2.0)
 
     def rest_check(self, shape: tuple) -> ShapeCheck:
         """A pose the robot stops at in this shape: the rest margin."""
@@ -378,24 +378,24 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
 
     Every move keeps margin.planning_margin_m (ExecutionPlan.margin_m and envelope_fraction
     say what the plan assumed). The search first plans at the last, smallest share of
-    PlanningParams.margin_envelope_fractions (within search_max_ompl_iterations: the plan of
-    last resort). When that plan keeps a larger share's margins already (_Space.keeps: its
+    PlanningParams.margin.envelope_fractions (within planning.search.max_ompl_iterations: the plan
+    of last resort). When that plan keeps a larger share's margins already (_Space.keeps: its
     paths are pushed toward the middle), it is returned as the largest such share's plan
     without another search (a second and third search made planning 5x dearer). Otherwise
     the larger shares are searched, largest first, each within
-    margin_ompl_iterations and a time ceiling of (1 + margin_time_ratio) times that plan's
-    expected duration (a share whose rest margin the start or the goal does not keep is
+    planning.margin.ompl_iterations and a time ceiling of (1 + planning.margin.time_ratio) times
+    that plan's expected duration (a share whose rest margin the start or the goal does not keep is
     skipped): the first plan found there is the one returned, so clearance is bought with
     at most that much time. Arguments (passages among them) and errors as
     _search_at_margin's (the last share's).
     """
     plan = params.planning
-    fractions = plan.margin_envelope_fractions
+    fractions = plan.margin.envelope_fractions
     args = (start_configuration, goal_configuration, obstacles, workspace, params,
             guide_configurations, key_indices, corridor, start_temperatures_degC)
-    fallback = _search_at_margin(*args, fractions[-1], plan.search_max_ompl_iterations, None,
+    fallback = _search_at_margin(*args, fractions[-1], plan.search.max_ompl_iterations, None,
                                  passages=passages)
-    ceiling_s = (1.0 + plan.margin_time_ratio) * fallback.expected_duration_s
+    ceiling_s = (1.0 + plan.margin.time_ratio) * fallback.expected_duration_s
     ends = [np.asarray(q, dtype=float)[:5] for q in (start_configuration, goal_configuration)]
     spaces = [_Space(obstacles, workspace, params, f, _shape_key(ends[0][3:5]))
               for f in fractions[:-1]]
@@ -411,7 +411,7 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
         if not all(space.rest_check(_shape_key(q[3:5])).free(q[None, :3])[0] for q in ends):
             continue
         try:
-            result = _search_at_margin(*args, fraction, plan.margin_ompl_iterations, ceiling_s,
+            result = _search_at_margin(*args, fraction, plan.margin.ompl_iterations, ceiling_s,
                                        passages=passages)
         except PlanningError:
             continue
@@ -468,7 +468,7 @@ def _search_at_margin(start_configuration, goal_configuration, obstacles, worksp
                     and abs(wrap_angle(q[2] - p[2])) <= c.angle_tolerance_rad)
 
     middle = []
-    for q in (guide[i, :3] for i in _spread(len(guide), plan.search_max_anchors)):
+    for q in (guide[i, :3] for i in _spread(len(guide), plan.search.max_anchors)):
         if not any(near(q, p) for p in [start[:3], goal[:3], *middle]):
             middle.append(q)
     middle = with_passage_anchors(middle, passages, [start[:3], goal[:3]], near)
@@ -479,12 +479,12 @@ def _search_at_margin(start_configuration, goal_configuration, obstacles, worksp
     # Target shapes proposed for reshapes: the goal's, Q*'s, then the fitted ones (spread).
     proposals = [goal_shape, start_shape] + passage_shapes(passages)
     proposals += [_shape_key(guide[i, 3:5]) for i in key_indices]
-    proposals += [_shape_key(guide[i, 3:5]) for i in _spread(len(guide), plan.search_max_anchors)]
+    proposals += [_shape_key(guide[i, 3:5]) for i in _spread(len(guide), plan.search.max_anchors)]
     targets = []
     for s in proposals:
         if all(needs_reshape(s, t, params) for t in targets):
             targets.append(s)
-        if len(targets) >= plan.search_max_shapes:
+        if len(targets) >= plan.search.max_shapes:
             break
 
     valid: dict = {}
@@ -534,7 +534,7 @@ def _search_at_margin(start_configuration, goal_configuration, obstacles, worksp
         todo = todo[todo != a]
         if len(todo):
             ok = moves_free(space.check(shape), np.tile(anchors[a], (len(todo), 1)), anchors[todo],
-                            plan.execution_check_step_m)
+                            plan.execution.check_step_m)
             known[a, todo] = known[todo, a] = ok
         return known[a] > 0
     queries = 0
@@ -591,7 +591,7 @@ def _search_at_margin(start_configuration, goal_configuration, obstacles, worksp
                 elif free[b]:
                     cost = bounds[a, b]
                 elif (not isinstance(known, RigidMove)
-                      and abs(rank[b] - rank[a]) > plan.search_ompl_neighbours):
+                      and abs(rank[b] - rank[a]) > plan.search.ompl_neighbours):
                     continue  # planned only between anchors near along the route
                 else:
                     # No straight move: expect a detour as long as the route between.
@@ -619,7 +619,7 @@ def _search_at_margin(start_configuration, goal_configuration, obstacles, worksp
         return None
 
     def leg(shape: tuple, poses):
-        poses = densify(poses, plan.waypoint_step_m, plan.waypoint_step_rad)
+        poses = densify(poses, plan.waypoint.step_m, plan.waypoint.step_rad)
         return Leg("rigid", shape, poses, path_duration_s(poses, params))
 
     def evaluate(shape: tuple, a: int, b: int) -> bool:
@@ -632,7 +632,7 @@ def _search_at_margin(start_configuration, goal_configuration, obstacles, worksp
             move = rigid[key] = RigidMove(space.check(shape), anchors[key[1]], anchors[key[2]],
                                           params, region=corridor)
         left = max_ompl_iterations - work.iterations
-        poses = move.plan(max(1, min(plan.rigid_free_iterations, left)), work)
+        poses = move.plan(max(1, min(plan.rigid.free_iterations, left)), work)
         if poses is not None:
             rigid[key] = leg(shape, poses)
         elif move.impossible:
@@ -671,7 +671,7 @@ def _search_at_margin(start_configuration, goal_configuration, obstacles, worksp
         if not unchecked:
             best_checked = (path, labels, bound)
             break
-        if best_checked is not None and best_checked[2] <= (1.0 + plan.search_suboptimality) * bound:
+        if best_checked is not None and best_checked[2] <= (1.0 + plan.search.suboptimality) * bound:
             break
         if work.iterations >= max_ompl_iterations:
             break
@@ -712,8 +712,8 @@ def _assemble(path, labels, rigid_state, anchors, start, goal, clock_thermal, sp
             leg = rigid_state(edge[1], edge[2], edge[3])
             check = space.check(leg.shape)
             # Towards the middle of the free space: poses clearer than the margin by less
-            # than rigid_push_target_m climb the clearance's gradient.
-            target = space.margin(leg.shape, True) + params.planning.rigid_push_target_m
+            # than planning.rigid.push_target_m climb the clearance's gradient.
+            target = space.margin(leg.shape, True) + params.planning.rigid.push_target_m
 
             def clearance(p, shape=leg.shape, target=target):
                 return space.clearances(np.column_stack([p, np.tile(shape, (len(p), 1))]),

@@ -15,14 +15,14 @@ axis, every edge, not only G^):
    (least squares on the route's points); ``arc_fit`` turns the circle into the robot's
    constant-curvature shape (kappa1 = kappa2, the chain's segments bent alike) and the
    placement of {B} that needs the narrowest annulus about the circle's centre;
-3. anchors in that shape along the stretch, every passage_anchor_step_m of route, each the
+3. anchors in that shape along the stretch, every planning.passage.anchor_step_m of route, each the
    fitted placement at that angle about the centre and then moved (across the route, and in
    heading) to where its wheel-inclusive footprint keeps the most clearance from the real
    obstacles; the anchors continue half a robot length past the stretch's ends, into the
    rooms it joins, so the robot can turn into the passage from a pose outside it;
 4. stations for the reshapes: on the route before and after each stretch, the point of
-   largest clearance within passage_station_reach_m, with passage_station_headings headings
-   (the swing of a bend needs room, most of it in the widest place nearby);
+   largest clearance within planning.passage.station_reach_m, with planning.passage.station_headings
+   headings (the swing of a bend needs room, most of it in the widest place nearby);
 5. a retreat from a goal in a pocket: the goal pose slid back in its own shape along the
    direction it can slide farthest (up to a robot length), a few anchors on the way.
 
@@ -206,24 +206,24 @@ def _best_nearby(configurations, tree, workspace, params: Params, offsets_m, tur
     tried[:, 1] += np.cos(tried[:, 2]) * offset
     tried[:, 2] = wrap_angle(tried[:, 2] + turn)
     clear = footprint_clearances(tried, tree, workspace, params,
-                                 cap_m=params.planning.execution_clearance_cap_m)
+                                 cap_m=params.planning.execution.clearance_cap_m)
     best = clear.reshape(n, g).argmax(axis=1)
     return tried.reshape(n, g, 5)[np.arange(n), best], clear.reshape(n, g).max(axis=1)
 
 
 def _retreat(goal, tree, workspace, params: Params) -> np.ndarray:
-    """Poses of the goal slid back in its own shape, every passage_anchor_step_m up to a robot
-    length, along the direction it slides farthest without touching (the largest clearance
+    """Poses of the goal slid back in its own shape, every planning.passage.anchor_step_m up to a
+    robot length, along the direction it slides farthest without touching (the largest clearance
     on the way among equals); (0, 5) when it cannot slide. The search checks the margin."""
     plan = params.planning
     reach = params.robot.tip_to_tip_m
-    steps = np.arange(plan.passage_anchor_step_m, reach + 1e-9, plan.passage_anchor_step_m)
-    directions = np.radians(np.arange(0.0, 360.0, 360.0 / plan.passage_retreat_directions))
+    steps = np.arange(plan.passage.anchor_step_m, reach + 1e-9, plan.passage.anchor_step_m)
+    directions = np.radians(np.arange(0.0, 360.0, 360.0 / plan.passage.retreat_directions))
     slid = np.repeat(goal[None], len(directions) * len(steps), axis=0)
     d = np.repeat(np.column_stack([np.cos(directions), np.sin(directions)]), len(steps), axis=0)
     slid[:, :2] += d * np.tile(steps, len(directions))[:, None]
     clear = footprint_clearances(slid, tree, workspace, params,
-                                 cap_m=plan.execution_clearance_cap_m).reshape(len(directions), -1)
+                                 cap_m=plan.execution.clearance_cap_m).reshape(len(directions), -1)
     free = np.cumprod(clear > 0.0, axis=1).sum(axis=1)
     if free.max() == 0:
         return np.zeros((0, 5))
@@ -241,7 +241,7 @@ def passage_proposals(graph: nx.Graph, space: FreeSpace, q_start, q_goal,
     route = medial_route(graph, space, q_start[:2], q_goal[:2], params)
     if route is None:
         return None
-    step = plan.passage_anchor_step_m
+    step = plan.passage.anchor_step_m
     points, along = _resample(route, step)
     clearance = space.clearance(points)
     narrow = _runs(clearance < clearance_threshold(params))
@@ -252,7 +252,7 @@ def passage_proposals(graph: nx.Graph, space: FreeSpace, q_start, q_goal,
     # of the anchors' spacing and of a waypoint heading step.
     tolerance = step / 4.0
     offsets = np.linspace(-tolerance, tolerance, 5)
-    turns = np.linspace(-plan.waypoint_step_rad / 4.0, plan.waypoint_step_rad / 4.0, 5)
+    turns = np.linspace(-plan.waypoint.step_rad / 4.0, plan.waypoint.step_rad / 4.0, 5)
     fits: dict = {}
     configurations, offsets_along, shapes = [], [], []
     for first, last in narrow:
@@ -267,7 +267,7 @@ def passage_proposals(graph: nx.Graph, space: FreeSpace, q_start, q_goal,
         if last - first < 2:
             continue
         centre, radius, _ = fit_circle(points[first:last + 1])
-        if not radius < plan.passage_max_radius_m:
+        if not radius < plan.passage.max_radius_m:
             continue  # straight: the straight robot's own moves cover it
         key = round(radius, 3)
         if key not in fits:
@@ -293,18 +293,18 @@ def passage_proposals(graph: nx.Graph, space: FreeSpace, q_start, q_goal,
         shapes.append((fit.kappa_per_m, fit.kappa_per_m))
         # Stations before and after the stretch: the widest route point within reach, in the
         # heading of the stretch's end anchor (a slide from there into the passage) and at
-        # passage_station_headings more. They are ordered right next to the stretch's anchors,
-        # the end anchor's heading nearest, so the search's moves between route neighbours
+        # planning.passage.station_headings more. They are ordered right next to the stretch's
+        # anchors, the end anchor's heading nearest, so the search's moves between route neighbours
         # join them.
-        for a, b, end, sign in ((lo - plan.passage_station_reach_m, lo, q[0], -1.0),
-                                (hi, hi + plan.passage_station_reach_m, q[-1], 1.0)):
+        for a, b, end, sign in ((lo - plan.passage.station_reach_m, lo, q[0], -1.0),
+                                (hi, hi + plan.passage.station_reach_m, q[-1], 1.0)):
             near = np.flatnonzero((along >= a) & (along <= b))
             if not len(near):
                 continue
             k = near[int(np.argmax(clearance[near]))]
             tangent = points[min(k + 1, len(points) - 1)] - points[max(k - 1, 0)]
             spread = math.atan2(tangent[1], tangent[0]) + np.arange(
-                plan.passage_station_headings) * math.pi / plan.passage_station_headings
+                plan.passage.station_headings) * math.pi / plan.passage.station_headings
             headings = np.r_[end[2], spread]
             configurations.append(np.array([[*points[k], wrap_angle(h), 0.0, 0.0] for h in headings]))
             rank = np.arange(1, len(headings) + 1) * _ORDER_STEP_M

@@ -10,19 +10,20 @@ the workspace boundary in the diagram, the open ends are the dead ends where cle
 under tau (room corners, pockets), not the way in, so the entry here is chosen among all
 vertices of G^: the one the start reaches by a straight leg with clearance >= tau that
 minimizes (leg length + graph distance to the middle target), among those where the route
-leaves the vertex within ``entry_max_turn_deg`` of the leg's direction (the body cannot follow
-a hairpin). It is found from the start pose alone; there is no hard-coded entry direction.
-When no tau-clear leg reaches the target's passages (a start in a pocket whose gaps are
+leaves the vertex within ``planning.route.entry_max_turn_deg`` of the leg's direction (the body
+cannot follow a hairpin). It is found from the start pose alone; there is no hard-coded entry
+direction. When no tau-clear leg reaches the target's passages (a start in a pocket whose gaps are
 narrower than tau), legs that only stay out of the inflated obstacles are tried the same way.
 
 Front LU (section 4.0.2): the head leads when the region at the head end (-x_B) of the target
 pose is the more accessible one, the tail when the region at +x_B is. Accessibility is the
 free area (outside the inflated obstacles, inside the walls) within half a robot length of
-each end. When the two differ by less than ``front_tie_ratio`` either LU may lead; the end the
-route reaches last then leads. The rear drives the body along one route (section 4.0.3), so the
-leading end must also be the one the route reaches last: when the more accessible end lies
-before the other one on the route (by more than ``front_tie_ratio`` of a robot length), leading
-with it would need the body to turn round inside the passage, and the other end leads.
+each end. When the two differ by less than ``planning.route.front_tie_ratio`` either LU may lead;
+the end the route reaches last then leads. The rear drives the body along one route (section 4.0.3),
+so the leading end must also be the one the route reaches last: when the more accessible end lies
+before the other one on the route (by more than ``planning.route.front_tie_ratio`` of a robot
+length), leading with it would need the body to turn round inside the passage, and the other end
+leads.
 """
 
 from __future__ import annotations
@@ -186,14 +187,14 @@ def choose_entry(graph: nx.Graph, space: FreeSpace, start_point: np.ndarray, goa
 
     Candidates are the vertices connected to goal_node, in increasing (straight leg + graph
     distance to goal_node). The first whose leg keeps clearance >= tau and whose route leaves
-    it within ``entry_max_turn_deg`` of the leg's direction is taken; failing that, the first
-    with a clear leg; failing that, the same with legs that only stay out of the inflated
+    it within ``planning.route.entry_max_turn_deg`` of the leg's direction is taken; failing that,
+    the first with a clear leg; failing that, the same with legs that only stay out of the inflated
     obstacles (clearance >= 0).
     """
     tau = clearance_threshold(params)
-    step = params.planning.voronoi_curve_step_m
+    step = params.planning.voronoi.curve_step_m
     reach = params.robot.tip_to_tip_m / 2.0
-    max_turn = np.radians(params.planning.entry_max_turn_deg)
+    max_turn = np.radians(params.planning.route.entry_max_turn_deg)
     pred, dist = nx.dijkstra_predecessor_and_distance(graph, goal_node, weight="length")
     nodes = [n for n in dist if not (isinstance(n, tuple) and n[0] == "target")]
     if not nodes:
@@ -299,7 +300,7 @@ def choose_front(access: dict, distances: dict, params: Params) -> tuple[str, st
     access: "head"/"tail" -> free area around that target end (m^2); distances: name -> graph
     distance from the entry to that end's projection (m).
     """
-    ratio = params.planning.front_tie_ratio
+    ratio = params.planning.route.front_tie_ratio
     last = "head" if distances["head"] >= distances["tail"] else "tail"
     bigger = max(access.values())
     if not (bigger > 0 and abs(access["head"] - access["tail"]) > ratio * bigger):

@@ -11,7 +11,7 @@ paths, 4 coordination, 5 smoothing and resampling, 6 configuration fitting, 7 ke
 configurations; stages 3-7 are the guide of the execution stage, not in the paper
 (twosr_drake.planning.modegraph): a search over (pose, shape) nodes whose rigid moves and
 reshapes minimize the expected execution time. A guide stage that fails, or a fit beyond
-fit_residual_limit_m, is recorded in ``guide_errors`` and no longer ends the plan.
+planning.fit.residual_limit_m, is recorded in ``guide_errors`` and no longer ends the plan.
 
 The manipulandum counts as an obstacle. A stage that cannot produce its output raises
 PlanningError naming it and where, with the outputs of the stages that ran.
@@ -64,7 +64,7 @@ class VmmpPlan:
         execution: the shape blocks and waypoints of the execution stage.
         timings_s: stage name -> wall time (s).
         guide_errors: PlanningErrors of guide stages (3-7) that failed or missed their limits
-            without ending the plan (a fit beyond fit_residual_limit_m, say).
+            without ending the plan (a fit beyond planning.fit.residual_limit_m, say).
         passages: the poses and shapes the free space proposed to the search
             (passages.passage_proposals): when the goal's shape differs from the start's, or
             the guide found no route (stage 3) and the search none without them; else None.
@@ -215,11 +215,11 @@ def plan_guide(scenario, params: Params | None = None) -> dict:
         timings["fitting"] = time.perf_counter() - clock
         partial.update(fit=fit)
         worst = float(fit.residuals_m.max())
-        if not worst <= params.planning.fit_residual_limit_m:
+        if not worst <= params.planning.fit.residual_limit_m:
             n = int(np.argmax(fit.residuals_m.max(axis=1)))
             guide_errors.append(PlanningError(
                 "fitting", f"control-point residual {worst * 1e3:.1f} mm at sample {n} exceeds "
-                f"{params.planning.fit_residual_limit_m * 1e3:.1f} mm (the guide proposes the "
+                f"{params.planning.fit.residual_limit_m * 1e3:.1f} mm (the guide proposes the "
                 "fit's other poses and shapes)", pose=fit.configurations[n, :3]))
 
         clock = time.perf_counter()
@@ -237,7 +237,7 @@ def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
 
     Stages 1-2 must find a traversable passage; stages 3-7 are VMMP's guide (a route, fitted
     configurations, key configurations), and a stage among them that fails, or a fit that
-    misses fit_residual_limit_m, no longer ends the plan: the execution stage's mode-graph
+    misses planning.fit.residual_limit_m, no longer ends the plan: the execution stage's mode-graph
     search (twosr_drake.planning.modegraph) proposes fewer poses and shapes then and plans
     its rigid moves in the whole workspace.
 
@@ -269,7 +269,7 @@ def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
     if smoothed is not None and len(smoothed.middle) > 1:
         # The route from the start's body frame through the smoothed middle path to the goal's.
         route = np.vstack([q_start[:2], smoothed.middle, q_goal[:2]])
-        corridor = shapely.LineString(route).buffer(params.planning.rigid_corridor_half_width_m)
+        corridor = shapely.LineString(route).buffer(params.planning.rigid.corridor_half_width_m)
     def proposals():
         clock = time.perf_counter()
         found = passage_proposals(partial["graph"], partial["space"], q_start, q_goal, params)

@@ -38,7 +38,7 @@ def _base(ax, params, scenario) -> None:
     ax.plot([ws.x_min, ws.x_max, ws.x_max, ws.x_min, ws.x_min],
             [ws.y_min, ws.y_min, ws.y_max, ws.y_max, ws.y_min], color="0.3", lw=0.8)
     for poly in scenario_obstacles(scenario):
-        grown = poly.buffer(params.planning.obstacle_inflation_m)
+        grown = poly.buffer(params.planning.voronoi.obstacle_inflation_m)
         ax.fill(*_polygon_xy(grown), color="0.88", lw=0)
         ax.fill(*_polygon_xy(poly), color="0.55", lw=0)
     ax.set_aspect("equal")

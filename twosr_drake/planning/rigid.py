@@ -181,7 +181,7 @@ class _OmplQuery:
         self.check = check
         self.pose_from = np.asarray(pose_from, dtype=float)[:3]
         self.pose_to = np.asarray(pose_to, dtype=float)[:3]
-        self.seed = query_seed(params.planning.rigid_ompl_seed, check.shape, pose_from, pose_to,
+        self.seed = query_seed(params.planning.rigid.ompl_seed, check.shape, pose_from, pose_to,
                                bounds)
         # OMPL logs an error when the seed is set again after its first draw; setting it
         # anew is what makes each query independent of the ones before, so the log stays quiet.
@@ -210,7 +210,7 @@ class _OmplQuery:
 
         setup.setStateValidityChecker(valid)
         info = setup.getSpaceInformation()
-        step = params.planning.execution_check_step_m
+        step = params.planning.execution.check_step_m
         info.setStateValidityCheckingResolution(step / space.getMaximumExtent())
 
         class Motions(ob.MotionValidator):
@@ -237,7 +237,7 @@ class _OmplQuery:
             state.setYaw(float(wrap_angle(pose[2])))
         setup.setStartAndGoalStates(start, goal)
         planner = og.RRTConnect(info)
-        planner.setRange(params.planning.rigid_ompl_range_m)
+        planner.setRange(params.planning.rigid.ompl_range_m)
         setup.setPlanner(planner)
         setup.setup()
         self._space, self._setup, self._info = space, setup, info
@@ -273,7 +273,7 @@ class RigidMove:
     ``plan(iterations)`` tries, cheapest first: the straight move; a turn in place at one end
     and a slide (the two orders); OMPL RRTConnect within ``region`` (a shapely polygon the
     body frame origin stays in, e.g. a corridor around the Voronoi route) for
-    rigid_corridor_iterations; then RRTConnect in the whole workspace for ``iterations``.
+    planning.rigid.corridor_iterations; then RRTConnect in the whole workspace for ``iterations``.
     A move not found can be asked again: the whole-workspace query resumes where it
     stopped. ``poses`` is the (m, 3) path once found (both ends included); ``impossible`` is
     True when an end pose itself collides.
@@ -297,7 +297,7 @@ class RigidMove:
                       np.vstack([a, [b[0], b[1], a[2]], b])]  # slide, then turn
         starts = np.vstack([c[:-1] for c in candidates])
         ends = np.vstack([c[1:] for c in candidates])
-        free = moves_free(self.check, starts, ends, self.params.planning.execution_check_step_m)
+        free = moves_free(self.check, starts, ends, self.params.planning.execution.check_step_m)
         k = 0
         for c in candidates:
             if free[k:k + len(c) - 1].all():
@@ -310,13 +310,13 @@ class RigidMove:
         if self.poses is not None or self.impossible:
             return self.poses
         plan = self.params.planning
-        step = plan.execution_check_step_m
+        step = plan.execution.check_step_m
         self.attempts += 1
         if self.attempts == 1:
             self.poses = self._cheap()
             if self.poses is not None:
                 return self.poses
-            if self.region is not None and plan.rigid_corridor_iterations > 0:
+            if self.region is not None and plan.rigid.corridor_iterations > 0:
                 x0, y0, x1, y1 = self.check.workspace
                 rx0, ry0, rx1, ry1 = self.region.bounds
                 bounds = (max(x0, rx0), max(y0, ry0), min(x1, rx1), min(y1, ry1))
@@ -325,7 +325,7 @@ class RigidMove:
                         stats.queries += 1
                     poses = _OmplQuery(self.check, self.pose_from, self.pose_to, bounds,
                                        self.region, self.params).run(
-                                           plan.rigid_corridor_iterations, stats)
+                                           plan.rigid.corridor_iterations, stats)
                     if poses is not None and path_is_free(self.check, poses, step):
                         self.poses = poses
                         return poses
@@ -366,21 +366,21 @@ def push_from_obstacles(check: ShapeCheck, poses, clearance, params: Params,
         params: rigid_push_* of ``planning``.
 
     Each round evaluates every interior pose displaced by +-h along x, y and (scaled by the
-    body radius) theta, steps each by rigid_push_step_m along the clearance's gradient where
-    its own clearance is below target_m (default rigid_push_target_m; the mode-graph search
-    asks for the plan's margin plus it, modegraph._assemble), and keeps a step only where the moves to
-    both neighbours stay free.
+    body radius) theta, steps each by planning.rigid.push_step_m along the clearance's gradient
+    where its own clearance is below target_m (default planning.rigid.push_target_m; the mode-graph
+    search asks for the plan's margin plus it, modegraph._assemble), and keeps a step only where the
+    moves to both neighbours stay free.
     """
     plan = params.planning
     poses = np.array(poses, dtype=float)
-    if len(poses) < 3 or plan.rigid_push_rounds < 1:
+    if len(poses) < 3 or plan.rigid.push_rounds < 1:
         return poses
-    target = plan.rigid_push_target_m if target_m is None else target_m
-    h = plan.rigid_push_step_m / 2.0
+    target = plan.rigid.push_target_m if target_m is None else target_m
+    h = plan.rigid.push_step_m / 2.0
     scale = np.array([1.0, 1.0, 1.0 / check.radius_m])
     offsets = np.vstack([np.eye(3), -np.eye(3)]) * h * scale
-    step = plan.execution_check_step_m
-    for _ in range(plan.rigid_push_rounds):
+    step = plan.execution.check_step_m
+    for _ in range(plan.rigid.push_rounds):
         inner = poses[1:-1]
         probes = (inner[:, None, :] + offsets[None]).reshape(-1, 3)
         values = clearance(np.vstack([inner, probes]))
@@ -392,7 +392,7 @@ def push_from_obstacles(check: ShapeCheck, poses, clearance, params: Params,
             break
         moved = poses.copy()
         direction = grad / np.where(norm > 0, norm, 1.0)[:, None]
-        moved[1:-1][wants] += plan.rigid_push_step_m * direction[wants] * scale
+        moved[1:-1][wants] += plan.rigid.push_step_m * direction[wants] * scale
         moved[:, 2] = wrap_angle(moved[:, 2])
         changed = False
         for i in np.flatnonzero(wants) + 1:

@@ -1,7 +1,7 @@
 """Stage 5 of VMMP: path smoothing and uniform resampling (paper section 4.0.4, eq. 18-19).
 
 A path is read as a chain of straight sections: a new section starts where the direction
-leaves the section's first direction by more than ``section_split_deg``.
+leaves the section's first direction by more than ``planning.route.section_split_deg``.
 
 Phase 1 (eq. 18): runs of consecutive sections whose directions differ by beta < beta_max are
 replaced by a clamped cubic spline (scipy) through the section joints, parameterized by chord
@@ -28,11 +28,12 @@ sample keeps the body's geodesic spacings. The goal body at the route's end is l
 Addition, corner rounding: both phases leave the junction turns of the Voronoi route sharp
 (a merge needs beta < beta_max, a zigzag two opposite turns), and a body whose connectors and
 LUs are rigid cannot follow a sharp corner (measured fit residuals 23-45 mm on random arenas).
-After the two phases the route is simplified (Douglas-Peucker, ``corner_simplify_tolerance_m``)
-to find its corners, and each corner is replaced by a circular arc of ``corner_radius_m``
-tangent to both sides, the tangent points at most halfway along a side shared with another
-corner (so arcs never overlap). A corner where the arc breaks the clearance rule above gets the largest
-smaller radius that keeps it, down to the cable chain's 1/kappa_max; failing that it stays.
+After the two phases the route is simplified (Douglas-Peucker,
+``planning.route.corner_simplify_tolerance_m``) to find its corners, and each corner is replaced by
+a circular arc of ``planning.route.corner_radius_m`` tangent to both sides, the tangent points at
+most halfway along a side shared with another corner (so arcs never overlap). A corner where the arc
+breaks the clearance rule above gets the largest smaller radius that keeps it, down to the cable
+chain's 1/kappa_max; failing that it stays.
 """
 
 from __future__ import annotations
@@ -122,9 +123,9 @@ class _Checker:
 
 
 def _merge_phase(points: np.ndarray, params: Params, checker: _Checker, spacing: float):
-    joints = split_sections(points, params.planning.section_split_deg)
+    joints = split_sections(points, params.planning.route.section_split_deg)
     dirs = [points[b] - points[a] for a, b in zip(joints[:-1], joints[1:])]
-    beta_max = np.radians(params.planning.merge_angle_deg)
+    beta_max = np.radians(params.planning.route.merge_angle_deg)
     parallel = [abs(_angle(dirs[j], dirs[j + 1])) < beta_max for j in range(len(dirs) - 1)]
     runs, j = [], 0
     while j < len(parallel):
@@ -160,9 +161,9 @@ def _merge_phase(points: np.ndarray, params: Params, checker: _Checker, spacing:
 
 
 def _zigzag_phase(points: np.ndarray, params: Params, checker: _Checker, spacing: float):
-    joints = split_sections(points, params.planning.section_split_deg)
+    joints = split_sections(points, params.planning.route.section_split_deg)
     dirs = [points[b] - points[a] for a, b in zip(joints[:-1], joints[1:])]
-    limit = np.radians(params.planning.zigzag_angle_deg)
+    limit = np.radians(params.planning.route.zigzag_angle_deg)
     out, last, j, replaced, reverted = [], 0, 0, 0, 0
     while j + 2 < len(dirs):
         turn1, turn2 = _angle(dirs[j], dirs[j + 1]), _angle(dirs[j + 1], dirs[j + 2])
@@ -185,8 +186,8 @@ def _zigzag_phase(points: np.ndarray, params: Params, checker: _Checker, spacing
 
 def smooth_path(points: np.ndarray, space: FreeSpace, params: Params) -> tuple[np.ndarray, tuple]:
     """One path through both phases; returns it and (merges, zigzags, reverted)."""
-    checker = _Checker(space, clearance_threshold(params), params.planning.voronoi_curve_step_m)
-    spacing = params.planning.rear_sample_spacing_m
+    checker = _Checker(space, clearance_threshold(params), params.planning.voronoi.curve_step_m)
+    spacing = params.planning.route.rear_sample_spacing_m
     path = _dedupe(np.asarray(points, dtype=float))
     if len(path) < 3:
         return path, (0, 0, 0)
@@ -223,7 +224,7 @@ def smooth_paths(front, middle, rear, space: FreeSpace, params: Params,
     differ in length (the docking steps do), so with ``split_index`` (the first docking
     sample) each path is cut where that sample lands on its smoothed version and the two parts
     are resampled separately: every part to one shared count, set by the longest of them at
-    ``rear_sample_spacing_m``, evenly spaced along each path.
+    ``planning.route.rear_sample_spacing_m``, evenly spaced along each path.
     """
     raw = (np.asarray(front, dtype=float), np.asarray(middle, dtype=float),
            np.asarray(rear, dtype=float))
@@ -232,7 +233,7 @@ def smooth_paths(front, middle, rear, space: FreeSpace, params: Params,
         p, c = smooth_path(path, space, params)
         smoothed.append(p)
         changes[name] = c
-    spacing = params.planning.rear_sample_spacing_m
+    spacing = params.planning.route.rear_sample_spacing_m
     if split_index is None or not 0 < split_index < len(raw[1]):
         parts = [[p] for p in smoothed]
     else:
@@ -274,17 +275,17 @@ def _turn_arc(before: np.ndarray, corner: np.ndarray, after: np.ndarray, radius:
 
 def round_corners(points: np.ndarray, space: FreeSpace, params: Params) -> tuple[np.ndarray, int, int]:
     """Corner rounding (module notes); returns the path, corners rounded and corners kept."""
-    checker = _Checker(space, clearance_threshold(params), params.planning.voronoi_curve_step_m)
+    checker = _Checker(space, clearance_threshold(params), params.planning.voronoi.curve_step_m)
     path = _dedupe(np.asarray(points, dtype=float))
     if len(path) < 3:
         return path, 0, 0
-    simple = np.asarray(LineString(path).simplify(params.planning.corner_simplify_tolerance_m,
+    simple = np.asarray(LineString(path).simplify(params.planning.route.corner_simplify_tolerance_m,
                                                   preserve_topology=False).coords)
     if len(simple) < 3 or not checker.ok(path, simple):
         return path, 0, 0
-    step = params.planning.voronoi_curve_step_m
-    r_max, r_min = params.planning.corner_radius_m, 1.0 / params.robot.curvature_limit_per_m
-    # Geometric steps from corner_radius_m down to 1/kappa_max, both included.
+    step = params.planning.voronoi.curve_step_m
+    r_max, r_min = params.planning.route.corner_radius_m, 1.0 / params.robot.curvature_limit_per_m
+    # Geometric steps from planning.route.corner_radius_m down to 1/kappa_max, both included.
     count = max(2, int(np.ceil(np.log(r_max / r_min) / np.log(1.25))) + 1)
     radii = np.geomspace(r_max, r_min, count) if r_max > r_min else np.array([r_max])
     out, rounded, kept = [simple[:1]], 0, 0

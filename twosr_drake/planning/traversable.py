@@ -13,8 +13,8 @@ although most of it is wide open. An edge that fails is cut where its along-edge
 crosses tau instead; each part that keeps clearance >= tau becomes a passage of its own, ending
 at a new vertex ("trim", u, v, i) at the crossing, and goes through the Lemma-1 test like any
 edge. The crossing is located by bisection on the polyline segment with the STR-tree
-clearance, to ``trim_tolerance_m``, on the side where clearance >= tau. A part shorter than
-one LU side is dropped.
+clearance, to ``planning.traversable.trim_tolerance_m``, on the side where clearance >= tau. A part
+shorter than one LU side is dropped.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ def clearance_threshold(params: Params) -> float:
     uses), so the side the body needs beside a passage's medial axis is a + that overhang.
     """
     return (params.robot.lu_side_m + wheel_overhang_m(params.robot)
-            + params.planning.safety_margin_m)
+            + params.planning.traversable.safety_margin_m)
 
 
 def passage_samples_batch(polylines, k: int) -> np.ndarray:
@@ -115,7 +115,7 @@ def trim_edges(items: list, space: FreeSpace, params: Params) -> list[list[tuple
                 cuts_out.append(pts[last + 1])
         plans.append(runs)
     cut_points = (_crossings(space, np.array(cuts_in), np.array(cuts_out), tau,
-                             params.planning.trim_tolerance_m)
+                             params.planning.traversable.trim_tolerance_m)
                   if cuts_in else np.zeros((0, 2)))
     cut_clear = iter(space.clearance(cut_points) if len(cut_points) else [])
     cut_point = iter(cut_points)
@@ -146,7 +146,7 @@ def traversable_subgraph(graph: nx.Graph, space: FreeSpace, params: Params) -> n
     is dropped before any query (among 1000 boxes, most edges).
     """
     tau = clearance_threshold(params)
-    k = params.planning.edge_samples
+    k = params.planning.traversable.edge_samples
     edges = [(u, v, d) for u, v, d in graph.edges(data=True) if d["clearances"].max() >= tau]
     keep = nx.Graph()
     if not edges:

@@ -5,10 +5,10 @@ of the obstacles and of the workspace boundary, so its edges follow the medial a
 obstacle sides, not only between vertices.
 
 Inflation: the diagram is computed on the un-inflated boundaries and every clearance is
-reported relative to the obstacles grown by ``obstacle_inflation_m``. A round inflation by r
-lowers every distance in free space by exactly r, so the medial axis of the inflated set is the
-part of this diagram with positive clearance; no buffered (arc-approximated) boundary enters
-the construction.
+reported relative to the obstacles grown by ``planning.voronoi.obstacle_inflation_m``. A round
+inflation by r lowers every distance in free space by exactly r, so the medial axis of the inflated
+set is the part of this diagram with positive clearance; no buffered (arc-approximated) boundary
+enters the construction.
 
 Clearance of a point on a Voronoi edge is its distance to the edge's generating site (a
 boundary point or segment): by definition of the diagram no other site is closer. It is
@@ -126,7 +126,7 @@ def free_space(workspace_bounds, obstacles, params: PlanningParams) -> FreeSpace
     ws = box(*workspace_bounds)
     free = ws.difference(unary_union(obstacles)) if obstacles else ws
     return FreeSpace(workspace=tuple(float(v) for v in workspace_bounds), obstacles=obstacles,
-                     inflation_m=params.obstacle_inflation_m, free=free,
+                     inflation_m=params.voronoi.obstacle_inflation_m, free=free,
                      _tree=shapely.STRtree(list(obstacles)))
 
 
@@ -229,9 +229,9 @@ def build_voronoi_graph(space: FreeSpace, params: PlanningParams) -> nx.Graph:
     free space are kept; edges inside obstacles and the spokes to boundary vertices go. All
     edges are discretized and measured at once (numpy over the edges of each kind).
     """
-    scale = 1.0 / params.voronoi_resolution_m
-    step = params.voronoi_curve_step_m
-    free = shapely.set_precision(space.free, params.voronoi_resolution_m)
+    scale = 1.0 / params.voronoi.resolution_m
+    step = params.voronoi.curve_step_m
+    free = shapely.set_precision(space.free, params.voronoi.resolution_m)
     rings = _rings(free)
     graph = nx.Graph()
     if not rings:

@@ -47,7 +47,7 @@ def test_local_tolerances_are_tight_where_the_clearance_is_small_and_never_above
 
     params = Params()
     control = params.control
-    allowance = params.planning.safety_allowance_m
+    allowance = params.planning.margin.safety_allowance_m
     waypoints = np.zeros((5, 5))
     moving = planning_margin_m(params, [0.0, 0.0], moving=True)
     rest = planning_margin_m(params, [0.0, 0.0], moving=False)

@@ -39,9 +39,9 @@ def test_reshape_configurations_cover_the_end_shape_at_the_pose():
     out = reshape_configurations(pose, [0.0, 0.0], [12.0, -8.0], params)
     assert any(np.allclose(q, np.r_[pose, 12.0, -8.0]) for q in out)
     still = out[np.all(np.isclose(out[:, :3], pose), axis=1)]
-    # Curvature steps no larger than waypoint_step_per_m along the supervisor's path.
+    # Curvature steps no larger than planning.waypoint.step_per_m along the supervisor's path.
     steps = np.abs(np.diff(np.vstack([[0.0, 0.0], still[:, 3:]]), axis=0)).max(axis=1)
-    assert steps.max() <= params.planning.waypoint_step_per_m + 1e-9
+    assert steps.max() <= params.planning.waypoint.step_per_m + 1e-9
 
 
 def test_vectorized_clearances_bound_the_footprint_distance_from_below():

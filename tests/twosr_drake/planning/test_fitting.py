@@ -103,7 +103,7 @@ def test_recovers_known_bending_sequence(front, ref):
 
 
 def test_snopt_variant_recovers_the_same_sequence(ref):
-    """fit_solver = "snopt" (Drake MathematicalProgram) solves the same problem."""
+    """planning.fit.solver = "snopt" (Drake MathematicalProgram) solves the same problem."""
     n = 30
     s = np.linspace(0, 1, n)
     ramp = np.clip(5 * s, 0, 1)
@@ -111,7 +111,7 @@ def test_snopt_variant_recovers_the_same_sequence(ref):
                            kappa1=ramp * 0.6 * ref.LIMIT * np.sin(2 * math.pi * s),
                            kappa2=ramp * 0.5 * ref.LIMIT * np.cos(2 * math.pi * s))
     params = Params()
-    params.planning.fit_solver = "snopt"
+    params.planning.fit.solver = "snopt"
     fit = fit_configurations(*paths(truth, "tail", ref), truth[0], front="tail", params=params)
     check_recovery(fit, truth)
 
@@ -144,14 +144,14 @@ def test_honours_the_curvature_limit(ref):
 def test_honours_the_position_bound(ref):
     """Both ends pulled 0.1 m sideways and outweighing the middle: it follows to the bound."""
     params = Params()
-    params.planning.fit_weights = [0.5, 1.0, 1.0]  # (w_m, w_f, w_r)
+    params.planning.fit.weights = [0.5, 1.0, 1.0]  # (w_m, w_f, w_r)
     n = 20
     truth = known_sequence(n, "tail", travel=np.zeros(n), kappa1=0.0, kappa2=0.0)
     front_path, middle_path, rear_path = paths(truth, "tail", ref)
     fit = fit_configurations(front_path + [0.0, 0.1], middle_path, rear_path + [0.0, 0.1],
                              truth[0], front="tail", params=params)
     offset = np.abs(fit.configurations[:, :2] - middle_path).max(axis=1)
-    bound = params.planning.fit_position_bound_m
+    bound = params.planning.fit.position_bound_m
     assert offset.max() <= bound + 1e-9
     assert offset[-10:].min() > bound - 1e-6
 
@@ -163,7 +163,7 @@ def test_honours_the_heading_bound(ref):
     truth = known_sequence(n, "tail", travel=np.zeros(n), kappa1=0.0, kappa2=0.0, offset=2.0)
     fit = fit_configurations(*paths(truth, "tail", ref), truth[0], front="tail", params=params)
     deviation = np.abs(wrap(fit.configurations[:, 2]))  # gamma = 0: heading east, tail leads
-    bound = params.planning.fit_heading_bound_rad
+    bound = params.planning.fit.heading_bound_rad
     assert deviation.max() <= bound + 1e-9
     assert deviation.min() > bound - 1e-6
 

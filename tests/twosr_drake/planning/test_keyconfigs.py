@@ -68,7 +68,7 @@ def sequence(kappa1, kappa2, xy):
 
 def test_key_configurations_start_straight_end_final_and_keep_extrema(ref):
     params = Params()
-    eta = params.planning.key_curvature_eta_per_m
+    eta = params.planning.key.curvature_eta_per_m
     n = 101
     # Middle point travels 1 m in x and up and back down in y (max y at 50).
     x = np.linspace(0.0, 1.0, n)
@@ -91,12 +91,12 @@ def test_key_configurations_start_straight_end_final_and_keep_extrema(ref):
     # Proximity filter (eq. 23): consecutive keys' body frame positions further apart than
     # d_min.
     d = np.hypot(*np.diff(keys[:, :2], axis=0).T)
-    assert min(d) > params.planning.key_min_distance_m
+    assert min(d) > params.planning.key.min_distance_m
 
 
 def test_proximity_filter_drops_a_near_duplicate():
     params = Params()
-    eta = params.planning.key_curvature_eta_per_m
+    eta = params.planning.key.curvature_eta_per_m
     n = 61
     x = np.linspace(0.0, 0.6, n)  # 1 cm per sample
     # Two peaks of eta + 3 and the valley of eta + 2 between them, within 2 cm and nearly the
@@ -104,7 +104,7 @@ def test_proximity_filter_drops_a_near_duplicate():
     kappa1 = piecewise([(0, 0), (28, eta + 3), (29, eta + 2), (30, eta + 3), (45, 0), (60, 0)])
     q = sequence(kappa1, np.zeros(n), np.c_[x, np.zeros(n)])
     result = key_configurations(q, params=params, start_configuration=q[0])
-    assert curvature_extrema(kappa1, params.planning.key_curvature_eta_per_m) == [28, 29, 30]
+    assert curvature_extrema(kappa1, params.planning.key.curvature_eta_per_m) == [28, 29, 30]
     assert len({28, 29, 30} & set(result.indices)) == 1
 
 
@@ -114,9 +114,9 @@ def test_interpolation_steps_and_wrapped_heading():
     a = np.array([0.0, 0.0, 3.0, 0.0, 0.0])
     b = np.array([0.12, 0.0, -3.0, 6.0, 0.0])  # heading 3.0 -> -3.0 is +0.283 across pi
     waypoints = interpolate_key_configurations(np.vstack([a, b]), params=params)
-    steps = max(math.ceil(0.12 / plan.waypoint_step_m),
-                math.ceil((2 * math.pi - 6.0) / plan.waypoint_step_rad),
-                math.ceil(6.0 / plan.waypoint_step_per_m))
+    steps = max(math.ceil(0.12 / plan.waypoint.step_m),
+                math.ceil((2 * math.pi - 6.0) / plan.waypoint.step_rad),
+                math.ceil(6.0 / plan.waypoint.step_per_m))
     assert len(waypoints) == steps + 1
     np.testing.assert_allclose(waypoints[0], a)
     np.testing.assert_allclose(waypoints[-1], b, atol=1e-12)
@@ -138,7 +138,7 @@ def test_minor_extrema_and_near_keys_are_filtered_as_eq_21_and_23_say():
     # eta + 4 at 50 and a valley of -(eta + 4) at 60, only 0.10 m further (< d_min = 0.15 m:
     # the valley goes), a valley of -(eta + 4) at 90, 0.40 m after the peak (kept).
     params = Params()
-    eta, d_min = params.planning.key_curvature_eta_per_m, params.planning.key_min_distance_m
+    eta, d_min = params.planning.key.curvature_eta_per_m, params.planning.key.min_distance_m
     assert 0.10 < d_min < 0.40
     n = 121
     x = np.linspace(0.0, 1.2, n)

@@ -36,10 +36,10 @@ def test_a_plan_reports_the_clearance_of_each_waypoint_and_the_move_into_it(hear
     assert np.all(reported <= at_waypoints + 1e-12)
     assert np.all(reported[1:] <= at_waypoints[:-1] + 1e-12)
     assert reported[0] >= at_waypoints[0] - FOOTPRINT_BOUND_M
-    # A rigid move, measured densely here: the planner samples it at execution_check_step_m
+    # A rigid move, measured densely here: the planner samples it at planning.execution.check_step_m
     # of body travel (a footprint between two samples is within half of it of one), and its
     # footprints are at most FOOTPRINT_BOUND_M under the exact distance.
-    step = params.planning.execution_check_step_m
+    step = params.planning.execution.check_step_m
     rigid = np.flatnonzero(np.all(np.isclose(w[1:, 3:5], w[:-1, 3:5]), axis=1)) + 1
     assert len(rigid) > len(w) // 2
     for k in rigid:
@@ -53,7 +53,7 @@ def test_a_move_along_a_wall_keeps_the_gap_between_the_wheels_and_the_wall():
     # room's other walls are far. The lowest point of the footprint is the wheels' (the LU
     # squares sit inside them), read off the shapely outline here.
     params = Params()
-    params.planning.rigid_push_rounds = 0  # the waypoints stay on the straight line
+    params.planning.rigid.push_rounds = 0  # the waypoints stay on the straight line
     q = np.array([0.0, 0.0, 0.0, 0.0, 0.0])
     lowest = footprint_polygon(q, params.robot).bounds[1]
     gap_m = 0.012
@@ -86,7 +86,7 @@ def test_a_reshape_waypoint_counts_the_bending_body_not_only_its_end_shapes():
     shapes = interpolate_configurations(plan.waypoints[k - 1:k + 1], params.robot, DENSE_STEP_M)
     bending = min(footprint_polygon(q, params.robot).distance(room) for q in shapes)
     assert bending >= plan.margin_m
-    step = params.planning.execution_check_step_m
+    step = params.planning.execution.check_step_m
     assert plan.waypoint_clearances_m[k] <= bending + step / 2
 
 
@@ -99,7 +99,7 @@ def test_the_margin_is_the_tracking_envelope_s_reach_on_the_footprint_plus_the_a
     t = params.tracking
     t.position_moving_m, t.heading_moving_rad, t.curvature_moving_per_m = 0.004, 0.03, 0.5
     t.position_rest_m, t.heading_rest_rad, t.curvature_rest_per_m = 0.002, 0.01, 0.25
-    params.planning.safety_allowance_m = 0.0015
+    params.planning.margin.safety_allowance_m = 0.0015
     length = params.robot.segment_length_m
     v = np.asarray(footprint_polygon(np.zeros(5), params.robot).exterior.coords)
     reach = np.linalg.norm(v, axis=1).max()
@@ -126,7 +126,7 @@ def test_every_move_of_a_plan_keeps_the_margin_it_assumed(heart_plans, name):
     scenario, plan = heart_plans[name]
     params = scenario.params
     w = plan.waypoints
-    assert plan.margin_m >= params.planning.safety_allowance_m
+    assert plan.margin_m >= params.planning.margin.safety_allowance_m
     dense = clearances(interpolate_configurations(w, params.robot, DENSE_STEP_M), scenario)
     assert dense.min() >= plan.margin_m, (dense.min(), plan.margin_m)
 
@@ -140,8 +140,8 @@ def test_a_reshape_whose_swing_would_break_the_margin_is_made_where_it_keeps_it(
                  "heading_rest_rad", "curvature_rest_per_m"):
         setattr(params.tracking, name, 0.0)
     params.tracking.position_rest_m = 0.006
-    params.planning.safety_allowance_m = 0.0
-    params.planning.margin_envelope_fractions = [1.0]
+    params.planning.margin.safety_allowance_m = 0.0
+    params.planning.margin.envelope_fractions = [1.0]
     start = np.array([0.0, 0.0, 0.0, 0.0, 0.0])
     goal = np.r_[start[:3], 10.0, 10.0]
     ends = [footprint_polygon(q, params.robot) for q in (start, goal)]
@@ -183,7 +183,8 @@ def test_a_move_along_a_corridor_runs_through_its_middle():
     clear = np.array([footprint_polygon(c, params.robot).distance(room) for c in path])
     assert clear.min() >= baseline_clear - 1e-9  # never nearer the wall than the ends
     # Along the corridor's middle stretch the push climbs toward the margin plus
-    # rigid_push_target_m (22 mm and more here; the corridor's middle is 30 mm from a wall).
+    # planning.rigid.push_target_m (22 mm and more here; the corridor's middle is 30 mm from a
+    # wall).
     middle = np.abs(path[:, 0] - goal[0] / 2) < 0.1
     assert clear[middle].min() >= baseline_clear + 0.010
 
@@ -204,7 +205,7 @@ def test_a_plan_of_last_resort_that_keeps_the_full_share_is_returned_as_its_plan
     monkeypatch.setattr(modegraph, "_search_at_margin", counted)
     start, goal = np.zeros(5), np.array([0.3, 0.05, 0.4, 0.0, 0.0])
     plan = plan_mode_graph(start, goal, [], (-1.0, -1.0, 1.0, 1.0), params)
-    fractions = params.planning.margin_envelope_fractions
+    fractions = params.planning.margin.envelope_fractions
     assert calls == [fractions[-1]]
     assert plan.envelope_fraction == fractions[0]
     exact = min(planning_margin_m(params, (0.0, 0.0), moving, fractions[0], reshaped=False)

@@ -126,12 +126,12 @@ def test_a_rigid_move_turns_the_body_to_pass_a_gap_shorter_than_it():
     # planner: the iteration limit is generous, the query returns once it has a path; the
     # query is seeded, so the verdict is the same on any machine at any load.)
     params = Params()
-    params.planning.rigid_free_iterations = 20000
+    params.planning.rigid.free_iterations = 20000
     workspace = (-0.5, -0.5, 0.5, 0.5)
     wall = [box(-0.5, -0.02, -0.06, 0.02), box(0.06, -0.02, 0.5, 0.02)]
     check = ShapeCheck((0.0, 0.0), shapely.STRtree(wall), workspace, params, 0.005)
     start, goal = np.array([0.0, -0.3, 0.0]), np.array([0.0, 0.3, 0.0])
-    poses = RigidMove(check, start, goal, params).plan(params.planning.rigid_free_iterations)
+    poses = RigidMove(check, start, goal, params).plan(params.planning.rigid.free_iterations)
     assert poses is not None
     np.testing.assert_allclose(poses[[0, -1]], [start, goal])
     union = shapely.union_all(wall)

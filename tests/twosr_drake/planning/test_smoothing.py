@@ -34,7 +34,7 @@ def wiggly_path(rng, n=60):
 def test_smoothing_never_reduces_clearance_below_tau():
     params = Params()
     tau = clearance_threshold(params)
-    inflation = params.planning.obstacle_inflation_m
+    inflation = params.planning.voronoi.obstacle_inflation_m
     rng = np.random.default_rng(3)
     for trial in range(5):
         path = wiggly_path(rng)
@@ -77,7 +77,7 @@ def test_resampled_paths_have_equal_counts_and_uniform_spacing():
     rear = rear[:40]  # a shorter path than the others
     out = smooth_paths(front, middle, rear, space, params)
     assert len(out.front) == len(out.middle) == len(out.rear)
-    spacing = params.planning.rear_sample_spacing_m
+    spacing = params.planning.route.rear_sample_spacing_m
     for path, smoothed in zip((out.front, out.middle, out.rear), out.smoothed):
         line = LineString(smoothed)
         along = np.array([line.project(Point(p)) for p in path])

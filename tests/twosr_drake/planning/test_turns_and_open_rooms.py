@@ -84,7 +84,7 @@ def test_trimmed_edges_keep_exactly_the_part_with_clearance_tau():
     # sqrt(2) (0.5 - inflation - tau) of each diagonal qualifies.
     params = Params()
     tau = clearance_threshold(params)
-    inflation = params.planning.obstacle_inflation_m
+    inflation = params.planning.voronoi.obstacle_inflation_m
     workspace = (-0.7, -0.5, 0.7, 0.5)
     space = free_space(workspace, [], params.planning)
     graph = build_voronoi_graph(space, params.planning)
@@ -168,7 +168,7 @@ def test_a_start_behind_a_gap_narrower_than_tau_enters_by_a_leg_out_of_the_infla
 
     params = Params()
     tau = clearance_threshold(params)
-    inflation = params.planning.obstacle_inflation_m
+    inflation = params.planning.voronoi.obstacle_inflation_m
     walls = [box(-1.0, -0.45, -0.05, -0.35), box(0.05, -0.45, 1.0, -0.35)]
     assert 2 * inflation < 0.10 < 2 * (tau + inflation)
     space = free_space((-1.0, -1.0, 1.0, 1.0), walls, params.planning)

@@ -55,7 +55,7 @@ def test_clearances_match_shapely_distances():
     space = free_space(WORKSPACE, obstacles, params.planning)
     graph = build_voronoi_graph(space, params.planning)
     boundary = unary_union([o.boundary for o in obstacles] + [box(*WORKSPACE).boundary])
-    inflation = params.planning.obstacle_inflation_m
+    inflation = params.planning.voronoi.obstacle_inflation_m
     worst = 0.0
     for node, data in graph.nodes(data=True):
         worst = max(worst, abs(boundary.distance(Point(data["pos"])) - inflation - data["clearance"]))
@@ -79,13 +79,13 @@ def test_edge_clearance_is_measured_along_the_edge():
             if d["clearance"] < min(graph.nodes[u]["clearance"], graph.nodes[v]["clearance"]) - 1e-3]
     assert dips, "expected an edge whose interior comes closer than its end vertices"
     lowest = min(d["clearance"] for d in dips)
-    assert lowest == pytest.approx(np.hypot(0.05, 0.05) - params.planning.obstacle_inflation_m, abs=MEDIAL_TOL_M)
+    assert lowest == pytest.approx(np.hypot(0.05, 0.05) - params.planning.voronoi.obstacle_inflation_m, abs=MEDIAL_TOL_M)
 
 
 def test_lemma1_drops_narrow_passage_and_isolated_fragment():
     params = Params()
     tau = clearance_threshold(params)
-    inflation = params.planning.obstacle_inflation_m
+    inflation = params.planning.voronoi.obstacle_inflation_m
     # A wide corridor (half width well above tau + inflation) and a narrow one (below).
     wide, narrow = tau + inflation + 0.03, tau + inflation - 0.01
     # The narrow corridor is the band between the top wall (y = 1) and a slab ending at
@@ -122,7 +122,7 @@ def test_lemma1_drops_a_single_isolated_passage():
     # connection to another traversable passage, so Lemma 1 drops it.
     params = Params()
     tau = clearance_threshold(params)
-    inflation = params.planning.obstacle_inflation_m
+    inflation = params.planning.voronoi.obstacle_inflation_m
     half = tau + inflation + 0.01
     walls = box(-0.5, -0.5, 0.5, 0.5).difference(box(-0.3, -half, 0.3, half))
     space = free_space((-0.6, -0.6, 0.6, 0.6), [walls], params.planning)
@@ -138,7 +138,7 @@ def test_is_clear_agrees_with_shapely_distances():
     obstacles = [box(-0.3, 0.1, 0.2, 0.35), box(0.1, -0.4, 0.5, -0.15),
                  Point(-0.4, -0.3).buffer(0.12, quad_segs=4)]
     space = free_space(WORKSPACE, obstacles, params.planning)
-    inflation = params.planning.obstacle_inflation_m
+    inflation = params.planning.voronoi.obstacle_inflation_m
     union = unary_union(obstacles)
     walls = box(*WORKSPACE).exterior
     rng = np.random.default_rng(0)
@@ -169,7 +169,7 @@ def test_segments_clear_agrees_with_shapely_distances():
     params = Params()
     obstacles = [box(-0.3, 0.1, 0.2, 0.35), box(0.1, -0.4, 0.5, -0.15)]
     space = free_space(WORKSPACE, obstacles, params.planning)
-    inflation = params.planning.obstacle_inflation_m
+    inflation = params.planning.voronoi.obstacle_inflation_m
     union = unary_union(obstacles)
     walls = box(*WORKSPACE).exterior
     rng = np.random.default_rng(2)
@@ -198,4 +198,4 @@ def test_tau_is_the_wheeled_footprints_reach_beside_the_centreline_plus_delta(wh
     reach = -footprint_polygon(np.zeros(5), params.robot).bounds[1]
     assert reach > params.robot.lu_side_m + 0.01  # the wheels stick out past the LU square
     assert clearance_threshold(params) == pytest.approx(
-        reach + params.planning.safety_margin_m, abs=1e-9)
+        reach + params.planning.traversable.safety_margin_m, abs=1e-9)
