@@ -22,18 +22,21 @@ STOP_TIMEOUT_S = 10.0
 
 HOST_PARAMS = """
   hardware: {watchdog_timeout_s: 2.0, mocap_timeout_s: 3.0, link_timeout_s: 3.0}
-  fsm: {solidify_threshold_degC: 60.0, model_error_fraction: 0.5, observer_residual_bound_K: 15.0,
-        observer_gate_K: 10.0}
+  fsm: {solidify_threshold_degC: 60.0, observer_gate_K: 12.2, observer_residual_bound_K: 12.7,
+        flexible_max_unheated_s: 17.7, melt_max_heating_s: 23.5}
   thermal:
     segments:
     - {heat_capacity_J_per_K: 1.2, latent_heat_J: 6.0, loss_conductance_W_per_K: 0.03, sensor_time_constant_s: 1.5}
     - {heat_capacity_J_per_K: 1.3, latent_heat_J: 7.0, loss_conductance_W_per_K: 0.025, sensor_time_constant_s: 1.5}
 """
-"""What the host believes: the small robot's model. The generous timeouts, the thermal
-monitor's widest allowance for model error and a wide observer bound ride out the scheduling
-stalls of a loaded machine: a starved host's simulated time falls behind the robot's, so its
-readings run ahead of the observer and a stall's heating lands in one period (the monitor is
-not what a calibration recording tests; tests/systems and tests/twosr_drake test it).
+"""What the host believes: the small robot's model. Its thermal monitor accepts the same robots
+as the shipped one's (model_error_fraction 0.15, not relaxed): the four numbers the monitor
+derives from its honest envelope are this robot's own (``benchmarks/thermal_envelope.py
+--small-robot``: worst residual 11.5 K, unheated stretch 16.8 s, melt 22.3 s, plus 5 %): it
+heats four times as fast as the shipped robot, so the same 15 % error leaves about three
+times the residual. The monitor and the fit time the robot by the wall clock of each
+measurement (``measurement_wall_s``), so a host that falls behind real time raises no
+alarm; the generous hardware timeouts ride out the longer stalls of a loaded machine.
 Shared by tests/hardware_interface/test_calibration_bench.py and benchmarks/calibration.py."""
 
 

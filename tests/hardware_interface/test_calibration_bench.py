@@ -4,16 +4,16 @@ overlay taken by scenarios.
 
 The emulated robot is a small one (heat capacity and latent heat a quarter of the shipped
 robot's) so that a melt, a bend and a solidify take ~20 s of real time; its physics are the
-host's model (HOST_PARAMS) with every thermal field
-and gain off by 10-45 %. The tolerances come from the errors measured on such runs
-(benchmarks/README.md, "Calibration"), with a margin. On an overloaded machine
-(MAX_LOAD_PER_CORE) or when a run's host fell behind real time (calibration.STALL_WARNING_S)
-the module skips: such a log is not the robot's history.
+host's model (HOST_PARAMS) with every thermal field off by 10-13 % (within the 15 % the
+host's thermal monitor accepts: its FSM runs unrelaxed) and the gains by 30-50 %. The
+tolerances come from the errors measured on such runs (benchmarks/README.md, "Calibration"),
+with a margin. Nothing skips on a loaded machine: the log carries the wall-clock time of
+every measurement (``measurement_wall_s``), the fit and the host's thermal monitor time the
+robot by it, so a host that falls behind real time still records the robot's history.
 """
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -33,8 +33,8 @@ from twosr_drake.scenario import load_scenario
 pytestmark = pytest.mark.slow
 
 TRUE_SEGMENT_1 = {"heat_capacity_J_per_K": 1.344, "latent_heat_J": 5.4,
-                  "loss_conductance_W_per_K": 0.033, "sensor_time_constant_s": 1.2}
-"""Segment 1 of the emulated robot: +12 %, -10 %, +10 %, -20 % off the host's model."""
+                  "loss_conductance_W_per_K": 0.033, "sensor_time_constant_s": 1.3}
+"""Segment 1 of the emulated robot: +12 %, -10 %, +10 %, -13 % off the host's model."""
 TRUE_RIGID_GAINS = [0.55, 0.6, 0.7]
 TRUE_SOFT_GAINS = [0.5, 0.6]
 ROBOT_PARAMS = f"""
@@ -43,7 +43,7 @@ ROBOT_PARAMS = f"""
   thermal:
     segments:
     - {TRUE_SEGMENT_1}
-    - {{heat_capacity_J_per_K: 1.17, latent_heat_J: 7.84, loss_conductance_W_per_K: 0.0225, sensor_time_constant_s: 1.8}}
+    - {{heat_capacity_J_per_K: 1.17, latent_heat_J: 7.84, loss_conductance_W_per_K: 0.0225, sensor_time_constant_s: 1.7}}
 """
 
 MARKER_NOISE = "mocap=0.0005"
@@ -67,9 +67,6 @@ the curvature estimate's 0.5 1/m scatter (at most 16 %)."""
 MOCAP_TOLERANCE = 0.3
 """Relative error allowed on the measured motion-capture scatter (the estimate's scatter
 depends a little on the bend)."""
-MAX_LOAD_PER_CORE = 2.0
-"""Above this load average per core the runs are not recorded (module skipped): the fits of
-runs recorded at 5.5-8.5 per core were 30 % off (benchmarks/README.md, "Calibration")."""
 STILL_FRAMES = 200
 """Motion-capture frames of the independent scatter measurement (a relative standard error
 of 5 % on the standard deviation)."""
@@ -78,11 +75,6 @@ of 5 % on the standard deviation)."""
 @pytest.fixture(scope="module")
 def emulated_runs(tmp_path_factory):
     """The run folders of RUNS, recorded against `twosr emulate` (about 25 s of real time each)."""
-    # Real time on a machine that cannot keep it records a distorted log (the host's simulated
-    # time falls behind the robot's): at a load of twice the cores the fit was 30 % off.
-    load, cores = os.getloadavg()[0], os.cpu_count() or 1
-    if load > MAX_LOAD_PER_CORE * cores:
-        pytest.skip(f"load average {load:.1f} on {cores} cores: the host cannot keep real time")
     root = tmp_path_factory.mktemp("calibration")
     folders = {}
     for seed, (name, (q0, temperatures, goal)) in enumerate(RUNS.items()):
@@ -97,12 +89,9 @@ def emulated_runs(tmp_path_factory):
                                      emulator_args=["--noise", f"{MARKER_NOISE},seed={seed}"])
         assert result.returncode == 0, result.stderr
         folders[name] = root / name
-    # A starved host's log is not the robot's history (calibration.STALL_WARNING_S): nothing
-    # to judge the fit by. The calibration flags such a run itself.
-    for name, folder in folders.items():
-        gap = calibration.read_run(folder).longest_reading_gap_s()
-        if gap > calibration.STALL_WARNING_S:
-            pytest.skip(f"{name}: the host fell {gap:.2f} s behind real time (machine overloaded)")
+        # On the robot's time whatever the load: never flagged as distorted.
+        run = calibration.read_run(folders[name])
+        assert run.wall_clock and not run.distorted
     return folders
 
 
