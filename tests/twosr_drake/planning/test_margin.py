@@ -196,13 +196,13 @@ def test_a_plan_of_last_resort_that_keeps_the_full_share_is_returned_as_its_plan
 
     params = Params()
     calls = []
-    search = modegraph._search_at_margin
+    run = modegraph.ModeGraphSearch.run
 
-    def counted(*args, **kwargs):
-        calls.append(args[9])
-        return search(*args, **kwargs)
+    def counted(search):
+        calls.append(search.space.fraction)
+        return run(search)
 
-    monkeypatch.setattr(modegraph, "_search_at_margin", counted)
+    monkeypatch.setattr(modegraph.ModeGraphSearch, "run", counted)
     start, goal = np.zeros(5), np.array([0.3, 0.05, 0.4, 0.0, 0.0])
     plan = plan_mode_graph(start, goal, [], (-1.0, -1.0, 1.0, 1.0), params)
     fractions = params.planning.margin.envelope_fractions
