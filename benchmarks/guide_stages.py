@@ -89,10 +89,10 @@ def keys(seeds) -> None:
         except PlanningError as error:
             print(f"{scenario.name:<16} PlanningError {error}"[:120])
             continue
-        if "key_configurations" not in part:
-            print(f"{scenario.name:<16} guide failed: {part['guide_errors'][-1]}"[:120])
+        if part.key_configurations is None:
+            print(f"{scenario.name:<16} guide failed: {part.guide_errors[-1]}"[:120])
             continue
-        counts[scenario.name] = len(part["key_configurations"])
+        counts[scenario.name] = len(part.key_configurations)
         if scenario.name.startswith("heart"):
             goal = "grasp task" if scenario.goal.grasp else "pose goal"
             print(f"{scenario.name:<16} Q* {counts[scenario.name]} ({goal})")

@@ -226,14 +226,14 @@ def _prepare(args, scenario, **settings):
 
 def _failure_figures(args, scenario):
     """What ``run_plan.plan_traverse`` calls on a PlanningError: the figures of the stages that
-    ran, listed in the run folder and in the error's details."""
+    ran, listed in the run folder; returns the error's detail line naming them."""
     from twosr_drake.planning.plotting import write_failure_figures
 
-    def draw(error: PlanningError, traverse) -> None:
+    def draw(error: PlanningError, traverse) -> list[str]:
         files = write_failure_figures(error, traverse, args.out,
                                       goal_name=_planned_goal_name(scenario))
         args.folder.files.extend(files)
-        error.add_detail("figures of the stages that ran: " + ", ".join(str(f) for f in files))
+        return ["figures of the stages that ran: " + ", ".join(str(f) for f in files)]
 
     return draw
 

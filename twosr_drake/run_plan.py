@@ -14,7 +14,7 @@ statuses 2 and 3 (twosr_drake/cli.py).
 from __future__ import annotations
 
 import dataclasses as dc
-from typing import TYPE_CHECKING, Callable, Optional
+from typing import TYPE_CHECKING, Callable, Iterable, Optional
 
 from twosr_drake.errors import ConfigError
 from twosr_drake.grasping import GraspError, GraspPlan
@@ -80,20 +80,21 @@ def checked_grasp_plan(scenario: Scenario) -> Optional[GraspPlan]:
 
 
 def plan_traverse(scenario: Scenario, grasp: Optional[GraspPlan], *,
-                  on_planning_error: Callable[["PlanningError", Scenario], None] | None = None
+                  on_planning_error: Callable[["PlanningError", Scenario], Iterable[str]] | None = None
                   ) -> "VmmpPlan":
     """plan_vmmp to the scenario's goal, for a grasp task (``grasp`` its grasp plan) to the
     grasp's approach configuration. On a PlanningError ``on_planning_error(error,
-    traverse_scenario)`` is called (``twosr`` draws the stages that ran) before it propagates."""
+    traverse_scenario)`` is called (``twosr`` draws the stages that ran) and the error raised
+    again with the detail lines it returns (PlanningError.extended)."""
     from twosr_drake.planning import PlanningError, plan_vmmp
 
     traverse = traverse_scenario(scenario, grasp)
     try:
         return plan_vmmp(traverse, params=scenario.params)
     except PlanningError as error:
-        if on_planning_error is not None:
-            on_planning_error(error, traverse)
-        raise
+        if on_planning_error is None:
+            raise
+        raise error.extended(on_planning_error(error, traverse)) from error
 
 
 def plan_scenario(scenario: Scenario, params=None) -> "VmmpPlan":
@@ -134,7 +135,7 @@ def default_duration_s(scenario: Scenario, controller: str = "closed_loop",
 
 def prepare_run(scenario: Scenario, *, controller: str = "closed_loop",
                 duration_s: float | None = None, vmmp_plan: "VmmpPlan | None" = None,
-                on_planning_error: Callable[["PlanningError", Scenario], None] | None = None
+                on_planning_error: Callable[["PlanningError", Scenario], Iterable[str]] | None = None
                 ) -> RunPlan:
     """Decide a run of a validated scenario: each plan made once, the time budget checked.
 

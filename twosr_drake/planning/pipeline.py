@@ -20,7 +20,9 @@ PlanningError naming it and where, with the outputs of the stages that ran.
 from __future__ import annotations
 
 import dataclasses as dc
+import functools
 import time
+from typing import Any, Optional
 
 import networkx as nx
 import numpy as np
@@ -55,12 +57,15 @@ class VmmpPlan:
         control_paths: targets, projections, entry vertex, Dijkstra guidance (stage 3).
         coordinated: raw rear-driven control-point samples (stage 4).
         smoothed: smoothed, equally resampled paths (stage 5).
-        front: the leading LU, "head" or "tail".
+        front: the leading LU, "head" or "tail" (stage 3).
         fit: the configuration fit of stage 6 (configurations, residuals, solve times).
+            control_paths, coordinated, smoothed, front and fit are None from the guide stage
+            that failed on (guide_errors says which).
         key_indices: indices into ``configurations`` of key_configurations[1:] (stage 7):
             key_configurations[0] is the start pose in the straight shape, and
-            key_configurations[i + 1] is configurations[key_indices[i]].
-        key_configurations: Q*, (k, 5), the start configuration first.
+            key_configurations[i + 1] is configurations[key_indices[i]]; [] without Q*.
+        key_configurations: Q*, (k, 5), the start configuration first (the start pose in the
+            straight shape alone without Q*).
         execution: the shape blocks and waypoints of the execution stage.
         timings_s: stage name -> wall time (s).
         guide_errors: PlanningErrors of guide stages (3-7) that failed or missed their limits
@@ -74,17 +79,17 @@ class VmmpPlan:
     space: FreeSpace
     graph: nx.Graph
     traversable: nx.Graph
-    control_paths: ControlPointPaths
-    coordinated: CoordinatedPaths
-    smoothed: SmoothedPaths
-    front: str
-    fit: FitResult
-    key_indices: list
+    control_paths: Optional[ControlPointPaths]
+    coordinated: Optional[CoordinatedPaths]
+    smoothed: Optional[SmoothedPaths]
+    front: Optional[str]
+    fit: Optional[FitResult]
+    key_indices: list[int]
     key_configurations: np.ndarray
     execution: ExecutionPlan
-    timings_s: dict
-    guide_errors: list = dc.field(default_factory=list)
-    passages: PassageProposals | None = None
+    timings_s: dict[str, float]
+    guide_errors: list[PlanningError] = dc.field(default_factory=list)
+    passages: Optional[PassageProposals] = None
 
     @property
     def waypoints(self) -> np.ndarray:
@@ -116,26 +121,29 @@ class VmmpPlan:
         return self.execution.waypoint_clearances_m
 
     @property
-    def configurations(self) -> np.ndarray:
-        """Fitted configurations (n, 5), one per resampled path point."""
-        return self.fit.configurations
+    def configurations(self) -> Optional[np.ndarray]:
+        """Fitted configurations (n, 5), one per resampled path point; None without a fit."""
+        return None if self.fit is None else self.fit.configurations
 
     @property
-    def fit_residuals_m(self) -> np.ndarray:
-        """(n, 3) distances of the [front, middle, rear] control points to their targets (m)."""
-        return self.fit.residuals_m
+    def fit_residuals_m(self) -> Optional[np.ndarray]:
+        """(n, 3) distances of the [front, middle, rear] control points to their targets (m);
+        None without a fit."""
+        return None if self.fit is None else self.fit.residuals_m
 
     @property
-    def raw_paths(self) -> dict:
-        """name -> (n, 2) control-point samples before smoothing (front, middle, rear)."""
+    def raw_paths(self) -> Optional[dict[str, np.ndarray]]:
+        """name -> (n, 2) control-point samples before smoothing (front, middle, rear); None
+        without stage 4."""
         c = self.coordinated
-        return {"front": c.front, "middle": c.middle, "rear": c.rear}
+        return None if c is None else {"front": c.front, "middle": c.middle, "rear": c.rear}
 
     @property
-    def smoothed_paths(self) -> dict:
-        """name -> (n, 2) smoothed and resampled control-point paths (equal n)."""
+    def smoothed_paths(self) -> Optional[dict[str, np.ndarray]]:
+        """name -> (n, 2) smoothed and resampled control-point paths (equal n); None without
+        stage 5."""
         s = self.smoothed
-        return {"front": s.front, "middle": s.middle, "rear": s.rear}
+        return None if s is None else {"front": s.front, "middle": s.middle, "rear": s.rear}
 
     @property
     def total_time_s(self) -> float:
@@ -151,14 +159,46 @@ def scenario_obstacles(scenario) -> list:
     return obstacles
 
 
-def plan_guide(scenario, params: Params | None = None) -> dict:
+@dc.dataclass(frozen=True)
+class GuideResult:
+    """VMMP's stages 1-7 (plan_guide): the guide of the execution search.
+
+    Fields:
+        params: the parameters used.
+        timings_s: stage name -> wall time (s), for the stages that ran.
+        guide_errors: PlanningErrors of the guide stages (3-7) that failed or missed their
+            limits (as VmmpPlan.guide_errors).
+        space, graph, traversable: stages 1 and 2 (as VmmpPlan's).
+        control_paths, coordinated, smoothed, fit, key_indices, key_configurations: stages
+            3-7 (as VmmpPlan's); None from the guide stage that failed on.
+    """
+
+    params: Params
+    timings_s: dict[str, float]
+    guide_errors: list[PlanningError]
+    space: FreeSpace
+    graph: nx.Graph
+    traversable: nx.Graph
+    control_paths: Optional[ControlPointPaths] = None
+    coordinated: Optional[CoordinatedPaths] = None
+    smoothed: Optional[SmoothedPaths] = None
+    fit: Optional[FitResult] = None
+    key_indices: Optional[list[int]] = None
+    key_configurations: Optional[np.ndarray] = None
+
+    def stage_outputs(self) -> dict[str, Any]:
+        """Field name -> value of every output that was computed (None left out): what a
+        PlanningError's ``partial`` and the failure figures take."""
+        return {f.name: getattr(self, f.name) for f in dc.fields(self)
+                if getattr(self, f.name) is not None}
+
+
+def plan_guide(scenario, params: Params | None = None) -> GuideResult:
     """VMMP's stages 1-7 alone (the guide of plan_vmmp, without the execution search).
 
-    Returns a dict with ``params``, ``timings_s`` (stage -> wall time, s), ``guide_errors``
-    (as VmmpPlan.guide_errors) and each stage's output that was computed: ``space``,
-    ``graph``, ``traversable``, ``control_paths``, ``coordinated``, ``smoothed``, ``fit``,
-    ``key_indices``, ``key_configurations``. Raises PlanningError when stage 1 or 2 finds no
-    passage (with those outputs in ``partial``); a later stage that fails is a guide error.
+    Raises PlanningError when stage 1 or 2 finds no passage (with the outputs so far, params
+    and timings_s among them, in ``partial``); a later stage that fails is a guide error, and
+    its output and the later ones are None.
     """
     params = params if params is not None else scenario.params
     if scenario.goal.configuration is None:
@@ -168,52 +208,44 @@ def plan_guide(scenario, params: Params | None = None) -> dict:
     ws = scenario.workspace
     bounds = (ws.x_min, ws.y_min, ws.x_max, ws.y_max)
     obstacles = scenario_obstacles(scenario)
-    timings = {}
-    partial = {"params": params, "timings_s": timings}
-
-    def fail(error: PlanningError):
-        error.partial.update(partial)
-        return error
+    timings: dict[str, float] = {}
 
     clock = time.perf_counter()
     space = free_space(bounds, obstacles, params.planning)
     graph = build_voronoi_graph(space, params.planning)
     timings["voronoi"] = time.perf_counter() - clock
-    partial.update(space=space, graph=graph)
     if graph.number_of_edges() == 0:
-        raise fail(PlanningError("voronoi", "the free space has no Voronoi edges (no room to move)"))
+        raise PlanningError("voronoi", "the free space has no Voronoi edges (no room to move)",
+                            partial=dict(params=params, timings_s=timings, space=space, graph=graph))
 
     clock = time.perf_counter()
     traversable = traversable_subgraph(graph, space, params)
     timings["traversable"] = time.perf_counter() - clock
-    partial.update(traversable=traversable)
     if traversable.number_of_edges() == 0:
-        raise fail(PlanningError("traversable", "no passage keeps clearance >= tau = "
-                                 f"{clearance_threshold(params):.3f} m from the inflated obstacles"))
+        raise PlanningError("traversable", "no passage keeps clearance >= tau = "
+                            f"{clearance_threshold(params):.3f} m from the inflated obstacles",
+                            partial=dict(params=params, timings_s=timings, space=space, graph=graph,
+                                         traversable=traversable))
 
-    guide_errors = []
-    partial["guide_errors"] = guide_errors
+    guide_errors: list[PlanningError] = []
+    control = coordinated = smoothed = fit = keys = None
     try:
         clock = time.perf_counter()
         control = plan_control_point_paths(traversable, space, q_start, q_goal, params)
         timings["paths"] = time.perf_counter() - clock
-        partial.update(control_paths=control)
 
         clock = time.perf_counter()
         coordinated = coordinate_paths(control, space, q_goal, params)
         timings["coordination"] = time.perf_counter() - clock
-        partial.update(coordinated=coordinated)
 
         clock = time.perf_counter()
         smoothed = smooth_route(coordinated, space, params)
         timings["smoothing"] = time.perf_counter() - clock
-        partial.update(smoothed=smoothed)
 
         clock = time.perf_counter()
         fit = fit_configurations(smoothed.front, smoothed.middle, smoothed.rear, q_start,
                                  front=control.front, params=params)
         timings["fitting"] = time.perf_counter() - clock
-        partial.update(fit=fit)
         worst = float(fit.residuals_m.max())
         if not worst <= params.planning.fit.residual_limit_m:
             n = int(np.argmax(fit.residuals_m.max(axis=1)))
@@ -225,11 +257,13 @@ def plan_guide(scenario, params: Params | None = None) -> dict:
         clock = time.perf_counter()
         keys = key_configurations(fit.configurations, params=params, start_configuration=q_start)
         timings["keyconfigs"] = time.perf_counter() - clock
-        partial.update(key_indices=list(keys.indices),
-                       key_configurations=np.asarray(keys.configurations))
     except PlanningError as error:
         guide_errors.append(error)
-    return partial
+    return GuideResult(params=params, timings_s=timings, guide_errors=guide_errors, space=space,
+                       graph=graph, traversable=traversable, control_paths=control,
+                       coordinated=coordinated, smoothed=smoothed, fit=fit,
+                       key_indices=None if keys is None else list(keys.indices),
+                       key_configurations=None if keys is None else np.asarray(keys.configurations))
 
 
 def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
@@ -241,6 +275,11 @@ def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
     search (twosr_drake.planning.modegraph) proposes fewer poses and shapes then and plans
     its rigid moves in the whole workspace.
 
+    A plan that must reshape gets the free space's passage proposals at once: the guide's
+    poses along a narrow route seldom leave room for the swing. Where the guide saw no route
+    wider than tau, the search tries without them first (its direct moves are faster where
+    they are found), then with them.
+
     Args:
         scenario: a loaded Scenario (workspace, obstacles, manipulandum, initial and goal
             configurations, optional initial temperatures).
@@ -249,71 +288,65 @@ def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
     Raises:
         PlanningError: naming the stage and where, with ``partial`` holding every stage's
             output that was computed: no traversable passage, or no rigid-move/reshape
-            sequence reaches the goal.
+            sequence reaches the goal (its details then end with the guide's errors).
     """
-    partial = plan_guide(scenario, params)
-    params, timings, guide_errors = partial["params"], partial["timings_s"], partial["guide_errors"]
+    guide = plan_guide(scenario, params)
+    params = guide.params
     q_start = np.asarray(scenario.initial_configuration, dtype=float)
     q_goal = np.asarray(scenario.goal.configuration, dtype=float)
     ws = scenario.workspace
     bounds = (ws.x_min, ws.y_min, ws.x_max, ws.y_max)
-    obstacles = scenario_obstacles(scenario)
-    control, smoothed, fit = (partial.get(k) for k in ("control_paths", "smoothed", "fit"))
-    key_indices = partial.get("key_indices")
-
-    def fail(error: PlanningError):
-        error.partial.update(partial)
-        return error
-
     corridor = None
-    if smoothed is not None and len(smoothed.middle) > 1:
+    if guide.smoothed is not None and len(guide.smoothed.middle) > 1:
         # The route from the start's body frame through the smoothed middle path to the goal's.
-        route = np.vstack([q_start[:2], smoothed.middle, q_goal[:2]])
+        route = np.vstack([q_start[:2], guide.smoothed.middle, q_goal[:2]])
         corridor = shapely.LineString(route).buffer(params.planning.rigid.corridor_half_width_m)
-    def proposals():
-        clock = time.perf_counter()
-        found = passage_proposals(partial["graph"], partial["space"], q_start, q_goal, params)
-        timings["passages"] = time.perf_counter() - clock
-        partial.update(passages=found)
-        return found
+    search = functools.partial(
+        plan_mode_graph, q_start, q_goal, scenario_obstacles(scenario), bounds, params,
+        guide_configurations=None if guide.fit is None else guide.fit.configurations,
+        key_indices=guide.key_indices or (), corridor=corridor,
+        start_temperatures_degC=scenario.initial_temperatures_degC)
 
-    def search(passages):
-        return plan_mode_graph(
-            q_start, q_goal, obstacles, bounds, params,
-            guide_configurations=None if fit is None else fit.configurations,
-            key_indices=() if key_indices is None else key_indices, corridor=corridor,
-            start_temperatures_degC=scenario.initial_temperatures_degC, passages=passages)
-
-    # A plan that must reshape gets the free space's proposals at once: the guide's poses
-    # along a narrow route seldom leave room for the swing. Where the guide saw no route
-    # wider than tau, the search tries without them first (its direct moves are faster where
-    # they are found), then with them.
-    passages = proposals() if needs_reshape(q_start[3:5], q_goal[3:5], params) else None
+    timings = dict(guide.timings_s)
+    passages: Optional[PassageProposals] = None
+    proposed = needs_reshape(q_start[3:5], q_goal[3:5], params)
+    if proposed:
+        passages = _passage_proposals(guide, q_start, q_goal, timings)
     clock = time.perf_counter()
     try:
         try:
-            execution = search(passages)
+            execution = search(passages=passages)
         except PlanningError:
-            if passages is not None or control is not None:
+            if proposed or guide.control_paths is not None:
                 raise
-            passages = proposals()
-            execution = search(passages)
+            proposed, passages = True, _passage_proposals(guide, q_start, q_goal, timings)
+            execution = search(passages=passages)
     except PlanningError as error:
         timings["execution"] = time.perf_counter() - clock
-        for guide_error in guide_errors:
-            error.add_detail(f"guide: {guide_error.summary}")
-            for line in guide_error.details:
-                error.add_detail(f"  {line}")
-        raise fail(error)
+        lines = [line for g in guide.guide_errors
+                 for line in (f"guide: {g.summary}", *(f"  {d}" for d in g.details))]
+        outputs = {**guide.stage_outputs(), "timings_s": timings}
+        if proposed:
+            outputs["passages"] = passages
+        raise error.extended(details=lines, partial=outputs) from error
     timings["execution"] = time.perf_counter() - clock
 
-    keys = partial.get("key_configurations")
-    return VmmpPlan(params=params, space=partial["space"], graph=partial["graph"],
-                    traversable=partial["traversable"], control_paths=control,
-                    coordinated=partial.get("coordinated"), smoothed=smoothed,
-                    front=None if control is None else control.front, fit=fit,
-                    key_indices=[] if key_indices is None else list(key_indices),
+    keys = guide.key_configurations
+    return VmmpPlan(params=params, space=guide.space, graph=guide.graph,
+                    traversable=guide.traversable, control_paths=guide.control_paths,
+                    coordinated=guide.coordinated, smoothed=guide.smoothed,
+                    front=None if guide.control_paths is None else guide.control_paths.front,
+                    fit=guide.fit, key_indices=list(guide.key_indices or []),
                     key_configurations=(keys if keys is not None
                                         else np.atleast_2d(np.r_[q_start[:3], 0.0, 0.0])),
-                    execution=execution, timings_s=timings, guide_errors=guide_errors,
+                    execution=execution, timings_s=timings, guide_errors=guide.guide_errors,
                     passages=passages)
+
+
+def _passage_proposals(guide: GuideResult, q_start, q_goal,
+                       timings_s: dict[str, float]) -> Optional[PassageProposals]:
+    """passages.passage_proposals on the guide's Voronoi graph, timed in ``timings_s``."""
+    clock = time.perf_counter()
+    found = passage_proposals(guide.graph, guide.space, q_start, q_goal, guide.params)
+    timings_s["passages"] = time.perf_counter() - clock
+    return found

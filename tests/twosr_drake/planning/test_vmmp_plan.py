@@ -11,6 +11,7 @@ guide ends on the scenario's goal. The plan itself is its waypoints (test_modegr
 
 from __future__ import annotations
 
+import dataclasses as dc
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +20,7 @@ import shapely
 
 from twosr_drake.geometry import control_points, robot_geometry
 from twosr_drake.planning import PlanningError, plan_vmmp
+from twosr_drake.planning.pipeline import plan_guide
 from twosr_drake.planning.plotting import write_plan_figures
 from twosr_drake.scenario import load_scenario
 
@@ -103,3 +105,30 @@ def test_no_passage_raises_planning_error_naming_the_stage_and_where():
     np.testing.assert_allclose(error.pose, scenario.initial_configuration[:3])
     # the stages that ran are kept for the figures
     assert {"graph", "traversable", "params"} <= set(error.partial)
+
+
+def test_a_guide_that_stops_at_stage_3_is_a_typed_result_with_the_later_stages_none():
+    # pocket_4's goal pocket is entered only through gaps narrower than tau: no route (stage 3)
+    guide = plan_guide(load_scenario(SCENARIOS / "pocket_4.yaml"))
+    assert [e.stage for e in guide.guide_errors] == ["paths"]
+    assert guide.graph.number_of_edges() > guide.traversable.number_of_edges() > 0
+    later = ("control_paths", "coordinated", "smoothed", "fit", "key_indices", "key_configurations")
+    assert all(getattr(guide, name) is None for name in later)
+    assert set(guide.stage_outputs()) == {"params", "timings_s", "guide_errors", "space", "graph",
+                                          "traversable"}
+    assert set(guide.timings_s) == {"voronoi", "traversable"}
+    with pytest.raises(dc.FrozenInstanceError):
+        guide.fit = None
+
+
+def test_a_planning_error_is_extended_into_a_new_one_not_changed():
+    error = PlanningError("execution", "stuck", pose=[0.1, 0.2, 0.3], partial={"graph": 1},
+                          details=["searched: 3"])
+    longer = error.extended(["guide: paths: no route"], partial={"fit": 2})
+    assert str(error) == "execution: stuck\n  searched: 3"
+    assert str(longer) == "execution: stuck\n  searched: 3\n  guide: paths: no route"
+    assert (longer.stage, longer.reason, longer.pose) == ("execution", "stuck", [0.1, 0.2, 0.3])
+    assert dict(error.partial) == {"graph": 1} and dict(longer.partial) == {"graph": 1, "fit": 2}
+    with pytest.raises(TypeError):
+        error.partial["fit"] = 2  # read-only
+    assert error.details == ("searched: 3",)
