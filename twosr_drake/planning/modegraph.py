@@ -59,7 +59,7 @@ import enum
 import functools
 import heapq
 import math
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 import shapely
@@ -438,7 +438,7 @@ class SearchProblem:
     params: Params
     guide: np.ndarray
     key_indices: tuple
-    corridor: Any
+    corridor: shapely.Geometry | None
     start_temperatures_degC: tuple
     passages: PassageProposals | None
 
