@@ -19,12 +19,12 @@ The grasp (grasp_transport spec):
 - configurations: approach [p_a, theta_g, 0, 0] (the VMMP target), pre-grasp
   [p_pg, theta_g, kappa_1, kappa_2], final contact [p_fc, theta_g, kappa_1, kappa_2].
 
-The robot bends into the grasp shape at the approach pose, and the soft kinematics
-(twosr_drake.kinematics) move more than the bridge while it bends: with one LU standing, the
-other drags the body frame around it. So the swept footprint of that bend, rolled out with
-the closed loop's supervisor and soft MPC (``reshape_motion``), must clear the object by ``reshape_clearance_m``; where it would not at
-delta = 0.052 m, the approach pose backs off along d (``approach_backoff_step_m`` steps, up to
-``approach_max_offset_m``) and the rigid move to pre-grasp, shape held, must not touch it either.
+The approach sits at ``approach_offset_m``. The robot bends into the grasp shape there, and the
+soft kinematics (twosr_drake.kinematics) move more than the bridge while it bends: with one LU
+standing, the other drags the body frame around it. Whether that bend clears the object, the
+obstacles and the walls is what the closed loop does, so it is rolled out with the loop's own
+Drake systems in ``twosr_drake.diagrams.grasp_rollout.rollout_grasp_bend``, which backs the
+approach off along d where it must (``run_plan.prepare_run`` calls it once per run).
 """
 
 from __future__ import annotations
@@ -38,8 +38,7 @@ from shapely.geometry import Polygon
 from shapely.geometry.polygon import orient
 
 from twosr_drake.geometry import robot_geometry, rot, tangent
-from twosr_drake.kinematics import applied_command, jacobian
-from twosr_drake.params import ControlParams, GraspParams, RobotParams
+from twosr_drake.params import GraspParams, RobotParams
 
 
 class GraspError(ValueError):
@@ -196,8 +195,7 @@ def object_polygon(outline, pose) -> Polygon:
 
 
 def plan_grasp(outline, pose, path_heading_rad: float, *, robot: RobotParams | None = None,
-               grasp: GraspParams | None = None, control: ControlParams | None = None,
-               obstacles=()) -> GraspPlan:
+               grasp: GraspParams | None = None, obstacles=()) -> GraspPlan:
     """Grasp point, shape and the approach / pre-grasp / final-contact configurations.
 
     Args:
@@ -206,20 +204,16 @@ def plan_grasp(outline, pose, path_heading_rad: float, *, robot: RobotParams | N
         path_heading_rad: psi_0, heading of the transport path at its start (world).
         robot: robot parameters (segment length, curvature limit, footprint).
         grasp: grasp parameters.
-        control: the motion controller's parameters (the bend into the grasp shape is
-            rolled out with its supervisor and soft MPC).
         obstacles: shapely polygons the approach, pre-grasp and final-contact footprints must
             not touch.
 
     Raises:
         GraspError: a segment's grasp curvature is past the chain limit pi/(2L), or the
             approach or pre-grasp footprint touches the object or an obstacle, or the
-            final-contact footprint touches an obstacle, or no approach offset up to
-            approach_max_offset_m lets the bend into the grasp shape clear the object.
+            final-contact footprint touches an obstacle.
     """
     robot = robot if robot is not None else RobotParams()
     grasp = grasp if grasp is not None else GraspParams()
-    control = control if control is not None else ControlParams()
     contour = fourier_contour(outline, grasp.fourier_order)
     yaw = float(pose[2])
     # Work in the object frame: d rotated into it.
@@ -251,97 +245,14 @@ def plan_grasp(outline, pose, path_heading_rad: float, *, robot: RobotParams | N
         return np.r_[xy, theta_g, kappa if shaped else np.zeros(2)]
 
     obj = object_polygon(outline, pose)
-    approach_offset = clear_approach_offset(configuration, kappa, obj, robot, grasp, control)
     plan = GraspPlan(
         push_direction=d_world, grasp_parameter=s_g, grasp_point=p_g, grasp_heading_rad=theta_g,
         contour_curvatures=raw, curvatures=kappa,
-        approach=configuration(approach_offset, False),
+        approach=configuration(grasp.approach_offset_m, False),
         pregrasp=configuration(grasp.pregrasp_offset_m, True),
         final_contact=configuration(grasp.final_contact_offset_m, True))
     check_grasp_clear(plan, obj, obstacles, robot)
     return plan
-
-
-def reshape_motion(q_start, kappa_target, robot: RobotParams, control: ControlParams,
-                   max_time_s: float = 120.0) -> np.ndarray:
-    """The configurations the robot passes through while it bends from q_start's shape into
-    kappa_target standing at q_start's pose (m, 5), as the closed loop does it.
-
-    The M&M supervisor picks the segments to soften and holds the anchor pose as the soft
-    MPC's reference; the MPC mixes the soft inputs, and under the soft kinematics one of them
-    moves the body frame around a standing LU, so the pose drifts while the shape changes.
-    Rolled out here with the same supervisor and MPC and q_dot = J(q, s) applied_command(u)
-    (sub-stepped over each control period); stiffness transitions are taken as instantaneous
-    (the wheels are held through them, nothing moves). Ends when the supervisor is back to
-    rigid moving (the shape is done) or after max_time_s of soft motion.
-    """
-    from twosr_drake.control.mpc import ModeSwitchedMpc
-    from twosr_drake.control.supervisor import Phase, Supervisor
-
-    supervisor, mpc = Supervisor(robot, control), ModeSwitchedMpc(robot, control)
-    q = np.asarray(q_start, dtype=float).copy()
-    goal = np.r_[q[:3], kappa_target]
-    memory, believed = supervisor.initial_state(), np.zeros(2)
-    u_prev, warm, warm_mode = np.zeros(5), None, None
-    period = control.control_period_s
-    substeps = 5
-    out = [q.copy()]
-    time_s = 0.0
-    while time_s < max_time_s:
-        memory, command = supervisor.step(memory, time_s, q, goal, believed, False)
-        time_s += period
-        if command.phase == Phase.TRANSITION:
-            believed = memory.desired.copy()
-            u_prev = np.zeros(5)
-            continue
-        if command.phase != Phase.SHAPE:
-            break
-        mode = tuple(believed.astype(int))
-        solution = mpc.solve(q, command.reference, mode, u_prev, warm if warm_mode == mode else None)
-        warm, warm_mode, u_prev = solution.warm_start, mode, solution.command
-        for _ in range(substeps):
-            q = q + period / substeps * (jacobian(q, mode, robot)
-                                         @ applied_command(q, mode, solution.command, robot))
-            out.append(q.copy())
-    return np.array(out)
-
-
-def footprints(configurations, robot: RobotParams) -> np.ndarray:
-    """The wheel-inclusive footprints of configurations (array of polygons)."""
-    return np.array([robot_geometry(q, robot).footprint() for q in configurations], dtype=object)
-
-
-def clear_approach_offset(configuration, kappa, obj: Polygon, robot: RobotParams,
-                          grasp: GraspParams, control: ControlParams) -> float:
-    """The smallest approach offset (from approach_offset_m up, in approach_backoff_step_m
-    steps) from which the bend into the grasp shape (``reshape_motion``) keeps
-    reshape_clearance_m from the object and the rigid move to pre-grasp, shape held, does not
-    touch it.
-
-    Args:
-        configuration: (offset_m, shaped) -> the configuration at that offset along d.
-    """
-    first = configuration(grasp.approach_offset_m, False)
-    # The kinematics and the controller are invariant under a rigid motion of the plane, so
-    # the bend from another offset along d is this one translated.
-    bend = reshape_motion(first, kappa, robot, control)
-    offset = grasp.approach_offset_m
-    while offset <= grasp.approach_max_offset_m + 1e-9:
-        shift = configuration(offset, False)[:2] - first[:2]
-        sweep = footprints(bend + np.r_[shift, 0.0, 0.0, 0.0], robot)
-        if float(shapely.distance(sweep, obj).min()) >= grasp.reshape_clearance_m:
-            # The rigid move from where the bend ends to pre-grasp, shape held.
-            end = bend[-1] + np.r_[shift, 0.0, 0.0, 0.0]
-            target = configuration(grasp.pregrasp_offset_m, True)
-            steps = max(2, math.ceil(np.hypot(*(end[:2] - target[:2])) / grasp.approach_backoff_step_m) + 1)
-            moves = [np.r_[(1 - w) * end[:3] + w * target[:3], target[3:]] for w in np.linspace(0, 1, steps)]
-            if not shapely.intersects(footprints(moves, robot), obj).any():
-                return float(offset)
-        offset += grasp.approach_backoff_step_m
-    raise GraspError(
-        f"bending into the grasp shape {np.round(kappa, 1).tolist()} 1/m comes within "
-        f"{grasp.reshape_clearance_m} m of the object from every approach offset "
-        f"{grasp.approach_offset_m}..{grasp.approach_max_offset_m} m along the push direction")
 
 
 def check_grasp_clear(plan: GraspPlan, obj: Polygon, obstacles, robot: RobotParams) -> None:

@@ -46,14 +46,15 @@ def reference_path(scenario) -> ReferencePath:
 
 
 def grasp_plan(scenario) -> GraspPlan:
-    """The grasp of the scenario's manipulandum for its transport path (raises GraspError).
+    """The grasp of the scenario's manipulandum for its transport path by geometry alone
+    (grasping.plan_grasp; raises GraspError), the approach at grasp.approach_offset_m.
 
-    Each call plans anew (the bend into the grasp shape is rolled out with the soft MPC):
-    ``run_plan.prepare_run`` calls it once per run and hands the plan on.
+    ``run_plan.prepare_run`` rolls the bend into the grasp shape out from it once per run
+    (diagrams.grasp_rollout.rollout_grasp_bend) and hands that plan on.
     """
     m, p = scenario.manipulandum, scenario.params
     return plan_grasp(m.outline, m.pose, transport_heading_rad(scenario), robot=p.robot,
-                      grasp=p.grasp, control=p.control, obstacles=scenario.obstacle_polygons())
+                      grasp=p.grasp, obstacles=scenario.obstacle_polygons())
 
 
 def traverse_scenario(scenario, plan: GraspPlan | None):

@@ -99,8 +99,7 @@ def _draw(rng: np.random.Generator, shape: str, params: Params) -> dict:
     heading = float(rng.uniform(-math.pi, math.pi))
     points = transport_control_points(pose[:2], heading, float(rng.uniform(-PATH_TURN_RAD, PATH_TURN_RAD)),
                                       float(rng.uniform(*PATH_END_DISTANCE_M)))
-    plan = plan_grasp(outline, pose, heading, robot=params.robot, grasp=params.grasp,
-                      control=params.control)
+    plan = plan_grasp(outline, pose, heading, robot=params.robot, grasp=params.grasp)
     d = plan.push_direction
     lateral = np.array([-d[1], d[0]])
     start_xy = (plan.approach[:2] + rng.uniform(*START_BACKOFF_M) * d

@@ -23,15 +23,14 @@ from twosr_drake.grasping import GraspError, plan_grasp
 @pytest.fixture(scope="module")
 def held_out_heart():
     """(scenario, plan_grasp's plan with the approach at the spec's offset, the rolled-out bend)."""
-    from twosr_drake.diagrams.grasp_rollout import approach_at, roll_out_bend
+    from twosr_drake.diagrams.grasp_rollout import roll_out_bend
     from twosr_drake.task import transport_heading_rad
     from twosr_drake.task_cases import grasp_task_case
 
     scenario = grasp_task_case(1005)
     m, p = scenario.manipulandum, scenario.params
     plan = plan_grasp(m.outline, m.pose, transport_heading_rad(scenario), robot=p.robot,
-                      grasp=p.grasp, control=p.control, obstacles=scenario.obstacle_polygons())
-    plan = dc.replace(plan, approach=approach_at(plan, p.grasp.approach_offset_m, p.grasp.tangent_offset_m))
+                      grasp=p.grasp, obstacles=scenario.obstacle_polygons())
     return scenario, plan, roll_out_bend(scenario, plan)
 
 
@@ -123,7 +122,7 @@ def test_an_obstacle_where_the_bend_sweeps_rejects_the_approach(held_out_heart):
     m = scenario.manipulandum
     with_obstacle = _with_obstacle(scenario, obstacle)
     replanned = plan_grasp(m.outline, m.pose, transport_heading_rad(scenario), robot=p.robot,
-                           grasp=p.grasp, control=p.control, obstacles=with_obstacle.obstacle_polygons())
+                           grasp=p.grasp, obstacles=with_obstacle.obstacle_polygons())
     np.testing.assert_array_equal(replanned.final_contact, plan.final_contact)
     # ...but the bend from the approach that cleared the object sweeps over it.
     assert _closest_m(_sweep_from(bend, accepted.approach), obstacle, p.robot) == 0.0
