@@ -14,7 +14,19 @@ only) and, for a grasp task, its grasp plan's ``approach``, ``pregrasp``, ``fina
 (twosr_drake.task_cases), whose bend at the spec's approach offset would touch the object,
 so that its approach backs off.
 
-Same means bit for bit: the refactor moved formulas, it did not change them.
+Same means bit for bit (the refactor moved formulas, it did not change them), with one stated
+exception: the bend into the grasp shape is no longer an Euler rollout with instantaneous
+stiffness transitions but the closed loop's own systems (diagrams/grasp_rollout.py). On
+grasp_ellipse that bend overshoots the grasp shape while the segments solidify (12.7 against
+12.25 1/m) and comes 9.6 mm from the object at the spec's approach offset (the Euler rollout:
+10.8 mm), under reshape_clearance_m (10 mm), so its approach backs off one step
+(approach_backoff_step_m) along the push direction (BACKED_OFF); its traverse is then planned
+to that approach, a different plan, checked to end there. And the seeded grasp family
+(twosr_drake.task_cases) places the robot's start behind the grasp's approach by geometry
+(plan_grasp no longer rolls the bend out): where the bend backs the approach off, as on case
+1005 (3 steps), the start is that much nearer the object than it was (START_MOVED), and the
+traverse is planned from there, a different plan, checked to start there and end at the
+approach. Every other field is as saved.
 """
 
 from __future__ import annotations
@@ -26,6 +38,10 @@ import pytest
 
 REFERENCE = Path(__file__).resolve().parent / "data" / "plans_before_one_model.npz"
 GRASP_FIELDS = ("approach", "pregrasp", "final_contact", "curvatures", "grasp_point")
+BACKED_OFF = {"grasp_ellipse": 1}
+"""Approach back-off steps the closed-loop rollout of the bend adds to the saved plan."""
+START_MOVED = {"case_1005": 3}
+"""Back-off steps of a family case's approach that its start no longer follows."""
 PLAN_FIELDS = ("waypoints", "configurations", "waypoint_clearances_m")
 
 
@@ -55,11 +71,30 @@ def _compare(name: str, run) -> None:
     """The RunPlan's grasp plan (a grasp task) and VMMP plan against the saved ones."""
     saved = SAVED[name]
     plan = run.vmmp_plan
+    steps = BACKED_OFF.get(name, 0)
     if run.scenario.goal.grasp:
         grasp = run.grasp_plan
         for field in GRASP_FIELDS:
+            if field == "approach" and steps:
+                backoff_m = steps * run.scenario.params.grasp.approach_backoff_step_m
+                moved = saved["grasp/approach"] + np.r_[backoff_m * grasp.push_direction, 0.0, 0.0, 0.0]
+                # approach_at sums the offset before scaling d: a rounding apart.
+                np.testing.assert_allclose(grasp.approach, moved, rtol=0.0, atol=1e-15,
+                                           err_msg=f"{name}: grasp plan's approach")
+                continue
             np.testing.assert_array_equal(getattr(grasp, field), saved[f"grasp/{field}"],
                                           err_msg=f"{name}: grasp plan's {field}")
+    if name in START_MOVED:
+        backoff_m = START_MOVED[name] * run.scenario.params.grasp.approach_backoff_step_m
+        moved = saved["waypoints"][0] - np.r_[backoff_m * run.grasp_plan.push_direction, 0.0, 0.0, 0.0]
+        # The family places the start from the grasp of its drawn outline, which the case
+        # stores rounded to 5 decimals: its push direction is that far from the case's.
+        np.testing.assert_allclose(plan.waypoints[0], moved, rtol=0.0, atol=1e-6,
+                                   err_msg=f"{name}: the traverse's start")
+    if steps or name in START_MOVED:
+        np.testing.assert_array_equal(plan.waypoints[-1], run.grasp_plan.approach,
+                                      err_msg=f"{name}: the traverse ends at the approach")
+        return
     for field in PLAN_FIELDS:
         if field in saved:
             np.testing.assert_array_equal(getattr(plan, field), saved[field],

@@ -69,12 +69,18 @@ def needs_plan(scenario: Scenario, controller: str = "closed_loop") -> bool:
 
 
 def checked_grasp_plan(scenario: Scenario) -> Optional[GraspPlan]:
-    """The grasp plan of a grasp task (None for any other scenario); ConfigError ``goal.grasp``
-    when there is no grasp of that object: bad input, as no planner setting can fix it."""
+    """The grasp plan of a grasp task (None for any other scenario): the grasp's poses by
+    geometry (task.grasp_plan), the approach backed off where the bend into the grasp shape,
+    rolled out with the closed loop's Drake systems, would come too close to the object, an
+    obstacle or a wall (diagrams.grasp_rollout.rollout_grasp_bend). ConfigError
+    ``goal.grasp`` when there is no grasp of that object: bad input, as no planner setting
+    can fix it."""
     if not scenario.goal.grasp:
         return None
+    from twosr_drake.diagrams.grasp_rollout import rollout_grasp_bend
+
     try:
-        return grasp_plan(scenario)
+        return rollout_grasp_bend(scenario, grasp_plan(scenario))
     except GraspError as e:
         raise ConfigError("goal.grasp", str(e)) from None
 
