@@ -10,6 +10,10 @@ sits on them and the integrator takes steps of up to a control period, so a run 
 the integrator's accuracy and by the contact update's 5 ms: the TOLERANCES below, set above
 what the shipped runs measured (benchmarks/README.md, "Stepping"), bound that change.
 
+grasp_ellipse's run is recorded after the stepping changed, since issue 18 item 4 changed it
+by design: the bend into the grasp shape, rolled out with the closed loop's systems, backs
+its approach off one step (tests/test_same_plans.py), so its traverse is another plan.
+
 Rewrite the file when a change is meant to change the runs (the new runs become the record):
 
     nice -n 10 .venv/bin/python benchmarks/stepping.py --save DIR
