@@ -1,97 +1,119 @@
 """``twosr run``: the closed loop on the real robot (or its bench twin), in real time.
 
-The same diagram as ``twosr simulate`` with the hardware station swapped in. The run:
+The same diagram as ``twosr simulate`` with the hardware station swapped in, run by the same
+loop (``run_loop.run_and_report``, ``simulation.run_diagram``). This module holds what only the
+robot has: ``Robot``, the serial link and the motion-capture stream opened and closed
+together, checked and armed; and the report of a run on it. The run:
 
-- refuses to move the robot unless armed (``arm=True``, the CLI's ``--arm``); the checked
-  framing's arm frame goes out only then;
+- refuses to move the robot unless armed (the CLI's ``--arm``): ``Robot.check_setup`` sends
+  stop frames only; the checked framing's arm frame goes out only in ``Robot.arm``, right
+  before the first command (the firmware watchdog counts from it);
 - stops on the goal, the time budget, a latched hardware fault (the robot is already
   stopped by then; the run ends one second later so the log shows it), or a stop request
   (SIGINT/SIGTERM in the CLI); in every case the stop frame is sent last;
-- writes its log incrementally: every LOG_FLUSH_S of wall time the new samples are appended
-  to ``log.csv`` (and flushed to disk), so a crash loses at most that much; the report is then
-  produced from that file.
+- writes its log incrementally: every ``simulation.LOG_FLUSH_S`` of wall time the new samples
+  are appended to ``log.csv`` (JOURNAL_NAME; flushed to disk), so a crash loses at most that
+  much.
 """
 
 from __future__ import annotations
 
-import time
+import contextlib
 from pathlib import Path
-from typing import Callable
+from typing import Iterator
 
-from pydrake.systems.analysis import Simulator, SimulatorStatus
-from pydrake.systems.framework import EventStatus
+from twosr_drake.diagrams.simulation import SimulationLog
+from twosr_drake.errors import ConfigError
+from twosr_drake.scenario import Scenario
 
-from twosr_drake.diagrams.incremental_log import IncrementalLog, read_incremental_log
-from twosr_drake.diagrams.simulation import GOAL_REACHED_PORT, SimulationLog, diagram_loggers
-
-CHUNK_S = 0.1
-"""Simulated (= wall) time between checks of the stop request."""
-
-LOG_FLUSH_S = 1.0
-"""The incremental log is appended this often: a crash loses at most this much."""
-
-FAULT_LINGER_S = 1.0
-"""After a hardware fault the run goes on this long (robot stopped) so the log shows it."""
+JOURNAL_NAME = "log.csv"
+"""The log a run on the robot writes as it goes (diagrams/incremental_log.py), in its folder."""
 
 
-def run_on_hardware(diagram, scenario, end_s: float, out_dir: Path, *,
-                    stop_requested: Callable[[], bool] = lambda: False) -> tuple[SimulationLog, str]:
-    """Run a closed-loop diagram whose station is the hardware station, in real time.
+class Robot:
+    """The real robot for one run: its LUs' serial link and its motion-capture stream.
 
-    Returns the log read back from ``out_dir/log.csv`` (its termination is "goal_reached",
-    "time_budget", "hardware_fault" or "stopped") and the latched fault ("NAME: reason", or
-    "" if none).
+    Made by ``Robot.open``; the errors name ``twosr run``'s options (``--port``,
+    ``--mocap``), which is where a user fixes them.
     """
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    log_path = out_dir / "log.csv"
-    if log_path.exists():
-        log_path.unlink()
-    simulator = Simulator(diagram)
-    simulator.set_target_realtime_rate(1.0)
-    context = simulator.get_mutable_context()
-    interface = diagram.GetSubsystemByName("station").GetSubsystemByName("hardware_interface")
-    goal = diagram.GetOutputPort(GOAL_REACHED_PORT)
-    simulator.set_monitor(lambda root: EventStatus.ReachedTermination(diagram, "goal reached")
-                          if goal.Eval(root)[0] > 0.5 else EventStatus.DidNothing())
-    log = IncrementalLog(log_path, diagram_loggers(diagram))
-    termination, fault_at = "time_budget", None
-    wall_start = time.perf_counter()
-    next_flush = wall_start + LOG_FLUSH_S
-    try:
-        simulator.Initialize()
-        t = context.get_time()
-        while t < end_s:
-            status = simulator.AdvanceTo(min(end_s, t + CHUNK_S))
-            t = context.get_time()
-            if time.perf_counter() >= next_flush:
-                log.append(context)
-                next_flush += LOG_FLUSH_S
-            if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
-                termination = "goal_reached"
-                break
-            if stop_requested():
-                termination = "stopped"
-                break
-            if fault_at is None and interface.GetFault(interface.GetMyContextFromRoot(context)):
-                fault_at = t
-            if fault_at is not None and t >= fault_at + FAULT_LINGER_S:
-                termination = "hardware_fault"
-                break
-    finally:
-        # The legacy firmware keeps executing its last frame: always leave the robot stopped.
-        interface.SendStop()
-        # The periodic log sample of the last instant was taken before that instant's
-        # measurement (a publish precedes the updates of its time): one more, forced, so the
-        # log ends on the measurement the run ended on.
-        diagram.ForcedPublish(context)
-        log.append(context)
-    result = read_incremental_log(log_path, termination=termination,
-                                  wall_time_s=time.perf_counter() - wall_start,
-                                  scenario_name=scenario.name)
-    interface_context = interface.GetMyContextFromRoot(context)
-    fault = interface.GetFault(interface_context)
-    return result, (f"{fault.name}: {interface.GetFaultReason(interface_context)}" if fault else "")
+
+    def __init__(self, scenario: Scenario, link, source, mocap_url: str):
+        self.hardware = scenario.params.hardware
+        self.link = link
+        self.source = source
+        self.mocap_url = mocap_url
+        self.interface = None
+        """The station's LUHardwareInterface once ``station`` built it."""
+
+    @classmethod
+    @contextlib.contextmanager
+    def open(cls, scenario: Scenario, *, mocap_url: str) -> Iterator["Robot"]:
+        """Open the link (``params.hardware.serial_port``, ``framing``) and start the NatNet
+        stream at ``mocap_url``; both are closed on exit."""
+        from twosr_drake.hardware_interface.link import LinkError, LULink
+        from twosr_drake.hardware_interface.natnet_source import NatNetMarkerSource
+
+        hw = scenario.params.hardware
+        try:
+            source = NatNetMarkerSource.from_url(mocap_url, hw)
+        except ValueError as e:
+            raise ConfigError("--mocap", str(e)) from None
+        try:
+            link = LULink.open(scenario.params)
+        except LinkError as e:
+            source.close()
+            raise ConfigError("--port", str(e)) from None
+        try:
+            try:
+                source.start()
+            except TimeoutError:
+                raise ConfigError("--mocap", f"no NatNet server answers at {mocap_url}") from None
+            yield cls(scenario, link, source, mocap_url)
+        finally:
+            source.close()
+            link.close()
+
+    def check_setup(self) -> str:
+        """Stop frames only (the robot is left exactly as it is, stopped): the line saying
+        whether temperatures arrive and what the motion capture streams."""
+        from twosr_drake.hardware_interface.link import LULink
+
+        self.link.send(LULink.stop_command(self.hardware.agent_id))
+        link_ok = self.link.wait_for_telemetry(self.hardware.link_timeout_s)
+        return (f"link {self.hardware.serial_port}: "
+                f"{'temperatures arriving' if link_ok else 'NO temperatures'}; mocap "
+                f"{self.mocap_url}: {self.source.frame_rate_hz:.0f} Hz, "
+                f"{self.source.frames_received} frames, {self.source.frames_incomplete} incomplete")
+
+    def station(self, scenario: Scenario):
+        """The hardware station on this link and stream (diagrams/station.py)."""
+        from twosr_drake.diagrams.station import MakeRobotStation, hardware_interface
+
+        station = MakeRobotStation(scenario, hardware=True, link=self.link, marker_source=self.source)
+        self.interface = hardware_interface(station)
+        return station
+
+    def arm(self) -> None:
+        """A stop frame first (it also tells a checked LU which framing to report in), the
+        robot's first temperatures, then the arm frame: right before the first command."""
+        from twosr_drake.hardware_interface.link import LULink
+
+        hw = self.hardware
+        self.link.send(LULink.stop_command(hw.agent_id))
+        if not self.link.wait_for_telemetry(hw.link_timeout_s):
+            raise ConfigError("--port", f"no temperatures from both LUs on {hw.serial_port} within "
+                              f"{hw.link_timeout_s} s (robot off, wrong port or framing?)")
+        self.link.arm(hw.agent_id)
+
+    def transport_lines(self) -> tuple[str, ...]:
+        """The motion-capture and serial-link counters of the run, for its report."""
+        stats, source, hw = self.link.stats, self.source, self.hardware
+        return (f"motion capture {self.mocap_url}: {source.frame_rate_hz:.0f} Hz at the end, "
+                f"{source.frames_received} frames, {source.frames_dropped} dropped, "
+                f"{source.frames_incomplete} without the full marker layout",
+                f"serial link {hw.serial_port} ({hw.framing}): {stats.messages} messages, "
+                f"{stats.malformed} malformed, {stats.crc_errors} CRC errors, "
+                f"{stats.sequence_gaps} sequence gaps, {stats.bytes_discarded} bytes discarded")
 
 
 def write_hardware_report(log: SimulationLog, diagram, scenario, out_dir: Path, *,
@@ -117,5 +139,5 @@ def write_hardware_report(log: SimulationLog, diagram, scenario, out_dir: Path, 
 
         # The MCAP of a run without samples still holds its fault, if any.
         return [*write_run_mcap(log, scenario, out_dir, waypoints=waypoints, fault=fault), summary]
-    return write_report(log, diagram, scenario, out_dir, plan_files=[out_dir / "log.csv", *listed],
+    return write_report(log, diagram, scenario, out_dir, plan_files=[out_dir / JOURNAL_NAME, *listed],
                         figures=MEASURED_FIGURES, notes=notes, waypoints=waypoints, fault=fault)

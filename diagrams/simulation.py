@@ -29,7 +29,7 @@ from pydrake.systems.primitives import (ConstantVectorSource, LogVectorOutput, R
                                         TrajectorySource)
 from pydrake.trajectories import PiecewisePolynomial
 
-from twosr_drake.diagrams.station import MakeRobotStation
+from twosr_drake.diagrams.station import MakeRobotStation, hardware_interface
 from twosr_drake.noise import (NoiseParams, calibrated_noise, context_generator, controller_params,
                                true_params)
 from twosr_drake.params import Params
@@ -523,15 +523,68 @@ def simulate(run: RunPlan | Scenario, duration_s: float | None = None, *,
 def run_simulation(diagram: Diagram, scenario: Scenario, duration_s: float | None = None,
                    *, progress: Callable[[float, float], None] | None = None,
                    realtime_rate: float | None = None) -> SimulationLog:
-    """Simulate a diagram built by make_simulation_diagram for ``scenario``; see ``simulate``.
-
-    ``realtime_rate`` paces a simulation at that many simulated seconds per wall second (a
-    live view, ``--realtime``); None or 0 runs as fast as it can. A hardware station always
-    runs at 1."""
-    closed_loop = diagram.HasOutputPort(GOAL_REACHED_PORT)
-    controller = "closed_loop" if closed_loop else "schedule"
+    """Simulate a diagram built by make_simulation_diagram for ``scenario``; see ``simulate``
+    and ``run_diagram`` (the loop). ``duration_s`` defaults to ``run_plan.default_duration_s``
+    of the scenario (no plan)."""
     if duration_s is None:
-        duration_s = default_duration_s(scenario, controller)
+        closed_loop = diagram.HasOutputPort(GOAL_REACHED_PORT)
+        duration_s = default_duration_s(scenario, "closed_loop" if closed_loop else "schedule")
+    return run_diagram(diagram, scenario, duration_s, progress=progress,
+                       realtime_rate=realtime_rate).log
+
+
+HARDWARE_CHUNK_S = 0.1
+"""Wall (= simulated) time between a run on the robot's checks of its latched fault and of
+its journal's flush."""
+
+LOG_FLUSH_S = 1.0
+"""The journal (log.csv) of a run on the robot is appended this often (wall s): a crash loses
+at most this much."""
+
+FAULT_LINGER_S = 1.0
+"""After a hardware fault the run goes on this long (robot stopped) so the log shows it."""
+
+STOPPED = "stopped"
+"""Termination of a run ended by a stop request (SIGINT/SIGTERM in the CLI)."""
+
+GOAL_TERMINATIONS = ("goal_reached", "task_complete")
+"""Terminations of a closed loop that reached its goal (``task_complete``: a grasp task)."""
+
+
+@dc.dataclass(frozen=True)
+class RunResult:
+    """What ``run_diagram`` returns: the log and, on the robot, the latched fault."""
+
+    log: SimulationLog
+    fault: str = ""
+    """The hardware interface's latched fault, "NAME: reason"; "" when none or simulated."""
+
+
+def run_diagram(diagram: Diagram, scenario: Scenario, end_s: float, *,
+                progress: Callable[[float, float], None] | None = None,
+                realtime_rate: float | None = None,
+                stop_requested: Callable[[], bool] | None = None, journal=None) -> RunResult:
+    """The run loop of the simulated robot and of the real one (diagrams/run_loop.py has the
+    rest of a run: signals, arming, the report).
+
+    - pacing: ``realtime_rate`` simulated seconds per wall second (a live view,
+      ``--realtime``; None or 0: as fast as it runs); a hardware station always runs at 1;
+    - ends on the goal (the diagram's ``goal_reached``: "goal_reached", for a grasp task
+      "task_complete"), a collision (the footprint witness: "collision", its touching sample
+      ends the log), ``end_s`` ("time_budget", a replay "schedule_complete"), a stop request
+      (``stop_requested()`` asked after every step: STOPPED) or on the robot a latched
+      hardware fault FAULT_LINGER_S after it latched ("hardware_fault": the robot is stopped
+      by then; the log shows it);
+    - on the robot the stop frame goes last, whatever ended the run (an exception too): the
+      legacy firmware keeps executing its last frame;
+    - the log: the diagram's log sinks; ``journal`` (an IncrementalLog, diagrams/
+      incremental_log.py) is appended every LOG_FLUSH_S of wall time and at the end, so a
+      crash loses at most that much.
+
+    ``progress(t_s, end_s)`` is called about once per PROGRESS_CHUNK_S simulated seconds (on
+    the robot every HARDWARE_CHUNK_S).
+    """
+    closed_loop = diagram.HasOutputPort(GOAL_REACHED_PORT)
     simulator = Simulator(diagram)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
     context = simulator.get_mutable_context()
@@ -541,52 +594,80 @@ def run_simulation(diagram: Diagram, scenario: Scenario, duration_s: float | Non
     # Witness functions (phase flips, the chain stop) need an accuracy to be isolated in time.
     context.SetAccuracy(scenario.simulator_config.accuracy)
     station = diagram.GetSubsystemByName("station")
-    hardware = station.HasSubsystemNamed("hardware_interface")
+    interface = hardware_interface(station)
     if realtime_rate is not None:
         simulator.set_target_realtime_rate(realtime_rate)
-    if hardware:
+    if interface is not None:
         # The real robot runs in real time whatever the scenario's simulator settings say.
         simulator.set_target_realtime_rate(1.0)
     elif scenario.initial_temperatures_degC is not None:
         bridge = station.GetSubsystemByName("thermal_bridge")
         bridge.set_temperatures(bridge.GetMyMutableContextFromRoot(context),
                                 scenario.initial_temperatures_degC)
-    if closed_loop:
-        port = diagram.GetOutputPort(GOAL_REACHED_PORT)
-
+    goal = diagram.GetOutputPort(GOAL_REACHED_PORT) if closed_loop else None
+    if goal is not None or stop_requested is not None:
         def monitor(root_context):
-            if port.Eval(root_context)[0] > 0.5:
+            if stop_requested is not None and stop_requested():
+                return EventStatus.ReachedTermination(diagram, STOPPED)
+            if goal is not None and goal.Eval(root_context)[0] > 0.5:
                 return EventStatus.ReachedTermination(diagram, "goal reached")
             return EventStatus.DidNothing()
 
         simulator.set_monitor(monitor)
-    simulator.Initialize()
-    termination = "schedule_complete" if controller == "schedule" else "time_budget"
-    wall_start, cpu_start = time.perf_counter(), time.process_time()
-    t = context.get_time()
+    chunk_s = PROGRESS_CHUNK_S if interface is None else HARDWARE_CHUNK_S
+    termination = "time_budget" if closed_loop else "schedule_complete"
+    fault_at = None
     try:
-        while t < duration_s:
-            status = simulator.AdvanceTo(min(duration_s, t + PROGRESS_CHUNK_S))
+        simulator.Initialize()
+        wall_start, cpu_start = time.perf_counter(), time.process_time()
+        next_flush = wall_start + LOG_FLUSH_S
+        t = context.get_time()
+        while t < end_s:
+            status = simulator.AdvanceTo(min(end_s, t + chunk_s))
             t = context.get_time()
             if progress is not None:
-                progress(t, duration_s)
+                progress(t, end_s)
+            if journal is not None and time.perf_counter() >= next_flush:
+                journal.append(context)
+                next_flush += LOG_FLUSH_S
             if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
                 if status.message() == COLLISION:
                     termination = COLLISION
                     # The touching configuration ends the log (the periodic samples miss it).
                     for logger in diagram_loggers(diagram).values():
                         logger.ForcedPublish(logger.GetMyContextFromRoot(context))
+                elif status.message() == STOPPED:
+                    termination = STOPPED
                 else:
                     termination = ("task_complete" if diagram.HasSubsystemNamed(TASK_SUPERVISOR)
                                    else "goal_reached")
                 break
+            if interface is not None:
+                if fault_at is None and interface.GetFault(interface.GetMyContextFromRoot(context)):
+                    fault_at = t
+                if fault_at is not None and t >= fault_at + FAULT_LINGER_S:
+                    termination = "hardware_fault"
+                    break
     finally:
-        if hardware:
+        if interface is not None:
             # The firmware keeps executing its last frame: always leave the robot stopped.
-            station.GetSubsystemByName("hardware_interface").SendStop()
+            interface.SendStop()
+            # The periodic log sample of the last instant was taken before that instant's
+            # measurement (a publish precedes the updates of its time): one more, forced, so
+            # the log ends on the measurement the run ended on.
+            diagram.ForcedPublish(context)
+        if journal is not None:
+            journal.append(context)
     wall, cpu = time.perf_counter() - wall_start, time.process_time() - cpu_start
     times, signals = _collect(diagram_loggers(diagram), context)
     solve_times = _solve_times(diagram, context) if closed_loop else np.zeros(0)
-    return SimulationLog(time=times, signals=signals, termination=termination, wall_time_s=wall,
-                         scenario_name=scenario.name, solve_times_s=solve_times, cpu_time_s=cpu,
-                         step_counts=_step_counts(simulator))
+    log = SimulationLog(time=times, signals=signals, termination=termination, wall_time_s=wall,
+                        scenario_name=scenario.name, solve_times_s=solve_times, cpu_time_s=cpu,
+                        step_counts=_step_counts(simulator))
+    fault = ""
+    if interface is not None:
+        interface_context = interface.GetMyContextFromRoot(context)
+        code = interface.GetFault(interface_context)
+        if code:
+            fault = f"{code.name}: {interface.GetFaultReason(interface_context)}"
+    return RunResult(log=log, fault=fault)

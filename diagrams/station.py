@@ -14,12 +14,12 @@ here, the simulated one (``MakeRobotStation``) and the real robot's
     try:
         simulator.AdvanceTo(scenario.duration_s)
     finally:
-        station.GetSubsystemByName("hardware_interface").SendStop()
+        hardware_interface(station).SendStop()
         link.close()
 
-The hardware interface's ``fault`` port is exported as ``hardware_fault`` and its
-``measurement_wall_s`` as itself (HARDWARE_ONLY_OUTPUTS); the fault's reason is read from the
-subsystem named "hardware_interface".
+(``simulation.run_diagram`` is that loop.) The hardware interface's ``fault`` port is exported
+as ``hardware_fault`` and its ``measurement_wall_s`` as itself (HARDWARE_ONLY_OUTPUTS); the
+fault's reason is read from the subsystem itself (``hardware_interface``).
 """
 
 from __future__ import annotations
@@ -57,6 +57,16 @@ OBJECT_OUTPUTS = ("object_pose",)
 
 SIMULATION_ONLY_OBJECT_OUTPUTS = ("contact_force",)
 """The robot's force on the object, which only the simulation knows."""
+
+HARDWARE_INTERFACE = "hardware_interface"
+"""Name of the hardware station's LUHardwareInterface (systems/hardware_station_interface.py)."""
+
+
+def hardware_interface(station: Diagram):
+    """The LUHardwareInterface of a hardware station, None for a simulated station: what the
+    run loop stops the robot through (``SendStop``) and reads the latched fault from."""
+    return station.GetSubsystemByName(HARDWARE_INTERFACE) if station.HasSubsystemNamed(
+        HARDWARE_INTERFACE) else None
 
 
 def MakeRobotStation(scenario: Scenario, *, hardware: bool = False, link=None,
@@ -126,7 +136,7 @@ def MakeHardwareStationInterface(scenario: Scenario, *, link: LULink, marker_sou
     # simulating and planning must not (tests/test_cli.py test_simulation_needs_no_pyserial).
     from twosr_drake.systems.hardware_station_interface import LUHardwareInterface
 
-    interface = builder.AddNamedSystem("hardware_interface", LUHardwareInterface(
+    interface = builder.AddNamedSystem(HARDWARE_INTERFACE, LUHardwareInterface(
         scenario.params, link, marker_source,
         initial_configuration=scenario.initial_configuration, clock=clock))
     for name in STATION_INPUTS:

@@ -123,9 +123,8 @@ def _realtime_rate(args) -> float | None:
 
 
 def _simulate(args) -> int:
-    from twosr_drake.diagrams.report import TERMINATIONS, write_report
-    from twosr_drake.diagrams.simulation import make_simulation_diagram, run_simulation
-    from twosr_drake.systems.footprint_clearance import COLLISION
+    from twosr_drake.diagrams.report import TERMINATIONS
+    from twosr_drake.diagrams.run_loop import run_and_report
     from twosr_drake.progress import SimulationProgress
 
     scenario = _load(args)
@@ -138,44 +137,61 @@ def _simulate(args) -> int:
     if args.duration is not None:
         _check_work(scenario, args.duration, "--duration", args.scenario)
     run = _prepare(args, scenario, controller=args.controller, duration_s=args.duration)
-    plan, plan_files = run.vmmp_plan, []
-    if plan is not None:
-        from twosr_drake.planning.plotting import write_plan_figures
-
-        plan_files = write_plan_figures(plan, run.traverse_scenario, args.out,
-                                        goal_name=_planned_goal_name(scenario))
-        args.folder.files.extend(plan_files)
-    end_s = run.time_budget_s
+    _write_plan_figures(args, run)
     bar = None
-    if end_s > PROGRESS_BAR_ABOVE_S and sys.stderr.isatty():
-        bar = SimulationProgress(end_s, scenario.name, expected_s=run.expected_duration_s)
-
+    if run.time_budget_s > PROGRESS_BAR_ABOVE_S and sys.stderr.isatty():
+        bar = SimulationProgress(run.time_budget_s, scenario.name, expected_s=run.expected_duration_s)
     meshcat = _live_meshcat(args)
-    diagram = make_simulation_diagram(run, meshcat=meshcat)
-    log = run_simulation(diagram, scenario, end_s, progress=bar, realtime_rate=realtime)
+    outcome = run_and_report(run, args.out, meshcat=meshcat, realtime_rate=realtime, progress=bar,
+                             stop_on_signals=True, listed=_listed(args), animation=args.animate,
+                             animation_speed=args.animate_speed)
+    log = outcome.log
     if bar is not None:
         bar.finish(log.time[-1], TERMINATIONS.get(log.termination, log.termination))
-    # scenario.yaml and the plan figures are written already, run.yaml is written last: the
-    # summary lists them all.
-    from twosr_drake.run_folder import MANIFEST_NAME
-
-    listed = [*args.folder.files, args.folder.path / MANIFEST_NAME]
-    files = write_report(log, diagram, scenario, args.out, plan_files=listed,
-                         animation=args.animate, animation_speed=args.animate_speed,
-                         waypoints=None if plan is None else plan.waypoints)
-    args.folder.files.extend(files)
+    args.folder.files.extend(outcome.files)
     args.folder.outcome = log.termination
     log_line(f"{scenario.name}: {log.termination} at t = {log.time[-1]:.1f} s "
              f"({log.wall_time_s:.2f} s wall); report in {args.out}")
-    for f in files:
+    for f in outcome.files:
         log_line(f"  {f}")
     _hold_live_view(meshcat)
+    return _exit_status(run, log, "simulation")
+
+
+def _write_plan_figures(args, run) -> None:
+    """The figures of the VMMP plan the run follows (none without a plan), into the run folder."""
+    if run.vmmp_plan is None:
+        return
+    from twosr_drake.planning.plotting import write_plan_figures
+
+    args.folder.files.extend(write_plan_figures(run.vmmp_plan, run.traverse_scenario, args.out,
+                                                goal_name=_planned_goal_name(run.scenario)))
+
+
+def _listed(args) -> list[Path]:
+    """The files summary.md lists besides the report's own: those written already
+    (scenario.yaml, the plan's figures) and run.yaml, which is written last."""
+    from twosr_drake.run_folder import MANIFEST_NAME
+
+    return [*args.folder.files, args.folder.path / MANIFEST_NAME]
+
+
+def _exit_status(run, log, command: str) -> int:
+    """COLLISION_EXIT when the footprint met an obstacle or a wall, GOAL_NOT_REACHED_EXIT when
+    a closed loop ended short of its goal (or any run was stopped), else EXIT_OK."""
+    from twosr_drake.diagrams.simulation import GOAL_TERMINATIONS, STOPPED
+    from twosr_drake.systems.footprint_clearance import COLLISION
+
     if log.termination == COLLISION:
-        logger.warning(f"simulation: the robot's footprint met an obstacle or a wall at "
+        logger.warning(f"{command}: the robot's footprint met an obstacle or a wall at "
                        f"t = {log.time[-1]:.2f} s; the run ended there")
         return COLLISION_EXIT
-    if args.controller == "closed_loop" and log.termination not in ("goal_reached", "task_complete"):
-        logger.warning(f"simulation: the goal was not reached within the budget of {end_s:.1f} s")
+    if log.termination == STOPPED:
+        logger.warning(f"{command}: stopped (SIGINT or SIGTERM) before the goal")
+        return GOAL_NOT_REACHED_EXIT
+    if run.controller == "closed_loop" and log.termination not in GOAL_TERMINATIONS:
+        logger.warning(f"{command}: the goal was not reached within the budget of "
+                       f"{run.time_budget_s:.1f} s ({log.termination})")
         return GOAL_NOT_REACHED_EXIT
     return EXIT_OK
 
@@ -375,97 +391,35 @@ def _require_hardware_extra() -> None:
 
 
 def _run_hardware(args) -> int:
-    import signal
-
     _require_hardware_extra()
-    from twosr_drake.diagrams.hardware_run import run_on_hardware, write_hardware_report
-    from twosr_drake.diagrams.simulation import make_simulation_diagram
-    from twosr_drake.diagrams.station import MakeRobotStation
-    from twosr_drake.hardware_interface.link import LinkError, LULink
-    from twosr_drake.hardware_interface.natnet_source import NatNetMarkerSource
+    from twosr_drake.diagrams.hardware_run import Robot
+    from twosr_drake.diagrams.run_loop import run_and_report
 
     scenario = _load(args)
     hw = scenario.params.hardware
     hw.serial_port = args.port
     if args.framing is not None:
         hw.framing = args.framing
-    try:
-        source = NatNetMarkerSource.from_url(args.mocap, hw)
-    except ValueError as e:
-        raise ConfigError("--mocap", str(e)) from None
-    try:
-        link = LULink.open(scenario.params)
-    except LinkError as e:
-        raise ConfigError("--port", str(e)) from None
-    try:
-        try:
-            source.start()
-        except TimeoutError:
-            raise ConfigError("--mocap", f"no NatNet server answers at {args.mocap}") from None
+    with Robot.open(scenario, mocap_url=args.mocap) as robot:
         if not args.arm:
-            # Stop frames only: the robot is left exactly as it is, stopped.
-            link.send(LULink.stop_command(hw.agent_id))
-            link_ok = link.wait_for_telemetry(hw.link_timeout_s)
-            log_line(f"link {args.port}: {'temperatures arriving' if link_ok else 'NO temperatures'}; "
-                     f"mocap {args.mocap}: {source.frame_rate_hz:.0f} Hz, "
-                     f"{source.frames_received} frames, {source.frames_incomplete} incomplete")
+            log_line(robot.check_setup())
             logger.error("twosr run: not armed: the robot will not move; check the setup, then "
                          "pass --arm")
             args.folder.outcome = "not armed: stop frames only"
             return EXIT_BAD_INPUT
         run = _prepare(args, scenario, duration_s=args.duration)
-        plan = run.vmmp_plan
-        station = MakeRobotStation(scenario, hardware=True, link=link, marker_source=source)
         meshcat = _live_meshcat(args)
-        diagram = make_simulation_diagram(run, station=station, meshcat=meshcat)
-        # A stop frame first (it also tells a checked LU which framing to report in), the
-        # robot's first temperatures, then the arm frame right before the first command: the
-        # firmware watchdog counts from the arm frame.
-        link.send(LULink.stop_command(hw.agent_id))
-        if not link.wait_for_telemetry(hw.link_timeout_s):
-            raise ConfigError("--port", f"no temperatures from both LUs on {args.port} within "
-                              f"{hw.link_timeout_s} s (robot off, wrong port or framing?)")
-        link.arm(hw.agent_id)
-        stop = {"requested": False}
-
-        def request_stop(_signum, _frame):
-            stop["requested"] = True
-
-        previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
-        try:
-            log, fault = run_on_hardware(diagram, scenario, run.time_budget_s, args.out,
-                                  stop_requested=lambda: stop["requested"])
-        finally:
-            for s, handler in previous.items():
-                signal.signal(s, handler)
-        stats = link.stats
-        transport = (f"motion capture {args.mocap}: {source.frame_rate_hz:.0f} Hz at the end, "
-                     f"{source.frames_received} frames, {source.frames_dropped} dropped, "
-                     f"{source.frames_incomplete} without the full marker layout",
-                     f"serial link {args.port} ({hw.framing}): {stats.messages} messages, "
-                     f"{stats.malformed} malformed, {stats.crc_errors} CRC errors, "
-                     f"{stats.sequence_gaps} sequence gaps, {stats.bytes_discarded} bytes discarded")
-        # scenario.yaml is written already, run.yaml last: the summary lists them all.
-        from twosr_drake.run_folder import MANIFEST_NAME
-
-        files = write_hardware_report(log, diagram, scenario, args.out, fault=fault,
-                                      waypoints=None if plan is None else plan.waypoints,
-                                      transport_lines=transport,
-                                      listed=(*args.folder.files, args.folder.path / MANIFEST_NAME))
-        args.folder.files.extend(files)
-        args.folder.outcome = log.termination + (f" ({fault})" if fault else "")
-        log_line(f"{scenario.name}: {log.termination} after {log.wall_time_s:.1f} s"
-                 + (f" ({fault})" if fault else "") + f"; report in {args.out}")
-        for f in files:
-            log_line(f"  {f}")
-        _hold_live_view(meshcat)
-        if log.termination != "goal_reached":
-            logger.warning(f"twosr run: the goal was not reached ({log.termination})")
-            return GOAL_NOT_REACHED_EXIT
-        return EXIT_OK
-    finally:
-        source.close()
-        link.close()
+        outcome = run_and_report(run, args.out, robot=robot, meshcat=meshcat,
+                                 stop_on_signals=True, listed=_listed(args))
+    log, fault = outcome.log, outcome.fault
+    args.folder.files.extend(outcome.files)
+    args.folder.outcome = log.termination + (f" ({fault})" if fault else "")
+    log_line(f"{scenario.name}: {log.termination} after {log.wall_time_s:.1f} s"
+             + (f" ({fault})" if fault else "") + f"; report in {args.out}")
+    for f in outcome.files:
+        log_line(f"  {f}")
+    _hold_live_view(meshcat)
+    return _exit_status(run, log, "twosr run")
 
 
 def _add_run_command(commands) -> None:

@@ -286,7 +286,7 @@ def test_sigkill_of_the_host_stops_wheels_and_heaters_within_the_watchdog(proces
     assert emulator.status()["wheel_speeds_rad_s"] == [0.0] * 4
     # The incremental log survived the crash: the run drove for 2 s at least (real time),
     # so at most the last flush period is missing.
-    from twosr_drake.diagrams.hardware_run import LOG_FLUSH_S
+    from twosr_drake.diagrams.simulation import LOG_FLUSH_S
     rows = (tmp_path / "out" / "log.csv").read_text().splitlines()
     assert float(rows[-1].split(",")[0]) >= 2.0 - LOG_FLUSH_S - hw.control_period_s
 
