@@ -22,7 +22,7 @@ import dataclasses as dc
 import math
 import shutil
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import matplotlib
 
@@ -37,6 +37,9 @@ from twosr_drake.diagrams.log_plots import (MM_PER_M, SEGMENT_COLORS, segment_te
 from twosr_drake.figures import save_figure  # noqa: E402
 from twosr_drake.geometry import footprint_polygon, wrap_angle  # noqa: E402
 from twosr_drake.scenario import Scenario  # noqa: E402
+
+if TYPE_CHECKING:
+    from twosr_drake.diagrams.simulation import SimulationLog
 
 _CONFIGURATION_LABELS = ("x (m)", "y (m)", "θ (rad)", "κ1 (1/m)", "κ2 (1/m)")
 _COMMAND_LABELS = ("v_x (m/s)", "v_y (m/s)", "ω (rad/s)", "v1 (m/s)", "v2 (m/s)")
@@ -98,7 +101,7 @@ class ReportInputs:
         out_dir: the report folder.
     """
 
-    log: object
+    log: SimulationLog
     scenario: Scenario
     clearance: ClearanceProfile
     out_dir: Path
@@ -107,12 +110,20 @@ class ReportInputs:
 FigureWriter = Callable[[ReportInputs], list]
 
 
-def _svg(dot_text: str, path: Path) -> Path:
+def _parse_dot(dot_text: str) -> list[Any]:
     import pydot
+
+    graphs = pydot.graph_from_dot_data(dot_text)
+    if not graphs:
+        raise ValueError("the diagram's Graphviz text does not parse as DOT")
+    return graphs
+
+
+def _svg(dot_text: str, path: Path) -> Path:
     import pyparsing
 
     try:
-        (graph,) = pydot.graph_from_dot_data(dot_text)
+        (graph,) = _parse_dot(dot_text)
     finally:
         # pyparsing's packrat cache (matplotlib turns it on) keeps the parse's exceptions,
         # whose tracebacks hold every calling frame, and so the diagram and the log, alive.
@@ -123,7 +134,7 @@ def _svg(dot_text: str, path: Path) -> Path:
 
 def log_sink_node_ids(diagram) -> set[str]:
     """Graphviz node ids of the diagram's VectorLogSinks (at any depth)."""
-    ids = set()
+    ids: set[str] = set()
     for system in diagram.GetSystems():
         if type(system).__name__ == "VectorLogSink":
             ids.update(port.split(":")[0] for port in system.GetGraphvizFragment().input_ports)
@@ -134,11 +145,10 @@ def log_sink_node_ids(diagram) -> set[str]:
 
 def _without_nodes(dot_text: str, node_ids: set[str]) -> str:
     """The DOT text with the named nodes and every edge into or out of them removed."""
-    import pydot
     import pyparsing
 
     try:
-        (graph,) = pydot.graph_from_dot_data(dot_text)
+        (graph,) = _parse_dot(dot_text)
     finally:
         pyparsing.ParserElement.reset_cache()
 
@@ -286,7 +296,7 @@ def plot_overview(log, path: Path, fsm, clearance: ClearanceProfile | None = Non
                      color=SEGMENT_COLORS[j + 1], label=f"s{j + 1}")
     axes[7].set_yticks([0, 1], ["rigid", "flexible"], fontsize=7)
     axes[7].set_ylabel("stiffness" if what == "flexible" else "believed stiffness", fontsize=8)
-    if obstacles:
+    if obstacles and clearance is not None:
         _clearance_curves(axes[8], log, clearance, ["obstacles"], required_clearance_m)
     axes[-1].set_xlabel("time (s)")
     termination = TERMINATIONS.get(log.termination, log.termination)
@@ -383,7 +393,7 @@ def plot_trajectory(log, scenario: Scenario, path: Path, *, outlines: int = 6,
         color = colormap(norm(log.time[i]))
         outline = footprint_polygon(q[i], robot)
         ax.fill(*outline.exterior.xy, color=color, alpha=0.55)
-    if moving_object:
+    if moving_object and scenario.manipulandum is not None:
         from twosr_drake.grasping import object_polygon
 
         # Where the object started (outline) and where it ended (filled), told apart in the key.

@@ -54,7 +54,7 @@ def success_by_variation(rows: list[dict], inputs: list[str]) -> dict[str, list[
         numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
         if numeric and len(distinct) > 8:
             edges = np.quantile(np.asarray(values, float), [0, 0.25, 0.5, 0.75, 1.0])
-            bins = np.clip(np.searchsorted(edges, values, side="right") - 1, 0, 3)
+            bins = np.clip(np.searchsorted(edges, np.asarray(values, float), side="right") - 1, 0, 3)
             labels = [f"[{edges[b]:.4g}, {edges[b + 1]:.4g}]" for b in bins]
         else:
             labels = [_label(v) for v in values]

@@ -223,7 +223,8 @@ class FakeLU:
     def step(self) -> list[LUCommand | ArmRequest]:
         """One firmware loop; returns the commands (and arm requests) decoded in it."""
         waiting = self._port.in_waiting
-        new = self._decoder.feed(self._port.read(waiting) if waiting else b"")
+        new: list[LUCommand | ArmRequest] = list(
+            self._decoder.feed(self._port.read(waiting) if waiting else b""))
         self.commands += new
         if self.answering:
             self._port.write(self._framing.encode_temperatures(self.temperatures_degC))

@@ -181,7 +181,7 @@ def leave_graph(on_graph: np.ndarray, body: np.ndarray, space: FreeSpace,
     near = np.flatnonzero(s >= s[-1] - plan.route.leave_search_robot_lengths * robot.tip_to_tip_m)
     picks = {len(on_graph) - 1}
     last_s = -np.inf
-    for i in near:
+    for i in map(int, near):
         if s[i] - last_s >= plan.route.rear_sample_spacing_m:
             picks.add(int(i))
             last_s = s[i]

@@ -125,7 +125,8 @@ def free_space(workspace_bounds, obstacles, params: PlanningParams) -> FreeSpace
     obstacles = tuple(p for p in obstacles if p is not None and not p.is_empty)
     ws = box(*workspace_bounds)
     free = ws.difference(unary_union(obstacles)) if obstacles else ws
-    return FreeSpace(workspace=tuple(float(v) for v in workspace_bounds), obstacles=obstacles,
+    x_min, y_min, x_max, y_max = (float(v) for v in workspace_bounds)
+    return FreeSpace(workspace=(x_min, y_min, x_max, y_max), obstacles=obstacles,
                      inflation_m=params.voronoi.obstacle_inflation_m, free=free,
                      _tree=shapely.STRtree(list(obstacles)))
 
