@@ -216,7 +216,7 @@ def wheel_drive_jacobian(q: ArrayLike, params: RobotParams | None = None) -> np.
     d(point)/dq = d(end)/dq + (d offset/d heading) (d heading/dq) with d heading/dq = e_theta +
     sigma_j L e_kappa_j; its drive direction is t(end heading + drive_angle_offsets_rad[i]).
     Written on scalars (float, AutoDiffXd or Expression): the array form spent ~0.3 ms per
-    call on numpy overhead, and the plant's wheel_velocities output is logged at 20 Hz.
+    call on numpy overhead, and the log samples the plant's wheel_velocities every control period.
     """
     params = params if params is not None else RobotParams()
     q = _as_array(q)
