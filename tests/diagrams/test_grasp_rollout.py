@@ -157,3 +157,18 @@ def test_the_bend_is_the_closed_loops_own(held_out_heart):
                     * scenario.params.control.control_period_s)
     assert first_move_s >= min(clock.melt_s(j, clock.start[j - 1]) for j in (1, 2))
     assert first_move_s < bend_budget_s(scenario, plan)
+
+
+def test_preparing_a_run_with_an_obstacle_in_the_bend_is_bad_input(held_out_heart):
+    """End to end: prepare_run rolls the bend out itself and refuses the run, naming the field."""
+    from twosr_drake.diagrams.grasp_rollout import clear_bend
+    from twosr_drake.errors import ConfigError
+    from twosr_drake.run_plan import prepare_run
+
+    scenario, plan, bend = held_out_heart
+    accepted = clear_bend(scenario, plan, bend)
+    cornered = _with_obstacle(scenario, _obstacle_in_the_sweep(scenario, accepted, bend),
+                              max_offset_m=_offset_m(accepted))
+    with pytest.raises(ConfigError, match="bending into the grasp shape .* an obstacle or a wall") as error:
+        prepare_run(cornered)
+    assert error.value.field == "goal.grasp"
