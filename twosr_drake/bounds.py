@@ -1,25 +1,27 @@
 """Physical and computational bounds of every input field, and the check that applies them.
 
-Each parameter and scenario dataclass declares one bound per field in a ``BOUNDS`` table beside
-its fields; ``check_bounds`` walks an object against its tables (nested dataclasses and lists
-of them included) and raises ``ConfigError(field.path, reason)`` at the first violation. The
+Each parameter and scenario dataclass has one bound per field in a ``BOUNDS`` table;
+``check_bounds`` walks an object against its tables (nested dataclasses and lists of them
+included) and raises ``ConfigError(field.path, reason)`` at the first violation. The
 dataclass's own ``validate`` then checks the relations between fields.
 
-Adding a field is one line in the table of its dataclass, using a named constant from here
-(or a new one, with a comment saying where the number comes from)::
+A parameter field (twosr_drake.params) is declared once, with ``param``: default, unit, bound
+and description together, using a named constant from here for the bound (or a new one, with a
+comment saying where the number comes from); ``parameters`` builds the class's ``BOUNDS`` table
+and the Args of its docstring from them::
 
+    @parameters
     @dc.dataclass
     class ControlParams:
-        horizon_steps: int = 10
-        ...
-        BOUNDS: ClassVar[Bounds] = {
-            "horizon_steps": Bound(1, MAX_HORIZON_STEPS),
-            ...
-        }
+        '''Mode-switched MPC and Motion & Morphology supervisor.'''
 
-Every int, float, str and list field needs an entry (``tests/twosr_drake/test_bounds.py``
-checks that); bool fields and nested dataclass fields need none. A field without an entry
-fails every ``validate`` call loudly, so a forgotten bound shows up in the first test run.
+        horizon_steps: int = param(10, "1", Bound(1, MAX_HORIZON_STEPS),
+                                   "N, prediction steps of every MPC.")
+
+The scenario's own dataclasses (twosr_drake.scenario) still write their ``BOUNDS`` tables by
+hand. Every int, float, str and list field needs a bound (``tests/twosr_drake/test_bounds.py``
+checks that); bool fields and nested dataclass fields need none. A field without one fails
+every ``validate`` call loudly, so a forgotten bound shows up in the first test run.
 
 Physical bounds come from the robot and the lab it runs in; computational bounds were
 measured with ``benchmarks/input_bounds.py`` on the 2-core machine of ``benchmarks/README.md``
@@ -28,9 +30,13 @@ and keep one run within about a minute of wall time and a few GB of memory.
 
 from __future__ import annotations
 
+import copy
 import dataclasses as dc
+import functools
+import inspect
 import math
-from typing import Any, Mapping, Sequence, Union
+import textwrap
+from typing import Any, Callable, Mapping, Sequence, Union
 
 from twosr_drake.errors import ConfigError
 
@@ -473,3 +479,67 @@ def check_bounds(obj: Any, where: str = "", bounds: Bounds | None = None) -> Non
     table = bounds if bounds is not None else getattr(type(obj), "BOUNDS", {})
     for name in field_names(obj):
         check_value(getattr(obj, name), table.get(name), f"{where}.{name}" if where else name)
+
+
+# --- one declaration per parameter field ----------------------------------------------------
+
+
+def param(default: Any, unit: str, bound: Bound | ListBound | None, doc: str) -> Any:
+    """A dataclass field declared once: its default, unit, bound and description.
+
+    ``unit`` is the SI-style unit of the value ("m", "rad/s", "1/m"; "1" for ratios, weights and
+    counts; "-" for text, switches and lists of dataclasses); ``bound`` is what ``check_bounds``
+    applies (None only for bool fields). A list default is copied for every instance. The
+    dataclass's ``BOUNDS`` table and the Args of its docstring are built from these
+    (``parameters``).
+    """
+    metadata = {"unit": unit, "bound": bound, "doc": doc}
+    if isinstance(default, (list, dict)):
+        return dc.field(default_factory=functools.partial(copy.deepcopy, default), metadata=metadata)
+    return dc.field(default=default, metadata=metadata)
+
+
+def section(factory: Callable[[], Any], doc: str) -> Any:
+    """A nested parameter dataclass (its own fields carry their declarations) and what it holds."""
+    return dc.field(default_factory=factory, metadata={"doc": doc})
+
+
+def describe(bound: Bound | ListBound | None) -> str:
+    """A bound as the generated docstrings write it: "(0, 1]", "one of 'slsqp', 'snopt'"."""
+    if bound is None:
+        return "true or false"
+    if isinstance(bound, ListBound):
+        if bound.size is not None:
+            count = f"{bound.size} values"
+        elif bound.max_items is not None:
+            count = f"at most {bound.max_items} values"
+        else:
+            count = "a list"
+        if isinstance(bound.item, tuple):
+            return f"{count}, in {', '.join(describe(b) for b in bound.item)}"
+        return count if bound.item is None else f"{count}, each {describe(bound.item)}"
+    if bound.choices:
+        return "one of " + ", ".join(repr(c) for c in bound.choices)
+    if bound.max_chars is not None:
+        return f"at most {bound.max_chars} characters"
+    return _interval(bound)
+
+
+def parameters(cls: type) -> type:
+    """Class decorator (above ``@dc.dataclass``): the ``BOUNDS`` table and the Args section of
+    the docstring of ``cls``, built from its fields' ``param`` and ``section`` declarations."""
+    fields = dc.fields(cls)
+    setattr(cls, "BOUNDS", {f.name: f.metadata["bound"] for f in fields
+                            if f.metadata.get("bound") is not None})
+    entries = []
+    for f in fields:
+        if "unit" in f.metadata:
+            head = f"{f.name} ({f.metadata['unit']}; {describe(f.metadata['bound'])}): "
+        else:
+            head = f"{f.name}: "
+        entries.append(textwrap.fill(head + f.metadata.get("doc", ""), width=96,
+                                     initial_indent=" " * 4, subsequent_indent=" " * 8,
+                                     break_long_words=False, break_on_hyphens=False))
+    summary = inspect.cleandoc(cls.__doc__ or "")
+    cls.__doc__ = summary + "\n\nArgs:\n" + "\n".join(entries) + "\n"
+    return cls

@@ -7,6 +7,11 @@ named with what replaced them), so a lab can keep its own robot file and overrid
     params = load_params("my_robot.yaml")                 # a file
     params = load_params(data="robot: {lu_side_m: 0.047}")  # an inline override
 
+Each field is declared once, with ``twosr_drake.bounds.param``: its default, unit, bound and
+description. A dataclass's ``BOUNDS`` table and the Args section of its docstring are built
+from those declarations (``twosr_drake.bounds.parameters``), so ``help(RobotParams)`` lists every
+field with its unit and bound.
+
 Sources: paper sections 2-3 and the authors' public implementation and experiment logs.
 Angles in rad, lengths in m, curvatures in 1/m.
 """
@@ -31,9 +36,10 @@ from twosr_drake.bounds import (ANGLE_DEG, DISTANCE, DURATION, FRACTION, MAX_ACC
                                 MAX_WEIGHT, MAX_WHEEL_SPEED_RAD_S,
                                 MIN_CONTROL_PERIOD_S, MIN_SAMPLE_SPACING_M, MIN_TOLERANCE_M, MIN_VORONOI_CURVE_STEP_M,
                                 MIN_VORONOI_RESOLUTION_M, MIN_WAYPOINT_STEP_PER_M,
-                                MIN_WAYPOINT_STEP_RAD, PERIOD, TEMPERATURE, TEMPERATURE_RANGE_DEGC, WEIGHT, Bound, Bounds,
+                                MIN_WAYPOINT_STEP_RAD, PERIOD, TEMPERATURE, TEMPERATURE_RANGE_DEGC, WEIGHT, Bound,
                                 FLOOR_HALF_SIZE_M, ListBound, check_bounds, non_negative, one_of,
-                                positive, symmetric, text, vector, vectors)
+                                param, parameters, positive, section, symmetric, text, vector,
+                                vectors)
 from twosr_drake.errors import ConfigError
 
 LENGTH = positive(MAX_ROBOT_DIMENSION_M)
@@ -41,30 +47,21 @@ TEMPERATURE_DIFFERENCE = positive(TEMPERATURE_RANGE_DEGC[1] - TEMPERATURE_RANGE_
 SPACING = Bound(MIN_SAMPLE_SPACING_M, MAX_ROBOT_DIMENSION_M)
 
 
+@parameters
 @dc.dataclass
 class CardioidParams:
-    """One cardioid of the flexible-state rate law (paper eq. 2-4, Table 1).
+    """One cardioid of the flexible-state rate law (paper eq. 2-4, Table 1)."""
 
-    Args:
-        r_m: radius of the two generating circles.
-        phi_min_rad: rolling angle at the positive curvature limit.
-        phi_max_rad: rolling angle at the negative curvature limit.
-        x_offset_m: shift of the cardioid origin along the bridge axis in the public code
-            (with it the cardioid traces the moving segment end). Kept for reference; the
-            pose rows here come from the exact arc geometry instead.
-    """
-
-    r_m: float = 0.0
-    phi_min_rad: float = 0.0
-    phi_max_rad: float = 0.0
-    x_offset_m: float = 0.0
-
-    BOUNDS: ClassVar[Bounds] = {
-        "r_m": LENGTH,
-        "phi_min_rad": Bound(0.0, 2 * math.pi),
-        "phi_max_rad": Bound(0.0, 2 * math.pi),
-        "x_offset_m": symmetric(MAX_ROBOT_DIMENSION_M),
-    }
+    r_m: float = param(0.0, "m", LENGTH,
+        "radius of the two generating circles.")
+    phi_min_rad: float = param(0.0, "rad", Bound(0.0, 2 * math.pi),
+        "rolling angle at the positive curvature limit.")
+    phi_max_rad: float = param(0.0, "rad", Bound(0.0, 2 * math.pi),
+        "rolling angle at the negative curvature limit.")
+    x_offset_m: float = param(0.0, "m", symmetric(MAX_ROBOT_DIMENSION_M),
+        "shift of the cardioid origin along the bridge axis in the public code (with it the "
+        "cardioid traces the moving segment end). Kept for reference; the pose rows here come from "
+        "the exact arc geometry instead.")
 
     @property
     def delta_phi_rad(self) -> float:
@@ -79,6 +76,7 @@ def _default_cardioids() -> List[CardioidParams]:
     ]
 
 
+@parameters
 @dc.dataclass
 class ActuatorEfficiency:
     """Ratio of achieved to commanded velocity, for a digital twin of the real robot.
@@ -86,79 +84,59 @@ class ActuatorEfficiency:
     The logged runs reached 0.42 (v_x), 0.54 (v_y), 0.59 (omega) of the commanded rigid
     velocities and 0.13-0.38 of the predicted curvature rates; the default 1.0 is the ideal
     kinematic model.
-
-    Args:
-        rigid: factors on [v_x, v_y, omega].
-        soft: factors on [v1, v2].
     """
-
-    rigid: List[float] = dc.field(default_factory=lambda: [1.0, 1.0, 1.0])
-    soft: List[float] = dc.field(default_factory=lambda: [1.0, 1.0])
 
     # Achieved never exceeds commanded; 0 is a dead actuator.
-    BOUNDS: ClassVar[Bounds] = {"rigid": vectors(FRACTION, 3), "soft": vectors(FRACTION, 2)}
+    rigid: List[float] = param([1.0, 1.0, 1.0], "1", vectors(FRACTION, 3),
+        "factors on [v_x, v_y, omega].")
+    soft: List[float] = param([1.0, 1.0], "1", vectors(FRACTION, 2),
+        "factors on [v1, v2].")
 
 
+@parameters
 @dc.dataclass
 class RobotParams:
-    """Geometry, wheels and limits of one 2SR robot.
+    """Geometry, wheels and limits of one 2SR robot."""
 
-    Args:
-        segment_length_m: length L of each variable-stiffness segment (77 mm in the code; the
-            paper's 4 modules x 20 mm).
-        connector_length_m: straight connector from a segment end to its LU.
-        lu_side_m: LU side a (0.042 in the code the data were taken with; 47 mm in the paper).
-        bridge_width_m: width of the cable chain, for the footprint (modules are 7 mm across).
-        wheel_radius_m: omni-wheel radius r_w; a wheel is 2 r_w long on the floor plan.
-        wheel_thickness_m: width of an omni-wheel across its drive direction (12 mm). With the
-            diameter it makes each wheel's rectangle in the footprint (paper §3.1
-            geometry: centred at the wheel centre, long side along the drive direction); the wheels
-            stick out up to 12.5 mm beyond the LU squares.
-        wheel_speed_limit_rad_s: w_max used by the MPC constraint |w_i| <= w_max.
-        wheel_speed_clip_rad_s: hard clip applied to commands sent to the LUs.
-        robot_width_m: planning width of the public code. Kept for reference and for tools that
-            want a width; VMMP here checks the exact footprint (`robot_geometry().footprint()`).
-        cardioids: the three cardioids of Table 1 (index 0 is cardioid 1).
-        head_wheels_m: wheel positions [w1, w2] in the head LU's own frame.
-        tail_wheels_m: wheel positions [w1, w2] in the tail LU's own frame.
-        drive_angle_offsets_rad: drive directions of [head w1, head w2, tail w1, tail w2]
-            relative to the orientation of their LU.
-        efficiency: actuator-efficiency factors of the simulated plant.
-    """
-
-    segment_length_m: float = 0.077
-    connector_length_m: float = 0.032
-    lu_side_m: float = 0.042
-    bridge_width_m: float = 0.010
-    wheel_radius_m: float = 0.010
-    wheel_thickness_m: float = 0.012
-    wheel_speed_limit_rad_s: float = 10.0
-    wheel_speed_clip_rad_s: float = 15.0
-    robot_width_m: float = 0.07
-    cardioids: List[CardioidParams] = dc.field(default_factory=_default_cardioids)
-    head_wheels_m: List[List[float]] = dc.field(
-        default_factory=lambda: [[-0.0275, 0.0], [0.0105, -0.0275]])
-    tail_wheels_m: List[List[float]] = dc.field(
-        default_factory=lambda: [[0.0275, 0.0], [-0.0105, -0.027]])
-    drive_angle_offsets_rad: List[float] = dc.field(
-        default_factory=lambda: [math.pi / 2, math.pi, -math.pi / 2, math.pi])
-    efficiency: ActuatorEfficiency = dc.field(default_factory=ActuatorEfficiency)
-
-    BOUNDS: ClassVar[Bounds] = {
-        "segment_length_m": LENGTH,
-        "connector_length_m": LENGTH,
-        "lu_side_m": LENGTH,
-        "bridge_width_m": LENGTH,
-        "wheel_radius_m": LENGTH,
-        "wheel_thickness_m": LENGTH,
-        "wheel_speed_limit_rad_s": positive(MAX_WHEEL_SPEED_RAD_S),
-        "wheel_speed_clip_rad_s": positive(MAX_WHEEL_SPEED_RAD_S),
-        "robot_width_m": LENGTH,
-        "cardioids": ListBound(size=3),
-        "head_wheels_m": ListBound(vectors(symmetric(MAX_ROBOT_DIMENSION_M), 2), size=2),
-        "tail_wheels_m": ListBound(vectors(symmetric(MAX_ROBOT_DIMENSION_M), 2), size=2),
-        "drive_angle_offsets_rad": vectors(symmetric(2 * math.pi), 4),
-    }
+    segment_length_m: float = param(0.077, "m", LENGTH,
+        "length L of each variable-stiffness segment (77 mm in the code; the paper's 4 modules x "
+        "20 mm).")
+    connector_length_m: float = param(0.032, "m", LENGTH,
+        "straight connector from a segment end to its LU.")
+    lu_side_m: float = param(0.042, "m", LENGTH,
+        "LU side a (0.042 in the code the data were taken with; 47 mm in the paper).")
+    bridge_width_m: float = param(0.010, "m", LENGTH,
+        "width of the cable chain, for the footprint (modules are 7 mm across).")
+    wheel_radius_m: float = param(0.010, "m", LENGTH,
+        "omni-wheel radius r_w; a wheel is 2 r_w long on the floor plan.")
+    wheel_thickness_m: float = param(0.012, "m", LENGTH,
+        "width of an omni-wheel across its drive direction (12 mm). With the diameter it makes "
+        "each wheel's rectangle in the footprint (paper §3.1 geometry: centred at the wheel "
+        "centre, long side along the drive direction); the wheels stick out up to 12.5 mm beyond "
+        "the LU squares.")
+    wheel_speed_limit_rad_s: float = param(10.0, "rad/s", positive(MAX_WHEEL_SPEED_RAD_S),
+        "w_max used by the MPC constraint |w_i| <= w_max.")
+    wheel_speed_clip_rad_s: float = param(15.0, "rad/s", positive(MAX_WHEEL_SPEED_RAD_S),
+        "hard clip applied to commands sent to the LUs.")
+    robot_width_m: float = param(0.07, "m", LENGTH,
+        "planning width of the public code. Kept for reference and for tools that want a width; "
+        "VMMP here checks the exact footprint (`robot_geometry().footprint()`).")
+    cardioids: List[CardioidParams] = param(_default_cardioids(), "-", ListBound(size=3),
+        "the three cardioids of Table 1 (index 0 is cardioid 1).")
+    head_wheels_m: List[List[float]] = param(
+        [[-0.0275, 0.0], [0.0105, -0.0275]], "m",
+        ListBound(vectors(symmetric(MAX_ROBOT_DIMENSION_M), 2), size=2),
+        "wheel positions [w1, w2] in the head LU's own frame.")
+    tail_wheels_m: List[List[float]] = param(
+        [[0.0275, 0.0], [-0.0105, -0.027]], "m",
+        ListBound(vectors(symmetric(MAX_ROBOT_DIMENSION_M), 2), size=2),
+        "wheel positions [w1, w2] in the tail LU's own frame.")
+    drive_angle_offsets_rad: List[float] = param(
+        [math.pi / 2, math.pi, -math.pi / 2, math.pi], "rad", vectors(symmetric(2 * math.pi), 4),
+        "drive directions of [head w1, head w2, tail w1, tail w2] relative to the orientation of "
+        "their LU.")
+    efficiency: ActuatorEfficiency = section(ActuatorEfficiency,
+        "actuator-efficiency factors of the simulated plant.")
 
     @property
     def curvature_limit_per_m(self) -> float:
@@ -190,439 +168,314 @@ class RobotParams:
             raise ConfigError(f"{where}.wheel_speed_clip_rad_s", "must be >= wheel_speed_limit_rad_s")
 
 
+@parameters
 @dc.dataclass
 class VoronoiParams:
-    """Stage 1: the free space and its generalized Voronoi graph (voronoi.py).
+    """Stage 1: the free space and its generalized Voronoi graph (voronoi.py)."""
 
-    Args:
-        obstacle_inflation_m: obstacles are grown by this much before the Voronoi analysis
-            (0.02 m in the experiments).
-        resolution_m: grid step of pyvoronoi's integer input coordinates; boundaries
-            are snapped to it before the diagram is built.
-        curve_step_m: largest spacing of the points that discretize a Voronoi edge
-            (parabolic arcs and long straight edges alike).
-    """
-
-    obstacle_inflation_m: float = 0.02
-    resolution_m: float = 1e-5
-    curve_step_m: float = 0.005
-
-    BOUNDS: ClassVar[Bounds] = {
-        "obstacle_inflation_m": non_negative(MAX_ROBOT_DIMENSION_M),
-        # Coarser than 1 cm would move the obstacle boundaries by more than the clearances.
-        "resolution_m": Bound(MIN_VORONOI_RESOLUTION_M, 0.01),
-        "curve_step_m": Bound(MIN_VORONOI_CURVE_STEP_M, MAX_ROBOT_DIMENSION_M),
-    }
+    obstacle_inflation_m: float = param(0.02, "m", non_negative(MAX_ROBOT_DIMENSION_M),
+        "obstacles are grown by this much before the Voronoi analysis (0.02 m in the experiments).")
+    # Coarser than 1 cm would move the obstacle boundaries by more than the clearances.
+    resolution_m: float = param(1e-5, "m", Bound(MIN_VORONOI_RESOLUTION_M, 0.01),
+        "grid step of pyvoronoi's integer input coordinates; boundaries are snapped to it before "
+        "the diagram is built.")
+    curve_step_m: float = param(0.005, "m", Bound(MIN_VORONOI_CURVE_STEP_M, MAX_ROBOT_DIMENSION_M),
+        "largest spacing of the points that discretize a Voronoi edge (parabolic arcs and long "
+        "straight edges alike).")
 
 
+@parameters
 @dc.dataclass
 class TraversableParams:
-    """Stage 2: the Lemma-1 subgraph, the edges with clearance >= tau (traversable.py).
+    """Stage 2: the Lemma-1 subgraph, the edges with clearance >= tau (traversable.py)."""
 
-    Args:
-        safety_margin_m: delta in the clearance threshold tau = a + delta (Lemma 1).
-        edge_samples: k, clearance samples per Voronoi edge (Lemma 1).
-        trim_tolerance_m: an edge that fails Lemma 1 is cut where its clearance crosses tau
-            (traversable.py); the cut point is located to within this distance.
-    """
-
-    safety_margin_m: float = 0.005
-    edge_samples: int = 10
-    trim_tolerance_m: float = 1e-4
-
-    BOUNDS: ClassVar[Bounds] = {
-        "safety_margin_m": non_negative(MAX_ROBOT_DIMENSION_M),
-        "edge_samples": Bound(2, MAX_EDGE_SAMPLES),
-        "trim_tolerance_m": Bound(MIN_TOLERANCE_M, MAX_ROBOT_DIMENSION_M),
-    }
+    safety_margin_m: float = param(0.005, "m", non_negative(MAX_ROBOT_DIMENSION_M),
+        "delta in the clearance threshold tau = a + delta (Lemma 1).")
+    edge_samples: int = param(10, "1", Bound(2, MAX_EDGE_SAMPLES),
+        "k, clearance samples per Voronoi edge (Lemma 1).")
+    trim_tolerance_m: float = param(1e-4, "m", Bound(MIN_TOLERANCE_M, MAX_ROBOT_DIMENSION_M),
+        "an edge that fails Lemma 1 is cut where its clearance crosses tau (traversable.py); the "
+        "cut point is located to within this distance.")
 
 
+@parameters
 @dc.dataclass
 class RouteParams:
     """Stages 3-5: the control points' route, its coordination and smoothing (paths.py,
     coordination.py, smoothing.py).
-
-    Args:
-        merge_angle_deg: beta_max, adjacent sections closer than this in direction merge
-            (eq. 18).
-        zigzag_angle_deg: Delta beta_max of the zigzag test (eq. 19).
-        section_split_deg: direction change that starts a new straight section.
-        rear_sample_spacing_m: spacing of the rear control point's samples along its path.
-        front_tie_ratio: relative difference of the two ends' accessibility under which
-            either LU may lead (paper 4.0.2); the tie goes to the end the route reaches last.
-        entry_max_turn_deg: largest turn between the straight leg from the start to the entry
-            vertex and the route leaving it; a sharper entry is taken only when no other
-            vertex is reachable (the body cannot follow a hairpin).
-        corner_radius_m: radius of the arcs that round the corners of the smoothed route
-            (smoothing.py). From the geometry, measured on straight-arc-straight routes:
-            0.1 m keeps the fit residual under 4 mm for turns up to 150 deg; the cable
-            chain's own limit 1/kappa_max = 0.049 m gives 10 mm at 90 deg and 30 mm at
-            150 deg, because the connector and LU beyond each segment are rigid. A corner
-            without room for this radius gets the largest one that fits, down to
-            1/kappa_max. Checked on real-kind fields of TUNING_SEEDS 1000-1029 x 2 headings:
-            0.05 / 0.075 / 0.1 / 0.15 m give 67 / 73 / 68 / 73 % of fits within
-            fit.residual_limit_m (the passages, not the radius, limit the rest).
-        corner_simplify_tolerance_m: the route is simplified (Douglas-Peucker) to this
-            tolerance to find its corners before they are rounded.
-        leave_search_robot_lengths: the route may leave the guidance path for the goal's
-            approach anywhere on its last this-many robot lengths (tip to tip), measured along
-            the path (coordination.leave_graph). Re-derived on generated fields of
-            TUNING_SEEDS (guide stages alone, share of fits within fit.residual_limit_m):
-            real kind 1000-1029 x 2 headings 63 / 68 / 72 / 68 % at 0.5 / 1 / 1.5 / 2,
-            20- and 60-box arenas 1000-1014 40 / 60 / 63 / 63 %: half a length leaves turns
-            onto the goal that cannot be rounded; 1 to 2 are alike within the spread.
     """
 
-    merge_angle_deg: float = 15.0
-    zigzag_angle_deg: float = 15.0
-    section_split_deg: float = 2.0
-    rear_sample_spacing_m: float = 0.02
-    front_tie_ratio: float = 0.1
-    entry_max_turn_deg: float = 45.0
-    corner_radius_m: float = 0.1
-    corner_simplify_tolerance_m: float = 0.003
-    leave_search_robot_lengths: float = 1.0
+    merge_angle_deg: float = param(15.0, "deg", ANGLE_DEG,
+        "beta_max, adjacent sections closer than this in direction merge (eq. 18).")
+    zigzag_angle_deg: float = param(15.0, "deg", ANGLE_DEG,
+        "Delta beta_max of the zigzag test (eq. 19).")
+    section_split_deg: float = param(2.0, "deg", ANGLE_DEG,
+        "direction change that starts a new straight section.")
+    rear_sample_spacing_m: float = param(0.02, "m", SPACING,
+        "spacing of the rear control point's samples along its path.")
+    front_tie_ratio: float = param(0.1, "1", FRACTION,
+        "relative difference of the two ends' accessibility under which either LU may lead (paper "
+        "4.0.2); the tie goes to the end the route reaches last.")
+    entry_max_turn_deg: float = param(45.0, "deg", ANGLE_DEG,
+        "largest turn between the straight leg from the start to the entry vertex and the route "
+        "leaving it; a sharper entry is taken only when no other vertex is reachable (the body "
+        "cannot follow a hairpin).")
+    corner_radius_m: float = param(0.1, "m", LENGTH,
+        "radius of the arcs that round the corners of the smoothed route (smoothing.py). From the "
+        "geometry, measured on straight-arc-straight routes: 0.1 m keeps the fit residual under 4 "
+        "mm for turns up to 150 deg; the cable chain's own limit 1/kappa_max = 0.049 m gives 10 mm "
+        "at 90 deg and 30 mm at 150 deg, because the connector and LU beyond each segment are "
+        "rigid. A corner without room for this radius gets the largest one that fits, down to "
+        "1/kappa_max. Checked on real-kind fields of TUNING_SEEDS 1000-1029 x 2 headings: 0.05 / "
+        "0.075 / 0.1 / 0.15 m give 67 / 73 / 68 / 73 % of fits within fit.residual_limit_m (the "
+        "passages, not the radius, limit the rest).")
+    corner_simplify_tolerance_m: float = param(
+        0.003, "m", Bound(MIN_TOLERANCE_M, MAX_ROBOT_DIMENSION_M),
+        "the route is simplified (Douglas-Peucker) to this tolerance to find its corners before "
+        "they are rounded.")
+    leave_search_robot_lengths: float = param(1.0, "tip-to-tip lengths", positive(MAX_SEARCH_WIDTH),
+        "the route may leave the guidance path for the goal's approach anywhere on its last "
+        "this-many robot lengths (tip to tip), measured along the path (coordination.leave_graph). "
+        "Re-derived on generated fields of TUNING_SEEDS (guide stages alone, share of fits within "
+        "fit.residual_limit_m): real kind 1000-1029 x 2 headings 63 / 68 / 72 / 68 % at 0.5 / 1 / "
+        "1.5 / 2, 20- and 60-box arenas 1000-1014 40 / 60 / 63 / 63 %: half a length leaves turns "
+        "onto the goal that cannot be rounded; 1 to 2 are alike within the spread.")
 
-    BOUNDS: ClassVar[Bounds] = {
-        "merge_angle_deg": ANGLE_DEG,
-        "zigzag_angle_deg": ANGLE_DEG,
-        "section_split_deg": ANGLE_DEG,
-        "rear_sample_spacing_m": SPACING,
-        "front_tie_ratio": FRACTION,
-        "entry_max_turn_deg": ANGLE_DEG,
-        "corner_radius_m": LENGTH,
-        "corner_simplify_tolerance_m": Bound(MIN_TOLERANCE_M, MAX_ROBOT_DIMENSION_M),
-        "leave_search_robot_lengths": positive(MAX_SEARCH_WIDTH),
-    }
 
-
+@parameters
 @dc.dataclass
 class FitParams:
-    """Stage 6: the configuration fit of eq. 20 (fitting.py).
+    """Stage 6: the configuration fit of eq. 20 (fitting.py)."""
 
-    Args:
-        weights: (w_m, w_f, w_r) of eq. 20 for the middle, front and rear points.
-        lambda_theta: lambda_theta of eq. 20.
-        lambda_kappa: lambda_kappa of eq. 20. The public code's 0.005 outweighs what a
-            bend buys: a tip moves about L (L/2 + c + a) = 8.7 mm per 1/m, less once theta
-            re-orients, so fits stayed straight where the paths bend (median |kappa|
-            error 0.49 1/m, p95 11.5 1/m, residuals to 17 mm on synthetic paths). 5e-5
-            still breaks ties towards straight (benchmarks/fitting.py).
-        smoothness_diag: diagonal of W in eq. 20 (per unit squared of x, y, theta, k1, k2).
-        position_bound_m: |x, y - S_m(n)| bound of the fit.
-        heading_bound_rad: |theta - gamma_n| bound of the fit.
-        smoothing_position_m: eps of the smooth norm sqrt(r^2 + eps^2) - eps that replaces
-            ||xi_i - S_i|| in the fit (the residual bias is about eps times the regularisers'
-            pull over w_i, under 0.1 mm; a smaller eps costs SLSQP iterations).
-        smoothing_heading_rad: eps of the smooth |theta - gamma_n|.
-        smoothing_curvature_per_m: eps of the smooth |kappa_j|.
-        max_iterations: SLSQP iteration limit per configuration.
-        tolerance: SLSQP ftol, the precision goal on the fit cost.
-        solver: "slsqp" (scipy, the default) or "snopt" (Drake MathematicalProgram with
-            the same cost and analytic gradient); benchmarks/fitting.py --solver compares them.
-        residual_limit_m: largest control-point fit residual a plan may keep; past it
-            the planner reports that no feasible fit exists.
-    """
-
-    weights: List[float] = dc.field(default_factory=lambda: [5.0, 1.0, 1.0])
-    lambda_theta: float = 0.001
-    lambda_kappa: float = 5e-5
-    smoothness_diag: List[float] = dc.field(default_factory=lambda: [
-        0.01 / 0.06**2, 0.01 / 0.06**2, 0.01 / math.pi**2, 0.01 / 40.8**2, 0.01 / 40.8**2])
-    position_bound_m: float = 0.03
-    heading_bound_rad: float = math.pi / 2
-    smoothing_position_m: float = 1e-3
-    smoothing_heading_rad: float = 1e-3
-    smoothing_curvature_per_m: float = 0.01
-    max_iterations: int = 100
-    tolerance: float = 1e-9
-    solver: str = "slsqp"
-    residual_limit_m: float = 0.02
-
-    BOUNDS: ClassVar[Bounds] = {
-        "weights": vectors(WEIGHT, 3),
-        "lambda_theta": WEIGHT,
-        "lambda_kappa": WEIGHT,
-        "smoothness_diag": vectors(positive(MAX_WEIGHT), 5),
-        "position_bound_m": LENGTH,
-        "heading_bound_rad": positive(math.pi),
-        "smoothing_position_m": LENGTH,
-        "smoothing_heading_rad": positive(math.pi),
-        "smoothing_curvature_per_m": positive(MAX_CURVATURE_INPUT_PER_M),
-        "max_iterations": Bound(1, MAX_SOLVER_ITERATIONS),
-        "tolerance": positive(1.0),
-        "solver": one_of("slsqp", "snopt"),
-        "residual_limit_m": LENGTH,
-    }
+    weights: List[float] = param([5.0, 1.0, 1.0], "1", vectors(WEIGHT, 3),
+        "(w_m, w_f, w_r) of eq. 20 for the middle, front and rear points.")
+    lambda_theta: float = param(0.001, "1", WEIGHT,
+        "lambda_theta of eq. 20.")
+    lambda_kappa: float = param(5e-5, "1", WEIGHT,
+        "lambda_kappa of eq. 20. The public code's 0.005 outweighs what a bend buys: a tip moves "
+        "about L (L/2 + c + a) = 8.7 mm per 1/m, less once theta re-orients, so fits stayed "
+        "straight where the paths bend (median |kappa| error 0.49 1/m, p95 11.5 1/m, residuals to "
+        "17 mm on synthetic paths). 5e-5 still breaks ties towards straight "
+        "(benchmarks/fitting.py).")
+    smoothness_diag: List[float] = param(
+        [
+        0.01 / 0.06**2, 0.01 / 0.06**2, 0.01 / math.pi**2, 0.01 / 40.8**2, 0.01 / 40.8**2], "1",
+        vectors(positive(MAX_WEIGHT), 5),
+        "diagonal of W in eq. 20 (per unit squared of x, y, theta, k1, k2).")
+    position_bound_m: float = param(0.03, "m", LENGTH,
+        "|x, y - S_m(n)| bound of the fit.")
+    heading_bound_rad: float = param(math.pi / 2, "rad", positive(math.pi),
+        "|theta - gamma_n| bound of the fit.")
+    smoothing_position_m: float = param(1e-3, "m", LENGTH,
+        "eps of the smooth norm sqrt(r^2 + eps^2) - eps that replaces ||xi_i - S_i|| in the fit "
+        "(the residual bias is about eps times the regularisers' pull over w_i, under 0.1 mm; a "
+        "smaller eps costs SLSQP iterations).")
+    smoothing_heading_rad: float = param(1e-3, "rad", positive(math.pi),
+        "eps of the smooth |theta - gamma_n|.")
+    smoothing_curvature_per_m: float = param(0.01, "1/m", positive(MAX_CURVATURE_INPUT_PER_M),
+        "eps of the smooth |kappa_j|.")
+    max_iterations: int = param(100, "1", Bound(1, MAX_SOLVER_ITERATIONS),
+        "SLSQP iteration limit per configuration.")
+    tolerance: float = param(1e-9, "1", positive(1.0),
+        "SLSQP ftol, the precision goal on the fit cost.")
+    solver: str = param("slsqp", "-", one_of("slsqp", "snopt"),
+        "\"slsqp\" (scipy, the default) or \"snopt\" (Drake MathematicalProgram with the same cost and "
+        "analytic gradient); benchmarks/fitting.py --solver compares them.")
+    residual_limit_m: float = param(0.02, "m", LENGTH,
+        "largest control-point fit residual a plan may keep; past it the planner reports that no "
+        "feasible fit exists.")
 
 
+@parameters
 @dc.dataclass
 class KeyConfigParams:
-    """Stage 7: the key configurations of eqs. 21-23 (keyconfigs.py).
+    """Stage 7: the key configurations of eqs. 21-23 (keyconfigs.py)."""
 
-    Args:
-        curvature_eta_per_m: eta, curvature extrema count only where |kappa| > eta (eq. 21):
-            a smaller extremum is a minor one. Tuned with min_distance_m on real-kind
-            fields of TUNING_SEEDS for the paper's 4-5 key configurations (keyconfigs.py).
-        flat_epsilon_per_m: epsilon, mean |dkappa/dn| below which a region is flat (eq. 22).
-        flat_min_samples: minimum length of a flat region, in samples.
-        min_distance_m: d_min of the proximity filter (eq. 23), between body frame
-            positions; tuned with curvature_eta_per_m (keyconfigs.py), about half the
-            robot's tip-to-tip length.
-    """
-
-    curvature_eta_per_m: float = 15.0
-    flat_epsilon_per_m: float = 0.5
-    flat_min_samples: int = 5
-    min_distance_m: float = 0.15
-
-    BOUNDS: ClassVar[Bounds] = {
-        "curvature_eta_per_m": non_negative(MAX_CURVATURE_INPUT_PER_M),
-        "flat_epsilon_per_m": non_negative(MAX_CURVATURE_INPUT_PER_M),
-        "flat_min_samples": Bound(2, MAX_SAMPLE_COUNT),
-        "min_distance_m": DISTANCE,
-    }
+    curvature_eta_per_m: float = param(15.0, "1/m", non_negative(MAX_CURVATURE_INPUT_PER_M),
+        "eta, curvature extrema count only where |kappa| > eta (eq. 21): a smaller extremum is a "
+        "minor one. Tuned with min_distance_m on real-kind fields of TUNING_SEEDS for the paper's "
+        "4-5 key configurations (keyconfigs.py).")
+    flat_epsilon_per_m: float = param(0.5, "1/m", non_negative(MAX_CURVATURE_INPUT_PER_M),
+        "epsilon, mean |dkappa/dn| below which a region is flat (eq. 22).")
+    flat_min_samples: int = param(5, "1", Bound(2, MAX_SAMPLE_COUNT),
+        "minimum length of a flat region, in samples.")
+    min_distance_m: float = param(0.15, "m", DISTANCE,
+        "d_min of the proximity filter (eq. 23), between body frame positions; tuned with "
+        "curvature_eta_per_m (keyconfigs.py), about half the robot's tip-to-tip length.")
 
 
+@parameters
 @dc.dataclass
 class WaypointParams:
     """The waypoints interpolated between configurations (keyconfigs.py, modegraph.py).
 
-    Args:
-        step_m, step_rad, step_per_m: largest change of position,
-            heading and curvature between consecutive waypoints interpolated between key
-            configurations (paper 5.1). The source advances on a rising target_reached, so a
-            step must exceed the controller's arrival tolerances: the dominant component of
-            each step lies in (step/2, step], above 0.018 m, 0.05 rad and 1 1/m.
+    The steps bound the change of position, heading and curvature between consecutive waypoints
+    interpolated between key configurations (paper 5.1). The source advances on a rising
+    target_reached, so a step must exceed the controller's arrival tolerances: the dominant
+    component of each step lies in (step/2, step], above 0.018 m, 0.05 rad and 1 1/m.
     """
 
-    step_m: float = 0.05
-    step_rad: float = 0.25
-    step_per_m: float = 4.0
-
-    BOUNDS: ClassVar[Bounds] = {
-        "step_m": SPACING,
-        "step_rad": Bound(MIN_WAYPOINT_STEP_RAD, math.pi),
-        "step_per_m": Bound(MIN_WAYPOINT_STEP_PER_M, MAX_CURVATURE_INPUT_PER_M),
-    }
+    step_m: float = param(0.05, "m", SPACING,
+        "largest change of position between consecutive waypoints.")
+    step_rad: float = param(0.25, "rad", Bound(MIN_WAYPOINT_STEP_RAD, math.pi),
+        "largest change of heading between consecutive waypoints.")
+    step_per_m: float = param(4.0, "1/m", Bound(MIN_WAYPOINT_STEP_PER_M, MAX_CURVATURE_INPUT_PER_M),
+        "largest change of either curvature between consecutive waypoints.")
 
 
+@parameters
 @dc.dataclass
 class MarginParams:
     """The execution stage's planning margin: how much of the tracking envelope a plan keeps
     (margin.py, modegraph.py).
-
-    Args:
-        safety_allowance_m: the clearance the driven robot must still keep at its worst
-            tracking error: every footprint of the execution stage's moves and reshapes keeps
-            the tracking envelope's reach (Params.tracking) plus this from the un-inflated
-            obstacles and walls, wheels included (twosr_drake.planning.margin.planning_margin_m).
-            2 mm: issue 16's floor for every logged sample of the tight fields (the envelope is
-            the worst of a finite set of tuning runs; this is what a run beyond it still has).
-            It replaces the fixed execution_clearance_m (5 mm, the tracking error assumed).
-        envelope_fractions: shares of the tracking envelope the plan's margin may take
-            (planning_margin_m), descending. The execution stage plans at the last one first
-            (the plan of last resort, within search.max_ompl_iterations), then at the others,
-            largest first, and keeps the first plan within time_ratio of that one's
-            time (modegraph.plan_mode_graph); a last-resort plan that keeps a larger share's
-            margins already is that share's plan, unsearched. Below 1, the closed loop must track that much
-            tighter than its envelope; the plan's margin_m says what it assumed.
-        ompl_iterations: RRTConnect budget of each search at a share but the last: a
-            field the larger margin does not fit gives it up after this much work.
-        time_ratio: a plan that keeps a larger share of the envelope is taken when its
-            expected duration exceeds the last-resort plan's by at most this fraction: the
-            clearance bought with time. 0.15: the time a user is asked to give up for a
-            plan that keeps the larger margin (at most 15 % longer).
     """
 
-    safety_allowance_m: float = 0.002
-    envelope_fractions: List[float] = dc.field(default_factory=lambda: [1.0, 0.5, 0.0])
-    ompl_iterations: int = 3000
-    time_ratio: float = 0.15
+    safety_allowance_m: float = param(0.002, "m", non_negative(MAX_ROBOT_DIMENSION_M),
+        "the clearance the driven robot must still keep at its worst tracking error: every "
+        "footprint of the execution stage's moves and reshapes keeps the tracking envelope's reach "
+        "(Params.tracking) plus this from the un-inflated obstacles and walls, wheels included "
+        "(twosr_drake.planning.margin.planning_margin_m). 2 mm: issue 16's floor for every logged "
+        "sample of the tight fields (the envelope is the worst of a finite set of tuning runs; "
+        "this is what a run beyond it still has). It replaces the fixed execution_clearance_m (5 "
+        "mm, the tracking error assumed).")
+    envelope_fractions: List[float] = param(
+        [1.0, 0.5, 0.0], "1", ListBound(item=FRACTION, max_items=MAX_SEARCH_WIDTH),
+        "shares of the tracking envelope the plan's margin may take (planning_margin_m), "
+        "descending. The execution stage plans at the last one first (the plan of last resort, "
+        "within search.max_ompl_iterations), then at the others, largest first, and keeps the "
+        "first plan within time_ratio of that one's time (modegraph.plan_mode_graph); a "
+        "last-resort plan that keeps a larger share's margins already is that share's plan, "
+        "unsearched. Below 1, the closed loop must track that much tighter than its envelope; the "
+        "plan's margin_m says what it assumed.")
+    ompl_iterations: int = param(3000, "1", Bound(1, MAX_PLANNER_ITERATIONS),
+        "RRTConnect budget of each search at a share but the last: a field the larger margin does "
+        "not fit gives it up after this much work.")
+    # Up to this fraction slower than the last-resort plan.
+    time_ratio: float = param(0.15, "1", non_negative(100.0),
+        "a plan that keeps a larger share of the envelope is taken when its expected duration "
+        "exceeds the last-resort plan's by at most this fraction: the clearance bought with time. "
+        "0.15: the time a user is asked to give up for a plan that keeps the larger margin (at "
+        "most 15 % longer).")
 
-    BOUNDS: ClassVar[Bounds] = {
-        "safety_allowance_m": non_negative(MAX_ROBOT_DIMENSION_M),
-        "envelope_fractions": ListBound(item=FRACTION, max_items=MAX_SEARCH_WIDTH),
-        "ompl_iterations": Bound(1, MAX_PLANNER_ITERATIONS),
-        # Up to this fraction slower than the last-resort plan.
-        "time_ratio": non_negative(100.0),
-    }
 
-
+@parameters
 @dc.dataclass
 class ExecutionParams:
-    """The execution stage's footprint checks (execution.py) and the time budget it sets.
+    """The execution stage's footprint checks (execution.py) and the time budget it sets."""
 
-    Args:
-        reshape_swing: fraction of a bend that the execution stage assumes the soft
-            MPC makes by swinging {B} about the bending segment's LU end rather than with {B}
-            still; closed-loop reshapes of the soft MPC measured at most 0.34 (heading drift
-            over L |dkappa|), so 0.4.
-        clearance_cap_m: the execution stage measures footprint clearances exactly
-            up to this and counts larger ones as this: only the obstacles this near a footprint
-            are measured (an STRtree query), so a check costs the same among 10 or 1000
-            boxes. A reshape's check measures up to its margin at least; larger clearances
-            only break ties between equally good blocks (ExecutionPlan.min_clearance_m is
-            measured uncapped).
-        check_step_m: a rigid move is checked at poses so close that no point of
-            the body moves more than this between two of them (a reshape's swing too); every
-            point of the swept area then lies within half of it of a checked footprint, so
-            the checks ask for the planning margin plus half this.
-        duration_margin: a scenario without duration_s gets this many times the plan's
-            expected duration as its simulated time budget.
-    """
-
-    reshape_swing: float = 0.4
-    clearance_cap_m: float = 0.05
-    check_step_m: float = 0.008
-    duration_margin: float = 2.0
-
-    BOUNDS: ClassVar[Bounds] = {
-        "reshape_swing": FRACTION,
-        "clearance_cap_m": LENGTH,
-        "check_step_m": SPACING,
-        # The time budget is the plan's expected duration times this (at least the plan).
-        "duration_margin": Bound(1.0, 100.0),
-    }
+    reshape_swing: float = param(0.4, "1", FRACTION,
+        "fraction of a bend that the execution stage assumes the soft MPC makes by swinging {B} "
+        "about the bending segment's LU end rather than with {B} still; closed-loop reshapes of "
+        "the soft MPC measured at most 0.34 (heading drift over L |dkappa|), so 0.4.")
+    clearance_cap_m: float = param(0.05, "m", LENGTH,
+        "the execution stage measures footprint clearances exactly up to this and counts larger "
+        "ones as this: only the obstacles this near a footprint are measured (an STRtree query), "
+        "so a check costs the same among 10 or 1000 boxes. A reshape's check measures up to its "
+        "margin at least; larger clearances only break ties between equally good blocks "
+        "(ExecutionPlan.min_clearance_m is measured uncapped).")
+    check_step_m: float = param(0.008, "m", SPACING,
+        "a rigid move is checked at poses so close that no point of the body moves more than this "
+        "between two of them (a reshape's swing too); every point of the swept area then lies "
+        "within half of it of a checked footprint, so the checks ask for the planning margin plus "
+        "half this.")
+    # The time budget is the plan's expected duration times this (at least the plan).
+    duration_margin: float = param(2.0, "1", Bound(1.0, 100.0),
+        "a scenario without duration_s gets this many times the plan's expected duration as its "
+        "simulated time budget.")
 
 
+@parameters
 @dc.dataclass
 class RigidParams:
-    """The execution stage's rigid moves: OMPL queries and the push from obstacles (rigid.py).
+    """The execution stage's rigid moves: OMPL queries and the push from obstacles (rigid.py)."""
 
-    Args:
-        corridor_iterations: RRTConnect iterations of a rigid move's first query,
-            bounded to the corridor around the Voronoi route (twosr_drake.planning.rigid);
-            0 skips it. A count, not seconds, so a plan does not depend on the machine's load.
-        free_iterations: RRTConnect iterations of the second query, in the whole
-            workspace.
-        ompl_range_m: RRTConnect's range, the longest motion one extension of a tree
-            tries (in the metric |dp| + r |dtheta|, r the body radius): an extension that
-            collides anywhere is dropped whole, so among obstacles a step of about a third
-            of the robot's length grows the trees where OMPL's default (a fifth of the
-            workspace's extent) only fails.
-        ompl_seed: base of OMPL's seeds: each query is seeded with a hash of this and
-            the query (rigid.query_seed), so every plan is reproducible in any process.
-        corridor_half_width_m: the corridor holds the body frame origin within this
-            distance of the smoothed middle-point route.
-        push_rounds: rounds of rigid.push_from_obstacles on every rigid path.
-        push_step_m: step of one push round (and twice the finite-difference step).
-        push_target_m: poses already this much clearer than the plan's margin are not
-            pushed (the clearance worth seeking beyond the margin: the push walks the rest
-            toward the middle of the free space).
-    """
-
-    corridor_iterations: int = 300
-    free_iterations: int = 1500
-    ompl_range_m: float = 0.1
-    ompl_seed: int = 1
-    corridor_half_width_m: float = 0.15
-    push_rounds: int = 10
-    push_step_m: float = 0.003
-    push_target_m: float = 0.02
-
-    BOUNDS: ClassVar[Bounds] = {
-        "corridor_iterations": Bound(0, MAX_PLANNER_ITERATIONS),
-        "free_iterations": Bound(1, MAX_PLANNER_ITERATIONS),
-        "ompl_range_m": LENGTH,
-        "ompl_seed": Bound(0, MAX_SEED),
-        "corridor_half_width_m": LENGTH,
-        "push_rounds": Bound(0, MAX_SEARCH_WIDTH),
-        "push_step_m": SPACING,
-        "push_target_m": non_negative(MAX_ROBOT_DIMENSION_M),
-    }
+    corridor_iterations: int = param(300, "1", Bound(0, MAX_PLANNER_ITERATIONS),
+        "RRTConnect iterations of a rigid move's first query, bounded to the corridor around the "
+        "Voronoi route (twosr_drake.planning.rigid); 0 skips it. A count, not seconds, so a plan "
+        "does not depend on the machine's load.")
+    free_iterations: int = param(1500, "1", Bound(1, MAX_PLANNER_ITERATIONS),
+        "RRTConnect iterations of the second query, in the whole workspace.")
+    ompl_range_m: float = param(0.1, "m", LENGTH,
+        "RRTConnect's range, the longest motion one extension of a tree tries (in the metric |dp| "
+        "+ r |dtheta|, r the body radius): an extension that collides anywhere is dropped whole, "
+        "so among obstacles a step of about a third of the robot's length grows the trees where "
+        "OMPL's default (a fifth of the workspace's extent) only fails.")
+    ompl_seed: int = param(1, "1", Bound(0, MAX_SEED),
+        "base of OMPL's seeds: each query is seeded with a hash of this and the query "
+        "(rigid.query_seed), so every plan is reproducible in any process.")
+    corridor_half_width_m: float = param(0.15, "m", LENGTH,
+        "the corridor holds the body frame origin within this distance of the smoothed "
+        "middle-point route.")
+    push_rounds: int = param(10, "1", Bound(0, MAX_SEARCH_WIDTH),
+        "rounds of rigid.push_from_obstacles on every rigid path.")
+    push_step_m: float = param(0.003, "m", SPACING,
+        "step of one push round (and twice the finite-difference step).")
+    push_target_m: float = param(0.02, "m", non_negative(MAX_ROBOT_DIMENSION_M),
+        "poses already this much clearer than the plan's margin are not pushed (the clearance "
+        "worth seeking beyond the margin: the push walks the rest toward the middle of the free "
+        "space).")
 
 
+@parameters
 @dc.dataclass
 class SearchParams:
-    """The execution stage's mode-graph search (modegraph.py).
+    """The execution stage's mode-graph search (modegraph.py)."""
 
-    Args:
-        max_anchors: at most this many fitted poses (spread evenly along the route) are
-            nodes of the mode graph besides the start and the goal (modegraph.py).
-        max_shapes: at most this many target shapes are proposed for reshapes.
-        ompl_neighbours: a rigid move whose straight line is blocked is planned (with
-            OMPL) only between anchors at most this many apart along the route (counting the
-            anchors where the shape fits); straight moves join any two. Without the limit every blocked pair looks as short as the
-            route between, and the search asks OMPL for the longest, hardest moves first.
-        suboptimality: the lazy search stops once a fully checked path costs at most
-            (1 + this) times the best lower bound.
-        max_ompl_iterations: the mode-graph search gives up (PlanningError at
-            "execution") once its rigid-move queries have spent this many RRTConnect
-            iterations without a checked path: a budget of work, so the verdict does not
-            depend on the machine's load.
-    """
-
-    max_anchors: int = 24
-    max_shapes: int = 8
-    ompl_neighbours: int = 2
-    suboptimality: float = 1.0
-    max_ompl_iterations: int = 20000
-
-    BOUNDS: ClassVar[Bounds] = {
-        "max_anchors": Bound(1, MAX_SEARCH_WIDTH),
-        "max_shapes": Bound(1, MAX_SEARCH_WIDTH),
-        "ompl_neighbours": Bound(1, MAX_SEARCH_WIDTH),
-        # Weighted search: 0 is optimal; beyond 100 the weight ignores the cost so far.
-        "suboptimality": non_negative(100.0),
-        "max_ompl_iterations": Bound(1, MAX_PLANNER_ITERATIONS),
-    }
+    max_anchors: int = param(24, "1", Bound(1, MAX_SEARCH_WIDTH),
+        "at most this many fitted poses (spread evenly along the route) are nodes of the mode "
+        "graph besides the start and the goal (modegraph.py).")
+    max_shapes: int = param(8, "1", Bound(1, MAX_SEARCH_WIDTH),
+        "at most this many target shapes are proposed for reshapes.")
+    ompl_neighbours: int = param(2, "1", Bound(1, MAX_SEARCH_WIDTH),
+        "a rigid move whose straight line is blocked is planned (with OMPL) only between anchors "
+        "at most this many apart along the route (counting the anchors where the shape fits); "
+        "straight moves join any two. Without the limit every blocked pair looks as short as the "
+        "route between, and the search asks OMPL for the longest, hardest moves first.")
+    # Weighted search: 0 is optimal; beyond 100 the weight ignores the cost so far.
+    suboptimality: float = param(1.0, "1", non_negative(100.0),
+        "the lazy search stops once a fully checked path costs at most (1 + this) times the best "
+        "lower bound.")
+    max_ompl_iterations: int = param(20000, "1", Bound(1, MAX_PLANNER_ITERATIONS),
+        "the mode-graph search gives up (PlanningError at \"execution\") once its rigid-move queries "
+        "have spent this many RRTConnect iterations without a checked path: a budget of work, so "
+        "the verdict does not depend on the machine's load.")
 
 
+@parameters
 @dc.dataclass
 class PassageParams:
-    """The execution stage's proposals where the guide sees no passage (passages.py).
+    """The execution stage's proposals where the guide sees no passage (passages.py)."""
 
-    Args:
-        anchor_step_m: where the guide sees no passage (narrower than tau), the
-            search gets anchors proposed from the medial axis (planning/passages.py) this far
-            apart along it; above position_tolerance_m, so each is a waypoint of its own.
-        max_radius_m: a narrow stretch of the medial axis whose fitted circle is
-            larger than this counts as straight (no bent shape is proposed for it).
-        station_reach_m: the reshape stations of a narrow stretch are the widest
-            points of the medial axis within this far before and after it.
-        station_headings: headings tried at each reshape station, spread over a
-            half turn from the medial axis's direction.
-        retreat_directions: directions tried (evenly over a turn) for sliding a goal
-            out of a narrow pocket in its own shape.
-    """
-
-    anchor_step_m: float = 0.03
-    max_radius_m: float = 1.0
-    station_reach_m: float = 0.3
-    station_headings: int = 4
-    retreat_directions: int = 24
-
-    BOUNDS: ClassVar[Bounds] = {
-        "anchor_step_m": SPACING,
-        "max_radius_m": DISTANCE,
-        "station_reach_m": DISTANCE,
-        "station_headings": Bound(1, MAX_SEARCH_WIDTH),
-        "retreat_directions": Bound(1, MAX_SEARCH_WIDTH),
-    }
+    anchor_step_m: float = param(0.03, "m", SPACING,
+        "where the guide sees no passage (narrower than tau), the search gets anchors proposed "
+        "from the medial axis (planning/passages.py) this far apart along it; above "
+        "position_tolerance_m, so each is a waypoint of its own.")
+    max_radius_m: float = param(1.0, "m", DISTANCE,
+        "a narrow stretch of the medial axis whose fitted circle is larger than this counts as "
+        "straight (no bent shape is proposed for it).")
+    station_reach_m: float = param(0.3, "m", DISTANCE,
+        "the reshape stations of a narrow stretch are the widest points of the medial axis within "
+        "this far before and after it.")
+    station_headings: int = param(4, "1", Bound(1, MAX_SEARCH_WIDTH),
+        "headings tried at each reshape station, spread over a half turn from the medial axis's "
+        "direction.")
+    retreat_directions: int = param(24, "1", Bound(1, MAX_SEARCH_WIDTH),
+        "directions tried (evenly over a turn) for sliding a goal out of a narrow pocket in its "
+        "own shape.")
 
 
+@parameters
 @dc.dataclass
 class TrajectorySourceParams:
-    """The trajectory source that feeds the waypoints to the controller (systems/vmmp_source.py).
+    """The trajectory source that feeds the waypoints to the controller (systems/vmmp_source.py)."""
 
-    Args:
-        update_period_s: period at which the trajectory source samples
-            target_reached (the controller's period).
-        settle_s: a target_reached held high this long after the source advanced
-            also advances it: the next waypoint was already reached, so no rising edge will
-            come. It must exceed two controller periods: the controller first reads the new
-            waypoint one period after the advance, and its answer reaches the source one
-            period later.
-    """
-
-    update_period_s: float = 0.1
-    settle_s: float = 0.3
-
-    BOUNDS: ClassVar[Bounds] = {
-        "update_period_s": PERIOD,
-        "settle_s": DURATION,
-    }
+    update_period_s: float = param(0.1, "s", PERIOD,
+        "period at which the trajectory source samples target_reached (the controller's period).")
+    settle_s: float = param(0.3, "s", DURATION,
+        "a target_reached held high this long after the source advanced also advances it: the next "
+        "waypoint was already reached, so no rising edge will come. It must exceed two controller "
+        "periods: the controller first reads the new waypoint one period after the advance, and "
+        "its answer reaches the source one period later.")
 
 
 _PLANNING_STAGES = {
@@ -652,38 +505,37 @@ _FLAT_PLANNING_KEYS = {
 }
 
 
+@parameters
 @dc.dataclass
 class PlanningParams:
     """VMMP planner settings (paper section 4), one section per stage of the pipeline
     (twosr_drake.planning.pipeline), in the order a plan runs through them.
-
-    Args:
-        voronoi: stage 1, the free space and its Voronoi graph.
-        traversable: stage 2, Lemma 1's clearance test.
-        route: stages 3-5, the control points' route (paths, coordination, smoothing).
-        fit: stage 6, the configuration fit.
-        key: stage 7, the key configurations.
-        waypoint: the steps between the waypoints the controller is given.
-        margin: the execution stage's planning margin.
-        execution: the execution stage's footprint checks and the run's time budget.
-        rigid: the execution stage's rigid moves.
-        search: the execution stage's mode-graph search.
-        passage: the execution stage's proposals in narrow passages.
-        source: the trajectory source that plays the waypoints.
     """
 
-    voronoi: VoronoiParams = dc.field(default_factory=VoronoiParams)
-    traversable: TraversableParams = dc.field(default_factory=TraversableParams)
-    route: RouteParams = dc.field(default_factory=RouteParams)
-    fit: FitParams = dc.field(default_factory=FitParams)
-    key: KeyConfigParams = dc.field(default_factory=KeyConfigParams)
-    waypoint: WaypointParams = dc.field(default_factory=WaypointParams)
-    margin: MarginParams = dc.field(default_factory=MarginParams)
-    execution: ExecutionParams = dc.field(default_factory=ExecutionParams)
-    rigid: RigidParams = dc.field(default_factory=RigidParams)
-    search: SearchParams = dc.field(default_factory=SearchParams)
-    passage: PassageParams = dc.field(default_factory=PassageParams)
-    source: TrajectorySourceParams = dc.field(default_factory=TrajectorySourceParams)
+    voronoi: VoronoiParams = section(VoronoiParams,
+        "stage 1, the free space and its Voronoi graph.")
+    traversable: TraversableParams = section(TraversableParams,
+        "stage 2, Lemma 1's clearance test.")
+    route: RouteParams = section(RouteParams,
+        "stages 3-5, the control points' route (paths, coordination, smoothing).")
+    fit: FitParams = section(FitParams,
+        "stage 6, the configuration fit.")
+    key: KeyConfigParams = section(KeyConfigParams,
+        "stage 7, the key configurations.")
+    waypoint: WaypointParams = section(WaypointParams,
+        "the steps between the waypoints the controller is given.")
+    margin: MarginParams = section(MarginParams,
+        "the execution stage's planning margin.")
+    execution: ExecutionParams = section(ExecutionParams,
+        "the execution stage's footprint checks and the run's time budget.")
+    rigid: RigidParams = section(RigidParams,
+        "the execution stage's rigid moves.")
+    search: SearchParams = section(SearchParams,
+        "the execution stage's mode-graph search.")
+    passage: PassageParams = section(PassageParams,
+        "the execution stage's proposals in narrow passages.")
+    source: TrajectorySourceParams = section(TrajectorySourceParams,
+        "the trajectory source that plays the waypoints.")
 
     REMOVED_KEYS: ClassVar[dict] = {
         "execution_clearance_m": "removed: the margin is planned from the measured tracking "
@@ -702,6 +554,7 @@ class PlanningParams:
                               "must be a non-empty list in descending order")
 
 
+@parameters
 @dc.dataclass
 class SegmentThermalParams:
     """Lumped thermal model of one bridge segment: 4 modules and the NTC of its terminal module.
@@ -709,25 +562,16 @@ class SegmentThermalParams:
     The heated node lumps the Field's metal with the silicone, shell and coil around it. Values
     are calibrated against the in-robot transition durations (measured by the authors in the robot,
     docs/thermal_calibration.md); they are effective values, not measured material data.
-
-    Args:
-        heat_capacity_J_per_K: sensible heat capacity C of the heated node (solid and liquid).
-        latent_heat_J: heat that melts all the alloy of the segment at the melting point.
-        loss_conductance_W_per_K: conductance G from the heated node to ambient air.
-        sensor_time_constant_s: lag tau_s of the thermistor reading behind the alloy.
     """
 
-    heat_capacity_J_per_K: float = 5.55
-    latent_heat_J: float = 27.0
-    loss_conductance_W_per_K: float = 0.0447
-    sensor_time_constant_s: float = 4.0
-
-    BOUNDS: ClassVar[Bounds] = {
-        "heat_capacity_J_per_K": positive(MAX_THERMAL_CAPACITY_J_PER_K),
-        "latent_heat_J": positive(MAX_LATENT_HEAT_J),
-        "loss_conductance_W_per_K": positive(MAX_CONDUCTANCE_W_PER_K),
-        "sensor_time_constant_s": DURATION,
-    }
+    heat_capacity_J_per_K: float = param(5.55, "J/K", positive(MAX_THERMAL_CAPACITY_J_PER_K),
+        "sensible heat capacity C of the heated node (solid and liquid).")
+    latent_heat_J: float = param(27.0, "J", positive(MAX_LATENT_HEAT_J),
+        "heat that melts all the alloy of the segment at the melting point.")
+    loss_conductance_W_per_K: float = param(0.0447, "W/K", positive(MAX_CONDUCTANCE_W_PER_K),
+        "conductance G from the heated node to ambient air.")
+    sensor_time_constant_s: float = param(4.0, "s", DURATION,
+        "lag tau_s of the thermistor reading behind the alloy.")
 
     @property
     def time_constant_s(self) -> float:
@@ -746,42 +590,30 @@ def _default_thermal_segments() -> List[SegmentThermalParams]:
     ]
 
 
+@parameters
 @dc.dataclass
 class ThermalParams:
-    """Heaters, alloy and thermistors of the variable-stiffness bridge (paper section 2).
+    """Heaters, alloy and thermistors of the variable-stiffness bridge (paper section 2)."""
 
-    Args:
-        segments: per-segment thermal parameters (index 0 is segment 1, at the head LU).
-        ambient_degC: air temperature the segments cool towards.
-        melting_point_degC: melting point of Field's metal (32.5 Bi, 51 In, 16.5 Sn wt%).
-        supply_voltage_V: heater supply at full duty (4 x 1.7 ohm at about 1 A: <= 6.8 V).
-        heater_module_resistance_ohm: resistance of one module's coiled copper heater.
-        heater_modules: modules per segment, wired in series.
-        flexible_liquid_fraction: liquid fraction at which a melting segment can bend.
-        rigid_liquid_fraction: liquid fraction at which a solidifying segment is rigid again.
-            Lower than flexible_liquid_fraction, so a segment held at the melting point does
-            not chatter between the two phases.
-    """
-
-    segments: List[SegmentThermalParams] = dc.field(default_factory=_default_thermal_segments)
-    ambient_degC: float = 20.0
-    melting_point_degC: float = 62.0
-    supply_voltage_V: float = 6.8
-    heater_module_resistance_ohm: float = 1.7
-    heater_modules: int = 4
-    flexible_liquid_fraction: float = 0.9
-    rigid_liquid_fraction: float = 0.1
-
-    BOUNDS: ClassVar[Bounds] = {
-        "segments": ListBound(size=2),
-        "ambient_degC": TEMPERATURE,
-        "melting_point_degC": TEMPERATURE,
-        "supply_voltage_V": positive(MAX_SUPPLY_VOLTAGE_V),
-        "heater_module_resistance_ohm": positive(MAX_RESISTANCE_OHM),
-        "heater_modules": Bound(1, MAX_HEATER_MODULES),
-        "flexible_liquid_fraction": FRACTION,
-        "rigid_liquid_fraction": FRACTION,
-    }
+    segments: List[SegmentThermalParams] = param(
+        _default_thermal_segments(), "-", ListBound(size=2),
+        "per-segment thermal parameters (index 0 is segment 1, at the head LU).")
+    ambient_degC: float = param(20.0, "degC", TEMPERATURE,
+        "air temperature the segments cool towards.")
+    melting_point_degC: float = param(62.0, "degC", TEMPERATURE,
+        "melting point of Field's metal (32.5 Bi, 51 In, 16.5 Sn wt%).")
+    supply_voltage_V: float = param(6.8, "V", positive(MAX_SUPPLY_VOLTAGE_V),
+        "heater supply at full duty (4 x 1.7 ohm at about 1 A: <= 6.8 V).")
+    heater_module_resistance_ohm: float = param(1.7, "ohm", positive(MAX_RESISTANCE_OHM),
+        "resistance of one module's coiled copper heater.")
+    heater_modules: int = param(4, "1", Bound(1, MAX_HEATER_MODULES),
+        "modules per segment, wired in series.")
+    flexible_liquid_fraction: float = param(0.9, "1", FRACTION,
+        "liquid fraction at which a melting segment can bend.")
+    rigid_liquid_fraction: float = param(0.1, "1", FRACTION,
+        "liquid fraction at which a solidifying segment is rigid again. Lower than "
+        "flexible_liquid_fraction, so a segment held at the melting point does not chatter between "
+        "the two phases.")
 
     @property
     def heater_resistance_ohm(self) -> float:
@@ -811,132 +643,99 @@ class ThermalParams:
                                   "must be shorter than heat_capacity / loss_conductance")
 
 
+@parameters
 @dc.dataclass
 class StiffnessFSMParams:
-    """The stiffness finite-state machine of the LU firmware (paper section 2).
+    """The stiffness finite-state machine of the LU firmware (paper section 2)."""
 
-    Args:
-        control_period_s: period of the FSM update and of the heater duty it holds.
-        melt_threshold_degC: a melting segment is believed flexible once its sensor reads this.
-        solidify_threshold_degC: a solidifying segment is believed rigid once its sensor reads
-            this (the gap to melt_threshold_degC covers the alloy's thermal hysteresis).
-        hold_setpoint_degC: the thermostat holds a flexible segment's sensor near this.
-        thermostat_gain_per_K: duty per kelvin below hold_setpoint_degC (proportional band).
-        melt_duty: heater duty while melting.
-        max_temperature_degC: above this sensor reading the segment faults, heater off.
-        sensor_min_degC: lowest reading the NTC calibration covers; below it the sensor faults.
-        sensor_max_degC: highest reading the NTC calibration covers; above it the sensor faults.
-        melt_timeout_s: a segment still melting after this long faults.
-        solidify_timeout_s: a segment still solidifying after this long faults (longer than
-            the 65-146 s seen after overheating to 68-80 degC).
-        observer_gain_per_s: correction rate of the thermal observer toward the sensor
-            (twosr_drake.thermal_monitor): slow beside the heating rates a lying sensor
-            leaves behind, fast enough to absorb the model's calibration error.
-        observer_residual_bound_K: |sensor - observer prediction| above this latches
-            SENSOR_IMPLAUSIBLE (or HEATER_STUCK): the worst honest residual
-            (benchmarks/thermal_envelope.py: 3.64 K, the slowest accepted robot melting in
-            10 degC air, over the 64 corner robots of model_error_fraction, it and 60 random
-            TUNING robots with holds up to 600 s) plus twice its 5 % allowance, rounded up.
-        observer_gate_K: the observer corrects toward the sensor only while they agree
-            within this: the same worst honest residual plus the 5 % allowance, rounded up
-            (every honest run is corrected all along; a lying sensor that passes the gate
-            goes uncorrected until it passes the bound).
-        observer_substep_s: Euler substep of the observer's model within one period.
-        stuck_rise_K: a reading that rose this much since the heater went off, while the
-            observer disagrees, is a heater stuck on.
-        melt_max_heating_s: longest continuous full-duty heating while MELTING: the
-            slowest honest melt (benchmarks/thermal_envelope.py: 112.8 s, the slowest
-            accepted robot, every thermal parameter model_error_fraction off towards slow,
-            from the coldest air it allows, ambient_degC - ambient_error_K) plus the
-            benchmark's 5 % allowance, rounded up; below melt_timeout_s.
-        flexible_max_full_heating_s: longest continuous full-duty heating while FLEXIBLE;
-            the thermostat needs full duty only for a few seconds after a dip below the
-            setpoint, and 10 s at full power heats molten alloy by about 9 K.
-        flexible_max_unheated_s: longest stretch a FLEXIBLE segment's thermostat may stay
-            off; it is off only while the reading is above the setpoint, and unheated alloy
-            cools from there, so a reading that keeps it off longer is lying. The longest
-            honest stretch (benchmarks/thermal_envelope.py: 30.6 s, the sensor overshoot
-            after the melt of a corner robot: strong heater, small losses, large capacity,
-            warm air) plus the benchmark's 5 % allowance, rounded up; the still-reading
-            check catches a sensor frozen there within seconds.
-        still_band_K: a reading whose lowest and highest value since a stretch began differ
-            by at most this stands still (twosr_drake.thermal_monitor); above the 0.01 K the
-            legacy telemetry carries.
-        still_window_s: the shortest still stretch the still-reading check judges (the
-            allowance for the alloy moving under a still reading shrinks as the stretch
-            grows; a sensor frozen with the heater off is caught after this long).
-        model_error_fraction: how far a real robot's thermal parameters may lie from the
-            model's (each segment's heat capacity, latent heat, losses and sensor lag, and
-            the supply voltage), as a fraction either way: the thermal monitor's passive and
-            active checks allow for every such robot (twosr_drake.thermal_monitor). 0.15: the
-            spread issue 17 asks the monitor to cover without per-robot calibration.
-        ambient_error_K: how far the air around a real robot may lie from the model's
-            ambient_degC, either way (the lab at 15-30 degC, issue 17, around the model's
-            20 degC): a still reading this close to ambient needs no heat to hold.
-        sensor_resolution_K: the smallest step of the thermistor reading the FSM sees (the
-            legacy telemetry carries 0.01 K); the monitor's response and jump bounds allow
-            one such step.
-        telemetry_jitter_s: how much earlier or later than the FSM's period the reading it
-            sees may have been taken: on the robot a report of the LUs' telemetry (every 0.1 s)
-            can arrive just before or just after a measurement, so one period may carry two
-            reports' motion and the next none. The jump bound allows for it.
-    """
-
-    control_period_s: float = 0.1
-    melt_threshold_degC: float = 62.0
-    solidify_threshold_degC: float = 53.0
-    hold_setpoint_degC: float = 63.0
-    thermostat_gain_per_K: float = 1.0
-    melt_duty: float = 1.0
-    max_temperature_degC: float = 85.0
-    sensor_min_degC: float = -20.0
-    sensor_max_degC: float = 125.0
-    melt_timeout_s: float = 120.0
-    solidify_timeout_s: float = 240.0
-    observer_gain_per_s: float = 0.2
-    observer_residual_bound_K: float = 4.1
-    observer_gate_K: float = 3.9
-    observer_substep_s: float = 0.05
-    stuck_rise_K: float = 1.0
-    melt_max_heating_s: float = 118.5
-    flexible_max_full_heating_s: float = 10.0
-    flexible_max_unheated_s: float = 32.2
-    still_band_K: float = 0.03
-    still_window_s: float = 3.0
-    model_error_fraction: float = 0.15
-    ambient_error_K: float = 10.0
-    sensor_resolution_K: float = 0.01
-    telemetry_jitter_s: float = 0.1
-
-    BOUNDS: ClassVar[Bounds] = {
-        "control_period_s": PERIOD,
-        "melt_threshold_degC": TEMPERATURE,
-        "solidify_threshold_degC": TEMPERATURE,
-        "hold_setpoint_degC": TEMPERATURE,
-        # Full duty from 1 K below the setpoint upwards; beyond 1000 per K a bang-bang switch.
-        "thermostat_gain_per_K": positive(1e3),
-        "melt_duty": positive(1.0),
-        "max_temperature_degC": TEMPERATURE,
-        "sensor_min_degC": TEMPERATURE,
-        "sensor_max_degC": TEMPERATURE,
-        "melt_timeout_s": DURATION,
-        "solidify_timeout_s": DURATION,
-        "observer_gain_per_s": non_negative(1.0 / MIN_CONTROL_PERIOD_S),
-        "observer_residual_bound_K": TEMPERATURE_DIFFERENCE,
-        "observer_gate_K": TEMPERATURE_DIFFERENCE,
-        "observer_substep_s": PERIOD,
-        "stuck_rise_K": TEMPERATURE_DIFFERENCE,
-        "melt_max_heating_s": DURATION,
-        "flexible_max_full_heating_s": DURATION,
-        "flexible_max_unheated_s": DURATION,
-        "still_band_K": TEMPERATURE_DIFFERENCE,
-        "still_window_s": DURATION,
-        # Below 1: a factor 1 - fraction must leave every parameter positive.
-        "model_error_fraction": Bound(0.0, 0.5),
-        "ambient_error_K": non_negative(TEMPERATURE_RANGE_DEGC[1] - TEMPERATURE_RANGE_DEGC[0]),
-        "sensor_resolution_K": TEMPERATURE_DIFFERENCE,
-        "telemetry_jitter_s": non_negative(MAX_PERIOD_S),
-    }
+    control_period_s: float = param(0.1, "s", PERIOD,
+        "period of the FSM update and of the heater duty it holds.")
+    melt_threshold_degC: float = param(62.0, "degC", TEMPERATURE,
+        "a melting segment is believed flexible once its sensor reads this.")
+    solidify_threshold_degC: float = param(53.0, "degC", TEMPERATURE,
+        "a solidifying segment is believed rigid once its sensor reads this (the gap to "
+        "melt_threshold_degC covers the alloy's thermal hysteresis).")
+    hold_setpoint_degC: float = param(63.0, "degC", TEMPERATURE,
+        "the thermostat holds a flexible segment's sensor near this.")
+    # Full duty from 1 K below the setpoint upwards; beyond 1000 per K a bang-bang switch.
+    thermostat_gain_per_K: float = param(1.0, "1/K", positive(1e3),
+        "duty per kelvin below hold_setpoint_degC (proportional band).")
+    melt_duty: float = param(1.0, "1", positive(1.0),
+        "heater duty while melting.")
+    max_temperature_degC: float = param(85.0, "degC", TEMPERATURE,
+        "above this sensor reading the segment faults, heater off.")
+    sensor_min_degC: float = param(-20.0, "degC", TEMPERATURE,
+        "lowest reading the NTC calibration covers; below it the sensor faults.")
+    sensor_max_degC: float = param(125.0, "degC", TEMPERATURE,
+        "highest reading the NTC calibration covers; above it the sensor faults.")
+    melt_timeout_s: float = param(120.0, "s", DURATION,
+        "a segment still melting after this long faults.")
+    solidify_timeout_s: float = param(240.0, "s", DURATION,
+        "a segment still solidifying after this long faults (longer than the 65-146 s seen after "
+        "overheating to 68-80 degC).")
+    observer_gain_per_s: float = param(0.2, "1/s", non_negative(1.0 / MIN_CONTROL_PERIOD_S),
+        "correction rate of the thermal observer toward the sensor (twosr_drake.thermal_monitor): "
+        "slow beside the heating rates a lying sensor leaves behind, fast enough to absorb the "
+        "model's calibration error.")
+    observer_residual_bound_K: float = param(4.1, "K", TEMPERATURE_DIFFERENCE,
+        "|sensor - observer prediction| above this latches SENSOR_IMPLAUSIBLE (or HEATER_STUCK): "
+        "the worst honest residual (benchmarks/thermal_envelope.py: 3.64 K, the slowest accepted "
+        "robot melting in 10 degC air, over the 64 corner robots of model_error_fraction, it and "
+        "60 random TUNING robots with holds up to 600 s) plus twice its 5 % allowance, rounded up.")
+    observer_gate_K: float = param(3.9, "K", TEMPERATURE_DIFFERENCE,
+        "the observer corrects toward the sensor only while they agree within this: the same worst "
+        "honest residual plus the 5 % allowance, rounded up (every honest run is corrected all "
+        "along; a lying sensor that passes the gate goes uncorrected until it passes the bound).")
+    observer_substep_s: float = param(0.05, "s", PERIOD,
+        "Euler substep of the observer's model within one period.")
+    stuck_rise_K: float = param(1.0, "K", TEMPERATURE_DIFFERENCE,
+        "a reading that rose this much since the heater went off, while the observer disagrees, is "
+        "a heater stuck on.")
+    melt_max_heating_s: float = param(118.5, "s", DURATION,
+        "longest continuous full-duty heating while MELTING: the slowest honest melt "
+        "(benchmarks/thermal_envelope.py: 112.8 s, the slowest accepted robot, every thermal "
+        "parameter model_error_fraction off towards slow, from the coldest air it allows, "
+        "ambient_degC - ambient_error_K) plus the benchmark's 5 % allowance, rounded up; below "
+        "melt_timeout_s.")
+    flexible_max_full_heating_s: float = param(10.0, "s", DURATION,
+        "longest continuous full-duty heating while FLEXIBLE; the thermostat needs full duty only "
+        "for a few seconds after a dip below the setpoint, and 10 s at full power heats molten "
+        "alloy by about 9 K.")
+    flexible_max_unheated_s: float = param(32.2, "s", DURATION,
+        "longest stretch a FLEXIBLE segment's thermostat may stay off; it is off only while the "
+        "reading is above the setpoint, and unheated alloy cools from there, so a reading that "
+        "keeps it off longer is lying. The longest honest stretch (benchmarks/thermal_envelope.py: "
+        "30.6 s, the sensor overshoot after the melt of a corner robot: strong heater, small "
+        "losses, large capacity, warm air) plus the benchmark's 5 % allowance, rounded up; the "
+        "still-reading check catches a sensor frozen there within seconds.")
+    still_band_K: float = param(0.03, "K", TEMPERATURE_DIFFERENCE,
+        "a reading whose lowest and highest value since a stretch began differ by at most this "
+        "stands still (twosr_drake.thermal_monitor); above the 0.01 K the legacy telemetry "
+        "carries.")
+    still_window_s: float = param(3.0, "s", DURATION,
+        "the shortest still stretch the still-reading check judges (the allowance for the alloy "
+        "moving under a still reading shrinks as the stretch grows; a sensor frozen with the "
+        "heater off is caught after this long).")
+    # Below 1: a factor 1 - fraction must leave every parameter positive.
+    model_error_fraction: float = param(0.15, "1", Bound(0.0, 0.5),
+        "how far a real robot's thermal parameters may lie from the model's (each segment's heat "
+        "capacity, latent heat, losses and sensor lag, and the supply voltage), as a fraction "
+        "either way: the thermal monitor's passive and active checks allow for every such robot "
+        "(twosr_drake.thermal_monitor). 0.15: the spread issue 17 asks the monitor to cover "
+        "without per-robot calibration.")
+    ambient_error_K: float = param(
+        10.0, "K", non_negative(TEMPERATURE_RANGE_DEGC[1] - TEMPERATURE_RANGE_DEGC[0]),
+        "how far the air around a real robot may lie from the model's ambient_degC, either way "
+        "(the lab at 15-30 degC, issue 17, around the model's 20 degC): a still reading this close "
+        "to ambient needs no heat to hold.")
+    sensor_resolution_K: float = param(0.01, "K", TEMPERATURE_DIFFERENCE,
+        "the smallest step of the thermistor reading the FSM sees (the legacy telemetry carries "
+        "0.01 K); the monitor's response and jump bounds allow one such step.")
+    telemetry_jitter_s: float = param(0.1, "s", non_negative(MAX_PERIOD_S),
+        "how much earlier or later than the FSM's period the reading it sees may have been taken: "
+        "on the robot a report of the LUs' telemetry (every 0.1 s) can arrive just before or just "
+        "after a measurement, so one period may carry two reports' motion and the next none. The "
+        "jump bound allows for it.")
 
     REMOVED_KEYS: ClassVar[dict] = {
         "hold_duty_factor": "removed: the still-reading check now accepts every robot within "
@@ -960,113 +759,87 @@ class StiffnessFSMParams:
                 raise ConfigError(f"{where}.{high}", f"must be above {low}")
 
 
+@parameters
 @dc.dataclass
 class ControlParams:
     """Mode-switched MPC and Motion & Morphology supervisor (paper section 3.2, eq. 10).
 
     Velocity limits and weights start from the public code's values (paper §3.2); the horizon is long enough to see the target (the public code's 0.1 s was not).
-
-    Args:
-        horizon_steps: N, prediction steps of every MPC.
-        horizon_dt_s: Delta t of one prediction step (N * dt is the horizon in seconds).
-        control_period_s: period of the MPC solve and of the supervisor update.
-        solver: "osqp" (the linearized QP) or "snopt" (the nonlinear program with J(q_k) at
-            every stage).
-        linearization: where the QP evaluates J: "trajectory" (along the previous plan rolled
-            out through the kinematics) or "initial" (J(q_0) at every stage).
-        rigid_state_weights: diagonal of Q in mode 00 on [x, y, theta, kappa1, kappa2].
-        rigid_input_weights: diagonal of R on [v_x, v_y, omega].
-        soft_state_weights: diagonal of Q in the soft modes.
-        soft_input_weights: diagonal of R on [v1, v2].
-        rigid_velocity_limits: |v_x|, |v_y| (m/s) and |omega| (rad/s) bounds.
-        soft_velocity_limit_m_s: |v_j| bound of the LU speeds in the soft modes.
-        rigid_rate_limits: bounds on the change of [v_x, v_y, omega] per second.
-        soft_rate_limit_m_s2: bound on the change of v_j per second.
-        wheel_speed_margin: fraction of w_max the MPC leaves free, because the plant's wheel
-            map changes with the curvature during a control period while the QP uses W(q_0).
-        snopt_major_iterations: SNOPT major-iteration limit of the nonlinear variant.
-        dkappa_min_per_m: a segment is softened when |kappa_i* - kappa_i| exceeds this.
-        shape_tolerance_per_m: a flexible segment is solidified once its curvature error is
-            below this (tighter than dkappa_min_per_m, so a solid segment stays settled).
-        shape_stall_s: a shaping phase that has not improved the curvature error by
-            shape_progress_per_m for this long is over (mode 11 cannot reach every shape).
-        shape_progress_per_m: curvature-error decrease that counts as progress.
-        position_tolerance_m: the target is reached with the position within this.
-        angle_tolerance_rad: the target is reached with the heading within this.
-        min_tolerance_fraction: a VMMP plan's local arrival tolerances
-            (control.tracking.local_tolerances) are never scaled below this share of the loose
-            ones: the loop cannot stop arbitrarily precisely (motion-capture noise, slip).
-            A waypoint the robot stops at (the goal, a reshape's station) gets exactly this
-            share of the position and angle tolerances (control.tracking.stop_tolerances):
-            the rest envelope Params.tracking is measured with it.
-        min_speed_fraction: nor its local speed below this share of the velocity limits.
-        shape_strategy: which segments to soften when both need shaping: "sequential" (one
-            after the other), "pipelined" (one after the other, melting the next while the
-            previous solidifies), "simultaneous" (both at once, mode 11), or "auto" (mode 11
-            when the target shape lies on the mode-11 reachable curve, else "pipelined").
-            See benchmarks/soften_strategy.py for the measured times.
     """
 
-    horizon_steps: int = 10
-    horizon_dt_s: float = 0.1
-    control_period_s: float = 0.1
-    solver: str = "osqp"
-    linearization: str = "trajectory"
+    horizon_steps: int = param(10, "1", Bound(1, MAX_HORIZON_STEPS),
+        "N, prediction steps of every MPC.")
+    horizon_dt_s: float = param(0.1, "s", PERIOD,
+        "Delta t of one prediction step (N * dt is the horizon in seconds).")
+    control_period_s: float = param(0.1, "s", PERIOD,
+        "period of the MPC solve and of the supervisor update.")
+    solver: str = param("osqp", "-", one_of("osqp", "snopt"),
+        "\"osqp\" (the linearized QP) or \"snopt\" (the nonlinear program with J(q_k) at every stage).")
+    linearization: str = param("trajectory", "-", one_of("trajectory", "initial"),
+        "where the QP evaluates J: \"trajectory\" (along the previous plan rolled out through the "
+        "kinematics) or \"initial\" (J(q_0) at every stage).")
     # Heading 6 (the public code's 2 x 3): the horizon follows a VMMP leg's heading too, so
     # the heading error while driving, x the footprint's reach, is not most of the tracking
     # envelope. TUNING seeds 1000 / 1003 (real kind, nominal and measured noisy twin,
     # benchmarks/tracking_envelope.py's errors): heading error moving max 0.078 / 0.052 / 0.070
     # / 0.030 rad -> 0.037 / 0.042 / 0.017 / 0.060, time to goal 18 % shorter (12: 0.046-0.081).
-    rigid_state_weights: List[float] = dc.field(default_factory=lambda: [10.0, 10.0, 6.0, 0.0, 0.0])
-    rigid_input_weights: List[float] = dc.field(default_factory=lambda: [0.6, 1.4, 0.7])
-    soft_state_weights: List[float] = dc.field(default_factory=lambda: [3.0, 3.0, 1.0, 0.05, 0.05])
-    soft_input_weights: List[float] = dc.field(default_factory=lambda: [1.0, 1.0])
-    rigid_velocity_limits: List[float] = dc.field(default_factory=lambda: [0.09, 0.07, 0.7])
-    soft_velocity_limit_m_s: float = 0.05
-    rigid_rate_limits: List[float] = dc.field(default_factory=lambda: [0.5, 0.5, 5.0])
-    soft_rate_limit_m_s2: float = 0.25
-    wheel_speed_margin: float = 0.02
-    snopt_major_iterations: int = 100
-    dkappa_min_per_m: float = 4.0
-    shape_tolerance_per_m: float = 1.0
-    shape_stall_s: float = 5.0
-    shape_progress_per_m: float = 0.2
-    position_tolerance_m: float = 0.018
-    angle_tolerance_rad: float = 0.05
-    min_tolerance_fraction: float = 0.3
-    min_speed_fraction: float = 0.7
-    shape_strategy: str = "auto"
-
-    BOUNDS: ClassVar[Bounds] = {
-        "horizon_steps": Bound(1, MAX_HORIZON_STEPS),
-        "horizon_dt_s": PERIOD,
-        "control_period_s": PERIOD,
-        "solver": one_of("osqp", "snopt"),
-        "linearization": one_of("trajectory", "initial"),
-        "rigid_state_weights": vectors(WEIGHT, 5),
-        # R must be positive definite.
-        "rigid_input_weights": vectors(positive(MAX_WEIGHT), 3),
-        "soft_state_weights": vectors(WEIGHT, 5),
-        "soft_input_weights": vectors(positive(MAX_WEIGHT), 2),
-        "rigid_velocity_limits": vector(positive(MAX_LINEAR_SPEED_M_S),
-                                        positive(MAX_LINEAR_SPEED_M_S),
-                                        positive(MAX_ANGULAR_SPEED_RAD_S)),
-        "soft_velocity_limit_m_s": positive(MAX_LINEAR_SPEED_M_S),
-        "rigid_rate_limits": vectors(positive(MAX_ACCELERATION), 3),
-        "soft_rate_limit_m_s2": positive(MAX_ACCELERATION),
-        # 1 would leave the wheels no speed at all.
-        "wheel_speed_margin": Bound(0.0, 0.99),
-        "snopt_major_iterations": Bound(1, MAX_SOLVER_ITERATIONS),
-        "dkappa_min_per_m": positive(MAX_CURVATURE_INPUT_PER_M),
-        "shape_tolerance_per_m": positive(MAX_CURVATURE_INPUT_PER_M),
-        "shape_stall_s": DURATION,
-        "shape_progress_per_m": positive(MAX_CURVATURE_INPUT_PER_M),
-        "position_tolerance_m": LENGTH,
-        "angle_tolerance_rad": positive(math.pi),
-        "min_tolerance_fraction": Bound(0.01, 1.0),
-        "min_speed_fraction": Bound(0.01, 1.0),
-        "shape_strategy": one_of("sequential", "pipelined", "simultaneous", "auto"),
-    }
+    rigid_state_weights: List[float] = param([10.0, 10.0, 6.0, 0.0, 0.0], "1", vectors(WEIGHT, 5),
+        "diagonal of Q in mode 00 on [x, y, theta, kappa1, kappa2].")
+    # R must be positive definite.
+    rigid_input_weights: List[float] = param([0.6, 1.4, 0.7], "1", vectors(positive(MAX_WEIGHT), 3),
+        "diagonal of R on [v_x, v_y, omega].")
+    soft_state_weights: List[float] = param([3.0, 3.0, 1.0, 0.05, 0.05], "1", vectors(WEIGHT, 5),
+        "diagonal of Q in the soft modes.")
+    soft_input_weights: List[float] = param([1.0, 1.0], "1", vectors(positive(MAX_WEIGHT), 2),
+        "diagonal of R on [v1, v2].")
+    rigid_velocity_limits: List[float] = param(
+        [0.09, 0.07, 0.7], "m/s, m/s, rad/s",
+        vector(positive(MAX_LINEAR_SPEED_M_S), positive(MAX_LINEAR_SPEED_M_S),
+               positive(MAX_ANGULAR_SPEED_RAD_S)),
+        "|v_x|, |v_y| (m/s) and |omega| (rad/s) bounds.")
+    soft_velocity_limit_m_s: float = param(0.05, "m/s", positive(MAX_LINEAR_SPEED_M_S),
+        "|v_j| bound of the LU speeds in the soft modes.")
+    rigid_rate_limits: List[float] = param(
+        [0.5, 0.5, 5.0], "m/s^2, m/s^2, rad/s^2", vectors(positive(MAX_ACCELERATION), 3),
+        "bounds on the change of [v_x, v_y, omega] per second.")
+    soft_rate_limit_m_s2: float = param(0.25, "m/s^2", positive(MAX_ACCELERATION),
+        "bound on the change of v_j per second.")
+    # 1 would leave the wheels no speed at all.
+    wheel_speed_margin: float = param(0.02, "1", Bound(0.0, 0.99),
+        "fraction of w_max the MPC leaves free, because the plant's wheel map changes with the "
+        "curvature during a control period while the QP uses W(q_0).")
+    snopt_major_iterations: int = param(100, "1", Bound(1, MAX_SOLVER_ITERATIONS),
+        "SNOPT major-iteration limit of the nonlinear variant.")
+    dkappa_min_per_m: float = param(4.0, "1/m", positive(MAX_CURVATURE_INPUT_PER_M),
+        "a segment is softened when |kappa_i* - kappa_i| exceeds this.")
+    shape_tolerance_per_m: float = param(1.0, "1/m", positive(MAX_CURVATURE_INPUT_PER_M),
+        "a flexible segment is solidified once its curvature error is below this (tighter than "
+        "dkappa_min_per_m, so a solid segment stays settled).")
+    shape_stall_s: float = param(5.0, "s", DURATION,
+        "a shaping phase that has not improved the curvature error by shape_progress_per_m for "
+        "this long is over (mode 11 cannot reach every shape).")
+    shape_progress_per_m: float = param(0.2, "1/m", positive(MAX_CURVATURE_INPUT_PER_M),
+        "curvature-error decrease that counts as progress.")
+    position_tolerance_m: float = param(0.018, "m", LENGTH,
+        "the target is reached with the position within this.")
+    angle_tolerance_rad: float = param(0.05, "rad", positive(math.pi),
+        "the target is reached with the heading within this.")
+    min_tolerance_fraction: float = param(0.3, "1", Bound(0.01, 1.0),
+        "a VMMP plan's local arrival tolerances (control.tracking.local_tolerances) are never "
+        "scaled below this share of the loose ones: the loop cannot stop arbitrarily precisely "
+        "(motion-capture noise, slip). A waypoint the robot stops at (the goal, a reshape's "
+        "station) gets exactly this share of the position and angle tolerances "
+        "(control.tracking.stop_tolerances): the rest envelope Params.tracking is measured with "
+        "it.")
+    min_speed_fraction: float = param(0.7, "1", Bound(0.01, 1.0),
+        "nor its local speed below this share of the velocity limits.")
+    shape_strategy: str = param(
+        "auto", "-", one_of("sequential", "pipelined", "simultaneous", "auto"),
+        "which segments to soften when both need shaping: \"sequential\" (one after the other), "
+        "\"pipelined\" (one after the other, melting the next while the previous solidifies), "
+        "\"simultaneous\" (both at once, mode 11), or \"auto\" (mode 11 when the target shape lies on "
+        "the mode-11 reachable curve, else \"pipelined\"). See benchmarks/soften_strategy.py for the "
+        "measured times.")
 
     def validate(self, where: str = "control") -> None:
         """Raise ConfigError naming the field when a value is not usable."""
@@ -1075,109 +848,80 @@ class ControlParams:
             raise ConfigError(f"{where}.shape_tolerance_per_m", "must be below dkappa_min_per_m")
 
 
+@parameters
 @dc.dataclass
 class HardwareParams:
-    """The link to the real robot: the LU serial line, motion capture and the safety watchdogs.
+    """The link to the real robot: the LU serial line, motion capture and the safety watchdogs."""
 
-    Args:
-        serial_port: pyserial port name or URL of the radio bridge that reaches both LUs
-            ("/dev/ttyUSB0", "COM7"; "loop://" in tests).
-        baudrate: serial speed; the public firmware runs at 115200.
-        framing: "legacy" (the public firmware's ASCII lines, no checksum) or "checked"
-            (versioned binary frames with sequence number and CRC-32; needs firmware that
-            speaks it).
-        agent_id: robot id sent with every command; set it to the id flashed into the LUs.
-        control_period_s: one command frame per period (the public code ran at 4-5 Hz; 10 Hz
-            matches the simulated control loop and lets the firmware watchdog trip within
-            watchdog_timeout_s + one period <= 0.3 s; a legacy frame is ~40 bytes, far below
-            what 115200 baud carries).
-        update_offset_s: the interface measures at offset 0 of each period, before the
-            controllers' updates of that instant, and sends their command this long after
-            (in real time: as soon as they are done), so the robot acts on a measurement
-            milliseconds old, not a period (a real-time reshape overshot its target by
-            ~1.5 1/m with one period of latency).
-        watchdog_timeout_s: checked framing only: the firmware stops the wheels and switches
-            the heaters off when no valid command frame arrived for this long (two periods,
-            so one lost frame is tolerated); sent in every frame, in ms.
-        link_timeout_s: a segment temperature that has not arrived for this long means the
-            link is lost; several telemetry periods, so one dropped line does not stop the robot.
-        mocap_timeout_s: a motion-capture estimate older than this is stale (Motive streams
-            at 120 Hz, so this is many dropped frames but only a few control periods).
-        write_timeout_s: a serial write still blocked after this long counts as a lost link.
-        mocap_spline_samples: samples along the bridge spline per estimate, for the arc length
-            and the curvature integrals.
-        mocap_min_bridge_markers: fewer bridge markers than this give no estimate (a cubic
-            spline needs four points).
-        mocap_speed_margin: an estimate whose {B} moved faster than this many times the
-            fastest wheel rim (robot.wheel_radius_m * robot.wheel_speed_clip_rad_s) since the
-            previous estimate, or whose heading turned faster than that speed over half a
-            segment length, is physically impossible: MOCAP_IMPLAUSIBLE.
-        mocap_jump_tolerance_m: allowance for marker noise and spline error added to the
-            position bound (a few mm per frame in the tests' noise model).
-        mocap_jump_tolerance_rad: the same allowance on the heading.
-        mocap_fit_iterations: Gauss-Newton iterations of the two-arc refinement at most (it
-            starts from the spline estimate and converges in two or three).
-        mocap_fit_tolerance_m: the refinement stops once no step moves a marker by more.
-        natnet_head_body_id: Motive rigid-body id of the head LU's 3-marker body.
-        natnet_object_body_id: Motive rigid-body id of the object's 3-marker body.
-        natnet_bridge_markers: single markers on the bridge and tail, ordered head -> tail
-            by the client (the authors' lab set-up: 6).
-    """
-
-    serial_port: str = "/dev/ttyUSB0"
-    baudrate: int = 115200
-    framing: str = "legacy"
-    agent_id: int = 1
-    control_period_s: float = 0.1
-    update_offset_s: float = 0.001
-    watchdog_timeout_s: float = 0.2
-    link_timeout_s: float = 1.0
-    mocap_timeout_s: float = 0.5
-    write_timeout_s: float = 0.05
-    mocap_spline_samples: int = 401
-    mocap_min_bridge_markers: int = 4
-    mocap_speed_margin: float = 2.0
-    mocap_jump_tolerance_m: float = 0.01
-    mocap_jump_tolerance_rad: float = 0.1
-    mocap_fit_iterations: int = 10
-    mocap_fit_tolerance_m: float = 1e-9
-    natnet_head_body_id: int = 1
-    natnet_object_body_id: int = 2
-    natnet_bridge_markers: int = 6
+    serial_port: str = param("/dev/ttyUSB0", "-", text(MAX_PATH_CHARS),
+        "pyserial port name or URL of the radio bridge that reaches both LUs (\"/dev/ttyUSB0\", "
+        "\"COM7\"; \"loop://\" in tests).")
+    # The standard serial rates up to what USB-serial bridges reach (4 Mbaud).
+    baudrate: int = param(115200, "baud", Bound(300, 4_000_000),
+        "serial speed; the public firmware runs at 115200.")
+    framing: str = param("legacy", "-", one_of("legacy", "checked"),
+        "\"legacy\" (the public firmware's ASCII lines, no checksum) or \"checked\" (versioned binary "
+        "frames with sequence number and CRC-32; needs firmware that speaks it).")
+    # The id is one byte of every frame.
+    agent_id: int = param(1, "1", Bound(0, MAX_AGENT_ID),
+        "robot id sent with every command; set it to the id flashed into the LUs.")
+    control_period_s: float = param(0.1, "s", PERIOD,
+        "one command frame per period (the public code ran at 4-5 Hz; 10 Hz matches the simulated "
+        "control loop and lets the firmware watchdog trip within watchdog_timeout_s + one period "
+        "<= 0.3 s; a legacy frame is ~40 bytes, far below what 115200 baud carries).")
+    # Within the control period (validate checks the upper end against it).
+    update_offset_s: float = param(0.001, "s", positive(1.0),
+        "the interface measures at offset 0 of each period, before the controllers' updates of "
+        "that instant, and sends their command this long after (in real time: as soon as they are "
+        "done), so the robot acts on a measurement milliseconds old, not a period (a real-time "
+        "reshape overshot its target by ~1.5 1/m with one period of latency).")
+    watchdog_timeout_s: float = param(0.2, "s", DURATION,
+        "checked framing only: the firmware stops the wheels and switches the heaters off when no "
+        "valid command frame arrived for this long (two periods, so one lost frame is tolerated); "
+        "sent in every frame, in ms.")
+    link_timeout_s: float = param(1.0, "s", DURATION,
+        "a segment temperature that has not arrived for this long means the link is lost; several "
+        "telemetry periods, so one dropped line does not stop the robot.")
+    mocap_timeout_s: float = param(0.5, "s", DURATION,
+        "a motion-capture estimate older than this is stale (Motive streams at 120 Hz, so this is "
+        "many dropped frames but only a few control periods).")
+    write_timeout_s: float = param(0.05, "s", DURATION,
+        "a serial write still blocked after this long counts as a lost link.")
+    mocap_spline_samples: int = param(401, "1", Bound(3, MAX_SAMPLE_COUNT),
+        "samples along the bridge spline per estimate, for the arc length and the curvature "
+        "integrals.")
+    # A cubic spline needs 4 points.
+    mocap_min_bridge_markers: int = param(4, "1", Bound(4, MAX_SAMPLE_COUNT),
+        "fewer bridge markers than this give no estimate (a cubic spline needs four points).")
+    # A multiple of the robot's top speed; beyond 100x any jump passes.
+    mocap_speed_margin: float = param(2.0, "1", positive(100.0),
+        "an estimate whose {B} moved faster than this many times the fastest wheel rim "
+        "(robot.wheel_radius_m * robot.wheel_speed_clip_rad_s) since the previous estimate, or "
+        "whose heading turned faster than that speed over half a segment length, is physically "
+        "impossible: MOCAP_IMPLAUSIBLE.")
+    mocap_jump_tolerance_m: float = param(0.01, "m", non_negative(MAX_ROBOT_DIMENSION_M),
+        "allowance for marker noise and spline error added to the position bound (a few mm per "
+        "frame in the tests' noise model).")
+    mocap_jump_tolerance_rad: float = param(0.1, "rad", non_negative(2 * math.pi),
+        "the same allowance on the heading.")
+    mocap_fit_iterations: int = param(10, "1", Bound(1, 1000),
+        "Gauss-Newton iterations of the two-arc refinement at most (it starts from the spline "
+        "estimate and converges in two or three).")
+    # Below a marker's size; NatNet positions are float32 (~0.1 um here).
+    mocap_fit_tolerance_m: float = param(1e-9, "m", positive(0.01),
+        "the refinement stops once no step moves a marker by more.")
+    # NatNet rigid-body ids are 32-bit ints.
+    natnet_head_body_id: int = param(1, "1", Bound(0, 2**31 - 1),
+        "Motive rigid-body id of the head LU's 3-marker body.")
+    natnet_object_body_id: int = param(2, "1", Bound(0, 2**31 - 1),
+        "Motive rigid-body id of the object's 3-marker body.")
+    natnet_bridge_markers: int = param(6, "1", Bound(4, MAX_SAMPLE_COUNT),
+        "single markers on the bridge and tail, ordered head -> tail by the client (the authors' "
+        "lab set-up: 6).")
 
     @property
     def watchdog_timeout_ms(self) -> int:
         return int(round(self.watchdog_timeout_s * 1000.0))
-
-    BOUNDS: ClassVar[Bounds] = {
-        "serial_port": text(MAX_PATH_CHARS),
-        # The standard serial rates up to what USB-serial bridges reach (4 Mbaud).
-        "baudrate": Bound(300, 4_000_000),
-        "framing": one_of("legacy", "checked"),
-        # The id is one byte of every frame.
-        "agent_id": Bound(0, MAX_AGENT_ID),
-        "control_period_s": PERIOD,
-        "link_timeout_s": DURATION,
-        "mocap_timeout_s": DURATION,
-        "write_timeout_s": DURATION,
-        "mocap_spline_samples": Bound(3, MAX_SAMPLE_COUNT),
-        # A cubic spline needs 4 points.
-        "mocap_min_bridge_markers": Bound(4, MAX_SAMPLE_COUNT),
-        "watchdog_timeout_s": DURATION,
-        # Within the control period (validate checks the upper end against it).
-        "update_offset_s": positive(1.0),
-        # A multiple of the robot's top speed; beyond 100x any jump passes.
-        "mocap_speed_margin": positive(100.0),
-        "mocap_jump_tolerance_m": non_negative(MAX_ROBOT_DIMENSION_M),
-        "mocap_jump_tolerance_rad": non_negative(2 * math.pi),
-        # NatNet rigid-body ids are 32-bit ints.
-        "natnet_head_body_id": Bound(0, 2**31 - 1),
-        "natnet_object_body_id": Bound(0, 2**31 - 1),
-        "natnet_bridge_markers": Bound(4, MAX_SAMPLE_COUNT),
-        "mocap_fit_iterations": Bound(1, 1000),
-        # Below a marker's size; NatNet positions are float32 (~0.1 um here).
-        "mocap_fit_tolerance_m": positive(0.01),
-    }
 
     def validate(self, where: str = "hardware") -> None:
         """Raise ConfigError naming the field when a value is not usable."""
@@ -1204,76 +948,63 @@ class HardwareParams:
             raise ConfigError(f"{where}.natnet_object_body_id", "must differ from natnet_head_body_id")
 
 
+@parameters
 @dc.dataclass
 class AnimationParams:
-    """The browser animation of a run (``twosr simulate --animate``, diagrams/animation.py).
+    """The browser animation of a run (``twosr simulate --animate``, diagrams/animation.py)."""
 
-    Args:
-        frames_per_second: the log is resampled to this rate (Hz); the robot drives a few cm/s,
-            so 10 Hz is smooth and keeps a 3-minute run a few MB. The live view
-            (``--meshcat``) updates the scene at this rate too.
-        links_per_segment: rigid links drawn along each bridge segment. A Meshcat recording
-            can only move objects, never reshape them, so a bent segment is a chain of links.
-        body_height_m: height of the LU and link boxes.
-        obstacle_height_m: extrusion height of the obstacles and the manipulandum.
-        line_lift_m: height of the outlines (workspace, goal, planned path); above every box
-            and wheel, which would hide a line drawn lower.
-        camera_height_m: height of the top-down orthographic camera; above everything drawn.
-        view_margin_m: free floor shown around the workspace.
-        still_tolerance: largest change of any entry of q (m, rad, 1/m) that still counts as
-            standing still; the frames inside a still stretch are not recorded, since
-            interpolating between its two ends replays it.
-        motion_speed: simulated seconds per animation second while the robot is not in a
-            thermal wait (1: real time).
-        wait_speed: simulated seconds per animation second through a thermal wait (the robot
-            standing still while a segment melts or solidifies, about a minute each): 20
-            shows a minute's wait in 3 s.
-        wait_min_s: shorter waits are played at motion_speed (a readout that jumps for a
-            fraction of a second is harder to follow than the wait).
-        lu_rgba, wheel_rgba, rigid_rgba, soft_rgba, obstacle_rgba, manipulandum_rgba,
-            goal_rgba, workspace_rgba, plan_rgba: colors [r, g, b, a] in [0, 1]; the links are
-            rigid_rgba while their segment is physically rigid, soft_rgba while it is flexible.
-    """
-
-    frames_per_second: float = 10.0
-    links_per_segment: int = 10
-    body_height_m: float = 0.01
-    obstacle_height_m: float = 0.02
-    line_lift_m: float = 0.03
-    camera_height_m: float = 1.0
-    view_margin_m: float = 0.05
-    still_tolerance: float = 1e-6
-    motion_speed: float = 1.0
-    wait_speed: float = 20.0
-    wait_min_s: float = 2.0
-    lu_rgba: List[float] = dc.field(default_factory=lambda: [0.20, 0.35, 0.80, 1.0])
-    wheel_rgba: List[float] = dc.field(default_factory=lambda: [0.10, 0.10, 0.10, 1.0])
-    rigid_rgba: List[float] = dc.field(default_factory=lambda: [0.25, 0.25, 0.25, 1.0])
-    soft_rgba: List[float] = dc.field(default_factory=lambda: [0.95, 0.45, 0.10, 1.0])
-    obstacle_rgba: List[float] = dc.field(default_factory=lambda: [0.55, 0.55, 0.55, 1.0])
-    manipulandum_rgba: List[float] = dc.field(default_factory=lambda: [0.90, 0.70, 0.20, 1.0])
-    goal_rgba: List[float] = dc.field(default_factory=lambda: [0.85, 0.10, 0.10, 1.0])
-    workspace_rgba: List[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0, 1.0])
-    plan_rgba: List[float] = dc.field(default_factory=lambda: [0.10, 0.60, 0.20, 1.0])
-
-    BOUNDS: ClassVar[Bounds] = {
-        # Browsers draw at most ~60-120 Hz; the recording's size grows with the rate.
-        "frames_per_second": positive(120.0),
-        "links_per_segment": Bound(1, 100),
-        "body_height_m": LENGTH,
-        "obstacle_height_m": LENGTH,
-        "line_lift_m": LENGTH,
-        "camera_height_m": positive(2 * FLOOR_HALF_SIZE_M),
-        "view_margin_m": DISTANCE,
-        "still_tolerance": non_negative(1.0),
-        # Faster than 1000x a ten-minute run flashes by in under a second.
-        "motion_speed": positive(1000.0),
-        "wait_speed": positive(1000.0),
-        "wait_min_s": DURATION,
-        **{name: vectors(FRACTION, 4) for name in (
-            "lu_rgba", "wheel_rgba", "rigid_rgba", "soft_rgba", "obstacle_rgba",
-            "manipulandum_rgba", "goal_rgba", "workspace_rgba", "plan_rgba")},
-    }
+    # Browsers draw at most ~60-120 Hz; the recording's size grows with the rate.
+    frames_per_second: float = param(10.0, "Hz", positive(120.0),
+        "the log is resampled to this rate (Hz); the robot drives a few cm/s, so 10 Hz is smooth "
+        "and keeps a 3-minute run a few MB. The live view (``--meshcat``) updates the scene at "
+        "this rate too.")
+    links_per_segment: int = param(10, "1", Bound(1, 100),
+        "rigid links drawn along each bridge segment. A Meshcat recording can only move objects, "
+        "never reshape them, so a bent segment is a chain of links.")
+    body_height_m: float = param(0.01, "m", LENGTH,
+        "height of the LU and link boxes.")
+    obstacle_height_m: float = param(0.02, "m", LENGTH,
+        "extrusion height of the obstacles and the manipulandum.")
+    line_lift_m: float = param(0.03, "m", LENGTH,
+        "height of the outlines (workspace, goal, planned path); above every box and wheel, which "
+        "would hide a line drawn lower.")
+    camera_height_m: float = param(1.0, "m", positive(2 * FLOOR_HALF_SIZE_M),
+        "height of the top-down orthographic camera; above everything drawn.")
+    view_margin_m: float = param(0.05, "m", DISTANCE,
+        "free floor shown around the workspace.")
+    still_tolerance: float = param(1e-6, "m, rad, 1/m", non_negative(1.0),
+        "largest change of any entry of q (m, rad, 1/m) that still counts as standing still; the "
+        "frames inside a still stretch are not recorded, since interpolating between its two ends "
+        "replays it.")
+    # Faster than 1000x a ten-minute run flashes by in under a second.
+    motion_speed: float = param(1.0, "s/s", positive(1000.0),
+        "simulated seconds per animation second while the robot is not in a thermal wait (1: real "
+        "time).")
+    wait_speed: float = param(20.0, "s/s", positive(1000.0),
+        "simulated seconds per animation second through a thermal wait (the robot standing still "
+        "while a segment melts or solidifies, about a minute each): 20 shows a minute's wait in 3 "
+        "s.")
+    wait_min_s: float = param(2.0, "s", DURATION,
+        "shorter waits are played at motion_speed (a readout that jumps for a fraction of a second "
+        "is harder to follow than the wait).")
+    lu_rgba: List[float] = param([0.20, 0.35, 0.80, 1.0], "1", vectors(FRACTION, 4),
+        "color [r, g, b, a] of the LU boxes.")
+    wheel_rgba: List[float] = param([0.10, 0.10, 0.10, 1.0], "1", vectors(FRACTION, 4),
+        "color [r, g, b, a] of the wheels.")
+    rigid_rgba: List[float] = param([0.25, 0.25, 0.25, 1.0], "1", vectors(FRACTION, 4),
+        "color [r, g, b, a] of the bridge links while their segment is physically rigid.")
+    soft_rgba: List[float] = param([0.95, 0.45, 0.10, 1.0], "1", vectors(FRACTION, 4),
+        "color [r, g, b, a] of the bridge links while their segment is flexible.")
+    obstacle_rgba: List[float] = param([0.55, 0.55, 0.55, 1.0], "1", vectors(FRACTION, 4),
+        "color [r, g, b, a] of the obstacles.")
+    manipulandum_rgba: List[float] = param([0.90, 0.70, 0.20, 1.0], "1", vectors(FRACTION, 4),
+        "color [r, g, b, a] of the manipulandum.")
+    goal_rgba: List[float] = param([0.85, 0.10, 0.10, 1.0], "1", vectors(FRACTION, 4),
+        "color [r, g, b, a] of the goal's outline.")
+    workspace_rgba: List[float] = param([0.0, 0.0, 0.0, 1.0], "1", vectors(FRACTION, 4),
+        "color [r, g, b, a] of the workspace's outline.")
+    plan_rgba: List[float] = param([0.10, 0.60, 0.20, 1.0], "1", vectors(FRACTION, 4),
+        "color [r, g, b, a] of the planned path.")
 
     def validate(self, where: str = "animation") -> None:
         """Raise ConfigError naming the field when a value is not usable."""
@@ -1284,6 +1015,7 @@ class AnimationParams:
             raise ConfigError(f"{where}.camera_height_m", "must be above line_lift_m")
 
 
+@parameters
 @dc.dataclass
 class ObjectParams:
     """The manipulandum as a rigid body on three low-friction casters, and its contact model.
@@ -1292,76 +1024,55 @@ class ObjectParams:
     outline (the scenario's ``manipulandum.outline``) is extruded to ``height_m``. Mass is not
     recorded in the experiments (a few hundred grams is plausible for a 3D-printed part on
     casters); inertia follows from the mass spread uniformly over the outline.
-
-    Args:
-        mass_kg: object mass.
-        height_m: extrusion height of the outline (and of the contact slab).
-        caster_drag_n_s_per_m: viscous drag of the casters against translation. Default: a
-            rolling resistance of 5 % of the weight (0.15 N for 0.3 kg) at the transport
-            speed 0.06 m/s. The Monte-Carlo spread varies this.
-        caster_radius_m: distance of the casters from the object's origin; the rotational
-            drag is caster_drag_n_s_per_m * caster_radius_m^2.
-        robot_friction: Coulomb friction coefficient between the bridge/LUs and the object.
-        obstacle_friction: Coulomb friction coefficient between the object and obstacles.
-        contact_stiffness_n_per_m: point-contact stiffness of every collision geometry.
-        contact_relaxation_time_s: SAP's dissipation time scale of the point contacts.
-        time_step_s: time step of the discrete MultibodyPlant (Drake's SAP contact solver).
-        update_period_s: period at which the contact system reads the robot's configuration
-            and advances the plant over the period just ended (several plant steps), the
-            robot's bodies moving uniformly from the last configuration to the new one. The
-            controllers' period: the wheel command is constant over it.
-        robot_body_mass_kg: mass of each robot collision body. The robot is kinematic (its
-            motion comes from the hybrid-kinematic plant, contact does not change it); bodies
-            thousands of times heavier than the object move as commanded to within the mass
-            ratio over one update period, and they are put back on the robot's configuration
-            at every update.
-        robot_height_m: height of the robot's collision boxes (LUs, wheels, bridge links);
-            they span the object's slab so contact normals lie in the floor plane.
-        bridge_links_per_segment: short boxes along each segment's arc in the collision
-            model (and one along each connector).
-        wake_margin_m: the plant is only stepped while the object moves, or while the robot
-            moves with its middle within the object's bounding radius plus the robot's reach
-            plus this; otherwise the step would return the same state.
-        rest_speed_m_s: the object counts as at rest below this speed (m/s, and rad/s for the
-            yaw rate); at rest, with no robot body near it moving faster, its velocity is set
-            to zero and the plant is not stepped (with the default drag a released object's speed
-            falls by e every m / c = 0.12 s, so it comes to rest within about a second).
     """
 
-    mass_kg: float = 0.3
-    height_m: float = 0.03
-    caster_drag_n_s_per_m: float = 2.5
-    caster_radius_m: float = 0.07
-    robot_friction: float = 0.3
-    obstacle_friction: float = 0.3
-    contact_stiffness_n_per_m: float = 2.0e4
-    contact_relaxation_time_s: float = 0.005
-    time_step_s: float = 0.005
-    update_period_s: float = 0.1
-    robot_body_mass_kg: float = 1000.0
-    robot_height_m: float = 0.04
-    bridge_links_per_segment: int = 6
-    wake_margin_m: float = 0.01
-    rest_speed_m_s: float = 1e-4
-
-    BOUNDS: ClassVar[Bounds] = {
-        "mass_kg": positive(MAX_OBJECT_MASS_KG),
-        "height_m": LENGTH,
-        "caster_drag_n_s_per_m": non_negative(MAX_DRAG_N_S_PER_M),
-        "caster_radius_m": LENGTH,
-        "robot_friction": non_negative(MAX_FRICTION),
-        "obstacle_friction": non_negative(MAX_FRICTION),
-        "contact_stiffness_n_per_m": positive(MAX_CONTACT_STIFFNESS_N_PER_M),
-        "contact_relaxation_time_s": positive(1.0),
-        "time_step_s": Bound(MIN_PLANT_TIME_STEP_S, MAX_PERIOD_S),
-        "update_period_s": PERIOD,
-        # The robot's bodies only have to outweigh the object by far (the robot is kinematic).
-        "robot_body_mass_kg": positive(1e6),
-        "robot_height_m": LENGTH,
-        "bridge_links_per_segment": Bound(1, 100),
-        "wake_margin_m": non_negative(MAX_ROBOT_DIMENSION_M),
-        "rest_speed_m_s": non_negative(MAX_LINEAR_SPEED_M_S),
-    }
+    mass_kg: float = param(0.3, "kg", positive(MAX_OBJECT_MASS_KG),
+        "object mass.")
+    height_m: float = param(0.03, "m", LENGTH,
+        "extrusion height of the outline (and of the contact slab).")
+    caster_drag_n_s_per_m: float = param(2.5, "1/m", non_negative(MAX_DRAG_N_S_PER_M),
+        "viscous drag of the casters against translation. Default: a rolling resistance of 5 % of "
+        "the weight (0.15 N for 0.3 kg) at the transport speed 0.06 m/s. The Monte-Carlo spread "
+        "varies this.")
+    caster_radius_m: float = param(0.07, "m", LENGTH,
+        "distance of the casters from the object's origin; the rotational drag is "
+        "caster_drag_n_s_per_m * caster_radius_m^2.")
+    robot_friction: float = param(0.3, "1", non_negative(MAX_FRICTION),
+        "Coulomb friction coefficient between the bridge/LUs and the object.")
+    obstacle_friction: float = param(0.3, "1", non_negative(MAX_FRICTION),
+        "Coulomb friction coefficient between the object and obstacles.")
+    contact_stiffness_n_per_m: float = param(2.0e4, "1/m", positive(MAX_CONTACT_STIFFNESS_N_PER_M),
+        "point-contact stiffness of every collision geometry.")
+    contact_relaxation_time_s: float = param(0.005, "s", positive(1.0),
+        "SAP's dissipation time scale of the point contacts.")
+    time_step_s: float = param(0.005, "s", Bound(MIN_PLANT_TIME_STEP_S, MAX_PERIOD_S),
+        "time step of the discrete MultibodyPlant (Drake's SAP contact solver).")
+    update_period_s: float = param(0.1, "s", PERIOD,
+        "period at which the contact system reads the robot's configuration and advances the plant "
+        "over the period just ended (several plant steps), the robot's bodies moving uniformly "
+        "from the last configuration to the new one. The controllers' period: the wheel command is "
+        "constant over it.")
+    # The robot's bodies only have to outweigh the object by far (the robot is kinematic).
+    robot_body_mass_kg: float = param(1000.0, "kg", positive(1e6),
+        "mass of each robot collision body. The robot is kinematic (its motion comes from the "
+        "hybrid-kinematic plant, contact does not change it); bodies thousands of times heavier "
+        "than the object move as commanded to within the mass ratio over one update period, and "
+        "they are put back on the robot's configuration at every update.")
+    robot_height_m: float = param(0.04, "m", LENGTH,
+        "height of the robot's collision boxes (LUs, wheels, bridge links); they span the object's "
+        "slab so contact normals lie in the floor plane.")
+    bridge_links_per_segment: int = param(6, "1", Bound(1, 100),
+        "short boxes along each segment's arc in the collision model (and one along each "
+        "connector).")
+    wake_margin_m: float = param(0.01, "m", non_negative(MAX_ROBOT_DIMENSION_M),
+        "the plant is only stepped while the object moves, or while the robot moves with its "
+        "middle within the object's bounding radius plus the robot's reach plus this; otherwise "
+        "the step would return the same state.")
+    rest_speed_m_s: float = param(1e-4, "m/s", non_negative(MAX_LINEAR_SPEED_M_S),
+        "the object counts as at rest below this speed (m/s, and rad/s for the yaw rate); at rest, "
+        "with no robot body near it moving faster, its velocity is set to zero and the plant is "
+        "not stepped (with the default drag a released object's speed falls by e every m / c = "
+        "0.12 s, so it comes to rest within about a second).")
 
     def validate(self, where: str = "object") -> None:
         check_bounds(self, where)
@@ -1378,65 +1089,49 @@ class ObjectParams:
                               "span the object's slab)")
 
 
+@parameters
 @dc.dataclass
 class GraspParams:
-    """Full-body grasp planning (paper 5.2, grasp_transport spec).
+    """Full-body grasp planning (paper 5.2, grasp_transport spec)."""
 
-    Args:
-        fourier_order: order of the elliptic Fourier descriptors that smooth the outline.
-        grasp_point_samples: samples of the contour parameter searched for the grasp point.
-        arc_curvature_samples: samples of the mean curvature over one segment length.
-        curvature_relaxation_per_m: each segment's target curvature is moved this much toward
-            zero from the contour's mean curvature (the bridge wraps loosely).
-        final_contact_offset_m, pregrasp_offset_m, approach_offset_m: distance of the
-            final-contact, pre-grasp and approach poses out from the grasp point along the
-            push direction.
-        tangent_offset_m: shift of the three poses along the contour tangent.
-        final_contact_tolerance_m: the final-contact phase ends when the robot is within
-            this of the final-contact position (or the bridge touches the object first); the
-            general position tolerance (0.018 m) is nearly the whole 0.02 m of this move.
-        contact_force_threshold_n: a robot-on-object force above this counts as touching.
-        reshape_clearance_m: the swept footprint of the bend from the straight approach shape
-            to the grasp shape keeps this far from the object, the obstacles and the walls
-            (the traverse ends within the controller's position tolerance of the approach
-            pose, measured 5 mm; diagrams/grasp_rollout.py).
-        approach_backoff_step_m: where the bend at the approach pose would come closer than
-            reshape_clearance_m, the approach pose backs off along the push direction in
-            steps of this...
-        approach_max_offset_m: ...up to this offset from the grasp point; beyond, GraspError.
-    """
-
-    fourier_order: int = 10
-    grasp_point_samples: int = 200
-    arc_curvature_samples: int = 21
-    curvature_relaxation_per_m: float = 3.0
-    final_contact_offset_m: float = 0.012
-    pregrasp_offset_m: float = 0.032
-    approach_offset_m: float = 0.052
-    tangent_offset_m: float = -0.005
-    final_contact_tolerance_m: float = 0.003
-    contact_force_threshold_n: float = 0.05
-    reshape_clearance_m: float = 0.01
-    approach_backoff_step_m: float = 0.01
-    approach_max_offset_m: float = 0.3
-
-    BOUNDS: ClassVar[Bounds] = {
-        "fourier_order": Bound(1, MAX_FOURIER_ORDER),
-        "grasp_point_samples": Bound(8, MAX_SAMPLE_COUNT),
-        "arc_curvature_samples": Bound(2, MAX_SAMPLE_COUNT),
-        "curvature_relaxation_per_m": non_negative(MAX_CURVATURE_INPUT_PER_M),
-        "final_contact_offset_m": LENGTH,
-        "pregrasp_offset_m": LENGTH,
-        "approach_offset_m": LENGTH,
-        "tangent_offset_m": symmetric(MAX_ROBOT_DIMENSION_M),
-        "final_contact_tolerance_m": LENGTH,
-        "contact_force_threshold_n": positive(MAX_FORCE_N),
-        "reshape_clearance_m": non_negative(MAX_ROBOT_DIMENSION_M),
-        # Both the backoff's offsets and the collision checks of the move to pre-grasp are
-        # spaced by it: a 1e-12 m step allocated 29 GiB of poses.
-        "approach_backoff_step_m": SPACING,
-        "approach_max_offset_m": LENGTH,
-    }
+    fourier_order: int = param(10, "1", Bound(1, MAX_FOURIER_ORDER),
+        "order of the elliptic Fourier descriptors that smooth the outline.")
+    grasp_point_samples: int = param(200, "1", Bound(8, MAX_SAMPLE_COUNT),
+        "samples of the contour parameter searched for the grasp point.")
+    arc_curvature_samples: int = param(21, "1", Bound(2, MAX_SAMPLE_COUNT),
+        "samples of the mean curvature over one segment length.")
+    curvature_relaxation_per_m: float = param(3.0, "1/m", non_negative(MAX_CURVATURE_INPUT_PER_M),
+        "each segment's target curvature is moved this much toward zero from the contour's mean "
+        "curvature (the bridge wraps loosely).")
+    final_contact_offset_m: float = param(0.012, "m", LENGTH,
+        "distance of the final-contact, pre-grasp and approach poses out from the grasp point "
+        "along the push direction.")
+    pregrasp_offset_m: float = param(0.032, "m", LENGTH,
+        "distance of the final-contact, pre-grasp and approach poses out from the grasp point "
+        "along the push direction.")
+    approach_offset_m: float = param(0.052, "m", LENGTH,
+        "distance of the final-contact, pre-grasp and approach poses out from the grasp point "
+        "along the push direction.")
+    tangent_offset_m: float = param(-0.005, "m", symmetric(MAX_ROBOT_DIMENSION_M),
+        "shift of the three poses along the contour tangent.")
+    final_contact_tolerance_m: float = param(0.003, "m", LENGTH,
+        "the final-contact phase ends when the robot is within this of the final-contact position "
+        "(or the bridge touches the object first); the general position tolerance (0.018 m) is "
+        "nearly the whole 0.02 m of this move.")
+    contact_force_threshold_n: float = param(0.05, "N", positive(MAX_FORCE_N),
+        "a robot-on-object force above this counts as touching.")
+    reshape_clearance_m: float = param(0.01, "m", non_negative(MAX_ROBOT_DIMENSION_M),
+        "the swept footprint of the bend from the straight approach shape to the grasp shape keeps "
+        "this far from the object, the obstacles and the walls (the traverse ends within the "
+        "controller's position tolerance of the approach pose, measured 5 mm; "
+        "diagrams/grasp_rollout.py).")
+    # Both the backoff's offsets and the collision checks of the move to pre-grasp are
+    # spaced by it: a 1e-12 m step allocated 29 GiB of poses.
+    approach_backoff_step_m: float = param(0.01, "m", SPACING,
+        "where the bend at the approach pose would come closer than reshape_clearance_m, the "
+        "approach pose backs off along the push direction in steps of this...")
+    approach_max_offset_m: float = param(0.3, "m", LENGTH,
+        "...up to this offset from the grasp point; beyond, GraspError.")
 
     def validate(self, where: str = "grasp") -> None:
         check_bounds(self, where)
@@ -1453,60 +1148,45 @@ class GraspParams:
                               f"{MAX_APPROACH_BACKOFFS}: use a larger step")
 
 
+@parameters
 @dc.dataclass
 class TransportParams:
-    """Object transport along a cubic Bezier path with the object-frame MPC (paper 5.3).
+    """Object transport along a cubic Bezier path with the object-frame MPC (paper 5.3)."""
 
-    Args:
-        path_samples: points of the sampled reference path.
-        horizon_steps: MPC horizon N.
-        horizon_dt_s: MPC step dt.
-        control_period_s: period of the MPC solve (the command is held in between); the
-            controllers' period, so the simulation has no extra event times.
-        lookahead_m: the reference point sits this far along the path past the object's
-            projection onto it.
-        state_weights: Q on the error [x, y, yaw].
-        terminal_weights: Q_f on the last error.
-        input_weights: R on u = [heading-speed correction, lateral speed, yaw rate].
-        rate_weights: R_d on the change of u between steps (and from the last command).
-        goal_tolerance_m: transport ends when the object is within this of the path end.
-    """
-
-    path_samples: int = 100
-    horizon_steps: int = 20
+    path_samples: int = param(100, "1", Bound(3, MAX_SAMPLE_COUNT),
+        "points of the sampled reference path.")
+    horizon_steps: int = param(20, "1", Bound(1, MAX_HORIZON_STEPS),
+        "MPC horizon N.")
     # The spec's dt = 0.01 s, Q_yaw = 0 and R_yaw = 0.001 are the authors' (a faster loop). Here
     # the command is held over control_period_s, so the model steps at that period (a 2 s
     # horizon); the object's yaw is tracked (the pushing grasp slides when the robot turns
     # off the path heading) and its yaw-rate correction is dearer (a fast turn pulls the bridge
     # off the object). Chosen on twosr_drake.task_cases.TUNING_SEEDS[:12] (benchmarks/
     # grasp_family.py): tracking-error worst mean / max 8.5 / 22.5 mm -> 3.4 / 14.6 mm.
-    horizon_dt_s: float = 0.1
-    control_period_s: float = 0.1
-    lookahead_m: float = 0.04
-    state_weights: List[float] = dc.field(default_factory=lambda: [10.0, 10.0, 1.0])
-    terminal_weights: List[float] = dc.field(default_factory=lambda: [10.0, 10.0, 1.0])
-    input_weights: List[float] = dc.field(default_factory=lambda: [10000.0, 1.05, 0.1])
-    rate_weights: List[float] = dc.field(default_factory=lambda: [5.0, 0.01, 0.001])
-    goal_tolerance_m: float = 0.018
-
-    BOUNDS: ClassVar[Bounds] = {
-        "path_samples": Bound(3, MAX_SAMPLE_COUNT),
-        "horizon_steps": Bound(1, MAX_HORIZON_STEPS),
-        "horizon_dt_s": PERIOD,
-        "control_period_s": PERIOD,
-        "lookahead_m": non_negative(MAX_ROBOT_DIMENSION_M),
-        "state_weights": vectors(WEIGHT, 3),
-        "terminal_weights": vectors(WEIGHT, 3),
-        # R must be positive definite.
-        "input_weights": vectors(positive(MAX_WEIGHT), 3),
-        "rate_weights": vectors(WEIGHT, 3),
-        "goal_tolerance_m": LENGTH,
-    }
+    horizon_dt_s: float = param(0.1, "s", PERIOD,
+        "MPC step dt.")
+    control_period_s: float = param(0.1, "s", PERIOD,
+        "period of the MPC solve (the command is held in between); the controllers' period, so the "
+        "simulation has no extra event times.")
+    lookahead_m: float = param(0.04, "m", non_negative(MAX_ROBOT_DIMENSION_M),
+        "the reference point sits this far along the path past the object's projection onto it.")
+    state_weights: List[float] = param([10.0, 10.0, 1.0], "1", vectors(WEIGHT, 3),
+        "Q on the error [x, y, yaw].")
+    terminal_weights: List[float] = param([10.0, 10.0, 1.0], "1", vectors(WEIGHT, 3),
+        "Q_f on the last error.")
+    # R must be positive definite.
+    input_weights: List[float] = param([10000.0, 1.05, 0.1], "1", vectors(positive(MAX_WEIGHT), 3),
+        "R on u = [heading-speed correction, lateral speed, yaw rate].")
+    rate_weights: List[float] = param([5.0, 0.01, 0.001], "1", vectors(WEIGHT, 3),
+        "R_d on the change of u between steps (and from the last command).")
+    goal_tolerance_m: float = param(0.018, "m", LENGTH,
+        "transport ends when the object is within this of the path end.")
 
     def validate(self, where: str = "transport") -> None:
         check_bounds(self, where)
 
 
+@parameters
 @dc.dataclass
 class TrackingEnvelopeParams:
     """The closed loop's measured tracking envelope: how far the driven robot strays from its
@@ -1516,42 +1196,32 @@ class TrackingEnvelopeParams:
     nominal and on the measured noisy twin ``noise: {preset: measured}``, of generated
     real-kind fields on TUNING_SEEDS and of bent goals on an open floor; the figures and the
     command are in benchmarks/README.md). Errors of the true configuration:
-
-    Args:
-        position_moving_m: distance of {B} from the planned leg (the segment between two
-            waypoints) while the rigid robot drives it.
-        heading_moving_rad: heading error against the leg's heading interpolated at {B}'s
-            projection onto it, while driving.
-        curvature_moving_per_m: largest curvature error against the leg's shape while driving.
-        position_rest_m: distance of {B} from the waypoint at arrival (and at the run's end).
-        heading_rest_rad: heading error at arrival.
-        curvature_rest_per_m: largest curvature error at arrival.
     """
 
     # Measured with path following and the rigid heading weight 6 (TUNING seeds 1000-1002: 6
     # real-kind fields and 3 bent goals, each nominal and noisy), rounded up; waypoint-by-
     # waypoint tracking before (seeds 1000-1009) measured 9.7 mm / 0.133 rad moving, 15.6 mm /
     # 0.054 rad at rest, the shape errors alike (benchmarks/README.md).
-    position_moving_m: float = 0.0045
-    heading_moving_rad: float = 0.049
-    curvature_moving_per_m: float = 1.43
-    position_rest_m: float = 0.0155
-    heading_rest_rad: float = 0.045
-    curvature_rest_per_m: float = 1.43
-
-    BOUNDS: ClassVar[Bounds] = {
-        "position_moving_m": non_negative(MAX_ROBOT_DIMENSION_M),
-        "heading_moving_rad": non_negative(math.pi),
-        "curvature_moving_per_m": non_negative(MAX_CURVATURE_INPUT_PER_M),
-        "position_rest_m": non_negative(MAX_ROBOT_DIMENSION_M),
-        "heading_rest_rad": non_negative(math.pi),
-        "curvature_rest_per_m": non_negative(MAX_CURVATURE_INPUT_PER_M),
-    }
+    position_moving_m: float = param(0.0045, "m", non_negative(MAX_ROBOT_DIMENSION_M),
+        "distance of {B} from the planned leg (the segment between two waypoints) while the rigid "
+        "robot drives it.")
+    heading_moving_rad: float = param(0.049, "rad", non_negative(math.pi),
+        "heading error against the leg's heading interpolated at {B}'s projection onto it, while "
+        "driving.")
+    curvature_moving_per_m: float = param(1.43, "1/m", non_negative(MAX_CURVATURE_INPUT_PER_M),
+        "largest curvature error against the leg's shape while driving.")
+    position_rest_m: float = param(0.0155, "m", non_negative(MAX_ROBOT_DIMENSION_M),
+        "distance of {B} from the waypoint at arrival (and at the run's end).")
+    heading_rest_rad: float = param(0.045, "rad", non_negative(math.pi),
+        "heading error at arrival.")
+    curvature_rest_per_m: float = param(1.43, "1/m", non_negative(MAX_CURVATURE_INPUT_PER_M),
+        "largest curvature error at arrival.")
 
     def validate(self, where: str = "tracking") -> None:
         check_bounds(self, where)
 
 
+@parameters
 @dc.dataclass
 class CalibrationParams:
     """What ``twosr calibrate`` measured on one robot, beside the values it fitted in place
@@ -1559,69 +1229,58 @@ class CalibrationParams:
 
     The noisy twin (``twosr_drake.noise``) of a calibrated robot (``runs`` not empty) takes
     these figures where the scenario's ``noise:`` leaves a field to its preset.
-
-    Args:
-        runs: the ``twosr run`` folders the calibration was fitted to (empty: not calibrated).
-        rigid_gains: measured gains on [v_x, v_y, omega] (None: the input was not exercised).
-        soft_gains: measured gains on [v1, v2].
-        mocap_position_std_m: measured scatter of the motion-capture x and y.
-        mocap_heading_std_rad: measured scatter of theta.
-        mocap_curvature_std_per_m: measured scatter of kappa1 and kappa2.
     """
-
-    runs: List[str] = dc.field(default_factory=list)
-    rigid_gains: List[Optional[float]] = dc.field(default_factory=lambda: [None] * 3)
-    soft_gains: List[Optional[float]] = dc.field(default_factory=lambda: [None] * 2)
-    mocap_position_std_m: Optional[float] = None
-    mocap_heading_std_rad: Optional[float] = None
-    mocap_curvature_std_per_m: Optional[float] = None
 
     # Gains as ActuatorEfficiency's (achieved never exceeds commanded); the scatter as the
     # noisy twin's (NoiseParams).
-    BOUNDS: ClassVar[Bounds] = {
-        "runs": ListBound(item=text(MAX_PATH_CHARS), max_items=MAX_CALIBRATION_RUNS),
-        "rigid_gains": vectors(positive(1.0), 3),
-        "soft_gains": vectors(positive(1.0), 2),
-        "mocap_position_std_m": non_negative(MAX_ROBOT_DIMENSION_M),
-        "mocap_heading_std_rad": non_negative(math.pi),
-        "mocap_curvature_std_per_m": non_negative(MAX_CURVATURE_INPUT_PER_M),
-    }
+    runs: List[str] = param(
+        [], "-", ListBound(item=text(MAX_PATH_CHARS), max_items=MAX_CALIBRATION_RUNS),
+        "the ``twosr run`` folders the calibration was fitted to (empty: not calibrated).")
+    rigid_gains: List[Optional[float]] = param([None] * 3, "1", vectors(positive(1.0), 3),
+        "measured gains on [v_x, v_y, omega] (None: the input was not exercised).")
+    soft_gains: List[Optional[float]] = param([None] * 2, "1", vectors(positive(1.0), 2),
+        "measured gains on [v1, v2].")
+    mocap_position_std_m: Optional[float] = param(None, "m", non_negative(MAX_ROBOT_DIMENSION_M),
+        "measured scatter of the motion-capture x and y.")
+    mocap_heading_std_rad: Optional[float] = param(None, "rad", non_negative(math.pi),
+        "measured scatter of theta.")
+    mocap_curvature_std_per_m: Optional[float] = param(
+        None, "1/m", non_negative(MAX_CURVATURE_INPUT_PER_M),
+        "measured scatter of kappa1 and kappa2.")
 
     def validate(self, where: str = "calibration") -> None:
         check_bounds(self, where)
 
 
+@parameters
 @dc.dataclass
 class Params:
-    """All parameters of the project, one section per room.
+    """All parameters of the project, one section per room."""
 
-    Args:
-        robot: geometry, wheels and limits.
-        planning: VMMP planner settings.
-        thermal: heaters, alloy and thermistors of the bridge.
-        fsm: the stiffness finite-state machine.
-        hardware: the link to the real robot and its safety watchdogs.
-        control: the mode-switched MPC and the Motion & Morphology supervisor.
-        animation: the browser animation of a run.
-        object: the manipulandum's body and contact model.
-        grasp: full-body grasp planning.
-        transport: object transport control.
-        tracking: the closed loop's measured tracking envelope.
-        calibration: what ``twosr calibrate`` measured on this robot (empty by default).
-    """
-
-    robot: RobotParams = dc.field(default_factory=RobotParams)
-    planning: PlanningParams = dc.field(default_factory=PlanningParams)
-    thermal: ThermalParams = dc.field(default_factory=ThermalParams)
-    fsm: StiffnessFSMParams = dc.field(default_factory=StiffnessFSMParams)
-    hardware: HardwareParams = dc.field(default_factory=HardwareParams)
-    control: ControlParams = dc.field(default_factory=ControlParams)
-    animation: AnimationParams = dc.field(default_factory=AnimationParams)
-    object: ObjectParams = dc.field(default_factory=ObjectParams)
-    grasp: GraspParams = dc.field(default_factory=GraspParams)
-    transport: TransportParams = dc.field(default_factory=TransportParams)
-    tracking: TrackingEnvelopeParams = dc.field(default_factory=TrackingEnvelopeParams)
-    calibration: CalibrationParams = dc.field(default_factory=CalibrationParams)
+    robot: RobotParams = section(RobotParams,
+        "geometry, wheels and limits.")
+    planning: PlanningParams = section(PlanningParams,
+        "VMMP planner settings.")
+    thermal: ThermalParams = section(ThermalParams,
+        "heaters, alloy and thermistors of the bridge.")
+    fsm: StiffnessFSMParams = section(StiffnessFSMParams,
+        "the stiffness finite-state machine.")
+    hardware: HardwareParams = section(HardwareParams,
+        "the link to the real robot and its safety watchdogs.")
+    control: ControlParams = section(ControlParams,
+        "the mode-switched MPC and the Motion & Morphology supervisor.")
+    animation: AnimationParams = section(AnimationParams,
+        "the browser animation of a run.")
+    object: ObjectParams = section(ObjectParams,
+        "the manipulandum's body and contact model.")
+    grasp: GraspParams = section(GraspParams,
+        "full-body grasp planning.")
+    transport: TransportParams = section(TransportParams,
+        "object transport control.")
+    tracking: TrackingEnvelopeParams = section(TrackingEnvelopeParams,
+        "the closed loop's measured tracking envelope.")
+    calibration: CalibrationParams = section(CalibrationParams,
+        "what ``twosr calibrate`` measured on this robot (empty by default).")
 
     def validate(self) -> None:
         self.robot.validate("robot")
