@@ -1,8 +1,9 @@
 """prepare_run: a run's plans made once each, none while a scenario loads (issue 18 item 1).
 
-The planners are counted where they are called from (``task.plan_grasp``, the grasp and the
-bend rolled out; ``planning.plan_vmmp``), so a second call from anywhere on the way from the
-scenario to the diagram counts.
+The planners are counted where they are called from (``task.plan_grasp``, the grasp's poses;
+``grasp_rollout.rollout_grasp_bend``, the bend into the grasp shape rolled out with the closed
+loop; ``planning.plan_vmmp``), so a second call from anywhere on the way from the scenario to
+the diagram counts.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import dataclasses as dc
 import pytest
 
 from twosr_drake import planning, task
+from twosr_drake.diagrams import grasp_rollout
 from twosr_drake.diagrams.simulation import make_simulation_diagram, simulate
 from twosr_drake.errors import ConfigError
 from twosr_drake.run_plan import RunPlan, prepare_run
@@ -25,7 +27,7 @@ the cheapest of them to plan."""
 @pytest.fixture
 def calls(monkeypatch):
     """Planner name -> number of calls since the fixture was made."""
-    counts = {"plan_grasp": 0, "plan_vmmp": 0}
+    counts = {"plan_grasp": 0, "rollout_grasp_bend": 0, "plan_vmmp": 0}
 
     def counting(name, function):
         def counted(*args, **kwargs):
@@ -34,6 +36,8 @@ def calls(monkeypatch):
         return counted
 
     monkeypatch.setattr(task, "plan_grasp", counting("plan_grasp", task.plan_grasp))
+    monkeypatch.setattr(grasp_rollout, "rollout_grasp_bend",
+                        counting("rollout_grasp_bend", grasp_rollout.rollout_grasp_bend))
     monkeypatch.setattr(planning, "plan_vmmp", counting("plan_vmmp", planning.plan_vmmp))
     return counts
 
@@ -41,24 +45,24 @@ def calls(monkeypatch):
 def test_loading_a_grasp_task_plans_nothing(calls):
     scenario = load_scenario(GRASP)
     assert scenario.goal.grasp
-    assert calls == {"plan_grasp": 0, "plan_vmmp": 0}
+    assert calls == {"plan_grasp": 0, "rollout_grasp_bend": 0, "plan_vmmp": 0}
 
 
 def test_simulate_of_a_scenario_plans_the_grasp_and_the_traverse_once(calls):
     log = simulate(load_scenario(GRASP), duration_s=0.3)
     assert log.termination == "time_budget"
-    assert calls == {"plan_grasp": 1, "plan_vmmp": 1}
+    assert calls == {"plan_grasp": 1, "rollout_grasp_bend": 1, "plan_vmmp": 1}
 
 
 def test_a_prepared_run_is_planned_once_however_often_it_is_built(calls):
     run = prepare_run(load_scenario(GRASP), duration_s=0.3)
-    assert calls == {"plan_grasp": 1, "plan_vmmp": 1}
+    assert calls == {"plan_grasp": 1, "rollout_grasp_bend": 1, "plan_vmmp": 1}
     assert run.grasp_plan is not None and run.vmmp_plan is not None and run.time_budget_s == 0.3
     # The traverse goes to the grasp's approach configuration.
     assert run.traverse_scenario.goal.configuration == pytest.approx(list(run.grasp_plan.approach))
     simulate(run)
     make_simulation_diagram(run)
-    assert calls == {"plan_grasp": 1, "plan_vmmp": 1}
+    assert calls == {"plan_grasp": 1, "rollout_grasp_bend": 1, "plan_vmmp": 1}
     with pytest.raises(dc.FrozenInstanceError):
         run.time_budget_s = 1.0  # type: ignore[misc]
 
@@ -84,4 +88,4 @@ def test_an_open_floor_run_follows_no_plan_and_a_schedule_replay_none_either(cal
     assert replay.vmmp_plan is None and replay.time_budget_s == replay.scenario.schedule_duration_s()
     with pytest.raises(ConfigError, match="no schedule"):
         prepare_run(Scenario(name="empty"), controller="schedule")
-    assert calls == {"plan_grasp": 0, "plan_vmmp": 0}
+    assert calls == {"plan_grasp": 0, "rollout_grasp_bend": 0, "plan_vmmp": 0}
