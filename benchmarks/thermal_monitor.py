@@ -56,6 +56,8 @@ def main() -> None:
     parser.add_argument("--honest", type=int, default=40, help="honest robots per seed")
     parser.add_argument("--drake", type=int, default=6,
                         help="robots per seed whose blind-band and stuck cases also run in Drake")
+    parser.add_argument("--no-corners", action="store_true",
+                        help="skip the 128 corner-robot holds (thermal_envelope.py runs them)")
     parser.add_argument("--verify", action="store_true",
                         help="run TEST seeds (verification of the tuned numbers)")
     args = parser.parse_args()
@@ -66,7 +68,7 @@ def main() -> None:
     melt_limit = params.fsm.melt_max_heating_s
     start = time.process_time()
     false = 0
-    corners = corner_robots(params)
+    corners = [] if args.no_corners else corner_robots(params)
     for k, truth in enumerate(corners):
         for segment in (0, 1):
             verdict, reason, at = run_honest_cycle(params, truth, segment, truth.ambient_degC,
