@@ -23,6 +23,7 @@ import time
 import numpy as np
 
 from twosr_drake.noise import NoiseParams, true_params
+from twosr_drake.planning.errors import PlanningError
 from twosr_drake.params import Params
 from twosr_drake.stiffness import FsmState
 from twosr_drake.thermal_faults import AIR_RANGE_DEGC, TUNING_SEEDS, run_honest_cycle
@@ -105,7 +106,12 @@ def main() -> None:
     total = false = 0
     for seed in args.drake_seeds:
         for name in names:
-            termination, fault, simulated, cpu = drake_run(name, seed)
+            try:
+                termination, fault, simulated, cpu = drake_run(name, seed)
+            except PlanningError as e:
+                # no_passage ships as a scenario that cannot be planned: nothing runs.
+                print(f"| {name} | {seed} | not planned: {str(e).splitlines()[0]} | | | |", flush=True)
+                continue
             total += 1
             false += bool(fault)
             print(f"| {name} | {seed} | {termination} | {simulated:.0f} s | {fault or 'none'} | {cpu:.0f} s |",
