@@ -21,7 +21,7 @@ class IncrementalLog:
         self.path = Path(path)
         self._loggers = loggers
         self._written = 0
-        self._columns = None
+        self._columns: list[tuple[str, int]] | None = None
 
     def append(self, root_context) -> None:
         logs = {name: sink.FindLog(root_context) for name, sink in self._loggers.items()}
@@ -31,15 +31,17 @@ class IncrementalLog:
             return
         data = {name: log.data()[:, :n] for name, log in logs.items()}
         new_file = self._columns is None
-        if new_file:
-            self._columns = [(name, k) for name in sorted(data) for k in range(data[name].shape[0])]
+        columns = self._columns
+        if columns is None:
+            columns = self._columns = [(name, k) for name in sorted(data)
+                                       for k in range(data[name].shape[0])]
         with open(self.path, "a", newline="") as f:
             writer = csv.writer(f)
             if new_file:
-                writer.writerow(["time"] + [f"{name}[{k}]" for name, k in self._columns])
+                writer.writerow(["time"] + [f"{name}[{k}]" for name, k in columns])
             for i in range(self._written, n):
                 writer.writerow([repr(float(times[i]))]
-                                + [repr(float(data[name][k, i])) for name, k in self._columns])
+                                + [repr(float(data[name][k, i])) for name, k in columns])
             f.flush()
             os.fsync(f.fileno())
         self._written = n

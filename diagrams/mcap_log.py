@@ -217,7 +217,7 @@ class _RobotDrawing:
             for template in lines:
                 line = entity.lines.add()
                 line.CopyFrom(template)
-                _set_pose(line.pose, *lu.center, lu.theta, z)
+                _set_pose(line.pose, lu.center[0], lu.center[1], lu.theta, z)
         arcs = (geometry.centerline[1:1 + m], geometry.centerline[m:2 * m])
         for j in (0, 1):
             colour = view.soft_rgba if flexible[j] else view.rigid_rgba
@@ -275,7 +275,7 @@ class _ObjectDrawing:
               loop=True, z=0.0)
         (self._outline,) = template.lines
 
-    def add(self, writer: _Writer, pose, t_s: float, outline: bool) -> None:
+    def add(self, writer: _Writer, pose: tuple[float, float, float], t_s: float, outline: bool) -> None:
         """The pose and, when ``outline``, the outline placed at it."""
         from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
@@ -415,7 +415,7 @@ def write_mcap(log, scenario, path: str | Path, *, waypoints=None, fault: str = 
             for name, speed in zip(("head_w1", "head_w2", "tail_w1", "tail_w2"), wheels[k]):
                 joints.joints.add(name=name, velocity=float(speed))
             writer.proto("/wheels", joints, t)
-            if objects is not None:
+            if objects is not None and object_drawing is not None:
                 object_drawing.add(writer, objects[k], t, outline=drawn[k])
         for t, source, text in fault_events(log, fault):
             message = Log(level=Log.ERROR, message=text, name=source)

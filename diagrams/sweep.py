@@ -376,7 +376,7 @@ def expand(spec: SweepSpec) -> list[dict[str, Any]]:
     if spec.field_seeds:
         axes["field.seed"] = spec.field_seeds
     grid = [dict(zip(axes, values)) for values in itertools.product(*axes.values())] or [{}]
-    runs = []
+    runs: list[dict[str, Any]] = []
     for point in grid:
         for _ in range(max(spec.random_samples, 1)):
             inputs = copy.deepcopy(point)
@@ -554,7 +554,7 @@ def run_one(sweep_text: str, sweep_dir: str, sweep_source: str, run_id: int,
 
     start = time.perf_counter()
     row: dict[str, Any] = {RUN_ID: run_id, **inputs}
-    result = {name: math.nan for name in RESULT_COLUMNS}
+    result: dict[str, Any] = {name: math.nan for name in RESULT_COLUMNS}
     result.update(termination="error", success=False, transitions=-1, mpc_failures=-1, exception="")
     try:
         spec = _spec_from_plain(read_yaml(data=sweep_text), Path(sweep_dir), sweep_source)
@@ -759,7 +759,7 @@ def warm_up_workers(client) -> None:
     client.run(warm_up)
 
 
-def _execute(todo, args, workers: int, scheduler: str | None, client=None) -> Iterable[dict]:
+def _execute(todo, args: tuple[str, str, str], workers: int, scheduler: str | None, client=None) -> Iterable[dict]:
     """Yield the rows of ``todo`` as they finish: in this process, or as Dask tasks."""
     if not todo:
         return
@@ -775,13 +775,14 @@ def _execute(todo, args, workers: int, scheduler: str | None, client=None) -> It
     from distributed import Client, as_completed
 
     cluster = own_client = None
-    if client is None:
+    active = client
+    if active is None:
         if scheduler is None:
             cluster, own_client = start_cluster(workers)
         else:
             own_client = Client(scheduler)
             warm_up_workers(own_client)
-    active = client if client is not None else own_client
+        active = own_client
     # Keys unique per sweep: a reused client may have run the same run ids before.
     stamp = f"{os.getpid()}-{time.monotonic_ns()}"
     try:

@@ -51,7 +51,7 @@ class FootprintClearance(LeafSystem):
         self._obstacles = shapely.union_all(obstacles) if obstacles else None
         self._workspace = tuple(float(v) for v in workspace)
         self._q_port = self.DeclareVectorInputPort("configuration", 5)
-        self._last_clearance = None  # (q bytes, clearance) of the last calculation
+        self._last_clearance: tuple[bytes, np.ndarray] | None = None  # (q bytes, clearance) of the last calculation
         self._clearance_port = self.DeclareVectorOutputPort(
             "footprint_clearance", 1, weak_callback(self._calc_clearance))
         self._witness = self.MakeWitnessFunction(

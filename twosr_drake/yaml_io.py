@@ -242,7 +242,9 @@ def load_typed(schema, *, filename: str | Path | None = None, data: str | None =
 
 def to_plain(value) -> Any:
     """The inverse of ``convert``: dataclasses and Drake structs to plain YAML-able values."""
-    fields = _fields_of(type(value))
+    # Annotated: mypy reads type(value) as type[Any], which it does not take as Hashable.
+    value_type: type = type(value)
+    fields = _fields_of(value_type)
     if fields is not None:
         return {name: to_plain(getattr(value, name)) for name in fields}
     if isinstance(value, (list, tuple)):

@@ -886,6 +886,7 @@ def _edges_to(node: Node, labels: dict[Node, Arrival]) -> list[Edge]:
     edges = []
     while (arrival := labels[node]).edge is not None:
         edges.append(arrival.edge)
+        assert arrival.parent is not None, "an arrival over an edge has a parent"
         node = arrival.parent
     return edges[::-1]
 

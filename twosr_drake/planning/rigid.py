@@ -288,7 +288,7 @@ class RigidMove:
         self.poses = None
         self.impossible = not check.free(np.vstack([self.pose_from, self.pose_to])).all()
         self.attempts = 0
-        self._free_query = None
+        self._free_query: _OmplQuery | None = None
 
     def _cheap(self):
         a, b = self.pose_from, self.pose_to
