@@ -13,7 +13,8 @@ not (its one leg start -> goal is no planned path: the planner's legs are planni
 planning.waypoint.step_rad short; and without a plan the source stops it at the loose tolerances).
 
 - moving: every logged sample while the supervisor drives rigid (phase MOVE) toward waypoint
-  i: the distance of {B} from the planned path there, the nearer of the legs
+  i (not a reshape's waypoint: there the robot drives back from the planned swing of {B},
+  which the reshape's check covers, 50 mm and 0.45 rad in a hairpin): the distance of {B} from the planned path there, the nearer of the legs
   waypoints[i-1] -> waypoints[i] and the one before it (segments in the plane: the source
   moves on within the arrival tolerance, so leg i may start short of its start), and the
   heading and curvature errors against that leg interpolated at {B}'s projection onto it;
@@ -114,6 +115,12 @@ def run_errors(log, waypoints, params: Params) -> tuple[np.ndarray, np.ndarray]:
     moving = []
     for i in range(1, len(waypoints)):
         rows = (index == i) & (phase == int(Phase.MOVE))
+        if "waypoint_index" in log.signals and needs_reshape(
+                waypoints[i - 1][3:5], waypoints[i][3:5], params):
+            # A reshape's waypoint: the robot drives back from where the planned swing took
+            # {B} (the swing is checked with the reshape), and before the reshape starts it
+            # is still in the old shape: no leg to track.
+            continue
         if rows.any():
             # The source moves on within the arrival tolerance, so a robot starting leg i may
             # still be short of its start, on leg i - 1: the nearer of the two legs counts.
