@@ -1194,28 +1194,33 @@ class TrackingEnvelopeParams:
 
     Measured by ``benchmarks/tracking_envelope.py`` (the statistic: the MAX over every run,
     nominal and on the measured noisy twin ``noise: {preset: measured}``, of generated
-    real-kind fields on TUNING_SEEDS and of bent goals on an open floor; the figures and the
-    command are in benchmarks/README.md). Errors of the true configuration:
+    real-kind fields, tight fields and bent goals on an open floor, TUNING_SEEDS; the figures
+    and the command are in benchmarks/README.md). Errors of the true configuration:
     """
 
-    # Measured with path following and the rigid heading weight 6 (TUNING seeds 1000-1002: 6
-    # real-kind fields and 3 bent goals, each nominal and noisy), rounded up; waypoint-by-
-    # waypoint tracking before (seeds 1000-1009) measured 9.7 mm / 0.133 rad moving, 15.6 mm /
-    # 0.054 rad at rest, the shape errors alike (benchmarks/README.md).
-    position_moving_m: float = param(0.0045, "m", non_negative(MAX_ROBOT_DIMENSION_M),
+    # Measured on TUNING seeds 1000-1002 (6 real-kind fields, 3 bent goals, a tight channel,
+    # hairpin and bay; each nominal and noisy; benchmarks/README.md), max rounded up, with the
+    # robot stopping at min_tolerance_fraction of the tolerances where it stands
+    # (control.tracking.stops). At rest: measured 4.8 mm / 0.0143 rad, below the stop
+    # tolerances (5.4 mm / 0.015 rad), so those: the robot may stop anywhere inside them.
+    # (Measured at the tolerance circle the moving robot entered, the rest figures were that
+    # circle, 15.4 mm; the shape errors were 1.43 1/m with mode 11 leaving a segment up to
+    # dkappa_min off, now the noisy twin's curvature noise on the shape tolerance.)
+    position_moving_m: float = param(0.0053, "m", non_negative(MAX_ROBOT_DIMENSION_M),
         "distance of {B} from the planned leg (the segment between two waypoints) while the rigid "
         "robot drives it.")
-    heading_moving_rad: float = param(0.049, "rad", non_negative(math.pi),
+    heading_moving_rad: float = param(0.064, "rad", non_negative(math.pi),
         "heading error against the leg's heading interpolated at {B}'s projection onto it, while "
         "driving.")
-    curvature_moving_per_m: float = param(1.43, "1/m", non_negative(MAX_CURVATURE_INPUT_PER_M),
+    curvature_moving_per_m: float = param(1.24, "1/m", non_negative(MAX_CURVATURE_INPUT_PER_M),
         "largest curvature error against the leg's shape while driving.")
-    position_rest_m: float = param(0.0155, "m", non_negative(MAX_ROBOT_DIMENSION_M),
-        "distance of {B} from the waypoint at arrival (and at the run's end).")
-    heading_rest_rad: float = param(0.045, "rad", non_negative(math.pi),
-        "heading error at arrival.")
-    curvature_rest_per_m: float = param(1.43, "1/m", non_negative(MAX_CURVATURE_INPUT_PER_M),
-        "largest curvature error at arrival.")
+    position_rest_m: float = param(0.0054, "m", non_negative(MAX_ROBOT_DIMENSION_M),
+        "distance of {B} from a waypoint the robot stands at (control.tracking.stops: arrival "
+        "there, a reshape's start, the run's end).")
+    heading_rest_rad: float = param(0.015, "rad", non_negative(math.pi),
+        "heading error there.")
+    curvature_rest_per_m: float = param(1.24, "1/m", non_negative(MAX_CURVATURE_INPUT_PER_M),
+        "largest curvature error there.")
 
     def validate(self, where: str = "tracking") -> None:
         check_bounds(self, where)
