@@ -31,6 +31,8 @@ waypoint,
   waypoint: the robot slows down where the margin is small (the MPC's rigid velocity limits
   and the references' pace are scaled by it);
 
+The envelope's needs are the waypoint shape's margins, without the curvature term before
+the plan's first reshape (the start's exact shape, margin.planning_margin_m's ``reshaped``);
 floored at ControlParams.min_tolerance_fraction / min_speed_fraction (the loop cannot stop
 arbitrarily precisely; below 0.7 of the speed the pocket scenarios' time to goal grew past
 1.15x while their clearance did not).
@@ -85,6 +87,7 @@ def local_tolerances(waypoints, clearances_m, margin_m: float, params: Params) -
         margin_m: the clearance the plan's moves were made to keep (VmmpPlan.margin_m).
         params: ``tracking``, ``control`` and planning.margin.safety_allowance_m.
     """
+    from twosr_drake.planning.execution import needs_reshape
     from twosr_drake.planning.margin import planning_margin_m
 
     waypoints = np.atleast_2d(np.asarray(waypoints, dtype=float))
@@ -96,10 +99,15 @@ def local_tolerances(waypoints, clearances_m, margin_m: float, params: Params) -
     allowance = params.planning.margin.safety_allowance_m
     loose = loose_tolerances(params)
     at_stop = stops(waypoints, params)
+    # Before the first reshape the robot is in the start's exact shape (no curvature term).
+    reshapes = [w for w in range(1, len(waypoints))
+                if needs_reshape(waypoints[w - 1, 3:5], waypoints[w, 3:5], params)]
+    first = reshapes[0] if reshapes else len(waypoints)
     out = np.empty((len(waypoints), len(TOLERANCE_COLUMNS)))
     for i, (q, clearance) in enumerate(zip(waypoints, clearances_m)):
-        moving = planning_margin_m(params, q[3:5], moving=True) - allowance
-        rest = planning_margin_m(params, q[3:5], moving=False) - allowance
+        reshaped = i >= first
+        moving = planning_margin_m(params, q[3:5], True, reshaped=reshaped) - allowance
+        rest = planning_margin_m(params, q[3:5], False, reshaped=reshaped) - allowance
         # The room the waypoint's clearance leaves beyond the allowance, as a share of what
         # the envelope at rest / while moving needs; at least what the plan's margin assumed
         # (a plan that kept its margin there was made for the loose tolerances).

@@ -49,8 +49,9 @@ def test_local_tolerances_are_tight_where_the_clearance_is_small_and_never_above
     control = params.control
     allowance = params.planning.margin.safety_allowance_m
     waypoints = np.zeros((5, 5))
-    moving = planning_margin_m(params, [0.0, 0.0], moving=True)
-    rest = planning_margin_m(params, [0.0, 0.0], moving=False)
+    # No reshape: the start's exact shape throughout (no curvature term).
+    moving = planning_margin_m(params, [0.0, 0.0], moving=True, reshaped=False)
+    rest = planning_margin_m(params, [0.0, 0.0], moving=False, reshaped=False)
     # A plan that assumed only the allowance (margin share 0): passed in the open, with room
     # for half the moving envelope, for a fifth of it, nothing beyond the allowance (a bay);
     # then the goal, in the open.
@@ -86,6 +87,26 @@ def test_local_tolerances_are_tight_where_the_clearance_is_small_and_never_above
     np.testing.assert_allclose(kept, np.r_[loose, 1.0])
     with pytest.raises(ValueError, match="one value per waypoint"):
         local_tolerances(waypoints, clearances[:2], allowance, params)
+
+
+def test_after_a_reshape_the_room_is_measured_against_the_bent_margin():
+    from twosr_drake.planning.margin import planning_margin_m
+
+    params = Params()
+    allowance = params.planning.margin.safety_allowance_m
+    bent = 2.0 * params.control.dkappa_min_per_m
+    straight = planning_margin_m(params, [0.0, 0.0], moving=True, reshaped=False)
+    waypoints = np.array([[0.0, 0, 0, 0, 0], [0.1, 0, 0, 0, 0], [0.1, 0, 0, bent, 0],
+                          [0.2, 0, 0, bent, 0], [0.3, 0, 0, bent, 0]])
+    # The straight robot's moving margin at every waypoint: room enough before the reshape,
+    # slower after it (the bent shape's margin has the curvature term).
+    clearances = np.full(len(waypoints), straight)
+    speed = local_tolerances(waypoints, clearances, allowance, params)[:, 3]
+    assert speed[1] == 1.0
+    reshaped = planning_margin_m(params, [bent, 0.0], moving=True) - allowance
+    assert speed[3] == pytest.approx(max(params.control.min_speed_fraction,
+                                         min(1.0, (straight - allowance) / reshaped)))
+    assert speed[3] < 1.0
 
 
 def test_the_robot_stops_at_the_goal_and_where_it_reshapes():
