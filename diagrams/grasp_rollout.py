@@ -216,6 +216,7 @@ def clear_bend(scenario: Scenario, grasp_plan: GraspPlan, bend) -> GraspPlan:
     params = scenario.params
     grasp, robot = params.grasp, params.robot
     m = scenario.manipulandum
+    assert m is not None, "a grasp plan's scenario has a manipulandum"
     obj = object_polygon(m.outline, m.pose)
     obstacles = scenario.obstacle_polygons()
     ws = scenario.workspace

@@ -19,7 +19,7 @@ import dataclasses as dc
 import math
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorStatus
@@ -131,6 +131,8 @@ def _add_task(builder: DiagramBuilder, run: RunPlan, params, station, measured, 
     from twosr_drake.systems.transport_controller import TransportController
 
     scenario = run.scenario
+    # A task run: prepare_run planned its grasp and route, and the scenario has a transport.
+    assert scenario.transport is not None and run.grasp_plan is not None and run.vmmp_plan is not None
     path = bezier_path(scenario.transport.control_points, params.transport.path_samples)
     supervisor = builder.AddNamedSystem(TASK_SUPERVISOR, TaskSupervisor(
         run.grasp_plan, path[-1, :2], params, initial_goal=run.vmmp_plan.waypoints[0]))
@@ -451,10 +453,12 @@ class SimulationLog:
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)
-        np.savez_compressed(path, time=self.time, termination=self.termination,
-                            wall_time_s=self.wall_time_s, scenario_name=self.scenario_name,
-                            solve_times_s=self.solve_times_s, cpu_time_s=self.cpu_time_s,
-                            **self.signals)
+        # One dict: mypy matches a ** of arrays against savez_compressed's allow_pickle.
+        arrays: dict[str, Any] = dict(time=self.time, termination=self.termination,
+                                      wall_time_s=self.wall_time_s, scenario_name=self.scenario_name,
+                                      solve_times_s=self.solve_times_s, cpu_time_s=self.cpu_time_s,
+                                      **self.signals)
+        np.savez_compressed(path, **arrays)
         return path
 
     @classmethod

@@ -118,9 +118,9 @@ class VirtualRobot:
         self._rng = np.random.default_rng(noise.seed)
         self.wheels = np.zeros(4)
         self.stiffness_request = (0, 0)
-        self.duty = None                   # checked framing: the duty sent; legacy: None
+        self.duty: np.ndarray | None = None                 # checked framing: the duty sent; legacy: None
         self.armed = False
-        self.framing = None                # "legacy" or "checked", from the first valid message
+        self.framing: str | None = None              # "legacy" or "checked", from the first valid message
         self.watchdog_timeout_s = math.inf
         self.last_valid_frame_s: float | None = None
         self.watchdog_tripped_s: float | None = None

@@ -19,7 +19,10 @@ import dataclasses as dc
 import socket
 import struct
 import time
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
+
+if TYPE_CHECKING:
+    import numpy as np
 
 NAT_CONNECT = 0
 NAT_SERVERINFO = 1
@@ -59,7 +62,7 @@ def encode_server_info() -> bytes:
 
 
 def encode_frame(frame_number: int, bodies: Sequence[RigidBodySample],
-                 single_markers: Sequence[Sequence[float]], timestamp_s: float) -> bytes:
+                 single_markers: Sequence[Sequence[float]] | np.ndarray, timestamp_s: float) -> bytes:
     """A NAT_FRAMEOFDATA packet, NatNet 3.1."""
     out = bytearray(struct.pack("<I", frame_number))
     out += struct.pack("<I", 0)                                    # marker sets

@@ -59,11 +59,16 @@ def record_emulated_run(robot_scenario: Path, host_scenario: Path, out: Path, *,
     """
     emulator = subprocess.Popen([*TWOSR, "emulate", "--scenario", str(robot_scenario), *emulator_args],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    stdout, stderr = emulator.stdout, emulator.stderr
+    assert stdout is not None and stderr is not None, "both are pipes"
     try:
-        fields = dict(item.split("=", 1) for item in emulator.stdout.readline().split())
+        fields: dict[str, str] = {}
+        for item in stdout.readline().split():
+            key, value = item.split("=", 1)
+            fields[key] = value
         if "pty" not in fields or "natnet" not in fields:
             emulator.wait(STOP_TIMEOUT_S)
-            raise RuntimeError(f"twosr emulate did not start: {emulator.stderr.read()}")
+            raise RuntimeError(f"twosr emulate did not start: {stderr.read()}")
         return subprocess.run(
             [*TWOSR, "run", str(host_scenario), "--port", fields["pty"], "--mocap",
              f"natnet://{fields['natnet']}", "--out", str(out), "--framing", "checked", "--arm",
@@ -76,5 +81,5 @@ def record_emulated_run(robot_scenario: Path, host_scenario: Path, out: Path, *,
             except subprocess.TimeoutExpired:
                 emulator.kill()
                 emulator.wait()
-        emulator.stdout.close()
-        emulator.stderr.close()
+        stdout.close()
+        stderr.close()

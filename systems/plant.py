@@ -43,18 +43,20 @@ def HybridKinematicPlant_(T):
         """
 
         # No instance __dict__ of its own (the base's is used): see systems/lifetime.py.
+        # The base LeafSystem_[T] reads as Any (pydrake untyped), and mypy then takes these
+        # empty slots as the only attributes: its [misc] on each assignment below is that.
         __slots__ = ()
 
         def _construct(self, params: RobotParams | None = None, *, initial_configuration=None,
                        converter=None):
             LeafSystem_[T].__init__(self, converter)
-            self._params = params if params is not None else RobotParams()
-            self._q0 = (np.zeros(5) if initial_configuration is None
+            self._params = params if params is not None else RobotParams()  # type: ignore[misc]
+            self._q0 = (np.zeros(5) if initial_configuration is None  # type: ignore[misc]
                         else np.asarray(initial_configuration, float))
             eff = self._params.efficiency
-            self._velocity_port = self.DeclareVectorInputPort("velocity_command", 5)
-            self._stiffness_port = self.DeclareVectorInputPort("stiffness", 2)
-            self._gains_index = self.DeclareNumericParameter(
+            self._velocity_port = self.DeclareVectorInputPort("velocity_command", 5)  # type: ignore[misc]
+            self._stiffness_port = self.DeclareVectorInputPort("stiffness", 2)  # type: ignore[misc]
+            self._gains_index = self.DeclareNumericParameter(  # type: ignore[misc]
                 BasicVector_[T](np.array([T(g) for g in list(eff.rigid) + list(eff.soft)])))
             state_index = self.DeclareContinuousState(
                 BasicVector_[T](np.array([T(v) for v in self._q0])))
@@ -62,7 +64,7 @@ def HybridKinematicPlant_(T):
             self.DeclareVectorOutputPort("wheel_velocities", 4,
                                          weak_callback(self._calc_wheel_velocities))
             # Per segment: its upper and lower stop.
-            self._witnesses = [[
+            self._witnesses = [[  # type: ignore[misc]
                 self.MakeWitnessFunction(
                     f"kappa{j + 1}_at_{side}_stop", WitnessFunctionDirection.kPositiveThenNonPositive,
                     weak_callback(self._distance_to_stop, j, sign),

@@ -55,24 +55,26 @@ def ThermalBridge_(T):
         """
 
         # No instance __dict__ of its own (the base's is used): see systems/lifetime.py.
+        # The base LeafSystem_[T] reads as Any (pydrake untyped), and mypy then takes these
+        # empty slots as the only attributes: its [misc] on each assignment below is that.
         __slots__ = ()
 
         def _construct(self, params: ThermalParams | None = None, converter=None):
             LeafSystem_[T].__init__(self, converter)
-            self._params = params if params is not None else ThermalParams()
-            self._layout = ParameterLayout.of(self._params, THERMAL_PARAMETER_FIELDS)
-            self._parameter_index = self.DeclareNumericParameter(BasicVector_[T](
+            self._params = params if params is not None else ThermalParams()  # type: ignore[misc]
+            self._layout = ParameterLayout.of(self._params, THERMAL_PARAMETER_FIELDS)  # type: ignore[misc]
+            self._parameter_index = self.DeclareNumericParameter(BasicVector_[T](  # type: ignore[misc]
                 np.array([T(v) for v in self._layout.vector(self._params)])))
             # The ThermalParams rebuilt from the parameter, once per parameter change (every
             # derivative needs it, and rebuilding costs more than the heat balance itself).
-            self._params_cache_index = declare_parameter_view(
+            self._params_cache_index = declare_parameter_view(  # type: ignore[misc]
                 self, "thermal_params", weak_callback(self._thermal_params_of_parameter))
             ambient = self._params.ambient_degC
             x0 = [thermal.enthalpy_J(seg, self._params, ambient) for seg in self._params.segments]
             self.DeclareContinuousState(
                 BasicVector_[T](np.array([T(v) for v in x0 + [ambient, ambient]])))
-            self._phase_index = self.DeclareDiscreteState(2)
-            self._duty_port = self.DeclareVectorInputPort("heater_duty", 2)
+            self._phase_index = self.DeclareDiscreteState(2)  # type: ignore[misc]
+            self._duty_port = self.DeclareVectorInputPort("heater_duty", 2)  # type: ignore[misc]
             state_only = {self.xc_ticket()}
             self.DeclareVectorOutputPort("sensor_temperature", 2, weak_callback(self._calc_sensor),
                                          prerequisites_of_calc=state_only)
@@ -83,12 +85,12 @@ def ThermalBridge_(T):
                                          prerequisites_of_calc=state_only)
             self.DeclareStateOutputPort("stiffness", self._phase_index)
             direction = WitnessFunctionDirection.kPositiveThenNonPositive
-            self._melt_witnesses = [
+            self._melt_witnesses = [  # type: ignore[misc]
                 self.MakeWitnessFunction(f"segment{i + 1}_turns_flexible", direction,
                                          weak_callback(self._enthalpy_below_flexible, i),
                                          UnrestrictedUpdateEvent_[T](weak_callback(self._flip, i, 1.0)))
                 for i in (0, 1)]
-            self._freeze_witnesses = [
+            self._freeze_witnesses = [  # type: ignore[misc]
                 self.MakeWitnessFunction(f"segment{i + 1}_turns_rigid", direction,
                                          weak_callback(self._enthalpy_above_rigid, i),
                                          UnrestrictedUpdateEvent_[T](weak_callback(self._flip, i, 0.0)))

@@ -199,7 +199,9 @@ def footprint_corners(configurations, robot: RobotParams,
     ell = np.linspace(0.0, length, arc_samples)
     square = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=float) * robot.lu_side_m / 2.0
     wheels = wheel_rectangles_local(robot)
-    corners, wheel_corners, arcs, caps = [], [], [], []
+    corners: list[np.ndarray] = []
+    wheel_corners: list[np.ndarray] = []
+    arcs, caps = [], []
     for j, sigma in ((0, -1.0), (1, 1.0)):
         arcs.append(arc_points(q, j + 1, ell))
         # The arc's last sample is E_j (linspace ends exactly at L), the end heading is

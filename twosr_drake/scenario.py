@@ -331,11 +331,13 @@ def _check_placement(q: np.ndarray, field: str, scenario: Scenario, polygons: li
 
 
 def _check_transport(scenario: Scenario) -> None:
-    transport = scenario.transport
+    transport, manipulandum = scenario.transport, scenario.manipulandum
     if not scenario.goal.grasp:
         raise ConfigError("transport", "transport needs goal: {grasp: true}")
+    # Called with a transport, after goal.grasp's check that there is a manipulandum.
+    assert transport is not None and manipulandum is not None
     pts = np.asarray(transport.control_points, dtype=float)
-    start = np.asarray(scenario.manipulandum.pose[:2], dtype=float)
+    start = np.asarray(manipulandum.pose[:2], dtype=float)
     tolerance = scenario.params.transport.goal_tolerance_m
     if np.hypot(*(pts[0] - start)) > tolerance:
         raise ConfigError("transport.control_points[0]",

@@ -166,7 +166,7 @@ def object_outline(rng: np.random.Generator, area_m2: float, samples: int = 48) 
         aspect = rng.uniform(0.55, 0.9)
         bumps = sum(rng.uniform(-0.06, 0.06) * np.cos(k * t + rng.uniform(0, 2 * math.pi))
                     for k in (3, 4, 5))
-        pts = np.column_stack([np.cos(t), aspect * np.sin(t)]) * (1.0 + bumps)[:, None]
+        pts = np.column_stack([np.cos(t), aspect * np.sin(t)]) * np.asarray(1.0 + bumps)[:, None]
     poly = Polygon(pts)
     if poly.exterior.is_ccw is False:
         pts = pts[::-1]
@@ -666,8 +666,10 @@ def scenario_yaml(scenario: Scenario, comment: str = "") -> str:
     if scenario.manipulandum is not None:
         lines += ["manipulandum:", f"  outline: {_flow(scenario.manipulandum.outline)}",
                   f"  pose: {_flow(scenario.manipulandum.pose)}"]
+    goal = scenario.goal.configuration
+    assert goal is not None, "scenario_yaml writes a configuration goal (the generated fields')"
     lines += [f"initial_configuration: {_flow(list(scenario.initial_configuration))}",
-              "goal: " + _flow({"configuration": list(scenario.goal.configuration)})]
+              "goal: " + _flow({"configuration": list(goal)})]
     if scenario.duration_s is not None:
         lines.append(f"duration_s: {scenario.duration_s}")
     return "\n".join(lines) + "\n"
