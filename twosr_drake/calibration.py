@@ -546,7 +546,7 @@ def fit_actuation_gains(runs: Sequence[RunData], nominal: Params,
 
     gains, latency, relative_std = g0.copy(), 0.0, np.full(5, math.nan)
     if len(free):
-        best = None
+        best: tuple[float, float, np.ndarray, np.ndarray, np.ndarray] | None = None
         for lat in np.arange(0.0, MAX_LATENCY_S + 1e-12, LATENCY_STEP_S):
             a, b = system(lat)
             fixed = np.setdiff1d(np.arange(5), free)
@@ -555,6 +555,7 @@ def fit_actuation_gains(runs: Sequence[RunData], nominal: Params,
             cost = float(np.sum((a[:, free] @ x - rhs) ** 2))
             if best is None or cost < best[0]:
                 best = (cost, lat, x, a[:, free], rhs)
+        assert best is not None, "the latency grid starts at 0 s, so it has a point"
         cost, latency, x, a_free, rhs = best
         # Achieved never exceeds commanded (ActuatorEfficiency's bounds).
         result = least_squares(lambda g: a_free @ g - rhs, np.clip(x, 1e-6, 1.0),
