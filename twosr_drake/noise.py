@@ -41,7 +41,7 @@ from __future__ import annotations
 import copy
 import dataclasses as dc
 import math
-from typing import ClassVar, List, Optional
+from typing import Any, ClassVar, List, Optional
 
 from twosr_drake.bounds import (FRACTION, MAX_CURVATURE_INPUT_PER_M, MAX_PERIOD_S,
                                 MAX_ROBOT_DIMENSION_M, PERIOD, Bound, Bounds, check_bounds,
@@ -51,17 +51,36 @@ from twosr_drake.params import Params
 
 PRESETS = ("none", "measured")
 
-_MEASURED = dict(
+_MEASURED: dict[str, Any] = dict(
     rigid_gains=[0.42, 0.54, 0.59], rigid_gain_std=0.05, soft_gain_range=[0.13, 0.38],
     control_period_s=0.21, latency_s=0.1, mocap_position_std_m=0.0005,
     mocap_heading_std_rad=0.005, mocap_curvature_std_per_m=0.5, mocap_dropout_probability=0.02,
     thermal_spread=0.1, caster_drag_spread=0.3)
 
-_IDEAL = dict(
+_IDEAL: dict[str, Any] = dict(
     rigid_gains=[1.0, 1.0, 1.0], rigid_gain_std=0.0, soft_gain_range=[1.0, 1.0],
     control_period_s=None, latency_s=0.0, mocap_position_std_m=0.0, mocap_heading_std_rad=0.0,
     mocap_curvature_std_per_m=0.0, mocap_dropout_probability=0.0, thermal_spread=0.0,
     caster_drag_spread=0.0)
+
+
+@dc.dataclass
+class ResolvedNoise:
+    """``NoiseParams.resolved()``: the same fields, every one set (the preset's where the
+    scenario left it None); ``control_period_s`` None still means params.control's period."""
+
+    preset: str
+    rigid_gains: List[float]
+    rigid_gain_std: float
+    soft_gain_range: List[float]
+    control_period_s: Optional[float]
+    latency_s: float
+    mocap_position_std_m: float
+    mocap_heading_std_rad: float
+    mocap_curvature_std_per_m: float
+    mocap_dropout_probability: float
+    thermal_spread: float
+    caster_drag_spread: float
 
 
 @dc.dataclass
@@ -116,14 +135,14 @@ class NoiseParams:
         "caster_drag_spread": Bound(0.0, 0.5),
     }
 
-    def resolved(self) -> "NoiseParams":
+    def resolved(self) -> "ResolvedNoise":
         """Every field set: the explicit ones, the preset's for the rest."""
         if self.preset not in PRESETS:
             raise ConfigError("noise.preset", f"must be one of {PRESETS}, got {self.preset!r}")
         base = _MEASURED if self.preset == "measured" else _IDEAL
         values = {name: copy.deepcopy(getattr(self, name)) if getattr(self, name) is not None
                   else copy.deepcopy(default) for name, default in base.items()}
-        return NoiseParams(preset=self.preset, **values)
+        return ResolvedNoise(preset=self.preset, **values)
 
     @property
     def enabled(self) -> bool:
