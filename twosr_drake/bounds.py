@@ -445,7 +445,7 @@ def _check_list(value, bound: ListBound, path: str) -> None:
         check_value(item, item_bound, f"{path}[{i}]")
 
 
-def check_value(value, bound: Bound | ListBound | None, path: str) -> None:
+def check_value(value, bound: Bound | ListBound | Mapping | None, path: str) -> None:
     """Check one value (a scalar, a list, a dataclass) against its bound; None passes (optional)."""
     if value is None:
         return

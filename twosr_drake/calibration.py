@@ -192,9 +192,9 @@ def read_run(folder: str | Path) -> RunData:
                           str(log_path))
     time_s = values[:, 0]
     if WALL_COLUMN in index:
-        rows, held = wall_clock_rows(values[:, index[WALL_COLUMN]])
-        time_s = values[rows, index[WALL_COLUMN]]
-        arrays = {attr: a[held if attr in HELD_OVER_INTERVAL else rows] for attr, a in arrays.items()}
+        kept, held = wall_clock_rows(values[:, index[WALL_COLUMN]])
+        time_s = values[kept, index[WALL_COLUMN]]
+        arrays = {attr: a[held if attr in HELD_OVER_INTERVAL else kept] for attr, a in arrays.items()}
         if len(time_s) < MIN_SAMPLES:
             raise ConfigError(WALL_COLUMN, f"{len(time_s)} measurements; at least {MIN_SAMPLES} "
                               "are needed", str(log_path))
