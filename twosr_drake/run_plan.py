@@ -22,6 +22,7 @@ from twosr_drake.scenario import Scenario, check_run_work
 from twosr_drake.task import grasp_and_transport_duration_s, grasp_plan, traverse_scenario
 
 if TYPE_CHECKING:
+    from twosr_drake.params import Params
     from twosr_drake.planning import PlanningError, VmmpPlan
 
 CONTROLLERS = ("closed_loop", "schedule")
@@ -103,7 +104,7 @@ def plan_traverse(scenario: Scenario, grasp: Optional[GraspPlan], *,
         raise error.extended(on_planning_error(error, traverse)) from error
 
 
-def plan_scenario(scenario: Scenario, params=None) -> "VmmpPlan":
+def plan_scenario(scenario: Scenario, params: Params | None = None) -> "VmmpPlan":
     """The VMMP plan a closed-loop run of ``scenario`` follows (a grasp task: to the grasp's
     approach configuration), planned from scratch; ``prepare_run`` keeps it with the rest."""
     from twosr_drake.planning import plan_vmmp

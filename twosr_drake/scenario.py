@@ -24,7 +24,8 @@ import dataclasses as dc
 import importlib.resources
 import math
 from pathlib import Path
-from typing import ClassVar, List, Optional
+from importlib.resources.abc import Traversable
+from typing import ClassVar, List, Optional, Sequence
 
 import numpy as np
 import shapely
@@ -231,7 +232,7 @@ class Scenario:
         return float(sum(step.duration_s for step in self.schedule))
 
 
-def _check_polygon(vertices, field: str) -> Polygon:
+def _check_polygon(vertices: Sequence[Sequence[float]], field: str) -> Polygon:
     if len(vertices) < 3:
         raise ConfigError(field, "a polygon needs at least 3 [x, y] vertices")
     pts = np.asarray(vertices, dtype=float)
@@ -243,7 +244,7 @@ def _check_polygon(vertices, field: str) -> Polygon:
     return poly
 
 
-def _check_configuration(values, field: str, params: Params) -> np.ndarray:
+def _check_configuration(values: Sequence[float], field: str, params: Params) -> np.ndarray:
     q = np.asarray(values, dtype=float)
     limit = params.robot.curvature_limit_per_m
     for j in (0, 1):
@@ -413,7 +414,7 @@ SHIPPED_PACKAGE = "twosr_drake.scenarios"
 """The package that ships the scenarios (the repository's ``scenarios/`` folder)."""
 
 
-def _shipped_folder():
+def _shipped_folder() -> Traversable:
     try:
         return importlib.resources.files(SHIPPED_PACKAGE)
     except ModuleNotFoundError:

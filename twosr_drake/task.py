@@ -15,12 +15,16 @@ import copy
 import dataclasses as dc
 import enum
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from twosr_drake.control.transport import ReferencePath, bezier_path
 from twosr_drake.geometry import wrap_angle
 from twosr_drake.grasping import GraspPlan, plan_grasp
+
+if TYPE_CHECKING:
+    from twosr_drake.scenario import Scenario
 
 
 class TaskPhase(enum.IntEnum):
@@ -57,7 +61,7 @@ def grasp_plan(scenario) -> GraspPlan:
                       grasp=p.grasp, obstacles=scenario.obstacle_polygons())
 
 
-def traverse_scenario(scenario, plan: GraspPlan | None):
+def traverse_scenario(scenario: "Scenario", plan: GraspPlan | None) -> "Scenario":
     """A copy of a grasp scenario whose goal is the approach configuration of ``plan`` (its
     grasp plan; task A's target).
 

@@ -22,13 +22,16 @@ from __future__ import annotations
 import dataclasses as dc
 import functools
 import time
-from typing import Any, Optional
+from typing import TYPE_CHECKING, Any, Optional
 
 import networkx as nx
 import numpy as np
 import shapely
 
 from twosr_drake.params import Params
+
+if TYPE_CHECKING:
+    from twosr_drake.scenario import Scenario
 from twosr_drake.planning.coordination import CoordinatedPaths, coordinate_paths
 from twosr_drake.planning.errors import PlanningError
 from twosr_drake.planning.execution import needs_reshape
@@ -150,7 +153,7 @@ class VmmpPlan:
         return float(sum(self.timings_s.values()))
 
 
-def scenario_obstacles(scenario) -> list:
+def scenario_obstacles(scenario: "Scenario") -> list:
     """The scenario's obstacles for planning: the static polygons and the manipulandum."""
     obstacles = list(scenario.obstacle_polygons())
     manipulandum = scenario.manipulandum_polygon()
@@ -193,7 +196,7 @@ class GuideResult:
                 if getattr(self, f.name) is not None}
 
 
-def plan_guide(scenario, params: Params | None = None) -> GuideResult:
+def plan_guide(scenario: "Scenario", params: Params | None = None) -> GuideResult:
     """VMMP's stages 1-7 alone (the guide of plan_vmmp, without the execution search).
 
     Raises PlanningError when stage 1 or 2 finds no passage (with the outputs so far, params
@@ -266,7 +269,7 @@ def plan_guide(scenario, params: Params | None = None) -> GuideResult:
                        key_configurations=None if keys is None else np.asarray(keys.configurations))
 
 
-def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
+def plan_vmmp(scenario: "Scenario", params: Params | None = None) -> VmmpPlan:
     """Plan the motion and morphology from the scenario's start to its goal configuration.
 
     Stages 1-2 must find a traversable passage; stages 3-7 are VMMP's guide (a route, fitted
@@ -343,7 +346,7 @@ def plan_vmmp(scenario, params: Params | None = None) -> VmmpPlan:
                     passages=passages)
 
 
-def _passage_proposals(guide: GuideResult, q_start, q_goal,
+def _passage_proposals(guide: GuideResult, q_start: np.ndarray, q_goal: np.ndarray,
                        timings_s: dict[str, float]) -> Optional[PassageProposals]:
     """passages.passage_proposals on the guide's Voronoi graph, timed in ``timings_s``."""
     clock = time.perf_counter()
