@@ -68,10 +68,10 @@ def benchmark(variant: dict, calls: int, seed: int) -> dict:
     for mode in StiffnessMode:
         stats = []
         prediction_error, tracking_error = [], []
-        for episode in range(calls // EPISODE_CALLS):
+        for _ in range(calls // EPISODE_CALLS):
             q, ref = random_problem(rng, mode, params)
             u, warm_start = np.zeros(5), None
-            for i in range(EPISODE_CALLS):
+            for _ in range(EPISODE_CALLS):
                 sol = mpc.solve(q, ref, mode, u, warm_start)
                 stats.append(sol.stats)
                 warm_start = sol.warm_start

@@ -239,7 +239,7 @@ def sensor_crossing_s(seg: SegmentThermalParams, thermal: ThermalParams, enthalp
                          and piece.sensor_extremum_s < end else []) + [end]
         for a, b in zip(knots, knots[1:]):
             if reached(piece.sensor(b)):
-                return t0 + brentq(lambda t: piece.sensor(t) - threshold_degC, a, b,
+                return t0 + brentq(lambda t, piece=piece: piece.sensor(t) - threshold_degC, a, b,
                                    xtol=CROSSING_TIME_TOLERANCE_S)
         if piece.next_region is None:
             return math.inf

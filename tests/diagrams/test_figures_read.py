@@ -150,18 +150,18 @@ def _overlap(a, b) -> bool:
 
 
 def check_layout(name: str, drawn: Drawn) -> None:
-    fig, axes_boxes, legends, texts = drawn.figure, drawn.axes_boxes, drawn.legends, drawn.texts
+    axes_boxes, legends, texts = drawn.axes_boxes, drawn.legends, drawn.texts
     for owner, legend in legends:
-        for ax, box in axes_boxes:
+        for _, box in axes_boxes:
             assert not _overlap(legend, box), f"{name}: the key of {owner.get_title()!r} lies on an axes"
-        for ax, text, box in texts:
+        for _, text, box in texts:
             assert not _overlap(legend, box), f"{name}: a key lies on the text {text.get_text()!r}"
         labels = [t.get_text() for t in owner.get_legend().get_texts()]
         assert len(labels) == len(set(labels)), f"{name}: a key names an item twice: {labels}"
     # Every label, tick label and title clear of every other one (a y label on its ticks, a
     # title on the ticks of the axes above).
-    for i, (ax_a, a, box_a) in enumerate(texts):
-        for ax_b, b, box_b in texts[i + 1:]:
+    for i, (_, a, box_a) in enumerate(texts):
+        for _, b, box_b in texts[i + 1:]:
             if a is not b:
                 assert not _overlap(box_a, box_b), f"{name}: {a.get_text()!r} runs into {b.get_text()!r}"
     for ax, _ in axes_boxes:

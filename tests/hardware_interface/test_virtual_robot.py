@@ -13,8 +13,8 @@ from twosr_drake.params import Params
 Q0 = np.array([0.1, -0.05, 0.3, 6.0, -4.0])
 
 
-def _robot(temperatures=(20.0, 20.0), q0=Q0, noise=Noise()):
-    return VirtualRobot(Params(), q0, temperatures, noise, now_s=0.0)
+def _robot(temperatures=(20.0, 20.0), q0=Q0, noise=None):
+    return VirtualRobot(Params(), q0, temperatures, noise if noise is not None else Noise(), now_s=0.0)
 
 
 def _command(wheels, stiffness=(0, 0), duty=(0.0, 0.0), timeout_ms=200, agent=1):

@@ -92,7 +92,7 @@ def test_two_contexts_give_identical_commands_whatever_the_other_did():
     b = fixed(mpc, np.zeros(5), ref, [0, 0])
     other = fixed(mpc, [0.05, 0.1, -1.0, 3.0, -2.0], [-0.2, 0.1, 2.0, 0.0, 0.0], [0, 0])
     commands_a = []
-    for step in range(5):
+    for _ in range(5):
         commands_a.append(update(mpc, a)[0].copy())
         # the other context solves a different problem in between
         update(mpc, other)

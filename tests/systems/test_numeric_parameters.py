@@ -53,16 +53,16 @@ def test_thermal_bridge_context_with_other_physics_follows_the_energy_balance_of
     # melting at full duty: the phase flips where the context's latent heat says, as in the
     # bridge built with those numbers, and not where the nominal bridge flips
     flips = []
-    for system, context in ((bridge, b), (own, context), (bridge, a)):
-        system.set_temperatures(context, [55.0, 55.0])
-        system.GetInputPort("heater_duty").FixValue(context, [1.0, 1.0])
-        context.SetAccuracy(1e-6)
-        simulator = Simulator(system, context)
+    for system, ctx in ((bridge, b), (own, context), (bridge, a)):
+        system.set_temperatures(ctx, [55.0, 55.0])
+        system.GetInputPort("heater_duty").FixValue(ctx, [1.0, 1.0])
+        ctx.SetAccuracy(1e-6)
+        simulator = Simulator(system, ctx)
         t = 0.0
-        while system.GetOutputPort("stiffness").Eval(context)[0] < 0.5:
+        while system.GetOutputPort("stiffness").Eval(ctx)[0] < 0.5:
             t += 0.5
             simulator.AdvanceTo(t)
-        flips.append((t, context.get_continuous_state_vector().CopyToVector()))
+        flips.append((t, ctx.get_continuous_state_vector().CopyToVector()))
     assert flips[0][0] == flips[1][0] and np.array_equal(flips[0][1], flips[1][1])
     assert flips[2][0] != flips[0][0]
 

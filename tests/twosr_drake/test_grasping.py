@@ -69,11 +69,14 @@ def test_ellipse_co_vertex_mean_curvature_against_the_exact_curve():
     arc each side, sampled at 21 equal arc steps, minus 3, is the shape (both sides equal)."""
     a, b = 0.1, 0.06
     plan = plan_grasp(ellipse(a, b), [0.0, 0.0, 0.0], math.pi / 2)
-    speed = lambda t: math.hypot(a * math.sin(t), b * math.cos(t))
+
+    def speed(t):
+        return math.hypot(a * math.sin(t), b * math.cos(t))
+
     t0 = -math.pi / 2
     kappas = []
     for ell in np.linspace(0, ROBOT.segment_length_m, 21):
-        t = brentq(lambda t: quad(speed, t0, t)[0] - ell, t0, t0 + math.pi)
+        t = brentq(lambda t, ell=ell: quad(speed, t0, t)[0] - ell, t0, t0 + math.pi)
         kappas.append(a * b / (a ** 2 * math.sin(t) ** 2 + b ** 2 * math.cos(t) ** 2) ** 1.5)
     expected = np.mean(kappas) - 3.0
     assert plan.grasp_point == pytest.approx([0.0, -b], abs=2e-3)

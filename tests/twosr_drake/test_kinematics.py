@@ -327,7 +327,7 @@ def test_autodiff_and_symbolic_kinematics_match_the_float_ones(mode):
     for _ in range(5):
         q = np.r_[rng.uniform(-1, 1, 2), rng.uniform(-3, 3), rng.uniform(-limit, limit, 2)]
         env = dict(zip(q_vars, q))
-        evaluate = np.vectorize(lambda e: e.Evaluate(env) if hasattr(e, "Evaluate") else float(e),
+        evaluate = np.vectorize(lambda e, env=env: e.Evaluate(env) if hasattr(e, "Evaluate") else float(e),
                                 otypes=[float])
         np.testing.assert_allclose(evaluate(j_sym), jacobian(q, mode, params), atol=1e-10)
         np.testing.assert_allclose(evaluate(w_sym), wheel_map(q, mode, params), atol=1e-8)

@@ -102,7 +102,7 @@ def trim_edges(items: list, space: FreeSpace, params: Params) -> list[list[tuple
     tree_clear = np.split(space.clearance(np.vstack(points)),
                           np.cumsum([len(p) for p in points])[:-1])
     plans, cuts_in, cuts_out = [], [], []
-    for (u, v, data), pts, tree in zip(oriented, points, tree_clear):
+    for (_, _, data), pts, tree in zip(oriented, points, tree_clear):
         # The edge's own clearances are exact at its points (voronoi.py) and the STR-tree
         # query is independent of them; a point counts as clear only when both agree.
         runs = _clear_runs(np.minimum(data["clearances"], tree) >= tau)

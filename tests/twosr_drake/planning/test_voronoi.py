@@ -57,7 +57,7 @@ def test_clearances_match_shapely_distances():
     boundary = unary_union([o.boundary for o in obstacles] + [box(*WORKSPACE).boundary])
     inflation = params.planning.voronoi.obstacle_inflation_m
     worst = 0.0
-    for node, data in graph.nodes(data=True):
+    for _, data in graph.nodes(data=True):
         worst = max(worst, abs(boundary.distance(Point(data["pos"])) - inflation - data["clearance"]))
     for _, _, data in graph.edges(data=True):
         truth = np.array([boundary.distance(Point(p)) for p in data["points"]]) - inflation
