@@ -26,8 +26,15 @@ from pathlib import Path
 
 # The mutation operators are the fuzz test's (test tooling, kept out of the package).
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from scenario_fuzz import (COMMANDS, RandomChooser, mutate, run_cli, run_forked,  # noqa: E402
-                           shipped_texts, write_case)
+from scenario_fuzz import (  # noqa: E402
+    COMMANDS,
+    RandomChooser,
+    mutate,
+    run_cli,
+    run_forked,
+    shipped_texts,
+    write_case,
+)
 
 
 def _preload() -> None:

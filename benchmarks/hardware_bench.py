@@ -26,9 +26,13 @@ import numpy as np
 
 from twosr_drake.hardware_interface.link import LULink
 from twosr_drake.hardware_interface.natnet_source import NatNetMarkerSource
-from twosr_drake.hardware_interface.protocol import (CheckedCommandDecoder, LegacyCommandDecoder,
-                                                     LUCommand, encode_checked_command,
-                                                     encode_legacy_command)
+from twosr_drake.hardware_interface.protocol import (
+    CheckedCommandDecoder,
+    LegacyCommandDecoder,
+    LUCommand,
+    encode_checked_command,
+    encode_legacy_command,
+)
 from twosr_drake.params import Params
 
 
@@ -50,8 +54,12 @@ def decoder_times() -> None:
 
 def estimate_times(repeats: int = 200) -> None:
     """Configuration estimate per frame: the paper's spline, and refined on the two arcs."""
-    from twosr_drake.hardware_interface.mocap import (bridge_marker_points, estimate_configuration,
-                                                      even_arc_fractions, world_to_motive)
+    from twosr_drake.hardware_interface.mocap import (
+        bridge_marker_points,
+        estimate_configuration,
+        even_arc_fractions,
+        world_to_motive,
+    )
 
     params = Params()
     rng = np.random.default_rng(0)

@@ -55,10 +55,14 @@ import numpy as np
 import shapely
 from shapely.geometry import box
 
-from twosr_drake.geometry import body_travel_scales, footprint_polygon, interpolate_configurations
+from twosr_drake.geometry import (
+    body_travel_scales,
+    footprint_corners,
+    footprint_polygon,
+    interpolate_configurations,
+)
 from twosr_drake.planning import fields, pipeline
 from twosr_drake.planning.errors import PlanningError
-from twosr_drake.geometry import footprint_corners
 from twosr_drake.scenario import Scenario
 
 REPO = Path(__file__).resolve().parents[1]

@@ -32,8 +32,16 @@ import time
 import numpy as np
 
 from twosr_drake.params import Params, load_params
-from twosr_drake.thermal_faults import (AIR_RANGE_DEGC, TEST_SEEDS, TUNING_SEEDS, HonestEnvelope,
-                                        corner_robots, honest_envelope, perturbed_robot, slowest_robot)
+from twosr_drake.thermal_faults import (
+    AIR_RANGE_DEGC,
+    TEST_SEEDS,
+    TUNING_SEEDS,
+    HonestEnvelope,
+    corner_robots,
+    honest_envelope,
+    perturbed_robot,
+    slowest_robot,
+)
 
 ALLOWANCE = 0.05
 """Relative allowance over the measured worst: what a robot between the sampled ones (an air

@@ -23,8 +23,8 @@ import time
 import numpy as np
 
 from twosr_drake.noise import NoiseParams, true_params
-from twosr_drake.planning.errors import PlanningError
 from twosr_drake.params import Params
+from twosr_drake.planning.errors import PlanningError
 from twosr_drake.stiffness import FsmState
 from twosr_drake.thermal_faults import AIR_RANGE_DEGC, TUNING_SEEDS, run_honest_cycle
 

@@ -27,9 +27,19 @@ import numpy as np
 
 from twosr_drake.diagrams.thermal_fault_case import run_case_in_drake, run_honest_hold_in_drake
 from twosr_drake.params import Params
-from twosr_drake.thermal_faults import (AIR_RANGE_DEGC, FLEXIBLE, HEATING, SOLIDIFYING, TEST_SEEDS, TUNING_SEEDS,
-                                        corner_robots, frozen_sensor_robots, perturbed_robot,
-                                        run_cases, run_honest_cycle)
+from twosr_drake.thermal_faults import (
+    AIR_RANGE_DEGC,
+    FLEXIBLE,
+    HEATING,
+    SOLIDIFYING,
+    TEST_SEEDS,
+    TUNING_SEEDS,
+    corner_robots,
+    frozen_sensor_robots,
+    perturbed_robot,
+    run_cases,
+    run_honest_cycle,
+)
 
 VALUES_DEGC = [round(40.0 + 0.1 * k, 1) for k in range(351)] + [math.nan]
 """40-75 degC in 0.1 degC steps, and NaN: the reading sticks at what it shows."""

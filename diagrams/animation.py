@@ -25,11 +25,22 @@ import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.math import RigidTransform, RotationMatrix
 
-from twosr_drake.meshcat_scene import (LU_PATHS, OBJECT_PATH, ROOT, draw_robot,  # noqa: F401
-                                       draw_static, extruded_polygon_mesh, link_path, link_poses,
-                                       pose_object, pose_robot, show_stiffness)
+from twosr_drake.meshcat_scene import (  # noqa: F401
+    LU_PATHS,
+    OBJECT_PATH,
+    ROOT,
+    draw_robot,
+    draw_static,
+    extruded_polygon_mesh,
+    link_path,
+    link_poses,
+    pose_object,
+    pose_robot,
+    show_stiffness,
+)
 from twosr_drake.params import AnimationParams, RobotParams
 from twosr_drake.scenario import Scenario
+
 
 @dc.dataclass(frozen=True)
 class TimeMap:

@@ -19,8 +19,8 @@ together, checked and armed; and the report of a run on it. The run:
 from __future__ import annotations
 
 import contextlib
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 from twosr_drake.diagrams.simulation import SimulationLog
 from twosr_drake.errors import ConfigError
@@ -47,7 +47,7 @@ class Robot:
 
     @classmethod
     @contextlib.contextmanager
-    def open(cls, scenario: Scenario, *, mocap_url: str) -> Iterator["Robot"]:
+    def open(cls, scenario: Scenario, *, mocap_url: str) -> Iterator[Robot]:
         """Open the link (``params.hardware.serial_port``, ``framing``) and start the NatNet
         stream at ``mocap_url``; both are closed on exit."""
         from twosr_drake.hardware_interface.link import LinkError, LULink

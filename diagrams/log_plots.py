@@ -6,7 +6,7 @@ imports these without importing another (report.py composes the others' figures)
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 MM_PER_M = 1000.0
 SEGMENT_COLORS = {1: "tab:purple", 2: "tab:olive"}

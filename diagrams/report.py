@@ -21,8 +21,9 @@ from __future__ import annotations
 import dataclasses as dc
 import math
 import shutil
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -32,8 +33,13 @@ import numpy as np  # noqa: E402
 import shapely  # noqa: E402
 
 from twosr_drake.clearance import ClearanceProfile, clearance_profile  # noqa: E402
-from twosr_drake.diagrams.log_plots import (MM_PER_M, SEGMENT_COLORS, segment_temperatures,  # noqa: E402
-                                            side_legend, stiffness_requests)
+from twosr_drake.diagrams.log_plots import (  # noqa: E402
+    MM_PER_M,
+    SEGMENT_COLORS,
+    segment_temperatures,
+    side_legend,
+    stiffness_requests,
+)
 from twosr_drake.figures import save_figure  # noqa: E402
 from twosr_drake.geometry import footprint_polygon, wrap_angle  # noqa: E402
 from twosr_drake.scenario import Scenario  # noqa: E402

@@ -20,8 +20,9 @@ from __future__ import annotations
 import contextlib
 import dataclasses as dc
 import signal
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable, Sequence
+from typing import TYPE_CHECKING
 
 from pydrake.systems.framework import Diagram
 
@@ -51,7 +52,7 @@ class StopOnSignals:
     def __call__(self) -> bool:
         return self.requested
 
-    def __enter__(self) -> "StopOnSignals":
+    def __enter__(self) -> StopOnSignals:
         self._previous = {s: signal.signal(s, self._request) for s in self.SIGNALS}
         return self
 
@@ -71,7 +72,7 @@ class RunOutcome:
     fault: str = ""
 
 
-def run_and_report(run: RunPlan, out_dir: str | Path, *, robot: "Robot | None" = None,
+def run_and_report(run: RunPlan, out_dir: str | Path, *, robot: Robot | None = None,
                    meshcat=None, realtime_rate: float | None = None,
                    progress: Callable[[float, float], None] | None = None,
                    stop_on_signals: bool = False, listed: Sequence[Path] = (),

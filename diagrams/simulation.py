@@ -18,20 +18,30 @@ from __future__ import annotations
 import dataclasses as dc
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
+from pydrake.common import RandomDistribution
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorStatus
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
-from pydrake.common import RandomDistribution
-from pydrake.systems.primitives import (ConstantVectorSource, LogVectorOutput, RandomSource,
-                                        TrajectorySource)
+from pydrake.systems.primitives import (
+    ConstantVectorSource,
+    LogVectorOutput,
+    RandomSource,
+    TrajectorySource,
+)
 from pydrake.trajectories import PiecewisePolynomial
 
 from twosr_drake.diagrams.station import MakeRobotStation, hardware_interface
-from twosr_drake.noise import (NoiseParams, calibrated_noise, context_generator, controller_params,
-                               true_params)
+from twosr_drake.noise import (
+    NoiseParams,
+    calibrated_noise,
+    context_generator,
+    controller_params,
+    true_params,
+)
 from twosr_drake.params import Params
 from twosr_drake.run_plan import RunPlan, default_duration_s, prepare_run
 from twosr_drake.scenario import Scenario
@@ -98,9 +108,8 @@ def _goal_reference(builder: DiagramBuilder, scenario: Scenario, plan, params):
         goal = builder.AddNamedSystem("goal", ConstantVectorSource(
             np.asarray(scenario.goal.configuration, dtype=float)))
         return goal.get_output_port(), None
-    from twosr_drake.systems.vmmp_source import VmmpTrajectorySource
-
     from twosr_drake.control.tracking import local_tolerances
+    from twosr_drake.systems.vmmp_source import VmmpTrajectorySource
 
     # A grasp task's supervisor sets goals of its own after the traverse: its source keeps
     # the loose tolerances (the MPC and the controller do not read them, _add_task).
@@ -462,7 +471,7 @@ class SimulationLog:
         return path
 
     @classmethod
-    def load(cls, path: str | Path) -> "SimulationLog":
+    def load(cls, path: str | Path) -> SimulationLog:
         data = np.load(path, allow_pickle=False)
         meta = {"time", "termination", "wall_time_s", "scenario_name", "solve_times_s", "cpu_time_s"}
         # Logs saved before cpu_time_s was measured load with NaN.

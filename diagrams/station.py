@@ -25,7 +25,8 @@ fault's reason is read from the subsystem itself (``hardware_interface``).
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING, Callable
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from pydrake.systems.framework import Diagram, DiagramBuilder
 

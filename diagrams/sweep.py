@@ -64,13 +64,24 @@ import os
 import re
 import time
 import traceback
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 import numpy as np
 
-from twosr_drake.bounds import (BOX_ARENA_COUNT, HEADING, MAX_BOX_ARENA_COVERAGE, MAX_OBSTACLES,
-                                MAX_SEED, MAX_SWEEP_RUNS, Bound, check_value, one_of, positive)
+from twosr_drake.bounds import (
+    BOX_ARENA_COUNT,
+    HEADING,
+    MAX_BOX_ARENA_COVERAGE,
+    MAX_OBSTACLES,
+    MAX_SEED,
+    MAX_SWEEP_RUNS,
+    Bound,
+    check_value,
+    one_of,
+    positive,
+)
 from twosr_drake.errors import ConfigError
 
 RESULTS_FILE = "results.parquet"

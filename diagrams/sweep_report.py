@@ -9,8 +9,16 @@ from pathlib import Path
 
 import numpy as np
 
-from twosr_drake.diagrams.sweep import (FAILURE_CLASSES, RESULT_COLUMNS, RUN_ID, expand,
-                                        failure_class, load_sweep, read_results, run_scenario)
+from twosr_drake.diagrams.sweep import (
+    FAILURE_CLASSES,
+    RESULT_COLUMNS,
+    RUN_ID,
+    expand,
+    failure_class,
+    load_sweep,
+    read_results,
+    run_scenario,
+)
 
 WORST_RUNS = 5
 """Runs listed (and written as replayable scenarios) in the summary."""

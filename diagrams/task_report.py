@@ -21,8 +21,13 @@ import numpy as np  # noqa: E402
 import shapely  # noqa: E402
 
 from twosr_drake.control.transport import ReferencePath  # noqa: E402
-from twosr_drake.diagrams.log_plots import (MM_PER_M, SEGMENT_COLORS, segment_temperatures,  # noqa: E402
-                                            side_legend, stiffness_requests)
+from twosr_drake.diagrams.log_plots import (  # noqa: E402
+    MM_PER_M,
+    SEGMENT_COLORS,
+    segment_temperatures,
+    side_legend,
+    stiffness_requests,
+)
 from twosr_drake.figures import save_figure  # noqa: E402
 from twosr_drake.geometry import footprint_polygon  # noqa: E402
 from twosr_drake.grasping import object_polygon  # noqa: E402

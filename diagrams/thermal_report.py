@@ -14,7 +14,6 @@ from __future__ import annotations
 import dataclasses as dc
 import math
 from pathlib import Path
-from typing import List
 
 import matplotlib
 
@@ -110,15 +109,15 @@ class ThermalCycleResult:
         vector_path: the SVG copy written beside it.
     """
 
-    melt_duration_s: List[float]
-    solidify_duration_s: List[float]
-    max_sensor_degC: List[float]
-    min_hold_liquid_fraction: List[float]
+    melt_duration_s: list[float]
+    solidify_duration_s: list[float]
+    max_sensor_degC: list[float]
+    min_hold_liquid_fraction: list[float]
     plot_path: Path
     vector_path: Path | None = None
 
     @property
-    def files(self) -> List[Path]:
+    def files(self) -> list[Path]:
         """Every file the cycle wrote."""
         return [p for p in (self.plot_path, self.vector_path) if p is not None]
 

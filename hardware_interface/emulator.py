@@ -46,15 +46,27 @@ import numpy as np
 from twosr_drake import stiffness as fsm_logic
 from twosr_drake import thermal
 from twosr_drake.geometry import lu_poses_and_ends
-from twosr_drake.hardware_interface.mocap import (bridge_marker_points, world_to_motive,
-                                                  yaw_to_motive_quaternion)
-from twosr_drake.hardware_interface.natnet_stream import (NatNetServer, RigidBodySample, encode_frame,
-                                                         parse_multicast)
-from twosr_drake.hardware_interface.protocol import (ArmRequest, CheckedCommandDecoder,
-                                                     FirmwareStatus, LegacyCommandDecoder, SYNC,
-                                                     encode_checked_status,
-                                                     encode_checked_temperatures,
-                                                     encode_legacy_temperatures)
+from twosr_drake.hardware_interface.mocap import (
+    bridge_marker_points,
+    world_to_motive,
+    yaw_to_motive_quaternion,
+)
+from twosr_drake.hardware_interface.natnet_stream import (
+    NatNetServer,
+    RigidBodySample,
+    encode_frame,
+    parse_multicast,
+)
+from twosr_drake.hardware_interface.protocol import (
+    SYNC,
+    ArmRequest,
+    CheckedCommandDecoder,
+    FirmwareStatus,
+    LegacyCommandDecoder,
+    encode_checked_status,
+    encode_checked_temperatures,
+    encode_legacy_temperatures,
+)
 from twosr_drake.kinematics import StiffnessMode, applied_command, jacobian, wheel_map
 from twosr_drake.params import Params
 from twosr_drake.stiffness import FsmState

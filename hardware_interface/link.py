@@ -16,18 +16,23 @@ from __future__ import annotations
 import os
 import select
 import time
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 try:
     import serial
 except ImportError as e:  # the [hardware] extra; simulating and planning never import this
     raise ImportError("the LU serial link needs pyserial: pip install 'twosr-drake[hardware]'") from e
 
-from twosr_drake.hardware_interface.protocol import (ArmRequest, CheckedFraming, CheckedTelemetryDecoder,
-                                                     LegacyFraming, LUCommand,
-                                                     TemperatureReading, make_framing)
+from twosr_drake.hardware_interface.protocol import (
+    ArmRequest,
+    CheckedFraming,
+    CheckedTelemetryDecoder,
+    LegacyFraming,
+    LUCommand,
+    TemperatureReading,
+    make_framing,
+)
 from twosr_drake.params import HardwareParams, Params
-
 
 TELEMETRY_WAIT_STEP_S = 0.01
 """Polling step of LULink.wait_for_telemetry (the LUs report every 0.1 s)."""
@@ -62,7 +67,7 @@ class LULink:
         self._pending: list[TemperatureReading] = []
 
     @classmethod
-    def open(cls, params: Params) -> "LULink":
+    def open(cls, params: Params) -> LULink:
         """Open ``params.hardware.serial_port`` (a device name or any pyserial URL)."""
         hw = params.hardware
         try:

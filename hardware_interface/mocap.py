@@ -34,14 +34,13 @@ client); ``ReplayMarkerSource`` replays recorded or synthetic frames.
 from __future__ import annotations
 
 import abc
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 from scipy.integrate import cumulative_trapezoid
 from scipy.interpolate import CubicSpline
 
-from twosr_drake.geometry import (SIGMA, arc_c, arc_c_prime, arc_s, arc_s_prime, rot,
-                                  segment_point)
+from twosr_drake.geometry import SIGMA, arc_c, arc_c_prime, arc_s, arc_s_prime, rot, segment_point
 from twosr_drake.params import HardwareParams, RobotParams
 
 

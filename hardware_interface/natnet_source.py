@@ -26,12 +26,15 @@ import collections
 import threading
 import time
 import urllib.parse
-from typing import Callable, Optional
+from collections.abc import Callable
 
 import numpy as np
 
-from twosr_drake.hardware_interface.mocap import (MarkerSource, even_arc_fractions,
-                                                  motive_pose_to_world)
+from twosr_drake.hardware_interface.mocap import (
+    MarkerSource,
+    even_arc_fractions,
+    motive_pose_to_world,
+)
 from twosr_drake.params import HardwareParams
 
 NATNET_COMMAND_PORT = 1510
@@ -44,7 +47,7 @@ FRAME_RATE_WINDOW = 240
 """Frames the rate estimate averages over (2 s of Motive's default 120 Hz)."""
 
 
-def parse_natnet_url(url: str) -> tuple[str, int, Optional[str]]:
+def parse_natnet_url(url: str) -> tuple[str, int, str | None]:
     """(server, command port, multicast group or None) of ``natnet://SERVER[:PORT][?multicast=GROUP]``
     (``natnet_url_options`` reads the other options)."""
     parsed = urllib.parse.urlparse(url)
@@ -131,13 +134,13 @@ class NatNetMarkerSource(MarkerSource):
         self.frames_incomplete = 0
 
     @classmethod
-    def from_url(cls, url: str, hardware: HardwareParams | None = None, **kwargs) -> "NatNetMarkerSource":
+    def from_url(cls, url: str, hardware: HardwareParams | None = None, **kwargs) -> NatNetMarkerSource:
         """A source for ``natnet://SERVER[:PORT][?multicast=GROUP[&data_port=N]][&local=ADDR]``."""
         server, port, group = parse_natnet_url(url)
         return cls(server, port, hardware=hardware, multicast_group=group,
                    **{**natnet_url_options(url), **kwargs})
 
-    def start(self, timeout_s: float = 5.0) -> "NatNetMarkerSource":
+    def start(self, timeout_s: float = 5.0) -> NatNetMarkerSource:
         """Connect (TimeoutError if the server does not answer) and start receiving."""
         self._client.on_data_frame_received_event.handlers.append(self._on_frame)
         self._client.connect(timeout=timeout_s)

@@ -19,7 +19,8 @@ import dataclasses as dc
 import socket
 import struct
 import time
-from typing import TYPE_CHECKING, Sequence
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     import numpy as np

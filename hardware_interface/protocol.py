@@ -56,7 +56,7 @@ import math
 import numbers
 import struct
 import zlib
-from typing import Optional, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -134,8 +134,8 @@ class LUCommand:
     wheel_speeds_rad_s: tuple[float, float, float, float]
     stiffness: tuple[int, int]
     agent_id: int
-    heater_duty: Optional[tuple[float, float]] = None
-    watchdog_timeout_ms: Optional[int] = None
+    heater_duty: tuple[float, float] | None = None
+    watchdog_timeout_ms: int | None = None
 
 
 @dc.dataclass(frozen=True)

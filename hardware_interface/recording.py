@@ -11,8 +11,8 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 TWOSR = (sys.executable, "-m", "twosr_drake.cli")
 

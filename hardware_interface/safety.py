@@ -10,7 +10,7 @@ controllers ask for) decide that once per control period.
 from __future__ import annotations
 
 import enum
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

@@ -5,8 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 import shapely
-from pydrake.systems.framework import (BasicVector, EventStatus, LeafSystem, PublishEvent,
-                                       WitnessFunctionDirection)
+from pydrake.systems.framework import (
+    BasicVector,
+    EventStatus,
+    LeafSystem,
+    PublishEvent,
+    WitnessFunctionDirection,
+)
 
 from twosr_drake.params import Params
 from twosr_drake.planning.execution import footprint_clearances

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import logging
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -13,9 +13,15 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from twosr_drake.hardware_interface.link import LinkError, LULink
 from twosr_drake.hardware_interface.mocap import MarkerSource, MocapError, estimate_configuration
 from twosr_drake.hardware_interface.protocol import LUCommand, clip_wheel_speeds
-from twosr_drake.hardware_interface.safety import (HardwareFault, check_command, check_faults,
-                                                   check_host_stall, check_mocap_jump,
-                                                   estimate_stiffness, heat_requests)
+from twosr_drake.hardware_interface.safety import (
+    HardwareFault,
+    check_command,
+    check_faults,
+    check_host_stall,
+    check_mocap_jump,
+    estimate_stiffness,
+    heat_requests,
+)
 from twosr_drake.kinematics import StiffnessMode, wheel_map
 from twosr_drake.params import Params
 from twosr_drake.systems.lifetime import weak_callback

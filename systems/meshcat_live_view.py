@@ -6,8 +6,15 @@ import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.systems.framework import EventStatus, LeafSystem
 
-from twosr_drake.meshcat_scene import (ROOT, draw_plan, draw_robot, draw_static, pose_object,
-                                       pose_robot, show_stiffness)
+from twosr_drake.meshcat_scene import (
+    ROOT,
+    draw_plan,
+    draw_robot,
+    draw_static,
+    pose_object,
+    pose_robot,
+    show_stiffness,
+)
 from twosr_drake.scenario import Scenario
 from twosr_drake.systems.lifetime import weak_callback
 

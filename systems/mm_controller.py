@@ -13,7 +13,6 @@ from twosr_drake.params import ControlParams, Params
 from twosr_drake.systems.lifetime import weak_callback
 from twosr_drake.systems.parameter_view import declare_parameter_view
 
-
 SUPERVISOR_PARAMETER_FIELDS = ("dkappa_min_per_m", "shape_tolerance_per_m", "shape_stall_s",
                                "shape_progress_per_m", "position_tolerance_m",
                                "angle_tolerance_rad")

@@ -9,7 +9,6 @@ from twosr_drake.noise import NoiseParams
 from twosr_drake.parameter_vector import ParameterLayout
 from twosr_drake.systems.lifetime import weak_callback
 
-
 MOCAP_PARAMETER_FIELDS = ("mocap_position_std_m", "mocap_heading_std_rad",
                           "mocap_curvature_std_per_m", "mocap_dropout_probability")
 """NoiseParams fields in the sensor's ``mocap_parameters`` numeric parameter; the latency and

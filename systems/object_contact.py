@@ -9,8 +9,8 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, Valu
 
 from twosr_drake.contact_model import body_velocities, build_contact_plant, robot_body_poses
 from twosr_drake.geometry import wrap_angle
-from twosr_drake.systems.lifetime import weak_callback
 from twosr_drake.params import ObjectParams, RobotParams
+from twosr_drake.systems.lifetime import weak_callback
 
 
 class ObjectContact(LeafSystem):

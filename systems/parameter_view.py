@@ -12,7 +12,7 @@ The view is shared by every reader of the context: treat it as read-only.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import ValueProducer

@@ -3,8 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import (BasicVector_, EventStatus, LeafSystem_,
-                                       UnrestrictedUpdateEvent_, WitnessFunctionDirection)
+from pydrake.systems.framework import (
+    BasicVector_,
+    EventStatus,
+    LeafSystem_,
+    UnrestrictedUpdateEvent_,
+    WitnessFunctionDirection,
+)
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from twosr_drake.kinematics import StiffnessMode, applied_command, jacobian, wheel_map

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses as dc
 import logging
-from typing import List, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
@@ -119,7 +119,7 @@ class StiffnessFSM(LeafSystem):
         context.get_mutable_numeric_parameter(self._parameter_index).SetFromVector(
             self._layout.vector(params))
 
-    def segment_states(self, context) -> List[SegmentFsm]:
+    def segment_states(self, context) -> list[SegmentFsm]:
         """The FSM's memory of each segment in a context of this system."""
         states = context.get_discrete_state(self._state_index).get_value()
         reasons = context.get_discrete_state(self._reason_index).get_value()
@@ -140,11 +140,11 @@ class StiffnessFSM(LeafSystem):
         context.SetDiscreteState(self._reason_index, [float(s.reason) for s in segments])
         context.SetDiscreteState(self._entered_index, [s.entered_s for s in segments])
 
-    def fault_reason(self, context) -> List[FaultReason]:
+    def fault_reason(self, context) -> list[FaultReason]:
         """Why each segment is in FAULT (FaultReason.NONE where it is not)."""
         return [s.reason for s in self.segment_states(context)]
 
-    def monitor_states(self, context) -> List[MonitorState]:
+    def monitor_states(self, context) -> list[MonitorState]:
         """The thermal monitor's memory of each segment in a context of this system."""
         values = context.get_discrete_state(self._monitor_index).get_value()
         return [MonitorState(**{name: float(values[2 * k + i]) for k, name in enumerate(MONITOR_FIELDS)})

@@ -6,8 +6,8 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from twosr_drake.grasping import GraspPlan
-from twosr_drake.systems.lifetime import weak_callback
 from twosr_drake.params import Params
+from twosr_drake.systems.lifetime import weak_callback
 from twosr_drake.task import TaskPhase, TaskState, TaskSupervisorLogic
 
 

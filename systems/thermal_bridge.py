@@ -3,8 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import (BasicVector_, EventStatus, LeafSystem_,
-                                       UnrestrictedUpdateEvent_, WitnessFunctionDirection)
+from pydrake.systems.framework import (
+    BasicVector_,
+    EventStatus,
+    LeafSystem_,
+    UnrestrictedUpdateEvent_,
+    WitnessFunctionDirection,
+)
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from twosr_drake import thermal
@@ -13,7 +18,6 @@ from twosr_drake.params import ThermalParams
 from twosr_drake.scalars import float_value
 from twosr_drake.systems.lifetime import weak_callback
 from twosr_drake.systems.parameter_view import declare_parameter_view
-
 
 THERMAL_PARAMETER_FIELDS = tuple(
     f"segments[{i}].{name}" for i in (0, 1) for name in (

@@ -5,10 +5,15 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from twosr_drake.control.transport import (ReferencePath, TransportMpc, adjoint_robot_twist,
-                                           limit_rigid_twist, object_heading_offset)
-from twosr_drake.systems.lifetime import weak_callback
+from twosr_drake.control.transport import (
+    ReferencePath,
+    TransportMpc,
+    adjoint_robot_twist,
+    limit_rigid_twist,
+    object_heading_offset,
+)
 from twosr_drake.params import Params
+from twosr_drake.systems.lifetime import weak_callback
 from twosr_drake.task import TaskPhase
 
 

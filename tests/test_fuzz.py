@@ -18,9 +18,19 @@ import os
 import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
-
-from scenario_fuzz import (COMMANDS, SWEEP_COMMAND, mutate, mutate_grasp, mutate_sweep, run_cli,
-                           run_forked, shipped_texts, sweep_texts, write_case, write_sweep_case)
+from scenario_fuzz import (
+    COMMANDS,
+    SWEEP_COMMAND,
+    mutate,
+    mutate_grasp,
+    mutate_sweep,
+    run_cli,
+    run_forked,
+    shipped_texts,
+    sweep_texts,
+    write_case,
+    write_sweep_case,
+)
 
 FUZZ_EXAMPLES = int(os.environ.get("TWOSR_FUZZ_EXAMPLES", "12"))
 TIMEOUT_S = 40.0

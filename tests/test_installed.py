@@ -18,8 +18,14 @@ from pathlib import Path
 
 import pytest
 
-from twosr_drake.diagrams.sweep import (check_first_run, expand, load_sweep, run_scenario,
-                                        shipped_sweeps, sweep_path)
+from twosr_drake.diagrams.sweep import (
+    check_first_run,
+    expand,
+    load_sweep,
+    run_scenario,
+    shipped_sweeps,
+    sweep_path,
+)
 from twosr_drake.errors import ConfigError
 from twosr_drake.scenario import load_scenario, scenario_path, shipped_scenarios
 

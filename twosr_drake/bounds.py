@@ -36,7 +36,8 @@ import functools
 import inspect
 import math
 import textwrap
-from typing import Any, Callable, Mapping, Sequence, Union
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 from twosr_drake.errors import ConfigError
 
@@ -336,12 +337,12 @@ class ListBound:
     or item i by ``item[i]`` when ``item`` is a tuple (a fixed-length vector like [x, y, theta]).
     ``item=None`` for a list of dataclasses, which are checked against their own tables."""
 
-    item: Union[Bound, "ListBound", tuple, None] = None
+    item: Bound | ListBound | tuple | None = None
     size: int | None = None
     max_items: int | None = None
 
 
-Bounds = Mapping[str, Union[Bound, ListBound, Mapping]]
+Bounds = Mapping[str, Bound | ListBound | Mapping]
 
 
 def positive(high: float) -> Bound:
@@ -529,8 +530,7 @@ def parameters(cls: type) -> type:
     """Class decorator (above ``@dc.dataclass``): the ``BOUNDS`` table and the Args section of
     the docstring of ``cls``, built from its fields' ``param`` and ``section`` declarations."""
     fields = dc.fields(cls)
-    setattr(cls, "BOUNDS", {f.name: f.metadata["bound"] for f in fields
-                            if f.metadata.get("bound") is not None})
+    cls.BOUNDS = {f.name: f.metadata["bound"] for f in fields if f.metadata.get("bound") is not None}
     entries = []
     for f in fields:
         if "unit" in f.metadata:

@@ -40,8 +40,8 @@ import copy
 import csv
 import dataclasses as dc
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import List, Sequence
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -300,11 +300,11 @@ class SegmentFit:
     fitted: bool
     params: SegmentThermalParams
     nominal: SegmentThermalParams
-    rms_K: List[float]
-    nominal_rms_K: List[float]
-    relative_std: List[float]
-    start_J: List[float]
-    nominal_start_J: List[float]
+    rms_K: list[float]
+    nominal_rms_K: list[float]
+    relative_std: list[float]
+    start_J: list[float]
+    nominal_start_J: list[float]
 
 
 def _start_enthalpy_J(seg: SegmentThermalParams, th: ThermalParams, reading_degC: float) -> float:
@@ -419,14 +419,14 @@ class GainFit:
             not fitted).
     """
 
-    rigid: List[float]
-    soft: List[float]
-    rigid_fitted: List[bool]
-    soft_fitted: List[bool]
+    rigid: list[float]
+    soft: list[float]
+    rigid_fitted: list[bool]
+    soft_fitted: list[bool]
     latency_s: float
-    pose_rms: List[List[float]]
-    nominal_pose_rms: List[List[float]]
-    relative_std: List[float]
+    pose_rms: list[list[float]]
+    nominal_pose_rms: list[list[float]]
+    relative_std: list[float]
 
 
 @dc.dataclass
@@ -440,7 +440,7 @@ class _Stretch:
     measured: np.ndarray       # (len(rows), 5) logged configuration, heading unwrapped
 
 
-def _stretches(run: RunData, robot) -> List[_Stretch]:
+def _stretches(run: RunData, robot) -> list[_Stretch]:
     """Every stretch of intervals with a wheel turning, and the rows that show its motion.
 
     The wheel speeds held over [t_k, t_k+1) are logged at t_k+1 (as the duty,
@@ -496,7 +496,7 @@ LATENCY_STEP_S = 0.005
 """Grid step of the latency search (a twentieth of the control period)."""
 
 
-def _pose_rms(errors: List[np.ndarray]) -> List[float]:
+def _pose_rms(errors: list[np.ndarray]) -> list[float]:
     if not errors:
         return [math.nan] * len(_POSE_GROUPS)
     error = np.concatenate(errors)
@@ -588,7 +588,7 @@ class MocapNoiseFit:
         samples: how many samples it pooled.
     """
 
-    std: List[float]
+    std: list[float]
     samples: int
 
     @property
@@ -604,7 +604,7 @@ class MocapNoiseFit:
         return float(math.sqrt((self.std[3] ** 2 + self.std[4] ** 2) / 2.0))
 
 
-def still_stretches(run: RunData) -> List[np.ndarray]:
+def still_stretches(run: RunData) -> list[np.ndarray]:
     """Sample indices of each stretch with no wheel turning (from the sample after the wheels
     stopped: the robot may still move over the interval the stop was sent in)."""
     wheels_still = np.all(run.wheel_velocities == 0.0, axis=1)
@@ -662,7 +662,7 @@ class Transition:
     duration_s: float
 
 
-def measured_transitions(run: RunData) -> List[Transition]:
+def measured_transitions(run: RunData) -> list[Transition]:
     """Every complete melt and solidify of the run, from the logged FSM state."""
     out = []
     for j in (0, 1):
@@ -681,7 +681,7 @@ def measured_transitions(run: RunData) -> List[Transition]:
     return out
 
 
-def predicted_transitions_s(run: RunData, params: Params) -> List[tuple[Transition, float]]:
+def predicted_transitions_s(run: RunData, params: Params) -> list[tuple[Transition, float]]:
     """Every transition of a run beside the duration a model predicts for it.
 
     The model is replayed under the run's logged duty from the run's start (the alloy at its
@@ -728,9 +728,9 @@ class Calibration:
         mocap: the motion-capture scatter.
     """
 
-    runs: List[RunData]
+    runs: list[RunData]
     nominal: Params
-    segments: List[SegmentFit]
+    segments: list[SegmentFit]
     gains: GainFit
     mocap: MocapNoiseFit
 
@@ -759,7 +759,7 @@ class Calibration:
                 "robot": {"efficiency": to_plain(p.robot.efficiency)},
                 "calibration": to_plain(p.calibration)}
 
-    def residual_lines(self) -> List[str]:
+    def residual_lines(self) -> list[str]:
         """One line per run and quantity: the fit residual, fitted against nominal."""
         lines = []
         for i, run in enumerate(self.runs):
@@ -781,7 +781,7 @@ class Calibration:
                              f"{ncurv:.3f} 1/m)")
         return lines
 
-    def summary_lines(self) -> List[str]:
+    def summary_lines(self) -> list[str]:
         """The fitted values, one line per group."""
         lines = []
         for fit in self.segments:

@@ -22,18 +22,33 @@ import dataclasses as dc
 import numpy as np
 import shapely
 from pydrake.common import MemoryFile
-from pydrake.geometry import (AddContactMaterial, Box, CollisionFilterDeclaration, Convex,
-                              GeometrySet, InMemoryMesh, ProximityProperties)
+from pydrake.geometry import (
+    AddContactMaterial,
+    Box,
+    CollisionFilterDeclaration,
+    Convex,
+    GeometrySet,
+    InMemoryMesh,
+    ProximityProperties,
+)
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.plant import (AddMultibodyPlant, CoulombFriction, MultibodyPlant,
-                                     MultibodyPlantConfig)
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    CoulombFriction,
+    MultibodyPlant,
+    MultibodyPlantConfig,
+)
 from pydrake.multibody.tree import PlanarJoint, RotationalInertia, SpatialInertia
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from shapely.geometry import Polygon
 from shapely.geometry.polygon import orient
 
-from twosr_drake.geometry import (lu_poses_and_ends, segment_point, wheel_rectangles_local,
-                                  wrap_angle)
+from twosr_drake.geometry import (
+    lu_poses_and_ends,
+    segment_point,
+    wheel_rectangles_local,
+    wrap_angle,
+)
 from twosr_drake.params import ObjectParams, RobotParams
 
 

@@ -16,7 +16,6 @@ their Taylor series near phi = 0, so the geometry is exact and smooth through ka
 from __future__ import annotations
 
 import dataclasses as dc
-
 import math
 
 import numpy as np

@@ -34,12 +34,19 @@ from __future__ import annotations
 
 import enum
 import math
-from numpy.typing import ArrayLike
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from twosr_drake.geometry import (SIGMA, arc_c, arc_c_prime, arc_s, arc_s_prime, arc_terms,
-                                  normal, rot, tangent)
+from twosr_drake.geometry import (
+    SIGMA,
+    arc_c,
+    arc_c_prime,
+    arc_s,
+    arc_s_prime,
+    arc_terms,
+    rot,
+)
 from twosr_drake.params import RobotParams
 
 _ARC_TERMS = 9
@@ -115,7 +122,7 @@ class StiffnessMode(enum.IntEnum):
         return int(self) & 1, int(self) >> 1
 
     @classmethod
-    def from_stiffness(cls, s) -> "StiffnessMode":
+    def from_stiffness(cls, s) -> StiffnessMode:
         """Mode of a stiffness vector [s1, s2]; an entry > 0.5 counts as flexible."""
         if isinstance(s, StiffnessMode):
             return s

@@ -41,11 +41,22 @@ from __future__ import annotations
 import copy
 import dataclasses as dc
 import math
-from typing import Any, ClassVar, List, Optional
+from typing import Any, ClassVar
 
-from twosr_drake.bounds import (FRACTION, MAX_CURVATURE_INPUT_PER_M, MAX_PERIOD_S,
-                                MAX_ROBOT_DIMENSION_M, PERIOD, Bound, Bounds, check_bounds,
-                                non_negative, one_of, positive, vectors)
+from twosr_drake.bounds import (
+    FRACTION,
+    MAX_CURVATURE_INPUT_PER_M,
+    MAX_PERIOD_S,
+    MAX_ROBOT_DIMENSION_M,
+    PERIOD,
+    Bound,
+    Bounds,
+    check_bounds,
+    non_negative,
+    one_of,
+    positive,
+    vectors,
+)
 from twosr_drake.errors import ConfigError
 from twosr_drake.params import Params
 
@@ -70,10 +81,10 @@ class ResolvedNoise:
     scenario left it None); ``control_period_s`` None still means params.control's period."""
 
     preset: str
-    rigid_gains: List[float]
+    rigid_gains: list[float]
     rigid_gain_std: float
-    soft_gain_range: List[float]
-    control_period_s: Optional[float]
+    soft_gain_range: list[float]
+    control_period_s: float | None
     latency_s: float
     mocap_position_std_m: float
     mocap_heading_std_rad: float
@@ -107,17 +118,17 @@ class NoiseParams:
     """
 
     preset: str = "none"
-    rigid_gains: Optional[List[float]] = None
-    rigid_gain_std: Optional[float] = None
-    soft_gain_range: Optional[List[float]] = None
-    control_period_s: Optional[float] = None
-    latency_s: Optional[float] = None
-    mocap_position_std_m: Optional[float] = None
-    mocap_heading_std_rad: Optional[float] = None
-    mocap_curvature_std_per_m: Optional[float] = None
-    mocap_dropout_probability: Optional[float] = None
-    thermal_spread: Optional[float] = None
-    caster_drag_spread: Optional[float] = None
+    rigid_gains: list[float] | None = None
+    rigid_gain_std: float | None = None
+    soft_gain_range: list[float] | None = None
+    control_period_s: float | None = None
+    latency_s: float | None = None
+    mocap_position_std_m: float | None = None
+    mocap_heading_std_rad: float | None = None
+    mocap_curvature_std_per_m: float | None = None
+    mocap_dropout_probability: float | None = None
+    thermal_spread: float | None = None
+    caster_drag_spread: float | None = None
 
     # Relative spreads beyond half the mean draw negative values often enough to matter.
     BOUNDS: ClassVar[Bounds] = {
@@ -135,7 +146,7 @@ class NoiseParams:
         "caster_drag_spread": Bound(0.0, 0.5),
     }
 
-    def resolved(self) -> "ResolvedNoise":
+    def resolved(self) -> ResolvedNoise:
         """Every field set: the explicit ones, the preset's for the rest."""
         if self.preset not in PRESETS:
             raise ConfigError("noise.preset", f"must be one of {PRESETS}, got {self.preset!r}")

@@ -15,7 +15,8 @@ from __future__ import annotations
 import dataclasses as dc
 import functools
 import re
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -65,7 +66,7 @@ class ParameterLayout:
     lists: tuple
 
     @classmethod
-    def of(cls, params: Any, fields: Sequence[str]) -> "ParameterLayout":
+    def of(cls, params: Any, fields: Sequence[str]) -> ParameterLayout:
         """The layout of ``fields`` as they are in ``params`` (list lengths from it)."""
         values = [_get(params, _tokens(path)) for path in fields]
         lists = tuple(isinstance(v, (list, tuple, np.ndarray)) for v in values)

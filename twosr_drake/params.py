@@ -21,25 +21,71 @@ from __future__ import annotations
 import dataclasses as dc
 import math
 from pathlib import Path
-from typing import ClassVar, List, Optional
+from typing import ClassVar
 
-from twosr_drake.bounds import (ANGLE_DEG, DISTANCE, DURATION, FRACTION, MAX_ACCELERATION,
-                                MAX_AGENT_ID, MAX_ANGULAR_SPEED_RAD_S, MAX_APPROACH_BACKOFFS, MAX_CONDUCTANCE_W_PER_K,
-                                MAX_CALIBRATION_RUNS, MAX_CONTACT_STIFFNESS_N_PER_M, MAX_CURVATURE_INPUT_PER_M,
-                                MAX_DRAG_N_S_PER_M, MAX_EDGE_SAMPLES, MAX_FORCE_N,
-                                MAX_FOURIER_ORDER, MAX_FRICTION, MAX_HEATER_MODULES,
-                                MAX_OBJECT_MASS_KG, MAX_PERIOD_S, MIN_PLANT_TIME_STEP_S,
-                                MAX_HORIZON_STEPS, MAX_LATENT_HEAT_J, MAX_LINEAR_SPEED_M_S,
-                                MAX_PATH_CHARS, MAX_RESISTANCE_OHM, MAX_ROBOT_DIMENSION_M,
-                                MAX_PLANNER_ITERATIONS, MAX_SAMPLE_COUNT, MAX_SEARCH_WIDTH, MAX_SEED, MAX_SOLVER_ITERATIONS,
-                                MAX_SUPPLY_VOLTAGE_V, MAX_THERMAL_CAPACITY_J_PER_K,
-                                MAX_WEIGHT, MAX_WHEEL_SPEED_RAD_S,
-                                MIN_CONTROL_PERIOD_S, MIN_SAMPLE_SPACING_M, MIN_TOLERANCE_M, MIN_VORONOI_CURVE_STEP_M,
-                                MIN_VORONOI_RESOLUTION_M, MIN_WAYPOINT_STEP_PER_M,
-                                MIN_WAYPOINT_STEP_RAD, PERIOD, TEMPERATURE, TEMPERATURE_RANGE_DEGC, WEIGHT, Bound,
-                                FLOOR_HALF_SIZE_M, ListBound, check_bounds, non_negative, one_of,
-                                param, parameters, positive, section, symmetric, text, vector,
-                                vectors)
+from twosr_drake.bounds import (
+    ANGLE_DEG,
+    DISTANCE,
+    DURATION,
+    FLOOR_HALF_SIZE_M,
+    FRACTION,
+    MAX_ACCELERATION,
+    MAX_AGENT_ID,
+    MAX_ANGULAR_SPEED_RAD_S,
+    MAX_APPROACH_BACKOFFS,
+    MAX_CALIBRATION_RUNS,
+    MAX_CONDUCTANCE_W_PER_K,
+    MAX_CONTACT_STIFFNESS_N_PER_M,
+    MAX_CURVATURE_INPUT_PER_M,
+    MAX_DRAG_N_S_PER_M,
+    MAX_EDGE_SAMPLES,
+    MAX_FORCE_N,
+    MAX_FOURIER_ORDER,
+    MAX_FRICTION,
+    MAX_HEATER_MODULES,
+    MAX_HORIZON_STEPS,
+    MAX_LATENT_HEAT_J,
+    MAX_LINEAR_SPEED_M_S,
+    MAX_OBJECT_MASS_KG,
+    MAX_PATH_CHARS,
+    MAX_PERIOD_S,
+    MAX_PLANNER_ITERATIONS,
+    MAX_RESISTANCE_OHM,
+    MAX_ROBOT_DIMENSION_M,
+    MAX_SAMPLE_COUNT,
+    MAX_SEARCH_WIDTH,
+    MAX_SEED,
+    MAX_SOLVER_ITERATIONS,
+    MAX_SUPPLY_VOLTAGE_V,
+    MAX_THERMAL_CAPACITY_J_PER_K,
+    MAX_WEIGHT,
+    MAX_WHEEL_SPEED_RAD_S,
+    MIN_CONTROL_PERIOD_S,
+    MIN_PLANT_TIME_STEP_S,
+    MIN_SAMPLE_SPACING_M,
+    MIN_TOLERANCE_M,
+    MIN_VORONOI_CURVE_STEP_M,
+    MIN_VORONOI_RESOLUTION_M,
+    MIN_WAYPOINT_STEP_PER_M,
+    MIN_WAYPOINT_STEP_RAD,
+    PERIOD,
+    TEMPERATURE,
+    TEMPERATURE_RANGE_DEGC,
+    WEIGHT,
+    Bound,
+    ListBound,
+    check_bounds,
+    non_negative,
+    one_of,
+    param,
+    parameters,
+    positive,
+    section,
+    symmetric,
+    text,
+    vector,
+    vectors,
+)
 from twosr_drake.errors import ConfigError
 
 LENGTH = positive(MAX_ROBOT_DIMENSION_M)
@@ -68,7 +114,7 @@ class CardioidParams:
         return self.phi_max_rad - self.phi_min_rad
 
 
-def _default_cardioids() -> List[CardioidParams]:
+def _default_cardioids() -> list[CardioidParams]:
     return [
         CardioidParams(r_m=0.021, phi_min_rad=2.42, phi_max_rad=3.87, x_offset_m=0.006),
         CardioidParams(r_m=0.049, phi_min_rad=2.19, phi_max_rad=4.09, x_offset_m=0.042),
@@ -87,9 +133,9 @@ class ActuatorEfficiency:
     """
 
     # Achieved never exceeds commanded; 0 is a dead actuator.
-    rigid: List[float] = param([1.0, 1.0, 1.0], "1", vectors(FRACTION, 3),
+    rigid: list[float] = param([1.0, 1.0, 1.0], "1", vectors(FRACTION, 3),
         "factors on [v_x, v_y, omega].")
-    soft: List[float] = param([1.0, 1.0], "1", vectors(FRACTION, 2),
+    soft: list[float] = param([1.0, 1.0], "1", vectors(FRACTION, 2),
         "factors on [v1, v2].")
 
 
@@ -121,17 +167,17 @@ class RobotParams:
     robot_width_m: float = param(0.07, "m", LENGTH,
         "planning width of the public code. Kept for reference and for tools that want a width; "
         "VMMP here checks the exact footprint (`robot_geometry().footprint()`).")
-    cardioids: List[CardioidParams] = param(_default_cardioids(), "-", ListBound(size=3),
+    cardioids: list[CardioidParams] = param(_default_cardioids(), "-", ListBound(size=3),
         "the three cardioids of Table 1 (index 0 is cardioid 1).")
-    head_wheels_m: List[List[float]] = param(
+    head_wheels_m: list[list[float]] = param(
         [[-0.0275, 0.0], [0.0105, -0.0275]], "m",
         ListBound(vectors(symmetric(MAX_ROBOT_DIMENSION_M), 2), size=2),
         "wheel positions [w1, w2] in the head LU's own frame.")
-    tail_wheels_m: List[List[float]] = param(
+    tail_wheels_m: list[list[float]] = param(
         [[0.0275, 0.0], [-0.0105, -0.027]], "m",
         ListBound(vectors(symmetric(MAX_ROBOT_DIMENSION_M), 2), size=2),
         "wheel positions [w1, w2] in the tail LU's own frame.")
-    drive_angle_offsets_rad: List[float] = param(
+    drive_angle_offsets_rad: list[float] = param(
         [math.pi / 2, math.pi, -math.pi / 2, math.pi], "rad", vectors(symmetric(2 * math.pi), 4),
         "drive directions of [head w1, head w2, tail w1, tail w2] relative to the orientation of "
         "their LU.")
@@ -247,7 +293,7 @@ class RouteParams:
 class FitParams:
     """Stage 6: the configuration fit of eq. 20 (fitting.py)."""
 
-    weights: List[float] = param([5.0, 1.0, 1.0], "1", vectors(WEIGHT, 3),
+    weights: list[float] = param([5.0, 1.0, 1.0], "1", vectors(WEIGHT, 3),
         "(w_m, w_f, w_r) of eq. 20 for the middle, front and rear points.")
     lambda_theta: float = param(0.001, "1", WEIGHT,
         "lambda_theta of eq. 20.")
@@ -257,7 +303,7 @@ class FitParams:
         "straight where the paths bend (median |kappa| error 0.49 1/m, p95 11.5 1/m, residuals to "
         "17 mm on synthetic paths). 5e-5 still breaks ties towards straight "
         "(benchmarks/fitting.py).")
-    smoothness_diag: List[float] = param(
+    smoothness_diag: list[float] = param(
         [
         0.01 / 0.06**2, 0.01 / 0.06**2, 0.01 / math.pi**2, 0.01 / 40.8**2, 0.01 / 40.8**2], "1",
         vectors(positive(MAX_WEIGHT), 5),
@@ -338,7 +384,7 @@ class MarginParams:
         "sample of the tight fields (the envelope is the worst of a finite set of tuning runs; "
         "this is what a run beyond it still has). It replaces the fixed execution_clearance_m (5 "
         "mm, the tracking error assumed).")
-    envelope_fractions: List[float] = param(
+    envelope_fractions: list[float] = param(
         [1.0, 0.5, 0.0], "1", ListBound(item=FRACTION, max_items=MAX_SEARCH_WIDTH),
         "shares of the tracking envelope the plan's margin may take (planning_margin_m), "
         "descending. The execution stage plans at the last one first (the plan of last resort, "
@@ -579,7 +625,7 @@ class SegmentThermalParams:
         return self.heat_capacity_J_per_K / self.loss_conductance_W_per_K
 
 
-def _default_thermal_segments() -> List[SegmentThermalParams]:
+def _default_thermal_segments() -> list[SegmentThermalParams]:
     # Segment 2 sits in better-insulated chain nodes: it loses heat more slowly (69-79 s to
     # solidify against 45-58 s for segment 1).
     return [
@@ -595,7 +641,7 @@ def _default_thermal_segments() -> List[SegmentThermalParams]:
 class ThermalParams:
     """Heaters, alloy and thermistors of the variable-stiffness bridge (paper section 2)."""
 
-    segments: List[SegmentThermalParams] = param(
+    segments: list[SegmentThermalParams] = param(
         _default_thermal_segments(), "-", ListBound(size=2),
         "per-segment thermal parameters (index 0 is segment 1, at the head LU).")
     ambient_degC: float = param(20.0, "degC", TEMPERATURE,
@@ -783,23 +829,23 @@ class ControlParams:
     # envelope. TUNING seeds 1000 / 1003 (real kind, nominal and measured noisy twin,
     # benchmarks/tracking_envelope.py's errors): heading error moving max 0.078 / 0.052 / 0.070
     # / 0.030 rad -> 0.037 / 0.042 / 0.017 / 0.060, time to goal 18 % shorter (12: 0.046-0.081).
-    rigid_state_weights: List[float] = param([10.0, 10.0, 6.0, 0.0, 0.0], "1", vectors(WEIGHT, 5),
+    rigid_state_weights: list[float] = param([10.0, 10.0, 6.0, 0.0, 0.0], "1", vectors(WEIGHT, 5),
         "diagonal of Q in mode 00 on [x, y, theta, kappa1, kappa2].")
     # R must be positive definite.
-    rigid_input_weights: List[float] = param([0.6, 1.4, 0.7], "1", vectors(positive(MAX_WEIGHT), 3),
+    rigid_input_weights: list[float] = param([0.6, 1.4, 0.7], "1", vectors(positive(MAX_WEIGHT), 3),
         "diagonal of R on [v_x, v_y, omega].")
-    soft_state_weights: List[float] = param([3.0, 3.0, 1.0, 0.05, 0.05], "1", vectors(WEIGHT, 5),
+    soft_state_weights: list[float] = param([3.0, 3.0, 1.0, 0.05, 0.05], "1", vectors(WEIGHT, 5),
         "diagonal of Q in the soft modes.")
-    soft_input_weights: List[float] = param([1.0, 1.0], "1", vectors(positive(MAX_WEIGHT), 2),
+    soft_input_weights: list[float] = param([1.0, 1.0], "1", vectors(positive(MAX_WEIGHT), 2),
         "diagonal of R on [v1, v2].")
-    rigid_velocity_limits: List[float] = param(
+    rigid_velocity_limits: list[float] = param(
         [0.09, 0.07, 0.7], "m/s, m/s, rad/s",
         vector(positive(MAX_LINEAR_SPEED_M_S), positive(MAX_LINEAR_SPEED_M_S),
                positive(MAX_ANGULAR_SPEED_RAD_S)),
         "|v_x|, |v_y| (m/s) and |omega| (rad/s) bounds.")
     soft_velocity_limit_m_s: float = param(0.05, "m/s", positive(MAX_LINEAR_SPEED_M_S),
         "|v_j| bound of the LU speeds in the soft modes.")
-    rigid_rate_limits: List[float] = param(
+    rigid_rate_limits: list[float] = param(
         [0.5, 0.5, 5.0], "m/s^2, m/s^2, rad/s^2", vectors(positive(MAX_ACCELERATION), 3),
         "bounds on the change of [v_x, v_y, omega] per second.")
     soft_rate_limit_m_s2: float = param(0.25, "m/s^2", positive(MAX_ACCELERATION),
@@ -987,23 +1033,23 @@ class AnimationParams:
     wait_min_s: float = param(2.0, "s", DURATION,
         "shorter waits are played at motion_speed (a readout that jumps for a fraction of a second "
         "is harder to follow than the wait).")
-    lu_rgba: List[float] = param([0.20, 0.35, 0.80, 1.0], "1", vectors(FRACTION, 4),
+    lu_rgba: list[float] = param([0.20, 0.35, 0.80, 1.0], "1", vectors(FRACTION, 4),
         "color [r, g, b, a] of the LU boxes.")
-    wheel_rgba: List[float] = param([0.10, 0.10, 0.10, 1.0], "1", vectors(FRACTION, 4),
+    wheel_rgba: list[float] = param([0.10, 0.10, 0.10, 1.0], "1", vectors(FRACTION, 4),
         "color [r, g, b, a] of the wheels.")
-    rigid_rgba: List[float] = param([0.25, 0.25, 0.25, 1.0], "1", vectors(FRACTION, 4),
+    rigid_rgba: list[float] = param([0.25, 0.25, 0.25, 1.0], "1", vectors(FRACTION, 4),
         "color [r, g, b, a] of the bridge links while their segment is physically rigid.")
-    soft_rgba: List[float] = param([0.95, 0.45, 0.10, 1.0], "1", vectors(FRACTION, 4),
+    soft_rgba: list[float] = param([0.95, 0.45, 0.10, 1.0], "1", vectors(FRACTION, 4),
         "color [r, g, b, a] of the bridge links while their segment is flexible.")
-    obstacle_rgba: List[float] = param([0.55, 0.55, 0.55, 1.0], "1", vectors(FRACTION, 4),
+    obstacle_rgba: list[float] = param([0.55, 0.55, 0.55, 1.0], "1", vectors(FRACTION, 4),
         "color [r, g, b, a] of the obstacles.")
-    manipulandum_rgba: List[float] = param([0.90, 0.70, 0.20, 1.0], "1", vectors(FRACTION, 4),
+    manipulandum_rgba: list[float] = param([0.90, 0.70, 0.20, 1.0], "1", vectors(FRACTION, 4),
         "color [r, g, b, a] of the manipulandum.")
-    goal_rgba: List[float] = param([0.85, 0.10, 0.10, 1.0], "1", vectors(FRACTION, 4),
+    goal_rgba: list[float] = param([0.85, 0.10, 0.10, 1.0], "1", vectors(FRACTION, 4),
         "color [r, g, b, a] of the goal's outline.")
-    workspace_rgba: List[float] = param([0.0, 0.0, 0.0, 1.0], "1", vectors(FRACTION, 4),
+    workspace_rgba: list[float] = param([0.0, 0.0, 0.0, 1.0], "1", vectors(FRACTION, 4),
         "color [r, g, b, a] of the workspace's outline.")
-    plan_rgba: List[float] = param([0.10, 0.60, 0.20, 1.0], "1", vectors(FRACTION, 4),
+    plan_rgba: list[float] = param([0.10, 0.60, 0.20, 1.0], "1", vectors(FRACTION, 4),
         "color [r, g, b, a] of the planned path.")
 
     def validate(self, where: str = "animation") -> None:
@@ -1170,14 +1216,14 @@ class TransportParams:
         "simulation has no extra event times.")
     lookahead_m: float = param(0.04, "m", non_negative(MAX_ROBOT_DIMENSION_M),
         "the reference point sits this far along the path past the object's projection onto it.")
-    state_weights: List[float] = param([10.0, 10.0, 1.0], "1", vectors(WEIGHT, 3),
+    state_weights: list[float] = param([10.0, 10.0, 1.0], "1", vectors(WEIGHT, 3),
         "Q on the error [x, y, yaw].")
-    terminal_weights: List[float] = param([10.0, 10.0, 1.0], "1", vectors(WEIGHT, 3),
+    terminal_weights: list[float] = param([10.0, 10.0, 1.0], "1", vectors(WEIGHT, 3),
         "Q_f on the last error.")
     # R must be positive definite.
-    input_weights: List[float] = param([10000.0, 1.05, 0.1], "1", vectors(positive(MAX_WEIGHT), 3),
+    input_weights: list[float] = param([10000.0, 1.05, 0.1], "1", vectors(positive(MAX_WEIGHT), 3),
         "R on u = [heading-speed correction, lateral speed, yaw rate].")
-    rate_weights: List[float] = param([5.0, 0.01, 0.001], "1", vectors(WEIGHT, 3),
+    rate_weights: list[float] = param([5.0, 0.01, 0.001], "1", vectors(WEIGHT, 3),
         "R_d on the change of u between steps (and from the last command).")
     goal_tolerance_m: float = param(0.018, "m", LENGTH,
         "transport ends when the object is within this of the path end.")
@@ -1238,18 +1284,18 @@ class CalibrationParams:
 
     # Gains as ActuatorEfficiency's (achieved never exceeds commanded); the scatter as the
     # noisy twin's (NoiseParams).
-    runs: List[str] = param(
+    runs: list[str] = param(
         [], "-", ListBound(item=text(MAX_PATH_CHARS), max_items=MAX_CALIBRATION_RUNS),
         "the ``twosr run`` folders the calibration was fitted to (empty: not calibrated).")
-    rigid_gains: List[Optional[float]] = param([None] * 3, "1", vectors(positive(1.0), 3),
+    rigid_gains: list[float | None] = param([None] * 3, "1", vectors(positive(1.0), 3),
         "measured gains on [v_x, v_y, omega] (None: the input was not exercised).")
-    soft_gains: List[Optional[float]] = param([None] * 2, "1", vectors(positive(1.0), 2),
+    soft_gains: list[float | None] = param([None] * 2, "1", vectors(positive(1.0), 2),
         "measured gains on [v1, v2].")
-    mocap_position_std_m: Optional[float] = param(None, "m", non_negative(MAX_ROBOT_DIMENSION_M),
+    mocap_position_std_m: float | None = param(None, "m", non_negative(MAX_ROBOT_DIMENSION_M),
         "measured scatter of the motion-capture x and y.")
-    mocap_heading_std_rad: Optional[float] = param(None, "rad", non_negative(math.pi),
+    mocap_heading_std_rad: float | None = param(None, "rad", non_negative(math.pi),
         "measured scatter of theta.")
-    mocap_curvature_std_per_m: Optional[float] = param(
+    mocap_curvature_std_per_m: float | None = param(
         None, "1/m", non_negative(MAX_CURVATURE_INPUT_PER_M),
         "measured scatter of kappa1 and kappa2.")
 

@@ -110,7 +110,7 @@ class RunFolder:
     def _fail(self, reason: str) -> ConfigError:
         return ConfigError(self._field, f"{self.requested}: {reason}")
 
-    def __enter__(self) -> "RunFolder":
+    def __enter__(self) -> RunFolder:
         if self._empty:
             raise ConfigError(self._field, "'': is empty: name the folder to write into (. for this one)")
         out = self.requested

@@ -14,7 +14,8 @@ statuses 2 and 3 (twosr_drake/cli.py).
 from __future__ import annotations
 
 import dataclasses as dc
-from typing import TYPE_CHECKING, Callable, Iterable, Optional
+from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING
 
 from twosr_drake.errors import ConfigError
 from twosr_drake.grasping import GraspError, GraspPlan
@@ -52,10 +53,10 @@ class RunPlan:
 
     scenario: Scenario
     controller: str
-    grasp_plan: Optional[GraspPlan]
-    vmmp_plan: Optional["VmmpPlan"]
+    grasp_plan: GraspPlan | None
+    vmmp_plan: VmmpPlan | None
     time_budget_s: float
-    expected_duration_s: Optional[float]
+    expected_duration_s: float | None
 
     @property
     def traverse_scenario(self) -> Scenario:
@@ -69,7 +70,7 @@ def needs_plan(scenario: Scenario, controller: str = "closed_loop") -> bool:
     return controller == "closed_loop" and bool(scenario.obstacles or scenario.manipulandum is not None)
 
 
-def checked_grasp_plan(scenario: Scenario) -> Optional[GraspPlan]:
+def checked_grasp_plan(scenario: Scenario) -> GraspPlan | None:
     """The grasp plan of a grasp task (None for any other scenario): the grasp's poses by
     geometry (task.grasp_plan), the approach backed off where the bend into the grasp shape,
     rolled out with the closed loop's Drake systems, would come too close to the object, an
@@ -86,9 +87,9 @@ def checked_grasp_plan(scenario: Scenario) -> Optional[GraspPlan]:
         raise ConfigError("goal.grasp", str(e)) from None
 
 
-def plan_traverse(scenario: Scenario, grasp: Optional[GraspPlan], *,
-                  on_planning_error: Callable[["PlanningError", Scenario], Iterable[str]] | None = None
-                  ) -> "VmmpPlan":
+def plan_traverse(scenario: Scenario, grasp: GraspPlan | None, *,
+                  on_planning_error: Callable[[PlanningError, Scenario], Iterable[str]] | None = None
+                  ) -> VmmpPlan:
     """plan_vmmp to the scenario's goal, for a grasp task (``grasp`` its grasp plan) to the
     grasp's approach configuration. On a PlanningError ``on_planning_error(error,
     traverse_scenario)`` is called (``twosr`` draws the stages that ran) and the error raised
@@ -104,7 +105,7 @@ def plan_traverse(scenario: Scenario, grasp: Optional[GraspPlan], *,
         raise error.extended(on_planning_error(error, traverse)) from error
 
 
-def plan_scenario(scenario: Scenario, params: Params | None = None) -> "VmmpPlan":
+def plan_scenario(scenario: Scenario, params: Params | None = None) -> VmmpPlan:
     """The VMMP plan a closed-loop run of ``scenario`` follows (a grasp task: to the grasp's
     approach configuration), planned from scratch; ``prepare_run`` keeps it with the rest."""
     from twosr_drake.planning import plan_vmmp
@@ -112,7 +113,7 @@ def plan_scenario(scenario: Scenario, params: Params | None = None) -> "VmmpPlan
     return plan_vmmp(traverse_scenario(scenario, checked_grasp_plan(scenario)), params=params)
 
 
-def expected_duration_s(scenario: Scenario, plan: "VmmpPlan", grasp: Optional[GraspPlan]) -> float:
+def expected_duration_s(scenario: Scenario, plan: VmmpPlan, grasp: GraspPlan | None) -> float:
     """Simulated time a closed loop following ``plan`` is expected to take: the plan's expected
     duration, for a grasp task (``grasp`` its plan) plus ``task.grasp_and_transport_duration_s``
     (the progress bar's estimate; the budget adds planning.execution.duration_margin to it)."""
@@ -141,8 +142,8 @@ def default_duration_s(scenario: Scenario, controller: str = "closed_loop",
 
 
 def prepare_run(scenario: Scenario, *, controller: str = "closed_loop",
-                duration_s: float | None = None, vmmp_plan: "VmmpPlan | None" = None,
-                on_planning_error: Callable[["PlanningError", Scenario], Iterable[str]] | None = None
+                duration_s: float | None = None, vmmp_plan: VmmpPlan | None = None,
+                on_planning_error: Callable[[PlanningError, Scenario], Iterable[str]] | None = None
                 ) -> RunPlan:
     """Decide a run of a validated scenario: each plan made once, the time budget checked.
 

@@ -23,9 +23,10 @@ from __future__ import annotations
 import dataclasses as dc
 import importlib.resources
 import math
-from pathlib import Path
+from collections.abc import Sequence
 from importlib.resources.abc import Traversable
-from typing import ClassVar, List, Optional, Sequence
+from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import shapely
@@ -34,20 +35,47 @@ from shapely.affinity import affine_transform
 from shapely.geometry import Polygon, box
 from shapely.validation import explain_validity
 
-from twosr_drake.bounds import (CONFIGURATION, COORDINATE, HEADING, MAX_ANGULAR_SPEED_RAD_S,
-                                MAX_BOUNDARY_STEPS, MAX_CONTACT_STEPS, MAX_CONTROL_UPDATES, MAX_DURATION_S,
-                                MAX_FIT_SAMPLES, MAX_INTEGRATOR_STEPS, MAX_LINEAR_SPEED_M_S,
-                                MAX_MPC_STAGE_SOLVES, MAX_NAME_CHARS, MAX_OBJECT_SIZE_M,
-                                MAX_OBSTACLES, MAX_POLYGON_VERTICES, MAX_SCHEDULE_STEPS, MAX_SEED,
-                                MAX_TOTAL_VERTICES, MIN_ACCURACY,
-                                MIN_MAX_STEP_SIZE_S, MIN_REALTIME_RATE, POINT, TEMPERATURE, Bound,
-                                Bounds, ListBound, check_bounds, non_negative, one_of, positive,
-                                symmetric, text, vector, vectors)
+from twosr_drake.bounds import (
+    CONFIGURATION,
+    COORDINATE,
+    HEADING,
+    MAX_ANGULAR_SPEED_RAD_S,
+    MAX_BOUNDARY_STEPS,
+    MAX_CONTACT_STEPS,
+    MAX_CONTROL_UPDATES,
+    MAX_DURATION_S,
+    MAX_FIT_SAMPLES,
+    MAX_INTEGRATOR_STEPS,
+    MAX_LINEAR_SPEED_M_S,
+    MAX_MPC_STAGE_SOLVES,
+    MAX_NAME_CHARS,
+    MAX_OBJECT_SIZE_M,
+    MAX_OBSTACLES,
+    MAX_POLYGON_VERTICES,
+    MAX_SCHEDULE_STEPS,
+    MAX_SEED,
+    MAX_TOTAL_VERTICES,
+    MIN_ACCURACY,
+    MIN_MAX_STEP_SIZE_S,
+    MIN_REALTIME_RATE,
+    POINT,
+    TEMPERATURE,
+    Bound,
+    Bounds,
+    ListBound,
+    check_bounds,
+    non_negative,
+    one_of,
+    positive,
+    symmetric,
+    text,
+    vector,
+    vectors,
+)
 from twosr_drake.errors import ConfigError
 from twosr_drake.noise import NoiseParams
 from twosr_drake.params import Params
 from twosr_drake.yaml_io import load_typed
-
 
 EXPLICIT_INTEGRATION_SCHEMES = ("bogacki_shampine3", "explicit_euler", "runge_kutta2",
                                 "runge_kutta3", "runge_kutta5")
@@ -85,7 +113,7 @@ class Workspace:
 class Obstacle:
     """A static polygonal obstacle; vertices in the world frame (m), in order, not repeated."""
 
-    vertices: List[List[float]] = dc.field(default_factory=list)
+    vertices: list[list[float]] = dc.field(default_factory=list)
 
     BOUNDS: ClassVar[Bounds] = {"vertices": ListBound(POINT, max_items=MAX_POLYGON_VERTICES)}
 
@@ -94,8 +122,8 @@ class Obstacle:
 class Manipulandum:
     """The object to grasp: a closed outline in its own frame and its pose [x, y, theta]."""
 
-    outline: List[List[float]] = dc.field(default_factory=list)
-    pose: List[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    outline: list[list[float]] = dc.field(default_factory=list)
+    pose: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
 
     BOUNDS: ClassVar[Bounds] = {
         "outline": ListBound(vectors(symmetric(MAX_OBJECT_SIZE_M), 2), max_items=MAX_POLYGON_VERTICES),
@@ -112,7 +140,7 @@ class Goal:
         grasp: grasp the manipulandum instead of reaching a configuration.
     """
 
-    configuration: Optional[List[float]] = None
+    configuration: list[float] | None = None
     grasp: bool = False
 
     BOUNDS: ClassVar[Bounds] = {"configuration": CONFIGURATION}
@@ -129,7 +157,7 @@ class Transport:
         speed_m_s: the object's commanded speed along the path (6 cm/s in the paper).
     """
 
-    control_points: List[List[float]] = dc.field(default_factory=list)
+    control_points: list[list[float]] = dc.field(default_factory=list)
     speed_m_s: float = 0.06
 
     BOUNDS: ClassVar[Bounds] = {
@@ -149,8 +177,8 @@ class ScheduleStep:
     """
 
     duration_s: float = 1.0
-    velocity_command: List[float] = dc.field(default_factory=lambda: [0.0] * 5)
-    stiffness: List[float] = dc.field(default_factory=lambda: [0.0, 0.0])
+    velocity_command: list[float] = dc.field(default_factory=lambda: [0.0] * 5)
+    stiffness: list[float] = dc.field(default_factory=lambda: [0.0, 0.0])
 
     BOUNDS: ClassVar[Bounds] = {
         "duration_s": positive(MAX_DURATION_S),
@@ -191,14 +219,14 @@ class Scenario:
     name: str = "scenario"
     random_seed: int = 0
     workspace: Workspace = dc.field(default_factory=Workspace)
-    obstacles: List[Obstacle] = dc.field(default_factory=list)
-    manipulandum: Optional[Manipulandum] = None
-    initial_configuration: List[float] = dc.field(default_factory=lambda: [0.0] * 5)
-    initial_temperatures_degC: Optional[List[float]] = None
+    obstacles: list[Obstacle] = dc.field(default_factory=list)
+    manipulandum: Manipulandum | None = None
+    initial_configuration: list[float] = dc.field(default_factory=lambda: [0.0] * 5)
+    initial_temperatures_degC: list[float] | None = None
     goal: Goal = dc.field(default_factory=Goal)
-    transport: Optional[Transport] = None
-    schedule: List[ScheduleStep] = dc.field(default_factory=list)
-    duration_s: Optional[float] = None
+    transport: Transport | None = None
+    schedule: list[ScheduleStep] = dc.field(default_factory=list)
+    duration_s: float | None = None
     simulator_config: SimulatorConfig = dc.field(default_factory=lambda: SimulatorConfig(
         integration_scheme="runge_kutta3", accuracy=1e-4, max_step_size=0.1,
         use_error_control=True))

@@ -61,7 +61,7 @@ def grasp_plan(scenario) -> GraspPlan:
                       grasp=p.grasp, obstacles=scenario.obstacle_polygons())
 
 
-def traverse_scenario(scenario: "Scenario", plan: GraspPlan | None) -> "Scenario":
+def traverse_scenario(scenario: Scenario, plan: GraspPlan | None) -> Scenario:
     """A copy of a grasp scenario whose goal is the approach configuration of ``plan`` (its
     grasp plan; task A's target).
 
@@ -89,7 +89,7 @@ class TaskState:
         return np.array([float(self.phase), self.started_s])
 
     @classmethod
-    def from_vector(cls, v) -> "TaskState":
+    def from_vector(cls, v) -> TaskState:
         return cls(TaskPhase(int(round(v[0]))), float(v[1]))
 
 

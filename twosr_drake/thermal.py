@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import dataclasses as dc
 import math
-from typing import Callable, List, Optional, Tuple
+from collections.abc import Callable
 
 from scipy.optimize import brentq
 
@@ -58,7 +58,8 @@ def _is_expression(x) -> bool:
 def _clip(x, low: float, high: float):
     """min(max(x, low), high) for a float, an AutoDiffXd or an Expression."""
     if _is_expression(x):
-        from pydrake.symbolic import max as sym_max, min as sym_min
+        from pydrake.symbolic import max as sym_max
+        from pydrake.symbolic import min as sym_min
 
         return sym_min(sym_max(x, low), high)
     return min(max(x, low), high)
@@ -116,7 +117,7 @@ def enthalpy_J(seg: SegmentThermalParams, thermal: ThermalParams, temperature_de
 
 
 def time_derivatives(seg: SegmentThermalParams, thermal: ThermalParams, enthalpy: float,
-                     sensor_degC: float, duty: float) -> Tuple[float, float]:
+                     sensor_degC: float, duty: float) -> tuple[float, float]:
     """(de/dt [W], dT_s/dt [K/s]) of one segment."""
     t_alloy = alloy_temperature_degC(seg, thermal, enthalpy)
     de = heater_power_W(thermal, duty) - seg.loss_conductance_W_per_K * (t_alloy - thermal.ambient_degC)
@@ -140,8 +141,8 @@ class _Piece:
     duration_s: float
     enthalpy: Callable[[float], float]
     sensor: Callable[[float], float]
-    sensor_extremum_s: Optional[float]
-    next_region: Optional[str]
+    sensor_extremum_s: float | None
+    next_region: str | None
 
 
 def _region_of(seg: SegmentThermalParams, enthalpy: float) -> str:
@@ -309,7 +310,7 @@ class CalibrationTarget:
     target_max_s: float
 
 
-def _calibration_targets() -> List[CalibrationTarget]:
+def _calibration_targets() -> list[CalibrationTarget]:
     # In-robot durations (firmware temperature, 62/53 thresholds), as the authors measured them.
     # "From 30-37 degC" is checked at both ends and the middle.
     rows = []
@@ -328,7 +329,7 @@ def _calibration_targets() -> List[CalibrationTarget]:
     return rows
 
 
-CALIBRATION_TARGETS: List[CalibrationTarget] = _calibration_targets()
+CALIBRATION_TARGETS: list[CalibrationTarget] = _calibration_targets()
 
 # Paper section 2, bench averages of the modular bridge (start conditions not stated).
 PAPER_BENCH_RIGID_TO_FLEXIBLE_S = 35.9
@@ -352,7 +353,7 @@ class CalibrationRow:
         return self.target.target_min_s <= self.model_s <= self.target.target_max_s
 
 
-def calibration_table(params: Params | None = None) -> List[CalibrationRow]:
+def calibration_table(params: Params | None = None) -> list[CalibrationRow]:
     """The model's transition durations beside every calibration target."""
     params = params if params is not None else Params()
     return [CalibrationRow(t, transition_duration_s(t.segment, t.start_degC, t.to_flexible, params))

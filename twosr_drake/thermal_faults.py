@@ -189,7 +189,7 @@ class _Run:
     flexible_at_s: float = math.inf
     peak_degC: float = -math.inf
 
-    def copy(self) -> "_Run":
+    def copy(self) -> _Run:
         return dc.replace(self, world=copy.copy(self.world))
 
     def request(self, hold_s: float) -> Request:
@@ -398,7 +398,7 @@ class HonestEnvelope:
     melt_full_heating_s: float = 0.0
     runs: int = 0
 
-    def worst(self, other: "HonestEnvelope") -> "HonestEnvelope":
+    def worst(self, other: HonestEnvelope) -> HonestEnvelope:
         return HonestEnvelope(max(self.residual_K, other.residual_K),
                               max(self.flexible_unheated_s, other.flexible_unheated_s),
                               max(self.melt_full_heating_s, other.melt_full_heating_s),

@@ -167,7 +167,7 @@ class RobotBounds:
     ambient_high_degC: float
 
     @classmethod
-    def of(cls, seg: SegmentThermalParams, th: ThermalParams, p: StiffnessFSMParams) -> "RobotBounds":
+    def of(cls, seg: SegmentThermalParams, th: ThermalParams, p: StiffnessFSMParams) -> RobotBounds:
         low, high = 1.0 - p.model_error_fraction, 1.0 + p.model_error_fraction
         return cls(th.heater_power_W * low ** 2, th.heater_power_W * high ** 2,
                    seg.heat_capacity_J_per_K * low, seg.heat_capacity_J_per_K * high,

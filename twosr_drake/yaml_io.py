@@ -113,7 +113,7 @@ _Yaml12FloatLoader.add_implicit_resolver(
     list("-+0123456789."))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _fields_of(schema) -> dict[str, Any] | None:
     """Field name -> type for a dataclass or a pybind Drake config struct, else None.
 
@@ -164,7 +164,7 @@ def convert(value, typ, path: str, default=None):
             sub_path = f"{path}.{name}" if path else name
             setattr(result, name, convert(sub, fields[name], sub_path, getattr(result, name, None)))
         return result
-    if origin in (list, typing.List):
+    if origin in (list, list):
         if not isinstance(value, (list, tuple)):
             raise ConfigError(path, f"must be a list, got {_describe(value)}")
         (item_type,) = args or (typing.Any,)

@@ -11,8 +11,15 @@ from pydrake.geometry import Meshcat
 from shapely.geometry import Polygon
 
 from twosr_drake.cli import GOAL_NOT_REACHED_EXIT, main
-from twosr_drake.diagrams.animation import (LU_PATHS, extruded_polygon_mesh, keyframe_mask,
-                                            link_path, link_poses, resample, write_animation)
+from twosr_drake.diagrams.animation import (
+    LU_PATHS,
+    extruded_polygon_mesh,
+    keyframe_mask,
+    link_path,
+    link_poses,
+    resample,
+    write_animation,
+)
 from twosr_drake.diagrams.simulation import SimulationLog
 from twosr_drake.errors import ConfigError
 from twosr_drake.geometry import segment_point

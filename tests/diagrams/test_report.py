@@ -14,11 +14,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from twosr_drake.diagrams.animation import (READOUT_ID, resample, thermal_waits, time_map,
-                                            time_readout_html, write_animation)
+from twosr_drake.diagrams.animation import (
+    READOUT_ID,
+    resample,
+    thermal_waits,
+    time_map,
+    time_readout_html,
+    write_animation,
+)
 from twosr_drake.diagrams.report import FILE_DESCRIPTIONS, write_diagram_graph, write_report
-from twosr_drake.diagrams.simulation import (SimulationLog, diagram_loggers, make_simulation_diagram,
-                                             run_simulation)
+from twosr_drake.diagrams.simulation import (
+    SimulationLog,
+    diagram_loggers,
+    make_simulation_diagram,
+    run_simulation,
+)
 from twosr_drake.figures import save_figure
 from twosr_drake.geometry import robot_geometry
 from twosr_drake.progress import SimulationProgress

@@ -5,14 +5,17 @@ import shutil
 
 import numpy as np
 import pytest
+from same_runs import assert_same_run
 
 from twosr_drake.diagrams.report import write_report
-from twosr_drake.diagrams.simulation import (SimulationLog, diagram_loggers, make_simulation_diagram,
-                                             simulate)
+from twosr_drake.diagrams.simulation import (
+    SimulationLog,
+    diagram_loggers,
+    make_simulation_diagram,
+    simulate,
+)
 from twosr_drake.geometry import wrap_angle
 from twosr_drake.scenario import Scenario, ScheduleStep, load_scenario
-
-from same_runs import assert_same_run
 
 
 @pytest.fixture(scope="module")

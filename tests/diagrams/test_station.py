@@ -3,8 +3,12 @@
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
-from twosr_drake.diagrams.station import (SIMULATION_ONLY_OUTPUTS, STATION_INPUTS,
-                                          STATION_OUTPUTS, MakeRobotStation)
+from twosr_drake.diagrams.station import (
+    SIMULATION_ONLY_OUTPUTS,
+    STATION_INPUTS,
+    STATION_OUTPUTS,
+    MakeRobotStation,
+)
 from twosr_drake.scenario import Scenario
 
 

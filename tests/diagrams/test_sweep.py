@@ -5,16 +5,25 @@ import os
 import shutil
 from pathlib import Path
 
-import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
 from twosr_drake.cli import main
 from twosr_drake.diagrams.simulation import simulate
-from twosr_drake.diagrams.sweep import (RESULTS_FILE, RESULTS_JOURNAL, RUN_ID, SINGLE_THREAD_ENV,
-                                        WALL_TIME_COLUMNS, expand, load_sweep, read_results,
-                                        run_scenario, run_sweep, start_cluster)
-from twosr_drake.diagrams.sweep_report import wilson_interval, write_sweep_report
+from twosr_drake.diagrams.sweep import (
+    RESULTS_FILE,
+    RESULTS_JOURNAL,
+    RUN_ID,
+    SINGLE_THREAD_ENV,
+    WALL_TIME_COLUMNS,
+    expand,
+    load_sweep,
+    read_results,
+    run_scenario,
+    run_sweep,
+    start_cluster,
+)
+from twosr_drake.diagrams.sweep_report import wilson_interval
 from twosr_drake.errors import ConfigError
 from twosr_drake.scenario import load_scenario
 

@@ -11,7 +11,13 @@ import pytest
 
 from twosr_drake.diagrams.thermal_fault_case import run_case_in_drake
 from twosr_drake.params import Params
-from twosr_drake.thermal_faults import FLEXIBLE, SOLIDIFYING, TEST_SEEDS, frozen_sensor_robots, run_case
+from twosr_drake.thermal_faults import (
+    FLEXIBLE,
+    SOLIDIFYING,
+    TEST_SEEDS,
+    frozen_sensor_robots,
+    run_case,
+)
 
 # The blind band was a FLEXIBLE one; MELTING is the numpy family's (test_thermal_faults.py).
 ROBOTS = [(t, truth) for t, truth in frozen_sensor_robots(TEST_SEEDS[3], 2, spread=0.15)

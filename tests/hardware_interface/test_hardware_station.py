@@ -6,8 +6,12 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import MatrixGain
 
-from twosr_drake.diagrams.station import (HARDWARE_ONLY_OUTPUTS, STATION_INPUTS, STATION_OUTPUTS,
-                                          MakeHardwareStationInterface)
+from twosr_drake.diagrams.station import (
+    HARDWARE_ONLY_OUTPUTS,
+    STATION_INPUTS,
+    STATION_OUTPUTS,
+    MakeHardwareStationInterface,
+)
 from twosr_drake.errors import ConfigError
 from twosr_drake.hardware_interface.link import FakeLU, LULink, loopback_pair
 from twosr_drake.hardware_interface.mocap import ReplayMarkerSource

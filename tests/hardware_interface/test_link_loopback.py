@@ -7,8 +7,7 @@ import pytest
 import serial
 
 from twosr_drake.hardware_interface.link import FakeLU, LinkError, LULink, loopback_pair
-from twosr_drake.hardware_interface.protocol import (LUCommand, TemperatureReading,
-                                                     make_framing)
+from twosr_drake.hardware_interface.protocol import LUCommand, TemperatureReading, make_framing
 from twosr_drake.params import Params, load_params
 
 CLIP = 15.0

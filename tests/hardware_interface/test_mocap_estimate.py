@@ -12,8 +12,12 @@ import numpy as np
 import pytest
 
 from twosr_drake.geometry import segment_point, wrap_angle
-from twosr_drake.hardware_interface.mocap import (MocapError, ReplayMarkerSource,
-                                                  estimate_configuration, motive_to_world)
+from twosr_drake.hardware_interface.mocap import (
+    MocapError,
+    ReplayMarkerSource,
+    estimate_configuration,
+    motive_to_world,
+)
 from twosr_drake.params import RobotParams
 
 ROBOT = RobotParams()

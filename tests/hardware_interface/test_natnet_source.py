@@ -6,12 +6,22 @@ import pytest
 from natnet import DataFrame, Version
 from natnet.packet_buffer import PacketBuffer
 
-from twosr_drake.hardware_interface.mocap import (bridge_marker_points, estimate_configuration,
-                                                  world_to_motive, yaw_to_motive_quaternion)
-from twosr_drake.hardware_interface.natnet_source import (NatNetMarkerSource, natnet_url_options,
-                                                         parse_natnet_url)
-from twosr_drake.hardware_interface.natnet_stream import (PROTOCOL_VERSION, RigidBodySample,
-                                                          encode_frame)
+from twosr_drake.hardware_interface.mocap import (
+    bridge_marker_points,
+    estimate_configuration,
+    world_to_motive,
+    yaw_to_motive_quaternion,
+)
+from twosr_drake.hardware_interface.natnet_source import (
+    NatNetMarkerSource,
+    natnet_url_options,
+    parse_natnet_url,
+)
+from twosr_drake.hardware_interface.natnet_stream import (
+    PROTOCOL_VERSION,
+    RigidBodySample,
+    encode_frame,
+)
 from twosr_drake.params import Params
 
 Q = np.array([0.12, -0.3, 2.2, 9.0, 6.0])

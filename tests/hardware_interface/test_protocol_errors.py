@@ -12,10 +12,22 @@ from hypothesis import strategies as st
 
 from twosr_drake.bounds import MAX_AGENT_ID, MAX_WHEEL_SPEED_RAD_S
 from twosr_drake.hardware_interface.protocol import (
-    ArmRequest, CheckedCommandDecoder, CheckedFraming, FirmwareStatus, LegacyCommandDecoder,
-    LUCommand, ProtocolError, clip_wheel_speeds, encode_checked_arm, encode_checked_command,
-    encode_checked_status, encode_checked_temperatures, encode_frame, encode_legacy_command,
-    encode_legacy_temperatures)
+    ArmRequest,
+    CheckedCommandDecoder,
+    CheckedFraming,
+    FirmwareStatus,
+    LegacyCommandDecoder,
+    LUCommand,
+    ProtocolError,
+    clip_wheel_speeds,
+    encode_checked_arm,
+    encode_checked_command,
+    encode_checked_status,
+    encode_checked_temperatures,
+    encode_frame,
+    encode_legacy_command,
+    encode_legacy_temperatures,
+)
 
 CLIP_RAD_S = 15.0
 GOOD = LUCommand((1.0, -1.0, 0.5, 0.0), (1, 0), 7, (0.5, 0.0), 200)

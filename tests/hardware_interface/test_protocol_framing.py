@@ -8,10 +8,24 @@ import numpy as np
 import pytest
 
 from twosr_drake.hardware_interface.protocol import (
-    ArmRequest, CheckedCommandDecoder, CheckedFraming, CheckedTelemetryDecoder, FrameDecoder,
-    LegacyCommandDecoder, LegacyFraming, LegacyTelemetryDecoder, LUCommand, ProtocolError,
-    TemperatureReading, encode_checked_command, encode_checked_temperatures,
-    encode_frame, encode_legacy_command, encode_legacy_temperatures, make_framing)
+    ArmRequest,
+    CheckedCommandDecoder,
+    CheckedFraming,
+    CheckedTelemetryDecoder,
+    FrameDecoder,
+    LegacyCommandDecoder,
+    LegacyFraming,
+    LegacyTelemetryDecoder,
+    LUCommand,
+    ProtocolError,
+    TemperatureReading,
+    encode_checked_command,
+    encode_checked_temperatures,
+    encode_frame,
+    encode_legacy_command,
+    encode_legacy_temperatures,
+    make_framing,
+)
 
 CLIP = 15.0
 

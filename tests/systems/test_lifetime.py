@@ -14,22 +14,22 @@ import numpy as np
 import pytest
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
+from twosr_drake.grasping import plan_grasp
 from twosr_drake.noise import NoiseParams
 from twosr_drake.params import Params
 from twosr_drake.systems.hardware_station_interface import LUHardwareInterface
 from twosr_drake.systems.lifetime import weak_callback
 from twosr_drake.systems.mm_controller import MotionMorphologyController
+from twosr_drake.systems.mocap_object_pose import MocapObjectPose
 from twosr_drake.systems.mocap_sensor import MocapSensor
 from twosr_drake.systems.mpc import ModeSwitchedMPC
+from twosr_drake.systems.object_contact import ObjectContact
 from twosr_drake.systems.plant import HybridKinematicPlant
 from twosr_drake.systems.stiffness_fsm import StiffnessFSM
-from twosr_drake.systems.thermal_bridge import ThermalBridge
-from twosr_drake.systems.vmmp_source import VmmpTrajectorySource
-from twosr_drake.systems.mocap_object_pose import MocapObjectPose
-from twosr_drake.systems.object_contact import ObjectContact
 from twosr_drake.systems.task_supervisor import TaskSupervisor
+from twosr_drake.systems.thermal_bridge import ThermalBridge
 from twosr_drake.systems.transport_controller import TransportController
-from twosr_drake.grasping import plan_grasp
+from twosr_drake.systems.vmmp_source import VmmpTrajectorySource
 
 PARAMS = Params()
 _DISC = 0.08 * np.column_stack([np.cos(np.linspace(0, 6.28, 40, endpoint=False)),

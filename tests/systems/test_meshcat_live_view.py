@@ -13,11 +13,18 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from twosr_drake.diagrams.simulation import SimulationLog
 from twosr_drake.cli import EXIT_BAD_INPUT, GOAL_NOT_REACHED_EXIT, main
+from twosr_drake.diagrams.simulation import SimulationLog
 from twosr_drake.geometry import robot_geometry
-from twosr_drake.meshcat_scene import (LU_PATHS, OBJECT_PATH, PLAN_PATH, ROOT, link_path,
-                                       wheel_paths, wheel_poses_in_lu)
+from twosr_drake.meshcat_scene import (
+    LU_PATHS,
+    OBJECT_PATH,
+    PLAN_PATH,
+    ROOT,
+    link_path,
+    wheel_paths,
+    wheel_poses_in_lu,
+)
 from twosr_drake.params import AnimationParams, RobotParams
 from twosr_drake.scenario import Goal, Manipulandum, Obstacle, Scenario
 from twosr_drake.systems.meshcat_live_view import MeshcatLiveView, top_down_camera_position

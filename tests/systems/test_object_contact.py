@@ -15,8 +15,12 @@ import pytest
 from shapely.geometry import Polygon, box
 from shapely.ops import unary_union
 
-from twosr_drake.contact_model import (convex_pieces, polygon_mass_properties, robot_body_boxes,
-                                       robot_body_poses)
+from twosr_drake.contact_model import (
+    convex_pieces,
+    polygon_mass_properties,
+    robot_body_boxes,
+    robot_body_poses,
+)
 from twosr_drake.geometry import robot_geometry, rot
 from twosr_drake.params import ObjectParams, RobotParams
 from twosr_drake.systems.object_contact import ObjectContact

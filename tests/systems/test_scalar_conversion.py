@@ -5,11 +5,11 @@ import pytest
 from pydrake.symbolic import Expression, Variable
 from pydrake.systems.primitives import FirstOrderTaylorApproximation, Linearize
 
+from twosr_drake import thermal
 from twosr_drake.kinematics import StiffnessMode, jacobian
 from twosr_drake.params import Params
 from twosr_drake.systems.plant import HybridKinematicPlant
 from twosr_drake.systems.thermal_bridge import ThermalBridge
-from twosr_drake import thermal
 
 GAINS = np.array([0.42, 0.54, 0.59, 0.2, 0.3])
 

@@ -87,12 +87,10 @@ def _calibrated_params() -> Params:
 def _faults_of_a_melt_and_solidify(scenario, physics: Params | None) -> list:
     """Segment 1 melted, held and solidified by a schedule, in a simulated station; the FSM's
     fault reasons at the end. ``physics`` replaces the simulated robot's gains and bridge."""
-    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
     from twosr_drake.diagrams.simulation import make_simulation_diagram, set_run_parameters
     from twosr_drake.stiffness import FsmState
-
-    from pydrake.systems.analysis import ApplySimulatorConfig
 
     diagram = make_simulation_diagram(scenario, controller="schedule")
     simulator = Simulator(diagram)

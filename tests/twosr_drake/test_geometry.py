@@ -9,8 +9,12 @@ import numpy as np
 import pytest
 from shapely.geometry import Point, Polygon
 
-from twosr_drake.geometry import (control_points, control_points_jacobian, footprint_polygon,
-                                  robot_geometry)
+from twosr_drake.geometry import (
+    control_points,
+    control_points_jacobian,
+    footprint_polygon,
+    robot_geometry,
+)
 from twosr_drake.params import RobotParams
 
 

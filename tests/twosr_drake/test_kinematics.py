@@ -10,8 +10,13 @@ import numpy as np
 import pytest
 
 from twosr_drake.geometry import robot_geometry
-from twosr_drake.kinematics import (StiffnessMode, applied_command, jacobian, wheel_map,
-                                    wheel_velocities)
+from twosr_drake.kinematics import (
+    StiffnessMode,
+    applied_command,
+    jacobian,
+    wheel_map,
+    wheel_velocities,
+)
 from twosr_drake.params import ActuatorEfficiency, RobotParams
 
 MODES = ["00", "10", "01", "11"]

@@ -9,7 +9,7 @@ import math
 import pytest
 
 from twosr_drake.errors import ConfigError
-from twosr_drake.params import (CardioidParams, Params, PlanningParams, RobotParams, load_params)
+from twosr_drake.params import CardioidParams, Params, PlanningParams, RobotParams, load_params
 from twosr_drake.yaml_io import dump_typed, load_typed, to_plain
 
 

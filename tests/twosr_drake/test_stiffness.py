@@ -5,8 +5,17 @@ import math
 import pytest
 
 from twosr_drake.params import StiffnessFSMParams
-from twosr_drake.stiffness import (FaultReason, FsmState, Request, SegmentFsm, believed_stiffness,
-                                   decode_request, heater_duty, in_transition, step)
+from twosr_drake.stiffness import (
+    FaultReason,
+    FsmState,
+    Request,
+    SegmentFsm,
+    believed_stiffness,
+    decode_request,
+    heater_duty,
+    in_transition,
+    step,
+)
 
 P = StiffnessFSMParams()
 R, M, F, S, X = (FsmState.RIGID, FsmState.MELTING, FsmState.FLEXIBLE, FsmState.SOLIDIFYING,

@@ -8,8 +8,14 @@ import pytest
 from shapely.geometry import Polygon
 
 from twosr_drake.task import grasp_plan
-from twosr_drake.task_cases import (SHAPES, SIZE_SPREAD, TEST_SEEDS, TUNING_SEEDS, grasp_task_case,
-                                    object_outline)
+from twosr_drake.task_cases import (
+    SHAPES,
+    SIZE_SPREAD,
+    TEST_SEEDS,
+    TUNING_SEEDS,
+    grasp_task_case,
+    object_outline,
+)
 
 # grasp_transport spec: area (m^2) and perimeter (m) of the objects used
 SPEC = {"heart": (0.037, 0.75), "bean": (0.060, 0.98), "ellipse": (0.020, 0.52)}

@@ -14,11 +14,24 @@ import numpy as np
 import pytest
 
 from twosr_drake.params import Params
-from twosr_drake.thermal_faults import (ALLOY_LIMIT_DEGC, FLEXIBLE, HEATING, SOLIDIFYING, TEST_SEEDS,
-                                        frozen_sensor_cases, frozen_sensor_robots, perturbed_thermal,
-                                        corner_robots, honest_envelope, perturbed_robot, run_case, run_cases,
-                                        run_honest_cycle, slowest_melt_s,
-                                        slowest_robot)
+from twosr_drake.thermal_faults import (
+    ALLOY_LIMIT_DEGC,
+    FLEXIBLE,
+    HEATING,
+    SOLIDIFYING,
+    TEST_SEEDS,
+    corner_robots,
+    frozen_sensor_cases,
+    frozen_sensor_robots,
+    honest_envelope,
+    perturbed_robot,
+    perturbed_thermal,
+    run_case,
+    run_cases,
+    run_honest_cycle,
+    slowest_melt_s,
+    slowest_robot,
+)
 
 SPREAD = 0.10
 VALUES_DEGC = range(40, 71)

@@ -41,8 +41,13 @@ from typing import Protocol
 
 import numpy as np
 import pydrake.math as pm
-from pydrake.solvers import (MathematicalProgram, MathematicalProgramResult, OsqpSolver,
-                             SnoptSolver, SolverOptions)
+from pydrake.solvers import (
+    MathematicalProgram,
+    MathematicalProgramResult,
+    OsqpSolver,
+    SnoptSolver,
+    SolverOptions,
+)
 
 from twosr_drake.control.tracking import leg_references
 from twosr_drake.geometry import wrap_angle

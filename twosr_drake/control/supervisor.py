@@ -67,7 +67,7 @@ class SupervisorState:
         return np.r_[self.desired, self.anchor_pose, self.best_error, self.best_time_s]
 
     @classmethod
-    def from_vector(cls, v) -> "SupervisorState":
+    def from_vector(cls, v) -> SupervisorState:
         v = np.asarray(v, float)
         return cls(v[0:2].copy(), v[2:5].copy(), float(v[5]), float(v[6]))
 

@@ -69,7 +69,7 @@ class ReferencePath:
     arc_length_m: np.ndarray
 
     @classmethod
-    def from_points(cls, points) -> "ReferencePath":
+    def from_points(cls, points) -> ReferencePath:
         points = np.asarray(points, dtype=float)
         steps = np.hypot(*np.diff(points[:, :2], axis=0).T)
         return cls(points, np.concatenate([[0.0], np.cumsum(steps)]))

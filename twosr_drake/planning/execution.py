@@ -13,9 +13,15 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
-from twosr_drake.geometry import (SIGMA, body_travel_scales, footprint_corners,
-                                  interpolate_configurations, segment_end, segment_ends)
 from twosr_drake.control.supervisor import Supervisor
+from twosr_drake.geometry import (
+    SIGMA,
+    body_travel_scales,
+    footprint_corners,
+    interpolate_configurations,
+    segment_end,
+    segment_ends,
+)
 from twosr_drake.params import Params
 
 

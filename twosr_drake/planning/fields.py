@@ -42,7 +42,6 @@ from __future__ import annotations
 import dataclasses as dc
 import math
 from pathlib import Path
-from typing import List
 
 import numpy as np
 import shapely
@@ -53,7 +52,14 @@ from shapely.geometry import Polygon, box
 from twosr_drake.geometry import footprint_polygon, robot_geometry
 from twosr_drake.params import Params
 from twosr_drake.planning.passages import arc_fit
-from twosr_drake.scenario import Goal, Manipulandum, Obstacle, Scenario, Workspace, validate_scenario
+from twosr_drake.scenario import (
+    Goal,
+    Manipulandum,
+    Obstacle,
+    Scenario,
+    Workspace,
+    validate_scenario,
+)
 
 TEST_SEEDS = range(0, 1000)
 """Seeds of every field a test, a shipped scenario or a recorded benchmark figure uses."""
@@ -277,7 +283,7 @@ def _boxes_around(rng, placed, centre, goal_q, side, goal_fp, start_fp, inner, s
     """The quadrilaterals of a real field, the first one forming the goal's pocket; None when
     one of them finds no place in spec.attempts draws."""
     count = int(rng.integers(spec.box_count[0], spec.box_count[1] + 1))
-    boxes: List[Polygon] = []
+    boxes: list[Polygon] = []
     away = np.array([math.cos(side), math.sin(side)])
     axis = np.array([math.cos(goal_q[2]), math.sin(goal_q[2])])
     for k in range(count):
@@ -324,7 +330,7 @@ def box_arena(count: int, seed: int, params: Params | None = None, coverage: flo
                                   for q in (start, goal)])
     w, h = BOX_SIZE_M
     corners = np.array([[-w, -h], [w, -h], [w, h], [-w, h]]) / 2
-    boxes: List[Polygon] = []
+    boxes: list[Polygon] = []
     while len(boxes) < count:
         c, a = rng.uniform(-half + 0.1, half - 0.1, 2), rng.uniform(0, math.pi)
         poly = Polygon(corners @ _rotation(a).T + c)
@@ -351,7 +357,7 @@ def open_box_arena(count: int, seed: int, params: Params | None = None,
     robot = (params or Params()).robot
     keep_out = [footprint_polygon(np.array(q), robot).buffer(0.1) for q in (start, goal)]
     template = box(-BOX_SIZE_M[0] / 2, -BOX_SIZE_M[1] / 2, BOX_SIZE_M[0] / 2, BOX_SIZE_M[1] / 2)
-    boxes: List[Polygon] = []
+    boxes: list[Polygon] = []
     while len(boxes) < count:
         x, y = rng.uniform(0.0, side, 2)
         poly = translate(rotate(template, rng.uniform(0.0, 180.0)), x, y)

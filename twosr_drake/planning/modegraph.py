@@ -59,7 +59,7 @@ import enum
 import functools
 import heapq
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 import shapely
@@ -70,13 +70,22 @@ from twosr_drake.geometry import wrap_angle
 from twosr_drake.kinematics import curvature_rate_gain
 from twosr_drake.params import Params
 from twosr_drake.planning.errors import PlanningError
-from twosr_drake.planning.execution import (footprint_clearances, needs_reshape,
-                                            reshape_configurations, supervised_shape)
+from twosr_drake.planning.execution import (
+    footprint_clearances,
+    needs_reshape,
+    reshape_configurations,
+    supervised_shape,
+)
 from twosr_drake.planning.margin import planning_margin_m, waypoint_clearances_m
 from twosr_drake.planning.passages import PassageProposals, route_offsets
-from twosr_drake.planning.rigid import (RigidMove, RigidQueryStats, ShapeCheck, densify,
-                                        moves_free, push_from_obstacles)
-
+from twosr_drake.planning.rigid import (
+    RigidMove,
+    RigidQueryStats,
+    ShapeCheck,
+    densify,
+    moves_free,
+    push_from_obstacles,
+)
 
 Shape = tuple[float, ...]
 """A shape label (kappa1, kappa2) in 1/m, rounded by shape_key: nodes, moves and the memos of one

@@ -22,7 +22,7 @@ from __future__ import annotations
 import dataclasses as dc
 import functools
 import time
-from typing import TYPE_CHECKING, Any, Optional
+from typing import TYPE_CHECKING, Any
 
 import networkx as nx
 import numpy as np
@@ -35,9 +35,9 @@ if TYPE_CHECKING:
 from twosr_drake.planning.coordination import CoordinatedPaths, coordinate_paths
 from twosr_drake.planning.errors import PlanningError
 from twosr_drake.planning.execution import needs_reshape
-from twosr_drake.planning.modegraph import ExecutionPlan, plan_mode_graph
 from twosr_drake.planning.fitting import FitResult, fit_configurations
 from twosr_drake.planning.keyconfigs import key_configurations
+from twosr_drake.planning.modegraph import ExecutionPlan, plan_mode_graph
 from twosr_drake.planning.passages import PassageProposals, passage_proposals
 from twosr_drake.planning.paths import ControlPointPaths, plan_control_point_paths
 from twosr_drake.planning.smoothing import SmoothedPaths, smooth_route
@@ -82,17 +82,17 @@ class VmmpPlan:
     space: FreeSpace
     graph: nx.Graph
     traversable: nx.Graph
-    control_paths: Optional[ControlPointPaths]
-    coordinated: Optional[CoordinatedPaths]
-    smoothed: Optional[SmoothedPaths]
-    front: Optional[str]
-    fit: Optional[FitResult]
+    control_paths: ControlPointPaths | None
+    coordinated: CoordinatedPaths | None
+    smoothed: SmoothedPaths | None
+    front: str | None
+    fit: FitResult | None
     key_indices: list[int]
     key_configurations: np.ndarray
     execution: ExecutionPlan
     timings_s: dict[str, float]
     guide_errors: list[PlanningError] = dc.field(default_factory=list)
-    passages: Optional[PassageProposals] = None
+    passages: PassageProposals | None = None
 
     @property
     def waypoints(self) -> np.ndarray:
@@ -124,25 +124,25 @@ class VmmpPlan:
         return self.execution.waypoint_clearances_m
 
     @property
-    def configurations(self) -> Optional[np.ndarray]:
+    def configurations(self) -> np.ndarray | None:
         """Fitted configurations (n, 5), one per resampled path point; None without a fit."""
         return None if self.fit is None else self.fit.configurations
 
     @property
-    def fit_residuals_m(self) -> Optional[np.ndarray]:
+    def fit_residuals_m(self) -> np.ndarray | None:
         """(n, 3) distances of the [front, middle, rear] control points to their targets (m);
         None without a fit."""
         return None if self.fit is None else self.fit.residuals_m
 
     @property
-    def raw_paths(self) -> Optional[dict[str, np.ndarray]]:
+    def raw_paths(self) -> dict[str, np.ndarray] | None:
         """name -> (n, 2) control-point samples before smoothing (front, middle, rear); None
         without stage 4."""
         c = self.coordinated
         return None if c is None else {"front": c.front, "middle": c.middle, "rear": c.rear}
 
     @property
-    def smoothed_paths(self) -> Optional[dict[str, np.ndarray]]:
+    def smoothed_paths(self) -> dict[str, np.ndarray] | None:
         """name -> (n, 2) smoothed and resampled control-point paths (equal n); None without
         stage 5."""
         s = self.smoothed
@@ -153,7 +153,7 @@ class VmmpPlan:
         return float(sum(self.timings_s.values()))
 
 
-def scenario_obstacles(scenario: "Scenario") -> list:
+def scenario_obstacles(scenario: Scenario) -> list:
     """The scenario's obstacles for planning: the static polygons and the manipulandum."""
     obstacles = list(scenario.obstacle_polygons())
     manipulandum = scenario.manipulandum_polygon()
@@ -182,12 +182,12 @@ class GuideResult:
     space: FreeSpace
     graph: nx.Graph
     traversable: nx.Graph
-    control_paths: Optional[ControlPointPaths] = None
-    coordinated: Optional[CoordinatedPaths] = None
-    smoothed: Optional[SmoothedPaths] = None
-    fit: Optional[FitResult] = None
-    key_indices: Optional[list[int]] = None
-    key_configurations: Optional[np.ndarray] = None
+    control_paths: ControlPointPaths | None = None
+    coordinated: CoordinatedPaths | None = None
+    smoothed: SmoothedPaths | None = None
+    fit: FitResult | None = None
+    key_indices: list[int] | None = None
+    key_configurations: np.ndarray | None = None
 
     def stage_outputs(self) -> dict[str, Any]:
         """Field name -> value of every output that was computed (None left out): what a
@@ -196,7 +196,7 @@ class GuideResult:
                 if getattr(self, f.name) is not None}
 
 
-def plan_guide(scenario: "Scenario", params: Params | None = None) -> GuideResult:
+def plan_guide(scenario: Scenario, params: Params | None = None) -> GuideResult:
     """VMMP's stages 1-7 alone (the guide of plan_vmmp, without the execution search).
 
     Raises PlanningError when stage 1 or 2 finds no passage (with the outputs so far, params
@@ -269,7 +269,7 @@ def plan_guide(scenario: "Scenario", params: Params | None = None) -> GuideResul
                        key_configurations=None if keys is None else np.asarray(keys.configurations))
 
 
-def plan_vmmp(scenario: "Scenario", params: Params | None = None) -> VmmpPlan:
+def plan_vmmp(scenario: Scenario, params: Params | None = None) -> VmmpPlan:
     """Plan the motion and morphology from the scenario's start to its goal configuration.
 
     Stages 1-2 must find a traversable passage; stages 3-7 are VMMP's guide (a route, fitted
@@ -311,7 +311,7 @@ def plan_vmmp(scenario: "Scenario", params: Params | None = None) -> VmmpPlan:
         start_temperatures_degC=scenario.initial_temperatures_degC)
 
     timings = dict(guide.timings_s)
-    passages: Optional[PassageProposals] = None
+    passages: PassageProposals | None = None
     proposed = needs_reshape(q_start[3:5], q_goal[3:5], params)
     if proposed:
         passages = _passage_proposals(guide, q_start, q_goal, timings)
@@ -347,7 +347,7 @@ def plan_vmmp(scenario: "Scenario", params: Params | None = None) -> VmmpPlan:
 
 
 def _passage_proposals(guide: GuideResult, q_start: np.ndarray, q_goal: np.ndarray,
-                       timings_s: dict[str, float]) -> Optional[PassageProposals]:
+                       timings_s: dict[str, float]) -> PassageProposals | None:
     """passages.passage_proposals on the guide's Voronoi graph, timed in ``timings_s``."""
     clock = time.perf_counter()
     found = passage_proposals(guide.graph, guide.space, q_start, q_goal, guide.params)

@@ -45,8 +45,11 @@ from scipy.interpolate import CubicSpline
 from shapely.geometry import LineString
 
 from twosr_drake.params import Params
-from twosr_drake.planning.coordination import (CoordinatedPaths, body_spacing, place_on_route,
-                                               point_at)
+from twosr_drake.planning.coordination import (
+    CoordinatedPaths,
+    place_on_route,
+    point_at,
+)
 from twosr_drake.planning.traversable import clearance_threshold
 from twosr_drake.planning.voronoi import FreeSpace
 

@@ -12,8 +12,13 @@ from pydrake.solvers import MathematicalProgramResult
 
 from twosr_drake.control.mpc import ModeSwitchedMpc, wrapped_reference
 from twosr_drake.control.supervisor import mode11_curvature_pair
-from twosr_drake.kinematics import (StiffnessMode, applied_command, curvature_rate_gain, jacobian,
-                                   wheel_velocities)
+from twosr_drake.kinematics import (
+    StiffnessMode,
+    applied_command,
+    curvature_rate_gain,
+    jacobian,
+    wheel_velocities,
+)
 from twosr_drake.params import Params
 
 SOFT_MODES = [StiffnessMode.HEAD_SOFT, StiffnessMode.TAIL_SOFT, StiffnessMode.BOTH_SOFT]

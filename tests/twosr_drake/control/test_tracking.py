@@ -3,9 +3,15 @@
 import numpy as np
 import pytest
 
-from twosr_drake.control.tracking import (leg_duration_s, leg_progress, leg_references,
-                                          local_tolerances, loose_tolerances, stop_tolerances,
-                                          stops)
+from twosr_drake.control.tracking import (
+    leg_duration_s,
+    leg_progress,
+    leg_references,
+    local_tolerances,
+    loose_tolerances,
+    stop_tolerances,
+    stops,
+)
 from twosr_drake.params import ControlParams, Params
 
 

@@ -8,8 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from twosr_drake.control.transport import (ReferencePath, TransportMpc, adjoint_robot_twist,
-                                           bezier_path, limit_rigid_twist)
+from twosr_drake.control.transport import (
+    ReferencePath,
+    TransportMpc,
+    adjoint_robot_twist,
+    bezier_path,
+    limit_rigid_twist,
+)
 from twosr_drake.geometry import rot, wrap_angle
 from twosr_drake.kinematics import StiffnessMode, wheel_map
 from twosr_drake.params import ControlParams, RobotParams, TransportParams

@@ -8,8 +8,12 @@ from shapely.geometry import box
 
 from twosr_drake.geometry import robot_geometry, segment_end
 from twosr_drake.params import Params
-from twosr_drake.planning.execution import (end_fixed_configuration, footprint_clearances,
-                                            reshape_configurations, supervised_shape)
+from twosr_drake.planning.execution import (
+    end_fixed_configuration,
+    footprint_clearances,
+    reshape_configurations,
+    supervised_shape,
+)
 
 
 def test_end_fixed_configuration_keeps_that_end_and_its_heading():

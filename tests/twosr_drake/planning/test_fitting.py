@@ -11,7 +11,11 @@ import math
 import numpy as np
 import pytest
 
-from twosr_drake.geometry import control_points, control_points_jacobian, control_points_with_jacobian
+from twosr_drake.geometry import (
+    control_points,
+    control_points_jacobian,
+    control_points_with_jacobian,
+)
 from twosr_drake.params import Params
 from twosr_drake.planning.fitting import fit_configurations, heading_targets
 

@@ -13,8 +13,12 @@ import numpy as np
 import pytest
 
 from twosr_drake.params import Params
-from twosr_drake.planning.keyconfigs import (curvature_extrema, flat_regions,
-                                             interpolate_key_configurations, key_configurations)
+from twosr_drake.planning.keyconfigs import (
+    curvature_extrema,
+    flat_regions,
+    interpolate_key_configurations,
+    key_configurations,
+)
 
 
 def piecewise(knots):

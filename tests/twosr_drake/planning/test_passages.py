@@ -8,8 +8,6 @@ checked with shapely, independently of the planner, and one plan is driven in cl
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 import shapely

@@ -14,12 +14,13 @@ import pytest
 import shapely
 from shapely.geometry import LineString, Point, box
 
-from twosr_drake.geometry import control_points, robot_geometry
+from twosr_drake.geometry import control_points
 from twosr_drake.params import Params
 from twosr_drake.planning import fields, plan_vmmp
 from twosr_drake.planning.traversable import clearance_threshold, traversable_subgraph
 from twosr_drake.planning.voronoi import build_voronoi_graph, free_space
 from twosr_drake.scenario import Goal, Obstacle, Scenario, Workspace
+
 
 def scenario_of(workspace, obstacles, start, goal) -> Scenario:
     x_min, y_min, x_max, y_max = workspace

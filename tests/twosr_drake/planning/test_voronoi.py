@@ -153,6 +153,7 @@ def test_is_clear_agrees_with_shapely_distances():
 
 def test_batched_passage_samples_lie_evenly_on_each_polyline():
     from shapely.geometry import LineString
+
     from twosr_drake.planning.traversable import passage_samples_batch
     rng = np.random.default_rng(1)
     polylines = [np.cumsum(rng.normal(size=(n, 2)), axis=0) for n in (2, 3, 7, 12)]
