@@ -26,8 +26,17 @@ def main() -> int:
         for package, folder in package_dir.items():
             if package != "twosr_drake":
                 top.joinpath(*package.split(".")[1:]).symlink_to(ROOT / folder)
-        command = [sys.executable, "-m", "mypy", "--config-file", str(config),
-                   "--cache-dir", str(ROOT / ".mypy_cache"), "-p", "twosr_drake"]
+        command = [
+            sys.executable,
+            "-m",
+            "mypy",
+            "--config-file",
+            str(config),
+            "--cache-dir",
+            str(ROOT / ".mypy_cache"),
+            "-p",
+            "twosr_drake",
+        ]
         return subprocess.run(command, cwd=tree).returncode
 
 

@@ -27,7 +27,8 @@ def synthetic_sequence(rng, n: int, front: str, params: Params) -> np.ndarray:
     s = np.linspace(0.0, 1.0, n)
     k_max = params.robot.curvature_limit_per_m
     travel = rng.uniform(-np.pi, np.pi) + rng.uniform(1.0, 2.5) * np.sin(
-        2 * np.pi * rng.uniform(0.5, 1.5) * s)
+        2 * np.pi * rng.uniform(0.5, 1.5) * s
+    )
     step = params.planning.route.rear_sample_spacing_m
     q = np.zeros((n, 5))
     q[1:, :2] = np.cumsum(step * np.stack([np.cos(travel), np.sin(travel)], axis=1), axis=0)[:-1]
@@ -35,8 +36,12 @@ def synthetic_sequence(rng, n: int, front: str, params: Params) -> np.ndarray:
     q[:, 2] = wrap_angle(travel + offset + (np.pi if front == "head" else 0.0))
     ramp = np.clip(5.0 * s, 0.0, 1.0)  # the robot starts in its default straight shape
     for j in (3, 4):
-        q[:, j] = ramp * rng.uniform(0.3, 0.9) * k_max * np.sin(
-            2 * np.pi * rng.uniform(0.5, 2.0) * s + rng.uniform(0, 2 * np.pi) * (j == 4))
+        q[:, j] = (
+            ramp
+            * rng.uniform(0.3, 0.9)
+            * k_max
+            * np.sin(2 * np.pi * rng.uniform(0.5, 2.0) * s + rng.uniform(0, 2 * np.pi) * (j == 4))
+        )
     return q
 
 
@@ -53,8 +58,9 @@ def run(params: Params, sequences: int, samples: int, seed: int = 0) -> dict:
     for k in range(sequences):
         front = ("head", "tail")[k % 2]
         truth = synthetic_sequence(rng, samples, front, params)
-        fit = fit_configurations(*paths_of(truth, front, params), truth[0], front=front,
-                                 params=params)
+        fit = fit_configurations(
+            *paths_of(truth, front, params), truth[0], front=front, params=params
+        )
         times.append(fit.solve_time_s)
         residuals.append(fit.residuals_m)
         err = np.abs(fit.configurations[:, 3:] - truth[:, 3:])
@@ -67,14 +73,17 @@ def run(params: Params, sequences: int, samples: int, seed: int = 0) -> dict:
     heading_err = np.concatenate(heading_err)
     return {
         "configurations": len(times),
-        "time_ms_median": 1e3 * np.median(times), "time_ms_p95": 1e3 * np.percentile(times, 95),
+        "time_ms_median": 1e3 * np.median(times),
+        "time_ms_p95": 1e3 * np.percentile(times, 95),
         "residual_mm_median": 1e3 * np.median(residuals),
         "residual_mm_p95": 1e3 * np.percentile(residuals, 95),
         "residual_mm_max": 1e3 * residuals.max(),
-        "kappa_err_median": np.median(kappa_err), "kappa_err_p95": np.percentile(kappa_err, 95),
+        "kappa_err_median": np.median(kappa_err),
+        "kappa_err_p95": np.percentile(kappa_err, 95),
         "kappa_err_max": kappa_err.max(),
         "kappa_err_bent_median": np.median(bent_err),
-        "heading_err_p95": np.percentile(heading_err, 95), "heading_err_max": heading_err.max(),
+        "heading_err_p95": np.percentile(heading_err, 95),
+        "heading_err_max": heading_err.max(),
         "unconverged": fails,
     }
 
@@ -83,10 +92,20 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sequences", type=int, default=16)
     parser.add_argument("--samples", type=int, default=120)
-    parser.add_argument("--lambda-kappa", type=float, nargs="*", default=None,
-                        help="planning.fit.lambda_kappa values to compare (default: the params value)")
-    parser.add_argument("--solver", nargs="*", default=None, choices=["slsqp", "snopt"],
-                        help="fit solvers to compare (default: the params value)")
+    parser.add_argument(
+        "--lambda-kappa",
+        type=float,
+        nargs="*",
+        default=None,
+        help="planning.fit.lambda_kappa values to compare (default: the params value)",
+    )
+    parser.add_argument(
+        "--solver",
+        nargs="*",
+        default=None,
+        choices=["slsqp", "snopt"],
+        help="fit solvers to compare (default: the params value)",
+    )
     args = parser.parse_args(argv)
     base = Params()
     for solver in args.solver or [base.planning.fit.solver]:
@@ -97,14 +116,16 @@ def main(argv=None) -> None:
 
 
 def report(solver: str, lam: float, r: dict) -> None:
-    print(f"{solver}, lambda_kappa {lam:g}: {r['configurations']} configurations, "
-          f"time {r['time_ms_median']:.2f} ms median / {r['time_ms_p95']:.2f} ms p95, "
-          f"residual {r['residual_mm_median']:.3f} / {r['residual_mm_p95']:.3f} / "
-          f"{r['residual_mm_max']:.3f} mm (median / p95 / max), "
-          f"|kappa error| {r['kappa_err_median']:.3f} / {r['kappa_err_p95']:.3f} / "
-          f"{r['kappa_err_max']:.3f} 1/m, on |kappa| > eta {r['kappa_err_bent_median']:.3f} 1/m "
-          f"median, |theta error| {r['heading_err_p95']:.3f} p95 / {r['heading_err_max']:.3f} max rad, "
-          f"unconverged {r['unconverged']}")
+    print(
+        f"{solver}, lambda_kappa {lam:g}: {r['configurations']} configurations, "
+        f"time {r['time_ms_median']:.2f} ms median / {r['time_ms_p95']:.2f} ms p95, "
+        f"residual {r['residual_mm_median']:.3f} / {r['residual_mm_p95']:.3f} / "
+        f"{r['residual_mm_max']:.3f} mm (median / p95 / max), "
+        f"|kappa error| {r['kappa_err_median']:.3f} / {r['kappa_err_p95']:.3f} / "
+        f"{r['kappa_err_max']:.3f} 1/m, on |kappa| > eta {r['kappa_err_bent_median']:.3f} 1/m "
+        f"median, |theta error| {r['heading_err_p95']:.3f} p95 / {r['heading_err_max']:.3f} max rad, "
+        f"unconverged {r['unconverged']}"
+    )
 
 
 if __name__ == "__main__":

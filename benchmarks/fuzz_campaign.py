@@ -72,11 +72,18 @@ def main() -> None:
     parser.add_argument("--cases", type=int, default=250, help="mutated scenarios")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--timeout", type=float, default=40.0,
-                        help="hang limit per run (CPU s; wall-time backstop 10x)")
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=40.0,
+        help="hang limit per run (CPU s; wall-time backstop 10x)",
+    )
     parser.add_argument("--memory-gib", type=float, default=3.0, help="address-space limit per run")
-    parser.add_argument("--subprocess", action="store_true",
-                        help="run each command as python -m twosr_drake (slower)")
+    parser.add_argument(
+        "--subprocess",
+        action="store_true",
+        help="run each command as python -m twosr_drake (slower)",
+    )
     args = parser.parse_args()
 
     memory = int(args.memory_gib * (1 << 30))
@@ -84,13 +91,18 @@ def main() -> None:
     statuses = collections.Counter()
     walls, cpus, failures = [], [], []
     clock = time.perf_counter()
-    print(f"load average at start {os.getloadavg()[0]:.2f}; {args.cases} cases x {len(COMMANDS)} "
-          f"commands, seed {args.seed}, {args.workers} workers, hang limit {args.timeout:g} s, "
-          f"memory limit {args.memory_gib:g} GiB, "
-          f"{'subprocesses' if args.subprocess else 'forked runs'}", flush=True)
+    print(
+        f"load average at start {os.getloadavg()[0]:.2f}; {args.cases} cases x {len(COMMANDS)} "
+        f"commands, seed {args.seed}, {args.workers} workers, hang limit {args.timeout:g} s, "
+        f"memory limit {args.memory_gib:g} GiB, "
+        f"{'subprocesses' if args.subprocess else 'forked runs'}",
+        flush=True,
+    )
     with concurrent.futures.ProcessPoolExecutor(args.workers, initializer=_preload) as pool:
-        futures = [pool.submit(_case, i, args.seed, args.timeout, memory, args.subprocess)
-                   for i in range(args.cases)]
+        futures = [
+            pool.submit(_case, i, args.seed, args.timeout, memory, args.subprocess)
+            for i in range(args.cases)
+        ]
         for n, future in enumerate(concurrent.futures.as_completed(futures), 1):
             index, name, done, results = future.result()
             for command, verdict in results:
@@ -100,23 +112,32 @@ def main() -> None:
                 cpus.append(verdict.cpu_s)
                 if verdict.kind not in ("completed", "bad input"):
                     failures.append((index, name, done, command, verdict))
-                    print(f"FAIL case {index} ({name}: {done}) twosr {command}: {verdict.kind} "
-                          f"exit {verdict.status}: {verdict.last_line[:200]}", flush=True)
+                    print(
+                        f"FAIL case {index} ({name}: {done}) twosr {command}: {verdict.kind} "
+                        f"exit {verdict.status}: {verdict.last_line[:200]}",
+                        flush=True,
+                    )
             if n % 25 == 0:
                 print(f"  {n} cases, {sum(counts.values())} runs: {dict(counts)}", flush=True)
     walls.sort()
     cpus.sort()
     runs = sum(counts.values())
-    print(f"\n{args.cases} mutated scenarios, {runs} runs in {time.perf_counter() - clock:.0f} s; "
-          f"load average at end {os.getloadavg()[0]:.2f}")
+    print(
+        f"\n{args.cases} mutated scenarios, {runs} runs in {time.perf_counter() - clock:.0f} s; "
+        f"load average at end {os.getloadavg()[0]:.2f}"
+    )
     for kind in ("completed", "bad input", "traceback", "unclear error", "hang", "memory"):
         print(f"  {kind:<14} {counts[kind]}")
     print("  exit statuses " + ", ".join(f"{s}: {c}" for s, c in sorted(statuses.items(), key=str)))
-    print(f"  wall per run: median {statistics.median(walls):.1f} s, "
-          f"p95 {walls[int(0.95 * (len(walls) - 1))]:.1f} s, max {walls[-1]:.1f} s")
+    print(
+        f"  wall per run: median {statistics.median(walls):.1f} s, "
+        f"p95 {walls[int(0.95 * (len(walls) - 1))]:.1f} s, max {walls[-1]:.1f} s"
+    )
     if not args.subprocess:
-        print(f"  CPU per run: median {statistics.median(cpus):.1f} s, "
-              f"p95 {cpus[int(0.95 * (len(cpus) - 1))]:.1f} s, max {cpus[-1]:.1f} s")
+        print(
+            f"  CPU per run: median {statistics.median(cpus):.1f} s, "
+            f"p95 {cpus[int(0.95 * (len(cpus) - 1))]:.1f} s, max {cpus[-1]:.1f} s"
+        )
     sys.exit(1 if failures else 0)
 
 

@@ -35,13 +35,24 @@ def run_case(job):
     try:
         log = simulate(scenario)
     except Exception as error:  # a planning failure is a result of the case, reported
-        return {"name": scenario.name, "completed": False, "error": f"{type(error).__name__}: {error}"}
+        return {
+            "name": scenario.name,
+            "completed": False,
+            "error": f"{type(error).__name__}: {error}",
+        }
     cpu = time.process_time() - cpu
     m = task_metrics(log, scenario)
-    return {"name": scenario.name, "completed": m.completed, "termination": log.termination,
-            "mean": m.tracking_error_mean_m, "max": m.tracking_error_max_m,
-            "moved": m.displacement_before_contact_m, "end": m.final_error_m,
-            "simulated": m.simulated_s, "cpu": cpu}
+    return {
+        "name": scenario.name,
+        "completed": m.completed,
+        "termination": log.termination,
+        "mean": m.tracking_error_mean_m,
+        "max": m.tracking_error_max_m,
+        "moved": m.displacement_before_contact_m,
+        "end": m.final_error_m,
+        "simulated": m.simulated_s,
+        "cpu": cpu,
+    }
 
 
 def main(argv=None) -> None:
@@ -53,12 +64,16 @@ def main(argv=None) -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--params", default=None, help="YAML mapping of parameter overrides")
     args = parser.parse_args(argv)
-    seeds = list((TEST_SEEDS if args.seeds == "test" else TUNING_SEEDS)[:args.count])
+    seeds = list((TEST_SEEDS if args.seeds == "test" else TUNING_SEEDS)[: args.count])
     overrides = yaml.safe_load(args.params) if args.params else None
-    print(f"load average before: {os.getloadavg()[0]:.2f}; seeds {args.seeds} "
-          f"{seeds[0]}..{seeds[-1]}; params {overrides}")
-    print("| case | completed | track mean mm | track max mm | moved before contact mm | "
-          "final to end mm | simulated s | CPU s |")
+    print(
+        f"load average before: {os.getloadavg()[0]:.2f}; seeds {args.seeds} "
+        f"{seeds[0]}..{seeds[-1]}; params {overrides}"
+    )
+    print(
+        "| case | completed | track mean mm | track max mm | moved before contact mm | "
+        "final to end mm | simulated s | CPU s |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
         rows = []
@@ -67,18 +82,28 @@ def main(argv=None) -> None:
             if "error" in row:
                 print(f"| {row['name']} | {row['error']} | | | | | | |", flush=True)
                 continue
-            print(f"| {row['name']} | {'yes' if row['completed'] else row['termination']} | "
-                  f"{1e3 * row['mean']:.1f} | {1e3 * row['max']:.1f} | {1e3 * row['moved']:.1f} | "
-                  f"{1e3 * row['end']:.1f} | {row['simulated']:.0f} | {row['cpu']:.1f} |", flush=True)
+            print(
+                f"| {row['name']} | {'yes' if row['completed'] else row['termination']} | "
+                f"{1e3 * row['mean']:.1f} | {1e3 * row['max']:.1f} | {1e3 * row['moved']:.1f} | "
+                f"{1e3 * row['end']:.1f} | {row['simulated']:.0f} | {row['cpu']:.1f} |",
+                flush=True,
+            )
     done = [r for r in rows if r.get("completed")]
     if done:
         means, maxes = np.array([r["mean"] for r in done]), np.array([r["max"] for r in done])
-        meets = sum(r["mean"] <= MEAN_TARGET_M and r["max"] <= MAX_TARGET_M
-                    and r["moved"] <= MOVED_TARGET_M and r["end"] <= END_TARGET_M for r in done)
-        print(f"completed {len(done)}/{len(rows)}; tracking mean: median {1e3 * np.median(means):.1f}, "
-              f"worst {1e3 * means.max():.1f} mm; max: median {1e3 * np.median(maxes):.1f}, worst "
-              f"{1e3 * maxes.max():.1f} mm; all four figures met on {meets}/{len(rows)}; "
-              f"simulated/CPU {sum(r['simulated'] for r in done) / sum(r['cpu'] for r in done):.0f}x")
+        meets = sum(
+            r["mean"] <= MEAN_TARGET_M
+            and r["max"] <= MAX_TARGET_M
+            and r["moved"] <= MOVED_TARGET_M
+            and r["end"] <= END_TARGET_M
+            for r in done
+        )
+        print(
+            f"completed {len(done)}/{len(rows)}; tracking mean: median {1e3 * np.median(means):.1f}, "
+            f"worst {1e3 * means.max():.1f} mm; max: median {1e3 * np.median(maxes):.1f}, worst "
+            f"{1e3 * maxes.max():.1f} mm; all four figures met on {meets}/{len(rows)}; "
+            f"simulated/CPU {sum(r['simulated'] for r in done) / sum(r['cpu'] for r in done):.0f}x"
+        )
     print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 

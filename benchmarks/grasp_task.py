@@ -32,34 +32,46 @@ DEFAULT = ["grasp_heart", "grasp_bean", "grasp_ellipse"] + [f"heart_{i}" for i i
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("scenarios", nargs="*",
-                        default=[str(ROOT / "scenarios" / f"{n}.yaml") for n in DEFAULT])
-    parser.add_argument("--family", type=int, default=12,
-                        help="test-family cases to run after the scenarios (0: none)")
+    parser.add_argument(
+        "scenarios", nargs="*", default=[str(ROOT / "scenarios" / f"{n}.yaml") for n in DEFAULT]
+    )
+    parser.add_argument(
+        "--family",
+        type=int,
+        default=12,
+        help="test-family cases to run after the scenarios (0: none)",
+    )
     args = parser.parse_args()
     print(f"load average before: {os.getloadavg()[0]:.2f}")
-    print("| scenario | completed | track mean mm | track max mm | moved before contact mm | "
-          "final to end mm | pre-grasp / contact / transport start s | end s | plan s | "
-          "plant steps | wall s | RTF | CPU s | RTF (CPU) |")
+    print(
+        "| scenario | completed | track mean mm | track max mm | moved before contact mm | "
+        "final to end mm | pre-grasp / contact / transport start s | end s | plan s | "
+        "plant steps | wall s | RTF | CPU s | RTF (CPU) |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for path in args.scenarios:
         scenario = load_scenario(path)
         clock = time.perf_counter()
-        run = prepare_run(scenario)   # the grasp plan and the traverse's VMMP plan
+        run = prepare_run(scenario)  # the grasp plan and the traverse's VMMP plan
         plan_s = time.perf_counter() - clock
         diagram = make_simulation_diagram(run)
         cpu = time.process_time()
         log = run_simulation(diagram, scenario, run.time_budget_s)
         cpu = time.process_time() - cpu
         m = task_metrics(log, scenario)
-        steps = diagram.GetSubsystemByName("station").GetSubsystemByName("object_contact").plant_steps
+        steps = (
+            diagram.GetSubsystemByName("station").GetSubsystemByName("object_contact").plant_steps
+        )
         p = m.phase_start_s
-        print(f"| {scenario.name} | {'yes' if m.completed else log.termination} | "
-              f"{1e3 * m.tracking_error_mean_m:.1f} | {1e3 * m.tracking_error_max_m:.1f} | "
-              f"{1e3 * m.displacement_before_contact_m:.1f} | {1e3 * m.final_error_m:.1f} | "
-              f"{p['pregrasp']:.0f} / {p['final_contact']:.0f} / {p['transport']:.0f} | "
-              f"{m.simulated_s:.0f} | {plan_s:.1f} | {steps} | {m.wall_s:.1f} | "
-              f"{m.realtime_factor:.0f} | {cpu:.1f} | {m.simulated_s / cpu:.0f} |", flush=True)
+        print(
+            f"| {scenario.name} | {'yes' if m.completed else log.termination} | "
+            f"{1e3 * m.tracking_error_mean_m:.1f} | {1e3 * m.tracking_error_max_m:.1f} | "
+            f"{1e3 * m.displacement_before_contact_m:.1f} | {1e3 * m.final_error_m:.1f} | "
+            f"{p['pregrasp']:.0f} / {p['final_contact']:.0f} / {p['transport']:.0f} | "
+            f"{m.simulated_s:.0f} | {plan_s:.1f} | {steps} | {m.wall_s:.1f} | "
+            f"{m.realtime_factor:.0f} | {cpu:.1f} | {m.simulated_s / cpu:.0f} |",
+            flush=True,
+        )
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     if args.family > 0:
         import grasp_family

@@ -33,8 +33,15 @@ from twosr_drake.scenario import load_scenario
 from twosr_drake.task import traverse_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
-GUIDE_STAGES = ("voronoi", "traversable", "paths", "coordination", "smoothing", "fitting",
-                "keyconfigs")
+GUIDE_STAGES = (
+    "voronoi",
+    "traversable",
+    "paths",
+    "coordination",
+    "smoothing",
+    "fitting",
+    "keyconfigs",
+)
 
 
 def _plan_big(seed: int, queue) -> None:
@@ -46,12 +53,21 @@ def _plan_big(seed: int, queue) -> None:
         timings, outcome = plan.timings_s, f"planned, {len(plan.waypoints)} waypoints"
     except PlanningError as error:
         timings, outcome = error.partial.get("timings_s", {}), f"PlanningError {error}"[:160]
-    queue.put({"case": scenario.name, "wall_s": time.perf_counter() - wall,
-               "cpu_s": time.process_time() - cpu, "timings_s": timings, "outcome": outcome})
+    queue.put(
+        {
+            "case": scenario.name,
+            "wall_s": time.perf_counter() - wall,
+            "cpu_s": time.process_time() - cpu,
+            "timings_s": timings,
+            "outcome": outcome,
+        }
+    )
 
 
 def big(seeds, limit_s: float) -> None:
-    print(f"{'case':<18} {'wall s':>7} {'CPU s':>6} {'guide s':>7} {'search s':>8}  stages (s)  outcome")
+    print(
+        f"{'case':<18} {'wall s':>7} {'CPU s':>6} {'guide s':>7} {'search s':>8}  stages (s)  outcome"
+    )
     for seed in seeds:
         queue = mp.get_context("spawn").Queue()
         worker = mp.get_context("spawn").Process(target=_plan_big, args=(seed, queue))
@@ -63,8 +79,11 @@ def big(seeds, limit_s: float) -> None:
             worker.join()
             now = resource.getrusage(resource.RUSAGE_CHILDREN)
             cpu = now.ru_utime + now.ru_stime - used.ru_utime - used.ru_stime
-            print(f"random_1000_{seed:<6} more than {limit_s:.0f} s wall (stopped after "
-                  f"{cpu:.1f} s CPU, start-up included)", flush=True)
+            print(
+                f"random_1000_{seed:<6} more than {limit_s:.0f} s wall (stopped after "
+                f"{cpu:.1f} s CPU, start-up included)",
+                flush=True,
+            )
             continue
         row = queue.get() if not queue.empty() else None
         if row is None:
@@ -73,15 +92,19 @@ def big(seeds, limit_s: float) -> None:
         t = row["timings_s"]
         guide = sum(t.get(s, 0.0) for s in GUIDE_STAGES)
         stages = " ".join(f"{s[:4]} {t[s]:.2f}" for s in GUIDE_STAGES if s in t)
-        print(f"{row['case']:<18} {row['wall_s']:7.2f} {row['cpu_s']:6.2f} {guide:7.2f} "
-              f"{t.get('execution', float('nan')):8.2f}  {stages}  {row['outcome']}", flush=True)
+        print(
+            f"{row['case']:<18} {row['wall_s']:7.2f} {row['cpu_s']:6.2f} {guide:7.2f} "
+            f"{t.get('execution', float('nan')):8.2f}  {stages}  {row['outcome']}",
+            flush=True,
+        )
 
 
 def keys(seeds) -> None:
     counts = {}
     cases = [load_scenario(ROOT / "scenarios" / f"heart_{i}.yaml") for i in range(1, 5)]
-    cases += [fields.real_field(seed, heading) for seed in seeds
-              for heading in fields.START_HEADINGS_RAD]
+    cases += [
+        fields.real_field(seed, heading) for seed in seeds for heading in fields.START_HEADINGS_RAD
+    ]
     for scenario in cases:
         try:
             # a grasp task is planned to its approach configuration (as twosr plan does)
@@ -98,20 +121,24 @@ def keys(seeds) -> None:
             print(f"{scenario.name:<16} Q* {counts[scenario.name]} ({goal})")
     real = np.array([n for name, n in counts.items() if name.startswith("field")])
     if len(real):
-        print(f"real kind: {len(real)} cases with a guide of {2 * len(seeds)}; Q* median "
-              f"{statistics.median(real):.0f}, range {real.min()}-{real.max()}, "
-              f"4-6 keys in {np.mean((real >= 4) & (real <= 6)) * 100:.0f} %; histogram "
-              + json.dumps({int(k): int(v) for k, v in zip(*np.unique(real, return_counts=True))}))
+        print(
+            f"real kind: {len(real)} cases with a guide of {2 * len(seeds)}; Q* median "
+            f"{statistics.median(real):.0f}, range {real.min()}-{real.max()}, "
+            f"4-6 keys in {np.mean((real >= 4) & (real <= 6)) * 100:.0f} %; histogram "
+            + json.dumps({int(k): int(v) for k, v in zip(*np.unique(real, return_counts=True))})
+        )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("what", choices=["big", "keys"])
     parser.add_argument("--seeds", choices=["test", "tuning"], default="test")
-    parser.add_argument("--count", type=int, default=None,
-                        help="first N seeds (default 5 for big, 40 for keys)")
-    parser.add_argument("--limit-s", type=float, default=120.0,
-                        help="wall-time cap of one 1000-box plan")
+    parser.add_argument(
+        "--count", type=int, default=None, help="first N seeds (default 5 for big, 40 for keys)"
+    )
+    parser.add_argument(
+        "--limit-s", type=float, default=120.0, help="wall-time cap of one 1000-box plan"
+    )
     args = parser.parse_args()
     pool = fields.TEST_SEEDS if args.seeds == "test" else fields.TUNING_SEEDS
     count = args.count if args.count is not None else (5 if args.what == "big" else 40)

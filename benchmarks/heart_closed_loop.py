@@ -38,13 +38,22 @@ def moving_clearance_m(scenario, log) -> float:
     contact) while any wheel turns (m)."""
     union = shapely.union_all(scenario.obstacle_polygons())
     moving = np.abs(log.wheel_velocities).max(axis=1) > 1e-9
-    clearance = min(footprint_polygon(q, scenario.params.robot).distance(union)
-                    for q in log.configuration[moving])
+    clearance = min(
+        footprint_polygon(q, scenario.params.robot).distance(union)
+        for q in log.configuration[moving]
+    )
     if scenario.manipulandum is None:
         return clearance
     if not scenario.goal.grasp:
-        return min(clearance, min(footprint_polygon(q, scenario.params.robot).distance(
-            scenario.manipulandum_polygon()) for q in log.configuration[moving]))
+        return min(
+            clearance,
+            min(
+                footprint_polygon(q, scenario.params.robot).distance(
+                    scenario.manipulandum_polygon()
+                )
+                for q in log.configuration[moving]
+            ),
+        )
     outline = np.asarray(scenario.manipulandum.outline, dtype=float)
     before = moving & (np.round(log.task_phase[:, 0]) < int(TaskPhase.FINAL_CONTACT))
     for q, (x, y, theta) in zip(log.configuration[before], log.object_pose[before]):
@@ -56,14 +65,23 @@ def moving_clearance_m(scenario, log) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--budget-s", type=float, default=None,
-                        help="simulated time budget (default: the scenario's duration_s)")
-    parser.add_argument("--scenarios", nargs="+", default=[*(f"heart_{i}" for i in range(1, 5)),
-                                                           *(f"pocket_{i}" for i in range(1, 5))])
+    parser.add_argument(
+        "--budget-s",
+        type=float,
+        default=None,
+        help="simulated time budget (default: the scenario's duration_s)",
+    )
+    parser.add_argument(
+        "--scenarios",
+        nargs="+",
+        default=[*(f"heart_{i}" for i in range(1, 5)), *(f"pocket_{i}" for i in range(1, 5))],
+    )
     args = parser.parse_args()
-    print(f"{'scenario':9s} {'plan s':>6s} {'Q*':>3s} {'wp':>3s} {'resh':>4s} {'exp s':>6s} "
-          f"{'end':>12s} {'sim s':>6s} {'wall s':>6s} {'RTF':>5s} {'trans s1/s2':>11s} "
-          f"{'min clr mm':>10s}")
+    print(
+        f"{'scenario':9s} {'plan s':>6s} {'Q*':>3s} {'wp':>3s} {'resh':>4s} {'exp s':>6s} "
+        f"{'end':>12s} {'sim s':>6s} {'wall s':>6s} {'RTF':>5s} {'trans s1/s2':>11s} "
+        f"{'min clr mm':>10s}"
+    )
     for name in args.scenarios:
         scenario = load_scenario(SCENARIOS / f"{name}.yaml")
         clock = time.perf_counter()
@@ -71,17 +89,22 @@ def main() -> None:
             run = prepare_run(scenario, duration_s=args.budget_s)
             plan = run.vmmp_plan
         except PlanningError as error:
-            print(f"{scenario.name:9s} {time.perf_counter() - clock:6.2f} planning failed: {error}",
-                  flush=True)
+            print(
+                f"{scenario.name:9s} {time.perf_counter() - clock:6.2f} planning failed: {error}",
+                flush=True,
+            )
             continue
         planning_s = time.perf_counter() - clock
         log = simulate(run)
         s1, s2 = log.stiffness_transitions()
-        print(f"{scenario.name:9s} {planning_s:6.2f} {len(plan.key_configurations):3d} "
-              f"{len(plan.waypoints):3d} {plan.execution.reshape_count:4d} "
-              f"{plan.expected_duration_s:6.1f} {log.termination:>12s} {log.simulated_s:6.1f} "
-              f"{log.wall_time_s:6.1f} {log.realtime_factor:5.1f} {f'{s1}/{s2}':>11s} "
-              f"{moving_clearance_m(scenario, log) * 1e3:10.1f}", flush=True)
+        print(
+            f"{scenario.name:9s} {planning_s:6.2f} {len(plan.key_configurations):3d} "
+            f"{len(plan.waypoints):3d} {plan.execution.reshape_count:4d} "
+            f"{plan.expected_duration_s:6.1f} {log.termination:>12s} {log.simulated_s:6.1f} "
+            f"{log.wall_time_s:6.1f} {log.realtime_factor:5.1f} {f'{s1}/{s2}':>11s} "
+            f"{moving_clearance_m(scenario, log) * 1e3:10.1f}",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

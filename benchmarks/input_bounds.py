@@ -43,8 +43,11 @@ def _obstacles(count: int) -> dict:
         outcome = "planned"
     except PlanningError as e:
         outcome = f"PlanningError ({e.stage})"
-    return {"s": time.perf_counter() - clock, "outcome": outcome,
-            "vertices": sum(len(o.vertices) for o in scenario.obstacles)}
+    return {
+        "s": time.perf_counter() - clock,
+        "outcome": outcome,
+        "vertices": sum(len(o.vertices) for o in scenario.obstacles),
+    }
 
 
 def _heart_plan(field: str, value) -> dict:
@@ -89,31 +92,45 @@ def _closed_loop(field: str, value, duration_s: float) -> dict:
 
     scenario = load_scenario(ROOT / "scenarios" / "open_floor.yaml")
     section, name = field.split(".")
-    setattr(scenario.params.control if section == "control" else scenario.simulator_config,
-            name, value)
+    setattr(
+        scenario.params.control if section == "control" else scenario.simulator_config, name, value
+    )
     if name == "control_period_s":
         scenario.params.control.horizon_dt_s = value
         scenario.params.fsm.control_period_s = value
         scenario.params.planning.source.update_period_s = value
     log = simulate(scenario, duration_s)
-    return {"wall_s": log.wall_time_s, "simulated_s": float(log.time[-1]),
-            "wall_per_simulated_s": log.wall_time_s / max(float(log.time[-1]), 1e-9)}
+    return {
+        "wall_s": log.wall_time_s,
+        "simulated_s": float(log.time[-1]),
+        "wall_per_simulated_s": log.wall_time_s / max(float(log.time[-1]), 1e-9),
+    }
 
 
 CASES = {
     "planning_obstacles": [("_obstacles", (n,)) for n in (50, 100, 200, 400, 800)],
-    "planning_edge_samples": [("_heart_plan", ("traversable.edge_samples", n)) for n in (10, 100, 1000, 5000)],
-    "planning_curve_step": [("_heart_plan", ("voronoi.curve_step_m", s))
-                            for s in (5e-3, 1e-3, 3e-4, 1e-4)],
-    "planning_spacing": [("_heart_plan", (f, v)) for f, vs in (
-        ("route.rear_sample_spacing_m", (0.02, 0.005, 0.002, 0.001)),
-        ("execution.check_step_m", (0.008, 0.002, 0.001)),
-        ("waypoint.step_m", (0.05, 0.01, 0.002, 0.001))) for v in vs],
+    "planning_edge_samples": [
+        ("_heart_plan", ("traversable.edge_samples", n)) for n in (10, 100, 1000, 5000)
+    ],
+    "planning_curve_step": [
+        ("_heart_plan", ("voronoi.curve_step_m", s)) for s in (5e-3, 1e-3, 3e-4, 1e-4)
+    ],
+    "planning_spacing": [
+        ("_heart_plan", (f, v))
+        for f, vs in (
+            ("route.rear_sample_spacing_m", (0.02, 0.005, 0.002, 0.001)),
+            ("execution.check_step_m", (0.008, 0.002, 0.001)),
+            ("waypoint.step_m", (0.05, 0.01, 0.002, 0.001)),
+        )
+        for v in vs
+    ],
     "mpc_horizon": [("_mpc", (n,)) for n in (10, 30, 100, 300)],
-    "closed_loop_period": [("_closed_loop", ("control.control_period_s", p, 10.0))
-                           for p in (0.1, 0.03, 0.01)],
-    "closed_loop_step": [("_closed_loop", ("simulator_config.max_step_size", h, 10.0))
-                         for h in (0.1, 0.01, 0.001)],
+    "closed_loop_period": [
+        ("_closed_loop", ("control.control_period_s", p, 10.0)) for p in (0.1, 0.03, 0.01)
+    ],
+    "closed_loop_step": [
+        ("_closed_loop", ("simulator_config.max_step_size", h, 10.0)) for h in (0.1, 0.01, 0.001)
+    ],
 }
 
 
@@ -122,19 +139,29 @@ def _limit_memory() -> None:
 
 
 def _run_case(function: str, args: tuple) -> str:
-    code = (f"import json, resource, sys; sys.path.insert(0, {str(ROOT / 'benchmarks')!r}); "
-            f"import input_bounds as b; r = b.{function}(*{args!r}); "
-            "r['peak_MiB'] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024; "
-            "print(json.dumps(r))")
+    code = (
+        f"import json, resource, sys; sys.path.insert(0, {str(ROOT / 'benchmarks')!r}); "
+        f"import input_bounds as b; r = b.{function}(*{args!r}); "
+        "r['peak_MiB'] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024; "
+        "print(json.dumps(r))"
+    )
     try:
-        done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                              timeout=TIMEOUT_S, preexec_fn=_limit_memory, cwd=ROOT)
+        done = subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            timeout=TIMEOUT_S,
+            preexec_fn=_limit_memory,
+            cwd=ROOT,
+        )
     except subprocess.TimeoutExpired:
         return f"over {TIMEOUT_S:.0f} s"
     if done.returncode != 0:
         return f"exit {done.returncode}: {done.stderr.strip().splitlines()[-1:]}"
     result = json.loads(done.stdout.strip().splitlines()[-1])
-    return ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in result.items())
+    return ", ".join(
+        f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in result.items()
+    )
 
 
 def main() -> None:

@@ -63,15 +63,21 @@ def main(argv=None) -> int:
             gc.collect()
             rss.append(rss_mb())
     rss = np.array(rss)
-    steady = rss[args.warmup:]
+    steady = rss[args.warmup :]
     per_run = np.polyfit(np.arange(len(steady)), steady, 1)[0] if len(steady) > 1 else float("nan")
-    print(f"{args.runs} runs of {scenario.name} ({args.duration:g} simulated s"
-          f"{'' if args.no_report else ', report'}{', animation' if args.animate else ''}) "
-          f"in {time.perf_counter() - start:.1f} s wall")
-    print(f"RSS after run 1: {rss[0]:.1f} MiB, after run {args.warmup}: {rss[args.warmup - 1]:.1f} MiB, "
-          f"after run {args.runs}: {rss[-1]:.1f} MiB")
-    print(f"growth after the warm-up: {steady[-1] - steady[0]:+.1f} MiB over {len(steady) - 1} runs, "
-          f"slope {per_run:+.3f} MiB/run")
+    print(
+        f"{args.runs} runs of {scenario.name} ({args.duration:g} simulated s"
+        f"{'' if args.no_report else ', report'}{', animation' if args.animate else ''}) "
+        f"in {time.perf_counter() - start:.1f} s wall"
+    )
+    print(
+        f"RSS after run 1: {rss[0]:.1f} MiB, after run {args.warmup}: {rss[args.warmup - 1]:.1f} MiB, "
+        f"after run {args.runs}: {rss[-1]:.1f} MiB"
+    )
+    print(
+        f"growth after the warm-up: {steady[-1] - steady[0]:+.1f} MiB over {len(steady) - 1} runs, "
+        f"slope {per_run:+.3f} MiB/run"
+    )
     return 0
 
 

@@ -52,7 +52,8 @@ def rollout(q, mode, inputs, dt, params):
     for u in inputs:
         for _ in range(FINE_STEPS):
             q = q + jacobian(q, mode, params.robot) @ applied_command(q, mode, u, params.robot) * (
-                dt / FINE_STEPS)
+                dt / FINE_STEPS
+            )
     return q
 
 
@@ -85,11 +86,15 @@ def benchmark(variant: dict, calls: int, seed: int) -> dict:
             tracking_error.append(np.abs(err))
         times = np.array([s.solve_time_s for s in stats]) * 1e3
         iters = [s.iterations for s in stats if s.iterations >= 0]
-        out[mode] = dict(median=np.median(times), p95=np.percentile(times, 95), max=times.max(),
-                         failures=sum(not s.success for s in stats),
-                         iterations=np.median(iters) if iters else float("nan"),
-                         prediction=np.median(prediction_error, axis=0),
-                         tracking=np.median(tracking_error, axis=0))
+        out[mode] = dict(
+            median=np.median(times),
+            p95=np.percentile(times, 95),
+            max=times.max(),
+            failures=sum(not s.success for s in stats),
+            iterations=np.median(iters) if iters else float("nan"),
+            prediction=np.median(prediction_error, axis=0),
+            tracking=np.median(tracking_error, axis=0),
+        )
     return out
 
 
@@ -99,17 +104,24 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     p = Params().control
-    print(f"horizon N={p.horizon_steps}, dt={p.horizon_dt_s} s ({p.horizon_steps * p.horizon_dt_s:.1f} s), "
-          f"{args.calls} calls per mode")
-    print(f"{'variant':24s} {'mode':4s} {'median ms':>9s} {'p95 ms':>7s} {'max ms':>7s} {'iters':>5s} "
-          f"{'fail':>4s}  {'median pred. err (xy m, th rad, k 1/m)':36s} {'median final err':s}")
+    print(
+        f"horizon N={p.horizon_steps}, dt={p.horizon_dt_s} s ({p.horizon_steps * p.horizon_dt_s:.1f} s), "
+        f"{args.calls} calls per mode"
+    )
+    print(
+        f"{'variant':24s} {'mode':4s} {'median ms':>9s} {'p95 ms':>7s} {'max ms':>7s} {'iters':>5s} "
+        f"{'fail':>4s}  {'median pred. err (xy m, th rad, k 1/m)':36s} {'median final err':s}"
+    )
     for name, variant in VARIANTS.items():
         for mode, r in benchmark(variant, args.calls, args.seed).items():
             pred, track = r["prediction"], r["tracking"]
-            print(f"{name:24s} {mode.label:4s} {r['median']:9.2f} {r['p95']:7.2f} {r['max']:7.2f} "
-                  f"{r['iterations']:5.0f} {r['failures']:4d}  "
-                  f"{max(pred[:2]):.4f} {pred[2]:.4f} {max(pred[3:]):6.3f}         "
-                  f"{max(track[:2]):.4f} {track[2]:.4f} {max(track[3:]):.3f}", flush=True)
+            print(
+                f"{name:24s} {mode.label:4s} {r['median']:9.2f} {r['p95']:7.2f} {r['max']:7.2f} "
+                f"{r['iterations']:5.0f} {r['failures']:4d}  "
+                f"{max(pred[:2]):.4f} {pred[2]:.4f} {max(pred[3:]):6.3f}         "
+                f"{max(track[:2]):.4f} {track[2]:.4f} {max(track[3:]):.3f}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -41,8 +41,11 @@ def main() -> None:
     args = parser.parse_args()
 
     print(f"heart scenarios, median of {args.repeats} (ms)")
-    print(f"{'scenario':<10} {'total':>7} " + " ".join(f"{s:>12}" for s in STAGES)
-          + "  samples  keys  max residual (mm)")
+    print(
+        f"{'scenario':<10} {'total':>7} "
+        + " ".join(f"{s:>12}" for s in STAGES)
+        + "  samples  keys  max residual (mm)"
+    )
     for i in range(1, 5):
         scenario = load_scenario(ROOT / "scenarios" / f"heart_{i}.yaml")
         runs = [time_plan(scenario) for _ in range(args.repeats)]
@@ -53,9 +56,12 @@ def main() -> None:
         total = statistics.median(t for t, _, _ in runs)
         stages = [statistics.median(p.timings_s[s] for p in plans) for s in STAGES]
         plan = plans[0]
-        print(f"heart_{i:<4} {total * 1e3:7.1f} " + " ".join(f"{t * 1e3:12.1f}" for t in stages)
-              + f"  {len(plan.configurations):7d}  {len(plan.key_configurations):4d}"
-              f"  {plan.fit_residuals_m.max() * 1e3:.1f}")
+        print(
+            f"heart_{i:<4} {total * 1e3:7.1f} "
+            + " ".join(f"{t * 1e3:12.1f}" for t in stages)
+            + f"  {len(plan.configurations):7d}  {len(plan.key_configurations):4d}"
+            f"  {plan.fit_residuals_m.max() * 1e3:.1f}"
+        )
 
     print("\nrandom arenas (one plan each, ms)")
     for count in (10, 100, 1000):
@@ -63,12 +69,16 @@ def main() -> None:
         elapsed, plan, error = time_plan(scenario)
         side = scenario.workspace.x_max
         if plan is None:
-            print(f"{count:5d} boxes, {side:5.2f} m arena: {elapsed * 1e3:8.1f} ms until "
-                  f"PlanningError in stage {error.stage!r}: {error.reason}")
+            print(
+                f"{count:5d} boxes, {side:5.2f} m arena: {elapsed * 1e3:8.1f} ms until "
+                f"PlanningError in stage {error.stage!r}: {error.reason}"
+            )
             continue
         stages = ", ".join(f"{s} {plan.timings_s[s] * 1e3:.1f}" for s in STAGES)
-        print(f"{count:5d} boxes, {side:5.2f} m arena: total {elapsed * 1e3:8.1f} ms "
-              f"({len(plan.configurations)} samples; {stages})")
+        print(
+            f"{count:5d} boxes, {side:5.2f} m arena: total {elapsed * 1e3:8.1f} ms "
+            f"({len(plan.configurations)} samples; {stages})"
+        )
 
 
 if __name__ == "__main__":

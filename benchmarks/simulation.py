@@ -20,10 +20,14 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("scenarios", nargs="*", default=[str(ROOT / "scenarios" / "open_floor.yaml")])
+    parser.add_argument(
+        "scenarios", nargs="*", default=[str(ROOT / "scenarios" / "open_floor.yaml")]
+    )
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
-    print(f"{'scenario':<16} {'ended':<18} {'sim s':>8} {'wall s (median)':>16} {'sim s / wall s':>15}")
+    print(
+        f"{'scenario':<16} {'ended':<18} {'sim s':>8} {'wall s (median)':>16} {'sim s / wall s':>15}"
+    )
     for path in args.scenarios:
         scenario = load_scenario(path)
         walls, log = [], None
@@ -31,8 +35,10 @@ def main() -> None:
             log = simulate(scenario)
             walls.append(log.wall_time_s)
         wall = statistics.median(walls)
-        print(f"{scenario.name:<16} {log.termination:<18} {log.time[-1]:8.1f} {wall:16.3f} "
-              f"{log.time[-1] / wall:15.0f}")
+        print(
+            f"{scenario.name:<16} {log.termination:<18} {log.time[-1]:8.1f} {wall:16.3f} "
+            f"{log.time[-1] / wall:15.0f}"
+        )
 
 
 if __name__ == "__main__":

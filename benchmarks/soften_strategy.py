@@ -28,8 +28,12 @@ STRATEGIES = ("sequential", "pipelined", "simultaneous", "auto")
 
 def run(strategy: str, goal, budget_s: float):
     """Simulate the scenario diagram from the straight cold robot at the origin to ``goal``."""
-    scenario = Scenario(name=strategy, workspace=Workspace(-1.0, 1.0, -1.0, 1.0),
-                        goal=Goal(configuration=list(goal)), duration_s=budget_s)
+    scenario = Scenario(
+        name=strategy,
+        workspace=Workspace(-1.0, 1.0, -1.0, 1.0),
+        goal=Goal(configuration=list(goal)),
+        duration_s=budget_s,
+    )
     scenario.params.control.shape_strategy = strategy
     return simulate(scenario)
 
@@ -39,8 +43,10 @@ def main() -> None:
     parser.add_argument("--budget", type=float, default=600.0, help="simulated time budget (s)")
     parser.add_argument("--strategies", nargs="*", default=list(STRATEGIES))
     args = parser.parse_args()
-    print(f"{'target':22s} {'strategy':13s} {'reached':>7s} {'t (s)':>7s} {'transitions':>11s} "
-          f"{'max |w|':>7s} {'wall (s)':>8s}")
+    print(
+        f"{'target':22s} {'strategy':13s} {'reached':>7s} {'t (s)':>7s} {'transitions':>11s} "
+        f"{'max |w|':>7s} {'wall (s)':>8s}"
+    )
     totals = {s: 0.0 for s in args.strategies}
     for name, goal in TARGETS.items():
         for strategy in args.strategies:
@@ -48,11 +54,16 @@ def main() -> None:
             totals[strategy] += log.time[-1]
             reached = log.termination == "goal_reached"
             transitions = "/".join(str(n) for n in log.stiffness_transitions())
-            print(f"{name:22s} {strategy:13s} {str(reached):>7s} {log.time[-1]:7.1f} "
-                  f"{transitions:>11s} {np.abs(log.wheel_velocities).max():7.2f} "
-                  f"{log.wall_time_s:8.2f}", flush=True)
-    print("total time to target over the targets:",
-          ", ".join(f"{s} {t:.0f} s" for s, t in totals.items()))
+            print(
+                f"{name:22s} {strategy:13s} {str(reached):>7s} {log.time[-1]:7.1f} "
+                f"{transitions:>11s} {np.abs(log.wheel_velocities).max():7.2f} "
+                f"{log.wall_time_s:8.2f}",
+                flush=True,
+            )
+    print(
+        "total time to target over the targets:",
+        ", ".join(f"{s} {t:.0f} s" for s, t in totals.items()),
+    )
 
 
 if __name__ == "__main__":

@@ -19,8 +19,10 @@ from twosr_drake.params import Params, load_params
 
 def calibration_markdown(params: Params) -> str:
     """The calibration section of docs/thermal_calibration.md for a parameter set."""
-    lines = ["| transition | segment | start (°C) | target (s) | closed form (s) | simulated (s) | inside |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| transition | segment | start (°C) | target (s) | closed form (s) | simulated (s) | inside |",
+        "|---|---|---|---|---|---|---|",
+    ]
     simulated = {}
     for row in thermal.calibration_table(params):
         t = row.target
@@ -29,16 +31,27 @@ def calibration_markdown(params: Params) -> str:
             simulated[key] = simulate_transition_s(params, t.start_degC, t.to_flexible)
         sim_s = simulated[key][t.segment - 1]
         inside = t.target_min_s <= sim_s <= t.target_max_s and row.inside
-        lines.append(f"| {t.label} | {t.segment} | {t.start_degC:g} | {t.target_min_s:g}-{t.target_max_s:g} "
-                     f"| {row.model_s:.1f} | {sim_s:.1f} | {'yes' if inside else 'NO'} |")
+        lines.append(
+            f"| {t.label} | {t.segment} | {t.start_degC:g} | {t.target_min_s:g}-{t.target_max_s:g} "
+            f"| {row.model_s:.1f} | {sim_s:.1f} | {'yes' if inside else 'NO'} |"
+        )
 
     room = params.thermal.ambient_degC
     hot = params.fsm.hold_setpoint_degC
-    lines += ["", "Paper bench averages (section 2; start conditions not stated) and the overheating figures (not fitted):", "",
-              "| figure | observed (s) | model, segment 1 (s) | model, segment 2 (s) |", "|---|---|---|---|"]
+    lines += [
+        "",
+        "Paper bench averages (section 2; start conditions not stated) and the overheating figures (not fitted):",
+        "",
+        "| figure | observed (s) | model, segment 1 (s) | model, segment 2 (s) |",
+        "|---|---|---|---|",
+    ]
     melt = [thermal.transition_duration_s(s, room, True, params) for s in (1, 2)]
-    warm = [thermal.start_temperature_for_duration_degC(s, thermal.PAPER_BENCH_RIGID_TO_FLEXIBLE_S, params)
-            for s in (1, 2)]
+    warm = [
+        thermal.start_temperature_for_duration_degC(
+            s, thermal.PAPER_BENCH_RIGID_TO_FLEXIBLE_S, params
+        )
+        for s in (1, 2)
+    ]
     cool = [thermal.transition_duration_s(s, hot, False, params) for s in (1, 2)]
     lines += [
         f"| rigid->flexible from {room:g} °C | {thermal.PAPER_BENCH_RIGID_TO_FLEXIBLE_S} "
@@ -51,8 +64,10 @@ def calibration_markdown(params: Params) -> str:
     # in-robot, as the authors measured: 65-146 s to rigid after overheating to 68-80 degC (not fitted).
     for overheated in (68.0, 80.0):
         cool = [thermal.transition_duration_s(s, overheated, False, params) for s in (1, 2)]
-        lines.append(f"| in robot: flexible->rigid from {overheated:g} °C (overheated) | 65-146 "
-                     f"| {cool[0]:.1f} | {cool[1]:.1f} |")
+        lines.append(
+            f"| in robot: flexible->rigid from {overheated:g} °C (overheated) | 65-146 "
+            f"| {cool[0]:.1f} | {cool[1]:.1f} |"
+        )
     return "\n".join(lines) + "\n"
 
 

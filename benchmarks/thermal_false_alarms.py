@@ -43,16 +43,25 @@ def twin_runs(first_seed: int, runs: int, *, unclipped: bool) -> tuple[int, list
     alarms, widest, start = [], 0.0, time.process_time()
     melt_s = params.fsm.melt_timeout_s
     for seed in range(first_seed, first_seed + runs):
-        truth = dc.replace(true_params(twin, noise, seed).thermal,
-                           ambient_degC=float(rng.uniform(*AIR_RANGE_DEGC)))
+        truth = dc.replace(
+            true_params(twin, noise, seed).thermal, ambient_degC=float(rng.uniform(*AIR_RANGE_DEGC))
+        )
         hold = float(rng.uniform(5.0, 600.0))
         for k, (seg, nominal) in enumerate(zip(truth.segments, params.thermal.segments)):
-            widest = max(widest, *(abs(getattr(seg, f) / getattr(nominal, f) - 1.0) for f in
-                                   ("heat_capacity_J_per_K", "latent_heat_J", "loss_conductance_W_per_K")))
-            verdict, reason, at = run_honest_cycle(params, truth, k, truth.ambient_degC,
-                                                   melt_s + hold, melt_s + hold + 200.0)
+            widest = max(
+                widest,
+                *(
+                    abs(getattr(seg, f) / getattr(nominal, f) - 1.0)
+                    for f in ("heat_capacity_J_per_K", "latent_heat_J", "loss_conductance_W_per_K")
+                ),
+            )
+            verdict, reason, at = run_honest_cycle(
+                params, truth, k, truth.ambient_degC, melt_s + hold, melt_s + hold + 200.0
+            )
             if verdict:
-                alarms.append((seed, k + 1, round(truth.ambient_degC, 1), verdict, round(at, 1), reason))
+                alarms.append(
+                    (seed, k + 1, round(truth.ambient_degC, 1), verdict, round(at, 1), reason)
+                )
     return 2 * runs, alarms, widest, time.process_time() - start
 
 
@@ -70,7 +79,9 @@ def drake_run(name: str, seed: int) -> tuple[str, str, float, float]:
     from twosr_drake.diagrams.simulation import simulate
     from twosr_drake.scenario import load_scenario
 
-    scenario = dc.replace(load_scenario(name), noise=NoiseParams(preset="measured"), random_seed=seed)
+    scenario = dc.replace(
+        load_scenario(name), noise=NoiseParams(preset="measured"), random_seed=seed
+    )
     errors = _FsmErrors()
     logger = logging.getLogger("twosr_drake.systems.stiffness_fsm")
     logger.addHandler(errors)
@@ -95,11 +106,15 @@ def main() -> None:
     parser.add_argument("--scenarios", nargs="*", default=None, help="default: every shipped one")
     args = parser.parse_args()
     if args.twin_runs:
-        runs, alarms, widest, cpu = twin_runs(args.twin_seed, args.twin_runs, unclipped=args.unclipped)
-        print(f"numpy noisy twin ({'unclipped' if args.unclipped else 'clipped'} thermal draws, widest "
-              f"{100 * widest:.0f} % off), seeds {args.twin_seed}-{args.twin_seed + args.twin_runs - 1}, "
-              f"air 15-30 degC, holds 5-600 s: {runs} runs, false alarms {len(alarms)}, {cpu:.0f} s CPU",
-              flush=True)
+        runs, alarms, widest, cpu = twin_runs(
+            args.twin_seed, args.twin_runs, unclipped=args.unclipped
+        )
+        print(
+            f"numpy noisy twin ({'unclipped' if args.unclipped else 'clipped'} thermal draws, widest "
+            f"{100 * widest:.0f} % off), seeds {args.twin_seed}-{args.twin_seed + args.twin_runs - 1}, "
+            f"air 15-30 degC, holds 5-600 s: {runs} runs, false alarms {len(alarms)}, {cpu:.0f} s CPU",
+            flush=True,
+        )
         for alarm in alarms:
             print("  FALSE ALARM", alarm, flush=True)
     names = shipped_scenarios() if args.scenarios is None else args.scenarios
@@ -110,12 +125,16 @@ def main() -> None:
                 termination, fault, simulated, cpu = drake_run(name, seed)
             except PlanningError as e:
                 # no_passage ships as a scenario that cannot be planned: nothing runs.
-                print(f"| {name} | {seed} | not planned: {str(e).splitlines()[0]} | | | |", flush=True)
+                print(
+                    f"| {name} | {seed} | not planned: {str(e).splitlines()[0]} | | | |", flush=True
+                )
                 continue
             total += 1
             false += bool(fault)
-            print(f"| {name} | {seed} | {termination} | {simulated:.0f} s | {fault or 'none'} | {cpu:.0f} s |",
-                  flush=True)
+            print(
+                f"| {name} | {seed} | {termination} | {simulated:.0f} s | {fault or 'none'} | {cpu:.0f} s |",
+                flush=True,
+            )
     if total:
         print(f"Drake noisy twin: {total} runs, false alarms {false}")
 

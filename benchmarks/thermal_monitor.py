@@ -54,8 +54,12 @@ def honest_robots(seed: int, count: int, spread: float, params: Params):
     rng = np.random.default_rng(seed + 500_000)
     for _ in range(count):
         truth = perturbed_robot(params.thermal, rng, spread)
-        yield (truth, int(rng.integers(2)), truth.ambient_degC + float(rng.uniform(0.0, 15.0)),
-               float(rng.uniform(5.0, 600.0)))
+        yield (
+            truth,
+            int(rng.integers(2)),
+            truth.ambient_degC + float(rng.uniform(0.0, 15.0)),
+            float(rng.uniform(5.0, 600.0)),
+        )
 
 
 def main() -> None:
@@ -64,16 +68,27 @@ def main() -> None:
     parser.add_argument("--robots", type=int, default=4, help="robots per seed (x3 states)")
     parser.add_argument("--spread", type=float, default=0.15)
     parser.add_argument("--honest", type=int, default=40, help="honest robots per seed")
-    parser.add_argument("--drake", type=int, default=6,
-                        help="robots per seed whose blind-band and stuck cases also run in Drake")
-    parser.add_argument("--no-corners", action="store_true",
-                        help="skip the 128 corner-robot holds (thermal_envelope.py runs them)")
-    parser.add_argument("--verify", action="store_true",
-                        help="run TEST seeds (verification of the tuned numbers)")
+    parser.add_argument(
+        "--drake",
+        type=int,
+        default=6,
+        help="robots per seed whose blind-band and stuck cases also run in Drake",
+    )
+    parser.add_argument(
+        "--no-corners",
+        action="store_true",
+        help="skip the 128 corner-robot holds (thermal_envelope.py runs them)",
+    )
+    parser.add_argument(
+        "--verify", action="store_true", help="run TEST seeds (verification of the tuned numbers)"
+    )
     args = parser.parse_args()
     allowed = TEST_SEEDS if args.verify else TUNING_SEEDS
     assert all(s in allowed for s in args.seeds), (
-        "--verify takes TEST_SEEDS" if args.verify else "tune on TUNING_SEEDS only (--verify: TEST_SEEDS)")
+        "--verify takes TEST_SEEDS"
+        if args.verify
+        else "tune on TUNING_SEEDS only (--verify: TEST_SEEDS)"
+    )
     params = Params()
     melt_limit = params.fsm.melt_max_heating_s
     start = time.process_time()
@@ -81,17 +96,22 @@ def main() -> None:
     corners = [] if args.no_corners else corner_robots(params)
     for k, truth in enumerate(corners):
         for segment in (0, 1):
-            verdict, reason, at = run_honest_cycle(params, truth, segment, truth.ambient_degC,
-                                                   melt_limit + 600.0, melt_limit + 800.0)
+            verdict, reason, at = run_honest_cycle(
+                params, truth, segment, truth.ambient_degC, melt_limit + 600.0, melt_limit + 800.0
+            )
             if verdict:
                 false += 1
-                print(f"  FALSE ALARM corner {k} segment {segment + 1}: {verdict} at {at:.1f} s: {reason}")
-    print(f"corner robots {len(corners)} x 2 segments, melt + 600 s hold + solidify: false alarms "
-          f"{false}, {time.process_time() - start:.1f} s CPU")
+                print(
+                    f"  FALSE ALARM corner {k} segment {segment + 1}: {verdict} at {at:.1f} s: {reason}"
+                )
+    print(
+        f"corner robots {len(corners)} x 2 segments, melt + 600 s hold + solidify: false alarms "
+        f"{false}, {time.process_time() - start:.1f} s CPU"
+    )
     for seed in args.seeds:
         start = time.process_time()
         by_state = {HEATING: [], FLEXIBLE: [], SOLIDIFYING: []}
-        by_robot = []      # per (robot, state): its cases and results
+        by_robot = []  # per (robot, state): its cases and results
         robots = frozen_sensor_robots(seed, args.robots, spread=args.spread, params=params)
         for template, truth in robots:
             cases = [dc.replace(template, value_degC=v) for v in VALUES_DEGC]
@@ -106,28 +126,39 @@ def main() -> None:
             rs = [r for _, _, r in rows]
             delays = [r.fault_s - r.frozen_s for r in rs if r.fault_s < math.inf]
             flexible = [r.liquid_fraction_at_fault for c, _, r in rows if c.when == FLEXIBLE]
-            print(f"seed {seed} {when}: {sum(r.caught_in_time for r in rs)}/{len(rs)} caught in time; "
-                  f"delay max {max(delays):.1f} s, alloy peak max {max(r.peak_degC for r in rs):.1f} degC, "
-                  f"rigid held FLEXIBLE max {max(r.believed_flexible_while_rigid_s for r in rs):.1f} s"
-                  + (f", liquid fraction at fault min {np.nanmin(flexible):.2f}" if flexible else ""))
-        print(f"seed {seed}: numpy family {sum(len(v) for v in by_state.values())} cases, "
-              f"{cpu:.1f} s CPU")
+            print(
+                f"seed {seed} {when}: {sum(r.caught_in_time for r in rs)}/{len(rs)} caught in time; "
+                f"delay max {max(delays):.1f} s, alloy peak max {max(r.peak_degC for r in rs):.1f} degC, "
+                f"rigid held FLEXIBLE max {max(r.believed_flexible_while_rigid_s for r in rs):.1f} s"
+                + (f", liquid fraction at fault min {np.nanmin(flexible):.2f}" if flexible else "")
+            )
+        print(
+            f"seed {seed}: numpy family {sum(len(v) for v in by_state.values())} cases, "
+            f"{cpu:.1f} s CPU"
+        )
         start = time.process_time()
         false = 0
-        for k, (truth, segment, t0, hold) in enumerate(honest_robots(seed, args.honest, args.spread, params)):
-            melt_s = melt_limit + params.fsm.melt_timeout_s     # the melt ends long before
-            verdict, reason, at = run_honest_cycle(params, truth, segment, t0, melt_s + hold,
-                                                   melt_s + hold + 200.0)
+        for k, (truth, segment, t0, hold) in enumerate(
+            honest_robots(seed, args.honest, args.spread, params)
+        ):
+            melt_s = melt_limit + params.fsm.melt_timeout_s  # the melt ends long before
+            verdict, reason, at = run_honest_cycle(
+                params, truth, segment, t0, melt_s + hold, melt_s + hold + 200.0
+            )
             if verdict:
                 false += 1
-                print(f"  FALSE ALARM seed {seed} robot {k} air {truth.ambient_degC:.1f}: {verdict} at "
-                      f"{at:.1f} s: {reason}")
-        print(f"seed {seed}: honest robots {args.honest} (air {AIR_RANGE_DEGC[0]:.0f}-"
-              f"{AIR_RANGE_DEGC[1]:.0f} degC, holds 5-600 s), false alarms {false}, "
-              f"{time.process_time() - start:.1f} s CPU")
+                print(
+                    f"  FALSE ALARM seed {seed} robot {k} air {truth.ambient_degC:.1f}: {verdict} at "
+                    f"{at:.1f} s: {reason}"
+                )
+        print(
+            f"seed {seed}: honest robots {args.honest} (air {AIR_RANGE_DEGC[0]:.0f}-"
+            f"{AIR_RANGE_DEGC[1]:.0f} degC, holds 5-600 s), false alarms {false}, "
+            f"{time.process_time() - start:.1f} s CPU"
+        )
         start = time.process_time()
         agree = caught = total = 0
-        for truth, rows in by_robot[:3 * args.drake]:
+        for truth, rows in by_robot[: 3 * args.drake]:
             for case, r in rows:
                 if not (case.value_degC in BLIND_BAND_DEGC or math.isnan(case.value_degC)):
                     continue
@@ -140,15 +171,19 @@ def main() -> None:
                 if not d.caught_in_time:
                     print(f"  DRAKE MISSED seed {seed} {case}: {d}")
         honest_false = 0
-        drake_honest = list(honest_robots(seed, args.honest, args.spread, params))[:args.drake]
+        drake_honest = list(honest_robots(seed, args.honest, args.spread, params))[: args.drake]
         for truth, segment, t0, hold in drake_honest:
             verdict, at = run_honest_hold_in_drake(params, truth, segment, t0, hold)
             if verdict:
                 honest_false += 1
-                print(f"  DRAKE FALSE ALARM seed {seed} air {truth.ambient_degC:.1f}: {verdict} at {at:.1f} s")
-        print(f"seed {seed}: Drake blind band 62.0-63.0 + stuck: {caught}/{total} caught in time "
-              f"({agree} agree with numpy); Drake honest holds {len(drake_honest)}, false alarms "
-              f"{honest_false}; {time.process_time() - start:.1f} s CPU")
+                print(
+                    f"  DRAKE FALSE ALARM seed {seed} air {truth.ambient_degC:.1f}: {verdict} at {at:.1f} s"
+                )
+        print(
+            f"seed {seed}: Drake blind band 62.0-63.0 + stuck: {caught}/{total} caught in time "
+            f"({agree} agree with numpy); Drake honest holds {len(drake_honest)}, false alarms "
+            f"{honest_false}; {time.process_time() - start:.1f} s CPU"
+        )
 
 
 if __name__ == "__main__":

@@ -51,16 +51,19 @@ def logged_clearances(log, scenario) -> np.ndarray:
     floor = shapely.box(ws.x_min, ws.y_min, ws.x_max, ws.y_max)
     obstacles = shapely.union_all(list(scenario.obstacle_polygons()))
     shapely.prepare(obstacles)
-    footprints = np.array([footprint_polygon(q, scenario.params.robot)
-                           for q in np.asarray(log.configuration, float)], dtype=object)
+    footprints = np.array(
+        [footprint_polygon(q, scenario.params.robot) for q in np.asarray(log.configuration, float)],
+        dtype=object,
+    )
     inside = shapely.contains(floor, footprints) & ~shapely.intersects(obstacles, footprints)
-    distance = np.minimum(shapely.distance(obstacles, footprints),
-                          shapely.distance(floor.exterior, footprints))
+    distance = np.minimum(
+        shapely.distance(obstacles, footprints), shapely.distance(floor.exterior, footprints)
+    )
     return np.where(inside, distance, 0.0)
 
 
 def failure_class(row: dict, min_clearance_m: float) -> str:
-    """"ok", or why a case failed: unplanned, not reached (its termination), touched, close."""
+    """ "ok", or why a case failed: unplanned, not reached (its termination), touched, close."""
     if not row["planned"]:
         return "unplanned"
     if row["min_clearance_m"] <= 0.0:
@@ -89,22 +92,39 @@ def run_case(kind: str, seed: int, twins, min_clearance_m: float) -> list[dict]:
     plan_cpu_s = time.process_time() - clock
     rows = []
     for twin in twins:
-        row = dict(case=scenario.name, kind=kind, seed=seed, twin=twin, planned=plan is not None,
-                   plan_cpu_s=plan_cpu_s, planning_error=error[:400],
-                   reshapes=None if plan is None else plan.execution.reshape_count,
-                   expected_s=None if plan is None else plan.expected_duration_s,
-                   termination="", reached=False, min_clearance_m=0.0, transitions=None,
-                   simulated_s=None, drive_cpu_s=None)
+        row = dict(
+            case=scenario.name,
+            kind=kind,
+            seed=seed,
+            twin=twin,
+            planned=plan is not None,
+            plan_cpu_s=plan_cpu_s,
+            planning_error=error[:400],
+            reshapes=None if plan is None else plan.execution.reshape_count,
+            expected_s=None if plan is None else plan.expected_duration_s,
+            termination="",
+            reached=False,
+            min_clearance_m=0.0,
+            transitions=None,
+            simulated_s=None,
+            drive_cpu_s=None,
+        )
         if plan is not None:
-            run = scenario if twin == "nominal" else dc.replace(
-                scenario, noise=NoiseParams(preset="measured"))
+            run = (
+                scenario
+                if twin == "nominal"
+                else dc.replace(scenario, noise=NoiseParams(preset="measured"))
+            )
             clock = time.process_time()
             log = simulate(run, plan=plan)
-            row.update(drive_cpu_s=time.process_time() - clock, termination=log.termination,
-                       reached=log.termination == "goal_reached",
-                       min_clearance_m=float(logged_clearances(log, run).min()),
-                       transitions=int(log.stiffness_transitions().sum()),
-                       simulated_s=float(log.time[-1]))
+            row.update(
+                drive_cpu_s=time.process_time() - clock,
+                termination=log.termination,
+                reached=log.termination == "goal_reached",
+                min_clearance_m=float(logged_clearances(log, run).min()),
+                transitions=int(log.stiffness_transitions().sum()),
+                simulated_s=float(log.time[-1]),
+            )
         row["result"] = failure_class(row, min_clearance_m)
         row["success"] = row["result"] == "ok"
         rows.append(row)
@@ -113,11 +133,14 @@ def run_case(kind: str, seed: int, twins, min_clearance_m: float) -> list[dict]:
 
 def print_row(row: dict) -> None:
     reshapes = "-" if row["reshapes"] is None else row["reshapes"]
-    print(f"{row['case']:<22} {row['twin']:<8} planned={'yes' if row['planned'] else 'no ':<3} "
-          f"reached={'yes' if row['reached'] else 'no ':<3} "
-          f"min_clear={row['min_clearance_m'] * 1e3:6.2f} mm  plan_cpu={row['plan_cpu_s']:6.2f} s  "
-          f"reshapes={reshapes}  {row['result']}"
-          + (f"  [{row['planning_error'][:160]}]" if row["planning_error"] else ""), flush=True)
+    print(
+        f"{row['case']:<22} {row['twin']:<8} planned={'yes' if row['planned'] else 'no ':<3} "
+        f"reached={'yes' if row['reached'] else 'no ':<3} "
+        f"min_clear={row['min_clearance_m'] * 1e3:6.2f} mm  plan_cpu={row['plan_cpu_s']:6.2f} s  "
+        f"reshapes={reshapes}  {row['result']}"
+        + (f"  [{row['planning_error'][:160]}]" if row["planning_error"] else ""),
+        flush=True,
+    )
 
 
 def summarize(rows: list[dict], min_clearance_m: float) -> list[str]:
@@ -134,18 +157,25 @@ def summarize(rows: list[dict], min_clearance_m: float) -> list[str]:
         touched = sum(r["planned"] and r["min_clearance_m"] <= 0.0 for r in mine)
         clear = [r["min_clearance_m"] for r in mine if r["planned"]]
         cpu = [r["plan_cpu_s"] for r in mine if r["planned"]]
-        lines.append(f"{twin}: {wins}/{len(mine)} succeed ({100.0 * wins / len(mine):.1f} %, "
-                     f"Wilson 95 % {100 * low:.1f}-{100 * high:.1f} %); touched {touched}; "
-                     f"min clearance of the driven runs: "
-                     + (f"min {min(clear) * 1e3:.2f} mm, median {np.median(clear) * 1e3:.2f} mm"
-                        if clear else "none")
-                     + (f"; plan CPU median {np.median(cpu):.2f} s, max {max(cpu):.2f} s" if cpu else ""))
+        lines.append(
+            f"{twin}: {wins}/{len(mine)} succeed ({100.0 * wins / len(mine):.1f} %, "
+            f"Wilson 95 % {100 * low:.1f}-{100 * high:.1f} %); touched {touched}; "
+            f"min clearance of the driven runs: "
+            + (
+                f"min {min(clear) * 1e3:.2f} mm, median {np.median(clear) * 1e3:.2f} mm"
+                if clear
+                else "none"
+            )
+            + (f"; plan CPU median {np.median(cpu):.2f} s, max {max(cpu):.2f} s" if cpu else "")
+        )
         lines.append("  classes: " + ", ".join(f"{k} {v}" for k, v in sorted(classes.items())))
         for kind in sorted({r["kind"] for r in mine}):
             kr = [r for r in mine if r["kind"] == kind]
             lines.append(f"  {kind}: {sum(r['success'] for r in kr)}/{len(kr)}")
-    lines.append(f"(success: planned, goal_reached, >= {min_clearance_m * 1e3:.1f} mm at every "
-                 "logged sample)")
+    lines.append(
+        f"(success: planned, goal_reached, >= {min_clearance_m * 1e3:.1f} mm at every "
+        "logged sample)"
+    )
     return lines
 
 
@@ -156,20 +186,29 @@ def main(argv=None) -> None:
     parser.add_argument("--seeds", choices=["test", "tuning"], default="tuning")
     parser.add_argument("--count", type=int, default=4, help="seeds per kind")
     parser.add_argument("--first", type=int, default=0, help="skip this many seeds of the set")
-    parser.add_argument("--kinds", nargs="+", choices=fields.TIGHT_KINDS, default=list(fields.TIGHT_KINDS))
-    parser.add_argument("--twins", nargs="+", choices=["nominal", "noisy"], default=["nominal", "noisy"])
+    parser.add_argument(
+        "--kinds", nargs="+", choices=fields.TIGHT_KINDS, default=list(fields.TIGHT_KINDS)
+    )
+    parser.add_argument(
+        "--twins", nargs="+", choices=["nominal", "noisy"], default=["nominal", "noisy"]
+    )
     parser.add_argument("--min-clearance-m", type=float, default=MIN_CLEARANCE_M)
     parser.add_argument("--out", type=Path, default=None, help="JSON lines, one per case and twin")
     parser.add_argument("--summarize", type=Path, default=None, metavar="JSONL")
     args = parser.parse_args(argv)
     if args.summarize is not None:
-        rows = [json.loads(line) for line in args.summarize.read_text().splitlines() if line.strip()]
+        rows = [
+            json.loads(line) for line in args.summarize.read_text().splitlines() if line.strip()
+        ]
         print("\n".join(summarize(rows, args.min_clearance_m)))
         return
     seeds = fields.TEST_SEEDS if args.seeds == "test" else fields.TUNING_SEEDS
-    seeds = list(seeds[args.first:args.first + args.count])
-    print(f"# tight fields, {args.seeds} seeds {seeds[0]}..{seeds[-1]}, kinds {args.kinds}, twins "
-          f"{args.twins}; load {' '.join(f'{v:.2f}' for v in os.getloadavg())}", flush=True)
+    seeds = list(seeds[args.first : args.first + args.count])
+    print(
+        f"# tight fields, {args.seeds} seeds {seeds[0]}..{seeds[-1]}, kinds {args.kinds}, twins "
+        f"{args.twins}; load {' '.join(f'{v:.2f}' for v in os.getloadavg())}",
+        flush=True,
+    )
     out = open(args.out, "w") if args.out is not None else None
     rows = []
     for seed in seeds:

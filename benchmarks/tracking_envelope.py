@@ -71,13 +71,21 @@ supervisor reshapes both segments) and this fraction of the chain's limit, signs
 def bent_goal_case(seed: int) -> Scenario:
     """An open floor, the straight robot at the origin, a bent goal drawn from ``seed``."""
     rng = np.random.default_rng(seed)
-    scenario = Scenario(name=f"bent_{seed}", random_seed=int(seed),
-                        workspace=Workspace(-0.7, 0.7, -0.7, 0.7), duration_s=BUDGET_S)
+    scenario = Scenario(
+        name=f"bent_{seed}",
+        random_seed=int(seed),
+        workspace=Workspace(-0.7, 0.7, -0.7, 0.7),
+        duration_s=BUDGET_S,
+    )
     low = BENT_GOAL_CURVATURE[0] * scenario.params.control.dkappa_min_per_m
     high = BENT_GOAL_CURVATURE[1] * scenario.params.robot.curvature_limit_per_m
     distance, direction = rng.uniform(*BENT_GOAL_DISTANCE_M), rng.uniform(-math.pi, math.pi)
-    goal = [distance * math.cos(direction), distance * math.sin(direction),
-            rng.uniform(-math.pi, math.pi), *(rng.uniform(low, high, 2) * rng.choice([-1.0, 1.0], 2))]
+    goal = [
+        distance * math.cos(direction),
+        distance * math.sin(direction),
+        rng.uniform(-math.pi, math.pi),
+        *(rng.uniform(low, high, 2) * rng.choice([-1.0, 1.0], 2)),
+    ]
     scenario = dc.replace(scenario, goal=Goal(configuration=[round(float(v), 5) for v in goal]))
     validate_scenario(scenario)
     return scenario
@@ -95,8 +103,13 @@ def leg_errors(q, leg_from, leg_to) -> np.ndarray:
     s = np.zeros(len(q)) if length2 == 0.0 else np.clip((q[:, :2] - a[:2]) @ d / length2, 0.0, 1.0)
     nearest = a[:2] + s[:, None] * d
     heading = a[2] + s * wrap_angle(b[2] - a[2])
-    return np.column_stack([np.hypot(*(q[:, :2] - nearest).T), np.abs(wrap_angle(q[:, 2] - heading)),
-                            np.abs(q[:, 3:5] - b[3:5]).max(axis=1)])
+    return np.column_stack(
+        [
+            np.hypot(*(q[:, :2] - nearest).T),
+            np.abs(wrap_angle(q[:, 2] - heading)),
+            np.abs(q[:, 3:5] - b[3:5]).max(axis=1),
+        ]
+    )
 
 
 def point_errors(q, target) -> np.ndarray:
@@ -109,14 +122,18 @@ def run_errors(log, waypoints, params: Params) -> tuple[np.ndarray, np.ndarray]:
     (the run's params: its control tolerances say which waypoints are stops)."""
     q = log.configuration
     # A run without a plan (a bent goal) drives its one leg from the start.
-    index = (np.round(log.waypoint_index[:, 0]).astype(int) if "waypoint_index" in log.signals
-             else np.ones(len(q), dtype=int))
+    index = (
+        np.round(log.waypoint_index[:, 0]).astype(int)
+        if "waypoint_index" in log.signals
+        else np.ones(len(q), dtype=int)
+    )
     phase = np.round(log.phase[:, 0]).astype(int)
     moving = []
     for i in range(1, len(waypoints)):
         rows = (index == i) & (phase == int(Phase.MOVE))
         if "waypoint_index" in log.signals and needs_reshape(
-                waypoints[i - 1][3:5], waypoints[i][3:5], params):
+            waypoints[i - 1][3:5], waypoints[i][3:5], params
+        ):
             # A reshape's waypoint: the robot drives back from where the planned swing took
             # {B} (the swing is checked with the reshape), and before the reshape starts it
             # is still in the old shape: no leg to track.
@@ -124,14 +141,20 @@ def run_errors(log, waypoints, params: Params) -> tuple[np.ndarray, np.ndarray]:
         if rows.any():
             # The source moves on within the arrival tolerance, so a robot starting leg i may
             # still be short of its start, on leg i - 1: the nearer of the two legs counts.
-            legs = [leg_errors(q[rows], waypoints[j - 1], waypoints[j]) for j in range(max(i - 1, 1), i + 1)]
+            legs = [
+                leg_errors(q[rows], waypoints[j - 1], waypoints[j])
+                for j in range(max(i - 1, 1), i + 1)
+            ]
             nearest = np.argmin([e[:, 0] for e in legs], axis=0)
             moving.append(np.choose(nearest[:, None], legs))
     at_stop = stops(waypoints, params)
     reached = log.target_reached[:, 0] > 0.5
     rises = np.flatnonzero(reached[1:] & ~reached[:-1]) + 1
-    rest = [point_errors(q[k], waypoints[min(index[k], len(waypoints) - 1)]) for k in rises
-            if at_stop[min(index[k], len(waypoints) - 1)]]
+    rest = [
+        point_errors(q[k], waypoints[min(index[k], len(waypoints) - 1)])
+        for k in rises
+        if at_stop[min(index[k], len(waypoints) - 1)]
+    ]
     held = phase == int(Phase.TRANSITION)
     for i in range(1, len(waypoints)):
         rows = np.flatnonzero(held & (index == i))
@@ -154,28 +177,42 @@ def _stats(values: np.ndarray) -> str:
     values = values[~np.isnan(values)]
     if len(values) == 0:
         return "-"
-    return " / ".join(f"{v:.4f}" for v in (values.max(), np.percentile(values, 99),
-                                            np.percentile(values, 95)))
+    return " / ".join(
+        f"{v:.4f}" for v in (values.max(), np.percentile(values, 99), np.percentile(values, 95))
+    )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=10, help="TUNING_SEEDS used (x 2 headings x 2 conditions)")
+    parser.add_argument(
+        "--seeds", type=int, default=10, help="TUNING_SEEDS used (x 2 headings x 2 conditions)"
+    )
     parser.add_argument("--generator", default="real_field")
-    parser.add_argument("--tight-seeds", type=int, default=3,
-                        help="TUNING_SEEDS of fields.tight_field also driven (their reshapes in a bay)")
+    parser.add_argument(
+        "--tight-seeds",
+        type=int,
+        default=3,
+        help="TUNING_SEEDS of fields.tight_field also driven (their reshapes in a bay)",
+    )
     args = parser.parse_args()
     print(f"load {' '.join(f'{v:.2f}' for v in os.getloadavg())}", flush=True)
     errors = {"nominal": ([], []), "noisy": ([], [])}
     outcomes = {"nominal": {}, "noisy": {}}
     cpu = time.process_time()
     cases = []
-    for seed in fields.TUNING_SEEDS[:args.seeds]:
-        cases += [dc.replace(getattr(fields, args.generator)(seed, start_heading_rad=heading),
-                             duration_s=BUDGET_S) for heading in fields.START_HEADINGS_RAD]
+    for seed in fields.TUNING_SEEDS[: args.seeds]:
+        cases += [
+            dc.replace(
+                getattr(fields, args.generator)(seed, start_heading_rad=heading),
+                duration_s=BUDGET_S,
+            )
+            for heading in fields.START_HEADINGS_RAD
+        ]
         cases.append(bent_goal_case(seed))
-    cases += [dc.replace(fields.tight_field(seed), duration_s=TIGHT_BUDGET_S)
-              for seed in fields.TUNING_SEEDS[:args.tight_seeds]]
+    cases += [
+        dc.replace(fields.tight_field(seed), duration_s=TIGHT_BUDGET_S)
+        for seed in fields.TUNING_SEEDS[: args.tight_seeds]
+    ]
     for scenario in cases:
         plan = None
         waypoints = np.array([scenario.initial_configuration, scenario.goal.configuration])
@@ -186,31 +223,47 @@ def main() -> None:
                 print(f"{scenario.name}: no plan ({error})", flush=True)
                 continue
             waypoints = plan.waypoints
-        for condition, noise in (("nominal", NoiseParams()), ("noisy", NoiseParams(preset="measured"))):
+        for condition, noise in (
+            ("nominal", NoiseParams()),
+            ("noisy", NoiseParams(preset="measured")),
+        ):
             log = simulate(dc.replace(scenario, noise=noise), plan=plan)
             moving, rest = run_errors(log, waypoints, scenario.params)
             errors[condition][0].append(moving)
             errors[condition][1].append(rest)
             outcomes[condition][log.termination] = outcomes[condition].get(log.termination, 0) + 1
-            print(f"{scenario.name} {condition}: {log.termination} at {log.simulated_s:.1f} s; "
-                  f"moving max {np.round(np.nanmax(moving, axis=0), 4) if len(moving) else '-'}, "
-                  f"at rest max {np.round(np.nanmax(rest, axis=0), 4)}", flush=True)
-    print(f"\nCPU {time.process_time() - cpu:.0f} s, load {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+            print(
+                f"{scenario.name} {condition}: {log.termination} at {log.simulated_s:.1f} s; "
+                f"moving max {np.round(np.nanmax(moving, axis=0), 4) if len(moving) else '-'}, "
+                f"at rest max {np.round(np.nanmax(rest, axis=0), 4)}",
+                flush=True,
+            )
+    print(
+        f"\nCPU {time.process_time() - cpu:.0f} s, load {' '.join(f'{v:.2f}' for v in os.getloadavg())}"
+    )
     print("max / p99 / p95; position m, heading rad, curvature 1/m")
     envelope = {}
-    pooled = {kind: np.vstack([e for c in errors.values() for e in c[k]]) for k, kind in
-              enumerate(("moving", "rest"))}
+    pooled = {
+        kind: np.vstack([e for c in errors.values() for e in c[k]])
+        for k, kind in enumerate(("moving", "rest"))
+    }
     for condition, (moving, rest) in errors.items():
         print(f"{condition} ({outcomes[condition]}):")
         for kind, parts in (("moving", moving), ("rest", rest)):
             values = np.vstack(parts)
-            print(f"  {kind:6s} " + "; ".join(f"{name} {_stats(values[:, j])}" for j, name in enumerate(ERRORS)))
+            print(
+                f"  {kind:6s} "
+                + "; ".join(f"{name} {_stats(values[:, j])}" for j, name in enumerate(ERRORS))
+            )
     for kind, values in pooled.items():
         for j, name in enumerate(ERRORS):
             unit = name.split("_", 1)[1]
             envelope[f"{name.split('_')[0]}_{kind}_{unit}"] = float(np.nanmax(values[:, j]))
-    print("\nparams:\n  tracking: {" + ", ".join(f"{k}: {math.ceil(v * 1e4) / 1e4:g}"
-                                             for k, v in envelope.items()) + "}")
+    print(
+        "\nparams:\n  tracking: {"
+        + ", ".join(f"{k}: {math.ceil(v * 1e4) / 1e4:g}" for k, v in envelope.items())
+        + "}"
+    )
 
 
 if __name__ == "__main__":

@@ -146,8 +146,9 @@ def resample(log, frames_per_second: float, playback: TimeMap | None = None) -> 
         pose = np.array(log.object_pose, dtype=float)
         pose[:, 2] = np.unwrap(pose[:, 2])
         obj = np.column_stack([np.interp(times, t, column) for column in pose.T])
-    return Frames(time=times, configuration=q, stiffness=np.asarray(log.stiffness)[held],
-                  object_pose=obj)
+    return Frames(
+        time=times, configuration=q, stiffness=np.asarray(log.stiffness)[held], object_pose=obj
+    )
 
 
 def keyframe_mask(configuration: np.ndarray, tolerance: float) -> np.ndarray:
@@ -167,11 +168,15 @@ def keyframe_mask(configuration: np.ndarray, tolerance: float) -> np.ndarray:
     return keep
 
 
-def _record(meshcat: Meshcat, frames: Frames, robot: RobotParams, view: AnimationParams,
-            fps: float) -> None:
+def _record(
+    meshcat: Meshcat, frames: Frames, robot: RobotParams, view: AnimationParams, fps: float
+) -> None:
     """Record the kept frames' poses and every change of stiffness into the animation."""
-    moving = frames.configuration if frames.object_pose is None else np.hstack(
-        [frames.configuration, frames.object_pose])
+    moving = (
+        frames.configuration
+        if frames.object_pose is None
+        else np.hstack([frames.configuration, frames.object_pose])
+    )
     keep = keyframe_mask(moving, view.still_tolerance)
     flexible = frames.stiffness > 0.5
     changed = np.vstack([np.ones((1, 2), dtype=bool), flexible[1:] != flexible[:-1]])
@@ -184,7 +189,9 @@ def _record(meshcat: Meshcat, frames: Frames, robot: RobotParams, view: Animatio
             if frames.object_pose is not None:
                 pose_object(meshcat, frames.object_pose[k], time_s)
         for j in np.flatnonzero(changed[k]):
-            show_stiffness(meshcat, int(j) + 1, bool(flexible[k, j]), view.links_per_segment, time_s)
+            show_stiffness(
+                meshcat, int(j) + 1, bool(flexible[k, j]), view.links_per_segment, time_s
+            )
     meshcat.StopRecording()
     meshcat.PublishRecording()
 
@@ -264,15 +271,27 @@ def time_readout_html(playback: TimeMap, motion_speed: float, fast_forward: bool
     """The overlay (a div and its script) that shows the simulated time while the page plays."""
     import json
 
-    data = json.dumps({"simulated_s": [round(v, 6) for v in playback.simulated_s.tolist()],
-                       "animation_s": [round(v, 6) for v in playback.animation_s.tolist()],
-                       "speed": playback.speed.tolist(), "motion_speed": motion_speed,
-                       "fast_forward": fast_forward})
+    data = json.dumps(
+        {
+            "simulated_s": [round(v, 6) for v in playback.simulated_s.tolist()],
+            "animation_s": [round(v, 6) for v in playback.animation_s.tolist()],
+            "speed": playback.speed.tolist(),
+            "motion_speed": motion_speed,
+            "fast_forward": fast_forward,
+        }
+    )
     return _READOUT.format(id=READOUT_ID, map=data)
 
 
-def write_animation(log, scenario: Scenario, path: str | Path, *, meshcat: Meshcat | None = None,
-                    frames_per_second: float | None = None, speed: float | None = None) -> Path:
+def write_animation(
+    log,
+    scenario: Scenario,
+    path: str | Path,
+    *,
+    meshcat: Meshcat | None = None,
+    frames_per_second: float | None = None,
+    speed: float | None = None,
+) -> Path:
     """Write a run as a self-contained HTML animation (Meshcat's StaticHtml) to path.
 
     Args:
@@ -294,11 +313,16 @@ def write_animation(log, scenario: Scenario, path: str | Path, *, meshcat: Meshc
     meshcat.Delete(ROOT)
     meshcat.DeleteRecording()
     ws, margin = scenario.workspace, view.view_margin_m
-    box = dict(xmin=ws.x_min - margin, xmax=ws.x_max + margin,
-               ymin=ws.y_min - margin, ymax=ws.y_max + margin)
+    box = dict(
+        xmin=ws.x_min - margin,
+        xmax=ws.x_max + margin,
+        ymin=ws.y_min - margin,
+        ymax=ws.y_max + margin,
+    )
     meshcat.Set2dRenderMode(
         X_WC=RigidTransform(RotationMatrix.MakeXRotation(-np.pi / 2), [0, 0, view.camera_height_m]),
-        **box)
+        **box,
+    )
     playback = time_map(log, view, speed)
     frames = resample(log, fps, playback)
     draw_static(meshcat, scenario, view, moving_object=frames.object_pose is not None)
@@ -308,12 +332,15 @@ def write_animation(log, scenario: Scenario, path: str | Path, *, meshcat: Meshc
     if frames.object_pose is not None:
         pose_object(meshcat, frames.object_pose[0])
     for j in (0, 1):
-        show_stiffness(meshcat, j + 1, bool(frames.stiffness[0, j] > 0.5), view.links_per_segment, None)
+        show_stiffness(
+            meshcat, j + 1, bool(frames.stiffness[0, j] > 0.5), view.links_per_segment, None
+        )
     _record(meshcat, frames, robot, view, fps)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    readout = time_readout_html(playback, view.motion_speed if speed is None else speed,
-                                fast_forward=speed is None)
+    readout = time_readout_html(
+        playback, view.motion_speed if speed is None else speed, fast_forward=speed is None
+    )
     html = meshcat.StaticHtml()
     # The overlay goes last in the body, after the script that creates ``viewer``.
     cut = html.rindex("</body>")

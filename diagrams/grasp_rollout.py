@@ -108,24 +108,30 @@ def bend_diagram(scenario: Scenario) -> Diagram:
     fsm = builder.AddNamedSystem("stiffness_fsm", StiffnessFSM(params.fsm, params.thermal))
     mm = builder.AddNamedSystem("mm_controller", MotionMorphologyController(params))
     mpc = builder.AddNamedSystem("mpc", ModeSwitchedMPC(params))
-    goal = builder.AddNamedSystem("goal", ConstantVectorSource(
-        np.asarray(scenario.goal.configuration, dtype=float)))
-    builder.Connect(station.GetOutputPort("sensor_temperature"), fsm.GetInputPort("sensor_temperature"))
+    goal = builder.AddNamedSystem(
+        "goal", ConstantVectorSource(np.asarray(scenario.goal.configuration, dtype=float))
+    )
+    builder.Connect(
+        station.GetOutputPort("sensor_temperature"), fsm.GetInputPort("sensor_temperature")
+    )
     builder.Connect(fsm.GetOutputPort("heater_duty"), station.GetInputPort("heater_duty"))
     builder.Connect(goal.get_output_port(), mm.GetInputPort("goal_configuration"))
     for name in ("believed_stiffness", "transition_in_progress"):
         builder.Connect(fsm.GetOutputPort(name), mm.GetInputPort(name))
     builder.Connect(mm.GetOutputPort("stiffness_request"), fsm.GetInputPort("stiffness_request"))
     for target in (mm, mpc):
-        builder.Connect(station.GetOutputPort("configuration"), target.GetInputPort("configuration"))
+        builder.Connect(
+            station.GetOutputPort("configuration"), target.GetInputPort("configuration")
+        )
     for name in ("reference_configuration", "mode", "hold"):
         builder.Connect(mm.GetOutputPort(name), mpc.GetInputPort(name))
     builder.Connect(mpc.GetOutputPort("velocity_command"), station.GetInputPort("velocity_command"))
     builder.ExportOutput(station.GetOutputPort("configuration"), "configuration")
     builder.ExportOutput(mm.GetOutputPort("phase"), "phase")
     # One sample per control period: the controller's updates and the MPC's held commands.
-    LogVectorOutput(station.GetOutputPort("configuration"), builder,
-                    params.control.control_period_s).set_name(BEND_LOGGER)
+    LogVectorOutput(
+        station.GetOutputPort("configuration"), builder, params.control.control_period_s
+    ).set_name(BEND_LOGGER)
     diagram = builder.Build()
     diagram.set_name(f"twosr_{scenario.name}")
     return diagram
@@ -158,12 +164,17 @@ def roll_out_bend(scenario: Scenario, grasp_plan: GraspPlan) -> np.ndarray:
     simulator.Initialize()
     status = simulator.AdvanceTo(budget_s)
     if status.reason() != SimulatorStatus.ReturnReason.kReachedTerminationCondition:
-        raise GraspError(f"bending into the grasp shape {np.round(grasp_plan.curvatures, 1).tolist()} "
-                         f"1/m did not finish within {budget_s:.0f} s of simulated time")
+        raise GraspError(
+            f"bending into the grasp shape {np.round(grasp_plan.curvatures, 1).tolist()} "
+            f"1/m did not finish within {budget_s:.0f} s of simulated time"
+        )
     logger = diagram.GetSubsystemByName(BEND_LOGGER)
     logger.ForcedPublish(logger.GetMyContextFromRoot(context))
-    bend = interpolate_configurations(logger.FindLog(context).data().T, run.params.robot,
-                                      run.params.planning.execution.check_step_m)
+    bend = interpolate_configurations(
+        logger.FindLog(context).data().T,
+        run.params.robot,
+        run.params.planning.execution.check_step_m,
+    )
     # The plant and the interpolation wrap the heading to [-pi, pi); the bend continues on
     # the approach's branch (the rigid move to pre-grasp is interpolated from its end).
     heading = np.unwrap(bend[:, 2])
@@ -174,8 +185,11 @@ def roll_out_bend(scenario: Scenario, grasp_plan: GraspPlan) -> np.ndarray:
 def approach_at(grasp_plan: GraspPlan, offset_m: float, tangent_offset_m: float) -> np.ndarray:
     """The approach configuration offset_m out from the grasp point along the push direction
     (grasping.plan_grasp's construction: straight shape, the grasp heading)."""
-    xy = (grasp_plan.grasp_point + offset_m * grasp_plan.push_direction
-          + tangent_offset_m * tangent(grasp_plan.grasp_heading_rad))
+    xy = (
+        grasp_plan.grasp_point
+        + offset_m * grasp_plan.push_direction
+        + tangent_offset_m * tangent(grasp_plan.grasp_heading_rad)
+    )
     return np.r_[xy, grasp_plan.grasp_heading_rad, 0.0, 0.0]
 
 
@@ -200,8 +214,9 @@ def rollout_grasp_bend(scenario: Scenario, grasp_plan: GraspPlan) -> GraspPlan:
             message names what the bend comes too close to (the object, an obstacle or a
             wall), or the bend run did not finish (roll_out_bend).
     """
-    first = approach_at(grasp_plan, scenario.params.grasp.approach_offset_m,
-                        scenario.params.grasp.tangent_offset_m)
+    first = approach_at(
+        grasp_plan, scenario.params.grasp.approach_offset_m, scenario.params.grasp.tangent_offset_m
+    )
     plan = dc.replace(grasp_plan, approach=first)
     return clear_bend(scenario, plan, roll_out_bend(scenario, plan))
 
@@ -237,17 +252,25 @@ def clear_bend(scenario: Scenario, grasp_plan: GraspPlan, bend) -> GraspPlan:
         if to_object >= grasp.reshape_clearance_m and to_obstacles >= grasp.reshape_clearance_m:
             # The rigid move from where the bend ends to pre-grasp, shape held.
             end, target = sweep[-1], grasp_plan.pregrasp
-            steps = max(2, math.ceil(np.hypot(*(end[:2] - target[:2])) / grasp.approach_backoff_step_m) + 1)
-            moves = [np.r_[(1 - w) * end[:3] + w * target[:3], target[3:]] for w in np.linspace(0, 1, steps)]
+            steps = max(
+                2, math.ceil(np.hypot(*(end[:2] - target[:2])) / grasp.approach_backoff_step_m) + 1
+            )
+            moves = [
+                np.r_[(1 - w) * end[:3] + w * target[:3], target[3:]]
+                for w in np.linspace(0, 1, steps)
+            ]
             if not shapely.intersects(footprints(np.array(moves), robot), obj).any():
                 # The approach's own footprint is the sweep's first: checked above.
                 return dc.replace(grasp_plan, approach=approach)
             blocked.setdefault("the object on the rigid move to pre-grasp", []).append(offset)
         offset += grasp.approach_backoff_step_m
-    where = "; ".join(f"{what} at {len(at)} of them ({min(at):.3f}..{max(at):.3f} m)"
-                      for what, at in blocked.items())
+    where = "; ".join(
+        f"{what} at {len(at)} of them ({min(at):.3f}..{max(at):.3f} m)"
+        for what, at in blocked.items()
+    )
     raise GraspError(
         f"bending into the grasp shape {np.round(grasp_plan.curvatures, 1).tolist()} 1/m comes "
         f"within {grasp.reshape_clearance_m} m of what it must clear from every approach offset "
         f"{grasp.approach_offset_m}..{grasp.approach_max_offset_m} m along the push direction: "
-        f"{where}")
+        f"{where}"
+    )

@@ -80,16 +80,20 @@ class Robot:
 
         self.link.send(LULink.stop_command(self.hardware.agent_id))
         link_ok = self.link.wait_for_telemetry(self.hardware.link_timeout_s)
-        return (f"link {self.hardware.serial_port}: "
-                f"{'temperatures arriving' if link_ok else 'NO temperatures'}; mocap "
-                f"{self.mocap_url}: {self.source.frame_rate_hz:.0f} Hz, "
-                f"{self.source.frames_received} frames, {self.source.frames_incomplete} incomplete")
+        return (
+            f"link {self.hardware.serial_port}: "
+            f"{'temperatures arriving' if link_ok else 'NO temperatures'}; mocap "
+            f"{self.mocap_url}: {self.source.frame_rate_hz:.0f} Hz, "
+            f"{self.source.frames_received} frames, {self.source.frames_incomplete} incomplete"
+        )
 
     def station(self, scenario: Scenario):
         """The hardware station on this link and stream (diagrams/station.py)."""
         from twosr_drake.diagrams.station import MakeRobotStation, hardware_interface
 
-        station = MakeRobotStation(scenario, hardware=True, link=self.link, marker_source=self.source)
+        station = MakeRobotStation(
+            scenario, hardware=True, link=self.link, marker_source=self.source
+        )
         self.interface = hardware_interface(station)
         return station
 
@@ -101,24 +105,37 @@ class Robot:
         hw = self.hardware
         self.link.send(LULink.stop_command(hw.agent_id))
         if not self.link.wait_for_telemetry(hw.link_timeout_s):
-            raise ConfigError("--port", f"no temperatures from both LUs on {hw.serial_port} within "
-                              f"{hw.link_timeout_s} s (robot off, wrong port or framing?)")
+            raise ConfigError(
+                "--port",
+                f"no temperatures from both LUs on {hw.serial_port} within "
+                f"{hw.link_timeout_s} s (robot off, wrong port or framing?)",
+            )
         self.link.arm(hw.agent_id)
 
     def transport_lines(self) -> tuple[str, ...]:
         """The motion-capture and serial-link counters of the run, for its report."""
         stats, source, hw = self.link.stats, self.source, self.hardware
-        return (f"motion capture {self.mocap_url}: {source.frame_rate_hz:.0f} Hz at the end, "
-                f"{source.frames_received} frames, {source.frames_dropped} dropped, "
-                f"{source.frames_incomplete} without the full marker layout",
-                f"serial link {hw.serial_port} ({hw.framing}): {stats.messages} messages, "
-                f"{stats.malformed} malformed, {stats.crc_errors} CRC errors, "
-                f"{stats.sequence_gaps} sequence gaps, {stats.bytes_discarded} bytes discarded")
+        return (
+            f"motion capture {self.mocap_url}: {source.frame_rate_hz:.0f} Hz at the end, "
+            f"{source.frames_received} frames, {source.frames_dropped} dropped, "
+            f"{source.frames_incomplete} without the full marker layout",
+            f"serial link {hw.serial_port} ({hw.framing}): {stats.messages} messages, "
+            f"{stats.malformed} malformed, {stats.crc_errors} CRC errors, "
+            f"{stats.sequence_gaps} sequence gaps, {stats.bytes_discarded} bytes discarded",
+        )
 
 
-def write_hardware_report(log: SimulationLog, diagram, scenario, out_dir: Path, *,
-                          fault: str = "", transport_lines: tuple[str, ...] = (),
-                          listed: tuple[Path, ...] = (), waypoints=None) -> list[Path]:
+def write_hardware_report(
+    log: SimulationLog,
+    diagram,
+    scenario,
+    out_dir: Path,
+    *,
+    fault: str = "",
+    transport_lines: tuple[str, ...] = (),
+    listed: tuple[Path, ...] = (),
+    waypoints=None,
+) -> list[Path]:
     """Report of a hardware run, as ``twosr simulate``'s (diagrams/report.write_report: the
     same summary.md with units, final error, clearance and every file listed) with the
     figures of what the robot measures (report.MEASURED_FIGURES). ``fault`` and
@@ -128,16 +145,32 @@ def write_hardware_report(log: SimulationLog, diagram, scenario, out_dir: Path, 
     from twosr_drake.diagrams.report import MEASURED_FIGURES, write_report
 
     out_dir = Path(out_dir)
-    notes = ["hardware run (twosr run): configuration from motion capture, temperatures from the LUs"]
+    notes = [
+        "hardware run (twosr run): configuration from motion capture, temperatures from the LUs"
+    ]
     notes += [f"hardware fault: {fault}"] if fault else []
     notes += list(transport_lines)
     if not len(log.time):
         summary = out_dir / "summary.md"
-        summary.write_text("\n".join([f"# {scenario.name}: {log.termination} before the first "
-                                       "logged sample", ""] + [f"- {n}" for n in notes]) + "\n")
+        summary.write_text(
+            "\n".join(
+                [f"# {scenario.name}: {log.termination} before the first logged sample", ""]
+                + [f"- {n}" for n in notes]
+            )
+            + "\n"
+        )
         from twosr_drake.diagrams.mcap_log import write_run_mcap
 
         # The MCAP of a run without samples still holds its fault, if any.
         return [*write_run_mcap(log, scenario, out_dir, waypoints=waypoints, fault=fault), summary]
-    return write_report(log, diagram, scenario, out_dir, plan_files=[out_dir / JOURNAL_NAME, *listed],
-                        figures=MEASURED_FIGURES, notes=notes, waypoints=waypoints, fault=fault)
+    return write_report(
+        log,
+        diagram,
+        scenario,
+        out_dir,
+        plan_files=[out_dir / JOURNAL_NAME, *listed],
+        figures=MEASURED_FIGURES,
+        notes=notes,
+        waypoints=waypoints,
+        fault=fault,
+    )

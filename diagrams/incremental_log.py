@@ -33,22 +33,25 @@ class IncrementalLog:
         new_file = self._columns is None
         columns = self._columns
         if columns is None:
-            columns = self._columns = [(name, k) for name in sorted(data)
-                                       for k in range(data[name].shape[0])]
+            columns = self._columns = [
+                (name, k) for name in sorted(data) for k in range(data[name].shape[0])
+            ]
         with open(self.path, "a", newline="") as f:
             writer = csv.writer(f)
             if new_file:
                 writer.writerow(["time"] + [f"{name}[{k}]" for name, k in columns])
             for i in range(self._written, n):
-                writer.writerow([repr(float(times[i]))]
-                                + [repr(float(data[name][k, i])) for name, k in columns])
+                writer.writerow(
+                    [repr(float(times[i]))] + [repr(float(data[name][k, i])) for name, k in columns]
+                )
             f.flush()
             os.fsync(f.fileno())
         self._written = n
 
 
-def read_incremental_log(path: Path, *, termination: str, wall_time_s: float,
-                         scenario_name: str) -> SimulationLog:
+def read_incremental_log(
+    path: Path, *, termination: str, wall_time_s: float, scenario_name: str
+) -> SimulationLog:
     """The SimulationLog of a ``log.csv`` written by IncrementalLog."""
     with open(path, newline="") as f:
         rows = list(csv.reader(f))
@@ -56,5 +59,10 @@ def read_incremental_log(path: Path, *, termination: str, wall_time_s: float,
     signals: dict[str, list[int]] = {}
     for column, name in enumerate(header[1:], start=1):
         signals.setdefault(name.split("[")[0], []).append(column)
-    return SimulationLog(time=values[:, 0], signals={name: values[:, cols] for name, cols in signals.items()},
-                         termination=termination, wall_time_s=wall_time_s, scenario_name=scenario_name)
+    return SimulationLog(
+        time=values[:, 0],
+        signals={name: values[:, cols] for name, cols in signals.items()},
+        termination=termination,
+        wall_time_s=wall_time_s,
+        scenario_name=scenario_name,
+    )

@@ -17,8 +17,9 @@ flexible shading), away from the default cycle the other curves use."""
 def side_legend(ax, **kwargs):
     """A legend beside the axes, so it never hides a curve (the saved box is fitted to it)."""
     if ax.get_legend_handles_labels()[1]:
-        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0,
-                  **kwargs)
+        ax.legend(
+            fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0, **kwargs
+        )
 
 
 _THRESHOLD_STYLES = {"melt": "--", "solidify": ":", "fault": "-."}
@@ -28,22 +29,39 @@ _THRESHOLD_STYLES = {"melt": "--", "solidify": ":", "fault": "-."}
 def _thresholds(ax, fsm, names: Sequence[str] = ("melt", "solidify", "fault")) -> None:
     """The FSM's temperature thresholds as black lines named in the legend (a label written
     on the axes would sit under the curves that cross it)."""
-    values = {"melt": fsm.melt_threshold_degC, "solidify": fsm.solidify_threshold_degC,
-              "fault": fsm.max_temperature_degC}
+    values = {
+        "melt": fsm.melt_threshold_degC,
+        "solidify": fsm.solidify_threshold_degC,
+        "fault": fsm.max_temperature_degC,
+    }
     for name in names:
-        ax.axhline(values[name], color="k", ls=_THRESHOLD_STYLES[name], lw=0.8,
-                   label=f"{name} threshold {values[name]:g} °C")
+        ax.axhline(
+            values[name],
+            color="k",
+            ls=_THRESHOLD_STYLES[name],
+            lw=0.8,
+            label=f"{name} threshold {values[name]:g} °C",
+        )
 
 
-def segment_temperatures(ax, log, fsm, names: Sequence[str] = ("melt", "solidify", "fault")) -> None:
+def segment_temperatures(
+    ax, log, fsm, names: Sequence[str] = ("melt", "solidify", "fault")
+) -> None:
     """Each segment's thermistor (solid) and, simulated, alloy (dotted) temperature in the
     segment's colour, and the FSM thresholds."""
     for j in (0, 1):
         color = SEGMENT_COLORS[j + 1]
-        ax.plot(log.time, log.sensor_temperature[:, j], color=color, label=f"segment {j + 1} sensor")
+        ax.plot(
+            log.time, log.sensor_temperature[:, j], color=color, label=f"segment {j + 1} sensor"
+        )
         if "alloy_temperature" in log.signals:
-            ax.plot(log.time, log.alloy_temperature[:, j], color=color, ls=":",
-                    label=f"segment {j + 1} alloy")
+            ax.plot(
+                log.time,
+                log.alloy_temperature[:, j],
+                color=color,
+                ls=":",
+                label=f"segment {j + 1} alloy",
+            )
     _thresholds(ax, fsm, names)
     ax.set_ylabel("temperature (°C)", fontsize=8)
 
@@ -56,7 +74,12 @@ def stiffness_requests(ax, log) -> None:
     """Each segment's stiffness request on its own axis, in the segment's colour (offset a
     little so equal requests stay apart)."""
     for j in (0, 1):
-        ax.step(log.time, log.stiffness_request[:, j] + 0.04 * j, where="post",
-                color=SEGMENT_COLORS[j + 1], label=f"segment {j + 1} request")
+        ax.step(
+            log.time,
+            log.stiffness_request[:, j] + 0.04 * j,
+            where="post",
+            color=SEGMENT_COLORS[j + 1],
+            label=f"segment {j + 1} request",
+        )
     ax.set_yticks(*REQUEST_TICKS, fontsize=7)
     ax.set_ylabel("stiffness request", fontsize=8)

@@ -37,20 +37,20 @@ TOPICS = {
     "/robot/pose": "foxglove.PoseInFrame: the body frame {B} (x, y, heading theta)",
     "/robot/configuration": "twosr.Configuration (JSON): q = x, y, theta, kappa1, kappa2",
     "/robot/footprint": "foxglove.SceneUpdate: LU squares, wheels and both bridge segments, "
-                        "each segment coloured by its stiffness (physical; on the robot the "
-                        "FSM's belief), at animation.frames_per_second (footprint_samples)",
+    "each segment coloured by its stiffness (physical; on the robot the "
+    "FSM's belief), at animation.frames_per_second (footprint_samples)",
     "/obstacles": "foxglove.SceneUpdate (once): obstacles and the workspace boundary",
     "/goal": "foxglove.SceneUpdate (once): the goal footprint, when the goal is a configuration",
     "/plan/waypoints": "foxglove.SceneUpdate (once): the VMMP waypoints' path of {B} and "
-                       "footprints (configurations in the metadata), a grasp task's transport "
-                       "reference",
+    "footprints (configurations in the metadata), a grasp task's transport "
+    "reference",
     "/thermal/temperatures": "twosr.Temperatures (JSON): sensor (and, simulated, alloy) "
-                             "temperatures in degC, heater duties",
+    "temperatures in degC, heater duties",
     "/stiffness": "twosr.Stiffness (JSON): physical (simulated), believed, requested and FSM state",
     "/wheels": "foxglove.JointStates: the four wheel speeds (rad/s)",
     "/object/pose": "foxglove.PoseInFrame: the manipulandum (runs with one that moves it)",
     "/object/outline": "foxglove.SceneUpdate: the manipulandum's outline at its pose, at the "
-                       "footprint's rate",
+    "footprint's rate",
     "/faults": "foxglove.Log: FSM faults of a segment and the hardware interface's latched fault",
 }
 """Every topic ``write_mcap`` may write, with its schema and what it holds."""
@@ -74,12 +74,24 @@ def _numbers(count: int) -> dict:
 
 
 _JSON_SCHEMAS = {
-    "twosr.Configuration": {"x_m": _NUMBER, "y_m": _NUMBER, "theta_rad": _NUMBER,
-                            "kappa1_per_m": _NUMBER, "kappa2_per_m": _NUMBER},
-    "twosr.Temperatures": {"sensor_degC": _numbers(2), "alloy_degC": _numbers(2),
-                           "heater_duty": _numbers(2)},
-    "twosr.Stiffness": {"physical": _numbers(2), "believed": _numbers(2),
-                        "request": _numbers(2), "fsm_state": _numbers(2)},
+    "twosr.Configuration": {
+        "x_m": _NUMBER,
+        "y_m": _NUMBER,
+        "theta_rad": _NUMBER,
+        "kappa1_per_m": _NUMBER,
+        "kappa2_per_m": _NUMBER,
+    },
+    "twosr.Temperatures": {
+        "sensor_degC": _numbers(2),
+        "alloy_degC": _numbers(2),
+        "heater_duty": _numbers(2),
+    },
+    "twosr.Stiffness": {
+        "physical": _numbers(2),
+        "believed": _numbers(2),
+        "request": _numbers(2),
+        "fsm_state": _numbers(2),
+    },
 }
 
 
@@ -97,7 +109,8 @@ class _Writer:
         if topic not in self._channels:
             schema_id = self._writer.register_schema(name=schema, encoding=encoding, data=data)
             self._channels[topic] = self._writer.register_channel(
-                topic=topic, message_encoding=message_encoding, schema_id=schema_id)
+                topic=topic, message_encoding=message_encoding, schema_id=schema_id
+            )
         return self._channels[topic]
 
     def proto_channel(self, topic: str, message_class) -> int:
@@ -106,20 +119,33 @@ class _Writer:
 
         if topic in self._channels:
             return self._channels[topic]
-        return self._channel(topic, message_class.DESCRIPTOR.full_name, "protobuf",
-                             build_file_descriptor_set(message_class).SerializeToString(),
-                             "protobuf")
+        return self._channel(
+            topic,
+            message_class.DESCRIPTOR.full_name,
+            "protobuf",
+            build_file_descriptor_set(message_class).SerializeToString(),
+            "protobuf",
+        )
 
     def proto(self, topic: str, message, t_s: float) -> None:
         channel = self.proto_channel(topic, type(message))
-        self._writer.add_message(channel_id=channel, log_time=_ns(t_s), publish_time=_ns(t_s),
-                                 data=message.SerializeToString())
+        self._writer.add_message(
+            channel_id=channel,
+            log_time=_ns(t_s),
+            publish_time=_ns(t_s),
+            data=message.SerializeToString(),
+        )
 
     def json(self, topic: str, schema: str, values: dict, t_s: float) -> None:
-        channel = self._channel(topic, schema, "jsonschema",
-                                _json_schema(schema, _JSON_SCHEMAS[schema]), "json")
-        self._writer.add_message(channel_id=channel, log_time=_ns(t_s), publish_time=_ns(t_s),
-                                 data=json.dumps(values).encode())
+        channel = self._channel(
+            topic, schema, "jsonschema", _json_schema(schema, _JSON_SCHEMAS[schema]), "json"
+        )
+        self._writer.add_message(
+            channel_id=channel,
+            log_time=_ns(t_s),
+            publish_time=_ns(t_s),
+            data=json.dumps(values).encode(),
+        )
 
     def metadata(self, name: str, data: dict) -> None:
         self._writer.add_metadata(name, data)
@@ -181,7 +207,8 @@ def _fill(entity, polygon, rgba, z: float) -> None:
             p = triangles.points.add()
             p.x, p.y, p.z = float(x), float(y), z
     triangles.color.r, triangles.color.g, triangles.color.b, triangles.color.a = (
-        float(v) for v in rgba)
+        float(v) for v in rgba
+    )
 
 
 class _RobotDrawing:
@@ -204,7 +231,7 @@ class _RobotDrawing:
         for j in (0, 1):
             template = SceneEntity()
             _line(template, square, view.lu_rgba, loop=True, z=0.0)
-            for corners in wheels[2 * j:2 * j + 2]:
+            for corners in wheels[2 * j : 2 * j + 2]:
                 _line(template, corners, view.wheel_rgba, loop=True, z=0.0)
             self._lu_lines.append(list(template.lines))
 
@@ -218,13 +245,19 @@ class _RobotDrawing:
                 line = entity.lines.add()
                 line.CopyFrom(template)
                 _set_pose(line.pose, lu.center[0], lu.center[1], lu.theta, z)
-        arcs = (geometry.centerline[1:1 + m], geometry.centerline[m:2 * m])
+        arcs = (geometry.centerline[1 : 1 + m], geometry.centerline[m : 2 * m])
         for j in (0, 1):
             colour = view.soft_rgba if flexible[j] else view.rigid_rgba
             _line(entity, arcs[j], colour, loop=False, z=z, thickness_m=robot.bridge_width_m)
             # The connector from the segment's end to its LU is rigid whatever the segment is.
-            _line(entity, [geometry.segment_ends[j], geometry.connector_ends[j]], view.rigid_rgba,
-                  loop=False, z=z, thickness_m=robot.bridge_width_m)
+            _line(
+                entity,
+                [geometry.segment_ends[j], geometry.connector_ends[j]],
+                view.rigid_rgba,
+                loop=False,
+                z=z,
+                thickness_m=robot.bridge_width_m,
+            )
 
 
 def _static_scene(writer: _Writer, scenario, t_s: float, waypoints, transport_xy) -> None:
@@ -237,9 +270,13 @@ def _static_scene(writer: _Writer, scenario, t_s: float, waypoints, transport_xy
         _fill(entity, polygon, view.obstacle_rgba, 0.0)
         _line(entity, np.asarray(polygon.exterior.coords), view.obstacle_rgba, loop=False, z=0.0)
     ws = scenario.workspace
-    _line(_entity(update, "workspace", t_s),
-          [(ws.x_min, ws.y_min), (ws.x_max, ws.y_min), (ws.x_max, ws.y_max), (ws.x_min, ws.y_max)],
-          view.workspace_rgba, loop=True, z=0.0)
+    _line(
+        _entity(update, "workspace", t_s),
+        [(ws.x_min, ws.y_min), (ws.x_max, ws.y_min), (ws.x_max, ws.y_max), (ws.x_min, ws.y_max)],
+        view.workspace_rgba,
+        loop=True,
+        z=0.0,
+    )
     writer.proto("/obstacles", update, t_s)
     robot = scenario.params.robot
     if scenario.goal.configuration is not None:
@@ -253,13 +290,23 @@ def _static_scene(writer: _Writer, scenario, t_s: float, waypoints, transport_xy
             entity = _entity(update, "waypoints", t_s)
             _line(entity, waypoints[:, :2], view.plan_rgba, loop=False, z=0.0)
             for k, q in enumerate(waypoints):
-                _line(entity, footprint_polygon(q, robot).exterior.coords, view.plan_rgba,
-                      loop=False, z=0.0)
+                _line(
+                    entity,
+                    footprint_polygon(q, robot).exterior.coords,
+                    view.plan_rgba,
+                    loop=False,
+                    z=0.0,
+                )
                 item = entity.metadata.add()
                 item.key, item.value = f"waypoint {k}", json.dumps([round(float(v), 6) for v in q])
         if transport_xy is not None:
-            _line(_entity(update, "transport_reference", t_s), transport_xy, view.plan_rgba,
-                  loop=False, z=0.0)
+            _line(
+                _entity(update, "transport_reference", t_s),
+                transport_xy,
+                view.plan_rgba,
+                loop=False,
+                z=0.0,
+            )
         writer.proto("/plan/waypoints", update, t_s)
 
 
@@ -271,11 +318,18 @@ class _ObjectDrawing:
         from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
 
         template = SceneEntity()
-        _line(template, scenario.manipulandum.outline, scenario.params.animation.manipulandum_rgba,
-              loop=True, z=0.0)
+        _line(
+            template,
+            scenario.manipulandum.outline,
+            scenario.params.animation.manipulandum_rgba,
+            loop=True,
+            z=0.0,
+        )
         (self._outline,) = template.lines
 
-    def add(self, writer: _Writer, pose: tuple[float, float, float], t_s: float, outline: bool) -> None:
+    def add(
+        self, writer: _Writer, pose: tuple[float, float, float], t_s: float, outline: bool
+    ) -> None:
         """The pose and, when ``outline``, the outline placed at it."""
         from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
@@ -327,8 +381,13 @@ def fault_events(log, fault: str = "") -> list[tuple[float, str, str]]:
             text = fault if fault.startswith(name) else name
             events.append((float(log.time[k]), "hardware_interface", text))
     elif fault:
-        events.append((float(log.time[-1]) if len(log.time) else 0.0, "hardware_interface",
-                       f"{fault} (latched before the end; this log holds no fault times)"))
+        events.append(
+            (
+                float(log.time[-1]) if len(log.time) else 0.0,
+                "hardware_interface",
+                f"{fault} (latched before the end; this log holds no fault times)",
+            )
+        )
     return sorted(events)
 
 
@@ -377,9 +436,12 @@ def write_mcap(log, scenario, path: str | Path, *, waypoints=None, fault: str = 
 
         transport_xy = reference_path(scenario).points[:, :2]
     waypoints = None if waypoints is None else np.asarray(waypoints, dtype=float)
-    sensor, alloy, duty = (_rows(log, n) for n in ("sensor_temperature", "alloy_temperature", "heater_duty"))
-    physical, believed, request, state = (_rows(log, n) for n in (
-        "stiffness", "believed_stiffness", "stiffness_request", "fsm_state"))
+    sensor, alloy, duty = (
+        _rows(log, n) for n in ("sensor_temperature", "alloy_temperature", "heater_duty")
+    )
+    physical, believed, request, state = (
+        _rows(log, n) for n in ("stiffness", "believed_stiffness", "stiffness_request", "fsm_state")
+    )
     wheels = np.asarray(log.wheel_velocities, dtype=float)
     objects = None
     if "object_pose" in log.signals and scenario.manipulandum is not None:
@@ -389,27 +451,61 @@ def write_mcap(log, scenario, path: str | Path, *, waypoints=None, fault: str = 
     object_drawing = None if objects is None else _ObjectDrawing(scenario)
     with open(path, "wb") as stream:
         writer = _Writer(stream)
-        writer.metadata("twosr", {"scenario": log.scenario_name, "termination": log.termination,
-                                  "wall_time_s": repr(float(log.wall_time_s))})
+        writer.metadata(
+            "twosr",
+            {
+                "scenario": log.scenario_name,
+                "termination": log.termination,
+                "wall_time_s": repr(float(log.wall_time_s)),
+            },
+        )
         # A Log panel finds /faults in every run, with or without a fault.
         writer.proto_channel("/faults", Log)
         if len(time):
             _static_scene(writer, scenario, time[0], waypoints, transport_xy)
         for k, t in enumerate(time):
             writer.proto("/robot/pose", _pose_in_frame(q[k, 0], q[k, 1], q[k, 2], t), t)
-            writer.json("/robot/configuration", "twosr.Configuration", dict(zip(
-                ("x_m", "y_m", "theta_rad", "kappa1_per_m", "kappa2_per_m"), q[k].tolist())), t)
+            writer.json(
+                "/robot/configuration",
+                "twosr.Configuration",
+                dict(
+                    zip(("x_m", "y_m", "theta_rad", "kappa1_per_m", "kappa2_per_m"), q[k].tolist())
+                ),
+                t,
+            )
             if drawn[k]:
                 update = SceneUpdate()
                 drawing.add(update, q[k], flexible[k], t)
                 writer.proto("/robot/footprint", update, t)
-            writer.json("/thermal/temperatures", "twosr.Temperatures", {
-                key: value for key, value in (("sensor_degC", sensor[k]), ("alloy_degC", alloy[k]),
-                                              ("heater_duty", duty[k])) if value is not None}, t)
-            writer.json("/stiffness", "twosr.Stiffness", {
-                key: value for key, value in (("physical", physical[k]), ("believed", believed[k]),
-                                              ("request", request[k]), ("fsm_state", state[k]))
-                if value is not None}, t)
+            writer.json(
+                "/thermal/temperatures",
+                "twosr.Temperatures",
+                {
+                    key: value
+                    for key, value in (
+                        ("sensor_degC", sensor[k]),
+                        ("alloy_degC", alloy[k]),
+                        ("heater_duty", duty[k]),
+                    )
+                    if value is not None
+                },
+                t,
+            )
+            writer.json(
+                "/stiffness",
+                "twosr.Stiffness",
+                {
+                    key: value
+                    for key, value in (
+                        ("physical", physical[k]),
+                        ("believed", believed[k]),
+                        ("request", request[k]),
+                        ("fsm_state", state[k]),
+                    )
+                    if value is not None
+                },
+                t,
+            )
             joints = JointStates()
             _timestamp(joints.timestamp, t)
             for name, speed in zip(("head_w1", "head_w2", "tail_w1", "tail_w2"), wheels[k]):
@@ -429,7 +525,9 @@ MCAP_PACKAGES = ("mcap", "mcap_protobuf", "foxglove_schemas_protobuf")
 """The modules run.mcap needs (pyproject's mcap, mcap-protobuf-support, foxglove-schemas-protobuf)."""
 
 
-def write_run_mcap(log, scenario, out_dir: str | Path, *, waypoints=None, fault: str = "") -> list[Path]:
+def write_run_mcap(
+    log, scenario, out_dir: str | Path, *, waypoints=None, fault: str = ""
+) -> list[Path]:
     """``[out_dir/run.mcap]`` written by ``write_mcap``; ``[]`` with one warning naming the
     missing package when an environment lacks the MCAP packages (installed before they were
     dependencies, or with --no-deps), so the run's other outputs are still written."""
@@ -440,7 +538,8 @@ def write_run_mcap(log, scenario, out_dir: str | Path, *, waypoints=None, fault:
     if missing:
         logging.getLogger("twosr").warning(
             f"run.mcap not written: the Python package(s) {', '.join(missing)} are not installed "
-            "(pip install the package again to get its dependencies)")
+            "(pip install the package again to get its dependencies)"
+        )
         return []
     return [write_mcap(log, scenario, Path(out_dir) / MCAP_NAME, waypoints=waypoints, fault=fault)]
 
@@ -486,8 +585,9 @@ def export_run_folder(run_dir: str | Path) -> Path:
     if not run_dir.is_dir():
         raise ConfigError("RUN_DIR", "no such folder", str(run_dir))
     if not (run_dir / SCENARIO_NAME).is_file():
-        raise ConfigError("RUN_DIR", f"holds no {SCENARIO_NAME}: not the folder of a twosr run",
-                          str(run_dir))
+        raise ConfigError(
+            "RUN_DIR", f"holds no {SCENARIO_NAME}: not the folder of a twosr run", str(run_dir)
+        )
     scenario = load_scenario(run_dir / SCENARIO_NAME)
     manifest = _manifest(run_dir)
     fault = ""
@@ -503,13 +603,20 @@ def export_run_folder(run_dir: str | Path) -> Path:
 
         termination, fault = _hardware_outcome(manifest)
         try:
-            log = read_incremental_log(run_dir / "log.csv", termination=termination,
-                                       wall_time_s=float("nan"), scenario_name=scenario.name)
+            log = read_incremental_log(
+                run_dir / "log.csv",
+                termination=termination,
+                wall_time_s=float("nan"),
+                scenario_name=scenario.name,
+            )
         except (OSError, ValueError, IndexError) as e:
             raise ConfigError("log.csv", f"cannot be read: {e}", str(run_dir)) from None
     else:
-        raise ConfigError("RUN_DIR", "holds neither log.npz (twosr simulate) nor log.csv "
-                          "(twosr run)", str(run_dir))
+        raise ConfigError(
+            "RUN_DIR",
+            "holds neither log.npz (twosr simulate) nor log.csv (twosr run)",
+            str(run_dir),
+        )
     if "configuration" not in log.signals:
         raise ConfigError("RUN_DIR", "its log holds no configuration", str(run_dir))
     waypoints = None

@@ -50,8 +50,11 @@ if TYPE_CHECKING:
 _CONFIGURATION_LABELS = ("x (m)", "y (m)", "θ (rad)", "κ1 (1/m)", "κ2 (1/m)")
 _COMMAND_LABELS = ("v_x (m/s)", "v_y (m/s)", "ω (rad/s)", "v1 (m/s)", "v2 (m/s)")
 _CLEARANCE_COLORS = {"obstacles": "tab:red", "manipulandum": "tab:orange", "workspace": "tab:blue"}
-_CLEARANCE_NAMES = {"obstacles": "obstacles", "manipulandum": "manipulandum",
-                    "workspace": "workspace boundary"}
+_CLEARANCE_NAMES = {
+    "obstacles": "obstacles",
+    "manipulandum": "manipulandum",
+    "workspace": "workspace boundary",
+}
 
 TERMINATIONS = {
     "goal_reached": "goal reached",
@@ -59,7 +62,7 @@ TERMINATIONS = {
     "schedule_complete": "schedule replayed to its end",
     "task_complete": "task completed (traverse, grasp, transport)",
     "collision": "collision: the footprint (wheels included) met an obstacle or a wall, the run "
-                 "ended there (exit status 5)",
+    "ended there (exit status 5)",
     "hardware_fault": "stopped by a hardware fault",
     "stopped": "stopped on request (SIGINT/SIGTERM)",
 }
@@ -71,26 +74,26 @@ FILE_DESCRIPTIONS = {
     "diagram_full": "the full Drake diagram, log sinks included",
     "log": "every logged signal (SimulationLog.load)",
     "overview": "the run at a glance, like the paper's Fig. 7: pose, shape, temperatures, "
-                "body, angular and LU velocity inputs, stiffness, clearance to the obstacles",
+    "body, angular and LU velocity inputs, stiffness, clearance to the obstacles",
     "clearance": "footprint clearance (wheels included) over time, like Fig. 7's clearance plot",
     "trajectory": "top view: obstacles, path of {B} from its start to its end, robot outlines "
-                  "colored by time, the object at its start and end, the closest approach",
+    "colored by time, the object at its start and end, the closest approach",
     "configuration": "configuration q(t) against the goal",
     "commands": "velocity commands and wheel speeds against the wheel limit",
     "thermal": "temperatures against the FSM thresholds; per segment physical and believed "
-               "stiffness; the stiffness requests",
+    "stiffness; the stiffness requests",
     "voronoi": "VMMP: Voronoi diagram and traversable passages (Fig. 3-4)",
     "paths": "VMMP: control-point paths before and after smoothing (Fig. 5)",
     "key_configurations": "VMMP: key configurations Q* (Fig. 6)",
     "waypoints": "VMMP: the waypoints the controller follows, reshapes in red",
     "grasp": "full-body grasp like the paper's Fig. 8: pose, shape, temperatures, inputs",
     "transport": "object transport like Fig. 9: time-lapse, velocities, trajectories, "
-                 "orientations, tracking error",
+    "orientations, tracking error",
     "animation": "top-down animation with a time readout; open in a browser",
     "scenario": "the scenario as it was run, overrides applied",
     "run": "package versions, command, times, outcome and exit status of the run",
     "run.mcap": "the log as MCAP with Foxglove schemas (diagrams/mcap_log.py): open it in "
-                "Foxglove with the layout the package ships",
+    "Foxglove with the layout the package ships",
 }
 """What each report file shows, by file stem (the PNG and its SVG share one line), or by
 file name where one stem names two files (run.yaml and run.mcap)."""
@@ -218,8 +221,13 @@ def plot_commands(log, path: Path, wheel_limit_rad_s: float) -> list[Path]:
     for i, name in enumerate(("head w1", "head w2", "tail w1", "tail w2")):
         ax.plot(log.time, log.wheel_velocities[:, i], label=name)
     for sign in (1, -1):
-        ax.axhline(sign * wheel_limit_rad_s, color="k", ls="--", lw=0.8,
-                   label=f"limit ±{wheel_limit_rad_s:g} rad/s" if sign > 0 else None)
+        ax.axhline(
+            sign * wheel_limit_rad_s,
+            color="k",
+            ls="--",
+            lw=0.8,
+            label=f"limit ±{wheel_limit_rad_s:g} rad/s" if sign > 0 else None,
+        )
     ax.set_ylabel("wheel speed (rad/s)", fontsize=8)
     side_legend(ax)
     ax.grid(alpha=0.3)
@@ -231,8 +239,14 @@ def plot_thermal(log, path: Path, fsm) -> list[Path]:
     """Sensor (and, simulated, alloy) temperatures against the FSM thresholds; per segment the
     physical stiffness (simulated) and the FSM's belief; the stiffness requests. Each segment
     has one colour throughout."""
-    fig, axes = plt.subplots(4, 1, figsize=(9, 8.5), sharex=True, layout="constrained",
-                             gridspec_kw={"height_ratios": [1.6, 1, 1, 1]})
+    fig, axes = plt.subplots(
+        4,
+        1,
+        figsize=(9, 8.5),
+        sharex=True,
+        layout="constrained",
+        gridspec_kw={"height_ratios": [1.6, 1, 1, 1]},
+    )
     segment_temperatures(axes[0], log, fsm)
     top = max(fsm.max_temperature_degC, float(np.nanmax(log.sensor_temperature)))
     axes[0].set_ylim(top=top + 5.0)
@@ -241,8 +255,14 @@ def plot_thermal(log, path: Path, fsm) -> list[Path]:
         color = SEGMENT_COLORS[j + 1]
         if "stiffness" in log.signals:
             ax.step(log.time, log.stiffness[:, j], where="post", color=color, label="physical")
-        ax.step(log.time, log.believed_stiffness[:, j] + 0.04, where="post", color=color, ls="--",
-                label="FSM belief")
+        ax.step(
+            log.time,
+            log.believed_stiffness[:, j] + 0.04,
+            where="post",
+            color=color,
+            ls="--",
+            label="FSM belief",
+        )
         ax.set_ylabel(f"segment {j + 1} stiffness", fontsize=8)
         ax.set_yticks([0, 1], ["rigid", "flexible"], fontsize=7)
     stiffness_requests(axes[3], log)
@@ -253,30 +273,48 @@ def plot_thermal(log, path: Path, fsm) -> list[Path]:
     return save_figure(fig, path)
 
 
-def _clearance_curves(ax, log, clearance: ClearanceProfile, names: Sequence[str],
-                      required_m: float | None = None) -> None:
+def _clearance_curves(
+    ax, log, clearance: ClearanceProfile, names: Sequence[str], required_m: float | None = None
+) -> None:
     """Clearance curves (mm) of the named ClearanceProfile fields, with the planner's clearance."""
     for name in names:
         values = getattr(clearance, name)
         if not np.all(np.isnan(values)):
-            ax.plot(log.time, MM_PER_M * values, color=_CLEARANCE_COLORS[name], lw=1.0,
-                    label=f"to {_CLEARANCE_NAMES[name]}")
+            ax.plot(
+                log.time,
+                MM_PER_M * values,
+                color=_CLEARANCE_COLORS[name],
+                lw=1.0,
+                label=f"to {_CLEARANCE_NAMES[name]}",
+            )
     if required_m is not None:
-        ax.axhline(MM_PER_M * required_m, color="k", ls="--", lw=0.8,
-                   label=f"planner's clearance {MM_PER_M * required_m:g} mm")
+        ax.axhline(
+            MM_PER_M * required_m,
+            color="k",
+            ls="--",
+            lw=0.8,
+            label=f"planner's clearance {MM_PER_M * required_m:g} mm",
+        )
     ax.set_ylim(bottom=0.0)
     ax.set_ylabel("clearance (mm)", fontsize=8)
 
 
-def plot_overview(log, path: Path, fsm, clearance: ClearanceProfile | None = None,
-                  required_clearance_m: float | None = None) -> list[Path]:
+def plot_overview(
+    log,
+    path: Path,
+    fsm,
+    clearance: ClearanceProfile | None = None,
+    required_clearance_m: float | None = None,
+) -> list[Path]:
     """One page like the paper's Fig. 7: pose, shape, temperatures, the body's and the LUs'
     velocity inputs (each on its own axis: they are different quantities), stiffness and, when
     given and there are obstacles, the footprint clearance to them. Each segment (κ, its
     temperature, its stiffness) has one colour throughout."""
     obstacles = clearance is not None and ClearanceProfile.minimum(clearance.obstacles) is not None
     rows = 9 if obstacles else 8
-    fig, axes = plt.subplots(rows, 1, figsize=(9, 1.45 * rows + 1.0), sharex=True, layout="constrained")
+    fig, axes = plt.subplots(
+        rows, 1, figsize=(9, 1.45 * rows + 1.0), sharex=True, layout="constrained"
+    )
     q = log.configuration
     for i, label in enumerate(("x", "y")):
         axes[0].plot(log.time, q[:, i], label=label)
@@ -298,8 +336,13 @@ def plot_overview(log, path: Path, fsm, clearance: ClearanceProfile | None = Non
     axes[6].set_ylabel("LU velocity (m/s)", fontsize=8)
     stiffness, what = _stiffness_shown(log)
     for j in (0, 1):
-        axes[7].step(log.time, stiffness[:, j] + 0.03 * j, where="post",
-                     color=SEGMENT_COLORS[j + 1], label=f"s{j + 1}")
+        axes[7].step(
+            log.time,
+            stiffness[:, j] + 0.03 * j,
+            where="post",
+            color=SEGMENT_COLORS[j + 1],
+            label=f"s{j + 1}",
+        )
     axes[7].set_yticks([0, 1], ["rigid", "flexible"], fontsize=7)
     axes[7].set_ylabel("stiffness" if what == "flexible" else "believed stiffness", fontsize=8)
     if obstacles and clearance is not None:
@@ -342,39 +385,60 @@ def _shade_flexible(ax, log, labelled: bool = True) -> None:
     named = set() if labelled else {1, 2}
     _, what = _stiffness_shown(log)
     for start, stop, segment in _flexible_spans(log):
-        ax.axvspan(start, stop, color=SEGMENT_COLORS[segment], alpha=0.12, lw=0,
-                   label=None if segment in named else f"segment {segment} {what}")
+        ax.axvspan(
+            start,
+            stop,
+            color=SEGMENT_COLORS[segment],
+            alpha=0.12,
+            lw=0,
+            label=None if segment in named else f"segment {segment} {what}",
+        )
         named.add(segment)
 
 
-def plot_clearance(log, path: Path, clearance: ClearanceProfile,
-                   required_clearance_m: float | None = None) -> list[Path]:
+def plot_clearance(
+    log, path: Path, clearance: ClearanceProfile, required_clearance_m: float | None = None
+) -> list[Path]:
     """Clearance of the footprint (wheels included) over time, like the paper's Fig. 7: to the
     obstacles (the closest approach marked) above, when there are any, to the manipulandum and
     the workspace boundary below, the stretches each segment is flexible shaded."""
     closest = ClearanceProfile.minimum(clearance.obstacles)
     rows = 2 if closest is not None else 1
-    fig, axes = plt.subplots(rows, 1, figsize=(9, 2.75 * rows), sharex=True, squeeze=False,
-                             layout="constrained")
+    fig, axes = plt.subplots(
+        rows, 1, figsize=(9, 2.75 * rows), sharex=True, squeeze=False, layout="constrained"
+    )
     axes = axes[:, 0]
     if closest is not None:
         _clearance_curves(axes[0], log, clearance, ["obstacles"], required_clearance_m)
         value, k = closest
-        axes[0].plot(log.time[k], MM_PER_M * value, "v", color="tab:red",
-                     label=f"closest: {MM_PER_M * value:.1f} mm at t = {log.time[k]:.1f} s")
+        axes[0].plot(
+            log.time[k],
+            MM_PER_M * value,
+            "v",
+            color="tab:red",
+            label=f"closest: {MM_PER_M * value:.1f} mm at t = {log.time[k]:.1f} s",
+        )
     _clearance_curves(axes[-1], log, clearance, ["manipulandum", "workspace"])
     for ax in axes:
         _shade_flexible(ax, log)
         ax.grid(alpha=0.3)
         side_legend(ax)
     axes[-1].set_xlabel("time (s)")
-    axes[0].set_title(f"{log.scenario_name}: clearance of the footprint (wheels included)"
-                      + ("" if closest is not None else ", no obstacles"))
+    axes[0].set_title(
+        f"{log.scenario_name}: clearance of the footprint (wheels included)"
+        + ("" if closest is not None else ", no obstacles")
+    )
     return save_figure(fig, path)
 
 
-def plot_trajectory(log, scenario: Scenario, path: Path, *, outlines: int = 6,
-                    clearance: ClearanceProfile | None = None) -> list[Path]:
+def plot_trajectory(
+    log,
+    scenario: Scenario,
+    path: Path,
+    *,
+    outlines: int = 6,
+    clearance: ClearanceProfile | None = None,
+) -> list[Path]:
     """Top view: obstacles, the path of {B}, robot outlines at evenly spaced times (colored by
     time) and, given the clearance, the footprint at the closest approach to an obstacle."""
     fig, ax = plt.subplots(figsize=(7.5, 7))
@@ -403,8 +467,9 @@ def plot_trajectory(log, scenario: Scenario, path: Path, *, outlines: int = 6,
         from twosr_drake.grasping import object_polygon
 
         # Where the object started (outline) and where it ended (filled), told apart in the key.
-        start, end = (object_polygon(scenario.manipulandum.outline, log.object_pose[k])
-                      for k in (0, -1))
+        start, end = (
+            object_polygon(scenario.manipulandum.outline, log.object_pose[k]) for k in (0, -1)
+        )
         ax.plot(*start.exterior.xy, color="tab:orange", ls="--", lw=1.2, label="object at start")
         ax.fill(*end.exterior.xy, color="tab:orange", alpha=0.6, label="object at end")
         ax.plot(*log.object_pose[:, :2].T, color="tab:orange", lw=1, label="path of the object")
@@ -417,12 +482,24 @@ def plot_trajectory(log, scenario: Scenario, path: Path, *, outlines: int = 6,
     if closest is not None:
         value, k = closest
         outline = footprint_polygon(q[k], robot)
-        ax.plot(*outline.exterior.xy, color="tab:red", lw=1.2,
-                label=f"closest approach, t = {log.time[k]:.1f} s")
-        gap = np.asarray(shapely.shortest_line(
-            outline, shapely.union_all(scenario.obstacle_polygons())).coords)
-        ax.plot(*gap.mean(axis=0), "o", ms=14, mfc="none", mec="tab:red", mew=1.5,
-                label=f"clearance there {MM_PER_M * value:.1f} mm")
+        ax.plot(
+            *outline.exterior.xy,
+            color="tab:red",
+            lw=1.2,
+            label=f"closest approach, t = {log.time[k]:.1f} s",
+        )
+        gap = np.asarray(
+            shapely.shortest_line(outline, shapely.union_all(scenario.obstacle_polygons())).coords
+        )
+        ax.plot(
+            *gap.mean(axis=0),
+            "o",
+            ms=14,
+            mfc="none",
+            mec="tab:red",
+            mew=1.5,
+            label=f"clearance there {MM_PER_M * value:.1f} mm",
+        )
     ws = scenario.workspace
     ax.set_xlim(ws.x_min, ws.x_max)
     ax.set_ylim(ws.y_min, ws.y_max)
@@ -443,8 +520,12 @@ def _required_clearance_m(scenario: Scenario) -> float | None:
     if not scenario.obstacles:
         return None
     params = scenario.params
-    return planning_margin_m(params, scenario.initial_configuration[3:5], moving=True,
-                             envelope_fraction=params.planning.margin.envelope_fractions[-1])
+    return planning_margin_m(
+        params,
+        scenario.initial_configuration[3:5],
+        moving=True,
+        envelope_fraction=params.planning.margin.envelope_fractions[-1],
+    )
 
 
 def _task_figures(r: ReportInputs) -> list[Path]:
@@ -453,18 +534,26 @@ def _task_figures(r: ReportInputs) -> list[Path]:
         return []
     from twosr_drake.diagrams.task_report import plot_grasp, plot_transport
 
-    return [*plot_grasp(r.log, r.scenario, r.out_dir / "grasp.png"),
-            *plot_transport(r.log, r.scenario, r.out_dir / "transport.png")]
+    return [
+        *plot_grasp(r.log, r.scenario, r.out_dir / "grasp.png"),
+        *plot_transport(r.log, r.scenario, r.out_dir / "transport.png"),
+    ]
 
 
 def _overview_figure(r: ReportInputs) -> list[Path]:
-    return plot_overview(r.log, r.out_dir / "overview.png", r.scenario.params.fsm, r.clearance,
-                         _required_clearance_m(r.scenario))
+    return plot_overview(
+        r.log,
+        r.out_dir / "overview.png",
+        r.scenario.params.fsm,
+        r.clearance,
+        _required_clearance_m(r.scenario),
+    )
 
 
 def _clearance_figure(r: ReportInputs) -> list[Path]:
-    return plot_clearance(r.log, r.out_dir / "clearance.png", r.clearance,
-                          _required_clearance_m(r.scenario))
+    return plot_clearance(
+        r.log, r.out_dir / "clearance.png", r.clearance, _required_clearance_m(r.scenario)
+    )
 
 
 def _trajectory_figure(r: ReportInputs) -> list[Path]:
@@ -476,21 +565,34 @@ def _configuration_figure(r: ReportInputs) -> list[Path]:
 
 
 def _commands_figure(r: ReportInputs) -> list[Path]:
-    return plot_commands(r.log, r.out_dir / "commands.png",
-                         r.scenario.params.robot.wheel_speed_limit_rad_s)
+    return plot_commands(
+        r.log, r.out_dir / "commands.png", r.scenario.params.robot.wheel_speed_limit_rad_s
+    )
 
 
 def _thermal_figure(r: ReportInputs) -> list[Path]:
     return plot_thermal(r.log, r.out_dir / "thermal.png", r.scenario.params.fsm)
 
 
-REPORT_FIGURES: list[FigureWriter] = [_overview_figure, _clearance_figure, _trajectory_figure,
-                                      _configuration_figure, _commands_figure, _thermal_figure,
-                                      _task_figures]
+REPORT_FIGURES: list[FigureWriter] = [
+    _overview_figure,
+    _clearance_figure,
+    _trajectory_figure,
+    _configuration_figure,
+    _commands_figure,
+    _thermal_figure,
+    _task_figures,
+]
 """The figures of a report, in the order summary.md lists them; append a writer to add one."""
 
-MEASURED_FIGURES: list[FigureWriter] = [_overview_figure, _clearance_figure, _trajectory_figure,
-                                        _configuration_figure, _commands_figure, _thermal_figure]
+MEASURED_FIGURES: list[FigureWriter] = [
+    _overview_figure,
+    _clearance_figure,
+    _trajectory_figure,
+    _configuration_figure,
+    _commands_figure,
+    _thermal_figure,
+]
 """The figures of a run on the robot: what motion capture and the LUs measure. The overview
 and the thermal figure draw the thermistors and the FSM's belief only (the alloy's
 temperature and physical phase are known only to a simulation)."""
@@ -512,23 +614,32 @@ def _time_lines(log, termination: str) -> list[str]:
     """When the run ended: in simulated time and wall time for a simulation; in wall time for
     a run on the robot (its log has no physical stiffness), where the two are one clock."""
     if "stiffness" not in log.signals:
-        return [f"- ended: {termination} (`{log.termination}`) at t = {log.time[-1]:.2f} s "
-                f"(wall time of the run on the robot, real time)"]
-    return [f"- ended: {termination} (`{log.termination}`) at t = {log.time[-1]:.2f} s simulated",
-            f"- wall time: {log.wall_time_s:.2f} s (real-time factor {log.realtime_factor:.1f})"]
+        return [
+            f"- ended: {termination} (`{log.termination}`) at t = {log.time[-1]:.2f} s "
+            f"(wall time of the run on the robot, real time)"
+        ]
+    return [
+        f"- ended: {termination} (`{log.termination}`) at t = {log.time[-1]:.2f} s simulated",
+        f"- wall time: {log.wall_time_s:.2f} s (real-time factor {log.realtime_factor:.1f})",
+    ]
 
 
-def summary_lines(log, scenario: Scenario, clearance: ClearanceProfile,
-                  notes: Sequence[str] = ()) -> list[str]:
+def summary_lines(
+    log, scenario: Scenario, clearance: ClearanceProfile, notes: Sequence[str] = ()
+) -> list[str]:
     """The outcome and figures of summary.md (without the file list), with units; ``notes``
     are more outcome lines, as they are."""
     params = scenario.params
     control = params.control
     termination = TERMINATIONS.get(log.termination, log.termination)
-    lines = [f"# {scenario.name}: {termination} at t = {log.time[-1]:.2f} s", "",
-             "## Outcome", "",
-             *_time_lines(log, termination),
-             *(f"- {note}" for note in notes)]
+    lines = [
+        f"# {scenario.name}: {termination} at t = {log.time[-1]:.2f} s",
+        "",
+        "## Outcome",
+        "",
+        *_time_lines(log, termination),
+        *(f"- {note}" for note in notes),
+    ]
     q_start, q_end = log.configuration[0], log.configuration[-1]
     goal = _goal(scenario)
     error = None
@@ -542,34 +653,62 @@ def summary_lines(log, scenario: Scenario, clearance: ClearanceProfile,
             f"{MM_PER_M * control.position_tolerance_m:.0f} mm), heading {abs(error[2]):.3f} rad = "
             f"{math.degrees(abs(error[2])):.1f}° (tolerance {control.angle_tolerance_rad:g} rad), "
             f"curvature |Δκ1| {abs(error[3]):.2f} 1/m, |Δκ2| {abs(error[4]):.2f} 1/m (tolerance "
-            f"{control.shape_tolerance_per_m:g} 1/m)")
-    parts = [line for line in (_clearance_line(name, getattr(clearance, name), log.time)
-                               for name in _CLEARANCE_NAMES) if line is not None]
+            f"{control.shape_tolerance_per_m:g} 1/m)"
+        )
+    parts = [
+        line
+        for line in (
+            _clearance_line(name, getattr(clearance, name), log.time) for name in _CLEARANCE_NAMES
+        )
+        if line is not None
+    ]
     required = _required_clearance_m(scenario)
-    lines.append("- minimum clearance of the footprint, wheels included: " + "; ".join(parts)
-                 + (f" (the planner keeps at least {MM_PER_M * required:g} mm)" if required is not None else ""))
+    lines.append(
+        "- minimum clearance of the footprint, wheels included: "
+        + "; ".join(parts)
+        + (
+            f" (the planner keeps at least {MM_PER_M * required:g} mm)"
+            if required is not None
+            else ""
+        )
+    )
     limit = params.robot.wheel_speed_limit_rad_s
-    lines.append(f"- largest wheel speed: {np.abs(log.wheel_velocities).max():.2f} rad/s "
-                 f"(limit {limit:g} rad/s)")
+    lines.append(
+        f"- largest wheel speed: {np.abs(log.wheel_velocities).max():.2f} rad/s "
+        f"(limit {limit:g} rad/s)"
+    )
     if "stiffness" in log.signals:
-        lines.append(f"- physical stiffness transitions (segment 1, segment 2): "
-                     f"{', '.join(str(n) for n in log.stiffness_transitions())}")
-    else:       # a robot: only the FSM's belief is known
+        lines.append(
+            f"- physical stiffness transitions (segment 1, segment 2): "
+            f"{', '.join(str(n) for n in log.stiffness_transitions())}"
+        )
+    else:  # a robot: only the FSM's belief is known
         believed = np.abs(np.diff(log.believed_stiffness, axis=0)).sum(axis=0).astype(int)
-        lines.append(f"- stiffness transitions believed by the FSM (segment 1, segment 2): "
-                     f"{', '.join(str(n) for n in believed)}")
+        lines.append(
+            f"- stiffness transitions believed by the FSM (segment 1, segment 2): "
+            f"{', '.join(str(n) for n in believed)}"
+        )
     if len(log.solve_times_s):
-        lines.append(f"- MPC solves: {len(log.solve_times_s)}, median "
-                     f"{1e3 * np.median(log.solve_times_s):.2f} ms, p95 "
-                     f"{1e3 * np.percentile(log.solve_times_s, 95):.2f} ms")
+        lines.append(
+            f"- MPC solves: {len(log.solve_times_s)}, median "
+            f"{1e3 * np.median(log.solve_times_s):.2f} ms, p95 "
+            f"{1e3 * np.percentile(log.solve_times_s, 95):.2f} ms"
+        )
     if "task_phase" in log.signals:
         from twosr_drake.diagrams.task_report import metrics_lines, task_metrics
 
         lines += ["", "## Task (traverse, grasp, transport)", ""] + metrics_lines(
-            task_metrics(log, scenario))
-    lines += ["", "## Configuration", "",
-              "| | x (m) | y (m) | θ (rad) | κ1 (1/m) | κ2 (1/m) |", "|---|---|---|---|---|---|",
-              f"| start | {_fmt(q_start)} |", f"| final | {_fmt(q_end)} |"]
+            task_metrics(log, scenario)
+        )
+    lines += [
+        "",
+        "## Configuration",
+        "",
+        "| | x (m) | y (m) | θ (rad) | κ1 (1/m) | κ2 (1/m) |",
+        "|---|---|---|---|---|---|",
+        f"| start | {_fmt(q_start)} |",
+        f"| final | {_fmt(q_end)} |",
+    ]
     if error is not None:
         lines += [f"| goal | {_fmt(goal)} |", f"| final − goal (θ wrapped) | {_fmt(error)} |"]
     return lines
@@ -596,11 +735,20 @@ def _relative(path: Path, out_dir: Path) -> str:
         return str(path)
 
 
-def write_report(log, diagram, scenario: Scenario, out_dir: str | Path, *,
-                 plan_files: Sequence[Path] = (), animation: bool = False,
-                 animation_speed: float | None = None,
-                 figures: Sequence[FigureWriter] | None = None,
-                 notes: Sequence[str] = (), waypoints=None, fault: str = "") -> list[Path]:
+def write_report(
+    log,
+    diagram,
+    scenario: Scenario,
+    out_dir: str | Path,
+    *,
+    plan_files: Sequence[Path] = (),
+    animation: bool = False,
+    animation_speed: float | None = None,
+    figures: Sequence[FigureWriter] | None = None,
+    notes: Sequence[str] = (),
+    waypoints=None,
+    fault: str = "",
+) -> list[Path]:
     """Write the diagram graphs, log.npz, the figures, optionally the animation, and
     summary.md (which lists all of them, plan_files included) into out_dir.
 
@@ -623,20 +771,30 @@ def write_report(log, diagram, scenario: Scenario, out_dir: str | Path, *,
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    inputs = ReportInputs(log=log, scenario=scenario, out_dir=out_dir,
-                          clearance=clearance_profile(log.configuration, scenario,
-                                                      object_poses=log.signals.get("object_pose")))
+    inputs = ReportInputs(
+        log=log,
+        scenario=scenario,
+        out_dir=out_dir,
+        clearance=clearance_profile(
+            log.configuration, scenario, object_poses=log.signals.get("object_pose")
+        ),
+    )
     from twosr_drake.diagrams.mcap_log import write_run_mcap
 
-    files = [*write_diagram_graph(diagram, out_dir), log.save(out_dir / "log.npz"),
-             *write_run_mcap(log, scenario, out_dir, waypoints=waypoints, fault=fault)]
-    for writer in (REPORT_FIGURES if figures is None else figures):
+    files = [
+        *write_diagram_graph(diagram, out_dir),
+        log.save(out_dir / "log.npz"),
+        *write_run_mcap(log, scenario, out_dir, waypoints=waypoints, fault=fault),
+    ]
+    for writer in REPORT_FIGURES if figures is None else figures:
         files += writer(inputs)
     files += list(plan_files)
     if animation:
         from twosr_drake.diagrams.animation import write_animation
 
-        files.append(write_animation(log, scenario, out_dir / "animation.html", speed=animation_speed))
+        files.append(
+            write_animation(log, scenario, out_dir / "animation.html", speed=animation_speed)
+        )
     summary = out_dir / "summary.md"
     lines = summary_lines(log, scenario, inputs.clearance, notes)
     lines += ["", "## Files", ""] + _file_lines([summary, *files], out_dir)

@@ -72,11 +72,19 @@ class RunOutcome:
     fault: str = ""
 
 
-def run_and_report(run: RunPlan, out_dir: str | Path, *, robot: Robot | None = None,
-                   meshcat=None, realtime_rate: float | None = None,
-                   progress: Callable[[float, float], None] | None = None,
-                   stop_on_signals: bool = False, listed: Sequence[Path] = (),
-                   animation: bool = False, animation_speed: float | None = None) -> RunOutcome:
+def run_and_report(
+    run: RunPlan,
+    out_dir: str | Path,
+    *,
+    robot: Robot | None = None,
+    meshcat=None,
+    realtime_rate: float | None = None,
+    progress: Callable[[float, float], None] | None = None,
+    stop_on_signals: bool = False,
+    listed: Sequence[Path] = (),
+    animation: bool = False,
+    animation_speed: float | None = None,
+) -> RunOutcome:
     """Build the run's diagram, run it for ``run.time_budget_s`` and write its report.
 
     Args:
@@ -107,20 +115,41 @@ def run_and_report(run: RunPlan, out_dir: str | Path, *, robot: Robot | None = N
     with StopOnSignals() if stop_on_signals else contextlib.nullcontext() as stop:
         if robot is not None:
             robot.arm()
-        result = run_diagram(diagram, run.scenario, run.time_budget_s, progress=progress,
-                             realtime_rate=realtime_rate, stop_requested=stop, journal=journal)
+        result = run_diagram(
+            diagram,
+            run.scenario,
+            run.time_budget_s,
+            progress=progress,
+            realtime_rate=realtime_rate,
+            stop_requested=stop,
+            journal=journal,
+        )
     log, fault = result.log, result.fault
     waypoints = None if run.vmmp_plan is None else run.vmmp_plan.waypoints
     if robot is None:
         from twosr_drake.diagrams.report import write_report
 
-        files = write_report(log, diagram, run.scenario, out_dir, plan_files=listed,
-                             animation=animation, animation_speed=animation_speed,
-                             waypoints=waypoints)
+        files = write_report(
+            log,
+            diagram,
+            run.scenario,
+            out_dir,
+            plan_files=listed,
+            animation=animation,
+            animation_speed=animation_speed,
+            waypoints=waypoints,
+        )
     else:
         from twosr_drake.diagrams.hardware_run import write_hardware_report
 
-        files = write_hardware_report(log, diagram, run.scenario, out_dir, fault=fault,
-                                      waypoints=waypoints, transport_lines=robot.transport_lines(),
-                                      listed=tuple(listed))
+        files = write_hardware_report(
+            log,
+            diagram,
+            run.scenario,
+            out_dir,
+            fault=fault,
+            waypoints=waypoints,
+            transport_lines=robot.transport_lines(),
+            listed=tuple(listed),
+        )
     return RunOutcome(log=log, diagram=diagram, files=files, fault=fault)

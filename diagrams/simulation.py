@@ -94,45 +94,65 @@ def _schedule_sources(builder: DiagramBuilder, scenario: Scenario):
     velocity = np.array([s.velocity_command for s in steps] + [steps[-1].velocity_command]).T
     stiffness = np.array([s.stiffness for s in steps] + [steps[-1].stiffness]).T
     velocity_source = builder.AddNamedSystem(
-        "velocity_schedule", TrajectorySource(PiecewisePolynomial.ZeroOrderHold(breaks, velocity)))
+        "velocity_schedule", TrajectorySource(PiecewisePolynomial.ZeroOrderHold(breaks, velocity))
+    )
     # stiffness 1 -> +1 (melt), 0 -> -1 (solidify): the FSM's request encoding.
     request_source = builder.AddNamedSystem(
         "stiffness_request_schedule",
-        TrajectorySource(PiecewisePolynomial.ZeroOrderHold(breaks, 2.0 * stiffness - 1.0)))
+        TrajectorySource(PiecewisePolynomial.ZeroOrderHold(breaks, 2.0 * stiffness - 1.0)),
+    )
     return velocity_source.get_output_port(), request_source.get_output_port()
 
 
 def _goal_reference(builder: DiagramBuilder, scenario: Scenario, plan, params):
     """The controller's goal: the VMMP plan's waypoints when planned, else the scenario's goal."""
     if plan is None:
-        goal = builder.AddNamedSystem("goal", ConstantVectorSource(
-            np.asarray(scenario.goal.configuration, dtype=float)))
+        goal = builder.AddNamedSystem(
+            "goal", ConstantVectorSource(np.asarray(scenario.goal.configuration, dtype=float))
+        )
         return goal.get_output_port(), None
     from twosr_drake.control.tracking import local_tolerances
     from twosr_drake.systems.vmmp_source import VmmpTrajectorySource
 
     # A grasp task's supervisor sets goals of its own after the traverse: its source keeps
     # the loose tolerances (the MPC and the controller do not read them, _add_task).
-    tolerances = None if scenario.goal.grasp else local_tolerances(
-        plan.waypoints, plan.waypoint_clearances_m, plan.margin_m, params)
+    tolerances = (
+        None
+        if scenario.goal.grasp
+        else local_tolerances(plan.waypoints, plan.waypoint_clearances_m, plan.margin_m, params)
+    )
     source = builder.AddNamedSystem(
-        "vmmp_source", VmmpTrajectorySource(plan.waypoints, params, tolerances=tolerances))
+        "vmmp_source", VmmpTrajectorySource(plan.waypoints, params, tolerances=tolerances)
+    )
     return source.GetOutputPort("reference_configuration"), source
 
 
 def _add_mocap(builder: DiagramBuilder, configuration, noise, period_s: float):
     """MocapSensor fed by Drake RandomSources (seeded by SetRandomContext); its output port."""
     sensor = builder.AddNamedSystem("mocap", MocapSensor(noise, period_s))
-    normal = builder.AddNamedSystem("mocap_noise", RandomSource(RandomDistribution.kGaussian, 5, period_s))
-    uniform = builder.AddNamedSystem("mocap_dropout", RandomSource(RandomDistribution.kUniform, 1, period_s))
+    normal = builder.AddNamedSystem(
+        "mocap_noise", RandomSource(RandomDistribution.kGaussian, 5, period_s)
+    )
+    uniform = builder.AddNamedSystem(
+        "mocap_dropout", RandomSource(RandomDistribution.kUniform, 1, period_s)
+    )
     builder.Connect(configuration, sensor.GetInputPort("configuration"))
     builder.Connect(normal.get_output_port(), sensor.GetInputPort("standard_normal"))
     builder.Connect(uniform.get_output_port(), sensor.GetInputPort("uniform"))
     return sensor.GetOutputPort("measured_configuration")
 
 
-def _add_task(builder: DiagramBuilder, run: RunPlan, params, station, measured, mm, mpc,
-              vmmp_source, logged: dict) -> None:
+def _add_task(
+    builder: DiagramBuilder,
+    run: RunPlan,
+    params,
+    station,
+    measured,
+    mm,
+    mpc,
+    vmmp_source,
+    logged: dict,
+) -> None:
     """The grasp task's supervisor and transport controller between the controllers and the
     station (paper 5: traverse, pre-grasp, final contact, transport)."""
     from twosr_drake.control.transport import bezier_path
@@ -141,34 +161,55 @@ def _add_task(builder: DiagramBuilder, run: RunPlan, params, station, measured, 
 
     scenario = run.scenario
     # A task run: prepare_run planned its grasp and route, and the scenario has a transport.
-    assert scenario.transport is not None and run.grasp_plan is not None and run.vmmp_plan is not None
+    assert (
+        scenario.transport is not None and run.grasp_plan is not None and run.vmmp_plan is not None
+    )
     path = bezier_path(scenario.transport.control_points, params.transport.path_samples)
-    supervisor = builder.AddNamedSystem(TASK_SUPERVISOR, TaskSupervisor(
-        run.grasp_plan, path[-1, :2], params, initial_goal=run.vmmp_plan.waypoints[0]))
-    transport = builder.AddNamedSystem("transport_controller", TransportController(
-        path, scenario.transport.speed_m_s, params))
+    supervisor = builder.AddNamedSystem(
+        TASK_SUPERVISOR,
+        TaskSupervisor(
+            run.grasp_plan, path[-1, :2], params, initial_goal=run.vmmp_plan.waypoints[0]
+        ),
+    )
+    transport = builder.AddNamedSystem(
+        "transport_controller", TransportController(path, scenario.transport.speed_m_s, params)
+    )
     for target in (supervisor, transport):
         builder.Connect(measured, target.GetInputPort("configuration"))
         builder.Connect(station.GetOutputPort("object_pose"), target.GetInputPort("object_pose"))
     if station.HasOutputPort("contact_force"):
-        builder.Connect(station.GetOutputPort("contact_force"), supervisor.GetInputPort("contact_force"))
-    builder.Connect(vmmp_source.GetOutputPort("reference_configuration"),
-                    supervisor.GetInputPort("traverse_reference"))
-    builder.Connect(vmmp_source.GetOutputPort("plan_complete"), supervisor.GetInputPort("traverse_complete"))
+        builder.Connect(
+            station.GetOutputPort("contact_force"), supervisor.GetInputPort("contact_force")
+        )
+    builder.Connect(
+        vmmp_source.GetOutputPort("reference_configuration"),
+        supervisor.GetInputPort("traverse_reference"),
+    )
+    builder.Connect(
+        vmmp_source.GetOutputPort("plan_complete"), supervisor.GetInputPort("traverse_complete")
+    )
     builder.Connect(mm.GetOutputPort("target_reached"), supervisor.GetInputPort("target_reached"))
     builder.Connect(mm.GetOutputPort("target_reached"), vmmp_source.GetInputPort("target_reached"))
-    builder.Connect(supervisor.GetOutputPort("goal_configuration"), mm.GetInputPort("goal_configuration"))
+    builder.Connect(
+        supervisor.GetOutputPort("goal_configuration"), mm.GetInputPort("goal_configuration")
+    )
     builder.Connect(supervisor.GetOutputPort("task_phase"), transport.GetInputPort("task_phase"))
     builder.Connect(mpc.GetOutputPort("velocity_command"), transport.GetInputPort("motion_command"))
-    builder.Connect(transport.GetOutputPort("velocity_command"), station.GetInputPort("velocity_command"))
+    builder.Connect(
+        transport.GetOutputPort("velocity_command"), station.GetInputPort("velocity_command")
+    )
     builder.ExportOutput(supervisor.GetOutputPort("task_complete"), GOAL_REACHED_PORT)
-    logged.update(velocity_command=transport.GetOutputPort("velocity_command"),
-                  task_phase=supervisor.GetOutputPort("task_phase"),
-                  transport_reference=transport.GetOutputPort("transport_reference"),
-                  waypoint_index=vmmp_source.GetOutputPort("waypoint_index"))
+    logged.update(
+        velocity_command=transport.GetOutputPort("velocity_command"),
+        task_phase=supervisor.GetOutputPort("task_phase"),
+        transport_reference=transport.GetOutputPort("transport_reference"),
+        waypoint_index=vmmp_source.GetOutputPort("waypoint_index"),
+    )
 
 
-def _add_live_view(builder: DiagramBuilder, meshcat, scenario: Scenario, plan, logged: dict) -> None:
+def _add_live_view(
+    builder: DiagramBuilder, meshcat, scenario: Scenario, plan, logged: dict
+) -> None:
     """A MeshcatLiveView fed by the logged ports: the physical stiffness when simulated, the
     FSM's belief on the robot (which measures no phase)."""
     from twosr_drake.systems.meshcat_live_view import MeshcatLiveView
@@ -179,29 +220,47 @@ def _add_live_view(builder: DiagramBuilder, meshcat, scenario: Scenario, plan, l
 
         transport_xy = reference_path(scenario).points[:, :2]
     moving = "object_pose" in logged
-    view = builder.AddNamedSystem(LIVE_VIEW, MeshcatLiveView(
-        meshcat, scenario, waypoints=None if plan is None else plan.waypoints,
-        transport_xy=transport_xy, moving_object=moving))
+    view = builder.AddNamedSystem(
+        LIVE_VIEW,
+        MeshcatLiveView(
+            meshcat,
+            scenario,
+            waypoints=None if plan is None else plan.waypoints,
+            transport_xy=transport_xy,
+            moving_object=moving,
+        ),
+    )
     builder.Connect(logged["configuration"], view.GetInputPort("configuration"))
-    builder.Connect(logged.get("stiffness", logged["believed_stiffness"]), view.GetInputPort("stiffness"))
+    builder.Connect(
+        logged.get("stiffness", logged["believed_stiffness"]), view.GetInputPort("stiffness")
+    )
     if moving:
         builder.Connect(logged["object_pose"], view.GetInputPort("object_pose"))
 
 
-def _run_plan(run: RunPlan | Scenario, controller: str | None, plan,
-              duration_s: float | None = None) -> RunPlan:
+def _run_plan(
+    run: RunPlan | Scenario, controller: str | None, plan, duration_s: float | None = None
+) -> RunPlan:
     """``run`` itself, or a Scenario prepared (``prepare_run``) with these settings."""
     if isinstance(run, RunPlan):
         if controller not in (None, run.controller) or plan is not None or duration_s is not None:
-            raise ValueError("a RunPlan has its controller, plan and budget decided: pass them to "
-                             "prepare_run")
+            raise ValueError(
+                "a RunPlan has its controller, plan and budget decided: pass them to prepare_run"
+            )
         return run
-    return prepare_run(run, controller=controller or "closed_loop", duration_s=duration_s,
-                       vmmp_plan=plan)
+    return prepare_run(
+        run, controller=controller or "closed_loop", duration_s=duration_s, vmmp_plan=plan
+    )
 
 
-def make_simulation_diagram(run: RunPlan | Scenario, *, controller: str | None = None,
-                            plan=None, station: Diagram | None = None, meshcat=None) -> Diagram:
+def make_simulation_diagram(
+    run: RunPlan | Scenario,
+    *,
+    controller: str | None = None,
+    plan=None,
+    station: Diagram | None = None,
+    meshcat=None,
+) -> Diagram:
     """Build the simulation diagram of a run, named ``twosr_<scenario name>``.
 
     Its subsystems are named (``station``, ``stiffness_fsm``, ``mm_controller``, ``mpc``,
@@ -245,18 +304,39 @@ def make_simulation_diagram(run: RunPlan | Scenario, *, controller: str | None =
     builder = DiagramBuilder()
     station = builder.AddSystem(station)
     fsm = builder.AddNamedSystem("stiffness_fsm", StiffnessFSM(params.fsm, params.thermal))
-    builder.Connect(station.GetOutputPort("sensor_temperature"), fsm.GetInputPort("sensor_temperature"))
+    builder.Connect(
+        station.GetOutputPort("sensor_temperature"), fsm.GetInputPort("sensor_temperature")
+    )
     builder.Connect(fsm.GetOutputPort("heater_duty"), station.GetInputPort("heater_duty"))
-    logged = {name: station.GetOutputPort(name) for name in (
-        "configuration", "wheel_velocities", "sensor_temperature", "stiffness", "alloy_temperature",
-        "object_pose", "contact_force", "hardware_fault", "measurement_wall_s")
-        if station.HasOutputPort(name)}
+    logged = {
+        name: station.GetOutputPort(name)
+        for name in (
+            "configuration",
+            "wheel_velocities",
+            "sensor_temperature",
+            "stiffness",
+            "alloy_temperature",
+            "object_pose",
+            "contact_force",
+            "hardware_fault",
+            "measurement_wall_s",
+        )
+        if station.HasOutputPort(name)
+    }
     if station.HasOutputPort("measurement_wall_s"):
         # The robot's heat is applied in wall time: the monitor times it so (StiffnessFSM).
-        builder.Connect(station.GetOutputPort("measurement_wall_s"), fsm.GetInputPort("measurement_wall_s"))
-    logged.update({name: fsm.GetOutputPort(name) for name in (
-        "heater_duty", "believed_stiffness", "transition_in_progress", "fsm_state")})
-    clearance = builder.AddNamedSystem(FOOTPRINT_CLEARANCE, footprint_clearance_system(scenario, params))
+        builder.Connect(
+            station.GetOutputPort("measurement_wall_s"), fsm.GetInputPort("measurement_wall_s")
+        )
+    logged.update(
+        {
+            name: fsm.GetOutputPort(name)
+            for name in ("heater_duty", "believed_stiffness", "transition_in_progress", "fsm_state")
+        }
+    )
+    clearance = builder.AddNamedSystem(
+        FOOTPRINT_CLEARANCE, footprint_clearance_system(scenario, params)
+    )
     builder.Connect(station.GetOutputPort("configuration"), clearance.GetInputPort("configuration"))
     logged.update(footprint_clearance=clearance.GetOutputPort("footprint_clearance"))
     if controller == "schedule":
@@ -273,7 +353,9 @@ def make_simulation_diagram(run: RunPlan | Scenario, *, controller: str | None =
             builder.Connect(goal, mm.GetInputPort("goal_configuration"))
         for name in ("believed_stiffness", "transition_in_progress"):
             builder.Connect(fsm.GetOutputPort(name), mm.GetInputPort(name))
-        builder.Connect(mm.GetOutputPort("stiffness_request"), fsm.GetInputPort("stiffness_request"))
+        builder.Connect(
+            mm.GetOutputPort("stiffness_request"), fsm.GetInputPort("stiffness_request")
+        )
         measured = station.GetOutputPort("configuration")
         if simulated and noise.mocap_enabled:
             measured = _add_mocap(builder, measured, noise, params.control.control_period_s)
@@ -287,25 +369,46 @@ def make_simulation_diagram(run: RunPlan | Scenario, *, controller: str | None =
             # waypoint's tolerances and speed (control.tracking). A grasp task's supervisor
             # sets goals of its own after the traverse, so its MPC aims at them directly.
             builder.Connect(vmmp_source.GetOutputPort("leg_start"), mpc.GetInputPort("leg_start"))
-            builder.Connect(vmmp_source.GetOutputPort("speed_fraction"),
-                            mpc.GetInputPort("speed_fraction"))
+            builder.Connect(
+                vmmp_source.GetOutputPort("speed_fraction"), mpc.GetInputPort("speed_fraction")
+            )
             builder.Connect(vmmp_source.GetOutputPort("tolerances"), mm.GetInputPort("tolerances"))
-        logged.update({name: mm.GetOutputPort(name) for name in (
-            "stiffness_request", "reference_configuration", "mode", "hold", "target_reached", "phase")})
-        logged.update(velocity_command=mpc.GetOutputPort("velocity_command"),
-                      solver_stats=mpc.GetOutputPort("solver_stats"))
+        logged.update(
+            {
+                name: mm.GetOutputPort(name)
+                for name in (
+                    "stiffness_request",
+                    "reference_configuration",
+                    "mode",
+                    "hold",
+                    "target_reached",
+                    "phase",
+                )
+            }
+        )
+        logged.update(
+            velocity_command=mpc.GetOutputPort("velocity_command"),
+            solver_stats=mpc.GetOutputPort("solver_stats"),
+        )
         # One sample per MPC update gives each solve's time once (after a collision the log
         # ends on an extra sample at the touch, which would repeat the last one).
-        LogVectorOutput(mpc.GetOutputPort("solver_stats"), builder,
-                        params.control.control_period_s).set_name(MPC_SOLVE_LOGGER)
+        LogVectorOutput(
+            mpc.GetOutputPort("solver_stats"), builder, params.control.control_period_s
+        ).set_name(MPC_SOLVE_LOGGER)
         if task:
             _add_task(builder, run, params, station, measured, mm, mpc, vmmp_source, logged)
         elif vmmp_source is None:
-            builder.Connect(mpc.GetOutputPort("velocity_command"), station.GetInputPort("velocity_command"))
+            builder.Connect(
+                mpc.GetOutputPort("velocity_command"), station.GetInputPort("velocity_command")
+            )
             builder.ExportOutput(mm.GetOutputPort("target_reached"), GOAL_REACHED_PORT)
         else:
-            builder.Connect(mpc.GetOutputPort("velocity_command"), station.GetInputPort("velocity_command"))
-            builder.Connect(mm.GetOutputPort("target_reached"), vmmp_source.GetInputPort("target_reached"))
+            builder.Connect(
+                mpc.GetOutputPort("velocity_command"), station.GetInputPort("velocity_command")
+            )
+            builder.Connect(
+                mm.GetOutputPort("target_reached"), vmmp_source.GetInputPort("target_reached")
+            )
             logged.update(waypoint_index=vmmp_source.GetOutputPort("waypoint_index"))
             builder.ExportOutput(vmmp_source.GetOutputPort("plan_complete"), GOAL_REACHED_PORT)
     if meshcat is not None:
@@ -313,14 +416,22 @@ def make_simulation_diagram(run: RunPlan | Scenario, *, controller: str | None =
     # Sampled on the controllers' instants, one sample per command: a sample between them
     # would end an integrator step there (a publish is an event), for no new command.
     for name, port in logged.items():
-        LogVectorOutput(port, builder, params.control.control_period_s).set_name(LOGGER_PREFIX + name)
+        LogVectorOutput(port, builder, params.control.control_period_s).set_name(
+            LOGGER_PREFIX + name
+        )
     diagram = builder.Build()
     diagram.set_name(f"twosr_{scenario.name}")
     return diagram
 
 
-def set_run_parameters(diagram: Diagram, context, *, physics: Params | None = None,
-                       controller: Params | None = None, noise: NoiseParams | None = None) -> None:
+def set_run_parameters(
+    diagram: Diagram,
+    context,
+    *,
+    physics: Params | None = None,
+    controller: Params | None = None,
+    noise: NoiseParams | None = None,
+) -> None:
     """Give one context of a simulation diagram its own numbers (Drake numeric parameters).
 
     Every number written here is read from the context in every calculation, so two
@@ -336,6 +447,7 @@ def set_run_parameters(diagram: Diagram, context, *, physics: Params | None = No
             and strategy are the diagram's own.
         noise: the motion-capture sensor's standard deviations and dropout probability.
     """
+
     def sub(system):
         return system.GetMyMutableContextFromRoot(context)
 
@@ -371,14 +483,20 @@ def randomize_context(diagram: Diagram, context, scenario: Scenario) -> None:
     diagram.SetRandomContext(context, context_generator(scenario.random_seed))
     station = diagram.GetSubsystemByName("station")
     if scenario.noise.enabled and station.HasSubsystemNamed("plant"):
-        set_run_parameters(diagram, context, physics=true_params(
-            scenario.params, scenario.noise, scenario.random_seed))
+        set_run_parameters(
+            diagram,
+            context,
+            physics=true_params(scenario.params, scenario.noise, scenario.random_seed),
+        )
 
 
 def diagram_loggers(diagram: Diagram) -> dict:
     """Log field name -> VectorLogSink of a diagram built by make_simulation_diagram."""
-    return {system.get_name()[len(LOGGER_PREFIX):]: system for system in diagram.GetSystems()
-            if system.get_name().startswith(LOGGER_PREFIX)}
+    return {
+        system.get_name()[len(LOGGER_PREFIX) :]: system
+        for system in diagram.GetSystems()
+        if system.get_name().startswith(LOGGER_PREFIX)
+    }
 
 
 @dc.dataclass
@@ -463,37 +581,69 @@ class SimulationLog:
     def save(self, path: str | Path) -> Path:
         path = Path(path)
         # One dict: mypy matches a ** of arrays against savez_compressed's allow_pickle.
-        arrays: dict[str, Any] = dict(time=self.time, termination=self.termination,
-                                      wall_time_s=self.wall_time_s, scenario_name=self.scenario_name,
-                                      solve_times_s=self.solve_times_s, cpu_time_s=self.cpu_time_s,
-                                      **self.signals)
+        arrays: dict[str, Any] = dict(
+            time=self.time,
+            termination=self.termination,
+            wall_time_s=self.wall_time_s,
+            scenario_name=self.scenario_name,
+            solve_times_s=self.solve_times_s,
+            cpu_time_s=self.cpu_time_s,
+            **self.signals,
+        )
         np.savez_compressed(path, **arrays)
         return path
 
     @classmethod
     def load(cls, path: str | Path) -> SimulationLog:
         data = np.load(path, allow_pickle=False)
-        meta = {"time", "termination", "wall_time_s", "scenario_name", "solve_times_s", "cpu_time_s"}
+        meta = {
+            "time",
+            "termination",
+            "wall_time_s",
+            "scenario_name",
+            "solve_times_s",
+            "cpu_time_s",
+        }
         # Logs saved before cpu_time_s was measured load with NaN.
         cpu = float(data["cpu_time_s"]) if "cpu_time_s" in data.files else math.nan
-        return cls(time=data["time"], signals={k: data[k] for k in data.files if k not in meta},
-                   termination=str(data["termination"]), wall_time_s=float(data["wall_time_s"]),
-                   scenario_name=str(data["scenario_name"]), solve_times_s=data["solve_times_s"],
-                   cpu_time_s=cpu)
+        return cls(
+            time=data["time"],
+            signals={k: data[k] for k in data.files if k not in meta},
+            termination=str(data["termination"]),
+            wall_time_s=float(data["wall_time_s"]),
+            scenario_name=str(data["scenario_name"]),
+            solve_times_s=data["solve_times_s"],
+            cpu_time_s=cpu,
+        )
 
 
-STEP_COUNTS = ("integrator_steps", "error_control_shrinkages", "derivative_evaluations",
-               "publishes", "discrete_updates", "unrestricted_updates")
+STEP_COUNTS = (
+    "integrator_steps",
+    "error_control_shrinkages",
+    "derivative_evaluations",
+    "publishes",
+    "discrete_updates",
+    "unrestricted_updates",
+)
 """Keys of SimulationLog.step_counts."""
 
 
 def _step_counts(simulator: Simulator) -> dict[str, int]:
     """The simulator's and its integrator's counters (STEP_COUNTS) after a run."""
     integrator = simulator.get_integrator()
-    return dict(zip(STEP_COUNTS, (
-        integrator.get_num_steps_taken(), integrator.get_num_step_shrinkages_from_error_control(),
-        integrator.get_num_derivative_evaluations(), simulator.get_num_publishes(),
-        simulator.get_num_discrete_updates(), simulator.get_num_unrestricted_updates())))
+    return dict(
+        zip(
+            STEP_COUNTS,
+            (
+                integrator.get_num_steps_taken(),
+                integrator.get_num_step_shrinkages_from_error_control(),
+                integrator.get_num_derivative_evaluations(),
+                simulator.get_num_publishes(),
+                simulator.get_num_discrete_updates(),
+                simulator.get_num_unrestricted_updates(),
+            ),
+        )
+    )
 
 
 def _collect(loggers, root_context) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -509,9 +659,14 @@ def _solve_times(diagram: Diagram, root_context) -> np.ndarray:
     return stats[0, stats[1] >= 0.0].copy()
 
 
-def simulate(run: RunPlan | Scenario, duration_s: float | None = None, *,
-             controller: str | None = None, plan=None,
-             progress: Callable[[float, float], None] | None = None) -> SimulationLog:
+def simulate(
+    run: RunPlan | Scenario,
+    duration_s: float | None = None,
+    *,
+    controller: str | None = None,
+    plan=None,
+    progress: Callable[[float, float], None] | None = None,
+) -> SimulationLog:
     """Simulate a run headlessly and return its log.
 
     A closed-loop run ends by itself when the goal is reached (the controller's
@@ -533,17 +688,23 @@ def simulate(run: RunPlan | Scenario, duration_s: float | None = None, *,
     return run_simulation(diagram, run.scenario, run.time_budget_s, progress=progress)
 
 
-def run_simulation(diagram: Diagram, scenario: Scenario, duration_s: float | None = None,
-                   *, progress: Callable[[float, float], None] | None = None,
-                   realtime_rate: float | None = None) -> SimulationLog:
+def run_simulation(
+    diagram: Diagram,
+    scenario: Scenario,
+    duration_s: float | None = None,
+    *,
+    progress: Callable[[float, float], None] | None = None,
+    realtime_rate: float | None = None,
+) -> SimulationLog:
     """Simulate a diagram built by make_simulation_diagram for ``scenario``; see ``simulate``
     and ``run_diagram`` (the loop). ``duration_s`` defaults to ``run_plan.default_duration_s``
     of the scenario (no plan)."""
     if duration_s is None:
         closed_loop = diagram.HasOutputPort(GOAL_REACHED_PORT)
         duration_s = default_duration_s(scenario, "closed_loop" if closed_loop else "schedule")
-    return run_diagram(diagram, scenario, duration_s, progress=progress,
-                       realtime_rate=realtime_rate).log
+    return run_diagram(
+        diagram, scenario, duration_s, progress=progress, realtime_rate=realtime_rate
+    ).log
 
 
 HARDWARE_CHUNK_S = 0.1
@@ -573,10 +734,16 @@ class RunResult:
     """The hardware interface's latched fault, "NAME: reason"; "" when none or simulated."""
 
 
-def run_diagram(diagram: Diagram, scenario: Scenario, end_s: float, *,
-                progress: Callable[[float, float], None] | None = None,
-                realtime_rate: float | None = None,
-                stop_requested: Callable[[], bool] | None = None, journal=None) -> RunResult:
+def run_diagram(
+    diagram: Diagram,
+    scenario: Scenario,
+    end_s: float,
+    *,
+    progress: Callable[[float, float], None] | None = None,
+    realtime_rate: float | None = None,
+    stop_requested: Callable[[], bool] | None = None,
+    journal=None,
+) -> RunResult:
     """The run loop of the simulated robot and of the real one (diagrams/run_loop.py has the
     rest of a run: signals, arming, the report).
 
@@ -615,10 +782,12 @@ def run_diagram(diagram: Diagram, scenario: Scenario, end_s: float, *,
         simulator.set_target_realtime_rate(1.0)
     elif scenario.initial_temperatures_degC is not None:
         bridge = station.GetSubsystemByName("thermal_bridge")
-        bridge.set_temperatures(bridge.GetMyMutableContextFromRoot(context),
-                                scenario.initial_temperatures_degC)
+        bridge.set_temperatures(
+            bridge.GetMyMutableContextFromRoot(context), scenario.initial_temperatures_degC
+        )
     goal = diagram.GetOutputPort(GOAL_REACHED_PORT) if closed_loop else None
     if goal is not None or stop_requested is not None:
+
         def monitor(root_context):
             if stop_requested is not None and stop_requested():
                 return EventStatus.ReachedTermination(diagram, STOPPED)
@@ -652,8 +821,11 @@ def run_diagram(diagram: Diagram, scenario: Scenario, end_s: float, *,
                 elif status.message() == STOPPED:
                     termination = STOPPED
                 else:
-                    termination = ("task_complete" if diagram.HasSubsystemNamed(TASK_SUPERVISOR)
-                                   else "goal_reached")
+                    termination = (
+                        "task_complete"
+                        if diagram.HasSubsystemNamed(TASK_SUPERVISOR)
+                        else "goal_reached"
+                    )
                 break
             if interface is not None:
                 if fault_at is None and interface.GetFault(interface.GetMyContextFromRoot(context)):
@@ -674,9 +846,16 @@ def run_diagram(diagram: Diagram, scenario: Scenario, end_s: float, *,
     wall, cpu = time.perf_counter() - wall_start, time.process_time() - cpu_start
     times, signals = _collect(diagram_loggers(diagram), context)
     solve_times = _solve_times(diagram, context) if closed_loop else np.zeros(0)
-    log = SimulationLog(time=times, signals=signals, termination=termination, wall_time_s=wall,
-                        scenario_name=scenario.name, solve_times_s=solve_times, cpu_time_s=cpu,
-                        step_counts=_step_counts(simulator))
+    log = SimulationLog(
+        time=times,
+        signals=signals,
+        termination=termination,
+        wall_time_s=wall,
+        scenario_name=scenario.name,
+        solve_times_s=solve_times,
+        cpu_time_s=cpu,
+        step_counts=_step_counts(simulator),
+    )
     fault = ""
     if interface is not None:
         interface_context = interface.GetMyContextFromRoot(context)

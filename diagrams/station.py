@@ -66,12 +66,16 @@ HARDWARE_INTERFACE = "hardware_interface"
 def hardware_interface(station: Diagram):
     """The LUHardwareInterface of a hardware station, None for a simulated station: what the
     run loop stops the robot through (``SendStop``) and reads the latched fault from."""
-    return station.GetSubsystemByName(HARDWARE_INTERFACE) if station.HasSubsystemNamed(
-        HARDWARE_INTERFACE) else None
+    return (
+        station.GetSubsystemByName(HARDWARE_INTERFACE)
+        if station.HasSubsystemNamed(HARDWARE_INTERFACE)
+        else None
+    )
 
 
-def MakeRobotStation(scenario: Scenario, *, hardware: bool = False, link=None,
-                     marker_source=None) -> Diagram:
+def MakeRobotStation(
+    scenario: Scenario, *, hardware: bool = False, link=None, marker_source=None
+) -> Diagram:
     """The 2SR robot station: simulated (HybridKinematicPlant + ThermalBridge) or the real robot.
 
     With ``hardware=True`` the station is ``MakeHardwareStationInterface(scenario, link=link,
@@ -96,8 +100,10 @@ def MakeRobotStation(scenario: Scenario, *, hardware: bool = False, link=None,
         return MakeHardwareStationInterface(scenario, link=link, marker_source=marker_source)
     builder = DiagramBuilder()
     params = scenario.params
-    plant = builder.AddNamedSystem("plant", HybridKinematicPlant(
-        params.robot, initial_configuration=scenario.initial_configuration))
+    plant = builder.AddNamedSystem(
+        "plant",
+        HybridKinematicPlant(params.robot, initial_configuration=scenario.initial_configuration),
+    )
     bridge = builder.AddNamedSystem("thermal_bridge", ThermalBridge(params.thermal))
     builder.Connect(bridge.GetOutputPort("stiffness"), plant.GetInputPort("stiffness"))
     builder.ExportInput(plant.GetInputPort("velocity_command"), "velocity_command")
@@ -109,9 +115,16 @@ def MakeRobotStation(scenario: Scenario, *, hardware: bool = False, link=None,
     if scenario.manipulandum is not None:
         from twosr_drake.systems.object_contact import ObjectContact
 
-        contact = builder.AddNamedSystem("object_contact", ObjectContact(
-            scenario.manipulandum.outline, scenario.manipulandum.pose,
-            scenario.obstacle_polygons(), params.robot, params.object))
+        contact = builder.AddNamedSystem(
+            "object_contact",
+            ObjectContact(
+                scenario.manipulandum.outline,
+                scenario.manipulandum.pose,
+                scenario.obstacle_polygons(),
+                params.robot,
+                params.object,
+            ),
+        )
         builder.Connect(plant.GetOutputPort("configuration"), contact.GetInputPort("configuration"))
         for name in OBJECT_OUTPUTS + SIMULATION_ONLY_OBJECT_OUTPUTS:
             builder.ExportOutput(contact.GetOutputPort(name), name)
@@ -120,8 +133,13 @@ def MakeRobotStation(scenario: Scenario, *, hardware: bool = False, link=None,
     return diagram
 
 
-def MakeHardwareStationInterface(scenario: Scenario, *, link: LULink, marker_source: MarkerSource,
-                                 clock: Callable[[], float] = time.monotonic) -> Diagram:
+def MakeHardwareStationInterface(
+    scenario: Scenario,
+    *,
+    link: LULink,
+    marker_source: MarkerSource,
+    clock: Callable[[], float] = time.monotonic,
+) -> Diagram:
     """A Diagram named "station" that talks to the real robot.
 
     Args:
@@ -137,9 +155,16 @@ def MakeHardwareStationInterface(scenario: Scenario, *, link: LULink, marker_sou
     # simulating and planning must not (tests/test_cli.py test_simulation_needs_no_pyserial).
     from twosr_drake.systems.hardware_station_interface import LUHardwareInterface
 
-    interface = builder.AddNamedSystem(HARDWARE_INTERFACE, LUHardwareInterface(
-        scenario.params, link, marker_source,
-        initial_configuration=scenario.initial_configuration, clock=clock))
+    interface = builder.AddNamedSystem(
+        HARDWARE_INTERFACE,
+        LUHardwareInterface(
+            scenario.params,
+            link,
+            marker_source,
+            initial_configuration=scenario.initial_configuration,
+            clock=clock,
+        ),
+    )
     for name in STATION_INPUTS:
         builder.ExportInput(interface.GetInputPort(name), name)
     for name in STATION_OUTPUTS:
@@ -150,8 +175,12 @@ def MakeHardwareStationInterface(scenario: Scenario, *, link: LULink, marker_sou
     if scenario.manipulandum is not None:
         from twosr_drake.systems.mocap_object_pose import MocapObjectPose
 
-        tracker = builder.AddNamedSystem("object_mocap", MocapObjectPose(
-            marker_source, scenario.manipulandum.pose, scenario.params.hardware.control_period_s))
+        tracker = builder.AddNamedSystem(
+            "object_mocap",
+            MocapObjectPose(
+                marker_source, scenario.manipulandum.pose, scenario.params.hardware.control_period_s
+            ),
+        )
         for name in OBJECT_OUTPUTS:
             builder.ExportOutput(tracker.GetOutputPort(name), name)
     diagram = builder.Build()

@@ -94,18 +94,28 @@ file per row (``row-<run id>.parquet``), until they are folded into the table.""
 RUN_ID = "run_id"
 """Column with the run's index in the sweep's expansion (the grid, then the random samples)."""
 
-WALL_TIME_COLUMNS = ("wall_time_s", "setup_wall_time_s", "simulate_wall_time_s",
-                     "simulation_wall_time_s", "median_solve_time_ms")
+WALL_TIME_COLUMNS = (
+    "wall_time_s",
+    "setup_wall_time_s",
+    "simulate_wall_time_s",
+    "simulation_wall_time_s",
+    "median_solve_time_ms",
+)
 """Columns that measure the machine, not the run: they differ between repeats of a sweep."""
 
-SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
-                     "DRAKE_NUM_THREADS": "1"}
+SINGLE_THREAD_ENV = {
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+    "DRAKE_NUM_THREADS": "1",
+}
 """Environment of a sweep worker process: one thread each for OpenMP, OpenBLAS, MKL and Drake's
 own parallelism, so N workers on N cores do not oversubscribe them (they take effect when a
 process starts, before numpy and pydrake load)."""
 
 FIELD_GENERATORS = ("real_field", "box_arena", "open_box_arena", "tight_field")
 """The seeded field families of twosr_drake.planning.fields a sweep can draw from."""
+
 
 def field_option_bounds() -> dict[str, dict[str, tuple]]:
     """Each generator's options a sweep may set: generator -> option -> (bound, integer only),
@@ -115,9 +125,14 @@ def field_option_bounds() -> dict[str, dict[str, tuple]]:
 
     return {
         "real_field": {"start_heading_rad": (HEADING, False)},
-        "box_arena": {"count": (Bound(*BOX_ARENA_COUNT), True),
-                      "coverage": (positive(MAX_BOX_ARENA_COVERAGE), False)},
-        "open_box_arena": {"count": (Bound(1, MAX_OBSTACLES), True), "coverage": (positive(1.0), False)},
+        "box_arena": {
+            "count": (Bound(*BOX_ARENA_COUNT), True),
+            "coverage": (positive(MAX_BOX_ARENA_COVERAGE), False),
+        },
+        "open_box_arena": {
+            "count": (Bound(1, MAX_OBSTACLES), True),
+            "coverage": (positive(1.0), False),
+        },
         "tight_field": {"kind": (one_of(*TIGHT_KINDS), False)},
     }
 
@@ -166,7 +181,11 @@ def _parse_path(name: str, where: str) -> list:
     tokens = []
     for part in name.split("."):
         matches = list(_PATH_TOKEN.finditer(part))
-        if not matches or "".join(m.group(0) for m in matches) != part or matches[0].group(1) is None:
+        if (
+            not matches
+            or "".join(m.group(0) for m in matches) != part
+            or matches[0].group(1) is None
+        ):
             raise ConfigError(where, f"{name!r} is not a dotted field name (a.b, a[2].c)")
         tokens += [m.group(1) if m.group(1) is not None else int(m.group(2)) for m in matches]
     return tokens
@@ -194,8 +213,11 @@ def sweep_path(name_or_path: str | Path) -> Path:
     shipped = shipped_file(path, SHIPPED_SWEEPS_FOLDER)
     if shipped is not None:
         return shipped
-    raise ConfigError("<file>", "no such file, and no shipped sweep of that name (shipped: "
-                      f"{', '.join(shipped_sweeps())})", str(name_or_path))
+    raise ConfigError(
+        "<file>",
+        f"no such file, and no shipped sweep of that name (shipped: {', '.join(shipped_sweeps())})",
+        str(name_or_path),
+    )
 
 
 def load_sweep(filename: str | Path) -> SweepSpec:
@@ -220,7 +242,9 @@ def _spec_from_plain(raw, directory: Path, source: str) -> SweepSpec:
     from twosr_drake.scenario import shipped_file, shipped_scenarios
 
     if not isinstance(raw.get("base"), str) or not raw["base"] or "\0" in raw["base"]:
-        raise ConfigError("base", "needs the path of the base scenario file or a shipped scenario's name")
+        raise ConfigError(
+            "base", "needs the path of the base scenario file or a shipped scenario's name"
+        )
     try:
         base = (directory / raw["base"]).resolve()
         found = base.is_file()
@@ -229,11 +253,18 @@ def _spec_from_plain(raw, directory: Path, source: str) -> SweepSpec:
     if not found:
         shipped = shipped_file(raw["base"])
         if shipped is None:
-            raise ConfigError("base", f"no such file: {base}, and no shipped scenario of that name "
-                              f"(shipped: {', '.join(shipped_scenarios())})")
+            raise ConfigError(
+                "base",
+                f"no such file: {base}, and no shipped scenario of that name "
+                f"(shipped: {', '.join(shipped_scenarios())})",
+            )
         base = shipped.resolve()
-    spec = SweepSpec(source=source, base=base, scenario_name=raw.get("scenario_name"),
-                     overrides=raw.get("overrides"))
+    spec = SweepSpec(
+        source=source,
+        base=base,
+        scenario_name=raw.get("scenario_name"),
+        overrides=raw.get("overrides"),
+    )
     if spec.scenario_name is not None and not isinstance(spec.scenario_name, str):
         raise ConfigError("scenario_name", "must be the name of one scenario of the base file")
     if spec.overrides is not None and not isinstance(spec.overrides, str):
@@ -248,7 +279,10 @@ def _spec_from_plain(raw, directory: Path, source: str) -> SweepSpec:
         spec.vary[str(name)] = values
     field_inputs = [n for n in vary if str(n).startswith("field.")]
     if field_inputs and raw.get("field") is None:
-        raise ConfigError(f"vary.{field_inputs[0]}", "varies a field generator option, but there is no `field` section")
+        raise ConfigError(
+            f"vary.{field_inputs[0]}",
+            "varies a field generator option, but there is no `field` section",
+        )
     rand = raw.get("random")
     if rand is not None:
         if not isinstance(rand, dict) or set(rand) - {"seed", "samples", "draws"}:
@@ -257,7 +291,9 @@ def _spec_from_plain(raw, directory: Path, source: str) -> SweepSpec:
         spec.random_samples = _integer(rand.get("samples", 1), 1, MAX_SWEEP_RUNS, "random.samples")
         draws = rand.get("draws") or {}
         if not isinstance(draws, dict) or not draws:
-            raise ConfigError("random.draws", "needs at least one dotted name: {distribution: args}")
+            raise ConfigError(
+                "random.draws", "needs at least one dotted name: {distribution: args}"
+            )
         for name, dist in draws.items():
             where = f"random.draws.{name}"
             _parse_path(str(name), where)
@@ -271,7 +307,9 @@ def _spec_from_plain(raw, directory: Path, source: str) -> SweepSpec:
             raise ConfigError("field", "knows generator, seeds and options")
         generator = field.get("generator", "real_field")
         if generator not in FIELD_GENERATORS:
-            raise ConfigError("field.generator", f"must be one of {FIELD_GENERATORS}, got {generator!r}")
+            raise ConfigError(
+                "field.generator", f"must be one of {FIELD_GENERATORS}, got {generator!r}"
+            )
         seeds = field.get("seeds")
         if not isinstance(seeds, list) or not seeds:
             raise ConfigError("field.seeds", "needs a non-empty list of integer seeds >= 0")
@@ -296,16 +334,23 @@ def _integer(value, low: int, high: int, where: str) -> int:
 
 def _check_size(spec: SweepSpec) -> None:
     """The sweep's run count, from the sizes alone (a 1000 x 1000 x 1000 grid is never built)."""
-    grid = [len(values) for values in spec.vary.values()] + ([len(spec.field_seeds)] if spec.field_seeds else [])
+    grid = [len(values) for values in spec.vary.values()] + (
+        [len(spec.field_seeds)] if spec.field_seeds else []
+    )
     points = math.prod(grid)
     runs = points * max(spec.random_samples, 1)
     if runs <= MAX_SWEEP_RUNS:
         return
     axes = " x ".join(str(n) for n in grid) or "1"
-    where = "random.samples" if points <= MAX_SWEEP_RUNS else ("vary" if spec.vary else "field.seeds")
+    where = (
+        "random.samples" if points <= MAX_SWEEP_RUNS else ("vary" if spec.vary else "field.seeds")
+    )
     count = f"{runs:.3g}" if runs < 10**18 else "over 1e18"
-    raise ConfigError(where, f"the sweep has {count} runs ({axes} grid points x "
-                      f"{max(spec.random_samples, 1)} samples); at most {MAX_SWEEP_RUNS}")
+    raise ConfigError(
+        where,
+        f"the sweep has {count} runs ({axes} grid points x "
+        f"{max(spec.random_samples, 1)} samples); at most {MAX_SWEEP_RUNS}",
+    )
 
 
 def _check_field_options(spec: SweepSpec) -> None:
@@ -319,27 +364,34 @@ def _check_field_options(spec: SweepSpec) -> None:
             raise ConfigError(where, f"{spec.field_generator} takes the options {sorted(bounds)}")
         bound, integral = bounds[name]
         if value is None or integral and (isinstance(value, bool) or not isinstance(value, int)):
-            raise ConfigError(where, f"must be {'an integer' if integral else 'a number'}, "
-                              f"got {value!r}"[:200])
+            raise ConfigError(
+                where, f"must be {'an integer' if integral else 'a number'}, got {value!r}"[:200]
+            )
         check_value(value, bound, where)
 
     for name, value in spec.field_options.items():
         check(str(name), value, f"field.options.{name}")
     for name in FIELD_REQUIRED_OPTIONS.get(spec.field_generator, ()):
-        if name not in spec.field_options and prefix + name not in spec.vary and prefix + name not in spec.draws:
+        if (
+            name not in spec.field_options
+            and prefix + name not in spec.vary
+            and prefix + name not in spec.draws
+        ):
             raise ConfigError("field.options", f"{spec.field_generator} needs the option {name}")
     for name, values in spec.vary.items():
         if name.startswith(prefix):
             for i, value in enumerate(values):
-                check(name[len(prefix):], value, f"vary.{name}[{i}]")
+                check(name[len(prefix) :], value, f"vary.{name}[{i}]")
     for name, dist in spec.draws.items():
         if not name.startswith(prefix):
             continue
-        option, where = name[len(prefix):], f"random.draws.{name}"
+        option, where = name[len(prefix) :], f"random.draws.{name}"
         kind, args = next(iter(dist.items()))
         if option in bounds and kind == "normal":
-            raise ConfigError(where, "a generator option takes a bounded draw (uniform, integers "
-                              "or choice), not normal")
+            raise ConfigError(
+                where,
+                "a generator option takes a bounded draw (uniform, integers or choice), not normal",
+            )
         if option in bounds and kind == "uniform" and bounds[option][1]:
             raise ConfigError(where, "an integer option takes integers or choice")
         if kind == "integers" and all(isinstance(a, int) for a in args):
@@ -350,14 +402,19 @@ def _check_field_options(spec: SweepSpec) -> None:
 
 def _check_distribution(dist, where: str) -> None:
     if not isinstance(dist, dict) or len(dist) != 1 or next(iter(dist)) not in _DISTRIBUTIONS:
-        raise ConfigError(where, f"needs one distribution of {_DISTRIBUTIONS}, e.g. {{uniform: [0, 1]}}")
+        raise ConfigError(
+            where, f"needs one distribution of {_DISTRIBUTIONS}, e.g. {{uniform: [0, 1]}}"
+        )
     kind, args = next(iter(dist.items()))
     if kind == "choice":
         if not isinstance(args, list) or not args:
             raise ConfigError(f"{where}.choice", "needs a non-empty list")
         return
-    if not (isinstance(args, list) and len(args) == 2
-            and all(isinstance(a, (int, float)) and math.isfinite(a) for a in args)):
+    if not (
+        isinstance(args, list)
+        and len(args) == 2
+        and all(isinstance(a, (int, float)) and math.isfinite(a) for a in args)
+    ):
         raise ConfigError(f"{where}.{kind}", "needs two finite numbers")
     if kind in ("uniform", "integers") and not args[0] < args[1]:
         raise ConfigError(f"{where}.{kind}", "needs low < high")
@@ -436,7 +493,9 @@ def check_first_run(spec: SweepSpec, runs: list[dict[str, Any]]) -> None:
         raise ConfigError("base", str(e), spec.source) from None
     if spec.overrides:
         try:
-            _base_scenario(spec.base, spec.base.stat().st_mtime_ns, spec.scenario_name, spec.overrides)
+            _base_scenario(
+                spec.base, spec.base.stat().st_mtime_ns, spec.scenario_name, spec.overrides
+            )
         except ConfigError as e:
             raise ConfigError(f"overrides: {e.field}", e.reason, spec.source) from None
     inputs = runs[0]
@@ -450,8 +509,12 @@ def check_first_run(spec: SweepSpec, runs: list[dict[str, Any]]) -> None:
             field = f"vary.{field}"
         elif field in spec.draws:
             field = f"random.draws.{field}"
-        raise ConfigError(field, f"{e.reason} (run 0 of {len(runs)}: {shown or 'the base'}; "
-                          "checked before any run starts)", spec.source) from None
+        raise ConfigError(
+            field,
+            f"{e.reason} (run 0 of {len(runs)}: {shown or 'the base'}; "
+            "checked before any run starts)",
+            spec.source,
+        ) from None
 
 
 def run_scenario(spec: SweepSpec, inputs: dict[str, Any]):
@@ -459,12 +522,15 @@ def run_scenario(spec: SweepSpec, inputs: dict[str, Any]):
     from twosr_drake.scenario import Scenario, validate_scenario
     from twosr_drake.yaml_io import convert, to_plain
 
-    scenario = copy.deepcopy(_base_scenario(spec.base, spec.base.stat().st_mtime_ns,
-                                            spec.scenario_name, spec.overrides))
+    scenario = copy.deepcopy(
+        _base_scenario(spec.base, spec.base.stat().st_mtime_ns, spec.scenario_name, spec.overrides)
+    )
     field_prefix = "field.options."
     if "field.seed" in inputs:
         options = dict(spec.field_options)
-        options.update({k[len(field_prefix):]: v for k, v in inputs.items() if k.startswith(field_prefix)})
+        options.update(
+            {k[len(field_prefix) :]: v for k, v in inputs.items() if k.startswith(field_prefix)}
+        )
         scenario = _generated_field(scenario, spec.field_generator, inputs["field.seed"], options)
     plain = to_plain(scenario)
     for name, value in inputs.items():
@@ -481,16 +547,25 @@ def _generated_field(scenario, generator: str, seed: int, options: dict):
     try:
         from twosr_drake.planning import fields
     except ImportError:
-        raise ConfigError("field", "generated fields need twosr_drake.planning.fields, which this "
-                          "installation does not have") from None
+        raise ConfigError(
+            "field",
+            "generated fields need twosr_drake.planning.fields, which this "
+            "installation does not have",
+        ) from None
     try:
         field = getattr(fields, generator)(seed=seed, params=scenario.params, **options)
     except (TypeError, ValueError) as error:
         raise ConfigError("field.options", f"{generator}: {error}") from None
-    return dc.replace(scenario, name=field.name, random_seed=field.random_seed,
-                      workspace=field.workspace, obstacles=field.obstacles,
-                      manipulandum=field.manipulandum,
-                      initial_configuration=field.initial_configuration, goal=field.goal)
+    return dc.replace(
+        scenario,
+        name=field.name,
+        random_seed=field.random_seed,
+        workspace=field.workspace,
+        obstacles=field.obstacles,
+        manipulandum=field.manipulandum,
+        initial_configuration=field.initial_configuration,
+        goal=field.goal,
+    )
 
 
 def _metrics(log, scenario) -> dict[str, Any]:
@@ -502,14 +577,20 @@ def _metrics(log, scenario) -> dict[str, Any]:
     # A touch is a failure even when the goal was reached (the run's collision witness ends a
     # run at a touch, so this only adds a touch the witness could not see: a start in contact).
     touched = not log.min_clearance_m > 0.0
-    row = dict(termination=log.termination, success=reached and not touched,
-               simulated_s=float(log.time[-1]) if len(log.time) else 0.0,
-               time_to_goal_s=float(log.time[-1]) if reached else math.nan,
-               transitions=int(log.stiffness_transitions().sum()),
-               simulation_wall_time_s=float(log.wall_time_s),
-               mpc_failures=int(log.signals["solver_stats"][-1, 3]) if "solver_stats" in log.signals else 0,
-               median_solve_time_ms=float(1e3 * np.median(log.solve_times_s))
-               if len(log.solve_times_s) else math.nan)
+    row = dict(
+        termination=log.termination,
+        success=reached and not touched,
+        simulated_s=float(log.time[-1]) if len(log.time) else 0.0,
+        time_to_goal_s=float(log.time[-1]) if reached else math.nan,
+        transitions=int(log.stiffness_transitions().sum()),
+        simulation_wall_time_s=float(log.wall_time_s),
+        mpc_failures=int(log.signals["solver_stats"][-1, 3])
+        if "solver_stats" in log.signals
+        else 0,
+        median_solve_time_ms=float(1e3 * np.median(log.solve_times_s))
+        if len(log.solve_times_s)
+        else math.nan,
+    )
     row["min_clearance_m"] = log.min_clearance_m
     goal = scenario.goal.configuration
     if goal is not None:
@@ -531,11 +612,24 @@ def failure_class(row: dict[str, Any]) -> str | None:
     return "collision" if row["termination"] == "goal_reached" else row["termination"]
 
 
-RESULT_COLUMNS = ("termination", "success", "simulated_s", "time_to_goal_s", "transitions",
-                  "min_clearance_m", "position_error_m", "heading_error_rad",
-                  "curvature_error_per_m", "mpc_failures", "wall_time_s", "setup_wall_time_s",
-                  "simulate_wall_time_s", "simulation_wall_time_s", "median_solve_time_ms",
-                  "exception")
+RESULT_COLUMNS = (
+    "termination",
+    "success",
+    "simulated_s",
+    "time_to_goal_s",
+    "transitions",
+    "min_clearance_m",
+    "position_error_m",
+    "heading_error_rad",
+    "curvature_error_per_m",
+    "mpc_failures",
+    "wall_time_s",
+    "setup_wall_time_s",
+    "simulate_wall_time_s",
+    "simulation_wall_time_s",
+    "median_solve_time_ms",
+    "exception",
+)
 """Every row's result columns, after ``run_id`` and the run's inputs.
 
 termination is ``simulate``'s ("goal_reached", "collision", "time_budget") or "error" (the
@@ -552,8 +646,9 @@ build, run),
 simulation_wall_time_s the simulator alone."""
 
 
-def run_one(sweep_text: str, sweep_dir: str, sweep_source: str, run_id: int,
-            inputs: dict[str, Any]) -> dict[str, Any]:
+def run_one(
+    sweep_text: str, sweep_dir: str, sweep_source: str, run_id: int, inputs: dict[str, Any]
+) -> dict[str, Any]:
     """One run as a row: build its scenario, ``simulate`` it, measure it. Never raises.
 
     Plain arguments only (the sweep file's text, not a diagram), so a Dask worker that imports
@@ -602,8 +697,9 @@ def _read_rows(out_dir: Path) -> list[dict] | None:
     if not paths:
         return None
     # A sweep killed between writing the table and dropping the journal has a row in both.
-    return list({row[RUN_ID]: row for path in paths
-                 for row in pq.read_table(path).to_pylist()}.values())
+    return list(
+        {row[RUN_ID]: row for path in paths for row in pq.read_table(path).to_pylist()}.values()
+    )
 
 
 def _atomic_write(rows: list[dict], path: Path, columns: list[str]) -> None:
@@ -663,10 +759,17 @@ class SweepResult:
     wall_time_s: float
 
 
-def run_sweep(sweep_file: str | Path, out_dir: str | Path, *, workers: int = 2,
-              scheduler: str | None = None, resume: bool = False,
-              progress: bool = True, on_row: Callable[[dict], None] | None = None,
-              client=None) -> SweepResult:
+def run_sweep(
+    sweep_file: str | Path,
+    out_dir: str | Path,
+    *,
+    workers: int = 2,
+    scheduler: str | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    on_row: Callable[[dict], None] | None = None,
+    client=None,
+) -> SweepResult:
     """Run every run of a sweep file and stream the rows into ``out_dir/results.parquet``.
 
     Args:
@@ -736,9 +839,14 @@ def warm_up() -> str:
     simulation, the planner and its fields, OMPL, and the metrics' geometry."""
     import importlib
 
-    for module in ("twosr_drake.diagrams.simulation", "twosr_drake.planning",
-                   "twosr_drake.planning.fields", "twosr_drake.planning.execution",
-                   "twosr_drake.planning.rigid", "twosr_drake.geometry"):
+    for module in (
+        "twosr_drake.diagrams.simulation",
+        "twosr_drake.planning",
+        "twosr_drake.planning.fields",
+        "twosr_drake.planning.execution",
+        "twosr_drake.planning.rigid",
+        "twosr_drake.geometry",
+    ):
         # An installation without the planner still runs obstacle-free sweeps.
         with contextlib.suppress(ImportError):
             importlib.import_module(module)
@@ -757,9 +865,16 @@ def start_cluster(workers: int):
     # Dask's statistical profiler samples every worker's stack every 10 ms and takes the GIL
     # from the run to do it: measured, a run took 1.19x its serial time on a worker with it.
     with dask.config.set({"distributed.worker.profile.enabled": False}):
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", scheduler_port=0, dashboard_address=None,
-                               silence_logs=40, env=dict(SINGLE_THREAD_ENV))
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            scheduler_port=0,
+            dashboard_address=None,
+            silence_logs=40,
+            env=dict(SINGLE_THREAD_ENV),
+        )
     client = Client(cluster)
     warm_up_workers(client)
     return cluster, client
@@ -770,7 +885,9 @@ def warm_up_workers(client) -> None:
     client.run(warm_up)
 
 
-def _execute(todo, args: tuple[str, str, str], workers: int, scheduler: str | None, client=None) -> Iterable[dict]:
+def _execute(
+    todo, args: tuple[str, str, str], workers: int, scheduler: str | None, client=None
+) -> Iterable[dict]:
     """Yield the rows of ``todo`` as they finish: in this process, or as Dask tasks."""
     if not todo:
         return
@@ -797,8 +914,12 @@ def _execute(todo, args: tuple[str, str, str], workers: int, scheduler: str | No
     # Keys unique per sweep: a reused client may have run the same run ids before.
     stamp = f"{os.getpid()}-{time.monotonic_ns()}"
     try:
-        futures = [active.submit(run_one, *args, run_id, inputs, key=f"twosr-run-{run_id}-{stamp}",
-                                 pure=False) for run_id, inputs in todo]
+        futures = [
+            active.submit(
+                run_one, *args, run_id, inputs, key=f"twosr-run-{run_id}-{stamp}", pure=False
+            )
+            for run_id, inputs in todo
+        ]
         for future in as_completed(futures):
             yield future.result()
     finally:

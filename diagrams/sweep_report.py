@@ -62,15 +62,19 @@ def success_by_variation(rows: list[dict], inputs: list[str]) -> dict[str, list[
         numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
         if numeric and len(distinct) > 8:
             edges = np.quantile(np.asarray(values, float), [0, 0.25, 0.5, 0.75, 1.0])
-            bins = np.clip(np.searchsorted(edges, np.asarray(values, float), side="right") - 1, 0, 3)
+            bins = np.clip(
+                np.searchsorted(edges, np.asarray(values, float), side="right") - 1, 0, 3
+            )
             labels = [f"[{edges[b]:.4g}, {edges[b + 1]:.4g}]" for b in bins]
         else:
             labels = [_label(v) for v in values]
         groups: dict[str, list[bool]] = {}
         for label, row in zip(labels, rows):
             groups.setdefault(label, []).append(bool(row["success"]))
-        table[name] = [(label, len(ok), sum(ok), sum(ok) / len(ok), *wilson_interval(sum(ok), len(ok)))
-                       for label, ok in groups.items()]
+        table[name] = [
+            (label, len(ok), sum(ok), sum(ok) / len(ok), *wilson_interval(sum(ok), len(ok)))
+            for label, ok in groups.items()
+        ]
     return table
 
 
@@ -82,9 +86,11 @@ def worst_runs(rows: list[dict], count: int = WORST_RUNS) -> list[dict]:
         time_to_goal = row.get("time_to_goal_s")
         clearance = row.get("min_clearance_m")
         rank = {name: i for i, name in enumerate(FAILURE_CLASSES)}
-        return (rank.get(failure_class(row), len(FAILURE_CLASSES)),
-                -(time_to_goal if time_to_goal is not None and math.isfinite(time_to_goal) else 0.0),
-                clearance if clearance is not None and math.isfinite(clearance) else math.inf)
+        return (
+            rank.get(failure_class(row), len(FAILURE_CLASSES)),
+            -(time_to_goal if time_to_goal is not None and math.isfinite(time_to_goal) else 0.0),
+            clearance if clearance is not None and math.isfinite(clearance) else math.inf,
+        )
 
     return sorted(rows, key=key)[:count]
 
@@ -125,37 +131,71 @@ def write_sweep_report(sweep_file: str | Path, out_dir: str | Path) -> list[Path
     n = len(rows)
     successes = sum(bool(r["success"]) for r in rows)
     low, high = wilson_interval(successes, n)
-    files = [_histogram([r["time_to_goal_s"] for r in rows], out_dir / "time_to_goal.png",
-                        "time to goal (s)", "Runs that reached the goal"),
-             _histogram([MM_PER_M * r["min_clearance_m"] for r in rows], out_dir / "min_clearance.png",
-                        "smallest clearance to an obstacle or wall (mm)", "All finished runs")]
+    files = [
+        _histogram(
+            [r["time_to_goal_s"] for r in rows],
+            out_dir / "time_to_goal.png",
+            "time to goal (s)",
+            "Runs that reached the goal",
+        ),
+        _histogram(
+            [MM_PER_M * r["min_clearance_m"] for r in rows],
+            out_dir / "min_clearance.png",
+            "smallest clearance to an obstacle or wall (mm)",
+            "All finished runs",
+        ),
+    ]
     terminations: dict[str, int] = {}
     for r in rows:
         terminations[r["termination"]] = terminations.get(r["termination"], 0) + 1
     failures = {name: sum(failure_class(r) == name for r in rows) for name in FAILURE_CLASSES}
     clearances = np.array([r["min_clearance_m"] for r in rows], dtype=float)
     clearances = MM_PER_M * clearances[np.isfinite(clearances)]
-    lines = [f"# Sweep {Path(sweep_file).name}", "",
-             f"- base scenario: `{spec.base}`",
-             f"- runs: {n} of {len(runs)}; success (goal reached) {successes}/{n} = "
-             f"{100 * successes / max(n, 1):.1f} % (95 % Wilson interval "
-             f"{100 * low:.1f}-{100 * high:.1f} %)",
-             "- terminations: " + ", ".join(f"{k} {v}" for k, v in sorted(terminations.items())),
-             "- failures (success = goal reached without touching): "
-             + ", ".join(f"{k} {v}" for k, v in failures.items()),
-             "- smallest clearance per run (wheel-inclusive footprint, mm): "
-             + (f"min {clearances.min():.1f}, 1st percentile {np.percentile(clearances, 1):.1f}, "
-                f"median {np.median(clearances):.1f}" if len(clearances) else "none measured"),
-             "", "## Success rate per variation", ""]
+    lines = [
+        f"# Sweep {Path(sweep_file).name}",
+        "",
+        f"- base scenario: `{spec.base}`",
+        f"- runs: {n} of {len(runs)}; success (goal reached) {successes}/{n} = "
+        f"{100 * successes / max(n, 1):.1f} % (95 % Wilson interval "
+        f"{100 * low:.1f}-{100 * high:.1f} %)",
+        "- terminations: " + ", ".join(f"{k} {v}" for k, v in sorted(terminations.items())),
+        "- failures (success = goal reached without touching): "
+        + ", ".join(f"{k} {v}" for k, v in failures.items()),
+        "- smallest clearance per run (wheel-inclusive footprint, mm): "
+        + (
+            f"min {clearances.min():.1f}, 1st percentile {np.percentile(clearances, 1):.1f}, "
+            f"median {np.median(clearances):.1f}"
+            if len(clearances)
+            else "none measured"
+        ),
+        "",
+        "## Success rate per variation",
+        "",
+    ]
     for name, groups in success_by_variation(rows, inputs).items():
-        lines += [f"### `{name}`", "", "| value | runs | success | rate | 95 % interval |",
-                  "|---|---|---|---|---|"]
-        lines += [f"| `{label}` | {count} | {ok} | {100 * rate:.0f} % | {100 * lo:.0f}-{100 * hi:.0f} % |"
-                  for label, count, ok, rate, lo, hi in groups]
+        lines += [
+            f"### `{name}`",
+            "",
+            "| value | runs | success | rate | 95 % interval |",
+            "|---|---|---|---|---|",
+        ]
+        lines += [
+            f"| `{label}` | {count} | {ok} | {100 * rate:.0f} % | {100 * lo:.0f}-{100 * hi:.0f} % |"
+            for label, count, ok, rate, lo, hi in groups
+        ]
         lines.append("")
-    lines += ["## Histograms", "", "![time to goal](time_to_goal.png)", "",
-              "![clearance](min_clearance.png)", "", "## Worst runs", "",
-              "| run | termination | time to goal (s) | min clearance (mm) | replay |", "|---|---|---|---|---|"]
+    lines += [
+        "## Histograms",
+        "",
+        "![time to goal](time_to_goal.png)",
+        "",
+        "![clearance](min_clearance.png)",
+        "",
+        "## Worst runs",
+        "",
+        "| run | termination | time to goal (s) | min clearance (mm) | replay |",
+        "|---|---|---|---|---|",
+    ]
     replay_dir = out_dir / "replay"
     for row in worst_runs(rows):
         run_id = row[RUN_ID]
@@ -168,8 +208,10 @@ def write_sweep_report(sweep_file: str | Path, out_dir: str | Path) -> list[Path
             replay = f"`twosr simulate {path}`"
         except Exception as error:  # noqa: BLE001 - a run that cannot be built has no replay.
             replay = f"cannot be built: {error}"
-        lines.append(f"| {run_id} | {row['termination']} | {row['time_to_goal_s']:.1f} | "
-                     f"{MM_PER_M * row['min_clearance_m']:.1f} | {replay} |")
+        lines.append(
+            f"| {run_id} | {row['termination']} | {row['time_to_goal_s']:.1f} | "
+            f"{MM_PER_M * row['min_clearance_m']:.1f} | {replay} |"
+        )
         if row.get("exception"):
             # The first line: an exception's type and verdict (a PlanningError's details follow it).
             lines.append(f"|  | `{row['exception'].splitlines()[0][:160]}` | | | |")

@@ -33,11 +33,18 @@ from twosr_drake.geometry import footprint_polygon  # noqa: E402
 from twosr_drake.grasping import object_polygon  # noqa: E402
 from twosr_drake.task import TaskPhase, reference_path  # noqa: E402
 
-_PHASE_NAMES = {TaskPhase.TRAVERSE: "traverse", TaskPhase.PREGRASP: "pre-grasp",
-                TaskPhase.FINAL_CONTACT: "final contact", TaskPhase.TRANSPORT: "transport",
-                TaskPhase.DONE: "done"}
-_PHASE_COLORS = {TaskPhase.PREGRASP: "tab:cyan", TaskPhase.FINAL_CONTACT: "tab:red",
-                 TaskPhase.TRANSPORT: "tab:gray"}
+_PHASE_NAMES = {
+    TaskPhase.TRAVERSE: "traverse",
+    TaskPhase.PREGRASP: "pre-grasp",
+    TaskPhase.FINAL_CONTACT: "final contact",
+    TaskPhase.TRANSPORT: "transport",
+    TaskPhase.DONE: "done",
+}
+_PHASE_COLORS = {
+    TaskPhase.PREGRASP: "tab:cyan",
+    TaskPhase.FINAL_CONTACT: "tab:red",
+    TaskPhase.TRANSPORT: "tab:gray",
+}
 """Shading of the grasp phases, away from the colours of the curves drawn over them."""
 
 TIME_LAPSE_FRAMES = 5
@@ -96,24 +103,38 @@ def task_metrics(log, scenario) -> TaskMetrics:
     before = phases < int(TaskPhase.FINAL_CONTACT)
     displacement = np.hypot(*(xy[before] - xy[0]).T)
     return TaskMetrics(
-        completed=log.termination == "task_complete", phase_start_s=starts,
+        completed=log.termination == "task_complete",
+        phase_start_s=starts,
         tracking_error_mean_m=float(errors.mean()) if len(errors) else float("nan"),
         tracking_error_max_m=float(errors.max()) if len(errors) else float("nan"),
         displacement_before_contact_m=float(displacement.max()) if len(displacement) else 0.0,
         final_error_m=float(np.hypot(*(xy[-1] - path.end))),
-        simulated_s=log.simulated_s, wall_s=log.wall_time_s, realtime_factor=log.realtime_factor)
+        simulated_s=log.simulated_s,
+        wall_s=log.wall_time_s,
+        realtime_factor=log.realtime_factor,
+    )
 
 
-def _shade_phases(ax, log, labelled: bool = False,
-                  phases=(TaskPhase.PREGRASP, TaskPhase.FINAL_CONTACT, TaskPhase.TRANSPORT)):
+def _shade_phases(
+    ax,
+    log,
+    labelled: bool = False,
+    phases=(TaskPhase.PREGRASP, TaskPhase.FINAL_CONTACT, TaskPhase.TRANSPORT),
+):
     """Shade each phase, with a line where it begins (a phase of a second or two is a sliver
     of shading on a minutes-long axis; its line stays visible); named in the key if labelled."""
     for phase in phases:
         t = log.time[phase_mask(log, phase)]
         if len(t):
             color = _PHASE_COLORS[phase]
-            ax.axvspan(t[0], t[-1], color=color, alpha=0.1, lw=0,
-                       label=_PHASE_NAMES[phase] if labelled else None)
+            ax.axvspan(
+                t[0],
+                t[-1],
+                color=color,
+                alpha=0.1,
+                lw=0,
+                label=_PHASE_NAMES[phase] if labelled else None,
+            )
             ax.axvline(t[0], color=color, lw=0.9)
 
 
@@ -131,7 +152,9 @@ def plot_grasp(log, scenario, path) -> list[Path]:
         grasp = np.arange(len(log.time))
     margin = max(1, len(grasp) // 20)
     sel = slice(max(grasp[0] - margin, 0), min(grasp[-1] + margin, len(log.time) - 1) + 1)
-    window = dc.replace(log, time=log.time[sel], signals={k: v[sel] for k, v in log.signals.items()})
+    window = dc.replace(
+        log, time=log.time[sel], signals={k: v[sel] for k, v in log.signals.items()}
+    )
     t = window.time
     q = window.configuration
     fig, axes = plt.subplots(8, 1, figsize=(9, 13), sharex=True, layout="constrained")
@@ -219,31 +242,40 @@ def plot_transport(log, scenario, path) -> list[Path]:
     for k, robot_shape, object_shape in zip(frames, footprints, objects):
         color = colormap(norm(t[k]))
         ax_a.fill(*robot_shape.exterior.xy, color=color, alpha=0.5, lw=0)
-        ax_a.fill(*object_shape.exterior.xy, facecolor="tab:orange", edgecolor=color, lw=1.5,
-                  alpha=0.5)
+        ax_a.fill(
+            *object_shape.exterior.xy, facecolor="tab:orange", edgecolor=color, lw=1.5, alpha=0.5
+        )
     ax_a.fill([], [], color=colormap(0.5), alpha=0.5, label="robot (colour: time)")
     ax_a.fill([], [], facecolor="tab:orange", alpha=0.5, label="object")
-    colorbar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=colormap), ax=ax_a, shrink=0.6,
-                            location="bottom")
+    colorbar = fig.colorbar(
+        plt.cm.ScalarMappable(norm=norm, cmap=colormap), ax=ax_a, shrink=0.6, location="bottom"
+    )
     colorbar.set_label("time of the outline (s)")
     side_legend(ax_a)
     ax_a.set_title(f"(a) time-lapse, {TIME_LAPSE_FRAMES} instants")
 
     ax_c = fig.add_subplot(grid[0, 1])
-    _top_view(ax_c, scenario, [shapely.LineString(obj[:, :2]), shapely.LineString(robot[:, :2]),
-                               reference_line])
+    _top_view(
+        ax_c,
+        scenario,
+        [shapely.LineString(obj[:, :2]), shapely.LineString(robot[:, :2]), reference_line],
+    )
     ax_c.plot(*reference.points[:, :2].T, "k--", lw=1, label="reference path")
     ax_c.plot(*obj[:, :2].T, color="tab:orange", label="object")
     ax_c.plot(*robot[:, :2].T, color="tab:blue", label="robot {B}")
-    ax_c.plot(*obj[0, :2], "o", color="tab:orange", mfc="white", ms=7, mew=1.5,
-              label="object at start")
+    ax_c.plot(
+        *obj[0, :2], "o", color="tab:orange", mfc="white", ms=7, mew=1.5, label="object at start"
+    )
     ax_c.plot(*scenario.transport.control_points[-1], "kx", ms=9, mew=2, label="path end")
     side_legend(ax_c)
     ax_c.set_title("(c) trajectories")
 
     ax_v = fig.add_subplot(grid[1, 0])
     if len(t) > 2:
-        for xy, name, color in ((obj[:, :2], "object", "tab:orange"), (robot[:, :2], "robot", "tab:blue")):
+        for xy, name, color in (
+            (obj[:, :2], "object", "tab:orange"),
+            (robot[:, :2], "robot", "tab:blue"),
+        ):
             heading, lateral = _path_frame_velocities(xy, t, reference)
             ax_v.plot(t, heading, color=color, label=f"{name} heading")
             ax_v.plot(t, lateral, color=color, ls=":", label=f"{name} lateral")
@@ -266,8 +298,10 @@ def plot_transport(log, scenario, path) -> list[Path]:
     ax_e.plot(t, MM_PER_M * errors, color="tab:red")
     ax_e.set_ylabel("tracking error (mm)")
     ax_e.set_xlabel("time (s)")
-    ax_e.set_title(f"(e) object's distance to the reference path: mean "
-                   f"{MM_PER_M * errors.mean():.1f} mm, max {MM_PER_M * errors.max():.1f} mm")
+    ax_e.set_title(
+        f"(e) object's distance to the reference path: mean "
+        f"{MM_PER_M * errors.mean():.1f} mm, max {MM_PER_M * errors.max():.1f} mm"
+    )
     for a in (ax_v, ax_o, ax_e):
         a.grid(alpha=0.3)
     fig.suptitle(f"{log.scenario_name}: object transport")
@@ -277,8 +311,10 @@ def plot_transport(log, scenario, path) -> list[Path]:
 def metrics_lines(metrics: TaskMetrics) -> list[str]:
     """Markdown bullet lines of the task figures, for summary.md."""
     starts = ", ".join(f"{name} {value:.1f} s" for name, value in metrics.phase_start_s.items())
-    return [f"- task completed: {'yes' if metrics.completed else 'no'} (phases began: {starts})",
-            f"- object tracking error in transport: mean {1e3 * metrics.tracking_error_mean_m:.1f} mm, "
-            f"max {1e3 * metrics.tracking_error_max_m:.1f} mm",
-            f"- object displaced before final contact: {1e3 * metrics.displacement_before_contact_m:.1f} mm",
-            f"- object's final distance to the path end: {1e3 * metrics.final_error_m:.1f} mm"]
+    return [
+        f"- task completed: {'yes' if metrics.completed else 'no'} (phases began: {starts})",
+        f"- object tracking error in transport: mean {1e3 * metrics.tracking_error_mean_m:.1f} mm, "
+        f"max {1e3 * metrics.tracking_error_max_m:.1f} mm",
+        f"- object displaced before final contact: {1e3 * metrics.displacement_before_contact_m:.1f} mm",
+        f"- object's final distance to the path end: {1e3 * metrics.final_error_m:.1f} mm",
+    ]

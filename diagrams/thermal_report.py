@@ -49,7 +49,9 @@ def _add_loop(builder: DiagramBuilder, params: Params, request_port):
     bridge = builder.AddNamedSystem("thermal_bridge", ThermalBridge(params.thermal))
     builder.Connect(request_port, fsm.GetInputPort("stiffness_request"))
     builder.Connect(fsm.GetOutputPort("heater_duty"), bridge.GetInputPort("heater_duty"))
-    builder.Connect(bridge.GetOutputPort("sensor_temperature"), fsm.GetInputPort("sensor_temperature"))
+    builder.Connect(
+        bridge.GetOutputPort("sensor_temperature"), fsm.GetInputPort("sensor_temperature")
+    )
     return fsm, bridge
 
 
@@ -59,8 +61,9 @@ def _simulator(diagram, accuracy: float) -> Simulator:
     return simulator
 
 
-def simulate_transition_s(params: Params, start_degC: float, to_flexible: bool, *,
-                          accuracy: float = ACCURACY) -> np.ndarray:
+def simulate_transition_s(
+    params: Params, start_degC: float, to_flexible: bool, *, accuracy: float = ACCURACY
+) -> np.ndarray:
     """Simulated duration of one transition of both segments, from the request to the flip.
 
     Both segments start in equilibrium at ``start_degC``, the FSM in RIGID (to melt) or
@@ -90,10 +93,13 @@ def simulate_transition_s(params: Params, start_degC: float, to_flexible: bool, 
         return EventStatus.DidNothing()
 
     simulator.set_monitor(done)
-    simulator.AdvanceTo(max(params.fsm.melt_timeout_s, params.fsm.solidify_timeout_s)
-                        + 2 * params.fsm.control_period_s)
-    return np.array([s.entered_s if s.state == target else math.nan
-                     for s in fsm.segment_states(fsm_context)])
+    simulator.AdvanceTo(
+        max(params.fsm.melt_timeout_s, params.fsm.solidify_timeout_s)
+        + 2 * params.fsm.control_period_s
+    )
+    return np.array(
+        [s.entered_s if s.state == target else math.nan for s in fsm.segment_states(fsm_context)]
+    )
 
 
 @dc.dataclass
@@ -126,10 +132,15 @@ def _round_up(t: float, period: float) -> float:
     return math.ceil(t / period - 1e-9) * period
 
 
-def run_thermal_cycle(params: Params | None = None, out_dir: str | Path = ".", *,
-                      start_degC: float | None = None, hold_s: float = HOLD_S,
-                      accuracy: float = ACCURACY, filename: str = "thermal_cycle.png"
-                      ) -> ThermalCycleResult:
+def run_thermal_cycle(
+    params: Params | None = None,
+    out_dir: str | Path = ".",
+    *,
+    start_degC: float | None = None,
+    hold_s: float = HOLD_S,
+    accuracy: float = ACCURACY,
+    filename: str = "thermal_cycle.png",
+) -> ThermalCycleResult:
     """Melt both segments, hold them flexible, solidify them; plot and measure the run.
 
     The request schedule is planned with ``transition_duration_s``: melt at t = 0, solidify
@@ -156,7 +167,9 @@ def run_thermal_cycle(params: Params | None = None, out_dir: str | Path = ".", *
     builder = DiagramBuilder()
     # ZeroOrderHold takes one sample per break; the last one only closes the final step.
     schedule = PiecewisePolynomial.ZeroOrderHold(
-        [0.0, t_solidify, t_end], np.array([[Request.MELT, Request.SOLIDIFY, Request.SOLIDIFY]] * 2, float))
+        [0.0, t_solidify, t_end],
+        np.array([[Request.MELT, Request.SOLIDIFY, Request.SOLIDIFY]] * 2, float),
+    )
     source = builder.AddNamedSystem("stiffness_request", TrajectorySource(schedule))
     fsm, bridge = _add_loop(builder, params, source.get_output_port())
     ports = {
@@ -167,8 +180,9 @@ def run_thermal_cycle(params: Params | None = None, out_dir: str | Path = ".", *
         "state": fsm.GetOutputPort("fsm_state"),
         "duty": fsm.GetOutputPort("heater_duty"),
     }
-    loggers = {name: LogVectorOutput(port, builder, publish_period=period)
-               for name, port in ports.items()}
+    loggers = {
+        name: LogVectorOutput(port, builder, publish_period=period) for name, port in ports.items()
+    }
     diagram = builder.Build()
     simulator = _simulator(diagram, accuracy)
     root = simulator.get_mutable_context()
@@ -177,56 +191,98 @@ def run_thermal_cycle(params: Params | None = None, out_dir: str | Path = ".", *
 
     # The FSM records when it entered each state; read it before the solidify request lands.
     simulator.AdvanceTo(t_solidify)
-    melted = [s.entered_s if s.state == FsmState.FLEXIBLE else math.nan
-              for s in fsm.segment_states(fsm_context)]
+    melted = [
+        s.entered_s if s.state == FsmState.FLEXIBLE else math.nan
+        for s in fsm.segment_states(fsm_context)
+    ]
     simulator.AdvanceTo(t_end)
-    solid = [s.entered_s - t_solidify if s.state == FsmState.RIGID else math.nan
-             for s in fsm.segment_states(fsm_context)]
+    solid = [
+        s.entered_s - t_solidify if s.state == FsmState.RIGID else math.nan
+        for s in fsm.segment_states(fsm_context)
+    ]
 
     logs = {name: logger.FindLog(root) for name, logger in loggers.items()}
     times = logs["sensor"].sample_times()
     data = {name: log.data() for name, log in logs.items()}
     held = data["state"] == float(FsmState.FLEXIBLE)
-    min_hold = [float(data["liquid"][i][held[i]].min()) if held[i].any() else math.nan for i in (0, 1)]
+    min_hold = [
+        float(data["liquid"][i][held[i]].min()) if held[i].any() else math.nan for i in (0, 1)
+    ]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     png, vector = _plot_cycle(times, data, params, t_solidify, out / filename)
-    return ThermalCycleResult(melted, solid, [float(v) for v in data["sensor"].max(axis=1)],
-                              min_hold, png, vector)
+    return ThermalCycleResult(
+        melted, solid, [float(v) for v in data["sensor"].max(axis=1)], min_hold, png, vector
+    )
 
 
 def _plot_cycle(times, data, params: Params, t_solidify: float, path: Path) -> list[Path]:
     fsm, thermal = params.fsm, params.thermal
     colors = (SEGMENT_COLORS[1], SEGMENT_COLORS[2])
-    fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True, layout="constrained",
-                             gridspec_kw={"height_ratios": [3, 1.2, 1.2, 1.2]})
+    fig, axes = plt.subplots(
+        4,
+        1,
+        figsize=(9, 10),
+        sharex=True,
+        layout="constrained",
+        gridspec_kw={"height_ratios": [3, 1.2, 1.2, 1.2]},
+    )
     ax = axes[0]
     for i in (0, 1):
         ax.plot(times, data["sensor"][i], color=colors[i], label=f"segment {i + 1} sensor")
-        ax.plot(times, data["alloy"][i], color=colors[i], linestyle="--", linewidth=1,
-                label=f"segment {i + 1} alloy")
+        ax.plot(
+            times,
+            data["alloy"][i],
+            color=colors[i],
+            linestyle="--",
+            linewidth=1,
+            label=f"segment {i + 1} alloy",
+        )
     # One line per temperature, with every role it plays (the melt threshold is the melting
     # point), named in the key beside the axes: a label written on the axes lies under the
     # curves that cross it.
     lines: dict[float, list[str]] = {}
-    for value, label in ((fsm.melt_threshold_degC, "melt threshold"),
-                         (thermal.melting_point_degC, "melting point"),
-                         (fsm.solidify_threshold_degC, "solidify threshold"),
-                         (fsm.max_temperature_degC, "fault limit")):
+    for value, label in (
+        (fsm.melt_threshold_degC, "melt threshold"),
+        (thermal.melting_point_degC, "melting point"),
+        (fsm.solidify_threshold_degC, "solidify threshold"),
+        (fsm.max_temperature_degC, "fault limit"),
+    ):
         lines.setdefault(value, []).append(label)
     for (value, labels), style in zip(lines.items(), ("--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)))):
-        ax.axhline(value, color="k", linestyle=style, linewidth=0.8,
-                   label=f"{' = '.join(labels)} {value:g} °C")
+        ax.axhline(
+            value,
+            color="k",
+            linestyle=style,
+            linewidth=0.8,
+            label=f"{' = '.join(labels)} {value:g} °C",
+        )
     ax.axvline(t_solidify, color="k", linewidth=0.6, label="solidify request")
     ax.set_ylabel("temperature (°C)")
     ax.set_title("Stiffness transitions: melt, hold flexible, solidify")
     for i in (0, 1):
-        axes[1].plot(times, data["liquid"][i], color=colors[i], label=f"segment {i + 1} liquid fraction")
-        axes[1].step(times, data["stiffness"][i], where="post", color=colors[i], linestyle="--",
-                     linewidth=1, label=f"segment {i + 1} physical stiffness")
-        axes[2].step(times, data["state"][i] + 0.08 * i, where="post", color=colors[i],
-                     label=f"segment {i + 1}")
-        axes[3].step(times, data["duty"][i], where="post", color=colors[i], label=f"segment {i + 1}")
+        axes[1].plot(
+            times, data["liquid"][i], color=colors[i], label=f"segment {i + 1} liquid fraction"
+        )
+        axes[1].step(
+            times,
+            data["stiffness"][i],
+            where="post",
+            color=colors[i],
+            linestyle="--",
+            linewidth=1,
+            label=f"segment {i + 1} physical stiffness",
+        )
+        axes[2].step(
+            times,
+            data["state"][i] + 0.08 * i,
+            where="post",
+            color=colors[i],
+            label=f"segment {i + 1}",
+        )
+        axes[3].step(
+            times, data["duty"][i], where="post", color=colors[i], label=f"segment {i + 1}"
+        )
     axes[1].set_ylabel("phase (0-1)")
     axes[2].set_yticks([s.value for s in FsmState], [s.name for s in FsmState], fontsize=7)
     axes[2].set_ylabel("FSM state")

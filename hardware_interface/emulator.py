@@ -121,18 +121,26 @@ class VirtualRobot:
         self.params = params
         self.q = np.asarray(q0, dtype=float).copy()
         th = params.thermal
-        self.enthalpy = np.array([thermal.enthalpy_J(seg, th, t, liquid_fraction_at_melting_point=0.0)
-                                  for seg, t in zip(th.segments, temperatures_degC)])
+        self.enthalpy = np.array(
+            [
+                thermal.enthalpy_J(seg, th, t, liquid_fraction_at_melting_point=0.0)
+                for seg, t in zip(th.segments, temperatures_degC)
+            ]
+        )
         self.sensor = np.asarray(temperatures_degC, dtype=float).copy()
-        self.phase = np.array([1.0 if thermal.liquid_fraction(seg, e) >= th.flexible_liquid_fraction
-                               else 0.0 for seg, e in zip(th.segments, self.enthalpy)])
+        self.phase = np.array(
+            [
+                1.0 if thermal.liquid_fraction(seg, e) >= th.flexible_liquid_fraction else 0.0
+                for seg, e in zip(th.segments, self.enthalpy)
+            ]
+        )
         self.noise = noise
         self._rng = np.random.default_rng(noise.seed)
         self.wheels = np.zeros(4)
         self.stiffness_request = (0, 0)
-        self.duty: np.ndarray | None = None                 # checked framing: the duty sent; legacy: None
+        self.duty: np.ndarray | None = None  # checked framing: the duty sent; legacy: None
         self.armed = False
-        self.framing: str | None = None              # "legacy" or "checked", from the first valid message
+        self.framing: str | None = None  # "legacy" or "checked", from the first valid message
         self.watchdog_timeout_s = math.inf
         self.last_valid_frame_s: float | None = None
         self.watchdog_tripped_s: float | None = None
@@ -161,8 +169,12 @@ class VirtualRobot:
             self.watchdog_timeout_s = message.watchdog_timeout_ms / 1000.0
 
     def _check_watchdog(self, now_s: float) -> None:
-        if (self.framing == "checked" and self.armed and self.last_valid_frame_s is not None
-                and now_s - self.last_valid_frame_s > self.watchdog_timeout_s):
+        if (
+            self.framing == "checked"
+            and self.armed
+            and self.last_valid_frame_s is not None
+            and now_s - self.last_valid_frame_s > self.watchdog_timeout_s
+        ):
             self.armed = False
             self.watchdog_tripped_s = now_s
             self.stop()
@@ -180,9 +192,13 @@ class VirtualRobot:
             duty = self.duty.copy()
         else:
             # The legacy firmware's own thermostat while s_j = 1.
-            duty = np.array([fsm_logic.heater_duty(FsmState.FLEXIBLE, t, fsm) if s else 0.0
-                             for s, t in zip(self.stiffness_request, self.sensor)])
-        duty[self.sensor > fsm.max_temperature_degC] = 0.0   # the firmware's own cut-off
+            duty = np.array(
+                [
+                    fsm_logic.heater_duty(FsmState.FLEXIBLE, t, fsm) if s else 0.0
+                    for s, t in zip(self.stiffness_request, self.sensor)
+                ]
+            )
+        duty[self.sensor > fsm.max_temperature_degC] = 0.0  # the firmware's own cut-off
         return duty
 
     # Physics --------------------------------------------------------------------------
@@ -215,7 +231,9 @@ class VirtualRobot:
 
     def alloy_temperatures_degC(self) -> list[float]:
         th = self.params.thermal
-        return [thermal.alloy_temperature_degC(seg, th, e) for seg, e in zip(th.segments, self.enthalpy)]
+        return [
+            thermal.alloy_temperature_degC(seg, th, e) for seg, e in zip(th.segments, self.enthalpy)
+        ]
 
     # Motion capture -------------------------------------------------------------------
     def mocap_bodies(self, object_pose) -> tuple[list[RigidBodySample], np.ndarray]:
@@ -225,19 +243,24 @@ class VirtualRobot:
         bodies = [self._body(hw.natnet_head_body_id, centers[0], headings[0])]
         if object_pose is not None:
             bodies.append(self._body(hw.natnet_object_body_id, object_pose[:2], object_pose[2]))
-        singles = world_to_motive(bridge_marker_points(self.q, hw.natnet_bridge_markers, robot),
-                                  MARKER_HEIGHT_M)
+        singles = world_to_motive(
+            bridge_marker_points(self.q, hw.natnet_bridge_markers, robot), MARKER_HEIGHT_M
+        )
         return bodies, self._noisy(singles)
 
     def _body(self, body_id: int, center_xy, theta: float) -> RigidBodySample:
         c, s = math.cos(theta), math.sin(theta)
-        markers_xy = [np.asarray(center_xy) + [c * dx - s * dy, s * dx + c * dy]
-                      for dx, dy in RIGID_BODY_MARKER_OFFSETS_M]
+        markers_xy = [
+            np.asarray(center_xy) + [c * dx - s * dy, s * dx + c * dy]
+            for dx, dy in RIGID_BODY_MARKER_OFFSETS_M
+        ]
         position = world_to_motive(np.asarray(center_xy), MARKER_HEIGHT_M)[0]
-        return RigidBodySample(body_id, tuple(self._noisy(position[None])[0]),
-                               yaw_to_motive_quaternion(theta),
-                               [tuple(m) for m in self._noisy(world_to_motive(np.array(markers_xy),
-                                                                              MARKER_HEIGHT_M))])
+        return RigidBodySample(
+            body_id,
+            tuple(self._noisy(position[None])[0]),
+            yaw_to_motive_quaternion(theta),
+            [tuple(m) for m in self._noisy(world_to_motive(np.array(markers_xy), MARKER_HEIGHT_M))],
+        )
 
     def _noisy(self, points: np.ndarray) -> np.ndarray:
         if self.noise.mocap_m <= 0.0:
@@ -246,13 +269,20 @@ class VirtualRobot:
 
     def status(self) -> dict:
         duty = self.heater_duty()
-        return {"time_s": self.now_s, "wheel_speeds_rad_s": self.wheels.tolist(),
-                "heaters_on": [bool(d > 0.0) for d in duty], "configuration": self.q.tolist(),
-                "last_valid_frame_s": self.last_valid_frame_s,
-                "heater_duty": duty.tolist(), "sensor_temperatures_degC": self.sensor.tolist(),
-                "alloy_temperatures_degC": self.alloy_temperatures_degC(),
-                "stiffness": self.phase.tolist(), "armed": self.armed, "framing": self.framing,
-                "watchdog_tripped_s": self.watchdog_tripped_s}
+        return {
+            "time_s": self.now_s,
+            "wheel_speeds_rad_s": self.wheels.tolist(),
+            "heaters_on": [bool(d > 0.0) for d in duty],
+            "configuration": self.q.tolist(),
+            "last_valid_frame_s": self.last_valid_frame_s,
+            "heater_duty": duty.tolist(),
+            "sensor_temperatures_degC": self.sensor.tolist(),
+            "alloy_temperatures_degC": self.alloy_temperatures_degC(),
+            "stiffness": self.phase.tolist(),
+            "armed": self.armed,
+            "framing": self.framing,
+            "watchdog_tripped_s": self.watchdog_tripped_s,
+        }
 
 
 class _Pty:
@@ -275,7 +305,7 @@ class _Pty:
             except BlockingIOError:
                 break
             except OSError as e:
-                if e.errno == errno.EIO:   # no process has the other end open
+                if e.errno == errno.EIO:  # no process has the other end open
                     break
                 raise
             if not data:
@@ -289,7 +319,7 @@ class _Pty:
         try:
             os.write(self.master, data)
         except (BlockingIOError, OSError):
-            pass     # nobody reading and the buffer full: the radio drops the line
+            pass  # nobody reading and the buffer full: the radio drops the line
 
     def close(self) -> None:
         if self.open:
@@ -326,9 +356,18 @@ def _write_status(path: Path, status: dict) -> None:
     os.replace(tmp, path)
 
 
-def serve(params: Params, q0, temperatures_degC, *, noise: Noise, object_pose=None,
-          status_file: Path | None = None, natnet_port: int = 0,
-          natnet_multicast: tuple[str, int] | None = None, out=sys.stdout) -> int:
+def serve(
+    params: Params,
+    q0,
+    temperatures_degC,
+    *,
+    noise: Noise,
+    object_pose=None,
+    status_file: Path | None = None,
+    natnet_port: int = 0,
+    natnet_multicast: tuple[str, int] | None = None,
+    out=sys.stdout,
+) -> int:
     """Run the virtual robot until SIGINT/SIGTERM; returns the exit status (0)."""
     stop = {"now": False, "unplug": False}
 
@@ -345,27 +384,37 @@ def serve(params: Params, q0, temperatures_degC, *, noise: Noise, object_pose=No
     start = time.monotonic()
     robot = VirtualRobot(params, q0, temperatures_degC, noise, start)
     decoder = _AutoDecoder()
+
     def checked_telemetry(temperatures, sequence):
         status = FirmwareStatus(robot.armed, robot.watchdog_tripped_s is not None)
-        return (encode_checked_temperatures(temperatures, sequence)
-                + encode_checked_status(status, sequence + 1))
+        return encode_checked_temperatures(temperatures, sequence) + encode_checked_status(
+            status, sequence + 1
+        )
 
-    framing_out = {"legacy": lambda t, k: encode_legacy_temperatures(t), "checked": checked_telemetry}
+    framing_out = {
+        "legacy": lambda t, k: encode_legacy_temperatures(t),
+        "checked": checked_telemetry,
+    }
     telemetry_sequence = 0
     next_telemetry = next_mocap = next_status = start
     frame_number = 0
-    multicast = f" multicast={natnet_multicast[0]}:{natnet_multicast[1]}" if natnet_multicast else ""
+    multicast = (
+        f" multicast={natnet_multicast[0]}:{natnet_multicast[1]}" if natnet_multicast else ""
+    )
     print(f"pty={pty.path} natnet=127.0.0.1:{server.port}{multicast}", file=out, flush=True)
     try:
         while not stop["now"]:
             if stop["unplug"] and pty.open:
                 pty.close()
-                robot.stop()          # the radio gone: the LUs see no more commands
+                robot.stop()  # the radio gone: the LUs see no more commands
             waits = [server.fileno()] + ([pty.master] if pty.open else [])
             # Sleep until the next thing due (a frame, telemetry, the status file, the
             # watchdog's deadline) or until bytes arrive, at most one firmware loop.
-            due = ([next_telemetry] + ([next_mocap] if server.has_clients() else [])
-                   + ([next_status] if status_file is not None else []))
+            due = (
+                [next_telemetry]
+                + ([next_mocap] if server.has_clients() else [])
+                + ([next_status] if status_file is not None else [])
+            )
             if robot.armed and robot.last_valid_frame_s is not None:
                 due.append(robot.last_valid_frame_s + robot.watchdog_timeout_s)
             wait = min(LOOP_PERIOD_S, max(0.0, min(due) - time.monotonic()))
@@ -381,7 +430,7 @@ def serve(params: Params, q0, temperatures_degC, *, noise: Noise, object_pose=No
                 telemetry_sequence += 2
                 next_telemetry += TELEMETRY_PERIOD_S
             if now >= next_mocap:
-                frame_number += 1      # Motive numbers its frames whether anyone listens or not
+                frame_number += 1  # Motive numbers its frames whether anyone listens or not
                 if server.has_clients(now):
                     bodies, singles = robot.mocap_bodies(object_pose)
                     server.broadcast(encode_frame(frame_number, bodies, singles, now - start), now)
@@ -396,24 +445,49 @@ def serve(params: Params, q0, temperatures_degC, *, noise: Noise, object_pose=No
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--scenario", type=Path, default=None,
-                        help="scenario YAML: initial configuration, initial temperatures, the "
-                             "object's pose and the parameters")
+    parser.add_argument(
+        "--scenario",
+        type=Path,
+        default=None,
+        help="scenario YAML: initial configuration, initial temperatures, the "
+        "object's pose and the parameters",
+    )
     parser.add_argument("--scenario-name", default=None, help="scenario inside a file of several")
-    parser.add_argument("--status-file", type=Path, default=None,
-                        help=f"rewrite this JSON file every {STATUS_PERIOD_S * 1e3:.0f} ms")
-    parser.add_argument("--natnet-port", type=int, default=0,
-                        help="NatNet command port on 127.0.0.1 (default: a free one)")
-    parser.add_argument("--natnet-multicast", default=None, metavar="GROUP:PORT",
-                        help="stream NatNet by multicast to GROUP:PORT on 127.0.0.1 (Motive's "
-                             "default is 239.255.42.99:1511) instead of unicast; the start line "
-                             "then ends with ' multicast=GROUP:PORT'")
-    parser.add_argument("--temperature", type=float, default=None,
-                        help="start both segments at this temperature (degC; overrides the "
-                             "scenario's initial_temperatures_degC; default ambient)")
-    parser.add_argument("--noise", action="append", default=[], metavar="NAME=VALUE",
-                        help="mocap=<std dev m> (marker noise), slip=<0..1> (wheel slip), "
-                             "seed=<int>; repeatable or comma-separated")
+    parser.add_argument(
+        "--status-file",
+        type=Path,
+        default=None,
+        help=f"rewrite this JSON file every {STATUS_PERIOD_S * 1e3:.0f} ms",
+    )
+    parser.add_argument(
+        "--natnet-port",
+        type=int,
+        default=0,
+        help="NatNet command port on 127.0.0.1 (default: a free one)",
+    )
+    parser.add_argument(
+        "--natnet-multicast",
+        default=None,
+        metavar="GROUP:PORT",
+        help="stream NatNet by multicast to GROUP:PORT on 127.0.0.1 (Motive's "
+        "default is 239.255.42.99:1511) instead of unicast; the start line "
+        "then ends with ' multicast=GROUP:PORT'",
+    )
+    parser.add_argument(
+        "--temperature",
+        type=float,
+        default=None,
+        help="start both segments at this temperature (degC; overrides the "
+        "scenario's initial_temperatures_degC; default ambient)",
+    )
+    parser.add_argument(
+        "--noise",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="mocap=<std dev m> (marker noise), slip=<0..1> (wheel slip), "
+        "seed=<int>; repeatable or comma-separated",
+    )
 
 
 def parse_noise(items: list[str]) -> Noise:
@@ -441,20 +515,25 @@ def run(args) -> int:
     from twosr_drake.errors import ConfigError
     from twosr_drake.scenario import Scenario, load_scenario
 
-    scenario = (load_scenario(args.scenario, scenario_name=args.scenario_name)
-                if args.scenario is not None else Scenario())
+    scenario = (
+        load_scenario(args.scenario, scenario_name=args.scenario_name)
+        if args.scenario is not None
+        else Scenario()
+    )
     params = scenario.params
     try:
         noise = parse_noise(args.noise)
     except ValueError as e:
         raise ConfigError("--noise", str(e).split(": ", 2)[-1]) from None
-    temperatures = (scenario.initial_temperatures_degC
-                    or [params.thermal.ambient_degC] * 2)
+    temperatures = scenario.initial_temperatures_degC or [params.thermal.ambient_degC] * 2
     if args.temperature is not None:
         fsm = params.fsm
         if not fsm.sensor_min_degC <= args.temperature <= fsm.max_temperature_degC:
-            raise ConfigError("--temperature", f"must lie in [{fsm.sensor_min_degC}, "
-                              f"{fsm.max_temperature_degC}] degC, got {args.temperature}")
+            raise ConfigError(
+                "--temperature",
+                f"must lie in [{fsm.sensor_min_degC}, "
+                f"{fsm.max_temperature_degC}] degC, got {args.temperature}",
+            )
         temperatures = [args.temperature] * 2
     multicast = None
     if args.natnet_multicast is not None:
@@ -462,8 +541,18 @@ def run(args) -> int:
             multicast = parse_multicast(args.natnet_multicast)
         except ValueError as e:
             raise ConfigError("--natnet-multicast", str(e)) from None
-    object_pose = (np.asarray(scenario.manipulandum.pose, dtype=float)
-                   if scenario.manipulandum is not None else None)
-    return serve(params, scenario.initial_configuration, temperatures, noise=noise,
-                 object_pose=object_pose, status_file=args.status_file,
-                 natnet_port=args.natnet_port, natnet_multicast=multicast)
+    object_pose = (
+        np.asarray(scenario.manipulandum.pose, dtype=float)
+        if scenario.manipulandum is not None
+        else None
+    )
+    return serve(
+        params,
+        scenario.initial_configuration,
+        temperatures,
+        noise=noise,
+        object_pose=object_pose,
+        status_file=args.status_file,
+        natnet_port=args.natnet_port,
+        natnet_multicast=multicast,
+    )

@@ -21,7 +21,9 @@ from collections.abc import Callable, Sequence
 try:
     import serial
 except ImportError as e:  # the [hardware] extra; simulating and planning never import this
-    raise ImportError("the LU serial link needs pyserial: pip install 'twosr-drake[hardware]'") from e
+    raise ImportError(
+        "the LU serial link needs pyserial: pip install 'twosr-drake[hardware]'"
+    ) from e
 
 from twosr_drake.hardware_interface.protocol import (
     ArmRequest,
@@ -56,9 +58,14 @@ class LULink:
             which on a loaded machine latched spurious LINK_LOST faults.
     """
 
-    def __init__(self, port, framing: LegacyFraming | CheckedFraming, *,
-                 wheel_speed_clip_rad_s: float,
-                 write_timeout_s: float = HardwareParams.write_timeout_s):
+    def __init__(
+        self,
+        port,
+        framing: LegacyFraming | CheckedFraming,
+        *,
+        wheel_speed_clip_rad_s: float,
+        write_timeout_s: float = HardwareParams.write_timeout_s,
+    ):
         self._port = port
         self._write_timeout_s = write_timeout_s
         self._framing = framing
@@ -75,9 +82,12 @@ class LULink:
         except (serial.SerialException, ValueError) as e:
             # pyserial raises ValueError for a URL whose protocol it does not know.
             raise LinkError(f"cannot open {hw.serial_port!r}: {e}") from e
-        return cls(port, make_framing(hw.framing, hw.watchdog_timeout_ms),
-                   wheel_speed_clip_rad_s=params.robot.wheel_speed_clip_rad_s,
-                   write_timeout_s=hw.write_timeout_s)
+        return cls(
+            port,
+            make_framing(hw.framing, hw.watchdog_timeout_ms),
+            wheel_speed_clip_rad_s=params.robot.wheel_speed_clip_rad_s,
+            write_timeout_s=hw.write_timeout_s,
+        )
 
     @property
     def stats(self):
@@ -117,7 +127,7 @@ class LULink:
         try:
             fd = self._port.fileno()
         except (AttributeError, OSError, ValueError, serial.SerialException):
-            fd = None          # an in-process port (loop://, a test double)
+            fd = None  # an in-process port (loop://, a test double)
         try:
             if fd is None:
                 self._port.write(data)
@@ -131,15 +141,17 @@ class LULink:
         view, deadline = memoryview(data), None
         while view:
             try:
-                view = view[os.write(fd, view):]
+                view = view[os.write(fd, view) :]
                 continue
             except BlockingIOError:
                 pass
             now = time.monotonic()
             deadline = now + self._write_timeout_s if deadline is None else deadline
             if now >= deadline or not select.select([], [fd], [], deadline - now)[1]:
-                raise LinkError(f"write blocked for more than {self._write_timeout_s} s "
-                                f"({len(view)} of {len(data)} bytes unsent)")
+                raise LinkError(
+                    f"write blocked for more than {self._write_timeout_s} s "
+                    f"({len(view)} of {len(data)} bytes unsent)"
+                )
 
     def poll(self) -> list[TemperatureReading]:
         """Temperature readings completed since the last poll; never blocks."""
@@ -153,13 +165,15 @@ class LULink:
         readings, self._pending = self._pending + self._decoder.feed(data), []
         return readings
 
-    def wait_for_telemetry(self, timeout_s: float, clock: Callable[[], float] = time.monotonic) -> bool:
+    def wait_for_telemetry(
+        self, timeout_s: float, clock: Callable[[], float] = time.monotonic
+    ) -> bool:
         """Wait (at most timeout_s) until both segments have reported a temperature; the
         readings stay for the next poll(). Call it before a run starts, so the controller's
         first reading is the robot's and not a stand-in. True once both arrived."""
         deadline = clock() + timeout_s
         while True:
-            self._pending = self.poll()      # everything so far, kept for the next poll
+            self._pending = self.poll()  # everything so far, kept for the next poll
             if {r.segment for r in self._pending} == {1, 2}:
                 return True
             if clock() > deadline:
@@ -212,8 +226,12 @@ class FakeLU:
         temperatures_degC: the two segment temperatures it reports.
     """
 
-    def __init__(self, port, framing: LegacyFraming | CheckedFraming,
-                 temperatures_degC: Sequence[float] = (20.0, 20.0)):
+    def __init__(
+        self,
+        port,
+        framing: LegacyFraming | CheckedFraming,
+        temperatures_degC: Sequence[float] = (20.0, 20.0),
+    ):
         self._port = port
         self._framing = framing
         self._decoder = framing.command_decoder()
@@ -229,7 +247,8 @@ class FakeLU:
         """One firmware loop; returns the commands (and arm requests) decoded in it."""
         waiting = self._port.in_waiting
         new: list[LUCommand | ArmRequest] = list(
-            self._decoder.feed(self._port.read(waiting) if waiting else b""))
+            self._decoder.feed(self._port.read(waiting) if waiting else b"")
+        )
         self.commands += new
         if self.answering:
             self._port.write(self._framing.encode_temperatures(self.temperatures_degC))

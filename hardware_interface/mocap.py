@@ -52,15 +52,16 @@ def motive_to_world(points_motive: np.ndarray) -> np.ndarray:
     """Motive positions (n, 3), y-up, to world floor positions (n, 2): x = -X, y = Z."""
     try:
         points = np.asarray(points_motive, dtype=float)
-    except (TypeError, ValueError) as e:   # a ragged list, a string
+    except (TypeError, ValueError) as e:  # a ragged list, a string
         raise MocapError(f"marker positions are not an (n, 3) array of numbers: {e}") from None
     if points.ndim != 2 or points.shape[1] != 3:
         raise MocapError(f"marker positions must be (n, 3), got shape {points.shape}")
     return np.column_stack([-points[:, 0], points[:, 2]])
 
 
-def configuration_from_bridge_points(points_xy: np.ndarray,
-                                     params: HardwareParams | None = None) -> np.ndarray:
+def configuration_from_bridge_points(
+    points_xy: np.ndarray, params: HardwareParams | None = None
+) -> np.ndarray:
     """q from the bridge markers' world positions (n, 2), ordered head -> tail."""
     params = params if params is not None else HardwareParams()
     points = np.asarray(points_xy, dtype=float)
@@ -106,8 +107,15 @@ STEP_SCALE = np.array([1.0, 1.0, 0.1, 0.01, 0.01])
 marker ~0.1 m, 1 1/m of curvature ~0.01 m at the segment's end."""
 
 
-def refine_on_arcs(points_xy: np.ndarray, q_start: np.ndarray, arc_fractions,
-                   robot: RobotParams, *, iterations: int = 10, tolerance: float = 1e-9) -> np.ndarray:
+def refine_on_arcs(
+    points_xy: np.ndarray,
+    q_start: np.ndarray,
+    arc_fractions,
+    robot: RobotParams,
+    *,
+    iterations: int = 10,
+    tolerance: float = 1e-9,
+) -> np.ndarray:
     """q whose two constant-curvature arcs pass closest to the markers (least squares).
 
     The spline of the paper's estimate is C2: it has to smooth the jump of curvature where
@@ -147,7 +155,9 @@ def refine_on_arcs(points_xy: np.ndarray, q_start: np.ndarray, arc_fractions,
         jac = np.zeros((len(ell), 2, 5))
         jac[:, 0, 0] = jac[:, 1, 1] = 1.0
         jac[:, :, 2] = offset @ rot(q[2] + np.pi / 2.0).T
-        d_kappa = (ell**2)[:, None] * np.column_stack([arc_s_prime(phi), arc_c_prime(phi)]) @ rot(q[2]).T
+        d_kappa = (
+            (ell**2)[:, None] * np.column_stack([arc_s_prime(phi), arc_c_prime(phi)]) @ rot(q[2]).T
+        )
         for j in (0, 1):
             jac[segment == j, :, 3 + j] = d_kappa[segment == j]
         return jac.reshape(-1, 5)
@@ -160,15 +170,19 @@ def refine_on_arcs(points_xy: np.ndarray, q_start: np.ndarray, arc_fractions,
     for _ in range(iterations):
         step = np.linalg.lstsq(jacobian(q), -residuals(q), rcond=None)[0]
         q += step
-        q[3:5] = np.clip(q[3:5], -limit, limit)   # the chain stop
+        q[3:5] = np.clip(q[3:5], -limit, limit)  # the chain stop
         if np.max(np.abs(step) * STEP_SCALE) < tolerance:
             break
     return q
 
 
-def estimate_configuration(bridge_markers_motive: np.ndarray,
-                           params: HardwareParams | None = None, *,
-                           arc_fractions=None, robot: RobotParams | None = None) -> np.ndarray:
+def estimate_configuration(
+    bridge_markers_motive: np.ndarray,
+    params: HardwareParams | None = None,
+    *,
+    arc_fractions=None,
+    robot: RobotParams | None = None,
+) -> np.ndarray:
     """q from one frame's bridge markers in Motive coordinates (n, 3), ordered head -> tail.
 
     Args:
@@ -184,8 +198,14 @@ def estimate_configuration(bridge_markers_motive: np.ndarray,
     if arc_fractions is None:
         return q
     hw = params if params is not None else HardwareParams()
-    return refine_on_arcs(points, q, arc_fractions, robot if robot is not None else RobotParams(),
-                          iterations=hw.mocap_fit_iterations, tolerance=hw.mocap_fit_tolerance_m)
+    return refine_on_arcs(
+        points,
+        q,
+        arc_fractions,
+        robot if robot is not None else RobotParams(),
+        iterations=hw.mocap_fit_iterations,
+        tolerance=hw.mocap_fit_tolerance_m,
+    )
 
 
 def even_arc_fractions(count: int) -> np.ndarray:
@@ -195,8 +215,12 @@ def even_arc_fractions(count: int) -> np.ndarray:
 
 def bridge_marker_points(q, count: int, robot: RobotParams) -> np.ndarray:
     """World floor positions (count, 2) of the bridge markers of the NatNet layout at q."""
-    return np.array([segment_point(q, j, ell, robot)
-                     for j, ell in bridge_arc_positions(even_arc_fractions(count), robot)])
+    return np.array(
+        [
+            segment_point(q, j, ell, robot)
+            for j, ell in bridge_arc_positions(even_arc_fractions(count), robot)
+        ]
+    )
 
 
 def world_to_motive(points_xy: np.ndarray, height_m: float = 0.0) -> np.ndarray:
@@ -219,7 +243,9 @@ def motive_pose_to_world(position: Sequence[float], quaternion_xyzw: Sequence[fl
     """World [x, y, theta] of a Motive rigid body (the inverse of the two functions above)."""
     from scipy.spatial.transform import Rotation
 
-    world_x_axis = Rotation.from_quat(np.asarray(quaternion_xyzw, dtype=float)).apply([-1.0, 0.0, 0.0])
+    world_x_axis = Rotation.from_quat(np.asarray(quaternion_xyzw, dtype=float)).apply(
+        [-1.0, 0.0, 0.0]
+    )
     x, y = motive_to_world(np.asarray(position, dtype=float).reshape(1, 3))[0]
     return np.array([x, y, np.arctan2(world_x_axis[2], -world_x_axis[0])])
 

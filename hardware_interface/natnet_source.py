@@ -60,7 +60,9 @@ def parse_natnet_url(url: str) -> tuple[str, int, str | None]:
     query = urllib.parse.parse_qs(parsed.query)
     unknown = set(query) - set(URL_OPTIONS)
     if unknown:
-        raise ValueError(f"unknown option(s) {sorted(unknown)} in {url!r}; known: {', '.join(URL_OPTIONS)}")
+        raise ValueError(
+            f"unknown option(s) {sorted(unknown)} in {url!r}; known: {', '.join(URL_OPTIONS)}"
+        )
     multicast = query.get("multicast", [None])[0]
     return parsed.hostname, port, multicast
 
@@ -110,18 +112,29 @@ class NatNetMarkerSource(MarkerSource):
         clock: monotonic clock the age and rate are measured on.
     """
 
-    def __init__(self, server: str, command_port: int = NATNET_COMMAND_PORT, *,
-                 hardware: HardwareParams | None = None, local_address: str = "127.0.0.1",
-                 multicast_group: str | None = None, data_port: int = NATNET_DATA_PORT,
-                 clock: Callable[[], float] = time.monotonic):
+    def __init__(
+        self,
+        server: str,
+        command_port: int = NATNET_COMMAND_PORT,
+        *,
+        hardware: HardwareParams | None = None,
+        local_address: str = "127.0.0.1",
+        multicast_group: str | None = None,
+        data_port: int = NATNET_DATA_PORT,
+        clock: Callable[[], float] = time.monotonic,
+    ):
         import natnet
 
         self._hw = hardware if hardware is not None else HardwareParams()
         self._clock = clock
         self._client = natnet.NatNetClient(
-            server_ip_address=server, local_ip_address=local_address,
-            multicast_address=multicast_group or "239.255.42.99", command_port=command_port,
-            data_port=data_port, use_multicast=multicast_group is not None)
+            server_ip_address=server,
+            local_ip_address=local_address,
+            multicast_address=multicast_group or "239.255.42.99",
+            command_port=command_port,
+            data_port=data_port,
+            use_multicast=multicast_group is not None,
+        )
         self._lock = threading.Lock()
         self._markers: np.ndarray | None = None
         self._markers_received_s: float | None = None
@@ -134,11 +147,18 @@ class NatNetMarkerSource(MarkerSource):
         self.frames_incomplete = 0
 
     @classmethod
-    def from_url(cls, url: str, hardware: HardwareParams | None = None, **kwargs) -> NatNetMarkerSource:
+    def from_url(
+        cls, url: str, hardware: HardwareParams | None = None, **kwargs
+    ) -> NatNetMarkerSource:
         """A source for ``natnet://SERVER[:PORT][?multicast=GROUP[&data_port=N]][&local=ADDR]``."""
         server, port, group = parse_natnet_url(url)
-        return cls(server, port, hardware=hardware, multicast_group=group,
-                   **{**natnet_url_options(url), **kwargs})
+        return cls(
+            server,
+            port,
+            hardware=hardware,
+            multicast_group=group,
+            **{**natnet_url_options(url), **kwargs},
+        )
 
     def start(self, timeout_s: float = 5.0) -> NatNetMarkerSource:
         """Connect (TimeoutError if the server does not answer) and start receiving."""
@@ -184,7 +204,9 @@ class NatNetMarkerSource(MarkerSource):
         if head is None or head.tracking_valid is False:
             return None, pose
         labeled = [m.pos for m in frame.labeled_markers or () if m.model_id == 0]
-        singles = np.array(labeled if labeled else list(frame.unlabeled_marker_pos or ()), dtype=float)
+        singles = np.array(
+            labeled if labeled else list(frame.unlabeled_marker_pos or ()), dtype=float
+        )
         if len(singles) != self._hw.natnet_bridge_markers:
             return None, pose
         # Order on the floor (X, Z): the markers' heights do not tell head from tail.

@@ -62,26 +62,39 @@ def encode_server_info() -> bytes:
     return _packet(NAT_SERVERINFO, name + bytes(SERVER_VERSION) + bytes(PROTOCOL_VERSION))
 
 
-def encode_frame(frame_number: int, bodies: Sequence[RigidBodySample],
-                 single_markers: Sequence[Sequence[float]] | np.ndarray, timestamp_s: float) -> bytes:
+def encode_frame(
+    frame_number: int,
+    bodies: Sequence[RigidBodySample],
+    single_markers: Sequence[Sequence[float]] | np.ndarray,
+    timestamp_s: float,
+) -> bytes:
     """A NAT_FRAMEOFDATA packet, NatNet 3.1."""
     out = bytearray(struct.pack("<I", frame_number))
-    out += struct.pack("<I", 0)                                    # marker sets
-    out += struct.pack("<I", len(single_markers))                  # other (unlabeled) markers
+    out += struct.pack("<I", 0)  # marker sets
+    out += struct.pack("<I", len(single_markers))  # other (unlabeled) markers
     for m in single_markers:
         out += struct.pack("<3f", *m)
     out += struct.pack("<I", len(bodies))
     for body in bodies:
-        out += struct.pack("<I3f4ffH", body.body_id, *body.position, *body.quaternion_xyzw,
-                           0.0, TRACKING_VALID_FLAG)
-    out += struct.pack("<I", 0)                                    # skeletons
-    labeled = [((body.body_id << 16) | (k + 1), m, 0) for body in bodies
-               for k, m in enumerate(body.markers)]
+        out += struct.pack(
+            "<I3f4ffH",
+            body.body_id,
+            *body.position,
+            *body.quaternion_xyzw,
+            0.0,
+            TRACKING_VALID_FLAG,
+        )
+    out += struct.pack("<I", 0)  # skeletons
+    labeled = [
+        ((body.body_id << 16) | (k + 1), m, 0)
+        for body in bodies
+        for k, m in enumerate(body.markers)
+    ]
     labeled += [(k + 1, m, UNLABELED_FLAG) for k, m in enumerate(single_markers)]
     out += struct.pack("<I", len(labeled))
     for marker_id, m, flags in labeled:
         out += struct.pack("<I3ffHf", marker_id, *m, MARKER_SIZE_M, flags, 0.0)
-    out += struct.pack("<II", 0, 0)                                # force plates, devices
+    out += struct.pack("<II", 0, 0)  # force plates, devices
     stamp = int(timestamp_s * 1e9)
     out += struct.pack("<IIdQQQH", 0, 0, timestamp_s, stamp, stamp, stamp, 0)
     return _packet(NAT_FRAMEOFDATA, bytes(out))
@@ -99,7 +112,9 @@ def parse_multicast(text: str) -> tuple[str, int]:
     except OSError:
         first = -1
     if not 224 <= first <= 239:
-        raise ValueError(f"{group or text!r} is not an IPv4 multicast group (224.0.0.0-239.255.255.255)")
+        raise ValueError(
+            f"{group or text!r} is not an IPv4 multicast group (224.0.0.0-239.255.255.255)"
+        )
     if not port.isdigit() or not 1 <= int(port) <= 65535:
         raise ValueError(f"data port {port!r} must be an integer in 1..65535")
     return group, int(port)
@@ -114,14 +129,17 @@ class NatNetServer:
         multicast: (group, data port) to stream to by multicast instead of unicast.
     """
 
-    def __init__(self, address: str = "127.0.0.1", port: int = 0,
-                 multicast: tuple[str, int] | None = None):
+    def __init__(
+        self, address: str = "127.0.0.1", port: int = 0, multicast: tuple[str, int] | None = None
+    ):
         self._socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
         self._socket.bind((address, port))
         self._socket.setblocking(False)
         self.multicast = multicast
         if multicast is not None:
-            self._socket.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, socket.inet_aton(address))
+            self._socket.setsockopt(
+                socket.IPPROTO_IP, socket.IP_MULTICAST_IF, socket.inet_aton(address)
+            )
             self._socket.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, MULTICAST_TTL)
             self._socket.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
         self._clients: dict[tuple[str, int], float] = {}
@@ -142,7 +160,7 @@ class NatNetServer:
                 data, sender = self._socket.recvfrom(65536)
             except (BlockingIOError, InterruptedError):
                 return
-            except ConnectionError:      # an ICMP "port unreachable" from a client gone away
+            except ConnectionError:  # an ICMP "port unreachable" from a client gone away
                 continue
             if len(data) < 4:
                 continue
@@ -178,7 +196,7 @@ class NatNetServer:
         try:
             self._socket.sendto(packet, client)
         except (BlockingIOError, ConnectionError):
-            pass    # a frame dropped, as on a busy network: the next one follows in 8 ms
+            pass  # a frame dropped, as on a busy network: the next one follows in 8 ms
 
     def close(self) -> None:
         self._socket.close()

@@ -98,6 +98,7 @@ class ProtocolError(ValueError):
 def _raises_protocol_error(encode):
     """The encoder raises only ProtocolError: what a bad value makes float(), numpy or struct
     raise (ValueError, TypeError, OverflowError, struct.error) becomes one, naming the encoder."""
+
     @functools.wraps(encode)
     def wrapper(*args, **kwargs):
         try:
@@ -106,12 +107,17 @@ def _raises_protocol_error(encode):
             raise
         except (ValueError, TypeError, OverflowError, AttributeError, struct.error) as e:
             raise ProtocolError(f"{encode.__name__}: {e}") from None
+
     return wrapper
 
 
 def _agent_id(value) -> int:
     """The agent id as sent: an integer (not a bool, not 1.7 truncated to 1) in 0..MAX_AGENT_ID."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not 0 <= int(value) <= MAX_AGENT_ID:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, numbers.Integral)
+        or not 0 <= int(value) <= MAX_AGENT_ID
+    ):
         raise ProtocolError(f"agent id must be an integer in 0..{MAX_AGENT_ID}, got {value!r}")
     return int(value)
 
@@ -349,32 +355,40 @@ class LegacyCommandDecoder:
 def _plausible(wheel_speeds_rad_s, agent_id: int) -> bool:
     """What no host of this project sends: a wheel speed past MAX_WHEEL_SPEED_RAD_S (every
     configurable clip is within it) or an agent id outside 0..MAX_AGENT_ID."""
-    return (all(abs(w) <= MAX_WHEEL_SPEED_RAD_S for w in wheel_speeds_rad_s)
-            and 0 <= agent_id <= MAX_AGENT_ID)
+    return (
+        all(abs(w) <= MAX_WHEEL_SPEED_RAD_S for w in wheel_speeds_rad_s)
+        and 0 <= agent_id <= MAX_AGENT_ID
+    )
 
 
 @_raises_protocol_error
-def encode_frame(kind: int, sequence: int, payload: bytes,
-                 version: int = CHECKED_VERSION) -> bytes:
+def encode_frame(kind: int, sequence: int, payload: bytes, version: int = CHECKED_VERSION) -> bytes:
     """One checked frame around a payload."""
     if len(payload) > MAX_PAYLOAD_BYTES:
         raise ProtocolError(f"payload of {len(payload)} bytes exceeds {MAX_PAYLOAD_BYTES}")
-    body = _HEADER.pack(SYNC, version, kind, sequence % 65536, len(payload))[len(SYNC):] + payload
+    body = _HEADER.pack(SYNC, version, kind, sequence % 65536, len(payload))[len(SYNC) :] + payload
     return SYNC + body + _CRC.pack(zlib.crc32(body))
 
 
 def _check_watchdog_timeout(timeout_ms) -> int:
-    if (isinstance(timeout_ms, bool) or not isinstance(timeout_ms, numbers.Real)
-            or not math.isfinite(float(timeout_ms)) or int(float(timeout_ms)) != timeout_ms
-            or not 0 < float(timeout_ms) <= MAX_WATCHDOG_TIMEOUT_MS):
-        raise ProtocolError(f"watchdog timeout must be an integer in 1..{MAX_WATCHDOG_TIMEOUT_MS} ms, "
-                            f"got {timeout_ms!r}")
+    if (
+        isinstance(timeout_ms, bool)
+        or not isinstance(timeout_ms, numbers.Real)
+        or not math.isfinite(float(timeout_ms))
+        or int(float(timeout_ms)) != timeout_ms
+        or not 0 < float(timeout_ms) <= MAX_WATCHDOG_TIMEOUT_MS
+    ):
+        raise ProtocolError(
+            f"watchdog timeout must be an integer in 1..{MAX_WATCHDOG_TIMEOUT_MS} ms, "
+            f"got {timeout_ms!r}"
+        )
     return int(float(timeout_ms))
 
 
 @_raises_protocol_error
-def encode_checked_command(command: LUCommand, sequence: int,
-                           wheel_speed_clip_rad_s: float) -> bytes:
+def encode_checked_command(
+    command: LUCommand, sequence: int, wheel_speed_clip_rad_s: float
+) -> bytes:
     """The checked frame of a command, heater duty (clipped to 0..1) and watchdog timeout included."""
     _check_command(command)
     if command.heater_duty is None:
@@ -384,30 +398,44 @@ def encode_checked_command(command: LUCommand, sequence: int,
     if duty.shape != (2,) or not np.all(np.isfinite(duty)):
         raise ProtocolError(f"heater duty must be 2 finite values, got {command.heater_duty}")
     wheels = clip_wheel_speeds(command.wheel_speeds_rad_s, wheel_speed_clip_rad_s)
-    payload = _COMMAND_PAYLOAD.pack(*wheels, *(int(s) for s in command.stiffness),
-                                    *np.clip(duty, 0.0, 1.0), _agent_id(command.agent_id), timeout_ms)
+    payload = _COMMAND_PAYLOAD.pack(
+        *wheels,
+        *(int(s) for s in command.stiffness),
+        *np.clip(duty, 0.0, 1.0),
+        _agent_id(command.agent_id),
+        timeout_ms,
+    )
     return encode_frame(KIND_COMMAND, sequence, payload)
 
 
 @_raises_protocol_error
 def encode_checked_arm(arm: ArmRequest, sequence: int) -> bytes:
     """The checked arm frame: the LU obeys command frames from its arrival on."""
-    return encode_frame(KIND_ARM, sequence, _ARM_PAYLOAD.pack(
-        _agent_id(arm.agent_id), _check_watchdog_timeout(arm.watchdog_timeout_ms)))
+    return encode_frame(
+        KIND_ARM,
+        sequence,
+        _ARM_PAYLOAD.pack(
+            _agent_id(arm.agent_id), _check_watchdog_timeout(arm.watchdog_timeout_ms)
+        ),
+    )
 
 
 @_raises_protocol_error
 def encode_checked_status(status: FirmwareStatus, sequence: int) -> bytes:
     """The robot's checked status frame (armed, watchdog tripped)."""
-    return encode_frame(KIND_STATUS, sequence,
-                        _STATUS_PAYLOAD.pack(int(status.armed), int(status.watchdog_tripped)))
+    return encode_frame(
+        KIND_STATUS, sequence, _STATUS_PAYLOAD.pack(int(status.armed), int(status.watchdog_tripped))
+    )
 
 
 @_raises_protocol_error
 def encode_checked_temperatures(temperatures_degC: Sequence[float], sequence: int) -> bytes:
     """The robot's checked frame of its two segment temperatures."""
-    return encode_frame(KIND_TEMPERATURES, sequence,
-                        _TEMPERATURE_PAYLOAD.pack(*(float(t) for t in temperatures_degC)))
+    return encode_frame(
+        KIND_TEMPERATURES,
+        sequence,
+        _TEMPERATURE_PAYLOAD.pack(*(float(t) for t in temperatures_degC)),
+    )
 
 
 @dc.dataclass(frozen=True)
@@ -454,7 +482,7 @@ class FrameDecoder:
             total = _HEADER.size + length + _CRC.size
             if len(buffer) - pos < total:
                 break
-            body = bytes(buffer[pos + len(SYNC):pos + _HEADER.size + length])
+            body = bytes(buffer[pos + len(SYNC) : pos + _HEADER.size + length])
             (crc,) = _CRC.unpack_from(buffer, pos + _HEADER.size + length)
             if crc != zlib.crc32(body):
                 self.stats.crc_errors += 1
@@ -466,7 +494,7 @@ class FrameDecoder:
                 self.stats.version_errors += 1
                 continue
             self._count_gap(sequence)
-            frames.append(Frame(version, kind, sequence, body[_HEADER.size - len(SYNC):]))
+            frames.append(Frame(version, kind, sequence, body[_HEADER.size - len(SYNC) :]))
         del buffer[:pos]
         return frames
 
@@ -596,7 +624,9 @@ class CheckedFraming:
         return encode_checked_command(command, self._next_sequence(), wheel_speed_clip_rad_s)
 
     def encode_arm(self, agent_id: int) -> bytes:
-        return encode_checked_arm(ArmRequest(agent_id, self.watchdog_timeout_ms), self._next_sequence())
+        return encode_checked_arm(
+            ArmRequest(agent_id, self.watchdog_timeout_ms), self._next_sequence()
+        )
 
     def encode_temperatures(self, temperatures_degC: Sequence[float]) -> bytes:
         return encode_checked_temperatures(temperatures_degC, self._next_sequence())
@@ -611,8 +641,9 @@ class CheckedFraming:
         return CheckedCommandDecoder()
 
 
-def make_framing(name: str, watchdog_timeout_ms: int = DEFAULT_WATCHDOG_TIMEOUT_MS
-                 ) -> LegacyFraming | CheckedFraming:
+def make_framing(
+    name: str, watchdog_timeout_ms: int = DEFAULT_WATCHDOG_TIMEOUT_MS
+) -> LegacyFraming | CheckedFraming:
     """The framing named by ``HardwareParams.framing``: "legacy" or "checked"."""
     if name == "legacy":
         return LegacyFraming()

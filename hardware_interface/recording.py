@@ -40,9 +40,15 @@ alarm; the generous hardware timeouts ride out the longer stalls of a loaded mac
 Shared by tests/hardware_interface/test_calibration_bench.py and benchmarks/calibration.py."""
 
 
-def record_emulated_run(robot_scenario: Path, host_scenario: Path, out: Path, *,
-                        emulator_args: Sequence[str] = (), run_args: Sequence[str] = (),
-                        timeout_s: float = 600.0) -> subprocess.CompletedProcess:
+def record_emulated_run(
+    robot_scenario: Path,
+    host_scenario: Path,
+    out: Path,
+    *,
+    emulator_args: Sequence[str] = (),
+    run_args: Sequence[str] = (),
+    timeout_s: float = 600.0,
+) -> subprocess.CompletedProcess:
     """Start ``twosr emulate`` for the robot, drive it with an armed ``twosr run`` (checked
     framing) into ``out``, stop the emulator; returns the finished ``twosr run``.
 
@@ -57,8 +63,12 @@ def record_emulated_run(robot_scenario: Path, host_scenario: Path, out: Path, *,
     Raises:
         RuntimeError: the emulator did not start (its error output in the message).
     """
-    emulator = subprocess.Popen([*TWOSR, "emulate", "--scenario", str(robot_scenario), *emulator_args],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    emulator = subprocess.Popen(
+        [*TWOSR, "emulate", "--scenario", str(robot_scenario), *emulator_args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     stdout, stderr = emulator.stdout, emulator.stderr
     assert stdout is not None and stderr is not None, "both are pipes"
     try:
@@ -70,9 +80,25 @@ def record_emulated_run(robot_scenario: Path, host_scenario: Path, out: Path, *,
             emulator.wait(STOP_TIMEOUT_S)
             raise RuntimeError(f"twosr emulate did not start: {stderr.read()}")
         return subprocess.run(
-            [*TWOSR, "run", str(host_scenario), "--port", fields["pty"], "--mocap",
-             f"natnet://{fields['natnet']}", "--out", str(out), "--framing", "checked", "--arm",
-             *run_args], capture_output=True, text=True, timeout=timeout_s)
+            [
+                *TWOSR,
+                "run",
+                str(host_scenario),
+                "--port",
+                fields["pty"],
+                "--mocap",
+                f"natnet://{fields['natnet']}",
+                "--out",
+                str(out),
+                "--framing",
+                "checked",
+                "--arm",
+                *run_args,
+            ],
+            capture_output=True,
+            text=True,
+            timeout=timeout_s,
+        )
     finally:
         if emulator.poll() is None:
             emulator.send_signal(signal.SIGTERM)

@@ -56,12 +56,18 @@ class FootprintClearance(LeafSystem):
         self._obstacles = shapely.union_all(obstacles) if obstacles else None
         self._workspace = tuple(float(v) for v in workspace)
         self._q_port = self.DeclareVectorInputPort("configuration", 5)
-        self._last_clearance: tuple[bytes, np.ndarray] | None = None  # (q bytes, clearance) of the last calculation
+        self._last_clearance: tuple[bytes, np.ndarray] | None = (
+            None  # (q bytes, clearance) of the last calculation
+        )
         self._clearance_port = self.DeclareVectorOutputPort(
-            "footprint_clearance", 1, weak_callback(self._calc_clearance))
+            "footprint_clearance", 1, weak_callback(self._calc_clearance)
+        )
         self._witness = self.MakeWitnessFunction(
-            "footprint_touches_obstacle", WitnessFunctionDirection.kPositiveThenNonPositive,
-            weak_callback(self._witness_value), PublishEvent(weak_callback(self._on_touch)))
+            "footprint_touches_obstacle",
+            WitnessFunctionDirection.kPositiveThenNonPositive,
+            weak_callback(self._witness_value),
+            PublishEvent(weak_callback(self._on_touch)),
+        )
 
     def clearance(self, configurations) -> np.ndarray:
         """(n,) clearances (m) of configurations (n, 5) in this system's arena."""

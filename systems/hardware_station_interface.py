@@ -84,14 +84,25 @@ class LUHardwareInterface(LeafSystem):
     # No instance __dict__ of its own (the base's is used): see systems/lifetime.py.
     __slots__ = ()
 
-    def __init__(self, params: Params, link: LULink, marker_source: MarkerSource, *,
-                 initial_configuration=None, clock: Callable[[], float] = time.monotonic):
+    def __init__(
+        self,
+        params: Params,
+        link: LULink,
+        marker_source: MarkerSource,
+        *,
+        initial_configuration=None,
+        clock: Callable[[], float] = time.monotonic,
+    ):
         super().__init__()
         self._params = params
         self._link = link
         self._markers = marker_source
         self._clock = clock
-        q0 = np.zeros(5) if initial_configuration is None else np.asarray(initial_configuration, float)
+        q0 = (
+            np.zeros(5)
+            if initial_configuration is None
+            else np.asarray(initial_configuration, float)
+        )
         ambient = params.thermal.ambient_degC
         self._velocity_port = self.DeclareVectorInputPort("velocity_command", 5)
         self._duty_port = self.DeclareVectorInputPort("heater_duty", 2)
@@ -111,22 +122,32 @@ class LUHardwareInterface(LeafSystem):
         self._clock_start_index = self.DeclareDiscreteState(BasicVector([np.nan]))
         self._reason_index = self.DeclareAbstractState(AbstractValue.Make(""))
         self._vector_states = {
-            "q": self._q_index, "wheels": self._wheels_index,
-            "temperature": self._temperature_index, "fault": self._fault_index,
-            "stiffness": self._stiffness_index, "seen": self._seen_index,
-            "received": self._received_index, "timing": self._timing_index,
-            "clock_start": self._clock_start_index}
+            "q": self._q_index,
+            "wheels": self._wheels_index,
+            "temperature": self._temperature_index,
+            "fault": self._fault_index,
+            "stiffness": self._stiffness_index,
+            "seen": self._seen_index,
+            "received": self._received_index,
+            "timing": self._timing_index,
+            "clock_start": self._clock_start_index,
+        }
         self.DeclareStateOutputPort("configuration", self._q_index)
         self.DeclareStateOutputPort("wheel_velocities", self._wheels_index)
         self.DeclareStateOutputPort("sensor_temperature", self._temperature_index)
         self.DeclareStateOutputPort("fault", self._fault_index)
-        self.DeclareVectorOutputPort("measurement_wall_s", 1, weak_callback(self._calc_measurement_wall),
-                                     prerequisites_of_calc={self.all_state_ticket()})
+        self.DeclareVectorOutputPort(
+            "measurement_wall_s",
+            1,
+            weak_callback(self._calc_measurement_wall),
+            prerequisites_of_calc={self.all_state_ticket()},
+        )
         self.DeclareInitializationUnrestrictedUpdateEvent(weak_callback(self._start_watchdogs))
         period = params.hardware.control_period_s
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, weak_callback(self._measure))
-        self.DeclarePeriodicUnrestrictedUpdateEvent(period, params.hardware.update_offset_s,
-                                                    weak_callback(self._send))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(
+            period, params.hardware.update_offset_s, weak_callback(self._send)
+        )
 
     def GetFault(self, context) -> HardwareFault:
         return HardwareFault(int(context.get_discrete_state(self._fault_index).GetAtIndex(0)))
@@ -178,9 +199,14 @@ class LUHardwareInterface(LeafSystem):
         output.SetAtIndex(0, measured - start)
 
     def _values(self, context) -> tuple[dict, HardwareFault, str]:
-        return ({name: context.get_discrete_state(index).CopyToVector()
-                 for name, index in self._vector_states.items()},
-                self.GetFault(context), self.GetFaultReason(context))
+        return (
+            {
+                name: context.get_discrete_state(index).CopyToVector()
+                for name, index in self._vector_states.items()
+            },
+            self.GetFault(context),
+            self.GetFaultReason(context),
+        )
 
     def _store(self, state, values, fault, reason) -> None:
         values["fault"] = np.array([float(fault)])
@@ -196,8 +222,9 @@ class LUHardwareInterface(LeafSystem):
             values, fault, reason = self._read_inputs(now, values, fault, reason)
         except Exception as e:  # noqa: BLE001 - a raising update must stop the robot, not the run
             if fault == HardwareFault.NONE:
-                fault, reason = self._latch(HardwareFault.UPDATE_FAILED,
-                                            f"hardware update failed: {e!r}")
+                fault, reason = self._latch(
+                    HardwareFault.UPDATE_FAILED, f"hardware update failed: {e!r}"
+                )
         self._store(state, values, fault, reason)
         return EventStatus.Succeeded()
 
@@ -207,8 +234,9 @@ class LUHardwareInterface(LeafSystem):
             fault, reason, command = self._command(context, values, fault, reason)
         except Exception as e:  # noqa: BLE001 - a raising update must stop the robot, not the run
             if fault == HardwareFault.NONE:
-                fault, reason = self._latch(HardwareFault.UPDATE_FAILED,
-                                            f"hardware update failed: {e!r}")
+                fault, reason = self._latch(
+                    HardwareFault.UPDATE_FAILED, f"hardware update failed: {e!r}"
+                )
             command = self._safe_command()
         # While faulted the safe frame is repeated every period: the legacy firmware keeps
         # its last command, so a repeated stop covers a stop frame lost on the radio.
@@ -239,9 +267,11 @@ class LUHardwareInterface(LeafSystem):
         if status is not None and status.watchdog_tripped and new_fault == HardwareFault.NONE:
             # The LUs stopped themselves and ignore commands until re-armed: the host was
             # silent for longer than the watchdog timeout (stalled, or frames lost).
-            new_fault, new_reason = (HardwareFault.FIRMWARE_WATCHDOG,
-                                     "the LU firmware watchdog stopped the robot: no valid command "
-                                     f"frame for {self._params.hardware.watchdog_timeout_s} s")
+            new_fault, new_reason = (
+                HardwareFault.FIRMWARE_WATCHDOG,
+                "the LU firmware watchdog stopped the robot: no valid command "
+                f"frame for {self._params.hardware.watchdog_timeout_s} s",
+            )
         stall = check_host_stall(now, last_measure_s, hw)
         if stall and new_fault == HardwareFault.NONE:
             # Before the mocap checks: the frames buffered during the stall make the estimate
@@ -250,8 +280,10 @@ class LUHardwareInterface(LeafSystem):
                 # A stall past the watchdog timeout sent no frame for that long, so LUs with a
                 # watchdog have stopped themselves, whether or not their status frame saying
                 # so has arrived yet: the same diagnosis either way.
-                new_fault, new_reason = (HardwareFault.FIRMWARE_WATCHDOG,
-                                         f"the LU firmware watchdog stopped the robot: {stall}")
+                new_fault, new_reason = (
+                    HardwareFault.FIRMWARE_WATCHDOG,
+                    f"the LU firmware watchdog stopped the robot: {stall}",
+                )
             else:
                 new_fault, new_reason = HardwareFault.HOST_STALLED, stall
         try:
@@ -263,17 +295,25 @@ class LUHardwareInterface(LeafSystem):
         if frame is not None:
             try:
                 estimate = estimate_configuration(
-                    frame, hw, arc_fractions=self._markers.marker_arc_fractions(), robot=params.robot)
+                    frame,
+                    hw,
+                    arc_fractions=self._markers.marker_arc_fractions(),
+                    robot=params.robot,
+                )
             except MocapError as e:
                 _log.warning("motion-capture frame rejected: %s", e)
             else:
                 # The motion is divided by the frames' arrival times where the source keeps
                 # them (a NatNet client), not by the host's poll times.
                 arrived = self._markers.frame_received_s()
-                frame_dt = (arrived - timing[1] if arrived is not None and np.isfinite(timing[1])
-                            else now - seen[2])
-                jump = (check_mocap_jump(q, estimate, frame_dt, hw, params.robot)
-                        if received[2] else "")
+                frame_dt = (
+                    arrived - timing[1]
+                    if arrived is not None and np.isfinite(timing[1])
+                    else now - seen[2]
+                )
+                jump = (
+                    check_mocap_jump(q, estimate, frame_dt, hw, params.robot) if received[2] else ""
+                )
                 if jump and new_fault == HardwareFault.NONE:
                     new_fault, new_reason = HardwareFault.MOCAP_IMPLAUSIBLE, jump
                 if not jump:
@@ -286,12 +326,23 @@ class LUHardwareInterface(LeafSystem):
         stiffness = estimate_stiffness(values["stiffness"], temperatures, params.fsm)
         if new_fault == HardwareFault.NONE:
             new_fault, new_reason = check_faults(
-                now_s=now, last_temperature_s=seen[:2], last_mocap_s=seen[2],
-                temperatures_degC=temperatures, hardware=hw, fsm=params.fsm)
+                now_s=now,
+                last_temperature_s=seen[:2],
+                last_mocap_s=seen[2],
+                temperatures_degC=temperatures,
+                hardware=hw,
+                fsm=params.fsm,
+            )
         if fault == HardwareFault.NONE and new_fault != HardwareFault.NONE:
             fault, reason = self._latch(new_fault, new_reason)
-        values.update(q=q, temperature=temperatures, stiffness=stiffness, seen=seen,
-                      received=received, timing=timing)
+        values.update(
+            q=q,
+            temperature=temperatures,
+            stiffness=stiffness,
+            seen=seen,
+            received=received,
+            timing=timing,
+        )
         return values, fault, reason
 
     def _command(self, context, values, fault, reason):
@@ -307,18 +358,30 @@ class LUHardwareInterface(LeafSystem):
         if fault != HardwareFault.NONE or not np.all(values["received"]):
             return fault, reason, self._safe_command()
         with np.errstate(over="ignore", invalid="ignore"):
-            wheels = wheel_map(values["q"], StiffnessMode.from_stiffness(values["stiffness"]),
-                               params.robot) @ u
+            wheels = (
+                wheel_map(
+                    values["q"], StiffnessMode.from_stiffness(values["stiffness"]), params.robot
+                )
+                @ u
+            )
         if not np.all(np.isfinite(wheels)):
             # A finite but absurd command (1e307) overflows the wheel map.
             fault, reason = self._latch(
                 HardwareFault.COMMAND_NOT_FINITE,
-                f"wheel speeds {wheels.tolist()} not finite for velocity_command {u.tolist()}")
+                f"wheel speeds {wheels.tolist()} not finite for velocity_command {u.tolist()}",
+            )
             return fault, reason, self._safe_command()
         heat, duty_sent = heat_requests(duty)
-        return fault, reason, LUCommand(
-            tuple(clip_wheel_speeds(wheels, params.robot.wheel_speed_clip_rad_s)),
-            heat, params.hardware.agent_id, duty_sent)
+        return (
+            fault,
+            reason,
+            LUCommand(
+                tuple(clip_wheel_speeds(wheels, params.robot.wheel_speed_clip_rad_s)),
+                heat,
+                params.hardware.agent_id,
+                duty_sent,
+            ),
+        )
 
     @staticmethod
     def _latch(fault: HardwareFault, reason: str) -> tuple[HardwareFault, str]:

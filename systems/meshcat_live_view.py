@@ -26,8 +26,13 @@ def top_down_camera_position(scenario: Scenario) -> np.ndarray:
     ws, view = scenario.workspace, scenario.params.animation
     half_extent_m = max(ws.x_max - ws.x_min, ws.y_max - ws.y_min) / 2.0 + view.view_margin_m
     half_fov_rad = np.radians(Meshcat.PerspectiveCamera().fov) / 2.0
-    return np.array([(ws.x_min + ws.x_max) / 2.0, (ws.y_min + ws.y_max) / 2.0,
-                     half_extent_m / np.tan(half_fov_rad)])
+    return np.array(
+        [
+            (ws.x_min + ws.x_max) / 2.0,
+            (ws.y_min + ws.y_max) / 2.0,
+            half_extent_m / np.tan(half_fov_rad),
+        ]
+    )
 
 
 class MeshcatLiveView(LeafSystem):
@@ -56,8 +61,15 @@ class MeshcatLiveView(LeafSystem):
 
     __slots__ = ()
 
-    def __init__(self, meshcat: Meshcat, scenario: Scenario, *, waypoints=None,
-                 transport_xy=None, moving_object: bool = False):
+    def __init__(
+        self,
+        meshcat: Meshcat,
+        scenario: Scenario,
+        *,
+        waypoints=None,
+        transport_xy=None,
+        moving_object: bool = False,
+    ):
         super().__init__()
         self._meshcat = meshcat
         self._scenario = scenario
@@ -70,8 +82,9 @@ class MeshcatLiveView(LeafSystem):
             self.DeclareVectorInputPort("object_pose", 3)
         view = scenario.params.animation
         self.DeclareInitializationPublishEvent(weak_callback(self._draw_scene))
-        self.DeclarePeriodicPublishEvent(1.0 / view.frames_per_second, 0.0,
-                                         weak_callback(self._publish))
+        self.DeclarePeriodicPublishEvent(
+            1.0 / view.frames_per_second, 0.0, weak_callback(self._publish)
+        )
 
     def _draw_scene(self, context) -> EventStatus:
         meshcat, scenario = self._meshcat, self._scenario
@@ -89,8 +102,9 @@ class MeshcatLiveView(LeafSystem):
     def _publish(self, context) -> EventStatus:
         meshcat, scenario = self._meshcat, self._scenario
         view = scenario.params.animation
-        pose_robot(meshcat, self.GetInputPort("configuration").Eval(context),
-                   scenario.params.robot, view)
+        pose_robot(
+            meshcat, self.GetInputPort("configuration").Eval(context), scenario.params.robot, view
+        )
         stiffness = self.GetInputPort("stiffness").Eval(context)
         for j in (0, 1):
             show_stiffness(meshcat, j + 1, bool(stiffness[j] > 0.5), view.links_per_segment)

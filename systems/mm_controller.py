@@ -13,9 +13,14 @@ from twosr_drake.params import ControlParams, Params
 from twosr_drake.systems.lifetime import weak_callback
 from twosr_drake.systems.parameter_view import declare_parameter_view
 
-SUPERVISOR_PARAMETER_FIELDS = ("dkappa_min_per_m", "shape_tolerance_per_m", "shape_stall_s",
-                               "shape_progress_per_m", "position_tolerance_m",
-                               "angle_tolerance_rad")
+SUPERVISOR_PARAMETER_FIELDS = (
+    "dkappa_min_per_m",
+    "shape_tolerance_per_m",
+    "shape_stall_s",
+    "shape_progress_per_m",
+    "position_tolerance_m",
+    "angle_tolerance_rad",
+)
 """ControlParams fields in the controller's ``supervisor_parameters`` numeric parameter
 (tolerances and shaping thresholds); the shape strategy and the period stay structural."""
 
@@ -66,9 +71,11 @@ class MotionMorphologyController(LeafSystem):
         self._supervisor = Supervisor(params.robot, params.control)
         self._layout = ParameterLayout.of(params.control, SUPERVISOR_PARAMETER_FIELDS)
         self._parameter_index = self.DeclareNumericParameter(
-            BasicVector(self._layout.vector(params.control)))
+            BasicVector(self._layout.vector(params.control))
+        )
         self._view_index = declare_parameter_view(
-            self, "supervisor_params", weak_callback(self._supervisor_params_of_parameter))
+            self, "supervisor_params", weak_callback(self._supervisor_params_of_parameter)
+        )
         self._q_port = self.DeclareVectorInputPort("configuration", 5)
         self._goal_port = self.DeclareVectorInputPort("goal_configuration", 5)
         self._believed_port = self.DeclareVectorInputPort("believed_stiffness", 2)
@@ -81,15 +88,17 @@ class MotionMorphologyController(LeafSystem):
         self._reached_index = self.DeclareDiscreteState(1)
         self._phase_index = self.DeclareDiscreteState(BasicVector([float(Phase.TRANSITION)]))
         self._memory_index = self.DeclareDiscreteState(
-            BasicVector(self._supervisor.initial_state().to_vector()))
+            BasicVector(self._supervisor.initial_state().to_vector())
+        )
         self.DeclareStateOutputPort("stiffness_request", self._request_index)
         self.DeclareStateOutputPort("reference_configuration", self._reference_index)
         self.DeclareStateOutputPort("mode", self._mode_index)
         self.DeclareStateOutputPort("hold", self._hold_index)
         self.DeclareStateOutputPort("target_reached", self._reached_index)
         self.DeclareStateOutputPort("phase", self._phase_index)
-        self.DeclarePeriodicDiscreteUpdateEvent(params.control.control_period_s, 0.0,
-                                                weak_callback(self._update))
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            params.control.control_period_s, 0.0, weak_callback(self._update)
+        )
 
     def supervisor_params(self, context) -> ControlParams:
         """This context's tolerances and thresholds over the controller's control params,
@@ -97,33 +106,48 @@ class MotionMorphologyController(LeafSystem):
         return self.get_cache_entry(self._view_index).Eval(context)
 
     def _supervisor_params_of_parameter(self, context) -> ControlParams:
-        return self._layout.apply(self._supervisor.control,
-                                  context.get_numeric_parameter(self._parameter_index).CopyToVector())
+        return self._layout.apply(
+            self._supervisor.control,
+            context.get_numeric_parameter(self._parameter_index).CopyToVector(),
+        )
 
     def set_supervisor_params(self, context, control: ControlParams) -> None:
         """Decide this context's updates with ``control``'s tolerances and thresholds."""
         context.get_mutable_numeric_parameter(self._parameter_index).SetFromVector(
-            self._layout.vector(control))
+            self._layout.vector(control)
+        )
 
     def _update(self, context, discrete_state):
-        memory = SupervisorState.from_vector(context.get_discrete_state(self._memory_index).get_value())
+        memory = SupervisorState.from_vector(
+            context.get_discrete_state(self._memory_index).get_value()
+        )
         control = self.supervisor_params(context)
         if self._tolerance_port.HasValue(context):
             position, heading, shape = self._tolerance_port.Eval(context)
-            control = dc.replace(control, position_tolerance_m=float(position),
-                                 angle_tolerance_rad=float(heading),
-                                 shape_tolerance_per_m=float(shape))
+            control = dc.replace(
+                control,
+                position_tolerance_m=float(position),
+                angle_tolerance_rad=float(heading),
+                shape_tolerance_per_m=float(shape),
+            )
         supervisor = Supervisor(self._supervisor.robot, control)
         memory, command = supervisor.step(
-            memory, context.get_time(), self._q_port.Eval(context), self._goal_port.Eval(context),
-            self._believed_port.Eval(context), self._transition_port.Eval(context)[0] > 0.5)
-        values = {self._request_index: command.stiffness_request,
-                  self._reference_index: command.reference,
-                  self._mode_index: command.mode,
-                  self._hold_index: [float(command.hold)],
-                  self._reached_index: [float(command.target_reached)],
-                  self._phase_index: [float(command.phase)],
-                  self._memory_index: memory.to_vector()}
+            memory,
+            context.get_time(),
+            self._q_port.Eval(context),
+            self._goal_port.Eval(context),
+            self._believed_port.Eval(context),
+            self._transition_port.Eval(context)[0] > 0.5,
+        )
+        values = {
+            self._request_index: command.stiffness_request,
+            self._reference_index: command.reference,
+            self._mode_index: command.mode,
+            self._hold_index: [float(command.hold)],
+            self._reached_index: [float(command.target_reached)],
+            self._phase_index: [float(command.phase)],
+            self._memory_index: memory.to_vector(),
+        }
         for index, value in values.items():
             discrete_state.get_mutable_vector(index).SetFromVector(np.asarray(value, float))
         return EventStatus.Succeeded()

@@ -9,8 +9,12 @@ from twosr_drake.noise import NoiseParams
 from twosr_drake.parameter_vector import ParameterLayout
 from twosr_drake.systems.lifetime import weak_callback
 
-MOCAP_PARAMETER_FIELDS = ("mocap_position_std_m", "mocap_heading_std_rad",
-                          "mocap_curvature_std_per_m", "mocap_dropout_probability")
+MOCAP_PARAMETER_FIELDS = (
+    "mocap_position_std_m",
+    "mocap_heading_std_rad",
+    "mocap_curvature_std_per_m",
+    "mocap_dropout_probability",
+)
 """NoiseParams fields in the sensor's ``mocap_parameters`` numeric parameter; the latency and
 the period are the sampling event's and stay structural."""
 
@@ -60,7 +64,8 @@ class MocapSensor(LeafSystem):
     def set_mocap_noise(self, context, noise: NoiseParams) -> None:
         """Sample this context with ``noise``'s standard deviations and dropout probability."""
         context.get_mutable_numeric_parameter(self._parameter_index).SetFromVector(
-            self._layout.vector(noise.resolved()))
+            self._layout.vector(noise.resolved())
+        )
 
     def _parameters(self, context) -> np.ndarray:
         return context.get_numeric_parameter(self._parameter_index).CopyToVector()
@@ -71,10 +76,14 @@ class MocapSensor(LeafSystem):
         return self._q_port.Eval(context) + std * self._normal_port.Eval(context)
 
     def _first_sample(self, context, discrete_state):
-        discrete_state.get_mutable_vector(self._measured_index).SetFromVector(self._estimate(context))
+        discrete_state.get_mutable_vector(self._measured_index).SetFromVector(
+            self._estimate(context)
+        )
         return EventStatus.Succeeded()
 
     def _sample(self, context, discrete_state):
         if self._uniform_port.Eval(context)[0] >= self._parameters(context)[3]:
-            discrete_state.get_mutable_vector(self._measured_index).SetFromVector(self._estimate(context))
+            discrete_state.get_mutable_vector(self._measured_index).SetFromVector(
+                self._estimate(context)
+            )
         return EventStatus.Succeeded()

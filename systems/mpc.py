@@ -12,9 +12,17 @@ from twosr_drake.params import ControlParams, Params
 from twosr_drake.systems.lifetime import weak_callback
 from twosr_drake.systems.parameter_view import declare_parameter_view
 
-MPC_PARAMETER_FIELDS = ("rigid_state_weights", "rigid_input_weights", "soft_state_weights",
-                        "soft_input_weights", "rigid_velocity_limits", "soft_velocity_limit_m_s",
-                        "rigid_rate_limits", "soft_rate_limit_m_s2", "wheel_speed_margin")
+MPC_PARAMETER_FIELDS = (
+    "rigid_state_weights",
+    "rigid_input_weights",
+    "soft_state_weights",
+    "soft_input_weights",
+    "rigid_velocity_limits",
+    "soft_velocity_limit_m_s",
+    "rigid_rate_limits",
+    "soft_rate_limit_m_s2",
+    "wheel_speed_margin",
+)
 """ControlParams fields in the MPC's ``mpc_parameters`` numeric parameter (weights and limits);
 the horizon, control period, solver and linearization shape the programs and stay structural."""
 
@@ -70,9 +78,11 @@ class ModeSwitchedMPC(LeafSystem):
         self._mpc = ModeSwitchedMpc(params.robot, params.control, solver=solver)
         self._layout = ParameterLayout.of(params.control, MPC_PARAMETER_FIELDS)
         self._parameter_index = self.DeclareNumericParameter(
-            BasicVector(self._layout.vector(params.control)))
-        self._view_index = declare_parameter_view(self, "mpc_params",
-                                                  weak_callback(self._mpc_params_of_parameter))
+            BasicVector(self._layout.vector(params.control))
+        )
+        self._view_index = declare_parameter_view(
+            self, "mpc_params", weak_callback(self._mpc_params_of_parameter)
+        )
         self._q_port = self.DeclareVectorInputPort("configuration", 5)
         self._ref_port = self.DeclareVectorInputPort("reference_configuration", 5)
         self._mode_port = self.DeclareVectorInputPort("mode", 2)
@@ -81,12 +91,15 @@ class ModeSwitchedMPC(LeafSystem):
         self._speed_port = self.DeclareVectorInputPort("speed_fraction", 1)
         self._u_index = self.DeclareDiscreteState(5)
         self._stats_index = self.DeclareDiscreteState(BasicVector([0.0, -1.0, 0.0, 0.0]))
-        self._warm_start_index = {mode: self.DeclareDiscreteState(self._mpc.warm_start_size(mode))
-                                  for mode in StiffnessMode}
+        self._warm_start_index = {
+            mode: self.DeclareDiscreteState(self._mpc.warm_start_size(mode))
+            for mode in StiffnessMode
+        }
         self.DeclareStateOutputPort("velocity_command", self._u_index)
         self.DeclareStateOutputPort("solver_stats", self._stats_index)
-        self.DeclarePeriodicDiscreteUpdateEvent(params.control.control_period_s, 0.0,
-                                                weak_callback(self._update))
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            params.control.control_period_s, 0.0, weak_callback(self._update)
+        )
 
     @property
     def controller(self) -> ModeSwitchedMpc:
@@ -100,13 +113,15 @@ class ModeSwitchedMPC(LeafSystem):
 
     def _mpc_params_of_parameter(self, context) -> ControlParams:
         return self._layout.apply(
-            self._mpc.control, context.get_numeric_parameter(self._parameter_index).CopyToVector())
+            self._mpc.control, context.get_numeric_parameter(self._parameter_index).CopyToVector()
+        )
 
     def set_mpc_params(self, context, control: ControlParams) -> None:
         """Solve this context's programs with ``control``'s weights and limits (its horizon,
         period, solver and linearization are the system's own)."""
         context.get_mutable_numeric_parameter(self._parameter_index).SetFromVector(
-            self._layout.vector(control))
+            self._layout.vector(control)
+        )
 
     def failure_count(self, context) -> int:
         """Failed solves so far in this context (a run's count, not all runs')."""
@@ -127,18 +142,26 @@ class ModeSwitchedMPC(LeafSystem):
             mode = StiffnessMode.from_stiffness(self._mode_port.Eval(context))
             warm_index = self._warm_start_index[mode]
             leg_start = self._leg_port.Eval(context) if self._leg_port.HasValue(context) else None
-            speed = (self._speed_port.Eval(context)[0] if self._speed_port.HasValue(context)
-                     else 1.0)
-            solution = self._mpc.solve(self._q_port.Eval(context), self._ref_port.Eval(context),
-                                       mode, u_prev,
-                                       context.get_discrete_state(warm_index).get_value(),
-                                       control=self.mpc_params(context), leg_start=leg_start,
-                                       speed_fraction=speed)
+            speed = self._speed_port.Eval(context)[0] if self._speed_port.HasValue(context) else 1.0
+            solution = self._mpc.solve(
+                self._q_port.Eval(context),
+                self._ref_port.Eval(context),
+                mode,
+                u_prev,
+                context.get_discrete_state(warm_index).get_value(),
+                control=self.mpc_params(context),
+                leg_start=leg_start,
+                speed_fraction=speed,
+            )
             discrete_state.get_mutable_vector(warm_index).SetFromVector(solution.warm_start)
             ok = solution.stats.success
             command = solution.command
-            new_stats = [solution.stats.solve_time_s, 1.0 if ok else 0.0,
-                         float(solution.stats.iterations), failures + (0.0 if ok else 1.0)]
+            new_stats = [
+                solution.stats.solve_time_s,
+                1.0 if ok else 0.0,
+                float(solution.stats.iterations),
+                failures + (0.0 if ok else 1.0),
+            ]
         discrete_state.get_mutable_vector(self._u_index).SetFromVector(command)
         discrete_state.get_mutable_vector(self._stats_index).SetFromVector(new_stats)
         return EventStatus.Succeeded()

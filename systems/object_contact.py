@@ -51,40 +51,63 @@ class ObjectContact(LeafSystem):
 
     __slots__ = ()
 
-    def __init__(self, outline, pose, obstacles=(), robot: RobotParams | None = None,
-                 params: ObjectParams | None = None):
+    def __init__(
+        self,
+        outline,
+        pose,
+        obstacles=(),
+        robot: RobotParams | None = None,
+        params: ObjectParams | None = None,
+    ):
         super().__init__()
         self._robot = robot if robot is not None else RobotParams()
         self._params = params if params is not None else ObjectParams()
         self._model = build_contact_plant(outline, list(obstacles), self._robot, self._params)
         self._plant_context_root = self._model.diagram.CreateDefaultContext()
-        self._plant_context = self._model.plant.GetMyMutableContextFromRoot(self._plant_context_root)
+        self._plant_context = self._model.plant.GetMyMutableContextFromRoot(
+            self._plant_context_root
+        )
         self._simulator = Simulator(self._model.diagram, self._plant_context_root)
         self._simulator.Initialize()
         straight = robot_body_poses(np.zeros(5), self._robot, self._model.links_per_segment)
-        self._robot_reach_m = float(np.max(np.hypot(*straight[:, :2].T) + self._model.robot_body_extents_m))
+        self._robot_reach_m = float(
+            np.max(np.hypot(*straight[:, :2].T) + self._model.robot_body_extents_m)
+        )
         self._q_port = self.DeclareVectorInputPort("configuration", 5)
         self._object_index = self.DeclareDiscreteState(
-            BasicVector(np.r_[np.asarray(pose, dtype=float), np.zeros(3)]))
+            BasicVector(np.r_[np.asarray(pose, dtype=float), np.zeros(3)])
+        )
         # [q at the last update (5), 1 once there was a last update, the update's time (s)]
         self._robot_index = self.DeclareDiscreteState(7)
         self._force_index = self.DeclareDiscreteState(3)
         # [object state (6), contact force (3)] advanced to the context's time and input.
         self._advanced_index = self.DeclareCacheEntry(
-            "advanced_object", ValueProducer(allocate=lambda: AbstractValue.Make(object()),
-                                             calc=weak_callback(self._calc_advanced)),
-            {self.xd_ticket(), self.time_ticket(),
-             self.input_port_ticket(self._q_port.get_index())}).cache_index()
+            "advanced_object",
+            ValueProducer(
+                allocate=lambda: AbstractValue.Make(object()),
+                calc=weak_callback(self._calc_advanced),
+            ),
+            {
+                self.xd_ticket(),
+                self.time_ticket(),
+                self.input_port_ticket(self._q_port.get_index()),
+            },
+        ).cache_index()
         advanced = {self.cache_entry_ticket(self._advanced_index)}
-        for name, part in (("object_pose", slice(0, 3)), ("object_velocity", slice(3, 6)),
-                           ("contact_force", slice(6, 9))):
-            self.DeclareVectorOutputPort(name, 3, weak_callback(self._calc_output, part),
-                                         prerequisites_of_calc=advanced)
+        for name, part in (
+            ("object_pose", slice(0, 3)),
+            ("object_velocity", slice(3, 6)),
+            ("contact_force", slice(6, 9)),
+        ):
+            self.DeclareVectorOutputPort(
+                name, 3, weak_callback(self._calc_output, part), prerequisites_of_calc=advanced
+            )
         # On the controllers' instants: a discrete update is seen by other systems only after
         # their own update at the same instant, which is why they read the advanced object (the
         # cache) and not this state.
-        self.DeclarePeriodicDiscreteUpdateEvent(self._params.update_period_s, 0.0,
-                                                weak_callback(self._update))
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            self._params.update_period_s, 0.0, weak_callback(self._update)
+        )
         self._steps_taken = 0
 
     @property
@@ -101,7 +124,9 @@ class ObjectContact(LeafSystem):
     def _calc_output(self, context, output, part: slice):
         output.SetFromVector(self.get_cache_entry(self._advanced_index).Eval(context)[part])
 
-    def _awake(self, obj: np.ndarray, q_before: np.ndarray, q: np.ndarray, elapsed_s: float) -> bool:
+    def _awake(
+        self, obj: np.ndarray, q_before: np.ndarray, q: np.ndarray, elapsed_s: float
+    ) -> bool:
         """Whether stepping can change anything: the object moves, or the robot moves within
         reach of it (its bounding circle plus the robot's reach plus wake_margin_m)."""
         rest = self._params.rest_speed_m_s
@@ -136,14 +161,16 @@ class ObjectContact(LeafSystem):
         discrete_state.get_mutable_vector(self._object_index).SetFromVector(advanced[:6])
         discrete_state.get_mutable_vector(self._force_index).SetFromVector(advanced[6:])
         discrete_state.get_mutable_vector(self._robot_index).SetFromVector(
-            np.r_[q, 1.0, context.get_time()])
+            np.r_[q, 1.0, context.get_time()]
+        )
         return EventStatus.Succeeded()
 
     def _step(self, obj, q_before, q, elapsed_s: float):
         m = self._model
         start = robot_body_poses(q_before, self._robot, m.links_per_segment)
-        velocities = body_velocities(robot_body_poses(q, self._robot, m.links_per_segment), start,
-                                     elapsed_s)
+        velocities = body_velocities(
+            robot_body_poses(q, self._robot, m.links_per_segment), start, elapsed_s
+        )
         plant, ctx = m.plant, self._plant_context
         x = plant.GetPositionsAndVelocities(ctx)
         nq = plant.num_positions()

@@ -29,9 +29,12 @@ def declare_parameter_view(system, description: str, view: Callable):
         view: ``view(context) -> dataclass``; pass a ``systems.lifetime.weak_callback`` so the
             entry (kept in C++) does not hold the system alive.
     """
+
     def calc(context, value):
         value.set_value(view(context))
 
     producer = ValueProducer(allocate=lambda: AbstractValue.Make(object()), calc=calc)
     # Only the index is kept by the caller: a CacheEntry held on the system would keep it alive.
-    return system.DeclareCacheEntry(description, producer, {system.all_parameters_ticket()}).cache_index()
+    return system.DeclareCacheEntry(
+        description, producer, {system.all_parameters_ticket()}
+    ).cache_index()

@@ -52,38 +52,53 @@ def HybridKinematicPlant_(T):
         # empty slots as the only attributes: its [misc] on each assignment below is that.
         __slots__ = ()
 
-        def _construct(self, params: RobotParams | None = None, *, initial_configuration=None,
-                       converter=None):
+        def _construct(
+            self, params: RobotParams | None = None, *, initial_configuration=None, converter=None
+        ):
             LeafSystem_[T].__init__(self, converter)
             self._params = params if params is not None else RobotParams()  # type: ignore[misc]
-            self._q0 = (np.zeros(5) if initial_configuration is None  # type: ignore[misc]
-                        else np.asarray(initial_configuration, float))
+            self._q0 = (  # type: ignore[misc]
+                np.zeros(5)
+                if initial_configuration is None
+                else np.asarray(initial_configuration, float)
+            )
             eff = self._params.efficiency
             self._velocity_port = self.DeclareVectorInputPort("velocity_command", 5)  # type: ignore[misc]
             self._stiffness_port = self.DeclareVectorInputPort("stiffness", 2)  # type: ignore[misc]
             self._gains_index = self.DeclareNumericParameter(  # type: ignore[misc]
-                BasicVector_[T](np.array([T(g) for g in list(eff.rigid) + list(eff.soft)])))
+                BasicVector_[T](np.array([T(g) for g in list(eff.rigid) + list(eff.soft)]))
+            )
             state_index = self.DeclareContinuousState(
-                BasicVector_[T](np.array([T(v) for v in self._q0])))
+                BasicVector_[T](np.array([T(v) for v in self._q0]))
+            )
             self.DeclareStateOutputPort("configuration", state_index)
-            self.DeclareVectorOutputPort("wheel_velocities", 4,
-                                         weak_callback(self._calc_wheel_velocities))
+            self.DeclareVectorOutputPort(
+                "wheel_velocities", 4, weak_callback(self._calc_wheel_velocities)
+            )
             # Per segment: its upper and lower stop.
-            self._witnesses = [[  # type: ignore[misc]
-                self.MakeWitnessFunction(
-                    f"kappa{j + 1}_at_{side}_stop", WitnessFunctionDirection.kPositiveThenNonPositive,
-                    weak_callback(self._distance_to_stop, j, sign),
-                    UnrestrictedUpdateEvent_[T](weak_callback(self._clamp_to_stop)))
-                for side, sign in (("upper", 1.0), ("lower", -1.0))] for j in (0, 1)]
+            self._witnesses = [  # type: ignore[misc]
+                [
+                    self.MakeWitnessFunction(
+                        f"kappa{j + 1}_at_{side}_stop",
+                        WitnessFunctionDirection.kPositiveThenNonPositive,
+                        weak_callback(self._distance_to_stop, j, sign),
+                        UnrestrictedUpdateEvent_[T](weak_callback(self._clamp_to_stop)),
+                    )
+                    for side, sign in (("upper", 1.0), ("lower", -1.0))
+                ]
+                for j in (0, 1)
+            ]
 
         def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other._params, initial_configuration=other._q0,
-                            converter=converter)
+            Impl._construct(
+                self, other._params, initial_configuration=other._q0, converter=converter
+            )
 
         def set_actuation_gains(self, context, gains) -> None:
             """Set this context's [v_x, v_y, omega, v1, v2] gains."""
             context.get_mutable_numeric_parameter(self._gains_index).SetFromVector(
-                np.asarray(gains, dtype=float if T is float else object))
+                np.asarray(gains, dtype=float if T is float else object)
+            )
 
         def actuation_gains(self, context) -> np.ndarray:
             return context.get_numeric_parameter(self._gains_index).CopyToVector()
@@ -118,12 +133,22 @@ def HybridKinematicPlant_(T):
                 return self._mode_rates(context, mode, wheels)
             from pydrake.symbolic import Expression, if_then_else
 
-            per_mode = [[r if isinstance(r, Expression) else Expression(float(r))
-                         for r in self._mode_rates(context, mode, wheels)] for mode in StiffnessMode]
+            per_mode = [
+                [
+                    r if isinstance(r, Expression) else Expression(float(r))
+                    for r in self._mode_rates(context, mode, wheels)
+                ]
+                for mode in StiffnessMode
+            ]
             soft1, soft2 = stiffness[0] > 0.5, stiffness[1] > 0.5
-            return np.array([if_then_else(soft2, if_then_else(soft1, v[3], v[2]),
-                                          if_then_else(soft1, v[1], v[0]))
-                             for v in zip(*per_mode)])
+            return np.array(
+                [
+                    if_then_else(
+                        soft2, if_then_else(soft1, v[3], v[2]), if_then_else(soft1, v[1], v[0])
+                    )
+                    for v in zip(*per_mode)
+                ]
+            )
 
         def DoCalcTimeDerivatives(self, context, derivatives):
             derivatives.get_mutable_vector().SetFromVector(self._rates(context, wheels=False))
@@ -136,8 +161,12 @@ def HybridKinematicPlant_(T):
             # only its stops can be reached; a phase flip ends the integrator step (the
             # bridge's witness), so the next step asks again with the new stiffness.
             stiffness = self._stiffness_port.Eval(context)
-            return [witness for j in (0, 1) if float_value(stiffness[j]) > 0.5
-                    for witness in self._witnesses[j]]
+            return [
+                witness
+                for j in (0, 1)
+                if float_value(stiffness[j]) > 0.5
+                for witness in self._witnesses[j]
+            ]
 
         def _distance_to_stop(self, context, j: int, sign: float):
             kappa = context.get_continuous_state_vector().GetAtIndex(3 + j)

@@ -59,19 +59,27 @@ class TaskSupervisor(LeafSystem):
         self.DeclareStateOutputPort("goal_configuration", self._goal_index)
         self.DeclareStateOutputPort("task_phase", self._phase_index)
         self.DeclareStateOutputPort("task_complete", self._done_index)
-        self.DeclarePeriodicDiscreteUpdateEvent(params.control.control_period_s, 0.0,
-                                                weak_callback(self._update))
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            params.control.control_period_s, 0.0, weak_callback(self._update)
+        )
 
     def _update(self, context, discrete_state):
         memory = TaskState.from_vector(context.get_discrete_state(self._memory_index).get_value())
         force = self._force_port.Eval(context) if self._force_port.HasValue(context) else None
         memory, goal = self._logic.step(
-            memory, context.get_time(), self._q_port.Eval(context), self._object_port.Eval(context),
-            force, self._reference_port.Eval(context), self._complete_port.Eval(context)[0] > 0.5,
-            self._reached_port.Eval(context)[0] > 0.5)
+            memory,
+            context.get_time(),
+            self._q_port.Eval(context),
+            self._object_port.Eval(context),
+            force,
+            self._reference_port.Eval(context),
+            self._complete_port.Eval(context)[0] > 0.5,
+            self._reached_port.Eval(context)[0] > 0.5,
+        )
         discrete_state.get_mutable_vector(self._memory_index).SetFromVector(memory.to_vector())
         discrete_state.get_mutable_vector(self._goal_index).SetFromVector(goal)
         discrete_state.get_mutable_vector(self._phase_index).SetFromVector([float(memory.phase)])
         discrete_state.get_mutable_vector(self._done_index).SetFromVector(
-            [float(memory.phase == TaskPhase.DONE)])
+            [float(memory.phase == TaskPhase.DONE)]
+        )
         return EventStatus.Succeeded()

@@ -66,14 +66,20 @@ class TransportController(LeafSystem):
         # Drake cache it across the integrator's derivative evaluations (the plant reads it
         # in every one).
         self.DeclareVectorOutputPort(
-            "velocity_command", 5, weak_callback(self._calc_command),
-            prerequisites_of_calc={self.xd_ticket(),
-                                   self.input_port_ticket(self._phase_port.get_index()),
-                                   self.input_port_ticket(self._motion_port.get_index())})
+            "velocity_command",
+            5,
+            weak_callback(self._calc_command),
+            prerequisites_of_calc={
+                self.xd_ticket(),
+                self.input_port_ticket(self._phase_port.get_index()),
+                self.input_port_ticket(self._motion_port.get_index()),
+            },
+        )
         self.DeclareStateOutputPort("transport_reference", self._reference_index)
         self.DeclareStateOutputPort("transport_solver_stats", self._stats_index)
-        self.DeclarePeriodicDiscreteUpdateEvent(params.transport.control_period_s, 0.0,
-                                                weak_callback(self._update))
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            params.transport.control_period_s, 0.0, weak_callback(self._update)
+        )
 
     @property
     def path(self) -> ReferencePath:
@@ -111,5 +117,6 @@ class TransportController(LeafSystem):
         discrete_state.get_mutable_vector(self._reference_index).SetFromVector(solution.reference)
         discrete_state.get_mutable_vector(self._offset_index).SetFromVector([offset, 1.0])
         discrete_state.get_mutable_vector(self._stats_index).SetFromVector(
-            [solution.solve_time_s, 1.0 if solution.success else 0.0])
+            [solution.solve_time_s, 1.0 if solution.success else 0.0]
+        )
         return EventStatus.Succeeded()

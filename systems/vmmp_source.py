@@ -56,32 +56,45 @@ class VmmpTrajectorySource(LeafSystem):
         params = params if params is not None else Params()
         self._waypoints = np.array(waypoints, dtype=float)
         if self._waypoints.ndim != 2 or self._waypoints.shape[1] != 5 or len(self._waypoints) == 0:
-            raise ValueError(f"waypoints must be a (w, 5) array with w >= 1, got {self._waypoints.shape}")
+            raise ValueError(
+                f"waypoints must be a (w, 5) array with w >= 1, got {self._waypoints.shape}"
+            )
         if tolerances is None:
             tolerances = np.tile(np.r_[loose_tolerances(params), 1.0], (len(self._waypoints), 1))
         self._tolerances = np.array(tolerances, dtype=float)
         if self._tolerances.shape != (len(self._waypoints), len(TOLERANCE_COLUMNS)):
-            raise ValueError(f"tolerances must be a ({len(self._waypoints)}, "
-                             f"{len(TOLERANCE_COLUMNS)}) array, got {self._tolerances.shape}")
+            raise ValueError(
+                f"tolerances must be a ({len(self._waypoints)}, "
+                f"{len(TOLERANCE_COLUMNS)}) array, got {self._tolerances.shape}"
+            )
         self._reached_port = self.DeclareVectorInputPort("target_reached", 1)
         self._index_index = self.DeclareDiscreteState(1)
         self._last_input_index = self.DeclareDiscreteState(1)
         self._advanced_at_index = self.DeclareDiscreteState(1)
         self._settle_s = params.planning.source.settle_s
         self.DeclarePeriodicDiscreteUpdateEvent(
-            params.planning.source.update_period_s, 0.0, weak_callback(self._update))
+            params.planning.source.update_period_s, 0.0, weak_callback(self._update)
+        )
         index_only = {self.discrete_state_ticket(self._index_index)}
-        self.DeclareVectorOutputPort("reference_configuration", 5, weak_callback(self._calc_reference),
-                                     prerequisites_of_calc=index_only)
-        self.DeclareVectorOutputPort("plan_complete", 1, weak_callback(self._calc_complete),
-                                     prerequisites_of_calc=index_only)
+        self.DeclareVectorOutputPort(
+            "reference_configuration",
+            5,
+            weak_callback(self._calc_reference),
+            prerequisites_of_calc=index_only,
+        )
+        self.DeclareVectorOutputPort(
+            "plan_complete", 1, weak_callback(self._calc_complete), prerequisites_of_calc=index_only
+        )
         self.DeclareStateOutputPort("waypoint_index", self._index_index)
-        self.DeclareVectorOutputPort("leg_start", 5, weak_callback(self._calc_leg_start),
-                                     prerequisites_of_calc=index_only)
-        self.DeclareVectorOutputPort("tolerances", 3, weak_callback(self._calc_tolerances),
-                                     prerequisites_of_calc=index_only)
-        self.DeclareVectorOutputPort("speed_fraction", 1, weak_callback(self._calc_speed),
-                                     prerequisites_of_calc=index_only)
+        self.DeclareVectorOutputPort(
+            "leg_start", 5, weak_callback(self._calc_leg_start), prerequisites_of_calc=index_only
+        )
+        self.DeclareVectorOutputPort(
+            "tolerances", 3, weak_callback(self._calc_tolerances), prerequisites_of_calc=index_only
+        )
+        self.DeclareVectorOutputPort(
+            "speed_fraction", 1, weak_callback(self._calc_speed), prerequisites_of_calc=index_only
+        )
 
     @property
     def waypoints(self) -> np.ndarray:

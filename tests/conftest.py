@@ -19,7 +19,9 @@ def heart_tasks():
     from twosr_drake.run_plan import prepare_run
     from twosr_drake.scenario import load_scenario
 
-    return {name: prepare_run(load_scenario(ROOT / "scenarios" / f"{name}.yaml")) for name in HEARTS}
+    return {
+        name: prepare_run(load_scenario(ROOT / "scenarios" / f"{name}.yaml")) for name in HEARTS
+    }
 
 
 @pytest.fixture(scope="session")

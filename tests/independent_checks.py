@@ -59,8 +59,14 @@ def polygon_clearances(polygons, scenario, obstacles=None) -> np.ndarray:
 
 def clearances(configurations, scenario, obstacles=None) -> np.ndarray:
     """Per configuration: the wheel-inclusive footprint's clearance (polygon_clearances)."""
-    return polygon_clearances((footprint_polygon(np.asarray(q, dtype=float), scenario.params.robot)
-                               for q in np.atleast_2d(configurations)), scenario, obstacles)
+    return polygon_clearances(
+        (
+            footprint_polygon(np.asarray(q, dtype=float), scenario.params.robot)
+            for q in np.atleast_2d(configurations)
+        ),
+        scenario,
+        obstacles,
+    )
 
 
 def moving_samples(log) -> np.ndarray:
@@ -77,7 +83,8 @@ def assert_log_clear(log, scenario) -> float:
     assert clear[worst] > 0.0, (
         f"{scenario.name}: the footprint touches an obstacle or a wall at t = "
         f"{log.time[moving][worst]:.1f} s (q = {np.round(log.configuration[moving][worst], 4)}), "
-        f"{np.count_nonzero(clear <= 0)} of {len(clear)} moving samples")
+        f"{np.count_nonzero(clear <= 0)} of {len(clear)} moving samples"
+    )
     return float(clear.min())
 
 
@@ -99,21 +106,30 @@ def assert_task_log_clear(log, scenario) -> dict[str, float]:
     static = list(scenario.obstacle_polygons())
     robot = clearances(log.configuration[moving], scenario, static)
     before = moving & (np.round(log.task_phase[:, 0]) < int(TaskPhase.FINAL_CONTACT))
-    to_object = np.array([
-        footprint_polygon(q, scenario.params.robot).distance(object_outline(scenario, pose))
-        for q, pose in zip(log.configuration[before], log.object_pose[before])])
-    carried = polygon_clearances((object_outline(scenario, pose) for pose in log.object_pose),
-                                 scenario, static)
-    for label, clear, times in (("the robot to an obstacle or a wall", robot, log.time[moving]),
-                                ("the robot to the object before contact", to_object,
-                                 log.time[before]),
-                                ("the object to an obstacle or a wall", carried, log.time)):
+    to_object = np.array(
+        [
+            footprint_polygon(q, scenario.params.robot).distance(object_outline(scenario, pose))
+            for q, pose in zip(log.configuration[before], log.object_pose[before])
+        ]
+    )
+    carried = polygon_clearances(
+        (object_outline(scenario, pose) for pose in log.object_pose), scenario, static
+    )
+    for label, clear, times in (
+        ("the robot to an obstacle or a wall", robot, log.time[moving]),
+        ("the robot to the object before contact", to_object, log.time[before]),
+        ("the object to an obstacle or a wall", carried, log.time),
+    ):
         assert len(clear), f"{scenario.name}: no samples for {label}"
         worst = int(np.argmin(clear))
-        assert clear[worst] > 0.0, (f"{scenario.name}: no clearance from {label} at "
-                                    f"t = {times[worst]:.1f} s")
-    return {"obstacles": float(robot.min()), "object": float(to_object.min()),
-            "object_to_obstacles": float(carried.min())}
+        assert clear[worst] > 0.0, (
+            f"{scenario.name}: no clearance from {label} at t = {times[worst]:.1f} s"
+        )
+    return {
+        "obstacles": float(robot.min()),
+        "object": float(to_object.min()),
+        "object_to_obstacles": float(carried.min()),
+    }
 
 
 def waypoint_clearance(waypoints, scenario, step_m: float = WAYPOINT_STEP_M) -> float:
@@ -128,8 +144,11 @@ def waypoint_clearance(waypoints, scenario, step_m: float = WAYPOINT_STEP_M) -> 
     robot = scenario.params.robot
     poses = [w[:1]]
     for a, b in zip(w[:-1], w[1:]):
-        poses.append(interpolate_configurations([a, b], robot, step_m)[1:]
-                     if np.allclose(a[3:5], b[3:5]) else b[None])
+        poses.append(
+            interpolate_configurations([a, b], robot, step_m)[1:]
+            if np.allclose(a[3:5], b[3:5])
+            else b[None]
+        )
     return float(clearances(np.vstack(poses), scenario).min())
 
 

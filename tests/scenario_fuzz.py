@@ -47,15 +47,50 @@ ERROR_LINE = re.compile(r"^twosr: error: \S.*: \S.*: \S.*$")
 """The last stderr line of a bad-input exit: ``twosr: error: FILE: FIELD: REASON``."""
 
 HOSTILE_VALUES: tuple = (
-    0, -1, 1, 0.5, 2, 1e-9, -1e-9, 1e-300, 1e9, -1e9, 1e308, -1e308, 10**400, -(10**400),
-    int("9" * 60), 2**64, -(2**63), 10**6, float("nan"), float("inf"), float("-inf"),
-    "abc", "", True, None, [], {}, [1, 2, 3], [[1e6, 1e6], [-1e6, 1e6], [0, -1e6]],
-    [0.0] * 5, [1e6, -1e6, 0.0, 0.0, 0.0],
+    0,
+    -1,
+    1,
+    0.5,
+    2,
+    1e-9,
+    -1e-9,
+    1e-300,
+    1e9,
+    -1e9,
+    1e308,
+    -1e308,
+    10**400,
+    -(10**400),
+    int("9" * 60),
+    2**64,
+    -(2**63),
+    10**6,
+    float("nan"),
+    float("inf"),
+    float("-inf"),
+    "abc",
+    "",
+    True,
+    None,
+    [],
+    {},
+    [1, 2, 3],
+    [[1e6, 1e6], [-1e6, 1e6], [0, -1e6]],
+    [0.0] * 5,
+    [1e6, -1e6, 0.0, 0.0, 0.0],
 )
 """Values a mutation puts in place of a field's."""
 
-TEXT_ATTACKS = ("deep_nesting", "alias_bomb", "huge_number", "truncate", "binary", "huge_name",
-                "recursive_alias", "tabs")
+TEXT_ATTACKS = (
+    "deep_nesting",
+    "alias_bomb",
+    "huge_number",
+    "truncate",
+    "binary",
+    "huge_name",
+    "recursive_alias",
+    "tabs",
+)
 
 
 class Chooser(Protocol):
@@ -95,13 +130,26 @@ def _param_paths() -> list[list[str]]:
     return paths
 
 
-SCENARIO_PATHS = [["duration_s"], ["random_seed"], ["name"], ["initial_temperatures_degC"],
-                  ["goal", "configuration"], ["goal", "grasp"], ["initial_configuration"],
-                  ["workspace", "x_max"], ["workspace", "y_min"], ["schedule"],
-                  ["simulator_config", "max_step_size"], ["simulator_config", "accuracy"],
-                  ["simulator_config", "target_realtime_rate"],
-                  ["simulator_config", "integration_scheme"], ["simulator_config", "start_time"],
-                  ["manipulandum", "pose"], ["obstacles"], ["transport"]]
+SCENARIO_PATHS = [
+    ["duration_s"],
+    ["random_seed"],
+    ["name"],
+    ["initial_temperatures_degC"],
+    ["goal", "configuration"],
+    ["goal", "grasp"],
+    ["initial_configuration"],
+    ["workspace", "x_max"],
+    ["workspace", "y_min"],
+    ["schedule"],
+    ["simulator_config", "max_step_size"],
+    ["simulator_config", "accuracy"],
+    ["simulator_config", "target_realtime_rate"],
+    ["simulator_config", "integration_scheme"],
+    ["simulator_config", "start_time"],
+    ["manipulandum", "pose"],
+    ["obstacles"],
+    ["transport"],
+]
 
 
 def _leaf_paths(node, prefix=()) -> list[tuple]:
@@ -171,8 +219,20 @@ def mutate(text: str, c: Chooser) -> tuple[str | bytes, list[str]]:
     raw = yaml.safe_load(text)
     done: list[str] = []
     for _ in range(c.integer(1, 3)):
-        op = c.choice(["leaf", "leaf", "param", "param", "field", "delete", "unknown",
-                       "obstacles", "scale", "text"])
+        op = c.choice(
+            [
+                "leaf",
+                "leaf",
+                "param",
+                "param",
+                "field",
+                "delete",
+                "unknown",
+                "obstacles",
+                "scale",
+                "text",
+            ]
+        )
         if op == "text":
             attack = c.choice(TEXT_ATTACKS)
             done.append(f"text:{attack}")
@@ -220,7 +280,7 @@ def _short(value) -> str:
 
 @dc.dataclass
 class Verdict:
-    kind: str           # completed, bad input, traceback, unclear error, hang, memory
+    kind: str  # completed, bad input, traceback, unclear error, hang, memory
     status: int | None  # exit status (None when killed)
     wall_s: float
     last_line: str
@@ -240,17 +300,28 @@ def _limit(memory_bytes: int, cpu_s: float) -> None:
 def run_cli(argv: list[str], *, timeout_s: float, memory_bytes: int, cwd: Path) -> Verdict:
     """Run ``python -m twosr_drake ARGV`` under an address-space limit and ``timeout_s`` of
     CPU time (wall-time backstop WALL_BACKSTOP_FACTOR times that)."""
+
     def limit():
         _limit(memory_bytes, timeout_s)
 
     clock = time.perf_counter()
     try:
-        done = subprocess.run([sys.executable, "-m", "twosr_drake", *argv], cwd=cwd,
-                              capture_output=True, text=True, errors="replace",
-                              timeout=WALL_BACKSTOP_FACTOR * timeout_s, preexec_fn=limit)
+        done = subprocess.run(
+            [sys.executable, "-m", "twosr_drake", *argv],
+            cwd=cwd,
+            capture_output=True,
+            text=True,
+            errors="replace",
+            timeout=WALL_BACKSTOP_FACTOR * timeout_s,
+            preexec_fn=limit,
+        )
     except subprocess.TimeoutExpired:
-        return Verdict("hang", None, time.perf_counter() - clock,
-                       f"over {WALL_BACKSTOP_FACTOR * timeout_s:.0f} s of wall time")
+        return Verdict(
+            "hang",
+            None,
+            time.perf_counter() - clock,
+            f"over {WALL_BACKSTOP_FACTOR * timeout_s:.0f} s of wall time",
+        )
     return _verdict(done.returncode, done.stderr, time.perf_counter() - clock)
 
 
@@ -297,8 +368,12 @@ def run_forked(argv: list[str], *, timeout_s: float, memory_bytes: int, cwd: Pat
             if time.perf_counter() - clock > WALL_BACKSTOP_FACTOR * timeout_s:
                 os.kill(pid, signal.SIGKILL)
                 os.waitpid(pid, 0)
-                return Verdict("hang", None, time.perf_counter() - clock,
-                               f"over {WALL_BACKSTOP_FACTOR * timeout_s:.0f} s of wall time")
+                return Verdict(
+                    "hang",
+                    None,
+                    time.perf_counter() - clock,
+                    f"over {WALL_BACKSTOP_FACTOR * timeout_s:.0f} s of wall time",
+                )
             time.sleep(0.02)
         wall = time.perf_counter() - clock
         err.seek(0)
@@ -327,8 +402,12 @@ def _verdict(returncode: int, stderr: str, wall: float) -> Verdict:
     return Verdict("unclear error", returncode, wall, last)
 
 
-COMMANDS: tuple = (("plan",), ("simulate", "--duration", "2"), ("simulate", "--duration", "-1"),
-                   ("simulate", "--controller", "schedule", "--duration", "2"))
+COMMANDS: tuple = (
+    ("plan",),
+    ("simulate", "--duration", "2"),
+    ("simulate", "--duration", "-1"),
+    ("simulate", "--controller", "schedule", "--duration", "2"),
+)
 """Command lines a mutated scenario runs through. The simulated time is kept short: the
 scenario's own budget (up to MAX_DURATION_S, about a minute of wall time) is validated but
 not simulated, so a slow run means a hang, not a long budget."""
@@ -355,22 +434,55 @@ accepted runs all its runs, so they are kept short (the issue's hangs were the s
 SWEEP_AXIS_VALUES = 2
 """Values kept of each grid axis of a shipped sweep when it seeds a fuzz case."""
 
-SWEEP_HOSTILE_VALUES: tuple = (10**8, 100_000, -5, True, 1e-12, 2.5, "field.seed", "a\0b",
-                               "x" * 300, "heart_9", "open_floor")
+SWEEP_HOSTILE_VALUES: tuple = (
+    10**8,
+    100_000,
+    -5,
+    True,
+    1e-12,
+    2.5,
+    "field.seed",
+    "a\0b",
+    "x" * 300,
+    "heart_9",
+    "open_floor",
+)
 """Values of the issue's sweep cases, beside HOSTILE_VALUES."""
 
-SWEEP_PATHS = [["random", "samples"], ["random", "seed"], ["field", "seeds"], ["field", "generator"],
-               ["field", "options", "count"], ["field", "options", "coverage"],
-               ["field", "options", "kind"], ["field", "options", "start_heading_rad"],
-               ["overrides"], ["base"], ["scenario_name"], ["vary"]]
+SWEEP_PATHS = [
+    ["random", "samples"],
+    ["random", "seed"],
+    ["field", "seeds"],
+    ["field", "generator"],
+    ["field", "options", "count"],
+    ["field", "options", "coverage"],
+    ["field", "options", "kind"],
+    ["field", "options", "start_heading_rad"],
+    ["overrides"],
+    ["base"],
+    ["scenario_name"],
+    ["vary"],
+]
 
-SWEEP_NAMES = ("random_seed", "duration_s", "goal.configuraton", "params.control.horizon_step",
-               "initial_configuration[2]", "field.options.count", "params.grasp.approach_backoff_step_m",
-               "noise.preset")
+SWEEP_NAMES = (
+    "random_seed",
+    "duration_s",
+    "goal.configuraton",
+    "params.control.horizon_step",
+    "initial_configuration[2]",
+    "field.options.count",
+    "params.grasp.approach_backoff_step_m",
+    "noise.preset",
+)
 """Dotted names a fuzzed sweep varies or draws: real ones and misspelled ones."""
 
-DRAWS = ({"uniform": [0.0, 1.0]}, {"normal": [40, 5]}, {"integers": [20, 100_000]},
-         {"choice": [1, 2.5, -5]}, {"uniform": [-1e9, 1e9]})
+DRAWS = (
+    {"uniform": [0.0, 1.0]},
+    {"normal": [40, 5]},
+    {"integers": [20, 100_000]},
+    {"choice": [1, 2.5, -5]},
+    {"uniform": [-1e9, 1e9]},
+)
 
 
 def sweep_texts() -> dict[str, str]:
@@ -412,16 +524,24 @@ def mutate_sweep(text: str, c: Chooser) -> tuple[str | bytes, list[str]]:
                 raw["vary"][name] = [c.choice(values)] * size
             done.append(f"vary {axes} axes x {size}")
         elif op == "random":
-            raw["random"] = {"seed": c.choice([0, True, -1, 2**64]),
-                             "samples": c.choice([1, 2, 10**8, -5, True, 0]),
-                             "draws": {c.choice(SWEEP_NAMES): c.choice(DRAWS)}}
+            raw["random"] = {
+                "seed": c.choice([0, True, -1, 2**64]),
+                "samples": c.choice([1, 2, 10**8, -5, True, 0]),
+                "draws": {c.choice(SWEEP_NAMES): c.choice(DRAWS)},
+            }
             done.append(f"random {_short(raw['random'])}")
         elif op == "field":
             from twosr_drake.diagrams.sweep import FIELD_GENERATORS
 
-            raw["field"] = {"generator": c.choice(FIELD_GENERATORS + ("abc",)), "seeds": [0],
-                            "options": {c.choice(["count", "coverage", "kind", "start_heading_rad",
-                                                  "speed"]): c.choice(values)}}
+            raw["field"] = {
+                "generator": c.choice(FIELD_GENERATORS + ("abc",)),
+                "seeds": [0],
+                "options": {
+                    c.choice(["count", "coverage", "kind", "start_heading_rad", "speed"]): c.choice(
+                        values
+                    )
+                },
+            }
             done.append(f"field {_short(raw['field'])}")
         elif op == "delete" and raw:
             key = c.choice(sorted(raw))
@@ -476,4 +596,3 @@ def shipped_texts() -> dict[str, str]:
     from twosr_drake.scenario import scenario_path, shipped_scenarios
 
     return {name: scenario_path(name).read_text() for name in shipped_scenarios()}
-

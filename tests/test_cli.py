@@ -34,10 +34,20 @@ def test_simulate_writes_a_report(tmp_path, repo_root):
 
 def test_bad_override_is_a_clear_error_not_a_traceback(tmp_path, repo_root):
     result = subprocess.run(
-        [sys.executable, "-m", "twosr_drake.cli", "simulate",
-         str(repo_root / "scenarios" / "open_floor.yaml"), "--out", str(tmp_path),
-         "--overrides", "goal: {configuration: [0, 0, 0, 99, 0]}"],
-        capture_output=True, text=True)
+        [
+            sys.executable,
+            "-m",
+            "twosr_drake.cli",
+            "simulate",
+            str(repo_root / "scenarios" / "open_floor.yaml"),
+            "--out",
+            str(tmp_path),
+            "--overrides",
+            "goal: {configuration: [0, 0, 0, 99, 0]}",
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 2
     assert "goal.configuration[3]" in result.stderr and "Traceback" not in result.stderr
 
@@ -49,11 +59,14 @@ def test_thermal_command_plots_a_cycle(tmp_path, capsys):
     assert (tmp_path / "thermal_cycle.png").stat().st_size > 0
 
 
-@pytest.mark.parametrize("argv, fragments", [
-    (["--start-temperature", "200"], ["--start-temperature", "must lie in", "200"]),
-    (["--start-temperature", "nan"], ["--start-temperature", "must lie in"]),
-    (["--hold", "-5"], ["--hold", "must be in [0, 3600] s"]),
-])
+@pytest.mark.parametrize(
+    "argv, fragments",
+    [
+        (["--start-temperature", "200"], ["--start-temperature", "must lie in", "200"]),
+        (["--start-temperature", "nan"], ["--start-temperature", "must lie in"]),
+        (["--hold", "-5"], ["--hold", "must be in [0, 3600] s"]),
+    ],
+)
 def test_thermal_command_rejects_a_start_or_hold_it_cannot_run(tmp_path, capsys, argv, fragments):
     assert main(["thermal", "--out", str(tmp_path)] + argv) == 2
     err = capsys.readouterr().err
@@ -62,22 +75,31 @@ def test_thermal_command_rejects_a_start_or_hold_it_cannot_run(tmp_path, capsys,
 
 
 def test_plan_command_writes_the_planner_figures(tmp_path, repo_root, capsys):
-    assert main(["plan", str(repo_root / "scenarios" / "heart_1.yaml"), "--out", str(tmp_path)]) == 0
+    assert (
+        main(["plan", str(repo_root / "scenarios" / "heart_1.yaml"), "--out", str(tmp_path)]) == 0
+    )
     assert "key configurations" in capsys.readouterr().out
     assert len(list(tmp_path.glob("*.png"))) >= 3
 
 
 def test_plan_without_passage_names_the_stage(tmp_path, repo_root, capsys):
-    assert main(["plan", str(repo_root / "scenarios" / "no_passage.yaml"), "--out", str(tmp_path)]) == 3
+    assert (
+        main(["plan", str(repo_root / "scenarios" / "no_passage.yaml"), "--out", str(tmp_path)])
+        == 3
+    )
     err = capsys.readouterr().err
     assert "planning failed" in err and "paths" in err
 
 
-def test_simulate_a_cluttered_scenario_plans_and_lists_the_planner_figures(tmp_path, repo_root, capsys):
+def test_simulate_a_cluttered_scenario_plans_and_lists_the_planner_figures(
+    tmp_path, repo_root, capsys
+):
     out = tmp_path / "heart"
     # pocket_1: its guide runs through every stage (pocket_4's goal pocket is entered only
     # through gaps narrower than tau, so its guide stops at stage 3 and draws no paths)
-    assert main(["simulate", str(repo_root / "scenarios" / "pocket_1.yaml"), "--out", str(out)]) == 0
+    assert (
+        main(["simulate", str(repo_root / "scenarios" / "pocket_1.yaml"), "--out", str(out)]) == 0
+    )
     printed = capsys.readouterr().out
     assert "goal_reached" in printed
     for name in ("voronoi.png", "paths.png", "key_configurations.png", "overview.png"):
@@ -85,49 +107,85 @@ def test_simulate_a_cluttered_scenario_plans_and_lists_the_planner_figures(tmp_p
 
 
 def test_simulate_exits_non_zero_when_the_goal_is_not_reached(tmp_path, repo_root, capsys):
-    assert main(["simulate", str(repo_root / "scenarios" / "open_floor.yaml"), "--duration", "2",
-                 "--out", str(tmp_path)]) == GOAL_NOT_REACHED_EXIT
+    assert (
+        main(
+            [
+                "simulate",
+                str(repo_root / "scenarios" / "open_floor.yaml"),
+                "--duration",
+                "2",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == GOAL_NOT_REACHED_EXIT
+    )
     assert "not reached" in capsys.readouterr().err
 
 
 def test_plan_failure_writes_the_figures_of_the_stages_that_ran(tmp_path, repo_root, capsys):
-    assert main(["plan", str(repo_root / "scenarios" / "no_passage.yaml"), "--out", str(tmp_path)]) == 3
+    assert (
+        main(["plan", str(repo_root / "scenarios" / "no_passage.yaml"), "--out", str(tmp_path)])
+        == 3
+    )
     err = capsys.readouterr().err
     assert "stuck at" in err and str(tmp_path / "voronoi.png") in err
     assert (tmp_path / "voronoi.png").stat().st_size > 0
     # The verdict first, on a line a terminal shows whole; the details on the lines after it.
     first, *details = err.strip().splitlines()
-    assert first == "twosr: planning failed: execution: no rigid-move/reshape sequence reaches the goal"
+    assert (
+        first
+        == "twosr: planning failed: execution: no rigid-move/reshape sequence reaches the goal"
+    )
     assert len(details) >= 3 and all(line.startswith("  ") for line in details)
     assert any(line.strip().startswith("stuck at") for line in details)
 
 
 # --- exit statuses, packaging, logging and the output folder --------------------------------
 
+
 def _run(args, cwd=None, **kwargs):
-    return subprocess.run([sys.executable, "-m", "twosr_drake", *args], capture_output=True,
-                          text=True, cwd=cwd, **kwargs)
+    return subprocess.run(
+        [sys.executable, "-m", "twosr_drake", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        **kwargs,
+    )
 
 
-@pytest.mark.parametrize("argv, field", [
-    (["simulate", "open_floor", "--duration", "-5"], "--duration"),
-    (["simulate", "open_floor", "--duration", "nan"], "--duration"),
-    (["simulate", "heart_1", "--controller", "schedule"], "--controller"),
-    (["simulate", "open_floor", "--overrides", "goal: {configuration: [3.0, 0.0, 0.0, 0.0, 0.0]}"],
-     "goal.configuration"),
-    (["plan", "no_such_scenario"], "<file>"),
-])
+@pytest.mark.parametrize(
+    "argv, field",
+    [
+        (["simulate", "open_floor", "--duration", "-5"], "--duration"),
+        (["simulate", "open_floor", "--duration", "nan"], "--duration"),
+        (["simulate", "heart_1", "--controller", "schedule"], "--controller"),
+        (
+            [
+                "simulate",
+                "open_floor",
+                "--overrides",
+                "goal: {configuration: [3.0, 0.0, 0.0, 0.0, 0.0]}",
+            ],
+            "goal.configuration",
+        ),
+        (["plan", "no_such_scenario"], "<file>"),
+    ],
+)
 def test_bad_input_exits_2_with_one_file_field_reason_line(tmp_path, capsys, argv, field):
     assert main(argv + ["--out", str(tmp_path / "out")]) == EXIT_BAD_INPUT
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("twosr: error: ")
-    source, got_field, reason = err[0][len("twosr: error: "):].split(": ", 2)
+    source, got_field, reason = err[0][len("twosr: error: ") :].split(": ", 2)
     assert got_field == field and source and reason, err
 
 
 def test_a_run_that_ends_on_its_time_budget_exits_4(tmp_path, capsys):
     # open_floor needs ~180 s to reach its goal (benchmarks/README.md); 2 s cannot.
-    assert main(["simulate", "open_floor", "--duration", "2", "--out", str(tmp_path)]) == EXIT_TIME_BUDGET
+    assert (
+        main(["simulate", "open_floor", "--duration", "2", "--out", str(tmp_path)])
+        == EXIT_TIME_BUDGET
+    )
     assert "time_budget" in capsys.readouterr().out
     assert yaml.safe_load((tmp_path / "run.yaml").read_text())["exit_status"] == EXIT_TIME_BUDGET
 
@@ -137,8 +195,12 @@ def test_help_documents_the_exit_statuses(capsys):
         with pytest.raises(SystemExit):
             main(argv)
         out = " ".join(capsys.readouterr().out.split())
-        for status, meaning in ((0, "goal or task reached"), (2, "bad input"),
-                                (3, "planning failed"), (4, "time budget ran out")):
+        for status, meaning in (
+            (0, "goal or task reached"),
+            (2, "bad input"),
+            (3, "planning failed"),
+            (4, "time budget ran out"),
+        ):
             assert f"{status} {meaning}" in out, (argv, out)
 
 
@@ -159,16 +221,34 @@ def test_a_shipped_scenario_by_name_from_another_folder(tmp_path):
 def test_quiet_prints_nothing_and_verbose_shows_drake_info(tmp_path, repo_root):
     quiet = _run(["-q", "plan", "heart_1", "--out", str(tmp_path / "q")])
     assert quiet.returncode == 0 and quiet.stdout == "" and quiet.stderr == ""
-    normal = _run(["simulate", "open_floor", "--duration", "1", "--animate", "--out", str(tmp_path / "n")])
-    assert normal.returncode == EXIT_TIME_BUDGET and "Meshcat listening" not in normal.stderr + normal.stdout
-    verbose = _run(["-v", "simulate", "open_floor", "--duration", "1", "--animate", "--out", str(tmp_path / "v")])
+    normal = _run(
+        ["simulate", "open_floor", "--duration", "1", "--animate", "--out", str(tmp_path / "n")]
+    )
+    assert (
+        normal.returncode == EXIT_TIME_BUDGET
+        and "Meshcat listening" not in normal.stderr + normal.stdout
+    )
+    verbose = _run(
+        [
+            "-v",
+            "simulate",
+            "open_floor",
+            "--duration",
+            "1",
+            "--animate",
+            "--out",
+            str(tmp_path / "v"),
+        ]
+    )
     assert "Meshcat listening" in verbose.stderr + verbose.stdout
 
 
 def test_simulation_needs_no_pyserial(tmp_path):
     # pyserial is the [hardware] extra: block it and simulate.
-    code = ("import sys; sys.modules['serial'] = None; from twosr_drake.cli import main; "
-            f"sys.exit(main(['simulate', 'open_floor', '--duration', '1', '--out', {str(tmp_path)!r}]))")
+    code = (
+        "import sys; sys.modules['serial'] = None; from twosr_drake.cli import main; "
+        f"sys.exit(main(['simulate', 'open_floor', '--duration', '1', '--out', {str(tmp_path)!r}]))"
+    )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == EXIT_TIME_BUDGET, result.stderr
 
@@ -198,7 +278,9 @@ def test_each_run_writes_into_a_clean_folder(tmp_path, capsys):
     assert {"voronoi.png", "scenario.yaml"} <= set(first["files"])
     assert first["versions"]["twosr_drake"] == __version__ and first["exit_status"] == 0
     # A rerun of another command replaces the earlier report: no plan figure stays behind.
-    assert main(["simulate", "open_floor", "--duration", "1", "--out", str(out)]) == EXIT_TIME_BUDGET
+    assert (
+        main(["simulate", "open_floor", "--duration", "1", "--out", str(out)]) == EXIT_TIME_BUDGET
+    )
     second = yaml.safe_load((out / "run.yaml").read_text())
     assert "voronoi.png" not in second["files"] and not (out / "voronoi.png").exists()
     present = {p.name for p in out.iterdir()} - {".twosr.lock"}

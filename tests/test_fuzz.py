@@ -68,9 +68,17 @@ def cases(draw):
 
 
 @pytest.mark.slow
-@settings(max_examples=FUZZ_EXAMPLES, derandomize=True, deadline=None, database=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
-                                 HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=FUZZ_EXAMPLES,
+    derandomize=True,
+    deadline=None,
+    database=None,
+    suppress_health_check=[
+        HealthCheck.too_slow,
+        HealthCheck.data_too_large,
+        HealthCheck.function_scoped_fixture,
+    ],
+)
 @given(case=cases())
 def test_mutated_scenarios_never_crash_the_cli(case, tmp_path_factory):
     name, text, done, command = case
@@ -79,7 +87,8 @@ def test_mutated_scenarios_never_crash_the_cli(case, tmp_path_factory):
     argv = [command[0], str(path), *command[1:], "--out", str(folder / "out")]
     verdict = run_cli(argv, timeout_s=TIMEOUT_S, memory_bytes=MEMORY_BYTES, cwd=folder)
     assert verdict.kind in ("completed", "bad input"), (
-        f"{name} mutated by {done}, twosr {' '.join(command)}: {verdict}")
+        f"{name} mutated by {done}, twosr {' '.join(command)}: {verdict}"
+    )
 
 
 @st.composite
@@ -91,10 +100,18 @@ def sweep_cases(draw):
 
 @pytest.mark.slow
 # No shrinking: a case is one forked CLI run, and a failure's own case is what to read.
-@settings(max_examples=FUZZ_SWEEP_EXAMPLES, derandomize=True, deadline=None, database=None,
-          phases=(Phase.generate,),
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
-                                 HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=FUZZ_SWEEP_EXAMPLES,
+    derandomize=True,
+    deadline=None,
+    database=None,
+    phases=(Phase.generate,),
+    suppress_health_check=[
+        HealthCheck.too_slow,
+        HealthCheck.data_too_large,
+        HealthCheck.function_scoped_fixture,
+    ],
+)
 @given(case=sweep_cases())
 def test_mutated_sweep_files_never_crash_the_cli(case, tmp_path_factory):
     """A mutated shipped sweep (sizes, seeds, generator options, dotted names, base, overrides,
@@ -116,10 +133,18 @@ def grasp_cases(draw):
 
 
 @pytest.mark.slow
-@settings(max_examples=FUZZ_GRASP_EXAMPLES, derandomize=True, deadline=None, database=None,
-          phases=(Phase.generate,),
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
-                                 HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=FUZZ_GRASP_EXAMPLES,
+    derandomize=True,
+    deadline=None,
+    database=None,
+    phases=(Phase.generate,),
+    suppress_health_check=[
+        HealthCheck.too_slow,
+        HealthCheck.data_too_large,
+        HealthCheck.function_scoped_fixture,
+    ],
+)
 @given(case=grasp_cases())
 def test_mutated_grasp_parameters_never_crash_the_cli(case, tmp_path_factory):
     """Hostile grasp parameters on a grasp task through ``twosr plan`` (the grasp is planned
@@ -127,6 +152,10 @@ def test_mutated_grasp_parameters_never_crash_the_cli(case, tmp_path_factory):
     name, text, done = case
     folder = tmp_path_factory.mktemp("fuzz_grasp")
     path = write_case(folder, text)
-    verdict = run_forked(["plan", str(path), "--out", str(folder / "out")], timeout_s=TIMEOUT_S,
-                         memory_bytes=MEMORY_BYTES, cwd=folder)
+    verdict = run_forked(
+        ["plan", str(path), "--out", str(folder / "out")],
+        timeout_s=TIMEOUT_S,
+        memory_bytes=MEMORY_BYTES,
+        cwd=folder,
+    )
     assert verdict.kind in ("completed", "bad input"), f"{name} mutated by {done}: {verdict}"

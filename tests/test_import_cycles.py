@@ -28,9 +28,10 @@ def package_modules(root: Path) -> dict[str, Path]:
     modules: dict[str, Path] = {}
     for package in setuptools["packages"]:
         # The longest mapped prefix places the package; the rest of its name is folders.
-        mapped = max((key for key in package_dir if package == key or package.startswith(key + ".")),
-                     key=len)
-        folder = root / package_dir[mapped] / Path(*package[len(mapped):].split(".")[1:])
+        mapped = max(
+            (key for key in package_dir if package == key or package.startswith(key + ".")), key=len
+        )
+        folder = root / package_dir[mapped] / Path(*package[len(mapped) :].split(".")[1:])
         for source in sorted(folder.glob("*.py")):
             name = package if source.stem == "__init__" else f"{package}.{source.stem}"
             modules[name] = source
@@ -41,7 +42,9 @@ def _literal_names(node: ast.AST) -> list[str]:
     if isinstance(node, ast.Constant) and isinstance(node.value, str):
         return [node.value]
     if isinstance(node, (ast.Tuple, ast.List)):
-        return [e.value for e in node.elts if isinstance(e, ast.Constant) and isinstance(e.value, str)]
+        return [
+            e.value for e in node.elts if isinstance(e, ast.Constant) and isinstance(e.value, str)
+        ]
     return []
 
 
@@ -59,7 +62,9 @@ def _dynamic_imports(tree: ast.AST) -> list[tuple[str, int]]:
         if not (isinstance(call, ast.Call) and call.args):
             continue
         function = call.func
-        called = function.attr if isinstance(function, ast.Attribute) else getattr(function, "id", "")
+        called = (
+            function.attr if isinstance(function, ast.Attribute) else getattr(function, "id", "")
+        )
         if called != "import_module":
             continue
         argument = call.args[0]
@@ -82,7 +87,7 @@ def import_edges(modules: dict[str, Path]) -> dict[str, dict[str, int]]:
             elif isinstance(node, ast.ImportFrom):
                 if node.level:
                     base = own_package.split(".")
-                    base = base[:len(base) - (node.level - 1)]
+                    base = base[: len(base) - (node.level - 1)]
                     parent = ".".join(base + ([node.module] if node.module else []))
                 else:
                     parent = node.module or ""
@@ -171,9 +176,12 @@ def _cycle_in(component: list[str], edges: dict[str, dict[str, int]]) -> list[st
     raise AssertionError(f"no cycle through {start} in its component {component}")
 
 
-def describe(cycle: list[str], edges: dict[str, dict[str, int]], modules: dict[str, Path],
-             root: Path) -> str:
-    steps = [f"{a} ({modules[a].relative_to(root)}:{edges[a][b]})" for a, b in zip(cycle, cycle[1:])]
+def describe(
+    cycle: list[str], edges: dict[str, dict[str, int]], modules: dict[str, Path], root: Path
+) -> str:
+    steps = [
+        f"{a} ({modules[a].relative_to(root)}:{edges[a][b]})" for a, b in zip(cycle, cycle[1:])
+    ]
     return " -> ".join(steps + [cycle[-1]])
 
 
@@ -181,14 +189,21 @@ def test_no_import_cycle_in_the_package():
     modules = package_modules(ROOT)
     edges = import_edges(modules)
     cycles = [describe(c, edges, modules, ROOT) for c in find_cycles(edges)]
-    assert cycles == [], "import cycles (module (file:line of the import) -> ...):\n" + "\n".join(cycles)
+    assert cycles == [], "import cycles (module (file:line of the import) -> ...):\n" + "\n".join(
+        cycles
+    )
 
 
 def test_the_walk_sees_every_package_and_lazy_imports():
     """The walk covers the mapped folders and finds an import inside a function."""
     modules = package_modules(ROOT)
-    for package in ("twosr_drake", "twosr_drake.planning", "twosr_drake.systems",
-                    "twosr_drake.diagrams", "twosr_drake.hardware_interface"):
+    for package in (
+        "twosr_drake",
+        "twosr_drake.planning",
+        "twosr_drake.systems",
+        "twosr_drake.diagrams",
+        "twosr_drake.hardware_interface",
+    ):
         assert package in modules
     assert modules["twosr_drake.systems.plant"] == ROOT / "systems" / "plant.py"
     edges = import_edges(modules)
@@ -201,19 +216,22 @@ def test_a_cycle_is_found_and_named(tmp_path):
     dynamic import, beside an innocent diamond (a and d both import the package pkg.sub):
     the cycle and only it is reported."""
     (tmp_path / "pyproject.toml").write_text(
-        '[tool.setuptools]\n'
+        "[tool.setuptools]\n"
         'package-dir = { "pkg" = "pkg", "pkg.sub" = "elsewhere" }\n'
-        'packages = ["pkg", "pkg.sub"]\n')
+        'packages = ["pkg", "pkg.sub"]\n'
+    )
     (tmp_path / "pkg").mkdir()
     (tmp_path / "elsewhere").mkdir()
     (tmp_path / "pkg" / "__init__.py").write_text("")
     (tmp_path / "elsewhere" / "__init__.py").write_text("")
     (tmp_path / "pkg" / "a.py").write_text("from pkg.sub import b\nfrom . import d\n")
     (tmp_path / "elsewhere" / "b.py").write_text(
-        "def later():\n    from .c import thing\n    return thing\n")
+        "def later():\n    from .c import thing\n    return thing\n"
+    )
     (tmp_path / "elsewhere" / "c.py").write_text(
         "import importlib\n\ndef load():\n    for name in ('pkg.a',):\n"
-        "        importlib.import_module(name)\nthing = 1\n")
+        "        importlib.import_module(name)\nthing = 1\n"
+    )
     (tmp_path / "pkg" / "d.py").write_text("import pkg.sub\n")
     modules = package_modules(tmp_path)
     assert modules["pkg.sub.b"] == tmp_path / "elsewhere" / "b.py"
@@ -221,8 +239,10 @@ def test_a_cycle_is_found_and_named(tmp_path):
     cycles = find_cycles(edges)
     assert cycles == [["pkg.a", "pkg.sub.b", "pkg.sub.c", "pkg.a"]]
     text = describe(cycles[0], edges, modules, tmp_path)
-    assert text == ("pkg.a (pkg/a.py:1) -> pkg.sub.b (elsewhere/b.py:2) -> "
-                    "pkg.sub.c (elsewhere/c.py:5) -> pkg.a")
+    assert text == (
+        "pkg.a (pkg/a.py:1) -> pkg.sub.b (elsewhere/b.py:2) -> "
+        "pkg.sub.c (elsewhere/c.py:5) -> pkg.a"
+    )
     # Without the dynamic import the graph is a diamond, no cycle.
     (tmp_path / "elsewhere" / "c.py").write_text("thing = 1\n")
     assert find_cycles(import_edges(package_modules(tmp_path))) == []

@@ -30,8 +30,15 @@ from twosr_drake.errors import ConfigError
 from twosr_drake.scenario import load_scenario, scenario_path, shipped_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
-SOURCES = ("pyproject.toml", "README.md", "twosr_drake", "systems", "diagrams",
-           "hardware_interface", "scenarios")
+SOURCES = (
+    "pyproject.toml",
+    "README.md",
+    "twosr_drake",
+    "systems",
+    "diagrams",
+    "hardware_interface",
+    "scenarios",
+)
 """What pyproject.toml builds the package from."""
 
 
@@ -47,9 +54,20 @@ def _build(tmp_path: Path) -> Path:
             source.mkdir(exist_ok=True)
             shutil.copy(src, source / name)
     built = tmp_path / "built"
-    result = subprocess.run([sys.executable, "-c", "from setuptools import setup; setup()",
-                             "-q", "build_py", "--build-lib", str(built)],
-                            cwd=source, capture_output=True, text=True)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "from setuptools import setup; setup()",
+            "-q",
+            "build_py",
+            "--build-lib",
+            str(built),
+        ],
+        cwd=source,
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 0, result.stderr
     return built
 
@@ -85,14 +103,21 @@ def test_the_built_package_ships_its_scenarios_and_sweeps_and_runs_from_another_
     built = _build(tmp_path)
     shipped = built / "twosr_drake" / "scenarios"
     assert sorted(p.name for p in shipped.glob("*.yaml")) == sorted(
-        p.name for p in (ROOT / "scenarios").glob("*.yaml"))
+        p.name for p in (ROOT / "scenarios").glob("*.yaml")
+    )
     assert sorted(p.name for p in (shipped / "sweeps").glob("*.yaml")) == sorted(
-        p.name for p in (ROOT / "scenarios" / "sweeps").glob("*.yaml"))
+        p.name for p in (ROOT / "scenarios" / "sweeps").glob("*.yaml")
+    )
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     env = dict(os.environ, PYTHONPATH=str(built))
-    result = subprocess.run([sys.executable, "-c", INSTALLED_CHECKS, str(built)], cwd=elsewhere,
-                            env=env, capture_output=True, text=True)
+    result = subprocess.run(
+        [sys.executable, "-c", INSTALLED_CHECKS, str(built)],
+        cwd=elsewhere,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 0, result.stderr
     out = result.stdout.splitlines()
     assert out[0].split()[1:] == ["generated_fields", "noise_seeds"]
@@ -105,7 +130,10 @@ def test_shipped_names_resolve_from_any_folder(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert {"open_floor", "heart_1", "no_passage"} <= set(shipped_scenarios())
     assert load_scenario("heart_1").name == "heart_1"
-    assert load_scenario("no_passage.yaml").obstacles == load_scenario(ROOT / "scenarios" / "no_passage.yaml").obstacles
+    assert (
+        load_scenario("no_passage.yaml").obstacles
+        == load_scenario(ROOT / "scenarios" / "no_passage.yaml").obstacles
+    )
     with pytest.raises(ConfigError, match="no shipped scenario of that name"):
         load_scenario("heart_9")
     # A file of that name in the current folder wins over the shipped one.
@@ -113,17 +141,23 @@ def test_shipped_names_resolve_from_any_folder(tmp_path, monkeypatch):
     assert load_scenario("no_passage").obstacles == []
 
 
-def test_a_sweep_base_names_a_shipped_scenario_or_a_path_beside_the_sweep_file(tmp_path, monkeypatch):
+def test_a_sweep_base_names_a_shipped_scenario_or_a_path_beside_the_sweep_file(
+    tmp_path, monkeypatch
+):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "sub").mkdir()
     path = tmp_path / "sub" / "s.yaml"
     path.write_text("base: heart_3\nvary: {random_seed: [4]}\n")
     assert load_sweep(path).base == scenario_path("heart_3").resolve()
-    (tmp_path / "sub" / "mine.yaml").write_text((ROOT / "scenarios" / "open_floor.yaml").read_text())
+    (tmp_path / "sub" / "mine.yaml").write_text(
+        (ROOT / "scenarios" / "open_floor.yaml").read_text()
+    )
     path.write_text("base: mine.yaml\n")
     assert load_sweep(path).base == (tmp_path / "sub" / "mine.yaml").resolve()
     path.write_text("base: nowhere\n")
-    with pytest.raises(ConfigError, match=rf"^{re.escape(str(path))}: base: no such file.*no shipped scenario"):
+    with pytest.raises(
+        ConfigError, match=rf"^{re.escape(str(path))}: base: no such file.*no shipped scenario"
+    ):
         load_sweep(path)
 
 
@@ -137,7 +171,9 @@ def test_the_shipped_sweeps_vary_what_their_names_say(tmp_path, monkeypatch):
     assert all(s.noise.preset == "measured" for s in scenarios)
     fields = load_sweep(sweep_path("generated_fields.yaml"))
     runs = expand(fields)
-    assert len(runs) >= 10 and len({(r["field.seed"], r["field.options.start_heading_rad"]) for r in runs}) == len(runs)
+    assert len(runs) >= 10 and len(
+        {(r["field.seed"], r["field.options.start_heading_rad"]) for r in runs}
+    ) == len(runs)
     first, second = (run_scenario(fields, run) for run in runs[:2])
     assert first.obstacles and first.obstacles != second.obstacles
     with pytest.raises(ConfigError, match="no shipped sweep of that name"):
@@ -148,8 +184,9 @@ def _readme_commands() -> list[list[str]]:
     """Every concrete ``twosr`` command of the README (code blocks and inline code), split."""
     text = (ROOT / "README.md").read_text()
     blocks = re.findall(r"```bash\n(.*?)```", text, flags=re.S)
-    lines = [line.split("#")[0] for block in blocks
-             for line in block.replace("\\\n", " ").splitlines()]
+    lines = [
+        line.split("#")[0] for block in blocks for line in block.replace("\\\n", " ").splitlines()
+    ]
     lines += re.findall(r"`(twosr [^`]*)`", text)
     return [line.split() for line in lines if line.strip().startswith("twosr ")]
 

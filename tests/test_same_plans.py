@@ -77,28 +77,45 @@ def _compare(name: str, run) -> None:
         for field in GRASP_FIELDS:
             if field == "approach" and steps:
                 backoff_m = steps * run.scenario.params.grasp.approach_backoff_step_m
-                moved = saved["grasp/approach"] + np.r_[backoff_m * grasp.push_direction, 0.0, 0.0, 0.0]
+                moved = (
+                    saved["grasp/approach"] + np.r_[backoff_m * grasp.push_direction, 0.0, 0.0, 0.0]
+                )
                 # approach_at sums the offset before scaling d: a rounding apart.
-                np.testing.assert_allclose(grasp.approach, moved, rtol=0.0, atol=1e-15,
-                                           err_msg=f"{name}: grasp plan's approach")
+                np.testing.assert_allclose(
+                    grasp.approach,
+                    moved,
+                    rtol=0.0,
+                    atol=1e-15,
+                    err_msg=f"{name}: grasp plan's approach",
+                )
                 continue
-            np.testing.assert_array_equal(getattr(grasp, field), saved[f"grasp/{field}"],
-                                          err_msg=f"{name}: grasp plan's {field}")
+            np.testing.assert_array_equal(
+                getattr(grasp, field),
+                saved[f"grasp/{field}"],
+                err_msg=f"{name}: grasp plan's {field}",
+            )
     if name in START_MOVED:
         backoff_m = START_MOVED[name] * run.scenario.params.grasp.approach_backoff_step_m
-        moved = saved["waypoints"][0] - np.r_[backoff_m * run.grasp_plan.push_direction, 0.0, 0.0, 0.0]
+        moved = (
+            saved["waypoints"][0] - np.r_[backoff_m * run.grasp_plan.push_direction, 0.0, 0.0, 0.0]
+        )
         # The family places the start from the grasp of its drawn outline, which the case
         # stores rounded to 5 decimals: its push direction is that far from the case's.
-        np.testing.assert_allclose(plan.waypoints[0], moved, rtol=0.0, atol=1e-6,
-                                   err_msg=f"{name}: the traverse's start")
+        np.testing.assert_allclose(
+            plan.waypoints[0], moved, rtol=0.0, atol=1e-6, err_msg=f"{name}: the traverse's start"
+        )
     if steps or name in START_MOVED:
-        np.testing.assert_array_equal(plan.waypoints[-1], run.grasp_plan.approach,
-                                      err_msg=f"{name}: the traverse ends at the approach")
+        np.testing.assert_array_equal(
+            plan.waypoints[-1],
+            run.grasp_plan.approach,
+            err_msg=f"{name}: the traverse ends at the approach",
+        )
         return
     for field in PLAN_FIELDS:
         if field in saved:
-            np.testing.assert_array_equal(getattr(plan, field), saved[field],
-                                          err_msg=f"{name}: VMMP plan's {field}")
+            np.testing.assert_array_equal(
+                getattr(plan, field), saved[field], err_msg=f"{name}: VMMP plan's {field}"
+            )
 
 
 def test_the_reference_holds_the_shipped_plans():
@@ -106,8 +123,12 @@ def test_the_reference_holds_the_shipped_plans():
 
     planned = set(shipped_scenarios()) - {"no_passage", "open_floor"}
     assert planned | {"case_1005"} == set(SAVED)
-    assert all(f"grasp/{f}" in SAVED[n] for n in SAVED if "heart" in n or "grasp" in n
-               for f in GRASP_FIELDS)
+    assert all(
+        f"grasp/{f}" in SAVED[n]
+        for n in SAVED
+        if "heart" in n or "grasp" in n
+        for f in GRASP_FIELDS
+    )
 
 
 @pytest.mark.parametrize("name", sorted(n for n in SAVED if not n.startswith("heart_")))

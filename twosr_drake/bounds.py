@@ -427,8 +427,12 @@ def _check_scalar(value, bound: Bound, path: str) -> None:
     except OverflowError:  # an int too large for a float
         finite = False
     if not finite:
-        raise ConfigError(path, f"must be a finite number in {_interval(bound)}, got {_describe(value)}")
-    too_low = bound.low is not None and (value <= bound.low if bound.low_open else value < bound.low)
+        raise ConfigError(
+            path, f"must be a finite number in {_interval(bound)}, got {_describe(value)}"
+        )
+    too_low = bound.low is not None and (
+        value <= bound.low if bound.low_open else value < bound.low
+    )
     too_high = bound.high is not None and value > bound.high
     if too_low or too_high:
         raise ConfigError(path, f"must be in {_interval(bound)}, got {_describe(value)}")
@@ -461,8 +465,10 @@ def check_value(value, bound: Bound | ListBound | Mapping | None, path: str) -> 
     elif bound is None and isinstance(value, bool):
         return
     else:
-        raise TypeError(f"{path}: no bound declared for this field; add it to the BOUNDS table "
-                        "of its dataclass (see twosr_drake.bounds)")
+        raise TypeError(
+            f"{path}: no bound declared for this field; add it to the BOUNDS table "
+            "of its dataclass (see twosr_drake.bounds)"
+        )
 
 
 def field_names(obj: Any) -> Sequence[str]:
@@ -496,7 +502,9 @@ def param(default: Any, unit: str, bound: Bound | ListBound | None, doc: str) ->
     """
     metadata = {"unit": unit, "bound": bound, "doc": doc}
     if isinstance(default, (list, dict)):
-        return dc.field(default_factory=functools.partial(copy.deepcopy, default), metadata=metadata)
+        return dc.field(
+            default_factory=functools.partial(copy.deepcopy, default), metadata=metadata
+        )
     return dc.field(default=default, metadata=metadata)
 
 
@@ -530,16 +538,25 @@ def parameters(cls: type) -> type:
     """Class decorator (above ``@dc.dataclass``): the ``BOUNDS`` table and the Args section of
     the docstring of ``cls``, built from its fields' ``param`` and ``section`` declarations."""
     fields = dc.fields(cls)
-    cls.BOUNDS = {f.name: f.metadata["bound"] for f in fields if f.metadata.get("bound") is not None}
+    cls.BOUNDS = {  # type: ignore[attr-defined]
+        f.name: f.metadata["bound"] for f in fields if f.metadata.get("bound") is not None
+    }
     entries = []
     for f in fields:
         if "unit" in f.metadata:
             head = f"{f.name} ({f.metadata['unit']}; {describe(f.metadata['bound'])}): "
         else:
             head = f"{f.name}: "
-        entries.append(textwrap.fill(head + f.metadata.get("doc", ""), width=96,
-                                     initial_indent=" " * 4, subsequent_indent=" " * 8,
-                                     break_long_words=False, break_on_hyphens=False))
+        entries.append(
+            textwrap.fill(
+                head + f.metadata.get("doc", ""),
+                width=96,
+                initial_indent=" " * 4,
+                subsequent_indent=" " * 8,
+                break_long_words=False,
+                break_on_hyphens=False,
+            )
+        )
     summary = inspect.cleandoc(cls.__doc__ or "")
     cls.__doc__ = summary + "\n\nArgs:\n" + "\n".join(entries) + "\n"
     return cls

@@ -61,8 +61,12 @@ MIN_SAMPLES = 20
 """Fewest logged samples a run must have: two seconds at the 0.1 s control period, the least
 that shows a temperature trend beside the 0.1 K telemetry steps."""
 
-THERMAL_FIELDS = ("heat_capacity_J_per_K", "latent_heat_J", "loss_conductance_W_per_K",
-                  "sensor_time_constant_s")
+THERMAL_FIELDS = (
+    "heat_capacity_J_per_K",
+    "latent_heat_J",
+    "loss_conductance_W_per_K",
+    "sensor_time_constant_s",
+)
 """The fitted fields of ``SegmentThermalParams``, in this order in every fit vector."""
 
 FIT_RANGE_FACTOR = 4.0
@@ -86,7 +90,6 @@ fitted thermistor lag 16 % off, benchmarks/README.md)."""
 
 MIN_STILL_SAMPLES = 5
 """Shortest stretch of samples standing still that measures the motion-capture scatter."""
-
 
 
 @dc.dataclass
@@ -138,10 +141,14 @@ class RunData:
         return not self.wall_clock and self.longest_reading_gap_s() > STALL_WARNING_S
 
 
-_COLUMNS = {"sensor_degC": ("sensor_temperature", 2), "heater_duty": ("heater_duty", 2),
-            "fsm_state": ("fsm_state", 2), "configuration": ("configuration", 5),
-            "wheel_velocities": ("wheel_velocities", 4),
-            "believed_stiffness": ("believed_stiffness", 2)}
+_COLUMNS = {
+    "sensor_degC": ("sensor_temperature", 2),
+    "heater_duty": ("heater_duty", 2),
+    "fsm_state": ("fsm_state", 2),
+    "configuration": ("configuration", 5),
+    "wheel_velocities": ("wheel_velocities", 4),
+    "believed_stiffness": ("believed_stiffness", 2),
+}
 
 
 def read_run(folder: str | Path) -> RunData:
@@ -154,8 +161,11 @@ def read_run(folder: str | Path) -> RunData:
         raise ConfigError("RUN_DIR", "not a folder", str(folder))
     for name in (MANIFEST_NAME, SCENARIO_NAME, LOG_NAME):
         if not (folder / name).is_file():
-            raise ConfigError(name, "missing: not a `twosr run` folder (run.yaml, scenario.yaml "
-                              "and log.csv)", str(folder))
+            raise ConfigError(
+                name,
+                "missing: not a `twosr run` folder (run.yaml, scenario.yaml and log.csv)",
+                str(folder),
+            )
     params = load_scenario(folder / SCENARIO_NAME).params
     log_path = folder / LOG_NAME
     try:
@@ -164,8 +174,9 @@ def read_run(folder: str | Path) -> RunData:
     except (OSError, UnicodeDecodeError, csv.Error) as e:
         raise ConfigError("<file>", f"cannot read: {e}", str(log_path)) from None
     if not rows or not rows[0] or rows[0][0] != "time":
-        raise ConfigError("time", "no header starting with 'time': not a twosr run log",
-                          str(log_path))
+        raise ConfigError(
+            "time", "no header starting with 'time': not a twosr run log", str(log_path)
+        )
     header = rows[0]
     try:
         values = np.array([[float(x) for x in row] for row in rows[1:] if row], dtype=float)
@@ -175,33 +186,44 @@ def read_run(folder: str | Path) -> RunData:
         raise ConfigError("<rows>", "rows and header differ in length", str(log_path))
     values = values.reshape(-1, len(header))
     if len(values) < MIN_SAMPLES:
-        raise ConfigError("time", f"{len(values)} samples; at least {MIN_SAMPLES} are needed",
-                          str(log_path))
+        raise ConfigError(
+            "time", f"{len(values)} samples; at least {MIN_SAMPLES} are needed", str(log_path)
+        )
     index = {name: i for i, name in enumerate(header)}
     arrays = {}
     for attr, (signal, width) in _COLUMNS.items():
         columns = [f"{signal}[{k}]" for k in range(width)]
         missing = [c for c in columns if c not in index]
         if missing:
-            reason = ("no thermal data (column missing)" if attr in ("sensor_degC", "heater_duty")
-                      else "column missing")
+            reason = (
+                "no thermal data (column missing)"
+                if attr in ("sensor_degC", "heater_duty")
+                else "column missing"
+            )
             raise ConfigError(signal, f"{reason}: {', '.join(missing)}", str(log_path))
         arrays[attr] = values[:, [index[c] for c in columns]]
     if not np.all(np.isfinite(arrays["sensor_degC"])):
-        raise ConfigError("sensor_temperature", "no thermal data (readings not finite)",
-                          str(log_path))
+        raise ConfigError(
+            "sensor_temperature", "no thermal data (readings not finite)", str(log_path)
+        )
     time_s = values[:, 0]
     if WALL_COLUMN in index:
         kept, held = wall_clock_rows(values[:, index[WALL_COLUMN]])
         time_s = values[kept, index[WALL_COLUMN]]
-        arrays = {attr: a[held if attr in HELD_OVER_INTERVAL else kept] for attr, a in arrays.items()}
+        arrays = {
+            attr: a[held if attr in HELD_OVER_INTERVAL else kept] for attr, a in arrays.items()
+        }
         if len(time_s) < MIN_SAMPLES:
-            raise ConfigError(WALL_COLUMN, f"{len(time_s)} measurements; at least {MIN_SAMPLES} "
-                              "are needed", str(log_path))
+            raise ConfigError(
+                WALL_COLUMN,
+                f"{len(time_s)} measurements; at least {MIN_SAMPLES} are needed",
+                str(log_path),
+            )
     if not np.all(np.diff(time_s) > 0):
         raise ConfigError("time", "sample times must increase", str(log_path))
-    return RunData(folder=folder, params=params, time_s=time_s, **arrays,
-                   wall_clock=WALL_COLUMN in index)
+    return RunData(
+        folder=folder, params=params, time_s=time_s, **arrays, wall_clock=WALL_COLUMN in index
+    )
 
 
 WALL_COLUMN = "measurement_wall_s[0]"
@@ -228,12 +250,13 @@ def wall_clock_rows(measured_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
     finite = np.isfinite(measured_s)
     new = finite & np.r_[True, measured_s[1:] != measured_s[:-1]]
-    new[0] = False           # no row before it shows what was held until it
+    new[0] = False  # no row before it shows what was held until it
     rows = np.flatnonzero(new)
     return rows, rows - 1
 
 
 # --- thermal ------------------------------------------------------------------------------
+
 
 def duty_in_effect(run: RunData) -> np.ndarray:
     """(n - 1, 2) heater duty held over each logged interval [t_k, t_k+1).
@@ -244,8 +267,14 @@ def duty_in_effect(run: RunData) -> np.ndarray:
     return run.heater_duty[1:]
 
 
-def replay(seg: SegmentThermalParams, th: ThermalParams, time_s: np.ndarray, duty: np.ndarray,
-           sensor0_degC: float, enthalpy0_J: float) -> tuple[np.ndarray, np.ndarray]:
+def replay(
+    seg: SegmentThermalParams,
+    th: ThermalParams,
+    time_s: np.ndarray,
+    duty: np.ndarray,
+    sensor0_degC: float,
+    enthalpy0_J: float,
+) -> tuple[np.ndarray, np.ndarray]:
     """The model's thermistor reading and alloy enthalpy at every sample time, under the held
     duty (explicit Euler with ``thermal.time_derivatives`` at REPLAY_SUBSTEP_S at most).
 
@@ -312,21 +341,38 @@ def _start_enthalpy_J(seg: SegmentThermalParams, th: ThermalParams, reading_degC
     return thermal.enthalpy_J(seg, th, reading_degC)
 
 
-def fit_segment_thermal(runs: Sequence[RunData], segment: int,
-                        nominal: SegmentThermalParams) -> SegmentFit:
+def fit_segment_thermal(
+    runs: Sequence[RunData], segment: int, nominal: SegmentThermalParams
+) -> SegmentFit:
     """Fit one segment's ``THERMAL_FIELDS`` to the readings of every run (see module doc)."""
     j = segment - 1
     duties = [duty_in_effect(run)[:, j] for run in runs]
     nominal_start = [_nominal_start(run, j, nominal) for run in runs]
-    nominal_rms = [_rms(_thermal_residual(run, j, nominal, e0)) for run, e0 in zip(runs, nominal_start)]
+    nominal_rms = [
+        _rms(_thermal_residual(run, j, nominal, e0)) for run, e0 in zip(runs, nominal_start)
+    ]
     if not any(np.any(d > 0.0) for d in duties):
-        return SegmentFit(segment, False, nominal, nominal, nominal_rms, nominal_rms,
-                          [math.nan] * len(THERMAL_FIELDS), nominal_start, nominal_start)
+        return SegmentFit(
+            segment,
+            False,
+            nominal,
+            nominal,
+            nominal_rms,
+            nominal_rms,
+            [math.nan] * len(THERMAL_FIELDS),
+            nominal_start,
+            nominal_start,
+        )
     base = np.array([getattr(nominal, f) for f in THERMAL_FIELDS])
     n_fields = len(THERMAL_FIELDS)
     # Unknowns: log(value / nominal) of every field, then each run's start enthalpy over C.
-    starts = np.array([_start_enthalpy_J(nominal, run.params.thermal, run.sensor_degC[0, j])
-                       / nominal.heat_capacity_J_per_K for run in runs])
+    starts = np.array(
+        [
+            _start_enthalpy_J(nominal, run.params.thermal, run.sensor_degC[0, j])
+            / nominal.heat_capacity_J_per_K
+            for run in runs
+        ]
+    )
 
     def split(x):
         return base * np.exp(x[:n_fields]), x[n_fields:]
@@ -337,9 +383,12 @@ def fit_segment_thermal(runs: Sequence[RunData], segment: int,
         if not seg.sensor_time_constant_s < seg.time_constant_s:
             # Outside the model's domain (thermal.ThermalParams.validate): steer back.
             return np.full(sum(len(fresh_readings(r, j)) for r in runs), 1e3)
-        return np.concatenate([
-            _thermal_residual(run, j, seg, s * seg.heat_capacity_J_per_K)
-            for run, s in zip(runs, start_K)])
+        return np.concatenate(
+            [
+                _thermal_residual(run, j, seg, s * seg.heat_capacity_J_per_K)
+                for run, s in zip(runs, start_K)
+            ]
+        )
 
     bound = math.log(FIT_RANGE_FACTOR)
     low = np.r_[np.full(n_fields, -bound), starts - 100.0]
@@ -351,12 +400,13 @@ def fit_segment_thermal(runs: Sequence[RunData], segment: int,
     relative_std = _relative_std(result)[:n_fields]
     start_J = [float(s * seg.heat_capacity_J_per_K) for s in start_K]
     rms = [_rms(_thermal_residual(run, j, seg, e0)) for run, e0 in zip(runs, start_J)]
-    return SegmentFit(segment, True, seg, nominal, rms, nominal_rms, list(relative_std), start_J,
-                      nominal_start)
+    return SegmentFit(
+        segment, True, seg, nominal, rms, nominal_rms, list(relative_std), start_J, nominal_start
+    )
 
 
 def _rms(residual: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(residual ** 2)))
+    return float(np.sqrt(np.mean(residual**2)))
 
 
 def _nominal_start(run: RunData, j: int, nominal: SegmentThermalParams) -> float:
@@ -364,8 +414,9 @@ def _nominal_start(run: RunData, j: int, nominal: SegmentThermalParams) -> float
     defaults judged on the same data, from their own best start."""
     guess = _start_enthalpy_J(nominal, run.params.thermal, run.sensor_degC[0, j])
     scale = nominal.heat_capacity_J_per_K
-    result = least_squares(lambda x: _thermal_residual(run, j, nominal, x[0] * scale),
-                           [guess / scale])
+    result = least_squares(
+        lambda x: _thermal_residual(run, j, nominal, x[0] * scale), [guess / scale]
+    )
     return float(result.x[0] * scale)
 
 
@@ -380,11 +431,18 @@ def fresh_readings(run: RunData, j: int) -> np.ndarray:
     return np.flatnonzero(np.r_[True, reading[1:] != reading[:-1]])
 
 
-def _thermal_residual(run: RunData, j: int, seg: SegmentThermalParams,
-                      enthalpy0_J: float) -> np.ndarray:
+def _thermal_residual(
+    run: RunData, j: int, seg: SegmentThermalParams, enthalpy0_J: float
+) -> np.ndarray:
     """Model minus measured reading at every fresh reading of the run."""
-    model, _ = replay(seg, run.params.thermal, run.time_s, duty_in_effect(run)[:, j],
-                      run.sensor_degC[0, j], enthalpy0_J)
+    model, _ = replay(
+        seg,
+        run.params.thermal,
+        run.time_s,
+        duty_in_effect(run)[:, j],
+        run.sensor_degC[0, j],
+        enthalpy0_J,
+    )
     fresh = fresh_readings(run, j)
     return model[fresh] - run.sensor_degC[fresh, j]
 
@@ -402,6 +460,7 @@ def _relative_std(result) -> np.ndarray:
 
 
 # --- actuation gains ----------------------------------------------------------------------
+
 
 @dc.dataclass
 class GainFit:
@@ -433,11 +492,11 @@ class GainFit:
 class _Stretch:
     """One stretch of driving: the motion each input alone would have made, cumulated."""
 
-    knots_s: np.ndarray        # (m + 1,) interval boundaries
-    cumulative: np.ndarray     # (m + 1, 5 components, 5 inputs): sum of J_i u_i dt
-    rows: np.ndarray           # log rows judged: the stretch and the rows after it
-    start: np.ndarray          # (5,) the configuration the stretch starts from
-    measured: np.ndarray       # (len(rows), 5) logged configuration, heading unwrapped
+    knots_s: np.ndarray  # (m + 1,) interval boundaries
+    cumulative: np.ndarray  # (m + 1, 5 components, 5 inputs): sum of J_i u_i dt
+    rows: np.ndarray  # log rows judged: the stretch and the rows after it
+    start: np.ndarray  # (5,) the configuration the stretch starts from
+    measured: np.ndarray  # (len(rows), 5) logged configuration, heading unwrapped
 
 
 def _stretches(run: RunData, robot) -> list[_Stretch]:
@@ -457,7 +516,7 @@ def _stretches(run: RunData, robot) -> list[_Stretch]:
         a = k
         while k < n - 1 and moving[k]:
             k += 1
-        b = k                                   # intervals a..b-1 move
+        b = k  # intervals a..b-1 move
         steps = []
         for i in range(a, b):
             q = run.configuration[i]
@@ -470,8 +529,9 @@ def _stretches(run: RunData, robot) -> list[_Stretch]:
         rows = np.arange(a, min(last, n))
         measured = run.configuration[rows].copy()
         measured[:, 2] = measured[0, 2] + np.unwrap(measured[:, 2] - measured[0, 2])
-        out.append(_Stretch(run.time_s[a:b + 1], cumulative, rows, run.configuration[a].copy(),
-                            measured))
+        out.append(
+            _Stretch(run.time_s[a : b + 1], cumulative, rows, run.configuration[a].copy(), measured)
+        )
     return out
 
 
@@ -480,8 +540,9 @@ def _stretch_columns(run: RunData, stretch: _Stretch, latency_s: float) -> np.nd
     time minus the latency (held at the ends of the stretch)."""
     t = run.time_s[stretch.rows] - latency_s
     flat = stretch.cumulative.reshape(len(stretch.knots_s), -1)
-    return np.stack([np.interp(t, stretch.knots_s, flat[:, c]) for c in range(flat.shape[1])],
-                    axis=1).reshape(len(t), 5, 5)
+    return np.stack(
+        [np.interp(t, stretch.knots_s, flat[:, c]) for c in range(flat.shape[1])], axis=1
+    ).reshape(len(t), 5, 5)
 
 
 TRAIL_S = 0.5
@@ -507,8 +568,9 @@ _POSE_GROUPS = ((0, 1), (2,), (3, 4))
 """Components of q pooled in the pose residual: position, heading, curvatures."""
 
 
-def fit_actuation_gains(runs: Sequence[RunData], nominal: Params,
-                        noise_std: Sequence[float]) -> GainFit:
+def fit_actuation_gains(
+    runs: Sequence[RunData], nominal: Params, noise_std: Sequence[float]
+) -> GainFit:
     """Fit ``RobotParams.efficiency`` to the motion of every run (see module doc).
 
     The configuration predicted at a row is the stretch's start plus every input's cumulated
@@ -528,8 +590,9 @@ def fit_actuation_gains(runs: Sequence[RunData], nominal: Params,
     fitted = np.zeros(5, dtype=bool)
     if stretches:
         # Seconds each input was commanded at its largest size: |u_i| dt over its peak.
-        steps = np.concatenate([np.abs(np.diff(s.cumulative, axis=0)).sum(axis=1)
-                                for _, s in stretches])
+        steps = np.concatenate(
+            [np.abs(np.diff(s.cumulative, axis=0)).sum(axis=1) for _, s in stretches]
+        )
         durations = np.concatenate([np.diff(s.knots_s) for _, s in stretches])
         peak_rate = (steps / durations[:, None]).max(axis=0)
         excitation = steps.sum(axis=0) / np.where(peak_rate > 0, peak_rate, np.inf)
@@ -558,8 +621,11 @@ def fit_actuation_gains(runs: Sequence[RunData], nominal: Params,
         assert best is not None, "the latency grid starts at 0 s, so it has a point"
         cost, latency, x, a_free, rhs = best
         # Achieved never exceeds commanded (ActuatorEfficiency's bounds).
-        result = least_squares(lambda g: a_free @ g - rhs, np.clip(x, 1e-6, 1.0),
-                               bounds=(np.zeros(len(free)), np.ones(len(free))))
+        result = least_squares(
+            lambda g: a_free @ g - rhs,
+            np.clip(x, 1e-6, 1.0),
+            bounds=(np.zeros(len(free)), np.ones(len(free))),
+        )
         gains[free] = result.x
         relative_std[free] = _relative_std(result) / np.maximum(np.abs(result.x), 1e-9)
 
@@ -570,13 +636,20 @@ def fit_actuation_gains(runs: Sequence[RunData], nominal: Params,
             per_run[id(run)].append(s.start + np.einsum("kij,j->ki", cols, g) - s.measured)
         return [_pose_rms(per_run[id(run)]) for run in runs]
 
-    return GainFit(rigid=gains[:3].tolist(), soft=gains[3:].tolist(),
-                   rigid_fitted=fitted[:3].tolist(), soft_fitted=fitted[3:].tolist(),
-                   latency_s=float(latency), pose_rms=errors(gains),
-                   nominal_pose_rms=errors(g0), relative_std=relative_std.tolist())
+    return GainFit(
+        rigid=gains[:3].tolist(),
+        soft=gains[3:].tolist(),
+        rigid_fitted=fitted[:3].tolist(),
+        soft_fitted=fitted[3:].tolist(),
+        latency_s=float(latency),
+        pose_rms=errors(gains),
+        nominal_pose_rms=errors(g0),
+        relative_std=relative_std.tolist(),
+    )
 
 
 # --- motion-capture noise -----------------------------------------------------------------
+
 
 @dc.dataclass
 class MocapNoiseFit:
@@ -632,9 +705,11 @@ def fit_mocap_noise(runs: Sequence[RunData]) -> MocapNoiseFit:
     for run in runs:
         for stretch in still_stretches(run):
             q = run.configuration[stretch].copy()
-            q[:, 2] = run.configuration[stretch[0], 2] + wrap_angle(q[:, 2] - run.configuration[stretch[0], 2])
+            q[:, 2] = run.configuration[stretch[0], 2] + wrap_angle(
+                q[:, 2] - run.configuration[stretch[0], 2]
+            )
             deviation = q - q.mean(axis=0)
-            squares += (deviation ** 2).sum(axis=0)
+            squares += (deviation**2).sum(axis=0)
             dof += len(stretch) - 1
     if dof <= 0:
         return MocapNoiseFit([math.nan] * 5, 0)
@@ -642,6 +717,7 @@ def fit_mocap_noise(runs: Sequence[RunData]) -> MocapNoiseFit:
 
 
 # --- transitions --------------------------------------------------------------------------
+
 
 @dc.dataclass(frozen=True)
 class Transition:
@@ -674,9 +750,15 @@ def measured_transitions(run: RunData) -> list[Transition]:
             for m in range(k + 1, len(state)):
                 if state[m] != state[k]:
                     if state[m] == goal:
-                        out.append(Transition(j + 1, goal == FsmState.FLEXIBLE,
-                                              float(run.time_s[k]), float(run.sensor_degC[k, j]),
-                                              float(run.time_s[m] - run.time_s[k])))
+                        out.append(
+                            Transition(
+                                j + 1,
+                                goal == FsmState.FLEXIBLE,
+                                float(run.time_s[k]),
+                                float(run.sensor_degC[k, j]),
+                                float(run.time_s[m] - run.time_s[k]),
+                            )
+                        )
                     break
     return out
 
@@ -700,21 +782,35 @@ def predicted_transitions_s(run: RunData, params: Params) -> list[tuple[Transiti
         j = transition.segment - 1
         seg = params.thermal.segments[j]
         start = int(np.searchsorted(run.time_s, transition.start_s))
-        time_s = run.time_s[:start + 1]
-        sensor, enthalpy = replay(seg, th, time_s, duty_in_effect(run)[:start, j],
-                                  run.sensor_degC[0, j],
-                                  _start_enthalpy_J(seg, th, run.sensor_degC[0, j]))
+        time_s = run.time_s[: start + 1]
+        sensor, enthalpy = replay(
+            seg,
+            th,
+            time_s,
+            duty_in_effect(run)[:start, j],
+            run.sensor_degC[0, j],
+            _start_enthalpy_J(seg, th, run.sensor_degC[0, j]),
+        )
         if transition.to_flexible:
-            duration = thermal.sensor_crossing_s(seg, th, enthalpy[-1], sensor[-1], fsm.melt_duty,
-                                                 fsm.melt_threshold_degC, rising=True)
+            duration = thermal.sensor_crossing_s(
+                seg,
+                th,
+                enthalpy[-1],
+                sensor[-1],
+                fsm.melt_duty,
+                fsm.melt_threshold_degC,
+                rising=True,
+            )
         else:
-            duration = thermal.sensor_crossing_s(seg, th, enthalpy[-1], sensor[-1], 0.0,
-                                                 fsm.solidify_threshold_degC, rising=False)
+            duration = thermal.sensor_crossing_s(
+                seg, th, enthalpy[-1], sensor[-1], 0.0, fsm.solidify_threshold_degC, rising=False
+            )
         out.append((transition, duration))
     return out
 
 
 # --- the whole calibration ----------------------------------------------------------------
+
 
 @dc.dataclass
 class Calibration:
@@ -742,7 +838,9 @@ class Calibration:
         out.robot.efficiency.soft = list(self.gains.soft)
         cal = out.calibration
         cal.runs = [str(r.folder) for r in self.runs]
-        cal.rigid_gains = [g if f else None for g, f in zip(self.gains.rigid, self.gains.rigid_fitted)]
+        cal.rigid_gains = [
+            g if f else None for g, f in zip(self.gains.rigid, self.gains.rigid_fitted)
+        ]
         cal.soft_gains = [g if f else None for g, f in zip(self.gains.soft, self.gains.soft_fitted)]
         if self.mocap.samples:
             cal.mocap_position_std_m = self.mocap.position_std_m
@@ -755,9 +853,11 @@ class Calibration:
         from twosr_drake.yaml_io import to_plain
 
         p = self.params()
-        return {"thermal": {"segments": to_plain(p.thermal.segments)},
-                "robot": {"efficiency": to_plain(p.robot.efficiency)},
-                "calibration": to_plain(p.calibration)}
+        return {
+            "thermal": {"segments": to_plain(p.thermal.segments)},
+            "robot": {"efficiency": to_plain(p.robot.efficiency)},
+            "calibration": to_plain(p.calibration),
+        }
 
     def residual_lines(self) -> list[str]:
         """One line per run and quantity: the fit residual, fitted against nominal."""
@@ -765,20 +865,26 @@ class Calibration:
         for i, run in enumerate(self.runs):
             if run.distorted:
                 gap = run.longest_reading_gap_s()
-                lines.append(f"{run.name}: WARNING: no new reading for {gap:.2f} s: the host fell "
-                             "behind real time (or the link stalled); this run's fit is unreliable")
+                lines.append(
+                    f"{run.name}: WARNING: no new reading for {gap:.2f} s: the host fell "
+                    "behind real time (or the link stalled); this run's fit is unreliable"
+                )
             for fit in self.segments:
                 tag = "" if fit.fitted else " (not heated in any run: nominal kept)"
-                lines.append(f"{run.name}: segment {fit.segment} temperature RMS "
-                             f"{fit.rms_K[i]:.3f} K (nominal {fit.nominal_rms_K[i]:.3f} K){tag}")
+                lines.append(
+                    f"{run.name}: segment {fit.segment} temperature RMS "
+                    f"{fit.rms_K[i]:.3f} K (nominal {fit.nominal_rms_K[i]:.3f} K){tag}"
+                )
             pos, head, curv = self.gains.pose_rms[i]
             npos, nhead, ncurv = self.gains.nominal_pose_rms[i]
             if math.isnan(pos):
                 lines.append(f"{run.name}: pose: the wheels never turned")
             else:
-                lines.append(f"{run.name}: pose step RMS {1e3 * pos:.2f} mm, {head:.4f} rad, "
-                             f"{curv:.3f} 1/m (nominal gains {1e3 * npos:.2f} mm, {nhead:.4f} rad, "
-                             f"{ncurv:.3f} 1/m)")
+                lines.append(
+                    f"{run.name}: pose step RMS {1e3 * pos:.2f} mm, {head:.4f} rad, "
+                    f"{curv:.3f} 1/m (nominal gains {1e3 * npos:.2f} mm, {nhead:.4f} rad, "
+                    f"{ncurv:.3f} 1/m)"
+                )
         return lines
 
     def summary_lines(self) -> list[str]:
@@ -788,19 +894,29 @@ class Calibration:
             if not fit.fitted:
                 lines.append(f"segment {fit.segment}: not heated in any run: nominal kept")
                 continue
-            parts = [f"{name} {getattr(fit.params, name):.4g} (nominal {getattr(fit.nominal, name):.4g}, "
-                     f"+-{100 * err:.1f} %)" for name, err in zip(THERMAL_FIELDS, fit.relative_std)]
+            parts = [
+                f"{name} {getattr(fit.params, name):.4g} (nominal {getattr(fit.nominal, name):.4g}, "
+                f"+-{100 * err:.1f} %)"
+                for name, err in zip(THERMAL_FIELDS, fit.relative_std)
+            ]
             lines.append(f"segment {fit.segment}: " + ", ".join(parts))
         names = ["v_x", "v_y", "omega", "v1", "v2"]
         gains = self.gains.rigid + self.gains.soft
         flags = self.gains.rigid_fitted + self.gains.soft_fitted
-        lines.append("actuation gains: " + ", ".join(
-            f"{n} {g:.3f}" + (f" (+-{100 * e:.1f} %)" if f else " (not exercised: nominal kept)")
-            for n, g, f, e in zip(names, gains, flags, self.gains.relative_std)))
+        lines.append(
+            "actuation gains: "
+            + ", ".join(
+                f"{n} {g:.3f}"
+                + (f" (+-{100 * e:.1f} %)" if f else " (not exercised: nominal kept)")
+                for n, g, f, e in zip(names, gains, flags, self.gains.relative_std)
+            )
+        )
         if self.mocap.samples:
-            lines.append(f"motion capture: {1e3 * self.mocap.position_std_m:.3f} mm, "
-                         f"{self.mocap.heading_std_rad:.4f} rad, {self.mocap.curvature_std_per_m:.3f} 1/m "
-                         f"(std over {self.mocap.samples} still samples)")
+            lines.append(
+                f"motion capture: {1e3 * self.mocap.position_std_m:.3f} mm, "
+                f"{self.mocap.heading_std_rad:.4f} rad, {self.mocap.curvature_std_per_m:.3f} 1/m "
+                f"(std over {self.mocap.samples} still samples)"
+            )
         else:
             lines.append("motion capture: the robot never stood still: not measured")
         return lines
@@ -824,9 +940,11 @@ def write_overlay(calibration: Calibration, path: str | Path) -> Path:
 
     path = Path(path)
     names = ", ".join(r.name for r in calibration.runs)
-    header = (f"# twosr calibrate: this robot's parameters fitted to {len(calibration.runs)} "
-              f"run(s): {names}\n# Use: twosr simulate SCENARIO --overrides {path.name}, or "
-              "paste the params: block into a scenario.\n")
+    header = (
+        f"# twosr calibrate: this robot's parameters fitted to {len(calibration.runs)} "
+        f"run(s): {names}\n# Use: twosr simulate SCENARIO --overrides {path.name}, or "
+        "paste the params: block into a scenario.\n"
+    )
     path.write_text(header + yaml.safe_dump({"params": calibration.overlay()}, sort_keys=False))
     return path
 
@@ -849,16 +967,32 @@ def plot_residuals(calibration: Calibration, path: str | Path) -> Path:
         for fit in calibration.segments:
             j = fit.segment - 1
             fresh = fresh_readings(run, j)
-            ax.plot(run.time_s[fresh], run.sensor_degC[fresh, j], ".", ms=2,
-                    label=f"segment {fit.segment} measured")
+            ax.plot(
+                run.time_s[fresh],
+                run.sensor_degC[fresh, j],
+                ".",
+                ms=2,
+                label=f"segment {fit.segment} measured",
+            )
             if not fit.fitted:
                 continue
             for seg, start, style, label in (
-                    (fit.params, fit.start_J[i], "-", f"fitted (RMS {fit.rms_K[i]:.2f} K)"),
-                    (fit.nominal, fit.nominal_start_J[i], "--",
-                     f"nominal (RMS {fit.nominal_rms_K[i]:.2f} K)")):
-                model, _ = replay(seg, run.params.thermal, run.time_s, duty_in_effect(run)[:, j],
-                                  run.sensor_degC[0, j], start)
+                (fit.params, fit.start_J[i], "-", f"fitted (RMS {fit.rms_K[i]:.2f} K)"),
+                (
+                    fit.nominal,
+                    fit.nominal_start_J[i],
+                    "--",
+                    f"nominal (RMS {fit.nominal_rms_K[i]:.2f} K)",
+                ),
+            ):
+                model, _ = replay(
+                    seg,
+                    run.params.thermal,
+                    run.time_s,
+                    duty_in_effect(run)[:, j],
+                    run.sensor_degC[0, j],
+                    start,
+                )
                 ax.plot(run.time_s, model, style, lw=1, label=f"segment {fit.segment} {label}")
         ax.set_title(f"{run.name}: thermistor")
         ax.set_xlabel("time (s)")
@@ -870,10 +1004,22 @@ def plot_residuals(calibration: Calibration, path: str | Path) -> Path:
             predicted = np.einsum("kij,j->ki", cols, gains)
             t = run.time_s[stretch.rows]
             moved = stretch.measured[:, :2] - stretch.start[:2]
-            ax.plot(t, 1e3 * np.hypot(*moved.T), ".", ms=3, color="C0",
-                    label="measured" if n == 0 else None)
-            ax.plot(t, 1e3 * np.hypot(*predicted[:, :2].T), "-", lw=1, color="C1",
-                    label="fitted gains" if n == 0 else None)
+            ax.plot(
+                t,
+                1e3 * np.hypot(*moved.T),
+                ".",
+                ms=3,
+                color="C0",
+                label="measured" if n == 0 else None,
+            )
+            ax.plot(
+                t,
+                1e3 * np.hypot(*predicted[:, :2].T),
+                "-",
+                lw=1,
+                color="C1",
+                label="fitted gains" if n == 0 else None,
+            )
         ax.set_ylabel("distance from the stretch's start (mm)")
         ax.set_title(f"{run.name}: driving stretches")
         ax.set_xlabel("time (s)")
@@ -882,4 +1028,3 @@ def plot_residuals(calibration: Calibration, path: str | Path) -> Path:
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
-

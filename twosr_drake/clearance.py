@@ -56,7 +56,9 @@ def footprints(configurations, robot: RobotParams) -> np.ndarray:
     q = np.asarray(configurations, dtype=float)
     out = np.empty(len(q), dtype=object)
     for k in range(len(q)):
-        out[k] = out[k - 1] if k and np.array_equal(q[k], q[k - 1]) else footprint_polygon(q[k], robot)
+        out[k] = (
+            out[k - 1] if k and np.array_equal(q[k], q[k - 1]) else footprint_polygon(q[k], robot)
+        )
     return out
 
 
@@ -82,10 +84,14 @@ def clearance_profile(configurations, scenario, object_poses=None) -> ClearanceP
     if object_poses is not None and scenario.manipulandum is not None:
         from twosr_drake.grasping import object_polygon
 
-        objects = np.array([object_polygon(scenario.manipulandum.outline, pose) for pose in object_poses])
+        objects = np.array(
+            [object_polygon(scenario.manipulandum.outline, pose) for pose in object_poses]
+        )
         to_object = shapely.distance(shapes, objects)
     else:
         to_object = _distance(shapes, scenario.manipulandum_polygon())
     return ClearanceProfile(
         obstacles=_distance(shapes, shapely.union_all(obstacles) if obstacles else None),
-        manipulandum=to_object, workspace=walls)
+        manipulandum=to_object,
+        workspace=walls,
+    )

@@ -36,10 +36,12 @@ COLLISION_EXIT = 5
 """Exit status of ``twosr simulate`` when the robot's footprint (wheels included) met an
 obstacle or a wall: the run ended at that instant (termination "collision")."""
 
-EXIT_STATUS_HELP = (f"exit status: {EXIT_OK} goal or task reached (or plan/report written), "
-                    f"{EXIT_BAD_INPUT} bad input, {EXIT_PLANNING_FAILED} planning failed, "
-                    f"{GOAL_NOT_REACHED_EXIT} time budget ran out, {COLLISION_EXIT} the robot's "
-                    f"footprint met an obstacle or a wall (the run ended there)")
+EXIT_STATUS_HELP = (
+    f"exit status: {EXIT_OK} goal or task reached (or plan/report written), "
+    f"{EXIT_BAD_INPUT} bad input, {EXIT_PLANNING_FAILED} planning failed, "
+    f"{GOAL_NOT_REACHED_EXIT} time budget ran out, {COLLISION_EXIT} the robot's "
+    f"footprint met an obstacle or a wall (the run ended there)"
+)
 
 DEFAULT_SCENARIO = "open_floor"
 PROGRESS_BAR_ABOVE_S = 20.0
@@ -49,15 +51,23 @@ logger = logging.getLogger("twosr")
 
 
 def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO,
-                        help="scenario YAML file, or the name of a shipped scenario ("
-                             + ", ".join(_shipped()) + f"; default: {DEFAULT_SCENARIO})")
-    parser.add_argument("--scenario-name", default=None,
-                        help="name of the scenario inside a file that holds several")
-    parser.add_argument("--overrides", default=None,
-                        help="inline YAML applied on top, e.g. \"duration_s: 30\"")
-    parser.add_argument("--out", default="out",
-                        help="directory for the report (default: ./out)")
+    parser.add_argument(
+        "scenario",
+        nargs="?",
+        default=DEFAULT_SCENARIO,
+        help="scenario YAML file, or the name of a shipped scenario ("
+        + ", ".join(_shipped())
+        + f"; default: {DEFAULT_SCENARIO})",
+    )
+    parser.add_argument(
+        "--scenario-name",
+        default=None,
+        help="name of the scenario inside a file that holds several",
+    )
+    parser.add_argument(
+        "--overrides", default=None, help='inline YAML applied on top, e.g. "duration_s: 30"'
+    )
+    parser.add_argument("--out", default="out", help="directory for the report (default: ./out)")
 
 
 def _shipped() -> list[str]:
@@ -75,8 +85,9 @@ def _shipped_sweeps() -> list[str]:
 def _load(args):
     from twosr_drake.scenario import load_scenario
 
-    scenario = load_scenario(args.scenario, scenario_name=args.scenario_name,
-                             overrides=args.overrides)
+    scenario = load_scenario(
+        args.scenario, scenario_name=args.scenario_name, overrides=args.overrides
+    )
     args.folder.save_scenario(scenario)
     return scenario
 
@@ -117,8 +128,10 @@ def _realtime_rate(args) -> float | None:
     if args.realtime is None:
         return 1.0 if args.meshcat else None
     if not (math.isfinite(args.realtime) and args.realtime >= 0):
-        raise ConfigError("--realtime", f"must be a finite number >= 0 (0: as fast as it runs), "
-                          f"got {args.realtime}")
+        raise ConfigError(
+            "--realtime",
+            f"must be a finite number >= 0 (0: as fast as it runs), got {args.realtime}",
+        )
     return args.realtime
 
 
@@ -132,26 +145,41 @@ def _simulate(args) -> int:
         raise ConfigError("--animate-speed", f"must be > 0, got {args.animate_speed}")
     realtime = _realtime_rate(args)
     if args.controller == "schedule" and not scenario.schedule:
-        raise ConfigError("--controller", "schedule replays the scenario's schedule, and "
-                          f"{scenario.name} has none", args.scenario)
+        raise ConfigError(
+            "--controller",
+            f"schedule replays the scenario's schedule, and {scenario.name} has none",
+            args.scenario,
+        )
     if args.duration is not None:
         _check_work(scenario, args.duration, "--duration", args.scenario)
     run = _prepare(args, scenario, controller=args.controller, duration_s=args.duration)
     _write_plan_figures(args, run)
     bar = None
     if run.time_budget_s > PROGRESS_BAR_ABOVE_S and sys.stderr.isatty():
-        bar = SimulationProgress(run.time_budget_s, scenario.name, expected_s=run.expected_duration_s)
+        bar = SimulationProgress(
+            run.time_budget_s, scenario.name, expected_s=run.expected_duration_s
+        )
     meshcat = _live_meshcat(args)
-    outcome = run_and_report(run, args.out, meshcat=meshcat, realtime_rate=realtime, progress=bar,
-                             stop_on_signals=True, listed=_listed(args), animation=args.animate,
-                             animation_speed=args.animate_speed)
+    outcome = run_and_report(
+        run,
+        args.out,
+        meshcat=meshcat,
+        realtime_rate=realtime,
+        progress=bar,
+        stop_on_signals=True,
+        listed=_listed(args),
+        animation=args.animate,
+        animation_speed=args.animate_speed,
+    )
     log = outcome.log
     if bar is not None:
         bar.finish(log.time[-1], TERMINATIONS.get(log.termination, log.termination))
     args.folder.files.extend(outcome.files)
     args.folder.outcome = log.termination
-    log_line(f"{scenario.name}: {log.termination} at t = {log.time[-1]:.1f} s "
-             f"({log.wall_time_s:.2f} s wall); report in {args.out}")
+    log_line(
+        f"{scenario.name}: {log.termination} at t = {log.time[-1]:.1f} s "
+        f"({log.wall_time_s:.2f} s wall); report in {args.out}"
+    )
     for f in outcome.files:
         log_line(f"  {f}")
     _hold_live_view(meshcat)
@@ -164,8 +192,14 @@ def _write_plan_figures(args, run) -> None:
         return
     from twosr_drake.planning.plotting import write_plan_figures
 
-    args.folder.files.extend(write_plan_figures(run.vmmp_plan, run.traverse_scenario, args.out,
-                                                goal_name=_planned_goal_name(run.scenario)))
+    args.folder.files.extend(
+        write_plan_figures(
+            run.vmmp_plan,
+            run.traverse_scenario,
+            args.out,
+            goal_name=_planned_goal_name(run.scenario),
+        )
+    )
 
 
 def _listed(args) -> list[Path]:
@@ -183,15 +217,19 @@ def _exit_status(run, log, command: str) -> int:
     from twosr_drake.systems.footprint_clearance import COLLISION
 
     if log.termination == COLLISION:
-        logger.warning(f"{command}: the robot's footprint met an obstacle or a wall at "
-                       f"t = {log.time[-1]:.2f} s; the run ended there")
+        logger.warning(
+            f"{command}: the robot's footprint met an obstacle or a wall at "
+            f"t = {log.time[-1]:.2f} s; the run ended there"
+        )
         return COLLISION_EXIT
     if log.termination == STOPPED:
         logger.warning(f"{command}: stopped (SIGINT or SIGTERM) before the goal")
         return GOAL_NOT_REACHED_EXIT
     if run.controller == "closed_loop" and log.termination not in GOAL_TERMINATIONS:
-        logger.warning(f"{command}: the goal was not reached within the budget of "
-                       f"{run.time_budget_s:.1f} s ({log.termination})")
+        logger.warning(
+            f"{command}: the goal was not reached within the budget of "
+            f"{run.time_budget_s:.1f} s ({log.termination})"
+        )
         return GOAL_NOT_REACHED_EXIT
     return EXIT_OK
 
@@ -206,9 +244,13 @@ def _thermal(args) -> int:
     # The same range a scenario's initial_temperatures_degC must lie in: outside it the FSM
     # faults at once and the cycle measures nothing.
     if args.start_temperature is not None and not (
-            fsm.sensor_min_degC <= args.start_temperature <= fsm.max_temperature_degC):
-        raise ConfigError("--start-temperature", f"must lie in [{fsm.sensor_min_degC}, "
-                          f"{fsm.max_temperature_degC}] degC, got {args.start_temperature}")
+        fsm.sensor_min_degC <= args.start_temperature <= fsm.max_temperature_degC
+    ):
+        raise ConfigError(
+            "--start-temperature",
+            f"must lie in [{fsm.sensor_min_degC}, "
+            f"{fsm.max_temperature_degC}] degC, got {args.start_temperature}",
+        )
     hold_s = HOLD_S if args.hold is None else args.hold
     if not 0 <= hold_s <= MAX_DURATION_S:
         raise ConfigError("--hold", f"must be in [0, {MAX_DURATION_S:g}] s, got {hold_s}")
@@ -216,9 +258,11 @@ def _thermal(args) -> int:
     args.folder.files.extend(result.files)
     args.folder.outcome = "cycle complete"
     for j in (0, 1):
-        log_line(f"segment {j + 1}: rigid->flexible {result.melt_duration_s[j]:.1f} s, "
-                 f"flexible->rigid {result.solidify_duration_s[j]:.1f} s, "
-                 f"max sensor {result.max_sensor_degC[j]:.1f} degC")
+        log_line(
+            f"segment {j + 1}: rigid->flexible {result.melt_duration_s[j]:.1f} s, "
+            f"flexible->rigid {result.solidify_duration_s[j]:.1f} s, "
+            f"max sensor {result.max_sensor_degC[j]:.1f} degC"
+        )
     for f in result.files:
         log_line(f"plot: {f}")
     return EXIT_OK
@@ -246,8 +290,9 @@ def _failure_figures(args, scenario):
     from twosr_drake.planning.plotting import write_failure_figures
 
     def draw(error: PlanningError, traverse) -> list[str]:
-        files = write_failure_figures(error, traverse, args.out,
-                                      goal_name=_planned_goal_name(scenario))
+        files = write_failure_figures(
+            error, traverse, args.out, goal_name=_planned_goal_name(scenario)
+        )
         args.folder.files.extend(files)
         return ["figures of the stages that ran: " + ", ".join(str(f) for f in files)]
 
@@ -266,14 +311,17 @@ def _plan(args) -> int:
     except ConfigError as e:
         raise e.with_source(args.scenario) from None
     plan = plan_traverse(scenario, grasp, on_planning_error=_failure_figures(args, scenario))
-    files = write_plan_figures(plan, traverse_scenario(scenario, grasp), args.out,
-                               goal_name=_planned_goal_name(scenario))
+    files = write_plan_figures(
+        plan, traverse_scenario(scenario, grasp), args.out, goal_name=_planned_goal_name(scenario)
+    )
     args.folder.files.extend(files)
     args.folder.outcome = "planned"
-    log_line(f"{scenario.name}: {len(plan.key_configurations)} key configurations, "
-             f"{len(plan.waypoints)} waypoints, {plan.execution.reshape_count} reshapes, expected "
-             f"{plan.expected_duration_s:.1f} s to execute; front LU {plan.front}, planned in "
-             f"{1e3 * plan.total_time_s:.0f} ms; figures in {args.out}")
+    log_line(
+        f"{scenario.name}: {len(plan.key_configurations)} key configurations, "
+        f"{len(plan.waypoints)} waypoints, {plan.execution.reshape_count} reshapes, expected "
+        f"{plan.expected_duration_s:.1f} s to execute; front LU {plan.front}, planned in "
+        f"{1e3 * plan.total_time_s:.0f} ms; figures in {args.out}"
+    )
     for stage, seconds in plan.timings_s.items():
         log_line(f"  {stage:<24} {1e3 * seconds:8.1f} ms")
     for f in files:
@@ -289,13 +337,21 @@ def _sweep(args) -> int:
         raise ConfigError("--workers", f"must be >= 0, got {args.workers}")
     args.sweep = sweep_path(args.sweep)  # a shipped sweep's name resolves to its file
     load_sweep(args.sweep)  # a bad sweep file fails here, before any cluster starts
-    result = run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler,
-                       resume=args.resume, progress=sys.stderr.isatty())
+    result = run_sweep(
+        args.sweep,
+        args.out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        resume=args.resume,
+        progress=sys.stderr.isatty(),
+    )
     files = write_sweep_report(args.sweep, args.out)
     args.folder.files.extend([result.table, *files])
     args.folder.outcome = f"{result.total} runs, {result.failed} failed with an error"
-    log_line(f"{args.sweep}: {result.ran} runs now, {result.total} in all, {result.failed} failed "
-             f"with an error, {result.wall_time_s:.1f} s wall; table {result.table}")
+    log_line(
+        f"{args.sweep}: {result.ran} runs now, {result.total} in all, {result.failed} failed "
+        f"with an error, {result.wall_time_s:.1f} s wall; table {result.table}"
+    )
     for f in files:
         log_line(f"  {f}")
     return EXIT_OK
@@ -314,14 +370,17 @@ def _export(args) -> int:
 
 def _add_export_command(commands) -> None:
     export = commands.add_parser(
-        "export", help="convert an existing run folder's log into another format (run.mcap)",
+        "export",
+        help="convert an existing run folder's log into another format (run.mcap)",
         epilog=EXIT_STATUS_HELP,
         description="Write RUN_DIR/run.mcap (Foxglove schemas) from the run folder of `twosr "
-                    "simulate` (log.npz) or `twosr run` (log.csv) and its scenario.yaml, and print "
-                    "the path of the Foxglove layout the package ships.")
+        "simulate` (log.npz) or `twosr run` (log.csv) and its scenario.yaml, and print "
+        "the path of the Foxglove layout the package ships.",
+    )
     export.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="the folder of a run")
-    export.add_argument("--mcap", action="store_true",
-                        help="write run.mcap (MCAP with Foxglove schemas)")
+    export.add_argument(
+        "--mcap", action="store_true", help="write run.mcap (MCAP with Foxglove schemas)"
+    )
     export.set_defaults(run=_export)
 
 
@@ -334,8 +393,10 @@ def _calibrate(args) -> int:
     calibration = calibrate(args.runs)
     for line in calibration.summary_lines() + calibration.residual_lines():
         log_line(line)
-    written = [write_overlay(calibration, overlay),
-               plot_residuals(calibration, overlay.with_name(overlay.stem + "_residuals.png"))]
+    written = [
+        write_overlay(calibration, overlay),
+        plot_residuals(calibration, overlay.with_name(overlay.stem + "_residuals.png")),
+    ]
     for f in written:
         log_line(f"wrote {f}")
     return EXIT_OK
@@ -343,17 +404,30 @@ def _calibrate(args) -> int:
 
 def _add_calibrate_command(commands) -> None:
     calibrate = commands.add_parser(
-        "calibrate", help="fit one robot's parameters to its `twosr run` folders",
+        "calibrate",
+        help="fit one robot's parameters to its `twosr run` folders",
         epilog=EXIT_STATUS_HELP,
         description="Fit the thermal model of each segment, the actuation gains and the "
-                    "motion-capture noise to the logs of `twosr run` folders of one robot; write "
-                    "a scenario overlay (params: ...) for --overrides or a scenario's params:, "
-                    "and plot the fit residual of every run next to it (<out>_residuals.png).")
-    calibrate.add_argument("runs", nargs="+", metavar="RUN_DIR", type=Path,
-                           help="`twosr run` output folders (log.csv, scenario.yaml, run.yaml)")
+        "motion-capture noise to the logs of `twosr run` folders of one robot; write "
+        "a scenario overlay (params: ...) for --overrides or a scenario's params:, "
+        "and plot the fit residual of every run next to it (<out>_residuals.png).",
+    )
+    calibrate.add_argument(
+        "runs",
+        nargs="+",
+        metavar="RUN_DIR",
+        type=Path,
+        help="`twosr run` output folders (log.csv, scenario.yaml, run.yaml)",
+    )
     # Not ``--out``: that names a run folder for every other subcommand (twosr_drake.run_folder).
-    calibrate.add_argument("--out", dest="overlay", type=Path, required=True, metavar="ROBOT_YAML",
-                           help="the overlay file to write, e.g. robot.yaml")
+    calibrate.add_argument(
+        "--out",
+        dest="overlay",
+        type=Path,
+        required=True,
+        metavar="ROBOT_YAML",
+        help="the overlay file to write, e.g. robot.yaml",
+    )
     calibrate.set_defaults(run=_calibrate)
 
 
@@ -367,9 +441,11 @@ def _add_emulate_command(commands) -> None:
     from twosr_drake.hardware_interface import emulator
 
     emulate = commands.add_parser(
-        "emulate", help="run the virtual robot: a pty speaking the LU protocol and a NatNet stream",
+        "emulate",
+        help="run the virtual robot: a pty speaking the LU protocol and a NatNet stream",
         description="The bench twin of the 2SR robot: prints 'pty=<path> natnet=127.0.0.1:<port>' "
-                    "and serves until SIGINT/SIGTERM (SIGUSR1 closes the pty, like a pulled cable).")
+        "and serves until SIGINT/SIGTERM (SIGUSR1 closes the pty, like a pulled cable).",
+    )
     emulator.add_arguments(emulate)
     emulate.set_defaults(run=_emulate)
 
@@ -386,8 +462,12 @@ def _require_hardware_extra() -> None:
         try:
             importlib.import_module(module)
         except ImportError:
-            raise ConfigError(distribution, "not installed: twosr run needs the [hardware] extra "
-                              "(pip install 'twosr-drake[hardware]')", "twosr run") from None
+            raise ConfigError(
+                distribution,
+                "not installed: twosr run needs the [hardware] extra "
+                "(pip install 'twosr-drake[hardware]')",
+                "twosr run",
+            ) from None
 
 
 def _run_hardware(args) -> int:
@@ -403,19 +483,24 @@ def _run_hardware(args) -> int:
     with Robot.open(scenario, mocap_url=args.mocap) as robot:
         if not args.arm:
             log_line(robot.check_setup())
-            logger.error("twosr run: not armed: the robot will not move; check the setup, then "
-                         "pass --arm")
+            logger.error(
+                "twosr run: not armed: the robot will not move; check the setup, then pass --arm"
+            )
             args.folder.outcome = "not armed: stop frames only"
             return EXIT_BAD_INPUT
         run = _prepare(args, scenario, duration_s=args.duration)
         meshcat = _live_meshcat(args)
-        outcome = run_and_report(run, args.out, robot=robot, meshcat=meshcat,
-                                 stop_on_signals=True, listed=_listed(args))
+        outcome = run_and_report(
+            run, args.out, robot=robot, meshcat=meshcat, stop_on_signals=True, listed=_listed(args)
+        )
     log, fault = outcome.log, outcome.fault
     args.folder.files.extend(outcome.files)
     args.folder.outcome = log.termination + (f" ({fault})" if fault else "")
-    log_line(f"{scenario.name}: {log.termination} after {log.wall_time_s:.1f} s"
-             + (f" ({fault})" if fault else "") + f"; report in {args.out}")
+    log_line(
+        f"{scenario.name}: {log.termination} after {log.wall_time_s:.1f} s"
+        + (f" ({fault})" if fault else "")
+        + f"; report in {args.out}"
+    )
     for f in outcome.files:
         log_line(f"  {f}")
     _hold_live_view(meshcat)
@@ -424,109 +509,200 @@ def _run_hardware(args) -> int:
 
 def _add_run_command(commands) -> None:
     run = commands.add_parser(
-        "run", help="run the closed loop on the robot (or `twosr emulate`) in real time",
+        "run",
+        help="run the closed loop on the robot (or `twosr emulate`) in real time",
         description="The closed loop of `twosr simulate` on the hardware station: LU serial link "
-                    "and NatNet motion capture. Without --arm it checks the link and the stream, "
-                    "sends a stop frame and exits 2. Ctrl-C or SIGTERM stops the robot and writes "
-                    "the report; log.csv is appended every second. Exit 0 when the goal is reached.")
+        "and NatNet motion capture. Without --arm it checks the link and the stream, "
+        "sends a stop frame and exits 2. Ctrl-C or SIGTERM stops the robot and writes "
+        "the report; log.csv is appended every second. Exit 0 when the goal is reached.",
+    )
     _add_scenario_arguments(run)
-    run.add_argument("--port", required=True, help="serial port of the LU radio (or the emulator's pty)")
-    run.add_argument("--mocap", required=True, metavar="natnet://SERVER[:PORT]",
-                     help="NatNet server; add ?multicast=GROUP for a multicast stream")
-    run.add_argument("--framing", choices=["legacy", "checked"], default=None,
-                     help="wire format (default: the scenario's hardware.framing). Only 'checked' "
-                          "carries the firmware watchdog: with 'legacy' a dead host leaves the "
-                          "robot driving its last command (docs/firmware_watchdog.md)")
+    run.add_argument(
+        "--port", required=True, help="serial port of the LU radio (or the emulator's pty)"
+    )
+    run.add_argument(
+        "--mocap",
+        required=True,
+        metavar="natnet://SERVER[:PORT]",
+        help="NatNet server; add ?multicast=GROUP for a multicast stream",
+    )
+    run.add_argument(
+        "--framing",
+        choices=["legacy", "checked"],
+        default=None,
+        help="wire format (default: the scenario's hardware.framing). Only 'checked' "
+        "carries the firmware watchdog: with 'legacy' a dead host leaves the "
+        "robot driving its last command (docs/firmware_watchdog.md)",
+    )
     run.add_argument("--arm", action="store_true", help="allow the robot to move")
-    run.add_argument("--meshcat", action="store_true",
-                     help="show the run live in Drake's Meshcat (the URL is printed; 127.0.0.1 only)")
-    run.add_argument("--duration", type=float, default=None,
-                     help="wall-clock budget in s (default: the scenario's duration_s)")
+    run.add_argument(
+        "--meshcat",
+        action="store_true",
+        help="show the run live in Drake's Meshcat (the URL is printed; 127.0.0.1 only)",
+    )
+    run.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="wall-clock budget in s (default: the scenario's duration_s)",
+    )
     run.set_defaults(run=_run_hardware)
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="twosr", description="Simulate, plan for and report on the 2SR robot.",
-        epilog=EXIT_STATUS_HELP)
-    parser.add_argument("--version", action="version",
-                        version=f"twosr {__version__} (Python {sys.version.split()[0]})")
+        prog="twosr",
+        description="Simulate, plan for and report on the 2SR robot.",
+        epilog=EXIT_STATUS_HELP,
+    )
+    parser.add_argument(
+        "--version",
+        action="version",
+        version=f"twosr {__version__} (Python {sys.version.split()[0]})",
+    )
     verbosity = parser.add_mutually_exclusive_group()
-    verbosity.add_argument("-q", "--quiet", action="store_const", dest="verbosity", const=-1,
-                           default=0, help="print only warnings and errors")
-    verbosity.add_argument("-v", "--verbose", action="store_const", dest="verbosity", const=1,
-                           help="also print debug messages and Drake's (e.g. Meshcat's) INFO lines")
+    verbosity.add_argument(
+        "-q",
+        "--quiet",
+        action="store_const",
+        dest="verbosity",
+        const=-1,
+        default=0,
+        help="print only warnings and errors",
+    )
+    verbosity.add_argument(
+        "-v",
+        "--verbose",
+        action="store_const",
+        dest="verbosity",
+        const=1,
+        help="also print debug messages and Drake's (e.g. Meshcat's) INFO lines",
+    )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     sim = commands.add_parser(
-        "simulate", help="simulate a scenario headlessly and write its report",
+        "simulate",
+        help="simulate a scenario headlessly and write its report",
         epilog=EXIT_STATUS_HELP,
         description="Simulate a scenario and write diagram.svg (or .dot), log.npz, plots and "
-                    "summary.md into --out.")
+        "summary.md into --out.",
+    )
     _add_scenario_arguments(sim)
-    sim.add_argument("--duration", type=float, default=None,
-                     help="simulated seconds (default: the scenario's own budget)")
-    sim.add_argument("--controller", default="closed_loop", choices=["closed_loop", "schedule"],
-                     help="closed_loop (default): M&M controller, mode-switched MPC and stiffness "
-                          "FSM, following a VMMP plan when the scenario has obstacles; schedule: "
-                          "replay the scenario's open-loop schedule")
-    sim.add_argument("--animate", action="store_true",
-                     help="also write animation.html: the run as a Meshcat animation that plays "
-                          "offline in a browser, with the simulated time shown")
-    sim.add_argument("--animate-speed", type=float, default=None, metavar="SPEED",
-                     help="play the animation at SPEED simulated seconds per second throughout "
-                          "(default: motion in real time, thermal waits fast-forwarded; "
-                          "animation.motion_speed and animation.wait_speed)")
-    sim.add_argument("--meshcat", action="store_true",
-                     help="show the run live in Drake's Meshcat while it simulates: robot (bridge "
-                          "coloured by physical stiffness, wheels), obstacles, goal, planned path, "
-                          "object (the URL is printed; 127.0.0.1 only); paced to real time unless "
-                          "--realtime says otherwise")
-    sim.add_argument("--realtime", type=float, default=None, metavar="RATE",
-                     help="pace the simulation at RATE simulated seconds per wall second (default: "
-                          "1 with --meshcat, else as fast as it runs; 0: as fast as it runs)")
+    sim.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="simulated seconds (default: the scenario's own budget)",
+    )
+    sim.add_argument(
+        "--controller",
+        default="closed_loop",
+        choices=["closed_loop", "schedule"],
+        help="closed_loop (default): M&M controller, mode-switched MPC and stiffness "
+        "FSM, following a VMMP plan when the scenario has obstacles; schedule: "
+        "replay the scenario's open-loop schedule",
+    )
+    sim.add_argument(
+        "--animate",
+        action="store_true",
+        help="also write animation.html: the run as a Meshcat animation that plays "
+        "offline in a browser, with the simulated time shown",
+    )
+    sim.add_argument(
+        "--animate-speed",
+        type=float,
+        default=None,
+        metavar="SPEED",
+        help="play the animation at SPEED simulated seconds per second throughout "
+        "(default: motion in real time, thermal waits fast-forwarded; "
+        "animation.motion_speed and animation.wait_speed)",
+    )
+    sim.add_argument(
+        "--meshcat",
+        action="store_true",
+        help="show the run live in Drake's Meshcat while it simulates: robot (bridge "
+        "coloured by physical stiffness, wheels), obstacles, goal, planned path, "
+        "object (the URL is printed; 127.0.0.1 only); paced to real time unless "
+        "--realtime says otherwise",
+    )
+    sim.add_argument(
+        "--realtime",
+        type=float,
+        default=None,
+        metavar="RATE",
+        help="pace the simulation at RATE simulated seconds per wall second (default: "
+        "1 with --meshcat, else as fast as it runs; 0: as fast as it runs)",
+    )
     sim.set_defaults(run=_simulate)
 
     thermal = commands.add_parser(
-        "thermal", help="run a melt -> hold -> solidify cycle of both segments and plot it",
+        "thermal",
+        help="run a melt -> hold -> solidify cycle of both segments and plot it",
         epilog=EXIT_STATUS_HELP,
         description="Simulate the stiffness FSM and the thermal bridge through one cycle and plot "
-                    "temperatures, thresholds, phase and FSM state (like the paper's transition "
-                    "analysis figure).")
+        "temperatures, thresholds, phase and FSM state (like the paper's transition "
+        "analysis figure).",
+    )
     thermal.add_argument("--params", type=Path, default=None, help="parameter YAML overrides")
-    thermal.add_argument("--start-temperature", type=float, default=None,
-                         help="start temperature of both segments (degC; default ambient)")
-    thermal.add_argument("--hold", type=float, default=None,
-                         help="seconds held flexible (default: thermal_report.HOLD_S)")
+    thermal.add_argument(
+        "--start-temperature",
+        type=float,
+        default=None,
+        help="start temperature of both segments (degC; default ambient)",
+    )
+    thermal.add_argument(
+        "--hold",
+        type=float,
+        default=None,
+        help="seconds held flexible (default: thermal_report.HOLD_S)",
+    )
     thermal.add_argument("--out", default="out", help="output directory")
     thermal.set_defaults(run=_thermal)
 
     plan = commands.add_parser(
-        "plan", help="plan a scenario with VMMP and draw the planner's figures",
+        "plan",
+        help="plan a scenario with VMMP and draw the planner's figures",
         epilog=EXIT_STATUS_HELP,
         description="Run VMMP (Voronoi analysis, traversable passages, control-point paths, "
-                    "smoothing, configuration fit, key configurations) and write plots like the "
-                    "paper's Fig. 3-6 into --out.")
+        "smoothing, configuration fit, key configurations) and write plots like the "
+        "paper's Fig. 3-6 into --out.",
+    )
     _add_scenario_arguments(plan)
     plan.set_defaults(run=_plan)
 
     sweep = commands.add_parser(
-        "sweep", help="run a Monte-Carlo sweep of a scenario on Dask and summarize it",
+        "sweep",
+        help="run a Monte-Carlo sweep of a scenario on Dask and summarize it",
         epilog=EXIT_STATUS_HELP,
         description="Run every variation of a sweep file (see twosr_drake.diagrams.sweep) as one "
-                    "Dask task each, stream one row per run into DIR/results.parquet and write "
-                    "DIR/summary.md with success rates, histograms and the worst runs.")
-    sweep.add_argument("sweep", type=Path,
-                       help="sweep YAML file, or the name of a shipped sweep ("
-                            + ", ".join(_shipped_sweeps()) + ")")
+        "Dask task each, stream one row per run into DIR/results.parquet and write "
+        "DIR/summary.md with success rates, histograms and the worst runs.",
+    )
+    sweep.add_argument(
+        "sweep",
+        type=Path,
+        help="sweep YAML file, or the name of a shipped sweep ("
+        + ", ".join(_shipped_sweeps())
+        + ")",
+    )
     sweep.add_argument("--out", required=True, help="output directory")
-    sweep.add_argument("--workers", type=int, default=2,
-                       help="worker processes of the local Dask cluster on 127.0.0.1 (default 2); "
-                            "0 runs serially in this process")
-    sweep.add_argument("--scheduler", default=None,
-                       help="address of an existing Dask scheduler (e.g. tcp://host:8786) instead "
-                            "of a local cluster")
-    sweep.add_argument("--resume", action="store_true",
-                       help="keep the rows already in DIR/results.parquet and run only the rest")
+    sweep.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        help="worker processes of the local Dask cluster on 127.0.0.1 (default 2); "
+        "0 runs serially in this process",
+    )
+    sweep.add_argument(
+        "--scheduler",
+        default=None,
+        help="address of an existing Dask scheduler (e.g. tcp://host:8786) instead "
+        "of a local cluster",
+    )
+    sweep.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep the rows already in DIR/results.parquet and run only the rest",
+    )
     sweep.set_defaults(run=_sweep)
 
     _add_emulate_command(commands)
@@ -577,8 +753,9 @@ def main(argv: list[str] | None = None) -> int:
         try:
             if getattr(args, "out", None) is not None:
                 # A resumed sweep keeps the rows already in its folder.
-                args.folder = stack.enter_context(RunFolder(
-                    args.out, command=command, clean=not getattr(args, "resume", False)))
+                args.folder = stack.enter_context(
+                    RunFolder(args.out, command=command, clean=not getattr(args, "resume", False))
+                )
                 args.out = args.folder.path
             status = args.run(args)
         except ConfigError as e:

@@ -105,7 +105,7 @@ def polygon_mass_properties(outline) -> tuple[float, np.ndarray, float]:
     area = cross.sum() / 2.0
     cx = ((x + xn) * cross).sum() / (6.0 * area)
     cy = ((y + yn) * cross).sum() / (6.0 * area)
-    ixx = ((y * y + y * yn + yn * yn) * cross).sum() / 12.0   # about the origin
+    ixx = ((y * y + y * yn + yn * yn) * cross).sum() / 12.0  # about the origin
     iyy = ((x * x + x * xn + xn * xn) * cross).sum() / 12.0
     polar = ixx + iyy - area * (cx * cx + cy * cy)
     return float(area), np.array([cx, cy]), float(polar)
@@ -132,11 +132,17 @@ def robot_body_boxes(robot: RobotParams, links_per_segment: int) -> list[list[Ro
     bodies = []
     for j in range(2):
         boxes = [RobotBox((0.0, 0.0), 0.0, a, a)]
-        for corners in wheels[2 * j:2 * j + 2]:
+        for corners in wheels[2 * j : 2 * j + 2]:
             center = corners.mean(axis=0)
             edge = corners[1] - corners[0]
-            boxes.append(RobotBox(tuple(center), float(np.arctan2(edge[1], edge[0])),
-                                  float(np.hypot(*edge)), float(np.hypot(*(corners[3] - corners[0])))))
+            boxes.append(
+                RobotBox(
+                    tuple(center),
+                    float(np.arctan2(edge[1], edge[0])),
+                    float(np.hypot(*edge)),
+                    float(np.hypot(*(corners[3] - corners[0]))),
+                )
+            )
         bodies.append(boxes)
     w = robot.bridge_width_m
     bodies += [[RobotBox((0.0, 0.0), 0.0, robot.connector_length_m, w)] for _ in range(2)]
@@ -214,18 +220,27 @@ def pair_material_friction(pair_friction: float) -> float:
 
 def _contact_properties(params: ObjectParams, friction: float) -> ProximityProperties:
     props = ProximityProperties()
-    AddContactMaterial(dissipation=None, point_stiffness=params.contact_stiffness_n_per_m,
-                       friction=CoulombFriction(friction, friction), properties=props)
+    AddContactMaterial(
+        dissipation=None,
+        point_stiffness=params.contact_stiffness_n_per_m,
+        friction=CoulombFriction(friction, friction),
+        properties=props,
+    )
     props.AddProperty("material", "relaxation_time", params.contact_relaxation_time_s)
     return props
 
 
 def _planar_joint(plant, name, body, damping=(0.0, 0.0, 0.0)) -> PlanarJoint:
-    return plant.AddJoint(PlanarJoint(name, plant.world_frame(), body.body_frame(),
-                                      damping=np.asarray(damping, dtype=float)))
+    return plant.AddJoint(
+        PlanarJoint(
+            name, plant.world_frame(), body.body_frame(), damping=np.asarray(damping, dtype=float)
+        )
+    )
 
 
-def build_contact_plant(outline, obstacles, robot: RobotParams, params: ObjectParams) -> ContactPlant:
+def build_contact_plant(
+    outline, obstacles, robot: RobotParams, params: ObjectParams
+) -> ContactPlant:
     """The object, robot bodies and obstacles as a discrete MultibodyPlant (see module doc).
 
     Args:
@@ -235,8 +250,9 @@ def build_contact_plant(outline, obstacles, robot: RobotParams, params: ObjectPa
         params: object and contact parameters.
     """
     builder = DiagramBuilder()
-    config = MultibodyPlantConfig(time_step=params.time_step_s, discrete_contact_approximation="sap",
-                                  contact_model="point")
+    config = MultibodyPlantConfig(
+        time_step=params.time_step_s, discrete_contact_approximation="sap", contact_model="point"
+    )
     plant, scene_graph = AddMultibodyPlant(config, builder)
     plant.set_name("object_plant")
     h = params.height_m
@@ -247,15 +263,20 @@ def build_contact_plant(outline, obstacles, robot: RobotParams, params: ObjectPa
     # A lamina extruded to h: I_xx = I_yy = I_zz / 2 + m h^2 / 12 about the centroid.
     ixx = izz / 2.0 + m * h * h / 12.0
     inertia = SpatialInertia.MakeFromCentralInertia(
-        m, [centroid[0], centroid[1], h / 2.0], RotationalInertia(ixx, ixx, izz))
+        m, [centroid[0], centroid[1], h / 2.0], RotationalInertia(ixx, ixx, izz)
+    )
     body = plant.AddRigidBody("object", inertia)
     c = params.caster_drag_n_s_per_m
-    joint = _planar_joint(plant, "object_joint", body, (c, c, c * params.caster_radius_m ** 2))
+    joint = _planar_joint(plant, "object_joint", body, (c, c, c * params.caster_radius_m**2))
     object_props = _contact_properties(params, OBJECT_MATERIAL_FRICTION)
     for i, piece in enumerate(convex_pieces(outline_poly)):
         plant.RegisterCollisionGeometry(
-            body, RigidTransform(), convex_prism(np.asarray(piece.exterior.coords)[:-1], h, f"object_{i}"),
-            f"object_piece_{i}", object_props)
+            body,
+            RigidTransform(),
+            convex_prism(np.asarray(piece.exterior.coords)[:-1], h, f"object_{i}"),
+            f"object_piece_{i}",
+            object_props,
+        )
     # Robot boxes span the object's slab with a margin above and below.
     z_mid = h / 2.0
     robot_props = _contact_properties(params, pair_material_friction(params.robot_friction))
@@ -265,12 +286,19 @@ def build_contact_plant(outline, obstacles, robot: RobotParams, params: ObjectPa
     box_mass = params.robot_body_mass_kg
     for k, boxes in enumerate(robot_body_boxes(robot, n_links)):
         size = max(max(b.length, b.width) for b in boxes)
-        rb = plant.AddRigidBody(f"robot_body_{k}", SpatialInertia.SolidBoxWithMass(
-            box_mass, size, size, params.robot_height_m))
+        rb = plant.AddRigidBody(
+            f"robot_body_{k}",
+            SpatialInertia.SolidBoxWithMass(box_mass, size, size, params.robot_height_m),
+        )
         for i, b in enumerate(boxes):
             pose = RigidTransform(RotationMatrix.MakeZRotation(b.yaw), [*b.center, z_mid])
-            gid = plant.RegisterCollisionGeometry(rb, pose, Box(b.length, b.width, params.robot_height_m),
-                                                  f"robot_{k}_{i}", robot_props)
+            gid = plant.RegisterCollisionGeometry(
+                rb,
+                pose,
+                Box(b.length, b.width, params.robot_height_m),
+                f"robot_{k}_{i}",
+                robot_props,
+            )
             robot_geometries.Add(gid)
         robot_joints.append(_planar_joint(plant, f"robot_joint_{k}", rb))
         extents.append(max(np.hypot(*b.center) + 0.5 * np.hypot(b.length, b.width) for b in boxes))
@@ -280,29 +308,44 @@ def build_contact_plant(outline, obstacles, robot: RobotParams, params: ObjectPa
     for i, obstacle in enumerate(obstacles):
         for j, piece in enumerate(convex_pieces(orient(obstacle, 1.0))):
             gid = plant.RegisterCollisionGeometry(
-                plant.world_body(), RigidTransform(),
+                plant.world_body(),
+                RigidTransform(),
                 convex_prism(np.asarray(piece.exterior.coords)[:-1], h, f"obstacle_{i}_{j}"),
-                f"obstacle_{i}_{j}", obstacle_props)
+                f"obstacle_{i}_{j}",
+                obstacle_props,
+            )
             obstacle_geometries.Add(gid)
     plant.Finalize()
     manager = scene_graph.collision_filter_manager()
     manager.Apply(CollisionFilterDeclaration().ExcludeWithin(robot_geometries))
-    manager.Apply(CollisionFilterDeclaration().ExcludeBetween(robot_geometries, obstacle_geometries))
+    manager.Apply(
+        CollisionFilterDeclaration().ExcludeBetween(robot_geometries, obstacle_geometries)
+    )
     diagram = builder.Build()
 
     def indices(j):
-        return (np.arange(j.position_start(), j.position_start() + 3),
-                np.arange(j.velocity_start(), j.velocity_start() + 3))
+        return (
+            np.arange(j.position_start(), j.position_start() + 3),
+            np.arange(j.velocity_start(), j.velocity_start() + 3),
+        )
 
     obj_q, obj_v = indices(joint)
     robot_q = np.array([indices(j)[0] for j in robot_joints])
     robot_v = np.array([indices(j)[1] for j in robot_joints])
     radius = float(np.max(np.hypot(*np.asarray(outline, dtype=float).T)))
-    return ContactPlant(diagram=diagram, plant=plant, object_body_index=body.index(),
-                        object_positions=obj_q, object_velocities=obj_v, robot_positions=robot_q,
-                        robot_velocities=robot_v, robot_body_indices=robot_bodies,
-                        robot_body_extents_m=np.asarray(extents),
-                        bounding_radius_m=radius, links_per_segment=n_links)
+    return ContactPlant(
+        diagram=diagram,
+        plant=plant,
+        object_body_index=body.index(),
+        object_positions=obj_q,
+        object_velocities=obj_v,
+        robot_positions=robot_q,
+        robot_velocities=robot_v,
+        robot_body_indices=robot_bodies,
+        robot_body_extents_m=np.asarray(extents),
+        bounding_radius_m=radius,
+        links_per_segment=n_links,
+    )
 
 
 def body_velocities(poses_now: np.ndarray, poses_before: np.ndarray, period_s: float) -> np.ndarray:
@@ -310,4 +353,3 @@ def body_velocities(poses_now: np.ndarray, poses_before: np.ndarray, period_s: f
     delta = poses_now - poses_before
     delta[:, 2] = wrap_angle(delta[:, 2])
     return delta / period_s
-

@@ -43,9 +43,12 @@ def arc_sc(phi) -> tuple[np.ndarray, np.ndarray]:
     small = np.abs(phi) < _SERIES_BELOW
     safe = np.where(small, 1.0, phi)
     p2 = phi * phi
-    return (np.where(small, 1.0 - p2 / 6.0 + p2 * p2 / 120.0, np.sin(safe) / safe),
-            np.where(small, phi / 2.0 - phi * p2 / 24.0 + phi * p2 * p2 / 720.0,
-                     (1.0 - np.cos(safe)) / safe))
+    return (
+        np.where(small, 1.0 - p2 / 6.0 + p2 * p2 / 120.0, np.sin(safe) / safe),
+        np.where(
+            small, phi / 2.0 - phi * p2 / 24.0 + phi * p2 * p2 / 720.0, (1.0 - np.cos(safe)) / safe
+        ),
+    )
 
 
 def arc_s(phi):
@@ -64,8 +67,9 @@ def arc_s_prime(phi):
     small = np.abs(phi) < _SERIES_BELOW
     safe = np.where(small, 1.0, phi)
     p2 = phi * phi
-    return np.where(small, -phi / 3.0 + phi * p2 / 30.0,
-                    (safe * np.cos(safe) - np.sin(safe)) / (safe * safe))
+    return np.where(
+        small, -phi / 3.0 + phi * p2 / 30.0, (safe * np.cos(safe) - np.sin(safe)) / (safe * safe)
+    )
 
 
 def arc_c_prime(phi):
@@ -74,8 +78,11 @@ def arc_c_prime(phi):
     small = np.abs(phi) < _SERIES_BELOW
     safe = np.where(small, 1.0, phi)
     p2 = phi * phi
-    return np.where(small, 0.5 - p2 / 8.0 + p2 * p2 / 144.0,
-                    (safe * np.sin(safe) - (1.0 - np.cos(safe))) / (safe * safe))
+    return np.where(
+        small,
+        0.5 - p2 / 8.0 + p2 * p2 / 144.0,
+        (safe * np.sin(safe) - (1.0 - np.cos(safe))) / (safe * safe),
+    )
 
 
 def arc_terms(phi: float) -> tuple[float, float, float, float]:
@@ -86,10 +93,19 @@ def arc_terms(phi: float) -> tuple[float, float, float, float]:
     """
     if abs(phi) < _SERIES_BELOW:
         p2 = phi * phi
-        return (1.0 - p2 / 6.0 + p2 * p2 / 120.0, phi / 2.0 - phi * p2 / 24.0 + phi * p2 * p2 / 720.0,
-                -phi / 3.0 + phi * p2 / 30.0, 0.5 - p2 / 8.0 + p2 * p2 / 144.0)
+        return (
+            1.0 - p2 / 6.0 + p2 * p2 / 120.0,
+            phi / 2.0 - phi * p2 / 24.0 + phi * p2 * p2 / 720.0,
+            -phi / 3.0 + phi * p2 / 30.0,
+            0.5 - p2 / 8.0 + p2 * p2 / 144.0,
+        )
     sp, cp = math.sin(phi), math.cos(phi)
-    return sp / phi, (1.0 - cp) / phi, (phi * cp - sp) / (phi * phi), (phi * sp - (1.0 - cp)) / (phi * phi)
+    return (
+        sp / phi,
+        (1.0 - cp) / phi,
+        (phi * cp - sp) / (phi * phi),
+        (phi * sp - (1.0 - cp)) / (phi * phi),
+    )
 
 
 def rot(angle: float) -> np.ndarray:
@@ -121,7 +137,7 @@ def arc_points(configurations, segment: int, arc_length_m) -> np.ndarray:
     q = np.atleast_2d(np.asarray(configurations, dtype=float))
     sigma = SIGMA[segment - 1]
     ell = np.asarray(arc_length_m, dtype=float)[None, :]
-    s, c = arc_sc(sigma * q[:, 2 + segment:3 + segment] * ell)
+    s, c = arc_sc(sigma * q[:, 2 + segment : 3 + segment] * ell)
     lx, ly = sigma * ell * s, sigma * ell * c
     ct, st = np.cos(q[:, 2:3]), np.sin(q[:, 2:3])
     return np.stack([q[:, 0:1] + ct * lx - st * ly, q[:, 1:2] + st * lx + ct * ly], axis=-1)
@@ -158,8 +174,9 @@ def _lu_frame(end, heading, sigma: float, robot: RobotParams):
     return t, n, connector, connector + robot.lu_side_m / 2.0 * (sigma * t - n)
 
 
-def lu_frames(configurations, robot: RobotParams) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                            np.ndarray]:
+def lu_frames(
+    configurations, robot: RobotParams
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Segment ends (n, 2, 2), end headings (n, 2), connector ends (n, 2, 2) and LU centres
     (n, 2, 2) of many configurations (n, 5), [head, tail] on the second axis."""
     q = np.atleast_2d(np.asarray(configurations, dtype=float))
@@ -171,8 +188,12 @@ def lu_frames(configurations, robot: RobotParams) -> tuple[np.ndarray, np.ndarra
         headings.append(heading)
         connectors.append(connector)
         centres.append(centre)
-    return (np.stack(ends, axis=1), np.stack(headings, axis=1), np.stack(connectors, axis=1),
-            np.stack(centres, axis=1))
+    return (
+        np.stack(ends, axis=1),
+        np.stack(headings, axis=1),
+        np.stack(connectors, axis=1),
+        np.stack(centres, axis=1),
+    )
 
 
 FOOTPRINT_QUADS = 6
@@ -180,8 +201,9 @@ FOOTPRINT_QUADS = 6
 tail w1, tail w2]."""
 
 
-def footprint_corners(configurations, robot: RobotParams,
-                      arc_samples: int = 9) -> tuple[np.ndarray, np.ndarray]:
+def footprint_corners(
+    configurations, robot: RobotParams, arc_samples: int = 9
+) -> tuple[np.ndarray, np.ndarray]:
     """Quadrilateral corners (n, 6, 4, 2) and bridge centrelines (n, m, 2) of many
     configurations (n, 5): the footprint's one definition (paper section 3.1).
 
@@ -207,12 +229,16 @@ def footprint_corners(configurations, robot: RobotParams,
         # segment_ends' (one arc evaluation per segment: this runs at every simulation step).
         heading = q[:, 2] + sigma * q[:, 3 + j] * length
         t, n, connector, centre = _lu_frame(arcs[-1][:, -1], heading, sigma, robot)
-        for local, out in ((square[None], corners), (wheels[2 * j:2 * j + 2], wheel_corners)):
-            out.append(centre[:, None, None, :] + local[None, ..., :1] * t[:, None, None, :]
-                       + local[None, ..., 1:] * n[:, None, None, :])
+        for local, out in ((square[None], corners), (wheels[2 * j : 2 * j + 2], wheel_corners)):
+            out.append(
+                centre[:, None, None, :]
+                + local[None, ..., :1] * t[:, None, None, :]
+                + local[None, ..., 1:] * n[:, None, None, :]
+            )
         caps.append(connector + sigma * robot.bridge_width_m / 2.0 * t)
-    centreline = np.concatenate([caps[0][:, None], arcs[0][:, ::-1], arcs[1][:, 1:],
-                                 caps[1][:, None]], axis=1)
+    centreline = np.concatenate(
+        [caps[0][:, None], arcs[0][:, ::-1], arcs[1][:, 1:], caps[1][:, None]], axis=1
+    )
     return np.concatenate([*corners, *wheel_corners], axis=1), centreline
 
 
@@ -294,7 +320,8 @@ class RobotGeometry:
         outline = unary_union(self.footprint_parts())
         if outline.geom_type != "Polygon":
             outline = outline.buffer(_WHEEL_MOUNT_GAP_M, join_style="mitre").buffer(
-                -_WHEEL_MOUNT_GAP_M, join_style="mitre")
+                -_WHEEL_MOUNT_GAP_M, join_style="mitre"
+            )
         return outline
 
 
@@ -308,8 +335,12 @@ def wheel_rectangles_local(params: RobotParams) -> np.ndarray:
     half = np.array([params.wheel_diameter_m, params.wheel_thickness_m]) / 2.0
     box = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=float) * half
     centres = [*params.head_wheels_m, *params.tail_wheels_m]
-    return np.array([np.asarray(c, dtype=float) + box @ rot(offset).T
-                     for c, offset in zip(centres, params.drive_angle_offsets_rad)])
+    return np.array(
+        [
+            np.asarray(c, dtype=float) + box @ rot(offset).T
+            for c, offset in zip(centres, params.drive_angle_offsets_rad)
+        ]
+    )
 
 
 def wheel_overhang_m(params: RobotParams) -> float:
@@ -332,7 +363,9 @@ def robot_geometry(q, params: RobotParams | None = None, *, arc_samples: int = 9
     params = params if params is not None else RobotParams()
     q = np.asarray(q, dtype=float)
     if q.shape != (5,):
-        raise ValueError(f"q must have 5 entries [x, y, theta, kappa1, kappa2], got shape {q.shape}")
+        raise ValueError(
+            f"q must have 5 entries [x, y, theta, kappa1, kappa2], got shape {q.shape}"
+        )
     ends, headings, connectors, centers = lu_poses_and_ends(q, params)
     quads, centreline = footprint_corners(q, params, arc_samples)
     wheels_local = [params.head_wheels_m, params.tail_wheels_m]
@@ -344,12 +377,19 @@ def robot_geometry(q, params: RobotParams | None = None, *, arc_samples: int = 9
             wheel_pos.append(centers[j] + r @ np.asarray(wheels_local[j][k]))
             drive.append(headings[j] + offsets[2 * j + k])
     return RobotGeometry(
-        q=q, segment_ends=ends, segment_end_headings=headings, connector_ends=connectors,
+        q=q,
+        segment_ends=ends,
+        segment_end_headings=headings,
+        connector_ends=connectors,
         lu_poses=(LUPose(centers[0], float(headings[0])), LUPose(centers[1], float(headings[1]))),
-        lu_corners=quads[0, :2], wheel_corners=quads[0, 2:],
-        wheel_positions=np.array(wheel_pos), wheel_drive_angles=np.array(drive),
-        control_points=control_points(q, params), centerline=centreline[0],
-        bridge_width_m=params.bridge_width_m)
+        lu_corners=quads[0, :2],
+        wheel_corners=quads[0, 2:],
+        wheel_positions=np.array(wheel_pos),
+        wheel_drive_angles=np.array(drive),
+        control_points=control_points(q, params),
+        centerline=centreline[0],
+        bridge_width_m=params.bridge_width_m,
+    )
 
 
 def footprint_polygon(q, params: RobotParams | None = None) -> Polygon:
@@ -372,8 +412,9 @@ def body_travel_scales(params: RobotParams) -> np.ndarray:
     per 1/m.
     """
     reach = params.tip_to_tip_m / 2 + params.wheel_thickness_m
-    lever = params.segment_length_m * (params.segment_length_m / 2 + params.connector_length_m
-                                       + params.lu_side_m)
+    lever = params.segment_length_m * (
+        params.segment_length_m / 2 + params.connector_length_m + params.lu_side_m
+    )
     return np.array([1.0, 1.0, reach, lever, lever])
 
 
@@ -417,8 +458,10 @@ def control_points_with_jacobian(q, robot: RobotParams) -> tuple[np.ndarray, np.
         lx, ly = sigma * length * s, sigma * length * c
         heading = theta + phi
         ch, sh = math.cos(heading), math.sin(heading)
-        points[row] = [x + ct * lx - st * ly + sigma * reach * ch,
-                       y + st * lx + ct * ly + sigma * reach * sh]
+        points[row] = [
+            x + ct * lx - st * ly + sigma * reach * ch,
+            y + st * lx + ct * ly + sigma * reach * sh,
+        ]
         jac[row, 0, 2] = -st * lx - ct * ly - sigma * reach * sh
         jac[row, 1, 2] = ct * lx - st * ly + sigma * reach * ch
         # d/dkappa_j: dphi/dkappa = sigma L, and the local arc scales by sigma L.

@@ -69,8 +69,8 @@ class FourierContour:
         w = 2.0 * np.pi * n
         phase = w * s[..., None]
         # d^k/ds^k cos(w s) = w^k cos(w s + k pi/2), likewise for sin.
-        c = (w ** order) * np.cos(phase + order * np.pi / 2)
-        sn = (w ** order) * np.sin(phase + order * np.pi / 2)
+        c = (w**order) * np.cos(phase + order * np.pi / 2)
+        sn = (w**order) * np.sin(phase + order * np.pi / 2)
         a, b, cc, d = self.coefficients.T
         x = c @ a + sn @ b
         y = c @ cc + sn @ d
@@ -128,16 +128,24 @@ def fourier_contour(outline, order: int = 10) -> FourierContour:
     phi = 2.0 * np.pi * n * t[None, :] / perimeter
     dcos = np.cos(phi[:, 1:]) - np.cos(phi[:, :-1])
     dsin = np.sin(phi[:, 1:]) - np.sin(phi[:, :-1])
-    scale = perimeter / (2.0 * n[:, 0] ** 2 * np.pi ** 2)
+    scale = perimeter / (2.0 * n[:, 0] ** 2 * np.pi**2)
     rate = delta / dt[:, None]
-    coefficients = np.stack([scale * (dcos @ rate[:, 0]), scale * (dsin @ rate[:, 0]),
-                             scale * (dcos @ rate[:, 1]), scale * (dsin @ rate[:, 1])], axis=1)
+    coefficients = np.stack(
+        [
+            scale * (dcos @ rate[:, 0]),
+            scale * (dsin @ rate[:, 0]),
+            scale * (dcos @ rate[:, 1]),
+            scale * (dsin @ rate[:, 1]),
+        ],
+        axis=1,
+    )
     center = ((starts + 0.5 * delta) * dt[:, None]).sum(axis=0) / perimeter
     return FourierContour(center=center, coefficients=coefficients, perimeter_m=perimeter)
 
 
-def mean_arc_curvature(contour: FourierContour, s0: float, arc_length_m: float, direction: int,
-                       samples: int = 21) -> float:
+def mean_arc_curvature(
+    contour: FourierContour, s0: float, arc_length_m: float, direction: int, samples: int = 21
+) -> float:
     """Mean curvature over ``samples`` points spread over an arc of the smooth contour.
 
     The arc starts at s0 and runs ``arc_length_m`` counter-clockwise (direction +1) or
@@ -194,8 +202,15 @@ def object_polygon(outline, pose) -> Polygon:
     return Polygon(pts)
 
 
-def plan_grasp(outline, pose, path_heading_rad: float, *, robot: RobotParams | None = None,
-               grasp: GraspParams | None = None, obstacles=()) -> GraspPlan:
+def plan_grasp(
+    outline,
+    pose,
+    path_heading_rad: float,
+    *,
+    robot: RobotParams | None = None,
+    grasp: GraspParams | None = None,
+    obstacles=(),
+) -> GraspPlan:
     """Grasp point, shape and the approach / pre-grasp / final-contact configurations.
 
     Args:
@@ -222,9 +237,12 @@ def plan_grasp(outline, pose, path_heading_rad: float, *, robot: RobotParams | N
     s = np.arange(grasp.grasp_point_samples) / grasp.grasp_point_samples
     s_g = float(s[int(np.argmax(contour.point(s) @ d_obj))])
     length = robot.segment_length_m
-    raw = np.array([
-        mean_arc_curvature(contour, s_g, length, -1, grasp.arc_curvature_samples),
-        mean_arc_curvature(contour, s_g, length, +1, grasp.arc_curvature_samples)])
+    raw = np.array(
+        [
+            mean_arc_curvature(contour, s_g, length, -1, grasp.arc_curvature_samples),
+            mean_arc_curvature(contour, s_g, length, +1, grasp.arc_curvature_samples),
+        ]
+    )
     kappa = np.array([relax_curvature(k, grasp.curvature_relaxation_per_m) for k in raw])
     limit = robot.curvature_limit_per_m
     for j in range(2):
@@ -233,7 +251,8 @@ def plan_grasp(outline, pose, path_heading_rad: float, *, robot: RobotParams | N
             raise GraspError(
                 f"the outline bends {raw[j]:.1f} 1/m on average over one segment length "
                 f"{side} of the grasp point; the grasp shape {kappa[j]:.1f} 1/m is past the "
-                f"cable-chain limit +-{limit:.1f} 1/m: the bridge cannot wrap it")
+                f"cable-chain limit +-{limit:.1f} 1/m: the bridge cannot wrap it"
+            )
     p_obj = contour.point(s_g)
     heading_obj = float(contour.tangent_angle(s_g))
     p_g = rot(yaw) @ p_obj + np.asarray(pose[:2], dtype=float)
@@ -246,11 +265,16 @@ def plan_grasp(outline, pose, path_heading_rad: float, *, robot: RobotParams | N
 
     obj = object_polygon(outline, pose)
     plan = GraspPlan(
-        push_direction=d_world, grasp_parameter=s_g, grasp_point=p_g, grasp_heading_rad=theta_g,
-        contour_curvatures=raw, curvatures=kappa,
+        push_direction=d_world,
+        grasp_parameter=s_g,
+        grasp_point=p_g,
+        grasp_heading_rad=theta_g,
+        contour_curvatures=raw,
+        curvatures=kappa,
         approach=configuration(grasp.approach_offset_m, False),
         pregrasp=configuration(grasp.pregrasp_offset_m, True),
-        final_contact=configuration(grasp.final_contact_offset_m, True))
+        final_contact=configuration(grasp.final_contact_offset_m, True),
+    )
     check_grasp_clear(plan, obj, obstacles, robot)
     return plan
 
@@ -258,13 +282,18 @@ def plan_grasp(outline, pose, path_heading_rad: float, *, robot: RobotParams | N
 def check_grasp_clear(plan: GraspPlan, obj: Polygon, obstacles, robot: RobotParams) -> None:
     """Raise GraspError when a grasp pose's footprint touches what it must not."""
     tree = shapely.STRtree(list(obstacles)) if len(obstacles) else None
-    for name, q, avoid_object in (("approach", plan.approach, True),
-                                  ("pre-grasp", plan.pregrasp, True),
-                                  ("final-contact", plan.final_contact, False)):
+    for name, q, avoid_object in (
+        ("approach", plan.approach, True),
+        ("pre-grasp", plan.pregrasp, True),
+        ("final-contact", plan.final_contact, False),
+    ):
         footprint = robot_geometry(q, robot).footprint()
         if avoid_object and footprint.intersects(obj):
-            raise GraspError(f"the {name} configuration {np.round(q, 3).tolist()} overlaps the "
-                             "object (the outline is too concave at the grasp point)")
+            raise GraspError(
+                f"the {name} configuration {np.round(q, 3).tolist()} overlaps the "
+                "object (the outline is too concave at the grasp point)"
+            )
         if tree is not None and len(tree.query(footprint, predicate="intersects")):
-            raise GraspError(f"the {name} configuration {np.round(q, 3).tolist()} collides "
-                             "with an obstacle")
+            raise GraspError(
+                f"the {name} configuration {np.round(q, 3).tolist()} collides with an obstacle"
+            )

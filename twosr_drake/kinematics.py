@@ -61,8 +61,9 @@ def _as_array(q) -> np.ndarray:
     from pydrake.symbolic import Expression, Variable
 
     # Variables (e.g. MathematicalProgram decision variables) become Expressions.
-    return np.array([Expression(v) if isinstance(v, Variable) else v for v in q.flat],
-                    dtype=object).reshape(q.shape)
+    return np.array(
+        [Expression(v) if isinstance(v, Variable) else v for v in q.flat], dtype=object
+    ).reshape(q.shape)
 
 
 def _is_symbolic(values: np.ndarray) -> bool:
@@ -101,17 +102,21 @@ def _arc_functions(phi, exact: bool):
             return arc_terms(phi)
         return arc_s(phi), arc_c(phi), arc_s_prime(phi), arc_c_prime(phi)
     p2 = phi * phi
-    return (_horner(_S_COEFFS, p2), phi * _horner(_C_COEFFS, p2),
-            phi * _horner(_S_PRIME_COEFFS, p2), _horner(_C_PRIME_COEFFS, p2))
+    return (
+        _horner(_S_COEFFS, p2),
+        phi * _horner(_C_COEFFS, p2),
+        phi * _horner(_S_PRIME_COEFFS, p2),
+        _horner(_C_PRIME_COEFFS, p2),
+    )
 
 
 class StiffnessMode(enum.IntEnum):
     """The four stiffness modes s = (s1, s2); the value is s1 + 2 s2."""
 
-    RIGID = 0       # "00"
-    HEAD_SOFT = 1   # "10": segment 1 flexible
-    TAIL_SOFT = 2   # "01": segment 2 flexible
-    BOTH_SOFT = 3   # "11"
+    RIGID = 0  # "00"
+    HEAD_SOFT = 1  # "10": segment 1 flexible
+    TAIL_SOFT = 2  # "01": segment 2 flexible
+    BOTH_SOFT = 3  # "11"
 
     @property
     def label(self) -> str:
@@ -173,7 +178,7 @@ def _tail_fixed_column(q, kappa2_rate: float, params: RobotParams) -> np.ndarray
     beta = q[2] + phi
     _, _, s_prime, c_prime = _arc_functions(phi, q.dtype != object)
     col = _zeros(5, q)
-    col[:2] = -length**2 * rot(beta) @ np.array([s_prime, -c_prime]) * kappa2_rate
+    col[:2] = -(length**2) * rot(beta) @ np.array([s_prime, -c_prime]) * kappa2_rate
     col[2] = -length * kappa2_rate
     col[4] = kappa2_rate
     return col
@@ -237,13 +242,21 @@ def wheel_drive_jacobian(q: ArrayLike, params: RobotParams | None = None) -> np.
         sigma = SIGMA[j - 1]
         s_arc, c_arc, s_prime, c_prime = _arc_functions(sigma * q[2 + j] * length, exact)
         # d(segment end)/dtheta = R(theta + pi/2) sigma L [S, C]; /dkappa_j = R(theta) L^2 [S', C']
-        end_theta = (sigma * length * (-st * s_arc - ct * c_arc), sigma * length * (ct * s_arc - st * c_arc))
-        end_kappa = (length**2 * (ct * s_prime - st * c_prime), length**2 * (st * s_prime + ct * c_prime))
+        end_theta = (
+            sigma * length * (-st * s_arc - ct * c_arc),
+            sigma * length * (ct * s_arc - st * c_arc),
+        )
+        end_kappa = (
+            length**2 * (ct * s_prime - st * c_prime),
+            length**2 * (st * s_prime + ct * c_prime),
+        )
         heading = _end_heading(q, j, params)
         ch, sh = cos(heading), sin(heading)
         # d/dheading of the connector and corner offsets, sigma c n + a/2 (sigma n + t) (geometry)
-        offset = (sigma * c_len * -sh + half_a * (sigma * -sh + ch),
-                  sigma * c_len * ch + half_a * (sigma * ch + sh))
+        offset = (
+            sigma * c_len * -sh + half_a * (sigma * -sh + ch),
+            sigma * c_len * ch + half_a * (sigma * ch + sh),
+        )
         for k in range(2):
             i = 2 * (j - 1) + k
             wx, wy = wheels_local[j - 1][k]
@@ -263,8 +276,9 @@ def _end_heading(q, segment: int, params: RobotParams):
     return q[2] + SIGMA[segment - 1] * q[2 + segment] * params.segment_length_m
 
 
-def wheel_map(q: ArrayLike, s, params: RobotParams | None = None, *,
-              jac: np.ndarray | None = None) -> np.ndarray:
+def wheel_map(
+    q: ArrayLike, s, params: RobotParams | None = None, *, jac: np.ndarray | None = None
+) -> np.ndarray:
     """The 4x5 map W(q, s) from u to wheel angular velocities (rad/s): w = W u.
 
     ``jac``, when given, is J(q, s) already evaluated (it saves recomputing it).
@@ -274,16 +288,23 @@ def wheel_map(q: ArrayLike, s, params: RobotParams | None = None, *,
     return wheel_drive_jacobian(q, params) @ jac / params.wheel_radius_m
 
 
-def wheel_velocities(q: ArrayLike, s, u: ArrayLike,
-                     params: RobotParams | None = None) -> np.ndarray:
+def wheel_velocities(
+    q: ArrayLike, s, u: ArrayLike, params: RobotParams | None = None
+) -> np.ndarray:
     """Wheel angular velocities [head w1, head w2, tail w1, tail w2] (rad/s) for command u."""
     u = _as_array(u)
     return wheel_map(q, s, params) @ u
 
 
-def applied_command(q: ArrayLike, s, u: ArrayLike,
-                    params: RobotParams | None = None, *,
-                    jac: np.ndarray | None = None, gains=None) -> np.ndarray:
+def applied_command(
+    q: ArrayLike,
+    s,
+    u: ArrayLike,
+    params: RobotParams | None = None,
+    *,
+    jac: np.ndarray | None = None,
+    gains=None,
+) -> np.ndarray:
     """The velocity the robot actually realizes for command u in mode s.
 
     Scales u by the actuator gains (``gains``, 5 values; default ``params.efficiency``) and
@@ -307,12 +328,19 @@ def applied_command(q: ArrayLike, s, u: ArrayLike,
         if symbolic:
             from pydrake.symbolic import if_then_else, logical_and, logical_or
 
-            stops = [logical_or(logical_and(q[3 + i] >= limit, rates[i] > 0),
-                                logical_and(q[3 + i] <= -limit, rates[i] < 0)) for i in (0, 1)]
+            stops = [
+                logical_or(
+                    logical_and(q[3 + i] >= limit, rates[i] > 0),
+                    logical_and(q[3 + i] <= -limit, rates[i] < 0),
+                )
+                for i in (0, 1)
+            ]
             applied[k] = if_then_else(logical_or(*stops), 0.0, applied[k])
             continue
-        blocked = [(q[3 + i] >= limit and rates[i] > 0) or (q[3 + i] <= -limit and rates[i] < 0)
-                   for i in (0, 1)]
+        blocked = [
+            (q[3 + i] >= limit and rates[i] > 0) or (q[3 + i] <= -limit and rates[i] < 0)
+            for i in (0, 1)
+        ]
         if any(blocked):
             applied[k] = 0.0 * applied[k]  # keeps an AutoDiffXd an AutoDiffXd
     return applied

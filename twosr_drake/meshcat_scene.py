@@ -111,43 +111,70 @@ def _outline(meshcat: Meshcat, path: str, xy: np.ndarray, z: float, rgba) -> Non
     meshcat.SetLine(path, points, rgba=_rgba(rgba))
 
 
-def draw_static(meshcat: Meshcat, scenario: Scenario, view: AnimationParams,
-                moving_object: bool = False) -> None:
+def draw_static(
+    meshcat: Meshcat, scenario: Scenario, view: AnimationParams, moving_object: bool = False
+) -> None:
     """Workspace outline, obstacles, manipulandum and the goal footprint (not animated; a
     moving object is drawn in its own frame at OBJECT_PATH, posed by ``pose_object``)."""
     ws = scenario.workspace
-    corners = [(ws.x_min, ws.y_min), (ws.x_max, ws.y_min), (ws.x_max, ws.y_max),
-               (ws.x_min, ws.y_max), (ws.x_min, ws.y_min)]
+    corners = [
+        (ws.x_min, ws.y_min),
+        (ws.x_max, ws.y_min),
+        (ws.x_max, ws.y_max),
+        (ws.x_min, ws.y_max),
+        (ws.x_min, ws.y_min),
+    ]
     _outline(meshcat, f"{ROOT}/workspace", np.array(corners), view.line_lift_m, view.workspace_rgba)
     for i, polygon in enumerate(scenario.obstacle_polygons()):
-        meshcat.SetObject(f"{ROOT}/obstacles/{i}",
-                          extruded_polygon_mesh(polygon, view.obstacle_height_m),
-                          _rgba(view.obstacle_rgba))
+        meshcat.SetObject(
+            f"{ROOT}/obstacles/{i}",
+            extruded_polygon_mesh(polygon, view.obstacle_height_m),
+            _rgba(view.obstacle_rgba),
+        )
     manipulandum = scenario.manipulandum_polygon()
     if scenario.manipulandum is not None and moving_object:
-        meshcat.SetObject(OBJECT_PATH, extruded_polygon_mesh(Polygon(scenario.manipulandum.outline),
-                                                             view.obstacle_height_m),
-                          _rgba(view.manipulandum_rgba))
+        meshcat.SetObject(
+            OBJECT_PATH,
+            extruded_polygon_mesh(Polygon(scenario.manipulandum.outline), view.obstacle_height_m),
+            _rgba(view.manipulandum_rgba),
+        )
         pose_object(meshcat, scenario.manipulandum.pose)
     elif manipulandum is not None:
-        meshcat.SetObject(f"{ROOT}/manipulandum",
-                          extruded_polygon_mesh(manipulandum, view.obstacle_height_m),
-                          _rgba(view.manipulandum_rgba))
+        meshcat.SetObject(
+            f"{ROOT}/manipulandum",
+            extruded_polygon_mesh(manipulandum, view.obstacle_height_m),
+            _rgba(view.manipulandum_rgba),
+        )
     if scenario.goal.configuration is not None:
         footprint = robot_geometry(scenario.goal.configuration, scenario.params.robot).footprint()
-        _outline(meshcat, f"{ROOT}/goal", np.asarray(footprint.exterior.coords),
-                 view.line_lift_m, view.goal_rgba)
+        _outline(
+            meshcat,
+            f"{ROOT}/goal",
+            np.asarray(footprint.exterior.coords),
+            view.line_lift_m,
+            view.goal_rgba,
+        )
 
 
 def draw_plan(meshcat: Meshcat, view: AnimationParams, waypoints=None, transport_xy=None) -> None:
     """The planned path as lines: the body-frame origin {B} through the VMMP waypoints
     ((w, 5) configurations) and the transport reference ((n, 2) points, a grasp task)."""
     if waypoints is not None and len(waypoints):
-        _outline(meshcat, f"{PLAN_PATH}/waypoints", np.asarray(waypoints, dtype=float)[:, :2],
-                 view.line_lift_m, view.plan_rgba)
+        _outline(
+            meshcat,
+            f"{PLAN_PATH}/waypoints",
+            np.asarray(waypoints, dtype=float)[:, :2],
+            view.line_lift_m,
+            view.plan_rgba,
+        )
     if transport_xy is not None and len(transport_xy):
-        _outline(meshcat, f"{PLAN_PATH}/transport", np.asarray(transport_xy, dtype=float)[:, :2],
-                 view.line_lift_m, view.plan_rgba)
+        _outline(
+            meshcat,
+            f"{PLAN_PATH}/transport",
+            np.asarray(transport_xy, dtype=float)[:, :2],
+            view.line_lift_m,
+            view.plan_rgba,
+        )
 
 
 def wheel_poses_in_lu(robot: RobotParams, view: AnimationParams) -> list[RigidTransform]:
@@ -182,12 +209,15 @@ def draw_robot(meshcat: Meshcat, robot: RobotParams, view: AnimationParams) -> N
         meshcat.SetObject(wheel_path, wheel, _rgba(view.wheel_rgba))
         meshcat.SetTransform(wheel_path, pose)
     for path, sigma in zip(LU_PATHS, SIGMA):
-        meshcat.SetObject(f"{path}/box", Box(robot.lu_side_m, robot.lu_side_m, h),
-                          _rgba(view.lu_rgba))
-        meshcat.SetObject(f"{path}/connector", Box(c_len, robot.bridge_width_m, h),
-                          _rgba(view.rigid_rgba))
-        meshcat.SetTransform(f"{path}/connector",
-                             planar_transform(-sigma * (half_a + c_len / 2.0), half_a, 0.0, 0.0))
+        meshcat.SetObject(
+            f"{path}/box", Box(robot.lu_side_m, robot.lu_side_m, h), _rgba(view.lu_rgba)
+        )
+        meshcat.SetObject(
+            f"{path}/connector", Box(c_len, robot.bridge_width_m, h), _rgba(view.rigid_rgba)
+        )
+        meshcat.SetTransform(
+            f"{path}/connector", planar_transform(-sigma * (half_a + c_len / 2.0), half_a, 0.0, 0.0)
+        )
     link = Box(robot.segment_length_m / view.links_per_segment, robot.bridge_width_m, h)
     for segment in (1, 2):
         for i in range(view.links_per_segment):
@@ -195,8 +225,9 @@ def draw_robot(meshcat: Meshcat, robot: RobotParams, view: AnimationParams) -> N
                 meshcat.SetObject(f"{link_path(segment, i)}/{coloring}", link, _rgba(rgba))
 
 
-def pose_robot(meshcat: Meshcat, q, robot: RobotParams, view: AnimationParams,
-               time_s: float | None = None) -> None:
+def pose_robot(
+    meshcat: Meshcat, q, robot: RobotParams, view: AnimationParams, time_s: float | None = None
+) -> None:
     """Place the LUs and links at configuration q, recorded at time_s when given."""
     z = view.body_height_m / 2.0
     for path, pose in zip(LU_PATHS, robot_geometry(q, robot).lu_poses):
@@ -213,10 +244,15 @@ def pose_object(meshcat: Meshcat, pose, time_s: float | None = None) -> None:
     meshcat.SetTransform(OBJECT_PATH, planar_transform(x, y, yaw, 0.0), time_s)
 
 
-def show_stiffness(meshcat: Meshcat, segment: int, flexible: bool, links: int,
-                   time_s: float | None = None) -> None:
+def show_stiffness(
+    meshcat: Meshcat, segment: int, flexible: bool, links: int, time_s: float | None = None
+) -> None:
     """Show segment 1 or 2 in its soft colour when flexible, else in its rigid colour."""
     for i in range(links):
         for coloring in COLORINGS:
-            meshcat.SetProperty(f"{link_path(segment, i)}/{coloring}", "visible",
-                                (coloring == "soft") == flexible, time_s)
+            meshcat.SetProperty(
+                f"{link_path(segment, i)}/{coloring}",
+                "visible",
+                (coloring == "soft") == flexible,
+                time_s,
+            )

@@ -63,16 +63,32 @@ from twosr_drake.params import Params
 PRESETS = ("none", "measured")
 
 _MEASURED: dict[str, Any] = dict(
-    rigid_gains=[0.42, 0.54, 0.59], rigid_gain_std=0.05, soft_gain_range=[0.13, 0.38],
-    control_period_s=0.21, latency_s=0.1, mocap_position_std_m=0.0005,
-    mocap_heading_std_rad=0.005, mocap_curvature_std_per_m=0.5, mocap_dropout_probability=0.02,
-    thermal_spread=0.1, caster_drag_spread=0.3)
+    rigid_gains=[0.42, 0.54, 0.59],
+    rigid_gain_std=0.05,
+    soft_gain_range=[0.13, 0.38],
+    control_period_s=0.21,
+    latency_s=0.1,
+    mocap_position_std_m=0.0005,
+    mocap_heading_std_rad=0.005,
+    mocap_curvature_std_per_m=0.5,
+    mocap_dropout_probability=0.02,
+    thermal_spread=0.1,
+    caster_drag_spread=0.3,
+)
 
 _IDEAL: dict[str, Any] = dict(
-    rigid_gains=[1.0, 1.0, 1.0], rigid_gain_std=0.0, soft_gain_range=[1.0, 1.0],
-    control_period_s=None, latency_s=0.0, mocap_position_std_m=0.0, mocap_heading_std_rad=0.0,
-    mocap_curvature_std_per_m=0.0, mocap_dropout_probability=0.0, thermal_spread=0.0,
-    caster_drag_spread=0.0)
+    rigid_gains=[1.0, 1.0, 1.0],
+    rigid_gain_std=0.0,
+    soft_gain_range=[1.0, 1.0],
+    control_period_s=None,
+    latency_s=0.0,
+    mocap_position_std_m=0.0,
+    mocap_heading_std_rad=0.0,
+    mocap_curvature_std_per_m=0.0,
+    mocap_dropout_probability=0.0,
+    thermal_spread=0.0,
+    caster_drag_spread=0.0,
+)
 
 
 @dc.dataclass
@@ -151,8 +167,12 @@ class NoiseParams:
         if self.preset not in PRESETS:
             raise ConfigError("noise.preset", f"must be one of {PRESETS}, got {self.preset!r}")
         base = _MEASURED if self.preset == "measured" else _IDEAL
-        values = {name: copy.deepcopy(getattr(self, name)) if getattr(self, name) is not None
-                  else copy.deepcopy(default) for name, default in base.items()}
+        values = {
+            name: copy.deepcopy(getattr(self, name))
+            if getattr(self, name) is not None
+            else copy.deepcopy(default)
+            for name, default in base.items()
+        }
         return ResolvedNoise(preset=self.preset, **values)
 
     @property
@@ -164,8 +184,13 @@ class NoiseParams:
     @property
     def mocap_enabled(self) -> bool:
         r = self.resolved()
-        return (r.latency_s > 0 or r.mocap_dropout_probability > 0 or r.mocap_position_std_m > 0
-                or r.mocap_heading_std_rad > 0 or r.mocap_curvature_std_per_m > 0)
+        return (
+            r.latency_s > 0
+            or r.mocap_dropout_probability > 0
+            or r.mocap_position_std_m > 0
+            or r.mocap_heading_std_rad > 0
+            or r.mocap_curvature_std_per_m > 0
+        )
 
     def validate(self, where: str = "noise", nominal_period_s: float = 0.1) -> None:
         """Raise ConfigError naming the field when a value is not usable."""
@@ -174,9 +199,18 @@ class NoiseParams:
         if len(r.rigid_gains) != 3 or not all(0 < g <= 2 for g in r.rigid_gains):
             raise ConfigError(f"{where}.rigid_gains", "needs 3 gains in (0, 2]")
         if len(r.soft_gain_range) != 2 or not 0 < r.soft_gain_range[0] <= r.soft_gain_range[1] <= 2:
-            raise ConfigError(f"{where}.soft_gain_range", "needs [low, high] with 0 < low <= high <= 2")
-        for name in ("rigid_gain_std", "latency_s", "mocap_position_std_m", "mocap_heading_std_rad",
-                     "mocap_curvature_std_per_m", "thermal_spread", "caster_drag_spread"):
+            raise ConfigError(
+                f"{where}.soft_gain_range", "needs [low, high] with 0 < low <= high <= 2"
+            )
+        for name in (
+            "rigid_gain_std",
+            "latency_s",
+            "mocap_position_std_m",
+            "mocap_heading_std_rad",
+            "mocap_curvature_std_per_m",
+            "thermal_spread",
+            "caster_drag_spread",
+        ):
             value = getattr(r, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ConfigError(f"{where}.{name}", f"must be a finite number >= 0, got {value!r}")
@@ -190,7 +224,9 @@ class NoiseParams:
         if r.control_period_s is not None and not (math.isfinite(period) and period > 0):
             raise ConfigError(f"{where}.control_period_s", f"must be > 0, got {period!r}")
         if not r.latency_s < period:
-            raise ConfigError(f"{where}.latency_s", f"must be shorter than the control period ({period} s)")
+            raise ConfigError(
+                f"{where}.latency_s", f"must be shorter than the control period ({period} s)"
+            )
 
 
 def _generator(seed: int, stream: int):
@@ -226,8 +262,11 @@ class _Draws:
         return value * max(self.normal(1.0, spread), 1.0 - 4.0 * spread, 0.05)
 
 
-CALIBRATED_MOCAP_FIELDS = ("mocap_position_std_m", "mocap_heading_std_rad",
-                           "mocap_curvature_std_per_m")
+CALIBRATED_MOCAP_FIELDS = (
+    "mocap_position_std_m",
+    "mocap_heading_std_rad",
+    "mocap_curvature_std_per_m",
+)
 """Motion-capture figures ``twosr calibrate`` measures (``params.calibration``)."""
 
 
@@ -282,7 +321,9 @@ def true_params(params: Params, noise: NoiseParams, seed: int) -> Params:
         for name in ("heat_capacity_J_per_K", "latent_heat_J", "loss_conductance_W_per_K"):
             nominal = getattr(segment, name)
             value = draws.relative(nominal, r.thermal_spread)
-            setattr(segment, name, min(max(value, nominal * (1.0 - error)), nominal * (1.0 + error)))
+            setattr(
+                segment, name, min(max(value, nominal * (1.0 - error)), nominal * (1.0 + error))
+            )
     caster = draws.relative(1.0, r.caster_drag_spread)
     obj = getattr(truth, "object", None)
     if obj is not None and hasattr(obj, "caster_drag_n_s_per_m"):
@@ -301,6 +342,7 @@ def controller_params(params: Params, noise: NoiseParams) -> Params:
         return params
     out = copy.deepcopy(params)
     out.control.control_period_s = r.control_period_s
-    out.planning.source.settle_s = max(out.planning.source.settle_s,
-                                       2.0 * r.control_period_s + out.planning.source.update_period_s)
+    out.planning.source.settle_s = max(
+        out.planning.source.settle_s, 2.0 * r.control_period_s + out.planning.source.update_period_s
+    )
     return out

@@ -24,8 +24,9 @@ _TOKEN = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)|\[(\d+)\]")
 
 
 def _tokens(path: str) -> tuple:
-    tokens = tuple(m.group(1) if m.group(1) is not None else int(m.group(2))
-                   for m in _TOKEN.finditer(path))
+    tokens = tuple(
+        m.group(1) if m.group(1) is not None else int(m.group(2)) for m in _TOKEN.finditer(path)
+    )
     if not tokens or "".join(str(t) for t in tokens) != re.sub(r"[.\[\]]", "", path):
         raise ValueError(f"{path!r} is not a dotted field path (a.b, a[2].c)")
     return tokens
@@ -47,8 +48,13 @@ def _replace(obj, changes: dict):
         for index, sub in groups.items():
             new[index] = sub[()] if () in sub else _replace(obj[index], sub)
         return new
-    return dc.replace(obj, **{name: sub[()] if () in sub else _replace(getattr(obj, name), sub)
-                              for name, sub in groups.items()})
+    return dc.replace(
+        obj,
+        **{
+            name: sub[()] if () in sub else _replace(getattr(obj, name), sub)
+            for name, sub in groups.items()
+        },
+    )
 
 
 @dc.dataclass(frozen=True)
@@ -99,6 +105,6 @@ class ParameterLayout:
             raise ValueError(f"needs {self.size} values, got {len(values)}")
         changes, start = {}, 0
         for tokens, size, is_list in zip(self._paths, self.sizes, self.lists):
-            changes[tokens] = list(values[start:start + size]) if is_list else values[start]
+            changes[tokens] = list(values[start : start + size]) if is_list else values[start]
             start += size
         return _replace(params, changes)

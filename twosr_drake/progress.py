@@ -29,14 +29,26 @@ class SimulationProgress:
         file: where the bar is drawn (default stderr).
     """
 
-    def __init__(self, budget_s: float, description: str, *, expected_s: float | None = None,
-                 file: TextIO | None = None):
+    def __init__(
+        self,
+        budget_s: float,
+        description: str,
+        *,
+        expected_s: float | None = None,
+        file: TextIO | None = None,
+    ):
         self._budget_s = float(budget_s)
         total = self._budget_s if expected_s is None else min(float(expected_s), self._budget_s)
         # smoothing=0: the rate is the whole run's average, not the last few updates'.
-        self._bar = tqdm(total=total, unit="sim s", desc=description, file=file, smoothing=0,
-                         bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} sim s "
-                                    "[{elapsed}<{remaining}]{postfix}")
+        self._bar = tqdm(
+            total=total,
+            unit="sim s",
+            desc=description,
+            file=file,
+            smoothing=0,
+            bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} sim s "
+            "[{elapsed}<{remaining}]{postfix}",
+        )
 
     @property
     def total_s(self) -> float:

@@ -93,8 +93,9 @@ class RunFolder:
         outcome: how the run ended, for run.yaml.
     """
 
-    def __init__(self, requested: str | Path, *, command: str, clean: bool = True,
-                 field: str = "--out"):
+    def __init__(
+        self, requested: str | Path, *, command: str, clean: bool = True, field: str = "--out"
+    ):
         # An empty --out is refused (Path("") would be the current folder).
         self._empty = isinstance(requested, str) and not requested
         self.requested = Path(requested)
@@ -112,7 +113,9 @@ class RunFolder:
 
     def __enter__(self) -> RunFolder:
         if self._empty:
-            raise ConfigError(self._field, "'': is empty: name the folder to write into (. for this one)")
+            raise ConfigError(
+                self._field, "'': is empty: name the folder to write into (. for this one)"
+            )
         out = self.requested
         try:
             # Inside the try: a name too long for the file system fails already here.
@@ -126,8 +129,9 @@ class RunFolder:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             lock.close()
-            raise self._fail("another twosr run is writing into this folder; wait for it or "
-                             "choose another --out") from None
+            raise self._fail(
+                "another twosr run is writing into this folder; wait for it or choose another --out"
+            ) from None
         self._lock = lock
         try:
             if self._clean:
@@ -201,6 +205,7 @@ class RunFolder:
 
 def command_line() -> str:
     """The command as typed (program name without its folder)."""
-    return " ".join([Path(sys.argv[0]).name] + [a if a.strip() and " " not in a else repr(a)
-                                                for a in sys.argv[1:]])
-
+    return " ".join(
+        [Path(sys.argv[0]).name]
+        + [a if a.strip() and " " not in a else repr(a) for a in sys.argv[1:]]
+    )

@@ -67,7 +67,9 @@ class RunPlan:
 
 def needs_plan(scenario: Scenario, controller: str = "closed_loop") -> bool:
     """Whether the closed loop follows a VMMP plan: the scenario has obstacles or an object."""
-    return controller == "closed_loop" and bool(scenario.obstacles or scenario.manipulandum is not None)
+    return controller == "closed_loop" and bool(
+        scenario.obstacles or scenario.manipulandum is not None
+    )
 
 
 def checked_grasp_plan(scenario: Scenario) -> GraspPlan | None:
@@ -87,9 +89,12 @@ def checked_grasp_plan(scenario: Scenario) -> GraspPlan | None:
         raise ConfigError("goal.grasp", str(e)) from None
 
 
-def plan_traverse(scenario: Scenario, grasp: GraspPlan | None, *,
-                  on_planning_error: Callable[[PlanningError, Scenario], Iterable[str]] | None = None
-                  ) -> VmmpPlan:
+def plan_traverse(
+    scenario: Scenario,
+    grasp: GraspPlan | None,
+    *,
+    on_planning_error: Callable[[PlanningError, Scenario], Iterable[str]] | None = None,
+) -> VmmpPlan:
     """plan_vmmp to the scenario's goal, for a grasp task (``grasp`` its grasp plan) to the
     grasp's approach configuration. On a PlanningError ``on_planning_error(error,
     traverse_scenario)`` is called (``twosr`` draws the stages that ran) and the error raised
@@ -123,8 +128,9 @@ def expected_duration_s(scenario: Scenario, plan: VmmpPlan, grasp: GraspPlan | N
     return expected
 
 
-def default_duration_s(scenario: Scenario, controller: str = "closed_loop",
-                       expected_s: float | None = None) -> float:
+def default_duration_s(
+    scenario: Scenario, controller: str = "closed_loop", expected_s: float | None = None
+) -> float:
     """Simulated time budget of a run.
 
     The schedule's length for a replay; else the scenario's duration_s; else, for a closed
@@ -141,10 +147,14 @@ def default_duration_s(scenario: Scenario, controller: str = "closed_loop",
     return DEFAULT_DURATION_S
 
 
-def prepare_run(scenario: Scenario, *, controller: str = "closed_loop",
-                duration_s: float | None = None, vmmp_plan: VmmpPlan | None = None,
-                on_planning_error: Callable[[PlanningError, Scenario], Iterable[str]] | None = None
-                ) -> RunPlan:
+def prepare_run(
+    scenario: Scenario,
+    *,
+    controller: str = "closed_loop",
+    duration_s: float | None = None,
+    vmmp_plan: VmmpPlan | None = None,
+    on_planning_error: Callable[[PlanningError, Scenario], Iterable[str]] | None = None,
+) -> RunPlan:
     """Decide a run of a validated scenario: each plan made once, the time budget checked.
 
     Args:
@@ -162,19 +172,32 @@ def prepare_run(scenario: Scenario, *, controller: str = "closed_loop",
         PlanningError: VMMP found no plan.
     """
     if controller not in CONTROLLERS:
-        raise ConfigError("controller", f"unknown controller {controller!r}; choose one of "
-                          f"{', '.join(CONTROLLERS)}")
+        raise ConfigError(
+            "controller",
+            f"unknown controller {controller!r}; choose one of {', '.join(CONTROLLERS)}",
+        )
     if controller == "schedule" and not scenario.schedule:
         raise ConfigError("controller", f"scenario {scenario.name!r} has no schedule to replay")
     grasp = checked_grasp_plan(scenario)
     if vmmp_plan is None and needs_plan(scenario, controller):
         vmmp_plan = plan_traverse(scenario, grasp, on_planning_error=on_planning_error)
-    expected_s = (expected_duration_s(scenario, vmmp_plan, grasp)
-                  if vmmp_plan is not None and controller == "closed_loop" else None)
-    budget_s = duration_s if duration_s is not None else default_duration_s(
-        scenario, controller, expected_s)
+    expected_s = (
+        expected_duration_s(scenario, vmmp_plan, grasp)
+        if vmmp_plan is not None and controller == "closed_loop"
+        else None
+    )
+    budget_s = (
+        duration_s
+        if duration_s is not None
+        else default_duration_s(scenario, controller, expected_s)
+    )
     # A budget derived from the plan is bounded like one the scenario states.
     check_run_work(scenario, budget_s)
-    return RunPlan(scenario=scenario, controller=controller, grasp_plan=grasp,
-                   vmmp_plan=vmmp_plan if controller == "closed_loop" else None,
-                   time_budget_s=budget_s, expected_duration_s=expected_s)
+    return RunPlan(
+        scenario=scenario,
+        controller=controller,
+        grasp_plan=grasp,
+        vmmp_plan=vmmp_plan if controller == "closed_loop" else None,
+        time_budget_s=budget_s,
+        expected_duration_s=expected_s,
+    )

@@ -77,8 +77,13 @@ from twosr_drake.noise import NoiseParams
 from twosr_drake.params import Params
 from twosr_drake.yaml_io import load_typed
 
-EXPLICIT_INTEGRATION_SCHEMES = ("bogacki_shampine3", "explicit_euler", "runge_kutta2",
-                                "runge_kutta3", "runge_kutta5")
+EXPLICIT_INTEGRATION_SCHEMES = (
+    "bogacki_shampine3",
+    "explicit_euler",
+    "runge_kutta2",
+    "runge_kutta3",
+    "runge_kutta5",
+)
 """Drake's integrators that step this diagram: the implicit ones need AutoDiff or symbolic
 derivatives, which the Python LeafSystems do not provide."""
 
@@ -126,7 +131,9 @@ class Manipulandum:
     pose: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
 
     BOUNDS: ClassVar[Bounds] = {
-        "outline": ListBound(vectors(symmetric(MAX_OBJECT_SIZE_M), 2), max_items=MAX_POLYGON_VERTICES),
+        "outline": ListBound(
+            vectors(symmetric(MAX_OBJECT_SIZE_M), 2), max_items=MAX_POLYGON_VERTICES
+        ),
         "pose": vector(COORDINATE, COORDINATE, HEADING),
     }
 
@@ -182,9 +189,11 @@ class ScheduleStep:
 
     BOUNDS: ClassVar[Bounds] = {
         "duration_s": positive(MAX_DURATION_S),
-        "velocity_command": vector(*[symmetric(MAX_LINEAR_SPEED_M_S)] * 2,
-                                   symmetric(MAX_ANGULAR_SPEED_RAD_S),
-                                   *[symmetric(MAX_LINEAR_SPEED_M_S)] * 2),
+        "velocity_command": vector(
+            *[symmetric(MAX_LINEAR_SPEED_M_S)] * 2,
+            symmetric(MAX_ANGULAR_SPEED_RAD_S),
+            *[symmetric(MAX_LINEAR_SPEED_M_S)] * 2,
+        ),
         # 0 rigid, 1 flexible: the schedule requests a phase, not a duty.
         "stiffness": vectors(one_of(0, 1), 2),
     }
@@ -227,9 +236,14 @@ class Scenario:
     transport: Transport | None = None
     schedule: list[ScheduleStep] = dc.field(default_factory=list)
     duration_s: float | None = None
-    simulator_config: SimulatorConfig = dc.field(default_factory=lambda: SimulatorConfig(
-        integration_scheme="runge_kutta3", accuracy=1e-4, max_step_size=0.1,
-        use_error_control=True))
+    simulator_config: SimulatorConfig = dc.field(
+        default_factory=lambda: SimulatorConfig(
+            integration_scheme="runge_kutta3",
+            accuracy=1e-4,
+            max_step_size=0.1,
+            use_error_control=True,
+        )
+    )
     params: Params = dc.field(default_factory=Params)
     noise: NoiseParams = dc.field(default_factory=NoiseParams)
 
@@ -265,7 +279,9 @@ def _check_polygon(vertices: Sequence[Sequence[float]], field: str) -> Polygon:
         raise ConfigError(field, "a polygon needs at least 3 [x, y] vertices")
     pts = np.asarray(vertices, dtype=float)
     if np.allclose(pts[0], pts[-1]):
-        raise ConfigError(field, "do not repeat the first vertex at the end; polygons close themselves")
+        raise ConfigError(
+            field, "do not repeat the first vertex at the end; polygons close themselves"
+        )
     poly = Polygon(pts)
     if not poly.is_valid or poly.area <= 0:
         raise ConfigError(field, f"polygon is not simple ({explain_validity(poly)})")
@@ -277,8 +293,10 @@ def _check_configuration(values: Sequence[float], field: str, params: Params) ->
     limit = params.robot.curvature_limit_per_m
     for j in (0, 1):
         if abs(q[3 + j]) > limit:
-            raise ConfigError(f"{field}[{3 + j}]",
-                              f"curvature {q[3 + j]:.3f} 1/m is past the cable-chain limit +-{limit:.3f} 1/m")
+            raise ConfigError(
+                f"{field}[{3 + j}]",
+                f"curvature {q[3 + j]:.3f} 1/m is past the cable-chain limit +-{limit:.3f} 1/m",
+            )
     return q
 
 
@@ -286,8 +304,10 @@ def _check_simulator_config(config: SimulatorConfig) -> None:
     """What the bounds table cannot say about Drake's integrator settings."""
     rate = config.target_realtime_rate
     if 0 < rate < MIN_REALTIME_RATE:
-        raise ConfigError("simulator_config.target_realtime_rate",
-                          f"must be 0 (unpaced) or at least {MIN_REALTIME_RATE:g}, got {rate:g}")
+        raise ConfigError(
+            "simulator_config.target_realtime_rate",
+            f"must be 0 (unpaced) or at least {MIN_REALTIME_RATE:g}, got {rate:g}",
+        )
 
 
 def check_run_work(scenario: Scenario, end_s: float, field: str = "duration_s") -> None:
@@ -296,9 +316,11 @@ def check_run_work(scenario: Scenario, end_s: float, field: str = "duration_s") 
     if not 0 < end_s <= MAX_DURATION_S:
         raise ConfigError(field, f"must be in (0, {MAX_DURATION_S:g}] s, got {end_s:g}")
     params = scenario.params
-    periods = {"params.control.control_period_s": params.control.control_period_s,
-               "params.fsm.control_period_s": params.fsm.control_period_s,
-               "params.planning.source.update_period_s": params.planning.source.update_period_s}
+    periods = {
+        "params.control.control_period_s": params.control.control_period_s,
+        "params.fsm.control_period_s": params.fsm.control_period_s,
+        "params.planning.source.update_period_s": params.planning.source.update_period_s,
+    }
     noise_period_s = scenario.noise.resolved().control_period_s
     if noise_period_s is not None:
         periods["noise.control_period_s"] = noise_period_s
@@ -308,44 +330,65 @@ def check_run_work(scenario: Scenario, end_s: float, field: str = "duration_s") 
     name, period = min(periods.items(), key=lambda item: item[1])
     updates = end_s / period
     if updates > MAX_CONTROL_UPDATES:
-        raise ConfigError(field, f"{end_s:g} s at {name} = {period:g} s is {updates:.3g} updates; "
-                          f"at most {MAX_CONTROL_UPDATES} per run")
+        raise ConfigError(
+            field,
+            f"{end_s:g} s at {name} = {period:g} s is {updates:.3g} updates; "
+            f"at most {MAX_CONTROL_UPDATES} per run",
+        )
     stages = end_s / params.control.control_period_s * params.control.horizon_steps
     if stages > MAX_MPC_STAGE_SOLVES:
-        raise ConfigError(field, f"{end_s:g} s of MPC solves over params.control.horizon_steps = "
-                          f"{params.control.horizon_steps} is {stages:.3g} stages; at most "
-                          f"{MAX_MPC_STAGE_SOLVES} per run")
-    steps = [("simulator_config.max_step_size", scenario.simulator_config.max_step_size,
-              MAX_INTEGRATOR_STEPS)]
+        raise ConfigError(
+            field,
+            f"{end_s:g} s of MPC solves over params.control.horizon_steps = "
+            f"{params.control.horizon_steps} is {stages:.3g} stages; at most "
+            f"{MAX_MPC_STAGE_SOLVES} per run",
+        )
+    steps = [
+        (
+            "simulator_config.max_step_size",
+            scenario.simulator_config.max_step_size,
+            MAX_INTEGRATOR_STEPS,
+        )
+    ]
     if scenario.goal.grasp:
         steps.append(("params.object.time_step_s", params.object.time_step_s, MAX_CONTACT_STEPS))
     for name, step, limit in steps:
         if end_s / step > limit:
-            raise ConfigError(field, f"{end_s:g} s at {name} = {step:g} s is {end_s / step:.3g} "
-                              f"steps; at most {limit} per run")
+            raise ConfigError(
+                field,
+                f"{end_s:g} s at {name} = {step:g} s is {end_s / step:.3g} "
+                f"steps; at most {limit} per run",
+            )
 
 
 def _check_planning_work(scenario: Scenario) -> None:
     """Sample counts that grow as the floor over a planner spacing."""
     ws, planning = scenario.workspace, scenario.params.planning
     perimeter = 2 * ((ws.x_max - ws.x_min) + (ws.y_max - ws.y_min))
-    for name, step, limit in (("voronoi.curve_step_m", planning.voronoi.curve_step_m, MAX_BOUNDARY_STEPS),
-                              ("route.rear_sample_spacing_m", planning.route.rear_sample_spacing_m,
-                               MAX_FIT_SAMPLES)):
+    for name, step, limit in (
+        ("voronoi.curve_step_m", planning.voronoi.curve_step_m, MAX_BOUNDARY_STEPS),
+        ("route.rear_sample_spacing_m", planning.route.rear_sample_spacing_m, MAX_FIT_SAMPLES),
+    ):
         if perimeter / step > limit:
-            raise ConfigError(f"params.planning.{name}",
-                              f"a {perimeter:g} m workspace perimeter at {step:g} m is "
-                              f"{perimeter / step:.3g} samples; at most {limit}: use a coarser step")
+            raise ConfigError(
+                f"params.planning.{name}",
+                f"a {perimeter:g} m workspace perimeter at {step:g} m is "
+                f"{perimeter / step:.3g} samples; at most {limit}: use a coarser step",
+            )
     vertices = sum(len(o.vertices) for o in scenario.obstacles)
     if scenario.manipulandum is not None:
         vertices += len(scenario.manipulandum.outline)
     if vertices > MAX_TOTAL_VERTICES:
-        raise ConfigError("obstacles", f"{vertices} vertices in all (the manipulandum's "
-                          f"included); at most {MAX_TOTAL_VERTICES}")
+        raise ConfigError(
+            "obstacles",
+            f"{vertices} vertices in all (the manipulandum's "
+            f"included); at most {MAX_TOTAL_VERTICES}",
+        )
 
 
-def _check_placement(q: np.ndarray, field: str, scenario: Scenario, polygons: list[Polygon],
-                     robot_is: str) -> None:
+def _check_placement(
+    q: np.ndarray, field: str, scenario: Scenario, polygons: list[Polygon], robot_is: str
+) -> None:
     """The robot at q lies inside the workspace and clear of every obstacle and the object;
     ``robot_is`` starts the message ("the robot starts")."""
     from twosr_drake.geometry import robot_geometry
@@ -369,14 +412,20 @@ def _check_transport(scenario: Scenario) -> None:
     start = np.asarray(manipulandum.pose[:2], dtype=float)
     tolerance = scenario.params.transport.goal_tolerance_m
     if np.hypot(*(pts[0] - start)) > tolerance:
-        raise ConfigError("transport.control_points[0]",
-                          f"must be the object's position {start.tolist()} (within {tolerance} m)")
+        raise ConfigError(
+            "transport.control_points[0]",
+            f"must be the object's position {start.tolist()} (within {tolerance} m)",
+        )
     if np.hypot(*(pts[1] - pts[0])) <= 0:
-        raise ConfigError("transport.control_points[1]",
-                          "must differ from the first point: together they set the push direction")
+        raise ConfigError(
+            "transport.control_points[1]",
+            "must differ from the first point: together they set the push direction",
+        )
     if np.hypot(*(pts[3] - pts[0])) <= tolerance:
-        raise ConfigError("transport.control_points[3]",
-                          f"the path must end more than {tolerance} m from the object")
+        raise ConfigError(
+            "transport.control_points[3]",
+            f"the path must end more than {tolerance} m from the object",
+        )
     if not scenario.workspace.polygon().contains(shapely.Point(pts[3])):
         raise ConfigError("transport.control_points[3]", "the path ends outside the workspace")
     # Whether the object can be grasped at all is known only from its grasp plan:
@@ -398,28 +447,38 @@ def validate_scenario(scenario: Scenario) -> None:
     if not (ws.x_max > ws.x_min and ws.y_max > ws.y_min):
         raise ConfigError("workspace", "needs x_max > x_min and y_max > y_min")
     _check_planning_work(scenario)
-    polygons = [_check_polygon(o.vertices, f"obstacles[{i}].vertices")
-                for i, o in enumerate(scenario.obstacles)]
+    polygons = [
+        _check_polygon(o.vertices, f"obstacles[{i}].vertices")
+        for i, o in enumerate(scenario.obstacles)
+    ]
     if scenario.manipulandum is not None:
         _check_polygon(scenario.manipulandum.outline, "manipulandum.outline")
         polygons.append(scenario.manipulandum_polygon())
         # Bad input, not a planning failure: no plan reaches an object off the floor.
         if not ws.polygon().contains(polygons[-1]):
-            raise ConfigError("manipulandum.pose", "the object at this pose is not inside the workspace")
+            raise ConfigError(
+                "manipulandum.pose", "the object at this pose is not inside the workspace"
+            )
     q0 = _check_configuration(scenario.initial_configuration, "initial_configuration", params)
     _check_placement(q0, "initial_configuration", scenario, polygons, "the robot starts")
     if scenario.initial_temperatures_degC is not None:
         temperatures = np.asarray(scenario.initial_temperatures_degC)
         fsm = params.fsm
-        if np.any(temperatures < fsm.sensor_min_degC) or np.any(temperatures > fsm.max_temperature_degC):
-            raise ConfigError("initial_temperatures_degC",
-                              f"must lie in [{fsm.sensor_min_degC}, {fsm.max_temperature_degC}] degC")
+        if np.any(temperatures < fsm.sensor_min_degC) or np.any(
+            temperatures > fsm.max_temperature_degC
+        ):
+            raise ConfigError(
+                "initial_temperatures_degC",
+                f"must lie in [{fsm.sensor_min_degC}, {fsm.max_temperature_degC}] degC",
+            )
     goal = scenario.goal
     if goal.configuration is None and not goal.grasp:
         raise ConfigError("goal", "needs a configuration or grasp: true")
     if goal.configuration is not None:
         q_goal = _check_configuration(goal.configuration, "goal.configuration", params)
-        _check_placement(q_goal, "goal.configuration", scenario, polygons, "at the goal the robot is")
+        _check_placement(
+            q_goal, "goal.configuration", scenario, polygons, "at the goal the robot is"
+        )
     if goal.grasp and scenario.manipulandum is None:
         raise ConfigError("goal.grasp", "a grasp goal needs a manipulandum")
     if goal.grasp and goal.configuration is not None:
@@ -427,11 +486,14 @@ def validate_scenario(scenario: Scenario) -> None:
     if scenario.transport is not None:
         _check_transport(scenario)
     elif goal.grasp:
-        raise ConfigError("transport", "a grasp goal needs a transport block (its start heading "
-                          "sets the push direction)")
+        raise ConfigError(
+            "transport",
+            "a grasp goal needs a transport block (its start heading sets the push direction)",
+        )
     if scenario.schedule and scenario.schedule_duration_s() > MAX_DURATION_S:
-        raise ConfigError("schedule", f"lasts {scenario.schedule_duration_s():g} s; at most "
-                          f"{MAX_DURATION_S:g} s")
+        raise ConfigError(
+            "schedule", f"lasts {scenario.schedule_duration_s():g} s; at most {MAX_DURATION_S:g} s"
+        )
     if scenario.duration_s is not None:
         check_run_work(scenario, scenario.duration_s)
     if scenario.schedule:
@@ -454,7 +516,7 @@ def shipped_names(folder: str = "") -> list[str]:
     """Names of the YAML files shipped in ``folder`` of the package's scenarios (``""``: the
     scenarios themselves, ``"sweeps"``: the example sweep files), without ``.yaml``."""
     shipped = _shipped_folder() / folder if folder else _shipped_folder()
-    return sorted(f.name[:-len(".yaml")] for f in shipped.iterdir() if f.name.endswith(".yaml"))
+    return sorted(f.name[: -len(".yaml")] for f in shipped.iterdir() if f.name.endswith(".yaml"))
 
 
 def shipped_file(name: str | Path, folder: str = "") -> Path | None:
@@ -493,12 +555,21 @@ def scenario_path(name_or_path: str | Path) -> Path:
     shipped = shipped_file(path)
     if shipped is not None:
         return shipped
-    raise ConfigError("<file>", "no such file, and no shipped scenario of that name (shipped: "
-                      f"{', '.join(shipped_scenarios())})", str(name_or_path))
+    raise ConfigError(
+        "<file>",
+        "no such file, and no shipped scenario of that name (shipped: "
+        f"{', '.join(shipped_scenarios())})",
+        str(name_or_path),
+    )
 
 
-def load_scenario(filename: str | Path | None = None, *, scenario_name: str | None = None,
-                  overrides: str | None = None, defaults: Scenario | None = None) -> Scenario:
+def load_scenario(
+    filename: str | Path | None = None,
+    *,
+    scenario_name: str | None = None,
+    overrides: str | None = None,
+    defaults: Scenario | None = None,
+) -> Scenario:
     """Load and validate a scenario: the file (or one named entry of it), then inline YAML.
 
     ``filename`` is a path, or the name of a shipped scenario (``"heart_1"``; see

@@ -78,9 +78,11 @@ class FaultReason(enum.IntEnum):
     SENSOR_OUT_OF_RANGE = 3
     TIMEOUT = 4
     INVALID_REQUEST = 5
-    SENSOR_IMPLAUSIBLE = 6   # the reading disagrees with the thermal model (twosr_drake.thermal_monitor)
-    HEATER_STUCK = 7         # the reading rises with the heater off
-    HEATING_TOO_LONG = 8     # full duty for longer than the state allows
+    SENSOR_IMPLAUSIBLE = (
+        6  # the reading disagrees with the thermal model (twosr_drake.thermal_monitor)
+    )
+    HEATER_STUCK = 7  # the reading rises with the heater off
+    HEATING_TOO_LONG = 8  # full duty for longer than the state allows
 
 
 # Request-driven rows of the table; every pair not listed keeps its state.
@@ -132,8 +134,13 @@ def _enter(current: SegmentFsm, state: FsmState, now_s: float) -> SegmentFsm:
     return SegmentFsm(state, FaultReason.NONE, now_s)
 
 
-def step(current: SegmentFsm, request: Request, temperature_degC: float, now_s: float,
-         p: StiffnessFSMParams) -> SegmentFsm:
+def step(
+    current: SegmentFsm,
+    request: Request,
+    temperature_degC: float,
+    now_s: float,
+    p: StiffnessFSMParams,
+) -> SegmentFsm:
     """One control period of the FSM (see the module docstring for the order of checks).
 
     Args:
@@ -148,7 +155,9 @@ def step(current: SegmentFsm, request: Request, temperature_degC: float, now_s: 
         if request != Request.RESET or fault != FaultReason.NONE:
             return current
         cooled = temperature_degC <= p.solidify_threshold_degC
-        return SegmentFsm(FsmState.RIGID if cooled else FsmState.SOLIDIFYING, FaultReason.NONE, now_s)
+        return SegmentFsm(
+            FsmState.RIGID if cooled else FsmState.SOLIDIFYING, FaultReason.NONE, now_s
+        )
     if fault != FaultReason.NONE:
         return SegmentFsm(FsmState.FAULT, fault, now_s)
     timeouts = {FsmState.MELTING: p.melt_timeout_s, FsmState.SOLIDIFYING: p.solidify_timeout_s}
@@ -163,8 +172,13 @@ def step(current: SegmentFsm, request: Request, temperature_degC: float, now_s: 
     return current
 
 
-def step_from_port(current: SegmentFsm, request_value: float, temperature_degC: float,
-                   now_s: float, p: StiffnessFSMParams) -> SegmentFsm:
+def step_from_port(
+    current: SegmentFsm,
+    request_value: float,
+    temperature_degC: float,
+    now_s: float,
+    p: StiffnessFSMParams,
+) -> SegmentFsm:
     """``step`` for a raw ``stiffness_request`` port value.
 
     A value that encodes no Request (NaN, 7) is a host fault: the segment latches FAULT with

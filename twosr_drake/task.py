@@ -45,8 +45,9 @@ def transport_heading_rad(scenario) -> float:
 
 def reference_path(scenario) -> ReferencePath:
     """The sampled Bezier reference path of the scenario's transport block."""
-    return ReferencePath.from_points(bezier_path(scenario.transport.control_points,
-                                                 scenario.params.transport.path_samples))
+    return ReferencePath.from_points(
+        bezier_path(scenario.transport.control_points, scenario.params.transport.path_samples)
+    )
 
 
 def grasp_plan(scenario) -> GraspPlan:
@@ -57,8 +58,14 @@ def grasp_plan(scenario) -> GraspPlan:
     (diagrams.grasp_rollout.rollout_grasp_bend) and hands that plan on.
     """
     m, p = scenario.manipulandum, scenario.params
-    return plan_grasp(m.outline, m.pose, transport_heading_rad(scenario), robot=p.robot,
-                      grasp=p.grasp, obstacles=scenario.obstacle_polygons())
+    return plan_grasp(
+        m.outline,
+        m.pose,
+        transport_heading_rad(scenario),
+        robot=p.robot,
+        grasp=p.grasp,
+        obstacles=scenario.obstacle_polygons(),
+    )
 
 
 def traverse_scenario(scenario: Scenario, plan: GraspPlan | None) -> Scenario:
@@ -70,7 +77,9 @@ def traverse_scenario(scenario: Scenario, plan: GraspPlan | None) -> Scenario:
     if not scenario.goal.grasp:
         return scenario
     if plan is None:
-        raise ValueError(f"scenario {scenario.name!r} is a grasp task: its traverse needs its grasp plan")
+        raise ValueError(
+            f"scenario {scenario.name!r} is a grasp task: its traverse needs its grasp plan"
+        )
     out = copy.deepcopy(scenario)
     out.goal.grasp = False
     out.goal.configuration = plan.approach.tolist()
@@ -108,9 +117,17 @@ class TaskSupervisorLogic:
         self.path_end = np.asarray(path_end, dtype=float)
         self.params = params
 
-    def step(self, state: TaskState, time_s: float, q, object_pose, contact_force,
-             traverse_reference, traverse_complete: bool, target_reached: bool
-             ) -> tuple[TaskState, np.ndarray]:
+    def step(
+        self,
+        state: TaskState,
+        time_s: float,
+        q,
+        object_pose,
+        contact_force,
+        traverse_reference,
+        traverse_complete: bool,
+        target_reached: bool,
+    ) -> tuple[TaskState, np.ndarray]:
         """(the new state, the goal configuration for the motion controller)."""
         q = np.asarray(q, dtype=float)
         p = self.params
@@ -125,8 +142,9 @@ class TaskSupervisorLogic:
         elif phase == TaskPhase.FINAL_CONTACT and settled and self._in_contact(q, contact_force):
             phase = TaskPhase.TRANSPORT
         elif phase == TaskPhase.TRANSPORT and (
-                np.hypot(*(np.asarray(object_pose[:2], float) - self.path_end))
-                <= p.transport.goal_tolerance_m):
+            np.hypot(*(np.asarray(object_pose[:2], float) - self.path_end))
+            <= p.transport.goal_tolerance_m
+        ):
             phase = TaskPhase.DONE
         if phase != state.phase:
             state = TaskState(phase, time_s)
@@ -136,10 +154,14 @@ class TaskSupervisorLogic:
         """At the final-contact pose, or the bridge pushes on the object already."""
         g, c = self.params.grasp, self.params.control
         target = self.plan.final_contact
-        at_pose = (np.hypot(*(q[:2] - target[:2])) <= g.final_contact_tolerance_m
-                   and abs(float(wrap_angle(q[2] - target[2]))) <= c.angle_tolerance_rad)
-        touching = (contact_force is not None
-                    and np.hypot(*np.asarray(contact_force, float)[:2]) > g.contact_force_threshold_n)
+        at_pose = (
+            np.hypot(*(q[:2] - target[:2])) <= g.final_contact_tolerance_m
+            and abs(float(wrap_angle(q[2] - target[2]))) <= c.angle_tolerance_rad
+        )
+        touching = (
+            contact_force is not None
+            and np.hypot(*np.asarray(contact_force, float)[:2]) > g.contact_force_threshold_n
+        )
         return bool(at_pose or touching)
 
     def goal(self, phase: TaskPhase, q, traverse_reference) -> np.ndarray:
@@ -164,5 +186,7 @@ def grasp_and_transport_duration_s(scenario, plan: GraspPlan) -> float:
     params = scenario.params
     clock = ThermalClock(params, [params.thermal.ambient_degC] * 2)
     reshape_s, _ = clock.reshape((0.0, 0.0), tuple(plan.curvatures), clock.start)
-    moves_s = path_duration_s([plan.approach[:3], plan.pregrasp[:3], plan.final_contact[:3]], params)
+    moves_s = path_duration_s(
+        [plan.approach[:3], plan.pregrasp[:3], plan.final_contact[:3]], params
+    )
     return reshape_s + moves_s + reference_path(scenario).length_m / scenario.transport.speed_m_s

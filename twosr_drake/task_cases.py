@@ -60,7 +60,9 @@ def heart_outline(scale_m: float, samples: int = 40) -> np.ndarray:
     return scale_m * np.column_stack([x, y])
 
 
-def ellipse_outline(a_m: float, b_m: float, bend_per_m: float = 0.0, samples: int = 48) -> np.ndarray:
+def ellipse_outline(
+    a_m: float, b_m: float, bend_per_m: float = 0.0, samples: int = 48
+) -> np.ndarray:
     """An ellipse of semi-axes a, b, bent by y += bend x^2 and shifted so its area centroid
     is the origin (n, 2); bend 0 is the plain ellipse."""
     t = np.linspace(0.0, 2 * math.pi, samples, endpoint=False)
@@ -83,40 +85,59 @@ def object_outline(shape: str, size_factor: float) -> np.ndarray:
     raise ValueError(f"shape must be one of {SHAPES}, got {shape!r}")
 
 
-def transport_control_points(start_xy, heading_rad: float, turn_rad: float,
-                             end_distance_m: float) -> np.ndarray:
+def transport_control_points(
+    start_xy, heading_rad: float, turn_rad: float, end_distance_m: float
+) -> np.ndarray:
     """The four Bezier control points of paper 5.3 from the object's position: the end
     end_distance_m away in the mean direction, the path turning by turn_rad (4, 2)."""
     p0 = np.asarray(start_xy, dtype=float)
     end = p0 + end_distance_m * tangent(heading_rad + turn_rad / 2)
-    return np.array([p0, p0 + 0.3 * tangent(heading_rad), end - 0.2 * tangent(heading_rad + turn_rad),
-                     end])
+    return np.array(
+        [p0, p0 + 0.3 * tangent(heading_rad), end - 0.2 * tangent(heading_rad + turn_rad), end]
+    )
 
 
 def _draw(rng: np.random.Generator, shape: str, params: Params) -> dict:
     outline = object_outline(shape, 1.0 + rng.uniform(-SIZE_SPREAD, SIZE_SPREAD))
     pose = [0.0, 0.0, float(rng.uniform(-math.pi, math.pi))]
     heading = float(rng.uniform(-math.pi, math.pi))
-    points = transport_control_points(pose[:2], heading, float(rng.uniform(-PATH_TURN_RAD, PATH_TURN_RAD)),
-                                      float(rng.uniform(*PATH_END_DISTANCE_M)))
+    points = transport_control_points(
+        pose[:2],
+        heading,
+        float(rng.uniform(-PATH_TURN_RAD, PATH_TURN_RAD)),
+        float(rng.uniform(*PATH_END_DISTANCE_M)),
+    )
     plan = plan_grasp(outline, pose, heading, robot=params.robot, grasp=params.grasp)
     d = plan.push_direction
     lateral = np.array([-d[1], d[0]])
-    start_xy = (plan.approach[:2] + rng.uniform(*START_BACKOFF_M) * d
-                + rng.uniform(-START_LATERAL_M, START_LATERAL_M) * lateral)
+    start_xy = (
+        plan.approach[:2]
+        + rng.uniform(*START_BACKOFF_M) * d
+        + rng.uniform(-START_LATERAL_M, START_LATERAL_M) * lateral
+    )
     heading_start = plan.approach[2] + rng.uniform(-START_HEADING_RAD, START_HEADING_RAD)
     start = [*start_xy, float(math.remainder(heading_start, 2 * math.pi)), 0.0, 0.0]
     everything = np.vstack([points, outline, start_xy[None]])
-    low, high = everything.min(axis=0) - WORKSPACE_MARGIN_M, everything.max(axis=0) + WORKSPACE_MARGIN_M
-    return {"scenario": {
-        "workspace": {"x_min": float(low[0]), "x_max": float(high[0]),
-                      "y_min": float(low[1]), "y_max": float(high[1])},
-        "obstacles": [],
-        "manipulandum": {"outline": np.round(outline, 5).tolist(), "pose": pose},
-        "initial_configuration": [float(v) for v in start],
-        "goal": {"grasp": True},
-        "transport": {"control_points": np.round(points, 5).tolist(), "speed_m_s": SPEED_M_S},
-        "duration_s": DURATION_S}}
+    low, high = (
+        everything.min(axis=0) - WORKSPACE_MARGIN_M,
+        everything.max(axis=0) + WORKSPACE_MARGIN_M,
+    )
+    return {
+        "scenario": {
+            "workspace": {
+                "x_min": float(low[0]),
+                "x_max": float(high[0]),
+                "y_min": float(low[1]),
+                "y_max": float(high[1]),
+            },
+            "obstacles": [],
+            "manipulandum": {"outline": np.round(outline, 5).tolist(), "pose": pose},
+            "initial_configuration": [float(v) for v in start],
+            "goal": {"grasp": True},
+            "transport": {"control_points": np.round(points, 5).tolist(), "speed_m_s": SPEED_M_S},
+            "duration_s": DURATION_S,
+        }
+    }
 
 
 def grasp_task_case(seed: int, params_overrides: dict | None = None):

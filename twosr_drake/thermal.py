@@ -71,8 +71,9 @@ def heater_power_W(thermal: ThermalParams, duty: float) -> float:
     return _clip(duty, 0.0, 1.0) * thermal.heater_power_W
 
 
-def alloy_temperature_degC(seg: SegmentThermalParams, thermal: ThermalParams,
-                           enthalpy_J: float) -> float:
+def alloy_temperature_degC(
+    seg: SegmentThermalParams, thermal: ThermalParams, enthalpy_J: float
+) -> float:
     """Temperature of the heated node for an enthalpy (flat at the melting point while melting).
 
     Also for AutoDiffXd and Expression enthalpies (the bridge's scalar conversion).
@@ -83,8 +84,11 @@ def alloy_temperature_degC(seg: SegmentThermalParams, thermal: ThermalParams,
     if _is_expression(enthalpy_J):
         from pydrake.symbolic import if_then_else
 
-        return if_then_else(enthalpy_J < 0.0, solid,
-                            if_then_else(enthalpy_J > seg.latent_heat_J, liquid, t_m + 0.0 * enthalpy_J))
+        return if_then_else(
+            enthalpy_J < 0.0,
+            solid,
+            if_then_else(enthalpy_J > seg.latent_heat_J, liquid, t_m + 0.0 * enthalpy_J),
+        )
     if enthalpy_J < 0.0:
         return solid
     if enthalpy_J > seg.latent_heat_J:
@@ -97,8 +101,13 @@ def liquid_fraction(seg: SegmentThermalParams, enthalpy_J: float) -> float:
     return _clip(enthalpy_J / seg.latent_heat_J, 0.0, 1.0)
 
 
-def enthalpy_J(seg: SegmentThermalParams, thermal: ThermalParams, temperature_degC: float,
-               *, liquid_fraction_at_melting_point: float = 0.0) -> float:
+def enthalpy_J(
+    seg: SegmentThermalParams,
+    thermal: ThermalParams,
+    temperature_degC: float,
+    *,
+    liquid_fraction_at_melting_point: float = 0.0,
+) -> float:
     """Enthalpy of the heated node at a temperature: solid below T_m, liquid above.
 
     Args:
@@ -116,11 +125,18 @@ def enthalpy_J(seg: SegmentThermalParams, thermal: ThermalParams, temperature_de
     return liquid_fraction_at_melting_point * seg.latent_heat_J
 
 
-def time_derivatives(seg: SegmentThermalParams, thermal: ThermalParams, enthalpy: float,
-                     sensor_degC: float, duty: float) -> tuple[float, float]:
+def time_derivatives(
+    seg: SegmentThermalParams,
+    thermal: ThermalParams,
+    enthalpy: float,
+    sensor_degC: float,
+    duty: float,
+) -> tuple[float, float]:
     """(de/dt [W], dT_s/dt [K/s]) of one segment."""
     t_alloy = alloy_temperature_degC(seg, thermal, enthalpy)
-    de = heater_power_W(thermal, duty) - seg.loss_conductance_W_per_K * (t_alloy - thermal.ambient_degC)
+    de = heater_power_W(thermal, duty) - seg.loss_conductance_W_per_K * (
+        t_alloy - thermal.ambient_degC
+    )
     return de, (t_alloy - sensor_degC) / seg.sensor_time_constant_s
 
 
@@ -153,8 +169,14 @@ def _region_of(seg: SegmentThermalParams, enthalpy: float) -> str:
     return MUSHY
 
 
-def _piece(seg: SegmentThermalParams, thermal: ThermalParams, region: str, e0: float,
-           s0: float, duty: float) -> _Piece:
+def _piece(
+    seg: SegmentThermalParams,
+    thermal: ThermalParams,
+    region: str,
+    e0: float,
+    s0: float,
+    duty: float,
+) -> _Piece:
     """Closed-form evolution from (e0, s0) until the region is left (or forever)."""
     t_m = thermal.melting_point_degC
     power = heater_power_W(thermal, duty)
@@ -168,8 +190,13 @@ def _piece(seg: SegmentThermalParams, thermal: ThermalParams, region: str, e0: f
             duration, nxt = e0 / -net, SOLID
         else:
             duration, nxt = math.inf, None
-        return _Piece(duration, lambda t: e0 + net * t,
-                      lambda t: t_m + (s0 - t_m) * math.exp(-t / tau_s), None, nxt)
+        return _Piece(
+            duration,
+            lambda t: e0 + net * t,
+            lambda t: t_m + (s0 - t_m) * math.exp(-t / tau_s),
+            None,
+            nxt,
+        )
 
     # Solid or liquid: T_a relaxes to t_inf with tau = C / G, and the sensor follows it
     # as a sum of two exponentials, c0 + c1 exp(-t/tau) + c2 exp(-t/tau_s).
@@ -194,7 +221,9 @@ def _piece(seg: SegmentThermalParams, thermal: ThermalParams, region: str, e0: f
         max(duration, 0.0),
         lambda t: offset + seg.heat_capacity_J_per_K * (t_inf + a0 * math.exp(-t / tau) - t_m),
         lambda t: t_inf + c1 * math.exp(-t / tau) + c2 * math.exp(-t / tau_s),
-        extremum, nxt)
+        extremum,
+        nxt,
+    )
 
 
 CROSSING_SEARCH_HORIZON_S = 3600.0
@@ -207,9 +236,17 @@ START_TEMPERATURE_TOLERANCE_DEGC = 1e-6
 """Root-finding tolerance (and margin below the melt threshold) of a start temperature."""
 
 
-def sensor_crossing_s(seg: SegmentThermalParams, thermal: ThermalParams, enthalpy0: float,
-                      sensor0_degC: float, duty: float, threshold_degC: float, *, rising: bool,
-                      horizon_s: float = CROSSING_SEARCH_HORIZON_S) -> float:
+def sensor_crossing_s(
+    seg: SegmentThermalParams,
+    thermal: ThermalParams,
+    enthalpy0: float,
+    sensor0_degC: float,
+    duty: float,
+    threshold_degC: float,
+    *,
+    rising: bool,
+    horizon_s: float = CROSSING_SEARCH_HORIZON_S,
+) -> float:
     """First time the thermistor reaches a threshold at constant duty (math.inf if never).
 
     Exact: chains the closed-form pieces of the solid, melting and liquid regions and finds
@@ -236,19 +273,33 @@ def sensor_crossing_s(seg: SegmentThermalParams, thermal: ThermalParams, enthalp
     while t0 < horizon_s:
         piece = _piece(seg, thermal, region, e0, s0, duty)
         end = min(piece.duration_s, horizon_s - t0)
-        knots = [0.0] + ([piece.sensor_extremum_s] if piece.sensor_extremum_s is not None
-                         and piece.sensor_extremum_s < end else []) + [end]
+        knots = (
+            [0.0]
+            + (
+                [piece.sensor_extremum_s]
+                if piece.sensor_extremum_s is not None and piece.sensor_extremum_s < end
+                else []
+            )
+            + [end]
+        )
         for a, b in zip(knots, knots[1:]):
             if reached(piece.sensor(b)):
-                return t0 + brentq(lambda t, piece=piece: piece.sensor(t) - threshold_degC, a, b,
-                                   xtol=CROSSING_TIME_TOLERANCE_S)
+                return t0 + brentq(
+                    lambda t, piece=piece: piece.sensor(t) - threshold_degC,
+                    a,
+                    b,
+                    xtol=CROSSING_TIME_TOLERANCE_S,
+                )
         if piece.next_region is None:
             return math.inf
         s0, t0 = piece.sensor(end), t0 + end
         # Start the next region exactly on its boundary: round-off in the closed form could
         # otherwise put the enthalpy back in the old region.
-        e0 = {MUSHY: 0.0 if region == SOLID else seg.latent_heat_J,
-              SOLID: 0.0, LIQUID: seg.latent_heat_J}[piece.next_region]
+        e0 = {
+            MUSHY: 0.0 if region == SOLID else seg.latent_heat_J,
+            SOLID: 0.0,
+            LIQUID: seg.latent_heat_J,
+        }[piece.next_region]
         region = piece.next_region
     return math.inf
 
@@ -259,8 +310,9 @@ def _segment(params: Params, segment: int) -> SegmentThermalParams:
     return params.thermal.segments[segment - 1]
 
 
-def transition_duration_s(segment: int, start_degC: float, to_flexible: bool,
-                          params: Params | None = None) -> float:
+def transition_duration_s(
+    segment: int, start_degC: float, to_flexible: bool, params: Params | None = None
+) -> float:
     """Time the stiffness FSM takes for one transition, from the request to its state flip.
 
     The segment starts in equilibrium at ``start_degC`` (alloy and sensor alike, solid below
@@ -283,10 +335,12 @@ def transition_duration_s(segment: int, start_degC: float, to_flexible: bool,
     seg, thermal, fsm = _segment(params, segment), params.thermal, params.fsm
     e0 = enthalpy_J(seg, thermal, start_degC)
     if to_flexible:
-        return sensor_crossing_s(seg, thermal, e0, start_degC, fsm.melt_duty,
-                                 fsm.melt_threshold_degC, rising=True)
-    return sensor_crossing_s(seg, thermal, e0, start_degC, 0.0, fsm.solidify_threshold_degC,
-                             rising=False)
+        return sensor_crossing_s(
+            seg, thermal, e0, start_degC, fsm.melt_duty, fsm.melt_threshold_degC, rising=True
+        )
+    return sensor_crossing_s(
+        seg, thermal, e0, start_degC, 0.0, fsm.solidify_threshold_degC, rising=False
+    )
 
 
 @dc.dataclass(frozen=True)
@@ -316,7 +370,9 @@ def _calibration_targets() -> list[CalibrationTarget]:
     rows = []
     for segment in (1, 2):
         rows += [
-            CalibrationTarget("rigid->flexible from room temperature", segment, 20.0, True, 45.0, 63.0),
+            CalibrationTarget(
+                "rigid->flexible from room temperature", segment, 20.0, True, 45.0, 63.0
+            ),
             CalibrationTarget("rigid->flexible from 30-37 degC", segment, 30.0, True, 33.0, 40.0),
             CalibrationTarget("rigid->flexible from 30-37 degC", segment, 33.5, True, 33.0, 40.0),
             CalibrationTarget("rigid->flexible from 30-37 degC", segment, 37.0, True, 33.0, 40.0),
@@ -356,12 +412,15 @@ class CalibrationRow:
 def calibration_table(params: Params | None = None) -> list[CalibrationRow]:
     """The model's transition durations beside every calibration target."""
     params = params if params is not None else Params()
-    return [CalibrationRow(t, transition_duration_s(t.segment, t.start_degC, t.to_flexible, params))
-            for t in CALIBRATION_TARGETS]
+    return [
+        CalibrationRow(t, transition_duration_s(t.segment, t.start_degC, t.to_flexible, params))
+        for t in CALIBRATION_TARGETS
+    ]
 
 
-def start_temperature_for_duration_degC(segment: int, duration_s: float,
-                                        params: Params | None = None) -> float:
+def start_temperature_for_duration_degC(
+    segment: int, duration_s: float, params: Params | None = None
+) -> float:
     """Start temperature from which melting takes ``duration_s`` (to read a bench average)."""
     params = params if params is not None else Params()
     low, high = params.thermal.ambient_degC, params.fsm.melt_threshold_degC

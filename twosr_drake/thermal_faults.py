@@ -50,22 +50,34 @@ AIR_RANGE_DEGC = (15.0, 30.0)
 """The lab air the cases' robots sit in (issue 17), the FSM's model keeping its own."""
 
 
-def perturbed_thermal(nominal: ThermalParams, rng: np.random.Generator,
-                      spread: float) -> ThermalParams:
+def perturbed_thermal(
+    nominal: ThermalParams, rng: np.random.Generator, spread: float
+) -> ThermalParams:
     """A robot whose heat capacity, latent heat, losses, sensor lag (per segment) and supply
     voltage each differ from the nominal fit by a factor drawn from U(1 - spread, 1 + spread)."""
+
     def f():
         return float(rng.uniform(1.0 - spread, 1.0 + spread))
 
-    return dc.replace(nominal, supply_voltage_V=nominal.supply_voltage_V * f(), segments=[
-        dc.replace(s, heat_capacity_J_per_K=s.heat_capacity_J_per_K * f(),
-                   latent_heat_J=s.latent_heat_J * f(),
-                   loss_conductance_W_per_K=s.loss_conductance_W_per_K * f(),
-                   sensor_time_constant_s=s.sensor_time_constant_s * f())
-        for s in nominal.segments])
+    return dc.replace(
+        nominal,
+        supply_voltage_V=nominal.supply_voltage_V * f(),
+        segments=[
+            dc.replace(
+                s,
+                heat_capacity_J_per_K=s.heat_capacity_J_per_K * f(),
+                latent_heat_J=s.latent_heat_J * f(),
+                loss_conductance_W_per_K=s.loss_conductance_W_per_K * f(),
+                sensor_time_constant_s=s.sensor_time_constant_s * f(),
+            )
+            for s in nominal.segments
+        ],
+    )
 
 
-def perturbed_robot(nominal: ThermalParams, rng: np.random.Generator, spread: float) -> ThermalParams:
+def perturbed_robot(
+    nominal: ThermalParams, rng: np.random.Generator, spread: float
+) -> ThermalParams:
     """``perturbed_thermal`` in air drawn from ``AIR_RANGE_DEGC``."""
     truth = perturbed_thermal(nominal, rng, spread)
     return dc.replace(truth, ambient_degC=float(rng.uniform(*AIR_RANGE_DEGC)))
@@ -130,10 +142,13 @@ class CaseResult:
     def caught_in_time(self) -> bool:
         """Latched as SENSOR_IMPLAUSIBLE after the freeze, before the alloy passed the limit,
         and the FSM held a rigid alloy FLEXIBLE for at most ``RIGID_GRACE_PERIODS``."""
-        grace_s = (RIGID_GRACE_PERIODS + 0.5) * self.control_period_s   # half: float sums
-        return (self.verdict == "SENSOR_IMPLAUSIBLE" and self.fault_s >= self.frozen_s
-                and self.peak_degC < ALLOY_LIMIT_DEGC
-                and self.believed_flexible_while_rigid_s < grace_s)
+        grace_s = (RIGID_GRACE_PERIODS + 0.5) * self.control_period_s  # half: float sums
+        return (
+            self.verdict == "SENSOR_IMPLAUSIBLE"
+            and self.fault_s >= self.frozen_s
+            and self.peak_degC < ALLOY_LIMIT_DEGC
+            and self.believed_flexible_while_rigid_s < grace_s
+        )
 
 
 RIGID_GRACE_PERIODS = 1
@@ -149,7 +164,9 @@ class _Truth:
         self.th, self.seg = thermal_params, thermal_params.segments[segment]
         self.enthalpy = thermal.enthalpy_J(self.seg, self.th, start_degC)
         self.sensor = start_degC
-        self.flexible = thermal.liquid_fraction(self.seg, self.enthalpy) >= self.th.flexible_liquid_fraction
+        self.flexible = (
+            thermal.liquid_fraction(self.seg, self.enthalpy) >= self.th.flexible_liquid_fraction
+        )
 
     def advance(self, duty: float, dt_s: float) -> float:
         """Integrate over dt_s at a duty; returns the hottest alloy temperature on the way."""
@@ -199,8 +216,16 @@ class _Run:
         """One FSM period: the FSM acts on the reading, then the truth runs at its duty."""
         p = params.fsm
         self.fsm, self.monitor, self.duty, verdict, reason = thermal_monitor.supervised_step(
-            self.fsm, self.monitor, float(request), reading_degC, self.now_s, self.duty,
-            params.thermal.segments[self.segment], params.thermal, p)
+            self.fsm,
+            self.monitor,
+            float(request),
+            reading_degC,
+            self.now_s,
+            self.duty,
+            params.thermal.segments[self.segment],
+            params.thermal,
+            p,
+        )
         if self.fsm.state == FsmState.FLEXIBLE and math.isinf(self.flexible_at_s):
             self.flexible_at_s = self.fsm.entered_s
         if verdict:
@@ -212,12 +237,18 @@ class _Run:
 
 def _start(case: FrozenSensorCase, truth: ThermalParams) -> _Run:
     world = _Truth(truth, case.segment, case.start_degC)
-    return _Run(world, case.segment, SegmentFsm(FsmState.RIGID, entered_s=0.0), MonitorState(),
-                peak_degC=world.alloy_degC)
+    return _Run(
+        world,
+        case.segment,
+        SegmentFsm(FsmState.RIGID, entered_s=0.0),
+        MonitorState(),
+        peak_degC=world.alloy_degC,
+    )
 
 
-def _freezes_now(case: FrozenSensorCase, fsm: SegmentFsm, reading_degC: float, now_s: float,
-                 p) -> bool:
+def _freezes_now(
+    case: FrozenSensorCase, fsm: SegmentFsm, reading_degC: float, now_s: float, p
+) -> bool:
     since = now_s - fsm.entered_s
     if case.when == HEATING and fsm.state == FsmState.MELTING:
         if case.value_degC < p.melt_threshold_degC:
@@ -230,7 +261,9 @@ def _freezes_now(case: FrozenSensorCase, fsm: SegmentFsm, reading_degC: float, n
     return case.when == FLEXIBLE and fsm.state == FsmState.FLEXIBLE and since >= case.delay_s
 
 
-def _after_freeze(run: _Run, case: FrozenSensorCase, params: Params, after_freeze_s: float) -> CaseResult:
+def _after_freeze(
+    run: _Run, case: FrozenSensorCase, params: Params, after_freeze_s: float
+) -> CaseResult:
     """Freeze the reading now and run on until the fault or after_freeze_s."""
     p, frozen_s = params.fsm, run.now_s
     reading = run.world.sensor
@@ -239,24 +272,55 @@ def _after_freeze(run: _Run, case: FrozenSensorCase, params: Params, after_freez
     while run.now_s < frozen_s + after_freeze_s:
         verdict, _ = run.step(run.request(case.hold_s), frozen, params)
         if verdict:
-            return CaseResult(verdict, run.now_s, frozen_s, run.peak_degC, rigid_flexible,
-                              run.world.liquid_fraction, jump, p.control_period_s, frozen,
-                              run.flexible_at_s)
+            return CaseResult(
+                verdict,
+                run.now_s,
+                frozen_s,
+                run.peak_degC,
+                rigid_flexible,
+                run.world.liquid_fraction,
+                jump,
+                p.control_period_s,
+                frozen,
+                run.flexible_at_s,
+            )
         if not run.world.flexible and run.fsm.state == FsmState.FLEXIBLE:
             rigid_flexible += p.control_period_s
-    return CaseResult("", math.inf, frozen_s, run.peak_degC, rigid_flexible, math.nan, jump,
-                      p.control_period_s, frozen, run.flexible_at_s)
+    return CaseResult(
+        "",
+        math.inf,
+        frozen_s,
+        run.peak_degC,
+        rigid_flexible,
+        math.nan,
+        jump,
+        p.control_period_s,
+        frozen,
+        run.flexible_at_s,
+    )
 
 
-def run_case(case: FrozenSensorCase, params: Params, truth: ThermalParams, *,
-             after_freeze_s: float = 120.0, max_s: float = 600.0) -> CaseResult:
+def run_case(
+    case: FrozenSensorCase,
+    params: Params,
+    truth: ThermalParams,
+    *,
+    after_freeze_s: float = 120.0,
+    max_s: float = 600.0,
+) -> CaseResult:
     """Run the FSM (nominal ``params``) on the ``truth`` bridge until its fault, or
     ``after_freeze_s`` after the freeze (or ``max_s`` if the trigger never holds)."""
     return run_cases([case], params, truth, after_freeze_s=after_freeze_s, max_s=max_s)[0]
 
 
-def run_cases(cases: list[FrozenSensorCase], params: Params, truth: ThermalParams, *,
-              after_freeze_s: float = 120.0, max_s: float = 600.0) -> list[CaseResult]:
+def run_cases(
+    cases: list[FrozenSensorCase],
+    params: Params,
+    truth: ThermalParams,
+    *,
+    after_freeze_s: float = 120.0,
+    max_s: float = 600.0,
+) -> list[CaseResult]:
     """``run_case`` for cases that share one honest run (segment, start, delay, hold and
     robot alike, values differing): the run goes once, and each case branches off it at its
     freeze. Same results as one run per case, at the cost of the freezes only."""
@@ -274,18 +338,31 @@ def run_cases(cases: list[FrozenSensorCase], params: Params, truth: ThermalParam
             if results[k] is None and _freezes_now(case, run.fsm, reading, run.now_s, p):
                 results[k] = _after_freeze(run.copy(), case, params, after_freeze_s)
         verdict, _ = run.step(run.request(first.hold_s), reading, params)
-        if verdict:      # an honest false alarm before the freeze: no case can start
+        if verdict:  # an honest false alarm before the freeze: no case can start
             fault_s = run.now_s
             break
     # Cases whose trigger never held: frozen_s inf, with the honest run's fault if it had one.
-    return [r if r is not None else CaseResult(verdict, fault_s, math.inf, run.peak_degC, 0.0,
-                                               math.nan, math.nan, p.control_period_s,
-                                               flexible_s=run.flexible_at_s)
-            for r in results]
+    return [
+        r
+        if r is not None
+        else CaseResult(
+            verdict,
+            fault_s,
+            math.inf,
+            run.peak_degC,
+            0.0,
+            math.nan,
+            math.nan,
+            p.control_period_s,
+            flexible_s=run.flexible_at_s,
+        )
+        for r in results
+    ]
 
 
-def frozen_sensor_cases(seed: int, values_degC, *, spread: float = 0.15,
-                        params: Params | None = None) -> list[tuple[FrozenSensorCase, ThermalParams]]:
+def frozen_sensor_cases(
+    seed: int, values_degC, *, spread: float = 0.15, params: Params | None = None
+) -> list[tuple[FrozenSensorCase, ThermalParams]]:
     """For every value, one HEATING and one FLEXIBLE case, each on its own robot drawn from
     the seed (segment, start temperature, delay and the truth's parameters)."""
     params = params if params is not None else Params()
@@ -296,13 +373,18 @@ def frozen_sensor_cases(seed: int, values_degC, *, spread: float = 0.15,
             segment = int(rng.integers(2))
             start = float(rng.uniform(15.0, 35.0))
             delay = float(rng.uniform(0.0, 30.0))
-            cases.append((FrozenSensorCase(segment, float(value), when, start, delay),
-                          perturbed_thermal(params.thermal, rng, spread)))
+            cases.append(
+                (
+                    FrozenSensorCase(segment, float(value), when, start, delay),
+                    perturbed_thermal(params.thermal, rng, spread),
+                )
+            )
     return cases
 
 
-def frozen_sensor_robots(seed: int, robots: int, *, spread: float = 0.15,
-                         params: Params | None = None) -> list[tuple[FrozenSensorCase, ThermalParams]]:
+def frozen_sensor_robots(
+    seed: int, robots: int, *, spread: float = 0.15, params: Params | None = None
+) -> list[tuple[FrozenSensorCase, ThermalParams]]:
     """Robots for a dense sweep of frozen values: per robot and per state (HEATING,
     FLEXIBLE, SOLIDIFYING) one case template (value NaN: set it with dc.replace) and the
     truth, in air from ``AIR_RANGE_DEGC``, every thermal parameter off by U(1 +- spread).
@@ -316,13 +398,30 @@ def frozen_sensor_robots(seed: int, robots: int, *, spread: float = 0.15,
         start = truth.ambient_degC + float(rng.uniform(0.0, 15.0))
         for when in (HEATING, FLEXIBLE, SOLIDIFYING):
             delay, hold = float(rng.uniform(0.0, 30.0)), float(rng.uniform(5.0, 120.0))
-            out.append((FrozenSensorCase(segment, math.nan, when, start, delay,
-                                         hold if when == SOLIDIFYING else math.inf), truth))
+            out.append(
+                (
+                    FrozenSensorCase(
+                        segment,
+                        math.nan,
+                        when,
+                        start,
+                        delay,
+                        hold if when == SOLIDIFYING else math.inf,
+                    ),
+                    truth,
+                )
+            )
     return out
 
 
-def run_honest_cycle(params: Params, truth: ThermalParams, segment: int, start_degC: float,
-                     solidify_s: float, end_s: float) -> tuple[str, str, float]:
+def run_honest_cycle(
+    params: Params,
+    truth: ThermalParams,
+    segment: int,
+    start_degC: float,
+    solidify_s: float,
+    end_s: float,
+) -> tuple[str, str, float]:
     """An honest robot (its sensor tells the truth) melted, held flexible until solidify_s,
     then solidified until end_s. Returns (verdict, reason, time) of a fault ("", "", inf if
     none): any is a false alarm."""
@@ -342,13 +441,21 @@ def slowest_robot(params: Params) -> Params:
     latent heat, large losses, slow thermistor), in the coldest air it allows
     (``ambient_degC - fsm.ambient_error_K``)."""
     e, th = params.fsm.model_error_fraction, params.thermal
-    truth = dc.replace(th, ambient_degC=th.ambient_degC - params.fsm.ambient_error_K,
-                       supply_voltage_V=th.supply_voltage_V * (1.0 - e), segments=[
-                           dc.replace(s, heat_capacity_J_per_K=s.heat_capacity_J_per_K * (1.0 + e),
-                                      latent_heat_J=s.latent_heat_J * (1.0 + e),
-                                      loss_conductance_W_per_K=s.loss_conductance_W_per_K * (1.0 + e),
-                                      sensor_time_constant_s=s.sensor_time_constant_s * (1.0 + e))
-                           for s in th.segments])
+    truth = dc.replace(
+        th,
+        ambient_degC=th.ambient_degC - params.fsm.ambient_error_K,
+        supply_voltage_V=th.supply_voltage_V * (1.0 - e),
+        segments=[
+            dc.replace(
+                s,
+                heat_capacity_J_per_K=s.heat_capacity_J_per_K * (1.0 + e),
+                latent_heat_J=s.latent_heat_J * (1.0 + e),
+                loss_conductance_W_per_K=s.loss_conductance_W_per_K * (1.0 + e),
+                sensor_time_constant_s=s.sensor_time_constant_s * (1.0 + e),
+            )
+            for s in th.segments
+        ],
+    )
     return dc.replace(params, thermal=truth)
 
 
@@ -356,11 +463,18 @@ def slowest_melt_s(params: Params) -> float:
     """How long the slowest accepted robot (``slowest_robot``) heats at the melt duty from
     rest in its air until the FSM turns FLEXIBLE, over both segments."""
     slow = slowest_robot(params)
-    return max(thermal.transition_duration_s(k, slow.thermal.ambient_degC, True, slow) for k in (1, 2))
+    return max(
+        thermal.transition_duration_s(k, slow.thermal.ambient_degC, True, slow) for k in (1, 2)
+    )
 
 
-CORNER_FIELDS = ("supply_voltage_V", "heat_capacity_J_per_K", "latent_heat_J",
-                 "loss_conductance_W_per_K", "sensor_time_constant_s")
+CORNER_FIELDS = (
+    "supply_voltage_V",
+    "heat_capacity_J_per_K",
+    "latent_heat_J",
+    "loss_conductance_W_per_K",
+    "sensor_time_constant_s",
+)
 """The thermal parameters a corner robot sets to an end of the model's error."""
 
 
@@ -373,10 +487,19 @@ def corner_robots(params: Params) -> list[ThermalParams]:
     for air in AIR_RANGE_DEGC:
         for signs in itertools.product((-1.0, 1.0), repeat=len(CORNER_FIELDS)):
             f = {name: 1.0 + sign * e for name, sign in zip(CORNER_FIELDS, signs)}
-            robots.append(dc.replace(
-                th, ambient_degC=air, supply_voltage_V=th.supply_voltage_V * f["supply_voltage_V"],
-                segments=[dc.replace(s, **{name: getattr(s, name) * f[name] for name in CORNER_FIELDS[1:]})
-                          for s in th.segments]))
+            robots.append(
+                dc.replace(
+                    th,
+                    ambient_degC=air,
+                    supply_voltage_V=th.supply_voltage_V * f["supply_voltage_V"],
+                    segments=[
+                        dc.replace(
+                            s, **{name: getattr(s, name) * f[name] for name in CORNER_FIELDS[1:]}
+                        )
+                        for s in th.segments
+                    ],
+                )
+            )
     return robots
 
 
@@ -399,10 +522,12 @@ class HonestEnvelope:
     runs: int = 0
 
     def worst(self, other: HonestEnvelope) -> HonestEnvelope:
-        return HonestEnvelope(max(self.residual_K, other.residual_K),
-                              max(self.flexible_unheated_s, other.flexible_unheated_s),
-                              max(self.melt_full_heating_s, other.melt_full_heating_s),
-                              self.runs + other.runs)
+        return HonestEnvelope(
+            max(self.residual_K, other.residual_K),
+            max(self.flexible_unheated_s, other.flexible_unheated_s),
+            max(self.melt_full_heating_s, other.melt_full_heating_s),
+            self.runs + other.runs,
+        )
 
 
 def unbounded_monitor(params: Params) -> Params:
@@ -410,14 +535,25 @@ def unbounded_monitor(params: Params) -> Params:
     run shows what they must allow: the observer always corrects (an open gate), no residual,
     unheated or heating limit latches. The passive and active checks stay as they are."""
     out = copy.deepcopy(params)
-    for name in ("observer_residual_bound_K", "observer_gate_K", "flexible_max_unheated_s",
-                 "melt_max_heating_s", "melt_timeout_s"):
+    for name in (
+        "observer_residual_bound_K",
+        "observer_gate_K",
+        "flexible_max_unheated_s",
+        "melt_max_heating_s",
+        "melt_timeout_s",
+    ):
         setattr(out.fsm, name, math.inf)
     return out
 
 
-def honest_envelope(params: Params, truth: ThermalParams, segment: int, start_degC: float,
-                    solidify_s: float, end_s: float) -> tuple[HonestEnvelope, str]:
+def honest_envelope(
+    params: Params,
+    truth: ThermalParams,
+    segment: int,
+    start_degC: float,
+    solidify_s: float,
+    end_s: float,
+) -> tuple[HonestEnvelope, str]:
     """``run_honest_cycle`` measuring its ``HonestEnvelope``, the FSM run with
     ``unbounded_monitor(params)``. Returns the envelope and the verdict of any fault that
     latched anyway ("": none; else a false alarm of a check the envelope does not cover)."""
@@ -430,16 +566,24 @@ def honest_envelope(params: Params, truth: ThermalParams, segment: int, start_de
         state = run.fsm.state
         if run.monitor.started:
             # The monitor's own prediction (thermal_monitor.monitor_step), before its correction.
-            _, predicted = thermal_monitor.predict(seg, free.thermal, run.monitor.enthalpy_J,
-                                                   run.monitor.sensor_degC, run.duty,
-                                                   p.control_period_s, p.observer_substep_s)
+            _, predicted = thermal_monitor.predict(
+                seg,
+                free.thermal,
+                run.monitor.enthalpy_J,
+                run.monitor.sensor_degC,
+                run.duty,
+                p.control_period_s,
+                p.observer_substep_s,
+            )
             residual = max(residual, abs(reading - predicted))
             # The stretches as the step's checks count them: the state's before the step.
             if state == FsmState.FLEXIBLE and run.duty == 0.0:
                 unheated = max(unheated, run.monitor.unheated_s + p.control_period_s)
             if state == FsmState.MELTING and run.duty >= p.melt_duty:
                 full = max(full, run.monitor.full_heating_s + p.control_period_s)
-        verdict, _ = run.step(Request.MELT if run.now_s < solidify_s else Request.SOLIDIFY, reading, free)
+        verdict, _ = run.step(
+            Request.MELT if run.now_s < solidify_s else Request.SOLIDIFY, reading, free
+        )
         if verdict:
             return HonestEnvelope(residual, unheated, full, 1), verdict
     return HonestEnvelope(residual, unheated, full, 1), ""

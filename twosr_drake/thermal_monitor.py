@@ -123,14 +123,25 @@ class MonitorState:
 
 def start(seg: SegmentThermalParams, th: ThermalParams, reading_degC: float) -> MonitorState:
     """The monitor at rest at a reading (alloy and sensor in equilibrium)."""
-    return MonitorState(enthalpy_J=thermal.enthalpy_J(seg, th, reading_degC),
-                        sensor_degC=reading_degC, off_min_degC=reading_degC,
-                        last_degC=reading_degC, still_min_degC=reading_degC,
-                        still_max_degC=reading_degC)
+    return MonitorState(
+        enthalpy_J=thermal.enthalpy_J(seg, th, reading_degC),
+        sensor_degC=reading_degC,
+        off_min_degC=reading_degC,
+        last_degC=reading_degC,
+        still_min_degC=reading_degC,
+        still_max_degC=reading_degC,
+    )
 
 
-def predict(seg: SegmentThermalParams, th: ThermalParams, enthalpy_J: float, sensor_degC: float,
-            duty: float, dt_s: float, substep_s: float) -> tuple[float, float]:
+def predict(
+    seg: SegmentThermalParams,
+    th: ThermalParams,
+    enthalpy_J: float,
+    sensor_degC: float,
+    duty: float,
+    dt_s: float,
+    substep_s: float,
+) -> tuple[float, float]:
     """The model's (enthalpy, sensor) after dt_s at constant duty (explicit Euler substeps)."""
     steps = max(1, math.ceil(dt_s / substep_s - 1e-9))
     h = dt_s / steps
@@ -169,15 +180,25 @@ class RobotBounds:
     @classmethod
     def of(cls, seg: SegmentThermalParams, th: ThermalParams, p: StiffnessFSMParams) -> RobotBounds:
         low, high = 1.0 - p.model_error_fraction, 1.0 + p.model_error_fraction
-        return cls(th.heater_power_W * low ** 2, th.heater_power_W * high ** 2,
-                   seg.heat_capacity_J_per_K * low, seg.heat_capacity_J_per_K * high,
-                   seg.loss_conductance_W_per_K * low, seg.loss_conductance_W_per_K * high,
-                   seg.latent_heat_J * high, seg.sensor_time_constant_s * high,
-                   th.ambient_degC - p.ambient_error_K, th.ambient_degC + p.ambient_error_K)
+        return cls(
+            th.heater_power_W * low**2,
+            th.heater_power_W * high**2,
+            seg.heat_capacity_J_per_K * low,
+            seg.heat_capacity_J_per_K * high,
+            seg.loss_conductance_W_per_K * low,
+            seg.loss_conductance_W_per_K * high,
+            seg.latent_heat_J * high,
+            seg.sensor_time_constant_s * high,
+            th.ambient_degC - p.ambient_error_K,
+            th.ambient_degC + p.ambient_error_K,
+        )
 
-    def holding_duty_range(self, alloy_low_degC: float, alloy_high_degC: float) -> tuple[float, float]:
+    def holding_duty_range(
+        self, alloy_low_degC: float, alloy_high_degC: float
+    ) -> tuple[float, float]:
         """Lowest and highest duty that holds an alloy somewhere in [low, high] still on
         any of these robots (negative: it needs cooling, i.e. it warms unheated)."""
+
         def duty(excess_K: float, *, largest: bool) -> float:
             # G excess / P over the corners: the extreme is at the largest |G / P| on the
             # side of the excess's sign.
@@ -185,15 +206,21 @@ class RobotBounds:
             g = self.conductance_high_W_per_K if big else self.conductance_low_W_per_K
             return g * excess_K / (self.power_low_W if big else self.power_high_W)
 
-        return (duty(alloy_low_degC - self.ambient_high_degC, largest=False),
-                duty(alloy_high_degC - self.ambient_low_degC, largest=True))
+        return (
+            duty(alloy_low_degC - self.ambient_high_degC, largest=False),
+            duty(alloy_high_degC - self.ambient_low_degC, largest=True),
+        )
 
     def longest_plateau_s(self, duty: float, melting_point_degC: float) -> float:
         """The longest the alloy can stay on its melting plateau at a duty: all of its
         latent heat at the smallest net heat flow any of these robots has there (math.inf
         if some robot balances its losses at the melting point with this duty)."""
-        low = self.power_low_W * duty - self.conductance_high_W_per_K * (melting_point_degC - self.ambient_low_degC)
-        high = self.power_high_W * duty - self.conductance_low_W_per_K * (melting_point_degC - self.ambient_high_degC)
+        low = self.power_low_W * duty - self.conductance_high_W_per_K * (
+            melting_point_degC - self.ambient_low_degC
+        )
+        high = self.power_high_W * duty - self.conductance_low_W_per_K * (
+            melting_point_degC - self.ambient_high_degC
+        )
         if low <= 0.0 <= high:
             return math.inf
         return self.latent_heat_high_J / min(abs(low), abs(high))
@@ -203,8 +230,10 @@ class RobotBounds:
         (dT_s/dt = (T_a - T_s)/tau_s), so it never moves faster than the alloy ever did,
         and the alloy moves at most at full power into the smallest capacity, or cooling
         from the FSM's maximum temperature into the coldest air."""
-        heat_W = max(self.power_high_W, self.conductance_high_W_per_K
-                     * (max_temperature_degC - self.ambient_low_degC))
+        heat_W = max(
+            self.power_high_W,
+            self.conductance_high_W_per_K * (max_temperature_degC - self.ambient_low_degC),
+        )
         return heat_W / self.capacity_low_J_per_K
 
 
@@ -212,12 +241,14 @@ def still_alloy_rate_K_per_s(bounds: RobotBounds, p: StiffnessFSMParams, still_s
     """How fast the alloy may move under a reading that stood within ``still_band_K`` for
     still_s: by the band over the stretch, or, at a turning point of the lagging reading
     (T_s'' = T_a' / tau_s), by T_a' = 8 tau_s band / still_s^2."""
-    return max(p.still_band_K / still_s,
-               8.0 * bounds.sensor_lag_high_s * p.still_band_K / still_s ** 2)
+    return max(
+        p.still_band_K / still_s, 8.0 * bounds.sensor_lag_high_s * p.still_band_K / still_s**2
+    )
 
 
-def probe_duration_s(bounds: RobotBounds, p: StiffnessFSMParams, duty_step: float,
-                     alloy_rate_K_per_s: float) -> float:
+def probe_duration_s(
+    bounds: RobotBounds, p: StiffnessFSMParams, duty_step: float, alloy_rate_K_per_s: float
+) -> float:
     """How long a probe (the heater off, from the still stretch's mean duty duty_step) takes
     until the reading of every accepted robot has moved out of the band
     ``still_band_K`` around its value at the start, by one resolution step (math.inf if
@@ -238,8 +269,12 @@ def probe_duration_s(bounds: RobotBounds, p: StiffnessFSMParams, duty_step: floa
         return math.inf
     lag, band = bounds.sensor_lag_high_s, p.still_band_K
     scale = rate * lag
-    x = brentq(lambda y: y - math.log1p(y) - band / scale, 0.0, band / scale + 2.0 * math.sqrt(band / scale),
-               xtol=PROBE_TIME_TOLERANCE_S)
+    x = brentq(
+        lambda y: y - math.log1p(y) - band / scale,
+        0.0,
+        band / scale + 2.0 * math.sqrt(band / scale),
+        xtol=PROBE_TIME_TOLERANCE_S,
+    )
     lead = x * scale
 
     def reading_change(t: float) -> float:
@@ -248,18 +283,31 @@ def probe_duration_s(bounds: RobotBounds, p: StiffnessFSMParams, duty_step: floa
 
     needed = band + p.sensor_resolution_K
     # change <= lead - rate (t - lag): past twice that root the reading is surely out.
-    return brentq(lambda t: reading_change(t) + needed, 0.0, 2.0 * ((lead + needed) / rate + lag),
-                  xtol=PROBE_TIME_TOLERANCE_S)
+    return brentq(
+        lambda t: reading_change(t) + needed,
+        0.0,
+        2.0 * ((lead + needed) / rate + lag),
+        xtol=PROBE_TIME_TOLERANCE_S,
+    )
 
 
 PROBE_TIME_TOLERANCE_S = 1e-6
 """Root-finding tolerance of a probe's duration: far below the FSM period."""
 
 
-def monitor_step(m: MonitorState, *, state_heating_limit_s: float, state_unheated_limit_s: float,
-                 held_liquid: bool = False, duty_applied: float,
-                 reading_degC: float, dt_s: float, seg: SegmentThermalParams, th: ThermalParams,
-                 p: StiffnessFSMParams) -> tuple[MonitorState, str, str]:
+def monitor_step(
+    m: MonitorState,
+    *,
+    state_heating_limit_s: float,
+    state_unheated_limit_s: float,
+    held_liquid: bool = False,
+    duty_applied: float,
+    reading_degC: float,
+    dt_s: float,
+    seg: SegmentThermalParams,
+    th: ThermalParams,
+    p: StiffnessFSMParams,
+) -> tuple[MonitorState, str, str]:
     """One FSM period of the monitor.
 
     Args:
@@ -286,8 +334,9 @@ def monitor_step(m: MonitorState, *, state_heating_limit_s: float, state_unheate
     if not m.started:
         return start(seg, th, reading_degC), "", ""
     bounds = RobotBounds.of(seg, th, p)
-    enthalpy, sensor = predict(seg, th, m.enthalpy_J, m.sensor_degC, duty_applied, dt_s,
-                               p.observer_substep_s)
+    enthalpy, sensor = predict(
+        seg, th, m.enthalpy_J, m.sensor_degC, duty_applied, dt_s, p.observer_substep_s
+    )
     residual = reading_degC - sensor
     # Gated correction: only a reading close to the prediction pulls the observer. A sensor
     # drifting away slowly would otherwise drag the observer along (a frozen reading while
@@ -315,60 +364,118 @@ def monitor_step(m: MonitorState, *, state_heating_limit_s: float, state_unheate
     if m.probing and held_liquid:
         moved = abs(reading_degC - m.probe_start_degC) > p.still_band_K
         if not moved:
-            probe = dict(probe_s=m.probe_s + dt_s, probe_start_degC=m.probe_start_degC,
-                         probe_limit_s=m.probe_limit_s)
+            probe = dict(
+                probe_s=m.probe_s + dt_s,
+                probe_start_degC=m.probe_start_degC,
+                probe_limit_s=m.probe_limit_s,
+            )
             probe_failed = probe["probe_s"] >= m.probe_limit_s
-    new = MonitorState(enthalpy, sensor, full, off_min, unheated, reading_degC, low, high,
-                       still_s, still_duty_s, unchanged, **probe)
+    new = MonitorState(
+        enthalpy,
+        sensor,
+        full,
+        off_min,
+        unheated,
+        reading_degC,
+        low,
+        high,
+        still_s,
+        still_duty_s,
+        unchanged,
+        **probe,
+    )
     # First: a reading that jumps is the sensor itself, whatever the heater does. A held
     # sample (telemetry late) lets the next one carry the motion of several periods, and a
     # report may have been taken up to telemetry_jitter_s off the period.
     span_s = m.unchanged_s + dt_s + p.telemetry_jitter_s
-    max_step_K = bounds.max_sensor_rate_K_per_s(p.max_temperature_degC) * span_s + p.sensor_resolution_K
+    max_step_K = (
+        bounds.max_sensor_rate_K_per_s(p.max_temperature_degC) * span_s + p.sensor_resolution_K
+    )
     if abs(reading_degC - m.last_degC) > max_step_K:
-        return new, "SENSOR_IMPLAUSIBLE", (
-            f"reading jumped from {m.last_degC:.2f} to {reading_degC:.2f} degC in one step "
-            f"(held {m.unchanged_s:.1f} s before); a thermistor lagging the alloy moves at most "
-            f"{max_step_K:.2f} K in {span_s:.2f} s")
+        return (
+            new,
+            "SENSOR_IMPLAUSIBLE",
+            (
+                f"reading jumped from {m.last_degC:.2f} to {reading_degC:.2f} degC in one step "
+                f"(held {m.unchanged_s:.1f} s before); a thermistor lagging the alloy moves at most "
+                f"{max_step_K:.2f} K in {span_s:.2f} s"
+            ),
+        )
     if abs(residual) > p.observer_residual_bound_K:
         predicted = reading_degC - residual
         # A stuck heater keeps raising the thermistor, gradually through its lag; a reading
         # that stands still or jumps by the bound within one period is the sensor itself.
         rising = 0.0 < reading_degC - m.last_degC < p.observer_residual_bound_K
-        if (residual > 0.0 and duty_applied == 0.0 and rising
-                and reading_degC - off_min > p.stuck_rise_K):
-            return new, "HEATER_STUCK", (
-                f"reading rose {reading_degC - off_min:.1f} K to {reading_degC:.1f} degC with the "
-                f"heater off; the model predicts {predicted:.1f} degC")
-        return new, "SENSOR_IMPLAUSIBLE", (
-            f"reading {reading_degC:.1f} degC, the thermal model predicts {predicted:.1f} degC "
-            f"from the heat applied (bound {p.observer_residual_bound_K} K)")
+        if (
+            residual > 0.0
+            and duty_applied == 0.0
+            and rising
+            and reading_degC - off_min > p.stuck_rise_K
+        ):
+            return (
+                new,
+                "HEATER_STUCK",
+                (
+                    f"reading rose {reading_degC - off_min:.1f} K to {reading_degC:.1f} degC with the "
+                    f"heater off; the model predicts {predicted:.1f} degC"
+                ),
+            )
+        return (
+            new,
+            "SENSOR_IMPLAUSIBLE",
+            (
+                f"reading {reading_degC:.1f} degC, the thermal model predicts {predicted:.1f} degC "
+                f"from the heat applied (bound {p.observer_residual_bound_K} K)"
+            ),
+        )
     if full > state_heating_limit_s:
-        return new, "HEATING_TOO_LONG", (
-            f"heated at full duty for {full:.1f} s, the limit in this state is "
-            f"{state_heating_limit_s:.1f} s")
+        return (
+            new,
+            "HEATING_TOO_LONG",
+            (
+                f"heated at full duty for {full:.1f} s, the limit in this state is "
+                f"{state_heating_limit_s:.1f} s"
+            ),
+        )
     if probe_failed:
-        return new, "SENSOR_IMPLAUSIBLE", (
-            f"reading stayed at {reading_degC:.2f} degC through a {new.probe_s:.1f} s probe with the "
-            f"heater off; every robot within the model's error moves its thermistor by more than "
-            f"{p.still_band_K} K in {m.probe_limit_s:.1f} s: the sensor is frozen")
+        return (
+            new,
+            "SENSOR_IMPLAUSIBLE",
+            (
+                f"reading stayed at {reading_degC:.2f} degC through a {new.probe_s:.1f} s probe with the "
+                f"heater off; every robot within the model's error moves its thermistor by more than "
+                f"{p.still_band_K} K in {m.probe_limit_s:.1f} s: the sensor is frozen"
+            ),
+        )
     if still_s >= p.still_window_s and not new.probing:
         mean_duty = still_duty_s / still_s
-        reason = still_reading_implausible(seg, th, p, low, high, mean_duty, still_s,
-                                           plateau_possible=not held_liquid)
+        reason = still_reading_implausible(
+            seg, th, p, low, high, mean_duty, still_s, plateau_possible=not held_liquid
+        )
         if reason:
             return new, "SENSOR_IMPLAUSIBLE", reason
         if held_liquid:
             new = _start_probe(new, bounds, p, reading_degC, mean_duty, still_s)
     if unheated > state_unheated_limit_s:
-        return new, "SENSOR_IMPLAUSIBLE", (
-            f"reading {reading_degC:.1f} degC held above the thermostat setpoint with the heater "
-            f"off for {unheated:.1f} s (limit {state_unheated_limit_s:.1f} s): the alloy must cool")
+        return (
+            new,
+            "SENSOR_IMPLAUSIBLE",
+            (
+                f"reading {reading_degC:.1f} degC held above the thermostat setpoint with the heater "
+                f"off for {unheated:.1f} s (limit {state_unheated_limit_s:.1f} s): the alloy must cool"
+            ),
+        )
     return new, "", ""
 
 
-def _start_probe(m: MonitorState, bounds: RobotBounds, p: StiffnessFSMParams, reading_degC: float,
-                 mean_duty: float, still_s: float) -> MonitorState:
+def _start_probe(
+    m: MonitorState,
+    bounds: RobotBounds,
+    p: StiffnessFSMParams,
+    reading_degC: float,
+    mean_duty: float,
+    still_s: float,
+) -> MonitorState:
     """Start a probe on a still reading of a segment held liquid (unchanged if none can
     show a response yet).
 
@@ -389,8 +496,14 @@ def _start_probe(m: MonitorState, bounds: RobotBounds, p: StiffnessFSMParams, re
     return dc.replace(m, probe_s=0.0, probe_start_degC=reading_degC, probe_limit_s=limit)
 
 
-def _on_plateau(bounds: RobotBounds, p: StiffnessFSMParams, melting_point_degC: float,
-                reading_degC: float, mean_duty: float, still_s: float) -> bool:
+def _on_plateau(
+    bounds: RobotBounds,
+    p: StiffnessFSMParams,
+    melting_point_degC: float,
+    reading_degC: float,
+    mean_duty: float,
+    still_s: float,
+) -> bool:
     """Whether a reading that stood still for still_s can be the alloy's melting plateau.
 
     On the plateau the alloy sits at T_m and the lagging reading closes in on it: from x
@@ -398,14 +511,25 @@ def _on_plateau(bounds: RobotBounds, p: StiffnessFSMParams, melting_point_degC: 
     is within band / (1 - exp(-s / tau_s)) of T_m (and one resolution step). And the
     plateau ends once the net heat flow has paid (or taken back) all the latent heat.
     """
-    reach_K = p.still_band_K / -math.expm1(-still_s / bounds.sensor_lag_high_s) + p.sensor_resolution_K
-    return (abs(reading_degC - melting_point_degC) <= reach_K
-            and still_s <= bounds.longest_plateau_s(mean_duty, melting_point_degC))
+    reach_K = (
+        p.still_band_K / -math.expm1(-still_s / bounds.sensor_lag_high_s) + p.sensor_resolution_K
+    )
+    return abs(
+        reading_degC - melting_point_degC
+    ) <= reach_K and still_s <= bounds.longest_plateau_s(mean_duty, melting_point_degC)
 
 
-def still_reading_implausible(seg: SegmentThermalParams, th: ThermalParams, p: StiffnessFSMParams,
-                              low_degC: float, high_degC: float, mean_duty: float, still_s: float,
-                              *, plateau_possible: bool = True) -> str:
+def still_reading_implausible(
+    seg: SegmentThermalParams,
+    th: ThermalParams,
+    p: StiffnessFSMParams,
+    low_degC: float,
+    high_degC: float,
+    mean_duty: float,
+    still_s: float,
+    *,
+    plateau_possible: bool = True,
+) -> str:
     """Why a reading that stood within [low, high] for still_s at a mean applied duty is
     impossible ("" if it is not): see the module docstring.
 
@@ -418,23 +542,40 @@ def still_reading_implausible(seg: SegmentThermalParams, th: ThermalParams, p: S
     """
     middle = 0.5 * (low_degC + high_degC)
     bounds = RobotBounds.of(seg, th, p)
-    if plateau_possible and _on_plateau(bounds, p, th.melting_point_degC, middle, mean_duty, still_s):
+    if plateau_possible and _on_plateau(
+        bounds, p, th.melting_point_degC, middle, mean_duty, still_s
+    ):
         return ""
-    lowest, highest = bounds.holding_duty_range(low_degC - p.sensor_resolution_K,
-                                                high_degC + p.sensor_resolution_K)
-    slack = (bounds.capacity_high_J_per_K * still_alloy_rate_K_per_s(bounds, p, still_s)
-             / bounds.power_low_W)
+    lowest, highest = bounds.holding_duty_range(
+        low_degC - p.sensor_resolution_K, high_degC + p.sensor_resolution_K
+    )
+    slack = (
+        bounds.capacity_high_J_per_K
+        * still_alloy_rate_K_per_s(bounds, p, still_s)
+        / bounds.power_low_W
+    )
     if lowest - slack <= mean_duty <= highest + slack:
         return ""
-    return (f"reading stood still at {middle:.2f} degC for {still_s:.1f} s with mean duty "
-            f"{mean_duty:.2f}; the alloy holds there only with duty {lowest - slack:.2f} to "
-            f"{highest + slack:.2f}: the sensor is frozen")
+    return (
+        f"reading stood still at {middle:.2f} degC for {still_s:.1f} s with mean duty "
+        f"{mean_duty:.2f}; the alloy holds there only with duty {lowest - slack:.2f} to "
+        f"{highest + slack:.2f}: the sensor is frozen"
+    )
 
 
-def supervised_step(segment: SegmentFsm, monitor: MonitorState, request_value: float,
-                    reading_degC: float, now_s: float, duty_applied: float,
-                    seg: SegmentThermalParams, th: ThermalParams, p: StiffnessFSMParams, *,
-                    dt_s: float | None = None) -> tuple[SegmentFsm, MonitorState, float, str, str]:
+def supervised_step(
+    segment: SegmentFsm,
+    monitor: MonitorState,
+    request_value: float,
+    reading_degC: float,
+    now_s: float,
+    duty_applied: float,
+    seg: SegmentThermalParams,
+    th: ThermalParams,
+    p: StiffnessFSMParams,
+    *,
+    dt_s: float | None = None,
+) -> tuple[SegmentFsm, MonitorState, float, str, str]:
     """One FSM period of one segment: the FSM step, its monitor's verdict, the new duty.
 
     Args:
@@ -458,12 +599,19 @@ def supervised_step(segment: SegmentFsm, monitor: MonitorState, request_value: f
     verdict = reason = ""
     if stiffness.sensor_fault(reading_degC, p) == FaultReason.NONE:
         if segment.state == FsmState.FAULT and new.state != FsmState.FAULT:
-            monitor = MonitorState()      # a reset: the monitor starts again
+            monitor = MonitorState()  # a reset: the monitor starts again
         monitor, verdict, reason = monitor_step(
-            monitor, state_heating_limit_s=_heating_limit_s(segment.state, p),
+            monitor,
+            state_heating_limit_s=_heating_limit_s(segment.state, p),
             state_unheated_limit_s=_unheated_limit_s(segment.state, p),
-            held_liquid=segment.state == FsmState.FLEXIBLE, duty_applied=duty_applied, reading_degC=reading_degC,
-            dt_s=p.control_period_s if dt_s is None else dt_s, seg=seg, th=th, p=p)
+            held_liquid=segment.state == FsmState.FLEXIBLE,
+            duty_applied=duty_applied,
+            reading_degC=reading_degC,
+            dt_s=p.control_period_s if dt_s is None else dt_s,
+            seg=seg,
+            th=th,
+            p=p,
+        )
         if verdict and segment.state != FsmState.FAULT and new.state != FsmState.FAULT:
             new = SegmentFsm(FsmState.FAULT, FaultReason[verdict], now_s)
         else:
@@ -473,15 +621,19 @@ def supervised_step(segment: SegmentFsm, monitor: MonitorState, request_value: f
             monitor = dc.replace(monitor, full_heating_s=0.0)
     if monitor.probing and new.state != FsmState.FLEXIBLE:
         # A probe belongs to the hold: a solidify request or a fault ends it at once.
-        monitor = dc.replace(monitor, probe_s=math.nan, probe_start_degC=math.nan, probe_limit_s=0.0)
+        monitor = dc.replace(
+            monitor, probe_s=math.nan, probe_start_degC=math.nan, probe_limit_s=0.0
+        )
     # The duty follows the state after the step: a fault turns the heater off at once.
     duty = 0.0 if monitor.probing else stiffness.heater_duty(new.state, reading_degC, p)
     return new, monitor, duty, verdict, reason
 
 
 def _heating_limit_s(state: FsmState, p: StiffnessFSMParams) -> float:
-    return {FsmState.MELTING: p.melt_max_heating_s,
-            FsmState.FLEXIBLE: p.flexible_max_full_heating_s}.get(state, 0.0)
+    return {
+        FsmState.MELTING: p.melt_max_heating_s,
+        FsmState.FLEXIBLE: p.flexible_max_full_heating_s,
+    }.get(state, 0.0)
 
 
 def _unheated_limit_s(state: FsmState, p: StiffnessFSMParams) -> float:

@@ -47,8 +47,10 @@ class _Yaml12FloatLoader(yaml.SafeLoader):
         try:
             if self._depth > MAX_YAML_DEPTH:
                 mark = self.peek_event().start_mark
-                raise ConfigError(f"line {mark.line + 1}, column {mark.column + 1}",
-                                  f"collections nested more than {MAX_YAML_DEPTH} deep")
+                raise ConfigError(
+                    f"line {mark.line + 1}, column {mark.column + 1}",
+                    f"collections nested more than {MAX_YAML_DEPTH} deep",
+                )
             return super().compose_node(parent, index)
         finally:
             self._depth -= 1
@@ -80,8 +82,10 @@ def _check_expanded_size(root) -> None:
         for child in children:
             total += size(child)
             if total > MAX_YAML_NODES:
-                raise ConfigError(_where(root), f"the document expands to more than {MAX_YAML_NODES} "
-                                  "values (through aliases?)")
+                raise ConfigError(
+                    _where(root),
+                    f"the document expands to more than {MAX_YAML_NODES} values (through aliases?)",
+                )
         open_nodes.discard(key)
         sizes[key] = total
         return total
@@ -92,25 +96,34 @@ def _check_expanded_size(root) -> None:
 def _bounded_number(constructor):
     def construct(loader, node):
         if len(node.value) > MAX_NUMBER_CHARS:
-            raise ConfigError(_where(node), f"a number of {len(node.value)} characters; at most "
-                              f"{MAX_NUMBER_CHARS}")
+            raise ConfigError(
+                _where(node),
+                f"a number of {len(node.value)} characters; at most {MAX_NUMBER_CHARS}",
+            )
         return constructor(loader, node)
+
     return construct
 
 
-for _tag, _constructor in (("tag:yaml.org,2002:int", yaml.SafeLoader.construct_yaml_int),
-                           ("tag:yaml.org,2002:float", yaml.SafeLoader.construct_yaml_float)):
+for _tag, _constructor in (
+    ("tag:yaml.org,2002:int", yaml.SafeLoader.construct_yaml_int),
+    ("tag:yaml.org,2002:float", yaml.SafeLoader.construct_yaml_float),
+):
     _Yaml12FloatLoader.add_constructor(_tag, _bounded_number(_constructor))
 
 
 _Yaml12FloatLoader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
-    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    re.compile(
+        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
                    |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
                    |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
                    |[-+]?\.(?:inf|Inf|INF)
-                   |\.(?:nan|NaN|NAN))$""", re.X),
-    list("-+0123456789."))
+                   |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
+    list("-+0123456789."),
+)
 
 
 @functools.cache
@@ -150,7 +163,9 @@ def convert(value, typ, path: str, default=None):
     fields = _fields_of(typ)
     if fields is not None:
         if not isinstance(value, dict):
-            raise ConfigError(path or "<top>", f"must be a mapping of {sorted(fields)}, got {_describe(value)}")
+            raise ConfigError(
+                path or "<top>", f"must be a mapping of {sorted(fields)}, got {_describe(value)}"
+            )
         # A schema names the keys of earlier versions it no longer has (REMOVED_KEYS: key ->
         # what replaces it), so an old file says what to write instead of "unknown key".
         for name, reason in getattr(typ, "REMOVED_KEYS", {}).items():
@@ -158,7 +173,9 @@ def convert(value, typ, path: str, default=None):
                 raise ConfigError(f"{path}.{name}" if path else name, reason)
         unknown = sorted(set(value) - set(fields), key=str)
         if unknown:
-            raise ConfigError(path or "<top>", f"unknown keys {unknown}; known keys are {sorted(fields)}")
+            raise ConfigError(
+                path or "<top>", f"unknown keys {unknown}; known keys are {sorted(fields)}"
+            )
         result = copy.deepcopy(default) if default is not None else typ()
         for name, sub in value.items():
             sub_path = f"{path}.{name}" if path else name
@@ -218,8 +235,14 @@ def read_yaml(filename: str | Path | None = None, data: str | None = None) -> An
         raise ConfigError(where, f"invalid YAML: {getattr(e, 'problem', e)}", source) from None
 
 
-def load_typed(schema, *, filename: str | Path | None = None, data: str | None = None,
-               defaults=None, child_name: str | None = None):
+def load_typed(
+    schema,
+    *,
+    filename: str | Path | None = None,
+    data: str | None = None,
+    defaults=None,
+    child_name: str | None = None,
+):
     """Load ``schema`` from YAML on top of ``defaults`` (or the schema's own defaults).
 
     ``child_name`` selects one top-level entry of a file that holds several (Drake's

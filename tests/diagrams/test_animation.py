@@ -30,7 +30,8 @@ ALLOWED_URLS = {
     # The WebXR controller-profile CDN: referenced by meshcat's VR code, never loaded here.
     "https://cdn.jsdelivr.net/npm/@webxr-input-profiles/assets@1.0/dist/profiles",
     # Namespace and documentation links in the page's text, not resources.
-    "http://www.w3.org/1999/xhtml", "https://beej.us/blog/data/javascript-gamepad/",
+    "http://www.w3.org/1999/xhtml",
+    "https://beej.us/blog/data/javascript-gamepad/",
     "https://developer.mozilla.org/en-US/docs/Web/Security/Secure_Contexts",
     "https://immersiveweb.dev/",
 }
@@ -41,16 +42,34 @@ def _synthetic_log(duration_s=2.0, sample_s=0.05, flip_s=1.0):
     t = np.arange(round(duration_s / sample_s) + 1) * sample_s
     q = np.column_stack([0.02 * t, 0.01 * np.sin(t), 0.3 * t, 5.0 * t, -4.0 * t])
     stiffness = np.column_stack([(t >= flip_s - 1e-9).astype(float), np.zeros_like(t)])
-    return SimulationLog(time=t, signals={"configuration": q, "stiffness": stiffness},
-                         termination="time_budget", wall_time_s=0.0, scenario_name="synthetic")
+    return SimulationLog(
+        time=t,
+        signals={"configuration": q, "stiffness": stiffness},
+        termination="time_budget",
+        wall_time_s=0.0,
+        scenario_name="synthetic",
+    )
 
 
 def _scenario(links=4):
     scenario = Scenario(
-        obstacles=[Obstacle(vertices=[[0.2, 0.2], [0.35, 0.2], [0.35, 0.3], [0.25, 0.3],
-                                      [0.25, 0.4], [0.2, 0.4]])],
-        manipulandum=Manipulandum(outline=[[0, 0], [0.05, 0], [0.025, 0.04]], pose=[-0.3, 0.3, 0.2]),
-        goal=Goal(configuration=[0.1, 0.1, 0.2, 5.0, -5.0]))
+        obstacles=[
+            Obstacle(
+                vertices=[
+                    [0.2, 0.2],
+                    [0.35, 0.2],
+                    [0.35, 0.3],
+                    [0.25, 0.3],
+                    [0.25, 0.4],
+                    [0.2, 0.4],
+                ]
+            )
+        ],
+        manipulandum=Manipulandum(
+            outline=[[0, 0], [0.05, 0], [0.025, 0.04]], pose=[-0.3, 0.3, 0.2]
+        ),
+        goal=Goal(configuration=[0.1, 0.1, 0.2, 5.0, -5.0]),
+    )
     scenario.params.animation.links_per_segment = links
     return scenario
 
@@ -129,7 +148,7 @@ def _mp_uint(value: int) -> bytes:
 
 def _animation_blob(html: str) -> bytes:
     """The msgpack set_animation command that StaticHtml embeds as a base64 data URL."""
-    for data in re.findall(r'data:application/octet-binary;base64,([A-Za-z0-9+/=]+)', html):
+    for data in re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", html):
         blob = base64.b64decode(data)
         if _mp_str("set_animation") in blob[:32]:
             return blob
@@ -140,12 +159,21 @@ def _recorded_pose(blob: bytes, path: str, frame: int) -> tuple[float, float, fl
     """x, y (m) and yaw (rad) recorded for path at frame."""
     start = blob.index(_mp_str(path))
     end = blob.find(b"/twosr", start + len(path) + 1)
-    track = blob[start:end if end > 0 else len(blob)]
+    track = blob[start : end if end > 0 else len(blob)]
     key = b"\x82\xa4time" + _mp_uint(frame) + b"\xa5value"
-    position = re.search(re.escape(_mp_str(".position")) + b".*?" + re.escape(key + b"\x93") +
-                         b"\xcb(.{8})\xcb(.{8})\xcb(.{8})", track, re.DOTALL)
-    quaternion = re.search(re.escape(_mp_str(".quaternion")) + b".*?" + re.escape(key + b"\x94") +
-                           b"\xcb(.{8})" * 4, track, re.DOTALL)
+    position = re.search(
+        re.escape(_mp_str(".position"))
+        + b".*?"
+        + re.escape(key + b"\x93")
+        + b"\xcb(.{8})\xcb(.{8})\xcb(.{8})",
+        track,
+        re.DOTALL,
+    )
+    quaternion = re.search(
+        re.escape(_mp_str(".quaternion")) + b".*?" + re.escape(key + b"\x94") + b"\xcb(.{8})" * 4,
+        track,
+        re.DOTALL,
+    )
     x, y = (struct.unpack(">d", g)[0] for g in position.groups()[:2])
     qx, qy, qz, qw = (struct.unpack(">d", g)[0] for g in quaternion.groups())
     return x, y, 2.0 * math.atan2(qz, qw)
@@ -154,8 +182,9 @@ def _recorded_pose(blob: bytes, path: str, frame: int) -> tuple[float, float, fl
 def test_write_animation_records_every_frame_offline(tmp_path):
     # At 11 Hz, 15 / 11 s floors to frame 14 in MeshcatAnimation: frame 15 checks the offset.
     log, scenario, fps, links = _synthetic_log(), _scenario(links=4), 11.0, 4
-    path = write_animation(log, scenario, tmp_path / "run" / "animation.html",
-                           meshcat=Meshcat(), frames_per_second=fps)
+    path = write_animation(
+        log, scenario, tmp_path / "run" / "animation.html", meshcat=Meshcat(), frames_per_second=fps
+    )
     html = path.read_text()
     assert not re.search(r"<script[^>]*\ssrc\s*=", html)
     assert set(re.findall(r"https?://[^\s\"'<>)]+", html)) <= ALLOWED_URLS
@@ -188,8 +217,20 @@ def test_simulate_animate_writes_and_lists_the_animation(tmp_path, repo_root, ca
     out = tmp_path / "report"
     # One simulated second does not reach the goal: the report and the animation are still
     # written, and the exit status says the goal was missed.
-    assert main(["simulate", str(repo_root / "scenarios" / "open_floor.yaml"), "--duration", "1",
-                 "--animate", "--out", str(out)]) == GOAL_NOT_REACHED_EXIT
+    assert (
+        main(
+            [
+                "simulate",
+                str(repo_root / "scenarios" / "open_floor.yaml"),
+                "--duration",
+                "1",
+                "--animate",
+                "--out",
+                str(out),
+            ]
+        )
+        == GOAL_NOT_REACHED_EXIT
+    )
     assert str(out / "animation.html") in capsys.readouterr().out
     assert _animation_blob((out / "animation.html").read_text())
 
@@ -200,8 +241,9 @@ def test_a_logged_object_pose_moves_the_object_in_the_animation(tmp_path):
     log, scenario, fps = _synthetic_log(), _scenario(links=2), 10.0
     t = log.time
     log.signals["object_pose"] = np.column_stack([-0.3 + 0.05 * t, 0.3 + 0.0 * t, 0.2 + 0.4 * t])
-    path = write_animation(log, scenario, tmp_path / "animation.html", meshcat=Meshcat(),
-                           frames_per_second=fps)
+    path = write_animation(
+        log, scenario, tmp_path / "animation.html", meshcat=Meshcat(), frames_per_second=fps
+    )
     blob = _animation_blob(path.read_text())
     for k in (0, 12):
         x, y, yaw = _recorded_pose(blob, OBJECT_PATH, k)
@@ -217,12 +259,19 @@ def test_the_page_fits_the_workspace_into_its_window_and_draws_the_wheels(tmp_pa
     from twosr_drake.meshcat_scene import wheel_paths
 
     scenario = _scenario(links=2)
-    html = write_animation(_synthetic_log(), scenario, tmp_path / "animation.html",
-                           meshcat=Meshcat()).read_text()
+    html = write_animation(
+        _synthetic_log(), scenario, tmp_path / "animation.html", meshcat=Meshcat()
+    ).read_text()
     ws, margin = scenario.workspace, scenario.params.animation.view_margin_m
     box = json.loads(re.search(r"const box = (\{[^}]*\});", html).group(1))
-    assert box == pytest.approx({"xmin": ws.x_min - margin, "xmax": ws.x_max + margin,
-                                 "ymin": ws.y_min - margin, "ymax": ws.y_max + margin})
+    assert box == pytest.approx(
+        {
+            "xmin": ws.x_min - margin,
+            "xmax": ws.x_max + margin,
+            "ymin": ws.y_min - margin,
+            "ymax": ws.y_max + margin,
+        }
+    )
     # The fit runs after the page's viewer exists, and again on every resize of the pane.
     assert html.index("var viewer") < html.index("const box =")
     assert "viewer.set_3d_pane_size = function" in html

@@ -29,23 +29,36 @@ def random_target(seed: int):
     for j, needed in enumerate((kind in ("head", "both"), kind in ("tail", "both"))):
         if needed:
             kappa[j] = rng.choice([-1.0, 1.0]) * rng.uniform(6.0, 15.0)
-    return kind, [radius * np.cos(angle), radius * np.sin(angle), rng.uniform(-np.pi, np.pi), *kappa]
+    return kind, [
+        radius * np.cos(angle),
+        radius * np.sin(angle),
+        rng.uniform(-np.pi, np.pi),
+        *kappa,
+    ]
 
 
 def _scenario(name, goal, q0=(0.0, 0.0, 0.0, 0.0, 0.0)):
-    return Scenario(name=name, workspace=Workspace(-1.0, 1.0, -1.0, 1.0),
-                    initial_configuration=list(q0), goal=Goal(configuration=list(goal)),
-                    duration_s=TIME_BUDGET_S)
+    return Scenario(
+        name=name,
+        workspace=Workspace(-1.0, 1.0, -1.0, 1.0),
+        initial_configuration=list(q0),
+        goal=Goal(configuration=list(goal)),
+        duration_s=TIME_BUDGET_S,
+    )
 
 
 def _check_invariants(log, scenario):
     w_max = scenario.params.robot.wheel_speed_limit_rad_s
     assert np.abs(log.wheel_velocities).max() <= w_max * (1 + 1e-6)
     moving = np.abs(log.wheel_velocities).max(axis=1) > 1e-9
-    assert not np.any(moving & (log.transition_in_progress[:, 0] > 0.5)), \
+    assert not np.any(moving & (log.transition_in_progress[:, 0] > 0.5)), (
         "the wheels turned while the FSM reported a transition"
-    np.testing.assert_array_equal(log.stiffness[moving], log.mode[moving],
-                                  err_msg="the physical stiffness differed from the MPC's mode")
+    )
+    np.testing.assert_array_equal(
+        log.stiffness[moving],
+        log.mode[moving],
+        err_msg="the physical stiffness differed from the MPC's mode",
+    )
     assert log.signals["solver_stats"][-1, 3] == 0, "an MPC solve failed"
 
 

@@ -83,7 +83,9 @@ def test_min_clearance_against_shapely_on_the_logged_configurations(wall_run):
 
 def test_simulate_exits_5_on_a_collision(wall_file, tmp_path, capsys):
     assert COLLISION_EXIT == 5
-    assert main(["simulate", str(wall_file), "--controller", "schedule", "--out", str(tmp_path)]) == 5
+    assert (
+        main(["simulate", str(wall_file), "--controller", "schedule", "--out", str(tmp_path)]) == 5
+    )
     summary = (tmp_path / "summary.md").read_text()
     assert "collision" in summary and "exit status 5" in summary
 
@@ -105,12 +107,18 @@ def test_a_touch_is_a_failure_class_of_the_sweep(wall_run):
     # witness cannot see cross) is a failure of the same class.
     touched = dict(row, termination="goal_reached", success=False)
     assert failure_class(touched) == "collision"
-    reached = dict(row, termination="goal_reached", success=True, min_clearance_m=0.01,
-                   time_to_goal_s=5.0)
-    slow = dict(reached, time_budget=True, termination="time_budget", success=False,
-                time_to_goal_s=math.nan)
+    reached = dict(
+        row, termination="goal_reached", success=True, min_clearance_m=0.01, time_to_goal_s=5.0
+    )
+    slow = dict(
+        reached, time_budget=True, termination="time_budget", success=False, time_to_goal_s=math.nan
+    )
     assert failure_class(reached) is None and failure_class(slow) == "time_budget"
     error = dict(slow, termination="error")
     assert [r["termination"] for r in worst_runs([reached, slow, row, error])] == [
-        "error", "collision", "time_budget", "goal_reached"]
+        "error",
+        "collision",
+        "time_budget",
+        "goal_reached",
+    ]
     assert FAILURE_CLASSES == ("error", "collision", "time_budget")

@@ -7,8 +7,10 @@ from pydrake.systems.analysis import Simulator
 from twosr_drake.diagrams.simulation import diagram_loggers, make_simulation_diagram
 from twosr_drake.scenario import load_scenario
 
-SCENARIO = ("duration_s: 20\ngoal: {configuration: [0.12, 0.04, 0.4, 0.0, 0.0]}\n"
-            "noise: {preset: measured}\nrandom_seed: 2\n")
+SCENARIO = (
+    "duration_s: 20\ngoal: {configuration: [0.12, 0.04, 0.4, 0.0, 0.0]}\n"
+    "noise: {preset: measured}\nrandom_seed: 2\n"
+)
 
 
 def simulator(diagram, scenario, *, start=None):
@@ -45,8 +47,10 @@ def test_two_contexts_of_one_diagram_agree_whatever_another_context_did():
     # the MPC's plans and statistics are the contexts' own
     mpc = diagram.GetSubsystemByName("mpc")
     for mode in ([0, 0], [1, 0]):
-        np.testing.assert_array_equal(mpc.warm_start(mpc.GetMyContextFromRoot(again.get_context()), mode),
-                                      mpc.warm_start(mpc.GetMyContextFromRoot(first.get_context()), mode))
+        np.testing.assert_array_equal(
+            mpc.warm_start(mpc.GetMyContextFromRoot(again.get_context()), mode),
+            mpc.warm_start(mpc.GetMyContextFromRoot(first.get_context()), mode),
+        )
 
 
 def _parameter_sets():
@@ -56,8 +60,10 @@ def _parameter_sets():
     from twosr_drake.params import Params
 
     sets = []
-    for seed, weight, threshold, tolerance, std in ((11, 20.0, 62.0, 0.012, 0.002),
-                                                    (12, 5.0, 62.6, 0.025, 0.0002)):
+    for seed, weight, threshold, tolerance, std in (
+        (11, 20.0, 62.0, 0.012, 0.002),
+        (12, 5.0, 62.6, 0.025, 0.0002),
+    ):
         params = true_params(Params(), NoiseParams(preset="measured"), seed)
         params.control.rigid_state_weights = [weight, weight, 2.0, 0.0, 0.0]
         params.control.soft_rate_limit_m_s2 = 0.1 + weight / 100.0
@@ -65,17 +71,26 @@ def _parameter_sets():
         params.control.shape_tolerance_per_m = 50.0 * tolerance
         params.fsm.melt_threshold_degC = threshold
         params.fsm.solidify_threshold_degC = threshold - 9.0
-        noise = NoiseParams(preset="measured", mocap_position_std_m=std,
-                            mocap_dropout_probability=0.05)
+        noise = NoiseParams(
+            preset="measured", mocap_position_std_m=std, mocap_dropout_probability=0.05
+        )
         sets.append((params, noise))
     return sets
 
 
-RESHAPE = ("duration_s: 40\ngoal: {configuration: [0.06, 0.02, 0.2, 12.0, 0.0]}\n"
-           "noise: {preset: measured}\nrandom_seed: 5\ninitial_temperatures_degC: [55, 55]\n")
+RESHAPE = (
+    "duration_s: 40\ngoal: {configuration: [0.06, 0.02, 0.2, 12.0, 0.0]}\n"
+    "noise: {preset: measured}\nrandom_seed: 5\ninitial_temperatures_degC: [55, 55]\n"
+)
 
-LOGGED = ("configuration", "sensor_temperature", "stiffness", "velocity_command", "heater_duty",
-          "measured_configuration")
+LOGGED = (
+    "configuration",
+    "sensor_temperature",
+    "stiffness",
+    "velocity_command",
+    "heater_duty",
+    "measured_configuration",
+)
 
 
 def _start(diagram, scenario, numbers=None):
@@ -92,8 +107,9 @@ def _start(diagram, scenario, numbers=None):
         set_run_parameters(diagram, context, physics=params, controller=params, noise=noise)
     context.SetAccuracy(scenario.simulator_config.accuracy)
     bridge = diagram.GetSubsystemByName("station").GetSubsystemByName("thermal_bridge")
-    bridge.set_temperatures(bridge.GetMyMutableContextFromRoot(context),
-                            scenario.initial_temperatures_degC)
+    bridge.set_temperatures(
+        bridge.GetMyMutableContextFromRoot(context), scenario.initial_temperatures_degC
+    )
     sim.Initialize()
     return sim
 

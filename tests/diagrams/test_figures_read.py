@@ -72,8 +72,12 @@ def _grasp_log(scenario, plan) -> SimulationLog:
     bridge bending (20 s), final contact (1 s), transport of robot and object along the
     reference path (15 s)."""
     path = reference_path(scenario)
-    phases = [(TaskPhase.TRAVERSE, 20.0), (TaskPhase.PREGRASP, 20.0), (TaskPhase.FINAL_CONTACT, 1.0),
-              (TaskPhase.TRANSPORT, 15.0)]
+    phases = [
+        (TaskPhase.TRAVERSE, 20.0),
+        (TaskPhase.PREGRASP, 20.0),
+        (TaskPhase.FINAL_CONTACT, 1.0),
+        (TaskPhase.TRANSPORT, 15.0),
+    ]
     counts = [round(d / SAMPLE_S) for _, d in phases]
     n = sum(counts)
     t = np.arange(n) * SAMPLE_S
@@ -83,36 +87,68 @@ def _grasp_log(scenario, plan) -> SimulationLog:
     hold = np.repeat(w[-1:], counts[1] + counts[2], axis=0)
     hold[:, 3] = np.linspace(0.0, 8.0, len(hold))
     along = path.points[np.linspace(0, len(path.points) - 1, counts[3]).round().astype(int)]
-    moved = np.column_stack([along[:, :2] + (w[-1, :2] - along[0, :2]), np.full(counts[3], w[-1, 2]),
-                             np.full((counts[3], 2), hold[-1, 3:])])
+    moved = np.column_stack(
+        [
+            along[:, :2] + (w[-1, :2] - along[0, :2]),
+            np.full(counts[3], w[-1, 2]),
+            np.full((counts[3], 2), hold[-1, 3:]),
+        ]
+    )
     q = np.vstack([traverse, hold, moved])
     pose0 = np.asarray(scenario.manipulandum.pose, float)
-    object_pose = np.vstack([np.repeat(pose0[None], n - counts[3], axis=0),
-                             np.column_stack([along[:, :2] - along[0, :2] + pose0[:2],
-                                              np.full(counts[3], pose0[2])])])
+    object_pose = np.vstack(
+        [
+            np.repeat(pose0[None], n - counts[3], axis=0),
+            np.column_stack(
+                [along[:, :2] - along[0, :2] + pose0[:2], np.full(counts[3], pose0[2])]
+            ),
+        ]
+    )
     flexible = (phase == TaskPhase.PREGRASP).astype(float)
     temperature = 20.0 + 45.0 * flexible
     signals = {
-        "configuration": q, "object_pose": object_pose, "task_phase": phase[:, None],
+        "configuration": q,
+        "object_pose": object_pose,
+        "task_phase": phase[:, None],
         "stiffness": np.column_stack([flexible, np.zeros(n)]),
         "believed_stiffness": np.column_stack([flexible, np.zeros(n)]),
-        "stiffness_request": np.column_stack([np.where(phase == TaskPhase.PREGRASP, 1.0, -1.0), np.zeros(n)]),
+        "stiffness_request": np.column_stack(
+            [np.where(phase == TaskPhase.PREGRASP, 1.0, -1.0), np.zeros(n)]
+        ),
         "sensor_temperature": np.column_stack([temperature, np.full(n, 20.0)]),
         "alloy_temperature": np.column_stack([temperature + 1.0, np.full(n, 20.0)]),
         "heater_duty": np.column_stack([flexible, np.zeros(n)]),
-        "velocity_command": np.column_stack([np.gradient(q[:, 0], t), np.gradient(q[:, 1], t),
-                                             np.gradient(q[:, 2], t), np.zeros((n, 2))]),
+        "velocity_command": np.column_stack(
+            [
+                np.gradient(q[:, 0], t),
+                np.gradient(q[:, 1], t),
+                np.gradient(q[:, 2], t),
+                np.zeros((n, 2)),
+            ]
+        ),
         "wheel_velocities": np.zeros((n, 4)),
-        "fsm_state": np.zeros((n, 2)), "transition_in_progress": np.zeros((n, 1)),
+        "fsm_state": np.zeros((n, 2)),
+        "transition_in_progress": np.zeros((n, 1)),
     }
-    return SimulationLog(time=t, signals=signals, termination="task_complete", wall_time_s=5.0,
-                         scenario_name=scenario.name)
+    return SimulationLog(
+        time=t,
+        signals=signals,
+        termination="task_complete",
+        wall_time_s=5.0,
+        scenario_name=scenario.name,
+    )
 
 
 def _render(writers, log, scenario, out: Path):
     out.mkdir(parents=True, exist_ok=True)
-    inputs = report.ReportInputs(log=log, scenario=scenario, out_dir=out, clearance=clearance_profile(
-        log.configuration, scenario, object_poses=log.signals.get("object_pose")))
+    inputs = report.ReportInputs(
+        log=log,
+        scenario=scenario,
+        out_dir=out,
+        clearance=clearance_profile(
+            log.configuration, scenario, object_poses=log.signals.get("object_pose")
+        ),
+    )
     for writer in writers:
         writer(inputs)
 
@@ -128,7 +164,9 @@ def _boxes(fig, renderer):
         if ax.get_legend() is not None:
             legends.append((ax, ax.get_legend().get_window_extent(renderer)))
         labels = [t for t in _drawn_ticklabels(ax) if t.get_visible() and t.get_text()]
-        labels += [a.label for a in (ax.xaxis, ax.yaxis) if a.label.get_visible() and a.label.get_text()]
+        labels += [
+            a.label for a in (ax.xaxis, ax.yaxis) if a.label.get_visible() and a.label.get_text()
+        ]
         labels += [t for t in (ax.title, ax._left_title, ax._right_title) if t.get_text()]
         texts += [(ax, t, t.get_window_extent(renderer)) for t in labels]
     return axes_boxes, legends, texts
@@ -137,8 +175,10 @@ def _boxes(fig, renderer):
 def _drawn_ticklabels(ax):
     """The tick labels inside the view limits (matplotlib keeps, undrawn, the others too)."""
     out = []
-    for labels, (lo, hi), k in ((ax.get_xticklabels(), ax.get_xlim(), 0),
-                                (ax.get_yticklabels(), ax.get_ylim(), 1)):
+    for labels, (lo, hi), k in (
+        (ax.get_xticklabels(), ax.get_xlim(), 0),
+        (ax.get_yticklabels(), ax.get_ylim(), 1),
+    ):
         lo, hi = sorted((lo, hi))
         tolerance = 1e-9 * max(1.0, abs(hi - lo))
         out += [t for t in labels if lo - tolerance <= t.get_position()[k] <= hi + tolerance]
@@ -146,14 +186,20 @@ def _drawn_ticklabels(ax):
 
 
 def _overlap(a, b) -> bool:
-    return a.overlaps(b) and min(a.x1, b.x1) - max(a.x0, b.x0) > 0.5 and min(a.y1, b.y1) - max(a.y0, b.y0) > 0.5
+    return (
+        a.overlaps(b)
+        and min(a.x1, b.x1) - max(a.x0, b.x0) > 0.5
+        and min(a.y1, b.y1) - max(a.y0, b.y0) > 0.5
+    )
 
 
 def check_layout(name: str, drawn: Drawn) -> None:
     axes_boxes, legends, texts = drawn.axes_boxes, drawn.legends, drawn.texts
     for owner, legend in legends:
         for _, box in axes_boxes:
-            assert not _overlap(legend, box), f"{name}: the key of {owner.get_title()!r} lies on an axes"
+            assert not _overlap(legend, box), (
+                f"{name}: the key of {owner.get_title()!r} lies on an axes"
+            )
         for _, text, box in texts:
             assert not _overlap(legend, box), f"{name}: a key lies on the text {text.get_text()!r}"
         labels = [t.get_text() for t in owner.get_legend().get_texts()]
@@ -161,9 +207,11 @@ def check_layout(name: str, drawn: Drawn) -> None:
     # Every label, tick label and title clear of every other one (a y label on its ticks, a
     # title on the ticks of the axes above).
     for i, (_, a, box_a) in enumerate(texts):
-        for _, b, box_b in texts[i + 1:]:
+        for _, b, box_b in texts[i + 1 :]:
             if a is not b:
-                assert not _overlap(box_a, box_b), f"{name}: {a.get_text()!r} runs into {b.get_text()!r}"
+                assert not _overlap(box_a, box_b), (
+                    f"{name}: {a.get_text()!r} runs into {b.get_text()!r}"
+                )
     for ax, _ in axes_boxes:
         if not ax.get_lines() and not ax.collections and not ax.patches:
             continue
@@ -172,7 +220,9 @@ def check_layout(name: str, drawn: Drawn) -> None:
         categorical = words and not any(re.fullmatch(r"[−\-\d.]+", w) for w in words)
         if ax.get_label() == "<colorbar>":
             continue
-        assert UNIT.search(label) or categorical or label in COUNTS, f"{name}: y axis {label!r} gives no unit"
+        assert UNIT.search(label) or categorical or label in COUNTS, (
+            f"{name}: y axis {label!r} gives no unit"
+        )
 
 
 def _legend_labels(ax) -> list[str]:
@@ -196,8 +246,20 @@ def test_every_figure_of_a_grasp_task_reads_at_a_glance(heart, saved, tmp_path):
     log = _grasp_log(scenario, plan)
     _render(report.REPORT_FIGURES, log, scenario, tmp_path)
     write_plan_figures(plan, heart.traverse_scenario, tmp_path, goal_name="grasp approach")
-    expected = {"overview", "clearance", "trajectory", "configuration", "commands", "thermal",
-                "grasp", "transport", "voronoi", "paths", "key_configurations", "waypoints"}
+    expected = {
+        "overview",
+        "clearance",
+        "trajectory",
+        "configuration",
+        "commands",
+        "thermal",
+        "grasp",
+        "transport",
+        "voronoi",
+        "paths",
+        "key_configurations",
+        "waypoints",
+    }
     assert expected <= set(saved)
     for name, drawn in saved.items():
         check_layout(name, drawn)
@@ -230,7 +292,10 @@ def test_every_figure_of_a_grasp_task_reads_at_a_glance(heart, saved, tmp_path):
     assert [t.get_text() for t in request[0].get_yticklabels()] == ["solidify", "keep", "melt"]
     # one colour per segment: a segment's sensor and alloy curves share it
     temperature = thermal.axes[0]
-    colors = {line.get_label(): matplotlib.colors.to_hex(line.get_color()) for line in temperature.get_lines()}
+    colors = {
+        line.get_label(): matplotlib.colors.to_hex(line.get_color())
+        for line in temperature.get_lines()
+    }
     for j in (1, 2):
         assert colors[f"segment {j} sensor"] == colors[f"segment {j} alloy"]
     assert colors["segment 1 sensor"] != colors["segment 2 sensor"]
@@ -249,7 +314,11 @@ def test_every_figure_of_a_grasp_task_reads_at_a_glance(heart, saved, tmp_path):
     n = len(plan.key_configurations)
     colorbars = [ax for ax in keys.axes if ax.get_label() == "<colorbar>"]
     assert len(colorbars) == 1
-    ticks = [t.get_text() for t in colorbars[0].get_xticklabels() + colorbars[0].get_yticklabels() if t.get_text()]
+    ticks = [
+        t.get_text()
+        for t in colorbars[0].get_xticklabels() + colorbars[0].get_yticklabels()
+        if t.get_text()
+    ]
     assert ticks == [str(i) for i in range(1, n + 1)]
     numbers = [t for t in keys.axes[0].texts if t.get_text().isdigit()]
     assert sorted(int(t.get_text()) for t in numbers) == list(range(1, n + 1))
@@ -268,12 +337,23 @@ def test_open_floor_overview_has_no_empty_clearance_row(saved, tmp_path):
     t = np.arange(n) * SAMPLE_S
     q = np.zeros((n, 5))
     q[:, 0] = np.linspace(0.0, 0.3, n)
-    signals = {"configuration": q, "stiffness": np.zeros((n, 2)), "believed_stiffness": np.zeros((n, 2)),
-               "stiffness_request": np.zeros((n, 2)), "sensor_temperature": np.full((n, 2), 20.0),
-               "alloy_temperature": np.full((n, 2), 20.0), "velocity_command": np.zeros((n, 5)),
-               "wheel_velocities": np.zeros((n, 4))}
-    log = SimulationLog(time=t, signals=signals, termination="goal_reached", wall_time_s=1.0,
-                        scenario_name=scenario.name)
+    signals = {
+        "configuration": q,
+        "stiffness": np.zeros((n, 2)),
+        "believed_stiffness": np.zeros((n, 2)),
+        "stiffness_request": np.zeros((n, 2)),
+        "sensor_temperature": np.full((n, 2), 20.0),
+        "alloy_temperature": np.full((n, 2), 20.0),
+        "velocity_command": np.zeros((n, 5)),
+        "wheel_velocities": np.zeros((n, 4)),
+    }
+    log = SimulationLog(
+        time=t,
+        signals=signals,
+        termination="goal_reached",
+        wall_time_s=1.0,
+        scenario_name=scenario.name,
+    )
     _render([report.REPORT_FIGURES[0]], log, scenario, tmp_path)
     check_layout("overview", saved["overview"])
     assert not any("clearance" in ax.get_ylabel() for ax in saved["overview"].figure.axes)
@@ -327,8 +407,12 @@ def test_sweep_histograms_count_whole_runs_and_clearance_in_mm(saved, tmp_path):
     from twosr_drake.diagrams.sweep_report import _histogram
 
     # Three runs: matplotlib's default ticks would count half runs.
-    _histogram([4.0, 6.0, 6.5], tmp_path / "min_clearance.png",
-               "smallest clearance to an obstacle or wall (mm)", "All finished runs")
+    _histogram(
+        [4.0, 6.0, 6.5],
+        tmp_path / "min_clearance.png",
+        "smallest clearance to an obstacle or wall (mm)",
+        "All finished runs",
+    )
     ax = saved["min_clearance"].figure.axes[0]
     assert all(float(tick).is_integer() for tick in ax.get_yticks())
     check_layout("min_clearance", saved["min_clearance"])

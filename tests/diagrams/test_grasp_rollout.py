@@ -29,8 +29,14 @@ def held_out_heart():
 
     scenario = grasp_task_case(1005)
     m, p = scenario.manipulandum, scenario.params
-    plan = plan_grasp(m.outline, m.pose, transport_heading_rad(scenario), robot=p.robot,
-                      grasp=p.grasp, obstacles=scenario.obstacle_polygons())
+    plan = plan_grasp(
+        m.outline,
+        m.pose,
+        transport_heading_rad(scenario),
+        robot=p.robot,
+        grasp=p.grasp,
+        obstacles=scenario.obstacle_polygons(),
+    )
     return scenario, plan, roll_out_bend(scenario, plan)
 
 
@@ -64,7 +70,10 @@ def test_the_bend_at_the_spec_approach_offset_would_touch_the_object(held_out_he
     accepted = clear_bend(scenario, plan, bend)
     assert _offset_m(accepted) >= _offset_m(plan) + p.grasp.approach_backoff_step_m - 1e-9
     np.testing.assert_array_equal(accepted.pregrasp, plan.pregrasp)
-    assert _closest_m(_sweep_from(bend, accepted.approach), obj, p.robot) >= p.grasp.reshape_clearance_m
+    assert (
+        _closest_m(_sweep_from(bend, accepted.approach), obj, p.robot)
+        >= p.grasp.reshape_clearance_m
+    )
 
 
 def test_no_approach_offset_clears_the_bend(held_out_heart):
@@ -72,8 +81,12 @@ def test_no_approach_offset_clears_the_bend(held_out_heart):
 
     scenario, plan, bend = held_out_heart
     narrow = copy.deepcopy(scenario)
-    narrow.params = dc.replace(scenario.params, grasp=dc.replace(
-        scenario.params.grasp, approach_max_offset_m=scenario.params.grasp.approach_offset_m))
+    narrow.params = dc.replace(
+        scenario.params,
+        grasp=dc.replace(
+            scenario.params.grasp, approach_max_offset_m=scenario.params.grasp.approach_offset_m
+        ),
+    )
     with pytest.raises(GraspError, match="bending into the grasp shape .* the object at 1 of them"):
         clear_bend(narrow, plan, bend)
 
@@ -83,8 +96,10 @@ def _obstacle_in_the_sweep(scenario, accepted, bend) -> Polygon:
     (approach, pre-grasp, final contact) nor the object comes near."""
     robot = scenario.params.robot
     sweep = _sweep_from(bend, accepted.approach)
-    poses = [footprint_polygon(q, robot) for q in (accepted.approach, accepted.pregrasp,
-                                                   accepted.final_contact)]
+    poses = [
+        footprint_polygon(q, robot)
+        for q in (accepted.approach, accepted.pregrasp, accepted.final_contact)
+    ]
     keep_off = scenario.manipulandum_polygon().buffer(0.02)
     for pose in poses:
         keep_off = keep_off.union(pose.buffer(0.01))
@@ -102,10 +117,15 @@ def _with_obstacle(scenario, obstacle: Polygon, max_offset_m: float | None = Non
     from twosr_drake.scenario import Obstacle
 
     out = copy.deepcopy(scenario)
-    out.obstacles = [*scenario.obstacles, Obstacle(vertices=[list(v) for v in obstacle.exterior.coords[:-1]])]
+    out.obstacles = [
+        *scenario.obstacles,
+        Obstacle(vertices=[list(v) for v in obstacle.exterior.coords[:-1]]),
+    ]
     if max_offset_m is not None:
-        out.params = dc.replace(scenario.params, grasp=dc.replace(
-            scenario.params.grasp, approach_max_offset_m=max_offset_m))
+        out.params = dc.replace(
+            scenario.params,
+            grasp=dc.replace(scenario.params.grasp, approach_max_offset_m=max_offset_m),
+        )
     return out
 
 
@@ -121,8 +141,14 @@ def test_an_obstacle_where_the_bend_sweeps_rejects_the_approach(held_out_heart):
 
     m = scenario.manipulandum
     with_obstacle = _with_obstacle(scenario, obstacle)
-    replanned = plan_grasp(m.outline, m.pose, transport_heading_rad(scenario), robot=p.robot,
-                           grasp=p.grasp, obstacles=with_obstacle.obstacle_polygons())
+    replanned = plan_grasp(
+        m.outline,
+        m.pose,
+        transport_heading_rad(scenario),
+        robot=p.robot,
+        grasp=p.grasp,
+        obstacles=with_obstacle.obstacle_polygons(),
+    )
     np.testing.assert_array_equal(replanned.final_contact, plan.final_contact)
     # ...but the bend from the approach that cleared the object sweeps over it.
     assert _closest_m(_sweep_from(bend, accepted.approach), obstacle, p.robot) == 0.0
@@ -134,7 +160,9 @@ def test_an_obstacle_where_the_bend_sweeps_rejects_the_approach(held_out_heart):
     assert _offset_m(further) > _offset_m(accepted)
     sweep = _sweep_from(bend, further.approach)
     assert _closest_m(sweep, obstacle, p.robot) >= p.grasp.reshape_clearance_m
-    assert _closest_m(sweep, scenario.manipulandum_polygon(), p.robot) >= p.grasp.reshape_clearance_m
+    assert (
+        _closest_m(sweep, scenario.manipulandum_polygon(), p.robot) >= p.grasp.reshape_clearance_m
+    )
 
 
 def test_the_bend_is_the_closed_loops_own(held_out_heart):
@@ -153,8 +181,10 @@ def test_the_bend_is_the_closed_loops_own(held_out_heart):
     from twosr_drake.planning.modegraph import ThermalClock
 
     clock = ThermalClock(scenario.params, [scenario.params.thermal.ambient_degC] * 2)
-    first_move_s = (np.flatnonzero(np.any(bend != bend[0], axis=1))[0]
-                    * scenario.params.control.control_period_s)
+    first_move_s = (
+        np.flatnonzero(np.any(bend != bend[0], axis=1))[0]
+        * scenario.params.control.control_period_s
+    )
     assert first_move_s >= min(clock.melt_s(j, clock.start[j - 1]) for j in (1, 2))
     assert first_move_s < bend_budget_s(scenario, plan)
 
@@ -167,8 +197,11 @@ def test_preparing_a_run_with_an_obstacle_in_the_bend_is_bad_input(held_out_hear
 
     scenario, plan, bend = held_out_heart
     accepted = clear_bend(scenario, plan, bend)
-    cornered = _with_obstacle(scenario, _obstacle_in_the_sweep(scenario, accepted, bend),
-                              max_offset_m=_offset_m(accepted))
-    with pytest.raises(ConfigError, match="bending into the grasp shape .* an obstacle or a wall") as error:
+    cornered = _with_obstacle(
+        scenario, _obstacle_in_the_sweep(scenario, accepted, bend), max_offset_m=_offset_m(accepted)
+    )
+    with pytest.raises(
+        ConfigError, match="bending into the grasp shape .* an obstacle or a wall"
+    ) as error:
         prepare_run(cornered)
     assert error.value.field == "goal.grasp"

@@ -41,7 +41,7 @@ def test_task_completes_with_the_object_at_the_path_end(runs, name):
     end = np.asarray(scenario.transport.control_points[-1])
     assert np.hypot(*(log.object_pose[-1, :2] - end)) <= 0.018
     phases = np.round(log.task_phase[:, 0]).astype(int)
-    assert np.all(np.diff(phases) >= 0)                      # the phases come in order
+    assert np.all(np.diff(phases) >= 0)  # the phases come in order
     assert set(phases) == {int(p) for p in TaskPhase}
     # the object moved only once the robot was in contact: not before the final contact
     before = phases < TaskPhase.FINAL_CONTACT
@@ -67,8 +67,12 @@ def test_pre_grasp_shape_and_limits(runs, name):
     period = scenario.params.object.update_period_s
     at_update = np.abs(log.time / period - np.round(log.time / period)) < 1e-6
     for q, pose in zip(log.configuration[at_update], log.object_pose[at_update]):
-        overlap = robot_geometry(q, scenario.params.robot).footprint().intersection(
-            object_outline(scenario, pose)).area
+        overlap = (
+            robot_geometry(q, scenario.params.robot)
+            .footprint()
+            .intersection(object_outline(scenario, pose))
+            .area
+        )
         assert overlap < 5e-5, f"{name}: overlap {overlap:.2e} m^2"
 
 
@@ -85,8 +89,9 @@ def test_report_has_the_task_figures_and_metrics_match_an_independent_path(runs,
     scenario, log = runs["grasp_heart"]
     p = np.asarray(scenario.transport.control_points, dtype=float)
     s = np.linspace(0, 1, 2001)[:, None]
-    curve = LineString((1 - s) ** 3 * p[0] + 3 * (1 - s) ** 2 * s * p[1] + 3 * (1 - s) * s ** 2 * p[2]
-                       + s ** 3 * p[3])
+    curve = LineString(
+        (1 - s) ** 3 * p[0] + 3 * (1 - s) ** 2 * s * p[1] + 3 * (1 - s) * s**2 * p[2] + s**3 * p[3]
+    )
     transport = np.round(log.task_phase[:, 0]) == TaskPhase.TRANSPORT
     errors = [curve.distance(Point(xy)) for xy in log.object_pose[transport, :2]]
     metrics = task_metrics(log, scenario)

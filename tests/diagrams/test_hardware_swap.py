@@ -34,19 +34,29 @@ class _LabMarkers(ReplayMarkerSource):
 
 
 def test_closed_loop_on_the_hardware_station_commands_the_lus_and_stops_them():
-    scenario = Scenario(name="bench", initial_configuration=list(Q0),
-                        goal=Goal(configuration=[0.2, 0.0, 0.0, 0.0, 0.0]))
+    scenario = Scenario(
+        name="bench",
+        initial_configuration=list(Q0),
+        goal=Goal(configuration=[0.2, 0.0, 0.0, 0.0, 0.0]),
+    )
     host, robot_port = loopback_pair()
     framing = scenario.params.hardware.framing
     lu = FakeLU(robot_port, make_framing(framing), temperatures_degC=(25.0, 25.0))
-    link = LULink(host, make_framing(framing),
-                  wheel_speed_clip_rad_s=scenario.params.robot.wheel_speed_clip_rad_s)
-    station = MakeRobotStation(scenario, hardware=True, link=link,
-                               marker_source=_LabMarkers(_bridge_markers(Q0, scenario.params.robot), lu))
+    link = LULink(
+        host,
+        make_framing(framing),
+        wheel_speed_clip_rad_s=scenario.params.robot.wheel_speed_clip_rad_s,
+    )
+    station = MakeRobotStation(
+        scenario,
+        hardware=True,
+        link=link,
+        marker_source=_LabMarkers(_bridge_markers(Q0, scenario.params.robot), lu),
+    )
     diagram = make_simulation_diagram(scenario, station=station)
-    assert "stiffness" not in diagram_loggers(diagram)   # simulation-only ports are not there
+    assert "stiffness" not in diagram_loggers(diagram)  # simulation-only ports are not there
     log = run_simulation(diagram, scenario, duration_s=1.2)
-    assert log.wall_time_s >= 1.0                  # the real robot runs in real time
+    assert log.wall_time_s >= 1.0  # the real robot runs in real time
     lu.step()
     driving = [c for c in lu.commands if np.any(np.asarray(c.wheel_speeds_rad_s) != 0.0)]
     assert driving, "the MPC's command never reached the LUs"

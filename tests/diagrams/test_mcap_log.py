@@ -18,16 +18,35 @@ from twosr_drake.scenario import Goal, Manipulandum, Obstacle, Scenario
 from twosr_drake.stiffness import FsmState
 from twosr_drake.yaml_io import dump_typed
 
-PER_SAMPLE = ("/robot/pose", "/robot/configuration", "/robot/footprint", "/thermal/temperatures",
-              "/stiffness", "/wheels")
+PER_SAMPLE = (
+    "/robot/pose",
+    "/robot/configuration",
+    "/robot/footprint",
+    "/thermal/temperatures",
+    "/stiffness",
+    "/wheels",
+)
 
 
 def _scenario():
     return Scenario(
-        obstacles=[Obstacle(vertices=[[0.2, 0.2], [0.35, 0.2], [0.35, 0.3], [0.25, 0.3],
-                                      [0.25, 0.4], [0.2, 0.4]])],
-        manipulandum=Manipulandum(outline=[[0, 0], [0.05, 0], [0.025, 0.04]], pose=[-0.3, 0.3, 0.2]),
-        goal=Goal(configuration=[0.1, 0.1, 0.2, 5.0, -5.0]))
+        obstacles=[
+            Obstacle(
+                vertices=[
+                    [0.2, 0.2],
+                    [0.35, 0.2],
+                    [0.35, 0.3],
+                    [0.25, 0.3],
+                    [0.25, 0.4],
+                    [0.2, 0.4],
+                ]
+            )
+        ],
+        manipulandum=Manipulandum(
+            outline=[[0, 0], [0.05, 0], [0.025, 0.04]], pose=[-0.3, 0.3, 0.2]
+        ),
+        goal=Goal(configuration=[0.1, 0.1, 0.2, 5.0, -5.0]),
+    )
 
 
 def _log(t0=0.0, hardware=False):
@@ -37,20 +56,29 @@ def _log(t0=0.0, hardware=False):
     q = np.column_stack([0.02 * t, 0.01 * np.sin(t), 0.3 * t, 5.0 * t, -4.0 * t])
     fsm = np.zeros((len(t), 2))
     fsm[t >= t0 + 1.0 - 1e-9, 1] = FsmState.FAULT
-    signals = {"configuration": q, "believed_stiffness": np.column_stack([t > t0 + 0.5, 0 * t]),
-               "sensor_temperature": np.column_stack([25 + t, 26 + t]),
-               "heater_duty": np.column_stack([0 * t + 0.5, 0 * t]),
-               "stiffness_request": np.zeros((len(t), 2)), "fsm_state": fsm,
-               "wheel_velocities": np.column_stack([t, -t, 2 * t, -2 * t]),
-               "object_pose": np.column_stack([-0.3 + 0.01 * t, 0.3 + 0 * t, 0.2 + 0.1 * t])}
+    signals = {
+        "configuration": q,
+        "believed_stiffness": np.column_stack([t > t0 + 0.5, 0 * t]),
+        "sensor_temperature": np.column_stack([25 + t, 26 + t]),
+        "heater_duty": np.column_stack([0 * t + 0.5, 0 * t]),
+        "stiffness_request": np.zeros((len(t), 2)),
+        "fsm_state": fsm,
+        "wheel_velocities": np.column_stack([t, -t, 2 * t, -2 * t]),
+        "object_pose": np.column_stack([-0.3 + 0.01 * t, 0.3 + 0 * t, 0.2 + 0.1 * t]),
+    }
     if hardware:
         del signals["object_pose"]  # the bench runs below have no object
         signals["hardware_fault"] = (t >= t0 + 1.5 - 1e-9)[:, None] * float(HardwareFault.LINK_LOST)
     else:
         signals["stiffness"] = signals["believed_stiffness"].astype(float)
         signals["alloy_temperature"] = signals["sensor_temperature"] + 1.0
-    return SimulationLog(time=t, signals=signals, termination="time_budget", wall_time_s=2.0,
-                         scenario_name="synthetic")
+    return SimulationLog(
+        time=t,
+        signals=signals,
+        termination="time_budget",
+        wall_time_s=2.0,
+        scenario_name="synthetic",
+    )
 
 
 def _read(path):
@@ -110,7 +138,8 @@ def test_every_topic_with_its_schema_count_time_and_values(tmp_path):
     assert list(topics["/robot/configuration"][2][k][2].values()) == pytest.approx(list(q))
     obj = topics["/object/pose"][2][k][2].pose
     assert (obj.position.x, obj.position.y, _yaw(obj.orientation)) == pytest.approx(
-        tuple(log.object_pose[k]), abs=1e-12)
+        tuple(log.object_pose[k]), abs=1e-12
+    )
     wheels = topics["/wheels"][2][k][2]
     assert [j.velocity for j in wheels.joints] == pytest.approx(list(log.wheel_velocities[k]))
     temperatures = topics["/thermal/temperatures"][2][k][2]
@@ -123,13 +152,22 @@ def test_every_topic_with_its_schema_count_time_and_values(tmp_path):
     for line in robot_entity.lines:  # each line's points placed by its pose into the world
         yaw, position = _yaw(line.pose.orientation), line.pose.position
         c, s = math.cos(yaw), math.sin(yaw)
-        drawn.append(np.array([[position.x + c * p.x - s * p.y, position.y + s * p.x + c * p.y]
-                               for p in line.points]))
+        drawn.append(
+            np.array(
+                [
+                    [position.x + c * p.x - s * p.y, position.y + s * p.x + c * p.y]
+                    for p in line.points
+                ]
+            )
+        )
     for square in corners:
         assert any(d.shape == square.shape and np.allclose(d, square, atol=1e-12) for d in drawn)
     view = scenario.params.animation
-    bands = [line for line in robot_entity.lines
-             if line.thickness == pytest.approx(scenario.params.robot.bridge_width_m)]
+    bands = [
+        line
+        for line in robot_entity.lines
+        if line.thickness == pytest.approx(scenario.params.robot.bridge_width_m)
+    ]
     colours = [[line.color.r, line.color.g, line.color.b, line.color.a] for line in bands]
     assert pytest.approx(view.soft_rgba) in colours and pytest.approx(view.rigid_rgba) in colours
     # Each segment's band runs along its arc, from {B} (s = 0) to its end (s = L).
@@ -137,13 +175,22 @@ def test_every_topic_with_its_schema_count_time_and_values(tmp_path):
 
     for segment, colour in ((1, view.soft_rgba), (2, view.rigid_rgba)):
         # (the two-point bands are the rigid connectors)
-        (band,) = [line for line in bands if len(line.points) > 2 and [
-            line.color.r, line.color.g, line.color.b, line.color.a] == pytest.approx(colour)]
+        (band,) = [
+            line
+            for line in bands
+            if len(line.points) > 2
+            and [line.color.r, line.color.g, line.color.b, line.color.a] == pytest.approx(colour)
+        ]
         points = np.array([[p.x, p.y] for p in band.points])
-        ends = segment_point(q, segment, np.array([0.0, scenario.params.robot.segment_length_m]),
-                             scenario.params.robot)
+        ends = segment_point(
+            q,
+            segment,
+            np.array([0.0, scenario.params.robot.segment_length_m]),
+            scenario.params.robot,
+        )
         assert {tuple(np.round(points[0], 12)), tuple(np.round(points[-1], 12))} == {
-            tuple(np.round(e, 12)) for e in ends}
+            tuple(np.round(e, 12)) for e in ends
+        }
     # The FSM fault of segment 2 at 1.0 s, once.
     ((fault_time, _, fault),) = topics["/faults"][2]
     assert fault_time == round((3.0 + 1.0) * 1e9) and "segment 2" in fault.message
@@ -153,9 +200,10 @@ def test_every_topic_with_its_schema_count_time_and_values(tmp_path):
 
 def test_a_hardware_fault_is_logged_when_the_interface_latched_it():
     events = fault_events(_log(hardware=True), "LINK_LOST: no temperature from segment 1")
-    assert events == [(pytest.approx(1.0), "stiffness_fsm", "segment 2: FSM FAULT"),
-                      (pytest.approx(1.5), "hardware_interface",
-                       "LINK_LOST: no temperature from segment 1")]
+    assert events == [
+        (pytest.approx(1.0), "stiffness_fsm", "segment 2: FSM FAULT"),
+        (pytest.approx(1.5), "hardware_interface", "LINK_LOST: no temperature from segment 1"),
+    ]
 
 
 def _hardware_run_folder(folder, log, scenario, outcome):
@@ -163,18 +211,29 @@ def _hardware_run_folder(folder, log, scenario, outcome):
     folder.mkdir()
     (folder / "scenario.yaml").write_text(dump_typed(scenario))
     names = sorted(log.signals)
-    header = ["time"] + [f"{name}[{i}]" for name in names for i in range(log.signals[name].shape[1])]
+    header = ["time"] + [
+        f"{name}[{i}]" for name in names for i in range(log.signals[name].shape[1])
+    ]
     rows = [",".join(header)]
     for k, t in enumerate(log.time):
-        rows.append(",".join([repr(float(t))] + [repr(float(v)) for name in names
-                                                  for v in log.signals[name][k]]))
+        rows.append(
+            ",".join(
+                [repr(float(t))] + [repr(float(v)) for name in names for v in log.signals[name][k]]
+            )
+        )
     (folder / "log.csv").write_text("\n".join(rows) + "\n")
-    (folder / "run.yaml").write_text(yaml.safe_dump(
-        {"outcome": outcome, "exit_status": 4, "files": ["scenario.yaml", "log.csv"]}))
+    (folder / "run.yaml").write_text(
+        yaml.safe_dump(
+            {"outcome": outcome, "exit_status": 4, "files": ["scenario.yaml", "log.csv"]}
+        )
+    )
 
 
 def test_export_converts_a_hardware_run_folder(tmp_path, capsys):
-    log, scenario = _log(hardware=True), Scenario(goal=Goal(configuration=[0.1, 0.1, 0.2, 5.0, -5.0]))
+    log, scenario = (
+        _log(hardware=True),
+        Scenario(goal=Goal(configuration=[0.1, 0.1, 0.2, 5.0, -5.0])),
+    )
     folder = tmp_path / "bench"
     _hardware_run_folder(folder, log, scenario, "hardware_fault (LINK_LOST: no temperature)")
     assert main(["export", str(folder), "--mcap"]) == EXIT_OK
@@ -184,7 +243,9 @@ def test_export_converts_a_hardware_run_folder(tmp_path, capsys):
     assert summary.statistics.message_end_time == round(log.time[-1] * 1e9)
     assert len(topics["/robot/pose"][2]) == len(log.time)
     assert [(t, m.message) for t, _, m in topics["/faults"][2]] == [
-        (round(1.0 * 1e9), "segment 2: FSM FAULT"), (round(1.5 * 1e9), "LINK_LOST: no temperature")]
+        (round(1.0 * 1e9), "segment 2: FSM FAULT"),
+        (round(1.5 * 1e9), "LINK_LOST: no temperature"),
+    ]
     # Still the run's own folder: run.yaml lists the new file, so the next run may clean it.
     assert "run.mcap" in yaml.safe_load((folder / "run.yaml").read_text())["files"]
 
@@ -211,8 +272,11 @@ def test_without_the_mcap_packages_the_run_warns_and_writes_the_rest(tmp_path, m
     from twosr_drake.diagrams import mcap_log
 
     real = importlib.util.find_spec
-    monkeypatch.setattr(importlib.util, "find_spec",
-                        lambda name, *a: None if name == "mcap_protobuf" else real(name, *a))
+    monkeypatch.setattr(
+        importlib.util,
+        "find_spec",
+        lambda name, *a: None if name == "mcap_protobuf" else real(name, *a),
+    )
     with caplog.at_level("WARNING", logger="twosr"):
         assert mcap_log.write_run_mcap(_log(), _scenario(), tmp_path) == []
     assert "mcap_protobuf" in caplog.text and not (tmp_path / "run.mcap").exists()
@@ -230,8 +294,11 @@ def test_export_converts_a_simulated_run_folder(tmp_path):
     assert main(["export", str(folder), "--mcap"]) == EXIT_OK
     topics, summary = _read(folder / "run.mcap")
     assert (summary.statistics.message_start_time, summary.statistics.message_end_time) == (
-        0, round(log.time[-1] * 1e9))
+        0,
+        round(log.time[-1] * 1e9),
+    )
     _, _, pose = topics["/robot/pose"][2][-1]
     assert pose.pose.position.x == pytest.approx(log.configuration[-1, 0], abs=1e-12)
     assert topics["/thermal/temperatures"][2][-1][2]["alloy_degC"] == pytest.approx(
-        list(log.alloy_temperature[-1]))
+        list(log.alloy_temperature[-1])
+    )

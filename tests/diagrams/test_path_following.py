@@ -18,10 +18,14 @@ def test_the_moving_robot_stays_on_a_straight_multi_waypoint_plan():
     # each waypoint drifts off the line between them (3.9 mm on this case with the whole
     # horizon aimed at the waypoint). An obstacle far off makes the loop follow a VMMP plan.
     scenario = Scenario(
-        name="straight_plan", workspace=Workspace(-0.5, 0.7, -0.5, 0.5), random_seed=3,
+        name="straight_plan",
+        workspace=Workspace(-0.5, 0.7, -0.5, 0.5),
+        random_seed=3,
         obstacles=[Obstacle(vertices=[[0.0, 0.35], [0.1, 0.35], [0.1, 0.45], [0.0, 0.45]])],
-        goal=Goal(configuration=[0.3, 0.15, 0.6, 0.0, 0.0]), noise=NoiseParams(preset="measured"),
-        duration_s=40.0)
+        goal=Goal(configuration=[0.3, 0.15, 0.6, 0.0, 0.0]),
+        noise=NoiseParams(preset="measured"),
+        duration_s=40.0,
+    )
     plan = plan_scenario(dc.replace(scenario, noise=NoiseParams()))
     waypoints = plan.waypoints
     assert len(waypoints) >= 5

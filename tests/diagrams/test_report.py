@@ -38,10 +38,12 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def _scenario() -> Scenario:
-    return Scenario(name="corridor",
-                    # Ahead of the tail LU, whose leading wheel sticks out past its square.
-                    obstacles=[Obstacle(vertices=[[0.3, -0.1], [0.4, -0.1], [0.4, 0.1], [0.3, 0.1]])],
-                    goal=Goal(configuration=[0.3, 0.0, 0.0, 0.0, 0.0]))
+    return Scenario(
+        name="corridor",
+        # Ahead of the tail LU, whose leading wheel sticks out past its square.
+        obstacles=[Obstacle(vertices=[[0.3, -0.1], [0.4, -0.1], [0.4, 0.1], [0.3, 0.1]])],
+        goal=Goal(configuration=[0.3, 0.0, 0.0, 0.0, 0.0]),
+    )
 
 
 def _diagram():
@@ -53,19 +55,30 @@ def _log(wait=(2.0, 62.0), end_s=70.0, sample_s=0.05) -> SimulationLog:
     """A robot driving +x at 5 mm/s, standing still through a thermal wait, then driving on."""
     t = np.arange(round(end_s / sample_s) + 1) * sample_s
     moving = np.clip(t, None, wait[0]) + np.clip(t - wait[1], 0.0, None)
-    q = np.column_stack([0.005 * moving, np.zeros_like(t), np.zeros_like(t),
-                         np.zeros_like(t), np.zeros_like(t)])
+    q = np.column_stack(
+        [0.005 * moving, np.zeros_like(t), np.zeros_like(t), np.zeros_like(t), np.zeros_like(t)]
+    )
     in_wait = (t >= wait[0]) & (t <= wait[1])
     stiffness = np.column_stack([in_wait.astype(float), np.zeros_like(t)])
     signals = {
-        "configuration": q, "stiffness": stiffness, "believed_stiffness": stiffness,
-        "stiffness_request": np.zeros((len(t), 2)), "sensor_temperature": np.full((len(t), 2), 40.0),
-        "alloy_temperature": np.full((len(t), 2), 41.0), "velocity_command": np.zeros((len(t), 5)),
+        "configuration": q,
+        "stiffness": stiffness,
+        "believed_stiffness": stiffness,
+        "stiffness_request": np.zeros((len(t), 2)),
+        "sensor_temperature": np.full((len(t), 2), 40.0),
+        "alloy_temperature": np.full((len(t), 2), 41.0),
+        "velocity_command": np.zeros((len(t), 5)),
         "wheel_velocities": np.column_stack([np.linspace(0, 3.0, len(t))] * 4),
         "transition_in_progress": in_wait.astype(float)[:, None],
     }
-    return SimulationLog(time=t, signals=signals, termination="time_budget", wall_time_s=1.5,
-                         scenario_name="corridor", solve_times_s=np.array([1e-3, 2e-3, 3e-3]))
+    return SimulationLog(
+        time=t,
+        signals=signals,
+        termination="time_budget",
+        wall_time_s=1.5,
+        scenario_name="corridor",
+        solve_times_s=np.array([1e-3, 2e-3, 3e-3]),
+    )
 
 
 def _number(pattern: str, text: str) -> float:
@@ -81,21 +94,37 @@ def test_summary_states_error_and_clearance_with_units_as_recomputed_here(tmp_pa
 
     q_end, goal = log.configuration[-1], np.asarray(scenario.goal.configuration)
     position_mm = 1e3 * math.hypot(*(q_end[:2] - goal[:2]))
-    assert _number(r"final error: position ([\d.]+) mm", text) == pytest.approx(position_mm, abs=0.05)
+    assert _number(r"final error: position ([\d.]+) mm", text) == pytest.approx(
+        position_mm, abs=0.05
+    )
     assert _number(r"heading ([\d.]+) rad", text) == pytest.approx(0.0, abs=5e-4)
 
     # Clearance recomputed from the footprint's convex parts (LU squares, wheel rectangles, the
     # bridge) one by one, not through the report's union outline.
     obstacle = scenario.obstacle_polygons()[0]
-    per_sample = [min(part.distance(obstacle) for part in robot_geometry(q, scenario.params.robot)
-                      .footprint_parts()) for q in log.configuration]
+    per_sample = [
+        min(
+            part.distance(obstacle)
+            for part in robot_geometry(q, scenario.params.robot).footprint_parts()
+        )
+        for q in log.configuration
+    ]
     k = int(np.argmin(per_sample))
-    assert _number(r"([\d.]+) mm to the obstacles", text) == pytest.approx(1e3 * per_sample[k], abs=0.05)
-    assert _number(r"to the obstacles \(at t = ([\d.]+) s\)", text) == pytest.approx(log.time[k], abs=0.05)
+    assert _number(r"([\d.]+) mm to the obstacles", text) == pytest.approx(
+        1e3 * per_sample[k], abs=0.05
+    )
+    assert _number(r"to the obstacles \(at t = ([\d.]+) s\)", text) == pytest.approx(
+        log.time[k], abs=0.05
+    )
     # The wheels stick out of the LU squares: the clearance without them would be larger.
-    without_wheels = min(min(p.distance(obstacle) for p in robot_geometry(q, scenario.params.robot)
-                             .lu_polygons() + [robot_geometry(q, scenario.params.robot).bridge_polygon()])
-                         for q in log.configuration)
+    without_wheels = min(
+        min(
+            p.distance(obstacle)
+            for p in robot_geometry(q, scenario.params.robot).lu_polygons()
+            + [robot_geometry(q, scenario.params.robot).bridge_polygon()]
+        )
+        for q in log.configuration
+    )
     assert without_wheels > per_sample[k] + 1e-4
     assert "wheels included" in text
 
@@ -119,8 +148,7 @@ def test_summary_lists_plan_figures_and_the_animation(tmp_path):
     scenario, log = _scenario(), _log(end_s=10.0, wait=(2.0, 6.0))
     plan_figure = tmp_path / "voronoi.png"
     plan_figure.write_bytes(b"png")
-    write_report(log, _diagram(), scenario, tmp_path,
-                 plan_files=[plan_figure], animation=True)
+    write_report(log, _diagram(), scenario, tmp_path, plan_files=[plan_figure], animation=True)
     text = (tmp_path / "summary.md").read_text()
     assert "[voronoi.png](voronoi.png)" in text and "[animation.html](animation.html)" in text
     assert READOUT_ID in (tmp_path / "animation.html").read_text()
@@ -142,13 +170,14 @@ def test_report_diagram_shows_the_loop_and_the_full_one_the_log_sinks(tmp_path):
     assert (loop.name, full.name) == ("diagram.svg", "diagram_full.svg")
     loop_text, full_text = loop.read_text(), full.read_text()
     assert full_text.count("VectorLogSink") == len(diagram_loggers(diagram)) + (
-        full_text.count("name=mpc_solve_log"))
+        full_text.count("name=mpc_solve_log")
+    )
     assert "VectorLogSink" not in loop_text and "name=log_" not in loop_text
     for system in ("mm_controller", "mpc", "stiffness_fsm", "plant", "thermal_bridge"):
         assert f"name={system}" in loop_text
     # Edges into the sinks go with them; the loop's own edges stay (Graphviz titles them a->b).
-    assert loop_text.count("class=\"edge\"") < full_text.count("class=\"edge\"")
-    assert loop_text.count("class=\"edge\"") >= 15
+    assert loop_text.count('class="edge"') < full_text.count('class="edge"')
+    assert loop_text.count('class="edge"') >= 15
 
 
 def test_save_figure_writes_png_and_svg_and_closes_the_figure(tmp_path):
@@ -173,7 +202,7 @@ def test_progress_bar_completes_when_the_run_ends_before_its_budget():
     percents = [int(p) for p in re.findall(r"(\d+)%", before)]
     assert max(percents) < 100  # against the budget the run stops short of it
     bar.finish(log.time[-1], "goal reached")
-    last = stream.getvalue()[len(before):].strip().split("\r")[-1]
+    last = stream.getvalue()[len(before) :].strip().split("\r")[-1]
     assert "100%" in last and f"{log.time[-1]:.1f}/{log.time[-1]:.1f} sim s" in last
     assert "goal reached" in last
 
@@ -202,8 +231,9 @@ def test_thermal_waits_are_fast_forwarded_and_a_speed_plays_uniformly():
 
 
 @pytest.mark.skipif(shutil.which("node") is None, reason="needs node to run the page's script")
-@pytest.mark.parametrize("animation_s, simulated_s, fast", [(1.0, 1.0, False), (3.0, 22.0, True),
-                                                             (6.0, 63.0, False)])
+@pytest.mark.parametrize(
+    "animation_s, simulated_s, fast", [(1.0, 1.0, False), (3.0, 22.0, True), (6.0, 63.0, False)]
+)
 def test_time_readout_shows_the_simulated_time_at_the_players_clock(animation_s, simulated_s, fast):
     scenario, log = _scenario(), _log(wait=(2.0, 62.0), end_s=70.0)
     view = scenario.params.animation
@@ -230,10 +260,12 @@ def test_write_animation_speed_shortens_or_stretches_the_recording(tmp_path):
     scenario, log = _scenario(), _log(wait=(2.0, 32.0), end_s=40.0)
     fast = write_animation(log, scenario, tmp_path / "fast.html")
     slow = write_animation(log, scenario, tmp_path / "slow.html", speed=1.0)
+
     # The recording's length is in the readout's map: its last animation knot.
     def duration(path):
         data = re.search(r"const map = (\{.*?\});", path.read_text()).group(1)
         return json.loads(data)["animation_s"][-1]
+
     assert duration(slow) == pytest.approx(40.0)
     assert duration(fast) == pytest.approx(10.0 + 30.0 / scenario.params.animation.wait_speed)
 
@@ -247,18 +279,33 @@ def test_simulate_heart_1_writes_a_report_a_reader_can_follow(tmp_path, capsys):
     printed = capsys.readouterr().out
     text = (out / "summary.md").read_text()
     listed = set(re.findall(r"\]\(([^)]+)\)", text))
-    report_files = {p.name for p in out.iterdir() if p.suffix in (".png", ".svg", ".md", ".npz", ".html", ".yaml", ".mcap")}
+    report_files = {
+        p.name
+        for p in out.iterdir()
+        if p.suffix in (".png", ".svg", ".md", ".npz", ".html", ".yaml", ".mcap")
+    }
     assert report_files == listed and all(name in printed for name in listed - {"summary.md"})
     for png in out.glob("*.png"):
         assert png.with_suffix(".svg").exists(), png.name
-    assert {"voronoi.png", "key_configurations.svg", "animation.html", "clearance.png",
-            "diagram.svg", "diagram_full.svg"} <= listed
+    assert {
+        "voronoi.png",
+        "key_configurations.svg",
+        "animation.html",
+        "clearance.png",
+        "diagram.svg",
+        "diagram_full.svg",
+    } <= listed
     log = SimulationLog.load(out / "log.npz")
     assert f"at t = {log.time[-1]:.2f} s" in text
     # The minimum clearance is that of the footprint with wheels, against the obstacles.
     scenario = load_scenario(ROOT / "scenarios" / "heart_1.yaml")
     obstacles = scenario.obstacle_polygons()
-    clearance = min(min(part.distance(o) for o in obstacles
-                        for part in robot_geometry(q, scenario.params.robot).footprint_parts())
-                    for q in log.configuration[::10])
+    clearance = min(
+        min(
+            part.distance(o)
+            for o in obstacles
+            for part in robot_geometry(q, scenario.params.robot).footprint_parts()
+        )
+        for q in log.configuration[::10]
+    )
     assert _number(r"([\d.]+) mm to the obstacles", text) <= 1e3 * clearance + 0.05

@@ -44,7 +44,9 @@ def test_open_floor_closed_loop_reaches_the_goal(open_floor, closed_loop_log):
     assert np.all(log.stiffness[-1] == 0)
 
 
-def test_open_floor_run_matches_its_record_within_the_stepping_tolerance(open_floor, closed_loop_log):
+def test_open_floor_run_matches_its_record_within_the_stepping_tolerance(
+    open_floor, closed_loop_log
+):
     """Issue 18 item 8: the run of 8838dda (tests/same_runs.py) within its stated tolerance,
     on fewer integrator steps: a step per control period at most, plus the transitions' and
     the witnesses' stops (8838dda took 4041 steps, 22 per simulated second)."""
@@ -52,10 +54,15 @@ def test_open_floor_run_matches_its_record_within_the_stepping_tolerance(open_fl
     steps = closed_loop_log.step_counts
     per_period = steps["integrator_steps"] * open_floor.params.control.control_period_s
     assert per_period / closed_loop_log.simulated_s < 1.6
-    assert steps["publishes"] <= closed_loop_log.simulated_s / open_floor.params.control.control_period_s + 2
+    assert (
+        steps["publishes"]
+        <= closed_loop_log.simulated_s / open_floor.params.control.control_period_s + 2
+    )
 
 
-def test_closed_loop_respects_wheel_limits_and_holds_during_transitions(open_floor, closed_loop_log):
+def test_closed_loop_respects_wheel_limits_and_holds_during_transitions(
+    open_floor, closed_loop_log
+):
     log = closed_loop_log
     w_max = open_floor.params.robot.wheel_speed_limit_rad_s
     assert np.abs(log.wheel_velocities).max() <= w_max * (1 + 1e-6)
@@ -92,9 +99,16 @@ def test_diagram_is_named_and_holds_the_named_systems(open_floor):
     for name in ("station", "stiffness_fsm", "mm_controller", "mpc", "goal"):
         assert diagram.GetSubsystemByName(name).get_name() == name
     assert diagram.HasOutputPort("goal_reached")
-    assert {"configuration", "stiffness", "believed_stiffness", "sensor_temperature",
-            "velocity_command", "wheel_velocities", "target_reached", "solver_stats"} <= set(
-                diagram_loggers(diagram))
+    assert {
+        "configuration",
+        "stiffness",
+        "believed_stiffness",
+        "sensor_temperature",
+        "velocity_command",
+        "wheel_velocities",
+        "target_reached",
+        "solver_stats",
+    } <= set(diagram_loggers(diagram))
 
 
 def test_unknown_controller_and_missing_schedule_are_clear_errors():
@@ -132,8 +146,15 @@ def test_report_writes_diagram_and_plots(tmp_path, open_floor, closed_loop_log):
     diagram = make_simulation_diagram(open_floor)
     files = write_report(closed_loop_log, diagram, open_floor, tmp_path)
     names = {f.name for f in files}
-    assert {"log.npz", "configuration.png", "commands.png", "thermal.png", "overview.png",
-            "trajectory.png", "summary.md"} <= names
+    assert {
+        "log.npz",
+        "configuration.png",
+        "commands.png",
+        "thermal.png",
+        "overview.png",
+        "trajectory.png",
+        "summary.md",
+    } <= names
     graph = "diagram.svg" if shutil.which("dot") else "diagram.dot"
     assert graph in names
     text = (tmp_path / graph).read_text()

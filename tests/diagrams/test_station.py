@@ -22,8 +22,13 @@ def test_station_exports_the_stable_port_names():
     assert station.get_name() == "station"
     assert _port_names(station, "input") == {"velocity_command", "heater_duty"}
     assert _port_names(station, "output") == {
-        "configuration", "wheel_velocities", "sensor_temperature",
-        "stiffness", "alloy_temperature", "liquid_fraction"}
+        "configuration",
+        "wheel_velocities",
+        "sensor_temperature",
+        "stiffness",
+        "alloy_temperature",
+        "liquid_fraction",
+    }
     assert set(STATION_INPUTS) == {"velocity_command", "heater_duty"}
     assert set(STATION_OUTPUTS) | set(SIMULATION_ONLY_OUTPUTS) == _port_names(station, "output")
 
@@ -35,7 +40,9 @@ def test_station_starts_at_the_scenario_configuration_and_ambient():
     context = station.CreateDefaultContext()
     np.testing.assert_allclose(station.GetOutputPort("configuration").Eval(context), q0)
     ambient = scenario.params.thermal.ambient_degC
-    np.testing.assert_allclose(station.GetOutputPort("sensor_temperature").Eval(context), [ambient] * 2)
+    np.testing.assert_allclose(
+        station.GetOutputPort("sensor_temperature").Eval(context), [ambient] * 2
+    )
     np.testing.assert_array_equal(station.GetOutputPort("stiffness").Eval(context), [0, 0])
 
 

@@ -53,7 +53,9 @@ def write(tmp_path, text=SWEEP, name="sweep.yaml"):
 
 def comparable(table):
     """The rows without the columns that measure the machine."""
-    return [{k: v for k, v in row.items() if k not in WALL_TIME_COLUMNS} for row in table.to_pylist()]
+    return [
+        {k: v for k, v in row.items() if k not in WALL_TIME_COLUMNS} for row in table.to_pylist()
+    ]
 
 
 def test_expansion_is_the_grid_product_with_reproducible_draws(tmp_path):
@@ -74,14 +76,23 @@ def test_expansion_is_the_grid_product_with_reproducible_draws(tmp_path):
     assert scenario.duration_s == 15
 
 
-@pytest.mark.parametrize("text,field", [
-    ("base: {base}\nvray: {{random_seed: [0]}}\n", "vray"),
-    ("base: {base}\nvary: {{'goal..configuration': [1]}}\n", "vary.goal..configuration"),
-    ("base: {base}\nvary: {{random_seed: []}}\n", "vary.random_seed"),
-    ("base: {base}\nrandom: {{draws: {{random_seed: {{gauss: [0, 1]}}}}}}\n", "random.draws.random_seed"),
-    ("base: {base}\nrandom: {{draws: {{duration_s: {{uniform: [2, 1]}}}}}}\n", "random.draws.duration_s.uniform"),
-    ("base: nowhere.yaml\n", "base"),
-])
+@pytest.mark.parametrize(
+    "text,field",
+    [
+        ("base: {base}\nvray: {{random_seed: [0]}}\n", "vray"),
+        ("base: {base}\nvary: {{'goal..configuration': [1]}}\n", "vary.goal..configuration"),
+        ("base: {base}\nvary: {{random_seed: []}}\n", "vary.random_seed"),
+        (
+            "base: {base}\nrandom: {{draws: {{random_seed: {{gauss: [0, 1]}}}}}}\n",
+            "random.draws.random_seed",
+        ),
+        (
+            "base: {base}\nrandom: {{draws: {{duration_s: {{uniform: [2, 1]}}}}}}\n",
+            "random.draws.duration_s.uniform",
+        ),
+        ("base: nowhere.yaml\n", "base"),
+    ],
+)
 def test_bad_sweep_file_names_file_and_field(tmp_path, text, field):
     path = write(tmp_path, text.format(base=OPEN_FLOOR))
     with pytest.raises(ConfigError) as error:
@@ -172,16 +183,19 @@ def test_rows_are_appended_not_rewritten_and_a_killed_sweep_resumes_from_them(tm
     seen = []
 
     def look(row):
-        seen.append((sorted(p.name for p in (out / RESULTS_JOURNAL).iterdir()),
-                     (out / RESULTS_FILE).exists()))
+        seen.append(
+            (
+                sorted(p.name for p in (out / RESULTS_JOURNAL).iterdir()),
+                (out / RESULTS_FILE).exists(),
+            )
+        )
         if len(seen) == 2:
             shutil.copytree(out, killed)  # what a sweep killed here leaves behind
 
     run_sweep(path, out, workers=0, progress=False, on_row=look)
     # each finished row adds one file and rewrites nothing; the table is written once, at the end
     assert [len(names) for names, _ in seen] == [1, 2, 3, 4]
-    assert all(set(earlier) < set(later)
-               for (earlier, _), (later, _) in zip(seen, seen[1:]))
+    assert all(set(earlier) < set(later) for (earlier, _), (later, _) in zip(seen, seen[1:]))
     assert not any(table_written for _, table_written in seen)
     assert not (out / RESULTS_JOURNAL).exists()
     # the final table is one Parquet file, sorted by run id, as pyarrow and pandas read it
@@ -228,7 +242,11 @@ def test_generated_fields_are_a_variation(tmp_path):
     spec = load_sweep(write(tmp_path, field_sweep([3, 4], 30)))
     runs = expand(spec)
     assert [(r["field.options.start_heading_rad"], r["field.seed"]) for r in runs] == [
-        (1.5707963267948966, 3), (1.5707963267948966, 4), (0.0, 3), (0.0, 4)]
+        (1.5707963267948966, 3),
+        (1.5707963267948966, 4),
+        (0.0, 3),
+        (0.0, 4),
+    ]
     scenario = run_scenario(spec, runs[3])
     field = fields.real_field(4, start_heading_rad=0.0)
     # the field's geometry, start, goal and seed; the base's budget and noise
@@ -236,8 +254,12 @@ def test_generated_fields_are_a_variation(tmp_path):
     assert scenario.initial_configuration == field.initial_configuration
     assert scenario.goal == field.goal and scenario.random_seed == 4
     assert scenario.duration_s == 30 and scenario.noise.preset == "measured"
-    with pytest.raises(ConfigError, match="vary.field.options.count: varies a field generator option"):
-        load_sweep(write(tmp_path, f"base: {OPEN_FLOOR}\nvary: {{field.options.count: [3]}}\n", "bad.yaml"))
+    with pytest.raises(
+        ConfigError, match="vary.field.options.count: varies a field generator option"
+    ):
+        load_sweep(
+            write(tmp_path, f"base: {OPEN_FLOOR}\nvary: {{field.options.count: [3]}}\n", "bad.yaml")
+        )
 
 
 def test_tight_fields_are_a_sweep_generator(tmp_path):
@@ -252,7 +274,10 @@ field:
 """
     spec = load_sweep(write(tmp_path, text))
     runs = expand(spec)
-    assert [(r["field.options.kind"], r["field.seed"]) for r in runs] == [("channel", 5), ("bay", 5)]
+    assert [(r["field.options.kind"], r["field.seed"]) for r in runs] == [
+        ("channel", 5),
+        ("bay", 5),
+    ]
     scenario = run_scenario(spec, runs[0])
     field = fields.tight_field(5, "channel")
     assert scenario.name == "tight_channel_5" and scenario.obstacles == field.obstacles

@@ -20,8 +20,11 @@ from twosr_drake.thermal_faults import (
 )
 
 # The blind band was a FLEXIBLE one; MELTING is the numpy family's (test_thermal_faults.py).
-ROBOTS = [(t, truth) for t, truth in frozen_sensor_robots(TEST_SEEDS[3], 2, spread=0.15)
-          if t.when in (FLEXIBLE, SOLIDIFYING)]
+ROBOTS = [
+    (t, truth)
+    for t, truth in frozen_sensor_robots(TEST_SEEDS[3], 2, spread=0.15)
+    if t.when in (FLEXIBLE, SOLIDIFYING)
+]
 
 
 @pytest.mark.parametrize("robot", range(len(ROBOTS)))

@@ -32,8 +32,12 @@ from twosr_drake.scenario import load_scenario
 
 pytestmark = pytest.mark.slow
 
-TRUE_SEGMENT_1 = {"heat_capacity_J_per_K": 1.344, "latent_heat_J": 5.4,
-                  "loss_conductance_W_per_K": 0.033, "sensor_time_constant_s": 1.3}
+TRUE_SEGMENT_1 = {
+    "heat_capacity_J_per_K": 1.344,
+    "latent_heat_J": 5.4,
+    "loss_conductance_W_per_K": 0.033,
+    "sensor_time_constant_s": 1.3,
+}
 """Segment 1 of the emulated robot: +12 %, -10 %, +10 %, -13 % off the host's model."""
 TRUE_RIGID_GAINS = [0.55, 0.6, 0.7]
 TRUE_SOFT_GAINS = [0.5, 0.6]
@@ -79,14 +83,19 @@ def emulated_runs(tmp_path_factory):
     folders = {}
     for seed, (name, (q0, temperatures, goal)) in enumerate(RUNS.items()):
         robot = root / f"{name}_robot.yaml"
-        robot.write_text(f"name: {name}_robot\ninitial_configuration: {q0}\n"
-                         f"initial_temperatures_degC: {temperatures}\n"
-                         f"goal: {{configuration: {q0}}}\nparams:{ROBOT_PARAMS}")
+        robot.write_text(
+            f"name: {name}_robot\ninitial_configuration: {q0}\n"
+            f"initial_temperatures_degC: {temperatures}\n"
+            f"goal: {{configuration: {q0}}}\nparams:{ROBOT_PARAMS}"
+        )
         host = root / f"{name}.yaml"
-        host.write_text(f"name: {name}\ninitial_configuration: {q0}\ngoal: {{configuration: {goal}}}\n"
-                        f"duration_s: 90.0\nparams:{HOST_PARAMS}")
-        result = record_emulated_run(robot, host, root / name,
-                                     emulator_args=["--noise", f"{MARKER_NOISE},seed={seed}"])
+        host.write_text(
+            f"name: {name}\ninitial_configuration: {q0}\ngoal: {{configuration: {goal}}}\n"
+            f"duration_s: 90.0\nparams:{HOST_PARAMS}"
+        )
+        result = record_emulated_run(
+            robot, host, root / name, emulator_args=["--noise", f"{MARKER_NOISE},seed={seed}"]
+        )
         assert result.returncode == 0, result.stderr
         folders[name] = root / name
         # On the robot's time whatever the load: never flagged as distorted.
@@ -110,11 +119,15 @@ def test_calibration_recovers_the_emulated_robots_parameters(fit_of_both):
     segment_1, segment_2 = fit.segments
     assert segment_1.fitted
     for name in THERMAL_FIELDS:
-        assert _relative_error(getattr(segment_1.params, name), TRUE_SEGMENT_1[name]) < THERMAL_TOLERANCE, (
-            name, getattr(segment_1.params, name))
+        assert (
+            _relative_error(getattr(segment_1.params, name), TRUE_SEGMENT_1[name])
+            < THERMAL_TOLERANCE
+        ), (name, getattr(segment_1.params, name))
     # Never heated: kept as the host's model, and said so.
     assert not segment_2.fitted
-    assert segment_2.params == load_params(data=HOST_PARAMS.replace("\n  ", "\n")).thermal.segments[1]
+    assert (
+        segment_2.params == load_params(data=HOST_PARAMS.replace("\n  ", "\n")).thermal.segments[1]
+    )
     assert any("segment 2: not heated" in line for line in fit.summary_lines())
     assert all(fit.gains.rigid_fitted) and all(fit.gains.soft_fitted)
     for value, truth in zip(fit.gains.rigid, TRUE_RIGID_GAINS):
@@ -139,8 +152,20 @@ def test_the_measured_motion_capture_scatter_is_the_estimates(fit_of_both, tmp_p
     robot = tmp_path / "still.yaml"
     robot.write_text(f"name: still\ninitial_configuration: {q}\ngoal: {{configuration: {q}}}\n")
     params = Params()
-    emulator = subprocess.Popen([sys.executable, "-m", "twosr_drake.cli", "emulate", "--scenario", str(robot),
-                                 "--noise", f"{MARKER_NOISE},seed=7"], stdout=subprocess.PIPE, text=True)
+    emulator = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "twosr_drake.cli",
+            "emulate",
+            "--scenario",
+            str(robot),
+            "--noise",
+            f"{MARKER_NOISE},seed=7",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         natnet = dict(item.split("=", 1) for item in emulator.stdout.readline().split())["natnet"]
         errors = []
@@ -150,8 +175,12 @@ def test_the_measured_motion_capture_scatter_is_the_estimates(fit_of_both, tmp_p
                 frames = source.frames_received
                 while source.frames_received == frames:
                     time.sleep(0.005)
-                estimate = estimate_configuration(source.poll(), params.hardware, robot=params.robot,
-                                                  arc_fractions=source.marker_arc_fractions())
+                estimate = estimate_configuration(
+                    source.poll(),
+                    params.hardware,
+                    robot=params.robot,
+                    arc_fractions=source.marker_arc_fractions(),
+                )
                 errors.append(estimate[:2] - q[:2])
     finally:
         emulator.send_signal(signal.SIGTERM)
@@ -159,7 +188,9 @@ def test_the_measured_motion_capture_scatter_is_the_estimates(fit_of_both, tmp_p
     assert len(errors) == STILL_FRAMES
     truth_std = float(np.sqrt(np.mean(np.square(errors))))
     assert _relative_error(fit.mocap.position_std_m, truth_std) < MOCAP_TOLERANCE, (
-        fit.mocap.position_std_m, truth_std)
+        fit.mocap.position_std_m,
+        truth_std,
+    )
 
 
 def test_a_model_calibrated_on_one_run_predicts_the_others_transitions_better(emulated_runs):
@@ -169,11 +200,14 @@ def test_a_model_calibrated_on_one_run_predicts_the_others_transitions_better(em
     calibrated = calibration.predicted_transitions_s(held_out, fit.params())
     assert {(t.segment, t.to_flexible) for t, _ in nominal} == {(1, True), (1, False)}
     for (transition, default_s), (_, fitted_s) in zip(nominal, calibrated):
-        assert abs(fitted_s - transition.duration_s) < abs(default_s - transition.duration_s), transition
+        assert abs(fitted_s - transition.duration_s) < abs(default_s - transition.duration_s), (
+            transition
+        )
 
 
-def test_twosr_calibrate_writes_an_overlay_that_scenarios_take(emulated_runs, fit_of_both, tmp_path,
-                                                               capsys):
+def test_twosr_calibrate_writes_an_overlay_that_scenarios_take(
+    emulated_runs, fit_of_both, tmp_path, capsys
+):
     overlay = tmp_path / "robot.yaml"
     assert main(["calibrate", *map(str, emulated_runs.values()), "--out", str(overlay)]) == 0
     out = capsys.readouterr().out
@@ -182,16 +216,23 @@ def test_twosr_calibrate_writes_an_overlay_that_scenarios_take(emulated_runs, fi
     assert (tmp_path / "robot_residuals.png").stat().st_size > 10_000
     fitted = fit_of_both.params()
     # As --overrides (the file's text) and pasted into a scenario's params: the same values.
-    via_overrides = load_scenario(emulated_runs["run_a"] / "scenario.yaml",
-                                  overrides=overlay.read_text()).params
+    via_overrides = load_scenario(
+        emulated_runs["run_a"] / "scenario.yaml", overrides=overlay.read_text()
+    ).params
     pasted = tmp_path / "scenario.yaml"
-    pasted.write_text(yaml.safe_dump({"name": "pasted", "goal": {"configuration": [0.0] * 5},
-                                      "params": yaml.safe_load(overlay.read_text())["params"]}))
+    pasted.write_text(
+        yaml.safe_dump(
+            {
+                "name": "pasted",
+                "goal": {"configuration": [0.0] * 5},
+                "params": yaml.safe_load(overlay.read_text())["params"],
+            }
+        )
+    )
     for params in (via_overrides, load_scenario(pasted).params):
         assert params.thermal.segments == fitted.thermal.segments
         assert params.robot.efficiency == fitted.robot.efficiency
         assert params.calibration.mocap_position_std_m == pytest.approx(
-            fitted.calibration.mocap_position_std_m)
+            fitted.calibration.mocap_position_std_m
+        )
         assert len(params.calibration.runs) == len(emulated_runs)
-
-

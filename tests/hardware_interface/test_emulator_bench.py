@@ -34,16 +34,20 @@ def _write(path: Path, text: str) -> Path:
 class Emulator:
     def __init__(self, tmp_path: Path, *args):
         self.status_path = tmp_path / "status.json"
-        self.process = subprocess.Popen(TWOSR + ["emulate", "--status-file", str(self.status_path), *args],
-                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.process = subprocess.Popen(
+            TWOSR + ["emulate", "--status-file", str(self.status_path), *args],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         line = self.process.stdout.readline().strip()
         if not line.startswith("pty="):
             self.process.wait(5.0)
             raise AssertionError(f"emulator did not start: {self.process.stderr.read()}")
         pty, natnet, *multicast = line.split(" ")
-        self.pty = pty[len("pty="):]
-        self.natnet = natnet[len("natnet="):]
-        self.multicast = multicast[0][len("multicast="):] if multicast else None
+        self.pty = pty[len("pty=") :]
+        self.natnet = natnet[len("natnet=") :]
+        self.multicast = multicast[0][len("multicast=") :] if multicast else None
         assert self.natnet.startswith("127.0.0.1:")
         _wait_for(lambda: self.status_path.exists(), 5.0)
 
@@ -88,29 +92,49 @@ def _emulator(processes, tmp_path, *args) -> Emulator:
 
 
 def _run(processes, emulator, scenario, out, *extra, verbosity=()):
-    process = subprocess.Popen(TWOSR + [*verbosity, "run", str(scenario), "--port", emulator.pty, "--mocap",
-                                        f"natnet://{emulator.natnet}", "--out", str(out), *extra],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(
+        TWOSR
+        + [
+            *verbosity,
+            "run",
+            str(scenario),
+            "--port",
+            emulator.pty,
+            "--mocap",
+            f"natnet://{emulator.natnet}",
+            "--out",
+            str(out),
+            *extra,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     processes.append(process)
     return process
 
 
 BENT = [0.05, -0.02, 0.3, 8.0, -5.0]
 
-TOLERANT = ["--overrides", "params: {hardware: {watchdog_timeout_s: 1.0, mocap_timeout_s: 2.0, "
-                           "link_timeout_s: 2.0}}"]
+TOLERANT = [
+    "--overrides",
+    "params: {hardware: {watchdog_timeout_s: 1.0, mocap_timeout_s: 2.0, link_timeout_s: 2.0}}",
+]
 """For the runs that must reach a goal: timeouts that ride out the scheduling stalls of a
 loaded CI machine (the host and the emulator are real-time processes sharing it with the test
 suite). The fault tests keep the defaults."""
 
 
 def test_the_natnet_client_sees_the_emulated_robot_and_object(processes, tmp_path):
-    scenario = _write(tmp_path / "s.yaml", f"""
+    scenario = _write(
+        tmp_path / "s.yaml",
+        f"""
 name: bench
 initial_configuration: {BENT}
 goal: {{configuration: {BENT}}}
 manipulandum: {{outline: [[-0.02, -0.02], [0.02, -0.02], [0.02, 0.02], [-0.02, 0.02]], pose: [0.3, 0.1, 0.7]}}
-""")
+""",
+    )
     emulator = _emulator(processes, tmp_path, "--scenario", str(scenario))
     params = Params()
     with NatNetMarkerSource.from_url(f"natnet://{emulator.natnet}", params.hardware) as source:
@@ -124,13 +148,17 @@ manipulandum: {{outline: [[-0.02, -0.02], [0.02, -0.02], [0.02, 0.02], [-0.02, 0
         assert abs(wrap_angle(q[2] - truth[2])) < 0.05
         assert np.abs(q[3:] - truth[3:]).max() < 1.0
         # With the layout the source knows: exact up to NatNet's float32 positions.
-        q = estimate_configuration(markers, params.hardware, robot=params.robot,
-                                   arc_fractions=source.marker_arc_fractions())
+        q = estimate_configuration(
+            markers,
+            params.hardware,
+            robot=params.robot,
+            arc_fractions=source.marker_arc_fractions(),
+        )
         assert np.abs(q[:2] - truth[:2]).max() < 1e-5
         assert abs(wrap_angle(q[2] - truth[2])) < 1e-3
         assert np.abs(q[3:] - truth[3:]).max() < 0.02
         np.testing.assert_allclose(source.object_pose(), [0.3, 0.1, 0.7], atol=1e-5)
-        assert source.frame_rate_hz > 30.0          # Motive's default is 120 Hz
+        assert source.frame_rate_hz > 30.0  # Motive's default is 120 Hz
         assert source.age_s() < 0.5
         assert source.frames_incomplete == 0
 
@@ -146,29 +174,48 @@ def test_the_natnet_client_receives_the_emulators_multicast_stream(processes, tm
     rng = np.random.default_rng()
     group = f"239.255.{rng.integers(100, 200)}.{rng.integers(1, 250)}"
     port = _free_udp_port()
-    emulator = _emulator(processes, tmp_path, "--scenario", str(_write(tmp_path / "s.yaml", f"""
+    emulator = _emulator(
+        processes,
+        tmp_path,
+        "--scenario",
+        str(
+            _write(
+                tmp_path / "s.yaml",
+                f"""
 name: bench
 initial_configuration: {BENT}
 goal: {{configuration: {BENT}}}
-""")), "--natnet-multicast", f"{group}:{port}")
+""",
+            )
+        ),
+        "--natnet-multicast",
+        f"{group}:{port}",
+    )
     assert emulator.multicast == f"{group}:{port}"
     # Independent of the client: the frames are on the group (a plain socket that joined it).
     listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
     listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     listener.bind((group, port))
-    listener.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP,
-                        socket.inet_aton(group) + socket.inet_aton("127.0.0.1"))
+    listener.setsockopt(
+        socket.IPPROTO_IP,
+        socket.IP_ADD_MEMBERSHIP,
+        socket.inet_aton(group) + socket.inet_aton("127.0.0.1"),
+    )
     listener.settimeout(START_TIMEOUT_S)
     with listener:
         packet, _ = listener.recvfrom(65536)
-    assert int.from_bytes(packet[:2], "little") == 7                   # NAT_FRAMEOFDATA
+    assert int.from_bytes(packet[:2], "little") == 7  # NAT_FRAMEOFDATA
     params = Params()
     url = f"natnet://{emulator.natnet}?multicast={group}&data_port={port}"
     with NatNetMarkerSource.from_url(url, params.hardware) as source:
         assert source._client.use_multicast and source._client.data_port == port
         _wait_for(lambda: source.frames_received > 60, START_TIMEOUT_S)
-        q = estimate_configuration(source.poll(), params.hardware, robot=params.robot,
-                                   arc_fractions=source.marker_arc_fractions())
+        q = estimate_configuration(
+            source.poll(),
+            params.hardware,
+            robot=params.robot,
+            arc_fractions=source.marker_arc_fractions(),
+        )
         truth = np.array(emulator.status()["configuration"])
         assert np.abs(q[:2] - truth[:2]).max() < 1e-5
         assert np.abs(q[3:] - truth[3:]).max() < 0.02
@@ -177,27 +224,41 @@ goal: {{configuration: {BENT}}}
 
 @pytest.mark.parametrize("value", ["10.0.0.1:1511", "239.255.42.99", "239.255.42.99:0", "x:1511"])
 def test_twosr_emulate_bad_multicast_is_a_clear_error(value):
-    result = subprocess.run(TWOSR + ["emulate", "--natnet-multicast", value], capture_output=True,
-                            text=True, timeout=60)
+    result = subprocess.run(
+        TWOSR + ["emulate", "--natnet-multicast", value], capture_output=True, text=True, timeout=60
+    )
     assert result.returncode == 2 and "--natnet-multicast" in result.stderr
     assert "Traceback" not in result.stderr
 
 
 def _pose_scenario(tmp_path, goal, duration_s=30.0):
-    return _write(tmp_path / "pose.yaml", f"""
+    return _write(
+        tmp_path / "pose.yaml",
+        f"""
 name: bench_pose
 initial_configuration: [0.0, 0.0, 0.0, 0.0, 0.0]
 goal: {{configuration: {goal}}}
 duration_s: {duration_s}
-""")
+""",
+    )
 
 
 @pytest.mark.parametrize("framing", [pytest.param("legacy", marks=pytest.mark.slow), "checked"])
-def test_twosr_run_drives_a_pose_target_to_the_goal_through_the_pty_and_natnet(processes, tmp_path, framing):
+def test_twosr_run_drives_a_pose_target_to_the_goal_through_the_pty_and_natnet(
+    processes, tmp_path, framing
+):
     goal = [0.15, 0.05, 0.4, 0.0, 0.0]
     emulator = _emulator(processes, tmp_path, "--noise", "mocap=0.0005,slip=0.05,seed=3")
-    run = _run(processes, emulator, _pose_scenario(tmp_path, goal), tmp_path / "out",
-               "--framing", framing, "--arm", *TOLERANT)
+    run = _run(
+        processes,
+        emulator,
+        _pose_scenario(tmp_path, goal),
+        tmp_path / "out",
+        "--framing",
+        framing,
+        "--arm",
+        *TOLERANT,
+    )
     stdout, stderr = run.communicate(timeout=180)
     assert run.returncode == 0, stderr
     truth = np.array(emulator.status()["configuration"])
@@ -206,7 +267,7 @@ def test_twosr_run_drives_a_pose_target_to_the_goal_through_the_pty_and_natnet(p
     # controller's tolerances plus what 0.5 mm of marker noise moves the estimate.
     assert np.hypot(*(truth[:2] - goal[:2])) < control.position_tolerance_m + 0.002
     assert abs(wrap_angle(truth[2] - goal[2])) < control.angle_tolerance_rad + 0.02
-    assert emulator.status()["wheel_speeds_rad_s"] == [0.0] * 4      # stop frame last
+    assert emulator.status()["wheel_speeds_rad_s"] == [0.0] * 4  # stop frame last
     assert emulator.status()["framing"] == framing
     log = (tmp_path / "out" / "log.csv").read_text().splitlines()
     assert len(log) > 10 and log[0].startswith("time,")
@@ -218,13 +279,21 @@ def test_twosr_run_drives_a_pose_target_to_the_goal_through_the_pty_and_natnet(p
     assert "final error: position" in summary and "mm (tolerance" in summary
     assert "minimum clearance of the footprint, wheels included" in summary
     present = {p.name for p in (tmp_path / "out").iterdir()} - {".twosr.lock"}
-    assert {"log.csv", "log.npz", "run.mcap", "scenario.yaml", "run.yaml", "trajectory.png",
-            "overview.png", "thermal.png"} <= present
+    assert {
+        "log.csv",
+        "log.npz",
+        "run.mcap",
+        "scenario.yaml",
+        "run.yaml",
+        "trajectory.png",
+        "overview.png",
+        "thermal.png",
+    } <= present
     # A run on the robot ran on one clock: its summary says wall time, not simulated time.
     assert "wall time of the run on the robot" in summary and "simulated" not in summary
     assert all(f"]({name})" in summary for name in present), "summary.md lists every file"
-    assert f"{goal[0]:.4f}" in summary                 # the goal row of the configuration table
-    assert "goal_reached after" in stdout              # the result line, through logging
+    assert f"{goal[0]:.4f}" in summary  # the goal row of the configuration table
+    assert "goal_reached after" in stdout  # the result line, through logging
     # The log ends on the measurement the run stopped on (the goal check's), not a period before.
     from twosr_drake.diagrams.simulation import SimulationLog
 
@@ -235,8 +304,15 @@ def test_twosr_run_drives_a_pose_target_to_the_goal_through_the_pty_and_natnet(p
 @pytest.mark.parametrize("verbosity", [(), ("-q",)])
 def test_twosr_run_without_arm_does_not_move_the_robot(processes, tmp_path, verbosity):
     emulator = _emulator(processes, tmp_path)
-    run = _run(processes, emulator, _pose_scenario(tmp_path, [0.15, 0.0, 0.0, 0.0, 0.0]),
-               tmp_path / "out", "--framing", "checked", verbosity=verbosity)
+    run = _run(
+        processes,
+        emulator,
+        _pose_scenario(tmp_path, [0.15, 0.0, 0.0, 0.0, 0.0]),
+        tmp_path / "out",
+        "--framing",
+        "checked",
+        verbosity=verbosity,
+    )
     stdout, stderr = run.communicate(timeout=120)
     assert run.returncode == 2 and "--arm" in stderr
     # The check's result line is a log line: -q leaves only the error.
@@ -262,8 +338,15 @@ FAR_GOAL = [0.2, 0.3, 0.0, 0.0, 0.0]
 def _driving_run(processes, tmp_path, framing):
     """The emulator and a `twosr run` toward FAR_GOAL, returned once the wheels turn."""
     emulator = _emulator(processes, tmp_path)
-    run = _run(processes, emulator, _pose_scenario(tmp_path, FAR_GOAL), tmp_path / "out",
-               "--framing", framing, "--arm")
+    run = _run(
+        processes,
+        emulator,
+        _pose_scenario(tmp_path, FAR_GOAL),
+        tmp_path / "out",
+        "--framing",
+        framing,
+        "--arm",
+    )
     _wait_driving(emulator, run)
     return emulator, run
 
@@ -287,6 +370,7 @@ def test_sigkill_of_the_host_stops_wheels_and_heaters_within_the_watchdog(proces
     # The incremental log survived the crash: the run drove for 2 s at least (real time),
     # so at most the last flush period is missing.
     from twosr_drake.diagrams.simulation import LOG_FLUSH_S
+
     rows = (tmp_path / "out" / "log.csv").read_text().splitlines()
     assert float(rows[-1].split(",")[0]) >= 2.0 - LOG_FLUSH_S - hw.control_period_s
 
@@ -295,7 +379,9 @@ def test_sigterm_stops_the_robot_with_a_stop_frame_and_writes_the_report(process
     emulator, run = _driving_run(processes, tmp_path, "checked")
     run.send_signal(signal.SIGTERM)
     seen = []
-    _wait_for(lambda: seen.append(emulator.status()) or seen[-1]["wheel_speeds_rad_s"] == [0.0] * 4, 1.0)
+    _wait_for(
+        lambda: seen.append(emulator.status()) or seen[-1]["wheel_speeds_rad_s"] == [0.0] * 4, 1.0
+    )
     # Stopped by the host's stop frame, not by the watchdog: in the first snapshot with the
     # wheels at zero the watchdog has not tripped.
     assert seen[-1]["watchdog_tripped_s"] is None
@@ -317,12 +403,12 @@ def test_with_the_legacy_framing_a_killed_host_leaves_the_robot_driving(processe
 
 def test_unplugging_the_serial_link_latches_a_fault_and_keeps_the_log(processes, tmp_path):
     emulator, run = _driving_run(processes, tmp_path, "checked")
-    time.sleep(1.2)                                   # one incremental flush at least
-    emulator.process.send_signal(signal.SIGUSR1)      # the pty closes
+    time.sleep(1.2)  # one incremental flush at least
+    emulator.process.send_signal(signal.SIGUSR1)  # the pty closes
     stdout, stderr = run.communicate(timeout=120)
     assert run.returncode == 4
     assert "LINK_LOST" in stdout
-    assert "stop frame" in stderr                     # attempted, and failed: the cable is gone
+    assert "stop frame" in stderr  # attempted, and failed: the cable is gone
     summary = (tmp_path / "out" / "summary.md").read_text()
     assert "LINK_LOST" in summary and "hardware_fault" in summary
     rows = (tmp_path / "out" / "log.csv").read_text().splitlines()
@@ -338,16 +424,20 @@ def test_twosr_run_drives_a_reshape_target_to_the_goal_in_real_time(processes, t
     # interface measured at the controllers' instant); what is left is the controllers'
     # computing time between measuring and sending (0.2-0.4 1/m measured, on 1-2 loaded cores).
     goal = [0.0, 0.0, 0.0, 8.0, 0.0]
-    scenario = _write(tmp_path / "reshape.yaml", f"""
+    scenario = _write(
+        tmp_path / "reshape.yaml",
+        f"""
 name: bench_reshape
 initial_configuration: [0.0, 0.0, 0.0, 0.0, 0.0]
 initial_temperatures_degC: [60.0, 60.0]
 goal: {{configuration: {goal}}}
 duration_s: 150.0
-""")
+""",
+    )
     emulator = _emulator(processes, tmp_path, "--scenario", str(scenario))
-    run = _run(processes, emulator, scenario, tmp_path / "out", "--framing", "checked", "--arm",
-               *TOLERANT)
+    run = _run(
+        processes, emulator, scenario, tmp_path / "out", "--framing", "checked", "--arm", *TOLERANT
+    )
     stdout, stderr = run.communicate(timeout=300)
     assert run.returncode == 0, stderr
     status = emulator.status()
@@ -363,11 +453,14 @@ duration_s: 150.0
     assert "goal_reached" in (tmp_path / "out" / "summary.md").read_text()
 
 
-@pytest.mark.parametrize("args, field", [
-    (["--port", "/dev/null-no-such-port", "--mocap", "natnet://127.0.0.1:1"], "--port"),
-    (["--port", "loop://", "--mocap", "http://127.0.0.1"], "--mocap"),
-    (["--port", "loop://", "--mocap", "natnet://127.0.0.1:1?unicast=1"], "--mocap"),
-])
+@pytest.mark.parametrize(
+    "args, field",
+    [
+        (["--port", "/dev/null-no-such-port", "--mocap", "natnet://127.0.0.1:1"], "--port"),
+        (["--port", "loop://", "--mocap", "http://127.0.0.1"], "--mocap"),
+        (["--port", "loop://", "--mocap", "natnet://127.0.0.1:1?unicast=1"], "--mocap"),
+    ],
+)
 def test_twosr_run_bad_port_or_mocap_is_a_clear_error(tmp_path, capsys, args, field):
     from twosr_drake.cli import main
 
@@ -377,12 +470,17 @@ def test_twosr_run_bad_port_or_mocap_is_a_clear_error(tmp_path, capsys, args, fi
 
 
 def test_twosr_emulate_bad_noise_is_a_clear_error(tmp_path):
-    result = subprocess.run(TWOSR + ["emulate", "--noise", "slip=2"], capture_output=True, text=True,
-                            timeout=60)
-    assert result.returncode == 2 and "--noise" in result.stderr and "Traceback" not in result.stderr
+    result = subprocess.run(
+        TWOSR + ["emulate", "--noise", "slip=2"], capture_output=True, text=True, timeout=60
+    )
+    assert (
+        result.returncode == 2 and "--noise" in result.stderr and "Traceback" not in result.stderr
+    )
 
 
-def test_a_stalled_host_finds_the_robot_stopped_by_its_watchdog_and_latches_a_fault(processes, tmp_path):
+def test_a_stalled_host_finds_the_robot_stopped_by_its_watchdog_and_latches_a_fault(
+    processes, tmp_path
+):
     # SIGSTOP for longer than the watchdog timeout: the LUs stop and disarm; when the host
     # resumes, their status frame makes it latch FIRMWARE_WATCHDOG instead of commanding a
     # robot that no longer listens.

@@ -27,32 +27,47 @@ U = np.array([0.02, 0.01, 0.1, 0.01, -0.015])
 def _markers(q, params):
     length = params.robot.segment_length_m
     ell = np.array([length, 2 * length / 3, length / 3])
-    world = np.vstack([segment_point(q, 1, ell, params.robot),
-                       segment_point(q, 2, ell[::-1], params.robot)])
+    world = np.vstack(
+        [segment_point(q, 1, ell, params.robot), segment_point(q, 2, ell[::-1], params.robot)]
+    )
     return np.column_stack([-world[:, 0], np.zeros(len(world)), world[:, 1]])
 
 
 class Rig:
-    def __init__(self, *, framing="legacy", temperatures=(30.0, 30.0), mocap_frames=1000,
-                 u=U, duty=(0.0, 0.0), make_marker_source=None):
+    def __init__(
+        self,
+        *,
+        framing="legacy",
+        temperatures=(30.0, 30.0),
+        mocap_frames=1000,
+        u=U,
+        duty=(0.0, 0.0),
+        make_marker_source=None,
+    ):
         self.params = Params()
         self.params.hardware.framing = framing
         self.period = self.params.hardware.control_period_s
         self.now = 0.0
         host, robot = loopback_pair()
-        self.link = LULink(host, make_framing(framing),
-                           wheel_speed_clip_rad_s=self.params.robot.wheel_speed_clip_rad_s)
+        self.link = LULink(
+            host,
+            make_framing(framing),
+            wheel_speed_clip_rad_s=self.params.robot.wheel_speed_clip_rad_s,
+        )
         self.lu = FakeLU(robot, make_framing(framing), temperatures_degC=temperatures)
         self.frame = _markers(Q_TRUE, self.params)
-        markers = (ReplayMarkerSource([self.frame] * mocap_frames) if make_marker_source is None
-                   else make_marker_source(self.frame))
+        markers = (
+            ReplayMarkerSource([self.frame] * mocap_frames)
+            if make_marker_source is None
+            else make_marker_source(self.frame)
+        )
         self.system = LUHardwareInterface(self.params, self.link, markers, clock=lambda: self.now)
         self.simulator = Simulator(self.system)
         self.context = self.simulator.get_mutable_context()
         self.set_inputs(u, duty)
         self.simulator.Initialize()
         self.steps = 0
-        self.clock_lag_s = 0.0        # a host stall: the wall clock ahead of simulated time
+        self.clock_lag_s = 0.0  # a host stall: the wall clock ahead of simulated time
 
     def set_inputs(self, u, duty):
         self.system.GetInputPort("velocity_command").FixValue(self.context, np.asarray(u, float))
@@ -93,8 +108,13 @@ def test_ports_and_no_direct_feedthrough():
     inputs = {system.get_input_port(i).get_name() for i in range(system.num_input_ports())}
     outputs = {system.get_output_port(i).get_name() for i in range(system.num_output_ports())}
     assert inputs == {"velocity_command", "heater_duty"}
-    assert outputs == {"configuration", "wheel_velocities", "sensor_temperature", "fault",
-                       "measurement_wall_s"}
+    assert outputs == {
+        "configuration",
+        "wheel_velocities",
+        "sensor_temperature",
+        "fault",
+        "measurement_wall_s",
+    }
     assert not system.HasAnyDirectFeedthrough()
 
 
@@ -106,7 +126,7 @@ def test_measurement_wall_s_is_the_clock_of_the_latest_measurement():
     rig.step()
     rig.step()
     assert rig.output("measurement_wall_s")[0] == pytest.approx(rig.period)
-    rig.clock_lag_s = 0.7         # the host stalled 0.7 s
+    rig.clock_lag_s = 0.7  # the host stalled 0.7 s
     rig.step()
     assert rig.output("measurement_wall_s")[0] == pytest.approx(2 * rig.period + 0.7)
 
@@ -132,18 +152,24 @@ def test_stiffness_estimate_follows_the_fsm_hysteresis():
     q_est = estimate_configuration(rig.frame, rig.params.hardware)
     # Segment 1 heats past 62 degC and cools to 53 degC; segment 2 stays hot (flexible).
     # Expected modes written from the thresholds: flexible once >= 62, rigid once <= 53.
-    sequence = [((30.0, 70.0), StiffnessMode.TAIL_SOFT),
-                ((61.9, 70.0), StiffnessMode.TAIL_SOFT),
-                ((62.0, 70.0), StiffnessMode.BOTH_SOFT),
-                ((55.0, 60.0), StiffnessMode.BOTH_SOFT),
-                ((53.0, 60.0), StiffnessMode.TAIL_SOFT),
-                ((58.0, 53.0), StiffnessMode.RIGID)]
+    sequence = [
+        ((30.0, 70.0), StiffnessMode.TAIL_SOFT),
+        ((61.9, 70.0), StiffnessMode.TAIL_SOFT),
+        ((62.0, 70.0), StiffnessMode.BOTH_SOFT),
+        ((55.0, 60.0), StiffnessMode.BOTH_SOFT),
+        ((53.0, 60.0), StiffnessMode.TAIL_SOFT),
+        ((58.0, 53.0), StiffnessMode.RIGID),
+    ]
     for temperatures, mode in sequence:
         rig.lu.temperatures_degC = list(temperatures)
         command = rig.step()
         expected = wheel_map(q_est, mode, rig.params.robot) @ U
-        np.testing.assert_allclose(rig.output("wheel_velocities"), expected, atol=1e-12,
-                                   err_msg=f"{temperatures} should drive as {mode.name}")
+        np.testing.assert_allclose(
+            rig.output("wheel_velocities"),
+            expected,
+            atol=1e-12,
+            err_msg=f"{temperatures} should drive as {mode.name}",
+        )
         np.testing.assert_allclose(command.wheel_speeds_rad_s, expected, atol=5e-4)
 
 
@@ -184,11 +210,13 @@ def _run_until_fault(rig, age_of, timeout, code, caplog):
             assert rig.fault() == code
             _assert_safe(rig, command)
             break
-        if rig.fault() == code:        # exactly at the timeout: either is acceptable
+        if rig.fault() == code:  # exactly at the timeout: either is acceptable
             _assert_safe(rig, command)
             break
-    assert any(code.name in record.getMessage() and record.levelno == logging.ERROR
-               for record in caplog.records)
+    assert any(
+        code.name in record.getMessage() and record.levelno == logging.ERROR
+        for record in caplog.records
+    )
     return command
 
 
@@ -206,8 +234,13 @@ def test_lost_link_stops_the_robot_and_latches(framing, caplog):
     rig.step()
     rig.lu.answering = False
     silent_since = rig.now
-    _run_until_fault(rig, lambda r: r.now - silent_since, rig.params.hardware.link_timeout_s,
-                     HardwareFault.LINK_LOST, caplog)
+    _run_until_fault(
+        rig,
+        lambda r: r.now - silent_since,
+        rig.params.hardware.link_timeout_s,
+        HardwareFault.LINK_LOST,
+        caplog,
+    )
     assert "temperature" in rig.system.GetFaultReason(rig.context)
     rig.lu.answering = True
     _assert_latched(rig, HardwareFault.LINK_LOST)
@@ -217,9 +250,14 @@ def test_stale_mocap_stops_the_robot_and_latches(caplog):
     rig = Rig(mocap_frames=3, duty=(0.5, 0.0))
     for _ in range(2):
         rig.step()
-    last_frame_at = rig.now + rig.period      # the third and last frame arrives next step
-    _run_until_fault(rig, lambda r: r.now - last_frame_at, rig.params.hardware.mocap_timeout_s,
-                     HardwareFault.MOCAP_STALE, caplog)
+    last_frame_at = rig.now + rig.period  # the third and last frame arrives next step
+    _run_until_fault(
+        rig,
+        lambda r: r.now - last_frame_at,
+        rig.params.hardware.mocap_timeout_s,
+        HardwareFault.MOCAP_STALE,
+        caplog,
+    )
     assert "motion-capture" in rig.system.GetFaultReason(rig.context)
     _assert_latched(rig, HardwareFault.MOCAP_STALE)
 
@@ -237,11 +275,14 @@ def test_over_temperature_stops_the_robot_in_the_same_period(framing, caplog):
     _assert_latched(rig, HardwareFault.OVER_TEMPERATURE)
 
 
-@pytest.mark.parametrize("u, duty", [
-    ([np.nan, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0]),
-    ([0.0, 0.0, 0.0, 0.0, np.inf], [0.0, 0.0]),
-    (U, [np.nan, 0.0]),
-])
+@pytest.mark.parametrize(
+    "u, duty",
+    [
+        ([np.nan, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0]),
+        ([0.0, 0.0, 0.0, 0.0, np.inf], [0.0, 0.0]),
+        (U, [np.nan, 0.0]),
+    ],
+)
 def test_non_finite_command_stops_the_robot_in_the_same_period(u, duty, caplog):
     rig = Rig(duty=(0.5, 0.5))
     rig.step()
@@ -320,7 +361,7 @@ class _ScriptedMarkerSource(ReplayMarkerSource):
 
 def _shifted(frame, dx_world_m):
     moved = np.array(frame, dtype=float)
-    moved[:, 0] -= dx_world_m            # world x = -X_motive
+    moved[:, 0] -= dx_world_m  # world x = -X_motive
     return moved
 
 
@@ -344,13 +385,17 @@ def test_an_impossible_mocap_jump_latches_mocap_implausible(jump_m, caplog):
 def test_a_move_the_wheels_can_drive_is_accepted():
     # 10 mm per period (0.1 m/s, below the 0.15 m/s rim speed), and a 30 mm move after two
     # frames were missed (three periods): both plausible.
-    rig = Rig(make_marker_source=lambda f: _ScriptedMarkerSource(
-        [f, _shifted(f, 0.01), None, None, _shifted(f, 0.04)]))
+    rig = Rig(
+        make_marker_source=lambda f: _ScriptedMarkerSource(
+            [f, _shifted(f, 0.01), None, None, _shifted(f, 0.04)]
+        )
+    )
     for _ in range(5):
         rig.step()
         assert rig.fault() == HardwareFault.NONE
     assert rig.output("configuration")[0] == pytest.approx(
-        estimate_configuration(rig.frame, rig.params.hardware)[0] + 0.04, abs=1e-9)
+        estimate_configuration(rig.frame, rig.params.hardware)[0] + 0.04, abs=1e-9
+    )
 
 
 def test_a_ragged_marker_array_is_rejected_without_aborting_the_run(caplog):
@@ -390,10 +435,10 @@ class _CorruptLink:
 def test_an_exception_inside_the_update_latches_update_failed_and_stops(caplog):
     rig = Rig()
     corrupt = _CorruptLink(rig.link)
-    rig.system._link = corrupt     # the driver misbehaves after the system was built
+    rig.system._link = corrupt  # the driver misbehaves after the system was built
     rig.lu.step()
     rig.now = 0.0
-    rig.simulator.AdvanceTo(0.5 * rig.period)          # must not raise
+    rig.simulator.AdvanceTo(0.5 * rig.period)  # must not raise
     assert rig.fault() == HardwareFault.UPDATE_FAILED
     assert "IndexError" in rig.system.GetFaultReason(rig.context)
     _assert_safe(rig, corrupt.sent[-1])
@@ -405,9 +450,11 @@ def test_readings_waiting_before_the_start_are_the_outputs_from_t0():
     # the robot's temperature and not on the ambient stand-in.
     params = Params()
     host, robot = loopback_pair()
-    link = LULink(host, make_framing("legacy"), wheel_speed_clip_rad_s=params.robot.wheel_speed_clip_rad_s)
+    link = LULink(
+        host, make_framing("legacy"), wheel_speed_clip_rad_s=params.robot.wheel_speed_clip_rad_s
+    )
     lu = FakeLU(robot, make_framing("legacy"), temperatures_degC=(56.5, 54.0))
-    assert not link.wait_for_telemetry(0.05)          # nothing sent yet
+    assert not link.wait_for_telemetry(0.05)  # nothing sent yet
     lu.step()
     assert link.wait_for_telemetry(0.5)
     system = LUHardwareInterface(params, link, ReplayMarkerSource([]), clock=lambda: 0.0)
@@ -416,7 +463,9 @@ def test_readings_waiting_before_the_start_are_the_outputs_from_t0():
     system.GetInputPort("heater_duty").FixValue(context, [0.0, 0.0])
     simulator = Simulator(system, context)
     simulator.Initialize()
-    np.testing.assert_allclose(system.GetOutputPort("sensor_temperature").Eval(context), [56.5, 54.0])
+    np.testing.assert_allclose(
+        system.GetOutputPort("sensor_temperature").Eval(context), [56.5, 54.0]
+    )
 
 
 def test_a_tripped_firmware_watchdog_latches_firmware_watchdog(caplog):
@@ -456,13 +505,18 @@ def test_the_controllers_act_on_the_measurement_of_their_own_instant():
     params = Params()
     period = params.hardware.control_period_s
     host, robot = loopback_pair()
-    link = LULink(host, make_framing("legacy"), wheel_speed_clip_rad_s=params.robot.wheel_speed_clip_rad_s)
+    link = LULink(
+        host, make_framing("legacy"), wheel_speed_clip_rad_s=params.robot.wheel_speed_clip_rad_s
+    )
     lu = FakeLU(robot, make_framing("legacy"), temperatures_degC=(30.0, 30.0))
     frame = _markers(Q_TRUE, params)
     now = [0.0]
     interface = LUHardwareInterface(
-        params, link, ReplayMarkerSource([_shifted(frame, 0.01 * k) for k in range(20)]),
-        clock=lambda: now[0])
+        params,
+        link,
+        ReplayMarkerSource([_shifted(frame, 0.01 * k) for k in range(20)]),
+        clock=lambda: now[0],
+    )
     builder = DiagramBuilder()
     builder.AddSystem(interface)
     hold = builder.AddSystem(ZeroOrderHold(period, 5))
@@ -475,7 +529,9 @@ def test_the_controllers_act_on_the_measurement_of_their_own_instant():
     diagram = builder.Build()
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
-    interface.GetInputPort("heater_duty").FixValue(interface.GetMyMutableContextFromRoot(context), [0.0, 0.0])
+    interface.GetInputPort("heater_duty").FixValue(
+        interface.GetMyMutableContextFromRoot(context), [0.0, 0.0]
+    )
     simulator.Initialize()
     for k in range(6):
         lu.step()
@@ -486,9 +542,14 @@ def test_the_controllers_act_on_the_measurement_of_their_own_instant():
             continue
         q_k = estimate_configuration(_shifted(frame, 0.01 * k), params.hardware)
         q_before = estimate_configuration(_shifted(frame, 0.01 * (k - 1)), params.hardware)
-        expected = wheel_map(q_k, StiffnessMode.RIGID, params.robot) @ np.r_[0.2 * q_k[0], 0, 0, 0, 0]
-        stale = wheel_map(q_before, StiffnessMode.RIGID, params.robot) @ np.r_[0.2 * q_before[0], 0, 0, 0, 0]
-        assert np.abs(expected - stale).max() > 0.05          # the two are told apart
+        expected = (
+            wheel_map(q_k, StiffnessMode.RIGID, params.robot) @ np.r_[0.2 * q_k[0], 0, 0, 0, 0]
+        )
+        stale = (
+            wheel_map(q_before, StiffnessMode.RIGID, params.robot)
+            @ np.r_[0.2 * q_before[0], 0, 0, 0, 0]
+        )
+        assert np.abs(expected - stale).max() > 0.05  # the two are told apart
         np.testing.assert_allclose(command.wheel_speeds_rad_s, expected, atol=5e-4)
 
 
@@ -522,7 +583,7 @@ def test_a_host_stalled_longer_than_the_watchdog_timeout_latches_host_stalled(ca
     _assert_safe(rig, rig.step())
     assert rig.fault() == HardwareFault.HOST_STALLED
     reason = rig.system.GetFaultReason(rig.context)
-    assert "host stalled" in reason and "1.10 s" in reason      # the stall and one period
+    assert "host stalled" in reason and "1.10 s" in reason  # the stall and one period
     assert any("HOST_STALLED" in r.getMessage() for r in caplog.records)
     _assert_latched(rig, HardwareFault.HOST_STALLED)
 
@@ -532,9 +593,14 @@ def test_the_mocap_jump_check_divides_by_the_frames_arrival_times():
     # milliseconds apart; they arrived 1 s apart, and 22 mm in 1 s is a drive, not a jump.
     # Timed the other way (arrived 30 ms apart), the same 22 mm is impossible.
     period = Params().hardware.control_period_s
-    for arrival_gap_s, fault in ((1.0, HardwareFault.NONE), (0.03, HardwareFault.MOCAP_IMPLAUSIBLE)):
+    for arrival_gap_s, fault in (
+        (1.0, HardwareFault.NONE),
+        (0.03, HardwareFault.MOCAP_IMPLAUSIBLE),
+    ):
+
         def source(f, gap=arrival_gap_s):
             return _TimedMarkerSource([(f, 0.0), (f, period), (_shifted(f, 0.022), period + gap)])
+
         rig = Rig(make_marker_source=source)
         for _ in range(3):
             rig.step()

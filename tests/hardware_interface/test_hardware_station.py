@@ -28,10 +28,14 @@ def _port_names(system, kind):
 def _station(clock):
     scenario = Scenario(initial_configuration=[0.1, 0.2, 0.3, 0.0, 0.0])
     host, robot = loopback_pair()
-    link = LULink(host, make_framing("legacy"),
-                  wheel_speed_clip_rad_s=scenario.params.robot.wheel_speed_clip_rad_s)
+    link = LULink(
+        host,
+        make_framing("legacy"),
+        wheel_speed_clip_rad_s=scenario.params.robot.wheel_speed_clip_rad_s,
+    )
     station = MakeHardwareStationInterface(
-        scenario, link=link, marker_source=ReplayMarkerSource([]), clock=clock)
+        scenario, link=link, marker_source=ReplayMarkerSource([]), clock=clock
+    )
     return scenario, station, FakeLU(robot, make_framing("legacy"))
 
 
@@ -39,8 +43,13 @@ def test_exports_exactly_the_station_ports():
     _, station, _ = _station(lambda: 0.0)
     assert station.get_name() == "station"
     assert _port_names(station, "input") == {"velocity_command", "heater_duty"}
-    assert _port_names(station, "output") == {"configuration", "wheel_velocities",
-                                              "sensor_temperature", "hardware_fault", "measurement_wall_s"}
+    assert _port_names(station, "output") == {
+        "configuration",
+        "wheel_velocities",
+        "sensor_temperature",
+        "hardware_fault",
+        "measurement_wall_s",
+    }
     # The same contract the simulated station declares, and the latched fault.
     assert _port_names(station, "input") == set(STATION_INPUTS)
     assert _port_names(station, "output") == set(STATION_OUTPUTS) | set(HARDWARE_ONLY_OUTPUTS)
@@ -65,20 +74,24 @@ def test_feedback_through_the_station_builds_and_runs():
     (command,) = robot.step()
     np.testing.assert_array_equal(command.wheel_speeds_rad_s, np.zeros(4))
     context = station.GetMyContextFromRoot(simulator.get_context())
-    np.testing.assert_allclose(station.GetOutputPort("configuration").Eval(context),
-                               scenario.initial_configuration)
+    np.testing.assert_allclose(
+        station.GetOutputPort("configuration").Eval(context), scenario.initial_configuration
+    )
 
 
-@pytest.mark.parametrize("override", [
-    "hardware: {framing: json}",
-    "hardware: {link_timeout_s: 0.1}",
-    "hardware: {mocap_timeout_s: 0.1}",
-    "hardware: {watchdog_timeout_s: 0.05}",
-    "hardware: {watchdog_timeout_s: 70.0}",
-    "hardware: {write_timeout_s: 0.5}",
-    "hardware: {agent_id: 300}",
-    "hardware: {mocap_min_bridge_markers: 3}",
-])
+@pytest.mark.parametrize(
+    "override",
+    [
+        "hardware: {framing: json}",
+        "hardware: {link_timeout_s: 0.1}",
+        "hardware: {mocap_timeout_s: 0.1}",
+        "hardware: {watchdog_timeout_s: 0.05}",
+        "hardware: {watchdog_timeout_s: 70.0}",
+        "hardware: {write_timeout_s: 0.5}",
+        "hardware: {agent_id: 300}",
+        "hardware: {mocap_min_bridge_markers: 3}",
+    ],
+)
 def test_hardware_params_reject_unusable_values(override):
     with pytest.raises(ConfigError, match="hardware"):
         load_params(data=override)
@@ -100,23 +113,30 @@ def test_with_a_manipulandum_both_stations_export_object_pose_and_hardware_reads
     from twosr_drake.scenario import Manipulandum
 
     square = [[-0.05, -0.05], [0.05, -0.05], [0.05, 0.05], [-0.05, 0.05]]
-    scenario = Scenario(initial_configuration=[0.1, 0.2, 0.3, 0.0, 0.0],
-                        manipulandum=Manipulandum(outline=square, pose=[0.5, 0.5, 0.1]))
+    scenario = Scenario(
+        initial_configuration=[0.1, 0.2, 0.3, 0.0, 0.0],
+        manipulandum=Manipulandum(outline=square, pose=[0.5, 0.5, 0.1]),
+    )
     simulated = MakeRobotStation(scenario)
     assert {"object_pose", "contact_force"} <= _port_names(simulated, "output")
     host, _ = loopback_pair()
-    link = LULink(host, make_framing("legacy"),
-                  wheel_speed_clip_rad_s=scenario.params.robot.wheel_speed_clip_rad_s)
+    link = LULink(
+        host,
+        make_framing("legacy"),
+        wheel_speed_clip_rad_s=scenario.params.robot.wheel_speed_clip_rad_s,
+    )
     source = _ObjectOnlySource(None)
-    hardware = MakeHardwareStationInterface(scenario, link=link, marker_source=source,
-                                            clock=lambda: 0.0)
-    assert _port_names(hardware, "output") == (set(STATION_OUTPUTS) | set(HARDWARE_ONLY_OUTPUTS)
-                                               | {"object_pose"})
+    hardware = MakeHardwareStationInterface(
+        scenario, link=link, marker_source=source, clock=lambda: 0.0
+    )
+    assert _port_names(hardware, "output") == (
+        set(STATION_OUTPUTS) | set(HARDWARE_ONLY_OUTPUTS) | {"object_pose"}
+    )
     tracker = hardware.GetSubsystemByName("object_mocap")
     context = tracker.CreateDefaultContext()
     port = tracker.GetOutputPort("object_pose")
     context.SetDiscreteState(tracker.EvalUniquePeriodicDiscreteUpdate(context))
-    assert port.Eval(context) == pytest.approx([0.5, 0.5, 0.1])          # not tracked yet
-    source.pose = [0.6, 0.4, 0.1 + 2 * np.pi - 0.05]                     # yaw kept continuous
+    assert port.Eval(context) == pytest.approx([0.5, 0.5, 0.1])  # not tracked yet
+    source.pose = [0.6, 0.4, 0.1 + 2 * np.pi - 0.05]  # yaw kept continuous
     context.SetDiscreteState(tracker.EvalUniquePeriodicDiscreteUpdate(context))
     assert port.Eval(context) == pytest.approx([0.6, 0.4, 0.05])

@@ -25,8 +25,11 @@ def test_link_writes_the_legacy_bytes_and_reads_without_blocking():
 
 
 def test_link_does_not_take_its_own_echo_for_temperatures():
-    link = LULink(serial.serial_for_url("loop://", timeout=0), make_framing("legacy"),
-                  wheel_speed_clip_rad_s=CLIP)
+    link = LULink(
+        serial.serial_for_url("loop://", timeout=0),
+        make_framing("legacy"),
+        wheel_speed_clip_rad_s=CLIP,
+    )
     link.send(LUCommand((1.0, 1.0, 1.0, 1.0), (1, 1), 1))
     assert link.poll() == []
     assert link.stats.malformed == 7

@@ -42,15 +42,18 @@ def _random_configurations(n, max_jump, seed):
     limit = ROBOT.curvature_limit_per_m
     out = []
     while len(out) < n:
-        q = np.r_[rng.uniform(-1.0, 1.0, 2), rng.uniform(-np.pi, np.pi), rng.uniform(-limit, limit, 2)]
+        q = np.r_[
+            rng.uniform(-1.0, 1.0, 2), rng.uniform(-np.pi, np.pi), rng.uniform(-limit, limit, 2)
+        ]
         if abs(q[3] - q[4]) <= max_jump:
             out.append(q)
     return out
 
 
 def test_motive_axes_map_to_the_world_floor():
-    np.testing.assert_array_equal(motive_to_world([[1.0, 2.0, 3.0], [-0.5, 0.0, 0.25]]),
-                                  [[-1.0, 3.0], [0.5, 0.25]])
+    np.testing.assert_array_equal(
+        motive_to_world([[1.0, 2.0, 3.0], [-0.5, 0.0, 0.25]]), [[-1.0, 3.0], [0.5, 0.25]]
+    )
 
 
 def test_straight_robot_is_recovered_exactly():
@@ -89,12 +92,15 @@ def test_curvature_signs_follow_the_geometry_convention():
     assert q_est[3] > 10.0 and q_est[4] < -10.0
 
 
-@pytest.mark.parametrize("markers", [
-    np.zeros((3, 3)),                                              # too few for a cubic
-    np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.1, 0, 0], [0.2, 0, 0]]),  # coincident
-    np.array([[np.nan, 0.0, 0.0], [0.05, 0, 0], [0.1, 0, 0], [0.2, 0, 0]]),
-    np.zeros((6, 2)),
-])
+@pytest.mark.parametrize(
+    "markers",
+    [
+        np.zeros((3, 3)),  # too few for a cubic
+        np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.1, 0, 0], [0.2, 0, 0]]),  # coincident
+        np.array([[np.nan, 0.0, 0.0], [0.05, 0, 0], [0.1, 0, 0], [0.2, 0, 0]]),
+        np.zeros((6, 2)),
+    ],
+)
 def test_unusable_frames_raise(markers):
     with pytest.raises(MocapError):
         estimate_configuration(markers)
@@ -126,13 +132,17 @@ def test_the_refinement_with_marker_noise_beats_the_spline_at_a_curvature_jump()
     rng = np.random.default_rng(5)
     spline, refined = [], []
     for _ in range(40):
-        noisy = _motive_markers(q) + rng.normal(0.0, 2e-4, (6, 3))     # 0.2 mm per coordinate
+        noisy = _motive_markers(q) + rng.normal(0.0, 2e-4, (6, 3))  # 0.2 mm per coordinate
         spline.append(_error(estimate_configuration(noisy), q))
-        refined.append(_error(estimate_configuration(noisy, arc_fractions=_FRACTIONS, robot=ROBOT), q))
+        refined.append(
+            _error(estimate_configuration(noisy, arc_fractions=_FRACTIONS, robot=ROBOT), q)
+        )
     spline, refined = np.mean(spline, axis=0), np.mean(refined, axis=0)
     assert refined[2] < 0.5 * spline[2] and np.all(refined[3:] < 0.5 * spline[3:])
 
 
 def test_a_layout_that_does_not_match_the_markers_is_a_mocap_error():
     with pytest.raises(MocapError, match="layout"):
-        estimate_configuration(_motive_markers(np.zeros(5)), arc_fractions=[0.0, 0.5, 1.0], robot=ROBOT)
+        estimate_configuration(
+            _motive_markers(np.zeros(5)), arc_fractions=[0.0, 0.5, 1.0], robot=ROBOT
+        )

@@ -33,11 +33,12 @@ CLIP = 15.0
 def _feed_bytewise(decoder, data: bytes) -> list:
     out = []
     for i in range(len(data)):
-        out += decoder.feed(data[i:i + 1])
+        out += decoder.feed(data[i : i + 1])
     return out
 
 
 # Legacy framing (the authors' public firmware: "s" then seven newline-terminated values).
+
 
 def test_legacy_command_bytes_follow_the_firmware_format():
     command = LUCommand((1.5, -2.0, 0.25, 0.0), (1, 0), 3)
@@ -49,12 +50,15 @@ def test_legacy_command_clips_wheel_speeds_and_never_writes_negative_zero():
     assert encode_legacy_command(command, CLIP) == b"s15.000\n-15.000\n0.000\n15.000\n0\n1\n1\n"
 
 
-@pytest.mark.parametrize("bad", [
-    LUCommand((float("nan"), 0.0, 0.0, 0.0), (0, 0), 1),
-    LUCommand((0.0, float("inf"), 0.0, 0.0), (0, 0), 1),
-    LUCommand((0.0, 0.0, 0.0, 0.0), (2, 0), 1),
-    LUCommand((0.0, 0.0, 0.0, 0.0), (0, 0), 256),
-])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        LUCommand((float("nan"), 0.0, 0.0, 0.0), (0, 0), 1),
+        LUCommand((0.0, float("inf"), 0.0, 0.0), (0, 0), 1),
+        LUCommand((0.0, 0.0, 0.0, 0.0), (2, 0), 1),
+        LUCommand((0.0, 0.0, 0.0, 0.0), (0, 0), 256),
+    ],
+)
 def test_legacy_encoder_refuses_what_the_firmware_cannot_take(bad):
     with pytest.raises(ProtocolError):
         encode_legacy_command(bad, CLIP)
@@ -64,8 +68,11 @@ def test_legacy_temperature_lines_bytes_and_decoding():
     assert encode_legacy_temperatures([45.25, 61.0]) == b"A45.25\nB61.00\n"
     decoder = LegacyTelemetryDecoder()
     readings = _feed_bytewise(decoder, b"A45.25\r\nB61\nhello\n\nA-3.5\n")
-    assert readings == [TemperatureReading(1, 45.25), TemperatureReading(2, 61.0),
-                        TemperatureReading(1, -3.5)]
+    assert readings == [
+        TemperatureReading(1, 45.25),
+        TemperatureReading(2, 61.0),
+        TemperatureReading(1, -3.5),
+    ]
     assert decoder.stats.malformed == 1
     assert decoder.stats.messages == 3
 
@@ -80,15 +87,20 @@ def test_legacy_telemetry_drops_an_overlong_line_and_recovers():
 def test_legacy_command_round_trip_through_garbage_and_a_truncated_message():
     first = LUCommand((1.0, -1.0, 2.5, -2.5), (1, 1), 7)
     second = LUCommand((0.0, 0.125, -9.0, 3.0), (0, 1), 7)
-    truncated = encode_legacy_command(first, CLIP)[:9]   # "s1.000\n-1" then cut off
-    stream = (b"junk" + encode_legacy_command(first, CLIP) + truncated
-              + encode_legacy_command(second, CLIP))
+    truncated = encode_legacy_command(first, CLIP)[:9]  # "s1.000\n-1" then cut off
+    stream = (
+        b"junk"
+        + encode_legacy_command(first, CLIP)
+        + truncated
+        + encode_legacy_command(second, CLIP)
+    )
     decoder = LegacyCommandDecoder()
     assert _feed_bytewise(decoder, stream) == [first, second]
     assert decoder.stats.malformed >= 1
 
 
 # Checked framing (layout written out from the protocol module's docstring).
+
 
 def _expected_frame(kind, sequence, payload):
     body = struct.pack("<BBHH", 2, kind, sequence, len(payload)) + payload
@@ -97,14 +109,20 @@ def _expected_frame(kind, sequence, payload):
 
 def test_checked_command_frame_layout():
     command = LUCommand((1.5, -2.0, 0.25, 20.0), (1, 0), 9, (0.5, 1.5), 250)
-    payload = struct.pack("<4f", 1.5, -2.0, 0.25, 15.0) + bytes([1, 0]) \
-        + struct.pack("<2f", 0.5, 1.0) + bytes([9]) + struct.pack("<H", 250)
+    payload = (
+        struct.pack("<4f", 1.5, -2.0, 0.25, 15.0)
+        + bytes([1, 0])
+        + struct.pack("<2f", 0.5, 1.0)
+        + bytes([9])
+        + struct.pack("<H", 250)
+    )
     assert encode_checked_command(command, 513, CLIP) == _expected_frame(1, 513, payload)
 
 
 def test_checked_temperature_frame_layout():
     assert encode_checked_temperatures([45.5, 20.25], 7) == _expected_frame(
-        2, 7, struct.pack("<2f", 45.5, 20.25))
+        2, 7, struct.pack("<2f", 45.5, 20.25)
+    )
 
 
 def test_checked_command_needs_a_finite_heater_duty():
@@ -112,7 +130,7 @@ def test_checked_command_needs_a_finite_heater_duty():
         encode_checked_command(LUCommand((0.0,) * 4, (0, 0), 1), 0, CLIP)
     with pytest.raises(ProtocolError):
         encode_checked_command(LUCommand((0.0,) * 4, (0, 0), 1, (float("nan"), 0.0), 200), 0, CLIP)
-    with pytest.raises(ProtocolError):      # the watchdog timeout is part of every frame
+    with pytest.raises(ProtocolError):  # the watchdog timeout is part of every frame
         encode_checked_command(LUCommand((0.0,) * 4, (0, 0), 1, (0.0, 0.0)), 0, CLIP)
 
 
@@ -137,13 +155,13 @@ def test_checked_decoder_rejects_a_bad_crc_and_keeps_the_next_frame():
     framing = CheckedFraming()
     good = framing.encode_temperatures([30.0, 31.0])
     corrupted = bytearray(framing.encode_temperatures([99.0, 99.0]))
-    corrupted[10] ^= 0x40                                    # a payload bit flips on the radio
+    corrupted[10] ^= 0x40  # a payload bit flips on the radio
     after = framing.encode_temperatures([32.0, 33.0])
     decoder = CheckedTelemetryDecoder()
     readings = decoder.feed(good + bytes(corrupted) + after)
     assert [r.degC for r in readings] == [30.0, 31.0, 32.0, 33.0]
     assert decoder.stats.crc_errors == 1
-    assert decoder.stats.sequence_gaps == 1                 # the rejected frame is missing
+    assert decoder.stats.sequence_gaps == 1  # the rejected frame is missing
 
 
 def test_checked_decoder_resynchronizes_after_garbage_at_any_split():
@@ -157,7 +175,7 @@ def test_checked_decoder_resynchronizes_after_garbage_at_any_split():
         decoder = CheckedTelemetryDecoder()
         readings = []
         for start in range(0, len(stream), split):
-            readings += decoder.feed(stream[start:start + split])
+            readings += decoder.feed(stream[start : start + split])
         assert [r.degC for r in readings] == expected
         assert decoder.stats.bytes_discarded > 0
 
@@ -184,17 +202,21 @@ def _command_frame(wheels, stiffness, duty, agent=1, timeout_ms=200, sequence=0)
     return _expected_frame(1, sequence, payload)
 
 
-@pytest.mark.parametrize("wheels, stiffness, duty, timeout_ms", [
-    ((float("nan"), 0.0, 0.0, 0.0), (0, 0), (0.0, 0.0), 200),
-    ((0.0, float("inf"), 0.0, 0.0), (0, 0), (0.0, 0.0), 200),
-    ((0.0, 0.0, 0.0, 0.0), (7, 0), (0.0, 0.0), 200),
-    ((0.0, 0.0, 0.0, 0.0), (0, 0), (5.0, 0.0), 200),
-    ((0.0, 0.0, 0.0, 0.0), (0, 0), (0.0, -0.1), 200),
-    ((0.0, 0.0, 0.0, 0.0), (0, 0), (0.0, float("nan")), 200),
-    ((0.0, 0.0, 0.0, 0.0), (0, 0), (0.0, 0.0), 0),
-])
+@pytest.mark.parametrize(
+    "wheels, stiffness, duty, timeout_ms",
+    [
+        ((float("nan"), 0.0, 0.0, 0.0), (0, 0), (0.0, 0.0), 200),
+        ((0.0, float("inf"), 0.0, 0.0), (0, 0), (0.0, 0.0), 200),
+        ((0.0, 0.0, 0.0, 0.0), (7, 0), (0.0, 0.0), 200),
+        ((0.0, 0.0, 0.0, 0.0), (0, 0), (5.0, 0.0), 200),
+        ((0.0, 0.0, 0.0, 0.0), (0, 0), (0.0, -0.1), 200),
+        ((0.0, 0.0, 0.0, 0.0), (0, 0), (0.0, float("nan")), 200),
+        ((0.0, 0.0, 0.0, 0.0), (0, 0), (0.0, 0.0), 0),
+    ],
+)
 def test_robot_side_checked_decoder_rejects_out_of_range_values_under_a_valid_crc(
-        wheels, stiffness, duty, timeout_ms):
+    wheels, stiffness, duty, timeout_ms
+):
     good = _command_frame((1.0, 2.0, 3.0, 4.0), (1, 0), (0.5, 0.0), sequence=1)
     decoder = CheckedCommandDecoder()
     decoded = decoder.feed(_command_frame(wheels, stiffness, duty, timeout_ms=timeout_ms) + good)
@@ -205,22 +227,35 @@ def test_robot_side_checked_decoder_rejects_out_of_range_values_under_a_valid_cr
 
 def test_arm_frame_round_trip_and_timeout_in_every_command():
     host = CheckedFraming(watchdog_timeout_ms=250)
-    stream = host.encode_arm(3) + host.encode_command(LUCommand((1.0, 0.0, 0.0, 0.0), (0, 0), 3, (0.0, 0.0)), CLIP)
+    stream = host.encode_arm(3) + host.encode_command(
+        LUCommand((1.0, 0.0, 0.0, 0.0), (0, 0), 3, (0.0, 0.0)), CLIP
+    )
     arm, command = CheckedCommandDecoder().feed(stream)
     assert arm == ArmRequest(3, 250)
     assert command.watchdog_timeout_ms == 250
     frames = FrameDecoder().feed(stream)
     assert [(f.kind, f.sequence) for f in frames] == [(3, 0), (1, 1)]
-    assert LegacyFraming().encode_arm(3) == b""       # the legacy firmware cannot be armed
+    assert LegacyFraming().encode_arm(3) == b""  # the legacy firmware cannot be armed
 
 
-@pytest.mark.parametrize("make_decoder, encode", [
-    (LegacyCommandDecoder, lambda i: encode_legacy_command(
-        LUCommand((0.001 * i, -1.0, 2.0, 0.0), (i % 2, 0), 1), CLIP)),
-    (CheckedCommandDecoder, lambda i: encode_checked_command(
-        LUCommand((0.001 * i, -1.0, 2.0, 0.0), (i % 2, 0), 1, (0.0, 0.0), 200), i, CLIP)),
-    (LegacyTelemetryDecoder, lambda i: encode_legacy_temperatures([20.0 + 0.01 * i, 30.0])),
-])
+@pytest.mark.parametrize(
+    "make_decoder, encode",
+    [
+        (
+            LegacyCommandDecoder,
+            lambda i: encode_legacy_command(
+                LUCommand((0.001 * i, -1.0, 2.0, 0.0), (i % 2, 0), 1), CLIP
+            ),
+        ),
+        (
+            CheckedCommandDecoder,
+            lambda i: encode_checked_command(
+                LUCommand((0.001 * i, -1.0, 2.0, 0.0), (i % 2, 0), 1, (0.0, 0.0), 200), i, CLIP
+            ),
+        ),
+        (LegacyTelemetryDecoder, lambda i: encode_legacy_temperatures([20.0 + 0.01 * i, 30.0])),
+    ],
+)
 def test_decoders_take_a_200_kB_read_with_garbage_in_one_feed(make_decoder, encode):
     # One read of ~200 kB (the case that took 177 s when every message re-split the buffer):
     # every message is found, in order, and the garbage between them is counted.
@@ -231,15 +266,20 @@ def test_decoders_take_a_200_kB_read_with_garbage_in_one_feed(make_decoder, enco
         messages.append(encode(i))
         garbage = bytes(rng.choice(b"xyz\x00\x7f") for _ in range(rng.randrange(8)))
         # Telemetry lines have no start byte: garbage there is a line of its own.
-        stream += messages[-1] + garbage + (b"\n" if make_decoder is LegacyTelemetryDecoder else b"")
+        stream += (
+            messages[-1] + garbage + (b"\n" if make_decoder is LegacyTelemetryDecoder else b"")
+        )
     decoder = make_decoder()
     decoded = decoder.feed(bytes(stream))
     if make_decoder is LegacyTelemetryDecoder:
-        assert [r.degC for r in decoded[::2]] == pytest.approx([20.0 + 0.01 * i for i in range(len(messages))])
+        assert [r.degC for r in decoded[::2]] == pytest.approx(
+            [20.0 + 0.01 * i for i in range(len(messages))]
+        )
         assert decoder.stats.malformed > 0
     else:
         assert [d.wheel_speeds_rad_s[0] for d in decoded] == pytest.approx(
-            [0.001 * i for i in range(len(messages))], abs=1e-6)
+            [0.001 * i for i in range(len(messages))], abs=1e-6
+        )
         assert decoder.stats.bytes_discarded > 0
 
 
@@ -249,7 +289,9 @@ def test_firmware_status_frames_reach_the_host_decoder_beside_the_temperatures()
     robot = CheckedFraming()
     decoder = CheckedTelemetryDecoder()
     assert decoder.firmware_status is None
-    stream = robot.encode_temperatures([40.0, 41.0]) + robot.encode_status(FirmwareStatus(True, False))
+    stream = robot.encode_temperatures([40.0, 41.0]) + robot.encode_status(
+        FirmwareStatus(True, False)
+    )
     assert decoder.feed(stream) == [TemperatureReading(1, 40.0), TemperatureReading(2, 41.0)]
     assert decoder.firmware_status == FirmwareStatus(True, False)
     decoder.feed(robot.encode_status(FirmwareStatus(False, True)))

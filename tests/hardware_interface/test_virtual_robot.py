@@ -14,7 +14,9 @@ Q0 = np.array([0.1, -0.05, 0.3, 6.0, -4.0])
 
 
 def _robot(temperatures=(20.0, 20.0), q0=Q0, noise=None):
-    return VirtualRobot(Params(), q0, temperatures, noise if noise is not None else Noise(), now_s=0.0)
+    return VirtualRobot(
+        Params(), q0, temperatures, noise if noise is not None else Noise(), now_s=0.0
+    )
 
 
 def _command(wheels, stiffness=(0, 0), duty=(0.0, 0.0), timeout_ms=200, agent=1):
@@ -31,14 +33,15 @@ def test_rigid_motion_from_the_wheel_speeds_is_the_kinematic_models():
     for k in range(1, 101):
         robot.step(k * dt)
     expected = Q0 + 0.1 * jacobian(Q0, StiffnessMode.RIGID, params.robot) @ applied_command(
-        Q0, StiffnessMode.RIGID, u, params.robot)
-    np.testing.assert_allclose(robot.q, expected, atol=2e-5)     # Euler over 0.1 s
-    assert robot.q[3:] == pytest.approx(Q0[3:])                   # rigid: curvatures frozen
+        Q0, StiffnessMode.RIGID, u, params.robot
+    )
+    np.testing.assert_allclose(robot.q, expected, atol=2e-5)  # Euler over 0.1 s
+    assert robot.q[3:] == pytest.approx(Q0[3:])  # rigid: curvatures frozen
 
 
 def test_a_soft_segment_bends_from_the_head_wheels():
     params = Params()
-    robot = _robot(temperatures=(70.0, 20.0))                      # segment 1 molten
+    robot = _robot(temperatures=(70.0, 20.0))  # segment 1 molten
     assert robot.phase.tolist() == [1.0, 0.0]
     u = np.array([0.0, 0.0, 0.0, -0.01, 0.0])
     mode = StiffnessMode.HEAD_SOFT
@@ -67,28 +70,28 @@ def test_checked_firmware_obeys_only_when_armed_and_its_watchdog_latches():
     robot = _robot()
     robot.receive(_command([3.0] * 4), "checked", 0.0)
     robot.step(0.01)
-    assert robot.wheels.tolist() == [0.0] * 4                     # not armed: ignored
+    assert robot.wheels.tolist() == [0.0] * 4  # not armed: ignored
     robot.receive(ArmRequest(1, 200), "checked", 0.02)
     robot.receive(_command([3.0] * 4, duty=(0.5, 0.0)), "checked", 0.03)
     robot.step(0.04)
     assert robot.wheels.tolist() == [3.0] * 4 and robot.heater_duty()[0] == 0.5
-    for k in range(1, 6):                                         # the host keeps sending
+    for k in range(1, 6):  # the host keeps sending
         robot.receive(_command([3.0] * 4, duty=(0.5, 0.0)), "checked", 0.03 + 0.1 * k)
         robot.step(0.04 + 0.1 * k)
     assert robot.watchdog_tripped_s is None
     last = 0.03 + 0.5
-    robot.step(last + 0.2)                                        # exactly the timeout: still on
+    robot.step(last + 0.2)  # exactly the timeout: still on
     assert robot.armed
     robot.step(last + 0.205)
     assert not robot.armed and robot.watchdog_tripped_s == pytest.approx(last + 0.205)
     assert robot.wheels.tolist() == [0.0] * 4 and robot.heater_duty().tolist() == [0.0, 0.0]
     robot.receive(_command([3.0] * 4, duty=(0.5, 0.0)), "checked", last + 0.3)
     robot.step(last + 0.31)
-    assert robot.wheels.tolist() == [0.0] * 4                     # commands alone do not restart it
+    assert robot.wheels.tolist() == [0.0] * 4  # commands alone do not restart it
     robot.receive(ArmRequest(1, 200), "checked", last + 0.4)
     robot.receive(_command([1.0] * 4), "checked", last + 0.41)
     robot.step(last + 0.42)
-    assert robot.wheels.tolist() == [1.0] * 4                     # a fresh arm frame does
+    assert robot.wheels.tolist() == [1.0] * 4  # a fresh arm frame does
 
 
 def test_legacy_firmware_has_no_watchdog_and_another_agent_is_ignored():

@@ -35,16 +35,19 @@ def test_every_monitor_field_round_trips_through_the_context():
     assert all(_same(a, MonitorState()) for a in fsm.monitor_states(context))
     names = [f.name for f in dc.fields(MonitorState)]
     # A distinct value in every field of both segments: a dropped or swapped field shows.
-    monitors = [MonitorState(**{name: 100.0 * (i + 1) + k for k, name in enumerate(names)})
-                for i in (0, 1)]
+    monitors = [
+        MonitorState(**{name: 100.0 * (i + 1) + k for k, name in enumerate(names)}) for i in (0, 1)
+    ]
     fsm.set_monitor_states(context, monitors)
     assert fsm.monitor_states(context) == monitors
 
 
 def _same(a, b):
-    return all(getattr(a, f.name) == getattr(b, f.name)
-               or (math.isnan(getattr(a, f.name)) and math.isnan(getattr(b, f.name)))
-               for f in dc.fields(MonitorState))
+    return all(
+        getattr(a, f.name) == getattr(b, f.name)
+        or (math.isnan(getattr(a, f.name)) and math.isnan(getattr(b, f.name)))
+        for f in dc.fields(MonitorState)
+    )
 
 
 def test_the_fsm_update_carries_every_monitor_field_like_the_numpy_step():
@@ -69,15 +72,23 @@ def test_the_fsm_update_carries_every_monitor_field_like_the_numpy_step():
         _tick(fsm, context)
         for i in (0, 1):
             segments[i], monitors[i], duty[i], _, _ = thermal_monitor.supervised_step(
-                segments[i], monitors[i], requests[i], sensor[i], k * dt, duty[i],
-                params.thermal.segments[i], params.thermal, p)
+                segments[i],
+                monitors[i],
+                requests[i],
+                sensor[i],
+                k * dt,
+                duty[i],
+                params.thermal.segments[i],
+                params.thermal,
+                p,
+            )
         carried = fsm.monitor_states(context)
         for i in (0, 1):
             assert _same(carried[i], monitors[i]), (k, i, carried[i], monitors[i])
         assert fsm.GetOutputPort("heater_duty").Eval(context).tolist() == duty
     # The stretch really built up (and a probe ran): these fields were live, not left at zero.
     assert monitors[1].still_s > p.still_window_s and monitors[1].unchanged_s > p.still_window_s
-    assert fsm.segment_states(context)[0].state == FsmState.FAULT   # frozen at 62.76: probed
+    assert fsm.segment_states(context)[0].state == FsmState.FAULT  # frozen at 62.76: probed
 
 
 def _rest_on_bridge(air_degC, start_degC, end_s):
@@ -91,7 +102,9 @@ def _rest_on_bridge(air_degC, start_degC, end_s):
     source = builder.AddSystem(ConstantVectorSource([float(Request.KEEP)] * 2))
     builder.Connect(source.get_output_port(), fsm.GetInputPort("stiffness_request"))
     builder.Connect(fsm.GetOutputPort("heater_duty"), bridge.GetInputPort("heater_duty"))
-    builder.Connect(bridge.GetOutputPort("sensor_temperature"), fsm.GetInputPort("sensor_temperature"))
+    builder.Connect(
+        bridge.GetOutputPort("sensor_temperature"), fsm.GetInputPort("sensor_temperature")
+    )
     faults = LogVectorOutput(fsm.GetOutputPort("fault"), builder, 1.0)
     simulator = Simulator(builder.Build())
     root = simulator.get_mutable_context()
@@ -108,10 +121,13 @@ def test_a_segment_resting_near_ambient_raises_no_alarm_for_600_s(readings_degC)
     params = Params()
     builder = DiagramBuilder()
     fsm = builder.AddSystem(StiffnessFSM(params.fsm, params.thermal))
-    for port, value in (("stiffness_request", [float(Request.KEEP)] * 2),
-                        ("sensor_temperature", readings_degC)):
-        builder.Connect(builder.AddSystem(ConstantVectorSource(value)).get_output_port(),
-                        fsm.GetInputPort(port))
+    for port, value in (
+        ("stiffness_request", [float(Request.KEEP)] * 2),
+        ("sensor_temperature", readings_degC),
+    ):
+        builder.Connect(
+            builder.AddSystem(ConstantVectorSource(value)).get_output_port(), fsm.GetInputPort(port)
+        )
     faults = LogVectorOutput(fsm.GetOutputPort("fault"), builder, 1.0)
     simulator = Simulator(builder.Build())
     simulator.AdvanceTo(600.0)
@@ -128,9 +144,13 @@ def test_a_segment_drifting_to_air_15_to_30_degC_raises_no_alarm(air_degC, start
     assert np.all(data == float(FaultReason.NONE)), set(data.ravel())
 
 
-@pytest.mark.parametrize("wall_s, expected_unheated_s", [
-    (None, 2 * Params().fsm.control_period_s),     # unconnected: the control period
-    ([0.0, 0.25, 1.0], 1.0)])                      # the host's wall clock: a stall of 0.75 s
+@pytest.mark.parametrize(
+    "wall_s, expected_unheated_s",
+    [
+        (None, 2 * Params().fsm.control_period_s),  # unconnected: the control period
+        ([0.0, 0.25, 1.0], 1.0),
+    ],
+)  # the host's wall clock: a stall of 0.75 s
 def test_the_monitor_times_the_heat_by_the_measurements_wall_clock(wall_s, expected_unheated_s):
     # A host that fell behind real time runs its periods in a burst after a stall; the robot's
     # heater held its duty for the stall's length, which the hardware interface's
@@ -144,4 +164,6 @@ def test_the_monitor_times_the_heat_by_the_measurements_wall_clock(wall_s, expec
             fsm.GetInputPort("measurement_wall_s").FixValue(context, [wall_s[k]])
         _tick(fsm, context)
     # The first update starts the monitor; the heater was off over the other two.
-    assert [m.unheated_s for m in fsm.monitor_states(context)] == pytest.approx([expected_unheated_s] * 2)
+    assert [m.unheated_s for m in fsm.monitor_states(context)] == pytest.approx(
+        [expected_unheated_s] * 2
+    )

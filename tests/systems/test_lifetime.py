@@ -32,13 +32,20 @@ from twosr_drake.systems.transport_controller import TransportController
 from twosr_drake.systems.vmmp_source import VmmpTrajectorySource
 
 PARAMS = Params()
-_DISC = 0.08 * np.column_stack([np.cos(np.linspace(0, 6.28, 40, endpoint=False)),
-                                np.sin(np.linspace(0, 6.28, 40, endpoint=False))])
+_DISC = 0.08 * np.column_stack(
+    [
+        np.cos(np.linspace(0, 6.28, 40, endpoint=False)),
+        np.sin(np.linspace(0, 6.28, 40, endpoint=False)),
+    ]
+)
 _PATH = np.column_stack([np.linspace(0, 0.5, 10), np.zeros(10), np.zeros(10)])
 MAKERS = {
-    "object_contact": lambda: ObjectContact(_DISC, [0, 0, 0], robot=PARAMS.robot, params=PARAMS.object),
-    "task_supervisor": lambda: TaskSupervisor(plan_grasp(_DISC, [0, 0, 0], 0.0), [0.5, 0.0], PARAMS,
-                                              initial_goal=np.zeros(5)),
+    "object_contact": lambda: ObjectContact(
+        _DISC, [0, 0, 0], robot=PARAMS.robot, params=PARAMS.object
+    ),
+    "task_supervisor": lambda: TaskSupervisor(
+        plan_grasp(_DISC, [0, 0, 0], 0.0), [0.5, 0.0], PARAMS, initial_goal=np.zeros(5)
+    ),
     "transport_controller": lambda: TransportController(_PATH, 0.06, PARAMS),
     "object_mocap": lambda: MocapObjectPose(None, [0, 0, 0], 0.2),
     "plant": lambda: HybridKinematicPlant(PARAMS.robot),
@@ -127,7 +134,10 @@ def test_every_leaf_system_of_the_package_declares_empty_slots():
     systems = []
     for module_info in pkgutil.iter_modules(package.__path__):
         module = importlib.import_module(f"{package.__name__}.{module_info.name}")
-        systems += [cls for _, cls in inspect.getmembers(module, inspect.isclass)
-                    if issubclass(cls, LeafSystem) and cls.__module__ == module.__name__]
+        systems += [
+            cls
+            for _, cls in inspect.getmembers(module, inspect.isclass)
+            if issubclass(cls, LeafSystem) and cls.__module__ == module.__name__
+        ]
     assert len(systems) >= len(MAKERS)
     assert [cls.__name__ for cls in systems if cls.__dict__.get("__slots__") != ()] == []

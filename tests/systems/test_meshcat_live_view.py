@@ -40,8 +40,9 @@ def _scene(meshcat: Meshcat) -> dict:
     """The scene tree Meshcat holds for a new browser: (type, path[, property]) -> the last
     command of that key (set_object, set_transform with its column-major matrix, set_property)."""
     scene = {}
-    for data in re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)",
-                           meshcat.StaticHtml()):
+    for data in re.findall(
+        r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", meshcat.StaticHtml()
+    ):
         message = msgpack.unpackb(base64.b64decode(data))
         key = (message["type"], message.get("path"), message.get("property"))
         scene[key] = message
@@ -56,8 +57,11 @@ def _planar_pose(scene: dict, path: str) -> tuple[float, float, float]:
 def _scenario(links=3):
     scenario = Scenario(
         obstacles=[Obstacle(vertices=[[0.2, 0.2], [0.35, 0.2], [0.35, 0.3], [0.2, 0.3]])],
-        manipulandum=Manipulandum(outline=[[0, 0], [0.05, 0], [0.025, 0.04]], pose=[-0.3, 0.3, 0.2]),
-        goal=Goal(configuration=[0.1, 0.1, 0.2, 5.0, -5.0]))
+        manipulandum=Manipulandum(
+            outline=[[0, 0], [0.05, 0], [0.025, 0.04]], pose=[-0.3, 0.3, 0.2]
+        ),
+        goal=Goal(configuration=[0.1, 0.1, 0.2, 5.0, -5.0]),
+    )
     scenario.params.animation.links_per_segment = links
     return scenario
 
@@ -80,9 +84,13 @@ def test_wheel_cylinders_stand_on_the_footprints_wheel_rectangles():
         axle = rotation @ pose.rotation().matrix()[:2, 2]
         assert pose.rotation().matrix()[2, 2] == pytest.approx(0.0, abs=1e-12)
         drive = np.array([-axle[1], axle[0]])
-        corners = np.array([centre + a * robot.wheel_radius_m * drive
-                            + b * robot.wheel_thickness_m / 2 * axle
-                            for a in (-1, 1) for b in (-1, 1)])
+        corners = np.array(
+            [
+                centre + a * robot.wheel_radius_m * drive + b * robot.wheel_thickness_m / 2 * axle
+                for a in (-1, 1)
+                for b in (-1, 1)
+            ]
+        )
         expected = geometry.wheel_corners[k]
         for corner in corners:
             assert np.min(np.linalg.norm(expected - corner, axis=1)) < 1e-12
@@ -95,17 +103,29 @@ def test_live_view_draws_the_scene_and_follows_its_inputs():
     meshcat = _meshcat()
     meshcat.SetObject(f"{ROOT}/stale", Box(0.1, 0.1, 0.1))
     builder = DiagramBuilder()
-    view = builder.AddSystem(MeshcatLiveView(meshcat, scenario, waypoints=waypoints,
-                                             moving_object=True))
-    for port, value in (("configuration", q), ("stiffness", [1.0, 0.0]),
-                        ("object_pose", [0.2, -0.1, 0.5])):
+    view = builder.AddSystem(
+        MeshcatLiveView(meshcat, scenario, waypoints=waypoints, moving_object=True)
+    )
+    for port, value in (
+        ("configuration", q),
+        ("stiffness", [1.0, 0.0]),
+        ("object_pose", [0.2, -0.1, 0.5]),
+    ):
         source = builder.AddSystem(ConstantVectorSource(np.asarray(value, dtype=float)))
         builder.Connect(source.get_output_port(), view.GetInputPort(port))
     simulator = Simulator(builder.Build())
     simulator.AdvanceTo(0.25)
-    for path in [*LU_PATHS, *wheel_paths(), f"{ROOT}/obstacles/0", f"{ROOT}/goal",
-                 f"{ROOT}/workspace", OBJECT_PATH, f"{PLAN_PATH}/waypoints",
-                 link_path(1, 0), link_path(2, 2)]:
+    for path in [
+        *LU_PATHS,
+        *wheel_paths(),
+        f"{ROOT}/obstacles/0",
+        f"{ROOT}/goal",
+        f"{ROOT}/workspace",
+        OBJECT_PATH,
+        f"{PLAN_PATH}/waypoints",
+        link_path(1, 0),
+        link_path(2, 2),
+    ]:
         assert meshcat.HasPath(path), path
     assert not meshcat.HasPath(f"{ROOT}/stale")  # the scene replaces what was drawn before
     scene = _scene(meshcat)
@@ -135,8 +155,20 @@ def test_the_camera_takes_in_the_workspace():
 
 def test_simulate_meshcat_prints_the_url_and_paces_the_run(tmp_path, repo_root, capsys):
     out = tmp_path / "report"
-    assert main(["simulate", str(repo_root / "scenarios" / "open_floor.yaml"), "--duration", "1",
-                 "--meshcat", "--out", str(out)]) == GOAL_NOT_REACHED_EXIT
+    assert (
+        main(
+            [
+                "simulate",
+                str(repo_root / "scenarios" / "open_floor.yaml"),
+                "--duration",
+                "1",
+                "--meshcat",
+                "--out",
+                str(out),
+            ]
+        )
+        == GOAL_NOT_REACHED_EXIT
+    )
     assert re.search(r"live view: open http://127\.0\.0\.1:\d+", capsys.readouterr().out)
     log = SimulationLog.load(out / "log.npz")
     # Real time by default with --meshcat: a simulated second takes a second of wall time
@@ -149,14 +181,29 @@ def test_simulate_meshcat_prints_the_url_and_paces_the_run(tmp_path, repo_root, 
     with open(out / "run.mcap", "rb") as f:
         stats = make_reader(f).get_summary().statistics
     assert (stats.message_start_time, stats.message_end_time) == (
-        round(log.time[0] * 1e9), round(log.time[-1] * 1e9))
+        round(log.time[0] * 1e9),
+        round(log.time[-1] * 1e9),
+    )
     assert "(run.mcap)" in (out / "summary.md").read_text()
 
 
 @pytest.mark.parametrize("rate", ["-1", "nan", "inf"])
 def test_a_bad_realtime_rate_is_bad_input(tmp_path, repo_root, rate, capsys):
-    assert main(["simulate", "open_floor", "--duration", "0.5", "--realtime", rate,
-                 "--out", str(tmp_path / "r")]) == EXIT_BAD_INPUT
+    assert (
+        main(
+            [
+                "simulate",
+                "open_floor",
+                "--duration",
+                "0.5",
+                "--realtime",
+                rate,
+                "--out",
+                str(tmp_path / "r"),
+            ]
+        )
+        == EXIT_BAD_INPUT
+    )
     assert "--realtime" in capsys.readouterr().err
 
 
@@ -171,11 +218,15 @@ def test_on_the_robot_the_live_view_shows_the_fsms_belief_and_the_log_the_latche
     host, robot_port = loopback_pair()
     framing = make_framing(scenario.params.hardware.framing)
     FakeLU(robot_port, framing, temperatures_degC=(25.0, 25.0))
-    link = LULink(host, make_framing(scenario.params.hardware.framing),
-                  wheel_speed_clip_rad_s=scenario.params.robot.wheel_speed_clip_rad_s)
+    link = LULink(
+        host,
+        make_framing(scenario.params.hardware.framing),
+        wheel_speed_clip_rad_s=scenario.params.robot.wheel_speed_clip_rad_s,
+    )
     # No motion-capture frame ever arrives: the interface latches MOCAP_STALE.
-    station = MakeRobotStation(scenario, hardware=True, link=link,
-                               marker_source=ReplayMarkerSource([]))
+    station = MakeRobotStation(
+        scenario, hardware=True, link=link, marker_source=ReplayMarkerSource([])
+    )
     meshcat = _meshcat()
     diagram = make_simulation_diagram(scenario, station=station, meshcat=meshcat)
     view, fsm = diagram.GetSubsystemByName(LIVE_VIEW), diagram.GetSubsystemByName("stiffness_fsm")

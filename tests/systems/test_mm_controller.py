@@ -6,13 +6,24 @@ from twosr_drake.control.supervisor import Phase
 from twosr_drake.params import Params
 from twosr_drake.systems.mm_controller import MotionMorphologyController
 
-OUTPUTS = ["stiffness_request", "reference_configuration", "mode", "hold", "target_reached", "phase"]
+OUTPUTS = [
+    "stiffness_request",
+    "reference_configuration",
+    "mode",
+    "hold",
+    "target_reached",
+    "phase",
+]
 
 
 def fixed(system, q, goal, believed, transition):
     context = system.CreateDefaultContext()
-    for name, value in (("configuration", q), ("goal_configuration", goal),
-                        ("believed_stiffness", believed), ("transition_in_progress", [transition])):
+    for name, value in (
+        ("configuration", q),
+        ("goal_configuration", goal),
+        ("believed_stiffness", believed),
+        ("transition_in_progress", [transition]),
+    ):
         system.GetInputPort(name).FixValue(context, np.asarray(value, float))
     return context
 
@@ -24,8 +35,9 @@ def outputs_after_update(system, context):
 
 def test_ports_and_no_feedthrough():
     controller = MotionMorphologyController(Params())
-    assert [controller.get_output_port(i).get_name()
-            for i in range(controller.num_output_ports())] == OUTPUTS
+    assert [
+        controller.get_output_port(i).get_name() for i in range(controller.num_output_ports())
+    ] == OUTPUTS
     assert not controller.HasAnyDirectFeedthrough()
 
 
@@ -37,7 +49,9 @@ def test_holds_before_the_first_update():
 
 def test_shape_error_requests_a_melt_and_holds():
     controller = MotionMorphologyController(Params())
-    out = outputs_after_update(controller, fixed(controller, np.zeros(5), [0, 0, 0, 0, -9.0], [0, 0], 0))
+    out = outputs_after_update(
+        controller, fixed(controller, np.zeros(5), [0, 0, 0, 0, -9.0], [0, 0], 0)
+    )
     np.testing.assert_array_equal(out["stiffness_request"], [0, 1])
     assert out["hold"][0] == 1.0 and out["phase"][0] == Phase.TRANSITION
 
@@ -50,15 +64,16 @@ def test_pose_target_drives_rigid_and_reports_reached():
     np.testing.assert_allclose(out["reference_configuration"], goal)
     np.testing.assert_array_equal(out["mode"], [0, 0])
     assert out["hold"][0] == 0.0 and out["target_reached"][0] == 0.0
-    out = outputs_after_update(controller, fixed(controller, np.array(goal) + [0.01, 0, 0, 0, 0],
-                                                 goal, [0, 0], 0))
+    out = outputs_after_update(
+        controller, fixed(controller, np.array(goal) + [0.01, 0, 0, 0, 0], goal, [0, 0], 0)
+    )
     assert out["target_reached"][0] == 1.0 and out["phase"][0] == Phase.REACHED
 
 
 def test_flexible_segment_is_shaped_with_its_mode():
     controller = MotionMorphologyController(Params())
     context = fixed(controller, np.zeros(5), [0, 0, 0, 10.0, 0.0], [0, 0], 0)
-    outputs_after_update(controller, context)                 # requests the melt
+    outputs_after_update(controller, context)  # requests the melt
     controller.GetInputPort("believed_stiffness").FixValue(context, np.array([1.0, 0.0]))
     context.SetTime(40.0)
     out = outputs_after_update(controller, context)

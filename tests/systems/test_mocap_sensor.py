@@ -20,8 +20,12 @@ def sample(sensor, context):
 
 
 def test_estimate_is_truth_plus_scaled_noise_and_a_dropout_holds_the_last_one():
-    noise = NoiseParams(mocap_position_std_m=0.001, mocap_heading_std_rad=0.01,
-                        mocap_curvature_std_per_m=0.5, mocap_dropout_probability=0.2)
+    noise = NoiseParams(
+        mocap_position_std_m=0.001,
+        mocap_heading_std_rad=0.01,
+        mocap_curvature_std_per_m=0.5,
+        mocap_dropout_probability=0.2,
+    )
     sensor = MocapSensor(noise, 0.2)
     q = np.array([0.1, -0.2, 0.3, 4.0, -5.0])
     normal = np.array([1.0, -2.0, 0.5, 1.0, -1.0])
@@ -43,6 +47,7 @@ def test_sample_is_taken_latency_before_the_control_update_and_at_initialization
     context = fixed(sensor, [1, 2, 3, 4, 5], np.zeros(5), 0.5)
     np.testing.assert_array_equal(sensor.GetOutputPort("measured_configuration").Eval(context), 0.0)
     sensor.ExecuteInitializationEvents(context)
-    np.testing.assert_array_equal(sensor.GetOutputPort("measured_configuration").Eval(context),
-                                  [1, 2, 3, 4, 5])
+    np.testing.assert_array_equal(
+        sensor.GetOutputPort("measured_configuration").Eval(context), [1, 2, 3, 4, 5]
+    )
     assert not sensor.HasAnyDirectFeedthrough()

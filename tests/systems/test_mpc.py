@@ -31,14 +31,22 @@ def fixed(system, q, ref, mode, hold=None):
 
 def update(system, context):
     context.SetDiscreteState(system.EvalUniquePeriodicDiscreteUpdate(context))
-    return (system.GetOutputPort("velocity_command").Eval(context),
-            system.GetOutputPort("solver_stats").Eval(context))
+    return (
+        system.GetOutputPort("velocity_command").Eval(context),
+        system.GetOutputPort("solver_stats").Eval(context),
+    )
 
 
 def test_ports_and_no_feedthrough():
     mpc = ModeSwitchedMPC(Params())
     assert [mpc.get_input_port(i).get_name() for i in range(mpc.num_input_ports())] == [
-        "configuration", "reference_configuration", "mode", "hold", "leg_start", "speed_fraction"]
+        "configuration",
+        "reference_configuration",
+        "mode",
+        "hold",
+        "leg_start",
+        "speed_fraction",
+    ]
     assert mpc.GetOutputPort("velocity_command").size() == 5
     assert mpc.GetOutputPort("solver_stats").size() == len(STATS_FIELDS)
     assert not mpc.HasAnyDirectFeedthrough()
@@ -123,16 +131,24 @@ def closed_loop(stiffness, q0, goal, duration):
     simulator = Simulator(diagram)
     simulator.AdvanceTo(duration)
     root = simulator.get_context()
-    return (params, q_log.FindLog(root).data(), w_log.FindLog(root).data(), mpc,
-            mpc.GetMyContextFromRoot(root))
+    return (
+        params,
+        q_log.FindLog(root).data(),
+        w_log.FindLog(root).data(),
+        mpc,
+        mpc.GetMyContextFromRoot(root),
+    )
 
 
-@pytest.mark.parametrize("stiffness,goal", [
-    ([0, 0], [0.25, -0.15, 2.5, 0.0, 0.0]),
-    ([1, 0], [0.0, 0.0, 0.0, 14.0, 0.0]),
-    ([0, 1], [0.0, 0.0, 0.0, 0.0, -12.0]),
-    ([1, 1], None),
-])
+@pytest.mark.parametrize(
+    "stiffness,goal",
+    [
+        ([0, 0], [0.25, -0.15, 2.5, 0.0, 0.0]),
+        ([1, 0], [0.0, 0.0, 0.0, 14.0, 0.0]),
+        ([0, 1], [0.0, 0.0, 0.0, 0.0, -12.0]),
+        ([1, 1], None),
+    ],
+)
 def test_plant_and_mpc_reach_a_reachable_target(stiffness, goal):
     q0 = np.zeros(5)
     if goal is None:

@@ -37,19 +37,26 @@ def test_thermal_bridge_context_with_other_physics_follows_the_energy_balance_of
         bridge.set_temperatures(context, [62.0, 70.0])
         bridge.GetInputPort("heater_duty").FixValue(context, [1.0, 0.3])
     x = b.get_continuous_state_vector().CopyToVector()
-    expected = [thermal.time_derivatives(seg, other, x[i], x[2 + i], duty)
-                for i, (seg, duty) in enumerate(zip(other.segments, (1.0, 0.3)))]
-    np.testing.assert_allclose(bridge.EvalTimeDerivatives(b).CopyToVector(),
-                               [expected[0][0], expected[1][0], expected[0][1], expected[1][1]])
+    expected = [
+        thermal.time_derivatives(seg, other, x[i], x[2 + i], duty)
+        for i, (seg, duty) in enumerate(zip(other.segments, (1.0, 0.3)))
+    ]
+    np.testing.assert_allclose(
+        bridge.EvalTimeDerivatives(b).CopyToVector(),
+        [expected[0][0], expected[1][0], expected[0][1], expected[1][1]],
+    )
     # bit for bit what a bridge built with those numbers computes
     own = ThermalBridge(other)
     context = own.CreateDefaultContext()
     own.set_temperatures(context, [62.0, 70.0])
     own.GetInputPort("heater_duty").FixValue(context, [1.0, 0.3])
-    np.testing.assert_array_equal(bridge.EvalTimeDerivatives(b).CopyToVector(),
-                                  own.EvalTimeDerivatives(context).CopyToVector())
-    assert not np.allclose(bridge.EvalTimeDerivatives(a).CopyToVector(),
-                           bridge.EvalTimeDerivatives(b).CopyToVector())
+    np.testing.assert_array_equal(
+        bridge.EvalTimeDerivatives(b).CopyToVector(),
+        own.EvalTimeDerivatives(context).CopyToVector(),
+    )
+    assert not np.allclose(
+        bridge.EvalTimeDerivatives(a).CopyToVector(), bridge.EvalTimeDerivatives(b).CopyToVector()
+    )
     # melting at full duty: the phase flips where the context's latent heat says, as in the
     # bridge built with those numbers, and not where the nominal bridge flips
     flips = []
@@ -76,7 +83,7 @@ def test_fsm_context_thresholds_decide_its_belief():
     for context in (low, high):
         fsm.GetInputPort("stiffness_request").FixValue(context, [1.0, 0.0])
         fsm.GetInputPort("sensor_temperature").FixValue(context, [40.0, 40.0])
-        context.SetDiscreteState(fsm.EvalUniquePeriodicDiscreteUpdate(context))   # melting
+        context.SetDiscreteState(fsm.EvalUniquePeriodicDiscreteUpdate(context))  # melting
         fsm.GetInputPort("sensor_temperature").FixValue(context, [63.0, 40.0])
         context.SetDiscreteState(fsm.EvalUniquePeriodicDiscreteUpdate(context))
     # 63 degC is past the default 62 degC threshold, not past 64 degC
@@ -137,15 +144,19 @@ def test_supervisor_context_tolerance_decides_target_reached():
 def test_mocap_context_noise_scales_the_draws():
     sensor = MocapSensor(NoiseParams(preset="measured"), 0.2)
     quiet, noisy = sensor.CreateDefaultContext(), sensor.CreateDefaultContext()
-    sensor.set_mocap_noise(noisy, NoiseParams(preset="measured", mocap_position_std_m=0.01,
-                                              mocap_dropout_probability=0.5))
+    sensor.set_mocap_noise(
+        noisy,
+        NoiseParams(preset="measured", mocap_position_std_m=0.01, mocap_dropout_probability=0.5),
+    )
     for context in (quiet, noisy):
         sensor.GetInputPort("configuration").FixValue(context, np.zeros(5))
         sensor.GetInputPort("standard_normal").FixValue(context, np.ones(5))
         sensor.GetInputPort("uniform").FixValue(context, [0.3])
         context.SetDiscreteState(sensor.EvalUniquePeriodicDiscreteUpdate(context))
-    np.testing.assert_allclose(sensor.GetOutputPort("measured_configuration").Eval(quiet),
-                               [0.0005, 0.0005, 0.005, 0.5, 0.5])
+    np.testing.assert_allclose(
+        sensor.GetOutputPort("measured_configuration").Eval(quiet),
+        [0.0005, 0.0005, 0.005, 0.5, 0.5],
+    )
     # a draw of 0.3 is below the 0.5 dropout probability: the sample is lost
     np.testing.assert_array_equal(sensor.GetOutputPort("measured_configuration").Eval(noisy), 0.0)
     sensor.GetInputPort("uniform").FixValue(noisy, [0.7])
@@ -153,17 +164,39 @@ def test_mocap_context_noise_scales_the_draws():
     np.testing.assert_allclose(sensor.GetOutputPort("measured_configuration").Eval(noisy)[:2], 0.01)
 
 
-@pytest.mark.parametrize("build, view, write, other", [
-    (lambda: ThermalBridge(ThermalParams()), "thermal_params", "set_thermal_params", _other_thermal),
-    (lambda: StiffnessFSM(StiffnessFSMParams()), "fsm_params", "set_fsm_params",
-     lambda: dc.replace(StiffnessFSMParams(), melt_threshold_degC=70.0)),
-    (lambda: ModeSwitchedMPC(Params()), "mpc_params", "set_mpc_params",
-     lambda: dc.replace(Params().control, soft_velocity_limit_m_s=0.005)),
-    (lambda: MotionMorphologyController(Params()), "supervisor_params", "set_supervisor_params",
-     lambda: dc.replace(Params().control, position_tolerance_m=0.05)),
-], ids=["thermal_bridge", "fsm", "mpc", "mm_controller"])
-def test_parameter_views_are_rebuilt_only_when_the_context_parameters_change(build, view, write,
-                                                                              other):
+@pytest.mark.parametrize(
+    "build, view, write, other",
+    [
+        (
+            lambda: ThermalBridge(ThermalParams()),
+            "thermal_params",
+            "set_thermal_params",
+            _other_thermal,
+        ),
+        (
+            lambda: StiffnessFSM(StiffnessFSMParams()),
+            "fsm_params",
+            "set_fsm_params",
+            lambda: dc.replace(StiffnessFSMParams(), melt_threshold_degC=70.0),
+        ),
+        (
+            lambda: ModeSwitchedMPC(Params()),
+            "mpc_params",
+            "set_mpc_params",
+            lambda: dc.replace(Params().control, soft_velocity_limit_m_s=0.005),
+        ),
+        (
+            lambda: MotionMorphologyController(Params()),
+            "supervisor_params",
+            "set_supervisor_params",
+            lambda: dc.replace(Params().control, position_tolerance_m=0.05),
+        ),
+    ],
+    ids=["thermal_bridge", "fsm", "mpc", "mm_controller"],
+)
+def test_parameter_views_are_rebuilt_only_when_the_context_parameters_change(
+    build, view, write, other
+):
     system = build()
     a, b = system.CreateDefaultContext(), system.CreateDefaultContext()
     first = getattr(system, view)(a)

@@ -26,8 +26,9 @@ from twosr_drake.params import ObjectParams, RobotParams
 from twosr_drake.systems.object_contact import ObjectContact
 
 RADIUS = 0.08
-DISC = np.column_stack([RADIUS * np.cos(a := np.linspace(0, 2 * math.pi, 48, endpoint=False)),
-                        RADIUS * np.sin(a)])
+DISC = np.column_stack(
+    [RADIUS * np.cos(a := np.linspace(0, 2 * math.pi, 48, endpoint=False)), RADIUS * np.sin(a)]
+)
 PARAMS = ObjectParams()
 ROBOT = RobotParams()
 
@@ -78,7 +79,9 @@ def test_the_controllers_read_on_an_update_instant_the_object_the_update_stores(
     system = ObjectContact(DISC, [0.0, 0.0, 0.0], robot=ROBOT, params=PARAMS)
     context = system.CreateDefaultContext()
     q_of_t, period = pushing_robot(0.12, 0.05), PARAMS.update_period_s
-    ports = [system.GetOutputPort(name) for name in ("object_pose", "object_velocity", "contact_force")]
+    ports = [
+        system.GetOutputPort(name) for name in ("object_pose", "object_velocity", "contact_force")
+    ]
     moved = False
     for k in range(40):
         context.SetTime(k * period)
@@ -103,7 +106,9 @@ def test_a_robot_standing_still_leaves_the_object_at_rest():
 
 def test_a_robot_driving_past_out_of_reach_leaves_the_object_at_rest():
     system = ObjectContact(DISC, [0.0, 0.0, 0.0], robot=ROBOT, params=PARAMS)
-    _, poses, _ = run(system, lambda t: np.array([0.3, -0.3 + 0.05 * t, math.pi / 2, 0.0, 0.0]), 8.0)
+    _, poses, _ = run(
+        system, lambda t: np.array([0.3, -0.3 + 0.05 * t, math.pi / 2, 0.0, 0.0]), 8.0
+    )
     assert np.array_equal(poses, np.zeros_like(poses))
 
 
@@ -115,14 +120,18 @@ def test_an_obstacle_stops_a_pushed_object():
     system = ObjectContact(DISC, [0.0, 0.0, 0.0], [wall], robot=ROBOT, params=PARAMS)
     face = ROBOT.bridge_width_m / 2
     stop = -0.05 + RADIUS + face - 0.004
-    _, poses, forces = run(system, lambda t: np.array([max(0.12 - 0.03 * t, stop), 0.0, math.pi / 2, 0, 0]), 4.0)
+    _, poses, forces = run(
+        system, lambda t: np.array([max(0.12 - 0.03 * t, stop), 0.0, math.pi / 2, 0, 0]), 4.0
+    )
     assert poses[:, 0].min() > -0.05 - 0.004
-    assert poses[-1, 0] < -0.045                     # it did travel up to the wall
+    assert poses[-1, 0] < -0.045  # it did travel up to the wall
     assert forces[-1, 0] < -PARAMS.contact_stiffness_n_per_m * 0.001
 
 
 def test_convex_pieces_cover_the_outline_with_convex_parts():
-    heart_like = Polygon([(0, 0.03), (0.05, 0.08), (0.1, 0.05), (0.0, -0.12), (-0.1, 0.05), (-0.05, 0.08)])
+    heart_like = Polygon(
+        [(0, 0.03), (0.05, 0.08), (0.1, 0.05), (0.0, -0.12), (-0.1, 0.05), (-0.05, 0.08)]
+    )
     pieces = convex_pieces(heart_like)
     assert 1 < len(pieces) < 6
     for piece in pieces:
@@ -139,8 +148,9 @@ def test_polygon_mass_properties_of_a_rectangle():
     assert polar == pytest.approx(w * h * (w * w + h * h) / 12.0)
 
 
-@pytest.mark.parametrize("q", [[0.1, -0.2, 0.4, 0.0, 0.0], [0.0, 0.0, -1.0, 14.0, -9.0],
-                               [0.3, 0.1, 2.0, -20.0, 20.0]])
+@pytest.mark.parametrize(
+    "q", [[0.1, -0.2, 0.4, 0.0, 0.0], [0.0, 0.0, -1.0, 14.0, -9.0], [0.3, 0.1, 2.0, -20.0, 20.0]]
+)
 def test_collision_boxes_make_up_the_footprint(q):
     """Every robot collision box lies inside the shapely footprint (wheels included), and the
     boxes cover all but a sliver of it."""

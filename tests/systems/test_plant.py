@@ -61,8 +61,15 @@ def rk4(f, y0, t_end, dt):
 def make_sim(q0, u, s, params=None, accuracy=1e-11):
     plant = HybridKinematicPlant(params)
     sim = Simulator(plant)
-    ApplySimulatorConfig(SimulatorConfig(integration_scheme="runge_kutta5", accuracy=accuracy,
-                                         max_step_size=0.05, use_error_control=True), sim)
+    ApplySimulatorConfig(
+        SimulatorConfig(
+            integration_scheme="runge_kutta5",
+            accuracy=accuracy,
+            max_step_size=0.05,
+            use_error_control=True,
+        ),
+        sim,
+    )
     ctx = sim.get_mutable_context()
     # the chain-stop witnesses need an accuracy in the context to be isolated in time
     ctx.SetAccuracy(accuracy)
@@ -70,7 +77,9 @@ def make_sim(q0, u, s, params=None, accuracy=1e-11):
     plant.GetInputPort("velocity_command").FixValue(ctx, np.asarray(u, dtype=float))
     plant.GetInputPort("stiffness").FixValue(ctx, np.asarray(s, dtype=float))
     log = []
-    sim.set_monitor(lambda c: log.append((c.get_time(), c.get_continuous_state_vector().CopyToVector())) or None)
+    sim.set_monitor(
+        lambda c: log.append((c.get_time(), c.get_continuous_state_vector().CopyToVector())) or None
+    )
     sim.Initialize()
     return plant, sim, log
 
@@ -84,12 +93,17 @@ def run(q0, u, s, t_end, **kw):
 
 # --- ports -----------------------------------------------------------------------------------
 
+
 def test_ports():
     plant = HybridKinematicPlant()
-    ins = {plant.get_input_port(i).get_name(): plant.get_input_port(i).size()
-           for i in range(plant.num_input_ports())}
-    outs = {plant.get_output_port(i).get_name(): plant.get_output_port(i).size()
-            for i in range(plant.num_output_ports())}
+    ins = {
+        plant.get_input_port(i).get_name(): plant.get_input_port(i).size()
+        for i in range(plant.num_input_ports())
+    }
+    outs = {
+        plant.get_output_port(i).get_name(): plant.get_output_port(i).size()
+        for i in range(plant.num_output_ports())
+    }
     assert ins == {"velocity_command": 5, "stiffness": 2}
     assert outs == {"configuration": 5, "wheel_velocities": 4}
     q0 = [0.1, 0.2, 0.3, 4.0, -5.0]
@@ -100,27 +114,34 @@ def test_ports():
 
 # --- rigid closed forms ----------------------------------------------------------------------
 
+
 def _rigid_closed_form(q0, u, t):
     """Constant body twist: theta = theta0 + w t, p = p0 + int R(theta0 + w s) v ds."""
     vx, vy, w = u[:3]
     th0 = q0[2]
     if abs(w) < 1e-15:
-        disp = t * np.array([math.cos(th0) * vx - math.sin(th0) * vy,
-                             math.sin(th0) * vx + math.cos(th0) * vy])
+        disp = t * np.array(
+            [math.cos(th0) * vx - math.sin(th0) * vy, math.sin(th0) * vx + math.cos(th0) * vy]
+        )
     else:
         # int_0^t R(th0 + w s) ds = (R(th0 + w t - pi/2) - R(th0 - pi/2)) / w
         def r(a):
             return np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+
         disp = (r(th0 + w * t - math.pi / 2) - r(th0 - math.pi / 2)) / w @ np.array([vx, vy])
     return np.r_[q0[:2] + disp, th0 + w * t, q0[3:5]]
 
 
-@pytest.mark.parametrize("u", [
-    [0.03, -0.02, 0.0, 0.0, 0.0],     # straight line
-    [0.0, 0.0, 0.5, 0.0, 0.0],        # in-place rotation
-    [0.04, 0.01, 0.3, 0.0, 0.0],      # circular arc
-    [-0.05, 0.07, -0.7, 0.02, -0.03],  # soft inputs ignored when rigid
-], ids=["line", "rotation", "arc", "soft-inputs-ignored"])
+@pytest.mark.parametrize(
+    "u",
+    [
+        [0.03, -0.02, 0.0, 0.0, 0.0],  # straight line
+        [0.0, 0.0, 0.5, 0.0, 0.0],  # in-place rotation
+        [0.04, 0.01, 0.3, 0.0, 0.0],  # circular arc
+        [-0.05, 0.07, -0.7, 0.02, -0.03],  # soft inputs ignored when rigid
+    ],
+    ids=["line", "rotation", "arc", "soft-inputs-ignored"],
+)
 def test_rigid_motion_matches_closed_form(u):
     q0 = np.array([0.1, -0.2, 0.7, 5.0, -3.0])
     plant, sim, log = make_sim(q0, u, [0, 0])
@@ -138,7 +159,9 @@ def test_efficiency_scales_the_realized_motion():
     q0 = np.zeros(5)
     u = [0.04, 0.02, 0.3, 0, 0]
     q, *_ = run(q0, u, [0, 0], 2.0, params=params)
-    np.testing.assert_allclose(q, _rigid_closed_form(q0, [0.02, 0.005, 0.03], 2.0), rtol=0, atol=1e-8)
+    np.testing.assert_allclose(
+        q, _rigid_closed_form(q0, [0.02, 0.005, 0.03], 2.0), rtol=0, atol=1e-8
+    )
 
 
 def test_rigid_wheel_velocities_output():
@@ -146,16 +169,22 @@ def test_rigid_wheel_velocities_output():
     positions in {B} of paper §3.1 (head w1 at (-0.1575, -0.021), drive pi/2, ...)."""
     pos = np.array([[-0.1575, -0.021], [-0.1195, -0.0485], [0.1575, -0.021], [0.1195, -0.048]])
     beta = np.array([math.pi / 2, math.pi, -math.pi / 2, math.pi])
-    rows = np.stack([np.cos(beta), np.sin(beta), pos[:, 0] * np.sin(beta) - pos[:, 1] * np.cos(beta)],
-                    axis=1) / 0.010
+    rows = (
+        np.stack(
+            [np.cos(beta), np.sin(beta), pos[:, 0] * np.sin(beta) - pos[:, 1] * np.cos(beta)],
+            axis=1,
+        )
+        / 0.010
+    )
     u = np.array([0.03, -0.04, 0.4, 0.0, 0.0])
     plant = HybridKinematicPlant()
     ctx = plant.CreateDefaultContext()
     ctx.SetContinuousState([0.3, -0.1, 2.0, 0.0, 0.0])
     plant.GetInputPort("velocity_command").FixValue(ctx, u)
     plant.GetInputPort("stiffness").FixValue(ctx, [0.0, 0.0])
-    np.testing.assert_allclose(plant.GetOutputPort("wheel_velocities").Eval(ctx), rows @ u[:3],
-                               rtol=0, atol=1e-10)
+    np.testing.assert_allclose(
+        plant.GetOutputPort("wheel_velocities").Eval(ctx), rows @ u[:3], rtol=0, atol=1e-10
+    )
     # at the chain stop a blocked soft input turns no wheel
     ctx.SetContinuousState([0.0, 0.0, 0.0, LIMIT, 0.0])
     plant.GetInputPort("velocity_command").FixValue(ctx, [0, 0, 0, -0.02, 0])
@@ -164,6 +193,7 @@ def test_rigid_wheel_velocities_output():
 
 
 # --- soft modes ------------------------------------------------------------------------------
+
 
 def test_cardioid1_body_still_curvature_by_rate_law():
     """Mode 10, only v1: {B} and kappa2 do not move; kappa1 follows kappa_dot = -K_1 v1."""
@@ -216,11 +246,14 @@ def test_both_soft_against_rk4_of_the_jacobian():
         assert q[2 + j] == pytest.approx(kappa, abs=1e-8)
 
 
-@pytest.mark.parametrize("s,u", [
-    ([1, 0], [0.05, -0.02, 0.4, 0.03, -0.04]),
-    ([0, 1], [0.05, -0.02, 0.4, 0.03, -0.04]),
-    ([0, 0], [0.05, -0.02, 0.4, 0.03, -0.04]),
-])
+@pytest.mark.parametrize(
+    "s,u",
+    [
+        ([1, 0], [0.05, -0.02, 0.4, 0.03, -0.04]),
+        ([0, 1], [0.05, -0.02, 0.4, 0.03, -0.04]),
+        ([0, 0], [0.05, -0.02, 0.4, 0.03, -0.04]),
+    ],
+)
 def test_rigid_segment_curvature_never_changes(s, u):
     q0 = np.array([0.0, 0.0, 0.2, 6.0, -9.0])
     q, log, *_ = run(q0, u, s, 2.0, accuracy=1e-6)
@@ -234,6 +267,7 @@ def test_rigid_segment_curvature_never_changes(s, u):
 
 
 # --- the cable-chain stop --------------------------------------------------------------------
+
 
 def _time_to_reach(kappa0, target, rate, n=20000):
     """t = int dkappa / kappa_dot(kappa) (trapezoid on a fine grid)."""
@@ -278,17 +312,24 @@ def test_chain_stop_freezes_the_coupled_body_motion():
     assert max(x[3] for _, x in log) <= LIMIT + 1e-12
 
 
-@pytest.mark.parametrize("s,u,index,bound", [
-    ([0, 1], [0, 0, 0, 0, -0.02], 4, -LIMIT),  # cardioid 1 on the tail, lower stop
-    ([1, 1], [0, 0, 0, 0.02, -0.02], 3, -LIMIT),  # both soft, kappa1 reaches its stop first
-    ([1, 1], [0, 0, 0, -0.02, 0.02], 4, LIMIT),
-])
+@pytest.mark.parametrize(
+    "s,u,index,bound",
+    [
+        ([0, 1], [0, 0, 0, 0, -0.02], 4, -LIMIT),  # cardioid 1 on the tail, lower stop
+        ([1, 1], [0, 0, 0, 0.02, -0.02], 3, -LIMIT),  # both soft, kappa1 reaches its stop first
+        ([1, 1], [0, 0, 0, -0.02, 0.02], 4, LIMIT),
+    ],
+)
 def test_chain_stop_other_segments_and_sides(s, u, index, bound):
     q0 = np.array([0.0, 0.0, 0.0, -5.0, 5.0])
     n = 1 if s == [0, 1] else 3
     speed = 0.02 if n == 1 else 0.04
-    slowest = max(_time_to_reach(k0, bound if k0 * bound < 0 else bound, lambda k: np.sign(bound) * K(k, n) * speed)
-                  for k0 in (-5.0, 5.0))
+    slowest = max(
+        _time_to_reach(
+            k0, bound if k0 * bound < 0 else bound, lambda k: np.sign(bound) * K(k, n) * speed
+        )
+        for k0 in (-5.0, 5.0)
+    )
     q, log, *_ = run(q0, u, s, 1.3 * slowest)
     assert q[index] == bound
     assert all(abs(x[3]) <= LIMIT + 1e-12 and abs(x[4]) <= LIMIT + 1e-12 for _, x in log)
@@ -299,8 +340,9 @@ def test_chain_stop_other_segments_and_sides(s, u, index, bound):
         assert abs(other[-1]) < LIMIT - 1.0 and np.ptp(other) == 0.0
 
 
-@pytest.mark.parametrize("s, watched", [([0, 0], []), ([1, 0], [0, 1]), ([0, 1], [2, 3]),
-                                         ([1, 1], [0, 1, 2, 3])])
+@pytest.mark.parametrize(
+    "s, watched", [([0, 0], []), ([1, 0], [0, 1]), ([0, 1], [2, 3]), ([1, 1], [0, 1, 2, 3])]
+)
 def test_only_a_flexible_segments_stops_are_watched(s, watched):
     """A rigid segment's curvature cannot reach its stop: its witnesses are not evaluated
     (``watched`` indexes the witnesses of both segments soft: kappa1 upper, lower, kappa2
@@ -328,7 +370,9 @@ def test_held_wheels_move_nothing_and_the_linearization_still_sees_the_inputs(s)
     plant.GetInputPort("velocity_command").FixValue(context, np.zeros(5))
     plant.GetInputPort("stiffness").FixValue(context, np.array(s, dtype=float))
     np.testing.assert_array_equal(plant.EvalTimeDerivatives(context).CopyToVector(), np.zeros(5))
-    np.testing.assert_array_equal(plant.GetOutputPort("wheel_velocities").Eval(context), np.zeros(4))
+    np.testing.assert_array_equal(
+        plant.GetOutputPort("wheel_velocities").Eval(context), np.zeros(4)
+    )
     params = RobotParams()
     gains = np.r_[params.efficiency.rigid, params.efficiency.soft]
     mode_jacobian = jacobian(np.array([0.1, 0.2, 0.3, 4.0, -3.0]), s, params)

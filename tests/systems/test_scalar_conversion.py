@@ -17,8 +17,10 @@ GAINS = np.array([0.42, 0.54, 0.59, 0.2, 0.3])
 def configurations(seed, count=4):
     rng = np.random.default_rng(seed)
     limit = Params().robot.curvature_limit_per_m
-    return [np.r_[rng.uniform(-0.5, 0.5, 2), rng.uniform(-3, 3), rng.uniform(-0.9, 0.9, 2) * limit]
-            for _ in range(count)]
+    return [
+        np.r_[rng.uniform(-0.5, 0.5, 2), rng.uniform(-3, 3), rng.uniform(-0.9, 0.9, 2) * limit]
+        for _ in range(count)
+    ]
 
 
 def plant_context(plant, q, mode, u):
@@ -31,8 +33,10 @@ def plant_context(plant, q, mode, u):
 
 
 def ports(plant):
-    return dict(input_port_index=plant.GetInputPort("velocity_command").get_index(),
-                output_port_index=plant.GetOutputPort("configuration").get_index())
+    return dict(
+        input_port_index=plant.GetInputPort("velocity_command").get_index(),
+        output_port_index=plant.GetOutputPort("configuration").get_index(),
+    )
 
 
 @pytest.mark.parametrize("mode", list(StiffnessMode))
@@ -42,8 +46,9 @@ def test_linearize_about_a_configuration_gives_the_analytic_jacobian(mode):
     plant = HybridKinematicPlant(params.robot)
     for q in configurations(int(mode)):
         linear = Linearize(plant, plant_context(plant, q, mode, np.zeros(5)), **ports(plant))
-        np.testing.assert_allclose(linear.B(), jacobian(q, mode, params.robot) @ np.diag(GAINS),
-                                   rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            linear.B(), jacobian(q, mode, params.robot) @ np.diag(GAINS), rtol=1e-12, atol=1e-12
+        )
         np.testing.assert_array_equal(linear.A(), np.zeros((5, 5)))
         np.testing.assert_array_equal(linear.C(), np.eye(5))
 
@@ -56,11 +61,20 @@ def test_taylor_state_matrix_matches_finite_differences_of_j_u(mode):
     rng = np.random.default_rng(10 + int(mode))
     for q in configurations(20 + int(mode), count=3):
         u = rng.uniform(-0.05, 0.05, 5)
-        taylor = FirstOrderTaylorApproximation(plant, plant_context(plant, q, mode, u), **ports(plant))
+        taylor = FirstOrderTaylorApproximation(
+            plant, plant_context(plant, q, mode, u), **ports(plant)
+        )
         h = 1e-6
-        fd = np.column_stack([(jacobian(q + h * e, mode, params.robot) @ (GAINS * u)
-                               - jacobian(q - h * e, mode, params.robot) @ (GAINS * u)) / (2 * h)
-                              for e in np.eye(5)])
+        fd = np.column_stack(
+            [
+                (
+                    jacobian(q + h * e, mode, params.robot) @ (GAINS * u)
+                    - jacobian(q - h * e, mode, params.robot) @ (GAINS * u)
+                )
+                / (2 * h)
+                for e in np.eye(5)
+            ]
+        )
         np.testing.assert_allclose(taylor.A(), fd, atol=1e-7)
         # Drake's affine form x_dot = A x + B u + f0 about (q, u)
         f = jacobian(q, mode, params.robot) @ (GAINS * u)
@@ -77,7 +91,9 @@ def test_symbolic_plant_evaluates_to_the_float_plant():
         context = symbolic.CreateDefaultContext()
         context.SetContinuousState([Expression(v) for v in q_vars])
         symbolic.GetInputPort("velocity_command").FixValue(context, [Expression(v) for v in u_vars])
-        symbolic.GetInputPort("stiffness").FixValue(context, [Expression(s) for s in mode.stiffness])
+        symbolic.GetInputPort("stiffness").FixValue(
+            context, [Expression(s) for s in mode.stiffness]
+        )
         qdot = symbolic.EvalTimeDerivatives(context).CopyToVector()
         wheels = symbolic.GetOutputPort("wheel_velocities").Eval(context)
         for q in configurations(30 + int(mode), count=2):
@@ -86,12 +102,16 @@ def test_symbolic_plant_evaluates_to_the_float_plant():
             float_context = plant.CreateDefaultContext()
             float_context.SetContinuousState(q)
             plant.GetInputPort("velocity_command").FixValue(float_context, u)
-            plant.GetInputPort("stiffness").FixValue(float_context, np.asarray(mode.stiffness, float))
+            plant.GetInputPort("stiffness").FixValue(
+                float_context, np.asarray(mode.stiffness, float)
+            )
             expected = plant.EvalTimeDerivatives(float_context).CopyToVector()
             np.testing.assert_allclose([e.Evaluate(env) for e in qdot], expected, atol=1e-12)
-            np.testing.assert_allclose([e.Evaluate(env) for e in wheels],
-                                       plant.GetOutputPort("wheel_velocities").Eval(float_context),
-                                       atol=1e-9)
+            np.testing.assert_allclose(
+                [e.Evaluate(env) for e in wheels],
+                plant.GetOutputPort("wheel_velocities").Eval(float_context),
+                atol=1e-9,
+            )
 
 
 def test_actuation_gains_are_a_per_context_parameter():
@@ -102,7 +122,9 @@ def test_actuation_gains_are_a_per_context_parameter():
     ideal = plant.CreateDefaultContext()
     plant.GetInputPort("velocity_command").FixValue(ideal, u)
     plant.GetInputPort("stiffness").FixValue(ideal, [0.0, 0.0])
-    np.testing.assert_allclose(plant.EvalTimeDerivatives(slipping).CopyToVector()[:3], GAINS[:3] * u[:3])
+    np.testing.assert_allclose(
+        plant.EvalTimeDerivatives(slipping).CopyToVector()[:3], GAINS[:3] * u[:3]
+    )
     np.testing.assert_allclose(plant.EvalTimeDerivatives(ideal).CopyToVector()[:3], u[:3])
     np.testing.assert_array_equal(plant.actuation_gains(ideal), np.ones(5))
 
@@ -120,13 +142,21 @@ def test_thermal_bridge_gradients_and_expressions_match_the_thermal_model():
     seg = params.segments
 
     def f(state, d):
-        rates = [thermal.time_derivatives(s, params, state[i], state[2 + i], d[i])
-                 for i, s in enumerate(seg)]
+        rates = [
+            thermal.time_derivatives(s, params, state[i], state[2 + i], d[i])
+            for i, s in enumerate(seg)
+        ]
         return np.array([rates[0][0], rates[1][0], rates[0][1], rates[1][1]])
 
     for t1, t2 in ((50.0, 70.0), (62.0, 40.0)):
-        x = np.array([thermal.enthalpy_J(seg[0], params, t1, liquid_fraction_at_melting_point=0.5),
-                      thermal.enthalpy_J(seg[1], params, t2), 45.0, 66.0])
+        x = np.array(
+            [
+                thermal.enthalpy_J(seg[0], params, t1, liquid_fraction_at_melting_point=0.5),
+                thermal.enthalpy_J(seg[1], params, t2),
+                45.0,
+                66.0,
+            ]
+        )
         duty = np.array([0.6, 0.2])
         both = InitializeAutoDiff(np.r_[x, duty]).flatten()
         context = autodiff.CreateDefaultContext()
@@ -134,8 +164,12 @@ def test_thermal_bridge_gradients_and_expressions_match_the_thermal_model():
         autodiff.GetInputPort("heater_duty").FixValue(context, both[4:])
         rates = autodiff.EvalTimeDerivatives(context).CopyToVector()
         h = 1e-6
-        fd = np.column_stack([(f(x + h * e[:4], duty + h * e[4:]) - f(x - h * e[:4], duty - h * e[4:]))
-                              / (2 * h) for e in np.eye(6)])
+        fd = np.column_stack(
+            [
+                (f(x + h * e[:4], duty + h * e[4:]) - f(x - h * e[:4], duty - h * e[4:])) / (2 * h)
+                for e in np.eye(6)
+            ]
+        )
         np.testing.assert_allclose(ExtractValue(rates).ravel(), f(x, duty), atol=1e-12)
         np.testing.assert_allclose(ExtractGradient(rates), fd, atol=1e-8)
         x_vars = [Variable(f"x{i}") for i in range(4)]
@@ -143,6 +177,8 @@ def test_thermal_bridge_gradients_and_expressions_match_the_thermal_model():
         sym_context.SetContinuousState([Expression(v) for v in x_vars])
         symbolic.GetInputPort("heater_duty").FixValue(sym_context, [Expression(d) for d in duty])
         env = dict(zip(x_vars, x))
-        np.testing.assert_allclose([e.Evaluate(env) for e in
-                                    symbolic.EvalTimeDerivatives(sym_context).CopyToVector()],
-                                   f(x, duty), atol=1e-12)
+        np.testing.assert_allclose(
+            [e.Evaluate(env) for e in symbolic.EvalTimeDerivatives(sym_context).CopyToVector()],
+            f(x, duty),
+            atol=1e-12,
+        )

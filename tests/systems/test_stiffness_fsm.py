@@ -30,16 +30,32 @@ def _tick(fsm, context):
 
 
 def _outputs(fsm, context):
-    return {name: fsm.GetOutputPort(name).Eval(context).tolist()
-            for name in ("heater_duty", "believed_stiffness", "transition_in_progress", "fsm_state", "fault")}
+    return {
+        name: fsm.GetOutputPort(name).Eval(context).tolist()
+        for name in (
+            "heater_duty",
+            "believed_stiffness",
+            "transition_in_progress",
+            "fsm_state",
+            "fault",
+        )
+    }
 
 
 def test_ports_and_no_feedthrough():
     fsm = StiffnessFSM(StiffnessFSMParams())
     assert [fsm.get_input_port(i).get_name() for i in range(fsm.num_input_ports())] == [
-        "stiffness_request", "sensor_temperature", "measurement_wall_s"]
+        "stiffness_request",
+        "sensor_temperature",
+        "measurement_wall_s",
+    ]
     assert [fsm.get_output_port(i).get_name() for i in range(fsm.num_output_ports())] == [
-        "heater_duty", "believed_stiffness", "transition_in_progress", "fsm_state", "fault"]
+        "heater_duty",
+        "believed_stiffness",
+        "transition_in_progress",
+        "fsm_state",
+        "fault",
+    ]
     assert not fsm.HasAnyDirectFeedthrough()
 
 
@@ -53,8 +69,12 @@ def test_fixed_inputs_walk_through_melt_hold_and_solidify():
     assert _outputs(fsm, context)["fsm_state"] == [FsmState.RIGID] * 2
     _tick(fsm, context)
     assert _outputs(fsm, context) == {
-        "heater_duty": [1.0, 0.0], "believed_stiffness": [0.0, 0.0], "transition_in_progress": [1.0],
-        "fsm_state": [FsmState.MELTING, FsmState.RIGID], "fault": [0.0, 0.0]}
+        "heater_duty": [1.0, 0.0],
+        "believed_stiffness": [0.0, 0.0],
+        "transition_in_progress": [1.0],
+        "fsm_state": [FsmState.MELTING, FsmState.RIGID],
+        "fault": [0.0, 0.0],
+    }
     fsm.GetInputPort("sensor_temperature").FixValue(context, [62.5, 40.0])
     _tick(fsm, context)
     out = _outputs(fsm, context)
@@ -93,16 +113,20 @@ def _fsm_with_sensor(params, sensor_system, request):
     return simulator, fsm, fsm.GetMyContextFromRoot(simulator.get_context())
 
 
-@pytest.mark.parametrize("bad_reading, reason", [
-    (90.0, FaultReason.OVER_TEMPERATURE),
-    (math.nan, FaultReason.SENSOR_NOT_A_NUMBER),
-    (-60.0, FaultReason.SENSOR_OUT_OF_RANGE),
-    (400.0, FaultReason.SENSOR_OUT_OF_RANGE),
-])
+@pytest.mark.parametrize(
+    "bad_reading, reason",
+    [
+        (90.0, FaultReason.OVER_TEMPERATURE),
+        (math.nan, FaultReason.SENSOR_NOT_A_NUMBER),
+        (-60.0, FaultReason.SENSOR_OUT_OF_RANGE),
+        (400.0, FaultReason.SENSOR_OUT_OF_RANGE),
+    ],
+)
 def test_sensor_fault_turns_the_heater_off_within_one_period_and_latches(bad_reading, reason):
     fails_at_s = 1.234  # between two updates
     simulator, fsm, context = _fsm_with_sensor(
-        StiffnessFSMParams(), _StepSignal([40.0, 40.0], [bad_reading, 40.0], fails_at_s), [1.0, 1.0])
+        StiffnessFSMParams(), _StepSignal([40.0, 40.0], [bad_reading, 40.0], fails_at_s), [1.0, 1.0]
+    )
     simulator.AdvanceTo(fails_at_s - 1e-6)
     assert fsm.GetOutputPort("heater_duty").Eval(context).tolist() == [1.0, 1.0]
     simulator.AdvanceTo(fails_at_s + PERIOD_S)
@@ -118,8 +142,9 @@ def test_sensor_fault_turns_the_heater_off_within_one_period_and_latches(bad_rea
 
 def test_timeout_turns_the_heater_off_within_one_period_and_latches():
     params = StiffnessFSMParams(melt_timeout_s=2.05)
-    simulator, fsm, context = _fsm_with_sensor(params, _StepSignal([40.0, 40.0], [40.0, 40.0], 0.0),
-                                               [1.0, 0.0])
+    simulator, fsm, context = _fsm_with_sensor(
+        params, _StepSignal([40.0, 40.0], [40.0, 40.0], 0.0), [1.0, 0.0]
+    )
     simulator.AdvanceTo(params.melt_timeout_s - 1e-6)
     assert fsm.GetOutputPort("heater_duty").Eval(context).tolist() == [1.0, 0.0]
     simulator.AdvanceTo(params.melt_timeout_s + PERIOD_S)
@@ -143,12 +168,15 @@ def test_reset_request_clears_a_latched_fault():
 
 
 # Closed loop on the thermal bridge: the in-robot durations the authors measured, per segment.
-@pytest.mark.parametrize("start_degC, to_flexible, ranges", [
-    (20.0, True, [(45.0, 63.0), (45.0, 63.0)]),
-    (33.5, True, [(33.0, 40.0), (33.0, 40.0)]),
-    (53.0, True, [(13.0, 18.0), (13.0, 18.0)]),
-    (63.0, False, [(45.0, 58.0), (69.0, 79.0)]),
-])
+@pytest.mark.parametrize(
+    "start_degC, to_flexible, ranges",
+    [
+        (20.0, True, [(45.0, 63.0), (45.0, 63.0)]),
+        (33.5, True, [(33.0, 40.0), (33.0, 40.0)]),
+        (53.0, True, [(13.0, 18.0), (13.0, 18.0)]),
+        (63.0, False, [(45.0, 58.0), (69.0, 79.0)]),
+    ],
+)
 def test_simulated_durations_hit_the_targets(start_degC, to_flexible, ranges):
     measured = simulate_transition_s(Params(), start_degC, to_flexible)
     for i, (low, high) in enumerate(ranges):
@@ -166,9 +194,13 @@ def test_holding_flexible_for_ten_minutes_stays_molten_and_below_the_limit():
     source = builder.AddSystem(ConstantVectorSource([1.0, 1.0]))
     builder.Connect(source.get_output_port(), fsm.GetInputPort("stiffness_request"))
     builder.Connect(fsm.GetOutputPort("heater_duty"), bridge.GetInputPort("heater_duty"))
-    builder.Connect(bridge.GetOutputPort("sensor_temperature"), fsm.GetInputPort("sensor_temperature"))
-    logs = {name: LogVectorOutput(bridge.GetOutputPort(name), builder)
-            for name in ("liquid_fraction", "stiffness", "alloy_temperature", "sensor_temperature")}
+    builder.Connect(
+        bridge.GetOutputPort("sensor_temperature"), fsm.GetInputPort("sensor_temperature")
+    )
+    logs = {
+        name: LogVectorOutput(bridge.GetOutputPort(name), builder)
+        for name in ("liquid_fraction", "stiffness", "alloy_temperature", "sensor_temperature")
+    }
     state_log = LogVectorOutput(fsm.GetOutputPort("fsm_state"), builder)
     simulator = Simulator(builder.Build())
     root = simulator.get_mutable_context()
@@ -192,11 +224,19 @@ def test_holding_flexible_for_ten_minutes_stays_molten_and_below_the_limit():
 def test_set_segment_states_starts_the_fsm_in_given_states():
     fsm = StiffnessFSM(StiffnessFSMParams())
     context = fsm.CreateDefaultContext()
-    fsm.set_segment_states(context, [SegmentFsm(FsmState.FLEXIBLE, FaultReason.NONE, 4.0),
-                                     SegmentFsm(FsmState.FAULT, FaultReason.TIMEOUT, 5.0)])
+    fsm.set_segment_states(
+        context,
+        [
+            SegmentFsm(FsmState.FLEXIBLE, FaultReason.NONE, 4.0),
+            SegmentFsm(FsmState.FAULT, FaultReason.TIMEOUT, 5.0),
+        ],
+    )
     assert fsm.fault_reason(context) == [FaultReason.NONE, FaultReason.TIMEOUT]
     assert fsm.GetOutputPort("believed_stiffness").Eval(context).tolist() == [1.0, 1.0]
-    assert fsm.GetOutputPort("fsm_state").Eval(context).tolist() == [FsmState.FLEXIBLE, FsmState.FAULT]
+    assert fsm.GetOutputPort("fsm_state").Eval(context).tolist() == [
+        FsmState.FLEXIBLE,
+        FsmState.FAULT,
+    ]
 
 
 @pytest.mark.parametrize("bad", [math.nan, 7.0, -3.0])

@@ -15,8 +15,9 @@ from twosr_drake.systems.transport_controller import TransportController
 from twosr_drake.task import TaskPhase
 
 PARAMS = Params()
-DISC = np.column_stack([0.08 * np.cos(a := np.linspace(0, 2 * math.pi, 60, endpoint=False)),
-                        0.08 * np.sin(a)])
+DISC = np.column_stack(
+    [0.08 * np.cos(a := np.linspace(0, 2 * math.pi, 60, endpoint=False)), 0.08 * np.sin(a)]
+)
 PLAN = plan_grasp(DISC, [0.0, 0.0, 0.0], 0.0)
 PATH = bezier_path([[0.0, 0.0], [0.3, 0.0], [0.5, 0.1], [0.7, 0.1]], 100)
 
@@ -29,9 +30,14 @@ def test_supervisor_passes_the_traverse_reference_then_switches_to_the_pre_grasp
     system = TaskSupervisor(PLAN, PATH[-1, :2], PARAMS, initial_goal=PLAN.approach)
     context = system.CreateDefaultContext()
     waypoint = PLAN.approach + [-0.1, 0, 0, 0, 0]
-    for name, value in (("configuration", waypoint), ("object_pose", [0, 0, 0]),
-                        ("contact_force", [0, 0, 0]), ("traverse_reference", waypoint),
-                        ("traverse_complete", [0.0]), ("target_reached", [0.0])):
+    for name, value in (
+        ("configuration", waypoint),
+        ("object_pose", [0, 0, 0]),
+        ("contact_force", [0, 0, 0]),
+        ("traverse_reference", waypoint),
+        ("traverse_complete", [0.0]),
+        ("target_reached", [0.0]),
+    ):
         system.GetInputPort(name).FixValue(context, np.asarray(value, float))
     assert system.GetOutputPort("goal_configuration").Eval(context) == pytest.approx(PLAN.approach)
     update(system, context)
@@ -47,9 +53,13 @@ def test_supervisor_passes_the_traverse_reference_then_switches_to_the_pre_grasp
 def test_supervisor_without_contact_force_input_still_builds_and_steps():
     system = TaskSupervisor(PLAN, PATH[-1, :2], PARAMS, initial_goal=PLAN.approach)
     context = system.CreateDefaultContext()
-    for name, value in (("configuration", PLAN.approach), ("object_pose", [0, 0, 0]),
-                        ("traverse_reference", PLAN.approach), ("traverse_complete", [0.0]),
-                        ("target_reached", [0.0])):
+    for name, value in (
+        ("configuration", PLAN.approach),
+        ("object_pose", [0, 0, 0]),
+        ("traverse_reference", PLAN.approach),
+        ("traverse_complete", [0.0]),
+        ("target_reached", [0.0]),
+    ):
         system.GetInputPort(name).FixValue(context, np.asarray(value, float))
     update(system, context)
     assert system.GetOutputPort("task_phase").Eval(context)[0] == TaskPhase.TRAVERSE

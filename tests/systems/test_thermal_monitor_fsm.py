@@ -62,8 +62,10 @@ def _run(params, request, end_s, *, sensor=None, heater=None, truth=None, start_
     root.SetAccuracy(1e-6)
     bridge.set_temperatures(bridge.GetMyMutableContextFromRoot(root), [start_degC, start_degC])
     simulator.AdvanceTo(end_s)
-    log = {name: sink.FindLog(root) for name, sink in
-           (("alloy", alloy), ("fault", faults), ("state", states))}
+    log = {
+        name: sink.FindLog(root)
+        for name, sink in (("alloy", alloy), ("fault", faults), ("state", states))
+    }
     return log["alloy"].sample_times(), {k: v.data() for k, v in log.items()}
 
 
@@ -76,7 +78,7 @@ def _assert_caught_before_limit(times, data, segment, reason, *, heater_obeys=Tr
     hot_at = _first(times, data["alloy"][segment] > ALLOY_LIMIT_DEGC)
     assert fault_at < math.inf, f"never caught; fault codes {set(data['fault'][segment])}"
     assert fault_at < hot_at
-    if heater_obeys:       # a stuck heater heats on whatever the FSM does: detection is all
+    if heater_obeys:  # a stuck heater heats on whatever the FSM does: detection is all
         assert data["alloy"][segment].max() < ALLOY_LIMIT_DEGC
     # Heater off from the fault on: the state is FAULT to the end.
     assert np.all(data["state"][segment][times >= fault_at + 0.1] == FsmState.FAULT)
@@ -95,10 +97,22 @@ def test_a_sensor_freezing_while_melting_is_caught_before_75_degC(seed):
     frozen = float(rng.uniform(40.0, params.fsm.melt_threshold_degC - 0.1))
     seg = params.thermal.segments[segment]
     # The sensor freezes the instant it reads `frozen` while heating at the melt duty.
-    at_s = thermal.sensor_crossing_s(seg, params.thermal, thermal.enthalpy_J(seg, params.thermal, start),
-                                     start, params.fsm.melt_duty, frozen, rising=True)
-    times, data = _run(params, _melt_request(), at_s + 90.0, start_degC=start,
-                       sensor=_frozen_sensor(segment, frozen, at_s))
+    at_s = thermal.sensor_crossing_s(
+        seg,
+        params.thermal,
+        thermal.enthalpy_J(seg, params.thermal, start),
+        start,
+        params.fsm.melt_duty,
+        frozen,
+        rising=True,
+    )
+    times, data = _run(
+        params,
+        _melt_request(),
+        at_s + 90.0,
+        start_degC=start,
+        sensor=_frozen_sensor(segment, frozen, at_s),
+    )
     _assert_caught_before_limit(times, data, segment, FaultReason.SENSOR_IMPLAUSIBLE)
 
 
@@ -110,8 +124,9 @@ def test_a_sensor_frozen_at_40_to_70_degC_while_flexible_is_caught_before_75_deg
     frozen = float(rng.uniform(40.0, 70.0))
     flexible_s = thermal.transition_duration_s(segment + 1, 20.0, True, params)
     at_s = flexible_s + float(rng.uniform(1.0, 30.0))
-    times, data = _run(params, _melt_request(), at_s + 120.0,
-                       sensor=_frozen_sensor(segment, frozen, at_s))
+    times, data = _run(
+        params, _melt_request(), at_s + 120.0, sensor=_frozen_sensor(segment, frozen, at_s)
+    )
     assert data["state"][segment][np.searchsorted(times, at_s) - 2] == FsmState.FLEXIBLE
     _assert_caught_before_limit(times, data, segment, FaultReason.SENSOR_IMPLAUSIBLE)
 
@@ -122,8 +137,9 @@ def test_a_heater_stuck_on_while_rigid_is_caught_before_75_degC(seed):
     params = Params()
     segment = seed % 2
     at_s = float(rng.uniform(1.0, 30.0))
-    times, data = _run(params, ConstantVectorSource([0.0, 0.0]), at_s + 120.0,
-                       heater=_stuck_heater(segment, at_s))
+    times, data = _run(
+        params, ConstantVectorSource([0.0, 0.0]), at_s + 120.0, heater=_stuck_heater(segment, at_s)
+    )
     _assert_caught_before_limit(times, data, segment, FaultReason.HEATER_STUCK, heater_obeys=False)
 
 
@@ -131,8 +147,11 @@ class _MeltThenSolidify(LeafSystem):
     def __init__(self, solidify_at_s):
         super().__init__()
         self._at = solidify_at_s
-        self.DeclareVectorOutputPort("y", 2, lambda c, o: o.SetFromVector(
-            [-1.0, -1.0] if c.get_time() >= self._at else [1.0, 1.0]))
+        self.DeclareVectorOutputPort(
+            "y",
+            2,
+            lambda c, o: o.SetFromVector([-1.0, -1.0] if c.get_time() >= self._at else [1.0, 1.0]),
+        )
 
 
 @pytest.mark.parametrize("seed", range(2))
@@ -140,9 +159,15 @@ def test_a_heater_that_stays_on_after_the_solidify_request_is_caught_before_75_d
     rng = np.random.default_rng(400 + seed)
     params = Params()
     segment = seed % 2
-    solidify_s = thermal.transition_duration_s(2, 20.0, True, params) + float(rng.uniform(2.0, 20.0))
-    times, data = _run(params, _MeltThenSolidify(solidify_s), solidify_s + 120.0,
-                       heater=_stuck_heater(segment, solidify_s))
+    solidify_s = thermal.transition_duration_s(2, 20.0, True, params) + float(
+        rng.uniform(2.0, 20.0)
+    )
+    times, data = _run(
+        params,
+        _MeltThenSolidify(solidify_s),
+        solidify_s + 120.0,
+        heater=_stuck_heater(segment, solidify_s),
+    )
     _assert_caught_before_limit(times, data, segment, FaultReason.HEATER_STUCK, heater_obeys=False)
 
 
@@ -152,17 +177,26 @@ def test_an_honest_robot_10_percent_off_the_model_is_never_flagged(seed):
     # from the FSM's model by up to 10 %: a full melt -> hold -> solidify cycle stays healthy.
     rng = np.random.default_rng(500 + seed)
     params = Params()
-    f = lambda: float(rng.uniform(0.9, 1.1))   # noqa: E731
-    truth = dc.replace(params.thermal, supply_voltage_V=params.thermal.supply_voltage_V * f(),
-                       segments=[dc.replace(s, heat_capacity_J_per_K=s.heat_capacity_J_per_K * f(),
-                                            latent_heat_J=s.latent_heat_J * f(),
-                                            loss_conductance_W_per_K=s.loss_conductance_W_per_K * f(),
-                                            sensor_time_constant_s=s.sensor_time_constant_s * f())
-                                 for s in params.thermal.segments])
+    f = lambda: float(rng.uniform(0.9, 1.1))  # noqa: E731
+    truth = dc.replace(
+        params.thermal,
+        supply_voltage_V=params.thermal.supply_voltage_V * f(),
+        segments=[
+            dc.replace(
+                s,
+                heat_capacity_J_per_K=s.heat_capacity_J_per_K * f(),
+                latent_heat_J=s.latent_heat_J * f(),
+                loss_conductance_W_per_K=s.loss_conductance_W_per_K * f(),
+                sensor_time_constant_s=s.sensor_time_constant_s * f(),
+            )
+            for s in params.thermal.segments
+        ],
+    )
     start = float(rng.uniform(15.0, 40.0))
     solidify_s = 75.0 + float(rng.uniform(0.0, 60.0))
-    times, data = _run(params, _MeltThenSolidify(solidify_s), solidify_s + 110.0, truth=truth,
-                       start_degC=start)
+    times, data = _run(
+        params, _MeltThenSolidify(solidify_s), solidify_s + 110.0, truth=truth, start_degC=start
+    )
     assert np.all(data["fault"] == 0.0), {float(c) for c in data["fault"].ravel()}
     for segment in (0, 1):
         states = set(data["state"][segment].tolist())

@@ -11,9 +11,13 @@ from twosr_drake.params import Params, load_params
 from twosr_drake.planning.keyconfigs import interpolate_key_configurations
 from twosr_drake.systems.vmmp_source import VmmpTrajectorySource
 
-KEYS = np.array([[0.0, 0.0, 0.0, 0.0, 0.0],
-                 [0.1, 0.0, 0.0, 0.0, 0.0],  # 0.1 m = 2 steps of 0.05 m
-                 [0.1, 0.0, 0.0, 8.0, -8.0]])  # 8 1/m = 2 steps of 4 1/m
+KEYS = np.array(
+    [
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.1, 0.0, 0.0, 0.0, 0.0],  # 0.1 m = 2 steps of 0.05 m
+        [0.1, 0.0, 0.0, 8.0, -8.0],
+    ]
+)  # 8 1/m = 2 steps of 4 1/m
 WAYPOINTS = interpolate_key_configurations(KEYS, params=Params())
 
 
@@ -31,8 +35,15 @@ def step(source, context, reached):
 
 def test_waypoints_are_emitted_as_given():
     source = VmmpTrajectorySource(WAYPOINTS, Params())
-    expected = np.array([[0.0, 0, 0, 0, 0], [0.05, 0, 0, 0, 0], [0.1, 0, 0, 0, 0],
-                         [0.1, 0, 0, 4.0, -4.0], [0.1, 0, 0, 8.0, -8.0]])
+    expected = np.array(
+        [
+            [0.0, 0, 0, 0, 0],
+            [0.05, 0, 0, 0, 0],
+            [0.1, 0, 0, 0, 0],
+            [0.1, 0, 0, 4.0, -4.0],
+            [0.1, 0, 0, 8.0, -8.0],
+        ]
+    )
     np.testing.assert_allclose(source.waypoints, expected, atol=1e-12)
 
 
@@ -96,9 +107,11 @@ def test_a_waypoint_already_reached_does_not_stall_the_plan():
     context = simulator.get_mutable_context()
     source.get_input_port().FixValue(context, [1.0])
     period, settle = params.planning.source.update_period_s, params.planning.source.settle_s
-    simulator.AdvanceTo(0.5 * period)          # the edge at t = 0 advances once
+    simulator.AdvanceTo(0.5 * period)  # the edge at t = 0 advances once
     assert outputs(source, context)[2] == 1
-    simulator.AdvanceTo(settle - 0.5 * period)  # still high, but the controller's answer may be stale
+    simulator.AdvanceTo(
+        settle - 0.5 * period
+    )  # still high, but the controller's answer may be stale
     assert outputs(source, context)[2] == 1
     simulator.AdvanceTo(settle + 0.5 * period)  # high for the settle time: the next one was reached
     assert outputs(source, context)[2] == 2
@@ -114,24 +127,33 @@ def test_settle_time_must_exceed_two_control_periods():
 
 
 def test_leg_start_tolerances_and_speed_follow_the_current_waypoint():
-    tolerances = np.column_stack([np.linspace(0.01, 0.005, len(WAYPOINTS)),
-                                  np.full(len(WAYPOINTS), 0.03), np.full(len(WAYPOINTS), 0.5),
-                                  np.linspace(1.0, 0.4, len(WAYPOINTS))])
+    tolerances = np.column_stack(
+        [
+            np.linspace(0.01, 0.005, len(WAYPOINTS)),
+            np.full(len(WAYPOINTS), 0.03),
+            np.full(len(WAYPOINTS), 0.5),
+            np.linspace(1.0, 0.4, len(WAYPOINTS)),
+        ]
+    )
     source = VmmpTrajectorySource(WAYPOINTS, Params(), tolerances=tolerances)
     context = source.CreateDefaultContext()
     for index in range(len(WAYPOINTS)):
         context.get_mutable_discrete_state(0).SetFromVector([float(index)])
-        np.testing.assert_array_equal(source.GetOutputPort("leg_start").Eval(context),
-                                      WAYPOINTS[max(index - 1, 0)])
-        np.testing.assert_array_equal(source.GetOutputPort("tolerances").Eval(context),
-                                      tolerances[index, :3])
+        np.testing.assert_array_equal(
+            source.GetOutputPort("leg_start").Eval(context), WAYPOINTS[max(index - 1, 0)]
+        )
+        np.testing.assert_array_equal(
+            source.GetOutputPort("tolerances").Eval(context), tolerances[index, :3]
+        )
         assert source.GetOutputPort("speed_fraction").Eval(context)[0] == tolerances[index, 3]
     # Without a plan's tolerances every waypoint gets the loose ones at full speed: the
     # controller's (a plan's stops get tighter ones, control.tracking.local_tolerances).
     default = VmmpTrajectorySource(WAYPOINTS, Params()).tolerances
     control = Params().control
-    assert np.allclose(default[:, :3], [control.position_tolerance_m, control.angle_tolerance_rad,
-                                        control.shape_tolerance_per_m])
+    assert np.allclose(
+        default[:, :3],
+        [control.position_tolerance_m, control.angle_tolerance_rad, control.shape_tolerance_per_m],
+    )
     assert np.allclose(default[:, 3], 1.0)
     with pytest.raises(ValueError, match="tolerances must be"):
         VmmpTrajectorySource(WAYPOINTS, Params(), tolerances=tolerances[:, :3])

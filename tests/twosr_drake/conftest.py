@@ -45,7 +45,9 @@ def arc_offset(theta, kappa, sigma, ell):
     phi = kappa * ell
     if abs(phi) > 1e-2:
         th_j = theta + sigma * kappa * ell
-        return np.array([math.sin(th_j) - math.sin(theta), math.cos(theta) - math.cos(th_j)]) / kappa
+        return (
+            np.array([math.sin(th_j) - math.sin(theta), math.cos(theta) - math.cos(th_j)]) / kappa
+        )
     # sigma * e^{i theta} * integral_0^ell e^{i sigma kappa s} ds, as a power series
     total, term = 0j, complex(ell)
     for k in range(12):
@@ -58,16 +60,26 @@ def arc_offset(theta, kappa, sigma, ell):
 def end_pose(q, j):
     """Segment end E_j and its heading theta + sigma_j kappa_j L."""
     sigma = SIGMA[j]
-    return (np.asarray(q[:2], float) + arc_offset(q[2], q[2 + j], sigma, L),
-            q[2] + sigma * q[2 + j] * L)
+    return (
+        np.asarray(q[:2], float) + arc_offset(q[2], q[2 + j], sigma, L),
+        q[2] + sigma * q[2 + j] * L,
+    )
 
 
 def geometry(q):
     """Independent forward geometry: ends, headings, connectors, LU centres, wheels, drive
     angles, wheel rectangles (4 x 4 corners) and control points (arrays)."""
     q = np.asarray(q, dtype=float)
-    out = {"ends": [], "headings": [], "connectors": [], "centers": [], "wheels": [],
-           "drive": [], "control": [], "wheel_boxes": []}
+    out = {
+        "ends": [],
+        "headings": [],
+        "connectors": [],
+        "centers": [],
+        "wheels": [],
+        "drive": [],
+        "control": [],
+        "wheel_boxes": [],
+    }
     for j in (1, 2):
         sigma = SIGMA[j]
         e, h = end_pose(q, j)
@@ -83,9 +95,14 @@ def geometry(q):
             out["wheels"].append(center + rot @ np.array(local[k]))
             out["drive"].append(h + DRIVE_OFFSETS[2 * (j - 1) + k])
             along, across = t_(out["drive"][-1]), n_(out["drive"][-1])
-            out["wheel_boxes"].append([out["wheels"][-1] + sa * WHEEL_RADIUS * along
-                                       + sb * WHEEL_THICKNESS / 2 * across
-                                       for sa, sb in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+            out["wheel_boxes"].append(
+                [
+                    out["wheels"][-1]
+                    + sa * WHEEL_RADIUS * along
+                    + sb * WHEEL_THICKNESS / 2 * across
+                    for sa, sb in ((-1, -1), (1, -1), (1, 1), (-1, 1))
+                ]
+            )
         out["control"].append(e + sigma * (CONNECTOR + LU_SIDE) * t_(h))
     out["control"].insert(1, q[:2].copy())
     return {k: np.array(v) for k, v in out.items()}
@@ -128,9 +145,14 @@ def curvature_rates(q, mode):
     return np.zeros((2, 2))
 
 
-STATIONARY = {("10", 3): (2, True), ("10", 4): (1, False),
-              ("01", 4): (1, True), ("01", 3): (2, False),
-              ("11", 3): (2, False), ("11", 4): (1, False)}
+STATIONARY = {
+    ("10", 3): (2, True),
+    ("10", 4): (1, False),
+    ("01", 4): (1, True),
+    ("01", 3): (2, False),
+    ("11", 3): (2, False),
+    ("11", 4): (1, False),
+}
 """(mode, soft column 3 = v1 / 4 = v2) -> (the LU that stands still, whether {B} stands still),
 paper section 3.1.2: cardioid 1 keeps {B} (and so the far LU) still, cardioid 2 and 3 keep the
 LU that is not driven still."""
@@ -164,8 +186,16 @@ def random_configurations(rng, n):
     """n configurations: random poses, curvatures uniform within the limits, with 0, 1e-9, small
     values and values just inside +-limit mixed in."""
     qs = []
-    specials = [0.0, LIMIT * (1 - 1e-6), -LIMIT * (1 - 1e-6), LIMIT * 0.999, -LIMIT * 0.999, 1e-9,
-                0.012, -0.006]  # the last two inside the package's series region |kappa L| < 1e-3
+    specials = [
+        0.0,
+        LIMIT * (1 - 1e-6),
+        -LIMIT * (1 - 1e-6),
+        LIMIT * 0.999,
+        -LIMIT * 0.999,
+        1e-9,
+        0.012,
+        -0.006,
+    ]  # the last two inside the package's series region |kappa L| < 1e-3
     for i in range(n):
         x, y = rng.uniform(-1, 1, 2)
         th = rng.uniform(-math.pi, math.pi)
@@ -183,8 +213,25 @@ def random_configurations(rng, n):
 def ref():
     """The independent reference model (a module-like namespace)."""
     return types.SimpleNamespace(
-        L=L, CONNECTOR=CONNECTOR, LU_SIDE=LU_SIDE, WHEEL_RADIUS=WHEEL_RADIUS,
-        WHEEL_THICKNESS=WHEEL_THICKNESS, LIMIT=LIMIT, CARDIOIDS=CARDIOIDS, SIGMA=SIGMA, STATIONARY=STATIONARY, t=t_, n=n_,
-        arc_offset=arc_offset, end_pose=end_pose, geometry=geometry, phi_n=phi_n, rho_n=rho_n,
-        K=K, body_with_end_fixed=body_with_end_fixed, curvature_rates=curvature_rates,
-        reference_jacobian=reference_jacobian, random_configurations=random_configurations)
+        L=L,
+        CONNECTOR=CONNECTOR,
+        LU_SIDE=LU_SIDE,
+        WHEEL_RADIUS=WHEEL_RADIUS,
+        WHEEL_THICKNESS=WHEEL_THICKNESS,
+        LIMIT=LIMIT,
+        CARDIOIDS=CARDIOIDS,
+        SIGMA=SIGMA,
+        STATIONARY=STATIONARY,
+        t=t_,
+        n=n_,
+        arc_offset=arc_offset,
+        end_pose=end_pose,
+        geometry=geometry,
+        phi_n=phi_n,
+        rho_n=rho_n,
+        K=K,
+        body_with_end_fixed=body_with_end_fixed,
+        curvature_rates=curvature_rates,
+        reference_jacobian=reference_jacobian,
+        random_configurations=random_configurations,
+    )

@@ -32,27 +32,46 @@ SOFT_GAINS = [0.45, 0.6]
 
 # --- bad input: no emulator needed ------------------------------------------------------
 
+
 def _run_folder(path: Path, *, header: str, rows: int) -> Path:
     path.mkdir()
     (path / "run.yaml").write_text("command: twosr run\n")
     (path / "scenario.yaml").write_text("name: x\ngoal: {configuration: [0, 0, 0, 0, 0]}\n")
     width = len(header.split(","))
-    (path / "log.csv").write_text(header + "\n" + "".join(
-        ",".join([f"{0.05 * k}"] + ["20.0"] * (width - 1)) + "\n" for k in range(rows)))
+    (path / "log.csv").write_text(
+        header
+        + "\n"
+        + "".join(",".join([f"{0.05 * k}"] + ["20.0"] * (width - 1)) + "\n" for k in range(rows))
+    )
     return path
 
 
-FULL_HEADER = ",".join(["time"] + [f"{name}[{k}]" for name, width in (
-    ("believed_stiffness", 2), ("configuration", 5), ("fsm_state", 2), ("heater_duty", 2),
-    ("sensor_temperature", 2), ("wheel_velocities", 4)) for k in range(width)])
+FULL_HEADER = ",".join(
+    ["time"]
+    + [
+        f"{name}[{k}]"
+        for name, width in (
+            ("believed_stiffness", 2),
+            ("configuration", 5),
+            ("fsm_state", 2),
+            ("heater_duty", 2),
+            ("sensor_temperature", 2),
+            ("wheel_velocities", 4),
+        )
+        for k in range(width)
+    ]
+)
 
 
-@pytest.mark.parametrize("case, file, field", [
-    ("not a folder", "not_a_run", "RUN_DIR"),
-    ("no log", "no_log", "log.csv"),
-    ("no thermal data", "no_thermal/log.csv", "sensor_temperature"),
-    ("too few samples", "short/log.csv", "time"),
-])
+@pytest.mark.parametrize(
+    "case, file, field",
+    [
+        ("not a folder", "not_a_run", "RUN_DIR"),
+        ("no log", "no_log", "log.csv"),
+        ("no thermal data", "no_thermal/log.csv", "sensor_temperature"),
+        ("too few samples", "short/log.csv", "time"),
+    ],
+)
 def test_twosr_calibrate_bad_input_is_one_clear_line(tmp_path, capsys, case, file, field):
     if case == "not a folder":
         (tmp_path / "not_a_run").write_text("x")
@@ -60,7 +79,9 @@ def test_twosr_calibrate_bad_input_is_one_clear_line(tmp_path, capsys, case, fil
         folder = _run_folder(tmp_path / "no_log", header=FULL_HEADER, rows=40)
         (folder / "log.csv").unlink()
     elif case == "no thermal data":
-        header = ",".join(c for c in FULL_HEADER.split(",") if not c.startswith("sensor_temperature"))
+        header = ",".join(
+            c for c in FULL_HEADER.split(",") if not c.startswith("sensor_temperature")
+        )
         _run_folder(tmp_path / "no_thermal", header=header, rows=40)
     else:
         _run_folder(tmp_path / "short", header=FULL_HEADER, rows=calibration.MIN_SAMPLES - 1)
@@ -73,6 +94,7 @@ def test_twosr_calibrate_bad_input_is_one_clear_line(tmp_path, capsys, case, fil
 
 # --- the overlay's values in the monitor and the noisy twin -----------------------------
 
+
 def _calibrated_params() -> Params:
     """CALIBRATED_ROBOT with the figures the calibration records beside the fitted values."""
     params = load_params(data=CALIBRATED_ROBOT.replace("\n  ", "\n"))
@@ -80,7 +102,11 @@ def _calibrated_params() -> Params:
     cal.runs = ["run_a"]
     cal.rigid_gains = list(RIGID_GAINS)
     cal.soft_gains = list(SOFT_GAINS)
-    cal.mocap_position_std_m, cal.mocap_heading_std_rad, cal.mocap_curvature_std_per_m = 3e-4, 0.02, 0.6
+    cal.mocap_position_std_m, cal.mocap_heading_std_rad, cal.mocap_curvature_std_per_m = (
+        3e-4,
+        0.02,
+        0.6,
+    )
     return params
 
 
@@ -125,8 +151,7 @@ schedule:
     reasons = _faults_of_a_melt_and_solidify(load_scenario(path, overrides=overlay), None)
     assert reasons == [FaultReason.NONE, FaultReason.NONE, FsmState.RIGID, FsmState.RIGID]
     # The check can fail: the same robot under a monitor that kept the shipped model.
-    reasons = _faults_of_a_melt_and_solidify(
-        load_scenario(path), calibrated)
+    reasons = _faults_of_a_melt_and_solidify(load_scenario(path), calibrated)
     assert reasons[0] != FaultReason.NONE and reasons[2] == FsmState.FAULT
 
 
@@ -148,11 +173,18 @@ def test_the_noisy_twin_draws_around_the_calibrated_robot():
     capacity = np.mean([d.thermal.segments[0].heat_capacity_J_per_K for d in draws])
     assert capacity == pytest.approx(params.thermal.segments[0].heat_capacity_J_per_K, rel=0.05)
     # An explicit noise field wins; a twin that is off stays off.
-    assert calibrated_noise(dc.replace(measured, rigid_gains=[0.3, 0.3, 0.3]), params).rigid_gains == [0.3] * 3
+    assert (
+        calibrated_noise(dc.replace(measured, rigid_gains=[0.3, 0.3, 0.3]), params).rigid_gains
+        == [0.3] * 3
+    )
     assert not calibrated_noise(NoiseParams(), params).enabled
     # The simulated motion capture carries the measured scatter.
-    scenario = Scenario(name="twin", params=params, noise=measured,
-                        goal=Goal(configuration=[0.1, 0.0, 0.0, 0.0, 0.0]))
+    scenario = Scenario(
+        name="twin",
+        params=params,
+        noise=measured,
+        goal=Goal(configuration=[0.1, 0.0, 0.0, 0.0, 0.0]),
+    )
     diagram = make_simulation_diagram(scenario)
     mocap = diagram.GetSubsystemByName("mocap")
     vector = mocap.CreateDefaultContext().get_numeric_parameter(0).CopyToVector()
@@ -161,7 +193,9 @@ def test_the_noisy_twin_draws_around_the_calibrated_robot():
     assert values["mocap_heading_std_rad"] == pytest.approx(0.02)
     assert values["mocap_curvature_std_per_m"] == pytest.approx(0.6)
     # The preset's dropout probability is not a calibrated figure: it stays.
-    assert values["mocap_dropout_probability"] == pytest.approx(measured.resolved().mocap_dropout_probability)
+    assert values["mocap_dropout_probability"] == pytest.approx(
+        measured.resolved().mocap_dropout_probability
+    )
     assert math.isfinite(sum(vector))
 
 
@@ -170,7 +204,9 @@ def test_a_log_with_measurement_wall_times_is_read_on_the_robots_clock(tmp_path)
     # the stall vanishes, on the measurements' wall clock it is there. Each measurement shows
     # in two rows; its sample is the first, with the duty of the row before (what was held
     # until it was taken).
-    folder = _run_folder(tmp_path / "stalled", header=FULL_HEADER + ",measurement_wall_s[0]", rows=0)
+    folder = _run_folder(
+        tmp_path / "stalled", header=FULL_HEADER + ",measurement_wall_s[0]", rows=0
+    )
     measured = [math.nan] + [0.1 * k + (0.8 if k >= 10 else 0.0) for k in range(30) for _ in (0, 1)]
     columns = FULL_HEADER.split(",")
     duty = columns.index("heater_duty[0]")
@@ -179,7 +215,9 @@ def test_a_log_with_measurement_wall_times_is_read_on_the_robots_clock(tmp_path)
         row = [f"{0.05 * i}"] + ["20.0"] * (len(columns) - 1) + [repr(wall)]
         row[duty] = f"{i}"
         rows.append(",".join(row))
-    (folder / "log.csv").write_text(FULL_HEADER + ",measurement_wall_s[0]\n" + "\n".join(rows) + "\n")
+    (folder / "log.csv").write_text(
+        FULL_HEADER + ",measurement_wall_s[0]\n" + "\n".join(rows) + "\n"
+    )
     run = calibration.read_run(folder)
     assert run.wall_clock
     firsts = list(range(1, len(measured), 2))

@@ -33,13 +33,15 @@ def test_straight_robot_lu_centres_and_length():
     np.testing.assert_allclose(g.segment_ends, [[-0.077, 0.0], [0.077, 0.0]], rtol=0, atol=1e-15)
     np.testing.assert_allclose(g.connector_ends, [[-0.109, 0.0], [0.109, 0.0]], rtol=0, atol=1e-15)
     # tip to tip 2 (L + 0.032 + a) = 0.302 m, as control points and as the footprint's extent
-    np.testing.assert_allclose(np.linalg.norm(g.control_points[2] - g.control_points[0]), 0.302,
-                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        np.linalg.norm(g.control_points[2] - g.control_points[0]), 0.302, rtol=0, atol=1e-12
+    )
     # With the wheels: head w1 at x = -0.130 - 0.0275, 6 mm thick across x, so the footprint
     # reaches 0.1635 m each way; head w2 at y = -0.021 - 0.0275 reaches down to -0.0545; the
     # bridge (10 mm wide) is the top at +0.005.
-    np.testing.assert_allclose(g.footprint().bounds, [-0.1635, -0.0545, 0.1635, 0.005],
-                               rtol=0, atol=1e-9)
+    np.testing.assert_allclose(
+        g.footprint().bounds, [-0.1635, -0.0545, 0.1635, 0.005], rtol=0, atol=1e-9
+    )
     assert RobotParams().tip_to_tip_m == pytest.approx(0.302, abs=1e-12)
 
 
@@ -48,13 +50,19 @@ def test_straight_robot_in_body_frame_at_any_pose():
     g = robot_geometry(q)
     local = _body_frame([p.center for p in g.lu_poses], q)
     np.testing.assert_allclose(local, [[-0.130, -0.021], [0.130, -0.021]], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(_body_frame(g.control_points, q),
-                               [[-0.151, 0.0], [0.0, 0.0], [0.151, 0.0]], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        _body_frame(g.control_points, q),
+        [[-0.151, 0.0], [0.0, 0.0], [0.151, 0.0]],
+        rtol=0,
+        atol=1e-12,
+    )
 
 
 def test_control_points_151_mm_from_middle_when_straight():
     cp = control_points(np.array([0.1, 0.2, -0.4, 0.0, 0.0]))
-    np.testing.assert_allclose(np.linalg.norm(cp - cp[1], axis=1), [0.151, 0.0, 0.151], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        np.linalg.norm(cp - cp[1], axis=1), [0.151, 0.0, 0.151], rtol=0, atol=1e-12
+    )
 
 
 def test_limits_and_parameters_defaults():
@@ -100,10 +108,14 @@ def test_arc_points_lie_on_a_circle(ref):
     head, tail = pts[:17], pts[16:]
     for kappa, arc in ((q[3], head), (q[4], tail)):
         centre = q[:2] + ref.n(q[2]) / kappa
-        np.testing.assert_allclose(np.linalg.norm(arc - centre, axis=1), 1 / abs(kappa), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(
+            np.linalg.norm(arc - centre, axis=1), 1 / abs(kappa), rtol=0, atol=1e-12
+        )
     # arc length of each polyline approaches L
     for arc in (head, tail):
-        assert np.sum(np.linalg.norm(np.diff(arc, axis=0), axis=1)) == pytest.approx(ref.L, rel=1e-3)
+        assert np.sum(np.linalg.norm(np.diff(arc, axis=0), axis=1)) == pytest.approx(
+            ref.L, rel=1e-3
+        )
 
 
 @pytest.mark.parametrize("segment", [1, 2])
@@ -117,8 +129,12 @@ def test_exact_and_continuous_at_zero_curvature(ref, segment):
     sigma = ref.SIGMA[segment]
     # tiny-kappa closed form: E = p + sigma L t + (kappa L^2 / 2) n - sigma kappa^2 L^3 / 6 t
     th = base[2]
-    expected = (base[:2] + sigma * ref.L * ref.t(th) + tiny * ref.L**2 / 2 * ref.n(th)
-                - sigma * tiny**2 * ref.L**3 / 6 * ref.t(th))
+    expected = (
+        base[:2]
+        + sigma * ref.L * ref.t(th)
+        + tiny * ref.L**2 / 2 * ref.n(th)
+        - sigma * tiny**2 * ref.L**3 / 6 * ref.t(th)
+    )
     np.testing.assert_allclose(g.segment_ends[segment - 1], expected, rtol=0, atol=1e-17)
     # continuous: moves by O(kappa) from kappa = 0, no blow-up
     diff = g.segment_ends[segment - 1] - g0.segment_ends[segment - 1]
@@ -130,8 +146,12 @@ def test_exact_and_continuous_at_zero_curvature(ref, segment):
 
 def test_smooth_across_the_series_switch(ref):
     """A sweep of kappa over 12 decades, both signs, matches the reference everywhere."""
-    for kappa in np.concatenate([np.logspace(-12, math.log10(ref.LIMIT), 200),
-                                 -np.logspace(-12, math.log10(ref.LIMIT), 200)]):
+    for kappa in np.concatenate(
+        [
+            np.logspace(-12, math.log10(ref.LIMIT), 200),
+            -np.logspace(-12, math.log10(ref.LIMIT), 200),
+        ]
+    ):
         q = np.array([0.0, 0.0, 0.3, kappa, -kappa])
         g = robot_geometry(q)
         r = ref.geometry(q)
@@ -151,7 +171,9 @@ def _fd_control_points(q, h=1e-6):
 def test_control_points_jacobian_against_finite_differences(ref):
     rng = np.random.default_rng(5)
     for q in ref.random_configurations(rng, 200):
-        np.testing.assert_allclose(control_points_jacobian(q), _fd_control_points(q), rtol=0, atol=1e-8)
+        np.testing.assert_allclose(
+            control_points_jacobian(q), _fd_control_points(q), rtol=0, atol=1e-8
+        )
 
 
 def test_control_points_jacobian_straight_closed_form():
@@ -159,9 +181,13 @@ def test_control_points_jacobian_straight_closed_form():
     jac = control_points_jacobian(np.zeros(5))
     np.testing.assert_allclose(jac[2, :, 2], [0.0, 0.151], rtol=0, atol=1e-15)
     np.testing.assert_allclose(jac[0, :, 2], [0.0, -0.151], rtol=0, atol=1e-15)
-    np.testing.assert_allclose(jac[2, :, 4], [0.0, 0.077**2 / 2 + 0.077 * 0.074], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        jac[2, :, 4], [0.0, 0.077**2 / 2 + 0.077 * 0.074], rtol=0, atol=1e-15
+    )
     # head point: E1 = p - L t + kappa1 L^2/2 n, end heading theta - kappa1 L, point E1 - 0.074 t
-    np.testing.assert_allclose(jac[0, :, 3], [0.0, 0.077**2 / 2 + 0.077 * 0.074], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        jac[0, :, 3], [0.0, 0.077**2 / 2 + 0.077 * 0.074], rtol=0, atol=1e-15
+    )
     np.testing.assert_allclose(jac[:, :, :2], np.broadcast_to(np.eye(2), (3, 2, 2)), rtol=0, atol=0)
 
 
@@ -215,8 +241,11 @@ def test_wheels_stick_out_of_the_lu_squares_by_up_to_12_5_mm(ref):
     for q in ref.random_configurations(rng, 20):
         g, r = robot_geometry(q), ref.geometry(q)
         fp = footprint_polygon(q)
-        beyond = max(Point(c).distance(Polygon(g.lu_corners[k // 2]))
-                     for k, box in enumerate(r["wheel_boxes"]) for c in box)
+        beyond = max(
+            Point(c).distance(Polygon(g.lu_corners[k // 2]))
+            for k, box in enumerate(r["wheel_boxes"])
+            for c in box
+        )
         assert beyond == pytest.approx(0.0125, abs=1e-12)
         for box in r["wheel_boxes"]:
             assert fp.buffer(1e-12).contains(Polygon(box))
@@ -238,10 +267,13 @@ def test_interpolated_configurations_move_no_body_point_more_than_the_step(ref):
     def points(q):
         r = ref.geometry(q)
         g = robot_geometry(q)
-        return np.vstack([g.lu_corners.reshape(-1, 2), np.asarray(r["wheel_boxes"]).reshape(-1, 2),
-                          r["control"]])
+        return np.vstack(
+            [g.lu_corners.reshape(-1, 2), np.asarray(r["wheel_boxes"]).reshape(-1, 2), r["control"]]
+        )
 
-    moves = [np.linalg.norm(points(b) - points(a), axis=1).max() for a, b in zip(dense[:-1], dense[1:])]
+    moves = [
+        np.linalg.norm(points(b) - points(a), axis=1).max() for a, b in zip(dense[:-1], dense[1:])
+    ]
     assert max(moves) <= step * (1 + 1e-9)
     assert max(moves) > 0.5 * step  # not needlessly dense
 

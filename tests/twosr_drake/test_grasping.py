@@ -28,11 +28,14 @@ def ellipse(a_m, b_m, n=400):
     return np.column_stack([a_m * np.cos(t), b_m * np.sin(t)])
 
 
-@pytest.mark.parametrize("radius, pose, heading", [
-    (0.10, [0.0, 0.0, 0.0], 0.0),
-    (0.08, [0.3, -0.2, 0.7], 2.0),
-    (0.12, [-0.1, 0.4, -2.5], -1.2),
-])
+@pytest.mark.parametrize(
+    "radius, pose, heading",
+    [
+        (0.10, [0.0, 0.0, 0.0], 0.0),
+        (0.08, [0.3, -0.2, 0.7], 2.0),
+        (0.12, [-0.1, 0.4, -2.5], -1.2),
+    ],
+)
 def test_circle_gives_one_over_r_minus_three_on_both_segments(radius, pose, heading):
     plan = plan_grasp(circle(radius), pose, heading)
     expected = 1.0 / radius - GRASP.curvature_relaxation_per_m
@@ -46,8 +49,11 @@ def test_circle_gives_one_over_r_minus_three_on_both_segments(radius, pose, head
     theta = math.atan2(d[1], d[0]) + math.pi / 2
     assert abs(wrap_angle(plan.grasp_heading_rad - theta)) < 2 * math.pi / 200
     t = np.array([math.cos(plan.grasp_heading_rad), math.sin(plan.grasp_heading_rad)])
-    for q, offset, shaped in ((plan.approach, 0.052, False), (plan.pregrasp, 0.032, True),
-                              (plan.final_contact, 0.012, True)):
+    for q, offset, shaped in (
+        (plan.approach, 0.052, False),
+        (plan.pregrasp, 0.032, True),
+        (plan.final_contact, 0.012, True),
+    ):
         assert q[:2] == pytest.approx(plan.grasp_point + offset * d - 0.005 * t, abs=1e-12)
         assert q[2] == pytest.approx(plan.grasp_heading_rad)
         assert q[3:] == pytest.approx(plan.curvatures if shaped else [0.0, 0.0])
@@ -77,7 +83,7 @@ def test_ellipse_co_vertex_mean_curvature_against_the_exact_curve():
     kappas = []
     for ell in np.linspace(0, ROBOT.segment_length_m, 21):
         t = brentq(lambda t, ell=ell: quad(speed, t0, t)[0] - ell, t0, t0 + math.pi)
-        kappas.append(a * b / (a ** 2 * math.sin(t) ** 2 + b ** 2 * math.cos(t) ** 2) ** 1.5)
+        kappas.append(a * b / (a**2 * math.sin(t) ** 2 + b**2 * math.cos(t) ** 2) ** 1.5)
     expected = np.mean(kappas) - 3.0
     assert plan.grasp_point == pytest.approx([0.0, -b], abs=2e-3)
     assert plan.curvatures == pytest.approx([expected, expected], rel=0.02)

@@ -38,6 +38,7 @@ def test_configurations_cover_zero_and_the_limits(configs, ref):
 
 # --- poses of the parts, from robot_geometry -------------------------------------------------
 
+
 def _parts(q):
     """Pose vectors [x, y, angle] of the body frame, both segment ends and both LUs."""
     g = robot_geometry(q)
@@ -60,8 +61,7 @@ HEAD_PARTS = ("head_end", "head_lu")
 TAIL_PARTS = ("tail_end", "tail_lu")
 
 
-@pytest.mark.parametrize("mode,col", SOFT_COLUMNS,
-                         ids=[f"{m}-v{c - 2}" for m, c in SOFT_COLUMNS])
+@pytest.mark.parametrize("mode,col", SOFT_COLUMNS, ids=[f"{m}-v{c - 2}" for m, c in SOFT_COLUMNS])
 def test_stationary_parts_by_finite_differences_of_geometry(configs, ref, mode, col):
     """Step q along J[:, col]: the LU that paper 3.1.2 keeps still (and its segment end) must not
     move, nor {B} for cardioid 1; everything else must move."""
@@ -103,8 +103,9 @@ def test_curvature_rows_follow_the_rate_law(configs, ref, mode):
     K_n = pi / (L dphi rho)) with the signs and the mask of eq. 9."""
     for q in configs:
         jac = jacobian(q, mode)
-        np.testing.assert_allclose(jac[3:5, 3:5], ref.curvature_rates(q, mode), rtol=1e-12,
-                                   atol=1e-12)
+        np.testing.assert_allclose(
+            jac[3:5, 3:5], ref.curvature_rates(q, mode), rtol=1e-12, atol=1e-12
+        )
         np.testing.assert_array_equal(jac[3:5, :3], 0.0)
 
 
@@ -134,10 +135,17 @@ def test_soft_pose_rows_are_the_exact_geometry(configs, ref):
             j = still_lu
             dkappa = jcol[2 + j] * dt
             kappa = q[2 + j]
-            displacement = (ref.body_with_end_fixed(q, j, kappa + dkappa)
-                            - ref.body_with_end_fixed(q, j, kappa - dkappa)) / 2
-            np.testing.assert_allclose(jcol[:3] * dt, displacement, rtol=1e-6, atol=1e-13,
-                                       err_msg=f"{mode} col {col} q={q}")
+            displacement = (
+                ref.body_with_end_fixed(q, j, kappa + dkappa)
+                - ref.body_with_end_fixed(q, j, kappa - dkappa)
+            ) / 2
+            np.testing.assert_allclose(
+                jcol[:3] * dt,
+                displacement,
+                rtol=1e-6,
+                atol=1e-13,
+                err_msg=f"{mode} col {col} q={q}",
+            )
             # the orientation rule of paper §3.1: +L dk1 (head still), -L dk2 (tail still)
             assert jcol[2] == pytest.approx(ref.SIGMA[3 - j] * ref.L * jcol[2 + j], rel=1e-12)
 
@@ -145,8 +153,9 @@ def test_soft_pose_rows_are_the_exact_geometry(configs, ref):
 @pytest.mark.parametrize("mode", MODES)
 def test_whole_jacobian_against_independent_reference(configs, ref, mode):
     for q in configs:
-        np.testing.assert_allclose(jacobian(q, mode), ref.reference_jacobian(q, mode),
-                                   rtol=1e-9, atol=1e-9, err_msg=str(q))
+        np.testing.assert_allclose(
+            jacobian(q, mode), ref.reference_jacobian(q, mode), rtol=1e-9, atol=1e-9, err_msg=str(q)
+        )
 
 
 def test_paper_statements_per_mode(ref):
@@ -174,8 +183,9 @@ def test_paper_statements_per_mode(ref):
         qdot = jacobian(q, "11") @ np.array([0, 0, 0, v1, v2])
         assert qdot[3] == pytest.approx(ref.K(q[3], 3) * (v2 - v1), rel=1e-12, abs=1e-15)
         assert qdot[4] == pytest.approx(ref.K(q[4], 3) * (v2 - v1), rel=1e-12, abs=1e-15)
-        assert qdot[2] == pytest.approx(ref.L * (ref.K(q[4], 3) * v1 + ref.K(q[3], 3) * v2),
-                                        rel=1e-12, abs=1e-15)
+        assert qdot[2] == pytest.approx(
+            ref.L * (ref.K(q[4], 3) * v1 + ref.K(q[3], 3) * v2), rel=1e-12, abs=1e-15
+        )
         # the sign rule: LU1 moving forward lowers curvature, LU2 raises it
         for mode in ("10", "11"):
             assert (jacobian(q, mode) @ np.array([0, 0, 0, 1.0, 0]))[3] < 0
@@ -209,10 +219,12 @@ def test_cardioid_magnitudes_at_zero_curvature(ref):
 
 def test_stiffness_inputs_are_equivalent():
     q = np.array([0.1, 0.2, 0.3, 4.0, -7.0])
-    for label, vec, mode in (("00", [0, 0], StiffnessMode.RIGID),
-                             ("10", [1, 0], StiffnessMode.HEAD_SOFT),
-                             ("01", [0, 1], StiffnessMode.TAIL_SOFT),
-                             ("11", [1, 1], StiffnessMode.BOTH_SOFT)):
+    for label, vec, mode in (
+        ("00", [0, 0], StiffnessMode.RIGID),
+        ("10", [1, 0], StiffnessMode.HEAD_SOFT),
+        ("01", [0, 1], StiffnessMode.TAIL_SOFT),
+        ("11", [1, 1], StiffnessMode.BOTH_SOFT),
+    ):
         assert StiffnessMode.from_stiffness(label) == mode
         assert StiffnessMode.from_stiffness(vec) == mode
         assert mode.label == label and list(mode.stiffness) == vec
@@ -224,6 +236,7 @@ def test_stiffness_inputs_are_equivalent():
 
 
 # --- wheels ----------------------------------------------------------------------------------
+
 
 def _body_frame(points, q):
     c, s = math.cos(q[2]), math.sin(q[2])
@@ -266,12 +279,15 @@ def test_wheel_speeds_are_contact_point_velocities_along_drive(configs, ref, mod
         u[2] = rng.uniform(-0.7, 0.7)
         qdot = jacobian(q, mode) @ u
         g0 = robot_geometry(q)
-        fd = (robot_geometry(q + h * qdot).wheel_positions
-              - robot_geometry(q - h * qdot).wheel_positions) / (2 * h)
+        fd = (
+            robot_geometry(q + h * qdot).wheel_positions
+            - robot_geometry(q - h * qdot).wheel_positions
+        ) / (2 * h)
         drive = np.stack([np.cos(g0.wheel_drive_angles), np.sin(g0.wheel_drive_angles)], axis=1)
         expected = np.sum(drive * fd, axis=1) / ref.WHEEL_RADIUS
-        np.testing.assert_allclose(wheel_velocities(q, mode, u), expected, rtol=1e-6,
-                                   atol=1e-7, err_msg=str(q))
+        np.testing.assert_allclose(
+            wheel_velocities(q, mode, u), expected, rtol=1e-6, atol=1e-7, err_msg=str(q)
+        )
 
 
 @pytest.mark.parametrize("mode,col", SOFT_COLUMNS, ids=[f"{m}-v{c - 2}" for m, c in SOFT_COLUMNS])
@@ -289,11 +305,13 @@ def test_stationary_lu_wheels_do_not_turn(configs, ref, mode, col):
 
 # --- applied command: efficiency and the chain stop -----------------------------------------
 
+
 def test_applied_command_efficiency_scales_inputs():
     params = RobotParams(efficiency=ActuatorEfficiency(rigid=[0.42, 0.54, 0.59], soft=[0.2, 0.3]))
     u = np.array([0.1, -0.2, 0.3, 0.04, -0.05])
-    np.testing.assert_allclose(applied_command(np.zeros(5), "11", u, params),
-                               u * [0.42, 0.54, 0.59, 0.2, 0.3], rtol=1e-15)
+    np.testing.assert_allclose(
+        applied_command(np.zeros(5), "11", u, params), u * [0.42, 0.54, 0.59, 0.2, 0.3], rtol=1e-15
+    )
     np.testing.assert_array_equal(applied_command(np.zeros(5), "11", u), u)
 
 
@@ -310,10 +328,13 @@ def test_applied_command_blocks_only_the_input_pushing_into_the_stop(ref):
     # mode 01: v2 < 0 lowers kappa2 -> blocked at the lower stop; v1 > 0 too
     np.testing.assert_array_equal(applied_command(q, "01", [0, 0, 0, 0, -0.02]), 0.0)
     np.testing.assert_array_equal(applied_command(q, "01", [0, 0, 0, 0.02, 0]), 0.0)
-    np.testing.assert_array_equal(applied_command(q, "01", [0, 0, 0, -0.02, 0.02]),
-                                  [0, 0, 0, -0.02, 0.02])
+    np.testing.assert_array_equal(
+        applied_command(q, "01", [0, 0, 0, -0.02, 0.02]), [0, 0, 0, -0.02, 0.02]
+    )
     # rigid commands pass at the stop
-    np.testing.assert_array_equal(applied_command(q, "00", [0.1, 0, 0.2, 0, 0]), [0.1, 0, 0.2, 0, 0])
+    np.testing.assert_array_equal(
+        applied_command(q, "00", [0.1, 0, 0.2, 0, 0]), [0.1, 0, 0.2, 0, 0]
+    )
 
 
 @pytest.mark.parametrize("mode", list(StiffnessMode))
@@ -332,15 +353,24 @@ def test_autodiff_and_symbolic_kinematics_match_the_float_ones(mode):
     for _ in range(5):
         q = np.r_[rng.uniform(-1, 1, 2), rng.uniform(-3, 3), rng.uniform(-limit, limit, 2)]
         env = dict(zip(q_vars, q))
-        evaluate = np.vectorize(lambda e, env=env: e.Evaluate(env) if hasattr(e, "Evaluate") else float(e),
-                                otypes=[float])
+        evaluate = np.vectorize(
+            lambda e, env=env: e.Evaluate(env) if hasattr(e, "Evaluate") else float(e),
+            otypes=[float],
+        )
         np.testing.assert_allclose(evaluate(j_sym), jacobian(q, mode, params), atol=1e-10)
         np.testing.assert_allclose(evaluate(w_sym), wheel_map(q, mode, params), atol=1e-8)
         u = rng.uniform(-0.05, 0.05, 5)
         q_ad = InitializeAutoDiff(q).flatten()
         qdot = jacobian(q_ad, mode, params) @ u
-        np.testing.assert_allclose(ExtractValue(qdot).ravel(), jacobian(q, mode, params) @ u, atol=1e-14)
+        np.testing.assert_allclose(
+            ExtractValue(qdot).ravel(), jacobian(q, mode, params) @ u, atol=1e-14
+        )
         h = 1e-6
-        fd = np.column_stack([(jacobian(q + h * e, mode, params) @ u - jacobian(q - h * e, mode, params) @ u)
-                              / (2 * h) for e in np.eye(5)])
+        fd = np.column_stack(
+            [
+                (jacobian(q + h * e, mode, params) @ u - jacobian(q - h * e, mode, params) @ u)
+                / (2 * h)
+                for e in np.eye(5)
+            ]
+        )
         np.testing.assert_allclose(ExtractGradient(qdot), fd, atol=1e-7)

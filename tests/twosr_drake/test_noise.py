@@ -28,15 +28,18 @@ def test_off_by_default_and_the_measured_preset_has_the_logged_figures():
     assert NoiseParams(mocap_dropout_probability=0.1).enabled
 
 
-@pytest.mark.parametrize("yaml,field", [
-    ("noise: {preset: wild}", "noise.preset"),
-    ("noise: {rigid_gains: [0.5, 0.5]}", "noise.rigid_gains"),
-    ("noise: {soft_gain_range: [0.4, 0.2]}", "noise.soft_gain_range"),
-    ("noise: {mocap_dropout_probability: 1.0}", "noise.mocap_dropout_probability"),
-    ("noise: {latency_s: 0.3}", "noise.latency_s"),
-    ("noise: {thermal_spread: -0.1}", "noise.thermal_spread"),
-    ("noise: {preset: measured, latency_s: 0.25}", "noise.latency_s"),
-])
+@pytest.mark.parametrize(
+    "yaml,field",
+    [
+        ("noise: {preset: wild}", "noise.preset"),
+        ("noise: {rigid_gains: [0.5, 0.5]}", "noise.rigid_gains"),
+        ("noise: {soft_gain_range: [0.4, 0.2]}", "noise.soft_gain_range"),
+        ("noise: {mocap_dropout_probability: 1.0}", "noise.mocap_dropout_probability"),
+        ("noise: {latency_s: 0.3}", "noise.latency_s"),
+        ("noise: {thermal_spread: -0.1}", "noise.thermal_spread"),
+        ("noise: {preset: measured, latency_s: 0.25}", "noise.latency_s"),
+    ],
+)
 def test_bad_noise_section_names_the_field(yaml, field):
     with pytest.raises(ConfigError) as error:
         scenario(yaml)
@@ -51,16 +54,22 @@ def test_draws_are_seeded_within_their_ranges_and_reach_only_the_robot():
     assert soft.min() >= 0.13 and soft.max() <= 0.38 and soft.max() - soft.min() > 0.15
     rigid = np.array([true_params(params, noise, s).robot.efficiency.rigid for s in range(40)])
     np.testing.assert_allclose(rigid.mean(axis=0), [0.42, 0.54, 0.59], atol=0.03)
-    capacities = [true_params(params, noise, s).thermal.segments[0].heat_capacity_J_per_K
-                  for s in range(40)]
+    capacities = [
+        true_params(params, noise, s).thermal.segments[0].heat_capacity_J_per_K for s in range(40)
+    ]
     nominal = params.thermal.segments[0].heat_capacity_J_per_K
     assert 0.05 < np.std(capacities) / nominal < 0.15  # the 0.1 relative spread
     # Clipped to the robots the thermal monitor accepts (issue 17): never further off.
     error = params.fsm.model_error_fraction
     for seed in range(40):
-        for seg, nom in zip(true_params(params, noise, seed).thermal.segments, params.thermal.segments):
+        for seg, nom in zip(
+            true_params(params, noise, seed).thermal.segments, params.thermal.segments
+        ):
             for name in ("heat_capacity_J_per_K", "latent_heat_J", "loss_conductance_W_per_K"):
-                assert abs(getattr(seg, name) / getattr(nom, name) - 1.0) <= error + 1e-12, (seed, name)
+                assert abs(getattr(seg, name) / getattr(nom, name) - 1.0) <= error + 1e-12, (
+                    seed,
+                    name,
+                )
     caster = [true_params(params, noise, s).object.caster_drag_n_s_per_m for s in range(5)]
     assert len(set(caster)) == 5
     # the inputs are untouched
@@ -70,12 +79,17 @@ def test_draws_are_seeded_within_their_ranges_and_reach_only_the_robot():
     run = scenario("noise: {preset: measured}\nrandom_seed: 4")
     diagram = make_simulation_diagram(run)
     station = diagram.GetSubsystemByName("station")
-    plant, bridge = station.GetSubsystemByName("plant"), station.GetSubsystemByName("thermal_bridge")
+    plant, bridge = (
+        station.GetSubsystemByName("plant"),
+        station.GetSubsystemByName("thermal_bridge"),
+    )
     assert plant._params == params.robot
     context = diagram.CreateDefaultContext()
     randomize_context(diagram, context, run)
-    np.testing.assert_array_equal(plant.actuation_gains(plant.GetMyContextFromRoot(context)),
-                                  a.robot.efficiency.rigid + a.robot.efficiency.soft)
+    np.testing.assert_array_equal(
+        plant.actuation_gains(plant.GetMyContextFromRoot(context)),
+        a.robot.efficiency.rigid + a.robot.efficiency.soft,
+    )
     assert bridge.thermal_params(bridge.GetMyContextFromRoot(context)) == a.thermal
     fsm = diagram.GetSubsystemByName("stiffness_fsm")
     assert fsm.fsm_params(fsm.GetMyContextFromRoot(context)) == params.fsm
@@ -93,7 +107,8 @@ def test_noise_off_changes_nothing_and_a_seed_gives_the_same_run():
     np.testing.assert_array_equal(noisy_a.configuration, noisy_b.configuration)
     np.testing.assert_array_equal(noisy_a.measured_configuration, noisy_b.measured_configuration)
     assert noisy_a.configuration.shape != noisy_c.configuration.shape or not np.array_equal(
-        noisy_a.configuration, noisy_c.configuration)
+        noisy_a.configuration, noisy_c.configuration
+    )
     # the controllers see a noisy estimate: its error against the truth has about the preset's
     # spread in x (0.5 mm; the held samples and the latency add a little)
     error = noisy_a.measured_configuration[:, 0] - noisy_a.configuration[:, 0]

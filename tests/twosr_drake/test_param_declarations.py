@@ -239,9 +239,11 @@ HAND_WRITTEN_BOUNDS = {
         "rigid_input_weights": vectors(positive(MAX_WEIGHT), 3),
         "soft_state_weights": vectors(WEIGHT, 5),
         "soft_input_weights": vectors(positive(MAX_WEIGHT), 2),
-        "rigid_velocity_limits": vector(positive(MAX_LINEAR_SPEED_M_S),
-                                        positive(MAX_LINEAR_SPEED_M_S),
-                                        positive(MAX_ANGULAR_SPEED_RAD_S)),
+        "rigid_velocity_limits": vector(
+            positive(MAX_LINEAR_SPEED_M_S),
+            positive(MAX_LINEAR_SPEED_M_S),
+            positive(MAX_ANGULAR_SPEED_RAD_S),
+        ),
         "soft_velocity_limit_m_s": positive(MAX_LINEAR_SPEED_M_S),
         "rigid_rate_limits": vectors(positive(MAX_ACCELERATION), 3),
         "soft_rate_limit_m_s2": positive(MAX_ACCELERATION),
@@ -365,11 +367,29 @@ HAND_WRITTEN_BOUNDS = {
 }
 
 # A unit the name's suffix spells (issue 18: units in names) must be the declared unit.
-SUFFIX_UNITS = [("_J_per_K", "J/K"), ("_W_per_K", "W/K"), ("_N_s_per_m", "N s/m"),
-                ("_N_per_m", "N/m"), ("_per_K", "1/K"), ("_per_s", "1/s"), ("_per_m", "1/m"),
-                ("_m_s2", "m/s^2"), ("_rad_s", "rad/s"), ("_m_s", "m/s"), ("_degC", "degC"),
-                ("_deg", "deg"), ("_rad", "rad"), ("_ohm", "ohm"), ("_kg", "kg"), ("_K", "K"),
-                ("_V", "V"), ("_J", "J"), ("_m", "m"), ("_s", "s"), ("_n", "N")]
+SUFFIX_UNITS = [
+    ("_J_per_K", "J/K"),
+    ("_W_per_K", "W/K"),
+    ("_N_s_per_m", "N s/m"),
+    ("_N_per_m", "N/m"),
+    ("_per_K", "1/K"),
+    ("_per_s", "1/s"),
+    ("_per_m", "1/m"),
+    ("_m_s2", "m/s^2"),
+    ("_rad_s", "rad/s"),
+    ("_m_s", "m/s"),
+    ("_degC", "degC"),
+    ("_deg", "deg"),
+    ("_rad", "rad"),
+    ("_ohm", "ohm"),
+    ("_kg", "kg"),
+    ("_K", "K"),
+    ("_V", "V"),
+    ("_J", "J"),
+    ("_m", "m"),
+    ("_s", "s"),
+    ("_n", "N"),
+]
 
 
 def _parameter_classes(cls=Params, seen=None) -> list:
@@ -408,8 +428,9 @@ def test_every_field_declares_a_unit_a_bound_and_a_description(cls):
         if hint is bool:
             assert meta["bound"] is None
         else:
-            assert isinstance(meta["bound"], (Bound, ListBound)), \
+            assert isinstance(meta["bound"], (Bound, ListBound)), (
                 f"{cls.__name__}.{field.name} has no bound"
+            )
         suffix = next((u for s, u in SUFFIX_UNITS if field.name.endswith(s)), None)
         if suffix is not None:
             assert meta["unit"] == suffix, f"{cls.__name__}.{field.name}: unit {meta['unit']!r}"
@@ -423,11 +444,13 @@ def test_the_built_bounds_equal_the_hand_written_table(cls):
 @pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.__name__)
 def test_the_docstring_lists_every_field_with_its_unit_and_bound(cls):
     doc = cls.__doc__
-    args = doc[doc.index("\nArgs:\n"):]
+    args = doc[doc.index("\nArgs:\n") :]
     for field in dc.fields(cls):
         if "unit" in field.metadata:
-            head = (f"    {field.name} ({field.metadata['unit']}; "
-                    f"{describe(field.metadata['bound'])}): ")
+            head = (
+                f"    {field.name} ({field.metadata['unit']}; "
+                f"{describe(field.metadata['bound'])}): "
+            )
         else:
             head = f"    {field.name}: "
         assert "\n" + head in args, f"{cls.__name__}.{field.name} is not in the docstring"

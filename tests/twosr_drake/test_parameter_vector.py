@@ -20,7 +20,10 @@ def test_vector_and_apply_round_trip_nested_and_list_fields():
     weights = ParameterLayout.of(control, ["rigid_state_weights", "wheel_speed_margin"])
     assert weights.size == 6
     applied = weights.apply(control, np.arange(6.0))
-    assert applied.rigid_state_weights == [0.0, 1.0, 2.0, 3.0, 4.0] and applied.wheel_speed_margin == 5.0
+    assert (
+        applied.rigid_state_weights == [0.0, 1.0, 2.0, 3.0, 4.0]
+        and applied.wheel_speed_margin == 5.0
+    )
     np.testing.assert_array_equal(weights.vector(applied), np.arange(6.0))
 
 

@@ -56,7 +56,9 @@ def test_inline_override_keeps_other_defaults():
 
 def test_file_then_inline_override(tmp_path):
     path = tmp_path / "robot.yaml"
-    path.write_text("robot:\n  segment_length_m: 0.080\n  lu_side_m: 0.047\nplanning: {traversable: {edge_samples: 7}}\n")
+    path.write_text(
+        "robot:\n  segment_length_m: 0.080\n  lu_side_m: 0.047\nplanning: {traversable: {edge_samples: 7}}\n"
+    )
     p = load_params(path)
     assert p.robot.segment_length_m == 0.080 and p.robot.lu_side_m == 0.047
     assert p.planning.traversable.edge_samples == 7
@@ -64,9 +66,11 @@ def test_file_then_inline_override(tmp_path):
     p = load_params(path, data="robot: {lu_side_m: 0.050}")
     assert p.robot.lu_side_m == 0.050 and p.robot.segment_length_m == 0.080
     # a list replaces the default whole
-    p = load_params(data="robot: {cardioids: [{r_m: 0.02, phi_min_rad: 2.4, phi_max_rad: 3.9}, "
-                    "{r_m: 0.05, phi_min_rad: 2.2, phi_max_rad: 4.1}, "
-                    "{r_m: 0.04, phi_min_rad: 1.7, phi_max_rad: 4.5}]}")
+    p = load_params(
+        data="robot: {cardioids: [{r_m: 0.02, phi_min_rad: 2.4, phi_max_rad: 3.9}, "
+        "{r_m: 0.05, phi_min_rad: 2.2, phi_max_rad: 4.1}, "
+        "{r_m: 0.04, phi_min_rad: 1.7, phi_max_rad: 4.5}]}"
+    )
     assert [c.r_m for c in p.robot.cardioids] == [0.02, 0.05, 0.04]
     assert p.robot.cardioids[0].x_offset_m == 0.0
 
@@ -77,19 +81,25 @@ def test_defaults_argument_is_not_mutated():
     assert base.robot.lu_side_m == 0.042
 
 
-@pytest.mark.parametrize("data,fragments", [
-    ("robot: {lu_sid_m: 0.047}", ["robot", "lu_sid_m", "unknown keys"]),
-    ("robt: {}", ["<top>", "robt", "unknown keys"]),
-    ("robot: {efficiency: {hard: [1]}}", ["robot.efficiency", "hard", "unknown keys"]),
-    ("robot: {cardioids: [{radius: 1}]}", ["robot.cardioids[0]", "radius", "unknown keys"]),
-    ("robot: {lu_side_m: big}", ["robot.lu_side_m", "must be a number"]),
-    ("robot: {lu_side_m: true}", ["robot.lu_side_m", "must be a number"]),
-    ("robot: {lu_side_m: .nan}", ["robot.lu_side_m", "finite"]),
-    ("planning: {traversable: {edge_samples: 2.5}}", ["planning.traversable.edge_samples", "integer"]),
-    ("robot: {head_wheels_m: 3}", ["robot.head_wheels_m", "list"]),
-    ("robot: 3", ["robot", "mapping"]),
-    ("3", ["<top>", "mapping"]),
-])
+@pytest.mark.parametrize(
+    "data,fragments",
+    [
+        ("robot: {lu_sid_m: 0.047}", ["robot", "lu_sid_m", "unknown keys"]),
+        ("robt: {}", ["<top>", "robt", "unknown keys"]),
+        ("robot: {efficiency: {hard: [1]}}", ["robot.efficiency", "hard", "unknown keys"]),
+        ("robot: {cardioids: [{radius: 1}]}", ["robot.cardioids[0]", "radius", "unknown keys"]),
+        ("robot: {lu_side_m: big}", ["robot.lu_side_m", "must be a number"]),
+        ("robot: {lu_side_m: true}", ["robot.lu_side_m", "must be a number"]),
+        ("robot: {lu_side_m: .nan}", ["robot.lu_side_m", "finite"]),
+        (
+            "planning: {traversable: {edge_samples: 2.5}}",
+            ["planning.traversable.edge_samples", "integer"],
+        ),
+        ("robot: {head_wheels_m: 3}", ["robot.head_wheels_m", "list"]),
+        ("robot: 3", ["robot", "mapping"]),
+        ("3", ["<top>", "mapping"]),
+    ],
+)
 def test_load_errors_name_source_field_and_reason(data, fragments):
     with pytest.raises(ConfigError) as info:
         load_params(data=data)
@@ -99,49 +109,128 @@ def test_load_errors_name_source_field_and_reason(data, fragments):
         assert f in message, (f, message)
 
 
-@pytest.mark.parametrize("data,field,reason", [
-    ("robot: {segment_length_m: 0.0}", "robot.segment_length_m", "must be in (0, 1], got 0.0"),
-    ("robot: {lu_side_m: -0.04}", "robot.lu_side_m", "must be in (0, 1]"),
-    ("robot: {wheel_radius_m: -1}", "robot.wheel_radius_m", "must be in (0, 1]"),
-    ("robot: {lu_side_m: 2.0}", "robot.lu_side_m", "must be in (0, 1], got 2.0"),
-    ("robot: {cardioids: [{r_m: 0.02, phi_min_rad: 2.4, phi_max_rad: 3.9}]}", "robot.cardioids",
-     "needs 3 values"),
-    ("robot: {cardioids: [{r_m: 0.02, phi_min_rad: 3.9, phi_max_rad: 2.4}, "
-     "{r_m: 0.05, phi_min_rad: 2.2, phi_max_rad: 4.1}, {r_m: 0.04, phi_min_rad: 1.7, phi_max_rad: 4.5}]}",
-     "robot.cardioids[0]", "phi_max_rad > phi_min_rad"),
-    ("robot: {cardioids: [{r_m: 0.02, phi_min_rad: 0.01, phi_max_rad: 3.9}, "
-     "{r_m: 0.05, phi_min_rad: 2.2, phi_max_rad: 4.1}, {r_m: 0.04, phi_min_rad: 1.7, phi_max_rad: 4.5}]}",
-     "robot.cardioids[0]", "cusp"),
-    ("robot: {cardioids: [{r_m: 0.0, phi_min_rad: 2.4, phi_max_rad: 3.9}, "
-     "{r_m: 0.05, phi_min_rad: 2.2, phi_max_rad: 4.1}, {r_m: 0.04, phi_min_rad: 1.7, phi_max_rad: 4.5}]}",
-     "robot.cardioids[0].r_m", "must be in (0, 1]"),
-    ("robot: {head_wheels_m: [[0, 0]]}", "robot.head_wheels_m", "needs 2 values, got 1"),
-    ("robot: {tail_wheels_m: [[0, 0], [1, 2, 3]]}", "robot.tail_wheels_m[1]", "needs 2 values, got 3"),
-    ("robot: {drive_angle_offsets_rad: [0, 1]}", "robot.drive_angle_offsets_rad", "needs 4 values"),
-    ("robot: {efficiency: {soft: [1.0]}}", "robot.efficiency.soft", "needs 2 values"),
-    ("robot: {wheel_speed_clip_rad_s: 5.0}", "robot.wheel_speed_clip_rad_s", ">= wheel_speed_limit"),
-    ("planning: {voronoi: {obstacle_inflation_m: -0.01}}", "planning.voronoi.obstacle_inflation_m", "must be in [0, 1]"),
-    ("planning: {route: {merge_angle_deg: 0}}", "planning.route.merge_angle_deg", "must be in (0, 180]"),
-    ("planning: {traversable: {edge_samples: 1}}", "planning.traversable.edge_samples", "must be in [2, 1000]"),
-    ("planning: {traversable: {edge_samples: 10000000}}", "planning.traversable.edge_samples", "must be in [2, 1000]"),
-    ("planning: {voronoi: {curve_step_m: 1.0e-9}}", "planning.voronoi.curve_step_m", "must be in [0.0001, 1]"),
-    ("planning: {fit: {weights: [1, 1]}}", "planning.fit.weights", "needs 3 values"),
-    ("planning: {fit: {weights: [1, -1, 1]}}", "planning.fit.weights[1]", "must be in [0, 1000000]"),
-    ("planning: {fit: {smoothness_diag: [1, 1, 1, 1, 0]}}", "planning.fit.smoothness_diag[4]",
-     "must be in (0, 1000000]"),
-    ("planning: {key: {flat_min_samples: 1}}", "planning.key.flat_min_samples", "must be in [2, 10000]"),
-    ("planning: {fit: {solver: ipopt}}", "planning.fit.solver", "must be one of ['slsqp', 'snopt']"),
-    ("control: {horizon_steps: 1000000}", "control.horizon_steps", "must be in [1, 100]"),
-    ("control: {control_period_s: 1.0e-9}", "control.control_period_s", "must be in [0.001, 10]"),
-    ("tracking: {position_moving_m: -0.001}", "tracking.position_moving_m", "must be in [0, 1]"),
-    ("tracking: {heading_rest_rad: 4.0}", "tracking.heading_rest_rad", "must be in [0, 3.14"),
-    ("planning: {margin: {envelope_fractions: [0.5, 1.0]}}", "planning.margin.envelope_fractions",
-     "descending"),
-    ("planning: {margin: {envelope_fractions: []}}", "planning.margin.envelope_fractions",
-     "non-empty"),
-    ("planning: {margin: {envelope_fractions: [1.5]}}", "planning.margin.envelope_fractions[0]",
-     "must be in [0, 1]"),
-])
+@pytest.mark.parametrize(
+    "data,field,reason",
+    [
+        ("robot: {segment_length_m: 0.0}", "robot.segment_length_m", "must be in (0, 1], got 0.0"),
+        ("robot: {lu_side_m: -0.04}", "robot.lu_side_m", "must be in (0, 1]"),
+        ("robot: {wheel_radius_m: -1}", "robot.wheel_radius_m", "must be in (0, 1]"),
+        ("robot: {lu_side_m: 2.0}", "robot.lu_side_m", "must be in (0, 1], got 2.0"),
+        (
+            "robot: {cardioids: [{r_m: 0.02, phi_min_rad: 2.4, phi_max_rad: 3.9}]}",
+            "robot.cardioids",
+            "needs 3 values",
+        ),
+        (
+            "robot: {cardioids: [{r_m: 0.02, phi_min_rad: 3.9, phi_max_rad: 2.4}, "
+            "{r_m: 0.05, phi_min_rad: 2.2, phi_max_rad: 4.1}, {r_m: 0.04, phi_min_rad: 1.7, phi_max_rad: 4.5}]}",
+            "robot.cardioids[0]",
+            "phi_max_rad > phi_min_rad",
+        ),
+        (
+            "robot: {cardioids: [{r_m: 0.02, phi_min_rad: 0.01, phi_max_rad: 3.9}, "
+            "{r_m: 0.05, phi_min_rad: 2.2, phi_max_rad: 4.1}, {r_m: 0.04, phi_min_rad: 1.7, phi_max_rad: 4.5}]}",
+            "robot.cardioids[0]",
+            "cusp",
+        ),
+        (
+            "robot: {cardioids: [{r_m: 0.0, phi_min_rad: 2.4, phi_max_rad: 3.9}, "
+            "{r_m: 0.05, phi_min_rad: 2.2, phi_max_rad: 4.1}, {r_m: 0.04, phi_min_rad: 1.7, phi_max_rad: 4.5}]}",
+            "robot.cardioids[0].r_m",
+            "must be in (0, 1]",
+        ),
+        ("robot: {head_wheels_m: [[0, 0]]}", "robot.head_wheels_m", "needs 2 values, got 1"),
+        (
+            "robot: {tail_wheels_m: [[0, 0], [1, 2, 3]]}",
+            "robot.tail_wheels_m[1]",
+            "needs 2 values, got 3",
+        ),
+        (
+            "robot: {drive_angle_offsets_rad: [0, 1]}",
+            "robot.drive_angle_offsets_rad",
+            "needs 4 values",
+        ),
+        ("robot: {efficiency: {soft: [1.0]}}", "robot.efficiency.soft", "needs 2 values"),
+        (
+            "robot: {wheel_speed_clip_rad_s: 5.0}",
+            "robot.wheel_speed_clip_rad_s",
+            ">= wheel_speed_limit",
+        ),
+        (
+            "planning: {voronoi: {obstacle_inflation_m: -0.01}}",
+            "planning.voronoi.obstacle_inflation_m",
+            "must be in [0, 1]",
+        ),
+        (
+            "planning: {route: {merge_angle_deg: 0}}",
+            "planning.route.merge_angle_deg",
+            "must be in (0, 180]",
+        ),
+        (
+            "planning: {traversable: {edge_samples: 1}}",
+            "planning.traversable.edge_samples",
+            "must be in [2, 1000]",
+        ),
+        (
+            "planning: {traversable: {edge_samples: 10000000}}",
+            "planning.traversable.edge_samples",
+            "must be in [2, 1000]",
+        ),
+        (
+            "planning: {voronoi: {curve_step_m: 1.0e-9}}",
+            "planning.voronoi.curve_step_m",
+            "must be in [0.0001, 1]",
+        ),
+        ("planning: {fit: {weights: [1, 1]}}", "planning.fit.weights", "needs 3 values"),
+        (
+            "planning: {fit: {weights: [1, -1, 1]}}",
+            "planning.fit.weights[1]",
+            "must be in [0, 1000000]",
+        ),
+        (
+            "planning: {fit: {smoothness_diag: [1, 1, 1, 1, 0]}}",
+            "planning.fit.smoothness_diag[4]",
+            "must be in (0, 1000000]",
+        ),
+        (
+            "planning: {key: {flat_min_samples: 1}}",
+            "planning.key.flat_min_samples",
+            "must be in [2, 10000]",
+        ),
+        (
+            "planning: {fit: {solver: ipopt}}",
+            "planning.fit.solver",
+            "must be one of ['slsqp', 'snopt']",
+        ),
+        ("control: {horizon_steps: 1000000}", "control.horizon_steps", "must be in [1, 100]"),
+        (
+            "control: {control_period_s: 1.0e-9}",
+            "control.control_period_s",
+            "must be in [0.001, 10]",
+        ),
+        (
+            "tracking: {position_moving_m: -0.001}",
+            "tracking.position_moving_m",
+            "must be in [0, 1]",
+        ),
+        ("tracking: {heading_rest_rad: 4.0}", "tracking.heading_rest_rad", "must be in [0, 3.14"),
+        (
+            "planning: {margin: {envelope_fractions: [0.5, 1.0]}}",
+            "planning.margin.envelope_fractions",
+            "descending",
+        ),
+        (
+            "planning: {margin: {envelope_fractions: []}}",
+            "planning.margin.envelope_fractions",
+            "non-empty",
+        ),
+        (
+            "planning: {margin: {envelope_fractions: [1.5]}}",
+            "planning.margin.envelope_fractions[0]",
+            "must be in [0, 1]",
+        ),
+    ],
+)
 def test_validation_errors(data, field, reason):
     with pytest.raises(ConfigError) as info:
         load_params(data=data)
@@ -175,8 +264,13 @@ FLAT_PLANNING_DEFAULTS = {
     "fit_weights": [5.0, 1.0, 1.0],
     "fit_lambda_theta": 0.001,
     "fit_lambda_kappa": 5e-5,
-    "fit_smoothness_diag": [0.01 / 0.06**2, 0.01 / 0.06**2, 0.01 / math.pi**2,
-                            0.01 / 40.8**2, 0.01 / 40.8**2],
+    "fit_smoothness_diag": [
+        0.01 / 0.06**2,
+        0.01 / 0.06**2,
+        0.01 / math.pi**2,
+        0.01 / 40.8**2,
+        0.01 / 40.8**2,
+    ],
     "fit_position_bound_m": 0.03,
     "fit_heading_bound_rad": math.pi / 2,
     "fit_smoothing_position_m": 1e-3,
@@ -296,8 +390,10 @@ def test_binary_file_is_a_config_error(tmp_path):
 
 
 def test_yaml_round_trip_of_params():
-    original = load_params(data="robot: {lu_side_m: 0.047, efficiency: {soft: [0.2, 0.3]}}\n"
-                                "planning: {traversable: {edge_samples: 12}}")
+    original = load_params(
+        data="robot: {lu_side_m: 0.047, efficiency: {soft: [0.2, 0.3]}}\n"
+        "planning: {traversable: {edge_samples: 12}}"
+    )
     text = dump_typed(original)
     again = load_typed(Params, data=text)
     assert again == original
@@ -317,9 +413,11 @@ def test_scientific_notation_numbers_load():
 def test_tracking_envelope_loads_from_a_scenario():
     from twosr_drake.scenario import load_scenario
 
-    scenario = load_scenario(overrides="goal: {configuration: [0.2, 0, 0, 0, 0]}\n"
-                                       "params: {tracking: {position_rest_m: 0.012, "
-                                       "curvature_moving_per_m: 0.5}}")
+    scenario = load_scenario(
+        overrides="goal: {configuration: [0.2, 0, 0, 0, 0]}\n"
+        "params: {tracking: {position_rest_m: 0.012, "
+        "curvature_moving_per_m: 0.5}}"
+    )
     tracking = scenario.params.tracking
     assert tracking.position_rest_m == 0.012 and tracking.curvature_moving_per_m == 0.5
     # The rest keep the measured defaults, every one of them >= 0.

@@ -18,10 +18,10 @@ def test_the_bar_counts_towards_the_expected_duration_then_the_budget():
     bar = SimulationProgress(80.0, "run", expected_s=40.0, file=stream)
     bar(20.0, 80.0)
     bar._bar.refresh()
-    assert bar.total_s == 40.0 and _percent(stream) == 50       # half of the expected time
+    assert bar.total_s == 40.0 and _percent(stream) == 50  # half of the expected time
     bar(60.0, 80.0)
     bar._bar.refresh()
-    assert bar.total_s == 80.0 and _percent(stream) == 75       # past it: against the budget
+    assert bar.total_s == 80.0 and _percent(stream) == 75  # past it: against the budget
     assert "past the expected duration" in stream.getvalue()
     bar.finish(61.0, "goal reached")
     assert "100%" in stream.getvalue().split("\r")[-1]

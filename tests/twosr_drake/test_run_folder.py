@@ -10,8 +10,13 @@ from twosr_drake.run_folder import LOCK_NAME, MANIFEST_NAME, RunFolder
 def _earlier_sweep(out, extra=()):
     """A folder as ``twosr sweep`` leaves it: its table, summary, histograms and replay
     scenarios, every file listed in run.yaml by its path in the folder."""
-    files = ["results.parquet", "summary.md", "time_to_goal.png", "replay/run_00001.yaml",
-             "replay/run_00003.yaml"]
+    files = [
+        "results.parquet",
+        "summary.md",
+        "time_to_goal.png",
+        "replay/run_00001.yaml",
+        "replay/run_00003.yaml",
+    ]
     for name in [*files, *extra]:
         (out / name).parent.mkdir(parents=True, exist_ok=True)
         (out / name).write_text("x")

@@ -33,11 +33,15 @@ def calls(monkeypatch):
         def counted(*args, **kwargs):
             counts[name] += 1
             return function(*args, **kwargs)
+
         return counted
 
     monkeypatch.setattr(task, "plan_grasp", counting("plan_grasp", task.plan_grasp))
-    monkeypatch.setattr(grasp_rollout, "rollout_grasp_bend",
-                        counting("rollout_grasp_bend", grasp_rollout.rollout_grasp_bend))
+    monkeypatch.setattr(
+        grasp_rollout,
+        "rollout_grasp_bend",
+        counting("rollout_grasp_bend", grasp_rollout.rollout_grasp_bend),
+    )
     monkeypatch.setattr(planning, "plan_vmmp", counting("plan_vmmp", planning.plan_vmmp))
     return counts
 
@@ -85,7 +89,9 @@ def test_an_open_floor_run_follows_no_plan_and_a_schedule_replay_none_either(cal
     assert isinstance(run, RunPlan) and run.vmmp_plan is None and run.grasp_plan is None
     assert run.time_budget_s == load_scenario("open_floor").duration_s
     replay = prepare_run(load_scenario("open_floor"), controller="schedule")
-    assert replay.vmmp_plan is None and replay.time_budget_s == replay.scenario.schedule_duration_s()
+    assert (
+        replay.vmmp_plan is None and replay.time_budget_s == replay.scenario.schedule_duration_s()
+    )
     with pytest.raises(ConfigError, match="no schedule"):
         prepare_run(Scenario(name="empty"), controller="schedule")
     assert calls == {"plan_grasp": 0, "rollout_grasp_bend": 0, "plan_vmmp": 0}

@@ -66,6 +66,7 @@ def replace(text, old, new):
 
 # --- good input ------------------------------------------------------------------------------
 
+
 def test_open_floor_default_scenario():
     s = load_scenario(REPO / "scenarios" / "open_floor.yaml")
     assert s.name == "open_floor"
@@ -93,7 +94,10 @@ def test_good_file_loads_typed(tmp_path):
 
 
 def test_manipulandum_pose_places_outline(tmp_path):
-    text = GOOD + "manipulandum: {outline: [[-0.02, -0.02], [0.02, -0.02], [0.02, 0.02], [-0.02, 0.02]], pose: [0.2, -0.5, 0.785398]}\n"
+    text = (
+        GOOD
+        + "manipulandum: {outline: [[-0.02, -0.02], [0.02, -0.02], [0.02, 0.02], [-0.02, 0.02]], pose: [0.2, -0.5, 0.785398]}\n"
+    )
     s = load_scenario(write(tmp_path, text))
     poly = s.manipulandum_polygon()
     assert poly.area == pytest.approx(0.0016)
@@ -102,11 +106,16 @@ def test_manipulandum_pose_places_outline(tmp_path):
     assert poly.bounds[2] == pytest.approx(0.2 + 0.02 * math.sqrt(2), abs=1e-6)
 
 
-DISC = [[round(0.08 * math.cos(a), 5), round(0.08 * math.sin(a), 5)]
-        for a in np.linspace(0, 2 * math.pi, 48, endpoint=False)]
-GRASP = replace(GOOD, "goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}", "goal: {grasp: true}") + (
+DISC = [
+    [round(0.08 * math.cos(a), 5), round(0.08 * math.sin(a), 5)]
+    for a in np.linspace(0, 2 * math.pi, 48, endpoint=False)
+]
+GRASP = replace(
+    GOOD, "goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}", "goal: {grasp: true}"
+) + (
     f"manipulandum: {{outline: {DISC}, pose: [0.2, -0.5, 0.0]}}\n"
-    "transport: {control_points: [[0.2, -0.5], [0.2, -0.3], [0.25, -0.2], [0.25, -0.1]], speed_m_s: 0.05}\n")
+    "transport: {control_points: [[0.2, -0.5], [0.2, -0.3], [0.25, -0.2], [0.25, -0.1]], speed_m_s: 0.05}\n"
+)
 
 
 def test_grasp_goal_with_manipulandum_and_transport(tmp_path):
@@ -115,27 +124,54 @@ def test_grasp_goal_with_manipulandum_and_transport(tmp_path):
     assert s.transport.control_points[3] == [0.25, -0.1] and s.transport.speed_m_s == 0.05
 
 
-@pytest.mark.parametrize("old, new, fragments", [
-    ("speed_m_s: 0.05", "speed_m_s: 0.0", ["transport.speed_m_s", "must be in (0, 2]"]),
-    ("[[0.2, -0.5], [0.2, -0.3],", "[[0.3, -0.5], [0.2, -0.3],",
-     ["transport.control_points[0]", "object's position"]),
-    ("[[0.2, -0.5], [0.2, -0.3],", "[[0.2, -0.5], [0.2, -0.5],", ["transport.control_points[1]"]),
-    ("[0.25, -0.1]]", "[0.25, -0.1], [0.3, 0.0]]", ["transport.control_points", "needs 4 values, got 5"]),
-    ("[0.25, -0.1]]", "[0.25, 0.9]]", ["transport.control_points[3]", "outside the workspace"]),
-    ("goal: {grasp: true}", "goal: {grasp: true, configuration: [0, 0, 0, 0, 0]}", ["goal", "not both"]),
-], ids=lambda v: v if isinstance(v, str) and len(v) < 25 else None)
+@pytest.mark.parametrize(
+    "old, new, fragments",
+    [
+        ("speed_m_s: 0.05", "speed_m_s: 0.0", ["transport.speed_m_s", "must be in (0, 2]"]),
+        (
+            "[[0.2, -0.5], [0.2, -0.3],",
+            "[[0.3, -0.5], [0.2, -0.3],",
+            ["transport.control_points[0]", "object's position"],
+        ),
+        (
+            "[[0.2, -0.5], [0.2, -0.3],",
+            "[[0.2, -0.5], [0.2, -0.5],",
+            ["transport.control_points[1]"],
+        ),
+        (
+            "[0.25, -0.1]]",
+            "[0.25, -0.1], [0.3, 0.0]]",
+            ["transport.control_points", "needs 4 values, got 5"],
+        ),
+        ("[0.25, -0.1]]", "[0.25, 0.9]]", ["transport.control_points[3]", "outside the workspace"]),
+        (
+            "goal: {grasp: true}",
+            "goal: {grasp: true, configuration: [0, 0, 0, 0, 0]}",
+            ["goal", "not both"],
+        ),
+    ],
+    ids=lambda v: v if isinstance(v, str) and len(v) < 25 else None,
+)
 def test_transport_errors(tmp_path, old, new, fragments):
     expect_error(write(tmp_path, replace(GRASP, old, new)), *fragments)
 
 
 def test_a_grasp_into_an_obstacle_is_refused_when_the_run_is_prepared(tmp_path, capsys):
     # pushing toward -y puts the robot above the object, where the obstacle box is
-    text = replace(GRASP, "[[0.2, -0.5], [0.2, -0.3], [0.25, -0.2], [0.25, -0.1]]",
-                   "[[0.2, -0.5], [0.2, -0.7], [0.25, -0.8], [0.25, -0.9]]")
+    text = replace(
+        GRASP,
+        "[[0.2, -0.5], [0.2, -0.3], [0.25, -0.2], [0.25, -0.1]]",
+        "[[0.2, -0.5], [0.2, -0.7], [0.25, -0.8], [0.25, -0.9]]",
+    )
     # an obstacle right behind the object's top, where the grasp would put the robot
-    text = replace(text, "[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]",
-                   "[[0.15, -0.37], [0.25, -0.37], [0.25, -0.33], [0.15, -0.33]]")
-    expect_grasp_error(write(tmp_path, text), tmp_path, capsys, "goal.grasp", "collides with an obstacle")
+    text = replace(
+        text,
+        "[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]",
+        "[[0.15, -0.37], [0.25, -0.37], [0.25, -0.33], [0.15, -0.33]]",
+    )
+    expect_grasp_error(
+        write(tmp_path, text), tmp_path, capsys, "goal.grasp", "collides with an obstacle"
+    )
 
 
 def test_transport_needs_grasp_and_grasp_needs_transport(tmp_path):
@@ -146,8 +182,10 @@ def test_transport_needs_grasp_and_grasp_needs_transport(tmp_path):
 
 
 def test_outline_the_bridge_cannot_wrap(tmp_path, capsys):
-    small = [[round(0.03 * math.cos(a), 5), round(0.03 * math.sin(a), 5)]
-             for a in np.linspace(0, 2 * math.pi, 48, endpoint=False)]
+    small = [
+        [round(0.03 * math.cos(a), 5), round(0.03 * math.sin(a), 5)]
+        for a in np.linspace(0, 2 * math.pi, 48, endpoint=False)
+    ]
     text = replace(GRASP, str(DISC), str(small))
     expect_grasp_error(write(tmp_path, text), tmp_path, capsys, "goal.grasp", "cannot wrap")
 
@@ -160,8 +198,9 @@ def test_named_scenarios_and_selection(tmp_path):
     slow = load_scenario(path, scenario_name="slow")
     assert fast.duration_s == 30.0 and slow.duration_s == 600.0
     assert fast.name == "fast"
-    err = expect_error(path, "medium", "no such scenario name", "fast", "slow",
-                       scenario_name="medium")
+    err = expect_error(
+        path, "medium", "no such scenario name", "fast", "slow", scenario_name="medium"
+    )
     assert err.field == "medium"
     # without a name the two entries are unknown top-level keys
     expect_error(path, "unknown keys", "fast")
@@ -184,8 +223,12 @@ def test_override_errors_name_overrides(tmp_path):
     expect_error(path, "bogus", "unknown keys", overrides="bogus: 1")
     expect_error(path, "duration_s", "must be a number", overrides="duration_s: fast")
     # an override that makes the scenario invalid
-    expect_error(path, "goal.configuration[3]", "past the cable-chain limit",
-                 overrides="goal: {configuration: [0, 0, 0, 30.0, 0]}")
+    expect_error(
+        path,
+        "goal.configuration[3]",
+        "past the cable-chain limit",
+        overrides="goal: {configuration: [0, 0, 0, 30.0, 0]}",
+    )
     with pytest.raises(ConfigError, match="overrides"):
         load_scenario(overrides="obstacles: [{vertices: [[0, 0], [1, 0]]}]")
 
@@ -200,94 +243,206 @@ def test_yaml_round_trip(tmp_path):
 
 # --- every error path ------------------------------------------------------------------------
 
-@pytest.mark.parametrize("old,new,fragments", [
-    # unknown keys, top level and nested
-    ("random_seed: 3", "random_seed: 3\nspeed: 2", ["speed", "unknown keys"]),
-    ("x_min: -0.7,", "x_mn: -0.7,", ["workspace", "x_mn", "unknown keys"]),
-    ("  - vertices:", "  - vertex:", ["obstacles[0]", "vertex", "unknown keys"]),
-    ("goal: {configuration:", "goal: {target:", ["goal", "target", "unknown keys"]),
-    # wrong types
-    ("random_seed: 3", "random_seed: three", ["random_seed", "integer"]),
-    ("random_seed: 3", "random_seed: 3.5", ["random_seed", "integer"]),
-    ("x_max: 0.4", "x_max: wide", ["workspace.x_max", "number"]),
-    ("workspace: {x_min: -0.7, x_max: 0.4, y_min: -1.0, y_max: 0.55}", "workspace: 5",
-     ["workspace", "mapping"]),
-    ("initial_configuration: [-0.3, -0.4, 0.0, 0.0, 0.0]", "initial_configuration: 0.3",
-     ["initial_configuration", "list"]),
-    ("[-0.3, -0.4, 0.0, 0.0, 0.0]", "[-0.3, -0.4, zero, 0.0, 0.0]",
-     ["initial_configuration[2]", "number"]),
-    ("obstacles:\n  - vertices: [[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]",
-     "obstacles: {vertices: 1}", ["obstacles", "list"]),
-    # wrong lengths
-    ("[-0.3, -0.4, 0.0, 0.0, 0.0]", "[-0.3, -0.4, 0.0, 0.0]",
-     ["initial_configuration", "needs 5 values", "4"]),
-    ("[0.2, 0.3, 0.5, 10.0, -8.0]", "[0.2, 0.3, 0.5, 10.0, -8.0, 1.0]",
-     ["goal.configuration", "needs 5 values", "6"]),
-    # polygons: open (too few / degenerate), self-intersecting, repeated closing vertex
-    ("[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]", "[[0.0, 0.1], [0.16, 0.1]]",
-     ["obstacles[0].vertices", "at least 3"]),
-    ("[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]", "[[0.0, 0.1], [0.08, 0.1], [0.16, 0.1]]",
-     ["obstacles[0].vertices", "not simple"]),
-    ("[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]", "[[0.0, 0.1], [0.16, 0.2], [0.16, 0.1], [0.0, 0.2]]",
-     ["obstacles[0].vertices", "not simple", "Self-intersection"]),
-    ("[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]",
-     "[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2], [0.0, 0.1]]",
-     ["obstacles[0].vertices", "do not repeat the first vertex"]),
-    ("[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]", "[[0.0, 0.1, 0.0], [0.16, 0.1], [0.16, 0.2]]",
-     ["obstacles[0].vertices[0]", "needs 2 values, got 3"]),
-    # start in collision / outside the workspace
-    ("[-0.3, -0.4, 0.0, 0.0, 0.0]", "[0.08, 0.15, 0.0, 0.0, 0.0]",
-     ["initial_configuration", "collision", "obstacles[0]"]),
-    ("[-0.3, -0.4, 0.0, 0.0, 0.0]", "[0.0, 0.23, 0.0, 0.0, 0.0]",  # only the tail LU clips the box
-     ["initial_configuration", "collision", "obstacles[0]"]),
-    ("[-0.3, -0.4, 0.0, 0.0, 0.0]", "[2.0, 0.0, 0.0, 0.0, 0.0]",
-     ["initial_configuration", "outside the workspace"]),
-    ("[-0.3, -0.4, 0.0, 0.0, 0.0]", "[0.3, -0.4, 0.0, 0.0, 0.0]",  # the tail LU pokes out
-     ["initial_configuration", "outside the workspace"]),
-    # curvature past the limit, initial and goal
-    ("[-0.3, -0.4, 0.0, 0.0, 0.0]", "[-0.3, -0.4, 0.0, 20.5, 0.0]",
-     ["initial_configuration[3]", "past the cable-chain limit"]),
-    ("[-0.3, -0.4, 0.0, 0.0, 0.0]", "[-0.3, -0.4, 0.0, 0.0, -20.5]",
-     ["initial_configuration[4]", "past the cable-chain limit"]),
-    ("[0.2, 0.3, 0.5, 10.0, -8.0]", "[0.2, 0.3, 0.5, 10.0, -25.0]",
-     ["goal.configuration[4]", "past the cable-chain limit"]),
-    # goal missing / grasp without manipulandum
-    ("goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}", "", ["goal", "needs a configuration"]),
-    ("goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}", "goal: {}", ["goal", "needs a configuration"]),
-    ("goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}", "goal: {grasp: true}",
-     ["goal.grasp", "manipulandum"]),
-    ("goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}", "goal: {grasp: yes please}",
-     ["goal.grasp", "true or false"]),
-    # other validations
-    ("x_max: 0.4", "x_max: -0.8", ["workspace", "x_max > x_min"]),
-    ("random_seed: 3", "random_seed: -1", ["random_seed", "must be in [0, 4294967295]"]),
-    ("random_seed: 3", "random_seed: 3\nduration_s: 0", ["duration_s", "must be in (0, 3600]"]),
-    ("random_seed: 3", "random_seed: 3\ntransport_path: [[0, 0]]", ["transport_path", "unknown keys"]),
-    ("random_seed: 3", "random_seed: 3\nschedule: [{duration_s: 1, stiffness: [1]}]",
-     ["schedule[0].stiffness", "needs 2 values"]),
-    ("random_seed: 3", "random_seed: 3\nschedule: [{duration_s: 1, stiffness: [0.5, 0]}]",
-     ["schedule[0].stiffness[0]", "must be one of [0, 1]"]),
-    ("random_seed: 3", "random_seed: 3\nschedule: [{duration_s: -1}]",
-     ["schedule[0].duration_s", "must be in (0, 3600]"]),
-    ("random_seed: 3", "random_seed: 3\nschedule: [{velocity_command: [0, 0, 0]}]",
-     ["schedule[0].velocity_command", "needs 5 values"]),
-    ("random_seed: 3", "random_seed: 3\nparams: {robot: {lu_side_m: -0.04}}",
-     ["params.robot.lu_side_m", "must be in (0, 1]"]),
-    ("random_seed: 3", "random_seed: 3\nparams: {robot: {lu_sid_m: 0.04}}",
-     ["params.robot", "lu_sid_m", "unknown keys"]),
-    ("random_seed: 3", "random_seed: 3\nsimulator_config: {acuracy: 0.1}",
-     ["simulator_config", "acuracy", "unknown keys"]),
-    ("random_seed: 3", "random_seed: 3\nparams: {control: {horizon_steps: 0}}",
-     ["params.control.horizon_steps", "must be in [1, 100]"]),
-    ("random_seed: 3", "random_seed: 3\nsimulator_config: {integration_scheme: rk4}",
-     ["simulator_config.integration_scheme", "must be one of", "runge_kutta3"]),
-    ("random_seed: 3", "random_seed: 3\nsimulator_config: {accuracy: -1.0}",
-     ["simulator_config.accuracy", "must be in [1e-08, 1]"]),
-    ("random_seed: 3", "random_seed: 3\nsimulator_config: {max_step_size: 0.0}",
-     ["simulator_config.max_step_size", "must be in [0.0001, 3600]"]),
-    ("random_seed: 3", "random_seed: 3\nsimulator_config: {target_realtime_rate: -1.0}",
-     ["simulator_config.target_realtime_rate", "must be in [0, 1000]"]),
-], ids=lambda v: v if isinstance(v, str) and len(v) < 25 else None)
+
+@pytest.mark.parametrize(
+    "old,new,fragments",
+    [
+        # unknown keys, top level and nested
+        ("random_seed: 3", "random_seed: 3\nspeed: 2", ["speed", "unknown keys"]),
+        ("x_min: -0.7,", "x_mn: -0.7,", ["workspace", "x_mn", "unknown keys"]),
+        ("  - vertices:", "  - vertex:", ["obstacles[0]", "vertex", "unknown keys"]),
+        ("goal: {configuration:", "goal: {target:", ["goal", "target", "unknown keys"]),
+        # wrong types
+        ("random_seed: 3", "random_seed: three", ["random_seed", "integer"]),
+        ("random_seed: 3", "random_seed: 3.5", ["random_seed", "integer"]),
+        ("x_max: 0.4", "x_max: wide", ["workspace.x_max", "number"]),
+        (
+            "workspace: {x_min: -0.7, x_max: 0.4, y_min: -1.0, y_max: 0.55}",
+            "workspace: 5",
+            ["workspace", "mapping"],
+        ),
+        (
+            "initial_configuration: [-0.3, -0.4, 0.0, 0.0, 0.0]",
+            "initial_configuration: 0.3",
+            ["initial_configuration", "list"],
+        ),
+        (
+            "[-0.3, -0.4, 0.0, 0.0, 0.0]",
+            "[-0.3, -0.4, zero, 0.0, 0.0]",
+            ["initial_configuration[2]", "number"],
+        ),
+        (
+            "obstacles:\n  - vertices: [[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]",
+            "obstacles: {vertices: 1}",
+            ["obstacles", "list"],
+        ),
+        # wrong lengths
+        (
+            "[-0.3, -0.4, 0.0, 0.0, 0.0]",
+            "[-0.3, -0.4, 0.0, 0.0]",
+            ["initial_configuration", "needs 5 values", "4"],
+        ),
+        (
+            "[0.2, 0.3, 0.5, 10.0, -8.0]",
+            "[0.2, 0.3, 0.5, 10.0, -8.0, 1.0]",
+            ["goal.configuration", "needs 5 values", "6"],
+        ),
+        # polygons: open (too few / degenerate), self-intersecting, repeated closing vertex
+        (
+            "[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]",
+            "[[0.0, 0.1], [0.16, 0.1]]",
+            ["obstacles[0].vertices", "at least 3"],
+        ),
+        (
+            "[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]",
+            "[[0.0, 0.1], [0.08, 0.1], [0.16, 0.1]]",
+            ["obstacles[0].vertices", "not simple"],
+        ),
+        (
+            "[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]",
+            "[[0.0, 0.1], [0.16, 0.2], [0.16, 0.1], [0.0, 0.2]]",
+            ["obstacles[0].vertices", "not simple", "Self-intersection"],
+        ),
+        (
+            "[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]",
+            "[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2], [0.0, 0.1]]",
+            ["obstacles[0].vertices", "do not repeat the first vertex"],
+        ),
+        (
+            "[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]",
+            "[[0.0, 0.1, 0.0], [0.16, 0.1], [0.16, 0.2]]",
+            ["obstacles[0].vertices[0]", "needs 2 values, got 3"],
+        ),
+        # start in collision / outside the workspace
+        (
+            "[-0.3, -0.4, 0.0, 0.0, 0.0]",
+            "[0.08, 0.15, 0.0, 0.0, 0.0]",
+            ["initial_configuration", "collision", "obstacles[0]"],
+        ),
+        (
+            "[-0.3, -0.4, 0.0, 0.0, 0.0]",
+            "[0.0, 0.23, 0.0, 0.0, 0.0]",  # only the tail LU clips the box
+            ["initial_configuration", "collision", "obstacles[0]"],
+        ),
+        (
+            "[-0.3, -0.4, 0.0, 0.0, 0.0]",
+            "[2.0, 0.0, 0.0, 0.0, 0.0]",
+            ["initial_configuration", "outside the workspace"],
+        ),
+        (
+            "[-0.3, -0.4, 0.0, 0.0, 0.0]",
+            "[0.3, -0.4, 0.0, 0.0, 0.0]",  # the tail LU pokes out
+            ["initial_configuration", "outside the workspace"],
+        ),
+        # curvature past the limit, initial and goal
+        (
+            "[-0.3, -0.4, 0.0, 0.0, 0.0]",
+            "[-0.3, -0.4, 0.0, 20.5, 0.0]",
+            ["initial_configuration[3]", "past the cable-chain limit"],
+        ),
+        (
+            "[-0.3, -0.4, 0.0, 0.0, 0.0]",
+            "[-0.3, -0.4, 0.0, 0.0, -20.5]",
+            ["initial_configuration[4]", "past the cable-chain limit"],
+        ),
+        (
+            "[0.2, 0.3, 0.5, 10.0, -8.0]",
+            "[0.2, 0.3, 0.5, 10.0, -25.0]",
+            ["goal.configuration[4]", "past the cable-chain limit"],
+        ),
+        # goal missing / grasp without manipulandum
+        (
+            "goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}",
+            "",
+            ["goal", "needs a configuration"],
+        ),
+        (
+            "goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}",
+            "goal: {}",
+            ["goal", "needs a configuration"],
+        ),
+        (
+            "goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}",
+            "goal: {grasp: true}",
+            ["goal.grasp", "manipulandum"],
+        ),
+        (
+            "goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}",
+            "goal: {grasp: yes please}",
+            ["goal.grasp", "true or false"],
+        ),
+        # other validations
+        ("x_max: 0.4", "x_max: -0.8", ["workspace", "x_max > x_min"]),
+        ("random_seed: 3", "random_seed: -1", ["random_seed", "must be in [0, 4294967295]"]),
+        ("random_seed: 3", "random_seed: 3\nduration_s: 0", ["duration_s", "must be in (0, 3600]"]),
+        (
+            "random_seed: 3",
+            "random_seed: 3\ntransport_path: [[0, 0]]",
+            ["transport_path", "unknown keys"],
+        ),
+        (
+            "random_seed: 3",
+            "random_seed: 3\nschedule: [{duration_s: 1, stiffness: [1]}]",
+            ["schedule[0].stiffness", "needs 2 values"],
+        ),
+        (
+            "random_seed: 3",
+            "random_seed: 3\nschedule: [{duration_s: 1, stiffness: [0.5, 0]}]",
+            ["schedule[0].stiffness[0]", "must be one of [0, 1]"],
+        ),
+        (
+            "random_seed: 3",
+            "random_seed: 3\nschedule: [{duration_s: -1}]",
+            ["schedule[0].duration_s", "must be in (0, 3600]"],
+        ),
+        (
+            "random_seed: 3",
+            "random_seed: 3\nschedule: [{velocity_command: [0, 0, 0]}]",
+            ["schedule[0].velocity_command", "needs 5 values"],
+        ),
+        (
+            "random_seed: 3",
+            "random_seed: 3\nparams: {robot: {lu_side_m: -0.04}}",
+            ["params.robot.lu_side_m", "must be in (0, 1]"],
+        ),
+        (
+            "random_seed: 3",
+            "random_seed: 3\nparams: {robot: {lu_sid_m: 0.04}}",
+            ["params.robot", "lu_sid_m", "unknown keys"],
+        ),
+        (
+            "random_seed: 3",
+            "random_seed: 3\nsimulator_config: {acuracy: 0.1}",
+            ["simulator_config", "acuracy", "unknown keys"],
+        ),
+        (
+            "random_seed: 3",
+            "random_seed: 3\nparams: {control: {horizon_steps: 0}}",
+            ["params.control.horizon_steps", "must be in [1, 100]"],
+        ),
+        (
+            "random_seed: 3",
+            "random_seed: 3\nsimulator_config: {integration_scheme: rk4}",
+            ["simulator_config.integration_scheme", "must be one of", "runge_kutta3"],
+        ),
+        (
+            "random_seed: 3",
+            "random_seed: 3\nsimulator_config: {accuracy: -1.0}",
+            ["simulator_config.accuracy", "must be in [1e-08, 1]"],
+        ),
+        (
+            "random_seed: 3",
+            "random_seed: 3\nsimulator_config: {max_step_size: 0.0}",
+            ["simulator_config.max_step_size", "must be in [0.0001, 3600]"],
+        ),
+        (
+            "random_seed: 3",
+            "random_seed: 3\nsimulator_config: {target_realtime_rate: -1.0}",
+            ["simulator_config.target_realtime_rate", "must be in [0, 1000]"],
+        ),
+    ],
+    ids=lambda v: v if isinstance(v, str) and len(v) < 25 else None,
+)
 def test_error_names_file_field_and_reason(tmp_path, old, new, fragments):
     path = write(tmp_path, replace(GOOD, old, new))
     expect_error(path, *fragments)
@@ -296,15 +451,22 @@ def test_error_names_file_field_and_reason(tmp_path, old, new, fragments):
 def test_manipulandum_errors(tmp_path):
     base = GOOD + "manipulandum: {outline: OUTLINE, pose: POSE}\n"
     square = "[[-0.02, -0.02], [0.02, -0.02], [0.02, 0.02], [-0.02, 0.02]]"
-    path = write(tmp_path, base.replace("OUTLINE", "[[0, 0], [0.1, 0.1], [0.1, 0], [0, 0.1]]")
-                 .replace("POSE", "[0.2, -0.5, 0.0]"))
+    path = write(
+        tmp_path,
+        base.replace("OUTLINE", "[[0, 0], [0.1, 0.1], [0.1, 0], [0, 0.1]]").replace(
+            "POSE", "[0.2, -0.5, 0.0]"
+        ),
+    )
     expect_error(path, "manipulandum.outline", "not simple")
     path = write(tmp_path, base.replace("OUTLINE", square).replace("POSE", "[0.2, -0.5]"))
     expect_error(path, "manipulandum.pose", "needs 3 values")
     # the robot starting on top of the object
     path = write(tmp_path, base.replace("OUTLINE", square).replace("POSE", "[-0.3, -0.4, 0.0]"))
     expect_error(path, "initial_configuration", "collision", "manipulandum")
-    path = write(tmp_path, replace(GOOD, "goal:", "manipulandum: {outline: " + square + ", colour: red}\ngoal:"))
+    path = write(
+        tmp_path,
+        replace(GOOD, "goal:", "manipulandum: {outline: " + square + ", colour: red}\ngoal:"),
+    )
     expect_error(path, "manipulandum", "colour", "unknown keys")
 
 

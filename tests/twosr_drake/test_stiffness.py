@@ -18,8 +18,13 @@ from twosr_drake.stiffness import (
 )
 
 P = StiffnessFSMParams()
-R, M, F, S, X = (FsmState.RIGID, FsmState.MELTING, FsmState.FLEXIBLE, FsmState.SOLIDIFYING,
-                 FsmState.FAULT)
+R, M, F, S, X = (
+    FsmState.RIGID,
+    FsmState.MELTING,
+    FsmState.FLEXIBLE,
+    FsmState.SOLIDIFYING,
+    FsmState.FAULT,
+)
 COLD, MID, HOT = 40.0, 57.0, 63.0  # below 53, inside the 53-62 band, above 62 (degC)
 
 
@@ -30,15 +35,30 @@ def _next(state, request, temperature, now=1.0, entered=0.0):
 # (state, request, reading) -> next state: the FSM table of paper §2, with the
 # in-between states, written out by hand.
 TABLE = [
-    (R, Request.KEEP, COLD, R), (R, Request.SOLIDIFY, COLD, R), (R, Request.KEEP, HOT, R),
-    (R, Request.MELT, COLD, M), (R, Request.MELT, HOT, M),
-    (M, Request.MELT, MID, M), (M, Request.KEEP, MID, M), (M, Request.MELT, HOT, F),
-    (M, Request.KEEP, HOT, F), (M, Request.SOLIDIFY, MID, S), (M, Request.SOLIDIFY, HOT, S),
-    (F, Request.KEEP, HOT, F), (F, Request.MELT, HOT, F), (F, Request.KEEP, MID, F),
-    (F, Request.SOLIDIFY, HOT, S), (F, Request.SOLIDIFY, COLD, S),
-    (S, Request.SOLIDIFY, MID, S), (S, Request.KEEP, MID, S), (S, Request.SOLIDIFY, COLD, R),
-    (S, Request.KEEP, COLD, R), (S, Request.MELT, MID, M), (S, Request.MELT, COLD, M),
-    (R, Request.RESET, COLD, R), (F, Request.RESET, HOT, F),
+    (R, Request.KEEP, COLD, R),
+    (R, Request.SOLIDIFY, COLD, R),
+    (R, Request.KEEP, HOT, R),
+    (R, Request.MELT, COLD, M),
+    (R, Request.MELT, HOT, M),
+    (M, Request.MELT, MID, M),
+    (M, Request.KEEP, MID, M),
+    (M, Request.MELT, HOT, F),
+    (M, Request.KEEP, HOT, F),
+    (M, Request.SOLIDIFY, MID, S),
+    (M, Request.SOLIDIFY, HOT, S),
+    (F, Request.KEEP, HOT, F),
+    (F, Request.MELT, HOT, F),
+    (F, Request.KEEP, MID, F),
+    (F, Request.SOLIDIFY, HOT, S),
+    (F, Request.SOLIDIFY, COLD, S),
+    (S, Request.SOLIDIFY, MID, S),
+    (S, Request.KEEP, MID, S),
+    (S, Request.SOLIDIFY, COLD, R),
+    (S, Request.KEEP, COLD, R),
+    (S, Request.MELT, MID, M),
+    (S, Request.MELT, COLD, M),
+    (R, Request.RESET, COLD, R),
+    (F, Request.RESET, HOT, F),
 ]
 
 
@@ -86,12 +106,15 @@ def test_belief_and_transition_flags():
     assert [in_transition(s) for s in (R, M, F, S, X)] == [False, True, False, True, True]
 
 
-@pytest.mark.parametrize("reading, reason", [
-    (math.nan, FaultReason.SENSOR_NOT_A_NUMBER),
-    (-40.0, FaultReason.SENSOR_OUT_OF_RANGE),
-    (200.0, FaultReason.SENSOR_OUT_OF_RANGE),
-    (85.5, FaultReason.OVER_TEMPERATURE),
-])
+@pytest.mark.parametrize(
+    "reading, reason",
+    [
+        (math.nan, FaultReason.SENSOR_NOT_A_NUMBER),
+        (-40.0, FaultReason.SENSOR_OUT_OF_RANGE),
+        (200.0, FaultReason.SENSOR_OUT_OF_RANGE),
+        (85.5, FaultReason.OVER_TEMPERATURE),
+    ],
+)
 @pytest.mark.parametrize("state", [R, M, F, S])
 def test_sensor_faults_from_every_state_turn_the_heater_off(state, reading, reason):
     faulted = _next(state, Request.MELT, reading)
@@ -126,7 +149,12 @@ def test_fault_is_latched_until_a_reset_with_a_valid_reading():
 
 def test_request_decoding_takes_exact_integers_only():
     assert [decode_request(v) for v in (-1.0, 0.0, 1.0, 2.0, 1)] == [
-        Request.SOLIDIFY, Request.KEEP, Request.MELT, Request.RESET, Request.MELT]
+        Request.SOLIDIFY,
+        Request.KEEP,
+        Request.MELT,
+        Request.RESET,
+        Request.MELT,
+    ]
     # Rounding would make 1.5 a reset and 0.9999 a melt: neither is a request.
     for bad in (3.0, -2.0, math.nan, 1.5, 0.9999, -0.5, 1.0 + 1e-12, math.inf):
         with pytest.raises(ValueError, match="stiffness_request"):

@@ -12,18 +12,37 @@ from twosr_drake.params import Params
 from twosr_drake.task import TaskPhase, TaskState, TaskSupervisorLogic
 
 PARAMS = Params()
-DISC = np.column_stack([0.08 * np.cos(a := np.linspace(0, 2 * math.pi, 60, endpoint=False)),
-                        0.08 * np.sin(a)])
+DISC = np.column_stack(
+    [0.08 * np.cos(a := np.linspace(0, 2 * math.pi, 60, endpoint=False)), 0.08 * np.sin(a)]
+)
 PLAN = plan_grasp(DISC, [0.0, 0.0, 0.0], 0.0)
 END = np.array([0.7, 0.1])
 SETTLE = PARAMS.planning.source.settle_s
 
 
-def step(logic, state, t, q, *, obj=(0.0, 0.0, 0.0), force=(0.0, 0.0, 0.0), complete=False,
-         reached=False, reference=None):
+def step(
+    logic,
+    state,
+    t,
+    q,
+    *,
+    obj=(0.0, 0.0, 0.0),
+    force=(0.0, 0.0, 0.0),
+    complete=False,
+    reached=False,
+    reference=None,
+):
     reference = PLAN.approach if reference is None else reference
-    return logic.step(state, t, q, np.asarray(obj), None if force is None else np.asarray(force),
-                      reference, complete, reached)
+    return logic.step(
+        state,
+        t,
+        q,
+        np.asarray(obj),
+        None if force is None else np.asarray(force),
+        reference,
+        complete,
+        reached,
+    )
 
 
 def test_phases_advance_in_order_on_their_conditions():
@@ -79,8 +98,12 @@ def test_grasp_and_transport_duration_covers_reshape_moves_and_path():
     plan = grasp_plan(scenario)
     p = np.asarray(scenario.transport.control_points)
     chord = np.hypot(*(p[3] - p[0]))
-    melt = min(thermal.transition_duration_s(j, scenario.params.thermal.ambient_degC, True,
-                                             scenario.params) for j in (1, 2))
+    melt = min(
+        thermal.transition_duration_s(
+            j, scenario.params.thermal.ambient_degC, True, scenario.params
+        )
+        for j in (1, 2)
+    )
     assert np.all(np.abs(plan.curvatures) > scenario.params.control.dkappa_min_per_m)
     total = grasp_and_transport_duration_s(scenario, plan)
     assert total > chord / scenario.transport.speed_m_s + melt

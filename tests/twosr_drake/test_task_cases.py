@@ -34,6 +34,7 @@ def test_objects_have_the_spec_size(shape):
 
 def test_cases_are_seeded_and_the_seed_sets_apart():
     assert set(TEST_SEEDS).isdisjoint(TUNING_SEEDS)
+
     def key(scenario):  # (SimulatorConfig has no value equality)
         return (scenario.manipulandum, scenario.transport, scenario.initial_configuration)
 
@@ -52,8 +53,8 @@ def test_a_case_is_a_graspable_task_of_the_experiments_kind(seed):
     p = np.asarray(scenario.transport.control_points)
     np.testing.assert_allclose(p[0], scenario.manipulandum.pose[:2])
     assert 0.6 - 1e-4 <= np.hypot(*(p[3] - p[0])) <= 0.8 + 1e-4
-    assert np.hypot(*(p[1] - p[0])) == pytest.approx(0.3, abs=1e-4)      # paper 5.3
+    assert np.hypot(*(p[1] - p[0])) == pytest.approx(0.3, abs=1e-4)  # paper 5.3
     assert np.hypot(*(p[3] - p[2])) == pytest.approx(0.2, abs=1e-4)
-    grasp = grasp_plan(scenario)                                          # plannable
+    grasp = grasp_plan(scenario)  # plannable
     start = np.asarray(scenario.initial_configuration)
     assert 0.2 < np.hypot(*(start[:2] - grasp.approach[:2])) < 0.6

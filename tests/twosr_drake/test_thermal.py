@@ -12,8 +12,13 @@ from twosr_drake.errors import ConfigError
 from twosr_drake.params import Params, SegmentThermalParams, ThermalParams, load_params
 
 # In-robot durations the authors measured, written out here, independent of the module.
-HEATING_TARGETS = [(20.0, 45.0, 63.0), (30.0, 33.0, 40.0), (33.5, 33.0, 40.0), (37.0, 33.0, 40.0),
-                   (53.0, 13.0, 18.0)]
+HEATING_TARGETS = [
+    (20.0, 45.0, 63.0),
+    (30.0, 33.0, 40.0),
+    (33.5, 33.0, 40.0),
+    (37.0, 33.0, 40.0),
+    (53.0, 13.0, 18.0),
+]
 COOLING_TARGETS = {1: (45.0, 58.0), 2: (69.0, 79.0)}
 
 
@@ -21,7 +26,7 @@ def test_heater_is_four_modules_of_1_7_ohm_at_about_one_amp():
     p = ThermalParams()
     assert p.heater_resistance_ohm == pytest.approx(6.8)
     assert p.heater_current_A == pytest.approx(1.0, abs=0.05)
-    assert thermal.heater_power_W(p, 0.5) == pytest.approx(0.5 * 6.8 ** 2 / 6.8)
+    assert thermal.heater_power_W(p, 0.5) == pytest.approx(0.5 * 6.8**2 / 6.8)
     assert thermal.heater_power_W(p, 1.7) == thermal.heater_power_W(p, 1.0)
     assert thermal.heater_power_W(p, -0.3) == 0.0
 
@@ -61,29 +66,42 @@ def test_segment_2_cools_markedly_slower():
 
 def _integrated_crossing_s(seg, p, start_degC, duty, threshold, rising):
     """The same question answered by brute-force numerical integration of the node equations."""
+
     def rhs(t, x):
         return thermal.time_derivatives(seg, p, x[0], x[1], duty)
 
     def event(t, x):
         return x[1] - threshold
+
     event.terminal = True
     event.direction = 1 if rising else -1
-    sol = solve_ivp(rhs, (0.0, 600.0), [thermal.enthalpy_J(seg, p, start_degC), start_degC],
-                    events=event, rtol=1e-10, atol=1e-10, max_step=0.05)
+    sol = solve_ivp(
+        rhs,
+        (0.0, 600.0),
+        [thermal.enthalpy_J(seg, p, start_degC), start_degC],
+        events=event,
+        rtol=1e-10,
+        atol=1e-10,
+        max_step=0.05,
+    )
     return sol.t_events[0][0]
 
 
 @pytest.mark.parametrize("segment", [1, 2])
-@pytest.mark.parametrize("start_degC, to_flexible", [(20.0, True), (53.0, True), (63.0, False),
-                                                     (75.0, False)])
+@pytest.mark.parametrize(
+    "start_degC, to_flexible", [(20.0, True), (53.0, True), (63.0, False), (75.0, False)]
+)
 def test_closed_form_duration_matches_numerical_integration(segment, start_degC, to_flexible):
     params = Params()
     seg = params.thermal.segments[segment - 1]
     duty = params.fsm.melt_duty if to_flexible else 0.0
-    threshold = params.fsm.melt_threshold_degC if to_flexible else params.fsm.solidify_threshold_degC
+    threshold = (
+        params.fsm.melt_threshold_degC if to_flexible else params.fsm.solidify_threshold_degC
+    )
     expected = _integrated_crossing_s(seg, params.thermal, start_degC, duty, threshold, to_flexible)
-    assert thermal.transition_duration_s(segment, start_degC, to_flexible, params) == \
-        pytest.approx(expected, abs=0.01)
+    assert thermal.transition_duration_s(segment, start_degC, to_flexible, params) == pytest.approx(
+        expected, abs=0.01
+    )
 
 
 @pytest.mark.parametrize("segment", [1, 2])
@@ -111,8 +129,10 @@ def test_durations_at_or_past_the_threshold_and_unreachable_ones():
 def test_overheated_segment_takes_longer_to_solidify():
     # the authors' in-robot measurements: 65-146 s after overheating to 68-80 degC, against 45-79 s from 63 degC.
     for segment in (1, 2):
-        assert thermal.transition_duration_s(segment, 75.0, False) > \
-            thermal.transition_duration_s(segment, 63.0, False) + 10.0
+        assert (
+            thermal.transition_duration_s(segment, 75.0, False)
+            > thermal.transition_duration_s(segment, 63.0, False) + 10.0
+        )
 
 
 def test_calibration_table_lists_every_target_inside_its_range():
@@ -121,7 +141,9 @@ def test_calibration_table_lists_every_target_inside_its_range():
     assert all(row.inside for row in rows), [(r.target, r.model_s) for r in rows if not r.inside]
     # The bench average of 35.9 s corresponds to a warm start, between 30 and 37 degC.
     for segment in (1, 2):
-        t0 = thermal.start_temperature_for_duration_degC(segment, thermal.PAPER_BENCH_RIGID_TO_FLEXIBLE_S)
+        t0 = thermal.start_temperature_for_duration_degC(
+            segment, thermal.PAPER_BENCH_RIGID_TO_FLEXIBLE_S
+        )
         assert 30.0 < t0 < 37.0
 
 

@@ -40,9 +40,12 @@ VALUES_DEGC = range(40, 71)
 @pytest.fixture(scope="module")
 def results():
     params = Params()
-    return [(case, run_case(case, params, truth))
-            for case, truth in frozen_sensor_cases(TEST_SEEDS[0], VALUES_DEGC, spread=SPREAD,
-                                                   params=params)]
+    return [
+        (case, run_case(case, params, truth))
+        for case, truth in frozen_sensor_cases(
+            TEST_SEEDS[0], VALUES_DEGC, spread=SPREAD, params=params
+        )
+    ]
 
 
 @pytest.mark.parametrize("when", [HEATING, FLEXIBLE])
@@ -83,9 +86,14 @@ def test_an_honest_robot_off_the_model_is_never_flagged(seed):
     params = Params()
     rng = np.random.default_rng(seed)
     truth = perturbed_thermal(params.thermal, rng, SPREAD)
-    verdict, reason, at = run_honest_cycle(params, truth, int(rng.integers(2)),
-                                           float(rng.uniform(15.0, 40.0)),
-                                           float(rng.uniform(60.0, 150.0)), 260.0)
+    verdict, reason, at = run_honest_cycle(
+        params,
+        truth,
+        int(rng.integers(2)),
+        float(rng.uniform(15.0, 40.0)),
+        float(rng.uniform(60.0, 150.0)),
+        260.0,
+    )
     assert verdict == "", f"{verdict} at {at:.1f} s: {reason}"
 
 
@@ -124,7 +132,10 @@ def test_the_former_blind_band_and_a_stuck_reading_are_caught_on_robots_15_perce
         _judge(zip(cases, results))
         if template.when == FLEXIBLE:
             stuck = results[-1]
-            assert stuck.jump_K == 0.0 and stuck.liquid_fraction_at_fault > params.thermal.rigid_liquid_fraction
+            assert (
+                stuck.jump_K == 0.0
+                and stuck.liquid_fraction_at_fault > params.thermal.rigid_liquid_fraction
+            )
 
 
 @pytest.mark.parametrize("corner", range(0, 64, 9))
@@ -136,8 +147,9 @@ def test_an_honest_600_s_hold_on_a_corner_robot_raises_no_alarm(corner):
     truth = corner_robots(params)[corner]
     segment = corner % 2
     melt_s = params.fsm.melt_max_heating_s
-    verdict, reason, at = run_honest_cycle(params, truth, segment, truth.ambient_degC,
-                                           melt_s + 600.0, melt_s + 700.0)
+    verdict, reason, at = run_honest_cycle(
+        params, truth, segment, truth.ambient_degC, melt_s + 600.0, melt_s + 700.0
+    )
     assert verdict == "", f"{verdict} at {at:.1f} s: {reason}"
 
 
@@ -149,8 +161,9 @@ def test_the_melt_heating_limit_covers_the_slowest_accepted_robot():
     assert slowest < params.fsm.melt_max_heating_s < params.fsm.melt_timeout_s
     slow = slowest_robot(params).thermal
     for segment in (0, 1):
-        verdict, reason, at = run_honest_cycle(params, slow, segment, slow.ambient_degC,
-                                               slowest + 5.0, slowest + 5.0)
+        verdict, reason, at = run_honest_cycle(
+            params, slow, segment, slow.ambient_degC, slowest + 5.0, slowest + 5.0
+        )
         assert verdict == "", f"{verdict} at {at:.1f} s: {reason}"
 
 
@@ -165,9 +178,14 @@ def test_the_monitors_numbers_lie_above_the_honest_envelope(seed):
     truth = perturbed_robot(params.thermal, rng, params.fsm.model_error_fraction)
     hold = float(rng.uniform(5.0, 600.0))
     melt = params.fsm.melt_timeout_s
-    envelope, verdict = honest_envelope(params, truth, int(rng.integers(2)),
-                                        truth.ambient_degC + float(rng.uniform(0.0, 15.0)),
-                                        melt + hold, melt + hold + 100.0)
+    envelope, verdict = honest_envelope(
+        params,
+        truth,
+        int(rng.integers(2)),
+        truth.ambient_degC + float(rng.uniform(0.0, 15.0)),
+        melt + hold,
+        melt + hold + 100.0,
+    )
     assert verdict == ""
     p = params.fsm
     assert envelope.residual_K < p.observer_gate_K < p.observer_residual_bound_K

@@ -120,14 +120,20 @@ class Solver(Protocol):
 
 def _mode_weights(mode: StiffnessMode, control: ControlParams):
     if mode == StiffnessMode.RIGID:
-        return np.asarray(control.rigid_state_weights, float), np.asarray(control.rigid_input_weights, float)
-    return np.asarray(control.soft_state_weights, float), np.asarray(control.soft_input_weights, float)
+        return np.asarray(control.rigid_state_weights, float), np.asarray(
+            control.rigid_input_weights, float
+        )
+    return np.asarray(control.soft_state_weights, float), np.asarray(
+        control.soft_input_weights, float
+    )
 
 
 def _mode_limits(mode: StiffnessMode, control: ControlParams):
     """Velocity and per-second rate bounds on the mode's inputs."""
     if mode == StiffnessMode.RIGID:
-        return np.asarray(control.rigid_velocity_limits, float), np.asarray(control.rigid_rate_limits, float)
+        return np.asarray(control.rigid_velocity_limits, float), np.asarray(
+            control.rigid_rate_limits, float
+        )
     return (np.full(2, control.soft_velocity_limit_m_s), np.full(2, control.soft_rate_limit_m_s2))
 
 
@@ -153,19 +159,24 @@ class _ModeProgram:
         self.q_vars = self.prog.NewContinuousVariables(n, 5, "q")
         self.u_vars = self.prog.NewContinuousVariables(n, m, "u")
         self.cost_gradient = np.zeros(n * (5 + m))
-        self.cost = self.prog.AddQuadraticCost(np.eye(n * (5 + m)), self.cost_gradient,
-                                               self._all_vars(), is_convex=True)
+        self.cost = self.prog.AddQuadraticCost(
+            np.eye(n * (5 + m)), self.cost_gradient, self._all_vars(), is_convex=True
+        )
         self.wheel_matrix = np.zeros((4 * n, m * n))
         self.wheels = self.prog.AddLinearConstraint(
-            self.wheel_matrix, np.full(4 * n, -np.inf), np.full(4 * n, np.inf),
-            self.u_vars.reshape(-1))
-        self.box = self.prog.AddBoundingBoxConstraint(np.full(m * n, -np.inf),
-                                                      np.full(m * n, np.inf),
-                                                      self.u_vars.reshape(-1))
+            self.wheel_matrix,
+            np.full(4 * n, -np.inf),
+            np.full(4 * n, np.inf),
+            self.u_vars.reshape(-1),
+        )
+        self.box = self.prog.AddBoundingBoxConstraint(
+            np.full(m * n, -np.inf), np.full(m * n, np.inf), self.u_vars.reshape(-1)
+        )
         # u_0 - u_{-1}, u_1 - u_0, ...: a fixed difference matrix; only u_{-1} moves the bounds.
         diff = np.eye(m * n) - np.eye(m * n, k=-m)
-        self.rates = self.prog.AddLinearConstraint(diff, np.full(m * n, -np.inf),
-                                                   np.full(m * n, np.inf), self.u_vars.reshape(-1))
+        self.rates = self.prog.AddLinearConstraint(
+            diff, np.full(m * n, -np.inf), np.full(m * n, np.inf), self.u_vars.reshape(-1)
+        )
         self.period = control.control_period_s
         self.set_numbers(control)
 
@@ -209,14 +220,16 @@ class _ModeProgram:
         n, m = self.n_steps, self.n_u
         refs = np.broadcast_to(np.asarray(q_ref, float), (n, 5))
         refs = np.array([wrapped_reference(q0, ref) for ref in refs])
-        self.cost_gradient[:5 * n] = (-2.0 * self.q_weights * refs).reshape(-1)
-        self.cost.evaluator().UpdateCoefficients(self.cost_hessian, self.cost_gradient, 0.0,
-                                                 is_convex=True)
+        self.cost_gradient[: 5 * n] = (-2.0 * self.q_weights * refs).reshape(-1)
+        self.cost.evaluator().UpdateCoefficients(
+            self.cost_hessian, self.cost_gradient, 0.0, is_convex=True
+        )
         wheel = wheel_map(q0, self.mode, self.robot) @ self.select
         for k in range(n):
-            self.wheel_matrix[4 * k:4 * k + 4, m * k:m * k + m] = wheel
+            self.wheel_matrix[4 * k : 4 * k + 4, m * k : m * k + m] = wheel
         self.wheels.evaluator().UpdateCoefficients(
-            self.wheel_matrix, np.full(4 * n, -self.wheel_limit), np.full(4 * n, self.wheel_limit))
+            self.wheel_matrix, np.full(4 * n, -self.wheel_limit), np.full(4 * n, self.wheel_limit)
+        )
         anchor = self.anchor(u_prev, wheel)
         self.rate_lower[:m] = anchor - self.du_max
         self.rate_upper[:m] = anchor + self.du_max
@@ -239,7 +252,7 @@ class _ModeProgram:
     def nominal_inputs(self, warm_start: np.ndarray) -> np.ndarray:
         """The shifted previous plan (N x m), zeros before the first success."""
         n, m = self.n_steps, self.n_u
-        return warm_start[5 * n:5 * n + m * n].reshape(n, m)
+        return warm_start[5 * n : 5 * n + m * n].reshape(n, m)
 
     def limit_held_command(self, q0, command: np.ndarray, substeps: int = 2) -> np.ndarray:
         """Scale ``command`` (5) so that holding it for one control period from q0 keeps every
@@ -260,8 +273,9 @@ class _ModeProgram:
             worst = 0.0
             for _ in range(substeps + 1):
                 jac = jacobian(q, self.mode, self.robot)
-                worst = max(worst, float(np.max(np.abs(
-                    wheel_map(q, self.mode, self.robot, jac=jac) @ u))))
+                worst = max(
+                    worst, float(np.max(np.abs(wheel_map(q, self.mode, self.robot, jac=jac) @ u)))
+                )
                 q = q + jac @ u * dt
             if worst <= self.wheel_limit:
                 return u
@@ -278,10 +292,11 @@ class LinearizedModeProgram(_ModeProgram):
         self.along_trajectory = control.linearization == "trajectory"
         # [I 0 ...; -I I ...; ...] on q_1..q_N, then -dt J_k E on u_k: only the J blocks change.
         self.dyn_matrix = np.zeros((5 * n, n * (5 + m)))
-        self.dyn_matrix[:, :5 * n] = np.eye(5 * n) - np.eye(5 * n, k=-5)
+        self.dyn_matrix[:, : 5 * n] = np.eye(5 * n) - np.eye(5 * n, k=-5)
         self.dyn_rhs = np.zeros(5 * n)
-        self.dynamics = self.prog.AddLinearEqualityConstraint(self.dyn_matrix, self.dyn_rhs,
-                                                              self._all_vars())
+        self.dynamics = self.prog.AddLinearEqualityConstraint(
+            self.dyn_matrix, self.dyn_rhs, self._all_vars()
+        )
 
     def linearization(self, q0, warm_start: np.ndarray) -> list[np.ndarray]:
         """J_0..J_{N-1}: J at the previous plan (``warm_start``) rolled out from q0
@@ -303,7 +318,7 @@ class LinearizedModeProgram(_ModeProgram):
         self.update_common(q0, q_ref, u_prev)
         for k, jac in enumerate(self.linearization(q0, warm_start)):
             block = -self.dt * jac @ self.select
-            self.dyn_matrix[5 * k:5 * k + 5, 5 * n + m * k:5 * n + m * k + m] = block
+            self.dyn_matrix[5 * k : 5 * k + 5, 5 * n + m * k : 5 * n + m * k + m] = block
         self.dyn_rhs[:5] = q0
         self.dynamics.evaluator().UpdateCoefficients(self.dyn_matrix, self.dyn_rhs)
         return warm_start
@@ -323,7 +338,8 @@ class NonlinearModeProgram(_ModeProgram):
         with np.errstate(invalid="ignore"):
             for k in range(self.n_steps):
                 step = states[k] + self.dt * jacobian(states[k], mode, robot) @ (
-                    self.select @ self.u_vars[k])
+                    self.select @ self.u_vars[k]
+                )
                 self.prog.AddConstraint(pm.eq(states[k + 1] - step, 0.0))
 
     def next_warm_start(self, result):
@@ -360,19 +376,30 @@ class ModeSwitchedMpc:
         nonlinear = control.solver == "snopt"
         program = NonlinearModeProgram if nonlinear else LinearizedModeProgram
         self.programs = {mode: program(mode, robot, control) for mode in StiffnessMode}
-        self.solver = solver if solver is not None else (SnoptSolver() if nonlinear else OsqpSolver())
+        self.solver = (
+            solver if solver is not None else (SnoptSolver() if nonlinear else OsqpSolver())
+        )
         self.options = SolverOptions()
         if nonlinear:
-            self.options.SetOption(SnoptSolver().solver_id(), "Major iterations limit",
-                                   control.snopt_major_iterations)
+            self.options.SetOption(
+                SnoptSolver().solver_id(), "Major iterations limit", control.snopt_major_iterations
+            )
 
     def warm_start_size(self, mode) -> int:
         """Length of mode s's warm-start vector."""
         return self.programs[StiffnessMode.from_stiffness(mode)].warm_start_size
 
-    def solve(self, q0, q_ref, mode, u_prev=None, warm_start=None,
-              control: ControlParams | None = None, leg_start=None,
-              speed_fraction: float = 1.0) -> MpcSolution:
+    def solve(
+        self,
+        q0,
+        q_ref,
+        mode,
+        u_prev=None,
+        warm_start=None,
+        control: ControlParams | None = None,
+        leg_start=None,
+        speed_fraction: float = 1.0,
+    ) -> MpcSolution:
         """Solve mode s's program from q0 toward q_ref; never raises on a solver failure.
 
         Args:
@@ -396,8 +423,11 @@ class ModeSwitchedMpc:
         q0 = np.asarray(q0, float)
         u_prev = np.zeros(5) if u_prev is None else np.asarray(u_prev, float)
         program = self.programs[mode]
-        warm_start = (np.zeros(program.warm_start_size) if warm_start is None
-                      else np.asarray(warm_start, float))
+        warm_start = (
+            np.zeros(program.warm_start_size)
+            if warm_start is None
+            else np.asarray(warm_start, float)
+        )
         start = time.perf_counter()
         iterations = -1
         try:
@@ -405,8 +435,9 @@ class ModeSwitchedMpc:
             rigid = mode == StiffnessMode.RIGID
             program.set_numbers(numbers, speed_fraction if rigid else 1.0)
             if rigid and leg_start is not None:
-                q_ref = leg_references(q0, leg_start, q_ref, program.n_steps, program.dt, numbers,
-                                       speed_fraction)
+                q_ref = leg_references(
+                    q0, leg_start, q_ref, program.n_steps, program.dt, numbers, speed_fraction
+                )
             guess = program.update(q0, q_ref, u_prev, warm_start)
             result = self.solver.Solve(program.prog, guess, self.options)
             success = bool(result.is_success())

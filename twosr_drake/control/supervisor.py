@@ -40,10 +40,10 @@ from twosr_drake.params import ControlParams, RobotParams
 class Phase(enum.IntEnum):
     """What the supervisor is doing; the value is its output on the ``phase`` port."""
 
-    MOVE = 0        # rigid, the rigid MPC drives to the pose
+    MOVE = 0  # rigid, the rigid MPC drives to the pose
     TRANSITION = 1  # a stiffness change is pending: wheels held
-    SHAPE = 2       # soft, the soft MPC shapes
-    REACHED = 3     # rigid, pose and shape within tolerance
+    SHAPE = 2  # soft, the soft MPC shapes
+    REACHED = 3  # rigid, pose and shape within tolerance
 
 
 @dc.dataclass
@@ -111,7 +111,9 @@ def _mode11_potential(kappa, robot: RobotParams):
 def mode11_curvature_pair(kappa_now, kappa1_goal: float, robot: RobotParams) -> float:
     """kappa2 that mode 11 produces when it brings kappa1 from kappa_now[0] to kappa1_goal."""
     limit = robot.curvature_limit_per_m
-    invariant = float(_mode11_potential(kappa_now[0], robot) - _mode11_potential(kappa_now[1], robot))
+    invariant = float(
+        _mode11_potential(kappa_now[0], robot) - _mode11_potential(kappa_now[1], robot)
+    )
     target = float(_mode11_potential(kappa1_goal, robot)) - invariant
     # G is increasing (dG/dkappa = 1/K_3 > 0), so the root is unique; past either end of the
     # range the chain stop clamps kappa2.
@@ -119,7 +121,9 @@ def mode11_curvature_pair(kappa_now, kappa1_goal: float, robot: RobotParams) -> 
         return -limit
     if target >= _mode11_potential(limit, robot):
         return limit
-    return float(brentq(lambda kappa: float(_mode11_potential(kappa, robot)) - target, -limit, limit))
+    return float(
+        brentq(lambda kappa: float(_mode11_potential(kappa, robot)) - target, -limit, limit)
+    )
 
 
 class Supervisor:
@@ -149,15 +153,20 @@ class Supervisor:
         needs = error > c.dkappa_min_per_m
         if needs.all():
             both = c.shape_strategy == "simultaneous" or (
-                c.shape_strategy == "auto" and abs(mode11_curvature_pair(
-                    q[3:5], self.goal_curvatures(goal)[0], self.robot)
-                    - self.goal_curvatures(goal)[1]) <= c.shape_tolerance_per_m)
+                c.shape_strategy == "auto"
+                and abs(
+                    mode11_curvature_pair(q[3:5], self.goal_curvatures(goal)[0], self.robot)
+                    - self.goal_curvatures(goal)[1]
+                )
+                <= c.shape_tolerance_per_m
+            )
             if not both:
                 needs = np.arange(2) == int(np.argmax(error))
         return needs.astype(float)
 
-    def step(self, memory: SupervisorState, time_s: float, q, goal, believed,
-             in_transition: bool) -> tuple[SupervisorState, SupervisorCommand]:
+    def step(
+        self, memory: SupervisorState, time_s: float, q, goal, believed, in_transition: bool
+    ) -> tuple[SupervisorState, SupervisorCommand]:
         """One update: the new memory and the outputs."""
         c = self.control
         q = np.asarray(q, float)
@@ -187,17 +196,23 @@ class Supervisor:
             memory.best_error, memory.best_time_s = math.inf, time_s
             memory.anchor_pose = q[:3].copy()
             reference = np.r_[memory.anchor_pose, kappa_goal]
-            return memory, SupervisorCommand(request, reference, believed, True, False,
-                                             Phase.TRANSITION)
+            return memory, SupervisorCommand(
+                request, reference, believed, True, False, Phase.TRANSITION
+            )
         if believed.any():
             reference = np.r_[memory.anchor_pose, kappa_goal]
-            return memory, SupervisorCommand(request, reference, believed, False, False, Phase.SHAPE)
-        reached = bool(np.hypot(*(goal[:2] - q[:2])) <= c.position_tolerance_m
-                       and abs(wrap_angle(goal[2] - q[2])) <= c.angle_tolerance_rad
-                       and (error <= c.dkappa_min_per_m).all())
+            return memory, SupervisorCommand(
+                request, reference, believed, False, False, Phase.SHAPE
+            )
+        reached = bool(
+            np.hypot(*(goal[:2] - q[:2])) <= c.position_tolerance_m
+            and abs(wrap_angle(goal[2] - q[2])) <= c.angle_tolerance_rad
+            and (error <= c.dkappa_min_per_m).all()
+        )
         reference = np.r_[goal[:3], kappa_goal]
-        return memory, SupervisorCommand(request, reference, believed, False, reached,
-                                         Phase.REACHED if reached else Phase.MOVE)
+        return memory, SupervisorCommand(
+            request, reference, believed, False, reached, Phase.REACHED if reached else Phase.MOVE
+        )
 
     def _after_shaping(self, error, soft, stalled: bool) -> np.ndarray:
         """Desired stiffness once a shaping phase is over."""

@@ -67,8 +67,10 @@ def stops(waypoints, params: Params) -> np.ndarray:
     from twosr_drake.planning.execution import needs_reshape
 
     waypoints = np.atleast_2d(np.asarray(waypoints, dtype=float))
-    reshape = np.array([needs_reshape(a[3:5], b[3:5], params)
-                        for a, b in zip(waypoints[:-1], waypoints[1:])], dtype=bool)
+    reshape = np.array(
+        [needs_reshape(a[3:5], b[3:5], params) for a, b in zip(waypoints[:-1], waypoints[1:])],
+        dtype=bool,
+    )
     out = np.zeros(len(waypoints), dtype=bool)
     out[-1] = True
     out[:-1] |= reshape
@@ -93,15 +95,20 @@ def local_tolerances(waypoints, clearances_m, margin_m: float, params: Params) -
     waypoints = np.atleast_2d(np.asarray(waypoints, dtype=float))
     clearances_m = np.asarray(clearances_m, dtype=float)
     if clearances_m.shape != (len(waypoints),):
-        raise ValueError(f"clearances_m must have one value per waypoint ({len(waypoints)}), "
-                         f"got shape {clearances_m.shape}")
+        raise ValueError(
+            f"clearances_m must have one value per waypoint ({len(waypoints)}), "
+            f"got shape {clearances_m.shape}"
+        )
     c = params.control
     allowance = params.planning.margin.safety_allowance_m
     loose = loose_tolerances(params)
     at_stop = stops(waypoints, params)
     # Before the first reshape the robot is in the start's exact shape (no curvature term).
-    reshapes = [w for w in range(1, len(waypoints))
-                if needs_reshape(waypoints[w - 1, 3:5], waypoints[w, 3:5], params)]
+    reshapes = [
+        w
+        for w in range(1, len(waypoints))
+        if needs_reshape(waypoints[w - 1, 3:5], waypoints[w, 3:5], params)
+    ]
     first = reshapes[0] if reshapes else len(waypoints)
     out = np.empty((len(waypoints), len(TOLERANCE_COLUMNS)))
     for i, (q, clearance) in enumerate(zip(waypoints, clearances_m)):
@@ -114,8 +121,11 @@ def local_tolerances(waypoints, clearances_m, margin_m: float, params: Params) -
         assumed = _share(margin_m - allowance, moving)
         room_rest = max(assumed, _share(clearance - allowance, rest))
         room_moving = max(assumed, _share(clearance - allowance, moving))
-        out[i, :2] = (stop_tolerances(params) if at_stop[i]
-                      else max(c.min_tolerance_fraction, room_moving) * loose[:2])
+        out[i, :2] = (
+            stop_tolerances(params)
+            if at_stop[i]
+            else max(c.min_tolerance_fraction, room_moving) * loose[:2]
+        )
         out[i, 2] = max(c.min_tolerance_fraction, room_rest) * loose[2]
         out[i, 3] = max(c.min_speed_fraction, room_moving)
     return out
@@ -128,7 +138,9 @@ def _share(room_m: float, need_m: float) -> float:
     return float(np.clip(room_m / need_m, 0.0, 1.0))
 
 
-def leg_duration_s(leg_start, leg_end, control: ControlParams, speed_fraction: float = 1.0) -> float:
+def leg_duration_s(
+    leg_start, leg_end, control: ControlParams, speed_fraction: float = 1.0
+) -> float:
     """Time to drive the rigid leg leg_start -> leg_end at speed_fraction of the MPC's rigid
     velocity limits: the displacement in {B} at the leg's middle heading, the slowest axis."""
     a, b = np.asarray(leg_start, dtype=float), np.asarray(leg_end, dtype=float)
@@ -136,7 +148,10 @@ def leg_duration_s(leg_start, leg_end, control: ControlParams, speed_fraction: f
     mid = a[2] + dth / 2.0
     dx, dy = b[0] - a[0], b[1] - a[1]
     body = np.abs([np.cos(mid) * dx + np.sin(mid) * dy, -np.sin(mid) * dx + np.cos(mid) * dy, dth])
-    return float(np.max(body / np.asarray(control.rigid_velocity_limits, dtype=float))) / speed_fraction
+    return (
+        float(np.max(body / np.asarray(control.rigid_velocity_limits, dtype=float)))
+        / speed_fraction
+    )
 
 
 def leg_progress(q, leg_start, leg_end) -> float:
@@ -153,8 +168,15 @@ def leg_progress(q, leg_start, leg_end) -> float:
     return float(np.clip(wrap_angle(q[2] - a[2]) / dth, 0.0, 1.0))
 
 
-def leg_references(q0, leg_start, leg_end, n_steps: int, dt_s: float, control: ControlParams,
-                   speed_fraction: float = 1.0) -> np.ndarray:
+def leg_references(
+    q0,
+    leg_start,
+    leg_end,
+    n_steps: int,
+    dt_s: float,
+    control: ControlParams,
+    speed_fraction: float = 1.0,
+) -> np.ndarray:
     """(n_steps, 5) the rigid MPC's stage references along the leg (module docstring): stage
     k at the leg's point k + 1 steps of dt_s past q0's progress, at the leg's pace
     (leg_duration_s), stopping at leg_end; the heading interpolated the short way, the shape

@@ -50,8 +50,7 @@ def bezier_path(control_points, samples: int = 100) -> np.ndarray:
     if p.shape != (4, 2):
         raise ValueError(f"a cubic Bezier needs 4 [x, y] control points, got shape {p.shape}")
     t = np.linspace(0.0, 1.0, samples)[:, None]
-    xy = ((1 - t) ** 3 * p[0] + 3 * (1 - t) ** 2 * t * p[1] + 3 * (1 - t) * t ** 2 * p[2]
-          + t ** 3 * p[3])
+    xy = (1 - t) ** 3 * p[0] + 3 * (1 - t) ** 2 * t * p[1] + 3 * (1 - t) * t**2 * p[2] + t**3 * p[3]
     dx, dy = np.gradient(xy[:, 0]), np.gradient(xy[:, 1])
     return np.column_stack([xy, np.unwrap(np.arctan2(dy, dx))])
 
@@ -96,8 +95,9 @@ class ReferencePath:
     def at(self, arc_length_m) -> np.ndarray:
         """[x, y, yaw] interpolated at arc length(s), clamped to the path."""
         s = np.clip(arc_length_m, 0.0, self.length_m)
-        return np.stack([np.interp(s, self.arc_length_m, self.points[:, i]) for i in range(3)],
-                        axis=-1)
+        return np.stack(
+            [np.interp(s, self.arc_length_m, self.points[:, i]) for i in range(3)], axis=-1
+        )
 
 
 def adjoint_robot_twist(object_twist, object_pose, robot_pose) -> np.ndarray:
@@ -163,10 +163,15 @@ class TransportMpc:
         d = np.eye(3 * n) - np.eye(3 * n, k=-3)
         self._diff = d
         self._rd = np.kron(np.eye(n), np.diag(params.rate_weights))
-        self._cost = self.prog.AddQuadraticCost(np.eye(3 * n), np.zeros(3 * n), self.u_vars,
-                                                is_convex=True)
-        limits = np.asarray(velocity_limits if velocity_limits is not None
-                            else ControlParams().rigid_velocity_limits, dtype=float)
+        self._cost = self.prog.AddQuadraticCost(
+            np.eye(3 * n), np.zeros(3 * n), self.u_vars, is_convex=True
+        )
+        limits = np.asarray(
+            velocity_limits
+            if velocity_limits is not None
+            else ControlParams().rigid_velocity_limits,
+            dtype=float,
+        )
         low = np.array([-self.speed_m_s, -limits[1], -limits[2]])
         high = np.array([limits[0] - self.speed_m_s, limits[1], limits[2]])
         self.prog.AddBoundingBoxConstraint(np.tile(low, n), np.tile(high, n), self.u_vars)
@@ -197,10 +202,10 @@ class TransportMpc:
             b = np.eye(3) * dt
             b[:2, :2] = dt * rot(phi)
             prev = a @ prev
-            s_mat[3 * k:3 * k + 3] = prev
+            s_mat[3 * k : 3 * k + 3] = prev
             blocks = [a @ blk for blk in blocks] + [b]
             for j, blk in enumerate(blocks):
-                t_mat[3 * k:3 * k + 3, 3 * j:3 * j + 3] = blk
+                t_mat[3 * k : 3 * k + 3, 3 * j : 3 * j + 3] = blk
         return s_mat, t_mat
 
     def solve(self, object_pose, path: ReferencePath, u_prev=None) -> TransportSolution:
@@ -220,7 +225,7 @@ class TransportMpc:
         s_mat, t_mat = self.prediction_matrices(refs[:-1, 2])
         q_big = np.zeros((3 * n, 3 * n))
         for k in range(n):
-            q_big[3 * k:3 * k + 3, 3 * k:3 * k + 3] = self._q[k]
+            q_big[3 * k : 3 * k + 3, 3 * k : 3 * k + 3] = self._q[k]
         free = s_mat @ e0
         anchor = np.zeros(3 * n)
         anchor[:3] = u_prev

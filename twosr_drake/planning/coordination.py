@@ -114,15 +114,22 @@ def goal_body(q_goal, front: str, params: Params) -> tuple[np.ndarray, np.ndarra
     for seg in (rear_seg, front_seg):
         end, heading = segment_end(q, seg, robot)
         tips.append(end + SIGMA[seg - 1] * reach * tangent(heading))
-    points = np.vstack([tips[0], segment_point(q, rear_seg, ell[::-1], robot),
-                        segment_point(q, front_seg, ell[1:], robot), tips[1]])
+    points = np.vstack(
+        [
+            tips[0],
+            segment_point(q, rear_seg, ell[::-1], robot),
+            segment_point(q, front_seg, ell[1:], robot),
+            tips[1],
+        ]
+    )
     # Rear tip at 0, rear segment end at reach, middle at reach + L, then the front half.
     s = np.concatenate([[0.0], reach + ell, reach + length + ell[1:], [2 * (length + reach)]])
     return points, s
 
 
-def place_on_route(route: np.ndarray, route_s: np.ndarray, rear_end_m: float,
-                   params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def place_on_route(
+    route: np.ndarray, route_s: np.ndarray, rear_end_m: float, params: Params
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Rear samples every ``planning.route.rear_sample_spacing_m`` up to rear_end_m, middle and
     front ahead.
 
@@ -132,8 +139,11 @@ def place_on_route(route: np.ndarray, route_s: np.ndarray, rear_end_m: float,
     d_mid, d_front = body_spacing(params)
     n = max(1, int(np.ceil(rear_end_m / params.planning.route.rear_sample_spacing_m)))
     s_rear = np.linspace(0.0, rear_end_m, n + 1)
-    return (point_at(route, route_s, s_rear + d_front),
-            point_at(route, route_s, s_rear + d_mid), point_at(route, route_s, s_rear))
+    return (
+        point_at(route, route_s, s_rear + d_front),
+        point_at(route, route_s, s_rear + d_mid),
+        point_at(route, route_s, s_rear),
+    )
 
 
 def _dedupe(points: np.ndarray) -> np.ndarray:
@@ -150,8 +160,13 @@ def _turn(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.arccos(np.clip(_unit(a) @ _unit(b), -1.0, 1.0)))
 
 
-def leave_graph(on_graph: np.ndarray, body: np.ndarray, space: FreeSpace,
-                params: Params, start_point: np.ndarray | None = None) -> tuple[int, np.ndarray]:
+def leave_graph(
+    on_graph: np.ndarray,
+    body: np.ndarray,
+    space: FreeSpace,
+    params: Params,
+    start_point: np.ndarray | None = None,
+) -> tuple[int, np.ndarray]:
     """Where the route leaves the guidance path for the goal body (module notes).
 
     Candidates: every guidance point P on the last ``planning.route.leave_search_robot_lengths``
@@ -186,8 +201,9 @@ def leave_graph(on_graph: np.ndarray, body: np.ndarray, space: FreeSpace,
             picks.add(int(i))
             last_s = s[i]
     best, best_key = (len(on_graph) - 1, np.zeros((0, 2))), None
-    candidates: list[tuple[int, np.ndarray, np.ndarray, float]] = [(i, point_at(on_graph, s, [s[i] - radius])[0], on_graph[i], s[i])
-                  for i in sorted(picks)]
+    candidates: list[tuple[int, np.ndarray, np.ndarray, float]] = [
+        (i, point_at(on_graph, s, [s[i] - radius])[0], on_graph[i], s[i]) for i in sorted(picks)
+    ]
     if start_point is not None:
         start_point = np.asarray(start_point, dtype=float)
         candidates.insert(0, (-1, start_point, start_point, 0.0))
@@ -205,25 +221,33 @@ def leave_graph(on_graph: np.ndarray, body: np.ndarray, space: FreeSpace,
             # An arc may use half of a side it shares with another corner and all of the
             # last side, which ends at the tip (the room rule of smoothing.round_corners).
             room = [0.5 * side for side in sides[:-1]] + [sides[-1]]
-            stuck = [t for k, t in enumerate(turns) if k == len(turns) - 1
-                     or r_min * np.tan(t / 2.0) > min(room[k], room[k + 1])]
+            stuck = [
+                t
+                for k, t in enumerate(turns)
+                if k == len(turns) - 1 or r_min * np.tan(t / 2.0) > min(room[k], room[k + 1])
+            ]
             length = s_here + float(np.linalg.norm(np.diff(ahead, axis=0), axis=1).sum())
-            key = (round(max(stuck, default=0.0), 2), i < 0, round(max(turns, default=0.0), 2),
-                   length)
+            key = (
+                round(max(stuck, default=0.0), 2),
+                i < 0,
+                round(max(turns, default=0.0), 2),
+                length,
+            )
             if best_key is None or key < best_key:
                 best_key = key
                 best = (int(i), np.array(approach).reshape(-1, 2))
     return best
 
 
-def coordinate_paths(paths: ControlPointPaths, space: FreeSpace, q_goal,
-                     params: Params) -> CoordinatedPaths:
+def coordinate_paths(
+    paths: ControlPointPaths, space: FreeSpace, q_goal, params: Params
+) -> CoordinatedPaths:
     """Stage 4: the route (module notes) and the rear-driven samples on it (eq. 17)."""
     d_mid, d_front = body_spacing(params)
     on_graph = paths.polyline(paths.guidance[paths.rear])
     body, body_s = goal_body(q_goal, paths.front, params)
     cut, approach = leave_graph(on_graph, body, space, params, start_point=paths.start_point)
-    lead = _dedupe(np.vstack([paths.start_point, on_graph[:cut + 1], approach, body[:1]]))
+    lead = _dedupe(np.vstack([paths.start_point, on_graph[: cut + 1], approach, body[:1]]))
     route = np.vstack([lead, body[1:]])
     lead_s = cumulative(lead)
     route_s = np.concatenate([lead_s, lead_s[-1] + body_s[1:]])
@@ -231,7 +255,14 @@ def coordinate_paths(paths: ControlPointPaths, space: FreeSpace, q_goal,
     if rear_end <= 0:
         raise PlanningError("coordination", "the route from the start to the target is empty")
     front, middle, rear = place_on_route(route, route_s, rear_end, params)
-    return CoordinatedPaths(front=front, middle=middle, rear=rear, route=route, route_s=route_s,
-                            body_start=len(lead) - 1, approach_start=len(lead) - 1 - len(approach),
-                            rear_end_m=rear_end,
-                            spacing_m=(d_mid, d_front))
+    return CoordinatedPaths(
+        front=front,
+        middle=middle,
+        rear=rear,
+        route=route,
+        route_s=route_s,
+        body_start=len(lead) - 1,
+        approach_start=len(lead) - 1 - len(approach),
+        rear_end_m=rear_end,
+        spacing_m=(d_mid, d_front),
+    )

@@ -26,8 +26,14 @@ class PlanningError(RuntimeError):
         details: more lines about the failure.
     """
 
-    def __init__(self, stage: str, reason: str, pose=None, partial: Mapping[str, Any] | None = None,
-                 details: Iterable[str] = ()):
+    def __init__(
+        self,
+        stage: str,
+        reason: str,
+        pose=None,
+        partial: Mapping[str, Any] | None = None,
+        details: Iterable[str] = (),
+    ):
         self.stage = stage
         self.reason = reason
         self.pose = pose
@@ -40,10 +46,15 @@ class PlanningError(RuntimeError):
         """The first line: ``<stage>: <reason>``."""
         return f"{self.stage}: {self.reason}"
 
-    def extended(self, details: Iterable[str] = (),
-                 partial: Mapping[str, Any] | None = None) -> PlanningError:
+    def extended(
+        self, details: Iterable[str] = (), partial: Mapping[str, Any] | None = None
+    ) -> PlanningError:
         """A new error of this stage, reason and pose: this one's details, then ``details``;
         this one's stage outputs, updated by ``partial``."""
-        return PlanningError(self.stage, self.reason, pose=self.pose,
-                             partial={**self.partial, **(partial or {})},
-                             details=[*self.details, *details])
+        return PlanningError(
+            self.stage,
+            self.reason,
+            pose=self.pose,
+            partial={**self.partial, **(partial or {})},
+            details=[*self.details, *details],
+        )

@@ -25,8 +25,9 @@ from twosr_drake.geometry import (
 from twosr_drake.params import Params
 
 
-def footprint_clearances(configurations, obstacles, workspace, params: Params,
-                         cap_m: float | None = None) -> np.ndarray:
+def footprint_clearances(
+    configurations, obstacles, workspace, params: Params, cap_m: float | None = None
+) -> np.ndarray:
     """Distance (m) of each configuration's footprint to the nearest obstacle or wall.
 
     Vectorized over the configurations (shapely 2 array functions on geometry.footprint_corners, 20x
@@ -55,8 +56,9 @@ def footprint_clearances(configurations, obstacles, workspace, params: Params,
     x0, y0, x1, y1 = workspace
 
     def wall(points):
-        return np.minimum.reduce([points[..., 0] - x0, x1 - points[..., 0],
-                                  points[..., 1] - y0, y1 - points[..., 1]])
+        return np.minimum.reduce(
+            [points[..., 0] - x0, x1 - points[..., 0], points[..., 1] - y0, y1 - points[..., 1]]
+        )
 
     clearance = np.minimum(wall(corners).min(axis=(1, 2)), wall(centreline).min(axis=1) - half_w)
     if cap_m is not None:
@@ -64,26 +66,35 @@ def footprint_clearances(configurations, obstacles, workspace, params: Params,
         if obstacles is None:
             return np.maximum(clearance, 0.0)
         quads = corners.shape[0] * corners.shape[1]
-        parts = np.concatenate([shapely.polygons(corners.reshape(-1, 4, 2)),
-                                shapely.linestrings(centreline)])
-        near_part, near_obstacle = obstacles.query(parts, predicate="dwithin",
-                                                   distance=cap_m + half_w)
+        parts = np.concatenate(
+            [shapely.polygons(corners.reshape(-1, 4, 2)), shapely.linestrings(centreline)]
+        )
+        near_part, near_obstacle = obstacles.query(
+            parts, predicate="dwithin", distance=cap_m + half_w
+        )
         d = np.full(len(parts), cap_m + half_w)
-        np.minimum.at(d, near_part, shapely.distance(parts[near_part],
-                                                     obstacles.geometries[near_obstacle]))
+        np.minimum.at(
+            d, near_part, shapely.distance(parts[near_part], obstacles.geometries[near_obstacle])
+        )
         d[:quads] = np.minimum(d[:quads], cap_m)
-        return np.maximum(np.minimum.reduce([
-            clearance, d[:quads].reshape(corners.shape[:2]).min(axis=1), d[quads:] - half_w]), 0.0)
+        return np.maximum(
+            np.minimum.reduce(
+                [clearance, d[:quads].reshape(corners.shape[:2]).min(axis=1), d[quads:] - half_w]
+            ),
+            0.0,
+        )
     union = obstacles
     if isinstance(obstacles, (list, tuple)):
         union = shapely.union_all(obstacles) if obstacles else None
     if union is not None and not union.is_empty:
         quads = corners.shape[0] * corners.shape[1]
-        parts = np.concatenate([shapely.polygons(corners.reshape(-1, 4, 2)),
-                                shapely.linestrings(centreline)])
+        parts = np.concatenate(
+            [shapely.polygons(corners.reshape(-1, 4, 2)), shapely.linestrings(centreline)]
+        )
         d = shapely.distance(parts, union)
-        clearance = np.minimum.reduce([clearance, d[:quads].reshape(corners.shape[:2]).min(axis=1),
-                                       d[quads:] - half_w])
+        clearance = np.minimum.reduce(
+            [clearance, d[:quads].reshape(corners.shape[:2]).min(axis=1), d[quads:] - half_w]
+        )
     return np.maximum(clearance, 0.0)
 
 
@@ -135,7 +146,9 @@ def reshape_configurations(pose, shape_from, shape_to, params: Params) -> np.nda
     a = np.asarray(shape_from, dtype=float)
     b = np.asarray(shape_to, dtype=float)
     pose = np.asarray(pose, dtype=float)[:3]
-    first = Supervisor(params.robot, params.control).segments_to_soften(np.r_[pose, a], np.r_[pose, b])
+    first = Supervisor(params.robot, params.control).segments_to_soften(
+        np.r_[pose, a], np.r_[pose, b]
+    )
     corner = np.where(first > 0.5, b, a)
     out = []
     for start, end in ((a, corner), (corner, b)):
@@ -146,10 +159,16 @@ def reshape_configurations(pose, shape_from, shape_to, params: Params) -> np.nda
         still = np.column_stack([np.tile(pose, (n, 1)), start + (1.0 - swing) * (shapes - start)])
         # Per step: {B} still, then the swings about either end (the order of the loop this
         # replaced, so the configurations are the same ones in the same order).
-        out.append(np.stack([np.column_stack([np.tile(pose, (n, 1)), shapes]),
-                             end_fixed_configurations(still, 1, shapes, params),
-                             end_fixed_configurations(still, 2, shapes, params)],
-                            axis=1).reshape(-1, 5))
+        out.append(
+            np.stack(
+                [
+                    np.column_stack([np.tile(pose, (n, 1)), shapes]),
+                    end_fixed_configurations(still, 1, shapes, params),
+                    end_fixed_configurations(still, 2, shapes, params),
+                ],
+                axis=1,
+            ).reshape(-1, 5)
+        )
     if not out:
         return np.r_[pose, b][None]
     return np.vstack(out)
@@ -166,16 +185,20 @@ def waypoint_move_configurations(q_from, q_to, params: Params) -> np.ndarray:
     q_from = np.asarray(q_from, dtype=float)
     q_to = np.asarray(q_to, dtype=float)
     if needs_reshape(q_from[3:5], q_to[3:5], params):
-        return np.vstack([q_from, reshape_configurations(q_to[:3], q_from[3:5], q_to[3:5], params),
-                          q_to])
-    return interpolate_configurations(np.vstack([q_from, q_to]), params.robot,
-                                      params.planning.execution.check_step_m)
+        return np.vstack(
+            [q_from, reshape_configurations(q_to[:3], q_from[3:5], q_to[3:5], params), q_to]
+        )
+    return interpolate_configurations(
+        np.vstack([q_from, q_to]), params.robot, params.planning.execution.check_step_m
+    )
 
 
 def needs_reshape(shape_from, shape_to, params: Params) -> bool:
     """True when the supervisor would reshape: some segment differs by more than dkappa_min."""
-    return bool(np.abs(np.asarray(shape_to) - np.asarray(shape_from)).max()
-                > params.control.dkappa_min_per_m)
+    return bool(
+        np.abs(np.asarray(shape_to) - np.asarray(shape_from)).max()
+        > params.control.dkappa_min_per_m
+    )
 
 
 def supervised_shape(shape_from, shape_to, params: Params) -> np.ndarray:
@@ -186,5 +209,6 @@ def supervised_shape(shape_from, shape_to, params: Params) -> np.ndarray:
     """
     shape_from = np.asarray(shape_from, dtype=float)
     shape_to = np.asarray(shape_to, dtype=float)
-    return np.where(np.abs(shape_to - shape_from) > params.control.dkappa_min_per_m,
-                    shape_to, shape_from)
+    return np.where(
+        np.abs(shape_to - shape_from) > params.control.dkappa_min_per_m, shape_to, shape_from
+    )

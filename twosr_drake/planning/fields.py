@@ -70,8 +70,12 @@ TUNING_SEEDS = range(1000, 2000)
 START_HEADINGS_RAD = (math.pi / 2, 0.0)
 """The two start headings of the benchmark: facing the field, and across it."""
 
-POCKET_CASES = {"pocket_1": (0, math.pi / 2), "pocket_2": (1, 0.0),
-                "pocket_3": (2, math.pi / 2), "pocket_4": (3, 0.0)}
+POCKET_CASES = {
+    "pocket_1": (0, math.pi / 2),
+    "pocket_2": (1, 0.0),
+    "pocket_3": (2, math.pi / 2),
+    "pocket_4": (3, 0.0),
+}
 """scenarios/pocket_k.yaml = real_field(seed, start heading) for the (seed, heading) here:
 the first four TEST_SEEDS, start headings alternating between START_HEADINGS_RAD. Each one's
 goal is in a pocket (both straight legs along the goal's axis, one robot length tip to tip,
@@ -161,8 +165,12 @@ def object_outline(rng: np.random.Generator, area_m2: float, samples: int = 48) 
     kind = rng.integers(3)
     t = np.linspace(0.0, 2.0 * math.pi, samples, endpoint=False)
     if kind == 0:
-        pts = np.column_stack([16 * np.sin(t) ** 3,
-                               13 * np.cos(t) - 5 * np.cos(2 * t) - 2 * np.cos(3 * t) - np.cos(4 * t)])
+        pts = np.column_stack(
+            [
+                16 * np.sin(t) ** 3,
+                13 * np.cos(t) - 5 * np.cos(2 * t) - 2 * np.cos(3 * t) - np.cos(4 * t),
+            ]
+        )
         pts[:, 0] *= rng.uniform(0.8, 1.2)
     elif kind == 1:
         a, b, bend = 1.0, rng.uniform(0.45, 0.65), rng.uniform(0.25, 0.45)
@@ -170,8 +178,10 @@ def object_outline(rng: np.random.Generator, area_m2: float, samples: int = 48) 
         pts[:, 1] += bend * pts[:, 0] ** 2
     else:
         aspect = rng.uniform(0.55, 0.9)
-        bumps = sum(rng.uniform(-0.06, 0.06) * np.cos(k * t + rng.uniform(0, 2 * math.pi))
-                    for k in (3, 4, 5))
+        bumps = sum(
+            rng.uniform(-0.06, 0.06) * np.cos(k * t + rng.uniform(0, 2 * math.pi))
+            for k in (3, 4, 5)
+        )
         pts = np.column_stack([np.cos(t), aspect * np.sin(t)]) * np.asarray(1.0 + bumps)[:, None]
     poly = Polygon(pts)
     if poly.exterior.is_ccw is False:
@@ -202,8 +212,11 @@ def _goal_beside(rng, obstacle: Polygon, centre, spec: RealFieldSpec, params: Pa
     spec.goal_clearance_m from it (bisection along the side's ray); None when off the floor."""
     side = rng.uniform(0.0, 2.0 * math.pi)
     ray = np.array([math.cos(side), math.sin(side)])
-    heading = side + math.pi / 2 * rng.choice([-1.0, 1.0]) + rng.uniform(
-        -spec.goal_heading_spread_rad, spec.goal_heading_spread_rad)
+    heading = (
+        side
+        + math.pi / 2 * rng.choice([-1.0, 1.0])
+        + rng.uniform(-spec.goal_heading_spread_rad, spec.goal_heading_spread_rad)
+    )
     target = rng.uniform(*spec.goal_clearance_m)
     # A straight footprint only translates along the ray: built once, not at every bisection step
     # (the bisection was 80 % of a field's generation, a sweep's per-run overhead).
@@ -227,9 +240,14 @@ def _goal_beside(rng, obstacle: Polygon, centre, spec: RealFieldSpec, params: Pa
     return q, side
 
 
-def real_field(seed: int, start_heading_rad: float = math.pi / 2, *,
-               spec: RealFieldSpec | None = None, params: Params | None = None,
-               name: str | None = None) -> Scenario:
+def real_field(
+    seed: int,
+    start_heading_rad: float = math.pi / 2,
+    *,
+    spec: RealFieldSpec | None = None,
+    params: Params | None = None,
+    name: str | None = None,
+) -> Scenario:
     """A field of the real kind (module notes) drawn from ``seed``; see RealFieldSpec.
 
     Args:
@@ -249,7 +267,10 @@ def real_field(seed: int, start_heading_rad: float = math.pi / 2, *,
         area = rng.uniform(*spec.object_area_m2)
         outline = _round(object_outline(rng, area))
         radius = float(np.linalg.norm(outline, axis=1).max())
-        x_lo, x_hi = ws.x_min + radius + spec.object_margin_m, ws.x_max - radius - spec.object_margin_m
+        x_lo, x_hi = (
+            ws.x_min + radius + spec.object_margin_m,
+            ws.x_max - radius - spec.object_margin_m,
+        )
         y_hi = min(spec.object_y_m[1], ws.y_max - radius - spec.object_margin_m)
         centre = _round([rng.uniform(x_lo, x_hi), rng.uniform(spec.object_y_m[0], y_hi)])
         placed = Polygon(outline + centre)
@@ -258,11 +279,16 @@ def real_field(seed: int, start_heading_rad: float = math.pi / 2, *,
             continue
         goal_q, side = goal
         goal_fp = footprint_polygon(np.asarray(goal_q), params.robot)
-        start_q = _straight(centre[0] + rng.uniform(-spec.start_x_spread_m, spec.start_x_spread_m),
-                            centre[1] - rng.uniform(*spec.start_below_m), start_heading_rad)
+        start_q = _straight(
+            centre[0] + rng.uniform(-spec.start_x_spread_m, spec.start_x_spread_m),
+            centre[1] - rng.uniform(*spec.start_below_m),
+            start_heading_rad,
+        )
         start_fp = footprint_polygon(np.asarray(start_q), params.robot)
-        if not room.buffer(-spec.start_clearance_m).contains(start_fp) or \
-                start_fp.distance(placed) < spec.start_clearance_m:
+        if (
+            not room.buffer(-spec.start_clearance_m).contains(start_fp)
+            or start_fp.distance(placed) < spec.start_clearance_m
+        ):
             continue
         boxes = _boxes_around(rng, placed, centre, goal_q, side, goal_fp, start_fp, inner, spec)
         if boxes is None:
@@ -270,11 +296,18 @@ def real_field(seed: int, start_heading_rad: float = math.pi / 2, *,
         break
     heading_deg = int(round(math.degrees(start_heading_rad)))
     scenario = Scenario(
-        name=name or f"field_{seed}_{heading_deg}", random_seed=int(seed), workspace=ws,
+        name=name or f"field_{seed}_{heading_deg}",
+        random_seed=int(seed),
+        workspace=ws,
         obstacles=[Obstacle(vertices=np.asarray(b.exterior.coords)[:-1].tolist()) for b in boxes],
-        manipulandum=Manipulandum(outline=outline.tolist(), pose=[float(centre[0]), float(centre[1]), 0.0]),
-        initial_configuration=start_q, goal=Goal(configuration=goal_q),
-        duration_s=spec.duration_s, params=params)
+        manipulandum=Manipulandum(
+            outline=outline.tolist(), pose=[float(centre[0]), float(centre[1]), 0.0]
+        ),
+        initial_configuration=start_q,
+        goal=Goal(configuration=goal_q),
+        duration_s=spec.duration_s,
+        params=params,
+    )
     validate_scenario(scenario)
     return scenario
 
@@ -289,17 +322,22 @@ def _boxes_around(rng, placed, centre, goal_q, side, goal_fp, start_fp, inner, s
     for k in range(count):
         for _ in range(spec.attempts):
             if k == 0:
-                c = (np.asarray(goal_q[:2]) + rng.uniform(*spec.pocket_offset_m) * away
-                     + rng.uniform(-0.5, 0.5) * spec.box_size_m[0] * axis)
+                c = (
+                    np.asarray(goal_q[:2])
+                    + rng.uniform(*spec.pocket_offset_m) * away
+                    + rng.uniform(-0.5, 0.5) * spec.box_size_m[0] * axis
+                )
             else:
                 angle, r = rng.uniform(0.0, 2.0 * math.pi), rng.uniform(*spec.box_radius_m)
                 c = np.asarray(centre) + r * np.array([math.cos(angle), math.sin(angle)])
             quad = convex_quadrilateral(rng, c, spec)
-            if (inner.contains(quad)
-                    and quad.distance(placed) >= spec.obstacle_gap_m
-                    and all(quad.distance(b) >= spec.obstacle_gap_m for b in boxes)
-                    and quad.distance(goal_fp) >= spec.goal_clearance_m[0]
-                    and quad.distance(start_fp) >= spec.start_clearance_m):
+            if (
+                inner.contains(quad)
+                and quad.distance(placed) >= spec.obstacle_gap_m
+                and all(quad.distance(b) >= spec.obstacle_gap_m for b in boxes)
+                and quad.distance(goal_fp) >= spec.goal_clearance_m[0]
+                and quad.distance(start_fp) >= spec.start_clearance_m
+            ):
                 boxes.append(quad)
                 break
         else:
@@ -309,14 +347,20 @@ def _boxes_around(rng, placed, centre, goal_q, side, goal_fp, start_fp, inner, s
 
 def _box_scenario(name, seed, workspace, boxes, start, goal, params) -> Scenario:
     x0, y0, x1, y1 = workspace
-    return Scenario(name=name, random_seed=int(seed), workspace=Workspace(x0, x1, y0, y1),
-                    obstacles=[Obstacle(vertices=np.asarray(b.exterior.coords)[:-1].tolist())
-                               for b in boxes],
-                    initial_configuration=list(start), goal=Goal(configuration=list(goal)),
-                    params=params if params is not None else Params())
+    return Scenario(
+        name=name,
+        random_seed=int(seed),
+        workspace=Workspace(x0, x1, y0, y1),
+        obstacles=[Obstacle(vertices=np.asarray(b.exterior.coords)[:-1].tolist()) for b in boxes],
+        initial_configuration=list(start),
+        goal=Goal(configuration=list(goal)),
+        params=params if params is not None else Params(),
+    )
 
 
-def box_arena(count: int, seed: int, params: Params | None = None, coverage: float = 0.10) -> Scenario:
+def box_arena(
+    count: int, seed: int, params: Params | None = None, coverage: float = 0.10
+) -> Scenario:
     """count boxes of 0.16 x 0.10 m at seeded random poses in a square arena (module notes).
 
     Boxes keep 0.15 m from the start and goal footprints and 0.01 m from each other.
@@ -326,8 +370,9 @@ def box_arena(count: int, seed: int, params: Params | None = None, coverage: flo
     start = [0.0, -half + 0.25, math.pi / 2, 0.0, 0.0]
     goal = [0.0, half - 0.25, math.pi / 2, 0.0, 0.0]
     robot = (params or Params()).robot
-    keep_out = shapely.union_all([footprint_polygon(np.array(q), robot).buffer(0.15)
-                                  for q in (start, goal)])
+    keep_out = shapely.union_all(
+        [footprint_polygon(np.array(q), robot).buffer(0.15) for q in (start, goal)]
+    )
     w, h = BOX_SIZE_M
     corners = np.array([[-w, -h], [w, -h], [w, h], [-w, h]]) / 2
     boxes: list[Polygon] = []
@@ -337,12 +382,14 @@ def box_arena(count: int, seed: int, params: Params | None = None, coverage: flo
         if poly.intersects(keep_out) or any(poly.distance(b) < 0.01 for b in boxes):
             continue
         boxes.append(poly)
-    return _box_scenario(f"random_{count}_{seed}", seed, (-half, -half, half, half), boxes,
-                         start, goal, params)
+    return _box_scenario(
+        f"random_{count}_{seed}", seed, (-half, -half, half, half), boxes, start, goal, params
+    )
 
 
-def open_box_arena(count: int, seed: int, params: Params | None = None,
-                   coverage: float = 0.08) -> Scenario:
+def open_box_arena(
+    count: int, seed: int, params: Params | None = None, coverage: float = 0.08
+) -> Scenario:
     """count boxes at coverage of the floor, corner to corner (module notes).
 
     The straight start robot sits 0.3 m from the lower-left corner and the goal 0.3 m from the
@@ -363,8 +410,9 @@ def open_box_arena(count: int, seed: int, params: Params | None = None,
         poly = translate(rotate(template, rng.uniform(0.0, 180.0)), x, y)
         if not any(poly.intersects(k) for k in keep_out):
             boxes.append(poly)
-    return _box_scenario(f"open_{count}_{seed}", seed, (0.0, 0.0, side, side), boxes, start,
-                         goal, params)
+    return _box_scenario(
+        f"open_{count}_{seed}", seed, (0.0, 0.0, side, side), boxes, start, goal, params
+    )
 
 
 TIGHT_KINDS = ("bay", "channel", "hairpin")
@@ -451,15 +499,16 @@ def _sector(centre, r_in: float, r_out: float, a0: float, a1: float, step_rad: f
     n = max(2, int(math.ceil((a1 - a0) / step_rad)) + 1)
     angles = np.linspace(a0, a1, n)
     ring = np.column_stack([np.cos(angles), np.sin(angles)])
-    return Polygon(np.vstack([np.asarray(centre) + r_out * ring,
-                              np.asarray(centre) + r_in * ring[::-1]]))
+    return Polygon(
+        np.vstack([np.asarray(centre) + r_out * ring, np.asarray(centre) + r_in * ring[::-1]])
+    )
 
 
 def _walls(free, bounds) -> list[Polygon]:
     """The workspace minus the free space as hole-free polygons (cut through each hole)."""
     from shapely.ops import split
 
-    rest = shapely.set_precision(box(*bounds).difference(free), 10.0 ** -_DECIMALS)
+    rest = shapely.set_precision(box(*bounds).difference(free), 10.0**-_DECIMALS)
     pieces = list(getattr(rest, "geoms", [rest]))
     out = []
     while pieces:
@@ -469,19 +518,20 @@ def _walls(free, bounds) -> list[Polygon]:
             continue
         x = float(Polygon(piece.interiors[0]).centroid.x)
         cut = shapely.LineString([(x, bounds[1] - 1.0), (x, bounds[3] + 1.0)])
-        parts = shapely.set_precision(split(piece, cut), 10.0 ** -_DECIMALS)
+        parts = shapely.set_precision(split(piece, cut), 10.0**-_DECIMALS)
         pieces.extend(g for g in getattr(parts, "geoms", [parts]) if g.area > 0)
     return out
 
 
-def _free_pose(rng, region: Polygon, clearance: float, params: Params, attempts: int,
-               heading=None):
+def _free_pose(rng, region: Polygon, clearance: float, params: Params, attempts: int, heading=None):
     """A straight pose drawn in region whose footprint keeps clearance from its edge."""
     inner = region.buffer(-clearance)
     x0, y0, x1, y1 = region.bounds
     for _ in range(attempts):
         h = rng.uniform(-math.pi, math.pi) if heading is None else heading
-        q = _straight(rng.uniform(x0, x1), rng.uniform(y0, y1), math.atan2(math.sin(h), math.cos(h)))
+        q = _straight(
+            rng.uniform(x0, x1), rng.uniform(y0, y1), math.atan2(math.sin(h), math.cos(h))
+        )
         if inner.contains(footprint_polygon(np.asarray(q), params.robot)):
             return q
     return None
@@ -512,15 +562,28 @@ def _bay(rng, spec: TightFieldSpec, params: Params):
     for _ in range(40):
         mid = 0.5 * (near + far)
         fp = footprint_polygon(fit.configuration(centre, mid), params.robot)
-        near, far = (mid, far) if fp.distance(end_cap) >= side and not fp.intersects(end_cap) else (near, mid)
+        near, far = (
+            (mid, far)
+            if fp.distance(end_cap) >= side and not fp.intersects(end_cap)
+            else (near, mid)
+        )
     goal = fit.configuration(centre, near)
     start = _free_pose(rng, room, spec.start_clearance_m, params, spec.attempts)
     if start is None:
         return None
     mouth = np.array([centre + [r_in, 0.0], centre + [r_out, 0.0]])
-    return dict(free=shapely.union_all([room, bay]), start=start, goal=goal, side=side,
-                bent=goal, mouth=mouth, centre=centre, r_in=r_in, r_out=r_out,
-                arc=(0.0, arc))
+    return dict(
+        free=shapely.union_all([room, bay]),
+        start=start,
+        goal=goal,
+        side=side,
+        bent=goal,
+        mouth=mouth,
+        centre=centre,
+        r_in=r_in,
+        r_out=r_out,
+        arc=(0.0, arc),
+    )
 
 
 def _channel(rng, spec: TightFieldSpec, params: Params):
@@ -546,11 +609,24 @@ def _channel(rng, spec: TightFieldSpec, params: Params):
     goal = _free_pose(rng, rooms[1], spec.start_clearance_m, params, spec.attempts)
     if start is None or goal is None:
         return None
-    mouth = np.array([centre + r_in * np.array([math.cos(a1), math.sin(a1)]),
-                      centre + r_out * np.array([math.cos(a1), math.sin(a1)])])
-    return dict(free=shapely.union_all([*rooms, channel]), start=start, goal=goal, side=side,
-                bent=fit.configuration(centre, math.pi / 2), mouth=mouth, centre=centre,
-                r_in=r_in, r_out=r_out, arc=(a0, a1))
+    mouth = np.array(
+        [
+            centre + r_in * np.array([math.cos(a1), math.sin(a1)]),
+            centre + r_out * np.array([math.cos(a1), math.sin(a1)]),
+        ]
+    )
+    return dict(
+        free=shapely.union_all([*rooms, channel]),
+        start=start,
+        goal=goal,
+        side=side,
+        bent=fit.configuration(centre, math.pi / 2),
+        mouth=mouth,
+        centre=centre,
+        r_in=r_in,
+        r_out=r_out,
+        arc=(a0, a1),
+    )
 
 
 def _swept_up(q, params: Params, side: float, rise_m: float) -> Polygon:
@@ -560,12 +636,15 @@ def _swept_up(q, params: Params, side: float, rise_m: float) -> Polygon:
     parts = geometry.lu_polygons() + geometry.wheel_polygons()
     line = geometry.centerline
     half = geometry.bridge_width_m / 2.0
-    parts += [shapely.LineString(line[i:i + 2]).buffer(half, cap_style="flat")
-              for i in range(len(line) - 1)]
+    parts += [
+        shapely.LineString(line[i : i + 2]).buffer(half, cap_style="flat")
+        for i in range(len(line) - 1)
+    ]
     parts += [shapely.Point(p).buffer(half) for p in line[1:-1]]
     grown = [p.buffer(side) for p in parts]
-    return shapely.union_all([shapely.MultiPolygon([g, translate(g, 0.0, -rise_m)]).convex_hull
-                              for g in grown])
+    return shapely.union_all(
+        [shapely.MultiPolygon([g, translate(g, 0.0, -rise_m)]).convex_hull for g in grown]
+    )
 
 
 def _hairpin(rng, spec: TightFieldSpec, params: Params):
@@ -587,16 +666,21 @@ def _hairpin(rng, spec: TightFieldSpec, params: Params):
         return None
     # The finger's base: the lowest point of the material between the arms.
     finger = shapely.union_all([room, pocket])
-    hull_gap = shapely.Polygon(footprint_polygon(goal, params.robot).convex_hull).difference(
-        finger)
+    hull_gap = shapely.Polygon(footprint_polygon(goal, params.robot).convex_hull).difference(finger)
     base = max(getattr(hull_gap, "geoms", [hull_gap]), key=lambda g: g.area).bounds[1]
     g_lo, _, g_hi, _ = pocket.bounds
     mouth = np.array([[g_lo, base], [g_hi, base]])
     return dict(free=finger, start=start, goal=goal, side=side, bent=goal, mouth=mouth)
 
 
-def tight_layout(seed: int, kind: str | None = None, *, spec: TightFieldSpec | None = None,
-                 params: Params | None = None, name: str | None = None) -> TightLayout:
+def tight_layout(
+    seed: int,
+    kind: str | None = None,
+    *,
+    spec: TightFieldSpec | None = None,
+    params: Params | None = None,
+    name: str | None = None,
+) -> TightLayout:
     """A tight field and its make-up (TightLayout); tight_field returns its scenario.
 
     Kinds (TightFieldSpec holds the ranges drawn from ``seed``):
@@ -630,27 +714,44 @@ def tight_layout(seed: int, kind: str | None = None, *, spec: TightFieldSpec | N
         made = makers[kind](rng, spec, params)
         if made is not None:
             break
-    free = shapely.set_precision(made["free"], 10.0 ** -_DECIMALS)
+    free = shapely.set_precision(made["free"], 10.0**-_DECIMALS)
     x0, y0, x1, y1 = free.bounds
     bounds = (x0 - spec.wall_m, y0 - spec.wall_m, x1 + spec.wall_m, y1 + spec.wall_m)
     walls = _walls(free, bounds)
     goal = [float(v) for v in np.round(made["goal"], _DECIMALS + 1)]
     scenario = Scenario(
-        name=name or f"tight_{kind}_{seed}", random_seed=int(seed),
+        name=name or f"tight_{kind}_{seed}",
+        random_seed=int(seed),
         workspace=Workspace(bounds[0], bounds[2], bounds[1], bounds[3]),
         obstacles=[Obstacle(vertices=np.asarray(w.exterior.coords)[:-1].tolist()) for w in walls],
-        initial_configuration=list(made["start"]), goal=Goal(configuration=goal),
-        duration_s=spec.duration_s, params=params)
+        initial_configuration=list(made["start"]),
+        goal=Goal(configuration=goal),
+        duration_s=spec.duration_s,
+        params=params,
+    )
     validate_scenario(scenario)
     arc = made.get("arc")
-    return TightLayout(scenario=scenario, kind=kind, side_m=float(made["side"]),
-                       bent_configuration=np.asarray(made["bent"], float), mouth=made["mouth"],
-                       centre=made.get("centre"), inner_radius_m=made.get("r_in"),
-                       outer_radius_m=made.get("r_out"), arc_rad=arc)
+    return TightLayout(
+        scenario=scenario,
+        kind=kind,
+        side_m=float(made["side"]),
+        bent_configuration=np.asarray(made["bent"], float),
+        mouth=made["mouth"],
+        centre=made.get("centre"),
+        inner_radius_m=made.get("r_in"),
+        outer_radius_m=made.get("r_out"),
+        arc_rad=arc,
+    )
 
 
-def tight_field(seed: int, kind: str | None = None, *, spec: TightFieldSpec | None = None,
-                params: Params | None = None, name: str | None = None) -> Scenario:
+def tight_field(
+    seed: int,
+    kind: str | None = None,
+    *,
+    spec: TightFieldSpec | None = None,
+    params: Params | None = None,
+    name: str | None = None,
+) -> Scenario:
     """A tight field (tight_layout's kinds) drawn from ``seed``: its scenario."""
     return tight_layout(seed, kind, spec=spec, params=params, name=name).scenario
 
@@ -664,18 +765,26 @@ def scenario_yaml(scenario: Scenario, comment: str = "") -> str:
     are not written; a ``comment`` becomes the leading # lines)."""
     lines = [f"# {line}" if line else "#" for line in comment.splitlines()]
     ws = scenario.workspace
-    lines += [f"name: {scenario.name}", f"random_seed: {scenario.random_seed}",
-              "workspace: " + _flow({"x_min": ws.x_min, "x_max": ws.x_max,
-                                     "y_min": ws.y_min, "y_max": ws.y_max}),
-              "obstacles:" if scenario.obstacles else "obstacles: []"]
+    lines += [
+        f"name: {scenario.name}",
+        f"random_seed: {scenario.random_seed}",
+        "workspace: "
+        + _flow({"x_min": ws.x_min, "x_max": ws.x_max, "y_min": ws.y_min, "y_max": ws.y_max}),
+        "obstacles:" if scenario.obstacles else "obstacles: []",
+    ]
     lines += [f"  - vertices: {_flow(o.vertices)}" for o in scenario.obstacles]
     if scenario.manipulandum is not None:
-        lines += ["manipulandum:", f"  outline: {_flow(scenario.manipulandum.outline)}",
-                  f"  pose: {_flow(scenario.manipulandum.pose)}"]
+        lines += [
+            "manipulandum:",
+            f"  outline: {_flow(scenario.manipulandum.outline)}",
+            f"  pose: {_flow(scenario.manipulandum.pose)}",
+        ]
     goal = scenario.goal.configuration
     assert goal is not None, "scenario_yaml writes a configuration goal (the generated fields')"
-    lines += [f"initial_configuration: {_flow(list(scenario.initial_configuration))}",
-              "goal: " + _flow({"configuration": list(goal)})]
+    lines += [
+        f"initial_configuration: {_flow(list(scenario.initial_configuration))}",
+        "goal: " + _flow({"configuration": list(goal)}),
+    ]
     if scenario.duration_s is not None:
         lines.append(f"duration_s: {scenario.duration_s}")
     return "\n".join(lines) + "\n"
@@ -693,14 +802,16 @@ def write_pocket_scenarios(directory: str | Path) -> list[Path]:
     out = []
     for name, (seed, heading) in POCKET_CASES.items():
         scenario = real_field(seed, heading, name=name)
-        comment = (f"{name}: a field of the real kind, generated by\n"
-                   f"twosr_drake.planning.fields.real_field(seed {seed}, start_heading_rad="
-                   f"{heading!r}) (fields.POCKET_CASES).\n"
-                   "An irregular object, 5-6 quadrilaterals around it, the straight goal tucked "
-                   "beside the object\n"
-                   "30-60 mm (wheels included) from the nearest obstacle, both straight legs along "
-                   "its axis blocked.\n"
-                   "Regenerate: python -m twosr_drake.planning.fields scenarios/")
+        comment = (
+            f"{name}: a field of the real kind, generated by\n"
+            f"twosr_drake.planning.fields.real_field(seed {seed}, start_heading_rad="
+            f"{heading!r}) (fields.POCKET_CASES).\n"
+            "An irregular object, 5-6 quadrilaterals around it, the straight goal tucked "
+            "beside the object\n"
+            "30-60 mm (wheels included) from the nearest obstacle, both straight legs along "
+            "its axis blocked.\n"
+            "Regenerate: python -m twosr_drake.planning.fields scenarios/"
+        )
         out.append(write_scenario_yaml(scenario, Path(directory) / f"{name}.yaml", comment))
     return out
 

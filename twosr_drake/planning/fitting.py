@@ -117,9 +117,14 @@ def _pseudo_abs(v, eps):
 
 def _solve_slsqp(evaluate, guess, lower, upper, plan) -> tuple[np.ndarray, int, int]:
     """scipy SLSQP on the box; returns (x, iterations, status 0 = converged)."""
-    solution = minimize(lambda z: evaluate(z)[0], guess, jac=lambda z: evaluate(z)[1],
-                        method="SLSQP", bounds=list(zip(lower, upper)),
-                        options={"maxiter": plan.fit.max_iterations, "ftol": plan.fit.tolerance})
+    solution = minimize(
+        lambda z: evaluate(z)[0],
+        guess,
+        jac=lambda z: evaluate(z)[1],
+        method="SLSQP",
+        bounds=list(zip(lower, upper)),
+        options={"maxiter": plan.fit.max_iterations, "ftol": plan.fit.tolerance},
+    )
     return solution.x, solution.nit, solution.status
 
 
@@ -141,14 +146,15 @@ def _solve_snopt(evaluate, guess, lower, upper, plan) -> tuple[np.ndarray, int, 
     prog.AddCost(cost, z)
     prog.AddBoundingBoxConstraint(lower, upper, z)
     options = SolverOptions()
-    options.SetOption(SnoptSolver.id(), "Major optimality tolerance", plan.fit.tolerance ** 0.5)
+    options.SetOption(SnoptSolver.id(), "Major optimality tolerance", plan.fit.tolerance**0.5)
     options.SetOption(SnoptSolver.id(), "Major iterations limit", plan.fit.max_iterations)
     result = SnoptSolver().Solve(prog, guess, options)
     return result.GetSolution(z), -1, 0 if result.is_success() else 1
 
 
-def fit_configurations(front_path, middle_path, rear_path, q_start, *, front: str,
-                       params: Params) -> FitResult:
+def fit_configurations(
+    front_path, middle_path, rear_path, q_start, *, front: str, params: Params
+) -> FitResult:
     """Fit q_n to the n-th samples of the three control-point paths (eq. 20).
 
     Args:
@@ -170,8 +176,10 @@ def fit_configurations(front_path, middle_path, rear_path, q_start, *, front: st
     paths = [np.asarray(p, dtype=float) for p in (front_path, middle_path, rear_path)]
     n = len(paths[1])
     if any(p.shape != (n, 2) for p in paths):
-        raise ValueError("front, middle and rear paths must be (n, 2) arrays of equal length, got "
-                         f"{[p.shape for p in paths]}")
+        raise ValueError(
+            "front, middle and rear paths must be (n, 2) arrays of equal length, got "
+            f"{[p.shape for p in paths]}"
+        )
     targets = np.stack(paths, axis=1)  # (n, 3, 2): [front, middle, rear]
     robot, plan = params.robot, params.planning
     # geometry returns [head, middle, tail]; reorder to [front, middle, rear].
@@ -187,8 +195,9 @@ def fit_configurations(front_path, middle_path, rear_path, q_start, *, front: st
     # the tip's displacement per unit curvature), so that BFGS starts from a sensible Hessian.
     length = robot.segment_length_m
     reach = robot.connector_length_m + robot.lu_side_m
-    scale = np.array([1.0, 1.0, length + reach, length * (length / 2 + reach),
-                      length * (length / 2 + reach)])
+    scale = np.array(
+        [1.0, 1.0, length + reach, length * (length / 2 + reach), length * (length / 2 + reach)]
+    )
     gammas = heading_targets(paths[1], front, paths[0], paths[2])
 
     out = np.empty((n, 5))
@@ -201,12 +210,24 @@ def fit_configurations(front_path, middle_path, rear_path, q_start, *, front: st
     for i in range(n):
         target = targets[i]
         gamma = previous[2] + wrap_angle(gammas[i] - previous[2])
-        lower = np.array([target[1, 0] - plan.fit.position_bound_m,
-                          target[1, 1] - plan.fit.position_bound_m,
-                          gamma - plan.fit.heading_bound_rad, -k_max, -k_max])
-        upper = np.array([target[1, 0] + plan.fit.position_bound_m,
-                          target[1, 1] + plan.fit.position_bound_m,
-                          gamma + plan.fit.heading_bound_rad, k_max, k_max])
+        lower = np.array(
+            [
+                target[1, 0] - plan.fit.position_bound_m,
+                target[1, 1] - plan.fit.position_bound_m,
+                gamma - plan.fit.heading_bound_rad,
+                -k_max,
+                -k_max,
+            ]
+        )
+        upper = np.array(
+            [
+                target[1, 0] + plan.fit.position_bound_m,
+                target[1, 1] + plan.fit.position_bound_m,
+                gamma + plan.fit.heading_bound_rad,
+                k_max,
+                k_max,
+            ]
+        )
         anchor = previous.copy()
         cache: dict = {}
 
@@ -221,8 +242,12 @@ def fit_configurations(front_path, middle_path, rear_path, q_start, *, front: st
                 dq = q - anchor
                 a_t, d_t = _pseudo_abs(q[2] - gamma, eps_t)
                 a_k, d_k = _pseudo_abs(q[3:5], eps_k)
-                cost = (weights @ (norms - eps_r) + dq @ (smooth_w * dq)
-                        + plan.fit.lambda_theta * a_t + plan.fit.lambda_kappa * a_k.sum())
+                cost = (
+                    weights @ (norms - eps_r)
+                    + dq @ (smooth_w * dq)
+                    + plan.fit.lambda_theta * a_t
+                    + plan.fit.lambda_kappa * a_k.sum()
+                )
                 grad = np.einsum("i,ij,ijk->k", weights / norms, r, jac[order]) + 2 * smooth_w * dq
                 grad[2] += plan.fit.lambda_theta * d_t
                 grad[3:5] += plan.fit.lambda_kappa * d_k
@@ -241,6 +266,13 @@ def fit_configurations(front_path, middle_path, rear_path, q_start, *, front: st
         residuals[i] = np.linalg.norm(points[order] - target, axis=1)
         out[i] = previous
     out[:, 2] = wrap_angle(out[:, 2])
-    return FitResult(configurations=out, residuals_m=residuals, solve_time_s=times,
-                     gamma_rad=gammas, iterations=iterations, status=status,
-                     success=status == 0, front=front)
+    return FitResult(
+        configurations=out,
+        residuals_m=residuals,
+        solve_time_s=times,
+        gamma_rad=gammas,
+        iterations=iterations,
+        status=status,
+        success=status == 0,
+        front=front,
+    )

@@ -72,8 +72,11 @@ def curvature_extrema(kappa, eta: float, prominence: float = 0.0) -> list[int]:
     kappa = np.asarray(kappa, dtype=float)
     if len(kappa) < 3:
         return []
-    found = [n for sign in (1.0, -1.0)
-             for n in find_peaks(sign * kappa, prominence=prominence if prominence > 0 else None)[0]]
+    found = [
+        n
+        for sign in (1.0, -1.0)
+        for n in find_peaks(sign * kappa, prominence=prominence if prominence > 0 else None)[0]
+    ]
     return sorted(int(n) for n in found if abs(kappa[n]) > eta)
 
 
@@ -125,11 +128,13 @@ def key_configurations(configurations, *, params: Params, start_configuration) -
         why.setdefault(int(index), set()).add(reason)
 
     for j in (3, 4):
-        for n in curvature_extrema(q[:, j], plan.key.curvature_eta_per_m,
-                                   params.control.dkappa_min_per_m):
+        for n in curvature_extrema(
+            q[:, j], plan.key.curvature_eta_per_m, params.control.dkappa_min_per_m
+        ):
             add(n, "curvature extremum")
-        for first, last in flat_regions(q[:, j], plan.key.flat_epsilon_per_m,
-                                        plan.key.flat_min_samples):
+        for first, last in flat_regions(
+            q[:, j], plan.key.flat_epsilon_per_m, plan.key.flat_min_samples
+        ):
             add(first, "flat region")
             add(last, "flat region")
     for axis in (0, 1):
@@ -147,13 +152,15 @@ def key_configurations(configurations, *, params: Params, start_configuration) -
                 why[n] |= why[kept.pop()]
             kept.append(n)
         elif position_distance(previous, q[n]) > plan.key.min_distance_m and (
-                "spatial extremum" in why[n]
-                or np.abs(q[n, 3:5] - previous[3:5]).max() > params.control.dkappa_min_per_m):
+            "spatial extremum" in why[n]
+            or np.abs(q[n, 3:5] - previous[3:5]).max() > params.control.dkappa_min_per_m
+        ):
             kept.append(n)
             previous = q[n]
     reasons = ["start"] + ["+".join(sorted(why[n])) for n in kept]
-    return KeyConfigResult(indices=kept, configurations=np.vstack([start, q[kept]]),
-                           reasons=reasons)
+    return KeyConfigResult(
+        indices=kept, configurations=np.vstack([start, q[kept]]), reasons=reasons
+    )
 
 
 def interpolate_key_configurations(key_configurations, *, params: Params) -> np.ndarray:
@@ -172,9 +179,13 @@ def interpolate_key_configurations(key_configurations, *, params: Params) -> np.
     for a, b in zip(keys[:-1], keys[1:]):
         delta = b - a
         delta[2] = wrap_angle(delta[2])
-        steps = int(max(np.ceil(np.hypot(delta[0], delta[1]) / plan.waypoint.step_m),
-                        np.ceil(abs(delta[2]) / plan.waypoint.step_rad),
-                        np.ceil(np.abs(delta[3:5]).max() / plan.waypoint.step_per_m)))
+        steps = int(
+            max(
+                np.ceil(np.hypot(delta[0], delta[1]) / plan.waypoint.step_m),
+                np.ceil(abs(delta[2]) / plan.waypoint.step_rad),
+                np.ceil(np.abs(delta[3:5]).max() / plan.waypoint.step_per_m),
+            )
+        )
         for i in range(1, steps + 1):
             waypoints.append(a + delta * (i / steps))
     out = np.array(waypoints)

@@ -41,8 +41,9 @@ from twosr_drake.planning.execution import footprint_clearances, waypoint_move_c
 
 def footprint_reach_m(shape, params: Params) -> float:
     """Largest distance (m) of the shape's wheel-inclusive footprint from its body frame {B}."""
-    corners, centreline = footprint_corners(np.r_[0.0, 0.0, 0.0, np.asarray(shape, float)],
-                                          params.robot)
+    corners, centreline = footprint_corners(
+        np.r_[0.0, 0.0, 0.0, np.asarray(shape, float)], params.robot
+    )
     bridge = np.linalg.norm(centreline, axis=-1).max() + params.robot.bridge_width_m / 2.0
     return float(max(np.linalg.norm(corners, axis=-1).max(), bridge))
 
@@ -52,15 +53,25 @@ def curvature_displacement_m(shape, error_per_m: float, params: Params) -> float
     curvature is off by up to error_per_m (either sign, one or both segments)."""
     shape = np.asarray(shape, dtype=float)
     signs = np.array([[1, 0], [-1, 0], [0, 1], [0, -1], [1, 1], [1, -1], [-1, 1], [-1, -1]])
-    q = np.column_stack([np.zeros((len(signs) + 1, 3)),
-                         np.vstack([shape, shape + error_per_m * signs])])
+    q = np.column_stack(
+        [np.zeros((len(signs) + 1, 3)), np.vstack([shape, shape + error_per_m * signs])]
+    )
     corners, centreline = footprint_corners(q, params.robot)
-    return float(max(np.linalg.norm(corners[1:] - corners[0], axis=-1).max(),
-                     np.linalg.norm(centreline[1:] - centreline[0], axis=-1).max()))
+    return float(
+        max(
+            np.linalg.norm(corners[1:] - corners[0], axis=-1).max(),
+            np.linalg.norm(centreline[1:] - centreline[0], axis=-1).max(),
+        )
+    )
 
 
-def planning_margin_m(params: Params, shape, moving: bool = True,
-                      envelope_fraction: float = 1.0, reshaped: bool = True) -> float:
+def planning_margin_m(
+    params: Params,
+    shape,
+    moving: bool = True,
+    envelope_fraction: float = 1.0,
+    reshaped: bool = True,
+) -> float:
     """The clearance (m) a footprint of ``shape`` keeps in the plan (module docstring).
 
     Args:
@@ -76,11 +87,17 @@ def planning_margin_m(params: Params, shape, moving: bool = True,
     """
     t = params.tracking
     if moving:
-        position, heading, curvature = (t.position_moving_m, t.heading_moving_rad,
-                                        t.curvature_moving_per_m)
+        position, heading, curvature = (
+            t.position_moving_m,
+            t.heading_moving_rad,
+            t.curvature_moving_per_m,
+        )
     else:
-        position, heading, curvature = (t.position_rest_m, t.heading_rest_rad,
-                                        t.curvature_rest_per_m)
+        position, heading, curvature = (
+            t.position_rest_m,
+            t.heading_rest_rad,
+            t.curvature_rest_per_m,
+        )
     tracking = position + heading * footprint_reach_m(shape, params)
     if reshaped:
         tracking += curvature_displacement_m(shape, curvature, params)
@@ -102,8 +119,9 @@ def waypoint_clearances_m(waypoints, obstacles, workspace, params: Params) -> np
         from waypoint w - 1 to waypoint w, both ends included (the move leaves from w - 1).
     """
     waypoints = np.atleast_2d(np.asarray(waypoints, dtype=float))
-    moves = [waypoints[:1]] + [waypoint_move_configurations(a, b, params)
-                               for a, b in zip(waypoints[:-1], waypoints[1:])]
+    moves = [waypoints[:1]] + [
+        waypoint_move_configurations(a, b, params) for a, b in zip(waypoints[:-1], waypoints[1:])
+    ]
     counts = np.array([len(m) for m in moves])
     union = shapely.union_all(list(obstacles)) if len(obstacles) else None
     values = footprint_clearances(np.vstack(moves), union, workspace, params)

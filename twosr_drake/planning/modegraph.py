@@ -173,12 +173,14 @@ def rigid_move_durations_s(poses_from, poses_to, params: Params) -> np.ndarray:
     dth = wrap_angle(b[:, 2] - a[:, 2])
     mid = a[:, 2] + dth / 2.0
     dx, dy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
-    distances = np.abs(np.stack([np.cos(mid) * dx + np.sin(mid) * dy,
-                                 -np.sin(mid) * dx + np.cos(mid) * dy, dth]))
+    distances = np.abs(
+        np.stack([np.cos(mid) * dx + np.sin(mid) * dy, -np.sin(mid) * dx + np.cos(mid) * dy, dth])
+    )
     v = np.asarray(c.rigid_velocity_limits, dtype=float)[:, None]
     acc = np.asarray(c.rigid_rate_limits, dtype=float)[:, None]
-    seconds = np.where(distances <= v * v / acc, 2.0 * np.sqrt(distances / acc),
-                       distances / v + v / acc)
+    seconds = np.where(
+        distances <= v * v / acc, 2.0 * np.sqrt(distances / acc), distances / v + v / acc
+    )
     return seconds.max(axis=0) + 2.0 * params.planning.source.update_period_s
 
 
@@ -208,8 +210,15 @@ def straight_line_bounds_s(poses, params: Params) -> np.ndarray:
     i, j = np.triu_indices(n, 1)
     delta = poses[j] - poses[i]
     delta[:, 2] = wrap_angle(delta[:, 2])
-    steps = np.maximum(1, np.ceil(np.maximum(np.hypot(delta[:, 0], delta[:, 1]) / plan.waypoint.step_m,
-                                             np.abs(delta[:, 2]) / plan.waypoint.step_rad))).astype(int)
+    steps = np.maximum(
+        1,
+        np.ceil(
+            np.maximum(
+                np.hypot(delta[:, 0], delta[:, 1]) / plan.waypoint.step_m,
+                np.abs(delta[:, 2]) / plan.waypoint.step_rad,
+            )
+        ),
+    ).astype(int)
     pair = np.repeat(np.arange(len(i)), steps)
     k = np.arange(len(pair)) - np.repeat(np.cumsum(steps) - steps, steps)
     start = poses[i][pair] + delta[pair] * (k / steps[pair])[:, None]
@@ -241,8 +250,10 @@ class ThermalClock:
         self.start = tuple(float(t) for t in start_degC)
         self._melt: dict = {}
         self._reshapes: dict = {}
-        self._solidify = tuple(thermal.transition_duration_s(j, params.fsm.hold_setpoint_degC, False,
-                                                             params) for j in (1, 2))
+        self._solidify = tuple(
+            thermal.transition_duration_s(j, params.fsm.hold_setpoint_degC, False, params)
+            for j in (1, 2)
+        )
         self._tau = tuple(s.time_constant_s for s in params.thermal.segments)
 
     def melt_s(self, segment: int, degC: float) -> float:
@@ -253,8 +264,9 @@ class ThermalClock:
 
     def cooled(self, temps, seconds: float) -> tuple:
         ambient = self.params.thermal.ambient_degC
-        return tuple(ambient + (t - ambient) * math.exp(-seconds / tau)
-                     for t, tau in zip(temps, self._tau))
+        return tuple(
+            ambient + (t - ambient) * math.exp(-seconds / tau) for t, tau in zip(temps, self._tau)
+        )
 
     def reshape(self, shape_from, shape_to, temps) -> tuple[float, tuple]:
         """(duration s, temperatures after) of the supervisor's reshape shape_from -> shape_to.
@@ -271,8 +283,14 @@ class ThermalClock:
         moving = [j for j in (0, 1) if abs(shape_to[j] - shape_from[j]) > dk]
         if not moving:
             return 0.0, temps
-        parts = [(self.melt_s(j + 1, temps[j]), bending_duration_s(shape_from[j], shape_to[j], params),
-                  self._solidify[j]) for j in moving]
+        parts = [
+            (
+                self.melt_s(j + 1, temps[j]),
+                bending_duration_s(shape_from[j], shape_to[j], params),
+                self._solidify[j],
+            )
+            for j in moving
+        ]
         strategy = params.control.shape_strategy
         if strategy == "simultaneous":
             total = sum(max(p[i] for p in parts) for i in range(3))
@@ -298,8 +316,14 @@ class _Space:
     rigid move's grown outline keeps ShapeCheck.CORNER_FACTOR of what it is asked.
     """
 
-    def __init__(self, obstacles, workspace, params: Params, envelope_fraction: float = 1.0,
-                 exact_shape: Shape | None = None):
+    def __init__(
+        self,
+        obstacles,
+        workspace,
+        params: Params,
+        envelope_fraction: float = 1.0,
+        exact_shape: Shape | None = None,
+    ):
         self.params = params
         self.exact_shape = exact_shape
         self.obstacles = list(obstacles)
@@ -314,14 +338,16 @@ class _Space:
         """planning_margin_m of the shape (m), memoised."""
         key = (shape, moving)
         if key not in self._margins:
-            self._margins[key] = planning_margin_m(self.params, shape, moving, self.fraction,
-                                                   reshaped=shape != self.exact_shape)
+            self._margins[key] = planning_margin_m(
+                self.params, shape, moving, self.fraction, reshaped=shape != self.exact_shape
+            )
         return self._margins[key]
 
     def plan_margin_m(self, waypoints) -> float:
         """The smallest margin any move or stop of these waypoints is made to keep (m)."""
-        return min(self.margin(shape_key(q[3:5]), moving) for q in waypoints
-                   for moving in (True, False))
+        return min(
+            self.margin(shape_key(q[3:5]), moving) for q in waypoints for moving in (True, False)
+        )
 
     def keeps(self, result: ExecutionPlan) -> bool:
         """True when a plan made at another share keeps this share's margins at every
@@ -329,11 +355,20 @@ class _Space:
         shapes bent from the first reshape on."""
         w = result.waypoints
         first = result.reshape_waypoints[0] if result.reshape_waypoints else len(w)
-        return all(clearance >= max(planning_margin_m(
-            self.params, shape_key(q[3:5]), moving, self.fraction,
-            reshaped=i >= first or shape_key(q[3:5]) != self.exact_shape)
-            for moving in (True, False))
-            for i, (q, clearance) in enumerate(zip(w, result.waypoint_clearances_m)))
+        return all(
+            clearance
+            >= max(
+                planning_margin_m(
+                    self.params,
+                    shape_key(q[3:5]),
+                    moving,
+                    self.fraction,
+                    reshaped=i >= first or shape_key(q[3:5]) != self.exact_shape,
+                )
+                for moving in (True, False)
+            )
+            for i, (q, clearance) in enumerate(zip(w, result.waypoint_clearances_m))
+        )
 
     def keeps_bent_margin(self, result: ExecutionPlan) -> bool:
         """True when every waypoint from the first reshape on that is in exact_shape (the
@@ -344,20 +379,28 @@ class _Space:
         for i in range(result.reshape_waypoints[0], len(w)):
             shape = shape_key(w[i, 3:5])
             if shape == self.exact_shape and result.waypoint_clearances_m[i] < max(
-                    planning_margin_m(self.params, shape, moving, self.fraction)
-                    for moving in (True, False)):
+                planning_margin_m(self.params, shape, moving, self.fraction)
+                for moving in (True, False)
+            ):
                 return False
         return True
 
     def clearances(self, configurations, at_least_m: float = 0.0) -> np.ndarray:
         """Footprint clearances, exact up to the cap or at_least_m, whichever is larger."""
-        return footprint_clearances(np.atleast_2d(configurations), self.tree, self.workspace,
-                                    self.params, cap_m=max(self.cap, at_least_m))
+        return footprint_clearances(
+            np.atleast_2d(configurations),
+            self.tree,
+            self.workspace,
+            self.params,
+            cap_m=max(self.cap, at_least_m),
+        )
 
     def pose_clearances(self, poses, shape: Shape, at_least_m: float) -> np.ndarray:
         """clearances of (m, 3) poses in one shape."""
         poses = np.asarray(poses)
-        return self.clearances(np.column_stack([poses, np.tile(shape, (len(poses), 1))]), at_least_m)
+        return self.clearances(
+            np.column_stack([poses, np.tile(shape, (len(poses), 1))]), at_least_m
+        )
 
     def swing_clear(self, configurations, shape: tuple) -> bool:
         """True when a reshape's configurations (sampled at planning.execution.check_step_m of body
@@ -368,14 +411,16 @@ class _Space:
     def _shape_check(self, shape: tuple, margin_m: float) -> ShapeCheck:
         key = (shape, margin_m)
         if key not in self._checks:
-            self._checks[key] = ShapeCheck(shape, self.tree, self.workspace, self.params,
-                                           margin_m / ShapeCheck.CORNER_FACTOR)
+            self._checks[key] = ShapeCheck(
+                shape, self.tree, self.workspace, self.params, margin_m / ShapeCheck.CORNER_FACTOR
+            )
         return self._checks[key]
 
     def check(self, shape: tuple) -> ShapeCheck:
         """The rigid moves' check: the moving margin plus half the check step."""
-        return self._shape_check(shape, self.margin(shape, True)
-                                 + self.params.planning.execution.check_step_m / 2.0)
+        return self._shape_check(
+            shape, self.margin(shape, True) + self.params.planning.execution.check_step_m / 2.0
+        )
 
     def rest_check(self, shape: tuple) -> ShapeCheck:
         """A pose the robot stops at in this shape: the rest margin."""
@@ -393,20 +438,25 @@ def same_pose(p, q, params: Params) -> bool:
     """True when poses p and q are within the arrival tolerances of each other (the controller
     counts one reached at the other: they are the same anchor)."""
     c = params.control
-    return bool(np.hypot(*(q[:2] - p[:2])) <= c.position_tolerance_m
-                and abs(wrap_angle(q[2] - p[2])) <= c.angle_tolerance_rad)
+    return bool(
+        np.hypot(*(q[:2] - p[:2])) <= c.position_tolerance_m
+        and abs(wrap_angle(q[2] - p[2])) <= c.angle_tolerance_rad
+    )
 
 
-def with_passage_anchors(middle: list, passages: PassageProposals | None, ends: list,
-                         near: Callable) -> list:
+def with_passage_anchors(
+    middle: list, passages: PassageProposals | None, ends: list, near: Callable
+) -> list:
     """The guide's anchor poses and the passage proposals' (passages.PassageProposals), in
     order along its medial route; a pose near (the arrival tolerances) one of ``ends`` or an
     earlier one is the same node and left out. ``middle`` as it is without proposals."""
     if passages is None or not len(passages.configurations):
         return middle
     along = route_offsets(passages.route, [q[:2] for q in middle]) if middle else np.zeros(0)
-    items = sorted([(s, 0, i) for i, s in enumerate(along)]
-                   + [(s, 1, j) for j, s in enumerate(passages.route_offsets_m)])
+    items = sorted(
+        [(s, 0, i) for i, s in enumerate(along)]
+        + [(s, 1, j) for j, s in enumerate(passages.route_offsets_m)]
+    )
     out: list = []
     for _, proposed, i in items:
         q = passages.configurations[i, :3] if proposed else middle[i]
@@ -470,8 +520,9 @@ class SearchProblem:
         for q in (self.guide[i, :3] for i in spread):
             if not any(same_pose(q, p, params) for p in [*ends, *middle]):
                 middle.append(q)
-        middle = with_passage_anchors(middle, self.passages, ends,
-                                      functools.partial(same_pose, params=params))
+        middle = with_passage_anchors(
+            middle, self.passages, ends, functools.partial(same_pose, params=params)
+        )
         return np.array([self.start[:3], *middle, self.goal[:3]])
 
     def reshape_targets(self) -> list[Shape]:
@@ -481,8 +532,9 @@ class SearchProblem:
         params, plan = self.params, self.params.planning
         proposals = [self.goal_shape, self.start_shape] + passage_shapes(self.passages)
         proposals += [shape_key(self.guide[i, 3:5]) for i in self.key_indices]
-        proposals += [shape_key(self.guide[i, 3:5])
-                      for i in _spread(len(self.guide), plan.search.max_anchors)]
+        proposals += [
+            shape_key(self.guide[i, 3:5]) for i in _spread(len(self.guide), plan.search.max_anchors)
+        ]
         targets: list[Shape] = []
         for s in proposals:
             if all(needs_reshape(s, t, params) for t in targets):
@@ -583,8 +635,13 @@ class ModeGraphSearch:
     comes off the heap.
     """
 
-    def __init__(self, problem: SearchProblem, space: _Space, max_ompl_iterations: int,
-                 max_cost_s: float | None):
+    def __init__(
+        self,
+        problem: SearchProblem,
+        space: _Space,
+        max_ompl_iterations: int,
+        max_cost_s: float | None,
+    ):
         self.problem = problem
         self.params = problem.params
         self.space = space
@@ -598,7 +655,9 @@ class ModeGraphSearch:
         # (the estimate of a blocked straight move).
         self.bounds = straight_line_bounds_s(self.anchors, self.params)
         n = len(self.anchors)
-        self.along = np.concatenate([[0.0], np.cumsum(self.bounds[np.arange(n - 1), np.arange(1, n)])])
+        self.along = np.concatenate(
+            [[0.0], np.cumsum(self.bounds[np.arange(n - 1), np.arange(1, n)])]
+        )
         self.queries = 0
         self.work = RigidQueryStats()
         self._valid: dict[Shape, np.ndarray] = {}
@@ -624,15 +683,17 @@ class ModeGraphSearch:
         return np.cumsum(self.valid_anchors(shape))
 
     def is_goal(self, node: Node) -> bool:
-        return (node.anchor == self.goal_anchor
-                and not needs_reshape(node.shape, self.problem.goal_shape, self.params))
+        return node.anchor == self.goal_anchor and not needs_reshape(
+            node.shape, self.problem.goal_shape, self.params
+        )
 
     def reshape_clear(self, edge: Edge) -> bool:
         """True when the reshape's swing keeps the rest margin of its target shape."""
         key = (edge.source.anchor, edge.source.shape, edge.target.shape)
         if key not in self._reshapes:
-            configs = reshape_configurations(self.anchors[edge.source.anchor], edge.source.shape,
-                                             edge.target.shape, self.params)
+            configs = reshape_configurations(
+                self.anchors[edge.source.anchor], edge.source.shape, edge.target.shape, self.params
+            )
             self._reshapes[key] = self.space.swing_clear(configs, edge.target.shape)
         return self._reshapes[key]
 
@@ -645,8 +706,12 @@ class ModeGraphSearch:
         todo = np.flatnonzero(known[a] < 0)
         todo = todo[todo != a]
         if len(todo):
-            ok = moves_free(self.space.check(shape), np.tile(self.anchors[a], (len(todo), 1)),
-                            self.anchors[todo], self.params.planning.execution.check_step_m)
+            ok = moves_free(
+                self.space.check(shape),
+                np.tile(self.anchors[a], (len(todo), 1)),
+                self.anchors[todo],
+                self.params.planning.execution.check_step_m,
+            )
             known[a, todo] = known[todo, a] = ok
         return known[a] > 0
 
@@ -693,7 +758,9 @@ class ModeGraphSearch:
                 cost = self.leg(edge).duration_s
             elif free[b]:
                 cost = self.bounds[a, b]
-            elif state is MoveState.UNASKED and abs(rank[b] - rank[a]) > plan.search.ompl_neighbours:
+            elif (
+                state is MoveState.UNASKED and abs(rank[b] - rank[a]) > plan.search.ompl_neighbours
+            ):
                 continue
             else:
                 # No straight move: expect a detour as long as the route between.
@@ -747,8 +814,15 @@ class ModeGraphSearch:
                     # not hide a dearer way to the same node (a failed one would block it).
                     if step.edge.kind is not LegKind.RESHAPE:
                         best[nxt] = ng
-                    heapq.heappush(heap, (ng + bounds[nxt.anchor, goal], ng, tick,
-                                          Arrival(nxt, node, step.edge, step.temps_after)))
+                    heapq.heappush(
+                        heap,
+                        (
+                            ng + bounds[nxt.anchor, goal],
+                            ng,
+                            tick,
+                            Arrival(nxt, node, step.edge, step.temps_after),
+                        ),
+                    )
                     tick += 1
         return None
 
@@ -758,9 +832,17 @@ class ModeGraphSearch:
         self.queries += 1
         shape, low, high = key = edge.move
         record = self.move(edge)
-        query = record.query if record.query is not None else RigidMove(
-            self.space.check(shape), self.anchors[low], self.anchors[high], self.params,
-            region=self.problem.corridor)
+        query = (
+            record.query
+            if record.query is not None
+            else RigidMove(
+                self.space.check(shape),
+                self.anchors[low],
+                self.anchors[high],
+                self.params,
+                region=self.problem.corridor,
+            )
+        )
         left = self.max_ompl_iterations - self.work.iterations
         poses = query.plan(max(1, min(self.params.planning.rigid.free_iterations, left)), self.work)
         if poses is not None:
@@ -804,17 +886,29 @@ class ModeGraphSearch:
                 break
             for edge in found.edges:  # a free straight move is a leg as it is
                 shape, low, high = edge.move
-                if (edge.kind is LegKind.RIGID and self.move(edge).state is MoveState.UNASKED
-                        and self._straight[shape][low, high] > 0):
-                    self._moves[edge.move] = MoveRecord(MoveState.FOUND, leg=self.rigid_leg(
-                        shape, np.vstack([self.anchors[low], self.anchors[high]])))
-            unchecked = [edge for edge in found.edges if edge.kind is LegKind.RIGID
-                         and self.move(edge).state is not MoveState.FOUND]
+                if (
+                    edge.kind is LegKind.RIGID
+                    and self.move(edge).state is MoveState.UNASKED
+                    and self._straight[shape][low, high] > 0
+                ):
+                    self._moves[edge.move] = MoveRecord(
+                        MoveState.FOUND,
+                        leg=self.rigid_leg(
+                            shape, np.vstack([self.anchors[low], self.anchors[high]])
+                        ),
+                    )
+            unchecked = [
+                edge
+                for edge in found.edges
+                if edge.kind is LegKind.RIGID and self.move(edge).state is not MoveState.FOUND
+            ]
             if not unchecked:
                 best_checked = found
                 break
-            if (best_checked is not None
-                    and best_checked.cost_s <= (1.0 + plan.search.suboptimality) * found.cost_s):
+            if (
+                best_checked is not None
+                and best_checked.cost_s <= (1.0 + plan.search.suboptimality) * found.cost_s
+            ):
                 break
             if self.work.iterations >= self.max_ompl_iterations:
                 break
@@ -835,16 +929,24 @@ class ModeGraphSearch:
     def _no_path_error(self, blocked: Edge | None) -> PlanningError:
         node = Node(0, self.problem.start_shape) if blocked is None else blocked.source
         pose, shape = self.anchors[node.anchor], node.shape
-        details = [f"searched: {self.work.iterations} RRTConnect iterations ({self.queries} moves "
-                   f"checked, {self.work.queries} OMPL queries)",
-                   f"stuck at anchor {node.anchor} of {len(self.anchors) - 1}, pose ({pose[0]:.3f}, "
-                   f"{pose[1]:.3f}, {pose[2]:.2f} rad) in shape ({shape[0]:.1f}, {shape[1]:.1f}) 1/m"]
+        details = [
+            f"searched: {self.work.iterations} RRTConnect iterations ({self.queries} moves "
+            f"checked, {self.work.queries} OMPL queries)",
+            f"stuck at anchor {node.anchor} of {len(self.anchors) - 1}, pose ({pose[0]:.3f}, "
+            f"{pose[1]:.3f}, {pose[2]:.2f} rad) in shape ({shape[0]:.1f}, {shape[1]:.1f}) 1/m",
+        ]
         if blocked is not None:
             to = self.anchors[blocked.target.anchor]
-            details.append(f"blocked: the rigid move to anchor {blocked.target.anchor} at "
-                           f"({to[0]:.3f}, {to[1]:.3f})")
-        return PlanningError("execution", "no rigid-move/reshape sequence reaches the goal",
-                             pose=pose, details=details)
+            details.append(
+                f"blocked: the rigid move to anchor {blocked.target.anchor} at "
+                f"({to[0]:.3f}, {to[1]:.3f})"
+            )
+        return PlanningError(
+            "execution",
+            "no rigid-move/reshape sequence reaches the goal",
+            pose=pose,
+            details=details,
+        )
 
     # The plan.
 
@@ -858,9 +960,12 @@ class ModeGraphSearch:
                 # Towards the middle of the free space: poses clearer than the margin by less
                 # than planning.rigid.push_target_m climb the clearance's gradient.
                 target = space.margin(leg.shape, True) + params.planning.rigid.push_target_m
-                clearance = functools.partial(space.pose_clearances, shape=leg.shape, at_least_m=target)
-                poses = push_from_obstacles(space.check(leg.shape), leg.poses, clearance, params,
-                                            target)
+                clearance = functools.partial(
+                    space.pose_clearances, shape=leg.shape, at_least_m=target
+                )
+                poses = push_from_obstacles(
+                    space.check(leg.shape), leg.poses, clearance, params, target
+                )
                 leg = Leg(LegKind.RIGID, leg.shape, poses, path_duration_s(poses, params))
                 legs.append(leg)
                 rows.extend(np.c_[leg.poses[1:], np.tile(leg.shape, (len(leg.poses) - 1, 1))])
@@ -882,12 +987,18 @@ class ModeGraphSearch:
                 temps = self.clock.cooled(temps, seconds)
             total += seconds
         clearances = waypoint_clearances_m(waypoints, space.obstacles, space.workspace, params)
-        return ExecutionPlan(waypoints=waypoints, legs=legs, reshape_waypoints=reshape_rows,
-                             min_clearance_m=float(clearances.min()), expected_duration_s=total,
-                             rigid_queries=self.queries, ompl_iterations=self.work.iterations,
-                             margin_m=space.plan_margin_m(waypoints),
-                             waypoint_clearances_m=clearances,
-                             envelope_fraction=space.fraction)
+        return ExecutionPlan(
+            waypoints=waypoints,
+            legs=legs,
+            reshape_waypoints=reshape_rows,
+            min_clearance_m=float(clearances.min()),
+            expected_duration_s=total,
+            rigid_queries=self.queries,
+            ompl_iterations=self.work.iterations,
+            margin_m=space.plan_margin_m(waypoints),
+            waypoint_clearances_m=clearances,
+            envelope_fraction=space.fraction,
+        )
 
 
 def _edges_to(node: Node, labels: dict[Node, Arrival]) -> list[Edge]:
@@ -900,10 +1011,18 @@ def _edges_to(node: Node, labels: dict[Node, Arrival]) -> list[Edge]:
     return edges[::-1]
 
 
-def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspace, params: Params,
-                    guide_configurations=None, key_indices=(), corridor=None,
-                    start_temperatures_degC=None, passages: PassageProposals | None = None
-                    ) -> ExecutionPlan:
+def plan_mode_graph(
+    start_configuration,
+    goal_configuration,
+    obstacles,
+    workspace,
+    params: Params,
+    guide_configurations=None,
+    key_indices=(),
+    corridor=None,
+    start_temperatures_degC=None,
+    passages: PassageProposals | None = None,
+) -> ExecutionPlan:
     """Search the (pose, shape) graph (module docstring) and return the controller's waypoints.
 
     Every move keeps margin.planning_margin_m (ExecutionPlan.margin_m and envelope_fraction say what
@@ -932,30 +1051,48 @@ def plan_mode_graph(start_configuration, goal_configuration, obstacles, workspac
     problem = SearchProblem(
         start=np.asarray(start_configuration, dtype=float)[:5],
         goal=np.asarray(goal_configuration, dtype=float)[:5],
-        obstacles=list(obstacles), workspace=workspace, params=params,
-        guide=(np.zeros((0, 5)) if guide_configurations is None
-               else np.asarray(guide_configurations, dtype=float).reshape(-1, 5)),
-        key_indices=tuple(key_indices), corridor=corridor,
-        start_temperatures_degC=(tuple(start_temperatures_degC) if start_temperatures_degC is not None
-                                 else (params.thermal.ambient_degC,) * 2),
-        passages=passages)
+        obstacles=list(obstacles),
+        workspace=workspace,
+        params=params,
+        guide=(
+            np.zeros((0, 5))
+            if guide_configurations is None
+            else np.asarray(guide_configurations, dtype=float).reshape(-1, 5)
+        ),
+        key_indices=tuple(key_indices),
+        corridor=corridor,
+        start_temperatures_degC=(
+            tuple(start_temperatures_degC)
+            if start_temperatures_degC is not None
+            else (params.thermal.ambient_degC,) * 2
+        ),
+        passages=passages,
+    )
     fractions = plan.margin.envelope_fractions
-    fallback = ModeGraphSearch(problem, _Space(obstacles, workspace, params, fractions[-1],
-                                               problem.start_shape),
-                               plan.search.max_ompl_iterations, None).run()
+    fallback = ModeGraphSearch(
+        problem,
+        _Space(obstacles, workspace, params, fractions[-1], problem.start_shape),
+        plan.search.max_ompl_iterations,
+        None,
+    ).run()
     ceiling_s = (1.0 + plan.margin.time_ratio) * fallback.expected_duration_s
     spaces = [_Space(obstacles, workspace, params, f, problem.start_shape) for f in fractions[:-1]]
     for space in spaces:
         # The plan of last resort may keep a larger share already (its paths are pushed
         # toward the middle): then it is that share's plan, and no search is needed.
         if space.keeps(fallback):
-            return dc.replace(fallback, margin_m=space.plan_margin_m(fallback.waypoints),
-                              envelope_fraction=space.fraction)
+            return dc.replace(
+                fallback,
+                margin_m=space.plan_margin_m(fallback.waypoints),
+                envelope_fraction=space.fraction,
+            )
     for space in spaces:
         # The start and the goal are given: a share whose rest margin one of them does not
         # keep has no plan.
-        if not all(space.rest_check(shape_key(q[3:5])).free(q[None, :3])[0]
-                   for q in (problem.start, problem.goal)):
+        if not all(
+            space.rest_check(shape_key(q[3:5])).free(q[None, :3])[0]
+            for q in (problem.start, problem.goal)
+        ):
             continue
         try:
             result = ModeGraphSearch(problem, space, plan.margin.ompl_iterations, ceiling_s).run()

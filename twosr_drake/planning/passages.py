@@ -82,14 +82,17 @@ class ArcFit:
         tangent as its heading (counter-clockwise travel for kappa > 0)."""
         theta = angle_rad + (math.pi / 2 if self.kappa_per_m > 0 else -math.pi / 2)
         x, y = np.asarray(centre, float) + self.body_radius_m * np.array(
-            [math.cos(angle_rad), math.sin(angle_rad)])
+            [math.cos(angle_rad), math.sin(angle_rad)]
+        )
         return np.array([x, y, float(wrap_angle(theta)), self.kappa_per_m, self.kappa_per_m])
 
 
 def _radial_extent(outline, centre) -> tuple[float, float]:
     points = np.asarray(outline.exterior.coords)
-    return (float(outline.distance(shapely.Point(centre))),
-            float(np.linalg.norm(points - np.asarray(centre), axis=1).max()))
+    return (
+        float(outline.distance(shapely.Point(centre))),
+        float(np.linalg.norm(points - np.asarray(centre), axis=1).max()),
+    )
 
 
 def arc_fit(radius_m: float, params: Params, samples: int = 24) -> ArcFit:
@@ -103,8 +106,9 @@ def arc_fit(radius_m: float, params: Params, samples: int = 24) -> ArcFit:
     """
     limit = params.robot.curvature_limit_per_m
     best = None
-    for kappa in np.r_[np.linspace(limit / samples, limit, samples),
-                       -np.linspace(limit / samples, limit, samples)]:
+    for kappa in np.r_[
+        np.linspace(limit / samples, limit, samples), -np.linspace(limit / samples, limit, samples)
+    ]:
         outline = footprint_polygon(np.array([0.0, 0.0, 0.0, kappa, kappa]), params.robot)
         side = 1.0 if kappa > 0 else -1.0  # the centre of curvature is on +y_B for kappa > 0
         body = radius_m
@@ -130,7 +134,7 @@ def fit_circle(points) -> tuple[np.ndarray, float, float]:
     mean = p.mean(axis=0)
     q = p - mean  # centred, so the solve is well conditioned
     a = np.column_stack([q, np.ones(len(q))])
-    d, e, f = np.linalg.lstsq(a, -(q ** 2).sum(axis=1), rcond=None)[0]
+    d, e, f = np.linalg.lstsq(a, -(q**2).sum(axis=1), rcond=None)[0]
     centre = -0.5 * np.array([d, e])
     radius = math.sqrt(max(centre @ centre - f, 0.0))
     rms = float(np.sqrt(np.mean((np.linalg.norm(q - centre, axis=1) - radius) ** 2)))
@@ -163,8 +167,9 @@ def medial_route(graph: nx.Graph, space: FreeSpace, start_xy, goal_xy, params: P
     outline = footprint_polygon(np.zeros(5), params.robot)
     x0, y0, x1, y1 = outline.bounds
     need = 0.5 * min(x1 - x0, y1 - y0) - space.inflation_m
-    wide = graph.edge_subgraph([(u, v) for u, v, d in graph.edges(data=True)
-                                if d["clearance"] >= need])
+    wide = graph.edge_subgraph(
+        [(u, v) for u, v, d in graph.edges(data=True) if d["clearance"] >= need]
+    )
     if wide.number_of_nodes() == 0:
         return None
     nodes = list(wide.nodes)
@@ -177,7 +182,11 @@ def medial_route(graph: nx.Graph, space: FreeSpace, start_xy, goal_xy, params: P
     except nx.NetworkXNoPath:
         return None
     parts = [edge_points(wide, a, b) for a, b in zip(path[:-1], path[1:])]
-    points = [np.asarray(start_xy, float)[None]] + [p for p in parts] + [np.asarray(goal_xy, float)[None]]
+    points = (
+        [np.asarray(start_xy, float)[None]]
+        + [p for p in parts]
+        + [np.asarray(goal_xy, float)[None]]
+    )
     route = np.vstack(points)
     keep = np.r_[True, np.linalg.norm(np.diff(route, axis=0), axis=1) > 1e-9]
     return route[keep]
@@ -205,8 +214,9 @@ def _best_nearby(configurations, tree, workspace, params: Params, offsets_m, tur
     tried[:, 0] += -np.sin(tried[:, 2]) * offset
     tried[:, 1] += np.cos(tried[:, 2]) * offset
     tried[:, 2] = wrap_angle(tried[:, 2] + turn)
-    clear = footprint_clearances(tried, tree, workspace, params,
-                                 cap_m=params.planning.execution.clearance_cap_m)
+    clear = footprint_clearances(
+        tried, tree, workspace, params, cap_m=params.planning.execution.clearance_cap_m
+    )
     best = clear.reshape(n, g).argmax(axis=1)
     return tried.reshape(n, g, 5)[np.arange(n), best], clear.reshape(n, g).max(axis=1)
 
@@ -222,18 +232,20 @@ def _retreat(goal, tree, workspace, params: Params) -> np.ndarray:
     slid = np.repeat(goal[None], len(directions) * len(steps), axis=0)
     d = np.repeat(np.column_stack([np.cos(directions), np.sin(directions)]), len(steps), axis=0)
     slid[:, :2] += d * np.tile(steps, len(directions))[:, None]
-    clear = footprint_clearances(slid, tree, workspace, params,
-                                 cap_m=plan.execution.clearance_cap_m).reshape(len(directions), -1)
+    clear = footprint_clearances(
+        slid, tree, workspace, params, cap_m=plan.execution.clearance_cap_m
+    ).reshape(len(directions), -1)
     free = np.cumprod(clear > 0.0, axis=1).sum(axis=1)
     if free.max() == 0:
         return np.zeros((0, 5))
-    worst = np.array([clear[k, :max(free[k], 1)].min() for k in range(len(directions))])
+    worst = np.array([clear[k, : max(free[k], 1)].min() for k in range(len(directions))])
     k = int(np.lexsort((-worst, -free))[0])
-    return slid.reshape(len(directions), len(steps), 5)[k, :free[k]]
+    return slid.reshape(len(directions), len(steps), 5)[k, : free[k]]
 
 
-def passage_proposals(graph: nx.Graph, space: FreeSpace, q_start, q_goal,
-                      params: Params) -> PassageProposals | None:
+def passage_proposals(
+    graph: nx.Graph, space: FreeSpace, q_start, q_goal, params: Params
+) -> PassageProposals | None:
     """Anchors and shapes from the free space where the guide sees no passage (module notes);
     None when the Voronoi graph has no route for the robot at all."""
     plan = params.planning
@@ -266,7 +278,7 @@ def passage_proposals(graph: nx.Graph, space: FreeSpace, q_start, q_goal,
         first, last = int(inner[0]), int(inner[-1])
         if last - first < 2:
             continue
-        centre, radius, _ = fit_circle(points[first:last + 1])
+        centre, radius, _ = fit_circle(points[first : last + 1])
         if not radius < plan.passage.max_radius_m:
             continue  # straight: the straight robot's own moves cover it
         key = round(radius, 3)
@@ -280,7 +292,9 @@ def passage_proposals(graph: nx.Graph, space: FreeSpace, q_start, q_goal,
             continue
         # Along the stretch and on by half a robot length past both ends (the body's extent
         # there), at the route's spacing: angles about the fitted centre.
-        ends = np.arctan2(points[[first, last], 1] - centre[1], points[[first, last], 0] - centre[0])
+        ends = np.arctan2(
+            points[[first, last], 1] - centre[1], points[[first, last], 0] - centre[0]
+        )
         sweep = wrap_angle(ends[1] - ends[0])
         run_on = math.copysign(half / radius, sweep)
         count = max(2, int(math.ceil(abs(sweep + 2 * run_on) * radius / step)) + 1)
@@ -296,17 +310,23 @@ def passage_proposals(graph: nx.Graph, space: FreeSpace, q_start, q_goal,
         # planning.passage.station_headings more. They are ordered right next to the stretch's
         # anchors, the end anchor's heading nearest, so the search's moves between route neighbours
         # join them.
-        for a, b, end, sign in ((lo - plan.passage.station_reach_m, lo, q[0], -1.0),
-                                (hi, hi + plan.passage.station_reach_m, q[-1], 1.0)):
+        for a, b, end, sign in (
+            (lo - plan.passage.station_reach_m, lo, q[0], -1.0),
+            (hi, hi + plan.passage.station_reach_m, q[-1], 1.0),
+        ):
             near = np.flatnonzero((along >= a) & (along <= b))
             if not len(near):
                 continue
             k = near[int(np.argmax(clearance[near]))]
             tangent = points[min(k + 1, len(points) - 1)] - points[max(k - 1, 0)]
-            spread = math.atan2(tangent[1], tangent[0]) + np.arange(
-                plan.passage.station_headings) * math.pi / plan.passage.station_headings
+            spread = (
+                math.atan2(tangent[1], tangent[0])
+                + np.arange(plan.passage.station_headings) * math.pi / plan.passage.station_headings
+            )
             headings = np.r_[end[2], spread]
-            configurations.append(np.array([[*points[k], wrap_angle(h), 0.0, 0.0] for h in headings]))
+            configurations.append(
+                np.array([[*points[k], wrap_angle(h), 0.0, 0.0] for h in headings])
+            )
             rank = np.arange(1, len(headings) + 1) * _ORDER_STEP_M
             offsets_along.append((lo - rank) if sign < 0 else (hi + rank))
     # A goal in a narrow place (its body frame, the route's end, under tau) gets a retreat.

@@ -121,8 +121,14 @@ def nearest_edges(graph: nx.Graph, points: np.ndarray) -> list[EdgeProjection]:
         proj = np.asarray(line.interpolate(along).coords[0])
         if graph.edges[u, v]["start"] != u:
             u, v = v, u
-        result.append(EdgeProjection(edge=(u, v), offset_m=float(along), point=proj,
-                                     distance_m=float(np.linalg.norm(proj - p))))
+        result.append(
+            EdgeProjection(
+                edge=(u, v),
+                offset_m=float(along),
+                point=proj,
+                distance_m=float(np.linalg.norm(proj - p)),
+            )
+        )
     return result
 
 
@@ -151,13 +157,21 @@ def insert_projections(graph: nx.Graph, projections: dict, space: FreeSpace) -> 
         chain = [u] + [("target", name) for _, name in items] + [v]
         work.remove_edge(u, v)
         for (_, name), point in zip(items, [p[-1] for p in pieces[:-1]]):
-            work.add_node(("target", name), pos=point,
-                          clearance=float(space.clearance(point[None])[0]))
+            work.add_node(
+                ("target", name), pos=point, clearance=float(space.clearance(point[None])[0])
+            )
         for a, b, pts in zip(chain[:-1], chain[1:], pieces):
             clear = space.clearance(pts)
             # An offset at an edge end yields a zero-length piece: the nodes coincide.
-            work.add_edge(a, b, start=a, points=pts, clearances=clear,
-                          length=float(_cumulative(pts)[-1]), clearance=float(clear.min()))
+            work.add_edge(
+                a,
+                b,
+                start=a,
+                points=pts,
+                clearances=clear,
+                length=float(_cumulative(pts)[-1]),
+                clearance=float(clear.min()),
+            )
     return work
 
 
@@ -175,14 +189,16 @@ def _leaving_direction(graph: nx.Graph, node, next_node, reach_m: float) -> np.n
     """Unit direction from node to the point reach_m along the edge to next_node."""
     pts = edge_points(graph, node, next_node)
     s = _cumulative(pts)
-    ahead = np.array([np.interp(min(reach_m, s[-1]), s, pts[:, 0]),
-                      np.interp(min(reach_m, s[-1]), s, pts[:, 1])])
+    ahead = np.array(
+        [np.interp(min(reach_m, s[-1]), s, pts[:, 0]), np.interp(min(reach_m, s[-1]), s, pts[:, 1])]
+    )
     d = ahead - pts[0]
     return d / max(float(np.linalg.norm(d)), np.finfo(float).tiny)
 
 
-def choose_entry(graph: nx.Graph, space: FreeSpace, start_point: np.ndarray, goal_node,
-                 params: Params):
+def choose_entry(
+    graph: nx.Graph, space: FreeSpace, start_point: np.ndarray, goal_node, params: Params
+):
     """Entry vertex v0 (eq. 14, see the module notes), or None when none is reachable.
 
     Candidates are the vertices connected to goal_node, in increasing (straight leg + graph
@@ -210,7 +226,7 @@ def choose_entry(graph: nx.Graph, space: FreeSpace, start_point: np.ndarray, goa
         checked, fallback = 0, None
         for rank, i in enumerate(order):
             if rank == checked:  # the legs are checked in batches, in the order they are tried
-                batch = order[checked:checked + max(64, checked)]
+                batch = order[checked : checked + max(64, checked)]
                 clear[batch] = space.segments_clear(start_point, pos[batch], need)
                 checked += len(batch)
             node = nodes[i]
@@ -247,14 +263,16 @@ def _projection_candidates(graph: nx.Graph, targets: np.ndarray, space: FreeSpac
     for index, nodes in enumerate(components):
         found = nearest_edges(graph.subgraph(nodes), targets)
         if [p.edge for p in found] != [p.edge for p in first] and all(
-                space.segment_clear(t, p.point, 0.0) for t, p in zip(targets, found)):
+            space.segment_clear(t, p.point, 0.0) for t, p in zip(targets, found)
+        ):
             others.append((sum(p.distance_m for p in found), index, found))
     for _, _, found in sorted(others, key=lambda item: item[:2]):
         yield found
 
 
-def plan_control_point_paths(traversable: nx.Graph, space: FreeSpace, q_start, q_target,
-                             params: Params) -> ControlPointPaths:
+def plan_control_point_paths(
+    traversable: nx.Graph, space: FreeSpace, q_start, q_target, params: Params
+) -> ControlPointPaths:
     """Stage 3: targets, projections, entry, Dijkstra guidance paths and the front LU.
 
     Raises PlanningError("paths", ...) when G^ is empty, no vertex is reachable from the start
@@ -274,9 +292,13 @@ def plan_control_point_paths(traversable: nx.Graph, space: FreeSpace, q_start, q
             break
     if entry is None:
         raise PlanningError(
-            "paths", "the target is not reachable", details=[
+            "paths",
+            "the target is not reachable",
+            details=[
                 "no traversable vertex connected to the target is reachable from the start by a "
-                f"straight leg out of the inflated obstacles (tau = {tau:.3f} m)"])
+                f"straight leg out of the inflated obstacles (tau = {tau:.3f} m)"
+            ],
+        )
     lengths, routes = nx.single_source_dijkstra(work, entry, weight="length")
     guidance, distances = {}, {}
     for name in CONTROL_POINT_NAMES:
@@ -285,13 +307,23 @@ def plan_control_point_paths(traversable: nx.Graph, space: FreeSpace, q_start, q
             raise PlanningError("paths", f"the {name} target point is not reachable from the entry")
         guidance[name], distances[name] = routes[node], float(lengths[node])
     half_length = params.robot.tip_to_tip_m / 2.0
-    access = {name: accessibility(space, targets[i], half_length)
-              for i, name in ((0, "head"), (2, "tail"))}
+    access = {
+        name: accessibility(space, targets[i], half_length)
+        for i, name in ((0, "head"), (2, "tail"))
+    }
     front, reason = choose_front(access, distances, params)
-    return ControlPointPaths(graph=work, targets=targets, projections=projections,
-                             start_point=start_point, entry=entry, guidance=guidance,
-                             distances_m=distances, front=front, front_reason=reason,
-                             accessibility_m2=access)
+    return ControlPointPaths(
+        graph=work,
+        targets=targets,
+        projections=projections,
+        start_point=start_point,
+        entry=entry,
+        guidance=guidance,
+        distances_m=distances,
+        front=front,
+        front_reason=reason,
+        accessibility_m2=access,
+    )
 
 
 def choose_front(access: dict, distances: dict, params: Params) -> tuple[str, str]:
@@ -309,5 +341,7 @@ def choose_front(access: dict, distances: dict, params: Params) -> tuple[str, st
     other = "tail" if accessible == "head" else "head"
     if distances[accessible] + ratio * params.robot.tip_to_tip_m >= distances[other]:
         return accessible, "the more accessible end leads"
-    return last, (f"the more accessible end ({accessible}) is reached first; leading with it "
-                  "would turn the body round in the passage, so the end reached last leads")
+    return last, (
+        f"the more accessible end ({accessible}) is reached first; leading with it "
+        "would turn the body round in the passage, so the end reached last leads"
+    )

@@ -44,8 +44,16 @@ from twosr_drake.planning.smoothing import SmoothedPaths, smooth_route
 from twosr_drake.planning.traversable import clearance_threshold, traversable_subgraph
 from twosr_drake.planning.voronoi import FreeSpace, build_voronoi_graph, free_space
 
-STAGES = ("voronoi", "traversable", "paths", "coordination", "smoothing", "fitting", "keyconfigs",
-          "execution")
+STAGES = (
+    "voronoi",
+    "traversable",
+    "paths",
+    "coordination",
+    "smoothing",
+    "fitting",
+    "keyconfigs",
+    "execution",
+)
 
 
 @dc.dataclass
@@ -192,8 +200,11 @@ class GuideResult:
     def stage_outputs(self) -> dict[str, Any]:
         """Field name -> value of every output that was computed (None left out): what a
         PlanningError's ``partial`` and the failure figures take."""
-        return {f.name: getattr(self, f.name) for f in dc.fields(self)
-                if getattr(self, f.name) is not None}
+        return {
+            f.name: getattr(self, f.name)
+            for f in dc.fields(self)
+            if getattr(self, f.name) is not None
+        }
 
 
 def plan_guide(scenario: Scenario, params: Params | None = None) -> GuideResult:
@@ -218,17 +229,24 @@ def plan_guide(scenario: Scenario, params: Params | None = None) -> GuideResult:
     graph = build_voronoi_graph(space, params.planning)
     timings["voronoi"] = time.perf_counter() - clock
     if graph.number_of_edges() == 0:
-        raise PlanningError("voronoi", "the free space has no Voronoi edges (no room to move)",
-                            partial=dict(params=params, timings_s=timings, space=space, graph=graph))
+        raise PlanningError(
+            "voronoi",
+            "the free space has no Voronoi edges (no room to move)",
+            partial=dict(params=params, timings_s=timings, space=space, graph=graph),
+        )
 
     clock = time.perf_counter()
     traversable = traversable_subgraph(graph, space, params)
     timings["traversable"] = time.perf_counter() - clock
     if traversable.number_of_edges() == 0:
-        raise PlanningError("traversable", "no passage keeps clearance >= tau = "
-                            f"{clearance_threshold(params):.3f} m from the inflated obstacles",
-                            partial=dict(params=params, timings_s=timings, space=space, graph=graph,
-                                         traversable=traversable))
+        raise PlanningError(
+            "traversable",
+            "no passage keeps clearance >= tau = "
+            f"{clearance_threshold(params):.3f} m from the inflated obstacles",
+            partial=dict(
+                params=params, timings_s=timings, space=space, graph=graph, traversable=traversable
+            ),
+        )
 
     guide_errors: list[PlanningError] = []
     control = coordinated = smoothed = fit = keys = None
@@ -246,27 +264,47 @@ def plan_guide(scenario: Scenario, params: Params | None = None) -> GuideResult:
         timings["smoothing"] = time.perf_counter() - clock
 
         clock = time.perf_counter()
-        fit = fit_configurations(smoothed.front, smoothed.middle, smoothed.rear, q_start,
-                                 front=control.front, params=params)
+        fit = fit_configurations(
+            smoothed.front,
+            smoothed.middle,
+            smoothed.rear,
+            q_start,
+            front=control.front,
+            params=params,
+        )
         timings["fitting"] = time.perf_counter() - clock
         worst = float(fit.residuals_m.max())
         if not worst <= params.planning.fit.residual_limit_m:
             n = int(np.argmax(fit.residuals_m.max(axis=1)))
-            guide_errors.append(PlanningError(
-                "fitting", f"control-point residual {worst * 1e3:.1f} mm at sample {n} exceeds "
-                f"{params.planning.fit.residual_limit_m * 1e3:.1f} mm (the guide proposes the "
-                "fit's other poses and shapes)", pose=fit.configurations[n, :3]))
+            guide_errors.append(
+                PlanningError(
+                    "fitting",
+                    f"control-point residual {worst * 1e3:.1f} mm at sample {n} exceeds "
+                    f"{params.planning.fit.residual_limit_m * 1e3:.1f} mm (the guide proposes the "
+                    "fit's other poses and shapes)",
+                    pose=fit.configurations[n, :3],
+                )
+            )
 
         clock = time.perf_counter()
         keys = key_configurations(fit.configurations, params=params, start_configuration=q_start)
         timings["keyconfigs"] = time.perf_counter() - clock
     except PlanningError as error:
         guide_errors.append(error)
-    return GuideResult(params=params, timings_s=timings, guide_errors=guide_errors, space=space,
-                       graph=graph, traversable=traversable, control_paths=control,
-                       coordinated=coordinated, smoothed=smoothed, fit=fit,
-                       key_indices=None if keys is None else list(keys.indices),
-                       key_configurations=None if keys is None else np.asarray(keys.configurations))
+    return GuideResult(
+        params=params,
+        timings_s=timings,
+        guide_errors=guide_errors,
+        space=space,
+        graph=graph,
+        traversable=traversable,
+        control_paths=control,
+        coordinated=coordinated,
+        smoothed=smoothed,
+        fit=fit,
+        key_indices=None if keys is None else list(keys.indices),
+        key_configurations=None if keys is None else np.asarray(keys.configurations),
+    )
 
 
 def plan_vmmp(scenario: Scenario, params: Params | None = None) -> VmmpPlan:
@@ -305,10 +343,17 @@ def plan_vmmp(scenario: Scenario, params: Params | None = None) -> VmmpPlan:
         route = np.vstack([q_start[:2], guide.smoothed.middle, q_goal[:2]])
         corridor = shapely.LineString(route).buffer(params.planning.rigid.corridor_half_width_m)
     search = functools.partial(
-        plan_mode_graph, q_start, q_goal, scenario_obstacles(scenario), bounds, params,
+        plan_mode_graph,
+        q_start,
+        q_goal,
+        scenario_obstacles(scenario),
+        bounds,
+        params,
         guide_configurations=None if guide.fit is None else guide.fit.configurations,
-        key_indices=guide.key_indices or (), corridor=corridor,
-        start_temperatures_degC=scenario.initial_temperatures_degC)
+        key_indices=guide.key_indices or (),
+        corridor=corridor,
+        start_temperatures_degC=scenario.initial_temperatures_degC,
+    )
 
     timings = dict(guide.timings_s)
     passages: PassageProposals | None = None
@@ -326,8 +371,11 @@ def plan_vmmp(scenario: Scenario, params: Params | None = None) -> VmmpPlan:
             execution = search(passages=passages)
     except PlanningError as error:
         timings["execution"] = time.perf_counter() - clock
-        lines = [line for g in guide.guide_errors
-                 for line in (f"guide: {g.summary}", *(f"  {d}" for d in g.details))]
+        lines = [
+            line
+            for g in guide.guide_errors
+            for line in (f"guide: {g.summary}", *(f"  {d}" for d in g.details))
+        ]
         outputs = {**guide.stage_outputs(), "timings_s": timings}
         if proposed:
             outputs["passages"] = passages
@@ -335,19 +383,30 @@ def plan_vmmp(scenario: Scenario, params: Params | None = None) -> VmmpPlan:
     timings["execution"] = time.perf_counter() - clock
 
     keys = guide.key_configurations
-    return VmmpPlan(params=params, space=guide.space, graph=guide.graph,
-                    traversable=guide.traversable, control_paths=guide.control_paths,
-                    coordinated=guide.coordinated, smoothed=guide.smoothed,
-                    front=None if guide.control_paths is None else guide.control_paths.front,
-                    fit=guide.fit, key_indices=list(guide.key_indices or []),
-                    key_configurations=(keys if keys is not None
-                                        else np.atleast_2d(np.r_[q_start[:3], 0.0, 0.0])),
-                    execution=execution, timings_s=timings, guide_errors=guide.guide_errors,
-                    passages=passages)
+    return VmmpPlan(
+        params=params,
+        space=guide.space,
+        graph=guide.graph,
+        traversable=guide.traversable,
+        control_paths=guide.control_paths,
+        coordinated=guide.coordinated,
+        smoothed=guide.smoothed,
+        front=None if guide.control_paths is None else guide.control_paths.front,
+        fit=guide.fit,
+        key_indices=list(guide.key_indices or []),
+        key_configurations=(
+            keys if keys is not None else np.atleast_2d(np.r_[q_start[:3], 0.0, 0.0])
+        ),
+        execution=execution,
+        timings_s=timings,
+        guide_errors=guide.guide_errors,
+        passages=passages,
+    )
 
 
-def _passage_proposals(guide: GuideResult, q_start: np.ndarray, q_goal: np.ndarray,
-                       timings_s: dict[str, float]) -> PassageProposals | None:
+def _passage_proposals(
+    guide: GuideResult, q_start: np.ndarray, q_goal: np.ndarray, timings_s: dict[str, float]
+) -> PassageProposals | None:
     """passages.passage_proposals on the guide's Voronoi graph, timed in ``timings_s``."""
     clock = time.perf_counter()
     found = passage_proposals(guide.graph, guide.space, q_start, q_goal, guide.params)

@@ -35,8 +35,12 @@ def _polygon_xy(poly):
 
 def _base(ax, params, scenario) -> None:
     ws = scenario.workspace
-    ax.plot([ws.x_min, ws.x_max, ws.x_max, ws.x_min, ws.x_min],
-            [ws.y_min, ws.y_min, ws.y_max, ws.y_max, ws.y_min], color="0.3", lw=0.8)
+    ax.plot(
+        [ws.x_min, ws.x_max, ws.x_max, ws.x_min, ws.x_min],
+        [ws.y_min, ws.y_min, ws.y_max, ws.y_max, ws.y_min],
+        color="0.3",
+        lw=0.8,
+    )
     for poly in scenario_obstacles(scenario):
         grown = poly.buffer(params.planning.voronoi.obstacle_inflation_m)
         ax.fill(*_polygon_xy(grown), color="0.88", lw=0)
@@ -57,8 +61,9 @@ def _start_goal(ax, scenario, params, goal_name: str) -> None:
     """The start (green) and the configuration planned to (red, dashed) as robot outlines with
     their pose marked, both named in the key."""
     for q, name, color, style, marker in (
-            (scenario.initial_configuration, "start", "tab:green", "-", "o"),
-            (scenario.goal.configuration, goal_name, "tab:red", "--", "*")):
+        (scenario.initial_configuration, "start", "tab:green", "-", "o"),
+        (scenario.goal.configuration, goal_name, "tab:red", "--", "*"),
+    ):
         if q is None:
             continue
         _robot(ax, q, params, color=color, ls=style, lw=1.2, zorder=4)
@@ -104,7 +109,7 @@ def _figures(parts: dict, scenario, out: Path, failure=None, goal_name: str = "g
         _base(ax, params, scenario)
         for _, _, data in graph.edges(data=True):
             ax.plot(*data["points"].T, color="0.7", lw=0.6)
-        for _, _, data in (traversable.edges(data=True) if traversable is not None else []):
+        for _, _, data in traversable.edges(data=True) if traversable is not None else []:
             ax.plot(*data["points"].T, color="tab:blue", lw=1.4)
         if control is not None:
             entry = control.graph.nodes[control.entry]["pos"]
@@ -122,14 +127,24 @@ def _figures(parts: dict, scenario, out: Path, failure=None, goal_name: str = "g
     if coordinated is not None:
         fig, ax = plt.subplots(figsize=(6, 8))
         _base(ax, params, scenario)
-        for _, _, data in (traversable.edges(data=True) if traversable is not None else []):
+        for _, _, data in traversable.edges(data=True) if traversable is not None else []:
             ax.plot(*data["points"].T, color="tab:blue", lw=0.6, alpha=0.5)
         for name in ("front", "middle", "rear"):
-            ax.plot(*getattr(coordinated, name).T, ":", color=_PATH_COLORS[name], lw=1.0,
-                    label=f"{name} CP, raw")
+            ax.plot(
+                *getattr(coordinated, name).T,
+                ":",
+                color=_PATH_COLORS[name],
+                lw=1.0,
+                label=f"{name} CP, raw",
+            )
             if smoothed is not None:
-                ax.plot(*getattr(smoothed, name).T, "-", color=_PATH_COLORS[name], lw=1.4,
-                        label=f"{name} CP, smoothed")
+                ax.plot(
+                    *getattr(smoothed, name).T,
+                    "-",
+                    color=_PATH_COLORS[name],
+                    lw=1.4,
+                    label=f"{name} CP, smoothed",
+                )
         _start_goal(ax, scenario, params, goal_name)
         _mark(ax, failure)
         _legend(ax)
@@ -141,20 +156,37 @@ def _figures(parts: dict, scenario, out: Path, failure=None, goal_name: str = "g
     if fit is not None and keys is not None:
         fig, ax = plt.subplots(figsize=(6, 8))
         _base(ax, params, scenario)
-        ax.plot(*fit.configurations[:, :2].T, color="tab:purple", lw=0.8, alpha=0.6,
-                label="fitted middle point")
+        ax.plot(
+            *fit.configurations[:, :2].T,
+            color="tab:purple",
+            lw=0.8,
+            alpha=0.6,
+            label="fitted middle point",
+        )
         # One colour per key configuration, keyed by the colour bar's index (1 = the start).
         colormap = plt.get_cmap("viridis", len(keys))
         norm = matplotlib.colors.BoundaryNorm(np.arange(0.5, len(keys) + 1), len(keys))
         for i, q in enumerate(keys):
             color = colormap(i)
             _robot(ax, q, params, color=color, lw=1.2)
-            ax.annotate(str(i + 1), q[:2], fontsize=8, fontweight="bold", ha="center", va="center",
-                        bbox={"boxstyle": "circle,pad=0.2", "fc": "white", "ec": color, "lw": 1.2},
-                        zorder=6)
-        colorbar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=colormap), ax=ax,
-                                shrink=0.5, ticks=range(1, len(keys) + 1), location="bottom",
-                                pad=0.08)
+            ax.annotate(
+                str(i + 1),
+                q[:2],
+                fontsize=8,
+                fontweight="bold",
+                ha="center",
+                va="center",
+                bbox={"boxstyle": "circle,pad=0.2", "fc": "white", "ec": color, "lw": 1.2},
+                zorder=6,
+            )
+        colorbar = fig.colorbar(
+            plt.cm.ScalarMappable(norm=norm, cmap=colormap),
+            ax=ax,
+            shrink=0.5,
+            ticks=range(1, len(keys) + 1),
+            location="bottom",
+            pad=0.08,
+        )
         colorbar.set_label("key configuration (1 = start)")
         _start_goal(ax, scenario, params, goal_name)
         _mark(ax, failure)
@@ -177,8 +209,13 @@ def _figures(parts: dict, scenario, out: Path, failure=None, goal_name: str = "g
         ax.plot([], [], color="tab:red", label=f"reshapes ({len(reshapes)})")
         _start_goal(ax, scenario, params, goal_name)
         _legend(ax)
-        ax.set_title(_title(scenario, f"{len(w)} waypoints to the {goal_name}, expected "
-                            f"{execution.expected_duration_s:.0f} s of motion and reshapes"))
+        ax.set_title(
+            _title(
+                scenario,
+                f"{len(w)} waypoints to the {goal_name}, expected "
+                f"{execution.expected_duration_s:.0f} s of motion and reshapes",
+            )
+        )
         written += save_figure(fig, out / "waypoints.png")
     return written
 
@@ -190,9 +227,19 @@ def write_plan_figures(plan: VmmpPlan, scenario, out_dir, *, goal_name: str = "g
     at its approach configuration: the traverse, the grasp and transport follow)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    parts = {name: getattr(plan, name) for name in (
-        "params", "graph", "traversable", "control_paths", "coordinated", "smoothed", "fit",
-        "execution")}
+    parts = {
+        name: getattr(plan, name)
+        for name in (
+            "params",
+            "graph",
+            "traversable",
+            "control_paths",
+            "coordinated",
+            "smoothed",
+            "fit",
+            "execution",
+        )
+    }
     parts["key_configurations"] = plan.key_configurations if plan.fit is not None else None
     return _figures(parts, scenario, out, goal_name=goal_name)
 

@@ -80,8 +80,9 @@ class ShapeCheck:
         self.calls += 1
         pts = self.outlines(poses)
         x0, y0, x1, y1 = self.workspace
-        ok = ((pts[..., 0] >= x0) & (pts[..., 0] <= x1)
-              & (pts[..., 1] >= y0) & (pts[..., 1] <= y1)).all(axis=1)
+        ok = (
+            (pts[..., 0] >= x0) & (pts[..., 0] <= x1) & (pts[..., 1] >= y0) & (pts[..., 1] <= y1)
+        ).all(axis=1)
         if self.tree is not None and ok.any():
             live = np.flatnonzero(ok)
             hits = self.tree.query(shapely.polygons(pts[live]), predicate="intersects")[0]
@@ -111,8 +112,9 @@ def interpolate_poses(pose_from, pose_to, step_m: float, radius_m: float) -> np.
 def path_is_free(check: ShapeCheck, poses, step_m: float) -> bool:
     """True when every straight move between consecutive poses keeps the check's margin."""
     poses = np.asarray(poses, dtype=float)
-    dense = [poses[:1]] + [interpolate_poses(a, b, step_m, check.radius_m)
-                           for a, b in zip(poses[:-1], poses[1:])]
+    dense = [poses[:1]] + [
+        interpolate_poses(a, b, step_m, check.radius_m) for a, b in zip(poses[:-1], poses[1:])
+    ]
     return bool(check.free(np.vstack(dense)).all())
 
 
@@ -144,8 +146,15 @@ def query_seed(base_seed: int, shape, pose_from, pose_to, bounds) -> int:
     any process, after any other queries, whatever order the search asks in (OMPL reads 0 as
     "draw a seed from the clock").
     """
-    values = np.round(np.r_[np.asarray(shape, float), np.asarray(pose_from, float)[:3],
-                            np.asarray(pose_to, float)[:3], np.asarray(bounds, float)], 9)
+    values = np.round(
+        np.r_[
+            np.asarray(shape, float),
+            np.asarray(pose_from, float)[:3],
+            np.asarray(pose_to, float)[:3],
+            np.asarray(bounds, float),
+        ],
+        9,
+    )
     digest = zlib.crc32(values.tobytes(), int(base_seed) & 0xFFFFFFFF)
     return digest % (2**31 - 2) + 1
 
@@ -181,8 +190,9 @@ class _OmplQuery:
         self.check = check
         self.pose_from = np.asarray(pose_from, dtype=float)[:3]
         self.pose_to = np.asarray(pose_to, dtype=float)[:3]
-        self.seed = query_seed(params.planning.rigid.ompl_seed, check.shape, pose_from, pose_to,
-                               bounds)
+        self.seed = query_seed(
+            params.planning.rigid.ompl_seed, check.shape, pose_from, pose_to, bounds
+        )
         # OMPL logs an error when the seed is set again after its first draw; setting it
         # anew is what makes each query independent of the ones before, so the log stays quiet.
         ou.setLogLevel(ou.LOG_NONE)
@@ -203,8 +213,11 @@ class _OmplQuery:
 
             def valid(state) -> bool:
                 x, y = state.getX(), state.getY()
-                return bool(shapely.contains_xy(prepared, x, y)) and check.free_one(x, y, state.getYaw())
+                return bool(shapely.contains_xy(prepared, x, y)) and check.free_one(
+                    x, y, state.getYaw()
+                )
         else:
+
             def valid(state) -> bool:
                 return check.free_one(state.getX(), state.getY(), state.getYaw())
 
@@ -218,10 +231,15 @@ class _OmplQuery:
             motions that collide are caught at a quarter of the cost)."""
 
             def checkMotion(self, a, b, *_):
-                poses = interpolate_poses((a.getX(), a.getY(), a.getYaw()),
-                                          (b.getX(), b.getY(), b.getYaw()), step, check.radius_m)
-                if prepared is not None and not shapely.contains_xy(prepared, poses[-1, 0],
-                                                                    poses[-1, 1]):
+                poses = interpolate_poses(
+                    (a.getX(), a.getY(), a.getYaw()),
+                    (b.getX(), b.getY(), b.getYaw()),
+                    step,
+                    check.radius_m,
+                )
+                if prepared is not None and not shapely.contains_xy(
+                    prepared, poses[-1, 0], poses[-1, 1]
+                ):
                     return False
                 coarse = np.zeros(len(poses), dtype=bool)
                 coarse[3::4] = True
@@ -261,8 +279,12 @@ class _OmplQuery:
         path = self._setup.getSolutionPath()
         self._ou.RNG.setSeed(self.seed)
         self._og.PathSimplifier(self._info).simplifyMax(path)
-        poses = np.array([[s.getX(), s.getY(), s.getYaw()] for s in
-                          (path.getState(i) for i in range(path.getStateCount()))])
+        poses = np.array(
+            [
+                [s.getX(), s.getY(), s.getYaw()]
+                for s in (path.getState(i) for i in range(path.getStateCount()))
+            ]
+        )
         poses[0], poses[-1] = self.pose_from, self.pose_to
         return poses
 
@@ -292,15 +314,17 @@ class RigidMove:
 
     def _cheap(self):
         a, b = self.pose_from, self.pose_to
-        candidates = [np.vstack([a, b]),
-                      np.vstack([a, [a[0], a[1], b[2]], b]),  # turn, then slide
-                      np.vstack([a, [b[0], b[1], a[2]], b])]  # slide, then turn
+        candidates = [
+            np.vstack([a, b]),
+            np.vstack([a, [a[0], a[1], b[2]], b]),  # turn, then slide
+            np.vstack([a, [b[0], b[1], a[2]], b]),
+        ]  # slide, then turn
         starts = np.vstack([c[:-1] for c in candidates])
         ends = np.vstack([c[1:] for c in candidates])
         free = moves_free(self.check, starts, ends, self.params.planning.execution.check_step_m)
         k = 0
         for c in candidates:
-            if free[k:k + len(c) - 1].all():
+            if free[k : k + len(c) - 1].all():
                 return c
             k += len(c) - 1
         return None
@@ -323,17 +347,18 @@ class RigidMove:
                 if bounds[0] < bounds[2] and bounds[1] < bounds[3]:
                     if stats is not None:
                         stats.queries += 1
-                    poses = _OmplQuery(self.check, self.pose_from, self.pose_to, bounds,
-                                       self.region, self.params).run(
-                                           plan.rigid.corridor_iterations, stats)
+                    poses = _OmplQuery(
+                        self.check, self.pose_from, self.pose_to, bounds, self.region, self.params
+                    ).run(plan.rigid.corridor_iterations, stats)
                     if poses is not None and path_is_free(self.check, poses, step):
                         self.poses = poses
                         return poses
         if self._free_query is None:
             if stats is not None:
                 stats.queries += 1
-            self._free_query = _OmplQuery(self.check, self.pose_from, self.pose_to,
-                                          self.check.workspace, None, self.params)
+            self._free_query = _OmplQuery(
+                self.check, self.pose_from, self.pose_to, self.check.workspace, None, self.params
+            )
         poses = self._free_query.run(iterations, stats)
         if poses is not None and path_is_free(self.check, poses, step):
             self.poses = poses
@@ -347,16 +372,19 @@ def densify(poses, step_m: float, step_rad: float) -> np.ndarray:
     for a, b in zip(poses[:-1], poses[1:]):
         delta = b - a
         delta[2] = wrap_angle(delta[2])
-        n = max(1, int(math.ceil(max(math.hypot(delta[0], delta[1]) / step_m,
-                                     abs(delta[2]) / step_rad))))
+        n = max(
+            1,
+            int(math.ceil(max(math.hypot(delta[0], delta[1]) / step_m, abs(delta[2]) / step_rad))),
+        )
         seg = a + np.outer(np.arange(1, n + 1) / n, delta)
         seg[:, 2] = wrap_angle(seg[:, 2])
         out.append(seg)
     return np.vstack(out)
 
 
-def push_from_obstacles(check: ShapeCheck, poses, clearance, params: Params,
-                        target_m: float | None = None) -> np.ndarray:
+def push_from_obstacles(
+    check: ShapeCheck, poses, clearance, params: Params, target_m: float | None = None
+) -> np.ndarray:
     """Interior poses moved up the clearance gradient while the path stays free.
 
     Args:
@@ -384,7 +412,7 @@ def push_from_obstacles(check: ShapeCheck, poses, clearance, params: Params,
         inner = poses[1:-1]
         probes = (inner[:, None, :] + offsets[None]).reshape(-1, 3)
         values = clearance(np.vstack([inner, probes]))
-        here, around = values[:len(inner)], values[len(inner):].reshape(len(inner), 6)
+        here, around = values[: len(inner)], values[len(inner) :].reshape(len(inner), 6)
         grad = (around[:, :3] - around[:, 3:]) / (2.0 * h)
         norm = np.linalg.norm(grad, axis=1)
         wants = (here < target) & (norm > 1e-9)
@@ -397,8 +425,9 @@ def push_from_obstacles(check: ShapeCheck, poses, clearance, params: Params,
         changed = False
         for i in np.flatnonzero(wants) + 1:
             trial = moved[i]
-            if (check.free(trial[None])[0]
-                    and path_is_free(check, [poses[i - 1], trial, poses[i + 1]], step)):
+            if check.free(trial[None])[0] and path_is_free(
+                check, [poses[i - 1], trial, poses[i + 1]], step
+            ):
                 poses[i] = trial
                 changed = True
         if not changed:

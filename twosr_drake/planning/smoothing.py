@@ -143,8 +143,8 @@ def _merge_phase(points: np.ndarray, params: Params, checker: _Checker, spacing:
     out, last, merged, reverted = [], 0, 0, 0
     for first, final in runs:
         a, b = joints[first], joints[final + 1]
-        knots = points[joints[first:final + 2]]
-        old = points[a:b + 1]
+        knots = points[joints[first : final + 2]]
+        old = points[a : b + 1]
         t = _cumulative(knots)
         start_dir = dirs[first] / np.linalg.norm(dirs[first])
         end_dir = dirs[final] / np.linalg.norm(dirs[final])
@@ -172,7 +172,7 @@ def _zigzag_phase(points: np.ndarray, params: Params, checker: _Checker, spacing
         turn1, turn2 = _angle(dirs[j], dirs[j + 1]), _angle(dirs[j + 1], dirs[j + 2])
         if turn1 * turn2 < 0 and abs(abs(turn1) - abs(turn2)) < limit:
             a, b = joints[j], joints[j + 3]
-            old = points[a:b + 1]
+            old = points[a : b + 1]
             count = max(2, int(np.ceil(np.linalg.norm(points[b] - points[a]) / spacing)) + 1)
             new = points[a] + np.linspace(0.0, 1.0, count)[:, None] * (points[b] - points[a])
             if checker.ok(old, new):
@@ -203,8 +203,12 @@ def _arc_position(path: np.ndarray, point: np.ndarray) -> float:
     """Arc length (m) along a polyline of its point nearest to point."""
     seg = np.diff(path, axis=0)
     lengths = np.linalg.norm(seg, axis=1)
-    t = np.clip(np.einsum("ij,ij->i", point - path[:-1], seg)
-                / np.maximum(lengths**2, np.finfo(float).tiny), 0.0, 1.0)
+    t = np.clip(
+        np.einsum("ij,ij->i", point - path[:-1], seg)
+        / np.maximum(lengths**2, np.finfo(float).tiny),
+        0.0,
+        1.0,
+    )
     dist = np.linalg.norm(path[:-1] + t[:, None] * seg - point, axis=1)
     i = int(np.argmin(dist))
     return float(np.sum(lengths[:i]) + t[i] * lengths[i])
@@ -218,8 +222,9 @@ def _cut(path: np.ndarray, s_cut: float) -> tuple[np.ndarray, np.ndarray]:
     return (np.vstack([path[inner], cut]), np.vstack([cut, path[~inner & (s > s_cut)]]))
 
 
-def smooth_paths(front, middle, rear, space: FreeSpace, params: Params,
-                 split_index: int | None = None) -> SmoothedPaths:
+def smooth_paths(
+    front, middle, rear, space: FreeSpace, params: Params, split_index: int | None = None
+) -> SmoothedPaths:
     """Stage 5: smooth the three paths, then resample them to one count at uniform spacing.
 
     Sample k of the three input paths belongs to one robot placement. Resampling each path
@@ -229,8 +234,11 @@ def smooth_paths(front, middle, rear, space: FreeSpace, params: Params,
     are resampled separately: every part to one shared count, set by the longest of them at
     ``planning.route.rear_sample_spacing_m``, evenly spaced along each path.
     """
-    raw = (np.asarray(front, dtype=float), np.asarray(middle, dtype=float),
-           np.asarray(rear, dtype=float))
+    raw = (
+        np.asarray(front, dtype=float),
+        np.asarray(middle, dtype=float),
+        np.asarray(rear, dtype=float),
+    )
     smoothed, changes = [], {}
     for name, path in zip(("front", "middle", "rear"), raw):
         p, c = smooth_path(path, space, params)
@@ -240,8 +248,10 @@ def smooth_paths(front, middle, rear, space: FreeSpace, params: Params,
     if split_index is None or not 0 < split_index < len(raw[1]):
         parts = [[p] for p in smoothed]
     else:
-        parts = [list(_cut(p, _arc_position(p, r[split_index]))) if len(p) > 1 else [p, p]
-                 for p, r in zip(smoothed, raw)]
+        parts = [
+            list(_cut(p, _arc_position(p, r[split_index]))) if len(p) > 1 else [p, p]
+            for p, r in zip(smoothed, raw)
+        ]
     out: list[list[np.ndarray]] = [[] for _ in smoothed]
     for j in range(len(parts[0])):
         count = max(2, max(int(np.ceil(_cumulative(part[j])[-1] / spacing)) + 1 for part in parts))
@@ -250,12 +260,23 @@ def smooth_paths(front, middle, rear, space: FreeSpace, params: Params,
             out[i].append(piece if j == 0 else piece[1:])
     f, m, r = (np.vstack(o) for o in out)
     smooth_front, smooth_middle, smooth_rear = smoothed
-    return SmoothedPaths(front=f, middle=m, rear=r,
-                         smoothed=(smooth_front, smooth_middle, smooth_rear), changes=changes)
+    return SmoothedPaths(
+        front=f,
+        middle=m,
+        rear=r,
+        smoothed=(smooth_front, smooth_middle, smooth_rear),
+        changes=changes,
+    )
 
 
-def _turn_arc(before: np.ndarray, corner: np.ndarray, after: np.ndarray, radius: float,
-              step: float, room: tuple[float, float]) -> np.ndarray | None:
+def _turn_arc(
+    before: np.ndarray,
+    corner: np.ndarray,
+    after: np.ndarray,
+    radius: float,
+    step: float,
+    room: tuple[float, float],
+) -> np.ndarray | None:
     """Arc (n, 2) of the given radius tangent to both sides of a corner, or None.
 
     room: the fraction of each side (before, after) the tangent point may use; None when the
@@ -276,14 +297,19 @@ def _turn_arc(before: np.ndarray, corner: np.ndarray, after: np.ndarray, radius:
     return centre + radius * np.column_stack([np.cos(angles), np.sin(angles)])
 
 
-def round_corners(points: np.ndarray, space: FreeSpace, params: Params) -> tuple[np.ndarray, int, int]:
+def round_corners(
+    points: np.ndarray, space: FreeSpace, params: Params
+) -> tuple[np.ndarray, int, int]:
     """Corner rounding (module notes); returns the path, corners rounded and corners kept."""
     checker = _Checker(space, clearance_threshold(params), params.planning.voronoi.curve_step_m)
     path = _dedupe(np.asarray(points, dtype=float))
     if len(path) < 3:
         return path, 0, 0
-    simple = np.asarray(LineString(path).simplify(params.planning.route.corner_simplify_tolerance_m,
-                                                  preserve_topology=False).coords)
+    simple = np.asarray(
+        LineString(path)
+        .simplify(params.planning.route.corner_simplify_tolerance_m, preserve_topology=False)
+        .coords
+    )
     if len(simple) < 3 or not checker.ok(path, simple):
         return path, 0, 0
     step = params.planning.voronoi.curve_step_m
@@ -297,8 +323,9 @@ def round_corners(points: np.ndarray, space: FreeSpace, params: Params) -> tuple
         # A side shared with another corner gives each half of it; the first and the last
         # side end at the route's fixed ends, so their corner may use all of it.
         room = (1.0 if i == 1 else 0.5, 1.0 if i == len(simple) - 2 else 0.5)
-        old = np.array([corner + room[0] * (before - corner), corner,
-                        corner + room[1] * (after - corner)])
+        old = np.array(
+            [corner + room[0] * (before - corner), corner, corner + room[1] * (after - corner)]
+        )
         arc = None
         for radius in radii:
             arc = _turn_arc(before, corner, after, radius, step, room)
@@ -323,12 +350,15 @@ def smooth_route(coordinated: CoordinatedPaths, space: FreeSpace, params: Params
     exact, so the last sample is still the goal's control points.
     """
     route = coordinated.route
-    path, (merged, zigzags, reverted) = smooth_path(route[:coordinated.approach_start + 1],
-                                                    space, params)
-    path = np.vstack([path, route[coordinated.approach_start + 1:coordinated.body_start + 1]])
+    path, (merged, zigzags, reverted) = smooth_path(
+        route[: coordinated.approach_start + 1], space, params
+    )
+    path = np.vstack([path, route[coordinated.approach_start + 1 : coordinated.body_start + 1]])
     path, rounded, kept = round_corners(path, space, params)
-    body = coordinated.route[coordinated.body_start:]
-    body_s = coordinated.route_s[coordinated.body_start:] - coordinated.route_s[coordinated.body_start]
+    body = coordinated.route[coordinated.body_start :]
+    body_s = (
+        coordinated.route_s[coordinated.body_start :] - coordinated.route_s[coordinated.body_start]
+    )
     lead_s = _cumulative(path)
     route = np.vstack([path, body[1:]])
     route_s = np.concatenate([lead_s, lead_s[-1] + body_s[1:]])
@@ -341,6 +371,10 @@ def smooth_route(coordinated: CoordinatedPaths, space: FreeSpace, params: Params
         ends = point_at(route, route_s, np.array([ahead, rear_end + ahead]))
         stretches.append(np.vstack([ends[:1], route[inner], ends[1:]]))
     ahead_front, ahead_middle, ahead_rear = stretches
-    return SmoothedPaths(front=front, middle=middle, rear=rear,
-                         smoothed=(ahead_front, ahead_middle, ahead_rear),
-                         changes={"route": (merged, zigzags, rounded, reverted + kept)})
+    return SmoothedPaths(
+        front=front,
+        middle=middle,
+        rear=rear,
+        smoothed=(ahead_front, ahead_middle, ahead_rear),
+        changes={"route": (merged, zigzags, rounded, reverted + kept)},
+    )

@@ -34,8 +34,11 @@ def clearance_threshold(params: Params) -> float:
     geometry.wheel_overhang_m past its square (the wheel-inclusive footprint every check
     uses), so the side the body needs beside a passage's medial axis is a + that overhang.
     """
-    return (params.robot.lu_side_m + wheel_overhang_m(params.robot)
-            + params.planning.traversable.safety_margin_m)
+    return (
+        params.robot.lu_side_m
+        + wheel_overhang_m(params.robot)
+        + params.planning.traversable.safety_margin_m
+    )
 
 
 def passage_samples_batch(polylines, k: int) -> np.ndarray:
@@ -61,8 +64,9 @@ def passage_samples_batch(polylines, k: int) -> np.ndarray:
     return np.column_stack([np.interp(target, s, points[:, 0]), np.interp(target, s, points[:, 1])])
 
 
-def _crossings(space: FreeSpace, inside: np.ndarray, outside: np.ndarray, tau: float,
-               tolerance: float) -> np.ndarray:
+def _crossings(
+    space: FreeSpace, inside: np.ndarray, outside: np.ndarray, tau: float, tolerance: float
+) -> np.ndarray:
     """Points (n, 2) on the segments inside[i] -> outside[i] where clearance crosses tau.
 
     inside[i] has clearance >= tau, outside[i] less; bisection keeps that invariant, so the
@@ -70,8 +74,9 @@ def _crossings(space: FreeSpace, inside: np.ndarray, outside: np.ndarray, tau: f
     crossing.
     """
     lo, hi = inside.copy(), outside.copy()
-    steps = int(np.ceil(np.log2(max(float(np.max(np.linalg.norm(hi - lo, axis=1))), tolerance)
-                              / tolerance)))
+    steps = int(
+        np.ceil(np.log2(max(float(np.max(np.linalg.norm(hi - lo, axis=1))), tolerance) / tolerance))
+    )
     for _ in range(steps):
         mid = 0.5 * (lo + hi)
         good = space.clearance(mid) >= tau
@@ -99,8 +104,9 @@ def trim_edges(items: list, space: FreeSpace, params: Params) -> list[list[tuple
         return []
     oriented = [(u, v, data) if data["start"] == u else (v, u, data) for u, v, data in items]
     points = [data["points"] for _, _, data in oriented]
-    tree_clear = np.split(space.clearance(np.vstack(points)),
-                          np.cumsum([len(p) for p in points])[:-1])
+    tree_clear = np.split(
+        space.clearance(np.vstack(points)), np.cumsum([len(p) for p in points])[:-1]
+    )
     plans, cuts_in, cuts_out = [], [], []
     for (_, _, data), pts, tree in zip(oriented, points, tree_clear):
         # The edge's own clearances are exact at its points (voronoi.py) and the STR-tree
@@ -114,16 +120,24 @@ def trim_edges(items: list, space: FreeSpace, params: Params) -> list[list[tuple
                 cuts_in.append(pts[last])
                 cuts_out.append(pts[last + 1])
         plans.append(runs)
-    cut_points = (_crossings(space, np.array(cuts_in), np.array(cuts_out), tau,
-                             params.planning.traversable.trim_tolerance_m)
-                  if cuts_in else np.zeros((0, 2)))
+    cut_points = (
+        _crossings(
+            space,
+            np.array(cuts_in),
+            np.array(cuts_out),
+            tau,
+            params.planning.traversable.trim_tolerance_m,
+        )
+        if cuts_in
+        else np.zeros((0, 2))
+    )
     cut_clear = iter(space.clearance(cut_points) if len(cut_points) else [])
     cut_point = iter(cut_points)
     out = []
     for (u, v, _), pts, tree, runs in zip(oriented, points, tree_clear, plans):
         parts = []
         for i, (first, last) in enumerate(runs):
-            part, clear, a, b = pts[first:last + 1], tree[first:last + 1], u, v
+            part, clear, a, b = pts[first : last + 1], tree[first : last + 1], u, v
             if first > 0:
                 a = ("trim", u, v, 2 * i)
                 part, clear = np.vstack([next(cut_point), part]), np.r_[next(cut_clear), clear]
@@ -170,22 +184,28 @@ def traversable_subgraph(graph: nx.Graph, space: FreeSpace, params: Params) -> n
             failed.append((u, v, data))
     # A trimmed part shorter than one LU side cannot hold an LU: no passage, and no
     # connection for Lemma 1 (the stubs a junction leaves on each branch).
-    parts = [(a, b, pts, clear, length)
-             for edge_parts in trim_edges(failed, space, params)
-             for a, b, pts, clear in edge_parts
-             for length in [float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))]
-             if length >= params.robot.lu_side_m]
+    parts = [
+        (a, b, pts, clear, length)
+        for edge_parts in trim_edges(failed, space, params)
+        for a, b, pts, clear in edge_parts
+        for length in [float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))]
+        if length >= params.robot.lu_side_m
+    ]
     passed = lemma1([p[2] for p in parts]) if parts else []
     for good, (a, b, pts, clear, length) in zip(passed, parts):
         if not good:
             continue
         for node, end, c in ((a, pts[0], clear[0]), (b, pts[-1], clear[-1])):
             if node not in keep:
-                attrs = graph.nodes[node] if node in graph else {"pos": end.copy(),
-                                                                 "clearance": float(c)}
+                attrs = (
+                    graph.nodes[node]
+                    if node in graph
+                    else {"pos": end.copy(), "clearance": float(c)}
+                )
                 keep.add_node(node, **attrs)
-        keep.add_edge(a, b, start=a, points=pts, clearances=clear, length=length,
-                      clearance=float(clear.min()))
+        keep.add_edge(
+            a, b, start=a, points=pts, clearances=clear, length=length, clearance=float(clear.min())
+        )
     for component in list(nx.connected_components(keep)):
         if keep.subgraph(component).number_of_edges() < 2:
             keep.remove_nodes_from(component)

@@ -56,8 +56,9 @@ class FreeSpace:
         """
         pts = np.atleast_2d(np.asarray(points, dtype=float))
         x_min, y_min, x_max, y_max = self.workspace
-        walls = np.minimum.reduce([pts[:, 0] - x_min, x_max - pts[:, 0],
-                                   pts[:, 1] - y_min, y_max - pts[:, 1]])
+        walls = np.minimum.reduce(
+            [pts[:, 0] - x_min, x_max - pts[:, 0], pts[:, 1] - y_min, y_max - pts[:, 1]]
+        )
         if not self.obstacles:
             return walls - self.inflation_m
         geoms = shapely.points(pts)
@@ -69,7 +70,6 @@ class FreeSpace:
         dist = np.where(inside, -self.inflation_m, dist)
         return np.minimum(walls, dist) - self.inflation_m
 
-
     def is_clear(self, points, clearance_m: float) -> np.ndarray:
         """Per point (n, 2): its clearance to the inflated obstacles and walls is >= clearance_m.
 
@@ -80,8 +80,12 @@ class FreeSpace:
         pts = np.atleast_2d(np.asarray(points, dtype=float))
         x_min, y_min, x_max, y_max = self.workspace
         reach = clearance_m + self.inflation_m
-        clear = np.minimum.reduce([pts[:, 0] - x_min, x_max - pts[:, 0],
-                                   pts[:, 1] - y_min, y_max - pts[:, 1]]) >= reach
+        clear = (
+            np.minimum.reduce(
+                [pts[:, 0] - x_min, x_max - pts[:, 0], pts[:, 1] - y_min, y_max - pts[:, 1]]
+            )
+            >= reach
+        )
         if self.obstacles and len(pts):
             hits = self._tree.query(shapely.points(pts), predicate="dwithin", distance=reach)
             clear[hits[0]] = False
@@ -97,8 +101,9 @@ class FreeSpace:
         ok = clear[1:] & clear[0]
         if self.obstacles and ok.any():
             lines = shapely.linestrings(np.stack([np.broadcast_to(a, ends.shape), ends], axis=1))
-            hits = self._tree.query(lines, predicate="dwithin",
-                                    distance=clearance_m + self.inflation_m)
+            hits = self._tree.query(
+                lines, predicate="dwithin", distance=clearance_m + self.inflation_m
+            )
             ok[hits[0]] = False
         return ok
 
@@ -111,8 +116,12 @@ class FreeSpace:
         ends = np.array([a, b], dtype=float)
         x_min, y_min, x_max, y_max = self.workspace
         reach = clearance_m + self.inflation_m
-        if (np.any(ends[:, 0] - x_min < reach) or np.any(x_max - ends[:, 0] < reach)
-                or np.any(ends[:, 1] - y_min < reach) or np.any(y_max - ends[:, 1] < reach)):
+        if (
+            np.any(ends[:, 0] - x_min < reach)
+            or np.any(x_max - ends[:, 0] < reach)
+            or np.any(ends[:, 1] - y_min < reach)
+            or np.any(y_max - ends[:, 1] < reach)
+        ):
             return False
         if not self.obstacles:
             return True
@@ -126,9 +135,13 @@ def free_space(workspace_bounds, obstacles, params: PlanningParams) -> FreeSpace
     ws = box(*workspace_bounds)
     free = ws.difference(unary_union(obstacles)) if obstacles else ws
     x_min, y_min, x_max, y_max = (float(v) for v in workspace_bounds)
-    return FreeSpace(workspace=(x_min, y_min, x_max, y_max), obstacles=obstacles,
-                     inflation_m=params.voronoi.obstacle_inflation_m, free=free,
-                     _tree=shapely.STRtree(list(obstacles)))
+    return FreeSpace(
+        workspace=(x_min, y_min, x_max, y_max),
+        obstacles=obstacles,
+        inflation_m=params.voronoi.obstacle_inflation_m,
+        free=free,
+        _tree=shapely.STRtree(list(obstacles)),
+    )
 
 
 def _rings(geometry) -> list[np.ndarray]:
@@ -153,8 +166,12 @@ def _ragged(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Distance of each point (n, 2) to its own segment a[i]-b[i] (n, 2 each)."""
     ab = b - a
-    t = np.clip(np.einsum("ij,ij->i", points - a, ab)
-                / np.maximum(np.einsum("ij,ij->i", ab, ab), np.finfo(float).tiny), 0.0, 1.0)
+    t = np.clip(
+        np.einsum("ij,ij->i", points - a, ab)
+        / np.maximum(np.einsum("ij,ij->i", ab, ab), np.finfo(float).tiny),
+        0.0,
+        1.0,
+    )
     return np.linalg.norm(points - (a + t[:, None] * ab), axis=1)
 
 
@@ -248,11 +265,21 @@ def build_voronoi_graph(space: FreeSpace, params: PlanningParams) -> nx.Graph:
     # Each cell's site: a point, or a segment (a, b); sites[c] = (a, b), a == b for a point.
     cells = pv.GetCells()
     is_point = np.array([c.contains_point for c in cells])
-    sites = np.array([[pv.RetrievePoint(c)] * 2 if c.contains_point else pv.RetrieveSegment(c)
-                      for c in cells], dtype=float) / scale
-    chosen = [(edge.start, edge.end, edge.cell, pv.GetEdge(edge.twin).cell, edge.is_linear)
-              for index, edge in enumerate(pv.GetEdges())
-              if edge.is_primary and edge.start >= 0 and edge.end >= 0 and edge.twin >= index]
+    sites = (
+        np.array(
+            [
+                [pv.RetrievePoint(c)] * 2 if c.contains_point else pv.RetrieveSegment(c)
+                for c in cells
+            ],
+            dtype=float,
+        )
+        / scale
+    )
+    chosen = [
+        (edge.start, edge.end, edge.cell, pv.GetEdge(edge.twin).cell, edge.is_linear)
+        for index, edge in enumerate(pv.GetEdges())
+        if edge.is_primary and edge.start >= 0 and edge.end >= 0 and edge.twin >= index
+    ]
     if not chosen:
         return graph
     start, end, cell, other, linear = (np.array(column) for column in zip(*chosen))
@@ -264,10 +291,17 @@ def build_voronoi_graph(space: FreeSpace, params: PlanningParams) -> nx.Graph:
     seg_cell = np.where(point_cell == cell, other, cell)
     p0, p1 = vertices[start], vertices[end]
     straight, curved = np.flatnonzero(linear), np.flatnonzero(~linear)
-    pts_l, edge_l = _linear_edges(p0[straight], p1[straight], focus[straight],
-                                  has_focus[straight], step)
-    pts_c, edge_c = _parabolic_edges(p0[curved], p1[curved], focus[curved],
-                                     sites[seg_cell[curved], 0], sites[seg_cell[curved], 1], step)
+    pts_l, edge_l = _linear_edges(
+        p0[straight], p1[straight], focus[straight], has_focus[straight], step
+    )
+    pts_c, edge_c = _parabolic_edges(
+        p0[curved],
+        p1[curved],
+        focus[curved],
+        sites[seg_cell[curved], 0],
+        sites[seg_cell[curved], 1],
+        step,
+    )
     # All points in edge order: edge e's points are points[offsets[e]:offsets[e + 1]].
     owner = np.r_[straight[edge_l], curved[edge_c]]
     order = np.argsort(owner, kind="stable")
@@ -278,8 +312,11 @@ def build_voronoi_graph(space: FreeSpace, params: PlanningParams) -> nx.Graph:
     site = sites[cell[owner]]
     dist = _segment_distances(points, site[:, 0], site[:, 1])
     middle = np.where(counts > 2, offsets[:-1] + counts // 2, -1)
-    mids = np.where((counts > 2)[:, None], points[np.maximum(middle, 0)],
-                    0.5 * (points[offsets[:-1]] + points[offsets[1:] - 1]))
+    mids = np.where(
+        (counts > 2)[:, None],
+        points[np.maximum(middle, 0)],
+        0.5 * (points[offsets[:-1]] + points[offsets[1:] - 1]),
+    )
     inside = shapely.contains_xy(free, mids[:, 0], mids[:, 1])
     clear_all = dist - space.inflation_m
     seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
@@ -287,14 +324,15 @@ def build_voronoi_graph(space: FreeSpace, params: PlanningParams) -> nx.Graph:
     lengths = seg_sum[offsets[1:] - 1] - seg_sum[offsets[:-1]]
     for e in np.flatnonzero(inside & (start != end)):
         u, v = int(start[e]), int(end[e])
-        pts, clear = points[offsets[e]:offsets[e + 1]], clear_all[offsets[e]:offsets[e + 1]]
+        pts, clear = points[offsets[e] : offsets[e + 1]], clear_all[offsets[e] : offsets[e + 1]]
         length = float(lengths[e])
         for node, k in ((u, 0), (v, -1)):
             graph.add_node(node, pos=vertices[node].copy(), clearance=float(clear[k]))
         if graph.has_edge(u, v) and graph.edges[u, v]["length"] <= length:
             continue
-        graph.add_edge(u, v, start=u, points=pts, clearances=clear, length=length,
-                       clearance=float(clear.min()))
+        graph.add_edge(
+            u, v, start=u, points=pts, clearances=clear, length=length, clearance=float(clear.min())
+        )
     return graph
 
 

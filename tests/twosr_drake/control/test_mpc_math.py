@@ -58,8 +58,9 @@ def test_wrapped_reference_moves_heading_within_pi():
 
 def test_angle_wrap_turns_the_short_way(params, mpc):
     q0 = np.array([0.0, 0.0, -math.pi + 0.1, 0.0, 0.0])
-    q, commands = run_episode(mpc, params, q0.copy(), [0, 0, math.pi - 0.1, 0, 0],
-                              StiffnessMode.RIGID, 30)
+    q, commands = run_episode(
+        mpc, params, q0.copy(), [0, 0, math.pi - 0.1, 0, 0], StiffnessMode.RIGID, 30
+    )
     turned = np.sum(commands[:, 2]) * params.control.control_period_s
     assert turned == pytest.approx(-0.2, abs=0.02)
     assert np.all(commands[:, 2] <= 1e-6)
@@ -78,7 +79,10 @@ def test_plan_respects_wheel_velocity_and_rate_limits(params, mpc, mode):
         for u in sol.inputs:
             w = wheel_velocities(q0, mode, u, robot)
             # the MPC's own limit, to OSQP's tolerance (0.1 % of w_max)
-            assert np.max(np.abs(w)) <= robot.wheel_speed_limit_rad_s * (1 - c.wheel_speed_margin) + 1e-2
+            assert (
+                np.max(np.abs(w))
+                <= robot.wheel_speed_limit_rad_s * (1 - c.wheel_speed_margin) + 1e-2
+            )
         # the applied command also at the end of the control period
         w_end = wheel_velocities(sol.predicted[0], mode, sol.command, robot)
         assert np.max(np.abs(w_end)) <= robot.wheel_speed_limit_rad_s
@@ -104,24 +108,32 @@ def test_soft_modes_use_only_the_lu_speeds(params, mpc, mode):
 
 
 def test_rigid_mode_never_moves_the_lus(params, mpc):
-    sol = mpc.solve([0, 0, 0, 2.0, -3.0], [0.3, -0.2, 1.0, 10.0, 6.0], StiffnessMode.RIGID,
-                    np.zeros(5))
+    sol = mpc.solve(
+        [0, 0, 0, 2.0, -3.0], [0.3, -0.2, 1.0, 10.0, 6.0], StiffnessMode.RIGID, np.zeros(5)
+    )
     np.testing.assert_array_equal(sol.inputs[:, 3:], 0.0)
 
 
 def test_rate_limit_anchor_is_scaled_into_the_new_mode(params, mpc):
     # The previous command came from a rigid mode far outside the soft limits: the soft
     # program must still be feasible.
-    sol = mpc.solve([0, 0, 0, 0, 0], [0, 0, 0, 8, 0], StiffnessMode.HEAD_SOFT,
-                    np.array([0.09, 0.07, 0.7, 0.3, -0.3]))
+    sol = mpc.solve(
+        [0, 0, 0, 0, 0],
+        [0, 0, 0, 8, 0],
+        StiffnessMode.HEAD_SOFT,
+        np.array([0.09, 0.07, 0.7, 0.3, -0.3]),
+    )
     assert sol.stats.success
 
 
-@pytest.mark.parametrize("mode,ref", [
-    (StiffnessMode.RIGID, [0.12, -0.08, 0.6, 0.0, 0.0]),
-    (StiffnessMode.HEAD_SOFT, [0.0, 0.0, 0.0, 12.0, 0.0]),
-    (StiffnessMode.TAIL_SOFT, [0.0, 0.0, 0.0, 0.0, -9.0]),
-])
+@pytest.mark.parametrize(
+    "mode,ref",
+    [
+        (StiffnessMode.RIGID, [0.12, -0.08, 0.6, 0.0, 0.0]),
+        (StiffnessMode.HEAD_SOFT, [0.0, 0.0, 0.0, 12.0, 0.0]),
+        (StiffnessMode.TAIL_SOFT, [0.0, 0.0, 0.0, 0.0, -9.0]),
+    ],
+)
 def test_episode_converges(params, mode, ref):
     mpc = ModeSwitchedMpc(params.robot, params.control)
     q, _ = run_episode(mpc, params, np.zeros(5), np.asarray(ref), mode, 100)
@@ -182,7 +194,9 @@ def test_mode11_curve_matches_integrated_rate_law(params):
 def test_mode11_curve_keeps_equal_curvatures_equal_and_stops_at_the_chain_limit(params):
     # From equal curvatures both segments change at the same K_3, so they stay equal.
     for kappa1 in (-15.0, 0.0, 7.5, 20.0):
-        assert mode11_curvature_pair([3.0, 3.0], kappa1, params.robot) == pytest.approx(kappa1, abs=1e-9)
+        assert mode11_curvature_pair([3.0, 3.0], kappa1, params.robot) == pytest.approx(
+            kappa1, abs=1e-9
+        )
     # kappa2 leads kappa1 upwards, so it reaches the stop first and stays clamped there.
     limit = params.robot.curvature_limit_per_m
     assert mode11_curvature_pair([0.0, 15.0], limit, params.robot) == limit
@@ -191,8 +205,12 @@ def test_mode11_curve_keeps_equal_curvatures_equal_and_stops_at_the_chain_limit(
 
 def test_solve_is_a_function_of_its_arguments(params, mpc):
     """No state on the controller: the same call gives the same plan whatever ran before."""
-    args = ([0.01, 0.0, 0.1, 5.0, -3.0], [0.0, 0.0, 0.0, 12.0, -3.0], StiffnessMode.HEAD_SOFT,
-            np.zeros(5))
+    args = (
+        [0.01, 0.0, 0.1, 5.0, -3.0],
+        [0.0, 0.0, 0.0, 12.0, -3.0],
+        StiffnessMode.HEAD_SOFT,
+        np.zeros(5),
+    )
     first = mpc.solve(*args)
     for q, ref in (([0, 0, 0, 0, 0], [0.1, 0, 0, 14.0, 0]), ([0, 0, 1, -5, 2], [0, 0, 0, 9, 2])):
         mpc.solve(q, ref, StiffnessMode.HEAD_SOFT, np.zeros(5), first.warm_start)
@@ -219,4 +237,5 @@ def test_held_command_keeps_every_wheel_within_the_limit_over_the_period(params,
             for _ in range(fine):
                 assert np.max(np.abs(wheel_velocities(q, mode, u, robot))) <= limit * (1 + 1e-3)
                 q = q + jacobian(q, mode, robot) @ applied_command(q, mode, u, robot) * (
-                    c.control_period_s / fine)
+                    c.control_period_s / fine
+                )

@@ -19,7 +19,9 @@ def make(strategy="auto", **overrides):
 
 
 def step(sup, memory, q, goal, believed, in_transition=False, t=0.0):
-    return sup.step(memory, t, np.asarray(q, float), np.asarray(goal, float), believed, in_transition)
+    return sup.step(
+        memory, t, np.asarray(q, float), np.asarray(goal, float), believed, in_transition
+    )
 
 
 def test_pose_only_target_moves_rigid_without_requests():
@@ -35,28 +37,40 @@ def test_pose_only_target_moves_rigid_without_requests():
 def test_target_reached_uses_the_stated_tolerances():
     sup, c = make()
     goal = np.array([0.3, -0.1, 1.0, 8.0, -3.0])
-    near = goal + [0.9 * c.position_tolerance_m, 0, 0.9 * c.angle_tolerance_rad,
-                   -0.9 * c.dkappa_min_per_m, 0.9 * c.dkappa_min_per_m]
+    near = goal + [
+        0.9 * c.position_tolerance_m,
+        0,
+        0.9 * c.angle_tolerance_rad,
+        -0.9 * c.dkappa_min_per_m,
+        0.9 * c.dkappa_min_per_m,
+    ]
     _, cmd = step(sup, sup.initial_state(), near, goal, RIGID)
     assert cmd.target_reached and cmd.phase == Phase.REACHED
-    for offset in ([1.1 * c.position_tolerance_m, 0, 0, 0, 0], [0, 0, 1.1 * c.angle_tolerance_rad, 0, 0]):
+    for offset in (
+        [1.1 * c.position_tolerance_m, 0, 0, 0, 0],
+        [0, 0, 1.1 * c.angle_tolerance_rad, 0, 0],
+    ):
         _, cmd = step(sup, sup.initial_state(), goal + offset, goal, RIGID)
         assert not cmd.target_reached
 
 
 def test_target_reached_across_the_angle_wrap():
     sup, _ = make()
-    _, cmd = step(sup, sup.initial_state(), [0, 0, -math.pi + 0.01, 0, 0], [0, 0, math.pi - 0.01, 0, 0],
-                  RIGID)
+    _, cmd = step(
+        sup, sup.initial_state(), [0, 0, -math.pi + 0.01, 0, 0], [0, 0, math.pi - 0.01, 0, 0], RIGID
+    )
     assert cmd.target_reached
 
 
 def test_softens_only_past_dkappa_min():
     sup, c = make()
-    _, cmd = step(sup, sup.initial_state(), np.zeros(5), [0, 0, 0, c.dkappa_min_per_m - 0.1, 0], RIGID)
+    _, cmd = step(
+        sup, sup.initial_state(), np.zeros(5), [0, 0, 0, c.dkappa_min_per_m - 0.1, 0], RIGID
+    )
     np.testing.assert_array_equal(cmd.stiffness_request, [0, 0])
-    memory, cmd = step(sup, sup.initial_state(), np.zeros(5), [0, 0, 0, c.dkappa_min_per_m + 0.1, 0],
-                       RIGID)
+    memory, cmd = step(
+        sup, sup.initial_state(), np.zeros(5), [0, 0, 0, c.dkappa_min_per_m + 0.1, 0], RIGID
+    )
     np.testing.assert_array_equal(cmd.stiffness_request, [1, 0])
     assert cmd.hold and cmd.phase == Phase.TRANSITION
 
@@ -96,21 +110,26 @@ def test_full_cycle_melt_shape_solidify_move():
 
 def test_transition_in_progress_always_holds():
     sup, _ = make()
-    _, cmd = step(sup, sup.initial_state(), np.zeros(5), [0.3, 0, 0, 0, 0], RIGID, in_transition=True)
+    _, cmd = step(
+        sup, sup.initial_state(), np.zeros(5), [0.3, 0, 0, 0, 0], RIGID, in_transition=True
+    )
     assert cmd.hold and not cmd.target_reached
 
 
-@pytest.mark.parametrize("strategy,goal,expected", [
-    ("sequential", [0, 0, 0, 8.0, 12.0], [0, 1]),      # the larger error first
-    ("sequential", [0, 0, 0, -12.0, 8.0], [1, 0]),
-    ("pipelined", [0, 0, 0, 8.0, 12.0], [0, 1]),
-    ("simultaneous", [0, 0, 0, 8.0, -12.0], [1, 1]),
-    ("auto", [0, 0, 0, 8.0, 8.0], [1, 1]),             # from a straight robot mode 11 keeps k1 = k2
-    ("auto", [0, 0, 0, 8.0, -8.0], [1, 0]),            # off mode 11's curve: one at a time
-    # Mode 11 would leave k2 2.5 1/m off: within dkappa_min (never reshaped again) but past
-    # the shape tolerance, so one at a time, the larger error first.
-    ("auto", [0, 0, 0, 8.0, 10.5], [0, 1]),
-])
+@pytest.mark.parametrize(
+    "strategy,goal,expected",
+    [
+        ("sequential", [0, 0, 0, 8.0, 12.0], [0, 1]),  # the larger error first
+        ("sequential", [0, 0, 0, -12.0, 8.0], [1, 0]),
+        ("pipelined", [0, 0, 0, 8.0, 12.0], [0, 1]),
+        ("simultaneous", [0, 0, 0, 8.0, -12.0], [1, 1]),
+        ("auto", [0, 0, 0, 8.0, 8.0], [1, 1]),  # from a straight robot mode 11 keeps k1 = k2
+        ("auto", [0, 0, 0, 8.0, -8.0], [1, 0]),  # off mode 11's curve: one at a time
+        # Mode 11 would leave k2 2.5 1/m off: within dkappa_min (never reshaped again) but past
+        # the shape tolerance, so one at a time, the larger error first.
+        ("auto", [0, 0, 0, 8.0, 10.5], [0, 1]),
+    ],
+)
 def test_which_segments_to_soften(strategy, goal, expected):
     sup, _ = make(strategy)
     _, cmd = step(sup, sup.initial_state(), np.zeros(5), goal, RIGID)

@@ -61,31 +61,48 @@ def test_local_tolerances_are_tight_where_the_clearance_is_small_and_never_above
     # A plan that assumed only the allowance (margin share 0): passed in the open, with room
     # for half the moving envelope, for a fifth of it, nothing beyond the allowance (a bay);
     # then the goal, in the open.
-    clearances = np.array([0.3, allowance + 0.5 * (moving - allowance),
-                           allowance + 0.2 * (moving - allowance), allowance, 0.3])
+    clearances = np.array(
+        [
+            0.3,
+            allowance + 0.5 * (moving - allowance),
+            allowance + 0.2 * (moving - allowance),
+            allowance,
+            0.3,
+        ]
+    )
     tolerances = local_tolerances(waypoints, clearances, allowance, params)
     loose = loose_tolerances(params)
-    np.testing.assert_allclose(loose, [control.position_tolerance_m, control.angle_tolerance_rad,
-                                       control.shape_tolerance_per_m])
+    np.testing.assert_allclose(
+        loose,
+        [control.position_tolerance_m, control.angle_tolerance_rad, control.shape_tolerance_per_m],
+    )
     np.testing.assert_allclose(tolerances[0], np.r_[loose, 1.0])
     # Passed: tighter where the clearance is smaller, down to the floor; slower where the
     # move's clearance is below what the moving envelope needs, down to its floor.
     np.testing.assert_allclose(tolerances[1, :2], 0.5 * loose[:2])
-    np.testing.assert_allclose(tolerances[2, :2], max(0.2, control.min_tolerance_fraction) * loose[:2])
+    np.testing.assert_allclose(
+        tolerances[2, :2], max(0.2, control.min_tolerance_fraction) * loose[:2]
+    )
     np.testing.assert_allclose(tolerances[3, :2], control.min_tolerance_fraction * loose[:2])
     assert tolerances[3, 3] == control.min_speed_fraction
     assert np.all(np.diff(tolerances[:4, 0]) <= 0.0) and np.all(np.diff(tolerances[:4, 3]) <= 0.0)
     np.testing.assert_allclose(tolerances[1, 3], max(control.min_speed_fraction, 0.5))
     # The shape tolerance by the rest envelope's share.
     share = np.clip((clearances - allowance) / (rest - allowance), 0.0, 1.0)
-    np.testing.assert_allclose(tolerances[:, 2],
-                               np.maximum(control.min_tolerance_fraction, share) * loose[2])
+    np.testing.assert_allclose(
+        tolerances[:, 2], np.maximum(control.min_tolerance_fraction, share) * loose[2]
+    )
     # The goal is a stop: the tight tolerances even in the open, and never above the measured
     # rest envelope (the rest margin covers no more).
     np.testing.assert_allclose(tolerances[4, :2], stop_tolerances(params))
     np.testing.assert_allclose(stop_tolerances(params), control.min_tolerance_fraction * loose[:2])
-    envelope = np.array([params.tracking.position_rest_m, params.tracking.heading_rest_rad,
-                         params.tracking.curvature_rest_per_m])
+    envelope = np.array(
+        [
+            params.tracking.position_rest_m,
+            params.tracking.heading_rest_rad,
+            params.tracking.curvature_rest_per_m,
+        ]
+    )
     assert np.all(stop_tolerances(params) <= envelope[:2])
     assert np.all(tolerances[:, 2] <= envelope[2])
     # A plan that kept the whole margin was made for the loose tolerances and the full speed.
@@ -102,22 +119,37 @@ def test_after_a_reshape_the_room_is_measured_against_the_bent_margin():
     allowance = params.planning.margin.safety_allowance_m
     bent = 2.0 * params.control.dkappa_min_per_m
     straight = planning_margin_m(params, [0.0, 0.0], moving=True, reshaped=False)
-    waypoints = np.array([[0.0, 0, 0, 0, 0], [0.1, 0, 0, 0, 0], [0.1, 0, 0, bent, 0],
-                          [0.2, 0, 0, bent, 0], [0.3, 0, 0, bent, 0]])
+    waypoints = np.array(
+        [
+            [0.0, 0, 0, 0, 0],
+            [0.1, 0, 0, 0, 0],
+            [0.1, 0, 0, bent, 0],
+            [0.2, 0, 0, bent, 0],
+            [0.3, 0, 0, bent, 0],
+        ]
+    )
     # The straight robot's moving margin at every waypoint: room enough before the reshape,
     # slower after it (the bent shape's margin has the curvature term).
     clearances = np.full(len(waypoints), straight)
     speed = local_tolerances(waypoints, clearances, allowance, params)[:, 3]
     assert speed[1] == 1.0
     reshaped = planning_margin_m(params, [bent, 0.0], moving=True) - allowance
-    assert speed[3] == pytest.approx(max(params.control.min_speed_fraction,
-                                         min(1.0, (straight - allowance) / reshaped)))
+    assert speed[3] == pytest.approx(
+        max(params.control.min_speed_fraction, min(1.0, (straight - allowance) / reshaped))
+    )
     assert speed[3] < 1.0
 
 
 def test_the_robot_stops_at_the_goal_and_where_it_reshapes():
     bent = 2.0 * Params().control.dkappa_min_per_m
-    waypoints = np.array([[0.0, 0, 0, 0, 0], [0.1, 0, 0, 0, 0], [0.1, 0, 0, bent, 0],
-                          [0.2, 0, 0, bent, 0], [0.3, 0, 0, bent, 0]])
+    waypoints = np.array(
+        [
+            [0.0, 0, 0, 0, 0],
+            [0.1, 0, 0, 0, 0],
+            [0.1, 0, 0, bent, 0],
+            [0.2, 0, 0, bent, 0],
+            [0.3, 0, 0, bent, 0],
+        ]
+    )
     np.testing.assert_array_equal(stops(waypoints, Params()), [False, True, True, False, True])
     np.testing.assert_array_equal(stops(waypoints[:1], Params()), [True])

@@ -25,7 +25,9 @@ CONTROL_POINTS = [[0.0, 0.0], [0.3, 0.0], [0.5, 0.1], [0.7, 0.1]]
 def test_bezier_path_ends_on_its_control_points_and_heads_along_them():
     path = bezier_path(CONTROL_POINTS, 100)
     assert path.shape == (100, 3)
-    assert path[0, :2] == pytest.approx(CONTROL_POINTS[0]) and path[-1, :2] == pytest.approx(CONTROL_POINTS[3])
+    assert path[0, :2] == pytest.approx(CONTROL_POINTS[0]) and path[-1, :2] == pytest.approx(
+        CONTROL_POINTS[3]
+    )
     # B'(0) = 3 (p1 - p0), B'(1) = 3 (p3 - p2), to within a one-sided difference's error
     assert path[0, 2] == pytest.approx(0.0, abs=0.01)
     assert path[-1, 2] == pytest.approx(math.atan2(0.0, 0.2), abs=0.02)
@@ -37,7 +39,7 @@ def test_reference_path_projection_and_lookup():
     s, d = path.project([0.1, 0.02])
     assert s == pytest.approx(0.1, abs=1e-9) and d == pytest.approx(0.02)
     assert path.at(0.25)[:2] == pytest.approx([0.25, 0.0])
-    assert path.at(5.0)[:2] == pytest.approx([0.3, 0.0])       # clamped at the end
+    assert path.at(5.0)[:2] == pytest.approx([0.3, 0.0])  # clamped at the end
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -56,7 +58,7 @@ def test_adjoint_map_is_the_velocity_of_a_rigidly_attached_robot(seed):
     def inverse(a):
         return np.r_[-rot(-a[2]) @ a[:2], -a[2]]
 
-    moved_obj = compose(obj, v_o * dt)                     # body-frame twist applied for dt
+    moved_obj = compose(obj, v_o * dt)  # body-frame twist applied for dt
     moved_robot = compose(moved_obj, compose(inverse(obj), robot))
     delta = compose(inverse(robot), moved_robot)
     finite = np.r_[delta[:2], wrap_angle(delta[2])] / dt
@@ -96,16 +98,18 @@ def test_mpc_steers_a_unicycle_object_onto_a_curved_path(offset_m, heading_error
     path = ReferencePath.from_points(bezier_path(CONTROL_POINTS, params.path_samples))
     mpc = TransportMpc(params, 0.06)
     start = path.at(0.0)
-    pose = np.r_[start[:2] + offset_m * np.array([-math.sin(start[2]), math.cos(start[2])]),
-                 start[2] + heading_error]
+    pose = np.r_[
+        start[:2] + offset_m * np.array([-math.sin(start[2]), math.cos(start[2])]),
+        start[2] + heading_error,
+    ]
     u_prev = np.zeros(3)
     errors = []
-    for _ in range(80):                          # 8 s at the 0.1 s control period
+    for _ in range(80):  # 8 s at the 0.1 s control period
         solution = mpc.solve(pose, path, u_prev)
         u_prev = solution.inputs[0]
         v = solution.object_twist
-        for _ in range(10):                      # integrate 0.1 s in 10 ms steps
+        for _ in range(10):  # integrate 0.1 s in 10 ms steps
             pose = pose + 0.01 * np.r_[rot(pose[2]) @ v[:2], v[2]]
         errors.append(path.project(pose[:2])[1])
     assert errors[-1] < 0.003 and max(errors[10:]) < 0.008
-    assert path.project(pose[:2])[0] > 0.4       # it went on along the path
+    assert path.project(pose[:2])[0] > 0.4  # it went on along the path

@@ -32,8 +32,9 @@ def test_end_fixed_configuration_keeps_that_end_and_its_heading():
 def test_supervised_shape_keeps_segments_within_dkappa_min():
     params = Params()
     dkappa = params.control.dkappa_min_per_m
-    np.testing.assert_allclose(supervised_shape([0.0, 0.0], [dkappa - 0.5, 10.0], params),
-                               [0.0, 10.0])
+    np.testing.assert_allclose(
+        supervised_shape([0.0, 0.0], [dkappa - 0.5, 10.0], params), [0.0, 10.0]
+    )
     np.testing.assert_allclose(supervised_shape([1.0, 2.0], [-9.0, 2.5], params), [-9.0, 2.0])
 
 
@@ -54,9 +55,14 @@ def test_vectorized_clearances_bound_the_footprint_distance_from_below():
     params = Params()
     rng = np.random.default_rng(7)
     n = 400
-    q = np.column_stack([rng.uniform(-0.3, 0.3, n), rng.uniform(-0.3, 0.3, n),
-                         rng.uniform(-np.pi, np.pi, n),
-                         rng.uniform(-1, 1, (n, 2)) * params.robot.curvature_limit_per_m])
+    q = np.column_stack(
+        [
+            rng.uniform(-0.3, 0.3, n),
+            rng.uniform(-0.3, 0.3, n),
+            rng.uniform(-np.pi, np.pi, n),
+            rng.uniform(-1, 1, (n, 2)) * params.robot.curvature_limit_per_m,
+        ]
+    )
     obstacles = [box(-0.1, -0.1, 0.05, 0.0), box(0.1, 0.1, 0.2, 0.3)]
     workspace = (-0.5, -0.45, 0.5, 0.5)
     room, union = box(*workspace), shapely.union_all(obstacles)
@@ -64,8 +70,9 @@ def test_vectorized_clearances_bound_the_footprint_distance_from_below():
     for config in q:
         footprint = robot_geometry(config, params.robot).footprint()
         inside = room.contains(footprint) and not footprint.intersects(union)
-        reference.append(min(footprint.distance(union), footprint.distance(room.exterior))
-                         if inside else 0.0)
+        reference.append(
+            min(footprint.distance(union), footprint.distance(room.exterior)) if inside else 0.0
+        )
     reference = np.array(reference)
     mine = footprint_clearances(q, obstacles, workspace, params)
     assert 0 < np.count_nonzero(reference) < n  # both cases occur

@@ -48,9 +48,12 @@ def test_real_fields_look_like_the_experiments(seed):
         sides = np.sort(edge_lengths(q))
         assert 0.07 <= sides[0] and sides[-1] <= 0.19 and sides[2] >= 0.13  # ~0.16 x 0.10
         assert room.contains(q) and not q.intersects(thing)
-    assert not any(a.intersects(b) for i, a in enumerate(quads) for b in quads[i + 1:])
+    assert not any(a.intersects(b) for i, a in enumerate(quads) for b in quads[i + 1 :])
     everything = shapely.union_all(quads + [thing])
-    goal, start = np.asarray(scenario.goal.configuration), np.asarray(scenario.initial_configuration)
+    goal, start = (
+        np.asarray(scenario.goal.configuration),
+        np.asarray(scenario.initial_configuration),
+    )
     assert np.all(goal[3:] == 0) and np.all(start[3:] == 0)
     goal_fp = footprint_polygon(goal, scenario.params.robot)
     assert 0.030 <= goal_fp.distance(everything) <= 0.060
@@ -84,7 +87,9 @@ def test_tuning_and_test_seeds_do_not_overlap():
 
 def test_a_written_field_loads_back_as_the_same_scenario(tmp_path):
     scenario = fields.real_field(5, name="pocket_x")
-    path = fields.write_scenario_yaml(scenario, tmp_path / "pocket_x.yaml", comment="seed 5\nline 2")
+    path = fields.write_scenario_yaml(
+        scenario, tmp_path / "pocket_x.yaml", comment="seed 5\nline 2"
+    )
     text = path.read_text()
     assert text.startswith("# seed 5\n# line 2\nname: pocket_x\n")
     loaded = load_scenario(path)
@@ -112,8 +117,10 @@ def test_shipped_pocket_scenarios_are_generated_test_fields_with_the_goal_in_a_p
     room = scenario.workspace.polygon()
     axis = np.array([math.cos(goal[2]), math.sin(goal[2]), 0.0, 0.0, 0.0])
     for sign in (1.0, -1.0):
-        leg = [footprint_polygon(goal + sign * s * np.r_[axis[:2], 0, 0, 0]) for s in
-               np.linspace(0.0, 0.302, 31)[1:]]
+        leg = [
+            footprint_polygon(goal + sign * s * np.r_[axis[:2], 0, 0, 0])
+            for s in np.linspace(0.0, 0.302, 31)[1:]
+        ]
         assert any(fp.intersects(union) or not room.contains(fp) for fp in leg), (name, sign)
 
 
@@ -131,7 +138,7 @@ def test_box_arenas_keep_their_size_coverage_and_start_goal_clearance(count, see
     for q in (scenario.initial_configuration, scenario.goal.configuration):
         fp = footprint_polygon(np.asarray(q))
         assert min(fp.distance(b) for b in boxes) >= 0.15 - 1e-9
-    assert min(a.distance(b) for i, a in enumerate(boxes) for b in boxes[i + 1:]) >= 0.01 - 1e-9
+    assert min(a.distance(b) for i, a in enumerate(boxes) for b in boxes[i + 1 :]) >= 0.01 - 1e-9
     assert math.isclose(scenario.goal.configuration[2], math.pi / 2)
 
 
@@ -141,4 +148,4 @@ def test_open_box_arenas_run_corner_to_corner():
     assert ws.x_min == 0 and ws.y_min == 0 and ws.x_max == ws.y_max
     assert scenario.initial_configuration[:3] == [0.3, 0.3, math.pi / 4]
     assert scenario.goal.configuration[:2] == [ws.x_max - 0.3, ws.y_max - 0.3]
-    assert sum(b.area for b in scenario.obstacle_polygons()) / ws.x_max ** 2 < 0.08
+    assert sum(b.area for b in scenario.obstacle_polygons()) / ws.x_max**2 < 0.08

@@ -96,10 +96,14 @@ def test_recovers_known_bending_sequence(front, ref):
     s = np.linspace(0, 1, n)
     limit = ref.LIMIT
     ramp = np.clip(5 * s, 0, 1)  # starts in the default straight shape
-    truth = known_sequence(n, front, travel=0.4 + 1.2 * np.sin(2 * math.pi * s),
-                           kappa1=ramp * 0.8 * limit * np.sin(2 * math.pi * 1.3 * s),
-                           kappa2=-ramp * 0.7 * limit * np.sin(2 * math.pi * 0.9 * s + 0.5),
-                           offset=0.2 * np.sin(2 * math.pi * s))
+    truth = known_sequence(
+        n,
+        front,
+        travel=0.4 + 1.2 * np.sin(2 * math.pi * s),
+        kappa1=ramp * 0.8 * limit * np.sin(2 * math.pi * 1.3 * s),
+        kappa2=-ramp * 0.7 * limit * np.sin(2 * math.pi * 0.9 * s + 0.5),
+        offset=0.2 * np.sin(2 * math.pi * s),
+    )
     fit = fit_configurations(*paths(truth, front, ref), truth[0], front=front, params=Params())
     assert fit.configurations.shape == (n, 5) and fit.residuals_m.shape == (n, 3)
     assert fit.solve_time_s.shape == (n,)
@@ -111,9 +115,13 @@ def test_snopt_variant_recovers_the_same_sequence(ref):
     n = 30
     s = np.linspace(0, 1, n)
     ramp = np.clip(5 * s, 0, 1)
-    truth = known_sequence(n, "tail", travel=0.3 + 0.8 * np.sin(2 * math.pi * s),
-                           kappa1=ramp * 0.6 * ref.LIMIT * np.sin(2 * math.pi * s),
-                           kappa2=ramp * 0.5 * ref.LIMIT * np.cos(2 * math.pi * s))
+    truth = known_sequence(
+        n,
+        "tail",
+        travel=0.3 + 0.8 * np.sin(2 * math.pi * s),
+        kappa1=ramp * 0.6 * ref.LIMIT * np.sin(2 * math.pi * s),
+        kappa2=ramp * 0.5 * ref.LIMIT * np.cos(2 * math.pi * s),
+    )
     params = Params()
     params.planning.fit.solver = "snopt"
     fit = fit_configurations(*paths(truth, "tail", ref), truth[0], front="tail", params=params)
@@ -125,8 +133,13 @@ def test_wraps_heading_across_pi(ref):
     n = 50
     s = np.linspace(0, 1, n)
     travel = math.pi + 0.6 * np.sin(2 * math.pi * s)
-    truth = known_sequence(n, "tail", travel=travel, kappa1=8.0 * np.clip(4 * s, 0, 1),
-                           kappa2=-6.0 * np.clip(4 * s, 0, 1))
+    truth = known_sequence(
+        n,
+        "tail",
+        travel=travel,
+        kappa1=8.0 * np.clip(4 * s, 0, 1),
+        kappa2=-6.0 * np.clip(4 * s, 0, 1),
+    )
     assert (truth[:, 2] > 2.5).any() and (truth[:, 2] < -2.5).any()
     fit = fit_configurations(*paths(truth, "tail", ref), truth[0], front="tail", params=Params())
     check_recovery(fit, truth)
@@ -137,8 +150,9 @@ def test_wraps_heading_across_pi(ref):
 def test_honours_the_curvature_limit(ref):
     """Paths of a C shape bent 1.6 times beyond the cable chain's limit: kappa saturates."""
     n = 20
-    truth = known_sequence(n, "tail", travel=np.zeros(n), kappa1=1.6 * ref.LIMIT,
-                           kappa2=1.6 * ref.LIMIT)
+    truth = known_sequence(
+        n, "tail", travel=np.zeros(n), kappa1=1.6 * ref.LIMIT, kappa2=1.6 * ref.LIMIT
+    )
     fit = fit_configurations(*paths(truth, "tail", ref), truth[0], front="tail", params=Params())
     kappa = fit.configurations[:, 3:]
     assert np.abs(kappa).max() <= ref.LIMIT + 1e-9
@@ -152,8 +166,14 @@ def test_honours_the_position_bound(ref):
     n = 20
     truth = known_sequence(n, "tail", travel=np.zeros(n), kappa1=0.0, kappa2=0.0)
     front_path, middle_path, rear_path = paths(truth, "tail", ref)
-    fit = fit_configurations(front_path + [0.0, 0.1], middle_path, rear_path + [0.0, 0.1],
-                             truth[0], front="tail", params=params)
+    fit = fit_configurations(
+        front_path + [0.0, 0.1],
+        middle_path,
+        rear_path + [0.0, 0.1],
+        truth[0],
+        front="tail",
+        params=params,
+    )
     offset = np.abs(fit.configurations[:, :2] - middle_path).max(axis=1)
     bound = params.planning.fit.position_bound_m
     assert offset.max() <= bound + 1e-9

@@ -49,8 +49,20 @@ def test_flat_regions_need_min_samples_and_small_slope():
     # plateau at 8 over 20..30 with wiggles below epsilon; a 3-sample plateau at 15 (too short);
     # a slow rise of 0.5 over 45..60 and a ramp of 0.3 per sample over 60..70 (both below
     # epsilon = 0.5: one flat region 45..70), then 1.3 per sample (not flat).
-    kappa = piecewise([(0, 0), (10, 8), (20, 8), (30, 8), (35, 15), (37, 15), (45, 0),
-                       (60, 0.5), (70, 3.5), (75, 10)])
+    kappa = piecewise(
+        [
+            (0, 0),
+            (10, 8),
+            (20, 8),
+            (30, 8),
+            (35, 15),
+            (37, 15),
+            (45, 0),
+            (60, 0.5),
+            (70, 3.5),
+            (75, 10),
+        ]
+    )
     kappa[20:31] += 0.1 * (-1.0) ** np.arange(11)
     regions = flat_regions(kappa, epsilon=0.5, min_samples=5)
     # 0..10 rises 0.8 per sample; the 15-plateau at 35..37 has 3 samples only.
@@ -118,9 +130,11 @@ def test_interpolation_steps_and_wrapped_heading():
     a = np.array([0.0, 0.0, 3.0, 0.0, 0.0])
     b = np.array([0.12, 0.0, -3.0, 6.0, 0.0])  # heading 3.0 -> -3.0 is +0.283 across pi
     waypoints = interpolate_key_configurations(np.vstack([a, b]), params=params)
-    steps = max(math.ceil(0.12 / plan.waypoint.step_m),
-                math.ceil((2 * math.pi - 6.0) / plan.waypoint.step_rad),
-                math.ceil(6.0 / plan.waypoint.step_per_m))
+    steps = max(
+        math.ceil(0.12 / plan.waypoint.step_m),
+        math.ceil((2 * math.pi - 6.0) / plan.waypoint.step_rad),
+        math.ceil(6.0 / plan.waypoint.step_per_m),
+    )
     assert len(waypoints) == steps + 1
     np.testing.assert_allclose(waypoints[0], a)
     np.testing.assert_allclose(waypoints[-1], b, atol=1e-12)
@@ -146,10 +160,22 @@ def test_minor_extrema_and_near_keys_are_filtered_as_eq_21_and_23_say():
     assert 0.10 < d_min < 0.40
     n = 121
     x = np.linspace(0.0, 1.2, n)
-    kappa1 = piecewise([(0, 0), (20, eta - 1), (35, 0), (50, eta + 4), (60, -eta - 4),
-                        (75, 0), (90, -eta - 4), (105, 0), (120, 0)])
+    kappa1 = piecewise(
+        [
+            (0, 0),
+            (20, eta - 1),
+            (35, 0),
+            (50, eta + 4),
+            (60, -eta - 4),
+            (75, 0),
+            (90, -eta - 4),
+            (105, 0),
+            (120, 0),
+        ]
+    )
     q = sequence(kappa1, np.zeros(n), np.c_[x, np.zeros(n)])
     result = key_configurations(q, params=params, start_configuration=q[0])
-    extrema = [i for i, why in zip([None] + result.indices, result.reasons)
-               if "curvature extremum" in why]
+    extrema = [
+        i for i, why in zip([None] + result.indices, result.reasons) if "curvature extremum" in why
+    ]
     assert extrema == [50, 90]

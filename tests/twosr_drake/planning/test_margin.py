@@ -43,8 +43,9 @@ def test_a_plan_reports_the_clearance_of_each_waypoint_and_the_move_into_it(hear
     rigid = np.flatnonzero(np.all(np.isclose(w[1:, 3:5], w[:-1, 3:5]), axis=1)) + 1
     assert len(rigid) > len(w) // 2
     for k in rigid:
-        dense = clearances(interpolate_configurations(w[k - 1:k + 1], params.robot,
-                                                      DENSE_STEP_M), scenario).min()
+        dense = clearances(
+            interpolate_configurations(w[k - 1 : k + 1], params.robot, DENSE_STEP_M), scenario
+        ).min()
         assert dense - FOOTPRINT_BOUND_M - DENSE_STEP_M / 2 <= reported[k] <= dense + step / 2
 
 
@@ -79,11 +80,13 @@ def test_a_reshape_waypoint_counts_the_bending_body_not_only_its_end_shapes():
     plan = plan_mode_graph(start, goal, [], workspace, params)
     k = plan.reshape_waypoints[0]
     room = shapely.box(*workspace).exterior
-    end_gaps = [footprint_polygon(q, params.robot).distance(room)
-                for q in (plan.waypoints[k - 1], plan.waypoints[k])]
+    end_gaps = [
+        footprint_polygon(q, params.robot).distance(room)
+        for q in (plan.waypoints[k - 1], plan.waypoints[k])
+    ]
     assert plan.waypoint_clearances_m[k] < min(end_gaps) - FOOTPRINT_BOUND_M
     assert plan.min_clearance_m == plan.waypoint_clearances_m[k]
-    shapes = interpolate_configurations(plan.waypoints[k - 1:k + 1], params.robot, DENSE_STEP_M)
+    shapes = interpolate_configurations(plan.waypoints[k - 1 : k + 1], params.robot, DENSE_STEP_M)
     bending = min(footprint_polygon(q, params.robot).distance(room) for q in shapes)
     assert bending >= plan.margin_m
     step = params.planning.execution.check_step_m
@@ -103,17 +106,21 @@ def test_the_margin_is_the_tracking_envelope_s_reach_on_the_footprint_plus_the_a
     length = params.robot.segment_length_m
     v = np.asarray(footprint_polygon(np.zeros(5), params.robot).exterior.coords)
     reach = np.linalg.norm(v, axis=1).max()
-    lever = max(np.linalg.norm(v[v[:, 0] * side > 0] - [side * length / 2, 0.0], axis=1).max()
-                for side in (-1.0, 1.0))
+    lever = max(
+        np.linalg.norm(v[v[:, 0] * side > 0] - [side * length / 2, 0.0], axis=1).max()
+        for side in (-1.0, 1.0)
+    )
     for moving, (e_p, e_th, e_k) in ((True, (0.004, 0.03, 0.5)), (False, (0.002, 0.01, 0.25))):
         by_hand = e_p + e_th * reach + length * lever * e_k + 0.0015
         assert planning_margin_m(params, (0.0, 0.0), moving) == pytest.approx(by_hand, abs=5e-5)
         # The allowance stays whole when the plan assumes a share of the envelope.
-        assert planning_margin_m(params, (0.0, 0.0), moving, envelope_fraction=0.5) == \
-            pytest.approx((by_hand - 0.0015) / 2 + 0.0015, abs=5e-5)
+        assert planning_margin_m(
+            params, (0.0, 0.0), moving, envelope_fraction=0.5
+        ) == pytest.approx((by_hand - 0.0015) / 2 + 0.0015, abs=5e-5)
         # The start's shape before any reshape is exact: no curvature term.
-        assert planning_margin_m(params, (0.0, 0.0), moving, reshaped=False) == \
-            pytest.approx(e_p + e_th * reach + 0.0015, abs=5e-5)
+        assert planning_margin_m(params, (0.0, 0.0), moving, reshaped=False) == pytest.approx(
+            e_p + e_th * reach + 0.0015, abs=5e-5
+        )
     # A bent shape gets its own reach: the fully bent C is shorter than the straight robot.
     bent = (params.robot.curvature_limit_per_m, -params.robot.curvature_limit_per_m)
     assert planning_margin_m(params, bent, True) < planning_margin_m(params, (0.0, 0.0), True)
@@ -136,8 +143,13 @@ def test_a_reshape_whose_swing_would_break_the_margin_is_made_where_it_keeps_it(
     # bending body between them would not: the robot moves off, bends there and comes back.
     # The envelope: 6 mm at rest, none while moving (the rest margin is the reshape's).
     params = Params()
-    for name in ("position_moving_m", "heading_moving_rad", "curvature_moving_per_m",
-                 "heading_rest_rad", "curvature_rest_per_m"):
+    for name in (
+        "position_moving_m",
+        "heading_moving_rad",
+        "curvature_moving_per_m",
+        "heading_rest_rad",
+        "curvature_rest_per_m",
+    ):
         setattr(params.tracking, name, 0.0)
     params.tracking.position_rest_m = 0.006
     params.planning.margin.safety_allowance_m = 0.0
@@ -150,15 +162,21 @@ def test_a_reshape_whose_swing_would_break_the_margin_is_made_where_it_keeps_it(
     room = shapely.box(*workspace).exterior
     in_place = interpolate_configurations(np.vstack([start, goal]), params.robot, DENSE_STEP_M)
     bending_in_place = min(footprint_polygon(q, params.robot).distance(room) for q in in_place)
-    plan = plan_mode_graph(start, goal, [], workspace, params,
-                           guide_configurations=np.array([[0.05, 0.0, 0.0, 0.0, 0.0]]))
+    plan = plan_mode_graph(
+        start,
+        goal,
+        [],
+        workspace,
+        params,
+        guide_configurations=np.array([[0.05, 0.0, 0.0, 0.0, 0.0]]),
+    )
     rest = planning_margin_m(params, (10.0, 10.0), moving=False)
     assert rest == pytest.approx(0.006, abs=1e-12)
     assert min(f.distance(room) for f in ends) >= rest > bending_in_place
     (k,) = plan.reshape_waypoints
     w = plan.waypoints
     assert w[k, 0] > start[0] + 1e-3  # not in place
-    shapes = interpolate_configurations(w[k - 1:k + 1], params.robot, DENSE_STEP_M)
+    shapes = interpolate_configurations(w[k - 1 : k + 1], params.robot, DENSE_STEP_M)
     assert min(footprint_polygon(q, params.robot).distance(room) for q in shapes) >= rest
 
 
@@ -189,7 +207,9 @@ def test_a_move_along_a_corridor_runs_through_its_middle():
     assert clear[middle].min() >= baseline_clear + 0.010
 
 
-def test_a_plan_of_last_resort_that_keeps_the_full_share_is_returned_as_its_plan_at_once(monkeypatch):
+def test_a_plan_of_last_resort_that_keeps_the_full_share_is_returned_as_its_plan_at_once(
+    monkeypatch,
+):
     # An empty room: the smallest share's plan keeps far more than the whole envelope needs,
     # so no second search is made and the plan says it keeps share 1.
     from twosr_drake.planning import modegraph
@@ -208,8 +228,10 @@ def test_a_plan_of_last_resort_that_keeps_the_full_share_is_returned_as_its_plan
     fractions = params.planning.margin.envelope_fractions
     assert calls == [fractions[-1]]
     assert plan.envelope_fraction == fractions[0]
-    exact = min(planning_margin_m(params, (0.0, 0.0), moving, fractions[0], reshaped=False)
-                for moving in (True, False))
+    exact = min(
+        planning_margin_m(params, (0.0, 0.0), moving, fractions[0], reshaped=False)
+        for moving in (True, False)
+    )
     assert plan.margin_m == pytest.approx(exact)
     assert plan.min_clearance_m >= plan.margin_m
 
@@ -219,8 +241,9 @@ def test_a_plan_that_bends_back_into_the_start_shape_must_keep_the_bent_margin_t
 
     params = Params()
     bent = 2.5 * params.control.dkappa_min_per_m
-    waypoints = np.array([[0.0, 0, 0, 0, 0], [0.0, 0, 0, bent, bent], [0.0, 0, 0, 0, 0],
-                          [0.2, 0, 0, 0, 0]])
+    waypoints = np.array(
+        [[0.0, 0, 0, 0, 0], [0.0, 0, 0, bent, bent], [0.0, 0, 0, 0, 0], [0.2, 0, 0, 0, 0]]
+    )
     space = _Space([], (-1.0, -1.0, 1.0, 1.0), params, 1.0, (0.0, 0.0))
     exact = max(space.margin((0.0, 0.0), moving) for moving in (True, False))
     straightened = max(planning_margin_m(params, (0.0, 0.0), moving) for moving in (True, False))
@@ -228,9 +251,14 @@ def test_a_plan_that_bends_back_into_the_start_shape_must_keep_the_bent_margin_t
 
     def plan(clearance_after_m):
         clearances = np.array([1.0, 1.0, clearance_after_m, clearance_after_m])
-        return ExecutionPlan(waypoints=waypoints, legs=[], reshape_waypoints=[1, 2],
-                             min_clearance_m=float(clearances.min()), expected_duration_s=1.0,
-                             waypoint_clearances_m=clearances)
+        return ExecutionPlan(
+            waypoints=waypoints,
+            legs=[],
+            reshape_waypoints=[1, 2],
+            min_clearance_m=float(clearances.min()),
+            expected_duration_s=1.0,
+            waypoint_clearances_m=clearances,
+        )
 
     between = (exact + straightened) / 2
     assert not space.keeps_bent_margin(plan(between)) and not space.keeps(plan(between))

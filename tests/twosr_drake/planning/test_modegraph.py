@@ -51,27 +51,46 @@ def test_shapes_change_in_place_and_waypoints_are_apart(heart_plans, name):
         np.testing.assert_allclose(w[k, :3], w[k - 1, :3], atol=1e-9)
     c = params.control
     for a, b in zip(w[:-1], w[1:]):
-        assert (np.hypot(*(b[:2] - a[:2])) > c.position_tolerance_m
-                or abs(wrap_angle(b[2] - a[2])) > c.angle_tolerance_rad
-                or np.abs(b[3:5] - a[3:5]).max() > c.dkappa_min_per_m)
+        assert (
+            np.hypot(*(b[:2] - a[:2])) > c.position_tolerance_m
+            or abs(wrap_angle(b[2] - a[2])) > c.angle_tolerance_rad
+            or np.abs(b[3:5] - a[3:5]).max() > c.dkappa_min_per_m
+        )
 
 
 @pytest.mark.parametrize("name", HEARTS)
 def test_expected_duration_is_at_least_the_straight_line_at_full_speed(heart_plans, name):
     scenario, plan = heart_plans[name]
     c = scenario.params.control
-    start, goal = np.asarray(scenario.initial_configuration), np.asarray(scenario.goal.configuration)
+    start, goal = (
+        np.asarray(scenario.initial_configuration),
+        np.asarray(scenario.goal.configuration),
+    )
     bound = np.hypot(*(goal[:2] - start[:2])) / math.hypot(*c.rigid_velocity_limits[:2])
     assert bound < plan.expected_duration_s < 20 * bound
 
 
 def test_a_bend_the_fit_made_in_an_open_room_is_no_reshape():
     params = Params()
-    guide = np.column_stack([np.zeros(11), np.linspace(0.0, 0.5, 11), np.full(11, np.pi / 2),
-                             np.zeros(11), np.zeros(11)])
+    guide = np.column_stack(
+        [
+            np.zeros(11),
+            np.linspace(0.0, 0.5, 11),
+            np.full(11, np.pi / 2),
+            np.zeros(11),
+            np.zeros(11),
+        ]
+    )
     guide[5, 3:5] = [8.0, -8.0]
-    plan = plan_mode_graph(guide[0], guide[-1], [], (-1.0, -1.0, 1.0, 1.0), params,
-                           guide_configurations=guide, key_indices=[5])
+    plan = plan_mode_graph(
+        guide[0],
+        guide[-1],
+        [],
+        (-1.0, -1.0, 1.0, 1.0),
+        params,
+        guide_configurations=guide,
+        key_indices=[5],
+    )
     assert len(reshapes_of(plan.waypoints, params)) == 0
     assert np.all(plan.waypoints[:, 3:5] == 0.0)
 
@@ -84,16 +103,27 @@ def test_a_bent_goal_costs_the_melt_and_solidify_times_from_the_start_temperatur
     goal = np.asarray(scenario.goal.configuration)
 
     def plan_from(start_degC):
-        return plan_mode_graph(scenario.initial_configuration, goal, [],
-                               (scenario.workspace.x_min, scenario.workspace.y_min,
-                                scenario.workspace.x_max, scenario.workspace.y_max), params,
-                               start_temperatures_degC=[start_degC, start_degC])
+        return plan_mode_graph(
+            scenario.initial_configuration,
+            goal,
+            [],
+            (
+                scenario.workspace.x_min,
+                scenario.workspace.y_min,
+                scenario.workspace.x_max,
+                scenario.workspace.y_max,
+            ),
+            params,
+            start_temperatures_degC=[start_degC, start_degC],
+        )
 
     cold, warm = plan_from(20.0), plan_from(55.0)
     assert len(reshapes_of(cold.waypoints, params)) == 1
-    lower = max(thermal.transition_duration_s(j, 20.0, True, params)
-                + thermal.transition_duration_s(j, params.fsm.melt_threshold_degC, False, params)
-                for j in (1, 2))
+    lower = max(
+        thermal.transition_duration_s(j, 20.0, True, params)
+        + thermal.transition_duration_s(j, params.fsm.melt_threshold_degC, False, params)
+        for j in (1, 2)
+    )
     assert cold.expected_duration_s > lower
     assert warm.expected_duration_s < cold.expected_duration_s
 
@@ -111,7 +141,11 @@ def test_shape_check_agrees_with_shapely_distances():
     free = check.free(poses)
     for pose, ok in zip(poses, free):
         footprint = robot_geometry(np.r_[pose, shape], params.robot).footprint()
-        d = min(footprint.distance(union), footprint.distance(room.exterior)) if room.contains(footprint) else 0.0
+        d = (
+            min(footprint.distance(union), footprint.distance(room.exterior))
+            if room.contains(footprint)
+            else 0.0
+        )
         # the grown outline's chords cut its round corners by under 8 % of the margin
         if d >= margin:
             assert ok, (pose, d)
@@ -173,8 +207,13 @@ def test_a_move_not_found_in_few_iterations_is_found_when_asked_again():
 
 def test_a_move_whose_end_collides_is_impossible():
     params = Params()
-    check = ShapeCheck((0.0, 0.0), shapely.STRtree([box(-0.05, 0.25, 0.05, 0.35)]),
-                       (-0.5, -0.5, 0.5, 0.5), params, 0.005)
+    check = ShapeCheck(
+        (0.0, 0.0),
+        shapely.STRtree([box(-0.05, 0.25, 0.05, 0.35)]),
+        (-0.5, -0.5, 0.5, 0.5),
+        params,
+        0.005,
+    )
     move = RigidMove(check, [0.0, -0.3, 0.0], [0.0, 0.3, 0.0], params)
     assert move.impossible and move.plan(1000) is None
 
@@ -182,15 +221,23 @@ def test_a_move_whose_end_collides_is_impossible():
 def test_pushing_raises_the_clearance_of_a_path_and_keeps_it_free():
     params = Params()
     workspace = (-0.5, -0.5, 0.5, 0.5)
-    right = robot_geometry(np.array([0.0, 0.0, np.pi / 2, 0.0, 0.0]), params.robot).footprint().bounds[2]
+    right = (
+        robot_geometry(np.array([0.0, 0.0, np.pi / 2, 0.0, 0.0]), params.robot)
+        .footprint()
+        .bounds[2]
+    )
     obstacle = [box(right + 0.010, -0.1, 0.3, 0.1)]  # 10 mm from the straight robot along y
     tree = shapely.STRtree(obstacle)
     check = ShapeCheck((0.0, 0.0), tree, workspace, params, 0.005)
     poses = np.column_stack([np.zeros(9), np.linspace(-0.3, 0.3, 9), np.full(9, np.pi / 2)])
 
     def clearance(p):
-        return np.array([robot_geometry(np.r_[q, 0.0, 0.0], params.robot).footprint()
-                         .distance(obstacle[0]) for q in p])
+        return np.array(
+            [
+                robot_geometry(np.r_[q, 0.0, 0.0], params.robot).footprint().distance(obstacle[0])
+                for q in p
+            ]
+        )
 
     before = clearance(poses).min()
     pushed = push_from_obstacles(check, poses, clearance, params)
@@ -238,9 +285,17 @@ def test_a_cluttered_field_gets_the_same_plan_in_any_process_at_any_load():
     # field_2_0's start-to-goal move needs OMPL; plans from two fresh interpreters, one of
     # them busy and with another plan made before, must be equal to the last bit.
     env = {**os.environ, "PYTHONHASHSEED": "random"}
-    runs = [subprocess.run([sys.executable, "-c", _PLAN_IN_A_FRESH_PROCESS, mode], env=env,
-                           capture_output=True, text=True, timeout=300, check=True)
-            for mode in ("quiet", "loaded")]
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", _PLAN_IN_A_FRESH_PROCESS, mode],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+            check=True,
+        )
+        for mode in ("quiet", "loaded")
+    ]
     quiet, loaded = (json.loads(r.stdout.strip().splitlines()[-1]) for r in runs)
     assert quiet["ompl_iterations"] > 0
     assert loaded == quiet

@@ -20,8 +20,15 @@ WORKSPACE = (-1.0, -1.0, 1.0, 1.0)
 def shapely_clearance(points, obstacles, inflation):
     grown = unary_union(obstacles).buffer(inflation, quad_segs=32)
     walls = box(*WORKSPACE).boundary
-    return np.array([min(grown.exterior.distance(Point(p)) if not grown.contains(Point(p)) else -1.0,
-                         walls.distance(Point(p)) - inflation) for p in points])
+    return np.array(
+        [
+            min(
+                grown.exterior.distance(Point(p)) if not grown.contains(Point(p)) else -1.0,
+                walls.distance(Point(p)) - inflation,
+            )
+            for p in points
+        ]
+    )
 
 
 def wiggly_path(rng, n=60):
@@ -61,8 +68,10 @@ def test_smoothing_replaces_a_zigzag_in_open_space_by_a_straight_section():
     params = Params()
     space = free_space(WORKSPACE, [], params.planning)
     corners = np.array([[-0.5, 0.0], [-0.05, 0.0], [0.05, 0.1], [0.5, 0.1]])
-    path = np.vstack([np.linspace(a, b, 10, endpoint=False) for a, b in zip(corners[:-1], corners[1:])]
-                     + [corners[-1:]])
+    path = np.vstack(
+        [np.linspace(a, b, 10, endpoint=False) for a, b in zip(corners[:-1], corners[1:])]
+        + [corners[-1:]]
+    )
     smoothed, (_, zigzags, _) = smooth_path(path, space, params)
     assert zigzags == 1
     line = LineString([corners[0], corners[-1]])

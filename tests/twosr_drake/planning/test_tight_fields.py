@@ -25,8 +25,10 @@ from twosr_drake.planning import fields
 TOLERANCE_M = 1e-4
 """Generated coordinates are rounded to 10 um and the arcs are polygons of 1 deg steps."""
 
-SEEDS = {kind: [s for s in fields.TEST_SEEDS[:12] if fields.TIGHT_KINDS[s % 3] == kind]
-         for kind in fields.TIGHT_KINDS}
+SEEDS = {
+    kind: [s for s in fields.TEST_SEEDS[:12] if fields.TIGHT_KINDS[s % 3] == kind]
+    for kind in fields.TIGHT_KINDS
+}
 
 
 def walls_of(scenario):
@@ -39,7 +41,8 @@ def walls_of(scenario):
 def free_of(scenario):
     ws = scenario.workspace
     return box(ws.x_min, ws.y_min, ws.x_max, ws.y_max).difference(
-        shapely.union_all(scenario.obstacle_polygons()))
+        shapely.union_all(scenario.obstacle_polygons())
+    )
 
 
 def clearance(q, scenario, walls) -> float:
@@ -65,7 +68,9 @@ def rotated(q, centre, angle) -> np.ndarray:
     """q turned by angle about centre (a rigid turn of the whole robot)."""
     c, s = math.cos(angle), math.sin(angle)
     p = np.asarray(q[:2]) - centre
-    return np.r_[centre + [c * p[0] - s * p[1], s * p[0] + c * p[1]], wrap_angle(q[2] + angle), q[3:]]
+    return np.r_[
+        centre + [c * p[0] - s * p[1], s * p[0] + c * p[1]], wrap_angle(q[2] + angle), q[3:]
+    ]
 
 
 def test_same_seed_same_field_and_kinds_cycle():
@@ -73,14 +78,20 @@ def test_same_seed_same_field_and_kinds_cycle():
         a, b = fields.tight_field(seed), fields.tight_field(seed)
         assert fields.scenario_yaml(a) == fields.scenario_yaml(b)
         assert a.name == f"tight_{fields.TIGHT_KINDS[seed % 3]}_{seed}"
-    assert fields.scenario_yaml(fields.tight_field(3)) != fields.scenario_yaml(fields.tight_field(0))
+    assert fields.scenario_yaml(fields.tight_field(3)) != fields.scenario_yaml(
+        fields.tight_field(0)
+    )
     with pytest.raises(ValueError, match="kind must be one of"):
         fields.tight_field(0, kind="maze")
 
 
-@pytest.mark.parametrize("kind, radius_m, side_m, arc_deg", [
-    ("bay", (0.11, 0.13), (0.008, 0.012), (150.0, 165.0)),
-    ("channel", (0.2, 0.3), (0.010, 0.010), None)])
+@pytest.mark.parametrize(
+    "kind, radius_m, side_m, arc_deg",
+    [
+        ("bay", (0.11, 0.13), (0.008, 0.012), (150.0, 165.0)),
+        ("channel", (0.2, 0.3), (0.010, 0.010), None),
+    ],
+)
 def test_circular_passages_have_the_stated_width_per_side(kind, radius_m, side_m, arc_deg):
     for seed in SEEDS[kind][:2]:
         layout = fields.tight_layout(seed)
@@ -127,12 +138,15 @@ def test_hairpin_pockets_fit_the_u_with_the_stated_width_per_side():
         assert 0.008 - TOLERANCE_M <= per_side <= 0.012 + TOLERANCE_M
         assert per_side == pytest.approx(layout.side_m, abs=TOLERANCE_M)
         # It slides in along its arms (+y) from the room keeping that clearance.
-        slide = [clearance(goal - [0.0, d, 0.0, 0.0, 0.0], scenario, walls)
-                 for d in np.linspace(0.0, 0.25, 26)]
+        slide = [
+            clearance(goal - [0.0, d, 0.0, 0.0, 0.0], scenario, walls)
+            for d in np.linspace(0.0, 0.25, 26)
+        ]
         assert min(slide) >= per_side - TOLERANCE_M
         # A finger of wall between the arms.
         fingers = shapely.union_all(scenario.obstacle_polygons()).intersection(
-            footprint_polygon(goal, scenario.params.robot).convex_hull)
+            footprint_polygon(goal, scenario.params.robot).convex_hull
+        )
         assert fingers.area > 1e-3
 
 
@@ -140,8 +154,16 @@ def straight_outlines(scenario, centres, headings):
     """Straight footprints (shapely polygons) at every pair of centre and heading."""
     at_origin = np.asarray(footprint_polygon(np.zeros(5), scenario.params.robot).exterior.coords)
     c, s = np.cos(headings), np.sin(headings)
-    x = centres[:, None, 0] + c[:, None] * at_origin[None, :, 0] - s[:, None] * at_origin[None, :, 1]
-    y = centres[:, None, 1] + s[:, None] * at_origin[None, :, 0] + c[:, None] * at_origin[None, :, 1]
+    x = (
+        centres[:, None, 0]
+        + c[:, None] * at_origin[None, :, 0]
+        - s[:, None] * at_origin[None, :, 1]
+    )
+    y = (
+        centres[:, None, 1]
+        + s[:, None] * at_origin[None, :, 0]
+        + c[:, None] * at_origin[None, :, 1]
+    )
     return shapely.polygons(np.stack([x, y], axis=-1))
 
 
@@ -160,8 +182,10 @@ def assert_straight_body_stays_out(scenario, band, step_m=0.003, heading_step_de
     for h in headings:
         outlines = straight_outlines(scenario, points, np.full(len(points), h))
         free = ~shapely.intersects(walls, outlines)
-        assert not free.any(), (f"{scenario.name}: the straight robot is free with {{B}} at "
-                                f"{points[free][0]} heading {math.degrees(h):.0f} deg")
+        assert not free.any(), (
+            f"{scenario.name}: the straight robot is free with {{B}} at "
+            f"{points[free][0]} heading {math.degrees(h):.0f} deg"
+        )
 
 
 def test_straight_robot_cannot_get_its_body_past_a_hairpin_fingers_base():
@@ -178,8 +202,9 @@ def best_straight_fit_in_annulus(scenario, centre, r_in, r_out) -> float:
     line (the annulus is the same at every angle). Negative: it fits nowhere; a pose is within
     0.5 mm and 0.5 deg of a grid pose, so no footprint point is farther than 0.5 mm + 0.165 m x
     0.0087 rad = 2 mm from where it is at the grid pose, and a value below -2 mm proves it."""
-    r, turn = np.meshgrid(np.arange(r_in, r_out + 0.0005, 0.001),
-                          np.radians(np.arange(0.0, 360.0, 1.0)))
+    r, turn = np.meshgrid(
+        np.arange(r_in, r_out + 0.0005, 0.001), np.radians(np.arange(0.0, 360.0, 1.0))
+    )
     centres = np.column_stack([r.ravel(), np.zeros(r.size)])
     outlines = straight_outlines(scenario, centres, turn.ravel())
     nearest = shapely.distance(outlines, Point(0.0, 0.0))
@@ -194,14 +219,19 @@ def test_straight_robot_cannot_get_its_body_past_a_bay_mouth():
     for seed in SEEDS["bay"][:2]:
         layout = fields.tight_layout(seed)
         # Wholly past the mouth it would lie in the bay's annulus: it fits nowhere there.
-        assert best_straight_fit_in_annulus(layout.scenario, layout.centre, layout.inner_radius_m,
-                                            layout.outer_radius_m) < -0.002
+        assert (
+            best_straight_fit_in_annulus(
+                layout.scenario, layout.centre, layout.inner_radius_m, layout.outer_radius_m
+            )
+            < -0.002
+        )
 
 
 def test_straight_robot_fits_a_channel_only_lying_across_with_less_room_than_the_bent_one():
     for seed in SEEDS["channel"][:2]:
         layout = fields.tight_layout(seed)
-        best = best_straight_fit_in_annulus(layout.scenario, layout.centre, layout.inner_radius_m,
-                                            layout.outer_radius_m)
+        best = best_straight_fit_in_annulus(
+            layout.scenario, layout.centre, layout.inner_radius_m, layout.outer_radius_m
+        )
         # Across the arc as a chord it fits (the issue's 6-7 mm), with less room than the bent one.
         assert 0.0 < best < layout.side_m - 0.003

@@ -24,10 +24,15 @@ from twosr_drake.scenario import Goal, Obstacle, Scenario, Workspace
 
 def scenario_of(workspace, obstacles, start, goal) -> Scenario:
     x_min, y_min, x_max, y_max = workspace
-    return Scenario(name="test", workspace=Workspace(x_min, x_max, y_min, y_max),
-                    obstacles=[Obstacle(vertices=np.asarray(o.exterior.coords)[:-1].tolist())
-                               for o in obstacles],
-                    initial_configuration=list(start), goal=Goal(configuration=list(goal)))
+    return Scenario(
+        name="test",
+        workspace=Workspace(x_min, x_max, y_min, y_max),
+        obstacles=[
+            Obstacle(vertices=np.asarray(o.exterior.coords)[:-1].tolist()) for o in obstacles
+        ],
+        initial_configuration=list(start),
+        goal=Goal(configuration=list(goal)),
+    )
 
 
 def assert_plan_is_sound(plan, scenario, check_waypoints):
@@ -37,8 +42,10 @@ def assert_plan_is_sound(plan, scenario, check_waypoints):
     assert np.all(np.abs(plan.waypoints[:, 3:]) <= math.pi / (2 * robot.segment_length_m) + 1e-9)
     order = [0, 1, 2] if plan.front == "head" else [2, 1, 0]
     goal = control_points(np.asarray(scenario.goal.configuration), robot)[order]
-    assert np.linalg.norm(control_points(plan.configurations[-1], robot)[order] - goal,
-                          axis=1).max() <= 0.002
+    assert (
+        np.linalg.norm(control_points(plan.configurations[-1], robot)[order] - goal, axis=1).max()
+        <= 0.002
+    )
 
 
 def test_a_90_degree_corridor_turn_plans_collision_free(check_waypoints):
@@ -47,8 +54,9 @@ def test_a_90_degree_corridor_turn_plans_collision_free(check_waypoints):
     # the north-going one.
     half = 0.15
     workspace = (-0.8, -0.4, 1.0, 1.2)
-    corridor = LineString([(-0.8, 0.0), (0.6, 0.0), (0.6, 1.2)]).buffer(half, cap_style="flat",
-                                                                          join_style="mitre")
+    corridor = LineString([(-0.8, 0.0), (0.6, 0.0), (0.6, 1.2)]).buffer(
+        half, cap_style="flat", join_style="mitre"
+    )
     walls = box(*workspace).difference(corridor)
     obstacles = [g for g in getattr(walls, "geoms", [walls]) if g.area > 1e-6]
     start, goal = [-0.3, 0.0, 0.0, 0.0, 0.0], [0.6, 0.8, math.pi / 2, 0.0, 0.0]
@@ -142,8 +150,12 @@ def test_the_three_targets_are_projected_on_one_component():
     from twosr_drake.planning.paths import _projection_candidates
 
     graph = nx.Graph()
-    for u, v, a, b in (("a0", "a1", (0.0, 0.0), (0.5, 0.0)), ("a1", "a2", (0.5, 0.0), (1.0, 0.0)),
-                       ("b0", "b1", (0.9, 0.3), (1.0, 0.3)), ("b1", "b2", (1.0, 0.3), (1.1, 0.3))):
+    for u, v, a, b in (
+        ("a0", "a1", (0.0, 0.0), (0.5, 0.0)),
+        ("a1", "a2", (0.5, 0.0), (1.0, 0.0)),
+        ("b0", "b1", (0.9, 0.3), (1.0, 0.3)),
+        ("b1", "b2", (1.0, 0.3), (1.1, 0.3)),
+    ):
         graph.add_edge(u, v, start=u, points=np.array([a, b]))
     targets = np.array([[0.2, 0.05], [0.5, 0.05], [1.0, 0.2]])
     params = Params()
@@ -156,8 +168,9 @@ def test_the_three_targets_are_projected_on_one_component():
     assert sum(p.distance_m for p in on_a) == pytest.approx(0.05 + 0.05 + 0.2)
     np.testing.assert_allclose(on_a[2].point, [1.0, 0.0])
     walled = free_space((-2.0, -2.0, 3.0, 2.0), [box(-1.0, 0.24, 2.0, 0.26)], params.planning)
-    assert [[p.edge for p in c] for c in _projection_candidates(graph, targets, walled)] \
-        == [[p.edge for p in on_a]]
+    assert [[p.edge for p in c] for c in _projection_candidates(graph, targets, walled)] == [
+        [p.edge for p in on_a]
+    ]
 
 
 def test_a_start_behind_a_gap_narrower_than_tau_enters_by_a_leg_out_of_the_inflation():

@@ -46,8 +46,12 @@ def test_curvatures_within_limits_and_residuals_recomputed(plans, name):
     assert np.all(np.abs(plan.key_configurations[:, 3:]) <= limit + 1e-9)
     order = [0, 1, 2] if plan.front == "head" else [2, 1, 0]
     targets = np.stack([plan.smoothed.front, plan.smoothed.middle, plan.smoothed.rear], axis=1)
-    residuals = np.array([np.linalg.norm(control_points(q, scenario.params.robot)[order] - t, axis=1)
-                          for q, t in zip(plan.configurations, targets)])
+    residuals = np.array(
+        [
+            np.linalg.norm(control_points(q, scenario.params.robot)[order] - t, axis=1)
+            for q, t in zip(plan.configurations, targets)
+        ]
+    )
     assert np.allclose(residuals, plan.fit_residuals_m, atol=1e-9)
     assert residuals[-1].max() <= FINAL_RESIDUAL_BOUND_M
     # the last sample is the goal's own control points
@@ -74,8 +78,9 @@ def test_the_straight_robot_tangent_to_the_route_collides_and_the_guide_bends(pl
     if plan.front == "head":
         heading = heading + np.pi
     straight = [np.array([p[0], p[1], h, 0.0, 0.0]) for p, h in zip(middle, heading)]
-    collides = any(robot_geometry(q, scenario.params.robot).footprint().intersects(union)
-                   for q in straight)
+    collides = any(
+        robot_geometry(q, scenario.params.robot).footprint().intersects(union) for q in straight
+    )
     assert collides == (name in NARROW_ROUTES)
     # a bend the supervisor would make, not a ripple
     assert np.max(np.abs(plan.configurations[:, 3:])) > 2 * scenario.params.control.dkappa_min_per_m
@@ -85,12 +90,23 @@ def test_plan_starts_straight_and_keeps_stage_outputs(plans, tmp_path):
     scenario, plan = plans["heart_1"]
     assert np.allclose(plan.key_configurations[0][3:], 0.0)
     assert np.allclose(plan.key_configurations[0][:3], scenario.initial_configuration[:3])
-    assert set(plan.timings_s) == {"voronoi", "traversable", "paths", "coordination",
-                                   "smoothing", "fitting", "keyconfigs", "execution"}
+    assert set(plan.timings_s) == {
+        "voronoi",
+        "traversable",
+        "paths",
+        "coordination",
+        "smoothing",
+        "fitting",
+        "keyconfigs",
+        "execution",
+    }
     assert plan.graph.number_of_edges() > plan.traversable.number_of_edges() > 0
     files = write_plan_figures(plan, scenario, tmp_path)
-    assert [f.name for f in files] == [f"{stem}.{ext}" for stem in (
-        "voronoi", "paths", "key_configurations", "waypoints") for ext in ("png", "svg")]
+    assert [f.name for f in files] == [
+        f"{stem}.{ext}"
+        for stem in ("voronoi", "paths", "key_configurations", "waypoints")
+        for ext in ("png", "svg")
+    ]
     assert all(f.stat().st_size > 0 for f in files)
 
 
@@ -114,16 +130,23 @@ def test_a_guide_that_stops_at_stage_3_is_a_typed_result_with_the_later_stages_n
     assert guide.graph.number_of_edges() > guide.traversable.number_of_edges() > 0
     later = ("control_paths", "coordinated", "smoothed", "fit", "key_indices", "key_configurations")
     assert all(getattr(guide, name) is None for name in later)
-    assert set(guide.stage_outputs()) == {"params", "timings_s", "guide_errors", "space", "graph",
-                                          "traversable"}
+    assert set(guide.stage_outputs()) == {
+        "params",
+        "timings_s",
+        "guide_errors",
+        "space",
+        "graph",
+        "traversable",
+    }
     assert set(guide.timings_s) == {"voronoi", "traversable"}
     with pytest.raises(dc.FrozenInstanceError):
         guide.fit = None
 
 
 def test_a_planning_error_is_extended_into_a_new_one_not_changed():
-    error = PlanningError("execution", "stuck", pose=[0.1, 0.2, 0.3], partial={"graph": 1},
-                          details=["searched: 3"])
+    error = PlanningError(
+        "execution", "stuck", pose=[0.1, 0.2, 0.3], partial={"graph": 1}, details=["searched: 3"]
+    )
     longer = error.extended(["guide: paths: no route"], partial={"fit": 2})
     assert str(error) == "execution: stuck\n  searched: 3"
     assert str(longer) == "execution: stuck\n  searched: 3\n  guide: paths: no route"

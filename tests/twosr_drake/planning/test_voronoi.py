@@ -50,15 +50,20 @@ def test_corridor_edges_lie_on_the_medial_axis():
 
 def test_clearances_match_shapely_distances():
     params = Params()
-    obstacles = [box(-0.3, 0.1, 0.2, 0.35), box(0.1, -0.4, 0.5, -0.15),
-                 Point(-0.4, -0.3).buffer(0.12, quad_segs=4)]
+    obstacles = [
+        box(-0.3, 0.1, 0.2, 0.35),
+        box(0.1, -0.4, 0.5, -0.15),
+        Point(-0.4, -0.3).buffer(0.12, quad_segs=4),
+    ]
     space = free_space(WORKSPACE, obstacles, params.planning)
     graph = build_voronoi_graph(space, params.planning)
     boundary = unary_union([o.boundary for o in obstacles] + [box(*WORKSPACE).boundary])
     inflation = params.planning.voronoi.obstacle_inflation_m
     worst = 0.0
     for _, data in graph.nodes(data=True):
-        worst = max(worst, abs(boundary.distance(Point(data["pos"])) - inflation - data["clearance"]))
+        worst = max(
+            worst, abs(boundary.distance(Point(data["pos"])) - inflation - data["clearance"])
+        )
     for _, _, data in graph.edges(data=True):
         truth = np.array([boundary.distance(Point(p)) for p in data["points"]]) - inflation
         worst = max(worst, float(np.max(np.abs(truth - data["clearances"]))))
@@ -75,11 +80,16 @@ def test_edge_clearance_is_measured_along_the_edge():
     obstacles = [box(-0.3, 0.05, -0.05, 0.3), box(0.05, -0.3, 0.3, -0.05)]
     space = free_space(WORKSPACE, obstacles, params.planning)
     graph = build_voronoi_graph(space, params.planning)
-    dips = [d for u, v, d in graph.edges(data=True)
-            if d["clearance"] < min(graph.nodes[u]["clearance"], graph.nodes[v]["clearance"]) - 1e-3]
+    dips = [
+        d
+        for u, v, d in graph.edges(data=True)
+        if d["clearance"] < min(graph.nodes[u]["clearance"], graph.nodes[v]["clearance"]) - 1e-3
+    ]
     assert dips, "expected an edge whose interior comes closer than its end vertices"
     lowest = min(d["clearance"] for d in dips)
-    assert lowest == pytest.approx(np.hypot(0.05, 0.05) - params.planning.voronoi.obstacle_inflation_m, abs=MEDIAL_TOL_M)
+    assert lowest == pytest.approx(
+        np.hypot(0.05, 0.05) - params.planning.voronoi.obstacle_inflation_m, abs=MEDIAL_TOL_M
+    )
 
 
 def test_lemma1_drops_narrow_passage_and_isolated_fragment():
@@ -90,8 +100,11 @@ def test_lemma1_drops_narrow_passage_and_isolated_fragment():
     wide, narrow = tau + inflation + 0.03, tau + inflation - 0.01
     # The narrow corridor is the band between the top wall (y = 1) and a slab ending at
     # y = 1 - 2 narrow: half width 'narrow'.
-    obstacles = [box(-0.6, wide, 0.6, 0.5), box(-0.6, -0.5, 0.6, -wide),
-                 box(-0.6, 0.55, 0.6, 1.0 - 2 * narrow)]
+    obstacles = [
+        box(-0.6, wide, 0.6, 0.5),
+        box(-0.6, -0.5, 0.6, -wide),
+        box(-0.6, 0.55, 0.6, 1.0 - 2 * narrow),
+    ]
     # An isolated pocket: a closed ring around a hole 0.12 m wide, so no point inside keeps
     # clearance tau (at most 0.06 - inflation < tau): even trimmed edges must go.
     ring = box(-0.95, -0.95, -0.65, -0.55).difference(box(-0.93, -0.90, -0.81, -0.60))
@@ -105,8 +118,9 @@ def test_lemma1_drops_narrow_passage_and_isolated_fragment():
     assert len(points_in(sub, -0.45, 0.45, -0.05, 0.05)), "the wide corridor must stay traversable"
     top = 1.0 - narrow
     assert len(points_in(graph, -0.45, 0.45, top - 0.01, top + 0.01)), "the narrow corridor is in G"
-    assert not len(points_in(sub, -0.45, 0.45, top - 0.01, top + 0.01)), \
+    assert not len(points_in(sub, -0.45, 0.45, top - 0.01, top + 0.01)), (
         "the narrow corridor must be dropped"
+    )
     # The pocket inside the ring is not reachable and its passages are too narrow: all go.
     assert len(points_in(graph, -0.93, -0.67, -0.90, -0.60)), "the pocket is in G"
     assert not len(points_in(sub, -0.93, -0.67, -0.90, -0.60))
@@ -135,8 +149,11 @@ def test_lemma1_drops_a_single_isolated_passage():
 
 def test_is_clear_agrees_with_shapely_distances():
     params = Params()
-    obstacles = [box(-0.3, 0.1, 0.2, 0.35), box(0.1, -0.4, 0.5, -0.15),
-                 Point(-0.4, -0.3).buffer(0.12, quad_segs=4)]
+    obstacles = [
+        box(-0.3, 0.1, 0.2, 0.35),
+        box(0.1, -0.4, 0.5, -0.15),
+        Point(-0.4, -0.3).buffer(0.12, quad_segs=4),
+    ]
     space = free_space(WORKSPACE, obstacles, params.planning)
     inflation = params.planning.voronoi.obstacle_inflation_m
     union = unary_union(obstacles)
@@ -144,9 +161,13 @@ def test_is_clear_agrees_with_shapely_distances():
     rng = np.random.default_rng(0)
     pts = rng.uniform(-1.0, 1.0, (2000, 2))
     wanted = 0.07
-    truth = np.array([not union.contains(Point(p))
-                      and min(union.distance(Point(p)), walls.distance(Point(p))) - inflation
-                      >= wanted for p in pts])
+    truth = np.array(
+        [
+            not union.contains(Point(p))
+            and min(union.distance(Point(p)), walls.distance(Point(p))) - inflation >= wanted
+            for p in pts
+        ]
+    )
     assert truth.any() and not truth.all()
     np.testing.assert_array_equal(space.is_clear(pts, wanted), truth)
 
@@ -155,6 +176,7 @@ def test_batched_passage_samples_lie_evenly_on_each_polyline():
     from shapely.geometry import LineString
 
     from twosr_drake.planning.traversable import passage_samples_batch
+
     rng = np.random.default_rng(1)
     polylines = [np.cumsum(rng.normal(size=(n, 2)), axis=0) for n in (2, 3, 7, 12)]
     k = 6
@@ -167,6 +189,7 @@ def test_batched_passage_samples_lie_evenly_on_each_polyline():
 
 def test_segments_clear_agrees_with_shapely_distances():
     from shapely.geometry import LineString
+
     params = Params()
     obstacles = [box(-0.3, 0.1, 0.2, 0.35), box(0.1, -0.4, 0.5, -0.15)]
     space = free_space(WORKSPACE, obstacles, params.planning)
@@ -177,8 +200,12 @@ def test_segments_clear_agrees_with_shapely_distances():
     a = np.array([-0.6, -0.6])
     ends = rng.uniform(-0.95, 0.95, (300, 2))
     wanted = 0.05
-    truth = [min(union.distance(LineString([a, b])), walls.distance(Point(a)),
-                 walls.distance(Point(b))) - inflation >= wanted for b in ends]
+    truth = [
+        min(union.distance(LineString([a, b])), walls.distance(Point(a)), walls.distance(Point(b)))
+        - inflation
+        >= wanted
+        for b in ends
+    ]
     assert any(truth) and not all(truth)
     np.testing.assert_array_equal(space.segments_clear(a, ends, wanted), truth)
     assert [space.segment_clear(a, b, wanted) for b in ends] == truth
@@ -194,9 +221,11 @@ def test_tau_is_the_wheeled_footprints_reach_beside_the_centreline_plus_delta(wh
     from twosr_drake.geometry import footprint_polygon
 
     params = Params()
-    params = dataclasses.replace(params, robot=dataclasses.replace(
-        params.robot, wheel_thickness_m=wheel_thickness_m))
+    params = dataclasses.replace(
+        params, robot=dataclasses.replace(params.robot, wheel_thickness_m=wheel_thickness_m)
+    )
     reach = -footprint_polygon(np.zeros(5), params.robot).bounds[1]
     assert reach > params.robot.lu_side_m + 0.01  # the wheels stick out past the LU square
     assert clearance_threshold(params) == pytest.approx(
-        reach + params.planning.traversable.safety_margin_m, abs=1e-9)
+        reach + params.planning.traversable.safety_margin_m, abs=1e-9
+    )
