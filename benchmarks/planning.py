@@ -59,8 +59,8 @@ def main() -> None:
         print(
             f"heart_{i:<4} {total * 1e3:7.1f} "
             + " ".join(f"{t * 1e3:12.1f}" for t in stages)
-            + f"  {len(plan.configurations):7d}  {len(plan.key_configurations):4d}"
-            f"  {plan.fit_residuals_m.max() * 1e3:.1f}"
+            + f"  {_fit_samples(plan):>7}  {len(plan.key_configurations):4d}"
+            f"  {_fit_residual_mm(plan)}"
         )
 
     print("\nrandom arenas (one plan each, ms)")
@@ -77,8 +77,18 @@ def main() -> None:
         stages = ", ".join(f"{s} {plan.timings_s[s] * 1e3:.1f}" for s in STAGES)
         print(
             f"{count:5d} boxes, {side:5.2f} m arena: total {elapsed * 1e3:8.1f} ms "
-            f"({len(plan.configurations)} samples; {stages})"
+            f"({_fit_samples(plan)} samples; {stages})"
         )
+
+
+def _fit_samples(plan) -> str:
+    """The fitted configurations' count, or "-" for a plan the guide did not fit (a plan of
+    passage shapes only has no fit)."""
+    return "-" if plan.configurations is None else str(len(plan.configurations))
+
+
+def _fit_residual_mm(plan) -> str:
+    return "-" if plan.fit_residuals_m is None else f"{plan.fit_residuals_m.max() * 1e3:.1f}"
 
 
 if __name__ == "__main__":
