@@ -20,7 +20,7 @@ import math
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from pydrake.common import RandomDistribution
@@ -51,6 +51,9 @@ from twosr_drake.systems.mocap_sensor import MocapSensor
 from twosr_drake.systems.mpc import ModeSwitchedMPC
 from twosr_drake.systems.stiffness_fsm import StiffnessFSM
 
+if TYPE_CHECKING:
+    from twosr_drake.planning.pipeline import VmmpPlan
+
 PROGRESS_CHUNK_S = 1.0
 """Simulated time between progress reports (s)."""
 
@@ -76,7 +79,7 @@ FOOTPRINT_CLEARANCE = "footprint_clearance"
 """Name of the FootprintClearance subsystem (the collision witness) of every diagram."""
 
 
-def footprint_clearance_system(scenario: Scenario, params: Params):
+def footprint_clearance_system(scenario: Scenario, params: Params) -> FootprintClearance:
     """The run's FootprintClearance: the scenario's obstacles, the manipulandum too unless the
     run grasps it (a grasp ends pressing on it by design), and the workspace walls."""
     obstacles = scenario.obstacle_polygons()
@@ -86,7 +89,7 @@ def footprint_clearance_system(scenario: Scenario, params: Params):
     return FootprintClearance(obstacles, (ws.x_min, ws.y_min, ws.x_max, ws.y_max), params)
 
 
-def _schedule_sources(builder: DiagramBuilder, scenario: Scenario):
+def _schedule_sources(builder: DiagramBuilder, scenario: Scenario) -> tuple[Any, Any]:
     """ZOH trajectory sources replaying the scenario's velocity and stiffness schedule."""
     steps = scenario.schedule
     breaks = np.concatenate([[0.0], np.cumsum([s.duration_s for s in steps])])
@@ -104,7 +107,9 @@ def _schedule_sources(builder: DiagramBuilder, scenario: Scenario):
     return velocity_source.get_output_port(), request_source.get_output_port()
 
 
-def _goal_reference(builder: DiagramBuilder, scenario: Scenario, plan, params):
+def _goal_reference(
+    builder: DiagramBuilder, scenario: Scenario, plan: VmmpPlan | None, params: Params
+) -> tuple[Any, Any]:
     """The controller's goal: the VMMP plan's waypoints when planned, else the scenario's goal."""
     if plan is None:
         goal = builder.AddNamedSystem(
@@ -127,7 +132,9 @@ def _goal_reference(builder: DiagramBuilder, scenario: Scenario, plan, params):
     return source.GetOutputPort("reference_configuration"), source
 
 
-def _add_mocap(builder: DiagramBuilder, configuration, noise, period_s: float):
+def _add_mocap(
+    builder: DiagramBuilder, configuration: Any, noise: NoiseParams, period_s: float
+) -> Any:
     """MocapSensor fed by Drake RandomSources (seeded by SetRandomContext); its output port."""
     sensor = builder.AddNamedSystem("mocap", MocapSensor(noise, period_s))
     normal = builder.AddNamedSystem(
@@ -145,12 +152,12 @@ def _add_mocap(builder: DiagramBuilder, configuration, noise, period_s: float):
 def _add_task(
     builder: DiagramBuilder,
     run: RunPlan,
-    params,
-    station,
-    measured,
-    mm,
-    mpc,
-    vmmp_source,
+    params: Params,
+    station: Any,
+    measured: Any,
+    mm: Any,
+    mpc: Any,
+    vmmp_source: Any,
     logged: dict,
 ) -> None:
     """The grasp task's supervisor and transport controller between the controllers and the
@@ -208,7 +215,7 @@ def _add_task(
 
 
 def _add_live_view(
-    builder: DiagramBuilder, meshcat, scenario: Scenario, plan, logged: dict
+    builder: DiagramBuilder, meshcat: Any, scenario: Scenario, plan: VmmpPlan | None, logged: dict
 ) -> None:
     """A MeshcatLiveView fed by the logged ports: the physical stiffness when simulated, the
     FSM's belief on the robot (which measures no phase)."""
@@ -239,7 +246,10 @@ def _add_live_view(
 
 
 def _run_plan(
-    run: RunPlan | Scenario, controller: str | None, plan, duration_s: float | None = None
+    run: RunPlan | Scenario,
+    controller: str | None,
+    plan: VmmpPlan | None,
+    duration_s: float | None = None,
 ) -> RunPlan:
     """``run`` itself, or a Scenario prepared (``prepare_run``) with these settings."""
     if isinstance(run, RunPlan):
@@ -257,9 +267,9 @@ def make_simulation_diagram(
     run: RunPlan | Scenario,
     *,
     controller: str | None = None,
-    plan=None,
+    plan: VmmpPlan | None = None,
     station: Diagram | None = None,
-    meshcat=None,
+    meshcat: Any = None,
 ) -> Diagram:
     """Build the simulation diagram of a run, named ``twosr_<scenario name>``.
 
@@ -426,7 +436,7 @@ def make_simulation_diagram(
 
 def set_run_parameters(
     diagram: Diagram,
-    context,
+    context: Any,
     *,
     physics: Params | None = None,
     controller: Params | None = None,
@@ -448,7 +458,7 @@ def set_run_parameters(
         noise: the motion-capture sensor's standard deviations and dropout probability.
     """
 
-    def sub(system):
+    def sub(system: Any) -> Any:
         return system.GetMyMutableContextFromRoot(context)
 
     if physics is not None:
@@ -471,7 +481,7 @@ def set_run_parameters(
         mocap.set_mocap_noise(sub(mocap), noise)
 
 
-def randomize_context(diagram: Diagram, context, scenario: Scenario) -> None:
+def randomize_context(diagram: Diagram, context: Any, scenario: Scenario) -> None:
     """Draw a run's randomness into a context of its diagram, from ``scenario.random_seed``.
 
     ``Diagram.SetRandomContext`` (the motion-capture RandomSources; it also resets state and
@@ -548,8 +558,8 @@ class SimulationLog:
     cpu_time_s: float = math.nan
     step_counts: dict[str, int] = dc.field(default_factory=dict)
 
-    def __getattr__(self, name):
-        signals = self.__dict__.get("signals", {})
+    def __getattr__(self, name: str) -> np.ndarray:
+        signals: dict[str, np.ndarray] = self.__dict__.get("signals", {})
         if name in signals:
             return signals[name]
         raise AttributeError(name)
@@ -576,7 +586,8 @@ class SimulationLog:
 
     def stiffness_transitions(self) -> np.ndarray:
         """Number of physical phase changes of each segment during the run."""
-        return np.abs(np.diff(self.signals["stiffness"], axis=0)).sum(axis=0).astype(int)
+        transitions: np.ndarray = np.abs(np.diff(self.signals["stiffness"], axis=0)).sum(axis=0)
+        return transitions.astype(int)
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)
@@ -646,17 +657,17 @@ def _step_counts(simulator: Simulator) -> dict[str, int]:
     )
 
 
-def _collect(loggers, root_context) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def _collect(loggers: dict, root_context: Any) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     logs = {name: logger.FindLog(root_context) for name, logger in loggers.items()}
     times = next(iter(logs.values())).sample_times()
     # Every sink shares one periodic publish, so the samples line up.
     return times, {name: log.data().T[: len(times)] for name, log in logs.items()}
 
 
-def _solve_times(diagram: Diagram, root_context) -> np.ndarray:
+def _solve_times(diagram: Diagram, root_context: Any) -> np.ndarray:
     """Wall time of each MPC solve of the run (held periods, status -1, left out)."""
-    stats = diagram.GetSubsystemByName(MPC_SOLVE_LOGGER).FindLog(root_context).data()
-    return stats[0, stats[1] >= 0.0].copy()
+    stats: np.ndarray = diagram.GetSubsystemByName(MPC_SOLVE_LOGGER).FindLog(root_context).data()
+    return np.array(stats[0, stats[1] >= 0.0], dtype=float)
 
 
 def simulate(
@@ -664,7 +675,7 @@ def simulate(
     duration_s: float | None = None,
     *,
     controller: str | None = None,
-    plan=None,
+    plan: VmmpPlan | None = None,
     progress: Callable[[float, float], None] | None = None,
 ) -> SimulationLog:
     """Simulate a run headlessly and return its log.
@@ -742,7 +753,7 @@ def run_diagram(
     progress: Callable[[float, float], None] | None = None,
     realtime_rate: float | None = None,
     stop_requested: Callable[[], bool] | None = None,
-    journal=None,
+    journal: Any = None,
 ) -> RunResult:
     """The run loop of the simulated robot and of the real one (diagrams/run_loop.py has the
     rest of a run: signals, arming, the report).
@@ -788,7 +799,7 @@ def run_diagram(
     goal = diagram.GetOutputPort(GOAL_REACHED_PORT) if closed_loop else None
     if goal is not None or stop_requested is not None:
 
-        def monitor(root_context):
+        def monitor(root_context: Any) -> Any:
             if stop_requested is not None and stop_requested():
                 return EventStatus.ReachedTermination(diagram, STOPPED)
             if goal is not None and goal.Eval(root_context)[0] > 0.5:

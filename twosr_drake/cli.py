@@ -17,11 +17,18 @@ import argparse
 import contextlib
 import logging
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from twosr_drake import __version__
 from twosr_drake.errors import ConfigError
 from twosr_drake.planning.errors import PlanningError
+
+if TYPE_CHECKING:
+    from twosr_drake.diagrams.simulation import SimulationLog
+    from twosr_drake.run_plan import RunPlan
+    from twosr_drake.scenario import Scenario
 
 EXIT_OK = 0
 """The goal (or the task, or the schedule) was reached; a plan or a report was made."""
@@ -82,7 +89,7 @@ def _shipped_sweeps() -> list[str]:
     return shipped_sweeps()
 
 
-def _load(args):
+def _load(args: argparse.Namespace) -> Scenario:
     from twosr_drake.scenario import load_scenario
 
     scenario = load_scenario(
@@ -92,7 +99,7 @@ def _load(args):
     return scenario
 
 
-def _check_work(scenario, end_s: float, field: str, source: str) -> None:
+def _check_work(scenario: Scenario, end_s: float, field: str, source: str) -> None:
     from twosr_drake.scenario import check_run_work
 
     try:
@@ -101,7 +108,7 @@ def _check_work(scenario, end_s: float, field: str, source: str) -> None:
         raise e.with_source(source) from None
 
 
-def _live_meshcat(args):
+def _live_meshcat(args: argparse.Namespace) -> Any:
     """The Meshcat of ``--meshcat`` (serving on 127.0.0.1 only, its URL printed), else None."""
     if not args.meshcat:
         return None
@@ -114,14 +121,14 @@ def _live_meshcat(args):
     return meshcat
 
 
-def _hold_live_view(meshcat) -> None:
+def _hold_live_view(meshcat: Any) -> None:
     """Keep the live view's server up after the run until Enter, when someone is at the
     terminal to press it (a script's run ends at once)."""
     if meshcat is not None and sys.stdin.isatty():
         input(f"live view at {meshcat.web_url()}: press Enter to close it ")
 
 
-def _realtime_rate(args) -> float | None:
+def _realtime_rate(args: argparse.Namespace) -> float | None:
     """The pace of ``--realtime``; with ``--meshcat`` real time (1) unless it says otherwise."""
     import math
 
@@ -132,10 +139,10 @@ def _realtime_rate(args) -> float | None:
             "--realtime",
             f"must be a finite number >= 0 (0: as fast as it runs), got {args.realtime}",
         )
-    return args.realtime
+    return float(args.realtime)
 
 
-def _simulate(args) -> int:
+def _simulate(args: argparse.Namespace) -> int:
     from twosr_drake.diagrams.report import TERMINATIONS
     from twosr_drake.diagrams.run_loop import run_and_report
     from twosr_drake.progress import SimulationProgress
@@ -186,7 +193,7 @@ def _simulate(args) -> int:
     return _exit_status(run, log, "simulation")
 
 
-def _write_plan_figures(args, run) -> None:
+def _write_plan_figures(args: argparse.Namespace, run: RunPlan) -> None:
     """The figures of the VMMP plan the run follows (none without a plan), into the run folder."""
     if run.vmmp_plan is None:
         return
@@ -202,7 +209,7 @@ def _write_plan_figures(args, run) -> None:
     )
 
 
-def _listed(args) -> list[Path]:
+def _listed(args: argparse.Namespace) -> list[Path]:
     """The files summary.md lists besides the report's own: those written already
     (scenario.yaml, the plan's figures) and run.yaml, which is written last."""
     from twosr_drake.run_folder import MANIFEST_NAME
@@ -210,7 +217,7 @@ def _listed(args) -> list[Path]:
     return [*args.folder.files, args.folder.path / MANIFEST_NAME]
 
 
-def _exit_status(run, log, command: str) -> int:
+def _exit_status(run: RunPlan, log: SimulationLog, command: str) -> int:
     """COLLISION_EXIT when the footprint met an obstacle or a wall, GOAL_NOT_REACHED_EXIT when
     a closed loop ended short of its goal (or any run was stopped), else EXIT_OK."""
     from twosr_drake.diagrams.simulation import GOAL_TERMINATIONS, STOPPED
@@ -234,7 +241,7 @@ def _exit_status(run, log, command: str) -> int:
     return EXIT_OK
 
 
-def _thermal(args) -> int:
+def _thermal(args: argparse.Namespace) -> int:
     from twosr_drake.bounds import MAX_DURATION_S
     from twosr_drake.diagrams.thermal_report import HOLD_S, run_thermal_cycle
     from twosr_drake.params import Params, load_params
@@ -268,12 +275,12 @@ def _thermal(args) -> int:
     return EXIT_OK
 
 
-def _planned_goal_name(scenario) -> str:
+def _planned_goal_name(scenario: Scenario) -> str:
     """What the plan's figures call the configuration planned to."""
     return "grasp approach (grasp and transport follow)" if scenario.goal.grasp else "goal"
 
 
-def _prepare(args, scenario, **settings):
+def _prepare(args: argparse.Namespace, scenario: Scenario, **settings: Any) -> RunPlan:
     """``run_plan.prepare_run(scenario, **settings)``, its ConfigError naming the scenario's
     file; on a PlanningError the figures of the stages that ran first are drawn."""
     from twosr_drake.run_plan import prepare_run
@@ -284,12 +291,14 @@ def _prepare(args, scenario, **settings):
         raise e.with_source(args.scenario) from None
 
 
-def _failure_figures(args, scenario):
+def _failure_figures(
+    args: argparse.Namespace, scenario: Scenario
+) -> Callable[[PlanningError, Any], list[str]]:
     """What ``run_plan.plan_traverse`` calls on a PlanningError: the figures of the stages that
     ran, listed in the run folder; returns the error's detail line naming them."""
     from twosr_drake.planning.plotting import write_failure_figures
 
-    def draw(error: PlanningError, traverse) -> list[str]:
+    def draw(error: PlanningError, traverse: Any) -> list[str]:
         files = write_failure_figures(
             error, traverse, args.out, goal_name=_planned_goal_name(scenario)
         )
@@ -299,7 +308,7 @@ def _failure_figures(args, scenario):
     return draw
 
 
-def _plan(args) -> int:
+def _plan(args: argparse.Namespace) -> int:
     from twosr_drake.planning.plotting import write_plan_figures
     from twosr_drake.run_plan import checked_grasp_plan, plan_traverse
     from twosr_drake.task import traverse_scenario
@@ -329,7 +338,7 @@ def _plan(args) -> int:
     return EXIT_OK
 
 
-def _sweep(args) -> int:
+def _sweep(args: argparse.Namespace) -> int:
     from twosr_drake.diagrams.sweep import load_sweep, run_sweep, sweep_path
     from twosr_drake.diagrams.sweep_report import write_sweep_report
 
@@ -357,7 +366,7 @@ def _sweep(args) -> int:
     return EXIT_OK
 
 
-def _export(args) -> int:
+def _export(args: argparse.Namespace) -> int:
     from twosr_drake.diagrams.mcap_log import LAYOUT_PATH, export_run_folder
 
     if not args.mcap:
@@ -368,7 +377,7 @@ def _export(args) -> int:
     return EXIT_OK
 
 
-def _add_export_command(commands) -> None:
+def _add_export_command(commands: Any) -> None:
     export = commands.add_parser(
         "export",
         help="convert an existing run folder's log into another format (run.mcap)",
@@ -384,7 +393,7 @@ def _add_export_command(commands) -> None:
     export.set_defaults(run=_export)
 
 
-def _calibrate(args) -> int:
+def _calibrate(args: argparse.Namespace) -> int:
     from twosr_drake.calibration import calibrate, plot_residuals, write_overlay
 
     overlay = Path(args.overlay)
@@ -402,7 +411,7 @@ def _calibrate(args) -> int:
     return EXIT_OK
 
 
-def _add_calibrate_command(commands) -> None:
+def _add_calibrate_command(commands: Any) -> None:
     calibrate = commands.add_parser(
         "calibrate",
         help="fit one robot's parameters to its `twosr run` folders",
@@ -431,13 +440,13 @@ def _add_calibrate_command(commands) -> None:
     calibrate.set_defaults(run=_calibrate)
 
 
-def _emulate(args) -> int:
+def _emulate(args: argparse.Namespace) -> int:
     from twosr_drake.hardware_interface import emulator
 
     return emulator.run(args)
 
 
-def _add_emulate_command(commands) -> None:
+def _add_emulate_command(commands: Any) -> None:
     from twosr_drake.hardware_interface import emulator
 
     emulate = commands.add_parser(
@@ -470,7 +479,7 @@ def _require_hardware_extra() -> None:
             ) from None
 
 
-def _run_hardware(args) -> int:
+def _run_hardware(args: argparse.Namespace) -> int:
     _require_hardware_extra()
     from twosr_drake.diagrams.hardware_run import Robot
     from twosr_drake.diagrams.run_loop import run_and_report
@@ -507,7 +516,7 @@ def _run_hardware(args) -> int:
     return _exit_status(run, log, "twosr run")
 
 
-def _add_run_command(commands) -> None:
+def _add_run_command(commands: Any) -> None:
     run = commands.add_parser(
         "run",
         help="run the closed loop on the robot (or `twosr emulate`) in real time",
@@ -757,7 +766,7 @@ def main(argv: list[str] | None = None) -> int:
                     RunFolder(args.out, command=command, clean=not getattr(args, "resume", False))
                 )
                 args.out = args.folder.path
-            status = args.run(args)
+            status = int(args.run(args))
         except ConfigError as e:
             logger.error(f"twosr: error: {e}")
             status, outcome = EXIT_BAD_INPUT, f"bad input: {e}"
