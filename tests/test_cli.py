@@ -123,6 +123,7 @@ def test_simulate_exits_non_zero_when_the_goal_is_not_reached(tmp_path, repo_roo
     assert "not reached" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_plan_failure_writes_the_figures_of_the_stages_that_ran(tmp_path, repo_root, capsys):
     assert (
         main(["plan", str(repo_root / "scenarios" / "no_passage.yaml"), "--out", str(tmp_path)])
@@ -218,6 +219,7 @@ def test_a_shipped_scenario_by_name_from_another_folder(tmp_path):
     assert saved.name == "heart_2" and len(saved.obstacles) == 6
 
 
+@pytest.mark.slow
 def test_quiet_prints_nothing_and_verbose_shows_drake_info(tmp_path, repo_root):
     quiet = _run(["-q", "plan", "heart_1", "--out", str(tmp_path / "q")])
     assert quiet.returncode == 0 and quiet.stdout == "" and quiet.stderr == ""
@@ -243,6 +245,7 @@ def test_quiet_prints_nothing_and_verbose_shows_drake_info(tmp_path, repo_root):
     assert "Meshcat listening" in verbose.stderr + verbose.stdout
 
 
+@pytest.mark.slow
 def test_simulation_needs_no_pyserial(tmp_path):
     # pyserial is the [hardware] extra: block it and simulate.
     code = (
@@ -271,6 +274,7 @@ def test_a_second_run_into_a_locked_folder_is_refused(tmp_path, capsys):
     assert main(["plan", "heart_1", "--out", str(out)]) == EXIT_OK
 
 
+@pytest.mark.slow
 def test_each_run_writes_into_a_clean_folder(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["plan", "heart_1", "--out", str(out)]) == EXIT_OK

@@ -241,6 +241,7 @@ def heart():
     return prepare_run(load_scenario(SCENARIOS / "heart_1.yaml"))
 
 
+@pytest.mark.slow
 def test_every_figure_of_a_grasp_task_reads_at_a_glance(heart, saved, tmp_path):
     scenario, plan = heart.scenario, heart.vmmp_plan
     log = _grasp_log(scenario, plan)

@@ -87,6 +87,7 @@ def _number(pattern: str, text: str) -> float:
     return float(match.group(1))
 
 
+@pytest.mark.slow
 def test_summary_states_error_and_clearance_with_units_as_recomputed_here(tmp_path):
     scenario, log = _scenario(), _log()
     files = write_report(log, _diagram(), scenario, tmp_path)

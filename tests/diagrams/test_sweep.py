@@ -135,6 +135,7 @@ field:
 PLANNED_SWEEP = field_sweep([0], 120)
 
 
+@pytest.mark.slow
 def test_same_sweep_twice_and_serial_vs_dask_give_the_same_rows(tmp_path):
     pytest.importorskip("twosr_drake.planning.fields")
     path = write(tmp_path, PLANNED_SWEEP)

@@ -243,6 +243,7 @@ duration_s: {duration_s}
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("framing", [pytest.param("legacy", marks=pytest.mark.slow), "checked"])
 def test_twosr_run_drives_a_pose_target_to_the_goal_through_the_pty_and_natnet(
     processes, tmp_path, framing
@@ -375,6 +376,7 @@ def test_sigkill_of_the_host_stops_wheels_and_heaters_within_the_watchdog(proces
     assert float(rows[-1].split(",")[0]) >= 2.0 - LOG_FLUSH_S - hw.control_period_s
 
 
+@pytest.mark.slow
 def test_sigterm_stops_the_robot_with_a_stop_frame_and_writes_the_report(processes, tmp_path):
     emulator, run = _driving_run(processes, tmp_path, "checked")
     run.send_signal(signal.SIGTERM)
@@ -401,6 +403,7 @@ def test_with_the_legacy_framing_a_killed_host_leaves_the_robot_driving(processe
     assert max(abs(w) for w in emulator.status()["wheel_speeds_rad_s"]) > 0.5
 
 
+@pytest.mark.slow
 def test_unplugging_the_serial_link_latches_a_fault_and_keeps_the_log(processes, tmp_path):
     emulator, run = _driving_run(processes, tmp_path, "checked")
     time.sleep(1.2)  # one incremental flush at least
@@ -478,6 +481,7 @@ def test_twosr_emulate_bad_noise_is_a_clear_error(tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_a_stalled_host_finds_the_robot_stopped_by_its_watchdog_and_latches_a_fault(
     processes, tmp_path
 ):
@@ -494,6 +498,7 @@ def test_a_stalled_host_finds_the_robot_stopped_by_its_watchdog_and_latches_a_fa
     assert emulator.status()["wheel_speeds_rad_s"] == [0.0] * 4
 
 
+@pytest.mark.slow
 def test_with_the_legacy_framing_a_stalled_host_reports_the_stall(processes, tmp_path):
     # No firmware watchdog: during a 1 s SIGSTOP the robot drives on. Resuming, the host
     # latches HOST_STALLED (it used to report the mocap estimate's leap, MOCAP_IMPLAUSIBLE

@@ -281,6 +281,7 @@ print(json.dumps({"waypoints": [[float.hex(float(v)) for v in row] for row in re
 """
 
 
+@pytest.mark.slow
 def test_a_cluttered_field_gets_the_same_plan_in_any_process_at_any_load():
     # field_2_0's start-to-goal move needs OMPL; plans from two fresh interpreters, one of
     # them busy and with another plan made before, must be equal to the last bit.

@@ -110,6 +110,7 @@ def test_plan_starts_straight_and_keeps_stage_outputs(plans, tmp_path):
     assert all(f.stat().st_size > 0 for f in files)
 
 
+@pytest.mark.slow
 def test_no_passage_raises_planning_error_naming_the_stage_and_where():
     scenario = load_scenario(SCENARIOS / "no_passage.yaml")
     with pytest.raises(PlanningError) as info:
