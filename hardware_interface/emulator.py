@@ -318,7 +318,7 @@ class _Pty:
             return
         try:
             os.write(self.master, data)
-        except (BlockingIOError, OSError):
+        except OSError:
             pass  # nobody reading and the buffer full: the radio drops the line
 
     def close(self) -> None:
