@@ -14,15 +14,14 @@ grasp_ellipse's run is recorded after the stepping changed, since issue 18 item 
 by design: the bend into the grasp shape, rolled out with the closed loop's systems, backs
 its approach off one step (tests/test_same_plans.py), so its traverse is another plan.
 
-Rewrite the file when a change is meant to change the runs (the new runs become the record):
+Rewrite the file when a change is meant to change the runs (the new runs become the record)
+with tests/rewrite_pinned.py, which rewrites the pinned plans too:
 
-    nice -n 10 .venv/bin/python benchmarks/stepping.py --save DIR
-    .venv/bin/python tests/same_runs.py DIR
+    nice -n 10 .venv/bin/python -m tests.rewrite_pinned runs
 """
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -52,22 +51,19 @@ def _grid_index(time_s: np.ndarray, period_s: float) -> np.ndarray:
     return np.where(np.abs(time_s - k * period_s) < 1e-6, k, -1).astype(int)
 
 
-def record_runs(log_dir: Path, period_s: float) -> dict:
-    """The arrays of ``same_runs.npz`` from a folder of saved SimulationLogs (NAME.npz)."""
-    from twosr_drake.diagrams.simulation import SimulationLog
-
-    out = {}
-    for path in sorted(Path(log_dir).glob("*.npz")):
-        log = SimulationLog.load(path)
-        on_grid = _grid_index(log.time, period_s) >= 0
-        name = path.stem
-        out[f"{name}/time"] = log.time[on_grid]
-        out[f"{name}/configuration"] = log.configuration[on_grid]
-        if "object_pose" in log.signals:
-            out[f"{name}/object_pose"] = log.object_pose[on_grid]
-        out[f"{name}/termination"] = np.array(log.termination)
-        out[f"{name}/end_s"] = np.array(log.time[-1])
-        out[f"{name}/min_clearance_m"] = np.array(log.min_clearance_m)
+def record_run(name: str, log, period_s: float) -> dict:
+    """The arrays of ``same_runs.npz`` of one run: ``log`` (a SimulationLog) of scenario
+    ``name``, its samples on the control grid (``period_s``)."""
+    on_grid = _grid_index(log.time, period_s) >= 0
+    out = {
+        f"{name}/time": log.time[on_grid],
+        f"{name}/configuration": log.configuration[on_grid],
+    }
+    if "object_pose" in log.signals:
+        out[f"{name}/object_pose"] = log.object_pose[on_grid]
+    out[f"{name}/termination"] = np.array(log.termination)
+    out[f"{name}/end_s"] = np.array(log.time[-1])
+    out[f"{name}/min_clearance_m"] = np.array(log.min_clearance_m)
     return out
 
 
@@ -99,15 +95,3 @@ def assert_same_run(log, name: str, period_s: float) -> dict:
     # a touch stays a touch, a clear run stays clear
     assert (float(record[f"{name}/min_clearance_m"]) > 0.0) == (log.min_clearance_m > 0.0), name
     return change
-
-
-if __name__ == "__main__":
-    # Run as a script, this folder comes first on sys.path, and its tests/twosr_drake folder
-    # would shadow the package.
-    here = Path(__file__).resolve().parent
-    sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != here]
-    from twosr_drake.params import Params
-
-    arrays = record_runs(Path(sys.argv[1]), Params().control.control_period_s)
-    np.savez_compressed(RECORD, **arrays)
-    print(f"wrote {RECORD} ({len({k.split('/')[0] for k in arrays})} runs)")
