@@ -59,6 +59,40 @@ class _DrawChooser:
         return self._draw(st.integers(low, high))
 
 
+HEALTH_CHECKS_OFF = [
+    HealthCheck.too_slow,
+    HealthCheck.data_too_large,
+    HealthCheck.function_scoped_fixture,
+]
+"""Health checks a fuzz test turns off: a case is a CLI run of seconds on a large text, in a
+fresh tmp folder of tmp_path_factory."""
+
+
+def _forked_settings(max_examples: int):
+    """The settings of a fuzz test whose case is one forked CLI run: seeded, no deadline, no
+    database and no shrinking (a failure's own case is what to read)."""
+    return settings(
+        max_examples=max_examples,
+        derandomize=True,
+        deadline=None,
+        database=None,
+        phases=(Phase.generate,),
+        suppress_health_check=HEALTH_CHECKS_OFF,
+    )
+
+
+def _mutated(texts: dict[str, str], mutator):
+    """Cases (name, mutated text, what was done) of ``mutator`` over the named ``texts``."""
+
+    @st.composite
+    def strategy(draw):
+        name = draw(st.sampled_from(sorted(texts)))
+        text, done = mutator(texts[name], _DrawChooser(draw))
+        return name, text, done
+
+    return strategy()
+
+
 @st.composite
 def cases(draw):
     name = draw(st.sampled_from(sorted(TEXTS)))
@@ -73,11 +107,7 @@ def cases(draw):
     derandomize=True,
     deadline=None,
     database=None,
-    suppress_health_check=[
-        HealthCheck.too_slow,
-        HealthCheck.data_too_large,
-        HealthCheck.function_scoped_fixture,
-    ],
+    suppress_health_check=HEALTH_CHECKS_OFF,
 )
 @given(case=cases())
 def test_mutated_scenarios_never_crash_the_cli(case, tmp_path_factory):
@@ -91,28 +121,9 @@ def test_mutated_scenarios_never_crash_the_cli(case, tmp_path_factory):
     )
 
 
-@st.composite
-def sweep_cases(draw):
-    name = draw(st.sampled_from(sorted(SWEEP_TEXTS)))
-    text, done = mutate_sweep(SWEEP_TEXTS[name], _DrawChooser(draw))
-    return name, text, done
-
-
 @pytest.mark.slow
-# No shrinking: a case is one forked CLI run, and a failure's own case is what to read.
-@settings(
-    max_examples=FUZZ_SWEEP_EXAMPLES,
-    derandomize=True,
-    deadline=None,
-    database=None,
-    phases=(Phase.generate,),
-    suppress_health_check=[
-        HealthCheck.too_slow,
-        HealthCheck.data_too_large,
-        HealthCheck.function_scoped_fixture,
-    ],
-)
-@given(case=sweep_cases())
+@_forked_settings(FUZZ_SWEEP_EXAMPLES)
+@given(case=_mutated(SWEEP_TEXTS, mutate_sweep))
 def test_mutated_sweep_files_never_crash_the_cli(case, tmp_path_factory):
     """A mutated shipped sweep (sizes, seeds, generator options, dotted names, base, overrides,
     draws) through ``twosr sweep`` in a child forked from this process (it has imported the
@@ -125,27 +136,9 @@ def test_mutated_sweep_files_never_crash_the_cli(case, tmp_path_factory):
     assert verdict.kind in ("completed", "bad input"), f"sweep {name} mutated by {done}: {verdict}"
 
 
-@st.composite
-def grasp_cases(draw):
-    name = draw(st.sampled_from(sorted(GRASP_TEXTS)))
-    text, done = mutate_grasp(GRASP_TEXTS[name], _DrawChooser(draw))
-    return name, text, done
-
-
 @pytest.mark.slow
-@settings(
-    max_examples=FUZZ_GRASP_EXAMPLES,
-    derandomize=True,
-    deadline=None,
-    database=None,
-    phases=(Phase.generate,),
-    suppress_health_check=[
-        HealthCheck.too_slow,
-        HealthCheck.data_too_large,
-        HealthCheck.function_scoped_fixture,
-    ],
-)
-@given(case=grasp_cases())
+@_forked_settings(FUZZ_GRASP_EXAMPLES)
+@given(case=_mutated(GRASP_TEXTS, mutate_grasp))
 def test_mutated_grasp_parameters_never_crash_the_cli(case, tmp_path_factory):
     """Hostile grasp parameters on a grasp task through ``twosr plan`` (the grasp is planned
     when the scenario is validated), in a forked child."""

@@ -24,7 +24,6 @@ from twosr_drake.diagrams.simulation import SimulationLog
 from twosr_drake.errors import ConfigError
 from twosr_drake.geometry import segment_point
 from twosr_drake.params import Params, RobotParams
-from twosr_drake.scenario import Goal, Manipulandum, Obstacle, Scenario
 
 ALLOWED_URLS = {
     # The WebXR controller-profile CDN: referenced by meshcat's VR code, never loaded here.
@@ -49,29 +48,6 @@ def _synthetic_log(duration_s=2.0, sample_s=0.05, flip_s=1.0):
         wall_time_s=0.0,
         scenario_name="synthetic",
     )
-
-
-def _scenario(links=4):
-    scenario = Scenario(
-        obstacles=[
-            Obstacle(
-                vertices=[
-                    [0.2, 0.2],
-                    [0.35, 0.2],
-                    [0.35, 0.3],
-                    [0.25, 0.3],
-                    [0.25, 0.4],
-                    [0.2, 0.4],
-                ]
-            )
-        ],
-        manipulandum=Manipulandum(
-            outline=[[0, 0], [0.05, 0], [0.025, 0.04]], pose=[-0.3, 0.3, 0.2]
-        ),
-        goal=Goal(configuration=[0.1, 0.1, 0.2, 5.0, -5.0]),
-    )
-    scenario.params.animation.links_per_segment = links
-    return scenario
 
 
 def test_link_centres_lie_on_the_arc_and_follow_its_tangent():
@@ -128,8 +104,8 @@ def test_still_stretches_are_dropped_and_replayed_by_interpolation():
     np.testing.assert_allclose(replayed, q[:, 0], atol=1e-15)
 
 
-def test_extruded_mesh_stays_inside_a_non_convex_polygon():
-    polygon = Polygon(_scenario().obstacles[0].vertices)
+def test_extruded_mesh_stays_inside_a_non_convex_polygon(drawn_scenario):
+    polygon = Polygon(drawn_scenario.obstacles[0].vertices)
     height = 0.02
     mesh = extruded_polygon_mesh(polygon, height)
     # Two caps and the walls; a triangulation that filled the notch would be larger.
@@ -179,9 +155,10 @@ def _recorded_pose(blob: bytes, path: str, frame: int) -> tuple[float, float, fl
     return x, y, 2.0 * math.atan2(qz, qw)
 
 
-def test_write_animation_records_every_frame_offline(tmp_path):
+def test_write_animation_records_every_frame_offline(tmp_path, drawn_scenario):
     # At 11 Hz, 15 / 11 s floors to frame 14 in MeshcatAnimation: frame 15 checks the offset.
-    log, scenario, fps, links = _synthetic_log(), _scenario(links=4), 11.0, 4
+    log, scenario, fps, links = _synthetic_log(), drawn_scenario, 11.0, 4
+    scenario.params.animation.links_per_segment = links
     path = write_animation(
         log, scenario, tmp_path / "run" / "animation.html", meshcat=Meshcat(), frames_per_second=fps
     )
@@ -235,10 +212,11 @@ def test_simulate_animate_writes_and_lists_the_animation(tmp_path, repo_root, ca
     assert _animation_blob((out / "animation.html").read_text())
 
 
-def test_a_logged_object_pose_moves_the_object_in_the_animation(tmp_path):
+def test_a_logged_object_pose_moves_the_object_in_the_animation(tmp_path, drawn_scenario):
     from twosr_drake.diagrams.animation import OBJECT_PATH
 
-    log, scenario, fps = _synthetic_log(), _scenario(links=2), 10.0
+    log, scenario, fps = _synthetic_log(), drawn_scenario, 10.0
+    scenario.params.animation.links_per_segment = 2
     t = log.time
     log.signals["object_pose"] = np.column_stack([-0.3 + 0.05 * t, 0.3 + 0.0 * t, 0.2 + 0.4 * t])
     path = write_animation(
@@ -251,14 +229,15 @@ def test_a_logged_object_pose_moves_the_object_in_the_animation(tmp_path):
         assert yaw == pytest.approx(0.2 + 0.4 * k / fps, abs=1e-9)
 
 
-def test_the_page_fits_the_workspace_into_its_window_and_draws_the_wheels(tmp_path):
+def test_the_page_fits_the_workspace_into_its_window_and_draws_the_wheels(tmp_path, drawn_scenario):
     import json
 
     import msgpack
 
     from twosr_drake.meshcat_scene import wheel_paths
 
-    scenario = _scenario(links=2)
+    scenario = drawn_scenario
+    scenario.params.animation.links_per_segment = 2
     html = write_animation(
         _synthetic_log(), scenario, tmp_path / "animation.html", meshcat=Meshcat()
     ).read_text()

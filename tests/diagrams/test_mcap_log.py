@@ -14,7 +14,7 @@ from twosr_drake.diagrams.mcap_log import LAYOUT_PATH, TOPICS, fault_events, wri
 from twosr_drake.diagrams.simulation import SimulationLog
 from twosr_drake.geometry import robot_geometry
 from twosr_drake.hardware_interface.safety import HardwareFault
-from twosr_drake.scenario import Goal, Manipulandum, Obstacle, Scenario
+from twosr_drake.scenario import Goal, Scenario
 from twosr_drake.stiffness import FsmState
 from twosr_drake.yaml_io import dump_typed
 
@@ -26,27 +26,6 @@ PER_SAMPLE = (
     "/stiffness",
     "/wheels",
 )
-
-
-def _scenario():
-    return Scenario(
-        obstacles=[
-            Obstacle(
-                vertices=[
-                    [0.2, 0.2],
-                    [0.35, 0.2],
-                    [0.35, 0.3],
-                    [0.25, 0.3],
-                    [0.25, 0.4],
-                    [0.2, 0.4],
-                ]
-            )
-        ],
-        manipulandum=Manipulandum(
-            outline=[[0, 0], [0.05, 0], [0.025, 0.04]], pose=[-0.3, 0.3, 0.2]
-        ),
-        goal=Goal(configuration=[0.1, 0.1, 0.2, 5.0, -5.0]),
-    )
 
 
 def _log(t0=0.0, hardware=False):
@@ -101,8 +80,8 @@ def _yaw(orientation) -> float:
     return 2.0 * math.atan2(orientation.z, orientation.w)
 
 
-def test_every_topic_with_its_schema_count_time_and_values(tmp_path):
-    log, scenario = _log(t0=3.0), _scenario()
+def test_every_topic_with_its_schema_count_time_and_values(tmp_path, drawn_scenario):
+    log, scenario = _log(t0=3.0), drawn_scenario
     waypoints = np.array([[0.0, 0.0, 0.0, 0.0, 0.0], [0.1, 0.1, 0.2, 5.0, -5.0]])
     path = write_mcap(log, scenario, tmp_path / "run.mcap", waypoints=waypoints)
     topics, summary = _read(path)
@@ -266,7 +245,9 @@ def test_the_layout_ships_and_names_only_topics_that_are_written():
     assert named and named <= set(TOPICS)
 
 
-def test_without_the_mcap_packages_the_run_warns_and_writes_the_rest(tmp_path, monkeypatch, caplog):
+def test_without_the_mcap_packages_the_run_warns_and_writes_the_rest(
+    tmp_path, monkeypatch, caplog, drawn_scenario
+):
     import importlib.util
 
     from twosr_drake.diagrams import mcap_log
@@ -278,10 +259,10 @@ def test_without_the_mcap_packages_the_run_warns_and_writes_the_rest(tmp_path, m
         lambda name, *a: None if name == "mcap_protobuf" else real(name, *a),
     )
     with caplog.at_level("WARNING", logger="twosr"):
-        assert mcap_log.write_run_mcap(_log(), _scenario(), tmp_path) == []
+        assert mcap_log.write_run_mcap(_log(), drawn_scenario, tmp_path) == []
     assert "mcap_protobuf" in caplog.text and not (tmp_path / "run.mcap").exists()
     monkeypatch.undo()
-    assert mcap_log.write_run_mcap(_log(), _scenario(), tmp_path) == [tmp_path / "run.mcap"]
+    assert mcap_log.write_run_mcap(_log(), drawn_scenario, tmp_path) == [tmp_path / "run.mcap"]
 
 
 def test_export_converts_a_simulated_run_folder(tmp_path):

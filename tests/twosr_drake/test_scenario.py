@@ -244,11 +244,23 @@ def test_yaml_round_trip(tmp_path):
 # --- every error path ------------------------------------------------------------------------
 
 
+START_Q = "[-0.3, -0.4, 0.0, 0.0, 0.0]"  # GOOD's initial_configuration
+GOAL_Q = "[0.2, 0.3, 0.5, 10.0, -8.0]"  # GOOD's goal configuration
+GOAL = f"goal: {{configuration: {GOAL_Q}}}"
+BOX = "[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]"  # GOOD's obstacle
+
+
+def _added(text: str, *fragments: str) -> tuple[str, str, list[str]]:
+    """An error case of test_error_names_file_field_and_reason whose file is GOOD with
+    ``text`` added (after its random_seed line)."""
+    return ("random_seed: 3", f"random_seed: 3\n{text}", list(fragments))
+
+
 @pytest.mark.parametrize(
     "old,new,fragments",
     [
         # unknown keys, top level and nested
-        ("random_seed: 3", "random_seed: 3\nspeed: 2", ["speed", "unknown keys"]),
+        _added("speed: 2", "speed", "unknown keys"),
         ("x_min: -0.7,", "x_mn: -0.7,", ["workspace", "x_mn", "unknown keys"]),
         ("  - vertices:", "  - vertex:", ["obstacles[0]", "vertex", "unknown keys"]),
         ("goal: {configuration:", "goal: {target:", ["goal", "target", "unknown keys"]),
@@ -266,179 +278,120 @@ def test_yaml_round_trip(tmp_path):
             "initial_configuration: 0.3",
             ["initial_configuration", "list"],
         ),
-        (
-            "[-0.3, -0.4, 0.0, 0.0, 0.0]",
-            "[-0.3, -0.4, zero, 0.0, 0.0]",
-            ["initial_configuration[2]", "number"],
-        ),
+        (START_Q, "[-0.3, -0.4, zero, 0.0, 0.0]", ["initial_configuration[2]", "number"]),
         (
             "obstacles:\n  - vertices: [[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]",
             "obstacles: {vertices: 1}",
             ["obstacles", "list"],
         ),
         # wrong lengths
-        (
-            "[-0.3, -0.4, 0.0, 0.0, 0.0]",
-            "[-0.3, -0.4, 0.0, 0.0]",
-            ["initial_configuration", "needs 5 values", "4"],
-        ),
-        (
-            "[0.2, 0.3, 0.5, 10.0, -8.0]",
-            "[0.2, 0.3, 0.5, 10.0, -8.0, 1.0]",
-            ["goal.configuration", "needs 5 values", "6"],
-        ),
+        (START_Q, "[-0.3, -0.4, 0.0, 0.0]", ["initial_configuration", "needs 5 values", "4"]),
+        (GOAL_Q, "[0.2, 0.3, 0.5, 10.0, -8.0, 1.0]", ["goal.configuration", "needs 5 values", "6"]),
         # polygons: open (too few / degenerate), self-intersecting, repeated closing vertex
+        (BOX, "[[0.0, 0.1], [0.16, 0.1]]", ["obstacles[0].vertices", "at least 3"]),
+        (BOX, "[[0.0, 0.1], [0.08, 0.1], [0.16, 0.1]]", ["obstacles[0].vertices", "not simple"]),
         (
-            "[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]",
-            "[[0.0, 0.1], [0.16, 0.1]]",
-            ["obstacles[0].vertices", "at least 3"],
-        ),
-        (
-            "[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]",
-            "[[0.0, 0.1], [0.08, 0.1], [0.16, 0.1]]",
-            ["obstacles[0].vertices", "not simple"],
-        ),
-        (
-            "[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]",
+            BOX,
             "[[0.0, 0.1], [0.16, 0.2], [0.16, 0.1], [0.0, 0.2]]",
             ["obstacles[0].vertices", "not simple", "Self-intersection"],
         ),
         (
-            "[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]",
+            BOX,
             "[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2], [0.0, 0.1]]",
             ["obstacles[0].vertices", "do not repeat the first vertex"],
         ),
         (
-            "[[0.0, 0.1], [0.16, 0.1], [0.16, 0.2], [0.0, 0.2]]",
+            BOX,
             "[[0.0, 0.1, 0.0], [0.16, 0.1], [0.16, 0.2]]",
             ["obstacles[0].vertices[0]", "needs 2 values, got 3"],
         ),
         # start in collision / outside the workspace
         (
-            "[-0.3, -0.4, 0.0, 0.0, 0.0]",
+            START_Q,
             "[0.08, 0.15, 0.0, 0.0, 0.0]",
             ["initial_configuration", "collision", "obstacles[0]"],
         ),
         (
-            "[-0.3, -0.4, 0.0, 0.0, 0.0]",
+            START_Q,
             "[0.0, 0.23, 0.0, 0.0, 0.0]",  # only the tail LU clips the box
             ["initial_configuration", "collision", "obstacles[0]"],
         ),
+        (START_Q, "[2.0, 0.0, 0.0, 0.0, 0.0]", ["initial_configuration", "outside the workspace"]),
         (
-            "[-0.3, -0.4, 0.0, 0.0, 0.0]",
-            "[2.0, 0.0, 0.0, 0.0, 0.0]",
-            ["initial_configuration", "outside the workspace"],
-        ),
-        (
-            "[-0.3, -0.4, 0.0, 0.0, 0.0]",
+            START_Q,
             "[0.3, -0.4, 0.0, 0.0, 0.0]",  # the tail LU pokes out
             ["initial_configuration", "outside the workspace"],
         ),
         # curvature past the limit, initial and goal
         (
-            "[-0.3, -0.4, 0.0, 0.0, 0.0]",
+            START_Q,
             "[-0.3, -0.4, 0.0, 20.5, 0.0]",
             ["initial_configuration[3]", "past the cable-chain limit"],
         ),
         (
-            "[-0.3, -0.4, 0.0, 0.0, 0.0]",
+            START_Q,
             "[-0.3, -0.4, 0.0, 0.0, -20.5]",
             ["initial_configuration[4]", "past the cable-chain limit"],
         ),
         (
-            "[0.2, 0.3, 0.5, 10.0, -8.0]",
+            GOAL_Q,
             "[0.2, 0.3, 0.5, 10.0, -25.0]",
             ["goal.configuration[4]", "past the cable-chain limit"],
         ),
         # goal missing / grasp without manipulandum
-        (
-            "goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}",
-            "",
-            ["goal", "needs a configuration"],
-        ),
-        (
-            "goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}",
-            "goal: {}",
-            ["goal", "needs a configuration"],
-        ),
-        (
-            "goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}",
-            "goal: {grasp: true}",
-            ["goal.grasp", "manipulandum"],
-        ),
-        (
-            "goal: {configuration: [0.2, 0.3, 0.5, 10.0, -8.0]}",
-            "goal: {grasp: yes please}",
-            ["goal.grasp", "true or false"],
-        ),
+        (GOAL, "", ["goal", "needs a configuration"]),
+        (GOAL, "goal: {}", ["goal", "needs a configuration"]),
+        (GOAL, "goal: {grasp: true}", ["goal.grasp", "manipulandum"]),
+        (GOAL, "goal: {grasp: yes please}", ["goal.grasp", "true or false"]),
         # other validations
         ("x_max: 0.4", "x_max: -0.8", ["workspace", "x_max > x_min"]),
         ("random_seed: 3", "random_seed: -1", ["random_seed", "must be in [0, 4294967295]"]),
-        ("random_seed: 3", "random_seed: 3\nduration_s: 0", ["duration_s", "must be in (0, 3600]"]),
-        (
-            "random_seed: 3",
-            "random_seed: 3\ntransport_path: [[0, 0]]",
-            ["transport_path", "unknown keys"],
+        _added("duration_s: 0", "duration_s", "must be in (0, 3600]"),
+        _added("transport_path: [[0, 0]]", "transport_path", "unknown keys"),
+        _added(
+            "schedule: [{duration_s: 1, stiffness: [1]}]", "schedule[0].stiffness", "needs 2 values"
         ),
-        (
-            "random_seed: 3",
-            "random_seed: 3\nschedule: [{duration_s: 1, stiffness: [1]}]",
-            ["schedule[0].stiffness", "needs 2 values"],
+        _added(
+            "schedule: [{duration_s: 1, stiffness: [0.5, 0]}]",
+            "schedule[0].stiffness[0]",
+            "must be one of [0, 1]",
         ),
-        (
-            "random_seed: 3",
-            "random_seed: 3\nschedule: [{duration_s: 1, stiffness: [0.5, 0]}]",
-            ["schedule[0].stiffness[0]", "must be one of [0, 1]"],
+        _added("schedule: [{duration_s: -1}]", "schedule[0].duration_s", "must be in (0, 3600]"),
+        _added(
+            "schedule: [{velocity_command: [0, 0, 0]}]",
+            "schedule[0].velocity_command",
+            "needs 5 values",
         ),
-        (
-            "random_seed: 3",
-            "random_seed: 3\nschedule: [{duration_s: -1}]",
-            ["schedule[0].duration_s", "must be in (0, 3600]"],
+        _added(
+            "params: {robot: {lu_side_m: -0.04}}", "params.robot.lu_side_m", "must be in (0, 1]"
         ),
-        (
-            "random_seed: 3",
-            "random_seed: 3\nschedule: [{velocity_command: [0, 0, 0]}]",
-            ["schedule[0].velocity_command", "needs 5 values"],
+        _added("params: {robot: {lu_sid_m: 0.04}}", "params.robot", "lu_sid_m", "unknown keys"),
+        _added("simulator_config: {acuracy: 0.1}", "simulator_config", "acuracy", "unknown keys"),
+        _added(
+            "params: {control: {horizon_steps: 0}}",
+            "params.control.horizon_steps",
+            "must be in [1, 100]",
         ),
-        (
-            "random_seed: 3",
-            "random_seed: 3\nparams: {robot: {lu_side_m: -0.04}}",
-            ["params.robot.lu_side_m", "must be in (0, 1]"],
+        _added(
+            "simulator_config: {integration_scheme: rk4}",
+            "simulator_config.integration_scheme",
+            "must be one of",
+            "runge_kutta3",
         ),
-        (
-            "random_seed: 3",
-            "random_seed: 3\nparams: {robot: {lu_sid_m: 0.04}}",
-            ["params.robot", "lu_sid_m", "unknown keys"],
+        _added(
+            "simulator_config: {accuracy: -1.0}",
+            "simulator_config.accuracy",
+            "must be in [1e-08, 1]",
         ),
-        (
-            "random_seed: 3",
-            "random_seed: 3\nsimulator_config: {acuracy: 0.1}",
-            ["simulator_config", "acuracy", "unknown keys"],
+        _added(
+            "simulator_config: {max_step_size: 0.0}",
+            "simulator_config.max_step_size",
+            "must be in [0.0001, 3600]",
         ),
-        (
-            "random_seed: 3",
-            "random_seed: 3\nparams: {control: {horizon_steps: 0}}",
-            ["params.control.horizon_steps", "must be in [1, 100]"],
-        ),
-        (
-            "random_seed: 3",
-            "random_seed: 3\nsimulator_config: {integration_scheme: rk4}",
-            ["simulator_config.integration_scheme", "must be one of", "runge_kutta3"],
-        ),
-        (
-            "random_seed: 3",
-            "random_seed: 3\nsimulator_config: {accuracy: -1.0}",
-            ["simulator_config.accuracy", "must be in [1e-08, 1]"],
-        ),
-        (
-            "random_seed: 3",
-            "random_seed: 3\nsimulator_config: {max_step_size: 0.0}",
-            ["simulator_config.max_step_size", "must be in [0.0001, 3600]"],
-        ),
-        (
-            "random_seed: 3",
-            "random_seed: 3\nsimulator_config: {target_realtime_rate: -1.0}",
-            ["simulator_config.target_realtime_rate", "must be in [0, 1000]"],
+        _added(
+            "simulator_config: {target_realtime_rate: -1.0}",
+            "simulator_config.target_realtime_rate",
+            "must be in [0, 1000]",
         ),
     ],
     ids=lambda v: v if isinstance(v, str) and len(v) < 25 else None,
