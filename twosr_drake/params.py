@@ -705,7 +705,8 @@ class SearchParams:
         Bound(1, MAX_PLANNER_ITERATIONS),
         'the mode-graph search gives up (PlanningError at "execution") once its rigid-move queries '
         "have spent this many RRTConnect iterations without a checked path: a budget of work, so "
-        "the verdict does not depend on the machine's load.",
+        "the verdict does not depend on the machine's load. It decides whether a query starts; a "
+        "started one runs its whole rigid.free_iterations.",
     )
 
 

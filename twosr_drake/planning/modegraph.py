@@ -34,7 +34,9 @@ planner gets short queries); a move not found leaves the graph, a found one gets
 path's time (one move serves both directions), and the search repeats until the best path is
 checked throughout, or a checked path is within planning.search.suboptimality of the best bound,
 or the OMPL queries have spent planning.search.max_ompl_iterations (a budget of work: the plan
-is the same at any machine load, and every OMPL query is seeded from itself, rigid.query_seed).
+is the same at any machine load, and every OMPL query is seeded from itself, rigid.query_seed;
+the budget decides whether a query starts, and one started runs whole, so the search may
+overrun it by one query's planning.rigid.free_iterations).
 When no path is left, the moves not found so far come back (at their estimates) and the ones on
 the best path are asked again: each resumes its OMPL query for planning.rigid.free_iterations
 more, so a narrow passage gets the work it needs while the easy alternatives are tried first.
@@ -843,8 +845,13 @@ class ModeGraphSearch:
                 region=self.problem.corridor,
             )
         )
-        left = self.max_ompl_iterations - self.work.iterations
-        poses = query.plan(max(1, min(self.params.planning.rigid.free_iterations, left)), self.work)
+        # The budget decides whether a query runs, not how far: one cut to the budget's
+        # remainder is smaller than every other query and, the budget spent, never resumed, so
+        # the move it was asked for is lost (real_field 20 at pi/2: the move its plan needed,
+        # found after 1056 iterations when it ran whole, got 500). Past the budget a move
+        # still gets its cheap checks (one iteration), as before.
+        spent = self.work.iterations >= self.max_ompl_iterations
+        poses = query.plan(1 if spent else self.params.planning.rigid.free_iterations, self.work)
         if poses is not None:
             self._moves[key] = MoveRecord(MoveState.FOUND, leg=self.rigid_leg(shape, poses))
         elif query.impossible:

@@ -300,3 +300,26 @@ def test_a_cluttered_field_gets_the_same_plan_in_any_process_at_any_load():
     quiet, loaded = (json.loads(r.stdout.strip().splitlines()[-1]) for r in runs)
     assert quiet["ompl_iterations"] > 0
     assert loaded == quiet
+
+
+def test_the_search_budget_decides_whether_a_query_runs_not_how_far():
+    # The 0.12 m gap again, with a search budget of one RRTConnect iteration: the one query
+    # the search starts within its budget runs whole (free_iterations), where a query cut
+    # to the budget's remainder got one iteration and the search gave up on the move it
+    # needed (real_field 20 at pi/2 ran out so). The plan is judged by shapely, densely.
+    params = Params()
+    params.planning.rigid.free_iterations = 20000
+    params.planning.search.max_ompl_iterations = 1
+    params.planning.margin.ompl_iterations = 1
+    workspace = (-0.5, -0.5, 0.5, 0.5)
+    wall = [box(-0.5, -0.02, -0.06, 0.02), box(0.06, -0.02, 0.5, 0.02)]
+    start, goal = [0.0, -0.3, 0.0, 0.0, 0.0], [0.0, 0.3, 0.0, 0.0, 0.0]
+    plan = plan_mode_graph(start, goal, wall, workspace, params)
+    assert 1 < plan.ompl_iterations <= params.planning.rigid.free_iterations
+    np.testing.assert_allclose(plan.waypoints[[0, -1]], [start, goal])
+    union = shapely.union_all(wall)
+    for a, b in zip(plan.waypoints[:-1], plan.waypoints[1:]):
+        delta = b - a
+        delta[2] = wrap_angle(delta[2])
+        for t in np.linspace(0.0, 1.0, 41):
+            assert not robot_geometry(a + t * delta, params.robot).footprint().intersects(union)
