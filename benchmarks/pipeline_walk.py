@@ -110,7 +110,12 @@ def _package_roots() -> list[str]:
     import importlib
 
     roots = []
-    for name in (PACKAGE, f"{PACKAGE}.systems", f"{PACKAGE}.diagrams", f"{PACKAGE}.hardware_interface"):
+    for name in (
+        PACKAGE,
+        f"{PACKAGE}.systems",
+        f"{PACKAGE}.diagrams",
+        f"{PACKAGE}.hardware_interface",
+    ):
         module = importlib.import_module(name)
         roots.append(str(Path(module.__file__).resolve().parent) + "/")
     return roots

@@ -32,7 +32,6 @@ No offset: GraspError saying what the bend comes too close to.
 
 from __future__ import annotations
 
-import copy
 import dataclasses as dc
 import math
 
@@ -44,14 +43,13 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from twosr_drake.clearance import footprints
 from twosr_drake.control.supervisor import Phase
+from twosr_drake.diagrams.closed_loop import add_controllers, add_stiffness_fsm
 from twosr_drake.diagrams.station import MakeRobotStation
 from twosr_drake.geometry import interpolate_configurations, tangent
 from twosr_drake.grasping import GraspError, GraspPlan, object_polygon
 from twosr_drake.noise import NoiseParams
-from twosr_drake.scenario import Goal, Scenario
-from twosr_drake.systems.mm_controller import MotionMorphologyController
-from twosr_drake.systems.mpc import ModeSwitchedMPC
-from twosr_drake.systems.stiffness_fsm import StiffnessFSM
+from twosr_drake.scenario import Scenario
+from twosr_drake.scenario_view import ScenarioView, view_of
 
 BEND_PHASES = (Phase.TRANSITION, Phase.SHAPE)
 """The supervisor phases of the bend: from the first melt request until the segments are
@@ -61,70 +59,61 @@ BEND_LOGGER = "log_configuration"
 """Name of the bend diagram's configuration logger."""
 
 
-def bend_scenario(scenario: Scenario, grasp_plan: GraspPlan) -> Scenario:
+def bend_scenario(scenario: Scenario | ScenarioView, grasp_plan: GraspPlan) -> ScenarioView:
     """The run that bends into the grasp shape: the scenario's robot, parameters, workspace and
     simulator settings, starting at the approach configuration (segments at the thermal
     ambient temperature, as the planner's reshape times assume), its goal the pre-grasp
     configuration; no object, no obstacles (the swept footprint is measured against them
     afterwards, for every approach offset), the noisy twin off (the plan is made for the
     nominal robot)."""
-    out = copy.deepcopy(scenario)
-    out.name = f"{scenario.name}_grasp_bend"
-    out.initial_configuration = [float(v) for v in grasp_plan.approach]
-    out.initial_temperatures_degC = None
-    out.goal = Goal(configuration=[float(v) for v in grasp_plan.pregrasp])
-    out.manipulandum = None
-    out.transport = None
-    out.obstacles = []
-    out.schedule = []
-    out.duration_s = None
-    out.noise = NoiseParams()
-    return out
+    view = view_of(scenario)
+    return dc.replace(
+        view.with_goal(grasp_plan.pregrasp),
+        name=f"{view.name}_grasp_bend",
+        start=[float(v) for v in grasp_plan.approach],
+        start_temperatures_degC=None,
+        object_outline=None,
+        object_pose=None,
+        object_polygon=None,
+        obstacles=(),
+        schedule=(),
+        duration_s=None,
+        noise=NoiseParams(),
+    )
 
 
-def bend_budget_s(scenario: Scenario, grasp_plan: GraspPlan) -> float:
+def bend_budget_s(scenario: Scenario | ScenarioView, grasp_plan: GraspPlan) -> float:
     """Simulated time the bend run gets (s): the planner's estimate of the reshape from cold
     segments (its ThermalClock: melt, bend, solidify per the shape strategy) and of the rigid
     move to pre-grasp, times planning.execution.duration_margin (the margin every run's budget has)."""
     from twosr_drake.planning.modegraph import ThermalClock, path_duration_s
 
-    params = scenario.params
+    params = view_of(scenario).params
     clock = ThermalClock(params, [params.thermal.ambient_degC] * 2)
     reshape_s, _ = clock.reshape((0.0, 0.0), tuple(grasp_plan.curvatures), clock.start)
     move_s = path_duration_s([grasp_plan.approach[:3], grasp_plan.pregrasp[:3]], params)
     return (reshape_s + move_s) * params.planning.execution.duration_margin
 
 
-def bend_diagram(scenario: Scenario) -> Diagram:
+def bend_diagram(scenario: Scenario | ScenarioView) -> Diagram:
     """The closed loop of a run without its task and logs: MakeRobotStation (plant, thermal
-    bridge), StiffnessFSM, MotionMorphologyController and ModeSwitchedMPC, wired as
-    make_simulation_diagram wires them, the goal a constant source; it exports the station's
+    bridge), StiffnessFSM, MotionMorphologyController and ModeSwitchedMPC, wired as every run
+    wires them (diagrams.closed_loop), the goal a constant source; it exports the station's
     ``configuration`` and the controller's ``phase``. Built here rather than through
     make_simulation_diagram so that preparing a run (run_plan.prepare_run, which the
     simulation calls) does not import the simulation."""
-    params = scenario.params
+    view = view_of(scenario)
+    params = view.params
     builder = DiagramBuilder()
-    station = builder.AddSystem(MakeRobotStation(scenario))
-    fsm = builder.AddNamedSystem("stiffness_fsm", StiffnessFSM(params.fsm, params.thermal))
-    mm = builder.AddNamedSystem("mm_controller", MotionMorphologyController(params))
-    mpc = builder.AddNamedSystem("mpc", ModeSwitchedMPC(params))
-    goal = builder.AddNamedSystem(
-        "goal", ConstantVectorSource(np.asarray(scenario.goal.configuration, dtype=float))
-    )
-    builder.Connect(
-        station.GetOutputPort("sensor_temperature"), fsm.GetInputPort("sensor_temperature")
-    )
-    builder.Connect(fsm.GetOutputPort("heater_duty"), station.GetInputPort("heater_duty"))
+    station = builder.AddSystem(MakeRobotStation(view))
+    fsm = add_stiffness_fsm(builder, station, params)
+    mm, mpc = add_controllers(builder, fsm, params)
+    goal = builder.AddNamedSystem("goal", ConstantVectorSource(np.asarray(view.goal, dtype=float)))
     builder.Connect(goal.get_output_port(), mm.GetInputPort("goal_configuration"))
-    for name in ("believed_stiffness", "transition_in_progress"):
-        builder.Connect(fsm.GetOutputPort(name), mm.GetInputPort(name))
-    builder.Connect(mm.GetOutputPort("stiffness_request"), fsm.GetInputPort("stiffness_request"))
     for target in (mm, mpc):
         builder.Connect(
             station.GetOutputPort("configuration"), target.GetInputPort("configuration")
         )
-    for name in ("reference_configuration", "mode", "hold"):
-        builder.Connect(mm.GetOutputPort(name), mpc.GetInputPort(name))
     builder.Connect(mpc.GetOutputPort("velocity_command"), station.GetInputPort("velocity_command"))
     builder.ExportOutput(station.GetOutputPort("configuration"), "configuration")
     builder.ExportOutput(mm.GetOutputPort("phase"), "phase")
@@ -133,11 +122,11 @@ def bend_diagram(scenario: Scenario) -> Diagram:
         station.GetOutputPort("configuration"), builder, params.control.control_period_s
     ).set_name(BEND_LOGGER)
     diagram = builder.Build()
-    diagram.set_name(f"twosr_{scenario.name}")
+    diagram.set_name(f"twosr_{view.name}")
     return diagram
 
 
-def roll_out_bend(scenario: Scenario, grasp_plan: GraspPlan) -> np.ndarray:
+def roll_out_bend(scenario: Scenario | ScenarioView, grasp_plan: GraspPlan) -> np.ndarray:
     """The configurations (n, 5) the closed loop passes through while it bends from the
     approach configuration into the grasp shape (module docstring), the approach first.
 
@@ -193,7 +182,7 @@ def approach_at(grasp_plan: GraspPlan, offset_m: float, tangent_offset_m: float)
     return np.r_[xy, grasp_plan.grasp_heading_rad, 0.0, 0.0]
 
 
-def rollout_grasp_bend(scenario: Scenario, grasp_plan: GraspPlan) -> GraspPlan:
+def rollout_grasp_bend(scenario: Scenario | ScenarioView, grasp_plan: GraspPlan) -> GraspPlan:
     """The grasp plan whose bend into the grasp shape, rolled out with the closed loop's Drake
     systems, clears the object, the obstacles and the walls (module docstring).
 
@@ -202,7 +191,8 @@ def rollout_grasp_bend(scenario: Scenario, grasp_plan: GraspPlan) -> GraspPlan:
     simulates the bend once, clear_bend picks the approach offset.
 
     Args:
-        scenario: the grasp scenario (its manipulandum, obstacles, workspace and parameters).
+        scenario: the grasp scenario (its manipulandum, obstacles, workspace and parameters),
+            or its view (what prepare_run hands on).
         grasp_plan: plan_grasp's plan for the scenario's object and transport heading.
 
     Returns:
@@ -214,27 +204,27 @@ def rollout_grasp_bend(scenario: Scenario, grasp_plan: GraspPlan) -> GraspPlan:
             message names what the bend comes too close to (the object, an obstacle or a
             wall), or the bend run did not finish (roll_out_bend).
     """
+    view = view_of(scenario)
     first = approach_at(
-        grasp_plan, scenario.params.grasp.approach_offset_m, scenario.params.grasp.tangent_offset_m
+        grasp_plan, view.params.grasp.approach_offset_m, view.params.grasp.tangent_offset_m
     )
     plan = dc.replace(grasp_plan, approach=first)
-    return clear_bend(scenario, plan, roll_out_bend(scenario, plan))
+    return clear_bend(view, plan, roll_out_bend(view, plan))
 
 
-def clear_bend(scenario: Scenario, grasp_plan: GraspPlan, bend) -> GraspPlan:
+def clear_bend(scenario: Scenario | ScenarioView, grasp_plan: GraspPlan, bend) -> GraspPlan:
     """The smallest approach offset from which ``bend`` (roll_out_bend's configurations from
     grasp_plan.approach, at grasp.approach_offset_m), translated along the push direction,
     clears the object, the obstacles and the walls; see rollout_grasp_bend."""
     from twosr_drake.planning.execution import footprint_clearances
 
-    params = scenario.params
+    view = view_of(scenario)
+    params = view.params
     grasp, robot = params.grasp, params.robot
-    m = scenario.manipulandum
-    assert m is not None, "a grasp plan's scenario has a manipulandum"
-    obj = object_polygon(m.outline, m.pose)
-    obstacles = scenario.obstacle_polygons()
-    ws = scenario.workspace
-    walls = (ws.x_min, ws.y_min, ws.x_max, ws.y_max)
+    assert view.object_pose is not None, "a grasp plan's scenario has a manipulandum"
+    obj = object_polygon(view.object_outline, view.object_pose)
+    obstacles = list(view.obstacles)
+    walls = view.workspace_bounds
     first = grasp_plan.approach
     bend = np.asarray(bend, dtype=float)
     blocked: dict[str, list[float]] = {}

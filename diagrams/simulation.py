@@ -34,6 +34,7 @@ from pydrake.systems.primitives import (
 )
 from pydrake.trajectories import PiecewisePolynomial
 
+from twosr_drake.diagrams.closed_loop import add_controllers, add_stiffness_fsm
 from twosr_drake.diagrams.station import MakeRobotStation, hardware_interface
 from twosr_drake.noise import (
     NoiseParams,
@@ -45,11 +46,9 @@ from twosr_drake.noise import (
 from twosr_drake.params import Params
 from twosr_drake.run_plan import RunPlan, default_duration_s, prepare_run
 from twosr_drake.scenario import Scenario
+from twosr_drake.scenario_view import ScenarioView, view_of
 from twosr_drake.systems.footprint_clearance import COLLISION, FootprintClearance
-from twosr_drake.systems.mm_controller import MotionMorphologyController
 from twosr_drake.systems.mocap_sensor import MocapSensor
-from twosr_drake.systems.mpc import ModeSwitchedMPC
-from twosr_drake.systems.stiffness_fsm import StiffnessFSM
 
 if TYPE_CHECKING:
     from twosr_drake.planning.pipeline import VmmpPlan
@@ -79,19 +78,21 @@ FOOTPRINT_CLEARANCE = "footprint_clearance"
 """Name of the FootprintClearance subsystem (the collision witness) of every diagram."""
 
 
-def footprint_clearance_system(scenario: Scenario, params: Params) -> FootprintClearance:
+def footprint_clearance_system(
+    scenario: Scenario | ScenarioView, params: Params
+) -> FootprintClearance:
     """The run's FootprintClearance: the scenario's obstacles, the manipulandum too unless the
     run grasps it (a grasp ends pressing on it by design), and the workspace walls."""
-    obstacles = scenario.obstacle_polygons()
-    if scenario.manipulandum is not None and not scenario.goal.grasp:
-        obstacles.append(scenario.manipulandum_polygon())
-    ws = scenario.workspace
-    return FootprintClearance(obstacles, (ws.x_min, ws.y_min, ws.x_max, ws.y_max), params)
+    view = view_of(scenario)
+    obstacles = list(view.obstacles)
+    if view.object_polygon is not None and not view.grasp:
+        obstacles.append(view.object_polygon)
+    return FootprintClearance(obstacles, view.workspace_bounds, params)
 
 
-def _schedule_sources(builder: DiagramBuilder, scenario: Scenario) -> tuple[Any, Any]:
+def _schedule_sources(builder: DiagramBuilder, view: ScenarioView) -> tuple[Any, Any]:
     """ZOH trajectory sources replaying the scenario's velocity and stiffness schedule."""
-    steps = scenario.schedule
+    steps = view.schedule
     breaks = np.concatenate([[0.0], np.cumsum([s.duration_s for s in steps])])
     # ZeroOrderHold takes one sample per break; the last one only closes the final step.
     velocity = np.array([s.velocity_command for s in steps] + [steps[-1].velocity_command]).T
@@ -108,12 +109,12 @@ def _schedule_sources(builder: DiagramBuilder, scenario: Scenario) -> tuple[Any,
 
 
 def _goal_reference(
-    builder: DiagramBuilder, scenario: Scenario, plan: VmmpPlan | None, params: Params
+    builder: DiagramBuilder, view: ScenarioView, plan: VmmpPlan | None, params: Params
 ) -> tuple[Any, Any]:
     """The controller's goal: the VMMP plan's waypoints when planned, else the scenario's goal."""
     if plan is None:
         goal = builder.AddNamedSystem(
-            "goal", ConstantVectorSource(np.asarray(scenario.goal.configuration, dtype=float))
+            "goal", ConstantVectorSource(np.asarray(view.goal, dtype=float))
         )
         return goal.get_output_port(), None
     from twosr_drake.control.tracking import local_tolerances
@@ -123,7 +124,7 @@ def _goal_reference(
     # the loose tolerances (the MPC and the controller do not read them, _add_task).
     tolerances = (
         None
-        if scenario.goal.grasp
+        if view.grasp
         else local_tolerances(plan.waypoints, plan.waypoint_clearances_m, plan.margin_m, params)
     )
     source = builder.AddNamedSystem(
@@ -166,12 +167,15 @@ def _add_task(
     from twosr_drake.systems.task_supervisor import TaskSupervisor
     from twosr_drake.systems.transport_controller import TransportController
 
-    scenario = run.scenario
+    view = run.view
     # A task run: prepare_run planned its grasp and route, and the scenario has a transport.
     assert (
-        scenario.transport is not None and run.grasp_plan is not None and run.vmmp_plan is not None
+        view.transport_points is not None
+        and view.transport_speed_m_s is not None
+        and run.grasp_plan is not None
+        and run.vmmp_plan is not None
     )
-    path = bezier_path(scenario.transport.control_points, params.transport.path_samples)
+    path = bezier_path(view.transport_points, params.transport.path_samples)
     supervisor = builder.AddNamedSystem(
         TASK_SUPERVISOR,
         TaskSupervisor(
@@ -179,7 +183,7 @@ def _add_task(
         ),
     )
     transport = builder.AddNamedSystem(
-        "transport_controller", TransportController(path, scenario.transport.speed_m_s, params)
+        "transport_controller", TransportController(path, view.transport_speed_m_s, params)
     )
     for target in (supervisor, transport):
         builder.Connect(measured, target.GetInputPort("configuration"))
@@ -297,27 +301,23 @@ def make_simulation_diagram(
             systems/meshcat_live_view.py); None: no live view.
     """
     run = _run_plan(run, controller, plan)
-    scenario, controller, plan = run.scenario, run.controller, run.vmmp_plan
+    view, controller, plan = run.view, run.controller, run.vmmp_plan
     # The noisy twin (scenario.noise, off by default): the controllers get the nominal
     # parameters at the noisy loop's period; the simulated robot's drawn gains and thermal
     # numbers go into each context (randomize_context), only the object's caster drag (a
     # MultibodyPlant number) is drawn into the station here.
-    noise = calibrated_noise(scenario.noise, scenario.params)
-    params = controller_params(scenario.params, noise)
+    noise = calibrated_noise(view.noise, view.params)
+    params = controller_params(view.params, noise)
     simulated = station is None
     if simulated:
-        station_params = scenario.params
+        station_params = view.params
         if noise.enabled:
-            truth = true_params(scenario.params, noise, scenario.random_seed)
-            station_params = dc.replace(scenario.params, object=truth.object)
-        station = MakeRobotStation(dc.replace(scenario, params=station_params))
+            truth = true_params(view.params, noise, view.random_seed)
+            station_params = dc.replace(view.params, object=truth.object)
+        station = MakeRobotStation(dc.replace(view, params=station_params))
     builder = DiagramBuilder()
     station = builder.AddSystem(station)
-    fsm = builder.AddNamedSystem("stiffness_fsm", StiffnessFSM(params.fsm, params.thermal))
-    builder.Connect(
-        station.GetOutputPort("sensor_temperature"), fsm.GetInputPort("sensor_temperature")
-    )
-    builder.Connect(fsm.GetOutputPort("heater_duty"), station.GetInputPort("heater_duty"))
+    fsm = add_stiffness_fsm(builder, station, params)
     logged = {
         name: station.GetOutputPort(name)
         for name in (
@@ -345,35 +345,27 @@ def make_simulation_diagram(
         }
     )
     clearance = builder.AddNamedSystem(
-        FOOTPRINT_CLEARANCE, footprint_clearance_system(scenario, params)
+        FOOTPRINT_CLEARANCE, footprint_clearance_system(view, params)
     )
     builder.Connect(station.GetOutputPort("configuration"), clearance.GetInputPort("configuration"))
     logged.update(footprint_clearance=clearance.GetOutputPort("footprint_clearance"))
     if controller == "schedule":
-        velocity, request = _schedule_sources(builder, scenario)
+        velocity, request = _schedule_sources(builder, view)
         builder.Connect(velocity, station.GetInputPort("velocity_command"))
         builder.Connect(request, fsm.GetInputPort("stiffness_request"))
         logged.update(velocity_command=velocity, stiffness_request=request)
     else:
-        task = scenario.goal.grasp
-        goal, vmmp_source = _goal_reference(builder, scenario, plan, params)
-        mm = builder.AddNamedSystem("mm_controller", MotionMorphologyController(params))
-        mpc = builder.AddNamedSystem("mpc", ModeSwitchedMPC(params))
+        task = view.grasp
+        goal, vmmp_source = _goal_reference(builder, view, plan, params)
+        mm, mpc = add_controllers(builder, fsm, params)
         if not task:
             builder.Connect(goal, mm.GetInputPort("goal_configuration"))
-        for name in ("believed_stiffness", "transition_in_progress"):
-            builder.Connect(fsm.GetOutputPort(name), mm.GetInputPort(name))
-        builder.Connect(
-            mm.GetOutputPort("stiffness_request"), fsm.GetInputPort("stiffness_request")
-        )
         measured = station.GetOutputPort("configuration")
         if simulated and noise.mocap_enabled:
             measured = _add_mocap(builder, measured, noise, params.control.control_period_s)
             logged.update(measured_configuration=measured)
         for target in (mm, mpc):
             builder.Connect(measured, target.GetInputPort("configuration"))
-        for name in ("reference_configuration", "mode", "hold"):
-            builder.Connect(mm.GetOutputPort(name), mpc.GetInputPort(name))
         if vmmp_source is not None and not task:
             # Follow the plan between waypoints: the leg for the MPC's horizon, each
             # waypoint's tolerances and speed (control.tracking). A grasp task's supervisor
@@ -422,7 +414,7 @@ def make_simulation_diagram(
             logged.update(waypoint_index=vmmp_source.GetOutputPort("waypoint_index"))
             builder.ExportOutput(vmmp_source.GetOutputPort("plan_complete"), GOAL_REACHED_PORT)
     if meshcat is not None:
-        _add_live_view(builder, meshcat, scenario, plan, logged)
+        _add_live_view(builder, meshcat, run.scenario, plan, logged)
     # Sampled on the controllers' instants, one sample per command: a sample between them
     # would end an integrator step there (a publish is an event), for no new command.
     for name, port in logged.items():
@@ -430,7 +422,7 @@ def make_simulation_diagram(
             LOGGER_PREFIX + name
         )
     diagram = builder.Build()
-    diagram.set_name(f"twosr_{scenario.name}")
+    diagram.set_name(f"twosr_{view.name}")
     return diagram
 
 

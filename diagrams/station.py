@@ -32,6 +32,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from twosr_drake.hardware_interface.mocap import MarkerSource
 from twosr_drake.scenario import Scenario
+from twosr_drake.scenario_view import ScenarioView, view_of
 from twosr_drake.systems.plant import HybridKinematicPlant
 from twosr_drake.systems.thermal_bridge import ThermalBridge
 
@@ -74,7 +75,7 @@ def hardware_interface(station: Diagram):
 
 
 def MakeRobotStation(
-    scenario: Scenario, *, hardware: bool = False, link=None, marker_source=None
+    scenario: Scenario | ScenarioView, *, hardware: bool = False, link=None, marker_source=None
 ) -> Diagram:
     """The 2SR robot station: simulated (HybridKinematicPlant + ThermalBridge) or the real robot.
 
@@ -97,12 +98,15 @@ def MakeRobotStation(
     if hardware:
         if link is None or marker_source is None:
             raise ValueError("a hardware station needs an open LULink and a MarkerSource")
+        if not isinstance(scenario, Scenario):
+            raise ValueError("a hardware station is made from its Scenario")
         return MakeHardwareStationInterface(scenario, link=link, marker_source=marker_source)
+    view = view_of(scenario)
     builder = DiagramBuilder()
-    params = scenario.params
+    params = view.params
     plant = builder.AddNamedSystem(
         "plant",
-        HybridKinematicPlant(params.robot, initial_configuration=scenario.initial_configuration),
+        HybridKinematicPlant(params.robot, initial_configuration=view.start),
     )
     bridge = builder.AddNamedSystem("thermal_bridge", ThermalBridge(params.thermal))
     builder.Connect(bridge.GetOutputPort("stiffness"), plant.GetInputPort("stiffness"))
@@ -112,15 +116,15 @@ def MakeRobotStation(
     builder.ExportOutput(plant.GetOutputPort("wheel_velocities"), "wheel_velocities")
     for name in ("sensor_temperature",) + SIMULATION_ONLY_OUTPUTS:
         builder.ExportOutput(bridge.GetOutputPort(name), name)
-    if scenario.manipulandum is not None:
+    if view.object_outline is not None and view.object_pose is not None:
         from twosr_drake.systems.object_contact import ObjectContact
 
         contact = builder.AddNamedSystem(
             "object_contact",
             ObjectContact(
-                scenario.manipulandum.outline,
-                scenario.manipulandum.pose,
-                scenario.obstacle_polygons(),
+                view.object_outline,
+                view.object_pose,
+                list(view.obstacles),
                 params.robot,
                 params.object,
             ),

@@ -27,8 +27,10 @@ from twosr_drake.planning.errors import PlanningError
 
 if TYPE_CHECKING:
     from twosr_drake.diagrams.simulation import SimulationLog
+    from twosr_drake.planning.pipeline import VmmpPlan
     from twosr_drake.run_plan import RunPlan
     from twosr_drake.scenario import Scenario
+    from twosr_drake.scenario_view import ScenarioView
 
 EXIT_OK = 0
 """The goal (or the task, or the schedule) was reached; a plan or a report was made."""
@@ -99,15 +101,6 @@ def _load(args: argparse.Namespace) -> Scenario:
     return scenario
 
 
-def _check_work(scenario: Scenario, end_s: float, field: str, source: str) -> None:
-    from twosr_drake.scenario import check_run_work
-
-    try:
-        check_run_work(scenario, end_s, field)
-    except ConfigError as e:
-        raise e.with_source(source) from None
-
-
 def _live_meshcat(args: argparse.Namespace) -> Any:
     """The Meshcat of ``--meshcat`` (serving on 127.0.0.1 only, its URL printed), else None."""
     if not args.meshcat:
@@ -157,10 +150,14 @@ def _simulate(args: argparse.Namespace) -> int:
             f"schedule replays the scenario's schedule, and {scenario.name} has none",
             args.scenario,
         )
-    if args.duration is not None:
-        _check_work(scenario, args.duration, "--duration", args.scenario)
-    run = _prepare(args, scenario, controller=args.controller, duration_s=args.duration)
-    _write_plan_figures(args, run)
+    run = _prepare(
+        args,
+        scenario,
+        controller=args.controller,
+        duration_s=args.duration,
+        duration_field="--duration",
+    )
+    _write_plan_figures(args, run.vmmp_plan, run.traverse_view, scenario.goal.grasp)
     bar = None
     if run.time_budget_s > PROGRESS_BAR_ABOVE_S and sys.stderr.isatty():
         bar = SimulationProgress(
@@ -193,19 +190,17 @@ def _simulate(args: argparse.Namespace) -> int:
     return _exit_status(run, log, "simulation")
 
 
-def _write_plan_figures(args: argparse.Namespace, run: RunPlan) -> None:
-    """The figures of the VMMP plan the run follows (none without a plan), into the run folder."""
-    if run.vmmp_plan is None:
+def _write_plan_figures(
+    args: argparse.Namespace, plan: VmmpPlan | None, traverse: ScenarioView, grasp: bool
+) -> None:
+    """The figures of the VMMP plan the run follows (none without a plan) to ``traverse`` (a
+    grasp task's (``grasp``) to the grasp's approach), into the run folder."""
+    if plan is None:
         return
     from twosr_drake.planning.plotting import write_plan_figures
 
     args.folder.files.extend(
-        write_plan_figures(
-            run.vmmp_plan,
-            run.traverse_scenario,
-            args.out,
-            goal_name=_planned_goal_name(run.scenario),
-        )
+        write_plan_figures(plan, traverse, args.out, goal_name=_planned_goal_name(grasp))
     )
 
 
@@ -275,9 +270,9 @@ def _thermal(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _planned_goal_name(scenario: Scenario) -> str:
-    """What the plan's figures call the configuration planned to."""
-    return "grasp approach (grasp and transport follow)" if scenario.goal.grasp else "goal"
+def _planned_goal_name(grasp: bool) -> str:
+    """What the plan's figures call the configuration planned to (``grasp``: a grasp task's)."""
+    return "grasp approach (grasp and transport follow)" if grasp else "goal"
 
 
 def _prepare(args: argparse.Namespace, scenario: Scenario, **settings: Any) -> RunPlan:
@@ -285,22 +280,24 @@ def _prepare(args: argparse.Namespace, scenario: Scenario, **settings: Any) -> R
     file; on a PlanningError the figures of the stages that ran first are drawn."""
     from twosr_drake.run_plan import prepare_run
 
+    draw = _failure_figures(args, scenario.goal.grasp)
     try:
-        return prepare_run(scenario, on_planning_error=_failure_figures(args, scenario), **settings)
+        return prepare_run(scenario, on_planning_error=draw, **settings)
     except ConfigError as e:
         raise e.with_source(args.scenario) from None
 
 
 def _failure_figures(
-    args: argparse.Namespace, scenario: Scenario
+    args: argparse.Namespace, grasp: bool
 ) -> Callable[[PlanningError, Any], list[str]]:
     """What ``run_plan.plan_traverse`` calls on a PlanningError: the figures of the stages that
-    ran, listed in the run folder; returns the error's detail line naming them."""
+    ran (of a grasp task's (``grasp``) traverse), listed in the run folder; returns the
+    error's detail line naming them."""
     from twosr_drake.planning.plotting import write_failure_figures
 
     def draw(error: PlanningError, traverse: Any) -> list[str]:
         files = write_failure_figures(
-            error, traverse, args.out, goal_name=_planned_goal_name(scenario)
+            error, traverse, args.out, goal_name=_planned_goal_name(grasp)
         )
         args.folder.files.extend(files)
         return ["figures of the stages that ran: " + ", ".join(str(f) for f in files)]
@@ -319,9 +316,14 @@ def _plan(args: argparse.Namespace) -> int:
         grasp = checked_grasp_plan(scenario)
     except ConfigError as e:
         raise e.with_source(args.scenario) from None
-    plan = plan_traverse(scenario, grasp, on_planning_error=_failure_figures(args, scenario))
+    plan = plan_traverse(
+        scenario, grasp, on_planning_error=_failure_figures(args, scenario.goal.grasp)
+    )
     files = write_plan_figures(
-        plan, traverse_scenario(scenario, grasp), args.out, goal_name=_planned_goal_name(scenario)
+        plan,
+        traverse_scenario(scenario, grasp),
+        args.out,
+        goal_name=_planned_goal_name(scenario.goal.grasp),
     )
     args.folder.files.extend(files)
     args.folder.outcome = "planned"

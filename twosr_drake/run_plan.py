@@ -19,7 +19,8 @@ from typing import TYPE_CHECKING
 
 from twosr_drake.errors import ConfigError
 from twosr_drake.grasping import GraspError, GraspPlan
-from twosr_drake.scenario import Scenario, check_run_work
+from twosr_drake.scenario import Scenario
+from twosr_drake.scenario_view import ScenarioView, view_of
 from twosr_drake.task import grasp_and_transport_duration_s, grasp_plan, traverse_scenario
 
 if TYPE_CHECKING:
@@ -49,6 +50,9 @@ class RunPlan:
         time_budget_s: simulated (on the robot: wall-clock) seconds the run may last.
         expected_duration_s: what the run is expected to take when a plan says so (the
             progress bar's estimate), else None.
+        view: the scenario as the stages read it (twosr_drake.scenario_view), resolved once.
+        traverse_view: the view of what the VMMP plan is (or would be) made for: a grasp
+            task's goal is the grasp's approach configuration, any other run's is its own.
     """
 
     scenario: Scenario
@@ -57,6 +61,8 @@ class RunPlan:
     vmmp_plan: VmmpPlan | None
     time_budget_s: float
     expected_duration_s: float | None
+    view: ScenarioView
+    traverse_view: ScenarioView
 
     @property
     def traverse_scenario(self) -> Scenario:
@@ -65,45 +71,58 @@ class RunPlan:
         return traverse_scenario(self.scenario, self.grasp_plan)
 
 
-def needs_plan(scenario: Scenario, controller: str = "closed_loop") -> bool:
+def needs_plan(scenario: Scenario | ScenarioView, controller: str = "closed_loop") -> bool:
     """Whether the closed loop follows a VMMP plan: the scenario has obstacles or an object."""
-    return controller == "closed_loop" and bool(
-        scenario.obstacles or scenario.manipulandum is not None
-    )
+    view = view_of(scenario)
+    return controller == "closed_loop" and bool(view.obstacles or view.object_polygon is not None)
 
 
-def checked_grasp_plan(scenario: Scenario) -> GraspPlan | None:
+def traverse_view(view: ScenarioView, grasp: GraspPlan | None) -> ScenarioView:
+    """``task.traverse_scenario``'s view: a grasp task's goal is ``grasp``'s approach."""
+    if not view.grasp:
+        return view
+    if grasp is None:
+        raise ValueError(
+            f"scenario {view.name!r} is a grasp task: its traverse needs its grasp plan"
+        )
+    return view.with_goal(grasp.approach)
+
+
+def checked_grasp_plan(scenario: Scenario | ScenarioView) -> GraspPlan | None:
     """The grasp plan of a grasp task (None for any other scenario): the grasp's poses by
     geometry (task.grasp_plan), the approach backed off where the bend into the grasp shape,
     rolled out with the closed loop's Drake systems, would come too close to the object, an
     obstacle or a wall (diagrams.grasp_rollout.rollout_grasp_bend). ConfigError
     ``goal.grasp`` when there is no grasp of that object: bad input, as no planner setting
     can fix it."""
-    if not scenario.goal.grasp:
+    view = view_of(scenario)
+    if not view.grasp:
         return None
     from twosr_drake.diagrams.grasp_rollout import rollout_grasp_bend
 
     try:
-        return rollout_grasp_bend(scenario, grasp_plan(scenario))
+        return rollout_grasp_bend(view, grasp_plan(view))
     except GraspError as e:
         raise ConfigError("goal.grasp", str(e)) from None
 
 
 def plan_traverse(
-    scenario: Scenario,
+    scenario: Scenario | ScenarioView,
     grasp: GraspPlan | None,
     *,
-    on_planning_error: Callable[[PlanningError, Scenario], Iterable[str]] | None = None,
+    on_planning_error: Callable[[PlanningError, ScenarioView], Iterable[str]] | None = None,
 ) -> VmmpPlan:
     """plan_vmmp to the scenario's goal, for a grasp task (``grasp`` its grasp plan) to the
-    grasp's approach configuration. On a PlanningError ``on_planning_error(error,
-    traverse_scenario)`` is called (``twosr`` draws the stages that ran) and the error raised
-    again with the detail lines it returns (PlanningError.extended)."""
+    grasp's approach configuration. On a PlanningError ``on_planning_error(error, traverse)``
+    is called (``traverse``: the view planned, ``traverse_view``; ``twosr`` draws the stages
+    that ran) and the error raised again with the detail lines it returns
+    (PlanningError.extended)."""
     from twosr_drake.planning import PlanningError, plan_vmmp
 
-    traverse = traverse_scenario(scenario, grasp)
+    view = view_of(scenario)
+    traverse = traverse_view(view, grasp)
     try:
-        return plan_vmmp(traverse, params=scenario.params)
+        return plan_vmmp(traverse, params=view.params)
     except PlanningError as error:
         if on_planning_error is None:
             raise
@@ -115,10 +134,13 @@ def plan_scenario(scenario: Scenario, params: Params | None = None) -> VmmpPlan:
     approach configuration), planned from scratch; ``prepare_run`` keeps it with the rest."""
     from twosr_drake.planning import plan_vmmp
 
-    return plan_vmmp(traverse_scenario(scenario, checked_grasp_plan(scenario)), params=params)
+    view = view_of(scenario)
+    return plan_vmmp(traverse_view(view, checked_grasp_plan(view)), params=params)
 
 
-def expected_duration_s(scenario: Scenario, plan: VmmpPlan, grasp: GraspPlan | None) -> float:
+def expected_duration_s(
+    scenario: Scenario | ScenarioView, plan: VmmpPlan, grasp: GraspPlan | None
+) -> float:
     """Simulated time a closed loop following ``plan`` is expected to take: the plan's expected
     duration, for a grasp task (``grasp`` its plan) plus ``task.grasp_and_transport_duration_s``
     (the progress bar's estimate; the budget adds planning.execution.duration_margin to it)."""
@@ -129,7 +151,9 @@ def expected_duration_s(scenario: Scenario, plan: VmmpPlan, grasp: GraspPlan | N
 
 
 def default_duration_s(
-    scenario: Scenario, controller: str = "closed_loop", expected_s: float | None = None
+    scenario: Scenario | ScenarioView,
+    controller: str = "closed_loop",
+    expected_s: float | None = None,
 ) -> float:
     """Simulated time budget of a run.
 
@@ -138,12 +162,13 @@ def default_duration_s(
     times planning.execution.duration_margin (one reshape alone takes longer than DEFAULT_DURATION_S);
     else DEFAULT_DURATION_S.
     """
+    view = view_of(scenario)
     if controller == "schedule":
-        return scenario.schedule_duration_s()
-    if scenario.duration_s is not None:
-        return scenario.duration_s
+        return view.schedule_duration_s()
+    if view.duration_s is not None:
+        return view.duration_s
     if expected_s is not None:
-        return expected_s * scenario.params.planning.execution.duration_margin
+        return expected_s * view.params.planning.execution.duration_margin
     return DEFAULT_DURATION_S
 
 
@@ -152,8 +177,9 @@ def prepare_run(
     *,
     controller: str = "closed_loop",
     duration_s: float | None = None,
+    duration_field: str = "duration_s",
     vmmp_plan: VmmpPlan | None = None,
-    on_planning_error: Callable[[PlanningError, Scenario], Iterable[str]] | None = None,
+    on_planning_error: Callable[[PlanningError, ScenarioView], Iterable[str]] | None = None,
 ) -> RunPlan:
     """Decide a run of a validated scenario: each plan made once, the time budget checked.
 
@@ -161,6 +187,8 @@ def prepare_run(
         scenario: from load_scenario (validated; nothing planned yet).
         controller: one of CONTROLLERS.
         duration_s: the time budget; default ``default_duration_s``.
+        duration_field: what a ConfigError on ``duration_s`` names (``twosr``: ``--duration``);
+            a given budget is checked before anything is planned.
         vmmp_plan: a VMMP plan made already for this scenario (``plan_scenario``) to follow
             instead of planning one (a benchmark sharing one plan between noise draws).
         on_planning_error: see ``plan_traverse``.
@@ -178,21 +206,24 @@ def prepare_run(
         )
     if controller == "schedule" and not scenario.schedule:
         raise ConfigError("controller", f"scenario {scenario.name!r} has no schedule to replay")
-    grasp = checked_grasp_plan(scenario)
-    if vmmp_plan is None and needs_plan(scenario, controller):
-        vmmp_plan = plan_traverse(scenario, grasp, on_planning_error=on_planning_error)
+    # Read once: the stages below get the view, none calls back into the scenario.
+    view = view_of(scenario)
+    if duration_s is not None:
+        view.check_run_work(duration_s, duration_field)
+    grasp = checked_grasp_plan(view)
+    if vmmp_plan is None and needs_plan(view, controller):
+        vmmp_plan = plan_traverse(view, grasp, on_planning_error=on_planning_error)
     expected_s = (
-        expected_duration_s(scenario, vmmp_plan, grasp)
+        expected_duration_s(view, vmmp_plan, grasp)
         if vmmp_plan is not None and controller == "closed_loop"
         else None
     )
     budget_s = (
-        duration_s
-        if duration_s is not None
-        else default_duration_s(scenario, controller, expected_s)
+        duration_s if duration_s is not None else default_duration_s(view, controller, expected_s)
     )
-    # A budget derived from the plan is bounded like one the scenario states.
-    check_run_work(scenario, budget_s)
+    if duration_s is None:
+        # A budget derived from the plan is bounded like one the scenario states.
+        view.check_run_work(budget_s)
     return RunPlan(
         scenario=scenario,
         controller=controller,
@@ -200,4 +231,6 @@ def prepare_run(
         vmmp_plan=vmmp_plan if controller == "closed_loop" else None,
         time_budget_s=budget_s,
         expected_duration_s=expected_s,
+        view=view,
+        traverse_view=traverse_view(view, grasp),
     )

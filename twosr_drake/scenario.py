@@ -74,7 +74,7 @@ from twosr_drake.bounds import (
 )
 from twosr_drake.errors import ConfigError
 from twosr_drake.noise import NoiseParams
-from twosr_drake.params import Params
+from twosr_drake.params import Params, PlanningParams, RobotParams
 from twosr_drake.yaml_io import load_typed
 
 EXPLICIT_INTEGRATION_SCHEMES = (
@@ -260,18 +260,34 @@ class Scenario:
 
     def obstacle_polygons(self) -> list[Polygon]:
         """Static obstacles as shapely polygons (the manipulandum excluded)."""
-        return [Polygon(o.vertices) for o in self.obstacles]
+        return obstacle_polygons(self.obstacles)
 
     def manipulandum_polygon(self) -> Polygon | None:
         """The manipulandum outline placed at its pose, in the world frame."""
         if self.manipulandum is None:
             return None
-        x, y, theta = self.manipulandum.pose
-        c, s = math.cos(theta), math.sin(theta)
-        return affine_transform(Polygon(self.manipulandum.outline), [c, -s, s, c, x, y])
+        return placed_polygon(self.manipulandum.outline, self.manipulandum.pose)
 
     def schedule_duration_s(self) -> float:
-        return float(sum(step.duration_s for step in self.schedule))
+        return schedule_duration_s(self.schedule)
+
+
+# The scenario's geometry and budget from its parts: what validation and
+# twosr_drake.scenario_view read, neither calling back into the Scenario.
+def obstacle_polygons(obstacles: Sequence[Obstacle]) -> list[Polygon]:
+    """Obstacles as shapely polygons."""
+    return [Polygon(o.vertices) for o in obstacles]
+
+
+def placed_polygon(outline: Sequence[Sequence[float]], pose: Sequence[float]) -> Polygon:
+    """An outline (object frame) placed at pose [x, y, theta], in the world frame."""
+    x, y, theta = pose
+    c, s = math.cos(theta), math.sin(theta)
+    return affine_transform(Polygon(outline), [c, -s, s, c, x, y])
+
+
+def schedule_duration_s(schedule: Sequence[ScheduleStep]) -> float:
+    return float(sum(step.duration_s for step in schedule))
 
 
 def _check_polygon(vertices: Sequence[Sequence[float]], field: str) -> Polygon:
@@ -313,18 +329,38 @@ def _check_simulator_config(config: SimulatorConfig) -> None:
 def check_run_work(scenario: Scenario, end_s: float, field: str = "duration_s") -> None:
     """Raise ConfigError on ``field`` when a run to ``end_s`` simulated seconds is more work than
     one run may be (control updates, MPC stages, integrator steps; twosr_drake.bounds)."""
+    check_work(
+        end_s,
+        field,
+        scenario.params,
+        scenario.noise,
+        grasp=scenario.goal.grasp,
+        max_step_size_s=scenario.simulator_config.max_step_size,
+    )
+
+
+def check_work(
+    end_s: float,
+    field: str,
+    params: Params,
+    noise: NoiseParams,
+    *,
+    grasp: bool,
+    max_step_size_s: float,
+) -> None:
+    """``check_run_work`` from the scenario's parts: its params and noise, whether it is a
+    grasp task, its simulator's max_step_size."""
     if not 0 < end_s <= MAX_DURATION_S:
         raise ConfigError(field, f"must be in (0, {MAX_DURATION_S:g}] s, got {end_s:g}")
-    params = scenario.params
     periods = {
         "params.control.control_period_s": params.control.control_period_s,
         "params.fsm.control_period_s": params.fsm.control_period_s,
         "params.planning.source.update_period_s": params.planning.source.update_period_s,
     }
-    noise_period_s = scenario.noise.resolved().control_period_s
+    noise_period_s = noise.resolved().control_period_s
     if noise_period_s is not None:
         periods["noise.control_period_s"] = noise_period_s
-    if scenario.goal.grasp:
+    if grasp:
         periods["params.object.update_period_s"] = params.object.update_period_s
         periods["params.transport.control_period_s"] = params.transport.control_period_s
     name, period = min(periods.items(), key=lambda item: item[1])
@@ -343,14 +379,8 @@ def check_run_work(scenario: Scenario, end_s: float, field: str = "duration_s") 
             f"{params.control.horizon_steps} is {stages:.3g} stages; at most "
             f"{MAX_MPC_STAGE_SOLVES} per run",
         )
-    steps = [
-        (
-            "simulator_config.max_step_size",
-            scenario.simulator_config.max_step_size,
-            MAX_INTEGRATOR_STEPS,
-        )
-    ]
-    if scenario.goal.grasp:
+    steps = [("simulator_config.max_step_size", max_step_size_s, MAX_INTEGRATOR_STEPS)]
+    if grasp:
         steps.append(("params.object.time_step_s", params.object.time_step_s, MAX_CONTACT_STEPS))
     for name, step, limit in steps:
         if end_s / step > limit:
@@ -361,9 +391,13 @@ def check_run_work(scenario: Scenario, end_s: float, field: str = "duration_s") 
             )
 
 
-def _check_planning_work(scenario: Scenario) -> None:
+def _check_planning_work(
+    ws: Workspace,
+    obstacles: Sequence[Obstacle],
+    manipulandum: Manipulandum | None,
+    planning: PlanningParams,
+) -> None:
     """Sample counts that grow as the floor over a planner spacing."""
-    ws, planning = scenario.workspace, scenario.params.planning
     perimeter = 2 * ((ws.x_max - ws.x_min) + (ws.y_max - ws.y_min))
     for name, step, limit in (
         ("voronoi.curve_step_m", planning.voronoi.curve_step_m, MAX_BOUNDARY_STEPS),
@@ -375,9 +409,9 @@ def _check_planning_work(scenario: Scenario) -> None:
                 f"a {perimeter:g} m workspace perimeter at {step:g} m is "
                 f"{perimeter / step:.3g} samples; at most {limit}: use a coarser step",
             )
-    vertices = sum(len(o.vertices) for o in scenario.obstacles)
-    if scenario.manipulandum is not None:
-        vertices += len(scenario.manipulandum.outline)
+    vertices = sum(len(o.vertices) for o in obstacles)
+    if manipulandum is not None:
+        vertices += len(manipulandum.outline)
     if vertices > MAX_TOTAL_VERTICES:
         raise ConfigError(
             "obstacles",
@@ -387,30 +421,43 @@ def _check_planning_work(scenario: Scenario) -> None:
 
 
 def _check_placement(
-    q: np.ndarray, field: str, scenario: Scenario, polygons: list[Polygon], robot_is: str
+    q: np.ndarray,
+    field: str,
+    robot: RobotParams,
+    ws: Workspace,
+    polygons: list[Polygon],
+    obstacle_count: int,
+    robot_is: str,
 ) -> None:
-    """The robot at q lies inside the workspace and clear of every obstacle and the object;
-    ``robot_is`` starts the message ("the robot starts")."""
+    """The robot at q lies inside the workspace and clear of every obstacle and the object
+    (``polygons``: the ``obstacle_count`` obstacles, then the object); ``robot_is`` starts the
+    message ("the robot starts")."""
     from twosr_drake.geometry import robot_geometry
 
-    footprint = robot_geometry(q, scenario.params.robot).footprint()
+    footprint = robot_geometry(q, robot).footprint()
     for i, poly in enumerate(polygons):
         if footprint.intersects(poly):
-            what = f"obstacles[{i}]" if i < len(scenario.obstacles) else "the manipulandum"
+            what = f"obstacles[{i}]" if i < obstacle_count else "the manipulandum"
             raise ConfigError(field, f"{robot_is} in collision with {what}")
-    if not scenario.workspace.polygon().contains(footprint):
+    if not ws.polygon().contains(footprint):
         raise ConfigError(field, f"{robot_is} outside the workspace")
 
 
-def _check_transport(scenario: Scenario) -> None:
-    transport, manipulandum = scenario.transport, scenario.manipulandum
-    if not scenario.goal.grasp:
+def _check_transport(
+    transport: Transport,
+    manipulandum: Manipulandum | None,
+    goal: Goal,
+    ws: Workspace,
+    tolerance: float,
+) -> None:
+    """The transport path against the object and the workspace (``tolerance``:
+    params.transport.goal_tolerance_m)."""
+    if not goal.grasp:
         raise ConfigError("transport", "transport needs goal: {grasp: true}")
-    # Called with a transport, after goal.grasp's check that there is a manipulandum.
-    assert transport is not None and manipulandum is not None
+    # Called after goal.grasp's check that there is a manipulandum.
+    assert manipulandum is not None
     pts = np.asarray(transport.control_points, dtype=float)
     start = np.asarray(manipulandum.pose[:2], dtype=float)
-    tolerance = scenario.params.transport.goal_tolerance_m
     if np.hypot(*(pts[0] - start)) > tolerance:
         raise ConfigError(
             "transport.control_points[0]",
@@ -426,7 +473,7 @@ def _check_transport(scenario: Scenario) -> None:
             "transport.control_points[3]",
             f"the path must end more than {tolerance} m from the object",
         )
-    if not scenario.workspace.polygon().contains(shapely.Point(pts[3])):
+    if not ws.polygon().contains(shapely.Point(pts[3])):
         raise ConfigError("transport.control_points[3]", "the path ends outside the workspace")
     # Whether the object can be grasped at all is known only from its grasp plan:
     # run_plan.prepare_run checks it (ConfigError goal.grasp) when it makes the plan.
@@ -446,21 +493,29 @@ def validate_scenario(scenario: Scenario) -> None:
     ws = scenario.workspace
     if not (ws.x_max > ws.x_min and ws.y_max > ws.y_min):
         raise ConfigError("workspace", "needs x_max > x_min and y_max > y_min")
-    _check_planning_work(scenario)
+    _check_planning_work(ws, scenario.obstacles, scenario.manipulandum, params.planning)
     polygons = [
         _check_polygon(o.vertices, f"obstacles[{i}].vertices")
         for i, o in enumerate(scenario.obstacles)
     ]
     if scenario.manipulandum is not None:
         _check_polygon(scenario.manipulandum.outline, "manipulandum.outline")
-        polygons.append(scenario.manipulandum_polygon())
+        polygons.append(placed_polygon(scenario.manipulandum.outline, scenario.manipulandum.pose))
         # Bad input, not a planning failure: no plan reaches an object off the floor.
         if not ws.polygon().contains(polygons[-1]):
             raise ConfigError(
                 "manipulandum.pose", "the object at this pose is not inside the workspace"
             )
     q0 = _check_configuration(scenario.initial_configuration, "initial_configuration", params)
-    _check_placement(q0, "initial_configuration", scenario, polygons, "the robot starts")
+    _check_placement(
+        q0,
+        "initial_configuration",
+        params.robot,
+        ws,
+        polygons,
+        len(scenario.obstacles),
+        "the robot starts",
+    )
     if scenario.initial_temperatures_degC is not None:
         temperatures = np.asarray(scenario.initial_temperatures_degC)
         fsm = params.fsm
@@ -477,27 +532,46 @@ def validate_scenario(scenario: Scenario) -> None:
     if goal.configuration is not None:
         q_goal = _check_configuration(goal.configuration, "goal.configuration", params)
         _check_placement(
-            q_goal, "goal.configuration", scenario, polygons, "at the goal the robot is"
+            q_goal,
+            "goal.configuration",
+            params.robot,
+            ws,
+            polygons,
+            len(scenario.obstacles),
+            "at the goal the robot is",
         )
     if goal.grasp and scenario.manipulandum is None:
         raise ConfigError("goal.grasp", "a grasp goal needs a manipulandum")
     if goal.grasp and goal.configuration is not None:
         raise ConfigError("goal", "give either a configuration or grasp: true, not both")
     if scenario.transport is not None:
-        _check_transport(scenario)
+        _check_transport(
+            scenario.transport,
+            scenario.manipulandum,
+            goal,
+            ws,
+            params.transport.goal_tolerance_m,
+        )
     elif goal.grasp:
         raise ConfigError(
             "transport",
             "a grasp goal needs a transport block (its start heading sets the push direction)",
         )
-    if scenario.schedule and scenario.schedule_duration_s() > MAX_DURATION_S:
-        raise ConfigError(
-            "schedule", f"lasts {scenario.schedule_duration_s():g} s; at most {MAX_DURATION_S:g} s"
-        )
-    if scenario.duration_s is not None:
-        check_run_work(scenario, scenario.duration_s)
+    schedule_s = schedule_duration_s(scenario.schedule)
+    if scenario.schedule and schedule_s > MAX_DURATION_S:
+        raise ConfigError("schedule", f"lasts {schedule_s:g} s; at most {MAX_DURATION_S:g} s")
+    budgets = [] if scenario.duration_s is None else [(scenario.duration_s, "duration_s")]
     if scenario.schedule:
-        check_run_work(scenario, scenario.schedule_duration_s(), "schedule")
+        budgets.append((schedule_s, "schedule"))
+    for end_s, field in budgets:
+        check_work(
+            end_s,
+            field,
+            params,
+            scenario.noise,
+            grasp=goal.grasp,
+            max_step_size_s=scenario.simulator_config.max_step_size,
+        )
 
 
 SHIPPED_PACKAGE = "twosr_drake.scenarios"
@@ -580,12 +654,15 @@ def load_scenario(
     Nothing is planned: the checks that need a plan (an object the bridge cannot grasp) are
     ``twosr_drake.run_plan.prepare_run``'s.
     """
+    # Without defaults the loader starts from the schema's own (Scenario()).
     result = defaults if defaults is not None else Scenario()
     source = "<defaults>"
     if filename is not None:
         filename = scenario_path(filename)
         source = str(filename)
-        result = load_typed(Scenario, filename=filename, defaults=result, child_name=scenario_name)
+        result = load_typed(
+            Scenario, filename=filename, defaults=defaults, child_name=scenario_name
+        )
         if result.name == Scenario.name:
             result.name = scenario_name or Path(filename).stem
     if overrides:

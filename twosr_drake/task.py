@@ -22,6 +22,7 @@ import numpy as np
 from twosr_drake.control.transport import ReferencePath, bezier_path
 from twosr_drake.geometry import wrap_angle
 from twosr_drake.grasping import GraspPlan, plan_grasp
+from twosr_drake.scenario_view import ScenarioView, view_of
 
 if TYPE_CHECKING:
     from twosr_drake.scenario import Scenario
@@ -37,34 +38,36 @@ class TaskPhase(enum.IntEnum):
     DONE = 4
 
 
-def transport_heading_rad(scenario) -> float:
+def transport_heading_rad(scenario: Scenario | ScenarioView) -> float:
     """psi_0: heading of the transport path at its start (first toward second control point)."""
-    p = np.asarray(scenario.transport.control_points, dtype=float)
+    p = np.asarray(view_of(scenario).transport_points, dtype=float)
     return math.atan2(*(p[1] - p[0])[::-1])
 
 
-def reference_path(scenario) -> ReferencePath:
+def reference_path(scenario: Scenario | ScenarioView) -> ReferencePath:
     """The sampled Bezier reference path of the scenario's transport block."""
+    view = view_of(scenario)
     return ReferencePath.from_points(
-        bezier_path(scenario.transport.control_points, scenario.params.transport.path_samples)
+        bezier_path(view.transport_points, view.params.transport.path_samples)
     )
 
 
-def grasp_plan(scenario) -> GraspPlan:
+def grasp_plan(scenario: Scenario | ScenarioView) -> GraspPlan:
     """The grasp of the scenario's manipulandum for its transport path by geometry alone
     (grasping.plan_grasp; raises GraspError), the approach at grasp.approach_offset_m.
 
     ``run_plan.prepare_run`` rolls the bend into the grasp shape out from it once per run
     (diagrams.grasp_rollout.rollout_grasp_bend) and hands that plan on.
     """
-    m, p = scenario.manipulandum, scenario.params
+    view = view_of(scenario)
+    p = view.params
     return plan_grasp(
-        m.outline,
-        m.pose,
-        transport_heading_rad(scenario),
+        view.object_outline,
+        view.object_pose,
+        transport_heading_rad(view),
         robot=p.robot,
         grasp=p.grasp,
-        obstacles=scenario.obstacle_polygons(),
+        obstacles=list(view.obstacles),
     )
 
 
@@ -176,17 +179,20 @@ class TaskSupervisorLogic:
         return np.r_[q[:3], self.plan.curvatures]
 
 
-def grasp_and_transport_duration_s(scenario, plan: GraspPlan) -> float:
+def grasp_and_transport_duration_s(scenario: Scenario | ScenarioView, plan: GraspPlan) -> float:
     """Expected time of the task after the traverse (s): the reshape to the grasp shape from
     cold segments (the planner's ThermalClock: melt, bend, solidify per the shape strategy),
     the rigid moves approach -> pre-grasp -> final contact at the MPC's limits, and the
     transport path at its speed."""
     from twosr_drake.planning.modegraph import ThermalClock, path_duration_s
 
-    params = scenario.params
+    view = view_of(scenario)
+    # A grasp task: a transport block is part of its validation.
+    assert view.transport_speed_m_s is not None
+    params = view.params
     clock = ThermalClock(params, [params.thermal.ambient_degC] * 2)
     reshape_s, _ = clock.reshape((0.0, 0.0), tuple(plan.curvatures), clock.start)
     moves_s = path_duration_s(
         [plan.approach[:3], plan.pregrasp[:3], plan.final_contact[:3]], params
     )
-    return reshape_s + moves_s + reference_path(scenario).length_m / scenario.transport.speed_m_s
+    return reshape_s + moves_s + reference_path(view).length_m / view.transport_speed_m_s

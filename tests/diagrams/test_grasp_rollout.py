@@ -172,9 +172,9 @@ def test_the_bend_is_the_closed_loops_own(held_out_heart):
 
     scenario, plan, bend = held_out_heart
     run = bend_scenario(scenario, plan)
-    assert run.manipulandum is None and not run.obstacles and not run.noise.enabled
-    np.testing.assert_array_equal(run.initial_configuration, plan.approach)
-    np.testing.assert_array_equal(run.goal.configuration, plan.pregrasp)
+    assert run.object_outline is None and not run.obstacles and not run.noise.enabled
+    np.testing.assert_array_equal(run.start, plan.approach)
+    np.testing.assert_array_equal(run.goal, plan.pregrasp)
     # The transitions take their time: the wheels are held while the segments melt, so
     # nothing moves before the first segment is soft (the bend keeps one sample per control
     # period of a still stretch), at the earliest the planner's melt time from ambient.

@@ -29,6 +29,7 @@ import numpy as np
 import shapely
 
 from twosr_drake.params import Params
+from twosr_drake.scenario_view import ScenarioView, view_of
 
 if TYPE_CHECKING:
     from twosr_drake.scenario import Scenario
@@ -161,13 +162,9 @@ class VmmpPlan:
         return float(sum(self.timings_s.values()))
 
 
-def scenario_obstacles(scenario: Scenario) -> list:
+def scenario_obstacles(scenario: Scenario | ScenarioView) -> list:
     """The scenario's obstacles for planning: the static polygons and the manipulandum."""
-    obstacles = list(scenario.obstacle_polygons())
-    manipulandum = scenario.manipulandum_polygon()
-    if manipulandum is not None:
-        obstacles.append(manipulandum)
-    return obstacles
+    return view_of(scenario).planning_obstacles()
 
 
 @dc.dataclass(frozen=True)
@@ -207,21 +204,21 @@ class GuideResult:
         }
 
 
-def plan_guide(scenario: Scenario, params: Params | None = None) -> GuideResult:
+def plan_guide(scenario: Scenario | ScenarioView, params: Params | None = None) -> GuideResult:
     """VMMP's stages 1-7 alone (the guide of plan_vmmp, without the execution search).
 
     Raises PlanningError when stage 1 or 2 finds no passage (with the outputs so far, params
     and timings_s among them, in ``partial``); a later stage that fails is a guide error, and
     its output and the later ones are None.
     """
-    params = params if params is not None else scenario.params
-    if scenario.goal.configuration is None:
+    view = view_of(scenario)
+    params = params if params is not None else view.params
+    if view.goal is None:
         raise PlanningError("paths", "the scenario has no goal configuration to plan to")
-    q_start = np.asarray(scenario.initial_configuration, dtype=float)
-    q_goal = np.asarray(scenario.goal.configuration, dtype=float)
-    ws = scenario.workspace
-    bounds = (ws.x_min, ws.y_min, ws.x_max, ws.y_max)
-    obstacles = scenario_obstacles(scenario)
+    q_start = np.asarray(view.start, dtype=float)
+    q_goal = np.asarray(view.goal, dtype=float)
+    bounds = view.workspace_bounds
+    obstacles = view.planning_obstacles()
     timings: dict[str, float] = {}
 
     clock = time.perf_counter()
@@ -307,7 +304,7 @@ def plan_guide(scenario: Scenario, params: Params | None = None) -> GuideResult:
     )
 
 
-def plan_vmmp(scenario: Scenario, params: Params | None = None) -> VmmpPlan:
+def plan_vmmp(scenario: Scenario | ScenarioView, params: Params | None = None) -> VmmpPlan:
     """Plan the motion and morphology from the scenario's start to its goal configuration.
 
     Stages 1-2 must find a traversable passage; stages 3-7 are VMMP's guide (a route, fitted
@@ -323,7 +320,8 @@ def plan_vmmp(scenario: Scenario, params: Params | None = None) -> VmmpPlan:
 
     Args:
         scenario: a loaded Scenario (workspace, obstacles, manipulandum, initial and goal
-            configurations, optional initial temperatures).
+            configurations, optional initial temperatures), or its view
+            (twosr_drake.scenario_view: what run_plan.prepare_run hands on).
         params: overrides scenario.params when given.
 
     Raises:
@@ -331,12 +329,12 @@ def plan_vmmp(scenario: Scenario, params: Params | None = None) -> VmmpPlan:
             output that was computed: no traversable passage, or no rigid-move/reshape
             sequence reaches the goal (its details then end with the guide's errors).
     """
-    guide = plan_guide(scenario, params)
+    view = view_of(scenario)
+    guide = plan_guide(view, params)
     params = guide.params
-    q_start = np.asarray(scenario.initial_configuration, dtype=float)
-    q_goal = np.asarray(scenario.goal.configuration, dtype=float)
-    ws = scenario.workspace
-    bounds = (ws.x_min, ws.y_min, ws.x_max, ws.y_max)
+    q_start = np.asarray(view.start, dtype=float)
+    q_goal = np.asarray(view.goal, dtype=float)
+    bounds = view.workspace_bounds
     corridor = None
     if guide.smoothed is not None and len(guide.smoothed.middle) > 1:
         # The route from the start's body frame through the smoothed middle path to the goal's.
@@ -346,13 +344,13 @@ def plan_vmmp(scenario: Scenario, params: Params | None = None) -> VmmpPlan:
         plan_mode_graph,
         q_start,
         q_goal,
-        scenario_obstacles(scenario),
+        view.planning_obstacles(),
         bounds,
         params,
         guide_configurations=None if guide.fit is None else guide.fit.configurations,
         key_indices=guide.key_indices or (),
         corridor=corridor,
-        start_temperatures_degC=scenario.initial_temperatures_degC,
+        start_temperatures_degC=view.start_temperatures_degC,
     )
 
     timings = dict(guide.timings_s)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import textwrap
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -24,7 +25,11 @@ import numpy as np  # noqa: E402
 
 from twosr_drake.figures import save_figure  # noqa: E402
 from twosr_drake.geometry import robot_geometry  # noqa: E402
-from twosr_drake.planning.pipeline import VmmpPlan, scenario_obstacles  # noqa: E402
+from twosr_drake.planning.pipeline import VmmpPlan  # noqa: E402
+from twosr_drake.scenario_view import ScenarioView, view_of  # noqa: E402
+
+if TYPE_CHECKING:
+    from twosr_drake.scenario import Scenario
 
 _PATH_COLORS = {"front": "tab:red", "middle": "tab:purple", "rear": "black"}
 
@@ -33,15 +38,15 @@ def _polygon_xy(poly):
     return np.asarray(poly.exterior.coords).T
 
 
-def _base(ax, params, scenario) -> None:
-    ws = scenario.workspace
+def _base(ax, params, view: ScenarioView) -> None:
+    x_min, y_min, x_max, y_max = view.workspace_bounds
     ax.plot(
-        [ws.x_min, ws.x_max, ws.x_max, ws.x_min, ws.x_min],
-        [ws.y_min, ws.y_min, ws.y_max, ws.y_max, ws.y_min],
+        [x_min, x_max, x_max, x_min, x_min],
+        [y_min, y_min, y_max, y_max, y_min],
         color="0.3",
         lw=0.8,
     )
-    for poly in scenario_obstacles(scenario):
+    for poly in view.planning_obstacles():
         grown = poly.buffer(params.planning.voronoi.obstacle_inflation_m)
         ax.fill(*_polygon_xy(grown), color="0.88", lw=0)
         ax.fill(*_polygon_xy(poly), color="0.55", lw=0)
@@ -57,12 +62,12 @@ def _robot(ax, q, params, label=None, **style) -> None:
         ax.plot(*_polygon_xy(g), label=label if k == 0 else None, **style)
 
 
-def _start_goal(ax, scenario, params, goal_name: str) -> None:
+def _start_goal(ax, view: ScenarioView, params, goal_name: str) -> None:
     """The start (green) and the configuration planned to (red, dashed) as robot outlines with
     their pose marked, both named in the key."""
     for q, name, color, style, marker in (
-        (scenario.initial_configuration, "start", "tab:green", "-", "o"),
-        (scenario.goal.configuration, goal_name, "tab:red", "--", "*"),
+        (view.start, "start", "tab:green", "-", "o"),
+        (view.goal, goal_name, "tab:red", "--", "*"),
     ):
         if q is None:
             continue
@@ -74,10 +79,10 @@ TITLE_CHARACTERS = 60
 """Longest title line of a plan figure (its axes are about that many characters wide)."""
 
 
-def _title(scenario, what: str) -> str:
+def _title(view: ScenarioView, what: str) -> str:
     """``<scenario>: <what>``, broken into lines at spaces so a long name or goal stays over
     the axes instead of running past the figure's edge."""
-    return textwrap.fill(f"{scenario.name}: {what}", TITLE_CHARACTERS, break_long_words=False)
+    return textwrap.fill(f"{view.name}: {what}", TITLE_CHARACTERS, break_long_words=False)
 
 
 def _legend(ax) -> None:
@@ -96,7 +101,9 @@ def _mark(ax, failure) -> None:
     ax.plot([], [], "x", color="red", label=f"failed: {failure.stage}")
 
 
-def _figures(parts: dict, scenario, out: Path, failure=None, goal_name: str = "goal") -> list[Path]:
+def _figures(
+    parts: dict, view: ScenarioView, out: Path, failure=None, goal_name: str = "goal"
+) -> list[Path]:
     """One figure per stage output present in ``parts`` (stage name -> output); every figure
     shows the start and the goal (named ``goal_name``)."""
     params = parts["params"]
@@ -106,7 +113,7 @@ def _figures(parts: dict, scenario, out: Path, failure=None, goal_name: str = "g
     control = parts.get("control_paths")
     if graph is not None:
         fig, ax = plt.subplots(figsize=(6, 8))
-        _base(ax, params, scenario)
+        _base(ax, params, view)
         for _, _, data in graph.edges(data=True):
             ax.plot(*data["points"].T, color="0.7", lw=0.6)
         for _, _, data in traversable.edges(data=True) if traversable is not None else []:
@@ -117,16 +124,16 @@ def _figures(parts: dict, scenario, out: Path, failure=None, goal_name: str = "g
             ax.plot(*control.targets.T, "x", color="tab:red", ms=8, label="target control points")
         ax.plot([], [], color="0.7", label="Voronoi diagram G")
         ax.plot([], [], color="tab:blue", label="traversable passages")
-        _start_goal(ax, scenario, params, goal_name)
+        _start_goal(ax, view, params, goal_name)
         _mark(ax, failure)
         _legend(ax)
-        ax.set_title(_title(scenario, f"Voronoi analysis{suffix}"))
+        ax.set_title(_title(view, f"Voronoi analysis{suffix}"))
         written += save_figure(fig, out / "voronoi.png")
 
     coordinated, smoothed = parts.get("coordinated"), parts.get("smoothed")
     if coordinated is not None:
         fig, ax = plt.subplots(figsize=(6, 8))
-        _base(ax, params, scenario)
+        _base(ax, params, view)
         for _, _, data in traversable.edges(data=True) if traversable is not None else []:
             ax.plot(*data["points"].T, color="tab:blue", lw=0.6, alpha=0.5)
         for name in ("front", "middle", "rear"):
@@ -145,17 +152,17 @@ def _figures(parts: dict, scenario, out: Path, failure=None, goal_name: str = "g
                     lw=1.4,
                     label=f"{name} CP, smoothed",
                 )
-        _start_goal(ax, scenario, params, goal_name)
+        _start_goal(ax, view, params, goal_name)
         _mark(ax, failure)
         _legend(ax)
         front = control.front if control is not None else "?"
-        ax.set_title(_title(scenario, f"control-point paths (front = {front} LU){suffix}"))
+        ax.set_title(_title(view, f"control-point paths (front = {front} LU){suffix}"))
         written += save_figure(fig, out / "paths.png")
 
     fit, keys = parts.get("fit"), parts.get("key_configurations")
     if fit is not None and keys is not None:
         fig, ax = plt.subplots(figsize=(6, 8))
-        _base(ax, params, scenario)
+        _base(ax, params, view)
         ax.plot(
             *fit.configurations[:, :2].T,
             color="tab:purple",
@@ -188,16 +195,16 @@ def _figures(parts: dict, scenario, out: Path, failure=None, goal_name: str = "g
             pad=0.08,
         )
         colorbar.set_label("key configuration (1 = start)")
-        _start_goal(ax, scenario, params, goal_name)
+        _start_goal(ax, view, params, goal_name)
         _mark(ax, failure)
         _legend(ax)
-        ax.set_title(_title(scenario, f"key configurations Q* ({len(keys)}){suffix}"))
+        ax.set_title(_title(view, f"key configurations Q* ({len(keys)}){suffix}"))
         written += save_figure(fig, out / "key_configurations.png")
 
     execution = parts.get("execution")
     if execution is not None:
         fig, ax = plt.subplots(figsize=(6, 8))
-        _base(ax, params, scenario)
+        _base(ax, params, view)
         w = execution.waypoints
         ax.plot(*w[:, :2].T, ".-", color="tab:orange", lw=0.8, ms=3, label="waypoints ({B})")
         reshapes = set(execution.reshape_waypoints)
@@ -207,11 +214,11 @@ def _figures(parts: dict, scenario, out: Path, failure=None, goal_name: str = "g
             elif i % 3 == 0 or i == len(w) - 1:
                 _robot(ax, q, params, color="tab:orange", lw=0.5, alpha=0.6)
         ax.plot([], [], color="tab:red", label=f"reshapes ({len(reshapes)})")
-        _start_goal(ax, scenario, params, goal_name)
+        _start_goal(ax, view, params, goal_name)
         _legend(ax)
         ax.set_title(
             _title(
-                scenario,
+                view,
                 f"{len(w)} waypoints to the {goal_name}, expected "
                 f"{execution.expected_duration_s:.0f} s of motion and reshapes",
             )
@@ -220,8 +227,12 @@ def _figures(parts: dict, scenario, out: Path, failure=None, goal_name: str = "g
     return written
 
 
-def write_plan_figures(plan: VmmpPlan, scenario, out_dir, *, goal_name: str = "goal") -> list[Path]:
+def write_plan_figures(
+    plan: VmmpPlan, scenario: Scenario | ScenarioView, out_dir, *, goal_name: str = "goal"
+) -> list[Path]:
     """Write the plan's figures into out_dir (created if missing); returns the files written.
+
+    ``scenario`` is the one planned (a grasp task's traverse), or its view.
 
     ``goal_name`` names the configuration planned to in the figures (a grasp task's plan ends
     at its approach configuration: the traverse, the grasp and transport follow)."""
@@ -241,14 +252,16 @@ def write_plan_figures(plan: VmmpPlan, scenario, out_dir, *, goal_name: str = "g
         )
     }
     parts["key_configurations"] = plan.key_configurations if plan.fit is not None else None
-    return _figures(parts, scenario, out, goal_name=goal_name)
+    return _figures(parts, view_of(scenario), out, goal_name=goal_name)
 
 
-def write_failure_figures(error, scenario, out_dir, *, goal_name: str = "goal") -> list[Path]:
+def write_failure_figures(
+    error, scenario: Scenario | ScenarioView, out_dir, *, goal_name: str = "goal"
+) -> list[Path]:
     """The figures of every stage that ran before ``error`` (a PlanningError from plan_vmmp),
     the place it got stuck marked in red, the goal drawn; returns the files written."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if "params" not in error.partial:
         return []
-    return _figures(error.partial, scenario, out, failure=error, goal_name=goal_name)
+    return _figures(error.partial, view_of(scenario), out, failure=error, goal_name=goal_name)
