@@ -20,7 +20,8 @@ and the stiffness transitions the run made. A case succeeds (issue 16's rule) wh
 planned and driven to the goal with at least ``--min-clearance-m`` (2 mm) at every logged
 sample; a touch is a failure. The summary gives the success rate per twin with its 95 %
 Wilson interval and the failure classes (unplanned, not reached, touched, under the
-clearance). Rows go to ``--out`` (JSON lines); ``--summarize FILE`` prints the summary of a
+clearance). ``--plan-only`` plans each case without driving it (twin ``plan``, success =
+planned): the quick loop for tuning the planner. Rows go to ``--out`` (JSON lines); ``--summarize FILE`` prints the summary of a
 finished file again.
 """
 
@@ -109,7 +110,7 @@ def run_case(kind: str, seed: int, twins, min_clearance_m: float) -> list[dict]:
             simulated_s=None,
             drive_cpu_s=None,
         )
-        if plan is not None:
+        if plan is not None and twin != "plan":
             run = (
                 scenario
                 if twin == "nominal"
@@ -125,7 +126,11 @@ def run_case(kind: str, seed: int, twins, min_clearance_m: float) -> list[dict]:
                 transitions=int(log.stiffness_transitions().sum()),
                 simulated_s=float(log.time[-1]),
             )
-        row["result"] = failure_class(row, min_clearance_m)
+        row["result"] = (
+            ("ok" if plan is not None else "unplanned")
+            if twin == "plan"
+            else failure_class(row, min_clearance_m)
+        )
         row["success"] = row["result"] == "ok"
         rows.append(row)
     return rows
@@ -147,15 +152,16 @@ def summarize(rows: list[dict], min_clearance_m: float) -> list[str]:
     from twosr_drake.diagrams.sweep_report import wilson_interval
 
     lines = []
-    for twin in sorted({r["twin"] for r in rows}, key=["nominal", "noisy"].index):
+    for twin in sorted({r["twin"] for r in rows}, key=["plan", "nominal", "noisy"].index):
         mine = [r for r in rows if r["twin"] == twin]
         wins = sum(r["success"] for r in mine)
         low, high = wilson_interval(wins, len(mine))
         classes: dict = {}
         for r in mine:
             classes[r["result"]] = classes.get(r["result"], 0) + 1
-        touched = sum(r["planned"] and r["min_clearance_m"] <= 0.0 for r in mine)
-        clear = [r["min_clearance_m"] for r in mine if r["planned"]]
+        driven = [r for r in mine if r["termination"]]
+        touched = sum(r["min_clearance_m"] <= 0.0 for r in driven)
+        clear = [r["min_clearance_m"] for r in driven]
         cpu = [r["plan_cpu_s"] for r in mine if r["planned"]]
         lines.append(
             f"{twin}: {wins}/{len(mine)} succeed ({100.0 * wins / len(mine):.1f} %, "
@@ -192,6 +198,11 @@ def main(argv=None) -> None:
     parser.add_argument(
         "--twins", nargs="+", choices=["nominal", "noisy"], default=["nominal", "noisy"]
     )
+    parser.add_argument(
+        "--plan-only",
+        action="store_true",
+        help="plan each case and print the plan row only (no closed loop): to tune the planner",
+    )
     parser.add_argument("--min-clearance-m", type=float, default=MIN_CLEARANCE_M)
     parser.add_argument("--out", type=Path, default=None, help="JSON lines, one per case and twin")
     parser.add_argument("--summarize", type=Path, default=None, metavar="JSONL")
@@ -213,7 +224,8 @@ def main(argv=None) -> None:
     rows = []
     for seed in seeds:
         for kind in args.kinds:
-            for row in run_case(kind, seed, args.twins, args.min_clearance_m):
+            twins = ["plan"] if args.plan_only else args.twins
+            for row in run_case(kind, seed, twins, args.min_clearance_m):
                 rows.append(row)
                 print_row(row)
                 if out is not None:

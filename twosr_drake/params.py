@@ -744,6 +744,22 @@ class PassageParams:
         "headings tried at each reshape station, spread over a half turn from the medial axis's "
         "direction.",
     )
+    entry_reach_m: float = param(
+        0.05,
+        "m",
+        DISTANCE,
+        "a narrow stretch's anchor where its circle runs on into a room and meets the room's wall "
+        "beside the mouth (its footprint keeps less than the least planning margin) is moved "
+        "across its heading by up to this much (planning/passages.py: the least change from the "
+        "anchor before it that keeps the margin).",
+    )
+    entry_turn_rad: float = param(
+        1.0,
+        "rad",
+        Bound(0.0, math.pi),
+        "such an anchor is also turned about the stretch's end by up to this much: the body stays "
+        "in the mouth, its part in the room swings clear of the wall.",
+    )
     retreat_directions: int = param(
         24,
         "1",

@@ -179,6 +179,8 @@ HAND_WRITTEN_BOUNDS = {
         "max_radius_m": DISTANCE,
         "station_reach_m": DISTANCE,
         "station_headings": Bound(1, MAX_SEARCH_WIDTH),
+        "entry_reach_m": DISTANCE,
+        "entry_turn_rad": Bound(0.0, math.pi),
         "retreat_directions": Bound(1, MAX_SEARCH_WIDTH),
     },
     "TrajectorySourceParams": {

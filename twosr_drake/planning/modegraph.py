@@ -29,7 +29,9 @@ The search is lazy (LazySP): Dijkstra over the graph (A*, the straight-line time
 heuristic) with every unchecked rigid move costed at its straight-line motion time (a lower
 bound), then the moves on the best path are checked in order (rigid.RigidMove: the straight
 move, a turn and a slide, else OMPL; a move whose straight line is blocked is an edge only
-between anchors at most planning.search.ompl_neighbours apart along the route, so the sampling
+between anchors at most planning.search.ompl_neighbours apart along the route, counting the
+anchors valid in its shape and those proposed for another shape (a narrow stretch's bent
+anchors: the straight robot is not asked to sample its way through the passage), so the sampling
 planner gets short queries); a move not found leaves the graph, a found one gets its planned
 path's time (one move serves both directions), and the search repeats until the best path is
 checked throughout, or a checked path is within planning.search.suboptimality of the best bound,
@@ -527,6 +529,18 @@ class SearchProblem:
         )
         return np.array([self.start[:3], *middle, self.goal[:3]])
 
+    def proposed_shapes(self, anchors) -> list[Shape | None]:
+        """Per anchor, the shape the passage proposals placed it in (the stretch's bent shape,
+        the straight stations, the goal's shape on a retreat); None for the others."""
+        if self.passages is None or not len(self.passages.configurations):
+            return [None] * len(anchors)
+        proposed = self.passages.configurations
+        out: list[Shape | None] = []
+        for pose in np.asarray(anchors):
+            same = np.flatnonzero(np.all(proposed[:, :3] == pose, axis=1))
+            out.append(shape_key(proposed[same[0], 3:5]) if len(same) else None)
+        return out
+
     def reshape_targets(self) -> list[Shape]:
         """The shapes reshapes aim at: the goal's, the start's, the passages', Q*'s, then the
         fitted ones (spread), each one a reshape away from those before, at most
@@ -651,6 +665,7 @@ class ModeGraphSearch:
         self.max_cost_s = max_cost_s
         self.clock = ThermalClock(self.params, problem.start_temperatures_degC)
         self.anchors = problem.anchors()
+        self.proposed = problem.proposed_shapes(self.anchors)
         self.goal_anchor = len(self.anchors) - 1
         self.targets = problem.reshape_targets()
         # Optimistic times between anchors, and the time along the guide route between them
@@ -681,8 +696,14 @@ class ModeGraphSearch:
         return bool(self.valid_anchors(shape)[anchor])
 
     def route_rank(self, shape: Shape) -> np.ndarray:
-        """(n,) each anchor's place along the route among the anchors valid in this shape."""
-        return np.cumsum(self.valid_anchors(shape))
+        """(n,) each anchor's place along the route among the anchors valid in this shape and
+        those the passage proposals placed in another shape: a move in this shape across a
+        narrow stretch proposed for a bent one is no short query (the shape does not fit
+        there, and the sampling planner would spend the search's budget finding so)."""
+        other = np.array(
+            [p is not None and needs_reshape(p, shape, self.params) for p in self.proposed]
+        )
+        return np.cumsum(self.valid_anchors(shape) | other)
 
     def is_goal(self, node: Node) -> bool:
         return node.anchor == self.goal_anchor and not needs_reshape(

@@ -19,7 +19,12 @@ axis, every edge, not only G^):
    fitted placement at that angle about the centre and then moved (across the route, and in
    heading) to where its wheel-inclusive footprint keeps the most clearance from the real
    obstacles; the anchors continue half a robot length past the stretch's ends, into the
-   rooms it joins, so the robot can turn into the passage from a pose outside it;
+   rooms it joins, so the robot can turn into the passage from a pose outside it; where the
+   circle's continuation meets a room's wall beside the mouth, those run-on anchors are turned
+   about the stretch's end (the body stays in the mouth, its part in the room swings clear)
+   and moved across, each by the least change from the anchor before it that keeps the least
+   planning margin (planning.passage.entry_reach_m, entry_turn_rad), so that the moves between
+   them stay short;
 4. stations for the reshapes: on the route before and after each stretch, the point of
    largest clearance within planning.passage.station_reach_m, with planning.passage.station_headings
    headings (the swing of a bend needs room, most of it in the widest place nearby);
@@ -43,6 +48,7 @@ import shapely
 from twosr_drake.geometry import footprint_polygon, wrap_angle
 from twosr_drake.params import Params
 from twosr_drake.planning.execution import footprint_clearances
+from twosr_drake.planning.margin import planning_margin_m
 from twosr_drake.planning.traversable import clearance_threshold
 from twosr_drake.planning.voronoi import FreeSpace, edge_points
 
@@ -203,22 +209,56 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[0::2], edges[1::2] - 1))
 
 
+def _moved(configurations, offsets_m, turns_rad, pivots=None) -> np.ndarray:
+    """(n * g, 5) each configuration moved across its heading by offsets_m[k] after a turn by
+    turns_rad[k] (about its body frame, or about its row of pivots (n, 2)), for every k of g."""
+    q = np.asarray(configurations, float)
+    g = len(offsets_m)
+    tried = np.repeat(q, g, axis=0)
+    offset, turn = np.tile(offsets_m, len(q)), np.tile(turns_rad, len(q))
+    if pivots is not None:
+        centre = np.repeat(np.asarray(pivots, float), g, axis=0)
+        arm = tried[:, :2] - centre
+        cos, sin = np.cos(turn), np.sin(turn)
+        tried[:, 0] = centre[:, 0] + cos * arm[:, 0] - sin * arm[:, 1]
+        tried[:, 1] = centre[:, 1] + sin * arm[:, 0] + cos * arm[:, 1]
+    tried[:, 0] += -np.sin(tried[:, 2]) * offset
+    tried[:, 1] += np.cos(tried[:, 2]) * offset
+    tried[:, 2] = wrap_angle(tried[:, 2] + turn)
+    return tried
+
+
 def _best_nearby(configurations, tree, workspace, params: Params, offsets_m, turns_rad):
     """Each configuration moved across its heading by one of offsets_m and turned by one of
     turns_rad, whichever keeps its footprint clearest (one vectorized batch)."""
     q = np.asarray(configurations, float)
     grid = np.array([(o, t) for o in offsets_m for t in turns_rad])
     n, g = len(q), len(grid)
-    tried = np.repeat(q, g, axis=0)
-    offset, turn = np.tile(grid[:, 0], n), np.tile(grid[:, 1], n)
-    tried[:, 0] += -np.sin(tried[:, 2]) * offset
-    tried[:, 1] += np.cos(tried[:, 2]) * offset
-    tried[:, 2] = wrap_angle(tried[:, 2] + turn)
+    tried = _moved(q, grid[:, 0], grid[:, 1])
     clear = footprint_clearances(
         tried, tree, workspace, params, cap_m=params.planning.execution.clearance_cap_m
     )
     best = clear.reshape(n, g).argmax(axis=1)
     return tried.reshape(n, g, 5)[np.arange(n), best], clear.reshape(n, g).max(axis=1)
+
+
+def _entry_chain(q, order, pivot, tree, workspace, params: Params, grid, enough_m) -> None:
+    """Re-place q[order] (run-on anchors from the passage outward, in place): each turned about
+    the stretch's end ``pivot`` and moved across its heading by one of ``grid``'s (offset m,
+    turn rad), the least change from the anchor before it that keeps enough_m (the clearest
+    where none does), so that the moves between them stay short, as the entry is driven."""
+    reach = np.maximum(np.abs(grid).max(axis=0), _ORDER_STEP_M)
+    before = np.zeros(2)
+    for i in order:
+        tried = _moved(q[i][None], grid[:, 0], grid[:, 1], np.asarray(pivot)[None])
+        clear = footprint_clearances(
+            tried, tree, workspace, params, cap_m=params.planning.execution.clearance_cap_m
+        )
+        change = (np.abs(grid - before) / reach).sum(axis=1)
+        k = int(np.argmin(np.where(clear >= enough_m, change, np.inf)))
+        if clear[k] < enough_m:
+            k = int(np.argmax(clear))
+        q[i], before = tried[k], grid[k]
 
 
 def _retreat(goal, tree, workspace, params: Params) -> np.ndarray:
@@ -265,6 +305,21 @@ def passage_proposals(
     tolerance = step / 4.0
     offsets = np.linspace(-tolerance, tolerance, 5)
     turns = np.linspace(-plan.waypoint.step_rad / 4.0, plan.waypoint.step_rad / 4.0, 5)
+    # Run-on anchors that keep less than the least margin: within planning.passage.entry_reach_m
+    # across and planning.passage.entry_turn_rad in heading, at the same spacing.
+    entry_grid = np.array(
+        [
+            (o, t)
+            for o in np.arange(
+                -plan.passage.entry_reach_m, plan.passage.entry_reach_m + 1e-9, tolerance / 2.0
+            )
+            for t in np.arange(
+                -plan.passage.entry_turn_rad,
+                plan.passage.entry_turn_rad + 1e-9,
+                plan.waypoint.step_rad / 4.0,
+            )
+        ]
+    )
     fits: dict = {}
     configurations, offsets_along, shapes = [], [], []
     for first, last in narrow:
@@ -301,7 +356,28 @@ def passage_proposals(
         angles = ends[0] - run_on + np.linspace(0.0, sweep + 2 * run_on, count)
         lo, hi = along[first] - half, along[last] + half
         q = np.array([fit.configuration(centre, a) for a in angles])
-        q, _ = _best_nearby(q, tree, workspace, params, offsets, turns)
+        q, clear = _best_nearby(q, tree, workspace, params, offsets, turns)
+        # Where the circle runs on into a room, its continuation may cross the room's wall
+        # beside the mouth: those anchors look farther for a place (the body turned into the
+        # room), else the search has no pose between the station and the passage.
+        least_m = (
+            planning_margin_m(
+                params,
+                (fit.kappa_per_m, fit.kappa_per_m),
+                True,
+                min(plan.margin.envelope_fractions),
+            )
+            + plan.execution.check_step_m / 2.0
+        )
+        low = np.flatnonzero(clear < least_m)
+        # The run-on anchors the circle's continuation puts in a room's wall, from the passage
+        # outward at both ends, turned about the stretch's end they run on from: the body there
+        # stays in the mouth, its part in the room swings clear of the wall.
+        for order, pivot in (
+            (low[low < count / 2][::-1], points[first]),
+            (low[low >= count / 2], points[last]),
+        ):
+            _entry_chain(q, order, pivot, tree, workspace, params, entry_grid, least_m)
         configurations.append(q)
         offsets_along.append(np.linspace(lo, hi, count))
         shapes.append((fit.kappa_per_m, fit.kappa_per_m))

@@ -79,3 +79,86 @@ def test_a_narrow_curved_channel_is_driven_to_the_goal_in_closed_loop(channel_pl
     log = simulate(scenario, plan=plan)
     assert_goal_reached(log, scenario)
     assert assert_log_clear(log, scenario) > 0.0
+
+
+ENTRY_SEED = 1005
+"""A TUNING channel whose circle, run on past both mouths, crosses the rooms' walls beside
+them (every anchor there touched before the run-on anchors were re-placed: no plan)."""
+
+
+@pytest.fixture(scope="module")
+def entry_plan():
+    scenario = fields.tight_field(ENTRY_SEED, "channel")
+    return scenario, plan_vmmp(scenario)
+
+
+def shapely_clearance(q, scenario) -> float:
+    """Wheel-inclusive footprint to the nearest obstacle or wall (m), 0 when it touches."""
+    ws = scenario.workspace
+    floor = shapely.box(ws.x_min, ws.y_min, ws.x_max, ws.y_max)
+    obstacles = shapely.union_all(list(scenario.obstacle_polygons()))
+    fp = footprint_polygon(np.asarray(q, float), scenario.params.robot)
+    if not floor.contains(fp) or fp.intersects(obstacles):
+        return 0.0
+    return min(fp.distance(obstacles), fp.distance(floor.exterior))
+
+
+def test_run_on_anchors_into_a_room_keep_the_least_margin_and_stay_in_step(entry_plan):
+    scenario, plan = entry_plan
+    params = scenario.params
+    proposals = plan.passages
+    assert proposals is not None and proposals.stretches >= 1
+    kappa = proposals.shapes[0]
+    bent = np.flatnonzero(np.all(np.isclose(proposals.configurations[:, 3:5], kappa), axis=1))
+    # Independent (shapely): every anchor of the stretch, its run-ons into both rooms included,
+    # keeps at least the safety allowance (the margin at the smallest share of the envelope).
+    clear = [shapely_clearance(proposals.configurations[i], scenario) for i in bent]
+    assert min(clear) >= params.planning.margin.safety_allowance_m
+    # ... and consecutive ones stay within the re-placement's reach of each other (a short move).
+    q = proposals.configurations[bent]
+    step = np.hypot(*np.diff(q[:, :2], axis=0).T)
+    turn = np.abs(np.angle(np.exp(1j * np.diff(q[:, 2]))))
+    passage = params.planning.passage
+    assert step.max() <= passage.anchor_step_m + 2 * passage.entry_reach_m
+    assert turn.max() <= 2 * passage.entry_turn_rad
+
+
+def test_a_channel_whose_circle_runs_into_the_rooms_walls_is_planned_clear(entry_plan):
+    scenario, plan = entry_plan
+    assert plan.execution.reshape_count >= 2  # bend in the first room, straighten in the second
+    clearance = assert_waypoints_clear(plan.waypoints, scenario)
+    assert clearance >= scenario.params.planning.margin.safety_allowance_m
+
+
+def test_a_straight_move_across_a_stretch_proposed_bent_is_no_short_query(entry_plan):
+    from twosr_drake.planning.modegraph import ModeGraphSearch, SearchProblem, _Space
+
+    scenario, plan = entry_plan
+    params = scenario.params
+    ws = scenario.workspace
+    bounds = (ws.x_min, ws.y_min, ws.x_max, ws.y_max)
+    obstacles = list(scenario.obstacle_polygons())
+    start = np.asarray(scenario.initial_configuration, float)[:5]
+    problem = SearchProblem(
+        start,
+        np.asarray(scenario.goal.configuration, float)[:5],
+        obstacles,
+        bounds,
+        params,
+        np.zeros((0, 5)),
+        (),
+        None,
+        (params.thermal.ambient_degC,) * 2,
+        plan.passages,
+    )
+    search = ModeGraphSearch(problem, _Space(obstacles, bounds, params, 0.0, (0.0, 0.0)), 1, None)
+    straight = search.valid_anchors((0.0, 0.0))
+    rank = search.route_rank((0.0, 0.0))
+    # The straight robot fits in neither the channel nor its mouths: the rooms' anchors valid
+    # in it lie on either side, and its rank steps over every anchor proposed bent between.
+    first_room, second_room = np.flatnonzero(straight)[[0, -1]]
+    gap = np.flatnonzero(~straight)
+    assert len(gap) > params.planning.search.ompl_neighbours
+    before, after = gap[0] - 1, gap[-1] + 1
+    assert straight[before] and straight[after] and first_room <= before < after <= second_room
+    assert rank[after] - rank[before] > params.planning.search.ompl_neighbours
