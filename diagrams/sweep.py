@@ -895,10 +895,16 @@ def _execute(
         from threadpoolctl import threadpool_limits
 
         # As in a worker process: one BLAS/OpenMP thread. It also makes the rows the same
-        # bit for bit: OpenBLAS's threaded kernels sum in another order.
-        with threadpool_limits(limits=1):
-            for run_id, inputs in todo:
-                yield run_one(*args, run_id, inputs)
+        # bit for bit: OpenBLAS's threaded kernels sum in another order. The limit reaches
+        # only the libraries loaded when it is set, so the run's are loaded first (in a fresh
+        # process scipy's OpenBLAS would load during the first run, at its default threads);
+        # and it is set per run, never held across a yield: a caller that stops between rows
+        # leaves this process's thread counts as they were.
+        warm_up()
+        for run_id, inputs in todo:
+            with threadpool_limits(limits=1):
+                row = run_one(*args, run_id, inputs)
+            yield row
         return
     from distributed import Client, as_completed
 

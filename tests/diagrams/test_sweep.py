@@ -160,6 +160,74 @@ def test_same_sweep_twice_and_serial_vs_dask_give_the_same_rows(tmp_path):
     assert a == dask
 
 
+# A serial sweep in a fresh process: the run's own BLAS and OpenMP libraries (scipy's OpenBLAS,
+# libgomp) load during its first run, after the sweep limited the threads of those loaded then.
+SERIAL_IN_A_FRESH_PROCESS = """
+import json, sys
+from threadpoolctl import threadpool_info
+from twosr_drake.diagrams import sweep
+
+real, seen = sweep.run_one, []
+
+
+def run_one(*args):
+    row = real(*args)
+    seen.append({i["filepath"]: i["num_threads"] for i in threadpool_info()})
+    return row
+
+
+sweep.run_one = run_one
+sweep.run_sweep(sys.argv[1], sys.argv[2], workers=0, progress=False)
+print(json.dumps(seen))
+"""
+
+
+def test_a_serial_sweep_runs_every_library_of_a_run_on_one_thread_in_a_fresh_process(tmp_path):
+    """As a Dask worker does (SINGLE_THREAD_ENV): otherwise the first serial run's sums are
+    OpenBLAS's threaded ones, and its row differs from a worker's in the last bits."""
+    import json
+    import subprocess
+    import sys
+
+    path = write(tmp_path, SWEEP.replace("[10, 0]", "[10]").replace("samples: 2", "samples: 1"))
+    # two threads by default whatever the machine, so that one thread is a limit that shows
+    env = {**os.environ, **{k: "2" for k in SINGLE_THREAD_ENV}}
+    out = subprocess.run(
+        [sys.executable, "-c", SERIAL_IN_A_FRESH_PROCESS, str(path), str(tmp_path / "out")],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert out.returncode == 0, out.stderr
+    seen = json.loads(out.stdout.splitlines()[-1])
+    assert len(seen) == 2
+    libraries = {Path(p).name.split("-")[0] for run in seen for p in run}
+    assert {"libgomp", "libscipy_openblas"} <= libraries, libraries
+    assert all(threads == 1 for run in seen for threads in run.values()), seen
+
+
+def test_a_serial_sweep_holds_no_thread_limit_while_its_caller_has_a_row(monkeypatch):
+    """A caller that stops between rows (an interrupted sweep) leaves this process's thread
+    counts as they were, not at one thread until the generator is collected."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from twosr_drake.diagrams import sweep
+
+    def threads() -> dict:
+        return {i["filepath"]: i["num_threads"] for i in threadpool_info()}
+
+    monkeypatch.setattr(sweep, "run_one", lambda *args: threads())
+    with threadpool_limits(limits=2):
+        before = threads()
+        rows = sweep._execute([(0, {}), (1, {})], ("", "", ""), 0, None)
+        inside = next(rows)
+        between = threads()
+        rows.close()
+    assert set(inside.values()) == {1}
+    assert between == before and set(before.values()) == {2}
+
+
 def test_resume_after_an_interrupted_sweep_runs_only_the_missing_runs(tmp_path):
     path = write(tmp_path, SWEEP.replace("[10, 0]", "[10]"))
     out = tmp_path / "out"
