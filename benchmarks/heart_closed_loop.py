@@ -12,11 +12,16 @@ the plan's expected_duration_s. For a grasp task the clearance counts the object
 pose) only before the final-contact phase, where the bridge starts pressing on it by design.
 
     .venv/bin/python benchmarks/heart_closed_loop.py [--budget-s 900] [--scenarios heart_1 pocket_3]
+        [--noisy-seed 1000]
+
+``--noisy-seed SEED`` drives every scenario on the measured noisy twin (``noise: {preset:
+measured}``, ``random_seed`` SEED) instead of the nominal model.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses as dc
 import time
 from pathlib import Path
 
@@ -25,6 +30,7 @@ import shapely
 
 from twosr_drake.diagrams.simulation import simulate
 from twosr_drake.geometry import footprint_polygon
+from twosr_drake.noise import NoiseParams
 from twosr_drake.planning import PlanningError
 from twosr_drake.run_plan import prepare_run
 from twosr_drake.scenario import load_scenario
@@ -76,14 +82,24 @@ def main() -> None:
         nargs="+",
         default=[*(f"heart_{i}" for i in range(1, 5)), *(f"pocket_{i}" for i in range(1, 5))],
     )
+    parser.add_argument(
+        "--noisy-seed",
+        type=int,
+        default=None,
+        help="drive on the measured noisy twin (noise preset measured) with this random seed",
+    )
     args = parser.parse_args()
     print(
         f"{'scenario':9s} {'plan s':>6s} {'Q*':>3s} {'wp':>3s} {'resh':>4s} {'exp s':>6s} "
-        f"{'end':>12s} {'sim s':>6s} {'wall s':>6s} {'RTF':>5s} {'trans s1/s2':>11s} "
+        f"{'budget s':>8s} {'end':>12s} {'sim s':>6s} {'wall s':>6s} {'RTF':>5s} {'trans s1/s2':>11s} "
         f"{'min clr mm':>10s}"
     )
     for name in args.scenarios:
         scenario = load_scenario(SCENARIOS / f"{name}.yaml")
+        if args.noisy_seed is not None:
+            scenario = dc.replace(
+                scenario, noise=NoiseParams(preset="measured"), random_seed=args.noisy_seed
+            )
         clock = time.perf_counter()
         try:
             run = prepare_run(scenario, duration_s=args.budget_s)
@@ -100,7 +116,7 @@ def main() -> None:
         print(
             f"{scenario.name:9s} {planning_s:6.2f} {len(plan.key_configurations):3d} "
             f"{len(plan.waypoints):3d} {plan.execution.reshape_count:4d} "
-            f"{plan.expected_duration_s:6.1f} {log.termination:>12s} {log.simulated_s:6.1f} "
+            f"{plan.expected_duration_s:6.1f} {run.time_budget_s:8.1f} {log.termination:>12s} {log.simulated_s:6.1f} "
             f"{log.wall_time_s:6.1f} {log.realtime_factor:5.1f} {f'{s1}/{s2}':>11s} "
             f"{moving_clearance_m(scenario, log) * 1e3:10.1f}",
             flush=True,

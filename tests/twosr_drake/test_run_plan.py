@@ -95,3 +95,27 @@ def test_an_open_floor_run_follows_no_plan_and_a_schedule_replay_none_either(cal
     with pytest.raises(ConfigError, match="no schedule"):
         prepare_run(Scenario(name="empty"), controller="schedule")
     assert calls == {"plan_grasp": 0, "rollout_grasp_bend": 0, "plan_vmmp": 0}
+
+
+def test_a_noisy_twin_gets_the_budget_of_its_slower_robot():
+    # The measured preset's robot moves at its drawn gains (0.42-0.59 of the commands): the
+    # budget is the plan timed on that robot, between the nominal one and the nominal one
+    # over the slowest drawn gain; the nominal run keeps the plan's own estimate.
+    from twosr_drake.noise import NoiseParams, true_params
+    from twosr_drake.run_plan import plan_scenario
+
+    scenario = load_scenario("pocket_1")
+    plan = plan_scenario(scenario)
+    margin = scenario.params.planning.execution.duration_margin
+    nominal = prepare_run(scenario, vmmp_plan=plan)
+    assert nominal.time_budget_s == pytest.approx(plan.expected_duration_s * margin)
+    noisy_scenario = dc.replace(scenario, noise=NoiseParams(preset="measured"), random_seed=1000)
+    noisy = prepare_run(noisy_scenario, vmmp_plan=plan)
+    gains = true_params(scenario.params, noisy_scenario.noise, 1000).robot.efficiency.rigid
+    assert min(gains) < 1.0
+    assert noisy.time_budget_s == pytest.approx(noisy.expected_duration_s * margin)
+    assert (
+        plan.expected_duration_s
+        < noisy.expected_duration_s
+        <= plan.expected_duration_s / min(gains)
+    )

@@ -1004,16 +1004,7 @@ class ModeGraphSearch:
         rows[-1] = self.problem.goal
         waypoints = distinct_waypoints(np.array(rows), params)
         # The expected duration along the waypoints as the controller gets them.
-        temps, total, reshape_rows = self.clock.start, 0.0, []
-        for w in range(1, len(waypoints)):
-            a, b = waypoints[w - 1], waypoints[w]
-            if needs_reshape(a[3:5], b[3:5], params):
-                seconds, temps = self.clock.reshape(tuple(a[3:5]), tuple(b[3:5]), temps)
-                reshape_rows.append(w)
-            else:
-                seconds = rigid_move_duration_s(a, b, params)
-                temps = self.clock.cooled(temps, seconds)
-            total += seconds
+        total, reshape_rows = timed_waypoints(waypoints, self.clock)
         clearances = waypoint_clearances_m(waypoints, space.obstacles, space.workspace, params)
         return ExecutionPlan(
             waypoints=waypoints,
@@ -1027,6 +1018,56 @@ class ModeGraphSearch:
             waypoint_clearances_m=clearances,
             envelope_fraction=space.fraction,
         )
+
+
+def timed_waypoints(waypoints, clock: ThermalClock) -> tuple[float, list[int]]:
+    """(expected s, reshape rows) of driving the waypoints in order: a rigid move between two
+    waypoints of one shape at the MPC's limits (rigid_move_duration_s), a reshape where the
+    shape changes by more than dkappa_min (ThermalClock.reshape from the temperatures the
+    path arrives with); the rows w where waypoint w is a reshape's."""
+    params = clock.params
+    temps, total, reshape_rows = clock.start, 0.0, []
+    for w in range(1, len(waypoints)):
+        a, b = waypoints[w - 1], waypoints[w]
+        if needs_reshape(a[3:5], b[3:5], params):
+            seconds, temps = clock.reshape(tuple(a[3:5]), tuple(b[3:5]), temps)
+            reshape_rows.append(w)
+        else:
+            seconds = rigid_move_duration_s(a, b, params)
+            temps = clock.cooled(temps, seconds)
+        total += seconds
+    return total, reshape_rows
+
+
+def achieved_duration_s(waypoints, robot: Params, start_temperatures_degC=None) -> float:
+    """Expected time of driving the waypoints (timed_waypoints) on a robot that achieves
+    ``robot.robot.efficiency`` of what it is commanded (the noisy twin's drawn gains,
+    noise.true_params; 1 is the ideal kinematic model, for which this is the plan's own
+    ExecutionPlan.expected_duration_s).
+
+    The MPC commands up to its limits and the robot moves at efficiency times that: the
+    rigid velocity and rate limits are scaled per axis by ``efficiency.rigid``, the soft speed
+    limit by the slower segment's ``efficiency.soft`` (a reshape's bending; its melt and
+    solidify times are ``robot``'s thermal model's). The measured preset's gains (0.42-0.59
+    rigid) make a rigid plan about twice as long as at the limits.
+    """
+    control = robot.control
+    eff = robot.robot.efficiency
+    achieved = dc.replace(
+        robot,
+        control=dc.replace(
+            control,
+            rigid_velocity_limits=[v * g for v, g in zip(control.rigid_velocity_limits, eff.rigid)],
+            rigid_rate_limits=[a * g for a, g in zip(control.rigid_rate_limits, eff.rigid)],
+            soft_velocity_limit_m_s=control.soft_velocity_limit_m_s * min(eff.soft),
+        ),
+    )
+    start = (
+        (robot.thermal.ambient_degC,) * 2
+        if start_temperatures_degC is None
+        else start_temperatures_degC
+    )
+    return timed_waypoints(np.asarray(waypoints, dtype=float), ThermalClock(achieved, start))[0]
 
 
 def _edges_to(node: Node, labels: dict[Node, Arrival]) -> list[Edge]:

@@ -24,7 +24,7 @@ from twosr_drake import thermal
 from twosr_drake.geometry import robot_geometry, wrap_angle
 from twosr_drake.params import Params
 from twosr_drake.planning import plan_vmmp
-from twosr_drake.planning.modegraph import plan_mode_graph
+from twosr_drake.planning.modegraph import achieved_duration_s, plan_mode_graph
 from twosr_drake.planning.rigid import RigidMove, RigidQueryStats, ShapeCheck, push_from_obstacles
 from twosr_drake.scenario import load_scenario
 
@@ -255,7 +255,7 @@ def test_plan_of_a_scenario_records_its_expected_duration():
 _PLAN_IN_A_FRESH_PROCESS = """
 import json, sys, threading, time
 from twosr_drake.planning import fields, pipeline
-from twosr_drake.planning.modegraph import plan_mode_graph
+from twosr_drake.planning.modegraph import achieved_duration_s, plan_mode_graph
 
 
 def plan(seed, heading):
@@ -323,3 +323,27 @@ def test_the_search_budget_decides_whether_a_query_runs_not_how_far():
         delta[2] = wrap_angle(delta[2])
         for t in np.linspace(0.0, 1.0, 41):
             assert not robot_geometry(a + t * delta, params.robot).footprint().intersects(union)
+
+
+def test_a_robot_achieving_part_of_its_commands_takes_longer_along_the_same_waypoints():
+    # A 0.3 m slide along {B}'s x, timed by hand: trapezoidal from rest to rest at the
+    # achieved limits (efficiency x the MPC's velocity and rate limits), plus the source's
+    # two update periods; the ideal robot's time is the plan's own estimate.
+    params = Params()
+    waypoints = np.array([[0.0, 0.0, 0.0, 0.0, 0.0], [0.3, 0.0, 0.0, 0.0, 0.0]])
+    latency_s = 2.0 * params.planning.source.update_period_s
+
+    def by_hand(gain):
+        v = params.control.rigid_velocity_limits[0] * gain
+        a = params.control.rigid_rate_limits[0] * gain
+        assert 0.3 > v * v / a  # the move reaches its cruise speed
+        return 0.3 / v + v / a + latency_s
+
+    assert achieved_duration_s(waypoints, params) == pytest.approx(by_hand(1.0))
+    params.robot.efficiency.rigid = [0.42, 0.54, 0.59]
+    assert achieved_duration_s(waypoints, params) == pytest.approx(by_hand(0.42))
+    scenario = load_scenario(SCENARIOS / "pocket_1.yaml")
+    plan = plan_vmmp(scenario)
+    assert achieved_duration_s(plan.waypoints, scenario.params) == pytest.approx(
+        plan.expected_duration_s, rel=1e-12
+    )
