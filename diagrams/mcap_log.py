@@ -25,6 +25,12 @@ import numpy as np
 from twosr_drake.geometry import footprint_polygon, robot_geometry, wheel_rectangles_local
 
 MCAP_NAME = "run.mcap"
+WAYPOINTS_NAME = "waypoints.csv"
+"""The VMMP waypoints a run followed, in its folder beside run.mcap: one row each (columns
+WAYPOINT_COLUMNS, 17 significant digits, so they read back bit for bit). ``twosr export``
+draws them from here instead of planning the scenario again, which gives the run's plan only
+while the planner is unchanged."""
+WAYPOINT_COLUMNS = ("x_m", "y_m", "theta_rad", "kappa1_per_m", "kappa2_per_m")
 """The file every run writes into its folder."""
 
 LAYOUT_PATH = Path(__file__).with_name("foxglove_layout.json")
@@ -528,20 +534,54 @@ MCAP_PACKAGES = ("mcap", "mcap_protobuf", "foxglove_schemas_protobuf")
 def write_run_mcap(
     log, scenario, out_dir: str | Path, *, waypoints=None, fault: str = ""
 ) -> list[Path]:
-    """``[out_dir/run.mcap]`` written by ``write_mcap``; ``[]`` with one warning naming the
-    missing package when an environment lacks the MCAP packages (installed before they were
-    dependencies, or with --no-deps), so the run's other outputs are still written."""
+    """``[out_dir/waypoints.csv]`` (a run that followed a VMMP plan: ``write_waypoints``) and
+    ``out_dir/run.mcap`` written by ``write_mcap``; run.mcap left out, with one warning naming
+    the missing package, when an environment lacks the MCAP packages (installed before they
+    were dependencies, or with --no-deps), so the run's other outputs are still written (and
+    ``twosr export`` can write run.mcap later from them)."""
     import importlib.util
     import logging
 
+    files = [] if waypoints is None else [write_waypoints(waypoints, out_dir)]
     missing = [name for name in MCAP_PACKAGES if importlib.util.find_spec(name) is None]
     if missing:
         logging.getLogger("twosr").warning(
             f"run.mcap not written: the Python package(s) {', '.join(missing)} are not installed "
             "(pip install the package again to get its dependencies)"
         )
-        return []
-    return [write_mcap(log, scenario, Path(out_dir) / MCAP_NAME, waypoints=waypoints, fault=fault)]
+        return files
+    path = write_mcap(log, scenario, Path(out_dir) / MCAP_NAME, waypoints=waypoints, fault=fault)
+    return [*files, path]
+
+
+def write_waypoints(waypoints, out_dir: str | Path) -> Path:
+    """``out_dir/WAYPOINTS_NAME``: the (w, 5) waypoints a run followed."""
+    path = Path(out_dir) / WAYPOINTS_NAME
+    values = np.asarray(waypoints, dtype=float).reshape(-1, len(WAYPOINT_COLUMNS))
+    np.savetxt(path, values, fmt="%.17g", delimiter=",", header=",".join(WAYPOINT_COLUMNS))
+    return path
+
+
+def read_waypoints(run_dir: str | Path) -> np.ndarray | None:
+    """The (w, 5) waypoints ``write_waypoints`` left in a run folder; None when it has none.
+    ConfigError ``waypoints.csv`` when the file is there but not such a table."""
+    from twosr_drake.errors import ConfigError
+
+    path = Path(run_dir) / WAYPOINTS_NAME
+    if not path.is_file():
+        return None
+    try:
+        values = np.loadtxt(path, delimiter=",", ndmin=2)
+    except (OSError, ValueError) as e:
+        raise ConfigError(WAYPOINTS_NAME, f"cannot be read: {e}", str(run_dir)) from None
+    if values.shape[1:] != (len(WAYPOINT_COLUMNS),) or not np.isfinite(values).all():
+        raise ConfigError(
+            WAYPOINTS_NAME,
+            f"needs rows of {len(WAYPOINT_COLUMNS)} finite numbers "
+            f"({', '.join(WAYPOINT_COLUMNS)}), got shape {values.shape}",
+            str(run_dir),
+        )
+    return values
 
 
 def _manifest(run_dir: Path) -> dict:
@@ -569,9 +609,9 @@ def _hardware_outcome(manifest: dict) -> tuple[str, str]:
 
 def export_run_folder(run_dir: str | Path) -> Path:
     """Write RUN_DIR/run.mcap from a run folder's scenario.yaml and its log: log.npz (``twosr
-    simulate``) or log.csv (``twosr run``, its outcome and fault from run.yaml). A run that
-    followed a VMMP plan is planned again from scenario.yaml for /plan/waypoints (the planner
-    is deterministic). run.mcap is added to run.yaml's files, so the folder stays the run's own.
+    simulate``) or log.csv (``twosr run``, its outcome and fault from run.yaml). /plan/waypoints
+    are the ones the run followed, from its waypoints.csv (``write_waypoints``): nothing is
+    planned. run.mcap is added to run.yaml's files, so the folder stays the run's own.
 
     Raises ConfigError naming the folder when it is not a run folder.
     """
@@ -619,11 +659,17 @@ def export_run_folder(run_dir: str | Path) -> Path:
         )
     if "configuration" not in log.signals:
         raise ConfigError("RUN_DIR", "its log holds no configuration", str(run_dir))
-    waypoints = None
-    from twosr_drake.run_plan import needs_plan, plan_scenario
+    waypoints = read_waypoints(run_dir)
+    from twosr_drake.run_plan import needs_plan
 
-    if needs_plan(scenario):
-        waypoints = plan_scenario(scenario, params=scenario.params).waypoints
+    if waypoints is None and needs_plan(scenario):
+        import logging
+
+        # A plan made now is the run's only while the planner is unchanged: none is drawn.
+        logging.getLogger("twosr").warning(
+            f"{run_dir}: no {WAYPOINTS_NAME} (written by twosr runs since it was added): "
+            "run.mcap has no /plan/waypoints"
+        )
     path = write_mcap(log, scenario, run_dir / MCAP_NAME, waypoints=waypoints, fault=fault)
     if manifest and MCAP_NAME not in manifest.get("files", []):
         manifest["files"] = [*manifest.get("files", []), MCAP_NAME]

@@ -12,6 +12,7 @@ from mcap_protobuf.decoder import DecoderFactory
 from twosr_drake.cli import EXIT_BAD_INPUT, EXIT_OK, main
 from twosr_drake.diagrams.mcap_log import LAYOUT_PATH, TOPICS, fault_events, write_mcap
 from twosr_drake.diagrams.simulation import SimulationLog
+from twosr_drake.errors import ConfigError
 from twosr_drake.geometry import robot_geometry
 from twosr_drake.hardware_interface.safety import HardwareFault
 from twosr_drake.scenario import Goal, Scenario
@@ -283,3 +284,49 @@ def test_export_converts_a_simulated_run_folder(tmp_path):
     assert topics["/thermal/temperatures"][2][-1][2]["alloy_degC"] == pytest.approx(
         list(log.alloy_temperature[-1])
     )
+
+
+def test_export_draws_the_waypoints_the_run_recorded_without_planning(
+    tmp_path, monkeypatch, caplog, capsys, drawn_scenario
+):
+    """A run that followed a plan leaves its waypoints (waypoints.csv, bit for bit); export
+    draws those, and a folder without them gets none and a warning: it plans nothing."""
+    from twosr_drake import planning, run_plan
+    from twosr_drake.diagrams import mcap_log
+
+    log = _log()
+    waypoints = np.array([[0.0, 0.0, 0.0, 0.0, 0.0], [0.1, 0.1, 0.2, 5.0, -1.0 / 3.0]])
+    folder = tmp_path / "run"
+    folder.mkdir()
+    files = mcap_log.write_run_mcap(log, drawn_scenario, folder, waypoints=waypoints)
+    assert files == [folder / mcap_log.WAYPOINTS_NAME, folder / "run.mcap"]
+    np.testing.assert_array_equal(mcap_log.read_waypoints(folder), waypoints)
+    (folder / "run.mcap").unlink()
+    (folder / "scenario.yaml").write_text(dump_typed(drawn_scenario))
+    log.save(folder / "log.npz")
+
+    def no_planning(*args, **kwargs):
+        raise AssertionError("export planned the scenario")
+
+    monkeypatch.setattr(planning, "plan_vmmp", no_planning)
+    monkeypatch.setattr(run_plan, "plan_scenario", no_planning)
+    assert main(["export", str(folder), "--mcap"]) == EXIT_OK
+    topics, _ = _read(folder / "run.mcap")
+    plan = topics["/plan/waypoints"][2][0][2].entities[0]
+    np.testing.assert_allclose([json.loads(m.value) for m in plan.metadata], waypoints, atol=1e-6)
+
+    (folder / mcap_log.WAYPOINTS_NAME).unlink()
+    monkeypatch.setattr(mcap_log, "write_mcap", lambda *a, waypoints=None, **k: waypoints)
+    with caplog.at_level("WARNING", logger="twosr"):
+        assert mcap_log.export_run_folder(folder) is None
+    # the twosr logger writes to stderr once the CLI has set it up (main above)
+    assert "no waypoints.csv" in caplog.text + capsys.readouterr().err
+
+
+def test_a_waypoints_file_that_is_no_table_is_bad_input(tmp_path):
+    from twosr_drake.diagrams import mcap_log
+
+    (tmp_path / mcap_log.WAYPOINTS_NAME).write_text("# x_m,y_m\n0.0,0.1\n")
+    with pytest.raises(ConfigError) as info:
+        mcap_log.read_waypoints(tmp_path)
+    assert info.value.field == "waypoints.csv" and "5 finite numbers" in str(info.value)
