@@ -49,6 +49,7 @@ from twosr_drake.geometry import footprint_polygon, wrap_angle
 from twosr_drake.params import Params
 from twosr_drake.planning.execution import footprint_clearances
 from twosr_drake.planning.margin import planning_margin_m
+from twosr_drake.planning.rigid import ShapeCheck
 from twosr_drake.planning.traversable import clearance_threshold
 from twosr_drake.planning.voronoi import FreeSpace, edge_points
 
@@ -368,7 +369,7 @@ def passage_proposals(
                 min(plan.margin.envelope_fractions),
             )
             + plan.execution.check_step_m / 2.0
-        )
+        ) / ShapeCheck.CORNER_FACTOR  # what the search's rigid-move check sees as free
         low = np.flatnonzero(clear < least_m)
         # The run-on anchors the circle's continuation puts in a room's wall, from the passage
         # outward at both ends, turned about the stretch's end they run on from: the body there
