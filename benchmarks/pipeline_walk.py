@@ -193,7 +193,10 @@ class _Tracer:
         return False
 
     def trace(self, frame: FrameType, event: str, _arg: Any) -> Any:
-        if event != "call" or not self._package_code(frame.f_code):
+        # Called on every Python call of the run: the common case (a code object seen before,
+        # outside the package) is one dictionary look-up.
+        known = self.in_package.get(frame.f_code)
+        if known is False or not (known or self._package_code(frame.f_code)):
             return None
         if self.built:
             raise _DiagramBuilt
