@@ -4,6 +4,10 @@
     run = prepare_run(scenario)              # the grasp plan, the VMMP plan, the time budget
     log = simulate(run)                      # diagrams/simulation.py builds and runs it
 
+``prepare_run`` reads the scenario once (``scenario_view.view_of``) and hands that view down:
+the grasp rollout, the planner and the diagram builder do not call back into the scenario
+(``benchmarks/pipeline_walk.py`` measures the walk; each module is entered once).
+
 ``load_scenario`` checks what the scenario says on its own; the checks that need a plan (can
 the bridge grasp the object at all, does the bend into the grasp shape clear it) are made
 here, where the plan is made, and raise the same ``ConfigError`` (field ``goal.grasp``). A
