@@ -379,11 +379,24 @@ def _export(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _command(
+    commands: Any, name: str, run: Callable[[argparse.Namespace], int], help: str, description: str
+) -> argparse.ArgumentParser:
+    """The parser of subcommand ``name``: its one-line ``help``, its ``description`` and
+    the exit statuses below them; ``main`` calls ``run`` with the parsed arguments."""
+    parser: argparse.ArgumentParser = commands.add_parser(
+        name, help=help, epilog=EXIT_STATUS_HELP, description=description
+    )
+    parser.set_defaults(run=run)
+    return parser
+
+
 def _add_export_command(commands: Any) -> None:
-    export = commands.add_parser(
+    export = _command(
+        commands,
         "export",
+        _export,
         help="convert an existing run folder's log into another format (run.mcap)",
-        epilog=EXIT_STATUS_HELP,
         description="Write RUN_DIR/run.mcap (Foxglove schemas) from the run folder of `twosr "
         "simulate` (log.npz) or `twosr run` (log.csv) and its scenario.yaml, and print "
         "the path of the Foxglove layout the package ships.",
@@ -392,7 +405,6 @@ def _add_export_command(commands: Any) -> None:
     export.add_argument(
         "--mcap", action="store_true", help="write run.mcap (MCAP with Foxglove schemas)"
     )
-    export.set_defaults(run=_export)
 
 
 def _calibrate(args: argparse.Namespace) -> int:
@@ -414,10 +426,11 @@ def _calibrate(args: argparse.Namespace) -> int:
 
 
 def _add_calibrate_command(commands: Any) -> None:
-    calibrate = commands.add_parser(
+    calibrate = _command(
+        commands,
         "calibrate",
+        _calibrate,
         help="fit one robot's parameters to its `twosr run` folders",
-        epilog=EXIT_STATUS_HELP,
         description="Fit the thermal model of each segment, the actuation gains and the "
         "motion-capture noise to the logs of `twosr run` folders of one robot; write "
         "a scenario overlay (params: ...) for --overrides or a scenario's params:, "
@@ -439,7 +452,6 @@ def _add_calibrate_command(commands: Any) -> None:
         metavar="ROBOT_YAML",
         help="the overlay file to write, e.g. robot.yaml",
     )
-    calibrate.set_defaults(run=_calibrate)
 
 
 def _emulate(args: argparse.Namespace) -> int:
