@@ -41,7 +41,7 @@ from __future__ import annotations
 import copy
 import dataclasses as dc
 import math
-from typing import Any, ClassVar
+from typing import Any
 
 from twosr_drake.bounds import (
     FRACTION,
@@ -50,10 +50,12 @@ from twosr_drake.bounds import (
     MAX_ROBOT_DIMENSION_M,
     PERIOD,
     Bound,
-    Bounds,
+    ListBound,
     check_bounds,
     non_negative,
     one_of,
+    param,
+    parameters,
     positive,
     vectors,
 )
@@ -62,111 +64,112 @@ from twosr_drake.params import Params
 
 PRESETS = ("none", "measured")
 
-_MEASURED: dict[str, Any] = dict(
-    rigid_gains=[0.42, 0.54, 0.59],
-    rigid_gain_std=0.05,
-    soft_gain_range=[0.13, 0.38],
-    control_period_s=0.21,
-    latency_s=0.1,
-    mocap_position_std_m=0.0005,
-    mocap_heading_std_rad=0.005,
-    mocap_curvature_std_per_m=0.5,
-    mocap_dropout_probability=0.02,
-    thermal_spread=0.1,
-    caster_drag_spread=0.3,
-)
 
-_IDEAL: dict[str, Any] = dict(
-    rigid_gains=[1.0, 1.0, 1.0],
-    rigid_gain_std=0.0,
-    soft_gain_range=[1.0, 1.0],
-    control_period_s=None,
-    latency_s=0.0,
-    mocap_position_std_m=0.0,
-    mocap_heading_std_rad=0.0,
-    mocap_curvature_std_per_m=0.0,
-    mocap_dropout_probability=0.0,
-    thermal_spread=0.0,
-    caster_drag_spread=0.0,
-)
+def _setting(measured: Any, ideal: Any, unit: str, bound: Bound | ListBound, doc: str) -> Any:
+    """A field of the ``noise:`` section declared once: its value in the "measured" preset
+    and in the ideal model (the "none" preset), its unit, its bound and what it is. The
+    section's own default is None: the preset's value (``NoiseParams.resolved``)."""
+    return dc.field(
+        default=None,
+        metadata={"measured": measured, "ideal": ideal, "unit": unit, "bound": bound, "doc": doc},
+    )
 
 
-@dc.dataclass
-class ResolvedNoise:
-    """``NoiseParams.resolved()``: the same fields, every one set (the preset's where the
-    scenario left it None); ``control_period_s`` None still means params.control's period."""
-
-    preset: str
-    rigid_gains: list[float]
-    rigid_gain_std: float
-    soft_gain_range: list[float]
-    control_period_s: float | None
-    latency_s: float
-    mocap_position_std_m: float
-    mocap_heading_std_rad: float
-    mocap_curvature_std_per_m: float
-    mocap_dropout_probability: float
-    thermal_spread: float
-    caster_drag_spread: float
+# Relative spreads beyond half the mean draw negative values often enough to matter.
+_SPREAD = Bound(0.0, 0.5)
 
 
+@parameters
 @dc.dataclass
 class NoiseParams:
-    """The scenario's ``noise:`` section; a field left None takes the preset's value.
+    """The scenario's ``noise:`` section; a field left None takes the preset's value."""
 
-    Args:
-        preset: "none" (ideal, the default) or "measured" (the table in this module's doc).
-        rigid_gains: mean achieved/commanded gain on [v_x, v_y, omega] (wheel slip).
-        rigid_gain_std: standard deviation of each rigid gain around its mean, drawn per run.
-        soft_gain_range: [low, high] of the per-run uniform gain on each soft input [v1, v2].
-        control_period_s: the control loop's period (MPC and supervisor); None keeps
-            ``params.control.control_period_s``.
-        latency_s: age of the measurement the controllers act on (s), below the period.
-        mocap_position_std_m: motion-capture noise on x and y.
-        mocap_heading_std_rad: motion-capture noise on theta.
-        mocap_curvature_std_per_m: motion-capture noise on kappa1 and kappa2.
-        mocap_dropout_probability: chance that a sample is lost (the last estimate is held).
-        thermal_spread: relative standard deviation of each segment's heat capacity, latent
-            heat and loss conductance, drawn per run, each draw clipped to
-            ``fsm.model_error_fraction`` of the model (the robots the thermal monitor accepts).
-        caster_drag_spread: relative standard deviation of the object's caster drag
-            (``params.object.caster_drag_n_s_per_m``), drawn per run.
-    """
-
-    preset: str = "none"
-    rigid_gains: list[float] | None = None
-    rigid_gain_std: float | None = None
-    soft_gain_range: list[float] | None = None
-    control_period_s: float | None = None
-    latency_s: float | None = None
-    mocap_position_std_m: float | None = None
-    mocap_heading_std_rad: float | None = None
-    mocap_curvature_std_per_m: float | None = None
-    mocap_dropout_probability: float | None = None
-    thermal_spread: float | None = None
-    caster_drag_spread: float | None = None
-
-    # Relative spreads beyond half the mean draw negative values often enough to matter.
-    BOUNDS: ClassVar[Bounds] = {
-        "preset": one_of(*PRESETS),
-        "rigid_gains": vectors(positive(2.0), 3),
-        "rigid_gain_std": Bound(0.0, 0.5),
-        "soft_gain_range": vectors(positive(2.0), 2),
-        "control_period_s": PERIOD,
-        "latency_s": non_negative(MAX_PERIOD_S),
-        "mocap_position_std_m": non_negative(MAX_ROBOT_DIMENSION_M),
-        "mocap_heading_std_rad": non_negative(math.pi),
-        "mocap_curvature_std_per_m": non_negative(MAX_CURVATURE_INPUT_PER_M),
-        "mocap_dropout_probability": FRACTION,
-        "thermal_spread": Bound(0.0, 0.5),
-        "caster_drag_spread": Bound(0.0, 0.5),
-    }
+    preset: str = param(
+        "none",
+        "-",
+        one_of(*PRESETS),
+        '"none" (ideal, the default) or "measured" (the table in this module\'s doc): the '
+        "values of the fields left None",
+    )
+    rigid_gains: list[float] | None = _setting(
+        [0.42, 0.54, 0.59],
+        [1.0, 1.0, 1.0],
+        "1",
+        vectors(positive(2.0), 3),
+        "mean achieved/commanded gain on [v_x, v_y, omega] (wheel slip).",
+    )
+    rigid_gain_std: float | None = _setting(
+        0.05, 0.0, "1", _SPREAD, "standard deviation of each rigid gain around its mean, per run."
+    )
+    soft_gain_range: list[float] | None = _setting(
+        [0.13, 0.38],
+        [1.0, 1.0],
+        "1",
+        vectors(positive(2.0), 2),
+        "[low, high] of the per-run uniform gain on each soft input [v1, v2].",
+    )
+    control_period_s: float | None = _setting(
+        0.21,
+        None,
+        "s",
+        PERIOD,
+        "the control loop's period (MPC and supervisor); None keeps "
+        "``params.control.control_period_s``.",
+    )
+    latency_s: float | None = _setting(
+        0.1,
+        0.0,
+        "s",
+        non_negative(MAX_PERIOD_S),
+        "age of the measurement the controllers act on, below the period.",
+    )
+    mocap_position_std_m: float | None = _setting(
+        0.0005,
+        0.0,
+        "m",
+        non_negative(MAX_ROBOT_DIMENSION_M),
+        "motion-capture noise on x and y.",
+    )
+    mocap_heading_std_rad: float | None = _setting(
+        0.005, 0.0, "rad", non_negative(math.pi), "motion-capture noise on theta."
+    )
+    mocap_curvature_std_per_m: float | None = _setting(
+        0.5,
+        0.0,
+        "1/m",
+        non_negative(MAX_CURVATURE_INPUT_PER_M),
+        "motion-capture noise on kappa1 and kappa2.",
+    )
+    mocap_dropout_probability: float | None = _setting(
+        0.02,
+        0.0,
+        "1",
+        FRACTION,
+        "chance that a sample is lost (the last estimate is held).",
+    )
+    thermal_spread: float | None = _setting(
+        0.1,
+        0.0,
+        "1",
+        _SPREAD,
+        "relative standard deviation of each segment's heat capacity, latent heat and loss "
+        "conductance, drawn per run, each draw clipped to ``fsm.model_error_fraction`` of the "
+        "model (the robots the thermal monitor accepts).",
+    )
+    caster_drag_spread: float | None = _setting(
+        0.3,
+        0.0,
+        "1",
+        _SPREAD,
+        "relative standard deviation of the object's caster drag "
+        "(``params.object.caster_drag_n_s_per_m``), drawn per run.",
+    )
 
     def resolved(self) -> ResolvedNoise:
         """Every field set: the explicit ones, the preset's for the rest."""
         if self.preset not in PRESETS:
             raise ConfigError("noise.preset", f"must be one of {PRESETS}, got {self.preset!r}")
-        base = _MEASURED if self.preset == "measured" else _IDEAL
+        base = _PRESET_VALUES[self.preset]
         values = {
             name: copy.deepcopy(getattr(self, name))
             if getattr(self, name) is not None
@@ -179,7 +182,8 @@ class NoiseParams:
     def enabled(self) -> bool:
         """Whether anything differs from the ideal model."""
         r = self.resolved()
-        return any(getattr(r, name) != default for name, default in _IDEAL.items())
+        ideal = _PRESET_VALUES["none"]
+        return any(getattr(r, name) != default for name, default in ideal.items())
 
     @property
     def mocap_enabled(self) -> bool:
@@ -227,6 +231,37 @@ class NoiseParams:
             raise ConfigError(
                 f"{where}.latency_s", f"must be shorter than the control period ({period} s)"
             )
+
+
+_PRESET_VALUES: dict[str, dict[str, Any]] = {
+    preset: {f.name: f.metadata[key] for f in dc.fields(NoiseParams) if key in f.metadata}
+    for preset, key in (("none", "ideal"), ("measured", "measured"))
+}
+"""preset -> field -> value, from the fields' declarations (the module's table)."""
+
+
+@dc.dataclass
+class ResolvedNoise:
+    """``NoiseParams.resolved()``: NoiseParams' fields, every one set (the preset's where the
+    scenario left it None); ``control_period_s`` None still means params.control's period.
+
+    The same names with the types that cannot be None, so that readers get floats and lists:
+    Python's typing cannot derive such a class from NoiseParams, so the names are written here
+    again, and tests/twosr_drake/test_noise.py checks that they are NoiseParams' own.
+    """
+
+    preset: str
+    rigid_gains: list[float]
+    rigid_gain_std: float
+    soft_gain_range: list[float]
+    control_period_s: float | None
+    latency_s: float
+    mocap_position_std_m: float
+    mocap_heading_std_rad: float
+    mocap_curvature_std_per_m: float
+    mocap_dropout_probability: float
+    thermal_spread: float
+    caster_drag_spread: float
 
 
 def _generator(seed: int, stream: int):

@@ -5,7 +5,7 @@ import pytest
 
 from twosr_drake.diagrams.simulation import make_simulation_diagram, randomize_context, simulate
 from twosr_drake.errors import ConfigError
-from twosr_drake.noise import NoiseParams, controller_params, true_params
+from twosr_drake.noise import NoiseParams, ResolvedNoise, controller_params, true_params
 from twosr_drake.params import Params
 from twosr_drake.scenario import load_scenario
 
@@ -14,6 +14,27 @@ SHORT_MOVE = "duration_s: 20\ngoal: {configuration: [0.1, 0.05, 0.3, 0.0, 0.0]}\
 
 def scenario(extra=""):
     return load_scenario("scenarios/open_floor.yaml", overrides=SHORT_MOVE + extra)
+
+
+def test_resolved_noise_has_the_fields_of_noise_params_without_their_none():
+    """ResolvedNoise, the typed view of NoiseParams.resolved(), names NoiseParams' fields in
+    its order, each with the type it has once set: None only where the ideal value is None
+    (control_period_s: params.control's period)."""
+    import dataclasses as dc
+    import typing
+
+    declared, resolved = typing.get_type_hints(NoiseParams), typing.get_type_hints(ResolvedNoise)
+    fields = dc.fields(NoiseParams)
+    assert list(resolved) == [f.name for f in fields]
+    for f in fields:
+        may_be_none = "ideal" not in f.metadata or f.metadata["ideal"] is None
+        if may_be_none:
+            assert resolved[f.name] == declared[f.name], f.name
+        else:
+            (set_type,) = [a for a in typing.get_args(declared[f.name]) if a is not type(None)]
+            assert resolved[f.name] == set_type, f.name
+    # the docstring's Args are built from the declarations (bounds.parameters)
+    assert all(f"\n    {f.name} (" in NoiseParams.__doc__ for f in fields)
 
 
 def test_off_by_default_and_the_measured_preset_has_the_logged_figures():
