@@ -358,13 +358,27 @@ def _box_scenario(name, seed, workspace, boxes, start, goal, params) -> Scenario
     )
 
 
+BOX_DRAWS_PER_BOX = 1000
+"""box_arena's seeded draws per box before it says the arena has no room: the arenas it is
+used at (20-100 boxes, 10 % coverage) place every box within 0.2 % of this budget; an arena
+the start's and goal's keep-out fill would otherwise draw for ever."""
+
+
 def box_arena(
     count: int, seed: int, params: Params | None = None, coverage: float = 0.10
 ) -> Scenario:
     """count boxes of 0.16 x 0.10 m at seeded random poses in a square arena (module notes).
 
     Boxes keep 0.15 m from the start and goal footprints and 0.01 m from each other.
+
+    Raises:
+        ValueError: count below 1 or coverage outside (0, 1); or an arena so small (few boxes
+            at a high coverage) that ``BOX_DRAWS_PER_BOX`` draws per box find no free place.
     """
+    if count < 1:
+        raise ValueError(f"box_arena: count must be at least 1, got {count}")
+    if not 0.0 < coverage < 1.0:
+        raise ValueError(f"box_arena: coverage must be in (0, 1), got {coverage}")
     rng = np.random.default_rng(seed)
     half = math.sqrt(count * BOX_SIZE_M[0] * BOX_SIZE_M[1] / coverage) / 2
     start = [0.0, -half + 0.25, math.pi / 2, 0.0, 0.0]
@@ -376,7 +390,15 @@ def box_arena(
     w, h = BOX_SIZE_M
     corners = np.array([[-w, -h], [w, -h], [w, h], [-w, h]]) / 2
     boxes: list[Polygon] = []
+    draws = 0
     while len(boxes) < count:
+        if draws == BOX_DRAWS_PER_BOX * count:
+            raise ValueError(
+                f"box_arena: {count} boxes at coverage {coverage} make a {2 * half:.2f} m arena "
+                f"with room for only {len(boxes)} of them outside the start's and goal's "
+                f"keep-out ({BOX_DRAWS_PER_BOX * count} draws); use more boxes or a lower coverage"
+            )
+        draws += 1
         c, a = rng.uniform(-half + 0.1, half - 0.1, 2), rng.uniform(0, math.pi)
         poly = Polygon(corners @ _rotation(a).T + c)
         if poly.intersects(keep_out) or any(poly.distance(b) < 0.01 for b in boxes):

@@ -149,3 +149,14 @@ def test_open_box_arenas_run_corner_to_corner():
     assert scenario.initial_configuration[:3] == [0.3, 0.3, math.pi / 4]
     assert scenario.goal.configuration[:2] == [ws.x_max - 0.3, ws.y_max - 0.3]
     assert sum(b.area for b in scenario.obstacle_polygons()) / ws.x_max**2 < 0.08
+
+
+def test_a_box_arena_too_small_for_its_boxes_says_so_instead_of_drawing_for_ever():
+    # 10 boxes at 30 % coverage make a 0.73 m arena, 47 % of it the start's and goal's
+    # keep-out (footprints + 0.15 m): it drew for ever before.
+    with pytest.raises(ValueError, match="box_arena: 10 boxes at coverage 0.3 make a 0.73 m"):
+        fields.box_arena(10, 0, coverage=0.3)
+    with pytest.raises(ValueError, match="count must be at least 1"):
+        fields.box_arena(0, 0)
+    with pytest.raises(ValueError, match=r"coverage must be in \(0, 1\)"):
+        fields.box_arena(20, 0, coverage=1.5)
