@@ -45,8 +45,11 @@ def test_entries_count_a_return_to_a_module_as_a_second_entry(pipeline_walk):
 
 # grasp_bean: a grasp task (the grasp's bend rolled out, a VMMP plan to its approach, the
 # task's supervisor and transport in the diagram), cheaper to plan than heart_1 (the
-# benchmark's scenario).
-@pytest.mark.parametrize("scenario", ["grasp_bean", "open_floor"])
+# benchmark's scenario), but still about 20 s CPU under the tracer: slow, so the whole suite
+# runs it and the quick subset keeps open_floor's walk.
+@pytest.mark.parametrize(
+    "scenario", [pytest.param("grasp_bean", marks=pytest.mark.slow), "open_floor"]
+)
 def test_the_walk_from_the_cli_to_the_diagram_enters_each_module_once(pipeline_walk, scenario):
     walk = pipeline_walk.walk(scenario)
     names = [stop.name for stop in walk.stops]
