@@ -360,8 +360,8 @@ def _box_scenario(name, seed, workspace, boxes, start, goal, params) -> Scenario
 
 BOX_DRAWS_PER_BOX = 1000
 """box_arena's seeded draws per box before it says the arena has no room: the arenas it is
-used at (20-100 boxes, 10 % coverage) place every box within 2.6 draws, 0.26 % of this budget; an arena
-the start's and goal's keep-out fill would otherwise draw for ever."""
+used at (20-100 boxes, 10 % coverage) place every box within 2.6 draws, 0.26 % of this
+budget; an arena the start's and goal's keep-out fill would otherwise draw for ever."""
 
 
 def box_arena(
