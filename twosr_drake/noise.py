@@ -333,6 +333,17 @@ def calibrated_noise(noise: NoiseParams, params: Params) -> NoiseParams:
     return out
 
 
+BUDGET_GAIN_SIGMAS = 2.0
+"""Standard deviations below its mean at which a run's time budget takes each rigid gain
+(``budget_params``): the rigid gains are normal, floored only at ``MIN_RIGID_GAIN`` (a guard
+against a non-positive gain, not the distribution's extent, which would time the budget on a
+robot 8-12 times slower than the preset's means), so the budget is timed on a gain slower than about
+97.7 % of the draws per axis."""
+
+MIN_RIGID_GAIN = 0.05
+"""Floor of a drawn rigid gain (``true_params``): a robot that still moves."""
+
+
 def true_params(params: Params, noise: NoiseParams, seed: int) -> Params:
     """The robot's physical parameters for one run: ``params`` with this run's draws.
 
@@ -345,7 +356,7 @@ def true_params(params: Params, noise: NoiseParams, seed: int) -> Params:
     truth = copy.deepcopy(params)
     rigid = [draws.normal(g, r.rigid_gain_std * g) for g in r.rigid_gains]
     soft = [draws.uniform(*r.soft_gain_range) for _ in range(2)]
-    truth.robot.efficiency.rigid = [max(g, 0.05) for g in rigid]
+    truth.robot.efficiency.rigid = [max(g, MIN_RIGID_GAIN) for g in rigid]
     truth.robot.efficiency.soft = soft
     # The thermal draws stay within the robots the FSM's thermal monitor accepts without a
     # calibration (fsm.model_error_fraction of the model: issue 17's +-15 %): a robot further
@@ -364,6 +375,28 @@ def true_params(params: Params, noise: NoiseParams, seed: int) -> Params:
     if obj is not None and hasattr(obj, "caster_drag_n_s_per_m"):
         obj.caster_drag_n_s_per_m *= caster
     return truth
+
+
+def budget_params(params: Params, noise: NoiseParams) -> Params:
+    """The robot a run's time budget is timed on: what the run knows of its robot before it
+    starts, the same for every seed.
+
+    ``params`` itself when the twin is off (``robot.efficiency`` as stated or calibrated).
+    On the twin, the slow end of what ``true_params`` draws around the preset's (or the
+    calibration's, ``calibrated_noise``) figures: each rigid gain ``BUDGET_GAIN_SIGMAS``
+    standard deviations below its mean (floored like a draw), each soft gain the low end of
+    its uniform range; the thermal model nominal (its draws are clipped to the
+    ``fsm.model_error_fraction`` the thermal monitor accepts, either way).
+    """
+    if not noise.enabled:
+        return params
+    r = calibrated_noise(noise, params).resolved()
+    out = copy.deepcopy(params)
+    out.robot.efficiency.rigid = [
+        max(g - BUDGET_GAIN_SIGMAS * r.rigid_gain_std * g, MIN_RIGID_GAIN) for g in r.rigid_gains
+    ]
+    out.robot.efficiency.soft = [r.soft_gain_range[0]] * 2
+    return out
 
 
 def controller_params(params: Params, noise: NoiseParams) -> Params:

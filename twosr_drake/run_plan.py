@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING
 
 from twosr_drake.errors import ConfigError
 from twosr_drake.grasping import GraspError, GraspPlan
-from twosr_drake.noise import true_params
+from twosr_drake.noise import budget_params
 from twosr_drake.scenario import Scenario
 from twosr_drake.scenario_view import ScenarioView, view_of
 from twosr_drake.task import grasp_and_transport_duration_s, grasp_plan, traverse_scenario
@@ -146,31 +146,25 @@ def plan_scenario(scenario: Scenario, params: Params | None = None) -> VmmpPlan:
 def expected_duration_s(
     scenario: Scenario | ScenarioView, plan: VmmpPlan, grasp: GraspPlan | None
 ) -> float:
-    """Simulated time a closed loop following ``plan`` is expected to take: the plan's expected
-    duration, for a grasp task (``grasp`` its plan) plus ``task.grasp_and_transport_duration_s``
-    (the progress bar's estimate; the budget adds planning.execution.duration_margin to it).
+    """Simulated time a closed loop following ``plan`` is expected to take: the plan's
+    waypoints timed on the robot (modegraph.achieved_duration_s), for a grasp task (``grasp``
+    its plan) plus ``task.grasp_and_transport_duration_s`` on the same robot (the progress
+    bar's estimate; the budget adds planning.execution.duration_margin to it).
 
-    A simulated robot that achieves less than it is commanded (``robot.efficiency``; on the
-    noisy twin the run's drawn gains, noise.true_params) has the plan timed on it
-    (modegraph.achieved_duration_s): the measured preset's robot moves at 0.42-0.59 of what
-    the MPC commands, and the plan's own estimate (at the MPC's limits) left the pocket
-    scenarios a budget shorter than their drive (pocket_1: 16.5 s, goal reached at 17.6 s)."""
+    The robot is what the run knows before it starts (noise.budget_params): its
+    ``robot.efficiency`` as stated or calibrated, on the noisy twin the slow end of the
+    preset's draws, the same for every seed (a seed's own draw is hidden from the run, as
+    the real robot's gains are). The measured preset's robot moves at 0.42-0.59 of what the
+    MPC commands, and the plan's own estimate (at the MPC's limits) left the pocket
+    scenarios a budget shorter than their drive (pocket_1: 16.5 s, goal reached at 17.6 s).
+    At efficiency 1 the plan's timing is its own expected_duration_s."""
     from twosr_drake.planning.modegraph import achieved_duration_s
 
     view = view_of(scenario)
-    robot = (
-        true_params(view.params, view.noise, view.random_seed)
-        if view.noise.enabled
-        else view.params
-    )
-    efficiency = robot.robot.efficiency
-    expected = (
-        achieved_duration_s(plan.waypoints, robot, view.start_temperatures_degC)
-        if any(g < 1.0 for g in [*efficiency.rigid, *efficiency.soft])
-        else plan.expected_duration_s
-    )
+    robot = budget_params(view.params, view.noise)
+    expected = achieved_duration_s(plan.waypoints, robot, view.start_temperatures_degC)
     if grasp is not None:
-        expected += grasp_and_transport_duration_s(scenario, grasp)
+        expected += grasp_and_transport_duration_s(view, grasp, robot)
     return expected
 
 

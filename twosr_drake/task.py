@@ -25,6 +25,7 @@ from twosr_drake.grasping import GraspPlan, plan_grasp
 from twosr_drake.scenario_view import ScenarioView, view_of
 
 if TYPE_CHECKING:
+    from twosr_drake.params import Params
     from twosr_drake.scenario import Scenario
 
 
@@ -179,17 +180,20 @@ class TaskSupervisorLogic:
         return np.r_[q[:3], self.plan.curvatures]
 
 
-def grasp_and_transport_duration_s(scenario: Scenario | ScenarioView, plan: GraspPlan) -> float:
+def grasp_and_transport_duration_s(
+    scenario: Scenario | ScenarioView, plan: GraspPlan, robot: Params | None = None
+) -> float:
     """Expected time of the task after the traverse (s): the reshape to the grasp shape from
     cold segments (the planner's ThermalClock: melt, bend, solidify per the shape strategy),
-    the rigid moves approach -> pre-grasp -> final contact at the MPC's limits, and the
-    transport path at its speed."""
-    from twosr_drake.planning.modegraph import ThermalClock, path_duration_s
+    the rigid moves approach -> pre-grasp -> final contact at what the robot achieves of the
+    MPC's limits (``robot``, default the scenario's params: modegraph.achieved_params), and
+    the transport path at its speed."""
+    from twosr_drake.planning.modegraph import ThermalClock, achieved_params, path_duration_s
 
     view = view_of(scenario)
     # A grasp task: a transport block is part of its validation.
     assert view.transport_speed_m_s is not None
-    params = view.params
+    params = achieved_params(view.params if robot is None else robot)
     clock = ThermalClock(params, [params.thermal.ambient_degC] * 2)
     reshape_s, _ = clock.reshape((0.0, 0.0), tuple(plan.curvatures), clock.start)
     moves_s = path_duration_s(

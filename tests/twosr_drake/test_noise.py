@@ -5,7 +5,13 @@ import pytest
 
 from twosr_drake.diagrams.simulation import make_simulation_diagram, randomize_context, simulate
 from twosr_drake.errors import ConfigError
-from twosr_drake.noise import NoiseParams, ResolvedNoise, controller_params, true_params
+from twosr_drake.noise import (
+    NoiseParams,
+    ResolvedNoise,
+    budget_params,
+    controller_params,
+    true_params,
+)
 from twosr_drake.params import Params
 from twosr_drake.scenario import load_scenario
 
@@ -117,6 +123,22 @@ def test_draws_are_seeded_within_their_ranges_and_reach_only_the_robot():
     assert diagram.GetSubsystemByName("mpc").controller.robot == params.robot
     period = controller_params(params, noise).control.control_period_s
     assert period == 0.21
+
+
+def test_the_budget_robot_is_the_slow_end_of_the_draws_whatever_the_seed():
+    params, noise = Params(), NoiseParams(preset="measured")
+    # Off: the robot as stated.
+    assert budget_params(params, NoiseParams()) is params
+    robot = budget_params(params, noise)
+    # By hand: the preset's means less two 5 % standard deviations, the soft range's low end.
+    np.testing.assert_allclose(
+        robot.robot.efficiency.rigid, [g * 0.9 for g in (0.42, 0.54, 0.59)], rtol=1e-12
+    )
+    assert robot.robot.efficiency.soft == [0.13, 0.13]
+    assert robot.thermal == params.thermal and params == Params()
+    draws = np.array([true_params(params, noise, s).robot.efficiency.rigid for s in range(40)])
+    # slower than nearly every draw (two sigma: about 2.3 % below per axis)
+    assert (draws < robot.robot.efficiency.rigid).mean() < 0.1
 
 
 def test_noise_off_changes_nothing_and_a_seed_gives_the_same_run():

@@ -97,25 +97,32 @@ def test_an_open_floor_run_follows_no_plan_and_a_schedule_replay_none_either(cal
     assert calls == {"plan_grasp": 0, "rollout_grasp_bend": 0, "plan_vmmp": 0}
 
 
-def test_a_noisy_twin_gets_the_budget_of_its_slower_robot():
-    # The measured preset's robot moves at its drawn gains (0.42-0.59 of the commands): the
-    # budget is the plan timed on that robot, between the nominal one and the nominal one
-    # over the slowest drawn gain; the nominal run keeps the plan's own estimate.
-    from twosr_drake.noise import NoiseParams, true_params
+def test_a_noisy_twin_gets_the_budget_of_the_slowest_robot_its_preset_draws():
+    # The measured preset's robot moves at its drawn gains (0.42-0.59 of the commands), which
+    # the run cannot know: the budget is the plan timed on the slow end of the preset's draws
+    # (each rigid gain two standard deviations below its mean, the soft gains at the low end
+    # of their range), the same for every seed; the nominal run keeps the plan's own estimate.
+    from twosr_drake.noise import NoiseParams
     from twosr_drake.run_plan import plan_scenario
 
     scenario = load_scenario("pocket_1")
     plan = plan_scenario(scenario)
     margin = scenario.params.planning.execution.duration_margin
     nominal = prepare_run(scenario, vmmp_plan=plan)
-    assert nominal.time_budget_s == pytest.approx(plan.expected_duration_s * margin)
-    noisy_scenario = dc.replace(scenario, noise=NoiseParams(preset="measured"), random_seed=1000)
-    noisy = prepare_run(noisy_scenario, vmmp_plan=plan)
-    gains = true_params(scenario.params, noisy_scenario.noise, 1000).robot.efficiency.rigid
-    assert min(gains) < 1.0
-    assert noisy.time_budget_s == pytest.approx(noisy.expected_duration_s * margin)
+    assert nominal.time_budget_s == pytest.approx(plan.expected_duration_s * margin, rel=1e-12)
+    noisy = [
+        prepare_run(
+            dc.replace(scenario, noise=NoiseParams(preset="measured"), random_seed=seed),
+            vmmp_plan=plan,
+        )
+        for seed in (1000, 1001)
+    ]
+    assert noisy[0].time_budget_s == noisy[1].time_budget_s
+    assert noisy[0].time_budget_s == pytest.approx(noisy[0].expected_duration_s * margin)
+    # The preset's means 0.42 / 0.54 / 0.59 less two 5 % standard deviations, by hand.
+    slowest_rigid = min(g * (1.0 - 2 * 0.05) for g in (0.42, 0.54, 0.59))
     assert (
-        plan.expected_duration_s
-        < noisy.expected_duration_s
-        <= plan.expected_duration_s / min(gains)
+        plan.expected_duration_s / 0.54
+        < noisy[0].expected_duration_s
+        <= plan.expected_duration_s / slowest_rigid
     )

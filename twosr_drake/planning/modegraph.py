@@ -1039,21 +1039,14 @@ def timed_waypoints(waypoints, clock: ThermalClock) -> tuple[float, list[int]]:
     return total, reshape_rows
 
 
-def achieved_duration_s(waypoints, robot: Params, start_temperatures_degC=None) -> float:
-    """Expected time of driving the waypoints (timed_waypoints) on a robot that achieves
-    ``robot.robot.efficiency`` of what it is commanded (the noisy twin's drawn gains,
-    noise.true_params; 1 is the ideal kinematic model, for which this is the plan's own
-    ExecutionPlan.expected_duration_s).
-
-    The MPC commands up to its limits and the robot moves at efficiency times that: the
-    rigid velocity and rate limits are scaled per axis by ``efficiency.rigid``, the soft speed
-    limit by the slower segment's ``efficiency.soft`` (a reshape's bending; its melt and
-    solidify times are ``robot``'s thermal model's). The measured preset's gains (0.42-0.59
-    rigid) make a rigid plan about twice as long as at the limits.
-    """
+def achieved_params(robot: Params) -> Params:
+    """``robot``'s parameters with the MPC's limits it achieves: the rigid velocity and rate
+    limits scaled per axis by ``robot.robot.efficiency.rigid``, the soft speed limit by the
+    slower segment's ``efficiency.soft`` (the MPC commands up to its limits and the robot
+    moves at efficiency times that)."""
     control = robot.control
     eff = robot.robot.efficiency
-    achieved = dc.replace(
+    return dc.replace(
         robot,
         control=dc.replace(
             control,
@@ -1062,12 +1055,23 @@ def achieved_duration_s(waypoints, robot: Params, start_temperatures_degC=None) 
             soft_velocity_limit_m_s=control.soft_velocity_limit_m_s * min(eff.soft),
         ),
     )
+
+
+def achieved_duration_s(waypoints, robot: Params, start_temperatures_degC=None) -> float:
+    """Expected time of driving the waypoints (timed_waypoints) on a robot that achieves
+    ``robot.robot.efficiency`` of what it is commanded (``achieved_params``; 1 is the ideal
+    kinematic model, for which this is the plan's own ExecutionPlan.expected_duration_s); a
+    reshape's melt and solidify times are ``robot``'s thermal model's. The measured preset's
+    gains (0.42-0.59 rigid) make a rigid plan about twice as long as at the limits.
+    """
     start = (
         (robot.thermal.ambient_degC,) * 2
         if start_temperatures_degC is None
         else start_temperatures_degC
     )
-    return timed_waypoints(np.asarray(waypoints, dtype=float), ThermalClock(achieved, start))[0]
+    return timed_waypoints(
+        np.asarray(waypoints, dtype=float), ThermalClock(achieved_params(robot), start)
+    )[0]
 
 
 def _edges_to(node: Node, labels: dict[Node, Arrival]) -> list[Edge]:
