@@ -12,9 +12,11 @@ Definitions (what this measures, independent of how the package is arranged):
   (``systems``, ``diagrams``, ``hardware_interface`` included, as pyproject.toml maps them; a
   dataclass's generated ``__init__``/``__eq__`` has no source file and is not one) that
   receives a *walked object* as an argument (``self`` included, ``*args``/``**kwargs`` too).
-- The walked objects are every ``twosr_drake.scenario.Scenario`` and every
-  ``twosr_drake.run_plan.RunPlan`` (the loaded scenario, the RunPlan holding it, and the
-  scenarios made from it on the way: a grasp task's traverse scenario, the bend run), and
+- The walked objects are every ``twosr_drake.scenario.Scenario``, every
+  ``twosr_drake.scenario_view.ScenarioView`` (the same scenario under another type, read
+  once) and every ``twosr_drake.run_plan.RunPlan`` (the loaded scenario, its view, the
+  RunPlan holding them, and the views made from them on the way: a grasp task's traverse,
+  the bend run), and
   their direct sub-objects ``SUB_OBJECTS``: the scenario's own description of the run
   (workspace, obstacles, manipulandum, goal, transport, schedule, noise, simulator config).
   Not ``params``: the parameter set is the plain data every stage is meant to read, and
@@ -125,8 +127,9 @@ class _Tracer:
     def __init__(self, sub_objects: tuple[str, ...]) -> None:
         from twosr_drake.run_plan import RunPlan
         from twosr_drake.scenario import Scenario
+        from twosr_drake.scenario_view import ScenarioView
 
-        self.walked_types = (Scenario, RunPlan)
+        self.walked_types = (Scenario, ScenarioView, RunPlan)
         self.scenario_type = Scenario
         self.roots = _package_roots()
         self.in_package: dict[CodeType, bool] = {}

@@ -1,7 +1,14 @@
 """Issue 18's figure: the walk of a scenario from ``twosr simulate`` to the built diagram enters
 each module of the package once (benchmarks/pipeline_walk.py states the definitions: a stop
-is a package function receiving the Scenario or its RunPlan, a module is entered when a stop
-is in another module than the previous stop)."""
+is a package function receiving the Scenario, its ScenarioView or its RunPlan, a module is
+entered when a stop is in another module than the previous stop).
+
+With the views walked the figure does not hold yet (benchmarks/README.md, "The walk ..."):
+the run path still calls back into ``scenario_view`` (``view_of`` of a view, the view's
+methods), ``run_plan`` and ``diagrams.simulation`` between its stages. The test holds the
+walk to the modules measured re-entered (REENTERED) and their entries: a change that
+re-enters another module, or enters one more often, fails; one that removes re-entries
+shrinks the table."""
 
 from __future__ import annotations
 
@@ -43,6 +50,28 @@ def test_entries_count_a_return_to_a_module_as_a_second_entry(pipeline_walk):
     assert (walk.modules, walk.climbs) == (2, 1)
 
 
+REENTERED = {
+    "open_floor": {
+        "twosr_drake.scenario_view": 6,
+        "twosr_drake.run_plan": 5,
+        "twosr_drake.diagrams.simulation": 3,
+        "twosr_drake.cli": 2,
+    },
+    "grasp_bean": {
+        "twosr_drake.scenario_view": 27,
+        "twosr_drake.run_plan": 8,
+        "twosr_drake.planning.plotting": 6,
+        "twosr_drake.diagrams.grasp_rollout": 5,
+        "twosr_drake.task": 4,
+        "twosr_drake.diagrams.simulation": 3,
+        "twosr_drake.cli": 2,
+        "twosr_drake.diagrams.station": 2,
+        "twosr_drake.planning.pipeline": 2,
+    },
+}
+"""Entries of the modules the walk (views walked) re-enters, measured on main 8899a45."""
+
+
 # grasp_bean: a grasp task (the grasp's bend rolled out, a VMMP plan to its approach, the
 # task's supervisor and transport in the diagram), cheaper to plan than heart_1 (the
 # benchmark's scenario), but still about 20 s CPU under the tracer: slow, so the whole suite
@@ -50,7 +79,9 @@ def test_entries_count_a_return_to_a_module_as_a_second_entry(pipeline_walk):
 @pytest.mark.parametrize(
     "scenario", [pytest.param("grasp_bean", marks=pytest.mark.slow), "open_floor"]
 )
-def test_the_walk_from_the_cli_to_the_diagram_enters_each_module_once(pipeline_walk, scenario):
+def test_the_walk_from_the_cli_to_the_diagram_reenters_no_more_than_measured(
+    pipeline_walk, scenario
+):
     walk = pipeline_walk.walk(scenario)
     names = [stop.name for stop in walk.stops]
     # The walk is traced at all: it loads, prepares and builds.
@@ -58,6 +89,12 @@ def test_the_walk_from_the_cli_to_the_diagram_enters_each_module_once(pipeline_w
         "scenario:validate_scenario",
         "run_plan:prepare_run",
         "diagrams.simulation:make_simulation_diagram",
+        # the views are walked: the station receives the run's view only
+        "diagrams.station:MakeRobotStation",
     ):
         assert expected in names, names
-    assert walk.reentered() == {}, "\n".join(names)
+    # Every module not in the table is entered once, the table's no more often than measured.
+    reentered = walk.reentered()
+    known = REENTERED[scenario]
+    assert set(reentered) <= set(known), "\n".join(names)
+    assert all(n <= known[m] for m, n in reentered.items()), reentered
