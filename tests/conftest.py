@@ -29,4 +29,9 @@ def heart_plans(heart_tasks):
     """name -> (scenario, VmmpPlan) of the heart fields as planner cases: the scenario is the
     task's traverse (twosr_drake.task.traverse_scenario: its goal is the grasp's approach
     configuration, the heart a static obstacle), the plan the one of heart_tasks."""
-    return {name: (run.traverse_scenario, run.vmmp_plan) for name, run in heart_tasks.items()}
+    from twosr_drake.task import traverse_scenario
+
+    return {
+        name: (traverse_scenario(run.scenario, run.grasp_plan), run.vmmp_plan)
+        for name, run in heart_tasks.items()
+    }

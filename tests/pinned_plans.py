@@ -127,11 +127,12 @@ def search_scenario(name: str, recorded: dict | None):
 
 
 def search_record(scenario, plan=None) -> dict:
-    """What plan_vmmp returns for ``scenario`` (or ``plan``, its plan), as JSON values (module
-    notes)."""
+    """What plan_vmmp returns for ``scenario`` (a Scenario or its view; or ``plan``, its
+    plan), as JSON values (module notes)."""
     from twosr_drake.planning import PlanningError, plan_vmmp
+    from twosr_drake.scenario_view import view_of
 
-    out: dict = {"approach": list(scenario.goal.configuration)}
+    out: dict = {"approach": list(view_of(scenario).goal)}
     if plan is None:
         try:
             plan = plan_vmmp(scenario)

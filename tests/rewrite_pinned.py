@@ -97,7 +97,7 @@ def rewrite_search(prepared: Prepared) -> None:
     for name in pinned_plans.SEARCH_NAMES:
         if name in from_run:
             run = prepared(name)
-            table[name] = pinned_plans.search_record(run.traverse_scenario, run.vmmp_plan)
+            table[name] = pinned_plans.search_record(run.traverse_view, run.vmmp_plan)
         else:
             table[name] = pinned_plans.search_record(pinned_plans.search_scenario(name, None))
         record = table[name]

@@ -46,7 +46,7 @@ def _check_both(name: str, run) -> None:
     if name in BACKED_OFF:
         assert_search_recorded(name)
     else:
-        assert_search_recorded(name, run.traverse_scenario, run.vmmp_plan)
+        assert_search_recorded(name, run.traverse_view, run.vmmp_plan)
 
 
 def test_the_reference_holds_the_shipped_plans():

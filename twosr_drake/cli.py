@@ -308,22 +308,23 @@ def _failure_figures(
 def _plan(args: argparse.Namespace) -> int:
     from twosr_drake.planning.plotting import write_plan_figures
     from twosr_drake.run_plan import checked_grasp_plan, plan_traverse
+    from twosr_drake.scenario_view import view_of
     from twosr_drake.task import traverse_scenario
 
     scenario = _load(args)
-    # Planned whether or not a run would follow a plan (an open floor too), so not prepare_run.
+    # Planned whether or not a run would follow a plan (an open floor too), so not prepare_run;
+    # read once, as prepare_run reads it.
+    view = view_of(scenario)
     try:
-        grasp = checked_grasp_plan(scenario)
+        grasp = checked_grasp_plan(view)
     except ConfigError as e:
         raise e.with_source(args.scenario) from None
-    plan = plan_traverse(
-        scenario, grasp, on_planning_error=_failure_figures(args, scenario.goal.grasp)
-    )
+    plan = plan_traverse(view, grasp, on_planning_error=_failure_figures(args, view.grasp))
     files = write_plan_figures(
         plan,
-        traverse_scenario(scenario, grasp),
+        traverse_scenario(view, grasp),
         args.out,
-        goal_name=_planned_goal_name(scenario.goal.grasp),
+        goal_name=_planned_goal_name(view.grasp),
     )
     args.folder.files.extend(files)
     args.folder.outcome = "planned"

@@ -56,8 +56,9 @@ class RunPlan:
         expected_duration_s: what the run is expected to take when a plan says so (the
             progress bar's estimate), else None.
         view: the scenario as the stages read it (twosr_drake.scenario_view), resolved once.
-        traverse_view: the view of what the VMMP plan is (or would be) made for: a grasp
-            task's goal is the grasp's approach configuration, any other run's is its own.
+        traverse_view: the view of what the VMMP plan is (or would be) made for
+            (``task.traverse_scenario`` of the view): a grasp task's goal is the grasp's
+            approach configuration, any other run's is its own.
     """
 
     scenario: Scenario
@@ -69,28 +70,11 @@ class RunPlan:
     view: ScenarioView
     traverse_view: ScenarioView
 
-    @property
-    def traverse_scenario(self) -> Scenario:
-        """The scenario the VMMP plan was made for: a grasp task's goal is the grasp's approach
-        configuration (``task.traverse_scenario``), any other scenario is itself."""
-        return traverse_scenario(self.scenario, self.grasp_plan)
-
 
 def needs_plan(scenario: Scenario | ScenarioView, controller: str = "closed_loop") -> bool:
     """Whether the closed loop follows a VMMP plan: the scenario has obstacles or an object."""
     view = view_of(scenario)
     return controller == "closed_loop" and bool(view.obstacles or view.object_polygon is not None)
-
-
-def traverse_view(view: ScenarioView, grasp: GraspPlan | None) -> ScenarioView:
-    """``task.traverse_scenario``'s view: a grasp task's goal is ``grasp``'s approach."""
-    if not view.grasp:
-        return view
-    if grasp is None:
-        raise ValueError(
-            f"scenario {view.name!r} is a grasp task: its traverse needs its grasp plan"
-        )
-    return view.with_goal(grasp.approach)
 
 
 def checked_grasp_plan(scenario: Scenario | ScenarioView) -> GraspPlan | None:
@@ -119,13 +103,13 @@ def plan_traverse(
 ) -> VmmpPlan:
     """plan_vmmp to the scenario's goal, for a grasp task (``grasp`` its grasp plan) to the
     grasp's approach configuration. On a PlanningError ``on_planning_error(error, traverse)``
-    is called (``traverse``: the view planned, ``traverse_view``; ``twosr`` draws the stages
+    is called (``traverse``: the view planned, ``task.traverse_scenario``; ``twosr`` draws the stages
     that ran) and the error raised again with the detail lines it returns
     (PlanningError.extended)."""
     from twosr_drake.planning import PlanningError, plan_vmmp
 
     view = view_of(scenario)
-    traverse = traverse_view(view, grasp)
+    traverse = traverse_scenario(view, grasp)
     try:
         return plan_vmmp(traverse, params=view.params)
     except PlanningError as error:
@@ -140,7 +124,7 @@ def plan_scenario(scenario: Scenario, params: Params | None = None) -> VmmpPlan:
     from twosr_drake.planning import plan_vmmp
 
     view = view_of(scenario)
-    return plan_vmmp(traverse_view(view, checked_grasp_plan(view)), params=params)
+    return plan_vmmp(traverse_scenario(view, checked_grasp_plan(view)), params=params)
 
 
 def expected_duration_s(
@@ -250,5 +234,5 @@ def prepare_run(
         time_budget_s=budget_s,
         expected_duration_s=expected_s,
         view=view,
-        traverse_view=traverse_view(view, grasp),
+        traverse_view=traverse_scenario(view, grasp),
     )

@@ -1,7 +1,7 @@
 """The A -> B -> C task of paper 5: traverse, full-body grasp, transport (pure logic, no system).
 
     plan = grasp_plan(scenario)                   # GraspPlan of the scenario's object and transport
-    traverse = traverse_scenario(scenario, plan)  # the same scenario with the approach as its goal
+    traverse = traverse_scenario(scenario, plan)  # the same scenario (or view), the approach its goal
 
 Phases (the ``task_phase`` signal): 0 traverse (VMMP to the approach configuration),
 1 pre-grasp (soften, conform, solidify, rigid to the pre-grasp pose), 2 final contact (rigid,
@@ -15,6 +15,7 @@ import copy
 import dataclasses as dc
 import enum
 import math
+import typing
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -72,18 +73,29 @@ def grasp_plan(scenario: Scenario | ScenarioView) -> GraspPlan:
     )
 
 
-def traverse_scenario(scenario: Scenario, plan: GraspPlan | None) -> Scenario:
-    """A copy of a grasp scenario whose goal is the approach configuration of ``plan`` (its
-    grasp plan; task A's target).
+@typing.overload
+def traverse_scenario(scenario: Scenario, plan: GraspPlan | None) -> Scenario: ...
+@typing.overload
+def traverse_scenario(scenario: ScenarioView, plan: GraspPlan | None) -> ScenarioView: ...
+def traverse_scenario(
+    scenario: Scenario | ScenarioView, plan: GraspPlan | None
+) -> Scenario | ScenarioView:
+    """What a grasp task's VMMP plan is made for (task A's target): a copy of the scenario (or
+    of its view, ``ScenarioView.with_goal``) whose goal is the approach configuration of
+    ``plan`` (its grasp plan), without the grasp and the transport.
 
     A scenario without a grasp goal is returned unchanged (``plan`` None).
     """
-    if not scenario.goal.grasp:
+    if isinstance(scenario, ScenarioView):
+        grasp, name = scenario.grasp, scenario.name
+    else:
+        grasp, name = scenario.goal.grasp, scenario.name
+    if not grasp:
         return scenario
     if plan is None:
-        raise ValueError(
-            f"scenario {scenario.name!r} is a grasp task: its traverse needs its grasp plan"
-        )
+        raise ValueError(f"scenario {name!r} is a grasp task: its traverse needs its grasp plan")
+    if isinstance(scenario, ScenarioView):
+        return scenario.with_goal(plan.approach)
     out = copy.deepcopy(scenario)
     out.goal.grasp = False
     out.goal.configuration = plan.approach.tolist()

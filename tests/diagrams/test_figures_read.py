@@ -246,7 +246,7 @@ def test_every_figure_of_a_grasp_task_reads_at_a_glance(heart, saved, tmp_path):
     scenario, plan = heart.scenario, heart.vmmp_plan
     log = _grasp_log(scenario, plan)
     _render(report.REPORT_FIGURES, log, scenario, tmp_path)
-    write_plan_figures(plan, heart.traverse_scenario, tmp_path, goal_name="grasp approach")
+    write_plan_figures(plan, heart.traverse_view, tmp_path, goal_name="grasp approach")
     expected = {
         "overview",
         "clearance",

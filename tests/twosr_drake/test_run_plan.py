@@ -63,7 +63,7 @@ def test_a_prepared_run_is_planned_once_however_often_it_is_built(calls):
     assert calls == {"plan_grasp": 1, "rollout_grasp_bend": 1, "plan_vmmp": 1}
     assert run.grasp_plan is not None and run.vmmp_plan is not None and run.time_budget_s == 0.3
     # The traverse goes to the grasp's approach configuration.
-    assert run.traverse_scenario.goal.configuration == pytest.approx(list(run.grasp_plan.approach))
+    assert run.traverse_view.goal == pytest.approx(list(run.grasp_plan.approach))
     simulate(run)
     make_simulation_diagram(run)
     assert calls == {"plan_grasp": 1, "rollout_grasp_bend": 1, "plan_vmmp": 1}
