@@ -59,17 +59,19 @@ REENTERED = {
     },
     "grasp_bean": {
         "twosr_drake.scenario_view": 27,
-        "twosr_drake.run_plan": 8,
+        "twosr_drake.run_plan": 6,
         "twosr_drake.planning.plotting": 6,
         "twosr_drake.diagrams.grasp_rollout": 5,
-        "twosr_drake.task": 4,
+        "twosr_drake.task": 6,
         "twosr_drake.diagrams.simulation": 3,
         "twosr_drake.cli": 2,
         "twosr_drake.diagrams.station": 2,
         "twosr_drake.planning.pipeline": 2,
     },
 }
-"""Entries of the modules the walk (views walked) re-enters, measured on main 8899a45."""
+"""Entries of the modules the walk (views walked) re-enters, measured on main 8899a45 (the
+traverse's one home in ``task`` since 9e41ff8: grasp_bean's two traverse stops moved from
+``run_plan``, 8 -> 6 entries, to ``task``, 4 -> 6; 64 entries in all either way)."""
 
 
 # grasp_bean: a grasp task (the grasp's bend rolled out, a VMMP plan to its approach, the
