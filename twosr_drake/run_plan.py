@@ -197,7 +197,7 @@ def prepare_run(
 
     Raises:
         ConfigError: ``goal.grasp`` when the object cannot be grasped; ``duration_s`` when the
-            budget is more work than a run may be (``scenario.check_run_work``); ``controller``
+            budget is more work than a run may be (``ScenarioView.check_run_work``); ``controller``
             for an unknown controller or a schedule replay of a scenario without a schedule.
         PlanningError: VMMP found no plan.
     """

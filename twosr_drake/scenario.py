@@ -326,19 +326,6 @@ def _check_simulator_config(config: SimulatorConfig) -> None:
         )
 
 
-def check_run_work(scenario: Scenario, end_s: float, field: str = "duration_s") -> None:
-    """Raise ConfigError on ``field`` when a run to ``end_s`` simulated seconds is more work than
-    one run may be (control updates, MPC stages, integrator steps; twosr_drake.bounds)."""
-    check_work(
-        end_s,
-        field,
-        scenario.params,
-        scenario.noise,
-        grasp=scenario.goal.grasp,
-        max_step_size_s=scenario.simulator_config.max_step_size,
-    )
-
-
 def check_work(
     end_s: float,
     field: str,
@@ -348,8 +335,10 @@ def check_work(
     grasp: bool,
     max_step_size_s: float,
 ) -> None:
-    """``check_run_work`` from the scenario's parts: its params and noise, whether it is a
-    grasp task, its simulator's max_step_size."""
+    """Raise ConfigError on ``field`` when a run to ``end_s`` simulated seconds is more work
+    than one run may be (control updates, MPC stages, integrator steps; twosr_drake.bounds),
+    from the scenario's parts: its params and noise, whether it is a grasp task, its
+    simulator's max_step_size (``ScenarioView.check_run_work`` reads them from a view)."""
     if not 0 < end_s <= MAX_DURATION_S:
         raise ConfigError(field, f"must be in (0, {MAX_DURATION_S:g}] s, got {end_s:g}")
     periods = {
@@ -660,6 +649,10 @@ def load_scenario(
     if filename is not None:
         filename = scenario_path(filename)
         source = str(filename)
+        # ``defaults``, not ``result``: the same start (load_typed starts from Scenario() when
+        # given None), and the loader is handed no Scenario it does not need, so the walk of
+        # benchmarks/pipeline_walk.py (a stop: a package function receiving a Scenario) does
+        # not count the schema's blank default as the run's scenario entering yaml_io.
         result = load_typed(
             Scenario, filename=filename, defaults=defaults, child_name=scenario_name
         )

@@ -84,7 +84,8 @@ class ScenarioView:
         return schedule_duration_s(self.schedule)
 
     def check_run_work(self, end_s: float, field: str = "duration_s") -> None:
-        """``scenario.check_run_work`` of the scenario this view resolves."""
+        """Raise ConfigError on ``field`` when a run to ``end_s`` simulated seconds is more
+        work than one run may be (``scenario.check_work`` of this view's parts)."""
         check_work(
             end_s,
             field,
