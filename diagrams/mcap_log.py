@@ -25,13 +25,16 @@ import numpy as np
 from twosr_drake.geometry import footprint_polygon, robot_geometry, wheel_rectangles_local
 
 MCAP_NAME = "run.mcap"
+"""The file every run writes into its folder."""
+
 WAYPOINTS_NAME = "waypoints.csv"
 """The VMMP waypoints a run followed, in its folder beside run.mcap: one row each (columns
 WAYPOINT_COLUMNS, 17 significant digits, so they read back bit for bit). ``twosr export``
 draws them from here instead of planning the scenario again, which gives the run's plan only
 while the planner is unchanged."""
+
 WAYPOINT_COLUMNS = ("x_m", "y_m", "theta_rad", "kappa1_per_m", "kappa2_per_m")
-"""The file every run writes into its folder."""
+"""The columns of WAYPOINTS_NAME: a waypoint's configuration [x, y, theta, kappa1, kappa2]."""
 
 LAYOUT_PATH = Path(__file__).with_name("foxglove_layout.json")
 """The Foxglove layout shipped with the package, arranged for the topics below."""
