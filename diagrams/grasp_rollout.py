@@ -59,7 +59,7 @@ BEND_LOGGER = "log_configuration"
 """Name of the bend diagram's configuration logger."""
 
 
-def bend_scenario(scenario: Scenario | ScenarioView, grasp_plan: GraspPlan) -> ScenarioView:
+def bend_view(scenario: Scenario | ScenarioView, grasp_plan: GraspPlan) -> ScenarioView:
     """The run that bends into the grasp shape: the scenario's robot, parameters, workspace and
     simulator settings, starting at the approach configuration (segments at the thermal
     ambient temperature, as the planner's reshape times assume), its goal the pre-grasp
@@ -133,7 +133,7 @@ def roll_out_bend(scenario: Scenario | ScenarioView, grasp_plan: GraspPlan) -> n
     Raises:
         GraspError: the supervisor was still bending when the budget (bend_budget_s) ran out.
     """
-    run = bend_scenario(scenario, grasp_plan)
+    run = bend_view(scenario, grasp_plan)
     budget_s = bend_budget_s(scenario, grasp_plan)
     diagram = bend_diagram(run)
     simulator = Simulator(diagram)

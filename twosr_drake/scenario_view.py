@@ -36,7 +36,9 @@ if TYPE_CHECKING:
 
 @dc.dataclass(frozen=True)
 class ScenarioView:
-    """What a run reads from its scenario, resolved once (lists are copies of the scenario's).
+    """What a run reads from its scenario, resolved once (lists are copies of the scenario's;
+    ``params``, ``noise`` and ``simulator_config`` are the scenario's own objects, shared, not
+    copied: a stage must not change them, and a change to the scenario's shows in its views).
 
     Fields:
         name, random_seed, duration_s, params, noise, simulator_config: the scenario's.
@@ -81,6 +83,7 @@ class ScenarioView:
         return obstacles
 
     def schedule_duration_s(self) -> float:
+        """Length of the open-loop schedule (s): its steps' durations summed (0 without one)."""
         return schedule_duration_s(self.schedule)
 
     def check_run_work(self, end_s: float, field: str = "duration_s") -> None:

@@ -168,10 +168,10 @@ def test_an_obstacle_where_the_bend_sweeps_rejects_the_approach(held_out_heart):
 def test_the_bend_is_the_closed_loops_own(held_out_heart):
     """The rollout is the run's diagram: a grasp run bends the same way, so its melt, bend and
     solidify take what the run's do (not instantaneous transitions)."""
-    from twosr_drake.diagrams.grasp_rollout import bend_budget_s, bend_scenario
+    from twosr_drake.diagrams.grasp_rollout import bend_budget_s, bend_view
 
     scenario, plan, bend = held_out_heart
-    run = bend_scenario(scenario, plan)
+    run = bend_view(scenario, plan)
     assert run.object_outline is None and not run.obstacles and not run.noise.enabled
     np.testing.assert_array_equal(run.start, plan.approach)
     np.testing.assert_array_equal(run.goal, plan.pregrasp)
