@@ -74,7 +74,6 @@ def bend_view(scenario: Scenario | ScenarioView, grasp_plan: GraspPlan) -> Scena
         start_temperatures_degC=None,
         object_outline=None,
         object_pose=None,
-        object_polygon=None,
         obstacles=(),
         schedule=(),
         duration_s=None,

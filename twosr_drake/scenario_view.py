@@ -13,6 +13,7 @@ holding a Scenario keep working.
 from __future__ import annotations
 
 import dataclasses as dc
+import functools
 from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
@@ -46,7 +47,6 @@ class ScenarioView:
         obstacles: the static obstacles as polygons (the object excluded).
         object_outline, object_pose: the manipulandum's outline (object frame) and pose
             [x, y, theta]; None without one.
-        object_polygon: the outline placed at its pose (world); None without one.
         start: the initial configuration q0.
         start_temperatures_degC: the segments' temperatures at t = 0, or None (ambient).
         goal: the goal configuration, or None (a grasp task before its traverse is planned).
@@ -66,7 +66,6 @@ class ScenarioView:
     obstacles: tuple[Polygon, ...]
     object_outline: list[list[float]] | None
     object_pose: list[float] | None
-    object_polygon: Polygon | None
     start: list[float]
     start_temperatures_degC: list[float] | None
     goal: list[float] | None
@@ -74,6 +73,16 @@ class ScenarioView:
     transport_points: list[list[float]] | None
     transport_speed_m_s: float | None
     schedule: tuple[ScheduleStep, ...]
+
+    @functools.cached_property
+    def object_polygon(self) -> Polygon | None:
+        """The object's outline placed at its pose (world); None without one. Derived from
+        ``object_outline`` and ``object_pose`` (so a ``dc.replace`` of either cannot leave it
+        stale), computed on first use and kept (the planner and the diagram builder read it
+        often)."""
+        if self.object_outline is None or self.object_pose is None:
+            return None
+        return placed_polygon(self.object_outline, self.object_pose)
 
     def planning_obstacles(self) -> list[Polygon]:
         """What the planner keeps clear of: the static obstacles and the object."""
@@ -126,7 +135,6 @@ def view_of(scenario: Scenario | ScenarioView) -> ScenarioView:
         obstacles=tuple(obstacle_polygons(scenario.obstacles)),
         object_outline=None if m is None else [list(p) for p in m.outline],
         object_pose=None if m is None else list(m.pose),
-        object_polygon=None if m is None else placed_polygon(m.outline, m.pose),
         start=list(scenario.initial_configuration),
         start_temperatures_degC=(
             None
