@@ -98,8 +98,6 @@ def MakeRobotStation(
     if hardware:
         if link is None or marker_source is None:
             raise ValueError("a hardware station needs an open LULink and a MarkerSource")
-        if not isinstance(scenario, Scenario):
-            raise ValueError("a hardware station is made from its Scenario")
         return MakeHardwareStationInterface(scenario, link=link, marker_source=marker_source)
     view = view_of(scenario)
     builder = DiagramBuilder()
@@ -138,7 +136,7 @@ def MakeRobotStation(
 
 
 def MakeHardwareStationInterface(
-    scenario: Scenario,
+    scenario: Scenario | ScenarioView,
     *,
     link: LULink,
     marker_source: MarkerSource,
@@ -147,13 +145,14 @@ def MakeHardwareStationInterface(
     """A Diagram named "station" that talks to the real robot.
 
     Args:
-        scenario: its params and initial_configuration are used; with a manipulandum the
-            station also exports ``object_pose`` (MocapObjectPose: the object's rigid body
+        scenario: a Scenario or its view (scenario_view.view_of); its params and start are
+            used; with an object the station also exports ``object_pose`` (MocapObjectPose: the object's rigid body
             from ``marker_source.object_pose()``).
         link: the open serial link to the LUs (LULink.open(scenario.params)).
         marker_source: the motion-capture frames.
         clock: the watchdogs' monotonic clock (a fake one in tests).
     """
+    view = view_of(scenario)
     builder = DiagramBuilder()
     # Imported here: the interface's serial link needs pyserial (the [hardware] extra), which
     # simulating and planning must not (tests/test_cli.py test_simulation_needs_no_pyserial).
@@ -162,10 +161,10 @@ def MakeHardwareStationInterface(
     interface = builder.AddNamedSystem(
         HARDWARE_INTERFACE,
         LUHardwareInterface(
-            scenario.params,
+            view.params,
             link,
             marker_source,
-            initial_configuration=scenario.initial_configuration,
+            initial_configuration=view.start,
             clock=clock,
         ),
     )
@@ -176,14 +175,12 @@ def MakeHardwareStationInterface(
     fault, measured_at = HARDWARE_ONLY_OUTPUTS
     builder.ExportOutput(interface.GetOutputPort("fault"), fault)
     builder.ExportOutput(interface.GetOutputPort(measured_at), measured_at)
-    if scenario.manipulandum is not None:
+    if view.object_pose is not None:
         from twosr_drake.systems.mocap_object_pose import MocapObjectPose
 
         tracker = builder.AddNamedSystem(
             "object_mocap",
-            MocapObjectPose(
-                marker_source, scenario.manipulandum.pose, scenario.params.hardware.control_period_s
-            ),
+            MocapObjectPose(marker_source, view.object_pose, view.params.hardware.control_period_s),
         )
         for name in OBJECT_OUTPUTS:
             builder.ExportOutput(tracker.GetOutputPort(name), name)

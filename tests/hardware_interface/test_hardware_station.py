@@ -140,3 +140,11 @@ def test_with_a_manipulandum_both_stations_export_object_pose_and_hardware_reads
     source.pose = [0.6, 0.4, 0.1 + 2 * np.pi - 0.05]  # yaw kept continuous
     context.SetDiscreteState(tracker.EvalUniquePeriodicDiscreteUpdate(context))
     assert port.Eval(context) == pytest.approx([0.6, 0.4, 0.05])
+    # The run's view makes the same hardware station (MakeRobotStation takes a view whether
+    # simulated or not).
+    from twosr_drake.scenario_view import view_of
+
+    from_view = MakeRobotStation(
+        view_of(scenario), hardware=True, link=link, marker_source=_ObjectOnlySource(None)
+    )
+    assert _port_names(from_view, "output") == _port_names(hardware, "output")
