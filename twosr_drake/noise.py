@@ -400,17 +400,26 @@ def budget_params(params: Params, noise: NoiseParams) -> Params:
 
 
 def controller_params(params: Params, noise: NoiseParams) -> Params:
-    """The controllers' parameters: nominal, at the noisy loop's control period.
+    """The controllers' parameters: nominal, at the noisy loop's control period, with the
+    supervisor told the curvature measurement's noise (it judges a shape on an estimate
+    whose noise follows from it, ControlParams.curvature_measurement_std_per_m).
 
     A slower loop also lengthens the trajectory source's settle time, which must cover two
     control periods (``Params.validate``).
     """
     r = noise.resolved()
-    if r.control_period_s is None or r.control_period_s == params.control.control_period_s:
+    period = r.control_period_s
+    slower = period is not None and period != params.control.control_period_s
+    # Without simulated noise the params' own value holds (a real mocap's, set in YAML).
+    noisy = r.mocap_curvature_std_per_m > 0.0
+    if not (slower or noisy):
         return params
     out = copy.deepcopy(params)
-    out.control.control_period_s = r.control_period_s
-    out.planning.source.settle_s = max(
-        out.planning.source.settle_s, 2.0 * r.control_period_s + out.planning.source.update_period_s
-    )
+    if noisy:
+        out.control.curvature_measurement_std_per_m = r.mocap_curvature_std_per_m
+    if period is not None and slower:
+        out.control.control_period_s = period
+        out.planning.source.settle_s = max(
+            out.planning.source.settle_s, 2.0 * period + out.planning.source.update_period_s
+        )
     return out

@@ -1355,6 +1355,15 @@ class ControlParams:
         positive(MAX_CURVATURE_INPUT_PER_M),
         "curvature-error decrease that counts as progress.",
     )
+    curvature_measurement_std_per_m: float = param(
+        0.0,
+        "1/m",
+        non_negative(MAX_CURVATURE_INPUT_PER_M),
+        "standard deviation of the curvature measurement the supervisor sees (the noisy twin's "
+        "mocap_curvature_std_per_m, set by noise.controller_params): a shaping phase is judged "
+        "on a curvature estimate whose noise it derives from this "
+        "(control.supervisor.shape_estimate_gain); 0, the ideal measurement, judges each sample.",
+    )
     position_tolerance_m: float = param(
         0.018, "m", LENGTH, "the target is reached with the position within this."
     )

@@ -125,6 +125,18 @@ def test_draws_are_seeded_within_their_ranges_and_reach_only_the_robot():
     assert period == 0.21
 
 
+def test_the_supervisor_is_told_the_curvature_noise_and_nothing_without_noise():
+    params = Params()
+    assert controller_params(params, NoiseParams()) is params
+    noisy = controller_params(params, NoiseParams(preset="measured"))
+    assert noisy.control.curvature_measurement_std_per_m == 0.5  # the preset's table
+    assert params.control.curvature_measurement_std_per_m == 0.0  # the input is not changed
+    # The curvature noise alone (the nominal period) is passed on too.
+    only = controller_params(params, NoiseParams(mocap_curvature_std_per_m=0.25))
+    assert only.control.curvature_measurement_std_per_m == 0.25
+    assert only.control.control_period_s == params.control.control_period_s
+
+
 def test_the_budget_robot_is_the_slow_end_of_the_draws_whatever_the_seed():
     params, noise = Params(), NoiseParams(preset="measured")
     # Off: the robot as stated.

@@ -259,6 +259,7 @@ HAND_WRITTEN_BOUNDS = {
         "angle_tolerance_rad": positive(math.pi),
         "min_tolerance_fraction": Bound(0.01, 1.0),
         "min_speed_fraction": Bound(0.01, 1.0),
+        "curvature_measurement_std_per_m": non_negative(MAX_CURVATURE_INPUT_PER_M),
         "shape_strategy": one_of("sequential", "pipelined", "simultaneous", "auto"),
     },
     "HardwareParams": {

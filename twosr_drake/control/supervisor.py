@@ -20,6 +20,17 @@ Which segments to soften when both need shaping is ``ControlParams.shape_strateg
   stay off by up to dkappa_min: no later step reshapes it, the measured rest shape error was
   1.4 1/m against the 1.0 tolerance).
 A stalled mode 11 keeps the segments within shape_tolerance_per_m and continues with the rest.
+
+A shaping phase is judged on a curvature estimate, not on one sample: with a noisy curvature
+measurement (ControlParams.curvature_measurement_std_per_m, the noisy twin's 0.5 1/m) a single
+sample of a segment still bending fast toward its target falls inside the tolerance early, and
+the segment solidifies where it is (measured on TUNING tight_field(1004, "bay"): solidified
+1.68 1/m short of its target on a sample 1.1 1/m above the truth). The estimate is a
+first-order filter restarted at each shaping phase, its gain (``shape_estimate_gain``) such
+that ESTIMATE_SIGMAS of its standard deviation take half the tolerance; "within tolerance"
+then means within the other half, so the true shape is within the whole with that
+confidence. With no measurement noise the gain is 1 and the band the whole tolerance: every
+sample is judged alone, as before.
 benchmarks/soften_strategy.py measures the time to target of each.
 """
 
@@ -35,6 +46,31 @@ from scipy.optimize import brentq
 from twosr_drake.geometry import wrap_angle
 from twosr_drake.kinematics import cardioid_phi
 from twosr_drake.params import ControlParams, RobotParams
+
+ESTIMATE_SIGMAS = 2.0
+"""Standard deviations of the curvature estimate kept inside the shape tolerance (one-sided
+97.7 % that the true curvature is within the tolerance when the estimate is within the band)."""
+
+
+def shape_estimate_gain(std_per_m: float, tolerance_per_m: float) -> float:
+    """Gain of the supervisor's first-order curvature estimate (module docstring).
+
+    The filter x <- x + a (z - x) on samples of standard deviation s has the stationary
+    standard deviation s sqrt(a / (2 - a)); a is chosen so that ESTIMATE_SIGMAS of it are half
+    of ``tolerance_per_m``, and is 1 (each sample alone) when the samples are that precise.
+    """
+    if std_per_m <= 0.0:
+        return 1.0
+    ratio = (tolerance_per_m / (2.0 * ESTIMATE_SIGMAS * std_per_m)) ** 2
+    return min(1.0, 2.0 * ratio / (1.0 + ratio))
+
+
+def shape_estimate_band(std_per_m: float, tolerance_per_m: float) -> float:
+    """The estimate's curvature error below which a segment counts as shaped: the tolerance
+    less ESTIMATE_SIGMAS standard deviations of the estimate (the whole tolerance without
+    noise)."""
+    gain = shape_estimate_gain(std_per_m, tolerance_per_m)
+    return tolerance_per_m - ESTIMATE_SIGMAS * std_per_m * math.sqrt(gain / (2.0 - gain))
 
 
 class Phase(enum.IntEnum):
@@ -56,20 +92,25 @@ class SupervisorState:
             shaping began; the rigid MPC corrects the pose afterwards).
         best_error: the lowest summed curvature error of the flexible segments in this phase.
         best_time_s: when best_error was last improved by shape_progress_per_m.
+        kappa_estimate: [kappa1, kappa2] the shaping phase's curvature estimate (1/m; module
+            docstring), restarted at the measurement when the phase starts.
     """
 
     desired: np.ndarray = dc.field(default_factory=lambda: np.zeros(2))
     anchor_pose: np.ndarray = dc.field(default_factory=lambda: np.zeros(3))
     best_error: float = math.inf
     best_time_s: float = 0.0
+    kappa_estimate: np.ndarray = dc.field(default_factory=lambda: np.zeros(2))
 
     def to_vector(self) -> np.ndarray:
-        return np.r_[self.desired, self.anchor_pose, self.best_error, self.best_time_s]
+        return np.r_[
+            self.desired, self.anchor_pose, self.best_error, self.best_time_s, self.kappa_estimate
+        ]
 
     @classmethod
     def from_vector(cls, v) -> SupervisorState:
         v = np.asarray(v, float)
-        return cls(v[0:2].copy(), v[2:5].copy(), float(v[5]), float(v[6]))
+        return cls(v[0:2].copy(), v[2:5].copy(), float(v[5]), float(v[6]), v[7:9].copy())
 
 
 @dc.dataclass
@@ -174,17 +215,27 @@ class Supervisor:
         believed = (np.asarray(believed, float) > 0.5).astype(float)
         kappa_goal = self.goal_curvatures(goal)
         error = np.abs(kappa_goal - q[3:5])
-        memory = dc.replace(memory, desired=memory.desired.copy())
+        memory = dc.replace(
+            memory, desired=memory.desired.copy(), kappa_estimate=memory.kappa_estimate.copy()
+        )
         settled = not in_transition and np.array_equal(memory.desired, believed)
 
         if settled and believed.any():
             soft = believed > 0.5
-            total = float(error[soft].sum())
+            std = c.curvature_measurement_std_per_m
+            gain = shape_estimate_gain(std, c.shape_tolerance_per_m)
+            if gain < 1.0:
+                memory.kappa_estimate += gain * (q[3:5] - memory.kappa_estimate)
+            else:
+                memory.kappa_estimate = q[3:5].copy()
+            shaped = np.abs(kappa_goal - memory.kappa_estimate)
+            total = float(shaped[soft].sum())
             if total < memory.best_error - c.shape_progress_per_m:
                 memory.best_error, memory.best_time_s = total, time_s
             stalled = time_s - memory.best_time_s > c.shape_stall_s
-            if (error[soft] <= c.shape_tolerance_per_m).all() or stalled:
-                memory.desired = self._after_shaping(error, soft, stalled)
+            band = shape_estimate_band(std, c.shape_tolerance_per_m)
+            if (shaped[soft] <= band).all() or stalled:
+                memory.desired = self._after_shaping(shaped, soft, stalled)
                 settled = False
         elif settled and (error > c.dkappa_min_per_m).any():
             memory.desired = self.segments_to_soften(q, goal)
@@ -195,6 +246,7 @@ class Supervisor:
             # A shaping phase starts when the transition ends: its stall clock starts then.
             memory.best_error, memory.best_time_s = math.inf, time_s
             memory.anchor_pose = q[:3].copy()
+            memory.kappa_estimate = q[3:5].copy()
             reference = np.r_[memory.anchor_pose, kappa_goal]
             return memory, SupervisorCommand(
                 request, reference, believed, True, False, Phase.TRANSITION

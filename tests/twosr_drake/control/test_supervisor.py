@@ -6,7 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from twosr_drake.control.supervisor import Phase, Supervisor
+from twosr_drake.control.supervisor import (
+    ESTIMATE_SIGMAS,
+    Phase,
+    Supervisor,
+    shape_estimate_band,
+    shape_estimate_gain,
+)
 from twosr_drake.params import Params
 
 RIGID, HEAD, TAIL, BOTH = [0, 0], [1, 0], [0, 1], [1, 1]
@@ -188,3 +194,72 @@ def test_goal_curvature_beyond_the_chain_limit_is_clipped():
     memory, _ = step(sup, sup.initial_state(), np.zeros(5), [0, 0, 0, 50.0, 0], RIGID)
     _, cmd = step(sup, memory, np.zeros(5), [0, 0, 0, 50.0, 0], HEAD, t=40.0)
     assert cmd.reference[3] == pytest.approx(limit)
+
+
+def test_shape_estimate_without_noise_judges_each_sample_on_the_whole_tolerance():
+    assert shape_estimate_gain(0.0, 0.3) == 1.0
+    assert shape_estimate_band(0.0, 0.3) == 0.3
+
+
+def test_shape_estimate_noise_takes_half_the_tolerance():
+    # Independent check: run the filter x <- x + a (z - x) on seeded N(0, s) samples of a
+    # still shape and compare the estimate's spread with the half tolerance it is made for.
+    std, tolerance = 0.5, 0.3
+    gain = shape_estimate_gain(std, tolerance)
+    assert 0.0 < gain < 1.0
+    samples = np.random.default_rng(7).normal(0.0, std, 200_000)
+    estimate, spread = 0.0, []
+    for z in samples:
+        estimate += gain * (z - estimate)
+        spread.append(estimate)
+    measured_std = float(np.std(spread[1000:]))
+    assert ESTIMATE_SIGMAS * measured_std == pytest.approx(tolerance / 2.0, rel=0.03)
+    assert shape_estimate_band(std, tolerance) == pytest.approx(tolerance / 2.0, rel=1e-12)
+    # Samples already that precise: each judged alone, the band the tolerance less their noise.
+    assert shape_estimate_gain(0.01, 1.0) == 1.0
+    assert shape_estimate_band(0.01, 1.0) == pytest.approx(1.0 - ESTIMATE_SIGMAS * 0.01)
+
+
+def _shaping_memory(sup, goal):
+    """Memory of a supervisor that has melted the head and starts shaping at t = 40 s."""
+    q = np.zeros(5)
+    memory, _ = step(sup, sup.initial_state(), q, goal, RIGID)
+    memory, _ = step(sup, memory, q, goal, RIGID, in_transition=True, t=1.0)
+    return memory
+
+
+def test_a_noisy_sample_inside_the_tolerance_does_not_solidify_a_shape_outside_it():
+    # Fixed noisy inputs: the head truly 1.5 tolerances short of its goal (still shaping),
+    # the measurement noise 0.5 1/m; one sample lands inside the tolerance (+1.6 std).
+    goal = [0.0, 0.0, 0.0, 10.0, 0.0]
+    tolerance, std = 1.0, 0.5
+    true_kappa = 10.0 - 1.5 * tolerance
+    lucky = [0, 0, 0, true_kappa + 0.8, 0]  # error 0.7 < tolerance
+    noiseless, _ = make(shape_tolerance_per_m=tolerance)
+    memory = _shaping_memory(noiseless, goal)
+    memory, cmd = step(noiseless, memory, [0, 0, 0, true_kappa, 0], goal, HEAD, t=40.0)
+    memory, cmd = step(noiseless, memory, lucky, goal, HEAD, t=40.2)
+    np.testing.assert_array_equal(cmd.stiffness_request, [-1, 0])  # today's single-sample rule
+    noisy, _ = make(shape_tolerance_per_m=tolerance, curvature_measurement_std_per_m=std)
+    memory = _shaping_memory(noisy, goal)
+    memory, cmd = step(noisy, memory, [0, 0, 0, true_kappa, 0], goal, HEAD, t=40.0)
+    memory, cmd = step(noisy, memory, lucky, goal, HEAD, t=40.2)
+    np.testing.assert_array_equal(cmd.stiffness_request, [0, 0])
+    assert cmd.phase == Phase.SHAPE
+
+
+def test_a_noisy_shape_at_its_goal_solidifies_within_the_tolerance():
+    # The head truly at its goal, seeded N(0, 0.5) samples: the supervisor solidifies, and
+    # the estimate it decided on is inside the band.
+    goal = [0.0, 0.0, 0.0, 10.0, 0.0]
+    tolerance, std = 0.3, 0.5
+    sup, _ = make(shape_tolerance_per_m=tolerance, curvature_measurement_std_per_m=std)
+    memory = _shaping_memory(sup, goal)
+    noise = np.random.default_rng(3).normal(0.0, std, 2000)
+    for k, n in enumerate(noise):
+        memory, cmd = step(sup, memory, [0, 0, 0, 10.0 + n, 0], goal, HEAD, t=40.0 + 0.21 * k)
+        if cmd.stiffness_request[0] < 0:
+            break
+    else:
+        pytest.fail("never solidified")
+    assert abs(memory.kappa_estimate[0] - 10.0) <= shape_estimate_band(std, tolerance)
