@@ -53,7 +53,7 @@ def test_entries_count_a_return_to_a_module_as_a_second_entry(pipeline_walk):
 REENTERED = {
     "open_floor": {
         "twosr_drake.scenario_view": 6,
-        "twosr_drake.run_plan": 5,
+        "twosr_drake.run_plan": 4,
         "twosr_drake.diagrams.simulation": 3,
         "twosr_drake.cli": 2,
     },
@@ -71,7 +71,8 @@ REENTERED = {
 }
 """Entries of the modules the walk (views walked) re-enters, measured on main 8899a45 (the
 traverse's one home in ``task`` since 9e41ff8: grasp_bean's two traverse stops moved from
-``run_plan``, 8 -> 6 entries, to ``task``, 4 -> 6; 64 entries in all either way)."""
+``run_plan``, 8 -> 6 entries, to ``task``, 4 -> 6; 64 entries in all either way; open_floor's
+``run_plan`` 5 -> 4)."""
 
 
 # grasp_bean: a grasp task (the grasp's bend rolled out, a VMMP plan to its approach, the
