@@ -47,7 +47,7 @@ import shapely
 
 from twosr_drake.geometry import footprint_polygon, wrap_angle
 from twosr_drake.params import Params
-from twosr_drake.planning.execution import footprint_clearances
+from twosr_drake.planning.execution import footprint_clearances, needs_reshape
 from twosr_drake.planning.margin import planning_margin_m
 from twosr_drake.planning.rigid import ShapeCheck
 from twosr_drake.planning.traversable import clearance_threshold
@@ -284,6 +284,22 @@ def _retreat(goal, tree, workspace, params: Params) -> np.ndarray:
     return slid.reshape(len(directions), len(steps), 5)[k, : free[k]]
 
 
+def held_shape(fitted, ends, params: Params) -> tuple[float, float]:
+    """The shape the robot holds in a stretch fitted with ``fitted`` (kappa1, kappa2): the
+    first of the ``ends``' configurations (the goal's, the start's) whose shape is within
+    dkappa_min of it, else ``fitted``. The search's reshape targets (modegraph
+    SearchProblem.reshape_targets) drop a shape within dkappa_min of the goal's or the
+    start's, so the robot crosses such a stretch in that end's shape; the anchors are placed
+    for it (a bay fitted at 15.3 1/m, its goal bent at 16.1 1/m: placed for 15.3, every anchor
+    in the bay kept the rest margin in 16.1 but none the move margin, and the search had no
+    move into the bay to ask)."""
+    for q in ends:
+        end = (float(q[3]), float(q[4]))
+        if not needs_reshape(fitted, end, params):
+            return end
+    return (float(fitted[0]), float(fitted[1]))
+
+
 def passage_proposals(
     graph: nx.Graph, space: FreeSpace, q_start, q_goal, params: Params
 ) -> PassageProposals | None:
@@ -356,7 +372,9 @@ def passage_proposals(
         count = max(2, int(math.ceil(abs(sweep + 2 * run_on) * radius / step)) + 1)
         angles = ends[0] - run_on + np.linspace(0.0, sweep + 2 * run_on, count)
         lo, hi = along[first] - half, along[last] + half
+        shape = held_shape((fit.kappa_per_m, fit.kappa_per_m), (q_goal, q_start), params)
         q = np.array([fit.configuration(centre, a) for a in angles])
+        q[:, 3:5] = shape
         q, clear = _best_nearby(q, tree, workspace, params, offsets, turns)
         # Where the circle runs on into a room, its continuation may cross the room's wall
         # beside the mouth: those anchors look farther for a place (the body turned into the
@@ -364,7 +382,7 @@ def passage_proposals(
         least_m = (
             planning_margin_m(
                 params,
-                (fit.kappa_per_m, fit.kappa_per_m),
+                shape,
                 True,
                 min(plan.margin.envelope_fractions),
             )
@@ -381,7 +399,7 @@ def passage_proposals(
             _entry_chain(q, order, pivot, tree, workspace, params, entry_grid, least_m)
         configurations.append(q)
         offsets_along.append(np.linspace(lo, hi, count))
-        shapes.append((fit.kappa_per_m, fit.kappa_per_m))
+        shapes.append(shape)
         # Stations before and after the stretch: the widest route point within reach, in the
         # heading of the stretch's end anchor (a slide from there into the passage) and at
         # planning.passage.station_headings more. They are ordered right next to the stretch's
