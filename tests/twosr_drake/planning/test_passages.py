@@ -162,3 +162,33 @@ def test_a_straight_move_across_a_stretch_proposed_bent_is_no_short_query(entry_
     before, after = gap[0] - 1, gap[-1] + 1
     assert straight[before] and straight[after] and first_room <= before < after <= second_room
     assert rank[after] - rank[before] > params.planning.search.ompl_neighbours
+
+
+BAY_SEED = 1026
+"""A TUNING bay fitted at 15.3 1/m whose goal is bent at 16.1 1/m (within dkappa_min): with the
+anchors placed for the fitted shape, every one in the bay kept the rest margin in the goal's
+shape but none the move margin, and the search asked no move into the bay (no plan)."""
+
+
+def test_held_shape_is_the_ends_shape_within_dkappa_min_else_the_fitted_one():
+    from twosr_drake.planning.passages import held_shape
+
+    params = Params()
+    dk = params.control.dkappa_min_per_m
+    goal, start = np.r_[0.0, 0.0, 0.0, 16.0, 16.0], np.zeros(5)
+    assert held_shape((16.0 - dk / 2, 16.0 - dk / 2), (goal, start), params) == (16.0, 16.0)
+    assert held_shape((dk / 2, dk / 2), (goal, start), params) == (0.0, 0.0)
+    fitted = (16.0 - 2 * dk, 16.0 - 2 * dk)
+    assert held_shape(fitted, (goal, start), params) == fitted
+
+
+def test_a_bay_fitted_near_its_goals_shape_is_planned_clear_in_that_shape():
+    scenario = fields.tight_field(BAY_SEED, "bay")
+    plan = plan_vmmp(scenario)
+    goal_shape = tuple(np.asarray(scenario.goal.configuration, float)[3:5])
+    assert plan.passages is not None and plan.passages.stretches >= 1
+    assert tuple(plan.passages.shapes[0]) == pytest.approx(goal_shape)
+    assert plan.execution.reshape_count >= 1  # bent in the room, before the bay's mouth
+    # Independent (shapely): the whole waypoint path keeps the safety allowance.
+    clearance = assert_waypoints_clear(plan.waypoints, scenario)
+    assert clearance >= scenario.params.planning.margin.safety_allowance_m
