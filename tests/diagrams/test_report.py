@@ -283,7 +283,7 @@ def test_simulate_heart_1_writes_a_report_a_reader_can_follow(tmp_path, capsys):
     report_files = {
         p.name
         for p in out.iterdir()
-        if p.suffix in (".png", ".svg", ".md", ".npz", ".html", ".yaml", ".mcap")
+        if p.suffix in (".png", ".svg", ".md", ".npz", ".html", ".yaml", ".mcap", ".csv")
     }
     assert report_files == listed and all(name in printed for name in listed - {"summary.md"})
     for png in out.glob("*.png"):
