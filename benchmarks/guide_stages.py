@@ -33,15 +33,8 @@ from twosr_drake.scenario import load_scenario
 from twosr_drake.task import traverse_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
-GUIDE_STAGES = (
-    "voronoi",
-    "traversable",
-    "paths",
-    "coordination",
-    "smoothing",
-    "fitting",
-    "keyconfigs",
-)
+GUIDE_STAGES = tuple(stage for stage in pipeline.STAGES if stage != "execution")
+"""The guide's stages: every stage of the pipeline before the mode-graph execution."""
 
 
 def _plan_big(seed: int, queue) -> None:
