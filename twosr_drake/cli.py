@@ -17,7 +17,7 @@ import argparse
 import contextlib
 import logging
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -27,8 +27,6 @@ from twosr_drake.planning.errors import PlanningError
 
 if TYPE_CHECKING:
     from twosr_drake.diagrams.simulation import SimulationLog
-    from twosr_drake.planning.pipeline import VmmpPlan
-    from twosr_drake.run_plan import RunPlan
     from twosr_drake.scenario import Scenario
     from twosr_drake.scenario_view import ScenarioView
 
@@ -139,6 +137,7 @@ def _simulate(args: argparse.Namespace) -> int:
     from twosr_drake.diagrams.report import TERMINATIONS
     from twosr_drake.diagrams.run_loop import run_and_report
     from twosr_drake.progress import SimulationProgress
+    from twosr_drake.run_plan import prepare_run
 
     scenario = _load(args)
     if args.animate_speed is not None and not args.animate_speed > 0:
@@ -150,14 +149,27 @@ def _simulate(args: argparse.Namespace) -> int:
             f"schedule replays the scenario's schedule, and {scenario.name} has none",
             args.scenario,
         )
-    run = _prepare(
-        args,
-        scenario,
-        controller=args.controller,
-        duration_s=args.duration,
-        duration_field="--duration",
-    )
-    _write_plan_figures(args, run.vmmp_plan, run.traverse_view, scenario.goal.grasp)
+    # One call into the pipeline per step: prepare, draw the plan, run (the run's figures and
+    # report read the RunPlan; this command only prints what they return).
+    with _naming_source(args.scenario):
+        run = prepare_run(
+            scenario,
+            controller=args.controller,
+            duration_s=args.duration,
+            duration_field="--duration",
+            on_planning_error=_failure_figures(args, scenario.goal.grasp),
+        )
+    if run.vmmp_plan is not None:
+        from twosr_drake.planning.plotting import write_plan_figures
+
+        args.folder.files.extend(
+            write_plan_figures(
+                run.vmmp_plan,
+                run.traverse_view,
+                args.out,
+                goal_name=_planned_goal_name(scenario.goal.grasp),
+            )
+        )
     bar = None
     if run.time_budget_s > PROGRESS_BAR_ABOVE_S and sys.stderr.isatty():
         bar = SimulationProgress(
@@ -187,21 +199,7 @@ def _simulate(args: argparse.Namespace) -> int:
     for f in outcome.files:
         log_line(f"  {f}")
     _hold_live_view(meshcat)
-    return _exit_status(run, log, "simulation")
-
-
-def _write_plan_figures(
-    args: argparse.Namespace, plan: VmmpPlan | None, traverse: ScenarioView, grasp: bool
-) -> None:
-    """The figures of the VMMP plan the run follows (none without a plan) to ``traverse`` (a
-    grasp task's (``grasp``) to the grasp's approach), into the run folder."""
-    if plan is None:
-        return
-    from twosr_drake.planning.plotting import write_plan_figures
-
-    args.folder.files.extend(
-        write_plan_figures(plan, traverse, args.out, goal_name=_planned_goal_name(grasp))
-    )
+    return _exit_status(log, run.controller, run.time_budget_s, "simulation")
 
 
 def _listed(args: argparse.Namespace) -> list[Path]:
@@ -212,9 +210,10 @@ def _listed(args: argparse.Namespace) -> list[Path]:
     return [*args.folder.files, args.folder.path / MANIFEST_NAME]
 
 
-def _exit_status(run: RunPlan, log: SimulationLog, command: str) -> int:
+def _exit_status(log: SimulationLog, controller: str, time_budget_s: float, command: str) -> int:
     """COLLISION_EXIT when the footprint met an obstacle or a wall, GOAL_NOT_REACHED_EXIT when
-    a closed loop ended short of its goal (or any run was stopped), else EXIT_OK."""
+    a closed loop (``controller``, run_plan.CONTROLLERS) ended short of its goal within
+    ``time_budget_s`` (or any run was stopped), else EXIT_OK."""
     from twosr_drake.diagrams.simulation import GOAL_TERMINATIONS, STOPPED
     from twosr_drake.systems.footprint_clearance import COLLISION
 
@@ -227,10 +226,10 @@ def _exit_status(run: RunPlan, log: SimulationLog, command: str) -> int:
     if log.termination == STOPPED:
         logger.warning(f"{command}: stopped (SIGINT or SIGTERM) before the goal")
         return GOAL_NOT_REACHED_EXIT
-    if run.controller == "closed_loop" and log.termination not in GOAL_TERMINATIONS:
+    if controller == "closed_loop" and log.termination not in GOAL_TERMINATIONS:
         logger.warning(
             f"{command}: the goal was not reached within the budget of "
-            f"{run.time_budget_s:.1f} s ({log.termination})"
+            f"{time_budget_s:.1f} s ({log.termination})"
         )
         return GOAL_NOT_REACHED_EXIT
     return EXIT_OK
@@ -275,27 +274,24 @@ def _planned_goal_name(grasp: bool) -> str:
     return "grasp approach (grasp and transport follow)" if grasp else "goal"
 
 
-def _prepare(args: argparse.Namespace, scenario: Scenario, **settings: Any) -> RunPlan:
-    """``run_plan.prepare_run(scenario, **settings)``, its ConfigError naming the scenario's
-    file; on a PlanningError the figures of the stages that ran first are drawn."""
-    from twosr_drake.run_plan import prepare_run
-
-    draw = _failure_figures(args, scenario.goal.grasp)
+@contextlib.contextmanager
+def _naming_source(source: str) -> Iterator[None]:
+    """A ConfigError raised inside names ``source`` (the scenario's file, as the user gave it)."""
     try:
-        return prepare_run(scenario, on_planning_error=draw, **settings)
+        yield
     except ConfigError as e:
-        raise e.with_source(args.scenario) from None
+        raise e.with_source(source) from None
 
 
 def _failure_figures(
     args: argparse.Namespace, grasp: bool
-) -> Callable[[PlanningError, Any], list[str]]:
+) -> Callable[[PlanningError, ScenarioView], list[str]]:
     """What ``run_plan.plan_traverse`` calls on a PlanningError: the figures of the stages that
     ran (of a grasp task's (``grasp``) traverse), listed in the run folder; returns the
     error's detail line naming them."""
     from twosr_drake.planning.plotting import write_failure_figures
 
-    def draw(error: PlanningError, traverse: Any) -> list[str]:
+    def draw(error: PlanningError, traverse: ScenarioView) -> list[str]:
         files = write_failure_figures(
             error, traverse, args.out, goal_name=_planned_goal_name(grasp)
         )
@@ -315,10 +311,8 @@ def _plan(args: argparse.Namespace) -> int:
     # Planned whether or not a run would follow a plan (an open floor too), so not prepare_run;
     # read once, as prepare_run reads it.
     view = view_of(scenario)
-    try:
+    with _naming_source(args.scenario):
         grasp = checked_grasp_plan(view)
-    except ConfigError as e:
-        raise e.with_source(args.scenario) from None
     plan = plan_traverse(view, grasp, on_planning_error=_failure_figures(args, view.grasp))
     files = write_plan_figures(
         plan,
@@ -498,6 +492,7 @@ def _run_hardware(args: argparse.Namespace) -> int:
     _require_hardware_extra()
     from twosr_drake.diagrams.hardware_run import Robot
     from twosr_drake.diagrams.run_loop import run_and_report
+    from twosr_drake.run_plan import prepare_run
 
     scenario = _load(args)
     hw = scenario.params.hardware
@@ -512,7 +507,12 @@ def _run_hardware(args: argparse.Namespace) -> int:
             )
             args.folder.outcome = "not armed: stop frames only"
             return EXIT_BAD_INPUT
-        run = _prepare(args, scenario, duration_s=args.duration)
+        with _naming_source(args.scenario):
+            run = prepare_run(
+                scenario,
+                duration_s=args.duration,
+                on_planning_error=_failure_figures(args, scenario.goal.grasp),
+            )
         meshcat = _live_meshcat(args)
         outcome = run_and_report(
             run, args.out, robot=robot, meshcat=meshcat, stop_on_signals=True, listed=_listed(args)
@@ -528,7 +528,7 @@ def _run_hardware(args: argparse.Namespace) -> int:
     for f in outcome.files:
         log_line(f"  {f}")
     _hold_live_view(meshcat)
-    return _exit_status(run, log, "twosr run")
+    return _exit_status(log, run.controller, run.time_budget_s, "twosr run")
 
 
 def _add_run_command(commands: Any) -> None:
