@@ -13,6 +13,7 @@ stuck marked in red.
 
 from __future__ import annotations
 
+import dataclasses as dc
 import textwrap
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -22,6 +23,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
 import numpy as np  # noqa: E402
+from shapely.geometry import Polygon  # noqa: E402
 
 from twosr_drake.figures import save_figure  # noqa: E402
 from twosr_drake.geometry import robot_geometry  # noqa: E402
@@ -34,19 +36,44 @@ if TYPE_CHECKING:
 _PATH_COLORS = {"front": "tab:red", "middle": "tab:purple", "rear": "black"}
 
 
+@dc.dataclass(frozen=True)
+class _Scene:
+    """What every figure draws of the run planned, read from its view once (``_scene``): the
+    scenario's name, the floor (x_min, y_min, x_max, y_max, m), what the planner keeps clear
+    of (the obstacles and the object), the start and the configuration planned to (None:
+    none)."""
+
+    name: str
+    workspace_bounds: tuple[float, float, float, float]
+    obstacles: list[Polygon]
+    start: list[float]
+    goal: list[float] | None
+
+
+def _scene(scenario: Scenario | ScenarioView) -> _Scene:
+    view = view_of(scenario)
+    return _Scene(
+        name=view.name,
+        workspace_bounds=view.workspace_bounds,
+        obstacles=view.planning_obstacles(),
+        start=view.start,
+        goal=view.goal,
+    )
+
+
 def _polygon_xy(poly):
     return np.asarray(poly.exterior.coords).T
 
 
-def _base(ax, params, view: ScenarioView) -> None:
-    x_min, y_min, x_max, y_max = view.workspace_bounds
+def _base(ax, params, scene: _Scene) -> None:
+    x_min, y_min, x_max, y_max = scene.workspace_bounds
     ax.plot(
         [x_min, x_max, x_max, x_min, x_min],
         [y_min, y_min, y_max, y_max, y_min],
         color="0.3",
         lw=0.8,
     )
-    for poly in view.planning_obstacles():
+    for poly in scene.obstacles:
         grown = poly.buffer(params.planning.voronoi.obstacle_inflation_m)
         ax.fill(*_polygon_xy(grown), color="0.88", lw=0)
         ax.fill(*_polygon_xy(poly), color="0.55", lw=0)
@@ -62,12 +89,12 @@ def _robot(ax, q, params, label=None, **style) -> None:
         ax.plot(*_polygon_xy(g), label=label if k == 0 else None, **style)
 
 
-def _start_goal(ax, view: ScenarioView, params, goal_name: str) -> None:
+def _start_goal(ax, scene: _Scene, params, goal_name: str) -> None:
     """The start (green) and the configuration planned to (red, dashed) as robot outlines with
     their pose marked, both named in the key."""
     for q, name, color, style, marker in (
-        (view.start, "start", "tab:green", "-", "o"),
-        (view.goal, goal_name, "tab:red", "--", "*"),
+        (scene.start, "start", "tab:green", "-", "o"),
+        (scene.goal, goal_name, "tab:red", "--", "*"),
     ):
         if q is None:
             continue
@@ -79,10 +106,10 @@ TITLE_CHARACTERS = 60
 """Longest title line of a plan figure (its axes are about that many characters wide)."""
 
 
-def _title(view: ScenarioView, what: str) -> str:
+def _title(name: str, what: str) -> str:
     """``<scenario>: <what>``, broken into lines at spaces so a long name or goal stays over
     the axes instead of running past the figure's edge."""
-    return textwrap.fill(f"{view.name}: {what}", TITLE_CHARACTERS, break_long_words=False)
+    return textwrap.fill(f"{name}: {what}", TITLE_CHARACTERS, break_long_words=False)
 
 
 def _legend(ax) -> None:
@@ -102,7 +129,7 @@ def _mark(ax, failure) -> None:
 
 
 def _figures(
-    parts: dict, view: ScenarioView, out: Path, failure=None, goal_name: str = "goal"
+    parts: dict, scene: _Scene, out: Path, failure=None, goal_name: str = "goal"
 ) -> list[Path]:
     """One figure per stage output present in ``parts`` (stage name -> output); every figure
     shows the start and the goal (named ``goal_name``)."""
@@ -113,7 +140,7 @@ def _figures(
     control = parts.get("control_paths")
     if graph is not None:
         fig, ax = plt.subplots(figsize=(6, 8))
-        _base(ax, params, view)
+        _base(ax, params, scene)
         for _, _, data in graph.edges(data=True):
             ax.plot(*data["points"].T, color="0.7", lw=0.6)
         for _, _, data in traversable.edges(data=True) if traversable is not None else []:
@@ -124,16 +151,16 @@ def _figures(
             ax.plot(*control.targets.T, "x", color="tab:red", ms=8, label="target control points")
         ax.plot([], [], color="0.7", label="Voronoi diagram G")
         ax.plot([], [], color="tab:blue", label="traversable passages")
-        _start_goal(ax, view, params, goal_name)
+        _start_goal(ax, scene, params, goal_name)
         _mark(ax, failure)
         _legend(ax)
-        ax.set_title(_title(view, f"Voronoi analysis{suffix}"))
+        ax.set_title(_title(scene.name, f"Voronoi analysis{suffix}"))
         written += save_figure(fig, out / "voronoi.png")
 
     coordinated, smoothed = parts.get("coordinated"), parts.get("smoothed")
     if coordinated is not None:
         fig, ax = plt.subplots(figsize=(6, 8))
-        _base(ax, params, view)
+        _base(ax, params, scene)
         for _, _, data in traversable.edges(data=True) if traversable is not None else []:
             ax.plot(*data["points"].T, color="tab:blue", lw=0.6, alpha=0.5)
         for name in ("front", "middle", "rear"):
@@ -152,17 +179,17 @@ def _figures(
                     lw=1.4,
                     label=f"{name} CP, smoothed",
                 )
-        _start_goal(ax, view, params, goal_name)
+        _start_goal(ax, scene, params, goal_name)
         _mark(ax, failure)
         _legend(ax)
         front = control.front if control is not None else "?"
-        ax.set_title(_title(view, f"control-point paths (front = {front} LU){suffix}"))
+        ax.set_title(_title(scene.name, f"control-point paths (front = {front} LU){suffix}"))
         written += save_figure(fig, out / "paths.png")
 
     fit, keys = parts.get("fit"), parts.get("key_configurations")
     if fit is not None and keys is not None:
         fig, ax = plt.subplots(figsize=(6, 8))
-        _base(ax, params, view)
+        _base(ax, params, scene)
         ax.plot(
             *fit.configurations[:, :2].T,
             color="tab:purple",
@@ -195,16 +222,16 @@ def _figures(
             pad=0.08,
         )
         colorbar.set_label("key configuration (1 = start)")
-        _start_goal(ax, view, params, goal_name)
+        _start_goal(ax, scene, params, goal_name)
         _mark(ax, failure)
         _legend(ax)
-        ax.set_title(_title(view, f"key configurations Q* ({len(keys)}){suffix}"))
+        ax.set_title(_title(scene.name, f"key configurations Q* ({len(keys)}){suffix}"))
         written += save_figure(fig, out / "key_configurations.png")
 
     execution = parts.get("execution")
     if execution is not None:
         fig, ax = plt.subplots(figsize=(6, 8))
-        _base(ax, params, view)
+        _base(ax, params, scene)
         w = execution.waypoints
         ax.plot(*w[:, :2].T, ".-", color="tab:orange", lw=0.8, ms=3, label="waypoints ({B})")
         reshapes = set(execution.reshape_waypoints)
@@ -214,11 +241,11 @@ def _figures(
             elif i % 3 == 0 or i == len(w) - 1:
                 _robot(ax, q, params, color="tab:orange", lw=0.5, alpha=0.6)
         ax.plot([], [], color="tab:red", label=f"reshapes ({len(reshapes)})")
-        _start_goal(ax, view, params, goal_name)
+        _start_goal(ax, scene, params, goal_name)
         _legend(ax)
         ax.set_title(
             _title(
-                view,
+                scene.name,
                 f"{len(w)} waypoints to the {goal_name}, expected "
                 f"{execution.expected_duration_s:.0f} s of motion and reshapes",
             )
@@ -252,7 +279,7 @@ def write_plan_figures(
         )
     }
     parts["key_configurations"] = plan.key_configurations if plan.fit is not None else None
-    return _figures(parts, view_of(scenario), out, goal_name=goal_name)
+    return _figures(parts, _scene(scenario), out, goal_name=goal_name)
 
 
 def write_failure_figures(
@@ -264,4 +291,4 @@ def write_failure_figures(
     out.mkdir(parents=True, exist_ok=True)
     if "params" not in error.partial:
         return []
-    return _figures(error.partial, view_of(scenario), out, failure=error, goal_name=goal_name)
+    return _figures(error.partial, _scene(scenario), out, failure=error, goal_name=goal_name)
