@@ -18,7 +18,7 @@ from __future__ import annotations
 import dataclasses as dc
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -34,6 +34,7 @@ from pydrake.systems.primitives import (
 )
 from pydrake.trajectories import PiecewisePolynomial
 
+from twosr_drake.control.transport import bezier_path
 from twosr_drake.diagrams.closed_loop import add_controllers, add_stiffness_fsm
 from twosr_drake.diagrams.station import MakeRobotStation, hardware_interface
 from twosr_drake.noise import (
@@ -45,12 +46,13 @@ from twosr_drake.noise import (
 )
 from twosr_drake.params import Params
 from twosr_drake.run_plan import RunPlan, default_duration_s, prepare_run
-from twosr_drake.scenario import Scenario
+from twosr_drake.scenario import Scenario, ScheduleStep
 from twosr_drake.scenario_view import ScenarioView, view_of
 from twosr_drake.systems.footprint_clearance import COLLISION, FootprintClearance
 from twosr_drake.systems.mocap_sensor import MocapSensor
 
 if TYPE_CHECKING:
+    from twosr_drake.grasping import GraspPlan
     from twosr_drake.planning.pipeline import VmmpPlan
 
 PROGRESS_CHUNK_S = 1.0
@@ -90,9 +92,8 @@ def footprint_clearance_system(
     return FootprintClearance(obstacles, view.workspace_bounds, params)
 
 
-def _schedule_sources(builder: DiagramBuilder, view: ScenarioView) -> tuple[Any, Any]:
+def _schedule_sources(builder: DiagramBuilder, steps: Sequence[ScheduleStep]) -> tuple[Any, Any]:
     """ZOH trajectory sources replaying the scenario's velocity and stiffness schedule."""
-    steps = view.schedule
     breaks = np.concatenate([[0.0], np.cumsum([s.duration_s for s in steps])])
     # ZeroOrderHold takes one sample per break; the last one only closes the final step.
     velocity = np.array([s.velocity_command for s in steps] + [steps[-1].velocity_command]).T
@@ -109,12 +110,17 @@ def _schedule_sources(builder: DiagramBuilder, view: ScenarioView) -> tuple[Any,
 
 
 def _goal_reference(
-    builder: DiagramBuilder, view: ScenarioView, plan: VmmpPlan | None, params: Params
+    builder: DiagramBuilder,
+    goal_configuration: list[float] | None,
+    grasp: bool,
+    plan: VmmpPlan | None,
+    params: Params,
 ) -> tuple[Any, Any]:
-    """The controller's goal: the VMMP plan's waypoints when planned, else the scenario's goal."""
+    """The controller's goal: the VMMP plan's waypoints when planned, else the scenario's goal
+    (``goal_configuration``); ``grasp``: the run is a grasp task."""
     if plan is None:
         goal = builder.AddNamedSystem(
-            "goal", ConstantVectorSource(np.asarray(view.goal, dtype=float))
+            "goal", ConstantVectorSource(np.asarray(goal_configuration, dtype=float))
         )
         return goal.get_output_port(), None
     from twosr_drake.control.tracking import local_tolerances
@@ -124,7 +130,7 @@ def _goal_reference(
     # the loose tolerances (the MPC and the controller do not read them, _add_task).
     tolerances = (
         None
-        if view.grasp
+        if grasp
         else local_tolerances(plan.waypoints, plan.waypoint_clearances_m, plan.margin_m, params)
     )
     source = builder.AddNamedSystem(
@@ -150,9 +156,21 @@ def _add_mocap(
     return sensor.GetOutputPort("measured_configuration")
 
 
+@dc.dataclass(frozen=True)
+class _Task:
+    """What a grasp task's systems are made from (make_simulation_diagram reads it off the
+    run): the grasp plan, the transport path (bezier_path samples, (n, 3)), the object's
+    speed along it (m/s) and the supervisor's first goal (the VMMP plan's first waypoint)."""
+
+    grasp_plan: GraspPlan
+    path: np.ndarray
+    speed_m_s: float
+    initial_goal: np.ndarray
+
+
 def _add_task(
     builder: DiagramBuilder,
-    run: RunPlan,
+    task: _Task,
     params: Params,
     station: Any,
     measured: Any,
@@ -163,27 +181,15 @@ def _add_task(
 ) -> None:
     """The grasp task's supervisor and transport controller between the controllers and the
     station (paper 5: traverse, pre-grasp, final contact, transport)."""
-    from twosr_drake.control.transport import bezier_path
     from twosr_drake.systems.task_supervisor import TaskSupervisor
     from twosr_drake.systems.transport_controller import TransportController
 
-    view = run.view
-    # A task run: prepare_run planned its grasp and route, and the scenario has a transport.
-    assert (
-        view.transport_points is not None
-        and view.transport_speed_m_s is not None
-        and run.grasp_plan is not None
-        and run.vmmp_plan is not None
-    )
-    path = bezier_path(view.transport_points, params.transport.path_samples)
     supervisor = builder.AddNamedSystem(
         TASK_SUPERVISOR,
-        TaskSupervisor(
-            run.grasp_plan, path[-1, :2], params, initial_goal=run.vmmp_plan.waypoints[0]
-        ),
+        TaskSupervisor(task.grasp_plan, task.path[-1, :2], params, initial_goal=task.initial_goal),
     )
     transport = builder.AddNamedSystem(
-        "transport_controller", TransportController(path, view.transport_speed_m_s, params)
+        "transport_controller", TransportController(task.path, task.speed_m_s, params)
     )
     for target in (supervisor, transport):
         builder.Connect(measured, target.GetInputPort("configuration"))
@@ -218,35 +224,16 @@ def _add_task(
     )
 
 
-def _add_live_view(
-    builder: DiagramBuilder, meshcat: Any, scenario: Scenario, plan: VmmpPlan | None, logged: dict
-) -> None:
-    """A MeshcatLiveView fed by the logged ports: the physical stiffness when simulated, the
-    FSM's belief on the robot (which measures no phase)."""
-    from twosr_drake.systems.meshcat_live_view import MeshcatLiveView
-
-    transport_xy = None
-    if scenario.transport is not None:
-        from twosr_drake.task import reference_path
-
-        transport_xy = reference_path(scenario).points[:, :2]
-    moving = "object_pose" in logged
-    view = builder.AddNamedSystem(
-        LIVE_VIEW,
-        MeshcatLiveView(
-            meshcat,
-            scenario,
-            waypoints=None if plan is None else plan.waypoints,
-            transport_xy=transport_xy,
-            moving_object=moving,
-        ),
-    )
-    builder.Connect(logged["configuration"], view.GetInputPort("configuration"))
+def _connect_live_view(builder: DiagramBuilder, live_view: Any, logged: dict) -> None:
+    """The MeshcatLiveView fed by the logged ports: the physical stiffness when simulated, the
+    FSM's belief on the robot (which measures no phase), the object's pose when it moves."""
+    shown = builder.AddNamedSystem(LIVE_VIEW, live_view)
+    builder.Connect(logged["configuration"], shown.GetInputPort("configuration"))
     builder.Connect(
-        logged.get("stiffness", logged["believed_stiffness"]), view.GetInputPort("stiffness")
+        logged.get("stiffness", logged["believed_stiffness"]), shown.GetInputPort("stiffness")
     )
-    if moving:
-        builder.Connect(logged["object_pose"], view.GetInputPort("object_pose"))
+    if shown.HasInputPort("object_pose"):
+        builder.Connect(logged["object_pose"], shown.GetInputPort("object_pose"))
 
 
 def _run_plan(
@@ -302,12 +289,31 @@ def make_simulation_diagram(
     """
     run = _run_plan(run, controller, plan)
     view, controller, plan = run.view, run.controller, run.vmmp_plan
+    # Everything is read from the run first, as plain values, and the systems made from its
+    # view (the collision witness, the station, the live view) are made before the builder
+    # wires them: nothing below reads the run again.
     # The noisy twin (scenario.noise, off by default): the controllers get the nominal
     # parameters at the noisy loop's period; the simulated robot's drawn gains and thermal
     # numbers go into each context (randomize_context), only the object's caster drag (a
     # MultibodyPlant number) is drawn into the station here.
     noise = calibrated_noise(view.noise, view.params)
     params = controller_params(view.params, noise)
+    transport_path = (
+        None
+        if view.transport_points is None
+        else bezier_path(view.transport_points, params.transport.path_samples)
+    )
+    task = None
+    if controller == "closed_loop" and view.grasp:
+        # A task run: prepare_run planned its grasp and route, and the scenario has a transport.
+        assert (
+            transport_path is not None
+            and view.transport_speed_m_s is not None
+            and run.grasp_plan is not None
+            and plan is not None
+        )
+        task = _Task(run.grasp_plan, transport_path, view.transport_speed_m_s, plan.waypoints[0])
+    clearance_system = footprint_clearance_system(view, params)
     simulated = station is None
     if simulated:
         station_params = view.params
@@ -315,6 +321,18 @@ def make_simulation_diagram(
             truth = true_params(view.params, noise, view.random_seed)
             station_params = dc.replace(view.params, object=truth.object)
         station = MakeRobotStation(dc.replace(view, params=station_params))
+    assert station is not None
+    live_view = None
+    if meshcat is not None:
+        from twosr_drake.systems.meshcat_live_view import MeshcatLiveView
+
+        live_view = MeshcatLiveView(
+            meshcat,
+            view,
+            waypoints=None if plan is None else plan.waypoints,
+            transport_xy=None if transport_path is None else transport_path[:, :2],
+            moving_object=station.HasOutputPort("object_pose"),
+        )
     builder = DiagramBuilder()
     station = builder.AddSystem(station)
     fsm = add_stiffness_fsm(builder, station, params)
@@ -344,21 +362,18 @@ def make_simulation_diagram(
             for name in ("heater_duty", "believed_stiffness", "transition_in_progress", "fsm_state")
         }
     )
-    clearance = builder.AddNamedSystem(
-        FOOTPRINT_CLEARANCE, footprint_clearance_system(view, params)
-    )
+    clearance = builder.AddNamedSystem(FOOTPRINT_CLEARANCE, clearance_system)
     builder.Connect(station.GetOutputPort("configuration"), clearance.GetInputPort("configuration"))
     logged.update(footprint_clearance=clearance.GetOutputPort("footprint_clearance"))
     if controller == "schedule":
-        velocity, request = _schedule_sources(builder, view)
+        velocity, request = _schedule_sources(builder, view.schedule)
         builder.Connect(velocity, station.GetInputPort("velocity_command"))
         builder.Connect(request, fsm.GetInputPort("stiffness_request"))
         logged.update(velocity_command=velocity, stiffness_request=request)
     else:
-        task = view.grasp
-        goal, vmmp_source = _goal_reference(builder, view, plan, params)
+        goal, vmmp_source = _goal_reference(builder, view.goal, view.grasp, plan, params)
         mm, mpc = add_controllers(builder, fsm, params)
-        if not task:
+        if task is None:
             builder.Connect(goal, mm.GetInputPort("goal_configuration"))
         measured = station.GetOutputPort("configuration")
         if simulated and noise.mocap_enabled:
@@ -366,7 +381,7 @@ def make_simulation_diagram(
             logged.update(measured_configuration=measured)
         for target in (mm, mpc):
             builder.Connect(measured, target.GetInputPort("configuration"))
-        if vmmp_source is not None and not task:
+        if vmmp_source is not None and task is None:
             # Follow the plan between waypoints: the leg for the MPC's horizon, each
             # waypoint's tolerances and speed (control.tracking). A grasp task's supervisor
             # sets goals of its own after the traverse, so its MPC aims at them directly.
@@ -397,8 +412,8 @@ def make_simulation_diagram(
         LogVectorOutput(
             mpc.GetOutputPort("solver_stats"), builder, params.control.control_period_s
         ).set_name(MPC_SOLVE_LOGGER)
-        if task:
-            _add_task(builder, run, params, station, measured, mm, mpc, vmmp_source, logged)
+        if task is not None:
+            _add_task(builder, task, params, station, measured, mm, mpc, vmmp_source, logged)
         elif vmmp_source is None:
             builder.Connect(
                 mpc.GetOutputPort("velocity_command"), station.GetInputPort("velocity_command")
@@ -413,8 +428,8 @@ def make_simulation_diagram(
             )
             logged.update(waypoint_index=vmmp_source.GetOutputPort("waypoint_index"))
             builder.ExportOutput(vmmp_source.GetOutputPort("plan_complete"), GOAL_REACHED_PORT)
-    if meshcat is not None:
-        _add_live_view(builder, meshcat, run.scenario, plan, logged)
+    if live_view is not None:
+        _connect_live_view(builder, live_view, logged)
     # Sampled on the controllers' instants, one sample per command: a sample between them
     # would end an integrator step there (a publish is an event), for no new command.
     for name, port in logged.items():

@@ -16,22 +16,20 @@ from twosr_drake.meshcat_scene import (
     show_stiffness,
 )
 from twosr_drake.scenario import Scenario
+from twosr_drake.scenario_view import ScenarioView, view_of
 from twosr_drake.systems.lifetime import weak_callback
 
 
-def top_down_camera_position(scenario: Scenario) -> np.ndarray:
+def top_down_camera_position(scenario: Scenario | ScenarioView) -> np.ndarray:
     """Where the live view's camera looks down from (world, m): above the workspace's centre,
     high enough that Meshcat's default perspective camera (its vertical field of view) takes in
     the workspace and its margin (animation.view_margin_m) along its longer side."""
-    ws, view = scenario.workspace, scenario.params.animation
-    half_extent_m = max(ws.x_max - ws.x_min, ws.y_max - ws.y_min) / 2.0 + view.view_margin_m
+    scene = view_of(scenario)
+    x_min, y_min, x_max, y_max = scene.workspace_bounds
+    half_extent_m = max(x_max - x_min, y_max - y_min) / 2.0 + scene.params.animation.view_margin_m
     half_fov_rad = np.radians(Meshcat.PerspectiveCamera().fov) / 2.0
     return np.array(
-        [
-            (ws.x_min + ws.x_max) / 2.0,
-            (ws.y_min + ws.y_max) / 2.0,
-            half_extent_m / np.tan(half_fov_rad),
-        ]
+        [(x_min + x_max) / 2.0, (y_min + y_max) / 2.0, half_extent_m / np.tan(half_fov_rad)]
     )
 
 
@@ -53,7 +51,8 @@ class MeshcatLiveView(LeafSystem):
 
     Args:
         meshcat: the Meshcat to draw into (its URL is the user's to open).
-        scenario: workspace, obstacles, manipulandum, goal and params (robot, animation).
+        scenario: workspace, obstacles, manipulandum, goal and params (robot, animation): the
+            run's view (twosr_drake.scenario_view), or a Scenario, read into one here.
         waypoints: the VMMP plan's waypoints (w, 5), drawn as the path of {B}; None: no plan.
         transport_xy: a grasp task's transport reference points (n, 2); None: none.
         moving_object: the run moves the manipulandum (declares ``object_pose``).
@@ -64,7 +63,7 @@ class MeshcatLiveView(LeafSystem):
     def __init__(
         self,
         meshcat: Meshcat,
-        scenario: Scenario,
+        scenario: Scenario | ScenarioView,
         *,
         waypoints=None,
         transport_xy=None,
@@ -72,7 +71,7 @@ class MeshcatLiveView(LeafSystem):
     ):
         super().__init__()
         self._meshcat = meshcat
-        self._scenario = scenario
+        self._scene = view_of(scenario)
         self._waypoints = None if waypoints is None else np.asarray(waypoints, dtype=float)
         self._transport_xy = None if transport_xy is None else np.asarray(transport_xy, dtype=float)
         self._moving_object = moving_object
@@ -80,30 +79,30 @@ class MeshcatLiveView(LeafSystem):
         self.DeclareVectorInputPort("stiffness", 2)
         if moving_object:
             self.DeclareVectorInputPort("object_pose", 3)
-        view = scenario.params.animation
+        view = self._scene.params.animation
         self.DeclareInitializationPublishEvent(weak_callback(self._draw_scene))
         self.DeclarePeriodicPublishEvent(
             1.0 / view.frames_per_second, 0.0, weak_callback(self._publish)
         )
 
     def _draw_scene(self, context) -> EventStatus:
-        meshcat, scenario = self._meshcat, self._scenario
-        view = scenario.params.animation
+        meshcat, scene = self._meshcat, self._scene
+        view = scene.params.animation
         meshcat.Delete(ROOT)
-        draw_static(meshcat, scenario, view, moving_object=self._moving_object)
+        draw_static(meshcat, scene, view, moving_object=self._moving_object)
         draw_plan(meshcat, view, self._waypoints, self._transport_xy)
-        draw_robot(meshcat, scenario.params.robot, view)
-        centre = top_down_camera_position(scenario)
+        draw_robot(meshcat, scene.params.robot, view)
+        centre = top_down_camera_position(scene)
         meshcat.SetCameraPose(centre, [centre[0], centre[1], 0.0])
         # The world axes at the origin would cover the floor plan; the grid stays, for scale.
         meshcat.SetProperty("/Axes", "visible", False)
         return self._publish(context)
 
     def _publish(self, context) -> EventStatus:
-        meshcat, scenario = self._meshcat, self._scenario
-        view = scenario.params.animation
+        meshcat, scene = self._meshcat, self._scene
+        view = scene.params.animation
         pose_robot(
-            meshcat, self.GetInputPort("configuration").Eval(context), scenario.params.robot, view
+            meshcat, self.GetInputPort("configuration").Eval(context), scene.params.robot, view
         )
         stiffness = self.GetInputPort("stiffness").Eval(context)
         for j in (0, 1):

@@ -5,7 +5,7 @@ entered when a stop is in another module than the previous stop).
 
 With the views walked the figure does not hold yet (benchmarks/README.md, "The walk ..."):
 the run path still calls back into ``scenario_view`` (``view_of`` of a view, the view's
-methods), ``run_plan`` and ``diagrams.simulation`` between its stages. The test holds the
+methods), ``run_plan``, ``task`` and the grasp rollout between its stages. The test holds the
 walk to the modules measured re-entered (REENTERED) and their entries: a change that
 re-enters another module, or enters one more often, fails; one that removes re-entries
 shrinks the table."""
@@ -54,17 +54,12 @@ REENTERED = {
     "open_floor": {
         "twosr_drake.scenario_view": 6,
         "twosr_drake.run_plan": 4,
-        "twosr_drake.diagrams.simulation": 3,
-        "twosr_drake.cli": 2,
     },
     "grasp_bean": {
-        "twosr_drake.scenario_view": 27,
+        "twosr_drake.scenario_view": 23,
         "twosr_drake.run_plan": 6,
-        "twosr_drake.planning.plotting": 6,
         "twosr_drake.diagrams.grasp_rollout": 5,
         "twosr_drake.task": 6,
-        "twosr_drake.diagrams.simulation": 3,
-        "twosr_drake.cli": 2,
         "twosr_drake.diagrams.station": 2,
         "twosr_drake.planning.pipeline": 2,
     },
@@ -72,7 +67,11 @@ REENTERED = {
 """Entries of the modules the walk (views walked) re-enters, measured on main 8899a45 (the
 traverse's one home in ``task`` since 9e41ff8: grasp_bean's two traverse stops moved from
 ``run_plan``, 8 -> 6 entries, to ``task``, 4 -> 6; 64 entries in all either way; open_floor's
-``run_plan`` 5 -> 4)."""
+``run_plan`` 5 -> 4). The run side enters each of its modules once since the CLI calls the
+pipeline once per step (no ``cli`` helper between them), the plan's figures read the view
+once and draw plain data, and ``make_simulation_diagram`` reads the RunPlan before it builds
+(the station last): ``cli``, ``planning.plotting`` and ``diagrams.simulation`` left the
+table, and grasp_bean's ``scenario_view`` went 27 -> 23 (51 entries in all)."""
 
 
 # grasp_bean: a grasp task (the grasp's bend rolled out, a VMMP plan to its approach, the

@@ -30,6 +30,7 @@ from shapely.geometry import Polygon
 from twosr_drake.geometry import SIGMA, robot_geometry, segment_point
 from twosr_drake.params import AnimationParams, RobotParams
 from twosr_drake.scenario import Scenario
+from twosr_drake.scenario_view import ScenarioView, view_of
 
 ROOT = "/twosr"
 """Meshcat path under which everything of the scene is drawn."""
@@ -112,41 +113,40 @@ def _outline(meshcat: Meshcat, path: str, xy: np.ndarray, z: float, rgba) -> Non
 
 
 def draw_static(
-    meshcat: Meshcat, scenario: Scenario, view: AnimationParams, moving_object: bool = False
+    meshcat: Meshcat,
+    scenario: Scenario | ScenarioView,
+    view: AnimationParams,
+    moving_object: bool = False,
 ) -> None:
     """Workspace outline, obstacles, manipulandum and the goal footprint (not animated; a
-    moving object is drawn in its own frame at OBJECT_PATH, posed by ``pose_object``)."""
-    ws = scenario.workspace
-    corners = [
-        (ws.x_min, ws.y_min),
-        (ws.x_max, ws.y_min),
-        (ws.x_max, ws.y_max),
-        (ws.x_min, ws.y_max),
-        (ws.x_min, ws.y_min),
-    ]
+    moving object is drawn in its own frame at OBJECT_PATH, posed by ``pose_object``) of a
+    scenario or its view (twosr_drake.scenario_view)."""
+    scene = view_of(scenario)
+    x_min, y_min, x_max, y_max = scene.workspace_bounds
+    corners = [(x_min, y_min), (x_max, y_min), (x_max, y_max), (x_min, y_max), (x_min, y_min)]
     _outline(meshcat, f"{ROOT}/workspace", np.array(corners), view.line_lift_m, view.workspace_rgba)
-    for i, polygon in enumerate(scenario.obstacle_polygons()):
+    for i, polygon in enumerate(scene.obstacles):
         meshcat.SetObject(
             f"{ROOT}/obstacles/{i}",
             extruded_polygon_mesh(polygon, view.obstacle_height_m),
             _rgba(view.obstacle_rgba),
         )
-    manipulandum = scenario.manipulandum_polygon()
-    if scenario.manipulandum is not None and moving_object:
+    manipulandum = scene.object_polygon
+    if scene.object_outline is not None and scene.object_pose is not None and moving_object:
         meshcat.SetObject(
             OBJECT_PATH,
-            extruded_polygon_mesh(Polygon(scenario.manipulandum.outline), view.obstacle_height_m),
+            extruded_polygon_mesh(Polygon(scene.object_outline), view.obstacle_height_m),
             _rgba(view.manipulandum_rgba),
         )
-        pose_object(meshcat, scenario.manipulandum.pose)
+        pose_object(meshcat, scene.object_pose)
     elif manipulandum is not None:
         meshcat.SetObject(
             f"{ROOT}/manipulandum",
             extruded_polygon_mesh(manipulandum, view.obstacle_height_m),
             _rgba(view.manipulandum_rgba),
         )
-    if scenario.goal.configuration is not None:
-        footprint = robot_geometry(scenario.goal.configuration, scenario.params.robot).footprint()
+    if scene.goal is not None:
+        footprint = robot_geometry(scene.goal, scene.params.robot).footprint()
         _outline(
             meshcat,
             f"{ROOT}/goal",
