@@ -117,7 +117,7 @@ def run_and_report(
             robot.arm()
         result = run_diagram(
             diagram,
-            run.scenario,
+            run.view,
             run.time_budget_s,
             progress=progress,
             realtime_rate=realtime_rate,

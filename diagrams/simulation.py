@@ -488,8 +488,9 @@ def set_run_parameters(
         mocap.set_mocap_noise(sub(mocap), noise)
 
 
-def randomize_context(diagram: Diagram, context: Any, scenario: Scenario) -> None:
-    """Draw a run's randomness into a context of its diagram, from ``scenario.random_seed``.
+def randomize_context(diagram: Diagram, context: Any, scenario: Scenario | ScenarioView) -> None:
+    """Draw a run's randomness into a context of its diagram, from ``scenario.random_seed``
+    (the run's view or its Scenario: both carry the seed, the noise and the parameters).
 
     ``Diagram.SetRandomContext`` (the motion-capture RandomSources; it also resets state and
     parameters to their defaults), then, with the noisy twin on and a simulated station, the
@@ -703,25 +704,26 @@ def simulate(
     """
     run = _run_plan(run, controller, plan, duration_s)
     diagram = make_simulation_diagram(run)
-    return run_simulation(diagram, run.scenario, run.time_budget_s, progress=progress)
+    return run_simulation(diagram, run.view, run.time_budget_s, progress=progress)
 
 
 def run_simulation(
     diagram: Diagram,
-    scenario: Scenario,
+    scenario: Scenario | ScenarioView,
     duration_s: float | None = None,
     *,
     progress: Callable[[float, float], None] | None = None,
     realtime_rate: float | None = None,
 ) -> SimulationLog:
-    """Simulate a diagram built by make_simulation_diagram for ``scenario``; see ``simulate``
-    and ``run_diagram`` (the loop). ``duration_s`` defaults to ``run_plan.default_duration_s``
-    of the scenario (no plan)."""
+    """Simulate a diagram built by make_simulation_diagram for ``scenario`` (the run's view,
+    or a Scenario read into one here); see ``simulate`` and ``run_diagram`` (the loop).
+    ``duration_s`` defaults to ``run_plan.default_duration_s`` of the scenario (no plan)."""
+    view = view_of(scenario)
     if duration_s is None:
         closed_loop = diagram.HasOutputPort(GOAL_REACHED_PORT)
-        duration_s = default_duration_s(scenario, "closed_loop" if closed_loop else "schedule")
+        duration_s = default_duration_s(view, "closed_loop" if closed_loop else "schedule")
     return run_diagram(
-        diagram, scenario, duration_s, progress=progress, realtime_rate=realtime_rate
+        diagram, view, duration_s, progress=progress, realtime_rate=realtime_rate
     ).log
 
 
@@ -754,7 +756,7 @@ class RunResult:
 
 def run_diagram(
     diagram: Diagram,
-    scenario: Scenario,
+    view: ScenarioView,
     end_s: float,
     *,
     progress: Callable[[float, float], None] | None = None,
@@ -763,7 +765,8 @@ def run_diagram(
     journal: Any = None,
 ) -> RunResult:
     """The run loop of the simulated robot and of the real one (diagrams/run_loop.py has the
-    rest of a run: signals, arming, the report).
+    rest of a run: signals, arming, the report), of the diagram built for the run's ``view``
+    (its simulator settings, seed, noise and start temperatures; RunPlan.view).
 
     - pacing: ``realtime_rate`` simulated seconds per wall second (a live view,
       ``--realtime``; None or 0: as fast as it runs); a hardware station always runs at 1;
@@ -784,13 +787,13 @@ def run_diagram(
     """
     closed_loop = diagram.HasOutputPort(GOAL_REACHED_PORT)
     simulator = Simulator(diagram)
-    ApplySimulatorConfig(scenario.simulator_config, simulator)
+    ApplySimulatorConfig(view.simulator_config, simulator)
     context = simulator.get_mutable_context()
     # The run's random draws (the noisy twin's RandomSources and drawn physics) from its
     # seed, before any other initial state is set: SetRandomContext also resets the state.
-    randomize_context(diagram, context, scenario)
+    randomize_context(diagram, context, view)
     # Witness functions (phase flips, the chain stop) need an accuracy to be isolated in time.
-    context.SetAccuracy(scenario.simulator_config.accuracy)
+    context.SetAccuracy(view.simulator_config.accuracy)
     station = diagram.GetSubsystemByName("station")
     interface = hardware_interface(station)
     if realtime_rate is not None:
@@ -798,10 +801,10 @@ def run_diagram(
     if interface is not None:
         # The real robot runs in real time whatever the scenario's simulator settings say.
         simulator.set_target_realtime_rate(1.0)
-    elif scenario.initial_temperatures_degC is not None:
+    elif view.start_temperatures_degC is not None:
         bridge = station.GetSubsystemByName("thermal_bridge")
         bridge.set_temperatures(
-            bridge.GetMyMutableContextFromRoot(context), scenario.initial_temperatures_degC
+            bridge.GetMyMutableContextFromRoot(context), view.start_temperatures_degC
         )
     goal = diagram.GetOutputPort(GOAL_REACHED_PORT) if closed_loop else None
     if goal is not None or stop_requested is not None:
@@ -869,7 +872,7 @@ def run_diagram(
         signals=signals,
         termination=termination,
         wall_time_s=wall,
-        scenario_name=scenario.name,
+        scenario_name=view.name,
         solve_times_s=solve_times,
         cpu_time_s=cpu,
         step_counts=_step_counts(simulator),
