@@ -1,6 +1,6 @@
 """The walk of a scenario from ``twosr simulate`` to the built diagram (issue 18's figure).
 
-    .venv/bin/python benchmarks/pipeline_walk.py [SCENARIO] [--quiet]
+    .venv/bin/python benchmarks/pipeline_walk.py [SCENARIO] [--quiet] [--overrides YAML]
 
 Runs ``twosr_drake.cli.main(["simulate", SCENARIO, "--out", TMP])`` in this process under
 ``sys.settrace`` and stops it once the run's diagram is built (when
@@ -229,16 +229,18 @@ class _Tracer:
         return self._local_end
 
 
-def walk(scenario: str, sub_objects: tuple[str, ...] = ()) -> Walk:
+def walk(scenario: str, sub_objects: tuple[str, ...] = (), overrides: str | None = None) -> Walk:
     """The walk of ``twosr simulate SCENARIO`` up to its built diagram (module docstring);
-    ``sub_objects`` names the Scenario fields whose values are walked objects too."""
+    ``sub_objects`` names the Scenario fields whose values are walked objects too;
+    ``overrides``: the command's ``--overrides``."""
     from twosr_drake.cli import main
 
     tracer = _Tracer(sub_objects)
+    extra = [] if overrides is None else ["--overrides", overrides]
     with tempfile.TemporaryDirectory() as out:
         sys.settrace(tracer.trace)
         try:
-            status = main(["-q", "simulate", scenario, "--out", out])
+            status = main(["-q", "simulate", scenario, "--out", out, *extra])
         except _DiagramBuilt:
             status = None
         finally:
@@ -261,8 +263,9 @@ def main() -> None:
         action="store_true",
         help="also follow the scenario's fields SUB_OBJECTS (a wider walk, for information)",
     )
+    parser.add_argument("--overrides", default=None, help="twosr simulate's --overrides")
     args = parser.parse_args()
-    result = walk(args.scenario, SUB_OBJECTS if args.sub_objects else ())
+    result = walk(args.scenario, SUB_OBJECTS if args.sub_objects else (), args.overrides)
     if not args.quiet:
         for stop in result.stops:
             print(f"{'^' if stop.climb else ' '} {'  ' * min(stop.depth, 30)}{stop.name}")

@@ -100,3 +100,14 @@ def test_the_walk_from_the_cli_to_the_diagram_reenters_no_more_than_measured(
     known = REENTERED[scenario]
     assert set(reentered) <= set(known), "\n".join(names)
     assert all(n <= known[m] for m, n in reentered.items()), reentered
+
+
+def test_the_overrides_are_loaded_with_the_file_so_yaml_io_is_entered_once(pipeline_walk):
+    """``twosr simulate --overrides``: the overrides are YAML converted with the file's, once
+    (yaml_io.load_typed), so the loader is handed no Scenario and yaml_io is entered once, to
+    save scenario.yaml (loading them onto the file's Scenario entered it twice)."""
+    walk = pipeline_walk.walk("open_floor", overrides="duration_s: 30")
+    names = [stop.name for stop in walk.stops]
+    assert "yaml_io:dump_typed" in names and "scenario:validate_scenario" in names, names
+    assert walk.entries["twosr_drake.yaml_io"] == 1, "\n".join(names)
+    assert set(walk.reentered()) <= set(REENTERED["open_floor"]), walk.reentered()

@@ -652,18 +652,26 @@ def load_scenario(
         # ``defaults``, not ``result``: the same start (load_typed starts from Scenario() when
         # given None), and the loader is handed no Scenario it does not need, so the walk of
         # benchmarks/pipeline_walk.py (a stop: a package function receiving a Scenario) does
-        # not count the schema's blank default as the run's scenario entering yaml_io.
+        # not count the schema's blank default as the run's scenario entering yaml_io. The
+        # overrides are YAML on top of the file's, converted with it once (not loaded onto the
+        # file's Scenario: the same result, one conversion).
         result = load_typed(
-            Scenario, filename=filename, defaults=defaults, child_name=scenario_name
+            Scenario,
+            filename=filename,
+            defaults=defaults,
+            child_name=scenario_name,
+            overrides=overrides or None,
+            overrides_source=f"overrides of {filename}",
         )
         if result.name == Scenario.name:
             result.name = scenario_name or Path(filename).stem
+    elif overrides:
+        try:
+            result = load_typed(Scenario, data=overrides, defaults=defaults)
+        except ConfigError as e:
+            raise e.with_source("overrides") from None
     if overrides:
         source = f"{source} + overrides"
-        try:
-            result = load_typed(Scenario, data=overrides, defaults=result)
-        except ConfigError as e:
-            raise e.with_source(f"overrides of {filename}" if filename else "overrides") from None
     try:
         validate_scenario(result)
     except ConfigError as e:

@@ -235,6 +235,19 @@ def read_yaml(filename: str | Path | None = None, data: str | None = None) -> An
         raise ConfigError(where, f"invalid YAML: {getattr(e, 'problem', e)}", source) from None
 
 
+def overlay(base: Any, over: Any) -> Any:
+    """Plain YAML value ``over`` on top of ``base``: a mapping merges into the mapping under it
+    key by key, anything else replaces what is under it. Converting the result is converting
+    ``over`` onto ``base``'s converted value (``convert`` merges a mapping into its default
+    field by field and replaces anything else), in one conversion."""
+    if not (isinstance(base, dict) and isinstance(over, dict)):
+        return over
+    merged = dict(base)
+    for key, value in over.items():
+        merged[key] = overlay(base[key], value) if key in base else value
+    return merged
+
+
 def load_typed(
     schema,
     *,
@@ -242,11 +255,15 @@ def load_typed(
     data: str | None = None,
     defaults=None,
     child_name: str | None = None,
+    overrides: str | None = None,
+    overrides_source: str = "overrides",
 ):
     """Load ``schema`` from YAML on top of ``defaults`` (or the schema's own defaults).
 
     ``child_name`` selects one top-level entry of a file that holds several (Drake's
-    ``hardware_sim`` scenario-file convention).
+    ``hardware_sim`` scenario-file convention). ``overrides`` is YAML applied on top of that
+    (``overlay``), converted with it once; an error that is the overrides' own names
+    ``overrides_source``.
     """
     source = str(filename) if filename is not None else "<inline>"
     raw = read_yaml(filename, data)
@@ -257,9 +274,23 @@ def load_typed(
             known = sorted(raw, key=str) if isinstance(raw, dict) else []
             raise ConfigError(child_name, f"no such scenario name; the file has {known}", source)
         raw = raw[child_name]
+    over = None
+    if overrides is not None:
+        try:
+            over = read_yaml(data=overrides)
+        except ConfigError as e:
+            raise e.with_source(overrides_source) from None
+        raw = overlay(raw, {} if over is None else over)
     try:
         return convert(raw, schema, "", defaults)
     except ConfigError as e:
+        if over is not None:
+            # A conversion error depends on the value at its field alone: when the overrides
+            # fail on their own, the error is theirs.
+            try:
+                convert(over, schema, "")
+            except ConfigError as own:
+                raise own.with_source(overrides_source) from None
         raise e.with_source(source) from None
 
 

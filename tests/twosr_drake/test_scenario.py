@@ -218,6 +218,29 @@ def test_inline_overrides(tmp_path):
     assert s.params.robot.lu_side_m == 0.047 and s.params.robot.segment_length_m == 0.077
 
 
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        "duration_s: 30\nworkspace: {x_max: 0.5}",
+        "params: {robot: {lu_side_m: 0.047}, control: {control_period_s: 0.1}}",
+        "simulator_config: {accuracy: 0.001}\nrandom_seed: 3",
+        "obstacles: []\ngoal: {configuration: [0.1, 0.2, 0.0, 0.0, 0.0]}",
+        "workspace: {x_min: -0.8}\nname: renamed",
+        "noise: {preset: measured}\ninitial_temperatures_degC: [30.0, 30.0]",
+    ],
+)
+def test_overrides_converted_with_the_file_give_what_loading_them_onto_it_gives(
+    tmp_path, overrides
+):
+    """The overrides are YAML on top of the file's, converted with it once: the scenario is the
+    one the typed loader makes of them on top of the file's loaded scenario (Drake
+    hardware_sim's two loads), field for field."""
+    path = write(tmp_path, GOOD)
+    file_only = load_scenario(path)
+    two_loads = load_typed(Scenario, data=overrides, defaults=file_only)
+    assert to_plain(load_scenario(path, overrides=overrides)) == to_plain(two_loads)
+
+
 def test_override_errors_name_overrides(tmp_path):
     path = write(tmp_path, GOOD)
     expect_error(path, "bogus", "unknown keys", overrides="bogus: 1")
