@@ -27,9 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
+from twosr_drake.diagrams.grasp_rollout import rollout_grasp_bend
 from twosr_drake.planning import PlanningError, fields, pipeline
-from twosr_drake.run_plan import checked_grasp_plan
 from twosr_drake.scenario import load_scenario
+from twosr_drake.scenario_view import view_of
 from twosr_drake.task import traverse_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -101,7 +102,9 @@ def keys(seeds) -> None:
     for scenario in cases:
         try:
             # a grasp task is planned to its approach configuration (as twosr plan does)
-            part = pipeline.plan_guide(traverse_scenario(scenario, checked_grasp_plan(scenario)))
+            view = view_of(scenario)
+            grasp = rollout_grasp_bend(view) if view.grasp else None
+            part = pipeline.plan_guide(traverse_scenario(view, grasp))
         except PlanningError as error:
             print(f"{scenario.name:<16} PlanningError {error}"[:120])
             continue

@@ -1,9 +1,10 @@
 """The bend into the grasp shape, rolled out with the closed loop's own Drake systems.
 
-    grasp = plan_grasp(m.outline, m.pose, heading, robot=p.robot, grasp=p.grasp, obstacles=...)
-    grasp = rollout_grasp_bend(scenario, grasp)     # the approach backed off as the bend needs
+    grasp = rollout_grasp_bend(view)   # a grasp task's plan, the approach backed off as the bend needs
 
-``grasping.plan_grasp`` places the three grasp poses by geometry alone, the approach at
+The grasp stage of a run (``run_plan.prepare_run`` hands it the run's ScenarioView; its
+helpers below take the plain values they need). ``task.grasp_plan`` (``grasping.plan_grasp``)
+places the three grasp poses by geometry alone, the approach at
 ``grasp.approach_offset_m``. The robot bends into the grasp shape standing at the approach
 pose, and under the soft kinematics the bend moves more than the bridge: with one LU standing,
 the other drags the body frame around it (twosr_drake.kinematics). How far is what the closed
@@ -27,13 +28,16 @@ approach_max_offset_m) from which
   workspace walls (planning.execution.footprint_clearances, the planner's check),
 - the rigid move from where the bend ends to pre-grasp, shape held, does not touch the object.
 
-No offset: GraspError saying what the bend comes too close to.
+No offset: GraspError saying what the bend comes too close to (ConfigError ``goal.grasp``
+from rollout_grasp_bend).
 """
 
 from __future__ import annotations
 
 import dataclasses as dc
 import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
@@ -41,15 +45,21 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorS
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
+from twosr_drake import task
 from twosr_drake.clearance import footprints
 from twosr_drake.control.supervisor import Phase
 from twosr_drake.diagrams.closed_loop import add_controllers, add_stiffness_fsm
-from twosr_drake.diagrams.station import MakeRobotStation
+from twosr_drake.diagrams.station import MakeSimulatedStation
+from twosr_drake.errors import ConfigError
 from twosr_drake.geometry import interpolate_configurations, tangent
 from twosr_drake.grasping import GraspError, GraspPlan, object_polygon
-from twosr_drake.noise import NoiseParams
-from twosr_drake.scenario import Scenario
-from twosr_drake.scenario_view import ScenarioView, view_of
+
+if TYPE_CHECKING:
+    from pydrake.systems.analysis import SimulatorConfig
+    from shapely.geometry import Polygon
+
+    from twosr_drake.params import Params
+    from twosr_drake.scenario_view import ScenarioView
 
 BEND_PHASES = (Phase.TRANSITION, Phase.SHAPE)
 """The supervisor phases of the bend: from the first melt request until the segments are
@@ -59,56 +69,37 @@ BEND_LOGGER = "log_configuration"
 """Name of the bend diagram's configuration logger."""
 
 
-def bend_view(scenario: Scenario | ScenarioView, grasp_plan: GraspPlan) -> ScenarioView:
-    """The run that bends into the grasp shape: the scenario's robot, parameters, workspace and
-    simulator settings, starting at the approach configuration (segments at the thermal
-    ambient temperature, as the planner's reshape times assume), its goal the pre-grasp
-    configuration; no object, no obstacles (the swept footprint is measured against them
-    afterwards, for every approach offset), the noisy twin off (the plan is made for the
-    nominal robot)."""
-    view = view_of(scenario)
-    return dc.replace(
-        view.with_goal(grasp_plan.pregrasp),
-        name=f"{view.name}_grasp_bend",
-        start=[float(v) for v in grasp_plan.approach],
-        start_temperatures_degC=None,
-        object_outline=None,
-        object_pose=None,
-        obstacles=(),
-        schedule=(),
-        duration_s=None,
-        noise=NoiseParams(),
-    )
-
-
-def bend_budget_s(scenario: Scenario | ScenarioView, grasp_plan: GraspPlan) -> float:
+def bend_budget_s(grasp_plan: GraspPlan, params: Params) -> float:
     """Simulated time the bend run gets (s): the planner's estimate of the reshape from cold
     segments (its ThermalClock: melt, bend, solidify per the shape strategy) and of the rigid
     move to pre-grasp, times planning.execution.duration_margin (the margin every run's budget has)."""
     from twosr_drake.planning.modegraph import ThermalClock, path_duration_s
 
-    params = view_of(scenario).params
     clock = ThermalClock(params, [params.thermal.ambient_degC] * 2)
     reshape_s, _ = clock.reshape((0.0, 0.0), tuple(grasp_plan.curvatures), clock.start)
     move_s = path_duration_s([grasp_plan.approach[:3], grasp_plan.pregrasp[:3]], params)
     return (reshape_s + move_s) * params.planning.execution.duration_margin
 
 
-def bend_diagram(scenario: Scenario | ScenarioView) -> Diagram:
-    """The closed loop of a run without its task and logs: MakeRobotStation (plant, thermal
-    bridge), StiffnessFSM, MotionMorphologyController and ModeSwitchedMPC, wired as every run
-    wires them (diagrams.closed_loop), the goal a constant source; it exports the station's
-    ``configuration`` and the controller's ``phase``. Built here rather than through
-    make_simulation_diagram so that preparing a run (run_plan.prepare_run, which the
-    simulation calls) does not import the simulation."""
-    view = view_of(scenario)
-    params = view.params
+def bend_diagram(params: Params, start, goal) -> Diagram:
+    """The closed loop of a run without its task and logs, from configuration ``start`` to
+    ``goal``: the simulated station (diagrams.station.MakeSimulatedStation: plant, thermal
+    bridge, segments at the thermal ambient temperature as the planner's reshape times
+    assume; no object, no obstacles: the swept footprint is measured against them afterwards,
+    for every approach offset), StiffnessFSM, MotionMorphologyController and
+    ModeSwitchedMPC, wired as every run wires them (diagrams.closed_loop), the goal a
+    constant source; it exports the station's ``configuration`` and the controller's
+    ``phase``. The parameters are the nominal robot's (no noisy twin: the plan is made for
+    it). Built here rather than through make_simulation_diagram so that preparing a run
+    (run_plan.prepare_run, which the simulation calls) does not import the simulation."""
     builder = DiagramBuilder()
-    station = builder.AddSystem(MakeRobotStation(view))
+    station = builder.AddSystem(MakeSimulatedStation(params, start))
     fsm = add_stiffness_fsm(builder, station, params)
     mm, mpc = add_controllers(builder, fsm, params)
-    goal = builder.AddNamedSystem("goal", ConstantVectorSource(np.asarray(view.goal, dtype=float)))
-    builder.Connect(goal.get_output_port(), mm.GetInputPort("goal_configuration"))
+    goal_source = builder.AddNamedSystem(
+        "goal", ConstantVectorSource(np.asarray(goal, dtype=float))
+    )
+    builder.Connect(goal_source.get_output_port(), mm.GetInputPort("goal_configuration"))
     for target in (mm, mpc):
         builder.Connect(
             station.GetOutputPort("configuration"), target.GetInputPort("configuration")
@@ -121,25 +112,28 @@ def bend_diagram(scenario: Scenario | ScenarioView) -> Diagram:
         station.GetOutputPort("configuration"), builder, params.control.control_period_s
     ).set_name(BEND_LOGGER)
     diagram = builder.Build()
-    diagram.set_name(f"twosr_{view.name}")
+    diagram.set_name("twosr_grasp_bend")
     return diagram
 
 
-def roll_out_bend(scenario: Scenario | ScenarioView, grasp_plan: GraspPlan) -> np.ndarray:
+def roll_out_bend(
+    grasp_plan: GraspPlan, params: Params, simulator_config: SimulatorConfig
+) -> np.ndarray:
     """The configurations (n, 5) the closed loop passes through while it bends from the
-    approach configuration into the grasp shape (module docstring), the approach first.
+    approach configuration into the grasp shape (module docstring), the approach first: the
+    bend_diagram from grasp_plan.approach to grasp_plan.pregrasp (what the task supervisor
+    asks for after the traverse), simulated with the run's ``simulator_config``.
 
     Raises:
         GraspError: the supervisor was still bending when the budget (bend_budget_s) ran out.
     """
-    run = bend_view(scenario, grasp_plan)
-    budget_s = bend_budget_s(scenario, grasp_plan)
-    diagram = bend_diagram(run)
+    budget_s = bend_budget_s(grasp_plan, params)
+    diagram = bend_diagram(params, grasp_plan.approach, grasp_plan.pregrasp)
     simulator = Simulator(diagram)
-    ApplySimulatorConfig(run.simulator_config, simulator)
+    ApplySimulatorConfig(simulator_config, simulator)
     context = simulator.get_mutable_context()
     # Witness functions (phase flips, the chain stop) need an accuracy to be isolated in time.
-    context.SetAccuracy(run.simulator_config.accuracy)
+    context.SetAccuracy(simulator_config.accuracy)
     phase = diagram.GetOutputPort("phase")
 
     def bent(root_context):
@@ -160,8 +154,8 @@ def roll_out_bend(scenario: Scenario | ScenarioView, grasp_plan: GraspPlan) -> n
     logger.ForcedPublish(logger.GetMyContextFromRoot(context))
     bend = interpolate_configurations(
         logger.FindLog(context).data().T,
-        run.params.robot,
-        run.params.planning.execution.check_step_m,
+        params.robot,
+        params.planning.execution.check_step_m,
     )
     # The plant and the interpolation wrap the heading to [-pi, pi); the bend continues on
     # the approach's branch (the rigid move to pre-grasp is interpolated from its end).
@@ -181,49 +175,66 @@ def approach_at(grasp_plan: GraspPlan, offset_m: float, tangent_offset_m: float)
     return np.r_[xy, grasp_plan.grasp_heading_rad, 0.0, 0.0]
 
 
-def rollout_grasp_bend(scenario: Scenario | ScenarioView, grasp_plan: GraspPlan) -> GraspPlan:
-    """The grasp plan whose bend into the grasp shape, rolled out with the closed loop's Drake
-    systems, clears the object, the obstacles and the walls (module docstring).
+def rollout_grasp_bend(view: ScenarioView) -> GraspPlan:
+    """The grasp plan of a grasp task's view (``view.grasp``): its poses by geometry
+    (task.grasp_plan), the approach backed off where the bend into the grasp shape, rolled out
+    with the closed loop's Drake systems, would come too close to the object, an obstacle or a
+    wall (module docstring).
 
-    Called once per run by ``twosr_drake.run_plan.prepare_run`` on the grasp plan of
-    ``grasping.plan_grasp`` (its approach at ``grasp.approach_offset_m``): roll_out_bend
-    simulates the bend once, clear_bend picks the approach offset.
-
-    Args:
-        scenario: the grasp scenario (its manipulandum, obstacles, workspace and parameters),
-            or its view (what prepare_run hands on).
-        grasp_plan: plan_grasp's plan for the scenario's object and transport heading.
+    The grasp stage of ``twosr_drake.run_plan.prepare_run``, called once per run with the
+    run's view; roll_out_bend simulates the bend once, clear_bend picks the approach offset,
+    both from the plain values they need.
 
     Returns:
-        grasp_plan with ``approach`` backed off along the push direction to the smallest
-        offset that clears (unchanged when the spec's offset does).
+        task.grasp_plan's plan with ``approach`` backed off along the push direction to the
+        smallest offset that clears (unchanged when the spec's offset does).
 
     Raises:
-        GraspError: no approach offset up to grasp.approach_max_offset_m clears; the
-            message names what the bend comes too close to (the object, an obstacle or a
-            wall), or the bend run did not finish (roll_out_bend).
+        ConfigError: ``goal.grasp`` when there is no grasp of that object (bad input: no
+            planner setting can fix it): plan_grasp finds none, no approach offset up to
+            grasp.approach_max_offset_m clears the bend (the message names what it comes too
+            close to: the object, an obstacle or a wall), or the bend run did not finish.
     """
-    view = view_of(scenario)
-    first = approach_at(
-        grasp_plan, view.params.grasp.approach_offset_m, view.params.grasp.tangent_offset_m
+    params = view.params
+    assert view.object_outline is not None and view.object_pose is not None, (
+        "a grasp task's scenario has a manipulandum"
     )
-    plan = dc.replace(grasp_plan, approach=first)
-    return clear_bend(view, plan, roll_out_bend(view, plan))
+    try:
+        geometric = task.grasp_plan(view)
+        first = approach_at(
+            geometric, params.grasp.approach_offset_m, params.grasp.tangent_offset_m
+        )
+        plan = dc.replace(geometric, approach=first)
+        return clear_bend(
+            plan,
+            roll_out_bend(plan, params, view.simulator_config),
+            params,
+            object_polygon(view.object_outline, view.object_pose),
+            view.obstacles,
+            view.workspace_bounds,
+        )
+    except GraspError as e:
+        raise ConfigError("goal.grasp", str(e)) from None
 
 
-def clear_bend(scenario: Scenario | ScenarioView, grasp_plan: GraspPlan, bend) -> GraspPlan:
+def clear_bend(
+    grasp_plan: GraspPlan,
+    bend,
+    params: Params,
+    object_polygon: Polygon,
+    obstacles: Sequence[Polygon],
+    workspace_bounds: tuple[float, float, float, float],
+) -> GraspPlan:
     """The smallest approach offset from which ``bend`` (roll_out_bend's configurations from
     grasp_plan.approach, at grasp.approach_offset_m), translated along the push direction,
-    clears the object, the obstacles and the walls; see rollout_grasp_bend."""
+    clears the object (``object_polygon``, world), the ``obstacles`` and the walls of
+    ``workspace_bounds`` (x_min, y_min, x_max, y_max); see rollout_grasp_bend."""
     from twosr_drake.planning.execution import footprint_clearances
 
-    view = view_of(scenario)
-    params = view.params
     grasp, robot = params.grasp, params.robot
-    assert view.object_pose is not None, "a grasp plan's scenario has a manipulandum"
-    obj = object_polygon(view.object_outline, view.object_pose)
-    obstacles = list(view.obstacles)
-    walls = view.workspace_bounds
+    obj = object_polygon
+    obstacles = list(obstacles)
+    walls = workspace_bounds
     first = grasp_plan.approach
     bend = np.asarray(bend, dtype=float)
     blocked: dict[str, list[float]] = {}

@@ -25,7 +25,7 @@ fault's reason is read from the subsystem itself (``hardware_interface``).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 from pydrake.systems.framework import Diagram, DiagramBuilder
@@ -37,7 +37,10 @@ from twosr_drake.systems.plant import HybridKinematicPlant
 from twosr_drake.systems.thermal_bridge import ThermalBridge
 
 if TYPE_CHECKING:
+    from shapely.geometry import Polygon
+
     from twosr_drake.hardware_interface.link import LULink
+    from twosr_drake.params import Params
 
 STATION_INPUTS = ("velocity_command", "heater_duty")
 """Input ports every station exports (simulated or hardware)."""
@@ -99,12 +102,33 @@ def MakeRobotStation(
         if link is None or marker_source is None:
             raise ValueError("a hardware station needs an open LULink and a MarkerSource")
         return MakeHardwareStationInterface(scenario, link=link, marker_source=marker_source)
-    view = view_of(scenario)
+    view = scenario if isinstance(scenario, ScenarioView) else view_of(scenario)
+    return MakeSimulatedStation(
+        view.params,
+        view.start,
+        object_outline=view.object_outline,
+        object_pose=view.object_pose,
+        obstacles=view.obstacles,
+    )
+
+
+def MakeSimulatedStation(
+    params: Params,
+    initial_configuration,
+    *,
+    object_outline=None,
+    object_pose=None,
+    obstacles: Sequence[Polygon] = (),
+) -> Diagram:
+    """The simulated station (MakeRobotStation) from the plain data it is built from: the
+    parameters, the robot's initial configuration, the manipulandum's outline (object frame)
+    and pose [x, y, theta] (both or neither) and the static obstacles that stop the object.
+    What a run's station of a ScenarioView is, and what the grasp rollout's bend runs on
+    (diagrams.grasp_rollout: no object, no obstacles)."""
     builder = DiagramBuilder()
-    params = view.params
     plant = builder.AddNamedSystem(
         "plant",
-        HybridKinematicPlant(params.robot, initial_configuration=view.start),
+        HybridKinematicPlant(params.robot, initial_configuration=initial_configuration),
     )
     bridge = builder.AddNamedSystem("thermal_bridge", ThermalBridge(params.thermal))
     builder.Connect(bridge.GetOutputPort("stiffness"), plant.GetInputPort("stiffness"))
@@ -114,15 +138,15 @@ def MakeRobotStation(
     builder.ExportOutput(plant.GetOutputPort("wheel_velocities"), "wheel_velocities")
     for name in ("sensor_temperature",) + SIMULATION_ONLY_OUTPUTS:
         builder.ExportOutput(bridge.GetOutputPort(name), name)
-    if view.object_outline is not None and view.object_pose is not None:
+    if object_outline is not None and object_pose is not None:
         from twosr_drake.systems.object_contact import ObjectContact
 
         contact = builder.AddNamedSystem(
             "object_contact",
             ObjectContact(
-                view.object_outline,
-                view.object_pose,
-                list(view.obstacles),
+                object_outline,
+                object_pose,
+                list(obstacles),
                 params.robot,
                 params.object,
             ),
@@ -152,7 +176,7 @@ def MakeHardwareStationInterface(
         marker_source: the motion-capture frames.
         clock: the watchdogs' monotonic clock (a fake one in tests).
     """
-    view = view_of(scenario)
+    view = scenario if isinstance(scenario, ScenarioView) else view_of(scenario)
     builder = DiagramBuilder()
     # Imported here: the interface's serial link needs pyserial (the [hardware] extra), which
     # simulating and planning must not (tests/test_cli.py test_simulation_needs_no_pyserial).

@@ -120,9 +120,10 @@ def search_scenario(name: str, recorded: dict | None):
     if not scenario.goal.grasp:
         return scenario
     if recorded is None:  # writing the file: the grasp planner gives the approach
+        from twosr_drake.scenario_view import view_of
         from twosr_drake.task import grasp_plan, traverse_scenario
 
-        return traverse_scenario(scenario, grasp_plan(scenario))
+        return traverse_scenario(scenario, grasp_plan(view_of(scenario)))
     return dc.replace(scenario, goal=Goal(configuration=list(recorded["approach"])), transport=None)
 
 

@@ -286,7 +286,7 @@ def _naming_source(source: str) -> Iterator[None]:
 def _failure_figures(
     args: argparse.Namespace, grasp: bool
 ) -> Callable[[PlanningError, ScenarioView], list[str]]:
-    """What ``run_plan.plan_traverse`` calls on a PlanningError: the figures of the stages that
+    """What ``planning.plan_vmmp`` calls on a PlanningError: the figures of the stages that
     ran (of a grasp task's (``grasp``) traverse), listed in the run folder; returns the
     error's detail line naming them."""
     from twosr_drake.planning.plotting import write_failure_figures
@@ -302,21 +302,23 @@ def _failure_figures(
 
 
 def _plan(args: argparse.Namespace) -> int:
+    from twosr_drake.diagrams.grasp_rollout import rollout_grasp_bend
+    from twosr_drake.planning import plan_vmmp
     from twosr_drake.planning.plotting import write_plan_figures
-    from twosr_drake.run_plan import checked_grasp_plan, plan_traverse
     from twosr_drake.scenario_view import view_of
     from twosr_drake.task import traverse_scenario
 
     scenario = _load(args)
     # Planned whether or not a run would follow a plan (an open floor too), so not prepare_run;
-    # read once, as prepare_run reads it.
+    # read once, and planned by the same stages, as prepare_run reads and plans it.
     view = view_of(scenario)
     with _naming_source(args.scenario):
-        grasp = checked_grasp_plan(view)
-    plan = plan_traverse(view, grasp, on_planning_error=_failure_figures(args, view.grasp))
+        grasp = rollout_grasp_bend(view) if view.grasp else None
+    traverse = traverse_scenario(view, grasp)
+    plan = plan_vmmp(traverse, on_planning_error=_failure_figures(args, view.grasp))
     files = write_plan_figures(
         plan,
-        traverse_scenario(view, grasp),
+        traverse,
         args.out,
         goal_name=_planned_goal_name(view.grasp),
     )

@@ -4,9 +4,11 @@
     run = prepare_run(scenario)              # the grasp plan, the VMMP plan, the time budget
     log = simulate(run)                      # diagrams/simulation.py builds and runs it
 
-``prepare_run`` reads the scenario once (``scenario_view.view_of``) and hands that view down:
-the grasp rollout, the planner and the diagram builder do not call back into the scenario
-(``benchmarks/pipeline_walk.py`` measures the walk; each module is entered once).
+``prepare_run`` reads the scenario once (``scenario_view.view_of``) and calls its stages one
+after the other, each with the view: the grasp (``diagrams.grasp_rollout.rollout_grasp_bend``),
+the traverse and the task's timing (``task``), the VMMP plan (``planning.plan_vmmp``); the
+time budget is computed here from plain values. No stage calls back into ``run_plan`` or
+``scenario_view`` (``benchmarks/pipeline_walk.py`` measures the walk).
 
 ``load_scenario`` checks what the scenario says on its own; the checks that need a plan (can
 the bridge grasp the object at all, does the bend into the grasp shape clear it) are made
@@ -18,15 +20,16 @@ statuses 2 and 3 (twosr_drake/cli.py).
 from __future__ import annotations
 
 import dataclasses as dc
+import functools
 from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING
 
 from twosr_drake.errors import ConfigError
-from twosr_drake.grasping import GraspError, GraspPlan
+from twosr_drake.grasping import GraspPlan
 from twosr_drake.noise import budget_params
-from twosr_drake.scenario import Scenario
+from twosr_drake.scenario import Scenario, check_work
 from twosr_drake.scenario_view import ScenarioView, view_of
-from twosr_drake.task import grasp_and_transport_duration_s, grasp_plan, traverse_scenario
+from twosr_drake.task import grasp_and_transport_duration_s, traverse_scenario
 
 if TYPE_CHECKING:
     from twosr_drake.params import Params
@@ -73,83 +76,24 @@ class RunPlan:
 
 def needs_plan(scenario: Scenario | ScenarioView, controller: str = "closed_loop") -> bool:
     """Whether the closed loop follows a VMMP plan: the scenario has obstacles or an object."""
-    view = view_of(scenario)
-    return controller == "closed_loop" and bool(view.obstacles or view.object_polygon is not None)
+    view = scenario if isinstance(scenario, ScenarioView) else view_of(scenario)
+    return _follows_plan(controller, view.planning_obstacles)
 
 
-def checked_grasp_plan(scenario: Scenario | ScenarioView) -> GraspPlan | None:
-    """The grasp plan of a grasp task (None for any other scenario): the grasp's poses by
-    geometry (task.grasp_plan), the approach backed off where the bend into the grasp shape,
-    rolled out with the closed loop's Drake systems, would come too close to the object, an
-    obstacle or a wall (diagrams.grasp_rollout.rollout_grasp_bend). ConfigError
-    ``goal.grasp`` when there is no grasp of that object: bad input, as no planner setting
-    can fix it."""
-    view = view_of(scenario)
-    if not view.grasp:
-        return None
-    from twosr_drake.diagrams.grasp_rollout import rollout_grasp_bend
-
-    try:
-        return rollout_grasp_bend(view, grasp_plan(view))
-    except GraspError as e:
-        raise ConfigError("goal.grasp", str(e)) from None
-
-
-def plan_traverse(
-    scenario: Scenario | ScenarioView,
-    grasp: GraspPlan | None,
-    *,
-    on_planning_error: Callable[[PlanningError, ScenarioView], Iterable[str]] | None = None,
-) -> VmmpPlan:
-    """plan_vmmp to the scenario's goal, for a grasp task (``grasp`` its grasp plan) to the
-    grasp's approach configuration. On a PlanningError ``on_planning_error(error, traverse)``
-    is called (``traverse``: the view planned, ``task.traverse_scenario``; ``twosr`` draws the stages
-    that ran) and the error raised again with the detail lines it returns
-    (PlanningError.extended)."""
-    from twosr_drake.planning import PlanningError, plan_vmmp
-
-    view = view_of(scenario)
-    traverse = traverse_scenario(view, grasp)
-    try:
-        return plan_vmmp(traverse, params=view.params)
-    except PlanningError as error:
-        if on_planning_error is None:
-            raise
-        raise error.extended(on_planning_error(error, traverse)) from error
+def _follows_plan(controller: str, planning_obstacles: tuple) -> bool:
+    """needs_plan of the scenario's parts (prepare_run's decision)."""
+    return controller == "closed_loop" and bool(planning_obstacles)
 
 
 def plan_scenario(scenario: Scenario, params: Params | None = None) -> VmmpPlan:
     """The VMMP plan a closed-loop run of ``scenario`` follows (a grasp task: to the grasp's
     approach configuration), planned from scratch; ``prepare_run`` keeps it with the rest."""
+    from twosr_drake.diagrams.grasp_rollout import rollout_grasp_bend
     from twosr_drake.planning import plan_vmmp
 
     view = view_of(scenario)
-    return plan_vmmp(traverse_scenario(view, checked_grasp_plan(view)), params=params)
-
-
-def expected_duration_s(
-    scenario: Scenario | ScenarioView, plan: VmmpPlan, grasp: GraspPlan | None
-) -> float:
-    """Simulated time a closed loop following ``plan`` is expected to take: the plan's
-    waypoints timed on the robot (modegraph.achieved_duration_s), for a grasp task (``grasp``
-    its plan) plus ``task.grasp_and_transport_duration_s`` on the same robot (the progress
-    bar's estimate; the budget adds planning.execution.duration_margin to it).
-
-    The robot is what the run knows before it starts (noise.budget_params): its
-    ``robot.efficiency`` as stated or calibrated, on the noisy twin the slow end of the
-    preset's draws, the same for every seed (a seed's own draw is hidden from the run, as
-    the real robot's gains are). The measured preset's robot moves at 0.42-0.59 of what the
-    MPC commands, and the plan's own estimate (at the MPC's limits) left the pocket
-    scenarios a budget shorter than their drive (pocket_1: 16.5 s, goal reached at 17.6 s).
-    At efficiency 1 the plan's timing is its own expected_duration_s."""
-    from twosr_drake.planning.modegraph import achieved_duration_s
-
-    view = view_of(scenario)
-    robot = budget_params(view.params, view.noise)
-    expected = achieved_duration_s(plan.waypoints, robot, view.start_temperatures_degC)
-    if grasp is not None:
-        expected += grasp_and_transport_duration_s(view, grasp, robot)
-    return expected
+    grasp = rollout_grasp_bend(view) if view.grasp else None
+    return plan_vmmp(traverse_scenario(view, grasp), params=params)
 
 
 def default_duration_s(
@@ -160,17 +104,28 @@ def default_duration_s(
     """Simulated time budget of a run.
 
     The schedule's length for a replay; else the scenario's duration_s; else, for a closed
-    loop following a VMMP plan expected to take ``expected_s`` (``expected_duration_s``), that
-    times planning.execution.duration_margin (one reshape alone takes longer than DEFAULT_DURATION_S);
-    else DEFAULT_DURATION_S.
+    loop following a VMMP plan expected to take ``expected_s`` (what ``prepare_run`` estimates),
+    that times planning.execution.duration_margin (one reshape alone takes longer than
+    DEFAULT_DURATION_S); else DEFAULT_DURATION_S.
     """
-    view = view_of(scenario)
+    view = scenario if isinstance(scenario, ScenarioView) else view_of(scenario)
+    return _budget_s(controller, view.duration_s, view.schedule_duration_s, expected_s, view.params)
+
+
+def _budget_s(
+    controller: str,
+    stated_s: float | None,
+    schedule_s: float,
+    expected_s: float | None,
+    params: Params,
+) -> float:
+    """default_duration_s of the scenario's parts (prepare_run's budget)."""
     if controller == "schedule":
-        return view.schedule_duration_s()
-    if view.duration_s is not None:
-        return view.duration_s
+        return schedule_s
+    if stated_s is not None:
+        return stated_s
     if expected_s is not None:
-        return expected_s * view.params.planning.execution.duration_margin
+        return expected_s * params.planning.execution.duration_margin
     return DEFAULT_DURATION_S
 
 
@@ -193,14 +148,19 @@ def prepare_run(
             a given budget is checked before anything is planned.
         vmmp_plan: a VMMP plan made already for this scenario (``plan_scenario``) to follow
             instead of planning one (a benchmark sharing one plan between noise draws).
-        on_planning_error: see ``plan_traverse``.
+        on_planning_error: called on a PlanningError with the error and the view planned (the
+            traverse); see ``planning.plan_vmmp``.
 
     Raises:
         ConfigError: ``goal.grasp`` when the object cannot be grasped; ``duration_s`` when the
-            budget is more work than a run may be (``ScenarioView.check_run_work``); ``controller``
+            budget is more work than a run may be (``scenario.check_work``); ``controller``
             for an unknown controller or a schedule replay of a scenario without a schedule.
         PlanningError: VMMP found no plan.
     """
+    from twosr_drake.diagrams.grasp_rollout import rollout_grasp_bend
+    from twosr_drake.planning import plan_vmmp
+    from twosr_drake.planning.modegraph import achieved_duration_s
+
     if controller not in CONTROLLERS:
         raise ConfigError(
             "controller",
@@ -210,29 +170,50 @@ def prepare_run(
         raise ConfigError("controller", f"scenario {scenario.name!r} has no schedule to replay")
     # Read once: the stages below get the view, none calls back into the scenario.
     view = view_of(scenario)
+    check_budget = functools.partial(
+        check_work,
+        params=view.params,
+        noise=view.noise,
+        grasp=view.grasp,
+        max_step_size_s=view.simulator_config.max_step_size,
+    )
     if duration_s is not None:
-        view.check_run_work(duration_s, duration_field)
-    grasp = checked_grasp_plan(view)
-    if vmmp_plan is None and needs_plan(view, controller):
-        vmmp_plan = plan_traverse(view, grasp, on_planning_error=on_planning_error)
-    expected_s = (
-        expected_duration_s(view, vmmp_plan, grasp)
-        if vmmp_plan is not None and controller == "closed_loop"
-        else None
-    )
-    budget_s = (
-        duration_s if duration_s is not None else default_duration_s(view, controller, expected_s)
-    )
+        check_budget(duration_s, duration_field)
+    # The grasp (a grasp task only, whatever the controller: it says the grasp can be made).
+    grasp = rollout_grasp_bend(view) if view.grasp else None
+    traverse = traverse_scenario(view, grasp)
+    # The robot the run knows before it starts (noise.budget_params): its robot.efficiency as
+    # stated or calibrated, on the noisy twin the slow end of the preset's draws, the same for
+    # every seed (a seed's own draw is hidden from the run, as the real robot's gains are).
+    # The measured preset's robot moves at 0.42-0.59 of what the MPC commands, and the plan's
+    # own estimate (at the MPC's limits) left the pocket scenarios a budget shorter than their
+    # drive (pocket_1: 16.5 s, goal reached at 17.6 s). At efficiency 1 the plan's timing is
+    # its own expected_duration_s.
+    robot = budget_params(view.params, view.noise)
+    # A grasp task's reshape, rigid moves and transport after the traverse, on that robot.
+    task_s = None if grasp is None else grasp_and_transport_duration_s(view, grasp, robot)
+    if vmmp_plan is None and _follows_plan(controller, view.planning_obstacles):
+        vmmp_plan = plan_vmmp(traverse, params=view.params, on_planning_error=on_planning_error)
+    expected_s = None
+    if vmmp_plan is not None and controller == "closed_loop":
+        # The progress bar's estimate: the plan's waypoints timed on the robot, the task after
+        # them; the budget adds planning.execution.duration_margin to it.
+        expected_s = achieved_duration_s(vmmp_plan.waypoints, robot, view.start_temperatures_degC)
+        if task_s is not None:
+            expected_s += task_s
     if duration_s is None:
+        duration_s = _budget_s(
+            controller, view.duration_s, view.schedule_duration_s, expected_s, view.params
+        )
         # A budget derived from the plan is bounded like one the scenario states.
-        view.check_run_work(budget_s)
+        check_budget(duration_s, "duration_s")
     return RunPlan(
         scenario=scenario,
         controller=controller,
         grasp_plan=grasp,
         vmmp_plan=vmmp_plan if controller == "closed_loop" else None,
-        time_budget_s=budget_s,
+        time_budget_s=duration_s,
         expected_duration_s=expected_s,
         view=view,
-        traverse_view=traverse_scenario(view, grasp),
+        traverse_view=traverse,
     )

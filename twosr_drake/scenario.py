@@ -338,7 +338,7 @@ def check_work(
     """Raise ConfigError on ``field`` when a run to ``end_s`` simulated seconds is more work
     than one run may be (control updates, MPC stages, integrator steps; twosr_drake.bounds),
     from the scenario's parts: its params and noise, whether it is a grasp task, its
-    simulator's max_step_size (``ScenarioView.check_run_work`` reads them from a view)."""
+    simulator's max_step_size (``run_plan.prepare_run`` reads them from the run's view)."""
     if not 0 < end_s <= MAX_DURATION_S:
         raise ConfigError(field, f"must be in (0, {MAX_DURATION_S:g}] s, got {end_s:g}")
     periods = {

@@ -1,20 +1,22 @@
 """A scenario resolved into the plain data the stages of a run read: ``ScenarioView``.
 
-    view = view_of(scenario)           # obstacles as polygons, start, goal, params, task, budget
-    plan = plan_vmmp(view)             # the planner, the grasp rollout, the station and the
-    station = MakeRobotStation(view)   # diagram builder take it (or a Scenario, resolved here)
+    view = view_of(scenario)                 # obstacles as polygons, start, goal, params, task
+    grasp = rollout_grasp_bend(view)         # the stages of run_plan.prepare_run take the view
+    plan = plan_vmmp(traverse_scenario(view, grasp))
+    station = MakeRobotStation(view)
 
-``run_plan.prepare_run`` reads the scenario once, here, and hands the view down: the stages
-do not call back into the scenario's methods (the walk of ``benchmarks/pipeline_walk.py``).
-Every function that takes a view also takes a Scenario (``view_of`` resolves it), so callers
-holding a Scenario keep working.
+``run_plan.prepare_run`` reads the scenario once, here, and hands the view to each stage at
+its entry; a stage hands its own helpers the plain values they need (obstacles, poses,
+params). The view has no methods: what a stage derives from the scenario (the planning
+obstacles, the object's placed polygon, the schedule's length) is a field, computed once by
+``view_of``, so no stage calls back into this module (the walk of
+``benchmarks/pipeline_walk.py``). The public entry points (``planning.plan_vmmp``,
+``diagrams.station.MakeRobotStation``, ...) also take a Scenario and resolve it once.
 """
 
 from __future__ import annotations
 
 import dataclasses as dc
-import functools
-from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
 from shapely.geometry import Polygon
@@ -22,7 +24,6 @@ from shapely.geometry import Polygon
 from twosr_drake.scenario import (
     Scenario,
     ScheduleStep,
-    check_work,
     obstacle_polygons,
     placed_polygon,
     schedule_duration_s,
@@ -47,6 +48,9 @@ class ScenarioView:
         obstacles: the static obstacles as polygons (the object excluded).
         object_outline, object_pose: the manipulandum's outline (object frame) and pose
             [x, y, theta]; None without one.
+        object_polygon: the outline placed at the pose (world); None without one.
+        planning_obstacles: what the planner keeps clear of: ``obstacles``, then
+            ``object_polygon`` when there is one.
         start: the initial configuration q0.
         start_temperatures_degC: the segments' temperatures at t = 0, or None (ambient).
         goal: the goal configuration, or None (a grasp task before its traverse is planned).
@@ -54,6 +58,12 @@ class ScenarioView:
         transport_points: the transport path's four Bezier control points, or None.
         transport_speed_m_s: the object's speed along the path, or None.
         schedule: the open-loop schedule's steps (empty: none).
+        schedule_duration_s: the schedule's length (s): its steps' durations summed (0
+            without one).
+
+    ``object_polygon``, ``planning_obstacles`` and ``schedule_duration_s`` are derived from
+    the fields before them: a ``dc.replace`` of the obstacles, the object or the schedule must
+    pass them too (or make the view from a changed scenario with ``view_of``).
     """
 
     name: str
@@ -66,6 +76,8 @@ class ScenarioView:
     obstacles: tuple[Polygon, ...]
     object_outline: list[list[float]] | None
     object_pose: list[float] | None
+    object_polygon: Polygon | None
+    planning_obstacles: tuple[Polygon, ...]
     start: list[float]
     start_temperatures_degC: list[float] | None
     goal: list[float] | None
@@ -73,57 +85,17 @@ class ScenarioView:
     transport_points: list[list[float]] | None
     transport_speed_m_s: float | None
     schedule: tuple[ScheduleStep, ...]
-
-    @functools.cached_property
-    def object_polygon(self) -> Polygon | None:
-        """The object's outline placed at its pose (world); None without one. Derived from
-        ``object_outline`` and ``object_pose`` (so a ``dc.replace`` of either cannot leave it
-        stale), computed on first use and kept (the planner and the diagram builder read it
-        often)."""
-        if self.object_outline is None or self.object_pose is None:
-            return None
-        return placed_polygon(self.object_outline, self.object_pose)
-
-    def planning_obstacles(self) -> list[Polygon]:
-        """What the planner keeps clear of: the static obstacles and the object."""
-        obstacles = list(self.obstacles)
-        if self.object_polygon is not None:
-            obstacles.append(self.object_polygon)
-        return obstacles
-
-    def schedule_duration_s(self) -> float:
-        """Length of the open-loop schedule (s): its steps' durations summed (0 without one)."""
-        return schedule_duration_s(self.schedule)
-
-    def check_run_work(self, end_s: float, field: str = "duration_s") -> None:
-        """Raise ConfigError on ``field`` when a run to ``end_s`` simulated seconds is more
-        work than one run may be (``scenario.check_work`` of this view's parts)."""
-        check_work(
-            end_s,
-            field,
-            self.params,
-            self.noise,
-            grasp=self.grasp,
-            max_step_size_s=self.simulator_config.max_step_size,
-        )
-
-    def with_goal(self, configuration: Iterable[float]) -> ScenarioView:
-        """The run to ``configuration`` from the same start among the same obstacles and
-        object: a grasp task's traverse (task.traverse_scenario's view)."""
-        return dc.replace(
-            self,
-            goal=[float(v) for v in configuration],
-            grasp=False,
-            transport_points=None,
-            transport_speed_m_s=None,
-        )
+    schedule_duration_s: float
 
 
 def view_of(scenario: Scenario | ScenarioView) -> ScenarioView:
-    """The view of a scenario (a view is returned as it is)."""
+    """The view of a scenario (a view is returned as it is; the stages of a run receive the
+    view and do not resolve it again)."""
     if isinstance(scenario, ScenarioView):
         return scenario
     ws, m, transport = scenario.workspace, scenario.manipulandum, scenario.transport
+    obstacles = tuple(obstacle_polygons(scenario.obstacles))
+    placed = None if m is None else placed_polygon(m.outline, m.pose)
     return ScenarioView(
         name=scenario.name,
         random_seed=scenario.random_seed,
@@ -132,9 +104,11 @@ def view_of(scenario: Scenario | ScenarioView) -> ScenarioView:
         noise=scenario.noise,
         simulator_config=scenario.simulator_config,
         workspace_bounds=(ws.x_min, ws.y_min, ws.x_max, ws.y_max),
-        obstacles=tuple(obstacle_polygons(scenario.obstacles)),
+        obstacles=obstacles,
         object_outline=None if m is None else [list(p) for p in m.outline],
         object_pose=None if m is None else list(m.pose),
+        object_polygon=placed,
+        planning_obstacles=obstacles if placed is None else (*obstacles, placed),
         start=list(scenario.initial_configuration),
         start_temperatures_degC=(
             None
@@ -146,4 +120,5 @@ def view_of(scenario: Scenario | ScenarioView) -> ScenarioView:
         transport_points=None if transport is None else [list(p) for p in transport.control_points],
         transport_speed_m_s=None if transport is None else transport.speed_m_s,
         schedule=tuple(scenario.schedule),
+        schedule_duration_s=schedule_duration_s(scenario.schedule),
     )

@@ -1,7 +1,10 @@
 """The A -> B -> C task of paper 5: traverse, full-body grasp, transport (pure logic, no system).
 
-    plan = grasp_plan(scenario)                   # GraspPlan of the scenario's object and transport
-    traverse = traverse_scenario(scenario, plan)  # the same scenario (or view), the approach its goal
+    plan = grasp_plan(view)                   # GraspPlan of the view's object and transport
+    traverse = traverse_scenario(view, plan)  # the same view (or scenario), the approach its goal
+
+The functions here take the scenario's view (twosr_drake.scenario_view) or plain values, and
+call nothing back in scenario_view: the run's stages hand them the view they received.
 
 Phases (the ``task_phase`` signal): 0 traverse (VMMP to the approach configuration),
 1 pre-grasp (soften, conform, solidify, rigid to the pre-grasp pose), 2 final contact (rigid,
@@ -40,33 +43,34 @@ class TaskPhase(enum.IntEnum):
     DONE = 4
 
 
-def transport_heading_rad(scenario: Scenario | ScenarioView) -> float:
-    """psi_0: heading of the transport path at its start (first toward second control point)."""
-    p = np.asarray(view_of(scenario).transport_points, dtype=float)
+def transport_heading_rad(control_points) -> float:
+    """psi_0: heading of a transport path at its start (first toward second of its Bezier
+    ``control_points``)."""
+    p = np.asarray(control_points, dtype=float)
     return math.atan2(*(p[1] - p[0])[::-1])
 
 
 def reference_path(scenario: Scenario | ScenarioView) -> ReferencePath:
-    """The sampled Bezier reference path of the scenario's transport block."""
-    view = view_of(scenario)
+    """The sampled Bezier reference path of the scenario's transport block (a Scenario is
+    resolved here: the reports draw it from theirs)."""
+    view = scenario if isinstance(scenario, ScenarioView) else view_of(scenario)
     return ReferencePath.from_points(
         bezier_path(view.transport_points, view.params.transport.path_samples)
     )
 
 
-def grasp_plan(scenario: Scenario | ScenarioView) -> GraspPlan:
-    """The grasp of the scenario's manipulandum for its transport path by geometry alone
+def grasp_plan(view: ScenarioView) -> GraspPlan:
+    """The grasp of the view's manipulandum for its transport path by geometry alone
     (grasping.plan_grasp; raises GraspError), the approach at grasp.approach_offset_m.
 
-    ``run_plan.prepare_run`` rolls the bend into the grasp shape out from it once per run
-    (diagrams.grasp_rollout.rollout_grasp_bend) and hands that plan on.
+    The grasp stage of ``run_plan.prepare_run`` (diagrams.grasp_rollout.rollout_grasp_bend)
+    starts from it and rolls the bend into the grasp shape out once per run.
     """
-    view = view_of(scenario)
     p = view.params
     return plan_grasp(
         view.object_outline,
         view.object_pose,
-        transport_heading_rad(view),
+        transport_heading_rad(view.transport_points),
         robot=p.robot,
         grasp=p.grasp,
         obstacles=list(view.obstacles),
@@ -81,8 +85,8 @@ def traverse_scenario(
     scenario: Scenario | ScenarioView, plan: GraspPlan | None
 ) -> Scenario | ScenarioView:
     """What a grasp task's VMMP plan is made for (task A's target): a copy of the scenario (or
-    of its view, ``ScenarioView.with_goal``) whose goal is the approach configuration of
-    ``plan`` (its grasp plan), without the grasp and the transport.
+    of its view) whose goal is the approach configuration of ``plan`` (its grasp plan), from
+    the same start among the same obstacles and object, without the grasp and the transport.
 
     A scenario without a grasp goal is returned unchanged (``plan`` None).
     """
@@ -95,7 +99,13 @@ def traverse_scenario(
     if plan is None:
         raise ValueError(f"scenario {name!r} is a grasp task: its traverse needs its grasp plan")
     if isinstance(scenario, ScenarioView):
-        return scenario.with_goal(plan.approach)
+        return dc.replace(
+            scenario,
+            goal=[float(v) for v in plan.approach],
+            grasp=False,
+            transport_points=None,
+            transport_speed_m_s=None,
+        )
     out = copy.deepcopy(scenario)
     out.goal.grasp = False
     out.goal.configuration = plan.approach.tolist()
@@ -193,7 +203,7 @@ class TaskSupervisorLogic:
 
 
 def grasp_and_transport_duration_s(
-    scenario: Scenario | ScenarioView, plan: GraspPlan, robot: Params | None = None
+    view: ScenarioView, plan: GraspPlan, robot: Params | None = None
 ) -> float:
     """Expected time of the task after the traverse (s): the reshape to the grasp shape from
     cold segments (the planner's ThermalClock: melt, bend, solidify per the shape strategy),
@@ -202,7 +212,6 @@ def grasp_and_transport_duration_s(
     the transport path at its speed."""
     from twosr_drake.planning.modegraph import ThermalClock, achieved_params, path_duration_s
 
-    view = view_of(scenario)
     # A grasp task: a transport block is part of its validation.
     assert view.transport_speed_m_s is not None
     params = achieved_params(view.params if robot is None else robot)

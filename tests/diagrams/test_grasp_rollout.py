@@ -32,12 +32,29 @@ def held_out_heart():
     plan = plan_grasp(
         m.outline,
         m.pose,
-        transport_heading_rad(scenario),
+        transport_heading_rad(scenario.transport.control_points),
         robot=p.robot,
         grasp=p.grasp,
         obstacles=scenario.obstacle_polygons(),
     )
-    return scenario, plan, roll_out_bend(scenario, plan)
+    return scenario, plan, roll_out_bend(plan, p, scenario.simulator_config)
+
+
+def _clear_bend(scenario, plan, bend):
+    """grasp_rollout.clear_bend against the scenario's object, obstacles and walls, with its
+    parameters (what rollout_grasp_bend hands it from the run's view)."""
+    from twosr_drake.diagrams.grasp_rollout import clear_bend
+    from twosr_drake.grasping import object_polygon
+
+    m, ws = scenario.manipulandum, scenario.workspace
+    return clear_bend(
+        plan,
+        bend,
+        scenario.params,
+        object_polygon(m.outline, m.pose),
+        scenario.obstacle_polygons(),
+        (ws.x_min, ws.y_min, ws.x_max, ws.y_max),
+    )
 
 
 def _offset_m(plan) -> float:
@@ -55,8 +72,6 @@ def _closest_m(configurations, polygon, robot) -> float:
 def test_the_bend_at_the_spec_approach_offset_would_touch_the_object(held_out_heart):
     from independent_checks import object_outline
 
-    from twosr_drake.diagrams.grasp_rollout import clear_bend
-
     scenario, plan, bend = held_out_heart
     p = scenario.params
     obj = object_outline(scenario, scenario.manipulandum.pose)
@@ -67,7 +82,7 @@ def test_the_bend_at_the_spec_approach_offset_would_touch_the_object(held_out_he
     assert _closest_m(bend, obj, p.robot) < p.grasp.reshape_clearance_m
     # ...so the plan backs off along the push direction, and from its approach the same bend
     # keeps the clearance.
-    accepted = clear_bend(scenario, plan, bend)
+    accepted = _clear_bend(scenario, plan, bend)
     assert _offset_m(accepted) >= _offset_m(plan) + p.grasp.approach_backoff_step_m - 1e-9
     np.testing.assert_array_equal(accepted.pregrasp, plan.pregrasp)
     assert (
@@ -77,8 +92,6 @@ def test_the_bend_at_the_spec_approach_offset_would_touch_the_object(held_out_he
 
 
 def test_no_approach_offset_clears_the_bend(held_out_heart):
-    from twosr_drake.diagrams.grasp_rollout import clear_bend
-
     scenario, plan, bend = held_out_heart
     narrow = copy.deepcopy(scenario)
     narrow.params = dc.replace(
@@ -88,7 +101,7 @@ def test_no_approach_offset_clears_the_bend(held_out_heart):
         ),
     )
     with pytest.raises(GraspError, match="bending into the grasp shape .* the object at 1 of them"):
-        clear_bend(narrow, plan, bend)
+        _clear_bend(narrow, plan, bend)
 
 
 def _obstacle_in_the_sweep(scenario, accepted, bend) -> Polygon:
@@ -130,11 +143,9 @@ def _with_obstacle(scenario, obstacle: Polygon, max_offset_m: float | None = Non
 
 
 def test_an_obstacle_where_the_bend_sweeps_rejects_the_approach(held_out_heart):
-    from twosr_drake.diagrams.grasp_rollout import clear_bend
-
     scenario, plan, bend = held_out_heart
     p = scenario.params
-    accepted = clear_bend(scenario, plan, bend)
+    accepted = _clear_bend(scenario, plan, bend)
     obstacle = _obstacle_in_the_sweep(scenario, accepted, bend)
     # The grasp poses keep clear of it: plan_grasp's own checks pass...
     from twosr_drake.task import transport_heading_rad
@@ -144,7 +155,7 @@ def test_an_obstacle_where_the_bend_sweeps_rejects_the_approach(held_out_heart):
     replanned = plan_grasp(
         m.outline,
         m.pose,
-        transport_heading_rad(scenario),
+        transport_heading_rad(scenario.transport.control_points),
         robot=p.robot,
         grasp=p.grasp,
         obstacles=with_obstacle.obstacle_polygons(),
@@ -154,9 +165,9 @@ def test_an_obstacle_where_the_bend_sweeps_rejects_the_approach(held_out_heart):
     assert _closest_m(_sweep_from(bend, accepted.approach), obstacle, p.robot) == 0.0
     cornered = _with_obstacle(scenario, obstacle, max_offset_m=_offset_m(accepted))
     with pytest.raises(GraspError, match="bending into the grasp shape .* an obstacle or a wall"):
-        clear_bend(cornered, plan, bend)
+        _clear_bend(cornered, plan, bend)
     # With room to back off further, the approach moves on until the bend clears both.
-    further = clear_bend(with_obstacle, plan, bend)
+    further = _clear_bend(with_obstacle, plan, bend)
     assert _offset_m(further) > _offset_m(accepted)
     sweep = _sweep_from(bend, further.approach)
     assert _closest_m(sweep, obstacle, p.robot) >= p.grasp.reshape_clearance_m
@@ -168,13 +179,24 @@ def test_an_obstacle_where_the_bend_sweeps_rejects_the_approach(held_out_heart):
 def test_the_bend_is_the_closed_loops_own(held_out_heart):
     """The rollout is the run's diagram: a grasp run bends the same way, so its melt, bend and
     solidify take what the run's do (not instantaneous transitions)."""
-    from twosr_drake.diagrams.grasp_rollout import bend_budget_s, bend_view
+    from twosr_drake.diagrams.grasp_rollout import bend_budget_s, bend_diagram
 
     scenario, plan, bend = held_out_heart
-    run = bend_view(scenario, plan)
-    assert run.object_outline is None and not run.obstacles and not run.noise.enabled
-    np.testing.assert_array_equal(run.start, plan.approach)
-    np.testing.assert_array_equal(run.goal, plan.pregrasp)
+    # The bend run: the nominal robot (the parameters as given: no noisy twin) from the
+    # approach to the pre-grasp configuration, without the object (nor the obstacles it is
+    # stopped by), the swept footprint measured against them afterwards.
+    diagram = bend_diagram(scenario.params, plan.approach, plan.pregrasp)
+    context = diagram.CreateDefaultContext()
+    station = diagram.GetSubsystemByName("station")
+    assert not station.HasSubsystemNamed("object_contact")
+    assert not station.HasOutputPort("object_pose")
+    np.testing.assert_array_equal(
+        diagram.GetOutputPort("configuration").Eval(context), plan.approach
+    )
+    goal = diagram.GetSubsystemByName("goal")
+    np.testing.assert_array_equal(
+        goal.get_source_value(goal.GetMyContextFromRoot(context)).value(), plan.pregrasp
+    )
     # The transitions take their time: the wheels are held while the segments melt, so
     # nothing moves before the first segment is soft (the bend keeps one sample per control
     # period of a still stretch), at the earliest the planner's melt time from ambient.
@@ -186,17 +208,16 @@ def test_the_bend_is_the_closed_loops_own(held_out_heart):
         * scenario.params.control.control_period_s
     )
     assert first_move_s >= min(clock.melt_s(j, clock.start[j - 1]) for j in (1, 2))
-    assert first_move_s < bend_budget_s(scenario, plan)
+    assert first_move_s < bend_budget_s(plan, scenario.params)
 
 
 def test_preparing_a_run_with_an_obstacle_in_the_bend_is_bad_input(held_out_heart):
     """End to end: prepare_run rolls the bend out itself and refuses the run, naming the field."""
-    from twosr_drake.diagrams.grasp_rollout import clear_bend
     from twosr_drake.errors import ConfigError
     from twosr_drake.run_plan import prepare_run
 
     scenario, plan, bend = held_out_heart
-    accepted = clear_bend(scenario, plan, bend)
+    accepted = _clear_bend(scenario, plan, bend)
     cornered = _with_obstacle(
         scenario, _obstacle_in_the_sweep(scenario, accepted, bend), max_offset_m=_offset_m(accepted)
     )

@@ -77,7 +77,7 @@ def test_the_budget_comes_from_the_plan_and_is_bounded_like_a_stated_one(calls):
     run = prepare_run(scenario)
     margin = scenario.params.planning.execution.duration_margin
     # Independently: the traverse's expected time plus the task after it, times the margin.
-    after = task.grasp_and_transport_duration_s(scenario, run.grasp_plan)
+    after = task.grasp_and_transport_duration_s(run.view, run.grasp_plan)
     assert run.expected_duration_s == pytest.approx(run.vmmp_plan.expected_duration_s + after)
     assert run.time_budget_s == pytest.approx(run.expected_duration_s * margin)
     with pytest.raises(ConfigError, match="duration_s"):

@@ -92,10 +92,12 @@ def test_grasp_and_transport_duration_covers_reshape_moves_and_path():
 
     from twosr_drake import thermal
     from twosr_drake.scenario import load_scenario
+    from twosr_drake.scenario_view import view_of
     from twosr_drake.task import grasp_and_transport_duration_s, grasp_plan
 
     scenario = load_scenario(Path(__file__).resolve().parents[2] / "scenarios" / "grasp_heart.yaml")
-    plan = grasp_plan(scenario)
+    view = view_of(scenario)
+    plan = grasp_plan(view)
     p = np.asarray(scenario.transport.control_points)
     chord = np.hypot(*(p[3] - p[0]))
     melt = min(
@@ -105,6 +107,6 @@ def test_grasp_and_transport_duration_covers_reshape_moves_and_path():
         for j in (1, 2)
     )
     assert np.all(np.abs(plan.curvatures) > scenario.params.control.dkappa_min_per_m)
-    total = grasp_and_transport_duration_s(scenario, plan)
+    total = grasp_and_transport_duration_s(view, plan)
     assert total > chord / scenario.transport.speed_m_s + melt
     assert total < 1200.0

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from shapely.geometry import Polygon
 
+from twosr_drake.scenario_view import view_of
 from twosr_drake.task import grasp_plan
 from twosr_drake.task_cases import (
     SHAPES,
@@ -55,6 +56,6 @@ def test_a_case_is_a_graspable_task_of_the_experiments_kind(seed):
     assert 0.6 - 1e-4 <= np.hypot(*(p[3] - p[0])) <= 0.8 + 1e-4
     assert np.hypot(*(p[1] - p[0])) == pytest.approx(0.3, abs=1e-4)  # paper 5.3
     assert np.hypot(*(p[3] - p[2])) == pytest.approx(0.2, abs=1e-4)
-    grasp = grasp_plan(scenario)  # plannable
+    grasp = grasp_plan(view_of(scenario))  # plannable
     start = np.asarray(scenario.initial_configuration)
     assert 0.2 < np.hypot(*(start[:2] - grasp.approach[:2])) < 0.6

@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses as dc
 import functools
 import time
+from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING, Any
 
 import networkx as nx
@@ -162,9 +163,9 @@ class VmmpPlan:
         return float(sum(self.timings_s.values()))
 
 
-def scenario_obstacles(scenario: Scenario | ScenarioView) -> list:
+def scenario_obstacles(scenario: Scenario) -> list:
     """The scenario's obstacles for planning: the static polygons and the manipulandum."""
-    return view_of(scenario).planning_obstacles()
+    return list(view_of(scenario).planning_obstacles)
 
 
 @dc.dataclass(frozen=True)
@@ -210,15 +211,17 @@ def plan_guide(scenario: Scenario | ScenarioView, params: Params | None = None) 
     Raises PlanningError when stage 1 or 2 finds no passage (with the outputs so far, params
     and timings_s among them, in ``partial``); a later stage that fails is a guide error, and
     its output and the later ones are None.
+
+    ``scenario``: a Scenario (resolved here, once) or its view (plan_vmmp's, prepare_run's).
     """
-    view = view_of(scenario)
+    view = scenario if isinstance(scenario, ScenarioView) else view_of(scenario)
     params = params if params is not None else view.params
     if view.goal is None:
         raise PlanningError("paths", "the scenario has no goal configuration to plan to")
     q_start = np.asarray(view.start, dtype=float)
     q_goal = np.asarray(view.goal, dtype=float)
     bounds = view.workspace_bounds
-    obstacles = view.planning_obstacles()
+    obstacles = list(view.planning_obstacles)
     timings: dict[str, float] = {}
 
     clock = time.perf_counter()
@@ -304,7 +307,12 @@ def plan_guide(scenario: Scenario | ScenarioView, params: Params | None = None) 
     )
 
 
-def plan_vmmp(scenario: Scenario | ScenarioView, params: Params | None = None) -> VmmpPlan:
+def plan_vmmp(
+    scenario: Scenario | ScenarioView,
+    params: Params | None = None,
+    *,
+    on_planning_error: Callable[[PlanningError, ScenarioView], Iterable[str]] | None = None,
+) -> VmmpPlan:
     """Plan the motion and morphology from the scenario's start to its goal configuration.
 
     Stages 1-2 must find a traversable passage; stages 3-7 are VMMP's guide (a route, fitted
@@ -321,15 +329,29 @@ def plan_vmmp(scenario: Scenario | ScenarioView, params: Params | None = None) -
     Args:
         scenario: a loaded Scenario (workspace, obstacles, manipulandum, initial and goal
             configurations, optional initial temperatures), or its view
-            (twosr_drake.scenario_view: what run_plan.prepare_run hands on).
+            (twosr_drake.scenario_view: what run_plan.prepare_run hands on); a Scenario is
+            resolved here, once.
         params: overrides scenario.params when given.
+        on_planning_error: called as ``on_planning_error(error, view)`` on a PlanningError
+            (``view``: the view planned); the error is raised again with the detail lines it
+            returns (PlanningError.extended): ``twosr`` draws the stages that ran.
 
     Raises:
         PlanningError: naming the stage and where, with ``partial`` holding every stage's
             output that was computed: no traversable passage, or no rigid-move/reshape
             sequence reaches the goal (its details then end with the guide's errors).
     """
-    view = view_of(scenario)
+    view = scenario if isinstance(scenario, ScenarioView) else view_of(scenario)
+    try:
+        return _plan_vmmp(view, params)
+    except PlanningError as error:
+        if on_planning_error is None:
+            raise
+        raise error.extended(on_planning_error(error, view)) from error
+
+
+def _plan_vmmp(view: ScenarioView, params: Params | None) -> VmmpPlan:
+    """plan_vmmp of a view."""
     guide = plan_guide(view, params)
     params = guide.params
     q_start = np.asarray(view.start, dtype=float)
@@ -344,7 +366,7 @@ def plan_vmmp(scenario: Scenario | ScenarioView, params: Params | None = None) -
         plan_mode_graph,
         q_start,
         q_goal,
-        view.planning_obstacles(),
+        list(view.planning_obstacles),
         bounds,
         params,
         guide_configurations=None if guide.fit is None else guide.fit.configurations,

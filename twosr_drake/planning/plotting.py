@@ -55,7 +55,7 @@ def _scene(scenario: Scenario | ScenarioView) -> _Scene:
     return _Scene(
         name=view.name,
         workspace_bounds=view.workspace_bounds,
-        obstacles=view.planning_obstacles(),
+        obstacles=list(view.planning_obstacles),
         start=view.start,
         goal=view.goal,
     )
