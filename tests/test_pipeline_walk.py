@@ -52,16 +52,10 @@ def test_entries_count_a_return_to_a_module_as_a_second_entry(pipeline_walk):
 
 REENTERED = {
     "open_floor": {
-        "twosr_drake.scenario_view": 6,
-        "twosr_drake.run_plan": 4,
+        "twosr_drake.scenario_view": 2,
     },
     "grasp_bean": {
-        "twosr_drake.scenario_view": 23,
-        "twosr_drake.run_plan": 6,
-        "twosr_drake.diagrams.grasp_rollout": 5,
-        "twosr_drake.task": 6,
-        "twosr_drake.diagrams.station": 2,
-        "twosr_drake.planning.pipeline": 2,
+        "twosr_drake.scenario_view": 3,
     },
 }
 """Entries of the modules the walk (views walked) re-enters, measured on main 8899a45 (the
