@@ -95,15 +95,14 @@ def bend_diagram(params: Params, start, goal) -> Diagram:
     builder = DiagramBuilder()
     station = builder.AddSystem(MakeSimulatedStation(params, start))
     fsm = add_stiffness_fsm(builder, station, params)
-    mm, mpc = add_controllers(builder, fsm, params)
+    estimator, mm, mpc = add_controllers(builder, fsm, params)
     goal_source = builder.AddNamedSystem(
         "goal", ConstantVectorSource(np.asarray(goal, dtype=float))
     )
     builder.Connect(goal_source.get_output_port(), mm.GetInputPort("goal_configuration"))
-    for target in (mm, mpc):
-        builder.Connect(
-            station.GetOutputPort("configuration"), target.GetInputPort("configuration")
-        )
+    builder.Connect(
+        station.GetOutputPort("configuration"), estimator.GetInputPort("measured_configuration")
+    )
     builder.Connect(mpc.GetOutputPort("velocity_command"), station.GetInputPort("velocity_command"))
     builder.ExportOutput(station.GetOutputPort("configuration"), "configuration")
     builder.ExportOutput(mm.GetOutputPort("phase"), "phase")

@@ -264,9 +264,9 @@ def make_simulation_diagram(
 ) -> Diagram:
     """Build the simulation diagram of a run, named ``twosr_<scenario name>``.
 
-    Its subsystems are named (``station``, ``stiffness_fsm``, ``mm_controller``, ``mpc``,
-    ``goal`` or ``vmmp_source``, the schedule sources, and one ``log_<field>`` VectorLogSink
-    per SimulationLog field). A closed-loop diagram exports the output port ``goal_reached``.
+    Its subsystems are named (``station``, ``stiffness_fsm``, ``curvature_estimator``,
+    ``mm_controller``, ``mpc``, ``goal`` or ``vmmp_source``, the schedule sources, and one
+    ``log_<field>`` VectorLogSink per SimulationLog field). A closed-loop diagram exports the output port ``goal_reached``.
 
     A grasp scenario (``goal: {grasp: true}``) runs the whole task: VMMP to the grasp's
     approach configuration (``RunPlan.vmmp_plan``), then the ``task_supervisor`` (TaskSupervisor)
@@ -372,15 +372,14 @@ def make_simulation_diagram(
         logged.update(velocity_command=velocity, stiffness_request=request)
     else:
         goal, vmmp_source = _goal_reference(builder, view.goal, view.grasp, plan, params)
-        mm, mpc = add_controllers(builder, fsm, params)
+        estimator, mm, mpc = add_controllers(builder, fsm, params)
         if task is None:
             builder.Connect(goal, mm.GetInputPort("goal_configuration"))
         measured = station.GetOutputPort("configuration")
         if simulated and noise.mocap_enabled:
             measured = _add_mocap(builder, measured, noise, params.control.control_period_s)
             logged.update(measured_configuration=measured)
-        for target in (mm, mpc):
-            builder.Connect(measured, target.GetInputPort("configuration"))
+        builder.Connect(measured, estimator.GetInputPort("measured_configuration"))
         if vmmp_source is not None and task is None:
             # Follow the plan between waypoints: the leg for the MPC's horizon, each
             # waypoint's tolerances and speed (control.tracking). A grasp task's supervisor

@@ -29,7 +29,8 @@ class MotionMorphologyController(LeafSystem):
     """Decides the stiffness requests, the MPC's reference and mode, and the wheel hold.
 
     Input ports:
-        configuration (5): measured q.
+        configuration (5): q with the controllers' curvature estimate (the
+            CurvatureEstimator's ``estimated_configuration``, or a measured q taken as exact).
         goal_configuration (5): the target q* (scenario goal or a planner's reference).
         believed_stiffness (2): from the StiffnessFSM, 1 flexible.
         transition_in_progress (1): from the StiffnessFSM, 1 while any segment changes.
@@ -38,12 +39,16 @@ class MotionMorphologyController(LeafSystem):
             twosr_drake.control.tracking.local_tolerances); they replace the supervisor
             parameters' position_tolerance_m, angle_tolerance_rad and shape_tolerance_per_m.
             Left unconnected, those hold.
+        curvature_std (2, optional): the curvature estimate's standard deviation (the
+            CurvatureEstimator's): a shape is judged on it (control.supervisor). Left
+            unconnected, 0: the configuration is taken as exact.
     Output ports:
         stiffness_request (2): to the FSM, per segment -1 solidify, 0 keep, +1 melt.
         reference_configuration (5): to the MPC.
         mode (2): to the MPC, the believed stiffness the MPC must plan for.
         hold (1): to the MPC's ``hold`` input, 1 while a transition is pending or about to
-            start: the wheels stay at zero. It is also 1 before the first update, so the MPC
+            start, or while a shape near its target is measured at rest: the wheels stay at
+            zero. It is also 1 before the first update, so the MPC
             never moves on the initial (empty) reference.
         target_reached (1): 1 when the robot is rigid with pose and shape within tolerance
             (ControlParams position_tolerance_m, angle_tolerance_rad, dkappa_min_per_m).
@@ -81,6 +86,7 @@ class MotionMorphologyController(LeafSystem):
         self._believed_port = self.DeclareVectorInputPort("believed_stiffness", 2)
         self._transition_port = self.DeclareVectorInputPort("transition_in_progress", 1)
         self._tolerance_port = self.DeclareVectorInputPort("tolerances", 3)
+        self._std_port = self.DeclareVectorInputPort("curvature_std", 2)
         self._request_index = self.DeclareDiscreteState(2)
         self._reference_index = self.DeclareDiscreteState(5)
         self._mode_index = self.DeclareDiscreteState(2)
@@ -138,6 +144,7 @@ class MotionMorphologyController(LeafSystem):
             self._goal_port.Eval(context),
             self._believed_port.Eval(context),
             self._transition_port.Eval(context)[0] > 0.5,
+            self._std_port.Eval(context) if self._std_port.HasValue(context) else (0.0, 0.0),
         )
         values = {
             self._request_index: command.stiffness_request,

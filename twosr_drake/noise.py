@@ -401,8 +401,8 @@ def budget_params(params: Params, noise: NoiseParams) -> Params:
 
 def controller_params(params: Params, noise: NoiseParams) -> Params:
     """The controllers' parameters: nominal, at the noisy loop's control period, with the
-    supervisor told the curvature measurement's noise (it judges a shape on an estimate
-    whose noise follows from it, ControlParams.curvature_measurement_std_per_m).
+    controllers told the curvature measurement's noise (their curvature estimate weighs the
+    samples by it, ControlParams.curvature_measurement_std_per_m).
 
     A slower loop also lengthens the trajectory source's settle time, which must cover two
     control periods (``Params.validate``).

@@ -1359,10 +1359,10 @@ class ControlParams:
         0.0,
         "1/m",
         non_negative(MAX_CURVATURE_INPUT_PER_M),
-        "standard deviation of the curvature measurement the supervisor sees (the noisy twin's "
-        "mocap_curvature_std_per_m, set by noise.controller_params): a shaping phase is judged "
-        "on a curvature estimate whose noise it derives from this "
-        "(control.supervisor.shape_estimate_gain); 0, the ideal measurement, judges each sample.",
+        "standard deviation of the curvature measurement the controllers see (the noisy twin's "
+        "mocap_curvature_std_per_m, set by noise.controller_params): the supervisor and the MPC "
+        "act on one curvature estimate made with it (control.estimate, "
+        "systems/curvature_estimator.py); 0, the ideal measurement, takes each sample as exact.",
     )
     position_tolerance_m: float = param(
         0.018, "m", LENGTH, "the target is reached with the position within this."

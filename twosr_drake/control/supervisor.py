@@ -25,11 +25,14 @@ A shaping phase is judged on a curvature estimate, not on one sample: with a noi
 measurement (ControlParams.curvature_measurement_std_per_m, the noisy twin's 0.5 1/m) a single
 sample of a segment still bending fast toward its target falls inside the tolerance early, and
 the segment solidifies where it is (measured on TUNING tight_field(1004, "bay"): solidified
-1.68 1/m short of its target on a sample 1.1 1/m above the truth). The estimate is a
-first-order filter restarted at each shaping phase, its gain (``shape_estimate_gain``) such
-that ESTIMATE_SIGMAS of its standard deviation take half the tolerance; "within tolerance"
-then means within the other half, so the true shape is within the whole with that
-confidence. With no measurement noise the gain is 1 and the band the whole tolerance: every
+1.68 1/m short of its target on a sample 1.1 1/m above the truth). The configuration the
+supervisor gets carries the controllers' one curvature estimate, with its standard deviation
+(twosr_drake.control.estimate, systems/curvature_estimator.py; the MPC acts on the same one). A
+segment counts as shaped when the estimate is within ``shape_estimate_band`` of its target
+(half the tolerance with the twin's noise) and ESTIMATE_SIGMAS of its standard deviation
+within the whole tolerance; an estimate within the band but not yet that sure holds the wheels
+(the phase stays SHAPE, the stall clock stopped) until more samples of the still shape decide
+it. With no measurement noise the band is the whole tolerance and the deviation 0: every
 sample is judged alone, as before.
 benchmarks/soften_strategy.py measures the time to target of each.
 """
@@ -53,7 +56,8 @@ ESTIMATE_SIGMAS = 2.0
 
 
 def shape_estimate_gain(std_per_m: float, tolerance_per_m: float) -> float:
-    """Gain of the supervisor's first-order curvature estimate (module docstring).
+    """Gain of a first-order curvature filter precise enough to judge a shape on
+    (``shape_estimate_band`` is its stationary spread's room in the tolerance).
 
     The filter x <- x + a (z - x) on samples of standard deviation s has the stationary
     standard deviation s sqrt(a / (2 - a)); a is chosen so that ESTIMATE_SIGMAS of it are half
@@ -66,9 +70,9 @@ def shape_estimate_gain(std_per_m: float, tolerance_per_m: float) -> float:
 
 
 def shape_estimate_band(std_per_m: float, tolerance_per_m: float) -> float:
-    """The estimate's curvature error below which a segment counts as shaped: the tolerance
-    less ESTIMATE_SIGMAS standard deviations of the estimate (the whole tolerance without
-    noise)."""
+    """The estimate's curvature error below which a segment can count as shaped: the tolerance
+    less ESTIMATE_SIGMAS stationary standard deviations of ``shape_estimate_gain``'s filter
+    (half the tolerance when the noise needs a filter, the whole tolerance without noise)."""
     gain = shape_estimate_gain(std_per_m, tolerance_per_m)
     return tolerance_per_m - ESTIMATE_SIGMAS * std_per_m * math.sqrt(gain / (2.0 - gain))
 
@@ -92,25 +96,20 @@ class SupervisorState:
             shaping began; the rigid MPC corrects the pose afterwards).
         best_error: the lowest summed curvature error of the flexible segments in this phase.
         best_time_s: when best_error was last improved by shape_progress_per_m.
-        kappa_estimate: [kappa1, kappa2] the shaping phase's curvature estimate (1/m; module
-            docstring), restarted at the measurement when the phase starts.
     """
 
     desired: np.ndarray = dc.field(default_factory=lambda: np.zeros(2))
     anchor_pose: np.ndarray = dc.field(default_factory=lambda: np.zeros(3))
     best_error: float = math.inf
     best_time_s: float = 0.0
-    kappa_estimate: np.ndarray = dc.field(default_factory=lambda: np.zeros(2))
 
     def to_vector(self) -> np.ndarray:
-        return np.r_[
-            self.desired, self.anchor_pose, self.best_error, self.best_time_s, self.kappa_estimate
-        ]
+        return np.r_[self.desired, self.anchor_pose, self.best_error, self.best_time_s]
 
     @classmethod
     def from_vector(cls, v) -> SupervisorState:
         v = np.asarray(v, float)
-        return cls(v[0:2].copy(), v[2:5].copy(), float(v[5]), float(v[6]), v[7:9].copy())
+        return cls(v[0:2].copy(), v[2:5].copy(), float(v[5]), float(v[6]))
 
 
 @dc.dataclass
@@ -121,7 +120,8 @@ class SupervisorCommand:
         stiffness_request: per segment -1 solidify, 0 keep, +1 melt.
         reference: reference configuration for the MPC.
         mode: stiffness [s1, s2] the MPC must use (the believed stiffness).
-        hold: the wheels must stay still (a transition is pending or about to start).
+        hold: the wheels must stay still (a transition is pending or about to start, or a
+            shape near its target is being measured at rest).
         target_reached: pose within the position and angle tolerances and every curvature
             within dkappa_min, with the robot rigid.
         phase: what the supervisor is doing.
@@ -206,36 +206,47 @@ class Supervisor:
         return needs.astype(float)
 
     def step(
-        self, memory: SupervisorState, time_s: float, q, goal, believed, in_transition: bool
+        self,
+        memory: SupervisorState,
+        time_s: float,
+        q,
+        goal,
+        believed,
+        in_transition: bool,
+        curvature_std=(0.0, 0.0),
     ) -> tuple[SupervisorState, SupervisorCommand]:
-        """One update: the new memory and the outputs."""
+        """One update: the new memory and the outputs.
+
+        ``q`` carries the curvature estimate and ``curvature_std`` its standard deviation per
+        segment (module docstring; 0, the measurement taken as exact)."""
         c = self.control
         q = np.asarray(q, float)
+        curvature_std = np.asarray(curvature_std, float)
         goal = np.asarray(goal, float)
         believed = (np.asarray(believed, float) > 0.5).astype(float)
         kappa_goal = self.goal_curvatures(goal)
         error = np.abs(kappa_goal - q[3:5])
-        memory = dc.replace(
-            memory, desired=memory.desired.copy(), kappa_estimate=memory.kappa_estimate.copy()
-        )
+        memory = dc.replace(memory, desired=memory.desired.copy())
         settled = not in_transition and np.array_equal(memory.desired, believed)
+        measuring = False
 
         if settled and believed.any():
             soft = believed > 0.5
-            std = c.curvature_measurement_std_per_m
-            gain = shape_estimate_gain(std, c.shape_tolerance_per_m)
-            if gain < 1.0:
-                memory.kappa_estimate += gain * (q[3:5] - memory.kappa_estimate)
-            else:
-                memory.kappa_estimate = q[3:5].copy()
-            shaped = np.abs(kappa_goal - memory.kappa_estimate)
-            total = float(shaped[soft].sum())
-            if total < memory.best_error - c.shape_progress_per_m:
-                memory.best_error, memory.best_time_s = total, time_s
+            band = shape_estimate_band(c.curvature_measurement_std_per_m, c.shape_tolerance_per_m)
+            in_band = bool((error[soft] <= band).all())
+            sure = bool(
+                (
+                    error[soft] + ESTIMATE_SIGMAS * curvature_std[soft] <= c.shape_tolerance_per_m
+                ).all()
+            )
+            # Measuring a still shape is not a stall: its clock starts when shaping resumes.
+            measuring = in_band and not sure
+            total = float(error[soft].sum())
+            if total < memory.best_error - c.shape_progress_per_m or measuring:
+                memory.best_error, memory.best_time_s = min(total, memory.best_error), time_s
             stalled = time_s - memory.best_time_s > c.shape_stall_s
-            band = shape_estimate_band(std, c.shape_tolerance_per_m)
-            if (shaped[soft] <= band).all() or stalled:
-                memory.desired = self._after_shaping(shaped, soft, stalled)
+            if (in_band and sure) or stalled:
+                memory.desired = self._after_shaping(error, soft, stalled)
                 settled = False
         elif settled and (error > c.dkappa_min_per_m).any():
             memory.desired = self.segments_to_soften(q, goal)
@@ -246,7 +257,6 @@ class Supervisor:
             # A shaping phase starts when the transition ends: its stall clock starts then.
             memory.best_error, memory.best_time_s = math.inf, time_s
             memory.anchor_pose = q[:3].copy()
-            memory.kappa_estimate = q[3:5].copy()
             reference = np.r_[memory.anchor_pose, kappa_goal]
             return memory, SupervisorCommand(
                 request, reference, believed, True, False, Phase.TRANSITION
@@ -254,7 +264,7 @@ class Supervisor:
         if believed.any():
             reference = np.r_[memory.anchor_pose, kappa_goal]
             return memory, SupervisorCommand(
-                request, reference, believed, False, False, Phase.SHAPE
+                request, reference, believed, measuring, False, Phase.SHAPE
             )
         reached = bool(
             np.hypot(*(goal[:2] - q[:2])) <= c.position_tolerance_m

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from twosr_drake.control.estimate import estimate_update
 from twosr_drake.control.supervisor import (
     ESTIMATE_SIGMAS,
     Phase,
@@ -24,9 +25,9 @@ def make(strategy="auto", **overrides):
     return Supervisor(params.robot, params.control), params.control
 
 
-def step(sup, memory, q, goal, believed, in_transition=False, t=0.0):
+def step(sup, memory, q, goal, believed, in_transition=False, t=0.0, std=(0.0, 0.0)):
     return sup.step(
-        memory, t, np.asarray(q, float), np.asarray(goal, float), believed, in_transition
+        memory, t, np.asarray(q, float), np.asarray(goal, float), believed, in_transition, std
     )
 
 
@@ -229,8 +230,10 @@ def _shaping_memory(sup, goal):
 
 
 def test_a_noisy_sample_inside_the_tolerance_does_not_solidify_a_shape_outside_it():
-    # Fixed noisy inputs: the head truly 1.5 tolerances short of its goal (still shaping),
-    # the measurement noise 0.5 1/m; one sample lands inside the tolerance (+1.6 std).
+    # Fixed noisy inputs: the head truly 1.5 tolerances short of its goal and still bending
+    # (0.6 1/m per period), the measurement noise 0.5 1/m; one sample lands inside the
+    # tolerance (+1.6 std). The supervisor gets the controllers' estimate of the samples
+    # (control.estimate) with its standard deviation.
     goal = [0.0, 0.0, 0.0, 10.0, 0.0]
     tolerance, std = 1.0, 0.5
     true_kappa = 10.0 - 1.5 * tolerance
@@ -239,27 +242,57 @@ def test_a_noisy_sample_inside_the_tolerance_does_not_solidify_a_shape_outside_i
     memory = _shaping_memory(noiseless, goal)
     memory, cmd = step(noiseless, memory, [0, 0, 0, true_kappa, 0], goal, HEAD, t=40.0)
     memory, cmd = step(noiseless, memory, lucky, goal, HEAD, t=40.2)
-    np.testing.assert_array_equal(cmd.stiffness_request, [-1, 0])  # today's single-sample rule
+    np.testing.assert_array_equal(cmd.stiffness_request, [-1, 0])  # the single-sample rule
     noisy, _ = make(shape_tolerance_per_m=tolerance, curvature_measurement_std_per_m=std)
     memory = _shaping_memory(noisy, goal)
-    memory, cmd = step(noisy, memory, [0, 0, 0, true_kappa, 0], goal, HEAD, t=40.0)
-    memory, cmd = step(noisy, memory, lucky, goal, HEAD, t=40.2)
+    estimate, variance = np.array([true_kappa - 0.6, 0.0]), np.full(2, std**2)
+    for t, sample in ((40.0, [0, 0, 0, true_kappa, 0]), (40.2, lucky)):
+        estimate, variance = estimate_update(estimate, variance, sample[3:], [0.6, 0.0], std)
+        q = np.r_[0.0, 0.0, 0.0, estimate]
+        memory, cmd = step(noisy, memory, q, goal, HEAD, t=t, std=np.sqrt(variance))
     np.testing.assert_array_equal(cmd.stiffness_request, [0, 0])
     assert cmd.phase == Phase.SHAPE
 
 
 def test_a_noisy_shape_at_its_goal_solidifies_within_the_tolerance():
-    # The head truly at its goal, seeded N(0, 0.5) samples: the supervisor solidifies, and
-    # the estimate it decided on is inside the band.
+    # The head truly at its goal, held still (the estimate averages), seeded N(0, 0.5)
+    # samples: the supervisor solidifies, and the estimate it decided on is inside the band
+    # and sure to ESTIMATE_SIGMAS within the whole tolerance.
     goal = [0.0, 0.0, 0.0, 10.0, 0.0]
     tolerance, std = 0.3, 0.5
     sup, _ = make(shape_tolerance_per_m=tolerance, curvature_measurement_std_per_m=std)
     memory = _shaping_memory(sup, goal)
     noise = np.random.default_rng(3).normal(0.0, std, 2000)
-    for k, n in enumerate(noise):
-        memory, cmd = step(sup, memory, [0, 0, 0, 10.0 + n, 0], goal, HEAD, t=40.0 + 0.21 * k)
+    estimate, variance = np.array([10.0 + noise[0], 0.0]), np.full(2, std**2)
+    for k, n in enumerate(noise[1:]):
+        estimate, variance = estimate_update(estimate, variance, [10.0 + n, 0.0], [0, 0], std)
+        q = np.r_[0.0, 0.0, 0.0, estimate]
+        memory, cmd = step(sup, memory, q, goal, HEAD, t=40.0 + 0.21 * k, std=np.sqrt(variance))
         if cmd.stiffness_request[0] < 0:
             break
     else:
         pytest.fail("never solidified")
-    assert abs(memory.kappa_estimate[0] - 10.0) <= shape_estimate_band(std, tolerance)
+    assert abs(estimate[0] - 10.0) <= shape_estimate_band(std, tolerance)
+    assert abs(estimate[0] - 10.0) + ESTIMATE_SIGMAS * np.sqrt(variance[0]) <= tolerance
+
+
+def test_a_shape_in_the_band_but_not_sure_is_measured_with_the_wheels_held():
+    # The estimate within the band, its deviation too large to be sure: the wheels are held
+    # (the MPC does not move the shape on the noise) and the phase stays SHAPE, however long
+    # the measuring takes (it is not a stall); once sure, the head solidifies.
+    goal = [0.0, 0.0, 0.0, 10.0, 0.0]
+    tolerance, std = 0.3, 0.5
+    sup, c = make(shape_tolerance_per_m=tolerance, curvature_measurement_std_per_m=std)
+    memory = _shaping_memory(sup, goal)
+    q = [0, 0, 0, 10.05, 0]  # error 0.05, in the band (0.15)
+    for k in range(60):
+        t = 40.0 + k * c.shape_stall_s / 10.0  # six stall times in all
+        memory, cmd = step(sup, memory, q, goal, HEAD, t=t, std=(0.2, 0.0))
+        assert cmd.hold and cmd.phase == Phase.SHAPE
+        np.testing.assert_array_equal(cmd.stiffness_request, [0, 0])
+    memory, cmd = step(sup, memory, q, goal, HEAD, t=t + 0.21, std=(0.1, 0.0))
+    np.testing.assert_array_equal(cmd.stiffness_request, [-1, 0])
+    # Outside the band the MPC shapes (no hold) whatever the deviation.
+    memory = _shaping_memory(sup, goal)
+    _, cmd = step(sup, memory, [0, 0, 0, 9.7, 0], goal, HEAD, t=40.0, std=(0.2, 0.0))
+    assert not cmd.hold and cmd.phase == Phase.SHAPE
