@@ -4,8 +4,8 @@ is a package function receiving the Scenario, its ScenarioView or its RunPlan, a
 entered when a stop is in another module than the previous stop).
 
 With the views walked the figure does not hold yet (benchmarks/README.md, "The walk ..."):
-the run path still calls back into ``scenario_view`` (``view_of`` of a view, the view's
-methods), ``run_plan``, ``task`` and the grasp rollout between its stages. The test holds the
+the run path still calls back into ``scenario_view`` (``view_of`` of a view) after
+``prepare_run``. The test holds the
 walk to the modules measured re-entered (REENTERED) and their entries: a change that
 re-enters another module, or enters one more often, fails; one that removes re-entries
 shrinks the table."""
@@ -65,7 +65,14 @@ traverse's one home in ``task`` since 9e41ff8: grasp_bean's two traverse stops m
 pipeline once per step (no ``cli`` helper between them), the plan's figures read the view
 once and draw plain data, and ``make_simulation_diagram`` reads the RunPlan before it builds
 (the station last): ``cli``, ``planning.plotting`` and ``diagrams.simulation`` left the
-table, and grasp_bean's ``scenario_view`` went 27 -> 23 (51 entries in all)."""
+table, and grasp_bean's ``scenario_view`` went 27 -> 23 (51 entries in all). The prepare
+side enters each of its modules once since ``prepare_run`` reads straight through its stages
+(the grasp rollout, the task, the planner), each handed the view, which is plain data (no
+method), its helpers plain values: ``run_plan``, ``task``, ``diagrams.grasp_rollout``,
+``diagrams.station`` (the bend runs on ``MakeSimulatedStation``) and ``planning.pipeline``
+left the table, ``scenario_view`` 23 -> 3 (grasp_bean 15 entries in all, open_floor 11): the
+view resolved again (``view_of`` of a view) by the plan's figures (``plotting._scene``) and
+the collision witness (``simulation.footprint_clearance_system``)."""
 
 
 # grasp_bean: a grasp task (the grasp's bend rolled out, a VMMP plan to its approach, the
