@@ -80,12 +80,10 @@ FOOTPRINT_CLEARANCE = "footprint_clearance"
 """Name of the FootprintClearance subsystem (the collision witness) of every diagram."""
 
 
-def footprint_clearance_system(
-    scenario: Scenario | ScenarioView, params: Params
-) -> FootprintClearance:
-    """The run's FootprintClearance: the scenario's obstacles, the manipulandum too unless the
-    run grasps it (a grasp ends pressing on it by design), and the workspace walls."""
-    view = view_of(scenario)
+def footprint_clearance_system(view: ScenarioView, params: Params) -> FootprintClearance:
+    """The run's FootprintClearance (``view``: RunPlan.view): the scenario's obstacles, the
+    manipulandum too unless the run grasps it (a grasp ends pressing on it by design), and the
+    workspace walls."""
     obstacles = list(view.obstacles)
     if view.object_polygon is not None and not view.grasp:
         obstacles.append(view.object_polygon)

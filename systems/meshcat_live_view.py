@@ -15,16 +15,15 @@ from twosr_drake.meshcat_scene import (
     pose_robot,
     show_stiffness,
 )
-from twosr_drake.scenario import Scenario
-from twosr_drake.scenario_view import ScenarioView, view_of
+from twosr_drake.scenario_view import ScenarioView
 from twosr_drake.systems.lifetime import weak_callback
 
 
-def top_down_camera_position(scenario: Scenario | ScenarioView) -> np.ndarray:
+def top_down_camera_position(scene: ScenarioView) -> np.ndarray:
     """Where the live view's camera looks down from (world, m): above the workspace's centre,
     high enough that Meshcat's default perspective camera (its vertical field of view) takes in
-    the workspace and its margin (animation.view_margin_m) along its longer side."""
-    scene = view_of(scenario)
+    the workspace and its margin (animation.view_margin_m) along its longer side (``scene``:
+    the run's view, twosr_drake.scenario_view)."""
     x_min, y_min, x_max, y_max = scene.workspace_bounds
     half_extent_m = max(x_max - x_min, y_max - y_min) / 2.0 + scene.params.animation.view_margin_m
     half_fov_rad = np.radians(Meshcat.PerspectiveCamera().fov) / 2.0
@@ -51,8 +50,8 @@ class MeshcatLiveView(LeafSystem):
 
     Args:
         meshcat: the Meshcat to draw into (its URL is the user's to open).
-        scenario: workspace, obstacles, manipulandum, goal and params (robot, animation): the
-            run's view (twosr_drake.scenario_view), or a Scenario, read into one here.
+        scene: the run's view (RunPlan.view, twosr_drake.scenario_view): workspace,
+            obstacles, manipulandum, goal and params (robot, animation).
         waypoints: the VMMP plan's waypoints (w, 5), drawn as the path of {B}; None: no plan.
         transport_xy: a grasp task's transport reference points (n, 2); None: none.
         moving_object: the run moves the manipulandum (declares ``object_pose``).
@@ -63,7 +62,7 @@ class MeshcatLiveView(LeafSystem):
     def __init__(
         self,
         meshcat: Meshcat,
-        scenario: Scenario | ScenarioView,
+        scene: ScenarioView,
         *,
         waypoints=None,
         transport_xy=None,
@@ -71,7 +70,7 @@ class MeshcatLiveView(LeafSystem):
     ):
         super().__init__()
         self._meshcat = meshcat
-        self._scene = view_of(scenario)
+        self._scene = scene
         self._waypoints = None if waypoints is None else np.asarray(waypoints, dtype=float)
         self._transport_xy = None if transport_xy is None else np.asarray(transport_xy, dtype=float)
         self._moving_object = moving_object

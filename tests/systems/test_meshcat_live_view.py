@@ -27,6 +27,7 @@ from twosr_drake.meshcat_scene import (
 )
 from twosr_drake.params import AnimationParams, RobotParams
 from twosr_drake.scenario import Goal, Manipulandum, Obstacle, Scenario
+from twosr_drake.scenario_view import view_of
 from twosr_drake.systems.meshcat_live_view import MeshcatLiveView, top_down_camera_position
 
 
@@ -104,7 +105,7 @@ def test_live_view_draws_the_scene_and_follows_its_inputs():
     meshcat.SetObject(f"{ROOT}/stale", Box(0.1, 0.1, 0.1))
     builder = DiagramBuilder()
     view = builder.AddSystem(
-        MeshcatLiveView(meshcat, scenario, waypoints=waypoints, moving_object=True)
+        MeshcatLiveView(meshcat, view_of(scenario), waypoints=waypoints, moving_object=True)
     )
     for port, value in (
         ("configuration", q),
@@ -146,7 +147,7 @@ def test_live_view_draws_the_scene_and_follows_its_inputs():
 def test_the_camera_takes_in_the_workspace():
     scenario = _scenario()
     ws, margin = scenario.workspace, scenario.params.animation.view_margin_m
-    x, y, z = top_down_camera_position(scenario)
+    x, y, z = top_down_camera_position(view_of(scenario))
     assert (x, y) == pytest.approx(((ws.x_min + ws.x_max) / 2, (ws.y_min + ws.y_max) / 2))
     half_fov = math.radians(Meshcat.PerspectiveCamera().fov) / 2
     for half_extent in ((ws.x_max - ws.x_min) / 2 + margin, (ws.y_max - ws.y_min) / 2 + margin):
