@@ -3,12 +3,10 @@ each module of the package once (benchmarks/pipeline_walk.py states the definiti
 is a package function receiving the Scenario, its ScenarioView or its RunPlan, a module is
 entered when a stop is in another module than the previous stop).
 
-With the views walked the figure does not hold yet (benchmarks/README.md, "The walk ..."):
-the run path still calls back into ``scenario_view`` (``view_of`` of a view) after
-``prepare_run``. The test holds the
-walk to the modules measured re-entered (REENTERED) and their entries: a change that
-re-enters another module, or enters one more often, fails; one that removes re-entries
-shrinks the table."""
+The figure holds with the views walked (benchmarks/README.md, "The walk ..."): every stage
+receives the run's view at its entry and hands its helpers plain values, the CLI calls the
+pipeline once per step, and no stage resolves the view again. The test asserts it on
+open_floor and on a grasp task: a change that re-enters any module fails."""
 
 from __future__ import annotations
 
@@ -50,31 +48,6 @@ def test_entries_count_a_return_to_a_module_as_a_second_entry(pipeline_walk):
     assert (walk.modules, walk.climbs) == (2, 1)
 
 
-REENTERED = {
-    "open_floor": {
-        "twosr_drake.scenario_view": 2,
-    },
-    "grasp_bean": {
-        "twosr_drake.scenario_view": 3,
-    },
-}
-"""Entries of the modules the walk (views walked) re-enters, measured on main 8899a45 (the
-traverse's one home in ``task`` since 9e41ff8: grasp_bean's two traverse stops moved from
-``run_plan``, 8 -> 6 entries, to ``task``, 4 -> 6; 64 entries in all either way; open_floor's
-``run_plan`` 5 -> 4). The run side enters each of its modules once since the CLI calls the
-pipeline once per step (no ``cli`` helper between them), the plan's figures read the view
-once and draw plain data, and ``make_simulation_diagram`` reads the RunPlan before it builds
-(the station last): ``cli``, ``planning.plotting`` and ``diagrams.simulation`` left the
-table, and grasp_bean's ``scenario_view`` went 27 -> 23 (51 entries in all). The prepare
-side enters each of its modules once since ``prepare_run`` reads straight through its stages
-(the grasp rollout, the task, the planner), each handed the view, which is plain data (no
-method), its helpers plain values: ``run_plan``, ``task``, ``diagrams.grasp_rollout``,
-``diagrams.station`` (the bend runs on ``MakeSimulatedStation``) and ``planning.pipeline``
-left the table, ``scenario_view`` 23 -> 3 (grasp_bean 15 entries in all, open_floor 11): the
-view resolved again (``view_of`` of a view) by the plan's figures (``plotting._scene``) and
-the collision witness (``simulation.footprint_clearance_system``)."""
-
-
 # grasp_bean: a grasp task (the grasp's bend rolled out, a VMMP plan to its approach, the
 # task's supervisor and transport in the diagram), cheaper to plan than heart_1 (the
 # benchmark's scenario), but still about 20 s CPU under the tracer: slow, so the whole suite
@@ -82,9 +55,7 @@ the collision witness (``simulation.footprint_clearance_system``)."""
 @pytest.mark.parametrize(
     "scenario", [pytest.param("grasp_bean", marks=pytest.mark.slow), "open_floor"]
 )
-def test_the_walk_from_the_cli_to_the_diagram_reenters_no_more_than_measured(
-    pipeline_walk, scenario
-):
+def test_the_walk_from_the_cli_to_the_diagram_enters_each_module_once(pipeline_walk, scenario):
     walk = pipeline_walk.walk(scenario)
     names = [stop.name for stop in walk.stops]
     # The walk is traced at all: it loads, prepares and builds.
@@ -96,11 +67,10 @@ def test_the_walk_from_the_cli_to_the_diagram_reenters_no_more_than_measured(
         "diagrams.station:MakeRobotStation",
     ):
         assert expected in names, names
-    # Every module not in the table is entered once, the table's no more often than measured.
-    reentered = walk.reentered()
-    known = REENTERED[scenario]
-    assert set(reentered) <= set(known), "\n".join(names)
-    assert all(n <= known[m] for m, n in reentered.items()), reentered
+    # Issue 18's figure: every module entered once (the walk's REENTERED table, measured
+    # re-entries held as a ceiling while the restructuring went on, emptied row by row:
+    # heart_1 and grasp_bean 64 -> 13 entries, open_floor 22 -> 10).
+    assert walk.reentered() == {}, "\n".join(names)
 
 
 def test_the_overrides_are_loaded_with_the_file_so_yaml_io_is_entered_once(pipeline_walk):
@@ -111,4 +81,4 @@ def test_the_overrides_are_loaded_with_the_file_so_yaml_io_is_entered_once(pipel
     names = [stop.name for stop in walk.stops]
     assert "yaml_io:dump_typed" in names and "scenario:validate_scenario" in names, names
     assert walk.entries["twosr_drake.yaml_io"] == 1, "\n".join(names)
-    assert set(walk.reentered()) <= set(REENTERED["open_floor"]), walk.reentered()
+    assert walk.reentered() == {}, "\n".join(names)

@@ -28,6 +28,7 @@ from twosr_drake.planning.errors import PlanningError
 from twosr_drake.planning.plotting import write_failure_figures, write_plan_figures
 from twosr_drake.run_plan import prepare_run
 from twosr_drake.scenario import load_scenario
+from twosr_drake.scenario_view import view_of
 from twosr_drake.task import TaskPhase, reference_path
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
@@ -376,7 +377,7 @@ def test_the_figures_of_a_failed_plan_draw_start_goal_and_where_it_stuck(saved, 
     scenario = load_scenario(SCENARIOS / "no_passage.yaml")
     with pytest.raises(PlanningError) as failure:
         plan_vmmp(scenario)
-    files = write_failure_figures(failure.value, scenario, tmp_path)
+    files = write_failure_figures(failure.value, view_of(scenario), tmp_path)
     assert files and set(saved) == {Path(f).stem for f in files if Path(f).suffix == ".png"}
     for name, drawn in saved.items():
         check_layout(name, drawn)

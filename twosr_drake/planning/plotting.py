@@ -1,6 +1,6 @@
 """Figures of a VMMP plan in the manner of the paper's Fig. 3-6 (matplotlib, no display needed).
 
-    paths = write_plan_figures(plan, scenario, "out/heart_1")
+    paths = write_plan_figures(plan, view, "out/heart_1")   # the view planned
 
 writes, each as PNG with an SVG beside it, ``voronoi.png`` (G in grey, the traversable passages of G^ in blue, obstacles with their
 inflation, entry vertex and target control points), ``paths.png`` (the control-point paths
@@ -16,7 +16,6 @@ from __future__ import annotations
 import dataclasses as dc
 import textwrap
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -28,10 +27,7 @@ from shapely.geometry import Polygon  # noqa: E402
 from twosr_drake.figures import save_figure  # noqa: E402
 from twosr_drake.geometry import robot_geometry  # noqa: E402
 from twosr_drake.planning.pipeline import VmmpPlan  # noqa: E402
-from twosr_drake.scenario_view import ScenarioView, view_of  # noqa: E402
-
-if TYPE_CHECKING:
-    from twosr_drake.scenario import Scenario
+from twosr_drake.scenario_view import ScenarioView  # noqa: E402
 
 _PATH_COLORS = {"front": "tab:red", "middle": "tab:purple", "rear": "black"}
 
@@ -50,8 +46,7 @@ class _Scene:
     goal: list[float] | None
 
 
-def _scene(scenario: Scenario | ScenarioView) -> _Scene:
-    view = view_of(scenario)
+def _scene(view: ScenarioView) -> _Scene:
     return _Scene(
         name=view.name,
         workspace_bounds=view.workspace_bounds,
@@ -255,11 +250,12 @@ def _figures(
 
 
 def write_plan_figures(
-    plan: VmmpPlan, scenario: Scenario | ScenarioView, out_dir, *, goal_name: str = "goal"
+    plan: VmmpPlan, view: ScenarioView, out_dir, *, goal_name: str = "goal"
 ) -> list[Path]:
     """Write the plan's figures into out_dir (created if missing); returns the files written.
 
-    ``scenario`` is the one planned (a grasp task's traverse), or its view.
+    ``view`` is the view planned (twosr_drake.scenario_view; a grasp task's traverse,
+    RunPlan.traverse_view).
 
     ``goal_name`` names the configuration planned to in the figures (a grasp task's plan ends
     at its approach configuration: the traverse, the grasp and transport follow)."""
@@ -279,16 +275,17 @@ def write_plan_figures(
         )
     }
     parts["key_configurations"] = plan.key_configurations if plan.fit is not None else None
-    return _figures(parts, _scene(scenario), out, goal_name=goal_name)
+    return _figures(parts, _scene(view), out, goal_name=goal_name)
 
 
 def write_failure_figures(
-    error, scenario: Scenario | ScenarioView, out_dir, *, goal_name: str = "goal"
+    error, view: ScenarioView, out_dir, *, goal_name: str = "goal"
 ) -> list[Path]:
-    """The figures of every stage that ran before ``error`` (a PlanningError from plan_vmmp),
-    the place it got stuck marked in red, the goal drawn; returns the files written."""
+    """The figures of every stage that ran before ``error`` (a PlanningError from plan_vmmp
+    of ``view``), the place it got stuck marked in red, the goal drawn; returns the files
+    written."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if "params" not in error.partial:
         return []
-    return _figures(error.partial, _scene(scenario), out, failure=error, goal_name=goal_name)
+    return _figures(error.partial, _scene(view), out, failure=error, goal_name=goal_name)

@@ -23,6 +23,7 @@ from twosr_drake.planning import PlanningError, plan_vmmp
 from twosr_drake.planning.pipeline import plan_guide
 from twosr_drake.planning.plotting import write_plan_figures
 from twosr_drake.scenario import load_scenario
+from twosr_drake.scenario_view import view_of
 
 SCENARIOS = Path(__file__).resolve().parents[3] / "scenarios"
 HEARTS = [f"heart_{i}" for i in range(1, 5)]
@@ -101,7 +102,7 @@ def test_plan_starts_straight_and_keeps_stage_outputs(plans, tmp_path):
         "execution",
     }
     assert plan.graph.number_of_edges() > plan.traversable.number_of_edges() > 0
-    files = write_plan_figures(plan, scenario, tmp_path)
+    files = write_plan_figures(plan, view_of(scenario), tmp_path)
     assert [f.name for f in files] == [
         f"{stem}.{ext}"
         for stem in ("voronoi", "paths", "key_configurations", "waypoints")
