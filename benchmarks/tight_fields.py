@@ -18,7 +18,11 @@ wheel-inclusive clearance over EVERY logged sample (an independent shapely check
 and the walls, none of the planner's clearance code), CPU planning time, the plan's reshapes
 and the stiffness transitions the run made. A case succeeds (issue 16's rule) when it was
 planned and driven to the goal with at least ``--min-clearance-m`` (2 mm) at every logged
-sample; a touch is a failure. The summary gives the success rate per twin with its 95 %
+sample; a touch is a failure. Each row also says what the plan kept and assumed
+(``VmmpPlan.min_clearance_m``, ``margin_m``, ``ExecutionPlan.envelope_fraction``) and, for a
+driven run, where it came closest (``worst_sample``: the time, the waypoint it was heading
+for and its move's planned clearance, moving / at rest / reshaping, the position, heading and
+curvature errors against the plan there). The summary gives the success rate per twin with its 95 %
 Wilson interval and the failure classes (unplanned, not reached, touched, under the
 clearance). ``--plan-only`` plans each case without driving it (twin ``plan``, success =
 planned): the quick loop for tuning the planner. Rows go to ``--out`` (JSON lines); ``--summarize FILE`` prints the summary of a
@@ -44,7 +48,12 @@ MIN_CLEARANCE_M = 0.002
 
 
 def logged_clearances(log, scenario) -> np.ndarray:
-    """Per logged sample: the wheel-inclusive footprint's distance to the nearest obstacle or
+    """Per logged sample: footprint_clearances of the logged configuration."""
+    return footprint_clearances(log.configuration, scenario)
+
+
+def footprint_clearances(configurations, scenario) -> np.ndarray:
+    """Per configuration: the wheel-inclusive footprint's distance to the nearest obstacle or
     wall (m), 0 when it touches or crosses one (shapely, independent of the planner)."""
     from twosr_drake.geometry import footprint_polygon
 
@@ -53,7 +62,7 @@ def logged_clearances(log, scenario) -> np.ndarray:
     obstacles = shapely.union_all(list(scenario.obstacle_polygons()))
     shapely.prepare(obstacles)
     footprints = np.array(
-        [footprint_polygon(q, scenario.params.robot) for q in np.asarray(log.configuration, float)],
+        [footprint_polygon(q, scenario.params.robot) for q in np.asarray(configurations, float)],
         dtype=object,
     )
     inside = shapely.contains(floor, footprints) & ~shapely.intersects(obstacles, footprints)
@@ -61,6 +70,49 @@ def logged_clearances(log, scenario) -> np.ndarray:
         shapely.distance(obstacles, footprints), shapely.distance(floor.exterior, footprints)
     )
     return np.where(inside, distance, 0.0)
+
+
+def worst_sample(log, plan, clearances: np.ndarray, scenario) -> dict:
+    """Where the run came closest (the sample of least ``clearances``) and why: its time, the
+    waypoint the controller was heading for (``reference_configuration``) and the plan's
+    clearance of the move into it (``ExecutionPlan.waypoint_clearances_m``), whether the robot
+    was driving there (a commanded speed above ``control.position_tolerance_m`` per second),
+    at rest, or reshaping (a segment not rigid), and its errors against the plan's nearest
+    configuration on the straight move into that waypoint (position, heading, each segment's
+    curvature) with that planned configuration's own clearance (footprint_clearances)."""
+    from twosr_drake.geometry import interpolate_configurations, wrap_angle
+
+    params = scenario.params
+    k = int(np.argmin(clearances))
+    q = np.asarray(log.configuration, float)[k]
+    waypoints = np.asarray(plan.execution.waypoints, float)
+    # The first sample is logged before the trajectory source's first output (zeros).
+    reference = np.asarray(log.reference_configuration, float)[max(k, 1)]
+    w = int(np.argmin(np.linalg.norm(waypoints - reference, axis=1)))
+    move = interpolate_configurations(
+        waypoints[max(w - 1, 0) : w + 1], params.robot, params.planning.execution.check_step_m
+    )
+    near = move[int(np.argmin(np.linalg.norm(move[:, :2] - q[:2], axis=1)))]
+    command = np.asarray(log.velocity_command, float)[k]
+    if np.any(np.asarray(log.stiffness, float)[k] > 0.5):  # 0 rigid, 1 flexible
+        state = "reshaping"
+    elif np.hypot(command[0], command[1]) > params.control.position_tolerance_m:
+        state = "moving"
+    else:
+        state = "rest"
+    return dict(
+        worst_t_s=float(log.time[k]),
+        worst_waypoint=w,
+        waypoint_count=len(waypoints),
+        worst_state=state,
+        worst_position_error_m=float(np.linalg.norm(q[:2] - near[:2])),
+        worst_heading_error_rad=float(wrap_angle(q[2] - near[2])),
+        worst_curvature_error_per_m=[float(e) for e in q[3:5] - near[3:5]],
+        worst_configuration=[float(v) for v in q],
+        planned_configuration=[float(v) for v in near],
+        planned_clearance_m=float(footprint_clearances(near[None], scenario)[0]),
+        plan_move_clearance_m=float(plan.execution.waypoint_clearances_m[w]),
+    )
 
 
 def failure_class(row: dict, min_clearance_m: float) -> str:
@@ -103,6 +155,9 @@ def run_case(kind: str, seed: int, twins, min_clearance_m: float) -> list[dict]:
             planning_error=error[:400],
             reshapes=None if plan is None else plan.execution.reshape_count,
             expected_s=None if plan is None else plan.expected_duration_s,
+            plan_min_clearance_m=None if plan is None else plan.min_clearance_m,
+            margin_m=None if plan is None else plan.margin_m,
+            envelope_fraction=None if plan is None else plan.execution.envelope_fraction,
             termination="",
             reached=False,
             min_clearance_m=0.0,
@@ -118,13 +173,16 @@ def run_case(kind: str, seed: int, twins, min_clearance_m: float) -> list[dict]:
             )
             clock = time.process_time()
             log = simulate(run, plan=plan)
+            drive_cpu_s = time.process_time() - clock
+            clearances = logged_clearances(log, run)
             row.update(
-                drive_cpu_s=time.process_time() - clock,
+                drive_cpu_s=drive_cpu_s,
                 termination=log.termination,
                 reached=log.termination == "goal_reached",
-                min_clearance_m=float(logged_clearances(log, run).min()),
+                min_clearance_m=float(clearances.min()),
                 transitions=int(log.stiffness_transitions().sum()),
                 simulated_s=float(log.time[-1]),
+                **worst_sample(log, plan, clearances, run),
             )
         row["result"] = (
             ("ok" if plan is not None else "unplanned")
@@ -146,6 +204,23 @@ def print_row(row: dict) -> None:
         + (f"  [{row['planning_error'][:160]}]" if row["planning_error"] else ""),
         flush=True,
     )
+    if row["planned"]:
+        print(
+            f"{'':<31} plan keeps {row['plan_min_clearance_m'] * 1e3:.2f} mm, margin "
+            f"{row['margin_m'] * 1e3:.2f} mm at envelope share {row['envelope_fraction']:g}",
+            flush=True,
+        )
+    if row["termination"]:
+        e = row["worst_curvature_error_per_m"]
+        print(
+            f"{'':<31} closest at {row['worst_t_s']:.1f} s, {row['worst_state']}, toward "
+            f"waypoint {row['worst_waypoint']} of {row['waypoint_count'] - 1} (its move keeps "
+            f"{row['plan_move_clearance_m'] * 1e3:.2f} mm, the plan there "
+            f"{row['planned_clearance_m'] * 1e3:.2f} mm); off by "
+            f"{row['worst_position_error_m'] * 1e3:.1f} mm, "
+            f"{row['worst_heading_error_rad']:+.3f} rad, ({e[0]:+.2f}, {e[1]:+.2f}) 1/m",
+            flush=True,
+        )
 
 
 def summarize(rows: list[dict], min_clearance_m: float) -> list[str]:
