@@ -128,6 +128,30 @@ def end_fixed_configurations(q, segment: int, shapes_new, params: Params) -> np.
     return moved
 
 
+def mode11_configurations(q, shapes, params: Params) -> np.ndarray:
+    """(n, 5) the robot at q bent through shapes (n, 2) in turn with both segments soft, as
+    mode 11 bends it, and the heading held.
+
+    In mode 11 the rigid columns of J are zero (twosr_drake.kinematics.jacobian): v1 bends
+    with the tail LU's end still, v2 with the head's, and each changes both curvatures, so the
+    soft MPC chooses only how a bend is split between them. {B} still is not among the
+    choices; the two end-fixed bends turn {B} oppositely (+L dkappa1 about the head end,
+    -L dkappa2 about the tail's), and the split that holds the heading (the MPC's heading
+    weight) does a share dkappa2 / (dkappa1 + dkappa2) of each step about the head end and the
+    rest about the tail's: {B} moves across its heading by about the chain's sagitta (34 mm
+    at 11.8 1/m from straight in a closed-loop run, to 0.2 mm of this model)."""
+    c = np.asarray(q, dtype=float).copy()
+    out = []
+    for shape in np.atleast_2d(np.asarray(shapes, dtype=float)):
+        dk = shape - c[3:5]
+        total = dk[0] + dk[1]
+        head = float(np.clip(dk[1] / total, 0.0, 1.0)) if total != 0.0 else 0.5
+        c = end_fixed_configuration(c, 1, c[3:5] + head * dk, params)
+        c = end_fixed_configuration(c, 2, shape, params)
+        out.append(c)
+    return np.array(out)
+
+
 def reshape_configurations(pose, shape_from, shape_to, params: Params) -> np.ndarray:
     """Configurations the robot may pass through when it reshapes at ``pose``.
 
@@ -139,7 +163,11 @@ def reshape_configurations(pose, shape_from, shape_to, params: Params) -> np.nda
     swinging {B} about that segment's LU end; the soft MPC holds {B} only as well as its pose
     weights let it, so each step is checked with {B} still and with the last
     planning.execution.reshape_swing fraction of the bend done by a swing about either LU end (about
-    the end of a segment that does not bend, the swing is no motion).
+    the end of a segment that does not bend, the swing is no motion). Both segments bent
+    together (mode 11) cannot hold {B} still: there the heading-held bend of
+    mode11_configurations takes {B}'s place, with the same swings from it, and then the rigid
+    drive back to the pose in the new shape (tight_hairpin_1014 touched its pocket's wall 34 mm
+    off its station, in mid-bend, when {B} still was checked).
     """
     step = params.planning.execution.check_step_m / body_travel_scales(params.robot)[3]
     swing = params.planning.execution.reshape_swing
@@ -156,6 +184,31 @@ def reshape_configurations(pose, shape_from, shape_to, params: Params) -> np.nda
         if n == 0:
             continue
         shapes = start + np.outer(np.arange(1, n + 1) / n, end - start)
+        if np.all(first > 0.5):
+            # Mode 11: {B} cannot stay; the heading-held bend (mode11_configurations), its
+            # last `swing` about either end, and the rigid drive back to the pose after it.
+            held = mode11_configurations(np.r_[pose, start], shapes, params)
+            # Step i's swing starts from the held bend's (1 - swing) i-th step.
+            early = np.vstack([np.r_[pose, start], held])[
+                np.floor((1.0 - swing) * np.arange(1, n + 1)).astype(int)
+            ]
+            back = interpolate_configurations(
+                np.vstack([held[-1], np.r_[pose, end]]),
+                params.robot,
+                params.planning.execution.check_step_m,
+            )
+            out.append(
+                np.stack(
+                    [
+                        held,
+                        end_fixed_configurations(early, 1, shapes, params),
+                        end_fixed_configurations(early, 2, shapes, params),
+                    ],
+                    axis=1,
+                ).reshape(-1, 5)
+            )
+            out.append(back[1:])
+            continue
         still = np.column_stack([np.tile(pose, (n, 1)), start + (1.0 - swing) * (shapes - start)])
         # Per step: {B} still, then the swings about either end (the order of the loop this
         # replaced, so the configurations are the same ones in the same order).

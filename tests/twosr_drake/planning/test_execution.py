@@ -6,11 +6,13 @@ import numpy as np
 import shapely
 from shapely.geometry import box
 
+from twosr_drake.control.supervisor import Supervisor
 from twosr_drake.geometry import robot_geometry, segment_end
 from twosr_drake.params import Params
 from twosr_drake.planning.execution import (
     end_fixed_configuration,
     footprint_clearances,
+    mode11_configurations,
     reshape_configurations,
     supervised_shape,
 )
@@ -84,3 +86,54 @@ def test_vectorized_clearances_bound_the_footprint_distance_from_below():
     capped = footprint_clearances(q, shapely.STRtree(obstacles), workspace, params, cap_m=cap)
     np.testing.assert_allclose(capped, np.minimum(mine, cap), atol=1e-12)
     assert np.any(mine > cap) and np.any((mine > 0) & (mine < cap))
+
+
+def _mode11_heading_held(q0, kappa_goal: float, params: Params, dt: float = 1e-3) -> np.ndarray:
+    """The kinematics' own mode 11 (jacobian, both segments soft) integrated with the split of
+    v1 and v2 that holds the heading, kappa1 rising to kappa_goal: (m, 5)."""
+    from twosr_drake.kinematics import jacobian
+
+    q, out = np.asarray(q0, float).copy(), []
+    while q[3] < kappa_goal:
+        jac = jacobian(q, "11", params.robot)
+        split = np.linalg.solve(
+            np.array([[jac[2, 3], jac[2, 4]], [jac[3, 3], jac[3, 4]]]), [0.0, 1.0]
+        )
+        q = q + dt * (jac[:, 3] * split[0] + jac[:, 4] * split[1])
+        out.append(q.copy())
+    return np.array(out)
+
+
+def test_mode11_configurations_follow_the_kinematics_with_the_heading_held():
+    params = Params()
+    q0 = np.array([0.1, -0.2, 0.4, 2.0, 2.0])
+    truth = _mode11_heading_held(q0, 15.0, params)
+    n = 40
+    shapes = q0[3:5] + np.outer(np.arange(1, n + 1) / n, truth[-1, 3:5] - q0[3:5])
+    mine = mode11_configurations(q0, shapes, params)
+    np.testing.assert_allclose(mine[:, 2], q0[2], atol=1e-12)  # heading held
+    assert np.hypot(*(truth[-1, :2] - q0[:2])) > 0.03  # {B} moved: the bend is no swing in place
+    assert np.hypot(*(mine[-1, :2] - truth[-1, :2])) < 5e-4
+
+
+def test_a_mode11_reshape_is_checked_where_the_bend_moves_the_body():
+    # Both segments bent from straight to 18 1/m (mode 11, the supervisor's choice here) at the
+    # origin. A post 3 mm in radius where the kinematics' heading-held bend sweeps the body
+    # (tight_hairpin_1014 touched so, nominal): the model that checked {B} still and the 40 %
+    # swings about either end kept 6 mm from it; the reshape's configurations must reach it.
+    params = Params()
+    pose = np.zeros(3)
+    goal = 18.0
+    assert np.all(
+        Supervisor(params.robot, params.control).segments_to_soften(
+            np.r_[pose, 0.0, 0.0], np.r_[pose, goal, goal]
+        )
+        > 0.5
+    )
+    post = shapely.Point(-0.1371, 0.1191).buffer(0.003)
+    truth = _mode11_heading_held(np.r_[pose, 0.0, 0.0], goal, params)[::50]
+    assert any(robot_geometry(q, params.robot).footprint().intersects(post) for q in truth)
+    out = reshape_configurations(pose, [0.0, 0.0], [goal, goal], params)
+    assert any(robot_geometry(q, params.robot).footprint().intersects(post) for q in out)
+    # It ends at the pose in the new shape (the drive back after the bend).
+    np.testing.assert_allclose(out[-1], np.r_[pose, goal, goal], atol=1e-12)
