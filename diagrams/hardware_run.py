@@ -25,6 +25,7 @@ from pathlib import Path
 from twosr_drake.diagrams.simulation import SimulationLog
 from twosr_drake.errors import ConfigError
 from twosr_drake.scenario import Scenario
+from twosr_drake.scenario_view import ScenarioView
 
 JOURNAL_NAME = "log.csv"
 """The log a run on the robot writes as it goes (diagrams/incremental_log.py), in its folder."""
@@ -87,8 +88,9 @@ class Robot:
             f"{self.source.frames_received} frames, {self.source.frames_incomplete} incomplete"
         )
 
-    def station(self, scenario: Scenario):
-        """The hardware station on this link and stream (diagrams/station.py)."""
+    def station(self, scenario: Scenario | ScenarioView):
+        """The hardware station on this link and stream (diagrams/station.py) of the run's view
+        (RunPlan.view) or a Scenario."""
         from twosr_drake.diagrams.station import MakeRobotStation, hardware_interface
 
         station = MakeRobotStation(

@@ -101,7 +101,7 @@ def run_and_report(
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    station = None if robot is None else robot.station(run.scenario)
+    station = None if robot is None else robot.station(run.view)
     diagram = make_simulation_diagram(run, station=station, meshcat=meshcat)
     journal = None
     if robot is not None:
