@@ -12,14 +12,16 @@ from twosr_drake.diagrams.report import write_report
 from twosr_drake.diagrams.simulation import make_simulation_diagram, run_simulation
 from twosr_drake.scenario import load_scenario
 
-RUNS = 20
-WARMUP_RUNS = 5
-"""Runs before the baseline is taken: allocator pools and first-use caches fill there."""
+RUNS = 8
+WARMUP_RUNS = 3
+"""Runs before the baseline is taken: allocator pools and first-use caches fill there (the
+RSS of open_floor's 2 s run with its report stays within 0.2 MiB from the third run on, over
+12 runs)."""
 
 GROWTH_BOUND_MB = 5.0
 """RSS growth allowed over the RUNS - WARMUP_RUNS runs after the warm-up. The leak this
-guards against grew 2.6 MiB per run (39 MiB over 15 runs, benchmarks/memory.py); the bound
-leaves room for allocator noise and stays far below that."""
+guards against grew 2.6 MiB per run (13 MiB over these 5 runs, benchmarks/memory.py); the
+bound leaves room for allocator noise and stays far below that."""
 
 
 def _rss_mb() -> float:
@@ -31,7 +33,7 @@ def _rss_mb() -> float:
 
 
 @pytest.mark.slow
-def test_twenty_runs_with_reports_hold_memory_flat(tmp_path, repo_root):
+def test_repeated_runs_with_reports_hold_memory_flat(tmp_path, repo_root):
     scenario = load_scenario(repo_root / "scenarios" / "open_floor.yaml")
     baseline = None
     for run in range(RUNS):
