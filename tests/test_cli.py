@@ -1,8 +1,11 @@
 """The twosr command line: help, a full run, clear errors for bad input, exit statuses,
 packaging (shipped scenarios, --version, python -m), logging and the output folder."""
 
+import contextlib
+import io
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import yaml
@@ -14,6 +17,37 @@ from twosr_drake.scenario import load_scenario, scenario_path
 from twosr_drake.yaml_io import to_plain
 
 EXIT_TIME_BUDGET = GOAL_NOT_REACHED_EXIT
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _main_captured(argv: list[str]) -> tuple[int, str, str]:
+    """``main(argv)``: its exit status and what it printed to stdout and stderr (the CLI's
+    console handler looks the streams up at each message, so redirecting them captures it)."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        status = main(argv)
+    return status, out.getvalue(), err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def no_passage_plan(tmp_path_factory):
+    """(folder, exit status, stdout, stderr) of ``twosr plan no_passage.yaml --out folder``, a
+    plan that fails at its last stage: run once for the tests that read its messages and its
+    figures (planning it takes ~10 s)."""
+    out = tmp_path_factory.mktemp("no_passage")
+    return (
+        out,
+        *_main_captured(["plan", str(ROOT / "scenarios" / "no_passage.yaml"), "--out", str(out)]),
+    )
+
+
+@pytest.fixture(scope="module")
+def time_budget_run(tmp_path_factory):
+    """(folder, exit status, stdout, stderr) of ``twosr simulate open_floor --duration 2``, a run
+    that ends on its time budget before the goal (open_floor needs ~180 s, benchmarks/README.md):
+    run once for the tests of its exit status and what it says."""
+    out = tmp_path_factory.mktemp("time_budget")
+    return (out, *_main_captured(["simulate", "open_floor", "--duration", "2", "--out", str(out)]))
 
 
 def test_help_documents_every_command(capsys):
@@ -82,12 +116,9 @@ def test_plan_command_writes_the_planner_figures(tmp_path, repo_root, capsys):
     assert len(list(tmp_path.glob("*.png"))) >= 3
 
 
-def test_plan_without_passage_names_the_stage(tmp_path, repo_root, capsys):
-    assert (
-        main(["plan", str(repo_root / "scenarios" / "no_passage.yaml"), "--out", str(tmp_path)])
-        == 3
-    )
-    err = capsys.readouterr().err
+def test_plan_without_passage_names_the_stage(no_passage_plan):
+    _, status, _, err = no_passage_plan
+    assert status == 3
     assert "planning failed" in err and "paths" in err
 
 
@@ -106,32 +137,18 @@ def test_simulate_a_cluttered_scenario_plans_and_lists_the_planner_figures(
         assert (out / name).stat().st_size > 0 and name in printed
 
 
-def test_simulate_exits_non_zero_when_the_goal_is_not_reached(tmp_path, repo_root, capsys):
-    assert (
-        main(
-            [
-                "simulate",
-                str(repo_root / "scenarios" / "open_floor.yaml"),
-                "--duration",
-                "2",
-                "--out",
-                str(tmp_path),
-            ]
-        )
-        == GOAL_NOT_REACHED_EXIT
-    )
-    assert "not reached" in capsys.readouterr().err
+def test_simulate_exits_non_zero_when_the_goal_is_not_reached(time_budget_run):
+    _, status, _, err = time_budget_run
+    assert status == GOAL_NOT_REACHED_EXIT
+    assert "not reached" in err
 
 
 @pytest.mark.slow
-def test_plan_failure_writes_the_figures_of_the_stages_that_ran(tmp_path, repo_root, capsys):
-    assert (
-        main(["plan", str(repo_root / "scenarios" / "no_passage.yaml"), "--out", str(tmp_path)])
-        == 3
-    )
-    err = capsys.readouterr().err
-    assert "stuck at" in err and str(tmp_path / "voronoi.png") in err
-    assert (tmp_path / "voronoi.png").stat().st_size > 0
+def test_plan_failure_writes_the_figures_of_the_stages_that_ran(no_passage_plan):
+    out, status, _, err = no_passage_plan
+    assert status == 3
+    assert "stuck at" in err and str(out / "voronoi.png") in err
+    assert (out / "voronoi.png").stat().st_size > 0
     # The verdict first, on a line a terminal shows whole; the details on the lines after it.
     first, *details = err.strip().splitlines()
     assert (
@@ -181,14 +198,12 @@ def test_bad_input_exits_2_with_one_file_field_reason_line(tmp_path, capsys, arg
     assert got_field == field and source and reason, err
 
 
-def test_a_run_that_ends_on_its_time_budget_exits_4(tmp_path, capsys):
+def test_a_run_that_ends_on_its_time_budget_exits_4(time_budget_run):
     # open_floor needs ~180 s to reach its goal (benchmarks/README.md); 2 s cannot.
-    assert (
-        main(["simulate", "open_floor", "--duration", "2", "--out", str(tmp_path)])
-        == EXIT_TIME_BUDGET
-    )
-    assert "time_budget" in capsys.readouterr().out
-    assert yaml.safe_load((tmp_path / "run.yaml").read_text())["exit_status"] == EXIT_TIME_BUDGET
+    out, status, printed, _ = time_budget_run
+    assert status == EXIT_TIME_BUDGET
+    assert "time_budget" in printed
+    assert yaml.safe_load((out / "run.yaml").read_text())["exit_status"] == EXIT_TIME_BUDGET
 
 
 def test_help_documents_the_exit_statuses(capsys):
