@@ -150,11 +150,20 @@ def run_errors(log, waypoints, params: Params) -> tuple[np.ndarray, np.ndarray]:
     at_stop = stops(waypoints, params)
     reached = log.target_reached[:, 0] > 0.5
     rises = np.flatnonzero(reached[1:] & ~reached[:-1]) + 1
-    rest = [
-        point_errors(q[k], waypoints[min(index[k], len(waypoints) - 1)])
+    # The waypoint an arrival is at: the supervisor's goal when it judged it reached (its
+    # logged reference, written by the same update; pose and shape, as a reshape's waypoint
+    # has its station's pose), the source's index or the one before it. On the noisy twin's
+    # 0.21 s loop the source's move to the next waypoint falls in the arrival's own logged
+    # sample, so the index alone put every arrival at the next waypoint (54 mm, 0.27 rad and
+    # the whole reshape as "rest" errors, on a9cfe85 as after it).
+    arrived = [
+        min(
+            (w for w in (index[k] - 1, index[k]) if 0 <= w < len(waypoints)),
+            key=lambda w: float(np.abs(waypoints[w] - log.reference_configuration[k]).sum()),
+        )
         for k in rises
-        if at_stop[min(index[k], len(waypoints) - 1)]
     ]
+    rest = [point_errors(q[k], waypoints[w]) for k, w in zip(rises, arrived) if at_stop[w]]
     held = phase == int(Phase.TRANSITION)
     for i in range(1, len(waypoints)):
         rows = np.flatnonzero(held & (index == i))
