@@ -95,3 +95,29 @@ def test_the_soft_mpc_on_the_estimate_commands_with_the_variance_the_estimate_pr
     # The estimate aims where the noiseless measurement does: its mean command is the
     # noiseless one's, within three standard errors.
     assert abs(np.mean(estimated) - noiseless) <= 3.0 * np.std(estimated) / np.sqrt(seeds)
+
+
+def test_both_controllers_act_on_the_one_estimate():
+    # diagrams.closed_loop wires the estimator's output to the M&M controller and the MPC,
+    # and its inputs from the MPC's command and the controller's mode (no second estimate).
+    from pydrake.systems.framework import DiagramBuilder
+
+    from twosr_drake.diagrams.closed_loop import add_controllers
+    from twosr_drake.systems.stiffness_fsm import StiffnessFSM
+
+    params = noisy_params()
+    builder = DiagramBuilder()
+    fsm = builder.AddSystem(StiffnessFSM(params.fsm, params.thermal))
+    add_controllers(builder, fsm, params)
+    wired = {}
+    for (to_system, to_port), (from_system, from_port) in builder.connection_map().items():
+        wired[(to_system.get_name(), to_system.get_input_port(to_port).get_name())] = (
+            from_system.get_name(),
+            from_system.get_output_port(from_port).get_name(),
+        )
+    estimate = ("curvature_estimator", "estimated_configuration")
+    assert wired[("mm_controller", "configuration")] == estimate
+    assert wired[("mpc", "configuration")] == estimate
+    assert wired[("mm_controller", "curvature_std")] == ("curvature_estimator", "curvature_std")
+    assert wired[("curvature_estimator", "velocity_command")] == ("mpc", "velocity_command")
+    assert wired[("curvature_estimator", "mode")] == ("mm_controller", "mode")

@@ -92,3 +92,24 @@ def test_tolerances_input_replaces_the_arrival_tolerances():
     assert outputs_after_update(controller, context)["target_reached"][0] == 0.0
     controller.GetInputPort("tolerances").FixValue(context, [0.012, 0.05, 1.0])
     assert outputs_after_update(controller, context)["target_reached"][0] == 1.0
+
+
+def test_curvature_std_input_holds_the_wheels_while_a_shape_is_measured():
+    # The head shaping, its estimate 0.05 1/m from the goal (within the band on the twin's
+    # noise). Unconnected (the estimate taken as exact) it solidifies; with the estimator's
+    # deviation too large to be sure it holds the wheels, still shaping.
+    params = Params()
+    params.control.curvature_measurement_std_per_m = 0.5
+    for std, request, hold in (((0.0, 0.0), [-1, 0], 1.0), ((0.6, 0.0), [0, 0], 1.0)):
+        controller = MotionMorphologyController(params)
+        context = fixed(controller, np.zeros(5), [0, 0, 0, 10.0, 0.0], [0, 0], 0)
+        outputs_after_update(controller, context)  # requests the melt
+        controller.GetInputPort("believed_stiffness").FixValue(context, np.array([1.0, 0.0]))
+        controller.GetInputPort("configuration").FixValue(context, [0, 0, 0, 10.05, 0])
+        if std != (0.0, 0.0):
+            controller.GetInputPort("curvature_std").FixValue(context, np.array(std))
+        context.SetTime(40.0)
+        out = outputs_after_update(controller, context)
+        np.testing.assert_array_equal(out["stiffness_request"], request)
+        assert out["hold"][0] == hold
+        assert out["phase"][0] == (Phase.TRANSITION if request[0] else Phase.SHAPE)
