@@ -179,9 +179,6 @@ def prepare_run(
     )
     if duration_s is not None:
         check_budget(duration_s, duration_field)
-    # The grasp (a grasp task only, whatever the controller: it says the grasp can be made).
-    grasp = rollout_grasp_bend(view) if view.grasp else None
-    traverse = traverse_scenario(view, grasp)
     # The robot the run knows before it starts (noise.budget_params): its robot.efficiency as
     # stated or calibrated, on the noisy twin the slow end of the preset's draws, the same for
     # every seed (a seed's own draw is hidden from the run, as the real robot's gains are).
@@ -190,6 +187,9 @@ def prepare_run(
     # drive (pocket_1: 16.5 s, goal reached at 17.6 s). At efficiency 1 the plan's timing is
     # its own expected_duration_s.
     robot = budget_params(view.params, view.noise)
+    # The grasp (a grasp task only, whatever the controller: it says the grasp can be made).
+    grasp = rollout_grasp_bend(view) if view.grasp else None
+    traverse = traverse_scenario(view, grasp)
     # A grasp task's reshape, rigid moves and transport after the traverse, on that robot.
     task_s = None if grasp is None else grasp_and_transport_duration_s(view, grasp, robot)
     if vmmp_plan is None and _follows_plan(controller, view.planning_obstacles):
