@@ -290,12 +290,15 @@ def make_simulation_diagram(
     # Everything is read from the run first, as plain values, and the systems made from its
     # view (the collision witness, the station, the live view) are made before the builder
     # wires them: nothing below reads the run again.
+    # The collision witness measures the robot's own footprint (params.robot, the scenario's).
+    clearance_system = footprint_clearance_system(view, view.params)
     # The noisy twin (scenario.noise, off by default): the controllers get the nominal
     # parameters at the noisy loop's period; the simulated robot's drawn gains and thermal
     # numbers go into each context (randomize_context), only the object's caster drag (a
     # MultibodyPlant number) is drawn into the station here.
     noise = calibrated_noise(view.noise, view.params)
     params = controller_params(view.params, noise)
+    noisy, mocap = noise.enabled, noise.mocap_enabled
     transport_path = (
         None
         if view.transport_points is None
@@ -311,11 +314,10 @@ def make_simulation_diagram(
             and plan is not None
         )
         task = _Task(run.grasp_plan, transport_path, view.transport_speed_m_s, plan.waypoints[0])
-    clearance_system = footprint_clearance_system(view, params)
     simulated = station is None
     if simulated:
         station_params = view.params
-        if noise.enabled:
+        if noisy:
             truth = true_params(view.params, noise, view.random_seed)
             station_params = dc.replace(view.params, object=truth.object)
         station = MakeRobotStation(dc.replace(view, params=station_params))
@@ -374,7 +376,7 @@ def make_simulation_diagram(
         if task is None:
             builder.Connect(goal, mm.GetInputPort("goal_configuration"))
         measured = station.GetOutputPort("configuration")
-        if simulated and noise.mocap_enabled:
+        if simulated and mocap:
             measured = _add_mocap(builder, measured, noise, params.control.control_period_s)
             logged.update(measured_configuration=measured)
         builder.Connect(measured, estimator.GetInputPort("measured_configuration"))
