@@ -3,9 +3,11 @@
 hypothesis draws the mutations (tests/scenario_fuzz.py: hostile values, removed and invented keys,
 thousands of obstacles, geometry scaled by 1e6, deep nesting, alias bombs, huge numbers,
 broken files) and the command (plan, short simulations, a negative duration, the schedule
-replay); each case runs ``python -m twosr_drake`` in a subprocess under an address-space limit
-and a wall-time limit. A case passes when the run completed (exit 0, 3 or 4) or refused its
-input with exit 2 and a last line ``twosr: error: FILE: FIELD: REASON``.
+replay); each case runs the CLI's ``main`` in a child forked from the test's process
+(``scenario_fuzz.run_forked``: the run of ``python -m twosr_drake`` without Python's and
+Drake's start-up, ~2.7 s CPU a case) under an address-space limit and a CPU-time limit. A
+case passes when the run completed (exit 0, 3 or 4) or refused its input with exit 2 and a
+last line ``twosr: error: FILE: FIELD: REASON``.
 
 Seeded (derandomized) and bounded: FUZZ_EXAMPLES cases, about a minute on an idle machine.
 ``benchmarks/fuzz_campaign.py`` runs the same operators over >= 1000 cases.
@@ -24,7 +26,6 @@ from scenario_fuzz import (
     mutate,
     mutate_grasp,
     mutate_sweep,
-    run_cli,
     run_forked,
     shipped_texts,
     sweep_texts,
@@ -34,7 +35,7 @@ from scenario_fuzz import (
 
 FUZZ_EXAMPLES = int(os.environ.get("TWOSR_FUZZ_EXAMPLES", "12"))
 TIMEOUT_S = 40.0
-"""CPU-time limit of one case (scenario_fuzz.run_cli; wall-time backstop 10x). A case takes
+"""CPU-time limit of one case (scenario_fuzz.run_forked; wall-time backstop 10x). A case takes
 2-6 s on an idle machine; the issue's hangs ran past 40 s and never ended. CPU time, not wall
 time, so a loaded CI machine does not make a slow case a hang."""
 MEMORY_BYTES = 3 << 30
@@ -115,7 +116,7 @@ def test_mutated_scenarios_never_crash_the_cli(case, tmp_path_factory):
     folder = tmp_path_factory.mktemp("fuzz")
     path = write_case(folder, text)
     argv = [command[0], str(path), *command[1:], "--out", str(folder / "out")]
-    verdict = run_cli(argv, timeout_s=TIMEOUT_S, memory_bytes=MEMORY_BYTES, cwd=folder)
+    verdict = run_forked(argv, timeout_s=TIMEOUT_S, memory_bytes=MEMORY_BYTES, cwd=folder)
     assert verdict.kind in ("completed", "bad input"), (
         f"{name} mutated by {done}, twosr {' '.join(command)}: {verdict}"
     )
