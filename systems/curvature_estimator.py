@@ -28,7 +28,8 @@ class CurvatureEstimator(LeafSystem):
     estimate (``estimate_update``): the shape can have moved by what the commands of the last
     two periods move it (``commanded_move_per_m``: the sample closing a period is taken up to
     one period before that period's end, so the command before it still moves the shape after
-    the previous sample). The outputs are that update computed from the state and the inputs
+    the previous sample; a measurement latency of more than one control period would need
+    more: the measured twin's is 0.1 s of 0.21 s). The outputs are that update computed from the state and the inputs
     (they feed through from the measurement, not from the controllers, whose outputs are
     state), so the controllers act on the estimate that includes their period's sample.
     Discrete state: the estimate, its variance, the last period's move, and whether the first
