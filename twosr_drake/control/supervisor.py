@@ -239,11 +239,17 @@ class Supervisor:
                     error[soft] + ESTIMATE_SIGMAS * curvature_std[soft] <= c.shape_tolerance_per_m
                 ).all()
             )
-            # Measuring a still shape is not a stall: its clock starts when shaping resumes.
+            # Measuring a still shape is not a stall: its clock stops while the wheels are held
+            # (one control period per update) and runs on when shaping resumes. It does not
+            # restart: a shape the soft MPC keeps moving about its target on the noise (its
+            # pose corrections move it too) stalls after shape_stall_s of shaping, measuring
+            # between (TUNING tight_hairpin_1003 noisy, mode 01: 190 s about 17.43 1/m).
             measuring = in_band and not sure
             total = float(error[soft].sum())
-            if total < memory.best_error - c.shape_progress_per_m or measuring:
-                memory.best_error, memory.best_time_s = min(total, memory.best_error), time_s
+            if total < memory.best_error - c.shape_progress_per_m:
+                memory.best_error, memory.best_time_s = total, time_s
+            elif measuring:
+                memory.best_time_s += c.control_period_s
             stalled = time_s - memory.best_time_s > c.shape_stall_s
             if (in_band and sure) or stalled:
                 memory.desired = self._after_shaping(error, soft, stalled)

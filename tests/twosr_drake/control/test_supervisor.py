@@ -285,8 +285,8 @@ def test_a_shape_in_the_band_but_not_sure_is_measured_with_the_wheels_held():
     sup, c = make(shape_tolerance_per_m=tolerance, curvature_measurement_std_per_m=std)
     memory = _shaping_memory(sup, goal)
     q = [0, 0, 0, 10.05, 0]  # error 0.05, in the band (0.15)
-    for k in range(60):
-        t = 40.0 + k * c.shape_stall_s / 10.0  # six stall times in all
+    for k in range(int(6 * c.shape_stall_s / c.control_period_s)):  # six stall times
+        t = 40.0 + k * c.control_period_s
         memory, cmd = step(sup, memory, q, goal, HEAD, t=t, std=(0.2, 0.0))
         assert cmd.hold and cmd.phase == Phase.SHAPE
         np.testing.assert_array_equal(cmd.stiffness_request, [0, 0])
@@ -296,3 +296,20 @@ def test_a_shape_in_the_band_but_not_sure_is_measured_with_the_wheels_held():
     memory = _shaping_memory(sup, goal)
     _, cmd = step(sup, memory, [0, 0, 0, 9.7, 0], goal, HEAD, t=40.0, std=(0.2, 0.0))
     assert not cmd.hold and cmd.phase == Phase.SHAPE
+    # Shaping about the target without progress, measuring between: the measuring stops the
+    # stall clock but does not restart it, so shape_stall_s of shaping ends the phase (the
+    # head, within the tolerance, solidifies).
+    memory = _shaping_memory(sup, goal)
+    t, shaped_s = 40.0, 0.0
+    while True:
+        for q, std in (([0, 0, 0, 9.8, 0], (0.2, 0.0)), ([0, 0, 0, 10.05, 0], (0.2, 0.0))):
+            memory, cmd = step(sup, memory, q, goal, HEAD, t=t, std=std)
+            if cmd.stiffness_request[0] < 0:
+                break
+            shaped_s += c.control_period_s if not cmd.hold else 0.0
+            t += c.control_period_s
+        else:
+            assert shaped_s <= c.shape_stall_s + c.control_period_s
+            continue
+        break
+    assert shaped_s == pytest.approx(c.shape_stall_s, abs=2 * c.control_period_s)
