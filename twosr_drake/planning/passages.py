@@ -22,9 +22,10 @@ axis, every edge, not only G^):
    rooms it joins, so the robot can turn into the passage from a pose outside it; where the
    circle's continuation meets a room's wall beside the mouth, those run-on anchors are turned
    about the stretch's end (the body stays in the mouth, its part in the room swings clear)
-   and moved across, each by the least change from the anchor before it that keeps the least
-   planning margin (planning.passage.entry_reach_m, entry_turn_rad), so that the moves between
-   them stay short;
+   and moved across, each by the least change from the anchor before it (within
+   planning.passage.entry_reach_m, entry_turn_rad) that the search's own rigid-move check at its
+   least margin finds free, and the straight move from its neighbour toward the passage with
+   it, so that the search has the entry as straight moves between them;
 4. stations for the reshapes: on the route before and after each stretch, the point of
    largest clearance within planning.passage.station_reach_m, with planning.passage.station_headings
    headings (the swing of a bend needs room, most of it in the widest place nearby);
@@ -49,7 +50,7 @@ from twosr_drake.geometry import footprint_polygon, wrap_angle
 from twosr_drake.params import Params
 from twosr_drake.planning.execution import footprint_clearances, needs_reshape
 from twosr_drake.planning.margin import planning_margin_m
-from twosr_drake.planning.rigid import ShapeCheck
+from twosr_drake.planning.rigid import ShapeCheck, moves_free
 from twosr_drake.planning.traversable import clearance_threshold
 from twosr_drake.planning.voronoi import FreeSpace, edge_points
 
@@ -243,21 +244,40 @@ def _best_nearby(configurations, tree, workspace, params: Params, offsets_m, tur
     return tried.reshape(n, g, 5)[np.arange(n), best], clear.reshape(n, g).max(axis=1)
 
 
-def _entry_chain(q, order, pivot, tree, workspace, params: Params, grid, enough_m) -> None:
+def _entry_chain(q, order, step, pivot, check: ShapeCheck, params: Params, grid) -> None:
     """Re-place q[order] (run-on anchors from the passage outward, in place): each turned about
     the stretch's end ``pivot`` and moved across its heading by one of ``grid``'s (offset m,
-    turn rad), the least change from the anchor before it that keeps enough_m (the clearest
-    where none does), so that the moves between them stay short, as the entry is driven."""
+    turn rad), the least change from the anchor before it whose pose and straight move from its
+    neighbour toward the passage (q[i - step], placed already) ``check`` (the search's rigid-move
+    check, planning.execution.check_step_m apart) finds free; failing that, the least change
+    whose pose alone is free, else the clearest, so that the moves between them stay short and
+    the search has them as straight edges, as the entry is driven."""
     reach = np.maximum(np.abs(grid).max(axis=0), _ORDER_STEP_M)
     before = np.zeros(2)
     for i in order:
         tried = _moved(q[i][None], grid[:, 0], grid[:, 1], np.asarray(pivot)[None])
-        clear = footprint_clearances(
-            tried, tree, workspace, params, cap_m=params.planning.execution.clearance_cap_m
-        )
+        free = check.free(tried[:, :3])
+        joined = np.zeros(len(tried), dtype=bool)
+        if free.any():
+            joined[free] = moves_free(
+                check,
+                np.tile(q[i - step, :3], (int(free.sum()), 1)),
+                tried[free, :3],
+                params.planning.execution.check_step_m,
+            )
         change = (np.abs(grid - before) / reach).sum(axis=1)
-        k = int(np.argmin(np.where(clear >= enough_m, change, np.inf)))
-        if clear[k] < enough_m:
+        if joined.any():
+            k = int(np.argmin(np.where(joined, change, np.inf)))
+        elif free.any():
+            k = int(np.argmin(np.where(free, change, np.inf)))
+        else:
+            clear = footprint_clearances(
+                tried,
+                check.tree,
+                check.workspace,
+                params,
+                cap_m=params.planning.execution.clearance_cap_m,
+            )
             k = int(np.argmax(clear))
         q[i], before = tried[k], grid[k]
 
@@ -375,28 +395,32 @@ def passage_proposals(
         shape = held_shape((fit.kappa_per_m, fit.kappa_per_m), (q_goal, q_start), params)
         q = np.array([fit.configuration(centre, a) for a in angles])
         q[:, 3:5] = shape
-        q, clear = _best_nearby(q, tree, workspace, params, offsets, turns)
+        q, _ = _best_nearby(q, tree, workspace, params, offsets, turns)
         # Where the circle runs on into a room, its continuation may cross the room's wall
         # beside the mouth: those anchors look farther for a place (the body turned into the
         # room), else the search has no pose between the station and the passage.
-        least_m = (
-            planning_margin_m(
-                params,
-                shape,
-                True,
-                min(plan.margin.envelope_fractions),
+        # The search's rigid-move check at its least margin (the plan of last resort's:
+        # modegraph._Space.check): an anchor it finds blocked is no node to move to.
+        check = ShapeCheck(
+            shape,
+            tree,
+            workspace,
+            params,
+            (
+                planning_margin_m(params, shape, True, min(plan.margin.envelope_fractions))
+                + plan.execution.check_step_m / 2.0
             )
-            + plan.execution.check_step_m / 2.0
-        ) / ShapeCheck.CORNER_FACTOR  # what the search's rigid-move check sees as free
-        low = np.flatnonzero(clear < least_m)
+            / ShapeCheck.CORNER_FACTOR,
+        )
+        low = np.flatnonzero(~check.free(q[:, :3]))
         # The run-on anchors the circle's continuation puts in a room's wall, from the passage
         # outward at both ends, turned about the stretch's end they run on from: the body there
         # stays in the mouth, its part in the room swings clear of the wall.
-        for order, pivot in (
-            (low[low < count / 2][::-1], points[first]),
-            (low[low >= count / 2], points[last]),
+        for order, step, pivot in (
+            (low[low < count / 2][::-1], -1, points[first]),
+            (low[low >= count / 2], 1, points[last]),
         ):
-            _entry_chain(q, order, pivot, tree, workspace, params, entry_grid, least_m)
+            _entry_chain(q, order, step, pivot, check, params, entry_grid)
         configurations.append(q)
         offsets_along.append(np.linspace(lo, hi, count))
         shapes.append(shape)

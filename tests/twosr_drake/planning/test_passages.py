@@ -192,3 +192,32 @@ def test_a_bay_fitted_near_its_goals_shape_is_planned_clear_in_that_shape():
     # Independent (shapely): the whole waypoint path keeps the safety allowance.
     clearance = assert_waypoints_clear(plan.waypoints, scenario)
     assert clearance >= scenario.params.planning.margin.safety_allowance_m
+
+
+JOINED_ENTRY_SEED = 1009
+"""A TUNING channel whose re-placed run-on anchors, each kept clear alone, were joined by no
+straight move (0.0 and 0.2 mm along two of them at its mouths): the search stuck at the first
+of them, no plan."""
+
+
+def test_run_on_anchors_are_joined_by_straight_moves_that_keep_the_least_margin():
+    from twosr_drake.geometry import interpolate_configurations
+    from twosr_drake.planning.margin import planning_margin_m
+
+    scenario = fields.tight_field(JOINED_ENTRY_SEED, "channel")
+    params = scenario.params
+    plan = plan_vmmp(scenario)  # it plans
+    proposals = plan.passages
+    assert proposals is not None and proposals.stretches >= 1
+    kappa = proposals.shapes[0]
+    bent = np.flatnonzero(np.all(np.isclose(proposals.configurations[:, 3:5], kappa), axis=1))
+    q = proposals.configurations[bent]
+    # Independent (shapely): the straight move between consecutive anchors of both run-ons (half
+    # a robot length into each room, anchor_step_m apart) keeps the least planning margin.
+    run_on = int(np.ceil(params.robot.tip_to_tip_m / 2.0 / params.planning.passage.anchor_step_m))
+    least = planning_margin_m(params, kappa, True, min(params.planning.margin.envelope_fractions))
+    for a, b in [*zip(q[:run_on], q[1 : run_on + 1]), *zip(q[-run_on - 1 : -1], q[-run_on:])]:
+        move = interpolate_configurations(
+            np.vstack([a, b]), params.robot, params.planning.execution.check_step_m
+        )
+        assert min(shapely_clearance(c, scenario) for c in move) >= least
