@@ -145,20 +145,26 @@ def test_summary_states_error_and_clearance_with_units_as_recomputed_here(tmp_pa
         assert FILE_DESCRIPTIONS[stem] in text
 
 
-def test_summary_lists_plan_figures_and_the_animation(tmp_path):
+@pytest.fixture(scope="module")
+def short_report(tmp_path_factory):
+    """The folder of one report of a 10 s _log with a plan figure and the animation, written
+    once for the tests that read its summary and its figures (a report costs ~7 s CPU)."""
+    out = tmp_path_factory.mktemp("short_report")
     scenario, log = _scenario(), _log(end_s=10.0, wait=(2.0, 6.0))
-    plan_figure = tmp_path / "voronoi.png"
+    plan_figure = out / "voronoi.png"
     plan_figure.write_bytes(b"png")
-    write_report(log, _diagram(), scenario, tmp_path, plan_files=[plan_figure], animation=True)
-    text = (tmp_path / "summary.md").read_text()
+    write_report(log, _diagram(), scenario, out, plan_files=[plan_figure], animation=True)
+    return out
+
+
+def test_summary_lists_plan_figures_and_the_animation(short_report):
+    text = (short_report / "summary.md").read_text()
     assert "[voronoi.png](voronoi.png)" in text and "[animation.html](animation.html)" in text
-    assert READOUT_ID in (tmp_path / "animation.html").read_text()
+    assert READOUT_ID in (short_report / "animation.html").read_text()
 
 
-def test_figure_text_uses_one_degree_notation(tmp_path):
-    scenario, log = _scenario(), _log(end_s=10.0, wait=(2.0, 6.0))
-    write_report(log, _diagram(), scenario, tmp_path)
-    texts = [p.read_text() for p in tmp_path.glob("*.svg")]
+def test_figure_text_uses_one_degree_notation(short_report):
+    texts = [p.read_text() for p in short_report.glob("*.svg")]
     assert texts and not any("degC" in t for t in texts)
     assert any("°C" in t for t in texts)
 
