@@ -88,14 +88,12 @@ class Robot:
             f"{self.source.frames_received} frames, {self.source.frames_incomplete} incomplete"
         )
 
-    def station(self, scenario: Scenario | ScenarioView):
+    def station(self, view: ScenarioView):
         """The hardware station on this link and stream (diagrams/station.py) of the run's view
-        (RunPlan.view) or a Scenario."""
+        (RunPlan.view)."""
         from twosr_drake.diagrams.station import MakeRobotStation, hardware_interface
 
-        station = MakeRobotStation(
-            scenario, hardware=True, link=self.link, marker_source=self.source
-        )
+        station = MakeRobotStation(view, hardware=True, link=self.link, marker_source=self.source)
         self.interface = hardware_interface(station)
         return station
 

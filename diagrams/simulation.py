@@ -717,7 +717,7 @@ def run_simulation(
     """Simulate a diagram built by make_simulation_diagram for ``scenario`` (the run's view,
     or a Scenario read into one here); see ``simulate`` and ``run_diagram`` (the loop).
     ``duration_s`` defaults to ``run_plan.default_duration_s`` of the scenario (no plan)."""
-    view = view_of(scenario)
+    view = scenario if isinstance(scenario, ScenarioView) else view_of(scenario)
     if duration_s is None:
         closed_loop = diagram.HasOutputPort(GOAL_REACHED_PORT)
         duration_s = default_duration_s(view, "closed_loop" if closed_loop else "schedule")

@@ -131,9 +131,10 @@ def search_record(scenario, plan=None) -> dict:
     """What plan_vmmp returns for ``scenario`` (a Scenario or its view; or ``plan``, its
     plan), as JSON values (module notes)."""
     from twosr_drake.planning import PlanningError, plan_vmmp
-    from twosr_drake.scenario_view import view_of
+    from twosr_drake.scenario_view import ScenarioView, view_of
 
-    out: dict = {"approach": list(view_of(scenario).goal)}
+    view = scenario if isinstance(scenario, ScenarioView) else view_of(scenario)
+    out: dict = {"approach": list(view.goal)}
     if plan is None:
         try:
             plan = plan_vmmp(scenario)

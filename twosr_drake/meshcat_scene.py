@@ -121,7 +121,7 @@ def draw_static(
     """Workspace outline, obstacles, manipulandum and the goal footprint (not animated; a
     moving object is drawn in its own frame at OBJECT_PATH, posed by ``pose_object``) of a
     scenario or its view (twosr_drake.scenario_view)."""
-    scene = view_of(scenario)
+    scene = scenario if isinstance(scenario, ScenarioView) else view_of(scenario)
     x_min, y_min, x_max, y_max = scene.workspace_bounds
     corners = [(x_min, y_min), (x_max, y_min), (x_max, y_max), (x_min, y_max), (x_min, y_min)]
     _outline(meshcat, f"{ROOT}/workspace", np.array(corners), view.line_lift_m, view.workspace_rgba)

@@ -10,8 +10,21 @@ its entry; a stage hands its own helpers the plain values they need (obstacles, 
 params). The view has no methods: what a stage derives from the scenario (the planning
 obstacles, the object's placed polygon, the schedule's length) is a field, computed once by
 ``view_of``, so no stage calls back into this module (the walk of
-``benchmarks/pipeline_walk.py``). The public entry points (``planning.plan_vmmp``,
-``diagrams.station.MakeRobotStation``, ...) also take a Scenario and resolve it once.
+``benchmarks/pipeline_walk.py``: a function receiving a view is a stop in its module).
+
+The convention: a stage of the run path takes a ``ScenarioView`` only (typed so, and mypy
+checks its callers). A function also called with a loaded Scenario from outside the run path
+(the public entry points ``planning.plan_vmmp`` and ``plan_guide``,
+``diagrams.station.MakeRobotStation`` and ``MakeHardwareStationInterface``,
+``diagrams.simulation.run_simulation``; the reports' and the animation's helpers
+``task.reference_path``, ``meshcat_scene.draw_static``, ``run_plan.needs_plan`` and
+``default_duration_s``) takes ``Scenario | ScenarioView`` and resolves a Scenario, and only a
+Scenario, with ``view_of``: the view a stage hands it is used as it is, so the run's view is
+not resolved again. ``task.traverse_scenario`` returns what it is given (a Scenario's traverse
+is a Scenario: the tests' planner cases read it as one). ``load_scenario``, ``prepare_run``,
+``simulate`` and ``make_simulation_diagram`` take the Scenario (or the RunPlan) itself. A
+function reading only what both carry (``random_seed``, ``noise``, ``params``:
+``diagrams.simulation.randomize_context``) takes either and resolves nothing.
 """
 
 from __future__ import annotations
@@ -88,11 +101,9 @@ class ScenarioView:
     schedule_duration_s: float
 
 
-def view_of(scenario: Scenario | ScenarioView) -> ScenarioView:
-    """The view of a scenario (a view is returned as it is; the stages of a run receive the
-    view and do not resolve it again)."""
-    if isinstance(scenario, ScenarioView):
-        return scenario
+def view_of(scenario: Scenario) -> ScenarioView:
+    """The view of a loaded scenario (module docstring: a caller holding a view uses it as it
+    is)."""
     ws, m, transport = scenario.workspace, scenario.manipulandum, scenario.transport
     obstacles = tuple(obstacle_polygons(scenario.obstacles))
     placed = None if m is None else placed_polygon(m.outline, m.pose)

@@ -3,8 +3,10 @@
     plan = grasp_plan(view)                   # GraspPlan of the view's object and transport
     traverse = traverse_scenario(view, plan)  # the same view (or scenario), the approach its goal
 
-The functions here take the scenario's view (twosr_drake.scenario_view) or plain values, and
-call nothing back in scenario_view: the run's stages hand them the view they received.
+The run path's functions here take the scenario's view (twosr_drake.scenario_view) or plain
+values, and call nothing back in scenario_view: the run's stages hand them the view they
+received. ``reference_path`` (the reports') and ``traverse_scenario`` take a Scenario too
+(scenario_view's convention).
 
 Phases (the ``task_phase`` signal): 0 traverse (VMMP to the approach configuration),
 1 pre-grasp (soften, conform, solidify, rigid to the pre-grasp pose), 2 final contact (rigid,
