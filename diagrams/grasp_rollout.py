@@ -208,6 +208,10 @@ def rollout_grasp_bend(view: ScenarioView) -> GraspPlan:
             plan,
             roll_out_bend(plan, params, view.simulator_config),
             params,
+            # grasping's placement, as plan_grasp's, not view.object_polygon
+            # (scenario.placed_polygon, the planner's): the two round differently in the last
+            # bit on some poses (heart_2, heart_3: 5.6e-17 m), and the grasp's checks keep
+            # the numbers they were pinned with.
             object_polygon(view.object_outline, view.object_pose),
             view.obstacles,
             view.workspace_bounds,
@@ -220,20 +224,18 @@ def clear_bend(
     grasp_plan: GraspPlan,
     bend,
     params: Params,
-    object_polygon: Polygon,
+    obj: Polygon,
     obstacles: Sequence[Polygon],
-    workspace_bounds: tuple[float, float, float, float],
+    walls: tuple[float, float, float, float],
 ) -> GraspPlan:
     """The smallest approach offset from which ``bend`` (roll_out_bend's configurations from
     grasp_plan.approach, at grasp.approach_offset_m), translated along the push direction,
-    clears the object (``object_polygon``, world), the ``obstacles`` and the walls of
-    ``workspace_bounds`` (x_min, y_min, x_max, y_max); see rollout_grasp_bend."""
+    clears the object (``obj``, placed in the world), the ``obstacles`` and the workspace's
+    ``walls`` (x_min, y_min, x_max, y_max); see rollout_grasp_bend."""
     from twosr_drake.planning.execution import footprint_clearances
 
     grasp, robot = params.grasp, params.robot
-    obj = object_polygon
     obstacles = list(obstacles)
-    walls = workspace_bounds
     first = grasp_plan.approach
     bend = np.asarray(bend, dtype=float)
     blocked: dict[str, list[float]] = {}
