@@ -97,6 +97,9 @@ def MakeRobotStation(
     the object in a MultibodyPlant, pushed by the robot's collision bodies, stopped by the
     obstacles) and exports ``object_pose`` (3) and ``contact_force`` (3); the hardware station
     exports ``object_pose`` from the object's motion-capture rigid body.
+
+    ``scenario``: a loaded Scenario (resolved here, once) or the run's view (RunPlan.view),
+    used as it is (twosr_drake.scenario_view's convention).
     """
     if hardware:
         if link is None or marker_source is None:
@@ -169,8 +172,8 @@ def MakeHardwareStationInterface(
     """A Diagram named "station" that talks to the real robot.
 
     Args:
-        scenario: a Scenario or its view (scenario_view.view_of); its params and start are
-            used; with an object the station also exports ``object_pose`` (MocapObjectPose: the object's rigid body
+        scenario: a loaded Scenario (resolved here, once) or the run's view, used as it is;
+            its params and start are used; with an object the station also exports ``object_pose`` (MocapObjectPose: the object's rigid body
             from ``marker_source.object_pose()``).
         link: the open serial link to the LUs (LULink.open(scenario.params)).
         marker_source: the motion-capture frames.
