@@ -52,7 +52,7 @@ from twosr_drake.diagrams.closed_loop import add_controllers, add_stiffness_fsm
 from twosr_drake.diagrams.station import MakeSimulatedStation
 from twosr_drake.errors import ConfigError
 from twosr_drake.geometry import interpolate_configurations, tangent
-from twosr_drake.grasping import GraspError, GraspPlan, object_polygon
+from twosr_drake.grasping import GraspError, GraspPlan
 
 if TYPE_CHECKING:
     from pydrake.systems.analysis import SimulatorConfig
@@ -195,9 +195,7 @@ def rollout_grasp_bend(view: ScenarioView) -> GraspPlan:
             close to: the object, an obstacle or a wall), or the bend run did not finish.
     """
     params = view.params
-    assert view.object_outline is not None and view.object_pose is not None, (
-        "a grasp task's scenario has a manipulandum"
-    )
+    assert view.object_polygon is not None, "a grasp task's scenario has a manipulandum"
     try:
         geometric = task.grasp_plan(view)
         first = approach_at(
@@ -208,11 +206,7 @@ def rollout_grasp_bend(view: ScenarioView) -> GraspPlan:
             plan,
             roll_out_bend(plan, params, view.simulator_config),
             params,
-            # grasping's placement, as plan_grasp's, not view.object_polygon
-            # (scenario.placed_polygon, the planner's): the two round differently in the last
-            # bit on some poses (heart_2, heart_3: 5.6e-17 m), and the grasp's checks keep
-            # the numbers they were pinned with.
-            object_polygon(view.object_outline, view.object_pose),
+            view.object_polygon,
             view.obstacles,
             view.workspace_bounds,
         )

@@ -34,6 +34,7 @@ import math
 
 import numpy as np
 import shapely
+from shapely.affinity import affine_transform
 from shapely.geometry import Polygon
 from shapely.geometry.polygon import orient
 
@@ -196,10 +197,11 @@ class GraspPlan:
 
 
 def object_polygon(outline, pose) -> Polygon:
-    """The outline placed at pose [x, y, yaw] (world)."""
+    """The outline (object frame) placed at pose [x, y, yaw] (world): the one placement of
+    the object, for the planner's obstacles (twosr_drake.scenario_view) as for the grasp."""
     x, y, yaw = pose
-    pts = np.asarray(outline, dtype=float) @ rot(yaw).T + [x, y]
-    return Polygon(pts)
+    c, s = math.cos(yaw), math.sin(yaw)
+    return affine_transform(Polygon(outline), [c, -s, s, c, x, y])
 
 
 def plan_grasp(

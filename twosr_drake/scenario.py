@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import dataclasses as dc
 import importlib.resources
-import math
 from collections.abc import Sequence
 from importlib.resources.abc import Traversable
 from pathlib import Path
@@ -31,7 +30,6 @@ from typing import ClassVar
 import numpy as np
 import shapely
 from pydrake.systems.analysis import SimulatorConfig
-from shapely.affinity import affine_transform
 from shapely.geometry import Polygon, box
 from shapely.validation import explain_validity
 
@@ -73,6 +71,7 @@ from twosr_drake.bounds import (
     vectors,
 )
 from twosr_drake.errors import ConfigError
+from twosr_drake.grasping import object_polygon
 from twosr_drake.noise import NoiseParams
 from twosr_drake.params import Params, PlanningParams, RobotParams
 from twosr_drake.yaml_io import load_typed
@@ -266,7 +265,7 @@ class Scenario:
         """The manipulandum outline placed at its pose, in the world frame."""
         if self.manipulandum is None:
             return None
-        return placed_polygon(self.manipulandum.outline, self.manipulandum.pose)
+        return object_polygon(self.manipulandum.outline, self.manipulandum.pose)
 
     def schedule_duration_s(self) -> float:
         return schedule_duration_s(self.schedule)
@@ -277,13 +276,6 @@ class Scenario:
 def obstacle_polygons(obstacles: Sequence[Obstacle]) -> list[Polygon]:
     """Obstacles as shapely polygons."""
     return [Polygon(o.vertices) for o in obstacles]
-
-
-def placed_polygon(outline: Sequence[Sequence[float]], pose: Sequence[float]) -> Polygon:
-    """An outline (object frame) placed at pose [x, y, theta], in the world frame."""
-    x, y, theta = pose
-    c, s = math.cos(theta), math.sin(theta)
-    return affine_transform(Polygon(outline), [c, -s, s, c, x, y])
 
 
 def schedule_duration_s(schedule: Sequence[ScheduleStep]) -> float:
@@ -489,7 +481,7 @@ def validate_scenario(scenario: Scenario) -> None:
     ]
     if scenario.manipulandum is not None:
         _check_polygon(scenario.manipulandum.outline, "manipulandum.outline")
-        polygons.append(placed_polygon(scenario.manipulandum.outline, scenario.manipulandum.pose))
+        polygons.append(object_polygon(scenario.manipulandum.outline, scenario.manipulandum.pose))
         # Bad input, not a planning failure: no plan reaches an object off the floor.
         if not ws.polygon().contains(polygons[-1]):
             raise ConfigError(

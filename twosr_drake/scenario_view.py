@@ -34,11 +34,11 @@ from typing import TYPE_CHECKING
 
 from shapely.geometry import Polygon
 
+from twosr_drake.grasping import object_polygon
 from twosr_drake.scenario import (
     Scenario,
     ScheduleStep,
     obstacle_polygons,
-    placed_polygon,
     schedule_duration_s,
 )
 
@@ -106,7 +106,7 @@ def view_of(scenario: Scenario) -> ScenarioView:
     is)."""
     ws, m, transport = scenario.workspace, scenario.manipulandum, scenario.transport
     obstacles = tuple(obstacle_polygons(scenario.obstacles))
-    placed = None if m is None else placed_polygon(m.outline, m.pose)
+    placed = None if m is None else object_polygon(m.outline, m.pose)
     return ScenarioView(
         name=scenario.name,
         random_seed=scenario.random_seed,
