@@ -20,6 +20,7 @@ import pytest
 from twosr_drake.geometry import wrap_angle
 from twosr_drake.hardware_interface.mocap import estimate_configuration
 from twosr_drake.hardware_interface.natnet_source import NatNetMarkerSource
+from twosr_drake.hardware_interface.recording import HOST_PARAMS
 from twosr_drake.params import Params
 
 TWOSR = [sys.executable, "-m", "twosr_drake.cli"]
@@ -420,12 +421,16 @@ def test_unplugging_the_serial_link_latches_a_fault_and_keeps_the_log(processes,
 
 @pytest.mark.slow
 def test_twosr_run_drives_a_reshape_target_to_the_goal_in_real_time(processes, tmp_path):
-    # Melting from 60 degC takes ~10 s, solidifying back to 53 degC ~50 s: about a minute of
-    # wall clock. The emulator starts warm from the scenario's initial temperatures. The last
-    # shaping commands bend segment 1 by ~1.5 1/m per period, so a loop acting on a
-    # measurement one period old ends ~1.5 1/m past the target (as it did before the
-    # interface measured at the controllers' instant); what is left is the controllers'
-    # computing time between measuring and sending (0.2-0.4 1/m measured, on 1-2 loaded cores).
+    # The small robot of the calibration bench (recording.HOST_PARAMS: a quarter of the
+    # shipped heat capacity and latent heat, its FSM's thresholds and monitor bounds), for the
+    # emulator and the host alike: the same melt, bend and solidify through the pty and NatNet,
+    # in about a quarter of the wall clock (the shipped robot melts from 60 degC in ~10 s and
+    # solidifies back to 53 degC in ~50 s). The emulator starts warm from the scenario's
+    # initial temperatures. The last shaping commands bend segment 1 by ~1.5 1/m per period,
+    # so a loop acting on a measurement one period old ends ~1.5 1/m past the target (as it
+    # did before the interface measured at the controllers' instant); what is left is the
+    # controllers' computing time between measuring and sending (0.2-0.4 1/m measured, on
+    # 1-2 loaded cores).
     goal = [0.0, 0.0, 0.0, 8.0, 0.0]
     scenario = _write(
         tmp_path / "reshape.yaml",
@@ -435,7 +440,7 @@ initial_configuration: [0.0, 0.0, 0.0, 0.0, 0.0]
 initial_temperatures_degC: [60.0, 60.0]
 goal: {{configuration: {goal}}}
 duration_s: 150.0
-""",
+params:{HOST_PARAMS}""",
     )
     emulator = _emulator(processes, tmp_path, "--scenario", str(scenario))
     run = _run(
