@@ -18,6 +18,7 @@ import signal
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -76,26 +77,39 @@ STILL_FRAMES = 200
 of 5 % on the standard deviation)."""
 
 
+def _record(root, seed: int, name: str, q0, temperatures, goal) -> subprocess.CompletedProcess:
+    """One run of RUNS recorded against its own `twosr emulate` into root / name."""
+    robot = root / f"{name}_robot.yaml"
+    robot.write_text(
+        f"name: {name}_robot\ninitial_configuration: {q0}\n"
+        f"initial_temperatures_degC: {temperatures}\n"
+        f"goal: {{configuration: {q0}}}\nparams:{ROBOT_PARAMS}"
+    )
+    host = root / f"{name}.yaml"
+    host.write_text(
+        f"name: {name}\ninitial_configuration: {q0}\ngoal: {{configuration: {goal}}}\n"
+        f"duration_s: 90.0\nparams:{HOST_PARAMS}"
+    )
+    return record_emulated_run(
+        robot, host, root / name, emulator_args=["--noise", f"{MARKER_NOISE},seed={seed}"]
+    )
+
+
 @pytest.fixture(scope="module")
 def emulated_runs(tmp_path_factory):
-    """The run folders of RUNS, recorded against `twosr emulate` (about 25 s of real time each)."""
+    """The run folders of RUNS, recorded against `twosr emulate` (about 25 s of real time
+    each), side by side: each run has its own emulator, pty and NatNet port, and the host and
+    the fit time the robot by the wall clock of each measurement, so sharing the cores with
+    the other recording is the loaded machine the tolerances were measured on."""
     root = tmp_path_factory.mktemp("calibration")
+    with ThreadPoolExecutor(len(RUNS)) as pool:
+        recordings = {
+            name: pool.submit(_record, root, seed, name, *run)
+            for seed, (name, run) in enumerate(RUNS.items())
+        }
     folders = {}
-    for seed, (name, (q0, temperatures, goal)) in enumerate(RUNS.items()):
-        robot = root / f"{name}_robot.yaml"
-        robot.write_text(
-            f"name: {name}_robot\ninitial_configuration: {q0}\n"
-            f"initial_temperatures_degC: {temperatures}\n"
-            f"goal: {{configuration: {q0}}}\nparams:{ROBOT_PARAMS}"
-        )
-        host = root / f"{name}.yaml"
-        host.write_text(
-            f"name: {name}\ninitial_configuration: {q0}\ngoal: {{configuration: {goal}}}\n"
-            f"duration_s: 90.0\nparams:{HOST_PARAMS}"
-        )
-        result = record_emulated_run(
-            robot, host, root / name, emulator_args=["--noise", f"{MARKER_NOISE},seed={seed}"]
-        )
+    for name, recording in recordings.items():
+        result = recording.result()
         assert result.returncode == 0, result.stderr
         folders[name] = root / name
         # On the robot's time whatever the load: never flagged as distorted.
