@@ -26,11 +26,14 @@ def fixed(system, q, command=(0.0,) * 5, mode=HEAD, context=None):
     return context
 
 
-def tick(system, context):
-    """The outputs the controllers read at this control instant, then the instant's update."""
+def tick(system, context, period_s=None):
+    """The outputs the controllers read at this control instant, then the instant's update;
+    the context is left at the next instant."""
     q = system.GetOutputPort("estimated_configuration").Eval(context).copy()
     std = system.GetOutputPort("curvature_std").Eval(context).copy()
     context.SetDiscreteState(system.EvalUniquePeriodicDiscreteUpdate(context))
+    period_s = period_s if period_s is not None else Params().control.control_period_s
+    context.SetTime(context.get_time() + period_s)
     return q, std
 
 
@@ -55,6 +58,22 @@ def test_the_pose_passes_and_the_first_sample_starts_the_estimate():
     np.testing.assert_array_equal(out[:3], [0.2, -0.1, 0.4])
     np.testing.assert_allclose(out[3:], [12.5, -2.5])  # the two samples' mean: nothing moved
     np.testing.assert_allclose(std, [0.5 / np.sqrt(2.0)] * 2)
+
+
+def test_read_after_its_update_the_estimate_holds_the_sample_once():
+    # At the instant of an update, outputs read after it (a logger, a live view) are the
+    # state the update wrote: one sample of std 0.5 gives std 0.5 and the sample itself,
+    # not the same sample taken a second time (std 0.5 / sqrt(2)).
+    estimator = CurvatureEstimator(noisy_params())
+    context = fixed(estimator, [0.0, 0.0, 0.0, 12.0, -3.0])
+    context.SetDiscreteState(estimator.EvalUniquePeriodicDiscreteUpdate(context))
+    state = context.get_discrete_state_vector().CopyToVector()
+    np.testing.assert_allclose(state[2:4], [0.25, 0.25])
+    np.testing.assert_allclose(estimator.GetOutputPort("curvature_std").Eval(context), [0.5, 0.5])
+    fixed(estimator, [0.0, 0.0, 0.0, 13.0, -2.0], context=context)  # the next sample, same instant
+    np.testing.assert_array_equal(
+        estimator.GetOutputPort("estimated_configuration").Eval(context)[3:], [12.0, -3.0]
+    )
 
 
 def test_the_soft_mpc_on_the_estimate_commands_with_the_variance_the_estimate_predicts():
@@ -82,7 +101,7 @@ def test_the_soft_mpc_on_the_estimate_commands_with_the_variance_the_estimate_pr
         for _ in range(n):
             sample = truth + [0.0, 0.0, 0.0, std * rng.standard_normal(), 0.0]
             fixed(estimator, sample, context=context)
-            q, deviation = tick(estimator, context)
+            q, deviation = tick(estimator, context, 0.21)
         reported.append(deviation[0])
         for source, out in ((sample, raw), (q, estimated)):
             mpc_context.SetDiscreteState(start)  # each command from rest, cold

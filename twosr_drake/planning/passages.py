@@ -241,7 +241,7 @@ def _best_nearby(configurations, tree, workspace, params: Params, offsets_m, tur
         tried, tree, workspace, params, cap_m=params.planning.execution.clearance_cap_m
     )
     best = clear.reshape(n, g).argmax(axis=1)
-    return tried.reshape(n, g, 5)[np.arange(n), best], clear.reshape(n, g).max(axis=1)
+    return tried.reshape(n, g, 5)[np.arange(n), best]
 
 
 def _entry_chain(q, order, step, pivot, check: ShapeCheck, params: Params, grid) -> None:
@@ -395,7 +395,7 @@ def passage_proposals(
         shape = held_shape((fit.kappa_per_m, fit.kappa_per_m), (q_goal, q_start), params)
         q = np.array([fit.configuration(centre, a) for a in angles])
         q[:, 3:5] = shape
-        q, _ = _best_nearby(q, tree, workspace, params, offsets, turns)
+        q = _best_nearby(q, tree, workspace, params, offsets, turns)
         # Where the circle runs on into a room, its continuation may cross the room's wall
         # beside the mouth: those anchors look farther for a place (the body turned into the
         # room), else the search has no pose between the station and the passage.
